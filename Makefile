@@ -1,0 +1,36 @@
+# Thin wrapper around CMake. `make demo` and `make test` install missing Debian packages first.
+BUILD ?= build
+JOBS ?= $(shell nproc 2>/dev/null || echo 2)
+CMAKE_FLAGS ?=
+
+.PHONY: all deps configure build test test-all demo bench clean
+
+all: build
+
+deps:
+	@bash scripts/install-deps.sh
+
+configure: deps
+	@cmake -S . -B $(BUILD) -DCMAKE_BUILD_TYPE=Release $(CMAKE_FLAGS) > /dev/null
+
+build: configure
+	@cmake --build $(BUILD) -j$(JOBS)
+
+# The default suite: everything except tests tagged [slow].
+test: build
+	@cd $(BUILD) && ctest --output-on-failure -j$(JOBS) -LE slow
+
+test-all: build
+	@cd $(BUILD) && ctest --output-on-failure -j$(JOBS)
+
+demo: build
+	@bash scripts/demo.sh $(BUILD)/bin
+
+# Benchmarks are built with -march=native in their own build folder.
+bench: deps
+	@cmake -S . -B $(BUILD)-native -DCMAKE_BUILD_TYPE=Release -DSD_NATIVE=ON -DSD_BUILD_TESTS=OFF > /dev/null
+	@cmake --build $(BUILD)-native -j$(JOBS) --target splatbench
+	@$(BUILD)-native/bin/splatbench
+
+clean:
+	rm -rf $(BUILD) $(BUILD)-native

@@ -1,0 +1,15 @@
+# One place that finds every third-party dependency. Package names for Debian 12 are listed in
+# scripts/install-deps.sh; see ../shared/REFERENCE.md §9 for the traps handled here.
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(Threads REQUIRED)
+find_package(TBB REQUIRED)
+find_package(nlohmann_json 3.10 REQUIRED)
+find_package(CLI11 REQUIRED)
+
+# OpenImageIO's CMake config on Debian 12 references files that do not exist; pkg-config works.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
+
+if(SD_BUILD_TESTS)
+  find_package(Catch2 2 REQUIRED)
+endif()

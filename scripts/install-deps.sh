@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# Installs the Debian 12 packages splatdeform needs; does nothing when they are all present.
+# Idempotent: apt-get runs only for missing packages. Needs root (or sudo).
+set -euo pipefail
+
+PACKAGES=(
+  build-essential cmake ccache pkg-config
+  libeigen3-dev
+  libtbb-dev
+  libcli11-dev
+  nlohmann-json3-dev
+  libopenimageio-dev
+  fonts-dejavu-core
+  catch2
+)
+
+missing=()
+for p in "${PACKAGES[@]}"; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    missing+=("$p")
+  fi
+done
+
+if [ ${#missing[@]} -eq 0 ]; then
+  exit 0
+fi
+
+echo "install-deps: installing ${missing[*]}"
+SUDO=""
+if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update -qq
+$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"

@@ -1,0 +1,13 @@
+# sd::splat: Gaussian scenes, PLY/.splat io, SH, cameras, the tile rasterizer.
+add_library(sd_splat
+  src/gaussians.cpp
+  src/scene_io.cpp
+  src/camera.cpp
+  src/rasterizer.cpp
+  src/reference_renderer.cpp
+)
+add_library(sd::splat ALIAS sd_splat)
+target_include_directories(sd_splat PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(sd_splat PUBLIC sd::core TBB::tbb PRIVATE nlohmann_json::nlohmann_json)
+# 16-lane GCC vectors wider than the target's registers are lowered to several; the ABI note is noise.
+target_compile_options(sd_splat PRIVATE -Wno-psabi)

@@ -1,0 +1,78 @@
+#pragma once
+/// \file Pinhole cameras and camera files.
+///
+/// Conventions (REFERENCE §3):
+///  - Camera frame: x right, y down, z forward (OpenCV/COLMAP, as the INRIA 3DGS code).
+///  - `R`, `t` map world to camera: x_cam = R·x_world + t; the camera centre is −Rᵀt.
+///  - Intrinsics in pixels with pixel (i, j) covering [i, i+1)×[j, j+1), so the image centre is
+///    (W/2, H/2) (gsplat/OpenCV). The rasterizer puts pixel centres at integer coordinates:
+///    u = fx·x/z + cx − 0.5, which for cx = W/2 is exactly the INRIA rasterizer's
+///    fx·x/z + (W−1)/2.
+///  - INRIA `cameras.json`: list of {id, img_name, width, height, position, rotation, fx, fy};
+///    `rotation` is camera-to-world (its columns are the camera axes in world), `position` the
+///    camera centre. Principal point at the image centre; we also write/read optional "cx","cy"
+///    when it is not.
+///  - NeRF `transforms*.json`: `transform_matrix` is camera-to-world in OpenGL axes (x right,
+///    y up, looking down −z); converting negates the camera y and z axes.
+#include <Eigen/Core>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+namespace sd {
+
+struct Camera {
+  std::string name;  ///< image name (INRIA img_name, or file_path for NeRF frames)
+  int id = 0;
+  int width = 0, height = 0;
+  double fx = 0, fy = 0, cx = 0, cy = 0;
+  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();  ///< world → camera rotation
+  Eigen::Vector3d t = Eigen::Vector3d::Zero();      ///< world → camera translation
+
+  Eigen::Vector3d centre() const { return -R.transpose() * t; }
+  /// Camera-to-world rotation (columns: camera x, y, z axes in world coordinates).
+  Eigen::Matrix3d camera_to_world() const { return R.transpose(); }
+  /// Sets R and t from a camera centre and a camera-to-world rotation.
+  void set_pose(const Eigen::Vector3d& centre, const Eigen::Matrix3d& cam_to_world);
+  /// Pixel coordinates (u, v), pixel centres at integers, of a world point; z in `depth`.
+  Eigen::Vector2d project(const Eigen::Vector3d& world, double* depth = nullptr) const;
+  /// Throws InvalidInput (prefixed with `what`) if sizes or focal lengths are not positive and finite.
+  void validate(const std::string& what) const;
+};
+
+/// Reads INRIA cameras.json. Throws InvalidInput naming the file and the camera entry.
+std::vector<Camera> read_cameras_json(const std::filesystem::path& path);
+/// Writes INRIA cameras.json (atomic).
+void write_cameras_json(const std::filesystem::path& path, const std::vector<Camera>& cameras);
+
+/// One frame of a NeRF dataset.
+struct NerfFrame {
+  Camera camera;
+  std::filesystem::path image;  ///< resolved image path (extension added when the file has none)
+};
+/// Reads a NeRF-synthetic / instant-ngp `transforms*.json`. Image sizes come from `w`/`h` when
+/// present, otherwise from the first frame's image file. Throws InvalidInput.
+std::vector<NerfFrame> read_nerf_transforms(const std::filesystem::path& path);
+
+struct OrbitOptions {
+  int count = 24;
+  int width = 800, height = 800;
+  double fov_x_deg = 50.0;      ///< horizontal field of view (narrowed for scenes small next to the near plane)
+  double elevation_deg = 20.0;  ///< above the orbit plane
+  Eigen::Vector3d up = Eigen::Vector3d::UnitY();  ///< world up (INRIA/COLMAP scenes are often −Y up)
+  double percentile = 0.02;     ///< robust bounds: the [p, 1−p] quantile box of the means per axis
+  double margin = 1.15;         ///< extra distance factor so the bounds fit in the frame
+  double near_plane = 0.2;      ///< keep the robust bounds this far in front of every camera
+};
+
+/// Cameras on a circle around the robust centre of `points` (N×3), looking at it, evenly spaced
+/// in azimuth, named orbit_000, orbit_001, … The distance makes the robust bounding sphere fit
+/// the narrower field of view and keeps it entirely beyond the near plane.
+std::vector<Camera> orbit_cameras(const Eigen::Ref<const Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor>>& points,
+                                  const OrbitOptions& options);
+
+/// Rotation whose columns are the camera axes (right, down, forward) for a camera at `eye`
+/// looking at `target` with world up `up`.
+Eigen::Matrix3d look_at(const Eigen::Vector3d& eye, const Eigen::Vector3d& target, const Eigen::Vector3d& up);
+
+}  // namespace sd

@@ -1,0 +1,253 @@
+#include <sd/core/atomic_file.h>
+#include <sd/core/error.h>
+#include <sd/core/image.h>
+#include <sd/splat/camera.h>
+
+#include <Eigen/Geometry>
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <cmath>
+
+namespace sd {
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+void Camera::set_pose(const Eigen::Vector3d& c, const Eigen::Matrix3d& c2w) {
+  R = c2w.transpose();
+  t = -R * c;
+}
+
+Eigen::Vector2d Camera::project(const Eigen::Vector3d& world, double* depth) const {
+  const Eigen::Vector3d p = R * world + t;
+  if (depth) *depth = p.z();
+  return {fx * p.x() / p.z() + cx - 0.5, fy * p.y() / p.z() + cy - 0.5};
+}
+
+void Camera::validate(const std::string& what) const {
+  if (width <= 0 || height <= 0 || width > 65536 || height > 65536)
+    throw InvalidInput(what + ": image size " + std::to_string(width) + "x" + std::to_string(height) + " is not valid");
+  if (!(fx > 0 && fy > 0 && std::isfinite(fx) && std::isfinite(fy) && std::isfinite(cx) && std::isfinite(cy)))
+    throw InvalidInput(what + ": focal lengths must be positive and finite");
+  if (!R.allFinite() || !t.allFinite()) throw InvalidInput(what + ": pose has NaN/Inf");
+  if (std::abs(R.determinant() - 1.0) > 1e-3 || (R * R.transpose() - Eigen::Matrix3d::Identity()).norm() > 1e-3)
+    throw InvalidInput(what + ": rotation is not orthonormal");
+}
+
+Eigen::Matrix3d look_at(const Eigen::Vector3d& eye, const Eigen::Vector3d& target, const Eigen::Vector3d& up) {
+  const Eigen::Vector3d f = (target - eye).normalized();
+  Eigen::Vector3d right = f.cross(up);
+  if (right.norm() < 1e-9) right = f.cross(std::abs(f.x()) < 0.9 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitZ());
+  right.normalize();
+  const Eigen::Vector3d down = f.cross(right);
+  Eigen::Matrix3d c2w;
+  c2w.col(0) = right;
+  c2w.col(1) = down;
+  c2w.col(2) = f;
+  return c2w;
+}
+
+namespace {
+json parse_json_file(const fs::path& path) {
+  const std::string text = read_text_file(path);
+  try {
+    return json::parse(text);
+  } catch (const json::exception& e) {
+    throw InvalidInput(path.string() + ": invalid JSON: " + e.what());
+  }
+}
+
+double get_number(const json& j, const char* key, const std::string& where) {
+  if (!j.contains(key) || !j[key].is_number()) throw InvalidInput(where + ": missing or non-numeric '" + key + "'");
+  return j[key].get<double>();
+}
+}  // namespace
+
+std::vector<Camera> read_cameras_json(const fs::path& path) {
+  const json root = parse_json_file(path);
+  if (!root.is_array()) throw InvalidInput(path.string() + ": expected a JSON list of cameras");
+  std::vector<Camera> cams;
+  for (std::size_t k = 0; k < root.size(); ++k) {
+    const json& j = root[k];
+    const std::string where = path.string() + ": camera " + std::to_string(k);
+    if (!j.is_object()) throw InvalidInput(where + ": not an object");
+    Camera c;
+    c.id = j.contains("id") && j["id"].is_number_integer() ? j["id"].get<int>() : static_cast<int>(k);
+    c.name = j.contains("img_name") && j["img_name"].is_string() ? j["img_name"].get<std::string>()
+                                                                  : "camera_" + std::to_string(k);
+    c.width = static_cast<int>(get_number(j, "width", where));
+    c.height = static_cast<int>(get_number(j, "height", where));
+    c.fx = get_number(j, "fx", where);
+    c.fy = get_number(j, "fy", where);
+    c.cx = j.contains("cx") ? get_number(j, "cx", where) : c.width / 2.0;
+    c.cy = j.contains("cy") ? get_number(j, "cy", where) : c.height / 2.0;
+    if (!j.contains("position") || !j["position"].is_array() || j["position"].size() != 3)
+      throw InvalidInput(where + ": 'position' must be a list of 3 numbers");
+    if (!j.contains("rotation") || !j["rotation"].is_array() || j["rotation"].size() != 3)
+      throw InvalidInput(where + ": 'rotation' must be a 3x3 list");
+    Eigen::Vector3d pos;
+    Eigen::Matrix3d rot;
+    for (int r = 0; r < 3; ++r) {
+      if (!j["position"][r].is_number()) throw InvalidInput(where + ": 'position' must be numeric");
+      pos(r) = j["position"][r].get<double>();
+      const json& row = j["rotation"][r];
+      if (!row.is_array() || row.size() != 3) throw InvalidInput(where + ": 'rotation' must be a 3x3 list");
+      for (int q = 0; q < 3; ++q) {
+        if (!row[q].is_number()) throw InvalidInput(where + ": 'rotation' must be numeric");
+        rot(r, q) = row[q].get<double>();
+      }
+    }
+    c.set_pose(pos, rot);
+    c.validate(where);
+    cams.push_back(std::move(c));
+  }
+  return cams;
+}
+
+void write_cameras_json(const fs::path& path, const std::vector<Camera>& cameras) {
+  json root = json::array();
+  for (const Camera& c : cameras) {
+    json j;
+    j["id"] = c.id;
+    j["img_name"] = c.name;
+    j["width"] = c.width;
+    j["height"] = c.height;
+    const Eigen::Vector3d pos = c.centre();
+    const Eigen::Matrix3d rot = c.camera_to_world();
+    j["position"] = {pos.x(), pos.y(), pos.z()};
+    j["rotation"] = json::array();
+    for (int r = 0; r < 3; ++r) j["rotation"].push_back({rot(r, 0), rot(r, 1), rot(r, 2)});
+    j["fy"] = c.fy;
+    j["fx"] = c.fx;
+    if (c.cx != c.width / 2.0 || c.cy != c.height / 2.0) {
+      j["cx"] = c.cx;
+      j["cy"] = c.cy;
+    }
+    root.push_back(std::move(j));
+  }
+  write_file_atomic(path, root.dump(1) + "\n");
+}
+
+std::vector<NerfFrame> read_nerf_transforms(const fs::path& path) {
+  const json root = parse_json_file(path);
+  const std::string where = path.string();
+  if (!root.is_object()) throw InvalidInput(where + ": expected a JSON object");
+  if (!root.contains("frames") || !root["frames"].is_array()) throw InvalidInput(where + ": missing 'frames' list");
+  const fs::path dir = path.parent_path();
+  std::vector<NerfFrame> frames;
+  int width = root.contains("w") ? static_cast<int>(get_number(root, "w", where)) : 0;
+  int height = root.contains("h") ? static_cast<int>(get_number(root, "h", where)) : 0;
+  for (std::size_t k = 0; k < root["frames"].size(); ++k) {
+    const json& f = root["frames"][k];
+    const std::string fw = where + ": frame " + std::to_string(k);
+    if (!f.is_object() || !f.contains("file_path") || !f["file_path"].is_string())
+      throw InvalidInput(fw + ": missing 'file_path'");
+    if (!f.contains("transform_matrix") || !f["transform_matrix"].is_array() || f["transform_matrix"].size() < 3)
+      throw InvalidInput(fw + ": missing 4x4 'transform_matrix'");
+    NerfFrame nf;
+    const std::string fp = f["file_path"].get<std::string>();
+    nf.image = dir / fp;
+    if (nf.image.extension().empty() || !fs::exists(nf.image)) {
+      for (const char* ext : {".png", ".jpg", ".jpeg", ".exr"}) {
+        fs::path cand = dir / (fp + ext);
+        if (fs::exists(cand)) { nf.image = cand; break; }
+      }
+    }
+    Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
+    for (int r = 0; r < 3; ++r) {
+      const json& row = f["transform_matrix"][r];
+      if (!row.is_array() || row.size() != 4) throw InvalidInput(fw + ": 'transform_matrix' rows must have 4 numbers");
+      for (int q = 0; q < 4; ++q) {
+        if (!row[q].is_number()) throw InvalidInput(fw + ": 'transform_matrix' must be numeric");
+        m(r, q) = row[q].get<double>();
+      }
+    }
+    if (width == 0 || height == 0) {
+      int ch;
+      if (!fs::exists(nf.image)) throw InvalidInput(fw + ": no 'w'/'h' in the file and image " + nf.image.string() + " not found");
+      read_image_size(nf.image, width, height, ch);
+    }
+    Camera& c = nf.camera;
+    c.id = static_cast<int>(k);
+    c.name = fs::path(fp).filename().string();
+    c.width = width;
+    c.height = height;
+    if (root.contains("fl_x")) {
+      c.fx = get_number(root, "fl_x", where);
+      c.fy = root.contains("fl_y") ? get_number(root, "fl_y", where) : c.fx;
+    } else {
+      const double angle = get_number(root, "camera_angle_x", where);
+      if (!(angle > 0 && angle < M_PI)) throw InvalidInput(where + ": camera_angle_x must be in (0, pi)");
+      c.fx = c.fy = 0.5 * width / std::tan(0.5 * angle);
+      if (root.contains("camera_angle_y")) c.fy = 0.5 * height / std::tan(0.5 * get_number(root, "camera_angle_y", where));
+    }
+    c.cx = root.contains("cx") ? get_number(root, "cx", where) : width / 2.0;
+    c.cy = root.contains("cy") ? get_number(root, "cy", where) : height / 2.0;
+    // OpenGL camera axes (x right, y up, −z forward) → OpenCV (x right, y down, z forward).
+    Eigen::Matrix3d c2w = m.topLeftCorner<3, 3>();
+    c2w.col(1) = -c2w.col(1);
+    c2w.col(2) = -c2w.col(2);
+    c.set_pose(m.block<3, 1>(0, 3), c2w);
+    c.validate(fw);
+    frames.push_back(std::move(nf));
+  }
+  return frames;
+}
+
+std::vector<Camera> orbit_cameras(const Eigen::Ref<const Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor>>& points,
+                                  const OrbitOptions& o) {
+  if (points.rows() == 0) throw InvalidInput("orbit_cameras: the scene is empty");
+  if (o.count <= 0 || o.width <= 0 || o.height <= 0) throw InvalidInput("orbit_cameras: count, width and height must be positive");
+  if (!(o.fov_x_deg > 0 && o.fov_x_deg < 179)) throw InvalidInput("orbit_cameras: fov must be in (0, 179) degrees");
+  // Robust box: per-axis quantiles (outlying floaters do not pull the cameras away).
+  Eigen::Vector3d lo, hi;
+  std::vector<float> col(points.rows());
+  for (int a = 0; a < 3; ++a) {
+    for (Eigen::Index i = 0; i < points.rows(); ++i) col[i] = points(i, a);
+    auto q = [&](double f) {
+      const std::size_t k = std::min<std::size_t>(col.size() - 1, static_cast<std::size_t>(f * (col.size() - 1) + 0.5));
+      std::nth_element(col.begin(), col.begin() + k, col.end());
+      return static_cast<double>(col[k]);
+    };
+    lo(a) = q(o.percentile);
+    hi(a) = q(1.0 - o.percentile);
+  }
+  const Eigen::Vector3d centre = 0.5 * (lo + hi);
+  const double radius = std::max(0.5 * (hi - lo).norm(), 1e-6);
+  double fx = 0.5 * o.width / std::tan(0.5 * o.fov_x_deg * M_PI / 180.0);
+  const double half_fov = std::atan(0.5 * std::min(o.width, o.height) / fx);
+  double dist = o.margin * radius / std::sin(half_fov);
+  if (dist < radius + 2.0 * o.near_plane) {
+    // A scene small next to the near plane: step back to keep it clear of the plane and narrow
+    // the field of view so the scene still fills the frame.
+    dist = radius + 2.0 * o.near_plane;
+    const double half = std::asin(std::min(0.99, o.margin * radius / dist));
+    fx = 0.5 * std::min(o.width, o.height) / std::tan(half);
+  }
+  const Eigen::Vector3d up = o.up.normalized();
+  // Orthonormal basis of the orbit plane.
+  Eigen::Vector3d e1 = up.cross(std::abs(up.x()) < 0.9 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitZ()).normalized();
+  Eigen::Vector3d e2 = up.cross(e1).normalized();
+  const double elev = o.elevation_deg * M_PI / 180.0;
+  std::vector<Camera> cams;
+  for (int k = 0; k < o.count; ++k) {
+    const double az = 2.0 * M_PI * k / o.count;
+    const Eigen::Vector3d dir = std::cos(elev) * (std::cos(az) * e2 + std::sin(az) * e1) + std::sin(elev) * up;
+    const Eigen::Vector3d eye = centre + dist * dir;
+    Camera c;
+    c.id = k;
+    char name[32];
+    std::snprintf(name, sizeof name, "orbit_%03d", k);
+    c.name = name;
+    c.width = o.width;
+    c.height = o.height;
+    c.fx = c.fy = fx;
+    c.cx = o.width / 2.0;
+    c.cy = o.height / 2.0;
+    c.set_pose(eye, look_at(eye, centre, up));
+    cams.push_back(std::move(c));
+  }
+  return cams;
+}
+
+}  // namespace sd

@@ -1,0 +1,10 @@
+# sd::core: errors, atomic files, images (OpenImageIO fenced in image_io.cpp), meshes.
+add_library(sd_core
+  src/atomic_file.cpp
+  src/image_io.cpp
+  src/mesh_obj.cpp
+  src/implicit.cpp
+)
+add_library(sd::core ALIAS sd_core)
+target_include_directories(sd_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(sd_core PUBLIC Eigen3::Eigen PRIVATE PkgConfig::OIIO)

@@ -1,0 +1,137 @@
+#include <sd/core/error.h>
+#include <sd/core/implicit.h>
+
+#include <Eigen/Geometry>
+
+#include <algorithm>
+#include <cmath>
+#include <unordered_map>
+#include <vector>
+
+namespace sd {
+
+double Rng::normal() {
+  const double u1 = std::max(uniform(), 1e-300), u2 = uniform();
+  return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * M_PI * u2);
+}
+
+Mesh mesh_implicit(const ScalarField& f, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, double step) {
+  if (!(step > 0) || !(hi.array() > lo.array()).all()) throw InvalidInput("mesh_implicit: empty box or non-positive step");
+  const Eigen::Vector3d ext = hi - lo;
+  const long nx = static_cast<long>(std::ceil(ext.x() / step)) + 1;
+  const long ny = static_cast<long>(std::ceil(ext.y() / step)) + 1;
+  const long nz = static_cast<long>(std::ceil(ext.z() / step)) + 1;
+  if (static_cast<double>(nx) * ny * nz > 2.0e9) throw InvalidInput("mesh_implicit: grid too large");
+  auto gid = [&](long i, long j, long k) { return (k * ny + j) * nx + i; };
+  auto gpos = [&](long i, long j, long k) { return Eigen::Vector3d(lo.x() + i * step, lo.y() + j * step, lo.z() + k * step); };
+  std::vector<double> val(static_cast<std::size_t>(nx * ny * nz));
+  for (long k = 0; k < nz; ++k)
+    for (long j = 0; j < ny; ++j)
+      for (long i = 0; i < nx; ++i) {
+        double v = f(gpos(i, j, k));
+        if (v == 0.0) v = 1e-12;  // keep the surface off grid vertices
+        val[gid(i, j, k)] = v;
+      }
+
+  std::vector<Eigen::Vector3d> verts;
+  std::vector<Eigen::Vector3i> tris;
+  std::unordered_map<std::uint64_t, int> edge_vertex;
+  auto edge_point = [&](long a, long b, const Eigen::Vector3d& pa, const Eigen::Vector3d& pb) -> int {
+    const long lo_id = std::min(a, b), hi_id = std::max(a, b);
+    const std::uint64_t key = static_cast<std::uint64_t>(lo_id) * static_cast<std::uint64_t>(nx * ny * nz) + hi_id;
+    auto it = edge_vertex.find(key);
+    if (it != edge_vertex.end()) return it->second;
+    const double va = val[a], vb = val[b];
+    const double t = va / (va - vb);
+    verts.push_back(pa + t * (pb - pa));
+    const int id = static_cast<int>(verts.size() - 1);
+    edge_vertex.emplace(key, id);
+    return id;
+  };
+  // Kuhn split of the unit cube into 6 tetrahedra sharing the diagonal (0,0,0)-(1,1,1).
+  static const int corner[8][3] = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {1, 1, 0}, {0, 0, 1}, {1, 0, 1}, {0, 1, 1}, {1, 1, 1}};
+  static const int tets[6][4] = {{0, 1, 3, 7}, {0, 3, 2, 7}, {0, 2, 6, 7}, {0, 6, 4, 7}, {0, 4, 5, 7}, {0, 5, 1, 7}};
+  for (long k = 0; k + 1 < nz; ++k)
+    for (long j = 0; j + 1 < ny; ++j)
+      for (long i = 0; i + 1 < nx; ++i) {
+        long id[8];
+        Eigen::Vector3d p[8];
+        bool any_in = false, any_out = false;
+        for (int c = 0; c < 8; ++c) {
+          id[c] = gid(i + corner[c][0], j + corner[c][1], k + corner[c][2]);
+          p[c] = gpos(i + corner[c][0], j + corner[c][1], k + corner[c][2]);
+          (val[id[c]] < 0 ? any_in : any_out) = true;
+        }
+        if (!any_in || !any_out) continue;
+        for (const auto& t : tets) {
+          int in[4], out[4], ni = 0, no = 0;
+          for (int c = 0; c < 4; ++c) (val[id[t[c]]] < 0 ? in[ni++] : out[no++]) = t[c];
+          if (ni == 0 || no == 0) continue;
+          auto emit = [&](int a, int b, int c, const Eigen::Vector3d& outward) {
+            const Eigen::Vector3d n = (verts[b] - verts[a]).cross(verts[c] - verts[a]);
+            if (n.dot(outward) < 0) std::swap(b, c);
+            tris.emplace_back(a, b, c);
+          };
+          if (ni == 1 || no == 1) {
+            // One vertex separated from three: one triangle.
+            const bool single_in = ni == 1;
+            const int s = single_in ? in[0] : out[0];
+            const int* o3 = single_in ? out : in;
+            const int a = edge_point(id[s], id[o3[0]], p[s], p[o3[0]]);
+            const int b = edge_point(id[s], id[o3[1]], p[s], p[o3[1]]);
+            const int c = edge_point(id[s], id[o3[2]], p[s], p[o3[2]]);
+            const Eigen::Vector3d centre_o = single_in ? (p[o3[0]] + p[o3[1]] + p[o3[2]]) / 3.0 : p[s];
+            const Eigen::Vector3d centre_i = single_in ? p[s] : (p[o3[0]] + p[o3[1]] + p[o3[2]]) / 3.0;
+            emit(a, b, c, centre_o - centre_i);
+          } else {
+            // Two and two: a quad split into two triangles.
+            const int a = edge_point(id[in[0]], id[out[0]], p[in[0]], p[out[0]]);
+            const int b = edge_point(id[in[0]], id[out[1]], p[in[0]], p[out[1]]);
+            const int c = edge_point(id[in[1]], id[out[1]], p[in[1]], p[out[1]]);
+            const int d = edge_point(id[in[1]], id[out[0]], p[in[1]], p[out[0]]);
+            const Eigen::Vector3d outward = (p[out[0]] + p[out[1]] - p[in[0]] - p[in[1]]) / 2.0;
+            emit(a, b, c, outward);
+            emit(a, c, d, outward);
+          }
+        }
+      }
+  Mesh m;
+  m.V.resize(static_cast<Eigen::Index>(verts.size()), 3);
+  for (std::size_t v = 0; v < verts.size(); ++v) m.V.row(static_cast<Eigen::Index>(v)) = verts[v].transpose();
+  m.F.resize(static_cast<Eigen::Index>(tris.size()), 3);
+  for (std::size_t t = 0; t < tris.size(); ++t) m.F.row(static_cast<Eigen::Index>(t)) = tris[t].transpose();
+  return m;
+}
+
+SurfaceSamples sample_surface(const Mesh& mesh, std::size_t n, std::uint64_t seed) {
+  const Eigen::Index F = mesh.F.rows();
+  if (F == 0) throw InvalidInput("sample_surface: mesh has no faces");
+  std::vector<double> cdf(static_cast<std::size_t>(F));
+  double acc = 0;
+  for (Eigen::Index f = 0; f < F; ++f) {
+    const Eigen::Vector3d a = mesh.V.row(mesh.F(f, 0)), b = mesh.V.row(mesh.F(f, 1)), c = mesh.V.row(mesh.F(f, 2));
+    acc += 0.5 * (b - a).cross(c - a).norm();
+    cdf[f] = acc;
+  }
+  if (!(acc > 0)) throw InvalidInput("sample_surface: mesh has zero area");
+  Rng rng(seed);
+  SurfaceSamples s;
+  s.points.resize(static_cast<Eigen::Index>(n), 3);
+  s.normals.resize(static_cast<Eigen::Index>(n), 3);
+  s.faces.resize(static_cast<Eigen::Index>(n));
+  for (std::size_t k = 0; k < n; ++k) {
+    const double u = rng.uniform() * acc;
+    const Eigen::Index f = std::min<Eigen::Index>(F - 1, std::upper_bound(cdf.begin(), cdf.end(), u) - cdf.begin());
+    double r1 = rng.uniform(), r2 = rng.uniform();
+    if (r1 + r2 > 1) { r1 = 1 - r1; r2 = 1 - r2; }
+    const Eigen::Vector3d a = mesh.V.row(mesh.F(f, 0)), b = mesh.V.row(mesh.F(f, 1)), c = mesh.V.row(mesh.F(f, 2));
+    s.points.row(static_cast<Eigen::Index>(k)) = (a + r1 * (b - a) + r2 * (c - a)).transpose();
+    Eigen::Vector3d nrm = (b - a).cross(c - a);
+    const double len = nrm.norm();
+    s.normals.row(static_cast<Eigen::Index>(k)) = (len > 0 ? Eigen::Vector3d(nrm / len) : Eigen::Vector3d::UnitZ()).transpose();
+    s.faces(static_cast<Eigen::Index>(k)) = static_cast<int>(f);
+  }
+  return s;
+}
+
+}  // namespace sd

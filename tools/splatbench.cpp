@@ -1,0 +1,134 @@
+// splatbench: rasterizer and PLY-load benchmark (`make bench`). Prints ms per frame and
+// Gaussian–pixel rates for 1 and 2 threads on bulba.ply (800×800, from ../shared/data when
+// present) and on a procedural 1M-Gaussian SH-3 scene at 1920×1080, plus PLY load throughput.
+#include <sd/core/error.h>
+#include <sd/core/implicit.h>
+#include <sd/splat/camera.h>
+#include <sd/splat/rasterizer.h>
+#include <sd/splat/scene_io.h>
+
+#include <Eigen/Geometry>
+
+#include "cli.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <thread>
+
+namespace fs = std::filesystem;
+using namespace sd;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+// A dense cloud filling the view of a camera at the origin looking down +z: many overlapping,
+// semi-transparent, randomly oriented Gaussians with random SH-3 colour.
+Gaussians procedural_scene(long n, std::uint64_t seed) {
+  Gaussians g;
+  g.resize(n, 3);
+  Rng rng(seed);
+  for (long i = 0; i < n; ++i) {
+    const double z = rng.uniform(4.0, 12.0);
+    g.means.row(i) << static_cast<float>(rng.uniform(-1.0, 1.0) * z),
+        static_cast<float>(rng.uniform(-0.5625, 0.5625) * z), static_cast<float>(z);
+    Eigen::Quaterniond q(rng.normal(), rng.normal(), rng.normal(), rng.normal());
+    q.normalize();
+    g.rotations.row(i) << static_cast<float>(q.w()), static_cast<float>(q.x()), static_cast<float>(q.y()), static_cast<float>(q.z());
+    for (int a = 0; a < 3; ++a) g.log_scales(i, a) = static_cast<float>(std::log(0.012) + 0.5 * rng.normal());
+    g.opacity_logits(i) = static_cast<float>(rng.uniform(-2.0, 0.5));
+    for (int k = 0; k < g.sh.cols(); ++k) g.sh(i, k) = static_cast<float>((k < 3 ? 1.0 : 0.25) * rng.normal());
+  }
+  return g;
+}
+
+struct Timing {
+  double ms;
+  RenderResult r;
+};
+
+Timing time_render(const Gaussians& g, const Camera& cam, int threads, int repeats) {
+  RasterOptions o;
+  o.threads = threads;
+  std::vector<double> t;
+  Rasterizer rast;
+  RenderResult r;
+  rast.render(g, cam, o, r);  // warm-up: first frame allocates the buffers
+  for (int k = 0; k < repeats; ++k) {
+    const auto t0 = Clock::now();
+    rast.render(g, cam, o, r);
+    t.push_back(seconds_since(t0) * 1000.0);
+  }
+  std::sort(t.begin(), t.end());
+  return {t[t.size() / 2], std::move(r)};
+}
+
+void report(const char* name, const Gaussians& g, const Camera& cam, int repeats) {
+  for (int threads : {1, 2}) {
+    const Timing tm = time_render(g, cam, threads, repeats);
+    const RenderStats& s = tm.r.stats;
+    std::printf("%-12s %4dx%-4d threads=%d  %8.1f ms/frame  (pre %.1f, sort %.1f, raster %.1f)  "
+                "blended %.0f M/s  evaluated %.0f M/s\n",
+                name, cam.width, cam.height, threads, tm.ms, s.preprocess_ms, s.sort_ms, s.raster_ms,
+                s.blended / tm.ms / 1e3, s.evaluated / tm.ms / 1e3);
+    if (threads == 1)
+      std::printf("%-12s Gaussians %ld, visible %zu, tile entries %zu, covered pixels %.1f%%, "
+                  "blended per covered pixel %.1f\n",
+                  name, static_cast<long>(g.size()), s.visible, s.tile_entries,
+                  100.0 * s.covered_pixels / (static_cast<double>(cam.width) * cam.height),
+                  s.covered_pixels ? static_cast<double>(s.blended) / s.covered_pixels : 0.0);
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"Benchmark the rasterizer and PLY loading."};
+  std::string bulba = "../shared/data/splats/bulba.ply";
+  long big = 1000000;
+  int repeats = 5;
+  app.add_option("--bulba", bulba, "path of bulba.ply");
+  app.add_option("--gaussians", big, "size of the procedural scene")->check(CLI::Range(1L, 20000000L));
+  app.add_option("--repeats", repeats, "timed renders per case (median printed)")->check(CLI::Range(1, 100));
+  return tools::run_tool("splatbench", argc, argv, app, [&]() -> int {
+    std::printf("splatbench: %u hardware threads\n", std::thread::hardware_concurrency());
+    if (fs::exists(bulba)) {
+      const Gaussians g = read_gaussians(bulba);
+      OrbitOptions oo;
+      oo.count = 1;
+      oo.width = oo.height = 800;
+      oo.margin = 1.0;
+      report("bulba", g, orbit_cameras(g.means, oo)[0], repeats);
+    } else {
+      std::printf("bulba        skipped (%s not found)\n", bulba.c_str());
+    }
+
+    const auto t0 = Clock::now();
+    const Gaussians g = procedural_scene(big, 42);
+    std::printf("procedural   generated %ld Gaussians in %.2f s\n", big, seconds_since(t0));
+    Camera cam;
+    cam.width = 1920;
+    cam.height = 1080;
+    cam.fx = cam.fy = 1920.0 / 2.0;
+    cam.cx = 960;
+    cam.cy = 540;
+    report("procedural", g, cam, repeats);
+
+    // PLY load throughput (from the page cache: the file was just written).
+    const fs::path tmp = fs::temp_directory_path() / "splatbench_load.ply";
+    write_gaussians(tmp, g);
+    const double mb = fs::file_size(tmp) / 1e6;
+    double best = 1e30;
+    for (int k = 0; k < 3; ++k) {
+      const auto t1 = Clock::now();
+      const Gaussians back = read_gaussians(tmp);
+      best = std::min(best, seconds_since(t1));
+      if (back.size() != g.size()) throw Error("load benchmark: wrong count read back");
+    }
+    fs::remove(tmp);
+    std::printf("ply load     %.0f MB in %.3f s = %.0f MB/s\n", mb, best, mb / best);
+    return 0;
+  });
+}

@@ -1,0 +1,131 @@
+// splatrender: render a Gaussian scene from cameras.json views or an orbit, to PNG or EXR.
+#include <sd/core/error.h>
+#include <sd/core/image.h>
+#include <sd/splat/camera.h>
+#include <sd/splat/rasterizer.h>
+#include <sd/splat/scene_io.h>
+
+#include "cli.h"
+#include "progress.h"
+
+#include <chrono>
+#include <cstdio>
+
+namespace fs = std::filesystem;
+using namespace sd;
+
+namespace {
+Eigen::Vector3d parse_up(const std::string& s) {
+  if (s == "x") return Eigen::Vector3d::UnitX();
+  if (s == "y") return Eigen::Vector3d::UnitY();
+  if (s == "z") return Eigen::Vector3d::UnitZ();
+  if (s == "-x") return -Eigen::Vector3d::UnitX();
+  if (s == "-y") return -Eigen::Vector3d::UnitY();
+  if (s == "-z") return -Eigen::Vector3d::UnitZ();
+  throw InvalidInput("--up '" + s + "': expected x, y, z, -x, -y or -z");
+}
+
+// Output file name for a camera: the image name without directories or image extension.
+std::string frame_name(const Camera& c) {
+  fs::path p = fs::path(c.name).filename();
+  const std::string ext = p.extension().string();
+  if (ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".JPG" || ext == ".PNG" || ext == ".exr") p = p.stem();
+  std::string s = p.string();
+  if (s.empty() || s == "." || s == "..") s = "camera_" + std::to_string(c.id);
+  return s;
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"Render a 3DGS scene (INRIA .ply or .splat) with the reference-exact CPU tile rasterizer."};
+  std::string scene, cameras_path, out_dir, format = "png", background = "0,0,0", report_path, up = "y";
+  int orbit = 0, width = 800, height = 800, sh_degree = 3, threads = 0;
+  double fov = 50.0, elevation = 20.0;
+  bool antialiased = false, quiet = false, drop_invalid = false;
+  app.add_option("scene", scene, "scene file (.ply or .splat)")->required();
+  auto* cam_opt = app.add_option("--cameras", cameras_path, "INRIA cameras.json or NeRF transforms*.json");
+  auto* orbit_opt = app.add_option("--orbit", orbit, "render N orbit views around the scene instead")->check(CLI::Range(1, 100000));
+  cam_opt->excludes(orbit_opt);
+  app.add_option("--width", width, "orbit image width")->check(CLI::Range(1, 65536));
+  app.add_option("--height", height, "orbit image height")->check(CLI::Range(1, 65536));
+  app.add_option("--fov", fov, "orbit horizontal field of view in degrees");
+  app.add_option("--elevation", elevation, "orbit elevation in degrees");
+  app.add_option("--up", up, "orbit world up axis: x, y, z, -x, -y, -z (INRIA/COLMAP scenes are often -y)");
+  app.add_option("--out", out_dir, "output directory")->required();
+  app.add_option("--format", format, "png (8-bit RGB) or exr (float R,G,B,A,Z)")->check(CLI::IsMember({"png", "exr"}));
+  app.add_option("--background", background, "background colour r,g,b in [0,1], or white/black");
+  app.add_option("--sh-degree", sh_degree, "use at most this SH degree")->check(CLI::Range(0, 3));
+  app.add_flag("--antialiased", antialiased, "mip-splatting opacity compensation (on by default for scenes marked 'SplatRenderMode: mip')");
+  app.add_option("--threads", threads, "worker threads (0: all)")->check(CLI::Range(0, 1024));
+  app.add_option("--report", report_path, "write a JSON report here");
+  app.add_flag("--drop-invalid", drop_invalid, "skip Gaussians with NaN/Inf values or zero quaternions");
+  app.add_flag("-q,--quiet", quiet, "no progress output");
+
+  return tools::run_tool("splatrender", argc, argv, app, [&]() -> int {
+    if (cameras_path.empty() && orbit == 0) throw InvalidInput("give --cameras FILE or --orbit N");
+    RasterOptions ro;
+    ro.background = tools::parse_rgb(background);
+    ro.sh_degree = sh_degree;
+    ro.threads = threads;
+
+    const auto t_load = std::chrono::steady_clock::now();
+    ReadOptions rd;
+    rd.drop_invalid = drop_invalid;
+    ReadReport rr;
+    const Gaussians g = read_gaussians(scene, rd, &rr);
+    const double load_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_load).count();
+    bool mip_marked = false;
+    for (const auto& c : g.comments) mip_marked |= c.find("SplatRenderMode: mip") != std::string::npos;
+    ro.antialiased = antialiased || mip_marked;
+
+    std::vector<Camera> cams;
+    if (orbit > 0) {
+      OrbitOptions oo;
+      oo.count = orbit;
+      oo.width = width;
+      oo.height = height;
+      oo.fov_x_deg = fov;
+      oo.elevation_deg = elevation;
+      oo.up = parse_up(up);
+      oo.near_plane = ro.near_plane;
+      cams = orbit_cameras(g.means, oo);
+    } else if (fs::path(cameras_path).filename().string().rfind("transforms", 0) == 0) {
+      for (auto& f : read_nerf_transforms(cameras_path)) cams.push_back(f.camera);
+    } else {
+      cams = read_cameras_json(cameras_path);
+    }
+    if (cams.empty()) throw InvalidInput(cameras_path + ": no cameras");
+
+    fs::create_directories(out_dir);
+    nlohmann::json frames = nlohmann::json::array();
+    tools::Progress progress("render", cams.size(), quiet, "frames");
+    double total_ms = 0;
+    for (std::size_t k = 0; k < cams.size(); ++k) {
+      const auto t0 = std::chrono::steady_clock::now();
+      const RenderResult r = render(g, cams[k], ro);
+      const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+      total_ms += ms;
+      const fs::path file = fs::path(out_dir) / (frame_name(cams[k]) + "." + format);
+      if (format == "exr") write_image(file, r.rgbaz_image(), {"R", "G", "B", "A", "Z"});
+      else write_image(file, r.rgb_image());
+      frames.push_back({{"name", cams[k].name}, {"file", file.string()}, {"ms", ms},
+                        {"visible", r.stats.visible}, {"blended", r.stats.blended},
+                        {"covered_pixels", r.stats.covered_pixels}});
+      progress.update(k + 1);
+    }
+    progress.finish();
+    if (orbit > 0) write_cameras_json(fs::path(out_dir) / "cameras.json", cams);
+    if (!quiet)
+      std::fprintf(stderr, "splatrender: %zu Gaussians (SH %d), %zu frames in %s, %.1f ms/frame\n",
+                   static_cast<std::size_t>(g.size()), g.sh_degree, cams.size(), out_dir.c_str(), total_ms / cams.size());
+    if (!report_path.empty()) {
+      tools::write_report(report_path, {{"scene", scene}, {"gaussians", g.size()}, {"sh_degree", g.sh_degree},
+                                        {"sh_degree_used", std::min(g.sh_degree, sh_degree)},
+                                        {"dropped_invalid", rr.dropped_nonfinite + rr.dropped_zero_quaternion},
+                                        {"antialiased", ro.antialiased}, {"load_s", load_s},
+                                        {"background", ro.background}, {"frames", frames},
+                                        {"mean_ms", total_ms / cams.size()}});
+    }
+    return 0;
+  });
+}
