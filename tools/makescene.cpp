@@ -188,7 +188,9 @@ int main(int argc, char** argv) {
         const double t = std::clamp((w - 0.35) * 4.0, 0.0, 1.0);
         colour = (1 - t) * colour + t * part.stripe;
       }
-      if (n.y() < -0.25) colour = (colour * 1.35).cwiseMin(Eigen::Vector3d::Ones());  // lighter belly
+      // Baked soft key light from above-front plus ambient, so the figure reads as 3D even at SH 0.
+      const Eigen::Vector3d light = Eigen::Vector3d(0.35, 0.85, 0.4).normalized();
+      colour *= 0.55 + 0.5 * std::max(0.0, n.dot(light)) + 0.1 * std::max(0.0, -n.y());
       colour *= 1.0 + 0.04 * rng.normal();
       for (int c = 0; c < 3; ++c) {
         g.sh(i, c) = static_cast<float>((std::clamp(colour(c), 0.0, 1.0) - 0.5) / kShC0);

@@ -100,9 +100,11 @@ int main(int argc, char** argv) {
     nlohmann::json frames = nlohmann::json::array();
     tools::Progress progress("render", cams.size(), quiet, "frames");
     double total_ms = 0;
+    Rasterizer rasterizer;  // reuses its buffers from frame to frame
+    RenderResult r;
     for (std::size_t k = 0; k < cams.size(); ++k) {
       const auto t0 = std::chrono::steady_clock::now();
-      const RenderResult r = render(g, cams[k], ro);
+      rasterizer.render(g, cams[k], ro, r);
       const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
       total_ms += ms;
       const fs::path file = fs::path(out_dir) / (frame_name(cams[k]) + "." + format);

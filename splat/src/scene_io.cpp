@@ -255,7 +255,11 @@ bool parse_ascii_value(const char*& p, const char* end, PlyType t, double& out) 
   const char* q = p;
   if (*q == '+') ++q;
   std::from_chars_result r;
-  if (t == PlyType::Float32 || t == PlyType::Float64) {
+  if (t == PlyType::Float32) {
+    float f = 0;  // parse as float: the shortest float text is not the nearest double's
+    r = std::from_chars(q, end, f);
+    out = f;
+  } else if (t == PlyType::Float64) {
     r = std::from_chars(q, end, out);
   } else {
     long long v = 0;
@@ -285,6 +289,10 @@ Gaussians read_ply(const fs::path& path, const ReadOptions& options, ReadReport*
       if (e.name == "chunk") fail(path, "PlayCanvas compressed PLY is not supported (decompress it first)");
     fail(path, "no 'vertex' element");
   }
+  for (const auto& e : h.elements)
+    if (e.name == "chunk")
+      for (const auto& p : h.elements[vi].props)
+        if (p.name == "packed_position") fail(path, "PlayCanvas compressed PLY is not supported (decompress it first)");
   for (std::size_t i = 0; i < vi; ++i) skip_element(in, h.elements[i], h.format, remaining, path);
   const PlyElement& ve = h.elements[vi];
   if (ve.has_list()) fail(path, "vertex element has a list property; not a 3DGS scene");
@@ -466,7 +474,7 @@ std::vector<OutProp> output_layout(const Gaussians& g, const WriteOptions& optio
   const bool have_normals = find_extra("nx") && find_extra("ny") && find_extra("nz");
   if (have_normals) {
     for (int c = 0; c < 3; ++c) out.push_back({nrm[c], find_extra(nrm[c])->type, nullptr, 0, find_extra(nrm[c])});
-  } else if (options.zero_normals_if_missing) {
+  } else if (options.zero_normals_if_missing && !find_extra("nx") && !find_extra("ny") && !find_extra("nz")) {
     for (int c = 0; c < 3; ++c) out.push_back({nrm[c], PlyType::Float32, nullptr, 0, nullptr});
   }
   const Eigen::Index cols = g.sh.cols();

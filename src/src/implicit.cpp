@@ -67,31 +67,35 @@ Mesh mesh_implicit(const ScalarField& f, const Eigen::Vector3d& lo, const Eigen:
           int in[4], out[4], ni = 0, no = 0;
           for (int c = 0; c < 4; ++c) (val[id[t[c]]] < 0 ? in[ni++] : out[no++]) = t[c];
           if (ni == 0 || no == 0) continue;
-          auto emit = [&](int a, int b, int c, const Eigen::Vector3d& outward) {
-            const Eigen::Vector3d n = (verts[b] - verts[a]).cross(verts[c] - verts[a]);
-            if (n.dot(outward) < 0) std::swap(b, c);
-            tris.emplace_back(a, b, c);
-          };
+          // Orientation is decided on the tetrahedron's grid vertices, never on the interpolated
+          // points (which may coincide when the surface passes through a grid vertex).
           if (ni == 1 || no == 1) {
-            // One vertex separated from three: one triangle.
+            // One vertex separated from three: one triangle. Its corners lie on the rays from the
+            // single vertex s to the other three, so it winds like (o0, o1, o2) seen from s.
             const bool single_in = ni == 1;
             const int s = single_in ? in[0] : out[0];
             const int* o3 = single_in ? out : in;
             const int a = edge_point(id[s], id[o3[0]], p[s], p[o3[0]]);
-            const int b = edge_point(id[s], id[o3[1]], p[s], p[o3[1]]);
-            const int c = edge_point(id[s], id[o3[2]], p[s], p[o3[2]]);
-            const Eigen::Vector3d centre_o = single_in ? (p[o3[0]] + p[o3[1]] + p[o3[2]]) / 3.0 : p[s];
-            const Eigen::Vector3d centre_i = single_in ? p[s] : (p[o3[0]] + p[o3[1]] + p[o3[2]]) / 3.0;
-            emit(a, b, c, centre_o - centre_i);
+            int b = edge_point(id[s], id[o3[1]], p[s], p[o3[1]]);
+            int c = edge_point(id[s], id[o3[2]], p[s], p[o3[2]]);
+            const Eigen::Vector3d n = (p[o3[1]] - p[o3[0]]).cross(p[o3[2]] - p[o3[0]]);
+            const bool away_from_s = n.dot(p[o3[0]] - p[s]) > 0;
+            // Outward means away from the inside: away from s when s is the inside vertex.
+            if (away_from_s != single_in) std::swap(b, c);
+            tris.emplace_back(a, b, c);
           } else {
-            // Two and two: a quad split into two triangles.
+            // Two and two: a quad (in0,out0) (in0,out1) (in1,out1) (in1,out0), split in two.
             const int a = edge_point(id[in[0]], id[out[0]], p[in[0]], p[out[0]]);
-            const int b = edge_point(id[in[0]], id[out[1]], p[in[0]], p[out[1]]);
+            int b = edge_point(id[in[0]], id[out[1]], p[in[0]], p[out[1]]);
             const int c = edge_point(id[in[1]], id[out[1]], p[in[1]], p[out[1]]);
-            const int d = edge_point(id[in[1]], id[out[0]], p[in[1]], p[out[0]]);
-            const Eigen::Vector3d outward = (p[out[0]] + p[out[1]] - p[in[0]] - p[in[1]]) / 2.0;
-            emit(a, b, c, outward);
-            emit(a, c, d, outward);
+            int d = edge_point(id[in[1]], id[out[0]], p[in[1]], p[out[0]]);
+            // With the corners at edge midpoints the normal of (a, b, c) is ¼ (o1−o0)×(i1−i0); the
+            // winding is the same for any interpolation parameters in (0, 1).
+            const Eigen::Vector3d n = (p[out[1]] - p[out[0]]).cross(p[in[1]] - p[in[0]]);
+            const Eigen::Vector3d outward = p[out[0]] + p[out[1]] - p[in[0]] - p[in[1]];
+            if (n.dot(outward) < 0) std::swap(b, d);
+            tris.emplace_back(a, b, c);
+            tris.emplace_back(a, c, d);
           }
         }
       }

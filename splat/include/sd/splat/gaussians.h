@@ -9,6 +9,8 @@
 ///  - `sh`             N×(3K) SH coefficients, coefficient-major: `sh(i, 3*k + c)` is coefficient k
 ///                     of channel c (k = 0 is the DC term, INRIA's f_dc). Colour = 0.5 + SH(dir).
 /// Σ = R S Sᵀ Rᵀ with S = diag(exp(log_scales)), R from the normalized quaternion (REFERENCE §1).
+#include <sd/splat/sh.h>  // kShC0: base colour = 0.5 + kShC0 · f_dc
+
 #include <Eigen/Core>
 #include <cmath>
 #include <cstdint>
@@ -65,8 +67,6 @@ struct Gaussians {
 inline float sigmoid(float x) { return 1.0f / (1.0f + std::exp(-x)); }
 inline float logit(float p) { return std::log(p / (1.0f - p)); }
 
-/// SH_C0: the degree-0 basis constant; base colour = 0.5 + SH_C0 · f_dc.
-inline constexpr float kShC0 = 0.28209479177387814f;
 
 /// 3×3 covariance Σ = R S Sᵀ Rᵀ of Gaussian i in float, as the reference computes it.
 Eigen::Matrix3f covariance(const Gaussians& g, Eigen::Index i);

@@ -5,6 +5,7 @@
 
 namespace sd {
 
+inline constexpr float kShC0 = 0.28209479177387814f;
 inline constexpr float kShC1 = 0.4886025119029199f;
 inline constexpr float kShC2[5] = {1.0925484305920792f, -1.0925484305920792f, 0.31539156525252005f,
                                    -1.0925484305920792f, 0.5462742152960396f};

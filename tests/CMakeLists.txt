@@ -1,0 +1,41 @@
+# Catch2 v2 suites, one executable per module. ctest runs each twice: the default tests, and the
+# ones tagged [slow] under the label "slow" (excluded by `make test`, run by `make test-all`).
+include(Catch)
+
+set(SD_SHARED_DATA "${CMAKE_SOURCE_DIR}/../shared/data")
+
+add_library(sd_test_support STATIC support/test_main.cpp support/fixtures.cpp)
+target_include_directories(sd_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
+target_link_libraries(sd_test_support PUBLIC sd::splat Catch2::Catch2)
+target_compile_definitions(sd_test_support PUBLIC
+  SD_SHARED_DATA="${SD_SHARED_DATA}"
+  SD_TOOLS_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}"
+  SD_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+
+function(sd_test_suite name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE sd_test_support)
+  target_compile_options(${name} PRIVATE -Wno-psabi)
+  add_test(NAME ${name} COMMAND ${name} "~[slow]")
+  add_test(NAME ${name}_slow COMMAND ${name} "[slow]")
+  set_tests_properties(${name}_slow PROPERTIES LABELS slow)
+endfunction()
+
+sd_test_suite(test_core
+  core/test_image.cpp
+  core/test_atomic_file.cpp
+  core/test_implicit.cpp
+  core/test_mesh_obj.cpp)
+
+sd_test_suite(test_splat
+  splat/test_sh.cpp
+  splat/test_ply.cpp
+  splat/test_ply_malformed.cpp
+  splat/test_splat_format.cpp
+  splat/test_camera.cpp
+  splat/test_rasterizer.cpp
+  splat/test_closed_form.cpp
+  splat/test_real_data.cpp)
+
+sd_test_suite(test_tools tools/test_tools.cpp)
+add_dependencies(test_tools splatrender makescene)

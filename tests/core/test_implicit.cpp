@@ -1,0 +1,75 @@
+#include <catch2/catch.hpp>
+
+#include <sd/core/implicit.h>
+
+#include <Eigen/Geometry>
+
+#include <map>
+
+using namespace sd;
+
+namespace {
+double signed_volume(const Mesh& m) {
+  double v = 0;
+  for (Eigen::Index f = 0; f < m.F.rows(); ++f)
+    v += m.V.row(m.F(f, 0)).dot(m.V.row(m.F(f, 1)).cross(m.V.row(m.F(f, 2)))) / 6.0;
+  return v;
+}
+
+// Every directed edge appears once and its reverse once: closed, manifold, consistently oriented.
+bool closed_oriented_manifold(const Mesh& m) {
+  std::map<std::pair<int, int>, int> directed;
+  for (Eigen::Index f = 0; f < m.F.rows(); ++f)
+    for (int k = 0; k < 3; ++k) ++directed[{m.F(f, k), m.F(f, (k + 1) % 3)}];
+  for (const auto& [e, n] : directed) {
+    if (n != 1) return false;
+    auto it = directed.find({e.second, e.first});
+    if (it == directed.end() || it->second != 1) return false;
+  }
+  return true;
+}
+}  // namespace
+
+TEST_CASE("marching tetrahedra meshes a sphere closed, manifold and outward", "[core][implicit]") {
+  const double r = 0.8;
+  auto sphere = [&](const Eigen::Vector3d& p) { return p.norm() - r; };
+  const Mesh m = mesh_implicit(sphere, Eigen::Vector3d::Constant(-1), Eigen::Vector3d::Constant(1), 0.05);
+  REQUIRE(m.F.rows() > 1000);
+  CHECK(closed_oriented_manifold(m));
+  const double vol = signed_volume(m);
+  CHECK(vol == Approx(4.0 / 3.0 * M_PI * r * r * r).epsilon(0.02));  // positive: outward normals
+  for (Eigen::Index v = 0; v < m.V.rows(); ++v) CHECK(std::abs(m.V.row(v).norm() - r) < 0.01);
+  // Euler characteristic of a sphere.
+  CHECK(m.V.rows() - m.F.rows() * 3 / 2 + m.F.rows() == 2);
+}
+
+TEST_CASE("marching tetrahedra handles a torus (genus 1) and grid-exact zeros", "[core][implicit]") {
+  auto torus = [](const Eigen::Vector3d& p) {
+    const double q = std::hypot(p.x(), p.z()) - 0.6;
+    return std::hypot(q, p.y()) - 0.25;
+  };
+  const Mesh m = mesh_implicit(torus, Eigen::Vector3d::Constant(-1), Eigen::Vector3d::Constant(1), 0.05);
+  CHECK(closed_oriented_manifold(m));
+  CHECK(m.V.rows() - m.F.rows() * 3 / 2 + m.F.rows() == 0);
+  // A plane through grid vertices (f == 0 exactly there) still gives a closed surface.
+  auto box = [](const Eigen::Vector3d& p) { return p.cwiseAbs().maxCoeff() - 0.5; };
+  const Mesh b = mesh_implicit(box, Eigen::Vector3d::Constant(-1), Eigen::Vector3d::Constant(1), 0.25);
+  CHECK(closed_oriented_manifold(b));
+  // Linear interpolation chamfers the box's sharp edges, by an amount that shrinks with the step.
+  CHECK(signed_volume(b) > 0.8);
+  CHECK(signed_volume(b) <= 1.0 + 1e-9);
+}
+
+TEST_CASE("surface sampling is area-uniform and deterministic", "[core][implicit]") {
+  Mesh m;
+  m.V.resize(4, 3);
+  m.V << 0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 3, 0;  // triangles of area 0.5 and 1.5
+  m.F.resize(2, 3);
+  m.F << 0, 1, 2, 0, 2, 3;
+  const SurfaceSamples a = sample_surface(m, 20000, 5), b = sample_surface(m, 20000, 5);
+  CHECK(a.points == b.points);
+  const double area0 = 0.5, area1 = 0.5 * std::abs((1.0 * 3.0 - 1.0 * 0.0));
+  const double frac0 = (a.faces.array() == 0).cast<double>().mean();
+  CHECK(frac0 == Approx(area0 / (area0 + area1)).margin(0.015));
+  for (Eigen::Index i = 0; i < a.points.rows(); ++i) CHECK(a.points(i, 2) == 0.0);
+}

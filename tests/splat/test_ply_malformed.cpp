@@ -1,0 +1,171 @@
+#include <catch2/catch.hpp>
+
+#include <sd/core/error.h>
+#include <sd/core/implicit.h>
+#include <sd/splat/scene_io.h>
+
+#include "fixtures.h"
+
+#include <cmath>
+
+using namespace sd;
+namespace fs = std::filesystem;
+
+namespace {
+const char* kProps =
+    "property float x\nproperty float y\nproperty float z\nproperty float f_dc_0\nproperty float f_dc_1\n"
+    "property float f_dc_2\nproperty float opacity\nproperty float scale_0\nproperty float scale_1\n"
+    "property float scale_2\nproperty float rot_0\nproperty float rot_1\nproperty float rot_2\nproperty float rot_3\n";
+const char* kRow = "0 0 1 0.1 0.2 0.3 0 -3 -3 -3 1 0 0 0\n";
+
+std::string ascii_ply(int n, const std::string& props = kProps, const std::string& rows = "") {
+  std::string s = "ply\nformat ascii 1.0\nelement vertex " + std::to_string(n) + "\n" + props + "end_header\n";
+  if (rows.empty())
+    for (int i = 0; i < n; ++i) s += kRow;
+  else
+    s += rows;
+  return s;
+}
+
+// Expects InvalidInput whose message names the file and contains `needle`.
+void expect_invalid(const fs::path& p, const std::string& needle, const ReadOptions& o = {}) {
+  try {
+    read_gaussians(p, o);
+    FAIL("accepted malformed file: " << p);
+  } catch (const InvalidInput& e) {
+    const std::string msg = e.what();
+    CHECK(msg.find(p.string()) != std::string::npos);
+    CHECK_THAT(msg, Catch::Contains(needle));
+  }
+}
+}  // namespace
+
+TEST_CASE("malformed headers are rejected with a reason", "[splat][ply][errors]") {
+  test::TempDir d;
+  test::write_text(d / "magic.ply", "plx\nformat ascii 1.0\n");
+  expect_invalid(d / "magic.ply", "magic");
+  test::write_text(d / "fmt.ply", "ply\nformat binary_middle_endian 1.0\nend_header\n");
+  expect_invalid(d / "fmt.ply", "unknown PLY format");
+  test::write_text(d / "noend.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\n");
+  expect_invalid(d / "noend.ply", "end_header");
+  test::write_text(d / "type.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float128 x\nend_header\n");
+  expect_invalid(d / "type.ply", "unknown property type");
+  test::write_text(d / "count.ply", "ply\nformat ascii 1.0\nelement vertex -5\nend_header\n");
+  expect_invalid(d / "count.ply", "invalid count");
+  test::write_text(d / "novertex.ply", "ply\nformat ascii 1.0\nelement face 0\nend_header\n");
+  expect_invalid(d / "novertex.ply", "no 'vertex' element");
+  test::write_text(d / "chunk.ply", "ply\nformat binary_little_endian 1.0\nelement chunk 1\nproperty float min_x\n"
+                                    "element vertex 1\nproperty uint packed_position\nend_header\n");
+  expect_invalid(d / "chunk.ply", "PlayCanvas compressed PLY");
+  test::write_text(d / "list.ply", ascii_ply(1, std::string(kProps) + "property list uchar int idx\n"));
+  expect_invalid(d / "list.ply", "list property");
+  test::write_text(d / "dup.ply", ascii_ply(1, std::string(kProps) + "property float x\n"));
+  expect_invalid(d / "dup.ply", "duplicate property");
+  std::string header_garbage = "ply\n";
+  header_garbage.append(2 << 20, 'a');
+  test::write_text(d / "long.ply", header_garbage);
+  expect_invalid(d / "long.ply", "");
+}
+
+TEST_CASE("missing properties and bad f_rest counts", "[splat][ply][errors]") {
+  test::TempDir d;
+  std::string no_opacity = kProps;
+  no_opacity.erase(no_opacity.find("property float opacity\n"), 23);
+  test::write_text(d / "noop.ply", ascii_ply(1, no_opacity, "0 0 1 0.1 0.2 0.3 -3 -3 -3 1 0 0 0\n"));
+  expect_invalid(d / "noop.ply", "missing required property 'opacity'");
+  std::string rest;
+  for (int j = 0; j < 10; ++j) rest += "property float f_rest_" + std::to_string(j) + "\n";
+  test::write_text(d / "rest10.ply", ascii_ply(0, std::string(kProps) + rest));
+  expect_invalid(d / "rest10.ply", "10 f_rest properties");
+  std::string gap;
+  for (int j = 0; j < 9; ++j) gap += "property float f_rest_" + std::to_string(j == 4 ? 11 : j) + "\n";
+  test::write_text(d / "gap.ply", ascii_ply(0, std::string(kProps) + gap));
+  expect_invalid(d / "gap.ply", "not numbered");
+}
+
+TEST_CASE("counts larger than the file are refused before allocating", "[splat][ply][errors]") {
+  test::TempDir d;
+  // 10^12 vertices would need terabytes; the check must come first (no bad_alloc, no hang).
+  std::string big = "ply\nformat binary_little_endian 1.0\nelement vertex 1000000000000\n" + std::string(kProps) +
+                    "end_header\n" + std::string(56, '\0');
+  test::write_text(d / "huge.ply", big);
+  expect_invalid(d / "huge.ply", "declares 1000000000000 vertices");
+  std::string huge_ascii = ascii_ply(1);
+  const std::size_t at = huge_ascii.find("vertex 1") + 7;
+  huge_ascii = huge_ascii.substr(0, at) + "99999999999" + huge_ascii.substr(at + 1);
+  test::write_text(d / "hugeascii.ply", huge_ascii);
+  expect_invalid(d / "hugeascii.ply", "declares 99999999999 vertices");
+}
+
+TEST_CASE("truncated and malformed data", "[splat][ply][errors]") {
+  test::TempDir d;
+  test::RandomSceneOptions o;
+  o.count = 50;
+  write_gaussians(d / "ok.ply", test::random_scene(o));
+  const std::string bytes = test::read_bytes(d / "ok.ply");
+  test::write_text(d / "trunc.ply", bytes.substr(0, bytes.size() - 7));
+  expect_invalid(d / "trunc.ply", "truncated");
+  test::write_text(d / "short_ascii.ply", ascii_ply(3, kProps, std::string(kRow) + kRow + "0 0 1\n"));
+  expect_invalid(d / "short_ascii.ply", "truncated");
+  test::write_text(d / "word.ply", ascii_ply(1, kProps, "0 0 one 0.1 0.2 0.3 0 -3 -3 -3 1 0 0 0\n"));
+  expect_invalid(d / "word.ply", "malformed value for 'z'");
+}
+
+TEST_CASE("NaN/Inf values and zero quaternions: counted, rejected or dropped", "[splat][ply][errors]") {
+  test::TempDir d;
+  const std::string rows = std::string(kRow) + "nan 0 1 0.1 0.2 0.3 0 -3 -3 -3 1 0 0 0\n" + kRow +
+                           "0 0 1 0.1 0.2 0.3 0 inf -3 -3 1 0 0 0\n" + "0 0 1 0.1 0.2 0.3 0 -3 -3 -3 0 0 0 0\n" +
+                           "0 0 1 0.1 0.2 0.3 -inf -3 -3 -3 1 0 0 0\n";
+  test::write_text(d / "nan.ply", ascii_ply(6, kProps, rows));
+  expect_invalid(d / "nan.ply", "2 Gaussians have NaN/Inf values (first: vertex 1)");
+  expect_invalid(d / "nan.ply", "1 have a zero quaternion (first: vertex 4)");
+  ReadOptions drop;
+  drop.drop_invalid = true;
+  ReadReport rep;
+  const Gaussians g = read_gaussians(d / "nan.ply", drop, &rep);
+  CHECK(rep.read == 6);
+  CHECK(rep.dropped_nonfinite == 2);
+  CHECK(rep.dropped_zero_quaternion == 1);
+  REQUIRE(g.size() == 3);  // an opacity logit of −inf is opacity 0: kept
+  CHECK(std::isinf(g.opacity_logits(2)));
+}
+
+TEST_CASE("random corruption never crashes the reader", "[splat][ply][errors]") {
+  test::TempDir d;
+  test::RandomSceneOptions o;
+  o.count = 20;
+  o.sh_degree = 1;
+  o.extras = true;
+  WriteOptions ascii;
+  ascii.format = PlyFormat::Ascii;
+  const Gaussians g = test::random_scene(o);
+  write_gaussians(d / "b.ply", g);
+  write_gaussians(d / "a.ply", g, ascii);
+  Rng rng(99);
+  int rejected = 0, accepted = 0;
+  for (const char* name : {"b.ply", "a.ply"}) {
+    const std::string orig = test::read_bytes(d / name);
+    for (int trial = 0; trial < 300; ++trial) {
+      std::string s = orig;
+      const int edits = 1 + static_cast<int>(rng.next() % 4);
+      for (int e = 0; e < edits; ++e) {
+        const std::size_t pos = rng.next() % s.size();
+        switch (rng.next() % 3) {
+          case 0: s[pos] = static_cast<char>(rng.next()); break;
+          case 1: s.erase(pos, 1 + rng.next() % 16); break;
+          default: s.insert(pos, 1, static_cast<char>(rng.next())); break;
+        }
+      }
+      test::write_text(d / "fuzz.ply", s);
+      try {
+        const Gaussians r = read_gaussians(d / "fuzz.ply");
+        ++accepted;
+        CHECK(r.means.allFinite());
+      } catch (const InvalidInput&) {
+        ++rejected;
+      }
+    }
+  }
+  CHECK(rejected > 0);
+  CHECK(accepted + rejected == 600);
+}

@@ -1,0 +1,50 @@
+// Real scene from ../shared/data (skipped when it is absent).
+#include <catch2/catch.hpp>
+
+#include <sd/splat/rasterizer.h>
+#include <sd/splat/scene_io.h>
+
+#include "fixtures.h"
+
+using namespace sd;
+namespace fs = std::filesystem;
+
+TEST_CASE("bulba.ply loads, round-trips byte for byte and renders sensibly", "[splat][real]") {
+  const fs::path path = test::shared_data() / "splats/bulba.ply";
+  if (!fs::exists(path)) {
+    WARN("skipped: " << path << " not found");
+    return;
+  }
+  ReadReport rep;
+  const Gaussians g = read_gaussians(path, {}, &rep);
+  CHECK(g.size() == 11982);
+  CHECK(g.sh_degree == 3);
+  CHECK(g.extras.size() == 3);  // nx ny nz
+  CHECK(g.comments.size() == 1);
+  int zero_opacity = 0;
+  for (Eigen::Index i = 0; i < g.size(); ++i) zero_opacity += std::isinf(g.opacity_logits(i));
+  CHECK(zero_opacity == 11);  // pruned Gaussians stored with a −inf logit
+
+  test::TempDir d;
+  write_gaussians(d / "copy.ply", g);
+  CHECK(test::read_bytes(d / "copy.ply") == test::read_bytes(path));
+
+  OrbitOptions oo;
+  oo.count = 4;
+  oo.width = oo.height = 160;
+  const auto cams = orbit_cameras(g.means, oo);
+  for (const Camera& cam : cams) {
+    const RenderResult r = render(g, cam);
+    // The object fills a good part of the frame, with real colour, and matches the reference.
+    CHECK(r.stats.covered_pixels > 0.2 * 160 * 160);
+    CHECK(r.stats.covered_pixels < 0.95 * 160 * 160);
+    double mean = 0;
+    for (float v : r.rgb) mean += v;
+    mean /= r.rgb.size();
+    CHECK(mean > 0.05);
+    CHECK(mean < 0.9);
+    const RenderResult ref = render_reference(g, cam);
+    CHECK(test::max_abs_diff(r.rgb, ref.rgb) <= 1e-5);
+    CHECK(r.contributors == ref.contributors);
+  }
+}

@@ -1,0 +1,46 @@
+#include <catch2/catch.hpp>
+
+#include <sd/core/error.h>
+#include <sd/splat/scene_io.h>
+
+#include "fixtures.h"
+
+using namespace sd;
+
+TEST_CASE(".splat round trip within its quantization", "[splat][splatfile]") {
+  test::TempDir d;
+  test::RandomSceneOptions o;
+  o.count = 400;
+  o.sh_degree = 2;
+  Gaussians g = test::random_scene(o);
+  // Keep colours and opacities inside what 8 bits can hold.
+  for (Eigen::Index i = 0; i < g.size(); ++i) {
+    for (int c = 0; c < 3; ++c) g.sh(i, c) = std::clamp(g.sh(i, c), -1.7f, 1.7f);
+    g.opacity_logits(i) = std::clamp(g.opacity_logits(i), -5.0f, 5.0f);
+  }
+  write_gaussians(d / "s.splat", g);
+  CHECK(std::filesystem::file_size(d / "s.splat") == 32u * 400u);
+  const Gaussians b = read_gaussians(d / "s.splat");
+  REQUIRE(b.size() == g.size());
+  CHECK(b.sh_degree == 0);
+  for (Eigen::Index i = 0; i < g.size(); ++i) {
+    CHECK(b.means.row(i) == g.means.row(i));  // float32: exact
+    for (int a = 0; a < 3; ++a) CHECK(b.log_scales(i, a) == Approx(g.log_scales(i, a)).margin(1e-5));
+    for (int c = 0; c < 3; ++c) {
+      const float col = 0.5f + kShC0 * g.sh(i, c), colb = 0.5f + kShC0 * b.sh(i, c);
+      CHECK(std::abs(colb - std::clamp(col, 0.0f, 1.0f)) <= 0.5f / 255.0f + 1e-6f);
+    }
+    CHECK(std::abs(sigmoid(b.opacity_logits(i)) - sigmoid(g.opacity_logits(i))) <= 0.5f / 255.0f + 1e-6f);
+    // Quaternions agree up to sign and 8-bit quantization (step 1/128 per component).
+    Eigen::Vector4f q = g.rotations.row(i).normalized(), qb = b.rotations.row(i).normalized();
+    CHECK(std::abs(q.dot(qb)) > 0.99f);
+  }
+}
+
+TEST_CASE(".splat files whose size is not a multiple of 32 are rejected", "[splat][splatfile][errors]") {
+  test::TempDir d;
+  test::write_text(d / "bad.splat", std::string(33, '\0'));
+  CHECK_THROWS_AS(read_gaussians(d / "bad.splat"), InvalidInput);
+  test::write_text(d / "empty.splat", "");
+  CHECK(read_gaussians(d / "empty.splat").size() == 0);
+}

@@ -1,0 +1,51 @@
+#pragma once
+// Test fixtures built in code: random scenes, cameras, temporary directories, shared data paths.
+#include <sd/splat/camera.h>
+#include <sd/splat/gaussians.h>
+
+#include <filesystem>
+#include <string>
+
+namespace sd::test {
+
+struct RandomSceneOptions {
+  long count = 500;
+  int sh_degree = 3;
+  double depth_lo = 2.0, depth_hi = 8.0;  ///< view depth range for a camera at the origin
+  double spread = 1.2;                    ///< |x/z|, |y/z| up to this (beyond ±1 is off-screen)
+  double log_scale_mean = -3.0, log_scale_sd = 0.6;
+  double near_fraction = 0.0;             ///< fraction placed around the near plane (z in [0.05, 0.5])
+  bool extras = false;                    ///< add extra properties of several types
+  std::uint64_t seed = 1;
+};
+
+/// Random overlapping Gaussians in front of a camera at the origin looking down +z.
+Gaussians random_scene(const RandomSceneOptions& o);
+
+/// Camera at the origin looking down +z (identity pose), principal point at the centre.
+Camera front_camera(int width, int height, double fx);
+
+/// A fresh empty directory under the system temp dir, removed at destruction.
+class TempDir {
+ public:
+  TempDir();
+  ~TempDir();
+  const std::filesystem::path& path() const { return path_; }
+  std::filesystem::path operator/(const std::string& name) const { return path_ / name; }
+
+ private:
+  std::filesystem::path path_;
+};
+
+/// ../shared/data path (may not exist: tests skip then).
+std::filesystem::path shared_data();
+
+/// Writes `text` to a file.
+void write_text(const std::filesystem::path& p, const std::string& text);
+/// Reads a whole file as bytes.
+std::string read_bytes(const std::filesystem::path& p);
+
+/// Max absolute difference between two float vectors (sizes must match).
+double max_abs_diff(const std::vector<float>& a, const std::vector<float>& b);
+
+}  // namespace sd::test

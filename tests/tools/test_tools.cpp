@@ -1,0 +1,96 @@
+// The command-line tools end to end: outputs, reports, and one-line errors with a non-zero exit.
+#include <catch2/catch.hpp>
+
+#include <sd/core/image.h>
+#include <sd/splat/camera.h>
+#include <sd/splat/scene_io.h>
+
+#include "fixtures.h"
+
+#include <nlohmann/json.hpp>
+
+#include <cstdlib>
+#include <sys/wait.h>
+
+using namespace sd;
+namespace fs = std::filesystem;
+
+namespace {
+struct Run {
+  int code;
+  std::string err;
+};
+Run run(const std::string& args, const fs::path& dir) {
+  const fs::path errf = dir / "stderr.txt";
+  const std::string cmd = std::string(SD_TOOLS_DIR) + "/" + args + " 2> " + errf.string() + " > /dev/null";
+  const int status = std::system(cmd.c_str());
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, test::read_bytes(errf)};
+}
+}  // namespace
+
+TEST_CASE("splatrender renders an orbit with cameras.json and a report", "[tools]") {
+  test::TempDir d;
+  test::RandomSceneOptions o;
+  o.count = 300;
+  o.sh_degree = 1;
+  write_gaussians(d / "s.ply", test::random_scene(o));
+  const fs::path out = d / "out";
+  const Run r = run("splatrender " + (d / "s.ply").string() + " --orbit 3 --width 64 --height 48 --out " + out.string() +
+                        " --report " + (d / "r.json").string() + " --quiet",
+                    d.path());
+  REQUIRE(r.code == 0);
+  CHECK(r.err.empty());
+  for (const char* f : {"orbit_000.png", "orbit_001.png", "orbit_002.png", "cameras.json"}) CHECK(fs::exists(out / f));
+  const Image img = read_image(out / "orbit_001.png");
+  CHECK(img.width == 64);
+  CHECK(img.height == 48);
+  const auto rep = nlohmann::json::parse(test::read_bytes(d / "r.json"));
+  CHECK(rep["frames"].size() == 3);
+  CHECK(rep["gaussians"] == 300);
+  // The written cameras render the same views again, as EXR this time.
+  const Run r2 = run("splatrender " + (d / "s.ply").string() + " --cameras " + (out / "cameras.json").string() +
+                         " --out " + (d / "again").string() + " --format exr --quiet",
+                     d.path());
+  REQUIRE(r2.code == 0);
+  const Image exr = read_image(d / "again/orbit_001.exr");
+  CHECK(exr.channels == 5);
+  for (std::size_t p = 0; p < 64 * 48; ++p)
+    for (int c = 0; c < 3; ++c)
+      CHECK(quantize_u8(exr.data[5 * p + c]) == static_cast<int>(std::lround(img.data[3 * p + c] * 255)));
+}
+
+TEST_CASE("tools fail with a one-line error naming the problem", "[tools][errors]") {
+  test::TempDir d;
+  test::write_text(d / "bad.ply", "ply\nformat ascii 1.0\nelement vertex 5\nproperty float x\nend_header\n");
+  Run r = run("splatrender " + (d / "bad.ply").string() + " --orbit 2 --out " + (d / "o").string(), d.path());
+  CHECK(r.code == 1);
+  CHECK(r.err.find("bad.ply") != std::string::npos);
+  CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
+  CHECK_FALSE(fs::exists(d / "o/orbit_000.png"));
+  r = run("splatrender " + (d / "missing.ply").string() + " --orbit 2 --out " + (d / "o").string(), d.path());
+  CHECK(r.code == 1);
+  r = run("splatrender " + (d / "bad.ply").string() + " --out " + (d / "o").string(), d.path());
+  CHECK(r.code != 0);  // neither --cameras nor --orbit
+  r = run("splatrender --help", d.path());
+  CHECK(r.code == 0);
+  r = run("makescene " + (d / "bad.ply").string() + " -o " + (d / "x.ply").string(), d.path());
+  CHECK(r.code == 1);
+  CHECK(r.err.find("invalid JSON") != std::string::npos);
+  CHECK_FALSE(fs::exists(d / "x.ply"));
+}
+
+TEST_CASE("makescene is deterministic and writes a scene plus its closed mesh", "[tools][slow]") {
+  test::TempDir d;
+  const std::string recipe = std::string(SD_SOURCE_DIR) + "/scenes/creature.json";
+  for (const char* name : {"a", "b"}) {
+    const Run r = run("makescene " + recipe + " -o " + (d / (std::string(name) + ".ply")).string() +
+                          " --gaussians 20000 --quiet",
+                      d.path());
+    REQUIRE(r.code == 0);
+  }
+  CHECK(test::read_bytes(d / "a.ply") == test::read_bytes(d / "b.ply"));
+  const Gaussians g = read_gaussians(d / "a.ply");
+  CHECK(g.size() == 20000);
+  CHECK(g.sh_degree >= 1);
+  CHECK(fs::exists(d / "a.obj"));
+}
