@@ -4,7 +4,7 @@ include(Catch)
 
 set(SD_SHARED_DATA "${CMAKE_SOURCE_DIR}/../shared/data")
 
-add_library(sd_test_support STATIC support/test_main.cpp support/fixtures.cpp)
+add_library(sd_test_support STATIC support/test_main.cpp support/fixtures.cpp support/independent_render.cpp)
 target_include_directories(sd_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
 target_link_libraries(sd_test_support PUBLIC sd::splat Catch2::Catch2)
 target_compile_definitions(sd_test_support PUBLIC

@@ -88,6 +88,7 @@ int main(int argc, char** argv) {
   app.add_option("--report", report_path, "write a JSON report here");
   app.add_flag("-q,--quiet", quiet, "no progress output");
   return tools::run_tool("makescene", argc, argv, app, [&]() -> int {
+   try {
     const auto t0 = std::chrono::steady_clock::now();
     json j;
     try {
@@ -139,8 +140,8 @@ int main(int argc, char** argv) {
     const long count = gaussians > 0 ? gaussians : j.value("gaussians", 100000L);
     const int degree = j.value("sh_degree", 1);
     const std::uint64_t seed = j.value("seed", 1);
-    if (!(blend > 0) || !(step > 0) || degree < 1 || degree > 3 || count <= 0)
-      throw InvalidInput(recipe + ": need blend > 0, grid_step > 0, sh_degree 1..3, gaussians > 0");
+    if (!(blend > 0) || !(step >= 1e-3) || degree < 1 || degree > 3 || count <= 0 || count > 50000000)
+      throw InvalidInput(recipe + ": need blend > 0, grid_step >= 0.001, sh_degree 1..3, 0 < gaussians <= 5e7");
 
     auto field = [&](const Eigen::Vector3d& p) {
       double d = prims[0].sdf(p);
@@ -235,5 +236,8 @@ int main(int argc, char** argv) {
                                         {"sh_degree", degree}, {"mesh_vertices", mesh.V.rows()},
                                         {"mesh_faces", mesh.F.rows()}, {"surface_area", area}, {"seconds", secs}});
     return 0;
+   } catch (const json::exception& e) {
+    throw InvalidInput(recipe + ": " + e.what());  // a value of the wrong type in the recipe
+   }
   });
 }

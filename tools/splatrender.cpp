@@ -96,6 +96,13 @@ int main(int argc, char** argv) {
     }
     if (cams.empty()) throw InvalidInput(cameras_path + ": no cameras");
 
+    // One output file per camera: repeated image names get the camera index appended.
+    std::vector<std::string> names;
+    for (const auto& c : cams) {
+      std::string n = frame_name(c);
+      if (std::find(names.begin(), names.end(), n) != names.end()) n += "_" + std::to_string(names.size());
+      names.push_back(n);
+    }
     fs::create_directories(out_dir);
     nlohmann::json frames = nlohmann::json::array();
     tools::Progress progress("render", cams.size(), quiet, "frames");
@@ -107,7 +114,7 @@ int main(int argc, char** argv) {
       rasterizer.render(g, cams[k], ro, r);
       const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
       total_ms += ms;
-      const fs::path file = fs::path(out_dir) / (frame_name(cams[k]) + "." + format);
+      const fs::path file = fs::path(out_dir) / (names[k] + "." + format);
       if (format == "exr") write_image(file, r.rgbaz_image(), {"R", "G", "B", "A", "Z"});
       else write_image(file, r.rgb_image());
       frames.push_back({{"name", cams[k].name}, {"file", file.string()}, {"ms", ms},

@@ -160,3 +160,34 @@ TEST_CASE("SH degree cap uses fewer bands", "[splat][raster]") {
   CHECK(render(g, cam, cap).rgb == render(g0, cam).rgb);
   CHECK(render(g, cam).rgb != render(g0, cam).rgb);
 }
+
+TEST_CASE("an empty scene renders the background", "[splat][raster]") {
+  Gaussians g;
+  g.resize(0, 2);
+  RasterOptions ro;
+  ro.background = {0.25f, 0.5f, 0.75f};
+  const RenderResult r = render(g, test::front_camera(37, 21, 30), ro);
+  REQUIRE(r.rgb.size() == 37u * 21u * 3u);
+  for (std::size_t p = 0; p < 37u * 21u; ++p) {
+    CHECK(r.rgb[3 * p + 1] == 0.5f);
+    CHECK(r.alpha[p] == 0.0f);
+    CHECK(r.contributors[p] == 0u);
+  }
+}
+
+TEST_CASE("a Rasterizer reused across cameras and scenes gives the one-shot results", "[splat][raster]") {
+  Rasterizer rast;
+  RenderResult out;
+  for (int k = 0; k < 3; ++k) {
+    test::RandomSceneOptions o;
+    o.count = 200 + 300 * k;
+    o.sh_degree = k;
+    o.seed = 40 + k;
+    const Gaussians g = test::random_scene(o);
+    const Camera cam = test::front_camera(40 + 20 * k, 30 + 7 * k, 35);
+    rast.render(g, cam, {}, out);
+    const RenderResult once = render(g, cam);
+    CHECK(out.rgb == once.rgb);
+    CHECK(out.contributors == once.contributors);
+  }
+}

@@ -5,6 +5,7 @@
 #include <sd/splat/scene_io.h>
 
 #include "fixtures.h"
+#include "independent_render.h"
 
 using namespace sd;
 namespace fs = std::filesystem;
@@ -47,4 +48,36 @@ TEST_CASE("bulba.ply loads, round-trips byte for byte and renders sensibly", "[s
     CHECK(test::max_abs_diff(r.rgb, ref.rgb) <= 1e-5);
     CHECK(r.contributors == ref.contributors);
   }
+}
+
+TEST_CASE("bulba renders agree with an independent double-precision implementation to 8-bit rounding",
+          "[splat][real]") {
+  const fs::path path = test::shared_data() / "splats/bulba.ply";
+  if (!fs::exists(path)) {
+    WARN("skipped: " << path << " not found");
+    return;
+  }
+  const Gaussians g = read_gaussians(path);
+  OrbitOptions oo;
+  oo.count = 3;
+  oo.width = 120;
+  oo.height = 100;
+  oo.elevation_deg = 35;
+  const double bg[3] = {0.2, 0.3, 0.4};
+  RasterOptions ro;
+  ro.background = {0.2f, 0.3f, 0.4f};
+  std::size_t total = 0, equal = 0, within_one = 0;
+  for (const Camera& cam : orbit_cameras(g.means, oo)) {
+    const RenderResult r = render(g, cam, ro);
+    const std::vector<double> ref = test::independent_render(g, cam, bg);
+    for (std::size_t k = 0; k < ref.size(); ++k) {
+      const int a = quantize_u8(r.rgb[k]), b = quantize_u8(static_cast<float>(ref[k]));
+      ++total;
+      equal += a == b;
+      within_one += std::abs(a - b) <= 1;
+    }
+  }
+  INFO("equal " << equal << ", within one level " << within_one << " of " << total);
+  CHECK(within_one >= 0.9999 * total);
+  CHECK(equal >= 0.999 * total);
 }

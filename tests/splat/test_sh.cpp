@@ -5,34 +5,11 @@
 
 #include <cmath>
 
+#include "independent_render.h"
+
 using namespace sd;
 
-namespace {
-// Real SH basis with the Condon–Shortley phase, written from the textbook normalizations
-// sqrt((2l+1)/(4π)·(l−|m|)!/(l+|m|)!) in Cartesian form — independent of the constant table.
-double basis(int k, double x, double y, double z) {
-  const double pi = M_PI;
-  switch (k) {
-    case 0: return 0.5 * std::sqrt(1.0 / pi);
-    case 1: return -std::sqrt(3.0 / (4 * pi)) * y;
-    case 2: return std::sqrt(3.0 / (4 * pi)) * z;
-    case 3: return -std::sqrt(3.0 / (4 * pi)) * x;
-    case 4: return 0.5 * std::sqrt(15.0 / pi) * x * y;
-    case 5: return -0.5 * std::sqrt(15.0 / pi) * y * z;
-    case 6: return 0.25 * std::sqrt(5.0 / pi) * (3 * z * z - 1);
-    case 7: return -0.5 * std::sqrt(15.0 / pi) * x * z;
-    case 8: return 0.25 * std::sqrt(15.0 / pi) * (x * x - y * y);
-    case 9: return -0.25 * std::sqrt(35.0 / (2 * pi)) * y * (3 * x * x - y * y);
-    case 10: return 0.5 * std::sqrt(105.0 / pi) * x * y * z;
-    case 11: return -0.25 * std::sqrt(21.0 / (2 * pi)) * y * (5 * z * z - 1);
-    case 12: return 0.25 * std::sqrt(7.0 / pi) * z * (5 * z * z - 3);
-    case 13: return -0.25 * std::sqrt(21.0 / (2 * pi)) * x * (5 * z * z - 1);
-    case 14: return 0.25 * std::sqrt(105.0 / pi) * z * (x * x - y * y);
-    case 15: return -0.25 * std::sqrt(35.0 / (2 * pi)) * x * (x * x - 3 * y * y);
-  }
-  return 0;
-}
-}  // namespace
+using test::sh_basis;
 
 TEST_CASE("SH colour matches the textbook basis for random coefficients and directions", "[splat][sh]") {
   Rng rng(11);
@@ -47,7 +24,7 @@ TEST_CASE("SH colour matches the textbook basis for random coefficients and dire
                                      static_cast<float>(d.z()));
       for (int c = 0; c < 3; ++c) {
         double expect = 0.5;
-        for (int k = 0; k < K; ++k) expect += basis(k, d.x(), d.y(), d.z()) * coeffs[3 * k + c];
+        for (int k = 0; k < K; ++k) expect += sh_basis(k, d.x(), d.y(), d.z()) * coeffs[3 * k + c];
         expect = std::max(expect, 0.0);
         CHECK(rgb[c] == Approx(expect).margin(2e-6));
       }
@@ -63,7 +40,7 @@ TEST_CASE("the reference SH basis is orthonormal on the sphere", "[splat][sh]") 
     const double z = 1.0 - (2.0 * s + 1.0) / n, r = std::sqrt(1 - z * z), phi = s * M_PI * (3.0 - std::sqrt(5.0));
     const double x = r * std::cos(phi), y = r * std::sin(phi);
     for (int i = 0; i < 16; ++i)
-      for (int j = 0; j < 16; ++j) gram[i][j] += basis(i, x, y, z) * basis(j, x, y, z) * 4 * M_PI / n;
+      for (int j = 0; j < 16; ++j) gram[i][j] += sh_basis(i, x, y, z) * sh_basis(j, x, y, z) * 4 * M_PI / n;
   }
   for (int i = 0; i < 16; ++i)
     for (int j = 0; j < 16; ++j) CHECK(gram[i][j] == Approx(i == j ? 1.0 : 0.0).margin(1e-3));
