@@ -5,7 +5,13 @@ add_library(sd_splat
   src/camera.cpp
   src/rasterizer.cpp
   src/reference_renderer.cpp
+  src/raster_sse2.cpp
+  src/raster_avx2.cpp
+  src/raster_avx512.cpp
 )
+# The tile kernel once per instruction set, chosen at run time (the rest stays baseline x86-64).
+set_source_files_properties(src/raster_avx2.cpp PROPERTIES COMPILE_OPTIONS "-march=x86-64-v3")
+set_source_files_properties(src/raster_avx512.cpp PROPERTIES COMPILE_OPTIONS "-march=x86-64-v4")
 add_library(sd::splat ALIAS sd_splat)
 target_include_directories(sd_splat PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(sd_splat PUBLIC sd::core TBB::tbb PRIVATE nlohmann_json::nlohmann_json)

@@ -37,7 +37,7 @@ Gaussians procedural_scene(long n, std::uint64_t seed) {
     Eigen::Quaterniond q(rng.normal(), rng.normal(), rng.normal(), rng.normal());
     q.normalize();
     g.rotations.row(i) << static_cast<float>(q.w()), static_cast<float>(q.x()), static_cast<float>(q.y()), static_cast<float>(q.z());
-    for (int a = 0; a < 3; ++a) g.log_scales(i, a) = static_cast<float>(std::log(0.012) + 0.5 * rng.normal());
+    for (int a = 0; a < 3; ++a) g.log_scales(i, a) = static_cast<float>(std::log(0.0085) + 0.5 * rng.normal());
     g.opacity_logits(i) = static_cast<float>(rng.uniform(-2.0, 0.5));
     for (int k = 0; k < g.sh.cols(); ++k) g.sh(i, k) = static_cast<float>((k < 3 ? 1.0 : 0.25) * rng.normal());
   }
@@ -49,9 +49,12 @@ struct Timing {
   RenderResult r;
 };
 
+SimdLevel g_simd = SimdLevel::Auto;
+
 Timing time_render(const Gaussians& g, const Camera& cam, int threads, int repeats) {
   RasterOptions o;
   o.threads = threads;
+  o.simd = g_simd;
   std::vector<double> t;
   Rasterizer rast;
   RenderResult r;
@@ -92,8 +95,16 @@ int main(int argc, char** argv) {
   app.add_option("--bulba", bulba, "path of bulba.ply");
   app.add_option("--gaussians", big, "size of the procedural scene")->check(CLI::Range(1L, 20000000L));
   app.add_option("--repeats", repeats, "timed renders per case (median printed)")->check(CLI::Range(1, 100));
+  std::string simd = "auto";
+  app.add_option("--simd", simd, "tile kernel: auto, sse2, avx2, avx512")->check(CLI::IsMember({"auto", "sse2", "avx2", "avx512"}));
   return tools::run_tool("splatbench", argc, argv, app, [&]() -> int {
-    std::printf("splatbench: %u hardware threads\n", std::thread::hardware_concurrency());
+    g_simd = simd == "sse2" ? SimdLevel::Sse2 : simd == "avx2" ? SimdLevel::Avx2 : simd == "avx512" ? SimdLevel::Avx512 : SimdLevel::Auto;
+    if (!simd_supported(g_simd)) throw InvalidInput("--simd " + simd + ": not supported by this CPU");
+    const char* chosen = g_simd != SimdLevel::Auto ? simd.c_str()
+                         : simd_supported(SimdLevel::Avx512) ? "avx512 (auto)"
+                         : simd_supported(SimdLevel::Avx2)   ? "avx2 (auto)"
+                                                             : "sse2 (auto)";
+    std::printf("splatbench: %u hardware threads, tile kernel %s\n", std::thread::hardware_concurrency(), chosen);
     if (fs::exists(bulba)) {
       const Gaussians g = read_gaussians(bulba);
       OrbitOptions oo;

@@ -9,34 +9,14 @@
 #include <sd/splat/rasterizer.h>
 #include <sd/splat/sh.h>
 
+#include "raster_types.h"
+
 #include <algorithm>
 #include <bit>
 #include <cmath>
 #include <cstdint>
 
 namespace sd::detail {
-
-constexpr int kTile = 16;
-
-// Projected Gaussian, in depth-sorted order for the raster loop.
-struct alignas(64) Splat2D {  // one cache line
-  float mx, my;      // pixel-space centre (pixel centres at integers)
-  float ca, cb, cc;  // conic (inverse 2D covariance): power = −½(ca dx² + cc dy²) − cb dx dy
-  float opacity;
-  float r, g, b;
-  float z;
-  float ex, ey;      // half-extents of the region where o·exp(power) ≥ 1/255 (+1 px margin)
-  float tau;         // ln(255·o): that region is ½ dᵀ conic d ≤ tau
-};
-
-
-struct View {
-  float R[9], t[3];
-  float fx, fy, cx, cy;  // cx, cy already shifted so pixel centres are integers
-  float tan_fovx_pos, tan_fovx_neg, tan_fovy_pos, tan_fovy_neg;
-  float campos[3];
-  int W, H, tiles_x, tiles_y;
-};
 
 inline View make_view(const Camera& cam) {
   cam.validate("render: camera '" + cam.name + "'");

@@ -19,8 +19,6 @@
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
-#include <immintrin.h>
-
 #include <algorithm>
 #include <bit>
 #include <chrono>
@@ -34,30 +32,6 @@ namespace {
 using namespace sd::detail;
 using Clock = std::chrono::steady_clock;
 double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
-
-// floor/ceil to int without a libm call (SSE2 has no round instruction).
-inline int ifloor(float x) {
-  const int i = static_cast<int>(x);
-  return i - (static_cast<float>(i) > x);
-}
-inline int iceil(float x) {
-  const int i = static_cast<int>(x);
-  return i + (static_cast<float>(i) < x);
-}
-
-constexpr int kGroups = kTile / kLanes;
-
-// Number of set lanes of a comparison mask.
-__attribute__((always_inline)) inline int lane_count(vint m) {
-#if defined(__AVX512F__)
-  return __builtin_popcount(_mm512_movepi32_mask(reinterpret_cast<__m512i>(m)));
-#elif defined(__AVX__)
-  return __builtin_popcount(_mm256_movemask_ps(reinterpret_cast<__m256>(m)));
-#else
-  return __builtin_popcount(_mm_movemask_ps(reinterpret_cast<__m128>(m)));
-#endif
-}  // register-wide groups per tile row
-constexpr int kPix = kTile * kTile;
 
 // Stable LSD radix sort of (key, value) pairs, 4 passes of 8 bits; tmp arrays are scratch.
 void radix_sort(std::vector<std::uint32_t>& keys, std::vector<std::uint32_t>& vals, std::vector<std::uint32_t>& k2,
@@ -80,122 +54,32 @@ void radix_sort(std::vector<std::uint32_t>& keys, std::vector<std::uint32_t>& va
   }
 }
 
-struct TileOut {
-  float* rgb;
-  float* alpha;
-  float* depth;
-  std::uint32_t* contrib;
-};
+}  // namespace
 
-struct TileCounters {
-  std::uint64_t blended = 0, evaluated = 0;
-};
-
-// Blending state of one register-wide group of pixels in a tile row. Interleaved (rather than
-// one array per quantity) so the loads and stores of a group share cache lines and no two
-// arrays alias at 4 KiB strides.
-struct alignas(64) PixelGroup {
-  vfloat T, Cr, Cg, Cb, D, N;
-  vint done;
-};
-
-void raster_tile(int tx, int ty, const View& v, const Splat2D* splats, const std::uint32_t* list, std::size_t count,
-                 const RasterOptions& o, const TileOut& out, TileCounters& counters) {
-  const int x_base = tx * kTile, y_base = ty * kTile;
-  const int rows = std::min(kTile, v.H - y_base), cols = std::min(kTile, v.W - x_base);
-  PixelGroup st[kTile * kGroups];
-  int row_left[kTile];  // pixels of each row still blending
-  vfloat lane_x[kGroups];
-  for (int gi = 0; gi < kGroups; ++gi)
-    for (int k = 0; k < kLanes; ++k) lane_x[gi][k] = static_cast<float>(x_base + gi * kLanes + k);
-  int pixels_left = rows * cols;
-  const vfloat one = vfloat{} + 1.0f, zero = vfloat{};
-  for (int r = 0; r < kTile; ++r) {
-    row_left[r] = r < rows ? cols : 0;
-    for (int gi = 0; gi < kGroups; ++gi) {
-      PixelGroup& q = st[r * kGroups + gi];
-      q.T = one;
-      q.Cr = q.Cg = q.Cb = q.D = q.N = zero;
-      for (int k = 0; k < kLanes; ++k) q.done[k] = (r < rows && gi * kLanes + k < cols) ? 0 : -1;  // outside the image
-    }
+namespace {
+bool cpu_has(SimdLevel level) {
+  switch (level) {
+    case SimdLevel::Sse2: return true;
+    case SimdLevel::Avx2: return __builtin_cpu_supports("x86-64-v3");  // AVX2, FMA, BMI1/2, …
+    case SimdLevel::Avx512: return __builtin_cpu_supports("x86-64-v4");  // AVX-512 F, BW, CD, DQ, VL
+    case SimdLevel::Auto: return true;
   }
-  std::uint64_t evaluated = 0;
-  for (std::size_t n = 0; n < count && pixels_left > 0; ++n) {
-    // Tile lists are in depth order, so their splats are scattered in memory: fetch ahead.
-    if (n + 16 < count) __builtin_prefetch(&splats[list[n + 16]]);
-    const Splat2D& s = splats[list[n]];
-    // Rows and columns where this Gaussian can pass α ≥ 1/255.
-    const int r0 = std::max(0, ifloor(s.my - s.ey) - y_base);
-    const int r1 = std::min(rows - 1, iceil(s.my + s.ey) - y_base);
-    const int c0 = std::max(0, ifloor(s.mx - s.ex) - x_base);
-    const int c1 = std::min(cols - 1, iceil(s.mx + s.ex) - x_base);
-    if (r0 > r1 || c0 > c1) continue;
-    [[maybe_unused]] const float inv_a = 1.0f / s.ca;
-    for (int r = r0; r <= r1; ++r) {
-      if (row_left[r] == 0) continue;
-      const float dy = s.my - static_cast<float>(y_base + r);
-      const float ccdy2 = s.cc * dy * dy;
-      int g0 = 0, g1 = kGroups - 1;
-      if constexpr (kGroups > 1) {
-        // Columns of this row inside the ellipse ½ dᵀ conic d ≤ tau, with a pixel of margin:
-        // ca·dx² + 2·cb·dy·dx + (cc·dy² − 2·tau) ≤ 0, and pixel x = mx − dx.
-        const float disc = s.cb * s.cb * dy * dy - s.ca * (ccdy2 - 2.0f * s.tau);
-        if (disc < 0.0f) continue;
-        const float root = std::sqrt(disc);
-        const int rc0 = std::max(c0, ifloor(s.mx - (-s.cb * dy + root) * inv_a) - 1 - x_base);
-        const int rc1 = std::min(c1, iceil(s.mx - (-s.cb * dy - root) * inv_a) + 1 - x_base);
-        if (rc0 > rc1) continue;
-        g0 = rc0 / kLanes;
-        g1 = rc1 / kLanes;
-      }
-      for (int gi = g0; gi <= g1; ++gi) {
-        PixelGroup& q = st[r * kGroups + gi];
-        const vfloat dx = s.mx - lane_x[gi];
-        const vfloat power = -0.5f * (s.ca * dx * dx + ccdy2) - s.cb * dx * dy;
-        vfloat alpha = s.opacity * fast_exp(power);
-        alpha = alpha < 0.99f ? alpha : 0.99f;
-        const vint valid = (power <= 0.0f) & (alpha >= 1.0f / 255.0f) & ~q.done;
-        const vfloat t = q.T;
-        const vfloat test_T = t * (one - alpha);
-        const vint fin = valid & (test_T < 0.0001f);
-        const vint add = valid & ~fin;
-        // Zero the alpha of lanes that do not blend before the products, so no lane computes
-        // with tiny (denormal) values; blending lanes round exactly as the reference.
-        const vfloat a = add ? alpha : zero;
-        q.Cr += s.r * a * t;
-        q.Cg += s.g * a * t;
-        q.Cb += s.b * a * t;
-        q.D += s.z * (a * t);
-        q.N += add ? one : zero;
-        q.T = add ? test_T : t;
-        q.done |= fin;
-        const int newly_done = lane_count(fin);
-        row_left[r] -= newly_done;
-        pixels_left -= newly_done;
-      }
-      evaluated += static_cast<std::uint64_t>(g1 - g0 + 1) * kLanes;
-    }
-  }
-  std::uint64_t blended = 0;
-  for (int r = 0; r < rows; ++r)
-    for (int c = 0; c < cols; ++c) {
-      const PixelGroup& q = st[r * kGroups + c / kLanes];
-      const int k = c % kLanes;
-      const std::size_t p = static_cast<std::size_t>(y_base + r) * v.W + (x_base + c);
-      const float t = q.T[k];
-      out.rgb[3 * p + 0] = q.Cr[k] + t * o.background[0];
-      out.rgb[3 * p + 1] = q.Cg[k] + t * o.background[1];
-      out.rgb[3 * p + 2] = q.Cb[k] + t * o.background[2];
-      out.alpha[p] = 1.0f - t;
-      out.depth[p] = t < 1.0f ? q.D[k] / (1.0f - t) : 0.0f;
-      out.contrib[p] = static_cast<std::uint32_t>(q.N[k]);
-      blended += static_cast<std::uint64_t>(q.N[k]);
-    }
-  counters.blended = blended;
-  counters.evaluated = evaluated;
+  return false;
 }
 
+RasterTileFn select_kernel(SimdLevel level) {
+  if (level == SimdLevel::Auto)
+    level = cpu_has(SimdLevel::Avx512) ? SimdLevel::Avx512 : cpu_has(SimdLevel::Avx2) ? SimdLevel::Avx2 : SimdLevel::Sse2;
+  if (!cpu_has(level)) throw InvalidInput("render: this CPU does not support the requested SIMD level");
+  switch (level) {
+    case SimdLevel::Avx512: return raster_tile_avx512;
+    case SimdLevel::Avx2: return raster_tile_avx2;
+    default: return raster_tile_sse2;
+  }
+}
 }  // namespace
+
+bool simd_supported(SimdLevel level) { return cpu_has(level); }
 
 struct Rasterizer::Scratch {
   std::vector<Splat2D> splat, sorted;
@@ -330,13 +214,14 @@ void render_impl(const Gaussians& g, const Camera& cam, const RasterOptions& o, 
 
   // 3. Rasterize tiles.
   t0 = Clock::now();
-  const TileOut out{res.rgb.data(), res.alpha.data(), res.depth.data(), res.contributors.data()};
+  const TileOut out{res.rgb.data(), res.alpha.data(), res.depth.data(), res.contributors.data(), o.background.data()};
   sc.counters.assign(ntiles, TileCounters{});
+  const RasterTileFn kernel = select_kernel(o.simd);
   tbb::parallel_for(tbb::blocked_range<int>(0, ntiles, 1), [&](const tbb::blocked_range<int>& r) {
     for (int t = r.begin(); t != r.end(); ++t) {
       const std::size_t b = sc.offsets[static_cast<std::size_t>(t) * bchunks];
       const std::size_t e = sc.offsets[static_cast<std::size_t>(t + 1) * bchunks];
-      raster_tile(t % v.tiles_x, t / v.tiles_x, v, sc.sorted.data(), sc.lists.data() + b, e - b, o, out, sc.counters[t]);
+      kernel(t % v.tiles_x, t / v.tiles_x, v, sc.sorted.data(), sc.lists.data() + b, e - b, out, sc.counters[t]);
     }
   });
   res.stats.raster_ms = ms_since(t0);

@@ -36,10 +36,12 @@ TEST_CASE("fast_exp is within a few ulp of libm", "[splat][raster]") {
   }
   CHECK(worst < 4e-7);
   // The vector version computes the very same values.
-  vfloat v;
-  for (int k = 0; k < kLanes; ++k) v[k] = -0.37f * k - 0.01f;
-  const vfloat e = fast_exp(v);
-  for (int k = 0; k < kLanes; ++k) CHECK(e[k] == fast_exp(v[k]));
+  typedef float v8f __attribute__((vector_size(32)));
+  typedef std::int32_t v8i __attribute__((vector_size(32)));
+  v8f v;
+  for (int k = 0; k < 8; ++k) v[k] = -0.37f * k - 0.01f;
+  const v8f e = fast_exp_v<v8f, v8i>(v);
+  for (int k = 0; k < 8; ++k) CHECK(e[k] == fast_exp(v[k]));
 }
 
 TEST_CASE("tiled rasterizer matches the scalar reference", "[splat][raster]") {
@@ -70,13 +72,20 @@ TEST_CASE("tiled rasterizer matches the scalar reference", "[splat][raster]") {
     RasterOptions ro;
     ro.background = c.bg;
     ro.antialiased = c.aa;
-    for (int threads : {1, 2}) {
-      ro.threads = threads;
-      const RenderResult fast = render(g, cam, ro);
-      const RenderResult ref = render_reference(g, cam, ro);
-      INFO("case " << seed - 1 << " threads " << threads);
-      compare(fast, ref);
-      CHECK(fast.stats.blended > 1000);  // the scene really overlaps
+    const RenderResult ref = render_reference(g, cam, ro);
+    for (SimdLevel simd : {SimdLevel::Sse2, SimdLevel::Avx2, SimdLevel::Avx512}) {
+      if (!simd_supported(simd)) {
+        WARN("SIMD level " << int(simd) << " not supported here: not tested");
+        continue;
+      }
+      for (int threads : {1, 2}) {
+        ro.threads = threads;
+        ro.simd = simd;
+        const RenderResult fast = render(g, cam, ro);
+        INFO("case " << seed - 1 << " simd " << int(simd) << " threads " << threads);
+        compare(fast, ref);
+        CHECK(fast.stats.blended > 1000);  // the scene really overlaps
+      }
     }
   }
 }

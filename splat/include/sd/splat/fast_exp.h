@@ -49,28 +49,18 @@ inline float fast_exp(float x) {
   return p * detail::pow2_int(n);
 }
 
-#if defined(__GNUC__)
-/// Float/int vectors of the width the target's registers hold (AVX-512: 16, AVX: 8, SSE2: 4).
-#if defined(__AVX512F__)
-inline constexpr int kLanes = 16;
-#elif defined(__AVX__)
-inline constexpr int kLanes = 8;
-#else
-inline constexpr int kLanes = 4;
-#endif
-typedef float vfloat __attribute__((vector_size(4 * kLanes)));
-typedef std::int32_t vint __attribute__((vector_size(4 * kLanes)));
-
-/// exp(x) lane-wise, the same operation sequence as `fast_exp(float)`.
-__attribute__((always_inline)) inline vfloat fast_exp(vfloat x) {
-  const vfloat lo = vfloat{} + kExpLo;
+/// exp(x) lane-wise for a GCC vector type VF (float lanes) with matching int vector VI: the
+/// same operation sequence as `fast_exp(float)`, so every lane equals the scalar result.
+template <class VF, class VI>
+__attribute__((always_inline)) inline VF fast_exp_v(VF x) {
+  const VF lo = VF{} + kExpLo;
   x = x < lo ? lo : x;
-  const vfloat magic = vfloat{} + 12582912.0f;
-  const vfloat n = (x * 1.44269504088896341f + magic) - magic;
-  vfloat r = x - n * 0.693359375f;
+  const VF magic = VF{} + 12582912.0f;
+  const VF n = (x * 1.44269504088896341f + magic) - magic;
+  VF r = x - n * 0.693359375f;
   r = r - n * -2.12194440e-4f;
-  const vfloat r2 = r * r;
-  vfloat p = vfloat{} + 1.9875691500e-4f;
+  const VF r2 = r * r;
+  VF p = VF{} + 1.9875691500e-4f;
   p = p * r + 1.3981999507e-3f;
   p = p * r + 8.3334519073e-3f;
   p = p * r + 4.1665795894e-2f;
@@ -78,11 +68,10 @@ __attribute__((always_inline)) inline vfloat fast_exp(vfloat x) {
   p = p * r + 5.0000001201e-1f;
   p = p * r2 + r;
   p = p + 1.0f;
-  const vint bits = (__builtin_convertvector(n, vint) + 127) << 23;
-  vfloat scale;
+  const VI bits = (__builtin_convertvector(n, VI) + 127) << 23;
+  VF scale;
   std::memcpy(&scale, &bits, sizeof scale);
   return p * scale;
 }
-#endif
 
 }  // namespace sd

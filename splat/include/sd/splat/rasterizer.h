@@ -21,12 +21,20 @@
 
 namespace sd {
 
+/// Instruction set of the blending kernel. All give bit-identical images; Auto picks the widest
+/// the CPU supports (AVX-512, else AVX2, else SSE2).
+enum class SimdLevel { Auto, Sse2, Avx2, Avx512 };
+
+/// Whether this CPU can run the kernel for `level`.
+bool simd_supported(SimdLevel level);
+
 struct RasterOptions {
   std::array<float, 3> background{0.0f, 0.0f, 0.0f};
   int sh_degree = 3;          ///< cap: min(scene degree, this) bands are used
   bool antialiased = false;   ///< mip-splatting opacity compensation (REFERENCE §2, step 3)
   float near_plane = 0.2f;    ///< Gaussians with view-space z ≤ this are culled
   int threads = 0;            ///< 0: all hardware threads
+  SimdLevel simd = SimdLevel::Auto;  ///< kernel choice (for tests and benchmarks)
 };
 
 struct RenderStats {

@@ -1,0 +1,3 @@
+// The tile kernel compiled for AVX2 (flags set in splat/CMakeLists.txt).
+#define SD_KERNEL_NAME raster_tile_avx2
+#include "raster_kernel.inc"

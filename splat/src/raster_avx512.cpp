@@ -1,0 +1,3 @@
+// The tile kernel compiled for AVX512 (flags set in splat/CMakeLists.txt).
+#define SD_KERNEL_NAME raster_tile_avx512
+#include "raster_kernel.inc"

@@ -1,0 +1,158 @@
+// The tile blending kernel (see rasterizer.cpp for the phases around it). Included by
+// raster_sse2.cpp, raster_avx2.cpp and raster_avx512.cpp, each compiled for its instruction set
+// and defining SD_KERNEL_NAME; the lane count follows from the target macros of that file.
+#include <sd/splat/fast_exp.h>
+
+#include "raster_types.h"
+
+#include <immintrin.h>
+
+#include <cstring>
+
+namespace sd::detail {
+namespace {
+
+#if defined(__AVX512F__)
+constexpr int kLanes = 16;
+#elif defined(__AVX__)
+constexpr int kLanes = 8;
+#else
+constexpr int kLanes = 4;
+#endif
+typedef float vfloat __attribute__((vector_size(4 * kLanes)));
+typedef std::int32_t vint __attribute__((vector_size(4 * kLanes)));
+constexpr int kGroups = kTile / kLanes;  // register-wide groups per tile row
+
+// Internal-linkage helpers instead of std::min/max (see raster_types.h on inline functions).
+inline int imin(int a, int b) { return a < b ? a : b; }
+inline int imax(int a, int b) { return a > b ? a : b; }
+
+// floor/ceil to int without a libm call (SSE2 has no round instruction).
+inline int ifloor(float x) {
+  const int i = static_cast<int>(x);
+  return i - (static_cast<float>(i) > x);
+}
+inline int iceil(float x) {
+  const int i = static_cast<int>(x);
+  return i + (static_cast<float>(i) < x);
+}
+
+// Number of set lanes of a comparison mask.
+__attribute__((always_inline)) inline int lane_count(vint m) {
+#if defined(__AVX512F__)
+  return __builtin_popcount(_mm512_cmplt_epi32_mask(reinterpret_cast<__m512i>(m), _mm512_setzero_si512()));
+#elif defined(__AVX__)
+  return __builtin_popcount(_mm256_movemask_ps(reinterpret_cast<__m256>(m)));
+#else
+  return __builtin_popcount(_mm_movemask_ps(reinterpret_cast<__m128>(m)));
+#endif
+}
+
+
+// Blending state of one register-wide group of pixels in a tile row. Interleaved (rather than
+// one array per quantity) so the loads and stores of a group share cache lines and no two
+// arrays alias at 4 KiB strides.
+struct alignas(64) PixelGroup {
+  vfloat T, Cr, Cg, Cb, D, N;
+  vint done;
+};
+
+}  // namespace
+
+void SD_KERNEL_NAME(int tx, int ty, const View& v, const Splat2D* splats, const std::uint32_t* list, std::size_t count,
+                    const TileOut& out, TileCounters& counters) {
+  const int x_base = tx * kTile, y_base = ty * kTile;
+  const int rows = imin(kTile, v.H - y_base), cols = imin(kTile, v.W - x_base);
+  PixelGroup st[kTile * kGroups];
+  int row_left[kTile];  // pixels of each row still blending
+  vfloat lane_x[kGroups];
+  for (int gi = 0; gi < kGroups; ++gi)
+    for (int k = 0; k < kLanes; ++k) lane_x[gi][k] = static_cast<float>(x_base + gi * kLanes + k);
+  int pixels_left = rows * cols;
+  const vfloat one = vfloat{} + 1.0f, zero = vfloat{};
+  for (int r = 0; r < kTile; ++r) {
+    row_left[r] = r < rows ? cols : 0;
+    for (int gi = 0; gi < kGroups; ++gi) {
+      PixelGroup& q = st[r * kGroups + gi];
+      q.T = one;
+      q.Cr = q.Cg = q.Cb = q.D = q.N = zero;
+      for (int k = 0; k < kLanes; ++k) q.done[k] = (r < rows && gi * kLanes + k < cols) ? 0 : -1;  // outside the image
+    }
+  }
+  std::uint64_t evaluated = 0;
+  for (std::size_t n = 0; n < count && pixels_left > 0; ++n) {
+    // Tile lists are in depth order, so their splats are scattered in memory: fetch ahead.
+    if (n + 16 < count) __builtin_prefetch(&splats[list[n + 16]]);
+    const Splat2D& s = splats[list[n]];
+    // Rows and columns where this Gaussian can pass α ≥ 1/255.
+    const int r0 = imax(0, ifloor(s.my - s.ey) - y_base);
+    const int r1 = imin(rows - 1, iceil(s.my + s.ey) - y_base);
+    const int c0 = imax(0, ifloor(s.mx - s.ex) - x_base);
+    const int c1 = imin(cols - 1, iceil(s.mx + s.ex) - x_base);
+    if (r0 > r1 || c0 > c1) continue;
+    [[maybe_unused]] const float inv_a = 1.0f / s.ca;
+    for (int r = r0; r <= r1; ++r) {
+      if (row_left[r] == 0) continue;
+      const float dy = s.my - static_cast<float>(y_base + r);
+      const float ccdy2 = s.cc * dy * dy;
+      int g0 = 0, g1 = kGroups - 1;
+      if constexpr (kGroups > 1) {
+        // Columns of this row inside the ellipse ½ dᵀ conic d ≤ tau, with a pixel of margin:
+        // ca·dx² + 2·cb·dy·dx + (cc·dy² − 2·tau) ≤ 0, and pixel x = mx − dx.
+        const float disc = s.cb * s.cb * dy * dy - s.ca * (ccdy2 - 2.0f * s.tau);
+        if (disc < 0.0f) continue;
+        const float root = __builtin_sqrtf(disc);
+        const int rc0 = imax(c0, ifloor(s.mx - (-s.cb * dy + root) * inv_a) - 1 - x_base);
+        const int rc1 = imin(c1, iceil(s.mx - (-s.cb * dy - root) * inv_a) + 1 - x_base);
+        if (rc0 > rc1) continue;
+        g0 = rc0 / kLanes;
+        g1 = rc1 / kLanes;
+      }
+      for (int gi = g0; gi <= g1; ++gi) {
+        PixelGroup& q = st[r * kGroups + gi];
+        const vfloat dx = s.mx - lane_x[gi];
+        const vfloat power = -0.5f * (s.ca * dx * dx + ccdy2) - s.cb * dx * dy;
+        vfloat alpha = s.opacity * fast_exp_v<vfloat, vint>(power);
+        alpha = alpha < 0.99f ? alpha : 0.99f;
+        const vint valid = (power <= 0.0f) & (alpha >= 1.0f / 255.0f) & ~q.done;
+        const vfloat t = q.T;
+        const vfloat test_T = t * (one - alpha);
+        const vint fin = valid & (test_T < 0.0001f);
+        const vint add = valid & ~fin;
+        // Zero the alpha of lanes that do not blend before the products, so no lane computes
+        // with tiny (denormal) values; blending lanes round exactly as the reference.
+        const vfloat a = add ? alpha : zero;
+        q.Cr += s.r * a * t;
+        q.Cg += s.g * a * t;
+        q.Cb += s.b * a * t;
+        q.D += s.z * (a * t);
+        q.N += add ? one : zero;
+        q.T = add ? test_T : t;
+        q.done |= fin;
+        const int newly_done = lane_count(fin);
+        row_left[r] -= newly_done;
+        pixels_left -= newly_done;
+      }
+      evaluated += static_cast<std::uint64_t>(g1 - g0 + 1) * kLanes;
+    }
+  }
+  std::uint64_t blended = 0;
+  for (int r = 0; r < rows; ++r)
+    for (int c = 0; c < cols; ++c) {
+      const PixelGroup& q = st[r * kGroups + c / kLanes];
+      const int k = c % kLanes;
+      const std::size_t p = static_cast<std::size_t>(y_base + r) * v.W + (x_base + c);
+      const float t = q.T[k];
+      out.rgb[3 * p + 0] = q.Cr[k] + t * out.background[0];
+      out.rgb[3 * p + 1] = q.Cg[k] + t * out.background[1];
+      out.rgb[3 * p + 2] = q.Cb[k] + t * out.background[2];
+      out.alpha[p] = 1.0f - t;
+      out.depth[p] = t < 1.0f ? q.D[k] / (1.0f - t) : 0.0f;
+      out.contrib[p] = static_cast<std::uint32_t>(q.N[k]);
+      blended += static_cast<std::uint64_t>(q.N[k]);
+    }
+  counters.blended = blended;
+  counters.evaluated = evaluated;
+}
+
+}  // namespace sd::detail

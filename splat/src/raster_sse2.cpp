@@ -1,0 +1,3 @@
+// The tile kernel compiled for SSE2 (flags set in splat/CMakeLists.txt).
+#define SD_KERNEL_NAME raster_tile_sse2
+#include "raster_kernel.inc"
