@@ -95,11 +95,19 @@ PlyHeader parse_header(std::istream& in, const fs::path& path) {
   std::string line;
   std::size_t bytes = 0;
   const std::size_t kMaxHeader = 1 << 20;
+  // Bounded line reader: a binary file without newlines must not be read whole into one line.
   auto next_line = [&]() -> bool {
-    if (!std::getline(in, line)) return false;
-    bytes += line.size() + 1;
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    return true;
+    line.clear();
+    for (int c; (c = in.get()) != EOF;) {
+      if (c == '\n') {
+        bytes += line.size() + 1;
+        if (!line.empty() && line.back() == '\r') line.pop_back();
+        return true;
+      }
+      line.push_back(static_cast<char>(c));
+      if (line.size() > 4096) fail(path, "PLY header line longer than 4096 characters");
+    }
+    return false;
   };
   if (!next_line() || line != "ply") fail(path, "not a PLY file (missing 'ply' magic)");
   bool have_format = false, ended = false;

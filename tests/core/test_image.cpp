@@ -5,6 +5,9 @@
 
 #include "fixtures.h"
 
+#include <algorithm>
+#include <cmath>
+
 using namespace sd;
 
 TEST_CASE("8-bit quantization is round(clamp(v,0,1)*255)", "[core][image]") {
@@ -28,6 +31,18 @@ TEST_CASE("PNG and EXR round trips", "[core][image]") {
   REQUIRE(back.channels == 3);
   for (std::size_t i = 0; i < img.data.size(); ++i) CHECK(back.data[i] * 255.0f == Approx(quantize_u8(img.data[i])).margin(1e-3));
 
+  Image smooth(40, 30, 3);
+  for (int y = 0; y < 30; ++y)
+    for (int x = 0; x < 40; ++x)
+      for (int c = 0; c < 3; ++c) smooth.at(x, y, c) = (x + 2 * y + 20 * c) / 120.0f;
+  write_image(dir / "a.jpg", smooth);
+  const Image jpg = read_image(dir / "a.jpg");
+  REQUIRE(jpg.width == 40);
+  REQUIRE(jpg.channels == 3);
+  double err = 0;
+  for (std::size_t i = 0; i < smooth.data.size(); ++i) err += std::abs(jpg.data[i] - smooth.data[i]);
+  CHECK(err / smooth.data.size() < 0.02);  // lossy, but the same picture
+
   Image five(5, 4, 5);
   for (std::size_t i = 0; i < five.data.size(); ++i) five.data[i] = 0.001f * i - 0.3f;
   write_image(dir / "b.exr", five, {"R", "G", "B", "A", "Z"});
@@ -44,7 +59,7 @@ TEST_CASE("image errors name the file and leave no partial output", "[core][imag
   Image empty;
   CHECK_THROWS_AS(write_image(dir / "empty.png", empty), InvalidInput);
   CHECK_FALSE(std::filesystem::exists(dir / "empty.png"));
-  CHECK(std::distance(std::filesystem::directory_iterator(dir.path()), {}) == 1);  // only bad.png
+  CHECK(std::distance(std::filesystem::directory_iterator(dir.path()), {}) == 1);  // only bad.png, no temporaries
 }
 
 TEST_CASE("side_by_side places panels left to right", "[core][image]") {
