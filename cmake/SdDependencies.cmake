@@ -10,6 +10,9 @@ find_package(CLI11 REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
 
+# CGAL 5.5 is header-only; GMP/MPFR come with it. Used by a few translation units only.
+find_package(CGAL 5.5 REQUIRED)
+
 if(SD_BUILD_TESTS)
   find_package(Catch2 2 REQUIRED)
 endif()

@@ -10,6 +10,7 @@ PACKAGES=(
   libcli11-dev
   nlohmann-json3-dev
   libopenimageio-dev
+  libcgal-dev libgmp-dev libmpfr-dev
   fonts-dejavu-core
   catch2
 )

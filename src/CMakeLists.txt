@@ -4,6 +4,7 @@ add_library(sd_core
   src/image_io.cpp
   src/mesh_obj.cpp
   src/implicit.cpp
+  src/qp3.cpp
 )
 add_library(sd::core ALIAS sd_core)
 target_include_directories(sd_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -25,7 +25,10 @@ sd_test_suite(test_core
   core/test_image.cpp
   core/test_atomic_file.cpp
   core/test_implicit.cpp
-  core/test_mesh_obj.cpp)
+  core/test_mesh_obj.cpp
+  core/test_qp3.cpp)
+# CGAL (exact QP solver, exact predicates) only in the test translation units that check against it.
+target_link_libraries(test_core PRIVATE CGAL::CGAL)
 
 sd_test_suite(test_splat
   splat/test_sh.cpp
