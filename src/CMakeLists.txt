@@ -5,6 +5,8 @@ add_library(sd_core
   src/mesh_obj.cpp
   src/implicit.cpp
   src/qp3.cpp
+  src/mesh_io.cpp
+  src/mesh_check.cpp
 )
 add_library(sd::core ALIAS sd_core)
 target_include_directories(sd_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -26,7 +26,8 @@ sd_test_suite(test_core
   core/test_atomic_file.cpp
   core/test_implicit.cpp
   core/test_mesh_obj.cpp
-  core/test_qp3.cpp)
+  core/test_qp3.cpp
+  core/test_mesh_io.cpp)
 # CGAL (exact QP solver, exact predicates) only in the test translation units that check against it.
 target_link_libraries(test_core PRIVATE CGAL::CGAL)
 

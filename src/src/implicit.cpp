@@ -25,11 +25,14 @@ Mesh mesh_implicit(const ScalarField& f, const Eigen::Vector3d& lo, const Eigen:
   auto gid = [&](long i, long j, long k) { return (k * ny + j) * nx + i; };
   auto gpos = [&](long i, long j, long k) { return Eigen::Vector3d(lo.x() + i * step, lo.y() + j * step, lo.z() + k * step); };
   std::vector<double> val(static_cast<std::size_t>(nx * ny * nz));
+  const double snap = 0.05 * step;
   for (long k = 0; k < nz; ++k)
     for (long j = 0; j < ny; ++j)
       for (long i = 0; i < nx; ++i) {
+        // Keep the surface a little away from grid vertices: a crossing right at a grid vertex
+        // would put several output vertices (nearly) on top of each other (sliver triangles).
         double v = f(gpos(i, j, k));
-        if (v == 0.0) v = 1e-12;  // keep the surface off grid vertices
+        if (std::abs(v) < snap) v = v < 0 ? -snap : snap;
         val[gid(i, j, k)] = v;
       }
 

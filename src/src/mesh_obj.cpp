@@ -74,7 +74,7 @@ void write_obj(const fs::path& path, const Mesh& mesh) {
   auto& out = file.stream();
   char buf[128];
   for (Eigen::Index i = 0; i < mesh.V.rows(); ++i) {
-    int n = std::snprintf(buf, sizeof buf, "v %.9g %.9g %.9g\n", mesh.V(i, 0), mesh.V(i, 1), mesh.V(i, 2));
+    int n = std::snprintf(buf, sizeof buf, "v %.17g %.17g %.17g\n", mesh.V(i, 0), mesh.V(i, 1), mesh.V(i, 2));
     out.write(buf, n);
   }
   for (Eigen::Index i = 0; i < mesh.F.rows(); ++i) {

@@ -39,6 +39,11 @@ TEST_CASE("marching tetrahedra meshes a sphere closed, manifold and outward", "[
   const double vol = signed_volume(m);
   CHECK(vol == Approx(4.0 / 3.0 * M_PI * r * r * r).epsilon(0.02));  // positive: outward normals
   for (Eigen::Index v = 0; v < m.V.rows(); ++v) CHECK(std::abs(m.V.row(v).norm() - r) < 0.01);
+  // No slivers: every edge is a reasonable fraction of the grid step.
+  double shortest = 1e30;
+  for (Eigen::Index f = 0; f < m.F.rows(); ++f)
+    for (int k = 0; k < 3; ++k) shortest = std::min(shortest, (m.V.row(m.F(f, k)) - m.V.row(m.F(f, (k + 1) % 3))).norm());
+  CHECK(shortest > 0.02 * 0.05);
   // Euler characteristic of a sphere.
   CHECK(m.V.rows() - m.F.rows() * 3 / 2 + m.F.rows() == 2);
 }
@@ -55,8 +60,9 @@ TEST_CASE("marching tetrahedra handles a torus (genus 1) and grid-exact zeros", 
   auto box = [](const Eigen::Vector3d& p) { return p.cwiseAbs().maxCoeff() - 0.5; };
   const Mesh b = mesh_implicit(box, Eigen::Vector3d::Constant(-1), Eigen::Vector3d::Constant(1), 0.25);
   CHECK(closed_oriented_manifold(b));
-  // Linear interpolation chamfers the box's sharp edges, by an amount that shrinks with the step.
-  CHECK(signed_volume(b) > 0.8);
+  // Linear interpolation chamfers the box's sharp edges and the snap away from grid vertices
+  // moves its faces by 0.05 step: both shrink with the step.
+  CHECK(signed_volume(b) > 0.75);
   CHECK(signed_volume(b) <= 1.0 + 1e-9);
 }
 

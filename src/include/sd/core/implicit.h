@@ -14,7 +14,10 @@ using ScalarField = std::function<double(const Eigen::Vector3d&)>;
 /// tetrahedra (each cube split into 6 tetrahedra around its main diagonal, the same split in every
 /// cube, so faces match between neighbours). If f > 0 on the whole box boundary the result is a
 /// closed, 2-manifold, outward-oriented triangle mesh; vertices are shared between faces.
-/// Grid values that are exactly 0 are nudged outward to keep the surface off grid vertices.
+/// `f` should be a signed distance or close to one: grid values within 0.05·step of zero are moved
+/// to ±0.05·step, which keeps every output vertex at least about 5 % of a step away from grid
+/// vertices (no sliver triangles, no coincident vertices) at the price of moving the surface by
+/// at most that much there.
 /// Throws InvalidInput for an empty box, a non-positive step or more than 2^31 grid points.
 Mesh mesh_implicit(const ScalarField& f, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, double step);
 

@@ -1,0 +1,28 @@
+#pragma once
+/// \file Mesh files: OBJ, OFF, PLY (ASCII and binary) and STL (ASCII and binary), by extension.
+///
+/// All readers return the shared `V, F` representation (polygons fan-triangulated; STL's
+/// per-facet vertices are merged when bit-identical). Errors are `sd::InvalidInput` naming the
+/// file and the element; counts are checked against the file size before allocating.
+/// Writers are atomic.
+#include <sd/core/mesh.h>
+
+#include <filesystem>
+
+namespace sd {
+
+/// Reads .obj, .off, .ply or .stl (case-insensitive extension).
+Mesh read_mesh(const std::filesystem::path& path);
+
+/// Writes .obj, .off, .ply (binary little endian) or .stl (binary) by extension.
+void write_mesh(const std::filesystem::path& path, const Mesh& mesh);
+
+/// Individual formats.
+Mesh read_off(const std::filesystem::path& path);
+Mesh read_ply_mesh(const std::filesystem::path& path);
+Mesh read_stl(const std::filesystem::path& path);
+void write_off(const std::filesystem::path& path, const Mesh& mesh);
+void write_ply_mesh(const std::filesystem::path& path, const Mesh& mesh);
+void write_stl(const std::filesystem::path& path, const Mesh& mesh);
+
+}  // namespace sd

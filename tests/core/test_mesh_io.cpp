@@ -1,0 +1,142 @@
+#include <catch2/catch.hpp>
+
+#include <sd/core/error.h>
+#include <sd/core/implicit.h>
+#include <sd/core/mesh_check.h>
+#include <sd/core/mesh_io.h>
+
+#include "fixtures.h"
+
+using namespace sd;
+namespace fs = std::filesystem;
+
+namespace {
+Mesh sphere(double r = 0.7, double step = 0.1, Eigen::Vector3d c = Eigen::Vector3d::Zero()) {
+  return mesh_implicit([&](const Eigen::Vector3d& p) { return (p - c).norm() - r; }, c.array() - 1.0, c.array() + 1.0, step);
+}
+}  // namespace
+
+TEST_CASE("mesh formats round trip", "[core][mesh]") {
+  test::TempDir d;
+  const Mesh m = sphere();
+  for (const char* ext : {".obj", ".off", ".ply"}) {
+    write_mesh(d / (std::string("m") + ext), m);
+    const Mesh r = read_mesh(d / (std::string("m") + ext));
+    CHECK(r.V == m.V);  // exact: 17 significant digits in text, doubles in binary PLY
+    CHECK(r.F == m.F);
+  }
+  write_mesh(d / "m.stl", m);
+  const Mesh s = read_mesh(d / "m.stl");
+  CHECK(s.F.rows() == m.F.rows());
+  CHECK(s.V.rows() == m.V.rows());  // corners merged back into shared vertices
+  CHECK(check_mesh(s).is_closed_outward_manifold());
+  CHECK((s.V.colwise().maxCoeff() - m.V.colwise().maxCoeff()).norm() < 1e-6);
+}
+
+TEST_CASE("ASCII STL, ASCII PLY with extra properties, OFF with comments and polygons", "[core][mesh]") {
+  test::TempDir d;
+  test::write_text(d / "t.stl",
+                   "solid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0\nendloop\nendfacet\n"
+                   "facet normal 0 0 1\nouter loop\nvertex 1 0 0\nvertex 1 1 0\nvertex 0 1 0\nendloop\nendfacet\nendsolid t\n");
+  const Mesh t = read_mesh(d / "t.stl");
+  CHECK(t.V.rows() == 4);
+  CHECK(t.F.rows() == 2);
+  test::write_text(d / "p.ply",
+                   "ply\nformat ascii 1.0\ncomment x\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
+                   "property uchar red\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n"
+                   "0 0 0 255\n1 0 0 0\n1 1 0 0\n0 1 0 7\n4 0 1 2 3\n");
+  const Mesh p = read_mesh(d / "p.ply");
+  CHECK(p.V.rows() == 4);
+  CHECK(p.F.rows() == 2);
+  CHECK(p.V(2, 1) == 1.0);
+  test::write_text(d / "q.off", "OFF\n# a quad\n4 1 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3 255 0 0\n");
+  const Mesh q = read_mesh(d / "q.off");
+  CHECK(q.F.rows() == 2);
+  CHECK(q.F.row(1) == Eigen::RowVector3i(0, 2, 3));
+}
+
+TEST_CASE("malformed mesh files give clear errors", "[core][mesh][errors]") {
+  test::TempDir d;
+  test::write_text(d / "a.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 5\n");
+  CHECK_THROWS_WITH(read_mesh(d / "a.off"), Catch::Contains("a.off") && Catch::Contains("face 0 references vertex 5 of 3"));
+  test::write_text(d / "b.off", "OFF\n100000000 1 0\n0 0 0\n");
+  CHECK_THROWS_WITH(read_mesh(d / "b.off"), Catch::Contains("more than the file holds"));
+  test::write_text(d / "c.off", "OFF\n3 1 0\n0 0 0\n1 0\n");
+  CHECK_THROWS_AS(read_mesh(d / "c.off"), InvalidInput);
+  test::write_text(d / "d.stl", std::string(84, '\0') + "xx");
+  CHECK_THROWS_AS(read_mesh(d / "d.stl"), InvalidInput);
+  test::write_text(d / "e.ply", "ply\nformat binary_little_endian 1.0\nelement vertex 1000000000\nproperty float x\n"
+                                "property float y\nproperty float z\nend_header\n");
+  CHECK_THROWS_WITH(read_mesh(d / "e.ply"), Catch::Contains("more than the file holds"));
+  test::write_text(d / "f.xyz", "1 2 3\n");
+  CHECK_THROWS_WITH(read_mesh(d / "f.xyz"), Catch::Contains("unknown mesh extension"));
+  test::write_text(d / "g.obj", "");
+  CHECK(read_mesh(d / "g.obj").F.rows() == 0);
+  CHECK_THROWS_AS(read_mesh(d / "missing.obj"), IoError);
+}
+
+TEST_CASE("check_mesh finds boundaries, non-manifold edges and vertices, components, orientation", "[core][mesh]") {
+  const Mesh s = sphere();
+  MeshReport r = check_mesh(s);
+  CHECK(r.is_closed_outward_manifold());
+  CHECK(r.components == 1);
+  Mesh flipped = s;
+  flipped.F.col(1).swap(flipped.F.col(2));
+  CHECK(check_mesh(flipped).signed_volume < 0);
+  CHECK_FALSE(check_mesh(flipped).is_closed_outward_manifold());
+  // One face flipped: three misoriented edges.
+  Mesh one = s;
+  std::swap(one.F(0, 1), one.F(0, 2));
+  CHECK(check_mesh(one).misoriented_edges == 3);
+  // A hole.
+  Mesh open = s;
+  open.F = s.F.topRows(s.F.rows() - 1);
+  CHECK(check_mesh(open).boundary_edges == 3);
+  // Two spheres.
+  const Mesh s2 = sphere(0.5, 0.1, Eigen::Vector3d(3, 0, 0));
+  Mesh two;
+  two.V.resize(s.V.rows() + s2.V.rows(), 3);
+  two.V << s.V, s2.V;
+  two.F.resize(s.F.rows() + s2.F.rows(), 3);
+  two.F << s.F, (s2.F.array() + static_cast<int>(s.V.rows())).matrix();
+  CHECK(check_mesh(two).components == 2);
+  // Three triangles on one edge; two triangles touching at one vertex (bowtie).
+  Mesh fin;
+  fin.V.resize(5, 3);
+  fin.V << 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, -1, 0, 0, 0, 1;
+  fin.F.resize(3, 3);
+  fin.F << 0, 1, 2, 1, 0, 3, 0, 1, 4;
+  CHECK(check_mesh(fin).nonmanifold_edges == 1);
+  Mesh bow;
+  bow.V.resize(5, 3);
+  bow.V << 0, 0, 0, 1, 0, 0, 1, 1, 0, -1, 0, 0, -1, -1, 0;
+  bow.F.resize(2, 3);
+  bow.F << 0, 1, 2, 0, 3, 4;
+  CHECK(check_mesh(bow).nonmanifold_vertices == 1);
+  Mesh bad = s;
+  bad.F(0, 0) = 1 << 28;
+  CHECK_THROWS_AS(check_mesh(bad), InvalidInput);
+}
+
+TEST_CASE("shared meshes load with the topology their README states", "[core][mesh][real]") {
+  const fs::path dir = test::shared_data() / "meshes";
+  if (!fs::exists(dir)) {
+    WARN("skipped: " << dir << " not found");
+    return;
+  }
+  const MeshReport spot = check_mesh(read_mesh(dir / "spot.obj"));
+  CHECK(spot.faces == 5856);
+  CHECK(spot.closed());
+  const MeshReport bunny = check_mesh(read_mesh(dir / "bunny.off"));
+  CHECK(bunny.vertices == 3485);
+  CHECK(bunny.is_closed_outward_manifold());
+  const MeshReport sb = check_mesh(read_mesh(dir / "stanford-bunny.obj"));
+  CHECK(sb.boundary_edges > 0);
+  CHECK(sb.unreferenced_vertices > 0);
+  const MeshReport ogre = check_mesh(read_mesh(dir / "ogre.obj"));
+  CHECK(ogre.components == 44);
+  CHECK_FALSE(ogre.manifold());
+  const MeshReport suz = check_mesh(read_mesh(dir / "suzanne.obj"));
+  CHECK(suz.components == 3);
+  CHECK(suz.boundary_edges > 0);
+}
