@@ -11,6 +11,7 @@ PACKAGES=(
   nlohmann-json3-dev
   libopenimageio-dev
   libcgal-dev libgmp-dev libmpfr-dev
+  libopenmesh-dev
   fonts-dejavu-core
   catch2
 )

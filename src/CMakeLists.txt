@@ -7,7 +7,11 @@ add_library(sd_core
   src/qp3.cpp
   src/mesh_io.cpp
   src/mesh_check.cpp
+  src/winding.cpp
+  src/geometry.cpp
+  src/cage_simplify.cpp
+  src/cage_verify.cpp
 )
 add_library(sd::core ALIAS sd_core)
 target_include_directories(sd_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(sd_core PUBLIC Eigen3::Eigen PRIVATE PkgConfig::OIIO)
+target_link_libraries(sd_core PUBLIC Eigen3::Eigen TBB::tbb PRIVATE PkgConfig::OIIO OpenMeshCore CGAL::CGAL)

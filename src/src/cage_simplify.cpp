@@ -1,0 +1,372 @@
+// Enveloping QEM simplification (seed paper, Section 3.1, Algorithm 1) on OpenMesh's half-edge
+// structure. Per edge (FindVe): solve the QP for v_e over the edge umbrella's half-spaces,
+// error E = x̄ᵀQx̄, priority S_c·S_n·E; a heap with lazy invalidation (a version per edge);
+// after a collapse every edge whose umbrella or Laplacians changed (the 2-ring) is re-evaluated.
+#include <sd/core/cage.h>
+#include <sd/core/error.h>
+#include <sd/core/geometry.h>
+#include <sd/core/mesh_check.h>
+#include <sd/core/qp3.h>
+#include <sd/core/winding.h>
+
+#include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
+
+#include <Eigen/Geometry>
+
+#include <chrono>
+#include <cmath>
+#include <queue>
+#include <stdexcept>
+#include <unordered_map>
+#include <vector>
+
+namespace sd {
+namespace {
+
+struct Traits : OpenMesh::DefaultTraits {
+  typedef OpenMesh::Vec3d Point;
+  typedef OpenMesh::Vec3d Normal;
+  VertexAttributes(OpenMesh::Attributes::Status);
+  EdgeAttributes(OpenMesh::Attributes::Status);
+  FaceAttributes(OpenMesh::Attributes::Status);
+  HalfedgeAttributes(OpenMesh::Attributes::Status | OpenMesh::Attributes::PrevHalfedge);
+};
+using OMesh = OpenMesh::TriMesh_ArrayKernelT<Traits>;
+
+Eigen::Vector3d ev(const OMesh::Point& p) { return {p[0], p[1], p[2]}; }
+
+struct Candidate {
+  double priority;
+  double length;  // tie-break: shorter edges first
+  int edge;
+  unsigned version;
+  bool operator>(const Candidate& o) const {
+    return priority != o.priority ? priority > o.priority : length != o.length ? length > o.length : edge > o.edge;
+  }
+};
+
+class Simplifier {
+ public:
+  Simplifier(const Mesh& input, const CageOptions& o) : in_(input), o_(o) {
+    for (Eigen::Index i = 0; i < input.V.rows(); ++i) m_.add_vertex(OMesh::Point(input.V(i, 0), input.V(i, 1), input.V(i, 2)));
+    for (Eigen::Index f = 0; f < input.F.rows(); ++f) {
+      const auto fh = m_.add_face(m_.vertex_handle(input.F(f, 0)), m_.vertex_handle(input.F(f, 1)), m_.vertex_handle(input.F(f, 2)));
+      if (!fh.is_valid()) throw InvalidInput("simplify_envelope: face " + std::to_string(f) + " makes the mesh non-manifold");
+    }
+    Eigen::Vector3d lo, hi;
+    bounding_box(input, lo, hi);
+    diag_ = (hi - lo).norm();
+    // Vertex quadrics: area-weighted sums of the incident face planes.
+    Q_.assign(m_.n_vertices(), Eigen::Matrix4d::Zero());
+    for (auto fh : m_.faces()) {
+      Eigen::Vector3d n;
+      double area;
+      Eigen::Vector3d p0;
+      face_plane(fh, n, area, p0);
+      if (area <= 0) continue;
+      const Eigen::Vector4d pl(n.x(), n.y(), n.z(), -n.dot(p0));
+      const Eigen::Matrix4d K = area * pl * pl.transpose();
+      for (auto vh : m_.fv_range(fh)) Q_[vh.idx()] += K;
+    }
+    // Regularizer scale: typical quadric magnitude (area of an average face).
+    double total_area = 0;
+    for (auto fh : m_.faces()) {
+      Eigen::Vector3d n, p0;
+      double a;
+      face_plane(fh, n, a, p0);
+      total_area += a;
+    }
+    lambda_ = o_.regularizer * std::max(total_area / std::max<std::size_t>(1, m_.n_faces()), 1e-30);
+    version_.assign(m_.n_edges(), 0);
+    target_.assign(m_.n_edges(), Eigen::Vector3d::Zero());
+  }
+
+  Mesh run(CageStats& st) {
+    const auto t0 = std::chrono::steady_clock::now();
+    st.input_vertices = m_.n_vertices();
+    for (auto eh : m_.edges()) find_ve(eh.idx(), st);
+    std::size_t alive = m_.n_vertices();
+    const std::size_t target = static_cast<std::size_t>(std::max(4, o_.target_vertices));
+    const std::size_t planned = alive > target ? alive - target : 0;
+    st.stop_reason = alive <= target ? "target reached" : "no valid collapse left";
+    const double tol = o_.tolerance * diag_ * diag_;
+    while (alive > target) {
+      if (heap_.empty()) {
+        st.stop_reason = "no valid collapse left";
+        break;
+      }
+      const Candidate c = heap_.top();
+      heap_.pop();
+      const auto eh = m_.edge_handle(c.edge);
+      if (m_.status(eh).deleted() || c.version != version_[c.edge]) continue;
+      if (!std::isfinite(c.priority)) {
+        st.stop_reason = "no valid collapse left (remaining edges have singular umbrellas)";
+        break;
+      }
+      if (error_[c.edge] > tol) {
+        st.stop_reason = "tolerance reached";
+        break;
+      }
+      if (!collapse(c.edge, st)) continue;
+      --alive;
+      ++st.collapses;
+      if (o_.progress && (st.collapses % 64 == 0 || alive == target)) o_.progress(st.collapses, planned);
+      if (o_.debug_check_enclosure) check_enclosure();
+    }
+    if (alive == target) st.stop_reason = "target reached";
+    m_.garbage_collection();
+    Mesh out = to_mesh();
+    if (o_.push_out) st.stuck_faces = push_out(out);
+    st.output_vertices = static_cast<std::size_t>(out.V.rows());
+    st.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return out;
+  }
+
+ private:
+  void face_plane(OMesh::FaceHandle fh, Eigen::Vector3d& n, double& area, Eigen::Vector3d& p0) const {
+    auto it = m_.cfv_iter(fh);
+    p0 = ev(m_.point(*it));
+    const Eigen::Vector3d p1 = ev(m_.point(*++it)), p2 = ev(m_.point(*++it));
+    n = (p1 - p0).cross(p2 - p0);
+    area = 0.5 * n.norm();
+    if (area > 0) n /= 2 * area;
+  }
+
+  Eigen::Vector3d laplacian(OMesh::VertexHandle vh) const {
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    int k = 0;
+    for (auto w : m_.vv_range(vh)) {
+      sum += ev(m_.point(w));
+      ++k;
+    }
+    return k ? Eigen::Vector3d(ev(m_.point(vh)) - sum / k) : Eigen::Vector3d::Zero();
+  }
+
+  // Faces of the new umbrella VU(x) after collapsing (a, b) into x: each face around a or b
+  // except the two on the edge, with a and b replaced by x. Returns false if a face would flip
+  // or degenerate. Fills S_n.
+  bool new_umbrella(OMesh::HalfedgeHandle h, const Eigen::Vector3d& x, double& sn) const {
+    const auto a = m_.from_vertex_handle(h), b = m_.to_vertex_handle(h);
+    const auto f0 = m_.face_handle(h), f1 = m_.face_handle(m_.opposite_halfedge_handle(h));
+    std::unordered_map<int, std::pair<Eigen::Vector3d, int>> spoke;  // other vertex → (normal, count)
+    sn = 0;
+    const double min_area = 1e-14 * diag_ * diag_;
+    for (auto v : {a, b})
+      for (auto fh : m_.vf_range(v)) {
+        if (fh == f0 || fh == f1) continue;
+        Eigen::Vector3d p[3], old[3];
+        int others[2], k = 0, no = 0;
+        for (auto w : m_.fv_range(fh)) {
+          old[k] = ev(m_.point(w));
+          p[k] = (w == a || w == b) ? x : old[k];
+          if (w != a && w != b) others[no++] = w.idx();
+          ++k;
+        }
+        const Eigen::Vector3d n_new = (p[1] - p[0]).cross(p[2] - p[0]);
+        const Eigen::Vector3d n_old = (old[1] - old[0]).cross(old[2] - old[0]);
+        if (0.5 * n_new.norm() <= min_area || n_new.dot(n_old) <= 0) return false;
+        const Eigen::Vector3d nu = n_new.normalized();
+        for (int j = 0; j < no; ++j) {
+          auto [it, added] = spoke.emplace(others[j], std::make_pair(nu, 1));
+          if (!added) {
+            const double s = (it->second.first + nu).squaredNorm();
+            sn += 1.0 / std::max(s, 1e-12);
+            ++it->second.second;
+          }
+        }
+      }
+    return true;
+  }
+
+  void find_ve(int e, CageStats& st) {
+    ++version_[e];
+    const auto eh = m_.edge_handle(e);
+    const auto h = m_.halfedge_handle(eh, 0);
+    const auto a = m_.from_vertex_handle(h), b = m_.to_vertex_handle(h);
+    const Eigen::Vector3d pa = ev(m_.point(a)), pb = ev(m_.point(b));
+    // Edge umbrella constraints n_f·x ≥ n_f·p_f.
+    std::vector<OMesh::FaceHandle> faces;
+    for (auto fh : m_.vf_range(a)) faces.push_back(fh);
+    for (auto fh : m_.vf_range(b)) {
+      bool shared = false;
+      for (auto g : m_.fv_range(fh)) shared |= g == a;
+      if (!shared) faces.push_back(fh);
+    }
+    Eigen::MatrixX3d A(faces.size(), 3);
+    Eigen::VectorXd bb(faces.size());
+    Eigen::Vector3d nsum = Eigen::Vector3d::Zero();
+    for (std::size_t k = 0; k < faces.size(); ++k) {
+      Eigen::Vector3d n, p0;
+      double area;
+      face_plane(faces[k], n, area, p0);
+      A.row(static_cast<Eigen::Index>(k)) = n.transpose();
+      bb(static_cast<Eigen::Index>(k)) = n.dot(p0);
+      nsum += n;
+    }
+    const Eigen::Matrix4d Q = Q_[a.idx()] + Q_[b.idx()];
+    const Eigen::Vector3d mid = 0.5 * (pa + pb);
+    Eigen::Matrix3d H;
+    Eigen::Vector3d g;
+    if (o_.placement == Placement::Qem) {
+      H = 2.0 * (Q.topLeftCorner<3, 3>() + lambda_ * Eigen::Matrix3d::Identity());
+      g = 2.0 * (Q.topRightCorner<3, 1>() - lambda_ * mid);
+    } else {
+      // Σ_f D(x, f) = (Σ n_f)·x + const; the regularizer keeps it bounded on flat umbrellas.
+      const double mu = o_.regularizer * 1e3 / std::max(diag_, 1e-30);
+      H = 2.0 * mu * Eigen::Matrix3d::Identity();
+      g = nsum - 2.0 * mu * mid;
+    }
+    const Qp3Result r = solve_qp3(H, g, A, bb, 1e-12 * (1 + diag_));
+    double priority = std::numeric_limits<double>::infinity();
+    double error = std::numeric_limits<double>::infinity();
+    if (r.feasible) {
+      const Eigen::Vector4d xb(r.x.x(), r.x.y(), r.x.z(), 1.0);
+      error = std::max(0.0, xb.dot(Q * xb));
+      priority = error;
+      if (o_.use_sc) priority *= laplacian(a).norm() * (r.x - pa).norm() + laplacian(b).norm() * (r.x - pb).norm();
+      if (o_.use_sn) {
+        double sn;
+        if (new_umbrella(h, r.x, sn)) priority *= sn;
+      }
+    } else {
+      ++st.singular_edges;
+    }
+    target_[e] = r.x;
+    if (error_.size() < m_.n_edges()) error_.resize(m_.n_edges(), 0);
+    error_[e] = error;
+    heap_.push({priority, (pa - pb).norm(), e, version_[e]});
+  }
+
+  bool collapse(int e, CageStats& st) {
+    const auto eh = m_.edge_handle(e);
+    OMesh::HalfedgeHandle h = m_.halfedge_handle(eh, 0);
+    if (!m_.is_collapse_ok(h)) {
+      h = m_.halfedge_handle(eh, 1);
+      if (!m_.is_collapse_ok(h)) {
+        ++st.rejected_link;
+        return false;
+      }
+    }
+    double sn;
+    if (!new_umbrella(h, target_[e], sn)) {
+      ++st.rejected_flip;
+      ++version_[e];  // stays out of the heap until its neighbourhood changes
+      return false;
+    }
+    const auto keep = m_.to_vertex_handle(h), gone = m_.from_vertex_handle(h);
+    Q_[keep.idx()] += Q_[gone.idx()];
+    m_.collapse(h);
+    const Eigen::Vector3d& x = target_[e];
+    m_.set_point(keep, OMesh::Point(x.x(), x.y(), x.z()));
+    // Re-evaluate the 2-ring: edges whose umbrella or endpoint Laplacians changed.
+    std::vector<int> touched;
+    for (auto w : m_.vv_range(keep))
+      for (auto e2 : m_.ve_range(w)) touched.push_back(e2.idx());
+    for (auto e2 : m_.ve_range(keep)) touched.push_back(e2.idx());
+    std::sort(touched.begin(), touched.end());
+    touched.erase(std::unique(touched.begin(), touched.end()), touched.end());
+    for (int e2 : touched) find_ve(e2, st);
+    return true;
+  }
+
+  Mesh to_mesh() const {
+    Mesh out;
+    out.V.resize(static_cast<Eigen::Index>(m_.n_vertices()), 3);
+    for (auto vh : m_.vertices()) out.V.row(vh.idx()) = ev(m_.point(vh)).transpose();
+    out.F.resize(static_cast<Eigen::Index>(m_.n_faces()), 3);
+    for (auto fh : m_.faces()) {
+      int k = 0;
+      for (auto vh : m_.fv_range(fh)) out.F(fh.idx(), k++) = vh.idx();
+    }
+    return out;
+  }
+
+  void check_enclosure() const {
+    OMesh copy = m_;
+    copy.garbage_collection();
+    Mesh cage;
+    cage.V.resize(static_cast<Eigen::Index>(copy.n_vertices()), 3);
+    for (auto vh : copy.vertices()) cage.V.row(vh.idx()) = ev(copy.point(vh)).transpose();
+    cage.F.resize(static_cast<Eigen::Index>(copy.n_faces()), 3);
+    for (auto fh : copy.faces()) {
+      int k = 0;
+      for (auto vh : copy.fv_range(fh)) cage.F(fh.idx(), k++) = vh.idx();
+    }
+    // Inside (winding number ≥ ½) or on the cage surface (where the winding number is undefined).
+    const Eigen::VectorXd w = winding_numbers(cage, in_.V);
+    const double eps2 = std::pow(1e-9 * diag_, 2);
+    for (Eigen::Index i = 0; i < w.size(); ++i) {
+      if (w(i) >= 0.5 - 1e-9) continue;
+      const Eigen::Vector3d p = in_.V.row(i);
+      double best = INFINITY;
+      for (Eigen::Index f = 0; f < cage.F.rows() && best > eps2; ++f)
+        best = std::min(best, point_triangle_distance_sq(p, cage.V.row(cage.F(f, 0)), cage.V.row(cage.F(f, 1)),
+                                                         cage.V.row(cage.F(f, 2))));
+      if (best > eps2)
+        throw std::logic_error("simplify_envelope: input vertex " + std::to_string(i) + " left the cage (winding number " +
+                               std::to_string(w(i)) + ")");
+    }
+  }
+
+  // 3.1.4: a cage face is stuck when it touches the input; move its vertices outward along the
+  // face normal by push_distance · bounding-box radius.
+  std::size_t push_out(Mesh& cage) const {
+    const double d = o_.push_distance * 0.5 * diag_;
+    const double eps = 1e-9 * diag_;
+    const Eigen::MatrixX3d fn = face_normals(cage);
+    Eigen::MatrixX3d shift = Eigen::MatrixX3d::Zero(cage.V.rows(), 3);
+    std::size_t stuck = 0;
+    for (Eigen::Index f = 0; f < cage.F.rows(); ++f) {
+      const Eigen::Vector3d a = cage.V.row(cage.F(f, 0)), b = cage.V.row(cage.F(f, 1)), c = cage.V.row(cage.F(f, 2));
+      const Eigen::Vector3d n = fn.row(f);
+      bool touches = false;
+      for (Eigen::Index i = 0; i < in_.V.rows() && !touches; ++i) {
+        const Eigen::Vector3d p = in_.V.row(i);
+        if (std::abs(n.dot(p - a)) > eps) continue;
+        // Inside the triangle (barycentric signs) with a tolerance.
+        const double s0 = n.dot((b - a).cross(p - a)), s1 = n.dot((c - b).cross(p - b)), s2 = n.dot((a - c).cross(p - c));
+        const double tol = -eps * diag_;
+        touches = s0 >= tol && s1 >= tol && s2 >= tol;
+      }
+      if (!touches) continue;
+      ++stuck;
+      for (int k = 0; k < 3; ++k) shift.row(cage.F(f, k)) += n.transpose();
+    }
+    for (Eigen::Index v = 0; v < cage.V.rows(); ++v) {
+      const double len = shift.row(v).norm();
+      if (len > 0) cage.V.row(v) += d * shift.row(v) / len;
+    }
+    return stuck;
+  }
+
+  const Mesh& in_;
+  CageOptions o_;
+  OMesh m_;
+  double diag_ = 1, lambda_ = 0;
+  std::vector<Eigen::Matrix4d> Q_;
+  std::vector<unsigned> version_;
+  std::vector<Eigen::Vector3d> target_;
+  std::vector<double> error_;
+  std::priority_queue<Candidate, std::vector<Candidate>, std::greater<Candidate>> heap_;
+};
+
+}  // namespace
+
+Mesh simplify_envelope(const Mesh& input, const CageOptions& options, CageStats* stats) {
+  const MeshReport rep = check_mesh(input);
+  if (!rep.closed() || !rep.manifold() || !rep.oriented() || rep.signed_volume <= 0)
+    throw InvalidInput("simplify_envelope: input must be a closed, manifold, outward-oriented triangle mesh (" +
+                       rep.summary() + ")");
+  if (options.target_vertices < 4) throw InvalidInput("simplify_envelope: a cage needs at least 4 vertices");
+  if (static_cast<std::size_t>(options.target_vertices) > rep.vertices - rep.unreferenced_vertices)
+    throw InvalidInput("simplify_envelope: " + std::to_string(options.target_vertices) + " vertices requested but the input has only " +
+                       std::to_string(rep.vertices - rep.unreferenced_vertices));
+  if (rep.unreferenced_vertices) throw InvalidInput("simplify_envelope: input has unreferenced vertices");
+  CageStats local;
+  CageStats& st = stats ? *stats : local;
+  st = CageStats{};
+  Simplifier s(input, options);
+  return s.run(st);
+}
+
+}  // namespace sd

@@ -1,0 +1,105 @@
+#include <catch2/catch.hpp>
+
+#include <sd/core/cage.h>
+#include <sd/core/error.h>
+#include <sd/core/implicit.h>
+#include <sd/core/mesh_check.h>
+#include <sd/core/mesh_io.h>
+#include <sd/core/winding.h>
+
+#include "fixtures.h"
+
+using namespace sd;
+namespace fs = std::filesystem;
+
+namespace {
+Mesh implicit(const ScalarField& f, double step, double box = 1.2) {
+  return mesh_implicit(f, Eigen::Vector3d::Constant(-box), Eigen::Vector3d::Constant(box), step);
+}
+double min_winding(const Mesh& cage, const Mesh& input) { return winding_numbers(cage, input.V).minCoeff(); }
+}  // namespace
+
+namespace {
+Mesh bumpy_blob(double step) {
+  return implicit(
+      [](const Eigen::Vector3d& p) {
+        return p.norm() - 0.7 - 0.15 * std::sin(5 * p.x()) * std::cos(4 * p.y()) - 0.1 * std::sin(6 * p.z());
+      },
+      step);
+}
+
+void enclosure_after_every_collapse(const Mesh& blob, bool sc, bool sn, int target) {
+  CageOptions o;
+  o.target_vertices = target;
+  o.use_sc = sc;
+  o.use_sn = sn;
+  o.debug_check_enclosure = true;  // throws if an input vertex ever leaves the cage
+  o.push_out = false;
+  CageStats st;
+  const Mesh cage = simplify_envelope(blob, o, &st);
+  INFO("S_c " << sc << " S_n " << sn << ": " << st.stop_reason);
+  CHECK(st.output_vertices == static_cast<std::size_t>(target));
+  CHECK(st.stop_reason == "target reached");
+  const MeshReport r = check_mesh(cage);
+  CHECK(r.closed());
+  CHECK(r.manifold());
+  CHECK(r.oriented());
+  CHECK(r.signed_volume >= check_mesh(blob).signed_volume);
+}
+}  // namespace
+
+TEST_CASE("enveloping simplification keeps the input inside after every collapse", "[core][cage]") {
+  const Mesh blob = bumpy_blob(0.25);
+  REQUIRE(check_mesh(blob).is_closed_outward_manifold());
+  enclosure_after_every_collapse(blob, true, true, 30);
+  enclosure_after_every_collapse(blob, false, false, 30);
+}
+
+TEST_CASE("enclosure after every collapse, finer input, every S_c/S_n combination", "[core][cage][slow]") {
+  const Mesh blob = bumpy_blob(0.15);
+  for (bool sc : {false, true})
+    for (bool sn : {false, true}) enclosure_after_every_collapse(blob, sc, sn, 40);
+}
+
+TEST_CASE("cages of procedural shapes: sphere, torus, thin plate", "[core][cage]") {
+  struct Shape {
+    const char* name;
+    ScalarField f;
+    int n;
+  };
+  const Shape shapes[] = {
+      {"sphere", [](const Eigen::Vector3d& p) { return p.norm() - 0.8; }, 60},
+      {"torus", [](const Eigen::Vector3d& p) { return std::hypot(std::hypot(p.x(), p.z()) - 0.6, p.y()) - 0.22; }, 80},
+      {"plate", [](const Eigen::Vector3d& p) {
+         const Eigen::Vector3d q = p.cwiseAbs() - Eigen::Vector3d(0.8, 0.06, 0.6);
+         return q.cwiseMax(0.0).norm() + std::min(q.maxCoeff(), 0.0) - 0.02;
+       }, 50},
+  };
+  for (const Shape& s : shapes) {
+    const Mesh m = implicit(s.f, 0.05);
+    CageOptions o;
+    o.target_vertices = s.n;
+    CageStats st;
+    const Mesh cage = simplify_envelope(m, o, &st);
+    INFO(s.name << ": " << st.stop_reason << ", " << st.collapses << " collapses, " << st.stuck_faces << " stuck");
+    CHECK(st.output_vertices == static_cast<std::size_t>(s.n));
+    const MeshReport r = check_mesh(cage);
+    CHECK(r.closed());
+    CHECK(r.manifold());
+    CHECK(r.oriented());
+    CHECK(min_winding(cage, m) > 0.5);
+  }
+}
+
+TEST_CASE("simplify_envelope rejects bad input", "[core][cage][errors]") {
+  const Mesh m = implicit([](const Eigen::Vector3d& p) { return p.norm() - 0.8; }, 0.2);
+  CageOptions o;
+  o.target_vertices = static_cast<int>(m.V.rows()) + 1;
+  CHECK_THROWS_WITH(simplify_envelope(m, o), Catch::Contains("requested but the input has only"));
+  o.target_vertices = 3;
+  CHECK_THROWS_AS(simplify_envelope(m, o), InvalidInput);
+  Mesh open = m;
+  open.F = m.F.topRows(m.F.rows() - 1);
+  o.target_vertices = 10;
+  CHECK_THROWS_WITH(simplify_envelope(open, o), Catch::Contains("closed, manifold"));
+}

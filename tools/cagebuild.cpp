@@ -1,0 +1,101 @@
+// cagebuild: automatic enveloping cage of a closed mesh (seed paper 000, Section 3.1).
+#include <sd/core/cage.h>
+#include <sd/core/cage_verify.h>
+#include <sd/core/error.h>
+#include <sd/core/mesh_check.h>
+#include <sd/core/mesh_io.h>
+#include <sd/splat/scene_io.h>
+
+#include "cli.h"
+#include "progress.h"
+
+#include <chrono>
+#include <cstdio>
+#include <memory>
+
+namespace fs = std::filesystem;
+using namespace sd;
+
+int main(int argc, char** argv) {
+  CLI::App app{"Build an enveloping cage of a closed triangle mesh by constrained QEM edge collapse."};
+  std::string input, output, report_path, placement = "qem";
+  int vertices = 300;
+  double tolerance = std::numeric_limits<double>::infinity();
+  bool no_sc = false, no_sn = false, verify = false, quiet = false, no_push = false;
+  app.add_option("input", input, "closed mesh (.obj .off .ply .stl)")->required()->check(CLI::ExistingFile);
+  app.add_option("--vertices", vertices, "cage vertex count")->check(CLI::Range(4, 10000000));
+  app.add_option("--tolerance", tolerance, "stop when the QEM error exceeds this (relative to the squared bbox diagonal)");
+  app.add_flag("--no-sc", no_sc, "do not weight errors by the curvature term S_c");
+  app.add_flag("--no-sn", no_sn, "do not weight errors by the normal term S_n");
+  app.add_option("--placement", placement, "replacing vertex objective: qem (QEM error) or volume (the paper's sum of D(v,f))")
+      ->check(CLI::IsMember({"qem", "volume"}));
+  app.add_flag("--no-push-out", no_push, "keep faces that touch the input where they are");
+  app.add_option("-o,--out", output, "output cage (.obj .off .ply .stl)")->required();
+  app.add_flag("--verify", verify, "check every guarantee with exact predicates; exit 3 when one fails");
+  app.add_option("--report", report_path, "write a JSON report here");
+  app.add_flag("-q,--quiet", quiet, "no progress output");
+  return tools::run_tool("cagebuild", argc, argv, app, [&]() -> int {
+    const auto t0 = std::chrono::steady_clock::now();
+    if (fs::path(input).extension() == ".ply" && is_gaussian_ply(input))
+      throw InvalidInput(input + ": 3DGS scenes need a proxy surface first, which cagebuild does not build yet");
+    const Mesh mesh = read_mesh(input);
+    const MeshReport rep = check_mesh(mesh);
+    if (mesh.F.rows() == 0) throw InvalidInput(input + ": no faces");
+    if (!rep.is_closed_outward_manifold())
+      throw InvalidInput(input + ": " + rep.summary() +
+                         "; cagebuild needs a closed, manifold, outward mesh (proxies for messy input are not built yet)");
+    CageOptions o;
+    o.target_vertices = vertices;
+    o.tolerance = tolerance;
+    o.use_sc = !no_sc;
+    o.use_sn = !no_sn;
+    o.push_out = !no_push;
+    o.placement = placement == "volume" ? Placement::Volume : Placement::Qem;
+    std::unique_ptr<tools::Progress> bar;
+    o.progress = [&](std::size_t done, std::size_t total) {
+      if (!bar) bar = std::make_unique<tools::Progress>("collapse", total, quiet, "edges");
+      bar->update(done);
+    };
+    CageStats st;
+    const Mesh cage = simplify_envelope(mesh, o, &st);
+    if (bar) bar->finish();
+    nlohmann::json rj = {{"input", input},
+                         {"input_vertices", st.input_vertices},
+                         {"input_faces", mesh.F.rows()},
+                         {"cage_vertices", st.output_vertices},
+                         {"cage_faces", cage.F.rows()},
+                         {"collapses", st.collapses},
+                         {"rejected_link_condition", st.rejected_link},
+                         {"rejected_flip", st.rejected_flip},
+                         {"singular_umbrellas", st.singular_edges},
+                         {"stuck_faces_pushed", st.stuck_faces},
+                         {"stop_reason", st.stop_reason},
+                         {"simplify_seconds", st.seconds},
+                         {"options", {{"sc", o.use_sc}, {"sn", o.use_sn}, {"placement", placement}}}};
+    int code = 0;
+    if (verify) {
+      const auto tv = std::chrono::steady_clock::now();
+      const CageVerification v = verify_cage(cage, mesh);
+      rj["verification"] = {{"ok", v.ok()},
+                            {"verdict", v.verdict()},
+                            {"closed", v.closed},
+                            {"manifold", v.manifold},
+                            {"outward", v.outward},
+                            {"self_intersecting", v.self_intersecting},
+                            {"intersects_input", v.intersects_input},
+                            {"input_vertices_outside", v.vertices_outside},
+                            {"seconds", std::chrono::duration<double>(std::chrono::steady_clock::now() - tv).count()}};
+      if (!v.ok()) {
+        std::fprintf(stderr, "cagebuild: verification failed: %s (cage written anyway for inspection)\n", v.verdict().c_str());
+        code = 3;
+      }
+    }
+    write_mesh(output, cage);
+    rj["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (!report_path.empty()) tools::write_report(report_path, rj);
+    if (!quiet)
+      std::fprintf(stderr, "cagebuild: %zu -> %zu vertices (%s) in %.2f s -> %s\n", st.input_vertices, st.output_vertices,
+                   st.stop_reason.c_str(), st.seconds, output.c_str());
+    return code;
+  });
+}
