@@ -67,6 +67,7 @@ int main(int argc, char** argv) {
                          {"collapses", st.collapses},
                          {"rejected_link_condition", st.rejected_link},
                          {"rejected_flip", st.rejected_flip},
+                         {"rejected_intersection", st.rejected_intersection},
                          {"singular_umbrellas", st.singular_edges},
                          {"stuck_faces_pushed", st.stuck_faces},
                          {"stop_reason", st.stop_reason},

@@ -3,6 +3,7 @@
 // error E = x̄ᵀQx̄, priority S_c·S_n·E; a heap with lazy invalidation (a version per edge);
 // after a collapse every edge whose umbrella or Laplacians changed (the 2-ring) is re-evaluated.
 #include <sd/core/cage.h>
+#include <sd/core/cage_verify.h>
 #include <sd/core/error.h>
 #include <sd/core/geometry.h>
 #include <sd/core/mesh_check.h>
@@ -15,6 +16,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <algorithm>
 #include <queue>
 #include <stdexcept>
 #include <unordered_map>
@@ -43,6 +45,59 @@ struct Candidate {
   bool operator>(const Candidate& o) const {
     return priority != o.priority ? priority > o.priority : length != o.length ? length > o.length : edge > o.edge;
   }
+};
+
+// Uniform grid over the bounding box holding the cage faces by their bounding boxes, updated as
+// faces move: finds the cage faces a new umbrella could hit without testing them all.
+class FaceGrid {
+ public:
+  void init(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, std::size_t faces) {
+    lo_ = lo;
+    const Eigen::Vector3d ext = (hi - lo).cwiseMax(1e-12);
+    cell_ = ext / kN;
+    cells_.assign(kN * kN * kN, {});
+    where_.assign(faces, {});
+  }
+  void insert(int f, const Eigen::Vector3d& blo, const Eigen::Vector3d& bhi) {
+    visit(blo, bhi, [&](int c) {
+      cells_[c].push_back(f);
+      where_[f].push_back(c);
+    });
+  }
+  void remove(int f) {
+    for (int c : where_[f]) {
+      auto& v = cells_[c];
+      v.erase(std::find(v.begin(), v.end(), f));
+    }
+    where_[f].clear();
+  }
+  template <class Fn>
+  void query(const Eigen::Vector3d& blo, const Eigen::Vector3d& bhi, std::vector<int>& out, Fn&& want) const {
+    out.clear();
+    visit(blo, bhi, [&](int c) {
+      for (int f : cells_[c])
+        if (want(f)) out.push_back(f);
+    });
+    std::sort(out.begin(), out.end());
+    out.erase(std::unique(out.begin(), out.end()), out.end());
+  }
+
+ private:
+  static constexpr int kN = 24;
+  template <class Fn>
+  void visit(const Eigen::Vector3d& blo, const Eigen::Vector3d& bhi, Fn&& fn) const {
+    int a[3], b[3];
+    for (int k = 0; k < 3; ++k) {
+      a[k] = std::clamp(static_cast<int>(std::floor((blo(k) - lo_(k)) / cell_(k))), 0, kN - 1);
+      b[k] = std::clamp(static_cast<int>(std::floor((bhi(k) - lo_(k)) / cell_(k))), 0, kN - 1);
+    }
+    for (int z = a[2]; z <= b[2]; ++z)
+      for (int y = a[1]; y <= b[1]; ++y)
+        for (int x = a[0]; x <= b[0]; ++x) fn((z * kN + y) * kN + x);
+  }
+  Eigen::Vector3d lo_, cell_;
+  std::vector<std::vector<int>> cells_;
+  std::vector<std::vector<int>> where_;
 };
 
 class Simplifier {
@@ -79,6 +134,9 @@ class Simplifier {
     lambda_ = o_.regularizer * std::max(total_area / std::max<std::size_t>(1, m_.n_faces()), 1e-30);
     version_.assign(m_.n_edges(), 0);
     target_.assign(m_.n_edges(), Eigen::Vector3d::Zero());
+    // The grid spans a box larger than the input: cage vertices move outward.
+    grid_.init(lo - Eigen::Vector3d::Constant(0.25 * diag_), hi + Eigen::Vector3d::Constant(0.25 * diag_), m_.n_faces());
+    for (auto fh : m_.faces()) grid_insert(fh);
   }
 
   Mesh run(CageStats& st) {
@@ -130,6 +188,59 @@ class Simplifier {
     n = (p1 - p0).cross(p2 - p0);
     area = 0.5 * n.norm();
     if (area > 0) n /= 2 * area;
+  }
+
+  void grid_insert(OMesh::FaceHandle fh) {
+    Eigen::Vector3d lo = Eigen::Vector3d::Constant(INFINITY), hi = -lo;
+    for (auto v : m_.fv_range(fh)) {
+      lo = lo.cwiseMin(ev(m_.point(v)));
+      hi = hi.cwiseMax(ev(m_.point(v)));
+    }
+    grid_.insert(fh.idx(), lo, hi);
+  }
+
+  // Would the umbrella of x (collapsing h) intersect a cage face that shares no vertex with the
+  // new face? Exact predicates; faces of the old umbrella (being replaced) are skipped.
+  bool hits_cage(OMesh::HalfedgeHandle h, const Eigen::Vector3d& x) {
+    const auto a = m_.from_vertex_handle(h), b = m_.to_vertex_handle(h);
+    std::vector<int> old;
+    for (auto v : {a, b})
+      for (auto fh : m_.vf_range(v)) old.push_back(fh.idx());
+    std::sort(old.begin(), old.end());
+    const auto f0 = m_.face_handle(h), f1 = m_.face_handle(m_.opposite_halfedge_handle(h));
+    std::vector<int> cand;
+    for (auto v : {a, b})
+      for (auto fh : m_.vf_range(v)) {
+        if (fh == f0 || fh == f1) continue;
+        double tri[9];
+        int verts[3], k = 0;
+        Eigen::Vector3d lo = Eigen::Vector3d::Constant(INFINITY), hi = -lo;
+        for (auto w : m_.fv_range(fh)) {
+          const Eigen::Vector3d p = (w == a || w == b) ? x : ev(m_.point(w));
+          verts[k] = (w == a || w == b) ? -1 : w.idx();
+          for (int c = 0; c < 3; ++c) tri[3 * k + c] = p(c);
+          lo = lo.cwiseMin(p);
+          hi = hi.cwiseMax(p);
+          ++k;
+        }
+        grid_.query(lo, hi, cand, [&](int g) { return !std::binary_search(old.begin(), old.end(), g); });
+        for (int g : cand) {
+          const auto gh = m_.face_handle(g);
+          if (m_.status(gh).deleted()) continue;
+          double other[9];
+          int j = 0;
+          bool shares = false;
+          for (auto w : m_.fv_range(gh)) {
+            shares |= w.idx() == verts[0] || w.idx() == verts[1] || w.idx() == verts[2] || w == a || w == b;
+            const OMesh::Point& p = m_.point(w);
+            for (int c = 0; c < 3; ++c) other[3 * j + c] = p[c];
+            ++j;
+          }
+          if (shares) continue;
+          if (triangles_intersect_exact(tri, other)) return true;
+        }
+      }
+    return false;
   }
 
   Eigen::Vector3d laplacian(OMesh::VertexHandle vh) const {
@@ -253,11 +364,19 @@ class Simplifier {
       ++version_[e];  // stays out of the heap until its neighbourhood changes
       return false;
     }
+    if (hits_cage(h, target_[e])) {
+      ++st.rejected_intersection;
+      ++version_[e];
+      return false;
+    }
     const auto keep = m_.to_vertex_handle(h), gone = m_.from_vertex_handle(h);
+    for (auto fh : m_.vf_range(keep)) grid_.remove(fh.idx());
+    for (auto fh : m_.vf_range(gone)) grid_.remove(fh.idx());
     Q_[keep.idx()] += Q_[gone.idx()];
     m_.collapse(h);
     const Eigen::Vector3d& x = target_[e];
     m_.set_point(keep, OMesh::Point(x.x(), x.y(), x.z()));
+    for (auto fh : m_.vf_range(keep)) grid_insert(fh);
     // Re-evaluate the 2-ring: edges whose umbrella or endpoint Laplacians changed.
     std::vector<int> touched;
     for (auto w : m_.vv_range(keep))
@@ -308,36 +427,9 @@ class Simplifier {
     }
   }
 
-  // 3.1.4: a cage face is stuck when it touches the input; move its vertices outward along the
-  // face normal by push_distance · bounding-box radius.
-  std::size_t push_out(Mesh& cage) const {
-    const double d = o_.push_distance * 0.5 * diag_;
-    const double eps = 1e-9 * diag_;
-    const Eigen::MatrixX3d fn = face_normals(cage);
-    Eigen::MatrixX3d shift = Eigen::MatrixX3d::Zero(cage.V.rows(), 3);
-    std::size_t stuck = 0;
-    for (Eigen::Index f = 0; f < cage.F.rows(); ++f) {
-      const Eigen::Vector3d a = cage.V.row(cage.F(f, 0)), b = cage.V.row(cage.F(f, 1)), c = cage.V.row(cage.F(f, 2));
-      const Eigen::Vector3d n = fn.row(f);
-      bool touches = false;
-      for (Eigen::Index i = 0; i < in_.V.rows() && !touches; ++i) {
-        const Eigen::Vector3d p = in_.V.row(i);
-        if (std::abs(n.dot(p - a)) > eps) continue;
-        // Inside the triangle (barycentric signs) with a tolerance.
-        const double s0 = n.dot((b - a).cross(p - a)), s1 = n.dot((c - b).cross(p - b)), s2 = n.dot((a - c).cross(p - c));
-        const double tol = -eps * diag_;
-        touches = s0 >= tol && s1 >= tol && s2 >= tol;
-      }
-      if (!touches) continue;
-      ++stuck;
-      for (int k = 0; k < 3; ++k) shift.row(cage.F(f, k)) += n.transpose();
-    }
-    for (Eigen::Index v = 0; v < cage.V.rows(); ++v) {
-      const double len = shift.row(v).norm();
-      if (len > 0) cage.V.row(v) += d * shift.row(v) / len;
-    }
-    return stuck;
-  }
+  // 3.1.4: a cage face is stuck when it touches the input (exact test); push its vertices
+  // outward along the face normal by push_distance · bounding-box radius, repeatedly if needed.
+  std::size_t push_out(Mesh& cage) const { return push_out_meeting_faces(cage, in_, o_.push_distance * 0.5 * diag_, 8); }
 
   const Mesh& in_;
   CageOptions o_;
@@ -348,6 +440,7 @@ class Simplifier {
   std::vector<Eigen::Vector3d> target_;
   std::vector<double> error_;
   std::priority_queue<Candidate, std::vector<Candidate>, std::greater<Candidate>> heap_;
+  FaceGrid grid_;
 };
 
 }  // namespace

@@ -9,6 +9,7 @@
 #include <CGAL/Polygon_mesh_processing/intersection.h>
 #include <CGAL/Polygon_mesh_processing/self_intersections.h>
 #include <CGAL/Surface_mesh.h>
+#include <CGAL/box_intersection_d.h>
 
 #include <cmath>
 #include <vector>
@@ -48,7 +49,59 @@ bool soup_intersects(const Mesh& a, const Mesh& b) {
   }
   return false;
 }
+K::Triangle_3 triangle(const Mesh& m, Eigen::Index f) {
+  auto p = [&](int k) { return K::Point_3(m.V(m.F(f, k), 0), m.V(m.F(f, k), 1), m.V(m.F(f, k), 2)); };
+  return K::Triangle_3(p(0), p(1), p(2));
+}
 }  // namespace
+
+bool triangles_intersect_exact(const double a[9], const double b[9]) {
+  const K::Triangle_3 ta(K::Point_3(a[0], a[1], a[2]), K::Point_3(a[3], a[4], a[5]), K::Point_3(a[6], a[7], a[8]));
+  const K::Triangle_3 tb(K::Point_3(b[0], b[1], b[2]), K::Point_3(b[3], b[4], b[5]), K::Point_3(b[6], b[7], b[8]));
+  if (ta.is_degenerate() || tb.is_degenerate()) return false;
+  return CGAL::do_intersect(ta, tb);
+}
+
+std::vector<int> cage_faces_meeting_input(const Mesh& cage, const Mesh& input) {
+  using Box = CGAL::Box_intersection_d::Box_with_handle_d<double, 3, std::size_t, CGAL::Box_intersection_d::ID_EXPLICIT>;
+  std::vector<K::Triangle_3> tc, ti;
+  std::vector<Box> bc, bi;
+  for (Eigen::Index f = 0; f < cage.F.rows(); ++f) {
+    tc.push_back(triangle(cage, f));
+    bc.emplace_back(tc.back().bbox(), static_cast<std::size_t>(f));
+  }
+  for (Eigen::Index f = 0; f < input.F.rows(); ++f) {
+    ti.push_back(triangle(input, f));
+    if (!ti.back().is_degenerate()) bi.emplace_back(ti.back().bbox(), static_cast<std::size_t>(f));
+  }
+  std::vector<char> hit(cage.F.rows(), 0);
+  CGAL::box_intersection_d(bc.begin(), bc.end(), bi.begin(), bi.end(), [&](const Box& a, const Box& b) {
+    const std::size_t fc = a.handle(), fi = b.handle();
+    if (!hit[fc] && !tc[fc].is_degenerate() && CGAL::do_intersect(tc[fc], ti[fi])) hit[fc] = 1;
+  });
+  std::vector<int> out;
+  for (Eigen::Index f = 0; f < cage.F.rows(); ++f)
+    if (hit[f]) out.push_back(static_cast<int>(f));
+  return out;
+}
+
+std::size_t push_out_meeting_faces(Mesh& cage, const Mesh& input, double distance, int rounds) {
+  std::size_t pushes = 0;
+  for (int round = 0; round < rounds; ++round) {
+    const std::vector<int> faces = cage_faces_meeting_input(cage, input);
+    if (faces.empty()) break;
+    const Eigen::MatrixX3d fn = face_normals(cage);
+    Eigen::MatrixX3d shift = Eigen::MatrixX3d::Zero(cage.V.rows(), 3);
+    for (int f : faces)
+      for (int k = 0; k < 3; ++k) shift.row(cage.F(f, k)) += fn.row(f);
+    for (Eigen::Index v = 0; v < cage.V.rows(); ++v) {
+      const double len = shift.row(v).norm();
+      if (len > 0) cage.V.row(v) += distance * shift.row(v) / len;
+    }
+    pushes += faces.size();
+  }
+  return pushes;
+}
 
 std::string CageVerification::verdict() const {
   if (!closed) return "cage is not closed";

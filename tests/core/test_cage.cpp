@@ -1,6 +1,7 @@
 #include <catch2/catch.hpp>
 
 #include <sd/core/cage.h>
+#include <sd/core/cage_verify.h>
 #include <sd/core/error.h>
 #include <sd/core/implicit.h>
 #include <sd/core/mesh_check.h>
@@ -88,6 +89,52 @@ TEST_CASE("cages of procedural shapes: sphere, torus, thin plate", "[core][cage]
     CHECK(r.manifold());
     CHECK(r.oriented());
     CHECK(min_winding(cage, m) > 0.5);
+    const CageVerification v = verify_cage(cage, m);
+    INFO(v.verdict());
+    CHECK(v.ok());
+  }
+}
+
+TEST_CASE("verify_cage detects each violated guarantee", "[core][cage]") {
+  const Mesh a = implicit([](const Eigen::Vector3d& p) { return p.norm() - 0.5; }, 0.1);
+  const Mesh big = implicit([](const Eigen::Vector3d& p) { return p.norm() - 0.9; }, 0.15);
+  CHECK(verify_cage(big, a).ok());
+  // The input as its own cage: it touches the input everywhere.
+  CHECK(verify_cage(a, a).intersects_input);
+  // A cage smaller than the input: vertices outside and surfaces crossing.
+  const CageVerification small = verify_cage(a, big);
+  CHECK(small.vertices_outside > 0);
+  // Two overlapping spheres as one mesh: self-intersecting.
+  Mesh b = a;
+  b.V.col(0).array() += 0.5;
+  Mesh two;
+  two.V.resize(a.V.rows() + b.V.rows(), 3);
+  two.V << a.V, b.V;
+  two.F.resize(a.F.rows() + b.F.rows(), 3);
+  two.F << a.F, (b.F.array() + static_cast<int>(a.V.rows())).matrix();
+  CHECK(verify_cage(two, a).self_intersecting);
+  // Inverted orientation.
+  Mesh inv = big;
+  inv.F.col(1).swap(inv.F.col(2));
+  CHECK_FALSE(verify_cage(inv, a).outward);
+}
+
+TEST_CASE("cages of the shared closed meshes meet every guarantee at 300 vertices", "[core][cage][real]") {
+  const fs::path dir = test::shared_data() / "meshes";
+  if (!fs::exists(dir)) {
+    WARN("skipped: " << dir << " not found");
+    return;
+  }
+  for (const char* name : {"bunny.off", "spot.obj", "fertility.off", "fandisk.obj"}) {
+    const Mesh m = read_mesh(dir / name);
+    CageOptions o;
+    o.target_vertices = 300;
+    CageStats st;
+    const Mesh cage = simplify_envelope(m, o, &st);
+    const CageVerification v = verify_cage(cage, m);
+    INFO(name << ": " << st.stop_reason << "; " << v.verdict());
+    CHECK(st.output_vertices == 300);
+    CHECK(v.ok());
   }
 }
 

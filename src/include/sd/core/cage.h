@@ -3,9 +3,11 @@
 /// (000_6621bc1161aab1a3, Section 3.1) — QEM edge collapse whose replacing vertex solves a small
 /// QP so that the new vertex umbrella covers the old edge umbrella, ordered by S_c · S_n · E.
 ///
-/// Status: the simplification step (3.1.1–3.1.4) for closed 2-manifold triangle meshes.
-/// Not yet: the BVH test that refuses collapses intersecting distant cage faces or the input,
-/// cage self-intersection removal (3.2), 2D polygons, partial cages, proxies for messy input.
+/// Status: the simplification step (3.1.1–3.1.4) for closed 2-manifold triangle meshes, with
+/// collapses refused when the new umbrella would intersect a non-adjacent cage face (exact
+/// predicates, grid-accelerated) and an exact push-out of faces touching the input.
+/// Not yet: cage self-intersection removal (3.2), 2D polygons, partial cages, proxies for messy
+/// input.
 #include <sd/core/mesh.h>
 
 #include <cstddef>
@@ -42,6 +44,7 @@ struct CageStats {
   std::size_t input_vertices = 0, output_vertices = 0, collapses = 0;
   std::size_t rejected_link = 0;     ///< candidates refused by the link condition
   std::size_t rejected_flip = 0;     ///< refused because a face would flip or degenerate
+  std::size_t rejected_intersection = 0;  ///< refused because the new umbrella would hit another cage face
   std::size_t singular_edges = 0;    ///< edges whose QP had no solution (infinite error)
   std::size_t stuck_faces = 0;       ///< faces pushed out (3.1.4)
   std::string stop_reason;           ///< "target reached", "tolerance reached", "no valid collapse left"
@@ -50,8 +53,9 @@ struct CageStats {
 
 /// Builds an enveloping coarse cage of `input` (closed, 2-manifold, consistently oriented
 /// outward; throws InvalidInput otherwise). The result is closed, manifold and outward; each
-/// collapse keeps the input inside locally (the new umbrella covers the old one); global
-/// self-intersections are not yet removed (see the file comment).
+/// collapse keeps the input inside locally (the new umbrella covers the old one) and is refused
+/// when it would make the cage intersect itself away from the umbrella. Verify the result with
+/// verify_cage (cage_verify.h): adjacent-face folds and residual contacts are not excluded yet.
 Mesh simplify_envelope(const Mesh& input, const CageOptions& options, CageStats* stats = nullptr);
 
 }  // namespace sd
