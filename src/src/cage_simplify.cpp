@@ -83,7 +83,7 @@ class FaceGrid {
   }
 
  private:
-  static constexpr int kN = 24;
+  static constexpr int kN = 64;
   template <class Fn>
   void visit(const Eigen::Vector3d& blo, const Eigen::Vector3d& bhi, Fn&& fn) const {
     int a[3], b[3];
@@ -230,13 +230,16 @@ class Simplifier {
           double other[9];
           int j = 0;
           bool shares = false;
+          Eigen::Vector3d olo = Eigen::Vector3d::Constant(INFINITY), ohi = -olo;
           for (auto w : m_.fv_range(gh)) {
             shares |= w.idx() == verts[0] || w.idx() == verts[1] || w.idx() == verts[2] || w == a || w == b;
-            const OMesh::Point& p = m_.point(w);
-            for (int c = 0; c < 3; ++c) other[3 * j + c] = p[c];
+            const Eigen::Vector3d p = ev(m_.point(w));
+            olo = olo.cwiseMin(p);
+            ohi = ohi.cwiseMax(p);
+            for (int c = 0; c < 3; ++c) other[3 * j + c] = p(c);
             ++j;
           }
-          if (shares) continue;
+          if (shares || (olo.array() > hi.array()).any() || (ohi.array() < lo.array()).any()) continue;
           if (triangles_intersect_exact(tri, other)) return true;
         }
       }

@@ -56,9 +56,17 @@ K::Triangle_3 triangle(const Mesh& m, Eigen::Index f) {
 }  // namespace
 
 bool triangles_intersect_exact(const double a[9], const double b[9]) {
+  // Degenerate triangles violate do_intersect's precondition; a float area test rules out the
+  // clearly degenerate ones cheaply, the exact test the rest.
+  auto area2 = [](const double* t) {
+    const double ux = t[3] - t[0], uy = t[4] - t[1], uz = t[5] - t[2];
+    const double vx = t[6] - t[0], vy = t[7] - t[1], vz = t[8] - t[2];
+    const double cx = uy * vz - uz * vy, cy = uz * vx - ux * vz, cz = ux * vy - uy * vx;
+    return cx * cx + cy * cy + cz * cz;
+  };
   const K::Triangle_3 ta(K::Point_3(a[0], a[1], a[2]), K::Point_3(a[3], a[4], a[5]), K::Point_3(a[6], a[7], a[8]));
   const K::Triangle_3 tb(K::Point_3(b[0], b[1], b[2]), K::Point_3(b[3], b[4], b[5]), K::Point_3(b[6], b[7], b[8]));
-  if (ta.is_degenerate() || tb.is_degenerate()) return false;
+  if ((area2(a) == 0 && ta.is_degenerate()) || (area2(b) == 0 && tb.is_degenerate())) return false;
   return CGAL::do_intersect(ta, tb);
 }
 
