@@ -43,4 +43,4 @@ sd_test_suite(test_splat
   splat/test_real_data.cpp)
 
 sd_test_suite(test_tools tools/test_tools.cpp)
-add_dependencies(test_tools splatrender makescene)
+add_dependencies(test_tools splatrender makescene cagebuild)

@@ -3,12 +3,15 @@
 #include <sd/core/cage.h>
 #include <sd/core/cage_verify.h>
 #include <sd/core/error.h>
+#include <sd/core/geometry.h>
 #include <sd/core/implicit.h>
 #include <sd/core/mesh_check.h>
 #include <sd/core/mesh_io.h>
 #include <sd/core/winding.h>
 
 #include "fixtures.h"
+
+#include <map>
 
 using namespace sd;
 namespace fs = std::filesystem;
@@ -149,4 +152,69 @@ TEST_CASE("simplify_envelope rejects bad input", "[core][cage][errors]") {
   open.F = m.F.topRows(m.F.rows() - 1);
   o.target_vertices = 10;
   CHECK_THROWS_WITH(simplify_envelope(open, o), Catch::Contains("closed, manifold"));
+}
+
+namespace {
+// Adjacent cage faces whose normals point almost opposite ways (the folds S_n is meant to avoid).
+int opposite_pairs(const Mesh& c) {
+  const Eigen::MatrixX3d n = face_normals(c);
+  std::map<std::pair<int, int>, int> first;
+  int count = 0;
+  for (Eigen::Index f = 0; f < c.F.rows(); ++f)
+    for (int k = 0; k < 3; ++k) {
+      const int a = c.F(f, k), b = c.F(f, (k + 1) % 3);
+      auto [it, added] = first.emplace(std::make_pair(std::min(a, b), std::max(a, b)), static_cast<int>(f));
+      if (!added && n.row(f).dot(n.row(it->second)) < -0.5) ++count;
+    }
+  return count;
+}
+// Mean distance from cage vertices to the input surface (how tightly the cage hugs it).
+double mean_vertex_distance(const Mesh& cage, const Mesh& m) {
+  double sum = 0;
+  for (Eigen::Index v = 0; v < cage.V.rows(); ++v) {
+    double best = INFINITY;
+    for (Eigen::Index f = 0; f < m.F.rows(); ++f)
+      best = std::min(best, point_triangle_distance_sq(cage.V.row(v), m.V.row(m.F(f, 0)), m.V.row(m.F(f, 1)), m.V.row(m.F(f, 2))));
+    sum += std::sqrt(best);
+  }
+  return sum / cage.V.rows();
+}
+}  // namespace
+
+TEST_CASE("S_n avoids almost-opposite face pairs and S_c hugs the shape, as the paper describes", "[core][cage][real]") {
+  const fs::path dir = test::shared_data() / "meshes";
+  if (!fs::exists(dir)) {
+    WARN("skipped: " << dir << " not found");
+    return;
+  }
+  int opposite_without = 0, opposite_with = 0;
+  double dist_without = 0, dist_with = 0;
+  for (const char* name : {"bunny.off", "spot.obj", "fertility.off"}) {
+    const Mesh m = read_mesh(dir / name);
+    Eigen::Vector3d lo, hi;
+    bounding_box(m, lo, hi);
+    const double diag = (hi - lo).norm();
+    for (int n : {60, 150}) {
+      CageOptions o;
+      o.target_vertices = n;
+      o.use_sc = false;
+      o.use_sn = false;
+      const Mesh plain = simplify_envelope(m, o);
+      o.use_sn = true;
+      const Mesh with_sn = simplify_envelope(m, o);
+      opposite_without += opposite_pairs(plain);
+      opposite_with += opposite_pairs(with_sn);
+      if (n == 60) {
+        o.use_sn = false;
+        o.use_sc = true;
+        const Mesh with_sc = simplify_envelope(m, o);
+        dist_without += mean_vertex_distance(plain, m) / diag;
+        dist_with += mean_vertex_distance(with_sc, m) / diag;
+      }
+    }
+  }
+  INFO("opposite pairs without/with S_n: " << opposite_without << " / " << opposite_with
+       << "; mean distance without/with S_c: " << dist_without << " / " << dist_with);
+  CHECK(opposite_with < 0.7 * opposite_without);
+  CHECK(dist_with < dist_without);
 }

@@ -2,6 +2,9 @@
 #include <catch2/catch.hpp>
 
 #include <sd/core/image.h>
+#include <sd/core/implicit.h>
+#include <sd/core/mesh_check.h>
+#include <sd/core/mesh_io.h>
 #include <sd/splat/camera.h>
 #include <sd/splat/scene_io.h>
 
@@ -93,4 +96,48 @@ TEST_CASE("makescene is deterministic and writes a scene plus its closed mesh", 
   CHECK(g.size() == 20000);
   CHECK(g.sh_degree >= 1);
   CHECK(fs::exists(d / "a.obj"));
+}
+
+TEST_CASE("cagebuild builds a verified cage and reports it", "[tools]") {
+  test::TempDir d;
+  const Mesh m = mesh_implicit([](const Eigen::Vector3d& p) { return std::hypot(std::hypot(p.x(), p.z()) - 0.6, p.y()) - 0.25; },
+                               Eigen::Vector3d::Constant(-1), Eigen::Vector3d::Constant(1), 0.06);
+  write_mesh(d / "torus.off", m);
+  const Run r = run("cagebuild " + (d / "torus.off").string() + " --vertices 64 --verify -o " + (d / "cage.obj").string() +
+                        " --report " + (d / "r.json").string() + " --quiet",
+                    d.path());
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  const Mesh cage = read_mesh(d / "cage.obj");
+  CHECK(cage.V.rows() == 64);
+  CHECK(check_mesh(cage).is_closed_outward_manifold());
+  const auto rep = nlohmann::json::parse(test::read_bytes(d / "r.json"));
+  CHECK(rep["verification"]["ok"] == true);
+  CHECK(rep["cage_vertices"] == 64);
+  CHECK(rep["stop_reason"] == "target reached");
+}
+
+TEST_CASE("cagebuild rejects bad input with one-line errors", "[tools][errors]") {
+  test::TempDir d;
+  test::write_text(d / "empty.obj", "");
+  Run r = run("cagebuild " + (d / "empty.obj").string() + " -o " + (d / "c.obj").string(), d.path());
+  CHECK(r.code == 1);
+  CHECK(r.err.find("no faces") != std::string::npos);
+  test::write_text(d / "garbage.off", "OFF\nthis is not a mesh\n");
+  r = run("cagebuild " + (d / "garbage.off").string() + " -o " + (d / "c.obj").string(), d.path());
+  CHECK(r.code == 1);
+  CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
+  const Mesh m = mesh_implicit([](const Eigen::Vector3d& p) { return p.norm() - 0.8; }, Eigen::Vector3d::Constant(-1),
+                               Eigen::Vector3d::Constant(1), 0.25);
+  write_mesh(d / "s.obj", m);
+  r = run("cagebuild " + (d / "s.obj").string() + " --vertices 100000 -o " + (d / "c.obj").string(), d.path());
+  CHECK(r.code == 1);
+  CHECK(r.err.find("requested but the input has only") != std::string::npos);
+  Mesh open = m;
+  open.F = m.F.topRows(m.F.rows() - 2);
+  write_mesh(d / "open.obj", open);
+  r = run("cagebuild " + (d / "open.obj").string() + " -o " + (d / "c.obj").string(), d.path());
+  CHECK(r.code == 1);
+  CHECK(r.err.find("boundary edges") != std::string::npos);
+  CHECK_FALSE(fs::exists(d / "c.obj"));
 }
