@@ -12,6 +12,7 @@ PACKAGES=(
   libopenimageio-dev
   libcgal-dev libgmp-dev libmpfr-dev
   libopenmesh-dev
+  libembree-dev
   fonts-dejavu-core
   catch2
 )

@@ -11,7 +11,9 @@ add_library(sd_core
   src/geometry.cpp
   src/cage_simplify.cpp
   src/cage_verify.cpp
+  src/spatial.cpp
+  src/metrics.cpp
 )
 add_library(sd::core ALIAS sd_core)
 target_include_directories(sd_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(sd_core PUBLIC Eigen3::Eigen TBB::tbb PRIVATE PkgConfig::OIIO OpenMeshCore CGAL::CGAL)
+target_link_libraries(sd_core PUBLIC Eigen3::Eigen TBB::tbb PRIVATE PkgConfig::OIIO OpenMeshCore CGAL::CGAL embree)
