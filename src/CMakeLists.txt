@@ -13,6 +13,7 @@ add_library(sd_core
   src/cage_verify.cpp
   src/spatial.cpp
   src/metrics.cpp
+  src/proxy.cpp
 )
 add_library(sd::core ALIAS sd_core)
 target_include_directories(sd_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

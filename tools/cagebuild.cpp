@@ -4,6 +4,7 @@
 #include <sd/core/error.h>
 #include <sd/core/mesh_check.h>
 #include <sd/core/mesh_io.h>
+#include <sd/core/proxy.h>
 #include <sd/splat/scene_io.h>
 
 #include "cli.h"
@@ -22,6 +23,8 @@ int main(int argc, char** argv) {
   int vertices = 300;
   double tolerance = std::numeric_limits<double>::infinity();
   bool no_sc = false, no_sn = false, verify = false, quiet = false, no_push = false;
+  std::string proxy = "auto";
+  double proxy_offset = 0.01;
   app.add_option("input", input, "closed mesh (.obj .off .ply .stl)")->required()->check(CLI::ExistingFile);
   app.add_option("--vertices", vertices, "cage vertex count")->check(CLI::Range(4, 10000000));
   app.add_option("--tolerance", tolerance, "stop when the QEM error exceeds this (relative to the squared bbox diagonal)");
@@ -30,6 +33,11 @@ int main(int argc, char** argv) {
   app.add_option("--placement", placement, "replacing vertex objective: qem (QEM error) or volume (the paper's sum of D(v,f))")
       ->check(CLI::IsMember({"qem", "volume"}));
   app.add_flag("--no-push-out", no_push, "keep faces that touch the input where they are");
+  app.add_option("--proxy", proxy, "simplify an outer offset surface of the input instead of the input itself: "
+                                   "auto (when the input is not a closed, manifold, outward mesh), on, off")
+      ->check(CLI::IsMember({"auto", "on", "off"}));
+  app.add_option("--proxy-offset", proxy_offset, "proxy offset, relative to the bounding-box diagonal")
+      ->check(CLI::Range(1e-4, 0.5));
   app.add_option("-o,--out", output, "output cage (.obj .off .ply .stl)")->required();
   app.add_flag("--verify", verify, "check every guarantee with exact predicates; exit 3 when one fails");
   app.add_option("--report", report_path, "write a JSON report here");
@@ -39,17 +47,37 @@ int main(int argc, char** argv) {
     if (fs::path(input).extension() == ".ply" && is_gaussian_ply(input))
       throw InvalidInput(input + ": 3DGS scenes need a proxy surface first, which cagebuild does not build yet");
     const Mesh mesh = read_mesh(input);
-    const MeshReport rep = check_mesh(mesh);
     if (mesh.F.rows() == 0) throw InvalidInput(input + ": no faces");
-    if (!rep.is_closed_outward_manifold())
-      throw InvalidInput(input + ": " + rep.summary() +
-                         "; cagebuild needs a closed, manifold, outward mesh (proxies for messy input are not built yet)");
+    const MeshReport rep = check_mesh(mesh);
+    const bool clean = rep.is_closed_outward_manifold() && rep.unreferenced_vertices == 0;
+    const bool use_proxy = proxy == "on" || (proxy == "auto" && !clean);
+    if (!use_proxy && !clean)
+      throw InvalidInput(input + ": " + rep.summary() + "; without a proxy cagebuild needs a closed, manifold, outward mesh");
+    Mesh surface = mesh;
+    nlohmann::json proxy_json = nullptr;
+    if (use_proxy) {
+      if (!quiet) std::fprintf(stderr, "cagebuild: %s; building an offset proxy\n", rep.summary().c_str());
+      ProxyOptions po;
+      po.offset = proxy_offset;
+      ProxyStats ps;
+      const auto tp = std::chrono::steady_clock::now();
+      surface = offset_proxy(mesh, po, &ps);
+      proxy_json = {{"offset", ps.offset}, {"grid_step", ps.step}, {"grid_points", ps.grid_points},
+                    {"components_kept", ps.components_kept}, {"inner_components_removed", ps.components_removed},
+                    {"vertices", surface.V.rows()}, {"faces", surface.F.rows()},
+                    {"seconds", std::chrono::duration<double>(std::chrono::steady_clock::now() - tp).count()}};
+      if (static_cast<Eigen::Index>(vertices) > surface.V.rows())
+        throw InvalidInput(input + ": " + std::to_string(vertices) + " vertices requested but the proxy has only " +
+                           std::to_string(surface.V.rows()));
+    }
     CageOptions o;
     o.target_vertices = vertices;
     o.tolerance = tolerance;
     o.use_sc = !no_sc;
     o.use_sn = !no_sn;
-    o.push_out = !no_push;
+    // With a proxy the cage may touch the proxy (it lies ε outside the input): push out against
+    // the input itself afterwards instead.
+    o.push_out = !no_push && !use_proxy;
     o.placement = placement == "volume" ? Placement::Volume : Placement::Qem;
     std::unique_ptr<tools::Progress> bar;
     o.progress = [&](std::size_t done, std::size_t total) {
@@ -57,8 +85,13 @@ int main(int argc, char** argv) {
       bar->update(done);
     };
     CageStats st;
-    const Mesh cage = simplify_envelope(mesh, o, &st);
+    Mesh cage = simplify_envelope(surface, o, &st);
     if (bar) bar->finish();
+    if (use_proxy && !no_push) {
+      Eigen::Vector3d lo, hi;
+      bounding_box(mesh, lo, hi);
+      st.stuck_faces += push_out_meeting_faces(cage, mesh, 1e-3 * 0.5 * (hi - lo).norm());
+    }
     nlohmann::json rj = {{"input", input},
                          {"input_vertices", st.input_vertices},
                          {"input_faces", mesh.F.rows()},
@@ -72,6 +105,7 @@ int main(int argc, char** argv) {
                          {"stuck_faces_pushed", st.stuck_faces},
                          {"stop_reason", st.stop_reason},
                          {"simplify_seconds", st.seconds},
+                         {"proxy", proxy_json},
                          {"options", {{"sc", o.use_sc}, {"sn", o.use_sn}, {"placement", placement}}}};
     int code = 0;
     if (verify) {

@@ -199,8 +199,11 @@ class Simplifier {
     grid_.insert(fh.idx(), lo, hi);
   }
 
-  // Would the umbrella of x (collapsing h) intersect a cage face that shares no vertex with the
-  // new face? Exact predicates; faces of the old umbrella (being replaced) are skipped.
+  // Would the umbrella of x (collapsing h) make the cage intersect itself? Each new face is
+  // tested against the cage faces near it (grid) and against the other new faces, with exact
+  // predicates: faces sharing no vertex must not meet, faces sharing one vertex must not meet
+  // elsewhere, faces sharing an edge must not fold onto each other. Faces of the old umbrella
+  // (being replaced) are skipped.
   bool hits_cage(OMesh::HalfedgeHandle h, const Eigen::Vector3d& x) {
     const auto a = m_.from_vertex_handle(h), b = m_.to_vertex_handle(h);
     std::vector<int> old;
@@ -208,41 +211,81 @@ class Simplifier {
       for (auto fh : m_.vf_range(v)) old.push_back(fh.idx());
     std::sort(old.begin(), old.end());
     const auto f0 = m_.face_handle(h), f1 = m_.face_handle(m_.opposite_halfedge_handle(h));
-    std::vector<int> cand;
+    struct Tri {
+      int v[3];  // vertex ids, −1 for the new vertex
+      double p[9];
+      Eigen::Vector3d lo, hi;
+    };
+    std::vector<Tri> fresh;
     for (auto v : {a, b})
       for (auto fh : m_.vf_range(v)) {
         if (fh == f0 || fh == f1) continue;
-        double tri[9];
-        int verts[3], k = 0;
-        Eigen::Vector3d lo = Eigen::Vector3d::Constant(INFINITY), hi = -lo;
+        Tri t;
+        int k = 0;
+        t.lo = Eigen::Vector3d::Constant(INFINITY);
+        t.hi = -t.lo;
         for (auto w : m_.fv_range(fh)) {
           const Eigen::Vector3d p = (w == a || w == b) ? x : ev(m_.point(w));
-          verts[k] = (w == a || w == b) ? -1 : w.idx();
-          for (int c = 0; c < 3; ++c) tri[3 * k + c] = p(c);
-          lo = lo.cwiseMin(p);
-          hi = hi.cwiseMax(p);
+          t.v[k] = (w == a || w == b) ? -1 : w.idx();
+          for (int c = 0; c < 3; ++c) t.p[3 * k + c] = p(c);
+          t.lo = t.lo.cwiseMin(p);
+          t.hi = t.hi.cwiseMax(p);
           ++k;
         }
-        grid_.query(lo, hi, cand, [&](int g) { return !std::binary_search(old.begin(), old.end(), g); });
-        for (int g : cand) {
-          const auto gh = m_.face_handle(g);
-          if (m_.status(gh).deleted()) continue;
-          double other[9];
-          int j = 0;
-          bool shares = false;
-          Eigen::Vector3d olo = Eigen::Vector3d::Constant(INFINITY), ohi = -olo;
-          for (auto w : m_.fv_range(gh)) {
-            shares |= w.idx() == verts[0] || w.idx() == verts[1] || w.idx() == verts[2] || w == a || w == b;
-            const Eigen::Vector3d p = ev(m_.point(w));
-            olo = olo.cwiseMin(p);
-            ohi = ohi.cwiseMax(p);
-            for (int c = 0; c < 3; ++c) other[3 * j + c] = p(c);
-            ++j;
-          }
-          if (shares || (olo.array() > hi.array()).any() || (ohi.array() < lo.array()).any()) continue;
-          if (triangles_intersect_exact(tri, other)) return true;
-        }
+        fresh.push_back(t);
       }
+    auto conflict = [](const int* va, const double* pa, const int* vb, const double* pb) {
+      // Shared vertices (by id; −1 is the new vertex, shared by all new faces).
+      int sa[3], sb[3], ns = 0;
+      for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j)
+          if (va[i] == vb[j]) {
+            sa[ns] = i;
+            sb[ns] = j;
+            ++ns;
+          }
+      if (ns == 0) return triangles_intersect_exact(pa, pb);
+      double ra[9], rb[9];
+      auto reorder = [](const double* p, const int* first, int nfirst, double* out) {
+        int order[3], n = 0;
+        for (int i = 0; i < nfirst; ++i) order[n++] = first[i];
+        for (int i = 0; i < 3; ++i)
+          if (std::find(order, order + n, i) == order + n) order[n++] = i;
+        for (int i = 0; i < 3; ++i)
+          for (int c = 0; c < 3; ++c) out[3 * i + c] = p[3 * order[i] + c];
+      };
+      reorder(pa, sa, ns, ra);
+      reorder(pb, sb, ns, rb);
+      if (ns == 1) return triangles_meet_beyond_shared_vertex(ra, rb);
+      if (ns == 2) return triangles_fold_on_shared_edge(ra, rb);
+      return true;  // the same triangle twice
+    };
+    // New faces among themselves.
+    for (std::size_t i = 0; i < fresh.size(); ++i)
+      for (std::size_t j = i + 1; j < fresh.size(); ++j)
+        if (conflict(fresh[i].v, fresh[i].p, fresh[j].v, fresh[j].p)) return true;
+    // New faces against the rest of the cage.
+    std::vector<int> cand;
+    for (const Tri& t : fresh) {
+      grid_.query(t.lo, t.hi, cand, [&](int g) { return !std::binary_search(old.begin(), old.end(), g); });
+      for (int g : cand) {
+        const auto gh = m_.face_handle(g);
+        if (m_.status(gh).deleted()) continue;
+        double other[9];
+        int ov[3], j = 0;
+        Eigen::Vector3d olo = Eigen::Vector3d::Constant(INFINITY), ohi = -olo;
+        for (auto w : m_.fv_range(gh)) {
+          const Eigen::Vector3d p = ev(m_.point(w));
+          ov[j] = w.idx();
+          olo = olo.cwiseMin(p);
+          ohi = ohi.cwiseMax(p);
+          for (int c = 0; c < 3; ++c) other[3 * j + c] = p(c);
+          ++j;
+        }
+        if ((olo.array() > t.hi.array()).any() || (ohi.array() < t.lo.array()).any()) continue;
+        if (conflict(t.v, t.p, ov, other)) return true;
+      }
+    }
     return false;
   }
 

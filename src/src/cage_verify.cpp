@@ -70,6 +70,37 @@ bool triangles_intersect_exact(const double a[9], const double b[9]) {
   return CGAL::do_intersect(ta, tb);
 }
 
+bool triangles_meet_beyond_shared_vertex(const double a[9], const double b[9]) {
+  const K::Point_3 s(a[0], a[1], a[2]), a1(a[3], a[4], a[5]), a2(a[6], a[7], a[8]);
+  const K::Point_3 b1(b[3], b[4], b[5]), b2(b[6], b[7], b[8]);
+  const K::Triangle_3 ta(s, a1, a2), tb(s, b1, b2);
+  if (ta.is_degenerate() || tb.is_degenerate()) return true;
+  if (CGAL::orientation(s, a1, a2, b1) == CGAL::COPLANAR && CGAL::orientation(s, a1, a2, b2) == CGAL::COPLANAR) {
+    // Coplanar: they meet beyond s exactly when their angular sectors at s overlap, i.e. a
+    // boundary ray of one lies inside the other's sector (or along one of its boundary rays).
+    auto ray_in_sector = [&](const K::Point_3& p, const K::Point_3& q, const K::Point_3& r) {
+      // Is the ray s→r inside the closed sector spanned by s→p and s→q (without being opposite)?
+      const auto op = CGAL::coplanar_orientation(s, p, q, r), oq = CGAL::coplanar_orientation(s, q, p, r);
+      if (op == CGAL::POSITIVE && oq == CGAL::POSITIVE) return true;
+      // Collinear with a boundary ray: inside when it points the same way.
+      if (op == CGAL::COLLINEAR && CGAL::angle(p, s, r) == CGAL::ACUTE) return true;
+      if (oq == CGAL::COLLINEAR && CGAL::angle(q, s, r) == CGAL::ACUTE) return true;
+      return false;
+    };
+    return ray_in_sector(a1, a2, b1) || ray_in_sector(a1, a2, b2) || ray_in_sector(b1, b2, a1) || ray_in_sector(b1, b2, a2);
+  }
+  // Away from s, the triangles meet iff an edge opposite s crosses the other triangle.
+  return CGAL::do_intersect(K::Segment_3(a1, a2), tb) || CGAL::do_intersect(K::Segment_3(b1, b2), ta);
+}
+
+bool triangles_fold_on_shared_edge(const double a[9], const double b[9]) {
+  const K::Point_3 p(a[0], a[1], a[2]), q(a[3], a[4], a[5]), x(a[6], a[7], a[8]), y(b[6], b[7], b[8]);
+  if (CGAL::orientation(p, q, x, y) != CGAL::COPLANAR) return false;
+  // Coplanar: a fold when x and y lie on the same side of the line pq inside that plane.
+  const K::Vector_3 n = CGAL::cross_product(q - p, x - p);
+  return CGAL::orientation(p, q, p + n, x) == CGAL::orientation(p, q, p + n, y);
+}
+
 std::vector<int> cage_faces_meeting_input(const Mesh& cage, const Mesh& input) {
   using Box = CGAL::Box_intersection_d::Box_with_handle_d<double, 3, std::size_t, CGAL::Box_intersection_d::ID_EXPLICIT>;
   std::vector<K::Triangle_3> tc, ti;
@@ -95,6 +126,11 @@ std::vector<int> cage_faces_meeting_input(const Mesh& cage, const Mesh& input) {
 
 std::size_t push_out_meeting_faces(Mesh& cage, const Mesh& input, double distance, int rounds) {
   std::size_t pushes = 0;
+  auto self_intersects = [](const Mesh& m) {
+    SM sm;
+    return !to_surface_mesh(m, sm) || PMP::does_self_intersect(sm);
+  };
+  const bool was_clean = !self_intersects(cage);
   for (int round = 0; round < rounds; ++round) {
     const std::vector<int> faces = cage_faces_meeting_input(cage, input);
     if (faces.empty()) break;
@@ -104,8 +140,21 @@ std::size_t push_out_meeting_faces(Mesh& cage, const Mesh& input, double distanc
       for (int k = 0; k < 3; ++k) shift.row(cage.F(f, k)) += fn.row(f);
     for (Eigen::Index v = 0; v < cage.V.rows(); ++v) {
       const double len = shift.row(v).norm();
-      if (len > 0) cage.V.row(v) += distance * shift.row(v) / len;
+      if (len > 0) shift.row(v) /= len;
     }
+    // A push must not make a clean cage intersect itself (thin parts): halve it until it does
+    // not, and give up on this round's push after a few halvings.
+    bool applied = false;
+    for (double d = distance; d >= distance / 16; d *= 0.5) {
+      Mesh trial = cage;
+      trial.V += d * shift;
+      if (!was_clean || !self_intersects(trial)) {
+        cage = std::move(trial);
+        applied = true;
+        break;
+      }
+    }
+    if (!applied) break;
     pushes += faces.size();
   }
   return pushes;
@@ -133,8 +182,12 @@ CageVerification verify_cage(const Mesh& cage, const Mesh& input) {
   if (to_surface_mesh(input, si) && v.manifold) v.intersects_input = PMP::do_intersect(sc, si);
   else v.intersects_input = soup_intersects(cage, input);
   // Enclosure: winding number ≥ ½, or on the surface (which the intersection test then reports).
+  // Only vertices that belong to a face count (stray vertices are not part of the input surface).
+  std::vector<char> used(input.V.rows(), 0);
+  for (Eigen::Index f = 0; f < input.F.rows(); ++f)
+    for (int k = 0; k < 3; ++k) used[input.F(f, k)] = 1;
   const Eigen::VectorXd w = winding_numbers(cage, input.V);
-  for (Eigen::Index i = 0; i < w.size(); ++i) v.vertices_outside += w(i) < 0.5;
+  for (Eigen::Index i = 0; i < w.size(); ++i) v.vertices_outside += used[i] && w(i) < 0.5;
   return v;
 }
 

@@ -3,6 +3,8 @@
 
 #include <Eigen/Geometry>
 
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 #include <cmath>
 #include <unordered_map>
@@ -26,7 +28,7 @@ Mesh mesh_implicit(const ScalarField& f, const Eigen::Vector3d& lo, const Eigen:
   auto gpos = [&](long i, long j, long k) { return Eigen::Vector3d(lo.x() + i * step, lo.y() + j * step, lo.z() + k * step); };
   std::vector<double> val(static_cast<std::size_t>(nx * ny * nz));
   const double snap = 0.05 * step;
-  for (long k = 0; k < nz; ++k)
+  tbb::parallel_for(0L, nz, [&](long k) {
     for (long j = 0; j < ny; ++j)
       for (long i = 0; i < nx; ++i) {
         // Keep the surface a little away from grid vertices: a crossing right at a grid vertex
@@ -35,6 +37,7 @@ Mesh mesh_implicit(const ScalarField& f, const Eigen::Vector3d& lo, const Eigen:
         if (std::abs(v) < snap) v = v < 0 ? -snap : snap;
         val[gid(i, j, k)] = v;
       }
+  });
 
   std::vector<Eigen::Vector3d> verts;
   std::vector<Eigen::Vector3i> tris;

@@ -7,6 +7,7 @@
 #include <sd/core/implicit.h>
 #include <sd/core/mesh_check.h>
 #include <sd/core/mesh_io.h>
+#include <sd/core/proxy.h>
 #include <sd/core/winding.h>
 
 #include "fixtures.h"
@@ -217,4 +218,61 @@ TEST_CASE("S_n avoids almost-opposite face pairs and S_c hugs the shape, as the 
        << "; mean distance without/with S_c: " << dist_without << " / " << dist_with);
   CHECK(opposite_with < 0.7 * opposite_without);
   CHECK(dist_with < dist_without);
+}
+
+TEST_CASE("exact predicates for triangles sharing a vertex or an edge", "[core][cage]") {
+  // Shared vertex at the origin first in both.
+  const double t1[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+  const double apart[9] = {0, 0, 0, -1, 0, 0, 0, -1, 0};        // coplanar, opposite sector
+  const double overlap[9] = {0, 0, 0, 1, 1, 0, 2, 0.5, 0};       // coplanar, sector overlaps
+  const double above[9] = {0, 0, 0, 1, 0, 1, 0, 1, 1};           // tilted up: touches only at s
+  const double through[9] = {0, 0, 0, 0.5, 0.5, -1, 0.5, 0.5, 1}; // crosses t1's interior
+  CHECK_FALSE(triangles_meet_beyond_shared_vertex(t1, apart));
+  CHECK(triangles_meet_beyond_shared_vertex(t1, overlap));
+  CHECK_FALSE(triangles_meet_beyond_shared_vertex(t1, above));
+  CHECK(triangles_meet_beyond_shared_vertex(t1, through));
+  // Shared edge (0,0,0)-(1,0,0) first in both.
+  const double e1[9] = {0, 0, 0, 1, 0, 0, 0.5, 1, 0};
+  const double folded[9] = {1, 0, 0, 0, 0, 0, 0.3, 2, 0};  // coplanar, same side
+  const double flat[9] = {1, 0, 0, 0, 0, 0, 0.5, -1, 0};   // coplanar, other side
+  const double bent[9] = {1, 0, 0, 0, 0, 0, 0.5, 1, 1};
+  CHECK(triangles_fold_on_shared_edge(e1, folded));
+  CHECK_FALSE(triangles_fold_on_shared_edge(e1, flat));
+  CHECK_FALSE(triangles_fold_on_shared_edge(e1, bent));
+}
+
+TEST_CASE("messy input through an offset proxy: open, several components", "[core][cage]") {
+  // A sphere with a hole plus a separate small box: not closed, two components.
+  Mesh s = implicit([](const Eigen::Vector3d& p) { return p.norm() - 0.6; }, 0.08);
+  std::vector<int> keep;
+  for (Eigen::Index f = 0; f < s.F.rows(); ++f)
+    if (s.V.row(s.F(f, 0)).z() < 0.45) keep.push_back(static_cast<int>(f));
+  Mesh open;
+  open.V = s.V;
+  open.F.resize(static_cast<Eigen::Index>(keep.size()), 3);
+  for (std::size_t k = 0; k < keep.size(); ++k) open.F.row(static_cast<Eigen::Index>(k)) = s.F.row(keep[k]);
+  const Mesh box = implicit([](const Eigen::Vector3d& p) { return (p - Eigen::Vector3d(0.95, 0, 0)).cwiseAbs().maxCoeff() - 0.1; }, 0.05);
+  Mesh messy;
+  messy.V.resize(open.V.rows() + box.V.rows(), 3);
+  messy.V << open.V, box.V;
+  messy.F.resize(open.F.rows() + box.F.rows(), 3);
+  messy.F << open.F, (box.F.array() + static_cast<int>(open.V.rows())).matrix();
+  REQUIRE_FALSE(check_mesh(messy).closed());
+
+  ProxyStats ps;
+  const Mesh proxy = offset_proxy(messy, {0.02, 0.6}, &ps);
+  CHECK(check_mesh(proxy).is_closed_outward_manifold());
+  CHECK(ps.components_kept >= 1);
+  // The proxy encloses the input: every input vertex is inside it and about ε away.
+  Eigen::MatrixX3d used(messy.F.rows() * 3, 3);
+  for (Eigen::Index f = 0; f < messy.F.rows(); ++f)
+    for (int k = 0; k < 3; ++k) used.row(3 * f + k) = messy.V.row(messy.F(f, k));
+  CHECK(winding_numbers(proxy, used).minCoeff() > 0.5);
+  CageOptions o;
+  o.target_vertices = 80;
+  o.push_out = false;
+  const Mesh cage = simplify_envelope(proxy, o);
+  const CageVerification v = verify_cage(cage, messy);
+  INFO(v.verdict());
+  CHECK(v.ok());
 }

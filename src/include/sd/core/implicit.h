@@ -18,6 +18,7 @@ using ScalarField = std::function<double(const Eigen::Vector3d&)>;
 /// to ±0.05·step, which keeps every output vertex at least about 5 % of a step away from grid
 /// vertices (no sliver triangles, no coincident vertices) at the price of moving the surface by
 /// at most that much there.
+/// `f` is evaluated from several threads at once and must be thread-safe.
 /// Throws InvalidInput for an empty box, a non-positive step or more than 2^31 grid points.
 Mesh mesh_implicit(const ScalarField& f, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, double step);
 

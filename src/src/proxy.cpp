@@ -1,0 +1,96 @@
+#include <sd/core/error.h>
+#include <sd/core/implicit.h>
+#include <sd/core/mesh_check.h>
+#include <sd/core/proxy.h>
+#include <sd/core/spatial.h>
+#include <sd/core/winding.h>
+
+#include <numeric>
+#include <vector>
+
+namespace sd {
+
+namespace {
+// Splits faces into connected components (through shared vertices).
+std::vector<int> face_components(const Mesh& m, int& count) {
+  std::vector<int> parent(m.V.rows());
+  std::iota(parent.begin(), parent.end(), 0);
+  auto find = [&](int a) {
+    while (parent[a] != a) a = parent[a] = parent[parent[a]];
+    return a;
+  };
+  for (Eigen::Index f = 0; f < m.F.rows(); ++f) {
+    parent[find(m.F(f, 0))] = find(m.F(f, 1));
+    parent[find(m.F(f, 1))] = find(m.F(f, 2));
+  }
+  std::vector<int> label(m.V.rows(), -1), comp(m.F.rows());
+  count = 0;
+  for (Eigen::Index f = 0; f < m.F.rows(); ++f) {
+    const int r = find(m.F(f, 0));
+    if (label[r] < 0) label[r] = count++;
+    comp[f] = label[r];
+  }
+  return comp;
+}
+}  // namespace
+
+Mesh offset_proxy(const Mesh& input, const ProxyOptions& o, ProxyStats* stats) {
+  if (input.F.rows() == 0) throw InvalidInput("offset_proxy: input has no faces");
+  if (!(o.offset > 0) || !(o.step > 0)) throw InvalidInput("offset_proxy: offset and step must be positive");
+  // Only referenced vertices count for the bounds (stray vertices would blow up the grid).
+  Eigen::Vector3d lo = Eigen::Vector3d::Constant(INFINITY), hi = -lo;
+  for (Eigen::Index f = 0; f < input.F.rows(); ++f)
+    for (int k = 0; k < 3; ++k) {
+      lo = lo.cwiseMin(input.V.row(input.F(f, k)).transpose());
+      hi = hi.cwiseMax(input.V.row(input.F(f, k)).transpose());
+    }
+  const double diag = (hi - lo).norm();
+  const double eps = o.offset * diag, step = o.step * eps;
+  const MeshIndex index(input);
+  const Mesh level = mesh_implicit([&](const Eigen::Vector3d& p) { return index.closest_point(p).distance - eps; },
+                                   lo.array() - 2 * eps - 2 * step, hi.array() + 2 * eps + 2 * step, step);
+  // Keep the components outside the input: the inner offset sheets have winding number ≈ 1.
+  int ncomp = 0;
+  const std::vector<int> comp = face_components(level, ncomp);
+  std::vector<int> probe(ncomp, -1);
+  for (Eigen::Index f = 0; f < level.F.rows(); ++f)
+    if (probe[comp[f]] < 0) probe[comp[f]] = level.F(f, 0);
+  std::vector<char> keep(ncomp, 0);
+  std::size_t kept = 0;
+  for (int c = 0; c < ncomp; ++c) {
+    keep[c] = winding_number(input, level.V.row(probe[c]).transpose()) < 0.5;
+    kept += keep[c];
+  }
+  std::vector<int> remap(level.V.rows(), -1);
+  std::vector<Eigen::Vector3i> faces;
+  std::vector<Eigen::Vector3d> verts;
+  for (Eigen::Index f = 0; f < level.F.rows(); ++f) {
+    if (!keep[comp[f]]) continue;
+    Eigen::Vector3i t;
+    for (int k = 0; k < 3; ++k) {
+      int& r = remap[level.F(f, k)];
+      if (r < 0) {
+        r = static_cast<int>(verts.size());
+        verts.push_back(level.V.row(level.F(f, k)).transpose());
+      }
+      t(k) = r;
+    }
+    faces.push_back(t);
+  }
+  Mesh out;
+  out.V.resize(static_cast<Eigen::Index>(verts.size()), 3);
+  for (std::size_t v = 0; v < verts.size(); ++v) out.V.row(static_cast<Eigen::Index>(v)) = verts[v].transpose();
+  out.F.resize(static_cast<Eigen::Index>(faces.size()), 3);
+  for (std::size_t f = 0; f < faces.size(); ++f) out.F.row(static_cast<Eigen::Index>(f)) = faces[f].transpose();
+  if (stats) {
+    stats->offset = eps;
+    stats->step = step;
+    const Eigen::Vector3d ext = hi - lo + Eigen::Vector3d::Constant(4 * eps + 4 * step);
+    stats->grid_points = static_cast<std::size_t>((ext.x() / step + 1) * (ext.y() / step + 1) * (ext.z() / step + 1));
+    stats->components_kept = kept;
+    stats->components_removed = static_cast<std::size_t>(ncomp) - kept;
+  }
+  return out;
+}
+
+}  // namespace sd
