@@ -8,6 +8,7 @@
 #include <sd/core/mesh_check.h>
 #include <sd/core/mesh_io.h>
 #include <sd/core/proxy.h>
+#include <sd/core/spatial.h>
 #include <sd/core/winding.h>
 
 #include "fixtures.h"
@@ -260,14 +261,15 @@ TEST_CASE("messy input through an offset proxy: open, several components", "[cor
   REQUIRE_FALSE(check_mesh(messy).closed());
 
   ProxyStats ps;
-  const Mesh proxy = offset_proxy(messy, {0.02, 0.6}, &ps);
+  const Mesh proxy = offset_proxy(messy, {0.04, 0.8}, &ps);
   CHECK(check_mesh(proxy).is_closed_outward_manifold());
   CHECK(ps.components_kept >= 1);
   // The proxy encloses the input: every input vertex is inside it and about ε away.
-  Eigen::MatrixX3d used(messy.F.rows() * 3, 3);
+  const MeshIndex proxy_index(proxy);
+  int outside = 0;
   for (Eigen::Index f = 0; f < messy.F.rows(); ++f)
-    for (int k = 0; k < 3; ++k) used.row(3 * f + k) = messy.V.row(messy.F(f, k));
-  CHECK(winding_numbers(proxy, used).minCoeff() > 0.5);
+    for (int k = 0; k < 3; ++k) outside += !proxy_index.inside(messy.V.row(messy.F(f, k)).transpose());
+  CHECK(outside == 0);
   CageOptions o;
   o.target_vertices = 80;
   o.push_out = false;

@@ -136,8 +136,15 @@ TEST_CASE("cagebuild rejects bad input with one-line errors", "[tools][errors]")
   Mesh open = m;
   open.F = m.F.topRows(m.F.rows() - 2);
   write_mesh(d / "open.obj", open);
-  r = run("cagebuild " + (d / "open.obj").string() + " -o " + (d / "c.obj").string(), d.path());
+  r = run("cagebuild " + (d / "open.obj").string() + " --proxy off -o " + (d / "c.obj").string(), d.path());
   CHECK(r.code == 1);
   CHECK(r.err.find("boundary edges") != std::string::npos);
   CHECK_FALSE(fs::exists(d / "c.obj"));
+  // With the default --proxy auto the open mesh gets an offset proxy and a verified cage.
+  r = run("cagebuild " + (d / "open.obj").string() + " --vertices 40 --proxy-offset 0.04 --verify --quiet -o " +
+              (d / "c.obj").string(),
+          d.path());
+  INFO(r.err);
+  CHECK(r.code == 0);
+  CHECK(fs::exists(d / "c.obj"));
 }
