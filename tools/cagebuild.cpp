@@ -7,12 +7,12 @@
 #include <sd/core/proxy.h>
 #include <sd/splat/scene_io.h>
 
-#include "cli.h"
-#include "progress.h"
-
 #include <chrono>
 #include <cstdio>
 #include <memory>
+
+#include "cli.h"
+#include "progress.h"
 
 namespace fs = std::filesystem;
 using namespace sd;
@@ -27,14 +27,17 @@ int main(int argc, char** argv) {
   double proxy_offset = 0.01;
   app.add_option("input", input, "closed mesh (.obj .off .ply .stl)")->required()->check(CLI::ExistingFile);
   app.add_option("--vertices", vertices, "cage vertex count")->check(CLI::Range(4, 10000000));
-  app.add_option("--tolerance", tolerance, "stop when the QEM error exceeds this (relative to the squared bbox diagonal)");
+  app.add_option("--tolerance", tolerance,
+                 "stop when the QEM error exceeds this (relative to the squared bbox diagonal)");
   app.add_flag("--no-sc", no_sc, "do not weight errors by the curvature term S_c");
   app.add_flag("--no-sn", no_sn, "do not weight errors by the normal term S_n");
-  app.add_option("--placement", placement, "replacing vertex objective: qem (QEM error) or volume (the paper's sum of D(v,f))")
+  app.add_option("--placement", placement,
+                 "replacing vertex objective: qem (QEM error) or volume (the paper's sum of D(v,f))")
       ->check(CLI::IsMember({"qem", "volume"}));
   app.add_flag("--no-push-out", no_push, "keep faces that touch the input where they are");
-  app.add_option("--proxy", proxy, "simplify an outer offset surface of the input instead of the input itself: "
-                                   "auto (when the input is not a closed, manifold, outward mesh), on, off")
+  app.add_option("--proxy", proxy,
+                 "simplify an outer offset surface of the input instead of the input itself: "
+                 "auto (when the input is not a closed, manifold, outward mesh), on, off")
       ->check(CLI::IsMember({"auto", "on", "off"}));
   app.add_option("--proxy-offset", proxy_offset, "proxy offset, relative to the bounding-box diagonal")
       ->check(CLI::Range(1e-4, 0.5));
@@ -52,46 +55,77 @@ int main(int argc, char** argv) {
     const bool clean = rep.is_closed_outward_manifold() && rep.unreferenced_vertices == 0;
     const bool use_proxy = proxy == "on" || (proxy == "auto" && !clean);
     if (!use_proxy && !clean)
-      throw InvalidInput(input + ": " + rep.summary() + "; without a proxy cagebuild needs a closed, manifold, outward mesh");
-    Mesh surface = mesh;
-    nlohmann::json proxy_json = nullptr;
-    if (use_proxy) {
-      if (!quiet) std::fprintf(stderr, "cagebuild: %s; building an offset proxy\n", rep.summary().c_str());
-      ProxyOptions po;
-      po.offset = proxy_offset;
-      ProxyStats ps;
-      const auto tp = std::chrono::steady_clock::now();
-      surface = offset_proxy(mesh, po, &ps);
-      proxy_json = {{"offset", ps.offset}, {"grid_step", ps.step}, {"grid_points", ps.grid_points},
-                    {"components_kept", ps.components_kept}, {"inner_components_removed", ps.components_removed},
-                    {"vertices", surface.V.rows()}, {"faces", surface.F.rows()},
-                    {"seconds", std::chrono::duration<double>(std::chrono::steady_clock::now() - tp).count()}};
-      if (static_cast<Eigen::Index>(vertices) > surface.V.rows())
-        throw InvalidInput(input + ": " + std::to_string(vertices) + " vertices requested but the proxy has only " +
-                           std::to_string(surface.V.rows()));
-    }
-    CageOptions o;
-    o.target_vertices = vertices;
-    o.tolerance = tolerance;
-    o.use_sc = !no_sc;
-    o.use_sn = !no_sn;
-    // With a proxy the cage may touch the proxy (it lies ε outside the input): push out against
-    // the input itself afterwards instead.
-    o.push_out = !no_push && !use_proxy;
-    o.placement = placement == "volume" ? Placement::Volume : Placement::Qem;
-    std::unique_ptr<tools::Progress> bar;
-    o.progress = [&](std::size_t done, std::size_t total) {
-      if (!bar) bar = std::make_unique<tools::Progress>("collapse", total, quiet, "edges");
-      bar->update(done);
+      throw InvalidInput(input + ": " + rep.summary() +
+                         "; without a proxy cagebuild needs a closed, manifold, outward mesh");
+    struct Build {
+      Mesh cage;
+      CageStats st;
+      nlohmann::json proxy = nullptr;
+      CageOptions o;
     };
-    CageStats st;
-    Mesh cage = simplify_envelope(surface, o, &st);
-    if (bar) bar->finish();
-    if (use_proxy && !no_push) {
-      Eigen::Vector3d lo, hi;
-      bounding_box(mesh, lo, hi);
-      st.stuck_faces += push_out_meeting_faces(cage, mesh, 1e-3 * 0.5 * (hi - lo).norm());
+    std::unique_ptr<tools::Progress> bar;
+    auto build = [&](bool use_proxy) {
+      Build r;
+      Mesh surface = mesh;
+      if (use_proxy) {
+        if (!quiet) std::fprintf(stderr, "cagebuild: %s; building an offset proxy\n", rep.summary().c_str());
+        ProxyOptions po;
+        po.offset = proxy_offset;
+        ProxyStats ps;
+        const auto tp = std::chrono::steady_clock::now();
+        surface = offset_proxy(mesh, po, &ps);
+        r.proxy = {{"offset", ps.offset},
+                   {"grid_step", ps.step},
+                   {"grid_points", ps.grid_points},
+                   {"components_kept", ps.components_kept},
+                   {"inner_components_removed", ps.components_removed},
+                   {"vertices", surface.V.rows()},
+                   {"faces", surface.F.rows()},
+                   {"seconds", std::chrono::duration<double>(std::chrono::steady_clock::now() - tp).count()}};
+        if (static_cast<Eigen::Index>(vertices) > surface.V.rows())
+          throw InvalidInput(input + ": " + std::to_string(vertices) + " vertices requested but the proxy has only " +
+                             std::to_string(surface.V.rows()));
+      }
+      CageOptions& o = r.o;
+      o.target_vertices = vertices;
+      o.tolerance = tolerance;
+      o.use_sc = !no_sc;
+      o.use_sn = !no_sn;
+      // With a proxy the cage may touch the proxy (it lies ε outside the input): push out against
+      // the input itself afterwards instead.
+      o.push_out = !no_push && !use_proxy;
+      o.placement = placement == "volume" ? Placement::Volume : Placement::Qem;
+      o.progress = [&](std::size_t done, std::size_t total) {
+        if (!bar) bar = std::make_unique<tools::Progress>("collapse", total, quiet, "edges");
+        bar->update(done);
+      };
+      r.cage = simplify_envelope(surface, o, &r.st);
+      if (bar) bar->finish();
+      bar.reset();
+      if (use_proxy && !no_push) {
+        Eigen::Vector3d lo, hi;
+        bounding_box(mesh, lo, hi);
+        r.st.stuck_faces += push_out_meeting_faces(r.cage, mesh, 1e-3 * 0.5 * (hi - lo).norm());
+      }
+      r.o.progress = nullptr;
+      return r;
+    };
+    Build built = build(use_proxy);
+    std::string fallback;
+    if (proxy == "auto" && !use_proxy) {
+      // A direct cage that breaks a guarantee (thin parts, contacts) is rebuilt from a proxy.
+      const CageVerification v = verify_cage(built.cage, mesh);
+      if (!v.ok()) {
+        fallback = v.verdict();
+        if (!quiet)
+          std::fprintf(stderr, "cagebuild: direct cage: %s; rebuilding from an offset proxy\n", fallback.c_str());
+        built = build(true);
+      }
     }
+    Mesh& cage = built.cage;
+    CageStats& st = built.st;
+    const CageOptions& o = built.o;
+    const nlohmann::json& proxy_json = built.proxy;
     nlohmann::json rj = {{"input", input},
                          {"input_vertices", st.input_vertices},
                          {"input_faces", mesh.F.rows()},
@@ -106,6 +140,7 @@ int main(int argc, char** argv) {
                          {"stop_reason", st.stop_reason},
                          {"simplify_seconds", st.seconds},
                          {"proxy", proxy_json},
+                         {"direct_cage_failed", fallback.empty() ? nlohmann::json(nullptr) : nlohmann::json(fallback)},
                          {"options", {{"sc", o.use_sc}, {"sn", o.use_sn}, {"placement", placement}}}};
     int code = 0;
     if (verify) {
@@ -121,7 +156,8 @@ int main(int argc, char** argv) {
                             {"input_vertices_outside", v.vertices_outside},
                             {"seconds", std::chrono::duration<double>(std::chrono::steady_clock::now() - tv).count()}};
       if (!v.ok()) {
-        std::fprintf(stderr, "cagebuild: verification failed: %s (cage written anyway for inspection)\n", v.verdict().c_str());
+        std::fprintf(stderr, "cagebuild: verification failed: %s (cage written anyway for inspection)\n",
+                     v.verdict().c_str());
         code = 3;
       }
     }
@@ -129,8 +165,8 @@ int main(int argc, char** argv) {
     rj["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (!report_path.empty()) tools::write_report(report_path, rj);
     if (!quiet)
-      std::fprintf(stderr, "cagebuild: %zu -> %zu vertices (%s) in %.2f s -> %s\n", st.input_vertices, st.output_vertices,
-                   st.stop_reason.c_str(), st.seconds, output.c_str());
+      std::fprintf(stderr, "cagebuild: %zu -> %zu vertices (%s) in %.2f s -> %s\n", st.input_vertices,
+                   st.output_vertices, st.stop_reason.c_str(), st.seconds, output.c_str());
     return code;
   });
 }
