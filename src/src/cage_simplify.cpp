@@ -434,29 +434,24 @@ class Simplifier {
     return true;
   }
 
-  Mesh to_mesh() const {
+  // V, F of a garbage-collected OpenMesh mesh.
+  static Mesh to_mesh(const OMesh& m) {
     Mesh out;
-    out.V.resize(static_cast<Eigen::Index>(m_.n_vertices()), 3);
-    for (auto vh : m_.vertices()) out.V.row(vh.idx()) = ev(m_.point(vh)).transpose();
-    out.F.resize(static_cast<Eigen::Index>(m_.n_faces()), 3);
-    for (auto fh : m_.faces()) {
+    out.V.resize(static_cast<Eigen::Index>(m.n_vertices()), 3);
+    for (auto vh : m.vertices()) out.V.row(vh.idx()) = ev(m.point(vh)).transpose();
+    out.F.resize(static_cast<Eigen::Index>(m.n_faces()), 3);
+    for (auto fh : m.faces()) {
       int k = 0;
-      for (auto vh : m_.fv_range(fh)) out.F(fh.idx(), k++) = vh.idx();
+      for (auto vh : m.fv_range(fh)) out.F(fh.idx(), k++) = vh.idx();
     }
     return out;
   }
+  Mesh to_mesh() const { return to_mesh(m_); }
 
   void check_enclosure() const {
     OMesh copy = m_;
     copy.garbage_collection();
-    Mesh cage;
-    cage.V.resize(static_cast<Eigen::Index>(copy.n_vertices()), 3);
-    for (auto vh : copy.vertices()) cage.V.row(vh.idx()) = ev(copy.point(vh)).transpose();
-    cage.F.resize(static_cast<Eigen::Index>(copy.n_faces()), 3);
-    for (auto fh : copy.faces()) {
-      int k = 0;
-      for (auto vh : copy.fv_range(fh)) cage.F(fh.idx(), k++) = vh.idx();
-    }
+    const Mesh cage = to_mesh(copy);
     // Inside (winding number ≥ ½) or on the cage surface (where the winding number is undefined).
     const Eigen::VectorXd w = winding_numbers(cage, in_.V);
     const double eps2 = std::pow(1e-9 * diag_, 2);

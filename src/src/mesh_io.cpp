@@ -64,15 +64,6 @@ struct Tokens {
   }
 };
 
-Mesh from_lists(const std::vector<double>& vs, const std::vector<int>& fs_) {
-  Mesh m;
-  m.V.resize(static_cast<Eigen::Index>(vs.size() / 3), 3);
-  for (Eigen::Index i = 0; i < m.V.rows(); ++i) m.V.row(i) << vs[3 * i], vs[3 * i + 1], vs[3 * i + 2];
-  m.F.resize(static_cast<Eigen::Index>(fs_.size() / 3), 3);
-  for (Eigen::Index i = 0; i < m.F.rows(); ++i) m.F.row(i) << fs_[3 * i], fs_[3 * i + 1], fs_[3 * i + 2];
-  return m;
-}
-
 void add_polygon(const fs::path& path, std::size_t face, const std::vector<long>& poly, long nv, std::vector<int>& out) {
   if (poly.size() < 3) fail(path, "face " + std::to_string(face) + " has fewer than 3 vertices");
   for (long v : poly)
@@ -119,7 +110,7 @@ Mesh read_off(const fs::path& path) {
     // OFF faces may carry a colour after the indices: skip to the end of the line.
     while (t.p < t.end && *t.p != '\n') ++t.p;
   }
-  return from_lists(vs, fs_);
+  return mesh_from_lists(vs, fs_);
 }
 
 Mesh read_ply_mesh(const fs::path& path) {
@@ -243,7 +234,7 @@ Mesh read_ply_mesh(const fs::path& path) {
     }
   }
   if (nv < 0) fail(path, "no vertex element");
-  return from_lists(vs, fs_);
+  return mesh_from_lists(vs, fs_);
 }
 
 Mesh read_stl(const fs::path& path) {
@@ -312,7 +303,7 @@ Mesh read_stl(const fs::path& path) {
     }
     if (facet == 0) fail(path, "no facets found");
   }
-  return from_lists(vs, fs_);
+  return mesh_from_lists(vs, fs_);
 }
 
 void write_off(const fs::path& path, const Mesh& m) {

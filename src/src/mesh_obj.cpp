@@ -61,6 +61,10 @@ Mesh read_obj(const fs::path& path) {
         fs_.insert(fs_.end(), {static_cast<int>(poly[0]), static_cast<int>(poly[k]), static_cast<int>(poly[k + 1])});
     }
   }
+  return mesh_from_lists(vs, fs_);
+}
+
+Mesh mesh_from_lists(const std::vector<double>& vs, const std::vector<int>& fs_) {
   Mesh m;
   m.V.resize(static_cast<Eigen::Index>(vs.size() / 3), 3);
   for (Eigen::Index i = 0; i < m.V.rows(); ++i) m.V.row(i) << vs[3 * i], vs[3 * i + 1], vs[3 * i + 2];

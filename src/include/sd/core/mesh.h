@@ -5,6 +5,7 @@
 /// counter-clockwise seen from outside for closed meshes).
 #include <Eigen/Core>
 #include <filesystem>
+#include <vector>
 
 namespace sd {
 
@@ -12,6 +13,9 @@ struct Mesh {
   Eigen::MatrixX3d V;
   Eigen::MatrixX3i F;
 };
+
+/// Builds a mesh from flat lists: xyz triples and vertex-index triples.
+Mesh mesh_from_lists(const std::vector<double>& xyz, const std::vector<int>& tris);
 
 /// Reads `v` and `f` records of an OBJ file (polygons are fan-triangulated, `vt`/`vn`/`o`/`g`/`s`
 /// and other records are ignored, negative indices are relative as the format defines).
