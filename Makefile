@@ -29,8 +29,9 @@ demo: build
 # Benchmarks are built with -march=native in their own build folder.
 bench: deps
 	@cmake -S . -B $(BUILD)-native -DCMAKE_BUILD_TYPE=Release -DSD_NATIVE=ON -DSD_BUILD_TESTS=OFF > /dev/null
-	@cmake --build $(BUILD)-native -j$(JOBS) --target splatbench
+	@cmake --build $(BUILD)-native -j$(JOBS) --target splatbench cagebench
 	@$(BUILD)-native/bin/splatbench
+	@$(BUILD)-native/bin/cagebench
 
 clean:
 	rm -rf $(BUILD) $(BUILD)-native

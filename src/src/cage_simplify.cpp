@@ -174,7 +174,7 @@ class Simplifier {
     if (alive == target) st.stop_reason = "target reached";
     m_.garbage_collection();
     Mesh out = to_mesh();
-    if (o_.push_out) st.stuck_faces = push_out(out);
+    if (o_.push_out && o_.enveloping) st.stuck_faces = push_out(out);
     st.output_vertices = static_cast<std::size_t>(out.V.rows());
     st.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     return out;
@@ -373,6 +373,10 @@ class Simplifier {
       H = 2.0 * mu * Eigen::Matrix3d::Identity();
       g = nsum - 2.0 * mu * mid;
     }
+    if (!o_.enveloping) {
+      A.resize(0, 3);
+      bb.resize(0);
+    }
     const Qp3Result r = solve_qp3(H, g, A, bb, 1e-12 * (1 + diag_));
     double priority = std::numeric_limits<double>::infinity();
     double error = std::numeric_limits<double>::infinity();
@@ -410,7 +414,7 @@ class Simplifier {
       ++version_[e];  // stays out of the heap until its neighbourhood changes
       return false;
     }
-    if (hits_cage(h, target_[e])) {
+    if (o_.enveloping && hits_cage(h, target_[e])) {
       ++st.rejected_intersection;
       ++version_[e];
       return false;

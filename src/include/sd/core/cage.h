@@ -31,6 +31,9 @@ struct CageOptions {
   bool use_sc = true;          ///< multiply the error by S_c (formula 4)
   bool use_sn = true;          ///< multiply the error by S_n (formula 5)
   Placement placement = Placement::Qem;
+  /// false: plain QEM simplification (no half-space constraints, no intersection refusal, no
+  /// push-out) — the baseline the benchmark compares against.
+  bool enveloping = true;
   double regularizer = 1e-6;   ///< weight of ‖x − edge midpoint‖², relative to the quadric's scale
   bool push_out = true;        ///< push stuck faces outward (3.1.4)
   double push_distance = 1e-3; ///< × bounding-box radius (the paper's 1/1000)
