@@ -14,7 +14,8 @@ add_library(sd_core
   src/spatial.cpp
   src/metrics.cpp
   src/proxy.cpp
+  src/region.cpp
 )
 add_library(sd::core ALIAS sd_core)
 target_include_directories(sd_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(sd_core PUBLIC Eigen3::Eigen TBB::tbb PRIVATE PkgConfig::OIIO OpenMeshCore CGAL::CGAL embree)
+target_link_libraries(sd_core PUBLIC Eigen3::Eigen TBB::tbb PRIVATE PkgConfig::OIIO OpenMeshCore CGAL::CGAL embree nlohmann_json::nlohmann_json)

@@ -5,6 +5,7 @@
 #include <sd/core/mesh_check.h>
 #include <sd/core/mesh_io.h>
 #include <sd/core/proxy.h>
+#include <sd/core/region.h>
 #include <sd/splat/scene_io.h>
 
 #include <chrono>
@@ -23,7 +24,7 @@ int main(int argc, char** argv) {
   int vertices = 300;
   double tolerance = std::numeric_limits<double>::infinity();
   bool no_sc = false, no_sn = false, verify = false, quiet = false, no_push = false;
-  std::string proxy = "auto";
+  std::string proxy = "auto", region;
   double proxy_offset = 0.01;
   app.add_option("input", input, "closed mesh (.obj .off .ply .stl)")->required()->check(CLI::ExistingFile);
   app.add_option("--vertices", vertices, "cage vertex count")->check(CLI::Range(4, 10000000));
@@ -39,6 +40,8 @@ int main(int argc, char** argv) {
                  "simplify an outer offset surface of the input instead of the input itself: "
                  "auto (when the input is not a closed, manifold, outward mesh), on, off")
       ->check(CLI::IsMember({"auto", "on", "off"}));
+  app.add_option("--region", region, "partial cage around a region only: sphere:cx,cy,cz,r | box:x0,y0,z0,x1,y1,z1 | "
+                                     "indices:FILE (index list or JSON); implies --proxy on");
   app.add_option("--proxy-offset", proxy_offset, "proxy offset, relative to the bounding-box diagonal")
       ->check(CLI::Range(1e-4, 0.5));
   app.add_option("-o,--out", output, "output cage (.obj .off .ply .stl)")->required();
@@ -49,8 +52,14 @@ int main(int argc, char** argv) {
     const auto t0 = std::chrono::steady_clock::now();
     if (fs::path(input).extension() == ".ply" && is_gaussian_ply(input))
       throw InvalidInput(input + ": 3DGS scenes need a proxy surface first, which cagebuild does not build yet");
-    const Mesh mesh = read_mesh(input);
+    Mesh mesh = read_mesh(input);
     if (mesh.F.rows() == 0) throw InvalidInput(input + ": no faces");
+    if (!region.empty()) {
+      // Partial cage (seed Fig. 12): cage the selected faces only; the patch is open, so it goes
+      // through the proxy, and the guarantees are checked against the patch.
+      mesh = region_submesh(mesh, select_region(mesh, region));
+      proxy = "on";
+    }
     const MeshReport rep = check_mesh(mesh);
     const bool clean = rep.is_closed_outward_manifold() && rep.unreferenced_vertices == 0;
     const bool use_proxy = proxy == "on" || (proxy == "auto" && !clean);
@@ -127,6 +136,7 @@ int main(int argc, char** argv) {
     const CageOptions& o = built.o;
     const nlohmann::json& proxy_json = built.proxy;
     nlohmann::json rj = {{"input", input},
+                         {"region", region.empty() ? nlohmann::json(nullptr) : nlohmann::json(region)},
                          {"input_vertices", st.input_vertices},
                          {"input_faces", mesh.F.rows()},
                          {"cage_vertices", st.output_vertices},

@@ -8,6 +8,7 @@
 #include <sd/core/mesh_check.h>
 #include <sd/core/mesh_io.h>
 #include <sd/core/proxy.h>
+#include <sd/core/region.h>
 #include <sd/core/spatial.h>
 #include <sd/core/winding.h>
 
@@ -277,4 +278,25 @@ TEST_CASE("messy input through an offset proxy: open, several components", "[cor
   const CageVerification v = verify_cage(cage, messy);
   INFO(v.verdict());
   CHECK(v.ok());
+}
+
+TEST_CASE("regions for partial cages: sphere, box, index lists and JSON", "[core][cage]") {
+  test::TempDir d;
+  const Mesh m = implicit([](const Eigen::Vector3d& p) { return p.norm() - 0.8; }, 0.2);
+  const std::vector<bool> s = select_region(m, "sphere:0.8,0,0,0.5");
+  for (Eigen::Index i = 0; i < m.V.rows(); ++i) CHECK(s[i] == ((m.V.row(i) - Eigen::RowVector3d(0.8, 0, 0)).norm() <= 0.5));
+  const std::vector<bool> b = select_region(m, "box:0,-1,-1,1,1,1");
+  for (Eigen::Index i = 0; i < m.V.rows(); ++i) CHECK(b[i] == (m.V(i, 0) >= 0));
+  test::write_text(d / "idx.txt", "0, 1 2\n3\n");
+  CHECK(select_region(m, "indices:" + (d / "idx.txt").string())[2]);
+  test::write_text(d / "r.json", R"({"sphere": [0.8, 0, 0, 0.5]})");
+  CHECK(select_region(m, "indices:" + (d / "r.json").string()) == s);
+  const Mesh patch = region_submesh(m, s);
+  CHECK(patch.F.rows() > 0);
+  CHECK(check_mesh(patch).boundary_edges > 0);
+  test::write_text(d / "bad.txt", "1 2 99999\n");
+  CHECK_THROWS_WITH(select_region(m, "indices:" + (d / "bad.txt").string()), Catch::Contains("out of range"));
+  CHECK_THROWS_AS(select_region(m, "sphere:1,2"), InvalidInput);
+  CHECK_THROWS_AS(select_region(m, "cone:1,2,3"), InvalidInput);
+  CHECK_THROWS_AS(region_submesh(m, std::vector<bool>(m.V.rows(), false)), InvalidInput);
 }

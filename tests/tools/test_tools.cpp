@@ -148,3 +148,20 @@ TEST_CASE("cagebuild rejects bad input with one-line errors", "[tools][errors]")
   CHECK(r.code == 0);
   CHECK(fs::exists(d / "c.obj"));
 }
+
+TEST_CASE("cagebuild --region builds a partial cage around the selected part only", "[tools]") {
+  test::TempDir d;
+  const Mesh m = mesh_implicit([](const Eigen::Vector3d& p) { return p.norm() - 0.8; }, Eigen::Vector3d::Constant(-1),
+                               Eigen::Vector3d::Constant(1), 0.1);
+  write_mesh(d / "s.obj", m);
+  const Run r = run("cagebuild " + (d / "s.obj").string() + " --region sphere:0.8,0,0,0.45 --vertices 30 --proxy-offset 0.05" +
+                        " --verify --quiet -o " + (d / "part.obj").string(),
+                    d.path());
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  const Mesh cage = read_mesh(d / "part.obj");
+  CHECK(cage.V.rows() == 30);
+  CHECK(check_mesh(cage).is_closed_outward_manifold());
+  // The cage envelops the region (around x = 0.8), not the whole sphere.
+  CHECK(cage.V.col(0).minCoeff() > 0.0);
+}

@@ -6,8 +6,8 @@
 /// Status: the simplification step (3.1.1–3.1.4) for closed 2-manifold triangle meshes, with
 /// collapses refused when the new umbrella would intersect a non-adjacent cage face (exact
 /// predicates, grid-accelerated) and an exact push-out of faces touching the input.
-/// Not yet: cage self-intersection removal (3.2), 2D polygons, partial cages, proxies for messy
-/// input.
+/// Messy input goes through proxy.h, partial cages through region.h (see cagebuild).
+/// Not yet: cage self-intersection removal (3.2), 2D polygons.
 #include <sd/core/mesh.h>
 
 #include <cstddef>
