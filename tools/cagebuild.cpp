@@ -11,6 +11,7 @@
 #include <chrono>
 #include <cstdio>
 #include <memory>
+#include <optional>
 
 #include "cli.h"
 #include "progress.h"
@@ -121,10 +122,16 @@ int main(int argc, char** argv) {
     };
     Build built = build(use_proxy);
     std::string fallback;
+    std::optional<CageVerification> checked;  // verification of `built.cage`, when already done
+    double checked_seconds = 0;
     if (proxy == "auto" && !use_proxy) {
       // A direct cage that breaks a guarantee (thin parts, contacts) is rebuilt from a proxy.
+      const auto tv = std::chrono::steady_clock::now();
       const CageVerification v = verify_cage(built.cage, mesh);
+      checked = v;
+      checked_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - tv).count();
       if (!v.ok()) {
+        checked.reset();
         fallback = v.verdict();
         if (!quiet)
           std::fprintf(stderr, "cagebuild: direct cage: %s; rebuilding from an offset proxy\n", fallback.c_str());
@@ -155,7 +162,7 @@ int main(int argc, char** argv) {
     int code = 0;
     if (verify) {
       const auto tv = std::chrono::steady_clock::now();
-      const CageVerification v = verify_cage(cage, mesh);
+      const CageVerification v = checked ? *checked : verify_cage(cage, mesh);
       rj["verification"] = {{"ok", v.ok()},
                             {"verdict", v.verdict()},
                             {"closed", v.closed},
@@ -164,7 +171,8 @@ int main(int argc, char** argv) {
                             {"self_intersecting", v.self_intersecting},
                             {"intersects_input", v.intersects_input},
                             {"input_vertices_outside", v.vertices_outside},
-                            {"seconds", std::chrono::duration<double>(std::chrono::steady_clock::now() - tv).count()}};
+                            {"seconds", checked ? checked_seconds
+                                                : std::chrono::duration<double>(std::chrono::steady_clock::now() - tv).count()}};
       if (!v.ok()) {
         std::fprintf(stderr, "cagebuild: verification failed: %s (cage written anyway for inspection)\n",
                      v.verdict().c_str());

@@ -630,22 +630,17 @@ void write_splat(const fs::path& path, const Gaussians& g) {
   file.commit();
 }
 
-std::string lower_ext(const fs::path& p) {
-  std::string e = p.extension().string();
-  std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return std::tolower(c); });
-  return e;
-}
 
 }  // namespace
 
 Gaussians read_gaussians(const fs::path& path, const ReadOptions& options, ReadReport* report) {
   if (!fs::exists(path)) throw IoError(path.string() + ": no such file");
-  if (lower_ext(path) == ".splat") return read_splat(path, report);
+  if (lower_extension(path) == ".splat") return read_splat(path, report);
   return read_ply(path, options, report);
 }
 
 void write_gaussians(const fs::path& path, const Gaussians& g, const WriteOptions& options) {
-  const std::string ext = lower_ext(path);
+  const std::string ext = lower_extension(path);
   if (ext == ".splat") return write_splat(path, g);
   if (ext != ".ply") fail(path, "unknown scene extension '" + ext + "' (use .ply or .splat)");
   write_ply(path, g, options);

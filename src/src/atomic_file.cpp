@@ -2,6 +2,7 @@
 #include <sd/core/error.h>
 
 #include <atomic>
+#include <cctype>
 #include <cerrno>
 #include <cstring>
 #include <sstream>
@@ -68,6 +69,12 @@ std::string read_text_file(const fs::path& path) {
   ss << in.rdbuf();
   if (in.bad()) throw IoError(path.string() + ": read failed");
   return ss.str();
+}
+
+std::string lower_extension(const fs::path& path) {
+  std::string e = path.extension().string();
+  for (char& c : e) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return e;
 }
 
 }  // namespace sd

@@ -21,11 +21,6 @@ unsigned char quantize_u8(float v) {
 }
 
 namespace {
-std::string lower_ext(const fs::path& p) {
-  std::string e = p.extension().string();
-  std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return std::tolower(c); });
-  return e;
-}
 
 std::unique_ptr<ImageInput> open_input(const fs::path& path) {
   if (!fs::exists(path)) throw IoError(path.string() + ": no such file");
@@ -63,7 +58,7 @@ void write_image(const fs::path& path, const Image& image, const std::vector<std
   if (image.width <= 0 || image.height <= 0 || image.channels <= 0 ||
       image.data.size() != static_cast<size_t>(image.width) * image.height * image.channels)
     throw InvalidInput(path.string() + ": refusing to write an empty or inconsistent image");
-  const std::string ext = lower_ext(path);
+  const std::string ext = lower_extension(path);
   const bool is_float = (ext == ".exr" || ext == ".hdr" || ext == ".tif" || ext == ".tiff");
   AtomicFile file(path, /*open_stream=*/false);
   auto out = ImageOutput::create(path.string());

@@ -22,19 +22,7 @@ namespace {
 
 [[noreturn]] void fail(const fs::path& p, const std::string& what) { throw InvalidInput(p.string() + ": " + what); }
 
-std::string lower_ext(const fs::path& p) {
-  std::string e = p.extension().string();
-  std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return std::tolower(c); });
-  return e;
-}
 
-std::string read_all(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw IoError(path.string() + ": cannot open");
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
 
 // Whitespace tokenizer over a text buffer that skips '#' comments.
 struct Tokens {
@@ -76,7 +64,7 @@ void add_polygon(const fs::path& path, std::size_t face, const std::vector<long>
 }  // namespace
 
 Mesh read_off(const fs::path& path) {
-  const std::string text = read_all(path);
+  const std::string text = read_text_file(path);
   Tokens t{text.data(), text.data() + text.size()};
   std::string_view magic;
   if (!t.next(magic) || (magic != "OFF" && magic != "COFF" && magic != "NOFF"))
@@ -114,7 +102,7 @@ Mesh read_off(const fs::path& path) {
 }
 
 Mesh read_ply_mesh(const fs::path& path) {
-  const std::string data = read_all(path);
+  const std::string data = read_text_file(path);
   const std::size_t hend = data.find("end_header");
   if (data.rfind("ply", 0) != 0 || hend == std::string::npos) fail(path, "not a PLY file");
   const std::size_t body = data.find('\n', hend) + 1;
@@ -238,7 +226,7 @@ Mesh read_ply_mesh(const fs::path& path) {
 }
 
 Mesh read_stl(const fs::path& path) {
-  const std::string data = read_all(path);
+  const std::string data = read_text_file(path);
   std::vector<double> vs;
   std::vector<int> fs_;
   // Merge bit-identical corners (STL stores each facet's vertices separately).
@@ -364,7 +352,7 @@ void write_stl(const fs::path& path, const Mesh& m) {
 
 Mesh read_mesh(const fs::path& path) {
   if (!fs::exists(path)) throw IoError(path.string() + ": no such file");
-  const std::string e = lower_ext(path);
+  const std::string e = lower_extension(path);
   if (e == ".obj") return read_obj(path);
   if (e == ".off") return read_off(path);
   if (e == ".ply") return read_ply_mesh(path);
@@ -377,7 +365,7 @@ void write_mesh(const fs::path& path, const Mesh& mesh) {
     for (int k = 0; k < 3; ++k)
       if (mesh.F(i, k) < 0 || mesh.F(i, k) >= mesh.V.rows())
         throw InvalidInput(path.string() + ": face " + std::to_string(i) + " references a missing vertex");
-  const std::string e = lower_ext(path);
+  const std::string e = lower_extension(path);
   if (e == ".obj") return write_obj(path, mesh);
   if (e == ".off") return write_off(path, mesh);
   if (e == ".ply") return write_ply_mesh(path, mesh);

@@ -38,7 +38,10 @@ class AtomicFile {
 /// Writes `data` to `target` atomically.
 void write_file_atomic(const std::filesystem::path& target, const std::string& data);
 
-/// Reads a whole (small) text file. Throws IoError naming the file.
+/// Reads a whole file (binary-safe). Throws IoError naming the file.
 std::string read_text_file(const std::filesystem::path& path);
+
+/// The extension of `path`, lower-cased, with its dot (".ply"); empty when there is none.
+std::string lower_extension(const std::filesystem::path& path);
 
 }  // namespace sd
