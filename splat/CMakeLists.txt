@@ -5,6 +5,7 @@ add_library(sd_splat
   src/camera.cpp
   src/rasterizer.cpp
   src/reference_renderer.cpp
+  src/splat_proxy.cpp
   src/raster_sse2.cpp
   src/raster_avx2.cpp
   src/raster_avx512.cpp

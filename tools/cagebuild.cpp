@@ -1,4 +1,5 @@
 // cagebuild: automatic enveloping cage of a closed mesh (seed paper 000, Section 3.1).
+#include <sd/core/atomic_file.h>
 #include <sd/core/cage.h>
 #include <sd/core/cage_verify.h>
 #include <sd/core/error.h>
@@ -6,7 +7,9 @@
 #include <sd/core/mesh_io.h>
 #include <sd/core/proxy.h>
 #include <sd/core/region.h>
+#include <sd/core/winding.h>
 #include <sd/splat/scene_io.h>
+#include <sd/splat/splat_proxy.h>
 
 #include <chrono>
 #include <cstdio>
@@ -25,8 +28,10 @@ int main(int argc, char** argv) {
   int vertices = 300;
   double tolerance = std::numeric_limits<double>::infinity();
   bool no_sc = false, no_sn = false, verify = false, quiet = false, no_push = false;
-  std::string proxy = "auto", region;
+  std::string proxy = "auto", region, proxy_out;
   double proxy_offset = 0.01;
+  SplatProxyOptions spo;
+  spo.core = true;  // the verification needs it
   app.add_option("input", input, "closed mesh (.obj .off .ply .stl)")->required()->check(CLI::ExistingFile);
   app.add_option("--vertices", vertices, "cage vertex count")->check(CLI::Range(4, 10000000));
   app.add_option("--tolerance", tolerance,
@@ -45,15 +50,62 @@ int main(int argc, char** argv) {
                                      "indices:FILE (index list or JSON); implies --proxy on");
   app.add_option("--proxy-offset", proxy_offset, "proxy offset, relative to the bounding-box diagonal")
       ->check(CLI::Range(1e-4, 0.5));
+  app.add_option("--splat-k", spo.k, "3DGS input: radius of each Gaussian's ellipsoid in standard deviations")
+      ->check(CLI::Range(0.1, 10.0));
+  app.add_option("--splat-opacity", spo.min_opacity, "3DGS input: ignore Gaussians below this opacity")
+      ->check(CLI::Range(0.0, 1.0));
+  app.add_option("--splat-resolution", spo.resolution, "3DGS input: proxy grid steps along the longest side")
+      ->check(CLI::Range(8, 1024));
+  app.add_option("--proxy-out", proxy_out, "also write the surface that was simplified (proxy) here");
+  app.add_option("--splat-offset", spo.offset, "3DGS input: grow the ellipsoid union by this (relative to the diagonal)")
+      ->check(CLI::Range(0.0, 0.5));
+  app.add_option("--splat-min-component", spo.min_component_fraction,
+                 "3DGS input: drop proxy components holding less than this fraction of the centres")
+      ->check(CLI::Range(0.0, 0.99));
   app.add_option("-o,--out", output, "output cage (.obj .off .ply .stl)")->required();
   app.add_flag("--verify", verify, "check every guarantee with exact predicates; exit 3 when one fails");
   app.add_option("--report", report_path, "write a JSON report here");
   app.add_flag("-q,--quiet", quiet, "no progress output");
   return tools::run_tool("cagebuild", argc, argv, app, [&]() -> int {
     const auto t0 = std::chrono::steady_clock::now();
-    if (fs::path(input).extension() == ".ply" && is_gaussian_ply(input))
-      throw InvalidInput(input + ": 3DGS scenes need a proxy surface first, which cagebuild does not build yet");
-    Mesh mesh = read_mesh(input);
+    Mesh mesh;
+    nlohmann::json splat_json = nullptr;
+    Eigen::MatrixX3d centres;  // 3DGS input: the selected Gaussian centres the cage must contain
+    Mesh splat_core;           // 3DGS input: the union of the kσ ellipsoids, not grown by ε
+    if (lower_extension(input) == ".ply" && is_gaussian_ply(input)) {
+      // A 3DGS scene: the union of the kσ ellipsoids is the closed surface the cage envelops.
+      if (!region.empty()) throw InvalidInput(input + ": --region is not supported for 3DGS scenes");
+      const auto ts = std::chrono::steady_clock::now();
+      const Gaussians g = read_gaussians(input);
+      if (!quiet) std::fprintf(stderr, "cagebuild: %lld Gaussians; building the union of %.3g-sigma ellipsoids\n",
+                               static_cast<long long>(g.size()), spo.k);
+      SplatProxy sp = splat_proxy(g, spo);
+      const SplatProxyStats& sps = sp.stats;
+      mesh = std::move(sp.surface);
+      splat_core = std::move(sp.core);
+      centres = std::move(sp.centres);
+      if (!proxy_out.empty()) write_mesh(proxy_out, mesh);
+      splat_json = {{"gaussians", sps.gaussians},
+                    {"selected", sps.selected},
+                    {"below_opacity", sps.below_opacity},
+                    {"too_large", sps.too_large},
+                    {"k", spo.k},
+                    {"min_opacity", spo.min_opacity},
+                    {"grid_step", sps.step},
+                    {"grid_points", sps.grid_points},
+                    {"offset", sps.offset},
+                    {"components_kept", sps.components_kept},
+                    {"nested_components_removed", sps.components_nested},
+                    {"small_components_removed", sps.components_small},
+                    {"centres_enclosed", centres.rows()},
+                    {"centres_in_small_components", sps.centres_dropped},
+                    {"proxy_vertices", mesh.V.rows()},
+                    {"proxy_faces", mesh.F.rows()},
+                    {"seconds", std::chrono::duration<double>(std::chrono::steady_clock::now() - ts).count()}};
+      if (proxy == "auto") proxy = "off";  // the ellipsoid union is already a clean closed surface
+    } else {
+      mesh = read_mesh(input);
+    }
     if (mesh.F.rows() == 0) throw InvalidInput(input + ": no faces");
     if (!region.empty()) {
       // Partial cage (seed Fig. 12): cage the selected faces only; the patch is open, so it goes
@@ -109,6 +161,7 @@ int main(int argc, char** argv) {
         if (!bar) bar = std::make_unique<tools::Progress>("collapse", total, quiet, "edges");
         bar->update(done);
       };
+      if (!proxy_out.empty() && use_proxy) write_mesh(proxy_out, surface);
       r.cage = simplify_envelope(surface, o, &r.st);
       if (bar) bar->finish();
       bar.reset();
@@ -157,12 +210,20 @@ int main(int argc, char** argv) {
                          {"stop_reason", st.stop_reason},
                          {"simplify_seconds", st.seconds},
                          {"proxy", proxy_json},
+                         {"splat_proxy", splat_json},
                          {"direct_cage_failed", fallback.empty() ? nlohmann::json(nullptr) : nlohmann::json(fallback)},
                          {"options", {{"sc", o.use_sc}, {"sn", o.use_sn}, {"placement", placement}}}};
     int code = 0;
     if (verify) {
       const auto tv = std::chrono::steady_clock::now();
-      const CageVerification v = checked ? *checked : verify_cage(cage, mesh);
+      // A 3DGS cage may touch the ε-grown proxy it was simplified from; what it must not cut is
+      // the union of the ellipsoids itself.
+      const CageVerification v = checked ? *checked : verify_cage(cage, splat_json != nullptr ? splat_core : mesh);
+      std::size_t centres_outside = 0;
+      if (centres.rows() > 0) {
+        const Eigen::VectorXd w = winding_numbers(cage, centres);
+        centres_outside = static_cast<std::size_t>((w.array() < 0.5).count());
+      }
       rj["verification"] = {{"ok", v.ok()},
                             {"verdict", v.verdict()},
                             {"closed", v.closed},
@@ -171,11 +232,13 @@ int main(int argc, char** argv) {
                             {"self_intersecting", v.self_intersecting},
                             {"intersects_input", v.intersects_input},
                             {"input_vertices_outside", v.vertices_outside},
+                            {"gaussian_centres_outside", centres_outside},
                             {"seconds", checked ? checked_seconds
                                                 : std::chrono::duration<double>(std::chrono::steady_clock::now() - tv).count()}};
-      if (!v.ok()) {
-        std::fprintf(stderr, "cagebuild: verification failed: %s (cage written anyway for inspection)\n",
-                     v.verdict().c_str());
+      rj["verification"]["ok"] = v.ok() && centres_outside == 0;
+      if (!v.ok() || centres_outside) {
+        const std::string why = !v.ok() ? v.verdict() : std::to_string(centres_outside) + " Gaussian centres outside the cage";
+        std::fprintf(stderr, "cagebuild: verification failed: %s (cage written anyway for inspection)\n", why.c_str());
         code = 3;
       }
     }

@@ -5,6 +5,7 @@
 #include <sd/core/implicit.h>
 #include <sd/core/mesh_check.h>
 #include <sd/core/mesh_io.h>
+#include <sd/core/winding.h>
 #include <sd/splat/camera.h>
 #include <sd/splat/scene_io.h>
 
@@ -164,4 +165,37 @@ TEST_CASE("cagebuild --region builds a partial cage around the selected part onl
   CHECK(check_mesh(cage).is_closed_outward_manifold());
   // The cage envelops the region (around x = 0.8), not the whole sphere.
   CHECK(cage.V.col(0).minCoeff() > 0.0);
+}
+
+TEST_CASE("cagebuild cages a 3DGS scene through the union of its ellipsoids", "[tools][splat]") {
+  test::TempDir d;
+  // Gaussians scattered over a torus, flattened along its surface.
+  Rng rng(11);
+  Gaussians g;
+  g.resize(1500, 0);
+  for (Eigen::Index i = 0; i < g.size(); ++i) {
+    const double u = rng.uniform(0, 2 * M_PI), v = rng.uniform(0, 2 * M_PI);
+    g.means.row(i) << static_cast<float>((0.6 + 0.25 * std::cos(v)) * std::cos(u)), static_cast<float>(0.25 * std::sin(v)),
+        static_cast<float>((0.6 + 0.25 * std::cos(v)) * std::sin(u));
+    g.log_scales.row(i) << std::log(0.04f), std::log(0.04f), std::log(0.01f);
+    g.opacity_logits(i) = 1.0f;
+  }
+  write_gaussians(d / "torus.ply", g);
+  const Run r = run("cagebuild " + (d / "torus.ply").string() + " --vertices 80 --splat-resolution 40 --verify -o " + (d / "cage.obj").string() +
+                        " --report " + (d / "r.json").string() + " --quiet",
+                    d.path());
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  const Mesh cage = read_mesh(d / "cage.obj");
+  CHECK(cage.V.rows() == 80);
+  const MeshReport rep = check_mesh(cage);
+  CHECK(rep.is_closed_outward_manifold());
+  const auto j = nlohmann::json::parse(test::read_bytes(d / "r.json"));
+  CHECK(j["verification"]["ok"] == true);
+  CHECK(j["verification"]["gaussian_centres_outside"] == 0);
+  CHECK(j["splat_proxy"]["selected"] == 1500);
+  CHECK(j["splat_proxy"]["centres_enclosed"] == 1500);
+  // Independently: every centre inside the cage, and the torus hole stays open (genus 1 cage).
+  CHECK(winding_numbers(cage, g.means.cast<double>()).minCoeff() > 0.5);
+  CHECK(winding_number(cage, Eigen::Vector3d::Zero()) < 0.5);
 }

@@ -6,6 +6,10 @@
 /// (winding number ≥ ½) removed, so only the outer offset remains.
 #include <sd/core/mesh.h>
 
+#include <cstddef>
+#include <functional>
+#include <vector>
+
 namespace sd {
 
 struct ProxyOptions {
@@ -22,5 +26,16 @@ struct ProxyStats {
 /// manifold and outward and lies about ε outside the input. Throws InvalidInput for an empty
 /// mesh or a grid over 2^31 points.
 Mesh offset_proxy(const Mesh& input, const ProxyOptions& options = {}, ProxyStats* stats = nullptr);
+
+/// Connected components of the faces (through shared vertices): label per face, `count` set.
+std::vector<int> face_components(const Mesh& mesh, int& count);
+
+/// The faces for which `keep(f)` holds, with unreferenced vertices dropped.
+Mesh keep_faces(const Mesh& mesh, const std::function<bool(Eigen::Index)>& keep);
+
+/// For a set of closed, disjoint components (a level set): keeps only the components that lie
+/// outside every other one (|winding number| < ½), dropping void boundaries and anything nested
+/// inside. `removed` receives the number of components dropped.
+Mesh outermost_components(const Mesh& mesh, std::size_t* removed = nullptr);
 
 }  // namespace sd

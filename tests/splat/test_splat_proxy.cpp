@@ -1,0 +1,121 @@
+// The splat proxy: a closed surface around the union of the Gaussians' kσ ellipsoids.
+#include <catch2/catch.hpp>
+
+#include <sd/core/implicit.h>
+#include <sd/core/mesh_check.h>
+#include <sd/core/winding.h>
+#include <sd/splat/splat_proxy.h>
+
+#include <Eigen/Geometry>
+
+#include <cmath>
+
+using namespace sd;
+
+namespace {
+// Gaussians along two separate rings (two clusters) plus one faint and one isolated floater.
+Gaussians two_rings(int per_ring, Rng& rng) {
+  Gaussians g;
+  g.resize(2 * per_ring + 2, 0);
+  for (int i = 0; i < 2 * per_ring; ++i) {
+    const double t = 2 * M_PI * (i % per_ring) / per_ring;
+    const double cx = i < per_ring ? -1.0 : 1.0;
+    g.means.row(i) << static_cast<float>(cx + 0.5 * std::cos(t)), static_cast<float>(0.5 * std::sin(t)),
+        static_cast<float>(0.05 * rng.normal());
+    Eigen::Quaterniond q(rng.normal(), rng.normal(), rng.normal(), rng.normal());
+    q.normalize();
+    g.rotations.row(i) << static_cast<float>(q.w()), static_cast<float>(q.x()), static_cast<float>(q.y()),
+        static_cast<float>(q.z());
+    g.log_scales.row(i) << std::log(0.06f), std::log(0.03f), std::log(0.01f);
+    g.opacity_logits(i) = 2.0f;
+  }
+  const int faint = 2 * per_ring, floater = faint + 1;
+  g.means.row(faint) << 0.0f, 3.0f, 0.0f;
+  g.opacity_logits(faint) = -6.0f;  // opacity 0.0025
+  g.means.row(floater) << 0.0f, -3.0f, 0.0f;
+  g.opacity_logits(floater) = 2.0f;
+  g.log_scales.row(faint).setConstant(std::log(0.05f));
+  g.log_scales.row(floater).setConstant(std::log(0.05f));
+  return g;
+}
+}  // namespace
+
+TEST_CASE("splat proxy encloses the selected Gaussians and drops what it reports", "[splat][proxy]") {
+  Rng rng(5);
+  const Gaussians g = two_rings(60, rng);
+  SplatProxyOptions o;
+  o.k = 2.0;
+  o.offset = 0.01;
+  o.resolution = 80;
+  o.core = true;
+  const SplatProxy p = splat_proxy(g, o);
+  const MeshReport rep = check_mesh(p.surface);
+  INFO(rep.summary());
+  CHECK(rep.is_closed_outward_manifold());
+  // The two rings are separate tori; the isolated floater (1 of 121 centres) is under the 1 %
+  // component threshold and the faint one is below the opacity threshold.
+  CHECK(rep.components == 2);
+  CHECK(p.stats.below_opacity == 1);
+  CHECK(p.stats.selected == 121);
+  CHECK(p.stats.components_small == 1);
+  CHECK(p.stats.centres_dropped == 1);
+  REQUIRE(p.centres.rows() == 120);
+  const Eigen::VectorXd w = winding_numbers(p.surface, p.centres);
+  CHECK(w.minCoeff() > 0.5);
+  // Points on each ellipsoid's kσ surface lie inside the proxy, and points well beyond reach do not.
+  Eigen::MatrixX3d on(120 * 20, 3), off(120, 3);
+  for (int i = 0; i < 120; ++i) {
+    Eigen::Quaterniond q(g.rotations(i, 0), g.rotations(i, 1), g.rotations(i, 2), g.rotations(i, 3));
+    const Eigen::Vector3d a = o.k * g.log_scales.row(i).cast<double>().array().exp().transpose();
+    const Eigen::Vector3d mu = g.means.row(i).cast<double>().transpose();
+    for (int s = 0; s < 20; ++s) {
+      Eigen::Vector3d u(rng.normal(), rng.normal(), rng.normal());
+      u.normalize();
+      on.row(i * 20 + s) = (mu + q.normalized().toRotationMatrix() * a.cwiseProduct(u)).transpose();
+    }
+    // 0.2 from the ring's centre: 0.3 from the ring, beyond every ellipsoid (≤ 0.12) + ε.
+    const Eigen::Vector3d ring(mu.x() < 0 ? -1 : 1, 0, 0);
+    off.row(i) = (ring + 0.2 * (mu - ring).normalized()).transpose();
+    off(i, 2) = 0;
+  }
+  CHECK(winding_numbers(p.surface, on).minCoeff() > 0.5);
+  CHECK(winding_numbers(p.surface, off).maxCoeff() < 0.5);
+  // The core (ungrown union, floater included) is closed; the rings' part lies inside the grown
+  // surface.
+  const MeshReport core = check_mesh(p.core);
+  CHECK(core.closed());
+  CHECK(core.components == 3);
+  std::vector<Eigen::Index> ring_rows;
+  for (Eigen::Index v = 0; v < p.core.V.rows(); ++v)
+    if (std::abs(p.core.V(v, 1)) < 2) ring_rows.push_back(v);
+  Eigen::MatrixX3d ring_core(static_cast<Eigen::Index>(ring_rows.size()), 3);
+  for (std::size_t j = 0; j < ring_rows.size(); ++j) ring_core.row(static_cast<Eigen::Index>(j)) = p.core.V.row(ring_rows[j]);
+  CHECK(ring_core.rows() > 1000);
+  CHECK(winding_numbers(p.surface, ring_core).minCoeff() > 0.5);
+}
+
+TEST_CASE("splat proxy keeps far tiny Gaussians inside whatever the resolution", "[splat][proxy]") {
+  Gaussians g;
+  g.resize(3, 0);
+  g.means << 0, 0, 0, 1, 0, 0, 0.5, 0.8, 0;
+  g.log_scales.setConstant(std::log(1e-4f));  // far below any grid step
+  g.opacity_logits.setConstant(3.0f);
+  SplatProxyOptions o;
+  o.offset = 0;
+  o.min_component_fraction = 0;
+  o.resolution = 12;
+  const SplatProxy p = splat_proxy(g, o);
+  CHECK(check_mesh(p.surface).is_closed_outward_manifold());
+  CHECK(winding_numbers(p.surface, p.centres).minCoeff() > 0.5);
+  CHECK(p.centres.rows() == 3);
+}
+
+TEST_CASE("splat proxy rejects scenes with nothing to enclose", "[splat][proxy][errors]") {
+  Gaussians g;
+  g.resize(4, 0);
+  g.opacity_logits.setConstant(-10.0f);
+  CHECK_THROWS_WITH(splat_proxy(g), Catch::Contains("no Gaussian reaches the opacity threshold"));
+  SplatProxyOptions bad;
+  bad.k = 0;
+  CHECK_THROWS_WITH(splat_proxy(g, bad), Catch::Contains("must be positive"));
+}
