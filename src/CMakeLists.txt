@@ -15,6 +15,9 @@ add_library(sd_core
   src/metrics.cpp
   src/proxy.cpp
   src/region.cpp
+  src/polygon.cpp
+  src/cage2d.cpp
+  src/cage2d_exact.cpp
 )
 add_library(sd::core ALIAS sd_core)
 target_include_directories(sd_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -1,6 +1,7 @@
-// cagebuild: automatic enveloping cage of a closed mesh (seed paper 000, Section 3.1).
+// cagebuild: automatic enveloping cage of a mesh, a 3DGS scene, a polygon or a mask (seed paper 000).
 #include <sd/core/atomic_file.h>
 #include <sd/core/cage.h>
+#include <sd/core/cage2d.h>
 #include <sd/core/cage_verify.h>
 #include <sd/core/error.h>
 #include <sd/core/mesh_check.h>
@@ -22,8 +23,122 @@
 namespace fs = std::filesystem;
 using namespace sd;
 
+namespace {
+
+// 2D input: a polygon file, or an OBJ with 'l' and no 'f' elements, or a mask image.
+enum class Input2d { None, Polygon, Mask };
+Input2d input_kind_2d(const std::string& path) {
+  const std::string ext = lower_extension(path);
+  if (ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".tif" || ext == ".tiff" || ext == ".bmp" || ext == ".exr")
+    return Input2d::Mask;
+  if (ext == ".txt" || ext == ".xy" || ext == ".csv" || ext == ".dat") return Input2d::Polygon;
+  if (ext == ".obj") {
+    const std::string text = read_text_file(path);
+    bool lines = false, faces = false;
+    std::size_t at = 0;
+    while (at < text.size()) {
+      std::size_t end = text.find('\n', at);
+      if (end == std::string::npos) end = text.size();
+      std::size_t b = text.find_first_not_of(" \t", at);
+      if (b < end && b + 1 < end && (text[b + 1] == ' ' || text[b + 1] == '\t')) {
+        lines |= text[b] == 'l';
+        faces |= text[b] == 'f';
+      }
+      at = end + 1;
+    }
+    if (lines && !faces) return Input2d::Polygon;
+  }
+  return Input2d::None;
+}
+
+struct Args2d {
+  std::string input, output, report, overlay;
+  int vertices;
+  double tolerance;
+  bool no_sc, no_sn, no_push, verify, quiet, no_csir;
+};
+
+int run_2d(const Args2d& a, Input2d kind) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::string oext = lower_extension(a.output);
+  if (oext != ".obj" && oext != ".txt" && oext != ".xy")
+    throw InvalidInput(a.output + ": a 2D cage is written as .obj (v/l) or .txt (x y lines)");
+  MaskOutlineInfo mask;
+  const Polygon2 model = kind == Input2d::Mask ? polygon_from_mask(a.input, &mask) : read_polygon(a.input);
+  if (!is_simple_polygon(model)) throw InvalidInput(a.input + ": the polygon crosses itself (a simple polygon is needed)");
+  if (a.vertices > model.size())
+    throw InvalidInput(a.input + ": " + std::to_string(a.vertices) + " vertices requested but the polygon has only " +
+                       std::to_string(model.size()));
+  Cage2dOptions o;
+  o.target_vertices = a.vertices;
+  o.tolerance = a.tolerance;
+  o.use_sc = !a.no_sc;
+  o.use_sn = !a.no_sn;
+  o.push_out = !a.no_push;
+  o.csir = !a.no_csir;
+  Cage2dStats st;
+  const Polygon2 cage = build_polygon_cage(model, o, &st);
+  const auto tv = std::chrono::steady_clock::now();
+  const PolygonCageCheck v = verify_polygon_cage(cage, model);
+  const double verify_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - tv).count();
+  write_polygon(a.output, cage);
+  if (!a.overlay.empty()) {
+    if (lower_extension(a.overlay) != ".svg") throw InvalidInput(a.overlay + ": the overlay is written as .svg");
+    write_svg(a.overlay, {{&model, "none", "#8fb8de", 1.0, false}, {&cage, "#1b2a49", "none", 2.0, true}});
+  }
+  int code = 0;
+  nlohmann::json rj = {{"input", a.input},
+                       {"dimension", 2},
+                       {"input_vertices", st.input_vertices},
+                       {"coarse_vertices", st.coarse_vertices},
+                       {"cage_vertices", cage.size()},
+                       {"collapses", st.collapses},
+                       {"rejected_crossing_model", st.rejected_model},
+                       {"rejected_self_intersection", st.rejected_self},
+                       {"rejected_fold", st.rejected_fold},
+                       {"singular_umbrellas", st.singular_edges},
+                       {"stuck_edges_pushed", st.stuck_edges},
+                       {"stop_reason", st.stop_reason},
+                       {"csir", {{"coarse_self_crossings", st.coarse_crossings},
+                                 {"lenses_removed", st.csir_lenses},
+                                 {"loops_cut", st.csir_kinks},
+                                 {"vertices_added", st.csir_added_vertices},
+                                 {"fell_back_to_refusal", st.fell_back},
+                                 {"fallback_reason", st.fallback_reason}}},
+                       {"seconds_build", st.seconds},
+                       {"options", {{"sc", o.use_sc}, {"sn", o.use_sn}, {"csir", o.csir}}}};
+  if (kind == Input2d::Mask)
+    rj["mask"] = {{"width", mask.width}, {"height", mask.height}, {"outlines", mask.loops}, {"dark_foreground", mask.inverted}};
+  rj["verification"] = {{"ok", v.ok()},
+                        {"verdict", v.verdict()},
+                        {"simple", v.simple},
+                        {"counter_clockwise", v.ccw},
+                        {"meets_model", v.touches_model},
+                        {"model_vertices_outside", v.model_vertices_outside},
+                        {"seconds", verify_seconds}};
+  if (a.verify && !v.ok()) {
+    std::fprintf(stderr, "cagebuild: verification failed: %s (cage written anyway for inspection)\n", v.verdict().c_str());
+    code = 3;
+  }
+  rj["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (!a.report.empty()) tools::write_report(a.report, rj);
+  if (!a.quiet) {
+    std::fprintf(stderr, "cagebuild: polygon %zu -> %zu vertices (%s", st.input_vertices, static_cast<std::size_t>(cage.size()),
+                 st.stop_reason.c_str());
+    if (st.csir_lenses || st.csir_kinks)
+      std::fprintf(stderr, "; CSIR removed %zu overlaps and %zu loops, %+ld vertices", st.csir_lenses, st.csir_kinks,
+                   st.csir_added_vertices);
+    if (st.fell_back) std::fprintf(stderr, "; CSIR gave up (%s), rebuilt refusing overlaps", st.fallback_reason.c_str());
+    std::fprintf(stderr, ") in %.2f s -> %s\n", st.seconds, a.output.c_str());
+  }
+  return code;
+}
+
+}  // namespace
+
 int main(int argc, char** argv) {
-  CLI::App app{"Build an enveloping cage of a closed triangle mesh by constrained QEM edge collapse."};
+  CLI::App app{"Build an enveloping cage (seed paper 000: constrained QEM edge collapse + CSIR) of a mesh, a 3DGS "
+               "scene, a polygon or a mask outline."};
   std::string input, output, report_path, placement = "qem";
   int vertices = 300;
   double tolerance = std::numeric_limits<double>::infinity();
@@ -32,8 +147,11 @@ int main(int argc, char** argv) {
   double proxy_offset = 0.01;
   SplatProxyOptions spo;
   spo.core = true;  // the verification needs it
-  app.add_option("input", input, "closed mesh (.obj .off .ply .stl)")->required()->check(CLI::ExistingFile);
-  app.add_option("--vertices", vertices, "cage vertex count")->check(CLI::Range(4, 10000000));
+  std::string overlay;
+  bool no_csir = false;
+  app.add_option("input", input,
+                 "closed mesh (.obj .off .ply .stl), 3DGS scene (.ply), polygon (.obj with v/l, .txt x y) or mask image")->required()->check(CLI::ExistingFile);
+  app.add_option("--vertices", vertices, "cage vertex count")->check(CLI::Range(3, 10000000));
   app.add_option("--tolerance", tolerance,
                  "stop when the QEM error exceeds this (relative to the squared bbox diagonal)");
   app.add_flag("--no-sc", no_sc, "do not weight errors by the curvature term S_c");
@@ -56,6 +174,9 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.0, 1.0));
   app.add_option("--splat-resolution", spo.resolution, "3DGS input: proxy grid steps along the longest side")
       ->check(CLI::Range(8, 1024));
+  app.add_option("--overlay", overlay, "2D input: also draw model and cage into this .svg");
+  app.add_flag("--no-csir", no_csir,
+               "2D input: refuse self-overlaps at collapse time instead of removing them afterwards (CSIR)");
   app.add_option("--proxy-out", proxy_out, "also write the surface that was simplified (proxy) here");
   app.add_option("--splat-offset", spo.offset, "3DGS input: grow the ellipsoid union by this (relative to the diagonal)")
       ->check(CLI::Range(0.0, 0.5));
@@ -68,6 +189,12 @@ int main(int argc, char** argv) {
   app.add_flag("-q,--quiet", quiet, "no progress output");
   return tools::run_tool("cagebuild", argc, argv, app, [&]() -> int {
     const auto t0 = std::chrono::steady_clock::now();
+    if (const Input2d kind = input_kind_2d(input); kind != Input2d::None) {
+      if (!region.empty()) throw InvalidInput(input + ": --region is for 3D meshes");
+      return run_2d({input, output, report_path, overlay, vertices, tolerance, no_sc, no_sn, no_push, verify, quiet, no_csir},
+                    kind);
+    }
+    if (vertices < 4) throw InvalidInput(input + ": a 3D cage needs at least 4 vertices");
     Mesh mesh;
     nlohmann::json splat_json = nullptr;
     Eigen::MatrixX3d centres;  // 3DGS input: the selected Gaussian centres the cage must contain

@@ -1,6 +1,7 @@
 // The command-line tools end to end: outputs, reports, and one-line errors with a non-zero exit.
 #include <catch2/catch.hpp>
 
+#include <sd/core/atomic_file.h>
 #include <sd/core/image.h>
 #include <sd/core/implicit.h>
 #include <sd/core/mesh_check.h>
@@ -198,4 +199,55 @@ TEST_CASE("cagebuild cages a 3DGS scene through the union of its ellipsoids", "[
   // Independently: every centre inside the cage, and the torus hole stays open (genus 1 cage).
   CHECK(winding_numbers(cage, g.means.cast<double>()).minCoeff() > 0.5);
   CHECK(winding_number(cage, Eigen::Vector3d::Zero()) < 0.5);
+}
+
+TEST_CASE("cagebuild cages polygons and mask outlines, with an SVG overlay", "[tools][cage2d]") {
+  test::TempDir d;
+  // A spiral band as an x y list: its coarse cage overlaps itself, so CSIR runs.
+  std::string xy = "# spiral\n";
+  std::vector<Eigen::Vector2d> out, in;
+  for (int i = 0; i <= 150; ++i) {
+    const double t = 2 * M_PI * 2.5 * i / 150, r = 1 + t / (2 * M_PI);
+    out.emplace_back((r + 0.25) * std::cos(t), (r + 0.25) * std::sin(t));
+    in.emplace_back((r - 0.25) * std::cos(t), (r - 0.25) * std::sin(t));
+  }
+  out.insert(out.end(), in.rbegin(), in.rend());
+  for (const auto& p : out) xy += std::to_string(p.x()) + " " + std::to_string(p.y()) + "\n";
+  test::write_text(d / "spiral.txt", xy);
+  Run r = run("cagebuild " + (d / "spiral.txt").string() + " --vertices 20 --verify -o " + (d / "cage.obj").string() +
+                  " --overlay " + (d / "o.svg").string() + " --report " + (d / "r.json").string() + " --quiet",
+              d.path());
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  auto j = nlohmann::json::parse(test::read_bytes(d / "r.json"));
+  CHECK(j["dimension"] == 2);
+  CHECK(j["verification"]["ok"] == true);
+  CHECK(j["csir"]["lenses_removed"].get<int>() >= 1);
+  CHECK(j["csir"]["fell_back_to_refusal"] == false);
+  CHECK(j["cage_vertices"].get<long>() == j["coarse_vertices"].get<long>() + j["csir"]["vertices_added"].get<long>());
+  CHECK(test::read_bytes(d / "o.svg").find("<polygon") != std::string::npos);
+  CHECK(read_text_file(d / "cage.obj").find("\nl ") != std::string::npos);
+  // A mask image: dark cross on white.
+  Image img(90, 90, 3, 1.0f);
+  for (int y = 0; y < 90; ++y)
+    for (int x = 0; x < 90; ++x)
+      if ((x > 40 && x < 50 && y > 5 && y < 85) || (y > 40 && y < 50 && x > 5 && x < 85))
+        for (int c = 0; c < 3; ++c) img.at(x, y, c) = 0.0f;
+  write_image(d / "mask.png", img);
+  r = run("cagebuild " + (d / "mask.png").string() + " --vertices 12 --verify -o " + (d / "mask.txt").string() + " --report " +
+              (d / "m.json").string() + " --quiet",
+          d.path());
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  j = nlohmann::json::parse(test::read_bytes(d / "m.json"));
+  CHECK(j["mask"]["dark_foreground"] == true);
+  CHECK(j["cage_vertices"] == 12);
+  CHECK(j["verification"]["ok"] == true);
+  // Bad 2D requests: one-line errors.
+  r = run("cagebuild " + (d / "mask.png").string() + " --vertices 12 -o " + (d / "mask.off").string(), d.path());
+  CHECK(r.code == 1);
+  CHECK(r.err.find("2D cage is written as") != std::string::npos);
+  r = run("cagebuild " + (d / "spiral.txt").string() + " --vertices 100000 -o " + (d / "c.obj").string(), d.path());
+  CHECK(r.code == 1);
+  CHECK(r.err.find("polygon has only 302") != std::string::npos);
 }
