@@ -11,6 +11,7 @@ add_library(sd_core
   src/geometry.cpp
   src/cage_simplify.cpp
   src/cage_verify.cpp
+  src/cage_tighten.cpp
   src/spatial.cpp
   src/metrics.cpp
   src/proxy.cpp

@@ -49,7 +49,10 @@ int main(int argc, char** argv) {
         o.target_vertices = n;
         CageStats st;
         const auto t0 = Clock::now();
-        const Mesh cage = simplify_envelope(m, o, &st);
+        Mesh cage = simplify_envelope(m, o, &st);
+        Eigen::Vector3d lo, hi;
+        bounding_box(m, lo, hi);
+        tighten_cage(cage, m, 1e-3 * 0.5 * (hi - lo).norm());  // as cagebuild does
         const double secs = std::chrono::duration<double>(Clock::now() - t0).count();
         const SurfaceDistances d = surface_distances(m, cage, 100000);
         const CageVerification v = verify_cage(cage, m);

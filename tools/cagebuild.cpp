@@ -142,7 +142,7 @@ int main(int argc, char** argv) {
   std::string input, output, report_path, placement = "qem";
   int vertices = 300;
   double tolerance = std::numeric_limits<double>::infinity();
-  bool no_sc = false, no_sn = false, verify = false, quiet = false, no_push = false;
+  bool no_sc = false, no_sn = false, verify = false, quiet = false, no_push = false, no_tighten = false;
   std::string proxy = "auto", region, proxy_out;
   double proxy_offset = 0.01;
   SplatProxyOptions spo;
@@ -160,6 +160,8 @@ int main(int argc, char** argv) {
                  "replacing vertex objective: qem (QEM error) or volume (the paper's sum of D(v,f))")
       ->check(CLI::IsMember({"qem", "volume"}));
   app.add_flag("--no-push-out", no_push, "keep faces that touch the input where they are");
+  app.add_flag("--no-tighten", no_tighten,
+               "3D: skip the tightening pass (vertices moved toward the input where every guarantee still holds)");
   app.add_option("--proxy", proxy,
                  "simplify an outer offset surface of the input instead of the input itself: "
                  "auto (when the input is not a closed, manifold, outward mesh), on, off")
@@ -251,6 +253,8 @@ int main(int argc, char** argv) {
       CageStats st;
       nlohmann::json proxy = nullptr;
       CageOptions o;
+      std::size_t tighten_moves = 0;
+      double tighten_seconds = 0;
     };
     std::unique_ptr<tools::Progress> bar;
     auto build = [&](bool use_proxy) {
@@ -297,6 +301,16 @@ int main(int argc, char** argv) {
         bounding_box(mesh, lo, hi);
         r.st.stuck_faces += push_out_meeting_faces(r.cage, mesh, 1e-3 * 0.5 * (hi - lo).norm());
       }
+      if (!no_tighten) {
+        // Against the surface the cage must not cut: the input (through a proxy too), or for a
+        // 3DGS scene the ungrown ellipsoid union.
+        const Mesh& against = splat_json != nullptr ? splat_core : mesh;
+        Eigen::Vector3d lo, hi;
+        bounding_box(against, lo, hi);
+        const auto tt = std::chrono::steady_clock::now();
+        r.tighten_moves = tighten_cage(r.cage, against, 1e-3 * 0.5 * (hi - lo).norm());
+        r.tighten_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - tt).count();
+      }
       r.o.progress = nullptr;
       return r;
     };
@@ -336,6 +350,9 @@ int main(int argc, char** argv) {
                          {"stuck_faces_pushed", st.stuck_faces},
                          {"stop_reason", st.stop_reason},
                          {"simplify_seconds", st.seconds},
+                         {"tighten_moves", built.tighten_moves},
+                         {"tighten_seconds", built.tighten_seconds},
+                         {"csir_added_vertices", 0},
                          {"proxy", proxy_json},
                          {"splat_proxy", splat_json},
                          {"direct_cage_failed", fallback.empty() ? nlohmann::json(nullptr) : nlohmann::json(fallback)},

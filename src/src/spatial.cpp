@@ -84,6 +84,27 @@ MeshIndex::Closest MeshIndex::closest_point(const Eigen::Vector3d& p) const {
   return q.best;
 }
 
+namespace {
+bool collect_callback(RTCPointQueryFunctionArguments* args) {
+  static_cast<std::vector<int>*>(args->userPtr)->push_back(static_cast<int>(args->primID));
+  return false;
+}
+}  // namespace
+
+void MeshIndex::faces_near(const Eigen::Vector3d& center, double r, std::vector<int>& out) const {
+  RTCPointQuery query;
+  query.x = static_cast<float>(center.x());
+  query.y = static_cast<float>(center.y());
+  query.z = static_cast<float>(center.z());
+  // Float rounding of the centre and bounds: widen a little so no face is missed.
+  query.radius = static_cast<float>(r * (1 + 1e-5)) + 4 * std::numeric_limits<float>::epsilon() *
+                                                          static_cast<float>(center.cwiseAbs().maxCoeff() + r);
+  query.time = 0.f;
+  RTCPointQueryContext ctx;
+  rtcInitPointQueryContext(&ctx);
+  rtcPointQuery(impl_->scene, &query, &ctx, collect_callback, &out);
+}
+
 MeshIndex::Hit MeshIndex::ray(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double tmax) const {
   RTCRayHit rh;
   rh.ray.org_x = static_cast<float>(origin.x());

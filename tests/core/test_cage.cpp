@@ -1,5 +1,7 @@
 #include <catch2/catch.hpp>
 
+#include <Eigen/Geometry>
+
 #include <sd/core/cage.h>
 #include <sd/core/cage_verify.h>
 #include <sd/core/error.h>
@@ -7,6 +9,7 @@
 #include <sd/core/implicit.h>
 #include <sd/core/mesh_check.h>
 #include <sd/core/mesh_io.h>
+#include <sd/core/metrics.h>
 #include <sd/core/proxy.h>
 #include <sd/core/region.h>
 #include <sd/core/spatial.h>
@@ -141,7 +144,55 @@ TEST_CASE("cages of the shared closed meshes meet every guarantee at 300 vertice
     INFO(name << ": " << st.stop_reason << "; " << v.verdict());
     CHECK(st.output_vertices == 300);
     CHECK(v.ok());
+    // Tightening keeps every guarantee and brings the cage closer (mean and one-sided max).
+    Mesh tight = cage;
+    Eigen::Vector3d lo, hi;
+    bounding_box(m, lo, hi);
+    CHECK(tighten_cage(tight, m, 1e-3 * 0.5 * (hi - lo).norm()) > 0);
+    const CageVerification vt = verify_cage(tight, m);
+    INFO("tightened: " << vt.verdict());
+    CHECK(vt.ok());
+    const SurfaceDistances d0 = surface_distances(m, cage, 20000), d1 = surface_distances(m, tight, 20000);
+    CHECK(d1.mean() < d0.mean());
+    CHECK(d1.max_ba <= d0.max_ba);  // strictly lower on most meshes; fandisk's farthest vertex sits at a sharp corner
   }
+}
+
+TEST_CASE("tightening never sweeps over input, even a separate small component", "[core][cage]") {
+  // Input: a sphere, plus a tiny tetrahedron between the sphere and one vertex of a loose cage.
+  Mesh m = implicit([](const Eigen::Vector3d& p) { return p.norm() - 0.5; }, 0.08);
+  Mesh cage = implicit([](const Eigen::Vector3d& p) { return p.cwiseAbs().sum() - 1.6; }, 0.4, 2.0);  // a coarse octahedron
+  REQUIRE(check_mesh(cage).is_closed_outward_manifold());
+  Eigen::Index far = 0;
+  cage.V.rowwise().norm().maxCoeff(&far);
+  const Eigen::Vector3d dir = cage.V.row(far).normalized();
+  const Eigen::Vector3d c = 0.75 * cage.V.row(far).norm() * dir;  // on the way to the sphere
+  Eigen::Vector3d a, b;
+  a = dir.unitOrthogonal();
+  b = dir.cross(a);
+  const double r = 0.01;
+  Mesh both;
+  both.V.resize(m.V.rows() + 4, 3);
+  both.V.topRows(m.V.rows()) = m.V;
+  both.V.row(m.V.rows()) = (c + r * dir).transpose();
+  both.V.row(m.V.rows() + 1) = (c - r * dir + r * a).transpose();
+  both.V.row(m.V.rows() + 2) = (c - r * dir - 0.5 * r * a + r * b).transpose();
+  both.V.row(m.V.rows() + 3) = (c - r * dir - 0.5 * r * a - r * b).transpose();
+  both.F.resize(m.F.rows() + 4, 3);
+  both.F.topRows(m.F.rows()) = m.F;
+  const int o = static_cast<int>(m.V.rows());
+  both.F.row(m.F.rows()) << o, o + 1, o + 2;
+  both.F.row(m.F.rows() + 1) << o, o + 2, o + 3;
+  both.F.row(m.F.rows() + 2) << o, o + 3, o + 1;
+  both.F.row(m.F.rows() + 3) << o + 1, o + 3, o + 2;
+  REQUIRE(verify_cage(cage, both).ok());
+  Mesh tight = cage;
+  CHECK(tighten_cage(tight, both, 1e-3) > 0);
+  const CageVerification v = verify_cage(tight, both);
+  INFO(v.verdict());
+  CHECK(v.ok());
+  // The far vertex could not pass the small component.
+  CHECK((tight.V.row(far).transpose() - c).dot(dir) > 0);
 }
 
 TEST_CASE("simplify_envelope rejects bad input", "[core][cage][errors]") {

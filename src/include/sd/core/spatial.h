@@ -6,6 +6,7 @@
 
 #include <limits>
 #include <memory>
+#include <vector>
 
 namespace sd {
 
@@ -35,6 +36,9 @@ class MeshIndex {
   Hit ray(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir,
           double tmax = std::numeric_limits<double>::infinity()) const;
 
+  /// Faces whose bounding boxes reach the ball of radius `r` around `center` (a superset of the
+  /// faces within `r`), appended to `out`.
+  void faces_near(const Eigen::Vector3d& center, double r, std::vector<int>& out) const;
   /// Number of surface crossings along the ray (all hits, not only the first).
   int crossings(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir) const;
 
