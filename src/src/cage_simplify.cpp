@@ -133,6 +133,7 @@ class Simplifier {
     }
     lambda_ = o_.regularizer * std::max(total_area / std::max<std::size_t>(1, m_.n_faces()), 1e-30);
     version_.assign(m_.n_edges(), 0);
+    dirty_.assign(m_.n_edges(), 0);
     target_.assign(m_.n_edges(), Eigen::Vector3d::Zero());
     // The grid spans a box larger than the input: cage vertices move outward.
     grid_.init(lo - Eigen::Vector3d::Constant(0.25 * diag_), hi + Eigen::Vector3d::Constant(0.25 * diag_), m_.n_faces());
@@ -157,6 +158,12 @@ class Simplifier {
       heap_.pop();
       const auto eh = m_.edge_handle(c.edge);
       if (m_.status(eh).deleted() || c.version != version_[c.edge]) continue;
+      if (dirty_[c.edge]) {
+        // Its umbrella changed since it was queued (lazy update): re-evaluate and re-queue.
+        dirty_[c.edge] = 0;
+        find_ve(c.edge, st);
+        continue;
+      }
       if (!std::isfinite(c.priority)) {
         st.stop_reason = "no valid collapse left (remaining edges have singular umbrellas)";
         break;
@@ -206,17 +213,14 @@ class Simplifier {
   // (being replaced) are skipped.
   bool hits_cage(OMesh::HalfedgeHandle h, const Eigen::Vector3d& x) {
     const auto a = m_.from_vertex_handle(h), b = m_.to_vertex_handle(h);
-    std::vector<int> old;
+    std::vector<int>& old = old_buf_;
+    old.clear();
     for (auto v : {a, b})
       for (auto fh : m_.vf_range(v)) old.push_back(fh.idx());
     std::sort(old.begin(), old.end());
     const auto f0 = m_.face_handle(h), f1 = m_.face_handle(m_.opposite_halfedge_handle(h));
-    struct Tri {
-      int v[3];  // vertex ids, −1 for the new vertex
-      double p[9];
-      Eigen::Vector3d lo, hi;
-    };
-    std::vector<Tri> fresh;
+    std::vector<Tri>& fresh = fresh_buf_;
+    fresh.clear();
     for (auto v : {a, b})
       for (auto fh : m_.vf_range(v)) {
         if (fh == f0 || fh == f1) continue;
@@ -265,7 +269,7 @@ class Simplifier {
       for (std::size_t j = i + 1; j < fresh.size(); ++j)
         if (conflict(fresh[i].v, fresh[i].p, fresh[j].v, fresh[j].p)) return true;
     // New faces against the rest of the cage.
-    std::vector<int> cand;
+    std::vector<int>& cand = cand_buf_;
     for (const Tri& t : fresh) {
       grid_.query(t.lo, t.hi, cand, [&](int g) { return !std::binary_search(old.begin(), old.end(), g); });
       for (int g : cand) {
@@ -305,7 +309,9 @@ class Simplifier {
   bool new_umbrella(OMesh::HalfedgeHandle h, const Eigen::Vector3d& x, double& sn) const {
     const auto a = m_.from_vertex_handle(h), b = m_.to_vertex_handle(h);
     const auto f0 = m_.face_handle(h), f1 = m_.face_handle(m_.opposite_halfedge_handle(h));
-    std::unordered_map<int, std::pair<Eigen::Vector3d, int>> spoke;  // other vertex → (normal, count)
+    // Other vertex → (normal of the first new face through it); few entries, a flat list.
+    std::vector<std::pair<int, Eigen::Vector3d>>& spoke = spoke_buf_;
+    spoke.clear();
     sn = 0;
     const double min_area = 1e-14 * diag_ * diag_;
     for (auto v : {a, b})
@@ -324,11 +330,12 @@ class Simplifier {
         if (0.5 * n_new.norm() <= min_area || n_new.dot(n_old) <= 0) return false;
         const Eigen::Vector3d nu = n_new.normalized();
         for (int j = 0; j < no; ++j) {
-          auto [it, added] = spoke.emplace(others[j], std::make_pair(nu, 1));
-          if (!added) {
-            const double s = (it->second.first + nu).squaredNorm();
+          auto it = std::find_if(spoke.begin(), spoke.end(), [&](const auto& sp) { return sp.first == others[j]; });
+          if (it == spoke.end()) {
+            spoke.emplace_back(others[j], nu);
+          } else {
+            const double s = (it->second + nu).squaredNorm();
             sn += 1.0 / std::max(s, 1e-12);
-            ++it->second.second;
           }
         }
       }
@@ -342,15 +349,21 @@ class Simplifier {
     const auto a = m_.from_vertex_handle(h), b = m_.to_vertex_handle(h);
     const Eigen::Vector3d pa = ev(m_.point(a)), pb = ev(m_.point(b));
     // Edge umbrella constraints n_f·x ≥ n_f·p_f.
-    std::vector<OMesh::FaceHandle> faces;
+    std::vector<OMesh::FaceHandle>& faces = faces_buf_;
+    faces.clear();
     for (auto fh : m_.vf_range(a)) faces.push_back(fh);
     for (auto fh : m_.vf_range(b)) {
       bool shared = false;
       for (auto g : m_.fv_range(fh)) shared |= g == a;
       if (!shared) faces.push_back(fh);
     }
-    Eigen::MatrixX3d A(faces.size(), 3);
-    Eigen::VectorXd bb(faces.size());
+    // Row buffers reused across calls (no allocation per edge); the QP takes a view of them.
+    if (A_buf_.rows() < static_cast<Eigen::Index>(faces.size())) {
+      A_buf_.resize(static_cast<Eigen::Index>(2 * faces.size() + 16), 3);
+      b_buf_.resize(A_buf_.rows());
+    }
+    auto A = A_buf_.topRows(static_cast<Eigen::Index>(faces.size()));
+    auto bb = b_buf_.head(static_cast<Eigen::Index>(faces.size()));
     Eigen::Vector3d nsum = Eigen::Vector3d::Zero();
     for (std::size_t k = 0; k < faces.size(); ++k) {
       Eigen::Vector3d n, p0;
@@ -373,11 +386,8 @@ class Simplifier {
       H = 2.0 * mu * Eigen::Matrix3d::Identity();
       g = nsum - 2.0 * mu * mid;
     }
-    if (!o_.enveloping) {
-      A.resize(0, 3);
-      bb.resize(0);
-    }
-    const Qp3Result r = solve_qp3(H, g, A, bb, 1e-12 * (1 + diag_));
+    const Eigen::Index rows = o_.enveloping ? A.rows() : 0;  // the baseline has no constraints
+    const Qp3Result r = solve_qp3(H, g, A.topRows(rows), bb.head(rows), 1e-12 * (1 + diag_));
     double priority = std::numeric_limits<double>::infinity();
     double error = std::numeric_limits<double>::infinity();
     if (r.feasible) {
@@ -428,13 +438,17 @@ class Simplifier {
     m_.set_point(keep, OMesh::Point(x.x(), x.y(), x.z()));
     for (auto fh : m_.vf_range(keep)) grid_insert(fh);
     // Re-evaluate the 2-ring: edges whose umbrella or endpoint Laplacians changed.
-    std::vector<int> touched;
+    // Edges at the kept vertex are re-evaluated now (their endpoint moved); the other 2-ring
+    // edges, whose umbrella faces or endpoint Laplacians changed less, are marked and
+    // re-evaluated when they reach the top of the heap (a collapse never uses a stale solution).
+    for (auto e2 : m_.ve_range(keep)) {
+      dirty_[e2.idx()] = 0;
+      find_ve(e2.idx(), st);
+    }
     for (auto w : m_.vv_range(keep))
-      for (auto e2 : m_.ve_range(w)) touched.push_back(e2.idx());
-    for (auto e2 : m_.ve_range(keep)) touched.push_back(e2.idx());
-    std::sort(touched.begin(), touched.end());
-    touched.erase(std::unique(touched.begin(), touched.end()), touched.end());
-    for (int e2 : touched) find_ve(e2, st);
+      for (auto e2 : m_.ve_range(w))
+        if (m_.from_vertex_handle(m_.halfedge_handle(e2, 0)) != keep && m_.to_vertex_handle(m_.halfedge_handle(e2, 0)) != keep)
+          dirty_[e2.idx()] = 1;
     return true;
   }
 
@@ -476,12 +490,26 @@ class Simplifier {
   // outward along the face normal by push_distance · bounding-box radius, repeatedly if needed.
   std::size_t push_out(Mesh& cage) const { return push_out_meeting_faces(cage, in_, o_.push_distance * 0.5 * diag_, 8); }
 
+  struct Tri {
+    int v[3];  // vertex ids, −1 for the new vertex
+    double p[9];
+    Eigen::Vector3d lo, hi;
+  };
+  // Scratch buffers reused by every candidate evaluation (the hot loop allocates nothing).
+  std::vector<OMesh::FaceHandle> faces_buf_;
+  Eigen::MatrixX3d A_buf_;
+  Eigen::VectorXd b_buf_;
+  mutable std::vector<std::pair<int, Eigen::Vector3d>> spoke_buf_;
+  std::vector<int> old_buf_, cand_buf_, touched_buf_;
+  std::vector<Tri> fresh_buf_;
+
   const Mesh& in_;
   CageOptions o_;
   OMesh m_;
   double diag_ = 1, lambda_ = 0;
   std::vector<Eigen::Matrix4d> Q_;
   std::vector<unsigned> version_;
+  std::vector<char> dirty_;  ///< queued with a solution computed before its umbrella changed
   std::vector<Eigen::Vector3d> target_;
   std::vector<double> error_;
   std::priority_queue<Candidate, std::vector<Candidate>, std::greater<Candidate>> heap_;

@@ -67,9 +67,21 @@ std::size_t tighten_cage(Mesh& cage, const Mesh& input, double gap, int rounds) 
       const V3 old = P(v);
       const V3 c = index.closest_point(old).point;  // the cage moved since the round began
       const std::vector<int>& umb = vf[static_cast<std::size_t>(v)];
-      for (double s : {0.5, 0.25, 0.125}) {
-        const V3 p = old + s * (c - old);
+      // Candidate moves: toward the closest input point, then toward the centroid of the vertex's
+      // ring (flattens a spike whose faces cannot swing toward the input); the first valid one that
+      // brings the vertex closer to the input is taken.
+      V3 ring = V3::Zero();
+      int nring = 0;
+      for (int f : umb)
+        for (int k = 0; k < 3; ++k)
+          if (cage.F(f, k) != v) ring += P(cage.F(f, k)), ++nring;
+      ring /= std::max(nring, 1);
+      std::vector<V3> trials;
+      for (double s : {0.5, 0.25, 0.125}) trials.push_back(old + s * (c - old));
+      for (double s : {0.5, 0.25, 0.125}) trials.push_back(old + s * (ring - old));
+      for (const V3& p : trials) {
         if ((p - c).norm() < gap) continue;
+        if (&p - trials.data() >= 3 && !(index.closest_point(p).distance < dist[v] - gap)) continue;
         // The moved umbrella: faces with v replaced by p, each rotated so v comes first.
         struct Tri {
           int f;

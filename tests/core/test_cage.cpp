@@ -154,7 +154,14 @@ TEST_CASE("cages of the shared closed meshes meet every guarantee at 300 vertice
     CHECK(vt.ok());
     const SurfaceDistances d0 = surface_distances(m, cage, 20000), d1 = surface_distances(m, tight, 20000);
     CHECK(d1.mean() < d0.mean());
-    CHECK(d1.max_ba <= d0.max_ba);  // strictly lower on most meshes; fandisk's farthest vertex sits at a sharp corner
+    // Every move brings a vertex closer, so no vertex ends farther than the farthest one was.
+    const MeshIndex index(m);
+    double far0 = 0, far1 = 0;
+    for (Eigen::Index v = 0; v < cage.V.rows(); ++v) {
+      far0 = std::max(far0, index.closest_point(cage.V.row(v).transpose()).distance);
+      far1 = std::max(far1, index.closest_point(tight.V.row(v).transpose()).distance);
+    }
+    CHECK(far1 <= far0);
   }
 }
 

@@ -43,7 +43,8 @@ std::vector<int> cage_faces_meeting_input(const Mesh& cage, const Mesh& input);
 std::size_t push_out_meeting_faces(Mesh& cage, const Mesh& input, double distance, int rounds = 8);
 
 /// Tightening post-treatment (not in the seed paper): each cage vertex, farthest first, moves
-/// part of the way (½, ¼, ⅛) toward its closest input point when that keeps every guarantee —
+/// part of the way (½, ¼, ⅛) toward its closest input point — or, failing that, toward the
+/// centroid of its ring when that brings it closer to the input — when that keeps every guarantee —
 /// its new faces meet no input face and no other cage face (exact predicates, adjacent pairs
 /// included), no face flips, the swept tetrahedra (old position, new position, umbrella edge)
 /// hold no input vertex, and it stays at least `gap` from the input. Enclosure, non-intersection
