@@ -31,7 +31,7 @@ int main(int argc, char** argv) {
   app.add_option("--report", report_path, "write a JSON report here");
   return tools::run_tool("cagebench", argc, argv, app, [&]() -> int {
     nlohmann::json rows = nlohmann::json::array();
-    std::printf("%-16s %5s | %8s %8s %9s %9s %9s %-6s | %9s %9s %-6s\n", "mesh", "N", "time s", "ms/edge", "hausdorff",
+    std::printf("%-16s %5s | %8s %8s %9s %9s %9s %-6s | %9s %9s %-6s\n", "mesh", "N", "total s", "ms/edge", "hausdorff",
                 "mean", "rms", "ok", "base haus", "base mean", "ok");
     for (const auto& name : meshes) {
       const fs::path path = fs::path(dir) / name;
@@ -50,6 +50,7 @@ int main(int argc, char** argv) {
         CageStats st;
         const auto t0 = Clock::now();
         Mesh cage = simplify_envelope(m, o, &st);
+        const double simplify_secs = std::chrono::duration<double>(Clock::now() - t0).count();
         Eigen::Vector3d lo, hi;
         bounding_box(m, lo, hi);
         tighten_cage(cage, m, 1e-3 * 0.5 * (hi - lo).norm());  // as cagebuild does
@@ -62,18 +63,20 @@ int main(int argc, char** argv) {
         const SurfaceDistances db = surface_distances(m, base, 100000);
         const CageVerification vb = verify_cage(base, m);
         std::printf("%-16s %5d | %8.2f %8.4f %8.3f%% %8.3f%% %8.3f%% %-6s | %8.3f%% %8.3f%% %-6s\n", name.c_str(), n, secs,
-                    1e3 * secs / edges, 100 * d.hausdorff() / d.diagonal, 100 * d.mean() / d.diagonal,
+                    1e3 * simplify_secs / edges, 100 * d.hausdorff() / d.diagonal, 100 * d.mean() / d.diagonal,
                     100 * d.rms() / d.diagonal, v.ok() ? "yes" : "NO", 100 * db.hausdorff() / db.diagonal,
                     100 * db.mean() / db.diagonal, vb.ok() ? "yes" : "no");
         std::fflush(stdout);
-        rows.push_back({{"mesh", name}, {"vertices", n}, {"seconds", secs}, {"ms_per_edge", 1e3 * secs / edges},
+        rows.push_back({{"mesh", name}, {"vertices", n}, {"seconds", secs}, {"simplify_seconds", simplify_secs}, {"ms_per_edge", 1e3 * simplify_secs / edges},
                         {"hausdorff", d.hausdorff() / d.diagonal}, {"mean", d.mean() / d.diagonal},
                         {"rms", d.rms() / d.diagonal}, {"guarantees", v.verdict()},
                         {"baseline", {{"hausdorff", db.hausdorff() / db.diagonal}, {"mean", db.mean() / db.diagonal},
                                       {"rms", db.rms() / db.diagonal}, {"guarantees", vb.verdict()}}}});
       }
     }
-    std::printf("distances relative to the input's bounding-box diagonal; baseline = plain QEM of the %.0f%% offset surface\n",
+    std::printf("total: simplification + push-out + tightening; ms/edge: the simplification step (with push-out) per\n"
+                "initial edge, single thread; distances relative to the input's bounding-box diagonal;\n");
+    std::printf("baseline = plain QEM of the %.0f%% offset surface\n",
                 100 * baseline_offset);
     if (!report_path.empty()) tools::write_report(report_path, rows);
     return 0;

@@ -134,6 +134,7 @@ class Simplifier {
     lambda_ = o_.regularizer * std::max(total_area / std::max<std::size_t>(1, m_.n_faces()), 1e-30);
     version_.assign(m_.n_edges(), 0);
     dirty_.assign(m_.n_edges(), 0);
+    queued_.assign(m_.n_edges(), 0);
     target_.assign(m_.n_edges(), Eigen::Vector3d::Zero());
     // The grid spans a box larger than the input: cage vertices move outward.
     grid_.init(lo - Eigen::Vector3d::Constant(0.25 * diag_), hi + Eigen::Vector3d::Constant(0.25 * diag_), m_.n_faces());
@@ -406,6 +407,7 @@ class Simplifier {
     if (error_.size() < m_.n_edges()) error_.resize(m_.n_edges(), 0);
     error_[e] = error;
     heap_.push({priority, (pa - pb).norm(), e, version_[e]});
+    queued_[e] = 1;
   }
 
   bool collapse(int e, CageStats& st) {
@@ -422,11 +424,13 @@ class Simplifier {
     if (!new_umbrella(h, target_[e], sn)) {
       ++st.rejected_flip;
       ++version_[e];  // stays out of the heap until its neighbourhood changes
+      queued_[e] = 0;
       return false;
     }
     if (o_.enveloping && hits_cage(h, target_[e])) {
       ++st.rejected_intersection;
       ++version_[e];
+      queued_[e] = 0;
       return false;
     }
     const auto keep = m_.to_vertex_handle(h), gone = m_.from_vertex_handle(h);
@@ -447,8 +451,10 @@ class Simplifier {
     }
     for (auto w : m_.vv_range(keep))
       for (auto e2 : m_.ve_range(w))
-        if (m_.from_vertex_handle(m_.halfedge_handle(e2, 0)) != keep && m_.to_vertex_handle(m_.halfedge_handle(e2, 0)) != keep)
-          dirty_[e2.idx()] = 1;
+        if (m_.from_vertex_handle(m_.halfedge_handle(e2, 0)) != keep && m_.to_vertex_handle(m_.halfedge_handle(e2, 0)) != keep) {
+          if (queued_[e2.idx()]) dirty_[e2.idx()] = 1;
+          else find_ve(e2.idx(), st);  // refused earlier: its changed neighbourhood earns a new try now
+        }
     return true;
   }
 
@@ -510,6 +516,7 @@ class Simplifier {
   std::vector<Eigen::Matrix4d> Q_;
   std::vector<unsigned> version_;
   std::vector<char> dirty_;  ///< queued with a solution computed before its umbrella changed
+  std::vector<char> queued_; ///< has a valid heap entry (false after a refusal)
   std::vector<Eigen::Vector3d> target_;
   std::vector<double> error_;
   std::priority_queue<Candidate, std::vector<Candidate>, std::greater<Candidate>> heap_;
