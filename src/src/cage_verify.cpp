@@ -6,7 +6,6 @@
 #include <sd/core/winding.h>
 
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
-#include <CGAL/Polygon_mesh_processing/intersection.h>
 #include <CGAL/Polygon_mesh_processing/self_intersections.h>
 #include <CGAL/Surface_mesh.h>
 #include <CGAL/box_intersection_d.h>
@@ -31,24 +30,6 @@ bool to_surface_mesh(const Mesh& m, SM& out) {
   return all;
 }
 
-// Triangle soup intersection for inputs CGAL cannot hold as a surface mesh: every input face
-// against every cage face through exact predicates.
-bool soup_intersects(const Mesh& a, const Mesh& b) {
-  std::vector<K::Triangle_3> ta, tb;
-  auto tri = [](const Mesh& m, Eigen::Index f) {
-    auto p = [&](int k) { return K::Point_3(m.V(m.F(f, k), 0), m.V(m.F(f, k), 1), m.V(m.F(f, k), 2)); };
-    return K::Triangle_3(p(0), p(1), p(2));
-  };
-  for (Eigen::Index f = 0; f < a.F.rows(); ++f) ta.push_back(tri(a, f));
-  for (Eigen::Index f = 0; f < b.F.rows(); ++f) tb.push_back(tri(b, f));
-  for (const auto& x : ta) {
-    const auto bx = x.bbox();
-    for (const auto& y : tb)
-      if (CGAL::do_overlap(bx, y.bbox()) && !x.is_degenerate() && !y.is_degenerate() && CGAL::do_intersect(x, y))
-        return true;
-  }
-  return false;
-}
 K::Triangle_3 triangle(const Mesh& m, Eigen::Index f) {
   auto p = [&](int k) { return K::Point_3(m.V(m.F(f, k), 0), m.V(m.F(f, k), 1), m.V(m.F(f, k), 2)); };
   return K::Triangle_3(p(0), p(1), p(2));
@@ -66,8 +47,28 @@ bool triangles_intersect_exact(const double a[9], const double b[9]) {
   };
   const K::Triangle_3 ta(K::Point_3(a[0], a[1], a[2]), K::Point_3(a[3], a[4], a[5]), K::Point_3(a[6], a[7], a[8]));
   const K::Triangle_3 tb(K::Point_3(b[0], b[1], b[2]), K::Point_3(b[3], b[4], b[5]), K::Point_3(b[6], b[7], b[8]));
-  if ((area2(a) == 0 && ta.is_degenerate()) || (area2(b) == 0 && tb.is_degenerate())) return false;
-  return CGAL::do_intersect(ta, tb);
+  const bool da = area2(a) == 0 && ta.is_degenerate(), db = area2(b) == 0 && tb.is_degenerate();
+  if (!da && !db) return CGAL::do_intersect(ta, tb);
+  // A degenerate triangle (messy input has them) is the segment between its two farthest points,
+  // or a point: it still counts where it touches.
+  auto span = [](const K::Triangle_3& t, K::Point_3& p, K::Point_3& q) {
+    p = t[0], q = t[1];
+    for (int i = 0; i < 3; ++i)
+      for (int j = i + 1; j < 3; ++j)
+        if (CGAL::compare_squared_distance(t[i], t[j], CGAL::squared_distance(p, q)) == CGAL::LARGER) p = t[i], q = t[j];
+    return p != q;
+  };
+  K::Point_3 p, q, r, s;
+  if (da && db) {
+    const bool sa = span(ta, p, q), sb = span(tb, r, s);
+    if (sa && sb) return CGAL::do_intersect(K::Segment_3(p, q), K::Segment_3(r, s));
+    if (sa) return K::Segment_3(p, q).has_on(r);
+    if (sb) return K::Segment_3(r, s).has_on(p);
+    return p == r;
+  }
+  const K::Triangle_3& full = da ? tb : ta;
+  if (span(da ? ta : tb, p, q)) return CGAL::do_intersect(full, K::Segment_3(p, q));
+  return full.has_on(p);
 }
 
 bool triangles_meet_beyond_shared_vertex(const double a[9], const double b[9]) {
@@ -111,12 +112,16 @@ std::vector<int> cage_faces_meeting_input(const Mesh& cage, const Mesh& input) {
   }
   for (Eigen::Index f = 0; f < input.F.rows(); ++f) {
     ti.push_back(triangle(input, f));
-    if (!ti.back().is_degenerate()) bi.emplace_back(ti.back().bbox(), static_cast<std::size_t>(f));
+    bi.emplace_back(ti.back().bbox(), static_cast<std::size_t>(f));
   }
   std::vector<char> hit(cage.F.rows(), 0);
   CGAL::box_intersection_d(bc.begin(), bc.end(), bi.begin(), bi.end(), [&](const Box& a, const Box& b) {
     const std::size_t fc = a.handle(), fi = b.handle();
-    if (!hit[fc] && !tc[fc].is_degenerate() && CGAL::do_intersect(tc[fc], ti[fi])) hit[fc] = 1;
+    if (hit[fc]) return;
+    double u[9], w[9];
+    for (int k = 0; k < 3; ++k)
+      for (int c = 0; c < 3; ++c) u[3 * k + c] = tc[fc][k][c], w[3 * k + c] = ti[fi][k][c];
+    if (triangles_intersect_exact(u, w)) hit[fc] = 1;  // degenerate input faces count as segments
   });
   std::vector<int> out;
   for (Eigen::Index f = 0; f < cage.F.rows(); ++f)
@@ -178,9 +183,9 @@ CageVerification verify_cage(const Mesh& cage, const Mesh& input) {
   v.outward = r.oriented() && r.signed_volume > 0;
   SM sc;
   if (to_surface_mesh(cage, sc)) v.self_intersecting = PMP::does_self_intersect(sc);
-  SM si;
-  if (to_surface_mesh(input, si) && v.manifold) v.intersects_input = PMP::do_intersect(sc, si);
-  else v.intersects_input = soup_intersects(cage, input);
+  // Face pairs through CGAL's box intersection and exact triangle tests (degenerate input faces
+  // count as the segments they are) — the same test the push-out and the tightening use.
+  v.intersects_input = !cage_faces_meeting_input(cage, input).empty();
   // Enclosure: winding number ≥ ½, or on the surface (which the intersection test then reports).
   // Only vertices that belong to a face count (stray vertices are not part of the input surface).
   std::vector<char> used(input.V.rows(), 0);

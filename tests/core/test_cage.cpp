@@ -358,3 +358,25 @@ TEST_CASE("regions for partial cages: sphere, box, index lists and JSON", "[core
   CHECK_THROWS_AS(select_region(m, "cone:1,2,3"), InvalidInput);
   CHECK_THROWS_AS(region_submesh(m, std::vector<bool>(m.V.rows(), false)), InvalidInput);
 }
+
+TEST_CASE("degenerate input faces count as the segments they are", "[core][cage]") {
+  // A zero-area triangle (collinear points) piercing the triangle z = 0.
+  const double tri[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+  const double needle[9] = {0.2, 0.2, -1, 0.2, 0.2, 1, 0.2, 0.2, 0.5};
+  const double beside[9] = {2, 2, -1, 2, 2, 1, 2, 2, 0.5};
+  const double dot_on[9] = {0.1, 0.1, 0, 0.1, 0.1, 0, 0.1, 0.1, 0};
+  CHECK(triangles_intersect_exact(tri, needle));
+  CHECK(triangles_intersect_exact(needle, tri));
+  CHECK_FALSE(triangles_intersect_exact(tri, beside));
+  CHECK(triangles_intersect_exact(tri, dot_on));
+  // Through verify_cage: a cube cage and an input made of one sliver poking out of it.
+  Mesh cage = implicit([](const Eigen::Vector3d& p) { return p.cwiseAbs().maxCoeff() - 0.5; }, 0.25);
+  Mesh sliver;
+  sliver.V.resize(3, 3);
+  sliver.V << 0, 0, 0, 0, 0, 0.9, 0, 0, 0.3;
+  sliver.F.resize(1, 3);
+  sliver.F << 0, 1, 2;
+  CHECK(verify_cage(cage, sliver).intersects_input);
+  sliver.V(1, 2) = 0.4;
+  CHECK_FALSE(verify_cage(cage, sliver).intersects_input);
+}
