@@ -144,7 +144,7 @@ int main(int argc, char** argv) {
   double tolerance = std::numeric_limits<double>::infinity();
   bool no_sc = false, no_sn = false, verify = false, quiet = false, no_push = false, no_tighten = false;
   std::string proxy = "auto", region, proxy_out;
-  double proxy_offset = 0.01;
+  double proxy_offset = 0.01, proxy_step = ProxyOptions{}.step;
   SplatProxyOptions spo;
   spo.core = true;  // the verification needs it
   std::string overlay;
@@ -179,6 +179,8 @@ int main(int argc, char** argv) {
   app.add_option("--overlay", overlay, "2D input: also draw model and cage into this .svg");
   app.add_flag("--no-csir", no_csir,
                "2D input: refuse self-overlaps at collapse time instead of removing them afterwards (CSIR)");
+  app.add_option("--proxy-step", proxy_step, "proxy grid step, relative to the proxy offset (smaller: finer, slower)")
+      ->check(CLI::Range(0.2, 2.0));
   app.add_option("--proxy-out", proxy_out, "also write the surface that was simplified (proxy) here");
   app.add_option("--splat-offset", spo.offset, "3DGS input: grow the ellipsoid union by this (relative to the diagonal)")
       ->check(CLI::Range(0.0, 0.5));
@@ -264,6 +266,7 @@ int main(int argc, char** argv) {
         if (!quiet) std::fprintf(stderr, "cagebuild: %s; building an offset proxy\n", rep.summary().c_str());
         ProxyOptions po;
         po.offset = proxy_offset;
+        po.step = proxy_step;
         ProxyStats ps;
         const auto tp = std::chrono::steady_clock::now();
         surface = offset_proxy(mesh, po, &ps);

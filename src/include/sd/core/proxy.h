@@ -14,7 +14,10 @@ namespace sd {
 
 struct ProxyOptions {
   double offset = 0.01;  ///< ε, relative to the input's bounding-box diagonal
-  double step = 0.6;     ///< grid step relative to ε (finer: tighter, slower)
+  /// Grid step relative to ε. 1.0 (the default) resolves the offset well enough for the cage (which
+  /// is tightened against the input afterwards); finer grids give much larger proxies: 0.6 makes
+  /// stanford-bunny's 232k vertices instead of 83k, 2.6× slower, and no tighter cage.
+  double step = 1.0;
 };
 
 struct ProxyStats {
