@@ -6,6 +6,7 @@
 #include <sd/core/error.h>
 #include <sd/core/mesh_check.h>
 #include <sd/core/mesh_io.h>
+#include <sd/core/metrics.h>
 #include <sd/core/proxy.h>
 #include <sd/core/region.h>
 #include <sd/core/winding.h>
@@ -109,6 +110,17 @@ int run_2d(const Args2d& a, Input2d kind) {
                        {"options", {{"sc", o.use_sc}, {"sn", o.use_sn}, {"csir", o.csir}}}};
   if (kind == Input2d::Mask)
     rj["mask"] = {{"width", mask.width}, {"height", mask.height}, {"outlines", mask.loops}, {"dark_foreground", mask.inverted}};
+  const PolygonDistances d = polygon_distances(model, cage);
+  rj["distances"] = {{"hausdorff", d.hausdorff()},
+                     {"mean", d.mean()},
+                     {"rms", d.rms()},
+                     {"model_to_cage_max", d.max_ab},
+                     {"cage_to_model_max", d.max_ba},
+                     {"diagonal", d.diagonal},
+                     {"hausdorff_relative", d.hausdorff() / d.diagonal},
+                     {"mean_relative", d.mean() / d.diagonal},
+                     {"rms_relative", d.rms() / d.diagonal},
+                     {"area_ratio", signed_area(cage) / signed_area(model)}};
   rj["verification"] = {{"ok", v.ok()},
                         {"verdict", v.verdict()},
                         {"simple", v.simple},
@@ -360,6 +372,24 @@ int main(int argc, char** argv) {
                          {"splat_proxy", splat_json},
                          {"direct_cage_failed", fallback.empty() ? nlohmann::json(nullptr) : nlohmann::json(fallback)},
                          {"options", {{"sc", o.use_sc}, {"sn", o.use_sn}, {"placement", placement}}}};
+    {
+      // Metro-like distances to what the cage must hug: the input (the region's part, for a
+      // partial cage) or, for a 3DGS scene, the union of the ellipsoids.
+      const Mesh& against = splat_json != nullptr ? splat_core : mesh;
+      const auto td = std::chrono::steady_clock::now();
+      const SurfaceDistances d = surface_distances(against, cage, 100000);
+      rj["distances"] = {{"hausdorff", d.hausdorff()},
+                         {"mean", d.mean()},
+                         {"rms", d.rms()},
+                         {"input_to_cage_max", d.max_ab},
+                         {"cage_to_input_max", d.max_ba},
+                         {"diagonal", d.diagonal},
+                         {"hausdorff_relative", d.hausdorff() / d.diagonal},
+                         {"mean_relative", d.mean() / d.diagonal},
+                         {"rms_relative", d.rms() / d.diagonal},
+                         {"volume_ratio", mesh_volume(cage) / mesh_volume(against)},
+                         {"seconds", std::chrono::duration<double>(std::chrono::steady_clock::now() - td).count()}};
+    }
     int code = 0;
     if (verify) {
       const auto tv = std::chrono::steady_clock::now();

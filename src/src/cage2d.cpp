@@ -192,7 +192,16 @@ class Simplifier2 {
       Eigen::Vector3d g = Eigen::Vector3d::Zero();
       g.head<2>() = 2.0 * (Q.block<2, 1>(0, 2) - lambda * x);
       const Qp3Result r = solve_qp3(H, g, A, b, 1e-12 * (1 + diag_));
-      if (r.feasible) {
+      // Nearly opposite neighbour edges (the end of a thin band) make the QP's optimum shoot far
+      // out; a replacing vertex farther from the old umbrella than ¾ of its length is treated
+      // like the paper's singular case (never chosen) instead of leaving a spike in the cage.
+      const double chain = (pos_[i] - pos_[p]).norm() + (pos_[j] - pos_[i]).norm() + (pos_[q] - pos_[j]).norm();
+      const V2 xr = r.x.head<2>();
+      const double off_chain = std::min({segment_distance(xr, pos_[p], pos_[i]), segment_distance(xr, pos_[i], pos_[j]),
+                                         segment_distance(xr, pos_[j], pos_[q])});
+      if (r.feasible && off_chain > 0.75 * chain) {
+        ++st_.singular_edges;
+      } else if (r.feasible) {
         x = r.x.head<2>();
         const Eigen::Vector3d xb(x.x(), x.y(), 1);
         error = std::max(0.0, xb.dot(Q * xb));

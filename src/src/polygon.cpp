@@ -118,7 +118,10 @@ void write_polygon(const std::filesystem::path& path, const Polygon2& p) {
   }
   if (obj) {
     out += "l";
-    for (Eigen::Index i = 0; i <= p.size(); ++i) out += " " + std::to_string(i % p.size() + 1);
+    for (Eigen::Index i = 0; i <= p.size(); ++i) {
+      out += ' ';
+      out += std::to_string(i % p.size() + 1);
+    }
     out += "\n";
   }
   write_file_atomic(path, out);
@@ -207,6 +210,47 @@ Polygon2 polygon_from_mask(const std::filesystem::path& path, MaskOutlineInfo* i
   for (std::size_t i = 0; i < best.size(); ++i) p.V.row(static_cast<Eigen::Index>(i)) = best[i].transpose();
   if (signed_area(p) < 0) p.V = p.V.colwise().reverse().eval();
   return p;
+}
+
+namespace {
+double point_segment(const Eigen::Vector2d& p, const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
+  const Eigen::Vector2d d = b - a;
+  const double l2 = d.squaredNorm();
+  const double t = l2 > 0 ? std::clamp((p - a).dot(d) / l2, 0.0, 1.0) : 0.0;
+  return (a + t * d - p).norm();
+}
+// One direction: samples of `from` to the outline of `to`; returns max, mean, rms.
+void one_side(const Polygon2& from, const Polygon2& to, std::size_t samples, double& mx, double& mean, double& rms) {
+  double perimeter = 0;
+  const Eigen::Index n = from.size(), m = to.size();
+  for (Eigen::Index i = 0; i < n; ++i) perimeter += (from.V.row((i + 1) % n) - from.V.row(i)).norm();
+  std::vector<Eigen::Vector2d> pts;
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const Eigen::Vector2d a = from.V.row(i), b = from.V.row((i + 1) % n);
+    pts.push_back(a);
+    const std::size_t k = perimeter > 0 ? static_cast<std::size_t>((b - a).norm() / perimeter * static_cast<double>(samples)) : 0;
+    for (std::size_t j = 1; j <= k; ++j) pts.push_back(a + (b - a) * (static_cast<double>(j) / static_cast<double>(k + 1)));
+  }
+  mx = mean = rms = 0;
+  for (const Eigen::Vector2d& p : pts) {
+    double d = INFINITY;
+    for (Eigen::Index j = 0; j < m; ++j) d = std::min(d, point_segment(p, to.V.row(j), to.V.row((j + 1) % m)));
+    mx = std::max(mx, d);
+    mean += d;
+    rms += d * d;
+  }
+  mean /= static_cast<double>(pts.size());
+  rms = std::sqrt(rms / static_cast<double>(pts.size()));
+}
+}  // namespace
+
+PolygonDistances polygon_distances(const Polygon2& a, const Polygon2& b, std::size_t samples) {
+  if (a.size() < 2 || b.size() < 2) throw InvalidInput("polygon_distances: empty polygon");
+  PolygonDistances d;
+  one_side(a, b, samples, d.max_ab, d.mean_ab, d.rms_ab);
+  one_side(b, a, samples, d.max_ba, d.mean_ba, d.rms_ba);
+  d.diagonal = (a.V.colwise().maxCoeff() - a.V.colwise().minCoeff()).norm();
+  return d;
 }
 
 bool is_simple_polygon(const Polygon2& p) {

@@ -204,6 +204,18 @@ TEST_CASE("polygon cages reach the requested count and hold every guarantee", "[
   }
 }
 
+TEST_CASE("polygon distances: two concentric squares", "[cage2d]") {
+  const Polygon2 inner = make({{-1, -1}, {1, -1}, {1, 1}, {-1, 1}}), outer = make({{-2, -2}, {2, -2}, {2, 2}, {-2, 2}});
+  const PolygonDistances d = polygon_distances(inner, outer, 4000);
+  CHECK(d.max_ab == Approx(1.0));
+  CHECK(d.mean_ab == Approx(1.0));
+  CHECK(d.max_ba == Approx(std::sqrt(2.0)));  // outer corners to inner corners
+  CHECK(d.mean_ba > 1.0);
+  CHECK(d.mean_ba < std::sqrt(2.0));
+  CHECK(d.hausdorff() == Approx(std::sqrt(2.0)));
+  CHECK(d.diagonal == Approx(std::sqrt(8.0)));
+}
+
 TEST_CASE("polygon cage verification catches each broken guarantee", "[cage2d]") {
   const Polygon2 square = make({{0, 0}, {1, 0}, {1, 1}, {0, 1}});
   const Polygon2 big = make({{-1, -1}, {2, -1}, {2, 2}, {-1, 2}});

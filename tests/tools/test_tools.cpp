@@ -116,6 +116,10 @@ TEST_CASE("cagebuild builds a verified cage and reports it", "[tools]") {
   const auto rep = nlohmann::json::parse(test::read_bytes(d / "r.json"));
   CHECK(rep["verification"]["ok"] == true);
   CHECK(rep["cage_vertices"] == 64);
+  CHECK(rep["distances"]["hausdorff_relative"].get<double>() > 0);
+  CHECK(rep["distances"]["hausdorff_relative"].get<double>() < 0.2);
+  CHECK(rep["distances"]["volume_ratio"].get<double>() > 1);
+  CHECK(rep["tighten_moves"].get<int>() >= 0);
   CHECK(rep["stop_reason"] == "target reached");
 }
 
@@ -225,6 +229,9 @@ TEST_CASE("cagebuild cages polygons and mask outlines, with an SVG overlay", "[t
   CHECK(j["csir"]["lenses_removed"].get<int>() >= 1);
   CHECK(j["csir"]["fell_back_to_refusal"] == false);
   CHECK(j["cage_vertices"].get<long>() == j["coarse_vertices"].get<long>() + j["csir"]["vertices_added"].get<long>());
+  CHECK(j["distances"]["hausdorff_relative"].get<double>() > 0);
+  CHECK(j["distances"]["hausdorff_relative"].get<double>() < 0.5);
+  CHECK(j["distances"]["area_ratio"].get<double>() > 1);
   CHECK(test::read_bytes(d / "o.svg").find("<polygon") != std::string::npos);
   CHECK(read_text_file(d / "cage.obj").find("\nl ") != std::string::npos);
   // A mask image: dark cross on white.

@@ -39,6 +39,17 @@ struct MaskOutlineInfo {
 /// row (y up), in pixels. Throws InvalidInput when no region is found.
 Polygon2 polygon_from_mask(const std::filesystem::path& path, MaskOutlineInfo* info = nullptr);
 
+/// Metro-like distances between two polygon outlines: `samples` points spread by length over each
+/// outline plus all its vertices, each measured to the other outline. Fields as SurfaceDistances:
+/// one-sided maxima, means and RMS; `diagonal` is the bounding-box diagonal of `a`.
+struct PolygonDistances {
+  double max_ab = 0, mean_ab = 0, rms_ab = 0, max_ba = 0, mean_ba = 0, rms_ba = 0, diagonal = 1;
+  double hausdorff() const { return max_ab > max_ba ? max_ab : max_ba; }
+  double mean() const { return mean_ab > mean_ba ? mean_ab : mean_ba; }
+  double rms() const { return rms_ab > rms_ba ? rms_ab : rms_ba; }
+};
+PolygonDistances polygon_distances(const Polygon2& a, const Polygon2& b, std::size_t samples = 20000);
+
 /// True when no two edges meet except consecutive ones at their shared vertex (floating point,
 /// O(n²); exact checks live in cage2d.h).
 bool is_simple_polygon(const Polygon2& p);
