@@ -374,11 +374,13 @@ int main(int argc, char** argv) {
                          {"options", {{"sc", o.use_sc}, {"sn", o.use_sn}, {"placement", placement}}}};
     {
       // Metro-like distances to what the cage must hug: the input (the region's part, for a
-      // partial cage) or, for a 3DGS scene, the union of the ellipsoids.
-      const Mesh& against = splat_json != nullptr ? splat_core : mesh;
+      // partial cage) or, for a 3DGS scene, the proxy (the grown union without floaters; the
+      // ungrown union still holds the floaters, which the cage leaves out on purpose).
+      const Mesh& against = mesh;
       const auto td = std::chrono::steady_clock::now();
       const SurfaceDistances d = surface_distances(against, cage, 100000);
-      rj["distances"] = {{"hausdorff", d.hausdorff()},
+      rj["distances"] = {{"to", splat_json != nullptr ? "splat proxy (grown ellipsoid union)" : "input"},
+                         {"hausdorff", d.hausdorff()},
                          {"mean", d.mean()},
                          {"rms", d.rms()},
                          {"input_to_cage_max", d.max_ab},

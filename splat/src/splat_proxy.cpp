@@ -20,7 +20,6 @@ struct Ellipsoid {
   Eigen::Vector3d mu;
   Eigen::Matrix3d A;     ///< maps x − μ to the unit-sphere frame: diag(1/a) Rᵀ
   Eigen::Vector3d box;   ///< axis-aligned half extent of the ellipsoid and the centre ball
-  Eigen::Vector3d half;  ///< the same grown by ε (the reach of this Gaussian's field)
 };
 
 // Rotation and kσ semi-axes of Gaussian i in double.
@@ -100,60 +99,63 @@ SplatProxy splat_proxy(const Gaussians& g, const SplatProxyOptions& o) {
     e.A = a.cwiseInverse().asDiagonal() * R.transpose();
     // Half extent of the ellipsoid along axis j: ‖row j of R·diag(a)‖.
     e.box = (R * a.asDiagonal()).rowwise().norm().cwiseMax(rball);
-    e.half = e.box.array() + eps;
-    lo = lo.cwiseMin(e.mu - e.half);
-    hi = hi.cwiseMax(e.mu + e.half);
+    lo = lo.cwiseMin(e.mu - e.box - Eigen::Vector3d::Constant(eps));
+    hi = hi.cwiseMax(e.mu + e.box + Eigen::Vector3d::Constant(eps));
     el.push_back(e);
   }
   lo.array() -= 3 * step;
   hi.array() += 3 * step;
-  // Bins of 4 grid steps holding the Gaussians whose box overlaps them.
-  const double bin = 4 * step;
-  Eigen::Vector3i nb;
-  for (int j = 0; j < 3; ++j) nb(j) = std::max(1, static_cast<int>(std::ceil((hi(j) - lo(j)) / bin)));
-  const double cells = static_cast<double>(nb.x()) * nb.y() * nb.z();
-  if (cells > 5e7) throw InvalidInput("splat_proxy: grid too large (lower the resolution)");
-  auto bin_of = [&](double x, int j) { return std::clamp(static_cast<int>((x - lo(j)) / bin), 0, nb(j) - 1); };
-  std::vector<std::uint32_t> count(static_cast<std::size_t>(cells) + 1, 0);
-  auto for_bins = [&](const Ellipsoid& e, auto&& fn) {
-    const Eigen::Vector3d a = e.mu - e.half, b = e.mu + e.half;
-    for (int z = bin_of(a.z(), 2); z <= bin_of(b.z(), 2); ++z)
-      for (int y = bin_of(a.y(), 1); y <= bin_of(b.y(), 1); ++y)
-        for (int x = bin_of(a.x(), 0); x <= bin_of(b.x(), 0); ++x) fn((static_cast<std::size_t>(z) * nb.y() + y) * nb.x() + x);
+  // Scatter: every Gaussian writes its distance estimate into the grid points of its window (its
+  // box grown by ε and two steps: beyond that the value only needs to be "far"). Each z-slice is
+  // owned by one task, so the minimum needs no atomics.
+  const double far = 2 * step + eps;
+  GridSamples grid = empty_grid(lo, hi, step, far);
+  const double reach = eps + 2 * step;
+  std::vector<std::vector<std::uint32_t>> slices(static_cast<std::size_t>(grid.nz));
+  double work = 0;
+  auto range = [&](double c, double h, int axis, long n, long& i0, long& i1) {
+    i0 = std::max(0L, static_cast<long>(std::floor((c - h - lo(axis)) / step)));
+    i1 = std::min(n - 1, static_cast<long>(std::ceil((c + h - lo(axis)) / step)));
   };
-  double entries = 0;
-  for (const Ellipsoid& e : el) for_bins(e, [&](std::size_t c) { ++count[c + 1]; entries += 1; });
-  if (entries > 4e8) throw InvalidInput("splat_proxy: Gaussians too large for the grid (lower max_extent)");
-  for (std::size_t c = 1; c < count.size(); ++c) count[c] += count[c - 1];
-  std::vector<std::uint32_t> items(count.back()), fill(count.begin(), count.end() - 1);
-  for (std::uint32_t i = 0; i < el.size(); ++i) for_bins(el[i], [&](std::size_t c) { items[fill[c]++] = i; });
-
-  const double far = 2 * step;  // beyond every ellipsoid + ε of the bin
-  auto union_field = [&](const Eigen::Vector3d& p) {
-    const std::size_t c = (static_cast<std::size_t>(bin_of(p.z(), 2)) * nb.y() + bin_of(p.y(), 1)) * nb.x() + bin_of(p.x(), 0);
-    double best = far + eps;
-    for (std::uint32_t k = count[c]; k < count[c + 1]; ++k) {
-      const Ellipsoid& e = el[items[k]];
-      const Eigen::Vector3d d = p - e.mu;
-      best = std::min(best, d.norm() - rball);
-      // Outside its box a Gaussian is at least the box distance away; this caps the first-order
-      // estimate below, which can underestimate far from thin ellipsoids.
-      const double box_dist = (d.cwiseAbs() - e.box).cwiseMax(0.0).norm();
-      if (box_dist >= best) continue;
-      const Eigen::Vector3d u = e.A * d;
-      const double m = u.norm();
-      if (m > 0) {
-        // First-order distance to the unit level of m = ‖A d‖: (m − 1) / ‖∇m‖, ∇m = Aᵀu / m.
-        const double gnorm = (e.A.transpose() * u).norm() / m;
-        best = std::min(best, std::max((m - 1) / gnorm, box_dist));
-      } else {
-        best = std::min(best, -1.0 / e.A.norm());
-      }
+  for (std::uint32_t g = 0; g < el.size(); ++g) {
+    const Ellipsoid& e = el[g];
+    long x0, x1, y0, y1, z0, z1;
+    range(e.mu.x(), e.box.x() + reach, 0, grid.nx, x0, x1);
+    range(e.mu.y(), e.box.y() + reach, 1, grid.ny, y0, y1);
+    range(e.mu.z(), e.box.z() + reach, 2, grid.nz, z0, z1);
+    work += static_cast<double>(x1 - x0 + 1) * static_cast<double>(y1 - y0 + 1) * static_cast<double>(z1 - z0 + 1);
+    for (long z = z0; z <= z1; ++z) slices[static_cast<std::size_t>(z)].push_back(g);
+  }
+  if (work > 2e10) throw InvalidInput("splat_proxy: Gaussians too large for the grid (lower max_extent or the resolution)");
+  tbb::parallel_for(0L, grid.nz, [&](long z) {
+    for (std::uint32_t g : slices[static_cast<std::size_t>(z)]) {
+      const Ellipsoid& e = el[g];
+      long x0, x1, y0, y1;
+      range(e.mu.x(), e.box.x() + reach, 0, grid.nx, x0, x1);
+      range(e.mu.y(), e.box.y() + reach, 1, grid.ny, y0, y1);
+      for (long y = y0; y <= y1; ++y)
+        for (long x = x0; x <= x1; ++x) {
+          double& best = grid.values[grid.index(x, y, z)];
+          const Eigen::Vector3d d = grid.position(x, y, z) - e.mu;
+          // Outside its box a Gaussian is at least the box distance away; this also caps the
+          // first-order estimate below, which can underestimate far from thin ellipsoids.
+          const double box_dist = (d.cwiseAbs() - e.box).cwiseMax(0.0).norm();
+          if (box_dist >= best) continue;
+          double v = d.norm() - rball;
+          const Eigen::Vector3d u = e.A * d;
+          const double m = u.norm();
+          if (m > 0) {
+            // First-order distance to the unit level of m = ‖A d‖: (m − 1) / ‖∇m‖, ∇m = Aᵀu / m.
+            const double gnorm = (e.A.transpose() * u).norm() / m;
+            v = std::min(v, std::max((m - 1) / gnorm, box_dist));
+          } else {
+            v = std::min(v, -1.0 / e.A.norm());
+          }
+          best = std::min(best, v);
+        }
     }
-    return best;
-  };
-  auto field = [&](const Eigen::Vector3d& p) { return union_field(p) - eps; };
-  const Mesh level = mesh_implicit(field, lo, hi, step);
+  });
+  const Mesh level = mesh_grid(grid, eps);
   std::size_t nested = 0;
   const Mesh outer = outermost_components(level, &nested);
   // Count the selected centres per component (the component of the closest surface point).
@@ -179,7 +181,7 @@ SplatProxy splat_proxy(const Gaussians& g, const SplatProxyOptions& o) {
   Eigen::Index r = 0;
   for (std::size_t i = 0; i < el.size(); ++i)
     if (keep[owner[i]]) result.centres.row(r++) = el[i].mu.transpose();
-  if (o.core) result.core = mesh_implicit(union_field, lo, hi, step);
+  if (o.core) result.core = mesh_grid(grid, 0);
   st->step = step;
   st->offset = eps;
   const Eigen::Vector3d ext = hi - lo;

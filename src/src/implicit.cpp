@@ -17,26 +17,46 @@ double Rng::normal() {
   return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * M_PI * u2);
 }
 
-Mesh mesh_implicit(const ScalarField& f, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, double step) {
+GridSamples sample_grid(const ScalarField& f, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, double step) {
+  GridSamples g = empty_grid(lo, hi, step, 0.0);
+  tbb::parallel_for(0L, g.nz, [&](long k) {
+    for (long j = 0; j < g.ny; ++j)
+      for (long i = 0; i < g.nx; ++i) g.values[g.index(i, j, k)] = f(g.position(i, j, k));
+  });
+  return g;
+}
+
+GridSamples empty_grid(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, double step, double fill) {
   if (!(step > 0) || !(hi.array() > lo.array()).all()) throw InvalidInput("mesh_implicit: empty box or non-positive step");
   const Eigen::Vector3d ext = hi - lo;
-  const long nx = static_cast<long>(std::ceil(ext.x() / step)) + 1;
-  const long ny = static_cast<long>(std::ceil(ext.y() / step)) + 1;
-  const long nz = static_cast<long>(std::ceil(ext.z() / step)) + 1;
-  if (static_cast<double>(nx) * ny * nz > 2.0e9) throw InvalidInput("mesh_implicit: grid too large");
+  GridSamples g;
+  g.lo = lo;
+  g.step = step;
+  g.nx = static_cast<long>(std::ceil(ext.x() / step)) + 1;
+  g.ny = static_cast<long>(std::ceil(ext.y() / step)) + 1;
+  g.nz = static_cast<long>(std::ceil(ext.z() / step)) + 1;
+  if (static_cast<double>(g.nx) * g.ny * g.nz > 2.0e9) throw InvalidInput("mesh_implicit: grid too large");
+  g.values.assign(static_cast<std::size_t>(g.nx * g.ny * g.nz), fill);
+  return g;
+}
+
+Mesh mesh_implicit(const ScalarField& f, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, double step) {
+  return mesh_grid(sample_grid(f, lo, hi, step));
+}
+
+Mesh mesh_grid(const GridSamples& grid, double offset) {
+  const long nx = grid.nx, ny = grid.ny, nz = grid.nz;
+  const double step = grid.step;
   auto gid = [&](long i, long j, long k) { return (k * ny + j) * nx + i; };
-  auto gpos = [&](long i, long j, long k) { return Eigen::Vector3d(lo.x() + i * step, lo.y() + j * step, lo.z() + k * step); };
-  std::vector<double> val(static_cast<std::size_t>(nx * ny * nz));
+  auto gpos = [&](long i, long j, long k) { return grid.position(i, j, k); };
+  std::vector<double> val(grid.values.size());
   const double snap = 0.05 * step;
-  tbb::parallel_for(0L, nz, [&](long k) {
-    for (long j = 0; j < ny; ++j)
-      for (long i = 0; i < nx; ++i) {
-        // Keep the surface a little away from grid vertices: a crossing right at a grid vertex
-        // would put several output vertices (nearly) on top of each other (sliver triangles).
-        double v = f(gpos(i, j, k));
-        if (std::abs(v) < snap) v = v < 0 ? -snap : snap;
-        val[gid(i, j, k)] = v;
-      }
+  tbb::parallel_for(std::size_t(0), val.size(), [&](std::size_t n) {
+    // Keep the surface a little away from grid vertices: a crossing right at a grid vertex
+    // would put several output vertices (nearly) on top of each other (sliver triangles).
+    double v = grid.values[n] - offset;
+    if (std::abs(v) < snap) v = v < 0 ? -snap : snap;
+    val[n] = v;
   });
 
   std::vector<Eigen::Vector3d> verts;

@@ -4,6 +4,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <vector>
 
 namespace sd {
 
@@ -21,6 +22,29 @@ using ScalarField = std::function<double(const Eigen::Vector3d&)>;
 /// `f` is evaluated from several threads at once and must be thread-safe.
 /// Throws InvalidInput for an empty box, a non-positive step or more than 2^31 grid points.
 Mesh mesh_implicit(const ScalarField& f, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, double step);
+
+/// A scalar field sampled on a regular grid: value (i, j, k) at lo + step·(i, j, k).
+struct GridSamples {
+  Eigen::Vector3d lo = Eigen::Vector3d::Zero();
+  double step = 1;
+  long nx = 0, ny = 0, nz = 0;
+  std::vector<double> values;  ///< x fastest, then y, then z
+  std::size_t index(long i, long j, long k) const { return static_cast<std::size_t>((k * ny + j) * nx + i); }
+  Eigen::Vector3d position(long i, long j, long k) const {
+    return lo + step * Eigen::Vector3d(static_cast<double>(i), static_cast<double>(j), static_cast<double>(k));
+  }
+};
+
+/// A grid over [lo, hi] (at least; the far corner is rounded up to whole steps) filled with
+/// `fill`, for callers that scatter values themselves. Throws like mesh_implicit.
+GridSamples empty_grid(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, double step, double fill);
+
+/// `f` at every grid point (in parallel).
+GridSamples sample_grid(const ScalarField& f, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, double step);
+
+/// The level set values = `offset` of a sampled grid, with mesh_implicit's triangulation, snapping
+/// and guarantees (closed and outward when the values exceed `offset` on the grid boundary).
+Mesh mesh_grid(const GridSamples& grid, double offset = 0);
 
 struct SurfaceSamples {
   Eigen::MatrixX3d points;   ///< N×3
