@@ -65,7 +65,7 @@ std::size_t tighten_cage(Mesh& cage, const Mesh& input, double gap, int rounds) 
     for (int v : order) {
       if (dist[v] <= 2 * gap) continue;
       const V3 old = P(v);
-      const V3 c = index.closest_point(old).point;  // the cage moved since the round began
+      const V3 c = target[v];  // v has not moved since the round began
       const std::vector<int>& umb = vf[static_cast<std::size_t>(v)];
       // Candidate moves: toward the closest input point, then toward the centroid of the vertex's
       // ring (flattens a spike whose faces cannot swing toward the input); the first valid one that
@@ -135,7 +135,6 @@ std::size_t tighten_cage(Mesh& cage, const Mesh& input, double gap, int rounds) 
           for (Eigen::Index g = 0; g < nf && ok; ++g) {
             if (g == t.f) continue;
             std::array<int, 3> gid{cage.F(g, 0), cage.F(g, 1), cage.F(g, 2)};
-            const bool has_v = gid[0] == v || gid[1] == v || gid[2] == v;
             auto pos = [&](int id) { return id == v ? p : P(id); };
             const Box bg = box_of(pos(gid[0]), pos(gid[1]), pos(gid[2]));
             if (!bt.overlaps(bg)) continue;
@@ -169,7 +168,6 @@ std::size_t tighten_cage(Mesh& cage, const Mesh& input, double gap, int rounds) 
             } else {
               ok = false;  // duplicate face
             }
-            (void)has_v;
           }
           if (!ok) break;
         }
