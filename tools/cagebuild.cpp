@@ -52,6 +52,21 @@ Input2d input_kind_2d(const std::string& path) {
   return Input2d::None;
 }
 
+// The report's distance block, for SurfaceDistances and PolygonDistances alike (one-sided maxima
+// input→cage and cage→input, symmetric figures, the same relative to the input's diagonal).
+template <class D>
+nlohmann::json distances_json(const D& d) {
+  return {{"hausdorff", d.hausdorff()},
+          {"mean", d.mean()},
+          {"rms", d.rms()},
+          {"input_to_cage_max", d.max_ab},
+          {"cage_to_input_max", d.max_ba},
+          {"diagonal", d.diagonal},
+          {"hausdorff_relative", d.hausdorff() / d.diagonal},
+          {"mean_relative", d.mean() / d.diagonal},
+          {"rms_relative", d.rms() / d.diagonal}};
+}
+
 struct Args2d {
   std::string input, output, report, overlay;
   int vertices;
@@ -111,16 +126,8 @@ int run_2d(const Args2d& a, Input2d kind) {
   if (kind == Input2d::Mask)
     rj["mask"] = {{"width", mask.width}, {"height", mask.height}, {"outlines", mask.loops}, {"dark_foreground", mask.inverted}};
   const PolygonDistances d = polygon_distances(model, cage);
-  rj["distances"] = {{"hausdorff", d.hausdorff()},
-                     {"mean", d.mean()},
-                     {"rms", d.rms()},
-                     {"model_to_cage_max", d.max_ab},
-                     {"cage_to_model_max", d.max_ba},
-                     {"diagonal", d.diagonal},
-                     {"hausdorff_relative", d.hausdorff() / d.diagonal},
-                     {"mean_relative", d.mean() / d.diagonal},
-                     {"rms_relative", d.rms() / d.diagonal},
-                     {"area_ratio", signed_area(cage) / signed_area(model)}};
+  rj["distances"] = distances_json(d);
+  rj["distances"]["area_ratio"] = signed_area(cage) / signed_area(model);
   rj["verification"] = {{"ok", v.ok()},
                         {"verdict", v.verdict()},
                         {"simple", v.simple},
@@ -379,18 +386,10 @@ int main(int argc, char** argv) {
       const Mesh& against = mesh;
       const auto td = std::chrono::steady_clock::now();
       const SurfaceDistances d = surface_distances(against, cage, 100000);
-      rj["distances"] = {{"to", splat_json != nullptr ? "splat proxy (grown ellipsoid union)" : "input"},
-                         {"hausdorff", d.hausdorff()},
-                         {"mean", d.mean()},
-                         {"rms", d.rms()},
-                         {"input_to_cage_max", d.max_ab},
-                         {"cage_to_input_max", d.max_ba},
-                         {"diagonal", d.diagonal},
-                         {"hausdorff_relative", d.hausdorff() / d.diagonal},
-                         {"mean_relative", d.mean() / d.diagonal},
-                         {"rms_relative", d.rms() / d.diagonal},
-                         {"volume_ratio", mesh_volume(cage) / mesh_volume(against)},
-                         {"seconds", std::chrono::duration<double>(std::chrono::steady_clock::now() - td).count()}};
+      rj["distances"] = distances_json(d);
+      rj["distances"]["to"] = splat_json != nullptr ? "splat proxy (grown ellipsoid union)" : "input";
+      rj["distances"]["volume_ratio"] = mesh_volume(cage) / mesh_volume(against);
+      rj["distances"]["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - td).count();
     }
     int code = 0;
     if (verify) {
