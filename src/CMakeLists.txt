@@ -12,6 +12,7 @@ add_library(sd_core
   src/cage_simplify.cpp
   src/cage_verify.cpp
   src/cage_tighten.cpp
+  src/cage_coords.cpp
   src/spatial.cpp
   src/metrics.cpp
   src/proxy.cpp
