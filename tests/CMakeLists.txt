@@ -41,6 +41,7 @@ sd_test_suite(test_splat
   splat/test_ply_malformed.cpp
   splat/test_splat_format.cpp
   splat/test_splat_proxy.cpp
+  splat/test_transport.cpp
   splat/test_camera.cpp
   splat/test_rasterizer.cpp
   splat/test_closed_form.cpp

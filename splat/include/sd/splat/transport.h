@@ -1,0 +1,37 @@
+#pragma once
+/// \file Moving one Gaussian by a local affine map x ↦ μ' + J (x − μ) (the cage map's value and
+/// Jacobian at the Gaussian, REFERENCE §6): mean μ', covariance Σ' = J Σ Jᵀ with rotation and
+/// scales re-extracted from the SVD of J·R·S (det U = +1), and the view-dependent SH bands 1–3
+/// rotated by the rotation part of J (polar decomposition) so highlights stay attached.
+/// Opacity and the DC term are unchanged.
+#include <sd/splat/gaussians.h>
+
+#include <Eigen/Core>
+
+namespace sd {
+
+/// The real SH basis of degree ≤ 3 in the reference rasterizer's conventions (signs included),
+/// in double: out[k] for k < (degree+1)², colour = 0.5 + Σ_k coeff_k · out[k].
+void sh_basis(int degree, const Eigen::Vector3d& dir, double out[16]);
+
+/// Per-band matrices that rotate SH coefficients: with c' = rotate(c), the new colour in
+/// direction d equals the old colour in direction Rᵀd (appearance turns with the geometry).
+struct ShRotation {
+  Eigen::Matrix3d band1;
+  Eigen::Matrix<double, 5, 5> band2;
+  Eigen::Matrix<double, 7, 7> band3;
+};
+ShRotation sh_rotation(const Eigen::Matrix3d& R);
+
+/// Rotates the coefficients of one Gaussian (`coeffs`: 3·(degree+1)² floats, coefficient-major).
+void rotate_sh(float* coeffs, int degree, const ShRotation& rotation);
+
+/// The rotation closest to J (polar decomposition through the SVD; a reflection is turned into
+/// the nearest rotation by flipping the weakest singular direction).
+Eigen::Matrix3d polar_rotation(const Eigen::Matrix3d& J);
+
+/// Moves Gaussian i: mean ← mu, covariance ← J Σ Jᵀ, SH bands rotated by polar_rotation(J).
+/// Returns false when det J ≤ 0 (an inverted or collapsed neighbourhood; it is still moved).
+bool transport_gaussian(Gaussians& g, Eigen::Index i, const Eigen::Vector3d& mu, const Eigen::Matrix3d& J);
+
+}  // namespace sd

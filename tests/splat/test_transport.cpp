@@ -1,0 +1,132 @@
+// Gaussian transport by a local affine map: covariance J Σ Jᵀ, and SH rotation by polar(J).
+#include <catch2/catch.hpp>
+
+#include <sd/core/implicit.h>
+#include <sd/splat/gaussians.h>
+#include <sd/splat/sh.h>
+#include <sd/splat/transport.h>
+
+#include <Eigen/Dense>
+#include <Eigen/Geometry>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+
+using namespace sd;
+
+namespace {
+Eigen::Matrix3d random_rotation(Rng& rng) {
+  Eigen::Quaterniond q(rng.normal(), rng.normal(), rng.normal(), rng.normal());
+  return q.normalized().toRotationMatrix();
+}
+Gaussians random_scene(int n, int degree, Rng& rng) {
+  Gaussians g;
+  g.resize(n, degree);
+  for (int i = 0; i < n; ++i) {
+    g.means.row(i) << static_cast<float>(rng.normal()), static_cast<float>(rng.normal()), static_cast<float>(rng.normal());
+    g.rotations.row(i) << static_cast<float>(rng.normal()), static_cast<float>(rng.normal()), static_cast<float>(rng.normal()),
+        static_cast<float>(rng.normal());
+    for (int k = 0; k < 3; ++k) g.log_scales(i, k) = static_cast<float>(rng.uniform(-4, -1));
+    g.opacity_logits(i) = static_cast<float>(rng.normal());
+    for (Eigen::Index k = 0; k < g.sh.cols(); ++k) g.sh(i, k) = static_cast<float>(0.3 * rng.normal());
+  }
+  return g;
+}
+double sh_value(int degree, const float* coeffs, int channel, const Eigen::Vector3d& d) {
+  double b[16];
+  sh_basis(degree, d, b);
+  double r = 0;
+  for (int k = 0; k < (degree + 1) * (degree + 1); ++k) r += b[k] * coeffs[3 * k + channel];
+  return r;
+}
+}  // namespace
+
+TEST_CASE("sh_basis matches the rasterizer's SH evaluation", "[splat][transport]") {
+  Rng rng(1);
+  const Gaussians g = random_scene(20, 3, rng);
+  for (int i = 0; i < 20; ++i) {
+    Eigen::Vector3d d(rng.normal(), rng.normal(), rng.normal());
+    d.normalize();
+    const auto c = eval_sh_color(3, &g.sh(i, 0), static_cast<float>(d.x()), static_cast<float>(d.y()), static_cast<float>(d.z()));
+    for (int ch = 0; ch < 3; ++ch) CHECK(std::max(0.0, sh_value(3, &g.sh(i, 0), ch, d) + 0.5) == Approx(c[ch]).margin(1e-5));
+  }
+}
+
+TEST_CASE("rotated SH coefficients show the old colour from the rotated direction", "[splat][transport]") {
+  Rng rng(2);
+  Gaussians g = random_scene(30, 3, rng);
+  const Gaussians before = g;
+  for (int i = 0; i < 30; ++i) {
+    const Eigen::Matrix3d R = random_rotation(rng);
+    rotate_sh(&g.sh(i, 0), 3, sh_rotation(R));
+    CHECK(g.sh(i, 0) == before.sh(i, 0));  // DC untouched
+    for (int t = 0; t < 10; ++t) {
+      Eigen::Vector3d d(rng.normal(), rng.normal(), rng.normal());
+      d.normalize();
+      for (int ch = 0; ch < 3; ++ch)
+        CHECK(sh_value(3, &g.sh(i, 0), ch, R * d) == Approx(sh_value(3, &before.sh(i, 0), ch, d)).margin(1e-5));
+    }
+  }
+  // Identity leaves the coefficients as they were; two rotations compose.
+  const ShRotation id = sh_rotation(Eigen::Matrix3d::Identity());
+  CHECK((id.band3 - Eigen::Matrix<double, 7, 7>::Identity()).cwiseAbs().maxCoeff() < 1e-12);
+  const Eigen::Matrix3d A = random_rotation(rng), B = random_rotation(rng);
+  CHECK((sh_rotation(A * B).band2 - sh_rotation(A).band2 * sh_rotation(B).band2).cwiseAbs().maxCoeff() < 1e-10);
+  CHECK((sh_rotation(A).band1.transpose() * sh_rotation(A).band1 - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() < 1e-10);
+}
+
+TEST_CASE("transport by an affine map gives J Σ Jᵀ and keeps identity exact", "[splat][transport]") {
+  Rng rng(3);
+  Gaussians g = random_scene(50, 3, rng);
+  const Gaussians before = g;
+  // Identity: every Gaussian unchanged (rotation up to the quaternion's sign).
+  for (int i = 0; i < 50; ++i) CHECK(transport_gaussian(g, i, before.means.row(i).cast<double>().transpose(), Eigen::Matrix3d::Identity()));
+  for (int i = 0; i < 50; ++i) {
+    CHECK((covariance(g, i) - covariance(before, i)).norm() <= 1e-6 * covariance(before, i).norm());
+    std::array<float, 3> a{g.log_scales(i, 0), g.log_scales(i, 1), g.log_scales(i, 2)},
+        b{before.log_scales(i, 0), before.log_scales(i, 1), before.log_scales(i, 2)};
+    std::sort(a.begin(), a.end());
+    std::sort(b.begin(), b.end());
+    for (int k = 0; k < 3; ++k) CHECK(a[k] == Approx(b[k]).margin(1e-5));
+    CHECK((g.sh.row(i) - before.sh.row(i)).cwiseAbs().maxCoeff() < 1e-6);
+  }
+  // A random affine map: Σ' = J Σ Jᵀ to 1e-5 relative.
+  g = before;
+  Eigen::Matrix3d J;
+  J << 1.3, 0.2, -0.4, 0.1, 0.7, 0.3, 0.2, -0.5, 1.1;
+  for (int i = 0; i < 50; ++i) {
+    const Eigen::Vector3d mu = J * before.means.row(i).cast<double>().transpose();
+    CHECK(transport_gaussian(g, i, mu, J));
+    const Eigen::Matrix3d expect = J * covariance(before, i).cast<double>() * J.transpose();
+    CHECK((covariance(g, i).cast<double>() - expect).norm() <= 1e-5 * expect.norm());
+    CHECK((g.means.row(i).cast<double>().transpose() - mu).norm() < 1e-6);
+    CHECK(g.opacity_logits(i) == before.opacity_logits(i));
+  }
+  // A mirror flips det J: reported, and the Gaussian still gets the mirrored covariance.
+  g = before;
+  const Eigen::Matrix3d M = Eigen::Vector3d(-1, 1, 1).asDiagonal();
+  CHECK_FALSE(transport_gaussian(g, 0, Eigen::Vector3d::Zero(), M));
+  const Eigen::Matrix3d expect = M * covariance(before, 0).cast<double>() * M.transpose();
+  CHECK((covariance(g, 0).cast<double>() - expect).norm() <= 1e-5 * expect.norm());
+}
+
+TEST_CASE("a rotation turns the highlights with the geometry", "[splat][transport]") {
+  Rng rng(4);
+  Gaussians g = random_scene(20, 3, rng);
+  const Gaussians before = g;
+  const Eigen::Matrix3d R = random_rotation(rng), S = 1.7 * R;  // a similarity: rotation part R
+  CHECK((polar_rotation(S) - R).cwiseAbs().maxCoeff() < 1e-12);
+  for (int i = 0; i < 20; ++i) {
+    transport_gaussian(g, i, Eigen::Vector3d::Zero(), S);
+    for (int t = 0; t < 5; ++t) {
+      Eigen::Vector3d d(rng.normal(), rng.normal(), rng.normal());
+      d.normalize();
+      // Seen along R·d after the edit = seen along d before.
+      const auto now = eval_sh_color(3, &g.sh(i, 0), static_cast<float>((R * d).x()), static_cast<float>((R * d).y()),
+                                     static_cast<float>((R * d).z()));
+      const auto was = eval_sh_color(3, &before.sh(i, 0), static_cast<float>(d.x()), static_cast<float>(d.y()), static_cast<float>(d.z()));
+      for (int ch = 0; ch < 3; ++ch) CHECK(now[ch] == Approx(was[ch]).margin(1e-5));
+    }
+  }
+}
