@@ -7,6 +7,7 @@ add_library(sd_splat
   src/reference_renderer.cpp
   src/splat_proxy.cpp
   src/transport.cpp
+  src/deform.cpp
   src/raster_sse2.cpp
   src/raster_avx2.cpp
   src/raster_avx512.cpp

@@ -42,6 +42,7 @@ sd_test_suite(test_splat
   splat/test_splat_format.cpp
   splat/test_splat_proxy.cpp
   splat/test_transport.cpp
+  splat/test_deform.cpp
   splat/test_camera.cpp
   splat/test_rasterizer.cpp
   splat/test_closed_form.cpp
