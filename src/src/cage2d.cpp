@@ -31,19 +31,12 @@ bool crosses(const V2& a, const V2& b, const V2& c, const V2& d) {
   return ((o1 > 0 && o2 < 0) || (o1 < 0 && o2 > 0)) && ((o3 > 0 && o4 < 0) || (o3 < 0 && o4 > 0));
 }
 
-double segment_distance(const V2& p, const V2& a, const V2& b) {
-  const V2 d = b - a;
-  const double l2 = d.squaredNorm();
-  const double t = l2 > 0 ? std::clamp((p - a).dot(d) / l2, 0.0, 1.0) : 0.0;
-  return (a + t * d - p).norm();
-}
-
 // Any contact between closed segments, with a tolerance (floating point; exact checks are in
 // cage2d_exact.cpp).
 bool meet(const V2& a, const V2& b, const V2& c, const V2& d, double tol) {
   if (crosses(a, b, c, d)) return true;
-  return segment_distance(a, c, d) <= tol || segment_distance(b, c, d) <= tol || segment_distance(c, a, b) <= tol ||
-         segment_distance(d, a, b) <= tol;
+  return point_segment_distance(a, c, d) <= tol || point_segment_distance(b, c, d) <= tol || point_segment_distance(c, a, b) <= tol ||
+         point_segment_distance(d, a, b) <= tol;
 }
 
 // Winding number of a closed polyline around p (sum of signed angles / 2π, rounded).
@@ -92,14 +85,14 @@ struct ModelIndex {
     bool in = false;
     for (std::size_t i = 0; i < v.size(); ++i) {
       const V2 a = v[i], b = v[(i + 1) % v.size()];
-      if (segment_distance(p, a, b) <= 1e-12 * diag) return false;
+      if (point_segment_distance(p, a, b) <= 1e-12 * diag) return false;
       if ((a.y() > p.y()) != (b.y() > p.y()) && p.x() < a.x() + (p.y() - a.y()) * (b.x() - a.x()) / (b.y() - a.y())) in = !in;
     }
     return in;
   }
   double distance(const V2& p) const {
     double d = INFINITY;
-    for (std::size_t i = 0; i < v.size(); ++i) d = std::min(d, segment_distance(p, v[i], v[(i + 1) % v.size()]));
+    for (std::size_t i = 0; i < v.size(); ++i) d = std::min(d, point_segment_distance(p, v[i], v[(i + 1) % v.size()]));
     return d;
   }
 };
@@ -197,8 +190,8 @@ class Simplifier2 {
       // like the paper's singular case (never chosen) instead of leaving a spike in the cage.
       const double chain = (pos_[i] - pos_[p]).norm() + (pos_[j] - pos_[i]).norm() + (pos_[q] - pos_[j]).norm();
       const V2 xr = r.x.head<2>();
-      const double off_chain = std::min({segment_distance(xr, pos_[p], pos_[i]), segment_distance(xr, pos_[i], pos_[j]),
-                                         segment_distance(xr, pos_[j], pos_[q])});
+      const double off_chain = std::min({point_segment_distance(xr, pos_[p], pos_[i]), point_segment_distance(xr, pos_[i], pos_[j]),
+                                         point_segment_distance(xr, pos_[j], pos_[q])});
       if (r.feasible && off_chain > 0.75 * chain) {
         ++st_.singular_edges;
       } else if (r.feasible) {
@@ -553,7 +546,7 @@ bool remove_polygon_self_intersections(Polygon2& cage_poly, const Polygon2& mode
       bool placed = false;
       for (int h = 0; h < 40 && !placed; ++h, delta *= 0.5) {
         const V2 c = P + delta * dir;
-        bool clear = !model.crossed_by(c, in) && segment_distance(c, in, in) > 0;
+        bool clear = !model.crossed_by(c, in) && (c - in).norm() > 0;
         for (std::size_t e = 0; e < N && clear; ++e) {
           const std::size_t f = (e + 1) % N;
           if (e == k || f == k || e == (k + N - 1) % N || f == (k + 1) % N) continue;

@@ -212,13 +212,14 @@ Polygon2 polygon_from_mask(const std::filesystem::path& path, MaskOutlineInfo* i
   return p;
 }
 
-namespace {
-double point_segment(const Eigen::Vector2d& p, const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
+double point_segment_distance(const Eigen::Vector2d& p, const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
   const Eigen::Vector2d d = b - a;
   const double l2 = d.squaredNorm();
   const double t = l2 > 0 ? std::clamp((p - a).dot(d) / l2, 0.0, 1.0) : 0.0;
   return (a + t * d - p).norm();
 }
+
+namespace {
 // One direction: samples of `from` to the outline of `to`; returns max, mean, rms.
 void one_side(const Polygon2& from, const Polygon2& to, std::size_t samples, double& mx, double& mean, double& rms) {
   double perimeter = 0;
@@ -234,7 +235,7 @@ void one_side(const Polygon2& from, const Polygon2& to, std::size_t samples, dou
   mx = mean = rms = 0;
   for (const Eigen::Vector2d& p : pts) {
     double d = INFINITY;
-    for (Eigen::Index j = 0; j < m; ++j) d = std::min(d, point_segment(p, to.V.row(j), to.V.row((j + 1) % m)));
+    for (Eigen::Index j = 0; j < m; ++j) d = std::min(d, point_segment_distance(p, to.V.row(j), to.V.row((j + 1) % m)));
     mx = std::max(mx, d);
     mean += d;
     rms += d * d;

@@ -39,6 +39,9 @@ struct MaskOutlineInfo {
 /// row (y up), in pixels. Throws InvalidInput when no region is found.
 Polygon2 polygon_from_mask(const std::filesystem::path& path, MaskOutlineInfo* info = nullptr);
 
+/// Distance from p to the segment [a, b] (a point when a == b).
+double point_segment_distance(const Eigen::Vector2d& p, const Eigen::Vector2d& a, const Eigen::Vector2d& b);
+
 /// Metro-like distances between two polygon outlines: `samples` points spread by length over each
 /// outline plus all its vertices, each measured to the other outline. Fields as SurfaceDistances:
 /// one-sided maxima, means and RMS; `diagonal` is the bounding-box diagonal of `a`.
