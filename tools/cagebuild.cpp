@@ -79,6 +79,8 @@ int run_2d(const Args2d& a, Input2d kind) {
   const std::string oext = lower_extension(a.output);
   if (oext != ".obj" && oext != ".txt" && oext != ".xy")
     throw InvalidInput(a.output + ": a 2D cage is written as .obj (v/l) or .txt (x y lines)");
+  if (!a.overlay.empty() && lower_extension(a.overlay) != ".svg")
+    throw InvalidInput(a.overlay + ": the overlay is written as .svg");
   MaskOutlineInfo mask;
   const Polygon2 model = kind == Input2d::Mask ? polygon_from_mask(a.input, &mask) : read_polygon(a.input);
   if (!is_simple_polygon(model)) throw InvalidInput(a.input + ": the polygon crosses itself (a simple polygon is needed)");
@@ -99,7 +101,6 @@ int run_2d(const Args2d& a, Input2d kind) {
   const double verify_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - tv).count();
   write_polygon(a.output, cage);
   if (!a.overlay.empty()) {
-    if (lower_extension(a.overlay) != ".svg") throw InvalidInput(a.overlay + ": the overlay is written as .svg");
     write_svg(a.overlay, {{&model, "none", "#8fb8de", 1.0, false}, {&cage, "#1b2a49", "none", 2.0, true}});
   }
   int code = 0;

@@ -254,6 +254,12 @@ TEST_CASE("cagebuild cages polygons and mask outlines, with an SVG overlay", "[t
   r = run("cagebuild " + (d / "mask.png").string() + " --vertices 12 -o " + (d / "mask.off").string(), d.path());
   CHECK(r.code == 1);
   CHECK(r.err.find("2D cage is written as") != std::string::npos);
+  r = run("cagebuild " + (d / "spiral.txt").string() + " --vertices 20 --overlay " + (d / "o.png").string() + " -o " +
+              (d / "early.obj").string(),
+          d.path());
+  CHECK(r.code == 1);
+  CHECK(r.err.find("overlay is written as .svg") != std::string::npos);
+  CHECK_FALSE(fs::exists(d / "early.obj"));  // refused before anything is written
   r = run("cagebuild " + (d / "spiral.txt").string() + " --vertices 100000 -o " + (d / "c.obj").string(), d.path());
   CHECK(r.code == 1);
   CHECK(r.err.find("polygon has only 302") != std::string::npos);
