@@ -132,3 +132,77 @@ TEST_CASE("mean value coordinates refuse cages that are not closed and oriented"
   CHECK_THROWS_WITH(check_cage(flipped, "edit.obj"), Catch::Contains("edit.obj"));
   CHECK_THROWS_AS(check_cage(Mesh{}), InvalidInput);
 }
+
+TEST_CASE("exact mean value coordinate gradients match finite differences and reproduce the identity", "[core][mvc]") {
+  Rng rng(21);
+  for (const Case& c : cages()) {
+    INFO(c.name);
+    const MvcEvaluator mvc(c.cage);
+    const Eigen::Index nv = mvc.vertices();
+    const double scale = mvc.scale();
+    const Eigen::Vector3d lo = c.cage.V.colwise().minCoeff(), hi = c.cage.V.colwise().maxCoeff();
+    const Eigen::MatrixX3d N = face_normals(c.cage);
+    std::vector<std::pair<Eigen::Vector3d, const char*>> pts;
+    while (pts.size() < 40) {
+      const Eigen::Vector3d p(rng.uniform(lo.x(), hi.x()), rng.uniform(lo.y(), hi.y()), rng.uniform(lo.z(), hi.z()));
+      if (winding_number(c.cage, p) > 0.5) pts.emplace_back(p, "interior");
+    }
+    for (int f = 0; f < 20; ++f) {
+      const Eigen::Index face = static_cast<Eigen::Index>(rng.next() % static_cast<std::uint64_t>(c.cage.F.rows()));
+      const Eigen::Vector3d centre = (c.cage.V.row(c.cage.F(face, 0)) + c.cage.V.row(c.cage.F(face, 1)) + c.cage.V.row(c.cage.F(face, 2))).transpose() / 3;
+      pts.emplace_back(centre - 1e-3 * scale * N.row(face).transpose(), "just inside a face");
+      pts.emplace_back(centre + 0.1 * scale * N.row(face).transpose(), "outside");
+    }
+    MvcEvaluator::Scratch s;
+    std::vector<double> w(nv), g(3 * nv), wp(nv), wm(nv);
+    for (const auto& [x, where] : pts) {
+      INFO(where);
+      mvc.evaluate(x, w.data(), g.data(), s);
+      const Eigen::Map<const Eigen::Matrix<double, 3, Eigen::Dynamic>> G(g.data(), 3, nv);
+      // Central differences (error O(h²)) at a step well inside the smooth region.
+      const double h = 1e-5 * scale;
+      Eigen::Matrix<double, 3, Eigen::Dynamic> F(3, nv);
+      for (int j = 0; j < 3; ++j) {
+        Eigen::Vector3d xp = x, xm = x;
+        xp(j) += h, xm(j) -= h;
+        mvc.evaluate(xp, wp.data(), nullptr, s);
+        mvc.evaluate(xm, wm.data(), nullptr, s);
+        for (Eigen::Index i = 0; i < nv; ++i) F(j, i) = (wp[i] - wm[i]) / (2 * h);
+      }
+      const double gmax = G.cwiseAbs().maxCoeff();
+      INFO("max |grad| " << gmax << ", max |exact - finite difference| " << (G - F).cwiseAbs().maxCoeff());
+      CHECK((G - F).cwiseAbs().maxCoeff() < 1e-5 * gmax);
+      // Differentiating Σw = 1 and Σ w_i v_i = x: Σ∇w_i = 0, Σ v_i ∇w_iᵀ = I.
+      CHECK(G.rowwise().sum().norm() * scale < 1e-8);
+      CHECK((c.cage.V.transpose() * G.transpose() - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() < 1e-8);
+    }
+    // The Jacobian of an affine target is its matrix, everywhere.
+    Eigen::Matrix3d A;
+    A << 0.9, 0.2, 0.1, -0.3, 1.1, 0.0, 0.2, 0.4, 1.3;
+    const Eigen::MatrixX3d moved = (c.cage.V * A.transpose()).rowwise() + Eigen::RowVector3d(1, 2, 3);
+    for (const auto& [x, where] : pts) CHECK((mvc_jacobian(mvc, moved, x) - A).cwiseAbs().maxCoeff() < 1e-8);
+  }
+}
+
+TEST_CASE("the sign of the unnormalized coordinates' sum classifies inside and outside", "[core][mvc]") {
+  Rng rng(8);
+  for (const Case& c : cages()) {
+    INFO(c.name);
+    const MvcEvaluator mvc(c.cage);
+    const Eigen::Vector3d lo = c.cage.V.colwise().minCoeff(), hi = c.cage.V.colwise().maxCoeff(), m = hi - lo;
+    MvcEvaluator::Scratch s;
+    std::vector<double> w(mvc.vertices());
+    int in = 0, out = 0;
+    for (int i = 0; i < 400; ++i) {
+      const Eigen::Vector3d p = lo - 0.3 * m + Eigen::Vector3d(rng.uniform() * 1.6 * m.x(), rng.uniform() * 1.6 * m.y(), rng.uniform() * 1.6 * m.z());
+      const double wn = winding_number(c.cage, p);
+      if (std::abs(wn - 0.5) < 0.05) continue;  // on the cage, up to rounding
+      const double cls = mvc.evaluate(p, w.data(), nullptr, s, true);
+      CHECK(cls == (wn > 0.5 ? 1.0 : 0.0));
+      (wn > 0.5 ? in : out)++;
+    }
+    CHECK(in > 40);
+    CHECK(out > 40);
+    CHECK(mvc.evaluate(c.cage.V.row(3).transpose(), w.data(), nullptr, s, true) == 0.5);
+  }
+}
