@@ -31,7 +31,8 @@ sd_test_suite(test_core
   core/test_cage.cpp
   core/test_spatial.cpp
   core/test_cage2d.cpp
-  core/test_cage_coords.cpp)
+  core/test_cage_coords.cpp
+  core/test_cage_binding.cpp)
 # CGAL (exact QP solver, exact predicates) only in the test translation units that check against it.
 target_link_libraries(test_core PRIVATE CGAL::CGAL)
 

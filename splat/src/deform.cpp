@@ -1,6 +1,5 @@
 #include <sd/core/cage_coords.h>
 #include <sd/core/error.h>
-#include <sd/core/winding.h>
 #include <sd/splat/deform.h>
 #include <sd/splat/transport.h>
 
@@ -9,7 +8,9 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
 #include <atomic>
+#include <optional>
 #include <chrono>
 #include <cmath>
 #include <vector>
@@ -27,55 +28,160 @@ void check_cage_pair(const Mesh& cage, const Mesh& target, const std::string& ca
   if (!target.V.allFinite()) throw InvalidInput(target_name + ": non-finite vertex coordinates");
 }
 
+std::uint64_t gaussians_fingerprint(const Gaussians& g) {
+  const std::uint64_t n = static_cast<std::uint64_t>(g.size());
+  return fingerprint(g.means.data(), sizeof(float) * static_cast<std::size_t>(g.means.size()), fingerprint(&n, sizeof n));
+}
+
+BindingKey binding_key(const Gaussians& g, const Mesh& cage) {
+  return {static_cast<std::uint64_t>(g.size()), static_cast<std::uint64_t>(cage.V.rows()), gaussians_fingerprint(g),
+          cage_fingerprint(cage)};
+}
+
+namespace {
+Eigen::MatrixX3d centres(const Gaussians& g, std::size_t first, std::size_t count) {
+  return g.means.middleRows(static_cast<Eigen::Index>(first), static_cast<Eigen::Index>(count)).cast<double>();
+}
+
+void count_and_drop(Gaussians& g, const std::vector<char>& keep, DeformStats& st) {
+  std::size_t dropped = 0;
+  for (char k : keep) dropped += !k;
+  st.dropped = dropped;
+  if (dropped) g.filter(std::vector<bool>(keep.begin(), keep.end()));
+}
+}  // namespace
+
+CageBinding bind_gaussians(const Gaussians& g, const MvcEvaluator& mvc, const std::function<void(std::size_t, std::size_t)>& progress) {
+  return CageBinding::bind(mvc, centres(g, 0, static_cast<std::size_t>(g.size())), progress);
+}
+
+void apply_binding(Gaussians& g, std::size_t first, const CageBinding& b, const Mesh& cage, const Mesh& target, const DeformOptions& o,
+                   std::vector<char>& keep, DeformStats& st) {
+  if (target.V.rows() != cage.V.rows() || target.F != cage.F)
+    throw InvalidInput("deform_gaussians: the target does not have the rest cage's topology");
+  if (b.vertices() != cage.V.rows() || first + static_cast<std::size_t>(b.points()) > static_cast<std::size_t>(g.size()) ||
+      keep.size() != static_cast<std::size_t>(g.size()))
+    throw InvalidInput("deform_gaussians: the binding does not match the scene and cage");
+  const Eigen::MatrixX3d delta = target.V - cage.V;
+  const std::size_t n = static_cast<std::size_t>(b.points());
+  std::atomic<std::size_t> inverted{0}, inside{0};
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 1024), [&](const tbb::blocked_range<std::size_t>& r) {
+    std::size_t inv = 0, in = 0;
+    for (std::size_t t = r.begin(); t != r.end(); ++t) {
+      const Eigen::Index ii = static_cast<Eigen::Index>(first + t);
+      const bool is_in = b.inside(static_cast<Eigen::Index>(t)) >= 0.5f;
+      in += is_in;
+      if (!is_in && o.outside != Outside::Deform) {
+        keep[first + t] = o.outside == Outside::Keep;
+        continue;
+      }
+      Eigen::Vector3d mu;
+      Eigen::Matrix3d J;
+      b.map(static_cast<Eigen::Index>(t), g.means.row(ii).cast<double>().transpose(), delta, mu, &J);
+      if (!transport_gaussian(g, ii, mu, J)) ++inv;
+    }
+    inverted.fetch_add(inv, std::memory_order_relaxed);
+    inside.fetch_add(in, std::memory_order_relaxed);
+  });
+  st.gaussians += n;
+  st.inside += inside.load();
+  if (o.outside == Outside::Keep) st.outside_kept += n - inside.load();
+  if (o.outside == Outside::Deform) st.outside_deformed += n - inside.load();
+  st.inverted += inverted.load();
+}
+
 void deform_gaussians(Gaussians& g, const Mesh& cage, const Mesh& target, const DeformOptions& o, DeformStats* stats) {
   const auto t0 = std::chrono::steady_clock::now();
   check_cage_pair(cage, target);
+  const MvcEvaluator mvc(cage);
+  DeformStats st;
+  const std::size_t n = static_cast<std::size_t>(g.size()), nv = static_cast<std::size_t>(cage.V.rows());
+  std::vector<char> keep(n, 1);
+  auto seconds = [](std::chrono::steady_clock::time_point a) {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - a).count();
+  };
+  if (o.jacobian == JacobianMode::Exact) {
+    const std::size_t chunk = CageBinding::chunk_points(o.memory_limit, nv);
+    const BindingKey key = binding_key(g, cage);
+    st.binding_bytes = n * CageBinding::bytes_per_point(nv);
+    std::optional<BindingReader> reader;
+    std::optional<BindingWriter> writer;
+    if (!o.bind_cache.empty()) {
+      if (std::filesystem::exists(o.bind_cache)) {
+        reader.emplace(o.bind_cache, key);
+        st.cache_read = true;
+      } else {
+        writer.emplace(o.bind_cache, key);
+      }
+    }
+    for (std::size_t first = 0; first < n; first += chunk) {
+      const std::size_t count = std::min(chunk, n - first);
+      const auto tb = std::chrono::steady_clock::now();
+      CageBinding b;
+      if (reader) {
+        b = reader->read(first, count);
+        if (o.progress) o.progress(first + count, n);
+      } else {
+        std::function<void(std::size_t, std::size_t)> report;
+        if (o.progress) report = [&](std::size_t done, std::size_t) { o.progress(first + done, n); };
+        b = CageBinding::bind(mvc, centres(g, first, count), report);
+        if (writer) writer->append(b);
+      }
+      st.bind_seconds += seconds(tb);
+      apply_binding(g, first, b, cage, target, o, keep, st);
+      ++st.chunks;
+    }
+    if (writer) {
+      writer->commit();
+      st.cache_written = true;
+    }
+    count_and_drop(g, keep, st);
+    st.seconds = seconds(t0);
+    if (stats) *stats = st;
+    return;
+  }
   if (!(o.axis_step > 0)) throw InvalidInput("deform_gaussians: axis_step must be positive");
-  const Eigen::Index n = g.size();
-  const double scale = (cage.V.colwise().maxCoeff() - cage.V.colwise().minCoeff()).norm();
-  std::vector<char> inside(static_cast<std::size_t>(n)), keep(static_cast<std::size_t>(n), 1);
+  const Eigen::MatrixX3d delta = target.V - cage.V;
+  std::vector<char> inside(n);
   std::atomic<std::size_t> inverted{0};
-  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, n, 32), [&](const tbb::blocked_range<Eigen::Index>& r) {
-    Eigen::VectorXd w0, wp, wm;
-    for (Eigen::Index i = r.begin(); i != r.end(); ++i) {
-      const Eigen::Vector3d mu = g.means.row(i).cast<double>().transpose();
-      inside[i] = winding_number(cage, mu) >= 0.5;
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 32), [&](const tbb::blocked_range<std::size_t>& r) {
+    MvcEvaluator::Scratch s;
+    const Eigen::Index m = cage.V.rows();
+    Eigen::VectorXd w0(m), wp(m), wm(m);
+    std::size_t inv = 0;
+    for (std::size_t i = r.begin(); i != r.end(); ++i) {
+      const Eigen::Index ii = static_cast<Eigen::Index>(i);
+      const Eigen::Vector3d mu = g.means.row(ii).cast<double>().transpose();
+      inside[i] = mvc.evaluate(mu, w0.data(), nullptr, s, true) >= 0.5;
       if (!inside[i] && o.outside != Outside::Deform) {
         keep[i] = o.outside == Outside::Keep;
         continue;
       }
-      Eigen::Quaterniond q(g.rotations(i, 0), g.rotations(i, 1), g.rotations(i, 2), g.rotations(i, 3));
+      Eigen::Quaterniond q(g.rotations(ii, 0), g.rotations(ii, 1), g.rotations(ii, 2), g.rotations(ii, 3));
       const Eigen::Matrix3d R = q.normalized().toRotationMatrix();
-      mean_value_coordinates(cage, mu, w0, scale);
-      const Eigen::Vector3d mu2 = (w0.transpose() * target.V).transpose();
+      // Displacement form: an unchanged cage leaves the Gaussian exactly where it is.
+      const Eigen::Vector3d mu2 = mu + (w0.transpose() * delta).transpose();
       // J·(R e_k) by central differences along axis k, offset axis_step·σ_k.
       Eigen::Matrix3d JR;
       for (int k = 0; k < 3; ++k) {
-        const double h = o.axis_step * std::exp(static_cast<double>(g.log_scales(i, k)));
+        const double h = o.axis_step * std::exp(static_cast<double>(g.log_scales(ii, k)));
         const Eigen::Vector3d a = h * R.col(k);
-        mean_value_coordinates(cage, mu + a, wp, scale);
-        mean_value_coordinates(cage, mu - a, wm, scale);
-        JR.col(k) = ((wp - wm).transpose() * target.V).transpose() / (2 * h);
+        mvc.evaluate(mu + a, wp.data(), nullptr, s);
+        mvc.evaluate(mu - a, wm.data(), nullptr, s);
+        JR.col(k) = R.col(k) + ((wp - wm).transpose() * delta).transpose() / (2 * h);
       }
-      const Eigen::Matrix3d J = JR * R.transpose();
-      if (!transport_gaussian(g, i, mu2, J)) inverted.fetch_add(1, std::memory_order_relaxed);
+      if (!transport_gaussian(g, ii, mu2, JR * R.transpose())) ++inv;
     }
+    inverted.fetch_add(inv, std::memory_order_relaxed);
   });
-  std::size_t in = 0, dropped = 0;
-  for (Eigen::Index i = 0; i < n; ++i) in += inside[i], dropped += !keep[i];
-  if (dropped) {
-    std::vector<bool> k(keep.begin(), keep.end());
-    g.filter(k);
-  }
-  if (stats) {
-    stats->gaussians = static_cast<std::size_t>(n);
-    stats->inside = in;
-    stats->outside_kept = o.outside == Outside::Keep ? static_cast<std::size_t>(n) - in : 0;
-    stats->outside_deformed = o.outside == Outside::Deform ? static_cast<std::size_t>(n) - in : 0;
-    stats->dropped = dropped;
-    stats->inverted = inverted.load();
-    stats->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  }
+  st.gaussians = n;
+  for (char c : inside) st.inside += c;
+  if (o.outside == Outside::Keep) st.outside_kept = n - st.inside;
+  if (o.outside == Outside::Deform) st.outside_deformed = n - st.inside;
+  st.inverted = inverted.load();
+  count_and_drop(g, keep, st);
+  st.seconds = seconds(t0);
+  if (stats) *stats = st;
 }
 
 }  // namespace sd

@@ -8,6 +8,7 @@
 #include <Eigen/Geometry>
 
 #include <cmath>
+#include <filesystem>
 
 using namespace sd;
 
@@ -57,9 +58,13 @@ TEST_CASE("an affine cage edit moves means and covariances exactly", "[splat][de
   A << 1.4, 0.3, 0.0, -0.2, 0.9, 0.25, 0.1, 0.0, 0.7;
   const Eigen::Vector3d t(0.5, -0.2, 1.0);
   target.V = (cage.V * A.transpose()).rowwise() + t.transpose();
-  Gaussians g = scene(200, 0, rng);
-  const Gaussians before = g;
-  deform_gaussians(g, cage, target);
+  const Gaussians before = scene(200, 0, rng);
+  const JacobianMode mode = GENERATE(JacobianMode::Exact, JacobianMode::Sampled);
+  INFO((mode == JacobianMode::Exact ? "exact" : "sampled") << " Jacobian");
+  Gaussians g = before;
+  DeformOptions o;
+  o.jacobian = mode;
+  deform_gaussians(g, cage, target, o);
   for (Eigen::Index i = 0; i < g.size(); ++i) {
     const Eigen::Vector3d mu = A * before.means.row(i).cast<double>().transpose() + t;
     CHECK((g.means.row(i).cast<double>().transpose() - mu).norm() < 1e-5);
@@ -76,9 +81,14 @@ TEST_CASE("Gaussians outside the rest cage: keep, deform or drop", "[splat][defo
   const Gaussians base = scene(50, 10, rng);
   Gaussians kept = base, moved = base, dropped = base;
   DeformStats sk, sm, sd;
-  deform_gaussians(kept, cage, target, {Outside::Keep}, &sk);
-  deform_gaussians(moved, cage, target, {Outside::Deform}, &sm);
-  deform_gaussians(dropped, cage, target, {Outside::Drop}, &sd);
+  DeformOptions o;
+  o.jacobian = GENERATE(JacobianMode::Exact, JacobianMode::Sampled);
+  o.outside = Outside::Keep;
+  deform_gaussians(kept, cage, target, o, &sk);
+  o.outside = Outside::Deform;
+  deform_gaussians(moved, cage, target, o, &sm);
+  o.outside = Outside::Drop;
+  deform_gaussians(dropped, cage, target, o, &sd);
   CHECK(sk.inside == 50);
   CHECK(sk.outside_kept == 10);
   CHECK(sm.outside_deformed == 10);
@@ -104,4 +114,89 @@ TEST_CASE("deformation refuses mismatched or broken cages", "[splat][deform][err
   Mesh open = cage;
   open.F = cage.F.topRows(cage.F.rows() - 1);
   CHECK_THROWS_WITH(deform_gaussians(g, open, open), Catch::Contains("closed, manifold"));
+}
+
+namespace {
+// A smooth non-affine edit: a twist about y.
+Mesh twisted(const Mesh& cage, double rate) {
+  Mesh t = cage;
+  for (Eigen::Index i = 0; i < cage.V.rows(); ++i) {
+    const double a = rate * cage.V(i, 1), c = std::cos(a), s = std::sin(a);
+    t.V(i, 0) = c * cage.V(i, 0) - s * cage.V(i, 2);
+    t.V(i, 2) = s * cage.V(i, 0) + c * cage.V(i, 2);
+  }
+  return t;
+}
+}  // namespace
+
+TEST_CASE("the sampled Jacobian converges to the exact one", "[splat][deform]") {
+  Rng rng(11);
+  const Mesh cage = sphere_cage(), target = twisted(cage, 0.8);
+  const Gaussians before = scene(150, 0, rng);
+  Gaussians exact = before;
+  deform_gaussians(exact, cage, target);
+  double previous = 1e300;
+  for (double step : {0.5, 0.05, 0.005}) {
+    Gaussians sampled = before;
+    DeformOptions o;
+    o.jacobian = JacobianMode::Sampled;
+    o.axis_step = step;
+    deform_gaussians(sampled, cage, target, o);
+    double worst = 0;
+    for (Eigen::Index i = 0; i < before.size(); ++i) {
+      CHECK((sampled.means.row(i) - exact.means.row(i)).norm() < 1e-6);  // float-stored vs double weights
+      const Eigen::Matrix3f a = covariance(exact, i), b = covariance(sampled, i);
+      worst = std::max(worst, static_cast<double>((a - b).norm() / a.norm()));
+    }
+    INFO("axis step " << step << ": worst relative covariance difference " << worst);
+    CHECK(worst < previous);  // central differences: error shrinks with the step
+    previous = worst;
+  }
+  CHECK(previous < 1e-4);
+}
+
+TEST_CASE("chunked binding and a binding cache give the one-shot result", "[splat][deform]") {
+  Rng rng(12);
+  const Mesh cage = sphere_cage(), target = twisted(cage, 0.6);
+  const Gaussians before = scene(300, 30, rng);
+  Gaussians once = before;
+  DeformStats s1;
+  deform_gaussians(once, cage, target, {}, &s1);
+  CHECK(s1.chunks == 1);
+  const std::filesystem::path cache = std::filesystem::temp_directory_path() / "sd_test_deform.bind";
+  std::filesystem::remove(cache);
+  DeformOptions o;
+  o.memory_limit = 37 * CageBinding::bytes_per_point(static_cast<std::size_t>(cage.V.rows()));
+  o.bind_cache = cache;
+  std::size_t last_progress = 0;
+  o.progress = [&](std::size_t done, std::size_t total) {
+    CHECK(done >= last_progress);
+    CHECK(total == 330);
+    last_progress = done;
+  };
+  for (int pass = 0; pass < 2; ++pass) {
+    INFO("pass " << pass);
+    Gaussians g = before;
+    DeformStats st;
+    last_progress = 0;
+    deform_gaussians(g, cage, target, o, &st);
+    CHECK(st.chunks == 9);  // ceil(330 / 37)
+    CHECK(st.cache_written == (pass == 0));
+    CHECK(st.cache_read == (pass == 1));
+    CHECK(last_progress == 330);
+    CHECK(st.inside == s1.inside);
+    CHECK(g.means == once.means);
+    CHECK(g.rotations == once.rotations);
+    CHECK(g.log_scales == once.log_scales);
+    CHECK(g.sh == once.sh);
+  }
+  // The cache belongs to this scene and cage.
+  Gaussians other = before;
+  other.means(0, 0) += 0.01f;
+  CHECK_THROWS_WITH(deform_gaussians(other, cage, target, o), Catch::Contains("other points"));
+  Mesh moved_rest = cage;
+  moved_rest.V(0, 0) += 0.01;
+  Gaussians g = before;
+  CHECK_THROWS_WITH(deform_gaussians(g, moved_rest, target, o), Catch::Contains("another rest cage"));
+  std::filesystem::remove(cache);
 }

@@ -1,15 +1,22 @@
 #pragma once
 /// \file Deforming a Gaussian scene through a cage (mean value coordinates, REFERENCE §6): each
-/// centre moves by the cage map f(x) = Σ w_i(x) v'_i; its covariance by the local Jacobian of f,
-/// sampled by central differences along the Gaussian's own axes (offsets of `axis_step` standard
-/// deviations, so the fit spans the Gaussian itself, as CAGE-GS/GSDeformer do) and applied with
-/// transport_gaussian (J Σ Jᵀ, SH rotated). Exact for affine cage edits. Streaming: weights are
-/// computed per Gaussian and not kept (binding caches are a later step).
+/// centre moves by the cage map f(x) = Σ w_i(x) v'_i and its covariance by the local Jacobian J of
+/// f through transport_gaussian (J Σ Jᵀ, SH rotated). J is either
+///  - exact: Σ v'_i ∇w_iᵀ from the analytic weight gradients, stored in a CageBinding so any
+///    number of target cages cost one matrix product each (the default), or
+///  - sampled: central differences along the Gaussian's own axes at `axis_step` standard
+///    deviations (the fit spans the Gaussian, as CAGE-GS/GSDeformer do); streaming, 7 weight
+///    evaluations per Gaussian, nothing kept.
+/// Both are exact for affine cage edits.
+#include <sd/core/cage_binding.h>
 #include <sd/core/mesh.h>
 #include <sd/splat/gaussians.h>
 
 #include <cstddef>
+#include <filesystem>
+#include <functional>
 #include <string>
+#include <vector>
 
 namespace sd {
 
@@ -19,15 +26,29 @@ enum class Outside {
   Drop,    ///< remove them
 };
 
+enum class JacobianMode { Exact, Sampled };
+
 struct DeformOptions {
   Outside outside = Outside::Keep;
-  double axis_step = 0.5;  ///< Jacobian sampling offset, in standard deviations along each axis
+  JacobianMode jacobian = JacobianMode::Exact;
+  double axis_step = 0.5;  ///< sampled Jacobian: offset in standard deviations along each axis
+  /// Exact Jacobian: bytes the binding may hold at once; larger scenes are bound and deformed in
+  /// chunks of points that fit (same result, nothing kept between chunks but the cache file).
+  std::size_t memory_limit = std::size_t(4) << 30;
+  /// Exact Jacobian: a binding cache file. Read when it exists (it must have been made for this
+  /// scene and rest cage, else InvalidInput), written when it does not.
+  std::filesystem::path bind_cache;
+  /// Called with (Gaussians bound, total) while binding; may be empty.
+  std::function<void(std::size_t, std::size_t)> progress;
 };
 
 struct DeformStats {
   std::size_t gaussians = 0, inside = 0, outside_kept = 0, outside_deformed = 0, dropped = 0;
   std::size_t inverted = 0;  ///< Gaussians where det J ≤ 0
-  double seconds = 0;
+  double seconds = 0;        ///< everything
+  double bind_seconds = 0;   ///< computing coordinates (or reading the cache)
+  std::size_t chunks = 0, binding_bytes = 0;  ///< exact Jacobian: chunks used, bytes of the whole binding
+  bool cache_read = false, cache_written = false;
 };
 
 /// Checks the rest cage (closed, manifold, outward) and that `target` has its topology: the same
@@ -35,7 +56,24 @@ struct DeformStats {
 void check_cage_pair(const Mesh& cage, const Mesh& target, const std::string& cage_name = "cage",
                      const std::string& target_name = "target");
 
-/// Deforms `g` in place. Inside/outside by the generalized winding number of the rest cage.
+/// Fingerprint of a scene's centres (ties a saved binding to its scene).
+std::uint64_t gaussians_fingerprint(const Gaussians& g);
+
+/// What a saved binding of `g` to `cage` must match.
+BindingKey binding_key(const Gaussians& g, const Mesh& cage);
+
+/// Binds all centres of `g` to the cage (for deforming one scene for many targets in-process).
+CageBinding bind_gaussians(const Gaussians& g, const MvcEvaluator& mvc,
+                           const std::function<void(std::size_t, std::size_t)>& progress = {});
+
+/// Deforms Gaussians [first, first + binding.points()) of `g` in place for `target`, a deformed
+/// copy of the rest `cage` the binding was made with. Inside/outside from the binding (the rest
+/// cage's sign test). Counts are added to `stats` (no drop happens here: `keep` is set).
+void apply_binding(Gaussians& g, std::size_t first, const CageBinding& binding, const Mesh& cage, const Mesh& target,
+                   const DeformOptions& options, std::vector<char>& keep, DeformStats& stats);
+
+/// Deforms `g` in place: binds (or reads options.bind_cache) chunk by chunk and applies the
+/// exact Jacobian, or streams with the sampled one. Inside/outside by the rest cage.
 void deform_gaussians(Gaussians& g, const Mesh& cage, const Mesh& target, const DeformOptions& options = {},
                       DeformStats* stats = nullptr);
 
