@@ -35,10 +35,12 @@ enum : int { kN = 0, kG = 3, kKappa = 6, kTheta = 7, kSin = 8, kStride = 9 };
 constexpr double kEpsVertex = 1e-12;  // × cage size: "at a vertex"
 constexpr double kEpsAngle = 1e-12;   // π − ½Σθ below this: on the face
 constexpr double kEpsPlane = 1e-15;   // |u0·(u1×u2)| below this: in the face's plane, outside it
-// Retry in extended precision when the estimated error growth exceeds this: on a coarse sphere
-// cage it retries 0.15 % of interior points and most points two cage sizes away, where double
-// alone reaches 1e-7 linear-precision error (1e-10 with the retry).
-constexpr double kMaxLoss = 1e4;
+// Retry in extended precision when the estimated relative error of Σŵ exceeds this × ε: on a
+// coarse sphere cage it retries no interior point, 0.1 % of points half a cage size outside and
+// 44 % of points two cage sizes away, where double alone reaches 1e-7 linear-precision error
+// (1.4e-10 with the retry). Gaussians sampled on the demo creature's surface: binding 5.7 s with
+// the cruder per-face test that retried many near-surface points, 3.1 s with this one.
+constexpr double kMaxLoss = 1e6;
 }  // namespace
 
 MvcEvaluator::MvcEvaluator(const Mesh& cage, const std::string& what) : cage_(cage) {
@@ -177,9 +179,11 @@ int MvcEvaluator::run(const Eigen::Vector3d& x0, double* w, double* grad, std::v
     // det = u0 · (u1 × u2) = u0 · (sin θ_0 N_0).
     const T det = E[0][kSin] * Eigen::Map<const V3<T>>(U + 3 * id[0]).dot(N[0]);
     if (abs(det) <= T(kEpsPlane)) continue;  // in the face's plane, outside it: no contribution
-    // A face seen nearly edge-on: m·N_k and den_k both shrink with det, their ratio loses digits.
+    // A face seen nearly edge-on: m·N_k and den_k both shrink with det and their ratio loses
+    // digits; its weights' absolute error is about ε θ² / (|det| d). Summed over faces and
+    // compared with |Σŵ| (which cancellation between faces makes small far outside).
     const T tmax = std::max({theta[0], theta[1], theta[2]});
-    loss = std::max(loss, tmax * tmax / abs(det));
+    loss += tmax * tmax / (abs(det) * std::min({D[id[0]], D[id[1]], D[id[2]]}));
     // Cosines between the edge normals (accurate where sqrt(1 − c²) is not).
     const T c01 = N[0].dot(N[1]), c12 = N[1].dot(N[2]), c20 = N[2].dot(N[0]);
     const T cc[3][3] = {{1, c01, c20}, {c01, 1, c12}, {c20, c12, 1}};
@@ -206,7 +210,7 @@ int MvcEvaluator::run(const Eigen::Vector3d& x0, double* w, double* grad, std::v
   T total = 0, mass = 0;
   for (Eigen::Index i = 0; i < nv; ++i) total += WH[i], mass += abs(WH[i]);
   // Digits lost to edge-on faces and to cancellation between faces (Σ|ŵ| / |Σŵ|).
-  if (std::is_same_v<T, double> && !(loss * mass < T(kMaxLoss) * abs(total))) return kIllConditioned;
+  if (std::is_same_v<T, double> && !(loss < T(kMaxLoss) * abs(total))) return kIllConditioned;
   for (Eigen::Index i = 0; i < nv; ++i) w[i] = static_cast<double>(WH[i] / total);
   if (grad) {
     V3<T> gt = V3<T>::Zero();
