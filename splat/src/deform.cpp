@@ -10,6 +10,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <mutex>
 #include <optional>
 #include <chrono>
 #include <cmath>
@@ -43,6 +44,38 @@ Eigen::MatrixX3d centres(const Gaussians& g, std::size_t first, std::size_t coun
   return g.means.middleRows(static_cast<Eigen::Index>(first), static_cast<Eigen::Index>(count)).cast<double>();
 }
 
+// Per-range statistics of moved Gaussians, merged under a lock.
+struct MoveStats {
+  std::size_t moved = 0, inverted = 0, inside = 0;
+  double det_min = 1e300, det_max = -1e300, disp_max = 0, disp_sum = 0;
+  void add(const Eigen::Matrix3d& J, const Eigen::Vector3d& from, const Eigen::Vector3d& to) {
+    const double d = J.determinant();
+    ++moved;
+    inverted += !(d > 0);
+    det_min = std::min(det_min, d), det_max = std::max(det_max, d);
+    const double m = (to - from).norm();
+    disp_max = std::max(disp_max, m);
+    disp_sum += m;
+  }
+  void merge(const MoveStats& o) {
+    moved += o.moved, inverted += o.inverted, inside += o.inside;
+    det_min = std::min(det_min, o.det_min), det_max = std::max(det_max, o.det_max);
+    disp_max = std::max(disp_max, o.disp_max), disp_sum += o.disp_sum;
+  }
+  // Adds to `st` (called once per chunk; the mean is over every chunk's moved Gaussians).
+  void into(DeformStats& st, std::size_t& moved_before) const {
+    if (moved) {
+      const bool first = moved_before == 0;
+      st.det_min = first ? det_min : std::min(st.det_min, det_min);
+      st.det_max = first ? det_max : std::max(st.det_max, det_max);
+      st.displacement_mean = (st.displacement_mean * static_cast<double>(moved_before) + disp_sum) / static_cast<double>(moved_before + moved);
+      st.displacement_max = std::max(st.displacement_max, disp_max);
+      moved_before += moved;
+    }
+    st.inverted += inverted;
+  }
+};
+
 void count_and_drop(Gaussians& g, const std::vector<char>& keep, DeformStats& st) {
   std::size_t dropped = 0;
   for (char k : keep) dropped += !k;
@@ -64,30 +97,33 @@ void apply_binding(Gaussians& g, std::size_t first, const CageBinding& b, const 
     throw InvalidInput("deform_gaussians: the binding does not match the scene and cage");
   const Eigen::MatrixX3d delta = target.V - cage.V;
   const std::size_t n = static_cast<std::size_t>(b.points());
-  std::atomic<std::size_t> inverted{0}, inside{0};
+  MoveStats all;
+  std::mutex lock;
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 1024), [&](const tbb::blocked_range<std::size_t>& r) {
-    std::size_t inv = 0, in = 0;
+    MoveStats ms;
     for (std::size_t t = r.begin(); t != r.end(); ++t) {
       const Eigen::Index ii = static_cast<Eigen::Index>(first + t);
       const bool is_in = b.inside(static_cast<Eigen::Index>(t)) >= 0.5f;
-      in += is_in;
+      ms.inside += is_in;
       if (!is_in && o.outside != Outside::Deform) {
         keep[first + t] = o.outside == Outside::Keep;
         continue;
       }
+      const Eigen::Vector3d x = g.means.row(ii).cast<double>().transpose();
       Eigen::Vector3d mu;
       Eigen::Matrix3d J;
-      b.map(static_cast<Eigen::Index>(t), g.means.row(ii).cast<double>().transpose(), delta, mu, &J);
-      if (!transport_gaussian(g, ii, mu, J)) ++inv;
+      b.map(static_cast<Eigen::Index>(t), x, delta, mu, &J);
+      transport_gaussian(g, ii, mu, J);
+      ms.add(J, x, mu);
     }
-    inverted.fetch_add(inv, std::memory_order_relaxed);
-    inside.fetch_add(in, std::memory_order_relaxed);
+    const std::lock_guard<std::mutex> guard(lock);
+    all.merge(ms);
   });
   st.gaussians += n;
-  st.inside += inside.load();
-  if (o.outside == Outside::Keep) st.outside_kept += n - inside.load();
-  if (o.outside == Outside::Deform) st.outside_deformed += n - inside.load();
-  st.inverted += inverted.load();
+  st.inside += all.inside;
+  if (o.outside == Outside::Keep) st.outside_kept += n - all.inside;
+  if (o.outside == Outside::Deform) st.outside_deformed += n - all.inside;
+  all.into(st, st.moved);
 }
 
 void deform_gaussians(Gaussians& g, const Mesh& cage, const Mesh& target, const DeformOptions& o, DeformStats* stats) {
@@ -143,12 +179,13 @@ void deform_gaussians(Gaussians& g, const Mesh& cage, const Mesh& target, const 
   if (!(o.axis_step > 0)) throw InvalidInput("deform_gaussians: axis_step must be positive");
   const Eigen::MatrixX3d delta = target.V - cage.V;
   std::vector<char> inside(n);
-  std::atomic<std::size_t> inverted{0};
+  MoveStats all;
+  std::mutex lock;
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 32), [&](const tbb::blocked_range<std::size_t>& r) {
     MvcEvaluator::Scratch s;
     const Eigen::Index m = cage.V.rows();
     Eigen::VectorXd w0(m), wp(m), wm(m);
-    std::size_t inv = 0;
+    MoveStats ms;
     for (std::size_t i = r.begin(); i != r.end(); ++i) {
       const Eigen::Index ii = static_cast<Eigen::Index>(i);
       const Eigen::Vector3d mu = g.means.row(ii).cast<double>().transpose();
@@ -170,15 +207,18 @@ void deform_gaussians(Gaussians& g, const Mesh& cage, const Mesh& target, const 
         mvc.evaluate(mu - a, wm.data(), nullptr, s);
         JR.col(k) = R.col(k) + ((wp - wm).transpose() * delta).transpose() / (2 * h);
       }
-      if (!transport_gaussian(g, ii, mu2, JR * R.transpose())) ++inv;
+      const Eigen::Matrix3d J = JR * R.transpose();
+      transport_gaussian(g, ii, mu2, J);
+      ms.add(J, mu, mu2);
     }
-    inverted.fetch_add(inv, std::memory_order_relaxed);
+    const std::lock_guard<std::mutex> guard(lock);
+    all.merge(ms);
   });
   st.gaussians = n;
   for (char c : inside) st.inside += c;
   if (o.outside == Outside::Keep) st.outside_kept = n - st.inside;
   if (o.outside == Outside::Deform) st.outside_deformed = n - st.inside;
-  st.inverted = inverted.load();
+  all.into(st, st.moved);
   count_and_drop(g, keep, st);
   st.seconds = seconds(t0);
   if (stats) *stats = st;

@@ -64,7 +64,17 @@ TEST_CASE("an affine cage edit moves means and covariances exactly", "[splat][de
   Gaussians g = before;
   DeformOptions o;
   o.jacobian = mode;
-  deform_gaussians(g, cage, target, o);
+  DeformStats st;
+  deform_gaussians(g, cage, target, o, &st);
+  CHECK(st.moved == 200);
+  CHECK(st.det_min == Approx(A.determinant()).epsilon(1e-5));
+  CHECK(st.det_max == Approx(A.determinant()).epsilon(1e-5));
+  double disp = 0;
+  for (Eigen::Index i = 0; i < g.size(); ++i) {
+    const Eigen::Vector3d x = before.means.row(i).cast<double>().transpose();
+    disp = std::max(disp, (A * x + t - x).norm());
+  }
+  CHECK(st.displacement_max == Approx(disp).epsilon(1e-5));
   for (Eigen::Index i = 0; i < g.size(); ++i) {
     const Eigen::Vector3d mu = A * before.means.row(i).cast<double>().transpose() + t;
     CHECK((g.means.row(i).cast<double>().transpose() - mu).norm() < 1e-5);

@@ -44,7 +44,10 @@ struct DeformOptions {
 
 struct DeformStats {
   std::size_t gaussians = 0, inside = 0, outside_kept = 0, outside_deformed = 0, dropped = 0;
-  std::size_t inverted = 0;  ///< Gaussians where det J ≤ 0
+  std::size_t moved = 0;     ///< Gaussians moved (inside, or all with Outside::Deform)
+  std::size_t inverted = 0;  ///< of those, where det J ≤ 0
+  double det_min = 0, det_max = 0;             ///< range of det J over the moved Gaussians (volume change)
+  double displacement_max = 0, displacement_mean = 0;  ///< of the moved centres
   double seconds = 0;        ///< everything
   double bind_seconds = 0;   ///< computing coordinates (or reading the cache)
   std::size_t chunks = 0, binding_bytes = 0;  ///< exact Jacobian: chunks used, bytes of the whole binding
