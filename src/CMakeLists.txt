@@ -14,6 +14,7 @@ add_library(sd_core
   src/cage_tighten.cpp
   src/cage_coords.cpp
   src/cage_binding.cpp
+  src/cage_edit.cpp
   src/spatial.cpp
   src/metrics.cpp
   src/proxy.cpp

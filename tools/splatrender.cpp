@@ -14,27 +14,6 @@
 namespace fs = std::filesystem;
 using namespace sd;
 
-namespace {
-Eigen::Vector3d parse_up(const std::string& s) {
-  if (s == "x") return Eigen::Vector3d::UnitX();
-  if (s == "y") return Eigen::Vector3d::UnitY();
-  if (s == "z") return Eigen::Vector3d::UnitZ();
-  if (s == "-x") return -Eigen::Vector3d::UnitX();
-  if (s == "-y") return -Eigen::Vector3d::UnitY();
-  if (s == "-z") return -Eigen::Vector3d::UnitZ();
-  throw InvalidInput("--up '" + s + "': expected x, y, z, -x, -y or -z");
-}
-
-// Output file name for a camera: the image name without directories or image extension.
-std::string frame_name(const Camera& c) {
-  fs::path p = fs::path(c.name).filename();
-  const std::string ext = p.extension().string();
-  if (ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".JPG" || ext == ".PNG" || ext == ".exr") p = p.stem();
-  std::string s = p.string();
-  if (s.empty() || s == "." || s == "..") s = "camera_" + std::to_string(c.id);
-  return s;
-}
-}  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"Render a 3DGS scene (INRIA .ply or .splat) with the reference-exact CPU tile rasterizer."};
@@ -86,20 +65,17 @@ int main(int argc, char** argv) {
       oo.height = height;
       oo.fov_x_deg = fov;
       oo.elevation_deg = elevation;
-      oo.up = parse_up(up);
+      oo.up = tools::parse_axis(up);
       oo.near_plane = ro.near_plane;
       cams = orbit_cameras(g.means, oo);
-    } else if (fs::path(cameras_path).filename().string().rfind("transforms", 0) == 0) {
-      for (auto& f : read_nerf_transforms(cameras_path)) cams.push_back(f.camera);
     } else {
-      cams = read_cameras_json(cameras_path);
+      cams = tools::read_camera_file(cameras_path);
     }
-    if (cams.empty()) throw InvalidInput(cameras_path + ": no cameras");
 
     // One output file per camera: repeated image names get the camera index appended.
     std::vector<std::string> names;
     for (const auto& c : cams) {
-      std::string n = frame_name(c);
+      std::string n = tools::camera_frame_name(c);
       if (std::find(names.begin(), names.end(), n) != names.end()) n += "_" + std::to_string(names.size());
       names.push_back(n);
     }

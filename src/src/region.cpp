@@ -4,6 +4,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <filesystem>
 #include <sstream>
 
 namespace sd {
@@ -38,8 +39,14 @@ std::vector<bool> by_shape(const Mesh& m, const std::string& kind, const std::ve
       for (int a = 0; a < 3; ++a) in = in && m.V(i, a) >= std::min(p[a], p[a + 3]) && m.V(i, a) <= std::max(p[a], p[a + 3]);
       sel[i] = in;
     }
+  } else if (kind == "plane") {
+    if (p.size() != 4) throw InvalidInput("region '" + what + "': a plane needs nx,ny,nz,d (selects n·v ≥ d)");
+    const Eigen::RowVector3d n(p[0], p[1], p[2]);
+    if (!(n.norm() > 0)) throw InvalidInput("region '" + what + "': the plane normal is zero");
+    const double len = n.norm();
+    for (Eigen::Index i = 0; i < m.V.rows(); ++i) sel[i] = m.V.row(i).dot(n) / len >= p[3] / len;
   } else {
-    throw InvalidInput("region '" + what + "': unknown kind '" + kind + "' (sphere, box or indices)");
+    throw InvalidInput("region '" + what + "': unknown kind '" + kind + "' (sphere, box, plane, indices or all)");
   }
   return sel;
 }
@@ -56,11 +63,14 @@ std::vector<bool> by_indices(const Mesh& m, const std::vector<long long>& idx, c
 }  // namespace
 
 std::vector<bool> select_region(const Mesh& m, const std::string& spec) {
+  if (spec == "all") return std::vector<bool>(static_cast<std::size_t>(m.V.rows()), true);
   const auto colon = spec.find(':');
-  if (colon == std::string::npos) throw InvalidInput("region '" + spec + "': expected KIND:VALUES");
+  if (colon == std::string::npos) throw InvalidInput("region '" + spec + "': expected KIND:VALUES or all");
   const std::string kind = spec.substr(0, colon), rest = spec.substr(colon + 1);
   if (kind != "indices") return by_shape(m, kind, numbers(rest, spec), spec);
-  const std::string text = read_text_file(rest);
+  // indices:FILE, or an inline list indices:3,8,12 (when no such file exists).
+  const bool inline_list = !rest.empty() && rest.find_first_not_of("0123456789, ") == std::string::npos && !std::filesystem::exists(rest);
+  const std::string text = inline_list ? rest : read_text_file(rest);
   const auto first = text.find_first_not_of(" \t\r\n");
   if (first != std::string::npos && (text[first] == '[' || text[first] == '{')) {
     nlohmann::json j;

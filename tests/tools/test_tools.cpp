@@ -264,3 +264,206 @@ TEST_CASE("cagebuild cages polygons and mask outlines, with an SVG overlay", "[t
   CHECK(r.code == 1);
   CHECK(r.err.find("polygon has only 302") != std::string::npos);
 }
+
+namespace {
+// A bar of Gaussians along x (a limb to bend), SH degree 1, with extra properties to keep.
+Gaussians limb_scene() {
+  Rng rng(21);
+  Gaussians g;
+  g.resize(2000, 1);
+  for (Eigen::Index i = 0; i < g.size(); ++i) {
+    const double x = rng.uniform(-1, 1), a = rng.uniform(0, 2 * M_PI), r = 0.18 * std::sqrt(rng.uniform());
+    g.means.row(i) << static_cast<float>(x), static_cast<float>(r * std::cos(a)), static_cast<float>(r * std::sin(a));
+    g.log_scales.row(i) << std::log(0.03f), std::log(0.02f), std::log(0.01f);
+    g.rotations.row(i) << static_cast<float>(rng.normal()), static_cast<float>(rng.normal()), static_cast<float>(rng.normal()),
+        static_cast<float>(rng.normal());
+    g.opacity_logits(i) = 2.0f;
+    for (Eigen::Index k = 0; k < g.sh.cols(); ++k) g.sh(i, k) = static_cast<float>(0.3 * rng.normal());
+  }
+  ExtraProperty label{"label", PlyType::UInt8, {}};
+  ExtraProperty weight{"training_weight", PlyType::Float32, {}};
+  for (Eigen::Index i = 0; i < g.size(); ++i) {
+    label.values.push_back(static_cast<double>(i % 7));
+    weight.values.push_back(static_cast<double>(static_cast<float>(0.25 * (i % 5))));
+  }
+  g.extras = {label, weight};
+  return g;
+}
+}  // namespace
+
+TEST_CASE("splatdeform: auto cage, scripted edits, deformed scene, before/after sheets, binding cache", "[tools][deform]") {
+  test::TempDir d;
+  const Gaussians g = limb_scene();
+  write_gaussians(d / "limb.ply", g);
+  const std::string scene = (d / "limb.ply").string(), cage = (d / "cage.obj").string();
+  Run r = run("splatdeform " + scene + " --auto-cage 60 --splat-resolution 40 --export-cage " + cage + " --report " + (d / "auto.json").string() +
+                  " --quiet",
+              d.path());
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  const Mesh c = read_mesh(cage);
+  CHECK(c.V.rows() == 60);
+  CHECK(check_mesh(c).is_closed_outward_manifold());
+  CHECK(nlohmann::json::parse(test::read_bytes(d / "auto.json"))["auto_cage"]["centres_outside"] == 0);
+  CHECK(winding_numbers(c, g.means.cast<double>()).minCoeff() > 0.5);
+
+  // A translation of the whole cage moves every Gaussian by it and changes nothing else.
+  r = run("cageedit " + cage + " --op translate --by 0.5,-0.25,0 -o " + (d / "moved.obj").string() + " --quiet", d.path());
+  REQUIRE(r.code == 0);
+  r = run("splatdeform " + scene + " --cage " + cage + " --target " + (d / "moved.obj").string() + " -o " + (d / "moved.ply").string() +
+              " --quiet",
+          d.path());
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  const Gaussians m = read_gaussians(d / "moved.ply"), in = read_gaussians(d / "limb.ply");
+  REQUIRE(m.size() == g.size());
+  CHECK(m.sh_degree == 1);
+  CHECK(m.source_format == in.source_format);
+  REQUIRE(m.extras.size() == in.extras.size());  // nx ny nz (INRIA layout), label, training_weight
+  for (std::size_t k = 0; k < in.extras.size(); ++k) {
+    CHECK(m.extras[k].name == in.extras[k].name);
+    CHECK(m.extras[k].type == in.extras[k].type);
+    CHECK(m.extras[k].values == in.extras[k].values);
+  }
+  CHECK(std::any_of(m.extras.begin(), m.extras.end(), [](const ExtraProperty& e) { return e.name == "label" && e.type == PlyType::UInt8; }));
+  for (Eigen::Index i = 0; i < g.size(); ++i) {
+    CHECK((m.means.row(i) - g.means.row(i) - Eigen::RowVector3f(0.5f, -0.25f, 0)).norm() < 1e-5);
+    CHECK((covariance(m, i) - covariance(g, i)).norm() <= 1e-5 * covariance(g, i).norm());
+    CHECK((m.sh.row(i) - g.sh.row(i)).cwiseAbs().maxCoeff() < 1e-5);
+  }
+
+  // Bend the +x half up by 60° about z, render before/after, cache the binding.
+  r = run("cageedit " + cage + " --op bend --region plane:1,0,0,0 --axis z --along x --center 0,0,0 --angle 60 -o " +
+              (d / "bent.obj").string() + " --report " + (d / "edit.json").string() + " --quiet",
+          d.path());
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  const auto ej = nlohmann::json::parse(test::read_bytes(d / "edit.json"));
+  CHECK(ej["selected"].get<int>() > 10);
+  CHECK(ej["selected"].get<int>() < 60);
+  const std::string deform = "splatdeform " + scene + " --cage " + cage + " --target " + (d / "bent.obj").string() + " --bind-cache " +
+                             (d / "limb.bind").string() + " --quiet";
+  r = run(deform + " -o " + (d / "bent.ply").string() + " --render-dir " + (d / "renders").string() +
+              " --orbit 2 --width 64 --height 48 --report " + (d / "r.json").string(),
+          d.path());
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  const auto j = nlohmann::json::parse(test::read_bytes(d / "r.json"));
+  CHECK(j["inside"] == 2000);
+  CHECK(j["inverted"] == 0);
+  CHECK(j["binding"]["cache_written"] == true);
+  CHECK(j["det_j"]["min"].get<double>() > 0.25);  // the inner side of a 60° bend is compressed, never inverted
+  REQUIRE(j["frames"].size() == 2);
+  for (const auto& f : j["frames"]) {
+    CHECK(f["mean_abs_change"].get<double>() > 0.001);  // the bend is visible
+    const Image sheet = read_image(f["sheet"].get<std::string>());
+    CHECK(sheet.width > 2 * 64);
+    CHECK(fs::exists(f["before"].get<std::string>()));
+    CHECK(fs::exists(f["after"].get<std::string>()));
+  }
+  // The bent half rose: Gaussians near x = 1 now sit well above the axis.
+  const Gaussians b = read_gaussians(d / "bent.ply");
+  double tip_y = 0;
+  int tips = 0;
+  for (Eigen::Index i = 0; i < g.size(); ++i)
+    if (g.means(i, 0) > 0.9) tip_y += b.means(i, 1), ++tips;
+  REQUIRE(tips > 20);
+  CHECK(tip_y / tips > 0.4);
+  // Second run reads the cache and gives the same file.
+  r = run(deform + " -o " + (d / "bent2.ply").string() + " --report " + (d / "r2.json").string(), d.path());
+  REQUIRE(r.code == 0);
+  CHECK(nlohmann::json::parse(test::read_bytes(d / "r2.json"))["binding"]["cache_read"] == true);
+  CHECK(test::read_bytes(d / "bent.ply") == test::read_bytes(d / "bent2.ply"));
+}
+
+TEST_CASE("splatdeform and cageedit refuse bad input with one-line errors", "[tools][deform][errors]") {
+  test::TempDir d;
+  write_gaussians(d / "limb.ply", limb_scene());
+  const Mesh cage = mesh_implicit([](const Eigen::Vector3d& p) { return std::hypot(p.y(), p.z()) + std::max(std::abs(p.x()) - 1.2, 0.0) - 0.35; },
+                                  Eigen::Vector3d(-1.7, -0.6, -0.6), Eigen::Vector3d(1.7, 0.6, 0.6), 0.15);
+  write_mesh(d / "cage.obj", cage);
+  Mesh fewer = cage;
+  fewer.V = cage.V.topRows(cage.V.rows() - 1);
+  fewer.F.resize(0, 3);
+  write_file_atomic(d / "fewer.obj", [&] {
+    std::string s;
+    for (Eigen::Index i = 0; i < fewer.V.rows(); ++i)
+      s += "v " + std::to_string(fewer.V(i, 0)) + " " + std::to_string(fewer.V(i, 1)) + " " + std::to_string(fewer.V(i, 2)) + "\n";
+    s += "f 1 2 3\n";
+    return s;
+  }());
+  const std::string scene = (d / "limb.ply").string(), c = (d / "cage.obj").string();
+  auto expect_error = [&](const std::string& args, const std::string& text) {
+    const Run r = run(args, d.path());
+    INFO(args << "\n" << r.err);
+    CHECK(r.code != 0);
+    CHECK(r.err.find(text) != std::string::npos);
+    CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
+  };
+  expect_error("splatdeform " + scene + " --cage " + c + " --target " + (d / "fewer.obj").string() + " -o " + (d / "o.ply").string(),
+               "fewer.obj has " + std::to_string(cage.V.rows() - 1) + " vertices, " + c + " has " + std::to_string(cage.V.rows()));
+  expect_error("splatdeform " + scene + " --cage " + c + " --target " + c + " -o " + scene, "is an input file");
+  expect_error("splatdeform " + scene + " --cage " + c + " --target " + c, "--target FILE -o OUT");
+  Mesh open = cage;
+  open.F = cage.F.topRows(cage.F.rows() - 1);
+  write_mesh(d / "open.obj", open);
+  expect_error("splatdeform " + scene + " --cage " + (d / "open.obj").string() + " --target " + (d / "open.obj").string() + " -o " +
+                   (d / "o.ply").string(),
+               "closed, manifold");
+  write_file_atomic(d / "junk.bind", "not a binding at all, just some bytes to fill the header out to sixty-four");
+  expect_error("splatdeform " + scene + " --cage " + c + " --target " + c + " -o " + (d / "o.ply").string() + " --bind-cache " +
+                   (d / "junk.bind").string(),
+               "wrong magic");
+  expect_error("splatdeform " + scene + " --auto-cage 50", "--export-cage");
+  expect_error("cageedit " + c + " --op twist --region sphere:9,9,9,0.1 --angle 30 -o " + (d / "e.obj").string(), "selects no cage vertex");
+  expect_error("cageedit " + c + " --op bend --region plane:1,0,0,0 --along x --center 5,0,0 --angle 30 -o " + (d / "e.obj").string(),
+               "move --center");
+  expect_error("cageedit " + c + " --op rotate --axis 1,2 --angle 30 -o " + (d / "e.obj").string(), "--axis '1,2'");
+  expect_error("cageedit " + c + " --op scale --region cone:1,2 -o " + (d / "e.obj").string(), "unknown kind 'cone'");
+  expect_error("cageedit " + c + " --op scale --factor 2 -o " + c, "is the input cage");
+  CHECK(!fs::exists(d / "o.ply"));
+  CHECK(!fs::exists(d / "e.obj"));
+}
+
+TEST_CASE("cageedit rotates, scales and bends exactly what the region selects", "[tools][deform]") {
+  test::TempDir d;
+  const Mesh cage = mesh_implicit([](const Eigen::Vector3d& p) { return p.norm() - 1.0; }, Eigen::Vector3d::Constant(-1.3),
+                                  Eigen::Vector3d::Constant(1.3), 0.4);
+  write_mesh(d / "c.obj", cage);
+  const std::string c = (d / "c.obj").string();
+  REQUIRE(run("cageedit " + c + " --op rotate --axis z --angle 90 --center 0,0,0 -o " + (d / "r.obj").string() + " --quiet", d.path()).code == 0);
+  const Mesh r = read_mesh(d / "r.obj");
+  REQUIRE(r.V.rows() == cage.V.rows());
+  CHECK(r.F == cage.F);
+  for (Eigen::Index i = 0; i < cage.V.rows(); ++i) {
+    CHECK(r.V(i, 0) == Approx(-cage.V(i, 1)).margin(1e-5));
+    CHECK(r.V(i, 1) == Approx(cage.V(i, 0)).margin(1e-5));
+    CHECK(r.V(i, 2) == Approx(cage.V(i, 2)).margin(1e-5));
+  }
+  REQUIRE(run("cageedit " + c + " --op scale --factor 2,1,1 --region indices:0,3 --center 0,0,0 -o " + (d / "s.obj").string() + " --quiet",
+              d.path())
+              .code == 0);
+  const Mesh s = read_mesh(d / "s.obj");
+  for (Eigen::Index i = 0; i < cage.V.rows(); ++i) {
+    const double f = (i == 0 || i == 3) ? 2.0 : 1.0;
+    CHECK(s.V(i, 0) == Approx(f * cage.V(i, 0)).margin(1e-5));
+    CHECK(s.V(i, 1) == Approx(cage.V(i, 1)).margin(1e-5));
+  }
+  // Bend of the upper half about x: no change at the pivot plane, the full angle at the top,
+  // distances to the centre kept.
+  REQUIRE(run("cageedit " + c + " --op bend --region plane:0,1,0,0 --axis x --along y --center 0,0,0 --angle 40 -o " +
+                  (d / "b.obj").string() + " --quiet",
+              d.path())
+              .code == 0);
+  const Mesh b = read_mesh(d / "b.obj");
+  const double top = cage.V.col(1).maxCoeff();
+  for (Eigen::Index i = 0; i < cage.V.rows(); ++i) {
+    CHECK(b.V.row(i).norm() == Approx(cage.V.row(i).norm()).margin(1e-5));
+    CHECK(b.V(i, 0) == Approx(cage.V(i, 0)).margin(1e-5));
+    if (cage.V(i, 1) < 0) CHECK((b.V.row(i) - cage.V.row(i)).norm() < 1e-5);
+    if (cage.V(i, 1) == top) {
+      const double a = std::atan2(b.V(i, 2), b.V(i, 1)) - std::atan2(cage.V(i, 2), cage.V(i, 1));
+      CHECK(a * 180 / M_PI == Approx(40).margin(1e-3));
+    }
+  }
+}

@@ -3,6 +3,7 @@
 #include <sd/core/atomic_file.h>
 #include <sd/core/error.h>
 
+#include <cmath>
 #include <cstdio>
 #include <sstream>
 
@@ -43,6 +44,55 @@ std::array<float, 3> parse_rgb(const std::string& text) {
   }
   if (k != 3) throw InvalidInput("colour '" + text + "': expected r,g,b");
   return c;
+}
+
+Eigen::Vector3d parse_axis(const std::string& s, const std::string& flag) {
+  if (s == "x") return Eigen::Vector3d::UnitX();
+  if (s == "y") return Eigen::Vector3d::UnitY();
+  if (s == "z") return Eigen::Vector3d::UnitZ();
+  if (s == "-x") return -Eigen::Vector3d::UnitX();
+  if (s == "-y") return -Eigen::Vector3d::UnitY();
+  if (s == "-z") return -Eigen::Vector3d::UnitZ();
+  throw InvalidInput(flag + " '" + s + "': expected x, y, z, -x, -y or -z");
+}
+
+Eigen::Vector3d parse_vec3(const std::string& text, const std::string& flag, bool allow_scalar) {
+  if (text == "x" || text == "y" || text == "z" || text == "-x" || text == "-y" || text == "-z") return parse_axis(text, flag);
+  std::vector<double> v;
+  std::stringstream ss(text);
+  std::string part;
+  while (std::getline(ss, part, ',')) {
+    try {
+      std::size_t used = 0;
+      v.push_back(std::stod(part, &used));
+      if (used != part.size() || !std::isfinite(v.back())) throw std::invalid_argument(part);
+    } catch (const std::exception&) {
+      throw InvalidInput(flag + " '" + text + "': '" + part + "' is not a number");
+    }
+  }
+  if (allow_scalar && v.size() == 1) return Eigen::Vector3d::Constant(v[0]);
+  if (v.size() != 3) throw InvalidInput(flag + " '" + text + "': expected x,y,z" + (allow_scalar ? " or one number" : ""));
+  return {v[0], v[1], v[2]};
+}
+
+std::string camera_frame_name(const Camera& c) {
+  std::filesystem::path p = std::filesystem::path(c.name).filename();
+  const std::string ext = p.extension().string();
+  if (ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".JPG" || ext == ".PNG" || ext == ".exr") p = p.stem();
+  std::string s = p.string();
+  if (s.empty() || s == "." || s == "..") s = "camera_" + std::to_string(c.id);
+  return s;
+}
+
+std::vector<Camera> read_camera_file(const std::filesystem::path& path) {
+  std::vector<Camera> cams;
+  if (path.filename().string().rfind("transforms", 0) == 0) {
+    for (auto& f : read_nerf_transforms(path)) cams.push_back(f.camera);
+  } else {
+    cams = read_cameras_json(path);
+  }
+  if (cams.empty()) throw InvalidInput(path.string() + ": no cameras");
+  return cams;
 }
 
 void write_report(const std::filesystem::path& path, const nlohmann::json& report) {

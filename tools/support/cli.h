@@ -1,6 +1,8 @@
 #pragma once
 // Shared command-line helpers for the tools: exception → one-line error and exit code,
 // colour parsing, JSON reports.
+#include <sd/splat/camera.h>
+
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
@@ -8,6 +10,7 @@
 #include <filesystem>
 #include <functional>
 #include <string>
+#include <vector>
 
 namespace sd::tools {
 
@@ -17,6 +20,20 @@ int run_tool(const char* tool, int argc, char** argv, CLI::App& app, const std::
 
 /// Parses "r,g,b" (floats in [0,1]) or the names white/black. Throws sd::InvalidInput.
 std::array<float, 3> parse_rgb(const std::string& text);
+
+/// Parses an axis name: x, y, z, -x, -y, -z. Throws sd::InvalidInput naming `flag`.
+Eigen::Vector3d parse_axis(const std::string& text, const std::string& flag = "--up");
+
+/// Parses "a,b,c" (or an axis name as parse_axis; or, when `allow_scalar`, one number s as s,s,s).
+/// Throws sd::InvalidInput naming `flag`.
+Eigen::Vector3d parse_vec3(const std::string& text, const std::string& flag, bool allow_scalar = false);
+
+/// Output file stem for a camera: its image name without directories or image extension
+/// (camera_<id> when that leaves nothing).
+std::string camera_frame_name(const Camera& camera);
+
+/// Cameras from a cameras.json (INRIA) or transforms*.json (NeRF) file. Throws on none.
+std::vector<Camera> read_camera_file(const std::filesystem::path& path);
 
 /// Writes a JSON report atomically (pretty-printed).
 void write_report(const std::filesystem::path& path, const nlohmann::json& report);

@@ -10,8 +10,11 @@ namespace sd {
 
 /// Parses a region specification and returns the selected vertex mask:
 ///  - "sphere:cx,cy,cz,r", "box:x0,y0,z0,x1,y1,z1" (world coordinates),
-///  - "indices:FILE" with whitespace/comma-separated vertex indices, or a JSON file holding a
-///    list of indices, {"vertices": [...]}, {"sphere": [cx,cy,cz,r]} or {"box": [x0,..,z1]}.
+///  - "plane:nx,ny,nz,d": the vertices with n·v ≥ d (n need not be unit; d in the same units),
+///  - "all",
+///  - "indices:3,8,12" (0-based, inline) or "indices:FILE" with whitespace/comma-separated vertex
+///    indices, or a JSON file holding a list of indices, {"vertices": [...]},
+///    {"sphere": [cx,cy,cz,r]} or {"box": [x0,..,z1]}.
 /// Throws InvalidInput naming the specification (or file) and the problem.
 std::vector<bool> select_region(const Mesh& mesh, const std::string& spec);
 

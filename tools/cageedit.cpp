@@ -1,0 +1,73 @@
+// cageedit: scripted cage edits (translate, rotate, scale, bend, twist of a region), keeping the
+// vertex order and faces so the result is a valid splatdeform --target.
+#include <sd/core/cage_edit.h>
+#include <sd/core/error.h>
+#include <sd/core/mesh_io.h>
+#include <sd/core/region.h>
+
+#include "cli.h"
+
+#include <cstdio>
+
+namespace fs = std::filesystem;
+using namespace sd;
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "Edit a cage by script: move the vertices of a region, keeping vertex order and faces.\n"
+      "  cageedit cage.obj --op bend --region box:0.4,1.1,-1,2,3,1 --axis z --along 0.5,0.85,0 --center 0.45,1.15,0 --angle -50 -o edit.obj\n"
+      "Regions (repeat --region to intersect): all, sphere:cx,cy,cz,r, box:x0,y0,z0,x1,y1,z1,\n"
+      "plane:nx,ny,nz,d (n·v >= d), indices:3,8,12 (0-based) or indices:FILE."};
+  std::string input, out, op, by = "0,0,0", axis = "z", along = "y", factor = "1", center, report_path;
+  std::vector<std::string> regions;
+  double angle = 0;
+  bool quiet = false;
+  app.add_option("cage", input, "cage mesh (OBJ, PLY, OFF)")->required()->check(CLI::ExistingFile);
+  app.add_option("--op", op, "translate, rotate, scale, bend or twist")->required()->check(CLI::IsMember({"translate", "rotate", "scale", "bend", "twist"}));
+  app.add_option("--region", regions, "vertices to move (default all); repeat to intersect");
+  app.add_option("--by", by, "translate: offset x,y,z");
+  app.add_option("--axis", axis, "rotate/bend/twist: axis x|y|z|-x|-y|-z or x,y,z");
+  app.add_option("--angle", angle, "rotate/bend/twist: angle in degrees (bend/twist: at the far end of the region)");
+  app.add_option("--factor", factor, "scale: one factor or sx,sy,sz");
+  app.add_option("--along", along, "bend: direction the bend grows along, from --center");
+  app.add_option("--center", center, "pivot x,y,z (default: centroid of the region)");
+  app.add_option("-o,--out", out, "edited cage (OBJ keeps the order for Blender and splatdeform)")->required();
+  app.add_option("--report", report_path, "write a JSON report here");
+  app.add_flag("-q,--quiet", quiet, "no summary line");
+  return tools::run_tool("cageedit", argc, argv, app, [&]() -> int {
+    std::error_code ec;
+    if (fs::weakly_canonical(out, ec) == fs::weakly_canonical(input, ec))
+      throw InvalidInput("-o " + out + " is the input cage; choose another output path");
+    const Mesh cage = read_mesh(input);
+    if (cage.F.rows() == 0) throw InvalidInput(input + ": no faces");
+    std::vector<bool> sel(static_cast<std::size_t>(cage.V.rows()), true);
+    for (const auto& r : regions) {
+      const std::vector<bool> s = select_region(cage, r);
+      for (std::size_t i = 0; i < sel.size(); ++i) sel[i] = sel[i] && s[i];
+    }
+    CageEdit e;
+    e.op = parse_edit_op(op);
+    e.by = tools::parse_vec3(by, "--by");
+    e.axis = tools::parse_vec3(axis, "--axis");
+    e.along = tools::parse_vec3(along, "--along");
+    e.factors = tools::parse_vec3(factor, "--factor", true);
+    e.angle_deg = angle;
+    if (!center.empty()) e.center = tools::parse_vec3(center, "--center");
+    CageEditStats st;
+    const Mesh edited = edit_cage(cage, sel, e, &st);
+    write_mesh(out, edited);
+    if (!quiet)
+      std::fprintf(stderr, "cageedit: %s moved %zu of %lld vertices (max %.4g) -> %s\n", op.c_str(), st.selected,
+                   static_cast<long long>(cage.V.rows()), st.max_move, out.c_str());
+    if (!report_path.empty())
+      tools::write_report(report_path, {{"input", input},
+                                        {"output", out},
+                                        {"op", op},
+                                        {"regions", regions},
+                                        {"selected", st.selected},
+                                        {"vertices", cage.V.rows()},
+                                        {"max_move", st.max_move},
+                                        {"center", {st.center.x(), st.center.y(), st.center.z()}}});
+    return 0;
+  });
+}

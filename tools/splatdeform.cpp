@@ -1,0 +1,270 @@
+// splatdeform: deform a 3DGS scene through a cage (the toolkit's main job), or build the cage
+// to edit (--auto-cage N --export-cage cage.obj).
+#include <sd/core/atomic_file.h>
+#include <sd/core/error.h>
+#include <sd/core/image.h>
+#include <sd/core/mesh_io.h>
+#include <sd/splat/camera.h>
+#include <sd/splat/deform.h>
+#include <sd/splat/rasterizer.h>
+#include <sd/splat/scene_io.h>
+#include <sd/splat/splat_cage.h>
+
+#include "cli.h"
+#include "progress.h"
+
+#include <tbb/global_control.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <memory>
+#include <optional>
+
+namespace fs = std::filesystem;
+using namespace sd;
+
+namespace {
+double since(std::chrono::steady_clock::time_point t) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
+}
+
+// Refuses an output path that names one of the inputs (nothing a user gave is ever overwritten).
+void refuse_overwrite(const std::string& out, const std::string& flag, const std::vector<std::string>& inputs) {
+  std::error_code ec;
+  const fs::path o = fs::weakly_canonical(out, ec);
+  for (const auto& in : inputs) {
+    if (in.empty()) continue;
+    std::error_code e2;
+    if (fs::weakly_canonical(in, e2) == o) throw InvalidInput(flag + " " + out + " is an input file; choose another output path");
+  }
+}
+
+struct Frame {
+  std::string name;
+  fs::path before, after, sheet;
+  double mean_abs_change = 0;  // mean |after − before| over pixels and channels, in [0,1]
+  std::uint64_t covered_before = 0, covered_after = 0;
+};
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "Deform a 3DGS scene through a cage: centres by mean value coordinates, covariances by the exact "
+      "Jacobian (Σ' = J Σ Jᵀ), view-dependent colour (SH) rotated with the geometry.\n"
+      "  splatdeform scene.ply --cage cage.obj --target edit.obj -o out.ply [--render-dir DIR]\n"
+      "  splatdeform scene.ply --auto-cage 300 --export-cage cage.obj      (build a cage to edit)"};
+  std::string scene, cage_path, target_path, out_path, export_cage, outside = "keep", jacobian = "exact";
+  std::string cameras_path, render_dir, background = "white", up = "y", bind_cache, report_path;
+  int auto_cage = 0, orbit = 0, width = 512, height = 512, threads = 0;
+  double axis_step = 0.5, memory_gib = 4.0, fov = 50.0, elevation = 20.0;
+  bool quiet = false;
+  SplatProxyOptions spo;
+  app.add_option("scene", scene, "3DGS scene (.ply or .splat)")->required()->check(CLI::ExistingFile);
+  auto* cage_opt = app.add_option("--cage", cage_path, "rest cage (OBJ/PLY/OFF; closed, manifold, outward triangles)")->check(CLI::ExistingFile);
+  auto* target_opt = app.add_option("--target", target_path, "the edited cage: same vertices (count and order) and faces")->check(CLI::ExistingFile);
+  auto* out_opt = app.add_option("-o,--out", out_path, "deformed scene (.ply keeps the input's format, SH degree and extra properties; or .splat)");
+  app.add_option("--outside", outside, "Gaussians outside the rest cage: keep (unchanged), deform (extrapolate) or drop")
+      ->check(CLI::IsMember({"keep", "deform", "drop"}));
+  app.add_option("--jacobian", jacobian, "exact (analytic MVC gradient, binding cached) or sampled (central differences along each Gaussian's axes)")
+      ->check(CLI::IsMember({"exact", "sampled"}));
+  app.add_option("--axis-step", axis_step, "sampled Jacobian: offset in standard deviations")->check(CLI::PositiveNumber);
+  app.add_option("--bind-cache", bind_cache, "binding cache file: read if it exists (made for this scene and cage), else written");
+  app.add_option("--memory-limit", memory_gib, "GiB the binding may hold at once; larger scenes are bound in chunks")->check(CLI::PositiveNumber);
+  auto* auto_opt = app.add_option("--auto-cage", auto_cage, "build an N-vertex cage for the scene instead of deforming")->check(CLI::Range(8, 100000));
+  auto* export_opt = app.add_option("--export-cage", export_cage, "with --auto-cage: write the cage here (OBJ for Blender)");
+  app.add_option("--splat-k", spo.k, "--auto-cage: ellipsoid radius in standard deviations")->check(CLI::PositiveNumber);
+  app.add_option("--splat-opacity", spo.min_opacity, "--auto-cage: ignore Gaussians below this opacity")->check(CLI::Range(0.0, 1.0));
+  app.add_option("--splat-offset", spo.offset, "--auto-cage: grow the ellipsoid union by this (relative to the diagonal)")->check(CLI::PositiveNumber);
+  app.add_option("--splat-resolution", spo.resolution, "--auto-cage: proxy grid steps along the longest side")->check(CLI::Range(8, 1024));
+  auto* cam_opt = app.add_option("--cameras", cameras_path, "render before/after from these views (cameras.json or transforms*.json)")->check(CLI::ExistingFile);
+  auto* orbit_opt = app.add_option("--orbit", orbit, "render before/after from N orbit views")->check(CLI::Range(1, 1000));
+  cam_opt->excludes(orbit_opt);
+  app.add_option("--render-dir", render_dir, "write before/, after/ and side-by-side sheet_*.png here (default views: --orbit 4)");
+  app.add_option("--width", width, "orbit image width")->check(CLI::Range(16, 8192));
+  app.add_option("--height", height, "orbit image height")->check(CLI::Range(16, 8192));
+  app.add_option("--fov", fov, "orbit horizontal field of view in degrees")->check(CLI::Range(1.0, 170.0));
+  app.add_option("--elevation", elevation, "orbit elevation in degrees")->check(CLI::Range(-89.0, 89.0));
+  app.add_option("--up", up, "orbit world up axis: x, y, z, -x, -y, -z");
+  app.add_option("--background", background, "render background r,g,b in [0,1], or white/black");
+  app.add_option("--threads", threads, "worker threads (0: all)")->check(CLI::Range(0, 1024));
+  app.add_option("--report", report_path, "write a JSON report here");
+  app.add_flag("-q,--quiet", quiet, "no progress output");
+  auto_opt->excludes(cage_opt)->excludes(target_opt)->excludes(out_opt);
+
+  return tools::run_tool("splatdeform", argc, argv, app, [&]() -> int {
+    std::unique_ptr<tbb::global_control> limit;
+    if (threads > 0) limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, threads);
+    const auto t_all = std::chrono::steady_clock::now();
+    nlohmann::json report = {{"scene", scene}};
+
+    if (auto_cage > 0) {
+      if (export_cage.empty()) throw InvalidInput("--auto-cage needs --export-cage FILE to write the cage to");
+      refuse_overwrite(export_cage, "--export-cage", {scene});
+      const Gaussians g = read_gaussians(scene);
+      SplatCageOptions co;
+      co.vertices = auto_cage;
+      co.proxy = spo;
+      std::unique_ptr<tools::Progress> bar;
+      co.progress = [&](std::size_t done, std::size_t total) {
+        if (!bar) bar = std::make_unique<tools::Progress>("cage", total, quiet, "edges");
+        bar->update(done);
+      };
+      const SplatCage c = build_splat_cage(g, co);
+      if (bar) bar->finish();
+      write_mesh(export_cage, c.cage);
+      if (!quiet)
+        std::fprintf(stderr,
+                     "splatdeform: %lld-vertex cage (%lld faces) for %lld Gaussians in %.1f s -> %s\n"
+                     "  edit it (Blender: import, move vertices only, export OBJ with 'Keep Vertex Order' /"
+                     " triangulated), then:\n  splatdeform %s --cage %s --target edit.obj -o deformed.ply --render-dir renders\n",
+                     static_cast<long long>(c.cage.V.rows()), static_cast<long long>(c.cage.F.rows()),
+                     static_cast<long long>(g.size()), c.seconds, export_cage.c_str(), scene.c_str(), export_cage.c_str());
+      report["auto_cage"] = {{"file", export_cage},
+                             {"vertices", c.cage.V.rows()},
+                             {"faces", c.cage.F.rows()},
+                             {"stop_reason", c.simplify.stop_reason},
+                             {"proxy_selected_gaussians", c.proxy.selected},
+                             {"proxy_small_components_removed", c.proxy.components_small},
+                             {"centres_outside", c.centres_outside},
+                             {"tighten_moves", c.tighten_moves},
+                             {"seconds", c.seconds}};
+      report["seconds"] = since(t_all);
+      if (!report_path.empty()) tools::write_report(report_path, report);
+      return 0;
+    }
+
+    if (cage_path.empty() || target_path.empty() || out_path.empty())
+      throw InvalidInput("give --cage FILE --target FILE -o OUT (or --auto-cage N --export-cage FILE)");
+    refuse_overwrite(out_path, "-o", {scene, cage_path, target_path, bind_cache});
+    if (!bind_cache.empty()) refuse_overwrite(bind_cache, "--bind-cache", {scene, cage_path, target_path});
+    const std::string ext = lower_extension(out_path);
+    if (ext != ".ply" && ext != ".splat") throw InvalidInput("-o " + out_path + ": expected a .ply or .splat file");
+    const bool render = !render_dir.empty() || orbit > 0 || !cameras_path.empty();
+    if (render && render_dir.empty()) throw InvalidInput("--cameras/--orbit need --render-dir DIR for the images");
+    const std::array<float, 3> bg = tools::parse_rgb(background);
+
+    const auto t_load = std::chrono::steady_clock::now();
+    Gaussians g = read_gaussians(scene);
+    const Mesh cage = read_mesh(cage_path), target = read_mesh(target_path);
+    check_cage_pair(cage, target, cage_path, target_path);
+    const double load_s = since(t_load);
+    std::optional<Gaussians> before;
+    if (render) before = g;
+
+    DeformOptions o;
+    o.outside = outside == "keep" ? Outside::Keep : outside == "deform" ? Outside::Deform : Outside::Drop;
+    o.jacobian = jacobian == "exact" ? JacobianMode::Exact : JacobianMode::Sampled;
+    o.axis_step = axis_step;
+    o.memory_limit = static_cast<std::size_t>(memory_gib * double(1u << 30));
+    o.bind_cache = bind_cache;
+    tools::Progress bar(o.jacobian == JacobianMode::Exact && !(bind_cache.size() && fs::exists(bind_cache)) ? "bind" : "read binding",
+                        static_cast<std::size_t>(g.size()), quiet || o.jacobian == JacobianMode::Sampled, "Gaussians");
+    o.progress = [&](std::size_t done, std::size_t) { bar.update(done); };
+    DeformStats st;
+    deform_gaussians(g, cage, target, o, &st);
+    bar.finish();
+
+    const auto t_write = std::chrono::steady_clock::now();
+    write_gaussians(out_path, g);
+    const double write_s = since(t_write);
+    if (!quiet)
+      std::fprintf(stderr,
+                   "splatdeform: %zu Gaussians (%zu inside the cage, %zu moved, %zu dropped, %zu inverted), det J in "
+                   "[%.3g, %.3g], max move %.4g; %.1f s (binding %.1f s%s) -> %s\n",
+                   st.gaussians, st.inside, st.moved, st.dropped, st.inverted, st.det_min, st.det_max, st.displacement_max,
+                   st.seconds, st.bind_seconds, st.cache_read ? ", from cache" : st.cache_written ? ", cached" : "", out_path.c_str());
+
+    nlohmann::json frames = nlohmann::json::array();
+    double render_s = 0;
+    if (render) {
+      const auto t_render = std::chrono::steady_clock::now();
+      std::vector<Camera> cams;
+      if (!cameras_path.empty()) {
+        cams = tools::read_camera_file(cameras_path);
+      } else {
+        // One orbit framing both states, so before and after are directly comparable.
+        Gaussians::RowsX3f both(before->size() + g.size(), 3);
+        both << before->means, g.means;
+        OrbitOptions oo;
+        oo.count = orbit > 0 ? orbit : 4;
+        oo.width = width, oo.height = height, oo.fov_x_deg = fov, oo.elevation_deg = elevation;
+        oo.up = tools::parse_axis(up);
+        cams = orbit_cameras(both, oo);
+      }
+      const fs::path dir(render_dir);
+      fs::create_directories(dir / "before");
+      fs::create_directories(dir / "after");
+      RasterOptions ro;
+      ro.background = bg;
+      ro.threads = threads;
+      for (const auto& c : g.comments) ro.antialiased |= c.find("SplatRenderMode: mip") != std::string::npos;
+      Rasterizer rasterizer;
+      RenderResult rb, ra;
+      tools::Progress rbar("render", cams.size(), quiet, "views");
+      std::vector<std::string> used;
+      for (std::size_t k = 0; k < cams.size(); ++k) {
+        std::string name = tools::camera_frame_name(cams[k]);
+        if (std::find(used.begin(), used.end(), name) != used.end()) name += "_" + std::to_string(k);
+        used.push_back(name);
+        rasterizer.render(*before, cams[k], ro, rb);
+        const Image ib = rb.rgb_image();
+        rasterizer.render(g, cams[k], ro, ra);
+        const Image ia = ra.rgb_image();
+        Frame f;
+        f.name = name;
+        f.before = dir / "before" / (name + ".png");
+        f.after = dir / "after" / (name + ".png");
+        f.sheet = dir / ("sheet_" + name + ".png");
+        write_image(f.before, ib);
+        write_image(f.after, ia);
+        write_image(f.sheet, side_by_side({ib, ia}, {"before", "after"}));
+        double sum = 0;
+        for (std::size_t p = 0; p < ib.data.size(); ++p) sum += std::abs(ia.data[p] - ib.data[p]);
+        f.mean_abs_change = ib.data.empty() ? 0.0 : sum / static_cast<double>(ib.data.size());
+        f.covered_before = rb.stats.covered_pixels, f.covered_after = ra.stats.covered_pixels;
+        frames.push_back({{"name", f.name},
+                          {"before", f.before.string()},
+                          {"after", f.after.string()},
+                          {"sheet", f.sheet.string()},
+                          {"mean_abs_change", f.mean_abs_change},
+                          {"covered_pixels_before", f.covered_before},
+                          {"covered_pixels_after", f.covered_after}});
+        rbar.update(k + 1);
+      }
+      rbar.finish();
+      if (orbit > 0 || cameras_path.empty()) write_cameras_json(dir / "cameras.json", cams);
+      render_s = since(t_render);
+      if (!quiet) std::fprintf(stderr, "splatdeform: %zu before/after sheets in %s\n", cams.size(), render_dir.c_str());
+    }
+
+    report["cage"] = cage_path;
+    report["target"] = target_path;
+    report["output"] = out_path;
+    report["cage_vertices"] = cage.V.rows();
+    report["cage_faces"] = cage.F.rows();
+    report["coords"] = "mvc";
+    report["jacobian"] = jacobian;
+    report["outside"] = outside;
+    report["gaussians"] = st.gaussians;
+    report["sh_degree"] = g.sh_degree;
+    report["inside"] = st.inside;
+    report["outside_kept"] = st.outside_kept;
+    report["outside_deformed"] = st.outside_deformed;
+    report["dropped"] = st.dropped;
+    report["moved"] = st.moved;
+    report["inverted"] = st.inverted;
+    report["det_j"] = {{"min", st.det_min}, {"max", st.det_max}};
+    report["displacement"] = {{"max", st.displacement_max}, {"mean", st.displacement_mean}};
+    report["binding"] = {{"bytes", st.binding_bytes},
+                         {"chunks", st.chunks},
+                         {"cache", bind_cache.empty() ? nlohmann::json(nullptr) : nlohmann::json(bind_cache)},
+                         {"cache_read", st.cache_read},
+                         {"cache_written", st.cache_written},
+                         {"seconds", st.bind_seconds}};
+    report["seconds"] = {{"load", load_s}, {"deform", st.seconds}, {"write", write_s}, {"render", render_s}, {"total", since(t_all)}};
+    if (render) report["frames"] = frames;
+    if (!report_path.empty()) tools::write_report(report_path, report);
+    return 0;
+  });
+}
