@@ -1,5 +1,7 @@
 #!/usr/bin/env bash
-# `make demo`: generate the bundled scene and render it. Usage: scripts/demo.sh BIN_DIR
+# `make demo`: the main job on the bundled scene. Generate the creature, build its cage
+# automatically, bend the neck and raise the tail by script, deform the scene through the cage and
+# write before/after images and reports. Usage: scripts/demo.sh BIN_DIR
 set -euo pipefail
 BIN=${1:-build/bin}
 OUT=out/demo
@@ -11,4 +13,19 @@ echo "demo: rendering a 24-view orbit at 800x600"
   --background 0.93,0.94,0.96 --out "$OUT/orbit" --report "$OUT/render.json"
 "$BIN/splatsheet" "$OUT/orbit/orbit_000.png" "$OUT/orbit/orbit_006.png" "$OUT/orbit/orbit_012.png" \
   "$OUT/orbit/orbit_018.png" --labels "azimuth 0,azimuth 90,azimuth 180,azimuth 270" -o "$OUT/overview.png"
-echo "demo: done. Scene $OUT/creature.ply (mesh $OUT/creature.obj), views in $OUT/orbit/, overview $OUT/overview.png"
+
+echo "demo: building a 200-vertex cage around the scene"
+"$BIN/splatdeform" "$OUT/creature.ply" --auto-cage 200 --export-cage "$OUT/cage.obj" --report "$OUT/cage.json"
+echo "demo: editing the cage: turn the neck 60 degrees, raise the tail 50 degrees"
+"$BIN/cageedit" "$OUT/cage.obj" --op bend --region box:0.45,1.15,-1,2,3,1 --axis y --along 0.5,0.87,0 \
+  --center 0.45,1.15,0 --angle 60 -o "$OUT/edit_neck.obj"
+"$BIN/cageedit" "$OUT/edit_neck.obj" --op bend --region box:-3,0.3,-1,-0.6,1.6,1 --axis z --along -1,-0.35,0 \
+  --center -0.6,1.0,0 --angle -50 -o "$OUT/edit.obj"
+echo "demo: deforming the scene through the cage"
+"$BIN/splatdeform" "$OUT/creature.ply" --cage "$OUT/cage.obj" --target "$OUT/edit.obj" -o "$OUT/creature_deformed.ply" \
+  --render-dir "$OUT/deform" --orbit 4 --width 640 --height 480 --elevation 20 --background 0.93,0.94,0.96 \
+  --report "$OUT/deform.json"
+echo "demo: done."
+echo "  scene       $OUT/creature.ply (mesh $OUT/creature.obj), orbit views $OUT/orbit/, overview $OUT/overview.png"
+echo "  cage        $OUT/cage.obj, edited $OUT/edit.obj"
+echo "  deformed    $OUT/creature_deformed.ply, before/after sheets $OUT/deform/sheet_orbit_00{0..3}.png, report $OUT/deform.json"

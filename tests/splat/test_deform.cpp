@@ -4,6 +4,9 @@
 #include <sd/core/implicit.h>
 #include <sd/splat/deform.h>
 #include <sd/splat/gaussians.h>
+#include <sd/splat/rasterizer.h>
+
+#include "fixtures.h"
 
 #include <Eigen/Geometry>
 
@@ -209,4 +212,53 @@ TEST_CASE("chunked binding and a binding cache give the one-shot result", "[spla
   Gaussians g = before;
   CHECK_THROWS_WITH(deform_gaussians(g, moved_rest, target, o), Catch::Contains("another rest cage"));
   std::filesystem::remove(cache);
+}
+
+namespace {
+double psnr(const std::vector<float>& a, const std::vector<float>& b) {
+  double se = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) se += (static_cast<double>(a[i]) - b[i]) * (static_cast<double>(a[i]) - b[i]);
+  const double mse = se / static_cast<double>(a.size());
+  return mse > 0 ? 10 * std::log10(1.0 / mse) : 1e9;
+}
+}  // namespace
+
+TEST_CASE("a rigidly rotated cage renders, from the rotated camera, the original image (SH rotated)", "[splat][deform]") {
+  test::RandomSceneOptions so;
+  so.count = 3000;
+  so.sh_degree = 3;
+  so.spread = 0.45;
+  so.seed = 17;
+  Gaussians g = test::random_scene(so);
+  // Strong view-dependent colour so an unrotated SH would show.
+  Rng rng(3);
+  for (Eigen::Index i = 0; i < g.size(); ++i)
+    for (Eigen::Index k = 3; k < g.sh.cols(); ++k) g.sh(i, k) = static_cast<float>(0.25 * rng.normal());
+  const Eigen::Vector3d c(0, 0, 5);
+  const Mesh cage = mesh_implicit([&](const Eigen::Vector3d& p) { return (p - c).norm() - 7.0; }, c.array() - 8.0, c.array() + 8.0, 1.6);
+  const Eigen::Matrix3d Q = Eigen::AngleAxisd(35 * M_PI / 180, Eigen::Vector3d(1, 2, 0.5).normalized()).toRotationMatrix();
+  Mesh target = cage;
+  target.V = ((cage.V.rowwise() - c.transpose()) * Q.transpose()).rowwise() + c.transpose();
+  Gaussians moved = g;
+  DeformStats st;
+  deform_gaussians(moved, cage, target, {}, &st);
+  REQUIRE(st.inside == static_cast<std::size_t>(g.size()));
+  const Camera cam = test::front_camera(160, 120, 150);
+  Camera turned = cam;
+  turned.set_pose(Q * (cam.centre() - c) + c, Q * cam.camera_to_world());
+  Rasterizer rasterizer;
+  RasterOptions ro;
+  ro.background = {0.2f, 0.3f, 0.4f};
+  RenderResult a, b, u;
+  rasterizer.render(g, cam, ro, a);
+  rasterizer.render(moved, turned, ro, b);
+  const double rotated = psnr(a.rgb_image().data, b.rgb_image().data);
+  // The same geometry with the SH left unrotated: the highlights stay behind.
+  Gaussians unrotated = moved;
+  unrotated.sh.rightCols(g.sh.cols() - 3) = g.sh.rightCols(g.sh.cols() - 3);
+  rasterizer.render(unrotated, turned, ro, u);
+  const double stale = psnr(a.rgb_image().data, u.rgb_image().data);
+  INFO("PSNR with SH rotated " << rotated << " dB, with SH left as it was " << stale << " dB");
+  CHECK(rotated >= 40);
+  CHECK(stale < rotated - 10);
 }
