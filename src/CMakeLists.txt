@@ -15,6 +15,7 @@ add_library(sd_core
   src/cage_coords.cpp
   src/cage_binding.cpp
   src/cage_edit.cpp
+  src/green_coords.cpp
   src/spatial.cpp
   src/metrics.cpp
   src/proxy.cpp

@@ -50,11 +50,11 @@ struct Frame {
 
 int main(int argc, char** argv) {
   CLI::App app{
-      "Deform a 3DGS scene through a cage: centres by mean value coordinates, covariances by the exact "
-      "Jacobian (Σ' = J Σ Jᵀ), view-dependent colour (SH) rotated with the geometry.\n"
+      "Deform a 3DGS scene through a cage: centres by mean value (or Green) coordinates, covariances by the "
+      "Jacobian of the cage map (Σ' = J Σ Jᵀ), view-dependent colour (SH) rotated with the geometry.\n"
       "  splatdeform scene.ply --cage cage.obj --target edit.obj -o out.ply [--render-dir DIR]\n"
       "  splatdeform scene.ply --auto-cage 300 --export-cage cage.obj      (build a cage to edit)"};
-  std::string scene, cage_path, target_path, out_path, export_cage, outside = "keep", jacobian = "exact";
+  std::string scene, cage_path, target_path, out_path, export_cage, outside = "keep", jacobian = "exact", coords = "mvc";
   std::string cameras_path, render_dir, background = "white", up = "y", bind_cache, report_path;
   int auto_cage = 0, orbit = 0, width = 512, height = 512, threads = 0;
   double axis_step = 0.5, memory_gib = 4.0, fov = 50.0, elevation = 20.0;
@@ -64,9 +64,15 @@ int main(int argc, char** argv) {
   auto* cage_opt = app.add_option("--cage", cage_path, "rest cage (OBJ/PLY/OFF; closed, manifold, outward triangles)")->check(CLI::ExistingFile);
   auto* target_opt = app.add_option("--target", target_path, "the edited cage: same vertices (count and order) and faces")->check(CLI::ExistingFile);
   auto* out_opt = app.add_option("-o,--out", out_path, "deformed scene (.ply keeps the input's format, SH degree and extra properties; or .splat)");
+  app.add_option("--coords", coords,
+                 "mvc (mean value coordinates: affine edits exact) or green (Green coordinates: similarities exact, "
+                 "shape-preserving; inside the cage only)")
+      ->check(CLI::IsMember({"mvc", "green"}));
   app.add_option("--outside", outside, "Gaussians outside the rest cage: keep (unchanged), deform (extrapolate) or drop")
       ->check(CLI::IsMember({"keep", "deform", "drop"}));
-  app.add_option("--jacobian", jacobian, "exact (analytic MVC gradient, binding cached) or sampled (central differences along each Gaussian's axes)")
+  app.add_option("--jacobian", jacobian,
+                 "exact (from the coordinates' gradients, stored in the binding: analytic for MVC, differenced at bind "
+                 "time for Green) or sampled (central differences along each Gaussian's axes, nothing stored)")
       ->check(CLI::IsMember({"exact", "sampled"}));
   app.add_option("--axis-step", axis_step, "sampled Jacobian: offset in standard deviations")->check(CLI::PositiveNumber);
   app.add_option("--bind-cache", bind_cache, "binding cache file: read if it exists (made for this scene and cage), else written");
@@ -155,6 +161,7 @@ int main(int argc, char** argv) {
     DeformOptions o;
     o.outside = outside == "keep" ? Outside::Keep : outside == "deform" ? Outside::Deform : Outside::Drop;
     o.jacobian = jacobian == "exact" ? JacobianMode::Exact : JacobianMode::Sampled;
+    o.coords = coords == "green" ? Coords::Green : Coords::Mvc;
     o.axis_step = axis_step;
     o.memory_limit = static_cast<std::size_t>(memory_gib * double(1u << 30));
     o.bind_cache = bind_cache;
@@ -243,7 +250,7 @@ int main(int argc, char** argv) {
     report["output"] = out_path;
     report["cage_vertices"] = cage.V.rows();
     report["cage_faces"] = cage.F.rows();
-    report["coords"] = "mvc";
+    report["coords"] = coords;
     report["jacobian"] = jacobian;
     report["outside"] = outside;
     report["gaussians"] = st.gaussians;

@@ -1,5 +1,6 @@
 #include <sd/core/cage_coords.h>
 #include <sd/core/error.h>
+#include <sd/core/green_coords.h>
 #include <sd/splat/deform.h>
 #include <sd/splat/transport.h>
 
@@ -34,9 +35,20 @@ std::uint64_t gaussians_fingerprint(const Gaussians& g) {
   return fingerprint(g.means.data(), sizeof(float) * static_cast<std::size_t>(g.means.size()), fingerprint(&n, sizeof n));
 }
 
-BindingKey binding_key(const Gaussians& g, const Mesh& cage) {
-  return {static_cast<std::uint64_t>(g.size()), static_cast<std::uint64_t>(cage.V.rows()), gaussians_fingerprint(g),
-          cage_fingerprint(cage)};
+BindingKey binding_key(const Gaussians& g, const Mesh& cage, Coords coords) {
+  const std::uint64_t basis = static_cast<std::uint64_t>(cage.V.rows() + (coords == Coords::Green ? cage.F.rows() : 0));
+  const std::uint64_t kind = coords == Coords::Green ? 2 : 1;
+  return {static_cast<std::uint64_t>(g.size()), basis, gaussians_fingerprint(g), fingerprint(&kind, sizeof kind, cage_fingerprint(cage))};
+}
+
+Eigen::MatrixX3d basis_displacement(const Mesh& cage, const Mesh& target, Coords coords) {
+  if (coords == Coords::Mvc) return target.V - cage.V;
+  const Eigen::Index nv = cage.V.rows(), nf = cage.F.rows();
+  Eigen::MatrixX3d d(nv + nf, 3);
+  d.topRows(nv) = target.V - cage.V;
+  const Eigen::VectorXd s = GreenEvaluator::stretch(cage, target);
+  d.bottomRows(nf) = (GreenEvaluator::normals(target).array().colwise() * s.array()).matrix() - GreenEvaluator::normals(cage);
+  return d;
 }
 
 namespace {
@@ -88,14 +100,11 @@ CageBinding bind_gaussians(const Gaussians& g, const MvcEvaluator& mvc, const st
   return CageBinding::bind(mvc, centres(g, 0, static_cast<std::size_t>(g.size())), progress);
 }
 
-void apply_binding(Gaussians& g, std::size_t first, const CageBinding& b, const Mesh& cage, const Mesh& target, const DeformOptions& o,
+void apply_binding(Gaussians& g, std::size_t first, const CageBinding& b, const Eigen::MatrixX3d& delta, const DeformOptions& o,
                    std::vector<char>& keep, DeformStats& st) {
-  if (target.V.rows() != cage.V.rows() || target.F != cage.F)
-    throw InvalidInput("deform_gaussians: the target does not have the rest cage's topology");
-  if (b.vertices() != cage.V.rows() || first + static_cast<std::size_t>(b.points()) > static_cast<std::size_t>(g.size()) ||
+  if (b.basis() != delta.rows() || first + static_cast<std::size_t>(b.points()) > static_cast<std::size_t>(g.size()) ||
       keep.size() != static_cast<std::size_t>(g.size()))
     throw InvalidInput("deform_gaussians: the binding does not match the scene and cage");
-  const Eigen::MatrixX3d delta = target.V - cage.V;
   const std::size_t n = static_cast<std::size_t>(b.points());
   MoveStats all;
   std::mutex lock;
@@ -129,17 +138,23 @@ void apply_binding(Gaussians& g, std::size_t first, const CageBinding& b, const 
 void deform_gaussians(Gaussians& g, const Mesh& cage, const Mesh& target, const DeformOptions& o, DeformStats* stats) {
   const auto t0 = std::chrono::steady_clock::now();
   check_cage_pair(cage, target);
-  const MvcEvaluator mvc(cage);
+  if (o.coords == Coords::Green && o.outside == Outside::Deform)
+    throw InvalidInput("Green coordinates are defined inside the cage only: use outside keep or drop with them");
+  std::optional<MvcEvaluator> mvc;
+  std::optional<GreenEvaluator> green;
+  if (o.coords == Coords::Mvc) mvc.emplace(cage);
+  else green.emplace(cage);
+  const Eigen::MatrixX3d delta = basis_displacement(cage, target, o.coords);
   DeformStats st;
-  const std::size_t n = static_cast<std::size_t>(g.size()), nv = static_cast<std::size_t>(cage.V.rows());
+  const std::size_t n = static_cast<std::size_t>(g.size()), nb = static_cast<std::size_t>(delta.rows());
   std::vector<char> keep(n, 1);
   auto seconds = [](std::chrono::steady_clock::time_point a) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - a).count();
   };
   if (o.jacobian == JacobianMode::Exact) {
-    const std::size_t chunk = CageBinding::chunk_points(o.memory_limit, nv);
-    const BindingKey key = binding_key(g, cage);
-    st.binding_bytes = n * CageBinding::bytes_per_point(nv);
+    const std::size_t chunk = CageBinding::chunk_points(o.memory_limit, nb);
+    const BindingKey key = binding_key(g, cage, o.coords);
+    st.binding_bytes = n * CageBinding::bytes_per_point(nb);
     std::optional<BindingReader> reader;
     std::optional<BindingWriter> writer;
     if (!o.bind_cache.empty()) {
@@ -160,11 +175,11 @@ void deform_gaussians(Gaussians& g, const Mesh& cage, const Mesh& target, const 
       } else {
         std::function<void(std::size_t, std::size_t)> report;
         if (o.progress) report = [&](std::size_t done, std::size_t) { o.progress(first + done, n); };
-        b = CageBinding::bind(mvc, centres(g, first, count), report);
+        b = mvc ? CageBinding::bind(*mvc, centres(g, first, count), report) : CageBinding::bind(*green, centres(g, first, count), report);
         if (writer) writer->append(b);
       }
       st.bind_seconds += seconds(tb);
-      apply_binding(g, first, b, cage, target, o, keep, st);
+      apply_binding(g, first, b, delta, o, keep, st);
       ++st.chunks;
     }
     if (writer) {
@@ -177,19 +192,22 @@ void deform_gaussians(Gaussians& g, const Mesh& cage, const Mesh& target, const 
     return;
   }
   if (!(o.axis_step > 0)) throw InvalidInput("deform_gaussians: axis_step must be positive");
-  const Eigen::MatrixX3d delta = target.V - cage.V;
   std::vector<char> inside(n);
   MoveStats all;
   std::mutex lock;
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 32), [&](const tbb::blocked_range<std::size_t>& r) {
     MvcEvaluator::Scratch s;
-    const Eigen::Index m = cage.V.rows();
-    Eigen::VectorXd w0(m), wp(m), wm(m);
+    GreenEvaluator::Scratch gs;
+    Eigen::VectorXd w0(static_cast<Eigen::Index>(nb)), wp(w0.size()), wm(w0.size());
+    // The coordinates at x (φ then ψ for Green); returns the inside test.
+    auto coords = [&](const Eigen::Vector3d& x, Eigen::VectorXd& w) {
+      return mvc ? mvc->evaluate(x, w.data(), nullptr, s, true) : green->evaluate(x, w.data(), w.data() + cage.V.rows(), gs);
+    };
     MoveStats ms;
     for (std::size_t i = r.begin(); i != r.end(); ++i) {
       const Eigen::Index ii = static_cast<Eigen::Index>(i);
       const Eigen::Vector3d mu = g.means.row(ii).cast<double>().transpose();
-      inside[i] = mvc.evaluate(mu, w0.data(), nullptr, s, true) >= 0.5;
+      inside[i] = coords(mu, w0) >= 0.5;
       if (!inside[i] && o.outside != Outside::Deform) {
         keep[i] = o.outside == Outside::Keep;
         continue;
@@ -203,8 +221,8 @@ void deform_gaussians(Gaussians& g, const Mesh& cage, const Mesh& target, const 
       for (int k = 0; k < 3; ++k) {
         const double h = o.axis_step * std::exp(static_cast<double>(g.log_scales(ii, k)));
         const Eigen::Vector3d a = h * R.col(k);
-        mvc.evaluate(mu + a, wp.data(), nullptr, s);
-        mvc.evaluate(mu - a, wm.data(), nullptr, s);
+        coords(mu + a, wp);
+        coords(mu - a, wm);
         JR.col(k) = R.col(k) + ((wp - wm).transpose() * delta).transpose() / (2 * h);
       }
       const Eigen::Matrix3d J = JR * R.transpose();

@@ -39,26 +39,27 @@ void FloatArray::allocate(std::size_t n) {
   }
 }
 
-std::size_t CageBinding::chunk_points(std::size_t memory_limit, std::size_t vertices) {
-  return std::max<std::size_t>(1, memory_limit / bytes_per_point(vertices));
+std::size_t CageBinding::chunk_points(std::size_t memory_limit, std::size_t basis) {
+  return std::max<std::size_t>(1, memory_limit / bytes_per_point(basis));
 }
 
-CageBinding CageBinding::bind(const MvcEvaluator& mvc, const Eigen::Ref<const Eigen::MatrixX3d>& points,
-                              const std::function<void(std::size_t, std::size_t)>& progress) {
-  const std::size_t n = static_cast<std::size_t>(points.rows()), nv = static_cast<std::size_t>(mvc.vertices());
+template <class Eval>
+CageBinding CageBinding::bind_with(std::size_t nb, const Eigen::Ref<const Eigen::MatrixX3d>& points,
+                                   const std::function<void(std::size_t, std::size_t)>& progress, const Eval& eval) {
+  const std::size_t n = static_cast<std::size_t>(points.rows());
   CageBinding b;
   b.n_ = static_cast<Eigen::Index>(n);
-  b.nv_ = static_cast<Eigen::Index>(nv);
-  b.data_.allocate(n * (4 * nv + 1));
+  b.nv_ = static_cast<Eigen::Index>(nb);
+  b.data_.allocate(n * (4 * nb + 1));
   std::atomic<std::size_t> done{0};
   std::mutex report;
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 256), [&](const tbb::blocked_range<std::size_t>& r) {
-    MvcEvaluator::Scratch s;
-    std::vector<double> w(nv), g(3 * nv);
+    typename Eval::Work work;
+    std::vector<double> w(nb), g(3 * nb);
     for (std::size_t i = r.begin(); i != r.end(); ++i) {
       float* rec = b.data_.data() + b.record(static_cast<Eigen::Index>(i));
-      rec[4 * nv] = static_cast<float>(mvc.evaluate(points.row(static_cast<Eigen::Index>(i)).transpose(), w.data(), g.data(), s, true));
-      for (std::size_t j = 0; j < nv; ++j) {
+      rec[4 * nb] = static_cast<float>(eval(points.row(static_cast<Eigen::Index>(i)).transpose(), w.data(), g.data(), work));
+      for (std::size_t j = 0; j < nb; ++j) {
         rec[4 * j] = static_cast<float>(w[j]);
         for (int a = 0; a < 3; ++a) rec[4 * j + 1 + a] = static_cast<float>(g[3 * j + a]);
       }
@@ -71,6 +72,46 @@ CageBinding CageBinding::bind(const MvcEvaluator& mvc, const Eigen::Ref<const Ei
   });
   if (progress) progress(n, n);
   return b;
+}
+
+namespace {
+struct MvcEval {
+  const MvcEvaluator& mvc;
+  using Work = MvcEvaluator::Scratch;
+  double operator()(const Eigen::Vector3d& x, double* w, double* g, Work& s) const { return mvc.evaluate(x, w, g, s, true); }
+};
+// Green coordinates (φ then ψ) and their gradients by central differences.
+struct GreenEval {
+  const GreenEvaluator& green;
+  struct Work {
+    GreenEvaluator::Scratch s;
+    std::vector<double> p, m;
+  };
+  double operator()(const Eigen::Vector3d& x, double* w, double* g, Work& k) const {
+    const std::size_t nv = static_cast<std::size_t>(green.vertices()), nb = nv + static_cast<std::size_t>(green.faces());
+    k.p.resize(nb), k.m.resize(nb);
+    const double inside = green.evaluate(x, w, w + nv, k.s);
+    const double h = 1e-5 * green.scale();
+    for (int a = 0; a < 3; ++a) {
+      Eigen::Vector3d xp = x, xm = x;
+      xp(a) += h, xm(a) -= h;
+      green.evaluate(xp, k.p.data(), k.p.data() + nv, k.s);
+      green.evaluate(xm, k.m.data(), k.m.data() + nv, k.s);
+      for (std::size_t j = 0; j < nb; ++j) g[3 * j + a] = (k.p[j] - k.m[j]) / (2 * h);
+    }
+    return inside >= 0.5 ? 1.0 : 0.0;
+  }
+};
+}  // namespace
+
+CageBinding CageBinding::bind(const MvcEvaluator& mvc, const Eigen::Ref<const Eigen::MatrixX3d>& points,
+                              const std::function<void(std::size_t, std::size_t)>& progress) {
+  return bind_with(static_cast<std::size_t>(mvc.vertices()), points, progress, MvcEval{mvc});
+}
+
+CageBinding CageBinding::bind(const GreenEvaluator& green, const Eigen::Ref<const Eigen::MatrixX3d>& points,
+                              const std::function<void(std::size_t, std::size_t)>& progress) {
+  return bind_with(static_cast<std::size_t>(green.vertices() + green.faces()), points, progress, GreenEval{green});
 }
 
 void CageBinding::map(Eigen::Index i, const Eigen::Vector3d& x, const Eigen::MatrixX3d& delta, Eigen::Vector3d& out,
@@ -107,7 +148,7 @@ constexpr std::uint32_t kEndian = 0x01020304u;
 struct Header {
   char magic[8];
   std::uint32_t version, endian;
-  std::uint64_t n, vertices;
+  std::uint64_t n, basis;
   std::uint64_t points_fp, cage_fp;
   std::uint64_t reserved[2];
 };
@@ -126,14 +167,14 @@ BindingWriter::BindingWriter(const std::filesystem::path& path, const BindingKey
   Header h{};
   std::memcpy(h.magic, kMagic, 8);
   h.version = CageBinding::kVersion, h.endian = kEndian;
-  h.n = key.points, h.vertices = key.vertices, h.points_fp = key.points_fingerprint, h.cage_fp = key.cage_fingerprint;
+  h.n = key.points, h.basis = key.basis, h.points_fp = key.points_fingerprint, h.cage_fp = key.cage_fingerprint;
   impl_->file.stream().write(reinterpret_cast<const char*>(&h), sizeof h);
 }
 
 BindingWriter::~BindingWriter() = default;
 
 void BindingWriter::append(const CageBinding& chunk) {
-  if (static_cast<std::uint64_t>(chunk.vertices()) != impl_->key.vertices || impl_->written + static_cast<std::uint64_t>(chunk.points()) > impl_->key.points)
+  if (static_cast<std::uint64_t>(chunk.basis()) != impl_->key.basis || impl_->written + static_cast<std::uint64_t>(chunk.points()) > impl_->key.points)
     throw Error("BindingWriter: chunk does not fit the declared binding");
   impl_->file.stream().write(reinterpret_cast<const char*>(chunk.data_.data()), static_cast<std::streamsize>(chunk.bytes()));
   impl_->written += static_cast<std::uint64_t>(chunk.points());
@@ -157,27 +198,27 @@ BindingReader::BindingReader(const std::filesystem::path& path, const BindingKey
   if (h.version != CageBinding::kVersion)
     throw InvalidInput(name_ + ": binding cache version " + std::to_string(h.version) + ", this build reads version " +
                        std::to_string(CageBinding::kVersion) + "; delete it to rebind");
-  if (h.vertices < 4 || h.vertices > (1u << 24) || h.n > (std::uint64_t(1) << 36))
+  if (h.basis < 4 || h.basis > (1u << 24) || h.n > (std::uint64_t(1) << 36))
     throw InvalidInput(name_ + ": corrupt binding cache header");
-  const std::uint64_t expect_size = sizeof h + h.n * CageBinding::bytes_per_point(h.vertices);
+  const std::uint64_t expect_size = sizeof h + h.n * CageBinding::bytes_per_point(h.basis);
   if (size != expect_size)
     throw InvalidInput(name_ + ": binding cache is " + std::to_string(size) + " bytes, its header says " + std::to_string(expect_size) +
                        " (truncated or corrupt)");
-  key_ = {h.n, h.vertices, h.points_fp, h.cage_fp};
+  key_ = {h.n, h.basis, h.points_fp, h.cage_fp};
   if ((expect.points && expect.points != h.n) || (expect.points_fingerprint && expect.points_fingerprint != h.points_fp))
     throw InvalidInput(name_ + ": binding cache was made for other points (" + std::to_string(h.n) +
                        " of them, or other positions); delete it or give another --bind-cache path");
-  if ((expect.vertices && expect.vertices != h.vertices) || (expect.cage_fingerprint && expect.cage_fingerprint != h.cage_fp))
-    throw InvalidInput(name_ + ": binding cache was made for another rest cage; delete it or give another --bind-cache path");
+  if ((expect.basis && expect.basis != h.basis) || (expect.cage_fingerprint && expect.cage_fingerprint != h.cage_fp))
+    throw InvalidInput(name_ + ": binding cache was made for another rest cage (or other coordinates); delete it or give another --bind-cache path");
 }
 
 CageBinding BindingReader::read(std::size_t first, std::size_t count) {
   if (first + count > key_.points) throw Error(name_ + ": read past the binding's points");
   CageBinding b;
   b.n_ = static_cast<Eigen::Index>(count);
-  b.nv_ = static_cast<Eigen::Index>(key_.vertices);
-  b.data_.allocate(count * (4 * key_.vertices + 1));
-  in_.seekg(static_cast<std::streamoff>(sizeof(Header) + first * CageBinding::bytes_per_point(key_.vertices)));
+  b.nv_ = static_cast<Eigen::Index>(key_.basis);
+  b.data_.allocate(count * (4 * key_.basis + 1));
+  in_.seekg(static_cast<std::streamoff>(sizeof(Header) + first * CageBinding::bytes_per_point(key_.basis)));
   in_.read(reinterpret_cast<char*>(b.data_.data()), static_cast<std::streamsize>(b.bytes()));
   if (!in_) throw IoError(name_ + ": read failed");
   return b;

@@ -8,6 +8,7 @@
 
 #include "fixtures.h"
 
+#include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 
 #include <cmath>
@@ -261,4 +262,72 @@ TEST_CASE("a rigidly rotated cage renders, from the rotated camera, the original
   INFO("PSNR with SH rotated " << rotated << " dB, with SH left as it was " << stale << " dB");
   CHECK(rotated >= 40);
   CHECK(stale < rotated - 10);
+}
+
+TEST_CASE("Green coordinates move Gaussians exactly under a similarity and keep shape under stretch", "[splat][deform][green]") {
+  Rng rng(41);
+  const Mesh cage = sphere_cage();
+  const Gaussians before = scene(150, 0, rng);
+  const double lambda = 1.3;
+  const Eigen::Matrix3d Q = Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 0.5, -0.2).normalized()).toRotationMatrix();
+  const Eigen::Vector3d t(-0.4, 0.2, 0.9);
+  Mesh target = cage;
+  target.V = (lambda * cage.V * Q.transpose()).rowwise() + t.transpose();
+  const JacobianMode mode = GENERATE(JacobianMode::Exact, JacobianMode::Sampled);
+  INFO((mode == JacobianMode::Exact ? "exact" : "sampled") << " Jacobian");
+  DeformOptions o;
+  o.coords = Coords::Green;
+  o.jacobian = mode;
+  Gaussians g = before;
+  DeformStats st;
+  deform_gaussians(g, cage, target, o, &st);
+  CHECK(st.inside == 150);
+  CHECK(st.det_min == Approx(lambda * lambda * lambda).epsilon(1e-4));
+  for (Eigen::Index i = 0; i < g.size(); ++i) {
+    const Eigen::Vector3d mu = lambda * Q * before.means.row(i).cast<double>().transpose() + t;
+    CHECK((g.means.row(i).cast<double>().transpose() - mu).norm() < 1e-5);
+    const Eigen::Matrix3d expect = lambda * lambda * Q * covariance(before, i).cast<double>() * Q.transpose();
+    CHECK((covariance(g, i).cast<double>() - expect).norm() <= 1e-4 * expect.norm());
+  }
+  // An unchanged cage leaves everything in place.
+  Gaussians same = before;
+  deform_gaussians(same, cage, cage, o);
+  CHECK((same.means - before.means).cwiseAbs().maxCoeff() < 1e-6);
+}
+
+TEST_CASE("Green coordinates: a stretch keeps details conformal where mean value coordinates shear them", "[splat][deform][green]") {
+  Rng rng(42);
+  const Mesh cage = sphere_cage();
+  Mesh target = cage;
+  target.V.col(1) *= 1.8;  // stretch along y
+  Gaussians before = scene(150, 0, rng);
+  before.log_scales.col(1) = before.log_scales.col(0);  // isotropic: Σ' = σ² J Jᵀ shows J's singular values
+  before.log_scales.col(2) = before.log_scales.col(0);
+  Gaussians mvc = before, green = before;
+  deform_gaussians(mvc, cage, target);
+  DeformOptions o;
+  o.coords = Coords::Green;
+  deform_gaussians(green, cage, target, o);
+  // Anisotropy of the local map: MVC reproduces the affine stretch (singular values 1.8, 1, 1);
+  // Green coordinates are quasi-conformal, so the local map's singular values stay closer together.
+  auto anisotropy = [&](const Gaussians& g) {
+    double sum = 0;
+    for (Eigen::Index i = 0; i < g.size(); ++i) {
+      const Eigen::Matrix3d a = covariance(before, i).cast<double>(), b = covariance(g, i).cast<double>();
+      // a = σ² I, so the eigenvalues of a⁻¹b are J's squared singular values: sqrt(max/min) = cond J.
+      const Eigen::Matrix3d m = a.inverse() * b;
+      const Eigen::Vector3cd ev = m.eigenvalues();
+      double hi = 0, lo = 1e300;
+      for (int k = 0; k < 3; ++k) hi = std::max(hi, ev(k).real()), lo = std::min(lo, ev(k).real());
+      sum += std::sqrt(hi / lo);
+    }
+    return sum / static_cast<double>(g.size());
+  };
+  const double am = anisotropy(mvc), ag = anisotropy(green);
+  INFO("mean anisotropy of the local map: MVC " << am << ", Green " << ag);
+  CHECK(am == Approx(1.8).epsilon(1e-3));
+  CHECK(ag < am - 0.2);
+  o.outside = Outside::Deform;
+  Gaussians g = before;
+  CHECK_THROWS_WITH(deform_gaussians(g, cage, target, o), Catch::Contains("inside the cage only"));
 }

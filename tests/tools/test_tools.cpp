@@ -374,6 +374,19 @@ TEST_CASE("splatdeform: auto cage, scripted edits, deformed scene, before/after 
   REQUIRE(r.code == 0);
   CHECK(nlohmann::json::parse(test::read_bytes(d / "r2.json"))["binding"]["cache_read"] == true);
   CHECK(test::read_bytes(d / "bent.ply") == test::read_bytes(d / "bent2.ply"));
+  // Green coordinates: the MVC cache is for another basis and is refused; a new one works.
+  r = run(deform + " -o " + (d / "green.ply").string() + " --coords green", d.path());
+  CHECK(r.code != 0);
+  CHECK(r.err.find("another rest cage") != std::string::npos);
+  r = run("splatdeform " + scene + " --cage " + cage + " --target " + (d / "moved.obj").string() + " --coords green -o " +
+              (d / "green.ply").string() + " --report " + (d / "rg.json").string() + " --quiet",
+          d.path());
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  CHECK(nlohmann::json::parse(test::read_bytes(d / "rg.json"))["coords"] == "green");
+  const Gaussians gm = read_gaussians(d / "green.ply");
+  for (Eigen::Index i = 0; i < g.size(); ++i)
+    CHECK((gm.means.row(i) - g.means.row(i) - Eigen::RowVector3f(0.5f, -0.25f, 0)).norm() < 1e-5);  // a translation is a similarity
 }
 
 TEST_CASE("splatdeform and cageedit refuse bad input with one-line errors", "[tools][deform][errors]") {

@@ -28,9 +28,15 @@ enum class Outside {
 
 enum class JacobianMode { Exact, Sampled };
 
+/// Mean value coordinates (affine edits exact; the default) or Green coordinates (similarities
+/// exact, shape-preserving: details keep their proportions under stretch; defined inside the cage
+/// only, so Outside::Deform is refused).
+enum class Coords { Mvc, Green };
+
 struct DeformOptions {
   Outside outside = Outside::Keep;
   JacobianMode jacobian = JacobianMode::Exact;
+  Coords coords = Coords::Mvc;
   double axis_step = 0.5;  ///< sampled Jacobian: offset in standard deviations along each axis
   /// Exact Jacobian: bytes the binding may hold at once; larger scenes are bound and deformed in
   /// chunks of points that fit (same result, nothing kept between chunks but the cache file).
@@ -62,17 +68,21 @@ void check_cage_pair(const Mesh& cage, const Mesh& target, const std::string& ca
 /// Fingerprint of a scene's centres (ties a saved binding to its scene).
 std::uint64_t gaussians_fingerprint(const Gaussians& g);
 
-/// What a saved binding of `g` to `cage` must match.
-BindingKey binding_key(const Gaussians& g, const Mesh& cage);
+/// What a saved binding of `g` to `cage` with `coords` must match.
+BindingKey binding_key(const Gaussians& g, const Mesh& cage, Coords coords = Coords::Mvc);
+
+/// The binding's basis displacement for `target` (target − rest): vertex moves, then for Green
+/// coordinates s_j n'_j − n_j per face (stretch factor times deformed normal, minus rest normal).
+Eigen::MatrixX3d basis_displacement(const Mesh& cage, const Mesh& target, Coords coords);
 
 /// Binds all centres of `g` to the cage (for deforming one scene for many targets in-process).
 CageBinding bind_gaussians(const Gaussians& g, const MvcEvaluator& mvc,
                            const std::function<void(std::size_t, std::size_t)>& progress = {});
 
-/// Deforms Gaussians [first, first + binding.points()) of `g` in place for `target`, a deformed
-/// copy of the rest `cage` the binding was made with. Inside/outside from the binding (the rest
-/// cage's sign test). Counts are added to `stats` (no drop happens here: `keep` is set).
-void apply_binding(Gaussians& g, std::size_t first, const CageBinding& binding, const Mesh& cage, const Mesh& target,
+/// Deforms Gaussians [first, first + binding.points()) of `g` in place for the basis displacement
+/// `delta` (basis_displacement). Inside/outside from the binding (the rest cage). Counts are added
+/// to `stats` (no drop happens here: `keep` is set).
+void apply_binding(Gaussians& g, std::size_t first, const CageBinding& binding, const Eigen::MatrixX3d& delta,
                    const DeformOptions& options, std::vector<char>& keep, DeformStats& stats);
 
 /// Deforms `g` in place: binds (or reads options.bind_cache) chunk by chunk and applies the

@@ -1,14 +1,16 @@
 #pragma once
 /// \file Binding points to a cage once, deforming them for any target cage by a matrix product.
 ///
-/// A binding stores, per point, the cage coordinates c_j(x) and their exact gradients ∇c_j(x)
-/// over the cage's vertices (mean value coordinates). For a target cage whose vertices moved by
-/// Δ_j (target − rest), the point and the local Jacobian of the cage map are
+/// A binding stores, per point, the cage coordinates c_j(x) and their gradients ∇c_j(x) over a
+/// basis b_j of the cage: its vertices for mean value coordinates (exact gradients), its vertices
+/// then its face normals for Green coordinates (gradients by central differences at 1e-5 of the
+/// cage size). For a target cage whose basis moved by Δ_j (target − rest; for Green's face terms
+/// s_j n'_j − n_j), the point and the local Jacobian of the cage map are
 ///     x' = x + Σ_j c_j Δ_j,      J = I + Σ_j Δ_j ∇c_jᵀ,
 /// the displacement form: an unchanged cage leaves every point exactly where it was, and the
 /// float storage only rounds the displacement (affine edits stay exact to ~1e-7 relative).
 ///
-/// Storage is dense, 16 bytes per point and cage vertex plus 4 per point (1M points and a
+/// Storage is dense, 16 bytes per point and basis element plus 4 per point (1M points and a
 /// 500-vertex cage: 8 GB). Truncating to the largest weights was measured and rejected: mean
 /// value coordinates are not local (keeping 400 of 608 terms, re-projected so affine maps stay
 /// exact, still moved points by 1 % of the cage on a twist). So memory is bounded by chunking
@@ -19,6 +21,7 @@
 /// Saved bindings are versioned and carry fingerprints of the points and cage they were made for;
 /// reading checks magic, version, byte order, sizes against the file size, and fingerprints.
 #include <sd/core/cage_coords.h>
+#include <sd/core/green_coords.h>
 
 #include <cstdint>
 #include <filesystem>
@@ -47,24 +50,27 @@ class CageBinding {
  public:
   static constexpr std::uint32_t kVersion = 1;
 
-  /// Bytes one bound point takes for a cage of `vertices` vertices.
-  static std::size_t bytes_per_point(std::size_t vertices) { return 16 * vertices + 4; }
+  /// Bytes one bound point takes for a basis of `basis` elements.
+  static std::size_t bytes_per_point(std::size_t basis) { return 16 * basis + 4; }
   /// Points per chunk so that one chunk stays within `memory_limit` bytes (at least 1).
-  static std::size_t chunk_points(std::size_t memory_limit, std::size_t vertices);
+  static std::size_t chunk_points(std::size_t memory_limit, std::size_t basis);
 
   /// Binds the rows of `points` (N×3) to the cage of `mvc`, in parallel. `progress(done, total)`
   /// is called now and then from a worker thread (serialized), may be empty.
   static CageBinding bind(const MvcEvaluator& mvc, const Eigen::Ref<const Eigen::MatrixX3d>& points,
                           const std::function<void(std::size_t, std::size_t)>& progress = {});
+  /// The same with Green coordinates (basis: #V vertices then #F face normals).
+  static CageBinding bind(const GreenEvaluator& green, const Eigen::Ref<const Eigen::MatrixX3d>& points,
+                          const std::function<void(std::size_t, std::size_t)>& progress = {});
 
   Eigen::Index points() const { return n_; }
-  Eigen::Index vertices() const { return nv_; }
+  Eigen::Index basis() const { return nv_; }
   std::size_t bytes() const { return static_cast<std::size_t>(n_) * bytes_per_point(static_cast<std::size_t>(nv_)); }
   /// 1 inside the rest cage at point i, 0 outside, ½ on it.
   float inside(Eigen::Index i) const { return data_.data()[record(i) + 4 * static_cast<std::size_t>(nv_)]; }
 
   /// x' (given the rest position x) and, when J is not null, the Jacobian at point i, for the
-  /// vertex displacement `delta` (#V×3, target − rest).
+  /// basis displacement `delta` (#basis×3, target − rest).
   void map(Eigen::Index i, const Eigen::Vector3d& x, const Eigen::MatrixX3d& delta, Eigen::Vector3d& out,
            Eigen::Matrix3d* J) const;
 
@@ -73,13 +79,16 @@ class CageBinding {
   friend class BindingWriter;
   std::size_t record(Eigen::Index i) const { return static_cast<std::size_t>(i) * (4 * static_cast<std::size_t>(nv_) + 1); }
   Eigen::Index n_ = 0, nv_ = 0;
-  FloatArray data_;  // per point: (c_j, ∂x c_j, ∂y c_j, ∂z c_j) for each vertex j, then inside
+  template <class Eval>
+  static CageBinding bind_with(std::size_t basis, const Eigen::Ref<const Eigen::MatrixX3d>& points,
+                               const std::function<void(std::size_t, std::size_t)>& progress, const Eval& eval);
+  FloatArray data_;  // per point: (c_j, ∂x c_j, ∂y c_j, ∂z c_j) for each basis element j, then inside
 };
 
 /// What a saved binding was made for.
 struct BindingKey {
   std::uint64_t points = 0;    ///< count of points
-  std::uint64_t vertices = 0;  ///< cage vertices
+  std::uint64_t basis = 0;  ///< basis elements (cage vertices, + faces for Green coordinates)
   std::uint64_t points_fingerprint = 0, cage_fingerprint = 0;
 };
 
