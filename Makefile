@@ -29,9 +29,12 @@ demo: build
 # Benchmarks are built with -march=native in their own build folder.
 bench: deps
 	@cmake -S . -B $(BUILD)-native -DCMAKE_BUILD_TYPE=Release -DSD_NATIVE=ON -DSD_BUILD_TESTS=OFF > /dev/null
-	@cmake --build $(BUILD)-native -j$(JOBS) --target splatbench cagebench
+	@cmake --build $(BUILD)-native -j$(JOBS) --target splatbench cagebench deformbench makescene
 	@$(BUILD)-native/bin/splatbench
 	@$(BUILD)-native/bin/cagebench
+	@test -f $(BUILD)-native/creature_1m.ply || $(BUILD)-native/bin/makescene scenes/creature.json --gaussians 1000000 \
+	  -o $(BUILD)-native/creature_1m.ply --quiet
+	@$(BUILD)-native/bin/deformbench --case ../shared/data/splats/bulba.ply:300 --case $(BUILD)-native/creature_1m.ply:500
 
 clean:
 	rm -rf $(BUILD) $(BUILD)-native

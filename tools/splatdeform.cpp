@@ -165,8 +165,8 @@ int main(int argc, char** argv) {
     o.axis_step = axis_step;
     o.memory_limit = static_cast<std::size_t>(memory_gib * double(1u << 30));
     o.bind_cache = bind_cache;
-    tools::Progress bar(o.jacobian == JacobianMode::Exact && !(bind_cache.size() && fs::exists(bind_cache)) ? "bind" : "read binding",
-                        static_cast<std::size_t>(g.size()), quiet || o.jacobian == JacobianMode::Sampled, "Gaussians");
+    const char* label = o.jacobian == JacobianMode::Sampled ? "deform" : !bind_cache.empty() && fs::exists(bind_cache) ? "read binding" : "bind";
+    tools::Progress bar(label, static_cast<std::size_t>(g.size()), quiet, "Gaussians");
     o.progress = [&](std::size_t done, std::size_t) { bar.update(done); };
     DeformStats st;
     deform_gaussians(g, cage, target, o, &st);

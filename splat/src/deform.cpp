@@ -194,7 +194,8 @@ void deform_gaussians(Gaussians& g, const Mesh& cage, const Mesh& target, const 
   if (!(o.axis_step > 0)) throw InvalidInput("deform_gaussians: axis_step must be positive");
   std::vector<char> inside(n);
   MoveStats all;
-  std::mutex lock;
+  std::mutex lock, progress_lock;
+  std::atomic<std::size_t> done{0};
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 32), [&](const tbb::blocked_range<std::size_t>& r) {
     MvcEvaluator::Scratch s;
     GreenEvaluator::Scratch gs;
@@ -229,9 +230,17 @@ void deform_gaussians(Gaussians& g, const Mesh& cage, const Mesh& target, const 
       transport_gaussian(g, ii, mu2, J);
       ms.add(J, mu, mu2);
     }
-    const std::lock_guard<std::mutex> guard(lock);
-    all.merge(ms);
+    {
+      const std::lock_guard<std::mutex> guard(lock);
+      all.merge(ms);
+    }
+    const std::size_t now = done.fetch_add(r.size()) + r.size();
+    if (o.progress) {
+      std::unique_lock<std::mutex> report(progress_lock, std::try_to_lock);
+      if (report.owns_lock()) o.progress(now, n);
+    }
   });
+  if (o.progress) o.progress(n, n);
   st.gaussians = n;
   for (char c : inside) st.inside += c;
   if (o.outside == Outside::Keep) st.outside_kept = n - st.inside;

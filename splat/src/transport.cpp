@@ -75,7 +75,16 @@ const BandFit& band_fit() {
 }
 }  // namespace
 
-ShRotation sh_rotation(const Eigen::Matrix3d& R) {
+ShRotation sh_rotation(const Eigen::Matrix3d& R, int degree) {
+  ShRotation out;
+  // Band 1 is (−y, z, −x)·C1 = C1·P d, so Y1(d)·c' = Y1(Rᵀd)·c gives c' = P R Pᵀ c exactly.
+  Eigen::Matrix3d P;
+  P << 0, -1, 0, 0, 0, 1, -1, 0, 0;
+  out.band1 = P * R * P.transpose();
+  if (degree < 2) {
+    out.band2.setIdentity(), out.band3.setIdentity();
+    return out;
+  }
   const BandFit& f = band_fit();
   std::array<Eigen::Vector3d, kDirs> turned;
   for (int k = 0; k < kDirs; ++k) turned[k] = R.transpose() * f.dirs[k];
@@ -84,7 +93,9 @@ ShRotation sh_rotation(const Eigen::Matrix3d& R) {
   Eigen::Matrix<double, kDirs, 7> b3;
   BandFit::fill(turned, b1, b2, b3);
   // New coefficients c' with Y(d_k)·c' = Y(Rᵀ d_k)·c at the sample directions.
-  return {f.p1 * b1, f.p2 * b2, f.p3 * b3};
+  out.band2 = f.p2 * b2;
+  out.band3 = degree >= 3 ? Eigen::Matrix<double, 7, 7>(f.p3 * b3) : Eigen::Matrix<double, 7, 7>::Identity();
+  return out;
 }
 
 void rotate_sh(float* coeffs, int degree, const ShRotation& rot) {
@@ -127,7 +138,7 @@ bool transport_gaussian(Gaussians& g, Eigen::Index i, const Eigen::Vector3d& mu,
   g.rotations.row(i) << static_cast<float>(qn.w()), static_cast<float>(qn.x()), static_cast<float>(qn.y()),
       static_cast<float>(qn.z());
   for (int k = 0; k < 3; ++k) g.log_scales(i, k) = static_cast<float>(std::log(std::max(sigma(k), floor)));
-  if (g.sh_degree > 0) rotate_sh(&g.sh(i, 0), g.sh_degree, sh_rotation(polar_rotation(J)));
+  if (g.sh_degree > 0) rotate_sh(&g.sh(i, 0), g.sh_degree, sh_rotation(polar_rotation(J), g.sh_degree));
   return J.determinant() > 0;
 }
 

@@ -10,7 +10,9 @@
 #include <cstring>
 #include <mutex>
 
+#include <fcntl.h>
 #include <sys/mman.h>
+#include <unistd.h>
 
 namespace sd {
 
@@ -27,16 +29,47 @@ std::uint64_t cage_fingerprint(const Mesh& cage) {
   return fingerprint(F.data(), sizeof(int) * static_cast<std::size_t>(F.size()), h);
 }
 
+FloatArray& FloatArray::operator=(FloatArray&& o) noexcept {
+  if (this != &o) {
+    release();
+    p_ = o.p_, n_ = o.n_, map_base_ = o.map_base_, map_len_ = o.map_len_;
+    o.p_ = nullptr, o.n_ = 0, o.map_base_ = nullptr, o.map_len_ = 0;
+  }
+  return *this;
+}
+
+void FloatArray::release() {
+  if (map_base_) ::munmap(map_base_, map_len_);
+  else delete[] p_;
+  p_ = nullptr, n_ = 0, map_base_ = nullptr, map_len_ = 0;
+}
+
 void FloatArray::allocate(std::size_t n) {
-  p_.reset(n ? new float[n] : nullptr);  // default-initialized: no zeroing
+  release();
+  p_ = n ? new float[n] : nullptr;  // default-initialized: no zeroing
   n_ = n;
   const std::size_t bytes = n * sizeof(float);
   if (bytes >= (std::size_t(8) << 20)) {
     constexpr std::uintptr_t kHuge = std::uintptr_t(1) << 21;
-    const auto b = (reinterpret_cast<std::uintptr_t>(p_.get()) + kHuge - 1) & ~(kHuge - 1);
-    const auto e = (reinterpret_cast<std::uintptr_t>(p_.get()) + bytes) & ~(kHuge - 1);
+    const auto b = (reinterpret_cast<std::uintptr_t>(p_) + kHuge - 1) & ~(kHuge - 1);
+    const auto e = (reinterpret_cast<std::uintptr_t>(p_) + bytes) & ~(kHuge - 1);
     if (e > b) ::madvise(reinterpret_cast<void*>(b), e - b, MADV_HUGEPAGE);
   }
+}
+
+bool FloatArray::map(int fd, std::uint64_t offset, std::size_t n) {
+  release();
+  if (n == 0) return true;
+  const std::uint64_t page = static_cast<std::uint64_t>(::sysconf(_SC_PAGESIZE));
+  const std::uint64_t start = offset / page * page, skip = offset - start;
+  const std::size_t len = static_cast<std::size_t>(skip + n * sizeof(float));
+  void* base = ::mmap(nullptr, len, PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd, static_cast<off_t>(start));
+  if (base == MAP_FAILED) return false;
+  ::madvise(base, len, MADV_SEQUENTIAL);
+  map_base_ = base, map_len_ = len;
+  p_ = reinterpret_cast<float*>(static_cast<char*>(base) + skip);
+  n_ = n;
+  return true;
 }
 
 std::size_t CageBinding::chunk_points(std::size_t memory_limit, std::size_t basis) {
@@ -185,6 +218,10 @@ void BindingWriter::commit() {
   impl_->file.commit();
 }
 
+BindingReader::~BindingReader() {
+  if (fd_ >= 0) ::close(fd_);
+}
+
 BindingReader::BindingReader(const std::filesystem::path& path, const BindingKey& expect) : name_(path.string()) {
   in_.open(path, std::ios::binary);
   if (!in_) throw IoError(name_ + ": cannot open the binding cache");
@@ -210,6 +247,7 @@ BindingReader::BindingReader(const std::filesystem::path& path, const BindingKey
                        " of them, or other positions); delete it or give another --bind-cache path");
   if ((expect.basis && expect.basis != h.basis) || (expect.cage_fingerprint && expect.cage_fingerprint != h.cage_fp))
     throw InvalidInput(name_ + ": binding cache was made for another rest cage (or other coordinates); delete it or give another --bind-cache path");
+  fd_ = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);  // for mapping chunks; reads fall back to the stream
 }
 
 CageBinding BindingReader::read(std::size_t first, std::size_t count) {
@@ -217,8 +255,12 @@ CageBinding BindingReader::read(std::size_t first, std::size_t count) {
   CageBinding b;
   b.n_ = static_cast<Eigen::Index>(count);
   b.nv_ = static_cast<Eigen::Index>(key_.basis);
-  b.data_.allocate(count * (4 * key_.basis + 1));
-  in_.seekg(static_cast<std::streamoff>(sizeof(Header) + first * CageBinding::bytes_per_point(key_.basis)));
+  const std::uint64_t offset = sizeof(Header) + first * CageBinding::bytes_per_point(key_.basis);
+  const std::size_t floats = count * (4 * key_.basis + 1);
+  // Records start 4-byte aligned (64-byte header, float records), so a mapping can be used in place.
+  if (fd_ >= 0 && b.data_.map(fd_, offset, floats)) return b;
+  b.data_.allocate(floats);
+  in_.seekg(static_cast<std::streamoff>(offset));
   in_.read(reinterpret_cast<char*>(b.data_.data()), static_cast<std::streamsize>(b.bytes()));
   if (!in_) throw IoError(name_ + ": read failed");
   return b;

@@ -74,6 +74,9 @@ TEST_CASE("rotated SH coefficients show the old colour from the rotated directio
   const Eigen::Matrix3d A = random_rotation(rng), B = random_rotation(rng);
   CHECK((sh_rotation(A * B).band2 - sh_rotation(A).band2 * sh_rotation(B).band2).cwiseAbs().maxCoeff() < 1e-10);
   CHECK((sh_rotation(A).band1.transpose() * sh_rotation(A).band1 - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() < 1e-10);
+  // The degree argument only skips higher bands (band 1, closed form, is checked by the colours above).
+  CHECK((sh_rotation(A, 2).band2 - sh_rotation(A, 3).band2).cwiseAbs().maxCoeff() < 1e-12);
+  CHECK(sh_rotation(A, 1).band2 == Eigen::Matrix<double, 5, 5>::Identity());
 }
 
 TEST_CASE("transport by an affine map gives J Σ Jᵀ and keeps identity exact", "[splat][transport]") {

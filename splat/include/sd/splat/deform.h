@@ -44,7 +44,7 @@ struct DeformOptions {
   /// Exact Jacobian: a binding cache file. Read when it exists (it must have been made for this
   /// scene and rest cage, else InvalidInput), written when it does not.
   std::filesystem::path bind_cache;
-  /// Called with (Gaussians bound, total) while binding; may be empty.
+  /// Called with (Gaussians bound or deformed, total) now and then, serialized; may be empty.
   std::function<void(std::size_t, std::size_t)> progress;
 };
 

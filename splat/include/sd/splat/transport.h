@@ -21,7 +21,9 @@ struct ShRotation {
   Eigen::Matrix<double, 5, 5> band2;
   Eigen::Matrix<double, 7, 7> band3;
 };
-ShRotation sh_rotation(const Eigen::Matrix3d& R);
+/// Bands above `degree` are left as identities (not computed); band 1 is exact in closed form
+/// (P R Pᵀ, P the basis' axis permutation), bands 2–3 are fitted.
+ShRotation sh_rotation(const Eigen::Matrix3d& R, int degree = 3);
 
 /// Rotates the coefficients of one Gaussian (`coeffs`: 3·(degree+1)² floats, coefficient-major).
 void rotate_sh(float* coeffs, int degree, const ShRotation& rotation);

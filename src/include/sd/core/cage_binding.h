@@ -32,18 +32,30 @@
 
 namespace sd {
 
-/// A large float array left uninitialized on allocation (no zeroing pass over gigabytes that are
-/// written next), backed by transparent huge pages where Linux allows.
+/// A large float array: allocated uninitialized (no zeroing pass over gigabytes that are written
+/// next, transparent huge pages where Linux allows), or a read-only mapping of part of a file
+/// (a cached binding is used straight from the page cache, without a copy).
 class FloatArray {
  public:
+  FloatArray() = default;
+  FloatArray(FloatArray&& o) noexcept { *this = std::move(o); }
+  FloatArray& operator=(FloatArray&& o) noexcept;
+  FloatArray(const FloatArray&) = delete;
+  FloatArray& operator=(const FloatArray&) = delete;
+  ~FloatArray() { release(); }
   void allocate(std::size_t n);
+  /// Maps `n` floats of file `fd` from byte `offset`. Returns false when mapping fails.
+  bool map(int fd, std::uint64_t offset, std::size_t n);
   std::size_t size() const { return n_; }
-  float* data() { return p_.get(); }
-  const float* data() const { return p_.get(); }
+  float* data() { return p_; }
+  const float* data() const { return p_; }
 
  private:
-  std::unique_ptr<float[]> p_;
+  void release();
+  float* p_ = nullptr;
   std::size_t n_ = 0;
+  void* map_base_ = nullptr;  // non-null: p_ points into a mapping of map_len_ bytes
+  std::size_t map_len_ = 0;
 };
 
 class CageBinding {
@@ -119,7 +131,13 @@ class BindingReader {
  private:
   std::string name_;
   std::ifstream in_;
+  int fd_ = -1;
   BindingKey key_;
+
+ public:
+  ~BindingReader();
+  BindingReader(const BindingReader&) = delete;
+  BindingReader& operator=(const BindingReader&) = delete;
 };
 
 /// 64-bit FNV-1a over raw bytes (for fingerprints).

@@ -1,0 +1,139 @@
+// deformbench: figures of the main job for `make bench`. Per scene and cage size: cage building
+// (not part of the targets), binding throughput (Gaussian·face pairs per second, Jacobians
+// included), applying a binding (deform), re-deforming for a second target from the binding held
+// in memory and from a binding cache file, and peak memory.
+#include <sd/core/cage_binding.h>
+#include <sd/core/cage_edit.h>
+#include <sd/core/error.h>
+#include <sd/splat/deform.h>
+#include <sd/splat/scene_io.h>
+#include <sd/splat/splat_cage.h>
+
+#include "cli.h"
+
+#include <sys/resource.h>
+
+#include <chrono>
+#include <cstdio>
+
+namespace fs = std::filesystem;
+using namespace sd;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+double peak_gib() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return static_cast<double>(u.ru_maxrss) / (1024.0 * 1024.0);  // ru_maxrss is in KiB on Linux
+}
+// A bend of the part of the cage beyond its middle along the longest axis, about a perpendicular axis.
+Mesh bent(const Mesh& cage, double degrees) {
+  const Eigen::Vector3d lo = cage.V.colwise().minCoeff(), hi = cage.V.colwise().maxCoeff(), ext = hi - lo;
+  int a = 0;
+  for (int k = 1; k < 3; ++k)
+    if (ext(k) > ext(a)) a = k;
+  const Eigen::Vector3d c = 0.5 * (lo + hi);
+  std::vector<bool> region(static_cast<std::size_t>(cage.V.rows()));
+  for (Eigen::Index i = 0; i < cage.V.rows(); ++i) region[static_cast<std::size_t>(i)] = cage.V(i, a) >= c(a);
+  CageEdit e;
+  e.op = EditOp::Bend;
+  e.along = Eigen::Vector3d::Unit(a);
+  e.axis = Eigen::Vector3d::Unit((a + 1) % 3);
+  e.center = c;
+  e.angle_deg = degrees;
+  return edit_cage(cage, region, e);
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"Benchmark binding and deforming 3DGS scenes through cages (the main job)."};
+  std::vector<std::string> cases = {"../shared/data/splats/bulba.ply:300"};
+  std::string report_path, cache_dir = fs::temp_directory_path().string();
+  double memory_gib = 12;
+  app.add_option("--case", cases, "SCENE:CAGE_VERTICES, repeatable");
+  app.add_option("--memory-limit", memory_gib, "GiB a binding may hold (a larger one is chunked)");
+  app.add_option("--cache-dir", cache_dir, "where the binding cache files go (removed afterwards)");
+  app.add_option("--report", report_path, "write a JSON report here");
+  return tools::run_tool("deformbench", argc, argv, app, [&]() -> int {
+    nlohmann::json rows = nlohmann::json::array();
+    std::printf("%-22s %9s %5s %5s | %7s | %8s %10s | %8s %9s %9s | %8s %8s\n", "scene", "gaussians", "V", "F", "cage s", "bind s",
+                "pairs/s", "deform s", "redeform", "from file", "bind GiB", "peak GiB");
+    std::printf("(deform, redeform: from the binding in memory; from file: a fresh deform reading the cache file;\n"
+                " peak: resident memory while the whole binding is held)\n");
+    for (const auto& spec : cases) {
+      const auto colon = spec.rfind(':');
+      if (colon == std::string::npos) throw InvalidInput("--case '" + spec + "': expected SCENE:CAGE_VERTICES");
+      const fs::path path = spec.substr(0, colon);
+      const int vertices = std::stoi(spec.substr(colon + 1));
+      if (!fs::exists(path)) {
+        std::printf("%-22s skipped (not found)\n", path.filename().string().c_str());
+        continue;
+      }
+      const Gaussians scene = read_gaussians(path);
+      auto t = Clock::now();
+      SplatCageOptions co;
+      co.vertices = vertices;
+      const Mesh cage = build_splat_cage(scene, co).cage;
+      const double cage_s = since(t);
+      const Mesh target = bent(cage, 30), target2 = bent(cage, -20);
+      const std::size_t n = static_cast<std::size_t>(scene.size()), nf = static_cast<std::size_t>(cage.F.rows());
+
+      // Binding held in memory: bind once, deform for two targets; then save it as a cache file.
+      const fs::path cache = fs::path(cache_dir) / ("deformbench_" + std::to_string(::getpid()) + ".bind");
+      fs::remove(cache);
+      double bind_s = 0, deform_s = 0, redeform_s = 0, binding_gib = 0, peak_bound = 0;
+      DeformOptions o;
+      DeformStats st;
+      {
+        const MvcEvaluator mvc(cage);
+        t = Clock::now();
+        const CageBinding b = bind_gaussians(scene, mvc);
+        bind_s = since(t);
+        std::vector<char> keep(n, 1);
+        Gaussians g = scene;
+        t = Clock::now();
+        apply_binding(g, 0, b, basis_displacement(cage, target, Coords::Mvc), o, keep, st);
+        deform_s = since(t);
+        g = scene;
+        DeformStats st2;
+        t = Clock::now();
+        apply_binding(g, 0, b, basis_displacement(cage, target2, Coords::Mvc), o, keep, st2);
+        redeform_s = since(t);
+        binding_gib = static_cast<double>(b.bytes()) / (1u << 30);
+        peak_bound = peak_gib();
+        BindingWriter w(cache, binding_key(scene, cage));
+        w.append(b);
+        w.commit();
+      }
+      // A fresh deform through the cache file (mapped chunk by chunk within the memory limit).
+      Gaussians g = scene;
+      o.bind_cache = cache;
+      o.memory_limit = static_cast<std::size_t>(memory_gib * double(1u << 30));
+      DeformStats st3;
+      t = Clock::now();
+      deform_gaussians(g, cage, target2, o, &st3);
+      const double file_s = since(t);
+      fs::remove(cache);
+      const double pairs = static_cast<double>(n) * static_cast<double>(nf) / bind_s;
+      std::printf("%-22s %9zu %5lld %5zu | %7.1f | %8.2f %10.3g | %8.2f %9.2f %9.2f | %8.2f %8.2f\n", path.filename().string().c_str(), n,
+                  static_cast<long long>(cage.V.rows()), nf, cage_s, bind_s, pairs, deform_s, redeform_s, file_s, binding_gib, peak_bound);
+      std::fflush(stdout);
+      rows.push_back({{"scene", path.string()},
+                      {"gaussians", n},
+                      {"cage_vertices", cage.V.rows()},
+                      {"cage_faces", nf},
+                      {"cage_seconds", cage_s},
+                      {"bind_seconds", bind_s},
+                      {"pairs_per_second", pairs},
+                      {"deform_seconds", deform_s},
+                      {"redeform_seconds", redeform_s},
+                      {"redeform_from_cache_seconds", file_s},
+                      {"binding_gib", binding_gib},
+                      {"inverted", st.inverted},
+                      {"peak_rss_gib_with_binding", peak_bound}});
+    }
+    if (!report_path.empty()) tools::write_report(report_path, {{"cases", rows}});
+    return 0;
+  });
+}
