@@ -124,16 +124,43 @@ Eigen::Matrix3d polar_rotation(const Eigen::Matrix3d& J) {
 bool transport_gaussian(Gaussians& g, Eigen::Index i, const Eigen::Vector3d& mu, const Eigen::Matrix3d& J) {
   Eigen::Quaterniond q(g.rotations(i, 0), g.rotations(i, 1), g.rotations(i, 2), g.rotations(i, 3));
   q.normalize();
+  const Eigen::Matrix3d R = q.toRotationMatrix();
   const Eigen::Vector3d s = g.log_scales.row(i).cast<double>().array().exp().transpose();
-  const Eigen::Matrix3d M = J * q.toRotationMatrix() * s.asDiagonal();
+  const Eigen::Matrix3d M = J * R * s.asDiagonal();
   // Σ' = M Mᵀ = U Σ² Uᵀ: rotation U (made proper), scales the singular values.
   const Eigen::JacobiSVD<Eigen::Matrix3d> svd(M, Eigen::ComputeFullU);
-  Eigen::Matrix3d U = svd.matrixU();
-  if (U.determinant() < 0) U.col(2) = -U.col(2);
-  const Eigen::Vector3d sigma = svd.singularValues();
-  const double floor = std::max(sigma(0), 1e-300) * 1e-12;
+  const Eigen::Matrix3d U0 = svd.matrixU();
+  const Eigen::Vector3d sigma0 = svd.singularValues();
+  // The SVD sorts the axes by size; give each new axis the slot of the old axis it came from
+  // (the permutation that best aligns them) and the same orientation, so a small edit changes
+  // the stored rotation and scales a little (an identity edit not at all) instead of relabelling.
+  static constexpr int kPerm[6][3] = {{0, 1, 2}, {0, 2, 1}, {1, 0, 2}, {1, 2, 0}, {2, 0, 1}, {2, 1, 0}};
+  const Eigen::Matrix3d JR = J * R;
+  int best = 0;
+  double best_score = -1;
+  for (int p = 0; p < 6; ++p) {
+    double score = 0;
+    for (int k = 0; k < 3; ++k) score += std::abs(U0.col(kPerm[p][k]).dot(JR.col(k).normalized()));
+    if (score > best_score) best_score = score, best = p;
+  }
+  Eigen::Matrix3d U;
+  Eigen::Vector3d sigma;
+  for (int k = 0; k < 3; ++k) {
+    U.col(k) = U0.col(kPerm[best][k]);
+    sigma(k) = sigma0(kPerm[best][k]);
+    if (U.col(k).dot(JR.col(k)) < 0) U.col(k) = -U.col(k);
+  }
+  if (U.determinant() < 0) {
+    // A mirror (det J < 0): flip the axis least aligned with its old direction.
+    int weakest = 0;
+    for (int k = 1; k < 3; ++k)
+      if (std::abs(U.col(k).dot(JR.col(k).normalized())) < std::abs(U.col(weakest).dot(JR.col(weakest).normalized()))) weakest = k;
+    U.col(weakest) = -U.col(weakest);
+  }
+  const double floor = std::max(sigma.maxCoeff(), 1e-300) * 1e-12;
   Eigen::Quaterniond qn(U);
   qn.normalize();
+  if (qn.coeffs().dot(q.coeffs()) < 0) qn.coeffs() = -qn.coeffs();  // the old quaternion's hemisphere
   g.means.row(i) = mu.cast<float>().transpose();
   g.rotations.row(i) << static_cast<float>(qn.w()), static_cast<float>(qn.x()), static_cast<float>(qn.y()),
       static_cast<float>(qn.z());

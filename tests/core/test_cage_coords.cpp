@@ -131,6 +131,13 @@ TEST_CASE("mean value coordinates refuse cages that are not closed and oriented"
   flipped.F.col(1).swap(flipped.F.col(2));
   CHECK_THROWS_WITH(check_cage(flipped, "edit.obj"), Catch::Contains("edit.obj"));
   CHECK_THROWS_AS(check_cage(Mesh{}), InvalidInput);
+  // A degenerate (zero-area) face: one vertex moved onto the midpoint of the opposite edge.
+  Mesh degenerate = cage;
+  degenerate.V.row(cage.F(0, 0)) = 0.5 * (cage.V.row(cage.F(0, 1)) + cage.V.row(cage.F(0, 2)));
+  CHECK_THROWS_WITH(check_cage(degenerate, "flat.obj"), Catch::Contains("flat.obj") && Catch::Contains("degenerate"));
+  Mesh nan = cage;
+  nan.V(2, 1) = std::nan("");
+  CHECK_THROWS_WITH(check_cage(nan, "nan.obj"), Catch::Contains("non-finite"));
 }
 
 TEST_CASE("exact mean value coordinate gradients match finite differences and reproduce the identity", "[core][mvc]") {

@@ -48,9 +48,13 @@ TEST_CASE("an undeformed cage leaves every Gaussian as it was", "[splat][deform]
   CHECK(st.inside == 200);
   CHECK(st.inverted == 0);
   for (Eigen::Index i = 0; i < g.size(); ++i) {
-    CHECK((g.means.row(i) - before.means.row(i)).norm() < 1e-6);
-    CHECK((covariance(g, i) - covariance(before, i)).norm() <= 1e-5 * covariance(before, i).norm());
-    CHECK((g.sh.row(i) - before.sh.row(i)).cwiseAbs().maxCoeff() < 1e-5);
+    // Means exactly (displacement form); rotations (as unit quaternions), log-scales and SH to
+    // 1e-6 relative: each axis keeps its slot and the quaternion its sign.
+    CHECK(g.means.row(i) == before.means.row(i));
+    const Eigen::RowVector4f q0 = before.rotations.row(i).normalized(), q1 = g.rotations.row(i).normalized();
+    CHECK((q1 - q0).norm() < 1e-6);
+    CHECK((g.log_scales.row(i) - before.log_scales.row(i)).cwiseAbs().maxCoeff() <= 1e-6 * before.log_scales.row(i).cwiseAbs().maxCoeff());
+    CHECK((g.sh.row(i) - before.sh.row(i)).cwiseAbs().maxCoeff() <= 1e-6 * before.sh.row(i).cwiseAbs().maxCoeff());
   }
 }
 
