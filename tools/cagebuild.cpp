@@ -187,7 +187,7 @@ int main(int argc, char** argv) {
                  "auto (when the input is not a closed, manifold, outward mesh), on, off")
       ->check(CLI::IsMember({"auto", "on", "off"}));
   app.add_option("--region", region, "partial cage around a region only: sphere:cx,cy,cz,r | box:x0,y0,z0,x1,y1,z1 | "
-                                     "indices:FILE (index list or JSON); implies --proxy on");
+                                     "plane:nx,ny,nz,d | indices:3,8,12 | indices:FILE (index list or JSON); implies --proxy on");
   app.add_option("--proxy-offset", proxy_offset, "proxy offset, relative to the bounding-box diagonal")
       ->check(CLI::Range(1e-4, 0.5));
   app.add_option("--splat-k", spo.k, "3DGS input: radius of each Gaussian's ellipsoid in standard deviations")

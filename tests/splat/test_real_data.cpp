@@ -1,11 +1,16 @@
 // Real scene from ../shared/data (skipped when it is absent).
 #include <catch2/catch.hpp>
 
+#include <sd/core/implicit.h>
+#include <sd/splat/camera.h>
+#include <sd/splat/deform.h>
 #include <sd/splat/rasterizer.h>
 #include <sd/splat/scene_io.h>
 
 #include "fixtures.h"
 #include "independent_render.h"
+
+#include <Eigen/Geometry>
 
 using namespace sd;
 namespace fs = std::filesystem;
@@ -80,4 +85,43 @@ TEST_CASE("bulba renders agree with an independent double-precision implementati
   INFO("equal " << equal << ", within one level " << within_one << " of " << total);
   CHECK(within_one >= 0.9999 * total);
   CHECK(equal >= 0.999 * total);
+}
+
+TEST_CASE("bulba through a rigidly turned cage renders, from the turned camera, the original image", "[splat][real][deform]") {
+  const fs::path path = test::shared_data() / "splats/bulba.ply";
+  if (!fs::exists(path)) {
+    WARN("skipped: " << path << " not found");
+    return;
+  }
+  const Gaussians g = read_gaussians(path);
+  // A sphere cage around the scene's robust bounds (the far floaters stay outside, kept as they are).
+  OrbitOptions oo;
+  oo.count = 1;
+  oo.width = 240, oo.height = 240;
+  const Camera cam = orbit_cameras(g.means, oo)[0];
+  const Eigen::Vector3d lo = g.means.colwise().minCoeff().cast<double>(), hi = g.means.colwise().maxCoeff().cast<double>();
+  const Eigen::Vector3d c = 0.5 * (lo + hi);
+  const double r = 0.75 * (hi - lo).norm();
+  const Mesh cage = mesh_implicit([&](const Eigen::Vector3d& p) { return (p - c).norm() - r; }, c.array() - 1.1 * r, c.array() + 1.1 * r, 0.3 * r);
+  const Eigen::Matrix3d Q = Eigen::AngleAxisd(50 * M_PI / 180, Eigen::Vector3d(0.2, 1, 0.3).normalized()).toRotationMatrix();
+  Mesh target = cage;
+  target.V = ((cage.V.rowwise() - c.transpose()) * Q.transpose()).rowwise() + c.transpose();
+  Gaussians moved = g;
+  DeformStats st;
+  deform_gaussians(moved, cage, target, {}, &st);
+  CHECK(st.inside == static_cast<std::size_t>(g.size()));
+  CHECK(st.inverted == 0);
+  Camera turned = cam;
+  turned.set_pose(Q * (cam.centre() - c) + c, Q * cam.camera_to_world());
+  Rasterizer rasterizer;
+  RasterOptions ro;
+  RenderResult a, b;
+  rasterizer.render(g, cam, ro, a);
+  rasterizer.render(moved, turned, ro, b);
+  const std::vector<float> ia = a.rgb_image().data, ib = b.rgb_image().data;
+  double se = 0;
+  for (std::size_t i = 0; i < ia.size(); ++i) se += (static_cast<double>(ia[i]) - ib[i]) * (static_cast<double>(ia[i]) - ib[i]);
+  const double psnr = 10 * std::log10(static_cast<double>(ia.size()) / se);
+  INFO("PSNR " << psnr << " dB");
+  CHECK(psnr >= 40);
 }
