@@ -33,6 +33,7 @@ include(SdDependencies)
 
 add_subdirectory(src)
 add_subdirectory(splat)
+add_subdirectory(radiance)
 add_subdirectory(tools)
 if(SD_BUILD_TESTS)
   enable_testing()

@@ -50,5 +50,9 @@ sd_test_suite(test_splat
   splat/test_closed_form.cpp
   splat/test_real_data.cpp)
 
+sd_test_suite(test_radiance
+  radiance/test_hash_grid.cpp)
+target_link_libraries(test_radiance PRIVATE sd::radiance)
+
 sd_test_suite(test_tools tools/test_tools.cpp)
-add_dependencies(test_tools splatrender makescene cagebuild)
+add_dependencies(test_tools splatrender makescene cagebuild splatdeform cageedit)

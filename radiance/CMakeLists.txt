@@ -1,0 +1,7 @@
+# sd::radiance: hash-grid radiance field (encoding, MLPs, occupancy, volume rendering, training).
+add_library(sd_radiance
+  src/hash_grid.cpp
+)
+add_library(sd::radiance ALIAS sd_radiance)
+target_include_directories(sd_radiance PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(sd_radiance PUBLIC sd::splat Threads::Threads)
