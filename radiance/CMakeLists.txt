@@ -1,6 +1,7 @@
 # sd::radiance: hash-grid radiance field (encoding, MLPs, occupancy, volume rendering, training).
 add_library(sd_radiance
   src/hash_grid.cpp
+  src/mlp.cpp
 )
 add_library(sd::radiance ALIAS sd_radiance)
 target_include_directories(sd_radiance PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -51,7 +51,8 @@ sd_test_suite(test_splat
   splat/test_real_data.cpp)
 
 sd_test_suite(test_radiance
-  radiance/test_hash_grid.cpp)
+  radiance/test_hash_grid.cpp
+  radiance/test_mlp.cpp)
 target_link_libraries(test_radiance PRIVATE sd::radiance)
 
 sd_test_suite(test_tools tools/test_tools.cpp)

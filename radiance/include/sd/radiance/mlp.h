@@ -1,0 +1,74 @@
+#pragma once
+/// \file Small fully connected networks for the radiance field (REFERENCE §4): like tiny-cuda-nn's
+/// fully fused MLPs, no biases, ReLU on hidden layers, no output activation (the field applies
+/// trunc_exp to density and a sigmoid to colour). Batched over rows with Eigen float products.
+/// Weights are initialized uniformly in ±sqrt(6 / (fan_in + fan_out)) (Glorot).
+#include <Eigen/Core>
+
+#include <cstdint>
+#include <vector>
+
+namespace sd {
+
+using RowMatrixXf = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+class Mlp {
+ public:
+  /// widths = {inputs, hidden..., outputs}; at least two entries.
+  Mlp(std::vector<int> widths, std::uint64_t seed);
+
+  int inputs() const { return widths_.front(); }
+  int outputs() const { return widths_.back(); }
+  const std::vector<int>& widths() const { return widths_; }
+  /// All weights, layer after layer, each layer row-major (outputs × inputs).
+  std::vector<float>& params() { return params_; }
+  const std::vector<float>& params() const { return params_; }
+
+  /// Activations kept for backward.
+  struct Tape {
+    std::vector<RowMatrixXf> a;  ///< a[0] = input, a[k] = layer k's output (after ReLU for hidden ones)
+  };
+  /// out = f(in) for every row (in: N × inputs). Keeps what backward needs in `tape`.
+  void forward(const RowMatrixXf& in, RowMatrixXf& out, Tape& tape) const;
+  /// Adds ∂loss/∂weights to `grad` (params().size()) given ∂loss/∂out; returns ∂loss/∂in in
+  /// `d_in` when not null.
+  void backward(const Tape& tape, const RowMatrixXf& d_out, float* grad, RowMatrixXf* d_in) const;
+
+ private:
+  std::vector<int> widths_;
+  std::vector<std::size_t> offsets_;  // first weight of each layer
+  std::vector<float> params_;
+};
+
+/// exp with the gradient of exp(clamp(x, −15, 15)) (Instant-NGP's trunc_exp for density).
+inline float trunc_exp(float x) { return std::exp(x); }
+inline float trunc_exp_grad(float x) { return std::exp(x < -15.0f ? -15.0f : x > 15.0f ? 15.0f : x); }
+
+/// Adam (Kingma & Ba) over a flat parameter vector, as Instant-NGP trains: β = (0.9, 0.99),
+/// ε = 1e-15, optional L2 on the parameters (MLP weights only), and sparse steps that skip
+/// entries whose gradient is exactly zero this step (hash entries no sample touched) — their
+/// moments are left as they were too.
+struct AdamOptions {
+  float lr = 1e-2f, beta1 = 0.9f, beta2 = 0.99f, epsilon = 1e-15f, l2 = 0.0f;
+  bool skip_zero_gradients = false;
+};
+
+class Adam {
+ public:
+  explicit Adam(std::size_t n, AdamOptions options = {}) : o_(options), m_(n, 0.0f), v_(n, 0.0f) {}
+  AdamOptions& options() { return o_; }
+  std::uint64_t steps() const { return t_; }
+  const std::vector<float>& first_moment() const { return m_; }
+  const std::vector<float>& second_moment() const { return v_; }
+  /// One step: params −= lr · m̂ / (√v̂ + ε) with the bias corrections of step t.
+  void step(float* params, const float* grad);
+  /// Restores a saved state (checkpoints).
+  void set_state(std::uint64_t t, std::vector<float> m, std::vector<float> v);
+
+ private:
+  AdamOptions o_;
+  std::vector<float> m_, v_;
+  std::uint64_t t_ = 0;
+};
+
+}  // namespace sd

@@ -1,0 +1,76 @@
+#include <sd/core/error.h>
+#include <sd/core/implicit.h>
+#include <sd/radiance/mlp.h>
+
+#include <cmath>
+#include <string>
+
+namespace sd {
+
+Mlp::Mlp(std::vector<int> widths, std::uint64_t seed) : widths_(std::move(widths)) {
+  if (widths_.size() < 2) throw InvalidInput("mlp: needs at least an input and an output width");
+  for (int w : widths_)
+    if (w < 1 || w > 4096) throw InvalidInput("mlp: layer width " + std::to_string(w) + " out of range");
+  Rng rng(seed);
+  std::size_t total = 0;
+  for (std::size_t k = 0; k + 1 < widths_.size(); ++k) {
+    offsets_.push_back(total);
+    total += static_cast<std::size_t>(widths_[k]) * static_cast<std::size_t>(widths_[k + 1]);
+  }
+  params_.resize(total);
+  for (std::size_t k = 0; k + 1 < widths_.size(); ++k) {
+    const double bound = std::sqrt(6.0 / (widths_[k] + widths_[k + 1]));
+    const std::size_t end = k + 2 < widths_.size() ? offsets_[k + 1] : total;
+    for (std::size_t j = offsets_[k]; j < end; ++j) params_[j] = static_cast<float>(rng.uniform(-bound, bound));
+  }
+}
+
+void Mlp::forward(const RowMatrixXf& in, RowMatrixXf& out, Tape& tape) const {
+  if (in.cols() != inputs()) throw InvalidInput("mlp: input has " + std::to_string(in.cols()) + " columns, expected " + std::to_string(inputs()));
+  const std::size_t layers = widths_.size() - 1;
+  tape.a.resize(layers + 1);
+  tape.a[0] = in;
+  for (std::size_t k = 0; k < layers; ++k) {
+    const Eigen::Map<const RowMatrixXf> W(&params_[offsets_[k]], widths_[k + 1], widths_[k]);
+    tape.a[k + 1].noalias() = tape.a[k] * W.transpose();
+    if (k + 1 < layers) tape.a[k + 1] = tape.a[k + 1].cwiseMax(0.0f);  // ReLU on hidden layers
+  }
+  out = tape.a[layers];
+}
+
+void Mlp::backward(const Tape& tape, const RowMatrixXf& d_out, float* grad, RowMatrixXf* d_in) const {
+  const std::size_t layers = widths_.size() - 1;
+  RowMatrixXf d = d_out;
+  for (std::size_t k = layers; k-- > 0;) {
+    const Eigen::Map<const RowMatrixXf> W(&params_[offsets_[k]], widths_[k + 1], widths_[k]);
+    Eigen::Map<RowMatrixXf> G(grad + offsets_[k], widths_[k + 1], widths_[k]);
+    G.noalias() += d.transpose() * tape.a[k];
+    if (k == 0 && !d_in) break;
+    RowMatrixXf prev = d * W;
+    if (k > 0) prev = prev.cwiseProduct((tape.a[k].array() > 0.0f).cast<float>().matrix());  // ReLU'
+    d.swap(prev);
+  }
+  if (d_in) *d_in = d;
+}
+
+void Adam::step(float* p, const float* g) {
+  ++t_;
+  const float b1 = o_.beta1, b2 = o_.beta2;
+  const float c1 = 1.0f - static_cast<float>(std::pow(double(b1), double(t_)));
+  const float c2 = 1.0f - static_cast<float>(std::pow(double(b2), double(t_)));
+  const float step = o_.lr * std::sqrt(c2) / c1;
+  for (std::size_t i = 0; i < m_.size(); ++i) {
+    if (o_.skip_zero_gradients && g[i] == 0.0f) continue;
+    const float gi = g[i] + o_.l2 * p[i];
+    m_[i] = b1 * m_[i] + (1 - b1) * gi;
+    v_[i] = b2 * v_[i] + (1 - b2) * gi * gi;
+    p[i] -= step * m_[i] / (std::sqrt(v_[i]) + o_.epsilon * std::sqrt(c2));
+  }
+}
+
+void Adam::set_state(std::uint64_t t, std::vector<float> m, std::vector<float> v) {
+  if (m.size() != m_.size() || v.size() != v_.size()) throw InvalidInput("adam: state of the wrong size");
+  t_ = t, m_ = std::move(m), v_ = std::move(v);
+}
+
+}  // namespace sd

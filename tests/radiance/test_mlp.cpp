@@ -1,0 +1,128 @@
+// MLPs (no biases, ReLU hidden layers) against an independent double-precision evaluation and its
+// finite differences; trunc_exp; Adam's update rule, sparse steps and L2.
+#include <catch2/catch.hpp>
+
+#include <sd/core/error.h>
+#include <sd/core/implicit.h>
+#include <sd/radiance/mlp.h>
+
+#include <cmath>
+
+using namespace sd;
+
+namespace {
+// The same network evaluated in double from the weights alone (row-major layers, out × in).
+std::vector<double> reference(const std::vector<int>& widths, const std::vector<double>& w, const std::vector<double>& x) {
+  std::vector<double> a = x;
+  std::size_t off = 0;
+  for (std::size_t k = 0; k + 1 < widths.size(); ++k) {
+    std::vector<double> b(static_cast<std::size_t>(widths[k + 1]), 0.0);
+    for (int o = 0; o < widths[k + 1]; ++o)
+      for (int i = 0; i < widths[k]; ++i) b[static_cast<std::size_t>(o)] += w[off + static_cast<std::size_t>(o * widths[k] + i)] * a[static_cast<std::size_t>(i)];
+    off += static_cast<std::size_t>(widths[k] * widths[k + 1]);
+    if (k + 2 < widths.size())
+      for (double& v : b) v = std::max(v, 0.0);
+    a = b;
+  }
+  return a;
+}
+}  // namespace
+
+TEST_CASE("MLP forward and backward agree with an independent double evaluation", "[radiance][mlp]") {
+  const std::vector<int> widths = {6, 9, 7, 4};
+  Mlp net(widths, 3);
+  Rng rng(4);
+  const int n = 20;
+  RowMatrixXf x(n, 6), r(n, 4);
+  for (int i = 0; i < x.size(); ++i) x.data()[i] = static_cast<float>(rng.normal());
+  for (int i = 0; i < r.size(); ++i) r.data()[i] = static_cast<float>(rng.normal());
+  RowMatrixXf out;
+  Mlp::Tape tape;
+  net.forward(x, out, tape);
+  const std::vector<double> w(net.params().begin(), net.params().end());
+  for (int i = 0; i < n; ++i) {
+    const std::vector<double> xi(x.row(i).data(), x.row(i).data() + 6);
+    const std::vector<double> ref = reference(widths, w, xi);
+    for (int o = 0; o < 4; ++o) REQUIRE(out(i, o) == Approx(ref[static_cast<std::size_t>(o)]).margin(1e-5));
+  }
+  // loss = Σ r ⊙ out: compare the analytic gradients with central differences of the reference.
+  std::vector<float> grad(net.params().size(), 0.0f);
+  RowMatrixXf d_in;
+  net.backward(tape, r, grad.data(), &d_in);
+  auto loss = [&](const std::vector<double>& ww, int row, const std::vector<double>& xi) {
+    const std::vector<double> o = reference(widths, ww, xi);
+    double s = 0;
+    for (int k = 0; k < 4; ++k) s += o[static_cast<std::size_t>(k)] * r(row, k);
+    return s;
+  };
+  const double h = 1e-6;
+  for (std::size_t j = 0; j < w.size(); j += 3) {
+    double fd = 0;
+    for (int i = 0; i < n; ++i) {
+      const std::vector<double> xi(x.row(i).data(), x.row(i).data() + 6);
+      std::vector<double> wp = w, wm = w;
+      wp[j] += h, wm[j] -= h;
+      fd += (loss(wp, i, xi) - loss(wm, i, xi)) / (2 * h);
+    }
+    REQUIRE(grad[j] == Approx(fd).epsilon(1e-4).margin(1e-4));
+  }
+  for (int i = 0; i < n; ++i)
+    for (int a = 0; a < 6; ++a) {
+      std::vector<double> xp(x.row(i).data(), x.row(i).data() + 6), xm = xp;
+      xp[static_cast<std::size_t>(a)] += h, xm[static_cast<std::size_t>(a)] -= h;
+      REQUIRE(d_in(i, a) == Approx((loss(w, i, xp) - loss(w, i, xm)) / (2 * h)).epsilon(1e-4).margin(1e-4));
+    }
+  CHECK_THROWS_AS(net.forward(RowMatrixXf(2, 5), out, tape), InvalidInput);
+  CHECK_THROWS_AS(Mlp({4}, 1), InvalidInput);
+}
+
+TEST_CASE("trunc_exp: exp forward, gradient clamped to exp(±15)", "[radiance][mlp]") {
+  CHECK(trunc_exp(2.0f) == Approx(std::exp(2.0)));
+  CHECK(trunc_exp_grad(2.0f) == Approx(std::exp(2.0)));
+  CHECK(trunc_exp_grad(40.0f) == Approx(std::exp(15.0)));
+  CHECK(trunc_exp_grad(-40.0f) == Approx(std::exp(-15.0)));
+}
+
+TEST_CASE("Adam: the update rule, sparse steps and L2", "[radiance][adam]") {
+  // The first Adam step moves every parameter by lr against the sign of its gradient.
+  std::vector<float> p = {1.0f, -2.0f, 0.5f}, g = {0.3f, -4.0f, 1e-3f};
+  Adam a(3, {0.01f});
+  a.step(p.data(), g.data());
+  CHECK(p[0] == Approx(0.99f));
+  CHECK(p[1] == Approx(-1.99f));
+  CHECK(p[2] == Approx(0.49f));
+  // Two steps by hand: m, v with bias correction.
+  std::vector<float> q = {0.0f};
+  Adam b(1, {0.1f});
+  const float g1 = 2.0f, g2 = -1.0f;
+  b.step(q.data(), &g1);
+  b.step(q.data(), &g2);
+  const double m = 0.1 * (0.9 * 2.0) + 0.1 * (-1.0), v = 0.01 * (0.99 * 4.0) + 0.01 * 1.0;  // (1−β)·… after two steps
+  const double mh = m / (1 - 0.81), vh = v / (1 - 0.9801);
+  CHECK(q[0] == Approx(-0.1 - 0.1 * mh / std::sqrt(vh)).epsilon(1e-5));
+  CHECK(b.steps() == 2);
+  // Sparse: a zero gradient leaves the parameter and its moments untouched.
+  AdamOptions so;
+  so.skip_zero_gradients = true;
+  std::vector<float> s = {1.0f, 1.0f}, gs = {0.5f, 0.0f};
+  Adam c(2, so);
+  c.step(s.data(), gs.data());
+  CHECK(s[1] == 1.0f);
+  CHECK(c.first_moment()[1] == 0.0f);
+  CHECK(s[0] < 1.0f);
+  // L2 pulls towards zero with no data gradient; Adam converges on a quadratic.
+  AdamOptions lo;
+  lo.l2 = 1.0f;
+  std::vector<float> z = {3.0f}, zero = {0.0f};
+  Adam d(1, lo);
+  for (int i = 0; i < 2000; ++i) d.step(z.data(), zero.data());
+  CHECK(std::abs(z[0]) < 0.05);
+  std::vector<float> x = {5.0f, -3.0f};
+  Adam e(2, {0.05f});
+  for (int i = 0; i < 3000; ++i) {
+    const std::vector<float> gx = {2 * (x[0] - 1.0f), 2 * (x[1] + 2.0f)};
+    e.step(x.data(), gx.data());
+  }
+  CHECK(x[0] == Approx(1.0f).margin(1e-2));
+  CHECK(x[1] == Approx(-2.0f).margin(1e-2));
+}
