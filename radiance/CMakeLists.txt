@@ -3,6 +3,7 @@ add_library(sd_radiance
   src/hash_grid.cpp
   src/mlp.cpp
   src/volume.cpp
+  src/field.cpp
 )
 add_library(sd::radiance ALIAS sd_radiance)
 target_include_directories(sd_radiance PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -1,0 +1,77 @@
+#include <sd/core/error.h>
+#include <sd/radiance/field.h>
+#include <sd/splat/transport.h>
+
+#include <cmath>
+
+namespace sd {
+
+RadianceField::RadianceField(const FieldConfig& c, std::uint64_t seed)
+    : config_(c),
+      grid_(c.grid, seed),
+      density_({c.grid.levels * c.grid.features, c.density_hidden, c.geometry_features}, seed + 1),
+      colour_([&] {
+        std::vector<int> w = {c.geometry_features + kDirFeatures};
+        for (int k = 0; k < c.colour_layers; ++k) w.push_back(c.colour_hidden);
+        w.push_back(3);
+        return w;
+      }(), seed + 2) {
+  if (c.geometry_features < 1) throw InvalidInput("radiance field: geometry_features must be at least 1");
+}
+
+void RadianceField::Gradients::reset(const RadianceField& f) {
+  grid.assign(f.grid().params().size(), 0.0f);
+  density.assign(f.density_mlp().params().size(), 0.0f);
+  colour.assign(f.colour_mlp().params().size(), 0.0f);
+  touched.assign(f.grid().entries(), 0);
+}
+
+void RadianceField::forward(const float* x, const float* d, std::size_t n, float* sigma, float* rgb, Batch& b, int threads) const {
+  const int E = grid_.output_dims(), G = config_.geometry_features;
+  b.x.assign(x, x + 3 * n);
+  b.enc.resize(static_cast<Eigen::Index>(n), E);
+  grid_.encode(x, n, b.enc.data(), threads);
+  density_.forward(b.enc, b.geo, b.density_tape);
+  b.col_in.resize(static_cast<Eigen::Index>(n), G + kDirFeatures);
+  b.col_in.leftCols(G) = b.geo;
+  for (std::size_t i = 0; i < n; ++i) {
+    double sh[16];
+    sh_basis(3, Eigen::Vector3d(d[3 * i], d[3 * i + 1], d[3 * i + 2]), sh);
+    for (int k = 0; k < kDirFeatures; ++k) b.col_in(static_cast<Eigen::Index>(i), G + k) = static_cast<float>(sh[k]);
+  }
+  colour_.forward(b.col_in, b.col_out, b.colour_tape);
+  for (std::size_t i = 0; i < n; ++i) {
+    sigma[i] = trunc_exp(b.geo(static_cast<Eigen::Index>(i), 0));
+    for (int k = 0; k < 3; ++k) rgb[3 * i + k] = 1.0f / (1.0f + std::exp(-b.col_out(static_cast<Eigen::Index>(i), k)));
+  }
+}
+
+void RadianceField::density(const float* x, std::size_t n, float* sigma, int threads) const {
+  RowMatrixXf enc(static_cast<Eigen::Index>(n), grid_.output_dims()), geo;
+  grid_.encode(x, n, enc.data(), threads);
+  Mlp::Tape tape;
+  density_.forward(enc, geo, tape);
+  for (std::size_t i = 0; i < n; ++i) sigma[i] = trunc_exp(geo(static_cast<Eigen::Index>(i), 0));
+}
+
+void RadianceField::backward(const Batch& b, const float* d_sigma, const float* d_rgb, Gradients& g, int threads) const {
+  const Eigen::Index n = b.geo.rows();
+  const int G = config_.geometry_features;
+  // Colour head: sigmoid' = s(1 − s).
+  RowMatrixXf d_col(n, 3);
+  for (Eigen::Index i = 0; i < n; ++i)
+    for (int k = 0; k < 3; ++k) {
+      const float s = 1.0f / (1.0f + std::exp(-b.col_out(i, k)));
+      d_col(i, k) = d_rgb[3 * i + k] * s * (1 - s);
+    }
+  RowMatrixXf d_col_in;
+  colour_.backward(b.colour_tape, d_col, g.colour.data(), &d_col_in);
+  // Density head: the geometry features feed the colour MLP; the first is also log density.
+  RowMatrixXf d_geo = d_col_in.leftCols(G);
+  for (Eigen::Index i = 0; i < n; ++i) d_geo(i, 0) += d_sigma[i] * trunc_exp_grad(b.geo(i, 0));
+  RowMatrixXf d_enc;
+  density_.backward(b.density_tape, d_geo, g.density.data(), &d_enc);
+  grid_.backward(b.x.data(), static_cast<std::size_t>(n), d_enc.data(), g.grid.data(), &g.touched, threads);
+}
+
+}  // namespace sd
