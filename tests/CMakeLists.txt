@@ -54,7 +54,8 @@ sd_test_suite(test_radiance
   radiance/test_hash_grid.cpp
   radiance/test_mlp.cpp
   radiance/test_volume.cpp
-  radiance/test_field.cpp)
+  radiance/test_field.cpp
+  radiance/test_nerf.cpp)
 target_link_libraries(test_radiance PRIVATE sd::radiance)
 
 sd_test_suite(test_tools tools/test_tools.cpp)

@@ -1,0 +1,98 @@
+#pragma once
+/// \file A trained radiance field with its scene box and occupancy grid: ray marching and
+/// rendering, training from posed images, and checkpoints.
+///
+/// Rays: pixel (u, v) looks through its centre, x/z = (u + 0.5 − cx)/fx, y/z = (v + 0.5 − cy)/fy
+/// in the camera frame (x right, y down, z forward), the convention of the rasterizer. The scene
+/// box [lo, hi] maps to the unit cube; rays are clipped to it and marched with a fixed step of
+/// |hi − lo| / march_steps (Instant-NGP: √3/1024 of the unit cube for 1024 steps), skipping
+/// unoccupied cells; compositing stops below transmittance 1e-4.
+#include <sd/core/image.h>
+#include <sd/radiance/field.h>
+#include <sd/radiance/occupancy.h>
+#include <sd/splat/camera.h>
+
+#include <array>
+#include <filesystem>
+#include <functional>
+#include <memory>
+#include <vector>
+
+namespace sd {
+
+struct Dataset {
+  std::vector<Camera> cameras;
+  std::vector<Image> images;  ///< RGB or RGBA in [0, 1], one per camera, of that camera's size
+  std::array<float, 3> box_lo{-1.5f, -1.5f, -1.5f}, box_hi{1.5f, 1.5f, 1.5f};
+};
+
+/// Reads a NeRF-synthetic `transforms_*.json` and its images (RGBA PNGs keep alpha), optionally
+/// downscaled by an integer factor (box filter; intrinsics scaled). The scene box is the
+/// NeRF-synthetic cube [−1.5, 1.5]³ unless the file has "sd_box": [[x,y,z],[x,y,z]]. Throws
+/// InvalidInput / IoError naming the file.
+Dataset read_nerf_dataset(const std::filesystem::path& transforms, int downscale = 1);
+
+struct TrainOptions {
+  FieldConfig field;
+  OccupancyOptions occupancy;
+  int steps = 2000;
+  int batch_rays = 4096;
+  int march_steps = 512;
+  int max_samples_per_ray = 512;
+  float lr = 1e-2f;
+  float lr_final = 1e-3f;  ///< exponential decay from lr to this over the run
+  float l2 = 1e-6f;        ///< on MLP weights only
+  int occupancy_interval = 16, occupancy_warmup = 128;
+  std::uint64_t seed = 1;
+  int threads = 0;
+  /// Called after every step (serially) with the step just done.
+  std::function<void(int step, double loss, double psnr, std::size_t samples)> progress;
+};
+
+class NerfModel {
+ public:
+  NerfModel(const FieldConfig& field, const OccupancyOptions& occupancy, const std::array<float, 3>& lo, const std::array<float, 3>& hi,
+            int march_steps, std::uint64_t seed);
+  RadianceField& field() { return *field_; }
+  const RadianceField& field() const { return *field_; }
+  OccupancyGrid& occupancy() { return occupancy_; }
+  const OccupancyGrid& occupancy() const { return occupancy_; }
+  std::array<float, 3> box_lo() const { return lo_; }
+  std::array<float, 3> box_hi() const { return hi_; }
+  int march_steps() const { return march_steps_; }
+  /// Marching step in unit-cube units.
+  float unit_step() const;
+
+  /// Samples of one ray (world origin o, unit direction d): unit-cube positions, t, dt.
+  /// `jitter` ∈ [0, 1) offsets the first sample. Returns the number of samples written (≤ max).
+  int march(const float o[3], const float d[3], float jitter, int max_samples, float* x, float* t, float* dt) const;
+
+  struct Render {
+    Image rgb;                        ///< W×H×3
+    std::vector<float> alpha, depth;  ///< W·H
+    std::size_t samples = 0;
+  };
+  Render render(const Camera& camera, const std::array<float, 3>& background, int threads = 0) const;
+
+  /// Checkpoints: versioned binary, validated on load (magic, version, sizes against the file
+  /// size before anything is allocated). Throws InvalidInput naming the file.
+  void save(const std::filesystem::path& path) const;
+  static NerfModel load(const std::filesystem::path& path);
+
+ private:
+  std::unique_ptr<RadianceField> field_;
+  OccupancyGrid occupancy_;
+  std::array<float, 3> lo_, hi_;
+  int march_steps_;
+};
+
+/// Trains a model on `data`. Deterministic for a given seed and thread count.
+NerfModel train_nerf(const Dataset& data, const TrainOptions& options);
+
+/// Ray of pixel (u, v) of `camera` in world space (unit direction).
+void camera_ray(const Camera& camera, double u, double v, float origin[3], float direction[3]);
+
+/// PSNR = −10 log10(MSE) over RGB in [0, 1] (REFERENCE §5).
+double psnr(const Image& a, const Image& b);
+
+}  // namespace sd

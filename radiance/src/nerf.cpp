@@ -1,0 +1,307 @@
+#include <sd/core/atomic_file.h>
+#include <sd/core/error.h>
+#include <sd/core/implicit.h>
+#include <sd/radiance/nerf.h>
+#include <sd/radiance/volume.h>
+
+#include <nlohmann/json.hpp>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+
+namespace sd {
+
+namespace fs = std::filesystem;
+
+Dataset read_nerf_dataset(const fs::path& transforms, int downscale) {
+  if (downscale < 1 || downscale > 64) throw InvalidInput("downscale must be in 1..64, not " + std::to_string(downscale));
+  Dataset d;
+  for (const NerfFrame& f : read_nerf_transforms(transforms)) {
+    Image img = read_image(f.image);
+    if (img.channels != 3 && img.channels != 4)
+      throw InvalidInput(f.image.string() + ": expected an RGB or RGBA image, it has " + std::to_string(img.channels) + " channels");
+    Camera c = f.camera;
+    if (img.width != c.width || img.height != c.height)
+      throw InvalidInput(f.image.string() + ": image is " + std::to_string(img.width) + "x" + std::to_string(img.height) + ", " +
+                         transforms.string() + " says " + std::to_string(c.width) + "x" + std::to_string(c.height));
+    if (downscale > 1) {
+      const int w = img.width / downscale, h = img.height / downscale;
+      if (w < 1 || h < 1) throw InvalidInput(f.image.string() + ": too small to downscale by " + std::to_string(downscale));
+      Image s(w, h, img.channels);
+      for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x)
+          for (int ch = 0; ch < img.channels; ++ch) {
+            float sum = 0;
+            for (int dy = 0; dy < downscale; ++dy)
+              for (int dx = 0; dx < downscale; ++dx) sum += img.at(x * downscale + dx, y * downscale + dy, ch);
+            s.at(x, y, ch) = sum / static_cast<float>(downscale * downscale);
+          }
+      img = std::move(s);
+      const double k = 1.0 / downscale;
+      c.width = w, c.height = h, c.fx *= k, c.fy *= k, c.cx *= k, c.cy *= k;
+    }
+    d.cameras.push_back(c);
+    d.images.push_back(std::move(img));
+  }
+  if (d.cameras.empty()) throw InvalidInput(transforms.string() + ": no frames");
+  // Optional scene box.
+  const nlohmann::json j = nlohmann::json::parse(read_text_file(transforms), nullptr, false);
+  if (j.is_object() && j.contains("sd_box")) {
+    const auto& b = j["sd_box"];
+    if (!b.is_array() || b.size() != 2 || !b[0].is_array() || !b[1].is_array() || b[0].size() != 3 || b[1].size() != 3)
+      throw InvalidInput(transforms.string() + ": 'sd_box' must be [[x,y,z],[x,y,z]]");
+    for (int k = 0; k < 3; ++k) {
+      d.box_lo[static_cast<std::size_t>(k)] = b[0][static_cast<std::size_t>(k)].get<float>();
+      d.box_hi[static_cast<std::size_t>(k)] = b[1][static_cast<std::size_t>(k)].get<float>();
+      if (!(d.box_hi[static_cast<std::size_t>(k)] > d.box_lo[static_cast<std::size_t>(k)]))
+        throw InvalidInput(transforms.string() + ": 'sd_box' is empty");
+    }
+  }
+  return d;
+}
+
+void camera_ray(const Camera& c, double u, double v, float o[3], float d[3]) {
+  const Eigen::Vector3d dc((u + 0.5 - c.cx) / c.fx, (v + 0.5 - c.cy) / c.fy, 1.0);
+  const Eigen::Vector3d dw = (c.camera_to_world() * dc).normalized(), ow = c.centre();
+  for (int k = 0; k < 3; ++k) o[k] = static_cast<float>(ow(k)), d[k] = static_cast<float>(dw(k));
+}
+
+double psnr(const Image& a, const Image& b) {
+  if (a.width != b.width || a.height != b.height) throw InvalidInput("psnr: images of different sizes");
+  double se = 0;
+  for (int y = 0; y < a.height; ++y)
+    for (int x = 0; x < a.width; ++x)
+      for (int c = 0; c < 3; ++c) {
+        const double e = static_cast<double>(a.at(x, y, c)) - b.at(x, y, c);
+        se += e * e;
+      }
+  const double mse = se / (3.0 * a.width * a.height);
+  return mse > 0 ? -10 * std::log10(mse) : 200.0;
+}
+
+NerfModel::NerfModel(const FieldConfig& field, const OccupancyOptions& occ, const std::array<float, 3>& lo, const std::array<float, 3>& hi,
+                     int march_steps, std::uint64_t seed)
+    : field_(std::make_unique<RadianceField>(field, seed)), occupancy_(occ), lo_(lo), hi_(hi), march_steps_(march_steps) {
+  if (march_steps < 8 || march_steps > 16384) throw InvalidInput("march steps must be in 8..16384, not " + std::to_string(march_steps));
+  for (int k = 0; k < 3; ++k)
+    if (!(hi[static_cast<std::size_t>(k)] > lo[static_cast<std::size_t>(k)])) throw InvalidInput("the scene box is empty");
+}
+
+float NerfModel::unit_step() const { return std::sqrt(3.0f) / static_cast<float>(march_steps_); }
+
+int NerfModel::march(const float o[3], const float d[3], float jitter, int max_samples, float* x, float* t, float* dt) const {
+  float t0, t1;
+  if (!clip_ray_box(o, d, lo_.data(), hi_.data(), t0, t1)) return 0;
+  float ext[3];
+  for (int k = 0; k < 3; ++k) ext[k] = hi_[static_cast<std::size_t>(k)] - lo_[static_cast<std::size_t>(k)];
+  const float step = std::sqrt(ext[0] * ext[0] + ext[1] * ext[1] + ext[2] * ext[2]) / static_cast<float>(march_steps_);
+  int n = 0;
+  for (float s = t0 + jitter * step; s < t1 && n < max_samples; s += step) {
+    float u[3];
+    for (int k = 0; k < 3; ++k) u[k] = std::clamp((o[k] + s * d[k] - lo_[static_cast<std::size_t>(k)]) / ext[k], 0.0f, 1.0f);
+    if (!occupancy_.occupied(u)) continue;
+    for (int k = 0; k < 3; ++k) x[3 * n + k] = u[k];
+    t[n] = s, dt[n] = step;
+    ++n;
+  }
+  return n;
+}
+
+NerfModel::Render NerfModel::render(const Camera& cam, const std::array<float, 3>& bg, int threads) const {
+  Render r;
+  r.rgb = Image(cam.width, cam.height, 3);
+  r.alpha.assign(static_cast<std::size_t>(cam.width) * cam.height, 0.0f);
+  r.depth.assign(r.alpha.size(), 0.0f);
+  std::atomic<std::size_t> total{0};
+  const int cap = std::max(8, 2 * march_steps_);
+  (void)threads;
+  tbb::parallel_for(tbb::blocked_range<int>(0, cam.height, 4), [&](const tbb::blocked_range<int>& rows) {
+    RadianceField::Batch batch;
+    std::vector<float> x, t, dt, dirs, sigma, rgb;
+    std::vector<int> start;
+    for (int y = rows.begin(); y != rows.end(); ++y) {
+      x.clear(), t.clear(), dt.clear(), dirs.clear(), start.assign(1, 0);
+      std::vector<float> xs(3 * cap), ts(cap), dts(cap);
+      for (int px = 0; px < cam.width; ++px) {
+        float o[3], d[3];
+        camera_ray(cam, px, y, o, d);
+        const int n = march(o, d, 0.5f, cap, xs.data(), ts.data(), dts.data());
+        x.insert(x.end(), xs.begin(), xs.begin() + 3 * n);
+        t.insert(t.end(), ts.begin(), ts.begin() + n);
+        dt.insert(dt.end(), dts.begin(), dts.begin() + n);
+        for (int s = 0; s < n; ++s) dirs.insert(dirs.end(), d, d + 3);
+        start.push_back(start.back() + n);
+      }
+      const std::size_t ns = t.size();
+      sigma.resize(ns), rgb.resize(3 * ns);
+      if (ns) field_->forward(x.data(), dirs.data(), ns, sigma.data(), rgb.data(), batch, 1);
+      for (int px = 0; px < cam.width; ++px) {
+        const int a = start[static_cast<std::size_t>(px)], n = start[static_cast<std::size_t>(px) + 1] - a;
+        const Composite c = composite(sigma.data() + a, rgb.data() + 3 * a, t.data() + a, dt.data() + a, n, bg);
+        for (int k = 0; k < 3; ++k) r.rgb.at(px, y, k) = c.rgb[static_cast<std::size_t>(k)];
+        r.alpha[static_cast<std::size_t>(y) * cam.width + px] = c.opacity;
+        r.depth[static_cast<std::size_t>(y) * cam.width + px] = c.depth;
+      }
+      total += ns;
+    }
+  });
+  r.samples = total.load();
+  return r;
+}
+
+namespace {
+constexpr char kMagic[8] = {'S', 'D', 'N', 'G', 'P', 'F', 'L', 'D'};
+constexpr std::uint32_t kVersion = 1, kEndian = 0x01020304u;
+struct Header {
+  char magic[8];
+  std::uint32_t version, endian;
+  std::int32_t levels, features, log2_table, base_res, max_res, density_hidden, geometry_features, colour_hidden, colour_layers;
+  std::int32_t occ_res, march_steps, reserved;
+  float occ_decay, occ_threshold;
+  float lo[3], hi[3];
+  std::uint64_t n_grid, n_density, n_colour, n_cells;
+};
+}  // namespace
+
+void NerfModel::save(const fs::path& path) const {
+  AtomicFile f(path);
+  Header h{};
+  std::memcpy(h.magic, kMagic, 8);
+  h.version = kVersion, h.endian = kEndian;
+  const FieldConfig& c = field_->config();
+  h.levels = c.grid.levels, h.features = c.grid.features, h.log2_table = c.grid.log2_table, h.base_res = c.grid.base_resolution,
+  h.max_res = c.grid.max_resolution, h.density_hidden = c.density_hidden, h.geometry_features = c.geometry_features,
+  h.colour_hidden = c.colour_hidden, h.colour_layers = c.colour_layers;
+  h.occ_res = occupancy_.resolution(), h.march_steps = march_steps_;
+  h.occ_decay = occupancy_.options().decay, h.occ_threshold = occupancy_.options().threshold;
+  for (int k = 0; k < 3; ++k) h.lo[k] = lo_[static_cast<std::size_t>(k)], h.hi[k] = hi_[static_cast<std::size_t>(k)];
+  h.n_grid = field_->grid().params().size(), h.n_density = field_->density_mlp().params().size();
+  h.n_colour = field_->colour_mlp().params().size(), h.n_cells = occupancy_.values().size();
+  auto& out = f.stream();
+  out.write(reinterpret_cast<const char*>(&h), sizeof h);
+  auto put = [&](const auto& v) { out.write(reinterpret_cast<const char*>(v.data()), static_cast<std::streamsize>(v.size() * sizeof(v[0]))); };
+  put(field_->grid().params()), put(field_->density_mlp().params()), put(field_->colour_mlp().params());
+  put(occupancy_.values()), put(occupancy_.bits());
+  f.commit();
+}
+
+NerfModel NerfModel::load(const fs::path& path) {
+  const std::string name = path.string();
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw IoError(name + ": cannot open");
+  std::error_code ec;
+  const std::uintmax_t size = fs::file_size(path, ec);
+  Header h{};
+  if (ec || size < sizeof h || !in.read(reinterpret_cast<char*>(&h), sizeof h)) throw InvalidInput(name + ": not a model checkpoint (too short)");
+  if (std::memcmp(h.magic, kMagic, 8) != 0) throw InvalidInput(name + ": not a splatdeform radiance-field checkpoint (wrong magic)");
+  if (h.endian != kEndian) throw InvalidInput(name + ": checkpoint written on a machine of the other byte order");
+  if (h.version != kVersion)
+    throw InvalidInput(name + ": checkpoint version " + std::to_string(h.version) + ", this build reads version " + std::to_string(kVersion));
+  FieldConfig c;
+  c.grid = {h.levels, h.features, h.log2_table, h.base_res, h.max_res};
+  c.density_hidden = h.density_hidden, c.geometry_features = h.geometry_features, c.colour_hidden = h.colour_hidden, c.colour_layers = h.colour_layers;
+  OccupancyOptions oo{h.occ_res, h.occ_decay, h.occ_threshold};
+  // Sizes implied by the configuration must match the header and the file before anything big is allocated.
+  if (c.colour_layers < 1 || c.colour_layers > 8 || c.density_hidden < 1 || c.density_hidden > 1024 || c.colour_hidden < 1 ||
+      c.colour_hidden > 1024 || c.geometry_features < 1 || c.geometry_features > 256 || h.levels < 1 || h.levels > 32 || h.features < 1 ||
+      h.features > 8 || h.log2_table < 4 || h.log2_table > 24 || h.occ_res < 1 || h.occ_res > 512)
+    throw InvalidInput(name + ": corrupt checkpoint header (configuration out of range)");
+  const std::uint64_t expect = sizeof h + 4 * (h.n_grid + h.n_density + h.n_colour + h.n_cells) + h.n_cells;
+  if (size != expect)
+    throw InvalidInput(name + ": checkpoint is " + std::to_string(size) + " bytes, its header says " + std::to_string(expect) + " (truncated or corrupt)");
+  NerfModel m(c, oo, {h.lo[0], h.lo[1], h.lo[2]}, {h.hi[0], h.hi[1], h.hi[2]}, h.march_steps, 1);
+  if (m.field().grid().params().size() != h.n_grid || m.field().density_mlp().params().size() != h.n_density ||
+      m.field().colour_mlp().params().size() != h.n_colour || m.occupancy().values().size() != h.n_cells)
+    throw InvalidInput(name + ": checkpoint sizes do not match its configuration (corrupt)");
+  auto get = [&](auto& v) { in.read(reinterpret_cast<char*>(v.data()), static_cast<std::streamsize>(v.size() * sizeof(v[0]))); };
+  get(m.field().grid().params()), get(m.field().density_mlp().params()), get(m.field().colour_mlp().params());
+  std::vector<float> values(h.n_cells);
+  std::vector<std::uint8_t> bits(h.n_cells);
+  get(values), get(bits);
+  if (!in) throw IoError(name + ": read failed");
+  m.occupancy().set_state(std::move(values), std::move(bits));
+  return m;
+}
+
+NerfModel train_nerf(const Dataset& data, const TrainOptions& o) {
+  if (data.cameras.empty() || data.cameras.size() != data.images.size()) throw InvalidInput("train: the dataset has no images");
+  if (o.steps < 0 || o.batch_rays < 1) throw InvalidInput("train: steps must be ≥ 0 and batch rays ≥ 1");
+  NerfModel m(o.field, o.occupancy, data.box_lo, data.box_hi, o.march_steps, o.seed);
+  RadianceField& f = m.field();
+  AdamOptions ag;
+  ag.lr = o.lr, ag.skip_zero_gradients = true;
+  AdamOptions am = ag;
+  am.skip_zero_gradients = false, am.l2 = o.l2;
+  Adam grid_adam(f.grid().params().size(), ag), dens_adam(f.density_mlp().params().size(), am), col_adam(f.colour_mlp().params().size(), am);
+  RadianceField::Gradients grads;
+  grads.reset(f);
+  RadianceField::Batch batch;
+  Rng rng(o.seed * 0x9E3779B97F4A7C15ull + 17);
+  std::vector<float> x, t, dt, dirs, sigma, rgb, d_sigma, d_rgb, gt, bgs;
+  std::vector<int> start;
+  const int cap = o.max_samples_per_ray;
+  std::vector<float> xs(3 * static_cast<std::size_t>(cap)), ts(static_cast<std::size_t>(cap)), dts(static_cast<std::size_t>(cap));
+  for (int step = 0; step < o.steps; ++step) {
+    if (step >= o.occupancy_warmup && (step - o.occupancy_warmup) % o.occupancy_interval == 0)
+      m.occupancy().update(f, m.unit_step(), 1.0, rng.next(), o.threads);
+    // A batch of random pixels from random images, each over a random background.
+    x.clear(), t.clear(), dt.clear(), dirs.clear(), gt.clear(), bgs.clear(), start.assign(1, 0);
+    for (int r = 0; r < o.batch_rays; ++r) {
+      const std::size_t img = static_cast<std::size_t>(rng.next() % data.images.size());
+      const Camera& cam = data.cameras[img];
+      const Image& im = data.images[img];
+      const int px = static_cast<int>(rng.next() % static_cast<std::uint64_t>(cam.width)), py = static_cast<int>(rng.next() % static_cast<std::uint64_t>(cam.height));
+      float bg[3];
+      for (float& b : bg) b = static_cast<float>(rng.uniform());
+      const float a = im.channels == 4 ? im.at(px, py, 3) : 1.0f;
+      for (int k = 0; k < 3; ++k) gt.push_back(im.at(px, py, k) * a + bg[k] * (1 - a)), bgs.push_back(bg[k]);
+      float ro[3], rd[3];
+      camera_ray(cam, px, py, ro, rd);
+      const int n = m.march(ro, rd, static_cast<float>(rng.uniform()), cap, xs.data(), ts.data(), dts.data());
+      x.insert(x.end(), xs.begin(), xs.begin() + 3 * n);
+      t.insert(t.end(), ts.begin(), ts.begin() + n);
+      dt.insert(dt.end(), dts.begin(), dts.begin() + n);
+      for (int s = 0; s < n; ++s) dirs.insert(dirs.end(), rd, rd + 3);
+      start.push_back(start.back() + n);
+    }
+    const std::size_t ns = t.size();
+    sigma.resize(ns), rgb.resize(3 * ns), d_sigma.assign(ns, 0.0f), d_rgb.assign(3 * ns, 0.0f);
+    if (ns) f.forward(x.data(), dirs.data(), ns, sigma.data(), rgb.data(), batch, o.threads);
+    double loss = 0;
+    const float norm = 2.0f / (3.0f * static_cast<float>(o.batch_rays));
+    for (int r = 0; r < o.batch_rays; ++r) {
+      const int a = start[static_cast<std::size_t>(r)], n = start[static_cast<std::size_t>(r) + 1] - a;
+      const std::array<float, 3> bg{bgs[3 * r], bgs[3 * r + 1], bgs[3 * r + 2]};
+      const Composite c = composite(sigma.data() + a, rgb.data() + 3 * a, t.data() + a, dt.data() + a, n, bg);
+      std::array<float, 3> g;
+      for (int k = 0; k < 3; ++k) {
+        const float e = c.rgb[static_cast<std::size_t>(k)] - gt[3 * static_cast<std::size_t>(r) + k];
+        loss += double(e) * e;
+        g[static_cast<std::size_t>(k)] = norm * e;
+      }
+      if (n) composite_backward(sigma.data() + a, rgb.data() + 3 * a, dt.data() + a, n, bg, c, g, 0.0f, d_sigma.data() + a, d_rgb.data() + 3 * a);
+    }
+    loss /= 3.0 * o.batch_rays;
+    if (ns) {
+      std::fill(grads.grid.begin(), grads.grid.end(), 0.0f);
+      std::fill(grads.density.begin(), grads.density.end(), 0.0f);
+      std::fill(grads.colour.begin(), grads.colour.end(), 0.0f);
+      f.backward(batch, d_sigma.data(), d_rgb.data(), grads, o.threads);
+      const double frac = o.steps > 1 ? static_cast<double>(step) / (o.steps - 1) : 0.0;
+      const float lr = static_cast<float>(o.lr * std::pow(double(o.lr_final) / o.lr, frac));
+      grid_adam.options().lr = dens_adam.options().lr = col_adam.options().lr = lr;
+      grid_adam.step(f.grid().params().data(), grads.grid.data());
+      dens_adam.step(f.density_mlp().params().data(), grads.density.data());
+      col_adam.step(f.colour_mlp().params().data(), grads.colour.data());
+    }
+    if (o.progress) o.progress(step + 1, loss, loss > 0 ? -10 * std::log10(loss) : 200.0, ns);
+  }
+  return m;
+}
+
+}  // namespace sd

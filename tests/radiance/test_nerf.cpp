@@ -1,0 +1,134 @@
+// Rays, a short training run on a tiny rendered scene, rendering, checkpoints and their errors.
+#include <catch2/catch.hpp>
+
+#include <sd/core/atomic_file.h>
+#include <sd/core/error.h>
+#include <sd/core/implicit.h>
+#include <sd/radiance/nerf.h>
+#include <sd/splat/camera.h>
+#include <sd/splat/rasterizer.h>
+
+#include "fixtures.h"
+
+#include <cmath>
+
+using namespace sd;
+
+namespace {
+// A few large coloured Gaussians inside [−0.8, 0.8]³, rendered with alpha from an orbit.
+Dataset tiny_dataset(int views, int size) {
+  Gaussians g;
+  g.resize(6, 0);
+  const float pos[6][3] = {{0, 0, 0}, {0.5f, 0, 0}, {-0.4f, 0.3f, 0.1f}, {0, -0.4f, 0.3f}, {0.1f, 0.4f, -0.4f}, {-0.3f, -0.3f, -0.3f}};
+  for (int i = 0; i < 6; ++i) {
+    g.means.row(i) << pos[i][0], pos[i][1], pos[i][2];
+    g.log_scales.row(i).setConstant(std::log(0.18f));
+    g.opacity_logits(i) = 3.0f;
+    g.sh(i, 0) = static_cast<float>((i % 3 == 0 ? 1.2 : -0.8));
+    g.sh(i, 1) = static_cast<float>((i % 3 == 1 ? 1.2 : -0.8));
+    g.sh(i, 2) = static_cast<float>((i % 3 == 2 ? 1.2 : -0.8));
+  }
+  OrbitOptions oo;
+  oo.count = views, oo.width = size, oo.height = size, oo.elevation_deg = 25;
+  Dataset d;
+  d.box_lo = {-1, -1, -1}, d.box_hi = {1, 1, 1};
+  Rasterizer r;
+  RenderResult out;
+  RasterOptions ro;
+  for (const Camera& c : orbit_cameras(g.means, oo)) {
+    r.render(g, c, ro, out);
+    Image im(size, size, 4);
+    for (int p = 0; p < size * size; ++p) {
+      const float a = out.alpha[static_cast<std::size_t>(p)];
+      for (int k = 0; k < 3; ++k) im.data[4 * p + k] = a > 0 ? std::min(1.0f, out.rgb[3 * p + k] / a) : 0.0f;  // un-premultiply (black background)
+      im.data[4 * p + 3] = a;
+    }
+    d.cameras.push_back(c);
+    d.images.push_back(std::move(im));
+  }
+  return d;
+}
+Image over(const Image& rgba, float bg) {
+  Image o(rgba.width, rgba.height, 3);
+  for (int p = 0; p < rgba.width * rgba.height; ++p)
+    for (int k = 0; k < 3; ++k) o.data[3 * p + k] = rgba.data[4 * p + k] * rgba.data[4 * p + 3] + bg * (1 - rgba.data[4 * p + 3]);
+  return o;
+}
+}  // namespace
+
+TEST_CASE("camera rays go through pixel centres as the rasterizer projects them", "[radiance][nerf]") {
+  Camera c;
+  c.width = 64, c.height = 48, c.fx = 50, c.fy = 55, c.cx = 32, c.cy = 24;
+  c.set_pose(Eigen::Vector3d(0.3, -0.2, -3), Eigen::Matrix3d::Identity());
+  for (double u : {0.0, 10.0, 63.0})
+    for (double v : {0.0, 20.0, 47.0}) {
+      float o[3], d[3];
+      camera_ray(c, u, v, o, d);
+      const Eigen::Vector3d p = Eigen::Vector3d(o[0], o[1], o[2]) + 2.5 * Eigen::Vector3d(d[0], d[1], d[2]);
+      const Eigen::Vector2d uv = c.project(p);
+      CHECK(uv.x() == Approx(u).margin(1e-4));
+      CHECK(uv.y() == Approx(v).margin(1e-4));
+    }
+}
+
+TEST_CASE("a short training run raises held-out PSNR well above its start", "[radiance][nerf][slow]") {
+  Dataset all = tiny_dataset(20, 32);
+  Dataset train = all;
+  train.cameras.pop_back(), train.images.pop_back();  // the last view is held out
+  TrainOptions o;
+  o.field.grid = {8, 2, 14, 4, 64};
+  o.field.density_hidden = 32, o.field.colour_hidden = 32;
+  o.steps = 300, o.batch_rays = 512, o.march_steps = 128, o.occupancy.resolution = 32, o.occupancy_warmup = 64;
+  o.seed = 3;
+  const Camera& held = all.cameras.back();
+  const Image truth = over(all.images.back(), 1.0f);
+  const NerfModel untrained(o.field, o.occupancy, all.box_lo, all.box_hi, o.march_steps, o.seed);
+  const double before = psnr(untrained.render(held, {1, 1, 1}).rgb, truth);
+  double last_loss = 0;
+  o.progress = [&](int, double loss, double, std::size_t) { last_loss = loss; };
+  const NerfModel m = train_nerf(train, o);
+  const double after = psnr(m.render(held, {1, 1, 1}).rgb, truth);
+  INFO("held-out PSNR " << before << " dB before, " << after << " dB after 300 steps; last batch loss " << last_loss);
+  CHECK(after > before + 8);
+  CHECK(after > 22);
+  CHECK(m.occupancy().occupied_fraction() < 0.9);  // empty space was found
+  // Deterministic for a seed and thread count.
+  const NerfModel again = train_nerf(train, o);
+  CHECK(again.field().grid().params() == m.field().grid().params());
+}
+
+TEST_CASE("checkpoints round-trip and corrupt ones are refused", "[radiance][nerf][errors]") {
+  test::TempDir d;
+  FieldConfig fc;
+  fc.grid = {4, 2, 10, 4, 32};
+  fc.density_hidden = 16, fc.colour_hidden = 16;
+  NerfModel m(fc, {16, 0.95f, 0.01f}, {-1, -2, -1}, {1, 2, 3}, 64, 7);
+  Rng rng(8);
+  for (float& p : m.field().grid().params()) p = static_cast<float>(rng.normal());
+  m.occupancy().update(m.field(), m.unit_step(), 1.0, 9);
+  m.save(d / "m.ngp");
+  const NerfModel r = NerfModel::load(d / "m.ngp");
+  CHECK(r.field().grid().params() == m.field().grid().params());
+  CHECK(r.field().density_mlp().params() == m.field().density_mlp().params());
+  CHECK(r.field().colour_mlp().params() == m.field().colour_mlp().params());
+  CHECK(r.occupancy().bits() == m.occupancy().bits());
+  CHECK(r.box_hi()[2] == 3.0f);
+  CHECK(r.march_steps() == 64);
+  const std::string bytes = read_text_file(d / "m.ngp");
+  write_file_atomic(d / "short.ngp", bytes.substr(0, bytes.size() - 10));
+  CHECK_THROWS_WITH(NerfModel::load(d / "short.ngp"), Catch::Contains("short.ngp") && Catch::Contains("truncated or corrupt"));
+  std::string bad = bytes;
+  bad[1] = 'X';
+  write_file_atomic(d / "magic.ngp", bad);
+  CHECK_THROWS_WITH(NerfModel::load(d / "magic.ngp"), Catch::Contains("wrong magic"));
+  bad = bytes;
+  bad[8] = 7;
+  write_file_atomic(d / "version.ngp", bad);
+  CHECK_THROWS_WITH(NerfModel::load(d / "version.ngp"), Catch::Contains("version 7"));
+  bad = bytes;
+  bad[16] = 99;  // levels
+  write_file_atomic(d / "config.ngp", bad);
+  CHECK_THROWS_WITH(NerfModel::load(d / "config.ngp"), Catch::Contains("corrupt"));
+  write_file_atomic(d / "tiny.ngp", "SD");
+  CHECK_THROWS_WITH(NerfModel::load(d / "tiny.ngp"), Catch::Contains("too short"));
+}
