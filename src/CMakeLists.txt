@@ -2,6 +2,7 @@
 add_library(sd_core
   src/atomic_file.cpp
   src/image_io.cpp
+  src/image_metrics.cpp
   src/mesh_obj.cpp
   src/implicit.cpp
   src/qp3.cpp

@@ -71,19 +71,6 @@ void camera_ray(const Camera& c, double u, double v, float o[3], float d[3]) {
   for (int k = 0; k < 3; ++k) o[k] = static_cast<float>(ow(k)), d[k] = static_cast<float>(dw(k));
 }
 
-double psnr(const Image& a, const Image& b) {
-  if (a.width != b.width || a.height != b.height) throw InvalidInput("psnr: images of different sizes");
-  double se = 0;
-  for (int y = 0; y < a.height; ++y)
-    for (int x = 0; x < a.width; ++x)
-      for (int c = 0; c < 3; ++c) {
-        const double e = static_cast<double>(a.at(x, y, c)) - b.at(x, y, c);
-        se += e * e;
-      }
-  const double mse = se / (3.0 * a.width * a.height);
-  return mse > 0 ? -10 * std::log10(mse) : 200.0;
-}
-
 NerfModel::NerfModel(const FieldConfig& field, const OccupancyOptions& occ, const std::array<float, 3>& lo, const std::array<float, 3>& hi,
                      int march_steps, std::uint64_t seed)
     : field_(std::make_unique<RadianceField>(field, seed)), occupancy_(occ), lo_(lo), hi_(hi), march_steps_(march_steps) {

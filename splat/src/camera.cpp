@@ -194,6 +194,34 @@ std::vector<NerfFrame> read_nerf_transforms(const fs::path& path) {
   return frames;
 }
 
+void write_nerf_transforms(const fs::path& path, const std::vector<Camera>& cams, const std::vector<std::string>& file_paths,
+                           const std::array<float, 6>* box) {
+  if (cams.empty() || cams.size() != file_paths.size()) throw InvalidInput(path.string() + ": one file path per camera needed");
+  const Camera& c0 = cams.front();
+  json root;
+  root["camera_angle_x"] = 2 * std::atan(0.5 * c0.width / c0.fx);
+  root["w"] = c0.width, root["h"] = c0.height;
+  root["fl_x"] = c0.fx, root["fl_y"] = c0.fy, root["cx"] = c0.cx, root["cy"] = c0.cy;
+  if (box) root["sd_box"] = {{(*box)[0], (*box)[1], (*box)[2]}, {(*box)[3], (*box)[4], (*box)[5]}};
+  json frames = json::array();
+  for (std::size_t k = 0; k < cams.size(); ++k) {
+    const Camera& c = cams[k];
+    if (c.width != c0.width || c.height != c0.height || c.fx != c0.fx || c.fy != c0.fy || c.cx != c0.cx || c.cy != c0.cy)
+      throw InvalidInput(path.string() + ": all cameras of a transforms file must share their intrinsics");
+    // OpenCV (x right, y down, z forward) → OpenGL camera axes (x right, y up, −z forward).
+    Eigen::Matrix3d c2w = c.camera_to_world();
+    c2w.col(1) = -c2w.col(1);
+    c2w.col(2) = -c2w.col(2);
+    const Eigen::Vector3d o = c.centre();
+    json m = json::array();
+    for (int r = 0; r < 3; ++r) m.push_back({c2w(r, 0), c2w(r, 1), c2w(r, 2), o(r)});
+    m.push_back({0.0, 0.0, 0.0, 1.0});
+    frames.push_back({{"file_path", file_paths[k]}, {"transform_matrix", m}});
+  }
+  root["frames"] = frames;
+  write_file_atomic(path, root.dump(1) + "\n");
+}
+
 std::vector<Camera> orbit_cameras(const Eigen::Ref<const Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor>>& points,
                                   const OrbitOptions& o) {
   if (points.rows() == 0) throw InvalidInput("orbit_cameras: the scene is empty");

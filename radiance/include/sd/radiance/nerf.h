@@ -8,6 +8,7 @@
 /// |hi − lo| / march_steps (Instant-NGP: √3/1024 of the unit cube for 1024 steps), skipping
 /// unoccupied cells; compositing stops below transmittance 1e-4.
 #include <sd/core/image.h>
+#include <sd/core/image_metrics.h>
 #include <sd/radiance/field.h>
 #include <sd/radiance/occupancy.h>
 #include <sd/splat/camera.h>
@@ -91,8 +92,5 @@ NerfModel train_nerf(const Dataset& data, const TrainOptions& options);
 
 /// Ray of pixel (u, v) of `camera` in world space (unit direction).
 void camera_ray(const Camera& camera, double u, double v, float origin[3], float direction[3]);
-
-/// PSNR = −10 log10(MSE) over RGB in [0, 1] (REFERENCE §5).
-double psnr(const Image& a, const Image& b);
 
 }  // namespace sd

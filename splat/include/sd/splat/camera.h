@@ -17,6 +17,7 @@
 #include <Eigen/Core>
 #include <filesystem>
 #include <string>
+#include <array>
 #include <vector>
 
 namespace sd {
@@ -53,6 +54,13 @@ struct NerfFrame {
 /// Reads a NeRF-synthetic / instant-ngp `transforms*.json`. Image sizes come from `w`/`h` when
 /// present, otherwise from the first frame's image file. Throws InvalidInput.
 std::vector<NerfFrame> read_nerf_transforms(const std::filesystem::path& path);
+
+/// Writes a NeRF-synthetic `transforms*.json` (atomic): camera_angle_x, w, h, fl_x, fl_y, cx, cy
+/// of the first camera (all must share them) and one frame per camera with `file_paths[i]` and
+/// its camera-to-world matrix in OpenGL axes; `box` (lo, hi), when given, as "sd_box".
+/// Throws InvalidInput when cameras differ in intrinsics.
+void write_nerf_transforms(const std::filesystem::path& path, const std::vector<Camera>& cameras,
+                           const std::vector<std::string>& file_paths, const std::array<float, 6>* box = nullptr);
 
 struct OrbitOptions {
   int count = 24;
