@@ -60,4 +60,4 @@ sd_test_suite(test_radiance
 target_link_libraries(test_radiance PRIVATE sd::radiance)
 
 sd_test_suite(test_tools tools/test_tools.cpp)
-add_dependencies(test_tools splatrender makescene cagebuild splatdeform cageedit)
+add_dependencies(test_tools splatrender makescene cagebuild splatdeform cageedit nerfdata nerftrain nerfrender nerfeval)

@@ -2,7 +2,13 @@ add_library(sd_toolsupport STATIC support/progress.cpp support/cli.cpp)
 target_include_directories(sd_toolsupport PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
 target_link_libraries(sd_toolsupport PUBLIC sd::splat nlohmann_json::nlohmann_json CLI11::CLI11)
 
-foreach(tool splatrender makescene splatbench splatsheet cagebuild meshdist cagebench splatdeform cageedit deformbench)
+foreach(tool splatrender makescene splatbench splatsheet cagebuild meshdist cagebench splatdeform cageedit deformbench nerfeval)
   add_executable(${tool} ${tool}.cpp)
   target_link_libraries(${tool} PRIVATE sd_toolsupport)
+endforeach()
+
+# Radiance-field tools.
+foreach(tool nerfdata nerftrain nerfrender)
+  add_executable(${tool} ${tool}.cpp)
+  target_link_libraries(${tool} PRIVATE sd_toolsupport sd::radiance)
 endforeach()

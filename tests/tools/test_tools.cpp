@@ -480,3 +480,59 @@ TEST_CASE("cageedit rotates, scales and bends exactly what the region selects", 
     }
   }
 }
+
+TEST_CASE("nerfdata, nerftrain, nerfrender and nerfeval run end to end", "[tools][radiance]") {
+  test::TempDir d;
+  write_gaussians(d / "limb.ply", limb_scene());
+  const std::string data = (d / "data").string();
+  Run r = run("nerfdata " + (d / "limb.ply").string() + " -o " + data + " --train 12 --val 2 --test 3 --size 24 --quiet", d.path());
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  for (const char* f : {"transforms_train.json", "transforms_val.json", "transforms_test.json", "train/r_11.png", "test/r_2.png"})
+    CHECK(fs::exists(fs::path(data) / f));
+  const Image view = read_image(fs::path(data) / "train/r_0.png");
+  CHECK(view.channels == 4);
+  CHECK(view.width == 24);
+  // The written cameras read back and see the scene box's centre inside the image.
+  const auto frames = read_nerf_transforms(fs::path(data) / "transforms_test.json");
+  REQUIRE(frames.size() == 3);
+  const auto tj = nlohmann::json::parse(test::read_bytes(fs::path(data) / "transforms_test.json"));
+  Eigen::Vector3d centre;
+  for (int k = 0; k < 3; ++k) centre(k) = 0.5 * (tj["sd_box"][0][k].get<double>() + tj["sd_box"][1][k].get<double>());
+  for (const auto& f : frames) {
+    const Eigen::Vector2d uv = f.camera.project(centre);
+    CHECK(uv.x() == Approx(11.5).margin(1.0));
+    CHECK(uv.y() == Approx(11.5).margin(1.0));
+  }
+  const std::string model = (d / "m.ngp").string();
+  r = run("nerftrain " + data + "/transforms_train.json -o " + model + " --steps 40 --batch-rays 256 --levels 4 --log2-table 12 --march-steps 64 --val " +
+              data + "/transforms_val.json --report " + (d / "train.json").string() + " --quiet",
+          d.path());
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  const auto tr = nlohmann::json::parse(test::read_bytes(d / "train.json"));
+  CHECK(tr["steps"] == 40);
+  CHECK(tr["rays_per_second"].get<double>() > 0);
+  CHECK(tr["val_psnr_white"].get<double>() > 8);
+  r = run("nerfrender " + model + " --cameras " + data + "/transforms_test.json --out " + (d / "pred").string() + " --quiet", d.path());
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  for (const char* f : {"r_0.png", "r_1.png", "r_2.png"}) CHECK(fs::exists(d / "pred" / f));
+  r = run("nerfeval --pred " + (d / "pred").string() + " --gt " + data + "/transforms_test.json --report " + (d / "eval.json").string(), d.path());
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  const auto ev = nlohmann::json::parse(test::read_bytes(d / "eval.json"));
+  CHECK(ev["views"] == 3);
+  CHECK(ev["psnr"].get<double>() > 8);
+  CHECK(ev["ssim"].get<double>() > 0);
+  CHECK(ev["ssim"].get<double>() <= 1);
+  // One-line errors: a damaged checkpoint, a missing rendered view.
+  write_file_atomic(d / "bad.ngp", "SDNGPFLD and then nothing useful at all, not even a full header of sixty bytes or more");
+  r = run("nerfrender " + (d / "bad.ngp").string() + " --orbit 1 --out " + (d / "o").string(), d.path());
+  CHECK(r.code != 0);
+  CHECK(r.err.find("bad.ngp") != std::string::npos);
+  fs::remove(d / "pred" / "r_1.png");
+  r = run("nerfeval --pred " + (d / "pred").string() + " --gt " + data + "/transforms_test.json", d.path());
+  CHECK(r.code != 0);
+  CHECK(r.err.find("r_1.png: rendered view missing") != std::string::npos);
+}

@@ -1,0 +1,129 @@
+// nerfdata: render a 3DGS scene into a NeRF-synthetic dataset (RGBA PNGs and
+// transforms_{train,val,test}.json) from cameras on a sphere around it.
+#include <sd/core/atomic_file.h>
+#include <sd/core/error.h>
+#include <sd/core/image.h>
+#include <sd/splat/camera.h>
+#include <sd/splat/rasterizer.h>
+#include <sd/splat/scene_io.h>
+
+#include "cli.h"
+#include "progress.h"
+
+#include <Eigen/Geometry>
+
+#include <algorithm>
+
+#include <cmath>
+#include <cstdio>
+
+namespace fs = std::filesystem;
+using namespace sd;
+
+int main(int argc, char** argv) {
+  CLI::App app{"Render a 3DGS scene into a NeRF-synthetic dataset: DIR/{train,val,test}/r_<i>.png (RGBA) and transforms_*.json."};
+  std::string scene, out, up = "y", recipe;
+  int train = 100, val = 10, test = 20, size = 128;
+  double fov = 40, min_elevation = -10, margin = 1.25;
+  bool quiet = false;
+  app.add_option("scene", scene, "3DGS scene (.ply or .splat)");
+  app.add_option("-o,--out", out, "dataset folder");
+  app.add_option("--recipe", recipe, "JSON recipe (keys scene, out, train, val, test, size, fov, min_elevation, up); flags override it")
+      ->check(CLI::ExistingFile);
+  app.add_option("--train", train, "training views")->check(CLI::Range(1, 100000));
+  app.add_option("--val", val, "validation views")->check(CLI::Range(0, 100000));
+  app.add_option("--test", test, "test views")->check(CLI::Range(0, 100000));
+  app.add_option("--size", size, "image width and height")->check(CLI::Range(8, 4096));
+  app.add_option("--fov", fov, "horizontal field of view in degrees")->check(CLI::Range(5.0, 120.0));
+  app.add_option("--min-elevation", min_elevation, "lowest camera elevation in degrees (views cover elevations above it)")
+      ->check(CLI::Range(-89.0, 89.0));
+  app.add_option("--up", up, "world up axis: x, y, z, -x, -y, -z");
+  app.add_option("--margin", margin, "scene box = robust bounds of the means grown by this factor")->check(CLI::Range(1.0, 10.0));
+  app.add_flag("-q,--quiet", quiet, "no progress output");
+  return tools::run_tool("nerfdata", argc, argv, app, [&]() -> int {
+    if (!recipe.empty()) {
+      const nlohmann::json j = nlohmann::json::parse(read_text_file(recipe), nullptr, false);
+      if (!j.is_object()) throw InvalidInput(recipe + ": not a JSON object");
+      try {
+        auto take = [&](const char* key, const char* flag, auto& v) {
+          if (j.contains(key) && app.count(flag) == 0) v = j[key].get<std::decay_t<decltype(v)>>();
+        };
+        take("scene", "scene", scene), take("out", "--out", out), take("train", "--train", train), take("val", "--val", val);
+        take("test", "--test", test), take("size", "--size", size), take("fov", "--fov", fov);
+        take("min_elevation", "--min-elevation", min_elevation), take("up", "--up", up);
+      } catch (const nlohmann::json::exception& e) {
+        throw InvalidInput(recipe + ": " + e.what());
+      }
+    }
+    if (scene.empty() || out.empty()) throw InvalidInput("give the scene and -o DIR (or a --recipe with them)");
+    if (!fs::exists(scene)) throw InvalidInput(scene + ": no such file");
+    const Gaussians g = read_gaussians(scene);
+    // Framing from an orbit (robust centre and a distance at which the scene fits the view).
+    OrbitOptions oo;
+    oo.count = 1, oo.width = size, oo.height = size, oo.fov_x_deg = fov, oo.up = tools::parse_axis(up);
+    const Camera ref = orbit_cameras(g.means, oo)[0];
+    // The robust box of the means (2 % quantiles per axis), grown by --margin, as the scene box.
+    Eigen::Vector3d lo, hi;
+    for (int a = 0; a < 3; ++a) {
+      std::vector<float> v(static_cast<std::size_t>(g.size()));
+      for (Eigen::Index i = 0; i < g.size(); ++i) v[static_cast<std::size_t>(i)] = g.means(i, a);
+      std::sort(v.begin(), v.end());
+      lo(a) = v[static_cast<std::size_t>(0.02 * (v.size() - 1))], hi(a) = v[static_cast<std::size_t>(0.98 * (v.size() - 1))];
+    }
+    const Eigen::Vector3d centre = 0.5 * (lo + hi), half = 0.5 * margin * (hi - lo).cwiseMax(1e-6 * (hi - lo).norm());
+    const double dist = (ref.centre() - centre).norm();
+    const Eigen::Vector3d upv = oo.up;
+    // A Fibonacci spiral over the part of the sphere above min_elevation; splits interleaved so
+    // each covers the whole range.
+    const int total = train + val + test;
+    const double zmin = std::sin(min_elevation * M_PI / 180);
+    Eigen::Vector3d e1 = upv.unitOrthogonal(), e2 = upv.cross(e1);
+    std::vector<Camera> cams;
+    for (int i = 0; i < total; ++i) {
+      const double z = 1 - (1 - zmin) * (i + 0.5) / total, r = std::sqrt(std::max(0.0, 1 - z * z)), phi = i * 2.399963229728653;
+      const Eigen::Vector3d dir = z * upv + r * (std::cos(phi) * e1 + std::sin(phi) * e2);
+      Camera c = ref;
+      c.set_pose(centre + dist * dir, look_at(centre + dist * dir, centre, upv));
+      cams.push_back(c);
+    }
+    const std::array<float, 6> box{static_cast<float>(centre.x() - half.x()), static_cast<float>(centre.y() - half.y()),
+                                   static_cast<float>(centre.z() - half.z()), static_cast<float>(centre.x() + half.x()),
+                                   static_cast<float>(centre.y() + half.y()), static_cast<float>(centre.z() + half.z())};
+    Rasterizer rasterizer;
+    RenderResult r;
+    RasterOptions ro;  // black background: the colour is un-premultiplied by alpha below
+    tools::Progress bar("render", static_cast<std::size_t>(total), quiet, "views");
+    const char* names[3] = {"train", "val", "test"};
+    std::vector<Camera> split[3];
+    std::vector<std::string> paths[3];
+    for (int i = 0; i < total; ++i) {
+      const int s = (i % 10 == 9 && test > 0 && static_cast<int>(split[2].size()) < test) ? 2
+                  : (i % 10 == 4 && val > 0 && static_cast<int>(split[1].size()) < val)   ? 1
+                  : static_cast<int>(split[0].size()) < train                            ? 0
+                  : static_cast<int>(split[2].size()) < test                             ? 2
+                                                                                         : 1;
+      Camera c = cams[static_cast<std::size_t>(i)];
+      const std::string rel = std::string(names[s]) + "/r_" + std::to_string(split[s].size());
+      c.name = rel;
+      rasterizer.render(g, c, ro, r);
+      Image im(size, size, 4);
+      for (int p = 0; p < size * size; ++p) {
+        const float a = r.alpha[static_cast<std::size_t>(p)];
+        for (int k = 0; k < 3; ++k) im.data[4 * p + k] = a > 1e-6f ? std::min(1.0f, r.rgb[3 * p + k] / a) : 0.0f;
+        im.data[4 * p + 3] = a;
+      }
+      fs::create_directories(fs::path(out) / names[s]);
+      write_image(fs::path(out) / (rel + ".png"), im);
+      split[s].push_back(c);
+      paths[s].push_back("./" + rel);
+      bar.update(static_cast<std::size_t>(i + 1));
+    }
+    bar.finish();
+    for (int s = 0; s < 3; ++s)
+      if (!split[s].empty()) write_nerf_transforms(fs::path(out) / ("transforms_" + std::string(names[s]) + ".json"), split[s], paths[s], &box);
+    if (!quiet)
+      std::fprintf(stderr, "nerfdata: %d train, %d val, %d test views at %dx%d in %s\n", static_cast<int>(split[0].size()),
+                   static_cast<int>(split[1].size()), static_cast<int>(split[2].size()), size, size, out.c_str());
+    return 0;
+  });
+}

@@ -1,0 +1,46 @@
+// nerfeval: PSNR and SSIM of rendered views against a transforms file's images (radiance-field or
+// splat renders alike).
+#include <sd/core/error.h>
+#include <sd/core/image.h>
+#include <sd/core/image_metrics.h>
+#include <sd/splat/camera.h>
+
+#include "cli.h"
+
+#include <cstdio>
+
+namespace fs = std::filesystem;
+using namespace sd;
+
+int main(int argc, char** argv) {
+  CLI::App app{"PSNR and SSIM (REFERENCE §5) of DIR/<basename of file_path>.png against the ground truth of a transforms file."};
+  std::string pred, gt, background = "white", report_path;
+  app.add_option("--pred", pred, "folder of rendered views")->required()->check(CLI::ExistingDirectory);
+  app.add_option("--gt", gt, "transforms_test.json")->required()->check(CLI::ExistingFile);
+  app.add_option("--background", background, "background the RGBA ground truth is composited on: white, black or r,g,b");
+  app.add_option("--report", report_path, "write a JSON report here");
+  return tools::run_tool("nerfeval", argc, argv, app, [&]() -> int {
+    const std::array<float, 3> bg = tools::parse_rgb(background);
+    nlohmann::json frames = nlohmann::json::array();
+    double sp = 0, ss = 0;
+    const std::vector<NerfFrame> fr = read_nerf_transforms(gt);
+    for (const NerfFrame& f : fr) {
+      const fs::path p = fs::path(pred) / (tools::camera_frame_name(f.camera) + ".png");
+      if (!fs::exists(p)) throw InvalidInput(p.string() + ": rendered view missing (for " + f.image.string() + ")");
+      const Image a = read_image(p), g = read_image(f.image);
+      Image ref(g.width, g.height, 3);
+      for (int q = 0; q < g.width * g.height; ++q) {
+        const float al = g.channels == 4 ? g.data[4 * q + 3] : 1.0f;
+        for (int c = 0; c < 3; ++c) ref.data[3 * q + c] = g.data[g.channels * q + c] * al + bg[static_cast<std::size_t>(c)] * (1 - al);
+      }
+      const double p1 = psnr(a, ref), s1 = ssim(a, ref);
+      sp += p1, ss += s1;
+      frames.push_back({{"view", p.filename().string()}, {"psnr", p1}, {"ssim", s1}});
+    }
+    const double n = static_cast<double>(fr.size());
+    std::printf("%zu views, background %s: PSNR %.3f dB, SSIM %.4f\n", fr.size(), background.c_str(), sp / n, ss / n);
+    if (!report_path.empty())
+      tools::write_report(report_path, {{"gt", gt}, {"pred", pred}, {"background", bg}, {"views", fr.size()}, {"psnr", sp / n}, {"ssim", ss / n}, {"frames", frames}});
+    return 0;
+  });
+}

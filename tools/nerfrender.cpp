@@ -1,0 +1,59 @@
+// nerfrender: render a trained radiance field from a transforms file's views or an orbit.
+#include <sd/core/error.h>
+#include <sd/core/image.h>
+#include <sd/radiance/nerf.h>
+
+#include "cli.h"
+#include "progress.h"
+
+#include <cstdio>
+
+namespace fs = std::filesystem;
+using namespace sd;
+
+int main(int argc, char** argv) {
+  CLI::App app{"Render a trained radiance field: DIR/<basename of file_path>.png per view."};
+  std::string model_path, cameras, out, background = "white", up = "y";
+  int orbit = 0, size = 256;
+  double elevation = 20, fov = 40;
+  bool quiet = false;
+  app.add_option("model", model_path, "checkpoint from nerftrain (.ngp)")->required()->check(CLI::ExistingFile);
+  auto* cam_opt = app.add_option("--cameras", cameras, "transforms_test.json (or cameras.json)")->check(CLI::ExistingFile);
+  auto* orbit_opt = app.add_option("--orbit", orbit, "render N orbit views around the scene box")->check(CLI::Range(1, 10000));
+  cam_opt->excludes(orbit_opt);
+  app.add_option("--size", size, "orbit image width and height")->check(CLI::Range(8, 8192));
+  app.add_option("--elevation", elevation, "orbit elevation in degrees");
+  app.add_option("--fov", fov, "orbit horizontal field of view in degrees")->check(CLI::Range(5.0, 120.0));
+  app.add_option("--up", up, "orbit world up axis");
+  app.add_option("--background", background, "white, black or r,g,b");
+  app.add_option("--out", out, "output folder")->required();
+  app.add_flag("-q,--quiet", quiet, "no progress output");
+  return tools::run_tool("nerfrender", argc, argv, app, [&]() -> int {
+    if (cameras.empty() && orbit == 0) throw InvalidInput("give --cameras FILE or --orbit N");
+    const NerfModel m = NerfModel::load(model_path);
+    const std::array<float, 3> bg = tools::parse_rgb(background);
+    std::vector<Camera> cams;
+    if (!cameras.empty()) {
+      cams = tools::read_camera_file(cameras);
+    } else {
+      // An orbit around the scene box: its corners stand in for the scene.
+      Eigen::Matrix<float, 8, 3, Eigen::RowMajor> corners;
+      for (int k = 0; k < 8; ++k)
+        for (int a = 0; a < 3; ++a) corners(k, a) = (k >> a) & 1 ? m.box_hi()[static_cast<std::size_t>(a)] : m.box_lo()[static_cast<std::size_t>(a)];
+      OrbitOptions oo;
+      oo.count = orbit, oo.width = size, oo.height = size, oo.elevation_deg = elevation, oo.fov_x_deg = fov, oo.up = tools::parse_axis(up);
+      oo.percentile = 0;
+      cams = orbit_cameras(corners, oo);
+    }
+    fs::create_directories(out);
+    tools::Progress bar("render", cams.size(), quiet, "views");
+    for (std::size_t k = 0; k < cams.size(); ++k) {
+      const NerfModel::Render r = m.render(cams[k], bg);
+      write_image(fs::path(out) / (tools::camera_frame_name(cams[k]) + ".png"), r.rgb);
+      bar.update(k + 1);
+    }
+    bar.finish();
+    if (!quiet) std::fprintf(stderr, "nerfrender: %zu views in %s\n", cams.size(), out.c_str());
+    return 0;
+  });
+}

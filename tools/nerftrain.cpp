@@ -1,0 +1,102 @@
+// nerftrain: train a hash-grid radiance field from a NeRF-synthetic transforms file.
+#include <sd/core/error.h>
+#include <sd/radiance/nerf.h>
+
+#include "cli.h"
+#include "progress.h"
+
+#include <tbb/global_control.h>
+
+#include <chrono>
+#include <cstdio>
+#include <memory>
+
+namespace fs = std::filesystem;
+using namespace sd;
+
+int main(int argc, char** argv) {
+  CLI::App app{"Train a hash-grid radiance field (Instant-NGP style) on the CPU from posed images."};
+  std::string transforms, out, val_path, report_path;
+  TrainOptions o;
+  // CPU defaults (REFERENCE §4 suggests T = 2^15–2^17 and fewer levels for small images).
+  o.field.grid = {12, 2, 16, 16, 512};
+  o.field.density_hidden = 64, o.field.colour_hidden = 64;
+  o.steps = 2000, o.batch_rays = 2048, o.march_steps = 256, o.occupancy.resolution = 64;
+  int downscale = 1, threads = 0;
+  bool quiet = false;
+  app.add_option("transforms", transforms, "transforms_train.json (NeRF-synthetic layout)")->required()->check(CLI::ExistingFile);
+  app.add_option("-o,--out", out, "model checkpoint to write (.ngp)")->required();
+  app.add_option("--steps", o.steps, "training steps")->check(CLI::Range(0, 10000000));
+  app.add_option("--batch-rays", o.batch_rays, "rays per step")->check(CLI::Range(1, 1 << 20));
+  app.add_option("--levels", o.field.grid.levels, "hash grid levels")->check(CLI::Range(1, 32));
+  app.add_option("--log2-table", o.field.grid.log2_table, "log2 of the entries per level")->check(CLI::Range(4, 24));
+  app.add_option("--max-resolution", o.field.grid.max_resolution, "finest grid resolution")->check(CLI::Range(2, 1 << 20));
+  app.add_option("--march-steps", o.march_steps, "marching steps across the scene box diagonal")->check(CLI::Range(8, 16384));
+  app.add_option("--lr", o.lr, "initial learning rate")->check(CLI::PositiveNumber);
+  app.add_option("--seed", o.seed, "random seed (results are deterministic for a seed and thread count)");
+  app.add_option("--downscale", downscale, "downscale the images by this integer factor")->check(CLI::Range(1, 64));
+  app.add_option("--val", val_path, "validation transforms: PSNR on its views at the end");
+  app.add_option("--threads", threads, "worker threads (0: all)")->check(CLI::Range(0, 1024));
+  app.add_option("--report", report_path, "write a JSON report here");
+  app.add_flag("-q,--quiet", quiet, "no progress output");
+  return tools::run_tool("nerftrain", argc, argv, app, [&]() -> int {
+    std::unique_ptr<tbb::global_control> limit;
+    if (threads > 0) limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, threads);
+    o.threads = threads;
+    const Dataset data = read_nerf_dataset(transforms, downscale);
+    std::optional<Dataset> val;
+    if (!val_path.empty()) val = read_nerf_dataset(val_path, downscale);
+    tools::Progress bar("train", static_cast<std::size_t>(o.steps), quiet, "steps");
+    const auto t0 = std::chrono::steady_clock::now();
+    double last_loss = 0, last_psnr = 0;
+    std::size_t samples = 0;
+    nlohmann::json curve = nlohmann::json::array();
+    o.progress = [&](int step, double loss, double p, std::size_t ns) {
+      last_loss = loss, last_psnr = p, samples += ns;
+      bar.update(static_cast<std::size_t>(step));
+      if (step % 100 == 0 || step == o.steps)
+        curve.push_back({{"step", step}, {"loss", loss}, {"psnr", p},
+                         {"seconds", std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()}});
+    };
+    const NerfModel m = train_nerf(data, o);
+    bar.finish();
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    m.save(out);
+    nlohmann::json report = {{"transforms", transforms},
+                             {"model", out},
+                             {"views", data.cameras.size()},
+                             {"steps", o.steps},
+                             {"batch_rays", o.batch_rays},
+                             {"levels", o.field.grid.levels},
+                             {"log2_table", o.field.grid.log2_table},
+                             {"seed", o.seed},
+                             {"seconds", seconds},
+                             {"rays_per_second", o.steps * double(o.batch_rays) / std::max(seconds, 1e-9)},
+                             {"samples_per_second", double(samples) / std::max(seconds, 1e-9)},
+                             {"final_batch_loss", last_loss},
+                             {"final_batch_psnr", last_psnr},
+                             {"occupied_fraction", m.occupancy().occupied_fraction()},
+                             {"curve", curve}};
+    if (val) {
+      double sum = 0;
+      for (std::size_t k = 0; k < val->cameras.size(); ++k) {
+        const Image& gt = val->images[k];
+        Image ref(gt.width, gt.height, 3);
+        for (int p = 0; p < gt.width * gt.height; ++p) {
+          const float a = gt.channels == 4 ? gt.data[4 * p + 3] : 1.0f;
+          for (int c = 0; c < 3; ++c) ref.data[3 * p + c] = gt.data[gt.channels * p + c] * a + (1 - a);
+        }
+        sum += psnr(m.render(val->cameras[k], {1, 1, 1}).rgb, ref);
+      }
+      report["val_psnr_white"] = sum / static_cast<double>(val->cameras.size());
+    }
+    if (!quiet) {
+      std::fprintf(stderr, "nerftrain: %d steps in %.1f s (%.0f rays/s), last batch PSNR %.2f dB", o.steps, seconds,
+                   report["rays_per_second"].get<double>(), last_psnr);
+      if (val) std::fprintf(stderr, ", validation PSNR %.2f dB (white background)", report["val_psnr_white"].get<double>());
+      std::fprintf(stderr, " -> %s\n", out.c_str());
+    }
+    if (!report_path.empty()) tools::write_report(report_path, report);
+    return 0;
+  });
+}
