@@ -7,6 +7,8 @@
 
 #include <tbb/global_control.h>
 
+#include <malloc.h>
+
 #include <chrono>
 #include <cstdio>
 #include <memory>
@@ -15,6 +17,11 @@ namespace fs = std::filesystem;
 using namespace sd;
 
 int main(int argc, char** argv) {
+  // Training allocates batch-sized arrays of a slightly different size every step; keep them on
+  // the heap instead of fresh mmaps so they are not page-faulted in again each time (~30 % of
+  // the run time before this).
+  mallopt(M_MMAP_THRESHOLD, 1 << 30);
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);
   CLI::App app{"Train a hash-grid radiance field (Instant-NGP style) on the CPU from posed images."};
   std::string transforms, out, val_path, report_path;
   TrainOptions o;

@@ -2,6 +2,11 @@
 #include <sd/core/implicit.h>
 #include <sd/radiance/mlp.h>
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/partitioner.h>
+
+#include <algorithm>
 #include <cmath>
 #include <string>
 
@@ -25,32 +30,60 @@ Mlp::Mlp(std::vector<int> widths, std::uint64_t seed) : widths_(std::move(widths
   }
 }
 
+namespace {
+// Rows are processed in fixed blocks, in parallel; per-block partial sums are added in block
+// order, so results do not depend on the number of threads.
+constexpr Eigen::Index kBlock = 2048;
+template <class F>
+void for_blocks(Eigen::Index n, const F& body) {
+  const Eigen::Index blocks = (n + kBlock - 1) / kBlock;
+  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, blocks, 1), [&](const tbb::blocked_range<Eigen::Index>& r) {
+    for (Eigen::Index b = r.begin(); b != r.end(); ++b) body(b, b * kBlock, std::min(kBlock, n - b * kBlock));
+  }, tbb::simple_partitioner());
+}
+}  // namespace
+
 void Mlp::forward(const RowMatrixXf& in, RowMatrixXf& out, Tape& tape) const {
   if (in.cols() != inputs()) throw InvalidInput("mlp: input has " + std::to_string(in.cols()) + " columns, expected " + std::to_string(inputs()));
   const std::size_t layers = widths_.size() - 1;
+  const Eigen::Index n = in.rows();
   tape.a.resize(layers + 1);
   tape.a[0] = in;
-  for (std::size_t k = 0; k < layers; ++k) {
-    const Eigen::Map<const RowMatrixXf> W(&params_[offsets_[k]], widths_[k + 1], widths_[k]);
-    tape.a[k + 1].noalias() = tape.a[k] * W.transpose();
-    if (k + 1 < layers) tape.a[k + 1] = tape.a[k + 1].cwiseMax(0.0f);  // ReLU on hidden layers
-  }
+  for (std::size_t k = 0; k < layers; ++k) tape.a[k + 1].resize(n, widths_[k + 1]);
+  for_blocks(n, [&](Eigen::Index, Eigen::Index r0, Eigen::Index rn) {
+    for (std::size_t k = 0; k < layers; ++k) {
+      const Eigen::Map<const RowMatrixXf> W(&params_[offsets_[k]], widths_[k + 1], widths_[k]);
+      auto dst = tape.a[k + 1].middleRows(r0, rn);
+      dst.noalias() = tape.a[k].middleRows(r0, rn) * W.transpose();
+      if (k + 1 < layers) dst = dst.cwiseMax(0.0f);  // ReLU on hidden layers
+    }
+  });
   out = tape.a[layers];
 }
 
 void Mlp::backward(const Tape& tape, const RowMatrixXf& d_out, float* grad, RowMatrixXf* d_in) const {
   const std::size_t layers = widths_.size() - 1;
-  RowMatrixXf d = d_out;
-  for (std::size_t k = layers; k-- > 0;) {
-    const Eigen::Map<const RowMatrixXf> W(&params_[offsets_[k]], widths_[k + 1], widths_[k]);
-    Eigen::Map<RowMatrixXf> G(grad + offsets_[k], widths_[k + 1], widths_[k]);
-    G.noalias() += d.transpose() * tape.a[k];
-    if (k == 0 && !d_in) break;
-    RowMatrixXf prev = d * W;
-    if (k > 0) prev = prev.cwiseProduct((tape.a[k].array() > 0.0f).cast<float>().matrix());  // ReLU'
-    d.swap(prev);
-  }
-  if (d_in) *d_in = d;
+  const Eigen::Index n = d_out.rows();
+  const Eigen::Index blocks = (n + kBlock - 1) / kBlock;
+  std::vector<std::vector<float>> partial(static_cast<std::size_t>(blocks));
+  if (d_in) d_in->resize(n, inputs());
+  for_blocks(n, [&](Eigen::Index b, Eigen::Index r0, Eigen::Index rn) {
+    std::vector<float>& pg = partial[static_cast<std::size_t>(b)];
+    pg.assign(params_.size(), 0.0f);
+    RowMatrixXf d = d_out.middleRows(r0, rn);
+    for (std::size_t k = layers; k-- > 0;) {
+      const Eigen::Map<const RowMatrixXf> W(&params_[offsets_[k]], widths_[k + 1], widths_[k]);
+      Eigen::Map<RowMatrixXf> G(pg.data() + offsets_[k], widths_[k + 1], widths_[k]);
+      G.noalias() += d.transpose() * tape.a[k].middleRows(r0, rn);
+      if (k == 0 && !d_in) break;
+      RowMatrixXf prev = d * W;
+      if (k > 0) prev = prev.cwiseProduct((tape.a[k].middleRows(r0, rn).array() > 0.0f).cast<float>().matrix());  // ReLU'
+      d.swap(prev);
+    }
+    if (d_in) d_in->middleRows(r0, rn) = d;
+  });
+  for (const auto& pg : partial)
+    for (std::size_t j = 0; j < params_.size(); ++j) grad[j] += pg[j];
 }
 
 void Adam::step(float* p, const float* g) {
