@@ -60,6 +60,10 @@ int main(int argc, char** argv) {
     nlohmann::json curve = nlohmann::json::array();
     o.progress = [&](int step, double loss, double p, std::size_t ns) {
       last_loss = loss, last_psnr = p, samples += ns;
+      const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      char note[128];
+      std::snprintf(note, sizeof note, "loss %.4f  PSNR %.2f dB  %.0f rays/s", loss, p, el > 0 ? step * double(o.batch_rays) / el : 0.0);
+      bar.set_note(note);
       bar.update(static_cast<std::size_t>(step));
       if (step % 100 == 0 || step == o.steps)
         curve.push_back({{"step", step}, {"loss", loss}, {"psnr", p},

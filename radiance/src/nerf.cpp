@@ -287,6 +287,7 @@ NerfModel train_nerf(const Dataset& data, const TrainOptions& o) {
       col_adam.step(f.colour_mlp().params().data(), grads.colour.data());
     }
     if (o.progress) o.progress(step + 1, loss, loss > 0 ? -10 * std::log10(loss) : 200.0, ns);
+    if (o.inspect && o.inspect_interval > 0 && ((step + 1) % o.inspect_interval == 0 || step + 1 == o.steps)) o.inspect(step + 1, m);
   }
   return m;
 }

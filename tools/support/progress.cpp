@@ -26,8 +26,8 @@ void Progress::update(std::size_t done) {
   const int filled = total_ ? static_cast<int>(width * static_cast<double>(done) / total_) : width;
   std::string bar(filled, '#');
   bar.resize(width, '.');
-  std::fprintf(stderr, "\r%s [%s] %zu/%zu  %.1f %s/s  ETA %.0fs   ", label_.c_str(), bar.c_str(), done, total_,
-               rate, unit_.c_str(), eta);
+  std::fprintf(stderr, "\r%s [%s] %zu/%zu  %.1f %s/s  ETA %.0fs  %s   ", label_.c_str(), bar.c_str(), done, total_,
+               rate, unit_.c_str(), eta, note_.c_str());
   std::fflush(stderr);
 }
 

@@ -48,6 +48,9 @@ struct TrainOptions {
   int threads = 0;
   /// Called after every step (serially) with the step just done.
   std::function<void(int step, double loss, double psnr, std::size_t samples)> progress;
+  /// Called every `inspect_interval` steps (and after the last) with the model as it is then.
+  std::function<void(int step, const class NerfModel& model)> inspect;
+  int inspect_interval = 0;
 };
 
 class NerfModel {

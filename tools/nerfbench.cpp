@@ -1,0 +1,102 @@
+// nerfbench: radiance-field figures for `make bench`: training rays/s and samples/s, PSNR on the
+// held-out test views against training wall time, and rendering a 256×256 image.
+#include <sd/core/error.h>
+#include <sd/core/image_metrics.h>
+#include <sd/radiance/nerf.h>
+
+#include "cli.h"
+
+#include <malloc.h>
+
+#include <chrono>
+#include <cstdio>
+
+namespace fs = std::filesystem;
+using namespace sd;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+Image over_white(const Image& g) {
+  Image ref(g.width, g.height, 3);
+  for (int p = 0; p < g.width * g.height; ++p) {
+    const float a = g.channels == 4 ? g.data[4 * p + 3] : 1.0f;
+    for (int c = 0; c < 3; ++c) ref.data[3 * p + c] = g.data[g.channels * p + c] * a + (1 - a);
+  }
+  return ref;
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  mallopt(M_MMAP_THRESHOLD, 1 << 30);
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);
+  CLI::App app{"Benchmark training and rendering the hash-grid radiance field (nerftrain's default recipe)."};
+  std::vector<std::string> datasets = {"out/nerf/creature"};
+  int steps = 2000, interval = 250;
+  std::string report_path;
+  app.add_option("--data", datasets, "dataset folders (transforms_train.json, transforms_test.json), repeatable");
+  app.add_option("--steps", steps, "training steps")->check(CLI::Range(1, 1000000));
+  app.add_option("--eval-every", interval, "evaluate the test views every N steps")->check(CLI::Range(1, 1000000));
+  app.add_option("--report", report_path, "write a JSON report here");
+  return tools::run_tool("nerfbench", argc, argv, app, [&]() -> int {
+    nlohmann::json rows = nlohmann::json::array();
+    for (const auto& dir : datasets) {
+      const fs::path train_path = fs::path(dir) / "transforms_train.json", test_path = fs::path(dir) / "transforms_test.json";
+      if (!fs::exists(train_path) || !fs::exists(test_path)) {
+        std::printf("%s: skipped (no transforms_train/test.json; scripts/nerf_dataset.sh makes the bundled one)\n", dir.c_str());
+        continue;
+      }
+      const Dataset train = read_nerf_dataset(train_path), test = read_nerf_dataset(test_path);
+      std::vector<Image> truth;
+      for (const Image& g : test.images) truth.push_back(over_white(g));
+      TrainOptions o;  // nerftrain's defaults
+      o.field.grid = {12, 2, 16, 16, 512};
+      o.steps = steps, o.batch_rays = 2048, o.march_steps = 256, o.occupancy.resolution = 64;
+      double paused = 0, samples = 0;
+      const auto t0 = Clock::now();
+      nlohmann::json curve = nlohmann::json::array();
+      std::printf("%s: %zu training views %dx%d, %zu test views\n  %6s %9s %9s %9s\n", dir.c_str(), train.cameras.size(), train.cameras[0].width,
+                  train.cameras[0].height, test.cameras.size(), "step", "train s", "PSNR", "SSIM");
+      o.progress = [&](int, double, double, std::size_t ns) { samples += static_cast<double>(ns); };
+      o.inspect_interval = interval;
+      o.inspect = [&](int step, const NerfModel& m) {
+        const auto te = Clock::now();
+        double p = 0, s = 0;
+        for (std::size_t k = 0; k < test.cameras.size(); ++k) {
+          const Image img = m.render(test.cameras[k], {1, 1, 1}).rgb;
+          p += psnr(img, truth[k]), s += ssim(img, truth[k]);
+        }
+        p /= static_cast<double>(test.cameras.size()), s /= static_cast<double>(test.cameras.size());
+        const double train_s = std::chrono::duration<double>(te - t0).count() - paused;
+        paused += std::chrono::duration<double>(Clock::now() - te).count();
+        std::printf("  %6d %9.1f %9.2f %9.4f\n", step, train_s, p, s);
+        std::fflush(stdout);
+        curve.push_back({{"step", step}, {"train_seconds", train_s}, {"psnr", p}, {"ssim", s}});
+      };
+      const NerfModel m = train_nerf(train, o);
+      const double train_s = std::chrono::duration<double>(Clock::now() - t0).count() - paused;
+      // Rendering a 256×256 view (the first test camera, intrinsics scaled).
+      Camera c = test.cameras[0];
+      const double k = 256.0 / c.width;
+      c.width = c.height = 256, c.fx *= k, c.fy *= k, c.cx *= k, c.cy *= k;
+      const auto tr = Clock::now();
+      const NerfModel::Render r = m.render(c, {1, 1, 1});
+      const double render_s = std::chrono::duration<double>(Clock::now() - tr).count();
+      const double rays = double(o.steps) * o.batch_rays;
+      std::printf("  training: %.1f s, %.0f rays/s, %.0f samples/s; render 256x256: %.3f s, %.0f rays/s, %.0f samples/s\n", train_s,
+                  rays / train_s, samples / train_s, render_s, 65536 / render_s, static_cast<double>(r.samples) / render_s);
+      rows.push_back({{"data", dir},
+                      {"train_views", train.cameras.size()},
+                      {"test_views", test.cameras.size()},
+                      {"steps", o.steps},
+                      {"train_seconds", train_s},
+                      {"train_rays_per_second", rays / train_s},
+                      {"train_samples_per_second", samples / train_s},
+                      {"render_256_seconds", render_s},
+                      {"render_rays_per_second", 65536 / render_s},
+                      {"render_samples_per_second", static_cast<double>(r.samples) / render_s},
+                      {"curve", curve}});
+    }
+    if (!report_path.empty()) tools::write_report(report_path, {{"datasets", rows}});
+    return 0;
+  });
+}
