@@ -57,6 +57,9 @@ int main(int argc, char** argv) {
     }
     if (scene.empty() || out.empty()) throw InvalidInput("give the scene and -o DIR (or a --recipe with them)");
     if (!fs::exists(scene)) throw InvalidInput(scene + ": no such file");
+    // Never write over a folder that holds something (it could be the user's own dataset).
+    if (fs::exists(out) && (!fs::is_directory(out) || !fs::is_empty(out)))
+      throw InvalidInput(out + ": exists and is not an empty folder; choose a new output folder");
     const Gaussians g = read_gaussians(scene);
     // Framing from an orbit (robust centre and a distance at which the scene fits the view).
     OrbitOptions oo;

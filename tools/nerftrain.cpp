@@ -50,6 +50,10 @@ int main(int argc, char** argv) {
     std::unique_ptr<tbb::global_control> limit;
     if (threads > 0) limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, threads);
     o.threads = threads;
+    std::error_code ec;
+    for (const std::string& in : {transforms, val_path})
+      if (!in.empty() && fs::weakly_canonical(out, ec) == fs::weakly_canonical(in, ec))
+        throw InvalidInput("-o " + out + " is an input file; choose another output path");
     const Dataset data = read_nerf_dataset(transforms, downscale);
     std::optional<Dataset> val;
     if (!val_path.empty()) val = read_nerf_dataset(val_path, downscale);

@@ -81,6 +81,35 @@ TEST_CASE("NeRF transforms.json: OpenGL camera-to-world, focal from camera_angle
   CHECK(c.project(Eigen::Vector3d(0.5, 0, 0)).x() > 99.5);
 }
 
+TEST_CASE("write_nerf_transforms round-trips poses, intrinsics and the scene box", "[splat][camera]") {
+  test::TempDir d;
+  OrbitOptions oo;
+  oo.count = 5, oo.width = 40, oo.height = 30;
+  Eigen::Matrix<float, 2, 3, Eigen::RowMajor> pts;
+  pts << -1, -1, -1, 1, 1, 1;
+  const std::vector<Camera> cams = orbit_cameras(pts, oo);
+  std::vector<std::string> paths;
+  for (std::size_t k = 0; k < cams.size(); ++k) paths.push_back("./test/r_" + std::to_string(k));
+  const std::array<float, 6> box{-1, -2, -3, 1, 2, 3};
+  write_nerf_transforms(d / "transforms_test.json", cams, paths, &box);
+  const auto back = read_nerf_transforms(d / "transforms_test.json");
+  REQUIRE(back.size() == cams.size());
+  for (std::size_t k = 0; k < cams.size(); ++k) {
+    const Camera& a = cams[k];
+    const Camera& b = back[k].camera;
+    CHECK((a.R - b.R).cwiseAbs().maxCoeff() < 1e-9);
+    CHECK((a.t - b.t).cwiseAbs().maxCoeff() < 1e-9);
+    CHECK(b.fx == Approx(a.fx));
+    CHECK(b.cx == Approx(a.cx));
+    CHECK(b.width == 40);
+    CHECK(b.name == "r_" + std::to_string(k));
+  }
+  CHECK(test::read_bytes(d / "transforms_test.json").find("sd_box") != std::string::npos);
+  std::vector<Camera> mixed = cams;
+  mixed[1].fx *= 2;
+  CHECK_THROWS_WITH(write_nerf_transforms(d / "x.json", mixed, paths), Catch::Contains("share their intrinsics"));
+}
+
 TEST_CASE("camera files with errors are rejected with the entry named", "[splat][camera][errors]") {
   test::TempDir d;
   test::write_text(d / "a.json", "{not json");

@@ -531,6 +531,12 @@ TEST_CASE("nerfdata, nerftrain, nerfrender and nerfeval run end to end", "[tools
   r = run("nerfrender " + (d / "bad.ngp").string() + " --orbit 1 --out " + (d / "o").string(), d.path());
   CHECK(r.code != 0);
   CHECK(r.err.find("bad.ngp") != std::string::npos);
+  r = run("nerfdata " + (d / "limb.ply").string() + " -o " + data + " --quiet", d.path());
+  CHECK(r.code != 0);
+  CHECK(r.err.find("not an empty folder") != std::string::npos);
+  r = run("nerftrain " + data + "/transforms_train.json -o " + data + "/transforms_train.json --steps 1", d.path());
+  CHECK(r.code != 0);
+  CHECK(r.err.find("is an input file") != std::string::npos);
   fs::remove(d / "pred" / "r_1.png");
   r = run("nerfeval --pred " + (d / "pred").string() + " --gt " + data + "/transforms_test.json", d.path());
   CHECK(r.code != 0);
