@@ -30,6 +30,7 @@ int main(int argc, char** argv) {
   o.field.density_hidden = 64, o.field.colour_hidden = 64;
   o.steps = 2000, o.batch_rays = 2048, o.march_steps = 256, o.occupancy.resolution = 64;
   int downscale = 1, threads = 0;
+  std::string background = "random";
   bool quiet = false;
   app.add_option("transforms", transforms, "transforms_train.json (NeRF-synthetic layout)")->required()->check(CLI::ExistingFile);
   app.add_option("-o,--out", out, "model checkpoint to write (.ngp)")->required();
@@ -41,6 +42,8 @@ int main(int argc, char** argv) {
   app.add_option("--march-steps", o.march_steps, "marching steps across the scene box diagonal")->check(CLI::Range(8, 16384));
   app.add_option("--lr", o.lr, "initial learning rate")->check(CLI::PositiveNumber);
   app.add_option("--seed", o.seed, "random seed (results are deterministic for a seed and thread count)");
+  app.add_option("--background", background, "training background for RGBA images: random (default), white, black or r,g,b");
+  app.add_option("--occupancy", o.occupancy.resolution, "occupancy grid resolution")->check(CLI::Range(1, 512));
   app.add_option("--downscale", downscale, "downscale the images by this integer factor")->check(CLI::Range(1, 64));
   app.add_option("--val", val_path, "validation transforms: PSNR on its views at the end");
   app.add_option("--threads", threads, "worker threads (0: all)")->check(CLI::Range(0, 1024));
@@ -50,6 +53,7 @@ int main(int argc, char** argv) {
     std::unique_ptr<tbb::global_control> limit;
     if (threads > 0) limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, threads);
     o.threads = threads;
+    if (background != "random") o.background = tools::parse_rgb(background);
     std::error_code ec;
     for (const std::string& in : {transforms, val_path})
       if (!in.empty() && fs::weakly_canonical(out, ec) == fs::weakly_canonical(in, ec))
@@ -85,6 +89,7 @@ int main(int argc, char** argv) {
                              {"levels", o.field.grid.levels},
                              {"log2_table", o.field.grid.log2_table},
                              {"seed", o.seed},
+                             {"background", background},
                              {"seconds", seconds},
                              {"rays_per_second", o.steps * double(o.batch_rays) / std::max(seconds, 1e-9)},
                              {"samples_per_second", double(samples) / std::max(seconds, 1e-9)},

@@ -244,7 +244,10 @@ NerfModel train_nerf(const Dataset& data, const TrainOptions& o) {
       const Image& im = data.images[img];
       const int px = static_cast<int>(rng.next() % static_cast<std::uint64_t>(cam.width)), py = static_cast<int>(rng.next() % static_cast<std::uint64_t>(cam.height));
       float bg[3];
-      for (float& b : bg) b = static_cast<float>(rng.uniform());
+      for (int k = 0; k < 3; ++k) {
+        const float u = static_cast<float>(rng.uniform());  // drawn either way: same pixels for any background
+        bg[k] = o.background ? (*o.background)[static_cast<std::size_t>(k)] : u;
+      }
       const float a = im.channels == 4 ? im.at(px, py, 3) : 1.0f;
       for (int k = 0; k < 3; ++k) gt.push_back(im.at(px, py, k) * a + bg[k] * (1 - a)), bgs.push_back(bg[k]);
       float ro[3], rd[3];

@@ -526,6 +526,24 @@ TEST_CASE("nerfdata, nerftrain, nerfrender and nerfeval run end to end", "[tools
   CHECK(ev["psnr"].get<double>() > 8);
   CHECK(ev["ssim"].get<double>() > 0);
   CHECK(ev["ssim"].get<double>() <= 1);
+  // A fixed training background is accepted and reported.
+  r = run("nerftrain " + data + "/transforms_train.json -o " + (d / "w.ngp").string() + " --steps 5 --batch-rays 64 --levels 2 --log2-table 10 " +
+              "--background white --occupancy 16 --report " + (d / "w.json").string() + " --quiet",
+          d.path());
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  CHECK(nlohmann::json::parse(test::read_bytes(d / "w.json"))["background"] == "white");
+  // nerfeval scores splat renders too: splatrender from the test transforms, over white, gives
+  // back the dataset's views (made by the same rasterizer) almost exactly.
+  r = run("splatrender " + (d / "limb.ply").string() + " --cameras " + data + "/transforms_test.json --background white --out " +
+              (d / "splat").string() + " --quiet",
+          d.path());
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  r = run("nerfeval --pred " + (d / "splat").string() + " --gt " + data + "/transforms_test.json --report " + (d / "se.json").string(), d.path());
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  CHECK(nlohmann::json::parse(test::read_bytes(d / "se.json"))["psnr"].get<double>() > 38);
   // One-line errors: a damaged checkpoint, a missing rendered view.
   write_file_atomic(d / "bad.ngp", "SDNGPFLD and then nothing useful at all, not even a full header of sixty bytes or more");
   r = run("nerfrender " + (d / "bad.ngp").string() + " --orbit 1 --out " + (d / "o").string(), d.path());

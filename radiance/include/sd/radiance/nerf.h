@@ -17,6 +17,7 @@
 #include <filesystem>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <vector>
 
 namespace sd {
@@ -46,6 +47,9 @@ struct TrainOptions {
   int occupancy_interval = 16, occupancy_warmup = 128;
   std::uint64_t seed = 1;
   int threads = 0;
+  /// Background the RGBA images are composited on while training: a fixed colour, or (empty, the
+  /// default, as Instant-NGP) a random colour per ray so that transparency is learnt as such.
+  std::optional<std::array<float, 3>> background;
   /// Called after every step (serially) with the step just done.
   std::function<void(int step, double loss, double psnr, std::size_t samples)> progress;
   /// Called every `inspect_interval` steps (and after the last) with the model as it is then.
