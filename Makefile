@@ -35,11 +35,12 @@ bench: deps
 	@test -f $(BUILD)-native/creature_1m.ply || $(BUILD)-native/bin/makescene scenes/creature.json --gaussians 1000000 \
 	  -o $(BUILD)-native/creature_1m.ply --quiet
 	@$(BUILD)-native/bin/deformbench --case ../shared/data/splats/bulba.ply:300 --case $(BUILD)-native/creature_1m.ply:500
-	@test -f $(BUILD)-native/nerf/creature/transforms_train.json || ($(BUILD)-native/bin/makescene scenes/creature.json \
-	  -o $(BUILD)-native/creature.ply --quiet && $(BUILD)-native/bin/nerfdata --recipe scenes/creature_nerf.json \
-	  $(BUILD)-native/creature.ply -o $(BUILD)-native/nerf/creature --quiet)
-	@test -f $(BUILD)-native/nerf/bulba/transforms_train.json || ! test -f ../shared/data/splats/bulba.ply || \
-	  $(BUILD)-native/bin/nerfdata --recipe scenes/creature_nerf.json ../shared/data/splats/bulba.ply -o $(BUILD)-native/nerf/bulba --quiet
+	@test -f $(BUILD)-native/nerf/creature/transforms_test.json || (rm -rf $(BUILD)-native/nerf/creature && \
+	  $(BUILD)-native/bin/makescene scenes/creature.json -o $(BUILD)-native/creature.ply --quiet && \
+	  $(BUILD)-native/bin/nerfdata --recipe scenes/creature_nerf.json $(BUILD)-native/creature.ply -o $(BUILD)-native/nerf/creature --quiet)
+	@test -f $(BUILD)-native/nerf/bulba/transforms_test.json || ! test -f ../shared/data/splats/bulba.ply || \
+	  (rm -rf $(BUILD)-native/nerf/bulba && $(BUILD)-native/bin/nerfdata --recipe scenes/creature_nerf.json \
+	  ../shared/data/splats/bulba.ply -o $(BUILD)-native/nerf/bulba --quiet)
 	@$(BUILD)-native/bin/nerfbench --data $(BUILD)-native/nerf/creature --data $(BUILD)-native/nerf/bulba
 
 clean:
