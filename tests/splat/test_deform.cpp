@@ -1,6 +1,7 @@
 // Deforming Gaussians through a cage: identity, exact affine edits, outside handling, errors.
 #include <catch2/catch.hpp>
 
+#include <sd/core/image_metrics.h>
 #include <sd/core/implicit.h>
 #include <sd/splat/deform.h>
 #include <sd/splat/gaussians.h>
@@ -219,14 +220,6 @@ TEST_CASE("chunked binding and a binding cache give the one-shot result", "[spla
   std::filesystem::remove(cache);
 }
 
-namespace {
-double psnr(const std::vector<float>& a, const std::vector<float>& b) {
-  double se = 0;
-  for (std::size_t i = 0; i < a.size(); ++i) se += (static_cast<double>(a[i]) - b[i]) * (static_cast<double>(a[i]) - b[i]);
-  const double mse = se / static_cast<double>(a.size());
-  return mse > 0 ? 10 * std::log10(1.0 / mse) : 1e9;
-}
-}  // namespace
 
 TEST_CASE("a rigidly rotated cage renders, from the rotated camera, the original image (SH rotated)", "[splat][deform]") {
   test::RandomSceneOptions so;
@@ -257,12 +250,12 @@ TEST_CASE("a rigidly rotated cage renders, from the rotated camera, the original
   RenderResult a, b, u;
   rasterizer.render(g, cam, ro, a);
   rasterizer.render(moved, turned, ro, b);
-  const double rotated = psnr(a.rgb_image().data, b.rgb_image().data);
+  const double rotated = psnr(a.rgb_image(), b.rgb_image());
   // The same geometry with the SH left unrotated: the highlights stay behind.
   Gaussians unrotated = moved;
   unrotated.sh.rightCols(g.sh.cols() - 3) = g.sh.rightCols(g.sh.cols() - 3);
   rasterizer.render(unrotated, turned, ro, u);
-  const double stale = psnr(a.rgb_image().data, u.rgb_image().data);
+  const double stale = psnr(a.rgb_image(), u.rgb_image());
   INFO("PSNR with SH rotated " << rotated << " dB, with SH left as it was " << stale << " dB");
   CHECK(rotated >= 40);
   CHECK(stale < rotated - 10);

@@ -1,6 +1,7 @@
 // Real scene from ../shared/data (skipped when it is absent).
 #include <catch2/catch.hpp>
 
+#include <sd/core/image_metrics.h>
 #include <sd/core/implicit.h>
 #include <sd/splat/camera.h>
 #include <sd/splat/deform.h>
@@ -118,10 +119,7 @@ TEST_CASE("bulba through a rigidly turned cage renders, from the turned camera, 
   RenderResult a, b;
   rasterizer.render(g, cam, ro, a);
   rasterizer.render(moved, turned, ro, b);
-  const std::vector<float> ia = a.rgb_image().data, ib = b.rgb_image().data;
-  double se = 0;
-  for (std::size_t i = 0; i < ia.size(); ++i) se += (static_cast<double>(ia[i]) - ib[i]) * (static_cast<double>(ia[i]) - ib[i]);
-  const double psnr = 10 * std::log10(static_cast<double>(ia.size()) / se);
-  INFO("PSNR " << psnr << " dB");
-  CHECK(psnr >= 40);
+  const double p = psnr(a.rgb_image(), b.rgb_image());
+  INFO("PSNR " << p << " dB");
+  CHECK(p >= 40);
 }
