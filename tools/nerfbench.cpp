@@ -1,6 +1,7 @@
 // nerfbench: radiance-field figures for `make bench`: training rays/s and samples/s, PSNR on the
 // held-out test views against training wall time, and rendering a 256×256 image.
 #include <sd/core/error.h>
+#include <sd/core/image.h>
 #include <sd/core/image_metrics.h>
 #include <sd/radiance/nerf.h>
 
@@ -15,16 +16,6 @@ namespace fs = std::filesystem;
 using namespace sd;
 using Clock = std::chrono::steady_clock;
 
-namespace {
-Image over_white(const Image& g) {
-  Image ref(g.width, g.height, 3);
-  for (int p = 0; p < g.width * g.height; ++p) {
-    const float a = g.channels == 4 ? g.data[4 * p + 3] : 1.0f;
-    for (int c = 0; c < 3; ++c) ref.data[3 * p + c] = g.data[g.channels * p + c] * a + (1 - a);
-  }
-  return ref;
-}
-}  // namespace
 
 int main(int argc, char** argv) {
   mallopt(M_MMAP_THRESHOLD, 1 << 30);
@@ -47,7 +38,7 @@ int main(int argc, char** argv) {
       }
       const Dataset train = read_nerf_dataset(train_path), test = read_nerf_dataset(test_path);
       std::vector<Image> truth;
-      for (const Image& g : test.images) truth.push_back(over_white(g));
+      for (const Image& g : test.images) truth.push_back(composite_over(g, {1, 1, 1}));
       TrainOptions o;  // nerftrain's defaults
       o.field.grid = {12, 2, 16, 16, 512};
       o.steps = steps, o.batch_rays = 2048, o.march_steps = 256, o.occupancy.resolution = 64;

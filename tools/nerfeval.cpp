@@ -28,11 +28,7 @@ int main(int argc, char** argv) {
       const fs::path p = fs::path(pred) / (tools::camera_frame_name(f.camera) + ".png");
       if (!fs::exists(p)) throw InvalidInput(p.string() + ": rendered view missing (for " + f.image.string() + ")");
       const Image a = read_image(p), g = read_image(f.image);
-      Image ref(g.width, g.height, 3);
-      for (int q = 0; q < g.width * g.height; ++q) {
-        const float al = g.channels == 4 ? g.data[4 * q + 3] : 1.0f;
-        for (int c = 0; c < 3; ++c) ref.data[3 * q + c] = g.data[g.channels * q + c] * al + bg[static_cast<std::size_t>(c)] * (1 - al);
-      }
+      const Image ref = composite_over(g, bg);
       const double p1 = psnr(a, ref), s1 = ssim(a, ref);
       sp += p1, ss += s1;
       frames.push_back({{"view", p.filename().string()}, {"psnr", p1}, {"ssim", s1}});

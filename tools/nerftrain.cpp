@@ -100,13 +100,7 @@ int main(int argc, char** argv) {
     if (val) {
       double sum = 0;
       for (std::size_t k = 0; k < val->cameras.size(); ++k) {
-        const Image& gt = val->images[k];
-        Image ref(gt.width, gt.height, 3);
-        for (int p = 0; p < gt.width * gt.height; ++p) {
-          const float a = gt.channels == 4 ? gt.data[4 * p + 3] : 1.0f;
-          for (int c = 0; c < 3; ++c) ref.data[3 * p + c] = gt.data[gt.channels * p + c] * a + (1 - a);
-        }
-        sum += psnr(m.render(val->cameras[k], {1, 1, 1}).rgb, ref);
+        sum += psnr(m.render(val->cameras[k], {1, 1, 1}).rgb, composite_over(val->images[k], {1, 1, 1}));
       }
       report["val_psnr_white"] = sum / static_cast<double>(val->cameras.size());
     }

@@ -78,7 +78,7 @@ int main(int argc, char** argv) {
   app.add_option("--bind-cache", bind_cache, "binding cache file: read if it exists (made for this scene and cage), else written");
   app.add_option("--memory-limit", memory_gib, "GiB the binding may hold at once; larger scenes are bound in chunks")->check(CLI::PositiveNumber);
   auto* auto_opt = app.add_option("--auto-cage", auto_cage, "build an N-vertex cage for the scene instead of deforming")->check(CLI::Range(8, 100000));
-  auto* export_opt = app.add_option("--export-cage", export_cage, "with --auto-cage: write the cage here (OBJ for Blender)");
+  app.add_option("--export-cage", export_cage, "with --auto-cage: write the cage here (OBJ for Blender)");
   app.add_option("--splat-k", spo.k, "--auto-cage: ellipsoid radius in standard deviations")->check(CLI::PositiveNumber);
   app.add_option("--splat-opacity", spo.min_opacity, "--auto-cage: ignore Gaussians below this opacity")->check(CLI::Range(0.0, 1.0));
   app.add_option("--splat-offset", spo.offset, "--auto-cage: grow the ellipsoid union by this (relative to the diagonal)")->check(CLI::PositiveNumber);

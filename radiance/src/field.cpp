@@ -71,7 +71,7 @@ void RadianceField::backward(const Batch& b, const float* d_sigma, const float* 
   for (Eigen::Index i = 0; i < n; ++i) d_geo(i, 0) += d_sigma[i] * trunc_exp_grad(b.geo(i, 0));
   RowMatrixXf d_enc;
   density_.backward(b.density_tape, d_geo, g.density.data(), &d_enc);
-  grid_.backward(b.x.data(), static_cast<std::size_t>(n), d_enc.data(), g.grid.data(), &g.touched, threads);
+  grid_.backward(b.x.data(), static_cast<std::size_t>(n), d_enc.data(), g.grid.data(), g.touched.empty() ? nullptr : &g.touched, threads);
 }
 
 }  // namespace sd

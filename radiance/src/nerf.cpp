@@ -71,6 +71,26 @@ void camera_ray(const Camera& c, double u, double v, float o[3], float d[3]) {
   for (int k = 0; k < 3; ++k) o[k] = static_cast<float>(ow(k)), d[k] = static_cast<float>(dw(k));
 }
 
+namespace {
+// The samples of a batch of rays, ray after ray; start[r]..start[r+1] are ray r's.
+struct RayBatch {
+  std::vector<float> x, t, dt, dirs;
+  std::vector<int> start{0};
+  std::vector<float> xs, ts, dts;  // one ray's samples
+  void clear() { x.clear(), t.clear(), dt.clear(), dirs.clear(), start.assign(1, 0); }
+  std::size_t samples() const { return t.size(); }
+  void add(const NerfModel& m, const float o[3], const float d[3], float jitter, int cap) {
+    xs.resize(3 * static_cast<std::size_t>(cap)), ts.resize(static_cast<std::size_t>(cap)), dts.resize(static_cast<std::size_t>(cap));
+    const int n = m.march(o, d, jitter, cap, xs.data(), ts.data(), dts.data());
+    x.insert(x.end(), xs.begin(), xs.begin() + 3 * n);
+    t.insert(t.end(), ts.begin(), ts.begin() + n);
+    dt.insert(dt.end(), dts.begin(), dts.begin() + n);
+    for (int s = 0; s < n; ++s) dirs.insert(dirs.end(), d, d + 3);
+    start.push_back(start.back() + n);
+  }
+};
+}  // namespace
+
 NerfModel::NerfModel(const FieldConfig& field, const OccupancyOptions& occ, const std::array<float, 3>& lo, const std::array<float, 3>& hi,
                      int march_steps, std::uint64_t seed)
     : field_(std::make_unique<RadianceField>(field, seed)), occupancy_(occ), lo_(lo), hi_(hi), march_steps_(march_steps) {
@@ -109,27 +129,21 @@ NerfModel::Render NerfModel::render(const Camera& cam, const std::array<float, 3
   (void)threads;
   tbb::parallel_for(tbb::blocked_range<int>(0, cam.height, 4), [&](const tbb::blocked_range<int>& rows) {
     RadianceField::Batch batch;
-    std::vector<float> x, t, dt, dirs, sigma, rgb;
-    std::vector<int> start;
+    RayBatch rays;
+    std::vector<float> sigma, rgb;
     for (int y = rows.begin(); y != rows.end(); ++y) {
-      x.clear(), t.clear(), dt.clear(), dirs.clear(), start.assign(1, 0);
-      std::vector<float> xs(3 * cap), ts(cap), dts(cap);
+      rays.clear();
       for (int px = 0; px < cam.width; ++px) {
         float o[3], d[3];
         camera_ray(cam, px, y, o, d);
-        const int n = march(o, d, 0.5f, cap, xs.data(), ts.data(), dts.data());
-        x.insert(x.end(), xs.begin(), xs.begin() + 3 * n);
-        t.insert(t.end(), ts.begin(), ts.begin() + n);
-        dt.insert(dt.end(), dts.begin(), dts.begin() + n);
-        for (int s = 0; s < n; ++s) dirs.insert(dirs.end(), d, d + 3);
-        start.push_back(start.back() + n);
+        rays.add(*this, o, d, 0.5f, cap);
       }
-      const std::size_t ns = t.size();
+      const std::size_t ns = rays.samples();
       sigma.resize(ns), rgb.resize(3 * ns);
-      if (ns) field_->forward(x.data(), dirs.data(), ns, sigma.data(), rgb.data(), batch, 1);
+      if (ns) field_->forward(rays.x.data(), rays.dirs.data(), ns, sigma.data(), rgb.data(), batch, 1);
       for (int px = 0; px < cam.width; ++px) {
-        const int a = start[static_cast<std::size_t>(px)], n = start[static_cast<std::size_t>(px) + 1] - a;
-        const Composite c = composite(sigma.data() + a, rgb.data() + 3 * a, t.data() + a, dt.data() + a, n, bg);
+        const int a = rays.start[static_cast<std::size_t>(px)], n = rays.start[static_cast<std::size_t>(px) + 1] - a;
+        const Composite c = composite(sigma.data() + a, rgb.data() + 3 * a, rays.t.data() + a, rays.dt.data() + a, n, bg);
         for (int k = 0; k < 3; ++k) r.rgb.at(px, y, k) = c.rgb[static_cast<std::size_t>(k)];
         r.alpha[static_cast<std::size_t>(y) * cam.width + px] = c.opacity;
         r.depth[static_cast<std::size_t>(y) * cam.width + px] = c.depth;
@@ -227,17 +241,17 @@ NerfModel train_nerf(const Dataset& data, const TrainOptions& o) {
   Adam grid_adam(f.grid().params().size(), ag), dens_adam(f.density_mlp().params().size(), am), col_adam(f.colour_mlp().params().size(), am);
   RadianceField::Gradients grads;
   grads.reset(f);
+  grads.touched.clear();  // not tracked: the hash-grid Adam skips entries whose gradient is zero
   RadianceField::Batch batch;
   Rng rng(o.seed * 0x9E3779B97F4A7C15ull + 17);
-  std::vector<float> x, t, dt, dirs, sigma, rgb, d_sigma, d_rgb, gt, bgs;
-  std::vector<int> start;
+  RayBatch rays;
+  std::vector<float> sigma, rgb, d_sigma, d_rgb, gt, bgs;
   const int cap = o.max_samples_per_ray;
-  std::vector<float> xs(3 * static_cast<std::size_t>(cap)), ts(static_cast<std::size_t>(cap)), dts(static_cast<std::size_t>(cap));
   for (int step = 0; step < o.steps; ++step) {
     if (step >= o.occupancy_warmup && (step - o.occupancy_warmup) % o.occupancy_interval == 0)
       m.occupancy().update(f, m.unit_step(), 1.0, rng.next(), o.threads);
     // A batch of random pixels from random images, each over a random background.
-    x.clear(), t.clear(), dt.clear(), dirs.clear(), gt.clear(), bgs.clear(), start.assign(1, 0);
+    rays.clear(), gt.clear(), bgs.clear();
     for (int r = 0; r < o.batch_rays; ++r) {
       const std::size_t img = static_cast<std::size_t>(rng.next() % data.images.size());
       const Camera& cam = data.cameras[img];
@@ -252,29 +266,25 @@ NerfModel train_nerf(const Dataset& data, const TrainOptions& o) {
       for (int k = 0; k < 3; ++k) gt.push_back(im.at(px, py, k) * a + bg[k] * (1 - a)), bgs.push_back(bg[k]);
       float ro[3], rd[3];
       camera_ray(cam, px, py, ro, rd);
-      const int n = m.march(ro, rd, static_cast<float>(rng.uniform()), cap, xs.data(), ts.data(), dts.data());
-      x.insert(x.end(), xs.begin(), xs.begin() + 3 * n);
-      t.insert(t.end(), ts.begin(), ts.begin() + n);
-      dt.insert(dt.end(), dts.begin(), dts.begin() + n);
-      for (int s = 0; s < n; ++s) dirs.insert(dirs.end(), rd, rd + 3);
-      start.push_back(start.back() + n);
+      rays.add(m, ro, rd, static_cast<float>(rng.uniform()), cap);
     }
-    const std::size_t ns = t.size();
+    const std::size_t ns = rays.samples();
     sigma.resize(ns), rgb.resize(3 * ns), d_sigma.assign(ns, 0.0f), d_rgb.assign(3 * ns, 0.0f);
-    if (ns) f.forward(x.data(), dirs.data(), ns, sigma.data(), rgb.data(), batch, o.threads);
+    if (ns) f.forward(rays.x.data(), rays.dirs.data(), ns, sigma.data(), rgb.data(), batch, o.threads);
     double loss = 0;
     const float norm = 2.0f / (3.0f * static_cast<float>(o.batch_rays));
     for (int r = 0; r < o.batch_rays; ++r) {
-      const int a = start[static_cast<std::size_t>(r)], n = start[static_cast<std::size_t>(r) + 1] - a;
+      const int a = rays.start[static_cast<std::size_t>(r)], n = rays.start[static_cast<std::size_t>(r) + 1] - a;
       const std::array<float, 3> bg{bgs[3 * r], bgs[3 * r + 1], bgs[3 * r + 2]};
-      const Composite c = composite(sigma.data() + a, rgb.data() + 3 * a, t.data() + a, dt.data() + a, n, bg);
+      const Composite c = composite(sigma.data() + a, rgb.data() + 3 * a, rays.t.data() + a, rays.dt.data() + a, n, bg);
       std::array<float, 3> g;
       for (int k = 0; k < 3; ++k) {
         const float e = c.rgb[static_cast<std::size_t>(k)] - gt[3 * static_cast<std::size_t>(r) + k];
         loss += double(e) * e;
         g[static_cast<std::size_t>(k)] = norm * e;
       }
-      if (n) composite_backward(sigma.data() + a, rgb.data() + 3 * a, dt.data() + a, n, bg, c, g, 0.0f, d_sigma.data() + a, d_rgb.data() + 3 * a);
+      if (n)
+        composite_backward(sigma.data() + a, rgb.data() + 3 * a, rays.dt.data() + a, n, bg, c, g, 0.0f, d_sigma.data() + a, d_rgb.data() + 3 * a);
     }
     loss /= 3.0 * o.batch_rays;
     if (ns) {

@@ -99,6 +99,17 @@ Image select_channels(const Image& image, int first, int count) {
   return out;
 }
 
+Image composite_over(const Image& image, const std::array<float, 3>& bg) {
+  if (image.channels < 3) throw InvalidInput("composite_over: an RGB or RGBA image is needed");
+  Image out(image.width, image.height, 3);
+  const size_t n = static_cast<size_t>(image.width) * image.height;
+  for (size_t i = 0; i < n; ++i) {
+    const float a = image.channels == 4 ? image.data[4 * i + 3] : 1.0f;
+    for (int c = 0; c < 3; ++c) out.data[3 * i + c] = image.data[i * image.channels + c] * a + bg[static_cast<size_t>(c)] * (1 - a);
+  }
+  return out;
+}
+
 Image side_by_side(const std::vector<Image>& panels, const std::vector<std::string>& labels) {
   if (panels.empty()) throw InvalidInput("side_by_side: no panels");
   const int gap = 8;

@@ -45,7 +45,7 @@ class RadianceField {
 
   struct Gradients {
     std::vector<float> grid, density, colour;
-    std::vector<std::uint8_t> touched;  ///< hash entries that received a gradient
+    std::vector<std::uint8_t> touched;  ///< hash entries that received a gradient (kept only when non-empty; reset() sizes it)
     void reset(const RadianceField& f);
   };
   /// Adds ∂loss/∂parameters given ∂loss/∂σ (n) and ∂loss/∂rgb (n×3) for the last forward batch.

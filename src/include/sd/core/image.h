@@ -5,6 +5,7 @@
 /// `data[(y * width + x) * channels + c]`. Colour values are linear as the renderer produced them;
 /// 8-bit files store round(clamp(v, 0, 1) * 255) with no gamma change, as the reference 3DGS
 /// viewer saves its renders.
+#include <array>
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -46,6 +47,10 @@ void write_image(const std::filesystem::path& path, const Image& image,
 /// channel count; the result has 3 channels (alpha is dropped). Labels are drawn with the
 /// DejaVu Sans font when present; without a font the strip stays blank.
 Image side_by_side(const std::vector<Image>& panels, const std::vector<std::string>& labels);
+
+/// RGB of `image` over a background: an RGBA image composited as c·a + bg·(1 − a) (straight
+/// alpha, as NeRF-synthetic PNGs store it); an RGB one copied. Throws for fewer than 3 channels.
+Image composite_over(const Image& image, const std::array<float, 3>& background);
 
 /// Channels [first, first+count) of `image` as a new image.
 Image select_channels(const Image& image, int first, int count);
