@@ -1,29 +1,33 @@
-# sd::core: errors, atomic files, images (OpenImageIO fenced in image_io.cpp), meshes.
+# sd::core, grouped by topic like its headers (include/sd/core/<topic>/): meshes, cages, cage
+# coordinates, polygons, images. OpenImageIO is fenced in image/io.cpp; CGAL in cage/verify.cpp,
+# cage/tighten.cpp, cage/simplify.cpp and polygon/*.
 add_library(sd_core
-  src/atomic_file.cpp
-  src/image_io.cpp
-  src/image_metrics.cpp
-  src/mesh_obj.cpp
-  src/implicit.cpp
-  src/qp3.cpp
-  src/mesh_io.cpp
-  src/mesh_check.cpp
-  src/winding.cpp
-  src/geometry.cpp
-  src/cage_simplify.cpp
-  src/cage_verify.cpp
-  src/cage_tighten.cpp
-  src/cage_coords.cpp
-  src/cage_binding.cpp
-  src/cage_edit.cpp
-  src/green_coords.cpp
-  src/spatial.cpp
-  src/metrics.cpp
-  src/proxy.cpp
-  src/region.cpp
-  src/polygon.cpp
-  src/cage2d.cpp
-  src/cage2d_exact.cpp
+  file.cpp
+  rng.cpp
+  image/io.cpp
+  image/metrics.cpp
+  mesh/obj.cpp
+  mesh/io.cpp
+  mesh/check.cpp
+  mesh/geometry.cpp
+  mesh/implicit.cpp
+  mesh/sampling.cpp
+  mesh/winding.cpp
+  mesh/spatial.cpp
+  mesh/distances.cpp
+  cage/qp3.cpp
+  cage/simplify.cpp
+  cage/verify.cpp
+  cage/tighten.cpp
+  cage/proxy.cpp
+  cage/region.cpp
+  cage/edit.cpp
+  coords/mean_value.cpp
+  coords/binding.cpp
+  coords/green.cpp
+  polygon/polygon.cpp
+  polygon/cage.cpp
+  polygon/cage_exact.cpp
 )
 add_library(sd::core ALIAS sd_core)
 target_include_directories(sd_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
@@ -33,6 +37,6 @@ if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
   find_library(SD_MVEC_LIBRARY mvec)
   if(SD_MVEC_LIBRARY)
     target_link_libraries(sd_core PRIVATE ${SD_MVEC_LIBRARY})
-    set_source_files_properties(src/cage_coords.cpp PROPERTIES COMPILE_DEFINITIONS SD_HAVE_MVEC)
+    set_source_files_properties(coords/mean_value.cpp PROPERTIES COMPILE_DEFINITIONS SD_HAVE_MVEC)
   endif()
 endif()

@@ -1,13 +1,14 @@
 // cagebench: cage building figures for `make bench`. For each mesh and vertex count: time, ms per
 // initial edge, Metro-like distances to the input and the exact guarantees — for the enveloping
 // method and for a baseline (plain QEM simplification of an outer offset surface).
-#include <sd/core/cage.h>
-#include <sd/core/cage_verify.h>
+#include <sd/core/cage/proxy.h>
+#include <sd/core/cage/simplify.h>
+#include <sd/core/cage/tighten.h>
+#include <sd/core/cage/verify.h>
 #include <sd/core/error.h>
-#include <sd/core/mesh_check.h>
-#include <sd/core/mesh_io.h>
-#include <sd/core/metrics.h>
-#include <sd/core/proxy.h>
+#include <sd/core/mesh/check.h>
+#include <sd/core/mesh/distances.h>
+#include <sd/core/mesh/io.h>
 
 #include "cli.h"
 

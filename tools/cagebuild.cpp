@@ -1,15 +1,17 @@
 // cagebuild: automatic enveloping cage of a mesh, a 3DGS scene, a polygon or a mask (seed paper 000).
-#include <sd/core/atomic_file.h>
-#include <sd/core/cage.h>
-#include <sd/core/cage2d.h>
-#include <sd/core/cage_verify.h>
+#include <sd/core/cage/proxy.h>
+#include <sd/core/cage/push_out.h>
+#include <sd/core/cage/region.h>
+#include <sd/core/cage/simplify.h>
+#include <sd/core/cage/tighten.h>
+#include <sd/core/cage/verify.h>
 #include <sd/core/error.h>
-#include <sd/core/mesh_check.h>
-#include <sd/core/mesh_io.h>
-#include <sd/core/metrics.h>
-#include <sd/core/proxy.h>
-#include <sd/core/region.h>
-#include <sd/core/winding.h>
+#include <sd/core/file.h>
+#include <sd/core/mesh/check.h>
+#include <sd/core/mesh/distances.h>
+#include <sd/core/mesh/io.h>
+#include <sd/core/mesh/winding.h>
+#include <sd/core/polygon/cage.h>
 #include <sd/splat/scene_io.h>
 #include <sd/splat/splat_proxy.h>
 

@@ -1,9 +1,9 @@
 // cageedit: scripted cage edits (translate, rotate, scale, bend, twist of a region), keeping the
 // vertex order and faces so the result is a valid splatdeform --target.
-#include <sd/core/cage_edit.h>
+#include <sd/core/cage/edit.h>
+#include <sd/core/cage/region.h>
 #include <sd/core/error.h>
-#include <sd/core/mesh_io.h>
-#include <sd/core/region.h>
+#include <sd/core/mesh/io.h>
 
 #include "cli.h"
 

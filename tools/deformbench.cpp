@@ -2,8 +2,9 @@
 // (not part of the targets), binding throughput (Gaussian·face pairs per second, Jacobians
 // included), applying a binding (deform), re-deforming for a second target from the binding held
 // in memory and from a binding cache file, and peak memory.
-#include <sd/core/cage_binding.h>
-#include <sd/core/cage_edit.h>
+#include <sd/core/cage/edit.h>
+#include <sd/core/coords/binding.h>
+#include <sd/core/coords/mean_value.h>
 #include <sd/core/error.h>
 #include <sd/splat/deform.h>
 #include <sd/splat/scene_io.h>

@@ -2,10 +2,13 @@
 // (scenes/creature.json: ellipsoids and tapered capsules, smoothly united), meshes the implicit
 // surface (closed, manifold) and samples flat Gaussians on it with per-part colours, stripes and
 // a view-dependent SH band-1 sheen. Writes the 3DGS PLY and the mesh it was sampled from.
-#include <sd/core/atomic_file.h>
 #include <sd/core/error.h>
-#include <sd/core/implicit.h>
-#include <sd/core/mesh.h>
+#include <sd/core/file.h>
+#include <sd/core/mesh/implicit.h>
+#include <sd/core/mesh/io.h>
+#include <sd/core/mesh/mesh.h>
+#include <sd/core/mesh/sampling.h>
+#include <sd/core/rng.h>
 #include <sd/splat/scene_io.h>
 #include <sd/splat/sh.h>
 

@@ -1,8 +1,8 @@
 // meshdist: Metro-like distances between two meshes (REFERENCE §5).
 #include <sd/core/error.h>
-#include <sd/core/mesh_check.h>
-#include <sd/core/mesh_io.h>
-#include <sd/core/metrics.h>
+#include <sd/core/mesh/check.h>
+#include <sd/core/mesh/distances.h>
+#include <sd/core/mesh/io.h>
 
 #include "cli.h"
 

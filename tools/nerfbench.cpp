@@ -1,8 +1,8 @@
 // nerfbench: radiance-field figures for `make bench`: training rays/s and samples/s, PSNR on the
 // held-out test views against training wall time, and rendering a 256×256 image.
 #include <sd/core/error.h>
-#include <sd/core/image.h>
-#include <sd/core/image_metrics.h>
+#include <sd/core/image/image.h>
+#include <sd/core/image/metrics.h>
 #include <sd/radiance/nerf.h>
 
 #include "cli.h"

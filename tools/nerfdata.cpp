@@ -1,8 +1,8 @@
 // nerfdata: render a 3DGS scene into a NeRF-synthetic dataset (RGBA PNGs and
 // transforms_{train,val,test}.json) from cameras on a sphere around it.
-#include <sd/core/atomic_file.h>
 #include <sd/core/error.h>
-#include <sd/core/image.h>
+#include <sd/core/file.h>
+#include <sd/core/image/image.h>
 #include <sd/splat/camera.h>
 #include <sd/splat/rasterizer.h>
 #include <sd/splat/scene_io.h>

@@ -1,8 +1,8 @@
 // nerfeval: PSNR and SSIM of rendered views against a transforms file's images (radiance-field or
 // splat renders alike).
 #include <sd/core/error.h>
-#include <sd/core/image.h>
-#include <sd/core/image_metrics.h>
+#include <sd/core/image/image.h>
+#include <sd/core/image/metrics.h>
 #include <sd/splat/camera.h>
 
 #include "cli.h"

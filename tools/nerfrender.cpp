@@ -1,6 +1,6 @@
 // nerfrender: render a trained radiance field from a transforms file's views or an orbit.
 #include <sd/core/error.h>
-#include <sd/core/image.h>
+#include <sd/core/image/image.h>
 #include <sd/radiance/nerf.h>
 
 #include "cli.h"

@@ -2,7 +2,7 @@
 // Gaussian–pixel rates for 1 and 2 threads on bulba.ply (800×800, from ../shared/data when
 // present) and on a procedural 1M-Gaussian SH-3 scene at 1920×1080, plus PLY load throughput.
 #include <sd/core/error.h>
-#include <sd/core/implicit.h>
+#include <sd/core/rng.h>
 #include <sd/splat/camera.h>
 #include <sd/splat/rasterizer.h>
 #include <sd/splat/scene_io.h>

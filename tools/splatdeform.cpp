@@ -1,9 +1,9 @@
 // splatdeform: deform a 3DGS scene through a cage (the toolkit's main job), or build the cage
 // to edit (--auto-cage N --export-cage cage.obj).
-#include <sd/core/atomic_file.h>
 #include <sd/core/error.h>
-#include <sd/core/image.h>
-#include <sd/core/mesh_io.h>
+#include <sd/core/file.h>
+#include <sd/core/image/image.h>
+#include <sd/core/mesh/io.h>
 #include <sd/splat/camera.h>
 #include <sd/splat/deform.h>
 #include <sd/splat/rasterizer.h>

@@ -1,6 +1,6 @@
 // splatrender: render a Gaussian scene from cameras.json views or an orbit, to PNG or EXR.
 #include <sd/core/error.h>
-#include <sd/core/image.h>
+#include <sd/core/image/image.h>
 #include <sd/splat/camera.h>
 #include <sd/splat/rasterizer.h>
 #include <sd/splat/scene_io.h>

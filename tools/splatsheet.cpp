@@ -1,6 +1,6 @@
 // splatsheet: compose images side by side with labels (before | after sheets, overviews).
 #include <sd/core/error.h>
-#include <sd/core/image.h>
+#include <sd/core/image/image.h>
 
 #include "cli.h"
 

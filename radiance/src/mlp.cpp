@@ -1,5 +1,5 @@
 #include <sd/core/error.h>
-#include <sd/core/implicit.h>
+#include <sd/core/rng.h>
 #include <sd/radiance/mlp.h>
 
 #include <tbb/blocked_range.h>

@@ -1,6 +1,6 @@
-#include <sd/core/atomic_file.h>
 #include <sd/core/error.h>
-#include <sd/core/implicit.h>
+#include <sd/core/file.h>
+#include <sd/core/rng.h>
 #include <sd/radiance/nerf.h>
 #include <sd/radiance/volume.h>
 

@@ -1,6 +1,6 @@
-#include <sd/core/atomic_file.h>
 #include <sd/core/error.h>
-#include <sd/core/image.h>
+#include <sd/core/file.h>
+#include <sd/core/image/image.h>
 #include <sd/splat/camera.h>
 
 #include <Eigen/Geometry>

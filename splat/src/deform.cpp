@@ -1,6 +1,7 @@
-#include <sd/core/cage_coords.h>
+#include <sd/core/coords/check.h>
+#include <sd/core/coords/green.h>
+#include <sd/core/coords/mean_value.h>
 #include <sd/core/error.h>
-#include <sd/core/green_coords.h>
 #include <sd/splat/deform.h>
 #include <sd/splat/transport.h>
 

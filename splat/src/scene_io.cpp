@@ -1,6 +1,6 @@
 // PLY and .splat readers/writers for Gaussian scenes. See scene_io.h for the formats.
-#include <sd/core/atomic_file.h>
 #include <sd/core/error.h>
+#include <sd/core/file.h>
 #include <sd/splat/scene_io.h>
 
 #include <algorithm>

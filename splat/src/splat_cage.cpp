@@ -1,7 +1,7 @@
-#include <sd/core/cage_verify.h>
+#include <sd/core/cage/tighten.h>
 #include <sd/core/error.h>
-#include <sd/core/mesh_check.h>
-#include <sd/core/winding.h>
+#include <sd/core/mesh/check.h>
+#include <sd/core/mesh/winding.h>
 #include <sd/splat/splat_cage.h>
 
 #include <chrono>

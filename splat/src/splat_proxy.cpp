@@ -1,7 +1,7 @@
+#include <sd/core/cage/proxy.h>
 #include <sd/core/error.h>
-#include <sd/core/implicit.h>
-#include <sd/core/proxy.h>
-#include <sd/core/spatial.h>
+#include <sd/core/mesh/implicit.h>
+#include <sd/core/mesh/spatial.h>
 #include <sd/splat/splat_proxy.h>
 
 #include <Eigen/Geometry>

@@ -1,7 +1,7 @@
 #include <catch2/catch.hpp>
 
-#include <sd/core/atomic_file.h>
 #include <sd/core/error.h>
+#include <sd/core/file.h>
 
 #include "fixtures.h"
 

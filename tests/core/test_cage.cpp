@@ -2,18 +2,19 @@
 
 #include <Eigen/Geometry>
 
-#include <sd/core/cage.h>
-#include <sd/core/cage_verify.h>
+#include <sd/core/cage/proxy.h>
+#include <sd/core/cage/region.h>
+#include <sd/core/cage/simplify.h>
+#include <sd/core/cage/tighten.h>
+#include <sd/core/cage/verify.h>
 #include <sd/core/error.h>
-#include <sd/core/geometry.h>
-#include <sd/core/implicit.h>
-#include <sd/core/mesh_check.h>
-#include <sd/core/mesh_io.h>
-#include <sd/core/metrics.h>
-#include <sd/core/proxy.h>
-#include <sd/core/region.h>
-#include <sd/core/spatial.h>
-#include <sd/core/winding.h>
+#include <sd/core/mesh/check.h>
+#include <sd/core/mesh/distances.h>
+#include <sd/core/mesh/geometry.h>
+#include <sd/core/mesh/implicit.h>
+#include <sd/core/mesh/io.h>
+#include <sd/core/mesh/spatial.h>
+#include <sd/core/mesh/winding.h>
 
 #include "fixtures.h"
 

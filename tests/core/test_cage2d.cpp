@@ -1,10 +1,10 @@
 // 2D cages: polygon input, mask outlines, Theorem 1's broken lines, CSIR and the guarantees.
 #include <catch2/catch.hpp>
 
-#include <sd/core/cage2d.h>
 #include <sd/core/error.h>
-#include <sd/core/image.h>
-#include <sd/core/polygon.h>
+#include <sd/core/image/image.h>
+#include <sd/core/polygon/cage.h>
+#include <sd/core/polygon/polygon.h>
 
 #include "fixtures.h"
 

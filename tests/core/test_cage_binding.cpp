@@ -1,10 +1,12 @@
 // Cage bindings: stored coordinates against direct evaluation, chunks, and the saved format's checks.
 #include <catch2/catch.hpp>
 
-#include <sd/core/atomic_file.h>
-#include <sd/core/cage_binding.h>
+#include <sd/core/coords/binding.h>
+#include <sd/core/coords/mean_value.h>
 #include <sd/core/error.h>
-#include <sd/core/implicit.h>
+#include <sd/core/file.h>
+#include <sd/core/mesh/implicit.h>
+#include <sd/core/rng.h>
 
 #include <filesystem>
 #include <fstream>

@@ -1,12 +1,14 @@
 // Mean value coordinates: partition of unity and linear precision everywhere, affine reproduction.
 #include <catch2/catch.hpp>
 
-#include <sd/core/cage.h>
-#include <sd/core/cage_coords.h>
+#include <sd/core/cage/simplify.h>
+#include <sd/core/coords/check.h>
+#include <sd/core/coords/mean_value.h>
 #include <sd/core/error.h>
-#include <sd/core/implicit.h>
-#include <sd/core/mesh_check.h>
-#include <sd/core/winding.h>
+#include <sd/core/mesh/check.h>
+#include <sd/core/mesh/implicit.h>
+#include <sd/core/mesh/winding.h>
+#include <sd/core/rng.h>
 
 #include <Eigen/Geometry>
 

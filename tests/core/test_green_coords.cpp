@@ -1,11 +1,12 @@
 // Green coordinates: linear reproduction, the integrals against quadrature, similarity edits.
 #include <catch2/catch.hpp>
 
-#include <sd/core/cage.h>
+#include <sd/core/cage/simplify.h>
+#include <sd/core/coords/green.h>
 #include <sd/core/error.h>
-#include <sd/core/green_coords.h>
-#include <sd/core/implicit.h>
-#include <sd/core/winding.h>
+#include <sd/core/mesh/implicit.h>
+#include <sd/core/mesh/winding.h>
+#include <sd/core/rng.h>
 
 #include <Eigen/Geometry>
 

@@ -1,7 +1,7 @@
 #include <catch2/catch.hpp>
 
 #include <sd/core/error.h>
-#include <sd/core/image.h>
+#include <sd/core/image/image.h>
 
 #include "fixtures.h"
 

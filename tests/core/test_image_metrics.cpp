@@ -2,8 +2,8 @@
 #include <catch2/catch.hpp>
 
 #include <sd/core/error.h>
-#include <sd/core/image_metrics.h>
-#include <sd/core/implicit.h>
+#include <sd/core/image/metrics.h>
+#include <sd/core/rng.h>
 
 #include <cmath>
 

@@ -1,6 +1,7 @@
 #include <catch2/catch.hpp>
 
-#include <sd/core/implicit.h>
+#include <sd/core/mesh/implicit.h>
+#include <sd/core/mesh/sampling.h>
 
 #include <Eigen/Geometry>
 

@@ -1,9 +1,9 @@
 #include <catch2/catch.hpp>
 
 #include <sd/core/error.h>
-#include <sd/core/implicit.h>
-#include <sd/core/mesh_check.h>
-#include <sd/core/mesh_io.h>
+#include <sd/core/mesh/check.h>
+#include <sd/core/mesh/implicit.h>
+#include <sd/core/mesh/io.h>
 
 #include "fixtures.h"
 

@@ -1,7 +1,8 @@
 #include <catch2/catch.hpp>
 
 #include <sd/core/error.h>
-#include <sd/core/mesh.h>
+#include <sd/core/mesh/io.h>
+#include <sd/core/mesh/mesh.h>
 
 #include "fixtures.h"
 

@@ -2,8 +2,8 @@
 // degenerate edge umbrellas, as the enveloping collapse produces them.
 #include <catch2/catch.hpp>
 
-#include <sd/core/implicit.h>
-#include <sd/core/qp3.h>
+#include <sd/core/cage/qp3.h>
+#include <sd/core/rng.h>
 
 #include <CGAL/Gmpzf.h>
 #include <CGAL/QP_functions.h>

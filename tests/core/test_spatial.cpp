@@ -1,11 +1,12 @@
 #include <catch2/catch.hpp>
 
 #include <sd/core/error.h>
-#include <sd/core/geometry.h>
-#include <sd/core/implicit.h>
-#include <sd/core/metrics.h>
-#include <sd/core/spatial.h>
-#include <sd/core/winding.h>
+#include <sd/core/mesh/distances.h>
+#include <sd/core/mesh/geometry.h>
+#include <sd/core/mesh/implicit.h>
+#include <sd/core/mesh/spatial.h>
+#include <sd/core/mesh/winding.h>
+#include <sd/core/rng.h>
 
 using namespace sd;
 

@@ -2,7 +2,7 @@
 // density MLP, SH direction encoding and colour MLP against finite differences.
 #include <catch2/catch.hpp>
 
-#include <sd/core/implicit.h>
+#include <sd/core/rng.h>
 #include <sd/radiance/field.h>
 
 #include <cmath>

@@ -3,7 +3,7 @@
 #include <catch2/catch.hpp>
 
 #include <sd/core/error.h>
-#include <sd/core/implicit.h>
+#include <sd/core/rng.h>
 #include <sd/radiance/mlp.h>
 
 #include <cmath>

@@ -1,9 +1,9 @@
 // Rays, a short training run on a tiny rendered scene, rendering, checkpoints and their errors.
 #include <catch2/catch.hpp>
 
-#include <sd/core/atomic_file.h>
 #include <sd/core/error.h>
-#include <sd/core/implicit.h>
+#include <sd/core/file.h>
+#include <sd/core/rng.h>
 #include <sd/radiance/nerf.h>
 #include <sd/splat/camera.h>
 #include <sd/splat/rasterizer.h>

@@ -2,7 +2,7 @@
 // early termination, ray–box clipping.
 #include <catch2/catch.hpp>
 
-#include <sd/core/implicit.h>
+#include <sd/core/rng.h>
 #include <sd/radiance/volume.h>
 
 #include <cmath>

@@ -1,7 +1,7 @@
 // The projection checked against closed forms and an independent double-precision EWA evaluation.
 #include <catch2/catch.hpp>
 
-#include <sd/core/implicit.h>
+#include <sd/core/rng.h>
 #include <sd/splat/rasterizer.h>
 #include <sd/splat/sh.h>
 

@@ -1,8 +1,9 @@
 // Deforming Gaussians through a cage: identity, exact affine edits, outside handling, errors.
 #include <catch2/catch.hpp>
 
-#include <sd/core/image_metrics.h>
-#include <sd/core/implicit.h>
+#include <sd/core/image/metrics.h>
+#include <sd/core/mesh/implicit.h>
+#include <sd/core/rng.h>
 #include <sd/splat/deform.h>
 #include <sd/splat/gaussians.h>
 #include <sd/splat/rasterizer.h>

@@ -1,7 +1,7 @@
 #include <catch2/catch.hpp>
 
 #include <sd/core/error.h>
-#include <sd/core/implicit.h>
+#include <sd/core/rng.h>
 #include <sd/splat/scene_io.h>
 
 #include "fixtures.h"

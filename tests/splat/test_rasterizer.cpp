@@ -1,7 +1,6 @@
 #include <catch2/catch.hpp>
 
 #include <sd/core/error.h>
-#include <sd/core/implicit.h>
 #include <sd/splat/fast_exp.h>
 #include <sd/splat/rasterizer.h>
 

@@ -1,8 +1,8 @@
 // Real scene from ../shared/data (skipped when it is absent).
 #include <catch2/catch.hpp>
 
-#include <sd/core/image_metrics.h>
-#include <sd/core/implicit.h>
+#include <sd/core/image/metrics.h>
+#include <sd/core/mesh/implicit.h>
 #include <sd/splat/camera.h>
 #include <sd/splat/deform.h>
 #include <sd/splat/rasterizer.h>

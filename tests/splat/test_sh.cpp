@@ -1,6 +1,6 @@
 #include <catch2/catch.hpp>
 
-#include <sd/core/implicit.h>
+#include <sd/core/rng.h>
 #include <sd/splat/sh.h>
 
 #include <cmath>

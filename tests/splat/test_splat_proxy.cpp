@@ -1,10 +1,10 @@
 // The splat proxy: a closed surface around the union of the Gaussians' kσ ellipsoids.
 #include <catch2/catch.hpp>
 
-#include <sd/core/implicit.h>
-#include <sd/core/mesh_check.h>
-#include <sd/core/proxy.h>
-#include <sd/core/winding.h>
+#include <sd/core/cage/proxy.h>
+#include <sd/core/mesh/check.h>
+#include <sd/core/mesh/winding.h>
+#include <sd/core/rng.h>
 #include <sd/splat/splat_proxy.h>
 
 #include <Eigen/Geometry>

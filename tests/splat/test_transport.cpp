@@ -1,7 +1,7 @@
 // Gaussian transport by a local affine map: covariance J Σ Jᵀ, and SH rotation by polar(J).
 #include <catch2/catch.hpp>
 
-#include <sd/core/implicit.h>
+#include <sd/core/rng.h>
 #include <sd/splat/gaussians.h>
 #include <sd/splat/sh.h>
 #include <sd/splat/transport.h>

@@ -1,6 +1,6 @@
 #include "fixtures.h"
 
-#include <sd/core/implicit.h>
+#include <sd/core/rng.h>
 
 #include <Eigen/Geometry>
 

@@ -1,12 +1,13 @@
 // The command-line tools end to end: outputs, reports, and one-line errors with a non-zero exit.
 #include <catch2/catch.hpp>
 
-#include <sd/core/atomic_file.h>
-#include <sd/core/image.h>
-#include <sd/core/implicit.h>
-#include <sd/core/mesh_check.h>
-#include <sd/core/mesh_io.h>
-#include <sd/core/winding.h>
+#include <sd/core/file.h>
+#include <sd/core/image/image.h>
+#include <sd/core/mesh/check.h>
+#include <sd/core/mesh/implicit.h>
+#include <sd/core/mesh/io.h>
+#include <sd/core/mesh/winding.h>
+#include <sd/core/rng.h>
 #include <sd/splat/camera.h>
 #include <sd/splat/scene_io.h>
 

@@ -1,7 +1,7 @@
 #include "cli.h"
 
-#include <sd/core/atomic_file.h>
 #include <sd/core/error.h>
+#include <sd/core/file.h>
 
 #include <cmath>
 #include <cstdio>

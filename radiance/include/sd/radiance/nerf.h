@@ -7,8 +7,8 @@
 /// box [lo, hi] maps to the unit cube; rays are clipped to it and marched with a fixed step of
 /// |hi − lo| / march_steps (Instant-NGP: √3/1024 of the unit cube for 1024 steps), skipping
 /// unoccupied cells; compositing stops below transmittance 1e-4.
-#include <sd/core/image.h>
-#include <sd/core/image_metrics.h>
+#include <sd/core/image/image.h>
+#include <sd/core/image/metrics.h>
 #include <sd/radiance/field.h>
 #include <sd/radiance/occupancy.h>
 #include <sd/splat/camera.h>

@@ -8,8 +8,9 @@
 ///    deviations (the fit spans the Gaussian, as CAGE-GS/GSDeformer do); streaming, 7 weight
 ///    evaluations per Gaussian, nothing kept.
 /// Both are exact for affine cage edits.
-#include <sd/core/cage_binding.h>
-#include <sd/core/mesh.h>
+#include <sd/core/coords/binding.h>
+#include <sd/core/coords/mean_value.h>
+#include <sd/core/mesh/mesh.h>
 #include <sd/splat/gaussians.h>
 
 #include <cstddef>

@@ -10,7 +10,7 @@
 /// `render` is the fast path (threads over tiles, 16-lane rows); `render_reference` is a plain
 /// per-pixel loop over all Gaussians with the same math, used by the tests to check it.
 /// Both evaluate exp with `sd::fast_exp` so they agree bit for bit in practice.
-#include <sd/core/image.h>
+#include <sd/core/image/image.h>
 #include <sd/splat/camera.h>
 #include <sd/splat/gaussians.h>
 

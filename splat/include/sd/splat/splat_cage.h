@@ -4,7 +4,7 @@
 /// enveloping cage of N vertices by the seed method (simplify_envelope with push-out), then
 /// tightened against the ungrown union. `cagebuild scene.ply` runs the same steps with every
 /// option exposed and verification.
-#include <sd/core/cage.h>
+#include <sd/core/cage/simplify.h>
 #include <sd/splat/splat_proxy.h>
 
 #include <functional>

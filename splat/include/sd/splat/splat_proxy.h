@@ -10,7 +10,7 @@
 /// grid step, and every selected centre gets a ball of radius √3·step, so the grid cell holding a
 /// centre lies wholly inside the proxy — every selected centre is strictly inside the result,
 /// whatever the resolution.
-#include <sd/core/mesh.h>
+#include <sd/core/mesh/mesh.h>
 #include <sd/splat/gaussians.h>
 
 #include <cstddef>

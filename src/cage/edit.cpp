@@ -1,0 +1,67 @@
+#include <sd/core/cage/edit.h>
+#include <sd/core/error.h>
+
+#include <Eigen/Geometry>
+
+#include <algorithm>
+#include <cmath>
+
+namespace sd {
+
+EditOp parse_edit_op(const std::string& s) {
+  if (s == "translate") return EditOp::Translate;
+  if (s == "rotate") return EditOp::Rotate;
+  if (s == "scale") return EditOp::Scale;
+  if (s == "bend") return EditOp::Bend;
+  if (s == "twist") return EditOp::Twist;
+  throw InvalidInput("--op '" + s + "': expected translate, rotate, scale, bend or twist");
+}
+
+Mesh edit_cage(const Mesh& cage, const std::vector<bool>& region, const CageEdit& e, CageEditStats* stats) {
+  if (region.size() != static_cast<std::size_t>(cage.V.rows())) throw InvalidInput("edit_cage: region size does not match the cage");
+  std::vector<Eigen::Index> sel;
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+  for (Eigen::Index i = 0; i < cage.V.rows(); ++i)
+    if (region[static_cast<std::size_t>(i)]) sel.push_back(i), centroid += cage.V.row(i).transpose();
+  if (sel.empty()) throw InvalidInput("the region selects no cage vertex");
+  centroid /= static_cast<double>(sel.size());
+  const Eigen::Vector3d c = e.center ? *e.center : centroid;
+  const double angle = e.angle_deg * M_PI / 180.0;
+  const bool rotates = e.op == EditOp::Rotate || e.op == EditOp::Bend || e.op == EditOp::Twist;
+  if (rotates && !(e.axis.norm() > 0)) throw InvalidInput("the rotation axis is zero");
+  const Eigen::Vector3d axis = rotates ? Eigen::Vector3d(e.axis.normalized()) : e.axis;
+  // Bend and twist: the progression direction and its extent over the region.
+  Eigen::Vector3d along = e.op == EditOp::Twist ? axis : e.along;
+  double extent = 0;
+  if (e.op == EditOp::Bend || e.op == EditOp::Twist) {
+    if (!(along.norm() > 0)) throw InvalidInput("the bend direction (--along) is zero");
+    along.normalize();
+    for (Eigen::Index i : sel) extent = std::max(extent, (cage.V.row(i).transpose() - c).dot(along));
+    if (!(extent > 0))
+      throw InvalidInput("no selected vertex lies beyond the centre along the " + std::string(e.op == EditOp::Bend ? "bend direction" : "twist axis") +
+                         "; move --center to where the bend should start");
+  }
+  Mesh out = cage;
+  double max_move = 0;
+  for (Eigen::Index i : sel) {
+    const Eigen::Vector3d v = cage.V.row(i).transpose();
+    Eigen::Vector3d w = v;
+    switch (e.op) {
+      case EditOp::Translate: w = v + e.by; break;
+      case EditOp::Rotate: w = c + Eigen::AngleAxisd(angle, axis) * (v - c); break;
+      case EditOp::Scale: w = c + e.factors.cwiseProduct(v - c); break;
+      case EditOp::Bend:
+      case EditOp::Twist: {
+        const double t = std::clamp((v - c).dot(along) / extent, 0.0, 1.0);
+        w = c + Eigen::AngleAxisd(angle * t, axis) * (v - c);
+        break;
+      }
+    }
+    out.V.row(i) = w.transpose();
+    max_move = std::max(max_move, (w - v).norm());
+  }
+  if (stats) *stats = {sel.size(), max_move, c};
+  return out;
+}
+
+}  // namespace sd

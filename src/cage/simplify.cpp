@@ -1,0 +1,546 @@
+// Enveloping QEM simplification (seed paper, Section 3.1, Algorithm 1) on OpenMesh's half-edge
+// structure. Per edge (FindVe): solve the QP for v_e over the edge umbrella's half-spaces,
+// error E = x̄ᵀQx̄, priority S_c·S_n·E; a heap with lazy invalidation (a version per edge);
+// after a collapse every edge whose umbrella or Laplacians changed (the 2-ring) is re-evaluated.
+#include <sd/core/cage/push_out.h>
+#include <sd/core/cage/qp3.h>
+#include <sd/core/cage/simplify.h>
+#include <sd/core/cage/verify.h>
+#include <sd/core/error.h>
+#include <sd/core/mesh/check.h>
+#include <sd/core/mesh/geometry.h>
+#include <sd/core/mesh/winding.h>
+
+#include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
+
+#include <Eigen/Geometry>
+
+#include <chrono>
+#include <cmath>
+#include <algorithm>
+#include <queue>
+#include <stdexcept>
+#include <unordered_map>
+#include <vector>
+
+namespace sd {
+namespace {
+
+struct Traits : OpenMesh::DefaultTraits {
+  typedef OpenMesh::Vec3d Point;
+  typedef OpenMesh::Vec3d Normal;
+  VertexAttributes(OpenMesh::Attributes::Status);
+  EdgeAttributes(OpenMesh::Attributes::Status);
+  FaceAttributes(OpenMesh::Attributes::Status);
+  HalfedgeAttributes(OpenMesh::Attributes::Status | OpenMesh::Attributes::PrevHalfedge);
+};
+using OMesh = OpenMesh::TriMesh_ArrayKernelT<Traits>;
+
+Eigen::Vector3d ev(const OMesh::Point& p) { return {p[0], p[1], p[2]}; }
+
+struct Candidate {
+  double priority;
+  double length;  // tie-break: shorter edges first
+  int edge;
+  unsigned version;
+  bool operator>(const Candidate& o) const {
+    return priority != o.priority ? priority > o.priority : length != o.length ? length > o.length : edge > o.edge;
+  }
+};
+
+// Uniform grid over the bounding box holding the cage faces by their bounding boxes, updated as
+// faces move: finds the cage faces a new umbrella could hit without testing them all.
+class FaceGrid {
+ public:
+  void init(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, std::size_t faces) {
+    lo_ = lo;
+    const Eigen::Vector3d ext = (hi - lo).cwiseMax(1e-12);
+    cell_ = ext / kN;
+    cells_.assign(kN * kN * kN, {});
+    where_.assign(faces, {});
+  }
+  void insert(int f, const Eigen::Vector3d& blo, const Eigen::Vector3d& bhi) {
+    visit(blo, bhi, [&](int c) {
+      cells_[c].push_back(f);
+      where_[f].push_back(c);
+    });
+  }
+  void remove(int f) {
+    for (int c : where_[f]) {
+      auto& v = cells_[c];
+      v.erase(std::find(v.begin(), v.end(), f));
+    }
+    where_[f].clear();
+  }
+  template <class Fn>
+  void query(const Eigen::Vector3d& blo, const Eigen::Vector3d& bhi, std::vector<int>& out, Fn&& want) const {
+    out.clear();
+    visit(blo, bhi, [&](int c) {
+      for (int f : cells_[c])
+        if (want(f)) out.push_back(f);
+    });
+    std::sort(out.begin(), out.end());
+    out.erase(std::unique(out.begin(), out.end()), out.end());
+  }
+
+ private:
+  static constexpr int kN = 64;
+  template <class Fn>
+  void visit(const Eigen::Vector3d& blo, const Eigen::Vector3d& bhi, Fn&& fn) const {
+    int a[3], b[3];
+    for (int k = 0; k < 3; ++k) {
+      a[k] = std::clamp(static_cast<int>(std::floor((blo(k) - lo_(k)) / cell_(k))), 0, kN - 1);
+      b[k] = std::clamp(static_cast<int>(std::floor((bhi(k) - lo_(k)) / cell_(k))), 0, kN - 1);
+    }
+    for (int z = a[2]; z <= b[2]; ++z)
+      for (int y = a[1]; y <= b[1]; ++y)
+        for (int x = a[0]; x <= b[0]; ++x) fn((z * kN + y) * kN + x);
+  }
+  Eigen::Vector3d lo_, cell_;
+  std::vector<std::vector<int>> cells_;
+  std::vector<std::vector<int>> where_;
+};
+
+class Simplifier {
+ public:
+  Simplifier(const Mesh& input, const CageOptions& o) : in_(input), o_(o) {
+    for (Eigen::Index i = 0; i < input.V.rows(); ++i) m_.add_vertex(OMesh::Point(input.V(i, 0), input.V(i, 1), input.V(i, 2)));
+    for (Eigen::Index f = 0; f < input.F.rows(); ++f) {
+      const auto fh = m_.add_face(m_.vertex_handle(input.F(f, 0)), m_.vertex_handle(input.F(f, 1)), m_.vertex_handle(input.F(f, 2)));
+      if (!fh.is_valid()) throw InvalidInput("simplify_envelope: face " + std::to_string(f) + " makes the mesh non-manifold");
+    }
+    Eigen::Vector3d lo, hi;
+    bounding_box(input, lo, hi);
+    diag_ = (hi - lo).norm();
+    // Vertex quadrics: area-weighted sums of the incident face planes.
+    Q_.assign(m_.n_vertices(), Eigen::Matrix4d::Zero());
+    for (auto fh : m_.faces()) {
+      Eigen::Vector3d n;
+      double area;
+      Eigen::Vector3d p0;
+      face_plane(fh, n, area, p0);
+      if (area <= 0) continue;
+      const Eigen::Vector4d pl(n.x(), n.y(), n.z(), -n.dot(p0));
+      const Eigen::Matrix4d K = area * pl * pl.transpose();
+      for (auto vh : m_.fv_range(fh)) Q_[vh.idx()] += K;
+    }
+    // Regularizer scale: typical quadric magnitude (area of an average face).
+    double total_area = 0;
+    for (auto fh : m_.faces()) {
+      Eigen::Vector3d n, p0;
+      double a;
+      face_plane(fh, n, a, p0);
+      total_area += a;
+    }
+    lambda_ = o_.regularizer * std::max(total_area / std::max<std::size_t>(1, m_.n_faces()), 1e-30);
+    version_.assign(m_.n_edges(), 0);
+    dirty_.assign(m_.n_edges(), 0);
+    queued_.assign(m_.n_edges(), 0);
+    target_.assign(m_.n_edges(), Eigen::Vector3d::Zero());
+    // The grid spans a box larger than the input: cage vertices move outward.
+    grid_.init(lo - Eigen::Vector3d::Constant(0.25 * diag_), hi + Eigen::Vector3d::Constant(0.25 * diag_), m_.n_faces());
+    for (auto fh : m_.faces()) grid_insert(fh);
+  }
+
+  Mesh run(CageStats& st) {
+    const auto t0 = std::chrono::steady_clock::now();
+    st.input_vertices = m_.n_vertices();
+    for (auto eh : m_.edges()) find_ve(eh.idx(), st);
+    std::size_t alive = m_.n_vertices();
+    const std::size_t target = static_cast<std::size_t>(std::max(4, o_.target_vertices));
+    const std::size_t planned = alive > target ? alive - target : 0;
+    st.stop_reason = alive <= target ? "target reached" : "no valid collapse left";
+    const double tol = o_.tolerance * diag_ * diag_;
+    while (alive > target) {
+      if (heap_.empty()) {
+        st.stop_reason = "no valid collapse left";
+        break;
+      }
+      const Candidate c = heap_.top();
+      heap_.pop();
+      const auto eh = m_.edge_handle(c.edge);
+      if (m_.status(eh).deleted() || c.version != version_[c.edge]) continue;
+      if (dirty_[c.edge]) {
+        // Its umbrella changed since it was queued (lazy update): re-evaluate and re-queue.
+        dirty_[c.edge] = 0;
+        find_ve(c.edge, st);
+        continue;
+      }
+      if (!std::isfinite(c.priority)) {
+        st.stop_reason = "no valid collapse left (remaining edges have singular umbrellas)";
+        break;
+      }
+      if (error_[c.edge] > tol) {
+        st.stop_reason = "tolerance reached";
+        break;
+      }
+      if (!collapse(c.edge, st)) continue;
+      --alive;
+      ++st.collapses;
+      if (o_.progress && (st.collapses % 64 == 0 || alive == target)) o_.progress(st.collapses, planned);
+      if (o_.debug_check_enclosure) check_enclosure();
+    }
+    if (alive == target) st.stop_reason = "target reached";
+    m_.garbage_collection();
+    Mesh out = to_mesh();
+    if (o_.push_out && o_.enveloping) st.stuck_faces = push_out(out);
+    st.output_vertices = static_cast<std::size_t>(out.V.rows());
+    st.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return out;
+  }
+
+ private:
+  void face_plane(OMesh::FaceHandle fh, Eigen::Vector3d& n, double& area, Eigen::Vector3d& p0) const {
+    auto it = m_.cfv_iter(fh);
+    p0 = ev(m_.point(*it));
+    const Eigen::Vector3d p1 = ev(m_.point(*++it)), p2 = ev(m_.point(*++it));
+    n = (p1 - p0).cross(p2 - p0);
+    area = 0.5 * n.norm();
+    if (area > 0) n /= 2 * area;
+  }
+
+  void grid_insert(OMesh::FaceHandle fh) {
+    Eigen::Vector3d lo = Eigen::Vector3d::Constant(INFINITY), hi = -lo;
+    for (auto v : m_.fv_range(fh)) {
+      lo = lo.cwiseMin(ev(m_.point(v)));
+      hi = hi.cwiseMax(ev(m_.point(v)));
+    }
+    grid_.insert(fh.idx(), lo, hi);
+  }
+
+  // Would the umbrella of x (collapsing h) make the cage intersect itself? Each new face is
+  // tested against the cage faces near it (grid) and against the other new faces, with exact
+  // predicates: faces sharing no vertex must not meet, faces sharing one vertex must not meet
+  // elsewhere, faces sharing an edge must not fold onto each other. Faces of the old umbrella
+  // (being replaced) are skipped.
+  bool hits_cage(OMesh::HalfedgeHandle h, const Eigen::Vector3d& x) {
+    const auto a = m_.from_vertex_handle(h), b = m_.to_vertex_handle(h);
+    std::vector<int>& old = old_buf_;
+    old.clear();
+    for (auto v : {a, b})
+      for (auto fh : m_.vf_range(v)) old.push_back(fh.idx());
+    std::sort(old.begin(), old.end());
+    const auto f0 = m_.face_handle(h), f1 = m_.face_handle(m_.opposite_halfedge_handle(h));
+    std::vector<Tri>& fresh = fresh_buf_;
+    fresh.clear();
+    for (auto v : {a, b})
+      for (auto fh : m_.vf_range(v)) {
+        if (fh == f0 || fh == f1) continue;
+        Tri t;
+        int k = 0;
+        t.lo = Eigen::Vector3d::Constant(INFINITY);
+        t.hi = -t.lo;
+        for (auto w : m_.fv_range(fh)) {
+          const Eigen::Vector3d p = (w == a || w == b) ? x : ev(m_.point(w));
+          t.v[k] = (w == a || w == b) ? -1 : w.idx();
+          for (int c = 0; c < 3; ++c) t.p[3 * k + c] = p(c);
+          t.lo = t.lo.cwiseMin(p);
+          t.hi = t.hi.cwiseMax(p);
+          ++k;
+        }
+        fresh.push_back(t);
+      }
+    auto conflict = [](const int* va, const double* pa, const int* vb, const double* pb) {
+      // Shared vertices (by id; −1 is the new vertex, shared by all new faces).
+      int sa[3], sb[3], ns = 0;
+      for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j)
+          if (va[i] == vb[j]) {
+            sa[ns] = i;
+            sb[ns] = j;
+            ++ns;
+          }
+      if (ns == 0) return triangles_intersect_exact(pa, pb);
+      double ra[9], rb[9];
+      auto reorder = [](const double* p, const int* first, int nfirst, double* out) {
+        int order[3], n = 0;
+        for (int i = 0; i < nfirst; ++i) order[n++] = first[i];
+        for (int i = 0; i < 3; ++i)
+          if (std::find(order, order + n, i) == order + n) order[n++] = i;
+        for (int i = 0; i < 3; ++i)
+          for (int c = 0; c < 3; ++c) out[3 * i + c] = p[3 * order[i] + c];
+      };
+      reorder(pa, sa, ns, ra);
+      reorder(pb, sb, ns, rb);
+      if (ns == 1) return triangles_meet_beyond_shared_vertex(ra, rb);
+      if (ns == 2) return triangles_fold_on_shared_edge(ra, rb);
+      return true;  // the same triangle twice
+    };
+    // New faces among themselves.
+    for (std::size_t i = 0; i < fresh.size(); ++i)
+      for (std::size_t j = i + 1; j < fresh.size(); ++j)
+        if (conflict(fresh[i].v, fresh[i].p, fresh[j].v, fresh[j].p)) return true;
+    // New faces against the rest of the cage.
+    std::vector<int>& cand = cand_buf_;
+    for (const Tri& t : fresh) {
+      grid_.query(t.lo, t.hi, cand, [&](int g) { return !std::binary_search(old.begin(), old.end(), g); });
+      for (int g : cand) {
+        const auto gh = m_.face_handle(g);
+        if (m_.status(gh).deleted()) continue;
+        double other[9];
+        int ov[3], j = 0;
+        Eigen::Vector3d olo = Eigen::Vector3d::Constant(INFINITY), ohi = -olo;
+        for (auto w : m_.fv_range(gh)) {
+          const Eigen::Vector3d p = ev(m_.point(w));
+          ov[j] = w.idx();
+          olo = olo.cwiseMin(p);
+          ohi = ohi.cwiseMax(p);
+          for (int c = 0; c < 3; ++c) other[3 * j + c] = p(c);
+          ++j;
+        }
+        if ((olo.array() > t.hi.array()).any() || (ohi.array() < t.lo.array()).any()) continue;
+        if (conflict(t.v, t.p, ov, other)) return true;
+      }
+    }
+    return false;
+  }
+
+  Eigen::Vector3d laplacian(OMesh::VertexHandle vh) const {
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    int k = 0;
+    for (auto w : m_.vv_range(vh)) {
+      sum += ev(m_.point(w));
+      ++k;
+    }
+    return k ? Eigen::Vector3d(ev(m_.point(vh)) - sum / k) : Eigen::Vector3d::Zero();
+  }
+
+  // Faces of the new umbrella VU(x) after collapsing (a, b) into x: each face around a or b
+  // except the two on the edge, with a and b replaced by x. Returns false if a face would flip
+  // or degenerate. Fills S_n.
+  bool new_umbrella(OMesh::HalfedgeHandle h, const Eigen::Vector3d& x, double& sn) const {
+    const auto a = m_.from_vertex_handle(h), b = m_.to_vertex_handle(h);
+    const auto f0 = m_.face_handle(h), f1 = m_.face_handle(m_.opposite_halfedge_handle(h));
+    // Other vertex → (normal of the first new face through it); few entries, a flat list.
+    std::vector<std::pair<int, Eigen::Vector3d>>& spoke = spoke_buf_;
+    spoke.clear();
+    sn = 0;
+    const double min_area = 1e-14 * diag_ * diag_;
+    for (auto v : {a, b})
+      for (auto fh : m_.vf_range(v)) {
+        if (fh == f0 || fh == f1) continue;
+        Eigen::Vector3d p[3], old[3];
+        int others[2], k = 0, no = 0;
+        for (auto w : m_.fv_range(fh)) {
+          old[k] = ev(m_.point(w));
+          p[k] = (w == a || w == b) ? x : old[k];
+          if (w != a && w != b) others[no++] = w.idx();
+          ++k;
+        }
+        const Eigen::Vector3d n_new = (p[1] - p[0]).cross(p[2] - p[0]);
+        const Eigen::Vector3d n_old = (old[1] - old[0]).cross(old[2] - old[0]);
+        if (0.5 * n_new.norm() <= min_area || n_new.dot(n_old) <= 0) return false;
+        const Eigen::Vector3d nu = n_new.normalized();
+        for (int j = 0; j < no; ++j) {
+          auto it = std::find_if(spoke.begin(), spoke.end(), [&](const auto& sp) { return sp.first == others[j]; });
+          if (it == spoke.end()) {
+            spoke.emplace_back(others[j], nu);
+          } else {
+            const double s = (it->second + nu).squaredNorm();
+            sn += 1.0 / std::max(s, 1e-12);
+          }
+        }
+      }
+    return true;
+  }
+
+  void find_ve(int e, CageStats& st) {
+    ++version_[e];
+    const auto eh = m_.edge_handle(e);
+    const auto h = m_.halfedge_handle(eh, 0);
+    const auto a = m_.from_vertex_handle(h), b = m_.to_vertex_handle(h);
+    const Eigen::Vector3d pa = ev(m_.point(a)), pb = ev(m_.point(b));
+    // Edge umbrella constraints n_f·x ≥ n_f·p_f.
+    std::vector<OMesh::FaceHandle>& faces = faces_buf_;
+    faces.clear();
+    for (auto fh : m_.vf_range(a)) faces.push_back(fh);
+    for (auto fh : m_.vf_range(b)) {
+      bool shared = false;
+      for (auto g : m_.fv_range(fh)) shared |= g == a;
+      if (!shared) faces.push_back(fh);
+    }
+    // Row buffers reused across calls (no allocation per edge); the QP takes a view of them.
+    if (A_buf_.rows() < static_cast<Eigen::Index>(faces.size())) {
+      A_buf_.resize(static_cast<Eigen::Index>(2 * faces.size() + 16), 3);
+      b_buf_.resize(A_buf_.rows());
+    }
+    auto A = A_buf_.topRows(static_cast<Eigen::Index>(faces.size()));
+    auto bb = b_buf_.head(static_cast<Eigen::Index>(faces.size()));
+    Eigen::Vector3d nsum = Eigen::Vector3d::Zero();
+    for (std::size_t k = 0; k < faces.size(); ++k) {
+      Eigen::Vector3d n, p0;
+      double area;
+      face_plane(faces[k], n, area, p0);
+      A.row(static_cast<Eigen::Index>(k)) = n.transpose();
+      bb(static_cast<Eigen::Index>(k)) = n.dot(p0);
+      nsum += n;
+    }
+    const Eigen::Matrix4d Q = Q_[a.idx()] + Q_[b.idx()];
+    const Eigen::Vector3d mid = 0.5 * (pa + pb);
+    Eigen::Matrix3d H;
+    Eigen::Vector3d g;
+    if (o_.placement == Placement::Qem) {
+      H = 2.0 * (Q.topLeftCorner<3, 3>() + lambda_ * Eigen::Matrix3d::Identity());
+      g = 2.0 * (Q.topRightCorner<3, 1>() - lambda_ * mid);
+    } else {
+      // Σ_f D(x, f) = (Σ n_f)·x + const; the regularizer keeps it bounded on flat umbrellas.
+      const double mu = o_.regularizer * 1e3 / std::max(diag_, 1e-30);
+      H = 2.0 * mu * Eigen::Matrix3d::Identity();
+      g = nsum - 2.0 * mu * mid;
+    }
+    const Eigen::Index rows = o_.enveloping ? A.rows() : 0;  // the baseline has no constraints
+    const Qp3Result r = solve_qp3(H, g, A.topRows(rows), bb.head(rows), 1e-12 * (1 + diag_));
+    double priority = std::numeric_limits<double>::infinity();
+    double error = std::numeric_limits<double>::infinity();
+    if (r.feasible) {
+      const Eigen::Vector4d xb(r.x.x(), r.x.y(), r.x.z(), 1.0);
+      error = std::max(0.0, xb.dot(Q * xb));
+      priority = error;
+      if (o_.use_sc) priority *= laplacian(a).norm() * (r.x - pa).norm() + laplacian(b).norm() * (r.x - pb).norm();
+      if (o_.use_sn) {
+        double sn;
+        if (new_umbrella(h, r.x, sn)) priority *= sn;
+      }
+    } else {
+      ++st.singular_edges;
+    }
+    target_[e] = r.x;
+    if (error_.size() < m_.n_edges()) error_.resize(m_.n_edges(), 0);
+    error_[e] = error;
+    heap_.push({priority, (pa - pb).norm(), e, version_[e]});
+    queued_[e] = 1;
+  }
+
+  bool collapse(int e, CageStats& st) {
+    const auto eh = m_.edge_handle(e);
+    OMesh::HalfedgeHandle h = m_.halfedge_handle(eh, 0);
+    if (!m_.is_collapse_ok(h)) {
+      h = m_.halfedge_handle(eh, 1);
+      if (!m_.is_collapse_ok(h)) {
+        ++st.rejected_link;
+        return false;
+      }
+    }
+    double sn;
+    if (!new_umbrella(h, target_[e], sn)) {
+      ++st.rejected_flip;
+      ++version_[e];  // stays out of the heap until its neighbourhood changes
+      queued_[e] = 0;
+      return false;
+    }
+    if (o_.enveloping && hits_cage(h, target_[e])) {
+      ++st.rejected_intersection;
+      ++version_[e];
+      queued_[e] = 0;
+      return false;
+    }
+    const auto keep = m_.to_vertex_handle(h), gone = m_.from_vertex_handle(h);
+    for (auto fh : m_.vf_range(keep)) grid_.remove(fh.idx());
+    for (auto fh : m_.vf_range(gone)) grid_.remove(fh.idx());
+    Q_[keep.idx()] += Q_[gone.idx()];
+    m_.collapse(h);
+    const Eigen::Vector3d& x = target_[e];
+    m_.set_point(keep, OMesh::Point(x.x(), x.y(), x.z()));
+    for (auto fh : m_.vf_range(keep)) grid_insert(fh);
+    // Re-evaluate the 2-ring: edges whose umbrella or endpoint Laplacians changed.
+    // Edges at the kept vertex are re-evaluated now (their endpoint moved); the other 2-ring
+    // edges, whose umbrella faces or endpoint Laplacians changed less, are marked and
+    // re-evaluated when they reach the top of the heap (a collapse never uses a stale solution).
+    for (auto e2 : m_.ve_range(keep)) {
+      dirty_[e2.idx()] = 0;
+      find_ve(e2.idx(), st);
+    }
+    for (auto w : m_.vv_range(keep))
+      for (auto e2 : m_.ve_range(w))
+        if (m_.from_vertex_handle(m_.halfedge_handle(e2, 0)) != keep && m_.to_vertex_handle(m_.halfedge_handle(e2, 0)) != keep) {
+          if (queued_[e2.idx()]) dirty_[e2.idx()] = 1;
+          else find_ve(e2.idx(), st);  // refused earlier: its changed neighbourhood earns a new try now
+        }
+    return true;
+  }
+
+  // V, F of a garbage-collected OpenMesh mesh.
+  static Mesh to_mesh(const OMesh& m) {
+    Mesh out;
+    out.V.resize(static_cast<Eigen::Index>(m.n_vertices()), 3);
+    for (auto vh : m.vertices()) out.V.row(vh.idx()) = ev(m.point(vh)).transpose();
+    out.F.resize(static_cast<Eigen::Index>(m.n_faces()), 3);
+    for (auto fh : m.faces()) {
+      int k = 0;
+      for (auto vh : m.fv_range(fh)) out.F(fh.idx(), k++) = vh.idx();
+    }
+    return out;
+  }
+  Mesh to_mesh() const { return to_mesh(m_); }
+
+  void check_enclosure() const {
+    OMesh copy = m_;
+    copy.garbage_collection();
+    const Mesh cage = to_mesh(copy);
+    // Inside (winding number ≥ ½) or on the cage surface (where the winding number is undefined).
+    const Eigen::VectorXd w = winding_numbers(cage, in_.V);
+    const double eps2 = std::pow(1e-9 * diag_, 2);
+    for (Eigen::Index i = 0; i < w.size(); ++i) {
+      if (w(i) >= 0.5 - 1e-9) continue;
+      const Eigen::Vector3d p = in_.V.row(i);
+      double best = INFINITY;
+      for (Eigen::Index f = 0; f < cage.F.rows() && best > eps2; ++f)
+        best = std::min(best, point_triangle_distance_sq(p, cage.V.row(cage.F(f, 0)), cage.V.row(cage.F(f, 1)),
+                                                         cage.V.row(cage.F(f, 2))));
+      if (best > eps2)
+        throw std::logic_error("simplify_envelope: input vertex " + std::to_string(i) + " left the cage (winding number " +
+                               std::to_string(w(i)) + ")");
+    }
+  }
+
+  // 3.1.4: a cage face is stuck when it touches the input (exact test); push its vertices
+  // outward along the face normal by push_distance · bounding-box radius, repeatedly if needed.
+  std::size_t push_out(Mesh& cage) const { return push_out_meeting_faces(cage, in_, o_.push_distance * 0.5 * diag_, 8); }
+
+  struct Tri {
+    int v[3];  // vertex ids, −1 for the new vertex
+    double p[9];
+    Eigen::Vector3d lo, hi;
+  };
+  // Scratch buffers reused by every candidate evaluation (the hot loop allocates nothing).
+  std::vector<OMesh::FaceHandle> faces_buf_;
+  Eigen::MatrixX3d A_buf_;
+  Eigen::VectorXd b_buf_;
+  mutable std::vector<std::pair<int, Eigen::Vector3d>> spoke_buf_;
+  std::vector<int> old_buf_, cand_buf_, touched_buf_;
+  std::vector<Tri> fresh_buf_;
+
+  const Mesh& in_;
+  CageOptions o_;
+  OMesh m_;
+  double diag_ = 1, lambda_ = 0;
+  std::vector<Eigen::Matrix4d> Q_;
+  std::vector<unsigned> version_;
+  std::vector<char> dirty_;  ///< queued with a solution computed before its umbrella changed
+  std::vector<char> queued_; ///< has a valid heap entry (false after a refusal)
+  std::vector<Eigen::Vector3d> target_;
+  std::vector<double> error_;
+  std::priority_queue<Candidate, std::vector<Candidate>, std::greater<Candidate>> heap_;
+  FaceGrid grid_;
+};
+
+}  // namespace
+
+Mesh simplify_envelope(const Mesh& input, const CageOptions& options, CageStats* stats) {
+  const MeshReport rep = check_mesh(input);
+  if (!rep.closed() || !rep.manifold() || !rep.oriented() || rep.signed_volume <= 0)
+    throw InvalidInput("simplify_envelope: input must be a closed, manifold, outward-oriented triangle mesh (" +
+                       rep.summary() + ")");
+  if (options.target_vertices < 4) throw InvalidInput("simplify_envelope: a cage needs at least 4 vertices");
+  if (static_cast<std::size_t>(options.target_vertices) > rep.vertices - rep.unreferenced_vertices)
+    throw InvalidInput("simplify_envelope: " + std::to_string(options.target_vertices) + " vertices requested but the input has only " +
+                       std::to_string(rep.vertices - rep.unreferenced_vertices));
+  if (rep.unreferenced_vertices) throw InvalidInput("simplify_envelope: input has unreferenced vertices");
+  CageStats local;
+  CageStats& st = stats ? *stats : local;
+  st = CageStats{};
+  Simplifier s(input, options);
+  return s.run(st);
+}
+
+}  // namespace sd

@@ -1,0 +1,270 @@
+#include <sd/core/coords/binding.h>
+#include <sd/core/coords/mean_value.h>
+#include <sd/core/error.h>
+#include <sd/core/file.h>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cstring>
+#include <mutex>
+
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <unistd.h>
+
+namespace sd {
+
+std::uint64_t fingerprint(const void* data, std::size_t bytes, std::uint64_t h) {
+  const auto* p = static_cast<const unsigned char*>(data);
+  for (std::size_t i = 0; i < bytes; ++i) h = (h ^ p[i]) * 1099511628211ull;
+  return h;
+}
+
+std::uint64_t cage_fingerprint(const Mesh& cage) {
+  const Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> V = cage.V;
+  const Eigen::Matrix<int, Eigen::Dynamic, 3, Eigen::RowMajor> F = cage.F;
+  const std::uint64_t h = fingerprint(V.data(), sizeof(double) * static_cast<std::size_t>(V.size()));
+  return fingerprint(F.data(), sizeof(int) * static_cast<std::size_t>(F.size()), h);
+}
+
+FloatArray& FloatArray::operator=(FloatArray&& o) noexcept {
+  if (this != &o) {
+    release();
+    p_ = o.p_, n_ = o.n_, map_base_ = o.map_base_, map_len_ = o.map_len_;
+    o.p_ = nullptr, o.n_ = 0, o.map_base_ = nullptr, o.map_len_ = 0;
+  }
+  return *this;
+}
+
+void FloatArray::release() {
+  if (map_base_) ::munmap(map_base_, map_len_);
+  else delete[] p_;
+  p_ = nullptr, n_ = 0, map_base_ = nullptr, map_len_ = 0;
+}
+
+void FloatArray::allocate(std::size_t n) {
+  release();
+  p_ = n ? new float[n] : nullptr;  // default-initialized: no zeroing
+  n_ = n;
+  const std::size_t bytes = n * sizeof(float);
+  if (bytes >= (std::size_t(8) << 20)) {
+    constexpr std::uintptr_t kHuge = std::uintptr_t(1) << 21;
+    const auto b = (reinterpret_cast<std::uintptr_t>(p_) + kHuge - 1) & ~(kHuge - 1);
+    const auto e = (reinterpret_cast<std::uintptr_t>(p_) + bytes) & ~(kHuge - 1);
+    if (e > b) ::madvise(reinterpret_cast<void*>(b), e - b, MADV_HUGEPAGE);
+  }
+}
+
+bool FloatArray::map(int fd, std::uint64_t offset, std::size_t n) {
+  release();
+  if (n == 0) return true;
+  const std::uint64_t page = static_cast<std::uint64_t>(::sysconf(_SC_PAGESIZE));
+  const std::uint64_t start = offset / page * page, skip = offset - start;
+  const std::size_t len = static_cast<std::size_t>(skip + n * sizeof(float));
+  void* base = ::mmap(nullptr, len, PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd, static_cast<off_t>(start));
+  if (base == MAP_FAILED) return false;
+  ::madvise(base, len, MADV_SEQUENTIAL);
+  map_base_ = base, map_len_ = len;
+  p_ = reinterpret_cast<float*>(static_cast<char*>(base) + skip);
+  n_ = n;
+  return true;
+}
+
+std::size_t CageBinding::chunk_points(std::size_t memory_limit, std::size_t basis) {
+  return std::max<std::size_t>(1, memory_limit / bytes_per_point(basis));
+}
+
+template <class Eval>
+CageBinding CageBinding::bind_with(std::size_t nb, const Eigen::Ref<const Eigen::MatrixX3d>& points,
+                                   const std::function<void(std::size_t, std::size_t)>& progress, const Eval& eval) {
+  const std::size_t n = static_cast<std::size_t>(points.rows());
+  CageBinding b;
+  b.n_ = static_cast<Eigen::Index>(n);
+  b.nv_ = static_cast<Eigen::Index>(nb);
+  b.data_.allocate(n * (4 * nb + 1));
+  std::atomic<std::size_t> done{0};
+  std::mutex report;
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 256), [&](const tbb::blocked_range<std::size_t>& r) {
+    typename Eval::Work work;
+    std::vector<double> w(nb), g(3 * nb);
+    for (std::size_t i = r.begin(); i != r.end(); ++i) {
+      float* rec = b.data_.data() + b.record(static_cast<Eigen::Index>(i));
+      rec[4 * nb] = static_cast<float>(eval(points.row(static_cast<Eigen::Index>(i)).transpose(), w.data(), g.data(), work));
+      for (std::size_t j = 0; j < nb; ++j) {
+        rec[4 * j] = static_cast<float>(w[j]);
+        for (int a = 0; a < 3; ++a) rec[4 * j + 1 + a] = static_cast<float>(g[3 * j + a]);
+      }
+    }
+    const std::size_t now = done.fetch_add(r.size()) + r.size();
+    if (progress) {
+      std::unique_lock<std::mutex> lock(report, std::try_to_lock);
+      if (lock.owns_lock()) progress(now, n);
+    }
+  });
+  if (progress) progress(n, n);
+  return b;
+}
+
+namespace {
+struct MvcEval {
+  const MvcEvaluator& mvc;
+  using Work = MvcEvaluator::Scratch;
+  double operator()(const Eigen::Vector3d& x, double* w, double* g, Work& s) const { return mvc.evaluate(x, w, g, s, true); }
+};
+// Green coordinates (φ then ψ) and their gradients by central differences.
+struct GreenEval {
+  const GreenEvaluator& green;
+  struct Work {
+    GreenEvaluator::Scratch s;
+    std::vector<double> p, m;
+  };
+  double operator()(const Eigen::Vector3d& x, double* w, double* g, Work& k) const {
+    const std::size_t nv = static_cast<std::size_t>(green.vertices()), nb = nv + static_cast<std::size_t>(green.faces());
+    k.p.resize(nb), k.m.resize(nb);
+    const double inside = green.evaluate(x, w, w + nv, k.s);
+    const double h = 1e-5 * green.scale();
+    for (int a = 0; a < 3; ++a) {
+      Eigen::Vector3d xp = x, xm = x;
+      xp(a) += h, xm(a) -= h;
+      green.evaluate(xp, k.p.data(), k.p.data() + nv, k.s);
+      green.evaluate(xm, k.m.data(), k.m.data() + nv, k.s);
+      for (std::size_t j = 0; j < nb; ++j) g[3 * j + a] = (k.p[j] - k.m[j]) / (2 * h);
+    }
+    return inside >= 0.5 ? 1.0 : 0.0;
+  }
+};
+}  // namespace
+
+CageBinding CageBinding::bind(const MvcEvaluator& mvc, const Eigen::Ref<const Eigen::MatrixX3d>& points,
+                              const std::function<void(std::size_t, std::size_t)>& progress) {
+  return bind_with(static_cast<std::size_t>(mvc.vertices()), points, progress, MvcEval{mvc});
+}
+
+CageBinding CageBinding::bind(const GreenEvaluator& green, const Eigen::Ref<const Eigen::MatrixX3d>& points,
+                              const std::function<void(std::size_t, std::size_t)>& progress) {
+  return bind_with(static_cast<std::size_t>(green.vertices() + green.faces()), points, progress, GreenEval{green});
+}
+
+void CageBinding::map(Eigen::Index i, const Eigen::Vector3d& x, const Eigen::MatrixX3d& delta, Eigen::Vector3d& out,
+                      Eigen::Matrix3d* J) const {
+  const float* rec = data_.data() + record(i);
+  const std::size_t nv = static_cast<std::size_t>(nv_);
+  const double* dx = delta.data();  // column-major: x, then y, then z columns
+  const double* dy = dx + nv;
+  const double* dz = dy + nv;
+  double p0 = 0, p1 = 0, p2 = 0;
+  double j[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
+  if (J) {
+    for (std::size_t t = 0; t < nv; ++t) {
+      const double c = rec[4 * t], gx = rec[4 * t + 1], gy = rec[4 * t + 2], gz = rec[4 * t + 3];
+      const double ax = dx[t], ay = dy[t], az = dz[t];
+      p0 += c * ax, p1 += c * ay, p2 += c * az;
+      j[0] += ax * gx, j[1] += ax * gy, j[2] += ax * gz;
+      j[3] += ay * gx, j[4] += ay * gy, j[5] += ay * gz;
+      j[6] += az * gx, j[7] += az * gy, j[8] += az * gz;
+    }
+    *J << 1 + j[0], j[1], j[2], j[3], 1 + j[4], j[5], j[6], j[7], 1 + j[8];
+  } else {
+    for (std::size_t t = 0; t < nv; ++t) {
+      const double c = rec[4 * t];
+      p0 += c * dx[t], p1 += c * dy[t], p2 += c * dz[t];
+    }
+  }
+  out = x + Eigen::Vector3d(p0, p1, p2);
+}
+
+namespace {
+constexpr char kMagic[8] = {'S', 'D', 'C', 'A', 'G', 'E', 'B', '\0'};
+constexpr std::uint32_t kEndian = 0x01020304u;
+struct Header {
+  char magic[8];
+  std::uint32_t version, endian;
+  std::uint64_t n, basis;
+  std::uint64_t points_fp, cage_fp;
+  std::uint64_t reserved[2];
+};
+static_assert(sizeof(Header) == 64);
+}  // namespace
+
+struct BindingWriter::Impl {
+  AtomicFile file;
+  BindingKey key;
+  std::uint64_t written = 0;
+  explicit Impl(const std::filesystem::path& p) : file(p) {}
+};
+
+BindingWriter::BindingWriter(const std::filesystem::path& path, const BindingKey& key) : impl_(std::make_unique<Impl>(path)) {
+  impl_->key = key;
+  Header h{};
+  std::memcpy(h.magic, kMagic, 8);
+  h.version = CageBinding::kVersion, h.endian = kEndian;
+  h.n = key.points, h.basis = key.basis, h.points_fp = key.points_fingerprint, h.cage_fp = key.cage_fingerprint;
+  impl_->file.stream().write(reinterpret_cast<const char*>(&h), sizeof h);
+}
+
+BindingWriter::~BindingWriter() = default;
+
+void BindingWriter::append(const CageBinding& chunk) {
+  if (static_cast<std::uint64_t>(chunk.basis()) != impl_->key.basis || impl_->written + static_cast<std::uint64_t>(chunk.points()) > impl_->key.points)
+    throw Error("BindingWriter: chunk does not fit the declared binding");
+  impl_->file.stream().write(reinterpret_cast<const char*>(chunk.data_.data()), static_cast<std::streamsize>(chunk.bytes()));
+  impl_->written += static_cast<std::uint64_t>(chunk.points());
+}
+
+void BindingWriter::commit() {
+  if (impl_->written != impl_->key.points) throw Error("BindingWriter: not every point was written");
+  impl_->file.commit();
+}
+
+BindingReader::~BindingReader() {
+  if (fd_ >= 0) ::close(fd_);
+}
+
+BindingReader::BindingReader(const std::filesystem::path& path, const BindingKey& expect) : name_(path.string()) {
+  in_.open(path, std::ios::binary);
+  if (!in_) throw IoError(name_ + ": cannot open the binding cache");
+  std::error_code ec;
+  const std::uintmax_t size = std::filesystem::file_size(path, ec);
+  if (ec) throw IoError(name_ + ": cannot read its size");
+  Header h{};
+  if (size < sizeof h || !in_.read(reinterpret_cast<char*>(&h), sizeof h)) throw InvalidInput(name_ + ": not a binding cache (too short)");
+  if (std::memcmp(h.magic, kMagic, 8) != 0) throw InvalidInput(name_ + ": not a splatdeform binding cache (wrong magic)");
+  if (h.endian != kEndian) throw InvalidInput(name_ + ": binding cache written on a machine of the other byte order");
+  if (h.version != CageBinding::kVersion)
+    throw InvalidInput(name_ + ": binding cache version " + std::to_string(h.version) + ", this build reads version " +
+                       std::to_string(CageBinding::kVersion) + "; delete it to rebind");
+  if (h.basis < 4 || h.basis > (1u << 24) || h.n > (std::uint64_t(1) << 36))
+    throw InvalidInput(name_ + ": corrupt binding cache header");
+  const std::uint64_t expect_size = sizeof h + h.n * CageBinding::bytes_per_point(h.basis);
+  if (size != expect_size)
+    throw InvalidInput(name_ + ": binding cache is " + std::to_string(size) + " bytes, its header says " + std::to_string(expect_size) +
+                       " (truncated or corrupt)");
+  key_ = {h.n, h.basis, h.points_fp, h.cage_fp};
+  if ((expect.points && expect.points != h.n) || (expect.points_fingerprint && expect.points_fingerprint != h.points_fp))
+    throw InvalidInput(name_ + ": binding cache was made for other points (" + std::to_string(h.n) +
+                       " of them, or other positions); delete it or give another --bind-cache path");
+  if ((expect.basis && expect.basis != h.basis) || (expect.cage_fingerprint && expect.cage_fingerprint != h.cage_fp))
+    throw InvalidInput(name_ + ": binding cache was made for another rest cage (or other coordinates); delete it or give another --bind-cache path");
+  fd_ = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);  // for mapping chunks; reads fall back to the stream
+}
+
+CageBinding BindingReader::read(std::size_t first, std::size_t count) {
+  if (first + count > key_.points) throw Error(name_ + ": read past the binding's points");
+  CageBinding b;
+  b.n_ = static_cast<Eigen::Index>(count);
+  b.nv_ = static_cast<Eigen::Index>(key_.basis);
+  const std::uint64_t offset = sizeof(Header) + first * CageBinding::bytes_per_point(key_.basis);
+  const std::size_t floats = count * (4 * key_.basis + 1);
+  // Records start 4-byte aligned (64-byte header, float records), so a mapping can be used in place.
+  if (fd_ >= 0 && b.data_.map(fd_, offset, floats)) return b;
+  b.data_.allocate(floats);
+  in_.seekg(static_cast<std::streamoff>(offset));
+  in_.read(reinterpret_cast<char*>(b.data_.data()), static_cast<std::streamsize>(b.bytes()));
+  if (!in_) throw IoError(name_ + ": read failed");
+  return b;
+}
+
+}  // namespace sd

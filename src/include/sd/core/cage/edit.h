@@ -1,0 +1,47 @@
+#pragma once
+/// \file Scripted cage edits (`cageedit`), for users without Blender and for reproducible demos:
+/// move the selected vertices of a cage by a translation, rotation, scale, bend or twist. Vertex
+/// order and faces are kept, so the result is a valid `--target` for its cage.
+///
+///  - translate: v' = v + by
+///  - rotate:    v' = c + R(axis, angle) (v − c)
+///  - scale:     v' = c + diag(factors) (v − c)
+///  - bend:      v' = c + R(axis, angle · t) (v − c), t = clamp((v − c)·along / L, 0, 1), L the
+///               largest (v − c)·along over the region: the rotation grows from nothing at the
+///               pivot plane to `angle` at the far end, so a straight limb curves.
+///  - twist:     the same with along = axis: a progressive rotation about the axis.
+/// The centre c defaults to the centroid of the selected vertices.
+#include <sd/core/mesh/mesh.h>
+
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace sd {
+
+enum class EditOp { Translate, Rotate, Scale, Bend, Twist };
+
+struct CageEdit {
+  EditOp op = EditOp::Translate;
+  Eigen::Vector3d by = Eigen::Vector3d::Zero();       ///< translate
+  Eigen::Vector3d factors = Eigen::Vector3d::Ones();  ///< scale
+  Eigen::Vector3d axis = Eigen::Vector3d::UnitZ();    ///< rotate, bend, twist
+  Eigen::Vector3d along = Eigen::Vector3d::UnitY();   ///< bend
+  double angle_deg = 0;
+  std::optional<Eigen::Vector3d> center;
+};
+
+struct CageEditStats {
+  std::size_t selected = 0;
+  double max_move = 0;
+  Eigen::Vector3d center = Eigen::Vector3d::Zero();
+};
+
+/// Applies `edit` to the vertices where `region` is true. Throws InvalidInput for an empty
+/// region, a zero axis, or a bend/twist whose region does not extend beyond the centre.
+Mesh edit_cage(const Mesh& cage, const std::vector<bool>& region, const CageEdit& edit, CageEditStats* stats = nullptr);
+
+/// "translate", "rotate", "scale", "bend", "twist". Throws InvalidInput.
+EditOp parse_edit_op(const std::string& name);
+
+}  // namespace sd

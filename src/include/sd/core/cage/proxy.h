@@ -1,0 +1,44 @@
+#pragma once
+/// \file Proxies: a closed, manifold, intersection-free surface around messy input (open meshes,
+/// several components, non-manifold or self-intersecting soups), for the cage builder to
+/// simplify. The construction of CageNet (seed 001): the ε level set of the unsigned distance to
+/// the input, meshed by marching tetrahedra, with the components that lie inside the input
+/// (winding number ≥ ½) removed, so only the outer offset remains.
+#include <sd/core/mesh/mesh.h>
+
+#include <cstddef>
+#include <functional>
+#include <vector>
+
+namespace sd {
+
+struct ProxyOptions {
+  double offset = 0.01;  ///< ε, relative to the input's bounding-box diagonal
+  /// Grid step relative to ε. 1.0 (the default) resolves the offset well enough for the cage (which
+  /// is tightened against the input afterwards); finer grids give much larger proxies: 0.6 makes
+  /// stanford-bunny's 232k vertices instead of 83k, 2.6× slower, and no tighter cage.
+  double step = 1.0;
+};
+
+struct ProxyStats {
+  double offset = 0, step = 0;  ///< absolute values used
+  std::size_t grid_points = 0, components_kept = 0, components_removed = 0;
+};
+
+/// Builds the outer ε-offset of `input` (which needs faces, nothing else). The result is closed,
+/// manifold and outward and lies about ε outside the input. Throws InvalidInput for an empty
+/// mesh or a grid over 2^31 points.
+Mesh offset_proxy(const Mesh& input, const ProxyOptions& options = {}, ProxyStats* stats = nullptr);
+
+/// Connected components of the faces (through shared vertices): label per face, `count` set.
+std::vector<int> face_components(const Mesh& mesh, int& count);
+
+/// The faces for which `keep(f)` holds, with unreferenced vertices dropped.
+Mesh keep_faces(const Mesh& mesh, const std::function<bool(Eigen::Index)>& keep);
+
+/// For a set of closed, disjoint components (a level set): keeps only the components that lie
+/// outside every other one (|winding number| < ½), dropping void boundaries and anything nested
+/// inside. `removed` receives the number of components dropped.
+Mesh outermost_components(const Mesh& mesh, std::size_t* removed = nullptr);
+
+}  // namespace sd

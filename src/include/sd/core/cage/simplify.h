@@ -1,0 +1,64 @@
+#pragma once
+/// \file Automatic cage building: the simplification step of the seed paper
+/// (000_6621bc1161aab1a3, Section 3.1) — QEM edge collapse whose replacing vertex solves a small
+/// QP so that the new vertex umbrella covers the old edge umbrella, ordered by S_c · S_n · E.
+///
+/// Status: the simplification step (3.1.1–3.1.4) for closed 2-manifold triangle meshes, with
+/// collapses refused when the new umbrella would intersect a non-adjacent cage face (exact
+/// predicates, grid-accelerated) and an exact push-out of faces touching the input.
+/// Messy input goes through proxy.h, partial cages through region.h (see cagebuild).
+/// Not yet: cage self-intersection removal (3.2), 2D polygons.
+#include <sd/core/mesh/mesh.h>
+
+#include <cstddef>
+#include <functional>
+#include <limits>
+#include <string>
+
+namespace sd {
+
+/// Replacing-vertex objective of (3).
+enum class Placement {
+  Qem,     ///< min x̄ᵀ(Q_i+Q_j)x̄ (as the issue and REFERENCE §7 describe), + regularizer
+  Volume,  ///< min Σ_f D(x, f): the paper's formula (3) read literally (a linear objective), + regularizer
+};
+
+struct CageOptions {
+  int target_vertices = 300;   ///< stop when the cage has this many vertices
+  /// Stop when the next collapse's QEM error exceeds this (in squared units of the bounding-box
+  /// diagonal; infinity: no error stop).
+  double tolerance = std::numeric_limits<double>::infinity();
+  bool use_sc = true;          ///< multiply the error by S_c (formula 4)
+  bool use_sn = true;          ///< multiply the error by S_n (formula 5)
+  Placement placement = Placement::Qem;
+  /// false: plain QEM simplification (no half-space constraints, no intersection refusal, no
+  /// push-out) — the baseline the benchmark compares against.
+  bool enveloping = true;
+  double regularizer = 1e-6;   ///< weight of ‖x − edge midpoint‖², relative to the quadric's scale
+  bool push_out = true;        ///< push stuck faces outward (3.1.4)
+  double push_distance = 1e-3; ///< × bounding-box radius (the paper's 1/1000)
+  /// After every collapse, check that all input vertices are still inside the cage (winding
+  /// number); throws std::logic_error on failure. O(V·F) per collapse: for tests on small meshes.
+  bool debug_check_enclosure = false;
+  std::function<void(std::size_t done, std::size_t total)> progress;  ///< collapses done / planned
+};
+
+struct CageStats {
+  std::size_t input_vertices = 0, output_vertices = 0, collapses = 0;
+  std::size_t rejected_link = 0;     ///< candidates refused by the link condition
+  std::size_t rejected_flip = 0;     ///< refused because a face would flip or degenerate
+  std::size_t rejected_intersection = 0;  ///< refused because the new umbrella would hit another cage face
+  std::size_t singular_edges = 0;    ///< edges whose QP had no solution (infinite error)
+  std::size_t stuck_faces = 0;       ///< faces pushed out (3.1.4)
+  std::string stop_reason;           ///< "target reached", "tolerance reached", "no valid collapse left"
+  double seconds = 0;
+};
+
+/// Builds an enveloping coarse cage of `input` (closed, 2-manifold, consistently oriented
+/// outward; throws InvalidInput otherwise). The result is closed, manifold and outward; each
+/// collapse keeps the input inside locally (the new umbrella covers the old one) and is refused
+/// when it would make the cage intersect itself away from the umbrella. Verify the result with
+/// verify_cage (cage/verify.h): adjacent-face folds and residual contacts are not excluded yet.
+Mesh simplify_envelope(const Mesh& input, const CageOptions& options, CageStats* stats = nullptr);
+
+}  // namespace sd

@@ -1,0 +1,148 @@
+#pragma once
+/// \file Binding points to a cage once, deforming them for any target cage by a matrix product.
+///
+/// A binding stores, per point, the cage coordinates c_j(x) and their gradients ∇c_j(x) over a
+/// basis b_j of the cage: its vertices for mean value coordinates (exact gradients), its vertices
+/// then its face normals for Green coordinates (gradients by central differences at 1e-5 of the
+/// cage size). For a target cage whose basis moved by Δ_j (target − rest; for Green's face terms
+/// s_j n'_j − n_j), the point and the local Jacobian of the cage map are
+///     x' = x + Σ_j c_j Δ_j,      J = I + Σ_j Δ_j ∇c_jᵀ,
+/// the displacement form: an unchanged cage leaves every point exactly where it was, and the
+/// float storage only rounds the displacement (affine edits stay exact to ~1e-7 relative).
+///
+/// Storage is dense, 16 bytes per point and basis element plus 4 per point (1M points and a
+/// 500-vertex cage: 8 GB). Truncating to the largest weights was measured and rejected: mean
+/// value coordinates are not local (keeping 400 of 608 terms, re-projected so affine maps stay
+/// exact, still moved points by 1 % of the cage on a twist). So memory is bounded by chunking
+/// instead: a binding covers a range of points, callers bind and deform chunk by chunk when the
+/// whole does not fit (`chunk_points`), and a saved binding can be written and read back a chunk
+/// at a time (BindingWriter / BindingReader).
+///
+/// Saved bindings are versioned and carry fingerprints of the points and cage they were made for;
+/// reading checks magic, version, byte order, sizes against the file size, and fingerprints.
+#include <sd/core/coords/green.h>
+#include <sd/core/coords/mean_value.h>
+
+#include <cstdint>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <memory>
+#include <string>
+
+namespace sd {
+
+/// A large float array: allocated uninitialized (no zeroing pass over gigabytes that are written
+/// next, transparent huge pages where Linux allows), or a read-only mapping of part of a file
+/// (a cached binding is used straight from the page cache, without a copy).
+class FloatArray {
+ public:
+  FloatArray() = default;
+  FloatArray(FloatArray&& o) noexcept { *this = std::move(o); }
+  FloatArray& operator=(FloatArray&& o) noexcept;
+  FloatArray(const FloatArray&) = delete;
+  FloatArray& operator=(const FloatArray&) = delete;
+  ~FloatArray() { release(); }
+  void allocate(std::size_t n);
+  /// Maps `n` floats of file `fd` from byte `offset`. Returns false when mapping fails.
+  bool map(int fd, std::uint64_t offset, std::size_t n);
+  std::size_t size() const { return n_; }
+  float* data() { return p_; }
+  const float* data() const { return p_; }
+
+ private:
+  void release();
+  float* p_ = nullptr;
+  std::size_t n_ = 0;
+  void* map_base_ = nullptr;  // non-null: p_ points into a mapping of map_len_ bytes
+  std::size_t map_len_ = 0;
+};
+
+class CageBinding {
+ public:
+  static constexpr std::uint32_t kVersion = 1;
+
+  /// Bytes one bound point takes for a basis of `basis` elements.
+  static std::size_t bytes_per_point(std::size_t basis) { return 16 * basis + 4; }
+  /// Points per chunk so that one chunk stays within `memory_limit` bytes (at least 1).
+  static std::size_t chunk_points(std::size_t memory_limit, std::size_t basis);
+
+  /// Binds the rows of `points` (N×3) to the cage of `mvc`, in parallel. `progress(done, total)`
+  /// is called now and then from a worker thread (serialized), may be empty.
+  static CageBinding bind(const MvcEvaluator& mvc, const Eigen::Ref<const Eigen::MatrixX3d>& points,
+                          const std::function<void(std::size_t, std::size_t)>& progress = {});
+  /// The same with Green coordinates (basis: #V vertices then #F face normals).
+  static CageBinding bind(const GreenEvaluator& green, const Eigen::Ref<const Eigen::MatrixX3d>& points,
+                          const std::function<void(std::size_t, std::size_t)>& progress = {});
+
+  Eigen::Index points() const { return n_; }
+  Eigen::Index basis() const { return nv_; }
+  std::size_t bytes() const { return static_cast<std::size_t>(n_) * bytes_per_point(static_cast<std::size_t>(nv_)); }
+  /// 1 inside the rest cage at point i, 0 outside, ½ on it.
+  float inside(Eigen::Index i) const { return data_.data()[record(i) + 4 * static_cast<std::size_t>(nv_)]; }
+
+  /// x' (given the rest position x) and, when J is not null, the Jacobian at point i, for the
+  /// basis displacement `delta` (#basis×3, target − rest).
+  void map(Eigen::Index i, const Eigen::Vector3d& x, const Eigen::MatrixX3d& delta, Eigen::Vector3d& out,
+           Eigen::Matrix3d* J) const;
+
+ private:
+  friend class BindingReader;
+  friend class BindingWriter;
+  std::size_t record(Eigen::Index i) const { return static_cast<std::size_t>(i) * (4 * static_cast<std::size_t>(nv_) + 1); }
+  Eigen::Index n_ = 0, nv_ = 0;
+  template <class Eval>
+  static CageBinding bind_with(std::size_t basis, const Eigen::Ref<const Eigen::MatrixX3d>& points,
+                               const std::function<void(std::size_t, std::size_t)>& progress, const Eval& eval);
+  FloatArray data_;  // per point: (c_j, ∂x c_j, ∂y c_j, ∂z c_j) for each basis element j, then inside
+};
+
+/// What a saved binding was made for.
+struct BindingKey {
+  std::uint64_t points = 0;    ///< count of points
+  std::uint64_t basis = 0;  ///< basis elements (cage vertices, + faces for Green coordinates)
+  std::uint64_t points_fingerprint = 0, cage_fingerprint = 0;
+};
+
+/// Writes a binding file chunk by chunk (atomically: nothing appears until commit).
+class BindingWriter {
+ public:
+  BindingWriter(const std::filesystem::path& path, const BindingKey& key);
+  ~BindingWriter();
+  void append(const CageBinding& chunk);
+  /// Checks that every point was written and renames the file into place. Throws IoError.
+  void commit();
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// Reads a binding file, whole or chunk by chunk. The constructor validates the header against
+/// the file size and `expect` (fingerprints compared when non-zero). Throws InvalidInput naming
+/// the file and the mismatch, IoError when unreadable.
+class BindingReader {
+ public:
+  BindingReader(const std::filesystem::path& path, const BindingKey& expect = {});
+  const BindingKey& key() const { return key_; }
+  /// Points [first, first + count) as a binding.
+  CageBinding read(std::size_t first, std::size_t count);
+
+ private:
+  std::string name_;
+  std::ifstream in_;
+  int fd_ = -1;
+  BindingKey key_;
+
+ public:
+  ~BindingReader();
+  BindingReader(const BindingReader&) = delete;
+  BindingReader& operator=(const BindingReader&) = delete;
+};
+
+/// 64-bit FNV-1a over raw bytes (for fingerprints).
+std::uint64_t fingerprint(const void* data, std::size_t bytes, std::uint64_t seed = 1469598103934665603ull);
+/// Fingerprint of a cage (vertex coordinates and faces).
+std::uint64_t cage_fingerprint(const Mesh& cage);
+
+}  // namespace sd

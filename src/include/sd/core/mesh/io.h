@@ -1,0 +1,35 @@
+#pragma once
+/// \file Mesh files: OBJ, OFF, PLY (ASCII and binary) and STL (ASCII and binary), by extension.
+///
+/// All readers return the shared `V, F` representation (polygons fan-triangulated; STL's
+/// per-facet vertices are merged when bit-identical). Errors are `sd::InvalidInput` naming the
+/// file and the element; counts are checked against the file size before allocating.
+/// Writers are atomic.
+#include <sd/core/mesh/mesh.h>
+
+#include <filesystem>
+
+namespace sd {
+
+/// Reads .obj, .off, .ply or .stl (case-insensitive extension).
+Mesh read_mesh(const std::filesystem::path& path);
+
+/// Writes .obj, .off, .ply (binary little endian) or .stl (binary) by extension.
+void write_mesh(const std::filesystem::path& path, const Mesh& mesh);
+
+/// Individual formats.
+/// Reads `v` and `f` records of an OBJ file (polygons are fan-triangulated, `vt`/`vn`/`o`/`g`/`s`
+/// and other records are ignored, negative indices are relative as the format defines).
+/// Throws InvalidInput naming the file and line for malformed records and out-of-range indices.
+Mesh read_obj(const std::filesystem::path& path);
+
+/// Writes `v` and `f` records (1-based) atomically. Throws IoError.
+void write_obj(const std::filesystem::path& path, const Mesh& mesh);
+Mesh read_off(const std::filesystem::path& path);
+Mesh read_ply_mesh(const std::filesystem::path& path);
+Mesh read_stl(const std::filesystem::path& path);
+void write_off(const std::filesystem::path& path, const Mesh& mesh);
+void write_ply_mesh(const std::filesystem::path& path, const Mesh& mesh);
+void write_stl(const std::filesystem::path& path, const Mesh& mesh);
+
+}  // namespace sd

@@ -1,0 +1,19 @@
+#pragma once
+/// \file Triangle meshes: the shared `V, F` representation (file formats: mesh/io.h).
+///
+/// `V` is #V×3 (double, one vertex per row), `F` is #F×3 (int, zero-based vertex indices,
+/// counter-clockwise seen from outside for closed meshes).
+#include <Eigen/Core>
+#include <vector>
+
+namespace sd {
+
+struct Mesh {
+  Eigen::MatrixX3d V;
+  Eigen::MatrixX3i F;
+};
+
+/// Builds a mesh from flat lists: xyz triples and vertex-index triples.
+Mesh mesh_from_lists(const std::vector<double>& xyz, const std::vector<int>& tris);
+
+}  // namespace sd

@@ -1,0 +1,15 @@
+#pragma once
+/// \file Generalized winding numbers (Jacobson et al. 2013): the solid angle a triangle mesh
+/// subtends at a point, over 4π. ≈ 1 inside a closed outward mesh, ≈ 0 outside, and a graceful
+/// "insideness" for open or messy meshes. Exact formula per triangle (Van Oosterom & Strackee),
+/// O(#F) per point; `winding_numbers` runs over many points in parallel.
+#include <sd/core/mesh/mesh.h>
+
+namespace sd {
+
+double winding_number(const Mesh& mesh, const Eigen::Vector3d& p);
+
+/// Winding number at every row of `points` (N×3).
+Eigen::VectorXd winding_numbers(const Mesh& mesh, const Eigen::Ref<const Eigen::MatrixX3d>& points);
+
+}  // namespace sd

@@ -1,0 +1,131 @@
+#include <sd/core/error.h>
+#include <sd/core/mesh/implicit.h>
+
+#include <Eigen/Geometry>
+
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <unordered_map>
+#include <vector>
+
+namespace sd {
+
+GridSamples sample_grid(const ScalarField& f, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, double step) {
+  GridSamples g = empty_grid(lo, hi, step, 0.0);
+  tbb::parallel_for(0L, g.nz, [&](long k) {
+    for (long j = 0; j < g.ny; ++j)
+      for (long i = 0; i < g.nx; ++i) g.values[g.index(i, j, k)] = f(g.position(i, j, k));
+  });
+  return g;
+}
+
+GridSamples empty_grid(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, double step, double fill) {
+  if (!(step > 0) || !(hi.array() > lo.array()).all()) throw InvalidInput("mesh_implicit: empty box or non-positive step");
+  const Eigen::Vector3d ext = hi - lo;
+  GridSamples g;
+  g.lo = lo;
+  g.step = step;
+  g.nx = static_cast<long>(std::ceil(ext.x() / step)) + 1;
+  g.ny = static_cast<long>(std::ceil(ext.y() / step)) + 1;
+  g.nz = static_cast<long>(std::ceil(ext.z() / step)) + 1;
+  if (static_cast<double>(g.nx) * g.ny * g.nz > 2.0e9) throw InvalidInput("mesh_implicit: grid too large");
+  g.values.assign(static_cast<std::size_t>(g.nx * g.ny * g.nz), fill);
+  return g;
+}
+
+Mesh mesh_implicit(const ScalarField& f, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, double step) {
+  return mesh_grid(sample_grid(f, lo, hi, step));
+}
+
+Mesh mesh_grid(const GridSamples& grid, double offset) {
+  const long nx = grid.nx, ny = grid.ny, nz = grid.nz;
+  const double step = grid.step;
+  auto gid = [&](long i, long j, long k) { return (k * ny + j) * nx + i; };
+  auto gpos = [&](long i, long j, long k) { return grid.position(i, j, k); };
+  std::vector<double> val(grid.values.size());
+  const double snap = 0.05 * step;
+  tbb::parallel_for(std::size_t(0), val.size(), [&](std::size_t n) {
+    // Keep the surface a little away from grid vertices: a crossing right at a grid vertex
+    // would put several output vertices (nearly) on top of each other (sliver triangles).
+    double v = grid.values[n] - offset;
+    if (std::abs(v) < snap) v = v < 0 ? -snap : snap;
+    val[n] = v;
+  });
+
+  std::vector<Eigen::Vector3d> verts;
+  std::vector<Eigen::Vector3i> tris;
+  std::unordered_map<std::uint64_t, int> edge_vertex;
+  auto edge_point = [&](long a, long b, const Eigen::Vector3d& pa, const Eigen::Vector3d& pb) -> int {
+    const long lo_id = std::min(a, b), hi_id = std::max(a, b);
+    const std::uint64_t key = static_cast<std::uint64_t>(lo_id) * static_cast<std::uint64_t>(nx * ny * nz) + hi_id;
+    auto it = edge_vertex.find(key);
+    if (it != edge_vertex.end()) return it->second;
+    const double va = val[a], vb = val[b];
+    const double t = va / (va - vb);
+    verts.push_back(pa + t * (pb - pa));
+    const int id = static_cast<int>(verts.size() - 1);
+    edge_vertex.emplace(key, id);
+    return id;
+  };
+  // Kuhn split of the unit cube into 6 tetrahedra sharing the diagonal (0,0,0)-(1,1,1).
+  static const int corner[8][3] = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {1, 1, 0}, {0, 0, 1}, {1, 0, 1}, {0, 1, 1}, {1, 1, 1}};
+  static const int tets[6][4] = {{0, 1, 3, 7}, {0, 3, 2, 7}, {0, 2, 6, 7}, {0, 6, 4, 7}, {0, 4, 5, 7}, {0, 5, 1, 7}};
+  for (long k = 0; k + 1 < nz; ++k)
+    for (long j = 0; j + 1 < ny; ++j)
+      for (long i = 0; i + 1 < nx; ++i) {
+        long id[8];
+        Eigen::Vector3d p[8];
+        bool any_in = false, any_out = false;
+        for (int c = 0; c < 8; ++c) {
+          id[c] = gid(i + corner[c][0], j + corner[c][1], k + corner[c][2]);
+          p[c] = gpos(i + corner[c][0], j + corner[c][1], k + corner[c][2]);
+          (val[id[c]] < 0 ? any_in : any_out) = true;
+        }
+        if (!any_in || !any_out) continue;
+        for (const auto& t : tets) {
+          int in[4], out[4], ni = 0, no = 0;
+          for (int c = 0; c < 4; ++c) (val[id[t[c]]] < 0 ? in[ni++] : out[no++]) = t[c];
+          if (ni == 0 || no == 0) continue;
+          // Orientation is decided on the tetrahedron's grid vertices, never on the interpolated
+          // points (which may coincide when the surface passes through a grid vertex).
+          if (ni == 1 || no == 1) {
+            // One vertex separated from three: one triangle. Its corners lie on the rays from the
+            // single vertex s to the other three, so it winds like (o0, o1, o2) seen from s.
+            const bool single_in = ni == 1;
+            const int s = single_in ? in[0] : out[0];
+            const int* o3 = single_in ? out : in;
+            const int a = edge_point(id[s], id[o3[0]], p[s], p[o3[0]]);
+            int b = edge_point(id[s], id[o3[1]], p[s], p[o3[1]]);
+            int c = edge_point(id[s], id[o3[2]], p[s], p[o3[2]]);
+            const Eigen::Vector3d n = (p[o3[1]] - p[o3[0]]).cross(p[o3[2]] - p[o3[0]]);
+            const bool away_from_s = n.dot(p[o3[0]] - p[s]) > 0;
+            // Outward means away from the inside: away from s when s is the inside vertex.
+            if (away_from_s != single_in) std::swap(b, c);
+            tris.emplace_back(a, b, c);
+          } else {
+            // Two and two: a quad (in0,out0) (in0,out1) (in1,out1) (in1,out0), split in two.
+            const int a = edge_point(id[in[0]], id[out[0]], p[in[0]], p[out[0]]);
+            int b = edge_point(id[in[0]], id[out[1]], p[in[0]], p[out[1]]);
+            const int c = edge_point(id[in[1]], id[out[1]], p[in[1]], p[out[1]]);
+            int d = edge_point(id[in[1]], id[out[0]], p[in[1]], p[out[0]]);
+            // With the corners at edge midpoints the normal of (a, b, c) is ¼ (o1−o0)×(i1−i0); the
+            // winding is the same for any interpolation parameters in (0, 1).
+            const Eigen::Vector3d n = (p[out[1]] - p[out[0]]).cross(p[in[1]] - p[in[0]]);
+            const Eigen::Vector3d outward = p[out[0]] + p[out[1]] - p[in[0]] - p[in[1]];
+            if (n.dot(outward) < 0) std::swap(b, d);
+            tris.emplace_back(a, b, c);
+            tris.emplace_back(a, c, d);
+          }
+        }
+      }
+  Mesh m;
+  m.V.resize(static_cast<Eigen::Index>(verts.size()), 3);
+  for (std::size_t v = 0; v < verts.size(); ++v) m.V.row(static_cast<Eigen::Index>(v)) = verts[v].transpose();
+  m.F.resize(static_cast<Eigen::Index>(tris.size()), 3);
+  for (std::size_t t = 0; t < tris.size(); ++t) m.F.row(static_cast<Eigen::Index>(t)) = tris[t].transpose();
+  return m;
+}
+
+}  // namespace sd
