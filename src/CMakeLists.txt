@@ -16,6 +16,7 @@ add_library(sd_core
   mesh/spatial.cpp
   mesh/distances.cpp
   cage/qp3.cpp
+  cage/build.cpp
   cage/simplify.cpp
   cage/verify.cpp
   cage/tighten.cpp

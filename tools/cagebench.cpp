@@ -1,13 +1,9 @@
 // cagebench: cage building figures for `make bench`. For each mesh and vertex count: time, ms per
 // initial edge, Metro-like distances to the input and the exact guarantees — for the enveloping
 // method and for a baseline (plain QEM simplification of an outer offset surface).
+#include <sd/core/cage/build.h>
 #include <sd/core/cage/proxy.h>
-#include <sd/core/cage/simplify.h>
-#include <sd/core/cage/tighten.h>
-#include <sd/core/cage/verify.h>
 #include <sd/core/error.h>
-#include <sd/core/mesh/check.h>
-#include <sd/core/mesh/distances.h>
 #include <sd/core/mesh/io.h>
 
 #include "cli.h"
@@ -46,19 +42,20 @@ int main(int argc, char** argv) {
       po.offset = baseline_offset;
       const Mesh offset = offset_proxy(m, po);
       for (int n : counts) {
-        CageOptions o;
-        o.target_vertices = n;
-        CageStats st;
-        const auto t0 = Clock::now();
-        Mesh cage = simplify_envelope(m, o, &st);
-        const double simplify_secs = std::chrono::duration<double>(Clock::now() - t0).count();
-        Eigen::Vector3d lo, hi;
-        bounding_box(m, lo, hi);
-        tighten_cage(cage, m, 1e-3 * 0.5 * (hi - lo).norm());  // as cagebuild does
-        const double secs = std::chrono::duration<double>(Clock::now() - t0).count();
-        const SurfaceDistances d = surface_distances(m, cage, 100000);
-        const CageVerification v = verify_cage(cage, m);
-        CageOptions b = o;
+        BuildCageOptions o;
+        o.simplify.target_vertices = n;
+        o.proxy = ProxyMode::Off;  // the direct method on clean meshes (no fallback to a proxy)
+        o.verify = true;
+        o.measure = true;
+        o.name = name;
+        const BuiltCage built = build_cage(m, o);
+        const CageStats& st = built.simplify;
+        const double simplify_secs = st.seconds;
+        // Building time: collapse, push-out and tightening (not the measurements).
+        const double secs = built.seconds - built.verify_seconds - built.distance_seconds;
+        const SurfaceDistances& d = *built.distances;
+        const CageVerification& v = *built.verification;
+        CageOptions b = o.simplify;
         b.enveloping = false;
         const Mesh base = simplify_envelope(offset, b);
         const SurfaceDistances db = surface_distances(m, base, 100000);

@@ -1,73 +1,25 @@
 // cagebuild: automatic enveloping cage of a mesh, a 3DGS scene, a polygon or a mask (seed paper 000).
-#include <sd/core/cage/proxy.h>
-#include <sd/core/cage/push_out.h>
+#include <sd/core/cage/build.h>
 #include <sd/core/cage/region.h>
-#include <sd/core/cage/simplify.h>
-#include <sd/core/cage/tighten.h>
-#include <sd/core/cage/verify.h>
 #include <sd/core/error.h>
 #include <sd/core/file.h>
-#include <sd/core/mesh/check.h>
-#include <sd/core/mesh/distances.h>
 #include <sd/core/mesh/io.h>
-#include <sd/core/mesh/winding.h>
 #include <sd/core/polygon/cage.h>
 #include <sd/splat/scene_io.h>
-#include <sd/splat/splat_proxy.h>
+#include <sd/splat/splat_cage.h>
 
 #include <chrono>
 #include <cstdio>
 #include <memory>
-#include <optional>
 
 #include "cli.h"
 #include "progress.h"
+#include "report.h"
 
 namespace fs = std::filesystem;
 using namespace sd;
 
 namespace {
-
-// 2D input: a polygon file, or an OBJ with 'l' and no 'f' elements, or a mask image.
-enum class Input2d { None, Polygon, Mask };
-Input2d input_kind_2d(const std::string& path) {
-  const std::string ext = lower_extension(path);
-  if (ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".tif" || ext == ".tiff" || ext == ".bmp" || ext == ".exr")
-    return Input2d::Mask;
-  if (ext == ".txt" || ext == ".xy" || ext == ".csv" || ext == ".dat") return Input2d::Polygon;
-  if (ext == ".obj") {
-    const std::string text = read_text_file(path);
-    bool lines = false, faces = false;
-    std::size_t at = 0;
-    while (at < text.size()) {
-      std::size_t end = text.find('\n', at);
-      if (end == std::string::npos) end = text.size();
-      std::size_t b = text.find_first_not_of(" \t", at);
-      if (b < end && b + 1 < end && (text[b + 1] == ' ' || text[b + 1] == '\t')) {
-        lines |= text[b] == 'l';
-        faces |= text[b] == 'f';
-      }
-      at = end + 1;
-    }
-    if (lines && !faces) return Input2d::Polygon;
-  }
-  return Input2d::None;
-}
-
-// The report's distance block, for SurfaceDistances and PolygonDistances alike (one-sided maxima
-// input→cage and cage→input, symmetric figures, the same relative to the input's diagonal).
-template <class D>
-nlohmann::json distances_json(const D& d) {
-  return {{"hausdorff", d.hausdorff()},
-          {"mean", d.mean()},
-          {"rms", d.rms()},
-          {"input_to_cage_max", d.max_ab},
-          {"cage_to_input_max", d.max_ba},
-          {"diagonal", d.diagonal},
-          {"hausdorff_relative", d.hausdorff() / d.diagonal},
-          {"mean_relative", d.mean() / d.diagonal},
-          {"rms_relative", d.rms() / d.diagonal}};
-}
 
 struct Args2d {
   std::string input, output, report, overlay;
@@ -76,7 +28,7 @@ struct Args2d {
   bool no_sc, no_sn, no_push, verify, quiet, no_csir;
 };
 
-int run_2d(const Args2d& a, Input2d kind) {
+int run_2d(const Args2d& a, PlanarInput kind) {
   const auto t0 = std::chrono::steady_clock::now();
   const std::string oext = lower_extension(a.output);
   if (oext != ".obj" && oext != ".txt" && oext != ".xy")
@@ -84,7 +36,7 @@ int run_2d(const Args2d& a, Input2d kind) {
   if (!a.overlay.empty() && lower_extension(a.overlay) != ".svg")
     throw InvalidInput(a.overlay + ": the overlay is written as .svg");
   MaskOutlineInfo mask;
-  const Polygon2 model = kind == Input2d::Mask ? polygon_from_mask(a.input, &mask) : read_polygon(a.input);
+  const Polygon2 model = kind == PlanarInput::Mask ? polygon_from_mask(a.input, &mask) : read_polygon(a.input);
   if (!is_simple_polygon(model)) throw InvalidInput(a.input + ": the polygon crosses itself (a simple polygon is needed)");
   if (a.vertices > model.size())
     throw InvalidInput(a.input + ": " + std::to_string(a.vertices) + " vertices requested but the polygon has only " +
@@ -106,38 +58,18 @@ int run_2d(const Args2d& a, Input2d kind) {
     write_svg(a.overlay, {{&model, "none", "#8fb8de", 1.0, false}, {&cage, "#1b2a49", "none", 2.0, true}});
   }
   int code = 0;
-  nlohmann::json rj = {{"input", a.input},
-                       {"dimension", 2},
-                       {"input_vertices", st.input_vertices},
-                       {"coarse_vertices", st.coarse_vertices},
-                       {"cage_vertices", cage.size()},
-                       {"collapses", st.collapses},
-                       {"rejected_crossing_model", st.rejected_model},
-                       {"rejected_self_intersection", st.rejected_self},
-                       {"rejected_fold", st.rejected_fold},
-                       {"singular_umbrellas", st.singular_edges},
-                       {"stuck_edges_pushed", st.stuck_edges},
-                       {"stop_reason", st.stop_reason},
-                       {"csir", {{"coarse_self_crossings", st.coarse_crossings},
-                                 {"lenses_removed", st.csir_lenses},
-                                 {"loops_cut", st.csir_kinks},
-                                 {"vertices_added", st.csir_added_vertices},
-                                 {"fell_back_to_refusal", st.fell_back},
-                                 {"fallback_reason", st.fallback_reason}}},
-                       {"seconds_build", st.seconds},
-                       {"options", {{"sc", o.use_sc}, {"sn", o.use_sn}, {"csir", o.csir}}}};
-  if (kind == Input2d::Mask)
+  nlohmann::json rj = st;
+  rj["input"] = a.input;
+  rj["dimension"] = 2;
+  rj["cage_vertices"] = cage.size();
+  rj["options"] = {{"sc", o.use_sc}, {"sn", o.use_sn}, {"csir", o.csir}};
+  if (kind == PlanarInput::Mask)
     rj["mask"] = {{"width", mask.width}, {"height", mask.height}, {"outlines", mask.loops}, {"dark_foreground", mask.inverted}};
   const PolygonDistances d = polygon_distances(model, cage);
-  rj["distances"] = distances_json(d);
+  rj["distances"] = d;
   rj["distances"]["area_ratio"] = signed_area(cage) / signed_area(model);
-  rj["verification"] = {{"ok", v.ok()},
-                        {"verdict", v.verdict()},
-                        {"simple", v.simple},
-                        {"counter_clockwise", v.ccw},
-                        {"meets_model", v.touches_model},
-                        {"model_vertices_outside", v.model_vertices_outside},
-                        {"seconds", verify_seconds}};
+  rj["verification"] = v;
+  rj["verification"]["seconds"] = verify_seconds;
   if (a.verify && !v.ok()) {
     std::fprintf(stderr, "cagebuild: verification failed: %s (cage written anyway for inspection)\n", v.verdict().c_str());
     code = 3;
@@ -215,213 +147,89 @@ int main(int argc, char** argv) {
   app.add_flag("-q,--quiet", quiet, "no progress output");
   return tools::run_tool("cagebuild", argc, argv, app, [&]() -> int {
     const auto t0 = std::chrono::steady_clock::now();
-    if (const Input2d kind = input_kind_2d(input); kind != Input2d::None) {
+    if (const PlanarInput kind = planar_input_kind(input); kind != PlanarInput::None) {
       if (!region.empty()) throw InvalidInput(input + ": --region is for 3D meshes");
       return run_2d({input, output, report_path, overlay, vertices, tolerance, no_sc, no_sn, no_push, verify, quiet, no_csir},
                     kind);
     }
     if (vertices < 4) throw InvalidInput(input + ": a 3D cage needs at least 4 vertices");
-    Mesh mesh;
-    nlohmann::json splat_json = nullptr;
-    Eigen::MatrixX3d centres;  // 3DGS input: the selected Gaussian centres the cage must contain
-    Mesh splat_core;           // 3DGS input: the union of the kσ ellipsoids, not grown by ε
+    std::unique_ptr<tools::Progress> bar;
+    BuildCageOptions bo;
+    bo.simplify.target_vertices = vertices;
+    bo.simplify.tolerance = tolerance;
+    bo.simplify.use_sc = !no_sc;
+    bo.simplify.use_sn = !no_sn;
+    bo.simplify.placement = placement == "volume" ? Placement::Volume : Placement::Qem;
+    bo.simplify.progress = [&](std::size_t done, std::size_t total) {
+      if (!bar) bar = std::make_unique<tools::Progress>("collapse", total, quiet, "edges");
+      bar->update(done);
+    };
+    bo.proxy = proxy == "on" ? ProxyMode::On : proxy == "off" ? ProxyMode::Off : ProxyMode::Auto;
+    bo.proxy_options.offset = proxy_offset;
+    bo.proxy_options.step = proxy_step;
+    bo.push_out = !no_push;
+    bo.tighten = !no_tighten;
+    bo.verify = verify;
+    bo.measure = true;
+    bo.keep_proxy = !proxy_out.empty();
+    bo.name = input;
+    bo.notify = [&](const std::string& message) {
+      if (bar) bar->finish();
+      bar.reset();
+      if (!quiet) std::fprintf(stderr, "cagebuild: %s\n", message.c_str());
+    };
+    nlohmann::json rj;
+    BuiltCage built;
+    std::size_t input_faces = 0;
     if (lower_extension(input) == ".ply" && is_gaussian_ply(input)) {
       // A 3DGS scene: the union of the kσ ellipsoids is the closed surface the cage envelops.
       if (!region.empty()) throw InvalidInput(input + ": --region is not supported for 3DGS scenes");
-      const auto ts = std::chrono::steady_clock::now();
       const Gaussians g = read_gaussians(input);
       if (!quiet) std::fprintf(stderr, "cagebuild: %lld Gaussians; building the union of %.3g-sigma ellipsoids\n",
                                static_cast<long long>(g.size()), spo.k);
-      SplatProxy sp = splat_proxy(g, spo);
-      const SplatProxyStats& sps = sp.stats;
-      mesh = std::move(sp.surface);
-      splat_core = std::move(sp.core);
-      centres = std::move(sp.centres);
-      if (!proxy_out.empty()) write_mesh(proxy_out, mesh);
-      splat_json = {{"gaussians", sps.gaussians},
-                    {"selected", sps.selected},
-                    {"below_opacity", sps.below_opacity},
-                    {"too_large", sps.too_large},
-                    {"k", spo.k},
-                    {"min_opacity", spo.min_opacity},
-                    {"grid_step", sps.step},
-                    {"grid_points", sps.grid_points},
-                    {"offset", sps.offset},
-                    {"components_kept", sps.components_kept},
-                    {"nested_components_removed", sps.components_nested},
-                    {"small_components_removed", sps.components_small},
-                    {"centres_enclosed", centres.rows()},
-                    {"centres_in_small_components", sps.centres_dropped},
-                    {"proxy_vertices", mesh.V.rows()},
-                    {"proxy_faces", mesh.F.rows()},
-                    {"seconds", std::chrono::duration<double>(std::chrono::steady_clock::now() - ts).count()}};
-      if (proxy == "auto") proxy = "off";  // the ellipsoid union is already a clean closed surface
+      SplatCageOptions so;
+      so.cage = bo;
+      so.proxy = spo;
+      so.keep_proxy = !proxy_out.empty();
+      // The enclosure of the centres is part of the verification.
+      SplatCage c = build_splat_cage(g, so);
+      if (!proxy_out.empty()) write_mesh(proxy_out, c.splat_proxy_surface);
+      input_faces = c.splat_proxy.surface_faces;
+      rj = tools::built_cage_json(c);
+      rj["splat_proxy"] = tools::splat_proxy_json(c.splat_proxy, spo, c.centres_enclosed, c.splat_proxy_seconds);
+      // Distances are to the proxy (the grown union without floaters; the ungrown union still
+      // holds the floaters, which the cage leaves out on purpose).
+      rj["distances"]["to"] = "splat proxy (grown ellipsoid union)";
+      built = std::move(c);
     } else {
-      mesh = read_mesh(input);
-    }
-    if (mesh.F.rows() == 0) throw InvalidInput(input + ": no faces");
-    if (!region.empty()) {
-      // Partial cage (seed Fig. 12): cage the selected faces only; the patch is open, so it goes
-      // through the proxy, and the guarantees are checked against the patch.
-      mesh = region_submesh(mesh, select_region(mesh, region));
-      proxy = "on";
-    }
-    const MeshReport rep = check_mesh(mesh);
-    const bool clean = rep.is_closed_outward_manifold() && rep.unreferenced_vertices == 0;
-    const bool use_proxy = proxy == "on" || (proxy == "auto" && !clean);
-    if (!use_proxy && !clean)
-      throw InvalidInput(input + ": " + rep.summary() +
-                         "; without a proxy cagebuild needs a closed, manifold, outward mesh");
-    struct Build {
-      Mesh cage;
-      CageStats st;
-      nlohmann::json proxy = nullptr;
-      CageOptions o;
-      std::size_t tighten_moves = 0;
-      double tighten_seconds = 0;
-    };
-    std::unique_ptr<tools::Progress> bar;
-    auto build = [&](bool use_proxy) {
-      Build r;
-      Mesh surface = mesh;
-      if (use_proxy) {
-        if (!quiet) std::fprintf(stderr, "cagebuild: %s; building an offset proxy\n", rep.summary().c_str());
-        ProxyOptions po;
-        po.offset = proxy_offset;
-        po.step = proxy_step;
-        ProxyStats ps;
-        const auto tp = std::chrono::steady_clock::now();
-        surface = offset_proxy(mesh, po, &ps);
-        r.proxy = {{"offset", ps.offset},
-                   {"grid_step", ps.step},
-                   {"grid_points", ps.grid_points},
-                   {"components_kept", ps.components_kept},
-                   {"inner_components_removed", ps.components_removed},
-                   {"vertices", surface.V.rows()},
-                   {"faces", surface.F.rows()},
-                   {"seconds", std::chrono::duration<double>(std::chrono::steady_clock::now() - tp).count()}};
-        if (static_cast<Eigen::Index>(vertices) > surface.V.rows())
-          throw InvalidInput(input + ": " + std::to_string(vertices) + " vertices requested but the proxy has only " +
-                             std::to_string(surface.V.rows()));
+      Mesh mesh = read_mesh(input);
+      if (!region.empty()) {
+        // Partial cage (seed Fig. 12): cage the selected faces only; the patch is open, so it goes
+        // through the proxy, and the guarantees are checked against the patch.
+        if (mesh.F.rows() == 0) throw InvalidInput(input + ": no faces");
+        mesh = region_submesh(mesh, select_region(mesh, region));
+        bo.proxy = ProxyMode::On;
       }
-      CageOptions& o = r.o;
-      o.target_vertices = vertices;
-      o.tolerance = tolerance;
-      o.use_sc = !no_sc;
-      o.use_sn = !no_sn;
-      // With a proxy the cage may touch the proxy (it lies ε outside the input): push out against
-      // the input itself afterwards instead.
-      o.push_out = !no_push && !use_proxy;
-      o.placement = placement == "volume" ? Placement::Volume : Placement::Qem;
-      o.progress = [&](std::size_t done, std::size_t total) {
-        if (!bar) bar = std::make_unique<tools::Progress>("collapse", total, quiet, "edges");
-        bar->update(done);
-      };
-      if (!proxy_out.empty() && use_proxy) write_mesh(proxy_out, surface);
-      r.cage = simplify_envelope(surface, o, &r.st);
-      if (bar) bar->finish();
-      bar.reset();
-      if (use_proxy && !no_push) {
-        Eigen::Vector3d lo, hi;
-        bounding_box(mesh, lo, hi);
-        r.st.stuck_faces += push_out_meeting_faces(r.cage, mesh, 1e-3 * 0.5 * (hi - lo).norm());
-      }
-      if (!no_tighten) {
-        // Against the surface the cage must not cut: the input (through a proxy too), or for a
-        // 3DGS scene the ungrown ellipsoid union.
-        const Mesh& against = splat_json != nullptr ? splat_core : mesh;
-        Eigen::Vector3d lo, hi;
-        bounding_box(against, lo, hi);
-        const auto tt = std::chrono::steady_clock::now();
-        r.tighten_moves = tighten_cage(r.cage, against, 1e-3 * 0.5 * (hi - lo).norm());
-        r.tighten_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - tt).count();
-      }
-      r.o.progress = nullptr;
-      return r;
-    };
-    Build built = build(use_proxy);
-    std::string fallback;
-    std::optional<CageVerification> checked;  // verification of `built.cage`, when already done
-    double checked_seconds = 0;
-    if (proxy == "auto" && !use_proxy) {
-      // A direct cage that breaks a guarantee (thin parts, contacts) is rebuilt from a proxy.
-      const auto tv = std::chrono::steady_clock::now();
-      const CageVerification v = verify_cage(built.cage, mesh);
-      checked = v;
-      checked_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - tv).count();
-      if (!v.ok()) {
-        checked.reset();
-        fallback = v.verdict();
-        if (!quiet)
-          std::fprintf(stderr, "cagebuild: direct cage: %s; rebuilding from an offset proxy\n", fallback.c_str());
-        built = build(true);
-      }
+      built = build_cage(mesh, bo);
+      if (!proxy_out.empty() && built.proxy) write_mesh(proxy_out, built.proxy_surface);
+      input_faces = static_cast<std::size_t>(mesh.F.rows());
+      rj = tools::built_cage_json(built);
+      rj["splat_proxy"] = nullptr;
+      rj["distances"]["to"] = "input";
     }
-    Mesh& cage = built.cage;
-    CageStats& st = built.st;
-    const CageOptions& o = built.o;
-    const nlohmann::json& proxy_json = built.proxy;
-    nlohmann::json rj = {{"input", input},
-                         {"region", region.empty() ? nlohmann::json(nullptr) : nlohmann::json(region)},
-                         {"input_vertices", st.input_vertices},
-                         {"input_faces", mesh.F.rows()},
-                         {"cage_vertices", st.output_vertices},
-                         {"cage_faces", cage.F.rows()},
-                         {"collapses", st.collapses},
-                         {"rejected_link_condition", st.rejected_link},
-                         {"rejected_flip", st.rejected_flip},
-                         {"rejected_intersection", st.rejected_intersection},
-                         {"singular_umbrellas", st.singular_edges},
-                         {"stuck_faces_pushed", st.stuck_faces},
-                         {"stop_reason", st.stop_reason},
-                         {"simplify_seconds", st.seconds},
-                         {"tighten_moves", built.tighten_moves},
-                         {"tighten_seconds", built.tighten_seconds},
-                         {"csir_added_vertices", 0},
-                         {"proxy", proxy_json},
-                         {"splat_proxy", splat_json},
-                         {"direct_cage_failed", fallback.empty() ? nlohmann::json(nullptr) : nlohmann::json(fallback)},
-                         {"options", {{"sc", o.use_sc}, {"sn", o.use_sn}, {"placement", placement}}}};
-    {
-      // Metro-like distances to what the cage must hug: the input (the region's part, for a
-      // partial cage) or, for a 3DGS scene, the proxy (the grown union without floaters; the
-      // ungrown union still holds the floaters, which the cage leaves out on purpose).
-      const Mesh& against = mesh;
-      const auto td = std::chrono::steady_clock::now();
-      const SurfaceDistances d = surface_distances(against, cage, 100000);
-      rj["distances"] = distances_json(d);
-      rj["distances"]["to"] = splat_json != nullptr ? "splat proxy (grown ellipsoid union)" : "input";
-      rj["distances"]["volume_ratio"] = mesh_volume(cage) / mesh_volume(against);
-      rj["distances"]["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - td).count();
-    }
+    if (bar) bar->finish();
+    const Mesh& cage = built.cage;
+    const CageStats& st = built.simplify;
+    rj["input"] = input;
+    rj["region"] = region.empty() ? nlohmann::json(nullptr) : nlohmann::json(region);
+    rj["input_faces"] = input_faces;
+    rj["options"] = {{"sc", !no_sc}, {"sn", !no_sn}, {"placement", placement}};
     int code = 0;
-    if (verify) {
-      const auto tv = std::chrono::steady_clock::now();
-      // A 3DGS cage may touch the ε-grown proxy it was simplified from; what it must not cut is
-      // the union of the ellipsoids itself.
-      const CageVerification v = checked ? *checked : verify_cage(cage, splat_json != nullptr ? splat_core : mesh);
-      std::size_t centres_outside = 0;
-      if (centres.rows() > 0) {
-        const Eigen::VectorXd w = winding_numbers(cage, centres);
-        centres_outside = static_cast<std::size_t>((w.array() < 0.5).count());
-      }
-      rj["verification"] = {{"ok", v.ok()},
-                            {"verdict", v.verdict()},
-                            {"closed", v.closed},
-                            {"manifold", v.manifold},
-                            {"outward", v.outward},
-                            {"self_intersecting", v.self_intersecting},
-                            {"intersects_input", v.intersects_input},
-                            {"input_vertices_outside", v.vertices_outside},
-                            {"gaussian_centres_outside", centres_outside},
-                            {"seconds", checked ? checked_seconds
-                                                : std::chrono::duration<double>(std::chrono::steady_clock::now() - tv).count()}};
-      rj["verification"]["ok"] = v.ok() && centres_outside == 0;
-      if (!v.ok() || centres_outside) {
-        const std::string why = !v.ok() ? v.verdict() : std::to_string(centres_outside) + " Gaussian centres outside the cage";
-        std::fprintf(stderr, "cagebuild: verification failed: %s (cage written anyway for inspection)\n", why.c_str());
-        code = 3;
-      }
+    if (verify && !built.ok()) {
+      const std::string why = !built.verification->ok() ? built.verification->verdict()
+                                                         : std::to_string(built.points_outside) + " Gaussian centres outside the cage";
+      std::fprintf(stderr, "cagebuild: verification failed: %s (cage written anyway for inspection)\n", why.c_str());
+      code = 3;
     }
     write_mesh(output, cage);
     rj["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

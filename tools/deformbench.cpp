@@ -74,7 +74,7 @@ int main(int argc, char** argv) {
       const Gaussians scene = read_gaussians(path);
       auto t = Clock::now();
       SplatCageOptions co;
-      co.vertices = vertices;
+      co.cage.simplify.target_vertices = vertices;
       const Mesh cage = build_splat_cage(scene, co).cage;
       const double cage_s = since(t);
       const Mesh target = bent(cage, 30), target2 = bent(cage, -20);

@@ -109,10 +109,11 @@ int main(int argc, char** argv) {
       refuse_overwrite(export_cage, "--export-cage", {scene});
       const Gaussians g = read_gaussians(scene);
       SplatCageOptions co;
-      co.vertices = auto_cage;
+      co.cage.simplify.target_vertices = auto_cage;
+      co.cage.name = scene;
       co.proxy = spo;
       std::unique_ptr<tools::Progress> bar;
-      co.progress = [&](std::size_t done, std::size_t total) {
+      co.cage.simplify.progress = [&](std::size_t done, std::size_t total) {
         if (!bar) bar = std::make_unique<tools::Progress>("cage", total, quiet, "edges");
         bar->update(done);
       };
@@ -130,9 +131,9 @@ int main(int argc, char** argv) {
                              {"vertices", c.cage.V.rows()},
                              {"faces", c.cage.F.rows()},
                              {"stop_reason", c.simplify.stop_reason},
-                             {"proxy_selected_gaussians", c.proxy.selected},
-                             {"proxy_small_components_removed", c.proxy.components_small},
-                             {"centres_outside", c.centres_outside},
+                             {"proxy_selected_gaussians", c.splat_proxy.selected},
+                             {"proxy_small_components_removed", c.splat_proxy.components_small},
+                             {"centres_outside", c.points_outside},
                              {"tighten_moves", c.tighten_moves},
                              {"seconds", c.seconds}};
       report["seconds"] = since(t_all);

@@ -1,10 +1,8 @@
-#include <sd/core/cage/tighten.h>
 #include <sd/core/error.h>
-#include <sd/core/mesh/check.h>
-#include <sd/core/mesh/winding.h>
 #include <sd/splat/splat_cage.h>
 
 #include <chrono>
+#include <utility>
 
 namespace sd {
 
@@ -13,23 +11,22 @@ SplatCage build_splat_cage(const Gaussians& g, const SplatCageOptions& o) {
   SplatProxyOptions po = o.proxy;
   po.core = true;
   SplatProxy sp = splat_proxy(g, po);
-  if (o.vertices > sp.surface.V.rows())
-    throw InvalidInput(std::to_string(o.vertices) + " cage vertices requested but the scene's proxy has only " +
+  const double proxy_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const int vertices = o.cage.simplify.target_vertices;
+  if (vertices > sp.surface.V.rows())
+    throw InvalidInput(o.cage.name + ": " + std::to_string(vertices) + " cage vertices requested but the scene's proxy has only " +
                        std::to_string(sp.surface.V.rows()) + " (raise the proxy resolution)");
+  BuildCageOptions bo = o.cage;
+  if (bo.proxy == ProxyMode::Auto) bo.proxy = ProxyMode::Off;
+  bo.tighten = bo.tighten && sp.core.F.rows() > 0;
+  bo.guard = &sp.core;
+  bo.enclose = sp.centres;
   SplatCage r;
-  r.proxy = sp.stats;
-  CageOptions co;
-  co.target_vertices = o.vertices;
-  co.push_out = true;
-  co.progress = o.progress;
-  r.cage = simplify_envelope(sp.surface, co, &r.simplify);
-  if (o.tighten && sp.core.F.rows() > 0) {
-    Eigen::Vector3d lo, hi;
-    bounding_box(sp.core, lo, hi);
-    r.tighten_moves = tighten_cage(r.cage, sp.core, 1e-3 * 0.5 * (hi - lo).norm());
-  }
-  const Eigen::VectorXd w = winding_numbers(r.cage, sp.centres);
-  r.centres_outside = static_cast<std::size_t>((w.array() < 0.5).count());
+  static_cast<BuiltCage&>(r) = build_cage(sp.surface, bo);
+  r.splat_proxy = sp.stats;
+  r.splat_proxy_seconds = proxy_seconds;
+  r.centres_enclosed = static_cast<std::size_t>(sp.centres.rows());
+  if (o.keep_proxy) r.splat_proxy_surface = std::move(sp.surface);
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return r;
 }

@@ -190,6 +190,8 @@ SplatProxy splat_proxy(const Gaussians& g, const SplatProxyOptions& o) {
   st->components_small = small;
   st->components_kept = static_cast<std::size_t>(ncomp) - small;
   st->centres_dropped = dropped;
+  st->surface_vertices = static_cast<std::size_t>(result.surface.V.rows());
+  st->surface_faces = static_cast<std::size_t>(result.surface.F.rows());
   return result;
 }
 

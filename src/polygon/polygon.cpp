@@ -53,6 +53,29 @@ bool parse_numbers(const std::string& s, double* out, int count) {
 
 }  // namespace
 
+PlanarInput planar_input_kind(const std::filesystem::path& path) {
+  const std::string ext = lower_extension(path);
+  if (ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".tif" || ext == ".tiff" || ext == ".bmp" || ext == ".exr")
+    return PlanarInput::Mask;
+  if (ext == ".txt" || ext == ".xy" || ext == ".csv" || ext == ".dat") return PlanarInput::Polygon;
+  if (ext != ".obj") return PlanarInput::None;
+  // An OBJ is a polygon when it has line elements and no faces.
+  const std::string text = read_text_file(path);
+  bool lines = false, faces = false;
+  std::size_t at = 0;
+  while (at < text.size()) {
+    std::size_t end = text.find('\n', at);
+    if (end == std::string::npos) end = text.size();
+    const std::size_t b = text.find_first_not_of(" \t", at);
+    if (b < end && b + 1 < end && (text[b + 1] == ' ' || text[b + 1] == '\t')) {
+      lines |= text[b] == 'l';
+      faces |= text[b] == 'f';
+    }
+    at = end + 1;
+  }
+  return lines && !faces ? PlanarInput::Polygon : PlanarInput::None;
+}
+
 Polygon2 read_polygon(const std::filesystem::path& path) {
   const std::string text = read_text_file(path);
   std::istringstream in(text);

@@ -1,32 +1,36 @@
 #pragma once
-/// \file A cage for a 3DGS scene in one call (what `splatdeform --auto-cage N` and the demo use):
-/// the scene's proxy surface (splat_proxy: the grown union of kσ ellipsoids), simplified to an
-/// enveloping cage of N vertices by the seed method (simplify_envelope with push-out), then
-/// tightened against the ungrown union. `cagebuild scene.ply` runs the same steps with every
-/// option exposed and verification.
-#include <sd/core/cage/simplify.h>
+/// \file A cage for a 3DGS scene in one call (what `splatdeform --auto-cage N`, `cagebuild
+/// scene.ply` and the demo use): the scene's proxy surface (splat_proxy.h: the grown union of kσ
+/// ellipsoids, floaters dropped), then build_cage (sd/core/cage/build.h) on it — the seed method's
+/// enveloping collapse with push-out, tightened against the *ungrown* union (the surface the cage
+/// must not cut), with the selected Gaussian centres as points the cage must enclose.
+#include <sd/core/cage/build.h>
+#include <sd/splat/gaussians.h>
 #include <sd/splat/splat_proxy.h>
-
-#include <functional>
 
 namespace sd {
 
 struct SplatCageOptions {
-  int vertices = 300;
-  SplatProxyOptions proxy;
-  bool tighten = true;
-  std::function<void(std::size_t, std::size_t)> progress;  ///< collapse progress (done, total)
+  /// The cage pipeline: `cage.simplify.target_vertices` is the vertex count (default 300),
+  /// progress, verification and distances as build_cage has them. ProxyMode::Auto means no
+  /// further proxy (the ellipsoid union is already a clean closed surface); `guard`, `enclose`
+  /// and `keep_proxy` are set here.
+  BuildCageOptions cage;
+  SplatProxyOptions proxy;  ///< `core` is always on (the cage is tightened against it)
+  bool keep_proxy = false;  ///< return the splat proxy surface (SplatCage::splat_proxy_surface)
 };
 
-struct SplatCage {
-  Mesh cage;
-  SplatProxyStats proxy;
-  CageStats simplify;
-  std::size_t tighten_moves = 0;
-  std::size_t centres_outside = 0;  ///< selected Gaussian centres outside the cage (winding < ½)
-  double seconds = 0;
+/// build_cage's result, plus the splat proxy's figures. `points_outside` counts the selected
+/// Gaussian centres outside the cage (winding number < ½); `distances` are to the splat proxy.
+struct SplatCage : BuiltCage {
+  SplatProxyStats splat_proxy;
+  double splat_proxy_seconds = 0;
+  std::size_t centres_enclosed = 0;  ///< selected centres the cage must contain
+  Mesh splat_proxy_surface;          ///< with keep_proxy
 };
 
+/// Builds the cage. Throws InvalidInput when no Gaussian is selected, the proxy grid would be too
+/// large, or the proxy has fewer vertices than requested (naming options.cage.name).
 SplatCage build_splat_cage(const Gaussians& g, const SplatCageOptions& options = {});
 
 }  // namespace sd

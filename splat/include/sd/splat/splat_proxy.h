@@ -34,15 +34,16 @@ struct SplatProxyStats {
   std::size_t gaussians = 0, selected = 0, below_opacity = 0, too_large = 0;
   std::size_t grid_points = 0, components_kept = 0, components_nested = 0, components_small = 0;
   std::size_t centres_dropped = 0;  ///< selected centres in the small components dropped
+  std::size_t surface_vertices = 0, surface_faces = 0;  ///< of SplatProxy::surface
   double step = 0, offset = 0;      ///< absolute grid step and ε
 };
 
 struct SplatProxy {
   Mesh surface;               ///< closed, manifold, outward (possibly several components)
-  Mesh core;
-  Eigen::MatrixX3d centres;   ///< the selected centres inside `surface` (N×3)
   /// The union of the kσ ellipsoids itself (ε = 0, same grid, every component): what a cage
   /// around `surface` must not cut. Empty unless SplatProxyOptions::core.
+  Mesh core;
+  Eigen::MatrixX3d centres;   ///< the selected centres inside `surface` (N×3)
   SplatProxyStats stats;
 };
 

@@ -24,6 +24,13 @@ double signed_area(const Polygon2& p);
 /// element with bad indices, or repeated consecutive vertices. Orientation is made CCW.
 Polygon2 read_polygon(const std::filesystem::path& path);
 
+/// What kind of 2D input a path holds, by extension and (for .obj) content: a mask image (.png,
+/// .jpg, .jpeg, .tif, .tiff, .bmp, .exr: polygon_from_mask), a polygon (.txt, .xy, .csv, .dat, or an
+/// OBJ with `l` and no `f` records: read_polygon), or neither (a mesh or something else). Reads
+/// .obj files; throws IoError when one cannot be read.
+enum class PlanarInput { None, Polygon, Mask };
+PlanarInput planar_input_kind(const std::filesystem::path& path);
+
 /// Writes by extension (.obj, else x y text), atomically.
 void write_polygon(const std::filesystem::path& path, const Polygon2& p);
 
