@@ -8,6 +8,7 @@ add_library(sd_splat
   src/splat_proxy.cpp
   src/transport.cpp
   src/deform.cpp
+  src/cage_deformer.cpp
   src/splat_cage.cpp
   src/raster_sse2.cpp
   src/raster_avx2.cpp

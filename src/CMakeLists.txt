@@ -23,6 +23,7 @@ add_library(sd_core
   cage/proxy.cpp
   cage/region.cpp
   cage/edit.cpp
+  coords/check.cpp
   coords/mean_value.cpp
   coords/binding.cpp
   coords/green.cpp

@@ -3,9 +3,9 @@
 // included), applying a binding (deform), re-deforming for a second target from the binding held
 // in memory and from a binding cache file, and peak memory.
 #include <sd/core/cage/edit.h>
-#include <sd/core/coords/binding.h>
 #include <sd/core/coords/mean_value.h>
 #include <sd/core/error.h>
+#include <sd/splat/cage_deformer.h>
 #include <sd/splat/deform.h>
 #include <sd/splat/scene_io.h>
 #include <sd/splat/splat_cage.h>
@@ -84,36 +84,33 @@ int main(int argc, char** argv) {
       const fs::path cache = fs::path(cache_dir) / ("deformbench_" + std::to_string(::getpid()) + ".bind");
       fs::remove(cache);
       double bind_s = 0, deform_s = 0, redeform_s = 0, binding_gib = 0, peak_bound = 0;
-      DeformOptions o;
       DeformStats st;
       {
-        const MvcEvaluator mvc(cage);
+        CageDeformerOptions co;
+        co.memory_limit = std::size_t(1) << 62;  // held whole: the in-memory figures
+        CageDeformer d(cage, co);
         t = Clock::now();
-        const CageBinding b = bind_gaussians(scene, mvc);
+        d.bind(scene);
         bind_s = since(t);
-        std::vector<char> keep(n, 1);
         Gaussians g = scene;
         t = Clock::now();
-        apply_binding(g, 0, b, basis_displacement(cage, target, Coords::Mvc), o, keep, st);
+        st = d.deform(target, g);
         deform_s = since(t);
         g = scene;
-        DeformStats st2;
         t = Clock::now();
-        apply_binding(g, 0, b, basis_displacement(cage, target2, Coords::Mvc), o, keep, st2);
+        d.deform(target2, g);
         redeform_s = since(t);
-        binding_gib = static_cast<double>(b.bytes()) / (1u << 30);
+        binding_gib = static_cast<double>(d.bind_stats().bytes) / (1u << 30);
         peak_bound = peak_gib();
-        BindingWriter w(cache, binding_key(scene, cage));
-        w.append(b);
-        w.commit();
+        d.save(cache);
       }
       // A fresh deform through the cache file (mapped chunk by chunk within the memory limit).
       Gaussians g = scene;
+      DeformOptions o;
       o.bind_cache = cache;
       o.memory_limit = static_cast<std::size_t>(memory_gib * double(1u << 30));
-      DeformStats st3;
       t = Clock::now();
-      deform_gaussians(g, cage, target2, o, &st3);
+      deform_gaussians(g, cage, target2, o);
       const double file_s = since(t);
       fs::remove(cache);
       const double pairs = static_cast<double>(n) * static_cast<double>(nf) / bind_s;

@@ -154,7 +154,6 @@ int main(int argc, char** argv) {
     const auto t_load = std::chrono::steady_clock::now();
     Gaussians g = read_gaussians(scene);
     const Mesh cage = read_mesh(cage_path), target = read_mesh(target_path);
-    check_cage_pair(cage, target, cage_path, target_path);
     const double load_s = since(t_load);
     std::optional<Gaussians> before;
     if (render) before = g;
@@ -166,11 +165,12 @@ int main(int argc, char** argv) {
     o.axis_step = axis_step;
     o.memory_limit = static_cast<std::size_t>(memory_gib * double(1u << 30));
     o.bind_cache = bind_cache;
+    o.cage_name = cage_path;
+    o.target_name = target_path;
     const char* label = o.jacobian == JacobianMode::Sampled ? "deform" : !bind_cache.empty() && fs::exists(bind_cache) ? "read binding" : "bind";
     tools::Progress bar(label, static_cast<std::size_t>(g.size()), quiet, "Gaussians");
     o.progress = [&](std::size_t done, std::size_t) { bar.update(done); };
-    DeformStats st;
-    deform_gaussians(g, cage, target, o, &st);
+    const DeformStats st = deform_gaussians(g, cage, target, o);
     bar.finish();
 
     const auto t_write = std::chrono::steady_clock::now();

@@ -22,14 +22,6 @@ extern "C" __m128d _ZGVbN2vv_atan2(__m128d y, __m128d x);
 
 namespace sd {
 
-void check_cage(const Mesh& cage, const std::string& what) {
-  if (cage.F.rows() == 0) throw InvalidInput(what + ": no faces");
-  if (!cage.V.allFinite()) throw InvalidInput(what + ": non-finite vertex coordinates");
-  const MeshReport r = check_mesh(cage);
-  if (!r.is_closed_outward_manifold())
-    throw InvalidInput(what + ": a cage must be a closed, manifold, outward-oriented triangle mesh (" + r.summary() + ")");
-}
-
 namespace {
 // Per-edge record in Scratch::edge.
 enum : int { kN = 0, kG = 3, kKappa = 6, kTheta = 7, kSin = 8, kStride = 9 };

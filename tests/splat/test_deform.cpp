@@ -1,9 +1,12 @@
 // Deforming Gaussians through a cage: identity, exact affine edits, outside handling, errors.
 #include <catch2/catch.hpp>
 
+#include <sd/core/coords/binding.h>
+#include <sd/core/coords/check.h>
 #include <sd/core/image/metrics.h>
 #include <sd/core/mesh/implicit.h>
 #include <sd/core/rng.h>
+#include <sd/splat/cage_deformer.h>
 #include <sd/splat/deform.h>
 #include <sd/splat/gaussians.h>
 #include <sd/splat/rasterizer.h>
@@ -45,8 +48,7 @@ TEST_CASE("an undeformed cage leaves every Gaussian as it was", "[splat][deform]
   const Mesh cage = sphere_cage();
   Gaussians g = scene(200, 0, rng);
   const Gaussians before = g;
-  DeformStats st;
-  deform_gaussians(g, cage, cage, {}, &st);
+  const DeformStats st = deform_gaussians(g, cage, cage);
   CHECK(st.inside == 200);
   CHECK(st.inverted == 0);
   for (Eigen::Index i = 0; i < g.size(); ++i) {
@@ -74,8 +76,7 @@ TEST_CASE("an affine cage edit moves means and covariances exactly", "[splat][de
   Gaussians g = before;
   DeformOptions o;
   o.jacobian = mode;
-  DeformStats st;
-  deform_gaussians(g, cage, target, o, &st);
+  const DeformStats st = deform_gaussians(g, cage, target, o);
   CHECK(st.moved == 200);
   CHECK(st.det_min == Approx(A.determinant()).epsilon(1e-5));
   CHECK(st.det_max == Approx(A.determinant()).epsilon(1e-5));
@@ -104,11 +105,11 @@ TEST_CASE("Gaussians outside the rest cage: keep, deform or drop", "[splat][defo
   DeformOptions o;
   o.jacobian = GENERATE(JacobianMode::Exact, JacobianMode::Sampled);
   o.outside = Outside::Keep;
-  deform_gaussians(kept, cage, target, o, &sk);
+  sk = deform_gaussians(kept, cage, target, o);
   o.outside = Outside::Deform;
-  deform_gaussians(moved, cage, target, o, &sm);
+  sm = deform_gaussians(moved, cage, target, o);
   o.outside = Outside::Drop;
-  deform_gaussians(dropped, cage, target, o, &sd);
+  sd = deform_gaussians(dropped, cage, target, o);
   CHECK(sk.inside == 50);
   CHECK(sk.outside_kept == 10);
   CHECK(sm.outside_deformed == 10);
@@ -130,7 +131,7 @@ TEST_CASE("deformation refuses mismatched or broken cages", "[splat][deform][err
                                                                       " vertices, cage has " + std::to_string(cage.V.rows())));
   Mesh reordered = cage;
   reordered.F.row(0).swap(reordered.F.row(1));
-  CHECK_THROWS_WITH(check_cage_pair(cage, reordered, "cage.obj", "edit.obj"), Catch::Contains("edit.obj does not have the faces"));
+  CHECK_THROWS_WITH(check_cage_target(cage, reordered, "cage.obj", "edit.obj"), Catch::Contains("edit.obj does not have the faces"));
   Mesh open = cage;
   open.F = cage.F.topRows(cage.F.rows() - 1);
   CHECK_THROWS_WITH(deform_gaussians(g, open, open), Catch::Contains("closed, manifold"));
@@ -180,8 +181,7 @@ TEST_CASE("chunked binding and a binding cache give the one-shot result", "[spla
   const Mesh cage = sphere_cage(), target = twisted(cage, 0.6);
   const Gaussians before = scene(300, 30, rng);
   Gaussians once = before;
-  DeformStats s1;
-  deform_gaussians(once, cage, target, {}, &s1);
+  const DeformStats s1 = deform_gaussians(once, cage, target);
   CHECK(s1.chunks == 1);
   const std::filesystem::path cache = std::filesystem::temp_directory_path() / "sd_test_deform.bind";
   std::filesystem::remove(cache);
@@ -199,7 +199,7 @@ TEST_CASE("chunked binding and a binding cache give the one-shot result", "[spla
     Gaussians g = before;
     DeformStats st;
     last_progress = 0;
-    deform_gaussians(g, cage, target, o, &st);
+    st = deform_gaussians(g, cage, target, o);
     CHECK(st.chunks == 9);  // ceil(330 / 37)
     CHECK(st.cache_written == (pass == 0));
     CHECK(st.cache_read == (pass == 1));
@@ -222,6 +222,98 @@ TEST_CASE("chunked binding and a binding cache give the one-shot result", "[spla
 }
 
 
+TEST_CASE("CageDeformer binds once and deforms for many targets as the one-shot call does", "[splat][deform]") {
+  Rng rng(21);
+  const Mesh cage = sphere_cage(), t1 = twisted(cage, 0.6), t2 = twisted(cage, -0.3);
+  const Gaussians rest = scene(200, 40, rng);
+  const Coords coords = GENERATE(Coords::Mvc, Coords::Green);
+  DeformOptions one;
+  one.coords = coords;
+  one.outside = Outside::Drop;
+  CageDeformerOptions co;
+  co.coords = coords;
+  co.outside = Outside::Drop;
+  const std::size_t basis = static_cast<std::size_t>(cage.V.rows() + (coords == Coords::Green ? cage.F.rows() : 0));
+  // Whole (in memory) and chunked (23 points a chunk, bound per deform) give the same result.
+  const std::size_t limit = GENERATE(std::size_t(0), std::size_t(23));
+  if (limit) co.memory_limit = one.memory_limit = limit * CageBinding::bytes_per_point(basis);
+  INFO("coords " << (coords == Coords::Green ? "green" : "mvc") << ", chunk limit " << limit);
+  CageDeformer d(cage, co);
+  const BindStats& b = d.bind(rest);
+  CHECK(b.gaussians == 240);
+  CHECK(b.chunked == (limit != 0));
+  for (const Mesh* target : {&t1, &t2, &t1}) {
+    Gaussians expect = rest, got = rest;
+    const DeformStats se = deform_gaussians(expect, cage, *target, one);
+    const DeformStats sg = d.deform(*target, got);
+    CHECK(sg.chunks == (limit ? 11u : 1u));  // ceil(240 / 23)
+    CHECK(sg.dropped == 40);
+    CHECK(sg.moved == se.moved);
+    CHECK(sg.det_min == se.det_min);
+    CHECK(got.size() == 200);
+    CHECK(got.means == expect.means);
+    CHECK(got.rotations == expect.rotations);
+    CHECK(got.log_scales == expect.log_scales);
+    CHECK(got.sh == expect.sh);
+  }
+  // Only the bound scene, at rest, can be deformed.
+  Gaussians moved = rest;
+  moved.means(3, 1) += 0.001f;
+  CHECK_THROWS_WITH(d.deform(t1, moved), Catch::Contains("not the one bound"));
+  Gaussians fewer = rest;
+  std::vector<bool> first(240, false);
+  std::fill(first.begin(), first.begin() + 100, true);
+  fewer.filter(first);
+  CHECK_THROWS_WITH(d.deform(t1, fewer), Catch::Contains("100 Gaussians, 240 bound"));
+  Mesh wrong = t1;
+  wrong.F.row(0) = wrong.F.row(0).reverse().eval();
+  CHECK_THROWS_WITH(d.deform(wrong, moved, "edit.obj"), Catch::Contains("edit.obj does not have the faces of cage"));
+}
+
+TEST_CASE("CageDeformer saves its binding and a new one reads it; its errors name the cages", "[splat][deform]") {
+  Rng rng(22);
+  const Mesh cage = sphere_cage(), target = twisted(cage, 0.5);
+  const Gaussians rest = scene(120, 10, rng);
+  test::TempDir dir;
+  const std::filesystem::path cache = dir.path() / "scene.bind";
+  CageDeformer d(cage);
+  CHECK_THROWS_WITH(d.save(cache), Catch::Contains("no binding held"));
+  Gaussians g0 = rest;
+  CHECK_THROWS_WITH(d.deform(target, g0), Catch::Contains("bind a scene first"));
+  d.bind(rest);
+  d.save(cache);
+  CageDeformerOptions co;
+  co.bind_cache = cache;
+  CageDeformer e(cage, co);
+  CHECK(e.bind(rest).cache_read);
+  Gaussians a = rest, b = rest;
+  d.deform(target, a);
+  const DeformStats sb = e.deform(target, b);
+  CHECK(sb.cache_read);
+  CHECK(a.means == b.means);
+  CHECK(a.rotations == b.rotations);
+  // A cache made for another scene is refused at bind time.
+  Gaussians other = rest;
+  other.means(0, 2) += 0.01f;
+  CageDeformer f(cage, co);
+  CHECK_THROWS_WITH(f.bind(other), Catch::Contains("other points"));
+  // Construction checks the rest cage once, naming it; Green refuses extrapolation.
+  Mesh open = cage;
+  open.F.conservativeResize(open.F.rows() - 1, 3);
+  CageDeformerOptions named;
+  named.cage_name = "rest.obj";
+  CHECK_THROWS_WITH(CageDeformer(open, named), Catch::Contains("rest.obj") && Catch::Contains("closed, manifold"));
+  CageDeformerOptions green;
+  green.coords = Coords::Green;
+  green.outside = Outside::Deform;
+  CHECK_THROWS_WITH(CageDeformer(cage, green), Catch::Contains("inside the cage only"));
+  Mesh fewer;
+  fewer.V = cage.V.topRows(cage.V.rows() - 1);
+  fewer.F = cage.F;
+  CHECK_THROWS_WITH(d.check_target(fewer, "edit.obj"),
+                    Catch::Contains("edit.obj has " + std::to_string(cage.V.rows() - 1) + " vertices, cage has"));
+}
+
 TEST_CASE("a rigidly rotated cage renders, from the rotated camera, the original image (SH rotated)", "[splat][deform]") {
   test::RandomSceneOptions so;
   so.count = 3000;
@@ -239,8 +331,7 @@ TEST_CASE("a rigidly rotated cage renders, from the rotated camera, the original
   Mesh target = cage;
   target.V = ((cage.V.rowwise() - c.transpose()) * Q.transpose()).rowwise() + c.transpose();
   Gaussians moved = g;
-  DeformStats st;
-  deform_gaussians(moved, cage, target, {}, &st);
+  const DeformStats st = deform_gaussians(moved, cage, target);
   REQUIRE(st.inside == static_cast<std::size_t>(g.size()));
   const Camera cam = test::front_camera(160, 120, 150);
   Camera turned = cam;
@@ -277,8 +368,7 @@ TEST_CASE("Green coordinates move Gaussians exactly under a similarity and keep 
   o.coords = Coords::Green;
   o.jacobian = mode;
   Gaussians g = before;
-  DeformStats st;
-  deform_gaussians(g, cage, target, o, &st);
+  const DeformStats st = deform_gaussians(g, cage, target, o);
   CHECK(st.inside == 150);
   CHECK(st.det_min == Approx(lambda * lambda * lambda).epsilon(1e-4));
   for (Eigen::Index i = 0; i < g.size(); ++i) {

@@ -108,8 +108,7 @@ TEST_CASE("bulba through a rigidly turned cage renders, from the turned camera, 
   Mesh target = cage;
   target.V = ((cage.V.rowwise() - c.transpose()) * Q.transpose()).rowwise() + c.transpose();
   Gaussians moved = g;
-  DeformStats st;
-  deform_gaussians(moved, cage, target, {}, &st);
+  const DeformStats st = deform_gaussians(moved, cage, target);
   CHECK(st.inside == static_cast<std::size_t>(g.size()));
   CHECK(st.inverted == 0);
   Camera turned = cam;

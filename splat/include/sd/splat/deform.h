@@ -8,8 +8,6 @@
 ///    deviations (the fit spans the Gaussian, as CAGE-GS/GSDeformer do); streaming, 7 weight
 ///    evaluations per Gaussian, nothing kept.
 /// Both are exact for affine cage edits.
-#include <sd/core/coords/binding.h>
-#include <sd/core/coords/mean_value.h>
 #include <sd/core/mesh/mesh.h>
 #include <sd/splat/gaussians.h>
 
@@ -17,7 +15,6 @@
 #include <filesystem>
 #include <functional>
 #include <string>
-#include <vector>
 
 namespace sd {
 
@@ -47,6 +44,7 @@ struct DeformOptions {
   std::filesystem::path bind_cache;
   /// Called with (Gaussians bound or deformed, total) now and then, serialized; may be empty.
   std::function<void(std::size_t, std::size_t)> progress;
+  std::string cage_name = "cage", target_name = "target";  ///< name the cages in messages
 };
 
 struct DeformStats {
@@ -55,40 +53,18 @@ struct DeformStats {
   std::size_t inverted = 0;  ///< of those, where det J ≤ 0
   double det_min = 0, det_max = 0;             ///< range of det J over the moved Gaussians (volume change)
   double displacement_max = 0, displacement_mean = 0;  ///< of the moved centres
-  double seconds = 0;        ///< everything
+  double seconds = 0;        ///< everything (for CageDeformer::deform: that call)
   double bind_seconds = 0;   ///< computing coordinates (or reading the cache)
   std::size_t chunks = 0, binding_bytes = 0;  ///< exact Jacobian: chunks used, bytes of the whole binding
   bool cache_read = false, cache_written = false;
 };
 
-/// Checks the rest cage (closed, manifold, outward) and that `target` has its topology: the same
-/// vertex count and the same faces. Throws InvalidInput naming `cage_name`/`target_name`.
-void check_cage_pair(const Mesh& cage, const Mesh& target, const std::string& cage_name = "cage",
-                     const std::string& target_name = "target");
-
-/// Fingerprint of a scene's centres (ties a saved binding to its scene).
-std::uint64_t gaussians_fingerprint(const Gaussians& g);
-
-/// What a saved binding of `g` to `cage` with `coords` must match.
-BindingKey binding_key(const Gaussians& g, const Mesh& cage, Coords coords = Coords::Mvc);
-
-/// The binding's basis displacement for `target` (target − rest): vertex moves, then for Green
-/// coordinates s_j n'_j − n_j per face (stretch factor times deformed normal, minus rest normal).
-Eigen::MatrixX3d basis_displacement(const Mesh& cage, const Mesh& target, Coords coords);
-
-/// Binds all centres of `g` to the cage (for deforming one scene for many targets in-process).
-CageBinding bind_gaussians(const Gaussians& g, const MvcEvaluator& mvc,
-                           const std::function<void(std::size_t, std::size_t)>& progress = {});
-
-/// Deforms Gaussians [first, first + binding.points()) of `g` in place for the basis displacement
-/// `delta` (basis_displacement). Inside/outside from the binding (the rest cage). Counts are added
-/// to `stats` (no drop happens here: `keep` is set).
-void apply_binding(Gaussians& g, std::size_t first, const CageBinding& binding, const Eigen::MatrixX3d& delta,
-                   const DeformOptions& options, std::vector<char>& keep, DeformStats& stats);
-
-/// Deforms `g` in place: binds (or reads options.bind_cache) chunk by chunk and applies the
-/// exact Jacobian, or streams with the sampled one. Inside/outside by the rest cage.
-void deform_gaussians(Gaussians& g, const Mesh& cage, const Mesh& target, const DeformOptions& options = {},
-                      DeformStats* stats = nullptr);
+/// Deforms `g` in place through the cage `cage` → `target` and returns the figures. With the exact
+/// Jacobian this is CageDeformer (cage_deformer.h) used once: bind (or read options.bind_cache)
+/// chunk by chunk and apply; with the sampled one it streams. Inside/outside by the rest cage.
+/// Throws InvalidInput (naming options.cage_name / target_name) for a cage that is not closed,
+/// manifold and outward, a target without the cage's vertices and faces, Green coordinates with
+/// Outside::Deform, a non-positive axis step or a binding cache made for anything else.
+DeformStats deform_gaussians(Gaussians& g, const Mesh& cage, const Mesh& target, const DeformOptions& options = {});
 
 }  // namespace sd

@@ -1,0 +1,84 @@
+#pragma once
+/// \file Deforming one Gaussian scene through one rest cage for any number of target cages: the
+/// stateful object beside the one-shot deform_gaussians (deform.h), as geometry-central pairs
+/// HeatMethodDistanceSolver with heatMethodDistance. Construction checks the rest cage once and
+/// prepares its coordinates (mean value or Green, coords/); bind() computes every Gaussian's
+/// coordinates and their gradients once (a CageBinding, or reads a cache file); each deform()
+/// is then one small matrix product per Gaussian plus the covariance and SH transport
+/// (transport.h). Bindings larger than the memory limit are never held whole: deform() binds (or
+/// reads) and applies them chunk by chunk.
+///
+///     CageDeformer d(cage, {.coords = Coords::Mvc});
+///     d.bind(scene);
+///     for (const Mesh& target : targets) { Gaussians g = scene; d.deform(target, g); ... }
+#include <sd/core/mesh/mesh.h>
+#include <sd/splat/deform.h>
+#include <sd/splat/gaussians.h>
+
+#include <cstddef>
+#include <filesystem>
+#include <functional>
+#include <memory>
+#include <string>
+
+namespace sd {
+
+struct CageDeformerOptions {
+  Coords coords = Coords::Mvc;
+  Outside outside = Outside::Keep;
+  /// Bytes a binding may hold at once; a larger one is bound and applied in chunks that fit.
+  std::size_t memory_limit = std::size_t(4) << 30;
+  /// A binding cache file: read when it exists (it must have been made for this scene, rest cage
+  /// and coordinates, else InvalidInput), written when it does not.
+  std::filesystem::path bind_cache;
+  std::string cage_name = "cage";  ///< names the rest cage in messages
+  /// Called with (Gaussians bound, total) now and then while binding, serialized; may be empty.
+  std::function<void(std::size_t, std::size_t)> progress;
+};
+
+/// What bind() did.
+struct BindStats {
+  std::size_t gaussians = 0, basis = 0;  ///< bound points and basis elements (V, or V + F for Green)
+  std::size_t bytes = 0;                 ///< of the whole binding
+  bool chunked = false;                  ///< over the memory limit: bound per deform, chunk by chunk
+  bool cache_read = false, cache_written = false;
+  double seconds = 0;
+};
+
+class CageDeformer {
+ public:
+  /// Checks `rest_cage` (closed, manifold, outward; InvalidInput naming options.cage_name) and
+  /// prepares its coordinates. Green coordinates with Outside::Deform are refused (defined inside
+  /// the cage only).
+  explicit CageDeformer(const Mesh& rest_cage, const CageDeformerOptions& options = {});
+  ~CageDeformer();
+  CageDeformer(CageDeformer&&) noexcept;
+  CageDeformer& operator=(CageDeformer&&) noexcept;
+
+  const Mesh& rest_cage() const;
+  const CageDeformerOptions& options() const;
+
+  /// Throws InvalidInput unless `target` has the rest cage's vertex count and faces and finite
+  /// coordinates (naming `target_name`). deform() calls it; call it early to fail before work.
+  void check_target(const Mesh& target, const std::string& target_name = "target") const;
+
+  /// Binds the centres of `g` (its rest state) once. Reads the cache file when one is set and
+  /// exists, writes it when it does not (for chunked scenes: during the first deform()).
+  const BindStats& bind(const Gaussians& g);
+  bool bound() const;
+  const BindStats& bind_stats() const;
+
+  /// Deforms `g` — the bound scene, at rest (InvalidInput otherwise) — in place for `target`,
+  /// with Outside handling (kept, deformed or dropped). Returns this call's figures.
+  DeformStats deform(const Mesh& target, Gaussians& g, const std::string& target_name = "target");
+
+  /// Writes the binding held in memory to a cache file (atomically). InvalidInput when nothing is
+  /// bound or the binding is chunked.
+  void save(const std::filesystem::path& path) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace sd

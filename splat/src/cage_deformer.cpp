@@ -1,0 +1,197 @@
+#include <sd/core/coords/binding.h>
+#include <sd/core/coords/check.h>
+#include <sd/core/coords/green.h>
+#include <sd/core/coords/mean_value.h>
+#include <sd/core/error.h>
+#include <sd/splat/cage_deformer.h>
+#include <sd/splat/transport.h>
+
+#include "deform_internal.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <chrono>
+#include <mutex>
+#include <optional>
+#include <vector>
+
+namespace sd {
+namespace {
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+// Deforms Gaussians [first, first + b.points()) of `g` for the basis displacement `delta`;
+// inside/outside from the binding (the rest cage). Marks Gaussians to drop in `keep`.
+void apply_binding(Gaussians& g, std::size_t first, const CageBinding& b, const Eigen::MatrixX3d& delta, Outside outside,
+                   std::vector<char>& keep, DeformStats& st) {
+  const std::size_t n = static_cast<std::size_t>(b.points());
+  detail::MoveStats all;
+  std::mutex lock;
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 1024), [&](const tbb::blocked_range<std::size_t>& r) {
+    detail::MoveStats ms;
+    for (std::size_t t = r.begin(); t != r.end(); ++t) {
+      const Eigen::Index ii = static_cast<Eigen::Index>(first + t);
+      const bool is_in = b.inside(static_cast<Eigen::Index>(t)) >= 0.5f;
+      ms.inside += is_in;
+      if (!is_in && outside != Outside::Deform) {
+        keep[first + t] = outside == Outside::Keep;
+        continue;
+      }
+      const Eigen::Vector3d x = g.means.row(ii).cast<double>().transpose();
+      Eigen::Vector3d mu;
+      Eigen::Matrix3d J;
+      b.map(static_cast<Eigen::Index>(t), x, delta, mu, &J);
+      transport_gaussian(g, ii, mu, J);
+      ms.add(J, x, mu);
+    }
+    const std::lock_guard<std::mutex> guard(lock);
+    all.merge(ms);
+  });
+  all.into(st, n, outside);
+}
+}  // namespace
+
+struct CageDeformer::Impl {
+  Mesh rest;
+  CageDeformerOptions o;
+  std::optional<MvcEvaluator> mvc;
+  std::optional<GreenEvaluator> green;
+  // After bind():
+  bool bound = false;
+  BindStats stats;
+  BindingKey key;
+  std::size_t chunk = 0;              // points per chunk
+  std::optional<CageBinding> whole;   // the binding, when it fits the memory limit
+  bool write_cache_on_deform = false; // chunked, cache file asked for and not there yet
+
+  CageBinding bind_points(const Gaussians& g, std::size_t first, std::size_t count, std::size_t total) const {
+    std::function<void(std::size_t, std::size_t)> report;
+    if (o.progress) report = [&](std::size_t done, std::size_t) { o.progress(first + done, total); };
+    const Eigen::MatrixX3d x = detail::centres(g, first, count);
+    return mvc ? CageBinding::bind(*mvc, x, report) : CageBinding::bind(*green, x, report);
+  }
+};
+
+CageDeformer::CageDeformer(const Mesh& rest_cage, const CageDeformerOptions& options) : impl_(std::make_unique<Impl>()) {
+  if (options.coords == Coords::Green && options.outside == Outside::Deform)
+    throw InvalidInput("Green coordinates are defined inside the cage only: use outside keep or drop with them");
+  impl_->rest = rest_cage;
+  impl_->o = options;
+  // The evaluators check the cage (closed, manifold, outward): the only check of the rest cage.
+  if (options.coords == Coords::Mvc) impl_->mvc.emplace(rest_cage, options.cage_name);
+  else impl_->green.emplace(rest_cage, options.cage_name);
+}
+
+CageDeformer::~CageDeformer() = default;
+CageDeformer::CageDeformer(CageDeformer&&) noexcept = default;
+CageDeformer& CageDeformer::operator=(CageDeformer&&) noexcept = default;
+
+const Mesh& CageDeformer::rest_cage() const { return impl_->rest; }
+const CageDeformerOptions& CageDeformer::options() const { return impl_->o; }
+bool CageDeformer::bound() const { return impl_->bound; }
+const BindStats& CageDeformer::bind_stats() const { return impl_->stats; }
+
+void CageDeformer::check_target(const Mesh& target, const std::string& target_name) const {
+  check_cage_target(impl_->rest, target, impl_->o.cage_name, target_name);
+}
+
+const BindStats& CageDeformer::bind(const Gaussians& g) {
+  Impl& m = *impl_;
+  const auto t0 = Clock::now();
+  const std::size_t n = static_cast<std::size_t>(g.size());
+  const std::size_t nb = static_cast<std::size_t>(m.rest.V.rows() + (m.o.coords == Coords::Green ? m.rest.F.rows() : 0));
+  m.whole.reset();
+  m.bound = false;
+  m.stats = {};
+  m.stats.gaussians = n;
+  m.stats.basis = nb;
+  m.stats.bytes = n * CageBinding::bytes_per_point(nb);
+  m.key = detail::binding_key(g, m.rest, m.o.coords);
+  m.chunk = CageBinding::chunk_points(m.o.memory_limit, nb);
+  m.stats.chunked = m.chunk < n;
+  const bool have_cache = !m.o.bind_cache.empty() && std::filesystem::exists(m.o.bind_cache);
+  m.write_cache_on_deform = false;
+  if (have_cache) {
+    BindingReader reader(m.o.bind_cache, m.key);  // validates the header against this scene and cage
+    if (!m.stats.chunked) {
+      m.whole = reader.read(0, n);
+      if (m.o.progress) m.o.progress(n, n);
+    }
+    m.stats.cache_read = true;
+  } else if (!m.stats.chunked) {
+    m.whole = m.bind_points(g, 0, n, n);
+    if (!m.o.bind_cache.empty()) {
+      BindingWriter writer(m.o.bind_cache, m.key);
+      writer.append(*m.whole);
+      writer.commit();
+      m.stats.cache_written = true;
+    }
+  } else {
+    // Too large to hold: bound (and the cache written) chunk by chunk in deform().
+    m.write_cache_on_deform = !m.o.bind_cache.empty();
+  }
+  m.bound = true;
+  m.stats.seconds = since(t0);
+  return m.stats;
+}
+
+DeformStats CageDeformer::deform(const Mesh& target, Gaussians& g, const std::string& target_name) {
+  Impl& m = *impl_;
+  const auto t0 = Clock::now();
+  if (!m.bound) throw InvalidInput("CageDeformer::deform: bind a scene first");
+  check_target(target, target_name);
+  const std::size_t n = static_cast<std::size_t>(g.size());
+  if (n != m.stats.gaussians || detail::gaussians_fingerprint(g) != m.key.points_fingerprint)
+    throw InvalidInput("CageDeformer::deform: the scene is not the one bound (" + std::to_string(n) + " Gaussians, " +
+                       std::to_string(m.stats.gaussians) + " bound, or moved centres): deform a copy of the rest scene");
+  const Eigen::MatrixX3d delta = detail::basis_displacement(m.rest, target, m.o.coords);
+  DeformStats st;
+  st.binding_bytes = m.stats.bytes;
+  std::vector<char> keep(n, 1);
+  if (m.whole) {
+    apply_binding(g, 0, *m.whole, delta, m.o.outside, keep, st);
+    st.chunks = 1;
+    st.cache_read = m.stats.cache_read;
+    st.cache_written = m.stats.cache_written;
+  } else {
+    std::optional<BindingReader> reader;
+    std::optional<BindingWriter> writer;
+    if (m.write_cache_on_deform) writer.emplace(m.o.bind_cache, m.key);
+    else if (!m.o.bind_cache.empty()) reader.emplace(m.o.bind_cache, m.key);
+    for (std::size_t first = 0; first < n; first += m.chunk) {
+      const std::size_t count = std::min(m.chunk, n - first);
+      const auto tb = Clock::now();
+      CageBinding b;
+      if (reader) {
+        b = reader->read(first, count);
+        if (m.o.progress) m.o.progress(first + count, n);
+      } else {
+        b = m.bind_points(g, first, count, n);
+        if (writer) writer->append(b);
+      }
+      st.bind_seconds += since(tb);
+      apply_binding(g, first, b, delta, m.o.outside, keep, st);
+      ++st.chunks;
+    }
+    st.cache_read = reader.has_value();
+    if (writer) {
+      writer->commit();
+      st.cache_written = true;
+      m.write_cache_on_deform = false;  // later deforms read it
+    }
+  }
+  detail::count_and_drop(g, keep, st);
+  st.seconds = since(t0);
+  return st;
+}
+
+void CageDeformer::save(const std::filesystem::path& path) const {
+  const Impl& m = *impl_;
+  if (!m.whole) throw InvalidInput(path.string() + ": no binding held in memory to save (bind a scene within the memory limit first)");
+  BindingWriter writer(path, m.key);
+  writer.append(*m.whole);
+  writer.commit();
+}
+
+}  // namespace sd
