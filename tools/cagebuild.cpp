@@ -15,6 +15,7 @@
 #include "cli.h"
 #include "progress.h"
 #include "report.h"
+#include "spec.h"
 
 namespace fs = std::filesystem;
 using namespace sd;
@@ -207,7 +208,7 @@ int main(int argc, char** argv) {
         // Partial cage (seed Fig. 12): cage the selected faces only; the patch is open, so it goes
         // through the proxy, and the guarantees are checked against the patch.
         if (mesh.F.rows() == 0) throw InvalidInput(input + ": no faces");
-        mesh = region_submesh(mesh, select_region(mesh, region));
+        mesh = region_submesh(mesh, select_region(mesh, tools::parse_region(region)));
         bo.proxy = ProxyMode::On;
       }
       built = build_cage(mesh, bo);

@@ -6,6 +6,7 @@
 #include <sd/core/mesh/io.h>
 
 #include "cli.h"
+#include "spec.h"
 
 #include <cstdio>
 
@@ -42,11 +43,11 @@ int main(int argc, char** argv) {
     if (cage.F.rows() == 0) throw InvalidInput(input + ": no faces");
     std::vector<bool> sel(static_cast<std::size_t>(cage.V.rows()), true);
     for (const auto& r : regions) {
-      const std::vector<bool> s = select_region(cage, r);
+      const std::vector<bool> s = select_region(cage, tools::parse_region(r));
       for (std::size_t i = 0; i < sel.size(); ++i) sel[i] = sel[i] && s[i];
     }
     CageEdit e;
-    e.op = parse_edit_op(op);
+    e.op = tools::parse_edit_op(op);
     e.by = tools::parse_vec3(by, "--by");
     e.axis = tools::parse_vec3(axis, "--axis");
     e.along = tools::parse_vec3(along, "--along");

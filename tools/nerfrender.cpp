@@ -5,6 +5,7 @@
 
 #include "cli.h"
 #include "progress.h"
+#include "view.h"
 
 #include <cstdio>
 
@@ -13,23 +14,26 @@ using namespace sd;
 
 int main(int argc, char** argv) {
   CLI::App app{"Render a trained radiance field: DIR/<basename of file_path>.png per view."};
-  std::string model_path, cameras, out, background = "white", up = "y";
-  int orbit = 0, size = 256;
-  double elevation = 20, fov = 40;
+  std::string model_path, cameras, out, background = "white";
+  int orbit = 0, size = 0, threads = 0;
+  tools::ViewOptions view;
+  view.width = view.height = 256;
+  view.fov = 40;
   bool quiet = false;
   app.add_option("model", model_path, "checkpoint from nerftrain (.ngp)")->required()->check(CLI::ExistingFile);
   auto* cam_opt = app.add_option("--cameras", cameras, "transforms_test.json (or cameras.json)")->check(CLI::ExistingFile);
   auto* orbit_opt = app.add_option("--orbit", orbit, "render N orbit views around the scene box")->check(CLI::Range(1, 10000));
   cam_opt->excludes(orbit_opt);
-  app.add_option("--size", size, "orbit image width and height")->check(CLI::Range(8, 8192));
-  app.add_option("--elevation", elevation, "orbit elevation in degrees");
-  app.add_option("--fov", fov, "orbit horizontal field of view in degrees")->check(CLI::Range(5.0, 120.0));
-  app.add_option("--up", up, "orbit world up axis");
+  tools::add_view_options(app, view);
+  app.add_option("--size", size, "orbit image width and height (sets both)")->check(CLI::Range(1, 65536));
+  tools::add_threads_option(app, threads);
   app.add_option("--background", background, "white, black or r,g,b");
   app.add_option("--out", out, "output folder")->required();
   app.add_flag("-q,--quiet", quiet, "no progress output");
   return tools::run_tool("nerfrender", argc, argv, app, [&]() -> int {
     if (cameras.empty() && orbit == 0) throw InvalidInput("give --cameras FILE or --orbit N");
+    const tools::ThreadLimit limit(threads);
+    if (size > 0) view.width = view.height = size;
     const NerfModel m = NerfModel::load(model_path);
     const std::array<float, 3> bg = tools::parse_rgb(background);
     std::vector<Camera> cams;
@@ -40,16 +44,16 @@ int main(int argc, char** argv) {
       Eigen::Matrix<float, 8, 3, Eigen::RowMajor> corners;
       for (int k = 0; k < 8; ++k)
         for (int a = 0; a < 3; ++a) corners(k, a) = (k >> a) & 1 ? m.box_hi()[static_cast<std::size_t>(a)] : m.box_lo()[static_cast<std::size_t>(a)];
-      OrbitOptions oo;
-      oo.count = orbit, oo.width = size, oo.height = size, oo.elevation_deg = elevation, oo.fov_x_deg = fov, oo.up = tools::parse_axis(up);
+      OrbitOptions oo = tools::orbit_options(view, orbit);
       oo.percentile = 0;
       cams = orbit_cameras(corners, oo);
     }
     fs::create_directories(out);
+    const std::vector<std::string> names = tools::unique_frame_names(cams);
     tools::Progress bar("render", cams.size(), quiet, "views");
     for (std::size_t k = 0; k < cams.size(); ++k) {
       const NerfModel::Render r = m.render(cams[k], bg);
-      write_image(fs::path(out) / (tools::camera_frame_name(cams[k]) + ".png"), r.rgb);
+      write_image(fs::path(out) / (names[k] + ".png"), r.rgb);
       bar.update(k + 1);
     }
     bar.finish();

@@ -4,6 +4,7 @@
 
 #include "cli.h"
 #include "progress.h"
+#include "view.h"
 
 #include <tbb/global_control.h>
 
@@ -46,12 +47,11 @@ int main(int argc, char** argv) {
   app.add_option("--occupancy", o.occupancy.resolution, "occupancy grid resolution")->check(CLI::Range(1, 512));
   app.add_option("--downscale", downscale, "downscale the images by this integer factor")->check(CLI::Range(1, 64));
   app.add_option("--val", val_path, "validation transforms: PSNR on its views at the end");
-  app.add_option("--threads", threads, "worker threads (0: all)")->check(CLI::Range(0, 1024));
+  tools::add_threads_option(app, threads);
   app.add_option("--report", report_path, "write a JSON report here");
   app.add_flag("-q,--quiet", quiet, "no progress output");
   return tools::run_tool("nerftrain", argc, argv, app, [&]() -> int {
-    std::unique_ptr<tbb::global_control> limit;
-    if (threads > 0) limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, threads);
+    const tools::ThreadLimit limit(threads);
     o.threads = threads;
     if (background != "random") o.background = tools::parse_rgb(background);
     std::error_code ec;

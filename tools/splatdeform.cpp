@@ -12,8 +12,8 @@
 
 #include "cli.h"
 #include "progress.h"
-
-#include <tbb/global_control.h>
+#include "report.h"
+#include "view.h"
 
 #include <chrono>
 #include <cmath>
@@ -40,12 +40,6 @@ void refuse_overwrite(const std::string& out, const std::string& flag, const std
   }
 }
 
-struct Frame {
-  std::string name;
-  fs::path before, after, sheet;
-  double mean_abs_change = 0;  // mean |after − before| over pixels and channels, in [0,1]
-  std::uint64_t covered_before = 0, covered_after = 0;
-};
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -55,9 +49,10 @@ int main(int argc, char** argv) {
       "  splatdeform scene.ply --cage cage.obj --target edit.obj -o out.ply [--render-dir DIR]\n"
       "  splatdeform scene.ply --auto-cage 300 --export-cage cage.obj      (build a cage to edit)"};
   std::string scene, cage_path, target_path, out_path, export_cage, outside = "keep", jacobian = "exact", coords = "mvc";
-  std::string cameras_path, render_dir, background = "white", up = "y", bind_cache, report_path;
-  int auto_cage = 0, orbit = 0, width = 512, height = 512, threads = 0;
-  double axis_step = 0.5, memory_gib = 4.0, fov = 50.0, elevation = 20.0;
+  std::string cameras_path, render_dir, background = "white", bind_cache, report_path;
+  int auto_cage = 0, orbit = 0, threads = 0;
+  double axis_step = 0.5, memory_gib = 4.0;
+  tools::ViewOptions view;
   bool quiet = false;
   SplatProxyOptions spo;
   app.add_option("scene", scene, "3DGS scene (.ply or .splat)")->required()->check(CLI::ExistingFile);
@@ -87,20 +82,15 @@ int main(int argc, char** argv) {
   auto* orbit_opt = app.add_option("--orbit", orbit, "render before/after from N orbit views")->check(CLI::Range(1, 1000));
   cam_opt->excludes(orbit_opt);
   app.add_option("--render-dir", render_dir, "write before/, after/ and side-by-side sheet_*.png here (default views: --orbit 4)");
-  app.add_option("--width", width, "orbit image width")->check(CLI::Range(16, 8192));
-  app.add_option("--height", height, "orbit image height")->check(CLI::Range(16, 8192));
-  app.add_option("--fov", fov, "orbit horizontal field of view in degrees")->check(CLI::Range(1.0, 170.0));
-  app.add_option("--elevation", elevation, "orbit elevation in degrees")->check(CLI::Range(-89.0, 89.0));
-  app.add_option("--up", up, "orbit world up axis: x, y, z, -x, -y, -z");
+  tools::add_view_options(app, view);
   app.add_option("--background", background, "render background r,g,b in [0,1], or white/black");
-  app.add_option("--threads", threads, "worker threads (0: all)")->check(CLI::Range(0, 1024));
+  tools::add_threads_option(app, threads);
   app.add_option("--report", report_path, "write a JSON report here");
   app.add_flag("-q,--quiet", quiet, "no progress output");
   auto_opt->excludes(cage_opt)->excludes(target_opt)->excludes(out_opt);
 
   return tools::run_tool("splatdeform", argc, argv, app, [&]() -> int {
-    std::unique_ptr<tbb::global_control> limit;
-    if (threads > 0) limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, threads);
+    const tools::ThreadLimit limit(threads);
     const auto t_all = std::chrono::steady_clock::now();
     nlohmann::json report = {{"scene", scene}};
 
@@ -194,53 +184,14 @@ int main(int argc, char** argv) {
         // One orbit framing both states, so before and after are directly comparable.
         Gaussians::RowsX3f both(before->size() + g.size(), 3);
         both << before->means, g.means;
-        OrbitOptions oo;
-        oo.count = orbit > 0 ? orbit : 4;
-        oo.width = width, oo.height = height, oo.fov_x_deg = fov, oo.elevation_deg = elevation;
-        oo.up = tools::parse_axis(up);
-        cams = orbit_cameras(both, oo);
+        cams = orbit_cameras(both, tools::orbit_options(view, orbit > 0 ? orbit : 4));
       }
-      const fs::path dir(render_dir);
-      fs::create_directories(dir / "before");
-      fs::create_directories(dir / "after");
       RasterOptions ro;
       ro.background = bg;
       ro.threads = threads;
-      for (const auto& c : g.comments) ro.antialiased |= c.find("SplatRenderMode: mip") != std::string::npos;
-      Rasterizer rasterizer;
-      RenderResult rb, ra;
-      tools::Progress rbar("render", cams.size(), quiet, "views");
-      std::vector<std::string> used;
-      for (std::size_t k = 0; k < cams.size(); ++k) {
-        std::string name = tools::camera_frame_name(cams[k]);
-        if (std::find(used.begin(), used.end(), name) != used.end()) name += "_" + std::to_string(k);
-        used.push_back(name);
-        rasterizer.render(*before, cams[k], ro, rb);
-        const Image ib = rb.rgb_image();
-        rasterizer.render(g, cams[k], ro, ra);
-        const Image ia = ra.rgb_image();
-        Frame f;
-        f.name = name;
-        f.before = dir / "before" / (name + ".png");
-        f.after = dir / "after" / (name + ".png");
-        f.sheet = dir / ("sheet_" + name + ".png");
-        write_image(f.before, ib);
-        write_image(f.after, ia);
-        write_image(f.sheet, side_by_side({ib, ia}, {"before", "after"}));
-        double sum = 0;
-        for (std::size_t p = 0; p < ib.data.size(); ++p) sum += std::abs(ia.data[p] - ib.data[p]);
-        f.mean_abs_change = ib.data.empty() ? 0.0 : sum / static_cast<double>(ib.data.size());
-        f.covered_before = rb.stats.covered_pixels, f.covered_after = ra.stats.covered_pixels;
-        frames.push_back({{"name", f.name},
-                          {"before", f.before.string()},
-                          {"after", f.after.string()},
-                          {"sheet", f.sheet.string()},
-                          {"mean_abs_change", f.mean_abs_change},
-                          {"covered_pixels_before", f.covered_before},
-                          {"covered_pixels_after", f.covered_after}});
-        rbar.update(k + 1);
-      }
-      rbar.finish();
+      ro.antialiased = marked_mip_splatting(g);
+      frames = tools::render_before_after(*before, g, cams, render_dir, ro, quiet);
+      const fs::path dir(render_dir);
       if (orbit > 0 || cameras_path.empty()) write_cameras_json(dir / "cameras.json", cams);
       render_s = since(t_render);
       if (!quiet) std::fprintf(stderr, "splatdeform: %zu before/after sheets in %s\n", cams.size(), render_dir.c_str());
@@ -254,16 +205,8 @@ int main(int argc, char** argv) {
     report["coords"] = coords;
     report["jacobian"] = jacobian;
     report["outside"] = outside;
-    report["gaussians"] = st.gaussians;
+    report.update(nlohmann::json(st));
     report["sh_degree"] = g.sh_degree;
-    report["inside"] = st.inside;
-    report["outside_kept"] = st.outside_kept;
-    report["outside_deformed"] = st.outside_deformed;
-    report["dropped"] = st.dropped;
-    report["moved"] = st.moved;
-    report["inverted"] = st.inverted;
-    report["det_j"] = {{"min", st.det_min}, {"max", st.det_max}};
-    report["displacement"] = {{"max", st.displacement_max}, {"mean", st.displacement_mean}};
     report["binding"] = {{"bytes", st.binding_bytes},
                          {"chunks", st.chunks},
                          {"cache", bind_cache.empty() ? nlohmann::json(nullptr) : nlohmann::json(bind_cache)},

@@ -7,6 +7,7 @@
 
 #include "cli.h"
 #include "progress.h"
+#include "view.h"
 
 #include <chrono>
 #include <cstdio>
@@ -17,25 +18,22 @@ using namespace sd;
 
 int main(int argc, char** argv) {
   CLI::App app{"Render a 3DGS scene (INRIA .ply or .splat) with the reference-exact CPU tile rasterizer."};
-  std::string scene, cameras_path, out_dir, format = "png", background = "0,0,0", report_path, up = "y";
-  int orbit = 0, width = 800, height = 800, sh_degree = 3, threads = 0;
-  double fov = 50.0, elevation = 20.0;
+  std::string scene, cameras_path, out_dir, format = "png", background = "0,0,0", report_path;
+  int orbit = 0, sh_degree = 3, threads = 0;
+  tools::ViewOptions view;
+  view.width = view.height = 800;
   bool antialiased = false, quiet = false, drop_invalid = false;
   app.add_option("scene", scene, "scene file (.ply or .splat)")->required();
   auto* cam_opt = app.add_option("--cameras", cameras_path, "INRIA cameras.json or NeRF transforms*.json");
   auto* orbit_opt = app.add_option("--orbit", orbit, "render N orbit views around the scene instead")->check(CLI::Range(1, 100000));
   cam_opt->excludes(orbit_opt);
-  app.add_option("--width", width, "orbit image width")->check(CLI::Range(1, 65536));
-  app.add_option("--height", height, "orbit image height")->check(CLI::Range(1, 65536));
-  app.add_option("--fov", fov, "orbit horizontal field of view in degrees");
-  app.add_option("--elevation", elevation, "orbit elevation in degrees");
-  app.add_option("--up", up, "orbit world up axis: x, y, z, -x, -y, -z (INRIA/COLMAP scenes are often -y)");
+  tools::add_view_options(app, view);
   app.add_option("--out", out_dir, "output directory")->required();
   app.add_option("--format", format, "png (8-bit RGB) or exr (float R,G,B,A,Z)")->check(CLI::IsMember({"png", "exr"}));
   app.add_option("--background", background, "background colour r,g,b in [0,1], or white/black");
   app.add_option("--sh-degree", sh_degree, "use at most this SH degree")->check(CLI::Range(0, 3));
   app.add_flag("--antialiased", antialiased, "mip-splatting opacity compensation (on by default for scenes marked 'SplatRenderMode: mip')");
-  app.add_option("--threads", threads, "worker threads (0: all)")->check(CLI::Range(0, 1024));
+  tools::add_threads_option(app, threads);
   app.add_option("--report", report_path, "write a JSON report here");
   app.add_flag("--drop-invalid", drop_invalid, "skip Gaussians with NaN/Inf values or zero quaternions");
   app.add_flag("-q,--quiet", quiet, "no progress output");
@@ -53,19 +51,11 @@ int main(int argc, char** argv) {
     ReadReport rr;
     const Gaussians g = read_gaussians(scene, rd, &rr);
     const double load_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_load).count();
-    bool mip_marked = false;
-    for (const auto& c : g.comments) mip_marked |= c.find("SplatRenderMode: mip") != std::string::npos;
-    ro.antialiased = antialiased || mip_marked;
+    ro.antialiased = antialiased || marked_mip_splatting(g);
 
     std::vector<Camera> cams;
     if (orbit > 0) {
-      OrbitOptions oo;
-      oo.count = orbit;
-      oo.width = width;
-      oo.height = height;
-      oo.fov_x_deg = fov;
-      oo.elevation_deg = elevation;
-      oo.up = tools::parse_axis(up);
+      OrbitOptions oo = tools::orbit_options(view, orbit);
       oo.near_plane = ro.near_plane;
       cams = orbit_cameras(g.means, oo);
     } else {
@@ -73,12 +63,7 @@ int main(int argc, char** argv) {
     }
 
     // One output file per camera: repeated image names get the camera index appended.
-    std::vector<std::string> names;
-    for (const auto& c : cams) {
-      std::string n = tools::camera_frame_name(c);
-      if (std::find(names.begin(), names.end(), n) != names.end()) n += "_" + std::to_string(names.size());
-      names.push_back(n);
-    }
+    const std::vector<std::string> names = tools::unique_frame_names(cams);
     fs::create_directories(out_dir);
     nlohmann::json frames = nlohmann::json::array();
     tools::Progress progress("render", cams.size(), quiet, "frames");

@@ -665,4 +665,10 @@ bool is_gaussian_ply(const fs::path& path) {
   return false;
 }
 
+bool marked_mip_splatting(const Gaussians& g) {
+  for (const auto& c : g.comments)
+    if (c.find("SplatRenderMode: mip") != std::string::npos) return true;
+  return false;
+}
+
 }  // namespace sd

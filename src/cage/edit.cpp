@@ -8,15 +8,6 @@
 
 namespace sd {
 
-EditOp parse_edit_op(const std::string& s) {
-  if (s == "translate") return EditOp::Translate;
-  if (s == "rotate") return EditOp::Rotate;
-  if (s == "scale") return EditOp::Scale;
-  if (s == "bend") return EditOp::Bend;
-  if (s == "twist") return EditOp::Twist;
-  throw InvalidInput("--op '" + s + "': expected translate, rotate, scale, bend or twist");
-}
-
 Mesh edit_cage(const Mesh& cage, const std::vector<bool>& region, const CageEdit& e, CageEditStats* stats) {
   if (region.size() != static_cast<std::size_t>(cage.V.rows())) throw InvalidInput("edit_cage: region size does not match the cage");
   std::vector<Eigen::Index> sel;
@@ -34,12 +25,12 @@ Mesh edit_cage(const Mesh& cage, const std::vector<bool>& region, const CageEdit
   Eigen::Vector3d along = e.op == EditOp::Twist ? axis : e.along;
   double extent = 0;
   if (e.op == EditOp::Bend || e.op == EditOp::Twist) {
-    if (!(along.norm() > 0)) throw InvalidInput("the bend direction (--along) is zero");
+    if (!(along.norm() > 0)) throw InvalidInput("the bend direction is zero");
     along.normalize();
     for (Eigen::Index i : sel) extent = std::max(extent, (cage.V.row(i).transpose() - c).dot(along));
     if (!(extent > 0))
       throw InvalidInput("no selected vertex lies beyond the centre along the " + std::string(e.op == EditOp::Bend ? "bend direction" : "twist axis") +
-                         "; move --center to where the bend should start");
+                         "; move the centre to where the bend should start");
   }
   Mesh out = cage;
   double max_move = 0;

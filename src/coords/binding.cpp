@@ -245,9 +245,9 @@ BindingReader::BindingReader(const std::filesystem::path& path, const BindingKey
   key_ = {h.n, h.basis, h.points_fp, h.cage_fp};
   if ((expect.points && expect.points != h.n) || (expect.points_fingerprint && expect.points_fingerprint != h.points_fp))
     throw InvalidInput(name_ + ": binding cache was made for other points (" + std::to_string(h.n) +
-                       " of them, or other positions); delete it or give another --bind-cache path");
+                       " of them, or other positions); delete it or choose another cache file");
   if ((expect.basis && expect.basis != h.basis) || (expect.cage_fingerprint && expect.cage_fingerprint != h.cage_fp))
-    throw InvalidInput(name_ + ": binding cache was made for another rest cage (or other coordinates); delete it or give another --bind-cache path");
+    throw InvalidInput(name_ + ": binding cache was made for another rest cage (or other coordinates); delete it or choose another cache file");
   fd_ = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);  // for mapping chunks; reads fall back to the stream
 }
 

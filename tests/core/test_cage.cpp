@@ -339,25 +339,52 @@ TEST_CASE("messy input through an offset proxy: open, several components", "[cor
   CHECK(v.ok());
 }
 
-TEST_CASE("regions for partial cages: sphere, box, index lists and JSON", "[core][cage]") {
-  test::TempDir d;
+TEST_CASE("regions for partial cages: sphere, box, plane, indices and the faces they select", "[core][cage]") {
   const Mesh m = implicit([](const Eigen::Vector3d& p) { return p.norm() - 0.8; }, 0.2);
-  const std::vector<bool> s = select_region(m, "sphere:0.8,0,0,0.5");
-  for (Eigen::Index i = 0; i < m.V.rows(); ++i) CHECK(s[i] == ((m.V.row(i) - Eigen::RowVector3d(0.8, 0, 0)).norm() <= 0.5));
-  const std::vector<bool> b = select_region(m, "box:0,-1,-1,1,1,1");
+  Region sphere;
+  sphere.kind = Region::Kind::Sphere;
+  sphere.center = {0.8, 0, 0};
+  sphere.radius = 0.5;
+  const std::vector<bool> s = select_region(m, sphere);
+  std::size_t in_sphere = 0;
+  for (Eigen::Index i = 0; i < m.V.rows(); ++i) {
+    CHECK(s[i] == ((m.V.row(i) - Eigen::RowVector3d(0.8, 0, 0)).norm() <= 0.5));
+    in_sphere += s[i];
+  }
+  CHECK(in_sphere > 0);
+  CHECK(in_sphere < static_cast<std::size_t>(m.V.rows()));
+  Region box;
+  box.kind = Region::Kind::Box;
+  box.lo = {1, 1, 1};  // corners in any order
+  box.hi = {0, -1, -1};
+  const std::vector<bool> b = select_region(m, box);
   for (Eigen::Index i = 0; i < m.V.rows(); ++i) CHECK(b[i] == (m.V(i, 0) >= 0));
-  test::write_text(d / "idx.txt", "0, 1 2\n3\n");
-  CHECK(select_region(m, "indices:" + (d / "idx.txt").string())[2]);
-  test::write_text(d / "r.json", R"({"sphere": [0.8, 0, 0, 0.5]})");
-  CHECK(select_region(m, "indices:" + (d / "r.json").string()) == s);
+  Region plane;
+  plane.kind = Region::Kind::Plane;
+  plane.normal = {0, 2, 0};  // not unit: n·v ≥ d in the same units
+  plane.offset = 0.5;
+  const std::vector<bool> p = select_region(m, plane);
+  for (Eigen::Index i = 0; i < m.V.rows(); ++i) CHECK(p[i] == (m.V(i, 1) >= 0.25));
+  Region list;
+  list.kind = Region::Kind::Indices;
+  list.indices = {0, 2, 2, 5};
+  const std::vector<bool> l = select_region(m, list);
+  CHECK(std::count(l.begin(), l.end(), true) == 3);
+  CHECK((l[0] && l[2] && l[5] && !l[1]));
+  const std::vector<bool> all = select_region(m, Region{});
+  CHECK(std::count(all.begin(), all.end(), true) == m.V.rows());
   const Mesh patch = region_submesh(m, s);
   CHECK(patch.F.rows() > 0);
   CHECK(check_mesh(patch).boundary_edges > 0);
-  test::write_text(d / "bad.txt", "1 2 99999\n");
-  CHECK_THROWS_WITH(select_region(m, "indices:" + (d / "bad.txt").string()), Catch::Contains("out of range"));
-  CHECK_THROWS_AS(select_region(m, "sphere:1,2"), InvalidInput);
-  CHECK_THROWS_AS(select_region(m, "cone:1,2,3"), InvalidInput);
-  CHECK_THROWS_AS(region_submesh(m, std::vector<bool>(m.V.rows(), false)), InvalidInput);
+  list.indices = {1, 2, 99999};
+  list.name = "bad.txt";
+  CHECK_THROWS_WITH(select_region(m, list), Catch::Contains("bad.txt: vertex index 99999 out of range"));
+  sphere.radius = 0;
+  sphere.name = "tip";
+  CHECK_THROWS_WITH(select_region(m, sphere), Catch::Contains("tip: a sphere needs a radius > 0"));
+  plane.normal.setZero();
+  CHECK_THROWS_WITH(select_region(m, plane), Catch::Contains("plane normal is zero"));
+  CHECK_THROWS_WITH(region_submesh(m, std::vector<bool>(m.V.rows(), false)), Catch::Contains("selects no face"));
 }
 
 TEST_CASE("degenerate input faces count as the segments they are", "[core][cage]") {

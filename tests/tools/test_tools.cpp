@@ -431,7 +431,7 @@ TEST_CASE("splatdeform and cageedit refuse bad input with one-line errors", "[to
   expect_error("splatdeform " + scene + " --auto-cage 50", "--export-cage");
   expect_error("cageedit " + c + " --op twist --region sphere:9,9,9,0.1 --angle 30 -o " + (d / "e.obj").string(), "selects no cage vertex");
   expect_error("cageedit " + c + " --op bend --region plane:1,0,0,0 --along x --center 5,0,0 --angle 30 -o " + (d / "e.obj").string(),
-               "move --center");
+               "move the centre");
   expect_error("cageedit " + c + " --op rotate --axis 1,2 --angle 30 -o " + (d / "e.obj").string(), "--axis '1,2'");
   expect_error("cageedit " + c + " --op scale --region cone:1,2 -o " + (d / "e.obj").string(), "unknown kind 'cone'");
   expect_error("cageedit " + c + " --op scale --factor 2 -o " + c, "is the input cage");

@@ -51,4 +51,8 @@ void write_gaussians(const std::filesystem::path& path, const Gaussians& g, cons
 /// scale_0, rot_0); false for other PLY files (e.g. meshes). Throws IoError if unreadable.
 bool is_gaussian_ply(const std::filesystem::path& path);
 
+/// True when a header comment marks the scene as trained with mip-splatting's 3D filter
+/// ("SplatRenderMode: mip"): render it with RasterOptions::antialiased.
+bool marked_mip_splatting(const Gaussians& g);
+
 }  // namespace sd

@@ -41,7 +41,4 @@ struct CageEditStats {
 /// region, a zero axis, or a bend/twist whose region does not extend beyond the centre.
 Mesh edit_cage(const Mesh& cage, const std::vector<bool>& region, const CageEdit& edit, CageEditStats* stats = nullptr);
 
-/// "translate", "rotate", "scale", "bend", "twist". Throws InvalidInput.
-EditOp parse_edit_op(const std::string& name);
-
 }  // namespace sd

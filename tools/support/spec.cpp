@@ -1,0 +1,120 @@
+#include "spec.h"
+
+#include <sd/core/error.h>
+#include <sd/core/file.h>
+
+#include <nlohmann/json.hpp>
+
+#include <filesystem>
+#include <sstream>
+#include <vector>
+
+namespace sd::tools {
+namespace {
+std::vector<double> numbers(const std::string& text, const std::string& what) {
+  std::vector<double> v;
+  std::stringstream ss(text);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    try {
+      std::size_t used = 0;
+      v.push_back(std::stod(item, &used));
+      if (used != item.size()) throw std::invalid_argument(item);
+    } catch (const std::exception&) {
+      throw InvalidInput("region '" + what + "': '" + item + "' is not a number");
+    }
+  }
+  return v;
+}
+
+Region shape(const std::string& kind, const std::vector<double>& p, const std::string& what) {
+  Region r;
+  r.name = "region '" + what + "'";
+  if (kind == "sphere") {
+    if (p.size() != 4 || !(p[3] > 0)) throw InvalidInput(r.name + ": a sphere needs cx,cy,cz,r with r > 0");
+    r.kind = Region::Kind::Sphere;
+    r.center = {p[0], p[1], p[2]};
+    r.radius = p[3];
+  } else if (kind == "box") {
+    if (p.size() != 6) throw InvalidInput(r.name + ": a box needs x0,y0,z0,x1,y1,z1");
+    r.kind = Region::Kind::Box;
+    r.lo = {p[0], p[1], p[2]};
+    r.hi = {p[3], p[4], p[5]};
+  } else if (kind == "plane") {
+    if (p.size() != 4) throw InvalidInput(r.name + ": a plane needs nx,ny,nz,d (selects n·v ≥ d)");
+    r.kind = Region::Kind::Plane;
+    r.normal = {p[0], p[1], p[2]};
+    r.offset = p[3];
+    if (!(r.normal.norm() > 0)) throw InvalidInput(r.name + ": the plane normal is zero");
+  } else {
+    throw InvalidInput(r.name + ": unknown kind '" + kind + "' (sphere, box, plane, indices or all)");
+  }
+  return r;
+}
+
+Region indices(std::vector<long long> idx, const std::string& what) {
+  Region r;
+  r.kind = Region::Kind::Indices;
+  r.indices = std::move(idx);
+  r.name = what;
+  return r;
+}
+}  // namespace
+
+Region parse_region(const std::string& spec) {
+  if (spec == "all") {
+    Region r;
+    r.name = "region 'all'";
+    return r;
+  }
+  const auto colon = spec.find(':');
+  if (colon == std::string::npos) throw InvalidInput("region '" + spec + "': expected KIND:VALUES or all");
+  const std::string kind = spec.substr(0, colon), rest = spec.substr(colon + 1);
+  if (kind != "indices") return shape(kind, numbers(rest, spec), spec);
+  // indices:FILE, or an inline list indices:3,8,12 (when no such file exists).
+  const bool inline_list = !rest.empty() && rest.find_first_not_of("0123456789, ") == std::string::npos && !std::filesystem::exists(rest);
+  const std::string text = inline_list ? rest : read_text_file(rest);
+  const auto first = text.find_first_not_of(" \t\r\n");
+  if (first != std::string::npos && (text[first] == '[' || text[first] == '{')) {
+    nlohmann::json j;
+    try {
+      j = nlohmann::json::parse(text);
+      if (j.is_array()) return indices(j.get<std::vector<long long>>(), rest);
+      if (j.contains("vertices")) return indices(j["vertices"].get<std::vector<long long>>(), rest);
+      if (j.contains("sphere")) return shape("sphere", j["sphere"].get<std::vector<double>>(), rest);
+      if (j.contains("box")) return shape("box", j["box"].get<std::vector<double>>(), rest);
+    } catch (const nlohmann::json::exception& e) {
+      throw InvalidInput(rest + ": invalid region JSON: " + e.what());
+    }
+    throw InvalidInput(rest + ": region JSON needs a list, or a 'vertices', 'sphere' or 'box' key");
+  }
+  std::vector<long long> idx;
+  std::stringstream ss(text);
+  std::string tok;
+  while (ss >> tok) {
+    std::stringstream parts(tok);
+    std::string item;
+    while (std::getline(parts, item, ',')) {
+      if (item.empty()) continue;
+      try {
+        std::size_t used = 0;
+        idx.push_back(std::stoll(item, &used));
+        if (used != item.size()) throw std::invalid_argument(item);
+      } catch (const std::exception&) {
+        throw InvalidInput(rest + ": '" + item + "' is not a vertex index");
+      }
+    }
+  }
+  return indices(std::move(idx), rest);
+}
+
+EditOp parse_edit_op(const std::string& s, const std::string& flag) {
+  if (s == "translate") return EditOp::Translate;
+  if (s == "rotate") return EditOp::Rotate;
+  if (s == "scale") return EditOp::Scale;
+  if (s == "bend") return EditOp::Bend;
+  if (s == "twist") return EditOp::Twist;
+  throw InvalidInput(flag + " '" + s + "': expected translate, rotate, scale, bend or twist");
+}
+
+}  // namespace sd::tools

@@ -1,0 +1,85 @@
+#include "view.h"
+
+#include "cli.h"
+#include "progress.h"
+
+#include <sd/core/image/image.h>
+
+#include <algorithm>
+#include <cmath>
+
+namespace sd::tools {
+
+void add_view_options(CLI::App& app, ViewOptions& v) {
+  app.add_option("--width", v.width, "orbit image width")->check(CLI::Range(1, 65536));
+  app.add_option("--height", v.height, "orbit image height")->check(CLI::Range(1, 65536));
+  app.add_option("--fov", v.fov, "orbit horizontal field of view in degrees")->check(CLI::Range(1.0, 170.0));
+  app.add_option("--elevation", v.elevation, "orbit elevation in degrees")->check(CLI::Range(-89.0, 89.0));
+  app.add_option("--up", v.up, "orbit world up axis: x, y, z, -x, -y, -z (INRIA/COLMAP scenes are often -y)");
+}
+
+OrbitOptions orbit_options(const ViewOptions& v, int count) {
+  OrbitOptions o;
+  o.count = count;
+  o.width = v.width;
+  o.height = v.height;
+  o.fov_x_deg = v.fov;
+  o.elevation_deg = v.elevation;
+  o.up = parse_axis(v.up);
+  return o;
+}
+
+void add_threads_option(CLI::App& app, int& threads) {
+  app.add_option("--threads", threads, "worker threads (0: all)")->check(CLI::Range(0, 1024));
+}
+
+ThreadLimit::ThreadLimit(int threads) {
+  if (threads > 0) control_ = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, threads);
+}
+ThreadLimit::~ThreadLimit() = default;
+
+std::vector<std::string> unique_frame_names(const std::vector<Camera>& cameras) {
+  std::vector<std::string> names;
+  for (std::size_t k = 0; k < cameras.size(); ++k) {
+    std::string n = camera_frame_name(cameras[k]);
+    if (std::find(names.begin(), names.end(), n) != names.end()) n += "_" + std::to_string(k);
+    names.push_back(n);
+  }
+  return names;
+}
+
+nlohmann::json render_before_after(const Gaussians& before, const Gaussians& after, const std::vector<Camera>& cams,
+                                   const std::filesystem::path& dir, const RasterOptions& ro, bool quiet) {
+  std::filesystem::create_directories(dir / "before");
+  std::filesystem::create_directories(dir / "after");
+  const std::vector<std::string> names = unique_frame_names(cams);
+  nlohmann::json frames = nlohmann::json::array();
+  Rasterizer rasterizer;
+  RenderResult rb, ra;
+  Progress bar("render", cams.size(), quiet, "views");
+  for (std::size_t k = 0; k < cams.size(); ++k) {
+    rasterizer.render(before, cams[k], ro, rb);
+    const Image ib = rb.rgb_image();
+    rasterizer.render(after, cams[k], ro, ra);
+    const Image ia = ra.rgb_image();
+    const std::filesystem::path fb = dir / "before" / (names[k] + ".png"), fa = dir / "after" / (names[k] + ".png"),
+                                fs = dir / ("sheet_" + names[k] + ".png");
+    write_image(fb, ib);
+    write_image(fa, ia);
+    write_image(fs, side_by_side({ib, ia}, {"before", "after"}));
+    double sum = 0;
+    for (std::size_t p = 0; p < ib.data.size(); ++p) sum += std::abs(ia.data[p] - ib.data[p]);
+    frames.push_back({{"name", names[k]},
+                      {"before", fb.string()},
+                      {"after", fa.string()},
+                      {"sheet", fs.string()},
+                      {"mean_abs_change", ib.data.empty() ? 0.0 : sum / static_cast<double>(ib.data.size())},
+                      {"covered_pixels_before", rb.stats.covered_pixels},
+                      {"covered_pixels_after", ra.stats.covered_pixels}});
+    bar.update(k + 1);
+  }
+  bar.finish();
+  return frames;
+}
+
+}  // namespace sd::tools

@@ -1,0 +1,57 @@
+#pragma once
+// What the rendering tools share: the orbit view options (--width --height --fov --elevation
+// --up) and --threads, declared once; unique frame names per camera; before/after rendering of
+// two states of a scene into before/, after/ and side-by-side sheets.
+#include <sd/splat/camera.h>
+#include <sd/splat/gaussians.h>
+#include <sd/splat/rasterizer.h>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+#include <tbb/global_control.h>
+
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace sd::tools {
+
+/// Orbit framing given on the command line. Defaults are the tool's: set them before add_view_options.
+struct ViewOptions {
+  int width = 512, height = 512;
+  double fov = 50.0, elevation = 20.0;  ///< degrees
+  std::string up = "y";                 ///< x, y, z, -x, -y, -z
+};
+
+/// Declares --width, --height, --fov, --elevation and --up (with the same ranges in every tool).
+void add_view_options(CLI::App& app, ViewOptions& view);
+
+/// OrbitOptions for `count` views of `view` (the up axis parsed; throws InvalidInput naming --up).
+OrbitOptions orbit_options(const ViewOptions& view, int count);
+
+/// Declares --threads (0: all).
+void add_threads_option(CLI::App& app, int& threads);
+
+/// Limits TBB's worker threads to `threads` while alive (no limit for 0).
+class ThreadLimit {
+ public:
+  explicit ThreadLimit(int threads);
+  ~ThreadLimit();
+
+ private:
+  std::unique_ptr<tbb::global_control> control_;
+};
+
+/// One output file stem per camera (camera_frame_name), repeated names made unique by appending
+/// the camera's index ("_7").
+std::vector<std::string> unique_frame_names(const std::vector<Camera>& cameras);
+
+/// Renders `before` and `after` from every camera into dir/before/<name>.png,
+/// dir/after/<name>.png and dir/sheet_<name>.png (side by side), with a progress bar. Returns one
+/// JSON object per view: name, the three files, the mean absolute pixel change (in [0, 1]) and the
+/// covered pixel counts before and after.
+nlohmann::json render_before_after(const Gaussians& before, const Gaussians& after, const std::vector<Camera>& cameras,
+                                   const std::filesystem::path& dir, const RasterOptions& options, bool quiet);
+
+}  // namespace sd::tools
