@@ -23,7 +23,7 @@ int main(int argc, char** argv) {
     const std::array<float, 3> bg = tools::parse_rgb(background);
     nlohmann::json frames = nlohmann::json::array();
     double sp = 0, ss = 0;
-    const std::vector<NerfFrame> fr = read_nerf_transforms(gt);
+    const std::vector<NerfFrame> fr = read_nerf_transforms(gt).frames;
     for (const NerfFrame& f : fr) {
       const fs::path p = fs::path(pred) / (tools::camera_frame_name(f.camera) + ".png");
       if (!fs::exists(p)) throw InvalidInput(p.string() + ": rendered view missing (for " + f.image.string() + ")");

@@ -4,8 +4,6 @@
 #include <sd/radiance/nerf.h>
 #include <sd/radiance/volume.h>
 
-#include <nlohmann/json.hpp>
-
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
@@ -21,7 +19,8 @@ namespace fs = std::filesystem;
 Dataset read_nerf_dataset(const fs::path& transforms, int downscale) {
   if (downscale < 1 || downscale > 64) throw InvalidInput("downscale must be in 1..64, not " + std::to_string(downscale));
   Dataset d;
-  for (const NerfFrame& f : read_nerf_transforms(transforms)) {
+  const NerfTransforms t = read_nerf_transforms(transforms);
+  for (const NerfFrame& f : t.frames) {
     Image img = read_image(f.image);
     if (img.channels != 3 && img.channels != 4)
       throw InvalidInput(f.image.string() + ": expected an RGB or RGBA image, it has " + std::to_string(img.channels) + " channels");
@@ -49,18 +48,8 @@ Dataset read_nerf_dataset(const fs::path& transforms, int downscale) {
     d.images.push_back(std::move(img));
   }
   if (d.cameras.empty()) throw InvalidInput(transforms.string() + ": no frames");
-  // Optional scene box.
-  const nlohmann::json j = nlohmann::json::parse(read_text_file(transforms), nullptr, false);
-  if (j.is_object() && j.contains("sd_box")) {
-    const auto& b = j["sd_box"];
-    if (!b.is_array() || b.size() != 2 || !b[0].is_array() || !b[1].is_array() || b[0].size() != 3 || b[1].size() != 3)
-      throw InvalidInput(transforms.string() + ": 'sd_box' must be [[x,y,z],[x,y,z]]");
-    for (int k = 0; k < 3; ++k) {
-      d.box_lo[static_cast<std::size_t>(k)] = b[0][static_cast<std::size_t>(k)].get<float>();
-      d.box_hi[static_cast<std::size_t>(k)] = b[1][static_cast<std::size_t>(k)].get<float>();
-      if (!(d.box_hi[static_cast<std::size_t>(k)] > d.box_lo[static_cast<std::size_t>(k)]))
-        throw InvalidInput(transforms.string() + ": 'sd_box' is empty");
-    }
+  if (t.box) {
+    for (std::size_t k = 0; k < 3; ++k) d.box_lo[k] = (*t.box)[k], d.box_hi[k] = (*t.box)[k + 3];
   }
   return d;
 }

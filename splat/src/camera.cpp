@@ -128,7 +128,7 @@ void write_cameras_json(const fs::path& path, const std::vector<Camera>& cameras
   write_file_atomic(path, root.dump(1) + "\n");
 }
 
-std::vector<NerfFrame> read_nerf_transforms(const fs::path& path) {
+NerfTransforms read_nerf_transforms(const fs::path& path) {
   const json root = parse_json_file(path);
   const std::string where = path.string();
   if (!root.is_object()) throw InvalidInput(where + ": expected a JSON object");
@@ -191,7 +191,23 @@ std::vector<NerfFrame> read_nerf_transforms(const fs::path& path) {
     c.validate(fw);
     frames.push_back(std::move(nf));
   }
-  return frames;
+  NerfTransforms t;
+  t.frames = std::move(frames);
+  if (root.contains("sd_box")) {
+    const json& b = root["sd_box"];
+    auto number = [](const json& v) { return v.is_number(); };
+    if (!b.is_array() || b.size() != 2 || !b[0].is_array() || !b[1].is_array() || b[0].size() != 3 || b[1].size() != 3 ||
+        !std::all_of(b[0].begin(), b[0].end(), number) || !std::all_of(b[1].begin(), b[1].end(), number))
+      throw InvalidInput(where + ": 'sd_box' must be [[x,y,z],[x,y,z]]");
+    std::array<float, 6> box{};
+    for (std::size_t k = 0; k < 3; ++k) {
+      box[k] = b[0][k].get<float>();
+      box[k + 3] = b[1][k].get<float>();
+      if (!(box[k + 3] > box[k])) throw InvalidInput(where + ": 'sd_box' is empty");
+    }
+    t.box = box;
+  }
+  return t;
 }
 
 void write_nerf_transforms(const fs::path& path, const std::vector<Camera>& cams, const std::vector<std::string>& file_paths,

@@ -66,8 +66,18 @@ TEST_CASE("NeRF transforms.json: OpenGL camera-to-world, focal from camera_angle
   test::write_text(d / "transforms_test.json",
                    R"({"camera_angle_x": 0.6911112070083618, "w": 200, "h": 100, "frames": [)"
                    R"({"file_path": "./test/r_0", "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,4],[0,0,0,1]]}]})");
-  const auto frames = read_nerf_transforms(d / "transforms_test.json");
+  const NerfTransforms t = read_nerf_transforms(d / "transforms_test.json");
+  CHECK(!t.box);
+  const auto& frames = t.frames;
   REQUIRE(frames.size() == 1);
+  // A scene box must be two corners with lo < hi.
+  const std::string frame = R"("frames": [{"file_path": "a", "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,4],[0,0,0,1]]}])";
+  test::write_text(d / "transforms_box.json", R"({"camera_angle_x": 0.7, "w": 8, "h": 8, "sd_box": [[0,0,0],[1,1]], )" + frame + "}");
+  CHECK_THROWS_WITH(read_nerf_transforms(d / "transforms_box.json"), Catch::Contains("transforms_box.json: 'sd_box' must be [[x,y,z],[x,y,z]]"));
+  test::write_text(d / "transforms_box.json", R"({"camera_angle_x": 0.7, "w": 8, "h": 8, "sd_box": [[0,3,0],[1,1,1]], )" + frame + "}");
+  CHECK_THROWS_WITH(read_nerf_transforms(d / "transforms_box.json"), Catch::Contains("'sd_box' is empty"));
+  test::write_text(d / "transforms_box.json", R"({"camera_angle_x": 0.7, "w": 8, "h": 8, "sd_box": [[0,-1,0],[1,1,2.5]], )" + frame + "}");
+  CHECK(*read_nerf_transforms(d / "transforms_box.json").box == std::array<float, 6>{0, -1, 0, 1, 1, 2.5f});
   const Camera& c = frames[0].camera;
   CHECK(c.fx == Approx(0.5 * 200 / std::tan(0.5 * 0.6911112070083618)));
   CHECK(c.name == "r_0");
@@ -92,7 +102,10 @@ TEST_CASE("write_nerf_transforms round-trips poses, intrinsics and the scene box
   for (std::size_t k = 0; k < cams.size(); ++k) paths.push_back("./test/r_" + std::to_string(k));
   const std::array<float, 6> box{-1, -2, -3, 1, 2, 3};
   write_nerf_transforms(d / "transforms_test.json", cams, paths, &box);
-  const auto back = read_nerf_transforms(d / "transforms_test.json");
+  const NerfTransforms read = read_nerf_transforms(d / "transforms_test.json");
+  REQUIRE(read.box);
+  CHECK(*read.box == box);
+  const auto& back = read.frames;
   REQUIRE(back.size() == cams.size());
   for (std::size_t k = 0; k < cams.size(); ++k) {
     const Camera& a = cams[k];

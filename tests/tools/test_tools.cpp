@@ -495,7 +495,7 @@ TEST_CASE("nerfdata, nerftrain, nerfrender and nerfeval run end to end", "[tools
   CHECK(view.channels == 4);
   CHECK(view.width == 24);
   // The written cameras read back and see the scene box's centre inside the image.
-  const auto frames = read_nerf_transforms(fs::path(data) / "transforms_test.json");
+  const auto frames = read_nerf_transforms(fs::path(data) / "transforms_test.json").frames;
   REQUIRE(frames.size() == 3);
   const auto tj = nlohmann::json::parse(test::read_bytes(fs::path(data) / "transforms_test.json"));
   Eigen::Vector3d centre;

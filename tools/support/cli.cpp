@@ -87,7 +87,7 @@ std::string camera_frame_name(const Camera& c) {
 std::vector<Camera> read_camera_file(const std::filesystem::path& path) {
   std::vector<Camera> cams;
   if (path.filename().string().rfind("transforms", 0) == 0) {
-    for (auto& f : read_nerf_transforms(path)) cams.push_back(f.camera);
+    for (auto& f : read_nerf_transforms(path).frames) cams.push_back(f.camera);
   } else {
     cams = read_cameras_json(path);
   }

@@ -16,6 +16,7 @@
 ///    y up, looking down −z); converting negates the camera y and z axes.
 #include <Eigen/Core>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <array>
 #include <vector>
@@ -51,9 +52,15 @@ struct NerfFrame {
   Camera camera;
   std::filesystem::path image;  ///< resolved image path (extension added when the file has none)
 };
+/// A NeRF dataset's transforms file: its frames and, when it has one, the scene box "sd_box".
+struct NerfTransforms {
+  std::vector<NerfFrame> frames;
+  std::optional<std::array<float, 6>> box;  ///< lo x, y, z, hi x, y, z
+};
 /// Reads a NeRF-synthetic / instant-ngp `transforms*.json`. Image sizes come from `w`/`h` when
-/// present, otherwise from the first frame's image file. Throws InvalidInput.
-std::vector<NerfFrame> read_nerf_transforms(const std::filesystem::path& path);
+/// present, otherwise from the first frame's image file. Throws InvalidInput naming the file and
+/// the frame (or "sd_box" when it is not [[x,y,z],[x,y,z]] with lo < hi).
+NerfTransforms read_nerf_transforms(const std::filesystem::path& path);
 
 /// Writes a NeRF-synthetic `transforms*.json` (atomic): camera_angle_x, w, h, fl_x, fl_y, cx, cy
 /// of the first camera (all must share them) and one frame per camera with `file_paths[i]` and
