@@ -3,6 +3,7 @@
 # cage/tighten.cpp, cage/simplify.cpp and polygon/*.
 add_library(sd_core
   file.cpp
+  ply.cpp
   rng.cpp
   image/io.cpp
   image/metrics.cpp

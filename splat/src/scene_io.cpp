@@ -1,6 +1,7 @@
 // PLY and .splat readers/writers for Gaussian scenes. See scene_io.h for the formats.
 #include <sd/core/error.h>
 #include <sd/core/file.h>
+#include <sd/core/ply.h>
 #include <sd/splat/scene_io.h>
 
 #include <algorithm>
@@ -18,199 +19,9 @@ namespace fs = std::filesystem;
 
 namespace {
 
-struct PlyProp {
-  std::string name;
-  PlyType type = PlyType::Float32;
-  bool is_list = false;
-  PlyType count_type = PlyType::UInt8;
-};
-
-struct PlyElement {
-  std::string name;
-  std::uint64_t count = 0;
-  std::vector<PlyProp> props;
-  bool has_list() const {
-    return std::any_of(props.begin(), props.end(), [](const PlyProp& p) { return p.is_list; });
-  }
-  std::size_t row_bytes() const;  // fixed-size rows only
-};
-
-struct PlyHeader {
-  PlyFormat format = PlyFormat::BinaryLittleEndian;
-  std::vector<std::string> comments;
-  std::vector<PlyElement> elements;
-  std::size_t header_bytes = 0;
-};
-
-std::size_t type_size(PlyType t) {
-  switch (t) {
-    case PlyType::Int8: case PlyType::UInt8: return 1;
-    case PlyType::Int16: case PlyType::UInt16: return 2;
-    case PlyType::Int32: case PlyType::UInt32: case PlyType::Float32: return 4;
-    case PlyType::Float64: return 8;
-  }
-  return 0;
-}
-
-std::size_t PlyElement::row_bytes() const {
-  std::size_t s = 0;
-  for (const auto& p : props) s += type_size(p.type);
-  return s;
-}
-
-bool parse_type(const std::string& s, PlyType& t) {
-  static const std::map<std::string, PlyType> names = {
-      {"char", PlyType::Int8},     {"int8", PlyType::Int8},       {"uchar", PlyType::UInt8},
-      {"uint8", PlyType::UInt8},   {"short", PlyType::Int16},     {"int16", PlyType::Int16},
-      {"ushort", PlyType::UInt16}, {"uint16", PlyType::UInt16},   {"int", PlyType::Int32},
-      {"int32", PlyType::Int32},   {"uint", PlyType::UInt32},     {"uint32", PlyType::UInt32},
-      {"float", PlyType::Float32}, {"float32", PlyType::Float32}, {"double", PlyType::Float64},
-      {"float64", PlyType::Float64}};
-  auto it = names.find(s);
-  if (it == names.end()) return false;
-  t = it->second;
-  return true;
-}
-
-const char* type_name(PlyType t) {
-  switch (t) {
-    case PlyType::Int8: return "char";
-    case PlyType::UInt8: return "uchar";
-    case PlyType::Int16: return "short";
-    case PlyType::UInt16: return "ushort";
-    case PlyType::Int32: return "int";
-    case PlyType::UInt32: return "uint";
-    case PlyType::Float32: return "float";
-    case PlyType::Float64: return "double";
-  }
-  return "float";
-}
-
 constexpr bool kHostLittle = std::endian::native == std::endian::little;
 
 [[noreturn]] void fail(const fs::path& p, const std::string& what) { throw InvalidInput(p.string() + ": " + what); }
-
-PlyHeader parse_header(std::istream& in, const fs::path& path) {
-  PlyHeader h;
-  std::string line;
-  std::size_t bytes = 0;
-  const std::size_t kMaxHeader = 1 << 20;
-  // Bounded line reader: a binary file without newlines must not be read whole into one line.
-  auto next_line = [&]() -> bool {
-    line.clear();
-    for (int c; (c = in.get()) != EOF;) {
-      if (c == '\n') {
-        bytes += line.size() + 1;
-        if (!line.empty() && line.back() == '\r') line.pop_back();
-        return true;
-      }
-      line.push_back(static_cast<char>(c));
-      if (line.size() > 4096) fail(path, "PLY header line longer than 4096 characters");
-    }
-    return false;
-  };
-  if (!next_line() || line != "ply") fail(path, "not a PLY file (missing 'ply' magic)");
-  bool have_format = false, ended = false;
-  while (next_line()) {
-    if (bytes > kMaxHeader) fail(path, "PLY header longer than 1 MiB (no end_header?)");
-    std::istringstream ls(line);
-    std::string kw;
-    ls >> kw;
-    if (kw.empty()) continue;
-    if (kw == "format") {
-      std::string f, ver;
-      ls >> f >> ver;
-      if (f == "binary_little_endian") h.format = PlyFormat::BinaryLittleEndian;
-      else if (f == "binary_big_endian") h.format = PlyFormat::BinaryBigEndian;
-      else if (f == "ascii") h.format = PlyFormat::Ascii;
-      else fail(path, "unknown PLY format '" + f + "'");
-      if (ver != "1.0") fail(path, "unsupported PLY version '" + ver + "'");
-      have_format = true;
-    } else if (kw == "comment") {
-      h.comments.push_back(line.size() > 8 ? line.substr(8) : std::string());
-    } else if (kw == "obj_info") {
-      continue;
-    } else if (kw == "element") {
-      PlyElement e;
-      std::string count;
-      if (!(ls >> e.name >> count)) fail(path, "malformed element line '" + line + "'");
-      auto r = std::from_chars(count.data(), count.data() + count.size(), e.count);
-      if (r.ec != std::errc() || r.ptr != count.data() + count.size())
-        fail(path, "element '" + e.name + "' has invalid count '" + count + "'");
-      h.elements.push_back(std::move(e));
-    } else if (kw == "property") {
-      if (h.elements.empty()) fail(path, "property before any element: '" + line + "'");
-      PlyProp p;
-      std::string t;
-      ls >> t;
-      if (t == "list") {
-        std::string ct, vt;
-        ls >> ct >> vt >> p.name;
-        if (!parse_type(ct, p.count_type) || !parse_type(vt, p.type) || p.name.empty())
-          fail(path, "malformed list property '" + line + "'");
-        p.is_list = true;
-      } else {
-        ls >> p.name;
-        if (!parse_type(t, p.type)) fail(path, "unknown property type '" + t + "' in '" + line + "'");
-        if (p.name.empty()) fail(path, "property without a name: '" + line + "'");
-      }
-      for (const auto& q : h.elements.back().props)
-        if (q.name == p.name) fail(path, "duplicate property '" + p.name + "'");
-      h.elements.back().props.push_back(std::move(p));
-    } else if (kw == "end_header") {
-      ended = true;
-      break;
-    } else {
-      fail(path, "unexpected header line '" + line + "'");
-    }
-  }
-  if (!ended) fail(path, "PLY header has no end_header");
-  if (!have_format) fail(path, "PLY header has no format line");
-  h.header_bytes = bytes;
-  return h;
-}
-
-template <class T>
-T load_raw(const unsigned char* p, bool swap) {
-  std::array<unsigned char, sizeof(T)> b;
-  std::memcpy(b.data(), p, sizeof(T));
-  if (swap) std::reverse(b.begin(), b.end());
-  return std::bit_cast<T>(b);
-}
-
-double load_value(const unsigned char* p, PlyType t, bool swap) {
-  switch (t) {
-    case PlyType::Int8: return static_cast<std::int8_t>(*p);
-    case PlyType::UInt8: return *p;
-    case PlyType::Int16: return load_raw<std::int16_t>(p, swap);
-    case PlyType::UInt16: return load_raw<std::uint16_t>(p, swap);
-    case PlyType::Int32: return load_raw<std::int32_t>(p, swap);
-    case PlyType::UInt32: return load_raw<std::uint32_t>(p, swap);
-    case PlyType::Float32: return load_raw<float>(p, swap);
-    case PlyType::Float64: return load_raw<double>(p, swap);
-  }
-  return 0.0;
-}
-
-template <class T>
-void store_raw(unsigned char* p, T v, bool swap) {
-  auto b = std::bit_cast<std::array<unsigned char, sizeof(T)>>(v);
-  if (swap) std::reverse(b.begin(), b.end());
-  std::memcpy(p, b.data(), sizeof(T));
-}
-
-void store_value(unsigned char* p, PlyType t, double v, bool swap) {
-  switch (t) {
-    case PlyType::Int8: *p = static_cast<unsigned char>(static_cast<std::int8_t>(v)); break;
-    case PlyType::UInt8: *p = static_cast<unsigned char>(v); break;
-    case PlyType::Int16: store_raw(p, static_cast<std::int16_t>(v), swap); break;
-    case PlyType::UInt16: store_raw(p, static_cast<std::uint16_t>(v), swap); break;
-    case PlyType::Int32: store_raw(p, static_cast<std::int32_t>(v), swap); break;
-    case PlyType::UInt32: store_raw(p, static_cast<std::uint32_t>(v), swap); break;
-    case PlyType::Float32: store_raw(p, static_cast<float>(v), swap); break;
-    case PlyType::Float64: store_raw(p, v, swap); break;
-  }
-}
 
 // Where one vertex property goes: a float column of the scene or an extra property.
 struct Dest {
@@ -219,73 +30,13 @@ struct Dest {
   int extra = -1;
 };
 
-// Skips an element stored before the vertex element.
-void skip_element(std::istream& in, const PlyElement& e, PlyFormat fmt, std::uint64_t& remaining,
-                  const fs::path& path) {
-  if (fmt == PlyFormat::Ascii) {
-    std::string line;
-    for (std::uint64_t i = 0; i < e.count; ++i)
-      if (!std::getline(in, line)) fail(path, "truncated data in element '" + e.name + "'");
-    return;
-  }
-  const bool swap = (fmt == PlyFormat::BinaryBigEndian) == kHostLittle;
-  if (!e.has_list()) {
-    const std::size_t rb = e.row_bytes();
-    if (rb != 0 && e.count > remaining / rb)
-      fail(path, "element '" + e.name + "' declares " + std::to_string(e.count) + " items, more than the file holds");
-    in.seekg(static_cast<std::streamoff>(e.count * rb), std::ios::cur);
-    remaining -= e.count * rb;
-    return;
-  }
-  unsigned char buf[8];
-  for (std::uint64_t i = 0; i < e.count; ++i)
-    for (const auto& p : e.props) {
-      std::uint64_t n = 1;
-      if (p.is_list) {
-        const std::size_t cs = type_size(p.count_type);
-        if (!in.read(reinterpret_cast<char*>(buf), static_cast<std::streamsize>(cs)) || remaining < cs)
-          fail(path, "truncated data in element '" + e.name + "'");
-        remaining -= cs;
-        const double c = load_value(buf, p.count_type, swap);
-        if (!(c >= 0)) fail(path, "negative list length in element '" + e.name + "'");
-        n = static_cast<std::uint64_t>(c);
-      }
-      const std::uint64_t skip = n * type_size(p.type);
-      if (skip > remaining) fail(path, "truncated data in element '" + e.name + "'");
-      in.seekg(static_cast<std::streamoff>(skip), std::ios::cur);
-      remaining -= skip;
-    }
-}
-
-bool parse_ascii_value(const char*& p, const char* end, PlyType t, double& out) {
-  while (p < end && (*p == ' ' || *p == '\t' || *p == '\n' || *p == '\r')) ++p;
-  if (p >= end) return false;
-  const char* q = p;
-  if (*q == '+') ++q;
-  std::from_chars_result r;
-  if (t == PlyType::Float32) {
-    float f = 0;  // parse as float: the shortest float text is not the nearest double's
-    r = std::from_chars(q, end, f);
-    out = f;
-  } else if (t == PlyType::Float64) {
-    r = std::from_chars(q, end, out);
-  } else {
-    long long v = 0;
-    r = std::from_chars(q, end, v);
-    out = static_cast<double>(v);
-  }
-  if (r.ec != std::errc() || (r.ptr < end && !std::isspace(static_cast<unsigned char>(*r.ptr)))) return false;
-  p = r.ptr;
-  return true;
-}
-
 Gaussians read_ply(const fs::path& path, const ReadOptions& options, ReadReport* report) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw IoError(path.string() + ": cannot open");
   std::error_code ec;
   const std::uint64_t file_size = fs::file_size(path, ec);
   if (ec) throw IoError(path.string() + ": cannot stat: " + ec.message());
-  PlyHeader h = parse_header(in, path);
+  PlyHeader h = read_ply_header(in, path);
   std::uint64_t remaining = file_size - std::min<std::uint64_t>(file_size, h.header_bytes);
 
   // Locate the vertex element; skip anything stored before it.
@@ -301,7 +52,7 @@ Gaussians read_ply(const fs::path& path, const ReadOptions& options, ReadReport*
     if (e.name == "chunk")
       for (const auto& p : h.elements[vi].props)
         if (p.name == "packed_position") fail(path, "PlayCanvas compressed PLY is not supported (decompress it first)");
-  for (std::size_t i = 0; i < vi; ++i) skip_element(in, h.elements[i], h.format, remaining, path);
+  for (std::size_t i = 0; i < vi; ++i) skip_ply_element(in, h.elements[i], h.format, remaining, path);
   const PlyElement& ve = h.elements[vi];
   if (ve.has_list()) fail(path, "vertex element has a list property; not a 3DGS scene");
 
@@ -387,19 +138,19 @@ Gaussians read_ply(const fs::path& path, const ReadOptions& options, ReadReport*
     for (std::uint64_t i = 0; i < N; ++i)
       for (int k = 0; k < P; ++k) {
         double v;
-        if (!parse_ascii_value(p, end, ve.props[k].type, v))
+        if (!ply_parse_ascii_value(p, end, ve.props[k].type, v))
           fail(path, p >= end ? "truncated data at vertex " + std::to_string(i)
                               : "vertex " + std::to_string(i) + ": malformed value for '" + ve.props[k].name + "'");
         if (dest[k].extra >= 0) g.extras[dest[k].extra].values[i] = v;
         else dest[k].base[i * dest[k].stride] = static_cast<float>(v);
       }
   } else {
-    const bool swap = (h.format == PlyFormat::BinaryBigEndian) == kHostLittle;
+    const bool swap = ply_needs_swap(h.format);
     std::vector<std::size_t> offset(P);
     bool all_float = !swap;
     for (int k = 0, o = 0; k < P; ++k) {
       offset[k] = o;
-      o += static_cast<int>(type_size(ve.props[k].type));
+      o += static_cast<int>(ply_type_size(ve.props[k].type));
       all_float = all_float && ve.props[k].type == PlyType::Float32;
     }
     const std::size_t rows_per_chunk = std::max<std::size_t>(1, (4u << 20) / row_bytes);
@@ -414,11 +165,11 @@ Gaussians read_ply(const fs::path& path, const ReadOptions& options, ReadReport*
         for (int k = 0; k < P; ++k) {
           const Dest& d = dest[k];
           if (d.extra >= 0) {
-            g.extras[d.extra].values[i] = load_value(row + offset[k], ve.props[k].type, swap);
+            g.extras[d.extra].values[i] = ply_load_value(row + offset[k], ve.props[k].type, swap);
           } else if (all_float) {
             std::memcpy(d.base + i * d.stride, row + offset[k], 4);
           } else {
-            d.base[i * d.stride] = static_cast<float>(load_value(row + offset[k], ve.props[k].type, swap));
+            d.base[i * d.stride] = static_cast<float>(ply_load_value(row + offset[k], ve.props[k].type, swap));
           }
         }
       }
@@ -519,7 +270,7 @@ void write_ply(const fs::path& path, const Gaussians& g, const WriteOptions& opt
   header += " 1.0\n";
   for (const auto& c : g.comments) header += "comment " + c + "\n";
   header += "element vertex " + std::to_string(g.size()) + "\n";
-  for (const auto& p : layout) header += std::string("property ") + type_name(p.type) + " " + p.name + "\n";
+  for (const auto& p : layout) header += std::string("property ") + ply_type_name(p.type) + " " + p.name + "\n";
   header += "end_header\n";
 
   AtomicFile file(path);
@@ -550,9 +301,9 @@ void write_ply(const fs::path& path, const Gaussians& g, const WriteOptions& opt
       out.write(line.data(), static_cast<std::streamsize>(line.size()));
     }
   } else {
-    const bool swap = (fmt == PlyFormat::BinaryBigEndian) == kHostLittle;
+    const bool swap = ply_needs_swap(fmt);
     std::size_t row_bytes = 0;
-    for (const auto& p : layout) row_bytes += type_size(p.type);
+    for (const auto& p : layout) row_bytes += ply_type_size(p.type);
     const std::size_t rows_per_chunk = std::max<std::size_t>(1, (4u << 20) / row_bytes);
     std::vector<unsigned char> buf(rows_per_chunk * row_bytes);
     for (Eigen::Index start = 0; start < N; start += static_cast<Eigen::Index>(rows_per_chunk)) {
@@ -561,8 +312,8 @@ void write_ply(const fs::path& path, const Gaussians& g, const WriteOptions& opt
       for (Eigen::Index i = start; i < start + rows; ++i)
         for (const auto& p : layout) {
           if (p.base && p.type == PlyType::Float32 && !swap) std::memcpy(w, p.base + i * p.stride, 4);
-          else store_value(w, p.type, value(p, i), swap);
-          w += type_size(p.type);
+          else ply_store_value(w, p.type, value(p, i), swap);
+          w += ply_type_size(p.type);
         }
       out.write(reinterpret_cast<const char*>(buf.data()), static_cast<std::streamsize>(rows * row_bytes));
     }
@@ -592,8 +343,8 @@ Gaussians read_splat(const fs::path& path, ReadReport* report) {
       const unsigned char* p = buf.data() + 32 * r;
       const Eigen::Index i = start + r;
       for (int c = 0; c < 3; ++c) {
-        g.means(i, c) = load_raw<float>(p + 4 * c, !kHostLittle);
-        const float s = load_raw<float>(p + 12 + 4 * c, !kHostLittle);
+        g.means(i, c) = static_cast<float>(ply_load_value(p + 4 * c, PlyType::Float32, !kHostLittle));
+        const float s = static_cast<float>(ply_load_value(p + 12 + 4 * c, PlyType::Float32, !kHostLittle));
         g.log_scales(i, c) = s > 0.0f ? std::log(s) : std::numeric_limits<float>::quiet_NaN();
         g.sh(i, c) = (p[24 + c] / 255.0f - 0.5f) / kShC0;
       }
@@ -617,8 +368,8 @@ void write_splat(const fs::path& path, const Gaussians& g) {
   std::vector<unsigned char> rec(32);
   for (Eigen::Index i = 0; i < g.size(); ++i) {
     for (int c = 0; c < 3; ++c) {
-      store_raw(rec.data() + 4 * c, g.means(i, c), !kHostLittle);
-      store_raw(rec.data() + 12 + 4 * c, std::exp(g.log_scales(i, c)), !kHostLittle);
+      ply_store_value(rec.data() + 4 * c, PlyType::Float32, g.means(i, c), !kHostLittle);
+      ply_store_value(rec.data() + 12 + 4 * c, PlyType::Float32, std::exp(g.log_scales(i, c)), !kHostLittle);
       rec[24 + c] = to_u8((0.5f + kShC0 * g.sh(i, c)) * 255.0f);
     }
     rec[27] = to_u8(sigmoid(g.opacity_logits(i)) * 255.0f);
@@ -651,7 +402,7 @@ bool is_gaussian_ply(const fs::path& path) {
   if (!in) throw IoError(path.string() + ": cannot open");
   PlyHeader h;
   try {
-    h = parse_header(in, path);
+    h = read_ply_header(in, path);
   } catch (const InvalidInput&) {
     return false;
   }

@@ -1,7 +1,8 @@
-// OFF, PLY and STL mesh readers and writers (OBJ lives in mesh_obj.cpp).
+// OFF, PLY and STL mesh readers and writers (OBJ lives in obj.cpp; the PLY structure in ../ply.cpp).
 #include <sd/core/error.h>
 #include <sd/core/file.h>
 #include <sd/core/mesh/io.h>
+#include <sd/core/ply.h>
 
 #include <Eigen/Geometry>
 
@@ -10,8 +11,6 @@
 #include <charconv>
 #include <cstring>
 #include <fstream>
-#include <map>
-#include <sstream>
 #include <unordered_map>
 #include <vector>
 
@@ -21,8 +20,6 @@ namespace fs = std::filesystem;
 namespace {
 
 [[noreturn]] void fail(const fs::path& p, const std::string& what) { throw InvalidInput(p.string() + ": " + what); }
-
-
 
 // Whitespace tokenizer over a text buffer that skips '#' comments.
 struct Tokens {
@@ -102,124 +99,63 @@ Mesh read_off(const fs::path& path) {
 }
 
 Mesh read_ply_mesh(const fs::path& path) {
-  const std::string data = read_text_file(path);
-  const std::size_t hend = data.find("end_header");
-  if (data.rfind("ply", 0) != 0 || hend == std::string::npos) fail(path, "not a PLY file");
-  const std::size_t body = data.find('\n', hend) + 1;
-  std::istringstream hs(data.substr(0, hend));
-  std::string line, format;
-  struct Prop { std::string name, type, count_type; bool list = false; };
-  struct Elem { std::string name; std::uint64_t count = 0; std::vector<Prop> props; };
-  std::vector<Elem> elems;
-  while (std::getline(hs, line)) {
-    std::istringstream ls(line);
-    std::string kw;
-    ls >> kw;
-    if (kw == "format") ls >> format;
-    else if (kw == "element") {
-      Elem e;
-      if (!(ls >> e.name >> e.count)) fail(path, "malformed element line '" + line + "'");
-      elems.push_back(e);
-    } else if (kw == "property") {
-      if (elems.empty()) fail(path, "property before element");
-      Prop p;
-      ls >> p.type;
-      if (p.type == "list") {
-        p.list = true;
-        ls >> p.count_type >> p.type;
-      }
-      ls >> p.name;
-      elems.back().props.push_back(p);
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw IoError(path.string() + ": cannot open");
+  const PlyHeader h = read_ply_header(in, path);
+  const std::string data((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const bool ascii = h.format == PlyFormat::Ascii;
+  const bool swap = ply_needs_swap(h.format);
+  std::size_t pos = 0;
+  const char* text = data.data();
+  const char* const end = data.data() + data.size();
+  auto value = [&](PlyType t) -> double {
+    double v;
+    if (ascii) {
+      if (!ply_parse_ascii_value(text, end, t, v)) fail(path, text >= end ? "truncated data" : "malformed ASCII data");
+      return v;
     }
-  }
-  if (format != "ascii" && format != "binary_little_endian" && format != "binary_big_endian")
-    fail(path, "unknown PLY format '" + format + "'");
-  static const std::map<std::string, int> sizes = {{"char", 1},  {"uchar", 1},  {"int8", 1},   {"uint8", 1},
-                                                   {"short", 2}, {"ushort", 2}, {"int16", 2},  {"uint16", 2},
-                                                   {"int", 4},   {"uint", 4},   {"int32", 4},  {"uint32", 4},
-                                                   {"float", 4}, {"float32", 4}, {"double", 8}, {"float64", 8}};
-  for (const auto& e : elems)
-    for (const auto& p : e.props)
-      if (!sizes.count(p.type) || (p.list && !sizes.count(p.count_type)))
-        fail(path, "unknown property type in element '" + e.name + "'");
-  const bool ascii = format == "ascii";
-  const bool swap = (format == "binary_big_endian") == (std::endian::native == std::endian::little);
-  std::size_t pos = body;
-  Tokens tok{data.data() + body, data.data() + data.size()};
-  auto read_bin = [&](const std::string& type) -> double {
-    const int sz = sizes.at(type);
+    const std::size_t sz = ply_type_size(t);
     if (pos + sz > data.size()) fail(path, "truncated data");
-    unsigned char b[8];
-    std::memcpy(b, data.data() + pos, sz);
-    if (swap) std::reverse(b, b + sz);
+    v = ply_load_value(reinterpret_cast<const unsigned char*>(data.data()) + pos, t, swap);
     pos += sz;
-    if (type == "char" || type == "int8") return static_cast<std::int8_t>(b[0]);
-    if (type == "uchar" || type == "uint8") return b[0];
-    if (type == "short" || type == "int16") { std::int16_t v; std::memcpy(&v, b, 2); return v; }
-    if (type == "ushort" || type == "uint16") { std::uint16_t v; std::memcpy(&v, b, 2); return v; }
-    if (type == "int" || type == "int32") { std::int32_t v; std::memcpy(&v, b, 4); return v; }
-    if (type == "uint" || type == "uint32") { std::uint32_t v; std::memcpy(&v, b, 4); return v; }
-    if (type == "float" || type == "float32") { float v; std::memcpy(&v, b, 4); return v; }
-    double v;
-    std::memcpy(&v, b, 8);
-    return v;
-  };
-  auto read_val = [&](const std::string& type) -> double {
-    if (!ascii) return read_bin(type);
-    double v;
-    if (!tok.number(v)) fail(path, "truncated or malformed ASCII data");
     return v;
   };
   std::vector<double> vs;
   std::vector<int> fs_;
   long nv = -1;
-  for (const auto& e : elems) {
+  std::vector<long> poly;
+  for (const PlyElement& e : h.elements) {
     // Each item needs at least one byte per property (binary) or two characters (ASCII).
-    if (e.count > (data.size() - body) / std::max<std::size_t>(1, e.props.size()))
+    if (e.count > data.size() / std::max<std::size_t>(1, e.props.size()))
       fail(path, "element '" + e.name + "' declares " + std::to_string(e.count) + " items, more than the file holds");
-    if (e.name == "vertex") {
-      int ix = -1, iy = -1, iz = -1;
-      for (std::size_t k = 0; k < e.props.size(); ++k) {
-        if (e.props[k].name == "x") ix = static_cast<int>(k);
-        if (e.props[k].name == "y") iy = static_cast<int>(k);
-        if (e.props[k].name == "z") iz = static_cast<int>(k);
-      }
-      if (ix < 0 || iy < 0 || iz < 0) fail(path, "vertex element lacks x, y or z");
+    const bool is_vertex = e.name == "vertex", is_face = e.name == "face";
+    int axis_of[3] = {-1, -1, -1};
+    if (is_vertex) {
+      for (std::size_t k = 0; k < e.props.size(); ++k)
+        for (int a = 0; a < 3; ++a)
+          if (!e.props[k].is_list && e.props[k].name == std::string(1, static_cast<char>('x' + a))) axis_of[a] = static_cast<int>(k);
+      if (axis_of[0] < 0 || axis_of[1] < 0 || axis_of[2] < 0) fail(path, "vertex element lacks x, y or z");
       nv = static_cast<long>(e.count);
       vs.resize(3 * e.count);
-      std::vector<double> row(e.props.size());
-      for (std::uint64_t i = 0; i < e.count; ++i) {
-        for (std::size_t k = 0; k < e.props.size(); ++k) {
-          if (e.props[k].list) {
-            const long n = static_cast<long>(read_val(e.props[k].count_type));
-            for (long j = 0; j < n; ++j) read_val(e.props[k].type);
-          } else {
-            row[k] = read_val(e.props[k].type);
-          }
-        }
-        vs[3 * i] = row[ix];
-        vs[3 * i + 1] = row[iy];
-        vs[3 * i + 2] = row[iz];
-      }
-    } else {
-      const bool is_face = e.name == "face";
-      std::vector<long> poly;
-      for (std::uint64_t i = 0; i < e.count; ++i)
-        for (const auto& p : e.props) {
-          if (!p.list) {
-            read_val(p.type);
-            continue;
-          }
-          const double n = read_val(p.count_type);
-          if (!(n >= 0 && n <= 1000)) fail(path, "element '" + e.name + "' item " + std::to_string(i) + " has a bad list length");
-          poly.resize(static_cast<std::size_t>(n));
-          for (auto& v : poly) v = static_cast<long>(read_val(p.type));
-          if (is_face && (p.name == "vertex_indices" || p.name == "vertex_index")) {
-            if (nv < 0) fail(path, "face element before vertex element");
-            add_polygon(path, i, poly, nv, fs_);
-          }
-        }
     }
+    for (std::uint64_t i = 0; i < e.count; ++i)
+      for (std::size_t k = 0; k < e.props.size(); ++k) {
+        const PlyProperty& p = e.props[k];
+        if (!p.is_list) {
+          const double v = value(p.type);
+          for (int a = 0; a < 3; ++a)
+            if (static_cast<int>(k) == axis_of[a]) vs[3 * i + a] = v;
+          continue;
+        }
+        const double n = value(p.count_type);
+        if (!(n >= 0 && n <= 1000)) fail(path, "element '" + e.name + "' item " + std::to_string(i) + " has a bad list length");
+        poly.resize(static_cast<std::size_t>(n));
+        for (auto& v : poly) v = static_cast<long>(value(p.type));
+        if (is_face && (p.name == "vertex_indices" || p.name == "vertex_index")) {
+          if (nv < 0) fail(path, "face element before vertex element");
+          add_polygon(path, i, poly, nv, fs_);
+        }
+      }
   }
   if (nv < 0) fail(path, "no vertex element");
   return mesh_from_lists(vs, fs_);

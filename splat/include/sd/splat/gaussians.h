@@ -11,6 +11,8 @@
 /// Σ = R S Sᵀ Rᵀ with S = diag(exp(log_scales)), R from the normalized quaternion (REFERENCE §1).
 #include <sd/splat/sh.h>  // kShC0: base colour = 0.5 + kShC0 · f_dc
 
+#include <sd/core/ply.h>
+
 #include <Eigen/Core>
 #include <cmath>
 #include <cstdint>
@@ -18,12 +20,6 @@
 #include <vector>
 
 namespace sd {
-
-/// Scalar types of PLY properties.
-enum class PlyType : std::uint8_t { Int8, UInt8, Int16, UInt16, Int32, UInt32, Float32, Float64 };
-
-/// Storage format of a PLY file.
-enum class PlyFormat : std::uint8_t { BinaryLittleEndian, BinaryBigEndian, Ascii };
 
 /// A per-Gaussian property the toolkit does not interpret (normals, training statistics, labels).
 /// Values are held as double, which represents every PLY scalar type exactly, and written back
