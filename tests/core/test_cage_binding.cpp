@@ -8,6 +8,8 @@
 #include <sd/core/mesh/implicit.h>
 #include <sd/core/rng.h>
 
+#include "fixtures.h"
+
 #include <filesystem>
 #include <fstream>
 
@@ -15,10 +17,6 @@ using namespace sd;
 namespace fs = std::filesystem;
 
 namespace {
-Mesh sphere_cage() {
-  return mesh_implicit([](const Eigen::Vector3d& p) { return p.norm() - 1.0; }, Eigen::Vector3d::Constant(-1.3),
-                       Eigen::Vector3d::Constant(1.3), 0.3);
-}
 Eigen::MatrixX3d points(int n, Rng& rng) {
   Eigen::MatrixX3d P(n, 3);
   for (int i = 0; i < n; ++i) {
@@ -43,7 +41,7 @@ Eigen::MatrixX3d twisted(const Eigen::MatrixX3d& V) {
 
 TEST_CASE("a dense binding reproduces the cage map and its Jacobian", "[core][binding]") {
   Rng rng(4);
-  const Mesh cage = sphere_cage();
+  const Mesh cage = test::sphere_cage(0.3);
   const MvcEvaluator mvc(cage);
   const Eigen::MatrixX3d P = points(300, rng);
   const CageBinding b = CageBinding::bind(mvc, P);
@@ -73,7 +71,7 @@ TEST_CASE("a dense binding reproduces the cage map and its Jacobian", "[core][bi
 
 TEST_CASE("bindings are chunked to a memory limit and saved chunk by chunk", "[core][binding]") {
   Rng rng(6);
-  const Mesh cage = sphere_cage();
+  const Mesh cage = test::sphere_cage(0.3);
   const MvcEvaluator mvc(cage);
   const Eigen::MatrixX3d P = points(1000, rng);
   const std::size_t nv = static_cast<std::size_t>(cage.V.rows());
@@ -122,7 +120,7 @@ TEST_CASE("bindings are chunked to a memory limit and saved chunk by chunk", "[c
 
 TEST_CASE("a saved binding refuses what it was not made for and damaged files", "[core][binding][errors]") {
   Rng rng(7);
-  const Mesh cage = sphere_cage();
+  const Mesh cage = test::sphere_cage(0.3);
   const MvcEvaluator mvc(cage);
   const Eigen::MatrixX3d P = points(50, rng);
   const std::size_t nv = static_cast<std::size_t>(cage.V.rows());

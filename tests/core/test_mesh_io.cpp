@@ -10,15 +10,9 @@
 using namespace sd;
 namespace fs = std::filesystem;
 
-namespace {
-Mesh sphere(double r = 0.7, double step = 0.1, Eigen::Vector3d c = Eigen::Vector3d::Zero()) {
-  return mesh_implicit([&](const Eigen::Vector3d& p) { return (p - c).norm() - r; }, c.array() - 1.0, c.array() + 1.0, step);
-}
-}  // namespace
-
 TEST_CASE("mesh formats round trip", "[core][mesh]") {
   test::TempDir d;
-  const Mesh m = sphere();
+  const Mesh m = test::sphere_mesh(0.7, 0.1, 1.0);
   for (const char* ext : {".obj", ".off", ".ply"}) {
     write_mesh(d / (std::string("m") + ext), m);
     const Mesh r = read_mesh(d / (std::string("m") + ext));
@@ -76,7 +70,7 @@ TEST_CASE("malformed mesh files give clear errors", "[core][mesh][errors]") {
 }
 
 TEST_CASE("check_mesh finds boundaries, non-manifold edges and vertices, components, orientation", "[core][mesh]") {
-  const Mesh s = sphere();
+  const Mesh s = test::sphere_mesh(0.7, 0.1, 1.0);
   MeshReport r = check_mesh(s);
   CHECK(r.is_closed_outward_manifold());
   CHECK(r.components == 1);
@@ -93,7 +87,7 @@ TEST_CASE("check_mesh finds boundaries, non-manifold edges and vertices, compone
   open.F = s.F.topRows(s.F.rows() - 1);
   CHECK(check_mesh(open).boundary_edges == 3);
   // Two spheres.
-  const Mesh s2 = sphere(0.5, 0.1, Eigen::Vector3d(3, 0, 0));
+  const Mesh s2 = test::sphere_mesh(0.5, 0.1, 1.0, Eigen::Vector3d(3, 0, 0));
   Mesh two;
   two.V.resize(s.V.rows() + s2.V.rows(), 3);
   two.V << s.V, s2.V;

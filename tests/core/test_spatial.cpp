@@ -8,17 +8,12 @@
 #include <sd/core/mesh/winding.h>
 #include <sd/core/rng.h>
 
+#include "fixtures.h"
+
 using namespace sd;
 
-namespace {
-Mesh sphere(double r, double step) {
-  return mesh_implicit([&](const Eigen::Vector3d& p) { return p.norm() - r; }, Eigen::Vector3d::Constant(-1.2),
-                       Eigen::Vector3d::Constant(1.2), step);
-}
-}  // namespace
-
 TEST_CASE("closest points agree with brute force", "[core][spatial]") {
-  const Mesh m = sphere(0.8, 0.1);
+  const Mesh m = test::sphere_mesh(0.8, 0.1, 1.2);
   const MeshIndex idx(m);
   Rng rng(3);
   for (int k = 0; k < 300; ++k) {
@@ -34,7 +29,7 @@ TEST_CASE("closest points agree with brute force", "[core][spatial]") {
 }
 
 TEST_CASE("rays and inside/outside agree with winding numbers", "[core][spatial]") {
-  const Mesh m = sphere(0.8, 0.1);
+  const Mesh m = test::sphere_mesh(0.8, 0.1, 1.2);
   const MeshIndex idx(m);
   const MeshIndex::Hit h = idx.ray(Eigen::Vector3d(-3, 0.01, 0.02), Eigen::Vector3d(1, 0, 0));
   REQUIRE(h.hit);
@@ -52,10 +47,10 @@ TEST_CASE("rays and inside/outside agree with winding numbers", "[core][spatial]
 }
 
 TEST_CASE("Metro-like distances: zero for identical surfaces, the offset for nested spheres", "[core][metrics]") {
-  const Mesh a = sphere(0.6, 0.05);
+  const Mesh a = test::sphere_mesh(0.6, 0.05, 1.2);
   const SurfaceDistances same = surface_distances(a, a, 20000);
   CHECK(same.hausdorff() < 1e-12);
-  const Mesh b = sphere(0.7, 0.05);
+  const Mesh b = test::sphere_mesh(0.7, 0.05, 1.2);
   const SurfaceDistances d = surface_distances(a, b, 20000);
   CHECK(d.hausdorff() == Approx(0.1).margin(0.01));
   CHECK(d.mean() == Approx(0.1).margin(0.005));

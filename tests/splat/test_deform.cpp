@@ -22,10 +22,6 @@
 using namespace sd;
 
 namespace {
-Mesh sphere_cage() {
-  return mesh_implicit([](const Eigen::Vector3d& p) { return p.norm() - 1.0; }, Eigen::Vector3d::Constant(-1.3),
-                       Eigen::Vector3d::Constant(1.3), 0.35);
-}
 // n Gaussians inside the unit ball (radius ≤ 0.8) plus `outside` beyond it (radius 1.5).
 Gaussians scene(int n, int outside, Rng& rng) {
   Gaussians g;
@@ -45,7 +41,7 @@ Gaussians scene(int n, int outside, Rng& rng) {
 
 TEST_CASE("an undeformed cage leaves every Gaussian as it was", "[splat][deform]") {
   Rng rng(5);
-  const Mesh cage = sphere_cage();
+  const Mesh cage = test::sphere_cage(0.35);
   Gaussians g = scene(200, 0, rng);
   const Gaussians before = g;
   const DeformStats st = deform_gaussians(g, cage, cage);
@@ -64,7 +60,7 @@ TEST_CASE("an undeformed cage leaves every Gaussian as it was", "[splat][deform]
 
 TEST_CASE("an affine cage edit moves means and covariances exactly", "[splat][deform]") {
   Rng rng(6);
-  const Mesh cage = sphere_cage();
+  const Mesh cage = test::sphere_cage(0.35);
   Mesh target = cage;
   Eigen::Matrix3d A;
   A << 1.4, 0.3, 0.0, -0.2, 0.9, 0.25, 0.1, 0.0, 0.7;
@@ -96,7 +92,7 @@ TEST_CASE("an affine cage edit moves means and covariances exactly", "[splat][de
 
 TEST_CASE("Gaussians outside the rest cage: keep, deform or drop", "[splat][deform]") {
   Rng rng(7);
-  const Mesh cage = sphere_cage();
+  const Mesh cage = test::sphere_cage(0.35);
   Mesh target = cage;
   target.V.col(0) *= 2.0;
   const Gaussians base = scene(50, 10, rng);
@@ -122,7 +118,7 @@ TEST_CASE("Gaussians outside the rest cage: keep, deform or drop", "[splat][defo
 }
 
 TEST_CASE("deformation refuses mismatched or broken cages", "[splat][deform][errors]") {
-  const Mesh cage = sphere_cage();
+  const Mesh cage = test::sphere_cage(0.35);
   Gaussians g;
   g.resize(1, 0);
   Mesh fewer = cage;
@@ -152,7 +148,7 @@ Mesh twisted(const Mesh& cage, double rate) {
 
 TEST_CASE("the sampled Jacobian converges to the exact one", "[splat][deform]") {
   Rng rng(11);
-  const Mesh cage = sphere_cage(), target = twisted(cage, 0.8);
+  const Mesh cage = test::sphere_cage(0.35), target = twisted(cage, 0.8);
   const Gaussians before = scene(150, 0, rng);
   Gaussians exact = before;
   deform_gaussians(exact, cage, target);
@@ -178,7 +174,7 @@ TEST_CASE("the sampled Jacobian converges to the exact one", "[splat][deform]") 
 
 TEST_CASE("chunked binding and a binding cache give the one-shot result", "[splat][deform]") {
   Rng rng(12);
-  const Mesh cage = sphere_cage(), target = twisted(cage, 0.6);
+  const Mesh cage = test::sphere_cage(0.35), target = twisted(cage, 0.6);
   const Gaussians before = scene(300, 30, rng);
   Gaussians once = before;
   const DeformStats s1 = deform_gaussians(once, cage, target);
@@ -224,7 +220,7 @@ TEST_CASE("chunked binding and a binding cache give the one-shot result", "[spla
 
 TEST_CASE("CageDeformer binds once and deforms for many targets as the one-shot call does", "[splat][deform]") {
   Rng rng(21);
-  const Mesh cage = sphere_cage(), t1 = twisted(cage, 0.6), t2 = twisted(cage, -0.3);
+  const Mesh cage = test::sphere_cage(0.35), t1 = twisted(cage, 0.6), t2 = twisted(cage, -0.3);
   const Gaussians rest = scene(200, 40, rng);
   const Coords coords = GENERATE(Coords::Mvc, Coords::Green);
   DeformOptions one;
@@ -272,7 +268,7 @@ TEST_CASE("CageDeformer binds once and deforms for many targets as the one-shot 
 
 TEST_CASE("CageDeformer saves its binding and a new one reads it; its errors name the cages", "[splat][deform]") {
   Rng rng(22);
-  const Mesh cage = sphere_cage(), target = twisted(cage, 0.5);
+  const Mesh cage = test::sphere_cage(0.35), target = twisted(cage, 0.5);
   const Gaussians rest = scene(120, 10, rng);
   test::TempDir dir;
   const std::filesystem::path cache = dir.path() / "scene.bind";
@@ -355,7 +351,7 @@ TEST_CASE("a rigidly rotated cage renders, from the rotated camera, the original
 
 TEST_CASE("Green coordinates move Gaussians exactly under a similarity and keep shape under stretch", "[splat][deform][green]") {
   Rng rng(41);
-  const Mesh cage = sphere_cage();
+  const Mesh cage = test::sphere_cage(0.35);
   const Gaussians before = scene(150, 0, rng);
   const double lambda = 1.3;
   const Eigen::Matrix3d Q = Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 0.5, -0.2).normalized()).toRotationMatrix();
@@ -385,7 +381,7 @@ TEST_CASE("Green coordinates move Gaussians exactly under a similarity and keep 
 
 TEST_CASE("Green coordinates: a stretch keeps details conformal where mean value coordinates shear them", "[splat][deform][green]") {
   Rng rng(42);
-  const Mesh cage = sphere_cage();
+  const Mesh cage = test::sphere_cage(0.35);
   Mesh target = cage;
   target.V.col(1) *= 1.8;  // stretch along y
   Gaussians before = scene(150, 0, rng);

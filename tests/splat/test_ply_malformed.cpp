@@ -64,7 +64,7 @@ TEST_CASE("malformed headers are rejected with a reason", "[splat][ply][errors]"
   std::string header_garbage = "ply\n";
   header_garbage.append(2 << 20, 'a');
   test::write_text(d / "long.ply", header_garbage);
-  expect_invalid(d / "long.ply", "");
+  expect_invalid(d / "long.ply", "PLY header line longer than 4096 characters");
 }
 
 TEST_CASE("missing properties and bad f_rest counts", "[splat][ply][errors]") {

@@ -6,6 +6,8 @@
 #include <sd/splat/sh.h>
 #include <sd/splat/transport.h>
 
+#include "fixtures.h"
+
 #include <Eigen/Dense>
 #include <Eigen/Geometry>
 
@@ -20,19 +22,6 @@ Eigen::Matrix3d random_rotation(Rng& rng) {
   Eigen::Quaterniond q(rng.normal(), rng.normal(), rng.normal(), rng.normal());
   return q.normalized().toRotationMatrix();
 }
-Gaussians random_scene(int n, int degree, Rng& rng) {
-  Gaussians g;
-  g.resize(n, degree);
-  for (int i = 0; i < n; ++i) {
-    g.means.row(i) << static_cast<float>(rng.normal()), static_cast<float>(rng.normal()), static_cast<float>(rng.normal());
-    g.rotations.row(i) << static_cast<float>(rng.normal()), static_cast<float>(rng.normal()), static_cast<float>(rng.normal()),
-        static_cast<float>(rng.normal());
-    for (int k = 0; k < 3; ++k) g.log_scales(i, k) = static_cast<float>(rng.uniform(-4, -1));
-    g.opacity_logits(i) = static_cast<float>(rng.normal());
-    for (Eigen::Index k = 0; k < g.sh.cols(); ++k) g.sh(i, k) = static_cast<float>(0.3 * rng.normal());
-  }
-  return g;
-}
 double sh_value(int degree, const float* coeffs, int channel, const Eigen::Vector3d& d) {
   double b[16];
   sh_basis(degree, d, b);
@@ -44,7 +33,7 @@ double sh_value(int degree, const float* coeffs, int channel, const Eigen::Vecto
 
 TEST_CASE("sh_basis matches the rasterizer's SH evaluation", "[splat][transport]") {
   Rng rng(1);
-  const Gaussians g = random_scene(20, 3, rng);
+  const Gaussians g = test::random_gaussians(20, 3, rng);
   for (int i = 0; i < 20; ++i) {
     Eigen::Vector3d d(rng.normal(), rng.normal(), rng.normal());
     d.normalize();
@@ -55,7 +44,7 @@ TEST_CASE("sh_basis matches the rasterizer's SH evaluation", "[splat][transport]
 
 TEST_CASE("rotated SH coefficients show the old colour from the rotated direction", "[splat][transport]") {
   Rng rng(2);
-  Gaussians g = random_scene(30, 3, rng);
+  Gaussians g = test::random_gaussians(30, 3, rng);
   const Gaussians before = g;
   for (int i = 0; i < 30; ++i) {
     const Eigen::Matrix3d R = random_rotation(rng);
@@ -81,7 +70,7 @@ TEST_CASE("rotated SH coefficients show the old colour from the rotated directio
 
 TEST_CASE("transport by an affine map gives J Σ Jᵀ and keeps identity exact", "[splat][transport]") {
   Rng rng(3);
-  Gaussians g = random_scene(50, 3, rng);
+  Gaussians g = test::random_gaussians(50, 3, rng);
   const Gaussians before = g;
   // Identity: every Gaussian unchanged (rotation up to the quaternion's sign).
   for (int i = 0; i < 50; ++i) CHECK(transport_gaussian(g, i, before.means.row(i).cast<double>().transpose(), Eigen::Matrix3d::Identity()));
@@ -116,7 +105,7 @@ TEST_CASE("transport by an affine map gives J Σ Jᵀ and keeps identity exact",
 
 TEST_CASE("a rotation turns the highlights with the geometry", "[splat][transport]") {
   Rng rng(4);
-  Gaussians g = random_scene(20, 3, rng);
+  Gaussians g = test::random_gaussians(20, 3, rng);
   const Gaussians before = g;
   const Eigen::Matrix3d R = random_rotation(rng), S = 1.7 * R;  // a similarity: rotation part R
   CHECK((polar_rotation(S) - R).cwiseAbs().maxCoeff() < 1e-12);

@@ -1,5 +1,7 @@
 #include "fixtures.h"
 
+#include <sd/core/mesh/implicit.h>
+
 #include <sd/core/rng.h>
 
 #include <Eigen/Geometry>
@@ -89,5 +91,26 @@ double max_abs_diff(const std::vector<float>& a, const std::vector<float>& b) {
   for (std::size_t i = 0; i < a.size(); ++i) m = std::max(m, std::abs(static_cast<double>(a[i]) - b[i]));
   return m;
 }
+
+Gaussians random_gaussians(int n, int degree, Rng& rng) {
+  Gaussians g;
+  g.resize(n, degree);
+  for (int i = 0; i < n; ++i) {
+    g.means.row(i) << static_cast<float>(rng.normal()), static_cast<float>(rng.normal()), static_cast<float>(rng.normal());
+    g.rotations.row(i) << static_cast<float>(rng.normal()), static_cast<float>(rng.normal()), static_cast<float>(rng.normal()),
+        static_cast<float>(rng.normal());
+    for (int k = 0; k < 3; ++k) g.log_scales(i, k) = static_cast<float>(rng.uniform(-4, -1));
+    g.opacity_logits(i) = static_cast<float>(rng.normal());
+    for (Eigen::Index k = 0; k < g.sh.cols(); ++k) g.sh(i, k) = static_cast<float>(0.3 * rng.normal());
+  }
+  return g;
+}
+
+Mesh sphere_mesh(double radius, double step, double half_box, const Eigen::Vector3d& centre) {
+  return mesh_implicit([&](const Eigen::Vector3d& p) { return (p - centre).norm() - radius; }, centre.array() - half_box,
+                       centre.array() + half_box, step);
+}
+
+Mesh sphere_cage(double step) { return sphere_mesh(1.0, step, 1.3); }
 
 }  // namespace sd::test

@@ -1,5 +1,7 @@
 #pragma once
 // Test fixtures built in code: random scenes, cameras, temporary directories, shared data paths.
+#include <sd/core/mesh/mesh.h>
+#include <sd/core/rng.h>
 #include <sd/splat/camera.h>
 #include <sd/splat/gaussians.h>
 
@@ -21,6 +23,17 @@ struct RandomSceneOptions {
 
 /// Random overlapping Gaussians in front of a camera at the origin looking down +z.
 Gaussians random_scene(const RandomSceneOptions& o);
+
+/// Gaussians with standard-normal centres and random rotations, log-scales in [−4, −1], logits
+/// and SH coefficients (σ 0.3): a scene without a camera, for transport and I/O tests.
+Gaussians random_gaussians(int n, int sh_degree, Rng& rng);
+
+/// The sphere |x − centre| = radius meshed by marching tetrahedra over centre ± half_box at `step`
+/// (closed, manifold, outward).
+Mesh sphere_mesh(double radius, double step, double half_box, const Eigen::Vector3d& centre = Eigen::Vector3d::Zero());
+
+/// The unit sphere as a coarse cage (sphere_mesh(1, step, 1.3)): 0.3 gives a few hundred faces.
+Mesh sphere_cage(double step);
 
 /// Camera at the origin looking down +z (identity pose), principal point at the centre.
 Camera front_camera(int width, int height, double fx);

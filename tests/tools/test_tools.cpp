@@ -3,6 +3,7 @@
 
 #include <sd/core/file.h>
 #include <sd/core/image/image.h>
+#include <sd/core/image/metrics.h>
 #include <sd/core/mesh/check.h>
 #include <sd/core/mesh/implicit.h>
 #include <sd/core/mesh/io.h>
@@ -117,10 +118,14 @@ TEST_CASE("cagebuild builds a verified cage and reports it", "[tools]") {
   const auto rep = nlohmann::json::parse(test::read_bytes(d / "r.json"));
   CHECK(rep["verification"]["ok"] == true);
   CHECK(rep["cage_vertices"] == 64);
+  // Measured when this was written: Hausdorff 4.8 % of the diagonal, mean 1.0 %, volume ratio
+  // 1.20, 75 tightening moves; the bounds leave room for small changes only.
   CHECK(rep["distances"]["hausdorff_relative"].get<double>() > 0);
-  CHECK(rep["distances"]["hausdorff_relative"].get<double>() < 0.2);
+  CHECK(rep["distances"]["hausdorff_relative"].get<double>() < 0.06);
+  CHECK(rep["distances"]["mean_relative"].get<double>() < 0.013);
   CHECK(rep["distances"]["volume_ratio"].get<double>() > 1);
-  CHECK(rep["tighten_moves"].get<int>() >= 0);
+  CHECK(rep["distances"]["volume_ratio"].get<double>() < 1.3);
+  CHECK(rep["tighten_moves"].get<int>() >= 40);
   CHECK(rep["stop_reason"] == "target reached");
 }
 
@@ -230,9 +235,11 @@ TEST_CASE("cagebuild cages polygons and mask outlines, with an SVG overlay", "[t
   CHECK(j["csir"]["lenses_removed"].get<int>() >= 1);
   CHECK(j["csir"]["fell_back_to_refusal"] == false);
   CHECK(j["cage_vertices"].get<long>() == j["coarse_vertices"].get<long>() + j["csir"]["vertices_added"].get<long>());
+  // Measured: Hausdorff 7.3 % of the diagonal, area ratio 1.76.
   CHECK(j["distances"]["hausdorff_relative"].get<double>() > 0);
-  CHECK(j["distances"]["hausdorff_relative"].get<double>() < 0.5);
+  CHECK(j["distances"]["hausdorff_relative"].get<double>() < 0.09);
   CHECK(j["distances"]["area_ratio"].get<double>() > 1);
+  CHECK(j["distances"]["area_ratio"].get<double>() < 2.0);
   CHECK(test::read_bytes(d / "o.svg").find("<polygon") != std::string::npos);
   CHECK(read_text_file(d / "cage.obj").find("\nl ") != std::string::npos);
   // A mask image: dark cross on white.
@@ -514,7 +521,8 @@ TEST_CASE("nerfdata, nerftrain, nerfrender and nerfeval run end to end", "[tools
   const auto tr = nlohmann::json::parse(test::read_bytes(d / "train.json"));
   CHECK(tr["steps"] == 40);
   CHECK(tr["rays_per_second"].get<double>() > 0);
-  CHECK(tr["val_psnr_white"].get<double>() > 8);
+  // Measured: 17.0 dB after 40 steps (deterministic for the seed and thread count).
+  CHECK(tr["val_psnr_white"].get<double>() > 15);
   r = run("nerfrender " + model + " --cameras " + data + "/transforms_test.json --out " + (d / "pred").string() + " --quiet", d.path());
   INFO(r.err);
   REQUIRE(r.code == 0);
@@ -524,9 +532,19 @@ TEST_CASE("nerfdata, nerftrain, nerfrender and nerfeval run end to end", "[tools
   REQUIRE(r.code == 0);
   const auto ev = nlohmann::json::parse(test::read_bytes(d / "eval.json"));
   CHECK(ev["views"] == 3);
-  CHECK(ev["psnr"].get<double>() > 8);
-  CHECK(ev["ssim"].get<double>() > 0);
-  CHECK(ev["ssim"].get<double>() <= 1);
+  // Measured: 17.5 dB, SSIM 0.50. A constant prediction — the white background alone — must
+  // score clearly worse: the field learned the scene, not the background.
+  double flat_psnr = 0, flat_ssim = 0;
+  for (const auto& f : frames) {
+    const Image gt = composite_over(read_image(f.image), {1, 1, 1});
+    const Image white(gt.width, gt.height, 3, 1.0f);
+    flat_psnr += psnr(white, gt) / 3, flat_ssim += ssim(white, gt) / 3;
+  }
+  INFO("white background alone: " << flat_psnr << " dB, SSIM " << flat_ssim);
+  CHECK(ev["psnr"].get<double>() > 15.5);
+  CHECK(ev["psnr"].get<double>() > flat_psnr + 2);
+  CHECK(ev["ssim"].get<double>() > 0.4);
+  CHECK(ev["ssim"].get<double>() > flat_ssim + 0.05);
   // A fixed training background is accepted and reported.
   r = run("nerftrain " + data + "/transforms_train.json -o " + (d / "w.ngp").string() + " --steps 5 --batch-rays 64 --levels 2 --log2-table 10 " +
               "--background white --occupancy 16 --report " + (d / "w.json").string() + " --quiet",
