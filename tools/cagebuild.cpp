@@ -1,4 +1,4 @@
-// cagebuild: automatic enveloping cage of a mesh, a 3DGS scene, a polygon or a mask (seed paper 000).
+// cagebuild: automatic enveloping cage of a mesh, a 3DGS scene, a polygon or a mask (the seed paper, [seed-cage]).
 #include <sd/core/cage/build.h>
 #include <sd/core/cage/region.h>
 #include <sd/core/error.h>
@@ -92,7 +92,7 @@ int run_2d(const Args2d& a, PlanarInput kind) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"Build an enveloping cage (seed paper 000: constrained QEM edge collapse + CSIR) of a mesh, a 3DGS "
+  CLI::App app{"Build an enveloping cage (the seed paper [seed-cage]: constrained QEM edge collapse + CSIR) of a mesh, a 3DGS "
                "scene, a polygon or a mask outline."};
   std::string input, output, report_path, placement = "qem";
   int vertices = 300;
@@ -205,7 +205,7 @@ int main(int argc, char** argv) {
     } else {
       Mesh mesh = read_mesh(input);
       if (!region.empty()) {
-        // Partial cage (seed Fig. 12): cage the selected faces only; the patch is open, so it goes
+        // Partial cage ([seed-cage] Fig. 12): cage the selected faces only; the patch is open, so it goes
         // through the proxy, and the guarantees are checked against the patch.
         if (mesh.F.rows() == 0) throw InvalidInput(input + ": no faces");
         mesh = region_submesh(mesh, select_region(mesh, tools::parse_region(region)));

@@ -1,4 +1,4 @@
-// meshdist: Metro-like distances between two meshes (REFERENCE §5).
+// meshdist: Metro-like distances between two meshes ([metrics]).
 #include <sd/core/error.h>
 #include <sd/core/mesh/check.h>
 #include <sd/core/mesh/distances.h>

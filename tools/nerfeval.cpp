@@ -13,7 +13,7 @@ namespace fs = std::filesystem;
 using namespace sd;
 
 int main(int argc, char** argv) {
-  CLI::App app{"PSNR and SSIM (REFERENCE §5) of DIR/<basename of file_path>.png against the ground truth of a transforms file."};
+  CLI::App app{"PSNR and SSIM ([metrics]) of DIR/<basename of file_path>.png against the ground truth of a transforms file."};
   std::string pred, gt, background = "white", report_path;
   app.add_option("--pred", pred, "folder of rendered views")->required()->check(CLI::ExistingDirectory);
   app.add_option("--gt", gt, "transforms_test.json")->required()->check(CLI::ExistingFile);

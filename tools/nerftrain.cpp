@@ -26,7 +26,7 @@ int main(int argc, char** argv) {
   CLI::App app{"Train a hash-grid radiance field (Instant-NGP style) on the CPU from posed images."};
   std::string transforms, out, val_path, report_path;
   TrainOptions o;
-  // CPU defaults (REFERENCE §4 suggests T = 2^15–2^17 and fewer levels for small images).
+  // CPU defaults ([instant-ngp] suggests T = 2^15–2^17 and fewer levels for small images).
   o.field.grid = {12, 2, 16, 16, 512};
   o.field.density_hidden = 64, o.field.colour_hidden = 64;
   o.steps = 2000, o.batch_rays = 2048, o.march_steps = 256, o.occupancy.resolution = 64;

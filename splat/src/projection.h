@@ -1,6 +1,6 @@
 #pragma once
 // Internal to sd::splat: per-Gaussian projection shared by the fast and the reference renderer
-// (REFERENCE §2, preprocess steps 1-6). Both renderers must see bit-identical projected values;
+// ([3dgs-raster], preprocess steps 1-6). Both renderers must see bit-identical projected values;
 // what differs between them (binning, sorting, SIMD rows, early exit, ellipse culling) is what
 // the tests compare.
 #include <sd/core/error.h>

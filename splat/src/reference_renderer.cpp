@@ -1,4 +1,4 @@
-// The scalar reference renderer: REFERENCE §2 read literally, one pixel at a time, no tiles
+// The scalar reference renderer: [3dgs-raster] read literally, one pixel at a time, no tiles
 // lists, no SIMD, no early exit per tile, no culling beyond what the reference does. Projection
 // is shared with the fast path (projection.h) so that both see the same floats.
 #include <sd/splat/fast_exp.h>

@@ -1,4 +1,4 @@
-// Enveloping QEM simplification (seed paper, Section 3.1, Algorithm 1) on OpenMesh's half-edge
+// Enveloping QEM simplification ([seed-cage] §3.1, Algorithm 1) on OpenMesh's half-edge
 // structure. Per edge (FindVe): solve the QP for v_e over the edge umbrella's half-spaces,
 // error E = x̄ᵀQx̄, priority S_c·S_n·E; a heap with lazy invalidation (a version per edge);
 // after a collapse every edge whose umbrella or Laplacians changed (the 2-ring) is re-evaluated.

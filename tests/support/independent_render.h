@@ -1,5 +1,5 @@
 #pragma once
-// An independent renderer for tests: REFERENCE §2 written again from the formulas, in double
+// An independent renderer for tests: [3dgs-raster] written again from the formulas, in double
 // precision with std::exp and Eigen, sharing no code with sd::splat's rasterizers.
 #include <sd/splat/camera.h>
 #include <sd/splat/gaussians.h>

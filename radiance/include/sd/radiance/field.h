@@ -1,5 +1,5 @@
 #pragma once
-/// \file The radiance field of REFERENCE §4: hash encoding → density MLP (1 hidden layer) with
+/// \file The radiance field of [instant-ngp]: hash encoding → density MLP (1 hidden layer) with
 /// 16 outputs, σ = trunc_exp(first output); colour MLP (2 hidden layers) on [those 16 outputs,
 /// the 16 real SH basis values of the view direction (bands 0–3, tiny-cuda-nn's "degree 4")],
 /// sigmoid RGB. Positions are in the unit cube (the dataset's box mapped to [0, 1]³).

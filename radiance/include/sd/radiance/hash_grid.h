@@ -1,5 +1,5 @@
 #pragma once
-/// \file Multiresolution hash encoding (Müller et al. 2022, Instant-NGP), exactly as REFERENCE §4
+/// \file Multiresolution hash encoding (Müller et al. 2022, Instant-NGP), exactly as [instant-ngp]
 /// and tiny-cuda-nn's grid encoding:
 ///  - L levels, F features per entry, at most T = 2^log2_table entries per level;
 ///    b = exp((ln N_max − ln N_min) / (L − 1)); level l: scale = N_min·b^l − 1,

@@ -1,5 +1,5 @@
 #pragma once
-/// \file Small fully connected networks for the radiance field (REFERENCE §4): like tiny-cuda-nn's
+/// \file Small fully connected networks for the radiance field ([instant-ngp]): like tiny-cuda-nn's
 /// fully fused MLPs, no biases, ReLU on hidden layers, no output activation (the field applies
 /// trunc_exp to density and a sigmoid to colour). Batched over rows with Eigen float products.
 /// Weights are initialized uniformly in ±sqrt(6 / (fan_in + fan_out)) (Glorot).

@@ -1,5 +1,5 @@
 #pragma once
-/// \file Occupancy grid over the unit cube (Instant-NGP, REFERENCE §4): per cell an exponential
+/// \file Occupancy grid over the unit cube (Instant-NGP, [instant-ngp]): per cell an exponential
 /// moving maximum of the density, value ← max(value · decay, σ(random point in the cell)), and a
 /// cell is occupied while value · step ≥ threshold (an optical thickness per marching step).
 /// Ray marching skips unoccupied cells.

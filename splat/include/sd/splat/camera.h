@@ -1,7 +1,7 @@
 #pragma once
 /// \file Pinhole cameras and camera files.
 ///
-/// Conventions (REFERENCE §3):
+/// Conventions ([cameras]):
 ///  - Camera frame: x right, y down, z forward (OpenCV/COLMAP, as the INRIA 3DGS code).
 ///  - `R`, `t` map world to camera: x_cam = R·x_world + t; the camera centre is −Rᵀt.
 ///  - Intrinsics in pixels with pixel (i, j) covering [i, i+1)×[j, j+1), so the image centre is

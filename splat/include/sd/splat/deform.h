@@ -1,5 +1,5 @@
 #pragma once
-/// \file Deforming a Gaussian scene through a cage (mean value coordinates, REFERENCE §6): each
+/// \file Deforming a Gaussian scene through a cage (mean value coordinates, [gaussian-transport]): each
 /// centre moves by the cage map f(x) = Σ w_i(x) v'_i and its covariance by the local Jacobian J of
 /// f through transport_gaussian (J Σ Jᵀ, SH rotated). J is either
 ///  - exact: Σ v'_i ∇w_iᵀ from the analytic weight gradients, stored in a CageBinding so any

@@ -8,7 +8,7 @@
 ///  - `opacity_logits` N    opacity = sigmoid(logit)
 ///  - `sh`             N×(3K) SH coefficients, coefficient-major: `sh(i, 3*k + c)` is coefficient k
 ///                     of channel c (k = 0 is the DC term, INRIA's f_dc). Colour = 0.5 + SH(dir).
-/// Σ = R S Sᵀ Rᵀ with S = diag(exp(log_scales)), R from the normalized quaternion (REFERENCE §1).
+/// Σ = R S Sᵀ Rᵀ with S = diag(exp(log_scales)), R from the normalized quaternion ([3dgs-ply]).
 #include <sd/splat/sh.h>  // kShC0: base colour = 0.5 + kShC0 · f_dc
 
 #include <sd/core/ply.h>

@@ -1,7 +1,7 @@
 #pragma once
 /// \file Forward rendering of Gaussian scenes: the reference 3DGS tile rasterizer on the CPU.
 ///
-/// Implements REFERENCE §2 (graphdeco-inria diff-gaussian-rasterization, forward pass):
+/// Implements [3dgs-raster] (graphdeco-inria diff-gaussian-rasterization, forward pass):
 /// EWA projection with the 1.3·tan(fov/2) clamp, +0.3 dilation, 3σ radius, 16×16 tiles,
 /// per-tile lists in depth order (ties by Gaussian index, as the reference's stable radix sort),
 /// α = min(0.99, o·exp(power)), α < 1/255 skipped, a pixel stops at T < 1e-4 without adding that
@@ -31,7 +31,7 @@ bool simd_supported(SimdLevel level);
 struct RasterOptions {
   std::array<float, 3> background{0.0f, 0.0f, 0.0f};
   int sh_degree = 3;          ///< cap: min(scene degree, this) bands are used
-  bool antialiased = false;   ///< mip-splatting opacity compensation (REFERENCE §2, step 3)
+  bool antialiased = false;   ///< mip-splatting opacity compensation ([3dgs-raster], step 3)
   float near_plane = 0.2f;    ///< Gaussians with view-space z ≤ this are culled
   int threads = 0;            ///< 0: all hardware threads
   SimdLevel simd = SimdLevel::Auto;  ///< kernel choice (for tests and benchmarks)

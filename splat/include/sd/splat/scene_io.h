@@ -1,7 +1,7 @@
 #pragma once
 /// \file Reading and writing Gaussian scenes: INRIA 3DGS PLY and antimatter15 `.splat`.
 ///
-/// PLY (REFERENCE §1): binary little/big endian and ASCII; properties in any order and of any
+/// PLY ([3dgs-ply]): binary little/big endian and ASCII; properties in any order and of any
 /// scalar type (converted to float); SH degree 0..3 inferred from the number of `f_rest_*`
 /// properties (0, 9, 24 or 45; channel-major as INRIA writes them); unknown properties and header
 /// comments are kept in `Gaussians::extras` / `comments` and written back bit-exactly.

@@ -1,6 +1,6 @@
 #pragma once
 /// \file Real spherical harmonics up to degree 3 with the constants and sign conventions of the
-/// reference 3DGS rasterizer (graphdeco-inria `forward.cu`, REFERENCE §2).
+/// reference 3DGS rasterizer (graphdeco-inria `forward.cu`, [3dgs-raster]).
 #include <array>
 
 namespace sd {

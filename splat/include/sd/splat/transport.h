@@ -1,6 +1,6 @@
 #pragma once
 /// \file Moving one Gaussian by a local affine map x ↦ μ' + J (x − μ) (the cage map's value and
-/// Jacobian at the Gaussian, REFERENCE §6): mean μ', covariance Σ' = J Σ Jᵀ with rotation and
+/// Jacobian at the Gaussian, [gaussian-transport]): mean μ', covariance Σ' = J Σ Jᵀ with rotation and
 /// scales re-extracted from the SVD of J·R·S (det U = +1), and the view-dependent SH bands 1–3
 /// rotated by the rotation part of J (polar decomposition) so highlights stay attached.
 /// Opacity and the DC term are unchanged.

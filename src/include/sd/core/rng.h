@@ -4,7 +4,7 @@
 
 namespace sd {
 
-/// Small deterministic random number generator (SplitMix64), identical on every platform.
+/// Small deterministic random number generator (SplitMix64, [splitmix64]), identical on every platform.
 class Rng {
  public:
   explicit Rng(std::uint64_t seed) : s_(seed) {}

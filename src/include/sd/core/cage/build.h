@@ -1,7 +1,7 @@
 #pragma once
 /// \file The whole cage-building pipeline in one call (what `cagebuild`, `build_splat_cage` and
 /// `cagebench` run): an optional offset proxy of messy input, the seed paper's enveloping edge
-/// collapse (simplify.h, seed 000 §3.1 [seed-cage]), push-out of faces touching the input (§3.1.4),
+/// collapse (simplify.h, [seed-cage] §3.1), push-out of faces touching the input (§3.1.4),
 /// the tightening pass (tighten.h), and optionally exact verification (verify.h), enclosure of
 /// extra points (winding numbers) and Metro-like distances (mesh/distances.h).
 ///
@@ -35,7 +35,7 @@ struct BuildCageOptions {
   CageOptions simplify;
   ProxyMode proxy = ProxyMode::Auto;
   ProxyOptions proxy_options;
-  bool push_out = true;   ///< push faces off the input (seed §3.1.4); false keeps them where they are
+  bool push_out = true;   ///< push faces off the input ([seed-cage] §3.1.4); false keeps them where they are
   bool tighten = true;    ///< the tightening pass (tighten.h)
   /// The surface the cage must not cut, for tightening and verification (not owned; default:
   /// `input` itself).

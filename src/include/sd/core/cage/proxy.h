@@ -1,7 +1,7 @@
 #pragma once
 /// \file Proxies: a closed, manifold, intersection-free surface around messy input (open meshes,
 /// several components, non-manifold or self-intersecting soups), for the cage builder to
-/// simplify. The construction of CageNet (seed 001): the ε level set of the unsigned distance to
+/// simplify. The construction of CageNet ([cage-filtering]): the ε level set of the unsigned distance to
 /// the input, meshed by marching tetrahedra, with the components that lie inside the input
 /// (winding number ≥ ½) removed, so only the outer offset remains.
 #include <sd/core/mesh/mesh.h>

@@ -1,5 +1,5 @@
 #pragma once
-/// \file Regions of a mesh for partial cages (seed paper Fig. 12): a subset of vertices given by
+/// \file Regions of a mesh for partial cages ([seed-cage] Fig. 12): a subset of vertices given by
 /// indices, a sphere or a box, and the faces it selects.
 #include <sd/core/mesh/mesh.h>
 

@@ -1,6 +1,6 @@
 #pragma once
 /// \file Automatic cage building: the simplification step of the seed paper
-/// (000_6621bc1161aab1a3, Section 3.1) — QEM edge collapse whose replacing vertex solves a small
+/// ([seed-cage] §3.1) — QEM edge collapse whose replacing vertex solves a small
 /// QP so that the new vertex umbrella covers the old edge umbrella, ordered by S_c · S_n · E.
 ///
 /// Status: the simplification step (3.1.1–3.1.4) for closed 2-manifold triangle meshes, with
@@ -19,7 +19,7 @@ namespace sd {
 
 /// Replacing-vertex objective of (3).
 enum class Placement {
-  Qem,     ///< min x̄ᵀ(Q_i+Q_j)x̄ (as the issue and REFERENCE §7 describe), + regularizer
+  Qem,     ///< min x̄ᵀ(Q_i+Q_j)x̄ (as the issue and [seed-cage] describe), + regularizer
   Volume,  ///< min Σ_f D(x, f): the paper's formula (3) read literally (a linear objective), + regularizer
 };
 

@@ -1,5 +1,5 @@
 #pragma once
-/// \file Checking the guarantees a cage must give (REFERENCE §5), with exact predicates (CGAL).
+/// \file Checking the guarantees a cage must give ([metrics]), with exact predicates (CGAL).
 #include <sd/core/mesh/mesh.h>
 
 #include <cstddef>

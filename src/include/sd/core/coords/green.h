@@ -1,5 +1,5 @@
 #pragma once
-/// \file Green coordinates (Lipman, Levin, Cohen-Or 2008) for closed, outward triangle cages:
+/// \file Green coordinates (Lipman, Levin, Cohen-Or 2008, [green]) for closed, outward triangle cages:
 ///     x' = Σ_i φ_i(x) v'_i + Σ_j ψ_j(x) s_j n'_j,
 /// φ_i = Σ_{faces t ∋ i} ∫_t Γ_i ∂G/∂n dσ (Γ_i the linear hat function), ψ_j = −∫_{t_j} G dσ,
 /// G(ξ, x) = −1/(4π|ξ − x|), n'_j the deformed face normals and s_j the stretch factors. Unlike mean

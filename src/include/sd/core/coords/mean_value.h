@@ -1,11 +1,11 @@
 #pragma once
-/// \file Cage coordinates: 3D mean value coordinates (Ju, Schaefer, Warren 2005) for closed,
-/// consistently oriented triangle cages (REFERENCE §6).
+/// \file Cage coordinates: 3D mean value coordinates (Ju, Schaefer, Warren 2005, [mvc]) for closed,
+/// consistently oriented triangle cages ([mvc]).
 ///
 /// w(x) gives x = Σ w_i v_i with Σ w_i = 1 (linear precision), so any affine map of the cage
 /// vertices is reproduced exactly at x. Defined everywhere: inside, on the cage (a vertex gives
 /// that vertex's delta, a face its barycentric weights) and outside (the weights extrapolate and
-/// some go negative). Evaluation in double with the special cases of REFERENCE §6; the half-angles
+/// some go negative). Evaluation in double with the special cases of [mvc]; the half-angles
 /// use θ = 2·atan2(|u_a − u_b|, |u_a + u_b|), equal to 2·asin(|u_a − u_b|/2) but accurate for θ
 /// near π (points close to an edge or face).
 #include <sd/core/mesh/mesh.h>

@@ -1,5 +1,5 @@
 #pragma once
-/// \file Image quality metrics as REFERENCE §5 defines them, on RGB in [0, 1] (the first three
+/// \file Image quality metrics as [metrics] defines them, on RGB in [0, 1] (the first three
 /// channels; sizes must match, else InvalidInput).
 ///  - PSNR = −10·log10(MSE) over the three channels (200 dB for identical images).
 ///  - SSIM (Wang et al. 2004): 11×11 Gaussian window, σ = 1.5, K1 = 0.01, K2 = 0.03, L = 1, per

@@ -1,5 +1,5 @@
 #pragma once
-/// \file Metro-like surface distances (REFERENCE §5) between two meshes.
+/// \file Metro-like surface distances ([metrics]) between two meshes.
 #include <sd/core/mesh/mesh.h>
 
 #include <cstddef>

@@ -1,5 +1,5 @@
 #pragma once
-/// \file Generalized winding numbers (Jacobson et al. 2013): the solid angle a triangle mesh
+/// \file Generalized winding numbers (Jacobson et al. 2013, [winding]): the solid angle a triangle mesh
 /// subtends at a point, over 4π. ≈ 1 inside a closed outward mesh, ≈ 0 outside, and a graceful
 /// "insideness" for open or messy meshes. Exact formula per triangle (Van Oosterom & Strackee),
 /// O(#F) per point; `winding_numbers` runs over many points in parallel.

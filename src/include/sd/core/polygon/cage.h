@@ -1,5 +1,5 @@
 #pragma once
-/// \file Cages of 2D polygons: the seed paper's method (000_6621bc1161aab1a3, Sections 3.1–3.2)
+/// \file Cages of 2D polygons: the seed paper's method ([seed-cage] §3.1–3.2)
 /// with edges instead of triangles.
 ///
 /// Simplification: every vertex carries a 2D quadric (homogeneous 3×3, length-weighted lines of
