@@ -11,6 +11,7 @@
 
 namespace sd {
 
+/// Sizes of the radiance field: its hash grid and the two MLPs.
 struct FieldConfig {
   HashGridConfig grid;
   int density_hidden = 64;
@@ -19,6 +20,7 @@ struct FieldConfig {
   int colour_layers = 2;
 };
 
+/// The field: density σ(x) and colour c(x, d), with forward and backward passes over batches.
 class RadianceField {
  public:
   static constexpr int kDirFeatures = 16;

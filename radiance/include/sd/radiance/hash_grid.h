@@ -18,6 +18,7 @@
 
 namespace sd {
 
+/// Levels, features per level, table size (log2) and the coarsest/finest resolutions.
 struct HashGridConfig {
   int levels = 16;
   int features = 2;
@@ -26,6 +27,7 @@ struct HashGridConfig {
   int max_resolution = 2048;    ///< N_max (finest level)
 };
 
+/// The encoding's parameters (one table per level) with batched forward and scatter-add backward.
 class HashGrid {
  public:
   static constexpr std::uint32_t kPrimes[3] = {1u, 2654435761u, 805459861u};

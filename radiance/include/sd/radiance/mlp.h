@@ -12,6 +12,7 @@ namespace sd {
 
 using RowMatrixXf = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
+/// A bias-free fully connected network with ReLU hidden layers (float, row-major batches).
 class Mlp {
  public:
   /// widths = {inputs, hidden..., outputs}; at least two entries.
@@ -42,6 +43,7 @@ class Mlp {
 
 /// exp with the gradient of exp(clamp(x, −15, 15)) (Instant-NGP's trunc_exp for density).
 inline float trunc_exp(float x) { return std::exp(x); }
+/// Derivative of trunc_exp: exp(x) with x clamped to [−15, 15] (the forward is not clamped).
 inline float trunc_exp_grad(float x) { return std::exp(x < -15.0f ? -15.0f : x > 15.0f ? 15.0f : x); }
 
 /// Adam (Kingma & Ba) over a flat parameter vector, as Instant-NGP trains: β = (0.9, 0.99),
@@ -53,6 +55,7 @@ struct AdamOptions {
   bool skip_zero_gradients = false;
 };
 
+/// Adam over a flat parameter vector (β 0.9/0.99, ε 1e-15), optional L2, dense or sparse steps.
 class Adam {
  public:
   explicit Adam(std::size_t n, AdamOptions options = {}) : o_(options), m_(n, 0.0f), v_(n, 0.0f) {}

@@ -22,6 +22,7 @@
 
 namespace sd {
 
+/// Training views: cameras, images (RGB or RGBA) and the scene box the field covers.
 struct Dataset {
   std::vector<Camera> cameras;
   std::vector<Image> images;  ///< RGB or RGBA in [0, 1], one per camera, of that camera's size
@@ -34,6 +35,7 @@ struct Dataset {
 /// InvalidInput / IoError naming the file.
 Dataset read_nerf_dataset(const std::filesystem::path& transforms, int downscale = 1);
 
+/// Everything a training run takes (defaults: the recipe that meets the bundled scene's target).
 struct TrainOptions {
   FieldConfig field;
   OccupancyOptions occupancy;
@@ -57,6 +59,7 @@ struct TrainOptions {
   int inspect_interval = 0;
 };
 
+/// A trained field with its box and occupancy grid: render, save and load (versioned checkpoints).
 class NerfModel {
  public:
   NerfModel(const FieldConfig& field, const OccupancyOptions& occupancy, const std::array<float, 3>& lo, const std::array<float, 3>& hi,

@@ -10,12 +10,14 @@ namespace sd {
 
 class RadianceField;
 
+/// Grid resolution, EMA decay, density threshold and update schedule.
 struct OccupancyOptions {
   int resolution = 64;
   float decay = 0.95f;
   float threshold = 0.01f;  ///< optical thickness σ·step below which a cell counts as empty
 };
 
+/// Cells of the unit cube that may hold density (skipped by ray marching when empty).
 class OccupancyGrid {
  public:
   explicit OccupancyGrid(const OccupancyOptions& options = {});

@@ -12,6 +12,7 @@
 
 namespace sd {
 
+/// One ray's composited colour, opacity (1 − T) and expected depth.
 struct Composite {
   std::array<float, 3> rgb{0, 0, 0};
   float opacity = 0;

@@ -23,6 +23,7 @@
 
 namespace sd {
 
+/// How a CageDeformer binds and deforms.
 struct CageDeformerOptions {
   Coords coords = Coords::Mvc;
   Outside outside = Outside::Keep;
@@ -45,6 +46,7 @@ struct BindStats {
   double seconds = 0;
 };
 
+/// One rest cage, one bound scene, any number of targets (see the file comment).
 class CageDeformer {
  public:
   /// Checks `rest_cage` (closed, manifold, outward; InvalidInput naming options.cage_name) and

@@ -23,6 +23,7 @@
 
 namespace sd {
 
+/// A pinhole camera: intrinsics, world-to-camera pose (OpenCV axes) and an image size and name.
 struct Camera {
   std::string name;  ///< image name (INRIA img_name, or file_path for NeRF frames)
   int id = 0;
@@ -69,6 +70,7 @@ NerfTransforms read_nerf_transforms(const std::filesystem::path& path);
 void write_nerf_transforms(const std::filesystem::path& path, const std::vector<Camera>& cameras,
                            const std::vector<std::string>& file_paths, const std::array<float, 6>* box = nullptr);
 
+/// An orbit of cameras around a point cloud: count, image size, field of view, elevation, up axis.
 struct OrbitOptions {
   int count = 24;
   int width = 800, height = 800;

@@ -18,12 +18,14 @@
 
 namespace sd {
 
+/// What happens to Gaussians outside the rest cage.
 enum class Outside {
   Keep,    ///< Gaussians outside the rest cage stay as they are (what partial cages need)
   Deform,  ///< move them too (mean value coordinates extrapolate)
   Drop,    ///< remove them
 };
 
+/// How the Jacobian of the cage map at each Gaussian is obtained (see the file comment).
 enum class JacobianMode { Exact, Sampled };
 
 /// Mean value coordinates (affine edits exact; the default) or Green coordinates (similarities
@@ -31,6 +33,7 @@ enum class JacobianMode { Exact, Sampled };
 /// only, so Outside::Deform is refused).
 enum class Coords { Mvc, Green };
 
+/// Options of deform_gaussians.
 struct DeformOptions {
   Outside outside = Outside::Keep;
   JacobianMode jacobian = JacobianMode::Exact;
@@ -47,6 +50,7 @@ struct DeformOptions {
   std::string cage_name = "cage", target_name = "target";  ///< name the cages in messages
 };
 
+/// What a deformation did: counts, det J range, displacements, binding figures, timings.
 struct DeformStats {
   std::size_t gaussians = 0, inside = 0, outside_kept = 0, outside_deformed = 0, dropped = 0;
   std::size_t moved = 0;     ///< Gaussians moved (inside, or all with Outside::Deform)

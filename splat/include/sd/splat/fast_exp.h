@@ -15,12 +15,14 @@
 namespace sd {
 
 namespace detail {
+/// Round to nearest for |t| < 2^22 by the 1.5·2^23 trick (matches the SIMD kernels).
 inline float round_magic(float t) {
   // Adding and subtracting 1.5·2^23 rounds to nearest integer for |t| < 2^22.
   // (IEEE semantics: without -ffast-math the compiler may not fold the pair away.)
   const float m = 12582912.0f;
   return (t + m) - m;
 }
+/// 2^n for an integer-valued float n in the normal range, by building the exponent bits.
 inline float pow2_int(float n) {
   const std::int32_t bits = (static_cast<std::int32_t>(n) + 127) << 23;
   float r;

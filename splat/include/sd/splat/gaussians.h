@@ -30,6 +30,7 @@ struct ExtraProperty {
   std::vector<double> values;  ///< one per Gaussian
 };
 
+/// A 3DGS scene as stored (pre-activation), struct of arrays; shapes in the file comment.
 struct Gaussians {
   using RowsX3f = Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor>;
   using RowsX4f = Eigen::Matrix<float, Eigen::Dynamic, 4, Eigen::RowMajor>;
@@ -60,6 +61,7 @@ struct Gaussians {
   void filter(const std::vector<bool>& keep);
 };
 
+/// Opacity from a logit, and back.
 inline float sigmoid(float x) { return 1.0f / (1.0f + std::exp(-x)); }
 inline float logit(float p) { return std::log(p / (1.0f - p)); }
 

@@ -28,6 +28,7 @@ enum class SimdLevel { Auto, Sse2, Avx2, Avx512 };
 /// Whether this CPU can run the kernel for `level`.
 bool simd_supported(SimdLevel level);
 
+/// Background, SH degree, near plane, antialiasing and threads of a render.
 struct RasterOptions {
   std::array<float, 3> background{0.0f, 0.0f, 0.0f};
   int sh_degree = 3;          ///< cap: min(scene degree, this) bands are used
@@ -37,6 +38,7 @@ struct RasterOptions {
   SimdLevel simd = SimdLevel::Auto;  ///< kernel choice (for tests and benchmarks)
 };
 
+/// Counts of a render: visible Gaussians, tile entries, blended fragments, covered pixels.
 struct RenderStats {
   std::size_t visible = 0;       ///< Gaussians that touched at least one tile
   std::size_t tile_entries = 0;  ///< (Gaussian, tile) pairs

@@ -20,11 +20,13 @@
 
 namespace sd {
 
+/// How to read a scene.
 struct ReadOptions {
   /// Drop Gaussians with NaN/Inf values or an all-zero quaternion instead of failing.
   bool drop_invalid = false;
 };
 
+/// What reading found: records read, records dropped as invalid, file size.
 struct ReadReport {
   std::size_t read = 0;             ///< Gaussians in the file
   std::size_t dropped_nonfinite = 0;  ///< dropped for NaN/Inf (drop_invalid only)
@@ -32,6 +34,7 @@ struct ReadReport {
   std::size_t file_bytes = 0;
 };
 
+/// How to write a scene (PLY format; the input's by default).
 struct WriteOptions {
   /// PLY storage format; default: `Gaussians::source_format` (the format read).
   std::optional<PlyFormat> format;

@@ -10,6 +10,7 @@
 
 namespace sd {
 
+/// Options of build_splat_cage.
 struct SplatCageOptions {
   /// The cage pipeline: `cage.simplify.target_vertices` is the vertex count (default 300),
   /// progress, verification and distances as build_cage has them. ProxyMode::Auto means no

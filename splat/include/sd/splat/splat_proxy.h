@@ -17,6 +17,7 @@
 
 namespace sd {
 
+/// Which Gaussians make the proxy, how large their ellipsoids are, the grid and the growth ε.
 struct SplatProxyOptions {
   double k = 2.0;               ///< ellipsoid radius in standard deviations
   double min_opacity = 0.05;    ///< Gaussians below this opacity are ignored
@@ -30,6 +31,7 @@ struct SplatProxyOptions {
   bool core = false;            ///< also mesh the ungrown union (SplatProxy::core)
 };
 
+/// What the proxy construction selected, dropped and built.
 struct SplatProxyStats {
   std::size_t gaussians = 0, selected = 0, below_opacity = 0, too_large = 0;
   std::size_t grid_points = 0, components_kept = 0, components_nested = 0, components_small = 0;
@@ -38,6 +40,7 @@ struct SplatProxyStats {
   double step = 0, offset = 0;      ///< absolute grid step and ε
 };
 
+/// The proxy surface, the ungrown union, and the centres the cage must enclose.
 struct SplatProxy {
   Mesh surface;               ///< closed, manifold, outward (possibly several components)
   /// The union of the kσ ellipsoids itself (ε = 0, same grid, every component): what a cage

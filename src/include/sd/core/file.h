@@ -9,6 +9,7 @@
 
 namespace sd {
 
+/// A file written under a temporary name and renamed into place on commit().
 class AtomicFile {
  public:
   /// Opens a temporary file in the directory of `target` (created if missing).

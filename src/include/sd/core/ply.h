@@ -19,6 +19,7 @@ enum class PlyType : std::uint8_t { Int8, UInt8, Int16, UInt16, Int32, UInt32, F
 /// Storage formats.
 enum class PlyFormat : std::uint8_t { BinaryLittleEndian, BinaryBigEndian, Ascii };
 
+/// One property: a scalar or a list (length type, then values).
 struct PlyProperty {
   std::string name;
   PlyType type = PlyType::Float32;  ///< the value type (of each item, for a list)
@@ -26,6 +27,7 @@ struct PlyProperty {
   PlyType count_type = PlyType::UInt8;  ///< a list's length type
 };
 
+/// One element: name, item count, properties in file order.
 struct PlyElement {
   std::string name;
   std::uint64_t count = 0;
@@ -34,6 +36,7 @@ struct PlyElement {
   std::size_t row_bytes() const;  ///< bytes of one binary row (elements without lists only)
 };
 
+/// A parsed header.
 struct PlyHeader {
   PlyFormat format = PlyFormat::BinaryLittleEndian;
   std::vector<std::string> comments;  ///< text after "comment "

@@ -22,6 +22,7 @@
 
 namespace sd {
 
+/// When build_cage simplifies an offset proxy instead of the input.
 enum class ProxyMode {
   Auto,  ///< a proxy when the input is not a closed, manifold, outward mesh without loose vertices;
          ///< a direct cage that breaks a guarantee is also rebuilt from a proxy
@@ -29,6 +30,7 @@ enum class ProxyMode {
   Off,   ///< never (the input must then be clean; InvalidInput otherwise)
 };
 
+/// Options of build_cage.
 struct BuildCageOptions {
   /// The collapse: target vertex count, tolerance, S_c/S_n, placement, progress. Its `push_out`
   /// is set by build_cage (on the input directly, after the collapse when a proxy is simplified).
@@ -57,6 +59,7 @@ struct ProxyFigures {
   double seconds = 0;
 };
 
+/// The cage and every figure of its construction and checks.
 struct BuiltCage {
   Mesh cage;                       ///< closed, manifold, outward
   CageStats simplify;              ///< its stuck_faces include the push-out after a proxy

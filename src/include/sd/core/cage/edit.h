@@ -19,8 +19,10 @@
 
 namespace sd {
 
+/// The edit operations (see the file comment for their formulas).
 enum class EditOp { Translate, Rotate, Scale, Bend, Twist };
 
+/// One edit: the operation and its parameters (unused ones are ignored).
 struct CageEdit {
   EditOp op = EditOp::Translate;
   Eigen::Vector3d by = Eigen::Vector3d::Zero();       ///< translate
@@ -31,6 +33,7 @@ struct CageEdit {
   std::optional<Eigen::Vector3d> center;
 };
 
+/// What an edit moved: selected vertices, the largest move, the centre used.
 struct CageEditStats {
   std::size_t selected = 0;
   double max_move = 0;

@@ -12,6 +12,7 @@
 
 namespace sd {
 
+/// Offset ε and grid step of an offset proxy.
 struct ProxyOptions {
   double offset = 0.01;  ///< ε, relative to the input's bounding-box diagonal
   /// Grid step relative to ε. 1.0 (the default) resolves the offset well enough for the cage (which
@@ -20,6 +21,7 @@ struct ProxyOptions {
   double step = 1.0;
 };
 
+/// What the proxy construction used and kept.
 struct ProxyStats {
   double offset = 0, step = 0;  ///< absolute values used
   std::size_t grid_points = 0, components_kept = 0, components_removed = 0;

@@ -14,6 +14,7 @@
 
 namespace sd {
 
+/// The QP's minimiser and whether the constraints were feasible.
 struct Qp3Result {
   Eigen::Vector3d x = Eigen::Vector3d::Zero();
   bool feasible = false;  ///< false: the constraints have no common point (or no progress was possible)

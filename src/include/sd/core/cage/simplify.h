@@ -3,11 +3,12 @@
 /// ([seed-cage] §3.1) — QEM edge collapse whose replacing vertex solves a small
 /// QP so that the new vertex umbrella covers the old edge umbrella, ordered by S_c · S_n · E.
 ///
-/// Status: the simplification step (3.1.1–3.1.4) for closed 2-manifold triangle meshes, with
-/// collapses refused when the new umbrella would intersect a non-adjacent cage face (exact
-/// predicates, grid-accelerated) and an exact push-out of faces touching the input.
-/// Messy input goes through proxy.h, partial cages through region.h (see cagebuild).
-/// Not yet: cage self-intersection removal (3.2), 2D polygons.
+/// The simplification step (§3.1.1–3.1.4) for closed 2-manifold triangle meshes, with collapses
+/// refused when the new umbrella would intersect a non-adjacent cage face (exact predicates,
+/// grid-accelerated) and an exact push-out of faces touching the input. In 3D, refusing such
+/// collapses takes the place of the paper's self-intersection removal (§3.2), which lives with
+/// the 2D polygons (polygon/cage.h). The whole pipeline — messy input through proxies (proxy.h),
+/// partial cages (region.h), tightening and verification — is build_cage (build.h).
 #include <sd/core/mesh/mesh.h>
 
 #include <cstddef>
@@ -23,6 +24,7 @@ enum class Placement {
   Volume,  ///< min Σ_f D(x, f): the paper's formula (3) read literally (a linear objective), + regularizer
 };
 
+/// Options of the enveloping collapse.
 struct CageOptions {
   int target_vertices = 300;   ///< stop when the cage has this many vertices
   /// Stop when the next collapse's QEM error exceeds this (in squared units of the bounding-box
@@ -43,6 +45,7 @@ struct CageOptions {
   std::function<void(std::size_t done, std::size_t total)> progress;  ///< collapses done / planned
 };
 
+/// What the collapse did: counts of collapses and refusals, why it stopped, time.
 struct CageStats {
   std::size_t input_vertices = 0, output_vertices = 0, collapses = 0;
   std::size_t rejected_link = 0;     ///< candidates refused by the link condition

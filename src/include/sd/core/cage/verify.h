@@ -8,6 +8,7 @@
 
 namespace sd {
 
+/// The guarantees of a cage, each decided with exact predicates.
 struct CageVerification {
   bool closed = false, manifold = false, outward = false;
   bool self_intersecting = true;    ///< two non-adjacent cage faces intersect (exact predicates)

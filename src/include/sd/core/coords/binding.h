@@ -58,6 +58,7 @@ class FloatArray {
   std::size_t map_len_ = 0;
 };
 
+/// Coordinates and their gradients of many points with respect to one cage (see the file comment).
 class CageBinding {
  public:
   static constexpr std::uint32_t kVersion = 1;

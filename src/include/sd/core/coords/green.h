@@ -21,6 +21,7 @@
 
 namespace sd {
 
+/// Green coordinates of a fixed cage at any point inside it.
 class GreenEvaluator {
  public:
   /// Checks the cage (closed, manifold, outward; naming `what`).

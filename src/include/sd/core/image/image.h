@@ -12,6 +12,7 @@
 
 namespace sd {
 
+/// Interleaved float pixels (layout in the file comment).
 struct Image {
   int width = 0;
   int height = 0;

@@ -9,6 +9,7 @@
 
 namespace sd {
 
+/// PSNR in dB of `a` against `b` (same size; infinite for identical images), and mean SSIM.
 double psnr(const Image& a, const Image& b);
 double ssim(const Image& a, const Image& b);
 

@@ -7,6 +7,7 @@
 
 namespace sd {
 
+/// Topology and orientation of a mesh: boundary and non-manifold edges, components, volume, …
 struct MeshReport {
   std::size_t vertices = 0, faces = 0;
   std::size_t unreferenced_vertices = 0;

@@ -7,6 +7,7 @@
 
 namespace sd {
 
+/// Metro-like distances between two surfaces A and B.
 struct SurfaceDistances {
   /// One direction each: from samples of A to the surface of B, and back. Absolute units.
   double max_ab = 0, mean_ab = 0, rms_ab = 0;

@@ -25,9 +25,12 @@ Mesh read_obj(const std::filesystem::path& path);
 
 /// Writes `v` and `f` records (1-based) atomically. Throws IoError.
 void write_obj(const std::filesystem::path& path, const Mesh& mesh);
+/// OFF (also COFF/NOFF), PLY (ASCII or binary, `vertex` x y z and `face` vertex_indices) and
+/// binary or ASCII STL (vertices welded). Throw InvalidInput naming the file and the problem.
 Mesh read_off(const std::filesystem::path& path);
 Mesh read_ply_mesh(const std::filesystem::path& path);
 Mesh read_stl(const std::filesystem::path& path);
+/// Writers of the same formats (atomic; PLY binary little endian, STL binary).
 void write_off(const std::filesystem::path& path, const Mesh& mesh);
 void write_ply_mesh(const std::filesystem::path& path, const Mesh& mesh);
 void write_stl(const std::filesystem::path& path, const Mesh& mesh);

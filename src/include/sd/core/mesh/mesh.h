@@ -8,6 +8,7 @@
 
 namespace sd {
 
+/// A triangle mesh: V (#V×3 double), F (#F×3 int, zero-based).
 struct Mesh {
   Eigen::MatrixX3d V;
   Eigen::MatrixX3i F;

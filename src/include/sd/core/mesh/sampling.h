@@ -7,6 +7,7 @@
 
 namespace sd {
 
+/// Points on a surface with the unit normal and index of the face each lies on.
 struct SurfaceSamples {
   Eigen::MatrixX3d points;   ///< N×3
   Eigen::MatrixX3d normals;  ///< N×3 unit face normals

@@ -10,6 +10,7 @@
 
 namespace sd {
 
+/// Spatial queries on a fixed triangle mesh (Embree BVH inside): closest points, rays, inside tests.
 class MeshIndex {
  public:
   /// Builds the BVH (Embree works in float; distances are recomputed in double). Throws

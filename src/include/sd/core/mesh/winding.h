@@ -7,6 +7,7 @@
 
 namespace sd {
 
+/// Winding number of `mesh` at `p` (1 inside a closed outward mesh, 0 outside).
 double winding_number(const Mesh& mesh, const Eigen::Vector3d& p);
 
 /// Winding number at every row of `points` (N×3).

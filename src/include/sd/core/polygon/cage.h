@@ -26,6 +26,7 @@
 
 namespace sd {
 
+/// Options of the 2D cage builder.
 struct Cage2dOptions {
   int target_vertices = 30;
   double tolerance = std::numeric_limits<double>::infinity();  ///< QEM error stop (× squared diagonal)
@@ -37,6 +38,7 @@ struct Cage2dOptions {
   double regularizer = 1e-6;
 };
 
+/// What the 2D builder did: collapses, refusals, CSIR figures, why it stopped.
 struct Cage2dStats {
   std::size_t input_vertices = 0, coarse_vertices = 0, output_vertices = 0, collapses = 0;
   std::size_t rejected_model = 0;   ///< collapses refused because a new edge would cross the model
@@ -63,6 +65,7 @@ bool remove_polygon_self_intersections(Polygon2& cage, const Polygon2& model, Ca
 /// The whole method: simplification, push-out, CSIR, and the fallback described above.
 Polygon2 build_polygon_cage(const Polygon2& model, const Cage2dOptions& options, Cage2dStats* stats = nullptr);
 
+/// The guarantees of a polygon cage, each decided with exact predicates.
 struct PolygonCageCheck {
   bool simple = false;            ///< no two edges meet except consecutive ones at their vertex
   bool ccw = false;               ///< positive area

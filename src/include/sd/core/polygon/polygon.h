@@ -11,6 +11,7 @@
 
 namespace sd {
 
+/// A closed polygon: vertices in order (#V×2), counter-clockwise after reading.
 struct Polygon2 {
   Eigen::MatrixX2d V;  ///< vertices in order; the edge V(n−1) → V(0) closes the loop
   Eigen::Index size() const { return V.rows(); }
@@ -34,6 +35,7 @@ PlanarInput planar_input_kind(const std::filesystem::path& path);
 /// Writes by extension (.obj, else x y text), atomically.
 void write_polygon(const std::filesystem::path& path, const Polygon2& p);
 
+/// What polygon_from_mask found in the image.
 struct MaskOutlineInfo {
   int width = 0, height = 0;
   std::size_t loops = 0;     ///< closed outlines found (outer boundaries and holes)
@@ -58,6 +60,7 @@ struct PolygonDistances {
   double mean() const { return mean_ab > mean_ba ? mean_ab : mean_ba; }
   double rms() const { return rms_ab > rms_ba ? rms_ab : rms_ba; }
 };
+/// Computes the distances above.
 PolygonDistances polygon_distances(const Polygon2& a, const Polygon2& b, std::size_t samples = 20000);
 
 /// True when no two edges meet except consecutive ones at their shared vertex (floating point,
@@ -71,6 +74,7 @@ struct SvgLayer {
   double width = 1.5;        ///< stroke width in px
   bool dots = false;         ///< mark the vertices
 };
+/// Writes the layers (first drawn first) as an SVG file, atomically.
 void write_svg(const std::filesystem::path& path, const std::vector<SvgLayer>& layers, int size = 800);
 
 }  // namespace sd
