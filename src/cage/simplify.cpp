@@ -240,36 +240,10 @@ class Simplifier {
         }
         fresh.push_back(t);
       }
-    auto conflict = [](const int* va, const double* pa, const int* vb, const double* pb) {
-      // Shared vertices (by id; −1 is the new vertex, shared by all new faces).
-      int sa[3], sb[3], ns = 0;
-      for (int i = 0; i < 3; ++i)
-        for (int j = 0; j < 3; ++j)
-          if (va[i] == vb[j]) {
-            sa[ns] = i;
-            sb[ns] = j;
-            ++ns;
-          }
-      if (ns == 0) return triangles_intersect_exact(pa, pb);
-      double ra[9], rb[9];
-      auto reorder = [](const double* p, const int* first, int nfirst, double* out) {
-        int order[3], n = 0;
-        for (int i = 0; i < nfirst; ++i) order[n++] = first[i];
-        for (int i = 0; i < 3; ++i)
-          if (std::find(order, order + n, i) == order + n) order[n++] = i;
-        for (int i = 0; i < 3; ++i)
-          for (int c = 0; c < 3; ++c) out[3 * i + c] = p[3 * order[i] + c];
-      };
-      reorder(pa, sa, ns, ra);
-      reorder(pb, sb, ns, rb);
-      if (ns == 1) return triangles_meet_beyond_shared_vertex(ra, rb);
-      if (ns == 2) return triangles_fold_on_shared_edge(ra, rb);
-      return true;  // the same triangle twice
-    };
     // New faces among themselves.
     for (std::size_t i = 0; i < fresh.size(); ++i)
       for (std::size_t j = i + 1; j < fresh.size(); ++j)
-        if (conflict(fresh[i].v, fresh[i].p, fresh[j].v, fresh[j].p)) return true;
+        if (faces_conflict(fresh[i].v, fresh[i].p, fresh[j].v, fresh[j].p)) return true;
     // New faces against the rest of the cage.
     std::vector<int>& cand = cand_buf_;
     for (const Tri& t : fresh) {
@@ -289,7 +263,7 @@ class Simplifier {
           ++j;
         }
         if ((olo.array() > t.hi.array()).any() || (ohi.array() < t.lo.array()).any()) continue;
-        if (conflict(t.v, t.p, ov, other)) return true;
+        if (faces_conflict(t.v, t.p, ov, other)) return true;
       }
     }
     return false;

@@ -39,147 +39,156 @@ struct Box {
   bool overlaps(const Box& o) const { return (lo.array() <= o.hi.array()).all() && (o.lo.array() <= hi.array()).all(); }
 };
 Box box_of(const V3& a, const V3& b, const V3& c) { return {a.cwiseMin(b).cwiseMin(c), a.cwiseMax(b).cwiseMax(c)}; }
-}  // namespace
 
-std::size_t tighten_cage(Mesh& cage, const Mesh& input, double gap, int rounds) {
-  if (cage.F.rows() == 0 || input.F.rows() == 0) return 0;
-  const MeshIndex index(input);
-  const Eigen::Index nv = cage.V.rows(), nf = cage.F.rows();
-  std::vector<std::vector<int>> vf(static_cast<std::size_t>(nv));
-  for (Eigen::Index f = 0; f < nf; ++f)
-    for (int k = 0; k < 3; ++k) vf[static_cast<std::size_t>(cage.F(f, k))].push_back(static_cast<int>(f));
-  auto P = [&](int v) -> V3 { return cage.V.row(v).transpose(); };
-  std::size_t moves = 0;
-  std::vector<int> cand;
-  for (int round = 0; round < rounds; ++round) {
+// A face of the moved umbrella: the cage face `f` with vertex v (first) replaced by its trial
+// position.
+struct Tri {
+  int f;
+  std::array<int, 3> id;  // id[0] == v
+  V3 a, b, c;
+};
+
+// Tightening one cage against one input: the candidate positions of a vertex and the tests a
+// move must pass, each a named predicate.
+class Tightener {
+ public:
+  Tightener(Mesh& cage, const Mesh& input, double gap) : cage_(cage), input_(input), index_(input), gap_(gap) {
+    vf_.resize(static_cast<std::size_t>(cage.V.rows()));
+    for (Eigen::Index f = 0; f < cage.F.rows(); ++f)
+      for (int k = 0; k < 3; ++k) vf_[static_cast<std::size_t>(cage.F(f, k))].push_back(static_cast<int>(f));
+  }
+
+  // One round, farthest vertices first; returns the moves made.
+  std::size_t round() {
+    const Eigen::Index nv = cage_.V.rows();
     std::vector<double> dist(static_cast<std::size_t>(nv));
     std::vector<V3> target(static_cast<std::size_t>(nv));
     for (Eigen::Index v = 0; v < nv; ++v) {
-      const MeshIndex::Closest c = index.closest_point(P(static_cast<int>(v)));
+      const MeshIndex::Closest c = index_.closest_point(P(static_cast<int>(v)));
       dist[v] = c.distance;
       target[v] = c.point;
     }
     std::vector<int> order(static_cast<std::size_t>(nv));
     std::iota(order.begin(), order.end(), 0);
     std::sort(order.begin(), order.end(), [&](int a, int b) { return dist[a] > dist[b]; });
-    std::size_t moved_this_round = 0;
+    std::size_t moves = 0;
     for (int v : order) {
-      if (dist[v] <= 2 * gap) continue;
-      const V3 old = P(v);
-      const V3 c = target[v];  // v has not moved since the round began
-      const std::vector<int>& umb = vf[static_cast<std::size_t>(v)];
-      // Candidate moves: toward the closest input point, then toward the centroid of the vertex's
-      // ring (flattens a spike whose faces cannot swing toward the input); the first valid one that
-      // brings the vertex closer to the input is taken.
-      V3 ring = V3::Zero();
-      int nring = 0;
-      for (int f : umb)
-        for (int k = 0; k < 3; ++k)
-          if (cage.F(f, k) != v) ring += P(cage.F(f, k)), ++nring;
-      ring /= std::max(nring, 1);
-      std::vector<V3> trials;
-      for (double s : {0.5, 0.25, 0.125}) trials.push_back(old + s * (c - old));
-      for (double s : {0.5, 0.25, 0.125}) trials.push_back(old + s * (ring - old));
-      for (const V3& p : trials) {
-        if ((p - c).norm() < gap) continue;
-        if (&p - trials.data() >= 3 && !(index.closest_point(p).distance < dist[v] - gap)) continue;
-        // The moved umbrella: faces with v replaced by p, each rotated so v comes first.
-        struct Tri {
-          int f;
-          std::array<int, 3> id;  // id[0] == v
-          V3 a, b, c;
-        };
+      if (dist[v] <= 2 * gap_) continue;
+      const V3 old = P(v), c = target[v];  // v has not moved since the round began
+      const std::vector<V3> trials = trial_positions(v, old, c);
+      for (std::size_t t = 0; t < trials.size(); ++t) {
+        const V3& p = trials[t];
+        if ((p - c).norm() < gap_) continue;
+        // Moves toward the ring must bring the vertex closer to the input.
+        if (t >= 3 && !(index_.closest_point(p).distance < dist[v] - gap_)) continue;
         std::vector<Tri> tris;
-        bool ok = true;
-        V3 lo = old.cwiseMin(p), hi = old.cwiseMax(p);
-        for (int f : umb) {
-          int k = 0;
-          while (cage.F(f, k) != v) ++k;
-          Tri t{f, {v, cage.F(f, (k + 1) % 3), cage.F(f, (k + 2) % 3)}, p, P(cage.F(f, (k + 1) % 3)), P(cage.F(f, (k + 2) % 3))};
-          const V3 n_old = (t.b - old).cross(t.c - old), n_new = (t.b - p).cross(t.c - p);
-          if (!(n_new.dot(n_old) > 0.2 * n_new.norm() * n_old.norm())) ok = false;  // no flip, no sharp turn
-          lo = lo.cwiseMin(t.b).cwiseMin(t.c);
-          hi = hi.cwiseMax(t.b).cwiseMax(t.c);
-          tris.push_back(t);
-        }
-        if (!ok) continue;
-        double buf_a[9], buf_b[9];
-        // Against the input: new faces meet no input face; swept tetrahedra hold no input vertex.
-        cand.clear();
-        const V3 centre = 0.5 * (lo + hi);
-        index.faces_near(centre, 0.5 * (hi - lo).norm(), cand);
-        for (std::size_t q = 0; q < cand.size() && ok; ++q) {
-          const int g = cand[q];
-          const V3 x = input.V.row(input.F(g, 0)), y = input.V.row(input.F(g, 1)), z = input.V.row(input.F(g, 2));
-          const Box bg = box_of(x, y, z);
-          for (const Tri& t : tris) {
-            if (box_of(t.a, t.b, t.c).overlaps(bg)) {
-              pack(t.a, t.b, t.c, buf_a);
-              pack(x, y, z, buf_b);
-              if (triangles_intersect_exact(buf_a, buf_b)) {
-                ok = false;
-                break;
-              }
-            }
-            for (const V3& w : {x, y, z})
-              if (in_tetrahedron(w, old, p, t.b, t.c)) {
-                ok = false;
-                break;
-              }
-            if (!ok) break;
-          }
-        }
-        if (!ok) continue;
-        // Against the other cage faces.
-        for (const Tri& t : tris) {
-          const Box bt = box_of(t.a, t.b, t.c);
-          for (Eigen::Index g = 0; g < nf && ok; ++g) {
-            if (g == t.f) continue;
-            std::array<int, 3> gid{cage.F(g, 0), cage.F(g, 1), cage.F(g, 2)};
-            auto pos = [&](int id) { return id == v ? p : P(id); };
-            const Box bg = box_of(pos(gid[0]), pos(gid[1]), pos(gid[2]));
-            if (!bt.overlaps(bg)) continue;
-            // Shared vertices between t and g.
-            std::vector<int> shared;
-            for (int a : t.id)
-              if (a == gid[0] || a == gid[1] || a == gid[2]) shared.push_back(a);
-            if (shared.empty()) {
-              pack(t.a, t.b, t.c, buf_a);
-              pack(pos(gid[0]), pos(gid[1]), pos(gid[2]), buf_b);
-              ok = !triangles_intersect_exact(buf_a, buf_b);
-            } else if (shared.size() == 1) {
-              const int s0 = shared[0];
-              auto rotated = [&](const std::array<int, 3>& id, double out[9]) {
-                int k = 0;
-                while (id[k] != s0) ++k;
-                pack(pos(id[k]), pos(id[(k + 1) % 3]), pos(id[(k + 2) % 3]), out);
-              };
-              rotated(t.id, buf_a);
-              rotated(gid, buf_b);
-              ok = !triangles_meet_beyond_shared_vertex(buf_a, buf_b);
-            } else if (shared.size() == 2) {
-              auto third = [&](const std::array<int, 3>& id) {
-                for (int a : id)
-                  if (a != shared[0] && a != shared[1]) return a;
-                return id[0];
-              };
-              pack(pos(shared[0]), pos(shared[1]), pos(third(t.id)), buf_a);
-              pack(pos(shared[0]), pos(shared[1]), pos(third(gid)), buf_b);
-              ok = !triangles_fold_on_shared_edge(buf_a, buf_b);
-            } else {
-              ok = false;  // duplicate face
-            }
-          }
-          if (!ok) break;
-        }
-        if (!ok) continue;
-        cage.V.row(v) = p.transpose();
+        V3 lo, hi;
+        if (!moved_umbrella(v, old, p, tris, lo, hi)) continue;
+        if (!clear_of_input(tris, old, p, lo, hi)) continue;
+        if (!clear_of_cage(tris, v, p)) continue;
+        cage_.V.row(v) = p.transpose();
         ++moves;
-        ++moved_this_round;
         break;
       }
     }
-    if (moved_this_round == 0) break;
+    return moves;
+  }
+
+ private:
+  V3 P(int v) const { return cage_.V.row(v).transpose(); }
+
+  // Toward the closest input point by ½, ¼, ⅛, then toward the centroid of the vertex's ring
+  // (flattens a spike whose faces cannot swing toward the input).
+  std::vector<V3> trial_positions(int v, const V3& old, const V3& closest) const {
+    V3 ring = V3::Zero();
+    int nring = 0;
+    for (int f : vf_[static_cast<std::size_t>(v)])
+      for (int k = 0; k < 3; ++k)
+        if (cage_.F(f, k) != v) ring += P(cage_.F(f, k)), ++nring;
+    ring /= std::max(nring, 1);
+    std::vector<V3> trials;
+    for (double s : {0.5, 0.25, 0.125}) trials.push_back(old + s * (closest - old));
+    for (double s : {0.5, 0.25, 0.125}) trials.push_back(old + s * (ring - old));
+    return trials;
+  }
+
+  // The umbrella of v with v at p; false when a face would flip or turn sharply (normal within
+  // ~78° of its old direction required). `lo`, `hi` bound the old and new umbrella.
+  bool moved_umbrella(int v, const V3& old, const V3& p, std::vector<Tri>& tris, V3& lo, V3& hi) const {
+    lo = old.cwiseMin(p), hi = old.cwiseMax(p);
+    for (int f : vf_[static_cast<std::size_t>(v)]) {
+      int k = 0;
+      while (cage_.F(f, k) != v) ++k;
+      Tri t{f, {v, cage_.F(f, (k + 1) % 3), cage_.F(f, (k + 2) % 3)}, p, P(cage_.F(f, (k + 1) % 3)), P(cage_.F(f, (k + 2) % 3))};
+      const V3 n_old = (t.b - old).cross(t.c - old), n_new = (t.b - p).cross(t.c - p);
+      if (!(n_new.dot(n_old) > 0.2 * n_new.norm() * n_old.norm())) return false;
+      lo = lo.cwiseMin(t.b).cwiseMin(t.c);
+      hi = hi.cwiseMax(t.b).cwiseMax(t.c);
+      tris.push_back(t);
+    }
+    return true;
+  }
+
+  // The new faces meet no input face, and the tetrahedra swept by each face (old position, new
+  // position, its edge opposite v) hold no input vertex: enclosure is kept.
+  bool clear_of_input(const std::vector<Tri>& tris, const V3& old, const V3& p, const V3& lo, const V3& hi) {
+    cand_.clear();
+    index_.faces_near(0.5 * (lo + hi), 0.5 * (hi - lo).norm(), cand_);
+    double a[9], b[9];
+    for (int g : cand_) {
+      const V3 x = input_.V.row(input_.F(g, 0)), y = input_.V.row(input_.F(g, 1)), z = input_.V.row(input_.F(g, 2));
+      const Box bg = box_of(x, y, z);
+      for (const Tri& t : tris) {
+        if (box_of(t.a, t.b, t.c).overlaps(bg)) {
+          pack(t.a, t.b, t.c, a);
+          pack(x, y, z, b);
+          if (triangles_intersect_exact(a, b)) return false;
+        }
+        for (const V3& w : {x, y, z})
+          if (in_tetrahedron(w, old, p, t.b, t.c)) return false;
+      }
+    }
+    return true;
+  }
+
+  // The new faces meet no other cage face beyond what they share (faces_conflict: exact, the
+  // same test the collapse uses).
+  bool clear_of_cage(const std::vector<Tri>& tris, int v, const V3& p) const {
+    auto pos = [&](int id) { return id == v ? p : P(id); };
+    double a[9], b[9];
+    for (const Tri& t : tris) {
+      const Box bt = box_of(t.a, t.b, t.c);
+      for (Eigen::Index g = 0; g < cage_.F.rows(); ++g) {
+        if (g == t.f) continue;
+        const int gid[3] = {cage_.F(g, 0), cage_.F(g, 1), cage_.F(g, 2)};
+        const V3 g0 = pos(gid[0]), g1 = pos(gid[1]), g2 = pos(gid[2]);
+        if (!bt.overlaps(box_of(g0, g1, g2))) continue;
+        pack(t.a, t.b, t.c, a);
+        pack(g0, g1, g2, b);
+        if (faces_conflict(t.id.data(), a, gid, b)) return false;
+      }
+    }
+    return true;
+  }
+
+  Mesh& cage_;
+  const Mesh& input_;
+  const MeshIndex index_;
+  const double gap_;
+  std::vector<std::vector<int>> vf_;  // faces around each cage vertex
+  std::vector<int> cand_;
+};
+
+}  // namespace
+
+std::size_t tighten_cage(Mesh& cage, const Mesh& input, double gap, int rounds) {
+  if (cage.F.rows() == 0 || input.F.rows() == 0) return 0;
+  Tightener t(cage, input, gap);
+  std::size_t moves = 0;
+  for (int round = 0; round < rounds; ++round) {
+    const std::size_t moved = t.round();
+    moves += moved;
+    if (moved == 0) break;
   }
   return moves;
 }

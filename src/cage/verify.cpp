@@ -11,6 +11,7 @@
 #include <CGAL/Surface_mesh.h>
 #include <CGAL/box_intersection_d.h>
 
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
@@ -101,6 +102,33 @@ bool triangles_fold_on_shared_edge(const double a[9], const double b[9]) {
   // Coplanar: a fold when x and y lie on the same side of the line pq inside that plane.
   const K::Vector_3 n = CGAL::cross_product(q - p, x - p);
   return CGAL::orientation(p, q, p + n, x) == CGAL::orientation(p, q, p + n, y);
+}
+
+bool faces_conflict(const int va[3], const double pa[9], const int vb[3], const double pb[9]) {
+  int sa[3], sb[3], ns = 0;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j)
+      if (va[i] == vb[j]) {
+        sa[ns] = i;
+        sb[ns] = j;
+        ++ns;
+      }
+  if (ns == 0) return triangles_intersect_exact(pa, pb);
+  // The shared vertices first (in the same order in both), then the others.
+  auto reorder = [](const double* p, const int* first, int nfirst, double* out) {
+    int order[3], n = 0;
+    for (int i = 0; i < nfirst; ++i) order[n++] = first[i];
+    for (int i = 0; i < 3; ++i)
+      if (std::find(order, order + n, i) == order + n) order[n++] = i;
+    for (int i = 0; i < 3; ++i)
+      for (int c = 0; c < 3; ++c) out[3 * i + c] = p[3 * order[i] + c];
+  };
+  double ra[9], rb[9];
+  reorder(pa, sa, ns, ra);
+  reorder(pb, sb, ns, rb);
+  if (ns == 1) return triangles_meet_beyond_shared_vertex(ra, rb);
+  if (ns == 2) return triangles_fold_on_shared_edge(ra, rb);
+  return true;  // the same triangle twice
 }
 
 std::vector<int> cage_faces_meeting_input(const Mesh& cage, const Mesh& input) {

@@ -97,9 +97,9 @@ struct ModelIndex {
   }
 };
 
-class Simplifier2 {
+class PolygonSimplifier {
  public:
-  Simplifier2(const Polygon2& model, const Cage2dOptions& o, Cage2dStats& st) : o_(o), st_(st), index_(model) {
+  PolygonSimplifier(const Polygon2& model, const Cage2dOptions& o, Cage2dStats& st) : o_(o), st_(st), index_(model) {
     pos_ = to_list(model);
     const std::size_t n = pos_.size();
     prev_.resize(n), next_.resize(n), version_.assign(n, 0), alive_.assign(n, 1), Q_.assign(n, Eigen::Matrix3d::Zero());
@@ -356,7 +356,7 @@ Polygon2 simplify_polygon_envelope(const Polygon2& model, const Cage2dOptions& o
   Cage2dStats local;
   Cage2dStats& st = stats ? *stats : local;
   st.input_vertices = static_cast<std::size_t>(model.size());
-  Simplifier2 s(model, o, st);
+  PolygonSimplifier s(model, o, st);
   Polygon2 cage = s.run();
   if (o.push_out) {
     std::vector<V2> c = to_list(cage);
@@ -370,6 +370,216 @@ Polygon2 simplify_polygon_envelope(const Polygon2& model, const Cage2dOptions& o
   return cage;
 }
 
+namespace {
+
+// One round of CSIR on a cage with crossings: the crossings' occurrences along the cage, the
+// lenses and loops they form (smallest first), and the repair of the first one that can be
+// repaired. Each step returns an empty string on success, else why it cannot go on.
+class CsirRound {
+ public:
+  CsirRound(const std::vector<V2>& cage, const std::vector<Crossing>& xs, const ModelIndex& model)
+      : cage_(cage), xs_(xs), model_(model), n_(cage.size()) {
+    for (std::size_t k = 0; k < xs.size(); ++k)
+      for (int sd = 0; sd < 2; ++sd) occ_.push_back({static_cast<double>(xs[k].e[sd]) + xs[k].t[sd], k, sd});
+    std::sort(occ_.begin(), occ_.end(), [](const Occ& a, const Occ& b) { return a.s < b.s; });
+    m_ = occ_.size();
+  }
+
+  // Kinks (the same crossing twice in a row: a self-loop) and lenses (the same pair of crossings
+  // twice: an overlap), by the number of cage vertices they enclose.
+  struct Candidate {
+    std::size_t len, A, B;
+    bool lens;
+  };
+  std::vector<Candidate> classify() const {
+    std::map<std::pair<std::size_t, std::size_t>, std::vector<std::size_t>> pairs;
+    std::vector<Candidate> cands;
+    for (std::size_t a = 0; a < m_; ++a) {
+      const std::size_t x0 = occ_[a].x, x1 = occ_[(a + 1) % m_].x;
+      if (x0 == x1) {
+        cands.push_back({between(a).size(), a, a, false});
+        continue;
+      }
+      pairs[{std::min(x0, x1), std::max(x0, x1)}].push_back(a);
+    }
+    for (const auto& [key, pos] : pairs)
+      if (pos.size() == 2) cands.push_back({between(pos[0]).size() + between(pos[1]).size(), pos[0], pos[1], true});
+    std::sort(cands.begin(), cands.end(), [](const Candidate& a, const Candidate& b) { return a.len < b.len; });
+    return cands;
+  }
+
+  // Tries the candidates in order; on success the repaired cage is in `out`.
+  std::string repair_first(const std::vector<Candidate>& cands, Cage2dStats& st, std::vector<V2>& out) {
+    std::string why;
+    for (const Candidate& c : cands) {
+      remove_.assign(n_, 0);
+      insert_.clear();
+      split_points_.clear();
+      why = c.lens ? repair_lens(c.A, c.B) : cut_loop(c.A);
+      if (why.empty()) {
+        ++(c.lens ? st.csir_lenses : st.csir_kinks);
+        out = rebuild();
+        return split_crossings(out);
+      }
+    }
+    return cands.empty() ? "crossings that form no lens or loop" : why;
+  }
+
+ private:
+  struct Occ {
+    double s;       // position along the cage (edge index + parameter)
+    std::size_t x;  // crossing
+    int side;       // which of its two edges
+  };
+
+  // Vertices strictly between occurrences a and a+1 (cyclically).
+  std::vector<std::size_t> between(std::size_t a) const {
+    std::vector<std::size_t> idx;
+    const std::size_t e0 = xs_[occ_[a].x].e[occ_[a].side], e1 = xs_[occ_[(a + 1) % m_].x].e[occ_[(a + 1) % m_].side];
+    const bool wraps = (a + 1) % m_ == 0;
+    if (!wraps && e0 == e1) return idx;
+    std::size_t v = (e0 + 1) % n_;
+    for (std::size_t guard = 0; guard < n_; ++guard) {
+      idx.push_back(v);
+      if (v == e1) break;
+      v = (v + 1) % n_;
+    }
+    return idx;
+  }
+
+  // Theorem 1 of [seed-cage] §3.2 on the lens between occurrences A and B: the two chains are
+  // replaced cross-wise by broken lines of the constrained Delaunay strip of Ω.
+  std::string repair_lens(std::size_t A, std::size_t B) {
+    const std::vector<std::size_t> ch[2] = {between(A), between(B)};
+    const std::size_t X = occ_[A].x;
+    // Loop: chain A from its first crossing to its second, then chain B back.
+    std::vector<V2> loop{xs_[X].p};
+    std::vector<int> from_chain{-1};  // which chain each loop point came from (-1: crossing)
+    for (std::size_t v : ch[0]) loop.push_back(cage_[v]), from_chain.push_back(0);
+    const std::size_t Y = occ_[(A + 1) % m_].x;
+    loop.push_back(xs_[Y].p), from_chain.push_back(-2);
+    std::vector<std::size_t> chb = ch[1];
+    if (occ_[B].x != Y) std::reverse(chb.begin(), chb.end());  // chain B must start at Y
+    for (std::size_t v : chb) loop.push_back(cage_[v]), from_chain.push_back(1);
+    V2 inside;
+    if (!detail::interior_point(loop, inside) && !detail::interior_point(std::vector<V2>(loop.rbegin(), loop.rend()), inside))
+      return "an overlap region is not a simple polygon";
+    const int w = winding(cage_, inside);
+    if (w != 2) return "a crossing pair bounds a region of winding number " + std::to_string(w) + ", not an overlap";
+    for (const V2& mv : model_.v)
+      if (winding(loop, mv) != 0) return "an overlap region holds part of the model";
+    // ∂Ω counter-clockwise with p_u = X first.
+    double area = 0;
+    for (std::size_t k = 0; k < loop.size(); ++k) area += cross(loop[k], loop[(k + 1) % loop.size()]);
+    std::vector<V2> omega = loop;
+    std::vector<int> src = from_chain;
+    if (area < 0) {
+      std::reverse(omega.begin() + 1, omega.end());
+      std::reverse(src.begin() + 1, src.end());
+    }
+    std::size_t pd = 0;
+    for (std::size_t k = 1; k < src.size(); ++k)
+      if (src[k] == -2) pd = k;
+    // The chain on the V_l side (counter-clockwise from p_u to p_d).
+    const int left_chain = pd > 1 ? src[1] : (src[pd + 1] == 0 ? 1 : 0);
+    std::vector<std::vector<V2>> R;
+    if (!detail::csir_broken_lines(omega, pd, {1.0 / 3.0, 2.0 / 3.0}, R)) return "the triangulation of an overlap gives no strip";
+    // The V_l side belongs to the cage part reaching over from the right: it retreats to the
+    // line near V_r (t = 2/3); the other chain to the line near V_l (t = 1/3).
+    std::vector<V2> line[2];
+    line[left_chain] = R[1];
+    line[1 - left_chain] = R[0];
+    // Lines run p_u (X) → p_d (Y); chain A runs X → Y, chain B Y → X.
+    std::reverse(line[1].begin(), line[1].end());
+    const V2 px = xs_[X].p, py = xs_[Y].p;
+    // Chain B in cage order: from occ B's crossing to occ B+1's crossing.
+    const bool b_starts_at_y = occ_[B].x == Y;
+    std::vector<V2> bline = line[1];  // runs Y → X
+    if (!b_starts_at_y) std::reverse(bline.begin(), bline.end());
+    std::vector<V2> newa{px};
+    newa.insert(newa.end(), line[0].begin(), line[0].end());
+    newa.push_back(py);
+    std::vector<V2> newb{b_starts_at_y ? py : px};
+    newb.insert(newb.end(), bline.begin(), bline.end());
+    newb.push_back(b_starts_at_y ? px : py);
+    split_points_ = {px, py};
+    for (std::size_t v : ch[0]) remove_[v] = 1;
+    for (std::size_t v : ch[1]) remove_[v] = 1;
+    insert_.emplace_back(xs_[occ_[A].x].e[occ_[A].side], newa);
+    insert_.emplace_back(xs_[occ_[B].x].e[occ_[B].side], newb);
+    return {};
+  }
+
+  // A small self-loop is cut off at its crossing.
+  std::string cut_loop(std::size_t A) {
+    const std::vector<std::size_t> ch = between(A);
+    std::vector<V2> loop{xs_[occ_[A].x].p};
+    for (std::size_t v : ch) loop.push_back(cage_[v]);
+    for (const V2& mv : model_.v)
+      if (winding(loop, mv) != 0) return "a self-loop of the cage holds part of the model";
+    for (std::size_t v : ch) remove_[v] = 1;
+    insert_.emplace_back(xs_[occ_[A].x].e[occ_[A].side], std::vector<V2>{xs_[occ_[A].x].p});
+    return {};
+  }
+
+  // The cage with the removed vertices gone and each insertion after the start vertex of the edge
+  // holding its first crossing; records where the split points p_u, p_d landed.
+  std::vector<V2> rebuild() {
+    std::vector<V2> out;
+    split_at_.clear();
+    for (std::size_t v = 0; v < n_; ++v) {
+      if (!remove_[v]) out.push_back(cage_[v]);
+      for (const auto& [after, pts] : insert_)
+        if (after == v) {
+          if (!split_points_.empty()) {
+            split_at_.emplace_back(out.size(), -1);
+            split_at_.emplace_back(out.size() + pts.size() - 1, +1);
+          }
+          out.insert(out.end(), pts.begin(), pts.end());
+        }
+    }
+    return out;
+  }
+
+  // Split p_u and p_d: each pass slides by δ along its outer arm (the part of the old cage edge
+  // outside the lens), so the outer edge keeps its line and only the first segment of the broken
+  // line turns a little; δ is halved until that segment stays clear of the model and the cage.
+  std::string split_crossings(std::vector<V2>& out) const {
+    for (const auto& [k, outer] : split_at_) {
+      const std::size_t N = out.size();
+      const V2 P = out[k], far = out[(k + (outer < 0 ? N - 1 : 1)) % N], in = out[(k + (outer < 0 ? 1 : N - 1)) % N];
+      double delta = std::min({0.25 * (far - P).norm(), 0.25 * (in - P).norm(), 0.2 * model_.distance(P)});
+      const V2 dir = (far - P).normalized();
+      bool placed = false;
+      for (int h = 0; h < 40 && !placed; ++h, delta *= 0.5) {
+        const V2 c = P + delta * dir;
+        bool clear = !model_.crossed_by(c, in) && (c - in).norm() > 0;
+        for (std::size_t e = 0; e < N && clear; ++e) {
+          const std::size_t f = (e + 1) % N;
+          if (e == k || f == k || e == (k + N - 1) % N || f == (k + 1) % N) continue;
+          if (crosses(c, in, out[e], out[f])) clear = false;
+        }
+        if (clear) out[k] = c, placed = true;
+      }
+      if (!placed) return "no room to split a crossing point";
+    }
+    return {};
+  }
+
+  const std::vector<V2>& cage_;
+  const std::vector<Crossing>& xs_;
+  const ModelIndex& model_;
+  const std::size_t n_;
+  std::vector<Occ> occ_;
+  std::size_t m_ = 0;
+  std::vector<char> remove_;
+  std::vector<std::pair<std::size_t, std::vector<V2>>> insert_;  // after vertex index: points
+  std::vector<V2> split_points_;                                   // points the new cage passes twice
+  std::vector<std::pair<std::size_t, int>> split_at_;            // index in the rebuilt cage, outer arm
+};
+
+}  // namespace
+
 bool remove_polygon_self_intersections(Polygon2& cage_poly, const Polygon2& model_poly, Cage2dStats* stats, std::string* why) {
   Cage2dStats local;
   Cage2dStats& st = stats ? *stats : local;
@@ -380,183 +590,21 @@ bool remove_polygon_self_intersections(Polygon2& cage_poly, const Polygon2& mode
     if (why) *why = w;
     return false;
   };
-  bool first = true;
-  for (int iter = 0; iter < 500; ++iter) {
+  for (int round = 0; round < 500; ++round) {
     bool touching = false;
     const std::vector<Crossing> xs = find_crossings(cage, touching);
-    if (first) st.coarse_crossings = xs.size(), first = false;
+    if (round == 0) st.coarse_crossings = xs.size();
     if (touching) return fail("the cage touches itself without crossing");
     if (xs.empty()) {
       st.csir_added_vertices += static_cast<long>(cage.size()) - before;
       cage_poly = from_list(cage);
       return true;
     }
-    const std::size_t n = cage.size();
-    // Occurrences of the crossings along the cage, in order.
-    struct Occ {
-      double s;
-      std::size_t x;  // crossing
-      int side;       // which of its two edges
-    };
-    std::vector<Occ> occ;
-    for (std::size_t k = 0; k < xs.size(); ++k)
-      for (int sd = 0; sd < 2; ++sd) occ.push_back({static_cast<double>(xs[k].e[sd]) + xs[k].t[sd], k, sd});
-    std::sort(occ.begin(), occ.end(), [](const Occ& a, const Occ& b) { return a.s < b.s; });
-    const std::size_t m = occ.size();
-    // Vertices strictly between occurrences a and a+1 (cyclically).
-    auto between = [&](std::size_t a) {
-      std::vector<std::size_t> idx;
-      const std::size_t e0 = xs[occ[a].x].e[occ[a].side], e1 = xs[occ[(a + 1) % m].x].e[occ[(a + 1) % m].side];
-      const bool wraps = (a + 1) % m == 0;
-      if (!wraps && e0 == e1) return idx;
-      std::size_t v = (e0 + 1) % n;
-      for (std::size_t guard = 0; guard < n; ++guard) {
-        idx.push_back(v);
-        if (v == e1) break;
-        v = (v + 1) % n;
-      }
-      return idx;
-    };
-    // A kink: the same crossing twice in a row; a lens: the same pair of crossings twice.
-    std::map<std::pair<std::size_t, std::size_t>, std::vector<std::size_t>> pairs;
-    struct Candidate {
-      std::size_t len, A, B;
-      bool lens;
-    };
-    std::vector<Candidate> cands;
-    for (std::size_t a = 0; a < m; ++a) {
-      const std::size_t x0 = occ[a].x, x1 = occ[(a + 1) % m].x;
-      if (x0 == x1) {
-        cands.push_back({between(a).size(), a, a, false});
-        continue;
-      }
-      pairs[{std::min(x0, x1), std::max(x0, x1)}].push_back(a);
-    }
-    for (const auto& [key, pos] : pairs)
-      if (pos.size() == 2) cands.push_back({between(pos[0]).size() + between(pos[1]).size(), pos[0], pos[1], true});
-    std::sort(cands.begin(), cands.end(), [](const Candidate& a, const Candidate& b) { return a.len < b.len; });
-    std::vector<char> remove;
-    std::vector<std::pair<std::size_t, std::vector<V2>>> insert;  // after vertex index: points
-    std::vector<V2> split_points;  // points the new cage passes twice (p_u, p_d)
-    auto lens = [&](std::size_t A, std::size_t B) -> bool {
-      const std::vector<std::size_t> ch[2] = {between(A), between(B)};
-      const std::size_t X = occ[A].x;
-      // Loop: chain A from its first crossing to its second, then chain B back.
-      std::vector<V2> loop{xs[X].p};
-      std::vector<int> from_chain{-1};  // which chain each loop point came from (-1: crossing)
-      for (std::size_t v : ch[0]) loop.push_back(cage[v]), from_chain.push_back(0);
-      const std::size_t Y = occ[(A + 1) % m].x;
-      loop.push_back(xs[Y].p), from_chain.push_back(-2);
-      std::vector<std::size_t> chb = ch[1];
-      if (occ[B].x != Y) std::reverse(chb.begin(), chb.end());  // chain B must start at Y
-      for (std::size_t v : chb) loop.push_back(cage[v]), from_chain.push_back(1);
-      V2 inside;
-      if (!detail::interior_point(loop, inside) && !detail::interior_point(std::vector<V2>(loop.rbegin(), loop.rend()), inside))
-        return fail("an overlap region is not a simple polygon");
-      const int w = winding(cage, inside);
-      if (w != 2) return fail("a crossing pair bounds a region of winding number " + std::to_string(w) + ", not an overlap");
-      for (const V2& mv : model.v)
-        if (winding(loop, mv) != 0) return fail("an overlap region holds part of the model");
-      // ∂Ω counter-clockwise with p_u = X first.
-      double area = 0;
-      for (std::size_t k = 0; k < loop.size(); ++k) area += cross(loop[k], loop[(k + 1) % loop.size()]);
-      std::vector<V2> omega = loop;
-      std::vector<int> src = from_chain;
-      if (area < 0) {
-        std::reverse(omega.begin() + 1, omega.end());
-        std::reverse(src.begin() + 1, src.end());
-      }
-      std::size_t pd = 0;
-      for (std::size_t k = 1; k < src.size(); ++k)
-        if (src[k] == -2) pd = k;
-      // The chain on the V_l side (counter-clockwise from p_u to p_d).
-      const int left_chain = pd > 1 ? src[1] : (src[pd + 1] == 0 ? 1 : 0);
-      std::vector<std::vector<V2>> R;
-      if (!detail::csir_broken_lines(omega, pd, {1.0 / 3.0, 2.0 / 3.0}, R)) return fail("the triangulation of an overlap gives no strip");
-      // The V_l side belongs to the cage part reaching over from the right: it retreats to the
-      // line near V_r (t = 2/3); the other chain to the line near V_l (t = 1/3).
-      std::vector<V2> line[2];
-      line[left_chain] = R[1];
-      line[1 - left_chain] = R[0];
-      // Lines run p_u (X) → p_d (Y); chain A runs X → Y, chain B Y → X.
-      std::reverse(line[1].begin(), line[1].end());
-      const V2 px = xs[X].p, py = xs[Y].p;
-      // Chain B in cage order: from occ B's crossing to occ B+1's crossing.
-      const bool b_starts_at_y = occ[B].x == Y;
-      std::vector<V2> bline = line[1];  // runs Y → X
-      if (!b_starts_at_y) std::reverse(bline.begin(), bline.end());
-      std::vector<V2> newa{px};
-      newa.insert(newa.end(), line[0].begin(), line[0].end());
-      newa.push_back(py);
-      std::vector<V2> newb{b_starts_at_y ? py : px};
-      newb.insert(newb.end(), bline.begin(), bline.end());
-      newb.push_back(b_starts_at_y ? px : py);
-      split_points = {px, py};
-      for (std::size_t v : ch[0]) remove[v] = 1;
-      for (std::size_t v : ch[1]) remove[v] = 1;
-      insert.emplace_back(xs[occ[A].x].e[occ[A].side], newa);
-      insert.emplace_back(xs[occ[B].x].e[occ[B].side], newb);
-      ++st.csir_lenses;
-      return true;
-    };
-    auto loop_cut = [&](std::size_t A) -> bool {
-      const std::vector<std::size_t> ch = between(A);
-      std::vector<V2> loop{xs[occ[A].x].p};
-      for (std::size_t v : ch) loop.push_back(cage[v]);
-      for (const V2& mv : model.v)
-        if (winding(loop, mv) != 0) return fail("a self-loop of the cage holds part of the model");
-      for (std::size_t v : ch) remove[v] = 1;
-      insert.emplace_back(xs[occ[A].x].e[occ[A].side], std::vector<V2>{xs[occ[A].x].p});
-      ++st.csir_kinks;
-      return true;
-    };
-    bool done = false;
-    for (const Candidate& c : cands) {
-      remove.assign(n, 0);
-      insert.clear();
-      split_points.clear();
-      if (c.lens ? lens(c.A, c.B) : loop_cut(c.A)) {
-        done = true;
-        break;
-      }
-    }
-    if (!done) return cands.empty() ? fail("crossings that form no lens or loop") : false;
-    // Rebuild: each insertion goes after the start vertex of the edge holding the first crossing.
-    std::vector<V2> out;
-    std::vector<std::pair<std::size_t, int>> split_at;  // index in `out`, outer arm: -1 prev, +1 next
-    for (std::size_t v = 0; v < n; ++v) {
-      if (!remove[v]) out.push_back(cage[v]);
-      for (const auto& [after, pts] : insert)
-        if (after == v) {
-          if (!split_points.empty()) {
-            split_at.emplace_back(out.size(), -1);
-            split_at.emplace_back(out.size() + pts.size() - 1, +1);
-          }
-          out.insert(out.end(), pts.begin(), pts.end());
-        }
-    }
-    // Split p_u and p_d: each pass slides by δ along its outer arm (the part of the old cage edge
-    // outside the lens), so the outer edge keeps its line and only the first segment of the broken
-    // line turns a little; δ is halved until that segment stays clear of the model and the cage.
-    for (const auto& [k, outer] : split_at) {
-      const std::size_t N = out.size();
-      const V2 P = out[k], far = out[(k + (outer < 0 ? N - 1 : 1)) % N], in = out[(k + (outer < 0 ? 1 : N - 1)) % N];
-      double delta = std::min({0.25 * (far - P).norm(), 0.25 * (in - P).norm(), 0.2 * model.distance(P)});
-      const V2 dir = (far - P).normalized();
-      bool placed = false;
-      for (int h = 0; h < 40 && !placed; ++h, delta *= 0.5) {
-        const V2 c = P + delta * dir;
-        bool clear = !model.crossed_by(c, in) && (c - in).norm() > 0;
-        for (std::size_t e = 0; e < N && clear; ++e) {
-          const std::size_t f = (e + 1) % N;
-          if (e == k || f == k || e == (k + N - 1) % N || f == (k + 1) % N) continue;
-          if (crosses(c, in, out[e], out[f])) clear = false;
-        }
-        if (clear) out[k] = c, placed = true;
-      }
-      if (!placed) return fail("no room to split a crossing point");
-    }
-    cage = std::move(out);
+    CsirRound r(cage, xs, model);
+    std::vector<V2> repaired;
+    const std::string failed = r.repair_first(r.classify(), st, repaired);
+    if (!failed.empty()) return fail(failed);
+    cage = std::move(repaired);
   }
   return fail("too many CSIR rounds");
 }

@@ -35,6 +35,13 @@ bool triangles_meet_beyond_shared_vertex(const double a[9], const double b[9]);
 /// order): true when they are coplanar with the third points on the same side (a fold onto itself).
 bool triangles_fold_on_shared_edge(const double a[9], const double b[9]);
 
+/// Exact test of two faces of one mesh given with their vertex ids (`ida`, `idb`) and positions
+/// (`pa`, `pb`: 3 points × xyz): true when they meet anywhere but where the mesh joins them. The
+/// shared ids decide the test: none — any contact (triangles_intersect_exact); one — contact
+/// beyond the shared vertex; two — a fold onto each other across the shared edge; three — the same
+/// face twice (always a conflict). Used by the collapse (simplify.h) and the tightening.
+bool faces_conflict(const int ida[3], const double pa[9], const int idb[3], const double pb[9]);
+
 /// Indices of cage faces that intersect or touch some input face (exact predicates, box-filtered).
 std::vector<int> cage_faces_meeting_input(const Mesh& cage, const Mesh& input);
 
