@@ -49,7 +49,12 @@ int main(int argc, char** argv) {
     ReadOptions rd;
     rd.drop_invalid = drop_invalid;
     ReadReport rr;
-    const Gaussians g = read_gaussians(scene, rd, &rr);
+    Gaussians g;
+    try {
+      g = read_gaussians(scene, rd, &rr);
+    } catch (const InvalidValues& e) {
+      throw InvalidInput(std::string(e.what()) + "; use --drop-invalid to skip them");
+    }
     const double load_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_load).count();
     ro.antialiased = antialiased || marked_mip_splatting(g);
 

@@ -30,16 +30,9 @@ struct Dest {
   int extra = -1;
 };
 
-Gaussians read_ply(const fs::path& path, const ReadOptions& options, ReadReport* report) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw IoError(path.string() + ": cannot open");
-  std::error_code ec;
-  const std::uint64_t file_size = fs::file_size(path, ec);
-  if (ec) throw IoError(path.string() + ": cannot stat: " + ec.message());
-  PlyHeader h = read_ply_header(in, path);
-  std::uint64_t remaining = file_size - std::min<std::uint64_t>(file_size, h.header_bytes);
-
-  // Locate the vertex element; skip anything stored before it.
+// Where the vertex element is, after skipping the elements stored before it (refusing
+// PlayCanvas's compressed layout by name).
+std::size_t locate_vertex_element(std::istream& in, const PlyHeader& h, std::uint64_t& remaining, const fs::path& path) {
   std::size_t vi = h.elements.size();
   for (std::size_t i = 0; i < h.elements.size(); ++i)
     if (h.elements[i].name == "vertex") { vi = i; break; }
@@ -53,10 +46,17 @@ Gaussians read_ply(const fs::path& path, const ReadOptions& options, ReadReport*
       for (const auto& p : h.elements[vi].props)
         if (p.name == "packed_position") fail(path, "PlayCanvas compressed PLY is not supported (decompress it first)");
   for (std::size_t i = 0; i < vi; ++i) skip_ply_element(in, h.elements[i], h.format, remaining, path);
-  const PlyElement& ve = h.elements[vi];
-  if (ve.has_list()) fail(path, "vertex element has a list property; not a 3DGS scene");
+  if (h.elements[vi].has_list()) fail(path, "vertex element has a list property; not a 3DGS scene");
+  return vi;
+}
 
-  // Map properties to destinations; check the required ones.
+// The meaning of each vertex property (0..2 xyz, 3..5 f_dc, 6 opacity, 7..9 scale, 10..13 rot,
+// 100 + j f_rest_j, −1 extra) and the SH degree the f_rest count gives; the required ones checked.
+struct PropertyMap {
+  std::vector<int> known;
+  int degree = 0;
+};
+PropertyMap map_properties(const PlyElement& ve, const fs::path& path) {
   const int P = static_cast<int>(ve.props.size());
   std::vector<int> known(P, -1);  // code: 0..2 xyz, 3..5 dc, 6 opacity, 7..9 scale, 10..13 rot, 100+j f_rest_j
   int max_rest = -1, rest_count = 0;
@@ -92,11 +92,15 @@ Gaussians read_ply(const fs::path& path, const ReadOptions& options, ReadReport*
     case 45: degree = 3; break;
     default: fail(path, std::to_string(rest_count) + " f_rest properties; expected 0, 9, 24 or 45 (SH degree 0..3)");
   }
+  return {known, degree};
+}
 
-  // Check the count against the file size before allocating.
+// The declared vertex count against the bytes that follow the header, before anything is allocated.
+void check_vertex_count(const PlyElement& ve, PlyFormat format, std::uint64_t remaining, const fs::path& path) {
+  const int P = static_cast<int>(ve.props.size());
   const std::uint64_t N = ve.count;
   const std::size_t row_bytes = ve.row_bytes();
-  if (h.format == PlyFormat::Ascii) {
+  if (format == PlyFormat::Ascii) {
     if (N > remaining / (2 * static_cast<std::uint64_t>(P)))
       fail(path, "declares " + std::to_string(N) + " vertices but holds at most " +
                      std::to_string(remaining / (2 * P)) + " (truncated file or wrong count)");
@@ -106,11 +110,12 @@ Gaussians read_ply(const fs::path& path, const ReadOptions& options, ReadReport*
   }
   if (N > static_cast<std::uint64_t>(std::numeric_limits<std::int32_t>::max()))
     fail(path, "more than 2^31 Gaussians are not supported");
+}
 
-  Gaussians g;
-  g.allocate(static_cast<Eigen::Index>(N), degree);  // every entry is written below
-  g.comments = h.comments;
-  g.source_format = h.format;
+// Where each property's values go: a float column of the scene or a new extra property.
+std::vector<Dest> destinations(const PlyElement& ve, const std::vector<int>& known, int degree, Gaussians& g) {
+  const std::uint64_t N = ve.count;
+  const int P = static_cast<int>(ve.props.size());
   const int K = (degree + 1) * (degree + 1) - 1;
   std::vector<Dest> dest(P);
   for (int k = 0; k < P; ++k) {
@@ -130,54 +135,67 @@ Gaussians read_ply(const fs::path& path, const ReadOptions& options, ReadReport*
       d.stride = g.sh.cols();
     }
   }
+  return dest;
+}
 
-  if (h.format == PlyFormat::Ascii) {
-    std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    const char* p = text.data();
-    const char* end = p + text.size();
-    for (std::uint64_t i = 0; i < N; ++i)
-      for (int k = 0; k < P; ++k) {
-        double v;
-        if (!ply_parse_ascii_value(p, end, ve.props[k].type, v))
-          fail(path, p >= end ? "truncated data at vertex " + std::to_string(i)
-                              : "vertex " + std::to_string(i) + ": malformed value for '" + ve.props[k].name + "'");
-        if (dest[k].extra >= 0) g.extras[dest[k].extra].values[i] = v;
-        else dest[k].base[i * dest[k].stride] = static_cast<float>(v);
-      }
-  } else {
-    const bool swap = ply_needs_swap(h.format);
-    std::vector<std::size_t> offset(P);
-    bool all_float = !swap;
-    for (int k = 0, o = 0; k < P; ++k) {
-      offset[k] = o;
-      o += static_cast<int>(ply_type_size(ve.props[k].type));
-      all_float = all_float && ve.props[k].type == PlyType::Float32;
+void read_ascii_rows(std::istream& in, const PlyElement& ve, const std::vector<Dest>& dest, Gaussians& g, const fs::path& path) {
+  const std::uint64_t N = ve.count;
+  const int P = static_cast<int>(ve.props.size());
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const char* p = text.data();
+  const char* end = p + text.size();
+  for (std::uint64_t i = 0; i < N; ++i)
+    for (int k = 0; k < P; ++k) {
+      double v;
+      if (!ply_parse_ascii_value(p, end, ve.props[k].type, v))
+        fail(path, p >= end ? "truncated data at vertex " + std::to_string(i)
+                            : "vertex " + std::to_string(i) + ": malformed value for '" + ve.props[k].name + "'");
+      if (dest[k].extra >= 0) g.extras[dest[k].extra].values[i] = v;
+      else dest[k].base[i * dest[k].stride] = static_cast<float>(v);
     }
-    const std::size_t rows_per_chunk = std::max<std::size_t>(1, (4u << 20) / row_bytes);
-    std::vector<unsigned char> buf(rows_per_chunk * row_bytes);
-    for (std::uint64_t start = 0; start < N; start += rows_per_chunk) {
-      const std::size_t rows = static_cast<std::size_t>(std::min<std::uint64_t>(rows_per_chunk, N - start));
-      if (!in.read(reinterpret_cast<char*>(buf.data()), static_cast<std::streamsize>(rows * row_bytes)))
-        fail(path, "truncated data at vertex " + std::to_string(start + in.gcount() / row_bytes));
-      for (std::size_t r = 0; r < rows; ++r) {
-        const unsigned char* row = buf.data() + r * row_bytes;
-        const std::size_t i = start + r;
-        for (int k = 0; k < P; ++k) {
-          const Dest& d = dest[k];
-          if (d.extra >= 0) {
-            g.extras[d.extra].values[i] = ply_load_value(row + offset[k], ve.props[k].type, swap);
-          } else if (all_float) {
-            std::memcpy(d.base + i * d.stride, row + offset[k], 4);
-          } else {
-            d.base[i * d.stride] = static_cast<float>(ply_load_value(row + offset[k], ve.props[k].type, swap));
-          }
+}
+
+void read_binary_rows(std::istream& in, const PlyElement& ve, PlyFormat format, const std::vector<Dest>& dest, Gaussians& g,
+                      const fs::path& path) {
+  const std::uint64_t N = ve.count;
+  const int P = static_cast<int>(ve.props.size());
+  const std::size_t row_bytes = ve.row_bytes();
+  const bool swap = ply_needs_swap(format);
+  std::vector<std::size_t> offset(P);
+  bool all_float = !swap;
+  for (int k = 0, o = 0; k < P; ++k) {
+    offset[k] = o;
+    o += static_cast<int>(ply_type_size(ve.props[k].type));
+    all_float = all_float && ve.props[k].type == PlyType::Float32;
+  }
+  const std::size_t rows_per_chunk = std::max<std::size_t>(1, (4u << 20) / row_bytes);
+  std::vector<unsigned char> buf(rows_per_chunk * row_bytes);
+  for (std::uint64_t start = 0; start < N; start += rows_per_chunk) {
+    const std::size_t rows = static_cast<std::size_t>(std::min<std::uint64_t>(rows_per_chunk, N - start));
+    if (!in.read(reinterpret_cast<char*>(buf.data()), static_cast<std::streamsize>(rows * row_bytes)))
+      fail(path, "truncated data at vertex " + std::to_string(start + in.gcount() / row_bytes));
+    for (std::size_t r = 0; r < rows; ++r) {
+      const unsigned char* row = buf.data() + r * row_bytes;
+      const std::size_t i = start + r;
+      for (int k = 0; k < P; ++k) {
+        const Dest& d = dest[k];
+        if (d.extra >= 0) {
+          g.extras[d.extra].values[i] = ply_load_value(row + offset[k], ve.props[k].type, swap);
+        } else if (all_float) {
+          std::memcpy(d.base + i * d.stride, row + offset[k], 4);
+        } else {
+          d.base[i * d.stride] = static_cast<float>(ply_load_value(row + offset[k], ve.props[k].type, swap));
         }
       }
     }
   }
+}
 
-  // Validate values: NaN/Inf anywhere in the interpreted properties, zero quaternions. An infinite
-  // opacity logit is accepted: it is opacity exactly 0 or 1 (real scenes, e.g. bulba.ply, have −inf
+// NaN/Inf anywhere in the interpreted properties and zero quaternions: refused, or dropped with
+// ReadOptions::drop_invalid (counted in `report`).
+void check_values(Gaussians& g, const ReadOptions& options, ReadReport* report, const fs::path& path) {
+  const std::uint64_t N = static_cast<std::uint64_t>(g.size());
+  // An infinite opacity logit is accepted: it is opacity exactly 0 or 1 (real scenes, e.g. bulba.ply, have −inf
   // for pruned Gaussians); NaN is not.
   std::vector<bool> keep(N, true);
   std::size_t bad_nf = 0, bad_q = 0;
@@ -199,15 +217,38 @@ Gaussians read_ply(const fs::path& path, const ReadOptions& options, ReadReport*
     std::string msg;
     if (bad_nf) msg = std::to_string(bad_nf) + " Gaussians have NaN/Inf values (first: vertex " + std::to_string(first_nf) + ")";
     if (bad_q) msg += (msg.empty() ? "" : "; ") + std::to_string(bad_q) + " have a zero quaternion (first: vertex " + std::to_string(first_q) + ")";
-    fail(path, msg + "; use --drop-invalid to skip them");
+    throw InvalidValues(path.string() + ": " + msg);
   }
   if (bad_nf || bad_q) g.filter(keep);
   if (report) {
-    report->read = N;
     report->dropped_nonfinite = bad_nf;
     report->dropped_zero_quaternion = bad_q;
+  }
+}
+
+Gaussians read_ply(const fs::path& path, const ReadOptions& options, ReadReport* report) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw IoError(path.string() + ": cannot open");
+  std::error_code ec;
+  const std::uint64_t file_size = fs::file_size(path, ec);
+  if (ec) throw IoError(path.string() + ": cannot stat: " + ec.message());
+  const PlyHeader h = read_ply_header(in, path);
+  std::uint64_t remaining = file_size - std::min<std::uint64_t>(file_size, h.header_bytes);
+  const PlyElement& ve = h.elements[locate_vertex_element(in, h, remaining, path)];
+  const PropertyMap pm = map_properties(ve, path);
+  check_vertex_count(ve, h.format, remaining, path);
+  Gaussians g;
+  g.allocate(static_cast<Eigen::Index>(ve.count), pm.degree);  // every entry is written below
+  g.comments = h.comments;
+  g.source_format = h.format;
+  const std::vector<Dest> dest = destinations(ve, pm.known, pm.degree, g);
+  if (h.format == PlyFormat::Ascii) read_ascii_rows(in, ve, dest, g, path);
+  else read_binary_rows(in, ve, h.format, dest, g, path);
+  if (report) {
+    report->read = ve.count;
     report->file_bytes = file_size;
   }
+  check_values(g, options, report, path);
   return g;
 }
 

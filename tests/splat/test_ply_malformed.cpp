@@ -119,6 +119,7 @@ TEST_CASE("NaN/Inf values and zero quaternions: counted, rejected or dropped", "
   test::write_text(d / "nan.ply", ascii_ply(6, kProps, rows));
   expect_invalid(d / "nan.ply", "2 Gaussians have NaN/Inf values (first: vertex 1)");
   expect_invalid(d / "nan.ply", "1 have a zero quaternion (first: vertex 4)");
+  CHECK_THROWS_AS(read_gaussians(d / "nan.ply"), InvalidValues);  // the tools add their own hint
   ReadOptions drop;
   drop.drop_invalid = true;
   ReadReport rep;

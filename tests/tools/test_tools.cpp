@@ -78,6 +78,19 @@ TEST_CASE("tools fail with a one-line error naming the problem", "[tools][errors
   CHECK(r.code == 1);
   r = run("splatrender " + (d / "bad.ply").string() + " --out " + (d / "o").string(), d.path());
   CHECK(r.code != 0);  // neither --cameras nor --orbit
+  // Invalid values: splatrender names its flag that skips them; splatdeform, which has none, does not.
+  test::write_text(d / "nan.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\n"
+                                  "property float f_dc_0\nproperty float f_dc_1\nproperty float f_dc_2\nproperty float opacity\n"
+                                  "property float scale_0\nproperty float scale_1\nproperty float scale_2\nproperty float rot_0\n"
+                                  "property float rot_1\nproperty float rot_2\nproperty float rot_3\nend_header\n"
+                                  "nan 0 1 0 0 0 0 -3 -3 -3 1 0 0 0\n");
+  r = run("splatrender " + (d / "nan.ply").string() + " --orbit 1 --out " + (d / "o").string(), d.path());
+  CHECK(r.code == 1);
+  CHECK(r.err.find("1 Gaussians have NaN/Inf values (first: vertex 0); use --drop-invalid to skip them") != std::string::npos);
+  r = run("splatdeform " + (d / "nan.ply").string() + " --auto-cage 20 --export-cage " + (d / "c.obj").string(), d.path());
+  CHECK(r.code == 1);
+  CHECK(r.err.find("NaN/Inf values") != std::string::npos);
+  CHECK(r.err.find("--drop-invalid") == std::string::npos);
   r = run("splatrender --help", d.path());
   CHECK(r.code == 0);
   r = run("makescene " + (d / "bad.ply").string() + " -o " + (d / "x.ply").string(), d.path());

@@ -13,12 +13,20 @@
 ///
 /// Errors are `sd::InvalidInput` naming the file and problem; counts are checked against the
 /// file size before anything is allocated.
+#include <sd/core/error.h>
 #include <sd/splat/gaussians.h>
 
 #include <filesystem>
 #include <optional>
 
 namespace sd {
+
+/// Thrown by the readers when Gaussians hold NaN/Inf values or an all-zero quaternion (the
+/// message counts them and names the first); ReadOptions::drop_invalid skips them instead.
+class InvalidValues : public InvalidInput {
+ public:
+  using InvalidInput::InvalidInput;
+};
 
 /// How to read a scene.
 struct ReadOptions {
