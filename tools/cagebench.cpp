@@ -40,7 +40,7 @@ int main(int argc, char** argv) {
       const std::size_t edges = static_cast<std::size_t>(m.F.rows()) * 3 / 2;
       ProxyOptions po;
       po.offset = baseline_offset;
-      const Mesh offset = offset_proxy(m, po);
+      const Mesh offset = offset_proxy(m, po).surface;
       for (int n : counts) {
         BuildCageOptions o;
         o.simplify.target_vertices = n;
@@ -57,7 +57,7 @@ int main(int argc, char** argv) {
         const CageVerification& v = *built.verification;
         CageOptions b = o.simplify;
         b.enveloping = false;
-        const Mesh base = simplify_envelope(offset, b);
+        const Mesh base = simplify_envelope(offset, b).cage;
         const SurfaceDistances db = surface_distances(m, base, 100000);
         const CageVerification vb = verify_cage(base, m);
         std::printf("%-16s %5d | %8.2f %8.4f %8.3f%% %8.3f%% %8.3f%% %-6s | %8.3f%% %8.3f%% %-6s\n", name.c_str(), n, secs,

@@ -36,8 +36,15 @@ int run_2d(const Args2d& a, PlanarInput kind) {
     throw InvalidInput(a.output + ": a 2D cage is written as .obj (v/l) or .txt (x y lines)");
   if (!a.overlay.empty() && lower_extension(a.overlay) != ".svg")
     throw InvalidInput(a.overlay + ": the overlay is written as .svg");
-  MaskOutlineInfo mask;
-  const Polygon2 model = kind == PlanarInput::Mask ? polygon_from_mask(a.input, &mask) : read_polygon(a.input);
+  MaskOutlineStats mask;
+  Polygon2 model;
+  if (kind == PlanarInput::Mask) {
+    MaskOutline m = polygon_from_mask(a.input);
+    model = std::move(m.outline);
+    mask = m.stats;
+  } else {
+    model = read_polygon(a.input);
+  }
   if (!is_simple_polygon(model)) throw InvalidInput(a.input + ": the polygon crosses itself (a simple polygon is needed)");
   if (a.vertices > model.size())
     throw InvalidInput(a.input + ": " + std::to_string(a.vertices) + " vertices requested but the polygon has only " +
@@ -49,8 +56,9 @@ int run_2d(const Args2d& a, PlanarInput kind) {
   o.use_sn = !a.no_sn;
   o.push_out = !a.no_push;
   o.csir = !a.no_csir;
-  Cage2dStats st;
-  const Polygon2 cage = build_polygon_cage(model, o, &st);
+  const PolygonCage built = build_polygon_cage(model, o);
+  const Polygon2& cage = built.cage;
+  const Cage2dStats& st = built.stats;
   const auto tv = std::chrono::steady_clock::now();
   const PolygonCageCheck v = verify_polygon_cage(cage, model);
   const double verify_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - tv).count();

@@ -54,8 +54,9 @@ int main(int argc, char** argv) {
     e.factors = tools::parse_vec3(factor, "--factor", true);
     e.angle_deg = angle;
     if (!center.empty()) e.center = tools::parse_vec3(center, "--center");
-    CageEditStats st;
-    const Mesh edited = edit_cage(cage, sel, e, &st);
+    const EditedCage result = edit_cage(cage, sel, e);
+    const Mesh& edited = result.cage;
+    const CageEditStats& st = result.stats;
     write_mesh(out, edited);
     if (!quiet)
       std::fprintf(stderr, "cageedit: %s moved %zu of %lld vertices (max %.4g) -> %s\n", op.c_str(), st.selected,

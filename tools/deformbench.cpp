@@ -43,7 +43,7 @@ Mesh bent(const Mesh& cage, double degrees) {
   e.axis = Eigen::Vector3d::Unit((a + 1) % 3);
   e.center = c;
   e.angle_deg = degrees;
-  return edit_cage(cage, region, e);
+  return edit_cage(cage, region, e).cage;
 }
 }  // namespace
 

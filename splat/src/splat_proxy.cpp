@@ -157,7 +157,9 @@ SplatProxy splat_proxy(const Gaussians& g, const SplatProxyOptions& o) {
   });
   const Mesh level = mesh_grid(grid, eps);
   std::size_t nested = 0;
-  const Mesh outer = outermost_components(level, &nested);
+  const OuterComponents oc = outermost_components(level);
+  const Mesh& outer = oc.mesh;
+  nested = oc.removed;
   // Count the selected centres per component (the component of the closest surface point).
   int ncomp = 0;
   const std::vector<int> comp = face_components(outer, ncomp);

@@ -28,7 +28,9 @@ BuiltCage build_once(const Mesh& input, const MeshReport& report, bool use_proxy
     if (o.notify) o.notify(report.summary() + "; building an offset proxy");
     ProxyFigures pf;
     const auto tp = Clock::now();
-    proxy = offset_proxy(input, o.proxy_options, &pf.stats);
+    OffsetProxy op = offset_proxy(input, o.proxy_options);
+    proxy = std::move(op.surface);
+    pf.stats = op.stats;
     pf.vertices = static_cast<std::size_t>(proxy.V.rows());
     pf.faces = static_cast<std::size_t>(proxy.F.rows());
     pf.seconds = since(tp);
@@ -42,7 +44,9 @@ BuiltCage build_once(const Mesh& input, const MeshReport& report, bool use_proxy
   // A cage simplified from a proxy may touch the proxy (which lies ε outside the input): it is
   // pushed off the input itself afterwards instead.
   co.push_out = o.push_out && !use_proxy;
-  r.cage = simplify_envelope(*surface, co, &r.simplify);
+  SimplifiedCage sc = simplify_envelope(*surface, co);
+  r.cage = std::move(sc.cage);
+  r.simplify = sc.stats;
   if (use_proxy && o.push_out) r.simplify.stuck_faces += push_out_meeting_faces(r.cage, input, 1e-3 * half_diagonal(input));
   if (o.tighten) {
     const Mesh& against = o.guard ? *o.guard : input;

@@ -8,7 +8,7 @@
 
 namespace sd {
 
-Mesh edit_cage(const Mesh& cage, const std::vector<bool>& region, const CageEdit& e, CageEditStats* stats) {
+EditedCage edit_cage(const Mesh& cage, const std::vector<bool>& region, const CageEdit& e) {
   if (region.size() != static_cast<std::size_t>(cage.V.rows())) throw InvalidInput("edit_cage: region size does not match the cage");
   std::vector<Eigen::Index> sel;
   Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
@@ -51,8 +51,7 @@ Mesh edit_cage(const Mesh& cage, const std::vector<bool>& region, const CageEdit
     out.V.row(i) = w.transpose();
     max_move = std::max(max_move, (w - v).norm());
   }
-  if (stats) *stats = {sel.size(), max_move, c};
-  return out;
+  return {std::move(out), {sel.size(), max_move, c}};
 }
 
 }  // namespace sd

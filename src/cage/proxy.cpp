@@ -60,7 +60,7 @@ Mesh keep_faces(const Mesh& m, const std::function<bool(Eigen::Index)>& keep) {
   return out;
 }
 
-Mesh outermost_components(const Mesh& m, std::size_t* removed) {
+OuterComponents outermost_components(const Mesh& m) {
   int ncomp = 0;
   const std::vector<int> comp = face_components(m, ncomp);
   // Split into per-component meshes in one pass.
@@ -98,11 +98,10 @@ Mesh outermost_components(const Mesh& m, std::size_t* removed) {
   });
   std::size_t dropped = 0;
   for (int c = 0; c < ncomp; ++c) dropped += !keep[c];
-  if (removed) *removed = dropped;
-  return keep_faces(m, [&](Eigen::Index f) { return keep[comp[f]] != 0; });
+  return {keep_faces(m, [&](Eigen::Index f) { return keep[comp[f]] != 0; }), dropped};
 }
 
-Mesh offset_proxy(const Mesh& input, const ProxyOptions& o, ProxyStats* stats) {
+OffsetProxy offset_proxy(const Mesh& input, const ProxyOptions& o) {
   if (input.F.rows() == 0) throw InvalidInput("offset_proxy: input has no faces");
   if (!(o.offset > 0) || !(o.step > 0)) throw InvalidInput("offset_proxy: offset and step must be positive");
   // Only referenced vertices count for the bounds (stray vertices would blow up the grid).
@@ -129,15 +128,15 @@ Mesh offset_proxy(const Mesh& input, const ProxyOptions& o, ProxyStats* stats) {
     keep[c] = winding_number(input, level.V.row(probe[c]).transpose()) < 0.5;
     kept += keep[c];
   }
-  Mesh out = keep_faces(level, [&](Eigen::Index f) { return keep[comp[f]] != 0; });
-  if (stats) {
-    stats->offset = eps;
-    stats->step = step;
-    const Eigen::Vector3d ext = hi - lo + Eigen::Vector3d::Constant(4 * eps + 4 * step);
-    stats->grid_points = static_cast<std::size_t>((ext.x() / step + 1) * (ext.y() / step + 1) * (ext.z() / step + 1));
-    stats->components_kept = kept;
-    stats->components_removed = static_cast<std::size_t>(ncomp) - kept;
-  }
+  OffsetProxy out;
+  out.surface = keep_faces(level, [&](Eigen::Index f) { return keep[comp[f]] != 0; });
+  ProxyStats& st = out.stats;
+  st.offset = eps;
+  st.step = step;
+  const Eigen::Vector3d ext = hi - lo + Eigen::Vector3d::Constant(4 * eps + 4 * step);
+  st.grid_points = static_cast<std::size_t>((ext.x() / step + 1) * (ext.y() / step + 1) * (ext.z() / step + 1));
+  st.components_kept = kept;
+  st.components_removed = static_cast<std::size_t>(ncomp) - kept;
   return out;
 }
 

@@ -500,7 +500,7 @@ class Simplifier {
 
 }  // namespace
 
-Mesh simplify_envelope(const Mesh& input, const CageOptions& options, CageStats* stats) {
+SimplifiedCage simplify_envelope(const Mesh& input, const CageOptions& options) {
   const MeshReport rep = check_mesh(input);
   if (!rep.closed() || !rep.manifold() || !rep.oriented() || rep.signed_volume <= 0)
     throw InvalidInput("simplify_envelope: input must be a closed, manifold, outward-oriented triangle mesh (" +
@@ -510,11 +510,10 @@ Mesh simplify_envelope(const Mesh& input, const CageOptions& options, CageStats*
     throw InvalidInput("simplify_envelope: " + std::to_string(options.target_vertices) + " vertices requested but the input has only " +
                        std::to_string(rep.vertices - rep.unreferenced_vertices));
   if (rep.unreferenced_vertices) throw InvalidInput("simplify_envelope: input has unreferenced vertices");
-  CageStats local;
-  CageStats& st = stats ? *stats : local;
-  st = CageStats{};
+  SimplifiedCage r;
   Simplifier s(input, options);
-  return s.run(st);
+  r.cage = s.run(r.stats);
+  return r;
 }
 
 }  // namespace sd

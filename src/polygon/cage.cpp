@@ -344,7 +344,7 @@ std::vector<Crossing> find_crossings(const std::vector<V2>& c, bool& touching) {
 
 }  // namespace
 
-Polygon2 simplify_polygon_envelope(const Polygon2& model, const Cage2dOptions& o, Cage2dStats* stats) {
+PolygonCage simplify_polygon_envelope(const Polygon2& model, const Cage2dOptions& o) {
   const auto t0 = std::chrono::steady_clock::now();
   if (model.size() < 3) throw InvalidInput("polygon cage: the model needs at least 3 vertices");
   if (!is_simple_polygon(model)) throw InvalidInput("polygon cage: the model polygon crosses itself");
@@ -353,8 +353,8 @@ Polygon2 simplify_polygon_envelope(const Polygon2& model, const Cage2dOptions& o
   if (o.target_vertices > model.size())
     throw InvalidInput("polygon cage: " + std::to_string(o.target_vertices) + " vertices requested but the model has only " +
                        std::to_string(model.size()));
-  Cage2dStats local;
-  Cage2dStats& st = stats ? *stats : local;
+  PolygonCage r;
+  Cage2dStats& st = r.stats;
   st.input_vertices = static_cast<std::size_t>(model.size());
   PolygonSimplifier s(model, o, st);
   Polygon2 cage = s.run();
@@ -367,7 +367,8 @@ Polygon2 simplify_polygon_envelope(const Polygon2& model, const Cage2dOptions& o
   st.coarse_vertices = static_cast<std::size_t>(cage.size());
   st.output_vertices = st.coarse_vertices;
   st.seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  return cage;
+  r.cage = std::move(cage);
+  return r;
 }
 
 namespace {
@@ -580,66 +581,69 @@ class CsirRound {
 
 }  // namespace
 
-bool remove_polygon_self_intersections(Polygon2& cage_poly, const Polygon2& model_poly, Cage2dStats* stats, std::string* why) {
-  Cage2dStats local;
-  Cage2dStats& st = stats ? *stats : local;
+CsirRepair remove_polygon_self_intersections(const Polygon2& cage_poly, const Polygon2& model_poly) {
+  CsirRepair r;
+  Cage2dStats st;  // counts of the rounds
   std::vector<V2> cage = to_list(cage_poly);
   const ModelIndex model(model_poly);
   const long before = static_cast<long>(cage.size());
-  auto fail = [&](const std::string& w) {
-    if (why) *why = w;
-    return false;
+  auto finish = [&](const std::string& why) {
+    r.ok = why.empty();
+    r.why = why;
+    r.lenses = st.csir_lenses;
+    r.loops = st.csir_kinks;
+    if (r.ok) {
+      r.added_vertices = static_cast<long>(cage.size()) - before;
+      r.cage = from_list(cage);
+    }
+    return r;
   };
   for (int round = 0; round < 500; ++round) {
     bool touching = false;
     const std::vector<Crossing> xs = find_crossings(cage, touching);
-    if (round == 0) st.coarse_crossings = xs.size();
-    if (touching) return fail("the cage touches itself without crossing");
-    if (xs.empty()) {
-      st.csir_added_vertices += static_cast<long>(cage.size()) - before;
-      cage_poly = from_list(cage);
-      return true;
-    }
-    CsirRound r(cage, xs, model);
+    if (round == 0) r.coarse_crossings = xs.size();
+    if (touching) return finish("the cage touches itself without crossing");
+    if (xs.empty()) return finish({});
+    CsirRound cr(cage, xs, model);
     std::vector<V2> repaired;
-    const std::string failed = r.repair_first(r.classify(), st, repaired);
-    if (!failed.empty()) return fail(failed);
+    const std::string failed = cr.repair_first(cr.classify(), st, repaired);
+    if (!failed.empty()) return finish(failed);
     cage = std::move(repaired);
   }
-  return fail("too many CSIR rounds");
+  return finish("too many CSIR rounds");
 }
 
-Polygon2 build_polygon_cage(const Polygon2& model, const Cage2dOptions& o, Cage2dStats* stats) {
-  Cage2dStats local;
-  Cage2dStats& st = stats ? *stats : local;
-  Polygon2 cage = simplify_polygon_envelope(model, o, &st);
-  if (!o.csir) return cage;
+PolygonCage build_polygon_cage(const Polygon2& model, const Cage2dOptions& o) {
+  PolygonCage coarse = simplify_polygon_envelope(model, o);
+  if (!o.csir) return coarse;
+  Cage2dStats& st = coarse.stats;
   const auto t0 = std::chrono::steady_clock::now();
-  std::string why;
-  Polygon2 repaired = cage;
-  bool ok = remove_polygon_self_intersections(repaired, model, &st, &why);
-  PolygonCageCheck check;
+  const CsirRepair repair = remove_polygon_self_intersections(coarse.cage, model);
+  st.coarse_crossings = repair.coarse_crossings;
+  st.csir_lenses = repair.lenses;
+  st.csir_kinks = repair.loops;
+  bool ok = repair.ok;
+  std::string why = repair.why;
   if (ok) {
-    check = verify_polygon_cage(repaired, model);
+    const PolygonCageCheck check = verify_polygon_cage(repair.cage, model);
     if (!check.ok()) ok = false, why = "after CSIR: " + check.verdict();
   }
   st.seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (ok) {
-    st.output_vertices = static_cast<std::size_t>(repaired.size());
-    return repaired;
+    st.csir_added_vertices = repair.added_vertices;
+    st.output_vertices = static_cast<std::size_t>(repair.cage.size());
+    return {repair.cage, st};
   }
   // Rebuild with self-overlaps refused at collapse time.
   Cage2dOptions strict = o;
   strict.csir = false;
-  Cage2dStats again;
-  Polygon2 out = simplify_polygon_envelope(model, strict, &again);
-  again.fell_back = true;
-  again.fallback_reason = why;
-  again.coarse_crossings = st.coarse_crossings;
-  again.csir_lenses = st.csir_lenses;
-  again.csir_kinks = st.csir_kinks;
-  again.seconds += st.seconds;
-  st = again;
+  PolygonCage out = simplify_polygon_envelope(model, strict);
+  out.stats.fell_back = true;
+  out.stats.fallback_reason = why;
+  out.stats.coarse_crossings = st.coarse_crossings;
+  out.stats.csir_lenses = st.csir_lenses;
+  out.stats.csir_kinks = st.csir_kinks;
+  out.stats.seconds += st.seconds;
   return out;
 }
 

@@ -150,7 +150,7 @@ void write_polygon(const std::filesystem::path& path, const Polygon2& p) {
   write_file_atomic(path, out);
 }
 
-Polygon2 polygon_from_mask(const std::filesystem::path& path, MaskOutlineInfo* info) {
+MaskOutline polygon_from_mask(const std::filesystem::path& path) {
   const Image img = read_image(path);
   const int W = img.width, H = img.height;
   auto lum = [&](int x, int y) {
@@ -226,13 +226,12 @@ Polygon2 polygon_from_mask(const std::filesystem::path& path, MaskOutlineInfo* i
     const double a = clean.size() >= 3 ? std::abs(signed_area(loop)) : 0;
     if (a > best_area) best_area = a, best = clean;
   }
-  if (info) *info = {W, H, loops, invert};
   if (best.size() < 3) throw InvalidInput(path.string() + ": no foreground region in the mask");
   Polygon2 p;
   p.V.resize(static_cast<Eigen::Index>(best.size()), 2);
   for (std::size_t i = 0; i < best.size(); ++i) p.V.row(static_cast<Eigen::Index>(i)) = best[i].transpose();
   if (signed_area(p) < 0) p.V = p.V.colwise().reverse().eval();
-  return p;
+  return {std::move(p), {W, H, loops, invert}};
 }
 
 double point_segment_distance(const Eigen::Vector2d& p, const Eigen::Vector2d& a, const Eigen::Vector2d& b) {

@@ -46,8 +46,9 @@ void enclosure_after_every_collapse(const Mesh& blob, bool sc, bool sn, int targ
   o.use_sn = sn;
   o.debug_check_enclosure = true;  // throws if an input vertex ever leaves the cage
   o.push_out = false;
-  CageStats st;
-  const Mesh cage = simplify_envelope(blob, o, &st);
+  const SimplifiedCage built = simplify_envelope(blob, o);
+  const Mesh& cage = built.cage;
+  const CageStats& st = built.stats;
   INFO("S_c " << sc << " S_n " << sn << ": " << st.stop_reason);
   CHECK(st.output_vertices == static_cast<std::size_t>(target));
   CHECK(st.stop_reason == "target reached");
@@ -90,8 +91,9 @@ TEST_CASE("cages of procedural shapes: sphere, torus, thin plate", "[core][cage]
     const Mesh m = implicit(s.f, 0.05);
     CageOptions o;
     o.target_vertices = s.n;
-    CageStats st;
-    const Mesh cage = simplify_envelope(m, o, &st);
+    const SimplifiedCage built = simplify_envelope(m, o);
+    const Mesh& cage = built.cage;
+    const CageStats& st = built.stats;
     INFO(s.name << ": " << st.stop_reason << ", " << st.collapses << " collapses, " << st.stuck_faces << " stuck");
     CHECK(st.output_vertices == static_cast<std::size_t>(s.n));
     const MeshReport r = check_mesh(cage);
@@ -139,8 +141,9 @@ TEST_CASE("cages of the shared closed meshes meet every guarantee at 300 vertice
     const Mesh m = read_mesh(dir / name);
     CageOptions o;
     o.target_vertices = 300;
-    CageStats st;
-    const Mesh cage = simplify_envelope(m, o, &st);
+    const SimplifiedCage built = simplify_envelope(m, o);
+    const Mesh& cage = built.cage;
+    const CageStats& st = built.stats;
     const CageVerification v = verify_cage(cage, m);
     INFO(name << ": " << st.stop_reason << "; " << v.verdict());
     CHECK(st.output_vertices == 300);
@@ -261,15 +264,15 @@ TEST_CASE("S_n avoids almost-opposite face pairs and S_c hugs the shape, as the 
       o.target_vertices = n;
       o.use_sc = false;
       o.use_sn = false;
-      const Mesh plain = simplify_envelope(m, o);
+      const Mesh plain = simplify_envelope(m, o).cage;
       o.use_sn = true;
-      const Mesh with_sn = simplify_envelope(m, o);
+      const Mesh with_sn = simplify_envelope(m, o).cage;
       opposite_without += opposite_pairs(plain);
       opposite_with += opposite_pairs(with_sn);
       if (n == 60) {
         o.use_sn = false;
         o.use_sc = true;
-        const Mesh with_sc = simplify_envelope(m, o);
+        const Mesh with_sc = simplify_envelope(m, o).cage;
         dist_without += mean_vertex_distance(plain, m) / diag;
         dist_with += mean_vertex_distance(with_sc, m) / diag;
       }
@@ -320,8 +323,9 @@ TEST_CASE("messy input through an offset proxy: open, several components", "[cor
   messy.F << open.F, (box.F.array() + static_cast<int>(open.V.rows())).matrix();
   REQUIRE_FALSE(check_mesh(messy).closed());
 
-  ProxyStats ps;
-  const Mesh proxy = offset_proxy(messy, {0.04, 0.8}, &ps);
+  const OffsetProxy op = offset_proxy(messy, {0.04, 0.8});
+  const Mesh& proxy = op.surface;
+  const ProxyStats& ps = op.stats;
   CHECK(check_mesh(proxy).is_closed_outward_manifold());
   CHECK(ps.components_kept >= 1);
   // The proxy encloses the input: every input vertex is inside it and about ε away.
@@ -333,7 +337,7 @@ TEST_CASE("messy input through an offset proxy: open, several components", "[cor
   CageOptions o;
   o.target_vertices = 80;
   o.push_out = false;
-  const Mesh cage = simplify_envelope(proxy, o);
+  const Mesh cage = simplify_envelope(proxy, o).cage;
   const CageVerification v = verify_cage(cage, messy);
   INFO(v.verdict());
   CHECK(v.ok());

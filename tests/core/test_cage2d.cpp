@@ -89,8 +89,9 @@ TEST_CASE("mask outlines by marching squares, either polarity", "[cage2d][io]") 
         if (std::hypot(x - 60.0, y - 50.0) < 30 || (x >= 10 && x < 20 && y >= 10 && y < 20))  // disc + small square
           img.at(x, y, 0) = dark ? 0.0f : 1.0f;
     write_image(d / "m.png", img);
-    MaskOutlineInfo info;
-    const Polygon2 p = polygon_from_mask(d / "m.png", &info);
+    const MaskOutline mo = polygon_from_mask(d / "m.png");
+    const Polygon2& p = mo.outline;
+    const MaskOutlineStats& info = mo.stats;
     CHECK(info.inverted == dark);
     CHECK(info.loops == 2);
     // The largest region is the disc: area close to π·30² (pixel-centre outline: a bit smaller).
@@ -158,12 +159,12 @@ TEST_CASE("a spiral's coarse cage overlaps itself and CSIR removes every overlap
   const Polygon2 m = spiral(2.5, 60);
   Cage2dOptions o;
   o.target_vertices = 12;
-  Cage2dStats coarse_st;
-  const Polygon2 coarse = simplify_polygon_envelope(m, o, &coarse_st);
+  const Polygon2 coarse = simplify_polygon_envelope(m, o).cage;
   CHECK(polygon_self_crossings(coarse) > 0);  // the paper's situation (Fig. 8a)
   CHECK_FALSE(verify_polygon_cage(coarse, m).touches_model);
-  Cage2dStats st;
-  const Polygon2 cage = build_polygon_cage(m, o, &st);
+  const PolygonCage cage_built = build_polygon_cage(m, o);
+  const Polygon2& cage = cage_built.cage;
+  const Cage2dStats& st = cage_built.stats;
   const PolygonCageCheck v = verify_polygon_cage(cage, m);
   INFO(v.verdict() << " fallback: " << st.fallback_reason);
   CHECK(v.ok());
@@ -175,8 +176,9 @@ TEST_CASE("a spiral's coarse cage overlaps itself and CSIR removes every overlap
   CHECK(st.stop_reason == "no valid collapse left");
   // Refusing overlaps at collapse time instead also gives a valid cage, without CSIR.
   o.csir = false;
-  Cage2dStats st2;
-  const Polygon2 strict = build_polygon_cage(m, o, &st2);
+  const PolygonCage strict_built = build_polygon_cage(m, o);
+  const Polygon2& strict = strict_built.cage;
+  const Cage2dStats& st2 = strict_built.stats;
   CHECK(verify_polygon_cage(strict, m).ok());
   CHECK(st2.rejected_self > 0);
   CHECK(st2.csir_lenses == 0);
@@ -193,8 +195,9 @@ TEST_CASE("polygon cages reach the requested count and hold every guarantee", "[
   for (int s = 0; s < 3; ++s) {
     Cage2dOptions o;
     o.target_vertices = counts[s];
-    Cage2dStats st;
-    const Polygon2 cage = build_polygon_cage(shapes[s], o, &st);
+    const PolygonCage cage_built = build_polygon_cage(shapes[s], o);
+    const Polygon2& cage = cage_built.cage;
+    const Cage2dStats& st = cage_built.stats;
     const PolygonCageCheck v = verify_polygon_cage(cage, shapes[s]);
     INFO("shape " << s << ": " << v.verdict() << ", " << cage.size() << " vertices, " << st.stop_reason);
     CHECK(v.ok());

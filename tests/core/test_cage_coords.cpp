@@ -32,7 +32,7 @@ std::vector<Case> cages() {
                                    Eigen::Vector3d::Constant(-1), Eigen::Vector3d::Constant(1), 0.06);
   CageOptions o;
   o.target_vertices = 64;
-  out.push_back({"torus cage", simplify_envelope(torus, o)});
+  out.push_back({"torus cage", simplify_envelope(torus, o).cage});
   return out;
 }
 

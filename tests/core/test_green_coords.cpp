@@ -24,7 +24,7 @@ std::vector<std::pair<const char*, Mesh>> cages() {
                                    Eigen::Vector3d::Constant(-1), Eigen::Vector3d::Constant(1), 0.06);
   CageOptions o;
   o.target_vertices = 64;
-  out.emplace_back("torus cage", simplify_envelope(torus, o));
+  out.emplace_back("torus cage", simplify_envelope(torus, o).cage);
   return out;
 }
 std::vector<Eigen::Vector3d> interior(const Mesh& cage, int n, Rng& rng) {

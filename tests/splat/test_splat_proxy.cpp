@@ -86,7 +86,7 @@ TEST_CASE("splat proxy encloses the selected Gaussians and drops what it reports
   const MeshReport core = check_mesh(p.core);
   CHECK(core.closed());
   // Two rings and the floater, plus possibly small voids between the ellipsoids of a ring.
-  CHECK(check_mesh(outermost_components(p.core)).components == 3);
+  CHECK(check_mesh(outermost_components(p.core).mesh).components == 3);
   std::vector<Eigen::Index> ring_rows;
   for (Eigen::Index v = 0; v < p.core.V.rows(); ++v)
     if (std::abs(p.core.V(v, 1)) < 2) ring_rows.push_back(v);

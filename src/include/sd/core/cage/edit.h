@@ -42,6 +42,11 @@ struct CageEditStats {
 
 /// Applies `edit` to the vertices where `region` is true. Throws InvalidInput for an empty
 /// region, a zero axis, or a bend/twist whose region does not extend beyond the centre.
-Mesh edit_cage(const Mesh& cage, const std::vector<bool>& region, const CageEdit& edit, CageEditStats* stats = nullptr);
+/// The edited cage and what the edit moved.
+struct EditedCage {
+  Mesh cage;
+  CageEditStats stats;
+};
+EditedCage edit_cage(const Mesh& cage, const std::vector<bool>& region, const CageEdit& edit);
 
 }  // namespace sd

@@ -27,10 +27,16 @@ struct ProxyStats {
   std::size_t grid_points = 0, components_kept = 0, components_removed = 0;
 };
 
+/// A proxy surface and the figures of its construction.
+struct OffsetProxy {
+  Mesh surface;
+  ProxyStats stats;
+};
+
 /// Builds the outer ε-offset of `input` (which needs faces, nothing else). The result is closed,
 /// manifold and outward and lies about ε outside the input. Throws InvalidInput for an empty
 /// mesh or a grid over 2^31 points.
-Mesh offset_proxy(const Mesh& input, const ProxyOptions& options = {}, ProxyStats* stats = nullptr);
+OffsetProxy offset_proxy(const Mesh& input, const ProxyOptions& options = {});
 
 /// Connected components of the faces (through shared vertices): label per face, `count` set.
 std::vector<int> face_components(const Mesh& mesh, int& count);
@@ -40,7 +46,11 @@ Mesh keep_faces(const Mesh& mesh, const std::function<bool(Eigen::Index)>& keep)
 
 /// For a set of closed, disjoint components (a level set): keeps only the components that lie
 /// outside every other one (|winding number| < ½), dropping void boundaries and anything nested
-/// inside. `removed` receives the number of components dropped.
-Mesh outermost_components(const Mesh& mesh, std::size_t* removed = nullptr);
+/// inside; also returns how many components were dropped.
+struct OuterComponents {
+  Mesh mesh;
+  std::size_t removed = 0;
+};
+OuterComponents outermost_components(const Mesh& mesh);
 
 }  // namespace sd

@@ -57,11 +57,17 @@ struct CageStats {
   double seconds = 0;
 };
 
+/// A cage and the figures of its collapse.
+struct SimplifiedCage {
+  Mesh cage;
+  CageStats stats;
+};
+
 /// Builds an enveloping coarse cage of `input` (closed, 2-manifold, consistently oriented
 /// outward; throws InvalidInput otherwise). The result is closed, manifold and outward; each
 /// collapse keeps the input inside locally (the new umbrella covers the old one) and is refused
 /// when it would make the cage intersect itself away from the umbrella. Verify the result with
 /// verify_cage (cage/verify.h): adjacent-face folds and residual contacts are not excluded yet.
-Mesh simplify_envelope(const Mesh& input, const CageOptions& options, CageStats* stats = nullptr);
+SimplifiedCage simplify_envelope(const Mesh& input, const CageOptions& options);
 
 }  // namespace sd

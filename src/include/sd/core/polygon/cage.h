@@ -55,15 +55,30 @@ struct Cage2dStats {
   double seconds = 0;
 };
 
-/// The coarse cage (simplification and push-out only; may overlap itself when options.csir).
-Polygon2 simplify_polygon_envelope(const Polygon2& model, const Cage2dOptions& options, Cage2dStats* stats = nullptr);
+/// A polygon cage and the figures of its construction.
+struct PolygonCage {
+  Polygon2 cage;
+  Cage2dStats stats;
+};
 
-/// CSIR on `cage` around `model`: true when every self-crossing was removed. `why` says what
-/// stopped it otherwise.
-bool remove_polygon_self_intersections(Polygon2& cage, const Polygon2& model, Cage2dStats* stats, std::string* why);
+/// The coarse cage (simplification and push-out only; may overlap itself when options.csir).
+PolygonCage simplify_polygon_envelope(const Polygon2& model, const Cage2dOptions& options);
+
+/// What CSIR did to a coarse cage.
+struct CsirRepair {
+  Polygon2 cage;                    ///< the repaired cage (when ok)
+  bool ok = false;                  ///< every self-crossing removed
+  std::string why;                  ///< what stopped it otherwise
+  std::size_t coarse_crossings = 0; ///< self-crossings of the cage it was given
+  std::size_t lenses = 0, loops = 0;
+  long added_vertices = 0;          ///< vertices added minus removed (when ok)
+};
+
+/// CSIR ([seed-cage] §3.2) on `cage` around `model`.
+CsirRepair remove_polygon_self_intersections(const Polygon2& cage, const Polygon2& model);
 
 /// The whole method: simplification, push-out, CSIR, and the fallback described above.
-Polygon2 build_polygon_cage(const Polygon2& model, const Cage2dOptions& options, Cage2dStats* stats = nullptr);
+PolygonCage build_polygon_cage(const Polygon2& model, const Cage2dOptions& options);
 
 /// The guarantees of a polygon cage, each decided with exact predicates.
 struct PolygonCageCheck {

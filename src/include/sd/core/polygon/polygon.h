@@ -36,7 +36,7 @@ PlanarInput planar_input_kind(const std::filesystem::path& path);
 void write_polygon(const std::filesystem::path& path, const Polygon2& p);
 
 /// What polygon_from_mask found in the image.
-struct MaskOutlineInfo {
+struct MaskOutlineStats {
   int width = 0, height = 0;
   std::size_t loops = 0;     ///< closed outlines found (outer boundaries and holes)
   bool inverted = false;     ///< true when the foreground was taken as the dark pixels
@@ -46,7 +46,11 @@ struct MaskOutlineInfo {
 /// pixel centres (threshold ½ of the luminance). The foreground is the side the image border is
 /// not (so black-on-white and white-on-black both work). Coordinates: x = column, y = height − 1 −
 /// row (y up), in pixels. Throws InvalidInput when no region is found.
-Polygon2 polygon_from_mask(const std::filesystem::path& path, MaskOutlineInfo* info = nullptr);
+struct MaskOutline {
+  Polygon2 outline;
+  MaskOutlineStats stats;
+};
+MaskOutline polygon_from_mask(const std::filesystem::path& path);
 
 /// Distance from p to the segment [a, b] (a point when a == b).
 double point_segment_distance(const Eigen::Vector2d& p, const Eigen::Vector2d& a, const Eigen::Vector2d& b);
