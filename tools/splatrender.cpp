@@ -48,13 +48,14 @@ int main(int argc, char** argv) {
     const auto t_load = std::chrono::steady_clock::now();
     ReadOptions rd;
     rd.drop_invalid = drop_invalid;
-    ReadReport rr;
-    Gaussians g;
+    LoadedScene loaded;
     try {
-      g = read_gaussians(scene, rd, &rr);
+      loaded = load_gaussians(scene, rd);
     } catch (const InvalidValues& e) {
       throw InvalidInput(std::string(e.what()) + "; use --drop-invalid to skip them");
     }
+    const Gaussians& g = loaded.gaussians;
+    const ReadStats& rr = loaded.stats;
     const double load_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_load).count();
     ro.antialiased = antialiased || marked_mip_splatting(g);
 

@@ -193,7 +193,7 @@ void read_binary_rows(std::istream& in, const PlyElement& ve, PlyFormat format, 
 
 // NaN/Inf anywhere in the interpreted properties and zero quaternions: refused, or dropped with
 // ReadOptions::drop_invalid (counted in `report`).
-void check_values(Gaussians& g, const ReadOptions& options, ReadReport* report, const fs::path& path) {
+void check_values(Gaussians& g, const ReadOptions& options, ReadStats* report, const fs::path& path) {
   const std::uint64_t N = static_cast<std::uint64_t>(g.size());
   // An infinite opacity logit is accepted: it is opacity exactly 0 or 1 (real scenes, e.g. bulba.ply, have −inf
   // for pruned Gaussians); NaN is not.
@@ -226,7 +226,7 @@ void check_values(Gaussians& g, const ReadOptions& options, ReadReport* report, 
   }
 }
 
-Gaussians read_ply(const fs::path& path, const ReadOptions& options, ReadReport* report) {
+Gaussians read_ply(const fs::path& path, const ReadOptions& options, ReadStats* report) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw IoError(path.string() + ": cannot open");
   std::error_code ec;
@@ -364,7 +364,7 @@ void write_ply(const fs::path& path, const Gaussians& g, const WriteOptions& opt
 
 // ---- antimatter15 .splat ----
 
-Gaussians read_splat(const fs::path& path, ReadReport* report) {
+Gaussians read_splat(const fs::path& path, ReadStats* report) {
   std::error_code ec;
   const std::uint64_t size = fs::file_size(path, ec);
   if (ec) throw IoError(path.string() + ": cannot stat: " + ec.message());
@@ -425,11 +425,14 @@ void write_splat(const fs::path& path, const Gaussians& g) {
 
 }  // namespace
 
-Gaussians read_gaussians(const fs::path& path, const ReadOptions& options, ReadReport* report) {
+LoadedScene load_gaussians(const fs::path& path, const ReadOptions& options) {
   if (!fs::exists(path)) throw IoError(path.string() + ": no such file");
-  if (lower_extension(path) == ".splat") return read_splat(path, report);
-  return read_ply(path, options, report);
+  LoadedScene r;
+  r.gaussians = lower_extension(path) == ".splat" ? read_splat(path, &r.stats) : read_ply(path, options, &r.stats);
+  return r;
 }
+
+Gaussians read_gaussians(const fs::path& path, const ReadOptions& options) { return load_gaussians(path, options).gaussians; }
 
 void write_gaussians(const fs::path& path, const Gaussians& g, const WriteOptions& options) {
   const std::string ext = lower_extension(path);

@@ -122,8 +122,9 @@ TEST_CASE("NaN/Inf values and zero quaternions: counted, rejected or dropped", "
   CHECK_THROWS_AS(read_gaussians(d / "nan.ply"), InvalidValues);  // the tools add their own hint
   ReadOptions drop;
   drop.drop_invalid = true;
-  ReadReport rep;
-  const Gaussians g = read_gaussians(d / "nan.ply", drop, &rep);
+  const LoadedScene loaded = load_gaussians(d / "nan.ply", drop);
+  const Gaussians& g = loaded.gaussians;
+  const ReadStats& rep = loaded.stats;
   CHECK(rep.read == 6);
   CHECK(rep.dropped_nonfinite == 2);
   CHECK(rep.dropped_zero_quaternion == 1);

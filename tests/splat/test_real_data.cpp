@@ -22,8 +22,9 @@ TEST_CASE("bulba.ply loads, round-trips byte for byte and renders sensibly", "[s
     WARN("skipped: " << path << " not found");
     return;
   }
-  ReadReport rep;
-  const Gaussians g = read_gaussians(path, {}, &rep);
+  const LoadedScene loaded = load_gaussians(path);
+  const Gaussians& g = loaded.gaussians;
+  const ReadStats& rep = loaded.stats;
   CHECK(g.size() == 11982);
   CHECK(g.sh_degree == 3);
   CHECK(g.extras.size() == 3);  // nx ny nz

@@ -35,7 +35,7 @@ struct ReadOptions {
 };
 
 /// What reading found: records read, records dropped as invalid, file size.
-struct ReadReport {
+struct ReadStats {
   std::size_t read = 0;             ///< Gaussians in the file
   std::size_t dropped_nonfinite = 0;  ///< dropped for NaN/Inf (drop_invalid only)
   std::size_t dropped_zero_quaternion = 0;
@@ -50,9 +50,17 @@ struct WriteOptions {
   bool zero_normals_if_missing = true;
 };
 
-/// Reads a `.ply` or `.splat` file (by extension; `.ply` also by content). Throws InvalidInput / IoError.
-Gaussians read_gaussians(const std::filesystem::path& path, const ReadOptions& options = {},
-                         ReadReport* report = nullptr);
+/// Reads a `.ply` or `.splat` file (by extension; `.ply` also by content). Throws InvalidInput
+/// (InvalidValues for NaN/Inf or zero quaternions without drop_invalid) / IoError.
+Gaussians read_gaussians(const std::filesystem::path& path, const ReadOptions& options = {});
+
+/// A scene read with what the reader found.
+struct LoadedScene {
+  Gaussians gaussians;
+  ReadStats stats;
+};
+/// read_gaussians with the reading figures (records read and dropped, file size).
+LoadedScene load_gaussians(const std::filesystem::path& path, const ReadOptions& options = {});
 
 /// Writes `.ply` (INRIA property order, extras after them; nx/ny/nz in their INRIA place) or
 /// `.splat` by extension. Atomic. Throws InvalidInput for an inconsistent scene, IoError on I/O.
