@@ -229,28 +229,6 @@ void skip_ply_element(std::istream& in, const PlyElement& e, PlyFormat fmt, std:
     }
 }
 
-bool parse_ascii_value(const char*& p, const char* end, PlyType t, double& out) {
-  while (p < end && (*p == ' ' || *p == '\t' || *p == '\n' || *p == '\r')) ++p;
-  if (p >= end) return false;
-  const char* q = p;
-  if (*q == '+') ++q;
-  std::from_chars_result r;
-  if (t == PlyType::Float32) {
-    float f = 0;  // parse as float: the shortest float text is not the nearest double's
-    r = std::from_chars(q, end, f);
-    out = f;
-  } else if (t == PlyType::Float64) {
-    r = std::from_chars(q, end, out);
-  } else {
-    long long v = 0;
-    r = std::from_chars(q, end, v);
-    out = static_cast<double>(v);
-  }
-  if (r.ec != std::errc() || (r.ptr < end && !std::isspace(static_cast<unsigned char>(*r.ptr)))) return false;
-  p = r.ptr;
-  return true;
-}
-
 bool ply_parse_ascii_value(const char*& p, const char* end, PlyType t, double& out) {
   while (p < end && (*p == ' ' || *p == '\t' || *p == '\n' || *p == '\r')) ++p;
   if (p >= end) return false;
