@@ -42,7 +42,8 @@ TEST_CASE("region specifications parse into the regions they name", "[tools][sup
   // Errors name the specification or file and the problem.
   CHECK_THROWS_WITH(tools::parse_region("sphere:1,2"), Catch::Contains("region 'sphere:1,2': a sphere needs cx,cy,cz,r"));
   CHECK_THROWS_WITH(tools::parse_region("cone:1,2,3"), Catch::Contains("unknown kind 'cone'"));
-  CHECK_THROWS_WITH(tools::parse_region("box:1,x,3,4,5,6"), Catch::Contains("'x' is not a number"));
+  CHECK_THROWS_WITH(tools::parse_region("box:1,x,3,4,5,6"), Catch::Contains("region 'box:1,x,3,4,5,6': 'x' is not a number"));
+  CHECK_THROWS_WITH(tools::parse_region("sphere:0,0,0,nan"), Catch::Contains("'nan' is not a number"));
   CHECK_THROWS_WITH(tools::parse_region("sphere"), Catch::Contains("expected KIND:VALUES or all"));
   CHECK_THROWS_WITH(tools::parse_region("plane:0,0,0,1"), Catch::Contains("plane normal is zero"));
   test::write_text(d / "bad.txt", "1 2 x9\n");

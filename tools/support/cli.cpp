@@ -56,8 +56,7 @@ Eigen::Vector3d parse_axis(const std::string& s, const std::string& flag) {
   throw InvalidInput(flag + " '" + s + "': expected x, y, z, -x, -y or -z");
 }
 
-Eigen::Vector3d parse_vec3(const std::string& text, const std::string& flag, bool allow_scalar) {
-  if (text == "x" || text == "y" || text == "z" || text == "-x" || text == "-y" || text == "-z") return parse_axis(text, flag);
+std::vector<double> parse_numbers(const std::string& text, const std::string& what) {
   std::vector<double> v;
   std::stringstream ss(text);
   std::string part;
@@ -67,9 +66,15 @@ Eigen::Vector3d parse_vec3(const std::string& text, const std::string& flag, boo
       v.push_back(std::stod(part, &used));
       if (used != part.size() || !std::isfinite(v.back())) throw std::invalid_argument(part);
     } catch (const std::exception&) {
-      throw InvalidInput(flag + " '" + text + "': '" + part + "' is not a number");
+      throw InvalidInput(what + ": '" + part + "' is not a number");
     }
   }
+  return v;
+}
+
+Eigen::Vector3d parse_vec3(const std::string& text, const std::string& flag, bool allow_scalar) {
+  if (text == "x" || text == "y" || text == "z" || text == "-x" || text == "-y" || text == "-z") return parse_axis(text, flag);
+  const std::vector<double> v = parse_numbers(text, flag + " '" + text + "'");
   if (allow_scalar && v.size() == 1) return Eigen::Vector3d::Constant(v[0]);
   if (v.size() != 3) throw InvalidInput(flag + " '" + text + "': expected x,y,z" + (allow_scalar ? " or one number" : ""));
   return {v[0], v[1], v[2]};

@@ -24,6 +24,9 @@ std::array<float, 3> parse_rgb(const std::string& text);
 /// Parses an axis name: x, y, z, -x, -y, -z. Throws sd::InvalidInput naming `flag`.
 Eigen::Vector3d parse_axis(const std::string& text, const std::string& flag = "--up");
 
+/// Parses comma-separated finite numbers. Throws sd::InvalidInput "<what>: 'x' is not a number".
+std::vector<double> parse_numbers(const std::string& text, const std::string& what);
+
 /// Parses "a,b,c" (or an axis name as parse_axis; or, when `allow_scalar`, one number s as s,s,s).
 /// Throws sd::InvalidInput naming `flag`.
 Eigen::Vector3d parse_vec3(const std::string& text, const std::string& flag, bool allow_scalar = false);

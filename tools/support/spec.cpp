@@ -1,5 +1,7 @@
 #include "spec.h"
 
+#include "cli.h"
+
 #include <sd/core/error.h>
 #include <sd/core/file.h>
 
@@ -11,22 +13,6 @@
 
 namespace sd::tools {
 namespace {
-std::vector<double> numbers(const std::string& text, const std::string& what) {
-  std::vector<double> v;
-  std::stringstream ss(text);
-  std::string item;
-  while (std::getline(ss, item, ',')) {
-    try {
-      std::size_t used = 0;
-      v.push_back(std::stod(item, &used));
-      if (used != item.size()) throw std::invalid_argument(item);
-    } catch (const std::exception&) {
-      throw InvalidInput("region '" + what + "': '" + item + "' is not a number");
-    }
-  }
-  return v;
-}
-
 Region shape(const std::string& kind, const std::vector<double>& p, const std::string& what) {
   Region r;
   r.name = "region '" + what + "'";
@@ -70,7 +56,7 @@ Region parse_region(const std::string& spec) {
   const auto colon = spec.find(':');
   if (colon == std::string::npos) throw InvalidInput("region '" + spec + "': expected KIND:VALUES or all");
   const std::string kind = spec.substr(0, colon), rest = spec.substr(colon + 1);
-  if (kind != "indices") return shape(kind, numbers(rest, spec), spec);
+  if (kind != "indices") return shape(kind, parse_numbers(rest, "region '" + spec + "'"), spec);
   // indices:FILE, or an inline list indices:3,8,12 (when no such file exists).
   const bool inline_list = !rest.empty() && rest.find_first_not_of("0123456789, ") == std::string::npos && !std::filesystem::exists(rest);
   const std::string text = inline_list ? rest : read_text_file(rest);
