@@ -37,6 +37,7 @@ bool in_tetrahedron(const V3& q, const V3& a, const V3& b, const V3& c, const V3
 struct Box {
   V3 lo, hi;
   bool overlaps(const Box& o) const { return (lo.array() <= o.hi.array()).all() && (o.lo.array() <= hi.array()).all(); }
+  bool contains(const V3& q) const { return (lo.array() <= q.array()).all() && (q.array() <= hi.array()).all(); }
 };
 Box box_of(const V3& a, const V3& b, const V3& c) { return {a.cwiseMin(b).cwiseMin(c), a.cwiseMax(b).cwiseMax(c)}; }
 
@@ -134,18 +135,30 @@ class Tightener {
   bool clear_of_input(const std::vector<Tri>& tris, const V3& old, const V3& p, const V3& lo, const V3& hi) {
     cand_.clear();
     index_.faces_near(0.5 * (lo + hi), 0.5 * (hi - lo).norm(), cand_);
+    // Boxes of each new face and of each swept tetrahedron, so that the exact tests run only on
+    // what can meet (the boolean result is the same; most candidates fail the box test).
+    boxes_.clear();
+    sweeps_.clear();
+    for (const Tri& t : tris) {
+      boxes_.push_back(box_of(t.a, t.b, t.c));
+      Box s = box_of(old, t.b, t.c);
+      s.lo = s.lo.cwiseMin(p), s.hi = s.hi.cwiseMax(p);
+      sweeps_.push_back(s);
+    }
     double a[9], b[9];
     for (int g : cand_) {
       const V3 x = input_.V.row(input_.F(g, 0)), y = input_.V.row(input_.F(g, 1)), z = input_.V.row(input_.F(g, 2));
       const Box bg = box_of(x, y, z);
-      for (const Tri& t : tris) {
-        if (box_of(t.a, t.b, t.c).overlaps(bg)) {
+      for (std::size_t k = 0; k < tris.size(); ++k) {
+        const Tri& t = tris[k];
+        if (boxes_[k].overlaps(bg)) {
           pack(t.a, t.b, t.c, a);
           pack(x, y, z, b);
           if (triangles_intersect_exact(a, b)) return false;
         }
+        if (!sweeps_[k].overlaps(bg)) continue;
         for (const V3& w : {x, y, z})
-          if (in_tetrahedron(w, old, p, t.b, t.c)) return false;
+          if (sweeps_[k].contains(w) && in_tetrahedron(w, old, p, t.b, t.c)) return false;
       }
     }
     return true;
@@ -177,6 +190,7 @@ class Tightener {
   const double gap_;
   std::vector<std::vector<int>> vf_;  // faces around each cage vertex
   std::vector<int> cand_;
+  std::vector<Box> boxes_, sweeps_;
 };
 
 }  // namespace
