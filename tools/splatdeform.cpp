@@ -2,7 +2,6 @@
 // to edit (--auto-cage N --export-cage cage.obj).
 #include <sd/core/error.h>
 #include <sd/core/file.h>
-#include <sd/core/image/image.h>
 #include <sd/core/mesh/io.h>
 #include <sd/splat/camera.h>
 #include <sd/splat/deform.h>

@@ -20,12 +20,13 @@ SplatCage build_splat_cage(const Gaussians& g, const SplatCageOptions& o) {
   if (bo.proxy == ProxyMode::Auto) bo.proxy = ProxyMode::Off;
   bo.tighten = bo.tighten && sp.core.F.rows() > 0;
   bo.guard = &sp.core;
-  bo.enclose = sp.centres;
+  const std::size_t centres = static_cast<std::size_t>(sp.centres.rows());
+  bo.enclose = std::move(sp.centres);  // up to N×3 doubles: moved, not copied
   SplatCage r;
   static_cast<BuiltCage&>(r) = build_cage(sp.surface, bo);
   r.splat_proxy = sp.stats;
   r.splat_proxy_seconds = proxy_seconds;
-  r.centres_enclosed = static_cast<std::size_t>(sp.centres.rows());
+  r.centres_enclosed = centres;
   if (o.keep_proxy) r.splat_proxy_surface = std::move(sp.surface);
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return r;
