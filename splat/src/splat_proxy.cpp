@@ -146,8 +146,12 @@ SplatProxy splat_proxy(const Gaussians& g, const SplatProxyOptions& o) {
           const double m = u.norm();
           if (m > 0) {
             // First-order distance to the unit level of m = ‖A d‖: (m − 1) / ‖∇m‖, ∇m = Aᵀu / m.
+            // Outside the ellipsoid it is floored by the box distance; inside it stays negative
+            // (a floor of 0 there would put the interior on the level set of the ungrown union,
+            // which the mesher snaps outside, and would make later Gaussians skip the point).
             const double gnorm = (e.A.transpose() * u).norm() / m;
-            v = std::min(v, std::max((m - 1) / gnorm, box_dist));
+            const double est = (m - 1) / gnorm;
+            v = std::min(v, m >= 1 ? std::max(est, box_dist) : est);
           } else {
             v = std::min(v, -1.0 / e.A.norm());
           }

@@ -121,3 +121,28 @@ TEST_CASE("splat proxy rejects scenes with nothing to enclose", "[splat][proxy][
   bad.k = 0;
   CHECK_THROWS_WITH(splat_proxy(g, bad), Catch::Contains("must be positive"));
 }
+
+TEST_CASE("splat proxy core holds every centre, also inside larger Gaussians", "[splat][proxy]") {
+  // A large Gaussian first, then small ones inside it (off its centre) and beside it: the core
+  // (ungrown union) must hold each selected centre — a clamped interior value used to leave the
+  // later Gaussians out of the core.
+  Gaussians g;
+  g.resize(6, 0);
+  g.means << 0, 0, 0, 0.5, 0.1, 0, -0.4, -0.3, 0.2, 0.2, 0.6, -0.1, 3, 0, 0, 3.2, 0.1, 0;
+  g.log_scales.row(0).setConstant(std::log(0.5f));
+  for (int i = 1; i < 6; ++i) g.log_scales.row(i).setConstant(std::log(0.02f));
+  g.opacity_logits.setConstant(2.0f);
+  SplatProxyOptions o;
+  o.core = true;
+  o.min_component_fraction = 0;
+  o.max_extent = 1;
+  o.resolution = 32;
+  const SplatProxy p = splat_proxy(g, o);
+  REQUIRE(p.centres.rows() == 6);
+  CHECK(check_mesh(p.core).closed());
+  CHECK(winding_numbers(p.core, p.centres).minCoeff() > 0.5);
+  // The big Gaussian's interior is solid core: points at half its 2σ radius are inside.
+  Eigen::MatrixX3d half(6, 3);
+  half << 0.5, 0, 0, -0.5, 0, 0, 0, 0.5, 0, 0, -0.5, 0, 0, 0, 0.5, 0, 0, -0.5;
+  CHECK(winding_numbers(p.core, half).minCoeff() > 0.5);
+}
