@@ -10,6 +10,7 @@ add_library(sd_splat
   src/deform.cpp
   src/cage_deformer.cpp
   src/splat_cage.cpp
+  src/synthetic.cpp
   src/raster_sse2.cpp
   src/raster_avx2.cpp
   src/raster_avx512.cpp
