@@ -1,6 +1,6 @@
 # sd::core, grouped by topic like its headers (include/sd/core/<topic>/): meshes, cages, cage
 # coordinates, polygons, images. OpenImageIO is fenced in image/io.cpp; CGAL in cage/verify.cpp,
-# cage/tighten.cpp, cage/simplify.cpp and polygon/*.
+# cage/sweep.cpp, cage/tighten.cpp, cage/simplify.cpp and polygon/*.
 add_library(sd_core
   file.cpp
   ply.cpp
@@ -21,6 +21,7 @@ add_library(sd_core
   cage/simplify.cpp
   cage/verify.cpp
   cage/tighten.cpp
+  cage/sweep.cpp
   cage/proxy.cpp
   cage/region.cpp
   cage/edit.cpp

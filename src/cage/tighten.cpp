@@ -1,9 +1,9 @@
-// Cage tightening (see cage/tighten.h): exact orientation predicates, Embree candidate queries.
+// Cage tightening (see cage/tighten.h): the exact sweep test of sweep.h for every trial move.
 #include <sd/core/cage/tighten.h>
 #include <sd/core/cage/verify.h>
 #include <sd/core/mesh/spatial.h>
 
-#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include "sweep.h"
 
 #include <Eigen/Geometry>
 
@@ -16,29 +16,12 @@
 namespace sd {
 
 namespace {
-using K = CGAL::Exact_predicates_inexact_constructions_kernel;
 using V3 = Eigen::Vector3d;
-
-K::Point_3 kp(const V3& v) { return K::Point_3(v.x(), v.y(), v.z()); }
+using cage_internal::Box;
 
 void pack(const V3& a, const V3& b, const V3& c, double out[9]) {
   for (int k = 0; k < 3; ++k) out[k] = a(k), out[3 + k] = b(k), out[6 + k] = c(k);
 }
-
-// q in the closed tetrahedron (a, b, c, d)? Degenerate tetrahedra hold nothing.
-bool in_tetrahedron(const V3& q, const V3& a, const V3& b, const V3& c, const V3& d) {
-  const auto o = CGAL::orientation(kp(a), kp(b), kp(c), kp(d));
-  if (o == CGAL::COPLANAR) return false;
-  const K::Point_3 P = kp(q), A = kp(a), B = kp(b), C = kp(c), D = kp(d);
-  return CGAL::orientation(P, B, C, D) != -o && CGAL::orientation(A, P, C, D) != -o && CGAL::orientation(A, B, P, D) != -o &&
-         CGAL::orientation(A, B, C, P) != -o;
-}
-
-struct Box {
-  V3 lo, hi;
-  bool overlaps(const Box& o) const { return (lo.array() <= o.hi.array()).all() && (o.lo.array() <= hi.array()).all(); }
-  bool contains(const V3& q) const { return (lo.array() <= q.array()).all() && (q.array() <= hi.array()).all(); }
-};
 Box box_of(const V3& a, const V3& b, const V3& c) { return {a.cwiseMin(b).cwiseMin(c), a.cwiseMax(b).cwiseMax(c)}; }
 
 // A face of the moved umbrella: the cage face `f` with vertex v (first) replaced by its trial
@@ -53,7 +36,7 @@ struct Tri {
 // move must pass, each a named predicate.
 class Tightener {
  public:
-  Tightener(Mesh& cage, const Mesh& input, double gap) : cage_(cage), input_(input), index_(input), gap_(gap) {
+  Tightener(Mesh& cage, const Mesh& input, double gap) : cage_(cage), guard_(input), gap_(gap) {
     vf_.resize(static_cast<std::size_t>(cage.V.rows()));
     for (Eigen::Index f = 0; f < cage.F.rows(); ++f)
       for (int k = 0; k < 3; ++k) vf_[static_cast<std::size_t>(cage.F(f, k))].push_back(static_cast<int>(f));
@@ -83,9 +66,8 @@ class Tightener {
         // Moves toward the ring must bring the vertex closer to the input.
         if (t >= 3 && !(index_.closest_point(p).distance < dist[v] - gap_)) continue;
         std::vector<Tri> tris;
-        V3 lo, hi;
-        if (!moved_umbrella(v, old, p, tris, lo, hi)) continue;
-        if (!clear_of_input(tris, old, p, lo, hi)) continue;
+        if (!moved_umbrella(v, old, p, tris)) continue;
+        if (!clear_of_input(tris, old, p)) continue;
         if (!clear_of_cage(tris, v, p)) continue;
         cage_.V.row(v) = p.transpose();
         ++moves;
@@ -114,54 +96,25 @@ class Tightener {
   }
 
   // The umbrella of v with v at p; false when a face would flip or turn sharply (normal within
-  // ~78° of its old direction required). `lo`, `hi` bound the old and new umbrella.
-  bool moved_umbrella(int v, const V3& old, const V3& p, std::vector<Tri>& tris, V3& lo, V3& hi) const {
-    lo = old.cwiseMin(p), hi = old.cwiseMax(p);
+  // ~78° of its old direction required).
+  bool moved_umbrella(int v, const V3& old, const V3& p, std::vector<Tri>& tris) const {
     for (int f : vf_[static_cast<std::size_t>(v)]) {
       int k = 0;
       while (cage_.F(f, k) != v) ++k;
       Tri t{f, {v, cage_.F(f, (k + 1) % 3), cage_.F(f, (k + 2) % 3)}, p, P(cage_.F(f, (k + 1) % 3)), P(cage_.F(f, (k + 2) % 3))};
       const V3 n_old = (t.b - old).cross(t.c - old), n_new = (t.b - p).cross(t.c - p);
       if (!(n_new.dot(n_old) > 0.2 * n_new.norm() * n_old.norm())) return false;
-      lo = lo.cwiseMin(t.b).cwiseMin(t.c);
-      hi = hi.cwiseMax(t.b).cwiseMax(t.c);
       tris.push_back(t);
     }
     return true;
   }
 
-  // The new faces meet no input face, and the tetrahedra swept by each face (old position, new
-  // position, its edge opposite v) hold no input vertex: enclosure is kept.
-  bool clear_of_input(const std::vector<Tri>& tris, const V3& old, const V3& p, const V3& lo, const V3& hi) {
-    cand_.clear();
-    index_.faces_near(0.5 * (lo + hi), 0.5 * (hi - lo).norm(), cand_);
-    // Boxes of each new face and of each swept tetrahedron, so that the exact tests run only on
-    // what can meet (the boolean result is the same; most candidates fail the box test).
-    boxes_.clear();
-    sweeps_.clear();
-    for (const Tri& t : tris) {
-      boxes_.push_back(box_of(t.a, t.b, t.c));
-      Box s = box_of(old, t.b, t.c);
-      s.lo = s.lo.cwiseMin(p), s.hi = s.hi.cwiseMax(p);
-      sweeps_.push_back(s);
-    }
-    double a[9], b[9];
-    for (int g : cand_) {
-      const V3 x = input_.V.row(input_.F(g, 0)), y = input_.V.row(input_.F(g, 1)), z = input_.V.row(input_.F(g, 2));
-      const Box bg = box_of(x, y, z);
-      for (std::size_t k = 0; k < tris.size(); ++k) {
-        const Tri& t = tris[k];
-        if (boxes_[k].overlaps(bg)) {
-          pack(t.a, t.b, t.c, a);
-          pack(x, y, z, b);
-          if (triangles_intersect_exact(a, b)) return false;
-        }
-        if (!sweeps_[k].overlaps(bg)) continue;
-        for (const V3& w : {x, y, z})
-          if (sweeps_[k].contains(w) && in_tetrahedron(w, old, p, t.b, t.c)) return false;
-      }
-    }
-    return true;
+  // The new faces meet no input face, and the tetrahedra swept by each face hold no input vertex
+  // (cage_internal::SweepGuard): enclosure is kept.
+  bool clear_of_input(const std::vector<Tri>& tris, const V3& old, const V3& p) {
+    ring_.clear();
+    for (const Tri& t : tris) ring_.emplace_back(t.b, t.c);
+    return guard_.clear(old, p, ring_, false);
   }
 
   // The new faces meet no other cage face beyond what they share (faces_conflict: exact, the
@@ -185,12 +138,11 @@ class Tightener {
   }
 
   Mesh& cage_;
-  const Mesh& input_;
-  const MeshIndex index_;
+  cage_internal::SweepGuard guard_;
+  const MeshIndex& index_ = guard_.index();
   const double gap_;
   std::vector<std::vector<int>> vf_;  // faces around each cage vertex
-  std::vector<int> cand_;
-  std::vector<Box> boxes_, sweeps_;
+  std::vector<std::pair<V3, V3>> ring_;
 };
 
 }  // namespace

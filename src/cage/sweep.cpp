@@ -1,0 +1,74 @@
+#include "sweep.h"
+
+#include <sd/core/cage/verify.h>
+
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+
+namespace sd::cage_internal {
+namespace {
+using K = CGAL::Exact_predicates_inexact_constructions_kernel;
+using V3 = Eigen::Vector3d;
+
+K::Point_3 kp(const V3& v) { return K::Point_3(v.x(), v.y(), v.z()); }
+
+void pack(const V3& a, const V3& b, const V3& c, double out[9]) {
+  for (int k = 0; k < 3; ++k) out[k] = a(k), out[3 + k] = b(k), out[6 + k] = c(k);
+}
+
+// q in the closed tetrahedron (a, b, c, d)? Degenerate tetrahedra hold nothing.
+bool in_tetrahedron(const V3& q, const V3& a, const V3& b, const V3& c, const V3& d) {
+  const auto o = CGAL::orientation(kp(a), kp(b), kp(c), kp(d));
+  if (o == CGAL::COPLANAR) return false;
+  const K::Point_3 P = kp(q), A = kp(a), B = kp(b), C = kp(c), D = kp(d);
+  return CGAL::orientation(P, B, C, D) != -o && CGAL::orientation(A, P, C, D) != -o && CGAL::orientation(A, B, P, D) != -o &&
+         CGAL::orientation(A, B, C, P) != -o;
+}
+
+Box box_of(const V3& a, const V3& b, const V3& c) { return {a.cwiseMin(b).cwiseMin(c), a.cwiseMax(b).cwiseMax(c)}; }
+}  // namespace
+
+bool SweepGuard::clear(const V3& old, const V3& p, const std::vector<std::pair<V3, V3>>& ring, bool sides) {
+  V3 lo = old.cwiseMin(p), hi = old.cwiseMax(p);
+  for (const auto& [b, c] : ring) {
+    lo = lo.cwiseMin(b).cwiseMin(c);
+    hi = hi.cwiseMax(b).cwiseMax(c);
+  }
+  cand_.clear();
+  index_.faces_near(0.5 * (lo + hi), 0.5 * (hi - lo).norm(), cand_);
+  // Boxes of each new face, swept tetrahedron and side triangle, so that the exact tests run only
+  // on what can meet (the result is the same; most candidates fail the box test).
+  boxes_.clear();
+  sweeps_.clear();
+  side_boxes_.clear();
+  for (const auto& [b, c] : ring) {
+    boxes_.push_back(box_of(p, b, c));
+    Box s = box_of(old, b, c);
+    s.lo = s.lo.cwiseMin(p), s.hi = s.hi.cwiseMax(p);
+    sweeps_.push_back(s);
+    if (sides) side_boxes_.push_back(box_of(old, p, b));
+  }
+  double a[9], t[9];
+  for (int g : cand_) {
+    const V3 x = input_.V.row(input_.F(g, 0)), y = input_.V.row(input_.F(g, 1)), z = input_.V.row(input_.F(g, 2));
+    const Box bg = box_of(x, y, z);
+    for (std::size_t k = 0; k < ring.size(); ++k) {
+      const V3 &b = ring[k].first, &c = ring[k].second;
+      if (boxes_[k].overlaps(bg)) {
+        pack(p, b, c, a);
+        pack(x, y, z, t);
+        if (triangles_intersect_exact(a, t)) return false;
+      }
+      if (sides && side_boxes_[k].overlaps(bg)) {
+        pack(old, p, b, a);
+        pack(x, y, z, t);
+        if (triangles_intersect_exact(a, t)) return false;
+      }
+      if (!sweeps_[k].overlaps(bg)) continue;
+      for (const V3& w : {x, y, z})
+        if (sweeps_[k].contains(w) && in_tetrahedron(w, old, p, b, c)) return false;
+    }
+  }
+  return true;
+}
+
+}  // namespace sd::cage_internal

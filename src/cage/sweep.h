@@ -1,0 +1,44 @@
+#pragma once
+// Internal to the cage builders (simplify.cpp, tighten.cpp): the exact test that moving one cage
+// vertex keeps the input enclosed and untouched.
+//
+// A vertex moving in a straight line from `old` to `p` sweeps, with each face (v, b, c) of its
+// umbrella, exactly the tetrahedron (old, p, b, c). The input stays inside the cage and off it
+// when no input vertex lies in a swept tetrahedron and no input face meets a moved face
+// (p, b, c): an input face reaching into the swept region without a vertex inside would have to
+// cross its boundary — the old umbrella (clear of the input before the move), the new one
+// (tested), or, where the tetrahedra fold over each other, a side triangle (old, p, u) of a ring
+// vertex u (tested when asked).
+#include <sd/core/mesh/mesh.h>
+#include <sd/core/mesh/spatial.h>
+
+#include <Eigen/Core>
+
+#include <utility>
+#include <vector>
+
+namespace sd::cage_internal {
+
+struct Box {
+  Eigen::Vector3d lo, hi;
+  bool overlaps(const Box& o) const { return (lo.array() <= o.hi.array()).all() && (o.lo.array() <= hi.array()).all(); }
+  bool contains(const Eigen::Vector3d& q) const { return (lo.array() <= q.array()).all() && (q.array() <= hi.array()).all(); }
+};
+
+class SweepGuard {
+ public:
+  explicit SweepGuard(const Mesh& input) : input_(input), index_(input) {}
+  /// `ring`: the edges (b, c) opposite the moving vertex in its umbrella faces, in the faces'
+  /// orientation. `sides`: also test the side triangles (old, p, b) of every ring vertex b.
+  bool clear(const Eigen::Vector3d& old, const Eigen::Vector3d& p,
+             const std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>>& ring, bool sides);
+  const MeshIndex& index() const { return index_; }
+
+ private:
+  const Mesh& input_;
+  const MeshIndex index_;
+  std::vector<int> cand_;
+  std::vector<Box> boxes_, sweeps_, side_boxes_;
+};
+
+}  // namespace sd::cage_internal
