@@ -133,23 +133,13 @@ int main(int argc, char** argv) {
                                      "plane:nx,ny,nz,d | indices:3,8,12 | indices:FILE (index list or JSON); implies --proxy on");
   app.add_option("--proxy-offset", proxy_offset, "proxy offset, relative to the bounding-box diagonal")
       ->check(CLI::Range(1e-4, 0.5));
-  app.add_option("--splat-k", spo.k, "3DGS input: radius of each Gaussian's ellipsoid in standard deviations")
-      ->check(CLI::Range(0.1, 10.0));
-  app.add_option("--splat-opacity", spo.min_opacity, "3DGS input: ignore Gaussians below this opacity")
-      ->check(CLI::Range(0.0, 1.0));
-  app.add_option("--splat-resolution", spo.resolution, "3DGS input: proxy grid steps along the longest side")
-      ->check(CLI::Range(8, 1024));
+  tools::add_splat_proxy_options(app, spo, "3DGS input");
   app.add_option("--overlay", overlay, "2D input: also draw model and cage into this .svg");
   app.add_flag("--no-csir", no_csir,
                "2D input: refuse self-overlaps at collapse time instead of removing them afterwards (CSIR)");
   app.add_option("--proxy-step", proxy_step, "proxy grid step, relative to the proxy offset (smaller: finer, slower)")
       ->check(CLI::Range(0.2, 2.0));
   app.add_option("--proxy-out", proxy_out, "also write the surface that was simplified (proxy) here");
-  app.add_option("--splat-offset", spo.offset, "3DGS input: grow the ellipsoid union by this (relative to the diagonal)")
-      ->check(CLI::Range(0.0, 0.5));
-  app.add_option("--splat-min-component", spo.min_component_fraction,
-                 "3DGS input: drop proxy components holding less than this fraction of the centres")
-      ->check(CLI::Range(0.0, 0.99));
   app.add_option("-o,--out", output, "output cage (.obj .off .ply .stl)")->required();
   app.add_flag("--verify", verify, "check every guarantee with exact predicates; exit 3 when one fails");
   app.add_option("--report", report_path, "write a JSON report here");
@@ -209,6 +199,12 @@ int main(int argc, char** argv) {
       // Distances are to the proxy (the grown union without floaters; the ungrown union still
       // holds the floaters, which the cage leaves out on purpose).
       rj["distances"]["to"] = "splat proxy (grown ellipsoid union)";
+      rj["gaussians_outside"] = c.gaussians_outside;
+      rj["opacity_outside"] = c.opacity_outside;
+      if (!quiet && c.gaussians_outside > 0)
+        std::fprintf(stderr, "cagebuild: %zu Gaussians (%.2f %% of the opacity mass) left outside the cage: floaters, fringe and "
+                             "faint ones (splatdeform --outside keep leaves them as they are)\n",
+                     c.gaussians_outside, 100 * c.opacity_outside);
       built = std::move(c);
     } else {
       Mesh mesh = read_mesh(input);

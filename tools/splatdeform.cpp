@@ -73,10 +73,7 @@ int main(int argc, char** argv) {
   app.add_option("--memory-limit", memory_gib, "GiB the binding may hold at once; larger scenes are bound in chunks")->check(CLI::PositiveNumber);
   auto* auto_opt = app.add_option("--auto-cage", auto_cage, "build an N-vertex cage for the scene instead of deforming")->check(CLI::Range(8, 100000));
   app.add_option("--export-cage", export_cage, "with --auto-cage: write the cage here (OBJ for Blender)");
-  app.add_option("--splat-k", spo.k, "--auto-cage: ellipsoid radius in standard deviations")->check(CLI::PositiveNumber);
-  app.add_option("--splat-opacity", spo.min_opacity, "--auto-cage: ignore Gaussians below this opacity")->check(CLI::Range(0.0, 1.0));
-  app.add_option("--splat-offset", spo.offset, "--auto-cage: grow the ellipsoid union by this (relative to the diagonal)")->check(CLI::PositiveNumber);
-  app.add_option("--splat-resolution", spo.resolution, "--auto-cage: proxy grid steps along the longest side")->check(CLI::Range(8, 1024));
+  tools::add_splat_proxy_options(app, spo, "--auto-cage");
   auto* cam_opt = app.add_option("--cameras", cameras_path, "render before/after from these views (cameras.json or transforms*.json)")->check(CLI::ExistingFile);
   auto* orbit_opt = app.add_option("--orbit", orbit, "render before/after from N orbit views")->check(CLI::Range(1, 1000));
   cam_opt->excludes(orbit_opt);
@@ -109,6 +106,10 @@ int main(int argc, char** argv) {
       const SplatCage c = build_splat_cage(g, co);
       if (bar) bar->finish();
       write_mesh(export_cage, c.cage);
+      if (!quiet && c.gaussians_outside > 0)
+        std::fprintf(stderr, "splatdeform: %zu Gaussians (%.2f %% of the opacity mass) left outside the cage: floaters, fringe "
+                             "and faint ones (--outside keep leaves them as they are when deforming)\n",
+                     c.gaussians_outside, 100 * c.opacity_outside);
       if (!quiet)
         std::fprintf(stderr,
                      "splatdeform: %lld-vertex cage (%lld faces) for %lld Gaussians in %.1f s -> %s\n"
@@ -123,6 +124,10 @@ int main(int argc, char** argv) {
                              {"proxy_selected_gaussians", c.splat_proxy.selected},
                              {"proxy_small_components_removed", c.splat_proxy.components_small},
                              {"centres_outside", c.points_outside},
+                             {"gaussians_outside", c.gaussians_outside},
+                             {"opacity_outside", c.opacity_outside},
+                             {"proxy_fringe_left_out", c.splat_proxy.fringe},
+                             {"proxy_sparse_left_out", c.splat_proxy.sparse},
                              {"tighten_moves", c.tighten_moves},
                              {"seconds", c.seconds}};
       report["seconds"] = since(t_all);

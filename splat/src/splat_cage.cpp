@@ -1,7 +1,10 @@
 #include <sd/core/error.h>
+#include <sd/core/mesh/winding.h>
 #include <sd/splat/splat_cage.h>
 
 #include <chrono>
+#include <cmath>
+#include <algorithm>
 #include <utility>
 
 namespace sd {
@@ -10,6 +13,9 @@ SplatCage build_splat_cage(const Gaussians& g, const SplatCageOptions& o) {
   const auto t0 = std::chrono::steady_clock::now();
   SplatProxyOptions po = o.proxy;
   po.core = true;
+  // Automatic closing: a cage of N vertices has edges of about diag/√N; gaps and tunnels well
+  // below that are filled (0.4 · diag/√N: 5.7 % of the diagonal at 50 vertices, 2.3 % at 300).
+  if (po.closing < 0) po.closing = 0.4 / std::sqrt(std::max(1, o.cage.simplify.target_vertices));
   SplatProxy sp = splat_proxy(g, po);
   const double proxy_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const int vertices = o.cage.simplify.target_vertices;
@@ -27,6 +33,22 @@ SplatCage build_splat_cage(const Gaussians& g, const SplatCageOptions& o) {
   r.splat_proxy = sp.stats;
   r.splat_proxy_seconds = proxy_seconds;
   r.centres_enclosed = centres;
+  // What the cage leaves out: the selected centres outside (none when the guarantees hold) and
+  // the left-out Gaussians outside, with their share of the scene's opacity mass.
+  r.gaussians_outside = r.points_outside;
+  double outside_mass = 0, total_mass = 0;
+  for (Eigen::Index i = 0; i < g.size(); ++i) total_mass += sigmoid(g.opacity_logits(i));
+  if (!sp.left_out.empty()) {
+    Eigen::MatrixX3d q(static_cast<Eigen::Index>(sp.left_out.size()), 3);
+    for (std::size_t k = 0; k < sp.left_out.size(); ++k) q.row(static_cast<Eigen::Index>(k)) = g.means.row(sp.left_out[k]).cast<double>();
+    const Eigen::VectorXd w = winding_numbers(r.cage, q);
+    for (std::size_t k = 0; k < sp.left_out.size(); ++k)
+      if (w(static_cast<Eigen::Index>(k)) < 0.5) {
+        ++r.gaussians_outside;
+        outside_mass += sigmoid(g.opacity_logits(sp.left_out[k]));
+      }
+  }
+  r.opacity_outside = total_mass > 0 ? outside_mass / total_mass : 0;
   if (o.keep_proxy) r.splat_proxy_surface = std::move(sp.surface);
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return r;

@@ -9,6 +9,8 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <cstdint>
+#include <unordered_map>
 #include <cmath>
 #include <vector>
 
@@ -30,37 +32,123 @@ void axes(const Gaussians& g, Eigen::Index i, double k, Eigen::Matrix3d& R, Eige
   for (int j = 0; j < 3; ++j) a(j) = k * std::exp(static_cast<double>(g.log_scales(i, j)));
 }
 
+// Opacity-weighted quantile q of values (weights w) — robust against a few far centres.
+double weighted_quantile(std::vector<std::pair<double, double>>& vw, double q) {
+  std::sort(vw.begin(), vw.end());
+  double total = 0;
+  for (const auto& [v, w] : vw) total += w;
+  double acc = 0;
+  for (const auto& [v, w] : vw) {
+    acc += w;
+    if (acc >= q * total) return v;
+  }
+  return vw.back().first;
+}
+
+// Which Gaussians make the proxy: opacity threshold, then (against robust bounds of what is left)
+// too-large, fringe and sparse ones are left out. `diag` receives the robust diagonal.
 std::vector<char> selection(const Gaussians& g, const SplatProxyOptions& o, SplatProxyStats* st, double& diag) {
   if (!(o.k > 0) || !(o.resolution >= 8) || !(o.max_extent > 0))
     throw InvalidInput("splat_proxy: k, resolution (>= 8) and max_extent must be positive");
+  if (!(o.robust_fraction >= 0 && o.robust_fraction < 0.5) || !(o.fringe_size >= 0) || !(o.fringe_opacity >= 0) ||
+      !(o.min_density >= 0))
+    throw InvalidInput("splat_proxy: robust_fraction must be in [0, 0.5), fringe_size, fringe_opacity and min_density >= 0");
   const Eigen::Index n = g.size();
   std::vector<char> sel(n, 0);
-  Eigen::Vector3d lo = Eigen::Vector3d::Constant(INFINITY), hi = -lo;
+  std::vector<double> opacity(n), extent(n);
   std::size_t below = 0;
   for (Eigen::Index i = 0; i < n; ++i) {
-    if (sigmoid(g.opacity_logits(i)) < o.min_opacity) {
+    opacity[i] = sigmoid(g.opacity_logits(i));
+    extent[i] = o.k * std::exp(static_cast<double>(g.log_scales.row(i).maxCoeff()));
+    if (opacity[i] < o.min_opacity) {
       ++below;
       continue;
     }
     sel[i] = 1;
-    const Eigen::Vector3d p = g.means.row(i).cast<double>().transpose();
-    lo = lo.cwiseMin(p);
-    hi = hi.cwiseMax(p);
   }
-  diag = (hi - lo).norm();
-  std::size_t large = 0;
+  // Robust bounds: per axis, the opacity-weighted quantiles robust_fraction and 1 − robust_fraction
+  // of the selected centres (a handful of far floaters does not stretch them).
+  Eigen::Vector3d lo, hi;
+  {
+    std::vector<std::pair<double, double>> vw;
+    for (int axis = 0; axis < 3; ++axis) {
+      vw.clear();
+      for (Eigen::Index i = 0; i < n; ++i)
+        if (sel[i]) vw.emplace_back(g.means(i, axis), opacity[i]);
+      if (vw.empty()) throw InvalidInput("splat_proxy: no Gaussian reaches the opacity threshold");
+      lo(axis) = weighted_quantile(vw, o.robust_fraction);
+      hi(axis) = weighted_quantile(vw, 1 - o.robust_fraction);
+    }
+  }
+  diag = std::max((hi - lo).norm(), 1e-9);
+  // Too large (background, sky) and fringe: much larger than the scene's typical Gaussian and
+  // faint — the soft haze a capture leaves around its borders, not what a user sees as content.
+  std::vector<double> ext;
+  for (Eigen::Index i = 0; i < n; ++i)
+    if (sel[i]) ext.push_back(extent[i]);
+  std::nth_element(ext.begin(), ext.begin() + static_cast<std::ptrdiff_t>(ext.size() / 2), ext.end());
+  const double median_extent = ext[ext.size() / 2];
+  std::size_t large = 0, fringe = 0;
   for (Eigen::Index i = 0; i < n; ++i) {
     if (!sel[i]) continue;
-    Eigen::Matrix3d R;
-    Eigen::Vector3d a;
-    axes(g, i, o.k, R, a);
-    if (a.maxCoeff() > o.max_extent * diag) sel[i] = 0, ++large;
+    if (extent[i] > o.max_extent * diag) {
+      sel[i] = 0, ++large;
+    } else if (o.fringe_size > 0 && extent[i] > o.fringe_size * median_extent && opacity[i] < o.fringe_opacity) {
+      sel[i] = 0, ++fringe;
+    }
+  }
+  // Sparse: the opacity mass of the centres in a Gaussian's neighbourhood (the 3×3×3 cells of a
+  // grid of cell size diag / 32 around it) below min_density × the median over the Gaussians —
+  // floaters in empty space.
+  std::size_t sparse = 0;
+  if (o.min_density > 0) {
+    const double cell = diag / 32;
+    auto key = [&](long x, long y, long z) {
+      return (static_cast<std::uint64_t>(x & 0x1FFFFF) << 42) | (static_cast<std::uint64_t>(y & 0x1FFFFF) << 21) |
+             static_cast<std::uint64_t>(z & 0x1FFFFF);
+    };
+    auto cell_of = [&](Eigen::Index i, long c[3]) {
+      for (int k = 0; k < 3; ++k) c[k] = static_cast<long>(std::floor((g.means(i, k) - lo(k)) / cell));
+    };
+    std::unordered_map<std::uint64_t, double> mass;
+    for (Eigen::Index i = 0; i < n; ++i)
+      if (sel[i]) {
+        long c[3];
+        cell_of(i, c);
+        mass[key(c[0], c[1], c[2])] += opacity[i];
+      }
+    std::vector<double> around(n, 0);
+    std::vector<double> all;
+    for (Eigen::Index i = 0; i < n; ++i) {
+      if (!sel[i]) continue;
+      long c[3];
+      cell_of(i, c);
+      double m = 0;
+      for (long dz = -1; dz <= 1; ++dz)
+        for (long dy = -1; dy <= 1; ++dy)
+          for (long dx = -1; dx <= 1; ++dx) {
+            const auto it = mass.find(key(c[0] + dx, c[1] + dy, c[2] + dz));
+            if (it != mass.end()) m += it->second;
+          }
+      around[i] = m;
+      all.push_back(m);
+    }
+    if (!all.empty()) {
+      std::nth_element(all.begin(), all.begin() + static_cast<std::ptrdiff_t>(all.size() / 2), all.end());
+      const double threshold = o.min_density * all[all.size() / 2];
+      for (Eigen::Index i = 0; i < n; ++i)
+        if (sel[i] && around[i] < threshold) sel[i] = 0, ++sparse;
+    }
   }
   if (st) {
     st->gaussians = static_cast<std::size_t>(n);
     st->below_opacity = below;
     st->too_large = large;
+    st->fringe = fringe;
+    st->sparse = sparse;
     st->selected = static_cast<std::size_t>(std::count(sel.begin(), sel.end(), 1));
+    st->robust_lo = lo;
+    st->robust_hi = hi;
   }
   return sel;
 }
@@ -75,6 +163,7 @@ SplatProxy splat_proxy(const Gaussians& g, const SplatProxyOptions& o) {
   double diag = 0;
   const std::vector<char> sel = selection(g, o, st, diag);
   std::vector<Ellipsoid> el;
+  std::vector<Eigen::Index> source;  // the Gaussian of each ellipsoid
   Eigen::Vector3d clo = Eigen::Vector3d::Constant(INFINITY), chi = -clo;
   for (Eigen::Index i = 0; i < g.size(); ++i)
     if (sel[i]) {
@@ -82,8 +171,11 @@ SplatProxy splat_proxy(const Gaussians& g, const SplatProxyOptions& o) {
       clo = clo.cwiseMin(p);
       chi = chi.cwiseMax(p);
     }
-  if (!(chi.array() >= clo.array()).all()) throw InvalidInput("splat_proxy: no Gaussian reaches the opacity threshold");
-  const double side = std::max((chi - clo).maxCoeff(), 1e-9);
+  if (!(chi.array() >= clo.array()).all())
+    throw InvalidInput("splat_proxy: no Gaussian left after the size, fringe and density filters");
+  // The grid step from the robust box (the scene's content), the grid itself over every selected
+  // ellipsoid.
+  const double side = std::max((st->robust_hi - st->robust_lo).cwiseMin(chi - clo).maxCoeff(), 1e-9);
   const double step = side / o.resolution;
   const double rball = std::sqrt(3.0) * step * 1.01;
   const double eps = o.offset * diag;
@@ -102,9 +194,11 @@ SplatProxy splat_proxy(const Gaussians& g, const SplatProxyOptions& o) {
     lo = lo.cwiseMin(e.mu - e.box - Eigen::Vector3d::Constant(eps));
     hi = hi.cwiseMax(e.mu + e.box + Eigen::Vector3d::Constant(eps));
     el.push_back(e);
+    source.push_back(i);
   }
-  lo.array() -= 3 * step;
-  hi.array() += 3 * step;
+  const double closing = std::max(0.0, o.closing) * diag;
+  lo.array() -= 3 * step + closing;
+  hi.array() += 3 * step + closing;
   // Scatter: every Gaussian writes its distance estimate into the grid points of its window (its
   // box grown by ε and two steps: beyond that the value only needs to be "far"). Each z-slice is
   // owned by one task, so the minimum needs no atomics.
@@ -159,6 +253,13 @@ SplatProxy splat_proxy(const Gaussians& g, const SplatProxyOptions& o) {
         }
     }
   });
+  std::vector<double> ungrown;
+  if (closing > 0) {
+    // The closing changes values outside the grown set only; the core needs the union's own.
+    if (o.core) ungrown = grid.values;
+    st->closing_points = close_grid(grid, eps, closing);
+  }
+  st->closing = closing;
   const Mesh level = mesh_grid(grid, eps);
   std::size_t nested = 0;
   const OuterComponents oc = outermost_components(level);
@@ -187,7 +288,18 @@ SplatProxy splat_proxy(const Gaussians& g, const SplatProxyOptions& o) {
   Eigen::Index r = 0;
   for (std::size_t i = 0; i < el.size(); ++i)
     if (keep[owner[i]]) result.centres.row(r++) = el[i].mu.transpose();
-  if (o.core) result.core = mesh_grid(grid, 0);
+  // Every Gaussian not among the centres: filtered out, or in a dropped component.
+  {
+    std::vector<char> in(static_cast<std::size_t>(g.size()), 0);
+    for (std::size_t i = 0; i < el.size(); ++i)
+      if (keep[owner[i]]) in[static_cast<std::size_t>(source[i])] = 1;
+    for (Eigen::Index i = 0; i < g.size(); ++i)
+      if (!in[static_cast<std::size_t>(i)]) result.left_out.push_back(i);
+  }
+  if (o.core) {
+    if (!ungrown.empty()) grid.values = std::move(ungrown);
+    result.core = mesh_grid(grid, 0);
+  }
   st->step = step;
   st->offset = eps;
   const Eigen::Vector3d ext = hi - lo;

@@ -39,6 +39,90 @@ Mesh mesh_implicit(const ScalarField& f, const Eigen::Vector3d& lo, const Eigen:
   return mesh_grid(sample_grid(f, lo, hi, step));
 }
 
+namespace {
+// 1D squared distance transform of f (n samples, unit spacing) into d: d(q) = min_p (q − p)² + f(p).
+void edt_1d(const double* f, long n, double* d, std::vector<long>& v, std::vector<double>& z) {
+  v.resize(static_cast<std::size_t>(n));
+  z.resize(static_cast<std::size_t>(n) + 1);
+  long k = -1;
+  for (long q = 0; q < n; ++q) {
+    if (!std::isfinite(f[q])) continue;
+    while (k >= 0) {
+      const long p = v[k];
+      const double s = ((f[q] + double(q) * q) - (f[p] + double(p) * p)) / (2.0 * (q - p));
+      if (s <= z[k]) {
+        --k;
+      } else {
+        ++k;
+        v[k] = q;
+        z[k] = s;
+        z[k + 1] = INFINITY;
+        break;
+      }
+    }
+    if (k < 0) {
+      k = 0;
+      v[0] = q;
+      z[0] = -INFINITY;
+      z[1] = INFINITY;
+    }
+  }
+  if (k < 0) {
+    for (long q = 0; q < n; ++q) d[q] = INFINITY;
+    return;
+  }
+  long j = 0;
+  for (long q = 0; q < n; ++q) {
+    while (z[j + 1] < q) ++j;
+    const double t = q - v[j];
+    d[q] = t * t + f[v[j]];
+  }
+}
+}  // namespace
+
+std::vector<double> distance_transform(const GridSamples& grid, const std::vector<char>& inside) {
+  const long nx = grid.nx, ny = grid.ny, nz = grid.nz;
+  if (inside.size() != grid.values.size()) throw InvalidInput("distance_transform: one flag per grid point expected");
+  std::vector<double> d(inside.size());
+  for (std::size_t i = 0; i < d.size(); ++i) d[i] = inside[i] ? 0.0 : INFINITY;
+  // Along x, then y, then z (squared distances in grid units), each line independently.
+  auto pass = [&](long lines, long n, auto&& at) {
+    tbb::parallel_for(0L, lines, [&](long line) {
+      std::vector<double> f(static_cast<std::size_t>(n)), out(static_cast<std::size_t>(n));
+      std::vector<long> v;
+      std::vector<double> z;
+      for (long q = 0; q < n; ++q) f[q] = d[at(line, q)];
+      edt_1d(f.data(), n, out.data(), v, z);
+      for (long q = 0; q < n; ++q) d[at(line, q)] = out[q];
+    });
+  };
+  pass(ny * nz, nx, [&](long line, long q) { return static_cast<std::size_t>(line * nx + q); });
+  pass(nx * nz, ny, [&](long line, long q) { return grid.index(line % nx, q, line / nx); });
+  pass(nx * ny, nz, [&](long line, long q) { return grid.index(line % nx, line / nx, q); });
+  for (double& x : d) x = std::sqrt(x) * grid.step;
+  return d;
+}
+
+std::size_t close_grid(GridSamples& grid, double level, double radius) {
+  if (!(radius > 0)) return 0;
+  std::vector<char> in(grid.values.size());
+  for (std::size_t i = 0; i < in.size(); ++i) in[i] = grid.values[i] < level;
+  const std::vector<double> out = distance_transform(grid, in);
+  // Dilated set D = {distance to the set ≤ r}; the closing keeps the points farther than r from
+  // the complement of D.
+  std::vector<char> not_d(in.size());
+  for (std::size_t i = 0; i < in.size(); ++i) not_d[i] = !(out[i] <= radius);
+  const std::vector<double> back = distance_transform(grid, not_d);
+  std::size_t added = 0;
+  for (std::size_t i = 0; i < in.size(); ++i) {
+    // r − (distance to the complement of D): negative inside the closing, distance-like near it.
+    const double c = radius - back[i];
+    if (!in[i] && c < 0) ++added;
+    grid.values[i] = std::min(grid.values[i], level + c);
+  }
+  return added;
+}
+
 Mesh mesh_grid(const GridSamples& grid, double offset) {
   const long nx = grid.nx, ny = grid.ny, nz = grid.nz;
   const double step = grid.step;

@@ -2,9 +2,12 @@
 
 #include <sd/core/mesh/implicit.h>
 #include <sd/core/mesh/sampling.h>
+#include <sd/core/rng.h>
 
 #include <Eigen/Geometry>
 
+#include <algorithm>
+#include <cmath>
 #include <map>
 
 using namespace sd;
@@ -79,4 +82,51 @@ TEST_CASE("surface sampling is area-uniform and deterministic", "[core][implicit
   const double frac0 = (a.faces.array() == 0).cast<double>().mean();
   CHECK(frac0 == Approx(area0 / (area0 + area1)).margin(0.015));
   for (Eigen::Index i = 0; i < a.points.rows(); ++i) CHECK(a.points(i, 2) == 0.0);
+}
+
+TEST_CASE("distance transform is the exact grid distance to the marked points", "[implicit][edt]") {
+  GridSamples g = empty_grid(Eigen::Vector3d::Zero(), Eigen::Vector3d(1.1, 0.7, 0.9), 0.1, 0.0);
+  Rng rng(3);
+  std::vector<char> in(g.values.size(), 0);
+  std::vector<Eigen::Vector3d> marked;
+  for (int k = 0; k < 12; ++k) {
+    const long i = static_cast<long>(rng.uniform() * g.nx), j = static_cast<long>(rng.uniform() * g.ny), l = static_cast<long>(rng.uniform() * g.nz);
+    in[g.index(i, j, l)] = 1;
+    marked.push_back(g.position(i, j, l));
+  }
+  const std::vector<double> d = distance_transform(g, in);
+  double worst = 0;
+  for (long l = 0; l < g.nz; ++l)
+    for (long j = 0; j < g.ny; ++j)
+      for (long i = 0; i < g.nx; ++i) {
+        double best = INFINITY;
+        for (const auto& m : marked) best = std::min(best, (g.position(i, j, l) - m).norm());
+        worst = std::max(worst, std::abs(best - d[g.index(i, j, l)]));
+      }
+  CHECK(worst < 1e-12);
+  CHECK(std::isinf(distance_transform(g, std::vector<char>(g.values.size(), 0))[0]));
+}
+
+TEST_CASE("closing fills a gap narrower than twice the radius and keeps a wider one", "[implicit][closing]") {
+  // Two slabs |x| in [0.1, 0.5] apart by 0.2 (narrow pair) and a third beyond a 0.8 gap.
+  auto slabs = [](const Eigen::Vector3d& p) {
+    const double yz = std::max(std::abs(p.y()), std::abs(p.z())) - 0.4;
+    const double left = std::max(yz, std::max(-0.5 - p.x(), p.x() + 0.1)), right = std::max(yz, std::max(p.x() - 0.5, 0.1 - p.x()));
+    const double far = std::max(yz, std::max(1.3 - p.x(), p.x() - 1.7));
+    return std::min({left, right, far});
+  };
+  GridSamples g = sample_grid(slabs, Eigen::Vector3d(-1.2, -1, -1), Eigen::Vector3d(2.4, 1, 1), 0.05);
+  auto inside = [&](double x) {
+    const long i = std::lround((x - g.lo.x()) / g.step), j = std::lround(-g.lo.y() / g.step), k = std::lround(-g.lo.z() / g.step);
+    return g.values[g.index(i, j, k)] < 0;
+  };
+  REQUIRE(!inside(0.0));
+  REQUIRE(!inside(0.9));
+  const std::size_t added = close_grid(g, 0.0, 0.2);
+  CHECK(added > 0);
+  CHECK(inside(0.0));    // the 0.2 gap is filled
+  CHECK(!inside(0.9));   // the 0.8 gap stays
+  CHECK(inside(0.3));    // what was inside stays inside
+  CHECK(inside(1.5));
+  CHECK(!inside(-0.7));  // no growth beyond the convex outside
 }

@@ -5,7 +5,9 @@
 #include <sd/core/mesh/check.h>
 #include <sd/core/mesh/winding.h>
 #include <sd/core/rng.h>
+#include <sd/splat/splat_cage.h>
 #include <sd/splat/splat_proxy.h>
+#include <sd/splat/synthetic.h>
 
 #include <Eigen/Geometry>
 
@@ -145,4 +147,78 @@ TEST_CASE("splat proxy core holds every centre, also inside larger Gaussians", "
   Eigen::MatrixX3d half(6, 3);
   half << 0.5, 0, 0, -0.5, 0, 0, 0, 0.5, 0, 0, -0.5, 0, 0, 0, 0.5, 0, 0, -0.5;
   CHECK(winding_numbers(p.core, half).minCoeff() > 0.5);
+}
+
+TEST_CASE("splat proxy leaves a flat capture's fringe and floaters out and keeps its content", "[splat][proxy][capture]") {
+  FlatCaptureOptions fo;
+  fo.ground = 3000;
+  fo.blades = 80;
+  fo.flowers = 20;
+  fo.fringe = 300;
+  fo.floaters = 40;
+  FlatCaptureParts parts;
+  const Gaussians g = flat_capture(fo, &parts);
+  SplatProxyOptions o;
+  o.resolution = 48;
+  const SplatProxy p = splat_proxy(g, o);
+  std::vector<char> used(static_cast<std::size_t>(g.size()), 1);
+  for (Eigen::Index i : p.left_out) used[static_cast<std::size_t>(i)] = 0;
+  auto share = [&](Eigen::Index a, Eigen::Index b, bool opaque_only) {
+    std::size_t n = 0, k = 0;
+    for (Eigen::Index i = a; i < b; ++i) {
+      if (opaque_only && sigmoid(g.opacity_logits(i)) < o.min_opacity) continue;
+      ++n;
+      k += used[static_cast<std::size_t>(i)];
+    }
+    return static_cast<double>(k) / static_cast<double>(std::max<std::size_t>(n, 1));
+  };
+  // The content above the opacity threshold is kept; most of the fringe and floaters are not.
+  CHECK(share(0, parts.flowers_end, true) > 0.97);
+  CHECK(share(parts.flowers_end, parts.fringe_end, false) < 0.6);
+  CHECK(share(parts.fringe_end, parts.floaters_end, false) < 0.2);
+  CHECK(p.stats.fringe > 50);
+  CHECK(p.stats.sparse >= 30);
+  CHECK(p.left_out.size() == p.stats.gaussians - static_cast<std::size_t>(p.centres.rows()));
+  // The robust box is the tile's content (x, y in [0, 4]), not the fringe's reach beyond it.
+  CHECK(p.stats.robust_lo.x() > -0.3);
+  CHECK(p.stats.robust_hi.x() < 4.3);
+  CHECK(p.stats.robust_lo.y() > -0.3);
+  CHECK(p.stats.robust_hi.y() < 4.3);
+  CHECK(winding_numbers(p.surface, p.centres).minCoeff() > 0.5);
+}
+
+TEST_CASE("a coarse cage of a flat capture has the count asked for, hugs it and keeps every guarantee", "[splat][cage][capture]") {
+  // The failure this guards against: on thin, rough, many-handled proxies the collapse stalled
+  // above the target with cages reaching far beyond the scene.
+  FlatCaptureOptions fo;
+  fo.ground = 3000;
+  fo.blades = 80;
+  fo.flowers = 20;
+  fo.fringe = 300;
+  fo.floaters = 40;
+  const Gaussians g = flat_capture(fo);
+  SplatCageOptions o;
+  o.cage.simplify.target_vertices = 50;
+  o.cage.verify = true;
+  o.cage.measure = true;
+  o.proxy.resolution = 48;
+  o.keep_proxy = true;
+  const SplatCage c = build_splat_cage(g, o);
+  INFO(c.simplify.stop_reason);
+  CHECK(c.cage.V.rows() == 50);
+  CHECK(c.ok());
+  CHECK(c.splat_proxy.closing > 0);
+  REQUIRE(c.distances);
+  CHECK(c.distances->hausdorff() < 0.15 * c.distances->diagonal);
+  // The cage stays near the content: within the robust box grown by a quarter of its diagonal.
+  Eigen::Vector3d lo, hi;
+  bounding_box(c.cage, lo, hi);
+  const Eigen::Vector3d rl = c.splat_proxy.robust_lo, rh = c.splat_proxy.robust_hi;
+  const double margin = 0.25 * (rh - rl).norm();
+  CHECK((lo.array() > rl.array() - margin).all());
+  CHECK((hi.array() < rh.array() + margin).all());
+  // What is left outside is counted: the left-out floaters and fringe, a small opacity share.
+  CHECK(c.gaussians_outside > 0);
+  CHECK(c.opacity_outside > 0);
+  CHECK(c.opacity_outside < 0.05);
 }

@@ -104,4 +104,28 @@ void write_report(const std::filesystem::path& path, const nlohmann::json& repor
   write_file_atomic(path, report.dump(2) + "\n");
 }
 
+void add_splat_proxy_options(CLI::App& app, SplatProxyOptions& o, const std::string& context) {
+  const std::string c = context + ": ";
+  app.add_option("--splat-k", o.k, c + "radius of each Gaussian's ellipsoid in standard deviations")->check(CLI::Range(0.1, 10.0));
+  app.add_option("--splat-opacity", o.min_opacity, c + "ignore Gaussians below this opacity")->check(CLI::Range(0.0, 1.0));
+  app.add_option("--splat-resolution", o.resolution, c + "proxy grid steps along the longest side of the robust box")
+      ->check(CLI::Range(8, 1024));
+  app.add_option("--splat-offset", o.offset, c + "grow the ellipsoid union by this (relative to the robust diagonal)")
+      ->check(CLI::Range(0.0, 0.5));
+  app.add_option("--splat-min-component", o.min_component_fraction,
+                 c + "drop proxy components holding less than this fraction of the centres")
+      ->check(CLI::Range(0.0, 0.99));
+  app.add_option("--splat-closing", o.closing,
+                 c + "fill gaps and tunnels narrower than about twice this (relative to the robust diagonal; "
+                     "default: 0.4/sqrt(vertices); 0: none)")
+      ->check(CLI::Range(0.0, 0.5));
+  app.add_option("--splat-fringe", o.fringe_size,
+                 c + "leave out Gaussians this many times larger than the median and fainter than 0.5 (0: keep them)")
+      ->check(CLI::Range(0.0, 1e6));
+  app.add_option("--splat-density", o.min_density,
+                 c + "leave out Gaussians whose neighbourhood holds less than this fraction of the median opacity mass "
+                     "(floaters; 0: keep them)")
+      ->check(CLI::Range(0.0, 1.0));
+}
+
 }  // namespace sd::tools

@@ -2,6 +2,7 @@
 // Shared command-line helpers for the tools: exception → one-line error and exit code,
 // colour parsing, JSON reports.
 #include <sd/splat/camera.h>
+#include <sd/splat/splat_proxy.h>
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
@@ -40,5 +41,9 @@ std::vector<Camera> read_camera_file(const std::filesystem::path& path);
 
 /// Writes a JSON report atomically (pretty-printed).
 void write_report(const std::filesystem::path& path, const nlohmann::json& report);
+
+/// The --splat-* options of the splat proxy (splat_proxy.h), the same in every tool that builds
+/// one; `context` starts each help line ("3DGS input", "--auto-cage").
+void add_splat_proxy_options(CLI::App& app, SplatProxyOptions& o, const std::string& context);
 
 }  // namespace sd::tools

@@ -27,6 +27,11 @@ struct SplatCage : BuiltCage {
   SplatProxyStats splat_proxy;
   double splat_proxy_seconds = 0;
   std::size_t centres_enclosed = 0;  ///< selected centres the cage must contain
+  /// All Gaussians whose centre is outside the cage (the left-out floaters and fringe among
+  /// them: `splatdeform --outside keep` leaves those as they are), and their share of the
+  /// scene's total opacity mass (Σ sigmoid(logit) outside / Σ over all).
+  std::size_t gaussians_outside = 0;
+  double opacity_outside = 0;
   Mesh splat_proxy_surface;          ///< with keep_proxy
 };
 

@@ -14,6 +14,7 @@
 #include <sd/splat/gaussians.h>
 
 #include <cstddef>
+#include <vector>
 
 namespace sd {
 
@@ -21,11 +22,29 @@ namespace sd {
 struct SplatProxyOptions {
   double k = 2.0;               ///< ellipsoid radius in standard deviations
   double min_opacity = 0.05;    ///< Gaussians below this opacity are ignored
-  int resolution = 64;          ///< grid steps along the longest side of the selected centres' box
-  /// Gaussians whose longest kσ semi-axis exceeds this fraction of the box diagonal are ignored
+  int resolution = 64;          ///< grid steps along the longest side of the robust box
+  /// The robust box: per axis, the opacity-weighted quantiles robust_fraction and
+  /// 1 − robust_fraction of the centres above the opacity threshold (a few far floaters do not
+  /// stretch it). Its diagonal is the scale of max_extent, offset and min_density.
+  double robust_fraction = 0.01;
+  /// Gaussians whose longest kσ semi-axis exceeds this fraction of the robust diagonal are ignored
   /// (background and floaters that would swallow the scene).
   double max_extent = 0.25;
-  double offset = 0.02;         ///< ε, relative to the selected centres' bounding-box diagonal
+  /// Fringe: Gaussians larger than fringe_size × the median longest kσ semi-axis and fainter than
+  /// fringe_opacity are ignored (the soft haze around a capture's borders; 0: keep them).
+  double fringe_size = 8.0;
+  double fringe_opacity = 0.5;
+  /// Sparse floaters: Gaussians whose neighbourhood (cells of 1/32 of the robust diagonal, 3×3×3
+  /// around it) holds less than min_density × the median neighbourhood's opacity mass are ignored
+  /// (0: keep them).
+  double min_density = 0.05;
+  double offset = 0.02;         ///< ε, relative to the robust diagonal
+  /// Morphological closing of the grown union by a ball of this radius (relative to the robust
+  /// diagonal): fills the gaps and tunnels between blades, leaves and limbs narrower than about
+  /// twice it — handles a coarse cage cannot follow (each keeps the cage's genus up, and the
+  /// collapse stalls around them). 0: none; negative: chosen by build_splat_cage from the cage's
+  /// vertex count (splat_proxy alone treats it as 0).
+  double closing = -1;
   /// Components holding fewer than this fraction of the selected centres are dropped (0: keep all).
   double min_component_fraction = 0.01;
   bool core = false;            ///< also mesh the ungrown union (SplatProxy::core)
@@ -34,10 +53,14 @@ struct SplatProxyOptions {
 /// What the proxy construction selected, dropped and built.
 struct SplatProxyStats {
   std::size_t gaussians = 0, selected = 0, below_opacity = 0, too_large = 0;
+  std::size_t fringe = 0, sparse = 0;  ///< left out as fringe / sparse floaters
+  Eigen::Vector3d robust_lo = Eigen::Vector3d::Zero(), robust_hi = Eigen::Vector3d::Zero();  ///< the robust box
   std::size_t grid_points = 0, components_kept = 0, components_nested = 0, components_small = 0;
   std::size_t centres_dropped = 0;  ///< selected centres in the small components dropped
   std::size_t surface_vertices = 0, surface_faces = 0;  ///< of SplatProxy::surface
   double step = 0, offset = 0;      ///< absolute grid step and ε
+  double closing = 0;               ///< absolute closing radius (0: none)
+  std::size_t closing_points = 0;   ///< grid points the closing added
 };
 
 /// The proxy surface, the ungrown union, and the centres the cage must enclose.
@@ -47,6 +70,9 @@ struct SplatProxy {
   /// around `surface` must not cut. Empty unless SplatProxyOptions::core.
   Mesh core;
   Eigen::MatrixX3d centres;   ///< the selected centres inside `surface` (N×3)
+  /// The Gaussians whose centres are not in `centres` (below the opacity threshold, too large,
+  /// fringe, sparse, or in a dropped component), in increasing order.
+  std::vector<Eigen::Index> left_out;
   SplatProxyStats stats;
 };
 

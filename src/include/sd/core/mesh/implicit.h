@@ -41,6 +41,18 @@ GridSamples empty_grid(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, dou
 /// `f` at every grid point (in parallel).
 GridSamples sample_grid(const ScalarField& f, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, double step);
 
+/// Euclidean distance from every grid point to the nearest grid point where `inside` holds
+/// (infinity when there is none), exact on the grid (separable lower-envelope transform,
+/// Felzenszwalb–Huttenlocher [edt]); `inside` has one flag per grid point, in values' order.
+std::vector<double> distance_transform(const GridSamples& grid, const std::vector<char>& inside);
+
+/// Morphological closing of the set {values < level} by a ball of `radius` (dilate, then erode),
+/// in place: afterwards {values < level} is the old set plus what the closing adds (gaps, tunnels
+/// and hollows narrower than about 2·radius filled); values outside change to stay a distance-like
+/// field for the mesher. The grid must leave `radius` of room around the set (the erosion treats
+/// points beyond the grid as outside). Returns the number of grid points added.
+std::size_t close_grid(GridSamples& grid, double level, double radius);
+
 /// The level set values = `offset` of a sampled grid, with mesh_implicit's triangulation, snapping
 /// and guarantees (closed and outward when the values exceed `offset` on the grid boundary).
 Mesh mesh_grid(const GridSamples& grid, double offset = 0);
