@@ -99,7 +99,9 @@ int main(int argc, char** argv) {
   return tools::run_tool("makescene", argc, argv, app, [&]() -> int {
    try {
     const auto t0 = std::chrono::steady_clock::now();
-    if (flat == !recipe.empty()) throw InvalidInput("makescene: give either a recipe or --flat-capture");
+    if (flat == !recipe.empty()) throw InvalidInput("give either a recipe or --flat-capture");
+    if (flat && (!out_mesh.empty() || gaussians > 0))
+      throw InvalidInput("--mesh and --gaussians belong to a recipe, not to --flat-capture");
     if (flat) {
       FlatCaptureOptions fo;
       fo.seed = flat_seed;

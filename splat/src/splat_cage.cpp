@@ -2,9 +2,9 @@
 #include <sd/core/mesh/winding.h>
 #include <sd/splat/splat_cage.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <algorithm>
 #include <utility>
 
 namespace sd {

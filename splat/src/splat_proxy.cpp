@@ -9,9 +9,10 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
-#include <cstdint>
-#include <unordered_map>
 #include <cmath>
+#include <cstdint>
+#include <tuple>
+#include <unordered_map>
 #include <vector>
 
 namespace sd {
@@ -32,17 +33,21 @@ void axes(const Gaussians& g, Eigen::Index i, double k, Eigen::Matrix3d& R, Eige
   for (int j = 0; j < 3; ++j) a(j) = k * std::exp(static_cast<double>(g.log_scales(i, j)));
 }
 
-// Opacity-weighted quantile q of values (weights w) — robust against a few far centres.
-double weighted_quantile(std::vector<std::pair<double, double>>& vw, double q) {
+// Opacity-weighted quantiles q and 1 − q of values (pairs value, weight; sorted here once) —
+// robust against a few far centres.
+std::pair<double, double> weighted_quantiles(std::vector<std::pair<double, double>>& vw, double q) {
   std::sort(vw.begin(), vw.end());
   double total = 0;
   for (const auto& [v, w] : vw) total += w;
-  double acc = 0;
-  for (const auto& [v, w] : vw) {
-    acc += w;
-    if (acc >= q * total) return v;
-  }
-  return vw.back().first;
+  auto at = [&](double fraction) {
+    double acc = 0;
+    for (const auto& [v, w] : vw) {
+      acc += w;
+      if (acc >= fraction * total) return v;
+    }
+    return vw.back().first;
+  };
+  return {at(q), at(1 - q)};
 }
 
 // Which Gaussians make the proxy: opacity threshold, then (against robust bounds of what is left)
@@ -76,8 +81,7 @@ std::vector<char> selection(const Gaussians& g, const SplatProxyOptions& o, Spla
       for (Eigen::Index i = 0; i < n; ++i)
         if (sel[i]) vw.emplace_back(g.means(i, axis), opacity[i]);
       if (vw.empty()) throw InvalidInput("splat_proxy: no Gaussian reaches the opacity threshold");
-      lo(axis) = weighted_quantile(vw, o.robust_fraction);
-      hi(axis) = weighted_quantile(vw, 1 - o.robust_fraction);
+      std::tie(lo(axis), hi(axis)) = weighted_quantiles(vw, o.robust_fraction);
     }
   }
   diag = std::max((hi - lo).norm(), 1e-9);

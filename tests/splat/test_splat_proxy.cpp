@@ -41,6 +41,16 @@ Gaussians two_rings(int per_ring, Rng& rng) {
   g.log_scales.row(floater).setConstant(std::log(0.05f));
   return g;
 }
+// A flat capture about half the default size (a few seconds for a cage).
+FlatCaptureOptions small_flat_capture() {
+  FlatCaptureOptions fo;
+  fo.ground = 3000;
+  fo.blades = 80;
+  fo.flowers = 20;
+  fo.fringe = 300;
+  fo.floaters = 40;
+  return fo;
+}
 }  // namespace
 
 TEST_CASE("splat proxy encloses the selected Gaussians and drops what it reports", "[splat][proxy]") {
@@ -150,12 +160,7 @@ TEST_CASE("splat proxy core holds every centre, also inside larger Gaussians", "
 }
 
 TEST_CASE("splat proxy leaves a flat capture's fringe and floaters out and keeps its content", "[splat][proxy][capture]") {
-  FlatCaptureOptions fo;
-  fo.ground = 3000;
-  fo.blades = 80;
-  fo.flowers = 20;
-  fo.fringe = 300;
-  fo.floaters = 40;
+  const FlatCaptureOptions fo = small_flat_capture();
   FlatCaptureParts parts;
   const Gaussians g = flat_capture(fo, &parts);
   SplatProxyOptions o;
@@ -190,12 +195,7 @@ TEST_CASE("splat proxy leaves a flat capture's fringe and floaters out and keeps
 TEST_CASE("a coarse cage of a flat capture has the count asked for, hugs it and keeps every guarantee", "[splat][cage][capture]") {
   // The failure this guards against: on thin, rough, many-handled proxies the collapse stalled
   // above the target with cages reaching far beyond the scene.
-  FlatCaptureOptions fo;
-  fo.ground = 3000;
-  fo.blades = 80;
-  fo.flowers = 20;
-  fo.fringe = 300;
-  fo.floaters = 40;
+  const FlatCaptureOptions fo = small_flat_capture();
   const Gaussians g = flat_capture(fo);
   SplatCageOptions o;
   o.cage.simplify.target_vertices = 50;
