@@ -1,5 +1,6 @@
 # sd::core, grouped by topic like its headers (include/sd/core/<topic>/): meshes, cages, cage
-# coordinates, polygons, images. OpenImageIO is fenced in image/io.cpp; CGAL in cage/verify.cpp,
+# coordinates, polygons, images. OpenImageIO is fenced in image/oiio_module.cpp, a module loaded on
+# the first image read or write (see image/oiio_module.h); CGAL in cage/verify.cpp,
 # cage/sweep.cpp, cage/tighten.cpp, cage/simplify.cpp and polygon/*.
 add_library(sd_core
   file.cpp
@@ -35,7 +36,7 @@ add_library(sd_core
 )
 add_library(sd::core ALIAS sd_core)
 target_include_directories(sd_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(sd_core PUBLIC Eigen3::Eigen TBB::tbb PRIVATE PkgConfig::OIIO OpenMeshCore CGAL::CGAL embree nlohmann_json::nlohmann_json)
+target_link_libraries(sd_core PUBLIC Eigen3::Eigen TBB::tbb PRIVATE ${CMAKE_DL_LIBS} OpenMeshCore CGAL::CGAL embree nlohmann_json::nlohmann_json)
 # glibc's vector math library (part of libc6 on x86-64): batched atan2 in the cage coordinates.
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
   find_library(SD_MVEC_LIBRARY mvec)
@@ -44,3 +45,14 @@ if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
     set_source_files_properties(coords/mean_value.cpp PROPERTIES COMPILE_DEFINITIONS SD_HAVE_MVEC)
   endif()
 endif()
+
+# OpenImageIO pulls in ~260 shared libraries (half a second to load), so it is a module next to the
+# executables, opened with dlopen only by a tool that reads or writes an image.
+add_library(sd_image_oiio MODULE image/oiio_module.cpp)
+target_include_directories(sd_image_oiio PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(sd_image_oiio PRIVATE PkgConfig::OIIO)
+set_target_properties(sd_image_oiio PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_RUNTIME_OUTPUT_DIRECTORY}
+                                               OUTPUT_NAME sd_image_oiio PREFIX lib CXX_VISIBILITY_PRESET hidden)
+set_source_files_properties(image/io.cpp PROPERTIES COMPILE_DEFINITIONS
+                            SD_IMAGE_MODULE_FALLBACK="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}/libsd_image_oiio.so")
+add_dependencies(sd_core sd_image_oiio)

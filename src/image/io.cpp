@@ -1,18 +1,20 @@
-// The only translation unit that includes OpenImageIO (its headers are slow to compile).
+// Image files through OpenImageIO, which lives in a module loaded on first use (oiio_module.h):
+// tools that never read or write an image do not pay for loading its libraries.
+#include "oiio_module.h"
+
 #include <sd/core/error.h>
 #include <sd/core/file.h>
 #include <sd/core/image/image.h>
 
-#include <OpenImageIO/imagebuf.h>
-#include <OpenImageIO/imagebufalgo.h>
-#include <OpenImageIO/imageio.h>
+#include <dlfcn.h>
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
+#include <mutex>
 
 namespace sd {
 namespace fs = std::filesystem;
-using namespace OIIO;
 
 unsigned char quantize_u8(float v) {
   if (!(v > 0.0f)) return 0;  // also NaN
@@ -21,36 +23,74 @@ unsigned char quantize_u8(float v) {
 }
 
 namespace {
+constexpr const char* kModuleName = "libsd_image_oiio.so";
 
-std::unique_ptr<ImageInput> open_input(const fs::path& path) {
-  if (!fs::exists(path)) throw IoError(path.string() + ": no such file");
-  auto in = ImageInput::open(path.string());
-  if (!in) {
-    std::string err = OIIO::geterror();
-    throw InvalidInput(path.string() + ": cannot read image: " + (err.empty() ? "unknown format" : err));
-  }
-  return in;
+// Where the module may be: $SD_IMAGE_MODULE alone when set, else next to the running executable,
+// then in the build tree.
+std::vector<fs::path> module_candidates() {
+  std::vector<fs::path> out;
+  if (const char* env = std::getenv("SD_IMAGE_MODULE"); env && *env) return {fs::path(env)};
+  std::error_code ec;
+  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  if (!ec) out.push_back(exe.parent_path() / kModuleName);
+#ifdef SD_IMAGE_MODULE_FALLBACK
+  out.emplace_back(SD_IMAGE_MODULE_FALLBACK);
+#endif
+  return out;
+}
+
+// The module's table, loaded once; throws IoError naming `file` (the image at hand) and where it
+// looked when the module is missing.
+const image_module::Table& module(const fs::path& file) {
+  static const image_module::Table* table = nullptr;
+  static std::string failure;
+  static std::once_flag once;
+  std::call_once(once, [] {
+    std::string looked;
+    for (const fs::path& p : module_candidates()) {
+      looked += (looked.empty() ? "" : ", ") + p.string();
+      if (!fs::exists(p)) continue;
+      void* handle = ::dlopen(p.c_str(), RTLD_NOW | RTLD_LOCAL);
+      if (!handle) {
+        const char* e = ::dlerror();
+        failure = p.string() + ": cannot load the image module: " + (e ? e : "unknown error");
+        return;
+      }
+      auto entry = reinterpret_cast<const image_module::Table* (*)()>(::dlsym(handle, "sd_image_module_table"));
+      const image_module::Table* t = entry ? entry() : nullptr;
+      if (!t || t->abi != image_module::kAbi) {
+        failure = p.string() + ": not an image module of this build (rebuild the project)";
+        return;
+      }
+      table = t;
+      return;
+    }
+    failure = std::string("image files need the module ") + kModuleName + ", not found (looked at " + looked +
+              "); rebuild the project or set SD_IMAGE_MODULE to its path";
+  });
+  if (!table) throw IoError(file.string() + ": " + failure);
+  return *table;
+}
+
+[[noreturn]] void fail(image_module::Status s, const std::string& message) {
+  if (s == image_module::kInvalidInput) throw InvalidInput(message);
+  throw IoError(message);
 }
 }  // namespace
 
 void read_image_size(const fs::path& path, int& width, int& height, int& channels) {
-  auto in = open_input(path);
-  const ImageSpec& spec = in->spec();
-  width = spec.width;
-  height = spec.height;
-  channels = spec.nchannels;
+  if (!fs::exists(path)) throw IoError(path.string() + ": no such file");
+  std::string err;
+  if (auto s = module(path).read_size(path.string(), width, height, channels, err); s != image_module::kOk)
+    fail(s, path.string() + ": " + err);
 }
 
 Image read_image(const fs::path& path) {
-  auto in = open_input(path);
-  const ImageSpec& spec = in->spec();
-  if (spec.width <= 0 || spec.height <= 0 || spec.nchannels <= 0 ||
-      static_cast<double>(spec.width) * spec.height * spec.nchannels > 2.0e9)
-    throw InvalidInput(path.string() + ": unsupported image size");
-  Image img(spec.width, spec.height, spec.nchannels);
-  if (!in->read_image(0, 0, 0, spec.nchannels, TypeDesc::FLOAT, img.data.data()))
-    throw InvalidInput(path.string() + ": cannot decode image: " + in->geterror());
-  in->close();
+  if (!fs::exists(path)) throw IoError(path.string() + ": no such file");
+  Image img;
+  std::string err;
+  if (auto s = module(path).read(path.string(), 2.0e9, img, err); s != image_module::kOk)
+    fail(s, path.string() + ": " + err);
   return img;
 }
 
@@ -60,32 +100,28 @@ void write_image(const fs::path& path, const Image& image, const std::vector<std
     throw InvalidInput(path.string() + ": refusing to write an empty or inconsistent image");
   const std::string ext = lower_extension(path);
   const bool is_float = (ext == ".exr" || ext == ".hdr" || ext == ".tif" || ext == ".tiff");
+  if (!channel_names.empty() && static_cast<int>(channel_names.size()) != image.channels)
+    throw InvalidInput(path.string() + ": channel name count does not match the image");
+  int alpha = -1;
+  if (image.channels == 4 || !channel_names.empty()) {
+    const std::vector<std::string> names =
+        !channel_names.empty() ? channel_names : std::vector<std::string>{"R", "G", "B", "A"};
+    auto it = std::find(names.begin(), names.end(), "A");
+    if (it != names.end()) alpha = static_cast<int>(it - names.begin());
+  }
+  const image_module::Table& m = module(path);
   AtomicFile file(path, /*open_stream=*/false);
-  auto out = ImageOutput::create(path.string());
-  if (!out) throw IoError(path.string() + ": no writer for this extension");
-  ImageSpec spec(image.width, image.height, image.channels, is_float ? TypeDesc::FLOAT : TypeDesc::UINT8);
-  if (!channel_names.empty()) {
-    if (static_cast<int>(channel_names.size()) != image.channels)
-      throw InvalidInput(path.string() + ": channel name count does not match the image");
-    spec.channelnames = channel_names;
-  }
-  if (image.channels == 4 || (!channel_names.empty() && std::find(channel_names.begin(), channel_names.end(), "A") != channel_names.end())) {
-    auto it = std::find(spec.channelnames.begin(), spec.channelnames.end(), "A");
-    spec.alpha_channel = it == spec.channelnames.end() ? -1 : static_cast<int>(it - spec.channelnames.begin());
-  }
-  if (is_float) spec.attribute("compression", "zip");
-  if (!out->open(file.temp_path().string(), spec))
-    throw IoError(path.string() + ": cannot open for writing: " + out->geterror());
-  bool ok;
-  if (is_float) {
-    ok = out->write_image(TypeDesc::FLOAT, image.data.data());
-  } else {
-    std::vector<unsigned char> bytes(image.data.size());
+  std::vector<unsigned char> bytes;
+  if (!is_float) {
+    bytes.resize(image.data.size());
     for (size_t i = 0; i < bytes.size(); ++i) bytes[i] = quantize_u8(image.data[i]);
-    ok = out->write_image(TypeDesc::UINT8, bytes.data());
   }
-  if (!ok) throw IoError(path.string() + ": write failed: " + out->geterror());
-  if (!out->close()) throw IoError(path.string() + ": close failed: " + out->geterror());
+  std::string err;
+  const void* pixels = is_float ? static_cast<const void*>(image.data.data()) : bytes.data();
+  if (auto s = m.write(path.string(), file.temp_path().string(), image.width, image.height, image.channels, is_float,
+                       pixels, channel_names, alpha, err);
+      s != image_module::kOk)
+    fail(s, path.string() + ": " + err);
   file.commit();
 }
 
@@ -133,17 +169,15 @@ Image side_by_side(const std::vector<Image>& panels, const std::vector<std::stri
   // Labels: OIIO renders text through FreeType with a font file; skipped quietly without one.
   const char* font = "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf";
   if (fs::exists(font)) {
-    ImageBuf buf(ImageSpec(sheet.width, sheet.height, 3, TypeDesc::FLOAT), sheet.data.data());
+    const image_module::Table& m = module(font);
     x0 = gap;
     const float white[3] = {0.95f, 0.95f, 0.95f};
     for (size_t i = 0; i < panels.size(); ++i) {
       if (i < labels.size() && !labels[i].empty())
-        ImageBufAlgo::render_text(buf, x0 + panels[i].width / 2, label_h - label_h / 4, labels[i],
-                                  static_cast<int>(label_h * 0.7), font, white,
-                                  ImageBufAlgo::TextAlignX::Center, ImageBufAlgo::TextAlignY::Baseline);
+        m.render_text(sheet.data.data(), sheet.width, sheet.height, x0 + panels[i].width / 2, label_h - label_h / 4,
+                      labels[i], static_cast<int>(label_h * 0.7), font, white);
       x0 += panels[i].width + gap;
     }
-    OIIO::geterror();  // clear any text-rendering message; labels are cosmetic
   }
   return sheet;
 }

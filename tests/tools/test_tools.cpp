@@ -66,6 +66,41 @@ TEST_CASE("splatrender renders an orbit with cameras.json and a report", "[tools
       CHECK(quantize_u8(exr.data[5 * p + c]) == static_cast<int>(std::lround(img.data[3 * p + c] * 255)));
 }
 
+TEST_CASE("OpenImageIO is loaded only by a tool that reads or writes an image", "[tools][image]") {
+  // SD_IMAGE_MODULE, when set, is the only place the image module is looked for: a missing one
+  // leaves mesh-only work untouched and turns an image write into a one-line error.
+  test::TempDir d;
+  const Mesh m = mesh_implicit([](const Eigen::Vector3d& p) { return p.norm() - 0.8; }, Eigen::Vector3d::Constant(-1),
+                               Eigen::Vector3d::Constant(1), 0.2);
+  write_mesh(d / "ball.off", m);
+  const std::string no_module = "SD_IMAGE_MODULE=" + (d / "absent.so").string() + " ";
+  std::string cmd = no_module + SD_TOOLS_DIR "/cagebuild " + (d / "ball.off").string() + " --vertices 20 -o " +
+                    (d / "cage.obj").string() + " --quiet 2> " + (d / "e1.txt").string();
+  int status = std::system(cmd.c_str());
+  CHECK(WIFEXITED(status));
+  CHECK(WEXITSTATUS(status) == 0);
+  CHECK(read_mesh(d / "cage.obj").V.rows() == 20);
+  test::RandomSceneOptions o;
+  o.count = 50;
+  write_gaussians(d / "s.ply", test::random_scene(o));
+  cmd = no_module + SD_TOOLS_DIR "/splatrender " + (d / "s.ply").string() + " --orbit 1 --width 16 --height 16 --out " +
+        (d / "o").string() + " --quiet 2> " + (d / "e2.txt").string();
+  status = std::system(cmd.c_str());
+  CHECK(WIFEXITED(status));
+  CHECK(WEXITSTATUS(status) != 0);
+  const std::string err = test::read_bytes(d / "e2.txt");
+  CHECK(err.find("libsd_image_oiio.so") != std::string::npos);
+  CHECK(err.find("absent.so") != std::string::npos);
+  CHECK(std::count(err.begin(), err.end(), '\n') == 1);
+  CHECK_FALSE(fs::exists(d / "o/orbit_000.png"));
+  // The same render with the module found next to the tool writes the image.
+  const Run ok = run("splatrender " + (d / "s.ply").string() + " --orbit 1 --width 16 --height 16 --out " + (d / "o").string() +
+                         " --quiet",
+                     d.path());
+  CHECK(ok.code == 0);
+  CHECK(read_image(d / "o/orbit_000.png").width == 16);
+}
+
 TEST_CASE("tools fail with a one-line error naming the problem", "[tools][errors]") {
   test::TempDir d;
   test::write_text(d / "bad.ply", "ply\nformat ascii 1.0\nelement vertex 5\nproperty float x\nend_header\n");
