@@ -72,15 +72,13 @@ class FaceGrid {
     }
     where_[f].clear();
   }
+  /// Calls fn(face) for every face in the cells meeting the box (a face in several cells comes
+  /// once per cell).
   template <class Fn>
-  void query(const Eigen::Vector3d& blo, const Eigen::Vector3d& bhi, std::vector<int>& out, Fn&& want) const {
-    out.clear();
+  void visit_faces(const Eigen::Vector3d& blo, const Eigen::Vector3d& bhi, Fn&& fn) const {
     visit(blo, bhi, [&](int c) {
-      for (int f : cells_[c])
-        if (want(f)) out.push_back(f);
+      for (int f : cells_[c]) fn(f);
     });
-    std::sort(out.begin(), out.end());
-    out.erase(std::unique(out.begin(), out.end()), out.end());
   }
 
  private:
@@ -139,6 +137,11 @@ class Simplifier {
     target_.assign(m_.n_edges(), Eigen::Vector3d::Zero());
     // The grid spans a box larger than the input: cage vertices move outward.
     grid_.init(lo - Eigen::Vector3d::Constant(0.25 * diag_), hi + Eigen::Vector3d::Constant(0.25 * diag_), m_.n_faces());
+    fid_.assign(3 * m_.n_faces(), -1);
+    fpos_.assign(9 * m_.n_faces(), 0.0);
+    flo_.assign(m_.n_faces(), Eigen::Vector3d::Zero());
+    fhi_.assign(m_.n_faces(), Eigen::Vector3d::Zero());
+    mark_.assign(m_.n_faces(), 0u);
     for (auto fh : m_.faces()) grid_insert(fh);
   }
 
@@ -199,13 +202,23 @@ class Simplifier {
     if (area > 0) n /= 2 * area;
   }
 
+  // Inserts a face into the grid and caches its vertex ids, coordinates and box (every face whose
+  // vertices or corners change is re-inserted, so the cache stays current).
   void grid_insert(OMesh::FaceHandle fh) {
+    const int f = fh.idx();
     Eigen::Vector3d lo = Eigen::Vector3d::Constant(INFINITY), hi = -lo;
+    int k = 0;
     for (auto v : m_.fv_range(fh)) {
-      lo = lo.cwiseMin(ev(m_.point(v)));
-      hi = hi.cwiseMax(ev(m_.point(v)));
+      const Eigen::Vector3d p = ev(m_.point(v));
+      fid_[3 * f + k] = v.idx();
+      for (int c = 0; c < 3; ++c) fpos_[9 * f + 3 * k + c] = p(c);
+      lo = lo.cwiseMin(p);
+      hi = hi.cwiseMax(p);
+      ++k;
     }
-    grid_.insert(fh.idx(), lo, hi);
+    flo_[f] = lo;
+    fhi_[f] = hi;
+    grid_.insert(f, lo, hi);
   }
 
   // Would the umbrella of x (collapsing h) make the cage intersect itself? Each new face is
@@ -215,14 +228,18 @@ class Simplifier {
   // (being replaced) are skipped.
   bool hits_cage(OMesh::HalfedgeHandle h, const Eigen::Vector3d& x) {
     const auto a = m_.from_vertex_handle(h), b = m_.to_vertex_handle(h);
-    std::vector<int>& old = old_buf_;
-    old.clear();
+    // Faces of the old umbrella are skipped: marked with this call's stamp.
+    if (++stamp_ == 0) {
+      std::fill(mark_.begin(), mark_.end(), 0u);
+      stamp_ = 1;
+    }
+    const unsigned old_mark = stamp_;
     for (auto v : {a, b})
-      for (auto fh : m_.vf_range(v)) old.push_back(fh.idx());
-    std::sort(old.begin(), old.end());
+      for (auto fh : m_.vf_range(v)) mark_[fh.idx()] = old_mark;
     const auto f0 = m_.face_handle(h), f1 = m_.face_handle(m_.opposite_halfedge_handle(h));
     std::vector<Tri>& fresh = fresh_buf_;
     fresh.clear();
+    Eigen::Vector3d ulo = Eigen::Vector3d::Constant(INFINITY), uhi = -ulo;
     for (auto v : {a, b})
       for (auto fh : m_.vf_range(v)) {
         if (fh == f0 || fh == f1) continue;
@@ -238,35 +255,33 @@ class Simplifier {
           t.hi = t.hi.cwiseMax(p);
           ++k;
         }
+        ulo = ulo.cwiseMin(t.lo);
+        uhi = uhi.cwiseMax(t.hi);
         fresh.push_back(t);
       }
     // New faces among themselves.
     for (std::size_t i = 0; i < fresh.size(); ++i)
       for (std::size_t j = i + 1; j < fresh.size(); ++j)
         if (faces_conflict(fresh[i].v, fresh[i].p, fresh[j].v, fresh[j].p)) return true;
-    // New faces against the rest of the cage.
-    std::vector<int>& cand = cand_buf_;
-    for (const Tri& t : fresh) {
-      grid_.query(t.lo, t.hi, cand, [&](int g) { return !std::binary_search(old.begin(), old.end(), g); });
-      for (int g : cand) {
-        const auto gh = m_.face_handle(g);
-        if (m_.status(gh).deleted()) continue;
-        double other[9];
-        int ov[3], j = 0;
-        Eigen::Vector3d olo = Eigen::Vector3d::Constant(INFINITY), ohi = -olo;
-        for (auto w : m_.fv_range(gh)) {
-          const Eigen::Vector3d p = ev(m_.point(w));
-          ov[j] = w.idx();
-          olo = olo.cwiseMin(p);
-          ohi = ohi.cwiseMax(p);
-          for (int c = 0; c < 3; ++c) other[3 * j + c] = p(c);
-          ++j;
+    // New faces against the rest of the cage: the faces in the grid cells of the umbrella's box,
+    // each once (a second stamp), box-filtered per new face before the exact test.
+    const unsigned seen_mark = ++stamp_;
+    bool hit = false;
+    grid_.visit_faces(ulo, uhi, [&](int g) {
+      if (hit || mark_[g] == old_mark || mark_[g] == seen_mark) return;
+      mark_[g] = seen_mark;
+      const Eigen::Vector3d& glo = flo_[g];
+      const Eigen::Vector3d& ghi = fhi_[g];
+      if ((glo.array() > uhi.array()).any() || (ghi.array() < ulo.array()).any()) return;
+      for (const Tri& t : fresh) {
+        if ((glo.array() > t.hi.array()).any() || (ghi.array() < t.lo.array()).any()) continue;
+        if (faces_conflict(t.v, t.p, &fid_[3 * g], &fpos_[9 * g])) {
+          hit = true;
+          return;
         }
-        if ((olo.array() > t.hi.array()).any() || (ohi.array() < t.lo.array()).any()) continue;
-        if (faces_conflict(t.v, t.p, ov, other)) return true;
       }
-    }
-    return false;
+    });
+    return hit;
   }
 
   Eigen::Vector3d laplacian(OMesh::VertexHandle vh) const {
@@ -481,8 +496,13 @@ class Simplifier {
   Eigen::MatrixX3d A_buf_;
   Eigen::VectorXd b_buf_;
   mutable std::vector<std::pair<int, Eigen::Vector3d>> spoke_buf_;
-  std::vector<int> old_buf_, cand_buf_, touched_buf_;
   std::vector<Tri> fresh_buf_;
+  // Per cage face (by index): vertex ids, corner coordinates and box, kept by grid_insert.
+  std::vector<int> fid_;
+  std::vector<double> fpos_;
+  std::vector<Eigen::Vector3d> flo_, fhi_;
+  std::vector<unsigned> mark_;  ///< hits_cage's stamps per face
+  unsigned stamp_ = 0;
 
   const Mesh& in_;
   CageOptions o_;

@@ -104,6 +104,51 @@ bool triangles_fold_on_shared_edge(const double a[9], const double b[9]) {
   return CGAL::orientation(p, q, p + n, x) == CGAL::orientation(p, q, p + n, y);
 }
 
+namespace {
+// Floating-point filters with Shewchuk's static error bounds [shewchuk-predicates]: a sign they
+// return as certain is the exact sign; 0 means "not certain" and the exact test decides.
+constexpr double kEps = 1.1102230246251565e-16;  // 2^-53
+constexpr double kO3dBound = (7.0 + 56.0 * kEps) * kEps;
+constexpr double kCcwBound = (3.0 + 16.0 * kEps) * kEps;
+
+// Certain sign of orient3d(a, b, c, d) (the determinant of a−d, b−d, c−d), or 0.
+int orient3d_certain(const double* a, const double* b, const double* c, const double* d) {
+  const double adx = a[0] - d[0], ady = a[1] - d[1], adz = a[2] - d[2];
+  const double bdx = b[0] - d[0], bdy = b[1] - d[1], bdz = b[2] - d[2];
+  const double cdx = c[0] - d[0], cdy = c[1] - d[1], cdz = c[2] - d[2];
+  const double bc = bdx * cdy - cdx * bdy, ca = cdx * ady - adx * cdy, ab = adx * bdy - bdx * ady;
+  const double det = adz * bc + bdz * ca + cdz * ab;
+  const double permanent = std::abs(adz) * (std::abs(bdx * cdy) + std::abs(cdx * bdy)) +
+                           std::abs(bdz) * (std::abs(cdx * ady) + std::abs(adx * cdy)) +
+                           std::abs(cdz) * (std::abs(adx * bdy) + std::abs(bdx * ady));
+  const double bound = kO3dBound * permanent;
+  return det > bound ? 1 : det < -bound ? -1 : 0;
+}
+
+// True when the triangle is certainly not degenerate (some axis projection has a certain
+// non-zero orientation).
+bool certainly_proper(const double* t) {
+  for (int k = 0; k < 3; ++k) {
+    const int x = (k + 1) % 3, y = (k + 2) % 3;
+    const double l = (t[x] - t[6 + x]) * (t[3 + y] - t[6 + y]), r = (t[y] - t[6 + y]) * (t[3 + x] - t[6 + x]);
+    const double det = l - r;
+    if (std::abs(det) > kCcwBound * (std::abs(l) + std::abs(r))) return true;
+  }
+  return false;
+}
+
+// True when the points `q` (count n) certainly lie strictly on one side of the plane of `t`.
+bool certainly_one_side(const double* t, const double* const* q, int n) {
+  int side = 0;
+  for (int i = 0; i < n; ++i) {
+    const int o = orient3d_certain(t, t + 3, t + 6, q[i]);
+    if (o == 0 || (side != 0 && o != side)) return false;
+    side = o;
+  }
+  return true;
+}
+}  // namespace
+
 bool faces_conflict(const int va[3], const double pa[9], const int vb[3], const double pb[9]) {
   int sa[3], sb[3], ns = 0;
   for (int i = 0; i < 3; ++i)
@@ -113,7 +158,14 @@ bool faces_conflict(const int va[3], const double pa[9], const int vb[3], const 
         sb[ns] = j;
         ++ns;
       }
-  if (ns == 0) return triangles_intersect_exact(pa, pb);
+  if (ns == 0) {
+    // One triangle strictly on one side of the other's plane (which a certain sign shows to be
+    // a proper plane): disjoint. Most box-overlapping pairs end here without the exact kernel.
+    const double* qa[3] = {pa, pa + 3, pa + 6};
+    const double* qb[3] = {pb, pb + 3, pb + 6};
+    if (certainly_one_side(pa, qb, 3) || certainly_one_side(pb, qa, 3)) return false;
+    return triangles_intersect_exact(pa, pb);
+  }
   // The shared vertices first (in the same order in both), then the others.
   auto reorder = [](const double* p, const int* first, int nfirst, double* out) {
     int order[3], n = 0;
@@ -126,8 +178,19 @@ bool faces_conflict(const int va[3], const double pa[9], const int vb[3], const 
   double ra[9], rb[9];
   reorder(pa, sa, ns, ra);
   reorder(pb, sb, ns, rb);
-  if (ns == 1) return triangles_meet_beyond_shared_vertex(ra, rb);
-  if (ns == 2) return triangles_fold_on_shared_edge(ra, rb);
+  if (ns == 1) {
+    // The other triangle's far vertices strictly on one side of this one's plane: they meet at
+    // the shared vertex only (both must be proper: the exact test counts a degenerate one).
+    const double* qa[2] = {ra + 3, ra + 6};
+    const double* qb[2] = {rb + 3, rb + 6};
+    if ((certainly_one_side(ra, qb, 2) || certainly_one_side(rb, qa, 2)) && certainly_proper(ra) && certainly_proper(rb))
+      return false;
+    return triangles_meet_beyond_shared_vertex(ra, rb);
+  }
+  if (ns == 2) {
+    if (orient3d_certain(ra, ra + 3, ra + 6, rb + 6) != 0) return false;  // not coplanar: no fold
+    return triangles_fold_on_shared_edge(ra, rb);
+  }
   return true;  // the same triangle twice
 }
 
