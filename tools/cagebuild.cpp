@@ -107,7 +107,7 @@ int main(int argc, char** argv) {
   double tolerance = std::numeric_limits<double>::infinity();
   bool no_sc = false, no_sn = false, verify = false, quiet = false, no_push = false, no_tighten = false;
   std::string proxy = "auto", region, proxy_out;
-  double proxy_offset = 0.01, proxy_step = ProxyOptions{}.step;
+  double proxy_offset = 0.01, proxy_step = ProxyOptions{}.step, proxy_closing = -1;
   SplatProxyOptions spo;
   spo.core = true;  // the verification needs it
   std::string overlay;
@@ -139,6 +139,10 @@ int main(int argc, char** argv) {
                "2D input: refuse self-overlaps at collapse time instead of removing them afterwards (CSIR)");
   app.add_option("--proxy-step", proxy_step, "proxy grid step, relative to the proxy offset (smaller: finer, slower)")
       ->check(CLI::Range(0.2, 2.0));
+  app.add_option("--proxy-closing", proxy_closing,
+                 "mesh proxy: fill gaps and tunnels narrower than about twice this (relative to the diagonal; "
+                 "default: 0.4/sqrt(vertices); 0: none)")
+      ->check(CLI::Range(0.0, 0.5));
   app.add_option("--proxy-out", proxy_out, "also write the surface that was simplified (proxy) here");
   app.add_option("-o,--out", output, "output cage (.obj .off .ply .stl)")->required();
   app.add_flag("--verify", verify, "check every guarantee with exact predicates; exit 3 when one fails");
@@ -166,6 +170,7 @@ int main(int argc, char** argv) {
     bo.proxy = proxy == "on" ? ProxyMode::On : proxy == "off" ? ProxyMode::Off : ProxyMode::Auto;
     bo.proxy_options.offset = proxy_offset;
     bo.proxy_options.step = proxy_step;
+    bo.proxy_options.closing = proxy_closing;
     bo.push_out = !no_push;
     bo.tighten = !no_tighten;
     bo.verify = verify;

@@ -13,9 +13,8 @@ SplatCage build_splat_cage(const Gaussians& g, const SplatCageOptions& o) {
   const auto t0 = std::chrono::steady_clock::now();
   SplatProxyOptions po = o.proxy;
   po.core = true;
-  // Automatic closing: a cage of N vertices has edges of about diag/√N; gaps and tunnels well
-  // below that are filled (0.4 · diag/√N: 5.7 % of the diagonal at 50 vertices, 2.3 % at 300).
-  if (po.closing < 0) po.closing = 0.4 / std::sqrt(std::max(1, o.cage.simplify.target_vertices));
+  // Automatic closing (relative to the robust diagonal here): the rule of the mesh proxies.
+  if (po.closing < 0) po.closing = auto_closing(o.cage.simplify.target_vertices);
   SplatProxy sp = splat_proxy(g, po);
   const double proxy_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const int vertices = o.cage.simplify.target_vertices;

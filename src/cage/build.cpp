@@ -28,7 +28,9 @@ BuiltCage build_once(const Mesh& input, const MeshReport& report, bool use_proxy
     if (o.notify) o.notify(report.summary() + "; building an offset proxy");
     ProxyFigures pf;
     const auto tp = Clock::now();
-    OffsetProxy op = offset_proxy(input, o.proxy_options);
+    ProxyOptions po = o.proxy_options;
+    if (po.closing < 0) po.closing = auto_closing(o.simplify.target_vertices);
+    OffsetProxy op = offset_proxy(input, po);
     proxy = std::move(op.surface);
     pf.stats = op.stats;
     pf.vertices = static_cast<std::size_t>(proxy.V.rows());

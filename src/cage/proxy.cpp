@@ -7,6 +7,7 @@
 
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numeric>
 #include <vector>
@@ -101,6 +102,8 @@ OuterComponents outermost_components(const Mesh& m) {
   return {keep_faces(m, [&](Eigen::Index f) { return keep[comp[f]] != 0; }), dropped};
 }
 
+double auto_closing(int vertices) { return 0.4 / std::sqrt(std::max(1, vertices)); }
+
 OffsetProxy offset_proxy(const Mesh& input, const ProxyOptions& o) {
   if (input.F.rows() == 0) throw InvalidInput("offset_proxy: input has no faces");
   if (!(o.offset > 0) || !(o.step > 0)) throw InvalidInput("offset_proxy: offset and step must be positive");
@@ -114,8 +117,18 @@ OffsetProxy offset_proxy(const Mesh& input, const ProxyOptions& o) {
   const double diag = (hi - lo).norm();
   const double eps = o.offset * diag, step = o.step * eps;
   const MeshIndex index(input);
-  const Mesh level = mesh_implicit([&](const Eigen::Vector3d& p) { return index.closest_point(p).distance - eps; },
-                                   lo.array() - 2 * eps - 2 * step, hi.array() + 2 * eps + 2 * step, step);
+  const double closing = std::max(0.0, o.closing) * diag;
+  const auto field = [&](const Eigen::Vector3d& p) { return index.closest_point(p).distance - eps; };
+  const Eigen::Vector3d glo = lo.array() - 2 * eps - 2 * step - closing, ghi = hi.array() + 2 * eps + 2 * step + closing;
+  Mesh level;
+  std::size_t closing_points = 0;
+  if (closing > 0) {
+    GridSamples grid = sample_grid(field, glo, ghi, step);
+    closing_points = close_grid(grid, 0.0, closing);
+    level = mesh_grid(grid);
+  } else {
+    level = mesh_implicit(field, glo, ghi, step);
+  }
   // Keep the components outside the input: the inner offset sheets have winding number ≈ 1.
   int ncomp = 0;
   const std::vector<int> comp = face_components(level, ncomp);
@@ -133,10 +146,12 @@ OffsetProxy offset_proxy(const Mesh& input, const ProxyOptions& o) {
   ProxyStats& st = out.stats;
   st.offset = eps;
   st.step = step;
-  const Eigen::Vector3d ext = hi - lo + Eigen::Vector3d::Constant(4 * eps + 4 * step);
+  const Eigen::Vector3d ext = ghi - glo;
   st.grid_points = static_cast<std::size_t>((ext.x() / step + 1) * (ext.y() / step + 1) * (ext.z() / step + 1));
   st.components_kept = kept;
   st.components_removed = static_cast<std::size_t>(ncomp) - kept;
+  st.closing = closing;
+  st.closing_points = closing_points;
   return out;
 }
 

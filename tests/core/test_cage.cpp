@@ -2,6 +2,7 @@
 
 #include <Eigen/Geometry>
 
+#include <sd/core/cage/build.h>
 #include <sd/core/cage/proxy.h>
 #include <sd/core/cage/region.h>
 #include <sd/core/cage/simplify.h>
@@ -341,6 +342,48 @@ TEST_CASE("messy input through an offset proxy: open, several components", "[cor
   const CageVerification v = verify_cage(cage, messy);
   INFO(v.verdict());
   CHECK(v.ok());
+}
+
+TEST_CASE("the offset proxy's closing fills a narrow tunnel, so a coarse cage need not keep the handle", "[core][cage]") {
+  // A fat torus: tube radius 0.45 around a circle of radius 0.6, its hole 0.3 across (0.24 after
+  // the proxy's offset of 1 % of the 3.1-unit diagonal).
+  const Mesh torus = implicit(
+      [](const Eigen::Vector3d& p) { return std::hypot(std::hypot(p.x(), p.z()) - 0.6, p.y()) - 0.45; }, 0.06);
+  auto euler = [](const Mesh& m) { return m.V.rows() - m.F.rows() * 3 / 2 + m.F.rows(); };
+  REQUIRE(euler(torus) == 0);
+  ProxyOptions po;
+  po.closing = 0;
+  const OffsetProxy open = offset_proxy(torus, po);
+  CHECK(euler(open.surface) == 0);  // the hole is kept
+  CHECK(open.stats.closing == 0);
+  CHECK(open.stats.closing_points == 0);
+  po.closing = 0.06;  // 0.19 units: wider than the hole's radius
+  const OffsetProxy closed = offset_proxy(torus, po);
+  CHECK(check_mesh(closed.surface).is_closed_outward_manifold());
+  CHECK(euler(closed.surface) == 2);  // genus 0: the hole is filled
+  CHECK(closed.stats.closing == Approx(0.06 * open.stats.offset / 0.01));
+  CHECK(closed.stats.closing_points > 0);
+  // The closing only adds: the input and the unclosed proxy stay inside, the volume grows.
+  const MeshIndex index(closed.surface);
+  int outside = 0;
+  for (Eigen::Index v = 0; v < torus.V.rows(); ++v) outside += !index.inside(torus.V.row(v).transpose());
+  CHECK(outside == 0);
+  CHECK(mesh_volume(closed.surface) > mesh_volume(open.surface));
+  // build_cage picks the closing from the vertex count (0.4/sqrt(N) of the diagonal): at 30
+  // vertices it fills the hole and the cage, genus 0, reaches the count with every guarantee.
+  CHECK(auto_closing(30) == Approx(0.4 / std::sqrt(30.0)));
+  BuildCageOptions bo;
+  bo.proxy = ProxyMode::On;
+  bo.simplify.target_vertices = 30;
+  bo.verify = true;
+  const BuiltCage c = build_cage(torus, bo);
+  REQUIRE(c.proxy);
+  CHECK(c.proxy->stats.closing == Approx(auto_closing(30) * open.stats.offset / 0.01));
+  CHECK(c.cage.V.rows() == 30);
+  CHECK(euler(c.cage) == 2);
+  REQUIRE(c.verification);
+  INFO(c.verification->verdict());
+  CHECK(c.verification->ok());
 }
 
 TEST_CASE("regions for partial cages: sphere, box, plane, indices and the faces they select", "[core][cage]") {

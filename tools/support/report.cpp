@@ -36,6 +36,8 @@ void to_json(nlohmann::json& j, const ProxyFigures& p) {
        {"grid_points", p.stats.grid_points},
        {"components_kept", p.stats.components_kept},
        {"inner_components_removed", p.stats.components_removed},
+       {"closing", p.stats.closing},
+       {"closing_points", p.stats.closing_points},
        {"vertices", p.vertices},
        {"faces", p.faces},
        {"seconds", p.seconds}};

@@ -18,7 +18,8 @@ void to_json(nlohmann::json& j, const SurfaceDistances& d);
 void to_json(nlohmann::json& j, const PolygonDistances& d);
 /// ok, verdict, closed, manifold, outward, self_intersecting, intersects_input, input_vertices_outside.
 void to_json(nlohmann::json& j, const CageVerification& v);
-/// offset, grid_step, grid_points, components_kept, inner_components_removed, vertices, faces, seconds.
+/// offset, grid_step, grid_points, components_kept, inner_components_removed, closing (absolute
+/// radius), closing_points, vertices, faces, seconds.
 void to_json(nlohmann::json& j, const ProxyFigures& p);
 /// ok, verdict, simple, counter_clockwise, meets_model, model_vertices_outside.
 void to_json(nlohmann::json& j, const PolygonCageCheck& v);

@@ -19,12 +19,24 @@ struct ProxyOptions {
   /// is tightened against the input afterwards); finer grids give much larger proxies: 0.6 makes
   /// stanford-bunny's 232k vertices instead of 83k, 2.6× slower, and no tighter cage.
   double step = 1.0;
+  /// Morphological closing of the offset set by a ball of this radius (relative to the diagonal):
+  /// gaps, tunnels and hollows narrower than about twice it are filled, so a coarse cage is not
+  /// held up by handles it cannot keep. Negative: automatic in build_cage (auto_closing of the
+  /// cage's vertex count); none when offset_proxy is called with a negative value.
+  double closing = -1;
 };
+
+/// The automatic closing radius for a cage of `vertices` vertices, relative to the diagonal: such
+/// a cage has edges of about diag/√N, and gaps and tunnels well below that are filled
+/// (0.4/√N: 5.7 % of the diagonal at 50 vertices, 2.3 % at 300).
+double auto_closing(int vertices);
 
 /// What the proxy construction used and kept.
 struct ProxyStats {
   double offset = 0, step = 0;  ///< absolute values used
   std::size_t grid_points = 0, components_kept = 0, components_removed = 0;
+  double closing = 0;              ///< absolute closing radius (0: none)
+  std::size_t closing_points = 0;  ///< grid points the closing added
 };
 
 /// A proxy surface and the figures of its construction.
