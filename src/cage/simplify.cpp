@@ -142,6 +142,8 @@ class Simplifier {
     flo_.assign(m_.n_faces(), Eigen::Vector3d::Zero());
     fhi_.assign(m_.n_faces(), Eigen::Vector3d::Zero());
     mark_.assign(m_.n_faces(), 0u);
+    fnormal_.assign(m_.n_faces(), Eigen::Vector3d::Zero());
+    foffset_.assign(m_.n_faces(), 0.0);
     for (auto fh : m_.faces()) grid_insert(fh);
   }
 
@@ -218,6 +220,11 @@ class Simplifier {
     }
     flo_[f] = lo;
     fhi_[f] = hi;
+    Eigen::Vector3d n, p0;
+    double area;
+    face_plane(fh, n, area, p0);
+    fnormal_[f] = n;
+    foffset_[f] = n.dot(p0);
     grid_.insert(f, lo, hi);
   }
 
@@ -244,16 +251,17 @@ class Simplifier {
       for (auto fh : m_.vf_range(v)) {
         if (fh == f0 || fh == f1) continue;
         Tri t;
-        int k = 0;
         t.lo = Eigen::Vector3d::Constant(INFINITY);
         t.hi = -t.lo;
-        for (auto w : m_.fv_range(fh)) {
-          const Eigen::Vector3d p = (w == a || w == b) ? x : ev(m_.point(w));
-          t.v[k] = (w == a || w == b) ? -1 : w.idx();
+        const int* id = &fid_[3 * fh.idx()];
+        const double* q = &fpos_[9 * fh.idx()];
+        for (int k = 0; k < 3; ++k) {
+          const bool moved = id[k] == a.idx() || id[k] == b.idx();
+          const Eigen::Vector3d p = moved ? x : Eigen::Vector3d(q[3 * k], q[3 * k + 1], q[3 * k + 2]);
+          t.v[k] = moved ? -1 : id[k];
           for (int c = 0; c < 3; ++c) t.p[3 * k + c] = p(c);
           t.lo = t.lo.cwiseMin(p);
           t.hi = t.hi.cwiseMax(p);
-          ++k;
         }
         ulo = ulo.cwiseMin(t.lo);
         uhi = uhi.cwiseMax(t.hi);
@@ -309,12 +317,14 @@ class Simplifier {
       for (auto fh : m_.vf_range(v)) {
         if (fh == f0 || fh == f1) continue;
         Eigen::Vector3d p[3], old[3];
-        int others[2], k = 0, no = 0;
-        for (auto w : m_.fv_range(fh)) {
-          old[k] = ev(m_.point(w));
-          p[k] = (w == a || w == b) ? x : old[k];
-          if (w != a && w != b) others[no++] = w.idx();
-          ++k;
+        int others[2], no = 0;
+        const int* id = &fid_[3 * fh.idx()];
+        const double* q = &fpos_[9 * fh.idx()];
+        for (int k = 0; k < 3; ++k) {
+          old[k] = Eigen::Vector3d(q[3 * k], q[3 * k + 1], q[3 * k + 2]);
+          const bool moved = id[k] == a.idx() || id[k] == b.idx();
+          p[k] = moved ? x : old[k];
+          if (!moved) others[no++] = id[k];
         }
         const Eigen::Vector3d n_new = (p[1] - p[0]).cross(p[2] - p[0]);
         const Eigen::Vector3d n_old = (old[1] - old[0]).cross(old[2] - old[0]);
@@ -343,10 +353,10 @@ class Simplifier {
     std::vector<OMesh::FaceHandle>& faces = faces_buf_;
     faces.clear();
     for (auto fh : m_.vf_range(a)) faces.push_back(fh);
+    const int ia = a.idx();
     for (auto fh : m_.vf_range(b)) {
-      bool shared = false;
-      for (auto g : m_.fv_range(fh)) shared |= g == a;
-      if (!shared) faces.push_back(fh);
+      const int* id = &fid_[3 * fh.idx()];
+      if (id[0] != ia && id[1] != ia && id[2] != ia) faces.push_back(fh);
     }
     // Row buffers reused across calls (no allocation per edge); the QP takes a view of them.
     if (A_buf_.rows() < static_cast<Eigen::Index>(faces.size())) {
@@ -357,12 +367,10 @@ class Simplifier {
     auto bb = b_buf_.head(static_cast<Eigen::Index>(faces.size()));
     Eigen::Vector3d nsum = Eigen::Vector3d::Zero();
     for (std::size_t k = 0; k < faces.size(); ++k) {
-      Eigen::Vector3d n, p0;
-      double area;
-      face_plane(faces[k], n, area, p0);
-      A.row(static_cast<Eigen::Index>(k)) = n.transpose();
-      bb(static_cast<Eigen::Index>(k)) = n.dot(p0);
-      nsum += n;
+      const int f = faces[k].idx();
+      A.row(static_cast<Eigen::Index>(k)) = fnormal_[f].transpose();
+      bb(static_cast<Eigen::Index>(k)) = foffset_[f];
+      nsum += fnormal_[f];
     }
     const Eigen::Matrix4d Q = Q_[a.idx()] + Q_[b.idx()];
     const Eigen::Vector3d mid = 0.5 * (pa + pb);
@@ -501,6 +509,8 @@ class Simplifier {
   std::vector<int> fid_;
   std::vector<double> fpos_;
   std::vector<Eigen::Vector3d> flo_, fhi_;
+  std::vector<Eigen::Vector3d> fnormal_;  ///< unit normal (zero for a degenerate face)
+  std::vector<double> foffset_;           ///< normal · first corner
   std::vector<unsigned> mark_;  ///< hits_cage's stamps per face
   unsigned stamp_ = 0;
 

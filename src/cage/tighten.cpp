@@ -40,6 +40,7 @@ class Tightener {
     vf_.resize(static_cast<std::size_t>(cage.V.rows()));
     for (Eigen::Index f = 0; f < cage.F.rows(); ++f)
       for (int k = 0; k < 3; ++k) vf_[static_cast<std::size_t>(cage.F(f, k))].push_back(static_cast<int>(f));
+    update_face_boxes();
   }
 
   // One round, farthest vertices first; returns the moves made.
@@ -70,6 +71,7 @@ class Tightener {
         if (!clear_of_input(tris, old, p)) continue;
         if (!clear_of_cage(tris, v, p)) continue;
         cage_.V.row(v) = p.transpose();
+        for (int f : vf_[static_cast<std::size_t>(v)]) update_face_box(f);
         ++moves;
         break;
       }
@@ -118,17 +120,27 @@ class Tightener {
   }
 
   // The new faces meet no other cage face beyond what they share (faces_conflict: exact, the
-  // same test the collapse uses).
+  // same test the collapse uses). One pass over the cage faces per trial: cached boxes against
+  // the moved umbrella's box first, then per new face.
   bool clear_of_cage(const std::vector<Tri>& tris, int v, const V3& p) const {
     auto pos = [&](int id) { return id == v ? p : P(id); };
-    double a[9], b[9];
+    Box ub = box_of(tris[0].a, tris[0].b, tris[0].c);
+    std::vector<Box>& bt = tri_boxes_;
+    bt.clear();
     for (const Tri& t : tris) {
-      const Box bt = box_of(t.a, t.b, t.c);
-      for (Eigen::Index g = 0; g < cage_.F.rows(); ++g) {
-        if (g == t.f) continue;
-        const int gid[3] = {cage_.F(g, 0), cage_.F(g, 1), cage_.F(g, 2)};
-        const V3 g0 = pos(gid[0]), g1 = pos(gid[1]), g2 = pos(gid[2]);
-        if (!bt.overlaps(box_of(g0, g1, g2))) continue;
+      bt.push_back(box_of(t.a, t.b, t.c));
+      ub = {ub.lo.cwiseMin(bt.back().lo), ub.hi.cwiseMax(bt.back().hi)};
+    }
+    double a[9], b[9];
+    for (Eigen::Index g = 0; g < cage_.F.rows(); ++g) {
+      const int gid[3] = {cage_.F(g, 0), cage_.F(g, 1), cage_.F(g, 2)};
+      const bool around = gid[0] == v || gid[1] == v || gid[2] == v;
+      const Box gb = around ? box_of(pos(gid[0]), pos(gid[1]), pos(gid[2])) : face_box_[static_cast<std::size_t>(g)];
+      if (!ub.overlaps(gb)) continue;
+      const V3 g0 = pos(gid[0]), g1 = pos(gid[1]), g2 = pos(gid[2]);
+      for (std::size_t i = 0; i < tris.size(); ++i) {
+        const Tri& t = tris[i];
+        if (g == t.f || !bt[i].overlaps(gb)) continue;
         pack(t.a, t.b, t.c, a);
         pack(g0, g1, g2, b);
         if (faces_conflict(t.id.data(), a, gid, b)) return false;
@@ -137,12 +149,23 @@ class Tightener {
     return true;
   }
 
+  // Boxes of all cage faces (at the start), and of the faces around v after it moved.
+  void update_face_boxes() {
+    face_box_.resize(static_cast<std::size_t>(cage_.F.rows()));
+    for (Eigen::Index f = 0; f < cage_.F.rows(); ++f) update_face_box(static_cast<int>(f));
+  }
+  void update_face_box(int f) {
+    face_box_[static_cast<std::size_t>(f)] = box_of(P(cage_.F(f, 0)), P(cage_.F(f, 1)), P(cage_.F(f, 2)));
+  }
+
   Mesh& cage_;
   cage_internal::SweepGuard guard_;
   const MeshIndex& index_ = guard_.index();
   const double gap_;
   std::vector<std::vector<int>> vf_;  // faces around each cage vertex
   std::vector<std::pair<V3, V3>> ring_;
+  std::vector<Box> face_box_;
+  mutable std::vector<Box> tri_boxes_;
 };
 
 }  // namespace
