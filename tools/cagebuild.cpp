@@ -141,7 +141,7 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.2, 2.0));
   app.add_option("--proxy-closing", proxy_closing,
                  "mesh proxy: fill gaps and tunnels narrower than about twice this (relative to the diagonal; "
-                 "default: 0.4/sqrt(vertices); 0: none)")
+                 "default: 0.3/sqrt(vertices); 0: none)")
       ->check(CLI::Range(0.0, 0.5));
   app.add_option("--proxy-out", proxy_out, "also write the surface that was simplified (proxy) here");
   app.add_option("-o,--out", output, "output cage (.obj .off .ply .stl)")->required();

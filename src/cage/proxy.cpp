@@ -102,7 +102,7 @@ OuterComponents outermost_components(const Mesh& m) {
   return {keep_faces(m, [&](Eigen::Index f) { return keep[comp[f]] != 0; }), dropped};
 }
 
-double auto_closing(int vertices) { return 0.4 / std::sqrt(std::max(1, vertices)); }
+double auto_closing(int vertices) { return 0.3 / std::sqrt(std::max(1, vertices)); }
 
 OffsetProxy offset_proxy(const Mesh& input, const ProxyOptions& o) {
   if (input.F.rows() == 0) throw InvalidInput("offset_proxy: input has no faces");

@@ -369,9 +369,9 @@ TEST_CASE("the offset proxy's closing fills a narrow tunnel, so a coarse cage ne
   for (Eigen::Index v = 0; v < torus.V.rows(); ++v) outside += !index.inside(torus.V.row(v).transpose());
   CHECK(outside == 0);
   CHECK(mesh_volume(closed.surface) > mesh_volume(open.surface));
-  // build_cage picks the closing from the vertex count (0.4/sqrt(N) of the diagonal): at 30
+  // build_cage picks the closing from the vertex count (0.3/sqrt(N) of the diagonal): at 30
   // vertices it fills the hole and the cage, genus 0, reaches the count with every guarantee.
-  CHECK(auto_closing(30) == Approx(0.4 / std::sqrt(30.0)));
+  CHECK(auto_closing(30) == Approx(0.3 / std::sqrt(30.0)));
   BuildCageOptions bo;
   bo.proxy = ProxyMode::On;
   bo.simplify.target_vertices = 30;

@@ -117,7 +117,7 @@ void add_splat_proxy_options(CLI::App& app, SplatProxyOptions& o, const std::str
       ->check(CLI::Range(0.0, 0.99));
   app.add_option("--splat-closing", o.closing,
                  c + "fill gaps and tunnels narrower than about twice this (relative to the robust diagonal; "
-                     "default: 0.4/sqrt(vertices); 0: none)")
+                     "default: 0.3/sqrt(vertices); 0: none)")
       ->check(CLI::Range(0.0, 0.5));
   app.add_option("--splat-fringe", o.fringe_size,
                  c + "leave out Gaussians this many times larger than the median and fainter than 0.5 (0: keep them)")

@@ -28,7 +28,9 @@ struct ProxyOptions {
 
 /// The automatic closing radius for a cage of `vertices` vertices, relative to the diagonal: such
 /// a cage has edges of about diag/√N, and gaps and tunnels well below that are filled
-/// (0.4/√N: 5.7 % of the diagonal at 50 vertices, 2.3 % at 300).
+/// (0.3/√N: 4.2 % of the diagonal at 50 vertices, 1.7 % at 300; 0.4 filled more than needed:
+/// the flat captures' and the meshes' mean distances were larger, flat:2 at 100 vertices 1.52× its
+/// Hausdorff distance at 200).
 double auto_closing(int vertices);
 
 /// What the proxy construction used and kept.
