@@ -2,6 +2,8 @@
 
 #include <sd/core/cage/verify.h>
 
+#include "filters.h"
+
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 
 namespace sd::cage_internal {
@@ -15,8 +17,23 @@ void pack(const V3& a, const V3& b, const V3& c, double out[9]) {
   for (int k = 0; k < 3; ++k) out[k] = a(k), out[3 + k] = b(k), out[6 + k] = c(k);
 }
 
-// q in the closed tetrahedron (a, b, c, d)? Degenerate tetrahedra hold nothing.
+// q in the closed tetrahedron (a, b, c, d)? Degenerate tetrahedra hold nothing. Certain float
+// signs decide first (one face of the tetrahedron with q certainly on its far side: outside;
+// all certain and none far: inside); the exact kernel decides the rest.
 bool in_tetrahedron(const V3& q, const V3& a, const V3& b, const V3& c, const V3& d) {
+  const int of = cage_internal::orient3d_certain(a.data(), b.data(), c.data(), d.data());
+  if (of != 0) {
+    const int s[4] = {cage_internal::orient3d_certain(q.data(), b.data(), c.data(), d.data()),
+                      cage_internal::orient3d_certain(a.data(), q.data(), c.data(), d.data()),
+                      cage_internal::orient3d_certain(a.data(), b.data(), q.data(), d.data()),
+                      cage_internal::orient3d_certain(a.data(), b.data(), c.data(), q.data())};
+    bool certain = true;
+    for (int k = 0; k < 4; ++k) {
+      if (s[k] == -of) return false;
+      certain &= s[k] != 0;
+    }
+    if (certain) return true;
+  }
   const auto o = CGAL::orientation(kp(a), kp(b), kp(c), kp(d));
   if (o == CGAL::COPLANAR) return false;
   const K::Point_3 P = kp(q), A = kp(a), B = kp(b), C = kp(c), D = kp(d);
@@ -33,6 +50,7 @@ bool SweepGuard::clear(const V3& old, const V3& p, const std::vector<std::pair<V
     lo = lo.cwiseMin(b).cwiseMin(c);
     hi = hi.cwiseMax(b).cwiseMax(c);
   }
+  const Box all{lo, hi};
   cand_.clear();
   index_.faces_near(0.5 * (lo + hi), 0.5 * (hi - lo).norm(), cand_);
   // Boxes of each new face, swept tetrahedron and side triangle, so that the exact tests run only
@@ -51,6 +69,7 @@ bool SweepGuard::clear(const V3& old, const V3& p, const std::vector<std::pair<V
   for (int g : cand_) {
     const V3 x = input_.V.row(input_.F(g, 0)), y = input_.V.row(input_.F(g, 1)), z = input_.V.row(input_.F(g, 2));
     const Box bg = box_of(x, y, z);
+    if (!all.overlaps(bg)) continue;  // the ball query returns much more than the swept region's box
     for (std::size_t k = 0; k < ring.size(); ++k) {
       const V3 &b = ring[k].first, &c = ring[k].second;
       if (boxes_[k].overlaps(bg)) {
