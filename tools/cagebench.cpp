@@ -22,8 +22,8 @@ using Clock = std::chrono::steady_clock;
 int main(int argc, char** argv) {
   CLI::App app{"Benchmark automatic cage building against an offset-and-decimate baseline."};
   std::string dir = "../shared/data/meshes", report_path;
-  std::vector<std::string> meshes = {"bunny.off", "spot.obj", "fertility.off", "fandisk.obj", "armadillo.obj"};
-  std::vector<int> counts = {100, 200, 300, 500};
+  std::vector<std::string> meshes = {"bunny.off", "spot.obj", "fertility.off", "fandisk.obj", "armadillo.obj", "cow.obj", "truck.obj"};
+  std::vector<int> counts = {50, 100, 150, 200, 300};
   double baseline_offset = 0.02;
   app.add_option("--dir", dir, "folder with the meshes");
   app.add_option("--meshes", meshes, "mesh files in --dir");
@@ -36,8 +36,8 @@ int main(int argc, char** argv) {
   app.add_option("--splat-vertices", splat_counts, "cage vertex counts for the 3DGS scenes");
   return tools::run_tool("cagebench", argc, argv, app, [&]() -> int {
     nlohmann::json rows = nlohmann::json::array();
-    std::printf("%-16s %5s | %8s %8s %9s %9s %9s %-6s | %9s %9s %-6s\n", "mesh", "N", "total s", "ms/edge", "hausdorff",
-                "mean", "rms", "ok", "base haus", "base mean", "ok");
+    std::printf("%-16s %5s | %-6s %8s %8s %6s %9s %9s %9s %-6s | %9s %9s %-6s\n", "mesh", "N", "path", "total s", "ms/edge", "V",
+                "hausdorff", "mean", "rms", "ok", "base haus", "base mean", "ok");
     for (const auto& name : meshes) {
       const fs::path path = fs::path(dir) / name;
       if (!fs::exists(path)) {
@@ -45,20 +45,22 @@ int main(int argc, char** argv) {
         continue;
       }
       const Mesh m = read_mesh(path);
-      const std::size_t edges = static_cast<std::size_t>(m.F.rows()) * 3 / 2;
       ProxyOptions po;
       po.offset = baseline_offset;
       const Mesh offset = offset_proxy(m, po).surface;
       for (int n : counts) {
         BuildCageOptions o;
         o.simplify.target_vertices = n;
-        o.proxy = ProxyMode::Off;  // the direct method on clean meshes (no fallback to a proxy)
+        o.proxy = ProxyMode::Auto;  // direct on clean meshes; an offset proxy for messy ones (cow, truck)
         o.verify = true;
         o.measure = true;
         o.name = name;
         const BuiltCage built = build_cage(m, o);
         const CageStats& st = built.simplify;
         const double simplify_secs = st.seconds;
+        // Edges of the surface that was simplified (the input, or its proxy).
+        const std::size_t edges = (built.proxy ? built.proxy->faces : static_cast<std::size_t>(m.F.rows())) * 3 / 2;
+        const char* path_used = built.proxy ? "proxy" : "direct";
         // Building time: collapse, push-out and tightening (not the measurements).
         const double secs = built.seconds - built.verify_seconds - built.distance_seconds;
         const SurfaceDistances& d = *built.distances;
@@ -68,12 +70,13 @@ int main(int argc, char** argv) {
         const Mesh base = simplify_envelope(offset, b).cage;
         const SurfaceDistances db = surface_distances(m, base, 100000);
         const CageVerification vb = verify_cage(base, m);
-        std::printf("%-16s %5d | %8.2f %8.4f %8.3f%% %8.3f%% %8.3f%% %-6s | %8.3f%% %8.3f%% %-6s\n", name.c_str(), n, secs,
-                    1e3 * simplify_secs / edges, 100 * d.hausdorff() / d.diagonal, 100 * d.mean() / d.diagonal,
+        std::printf("%-16s %5d | %-6s %8.2f %8.4f %6ld %8.3f%% %8.3f%% %8.3f%% %-6s | %8.3f%% %8.3f%% %-6s\n", name.c_str(), n,
+                    path_used, secs, 1e3 * simplify_secs / edges, static_cast<long>(built.cage.V.rows()), 100 * d.hausdorff() / d.diagonal, 100 * d.mean() / d.diagonal,
                     100 * d.rms() / d.diagonal, v.ok() ? "yes" : "NO", 100 * db.hausdorff() / db.diagonal,
                     100 * db.mean() / db.diagonal, vb.ok() ? "yes" : "no");
         std::fflush(stdout);
-        rows.push_back({{"mesh", name}, {"vertices", n}, {"seconds", secs}, {"simplify_seconds", simplify_secs}, {"ms_per_edge", 1e3 * simplify_secs / edges},
+        rows.push_back({{"mesh", name}, {"vertices", n}, {"cage_vertices", built.cage.V.rows()}, {"path", path_used},
+                        {"stop_reason", st.stop_reason}, {"seconds", secs}, {"simplify_seconds", simplify_secs}, {"ms_per_edge", 1e3 * simplify_secs / edges},
                         {"hausdorff", d.hausdorff() / d.diagonal}, {"mean", d.mean() / d.diagonal},
                         {"rms", d.rms() / d.diagonal}, {"guarantees", v.verdict()},
                         {"baseline", {{"hausdorff", db.hausdorff() / db.diagonal}, {"mean", db.mean() / db.diagonal},
@@ -132,8 +135,10 @@ int main(int argc, char** argv) {
     std::printf("\n3DGS rows: total = proxy + collapse + tightening; Hausdorff and mean to the grown union without the\n"
                 "closing, relative to its diagonal; outside = Gaussians left outside the cage (floaters, fringe, faint),\n"
                 "opacity = their share of the opacity mass\n");
-    std::printf("total: simplification + push-out + tightening; ms/edge: the simplification step (with push-out) per\n"
-                "initial edge, single thread; distances relative to the input's bounding-box diagonal;\n");
+    std::printf("meshes: path = direct, or an offset proxy for messy input (with its closing); total = check, proxy,\n"
+                "simplification, push-out, tightening; ms/edge: the simplification step (with push-out) per initial\n"
+                "edge of the surface simplified, single thread; V: vertices reached; distances relative to the input's\n"
+                "bounding-box diagonal;\n");
     std::printf("baseline = plain QEM of the %.0f%% offset surface\n",
                 100 * baseline_offset);
     if (!report_path.empty()) tools::write_report(report_path, rows);
