@@ -9,6 +9,7 @@
 
 #include <cmath>
 #include <limits>
+#include <vector>
 
 namespace sd {
 
@@ -27,7 +28,15 @@ Qp3Result solve_qp3(const Eigen::Matrix3d& H, const Eigen::Vector3d& g, const Ei
   double u[4];      // their multipliers (+ one slot for the constraint being added)
   int na = 0;
   // Scale of each constraint normal, so "most violated" compares distances, not raw values.
-  Eigen::VectorXd inv_norm(m);
+  // Small problems (every collapse's: about a dozen rows) keep this on the stack.
+  double inv_norm_small[64];
+  std::vector<double> inv_norm_large;
+  double* inv_norm_data = inv_norm_small;
+  if (m > 64) {
+    inv_norm_large.resize(static_cast<std::size_t>(m));
+    inv_norm_data = inv_norm_large.data();
+  }
+  Eigen::Map<Eigen::VectorXd> inv_norm(inv_norm_data, m);
   for (Eigen::Index j = 0; j < m; ++j) {
     const double nrm = A.row(j).norm();
     inv_norm(j) = nrm > 0 ? 1.0 / nrm : 0.0;
@@ -61,10 +70,14 @@ Qp3Result solve_qp3(const Eigen::Matrix3d& H, const Eigen::Vector3d& g, const Ei
       if (na == 0) {
         z = Hinv * np;
       } else {
-        Eigen::Matrix<double, 3, Eigen::Dynamic> N(3, na);
+        // At most three active normals: fixed-capacity matrices, no heap allocation.
+        using Cols = Eigen::Matrix<double, 3, Eigen::Dynamic, Eigen::ColMajor, 3, 3>;
+        using Small = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, 3, 3>;
+        using SmallVec = Eigen::Matrix<double, Eigen::Dynamic, 1, Eigen::ColMajor, 3, 1>;
+        Cols N(3, na);
         for (int k = 0; k < na; ++k) N.col(k) = A.row(act[k]).transpose();
-        const Eigen::MatrixXd M = N.transpose() * Hinv * N;  // na×na, nonsingular by construction
-        const Eigen::VectorXd rr = M.fullPivLu().solve(N.transpose() * Hinv * np);
+        const Small M = N.transpose() * Hinv * N;  // na×na, nonsingular by construction
+        const SmallVec rr = Eigen::FullPivLU<Small>(M).solve(SmallVec(N.transpose() * Hinv * np));
         for (int k = 0; k < na; ++k) r(k) = rr(k);
         z = Hinv * (np - N * rr);
       }
