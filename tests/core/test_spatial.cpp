@@ -46,6 +46,44 @@ TEST_CASE("rays and inside/outside agree with winding numbers", "[core][spatial]
   CHECK_THROWS_AS(MeshIndex(empty), InvalidInput);
 }
 
+TEST_CASE("winding numbers of many points match the per-point sum, on and off the surface", "[core][spatial]") {
+  // Enough points for the grid path of winding_numbers: a closed torus (genus 1, so cells inside
+  // the hole and inside the tube differ), and the same torus with faces removed (open: the
+  // per-point sum everywhere).
+  const Mesh torus = mesh_implicit([](const Eigen::Vector3d& p) { return std::hypot(std::hypot(p.x(), p.z()) - 0.6, p.y()) - 0.25; },
+                                   Eigen::Vector3d::Constant(-1), Eigen::Vector3d::Constant(1), 0.08);
+  Rng rng(21);
+  const int n = 20000;
+  Eigen::MatrixX3d pts(n, 3);
+  for (int i = 0; i < n; ++i) {
+    if (i % 4 == 0) {
+      // On or just off the surface: a vertex, moved by up to 1e-3.
+      const Eigen::Index v = static_cast<Eigen::Index>(rng.uniform(0, static_cast<double>(torus.V.rows()) - 1e-9));
+      pts.row(i) = torus.V.row(v) + 1e-3 * Eigen::RowVector3d(rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1));
+    } else {
+      pts.row(i) << rng.uniform(-1.1, 1.1), rng.uniform(-0.5, 0.5), rng.uniform(-1.1, 1.1);
+    }
+  }
+  const Eigen::VectorXd w = winding_numbers(torus, pts);
+  int inside = 0, worst_i = -1;
+  double worst = 0;
+  for (int i = 0; i < n; ++i) {
+    const double exact = winding_number(torus, pts.row(i).transpose());
+    if (std::abs(w(i) - exact) > worst) worst = std::abs(w(i) - exact), worst_i = i;
+    inside += exact > 0.5;
+  }
+  INFO("worst point " << worst_i);
+  CHECK(worst < 1e-9);
+  CHECK(inside > n / 10);  // both sides are well represented
+  CHECK(inside < n / 2);
+  Mesh open = torus;
+  open.F.conservativeResize(torus.F.rows() - 40, 3);
+  const Eigen::VectorXd wo = winding_numbers(open, pts);
+  worst = 0;
+  for (int i = 0; i < n; ++i) worst = std::max(worst, std::abs(wo(i) - winding_number(open, pts.row(i).transpose())));
+  CHECK(worst < 1e-12);
+}
+
 TEST_CASE("Metro-like distances: zero for identical surfaces, the offset for nested spheres", "[core][metrics]") {
   const Mesh a = test::sphere_mesh(0.6, 0.05, 1.2);
   const SurfaceDistances same = surface_distances(a, a, 20000);
