@@ -44,6 +44,24 @@ bool in_tetrahedron(const V3& q, const V3& a, const V3& b, const V3& c, const V3
 Box box_of(const V3& a, const V3& b, const V3& c) { return {a.cwiseMin(b).cwiseMin(c), a.cwiseMax(b).cwiseMax(c)}; }
 }  // namespace
 
+SweepGuard::SweepGuard(const Mesh& input) : index_(input) {
+  const Eigen::Index nf = input.F.rows();
+  corners_.resize(static_cast<std::size_t>(9 * nf));
+  face_boxes_.resize(static_cast<std::size_t>(nf));
+  for (Eigen::Index f = 0; f < nf; ++f) {
+    const V3 x = input.V.row(input.F(f, 0)), y = input.V.row(input.F(f, 1)), z = input.V.row(input.F(f, 2));
+    pack(x, y, z, &corners_[static_cast<std::size_t>(9 * f)]);
+    face_boxes_[static_cast<std::size_t>(f)] = box_of(x, y, z);
+  }
+}
+
+void SweepGuard::prepare(const Box& region) {
+  region_ = region;
+  cand_.clear();
+  index_.faces_near(0.5 * (region.lo + region.hi), 0.5 * (region.hi - region.lo).norm(), cand_);
+  prepared_ = true;
+}
+
 bool SweepGuard::clear(const V3& old, const V3& p, const std::vector<std::pair<V3, V3>>& ring, bool sides) {
   V3 lo = old.cwiseMin(p), hi = old.cwiseMax(p);
   for (const auto& [b, c] : ring) {
@@ -51,8 +69,11 @@ bool SweepGuard::clear(const V3& old, const V3& p, const std::vector<std::pair<V
     hi = hi.cwiseMax(b).cwiseMax(c);
   }
   const Box all{lo, hi};
-  cand_.clear();
-  index_.faces_near(0.5 * (lo + hi), 0.5 * (hi - lo).norm(), cand_);
+  if (!prepared_ || !region_.contains(lo) || !region_.contains(hi)) {
+    prepared_ = false;
+    cand_.clear();
+    index_.faces_near(0.5 * (lo + hi), 0.5 * (hi - lo).norm(), cand_);
+  }
   // Boxes of each new face, swept tetrahedron and side triangle, so that the exact tests run only
   // on what can meet (the result is the same; most candidates fail the box test).
   boxes_.clear();
@@ -67,9 +88,10 @@ bool SweepGuard::clear(const V3& old, const V3& p, const std::vector<std::pair<V
   }
   double a[9], t[9];
   for (int g : cand_) {
-    const V3 x = input_.V.row(input_.F(g, 0)), y = input_.V.row(input_.F(g, 1)), z = input_.V.row(input_.F(g, 2));
-    const Box bg = box_of(x, y, z);
+    const Box& bg = face_boxes_[static_cast<std::size_t>(g)];
     if (!all.overlaps(bg)) continue;  // the ball query returns much more than the swept region's box
+    const double* cg = &corners_[static_cast<std::size_t>(9) * static_cast<std::size_t>(g)];
+    const V3 x(cg[0], cg[1], cg[2]), y(cg[3], cg[4], cg[5]), z(cg[6], cg[7], cg[8]);
     for (std::size_t k = 0; k < ring.size(); ++k) {
       const V3 &b = ring[k].first, &c = ring[k].second;
       if (boxes_[k].overlaps(bg)) {

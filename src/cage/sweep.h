@@ -27,17 +27,27 @@ struct Box {
 
 class SweepGuard {
  public:
-  explicit SweepGuard(const Mesh& input) : input_(input), index_(input) {}
+  explicit SweepGuard(const Mesh& input);
   /// `ring`: the edges (b, c) opposite the moving vertex in its umbrella faces, in the faces'
   /// orientation. `sides`: also test the side triangles (old, p, b) of every ring vertex b.
   bool clear(const Eigen::Vector3d& old, const Eigen::Vector3d& p,
              const std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>>& ring, bool sides);
+  /// Collects the input faces near `region` once for several clear() calls whose swept regions
+  /// all lie inside it (the trials of one vertex); clear() then filters them instead of querying.
+  /// Same answers. `forget()` returns to a query per call.
+  void prepare(const Box& region);
+  void forget() { prepared_ = false; }
   const MeshIndex& index() const { return index_; }
 
  private:
-  const Mesh& input_;
   const MeshIndex index_;
+  // Per input face, packed: its corners (9 doubles) and its box — one or two cache lines per
+  // candidate instead of six scattered rows of the column-major V and F.
+  std::vector<double> corners_;
+  std::vector<Box> face_boxes_;
   std::vector<int> cand_;
+  bool prepared_ = false;
+  Box region_;
   std::vector<Box> boxes_, sweeps_, side_boxes_;
 };
 

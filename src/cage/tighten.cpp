@@ -61,6 +61,12 @@ class Tightener {
       if (dist[v] <= 2 * gap_) continue;
       const V3 old = P(v), c = target[v];  // v has not moved since the round began
       const std::vector<V3> trials = trial_positions(v, old, c);
+      // One query of the input near every trial's swept region (old, trials, ring).
+      Box region{old, old};
+      for (const V3& p : trials) region = {region.lo.cwiseMin(p), region.hi.cwiseMax(p)};
+      for (int f : vf_[static_cast<std::size_t>(v)])
+        for (int k = 0; k < 3; ++k) region = {region.lo.cwiseMin(P(cage_.F(f, k))), region.hi.cwiseMax(P(cage_.F(f, k)))};
+      guard_.prepare(region);
       for (std::size_t t = 0; t < trials.size(); ++t) {
         const V3& p = trials[t];
         if ((p - c).norm() < gap_) continue;
@@ -76,6 +82,7 @@ class Tightener {
         break;
       }
     }
+    guard_.forget();
     return moves;
   }
 
