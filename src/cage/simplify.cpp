@@ -135,6 +135,7 @@ class Simplifier {
     dirty_.assign(m_.n_edges(), 0);
     queued_.assign(m_.n_edges(), 0);
     target_.assign(m_.n_edges(), Eigen::Vector3d::Zero());
+    fallback_.assign(m_.n_edges(), 0);
     // The grid spans a box larger than the input: cage vertices move outward.
     grid_.init(lo - Eigen::Vector3d::Constant(0.25 * diag_), hi + Eigen::Vector3d::Constant(0.25 * diag_), m_.n_faces());
     fid_.assign(3 * m_.n_faces(), -1);
@@ -179,9 +180,11 @@ class Simplifier {
         st.stop_reason = "tolerance reached";
         break;
       }
+      const bool fallback = fallback_[c.edge];
       if (!collapse(c.edge, st)) continue;
       --alive;
       ++st.collapses;
+      st.fallback_collapses += fallback;
       if (o_.progress && (st.collapses % 64 == 0 || alive == target)) o_.progress(st.collapses, planned);
       if (o_.debug_check_enclosure) check_enclosure();
     }
@@ -343,6 +346,29 @@ class Simplifier {
     return true;
   }
 
+  // Is x farther from the old umbrella (its nearest face) than `factor` times the umbrella's
+  // radius (the farthest of its vertices from the edge midpoint)? `off` gets that distance over
+  // the radius when it has to be measured. The umbrella holds the midpoint, so x within factor ×
+  // radius of it is near without measuring (the common case).
+  bool far_from_umbrella(const std::vector<OMesh::FaceHandle>& faces, const Eigen::Vector3d& mid, const Eigen::Vector3d& x,
+                         double factor, double& off) const {
+    double r2 = 0;
+    for (auto fh : faces) {
+      const double* q = &fpos_[9 * fh.idx()];
+      for (int k = 0; k < 3; ++k) r2 = std::max(r2, (Eigen::Vector3d(q[3 * k], q[3 * k + 1], q[3 * k + 2]) - mid).squaredNorm());
+    }
+    off = 0;
+    if (!(r2 > 0) || (x - mid).squaredNorm() <= factor * factor * r2) return false;
+    double d2 = INFINITY;
+    for (auto fh : faces) {
+      const double* q = &fpos_[9 * fh.idx()];
+      d2 = std::min(d2, point_triangle_distance_sq(x, Eigen::Vector3d(q[0], q[1], q[2]), Eigen::Vector3d(q[3], q[4], q[5]),
+                                                   Eigen::Vector3d(q[6], q[7], q[8])));
+    }
+    off = std::sqrt(d2 / r2);
+    return off > factor;
+  }
+
   void find_ve(int e, CageStats& st) {
     ++version_[e];
     const auto eh = m_.edge_handle(e);
@@ -386,9 +412,20 @@ class Simplifier {
       g = nsum - 2.0 * mu * mid;
     }
     const Eigen::Index rows = o_.enveloping ? A.rows() : 0;  // the baseline has no constraints
-    const Qp3Result r = solve_qp3(H, g, A.topRows(rows), bb.head(rows), 1e-12 * (1 + diag_));
+    Qp3Result r = solve_qp3(H, g, A.topRows(rows), bb.head(rows), 1e-12 * (1 + diag_));
     double priority = std::numeric_limits<double>::infinity();
     double error = std::numeric_limits<double>::infinity();
+    double far = 0;  // > 0: a far placement, replaced; how far the replacement is (× radius)
+    double off = 0;
+    if (r.feasible && o_.enveloping && o_.far_placement > 0 && far_from_umbrella(faces, mid, r.x, o_.far_placement, off)) {
+      ++st.far_placements;
+      const Qp3Result near = solve_qp3(2.0 * Eigen::Matrix3d::Identity(), -2.0 * mid, A, bb, 1e-12 * (1 + diag_));
+      if (near.feasible) {
+        r = near;
+        far_from_umbrella(faces, mid, r.x, 0.0, off);
+      }
+      far = 1 + std::min(off, 1e6);  // keeps kFallback · far finite
+    }
     if (r.feasible) {
       const Eigen::Vector4d xb(r.x.x(), r.x.y(), r.x.z(), 1.0);
       error = std::max(0.0, xb.dot(Q * xb));
@@ -398,10 +435,13 @@ class Simplifier {
         double sn;
         if (new_umbrella(h, r.x, sn)) priority *= sn;
       }
+      // After every ordinary candidate (finite, above any real priority), nearest first.
+      if (far > 0) priority = kFallback * far;
     } else {
       ++st.singular_edges;
     }
     target_[e] = r.x;
+    fallback_[e] = far > 0;
     if (error_.size() < m_.n_edges()) error_.resize(m_.n_edges(), 0);
     error_[e] = error;
     heap_.push({priority, (pa - pb).norm(), e, version_[e]});
@@ -523,6 +563,8 @@ class Simplifier {
   std::vector<char> dirty_;  ///< queued with a solution computed before its umbrella changed
   std::vector<char> queued_; ///< has a valid heap entry (false after a refusal)
   std::vector<Eigen::Vector3d> target_;
+  std::vector<char> fallback_;  ///< the queued solution is a far placement's fallback
+  static constexpr double kFallback = 1e290;
   std::vector<double> error_;
   std::priority_queue<Candidate, std::vector<Candidate>, std::greater<Candidate>> heap_;
   FaceGrid grid_;

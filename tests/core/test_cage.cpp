@@ -108,6 +108,38 @@ TEST_CASE("cages of procedural shapes: sphere, torus, thin plate", "[core][cage]
   }
 }
 
+TEST_CASE("far placements fall back to the feasible point nearest the edge, keeping every guarantee", "[core][cage]") {
+  // With a tiny threshold nearly every QP optimum counts as far: the collapse then runs on the
+  // fallback placements (after the ordinary ones) and must still reach the count with the input
+  // enclosed after every collapse. With the rule off nothing is counted or replaced.
+  const Mesh blob = bumpy_blob(0.25);
+  CageOptions o;
+  o.target_vertices = 30;
+  o.debug_check_enclosure = true;  // throws if an input vertex ever leaves the cage
+  // The feasible point nearest the midpoint lies on an umbrella plane: the face touching the
+  // input there is pushed off it afterwards (3.1.4), as for any placement on a constraint.
+  o.far_placement = 1e-3;
+  const SimplifiedCage fb = simplify_envelope(blob, o);
+  INFO(fb.stats.stop_reason);
+  CHECK(fb.stats.output_vertices == 30);
+  CHECK(fb.stats.far_placements > 0);
+  CHECK(fb.stats.fallback_collapses > 0);
+  CHECK(fb.stats.fallback_collapses <= fb.stats.collapses);
+  INFO(verify_cage(fb.cage, blob).verdict());
+  CHECK(verify_cage(fb.cage, blob).ok());
+  o.far_placement = 0;
+  const SimplifiedCage off = simplify_envelope(blob, o);
+  CHECK(off.stats.output_vertices == 30);
+  CHECK(off.stats.far_placements == 0);
+  CHECK(off.stats.fallback_collapses == 0);
+  // The default threshold (3/4 of the umbrella's radius, as the 2D end caps) leaves this smooth
+  // blob's cage as it was: whatever it flags is never the collapse taken.
+  o.far_placement = CageOptions{}.far_placement;
+  const SimplifiedCage dflt = simplify_envelope(blob, o);
+  CHECK(dflt.stats.fallback_collapses == 0);
+  CHECK(dflt.cage.V.isApprox(off.cage.V));
+}
+
 TEST_CASE("verify_cage detects each violated guarantee", "[core][cage]") {
   const Mesh a = implicit([](const Eigen::Vector3d& p) { return p.norm() - 0.5; }, 0.1);
   const Mesh big = implicit([](const Eigen::Vector3d& p) { return p.norm() - 0.9; }, 0.15);

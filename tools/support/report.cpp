@@ -95,6 +95,8 @@ nlohmann::json built_cage_json(const BuiltCage& c) {
                       {"rejected_flip", st.rejected_flip},
                       {"rejected_intersection", st.rejected_intersection},
                       {"singular_umbrellas", st.singular_edges},
+                      {"far_placements", st.far_placements},
+                      {"fallback_collapses", st.fallback_collapses},
                       {"stuck_faces_pushed", st.stuck_faces},
                       {"stop_reason", st.stop_reason},
                       {"simplify_seconds", st.seconds},

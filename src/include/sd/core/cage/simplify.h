@@ -37,6 +37,12 @@ struct CageOptions {
   /// push-out) — the baseline the benchmark compares against.
   bool enveloping = true;
   double regularizer = 1e-6;   ///< weight of ‖x − edge midpoint‖², relative to the quadric's scale
+  /// Far placements: a QP optimum farther from the old umbrella (its nearest face) than this
+  /// times the umbrella's radius (from the edge midpoint) — what thin, noisy umbrellas give — is
+  /// replaced by the feasible point nearest the edge midpoint, and the collapse waits until every
+  /// ordinary one is done (it is the fallback before "no valid collapse left"), farthest last.
+  /// As the 2D path does for end caps (¾ of the umbrella there too). 0: off.
+  double far_placement = 0.75;
   bool push_out = true;        ///< push stuck faces outward (3.1.4)
   double push_distance = 1e-3; ///< × bounding-box radius (the paper's 1/1000)
   /// After every collapse, check that all input vertices are still inside the cage (winding
@@ -52,6 +58,8 @@ struct CageStats {
   std::size_t rejected_flip = 0;     ///< refused because a face would flip or degenerate
   std::size_t rejected_intersection = 0;  ///< refused because the new umbrella would hit another cage face
   std::size_t singular_edges = 0;    ///< edges whose QP had no solution (infinite error)
+  std::size_t far_placements = 0;    ///< evaluations whose QP optimum was far (CageOptions::far_placement)
+  std::size_t fallback_collapses = 0;  ///< collapses made with the fallback placement
   std::size_t stuck_faces = 0;       ///< faces pushed out (3.1.4)
   std::string stop_reason;           ///< "target reached", "tolerance reached", "no valid collapse left"
   double seconds = 0;
