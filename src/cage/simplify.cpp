@@ -136,6 +136,7 @@ class Simplifier {
     queued_.assign(m_.n_edges(), 0);
     target_.assign(m_.n_edges(), Eigen::Vector3d::Zero());
     fallback_.assign(m_.n_edges(), 0);
+    error_.assign(m_.n_edges(), 0.0);
     // The grid spans a box larger than the input: cage vertices move outward.
     grid_.init(lo - Eigen::Vector3d::Constant(0.25 * diag_), hi + Eigen::Vector3d::Constant(0.25 * diag_), m_.n_faces());
     fid_.assign(3 * m_.n_faces(), -1);
@@ -202,6 +203,11 @@ class Simplifier {
     auto it = m_.cfv_iter(fh);
     p0 = ev(m_.point(*it));
     const Eigen::Vector3d p1 = ev(m_.point(*++it)), p2 = ev(m_.point(*++it));
+    plane_of(p0, p1, p2, n, area);
+  }
+  // Unit normal (unnormalised when degenerate) and area of the triangle p0 p1 p2.
+  static void plane_of(const Eigen::Vector3d& p0, const Eigen::Vector3d& p1, const Eigen::Vector3d& p2, Eigen::Vector3d& n,
+                       double& area) {
     n = (p1 - p0).cross(p2 - p0);
     area = 0.5 * n.norm();
     if (area > 0) n /= 2 * area;
@@ -212,22 +218,23 @@ class Simplifier {
   void grid_insert(OMesh::FaceHandle fh) {
     const int f = fh.idx();
     Eigen::Vector3d lo = Eigen::Vector3d::Constant(INFINITY), hi = -lo;
+    Eigen::Vector3d p[3];
     int k = 0;
     for (auto v : m_.fv_range(fh)) {
-      const Eigen::Vector3d p = ev(m_.point(v));
+      p[k] = ev(m_.point(v));
       fid_[3 * f + k] = v.idx();
-      for (int c = 0; c < 3; ++c) fpos_[9 * f + 3 * k + c] = p(c);
-      lo = lo.cwiseMin(p);
-      hi = hi.cwiseMax(p);
+      for (int c = 0; c < 3; ++c) fpos_[9 * f + 3 * k + c] = p[k](c);
+      lo = lo.cwiseMin(p[k]);
+      hi = hi.cwiseMax(p[k]);
       ++k;
     }
     flo_[f] = lo;
     fhi_[f] = hi;
-    Eigen::Vector3d n, p0;
+    Eigen::Vector3d n;
     double area;
-    face_plane(fh, n, area, p0);
+    plane_of(p[0], p[1], p[2], n, area);  // the corners in face_plane's order
     fnormal_[f] = n;
-    foffset_[f] = n.dot(p0);
+    foffset_[f] = n.dot(p[0]);
     grid_.insert(f, lo, hi);
   }
 
@@ -442,7 +449,6 @@ class Simplifier {
     }
     target_[e] = r.x;
     fallback_[e] = far > 0;
-    if (error_.size() < m_.n_edges()) error_.resize(m_.n_edges(), 0);
     error_[e] = error;
     heap_.push({priority, (pa - pb).norm(), e, version_[e]});
     queued_[e] = 1;

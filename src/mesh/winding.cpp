@@ -1,3 +1,4 @@
+#include <sd/core/mesh/check.h>
 #include <sd/core/mesh/geometry.h>
 #include <sd/core/mesh/winding.h>
 
@@ -74,12 +75,8 @@ Eigen::VectorXd winding_numbers(const Mesh& m, const Eigen::Ref<const Eigen::Mat
     sum_at(m, points, every(n), w);
     return w;
   }
-  Eigen::Vector3d lo = Eigen::Vector3d::Constant(INFINITY), hi = -lo;
-  for (Eigen::Index f = 0; f < m.F.rows(); ++f)
-    for (int k = 0; k < 3; ++k) {
-      lo = lo.cwiseMin(m.V.row(m.F(f, k)).transpose());
-      hi = hi.cwiseMax(m.V.row(m.F(f, k)).transpose());
-    }
+  Eigen::Vector3d lo, hi;
+  bounding_box(m, lo, hi);  // stray vertices only widen the grid
   const double diag = (hi - lo).norm();
   if (!(diag > 0) || !std::isfinite(diag)) {
     sum_at(m, points, every(n), w);
