@@ -107,7 +107,8 @@ int main(int argc, char** argv) {
   double tolerance = std::numeric_limits<double>::infinity();
   bool no_sc = false, no_sn = false, verify = false, quiet = false, no_push = false, no_tighten = false;
   std::string proxy = "auto", region, proxy_out;
-  double proxy_offset = 0.01, proxy_step = ProxyOptions{}.step, proxy_closing = -1;
+  double proxy_offset = ProxyOptions{}.offset, proxy_step = ProxyOptions{}.step, proxy_closing = -1;
+  long proxy_budget = -1;
   SplatProxyOptions spo;
   spo.core = true;  // the verification needs it
   std::string overlay;
@@ -131,8 +132,13 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"auto", "on", "off"}));
   app.add_option("--region", region, "partial cage around a region only: sphere:cx,cy,cz,r | box:x0,y0,z0,x1,y1,z1 | "
                                      "plane:nx,ny,nz,d | indices:3,8,12 | indices:FILE (index list or JSON); implies --proxy on");
-  app.add_option("--proxy-offset", proxy_offset, "proxy offset, relative to the bounding-box diagonal")
+  app.add_option("--proxy-offset", proxy_offset,
+                 "proxy offset, relative to the bounding-box diagonal (the finest: --proxy-budget can make it larger)")
       ->check(CLI::Range(1e-4, 0.5));
+  app.add_option("--proxy-budget", proxy_budget,
+                 "mesh proxy: at most about this many vertices, the offset grown to fit (default: 40 x vertices, "
+                 "at least 10000; 0: none)")
+      ->check(CLI::Range(0L, 1000000000L));
   tools::add_splat_proxy_options(app, spo, "3DGS input");
   app.add_option("--overlay", overlay, "2D input: also draw model and cage into this .svg");
   app.add_flag("--no-csir", no_csir,
@@ -171,6 +177,7 @@ int main(int argc, char** argv) {
     bo.proxy_options.offset = proxy_offset;
     bo.proxy_options.step = proxy_step;
     bo.proxy_options.closing = proxy_closing;
+    bo.proxy_options.max_vertices = proxy_budget;
     bo.push_out = !no_push;
     bo.tighten = !no_tighten;
     bo.verify = verify;

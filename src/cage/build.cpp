@@ -30,6 +30,7 @@ BuiltCage build_once(const Mesh& input, const MeshReport& report, bool use_proxy
     const auto tp = Clock::now();
     ProxyOptions po = o.proxy_options;
     if (po.closing < 0) po.closing = auto_closing(o.simplify.target_vertices);
+    if (po.max_vertices < 0) po.max_vertices = auto_proxy_budget(o.simplify.target_vertices);
     OffsetProxy op = offset_proxy(input, po);
     proxy = std::move(op.surface);
     pf.stats = op.stats;

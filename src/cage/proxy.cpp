@@ -104,9 +104,44 @@ OuterComponents outermost_components(const Mesh& m) {
 
 double auto_closing(int vertices) { return 0.3 / std::sqrt(std::max(1, vertices)); }
 
+long auto_proxy_budget(int vertices) { return std::max<long>(10000, 40L * std::max(1, vertices)); }
+
+namespace {
+OffsetProxy offset_proxy_at(const Mesh& input, const ProxyOptions& o);
+}
+
 OffsetProxy offset_proxy(const Mesh& input, const ProxyOptions& o) {
   if (input.F.rows() == 0) throw InvalidInput("offset_proxy: input has no faces");
   if (!(o.offset > 0) || !(o.step > 0)) throw InvalidInput("offset_proxy: offset and step must be positive");
+  if (o.max_vertices <= 0) return offset_proxy_at(input, o);
+  // The probe at 2ε (an eighth of the grid points) predicts the count at ε as four times its own.
+  ProxyOptions probe_options = o;
+  probe_options.offset = 2 * o.offset;
+  OffsetProxy probe = offset_proxy_at(input, probe_options);
+  const double budget = static_cast<double>(o.max_vertices);
+  const double at_probe = static_cast<double>(probe.surface.V.rows());
+  OffsetProxy out;
+  double scale = 1;
+  if (4 * at_probe <= budget) {
+    out = offset_proxy_at(input, o);
+  } else {
+    scale = 2 * std::sqrt(at_probe / budget);
+    if (scale >= 1.9 && scale <= 2.1) {
+      scale = 2;
+      out = std::move(probe);
+    } else {
+      ProxyOptions coarse = o;
+      coarse.offset = scale * o.offset;
+      out = offset_proxy_at(input, coarse);
+    }
+  }
+  out.stats.budget = o.max_vertices;
+  out.stats.coarsened = scale;
+  return out;
+}
+
+namespace {
+OffsetProxy offset_proxy_at(const Mesh& input, const ProxyOptions& o) {
   // Only referenced vertices count for the bounds (stray vertices would blow up the grid).
   Eigen::Vector3d lo = Eigen::Vector3d::Constant(INFINITY), hi = -lo;
   for (Eigen::Index f = 0; f < input.F.rows(); ++f)
@@ -154,5 +189,6 @@ OffsetProxy offset_proxy(const Mesh& input, const ProxyOptions& o) {
   st.closing_points = closing_points;
   return out;
 }
+}  // namespace
 
 }  // namespace sd

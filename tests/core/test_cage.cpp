@@ -376,6 +376,46 @@ TEST_CASE("messy input through an offset proxy: open, several components", "[cor
   CHECK(v.ok());
 }
 
+TEST_CASE("the proxy vertex budget grows the offset until the proxy has about that many vertices", "[core][cage]") {
+  // A fat torus with a sphere inside its hole region: a proxy of a few thousand vertices at 1 %.
+  const Mesh torus = implicit(
+      [](const Eigen::Vector3d& p) { return std::hypot(std::hypot(p.x(), p.z()) - 0.6, p.y()) - 0.3; }, 0.05);
+  ProxyOptions po;
+  po.closing = 0;
+  po.max_vertices = 0;
+  const OffsetProxy fine = offset_proxy(torus, po);
+  const double v0 = static_cast<double>(fine.surface.V.rows());
+  REQUIRE(v0 > 3000);
+  CHECK(fine.stats.budget == 0);
+  CHECK(fine.stats.coarsened == 1);
+  // A budget the fine proxy fits: the same proxy.
+  po.max_vertices = static_cast<long>(1.3 * v0);
+  const OffsetProxy roomy = offset_proxy(torus, po);
+  CHECK(roomy.surface.V.rows() == fine.surface.V.rows());
+  CHECK(roomy.stats.coarsened == 1);
+  CHECK(roomy.stats.offset == Approx(fine.stats.offset));
+  // A third of it: ε about √3 times larger, the vertex count near the budget, still closed and
+  // around the input.
+  po.max_vertices = static_cast<long>(v0 / 3);
+  const OffsetProxy coarse = offset_proxy(torus, po);
+  CHECK(coarse.stats.budget == po.max_vertices);
+  CHECK(coarse.stats.coarsened > 1.5);
+  CHECK(coarse.stats.coarsened < 2.0);
+  CHECK(coarse.stats.offset == Approx(coarse.stats.coarsened * fine.stats.offset));
+  const double v = static_cast<double>(coarse.surface.V.rows());
+  CHECK(v > 0.7 * static_cast<double>(po.max_vertices));
+  CHECK(v < 1.3 * static_cast<double>(po.max_vertices));
+  CHECK(check_mesh(coarse.surface).is_closed_outward_manifold());
+  const MeshIndex index(coarse.surface);
+  int outside = 0;
+  for (Eigen::Index i = 0; i < torus.V.rows(); ++i) outside += !index.inside(torus.V.row(i).transpose());
+  CHECK(outside == 0);
+  // The automatic budget: 40 per cage vertex, at least 10,000.
+  CHECK(auto_proxy_budget(50) == 10000);
+  CHECK(auto_proxy_budget(300) == 12000);
+  CHECK(auto_proxy_budget(1000) == 40000);
+}
+
 TEST_CASE("the offset proxy's closing fills a narrow tunnel, so a coarse cage need not keep the handle", "[core][cage]") {
   // A fat torus: tube radius 0.45 around a circle of radius 0.6, its hole 0.3 across (0.24 after
   // the proxy's offset of 1 % of the 3.1-unit diagonal).

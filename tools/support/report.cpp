@@ -33,6 +33,8 @@ void to_json(nlohmann::json& j, const CageVerification& v) {
 void to_json(nlohmann::json& j, const ProxyFigures& p) {
   j = {{"offset", p.stats.offset},
        {"grid_step", p.stats.step},
+       {"vertex_budget", p.stats.budget},
+       {"coarsened", p.stats.coarsened},
        {"grid_points", p.stats.grid_points},
        {"components_kept", p.stats.components_kept},
        {"inner_components_removed", p.stats.components_removed},

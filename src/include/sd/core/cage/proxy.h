@@ -14,7 +14,9 @@ namespace sd {
 
 /// Offset ε and grid step of an offset proxy.
 struct ProxyOptions {
-  double offset = 0.01;  ///< ε, relative to the input's bounding-box diagonal
+  /// ε, relative to the input's bounding-box diagonal: the finest offset (a vertex budget can make
+  /// it larger).
+  double offset = 0.01;
   /// Grid step relative to ε. 1.0 (the default) resolves the offset well enough for the cage (which
   /// is tightened against the input afterwards); finer grids give much larger proxies: 0.6 makes
   /// stanford-bunny's 232k vertices instead of 83k, 2.6× slower, and no tighter cage.
@@ -24,7 +26,18 @@ struct ProxyOptions {
   /// held up by handles it cannot keep. Negative: automatic in build_cage (auto_closing of the
   /// cage's vertex count); none when offset_proxy is called with a negative value.
   double closing = -1;
+  /// Vertex budget: when the proxy at `offset` would have more vertices than this, ε (and the grid
+  /// step with it) grows until it has about this many — the collapse costs time per proxy vertex,
+  /// and a cage of N vertices has no use for a proxy hundreds of times finer. Estimated from a probe
+  /// at 2ε (vertices ∝ 1/ε²). 0: no budget; negative: automatic in build_cage
+  /// (auto_proxy_budget of the cage's vertex count), none when offset_proxy is called with it.
+  long max_vertices = -1;
 };
+
+/// The automatic proxy vertex budget for a cage of `vertices` vertices: 40 proxy vertices per cage
+/// vertex, at least 10,000 (cow.obj at 300 vertices: ε from 1 % to 2 % of the diagonal, a 10k
+/// instead of a 34k-vertex proxy, the build 2.6 s → 0.8 s; see README).
+long auto_proxy_budget(int vertices);
 
 /// The automatic closing radius for a cage of `vertices` vertices, relative to the diagonal: such
 /// a cage has edges of about diag/√N, and gaps and tunnels well below that are filled
@@ -36,6 +49,9 @@ double auto_closing(int vertices);
 /// What the proxy construction used and kept.
 struct ProxyStats {
   double offset = 0, step = 0;  ///< absolute values used
+  long budget = 0;              ///< the vertex budget applied (0: none)
+  /// ε used / ε asked (ProxyOptions::offset): above 1 when the budget coarsened the proxy.
+  double coarsened = 1;
   std::size_t grid_points = 0, components_kept = 0, components_removed = 0;
   double closing = 0;              ///< absolute closing radius (0: none)
   std::size_t closing_points = 0;  ///< grid points the closing added
