@@ -209,6 +209,43 @@ TEST_CASE("cagebuild rejects bad input with one-line errors", "[tools][errors]")
   CHECK(fs::exists(d / "c.obj"));
 }
 
+TEST_CASE("cagebuild keeps a messy mesh's proxy within its vertex budget", "[tools]") {
+  test::TempDir d;
+  // An open sphere (two faces missing): caged through the offset proxy.
+  Mesh m = mesh_implicit([](const Eigen::Vector3d& p) { return p.norm() - 0.8; }, Eigen::Vector3d::Constant(-1),
+                         Eigen::Vector3d::Constant(1), 0.1);
+  m.F = m.F.topRows(m.F.rows() - 2).eval();
+  write_mesh(d / "open.obj", m);
+  auto build = [&](const std::string& budget) {
+    const Run r = run("cagebuild " + (d / "open.obj").string() + " --vertices 40 --proxy-offset 0.02 " + budget +
+                          " --verify --quiet -o " + (d / "c.obj").string() + " --report " + (d / "r.json").string(),
+                      d.path());
+    INFO(r.err);
+    REQUIRE(r.code == 0);
+    return nlohmann::json::parse(test::read_bytes(d / "r.json"));
+  };
+  // No budget: the 2 % proxy (about 11k vertices on this sphere).
+  const auto fine = build("--proxy-budget 0");
+  CHECK(fine["proxy"]["vertex_budget"] == 0);
+  CHECK(fine["proxy"]["coarsened"].get<double>() == 1.0);
+  const double v0 = fine["proxy"]["vertices"].get<double>();
+  REQUIRE(v0 > 8000);
+  // A budget of 2500: ε about twice as large, about that many vertices, every guarantee kept.
+  const auto coarse = build("--proxy-budget 2500");
+  CHECK(coarse["proxy"]["vertex_budget"] == 2500);
+  CHECK(coarse["proxy"]["coarsened"].get<double>() > 1.5);
+  CHECK(coarse["proxy"]["offset"].get<double>() ==
+        Approx(coarse["proxy"]["coarsened"].get<double>() * fine["proxy"]["offset"].get<double>()));
+  CHECK(coarse["proxy"]["vertices"].get<double>() > 1750);
+  CHECK(coarse["proxy"]["vertices"].get<double>() < 3250);
+  CHECK(coarse["verification"]["ok"] == true);
+  CHECK(coarse["cage_vertices"] == 40);
+  // The default: 40 per cage vertex, at least 10,000.
+  const auto dflt = build("");
+  CHECK(dflt["proxy"]["vertex_budget"] == 10000);
+  CHECK(dflt["proxy"]["vertices"].get<double>() < 13000);
+}
+
 TEST_CASE("cagebuild --region builds a partial cage around the selected part only", "[tools]") {
   test::TempDir d;
   const Mesh m = mesh_implicit([](const Eigen::Vector3d& p) { return p.norm() - 0.8; }, Eigen::Vector3d::Constant(-1),
