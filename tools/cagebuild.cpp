@@ -109,6 +109,7 @@ int main(int argc, char** argv) {
   std::string proxy = "auto", region, proxy_out;
   double proxy_offset = ProxyOptions{}.offset, proxy_step = ProxyOptions{}.step, proxy_closing = -1;
   long proxy_budget = -1;
+  double reach_tail = CageOptions{}.reach_tail;
   SplatProxyOptions spo;
   spo.core = true;  // the verification needs it
   std::string overlay;
@@ -124,6 +125,10 @@ int main(int argc, char** argv) {
                  "replacing vertex objective: qem (QEM error) or volume (the paper's sum of D(v,f))")
       ->check(CLI::IsMember({"qem", "volume"}));
   app.add_flag("--no-push-out", no_push, "keep faces that touch the input where they are");
+  app.add_option("--reach-tail", reach_tail,
+                 "3D: from this many times the vertex count on, collapse where the new faces stay nearest the input "
+                 "(reach) instead of the paper's S_c*S_n*QEM order; 0: the paper's order throughout")
+      ->check(CLI::Range(0.0, 1000.0));
   app.add_flag("--no-tighten", no_tighten,
                "3D: skip the tightening pass (vertices moved toward the input where every guarantee still holds)");
   app.add_option("--proxy", proxy,
@@ -169,6 +174,7 @@ int main(int argc, char** argv) {
     bo.simplify.use_sc = !no_sc;
     bo.simplify.use_sn = !no_sn;
     bo.simplify.placement = placement == "volume" ? Placement::Volume : Placement::Qem;
+    bo.simplify.reach_tail = reach_tail;
     bo.simplify.progress = [&](std::size_t done, std::size_t total) {
       if (!bar) bar = std::make_unique<tools::Progress>("collapse", total, quiet, "edges");
       bar->update(done);

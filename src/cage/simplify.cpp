@@ -11,11 +11,14 @@
 #include <sd/core/mesh/geometry.h>
 #include <sd/core/mesh/winding.h>
 
+#include <sd/core/mesh/spatial.h>
+
 #include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
 
 #include <Eigen/Geometry>
 
 #include <chrono>
+#include <memory>
 #include <cmath>
 #include <algorithm>
 #include <queue>
@@ -158,7 +161,10 @@ class Simplifier {
     const std::size_t planned = alive > target ? alive - target : 0;
     st.stop_reason = alive <= target ? "target reached" : "no valid collapse left";
     const double tol = o_.tolerance * diag_ * diag_;
+    // The tail: from reach_tail × the target on, collapses are ordered by their reach.
+    const double tail_at = o_.enveloping && o_.reach_tail > 0 ? o_.reach_tail * static_cast<double>(target) : 0;
     while (alive > target) {
+      if (!index_ && static_cast<double>(alive) <= tail_at) start_tail(alive, st);
       if (heap_.empty()) {
         st.stop_reason = "no valid collapse left";
         break;
@@ -185,6 +191,7 @@ class Simplifier {
       if (!collapse(c.edge, st)) continue;
       --alive;
       ++st.collapses;
+      st.reach_ordered += index_ != nullptr;
       st.fallback_collapses += fallback;
       if (o_.progress && (st.collapses % 64 == 0 || alive == target)) o_.progress(st.collapses, planned);
       if (o_.debug_check_enclosure) check_enclosure();
@@ -376,6 +383,44 @@ class Simplifier {
     return off > factor;
   }
 
+  // Switches the order to reach (CageOptions::reach_tail): every edge is evaluated again.
+  void start_tail(std::size_t alive, CageStats& st) {
+    index_ = std::make_unique<MeshIndex>(in_);
+    st.reach_tail_from = alive;
+    heap_ = {};
+    for (auto eh : m_.edges()) {
+      dirty_[eh.idx()] = 0;
+      find_ve(eh.idx(), st);
+    }
+  }
+
+  // How far the umbrella that x would make (collapsing h) reaches from the input, sampled: the
+  // distance to the input of x and, per new face, of its centroid and of the midpoint of the
+  // spoke leaving x (each spoke once around the umbrella) — where a face spanning a concavity
+  // is farthest from it. The QEM error measures the new vertex against the input's planes
+  // (summed, area-weighted); this is the farthest place of the new faces themselves.
+  double reach(OMesh::HalfedgeHandle h, const Eigen::Vector3d& x) const {
+    const auto a = m_.from_vertex_handle(h), b = m_.to_vertex_handle(h);
+    const auto f0 = m_.face_handle(h), f1 = m_.face_handle(m_.opposite_halfedge_handle(h));
+    double worst = index_->closest_point(x).distance;
+    for (auto v : {a, b})
+      for (auto fh : m_.vf_range(v)) {
+        if (fh == f0 || fh == f1) continue;
+        const int* id = &fid_[3 * fh.idx()];
+        const double* q = &fpos_[9 * fh.idx()];
+        Eigen::Vector3d p[3];
+        int at = 0;  // the corner that becomes x
+        for (int k = 0; k < 3; ++k) {
+          const bool moved = id[k] == a.idx() || id[k] == b.idx();
+          p[k] = moved ? x : Eigen::Vector3d(q[3 * k], q[3 * k + 1], q[3 * k + 2]);
+          if (moved) at = k;
+        }
+        worst = std::max(worst, index_->closest_point((p[0] + p[1] + p[2]) / 3).distance);
+        worst = std::max(worst, index_->closest_point(0.5 * (p[at] + p[(at + 1) % 3])).distance);
+      }
+    return worst;
+  }
+
   void find_ve(int e, CageStats& st) {
     ++version_[e];
     const auto eh = m_.edge_handle(e);
@@ -436,11 +481,19 @@ class Simplifier {
     if (r.feasible) {
       const Eigen::Vector4d xb(r.x.x(), r.x.y(), r.x.z(), 1.0);
       error = std::max(0.0, xb.dot(Q * xb));
-      priority = error;
-      if (o_.use_sc) priority *= laplacian(a).norm() * (r.x - pa).norm() + laplacian(b).norm() * (r.x - pb).norm();
-      if (o_.use_sn) {
+      if (index_) {
+        priority = reach(h, r.x);
+        // S_n, relative to a flat umbrella's (¼ per spoke), still keeps folds away.
         double sn;
-        if (new_umbrella(h, r.x, sn)) priority *= sn;
+        if (o_.use_sn && new_umbrella(h, r.x, sn) && !spoke_buf_.empty())
+          priority *= std::max(1.0, sn / (0.25 * static_cast<double>(spoke_buf_.size())));
+      } else {
+        priority = error;
+        if (o_.use_sc) priority *= laplacian(a).norm() * (r.x - pa).norm() + laplacian(b).norm() * (r.x - pb).norm();
+        if (o_.use_sn) {
+          double sn;
+          if (new_umbrella(h, r.x, sn)) priority *= sn;
+        }
       }
       // After every ordinary candidate (finite, above any real priority), nearest first.
       if (far > 0) priority = kFallback * far;
@@ -574,6 +627,7 @@ class Simplifier {
   std::vector<double> error_;
   std::priority_queue<Candidate, std::vector<Candidate>, std::greater<Candidate>> heap_;
   FaceGrid grid_;
+  std::unique_ptr<MeshIndex> index_;  ///< the input, for reach(); set when the tail starts
 };
 
 }  // namespace

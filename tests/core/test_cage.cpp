@@ -279,6 +279,54 @@ double mean_vertex_distance(const Mesh& cage, const Mesh& m) {
 }
 }  // namespace
 
+TEST_CASE("the reach-ordered tail brings coarse cages closer to the input than the paper's order", "[core][cage]") {
+  // Bumpy blobs: valleys between bumps, where a coarse cage spans tents. The farthest a cage gets
+  // from the input (sampled over the cage) with the last collapses ordered by reach, against the
+  // paper's S_c·S_n·QEM order throughout; the collapse itself (placement, constraints) is the same.
+  double paper = 0, tail = 0;
+  int cases = 0;
+  for (double freq : {4.0, 5.0, 6.0}) {
+    const Mesh blob = implicit(
+        [freq](const Eigen::Vector3d& p) {
+          return p.norm() - 0.7 - 0.15 * std::sin(freq * p.x()) * std::cos(4 * p.y()) - 0.1 * std::sin(6 * p.z());
+        },
+        0.08);
+    const MeshIndex index(blob);
+    for (int n : {60, 120}) {
+      auto farthest = [&](const Mesh& cage) {
+        double worst = 0;
+        for (Eigen::Index f = 0; f < cage.F.rows(); ++f)
+          for (int i = 0; i <= 8; ++i)
+            for (int j = 0; i + j <= 8; ++j) {
+              const Eigen::Vector3d a = cage.V.row(cage.F(f, 0)), b = cage.V.row(cage.F(f, 1)), c = cage.V.row(cage.F(f, 2));
+              worst = std::max(worst, index.closest_point(a + (i / 8.0) * (b - a) + (j / 8.0) * (c - a)).distance);
+            }
+        return worst;
+      };
+      CageOptions o;
+      o.target_vertices = n;
+      o.reach_tail = 0;
+      const SimplifiedCage plain = simplify_envelope(blob, o);
+      CHECK(plain.stats.reach_tail_from == 0);
+      CHECK(plain.stats.reach_ordered == 0);
+      o.reach_tail = 2;
+      const SimplifiedCage reached = simplify_envelope(blob, o);
+      // The order switched at 2N and made the last N collapses.
+      CHECK(reached.stats.reach_tail_from == static_cast<std::size_t>(2 * n));
+      CHECK(reached.stats.reach_ordered == static_cast<std::size_t>(n));
+      CHECK(reached.stats.stop_reason == "target reached");
+      const CageVerification v = verify_cage(reached.cage, blob);
+      INFO(v.verdict());
+      CHECK(v.ok());
+      paper += farthest(plain.cage);
+      tail += farthest(reached.cage);
+      ++cases;
+    }
+  }
+  INFO("farthest cage point, summed over " << cases << " cages: paper's order " << paper << ", reach tail " << tail);
+  CHECK(tail < 0.9 * paper);
+}
+
 TEST_CASE("S_n avoids almost-opposite face pairs and S_c hugs the shape, as the paper describes", "[core][cage][real]") {
   const fs::path dir = test::shared_data() / "meshes";
   if (!fs::exists(dir)) {
@@ -295,6 +343,7 @@ TEST_CASE("S_n avoids almost-opposite face pairs and S_c hugs the shape, as the 
     for (int n : {60, 150}) {
       CageOptions o;
       o.target_vertices = n;
+      o.reach_tail = 0;  // the paper's order throughout: S_n and S_c act on every collapse
       o.use_sc = false;
       o.use_sn = false;
       const Mesh plain = simplify_envelope(m, o).cage;

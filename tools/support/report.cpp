@@ -99,6 +99,8 @@ nlohmann::json built_cage_json(const BuiltCage& c) {
                       {"singular_umbrellas", st.singular_edges},
                       {"far_placements", st.far_placements},
                       {"fallback_collapses", st.fallback_collapses},
+                      {"reach_tail_from", st.reach_tail_from},
+                      {"reach_ordered_collapses", st.reach_ordered},
                       {"stuck_faces_pushed", st.stuck_faces},
                       {"stop_reason", st.stop_reason},
                       {"simplify_seconds", st.seconds},

@@ -43,6 +43,14 @@ struct CageOptions {
   /// ordinary one is done (it is the fallback before "no valid collapse left"), farthest last.
   /// As the 2D path does for end caps (¾ of the umbrella there too). 0: off.
   double far_placement = 0.75;
+  /// The tail (not in the seed paper): once the collapse is down to this many times the target
+  /// vertex count, edges are ordered by their *reach* instead of S_c·S_n·QEM — how far the new
+  /// umbrella would lie from the input (sampled at the new vertex, each new face's centroid and
+  /// the midpoint of each new spoke; closest points on the input). The last collapses are the
+  /// ones that bridge concavities with tents; ordered by reach they go where the cage stays
+  /// close (300-vertex cages of the shared meshes: Hausdorff 0.66–0.81× the paper's order). The
+  /// placement and every constraint stay the same. 0: the paper's order throughout.
+  double reach_tail = 2.0;
   bool push_out = true;        ///< push stuck faces outward (3.1.4)
   double push_distance = 1e-3; ///< × bounding-box radius (the paper's 1/1000)
   /// After every collapse, check that all input vertices are still inside the cage (winding
@@ -60,6 +68,8 @@ struct CageStats {
   std::size_t singular_edges = 0;    ///< edges whose QP had no solution (infinite error)
   std::size_t far_placements = 0;    ///< evaluations whose QP optimum was far (CageOptions::far_placement)
   std::size_t fallback_collapses = 0;  ///< collapses made with the fallback placement
+  std::size_t reach_tail_from = 0;   ///< vertex count at which the reach order began (0: never)
+  std::size_t reach_ordered = 0;     ///< collapses made in the reach order
   std::size_t stuck_faces = 0;       ///< faces pushed out (3.1.4)
   std::string stop_reason;           ///< "target reached", "tolerance reached", "no valid collapse left"
   double seconds = 0;
