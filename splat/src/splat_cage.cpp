@@ -23,6 +23,8 @@ SplatCage build_splat_cage(const Gaussians& g, const SplatCageOptions& o) {
                        std::to_string(sp.surface.V.rows()) + " (raise the proxy resolution)");
   BuildCageOptions bo = o.cage;
   if (bo.proxy == ProxyMode::Auto) bo.proxy = ProxyMode::Off;
+  // The paper's collapse order throughout unless asked (CageOptions::reach_tail).
+  if (bo.simplify.reach_tail < 0) bo.simplify.reach_tail = 0;
   bo.tighten = bo.tighten && sp.core.F.rows() > 0;
   bo.guard = &sp.core;
   const std::size_t centres = static_cast<std::size_t>(sp.centres.rows());

@@ -162,7 +162,8 @@ class Simplifier {
     st.stop_reason = alive <= target ? "target reached" : "no valid collapse left";
     const double tol = o_.tolerance * diag_ * diag_;
     // The tail: from reach_tail × the target on, collapses are ordered by their reach.
-    const double tail_at = o_.enveloping && o_.reach_tail > 0 ? o_.reach_tail * static_cast<double>(target) : 0;
+    const double tail = o_.reach_tail < 0 ? 2.0 : o_.reach_tail;
+    const double tail_at = o_.enveloping && tail > 0 ? tail * static_cast<double>(target) : 0;
     while (alive > target) {
       if (!index_ && static_cast<double>(alive) <= tail_at) start_tail(alive, st);
       if (heap_.empty()) {

@@ -48,9 +48,11 @@ struct CageOptions {
   /// umbrella would lie from the input (sampled at the new vertex, each new face's centroid and
   /// the midpoint of each new spoke; closest points on the input). The last collapses are the
   /// ones that bridge concavities with tents; ordered by reach they go where the cage stays
-  /// close (300-vertex cages of the shared meshes: Hausdorff 0.66–0.81× the paper's order). The
-  /// placement and every constraint stay the same. 0: the paper's order throughout.
-  double reach_tail = 2.0;
+  /// close (300-vertex cages of the shared meshes: Hausdorff 0.57–0.75× the paper's order). The
+  /// placement and every constraint stay the same. 0: the paper's order throughout; negative:
+  /// automatic — 2 (build_splat_cage makes it 0: a 3DGS cage's farthest distance is from the
+  /// content to the cage, which reach does not see, and there it only shuffled the figures).
+  double reach_tail = -1;
   bool push_out = true;        ///< push stuck faces outward (3.1.4)
   double push_distance = 1e-3; ///< × bounding-box radius (the paper's 1/1000)
   /// After every collapse, check that all input vertices are still inside the cage (winding
