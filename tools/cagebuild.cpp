@@ -127,8 +127,8 @@ int main(int argc, char** argv) {
   app.add_flag("--no-push-out", no_push, "keep faces that touch the input where they are");
   app.add_option("--reach-tail", reach_tail,
                  "3D: from this many times the vertex count on, collapse where the new faces stay nearest the input "
-                 "(reach) instead of the paper's S_c*S_n*QEM order (default: 2 for meshes, 0 for 3DGS scenes; "
-                 "0: the paper's order throughout)")
+                 "(reach) instead of the paper's S_c*S_n*QEM order (default: 2 for clean meshes, 0 through a proxy "
+                 "and for 3DGS scenes; 0: the paper's order throughout)")
       ->check(CLI::Range(0.0, 1000.0));
   app.add_flag("--no-tighten", no_tighten,
                "3D: skip the tightening pass (vertices moved toward the input where every guarantee still holds)");

@@ -47,6 +47,10 @@ BuiltCage build_once(const Mesh& input, const MeshReport& report, bool use_proxy
   // A cage simplified from a proxy may touch the proxy (which lies ε outside the input): it is
   // pushed off the input itself afterwards instead.
   co.push_out = o.push_out && !use_proxy;
+  // The reach tail pulls the cage toward the surface it simplifies; from a proxy the distance that
+  // decides is the input's to the cage (inner parts, gaps the closing filled), which it does not
+  // see (cow, truck: no better, often worse), so automatic means off there.
+  if (use_proxy && co.reach_tail < 0) co.reach_tail = 0;
   SimplifiedCage sc = simplify_envelope(*surface, co);
   r.cage = std::move(sc.cage);
   r.simplify = sc.stats;

@@ -50,8 +50,10 @@ struct CageOptions {
   /// ones that bridge concavities with tents; ordered by reach they go where the cage stays
   /// close (300-vertex cages of the shared meshes: Hausdorff 0.57–0.75× the paper's order). The
   /// placement and every constraint stay the same. 0: the paper's order throughout; negative:
-  /// automatic — 2 (build_splat_cage makes it 0: a 3DGS cage's farthest distance is from the
-  /// content to the cage, which reach does not see, and there it only shuffled the figures).
+  /// automatic — 2, except that build_cage makes it 0 for a cage simplified from a proxy and
+  /// build_splat_cage for a 3DGS scene: there the farthest distance is the input's (or the
+  /// content's) to the cage — inner parts, gaps the closing filled — which reach does not see, and
+  /// the tail only shuffled the figures (truck, cow, bulba, flat captures).
   double reach_tail = -1;
   bool push_out = true;        ///< push stuck faces outward (3.1.4)
   double push_distance = 1e-3; ///< × bounding-box radius (the paper's 1/1000)
