@@ -2,6 +2,8 @@
 // structure. Per edge (FindVe): solve the QP for v_e over the edge umbrella's half-spaces,
 // error E = x̄ᵀQx̄, priority S_c·S_n·E; a heap with lazy invalidation (a version per edge);
 // after a collapse every edge whose umbrella or Laplacians changed (the 2-ring) is re-evaluated.
+// The last collapses (CageOptions::reach_tail, not in the paper) are ordered by reach instead:
+// how far the new umbrella would lie from the input.
 #include <sd/core/cage/push_out.h>
 #include <sd/core/cage/qp3.h>
 #include <sd/core/cage/simplify.h>
@@ -9,18 +11,17 @@
 #include <sd/core/error.h>
 #include <sd/core/mesh/check.h>
 #include <sd/core/mesh/geometry.h>
-#include <sd/core/mesh/winding.h>
-
 #include <sd/core/mesh/spatial.h>
+#include <sd/core/mesh/winding.h>
 
 #include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
 
 #include <Eigen/Geometry>
 
 #include <chrono>
-#include <memory>
 #include <cmath>
 #include <algorithm>
+#include <memory>
 #include <queue>
 #include <stdexcept>
 #include <unordered_map>
