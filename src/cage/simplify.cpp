@@ -156,15 +156,18 @@ class Simplifier {
   Mesh run(CageStats& st) {
     const auto t0 = std::chrono::steady_clock::now();
     st.input_vertices = m_.n_vertices();
-    for (auto eh : m_.edges()) find_ve(eh.idx(), st);
     std::size_t alive = m_.n_vertices();
     const std::size_t target = static_cast<std::size_t>(std::max(4, o_.target_vertices));
     const std::size_t planned = alive > target ? alive - target : 0;
     st.stop_reason = alive <= target ? "target reached" : "no valid collapse left";
     const double tol = o_.tolerance * diag_ * diag_;
-    // The tail: from reach_tail × the target on, collapses are ordered by their reach.
+    // The tail: from reach_tail × the target on, collapses are ordered by their reach (from the
+    // start when the input is already that small: one evaluation of every edge, not two).
     const double tail = o_.reach_tail < 0 ? 2.0 : o_.reach_tail;
     const double tail_at = o_.enveloping && tail > 0 ? tail * static_cast<double>(target) : 0;
+    if (alive > target && static_cast<double>(alive) <= tail_at) start_tail(alive, st);
+    else
+      for (auto eh : m_.edges()) find_ve(eh.idx(), st);
     while (alive > target) {
       if (!index_ && static_cast<double>(alive) <= tail_at) start_tail(alive, st);
       if (heap_.empty()) {

@@ -295,12 +295,12 @@ TEST_CASE("the reach-ordered tail brings coarse cages closer to the input than t
     for (int n : {60, 120}) {
       auto farthest = [&](const Mesh& cage) {
         double worst = 0;
-        for (Eigen::Index f = 0; f < cage.F.rows(); ++f)
+        for (Eigen::Index f = 0; f < cage.F.rows(); ++f) {
+          const Eigen::Vector3d a = cage.V.row(cage.F(f, 0)), b = cage.V.row(cage.F(f, 1)), c = cage.V.row(cage.F(f, 2));
           for (int i = 0; i <= 8; ++i)
-            for (int j = 0; i + j <= 8; ++j) {
-              const Eigen::Vector3d a = cage.V.row(cage.F(f, 0)), b = cage.V.row(cage.F(f, 1)), c = cage.V.row(cage.F(f, 2));
+            for (int j = 0; i + j <= 8; ++j)
               worst = std::max(worst, index.closest_point(a + (i / 8.0) * (b - a) + (j / 8.0) * (c - a)).distance);
-            }
+        }
         return worst;
       };
       CageOptions o;
@@ -426,7 +426,7 @@ TEST_CASE("messy input through an offset proxy: open, several components", "[cor
 }
 
 TEST_CASE("the proxy vertex budget grows the offset until the proxy has about that many vertices", "[core][cage]") {
-  // A fat torus with a sphere inside its hole region: a proxy of a few thousand vertices at 1 %.
+  // A torus (tube radius 0.3 around a circle of radius 0.6): a proxy of a few thousand vertices at 1 %.
   const Mesh torus = implicit(
       [](const Eigen::Vector3d& p) { return std::hypot(std::hypot(p.x(), p.z()) - 0.6, p.y()) - 0.3; }, 0.05);
   ProxyOptions po;
