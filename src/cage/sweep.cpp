@@ -6,6 +6,9 @@
 
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 
+#include <algorithm>
+#include <cmath>
+
 namespace sd::cage_internal {
 namespace {
 using K = CGAL::Exact_predicates_inexact_constructions_kernel;
@@ -48,17 +51,98 @@ SweepGuard::SweepGuard(const Mesh& input) : index_(input) {
   const Eigen::Index nf = input.F.rows();
   corners_.resize(static_cast<std::size_t>(9 * nf));
   face_boxes_.resize(static_cast<std::size_t>(nf));
+  V3 lo = V3::Constant(INFINITY), hi = -lo;
+  double extent = 0;
   for (Eigen::Index f = 0; f < nf; ++f) {
     const V3 x = input.V.row(input.F(f, 0)), y = input.V.row(input.F(f, 1)), z = input.V.row(input.F(f, 2));
     pack(x, y, z, &corners_[static_cast<std::size_t>(9 * f)]);
-    face_boxes_[static_cast<std::size_t>(f)] = box_of(x, y, z);
+    const Box b = box_of(x, y, z);
+    face_boxes_[static_cast<std::size_t>(f)] = b;
+    lo = lo.cwiseMin(b.lo), hi = hi.cwiseMax(b.hi);
+    extent += (b.hi - b.lo).maxCoeff();
   }
+  // Cells of about four mean face sizes (a face meets one or two), at most 256 per axis and about
+  // two per face in all; a face spanning more than 64 cells is kept aside (big_) and always
+  // taken, so that a few large faces among many small ones cannot fill the grid.
+  const V3 span = (hi - lo).cwiseMax(1e-12);
+  cell_ = std::max({4 * extent / static_cast<double>(std::max<Eigen::Index>(nf, 1)), span.maxCoeff() / 256, 1e-12});
+  const double most = std::max(4096.0, 2.0 * static_cast<double>(nf));
+  auto count = [&](double c) {
+    double n = 1;
+    for (int k = 0; k < 3; ++k) n *= std::max(1.0, std::ceil(span(k) / c));
+    return n;
+  };
+  while (count(cell_) > most) cell_ *= 1.25;
+  lo_ = lo;
+  for (int k = 0; k < 3; ++k) dims_[k] = std::clamp(static_cast<int>(std::ceil(span(k) / cell_)), 1, 256);
+  const std::size_t cells = static_cast<std::size_t>(dims_[0]) * dims_[1] * dims_[2];
+  cell_start_.assign(cells + 1, 0);
+  auto range = [&](const Box& b, int a[3], int z[3]) {
+    for (int k = 0; k < 3; ++k) {
+      a[k] = std::clamp(static_cast<int>(std::floor((b.lo(k) - lo_(k)) / cell_)), 0, dims_[k] - 1);
+      z[k] = std::clamp(static_cast<int>(std::floor((b.hi(k) - lo_(k)) / cell_)), 0, dims_[k] - 1);
+    }
+  };
+  for (int pass = 0; pass < 2; ++pass) {
+    for (Eigen::Index f = 0; f < nf; ++f) {
+      int a[3], z[3];
+      range(face_boxes_[static_cast<std::size_t>(f)], a, z);
+      if ((z[0] - a[0] + 1) * (z[1] - a[1] + 1) * (z[2] - a[2] + 1) > 64) {
+        if (pass == 0) big_.push_back(static_cast<int>(f));
+        continue;
+      }
+      for (int k = a[2]; k <= z[2]; ++k)
+        for (int j = a[1]; j <= z[1]; ++j)
+          for (int i = a[0]; i <= z[0]; ++i) {
+            const std::size_t c = (static_cast<std::size_t>(k) * dims_[1] + j) * dims_[0] + i;
+            if (pass == 0) ++cell_start_[c + 1];
+            else cell_faces_[static_cast<std::size_t>(cell_start_[c]++)] = static_cast<int>(f);
+          }
+    }
+    if (pass == 0) {
+      for (std::size_t c = 0; c < cells; ++c) cell_start_[c + 1] += cell_start_[c];
+      cell_faces_.resize(static_cast<std::size_t>(cell_start_[cells]));
+    } else {
+      // The second pass advanced every start to the next cell's: shift back.
+      for (std::size_t c = cells; c > 0; --c) cell_start_[c] = cell_start_[c - 1];
+      cell_start_[0] = 0;
+    }
+  }
+  seen_.assign(static_cast<std::size_t>(nf), 0u);
+}
+
+void SweepGuard::faces_in(const Box& box) {
+  cand_.clear();
+  if (++query_ == 0) {
+    std::fill(seen_.begin(), seen_.end(), 0u);
+    query_ = 1;
+  }
+  for (int f : big_) {
+    seen_[static_cast<std::size_t>(f)] = query_;
+    if (box.overlaps(face_boxes_[static_cast<std::size_t>(f)])) cand_.push_back(f);
+  }
+  int a[3], z[3];
+  for (int k = 0; k < 3; ++k) {
+    if (box.hi(k) < lo_(k) || box.lo(k) > lo_(k) + cell_ * dims_[k]) return;
+    a[k] = std::clamp(static_cast<int>(std::floor((box.lo(k) - lo_(k)) / cell_)), 0, dims_[k] - 1);
+    z[k] = std::clamp(static_cast<int>(std::floor((box.hi(k) - lo_(k)) / cell_)), 0, dims_[k] - 1);
+  }
+  for (int k = a[2]; k <= z[2]; ++k)
+    for (int j = a[1]; j <= z[1]; ++j)
+      for (int i = a[0]; i <= z[0]; ++i) {
+        const std::size_t c = (static_cast<std::size_t>(k) * dims_[1] + j) * dims_[0] + i;
+        for (int q = cell_start_[c]; q < cell_start_[c + 1]; ++q) {
+          const int f = cell_faces_[static_cast<std::size_t>(q)];
+          if (seen_[static_cast<std::size_t>(f)] == query_) continue;
+          seen_[static_cast<std::size_t>(f)] = query_;
+          if (box.overlaps(face_boxes_[static_cast<std::size_t>(f)])) cand_.push_back(f);
+        }
+      }
 }
 
 void SweepGuard::prepare(const Box& region) {
   region_ = region;
-  cand_.clear();
-  index_.faces_near(0.5 * (region.lo + region.hi), 0.5 * (region.hi - region.lo).norm(), cand_);
+  faces_in(region);
   prepared_ = true;
 }
 
@@ -71,8 +155,7 @@ bool SweepGuard::clear(const V3& old, const V3& p, const std::vector<std::pair<V
   const Box all{lo, hi};
   if (!prepared_ || !region_.contains(lo) || !region_.contains(hi)) {
     prepared_ = false;
-    cand_.clear();
-    index_.faces_near(0.5 * (lo + hi), 0.5 * (hi - lo).norm(), cand_);
+    faces_in(all);
   }
   // Boxes of each new face, swept tetrahedron and side triangle, so that the exact tests run only
   // on what can meet (the result is the same; most candidates fail the box test).
@@ -89,7 +172,7 @@ bool SweepGuard::clear(const V3& old, const V3& p, const std::vector<std::pair<V
   double a[9], t[9];
   for (int g : cand_) {
     const Box& bg = face_boxes_[static_cast<std::size_t>(g)];
-    if (!all.overlaps(bg)) continue;  // the ball query returns much more than the swept region's box
+    if (!all.overlaps(bg)) continue;  // the prepared region is larger than one trial's swept box
     const double* cg = &corners_[static_cast<std::size_t>(9) * static_cast<std::size_t>(g)];
     const V3 x(cg[0], cg[1], cg[2]), y(cg[3], cg[4], cg[5]), z(cg[6], cg[7], cg[8]);
     for (std::size_t k = 0; k < ring.size(); ++k) {

@@ -40,11 +40,24 @@ class SweepGuard {
   const MeshIndex& index() const { return index_; }
 
  private:
+  // The input faces whose boxes meet `box`, into cand_ (a uniform grid of the face boxes: an
+  // umbrella's box holds far fewer faces than the ball around it that a BVH query would take).
+  void faces_in(const Box& box);
+
   const MeshIndex index_;
   // Per input face, packed: its corners (9 doubles) and its box — one or two cache lines per
   // candidate instead of six scattered rows of the column-major V and F.
   std::vector<double> corners_;
   std::vector<Box> face_boxes_;
+  // The grid: cells of side cell_ from lo_, dims_ of them per axis; the faces of cell c are
+  // cell_faces_[cell_start_[c] .. cell_start_[c + 1]).
+  Eigen::Vector3d lo_ = Eigen::Vector3d::Zero();
+  double cell_ = 1;
+  int dims_[3] = {1, 1, 1};
+  std::vector<int> cell_start_, cell_faces_;
+  std::vector<int> big_;        // faces over more than 64 cells, outside the grid
+  std::vector<unsigned> seen_;  // per face: the query that last took it
+  unsigned query_ = 0;
   std::vector<int> cand_;
   bool prepared_ = false;
   Box region_;
