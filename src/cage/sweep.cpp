@@ -109,6 +109,13 @@ SweepGuard::SweepGuard(const Mesh& input) : index_(input) {
     }
   }
   seen_.assign(static_cast<std::size_t>(nf), 0u);
+  owned_.assign(static_cast<std::size_t>(nf), 0);
+  std::vector<char> taken(static_cast<std::size_t>(input.V.rows()), 0);
+  for (Eigen::Index f = 0; f < nf; ++f)
+    for (int k = 0; k < 3; ++k) {
+      char& t = taken[static_cast<std::size_t>(input.F(f, k))];
+      if (!t) t = 1, owned_[static_cast<std::size_t>(f)] |= static_cast<unsigned char>(1u << k);
+    }
 }
 
 void SweepGuard::faces_in(const Box& box) {
@@ -187,9 +194,13 @@ bool SweepGuard::clear(const V3& old, const V3& p, const std::vector<std::pair<V
         pack(x, y, z, t);
         if (triangles_intersect_exact(a, t)) return false;
       }
-      if (!sweeps_[k].overlaps(bg)) continue;
-      for (const V3& w : {x, y, z})
-        if (sweeps_[k].contains(w) && in_tetrahedron(w, old, p, b, c)) return false;
+      // Each input vertex is tested through one face only (the first that has it): a vertex in a
+      // swept box lies in that face's box too, so that face is a candidate whenever it matters.
+      const unsigned own = owned_[static_cast<std::size_t>(g)];
+      if (own == 0 || !sweeps_[k].overlaps(bg)) continue;
+      const V3* corner[3] = {&x, &y, &z};
+      for (int q = 0; q < 3; ++q)
+        if ((own >> q & 1u) && sweeps_[k].contains(*corner[q]) && in_tetrahedron(*corner[q], old, p, b, c)) return false;
     }
   }
   return true;

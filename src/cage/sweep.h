@@ -57,6 +57,7 @@ class SweepGuard {
   std::vector<int> cell_start_, cell_faces_;
   std::vector<int> big_;        // faces over more than 64 cells, outside the grid
   std::vector<unsigned> seen_;  // per face: the query that last took it
+  std::vector<unsigned char> owned_;  // per face: bit k set when it is the first face of corner k
   unsigned query_ = 0;
   std::vector<int> cand_;
   bool prepared_ = false;

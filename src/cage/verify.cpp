@@ -41,6 +41,15 @@ K::Triangle_3 triangle(const Mesh& m, Eigen::Index f) {
 }  // namespace
 
 bool triangles_intersect_exact(const double a[9], const double b[9]) {
+  // Separated by a plane: one triangle's corners certainly strictly on one side of the other's
+  // (certain signs are exact; a degenerate triangle never gives one). Most candidate pairs end
+  // here, before CGAL's test.
+  auto separated = [](const double* t, const double* u) {
+    const int s = cage_internal::orient3d_certain(t, t + 3, t + 6, u);
+    return s != 0 && cage_internal::orient3d_certain(t, t + 3, t + 6, u + 3) == s &&
+           cage_internal::orient3d_certain(t, t + 3, t + 6, u + 6) == s;
+  };
+  if (separated(a, b) || separated(b, a)) return false;
   // Degenerate triangles violate do_intersect's precondition; a float area test rules out the
   // clearly degenerate ones cheaply, the exact test the rest.
   auto area2 = [](const double* t) {
