@@ -15,6 +15,9 @@ SplatCage build_splat_cage(const Gaussians& g, const SplatCageOptions& o) {
   po.core = true;
   // Automatic closing (relative to the robust diagonal here): the rule of the mesh proxies.
   if (po.closing < 0) po.closing = auto_closing(o.cage.simplify.target_vertices);
+  // The vertex budget of the surface the collapse simplifies: beyond it the surface is meshed on a
+  // coarsened grid, still around the fine union the cage is tightened to.
+  if (po.max_vertices < 0) po.max_vertices = auto_splat_budget(o.cage.simplify.target_vertices);
   SplatProxy sp = splat_proxy(g, po);
   const double proxy_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const int vertices = o.cage.simplify.target_vertices;

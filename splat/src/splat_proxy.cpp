@@ -19,6 +19,8 @@ namespace sd {
 
 namespace {
 
+constexpr int kMaxCoarsen = 8;
+
 struct Ellipsoid {
   Eigen::Vector3d mu;
   Eigen::Matrix3d A;     ///< maps x − μ to the unit-sphere frame: diag(1/a) Rᵀ
@@ -159,9 +161,14 @@ std::vector<char> selection(const Gaussians& g, const SplatProxyOptions& o, Spla
 
 }  // namespace
 
+long auto_splat_budget(int vertices) { return std::max<long>(15000, 40L * std::max(1, vertices)); }
+
 SplatProxy splat_proxy(const Gaussians& g, const SplatProxyOptions& o) {
-  if (!(o.offset >= 0) || !(o.min_component_fraction >= 0 && o.min_component_fraction < 1))
-    throw InvalidInput("splat_proxy: offset must be >= 0 and min_component_fraction in [0, 1)");
+  if (!(o.offset >= 0) || !(o.min_component_fraction >= 0 && o.min_component_fraction < 1) || o.coarsen < 0 || o.coarsen > kMaxCoarsen)
+    throw InvalidInput("splat_proxy: offset must be >= 0, min_component_fraction in [0, 1) and coarsen in [0, 8]");
+  // The factors the surface may be meshed at: a fixed one, or 1 up to the largest.
+  const long budget = o.coarsen == 0 ? std::max(0L, o.max_vertices) : 0;
+  const int most = o.coarsen > 0 ? o.coarsen : budget > 0 ? kMaxCoarsen : 1;
   SplatProxy result;
   SplatProxyStats* st = &result.stats;
   double diag = 0;
@@ -201,6 +208,7 @@ SplatProxy splat_proxy(const Gaussians& g, const SplatProxyOptions& o) {
     source.push_back(i);
   }
   const double closing = std::max(0.0, o.closing) * diag;
+  // Room for the mesher: 3 steps (a coarsened grid reaches one coarse step beyond, coarsen_grid).
   lo.array() -= 3 * step + closing;
   hi.array() += 3 * step + closing;
   // Scatter: every Gaussian writes its distance estimate into the grid points of its window (its
@@ -264,7 +272,32 @@ SplatProxy splat_proxy(const Gaussians& g, const SplatProxyOptions& o) {
     st->closing_points = close_grid(grid, eps, closing);
   }
   st->closing = closing;
-  const Mesh level = mesh_grid(grid, eps);
+  // The surface: on the fine grid at ε, or on a coarsened one. The coarse field is nowhere above
+  // the fine one (coarsen_grid), nor above the union's own (before the closing), so any level
+  // above both meshers' snaps (0.05 of each step) keeps the fine union strictly inside. A coarse
+  // window's minimum lies about one coarse step (along the axes; up to √3 of it diagonally) closer
+  // than the point itself: the level is lowered by that to stay about ε out, but no lower.
+  int factor = o.coarsen > 0 ? o.coarsen : 1;
+  double surface_level = eps;
+  Mesh level;
+  GridSamples merged;  // min(closed, ungrown) on the fine grid, made once when a factor > 1 is tried
+  for (;;) {
+    if (factor == 1) {
+      surface_level = eps;
+      level = mesh_grid(grid, eps);
+    } else {
+      if (merged.values.empty()) {
+        merged = grid;
+        if (!ungrown.empty())
+          for (std::size_t i = 0; i < merged.values.size(); ++i) merged.values[i] = std::min(merged.values[i], ungrown[i]);
+      }
+      const GridSamples coarse = coarsen_grid(merged, factor);
+      surface_level = std::max(eps - coarse.step, 0.1 * (step + coarse.step));
+      level = mesh_grid(coarse, surface_level);
+    }
+    if (budget <= 0 || level.V.rows() <= budget || factor >= most) break;
+    ++factor;  // each coarser mesh costs a fraction of the last
+  }
   std::size_t nested = 0;
   const OuterComponents oc = outermost_components(level);
   const Mesh& outer = oc.mesh;
@@ -306,6 +339,9 @@ SplatProxy splat_proxy(const Gaussians& g, const SplatProxyOptions& o) {
   }
   st->step = step;
   st->offset = eps;
+  st->coarsen = factor;
+  st->surface_level = surface_level;
+  st->vertex_budget = budget;
   const Eigen::Vector3d ext = hi - lo;
   st->grid_points = static_cast<std::size_t>((ext.x() / step + 1) * (ext.y() / step + 1) * (ext.z() / step + 1));
   st->components_nested = nested;

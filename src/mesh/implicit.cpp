@@ -103,6 +103,45 @@ std::vector<double> distance_transform(const GridSamples& grid, const std::vecto
   return d;
 }
 
+GridSamples coarsen_grid(const GridSamples& fine, int factor) {
+  if (factor < 1) throw InvalidInput("coarsen_grid: the factor must be at least 1");
+  if (factor == 1) return fine;
+  if (fine.values.empty()) throw InvalidInput("coarsen_grid: empty grid");
+  const long c = factor;
+  // Coarse point I sits at fine index c·(I − 1): one coarse step beyond the fine grid on each side,
+  // so that the coarse boundary sees only the fine boundary's values (and no window reaches past
+  // the band the fine grid keeps clear). Windows past the fine grid hold its largest value.
+  const double outside = *std::max_element(fine.values.begin(), fine.values.end());
+  auto coarse_count = [c](long n) { return (n - 1 + c - 1) / c + 3; };
+  // One axis at a time: the minimum over ±c fine points around each coarse point (separable: the
+  // minimum over the box is the minimum of the per-axis minima).
+  GridSamples g = fine;
+  for (int axis = 0; axis < 3; ++axis) {
+    const long n[3] = {g.nx, g.ny, g.nz};
+    long m[3] = {n[0], n[1], n[2]};
+    m[axis] = coarse_count(n[axis]);
+    std::vector<double> out(static_cast<std::size_t>(m[0] * m[1] * m[2]));
+    tbb::parallel_for(0L, m[2], [&](long k) {
+      for (long j = 0; j < m[1]; ++j)
+        for (long i = 0; i < m[0]; ++i) {
+          long at[3] = {i, j, k};
+          const long centre = (at[axis] - 1) * c;
+          double best = outside;
+          for (long q = std::max(0L, centre - c); q <= std::min(n[axis] - 1, centre + c); ++q) {
+            at[axis] = q;
+            best = std::min(best, g.values[static_cast<std::size_t>((at[2] * n[1] + at[1]) * n[0] + at[0])]);
+          }
+          out[static_cast<std::size_t>((k * m[1] + j) * m[0] + i)] = best;
+        }
+    });
+    g.nx = m[0], g.ny = m[1], g.nz = m[2];
+    g.values = std::move(out);
+  }
+  g.step = fine.step * static_cast<double>(c);
+  g.lo = fine.lo - Eigen::Vector3d::Constant(g.step);
+  return g;
+}
+
 std::size_t close_grid(GridSamples& grid, double level, double radius) {
   if (!(radius > 0)) return 0;
   std::vector<char> in(grid.values.size());

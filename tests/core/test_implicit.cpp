@@ -1,7 +1,9 @@
 #include <catch2/catch.hpp>
 
+#include <sd/core/cage/verify.h>
 #include <sd/core/mesh/implicit.h>
 #include <sd/core/mesh/sampling.h>
+#include <sd/core/mesh/winding.h>
 #include <sd/core/rng.h>
 
 #include <Eigen/Geometry>
@@ -129,4 +131,55 @@ TEST_CASE("closing fills a gap narrower than twice the radius and keeps a wider 
   CHECK(inside(0.3));    // what was inside stays inside
   CHECK(inside(1.5));
   CHECK(!inside(-0.7));  // no growth beyond the convex outside
+}
+
+TEST_CASE("a coarsened grid's level set encloses the fine one, which plain subsampling does not", "[implicit][coarsen]") {
+  // Thin rods (radius 0.012, below every coarse step) and a blob, as a field that is not a
+  // distance (scaled, anisotropic): the proof of enclosure must not lean on a Lipschitz bound.
+  auto rods = [](const Eigen::Vector3d& p) {
+    const double a = std::hypot(p.y() - 0.13, p.z() + 0.07) / 0.012 - 1;        // along x
+    const double b = 3 * (std::hypot(p.x() + 0.21, p.z() - 0.11) / 0.012 - 1);  // along y
+    const double blob = 0.2 * ((p - Eigen::Vector3d(0.3, -0.2, 0.25)).cwiseQuotient(Eigen::Vector3d(0.2, 0.1, 0.15)).norm() - 1);
+    const double box = std::max({std::abs(p.x()), std::abs(p.y()), std::abs(p.z())}) - 0.6;
+    return std::max(std::min({a, b, blob}), box);
+  };
+  const double step = 0.01;
+  const GridSamples fine = sample_grid(rods, Eigen::Vector3d::Constant(-0.75), Eigen::Vector3d::Constant(0.75), step);
+  const Mesh fm = mesh_grid(fine, 0);
+  REQUIRE(closed_oriented_manifold(fm));
+  for (int c : {2, 3, 5}) {
+    INFO("factor " << c);
+    const GridSamples coarse = coarsen_grid(fine, c);
+    CHECK(coarse.step == Approx(c * step));
+    CHECK((coarse.lo - (fine.lo - Eigen::Vector3d::Constant(c * step))).norm() < 1e-12);
+    // Each coarse point holds at most the fine value at the same place.
+    for (long k = 1; k + 1 < coarse.nz; k += 7)
+      for (long j = 1; j + 1 < coarse.ny; j += 5)
+        for (long i = 1; i + 1 < coarse.nx; i += 3) {
+          const long fi = c * (i - 1), fj = c * (j - 1), fk = c * (k - 1);
+          if (fi >= fine.nx || fj >= fine.ny || fk >= fine.nz) continue;
+          CHECK(coarse.values[coarse.index(i, j, k)] <= fine.values[fine.index(fi, fj, fk)]);
+        }
+    // Above both meshers' snaps (0.05 of each step), the coarse level set holds the fine one
+    // strictly: every fine vertex inside, no face of one meeting a face of the other.
+    const Mesh cm = mesh_grid(coarse, 0.06 * (step + coarse.step));
+    REQUIRE(closed_oriented_manifold(cm));
+    CHECK(winding_numbers(cm, fm.V).minCoeff() > 0.5);
+    CHECK(cage_faces_meeting_input(cm, fm).empty());
+    // And coarser: c² fewer vertices on the blob, fewer on the rods, which it thickens to about
+    // a coarse step; at least c times fewer in all.
+    CHECK(static_cast<double>(cm.V.rows()) < static_cast<double>(fm.V.rows()) / c);
+  }
+  // Plain subsampling (every third value, no minimum) loses the rods between its points.
+  GridSamples sub;
+  sub.lo = fine.lo;
+  sub.step = 3 * step;
+  sub.nx = (fine.nx - 1) / 3 + 1, sub.ny = (fine.ny - 1) / 3 + 1, sub.nz = (fine.nz - 1) / 3 + 1;
+  sub.values.resize(static_cast<std::size_t>(sub.nx * sub.ny * sub.nz));
+  for (long k = 0; k < sub.nz; ++k)
+    for (long j = 0; j < sub.ny; ++j)
+      for (long i = 0; i < sub.nx; ++i) sub.values[sub.index(i, j, k)] = fine.values[fine.index(3 * i, 3 * j, 3 * k)];
+  const Mesh sm = mesh_grid(sub, 0.06 * (step + sub.step));
+  const Eigen::VectorXd w = sm.F.rows() > 0 ? winding_numbers(sm, fm.V) : Eigen::VectorXd::Zero(fm.V.rows());
+  CHECK(w.minCoeff() < 0.5);
 }

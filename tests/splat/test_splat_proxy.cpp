@@ -2,7 +2,9 @@
 #include <catch2/catch.hpp>
 
 #include <sd/core/cage/proxy.h>
+#include <sd/core/cage/verify.h>
 #include <sd/core/mesh/check.h>
+#include <sd/core/mesh/distances.h>
 #include <sd/core/mesh/winding.h>
 #include <sd/core/rng.h>
 #include <sd/splat/splat_cage.h>
@@ -221,4 +223,69 @@ TEST_CASE("a coarse cage of a flat capture has the count asked for, hugs it and 
   CHECK(c.gaussians_outside > 0);
   CHECK(c.opacity_outside > 0);
   CHECK(c.opacity_outside < 0.05);
+}
+
+TEST_CASE("a coarsened splat proxy still encloses the fine union, and the budget picks the smallest factor that fits", "[splat][proxy][coarsen]") {
+  const Gaussians g = flat_capture(small_flat_capture());
+  SplatProxyOptions o;
+  o.core = true;
+  o.closing = 0.03;  // the coarse field takes the closed one where it is lower than the union's
+  o.min_component_fraction = 0;  // every component kept: the whole core must be inside
+  o.coarsen = 1;
+  const SplatProxy fine = splat_proxy(g, o);
+  CHECK(fine.stats.coarsen == 1);
+  CHECK(fine.stats.surface_level == Approx(fine.stats.offset));
+  o.coarsen = 3;
+  const SplatProxy p = splat_proxy(g, o);
+  CHECK(p.stats.coarsen == 3);
+  CHECK(p.stats.surface_level > 0.2 * p.stats.step);  // above both meshers' snaps
+  // The core is the fine grid's, the surface around it exactly: no contact (exact), so each core
+  // component is wholly inside or outside, and its vertices (every 20th, by winding number) inside.
+  CHECK(p.core.V.rows() == fine.core.V.rows());
+  CHECK(check_mesh(p.surface).is_closed_outward_manifold());
+  Eigen::MatrixX3d some(p.core.V.rows() / 20, 3);
+  for (Eigen::Index i = 0; i < some.rows(); ++i) some.row(i) = p.core.V.row(20 * i);
+  CHECK(winding_numbers(p.surface, some).minCoeff() > 0.5);
+  CHECK(cage_faces_meeting_input(p.surface, p.core).empty());
+  CHECK(winding_numbers(p.surface, p.centres).minCoeff() > 0.5);
+  CHECK(p.surface.V.rows() < fine.surface.V.rows() / 4);
+  // A budget: the smallest factor whose surface fits it.
+  o.coarsen = 0;
+  o.max_vertices = fine.surface.V.rows() / 6;
+  const SplatProxy b = splat_proxy(g, o);
+  CHECK(b.stats.vertex_budget == o.max_vertices);
+  REQUIRE(b.stats.coarsen >= 2);
+  CHECK(b.stats.surface_vertices <= static_cast<std::size_t>(o.max_vertices));
+  SplatProxyOptions one_less = o;
+  one_less.coarsen = b.stats.coarsen - 1;
+  CHECK(splat_proxy(g, one_less).surface.V.rows() > o.max_vertices);
+  // No budget: the fine grid.
+  o.max_vertices = 0;
+  CHECK(splat_proxy(g, o).stats.coarsen == 1);
+}
+
+TEST_CASE("the default cage of a capture simplifies a coarsened surface and keeps every guarantee on the fine union", "[splat][cage][coarsen]") {
+  const Gaussians g = flat_capture(small_flat_capture());
+  SplatCageOptions o;
+  o.cage.simplify.target_vertices = 100;
+  o.cage.verify = true;
+  o.keep_proxy = true;
+  const SplatCage c = build_splat_cage(g, o);
+  INFO(c.simplify.stop_reason);
+  CHECK(c.splat_proxy.vertex_budget == auto_splat_budget(100));
+  CHECK(c.splat_proxy.coarsen > 1);
+  CHECK(c.splat_proxy.surface_vertices <= static_cast<std::size_t>(auto_splat_budget(100)));
+  CHECK(c.cage.V.rows() == 100);
+  REQUIRE(c.verification);
+  CHECK(c.ok());  // against the fine union (the core), not the coarse surface
+  CHECK(c.points_outside == 0);
+  // The tightening pulled it inside the coarse surface it was simplified from, toward the union.
+  CHECK(mesh_volume(c.cage) < mesh_volume(c.splat_proxy_surface));
+  // Near the content: the cage's farthest point from the fine grown union is within 15 % of its
+  // diagonal.
+  SplatProxyOptions open;
+  open.closing = 0;
+  const Mesh grown = splat_proxy(g, open).surface;
+  const SurfaceDistances d = surface_distances(grown, c.cage, 20000);
+  CHECK(d.max_ba < 0.15 * d.diagonal);
 }

@@ -291,9 +291,35 @@ TEST_CASE("cagebuild cages a 3DGS scene through the union of its ellipsoids", "[
   CHECK(j["verification"]["gaussian_centres_outside"] == 0);
   CHECK(j["splat_proxy"]["selected"] == 1500);
   CHECK(j["splat_proxy"]["centres_enclosed"] == 1500);
+  // The default budget (40 x 80, at least 15000 vertices): this fine surface exceeds it, so the
+  // collapse ran on a coarsened one — around the same fine union the verification checks.
+  CHECK(j["splat_proxy"]["vertex_budget"] == 15000);
+  CHECK(j["splat_proxy"]["surface_coarsening"].get<int>() >= 2);
+  CHECK(j["splat_proxy"]["proxy_vertices"].get<long>() <= 15000);
   // Independently: every centre inside the cage, and the torus hole stays open (genus 1 cage).
   CHECK(winding_numbers(cage, g.means.cast<double>()).minCoeff() > 0.5);
   CHECK(winding_number(cage, Eigen::Vector3d::Zero()) < 0.5);
+  // No budget: the fine surface; a fixed factor: that one.
+  auto build = [&](const std::string& flags, const std::string& name) {
+    const Run b = run("cagebuild " + (d / "torus.ply").string() + " --vertices 80 --splat-resolution 40 " + flags + " --verify -o " +
+                          (d / (name + ".obj")).string() + " --report " + (d / (name + ".json")).string() + " --quiet",
+                      d.path());
+    INFO(b.err);
+    REQUIRE(b.code == 0);
+    CHECK(winding_numbers(read_mesh(d / (name + ".obj")), g.means.cast<double>()).minCoeff() > 0.5);
+    return nlohmann::json::parse(test::read_bytes(d / (name + ".json")));
+  };
+  const auto fine = build("--splat-budget 0", "fine");
+  CHECK(fine["splat_proxy"]["surface_coarsening"] == 1);
+  CHECK(fine["splat_proxy"]["vertex_budget"] == 0);
+  CHECK(fine["splat_proxy"]["proxy_vertices"].get<long>() > 15000);
+  CHECK(fine["splat_proxy"]["surface_level"].get<double>() == Approx(fine["splat_proxy"]["offset"].get<double>()));
+  CHECK(fine["verification"]["ok"] == true);
+  const auto three = build("--splat-coarsen 3", "three");
+  CHECK(three["splat_proxy"]["surface_coarsening"] == 3);
+  CHECK(three["splat_proxy"]["surface_grid_step"].get<double>() == Approx(3 * three["splat_proxy"]["grid_step"].get<double>()));
+  CHECK(three["splat_proxy"]["proxy_vertices"].get<long>() < fine["splat_proxy"]["proxy_vertices"].get<long>() / 4);
+  CHECK(three["verification"]["ok"] == true);
 }
 
 TEST_CASE("cagebuild cages polygons and mask outlines, with an SVG overlay", "[tools][cage2d]") {

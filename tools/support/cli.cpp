@@ -110,6 +110,15 @@ void add_splat_proxy_options(CLI::App& app, SplatProxyOptions& o, const std::str
   app.add_option("--splat-opacity", o.min_opacity, c + "ignore Gaussians below this opacity")->check(CLI::Range(0.0, 1.0));
   app.add_option("--splat-resolution", o.resolution, c + "proxy grid steps along the longest side of the robust box")
       ->check(CLI::Range(8, 1024));
+  app.add_option("--splat-budget", o.max_vertices,
+                 c + "at most about this many proxy vertices for the collapse: beyond it the proxy surface is meshed on a "
+                     "grid coarsened by the smallest factor that fits, around the same fine union (default: 40 x "
+                     "vertices, at least 15000; 0: none)")
+      ->check(CLI::Range(0L, 1000000000L));
+  app.add_option("--splat-coarsen", o.coarsen,
+                 c + "mesh the proxy surface on the grid coarsened by this factor instead of by --splat-budget "
+                     "(1: the fine grid)")
+      ->check(CLI::Range(1, 8));
   app.add_option("--splat-offset", o.offset, c + "grow the ellipsoid union by this (relative to the robust diagonal)")
       ->check(CLI::Range(0.0, 0.5));
   app.add_option("--splat-min-component", o.min_component_fraction,

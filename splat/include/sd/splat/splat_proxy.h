@@ -48,7 +48,24 @@ struct SplatProxyOptions {
   /// Components holding fewer than this fraction of the selected centres are dropped (0: keep all).
   double min_component_fraction = 0.01;
   bool core = false;            ///< also mesh the ungrown union (SplatProxy::core)
+  /// Mesh `surface` on the grid coarsened by this factor (coarsen_grid: each coarse point the
+  /// minimum of the fine values around it), at the level that puts it about ε out along the axes
+  /// (never below the ungrown union's own level): about coarsen² fewer vertices for the collapse,
+  /// and still enclosing the fine union (`core`, which stays on the fine grid) exactly. 0: the
+  /// smallest factor (1–8) whose surface fits max_vertices; 1: the fine grid itself.
+  int coarsen = 0;
+  /// The surface's vertex budget when coarsen is 0: the fine grid while its surface fits, else the
+  /// smallest coarsening that does (or 8). 0: none (the fine grid); negative: chosen by
+  /// build_splat_cage from the cage's vertex count (auto_splat_budget; splat_proxy alone treats
+  /// it as 0).
+  long max_vertices = -1;
 };
+
+/// The automatic vertex budget of a splat proxy's surface for a cage of `vertices` vertices:
+/// max(15000, 40 × vertices). The mesh proxies' rule (auto_proxy_budget) with a higher floor:
+/// the cage is tightened toward the fine union afterwards, which takes longer the coarser the
+/// surface was, so a coarser one than this saves nothing.
+long auto_splat_budget(int vertices);
 
 /// What the proxy construction selected, dropped and built.
 struct SplatProxyStats {
@@ -59,6 +76,9 @@ struct SplatProxyStats {
   std::size_t centres_dropped = 0;  ///< selected centres in the small components dropped
   std::size_t surface_vertices = 0, surface_faces = 0;  ///< of SplatProxy::surface
   double step = 0, offset = 0;      ///< absolute grid step and ε
+  int coarsen = 1;                  ///< factor of the grid `surface` was meshed on (its step: coarsen × step)
+  double surface_level = 0;         ///< the level `surface` was meshed at (ε on the fine grid)
+  long vertex_budget = 0;           ///< the budget the factor was chosen for (0: none, or a fixed factor)
   double closing = 0;               ///< absolute closing radius (0: none)
   std::size_t closing_points = 0;   ///< grid points the closing added
 };

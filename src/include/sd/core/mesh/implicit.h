@@ -53,6 +53,16 @@ std::vector<double> distance_transform(const GridSamples& grid, const std::vecto
 /// points beyond the grid as outside). Returns the number of grid points added.
 std::size_t close_grid(GridSamples& grid, double level, double radius);
 
+/// A conservative coarsening of `fine` by an integer `factor` >= 1: the coarse grid has factor ×
+/// its step, its points at every factor-th fine point (from the fine origin, one coarse step
+/// beyond the fine grid on every side), and each holds the minimum of the fine values over the
+/// coarse cubes around it (±factor fine steps per axis; the fine grid's largest value where
+/// the window leaves it).
+/// Every coarse cube then lies in one fine block whose samples are all at least its corners', so
+/// the coarse piecewise-linear field is nowhere above the fine one: for any level, the coarse
+/// level set encloses the fine one (what mesh_grid meshes), with about factor² fewer triangles.
+GridSamples coarsen_grid(const GridSamples& fine, int factor);
+
 /// The level set values = `offset` of a sampled grid, with mesh_implicit's triangulation, snapping
 /// and guarantees (closed and outward when the values exceed `offset` on the grid boundary).
 Mesh mesh_grid(const GridSamples& grid, double offset = 0);
