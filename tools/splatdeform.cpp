@@ -128,6 +128,9 @@ int main(int argc, char** argv) {
                              {"opacity_outside", c.opacity_outside},
                              {"proxy_fringe_left_out", c.splat_proxy.fringe},
                              {"proxy_sparse_left_out", c.splat_proxy.sparse},
+                             {"proxy_vertices", c.splat_proxy.surface_vertices},
+                             {"proxy_surface_coarsening", c.splat_proxy.coarsen},
+                             {"proxy_vertex_budget", c.splat_proxy.vertex_budget},
                              {"tighten_moves", c.tighten_moves},
                              {"seconds", c.seconds}};
       report["seconds"] = since(t_all);

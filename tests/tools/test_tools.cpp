@@ -423,7 +423,11 @@ TEST_CASE("splatdeform: auto cage, scripted edits, deformed scene, before/after 
   const Mesh c = read_mesh(cage);
   CHECK(c.V.rows() == 60);
   CHECK(check_mesh(c).is_closed_outward_manifold());
-  CHECK(nlohmann::json::parse(test::read_bytes(d / "auto.json"))["auto_cage"]["centres_outside"] == 0);
+  const auto auto_report = nlohmann::json::parse(test::read_bytes(d / "auto.json"))["auto_cage"];
+  CHECK(auto_report["centres_outside"] == 0);
+  CHECK(auto_report["proxy_vertex_budget"] == 15000);  // 40 x 60, at least 15000
+  CHECK(auto_report["proxy_vertices"].get<long>() <= 15000);
+  CHECK(auto_report["proxy_surface_coarsening"].get<int>() >= 1);
   CHECK(winding_numbers(c, g.means.cast<double>()).minCoeff() > 0.5);
 
   // A translation of the whole cage moves every Gaussian by it and changes nothing else.
