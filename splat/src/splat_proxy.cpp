@@ -277,26 +277,29 @@ SplatProxy splat_proxy(const Gaussians& g, const SplatProxyOptions& o) {
   // above both meshers' snaps (0.05 of each step) keeps the fine union strictly inside. A coarse
   // window's minimum lies about one coarse step (along the axes; up to √3 of it diagonally) closer
   // than the point itself: the level is lowered by that to stay about ε out, but no lower.
+  // With a budget, each factor's vertex count is counted first and only the chosen one meshed.
   int factor = o.coarsen > 0 ? o.coarsen : 1;
   double surface_level = eps;
   Mesh level;
-  GridSamples merged;  // min(closed, ungrown) on the fine grid, made once when a factor > 1 is tried
+  bool merged = false;  // grid.values lowered to min(closed, ungrown): once a factor > 1 is tried
   for (;;) {
+    GridSamples coarse;
     if (factor == 1) {
       surface_level = eps;
-      level = mesh_grid(grid, eps);
     } else {
-      if (merged.values.empty()) {
-        merged = grid;
-        if (!ungrown.empty())
-          for (std::size_t i = 0; i < merged.values.size(); ++i) merged.values[i] = std::min(merged.values[i], ungrown[i]);
-      }
-      const GridSamples coarse = coarsen_grid(merged, factor);
+      // The closed values are not needed again (factors only grow; the core takes `ungrown`).
+      if (!merged && !ungrown.empty())
+        for (std::size_t i = 0; i < grid.values.size(); ++i) grid.values[i] = std::min(grid.values[i], ungrown[i]);
+      merged = true;
+      coarse = coarsen_grid(grid, factor);
       surface_level = std::max(eps - coarse.step, 0.1 * (step + coarse.step));
-      level = mesh_grid(coarse, surface_level);
     }
-    if (budget <= 0 || level.V.rows() <= budget || factor >= most) break;
-    ++factor;  // each coarser mesh costs a fraction of the last
+    const GridSamples& at = factor == 1 ? grid : coarse;
+    if (budget <= 0 || factor >= most || count_grid_vertices(at, surface_level) <= static_cast<std::size_t>(budget)) {
+      level = mesh_grid(at, surface_level);
+      break;
+    }
+    ++factor;  // each coarser grid costs a fraction of the last
   }
   std::size_t nested = 0;
   const OuterComponents oc = outermost_components(level);

@@ -3,10 +3,13 @@
 
 #include <Eigen/Geometry>
 
+#include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_reduce.h>
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <unordered_map>
 #include <vector>
 
@@ -160,6 +163,28 @@ std::size_t close_grid(GridSamples& grid, double level, double radius) {
     grid.values[i] = std::min(grid.values[i], level + c);
   }
   return added;
+}
+
+std::size_t count_grid_vertices(const GridSamples& grid, double offset) {
+  // The edges of mesh_grid's Kuhn split from a grid point: the three axes, the three face
+  // diagonals and the cube diagonal, all toward +x, +y, +z.
+  static const int dirs[7][3] = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}, {1, 1, 0}, {0, 1, 1}, {1, 0, 1}, {1, 1, 1}};
+  const long nx = grid.nx, ny = grid.ny, nz = grid.nz;
+  return tbb::parallel_reduce(
+      tbb::blocked_range<long>(0, nz), std::size_t(0),
+      [&](const tbb::blocked_range<long>& r, std::size_t n) {
+        for (long k = r.begin(); k < r.end(); ++k)
+          for (long j = 0; j < ny; ++j)
+            for (long i = 0; i < nx; ++i) {
+              const bool in = grid.values[grid.index(i, j, k)] - offset < 0;
+              for (const auto& d : dirs) {
+                const long a = i + d[0], b = j + d[1], c = k + d[2];
+                if (a < nx && b < ny && c < nz && (grid.values[grid.index(a, b, c)] - offset < 0) != in) ++n;
+              }
+            }
+        return n;
+      },
+      std::plus<>());
 }
 
 Mesh mesh_grid(const GridSamples& grid, double offset) {

@@ -147,6 +147,7 @@ TEST_CASE("a coarsened grid's level set encloses the fine one, which plain subsa
   const GridSamples fine = sample_grid(rods, Eigen::Vector3d::Constant(-0.75), Eigen::Vector3d::Constant(0.75), step);
   const Mesh fm = mesh_grid(fine, 0);
   REQUIRE(closed_oriented_manifold(fm));
+  CHECK(count_grid_vertices(fine, 0) == static_cast<std::size_t>(fm.V.rows()));
   for (int c : {2, 3, 5}) {
     INFO("factor " << c);
     const GridSamples coarse = coarsen_grid(fine, c);
@@ -164,6 +165,7 @@ TEST_CASE("a coarsened grid's level set encloses the fine one, which plain subsa
     // strictly: every fine vertex inside, no face of one meeting a face of the other.
     const Mesh cm = mesh_grid(coarse, 0.06 * (step + coarse.step));
     REQUIRE(closed_oriented_manifold(cm));
+    CHECK(count_grid_vertices(coarse, 0.06 * (step + coarse.step)) == static_cast<std::size_t>(cm.V.rows()));
     CHECK(winding_numbers(cm, fm.V).minCoeff() > 0.5);
     CHECK(cage_faces_meeting_input(cm, fm).empty());
     // And coarser: c² fewer vertices on the blob, fewer on the rods, which it thickens to about

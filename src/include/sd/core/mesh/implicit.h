@@ -63,6 +63,10 @@ std::size_t close_grid(GridSamples& grid, double level, double radius);
 /// level set encloses the fine one (what mesh_grid meshes), with about factor² fewer triangles.
 GridSamples coarsen_grid(const GridSamples& fine, int factor);
 
+/// The number of vertices mesh_grid(grid, offset) would have (one per grid edge of the
+/// triangulation whose ends lie on different sides of the level), counted without meshing.
+std::size_t count_grid_vertices(const GridSamples& grid, double offset = 0);
+
 /// The level set values = `offset` of a sampled grid, with mesh_implicit's triangulation, snapping
 /// and guarantees (closed and outward when the values exceed `offset` on the grid boundary).
 Mesh mesh_grid(const GridSamples& grid, double offset = 0);
