@@ -1,4 +1,4 @@
-add_library(sd_toolsupport STATIC support/progress.cpp support/cli.cpp support/report.cpp support/spec.cpp support/view.cpp)
+add_library(sd_toolsupport STATIC support/progress.cpp support/cli.cpp support/report.cpp support/spec.cpp support/view.cpp support/paths.cpp)
 target_include_directories(sd_toolsupport PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
 target_link_libraries(sd_toolsupport PUBLIC sd::splat nlohmann_json::nlohmann_json CLI11::CLI11)
 

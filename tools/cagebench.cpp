@@ -10,6 +10,7 @@
 #include <sd/splat/synthetic.h>
 
 #include "cli.h"
+#include "paths.h"
 
 #include <algorithm>
 #include <chrono>
@@ -35,6 +36,12 @@ int main(int argc, char** argv) {
   app.add_option("--splats", splats, "3DGS scenes (.ply), or flat:SEED for a generated flat capture (makescene --flat-capture)");
   app.add_option("--splat-vertices", splat_counts, "cage vertex counts for the 3DGS scenes");
   return tools::run_tool("cagebench", argc, argv, app, [&]() -> int {
+    tools::PathPlan paths;
+    for (const auto& name : meshes) paths.read("mesh", fs::path(dir) / name);
+    for (const auto& name : splats)
+      if (name.rfind("flat:", 0) != 0) paths.read("3DGS scene", name);
+    paths.write("--report", report_path);
+    paths.check();
     nlohmann::json rows = nlohmann::json::array();
     std::printf("%-16s %5s | %-6s %8s %8s %6s %9s %9s %9s %-6s | %9s %9s %-6s\n", "mesh", "N", "path", "total s", "ms/edge", "V",
                 "hausdorff", "mean", "rms", "ok", "base haus", "base mean", "ok");

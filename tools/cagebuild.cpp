@@ -13,6 +13,7 @@
 #include <memory>
 
 #include "cli.h"
+#include "paths.h"
 #include "progress.h"
 #include "report.h"
 #include "spec.h"
@@ -162,6 +163,14 @@ int main(int argc, char** argv) {
   app.add_flag("-q,--quiet", quiet, "no progress output");
   return tools::run_tool("cagebuild", argc, argv, app, [&]() -> int {
     const auto t0 = std::chrono::steady_clock::now();
+    tools::PathPlan paths;
+    paths.read("input", input);
+    if (region.rfind("indices:", 0) == 0 && std::filesystem::exists(region.substr(8))) paths.read("--region file", region.substr(8));
+    paths.write("-o", output);
+    paths.write("--report", report_path);
+    paths.write("--proxy-out", proxy_out);
+    paths.write("--overlay", overlay);
+    paths.check();
     if (const PlanarInput kind = planar_input_kind(input); kind != PlanarInput::None) {
       if (!region.empty()) throw InvalidInput(input + ": --region is for 3D meshes");
       return run_2d({input, output, report_path, overlay, vertices, tolerance, no_sc, no_sn, no_push, verify, quiet, no_csir},

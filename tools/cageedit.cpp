@@ -6,6 +6,7 @@
 #include <sd/core/mesh/io.h>
 
 #include "cli.h"
+#include "paths.h"
 #include "spec.h"
 
 #include <cstdio>
@@ -36,9 +37,13 @@ int main(int argc, char** argv) {
   app.add_option("--report", report_path, "write a JSON report here");
   app.add_flag("-q,--quiet", quiet, "no summary line");
   return tools::run_tool("cageedit", argc, argv, app, [&]() -> int {
-    std::error_code ec;
-    if (fs::weakly_canonical(out, ec) == fs::weakly_canonical(input, ec))
-      throw InvalidInput("-o " + out + " is the input cage; choose another output path");
+    tools::PathPlan paths;
+    paths.read("input cage", input);
+    for (const auto& r : regions)
+      if (r.rfind("indices:", 0) == 0 && fs::exists(r.substr(8))) paths.read("--region file", r.substr(8));
+    paths.write("-o", out);
+    paths.write("--report", report_path);
+    paths.check();
     const Mesh cage = read_mesh(input);
     if (cage.F.rows() == 0) throw InvalidInput(input + ": no faces");
     std::vector<bool> sel(static_cast<std::size_t>(cage.V.rows()), true);

@@ -11,6 +11,7 @@
 #include <sd/splat/splat_cage.h>
 
 #include "cli.h"
+#include "paths.h"
 
 #include <sys/resource.h>
 
@@ -57,6 +58,10 @@ int main(int argc, char** argv) {
   app.add_option("--cache-dir", cache_dir, "where the binding cache files go (removed afterwards)");
   app.add_option("--report", report_path, "write a JSON report here");
   return tools::run_tool("deformbench", argc, argv, app, [&]() -> int {
+    tools::PathPlan paths;
+    for (const auto& spec : cases) paths.read("--case scene", spec.substr(0, spec.rfind(':')));
+    paths.write("--report", report_path);
+    paths.check();
     nlohmann::json rows = nlohmann::json::array();
     std::printf("%-22s %9s %5s %5s | %7s | %8s %10s | %8s %9s %9s | %8s %8s\n", "scene", "gaussians", "V", "F", "cage s", "bind s",
                 "pairs/s", "deform s", "redeform", "from file", "bind GiB", "peak GiB");

@@ -16,6 +16,7 @@
 #include <Eigen/Geometry>
 
 #include "cli.h"
+#include "paths.h"
 #include "progress.h"
 
 #include <chrono>
@@ -102,6 +103,14 @@ int main(int argc, char** argv) {
     if (flat == !recipe.empty()) throw InvalidInput("give either a recipe or --flat-capture");
     if (flat && (!out_mesh.empty() || gaussians > 0))
       throw InvalidInput("--mesh and --gaussians belong to a recipe, not to --flat-capture");
+    {
+      tools::PathPlan paths;
+      paths.read("recipe", recipe);
+      paths.write("-o", out_ply);
+      if (!flat) paths.write("--mesh", out_mesh.empty() ? fs::path(out_ply).replace_extension(".obj") : fs::path(out_mesh));
+      paths.write("--report", report_path);
+      paths.check();
+    }
     if (flat) {
       FlatCaptureOptions fo;
       fo.seed = flat_seed;

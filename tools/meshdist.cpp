@@ -5,6 +5,7 @@
 #include <sd/core/mesh/io.h>
 
 #include "cli.h"
+#include "paths.h"
 
 #include <cstdio>
 
@@ -22,6 +23,11 @@ int main(int argc, char** argv) {
   app.add_option("--report", report_path, "write a JSON report here");
   app.add_flag("-q,--quiet", quiet, "print nothing (use with --report)");
   return tools::run_tool("meshdist", argc, argv, app, [&]() -> int {
+    tools::PathPlan paths;
+    paths.read("first mesh", a);
+    paths.read("second mesh", b);
+    paths.write("--report", report_path);
+    paths.check();
     const Mesh ma = read_mesh(a), mb = read_mesh(b);
     if (ma.F.rows() == 0) throw InvalidInput(a + ": no faces");
     if (mb.F.rows() == 0) throw InvalidInput(b + ": no faces");

@@ -6,6 +6,7 @@
 #include <sd/radiance/nerf.h>
 
 #include "cli.h"
+#include "paths.h"
 
 #include <malloc.h>
 
@@ -29,6 +30,11 @@ int main(int argc, char** argv) {
   app.add_option("--eval-every", interval, "evaluate the test views every N steps")->check(CLI::Range(1, 1000000));
   app.add_option("--report", report_path, "write a JSON report here");
   return tools::run_tool("nerfbench", argc, argv, app, [&]() -> int {
+    tools::PathPlan paths;
+    for (const auto& dir : datasets)
+      for (const char* f : {"transforms_train.json", "transforms_test.json"}) paths.read("dataset file", fs::path(dir) / f);
+    paths.write("--report", report_path);
+    paths.check();
     nlohmann::json rows = nlohmann::json::array();
     for (const auto& dir : datasets) {
       const fs::path train_path = fs::path(dir) / "transforms_train.json", test_path = fs::path(dir) / "transforms_test.json";

@@ -6,6 +6,7 @@
 #include <sd/splat/camera.h>
 
 #include "cli.h"
+#include "paths.h"
 
 #include <cstdio>
 
@@ -24,6 +25,17 @@ int main(int argc, char** argv) {
     nlohmann::json frames = nlohmann::json::array();
     double sp = 0, ss = 0;
     const std::vector<NerfFrame> fr = read_nerf_transforms(gt).frames;
+    if (fr.empty()) throw InvalidInput(gt + ": no frames to evaluate");
+    {
+      tools::PathPlan paths;
+      paths.read("--gt", gt);
+      for (const NerfFrame& f : fr) {
+        paths.read("ground-truth image", f.image);
+        paths.read("rendered view", fs::path(pred) / (tools::camera_frame_name(f.camera) + ".png"));
+      }
+      paths.write("--report", report_path);
+      paths.check();
+    }
     for (const NerfFrame& f : fr) {
       const fs::path p = fs::path(pred) / (tools::camera_frame_name(f.camera) + ".png");
       if (!fs::exists(p)) throw InvalidInput(p.string() + ": rendered view missing (for " + f.image.string() + ")");

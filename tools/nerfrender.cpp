@@ -4,6 +4,7 @@
 #include <sd/radiance/nerf.h>
 
 #include "cli.h"
+#include "paths.h"
 #include "progress.h"
 #include "view.h"
 
@@ -48,8 +49,13 @@ int main(int argc, char** argv) {
       oo.percentile = 0;
       cams = orbit_cameras(corners, oo);
     }
-    fs::create_directories(out);
     const std::vector<std::string> names = tools::unique_frame_names(cams);
+    tools::PathPlan paths;
+    paths.read("model", model_path);
+    paths.read("--cameras", cameras);
+    for (const std::string& n : names) paths.write("view", fs::path(out) / (n + ".png"));
+    paths.check();
+    fs::create_directories(out);
     tools::Progress bar("render", cams.size(), quiet, "views");
     for (std::size_t k = 0; k < cams.size(); ++k) {
       const NerfModel::Render r = m.render(cams[k], bg);

@@ -3,6 +3,7 @@
 #include <sd/radiance/nerf.h>
 
 #include "cli.h"
+#include "paths.h"
 #include "progress.h"
 #include "view.h"
 
@@ -54,10 +55,17 @@ int main(int argc, char** argv) {
     const tools::ThreadLimit limit(threads);
     o.threads = threads;
     if (background != "random") o.background = tools::parse_rgb(background);
-    std::error_code ec;
-    for (const std::string& in : {transforms, val_path})
-      if (!in.empty() && fs::weakly_canonical(out, ec) == fs::weakly_canonical(in, ec))
-        throw InvalidInput("-o " + out + " is an input file; choose another output path");
+    {
+      tools::PathPlan paths;
+      paths.read("transforms file", transforms);
+      paths.read("--val", val_path);
+      for (const std::string& t : {transforms, val_path})
+        if (!t.empty())
+          for (const NerfFrame& f : read_nerf_transforms(t).frames) paths.read("image of " + t, f.image);
+      paths.write("-o", out);
+      paths.write("--report", report_path);
+      paths.check();
+    }
     const Dataset data = read_nerf_dataset(transforms, downscale);
     std::optional<Dataset> val;
     if (!val_path.empty()) val = read_nerf_dataset(val_path, downscale);

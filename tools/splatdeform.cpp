@@ -10,6 +10,7 @@
 #include <sd/splat/splat_cage.h>
 
 #include "cli.h"
+#include "paths.h"
 #include "progress.h"
 #include "report.h"
 #include "view.h"
@@ -26,17 +27,6 @@ using namespace sd;
 namespace {
 double since(std::chrono::steady_clock::time_point t) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
-}
-
-// Refuses an output path that names one of the inputs (nothing a user gave is ever overwritten).
-void refuse_overwrite(const std::string& out, const std::string& flag, const std::vector<std::string>& inputs) {
-  std::error_code ec;
-  const fs::path o = fs::weakly_canonical(out, ec);
-  for (const auto& in : inputs) {
-    if (in.empty()) continue;
-    std::error_code e2;
-    if (fs::weakly_canonical(in, e2) == o) throw InvalidInput(flag + " " + out + " is an input file; choose another output path");
-  }
 }
 
 }  // namespace
@@ -92,7 +82,11 @@ int main(int argc, char** argv) {
 
     if (auto_cage > 0) {
       if (export_cage.empty()) throw InvalidInput("--auto-cage needs --export-cage FILE to write the cage to");
-      refuse_overwrite(export_cage, "--export-cage", {scene});
+      tools::PathPlan paths;
+      paths.read("scene", scene);
+      paths.write("--export-cage", export_cage);
+      paths.write("--report", report_path);
+      paths.check();
       const Gaussians g = read_gaussians(scene);
       SplatCageOptions co;
       co.cage.simplify.target_vertices = auto_cage;
@@ -140,13 +134,44 @@ int main(int argc, char** argv) {
 
     if (cage_path.empty() || target_path.empty() || out_path.empty())
       throw InvalidInput("give --cage FILE --target FILE -o OUT (or --auto-cage N --export-cage FILE)");
-    refuse_overwrite(out_path, "-o", {scene, cage_path, target_path, bind_cache});
-    if (!bind_cache.empty()) refuse_overwrite(bind_cache, "--bind-cache", {scene, cage_path, target_path});
     const std::string ext = lower_extension(out_path);
     if (ext != ".ply" && ext != ".splat") throw InvalidInput("-o " + out_path + ": expected a .ply or .splat file");
     const bool render = !render_dir.empty() || orbit > 0 || !cameras_path.empty();
     if (render && render_dir.empty()) throw InvalidInput("--cameras/--orbit need --render-dir DIR for the images");
     const std::array<float, 3> bg = tools::parse_rgb(background);
+    // Every input checked and every output path known before anything is written: the cameras
+    // are read now (an orbit's are made after the deformation, but their names are known).
+    std::vector<Camera> file_cams;
+    if (!cameras_path.empty()) file_cams = tools::read_camera_file(cameras_path);
+    {
+      tools::PathPlan paths;
+      paths.read("scene", scene);
+      paths.read("--cage", cage_path);
+      paths.read("--target", target_path);
+      paths.read("--cameras", cameras_path);
+      const bool cache_exists = !bind_cache.empty() && fs::exists(bind_cache);
+      if (cache_exists) paths.read("--bind-cache", bind_cache);
+      paths.write("-o", out_path);
+      paths.write("--report", report_path);
+      if (!cache_exists) paths.write("--bind-cache", bind_cache);
+      if (render) {
+        std::vector<std::string> names;
+        if (!cameras_path.empty()) {
+          names = tools::unique_frame_names(file_cams);
+        } else {
+          char name[32];
+          for (int k = 0; k < (orbit > 0 ? orbit : 4); ++k) std::snprintf(name, sizeof name, "orbit_%03d", k), names.push_back(name);
+        }
+        const fs::path dir(render_dir);
+        for (const std::string& n : names) {
+          paths.write("before image", dir / "before" / (n + ".png"));
+          paths.write("after image", dir / "after" / (n + ".png"));
+          paths.write("sheet", dir / ("sheet_" + n + ".png"));
+        }
+        if (cameras_path.empty()) paths.write("the orbit's cameras.json", dir / "cameras.json");
+      }
+      paths.check();
+    }
 
     const auto t_load = std::chrono::steady_clock::now();
     Gaussians g = read_gaussians(scene);
@@ -186,7 +211,7 @@ int main(int argc, char** argv) {
       const auto t_render = std::chrono::steady_clock::now();
       std::vector<Camera> cams;
       if (!cameras_path.empty()) {
-        cams = tools::read_camera_file(cameras_path);
+        cams = file_cams;
       } else {
         // One orbit framing both states, so before and after are directly comparable.
         Gaussians::RowsX3f both(before->size() + g.size(), 3);

@@ -6,6 +6,7 @@
 #include <sd/splat/scene_io.h>
 
 #include "cli.h"
+#include "paths.h"
 #include "progress.h"
 #include "view.h"
 
@@ -40,6 +41,11 @@ int main(int argc, char** argv) {
 
   return tools::run_tool("splatrender", argc, argv, app, [&]() -> int {
     if (cameras_path.empty() && orbit == 0) throw InvalidInput("give --cameras FILE or --orbit N");
+    tools::PathPlan paths;
+    paths.read("scene", scene);
+    paths.read("--cameras", cameras_path);
+    paths.write("--report", report_path);
+    paths.check();
     RasterOptions ro;
     ro.background = tools::parse_rgb(background);
     ro.sh_degree = sh_degree;
@@ -70,6 +76,9 @@ int main(int argc, char** argv) {
 
     // One output file per camera: repeated image names get the camera index appended.
     const std::vector<std::string> names = tools::unique_frame_names(cams);
+    for (const std::string& n : names) paths.write("frame", fs::path(out_dir) / (n + "." + format));
+    if (orbit > 0) paths.write("the orbit's cameras.json", fs::path(out_dir) / "cameras.json");
+    paths.check();
     fs::create_directories(out_dir);
     nlohmann::json frames = nlohmann::json::array();
     tools::Progress progress("render", cams.size(), quiet, "frames");

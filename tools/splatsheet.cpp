@@ -3,6 +3,7 @@
 #include <sd/core/image/image.h>
 
 #include "cli.h"
+#include "paths.h"
 
 #include <sstream>
 
@@ -16,6 +17,10 @@ int main(int argc, char** argv) {
   app.add_option("--labels", labels, "comma-separated labels, one per image");
   app.add_option("-o,--out", out, "output image")->required();
   return tools::run_tool("splatsheet", argc, argv, app, [&]() -> int {
+    tools::PathPlan paths;
+    for (const auto& p : inputs) paths.read("input image", p);
+    paths.write("-o", out);
+    paths.check();
     std::vector<Image> panels;
     for (const auto& p : inputs) panels.push_back(read_image(p));
     std::vector<std::string> names;

@@ -17,6 +17,7 @@
 #include <nlohmann/json.hpp>
 
 #include <cstdlib>
+#include <map>
 #include <sys/wait.h>
 
 using namespace sd;
@@ -693,4 +694,74 @@ TEST_CASE("nerfdata, nerftrain, nerfrender and nerfeval run end to end", "[tools
   r = run("nerfeval --pred " + (d / "pred").string() + " --gt " + data + "/transforms_test.json", d.path());
   CHECK(r.code != 0);
   CHECK(r.err.find("r_1.png: rendered view missing") != std::string::npos);
+}
+
+TEST_CASE("no command line overwrites an input or puts two outputs on one path", "[tools][paths]") {
+  // Every case the hostile-user campaign found (and the symbolic-link and "./" spellings): the tool
+  // refuses before any work with one line naming the path, exits 1, leaves the input byte for
+  // byte as it was and writes nothing.
+  test::TempDir d;
+  const Mesh ball = mesh_implicit([](const Eigen::Vector3d& p) { return p.norm() - 0.8; }, Eigen::Vector3d::Constant(-1),
+                                  Eigen::Vector3d::Constant(1), 0.25);
+  write_mesh(d / "spot.obj", ball);
+  write_mesh(d / "edit.obj", ball);
+  test::RandomSceneOptions so;
+  so.count = 50;
+  write_gaussians(d / "scene.ply", test::random_scene(so));
+  Image img;
+  img.width = img.height = 8;
+  img.channels = 3;
+  img.data.assign(8 * 8 * 3, 0.5f);
+  write_image(d / "a.png", img);
+  write_image(d / "b.png", img);
+  fs::create_directories(d / "pred");
+  write_image(d / "pred/r_0.png", img);
+  test::write_text(d / "transforms.json",
+                   R"({"camera_angle_x": 0.7, "frames": [{"file_path": "a", "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,4],[0,0,0,1]]}]})");
+  test::write_text(d / "gt.json",
+                   R"({"camera_angle_x": 0.7, "frames": [{"file_path": "b", "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,4],[0,0,0,1]]}]})");
+  fs::copy_file(fs::path(SD_SOURCE_DIR) / "scenes/creature.json", d / "recipe.json");
+  fs::create_symlink(d / "spot.obj", d / "link.obj");
+  const std::vector<std::string> inputs = {"spot.obj", "edit.obj", "scene.ply", "a.png", "b.png", "transforms.json", "gt.json", "recipe.json"};
+  std::map<std::string, std::string> before;
+  for (const auto& f : inputs) before[f] = test::read_bytes(d / f);
+  const std::string D = d.path().string() + "/";
+  struct Case {
+    std::string args, names, absent;  // the command, a path the message names, an output that must not appear
+  };
+  const std::vector<Case> cases = {
+      {"cagebuild " + D + "spot.obj --vertices 20 -o " + D + "spot.obj", "spot.obj", ""},
+      {"cagebuild " + D + "spot.obj --vertices 20 -o " + D + "./spot.obj", "spot.obj", ""},
+      {"cagebuild " + D + "link.obj --vertices 20 -o " + D + "spot.obj", "spot.obj", ""},
+      {"cagebuild " + D + "spot.obj --vertices 20 -o " + D + "c.obj --report " + D + "spot.obj", "spot.obj", "c.obj"},
+      {"cagebuild " + D + "spot.obj --vertices 20 -o " + D + "c.obj --proxy-out " + D + "spot.obj", "spot.obj", "c.obj"},
+      {"cagebuild " + D + "spot.obj --vertices 20 -o " + D + "c.obj --proxy-out " + D + "c.obj", "c.obj", "c.obj"},
+      {"splatdeform " + D + "scene.ply --cage " + D + "spot.obj --target " + D + "edit.obj -o " + D + "out.ply --report " + D + "scene.ply",
+       "scene.ply", "out.ply"},
+      {"splatdeform " + D + "scene.ply --cage " + D + "spot.obj --target " + D + "edit.obj -o " + D + "out.ply --report " + D + "out.ply",
+       "out.ply", "out.ply"},
+      {"splatdeform " + D + "scene.ply --cage " + D + "spot.obj --target " + D + "edit.obj -o " + D + "edit.obj", "edit.obj", ""},
+      {"splatdeform " + D + "scene.ply --auto-cage 20 --export-cage " + D + "scene.ply", "scene.ply", ""},
+      {"splatrender " + D + "scene.ply --orbit 1 --width 8 --height 8 --out " + D + "r --report " + D + "scene.ply", "scene.ply", "r"},
+      {"meshdist " + D + "spot.obj " + D + "edit.obj --report " + D + "spot.obj", "spot.obj", ""},
+      {"cageedit " + D + "spot.obj --op translate --by 1,0,0 -o " + D + "e.obj --report " + D + "spot.obj", "spot.obj", "e.obj"},
+      {"nerftrain " + D + "transforms.json -o " + D + "m.ngp --report " + D + "transforms.json", "transforms.json", "m.ngp"},
+      {"nerftrain " + D + "transforms.json -o " + D + "a.png", "a.png", ""},
+      {"nerfeval --pred " + D + "pred --gt " + D + "gt.json --report " + D + "gt.json", "gt.json", ""},
+      {"makescene " + D + "recipe.json -o " + D + "s.ply --report " + D + "recipe.json", "recipe.json", "s.ply"},
+      {"makescene " + D + "recipe.json -o " + D + "s.ply --mesh " + D + "recipe.json", "recipe.json", "s.ply"},
+      {"makescene " + D + "recipe.json -o " + D + "s.ply --mesh " + D + "s.ply", "s.ply", "s.ply"},
+      {"splatsheet " + D + "a.png " + D + "b.png -o " + D + "a.png", "a.png", ""},
+  };
+  for (const Case& c : cases) {
+    INFO(c.args);
+    const bool has_quiet = c.args.rfind("splatsheet", 0) != 0 && c.args.rfind("nerfeval", 0) != 0;
+    const Run r = run(c.args + (has_quiet ? " --quiet" : ""), d.path());
+    INFO(r.err);
+    CHECK(r.code == 1);
+    CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
+    CHECK(r.err.find(c.names) != std::string::npos);
+    for (const auto& f : inputs) CHECK(test::read_bytes(d / f) == before[f]);
+    if (!c.absent.empty()) CHECK_FALSE(fs::exists(d / c.absent));
+  }
 }
