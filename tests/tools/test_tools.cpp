@@ -539,7 +539,7 @@ TEST_CASE("splatdeform and cageedit refuse bad input with one-line errors", "[to
   };
   expect_error("splatdeform " + scene + " --cage " + c + " --target " + (d / "fewer.obj").string() + " -o " + (d / "o.ply").string(),
                "fewer.obj has " + std::to_string(cage.V.rows() - 1) + " vertices, " + c + " has " + std::to_string(cage.V.rows()));
-  expect_error("splatdeform " + scene + " --cage " + c + " --target " + c + " -o " + scene, "is an input file");
+  expect_error("splatdeform " + scene + " --cage " + c + " --target " + c + " -o " + scene, "inputs are never overwritten");
   expect_error("splatdeform " + scene + " --cage " + c + " --target " + c, "--target FILE -o OUT");
   Mesh open = cage;
   open.F = cage.F.topRows(cage.F.rows() - 1);
@@ -689,7 +689,7 @@ TEST_CASE("nerfdata, nerftrain, nerfrender and nerfeval run end to end", "[tools
   CHECK(r.err.find("not an empty folder") != std::string::npos);
   r = run("nerftrain " + data + "/transforms_train.json -o " + data + "/transforms_train.json --steps 1", d.path());
   CHECK(r.code != 0);
-  CHECK(r.err.find("is an input file") != std::string::npos);
+  CHECK(r.err.find("inputs are never overwritten") != std::string::npos);
   fs::remove(d / "pred" / "r_1.png");
   r = run("nerfeval --pred " + (d / "pred").string() + " --gt " + data + "/transforms_test.json", d.path());
   CHECK(r.code != 0);
