@@ -9,6 +9,7 @@
 #include "paths.h"
 #include "spec.h"
 
+#include <cmath>
 #include <cstdio>
 
 namespace fs = std::filesystem;
@@ -44,6 +45,17 @@ int main(int argc, char** argv) {
     paths.write("-o", out);
     paths.write("--report", report_path);
     paths.check();
+    // Each op's own parameter is required, the others' refused (a silent no-op helps nobody).
+    const bool rotates = op == "rotate" || op == "bend" || op == "twist";
+    const std::string needs = op == "translate" ? "--by" : op == "scale" ? "--factor" : "--angle";
+    if (app.count(needs) == 0)
+      throw InvalidInput("--op " + op + " needs " + needs + (needs == "--by" ? " x,y,z" : needs == "--factor" ? " F or sx,sy,sz" : " DEGREES"));
+    for (const char* flag : {"--by", "--factor", "--angle", "--axis", "--along"}) {
+      const std::string f = flag;
+      const bool belongs = f == needs || (f == "--axis" && rotates) || (f == "--along" && op == "bend");
+      if (!belongs && app.count(f) > 0) throw InvalidInput(f + " does not apply to --op " + op);
+    }
+    if (!std::isfinite(angle)) throw InvalidInput("--angle " + std::to_string(angle) + ": not a finite number of degrees");
     const Mesh cage = read_mesh(input);
     if (cage.F.rows() == 0) throw InvalidInput(input + ": no faces");
     std::vector<bool> sel(static_cast<std::size_t>(cage.V.rows()), true);

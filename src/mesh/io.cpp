@@ -40,6 +40,9 @@ struct Tokens {
     tok = std::string_view(b, p - b);
     return true;
   }
+  void skip_line() {
+    while (p < end && *p != '\n') ++p;
+  }
   template <class T>
   bool number(T& v) {
     std::string_view t;
@@ -213,19 +216,33 @@ Mesh read_stl(const fs::path& path) {
     std::string_view w;
     std::vector<int> corner;
     long facet = 0;
+    bool open = false, ended = false;
     while (t.next(w)) {
-      if (w == "vertex") {
+      if (ended) fail(path, "text after 'endsolid'");
+      if (w == "facet") {
+        if (open) fail(path, "facet " + std::to_string(facet) + " has no 'endfacet'");
+        open = true;
+      } else if (w == "vertex") {
         double x, y, z;
+        if (!open) fail(path, "a vertex outside a facet (after facet " + std::to_string(facet) + ")");
         if (!t.number(x) || !t.number(y) || !t.number(z)) fail(path, "facet " + std::to_string(facet) + ": malformed vertex");
         corner.push_back(vertex(x, y, z));
       } else if (w == "endfacet") {
+        if (!open) fail(path, "'endfacet' without 'facet' (after facet " + std::to_string(facet) + ")");
         if (corner.size() != 3) fail(path, "facet " + std::to_string(facet) + " does not have 3 vertices");
         fs_.insert(fs_.end(), corner.begin(), corner.end());
         corner.clear();
+        open = false;
         ++facet;
+      } else if (w == "endsolid") {
+        if (open) fail(path, "cut off inside facet " + std::to_string(facet) + " ('endsolid' before its 'endfacet')");
+        ended = true;
+        t.skip_line();  // the solid's name
       }
     }
+    if (open) fail(path, "cut off inside facet " + std::to_string(facet) + " (no 'endfacet', no 'endsolid')");
     if (facet == 0) fail(path, "no facets found");
+    if (!ended) fail(path, "no 'endsolid': the file is cut off after facet " + std::to_string(facet));
   }
   return mesh_from_lists(vs, fs_);
 }
@@ -286,17 +303,29 @@ void write_stl(const fs::path& path, const Mesh& m) {
   f.commit();
 }
 
+namespace {
+// The first vertex with a NaN or infinite coordinate: refused wherever a mesh is read or written.
+void require_finite(const fs::path& path, const Mesh& m) {
+  for (Eigen::Index i = 0; i < m.V.rows(); ++i)
+    if (!m.V.row(i).allFinite()) fail(path, "non-finite vertex coordinates (vertex " + std::to_string(i) + ")");
+}
+}  // namespace
+
 Mesh read_mesh(const fs::path& path) {
   if (!fs::exists(path)) throw IoError(path.string() + ": no such file");
   const std::string e = lower_extension(path);
-  if (e == ".obj") return read_obj(path);
-  if (e == ".off") return read_off(path);
-  if (e == ".ply") return read_ply_mesh(path);
-  if (e == ".stl") return read_stl(path);
-  fail(path, "unknown mesh extension '" + e + "' (use .obj, .off, .ply or .stl)");
+  Mesh m;
+  if (e == ".obj") m = read_obj(path);
+  else if (e == ".off") m = read_off(path);
+  else if (e == ".ply") m = read_ply_mesh(path);
+  else if (e == ".stl") m = read_stl(path);
+  else fail(path, "unknown mesh extension '" + e + "' (use .obj, .off, .ply or .stl)");
+  require_finite(path, m);
+  return m;
 }
 
 void write_mesh(const fs::path& path, const Mesh& mesh) {
+  require_finite(path, mesh);
   for (Eigen::Index i = 0; i < mesh.F.rows(); ++i)
     for (int k = 0; k < 3; ++k)
       if (mesh.F(i, k) < 0 || mesh.F(i, k) >= mesh.V.rows())

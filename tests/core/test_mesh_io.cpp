@@ -1,5 +1,7 @@
 #include <catch2/catch.hpp>
 
+#include <limits>
+
 #include <sd/core/error.h>
 #include <sd/core/mesh/check.h>
 #include <sd/core/mesh/implicit.h>
@@ -67,6 +69,37 @@ TEST_CASE("malformed mesh files give clear errors", "[core][mesh][errors]") {
   test::write_text(d / "g.obj", "");
   CHECK(read_mesh(d / "g.obj").F.rows() == 0);
   CHECK_THROWS_AS(read_mesh(d / "missing.obj"), IoError);
+}
+
+TEST_CASE("a cut-off ASCII STL and non-finite coordinates are refused, in every format", "[core][mesh][errors]") {
+  test::TempDir d;
+  const std::string facet1 = "facet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0\nendloop\nendfacet\n";
+  const std::string facet2 = "facet normal 0 0 1\nouter loop\nvertex 1 0 0\nvertex 1 1 0\nvertex 0 1 0\nendloop\nendfacet\n";
+  // Cut mid-facet, cut between facets (no endsolid), and whole: only the whole file is read.
+  test::write_text(d / "mid.stl", "solid t\n" + facet1 + "facet normal 0 0 1\nouter loop\nvertex 1 0 0\nvertex 1 1 0\n");
+  CHECK_THROWS_WITH(read_mesh(d / "mid.stl"), Catch::Contains("mid.stl") && Catch::Contains("cut off inside facet 1"));
+  test::write_text(d / "between.stl", "solid t\n" + facet1);
+  CHECK_THROWS_WITH(read_mesh(d / "between.stl"), Catch::Contains("no 'endsolid'") && Catch::Contains("after facet 1"));
+  test::write_text(d / "whole.stl", "solid t\n" + facet1 + facet2 + "endsolid t\n");
+  CHECK(read_mesh(d / "whole.stl").F.rows() == 2);
+  // NaN or infinity in any vertex, in each format, names the file and the vertex.
+  test::write_text(d / "n.obj", "v 0 0 0\nv 1 0 0\nv 0 nan 0\nf 1 2 3\n");
+  CHECK_THROWS_WITH(read_mesh(d / "n.obj"), Catch::Contains("n.obj: non-finite vertex coordinates (vertex 2)"));
+  test::write_text(d / "n.off", "OFF\n3 1 0\n0 0 0\ninf 0 0\n0 1 0\n3 0 1 2\n");
+  CHECK_THROWS_WITH(read_mesh(d / "n.off"), Catch::Contains("n.off: non-finite vertex coordinates (vertex 1)"));
+  test::write_text(d / "n.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+                                "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 -inf\n3 0 1 2\n");
+  CHECK_THROWS_WITH(read_mesh(d / "n.ply"), Catch::Contains("n.ply: non-finite vertex coordinates (vertex 2)"));
+  test::write_text(d / "n.stl", "solid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex nan 0 0\nvertex 0 1 0\nendloop\nendfacet\nendsolid\n");
+  CHECK_THROWS_WITH(read_mesh(d / "n.stl"), Catch::Contains("n.stl: non-finite vertex coordinates"));
+  // Nor is such a mesh ever written.
+  Mesh m;
+  m.V.resize(3, 3);
+  m.V << 0, 0, 0, 1, 0, 0, 0, std::numeric_limits<double>::quiet_NaN(), 0;
+  m.F.resize(1, 3);
+  m.F << 0, 1, 2;
+  CHECK_THROWS_WITH(write_mesh(d / "out.obj", m), Catch::Contains("non-finite vertex coordinates (vertex 2)"));
+  CHECK_FALSE(std::filesystem::exists(d / "out.obj"));
 }
 
 TEST_CASE("check_mesh finds boundaries, non-manifold edges and vertices, components, orientation", "[core][mesh]") {

@@ -556,7 +556,14 @@ TEST_CASE("splatdeform and cageedit refuse bad input with one-line errors", "[to
   expect_error("cageedit " + c + " --op bend --region plane:1,0,0,0 --along x --center 5,0,0 --angle 30 -o " + (d / "e.obj").string(),
                "move the centre");
   expect_error("cageedit " + c + " --op rotate --axis 1,2 --angle 30 -o " + (d / "e.obj").string(), "--axis '1,2'");
-  expect_error("cageedit " + c + " --op scale --region cone:1,2 -o " + (d / "e.obj").string(), "unknown kind 'cone'");
+  expect_error("cageedit " + c + " --op scale --factor 2 --region cone:1,2 -o " + (d / "e.obj").string(), "unknown kind 'cone'");
+  // An op without its parameter, a parameter of another op, a non-finite angle: refused, not a no-op.
+  expect_error("cageedit " + c + " --op translate -o " + (d / "e.obj").string(), "--op translate needs --by");
+  expect_error("cageedit " + c + " --op rotate --axis z -o " + (d / "e.obj").string(), "--op rotate needs --angle");
+  expect_error("cageedit " + c + " --op scale --factor 2 --by 1,0,0 -o " + (d / "e.obj").string(), "--by does not apply to --op scale");
+  expect_error("cageedit " + c + " --op rotate --axis z --angle nan -o " + (d / "e.obj").string(), "not a finite number");
+  expect_error("cageedit " + c + " --op twist --axis z --angle inf -o " + (d / "e.obj").string(), "not a finite number");
+  CHECK_FALSE(fs::exists(d / "e.obj"));
   expect_error("cageedit " + c + " --op scale --factor 2 -o " + c, "is the input cage");
   CHECK(!fs::exists(d / "o.ply"));
   CHECK(!fs::exists(d / "e.obj"));
