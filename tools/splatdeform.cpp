@@ -1,5 +1,6 @@
 // splatdeform: deform a 3DGS scene through a cage (the toolkit's main job), or build the cage
 // to edit (--auto-cage N --export-cage cage.obj).
+#include <sd/core/cage/verify.h>
 #include <sd/core/error.h>
 #include <sd/core/file.h>
 #include <sd/core/mesh/io.h>
@@ -177,6 +178,14 @@ int main(int argc, char** argv) {
     Gaussians g = read_gaussians(scene);
     const Mesh cage = read_mesh(cage_path), target = read_mesh(target_path);
     const double load_s = since(t_load);
+    // The rest cage must be a simple surface (refused by the coordinates otherwise); an edit may
+    // push parts of the target through each other: allowed, and said.
+    const std::optional<std::pair<int, int>> target_crossing = first_self_intersection(target);
+    if (target_crossing && !quiet)
+      std::fprintf(stderr, "splatdeform: note: %s intersects itself (faces %d and %d): the parts that pass through each other deform as told\n",
+                   target_path.c_str(), target_crossing->first, target_crossing->second);
+    report["target_self_intersection"] =
+        target_crossing ? nlohmann::json{target_crossing->first, target_crossing->second} : nlohmann::json(nullptr);
     std::optional<Gaussians> before;
     if (render) before = g;
 

@@ -249,6 +249,22 @@ std::string CageVerification::verdict() const {
   return "all guarantees hold";
 }
 
+std::optional<std::pair<int, int>> first_self_intersection(const Mesh& mesh) {
+  SM sm;
+  if (mesh.F.rows() == 0 || !to_surface_mesh(mesh, sm)) return std::nullopt;
+  std::vector<std::pair<SM::Face_index, SM::Face_index>> pairs;
+  PMP::self_intersections(sm, std::back_inserter(pairs));
+  if (pairs.empty()) return std::nullopt;
+  // Faces were added in the mesh's order, so their indices are the mesh's.
+  std::pair<int, int> first{static_cast<int>(mesh.F.rows()), 0};
+  for (const auto& [a, b] : pairs) {
+    const int i = static_cast<int>(a.idx()), j = static_cast<int>(b.idx());
+    const std::pair<int, int> q{std::min(i, j), std::max(i, j)};
+    if (q < first) first = q;
+  }
+  return first;
+}
+
 CageVerification verify_cage(const Mesh& cage, const Mesh& input) {
   CageVerification v;
   const MeshReport r = check_mesh(cage);

@@ -1,3 +1,4 @@
+#include <sd/core/cage/verify.h>
 #include <sd/core/coords/check.h>
 #include <sd/core/error.h>
 #include <sd/core/mesh/check.h>
@@ -10,6 +11,11 @@ void check_cage(const Mesh& cage, const std::string& what) {
   const MeshReport r = check_mesh(cage);
   if (!r.is_closed_outward_manifold())
     throw InvalidInput(what + ": a cage must be a closed, manifold, outward-oriented triangle mesh (" + r.summary() + ")");
+  // Overlapping parts or a fold through itself make inside and outside (and the coordinates)
+  // meaningless: 161 of 500 interior points came out "outside" of two overlapping boxes.
+  if (const auto p = first_self_intersection(cage))
+    throw InvalidInput(what + ": the cage intersects itself (faces " + std::to_string(p->first) + " and " +
+                       std::to_string(p->second) + "): a cage must be a simple closed surface");
 }
 
 void check_cage_target(const Mesh& rest, const Mesh& target, const std::string& rest_name, const std::string& target_name) {

@@ -772,3 +772,59 @@ TEST_CASE("no command line overwrites an input or puts two outputs on one path",
     if (!c.absent.empty()) CHECK_FALSE(fs::exists(d / c.absent));
   }
 }
+
+namespace {
+// An axis-aligned box [lo, hi], 8 vertices and 12 outward triangles, appended to `m`.
+void add_box(Mesh& m, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) {
+  const Eigen::Index base = m.V.rows();
+  m.V.conservativeResize(base + 8, 3);
+  for (int k = 0; k < 8; ++k)
+    m.V.row(base + k) << (k & 1 ? hi.x() : lo.x()), (k & 2 ? hi.y() : lo.y()), (k & 4 ? hi.z() : lo.z());
+  const int f[12][3] = {{0, 2, 1}, {1, 2, 3}, {4, 5, 6}, {5, 7, 6}, {0, 1, 4}, {1, 5, 4},
+                        {2, 6, 3}, {3, 6, 7}, {0, 4, 2}, {2, 4, 6}, {1, 3, 5}, {3, 7, 5}};
+  const Eigen::Index fb = m.F.rows();
+  m.F.conservativeResize(fb + 12, 3);
+  for (int k = 0; k < 12; ++k) m.F.row(fb + k) << static_cast<int>(base + f[k][0]), static_cast<int>(base + f[k][1]), static_cast<int>(base + f[k][2]);
+}
+}  // namespace
+
+TEST_CASE("splatdeform refuses a rest cage that intersects itself and reports a target that does", "[tools][deform][errors]") {
+  test::TempDir d;
+  test::RandomSceneOptions so;
+  so.count = 200;
+  write_gaussians(d / "s.ply", test::random_scene(so));
+  // Two overlapping boxes as one cage: closed, manifold and outward, but not a simple surface.
+  Mesh two;
+  add_box(two, Eigen::Vector3d::Constant(-1), Eigen::Vector3d::Constant(1));
+  add_box(two, Eigen::Vector3d(0, -0.5, -0.5), Eigen::Vector3d(2, 0.5, 0.5));
+  REQUIRE(check_mesh(two).is_closed_outward_manifold());
+  write_mesh(d / "two.obj", two);
+  Run r = run("splatdeform " + (d / "s.ply").string() + " --cage " + (d / "two.obj").string() + " --target " + (d / "two.obj").string() +
+                  " -o " + (d / "o.ply").string() + " --quiet",
+              d.path());
+  CHECK(r.code == 1);
+  CHECK(r.err.find("two.obj: the cage intersects itself (faces") != std::string::npos);
+  CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
+  CHECK_FALSE(fs::exists(d / "o.ply"));
+  // One box, and as the target the same box with a corner pushed through the opposite side.
+  Mesh box;
+  add_box(box, Eigen::Vector3d::Constant(-1), Eigen::Vector3d::Constant(1));
+  Mesh pierced = box;
+  pierced.V.row(7) << -1.5, -1.5, -1.5;
+  write_mesh(d / "box.obj", box);
+  write_mesh(d / "pierced.obj", pierced);
+  r = run("splatdeform " + (d / "s.ply").string() + " --cage " + (d / "box.obj").string() + " --target " + (d / "pierced.obj").string() +
+              " -o " + (d / "o.ply").string() + " --report " + (d / "r.json").string(),
+          d.path());
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  CHECK(r.err.find("pierced.obj intersects itself") != std::string::npos);
+  const auto j = nlohmann::json::parse(test::read_bytes(d / "r.json"));
+  REQUIRE(j["target_self_intersection"].is_array());
+  CHECK(j["target_self_intersection"].size() == 2);
+  r = run("splatdeform " + (d / "s.ply").string() + " --cage " + (d / "box.obj").string() + " --target " + (d / "box.obj").string() +
+              " -o " + (d / "o2.ply").string() + " --report " + (d / "r2.json").string() + " --quiet",
+          d.path());
+  REQUIRE(r.code == 0);
+  CHECK(nlohmann::json::parse(test::read_bytes(d / "r2.json"))["target_self_intersection"].is_null());
+}

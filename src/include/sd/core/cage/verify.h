@@ -3,7 +3,9 @@
 #include <sd/core/mesh/mesh.h>
 
 #include <cstddef>
+#include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace sd {
@@ -41,6 +43,11 @@ bool triangles_fold_on_shared_edge(const double a[9], const double b[9]);
 /// beyond the shared vertex; two — a fold onto each other across the shared edge; three — the same
 /// face twice (always a conflict). Used by the collapse (simplify.h) and the tightening.
 bool faces_conflict(const int ida[3], const double pa[9], const int idb[3], const double pb[9]);
+
+/// The first pair of faces of `mesh` (lower index first) that meet other than along the edge or at
+/// the vertex they share (exact predicates, CGAL's self-intersection test); nullopt when there is
+/// none, or when the faces do not form a valid polygon mesh (check that first).
+std::optional<std::pair<int, int>> first_self_intersection(const Mesh& mesh);
 
 /// Indices of cage faces that intersect or touch some input face (exact predicates, box-filtered).
 std::vector<int> cage_faces_meeting_input(const Mesh& cage, const Mesh& input);
