@@ -61,6 +61,14 @@ double get_number(const json& j, const char* key, const std::string& where) {
   if (!j.contains(key) || !j[key].is_number()) throw InvalidInput(where + ": missing or non-numeric '" + key + "'");
   return j[key].get<double>();
 }
+// An image size: a whole, positive number of pixels within the rasterizer's limit (checked before
+// the conversion, so 16.5 or 1e300 never turn into some other size).
+int get_pixels(const json& j, const char* key, const std::string& where) {
+  const double v = get_number(j, key, where);
+  if (!(v >= 1 && v <= 65536) || v != std::floor(v))
+    throw InvalidInput(where + ": '" + key + "' " + j[key].dump() + " is not a whole number of pixels in [1, 65536]");
+  return static_cast<int>(v);
+}
 }  // namespace
 
 std::vector<Camera> read_cameras_json(const fs::path& path) {
@@ -75,8 +83,8 @@ std::vector<Camera> read_cameras_json(const fs::path& path) {
     c.id = j.contains("id") && j["id"].is_number_integer() ? j["id"].get<int>() : static_cast<int>(k);
     c.name = j.contains("img_name") && j["img_name"].is_string() ? j["img_name"].get<std::string>()
                                                                   : "camera_" + std::to_string(k);
-    c.width = static_cast<int>(get_number(j, "width", where));
-    c.height = static_cast<int>(get_number(j, "height", where));
+    c.width = get_pixels(j, "width", where);
+    c.height = get_pixels(j, "height", where);
     c.fx = get_number(j, "fx", where);
     c.fy = get_number(j, "fy", where);
     c.cx = j.contains("cx") ? get_number(j, "cx", where) : c.width / 2.0;
@@ -135,8 +143,8 @@ NerfTransforms read_nerf_transforms(const fs::path& path) {
   if (!root.contains("frames") || !root["frames"].is_array()) throw InvalidInput(where + ": missing 'frames' list");
   const fs::path dir = path.parent_path();
   std::vector<NerfFrame> frames;
-  int width = root.contains("w") ? static_cast<int>(get_number(root, "w", where)) : 0;
-  int height = root.contains("h") ? static_cast<int>(get_number(root, "h", where)) : 0;
+  int width = root.contains("w") ? get_pixels(root, "w", where) : 0;
+  int height = root.contains("h") ? get_pixels(root, "h", where) : 0;
   for (std::size_t k = 0; k < root["frames"].size(); ++k) {
     const json& f = root["frames"][k];
     const std::string fw = where + ": frame " + std::to_string(k);

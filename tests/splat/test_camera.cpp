@@ -133,6 +133,13 @@ TEST_CASE("camera files with errors are rejected with the entry named", "[splat]
   CHECK_THROWS_WITH(read_cameras_json(d / "c.json"), Catch::Contains("focal"));
   test::write_text(d / "d.json", R"([{"width":10,"height":10,"fx":5,"fy":5,"position":[0,0,0],"rotation":[[2,0,0],[0,1,0],[0,0,1]]}])");
   CHECK_THROWS_WITH(read_cameras_json(d / "d.json"), Catch::Contains("orthonormal"));
+  // Image sizes are whole pixel counts: 16.5 is not rounded to 16, 1e300 not wrapped to anything.
+  test::write_text(d / "e.json", R"([{"width":16.5,"height":10,"fx":5,"fy":5,"position":[0,0,0],"rotation":[[1,0,0],[0,1,0],[0,0,1]]}])");
+  CHECK_THROWS_WITH(read_cameras_json(d / "e.json"), Catch::Contains("e.json: camera 0: 'width' 16.5 is not a whole number of pixels"));
+  test::write_text(d / "f.json", R"([{"width":16,"height":1e300,"fx":5,"fy":5,"position":[0,0,0],"rotation":[[1,0,0],[0,1,0],[0,0,1]]}])");
+  CHECK_THROWS_WITH(read_cameras_json(d / "f.json"), Catch::Contains("'height'"));
+  test::write_text(d / "g.json", R"({"camera_angle_x": 0.7, "w": 8.25, "h": 8, "frames": []})");
+  CHECK_THROWS_WITH(read_nerf_transforms(d / "g.json"), Catch::Contains("'w' 8.25 is not a whole number of pixels"));
 }
 
 TEST_CASE("orbit cameras keep the robust bounds in frame and beyond the near plane", "[splat][camera]") {

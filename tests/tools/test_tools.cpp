@@ -104,6 +104,16 @@ TEST_CASE("OpenImageIO is loaded only by a tool that reads or writes an image", 
 
 TEST_CASE("tools fail with a one-line error naming the problem", "[tools][errors]") {
   test::TempDir d;
+  // Argument errors: one line with the tool's name and exit code 2, like every other error.
+  for (const std::string& args : {std::string("cagebuild"), std::string("cagebuild x.obj --vertices 2 -o c.obj"),
+                                  std::string("splatrender --nonsense"), std::string("meshdist a.obj")}) {
+    INFO(args);
+    const Run a = run(args, d.path());
+    INFO(a.err);
+    CHECK(a.code == 2);
+    CHECK(a.err.rfind(args.substr(0, args.find(' ')) + ": error: ", 0) == 0);
+    CHECK(std::count(a.err.begin(), a.err.end(), '\n') == 1);
+  }
   test::write_text(d / "bad.ply", "ply\nformat ascii 1.0\nelement vertex 5\nproperty float x\nend_header\n");
   Run r = run("splatrender " + (d / "bad.ply").string() + " --orbit 2 --out " + (d / "o").string(), d.path());
   CHECK(r.code == 1);

@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <new>
 #include <sstream>
 
 namespace sd::tools {
@@ -13,12 +14,25 @@ int run_tool(const char* tool, int argc, char** argv, CLI::App& app, const std::
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    // --help and --version print what they print; an argument error is one line with the tool's
+    // name, like every other error (CLI11 writes two, without it).
+    if (e.get_exit_code() == 0) return app.exit(e);
+    std::string what = e.what();
+    for (char& c : what)
+      if (c == '\n') c = ' ';
+    std::fprintf(stderr, "%s: error: %s (see %s --help)\n", tool, what.c_str(), tool);
+    return 2;
   }
   try {
     return body();
+  } catch (const std::bad_alloc&) {
+    std::fprintf(stderr, "%s: error: out of memory (the input or the options need more memory than is available)\n", tool);
+    return 1;
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "%s: error: %s\n", tool, e.what());
+    std::string what = e.what();
+    for (char& c : what)
+      if (c == '\n') c = ' ';
+    std::fprintf(stderr, "%s: error: %s\n", tool, what.c_str());
     return 1;
   }
 }
