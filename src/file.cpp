@@ -6,6 +6,12 @@
 #include <cerrno>
 #include <cstring>
 #include <sstream>
+#include <csignal>
+#include <cstdlib>
+#include <mutex>
+#include <set>
+#include <signal.h>
+#include <sys/types.h>
 #include <unistd.h>
 
 namespace sd {
@@ -19,6 +25,83 @@ fs::path make_temp_name(const fs::path& target) {
        << target.extension().string();
   return target.parent_path() / name.str();
 }
+
+// The temporary files being written, for the SIGINT/SIGTERM handler: fixed slots of plain
+// characters (the handler may only call async-signal-safe functions such as unlink). A file
+// beyond the slots is still removed by its destructor on every normal or exceptional exit.
+constexpr int kSlots = 64;
+constexpr std::size_t kPathMax = 4096;
+char g_temp_paths[kSlots][kPathMax];
+std::atomic<int> g_temp_used[kSlots];
+
+void remove_temps_and_die(int sig) {
+  for (int k = 0; k < kSlots; ++k)
+    if (g_temp_used[k].load(std::memory_order_acquire) == 1) ::unlink(g_temp_paths[k]);
+  ::signal(sig, SIG_DFL);
+  ::raise(sig);
+}
+
+// Checked at every AtomicFile (a few system calls): a handler the program set itself, or an
+// ignored signal, is left alone.
+void install_handlers() {
+  for (int sig : {SIGINT, SIGTERM, SIGHUP}) {
+    struct sigaction old {};
+    if (::sigaction(sig, nullptr, &old) != 0 || old.sa_handler != SIG_DFL) continue;
+    struct sigaction sa {};
+    sa.sa_handler = remove_temps_and_die;
+    sigemptyset(&sa.sa_mask);
+    ::sigaction(sig, &sa, nullptr);
+  }
+}
+
+int register_temp(const fs::path& p) {
+  const std::string s = p.string();
+  if (s.size() + 1 > kPathMax) return -1;
+  for (int k = 0; k < kSlots; ++k) {
+    int expected = 0;
+    if (g_temp_used[k].compare_exchange_strong(expected, 2)) {  // 2: being filled
+      std::memcpy(g_temp_paths[k], s.c_str(), s.size() + 1);
+      g_temp_used[k].store(1, std::memory_order_release);
+      return k;
+    }
+  }
+  return -1;
+}
+
+void unregister_temp(int slot) {
+  if (slot >= 0) g_temp_used[slot].store(0, std::memory_order_release);
+}
+
+// Temporary files of our naming (".STEM.tmpPID_N.EXT") next to `target` whose process is gone:
+// left by a kill that no handler sees (SIGKILL, power loss). Each folder is swept once per process.
+void sweep_stale(const fs::path& target) {
+  static std::mutex lock;
+  static std::set<fs::path> swept;
+  const fs::path dir = target.parent_path().empty() ? fs::path(".") : target.parent_path();
+  {
+    std::lock_guard<std::mutex> g(lock);
+    if (!swept.insert(dir).second) return;
+  }
+  const std::string prefix = "." + target.stem().string() + ".tmp", ext = target.extension().string();
+  std::error_code ec;
+  for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+    const std::string name = it->path().filename().string();
+    if (name.rfind(prefix, 0) != 0 || name.size() < prefix.size() + ext.size() + 3 ||
+        name.compare(name.size() - ext.size(), ext.size(), ext) != 0)
+      continue;
+    const std::string mid = name.substr(prefix.size(), name.size() - prefix.size() - ext.size());  // PID_N
+    const std::size_t us = mid.find('_');
+    if (us == std::string::npos || us == 0 || us + 1 == mid.size() ||
+        mid.find_first_not_of("0123456789_") != std::string::npos || mid.find('_', us + 1) != std::string::npos)
+      continue;
+    const long pid = std::strtol(mid.substr(0, us).c_str(), nullptr, 10);
+    if (pid <= 0 || pid == ::getpid()) continue;
+    if (::kill(static_cast<pid_t>(pid), 0) == -1 && errno == ESRCH) {
+      std::error_code e2;
+      fs::remove(it->path(), e2);
+    }
+  }
+}
 }  // namespace
 
 AtomicFile::AtomicFile(fs::path target, bool open_stream) : target_(std::move(target)) {
@@ -28,7 +111,10 @@ AtomicFile::AtomicFile(fs::path target, bool open_stream) : target_(std::move(ta
     fs::create_directories(dir, ec);
     if (ec) throw IoError(target_.string() + ": cannot create directory: " + ec.message());
   }
+  install_handlers();
+  sweep_stale(target_);
   temp_ = make_temp_name(target_);
+  slot_ = register_temp(temp_);
   if (open_stream) {
     out_.open(temp_, std::ios::binary | std::ios::trunc);
     if (!out_) throw IoError(target_.string() + ": cannot open for writing: " + std::strerror(errno));
@@ -41,6 +127,7 @@ AtomicFile::~AtomicFile() {
     std::error_code ec;
     fs::remove(temp_, ec);
   }
+  unregister_temp(slot_);
 }
 
 void AtomicFile::commit() {
@@ -54,6 +141,8 @@ void AtomicFile::commit() {
   fs::rename(temp_, target_, ec);
   if (ec) throw IoError(target_.string() + ": cannot rename temporary file: " + ec.message());
   committed_ = true;
+  unregister_temp(slot_);
+  slot_ = -1;
 }
 
 void write_file_atomic(const fs::path& target, const std::string& data) {

@@ -1,5 +1,9 @@
 #include <catch2/catch.hpp>
 
+#include <csignal>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <sd/core/error.h>
 #include <sd/core/file.h>
 
@@ -32,4 +36,53 @@ TEST_CASE("write_file_atomic creates directories; read_text_file reports missing
   write_file_atomic(dir / "a/b/c.txt", "x");
   CHECK(test::read_bytes(dir / "a/b/c.txt") == "x");
   CHECK_THROWS_AS(read_text_file(dir / "nope.txt"), IoError);
+}
+
+TEST_CASE("SIGTERM and SIGINT remove the temporary files being written; a later run sweeps a dead process's", "[core][file][signal]") {
+  test::TempDir d;
+  auto temporaries = [&] {
+    std::size_t n = 0;
+    for (const auto& e : std::filesystem::directory_iterator(d.path()))
+      if (e.path().filename().string().find(".tmp") != std::string::npos) ++n;
+    return n;
+  };
+  for (int sig : {SIGTERM, SIGINT}) {
+    INFO("signal " << sig);
+    const pid_t child = ::fork();
+    REQUIRE(child >= 0);
+    if (child == 0) {
+      // As in a tool: the default dispositions (the test framework has its own handlers).
+      ::signal(SIGTERM, SIG_DFL);
+      ::signal(SIGINT, SIG_DFL);
+      // Mid-write: two files open, neither committed, then the signal arrives.
+      AtomicFile a(d / "big.ply"), b(d / "other.obj");
+      a.stream() << std::string(1 << 20, 'x');
+      a.stream().flush();
+      b.stream() << "v 0 0 0\n";
+      b.stream().flush();
+      ::raise(sig);
+      ::_exit(0);  // not reached: the default action ends the process
+    }
+    int status = 0;
+    REQUIRE(::waitpid(child, &status, 0) == child);
+    CHECK(WIFSIGNALED(status));
+    CHECK(WTERMSIG(status) == sig);  // it still dies by the signal, as its parent expects
+    CHECK(temporaries() == 0);
+    CHECK_FALSE(std::filesystem::exists(d / "big.ply"));
+  }
+  // A temporary of our naming left by a process that is gone (as SIGKILL leaves one) is removed by
+  // the next write in that folder; one of a live process (pid 1) and other files are kept.
+  const pid_t gone = ::fork();
+  REQUIRE(gone >= 0);
+  if (gone == 0) ::_exit(0);
+  ::waitpid(gone, nullptr, 0);
+  const std::string stale = ".scene.tmp" + std::to_string(gone) + "_0.ply", live = ".scene.tmp1_0.ply";
+  test::write_text(d / stale, "half");
+  test::write_text(d / live, "half");
+  test::write_text(d / ".scene.tmpnotes.ply", "not ours");
+  write_file_atomic(d / "scene.ply", "whole");
+  CHECK_FALSE(std::filesystem::exists(d / stale));
+  CHECK(std::filesystem::exists(d / live));
+  CHECK(std::filesystem::exists(d / ".scene.tmpnotes.ply"));
+  CHECK(test::read_bytes(d / "scene.ply") == "whole");
 }

@@ -10,6 +10,9 @@
 namespace sd {
 
 /// A file written under a temporary name and renamed into place on commit().
+/// SIGINT, SIGTERM and SIGHUP (when the program has not set its own handlers) remove the temporary
+/// files being written before the process ends; a later AtomicFile in the same folder removes the
+/// temporaries of this naming whose process is gone (SIGKILL leaves them).
 class AtomicFile {
  public:
   /// Opens a temporary file in the directory of `target` (created if missing).
@@ -34,6 +37,7 @@ class AtomicFile {
   std::filesystem::path temp_;
   std::ofstream out_;
   bool committed_ = false;
+  int slot_ = -1;  // in the list the SIGINT/SIGTERM handler removes
 };
 
 /// Writes `data` to `target` atomically.
