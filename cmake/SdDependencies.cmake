@@ -7,6 +7,7 @@ find_package(nlohmann_json 3.10 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(OpenMesh REQUIRED)  # imported target OpenMeshCore
 find_package(embree 3 REQUIRED)  # imported target embree
+find_package(ZLIB REQUIRED)      # crc32 of checkpoint blocks (imported target ZLIB::ZLIB)
 
 # OpenImageIO's CMake config on Debian 12 references files that do not exist; pkg-config works.
 find_package(PkgConfig REQUIRED)

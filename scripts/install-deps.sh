@@ -13,6 +13,7 @@ PACKAGES=(
   libcgal-dev libgmp-dev libmpfr-dev
   libopenmesh-dev
   libembree-dev
+  zlib1g-dev
   fonts-dejavu-core
   catch2
 )

@@ -4,6 +4,7 @@
 # cage/sweep.cpp, cage/tighten.cpp, cage/simplify.cpp and polygon/*.
 add_library(sd_core
   file.cpp
+  checksum.cpp
   ply.cpp
   rng.cpp
   image/io.cpp
@@ -36,7 +37,7 @@ add_library(sd_core
 )
 add_library(sd::core ALIAS sd_core)
 target_include_directories(sd_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(sd_core PUBLIC Eigen3::Eigen TBB::tbb PRIVATE ${CMAKE_DL_LIBS} OpenMeshCore CGAL::CGAL embree nlohmann_json::nlohmann_json)
+target_link_libraries(sd_core PUBLIC Eigen3::Eigen TBB::tbb PRIVATE ${CMAKE_DL_LIBS} OpenMeshCore CGAL::CGAL embree nlohmann_json::nlohmann_json ZLIB::ZLIB)
 # glibc's vector math library (part of libc6 on x86-64): batched atan2 in the cage coordinates.
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
   find_library(SD_MVEC_LIBRARY mvec)

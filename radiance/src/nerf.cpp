@@ -1,3 +1,4 @@
+#include <sd/core/checksum.h>
 #include <sd/core/error.h>
 #include <sd/core/file.h>
 #include <sd/core/rng.h>
@@ -146,7 +147,10 @@ NerfModel::Render NerfModel::render(const Camera& cam, const std::array<float, 3
 
 namespace {
 constexpr char kMagic[8] = {'S', 'D', 'N', 'G', 'P', 'F', 'L', 'D'};
-constexpr std::uint32_t kVersion = 1, kEndian = 0x01020304u;
+// Version 2 adds the trailer: a CRC-32 of the header and of each block (version 1 files, from
+// before it, still load, unchecked).
+constexpr std::uint32_t kVersion = 2, kEndian = 0x01020304u;
+constexpr char kTrailerMagic[4] = {'C', 'R', 'C', '1'};
 struct Header {
   char magic[8];
   std::uint32_t version, endian;
@@ -156,6 +160,17 @@ struct Header {
   float lo[3], hi[3];
   std::uint64_t n_grid, n_density, n_colour, n_cells;
 };
+struct Trailer {
+  char magic[4];
+  std::uint32_t header, blocks[5];  ///< CRC-32 of the header and of grid, density MLP, colour MLP, occupancy values, bits
+  std::uint32_t reserved;
+};
+static_assert(sizeof(Trailer) == 32);
+const char* const kBlockNames[5] = {"hash grid", "density network", "colour network", "occupancy values", "occupancy bits"};
+template <class V>
+std::uint32_t crc_of(const V& v) {
+  return crc32(v.data(), v.size() * sizeof(v[0]));
+}
 }  // namespace
 
 void NerfModel::save(const fs::path& path) const {
@@ -177,6 +192,12 @@ void NerfModel::save(const fs::path& path) const {
   auto put = [&](const auto& v) { out.write(reinterpret_cast<const char*>(v.data()), static_cast<std::streamsize>(v.size() * sizeof(v[0]))); };
   put(field_->grid().params()), put(field_->density_mlp().params()), put(field_->colour_mlp().params());
   put(occupancy_.values()), put(occupancy_.bits());
+  Trailer t{};
+  std::memcpy(t.magic, kTrailerMagic, 4);
+  t.header = crc32(&h, sizeof h);
+  t.blocks[0] = crc_of(field_->grid().params()), t.blocks[1] = crc_of(field_->density_mlp().params());
+  t.blocks[2] = crc_of(field_->colour_mlp().params()), t.blocks[3] = crc_of(occupancy_.values()), t.blocks[4] = crc_of(occupancy_.bits());
+  out.write(reinterpret_cast<const char*>(&t), sizeof t);
   f.commit();
 }
 
@@ -190,8 +211,10 @@ NerfModel NerfModel::load(const fs::path& path) {
   if (ec || size < sizeof h || !in.read(reinterpret_cast<char*>(&h), sizeof h)) throw InvalidInput(name + ": not a model checkpoint (too short)");
   if (std::memcmp(h.magic, kMagic, 8) != 0) throw InvalidInput(name + ": not a splatdeform radiance-field checkpoint (wrong magic)");
   if (h.endian != kEndian) throw InvalidInput(name + ": checkpoint written on a machine of the other byte order");
-  if (h.version != kVersion)
-    throw InvalidInput(name + ": checkpoint version " + std::to_string(h.version) + ", this build reads version " + std::to_string(kVersion));
+  if (h.version != kVersion && h.version != 1)
+    throw InvalidInput(name + ": checkpoint version " + std::to_string(h.version) + ", this build reads versions 1 and " +
+                       std::to_string(kVersion));
+  const bool checked = h.version >= 2;
   FieldConfig c;
   c.grid = {h.levels, h.features, h.log2_table, h.base_res, h.max_res};
   c.density_hidden = h.density_hidden, c.geometry_features = h.geometry_features, c.colour_hidden = h.colour_hidden, c.colour_layers = h.colour_layers;
@@ -201,7 +224,11 @@ NerfModel NerfModel::load(const fs::path& path) {
       c.colour_hidden > 1024 || c.geometry_features < 1 || c.geometry_features > 256 || h.levels < 1 || h.levels > 32 || h.features < 1 ||
       h.features > 8 || h.log2_table < 4 || h.log2_table > 24 || h.occ_res < 1 || h.occ_res > 512)
     throw InvalidInput(name + ": corrupt checkpoint header (configuration out of range)");
-  const std::uint64_t expect = sizeof h + 4 * (h.n_grid + h.n_density + h.n_colour + h.n_cells) + h.n_cells;
+  // The counts are bounded by the configuration checks above only loosely: the sum is formed in
+  // a way that cannot wrap before it is compared with the file's size.
+  for (std::uint64_t n : {h.n_grid, h.n_density, h.n_colour, h.n_cells})
+    if (n > size) throw InvalidInput(name + ": corrupt checkpoint header (a block larger than the file)");
+  const std::uint64_t expect = sizeof h + 4 * (h.n_grid + h.n_density + h.n_colour + h.n_cells) + h.n_cells + (checked ? sizeof(Trailer) : 0);
   if (size != expect)
     throw InvalidInput(name + ": checkpoint is " + std::to_string(size) + " bytes, its header says " + std::to_string(expect) + " (truncated or corrupt)");
   NerfModel m(c, oo, {h.lo[0], h.lo[1], h.lo[2]}, {h.hi[0], h.hi[1], h.hi[2]}, h.march_steps, 1);
@@ -214,6 +241,16 @@ NerfModel NerfModel::load(const fs::path& path) {
   std::vector<std::uint8_t> bits(h.n_cells);
   get(values), get(bits);
   if (!in) throw IoError(name + ": read failed");
+  if (checked) {
+    Trailer t{};
+    if (!in.read(reinterpret_cast<char*>(&t), sizeof t)) throw IoError(name + ": read failed");
+    if (std::memcmp(t.magic, kTrailerMagic, 4) != 0) throw InvalidInput(name + ": corrupt checkpoint (no checksum trailer)");
+    if (t.header != crc32(&h, sizeof h)) throw InvalidInput(name + ": corrupt checkpoint: the header fails its checksum");
+    const std::uint32_t got[5] = {crc_of(m.field().grid().params()), crc_of(m.field().density_mlp().params()),
+                                  crc_of(m.field().colour_mlp().params()), crc_of(values), crc_of(bits)};
+    for (int k = 0; k < 5; ++k)
+      if (got[k] != t.blocks[k]) throw InvalidInput(name + ": corrupt checkpoint: the " + kBlockNames[k] + " fails its checksum");
+  }
   m.occupancy().set_state(std::move(values), std::move(bits));
   return m;
 }

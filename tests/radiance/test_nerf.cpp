@@ -131,4 +131,29 @@ TEST_CASE("checkpoints round-trip and corrupt ones are refused", "[radiance][ner
   CHECK_THROWS_WITH(NerfModel::load(d / "config.ngp"), Catch::Contains("corrupt"));
   write_file_atomic(d / "tiny.ngp", "SD");
   CHECK_THROWS_WITH(NerfModel::load(d / "tiny.ngp"), Catch::Contains("too short"));
+  // A single flipped bit anywhere is caught: in the header's box (no size field), and in each
+  // block (the first byte of every block, and the last byte of the file's data).
+  const std::size_t header = 128, trailer = 32;
+  const std::size_t grid = 4 * m.field().grid().params().size(), dens = 4 * m.field().density_mlp().params().size();
+  const std::size_t col = 4 * m.field().colour_mlp().params().size(), cells = m.occupancy().values().size();
+  REQUIRE(bytes.size() == header + grid + dens + col + 5 * cells + trailer);
+  const std::vector<std::pair<std::size_t, const char*>> flips = {
+      {84, "header"},  // the box's first hi coordinate
+      {header + 3, "hash grid"},
+      {header + grid, "density network"},
+      {header + grid + dens + 1, "colour network"},
+      {header + grid + dens + col + 2, "occupancy values"},
+      {bytes.size() - trailer - 1, "occupancy bits"}};
+  for (const auto& [at, block] : flips) {
+    INFO(block << " at byte " << at);
+    bad = bytes;
+    bad[at] = static_cast<char>(bad[at] ^ 0x10);
+    write_file_atomic(d / "flipped.ngp", bad);
+    CHECK_THROWS_WITH(NerfModel::load(d / "flipped.ngp"), Catch::Contains("flipped.ngp: corrupt checkpoint: the " + std::string(block)));
+  }
+  // A version-1 checkpoint (before the checksums) still loads, unchecked.
+  std::string v1 = bytes.substr(0, bytes.size() - trailer);
+  v1[8] = 1;
+  write_file_atomic(d / "v1.ngp", v1);
+  CHECK(NerfModel::load(d / "v1.ngp").field().grid().params() == m.field().grid().params());
 }
