@@ -1,3 +1,4 @@
+#include <sd/core/checksum.h>
 #include <sd/core/coords/binding.h>
 #include <sd/core/coords/mean_value.h>
 #include <sd/core/error.h>
@@ -187,13 +188,29 @@ struct Header {
   std::uint64_t reserved[2];
 };
 static_assert(sizeof(Header) == 64);
+// After the data: a CRC-32 per block of kBlock bytes of it, the header's CRC-32, and this magic.
+constexpr std::uint64_t kBlock = 4u << 20;
+constexpr char kTrailerMagic[4] = {'C', 'R', 'C', '1'};
+std::uint64_t block_count(std::uint64_t data_bytes) { return (data_bytes + kBlock - 1) / kBlock; }
 }  // namespace
 
 struct BindingWriter::Impl {
   AtomicFile file;
   BindingKey key;
   std::uint64_t written = 0;
+  Header header{};
+  std::vector<std::uint32_t> crcs;
+  std::uint32_t crc = 0;       // of the block being filled
+  std::uint64_t in_block = 0;  // its bytes so far
   explicit Impl(const std::filesystem::path& p) : file(p) {}
+  void add(const char* p, std::uint64_t n) {
+    while (n > 0) {
+      const std::uint64_t take = std::min(n, kBlock - in_block);
+      crc = crc32(p, take, crc);
+      in_block += take, p += take, n -= take;
+      if (in_block == kBlock) crcs.push_back(crc), crc = 0, in_block = 0;
+    }
+  }
 };
 
 BindingWriter::BindingWriter(const std::filesystem::path& path, const BindingKey& key) : impl_(std::make_unique<Impl>(path)) {
@@ -202,6 +219,7 @@ BindingWriter::BindingWriter(const std::filesystem::path& path, const BindingKey
   std::memcpy(h.magic, kMagic, 8);
   h.version = CageBinding::kVersion, h.endian = kEndian;
   h.n = key.points, h.basis = key.basis, h.points_fp = key.points_fingerprint, h.cage_fp = key.cage_fingerprint;
+  impl_->header = h;
   impl_->file.stream().write(reinterpret_cast<const char*>(&h), sizeof h);
 }
 
@@ -210,13 +228,23 @@ BindingWriter::~BindingWriter() = default;
 void BindingWriter::append(const CageBinding& chunk) {
   if (static_cast<std::uint64_t>(chunk.basis()) != impl_->key.basis || impl_->written + static_cast<std::uint64_t>(chunk.points()) > impl_->key.points)
     throw Error("BindingWriter: chunk does not fit the declared binding");
-  impl_->file.stream().write(reinterpret_cast<const char*>(chunk.data_.data()), static_cast<std::streamsize>(chunk.bytes()));
+  const char* bytes = reinterpret_cast<const char*>(chunk.data_.data());
+  impl_->file.stream().write(bytes, static_cast<std::streamsize>(chunk.bytes()));
+  impl_->add(bytes, chunk.bytes());
   impl_->written += static_cast<std::uint64_t>(chunk.points());
 }
 
 void BindingWriter::commit() {
-  if (impl_->written != impl_->key.points) throw Error("BindingWriter: not every point was written");
-  impl_->file.commit();
+  Impl& m = *impl_;
+  if (m.written != m.key.points) throw Error("BindingWriter: not every point was written");
+  if (m.in_block > 0) m.crcs.push_back(m.crc), m.crc = 0, m.in_block = 0;
+  std::vector<std::uint32_t> trailer = m.crcs;
+  trailer.push_back(crc32(&m.header, sizeof m.header));
+  std::uint32_t magic;
+  std::memcpy(&magic, kTrailerMagic, 4);
+  trailer.push_back(magic);
+  m.file.stream().write(reinterpret_cast<const char*>(trailer.data()), static_cast<std::streamsize>(4 * trailer.size()));
+  m.file.commit();
 }
 
 BindingReader::~BindingReader() {
@@ -238,10 +266,21 @@ BindingReader::BindingReader(const std::filesystem::path& path, const BindingKey
                        std::to_string(CageBinding::kVersion) + "; delete it to rebind");
   if (h.basis < 4 || h.basis > (1u << 24) || h.n > (std::uint64_t(1) << 36))
     throw InvalidInput(name_ + ": corrupt binding cache header");
-  const std::uint64_t expect_size = sizeof h + h.n * CageBinding::bytes_per_point(h.basis);
+  data_bytes_ = h.n * CageBinding::bytes_per_point(h.basis);
+  const std::uint64_t blocks = block_count(data_bytes_);
+  const std::uint64_t expect_size = sizeof h + data_bytes_ + 4 * (blocks + 2);
   if (size != expect_size)
     throw InvalidInput(name_ + ": binding cache is " + std::to_string(size) + " bytes, its header says " + std::to_string(expect_size) +
                        " (truncated or corrupt)");
+  // The checksums: read whole (4 bytes per 4 MiB), the header's checked now.
+  std::vector<std::uint32_t> trailer(blocks + 2);
+  in_.seekg(static_cast<std::streamoff>(sizeof h + data_bytes_));
+  if (!in_.read(reinterpret_cast<char*>(trailer.data()), static_cast<std::streamsize>(4 * trailer.size())))
+    throw IoError(name_ + ": read failed");
+  if (std::memcmp(&trailer.back(), kTrailerMagic, 4) != 0) throw InvalidInput(name_ + ": corrupt binding cache (no checksum trailer)");
+  if (trailer[blocks] != crc32(&h, sizeof h)) throw InvalidInput(name_ + ": corrupt binding cache: the header fails its checksum");
+  crcs_.assign(trailer.begin(), trailer.begin() + static_cast<std::ptrdiff_t>(blocks));
+  verified_.assign(blocks, 0);
   key_ = {h.n, h.basis, h.points_fp, h.cage_fp};
   if ((expect.points && expect.points != h.n) || (expect.points_fingerprint && expect.points_fingerprint != h.points_fp))
     throw InvalidInput(name_ + ": binding cache was made for other points (" + std::to_string(h.n) +
@@ -251,11 +290,33 @@ BindingReader::BindingReader(const std::filesystem::path& path, const BindingKey
   fd_ = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);  // for mapping chunks; reads fall back to the stream
 }
 
+void BindingReader::verify(std::uint64_t offset, std::uint64_t bytes) {
+  if (bytes == 0) return;
+  std::vector<char> buf;
+  for (std::uint64_t b = offset / kBlock; b <= (offset + bytes - 1) / kBlock; ++b) {
+    if (verified_[b]) continue;
+    const std::uint64_t start = b * kBlock, len = std::min(kBlock, data_bytes_ - start);
+    buf.resize(len);
+    std::uint64_t got = 0;
+    while (got < len) {
+      const ssize_t r = ::pread(fd_, buf.data() + got, len - got, static_cast<off_t>(sizeof(Header) + start + got));
+      if (r <= 0) throw IoError(name_ + ": read failed");
+      got += static_cast<std::uint64_t>(r);
+    }
+    if (crc32(buf.data(), len) != crcs_[b])
+      throw InvalidInput(name_ + ": corrupt binding cache: block " + std::to_string(b) + " of " + std::to_string(crcs_.size()) +
+                         " fails its checksum; delete it to rebind");
+    verified_[b] = 1;
+  }
+}
+
 CageBinding BindingReader::read(std::size_t first, std::size_t count) {
   if (first + count > key_.points) throw Error(name_ + ": read past the binding's points");
   CageBinding b;
   b.n_ = static_cast<Eigen::Index>(count);
   b.nv_ = static_cast<Eigen::Index>(key_.basis);
+  if (fd_ < 0) throw IoError(name_ + ": cannot open the binding cache");
+  verify(first * CageBinding::bytes_per_point(key_.basis), count * CageBinding::bytes_per_point(key_.basis));
   const std::uint64_t offset = sizeof(Header) + first * CageBinding::bytes_per_point(key_.basis);
   const std::size_t floats = count * (4 * key_.basis + 1);
   // Records start 4-byte aligned (64-byte header, float records), so a mapping can be used in place.

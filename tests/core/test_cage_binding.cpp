@@ -160,5 +160,58 @@ TEST_CASE("a saved binding refuses what it was not made for and damaged files", 
   CHECK_THROWS_WITH(BindingReader(dir / "count.bind"), Catch::Contains("corrupt"));
   write_file_atomic(dir / "tiny.bind", "SDC");
   CHECK_THROWS_WITH(BindingReader(dir / "tiny.bind"), Catch::Contains("too short"));
+  // A flipped bit in a field no size check sees (a fingerprint), and in the coordinates.
+  bad = bytes;
+  bad[40] = static_cast<char>(bad[40] ^ 1);
+  write_file_atomic(dir / "header.bind", bad);
+  CHECK_THROWS_WITH(BindingReader(dir / "header.bind"), Catch::Contains("header.bind: corrupt binding cache: the header fails its checksum"));
+  bad = bytes;
+  bad[64 + 1001] = static_cast<char>(bad[64 + 1001] ^ 4);
+  write_file_atomic(dir / "data.bind", bad);
+  BindingReader flipped(dir / "data.bind");  // the data is checked as it is read
+  CHECK_THROWS_WITH(flipped.read(0, 50), Catch::Contains("data.bind: corrupt binding cache: block 0 of 1 fails its checksum"));
   fs::remove_all(dir);
+}
+
+TEST_CASE("a binding cache larger than a checksum block is checked block by block as it is read", "[core][binding][errors]") {
+  Rng rng(9);
+  const Mesh cage = test::sphere_cage(0.3);
+  const MvcEvaluator mvc(cage);
+  const std::size_t nv = static_cast<std::size_t>(cage.V.rows());
+  // Enough points for three 4 MiB blocks, written in chunks that straddle the block boundaries.
+  const std::size_t n = 2 * (4u << 20) / CageBinding::bytes_per_point(nv) + 100;
+  const Eigen::MatrixX3d P = points(static_cast<int>(n), rng);
+  const test::TempDir dir;
+  const fs::path file = dir / "big.bind";
+  const CageBinding whole = CageBinding::bind(mvc, P);
+  {
+    BindingWriter w(file, {n, nv, 0, 0});
+    for (std::size_t first = 0; first < n; first += 777) {
+      const std::size_t count = std::min<std::size_t>(777, n - first);
+      w.append(CageBinding::bind(mvc, P.middleRows(static_cast<Eigen::Index>(first), static_cast<Eigen::Index>(count))));
+    }
+    w.commit();
+  }
+  {
+    // Read back whole and written again in one piece: the same file byte for byte (the chunked
+    // writer's checksums are the one-piece writer's), and the same as binding everything at once.
+    BindingReader r(file);
+    const CageBinding back = r.read(0, n);
+    BindingWriter w(dir / "again.bind", {n, nv, 0, 0});
+    w.append(back);
+    w.commit();
+    BindingWriter w2(dir / "whole.bind", {n, nv, 0, 0});
+    w2.append(whole);
+    w2.commit();
+  }
+  CHECK(read_text_file(dir / "again.bind") == read_text_file(file));
+  CHECK(read_text_file(dir / "whole.bind") == read_text_file(file));
+  // A flipped bit in the last block: the first points still read, the last ones are refused.
+  std::string bytes = read_text_file(file);
+  const std::size_t at = 64 + 2 * (4u << 20) + 5;
+  bytes[at] = static_cast<char>(bytes[at] ^ 0x20);
+  write_file_atomic(dir / "flipped.bind", bytes);
+  BindingReader r(dir / "flipped.bind");
+  CHECK_NOTHROW(r.read(0, 100));
+  CHECK_THROWS_WITH(r.read(n - 50, 50), Catch::Contains("block 2 of 3 fails its checksum"));
 }

@@ -28,6 +28,7 @@
 #include <fstream>
 #include <functional>
 #include <memory>
+#include <vector>
 #include <string>
 
 namespace sd {
@@ -61,7 +62,7 @@ class FloatArray {
 /// Coordinates and their gradients of many points with respect to one cage (see the file comment).
 class CageBinding {
  public:
-  static constexpr std::uint32_t kVersion = 1;
+  static constexpr std::uint32_t kVersion = 2;  ///< 2: a CRC-32 per 4 MiB block of the data, checked as it is read
 
   /// Bytes one bound point takes for a basis of `basis` elements.
   static std::size_t bytes_per_point(std::size_t basis) { return 16 * basis + 4; }
@@ -120,8 +121,9 @@ class BindingWriter {
 };
 
 /// Reads a binding file, whole or chunk by chunk. The constructor validates the header against
-/// the file size and `expect` (fingerprints compared when non-zero). Throws InvalidInput naming
-/// the file and the mismatch, IoError when unreadable.
+/// the file size, its checksum and `expect` (fingerprints compared when non-zero); each 4 MiB block
+/// of the data is checked against its CRC-32 the first time a read touches it. Throws
+/// InvalidInput naming the file and the mismatch, IoError when unreadable.
 class BindingReader {
  public:
   BindingReader(const std::filesystem::path& path, const BindingKey& expect = {});
@@ -134,6 +136,10 @@ class BindingReader {
   std::ifstream in_;
   int fd_ = -1;
   BindingKey key_;
+  std::vector<std::uint32_t> crcs_;  // per block of the data
+  std::vector<char> verified_;
+  std::uint64_t data_bytes_ = 0;
+  void verify(std::uint64_t offset, std::uint64_t bytes);  // the blocks of data bytes [offset, offset + bytes)
 
  public:
   ~BindingReader();
