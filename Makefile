@@ -3,7 +3,7 @@ BUILD ?= build
 JOBS ?= $(shell nproc 2>/dev/null || echo 2)
 CMAKE_FLAGS ?=
 
-.PHONY: all deps configure build test test-all demo bench clean
+.PHONY: all deps configure build test test-all test-asan demo bench clean
 
 all: build
 
@@ -22,6 +22,16 @@ test: build
 
 test-all: build
 	@cd $(BUILD) && ctest --output-on-failure -j$(JOBS)
+
+# The default suite built with AddressSanitizer and UndefinedBehaviorSanitizer (any report fails
+# the test that triggers it), in its own build folder.
+SANITIZE = -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer
+test-asan: deps
+	@cmake -S . -B $(BUILD)-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS="$(SANITIZE)" \
+	  -DCMAKE_EXE_LINKER_FLAGS="$(SANITIZE)" -DCMAKE_SHARED_LINKER_FLAGS="$(SANITIZE)" > /dev/null
+	@cmake --build $(BUILD)-asan -j$(JOBS)
+	@cd $(BUILD)-asan && ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 \
+	  ctest --output-on-failure -j$(JOBS) -LE slow
 
 demo: build
 	@bash scripts/demo.sh $(BUILD)/bin
@@ -44,4 +54,4 @@ bench: deps
 	@$(BUILD)-native/bin/nerfbench --data $(BUILD)-native/nerf/creature --data $(BUILD)-native/nerf/bulba
 
 clean:
-	rm -rf $(BUILD) $(BUILD)-native
+	rm -rf $(BUILD) $(BUILD)-native $(BUILD)-asan

@@ -64,6 +64,7 @@ int main(int argc, char** argv) {
     // Framing from an orbit (robust centre and a distance at which the scene fits the view).
     OrbitOptions oo;
     oo.count = 1, oo.width = size, oo.height = size, oo.fov_x_deg = fov, oo.up = tools::parse_axis(up);
+    if (g.size() == 0) throw InvalidInput(scene + ": no Gaussians to render");
     const Camera ref = orbit_cameras(g.means, oo)[0];
     // The robust box of the means (2 % quantiles per axis), grown by --margin, as the scene box.
     Eigen::Vector3d lo, hi;

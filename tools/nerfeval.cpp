@@ -41,7 +41,12 @@ int main(int argc, char** argv) {
       if (!fs::exists(p)) throw InvalidInput(p.string() + ": rendered view missing (for " + f.image.string() + ")");
       const Image a = read_image(p), g = read_image(f.image);
       const Image ref = composite_over(g, bg);
-      const double p1 = psnr(a, ref), s1 = ssim(a, ref);
+      double p1 = 0, s1 = 0;
+      try {
+        p1 = psnr(a, ref), s1 = ssim(a, ref);
+      } catch (const InvalidInput& e) {
+        throw InvalidInput(p.string() + " against " + f.image.string() + ": " + e.what());
+      }
       sp += p1, ss += s1;
       frames.push_back({{"view", p.filename().string()}, {"psnr", p1}, {"ssim", s1}});
     }

@@ -69,6 +69,7 @@ int main(int argc, char** argv) {
     if (orbit > 0) {
       OrbitOptions oo = tools::orbit_options(view, orbit);
       oo.near_plane = ro.near_plane;
+      if (g.size() == 0) throw InvalidInput(scene + ": no Gaussians to frame an orbit around (give --cameras)");
       cams = orbit_cameras(g.means, oo);
     } else {
       cams = tools::read_camera_file(cameras_path);

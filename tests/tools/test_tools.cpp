@@ -122,6 +122,24 @@ TEST_CASE("tools fail with a one-line error naming the problem", "[tools][errors
   CHECK_FALSE(fs::exists(d / "o/orbit_000.png"));
   r = run("splatrender " + (d / "missing.ply").string() + " --orbit 2 --out " + (d / "o").string(), d.path());
   CHECK(r.code == 1);
+  // Region specs: a negative index, a file that is not there, JSON of the wrong type — each named.
+  const Mesh ball = mesh_implicit([](const Eigen::Vector3d& p) { return p.norm() - 0.8; }, Eigen::Vector3d::Constant(-1),
+                                  Eigen::Vector3d::Constant(1), 0.25);
+  write_mesh(d / "ball.obj", ball);
+  test::write_text(d / "wrong.json", R"({"vertices": "x"})");
+  const std::vector<std::pair<std::string, std::string>> regions = {
+      {"indices:-1", "region 'indices:-1': '-1' is not a vertex index"},
+      {"indices:" + (d / "absent.txt").string(), "absent.txt is neither a list of vertex indices nor a file"},
+      {"indices:" + (d / "wrong.json").string(), "wrong.json: invalid region JSON: type must be array, but is string"}};
+  for (const auto& [spec, message] : regions) {
+    r = run("cageedit " + (d / "ball.obj").string() + " --op translate --by 1,0,0 --region " + spec + " -o " + (d / "e.obj").string(), d.path());
+    INFO(spec << ": " << r.err);
+    CHECK(r.code == 1);
+    CHECK(r.err.find(message) != std::string::npos);
+    CHECK(r.err.find("json.exception") == std::string::npos);
+    CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
+  }
+  CHECK_FALSE(fs::exists(d / "e.obj"));
   r = run("splatrender " + (d / "bad.ply").string() + " --out " + (d / "o").string(), d.path());
   CHECK(r.code != 0);  // neither --cameras nor --orbit
   // Invalid values: splatrender names its flag that skips them; splatdeform, which has none, does not.

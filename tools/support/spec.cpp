@@ -58,7 +58,12 @@ Region parse_region(const std::string& spec) {
   const std::string kind = spec.substr(0, colon), rest = spec.substr(colon + 1);
   if (kind != "indices") return shape(kind, parse_numbers(rest, "region '" + spec + "'"), spec);
   // indices:FILE, or an inline list indices:3,8,12 (when no such file exists).
-  const bool inline_list = !rest.empty() && rest.find_first_not_of("0123456789, ") == std::string::npos && !std::filesystem::exists(rest);
+  // Something that looks like numbers (signs and points included) and names no file is a list,
+  // checked as one: "indices:-1" says that -1 is not a vertex index, not "-1: cannot open".
+  const bool inline_list = !rest.empty() && rest.find_first_not_of("0123456789, +-.eE") == std::string::npos &&
+                           rest.find_first_of("0123456789") != std::string::npos && !std::filesystem::exists(rest);
+  if (!inline_list && !std::filesystem::exists(rest))
+    throw InvalidInput("region '" + spec + "': " + rest + " is neither a list of vertex indices nor a file");
   const std::string text = inline_list ? rest : read_text_file(rest);
   const auto first = text.find_first_not_of(" \t\r\n");
   if (first != std::string::npos && (text[first] == '[' || text[first] == '{')) {
@@ -70,7 +75,10 @@ Region parse_region(const std::string& spec) {
       if (j.contains("sphere")) return shape("sphere", j["sphere"].get<std::vector<double>>(), rest);
       if (j.contains("box")) return shape("box", j["box"].get<std::vector<double>>(), rest);
     } catch (const nlohmann::json::exception& e) {
-      throw InvalidInput(rest + ": invalid region JSON: " + e.what());
+      // nlohmann's messages start with "[json.exception.type_error.302] ": the part after it.
+      std::string what = e.what();
+      if (const auto close = what.find("] "); what.rfind("[json.exception", 0) == 0 && close != std::string::npos) what = what.substr(close + 2);
+      throw InvalidInput(rest + ": invalid region JSON: " + what + " (expected a list of vertex indices, or 'vertices', 'sphere' or 'box')");
     }
     throw InvalidInput(rest + ": region JSON needs a list, or a 'vertices', 'sphere' or 'box' key");
   }
@@ -85,9 +93,9 @@ Region parse_region(const std::string& spec) {
       try {
         std::size_t used = 0;
         idx.push_back(std::stoll(item, &used));
-        if (used != item.size()) throw std::invalid_argument(item);
+        if (used != item.size() || idx.back() < 0) throw std::invalid_argument(item);
       } catch (const std::exception&) {
-        throw InvalidInput(rest + ": '" + item + "' is not a vertex index");
+        throw InvalidInput("region '" + spec + "': '" + item + "' is not a vertex index (0, 1, 2, ...)");
       }
     }
   }
