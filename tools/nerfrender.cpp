@@ -49,6 +49,7 @@ int main(int argc, char** argv) {
       oo.percentile = 0;
       cams = orbit_cameras(corners, oo);
     }
+    tools::check_image_memory(cams, cameras.empty() ? std::string("--size") : cameras);
     const std::vector<std::string> names = tools::unique_frame_names(cams);
     tools::PathPlan paths;
     paths.read("model", model_path);

@@ -144,6 +144,7 @@ int main(int argc, char** argv) {
     // are read now (an orbit's are made after the deformation, but their names are known).
     std::vector<Camera> file_cams;
     if (!cameras_path.empty()) file_cams = tools::read_camera_file(cameras_path);
+    tools::check_image_memory(file_cams, cameras_path, 128);  // before and after, and the sheet
     {
       tools::PathPlan paths;
       paths.read("scene", scene);

@@ -76,6 +76,7 @@ int main(int argc, char** argv) {
     }
 
     // One output file per camera: repeated image names get the camera index appended.
+    tools::check_image_memory(cams, cameras_path.empty() ? std::string("--width/--height") : cameras_path);
     const std::vector<std::string> names = tools::unique_frame_names(cams);
     for (const std::string& n : names) paths.write("frame", fs::path(out_dir) / (n + "." + format));
     if (orbit > 0) paths.write("the orbit's cameras.json", fs::path(out_dir) / "cameras.json");

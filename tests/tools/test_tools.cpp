@@ -140,6 +140,16 @@ TEST_CASE("tools fail with a one-line error naming the problem", "[tools][errors
     CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
   }
   CHECK_FALSE(fs::exists(d / "e.obj"));
+  // An image too large for this machine's memory: refused before anything is rendered or written.
+  test::RandomSceneOptions small;
+  small.count = 20;
+  write_gaussians(d / "small.ply", test::random_scene(small));
+  r = run("splatrender " + (d / "small.ply").string() + " --orbit 1 --width 65536 --height 65536 --out " + (d / "huge").string(), d.path());
+  INFO(r.err);
+  CHECK(r.code == 1);
+  CHECK(r.err.find("a 65536x65536 image needs about 256.0 GiB, more than the") != std::string::npos);
+  CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
+  CHECK_FALSE(fs::exists(d / "huge"));
   r = run("splatrender " + (d / "bad.ply").string() + " --out " + (d / "o").string(), d.path());
   CHECK(r.code != 0);  // neither --cameras nor --orbit
   // Invalid values: splatrender names its flag that skips them; splatdeform, which has none, does not.

@@ -47,6 +47,11 @@ class ThreadLimit {
 /// the camera's index ("_7").
 std::vector<std::string> unique_frame_names(const std::vector<Camera>& cameras);
 
+/// Refuses, before any rendering, a camera whose image would need more memory than is available
+/// (about `bytes_per_pixel` per pixel for the render buffers and the image): one line naming
+/// `what` (the camera file, or "--width/--height"), the camera, the size and both amounts.
+void check_image_memory(const std::vector<Camera>& cameras, const std::string& what, double bytes_per_pixel = 64);
+
 /// Renders `before` and `after` from every camera into dir/before/<name>.png,
 /// dir/after/<name>.png and dir/sheet_<name>.png (side by side), with a progress bar. Returns one
 /// JSON object per view: name, the three files, the mean absolute pixel change (in [0, 1]) and the
