@@ -6,16 +6,24 @@
 
 namespace sd {
 
+namespace {
+std::vector<int> density_widths(const FieldConfig& c) { return {c.grid.levels * c.grid.features, c.density_hidden, c.geometry_features}; }
+std::vector<int> colour_widths(const FieldConfig& c) {
+  std::vector<int> w = {c.geometry_features + RadianceField::kDirFeatures};
+  for (int k = 0; k < c.colour_layers; ++k) w.push_back(c.colour_hidden);
+  w.push_back(3);
+  return w;
+}
+}  // namespace
+
+RadianceField::Sizes RadianceField::parameter_counts(const FieldConfig& c) {
+  if (c.geometry_features < 1) throw InvalidInput("radiance field: geometry_features must be at least 1");
+  if (c.colour_layers < 0 || c.colour_layers > 64) throw InvalidInput("radiance field: colour layers must be in 0..64");
+  return {HashGrid::parameter_count(c.grid), Mlp::parameter_count(density_widths(c)), Mlp::parameter_count(colour_widths(c))};
+}
+
 RadianceField::RadianceField(const FieldConfig& c, std::uint64_t seed)
-    : config_(c),
-      grid_(c.grid, seed),
-      density_({c.grid.levels * c.grid.features, c.density_hidden, c.geometry_features}, seed + 1),
-      colour_([&] {
-        std::vector<int> w = {c.geometry_features + kDirFeatures};
-        for (int k = 0; k < c.colour_layers; ++k) w.push_back(c.colour_hidden);
-        w.push_back(3);
-        return w;
-      }(), seed + 2) {
+    : config_(c), grid_(c.grid, seed), density_(density_widths(c), seed + 1), colour_(colour_widths(c), seed + 2) {
   if (c.geometry_features < 1) throw InvalidInput("radiance field: geometry_features must be at least 1");
 }
 

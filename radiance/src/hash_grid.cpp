@@ -30,7 +30,7 @@ void parallel_ranges(std::size_t n, int parts, const F& body) {
 }
 }  // namespace
 
-HashGrid::HashGrid(const HashGridConfig& c, std::uint64_t seed) : config_(c) {
+std::vector<HashGrid::Level> HashGrid::layout(const HashGridConfig& c, std::size_t& entries) {
   if (c.levels < 1 || c.levels > 32) throw InvalidInput("hash grid: levels must be in 1..32, not " + std::to_string(c.levels));
   if (c.features < 1 || c.features > 8) throw InvalidInput("hash grid: features must be in 1..8, not " + std::to_string(c.features));
   if (c.log2_table < 4 || c.log2_table > 24)
@@ -39,6 +39,8 @@ HashGrid::HashGrid(const HashGridConfig& c, std::uint64_t seed) : config_(c) {
     throw InvalidInput("hash grid: resolutions must satisfy 1 <= N_min <= N_max");
   const std::uint32_t T = 1u << c.log2_table;
   const double b = c.levels > 1 ? std::exp((std::log(double(c.max_resolution)) - std::log(double(c.base_resolution))) / (c.levels - 1)) : 1.0;
+  std::vector<Level> levels;
+  entries = 0;
   for (int l = 0; l < c.levels; ++l) {
     Level lv;
     lv.scale = c.base_resolution * std::pow(b, l) - 1.0;
@@ -50,10 +52,21 @@ HashGrid::HashGrid(const HashGridConfig& c, std::uint64_t seed) : config_(c) {
     dense = (dense + 7) / 8 * 8;
     lv.size = static_cast<std::uint32_t>(std::min<std::uint64_t>(dense, T));
     lv.dense = cells <= double(lv.size);
-    lv.offset = entries_;
-    entries_ += lv.size;
-    levels_.push_back(lv);
+    lv.offset = entries;
+    entries += lv.size;
+    levels.push_back(lv);
   }
+  return levels;
+}
+
+std::size_t HashGrid::parameter_count(const HashGridConfig& c) {
+  std::size_t entries = 0;
+  layout(c, entries);
+  return entries * static_cast<std::size_t>(c.features);
+}
+
+HashGrid::HashGrid(const HashGridConfig& c, std::uint64_t seed) : config_(c) {
+  levels_ = layout(c, entries_);
   params_.resize(entries_ * static_cast<std::size_t>(c.features));
   Rng rng(seed);
   for (float& p : params_) p = static_cast<float>(rng.uniform(-1e-4, 1e-4));

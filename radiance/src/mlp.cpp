@@ -12,10 +12,17 @@
 
 namespace sd {
 
-Mlp::Mlp(std::vector<int> widths, std::uint64_t seed) : widths_(std::move(widths)) {
-  if (widths_.size() < 2) throw InvalidInput("mlp: needs at least an input and an output width");
-  for (int w : widths_)
+std::size_t Mlp::parameter_count(const std::vector<int>& widths) {
+  if (widths.size() < 2) throw InvalidInput("mlp: needs at least an input and an output width");
+  for (int w : widths)
     if (w < 1 || w > 4096) throw InvalidInput("mlp: layer width " + std::to_string(w) + " out of range");
+  std::size_t total = 0;
+  for (std::size_t k = 0; k + 1 < widths.size(); ++k) total += static_cast<std::size_t>(widths[k]) * static_cast<std::size_t>(widths[k + 1]);
+  return total;
+}
+
+Mlp::Mlp(std::vector<int> widths, std::uint64_t seed) : widths_(std::move(widths)) {
+  (void)parameter_count(widths_);  // validates
   Rng rng(seed);
   std::size_t total = 0;
   for (std::size_t k = 0; k + 1 < widths_.size(); ++k) {

@@ -215,6 +215,11 @@ NerfModel NerfModel::load(const fs::path& path) {
     throw InvalidInput(name + ": checkpoint version " + std::to_string(h.version) + ", this build reads versions 1 and " +
                        std::to_string(kVersion));
   const bool checked = h.version >= 2;
+#ifdef FUZZING_BUILD_MODE_UNSAFE_FOR_PRODUCTION
+  constexpr bool compare_crcs = false;  // fuzzing: mutations must reach the code behind the checksums
+#else
+  constexpr bool compare_crcs = true;
+#endif
   FieldConfig c;
   c.grid = {h.levels, h.features, h.log2_table, h.base_res, h.max_res};
   c.density_hidden = h.density_hidden, c.geometry_features = h.geometry_features, c.colour_hidden = h.colour_hidden, c.colour_layers = h.colour_layers;
@@ -231,10 +236,24 @@ NerfModel NerfModel::load(const fs::path& path) {
   const std::uint64_t expect = sizeof h + 4 * (h.n_grid + h.n_density + h.n_colour + h.n_cells) + h.n_cells + (checked ? sizeof(Trailer) : 0);
   if (size != expect)
     throw InvalidInput(name + ": checkpoint is " + std::to_string(size) + " bytes, its header says " + std::to_string(expect) + " (truncated or corrupt)");
-  NerfModel m(c, oo, {h.lo[0], h.lo[1], h.lo[2]}, {h.hi[0], h.hi[1], h.hi[2]}, h.march_steps, 1);
-  if (m.field().grid().params().size() != h.n_grid || m.field().density_mlp().params().size() != h.n_density ||
-      m.field().colour_mlp().params().size() != h.n_colour || m.occupancy().values().size() != h.n_cells)
+  // The configuration's own sizes, computed without allocating, must be the header's: a corrupt
+  // configuration would otherwise allocate gigabytes before being found out.
+  RadianceField::Sizes sizes;
+  try {
+    sizes = RadianceField::parameter_counts(c);
+  } catch (const InvalidInput& e) {
+    throw InvalidInput(name + ": corrupt checkpoint header (" + e.what() + ")");
+  }
+  const std::uint64_t cells = std::uint64_t(h.occ_res) * std::uint64_t(h.occ_res) * std::uint64_t(h.occ_res);
+  if (sizes.grid != h.n_grid || sizes.density != h.n_density || sizes.colour != h.n_colour || cells != h.n_cells)
     throw InvalidInput(name + ": checkpoint sizes do not match its configuration (corrupt)");
+  for (int k = 0; k < 3; ++k)
+    if (!(std::isfinite(h.lo[k]) && std::isfinite(h.hi[k]) && h.lo[k] < h.hi[k]))
+      throw InvalidInput(name + ": corrupt checkpoint header (the scene box is empty or not finite)");
+  if (h.march_steps < 8 || h.march_steps > 16384) throw InvalidInput(name + ": corrupt checkpoint header (march steps " + std::to_string(h.march_steps) + ")");
+  if (!(std::isfinite(h.occ_decay) && std::isfinite(h.occ_threshold)))
+    throw InvalidInput(name + ": corrupt checkpoint header (occupancy options not finite)");
+  NerfModel m(c, oo, {h.lo[0], h.lo[1], h.lo[2]}, {h.hi[0], h.hi[1], h.hi[2]}, h.march_steps, 1);
   auto get = [&](auto& v) { in.read(reinterpret_cast<char*>(v.data()), static_cast<std::streamsize>(v.size() * sizeof(v[0]))); };
   get(m.field().grid().params()), get(m.field().density_mlp().params()), get(m.field().colour_mlp().params());
   std::vector<float> values(h.n_cells);
@@ -245,13 +264,31 @@ NerfModel NerfModel::load(const fs::path& path) {
     Trailer t{};
     if (!in.read(reinterpret_cast<char*>(&t), sizeof t)) throw IoError(name + ": read failed");
     if (std::memcmp(t.magic, kTrailerMagic, 4) != 0) throw InvalidInput(name + ": corrupt checkpoint (no checksum trailer)");
-    if (t.header != crc32(&h, sizeof h)) throw InvalidInput(name + ": corrupt checkpoint: the header fails its checksum");
+    if (compare_crcs && t.header != crc32(&h, sizeof h)) throw InvalidInput(name + ": corrupt checkpoint: the header fails its checksum");
     const std::uint32_t got[5] = {crc_of(m.field().grid().params()), crc_of(m.field().density_mlp().params()),
                                   crc_of(m.field().colour_mlp().params()), crc_of(values), crc_of(bits)};
     for (int k = 0; k < 5; ++k)
-      if (got[k] != t.blocks[k]) throw InvalidInput(name + ": corrupt checkpoint: the " + kBlockNames[k] + " fails its checksum");
+      if (compare_crcs && got[k] != t.blocks[k]) throw InvalidInput(name + ": corrupt checkpoint: the " + kBlockNames[k] + " fails its checksum");
   }
   m.occupancy().set_state(std::move(values), std::move(bits));
+  return m;
+}
+
+TrainingMemory training_memory(const TrainOptions& o, double image_pixels) {
+  const RadianceField::Sizes sz = RadianceField::parameter_counts(o.field);
+  const FieldConfig& c = o.field;
+  TrainingMemory m;
+  // Parameters, gradients and two Adam moments, in float; the grid's touched flags.
+  m.model = 16.0 * double(sz.grid + sz.density + sz.colour) + double(sz.grid) / double(c.grid.features);
+  m.model += 5.0 * std::pow(double(o.occupancy.resolution), 3.0);
+  // A ray crosses the unit cube's diagonal in march_steps steps at most.
+  const double per_ray = std::min<double>(o.max_samples_per_ray, o.march_steps);
+  const double encoded = double(c.grid.levels) * c.grid.features;
+  const double activations = encoded + c.density_hidden + c.geometry_features + (c.geometry_features + RadianceField::kDirFeatures) +
+                             double(c.colour_hidden) * c.colour_layers + 3;
+  // Per sample: position, direction, t, dt, σ, rgb and their gradients; activations forward and back.
+  m.batch = double(o.batch_rays) * per_ray * 4.0 * (16.0 + 2.0 * activations);
+  m.images = image_pixels * 4.0 * 4.0;
   return m;
 }
 

@@ -1,6 +1,9 @@
 // Rays, a short training run on a tiny rendered scene, rendering, checkpoints and their errors.
 #include <catch2/catch.hpp>
 
+#include <cstring>
+#include <limits>
+
 #include <sd/core/error.h>
 #include <sd/core/file.h>
 #include <sd/core/rng.h>
@@ -106,6 +109,17 @@ TEST_CASE("checkpoints round-trip and corrupt ones are refused", "[radiance][ner
   Rng rng(8);
   for (float& p : m.field().grid().params()) p = static_cast<float>(rng.normal());
   m.occupancy().update(m.field(), m.unit_step(), 1.0, 9);
+  // The sizes computed without allocating are the ones the model allocated.
+  const RadianceField::Sizes sizes = RadianceField::parameter_counts(fc);
+  CHECK(sizes.grid == m.field().grid().params().size());
+  CHECK(sizes.density == m.field().density_mlp().params().size());
+  CHECK(sizes.colour == m.field().colour_mlp().params().size());
+  TrainOptions to;
+  to.field = fc, to.occupancy = {16, 0.95f, 0.01f}, to.batch_rays = 100, to.march_steps = 64;
+  const TrainingMemory need = training_memory(to, 1000);
+  CHECK(need.model > 16.0 * double(sizes.grid + sizes.density + sizes.colour));
+  CHECK(need.images == 16000.0);
+  CHECK(need.batch > 100.0 * 64 * 4 * 16);
   m.save(d / "m.ngp");
   const NerfModel r = NerfModel::load(d / "m.ngp");
   CHECK(r.field().grid().params() == m.field().grid().params());
@@ -129,6 +143,24 @@ TEST_CASE("checkpoints round-trip and corrupt ones are refused", "[radiance][ner
   bad[16] = 99;  // levels
   write_file_atomic(d / "config.ngp", bad);
   CHECK_THROWS_WITH(NerfModel::load(d / "config.ngp"), Catch::Contains("corrupt"));
+  // The largest configuration the header allows, with the file's own (small) block sizes: refused
+  // from the sizes it implies, before allocating them (16 GiB of hash grid, 0.6 GiB of occupancy).
+  {
+    bad = bytes;
+    auto put = [&](std::size_t at, std::int32_t v) { std::memcpy(&bad[at], &v, 4); };
+    put(16, 32), put(20, 8), put(24, 24), put(32, 1 << 20), put(52, 512);
+    write_file_atomic(d / "huge.ngp", bad);
+    CHECK_THROWS_WITH(NerfModel::load(d / "huge.ngp"), Catch::Contains("huge.ngp") && Catch::Contains("do not match its configuration"));
+    bad = bytes;
+    put(56, 3);  // march steps
+    write_file_atomic(d / "march.ngp", bad);
+    CHECK_THROWS_WITH(NerfModel::load(d / "march.ngp"), Catch::Contains("march.ngp") && Catch::Contains("march steps 3"));
+    bad = bytes;
+    const float nan = std::numeric_limits<float>::quiet_NaN();
+    std::memcpy(&bad[72], &nan, 4);  // the box's first lo coordinate
+    write_file_atomic(d / "box.ngp", bad);
+    CHECK_THROWS_WITH(NerfModel::load(d / "box.ngp"), Catch::Contains("box.ngp") && Catch::Contains("scene box"));
+  }
   write_file_atomic(d / "tiny.ngp", "SD");
   CHECK_THROWS_WITH(NerfModel::load(d / "tiny.ngp"), Catch::Contains("too short"));
   // A single flipped bit anywhere is caught: in the header's box (no size field), and in each

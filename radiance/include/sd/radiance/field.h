@@ -26,6 +26,12 @@ class RadianceField {
   static constexpr int kDirFeatures = 16;
 
   RadianceField(const FieldConfig& config, std::uint64_t seed);
+
+  /// Parameter counts of a configuration (validated as the constructor does), without allocating.
+  struct Sizes {
+    std::size_t grid = 0, density = 0, colour = 0;
+  };
+  static Sizes parameter_counts(const FieldConfig& config);
   const FieldConfig& config() const { return config_; }
   HashGrid& grid() { return grid_; }
   const HashGrid& grid() const { return grid_; }

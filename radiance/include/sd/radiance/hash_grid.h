@@ -44,6 +44,12 @@ class HashGrid {
   /// log2_table 4..24, 1 ≤ N_min ≤ N_max).
   HashGrid(const HashGridConfig& config, std::uint64_t seed);
 
+  /// The levels a configuration gives (validated as the constructor does), without allocating
+  /// the tables; `entries` receives their total.
+  static std::vector<Level> layout(const HashGridConfig& config, std::size_t& entries);
+  /// Floats of params() for a configuration (entries × features), without allocating them.
+  static std::size_t parameter_count(const HashGridConfig& config);
+
   const HashGridConfig& config() const { return config_; }
   int output_dims() const { return config_.levels * config_.features; }
   const std::vector<Level>& levels() const { return levels_; }

@@ -17,6 +17,8 @@ class Mlp {
  public:
   /// widths = {inputs, hidden..., outputs}; at least two entries.
   Mlp(std::vector<int> widths, std::uint64_t seed);
+  /// Weights of a network of these widths (validated as the constructor does), without allocating.
+  static std::size_t parameter_count(const std::vector<int>& widths);
 
   int inputs() const { return widths_.front(); }
   int outputs() const { return widths_.back(); }

@@ -59,6 +59,17 @@ struct TrainOptions {
   int inspect_interval = 0;
 };
 
+/// Memory train_nerf needs for a configuration, estimated from the sizes it allocates (without
+/// allocating them): the hash grid and networks with their gradients and Adam moments, one
+/// batch's samples at the most a ray can hold (forward activations and their gradients), the
+/// occupancy grid and the training images (`image_pixels` RGBA pixels in all, as floats).
+struct TrainingMemory {
+  double model = 0, batch = 0, images = 0;
+  double total() const { return model + batch + images; }
+};
+/// Throws InvalidInput for a configuration out of range (as the model's constructors do).
+TrainingMemory training_memory(const TrainOptions& options, double image_pixels);
+
 /// A trained field with its box and occupancy grid: render, save and load (versioned checkpoints).
 class NerfModel {
  public:
