@@ -8,6 +8,7 @@ endif()
 
 option(SD_NATIVE "Compile with -march=native (benchmarking on this machine only)" OFF)
 option(SD_BUILD_TESTS "Build the Catch2 test suite" ON)
+option(SD_FUZZ "Build the libFuzzer harnesses (clang; tests/fuzz, `make fuzz`)" OFF)
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -28,6 +29,20 @@ if(SD_NATIVE)
   add_compile_options(-march=native)
 endif()
 
+# Fuzzing: every library with coverage instrumentation, AddressSanitizer and UBSan; the harnesses
+# link libFuzzer's main. FUZZING_BUILD_MODE_UNSAFE_FOR_PRODUCTION (the macro libFuzzer projects
+# share) lets the parsers skip checksum comparisons so mutations reach the code behind them.
+if(SD_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "SD_FUZZ needs clang (configure with -DCMAKE_CXX_COMPILER=clang++-14)")
+  endif()
+  set(SD_BUILD_TESTS OFF CACHE BOOL "" FORCE)
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer -gline-tables-only)
+  add_compile_definitions(FUZZING_BUILD_MODE_UNSAFE_FOR_PRODUCTION)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_SOURCE_DIR}/cmake)
 include(SdDependencies)
 
@@ -35,6 +50,9 @@ add_subdirectory(src)
 add_subdirectory(splat)
 add_subdirectory(radiance)
 add_subdirectory(tools)
+if(SD_FUZZ)
+  add_subdirectory(tests/fuzz)
+endif()
 if(SD_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)

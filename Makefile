@@ -3,7 +3,7 @@ BUILD ?= build
 JOBS ?= $(shell nproc 2>/dev/null || echo 2)
 CMAKE_FLAGS ?=
 
-.PHONY: all deps configure build test test-all test-asan demo bench clean
+.PHONY: all deps configure build test test-all test-asan fuzz demo bench clean
 
 all: build
 
@@ -33,6 +33,11 @@ test-asan: deps
 	@cd $(BUILD)-asan && ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 \
 	  ctest --output-on-failure -j$(JOBS) -LE slow
 
+# libFuzzer (clang 14) on every parser, FUZZ_SECONDS each (scripts/fuzz.sh; FUZZ_JOBS at once).
+FUZZ_SECONDS ?= 60
+fuzz:
+	@bash scripts/fuzz.sh $(BUILD)-fuzz $(FUZZ_SECONDS) $(FUZZ_TARGETS)
+
 demo: build
 	@bash scripts/demo.sh $(BUILD)/bin
 
@@ -54,4 +59,4 @@ bench: deps
 	@$(BUILD)-native/bin/nerfbench --data $(BUILD)-native/nerf/creature --data $(BUILD)-native/nerf/bulba
 
 clean:
-	rm -rf $(BUILD) $(BUILD)-native $(BUILD)-asan
+	rm -rf $(BUILD) $(BUILD)-native $(BUILD)-asan $(BUILD)-fuzz

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs the Debian 12 packages splatdeform needs; does nothing when they are all present.
 # Idempotent: apt-get runs only for missing packages. Needs root (or sudo).
+#   --fuzz   also clang 14 and its libFuzzer runtime (`make fuzz`)
 set -euo pipefail
 
 PACKAGES=(
@@ -17,6 +18,13 @@ PACKAGES=(
   fonts-dejavu-core
   catch2
 )
+
+for arg in "$@"; do
+  case "$arg" in
+    --fuzz) PACKAGES+=(clang-14 libclang-rt-14-dev) ;;
+    *) echo "install-deps: unknown option $arg (see the comment at the top)" >&2; exit 2 ;;
+  esac
+done
 
 missing=()
 for p in "${PACKAGES[@]}"; do

@@ -62,3 +62,9 @@ target_link_libraries(test_radiance PRIVATE sd::radiance)
 sd_test_suite(test_tools tools/test_tools.cpp tools/test_support.cpp)
 target_link_libraries(test_tools PRIVATE sd_toolsupport)
 add_dependencies(test_tools splatrender makescene cagebuild splatdeform cageedit nerfdata nerftrain nerfrender nerfeval)
+
+# The fuzz targets (tests/fuzz) replayed on their seeds, past crashes and fixed mutations.
+sd_test_suite(test_fuzz fuzz/test_replay.cpp fuzz/target.cpp fuzz/seeds.cpp fuzz/fuzz_scene.cpp fuzz/fuzz_mesh.cpp
+  fuzz/fuzz_polygon.cpp fuzz/fuzz_cameras.cpp fuzz/fuzz_region.cpp fuzz/fuzz_checkpoint.cpp fuzz/fuzz_binding.cpp)
+target_include_directories(test_fuzz PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/fuzz)
+target_link_libraries(test_fuzz PRIVATE sd::radiance sd_toolsupport)

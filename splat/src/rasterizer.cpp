@@ -60,8 +60,18 @@ namespace {
 bool cpu_has(SimdLevel level) {
   switch (level) {
     case SimdLevel::Sse2: return true;
+#if defined(__clang__) && __clang_major__ < 16
+    // Clang before 16 knows no micro-architecture levels here: their features one by one.
+    case SimdLevel::Avx2:
+      return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma") && __builtin_cpu_supports("bmi") &&
+             __builtin_cpu_supports("bmi2");  // (F16C and MOVBE cannot be asked for; every AVX2 CPU has them)
+    case SimdLevel::Avx512:
+      return cpu_has(SimdLevel::Avx2) && __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
+             __builtin_cpu_supports("avx512cd") && __builtin_cpu_supports("avx512dq") && __builtin_cpu_supports("avx512vl");
+#else
     case SimdLevel::Avx2: return __builtin_cpu_supports("x86-64-v3");  // AVX2, FMA, BMI1/2, …
     case SimdLevel::Avx512: return __builtin_cpu_supports("x86-64-v4");  // AVX-512 F, BW, CD, DQ, VL
+#endif
     case SimdLevel::Auto: return true;
   }
   return false;

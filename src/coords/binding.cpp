@@ -178,6 +178,11 @@ void CageBinding::map(Eigen::Index i, const Eigen::Vector3d& x, const Eigen::Mat
 }
 
 namespace {
+#ifdef FUZZING_BUILD_MODE_UNSAFE_FOR_PRODUCTION
+constexpr bool kCompareCrcs = false;  // fuzzing: mutations must reach the code behind the checksums
+#else
+constexpr bool kCompareCrcs = true;
+#endif
 constexpr char kMagic[8] = {'S', 'D', 'C', 'A', 'G', 'E', 'B', '\0'};
 constexpr std::uint32_t kEndian = 0x01020304u;
 struct Header {
@@ -278,7 +283,7 @@ BindingReader::BindingReader(const std::filesystem::path& path, const BindingKey
   if (!in_.read(reinterpret_cast<char*>(trailer.data()), static_cast<std::streamsize>(4 * trailer.size())))
     throw IoError(name_ + ": read failed");
   if (std::memcmp(&trailer.back(), kTrailerMagic, 4) != 0) throw InvalidInput(name_ + ": corrupt binding cache (no checksum trailer)");
-  if (trailer[blocks] != crc32(&h, sizeof h)) throw InvalidInput(name_ + ": corrupt binding cache: the header fails its checksum");
+  if (kCompareCrcs && trailer[blocks] != crc32(&h, sizeof h)) throw InvalidInput(name_ + ": corrupt binding cache: the header fails its checksum");
   crcs_.assign(trailer.begin(), trailer.begin() + static_cast<std::ptrdiff_t>(blocks));
   verified_.assign(blocks, 0);
   key_ = {h.n, h.basis, h.points_fp, h.cage_fp};
@@ -303,7 +308,7 @@ void BindingReader::verify(std::uint64_t offset, std::uint64_t bytes) {
       if (r <= 0) throw IoError(name_ + ": read failed");
       got += static_cast<std::uint64_t>(r);
     }
-    if (crc32(buf.data(), len) != crcs_[b])
+    if (kCompareCrcs && crc32(buf.data(), len) != crcs_[b])
       throw InvalidInput(name_ + ": corrupt binding cache: block " + std::to_string(b) + " of " + std::to_string(crcs_.size()) +
                          " fails its checksum; delete it to rebind");
     verified_[b] = 1;
