@@ -3,7 +3,17 @@
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(Threads REQUIRED)
 find_package(TBB REQUIRED)
-find_package(nlohmann_json 3.10 REQUIRED)
+find_package(nlohmann_json 3.11 REQUIRED)
+# sd_json_reader(file...): translation units that read users' JSON files get nlohmann's
+# diagnostics, so type errors name the JSON path of the value ("(/parts/body/radius) type must be
+# number") and messages say where in the file the problem is (3.11 keeps the two ABIs apart, so
+# other units need not follow). GCC 12 at -O2 warns falsely about std::map bounds in that mode.
+function(sd_json_reader)
+  set_property(SOURCE ${ARGN} APPEND PROPERTY COMPILE_DEFINITIONS JSON_DIAGNOSTICS=1)
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    set_property(SOURCE ${ARGN} APPEND PROPERTY COMPILE_OPTIONS -Wno-array-bounds)
+  endif()
+endfunction()
 find_package(CLI11 REQUIRED)
 find_package(OpenMesh REQUIRED)  # imported target OpenMeshCore
 find_package(embree 3 REQUIRED)  # imported target embree

@@ -19,6 +19,7 @@ add_library(sd_splat
 set_source_files_properties(src/raster_avx2.cpp PROPERTIES COMPILE_OPTIONS "-march=x86-64-v3")
 set_source_files_properties(src/raster_avx512.cpp PROPERTIES COMPILE_OPTIONS "-march=x86-64-v4")
 add_library(sd::splat ALIAS sd_splat)
+sd_json_reader(src/camera.cpp)
 target_include_directories(sd_splat PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(sd_splat PUBLIC sd::core TBB::tbb PRIVATE nlohmann_json::nlohmann_json)
 # 16-lane GCC vectors wider than the target's registers are lowered to several; the ABI note is noise.

@@ -211,7 +211,7 @@ int main(int argc, char** argv) {
     if (lower_extension(input) == ".ply" && is_gaussian_ply(input)) {
       // A 3DGS scene: the union of the kσ ellipsoids is the closed surface the cage envelops.
       if (!region.empty()) throw InvalidInput(input + ": --region is not supported for 3DGS scenes");
-      const Gaussians g = read_gaussians(input);
+      const Gaussians g = tools::doing("reading " + input, [&] { return read_gaussians(input); });
       if (!quiet) std::fprintf(stderr, "cagebuild: %lld Gaussians; building the union of %.3g-sigma ellipsoids\n",
                                static_cast<long long>(g.size()), spo.k);
       SplatCageOptions so;
@@ -235,7 +235,7 @@ int main(int argc, char** argv) {
                      c.gaussians_outside, 100 * c.opacity_outside);
       built = std::move(c);
     } else {
-      Mesh mesh = read_mesh(input);
+      Mesh mesh = tools::doing("reading " + input, [&] { return read_mesh(input); });
       if (!region.empty()) {
         // Partial cage ([seed-cage] Fig. 12): cage the selected faces only; the patch is open, so it goes
         // through the proxy, and the guarantees are checked against the patch.
@@ -243,7 +243,7 @@ int main(int argc, char** argv) {
         mesh = region_submesh(mesh, select_region(mesh, tools::parse_region(region)));
         bo.proxy = ProxyMode::On;
       }
-      built = build_cage(mesh, bo);
+      built = tools::doing("building the cage of " + input, [&] { return build_cage(mesh, bo); });
       if (!proxy_out.empty() && built.proxy) write_mesh(proxy_out, built.proxy_surface);
       input_faces = static_cast<std::size_t>(mesh.F.rows());
       rj = tools::built_cage_json(built);

@@ -56,7 +56,7 @@ int main(int argc, char** argv) {
       if (!belongs && app.count(f) > 0) throw InvalidInput(f + " does not apply to --op " + op);
     }
     if (!std::isfinite(angle)) throw InvalidInput("--angle " + std::to_string(angle) + ": not a finite number of degrees");
-    const Mesh cage = read_mesh(input);
+    const Mesh cage = tools::doing("reading " + input, [&] { return read_mesh(input); });
     if (cage.F.rows() == 0) throw InvalidInput(input + ": no faces");
     std::vector<bool> sel(static_cast<std::size_t>(cage.V.rows()), true);
     for (const auto& r : regions) {

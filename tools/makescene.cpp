@@ -125,7 +125,7 @@ int main(int argc, char** argv) {
     try {
       j = json::parse(read_text_file(recipe));
     } catch (const json::exception& e) {
-      throw InvalidInput(recipe + ": invalid JSON: " + e.what());
+      throw InvalidInput(recipe + ": invalid JSON: " + json_message(e));
     }
     std::vector<Part> parts;
     std::map<std::string, int> part_id;
@@ -268,7 +268,7 @@ int main(int argc, char** argv) {
                                         {"mesh_faces", mesh.F.rows()}, {"surface_area", area}, {"seconds", secs}});
     return 0;
    } catch (const json::exception& e) {
-    throw InvalidInput(recipe + ": " + e.what());  // a value of the wrong type in the recipe
+    throw InvalidInput(recipe + ": " + json_message(e));  // a value of the wrong type in the recipe (its JSON path first)
    }
   });
 }

@@ -28,7 +28,7 @@ int main(int argc, char** argv) {
     paths.read("second mesh", b);
     paths.write("--report", report_path);
     paths.check();
-    const Mesh ma = read_mesh(a), mb = read_mesh(b);
+    const Mesh ma = tools::doing("reading " + a, [&] { return read_mesh(a); }), mb = tools::doing("reading " + b, [&] { return read_mesh(b); });
     if (ma.F.rows() == 0) throw InvalidInput(a + ": no faces");
     if (mb.F.rows() == 0) throw InvalidInput(b + ": no faces");
     const SurfaceDistances d = surface_distances(ma, mb, samples);

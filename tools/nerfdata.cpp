@@ -52,7 +52,7 @@ int main(int argc, char** argv) {
         take("test", "--test", test), take("size", "--size", size), take("fov", "--fov", fov);
         take("min_elevation", "--min-elevation", min_elevation), take("up", "--up", up);
       } catch (const nlohmann::json::exception& e) {
-        throw InvalidInput(recipe + ": " + e.what());
+        throw InvalidInput(recipe + ": " + json_message(e));
       }
     }
     if (scene.empty() || out.empty()) throw InvalidInput("give the scene and -o DIR (or a --recipe with them)");
@@ -60,7 +60,7 @@ int main(int argc, char** argv) {
     // Never write over a folder that holds something (it could be the user's own dataset).
     if (fs::exists(out) && (!fs::is_directory(out) || !fs::is_empty(out)))
       throw InvalidInput(out + ": exists and is not an empty folder; choose a new output folder");
-    const Gaussians g = read_gaussians(scene);
+    const Gaussians g = tools::doing("reading " + scene, [&] { return read_gaussians(scene); });
     // Framing from an orbit (robust centre and a distance at which the scene fits the view).
     OrbitOptions oo;
     oo.count = 1, oo.width = size, oo.height = size, oo.fov_x_deg = fov, oo.up = tools::parse_axis(up);

@@ -35,7 +35,7 @@ int main(int argc, char** argv) {
     if (cameras.empty() && orbit == 0) throw InvalidInput("give --cameras FILE or --orbit N");
     const tools::ThreadLimit limit(threads);
     if (size > 0) view.width = view.height = size;
-    const NerfModel m = NerfModel::load(model_path);
+    const NerfModel m = tools::doing("loading " + model_path, [&] { return NerfModel::load(model_path); });
     const std::array<float, 3> bg = tools::parse_rgb(background);
     std::vector<Camera> cams;
     if (!cameras.empty()) {
@@ -59,6 +59,7 @@ int main(int argc, char** argv) {
     fs::create_directories(out);
     tools::Progress bar("render", cams.size(), quiet, "views");
     for (std::size_t k = 0; k < cams.size(); ++k) {
+      const tools::Activity doing("rendering " + names[k] + " (" + std::to_string(cams[k].width) + "x" + std::to_string(cams[k].height) + ")");
       const NerfModel::Render r = m.render(cams[k], bg);
       write_image(fs::path(out) / (names[k] + ".png"), r.rgb);
       bar.update(k + 1);

@@ -12,6 +12,7 @@
 #include <malloc.h>
 
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <memory>
 
@@ -59,16 +60,33 @@ int main(int argc, char** argv) {
       tools::PathPlan paths;
       paths.read("transforms file", transforms);
       paths.read("--val", val_path);
+      double pixels = 0;  // of the training images, after --downscale
       for (const std::string& t : {transforms, val_path})
         if (!t.empty())
-          for (const NerfFrame& f : read_nerf_transforms(t).frames) paths.read("image of " + t, f.image);
+          for (const NerfFrame& f : read_nerf_transforms(t).frames) {
+            paths.read("image of " + t, f.image);
+            pixels += std::ceil(double(f.camera.width) / downscale) * std::ceil(double(f.camera.height) / downscale);
+          }
       paths.write("-o", out);
       paths.write("--report", report_path);
       paths.check();
+      // A configuration too large for this machine is refused now, not as a bad_alloc (or the
+      // swap) an hour into training.
+      const TrainingMemory need = training_memory(o, pixels);
+      const double available = tools::available_memory_bytes(), GiB = double(1u << 30);
+      if (available > 0 && need.total() > available) {
+        char msg[400];
+        std::snprintf(msg, sizeof msg,
+                      "this configuration needs about %.1f GiB (model with gradients and Adam moments %.1f GiB, a batch's samples "
+                      "%.1f GiB, images %.1f GiB), more than the %.1f GiB of memory available: lower --log2-table, --levels, "
+                      "--batch-rays or --march-steps, or --downscale the images",
+                      need.total() / GiB, need.model / GiB, need.batch / GiB, need.images / GiB, available / GiB);
+        throw InvalidInput(msg);
+      }
     }
-    const Dataset data = read_nerf_dataset(transforms, downscale);
+    const Dataset data = tools::doing("reading the images of " + transforms, [&] { return read_nerf_dataset(transforms, downscale); });
     std::optional<Dataset> val;
-    if (!val_path.empty()) val = read_nerf_dataset(val_path, downscale);
+    if (!val_path.empty()) val = tools::doing("reading the images of " + val_path, [&] { return read_nerf_dataset(val_path, downscale); });
     tools::Progress bar("train", static_cast<std::size_t>(o.steps), quiet, "steps");
     const auto t0 = std::chrono::steady_clock::now();
     double last_loss = 0, last_psnr = 0;
@@ -85,7 +103,7 @@ int main(int argc, char** argv) {
         curve.push_back({{"step", step}, {"loss", loss}, {"psnr", p},
                          {"seconds", std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()}});
     };
-    const NerfModel m = train_nerf(data, o);
+    const NerfModel m = tools::doing("training", [&] { return train_nerf(data, o); });
     bar.finish();
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     m.save(out);

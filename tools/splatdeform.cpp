@@ -176,8 +176,9 @@ int main(int argc, char** argv) {
     }
 
     const auto t_load = std::chrono::steady_clock::now();
-    Gaussians g = read_gaussians(scene);
-    const Mesh cage = read_mesh(cage_path), target = read_mesh(target_path);
+    Gaussians g = tools::doing("reading " + scene, [&] { return read_gaussians(scene); });
+    const Mesh cage = tools::doing("reading " + cage_path, [&] { return read_mesh(cage_path); }),
+               target = tools::doing("reading " + target_path, [&] { return read_mesh(target_path); });
     const double load_s = since(t_load);
     // The rest cage must be a simple surface (refused by the coordinates otherwise); an edit may
     // push parts of the target through each other: allowed, and said.
@@ -202,7 +203,8 @@ int main(int argc, char** argv) {
     const char* label = o.jacobian == JacobianMode::Sampled ? "deform" : !bind_cache.empty() && fs::exists(bind_cache) ? "read binding" : "bind";
     tools::Progress bar(label, static_cast<std::size_t>(g.size()), quiet, "Gaussians");
     o.progress = [&](std::size_t done, std::size_t) { bar.update(done); };
-    const DeformStats st = deform_gaussians(g, cage, target, o);
+    const DeformStats st = tools::doing("deforming " + std::to_string(g.size()) + " Gaussians through " + cage_path,
+                                        [&] { return deform_gaussians(g, cage, target, o); });
     bar.finish();
 
     const auto t_write = std::chrono::steady_clock::now();

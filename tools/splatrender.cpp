@@ -56,7 +56,7 @@ int main(int argc, char** argv) {
     rd.drop_invalid = drop_invalid;
     LoadedScene loaded;
     try {
-      loaded = load_gaussians(scene, rd);
+      loaded = tools::doing("reading " + scene, [&] { return load_gaussians(scene, rd); });
     } catch (const InvalidValues& e) {
       throw InvalidInput(std::string(e.what()) + "; use --drop-invalid to skip them");
     }
@@ -89,6 +89,7 @@ int main(int argc, char** argv) {
     RenderResult r;
     for (std::size_t k = 0; k < cams.size(); ++k) {
       const auto t0 = std::chrono::steady_clock::now();
+      const tools::Activity doing("rendering " + names[k] + " (" + std::to_string(cams[k].width) + "x" + std::to_string(cams[k].height) + ")");
       rasterizer.render(g, cams[k], ro, r);
       const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
       total_ms += ms;

@@ -53,7 +53,7 @@ json parse_json_file(const fs::path& path) {
   try {
     return json::parse(text);
   } catch (const json::exception& e) {
-    throw InvalidInput(path.string() + ": invalid JSON: " + e.what());
+    throw InvalidInput(path.string() + ": invalid JSON: " + json_message(e));
   }
 }
 

@@ -130,7 +130,7 @@ TEST_CASE("tools fail with a one-line error naming the problem", "[tools][errors
   const std::vector<std::pair<std::string, std::string>> regions = {
       {"indices:-1", "region 'indices:-1': '-1' is not a vertex index"},
       {"indices:" + (d / "absent.txt").string(), "absent.txt is neither a list of vertex indices nor a file"},
-      {"indices:" + (d / "wrong.json").string(), "wrong.json: invalid region JSON: type must be array, but is string"}};
+      {"indices:" + (d / "wrong.json").string(), "wrong.json: invalid region JSON: (/vertices) type must be array, but is string"}};
   for (const auto& [spec, message] : regions) {
     r = run("cageedit " + (d / "ball.obj").string() + " --op translate --by 1,0,0 --region " + spec + " -o " + (d / "e.obj").string(), d.path());
     INFO(spec << ": " << r.err);
@@ -735,6 +735,17 @@ TEST_CASE("nerfdata, nerftrain, nerfrender and nerfeval run end to end", "[tools
   r = run("nerftrain " + data + "/transforms_train.json -o " + data + "/transforms_train.json --steps 1", d.path());
   CHECK(r.code != 0);
   CHECK(r.err.find("inputs are never overwritten") != std::string::npos);
+  // A configuration far beyond any machine's memory is refused before reading the images, with
+  // the size it would need, and nothing is written.
+  r = run("nerftrain " + data + "/transforms_train.json -o " + (d / "huge.ngp").string() +
+              " --levels 32 --log2-table 24 --batch-rays 1048576 --march-steps 16384 --quiet",
+          d.path());
+  INFO(r.err);
+  CHECK(r.code == 1);
+  CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
+  CHECK(r.err.find("this configuration needs about") != std::string::npos);
+  CHECK(r.err.find("GiB of memory available") != std::string::npos);
+  CHECK_FALSE(fs::exists(d / "huge.ngp"));
   fs::remove(d / "pred" / "r_1.png");
   r = run("nerfeval --pred " + (d / "pred").string() + " --gt " + data + "/transforms_test.json", d.path());
   CHECK(r.code != 0);
@@ -760,6 +771,7 @@ TEST_CASE("no command line overwrites an input or puts two outputs on one path",
   write_image(d / "a.png", img);
   write_image(d / "b.png", img);
   fs::create_directories(d / "pred");
+  fs::create_directories(d / "folder.ply");
   write_image(d / "pred/r_0.png", img);
   test::write_text(d / "transforms.json",
                    R"({"camera_angle_x": 0.7, "frames": [{"file_path": "a", "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,4],[0,0,0,1]]}]})");
@@ -797,6 +809,12 @@ TEST_CASE("no command line overwrites an input or puts two outputs on one path",
       {"makescene " + D + "recipe.json -o " + D + "s.ply --mesh " + D + "recipe.json", "recipe.json", "s.ply"},
       {"makescene " + D + "recipe.json -o " + D + "s.ply --mesh " + D + "s.ply", "s.ply", "s.ply"},
       {"splatsheet " + D + "a.png " + D + "b.png -o " + D + "a.png", "a.png", ""},
+      // Outputs that could not be written are found before the work, not after it.
+      {"cagebuild " + D + "spot.obj --vertices 20 -o " + D + "c.obj --report " + D + "spot.obj/r.json", "is not a folder", "c.obj"},
+      {"cageedit " + D + "spot.obj --op translate --by 1,0,0 -o " + D + "e.obj --report " + D + "pred", "pred is a folder", "e.obj"},
+      {"splatdeform " + D + "scene.ply --cage " + D + "spot.obj --target " + D + "edit.obj -o " + D + "folder.ply", "folder.ply is a folder", ""},
+      {"splatdeform " + D + "scene.ply --cage " + D + "spot.obj --target " + D + "edit.obj -o " + D + "out.ply --report " + D +
+           "a.png/x/r.json", "a.png is not a folder", "out.ply"},
   };
   for (const Case& c : cases) {
     INFO(c.args);

@@ -1,4 +1,5 @@
 #include "cli.h"
+#include "memory.h"
 
 #include <sd/core/error.h>
 #include <sd/core/file.h>
@@ -8,9 +9,40 @@
 #include <new>
 #include <sstream>
 
+#include <exception>
+#include <filesystem>
+#include <cstdlib>
+
+namespace {
+std::vector<std::string>& activities() {
+  static std::vector<std::string> a;
+  return a;
+}
+// The innermost activity an exception unwound through (set as its Activity is destroyed).
+std::string& failed_activity() {
+  static std::string a;
+  return a;
+}
+std::string byte_size(double b) {
+  char buf[64];
+  if (b >= double(1ull << 30)) std::snprintf(buf, sizeof buf, "%.1f GiB", b / double(1ull << 30));
+  else if (b >= double(1u << 20)) std::snprintf(buf, sizeof buf, "%.1f MiB", b / double(1u << 20));
+  else std::snprintf(buf, sizeof buf, "%.0f bytes", b);
+  return buf;
+}
+}  // namespace
+
+
 namespace sd::tools {
 
+Activity::Activity(std::string what) : uncaught_(std::uncaught_exceptions()) { activities().push_back(std::move(what)); }
+Activity::~Activity() {
+  if (std::uncaught_exceptions() > uncaught_ && failed_activity().empty()) failed_activity() = activities().back();
+  activities().pop_back();
+}
+
 int run_tool(const char* tool, int argc, char** argv, CLI::App& app, const std::function<int()>& body) {
+  failed_activity().clear();
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -26,10 +58,25 @@ int run_tool(const char* tool, int argc, char** argv, CLI::App& app, const std::
   try {
     return body();
   } catch (const std::bad_alloc&) {
-    std::fprintf(stderr, "%s: error: out of memory (the input or the options need more memory than is available)\n", tool);
+    // (The Activity objects are gone by now; the innermost one unwound through was recorded.)
+    const std::size_t n = failed_allocation_bytes();
+    std::string msg = "out of memory";
+    if (!failed_activity().empty()) msg += " while " + failed_activity();
+    msg += n ? " (a " + byte_size(double(n)) + " allocation failed)" : " (the input or the options need more memory than is available)";
+    std::fprintf(stderr, "%s: error: %s\n", tool, msg.c_str());
+    return 1;
+  } catch (const std::length_error&) {
+    std::string msg = "out of memory";
+    if (!failed_activity().empty()) msg += " while " + failed_activity();
+    std::fprintf(stderr, "%s: error: %s (an array larger than can be allocated was asked for)\n", tool, msg.c_str());
+    return 1;
+  } catch (const std::filesystem::filesystem_error& e) {
+    std::string msg = e.path1().string() + ": " + e.code().message();
+    if (!e.path2().empty()) msg += " (" + e.path2().string() + ")";
+    std::fprintf(stderr, "%s: error: %s\n", tool, msg.c_str());
     return 1;
   } catch (const std::exception& e) {
-    std::string what = e.what();
+    std::string what = json_message(e);
     for (char& c : what)
       if (c == '\n') c = ' ';
     std::fprintf(stderr, "%s: error: %s\n", tool, what.c_str());
@@ -112,10 +159,6 @@ std::vector<Camera> read_camera_file(const std::filesystem::path& path) {
   }
   if (cams.empty()) throw InvalidInput(path.string() + ": no cameras");
   return cams;
-}
-
-void write_report(const std::filesystem::path& path, const nlohmann::json& report) {
-  write_file_atomic(path, report.dump(2) + "\n");
 }
 
 void add_splat_proxy_options(CLI::App& app, SplatProxyOptions& o, const std::string& context) {

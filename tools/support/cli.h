@@ -1,6 +1,7 @@
 #pragma once
 // Shared command-line helpers for the tools: exception → one-line error and exit code,
 // colour parsing, JSON reports.
+#include <sd/core/file.h>
 #include <sd/splat/camera.h>
 #include <sd/splat/splat_proxy.h>
 
@@ -16,8 +17,30 @@
 namespace sd::tools {
 
 /// Runs `body`, turning sd::Error and std::exception into "tool: error: message" on stderr and
-/// exit code 1 (2 for command-line errors). Returns the exit code.
+/// exit code 1 (2 for command-line errors). Returns the exit code. Out of memory reads "out of
+/// memory while <the innermost Activity> (a <size> allocation failed)"; std::filesystem errors
+/// name their path and reason.
 int run_tool(const char* tool, int argc, char** argv, CLI::App& app, const std::function<int()>& body);
+
+/// What the tool is doing ("rendering 120 frames of 1920x1080"), for the message of a failed
+/// allocation; nested, innermost wins. On the main thread only.
+class Activity {
+ public:
+  explicit Activity(std::string what);
+  ~Activity();
+  Activity(const Activity&) = delete;
+  Activity& operator=(const Activity&) = delete;
+
+ private:
+  int uncaught_;  // exceptions in flight when made: more at destruction means unwinding through it
+};
+
+/// Runs `f` as an Activity: `tools::doing("reading " + path, [&] { return read_mesh(path); })`.
+template <class F>
+decltype(auto) doing(std::string what, F&& f) {
+  const Activity a(std::move(what));
+  return f();
+}
 
 /// Parses "r,g,b" (floats in [0,1]) or the names white/black. Throws sd::InvalidInput.
 std::array<float, 3> parse_rgb(const std::string& text);
@@ -39,8 +62,11 @@ std::string camera_frame_name(const Camera& camera);
 /// Cameras from a cameras.json (INRIA) or transforms*.json (NeRF) file. Throws on none.
 std::vector<Camera> read_camera_file(const std::filesystem::path& path);
 
-/// Writes a JSON report atomically (pretty-printed).
-void write_report(const std::filesystem::path& path, const nlohmann::json& report);
+/// Writes a JSON report atomically (pretty-printed). Inline: the tools that read JSON build with
+/// nlohmann's diagnostics, whose json is another type (sd_json_reader in cmake/).
+inline void write_report(const std::filesystem::path& path, const nlohmann::json& report) {
+  write_file_atomic(path, report.dump(2) + "\n");
+}
 
 /// The --splat-* options of the splat proxy (splat_proxy.h), the same in every tool that builds
 /// one; `context` starts each help line ("3DGS input", "--auto-cage").

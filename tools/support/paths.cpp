@@ -2,6 +2,8 @@
 
 #include <sd/core/error.h>
 
+#include <unistd.h>
+
 namespace fs = std::filesystem;
 
 namespace sd::tools {
@@ -27,9 +29,25 @@ bool PathPlan::same_file(const fs::path& a, const fs::path& b) {
   return ca == cb;
 }
 
+namespace {
+// Throws unless `path` can be written: not a folder itself, and its nearest existing ancestor a
+// folder this process may create files in (outputs make their missing parent folders).
+void check_writable(const std::string& what, const fs::path& path) {
+  std::error_code ec;
+  if (fs::is_directory(path, ec)) throw InvalidInput(what + " " + path.string() + " is a folder: give a file path");
+  fs::path dir = fs::absolute(path, ec).parent_path();
+  while (!dir.empty() && !fs::exists(fs::symlink_status(dir, ec)) && dir != dir.parent_path()) dir = dir.parent_path();
+  if (!fs::is_directory(dir, ec))
+    throw InvalidInput(what + " " + path.string() + ": " + dir.string() + " is not a folder");
+  if (::access(dir.c_str(), W_OK | X_OK) != 0)
+    throw InvalidInput(what + " " + path.string() + ": cannot write in " + dir.string() + " (permission denied or read-only)");
+}
+}  // namespace
+
 void PathPlan::check() const {
   for (std::size_t i = 0; i < writes_.size(); ++i) {
     const Entry& w = writes_[i];
+    check_writable(w.what, w.path);
     for (const Entry& r : reads_)
       if (same_file(w.path, r.path))
         throw InvalidInput(w.what + " " + w.path.string() + " is the " + r.what + " (" + r.path.string() +

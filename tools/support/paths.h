@@ -17,7 +17,8 @@ class PathPlan {
   /// A file the command writes.
   void write(const std::string& what, const std::filesystem::path& path);
   /// Throws sd::InvalidInput with one line for the first output that is the same file as an input
-  /// or as an earlier output.
+  /// or as an earlier output, is a folder, or lies where nothing can be written (under a file, or
+  /// in a folder without write permission).
   void check() const;
 
   /// The same file: std::filesystem::equivalent where both exist (symbolic links, hard links,

@@ -75,10 +75,7 @@ Region parse_region(const std::string& spec) {
       if (j.contains("sphere")) return shape("sphere", j["sphere"].get<std::vector<double>>(), rest);
       if (j.contains("box")) return shape("box", j["box"].get<std::vector<double>>(), rest);
     } catch (const nlohmann::json::exception& e) {
-      // nlohmann's messages start with "[json.exception.type_error.302] ": the part after it.
-      std::string what = e.what();
-      if (const auto close = what.find("] "); what.rfind("[json.exception", 0) == 0 && close != std::string::npos) what = what.substr(close + 2);
-      throw InvalidInput(rest + ": invalid region JSON: " + what + " (expected a list of vertex indices, or 'vertices', 'sphere' or 'box')");
+      throw InvalidInput(rest + ": invalid region JSON: " + json_message(e) + " (expected a list of vertex indices, or 'vertices', 'sphere' or 'box')");
     }
     throw InvalidInput(rest + ": region JSON needs a list, or a 'vertices', 'sphere' or 'box' key");
   }

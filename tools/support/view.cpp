@@ -55,7 +55,7 @@ std::vector<std::string> unique_frame_names(const std::vector<Camera>& cameras) 
 
 namespace {
 // MemAvailable of /proc/meminfo (what can be allocated without swapping), else the physical pages.
-double available_bytes() {
+double available_bytes_of_meminfo() {
   std::ifstream in("/proc/meminfo");
   std::string key;
   double kb = 0;
@@ -66,8 +66,10 @@ double available_bytes() {
 }
 }  // namespace
 
+double available_memory_bytes() { return available_bytes_of_meminfo(); }
+
 void check_image_memory(const std::vector<Camera>& cameras, const std::string& what, double bytes_per_pixel) {
-  const double available = available_bytes();
+  const double available = available_memory_bytes();
   for (std::size_t k = 0; k < cameras.size(); ++k) {
     const double need = static_cast<double>(cameras[k].width) * static_cast<double>(cameras[k].height) * bytes_per_pixel;
     if (available > 0 && need > available) {
@@ -89,6 +91,7 @@ nlohmann::json render_before_after(const Gaussians& before, const Gaussians& aft
   RenderResult rb, ra;
   Progress bar("render", cams.size(), quiet, "views");
   for (std::size_t k = 0; k < cams.size(); ++k) {
+    const Activity doing("rendering " + names[k] + " (" + std::to_string(cams[k].width) + "x" + std::to_string(cams[k].height) + ")");
     rasterizer.render(before, cams[k], ro, rb);
     const Image ib = rb.rgb_image();
     rasterizer.render(after, cams[k], ro, ra);

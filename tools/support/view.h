@@ -47,6 +47,10 @@ class ThreadLimit {
 /// the camera's index ("_7").
 std::vector<std::string> unique_frame_names(const std::vector<Camera>& cameras);
 
+/// Memory that can be allocated without swapping (MemAvailable of /proc/meminfo, else the
+/// physical memory), in bytes.
+double available_memory_bytes();
+
 /// Refuses, before any rendering, a camera whose image would need more memory than is available
 /// (about `bytes_per_pixel` per pixel for the render buffers and the image): one line naming
 /// `what` (the camera file, or "--width/--height"), the camera, the size and both amounts.

@@ -6,6 +6,7 @@
 /// ("scene.ply: vertex 17: property scale_0 is NaN").
 #include <stdexcept>
 #include <string>
+#include <string_view>
 
 namespace sd {
 
@@ -26,5 +27,15 @@ class IoError : public Error {
  public:
   using Error::Error;
 };
+
+/// An nlohmann::json message without its "[json.exception.type_error.302] " prefix (the project
+/// builds with JSON_DIAGNOSTICS, so what is left starts with the JSON path of the value: "(/a/0)").
+inline std::string json_message(const std::exception& e) {
+  const char* what = e.what();
+  const std::string_view w(what);
+  if (w.rfind("[json.exception", 0) == 0)
+    if (const auto close = w.find("] "); close != std::string_view::npos) return std::string(w.substr(close + 2));
+  return std::string(w);
+}
 
 }  // namespace sd
