@@ -68,3 +68,8 @@ sd_test_suite(test_fuzz fuzz/test_replay.cpp fuzz/target.cpp fuzz/seeds.cpp fuzz
   fuzz/fuzz_polygon.cpp fuzz/fuzz_cameras.cpp fuzz/fuzz_region.cpp fuzz/fuzz_checkpoint.cpp fuzz/fuzz_binding.cpp)
 target_include_directories(test_fuzz PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/fuzz)
 target_link_libraries(test_fuzz PRIVATE sd::radiance sd_toolsupport)
+
+# The robustness campaign against the real tools (tests/robustness).
+sd_test_suite(test_robustness robustness/test_robustness.cpp)
+target_link_libraries(test_robustness PRIVATE sd::radiance)
+add_dependencies(test_robustness splatrender makescene cagebuild splatdeform cageedit meshdist splatsheet nerftrain nerfrender nerfeval)

@@ -8,6 +8,7 @@
 #include <sd/splat/scene_io.h>
 
 #include "cli.h"
+#include "paths.h"
 #include "progress.h"
 
 #include <Eigen/Geometry>
@@ -60,6 +61,13 @@ int main(int argc, char** argv) {
     // Never write over a folder that holds something (it could be the user's own dataset).
     if (fs::exists(out) && (!fs::is_directory(out) || !fs::is_empty(out)))
       throw InvalidInput(out + ": exists and is not an empty folder; choose a new output folder");
+    {
+      tools::PathPlan plan;
+      plan.read("scene", scene);
+      plan.read("--recipe", recipe);
+      for (const char* split : {"train", "val", "test"}) plan.write("-o", fs::path(out) / ("transforms_" + std::string(split) + ".json"));
+      plan.check();
+    }
     const Gaussians g = tools::doing("reading " + scene, [&] { return read_gaussians(scene); });
     // Framing from an orbit (robust centre and a distance at which the scene fits the view).
     OrbitOptions oo;

@@ -43,7 +43,7 @@ int main(int argc, char** argv) {
   app.add_option("--log2-table", o.field.grid.log2_table, "log2 of the entries per level")->check(CLI::Range(4, 24));
   app.add_option("--max-resolution", o.field.grid.max_resolution, "finest grid resolution")->check(CLI::Range(2, 1 << 20));
   app.add_option("--march-steps", o.march_steps, "marching steps across the scene box diagonal")->check(CLI::Range(8, 16384));
-  app.add_option("--lr", o.lr, "initial learning rate")->check(CLI::PositiveNumber);
+  app.add_option("--lr", o.lr, "initial learning rate")->check(tools::positive_number());
   app.add_option("--seed", o.seed, "random seed (results are deterministic for a seed and thread count)");
   app.add_option("--background", background, "training background for RGBA images: random (default), white, black or r,g,b");
   app.add_option("--occupancy", o.occupancy.resolution, "occupancy grid resolution")->check(CLI::Range(1, 512));

@@ -59,9 +59,9 @@ int main(int argc, char** argv) {
                  "exact (from the coordinates' gradients, stored in the binding: analytic for MVC, differenced at bind "
                  "time for Green) or sampled (central differences along each Gaussian's axes, nothing stored)")
       ->check(CLI::IsMember({"exact", "sampled"}));
-  app.add_option("--axis-step", axis_step, "sampled Jacobian: offset in standard deviations")->check(CLI::PositiveNumber);
+  app.add_option("--axis-step", axis_step, "sampled Jacobian: offset in standard deviations")->check(tools::positive_number());
   app.add_option("--bind-cache", bind_cache, "binding cache file: read if it exists (made for this scene and cage), else written");
-  app.add_option("--memory-limit", memory_gib, "GiB the binding may hold at once; larger scenes are bound in chunks")->check(CLI::PositiveNumber);
+  app.add_option("--memory-limit", memory_gib, "GiB the binding may hold at once; larger scenes are bound in chunks")->check(tools::positive_number());
   auto* auto_opt = app.add_option("--auto-cage", auto_cage, "build an N-vertex cage for the scene instead of deforming")->check(CLI::Range(8, 100000));
   app.add_option("--export-cage", export_cage, "with --auto-cage: write the cage here (OBJ for Blender)");
   tools::add_splat_proxy_options(app, spo, "--auto-cage");

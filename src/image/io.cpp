@@ -7,11 +7,15 @@
 #include <sd/core/image/image.h>
 
 #include <dlfcn.h>
+#include <fcntl.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <mutex>
+#include <cstdio>
+#include <sstream>
 
 namespace sd {
 namespace fs = std::filesystem;
@@ -72,6 +76,54 @@ const image_module::Table& module(const fs::path& file) {
   return *table;
 }
 
+// Image libraries print their own messages to stderr (libpng's "libpng error: IDAT: ..."), which
+// the module's error text already holds: stderr goes to /dev/null while the module reads, so a
+// tool's error stays one line. Reads are serialised (stderr is the process's).
+class QuietStderr {
+ public:
+  QuietStderr() : lock_(mutex()) {
+    std::fflush(stderr);
+    saved_ = ::dup(2);
+    const int null = ::open("/dev/null", O_WRONLY | O_CLOEXEC);
+    if (saved_ >= 0 && null >= 0) ::dup2(null, 2);
+    if (null >= 0) ::close(null);
+  }
+  ~QuietStderr() {
+    std::fflush(stderr);
+    if (saved_ >= 0) ::dup2(saved_, 2), ::close(saved_);
+  }
+  QuietStderr(const QuietStderr&) = delete;
+  QuietStderr& operator=(const QuietStderr&) = delete;
+
+ private:
+  static std::mutex& mutex() {
+    static std::mutex m;
+    return m;
+  }
+  std::lock_guard<std::mutex> lock_;
+  int saved_ = -1;
+};
+
+// The module's error text in one line: its lines (libraries repeat themselves) once each, without
+// those another line already contains, joined by "; ".
+std::string one_line(const std::string& err) {
+  std::vector<std::string> lines;
+  std::string line;
+  std::istringstream in(err);
+  while (std::getline(in, line)) {
+    const auto a = line.find_first_not_of(" \t\r"), b = line.find_last_not_of(" \t\r");
+    if (a != std::string::npos) lines.push_back(line.substr(a, b - a + 1));
+  }
+  std::string out;
+  for (std::size_t i = 0; i < lines.size(); ++i) {
+    bool redundant = false;
+    for (std::size_t j = 0; j < lines.size() && !redundant; ++j)
+      redundant = j != i && lines[j].find(lines[i]) != std::string::npos && (lines[j] != lines[i] || j < i);
+    if (!redundant) out += (out.empty() ? "" : "; ") + lines[i];
+  }
+  return out;
+}
+
 [[noreturn]] void fail(image_module::Status s, const std::string& message) {
   if (s == image_module::kInvalidInput) throw InvalidInput(message);
   throw IoError(message);
@@ -81,16 +133,26 @@ const image_module::Table& module(const fs::path& file) {
 void read_image_size(const fs::path& path, int& width, int& height, int& channels) {
   if (!fs::exists(path)) throw IoError(path.string() + ": no such file");
   std::string err;
-  if (auto s = module(path).read_size(path.string(), width, height, channels, err); s != image_module::kOk)
-    fail(s, path.string() + ": " + err);
+  const image_module::Table& m = module(path);
+  image_module::Status s;
+  {
+    const QuietStderr quiet;
+    s = m.read_size(path.string(), width, height, channels, err);
+  }
+  if (s != image_module::kOk) fail(s, path.string() + ": " + one_line(err));
 }
 
 Image read_image(const fs::path& path) {
   if (!fs::exists(path)) throw IoError(path.string() + ": no such file");
   Image img;
   std::string err;
-  if (auto s = module(path).read(path.string(), 2.0e9, img, err); s != image_module::kOk)
-    fail(s, path.string() + ": " + err);
+  const image_module::Table& m = module(path);
+  image_module::Status s;
+  {
+    const QuietStderr quiet;
+    s = m.read(path.string(), 2.0e9, img, err);
+  }
+  if (s != image_module::kOk) fail(s, path.string() + ": " + one_line(err));
   return img;
 }
 
@@ -121,7 +183,7 @@ void write_image(const fs::path& path, const Image& image, const std::vector<std
   if (auto s = m.write(path.string(), file.temp_path().string(), image.width, image.height, image.channels, is_float,
                        pixels, channel_names, alpha, err);
       s != image_module::kOk)
-    fail(s, path.string() + ": " + err);
+    fail(s, path.string() + ": " + one_line(err));
   file.commit();
 }
 

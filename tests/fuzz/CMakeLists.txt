@@ -19,6 +19,7 @@ endforeach()
 
 add_executable(fuzz_seeds EXCLUDE_FROM_ALL write_seeds.cpp seeds.cpp ${CMAKE_SOURCE_DIR}/tests/support/fixtures.cpp)
 target_include_directories(fuzz_seeds PRIVATE ${CMAKE_SOURCE_DIR}/tests/support)
-target_compile_definitions(fuzz_seeds PRIVATE SD_SHARED_DATA="${CMAKE_SOURCE_DIR}/../shared/data" SD_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+target_compile_definitions(fuzz_seeds PRIVATE SD_SHARED_DATA="${CMAKE_SOURCE_DIR}/../shared/data" SD_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+                                              SD_TOOLS_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
 target_link_libraries(fuzz_seeds PRIVATE sd::radiance)
 add_dependencies(fuzzers fuzz_seeds)

@@ -8,8 +8,10 @@
 
 #include <atomic>
 #include <cmath>
+#include <cstdlib>
 #include <fstream>
 #include <sstream>
+#include <sys/wait.h>
 #include <unistd.h>
 
 namespace sd::test {
@@ -69,6 +71,13 @@ TempDir::TempDir() {
 TempDir::~TempDir() {
   std::error_code ec;
   fs::remove_all(path_, ec);
+}
+
+ToolRun run_tool(const std::string& args, const fs::path& dir) {
+  const fs::path errf = dir / "stderr.txt";
+  const std::string cmd = std::string(SD_TOOLS_DIR) + "/" + args + " 2> " + errf.string() + " > /dev/null";
+  const int status = std::system(cmd.c_str());
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, read_bytes(errf)};
 }
 
 fs::path shared_data() { return fs::path(SD_SHARED_DATA); }

@@ -50,6 +50,15 @@ class TempDir {
   std::filesystem::path path_;
 };
 
+/// A tool's exit code (−1 when killed by a signal) and what it wrote to stderr.
+struct ToolRun {
+  int code;
+  std::string err;
+};
+/// Runs "<tool> <args…>" from the build's tool folder (args: the whole command line after the
+/// folder, "cagebuild in.obj -o c.obj"), stdout discarded, stderr kept in dir/stderr.txt.
+ToolRun run_tool(const std::string& args, const std::filesystem::path& dir);
+
 /// ../shared/data path (may not exist: tests skip then).
 std::filesystem::path shared_data();
 

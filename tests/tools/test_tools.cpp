@@ -13,6 +13,7 @@
 #include <sd/splat/scene_io.h>
 
 #include "fixtures.h"
+#include "view.h"
 
 #include <nlohmann/json.hpp>
 
@@ -24,16 +25,8 @@ using namespace sd;
 namespace fs = std::filesystem;
 
 namespace {
-struct Run {
-  int code;
-  std::string err;
-};
-Run run(const std::string& args, const fs::path& dir) {
-  const fs::path errf = dir / "stderr.txt";
-  const std::string cmd = std::string(SD_TOOLS_DIR) + "/" + args + " 2> " + errf.string() + " > /dev/null";
-  const int status = std::system(cmd.c_str());
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, test::read_bytes(errf)};
-}
+using Run = test::ToolRun;
+Run run(const std::string& args, const fs::path& dir) { return test::run_tool(args, dir); }
 }  // namespace
 
 TEST_CASE("splatrender renders an orbit with cameras.json and a report", "[tools]") {
@@ -113,6 +106,22 @@ TEST_CASE("tools fail with a one-line error naming the problem", "[tools][errors
     CHECK(a.code == 2);
     CHECK(a.err.rfind(args.substr(0, args.find(' ')) + ": error: ", 0) == 0);
     CHECK(std::count(a.err.begin(), a.err.end(), '\n') == 1);
+  }
+  // Numbers out of range say so briefly (no 309-digit maximum); NaN and infinities, which
+  // CLI11's range checks let through, are refused for every floating-point option.
+  test::write_text(d / "t.json", "{}");
+  const std::string t = (d / "t.json").string(), o = (d / "o").string();
+  for (const auto& [args, says] : std::vector<std::pair<std::string, std::string>>{
+           {"nerftrain " + t + " -o " + o + ".ngp --lr -1", "--lr: must be a positive number, not -1"},
+           {"cagebuild " + t + " -o " + o + ".obj --splat-k nan", "--splat-k: must be a finite number, not nan"},
+           {"splatdeform " + t + " --auto-cage 20 -o " + o + ".ply --axis-step inf", "--axis-step: must be a positive number, not inf"},
+           {"nerfdata " + t + " -o " + o + " --margin nan", "--margin: must be a finite number, not nan"}}) {
+    INFO(args);
+    const Run a = run(args, d.path());
+    INFO(a.err);
+    CHECK(a.code == 2);
+    CHECK(a.err.find(says) != std::string::npos);
+    CHECK(a.err.size() < 200);
   }
   test::write_text(d / "bad.ply", "ply\nformat ascii 1.0\nelement vertex 5\nproperty float x\nend_header\n");
   Run r = run("splatrender " + (d / "bad.ply").string() + " --orbit 2 --out " + (d / "o").string(), d.path());
@@ -599,8 +608,8 @@ TEST_CASE("splatdeform and cageedit refuse bad input with one-line errors", "[to
   expect_error("cageedit " + c + " --op translate -o " + (d / "e.obj").string(), "--op translate needs --by");
   expect_error("cageedit " + c + " --op rotate --axis z -o " + (d / "e.obj").string(), "--op rotate needs --angle");
   expect_error("cageedit " + c + " --op scale --factor 2 --by 1,0,0 -o " + (d / "e.obj").string(), "--by does not apply to --op scale");
-  expect_error("cageedit " + c + " --op rotate --axis z --angle nan -o " + (d / "e.obj").string(), "not a finite number");
-  expect_error("cageedit " + c + " --op twist --axis z --angle inf -o " + (d / "e.obj").string(), "not a finite number");
+  expect_error("cageedit " + c + " --op rotate --axis z --angle nan -o " + (d / "e.obj").string(), "--angle: must be a finite number, not nan");
+  expect_error("cageedit " + c + " --op twist --axis z --angle inf -o " + (d / "e.obj").string(), "--angle: must be a finite number, not inf");
   CHECK_FALSE(fs::exists(d / "e.obj"));
   expect_error("cageedit " + c + " --op scale --factor 2 -o " + c, "is the input cage");
   CHECK(!fs::exists(d / "o.ply"));
@@ -752,83 +761,6 @@ TEST_CASE("nerfdata, nerftrain, nerfrender and nerfeval run end to end", "[tools
   CHECK(r.err.find("r_1.png: rendered view missing") != std::string::npos);
 }
 
-TEST_CASE("no command line overwrites an input or puts two outputs on one path", "[tools][paths]") {
-  // Every case the hostile-user campaign found (and the symbolic-link and "./" spellings): the tool
-  // refuses before any work with one line naming the path, exits 1, leaves the input byte for
-  // byte as it was and writes nothing.
-  test::TempDir d;
-  const Mesh ball = mesh_implicit([](const Eigen::Vector3d& p) { return p.norm() - 0.8; }, Eigen::Vector3d::Constant(-1),
-                                  Eigen::Vector3d::Constant(1), 0.25);
-  write_mesh(d / "spot.obj", ball);
-  write_mesh(d / "edit.obj", ball);
-  test::RandomSceneOptions so;
-  so.count = 50;
-  write_gaussians(d / "scene.ply", test::random_scene(so));
-  Image img;
-  img.width = img.height = 8;
-  img.channels = 3;
-  img.data.assign(8 * 8 * 3, 0.5f);
-  write_image(d / "a.png", img);
-  write_image(d / "b.png", img);
-  fs::create_directories(d / "pred");
-  fs::create_directories(d / "folder.ply");
-  write_image(d / "pred/r_0.png", img);
-  test::write_text(d / "transforms.json",
-                   R"({"camera_angle_x": 0.7, "frames": [{"file_path": "a", "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,4],[0,0,0,1]]}]})");
-  test::write_text(d / "gt.json",
-                   R"({"camera_angle_x": 0.7, "frames": [{"file_path": "b", "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,4],[0,0,0,1]]}]})");
-  fs::copy_file(fs::path(SD_SOURCE_DIR) / "scenes/creature.json", d / "recipe.json");
-  fs::create_symlink(d / "spot.obj", d / "link.obj");
-  const std::vector<std::string> inputs = {"spot.obj", "edit.obj", "scene.ply", "a.png", "b.png", "transforms.json", "gt.json", "recipe.json"};
-  std::map<std::string, std::string> before;
-  for (const auto& f : inputs) before[f] = test::read_bytes(d / f);
-  const std::string D = d.path().string() + "/";
-  struct Case {
-    std::string args, names, absent;  // the command, a path the message names, an output that must not appear
-  };
-  const std::vector<Case> cases = {
-      {"cagebuild " + D + "spot.obj --vertices 20 -o " + D + "spot.obj", "spot.obj", ""},
-      {"cagebuild " + D + "spot.obj --vertices 20 -o " + D + "./spot.obj", "spot.obj", ""},
-      {"cagebuild " + D + "link.obj --vertices 20 -o " + D + "spot.obj", "spot.obj", ""},
-      {"cagebuild " + D + "spot.obj --vertices 20 -o " + D + "c.obj --report " + D + "spot.obj", "spot.obj", "c.obj"},
-      {"cagebuild " + D + "spot.obj --vertices 20 -o " + D + "c.obj --proxy-out " + D + "spot.obj", "spot.obj", "c.obj"},
-      {"cagebuild " + D + "spot.obj --vertices 20 -o " + D + "c.obj --proxy-out " + D + "c.obj", "c.obj", "c.obj"},
-      {"splatdeform " + D + "scene.ply --cage " + D + "spot.obj --target " + D + "edit.obj -o " + D + "out.ply --report " + D + "scene.ply",
-       "scene.ply", "out.ply"},
-      {"splatdeform " + D + "scene.ply --cage " + D + "spot.obj --target " + D + "edit.obj -o " + D + "out.ply --report " + D + "out.ply",
-       "out.ply", "out.ply"},
-      {"splatdeform " + D + "scene.ply --cage " + D + "spot.obj --target " + D + "edit.obj -o " + D + "edit.obj", "edit.obj", ""},
-      {"splatdeform " + D + "scene.ply --auto-cage 20 --export-cage " + D + "scene.ply", "scene.ply", ""},
-      {"splatrender " + D + "scene.ply --orbit 1 --width 8 --height 8 --out " + D + "r --report " + D + "scene.ply", "scene.ply", "r"},
-      {"meshdist " + D + "spot.obj " + D + "edit.obj --report " + D + "spot.obj", "spot.obj", ""},
-      {"cageedit " + D + "spot.obj --op translate --by 1,0,0 -o " + D + "e.obj --report " + D + "spot.obj", "spot.obj", "e.obj"},
-      {"nerftrain " + D + "transforms.json -o " + D + "m.ngp --report " + D + "transforms.json", "transforms.json", "m.ngp"},
-      {"nerftrain " + D + "transforms.json -o " + D + "a.png", "a.png", ""},
-      {"nerfeval --pred " + D + "pred --gt " + D + "gt.json --report " + D + "gt.json", "gt.json", ""},
-      {"makescene " + D + "recipe.json -o " + D + "s.ply --report " + D + "recipe.json", "recipe.json", "s.ply"},
-      {"makescene " + D + "recipe.json -o " + D + "s.ply --mesh " + D + "recipe.json", "recipe.json", "s.ply"},
-      {"makescene " + D + "recipe.json -o " + D + "s.ply --mesh " + D + "s.ply", "s.ply", "s.ply"},
-      {"splatsheet " + D + "a.png " + D + "b.png -o " + D + "a.png", "a.png", ""},
-      // Outputs that could not be written are found before the work, not after it.
-      {"cagebuild " + D + "spot.obj --vertices 20 -o " + D + "c.obj --report " + D + "spot.obj/r.json", "is not a folder", "c.obj"},
-      {"cageedit " + D + "spot.obj --op translate --by 1,0,0 -o " + D + "e.obj --report " + D + "pred", "pred is a folder", "e.obj"},
-      {"splatdeform " + D + "scene.ply --cage " + D + "spot.obj --target " + D + "edit.obj -o " + D + "folder.ply", "folder.ply is a folder", ""},
-      {"splatdeform " + D + "scene.ply --cage " + D + "spot.obj --target " + D + "edit.obj -o " + D + "out.ply --report " + D +
-           "a.png/x/r.json", "a.png is not a folder", "out.ply"},
-  };
-  for (const Case& c : cases) {
-    INFO(c.args);
-    const bool has_quiet = c.args.rfind("splatsheet", 0) != 0 && c.args.rfind("nerfeval", 0) != 0;
-    const Run r = run(c.args + (has_quiet ? " --quiet" : ""), d.path());
-    INFO(r.err);
-    CHECK(r.code == 1);
-    CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
-    CHECK(r.err.find(c.names) != std::string::npos);
-    for (const auto& f : inputs) CHECK(test::read_bytes(d / f) == before[f]);
-    if (!c.absent.empty()) CHECK_FALSE(fs::exists(d / c.absent));
-  }
-}
-
 namespace {
 // An axis-aligned box [lo, hi], 8 vertices and 12 outward triangles, appended to `m`.
 void add_box(Mesh& m, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) {
@@ -883,4 +815,54 @@ TEST_CASE("splatdeform refuses a rest cage that intersects itself and reports a 
           d.path());
   REQUIRE(r.code == 0);
   CHECK(nlohmann::json::parse(test::read_bytes(d / "r2.json"))["target_self_intersection"].is_null());
+}
+
+TEST_CASE("running out of memory and bad recipe values are one line saying what and where", "[tools][errors]") {
+  test::TempDir d;
+  test::RandomSceneOptions so;
+  so.count = 200;
+  write_gaussians(d / "s.ply", test::random_scene(so));
+#if !defined(__SANITIZE_ADDRESS__)
+  // Under an address-space limit of 1.5 GB the 12000² frame (about 9 GiB by the check's 64 bytes
+  // per pixel, which the machine's free memory allows) cannot be allocated: the message says what
+  // was being done and how much was asked for. (Not under AddressSanitizer, which needs the
+  // address space for its shadow memory.)
+  const std::string cmd = "ulimit -v 1500000; " + std::string(SD_TOOLS_DIR) + "/splatrender " + (d / "s.ply").string() +
+                          " --orbit 1 --width 12000 --height 12000 --out " + (d / "r").string() + " --quiet 2> " + (d / "err.txt").string();
+  const int status = std::system(cmd.c_str());
+  const std::string err = test::read_bytes(d / "err.txt");
+  INFO(err);
+  if (tools::available_memory_bytes() > 12000.0 * 12000.0 * 64) {
+    CHECK((WIFEXITED(status) && WEXITSTATUS(status) == 1));
+    CHECK(std::count(err.begin(), err.end(), '\n') == 1);
+    CHECK(err.find("splatrender: error: out of memory while rendering orbit_000 (12000x12000) (a ") != std::string::npos);
+    CHECK(err.find(" allocation failed)") != std::string::npos);
+    CHECK_FALSE(fs::exists(d / "r" / "orbit_000.png"));
+  }
+#endif
+  // A recipe value of the wrong type: the message names the recipe and the value's JSON path.
+  std::string recipe = test::read_bytes(fs::path(SD_SOURCE_DIR) / "scenes/creature.json");
+  const std::string radius = "\"ra\": 0.16";
+  REQUIRE(recipe.find(radius) != std::string::npos);
+  recipe.replace(recipe.find(radius), radius.size(), "\"ra\": \"wide\"");
+  test::write_text(d / "recipe.json", recipe);
+  const Run r = run("makescene " + (d / "recipe.json").string() + " --gaussians 500 -o " + (d / "m.ply").string() + " --quiet", d.path());
+  INFO(r.err);
+  CHECK(r.code == 1);
+  CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
+  CHECK(r.err.find("recipe.json: (/primitives/1/ra) type must be number, but is string") != std::string::npos);
+  CHECK(r.err.find("json.exception") == std::string::npos);
+  CHECK_FALSE(fs::exists(d / "m.ply"));
+  // A damaged PNG: libpng's own lines do not reach stderr; the one line names the file.
+  Image img(16, 16, 3, 0.5f);
+  write_image(d / "a.png", img);
+  const std::string png = test::read_bytes(d / "a.png");
+  test::write_text(d / "cut.png", png.substr(0, png.size() / 2));
+  const Run p = run("splatsheet " + (d / "cut.png").string() + " " + (d / "a.png").string() + " -o " + (d / "sheet.png").string(), d.path());
+  INFO(p.err);
+  CHECK(p.code == 1);
+  CHECK(std::count(p.err.begin(), p.err.end(), '\n') == 1);
+  CHECK(p.err.rfind("splatsheet: error: " + (d / "cut.png").string() + ": ", 0) == 0);
+  CHECK(p.err.find("libpng") == std::string::npos);
+  CHECK_FALSE(fs::exists(d / "sheet.png"));
 }

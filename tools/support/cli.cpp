@@ -35,16 +35,45 @@ std::string byte_size(double b) {
 
 namespace sd::tools {
 
+CLI::Validator positive_number() {
+  return CLI::Validator(
+      [](std::string& text) -> std::string {
+        char* end = nullptr;
+        const double v = std::strtod(text.c_str(), &end);
+        if (text.empty() || *end != '\0' || !std::isfinite(v) || v <= 0) return "must be a positive number, not " + text;
+        return {};
+      },
+      "POSITIVE");
+}
+
 Activity::Activity(std::string what) : uncaught_(std::uncaught_exceptions()) { activities().push_back(std::move(what)); }
 Activity::~Activity() {
   if (std::uncaught_exceptions() > uncaught_ && failed_activity().empty()) failed_activity() = activities().back();
   activities().pop_back();
 }
 
+namespace {
+// CLI::Range lets NaN through (every comparison with it is false) and infinities through open
+// ranges: every floating-point option must hold finite numbers.
+void check_finite_options(const CLI::App& app) {
+  for (const CLI::Option* opt : app.get_options()) {
+    if (opt->get_type_name().find("FLOAT") == std::string::npos) continue;
+    for (const std::string& text : opt->results()) {
+      char* end = nullptr;
+      const double v = std::strtod(text.c_str(), &end);
+      if (end != text.c_str() && !std::isfinite(v))
+        throw CLI::ValidationError(opt->get_name(), "must be a finite number, not " + text);
+    }
+  }
+  for (const CLI::App* sub : app.get_subcommands()) check_finite_options(*sub);
+}
+}  // namespace
+
 int run_tool(const char* tool, int argc, char** argv, CLI::App& app, const std::function<int()>& body) {
   failed_activity().clear();
   try {
     app.parse(argc, argv);
+    check_finite_options(app);
   } catch (const CLI::ParseError& e) {
     // --help and --version print what they print; an argument error is one line with the tool's
     // name, like every other error (CLI11 writes two, without it).

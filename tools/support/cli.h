@@ -42,6 +42,10 @@ decltype(auto) doing(std::string what, F&& f) {
   return f();
 }
 
+/// A check for options that take a positive finite number (CLI::PositiveNumber prints a range up
+/// to DBL_MAX, 309 digits, in its message).
+CLI::Validator positive_number();
+
 /// Parses "r,g,b" (floats in [0,1]) or the names white/black. Throws sd::InvalidInput.
 std::array<float, 3> parse_rgb(const std::string& text);
 
