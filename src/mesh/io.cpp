@@ -7,6 +7,7 @@
 #include <Eigen/Geometry>
 
 #include <algorithm>
+#include <cmath>
 #include <bit>
 #include <charconv>
 #include <cstring>
@@ -151,9 +152,16 @@ Mesh read_ply_mesh(const fs::path& path) {
           continue;
         }
         const double n = value(p.count_type);
-        if (!(n >= 0 && n <= 1000)) fail(path, "element '" + e.name + "' item " + std::to_string(i) + " has a bad list length");
+        if (!(n >= 0 && n <= 1000 && n == std::floor(n)))
+          fail(path, "element '" + e.name + "' item " + std::to_string(i) + " has a bad list length");
         poly.resize(static_cast<std::size_t>(n));
-        for (auto& v : poly) v = static_cast<long>(value(p.type));
+        for (auto& v : poly) {
+          // (A float index type, or a huge one, must not reach the integer conversion.)
+          const double x = value(p.type);
+          if (!(x == std::floor(x) && std::abs(x) < 2147483648.0))
+            fail(path, "element '" + e.name + "' item " + std::to_string(i) + " has a list entry that is not a vertex index");
+          v = static_cast<long>(x);
+        }
         if (is_face && (p.name == "vertex_indices" || p.name == "vertex_index")) {
           if (nv < 0) fail(path, "face element before vertex element");
           add_polygon(path, i, poly, nv, fs_);

@@ -64,6 +64,15 @@ TEST_CASE("malformed mesh files give clear errors", "[core][mesh][errors]") {
   test::write_text(d / "e.ply", "ply\nformat binary_little_endian 1.0\nelement vertex 1000000000\nproperty float x\n"
                                 "property float y\nproperty float z\nend_header\n");
   CHECK_THROWS_WITH(read_mesh(d / "e.ply"), Catch::Contains("more than the file holds"));
+  // Face indices stored as floats: a fraction or a value beyond any integer is refused (found by
+  // fuzzing: 1e253 went into a cast to long).
+  for (const char* index : {"2.5", "1e253", "nan"}) {
+    INFO(index);
+    test::write_text(d / "h.ply", std::string("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+                                              "element face 1\nproperty list uchar double vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 ") +
+                                      index + "\n");
+    CHECK_THROWS_WITH(read_mesh(d / "h.ply"), Catch::Contains("h.ply") && Catch::Contains("not a vertex index"));
+  }
   test::write_text(d / "f.xyz", "1 2 3\n");
   CHECK_THROWS_WITH(read_mesh(d / "f.xyz"), Catch::Contains("unknown mesh extension"));
   test::write_text(d / "g.obj", "");

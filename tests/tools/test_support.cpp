@@ -50,6 +50,12 @@ TEST_CASE("region specifications parse into the regions they name", "[tools][sup
   CHECK_THROWS_WITH(tools::parse_region("indices:" + (d / "bad.txt").string()), Catch::Contains("'x9' is not a vertex index"));
   test::write_text(d / "bad.json", R"({"cone": 1})");
   CHECK_THROWS_WITH(tools::parse_region("indices:" + (d / "bad.json").string()), Catch::Contains("needs a list, or a 'vertices'"));
+  // Indices must be integers: a float (or one beyond any integer type) is refused, not cast.
+  for (const char* text : {R"({"vertices": [1, 2.5]})", R"([3, 1e300])", R"([-1e19])"}) {
+    INFO(text);
+    test::write_text(d / "float.json", text);
+    CHECK_THROWS_WITH(tools::parse_region("indices:" + (d / "float.json").string()), Catch::Contains("is not a vertex index"));
+  }
   test::write_text(d / "range.txt", "1 99999\n");
   CHECK_THROWS_WITH(select_region(m, tools::parse_region("indices:" + (d / "range.txt").string())),
                     Catch::Contains("range.txt: vertex index 99999 out of range"));

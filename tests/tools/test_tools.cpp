@@ -139,7 +139,7 @@ TEST_CASE("tools fail with a one-line error naming the problem", "[tools][errors
   const std::vector<std::pair<std::string, std::string>> regions = {
       {"indices:-1", "region 'indices:-1': '-1' is not a vertex index"},
       {"indices:" + (d / "absent.txt").string(), "absent.txt is neither a list of vertex indices nor a file"},
-      {"indices:" + (d / "wrong.json").string(), "wrong.json: invalid region JSON: (/vertices) type must be array, but is string"}};
+      {"indices:" + (d / "wrong.json").string(), "wrong.json: the vertex indices must be a list"}};
   for (const auto& [spec, message] : regions) {
     r = run("cageedit " + (d / "ball.obj").string() + " --op translate --by 1,0,0 --region " + spec + " -o " + (d / "e.obj").string(), d.path());
     INFO(spec << ": " << r.err);

@@ -38,6 +38,21 @@ Region shape(const std::string& kind, const std::vector<double>& p, const std::s
   return r;
 }
 
+// The vertex indices of a JSON list: integers only (nlohmann would convert 2.5 or 1e300 with a
+// plain cast, undefined for values beyond long long).
+std::vector<long long> json_indices(const nlohmann::json& list, const std::string& what) {
+  if (!list.is_array()) throw InvalidInput(what + ": the vertex indices must be a list");
+  std::vector<long long> idx;
+  idx.reserve(list.size());
+  for (std::size_t k = 0; k < list.size(); ++k) {
+    const nlohmann::json& v = list[k];
+    if (!v.is_number_integer())
+      throw InvalidInput(what + ": entry " + std::to_string(k) + " (" + v.dump() + ") is not a vertex index");
+    idx.push_back(v.is_number_unsigned() && v.get<std::uint64_t>() > std::uint64_t(1) << 62 ? (1ll << 62) : v.get<long long>());
+  }
+  return idx;
+}
+
 Region indices(std::vector<long long> idx, const std::string& what) {
   Region r;
   r.kind = Region::Kind::Indices;
@@ -70,10 +85,10 @@ Region parse_region(const std::string& spec) {
     nlohmann::json j;
     try {
       j = nlohmann::json::parse(text);
-      if (j.is_array()) return indices(j.get<std::vector<long long>>(), rest);
-      if (j.contains("vertices")) return indices(j["vertices"].get<std::vector<long long>>(), rest);
-      if (j.contains("sphere")) return shape("sphere", j["sphere"].get<std::vector<double>>(), rest);
-      if (j.contains("box")) return shape("box", j["box"].get<std::vector<double>>(), rest);
+      if (j.is_array()) return indices(json_indices(j, rest), rest);
+      if (j.is_object() && j.contains("vertices")) return indices(json_indices(j["vertices"], rest), rest);
+      if (j.is_object() && j.contains("sphere")) return shape("sphere", j["sphere"].get<std::vector<double>>(), rest);
+      if (j.is_object() && j.contains("box")) return shape("box", j["box"].get<std::vector<double>>(), rest);
     } catch (const nlohmann::json::exception& e) {
       throw InvalidInput(rest + ": invalid region JSON: " + json_message(e) + " (expected a list of vertex indices, or 'vertices', 'sphere' or 'box')");
     }
