@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <sstream>
+#include <limits>
 #include <unordered_map>
 
 namespace sd {
@@ -33,8 +34,18 @@ Polygon2 finish(const std::filesystem::path& path, std::vector<Eigen::Vector2d> 
   Polygon2 p;
   p.V.resize(static_cast<Eigen::Index>(pts.size()), 2);
   for (std::size_t i = 0; i < pts.size(); ++i) p.V.row(static_cast<Eigen::Index>(i)) = pts[i].transpose();
-  const double a = signed_area(p);
-  if (!(std::abs(a) > 0)) throw InvalidInput(path.string() + ": the polygon has zero area");
+  // The shoelace sum's rounding error is below n·ε times the sum of its terms' magnitudes: an area
+  // within that bound has no reliable sign (zero, or coordinates so far apart in magnitude that
+  // the terms cancel; found by fuzzing with a vertex at 1.8e70), and the loop cannot be oriented.
+  double a = 0, magnitude = 0;
+  const Eigen::Index n = p.size();
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const Eigen::Index j = (i + 1) % n;
+    const double u = p.V(i, 0) * p.V(j, 1), v = p.V(j, 0) * p.V(i, 1);
+    a += u - v, magnitude += std::abs(u) + std::abs(v);
+  }
+  if (!(std::abs(a) > 4.0 * static_cast<double>(n) * std::numeric_limits<double>::epsilon() * magnitude) || !std::isfinite(magnitude))
+    throw InvalidInput(path.string() + ": the polygon has zero area (or coordinates too far apart in magnitude to orient it)");
   if (a < 0) p.V = p.V.colwise().reverse().eval();
   return p;
 }

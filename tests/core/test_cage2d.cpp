@@ -72,6 +72,12 @@ TEST_CASE("polygons read from OBJ v/l and x y lists, made counter-clockwise", "[
   CHECK_THROWS_WITH(read_polygon(d / "two.txt"), Catch::Contains("at least 3 vertices"));
   test::write_text(d / "bad.txt", "0 0\n1 x\n2 2\n");
   CHECK_THROWS_WITH(read_polygon(d / "bad.txt"), Catch::Contains("bad.txt:2: expected 'x y'"));
+  // Collinear points, and a vertex so far out that the area's terms cancel: no orientation.
+  test::write_text(d / "line.txt", "0 0\n1 1\n2 2\n");
+  CHECK_THROWS_WITH(read_polygon(d / "line.txt"), Catch::Contains("line.txt: the polygon has zero area"));
+  // (The input the polygon_obj fuzzer found: its area's sign flipped when the loop was reversed.)
+  std::filesystem::copy_file(std::filesystem::path(SD_SOURCE_DIR) / "tests/fuzz/regressions/polygon_obj/huge-coordinate-orientation", d / "far.obj");
+  CHECK_THROWS_WITH(read_polygon(d / "far.obj"), Catch::Contains("too far apart in magnitude"));
   test::write_text(d / "mesh.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
   CHECK_THROWS_WITH(read_polygon(d / "mesh.obj"), Catch::Contains("this is a mesh"));
   test::write_text(d / "idx.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nl 1 2 7\n");
