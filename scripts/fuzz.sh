@@ -39,18 +39,18 @@ run_one() {
     -artifact_prefix="$W/crashes/$t/" "$W/corpus/$t" "$W/seeds/$t" > "$W/logs/$t.log" 2>&1
 }
 
-pids=() names=()
 status=0
+running=0
 for t in "${TARGETS[@]}"; do
   if [ ! -x "$BUILD/bin/fuzz_$t" ]; then echo "fuzz: no target $t" >&2; exit 2; fi
-  run_one "$t" &
-  pids+=($!) names+=("$t")
-  if [ ${#pids[@]} -ge "$JOBS" ]; then
-    wait "${pids[0]}" || true
-    pids=("${pids[@]:1}")
+  if [ "$running" -ge "$JOBS" ]; then
+    wait -n || true  # a slot frees when any run ends (a crash ends one early)
+    running=$((running - 1))
   fi
+  run_one "$t" &
+  running=$((running + 1))
 done
-for p in "${pids[@]}"; do wait "$p" || true; done
+wait || true
 
 printf '%-16s %10s %9s %8s %8s %8s\n' target executions exec/s coverage corpus crashes
 for t in "${TARGETS[@]}"; do

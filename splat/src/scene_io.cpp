@@ -364,7 +364,7 @@ void write_ply(const fs::path& path, const Gaussians& g, const WriteOptions& opt
 
 // ---- antimatter15 .splat ----
 
-Gaussians read_splat(const fs::path& path, ReadStats* report) {
+Gaussians read_splat(const fs::path& path, const ReadOptions& options, ReadStats* report) {
   std::error_code ec;
   const std::uint64_t size = fs::file_size(path, ec);
   if (ec) throw IoError(path.string() + ": cannot stat: " + ec.message());
@@ -375,8 +375,7 @@ Gaussians read_splat(const fs::path& path, ReadStats* report) {
   const Eigen::Index N = static_cast<Eigen::Index>(size / 32);
   Gaussians g;
   g.resize(N, 0);
-  std::vector<unsigned char> buf(32 * 65536);
-  std::size_t bad = 0;
+  std::vector<unsigned char> buf(32 * static_cast<std::size_t>(std::min<Eigen::Index>(N, 65536)));
   for (Eigen::Index start = 0; start < N; start += 65536) {
     const Eigen::Index rows = std::min<Eigen::Index>(65536, N - start);
     if (!in.read(reinterpret_cast<char*>(buf.data()), rows * 32)) fail(path, "read failed (truncated?)");
@@ -393,11 +392,12 @@ Gaussians read_splat(const fs::path& path, ReadStats* report) {
       const float a = std::clamp(p[27] / 255.0f, 0.5f / 255.0f, 254.5f / 255.0f);
       g.opacity_logits(i) = logit(a);
       for (int c = 0; c < 4; ++c) g.rotations(i, c) = (static_cast<float>(p[28 + c]) - 128.0f) / 128.0f;
-      if (!g.means.row(i).allFinite() || !g.log_scales.row(i).allFinite()) ++bad;
     }
   }
-  if (bad) fail(path, std::to_string(bad) + " splats have NaN/Inf or non-positive values");
-  if (report) { report->read = N; report->file_bytes = size; }
+  if (report) report->read = N, report->file_bytes = size;
+  // NaN/Inf positions, non-positive scales (NaN log-scales) and all-128 rotation bytes (a zero
+  // quaternion): refused, or dropped with drop_invalid, as in PLY files.
+  check_values(g, options, report, path);
   return g;
 }
 
@@ -428,7 +428,7 @@ void write_splat(const fs::path& path, const Gaussians& g) {
 LoadedScene load_gaussians(const fs::path& path, const ReadOptions& options) {
   if (!fs::exists(path)) throw IoError(path.string() + ": no such file");
   LoadedScene r;
-  r.gaussians = lower_extension(path) == ".splat" ? read_splat(path, &r.stats) : read_ply(path, options, &r.stats);
+  r.gaussians = lower_extension(path) == ".splat" ? read_splat(path, options, &r.stats) : read_ply(path, options, &r.stats);
   return r;
 }
 

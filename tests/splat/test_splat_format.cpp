@@ -5,6 +5,8 @@
 
 #include "fixtures.h"
 
+#include <cstring>
+
 using namespace sd;
 
 TEST_CASE(".splat round trip within its quantization", "[splat][splatfile]") {
@@ -43,4 +45,28 @@ TEST_CASE(".splat files whose size is not a multiple of 32 are rejected", "[spla
   CHECK_THROWS_AS(read_gaussians(d / "bad.splat"), InvalidInput);
   test::write_text(d / "empty.splat", "");
   CHECK(read_gaussians(d / "empty.splat").size() == 0);
+}
+
+TEST_CASE(".splat records with a zero rotation or a non-positive scale are refused, or dropped when asked", "[splat][splatfile][errors]") {
+  test::TempDir d;
+  // Three records: a good one, one whose rotation bytes are all 128 (a zero quaternion), one with
+  // a zero scale (an infinite negative log-scale).
+  auto record = [](float scale, unsigned char rot) {
+    std::string r(32, '\0');
+    const float v[6] = {0.1f, 0.2f, 0.3f, scale, scale, scale};
+    std::memcpy(r.data(), v, sizeof v);
+    for (int c = 24; c < 28; ++c) r[c] = static_cast<char>(200);
+    r[28] = static_cast<char>(rot), r[29] = r[30] = r[31] = static_cast<char>(128);
+    return r;
+  };
+  test::write_text(d / "s.splat", record(0.5f, 255) + record(0.5f, 128) + record(0.0f, 255));
+  CHECK_THROWS_WITH(read_gaussians(d / "s.splat"), Catch::Contains("s.splat") && Catch::Contains("1 Gaussians have NaN/Inf values (first: vertex 2)") &&
+                                                        Catch::Contains("1 have a zero quaternion (first: vertex 1)"));
+  ReadOptions o;
+  o.drop_invalid = true;
+  const LoadedScene s = load_gaussians(d / "s.splat", o);
+  CHECK(s.gaussians.size() == 1);
+  CHECK(s.stats.read == 3);
+  CHECK(s.stats.dropped_zero_quaternion == 1);
+  CHECK(s.stats.dropped_nonfinite == 1);
 }
