@@ -118,20 +118,22 @@ std::vector<Dest> destinations(const PlyElement& ve, const std::vector<int>& kno
   const int P = static_cast<int>(ve.props.size());
   const int K = (degree + 1) * (degree + 1) - 1;
   std::vector<Dest> dest(P);
+  // (An empty scene has no arrays: no offset from their null data pointers.)
+  auto at = [](float* base, std::ptrdiff_t offset) { return base ? base + offset : nullptr; };
   for (int k = 0; k < P; ++k) {
     const int c = known[k];
     Dest& d = dest[k];
     if (c < 0) {
       d.extra = static_cast<int>(g.extras.size());
       g.extras.push_back({ve.props[k].name, ve.props[k].type, std::vector<double>(N)});
-    } else if (c <= 2) { d.base = g.means.data() + c; d.stride = 3; }
-    else if (c <= 5) { d.base = g.sh.data() + (c - 3); d.stride = g.sh.cols(); }
+    } else if (c <= 2) { d.base = at(g.means.data(), c); d.stride = 3; }
+    else if (c <= 5) { d.base = at(g.sh.data(), c - 3); d.stride = g.sh.cols(); }
     else if (c == 6) { d.base = g.opacity_logits.data(); d.stride = 1; }
-    else if (c <= 9) { d.base = g.log_scales.data() + (c - 7); d.stride = 3; }
-    else if (c <= 13) { d.base = g.rotations.data() + (c - 10); d.stride = 4; }
+    else if (c <= 9) { d.base = at(g.log_scales.data(), c - 7); d.stride = 3; }
+    else if (c <= 13) { d.base = at(g.rotations.data(), c - 10); d.stride = 4; }
     else {
       const int j = c - 100, ch = j / K, coef = j % K;  // channel-major f_rest
-      d.base = g.sh.data() + 3 * (coef + 1) + ch;
+      d.base = at(g.sh.data(), 3 * (coef + 1) + ch);
       d.stride = g.sh.cols();
     }
   }

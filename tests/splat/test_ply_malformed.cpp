@@ -171,3 +171,21 @@ TEST_CASE("random corruption never crashes the reader", "[splat][ply][errors]") 
   CHECK(rejected > 0);
   CHECK(accepted + rejected == 600);
 }
+
+TEST_CASE("an empty scene reads as empty, with its properties", "[splat][ply]") {
+  // (Found by fuzzing: the empty arrays' null data pointers were offset, undefined behaviour.)
+  test::TempDir d;
+  for (const char* format : {"ascii", "binary_little_endian", "binary_big_endian"}) {
+    INFO(format);
+    test::write_text(d / "e.ply", std::string("ply\nformat ") + format +
+                                      " 1.0\nelement vertex 0\nproperty float x\nproperty float y\nproperty float z\n"
+                                      "property float f_dc_0\nproperty float f_dc_1\nproperty float f_dc_2\nproperty float opacity\n"
+                                      "property float scale_0\nproperty float scale_1\nproperty float scale_2\nproperty float rot_0\n"
+                                      "property float rot_1\nproperty float rot_2\nproperty float rot_3\nproperty uchar label\nend_header\n");
+    const Gaussians g = read_gaussians(d / "e.ply");
+    CHECK(g.size() == 0);
+    REQUIRE(g.extras.size() == 1);
+    CHECK(g.extras[0].name == "label");
+    CHECK(g.extras[0].values.empty());
+  }
+}
