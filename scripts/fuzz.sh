@@ -25,9 +25,11 @@ if [ ${#TARGETS[@]} -eq 0 ]; then
 fi
 
 W="$BUILD/fuzz"
+mkdir -p "$W/crashes"
 rm -rf "$W/seeds" "$W/logs"
 mkdir -p "$W/seeds" "$W/logs"
 "$BUILD/bin/fuzz_seeds" "$W/seeds"
+touch "$W/logs/.started"  # failures are the artifacts newer than this (older ones are past runs')
 
 run_one() {
   local t=$1
@@ -59,7 +61,10 @@ for t in "${TARGETS[@]}"; do
   rate=$(grep -o 'stat::average_exec_per_sec: *[0-9]*' "$log" | grep -o '[0-9]*$' || true)
   cov=$(grep -o 'cov: [0-9]*' "$log" | tail -1 | grep -o '[0-9]*' || true)
   corpus=$(find "$W/corpus/$t" -type f | wc -l)
-  crashes=$(find "$W/crashes/$t" -type f | wc -l)
+  # crash-, leak-, timeout- and oom- files fail a run; slow-unit- files (inputs over 10 s, which a
+  # busy machine makes of anything) do not.
+  crashes=$(find "$W/crashes/$t" -type f \( -name 'crash-*' -o -name 'leak-*' -o -name 'timeout-*' -o -name 'oom-*' \) \
+            -newer "$W/logs/.started" | wc -l)
   printf '%-16s %10s %9s %8s %8s %8s\n' "$t" "${execs:-?}" "${rate:-?}" "${cov:-?}" "$corpus" "$crashes"
   if [ "$crashes" -gt 0 ] || ! grep -q 'Done [0-9]* runs' "$log"; then
     status=1
