@@ -12,9 +12,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <mutex>
-#include <cstdio>
 #include <sstream>
 
 namespace sd {

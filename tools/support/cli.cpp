@@ -6,12 +6,11 @@
 
 #include <cmath>
 #include <cstdio>
-#include <new>
-#include <sstream>
-
+#include <cstdlib>
 #include <exception>
 #include <filesystem>
-#include <cstdlib>
+#include <new>
+#include <sstream>
 
 namespace {
 std::vector<std::string>& activities() {
@@ -30,8 +29,13 @@ std::string byte_size(double b) {
   else std::snprintf(buf, sizeof buf, "%.0f bytes", b);
   return buf;
 }
+// "out of memory[ while <the activity that failed>] (<detail>)".
+std::string out_of_memory(const std::string& detail) {
+  std::string msg = "out of memory";
+  if (!failed_activity().empty()) msg += " while " + failed_activity();
+  return msg + " (" + detail + ")";
+}
 }  // namespace
-
 
 namespace sd::tools {
 
@@ -46,7 +50,11 @@ CLI::Validator positive_number() {
       "POSITIVE");
 }
 
-Activity::Activity(std::string what) : uncaught_(std::uncaught_exceptions()) { activities().push_back(std::move(what)); }
+Activity::Activity(std::string what) : uncaught_(std::uncaught_exceptions()) {
+  // An exception that unwound through an earlier activity and was handled is history now.
+  if (uncaught_ == 0) failed_activity().clear();
+  activities().push_back(std::move(what));
+}
 Activity::~Activity() {
   if (std::uncaught_exceptions() > uncaught_ && failed_activity().empty()) failed_activity() = activities().back();
   activities().pop_back();
@@ -89,15 +97,12 @@ int run_tool(const char* tool, int argc, char** argv, CLI::App& app, const std::
   } catch (const std::bad_alloc&) {
     // (The Activity objects are gone by now; the innermost one unwound through was recorded.)
     const std::size_t n = failed_allocation_bytes();
-    std::string msg = "out of memory";
-    if (!failed_activity().empty()) msg += " while " + failed_activity();
-    msg += n ? " (a " + byte_size(double(n)) + " allocation failed)" : " (the input or the options need more memory than is available)";
+    const std::string msg = out_of_memory(n ? "a " + byte_size(double(n)) + " allocation failed"
+                                            : "the input or the options need more memory than is available");
     std::fprintf(stderr, "%s: error: %s\n", tool, msg.c_str());
     return 1;
   } catch (const std::length_error&) {
-    std::string msg = "out of memory";
-    if (!failed_activity().empty()) msg += " while " + failed_activity();
-    std::fprintf(stderr, "%s: error: %s (an array larger than can be allocated was asked for)\n", tool, msg.c_str());
+    std::fprintf(stderr, "%s: error: %s\n", tool, out_of_memory("an array larger than can be allocated was asked for").c_str());
     return 1;
   } catch (const std::filesystem::filesystem_error& e) {
     std::string msg = e.path1().string() + ": " + e.code().message();
