@@ -6,6 +6,7 @@ add_library(sd_radiance
   src/field.cpp
   src/occupancy.cpp
   src/nerf.cpp
+  src/bounds.cpp
 )
 add_library(sd::radiance ALIAS sd_radiance)
 target_include_directories(sd_radiance PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -23,7 +23,8 @@ using namespace sd;
 
 int main(int argc, char** argv) {
   CLI::App app{"Render a 3DGS scene into a NeRF-synthetic dataset: DIR/{train,val,test}/r_<i>.png (RGBA) and transforms_*.json."};
-  std::string scene, out, up = "y", recipe;
+  std::string scene, out, up = "y", recipe, place, distances;
+  bool no_box = false;
   int train = 100, val = 10, test = 20, size = 128;
   double fov = 40, min_elevation = -10, margin = 1.25;
   bool quiet = false;
@@ -40,6 +41,10 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(-89.0, 89.0));
   app.add_option("--up", up, "world up axis: x, y, z, -x, -y, -z");
   app.add_option("--margin", margin, "scene box = robust bounds of the means grown by this factor")->check(CLI::Range(1.0, 10.0));
+  app.add_option("--place", place, "move and scale the scene (uniformly) so its robust bounds fit this box, centred: x0,y0,z0,x1,y1,z1 "
+                 "(for datasets off the origin at another scale)");
+  app.add_option("--distances", distances, "camera distances from the scene centre spread over min,max (default: one distance that frames the scene)");
+  app.add_flag("--no-box", no_box, "do not write the scene box (sd_box) into the transforms files, as a user's dataset would not have it");
   app.add_flag("-q,--quiet", quiet, "no progress output");
   return tools::run_tool("nerfdata", argc, argv, app, [&]() -> int {
     if (!recipe.empty()) {
@@ -68,20 +73,45 @@ int main(int argc, char** argv) {
       for (const char* split : {"train", "val", "test"}) plan.write("-o", fs::path(out) / ("transforms_" + std::string(split) + ".json"));
       plan.check();
     }
-    const Gaussians g = tools::doing("reading " + scene, [&] { return read_gaussians(scene); });
+    Gaussians g = tools::doing("reading " + scene, [&] { return read_gaussians(scene); });
+    if (g.size() == 0) throw InvalidInput(scene + ": no Gaussians to render");
+    auto robust_box = [&](Eigen::Vector3d& lo, Eigen::Vector3d& hi) {  // 2 % / 98 % quantiles of the means per axis
+      for (int a = 0; a < 3; ++a) {
+        std::vector<float> v(static_cast<std::size_t>(g.size()));
+        for (Eigen::Index i = 0; i < g.size(); ++i) v[static_cast<std::size_t>(i)] = g.means(i, a);
+        std::sort(v.begin(), v.end());
+        lo(a) = v[static_cast<std::size_t>(0.02 * (v.size() - 1))], hi(a) = v[static_cast<std::size_t>(0.98 * (v.size() - 1))];
+      }
+    };
+    if (!place.empty()) {
+      const std::vector<double> p = tools::parse_numbers(place, "--place");
+      if (p.size() != 6 || !(p[3] > p[0] && p[4] > p[1] && p[5] > p[2]))
+        throw InvalidInput("--place must be x0,y0,z0,x1,y1,z1 with the upper corner above the lower, not '" + place + "'");
+      Eigen::Vector3d lo, hi;
+      robust_box(lo, hi);
+      const Eigen::Vector3d target_lo(p[0], p[1], p[2]), target_hi(p[3], p[4], p[5]);
+      const Eigen::Vector3d ext = (hi - lo).cwiseMax(1e-9 * (hi - lo).norm() + 1e-30);
+      const double s = (target_hi - target_lo).cwiseQuotient(ext).minCoeff();
+      const Eigen::Vector3d from = 0.5 * (lo + hi), to = 0.5 * (target_lo + target_hi);
+      for (Eigen::Index i = 0; i < g.size(); ++i) {
+        const Eigen::Vector3d m = g.means.row(i).cast<double>().transpose();
+        g.means.row(i) = ((m - from) * s + to).cast<float>().transpose();
+      }
+      g.log_scales.array() += static_cast<float>(std::log(s));
+    }
+    double dmin = 0, dmax = 0;
+    if (!distances.empty()) {
+      const std::vector<double> d = tools::parse_numbers(distances, "--distances");
+      if (d.size() != 2 || !(d[0] > 0 && d[1] >= d[0])) throw InvalidInput("--distances must be min,max with 0 < min <= max, not '" + distances + "'");
+      dmin = d[0], dmax = d[1];
+    }
     // Framing from an orbit (robust centre and a distance at which the scene fits the view).
     OrbitOptions oo;
     oo.count = 1, oo.width = size, oo.height = size, oo.fov_x_deg = fov, oo.up = tools::parse_axis(up);
-    if (g.size() == 0) throw InvalidInput(scene + ": no Gaussians to render");
     const Camera ref = orbit_cameras(g.means, oo)[0];
     // The robust box of the means (2 % quantiles per axis), grown by --margin, as the scene box.
     Eigen::Vector3d lo, hi;
-    for (int a = 0; a < 3; ++a) {
-      std::vector<float> v(static_cast<std::size_t>(g.size()));
-      for (Eigen::Index i = 0; i < g.size(); ++i) v[static_cast<std::size_t>(i)] = g.means(i, a);
-      std::sort(v.begin(), v.end());
-      lo(a) = v[static_cast<std::size_t>(0.02 * (v.size() - 1))], hi(a) = v[static_cast<std::size_t>(0.98 * (v.size() - 1))];
-    }
+    robust_box(lo, hi);
     const Eigen::Vector3d centre = 0.5 * (lo + hi), half = 0.5 * margin * (hi - lo).cwiseMax(1e-6 * (hi - lo).norm());
     const double dist = (ref.centre() - centre).norm();
     const Eigen::Vector3d upv = oo.up;
@@ -95,7 +125,9 @@ int main(int argc, char** argv) {
       const double z = 1 - (1 - zmin) * (i + 0.5) / total, r = std::sqrt(std::max(0.0, 1 - z * z)), phi = i * 2.399963229728653;
       const Eigen::Vector3d dir = z * upv + r * (std::cos(phi) * e1 + std::sin(phi) * e2);
       Camera c = ref;
-      c.set_pose(centre + dist * dir, look_at(centre + dist * dir, centre, upv));
+      // --distances: spread over [min, max] in a low-discrepancy order (golden ratio).
+      const double di = dmax > 0 ? dmin + (dmax - dmin) * std::fmod((i + 0.5) * 0.6180339887498949, 1.0) : dist;
+      c.set_pose(centre + di * dir, look_at(centre + di * dir, centre, upv));
       cams.push_back(c);
     }
     const std::array<float, 6> box{static_cast<float>(centre.x() - half.x()), static_cast<float>(centre.y() - half.y()),
@@ -132,7 +164,7 @@ int main(int argc, char** argv) {
     }
     bar.finish();
     for (int s = 0; s < 3; ++s)
-      if (!split[s].empty()) write_nerf_transforms(fs::path(out) / ("transforms_" + std::string(names[s]) + ".json"), split[s], paths[s], &box);
+      if (!split[s].empty()) write_nerf_transforms(fs::path(out) / ("transforms_" + std::string(names[s]) + ".json"), split[s], paths[s], no_box ? nullptr : &box);
     if (!quiet)
       std::fprintf(stderr, "nerfdata: %d train, %d val, %d test views at %dx%d in %s\n", static_cast<int>(split[0].size()),
                    static_cast<int>(split[1].size()), static_cast<int>(split[2].size()), size, size, out.c_str());

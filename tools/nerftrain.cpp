@@ -13,11 +13,29 @@
 
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <cstdio>
 #include <memory>
 
 namespace fs = std::filesystem;
 using namespace sd;
+
+namespace {
+constexpr int kRefineSteps = 200;
+nlohmann::json box_report(const SceneBox& b, double share) {
+  nlohmann::json j = {{"rule", b.rule},
+                      {"reason", b.reason},
+                      {"lo", b.lo},
+                      {"hi", b.hi},
+                      {"cameras", b.cameras},
+                      {"cameras_inside", b.cameras_inside},
+                      {"wants_outer_region", b.wants_outer}};
+  if (share >= 0) j["share_of_rays_crossing"] = share;
+  if (b.rule == "cameras") j["focus"] = b.focus, j["cameras_seeing_focus"] = b.cameras_seeing_focus;
+  if (b.rule == "instant-ngp") j["aabb_scale"] = b.aabb_scale;
+  return j;
+}
+}  // namespace
 
 int main(int argc, char** argv) {
   // Training allocates batch-sized arrays of a slightly different size every step; keep them on
@@ -26,7 +44,7 @@ int main(int argc, char** argv) {
   mallopt(M_MMAP_THRESHOLD, 1 << 30);
   mallopt(M_TRIM_THRESHOLD, 1 << 30);
   CLI::App app{"Train a hash-grid radiance field (Instant-NGP style) on the CPU from posed images."};
-  std::string transforms, out, val_path, report_path;
+  std::string transforms, out, val_path, report_path, box_text, box_from = "auto", holdout;
   TrainOptions o;
   // CPU defaults ([instant-ngp] suggests T = 2^15–2^17 and fewer levels for small images).
   o.field.grid = {12, 2, 16, 16, 512};
@@ -49,6 +67,12 @@ int main(int argc, char** argv) {
   app.add_option("--occupancy", o.occupancy.resolution, "occupancy grid resolution")->check(CLI::Range(1, 512));
   app.add_option("--downscale", downscale, "downscale the images by this integer factor")->check(CLI::Range(1, 64));
   app.add_option("--val", val_path, "validation transforms: PSNR on its views at the end");
+  app.add_option("--holdout", holdout, "hold out frames of the training file for validation: every:N (every N-th by file name, "
+                 "the LLFF / mip-NeRF 360 convention; N = 8 there)");
+  app.add_option("--box", box_text, "scene box x0,y0,z0,x1,y1,z1 (world units), overriding the data's");
+  app.add_option("--box-from", box_from, "where the scene box comes from: auto (sd_box, else instant-ngp's scale/offset/aabb_scale, "
+                 "else the cameras), file, cameras, or data (auto refined by a short warm-up run)")
+      ->check(CLI::IsMember({"auto", "file", "cameras", "data"}));
   tools::add_threads_option(app, threads);
   app.add_option("--report", report_path, "write a JSON report here");
   app.add_flag("-q,--quiet", quiet, "no progress output");
@@ -56,17 +80,36 @@ int main(int argc, char** argv) {
     const tools::ThreadLimit limit(threads);
     o.threads = threads;
     if (background != "random") o.background = tools::parse_rgb(background);
+    if (!box_text.empty() && app.count("--box-from")) throw InvalidInput("give --box or --box-from, not both");
+    if (!holdout.empty() && !val_path.empty()) throw InvalidInput("give --val or --holdout, not both");
+    int every = 0;
+    if (!holdout.empty()) {
+      char* end = nullptr;
+      const long n = holdout.rfind("every:", 0) == 0 ? std::strtol(holdout.c_str() + 6, &end, 10) : 0;
+      if (!end || *end != '\0' || n < 2 || n > 1000000) throw InvalidInput("--holdout must be every:N with N >= 2, not '" + holdout + "'");
+      every = static_cast<int>(n);
+    }
+    const NerfTransforms tr = tools::doing("reading " + transforms, [&] { return read_nerf_transforms(transforms); });
+    if (tr.frames.empty()) throw InvalidInput(transforms + ": no frames");
+    std::vector<NerfFrame> train_frames = tr.frames, val_frames;
+    if (every) {
+      FrameSplit split = holdout_split(tr.frames, every, transforms);
+      train_frames = std::move(split.train), val_frames = std::move(split.test);
+    } else if (!val_path.empty()) {
+      val_frames = read_nerf_transforms(val_path).frames;
+      if (val_frames.empty()) throw InvalidInput(val_path + ": no frames");
+    }
     {
       tools::PathPlan paths;
       paths.read("transforms file", transforms);
       paths.read("--val", val_path);
       double pixels = 0;  // of the training images, after --downscale
-      for (const std::string& t : {transforms, val_path})
-        if (!t.empty())
-          for (const NerfFrame& f : read_nerf_transforms(t).frames) {
-            paths.read("image of " + t, f.image);
-            pixels += std::ceil(double(f.camera.width) / downscale) * std::ceil(double(f.camera.height) / downscale);
-          }
+      for (const auto* frames : {&train_frames, &val_frames})
+        for (const NerfFrame& f : *frames) {
+          if (!fs::exists(f.image)) throw InvalidInput(transforms + ": image " + f.image.string() + " of frame '" + f.camera.name + "' not found");
+          paths.read("image of " + (frames == &val_frames && !val_path.empty() ? val_path : transforms), f.image);
+          pixels += std::ceil(double(f.camera.width) / downscale) * std::ceil(double(f.camera.height) / downscale);
+        }
       paths.write("-o", out);
       paths.write("--report", report_path);
       paths.check();
@@ -84,9 +127,40 @@ int main(int argc, char** argv) {
         throw InvalidInput(msg);
       }
     }
-    const Dataset data = tools::doing("reading the images of " + transforms, [&] { return read_nerf_dataset(transforms, downscale); });
+    // The scene box: by hand, or from the data (the rules of sd/radiance/bounds.h).
+    const BoxSource source = parse_box_source(box_from);
+    NerfTransforms train_tr = tr;
+    train_tr.frames = train_frames;
+    SceneBox box = box_text.empty() ? choose_scene_box(train_tr, source == BoxSource::Data ? BoxSource::Auto : source, transforms)
+                                    : parse_box(box_text);
+    if (!box_text.empty()) {
+      std::vector<Camera> cams;
+      for (const NerfFrame& f : train_frames) cams.push_back(f.camera);
+      box.cameras = static_cast<int>(cams.size()), box.cameras_inside = cameras_inside(cams, box.lo, box.hi), box.wants_outer = box.cameras_inside > 0;
+    }
+    Dataset data = tools::doing("reading the images of " + transforms, [&] { return read_frames(train_frames, transforms, downscale); });
+    data.bounds = box, data.box_lo = box.lo, data.box_hi = box.hi;
     std::optional<Dataset> val;
-    if (!val_path.empty()) val = tools::doing("reading the images of " + val_path, [&] { return read_nerf_dataset(val_path, downscale); });
+    if (!val_frames.empty())
+      val = tools::doing("reading the validation images", [&] { return read_frames(val_frames, val_path.empty() ? transforms : val_path, downscale); });
+    const SceneBox first = box;
+    double warmup_seconds = 0;
+    if (source == BoxSource::Data) {
+      const auto tw = std::chrono::steady_clock::now();
+      tools::Progress wbar("warm-up", static_cast<std::size_t>(kRefineSteps), quiet, "steps");
+      box = tools::doing("refining the scene box", [&] {
+        return refine_box_from_density(data, o, kRefineSteps, [&](int step) { wbar.update(static_cast<std::size_t>(step)); });
+      });
+      wbar.finish();
+      warmup_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - tw).count();
+      data.bounds = box, data.box_lo = box.lo, data.box_hi = box.hi;
+    }
+    const double share = share_of_rays_crossing(data, box.lo, box.hi);
+    if (!quiet) {
+      std::fprintf(stderr, "nerftrain: scene box [%.4g, %.4g, %.4g] – [%.4g, %.4g, %.4g] from %s: %s; %.1f %% of the %s rays cross it\n",
+                   box.lo[0], box.lo[1], box.lo[2], box.hi[0], box.hi[1], box.hi[2], box.rule.c_str(), box.reason.c_str(), 100 * share,
+                   data.images[0].channels == 4 ? "foreground" : "training");
+    }
     tools::Progress bar("train", static_cast<std::size_t>(o.steps), quiet, "steps");
     const auto t0 = std::chrono::steady_clock::now();
     double last_loss = 0, last_psnr = 0;
@@ -102,6 +176,14 @@ int main(int argc, char** argv) {
       if (step % 100 == 0 || step == o.steps)
         curve.push_back({{"step", step}, {"loss", loss}, {"psnr", p},
                          {"seconds", std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()}});
+    };
+    TrainOptions::Phases phases;
+    o.phases = &phases;
+    double first100 = 0;
+    const auto progress = o.progress;
+    o.progress = [&](int step, double loss, double p, std::size_t ns) {
+      progress(step, loss, p, ns);
+      if (step == std::min(100, o.steps)) first100 = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     };
     const NerfModel m = tools::doing("training", [&] { return train_nerf(data, o); });
     bar.finish();
@@ -122,7 +204,14 @@ int main(int argc, char** argv) {
                              {"final_batch_loss", last_loss},
                              {"final_batch_psnr", last_psnr},
                              {"occupied_fraction", m.occupancy().occupied_fraction()},
+                             {"box", box_report(box, share)},
+                             {"phases_seconds", {{"occupancy", phases.occupancy}, {"rays", phases.rays}, {"forward", phases.forward},
+                                                 {"composite", phases.composite}, {"backward", phases.backward},
+                                                 {"optimizer", phases.optimizer}}},
+                             {"first_100_steps_seconds", first100},
                              {"curve", curve}};
+    if (source == BoxSource::Data) report["box"]["refined_from"] = box_report(first, -1), report["box"]["warmup_seconds"] = warmup_seconds;
+    if (every) report["holdout"] = {{"every", every}, {"train_views", train_frames.size()}, {"test_views", val_frames.size()}};
     if (val) {
       double sum = 0;
       for (std::size_t k = 0; k < val->cameras.size(); ++k) {

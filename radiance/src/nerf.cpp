@@ -9,7 +9,9 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <fstream>
 
@@ -17,18 +19,19 @@ namespace sd {
 
 namespace fs = std::filesystem;
 
-Dataset read_nerf_dataset(const fs::path& transforms, int downscale) {
+Dataset read_frames(const std::vector<NerfFrame>& frames, const std::string& where, int downscale) {
   if (downscale < 1 || downscale > 64) throw InvalidInput("downscale must be in 1..64, not " + std::to_string(downscale));
+  if (frames.empty()) throw InvalidInput(where + ": no frames");
   Dataset d;
-  const NerfTransforms t = read_nerf_transforms(transforms);
-  for (const NerfFrame& f : t.frames) {
+  for (const NerfFrame& f : frames) {
+    if (!fs::exists(f.image)) throw InvalidInput(where + ": image " + f.image.string() + " of frame '" + f.camera.name + "' not found");
     Image img = read_image(f.image);
     if (img.channels != 3 && img.channels != 4)
       throw InvalidInput(f.image.string() + ": expected an RGB or RGBA image, it has " + std::to_string(img.channels) + " channels");
     Camera c = f.camera;
     if (img.width != c.width || img.height != c.height)
       throw InvalidInput(f.image.string() + ": image is " + std::to_string(img.width) + "x" + std::to_string(img.height) + ", " +
-                         transforms.string() + " says " + std::to_string(c.width) + "x" + std::to_string(c.height));
+                         where + " says " + std::to_string(c.width) + "x" + std::to_string(c.height));
     if (downscale > 1) {
       const int w = img.width / downscale, h = img.height / downscale;
       if (w < 1 || h < 1) throw InvalidInput(f.image.string() + ": too small to downscale by " + std::to_string(downscale));
@@ -48,11 +51,29 @@ Dataset read_nerf_dataset(const fs::path& transforms, int downscale) {
     d.cameras.push_back(c);
     d.images.push_back(std::move(img));
   }
-  if (d.cameras.empty()) throw InvalidInput(transforms.string() + ": no frames");
-  if (t.box) {
-    for (std::size_t k = 0; k < 3; ++k) d.box_lo[k] = (*t.box)[k], d.box_hi[k] = (*t.box)[k + 3];
-  }
   return d;
+}
+
+Dataset read_nerf_dataset(const fs::path& transforms, int downscale, BoxSource source) {
+  const NerfTransforms t = read_nerf_transforms(transforms);
+  if (t.frames.empty()) throw InvalidInput(transforms.string() + ": no frames");
+  const SceneBox box = choose_scene_box(t, source, transforms.string());
+  Dataset d = read_frames(t.frames, transforms.string(), downscale);
+  d.bounds = box, d.box_lo = box.lo, d.box_hi = box.hi;
+  return d;
+}
+
+FrameSplit holdout_split(const std::vector<NerfFrame>& frames, int every, const std::string& where) {
+  if (every < 2) throw InvalidInput(where + ": --holdout every:N needs N >= 2 (every:1 would leave nothing to train on)");
+  std::vector<const NerfFrame*> sorted;
+  for (const NerfFrame& f : frames) sorted.push_back(&f);
+  std::stable_sort(sorted.begin(), sorted.end(), [](const NerfFrame* a, const NerfFrame* b) { return a->image < b->image; });
+  FrameSplit s;
+  for (std::size_t k = 0; k < sorted.size(); ++k) (k % static_cast<std::size_t>(every) == 0 ? s.test : s.train).push_back(*sorted[k]);
+  if (s.train.empty() || s.test.empty())
+    throw InvalidInput(where + ": --holdout every:" + std::to_string(every) + " of its " + std::to_string(frames.size()) +
+                       " frames leaves an empty " + (s.train.empty() ? "training" : "test") + " split");
+  return s;
 }
 
 void camera_ray(const Camera& c, double u, double v, float o[3], float d[3]) {
@@ -310,9 +331,19 @@ NerfModel train_nerf(const Dataset& data, const TrainOptions& o) {
   RayBatch rays;
   std::vector<float> sigma, rgb, d_sigma, d_rgb, gt, bgs;
   const int cap = o.max_samples_per_ray;
+  TrainOptions::Phases phases;
+  using Clock = std::chrono::steady_clock;
+  auto lap = [t = Clock::now()](double& into) mutable {
+    const auto now = Clock::now();
+    into += std::chrono::duration<double>(now - t).count();
+    t = now;
+  };
+  double ignored = 0;
   for (int step = 0; step < o.steps; ++step) {
+    lap(ignored);
     if (step >= o.occupancy_warmup && (step - o.occupancy_warmup) % o.occupancy_interval == 0)
       m.occupancy().update(f, m.unit_step(), 1.0, rng.next(), o.threads);
+    lap(phases.occupancy);
     // A batch of random pixels from random images, each over a random background.
     rays.clear(), gt.clear(), bgs.clear();
     for (int r = 0; r < o.batch_rays; ++r) {
@@ -333,7 +364,9 @@ NerfModel train_nerf(const Dataset& data, const TrainOptions& o) {
     }
     const std::size_t ns = rays.samples();
     sigma.resize(ns), rgb.resize(3 * ns), d_sigma.assign(ns, 0.0f), d_rgb.assign(3 * ns, 0.0f);
+    lap(phases.rays);
     if (ns) f.forward(rays.x.data(), rays.dirs.data(), ns, sigma.data(), rgb.data(), batch, o.threads);
+    lap(phases.forward);
     double loss = 0;
     const float norm = 2.0f / (3.0f * static_cast<float>(o.batch_rays));
     for (int r = 0; r < o.batch_rays; ++r) {
@@ -350,22 +383,69 @@ NerfModel train_nerf(const Dataset& data, const TrainOptions& o) {
         composite_backward(sigma.data() + a, rgb.data() + 3 * a, rays.dt.data() + a, n, bg, c, g, 0.0f, d_sigma.data() + a, d_rgb.data() + 3 * a);
     }
     loss /= 3.0 * o.batch_rays;
+    lap(phases.composite);
     if (ns) {
       std::fill(grads.grid.begin(), grads.grid.end(), 0.0f);
       std::fill(grads.density.begin(), grads.density.end(), 0.0f);
       std::fill(grads.colour.begin(), grads.colour.end(), 0.0f);
       f.backward(batch, d_sigma.data(), d_rgb.data(), grads, o.threads);
+      lap(phases.backward);
       const double frac = o.steps > 1 ? static_cast<double>(step) / (o.steps - 1) : 0.0;
       const float lr = static_cast<float>(o.lr * std::pow(double(o.lr_final) / o.lr, frac));
       grid_adam.options().lr = dens_adam.options().lr = col_adam.options().lr = lr;
       grid_adam.step(f.grid().params().data(), grads.grid.data());
       dens_adam.step(f.density_mlp().params().data(), grads.density.data());
       col_adam.step(f.colour_mlp().params().data(), grads.colour.data());
+      lap(phases.optimizer);
     }
+    if (o.phases) *o.phases = phases;
     if (o.progress) o.progress(step + 1, loss, loss > 0 ? -10 * std::log10(loss) : 200.0, ns);
     if (o.inspect && o.inspect_interval > 0 && ((step + 1) % o.inspect_interval == 0 || step + 1 == o.steps)) o.inspect(step + 1, m);
   }
   return m;
+}
+
+SceneBox refine_box_from_density(const Dataset& data, const TrainOptions& options, int steps, const std::function<void(int)>& progress) {
+  TrainOptions w;
+  w.field.grid = {8, 2, 14, 16, 128};
+  w.field.density_hidden = 32, w.field.colour_hidden = 32;
+  w.steps = steps, w.batch_rays = 1024, w.march_steps = 128, w.max_samples_per_ray = 256;
+  w.occupancy = options.occupancy, w.occupancy_warmup = 0, w.occupancy_interval = 16;
+  w.seed = options.seed, w.threads = options.threads, w.background = options.background;
+  w.lr = options.lr, w.lr_final = options.lr;
+  if (progress) w.progress = [&](int step, double, double, std::size_t) { progress(step); };
+  NerfModel m = train_nerf(data, w);
+  m.occupancy().update(m.field(), m.unit_step(), 1.0, options.seed + 1, options.threads);
+  const OccupancyGrid& g = m.occupancy();
+  const int r = g.resolution();
+  std::vector<int> cells[3];
+  for (int k = 0; k < r; ++k)
+    for (int j = 0; j < r; ++j)
+      for (int i = 0; i < r; ++i)
+        if (g.occupied_cell(i, j, k)) cells[0].push_back(i), cells[1].push_back(j), cells[2].push_back(k);
+  SceneBox b = data.bounds;
+  if (cells[0].empty()) {
+    b.reason += "; a warm-up found no density to refine it with";
+    return b;
+  }
+  b.rule = "data";
+  for (std::size_t a = 0; a < 3; ++a) {
+    std::vector<int>& c = cells[a];
+    std::sort(c.begin(), c.end());
+    const double lo_cell = c[static_cast<std::size_t>(0.005 * static_cast<double>(c.size() - 1))];
+    const double hi_cell = c[static_cast<std::size_t>(0.995 * static_cast<double>(c.size() - 1))] + 1.0;
+    const double ext = data.box_hi[a] - data.box_lo[a], cell = ext / r;
+    double lo = data.box_lo[a] + lo_cell * cell, hi = data.box_lo[a] + hi_cell * cell;
+    const double grow = 2 * cell + 0.05 * (hi - lo);
+    lo = std::max<double>(data.box_lo[a], lo - grow), hi = std::min<double>(data.box_hi[a], hi + grow);
+    b.lo[a] = static_cast<float>(lo), b.hi[a] = static_cast<float>(hi);
+  }
+  b.cameras_inside = cameras_inside(data.cameras, b.lo, b.hi);
+  char msg[200];
+  std::snprintf(msg, sizeof msg, "%s, refined by a %d-step warm-up to where density accumulated (%.1f %% of its cells)", data.bounds.rule.c_str(), steps,
+                100 * g.occupied_fraction());
+  b.reason = msg;
+  return b;
 }
 
 }  // namespace sd

@@ -44,7 +44,14 @@ void OccupancyGrid::update(const RadianceField& field, float step, double fracti
     v = std::max(v * o_.decay, sigma[t]);
   }
   step_ = step;
-  for (std::size_t c = 0; c < n; ++c) bits_[c] = values_[c] * step >= o_.threshold ? 1 : 0;
+  // A cell is occupied when its optical thickness per step reaches the threshold, or the mean
+  // over the grid when that is lower (Instant-NGP's min(threshold, mean density)): an untrained
+  // field is thin everywhere, and skipping starts from the first updates without emptying it.
+  double mean = 0;
+  for (float v : values_) mean += v;
+  mean = mean * step / static_cast<double>(n);
+  const double threshold = std::min<double>(o_.threshold, mean);
+  for (std::size_t c = 0; c < n; ++c) bits_[c] = double(values_[c]) * step >= threshold ? 1 : 0;
 }
 
 bool OccupancyGrid::occupied(const float x[3]) const {

@@ -136,15 +136,46 @@ void write_cameras_json(const fs::path& path, const std::vector<Camera>& cameras
   write_file_atomic(path, root.dump(1) + "\n");
 }
 
+namespace {
+// A key of the frame when it has it, else of the file's top level (nerfstudio writes intrinsics
+// per frame; instant-ngp lets frames override them).
+const json* lookup(const json& root, const json& frame, const char* key) {
+  if (frame.contains(key)) return &frame[key];
+  if (root.contains(key)) return &root[key];
+  return nullptr;
+}
+double number_of(const json* v, const char* key, const std::string& where) {
+  if (!v->is_number()) throw InvalidInput(where + ": '" + key + "' must be a number");
+  const double x = v->get<double>();
+  if (!std::isfinite(x)) throw InvalidInput(where + ": '" + key + "' must be finite");
+  return x;
+}
+// Focal length along one axis as instant-ngp reads it: x_fov (degrees), else fl_x, else
+// camera_angle_x (radians); 0 when none is given.
+double focal_along(const json& root, const json& frame, char axis, int pixels, const std::string& where) {
+  // (Spelled out: GCC 12 warns falsely on std::string(1, c) + "…".)
+  const std::string fov_key = axis == 'x' ? "x_fov" : "y_fov", fl_key = axis == 'x' ? "fl_x" : "fl_y";
+  const std::string angle_key = axis == 'x' ? "camera_angle_x" : "camera_angle_y";
+  auto from_angle = [&](double radians, const std::string& key) {
+    if (!(radians > 0 && radians < M_PI)) throw InvalidInput(where + ": '" + key + "' must be an angle in (0, pi) radians (0..180 degrees for x_fov/y_fov)");
+    return 0.5 * pixels / std::tan(0.5 * radians);
+  };
+  if (const json* v = lookup(root, frame, fov_key.c_str())) return from_angle(number_of(v, fov_key.c_str(), where) * M_PI / 180, fov_key);
+  if (const json* v = lookup(root, frame, fl_key.c_str())) return number_of(v, fl_key.c_str(), where);
+  if (const json* v = lookup(root, frame, angle_key.c_str())) return from_angle(number_of(v, angle_key.c_str(), where), angle_key);
+  return 0;
+}
+}  // namespace
+
 NerfTransforms read_nerf_transforms(const fs::path& path) {
   const json root = parse_json_file(path);
   const std::string where = path.string();
   if (!root.is_object()) throw InvalidInput(where + ": expected a JSON object");
   if (!root.contains("frames") || !root["frames"].is_array()) throw InvalidInput(where + ": missing 'frames' list");
   const fs::path dir = path.parent_path();
+  for (const char* key : {"w", "h"})
+    if (root.contains(key)) get_pixels(root, key, where);  // checked even when no frame uses it
   std::vector<NerfFrame> frames;
-  int width = root.contains("w") ? get_pixels(root, "w", where) : 0;
-  int height = root.contains("h") ? get_pixels(root, "h", where) : 0;
   for (std::size_t k = 0; k < root["frames"].size(); ++k) {
     const json& f = root["frames"][k];
     const std::string fw = where + ": frame " + std::to_string(k);
@@ -153,10 +184,12 @@ NerfTransforms read_nerf_transforms(const fs::path& path) {
     if (!f.contains("transform_matrix") || !f["transform_matrix"].is_array() || f["transform_matrix"].size() < 3)
       throw InvalidInput(fw + ": missing 4x4 'transform_matrix'");
     NerfFrame nf;
-    const std::string fp = f["file_path"].get<std::string>();
+    std::string fp = f["file_path"].get<std::string>();
+    std::replace(fp.begin(), fp.end(), '\\', '/');  // written on Windows
     nf.image = dir / fp;
+    // file_path often comes without its extension (NeRF-synthetic "./train/r_0").
     if (nf.image.extension().empty() || !fs::exists(nf.image)) {
-      for (const char* ext : {".png", ".jpg", ".jpeg", ".exr"}) {
+      for (const char* ext : {".png", ".jpg", ".jpeg", ".PNG", ".JPG", ".JPEG", ".exr"}) {
         fs::path cand = dir / (fp + ext);
         if (fs::exists(cand)) { nf.image = cand; break; }
       }
@@ -170,27 +203,39 @@ NerfTransforms read_nerf_transforms(const fs::path& path) {
         m(r, q) = row[q].get<double>();
       }
     }
-    if (width == 0 || height == 0) {
-      int ch;
-      if (!fs::exists(nf.image)) throw InvalidInput(fw + ": no 'w'/'h' in the file and image " + nf.image.string() + " not found");
-      read_image_size(nf.image, width, height, ch);
-    }
+    // Image size: the frame's w/h, the file's, or the image's own.
     Camera& c = nf.camera;
+    const json* w = lookup(root, f, "w");
+    const json* h = lookup(root, f, "h");
+    if (w && h) {
+      c.width = get_pixels(f.contains("w") ? f : root, "w", f.contains("w") ? fw : where);
+      c.height = get_pixels(f.contains("h") ? f : root, "h", f.contains("h") ? fw : where);
+    } else {
+      if (!fs::exists(nf.image)) throw InvalidInput(fw + ": no 'w'/'h' given and image " + nf.image.string() + " not found");
+      int ch;
+      read_image_size(nf.image, c.width, c.height, ch);
+    }
+    // Lens distortion is not modelled: refused rather than trained as if it were a pinhole.
+    for (const char* key : {"k1", "k2", "k3", "k4", "p1", "p2"})
+      if (const json* v = lookup(root, f, key); v && number_of(v, key, fw) != 0)
+        throw InvalidInput(fw + ": lens distortion ('" + key + "' = " + v->dump() +
+                           ") is not supported; undistort the images first (e.g. COLMAP's image_undistorter) and drop the coefficients");
+    if (const json* v = lookup(root, f, "camera_model"); v && v->is_string()) {
+      const std::string model = v->get<std::string>();
+      if (model.find("FISHEYE") != std::string::npos || model.find("EQUIRECTANGULAR") != std::string::npos)
+        throw InvalidInput(fw + ": camera_model " + model + " is not a pinhole camera; undistort the images to a pinhole model first");
+    }
     c.id = static_cast<int>(k);
     c.name = fs::path(fp).filename().string();
-    c.width = width;
-    c.height = height;
-    if (root.contains("fl_x")) {
-      c.fx = get_number(root, "fl_x", where);
-      c.fy = root.contains("fl_y") ? get_number(root, "fl_y", where) : c.fx;
-    } else {
-      const double angle = get_number(root, "camera_angle_x", where);
-      if (!(angle > 0 && angle < M_PI)) throw InvalidInput(where + ": camera_angle_x must be in (0, pi)");
-      c.fx = c.fy = 0.5 * width / std::tan(0.5 * angle);
-      if (root.contains("camera_angle_y")) c.fy = 0.5 * height / std::tan(0.5 * get_number(root, "camera_angle_y", where));
-    }
-    c.cx = root.contains("cx") ? get_number(root, "cx", where) : width / 2.0;
-    c.cy = root.contains("cy") ? get_number(root, "cy", where) : height / 2.0;
+    c.fx = focal_along(root, f, 'x', c.width, fw);
+    c.fy = focal_along(root, f, 'y', c.height, fw);
+    if (c.fx == 0 && c.fy == 0) throw InvalidInput(fw + ": no focal length (give camera_angle_x, fl_x or x_fov)");
+    if (c.fx == 0) c.fx = c.fy;
+    if (c.fy == 0) c.fy = c.fx;
+    const json* cx = lookup(root, f, "cx");
+    const json* cy = lookup(root, f, "cy");
+    c.cx = cx ? number_of(cx, "cx", fw) : c.width / 2.0;
+    c.cy = cy ? number_of(cy, "cy", fw) : c.height / 2.0;
     // OpenGL camera axes (x right, y up, −z forward) → OpenCV (x right, y down, z forward).
     Eigen::Matrix3d c2w = m.topLeftCorner<3, 3>();
     c2w.col(1) = -c2w.col(1);
@@ -201,20 +246,46 @@ NerfTransforms read_nerf_transforms(const fs::path& path) {
   }
   NerfTransforms t;
   t.frames = std::move(frames);
-  if (root.contains("sd_box")) {
-    const json& b = root["sd_box"];
+  auto corners = [&](const char* key) {
+    const json& b = root[key];
     auto number = [](const json& v) { return v.is_number(); };
     if (!b.is_array() || b.size() != 2 || !b[0].is_array() || !b[1].is_array() || b[0].size() != 3 || b[1].size() != 3 ||
         !std::all_of(b[0].begin(), b[0].end(), number) || !std::all_of(b[1].begin(), b[1].end(), number))
-      throw InvalidInput(where + ": 'sd_box' must be [[x,y,z],[x,y,z]]");
+      throw InvalidInput(where + ": '" + key + "' must be [[x,y,z],[x,y,z]]");
     std::array<float, 6> box{};
     for (std::size_t k = 0; k < 3; ++k) {
       box[k] = b[0][k].get<float>();
       box[k + 3] = b[1][k].get<float>();
-      if (!(box[k + 3] > box[k])) throw InvalidInput(where + ": 'sd_box' is empty");
+      if (!std::isfinite(box[k]) || !std::isfinite(box[k + 3]) || !(box[k + 3] > box[k])) throw InvalidInput(where + ": '" + key + "' is empty");
     }
-    t.box = box;
+    return box;
+  };
+  if (root.contains("sd_box")) t.box = corners("sd_box");
+  // instant-ngp's scene keys (nerf_loader.cu), kept as written; sd::scene_box applies them.
+  if (root.contains("scale")) {
+    const double s = number_of(&root["scale"], "scale", where);
+    if (!(s > 0)) throw InvalidInput(where + ": 'scale' must be positive");
+    t.ngp.scale = s;
   }
+  if (root.contains("offset")) {
+    const json& o = root["offset"];
+    if (o.is_number()) {
+      const double v = number_of(&o, "offset", where);
+      t.ngp.offset = std::array<double, 3>{v, v, v};
+    } else if (o.is_array() && o.size() == 3 && std::all_of(o.begin(), o.end(), [](const json& v) { return v.is_number(); })) {
+      std::array<double, 3> v{};
+      for (std::size_t k = 0; k < 3; ++k) v[k] = number_of(&o[k], "offset", where);
+      t.ngp.offset = v;
+    } else {
+      throw InvalidInput(where + ": 'offset' must be a number or [x,y,z]");
+    }
+  }
+  if (root.contains("aabb_scale")) {
+    const double a = number_of(&root["aabb_scale"], "aabb_scale", where);
+    if (!(a >= 1 && a <= 128)) throw InvalidInput(where + ": 'aabb_scale' must be in 1..128 (instant-ngp's limit), not " + root["aabb_scale"].dump());
+    t.ngp.aabb_scale = a;
+  }
+  if (root.contains("aabb")) t.ngp.aabb = corners("aabb");
   return t;
 }
 

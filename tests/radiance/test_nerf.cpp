@@ -7,6 +7,7 @@
 #include <sd/core/error.h>
 #include <sd/core/file.h>
 #include <sd/core/rng.h>
+#include <sd/radiance/bounds.h>
 #include <sd/radiance/nerf.h>
 #include <sd/splat/camera.h>
 #include <sd/splat/rasterizer.h>
@@ -18,14 +19,15 @@
 using namespace sd;
 
 namespace {
-// A few large coloured Gaussians inside [−0.8, 0.8]³, rendered with alpha from an orbit.
-Dataset tiny_dataset(int views, int size) {
+// A few large coloured Gaussians inside [−0.8, 0.8]³ (moved to `at` and scaled by `scale`),
+// rendered with alpha from an orbit; the box is [−1, 1]³ moved and scaled alike.
+Dataset tiny_dataset(int views, int size, const Eigen::Vector3f& at = Eigen::Vector3f::Zero(), float scale = 1) {
   Gaussians g;
   g.resize(6, 0);
   const float pos[6][3] = {{0, 0, 0}, {0.5f, 0, 0}, {-0.4f, 0.3f, 0.1f}, {0, -0.4f, 0.3f}, {0.1f, 0.4f, -0.4f}, {-0.3f, -0.3f, -0.3f}};
   for (int i = 0; i < 6; ++i) {
-    g.means.row(i) << pos[i][0], pos[i][1], pos[i][2];
-    g.log_scales.row(i).setConstant(std::log(0.18f));
+    g.means.row(i) << pos[i][0] * scale + at.x(), pos[i][1] * scale + at.y(), pos[i][2] * scale + at.z();
+    g.log_scales.row(i).setConstant(std::log(0.18f * scale));
     g.opacity_logits(i) = 3.0f;
     g.sh(i, 0) = static_cast<float>((i % 3 == 0 ? 1.2 : -0.8));
     g.sh(i, 1) = static_cast<float>((i % 3 == 1 ? 1.2 : -0.8));
@@ -34,7 +36,7 @@ Dataset tiny_dataset(int views, int size) {
   OrbitOptions oo;
   oo.count = views, oo.width = size, oo.height = size, oo.elevation_deg = 25;
   Dataset d;
-  d.box_lo = {-1, -1, -1}, d.box_hi = {1, 1, 1};
+  d.box_lo = {at.x() - scale, at.y() - scale, at.z() - scale}, d.box_hi = {at.x() + scale, at.y() + scale, at.z() + scale};
   Rasterizer r;
   RenderResult out;
   RasterOptions ro;
@@ -81,7 +83,7 @@ TEST_CASE("a short training run raises held-out PSNR well above its start", "[ra
   TrainOptions o;
   o.field.grid = {8, 2, 14, 4, 64};
   o.field.density_hidden = 32, o.field.colour_hidden = 32;
-  o.steps = 300, o.batch_rays = 512, o.march_steps = 128, o.occupancy.resolution = 32, o.occupancy_warmup = 64;
+  o.steps = 300, o.batch_rays = 512, o.march_steps = 128, o.occupancy.resolution = 32;
   o.seed = 3;
   const Camera& held = all.cameras.back();
   const Image truth = over(all.images.back(), 1.0f);
@@ -98,6 +100,34 @@ TEST_CASE("a short training run raises held-out PSNR well above its start", "[ra
   // Deterministic for a seed and thread count.
   const NerfModel again = train_nerf(train, o);
   CHECK(again.field().grid().params() == m.field().grid().params());
+}
+
+TEST_CASE("off-centre data without a box: the camera box holds the content and trains as well as the true box", "[radiance][nerf][bounds][slow]") {
+  const Eigen::Vector3f at(6, -3, 9);
+  const float scale = 2.5f;
+  Dataset all = tiny_dataset(20, 32, at, scale);
+  Dataset boxed = all;
+  boxed.cameras.pop_back(), boxed.images.pop_back();
+  Dataset estimated = boxed;
+  const SceneBox b = box_from_cameras(estimated.cameras, "tiny");
+  estimated.box_lo = b.lo, estimated.box_hi = b.hi;
+  // The content: the extent of the Gaussians' centres (tiny_dataset's) ± 2 standard deviations.
+  const float lo[3] = {-0.4f, -0.4f, -0.4f}, hi[3] = {0.5f, 0.4f, 0.3f};
+  for (int k = 0; k < 3; ++k) {
+    CHECK(b.lo[static_cast<std::size_t>(k)] < at(k) + scale * (lo[k] - 2 * 0.18f));
+    CHECK(b.hi[static_cast<std::size_t>(k)] > at(k) + scale * (hi[k] + 2 * 0.18f));
+  }
+  CHECK(share_of_rays_crossing(estimated, b.lo, b.hi, 1) == 1.0);
+  TrainOptions o;
+  o.field.grid = {8, 2, 14, 4, 64};
+  o.field.density_hidden = 32, o.field.colour_hidden = 32;
+  o.steps = 300, o.batch_rays = 512, o.march_steps = 128, o.occupancy.resolution = 32, o.seed = 5;
+  const Image truth = over(all.images.back(), 1.0f);
+  const double p_boxed = psnr(train_nerf(boxed, o).render(all.cameras.back(), {1, 1, 1}).rgb, truth);
+  const double p_est = psnr(train_nerf(estimated, o).render(all.cameras.back(), {1, 1, 1}).rgb, truth);
+  INFO("held out: " << p_boxed << " dB with the true box, " << p_est << " dB with the camera box [" << b.lo[0] << ", " << b.hi[0] << "]");
+  CHECK(p_boxed > 22);
+  CHECK(p_est > p_boxed - 1);
 }
 
 TEST_CASE("checkpoints round-trip and corrupt ones are refused", "[radiance][nerf][errors]") {

@@ -24,7 +24,6 @@ TEST_CASE("bulba.ply loads, round-trips byte for byte and renders sensibly", "[s
   }
   const LoadedScene loaded = load_gaussians(path);
   const Gaussians& g = loaded.gaussians;
-  const ReadStats& rep = loaded.stats;
   CHECK(g.size() == 11982);
   CHECK(g.sh_degree == 3);
   CHECK(g.extras.size() == 3);  // nx ny nz

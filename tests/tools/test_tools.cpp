@@ -659,6 +659,71 @@ TEST_CASE("cageedit rotates, scales and bends exactly what the region selects", 
   }
 }
 
+TEST_CASE("nerftrain on a user's dataset: off the origin, no sd_box, one file split by --holdout", "[tools][radiance][bounds]") {
+  test::TempDir d;
+  write_gaussians(d / "limb.ply", limb_scene());
+  const std::string data = (d / "data").string();
+  Run r = run("nerfdata " + (d / "limb.ply").string() + " -o " + data +
+                  " --train 16 --val 0 --test 0 --size 24 --place 20,-5,3,24,-1,7 --distances 5,10 --no-box --quiet",
+              d.path());
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  const auto tj = nlohmann::json::parse(test::read_bytes(fs::path(data) / "transforms_train.json"));
+  CHECK_FALSE(tj.contains("sd_box"));
+  double near = 1e9, far = 0;
+  for (const auto& f : read_nerf_transforms(fs::path(data) / "transforms_train.json").frames) {
+    const double dist = (f.camera.centre() - Eigen::Vector3d(22, -3, 5)).norm();
+    near = std::min(near, dist), far = std::max(far, dist);
+  }
+  CHECK(near == Approx(5).margin(0.5));
+  CHECK(far == Approx(10).margin(0.5));
+  const std::string report = (d / "t.json").string();
+  r = run("nerftrain " + data + "/transforms_train.json -o " + (d / "m.ngp").string() +
+              " --steps 5 --batch-rays 64 --levels 2 --log2-table 10 --occupancy 16 --holdout every:4 --report " + report + " --quiet",
+          d.path());
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  const auto rep = nlohmann::json::parse(test::read_bytes(report));
+  CHECK(rep["box"]["rule"] == "cameras");
+  CHECK(rep["holdout"]["train_views"] == 12);
+  CHECK(rep["holdout"]["test_views"] == 4);
+  CHECK(rep["views"] == 12);
+  CHECK(rep.contains("val_psnr_white"));
+  CHECK(rep["box"]["share_of_rays_crossing"].get<double>() == Approx(1.0));
+  CHECK(rep["phases_seconds"]["forward"].get<double>() > 0);
+  // The estimated box holds the placed scene's box.
+  for (int k = 0; k < 3; ++k) {
+    CHECK(rep["box"]["lo"][k].get<double>() < std::vector<double>{20, -5, 3}[static_cast<std::size_t>(k)]);
+    CHECK(rep["box"]["hi"][k].get<double>() > std::vector<double>{24, -1, 7}[static_cast<std::size_t>(k)]);
+  }
+  // --box-from data refines it from a warm-up and says so.
+  r = run("nerftrain " + data + "/transforms_train.json -o " + (d / "m2.ngp").string() +
+              " --steps 2 --batch-rays 64 --levels 2 --log2-table 10 --occupancy 16 --box-from data --report " + report + " --quiet",
+          d.path());
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  const auto rep2 = nlohmann::json::parse(test::read_bytes(report));
+  CHECK(rep2["box"]["refined_from"]["rule"] == "cameras");
+  CHECK(rep2["box"]["hi"][0].get<double>() - rep2["box"]["lo"][0].get<double>() <=
+        rep2["box"]["refined_from"]["hi"][0].get<double>() - rep2["box"]["refined_from"]["lo"][0].get<double>());
+  // Errors, one line each.
+  const std::string base = "nerftrain " + data + "/transforms_train.json -o " + (d / "x.ngp").string() + " --steps 1 ";
+  for (const auto& [args, message] : std::vector<std::pair<std::string, std::string>>{
+           {"--box-from file", "--box-from file, but the file has neither 'sd_box' nor instant-ngp's"},
+           {"--box 1,2,3", "--box must be six numbers x0,y0,z0,x1,y1,z1, not '1,2,3'"},
+           {"--box 0,0,0,1,1,1 --box-from cameras", "give --box or --box-from, not both"},
+           {"--holdout every:1", "--holdout must be every:N with N >= 2, not 'every:1'"},
+           {"--holdout 8", "--holdout must be every:N"},
+           {"--holdout every:8 --val " + data + "/transforms_train.json", "give --val or --holdout, not both"}}) {
+    r = run(base + args, d.path());
+    INFO(args << ": " << r.err);
+    CHECK(r.code != 0);
+    CHECK(r.err.find(message) != std::string::npos);
+    CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
+    CHECK_FALSE(fs::exists(d / "x.ngp"));
+  }
+}
+
 TEST_CASE("nerfdata, nerftrain, nerfrender and nerfeval run end to end", "[tools][radiance]") {
   test::TempDir d;
   write_gaussians(d / "limb.ply", limb_scene());

@@ -9,6 +9,7 @@
 /// unoccupied cells; compositing stops below transmittance 1e-4.
 #include <sd/core/image/image.h>
 #include <sd/core/image/metrics.h>
+#include <sd/radiance/bounds.h>
 #include <sd/radiance/field.h>
 #include <sd/radiance/occupancy.h>
 #include <sd/splat/camera.h>
@@ -27,13 +28,26 @@ struct Dataset {
   std::vector<Camera> cameras;
   std::vector<Image> images;  ///< RGB or RGBA in [0, 1], one per camera, of that camera's size
   std::array<float, 3> box_lo{-1.5f, -1.5f, -1.5f}, box_hi{1.5f, 1.5f, 1.5f};
+  SceneBox bounds;  ///< how the box was chosen (read_nerf_dataset fills it)
 };
 
-/// Reads a NeRF-synthetic `transforms_*.json` and its images (RGBA PNGs keep alpha), optionally
-/// downscaled by an integer factor (box filter; intrinsics scaled). The scene box is the
-/// NeRF-synthetic cube [−1.5, 1.5]³ unless the file has "sd_box": [[x,y,z],[x,y,z]]. Throws
-/// InvalidInput / IoError naming the file.
-Dataset read_nerf_dataset(const std::filesystem::path& transforms, int downscale = 1);
+/// Reads the images of `frames` (RGBA PNGs keep alpha; RGB images such as JPEGs are opaque, their
+/// background is what they show), optionally downscaled by an integer factor (box filter;
+/// intrinsics scaled). `where` names the transforms file in errors: a missing image, an image
+/// whose size is not the frame's w×h, no frames. The box is left as it is.
+Dataset read_frames(const std::vector<NerfFrame>& frames, const std::string& where, int downscale = 1);
+
+/// Reads a transforms file and its images (read_frames) with the scene box chosen by
+/// choose_scene_box(…, source). Throws InvalidInput / IoError naming the file.
+Dataset read_nerf_dataset(const std::filesystem::path& transforms, int downscale = 1, BoxSource source = BoxSource::Auto);
+
+/// The LLFF / mip-NeRF 360 split of one transforms file: frames sorted by file_path, every
+/// `every`-th (0, every, 2·every, …) held out for testing. Throws InvalidInput when a split
+/// would be empty.
+struct FrameSplit {
+  std::vector<NerfFrame> train, test;
+};
+FrameSplit holdout_split(const std::vector<NerfFrame>& frames, int every, const std::string& where);
 
 /// Everything a training run takes (defaults: the recipe that meets the bundled scene's target).
 struct TrainOptions {
@@ -46,7 +60,9 @@ struct TrainOptions {
   float lr = 1e-2f;
   float lr_final = 1e-3f;  ///< exponential decay from lr to this over the run
   float l2 = 1e-6f;        ///< on MLP weights only
-  int occupancy_interval = 16, occupancy_warmup = 128;
+  /// Occupancy-grid updates every `occupancy_interval` steps from step `occupancy_warmup` on
+  /// (Instant-NGP: from step 0, every 16).
+  int occupancy_interval = 16, occupancy_warmup = 0;
   std::uint64_t seed = 1;
   int threads = 0;
   /// Background the RGBA images are composited on while training: a fixed colour, or (empty, the
@@ -57,6 +73,16 @@ struct TrainOptions {
   /// Called every `inspect_interval` steps (and after the last) with the model as it is then.
   std::function<void(int step, const class NerfModel& model)> inspect;
   int inspect_interval = 0;
+  /// Where the time went (seconds, summed over the run), when given.
+  struct Phases {
+    double occupancy = 0;  ///< occupancy-grid updates
+    double rays = 0;       ///< drawing pixels and marching their rays
+    double forward = 0;    ///< encoding and networks, forward
+    double composite = 0;  ///< compositing, the loss and its gradient along the rays
+    double backward = 0;   ///< networks and encoding, backward
+    double optimizer = 0;  ///< Adam
+  };
+  Phases* phases = nullptr;
 };
 
 /// Memory train_nerf needs for a configuration, estimated from the sizes it allocates (without
@@ -110,6 +136,13 @@ class NerfModel {
 
 /// Trains a model on `data`. Deterministic for a given seed and thread count.
 NerfModel train_nerf(const Dataset& data, const TrainOptions& options);
+
+/// The box of `data` refined from where density accumulates (--box-from data): a small, fast
+/// field is trained for `steps` steps in data's box, and the extent of the occupancy cells that
+/// then hold density (their 0.5–99.5 % quantiles per axis, so that a few floaters do not count)
+/// grown by two cells and 5 % a side, within the first box, is returned (rule "data").
+/// `progress` (optional) is called after each warm-up step.
+SceneBox refine_box_from_density(const Dataset& data, const TrainOptions& options, int steps, const std::function<void(int)>& progress = {});
 
 /// Ray of pixel (u, v) of `camera` in world space (unit direction).
 void camera_ray(const Camera& camera, double u, double v, float origin[3], float direction[3]);

@@ -1,7 +1,9 @@
 #pragma once
 /// \file Occupancy grid over the unit cube (Instant-NGP, [instant-ngp]): per cell an exponential
 /// moving maximum of the density, value ← max(value · decay, σ(random point in the cell)), and a
-/// cell is occupied while value · step ≥ threshold (an optical thickness per marching step).
+/// cell is occupied while value · step ≥ min(threshold, the grid's mean of value · step) (an
+/// optical thickness per marching step; the mean lets an untrained, thin field be skipped where
+/// it is thinnest from the first update on).
 /// Ray marching skips unoccupied cells.
 #include <cstdint>
 #include <vector>

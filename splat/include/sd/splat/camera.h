@@ -53,14 +53,31 @@ struct NerfFrame {
   Camera camera;
   std::filesystem::path image;  ///< resolved image path (extension added when the file has none)
 };
-/// A NeRF dataset's transforms file: its frames and, when it has one, the scene box "sd_box".
+/// instant-ngp's scene keys of a transforms file, as written (absent ones stay empty). instant-ngp
+/// maps a world point p to x = (p·scale + offset) with the axes cycled (x, y, z ← y, z, x) and
+/// renders [0.5 − aabb_scale/2, 0.5 + aabb_scale/2]³ of that space; `aabb` [[lo],[hi]] (world)
+/// sets scale = 1/longest side and offset = 0.5 − centre·scale. Defaults: scale 0.33, offset 0.5,
+/// aabb_scale 1 (instant-ngp's nerf_loader).
+struct InstantNgpKeys {
+  std::optional<double> scale, aabb_scale;
+  std::optional<std::array<double, 3>> offset;
+  std::optional<std::array<float, 6>> aabb;
+  bool any() const { return scale || aabb_scale || offset || aabb; }
+};
+/// A NeRF dataset's transforms file: its frames, the scene box "sd_box" when it has one, and
+/// instant-ngp's scene keys.
 struct NerfTransforms {
   std::vector<NerfFrame> frames;
   std::optional<std::array<float, 6>> box;  ///< lo x, y, z, hi x, y, z
+  InstantNgpKeys ngp;
 };
-/// Reads a NeRF-synthetic / instant-ngp `transforms*.json`. Image sizes come from `w`/`h` when
-/// present, otherwise from the first frame's image file. Throws InvalidInput naming the file and
-/// the frame (or "sd_box" when it is not [[x,y,z],[x,y,z]] with lo < hi).
+/// Reads a NeRF-synthetic / instant-ngp / nerfstudio `transforms*.json`. Intrinsics (`w`, `h`,
+/// `fl_x`, `fl_y`, `cx`, `cy`, `camera_angle_x/y`, `x_fov/y_fov`) come from the frame when it has
+/// them, else from the top level (as nerfstudio and instant-ngp write them); image sizes from the
+/// image file when neither gives `w`/`h`. `file_path` may lack its extension (.png, .jpg, .jpeg,
+/// .exr are tried) and use backslashes. Non-zero lens distortion (k1 k2 k3 k4 p1 p2) and fisheye
+/// camera models are refused. Throws InvalidInput naming the file and the frame (or "sd_box" when
+/// it is not [[x,y,z],[x,y,z]] with lo < hi).
 NerfTransforms read_nerf_transforms(const std::filesystem::path& path);
 
 /// Writes a NeRF-synthetic `transforms*.json` (atomic): camera_angle_x, w, h, fl_x, fl_y, cx, cy
