@@ -44,7 +44,7 @@ int main(int argc, char** argv) {
   mallopt(M_MMAP_THRESHOLD, 1 << 30);
   mallopt(M_TRIM_THRESHOLD, 1 << 30);
   CLI::App app{"Train a hash-grid radiance field (Instant-NGP style) on the CPU from posed images."};
-  std::string transforms, out, val_path, report_path, box_text, box_from = "auto", holdout;
+  std::string transforms, out, val_path, report_path, box_text, box_from = "auto", holdout, outer = "auto";
   TrainOptions o;
   // CPU defaults ([instant-ngp] suggests T = 2^15–2^17 and fewer levels for small images).
   o.field.grid = {12, 2, 16, 16, 512};
@@ -73,6 +73,9 @@ int main(int argc, char** argv) {
   app.add_option("--box-from", box_from, "where the scene box comes from: auto (sd_box, else instant-ngp's scale/offset/aabb_scale, "
                  "else the cameras), file, cameras, or data (auto refined by a short warm-up run)")
       ->check(CLI::IsMember({"auto", "file", "cameras", "data"}));
+  app.add_option("--outer", outer, "outer region beyond the box for unbounded scenes (scene contraction): auto (on when the data "
+                 "asks: instant-ngp aabb_scale > 1, or cameras inside the box), on, off")
+      ->check(CLI::IsMember({"auto", "on", "off"}));
   tools::add_threads_option(app, threads);
   app.add_option("--report", report_path, "write a JSON report here");
   app.add_flag("-q,--quiet", quiet, "no progress output");
@@ -155,11 +158,16 @@ int main(int argc, char** argv) {
       warmup_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - tw).count();
       data.bounds = box, data.box_lo = box.lo, data.box_hi = box.hi;
     }
+    if (outer != "auto") o.outer = outer == "on";
+    const bool outer_on = o.outer.value_or(box.wants_outer);
     const double share = share_of_rays_crossing(data, box.lo, box.hi);
     if (!quiet) {
       std::fprintf(stderr, "nerftrain: scene box [%.4g, %.4g, %.4g] – [%.4g, %.4g, %.4g] from %s: %s; %.1f %% of the %s rays cross it\n",
                    box.lo[0], box.lo[1], box.lo[2], box.hi[0], box.hi[1], box.hi[2], box.rule.c_str(), box.reason.c_str(), 100 * share,
                    data.images[0].channels == 4 ? "foreground" : "training");
+      if (outer_on)
+        std::fprintf(stderr, "nerftrain: with an outer region beyond the box (%s)\n",
+                     outer == "on" ? "--outer on" : box.aabb_scale > 1 ? "aabb_scale > 1" : "cameras inside the box");
     }
     tools::Progress bar("train", static_cast<std::size_t>(o.steps), quiet, "steps");
     const auto t0 = std::chrono::steady_clock::now();
@@ -177,8 +185,8 @@ int main(int argc, char** argv) {
         curve.push_back({{"step", step}, {"loss", loss}, {"psnr", p},
                          {"seconds", std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()}});
     };
-    TrainOptions::Phases phases;
-    o.phases = &phases;
+    TrainOptions::Stats phases;
+    o.stats = &phases;
     double first100 = 0;
     const auto progress = o.progress;
     o.progress = [&](int step, double loss, double p, std::size_t ns) {
@@ -209,6 +217,8 @@ int main(int argc, char** argv) {
                                                  {"composite", phases.composite}, {"backward", phases.backward},
                                                  {"optimizer", phases.optimizer}}},
                              {"first_100_steps_seconds", first100},
+                             {"outer_region", outer_on},
+                             {"share_of_samples_in_box", phases.samples ? double(phases.samples_in_box) / double(phases.samples) : 1.0},
                              {"curve", curve}};
     if (source == BoxSource::Data) report["box"]["refined_from"] = box_report(first, -1), report["box"]["warmup_seconds"] = warmup_seconds;
     if (every) report["holdout"] = {{"every", every}, {"train_views", train_frames.size()}, {"test_views", val_frames.size()}};

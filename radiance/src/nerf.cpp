@@ -103,29 +103,109 @@ struct RayBatch {
 }  // namespace
 
 NerfModel::NerfModel(const FieldConfig& field, const OccupancyOptions& occ, const std::array<float, 3>& lo, const std::array<float, 3>& hi,
-                     int march_steps, std::uint64_t seed)
-    : field_(std::make_unique<RadianceField>(field, seed)), occupancy_(occ), lo_(lo), hi_(hi), march_steps_(march_steps) {
+                     int march_steps, std::uint64_t seed, bool outer)
+    : field_(std::make_unique<RadianceField>(field, seed)), occupancy_(occ), lo_(lo), hi_(hi), march_steps_(march_steps), outer_(outer) {
   if (march_steps < 8 || march_steps > 16384) throw InvalidInput("march steps must be in 8..16384, not " + std::to_string(march_steps));
   for (int k = 0; k < 3; ++k)
     if (!(hi[static_cast<std::size_t>(k)] > lo[static_cast<std::size_t>(k)])) throw InvalidInput("the scene box is empty");
+  const int r = occupancy_.resolution();
+  cell_scale_.assign(static_cast<std::size_t>(r) * r * r, 1.0f);
+  if (outer_) {
+    // At a cell centre of contracted coordinate m = ‖y‖∞ > 1 the world point is at 1/(2 − m) half-
+    // sizes, where steps are that squared times the box's.
+    std::vector<float> per(static_cast<std::size_t>(r));
+    for (int i = 0; i < r; ++i) {
+      const double y = std::abs(((i + 0.5) / r - 0.5) * 4);
+      per[static_cast<std::size_t>(i)] = static_cast<float>(y <= 1 ? 1.0 : std::min<double>(kOuterReach, 1 / (2 - y)));
+    }
+    for (int k = 0; k < r; ++k)
+      for (int j = 0; j < r; ++j)
+        for (int i = 0; i < r; ++i) {
+          const float m = std::max({per[static_cast<std::size_t>(i)], per[static_cast<std::size_t>(j)], per[static_cast<std::size_t>(k)]});
+          cell_scale_[(static_cast<std::size_t>(k) * r + j) * r + i] = m * m;
+        }
+  }
 }
 
-float NerfModel::unit_step() const { return std::sqrt(3.0f) / static_cast<float>(march_steps_); }
+// Densities are per unit-cube length (as in Instant-NGP's unit cube), so a scene trains the same
+// at any scale: dt is the step in unit-cube units, t the world distance.
+float NerfModel::unit_step() const { return std::sqrt(3.0f) / static_cast<float>(march_steps_) / (outer_ ? 2.0f : 1.0f); }
+
+void NerfModel::to_unit(const float p[3], float u[3]) const {
+  if (!outer_) {
+    for (int k = 0; k < 3; ++k) {
+      const auto a = static_cast<std::size_t>(k);
+      u[k] = std::clamp((p[k] - lo_[a]) / (hi_[a] - lo_[a]), 0.0f, 1.0f);
+    }
+    return;
+  }
+  float y[3], m = 0;
+  for (int k = 0; k < 3; ++k) {
+    const auto a = static_cast<std::size_t>(k);
+    y[k] = (2 * p[k] - lo_[a] - hi_[a]) / (hi_[a] - lo_[a]);
+    m = std::max(m, std::abs(y[k]));
+  }
+  const float f = m <= 1 ? 1.0f : (2 - 1 / m) / m;
+  for (int k = 0; k < 3; ++k) u[k] = std::clamp(y[k] * f * 0.25f + 0.5f, 0.0f, 1.0f);
+}
+
+bool NerfModel::in_box(const float u[3]) const {
+  if (!outer_) return true;
+  for (int k = 0; k < 3; ++k)
+    if (u[k] < 0.25f || u[k] > 0.75f) return false;
+  return true;
+}
+
+void NerfModel::update_occupancy(double fraction, std::uint64_t seed, int threads) {
+  occupancy_.update(*field_, unit_step() * density_scale_, fraction, seed, threads, outer_ ? cell_scale_.data() : nullptr);
+}
 
 int NerfModel::march(const float o[3], const float d[3], float jitter, int max_samples, float* x, float* t, float* dt) const {
-  float t0, t1;
-  if (!clip_ray_box(o, d, lo_.data(), hi_.data(), t0, t1)) return 0;
   float ext[3];
   for (int k = 0; k < 3; ++k) ext[k] = hi_[static_cast<std::size_t>(k)] - lo_[static_cast<std::size_t>(k)];
   const float step = std::sqrt(ext[0] * ext[0] + ext[1] * ext[1] + ext[2] * ext[2]) / static_cast<float>(march_steps_);
+  const float du = unit_step();
   int n = 0;
-  for (float s = t0 + jitter * step; s < t1 && n < max_samples; s += step) {
-    float u[3];
-    for (int k = 0; k < 3; ++k) u[k] = std::clamp((o[k] + s * d[k] - lo_[static_cast<std::size_t>(k)]) / ext[k], 0.0f, 1.0f);
-    if (!occupancy_.occupied(u)) continue;
-    for (int k = 0; k < 3; ++k) x[3 * n + k] = u[k];
-    t[n] = s, dt[n] = step;
-    ++n;
+  if (!outer_) {
+    float t0, t1;
+    if (!clip_ray_box(o, d, lo_.data(), hi_.data(), t0, t1)) return 0;
+    for (float s = t0 + jitter * step; s < t1 && n < max_samples; s += step) {
+      float u[3];
+      for (int k = 0; k < 3; ++k) u[k] = std::clamp((o[k] + s * d[k] - lo_[static_cast<std::size_t>(k)]) / ext[k], 0.0f, 1.0f);
+      if (!occupancy_.occupied(u)) continue;
+      for (int k = 0; k < 3; ++k) x[3 * n + k] = u[k];
+      t[n] = s, dt[n] = du * density_scale_;
+      ++n;
+    }
+    return n;
+  }
+  // Outer region: from the camera out to kOuterReach half-sizes, steps growing as ‖y‖∞² outside.
+  float lo[3], hi[3];
+  for (int k = 0; k < 3; ++k) {
+    const float c = 0.5f * (lo_[static_cast<std::size_t>(k)] + hi_[static_cast<std::size_t>(k)]);
+    lo[k] = c - 0.5f * kOuterReach * ext[k], hi[k] = c + 0.5f * kOuterReach * ext[k];
+  }
+  float t0, t1;
+  if (!clip_ray_box(o, d, lo, hi, t0, t1)) return 0;
+  auto scale_at = [&](float s) {
+    float m = 0;
+    for (int k = 0; k < 3; ++k) {
+      const auto a = static_cast<std::size_t>(k);
+      m = std::max(m, std::abs((2 * (o[k] + s * d[k]) - lo_[a] - hi_[a]) / ext[k]));
+    }
+    return m <= 1 ? 1.0f : m * m;
+  };
+  for (float s = t0 + jitter * step * scale_at(t0); s < t1 && n < max_samples;) {
+    const float sc = scale_at(s);
+    float p[3], u[3];
+    for (int k = 0; k < 3; ++k) p[k] = o[k] + s * d[k];
+    to_unit(p, u);
+    if (occupancy_.occupied(u)) {
+      for (int k = 0; k < 3; ++k) x[3 * n + k] = u[k];
+      t[n] = s, dt[n] = du * sc * density_scale_;
+      ++n;
+    }
+    s += step * sc;
   }
   return n;
 }
@@ -136,7 +216,7 @@ NerfModel::Render NerfModel::render(const Camera& cam, const std::array<float, 3
   r.alpha.assign(static_cast<std::size_t>(cam.width) * cam.height, 0.0f);
   r.depth.assign(r.alpha.size(), 0.0f);
   std::atomic<std::size_t> total{0};
-  const int cap = std::max(8, 2 * march_steps_);
+  const int cap = std::max(8, (outer_ ? 4 : 2) * march_steps_);
   (void)threads;
   tbb::parallel_for(tbb::blocked_range<int>(0, cam.height, 4), [&](const tbb::blocked_range<int>& rows) {
     RadianceField::Batch batch;
@@ -170,13 +250,15 @@ namespace {
 constexpr char kMagic[8] = {'S', 'D', 'N', 'G', 'P', 'F', 'L', 'D'};
 // Version 2 adds the trailer: a CRC-32 of the header and of each block (version 1 files, from
 // before it, still load, unchecked).
-constexpr std::uint32_t kVersion = 2, kEndian = 0x01020304u;
+// Version 3: densities per unit-cube length and the flags word (versions 1 and 2 had densities per
+// world length; they load with the factor that converts them).
+constexpr std::uint32_t kVersion = 3, kEndian = 0x01020304u;
 constexpr char kTrailerMagic[4] = {'C', 'R', 'C', '1'};
 struct Header {
   char magic[8];
   std::uint32_t version, endian;
   std::int32_t levels, features, log2_table, base_res, max_res, density_hidden, geometry_features, colour_hidden, colour_layers;
-  std::int32_t occ_res, march_steps, reserved;
+  std::int32_t occ_res, march_steps, flags;  ///< flags: bit 0 = outer region (0 before it existed)
   float occ_decay, occ_threshold;
   float lo[3], hi[3];
   std::uint64_t n_grid, n_density, n_colour, n_cells;
@@ -203,7 +285,7 @@ void NerfModel::save(const fs::path& path) const {
   h.levels = c.grid.levels, h.features = c.grid.features, h.log2_table = c.grid.log2_table, h.base_res = c.grid.base_resolution,
   h.max_res = c.grid.max_resolution, h.density_hidden = c.density_hidden, h.geometry_features = c.geometry_features,
   h.colour_hidden = c.colour_hidden, h.colour_layers = c.colour_layers;
-  h.occ_res = occupancy_.resolution(), h.march_steps = march_steps_;
+  h.occ_res = occupancy_.resolution(), h.march_steps = march_steps_, h.flags = outer_ ? 1 : 0;
   h.occ_decay = occupancy_.options().decay, h.occ_threshold = occupancy_.options().threshold;
   for (int k = 0; k < 3; ++k) h.lo[k] = lo_[static_cast<std::size_t>(k)], h.hi[k] = hi_[static_cast<std::size_t>(k)];
   h.n_grid = field_->grid().params().size(), h.n_density = field_->density_mlp().params().size();
@@ -232,8 +314,8 @@ NerfModel NerfModel::load(const fs::path& path) {
   if (ec || size < sizeof h || !in.read(reinterpret_cast<char*>(&h), sizeof h)) throw InvalidInput(name + ": not a model checkpoint (too short)");
   if (std::memcmp(h.magic, kMagic, 8) != 0) throw InvalidInput(name + ": not a splatdeform radiance-field checkpoint (wrong magic)");
   if (h.endian != kEndian) throw InvalidInput(name + ": checkpoint written on a machine of the other byte order");
-  if (h.version != kVersion && h.version != 1)
-    throw InvalidInput(name + ": checkpoint version " + std::to_string(h.version) + ", this build reads versions 1 and " +
+  if (h.version < 1 || h.version > kVersion)
+    throw InvalidInput(name + ": checkpoint version " + std::to_string(h.version) + ", this build reads versions 1 to " +
                        std::to_string(kVersion));
   const bool checked = h.version >= 2;
 #ifdef FUZZING_BUILD_MODE_UNSAFE_FOR_PRODUCTION
@@ -274,7 +356,9 @@ NerfModel NerfModel::load(const fs::path& path) {
   if (h.march_steps < 8 || h.march_steps > 16384) throw InvalidInput(name + ": corrupt checkpoint header (march steps " + std::to_string(h.march_steps) + ")");
   if (!(std::isfinite(h.occ_decay) && std::isfinite(h.occ_threshold)))
     throw InvalidInput(name + ": corrupt checkpoint header (occupancy options not finite)");
-  NerfModel m(c, oo, {h.lo[0], h.lo[1], h.lo[2]}, {h.hi[0], h.hi[1], h.hi[2]}, h.march_steps, 1);
+  if (h.version < 3 && h.flags != 0) throw InvalidInput(name + ": corrupt checkpoint header (reserved word set)");
+  if (h.flags != 0 && h.flags != 1) throw InvalidInput(name + ": corrupt checkpoint header (unknown flags " + std::to_string(h.flags) + ")");
+  NerfModel m(c, oo, {h.lo[0], h.lo[1], h.lo[2]}, {h.hi[0], h.hi[1], h.hi[2]}, h.march_steps, 1, h.flags == 1);
   auto get = [&](auto& v) { in.read(reinterpret_cast<char*>(v.data()), static_cast<std::streamsize>(v.size() * sizeof(v[0]))); };
   get(m.field().grid().params()), get(m.field().density_mlp().params()), get(m.field().colour_mlp().params());
   std::vector<float> values(h.n_cells);
@@ -292,6 +376,12 @@ NerfModel NerfModel::load(const fs::path& path) {
       if (compare_crcs && got[k] != t.blocks[k]) throw InvalidInput(name + ": corrupt checkpoint: the " + kBlockNames[k] + " fails its checksum");
   }
   m.occupancy().set_state(std::move(values), std::move(bits));
+  if (h.version < 3) {
+    // σ per world length: a step of unit_step in the unit cube is one of |hi − lo|/march_steps in the world.
+    double diag = 0;
+    for (int k = 0; k < 3; ++k) diag += double(h.hi[k] - h.lo[k]) * (h.hi[k] - h.lo[k]);
+    m.density_scale_ = static_cast<float>(std::sqrt(diag) / h.march_steps / m.unit_step());
+  }
   return m;
 }
 
@@ -316,7 +406,7 @@ TrainingMemory training_memory(const TrainOptions& o, double image_pixels) {
 NerfModel train_nerf(const Dataset& data, const TrainOptions& o) {
   if (data.cameras.empty() || data.cameras.size() != data.images.size()) throw InvalidInput("train: the dataset has no images");
   if (o.steps < 0 || o.batch_rays < 1) throw InvalidInput("train: steps must be ≥ 0 and batch rays ≥ 1");
-  NerfModel m(o.field, o.occupancy, data.box_lo, data.box_hi, o.march_steps, o.seed);
+  NerfModel m(o.field, o.occupancy, data.box_lo, data.box_hi, o.march_steps, o.seed, o.outer.value_or(data.bounds.wants_outer));
   RadianceField& f = m.field();
   AdamOptions ag;
   ag.lr = o.lr, ag.skip_zero_gradients = true;
@@ -331,7 +421,7 @@ NerfModel train_nerf(const Dataset& data, const TrainOptions& o) {
   RayBatch rays;
   std::vector<float> sigma, rgb, d_sigma, d_rgb, gt, bgs;
   const int cap = o.max_samples_per_ray;
-  TrainOptions::Phases phases;
+  TrainOptions::Stats phases;
   using Clock = std::chrono::steady_clock;
   auto lap = [t = Clock::now()](double& into) mutable {
     const auto now = Clock::now();
@@ -342,7 +432,7 @@ NerfModel train_nerf(const Dataset& data, const TrainOptions& o) {
   for (int step = 0; step < o.steps; ++step) {
     lap(ignored);
     if (step >= o.occupancy_warmup && (step - o.occupancy_warmup) % o.occupancy_interval == 0)
-      m.occupancy().update(f, m.unit_step(), 1.0, rng.next(), o.threads);
+      m.update_occupancy(1.0, rng.next(), o.threads);
     lap(phases.occupancy);
     // A batch of random pixels from random images, each over a random background.
     rays.clear(), gt.clear(), bgs.clear();
@@ -364,6 +454,11 @@ NerfModel train_nerf(const Dataset& data, const TrainOptions& o) {
     }
     const std::size_t ns = rays.samples();
     sigma.resize(ns), rgb.resize(3 * ns), d_sigma.assign(ns, 0.0f), d_rgb.assign(3 * ns, 0.0f);
+    phases.samples += ns;
+    if (m.outer())
+      for (std::size_t k = 0; k < ns; ++k) phases.samples_in_box += m.in_box(rays.x.data() + 3 * k);
+    else
+      phases.samples_in_box += ns;
     lap(phases.rays);
     if (ns) f.forward(rays.x.data(), rays.dirs.data(), ns, sigma.data(), rgb.data(), batch, o.threads);
     lap(phases.forward);
@@ -398,7 +493,7 @@ NerfModel train_nerf(const Dataset& data, const TrainOptions& o) {
       col_adam.step(f.colour_mlp().params().data(), grads.colour.data());
       lap(phases.optimizer);
     }
-    if (o.phases) *o.phases = phases;
+    if (o.stats) *o.stats = phases;
     if (o.progress) o.progress(step + 1, loss, loss > 0 ? -10 * std::log10(loss) : 200.0, ns);
     if (o.inspect && o.inspect_interval > 0 && ((step + 1) % o.inspect_interval == 0 || step + 1 == o.steps)) o.inspect(step + 1, m);
   }
@@ -415,7 +510,7 @@ SceneBox refine_box_from_density(const Dataset& data, const TrainOptions& option
   w.lr = options.lr, w.lr_final = options.lr;
   if (progress) w.progress = [&](int step, double, double, std::size_t) { progress(step); };
   NerfModel m = train_nerf(data, w);
-  m.occupancy().update(m.field(), m.unit_step(), 1.0, options.seed + 1, options.threads);
+  m.update_occupancy(1.0, options.seed + 1, options.threads);
   const OccupancyGrid& g = m.occupancy();
   const int r = g.resolution();
   std::vector<int> cells[3];

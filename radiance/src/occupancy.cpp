@@ -18,7 +18,8 @@ OccupancyGrid::OccupancyGrid(const OccupancyOptions& o) : o_(o) {
 
 void OccupancyGrid::fill() { std::fill(bits_.begin(), bits_.end(), 1); }
 
-void OccupancyGrid::update(const RadianceField& field, float step, double fraction, std::uint64_t seed, int threads) {
+void OccupancyGrid::update(const RadianceField& field, float step, double fraction, std::uint64_t seed, int threads,
+                           const float* cell_step_scale) {
   const int r = o_.resolution;
   const std::size_t n = values_.size();
   Rng rng(seed);
@@ -47,11 +48,12 @@ void OccupancyGrid::update(const RadianceField& field, float step, double fracti
   // A cell is occupied when its optical thickness per step reaches the threshold, or the mean
   // over the grid when that is lower (Instant-NGP's min(threshold, mean density)): an untrained
   // field is thin everywhere, and skipping starts from the first updates without emptying it.
+  auto thickness = [&](std::size_t c) { return double(values_[c]) * step * (cell_step_scale ? cell_step_scale[c] : 1.0f); };
   double mean = 0;
-  for (float v : values_) mean += v;
-  mean = mean * step / static_cast<double>(n);
+  for (std::size_t c = 0; c < n; ++c) mean += thickness(c);
+  mean /= static_cast<double>(n);
   const double threshold = std::min<double>(o_.threshold, mean);
-  for (std::size_t c = 0; c < n; ++c) bits_[c] = double(values_[c]) * step >= threshold ? 1 : 0;
+  for (std::size_t c = 0; c < n; ++c) bits_[c] = thickness(c) >= threshold ? 1 : 0;
 }
 
 bool OccupancyGrid::occupied(const float x[3]) const {

@@ -4,6 +4,7 @@
 #include <cstring>
 #include <limits>
 
+#include <sd/core/checksum.h>
 #include <sd/core/error.h>
 #include <sd/core/file.h>
 #include <sd/core/rng.h>
@@ -130,6 +131,70 @@ TEST_CASE("off-centre data without a box: the camera box holds the content and t
   CHECK(p_est > p_boxed - 1);
 }
 
+TEST_CASE("an outer region learns a background far beyond the box instead of floaters inside it", "[radiance][nerf][bounds][slow]") {
+  // An object in [−0.8, 0.8]³ and, 8 units away all round, a coloured backdrop; RGB views.
+  Gaussians g;
+  const int n_back = 600;
+  g.resize(6 + n_back, 0);
+  const float pos[6][3] = {{0, 0, 0}, {0.5f, 0, 0}, {-0.4f, 0.3f, 0.1f}, {0, -0.4f, 0.3f}, {0.1f, 0.4f, -0.4f}, {-0.3f, -0.3f, -0.3f}};
+  for (int i = 0; i < 6 + n_back; ++i) {
+    Eigen::Vector3f p;
+    float size = 0.18f;
+    if (i < 6) {
+      p << pos[i][0], pos[i][1], pos[i][2];
+    } else {
+      const int k = i - 6;
+      const float z = 1 - 2 * (k + 0.5f) / n_back, r = std::sqrt(1 - z * z), phi = 2.399963f * k;
+      p = 8 * Eigen::Vector3f(r * std::cos(phi), z, r * std::sin(phi));
+      size = 0.9f;
+    }
+    g.means.row(i) = p.transpose();
+    g.log_scales.row(i).setConstant(std::log(size));
+    g.opacity_logits(i) = 3.0f;
+    for (int c = 0; c < 3; ++c) g.sh(i, c) = static_cast<float>(std::sin(1.7 * i + 2.1 * c));
+  }
+  OrbitOptions oo;
+  oo.count = 21, oo.width = oo.height = 32, oo.elevation_deg = 20;
+  Dataset all;
+  all.box_lo = {-1, -1, -1}, all.box_hi = {1, 1, 1};
+  Rasterizer r;
+  RenderResult out;
+  RasterOptions ro;
+  for (const Camera& c : orbit_cameras(g.means.topRows(6), oo)) {
+    r.render(g, c, ro, out);
+    Image im(32, 32, 3);
+    for (std::size_t p = 0; p < im.data.size(); ++p) im.data[p] = std::min(1.0f, out.rgb[p]);
+    all.cameras.push_back(c);
+    all.images.push_back(std::move(im));
+  }
+  Dataset train = all;
+  train.cameras.pop_back(), train.images.pop_back();
+  TrainOptions o;
+  o.field.grid = {8, 2, 14, 4, 64};
+  o.field.density_hidden = 32, o.field.colour_hidden = 32;
+  o.steps = 300, o.batch_rays = 512, o.march_steps = 128, o.occupancy.resolution = 32, o.seed = 2;
+  o.outer = false;
+  const NerfModel inside = train_nerf(train, o);
+  o.outer = true;
+  TrainOptions::Stats stats;
+  o.stats = &stats;
+  const NerfModel outer = train_nerf(train, o);
+  CHECK(outer.outer());
+  const double p_in = psnr(inside.render(all.cameras.back(), {0, 0, 0}).rgb, all.images.back());
+  const double p_out = psnr(outer.render(all.cameras.back(), {0, 0, 0}).rgb, all.images.back());
+  const double share = double(stats.samples_in_box) / double(stats.samples);
+  INFO("held out: " << p_in << " dB in the box alone, " << p_out << " dB with the outer region; " << 100 * share << " % of samples in the box");
+  CHECK(p_out > p_in + 2);
+  CHECK(share > 0.05);
+  CHECK(share < 0.95);
+  // The flag survives a checkpoint.
+  test::TempDir d;
+  outer.save(d / "o.ngp");
+  const NerfModel back = NerfModel::load(d / "o.ngp");
+  CHECK(back.outer());
+  CHECK(psnr(back.render(all.cameras.back(), {0, 0, 0}).rgb, all.images.back()) == Approx(p_out).margin(1e-6));
+}
+
 TEST_CASE("checkpoints round-trip and corrupt ones are refused", "[radiance][nerf][errors]") {
   test::TempDir d;
   FieldConfig fc;
@@ -159,6 +224,25 @@ TEST_CASE("checkpoints round-trip and corrupt ones are refused", "[radiance][ner
   CHECK(r.box_hi()[2] == 3.0f);
   CHECK(r.march_steps() == 64);
   const std::string bytes = read_text_file(d / "m.ngp");
+  {
+    // Densities are per unit-cube length: a sample's dt is the unit-cube step √3/64 here. A
+    // version-2 file (densities per world length) loads with dt the world step |hi − lo|/64 = 6/64.
+    m.occupancy().fill();
+    m.save(d / "v3.ngp");
+    std::string v2 = read_text_file(d / "v3.ngp");
+    const std::uint32_t version = 2;
+    std::memcpy(&v2[8], &version, 4);
+    const std::uint32_t crc = crc32(v2.data(), 128);  // the header, checked by the trailer after the blocks
+    std::memcpy(&v2[v2.size() - 28], &crc, 4);
+    write_file_atomic(d / "v2.ngp", v2);
+    const float o[3] = {0, 0, -5}, dir[3] = {0, 0, 1};
+    float x[3 * 512], t[512], dt[512];
+    REQUIRE(NerfModel::load(d / "v3.ngp").march(o, dir, 0.5f, 512, x, t, dt) > 10);
+    CHECK(dt[0] == Approx(std::sqrt(3.0) / 64));
+    REQUIRE(NerfModel::load(d / "v2.ngp").march(o, dir, 0.5f, 512, x, t, dt) > 10);
+    CHECK(dt[0] == Approx(6.0 / 64));
+    CHECK(t[1] - t[0] == Approx(6.0 / 64));
+  }
   write_file_atomic(d / "short.ngp", bytes.substr(0, bytes.size() - 10));
   CHECK_THROWS_WITH(NerfModel::load(d / "short.ngp"), Catch::Contains("short.ngp") && Catch::Contains("truncated or corrupt"));
   std::string bad = bytes;

@@ -73,16 +73,20 @@ struct TrainOptions {
   /// Called every `inspect_interval` steps (and after the last) with the model as it is then.
   std::function<void(int step, const class NerfModel& model)> inspect;
   int inspect_interval = 0;
-  /// Where the time went (seconds, summed over the run), when given.
-  struct Phases {
+  /// The outer region for unbounded scenes (see NerfModel): on, off, or (empty) as the dataset's
+  /// box asks (SceneBox::wants_outer).
+  std::optional<bool> outer;
+  /// Where the time went (seconds, summed over the run) and where the samples fell, when given.
+  struct Stats {
     double occupancy = 0;  ///< occupancy-grid updates
     double rays = 0;       ///< drawing pixels and marching their rays
     double forward = 0;    ///< encoding and networks, forward
     double composite = 0;  ///< compositing, the loss and its gradient along the rays
     double backward = 0;   ///< networks and encoding, backward
     double optimizer = 0;  ///< Adam
+    std::size_t samples = 0, samples_in_box = 0;  ///< training samples, and those inside the scene box
   };
-  Phases* phases = nullptr;
+  Stats* stats = nullptr;
 };
 
 /// Memory train_nerf needs for a configuration, estimated from the sizes it allocates (without
@@ -97,10 +101,18 @@ struct TrainingMemory {
 TrainingMemory training_memory(const TrainOptions& options, double image_pixels);
 
 /// A trained field with its box and occupancy grid: render, save and load (versioned checkpoints).
+///
+/// With the outer region on (unbounded scenes), world points are mapped to the field's unit cube
+/// through the scene contraction of mip-NeRF 360 in the L∞ norm (as nerfstudio's hash-grid
+/// fields): y = (p − centre) / half-size is kept where ‖y‖∞ ≤ 1 and becomes
+/// (2 − 1/‖y‖∞)·y/‖y‖∞ beyond, so all space fits [−2, 2]³, and u = y/4 + ½. The box then fills
+/// the central half of the unit cube. Rays march the box with the fixed step and beyond it with
+/// steps growing as ‖y‖∞² (even steps in the contracted space), out to ‖y‖∞ = kOuterReach.
 class NerfModel {
  public:
+  static constexpr float kOuterReach = 64;  ///< how far the outer region reaches, in box half-sizes
   NerfModel(const FieldConfig& field, const OccupancyOptions& occupancy, const std::array<float, 3>& lo, const std::array<float, 3>& hi,
-            int march_steps, std::uint64_t seed);
+            int march_steps, std::uint64_t seed, bool outer = false);
   RadianceField& field() { return *field_; }
   const RadianceField& field() const { return *field_; }
   OccupancyGrid& occupancy() { return occupancy_; }
@@ -108,8 +120,18 @@ class NerfModel {
   std::array<float, 3> box_lo() const { return lo_; }
   std::array<float, 3> box_hi() const { return hi_; }
   int march_steps() const { return march_steps_; }
+  bool outer() const { return outer_; }
   /// Marching step in unit-cube units.
   float unit_step() const;
+  /// The unit-cube position of a world point (contracted when the outer region is on).
+  void to_unit(const float p[3], float u[3]) const;
+  /// Whether a unit-cube position lies in the scene box (always, without the outer region).
+  bool in_box(const float u[3]) const;
+  /// Per occupancy cell, the world marching step there over the step in the box (1 without the
+  /// outer region): the occupancy threshold is an optical thickness per step actually taken.
+  const std::vector<float>& cell_step_scale() const { return cell_scale_; }
+  /// Updates the occupancy grid with the field (see OccupancyGrid::update).
+  void update_occupancy(double fraction, std::uint64_t seed, int threads = 0);
 
   /// Samples of one ray (world origin o, unit direction d): unit-cube positions, t, dt.
   /// `jitter` ∈ [0, 1) offsets the first sample. Returns the number of samples written (≤ max).
@@ -132,6 +154,9 @@ class NerfModel {
   OccupancyGrid occupancy_;
   std::array<float, 3> lo_, hi_;
   int march_steps_;
+  bool outer_ = false;
+  std::vector<float> cell_scale_;
+  float density_scale_ = 1;  ///< σ·dt factor: 1, or the world-length density of checkpoints before version 3
 };
 
 /// Trains a model on `data`. Deterministic for a given seed and thread count.

@@ -27,7 +27,9 @@ class OccupancyGrid {
   int resolution() const { return o_.resolution; }
   /// Updates `fraction` of the cells (all when 1), chosen by `seed`, with the field's density.
   /// `step` is the marching step (unit-cube units).
-  void update(const RadianceField& field, float step, double fraction, std::uint64_t seed, int threads = 0);
+  /// `cell_step_scale` (optional, one per cell) multiplies the step where steps differ by region.
+  void update(const RadianceField& field, float step, double fraction, std::uint64_t seed, int threads = 0,
+              const float* cell_step_scale = nullptr);
   /// Marks every cell occupied (before training has shaped the density).
   void fill();
   bool occupied(const float x[3]) const;
