@@ -57,7 +57,14 @@ bench: deps
 	@test -f $(BUILD)-native/nerf/bulba/transforms_test.json || ! test -f ../shared/data/splats/bulba.ply || \
 	  (rm -rf $(BUILD)-native/nerf/bulba && $(BUILD)-native/bin/nerfdata --recipe scenes/creature_nerf.json \
 	  ../shared/data/splats/bulba.ply -o $(BUILD)-native/nerf/bulba --quiet)
-	@$(BUILD)-native/bin/nerfbench --data $(BUILD)-native/nerf/creature --data $(BUILD)-native/nerf/bulba
+	@test -f $(BUILD)-native/nerf/bulba_off/transforms_test.json || ! test -f ../shared/data/splats/bulba.ply || \
+	  (rm -rf $(BUILD)-native/nerf/bulba_off $(BUILD)-native/nerf/bulba_off_box && \
+	  $(BUILD)-native/bin/nerfdata --recipe scenes/creature_nerf.json ../shared/data/splats/bulba.ply -o $(BUILD)-native/nerf/bulba_off \
+	    --place 2,2,2,6,6,6 --distances 5,10 --no-box --quiet && \
+	  $(BUILD)-native/bin/nerfdata --recipe scenes/creature_nerf.json ../shared/data/splats/bulba.ply -o $(BUILD)-native/nerf/bulba_off_box \
+	    --place 2,2,2,6,6,6 --distances 5,10 --quiet)
+	@$(BUILD)-native/bin/nerfbench --data $(BUILD)-native/nerf/creature --data $(BUILD)-native/nerf/bulba \
+	  --data $(BUILD)-native/nerf/bulba_off --data $(BUILD)-native/nerf/bulba_off_box
 
 clean:
 	rm -rf $(BUILD) $(BUILD)-native $(BUILD)-asan $(BUILD)-fuzz

@@ -2,6 +2,8 @@
 add_library(sd_radiance
   src/hash_grid.cpp
   src/mlp.cpp
+  src/mlp_kernels_generic.cpp
+  src/mlp_kernels_avx2.cpp
   src/volume.cpp
   src/field.cpp
   src/occupancy.cpp
@@ -9,5 +11,8 @@ add_library(sd_radiance
   src/bounds.cpp
 )
 add_library(sd::radiance ALIAS sd_radiance)
+# The MLP kernels once more for AVX2 + FMA, chosen at run time (as the rasterizer's).
+set_source_files_properties(src/mlp_kernels_avx2.cpp PROPERTIES COMPILE_OPTIONS "-march=x86-64-v3")
+set_source_files_properties(src/mlp_kernels_generic.cpp PROPERTIES COMPILE_OPTIONS "-Wno-psabi")  # 8-wide vectors split in two
 target_include_directories(sd_radiance PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(sd_radiance PUBLIC sd::splat Threads::Threads PRIVATE nlohmann_json::nlohmann_json)

@@ -51,8 +51,10 @@ int main(int argc, char** argv) {
       double paused = 0, samples = 0;
       const auto t0 = Clock::now();
       nlohmann::json curve = nlohmann::json::array();
-      std::printf("%s: %zu training views %dx%d, %zu test views\n  %6s %9s %9s %9s\n", dir.c_str(), train.cameras.size(), train.cameras[0].width,
-                  train.cameras[0].height, test.cameras.size(), "step", "train s", "PSNR", "SSIM");
+      std::printf("%s: %zu training views %dx%d, %zu test views; scene box from %s [%.3g, %.3g, %.3g] - [%.3g, %.3g, %.3g]\n  %6s %9s %9s %9s\n",
+                  dir.c_str(), train.cameras.size(), train.cameras[0].width, train.cameras[0].height, test.cameras.size(),
+                  train.bounds.rule.c_str(), train.box_lo[0], train.box_lo[1], train.box_lo[2], train.box_hi[0], train.box_hi[1], train.box_hi[2],
+                  "step", "train s", "PSNR", "SSIM");
       o.progress = [&](int, double, double, std::size_t ns) { samples += static_cast<double>(ns); };
       o.inspect_interval = interval;
       o.inspect = [&](int step, const NerfModel& m) {
@@ -85,6 +87,8 @@ int main(int argc, char** argv) {
                       {"train_views", train.cameras.size()},
                       {"test_views", test.cameras.size()},
                       {"steps", o.steps},
+                      {"box_rule", train.bounds.rule},
+                      {"box", {train.box_lo, train.box_hi}},
                       {"train_seconds", train_s},
                       {"train_rays_per_second", rays / train_s},
                       {"train_samples_per_second", samples / train_s},

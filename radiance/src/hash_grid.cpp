@@ -74,10 +74,13 @@ HashGrid::HashGrid(const HashGridConfig& c, std::uint64_t seed) : config_(c) {
 
 std::uint32_t HashGrid::index(int level, const std::array<std::uint32_t, 3>& c) const {
   const Level& lv = levels_[static_cast<std::size_t>(level)];
-  std::uint32_t i;
-  if (lv.dense) i = c[0] + c[1] * lv.resolution + c[2] * lv.resolution * lv.resolution;
-  else i = (c[0] * kPrimes[0]) ^ (c[1] * kPrimes[1]) ^ (c[2] * kPrimes[2]);
-  return i % lv.size;
+  // i mod size, without a division per corner: hashed levels are T = 2^log2_table entries (a mask),
+  // dense ones hold every cell, so only the far corner of a point on the upper face wraps.
+  if (lv.dense) {
+    const std::uint32_t i = c[0] + c[1] * lv.resolution + c[2] * lv.resolution * lv.resolution;
+    return i < lv.size ? i : i % lv.size;
+  }
+  return ((c[0] * kPrimes[0]) ^ (c[1] * kPrimes[1]) ^ (c[2] * kPrimes[2])) & (lv.size - 1);
 }
 
 namespace {
@@ -113,19 +116,22 @@ inline void corners(const HashGrid& g, int l, const float* x, Corners& out) {
 
 void HashGrid::encode(const float* x, std::size_t n, float* out, int threads) const {
   const int F = config_.features, L = config_.levels;
+  const std::size_t stride = static_cast<std::size_t>(L * F);
   parallel_ranges(n, thread_count(threads, n), [&](std::size_t a, std::size_t b, int) {
     Corners cs;
-    for (std::size_t i = a; i < b; ++i) {
-      float* o = out + i * static_cast<std::size_t>(L * F);
-      for (int l = 0; l < L; ++l) {
+    // Level after level, so that one level's table stays in cache over the whole range; the
+    // corner sums in registers, so the eight table reads of a point overlap.
+    for (int l = 0; l < L; ++l)
+      for (std::size_t i = a; i < b; ++i) {
         corners(*this, l, x + 3 * i, cs);
-        for (int f = 0; f < F; ++f) o[l * F + f] = 0;
+        float acc[8] = {0, 0, 0, 0, 0, 0, 0, 0};
         for (int k = 0; k < 8; ++k) {
           const float* p = &params_[static_cast<std::size_t>(cs.idx[k]) * static_cast<std::size_t>(F)];
-          for (int f = 0; f < F; ++f) o[l * F + f] += cs.w[k] * p[f];
+          for (int f = 0; f < F; ++f) acc[f] += cs.w[k] * p[f];
         }
+        float* o = out + i * stride + static_cast<std::size_t>(l * F);
+        for (int f = 0; f < F; ++f) o[f] = acc[f];
       }
-    }
   });
 }
 
@@ -150,17 +156,19 @@ void HashGrid::backward(const float* x, std::size_t n, const float* d_out, float
       else hit[static_cast<std::size_t>(p - 1)].assign(entries_, 0), h = hit[static_cast<std::size_t>(p - 1)].data();
     }
     Corners cs;
-    for (std::size_t i = a; i < b; ++i) {
-      const float* d = d_out + i * static_cast<std::size_t>(L * F);
-      for (int l = 0; l < L; ++l) {
+    // Level after level as encode (each entry still gets its contributions in sample order).
+    for (int l = 0; l < L; ++l)
+      for (std::size_t i = a; i < b; ++i) {
+        const float* d = d_out + i * static_cast<std::size_t>(L * F) + static_cast<std::size_t>(l * F);
+        float dl[8];
+        for (int f = 0; f < F; ++f) dl[f] = d[f];
         corners(*this, l, x + 3 * i, cs);
         for (int k = 0; k < 8; ++k) {
           float* g = gb + static_cast<std::size_t>(cs.idx[k]) * static_cast<std::size_t>(F);
-          for (int f = 0; f < F; ++f) g[f] += cs.w[k] * d[l * F + f];
+          for (int f = 0; f < F; ++f) g[f] += cs.w[k] * dl[f];
           if (h) h[cs.idx[k]] = 1;
         }
       }
-    }
   });
   for (const auto& e : extra)
     for (std::size_t j = 0; j < np; ++j) grad[j] += e[j];

@@ -1,6 +1,7 @@
 #include <sd/core/error.h>
 #include <sd/core/rng.h>
 #include <sd/radiance/mlp.h>
+#include <sd/splat/rasterizer.h>  // simd_supported
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -50,6 +51,35 @@ void for_blocks(Eigen::Index n, const F& body) {
 }
 }  // namespace
 
+namespace mlp_impl {
+void rows_times_generic(const float* in, std::size_t n, std::size_t p, const float* M, std::size_t q, float* out);
+void add_outer_generic(const float* d, std::size_t n, std::size_t m, const float* a, std::size_t k, float* G);
+void rows_times_avx2(const float* in, std::size_t n, std::size_t p, const float* M, std::size_t q, float* out);
+void add_outer_avx2(const float* d, std::size_t n, std::size_t m, const float* a, std::size_t k, float* G);
+}  // namespace mlp_impl
+
+namespace {
+struct Kernels {
+  void (*rows_times)(const float*, std::size_t, std::size_t, const float*, std::size_t, float*);
+  void (*add_outer)(const float*, std::size_t, std::size_t, const float*, std::size_t, float*);
+};
+constexpr Kernels kBaseline{mlp_impl::rows_times_generic, mlp_impl::add_outer_generic};
+constexpr Kernels kAvx2{mlp_impl::rows_times_avx2, mlp_impl::add_outer_avx2};
+Kernels& current() {
+  static Kernels k = simd_supported(SimdLevel::Avx2) ? kAvx2 : kBaseline;
+  return k;
+}
+const Kernels& kernels() { return current(); }
+}  // namespace
+
+const char* use_mlp_kernels(MlpKernels which) {
+  const bool avx2 = simd_supported(SimdLevel::Avx2);
+  if (which == MlpKernels::Avx2 && !avx2) throw InvalidInput("this CPU has no AVX2 + FMA for the MLP kernels");
+  const bool pick_avx2 = which == MlpKernels::Avx2 || (which == MlpKernels::Auto && avx2);
+  current() = pick_avx2 ? kAvx2 : kBaseline;
+  return pick_avx2 ? "avx2" : "baseline";
+}
+
 void Mlp::forward(const RowMatrixXf& in, RowMatrixXf& out, Tape& tape) const {
   if (in.cols() != inputs()) throw InvalidInput("mlp: input has " + std::to_string(in.cols()) + " columns, expected " + std::to_string(inputs()));
   const std::size_t layers = widths_.size() - 1;
@@ -57,12 +87,22 @@ void Mlp::forward(const RowMatrixXf& in, RowMatrixXf& out, Tape& tape) const {
   tape.a.resize(layers + 1);
   tape.a[0] = in;
   for (std::size_t k = 0; k < layers; ++k) tape.a[k + 1].resize(n, widths_[k + 1]);
+  // Each layer's weights transposed (inputs × outputs), so a row of the output is a sum of rows.
+  std::vector<std::vector<float>> wt(layers);
+  for (std::size_t k = 0; k < layers; ++k) {
+    const std::size_t in_w = static_cast<std::size_t>(widths_[k]), out_w = static_cast<std::size_t>(widths_[k + 1]);
+    wt[k].resize(in_w * out_w);
+    for (std::size_t j = 0; j < out_w; ++j)
+      for (std::size_t c = 0; c < in_w; ++c) wt[k][c * out_w + j] = params_[offsets_[k] + j * in_w + c];
+  }
+  const Kernels& K = kernels();
   for_blocks(n, [&](Eigen::Index, Eigen::Index r0, Eigen::Index rn) {
     for (std::size_t k = 0; k < layers; ++k) {
-      const Eigen::Map<const RowMatrixXf> W(&params_[offsets_[k]], widths_[k + 1], widths_[k]);
-      auto dst = tape.a[k + 1].middleRows(r0, rn);
-      dst.noalias() = tape.a[k].middleRows(r0, rn) * W.transpose();
-      if (k + 1 < layers) dst = dst.cwiseMax(0.0f);  // ReLU on hidden layers
+      const std::size_t in_w = static_cast<std::size_t>(widths_[k]), out_w = static_cast<std::size_t>(widths_[k + 1]);
+      float* dst = tape.a[k + 1].data() + static_cast<std::size_t>(r0) * out_w;
+      K.rows_times(tape.a[k].data() + static_cast<std::size_t>(r0) * in_w, static_cast<std::size_t>(rn), in_w, wt[k].data(), out_w, dst);
+      if (k + 1 < layers)  // ReLU on hidden layers
+        for (std::size_t j = 0; j < static_cast<std::size_t>(rn) * out_w; ++j) dst[j] = std::max(dst[j], 0.0f);
     }
   });
   out = tape.a[layers];
@@ -74,20 +114,26 @@ void Mlp::backward(const Tape& tape, const RowMatrixXf& d_out, float* grad, RowM
   const Eigen::Index blocks = (n + kBlock - 1) / kBlock;
   std::vector<std::vector<float>> partial(static_cast<std::size_t>(blocks));
   if (d_in) d_in->resize(n, inputs());
+  const Kernels& K = kernels();
   for_blocks(n, [&](Eigen::Index b, Eigen::Index r0, Eigen::Index rn) {
     std::vector<float>& pg = partial[static_cast<std::size_t>(b)];
     pg.assign(params_.size(), 0.0f);
-    RowMatrixXf d = d_out.middleRows(r0, rn);
+    const std::size_t rows = static_cast<std::size_t>(rn);
+    std::vector<float> d(d_out.data() + static_cast<std::size_t>(r0) * static_cast<std::size_t>(outputs()),
+                         d_out.data() + static_cast<std::size_t>(r0 + rn) * static_cast<std::size_t>(outputs()));
+    std::vector<float> prev;
     for (std::size_t k = layers; k-- > 0;) {
-      const Eigen::Map<const RowMatrixXf> W(&params_[offsets_[k]], widths_[k + 1], widths_[k]);
-      Eigen::Map<RowMatrixXf> G(pg.data() + offsets_[k], widths_[k + 1], widths_[k]);
-      G.noalias() += d.transpose() * tape.a[k].middleRows(r0, rn);
+      const std::size_t in_w = static_cast<std::size_t>(widths_[k]), out_w = static_cast<std::size_t>(widths_[k + 1]);
+      const float* a = tape.a[k].data() + static_cast<std::size_t>(r0) * in_w;
+      K.add_outer(d.data(), rows, out_w, a, in_w, pg.data() + offsets_[k]);
       if (k == 0 && !d_in) break;
-      RowMatrixXf prev = d * W;
-      if (k > 0) prev = prev.cwiseProduct((tape.a[k].middleRows(r0, rn).array() > 0.0f).cast<float>().matrix());  // ReLU'
+      prev.resize(rows * in_w);
+      K.rows_times(d.data(), rows, out_w, &params_[offsets_[k]], in_w, prev.data());
+      if (k > 0)  // ReLU'
+        for (std::size_t j = 0; j < rows * in_w; ++j) prev[j] = a[j] > 0.0f ? prev[j] : 0.0f;
       d.swap(prev);
     }
-    if (d_in) d_in->middleRows(r0, rn) = d;
+    if (d_in) std::copy(d.begin(), d.end(), d_in->data() + static_cast<std::size_t>(r0) * static_cast<std::size_t>(inputs()));
   });
   for (const auto& pg : partial)
     for (std::size_t j = 0; j < params_.size(); ++j) grad[j] += pg[j];

@@ -5,6 +5,7 @@
 #include <sd/core/error.h>
 #include <sd/core/rng.h>
 #include <sd/radiance/mlp.h>
+#include <sd/splat/rasterizer.h>
 
 #include <cmath>
 
@@ -74,6 +75,71 @@ TEST_CASE("MLP forward and backward agree with an independent double evaluation"
     }
   CHECK_THROWS_AS(net.forward(RowMatrixXf(2, 5), out, tape), InvalidInput);
   CHECK_THROWS_AS(Mlp({4}, 1), InvalidInput);
+}
+
+TEST_CASE("MLP kernels: the field's widths, blocks of rows and tails, baseline and AVX2 alike", "[radiance][mlp]") {
+  // Widths that exercise full 64-column blocks, 8-column blocks and the scalar tails, and row
+  // counts beyond one 2048-row block; checked against double precision forward and backward
+  // (backpropagation written out here, independently of the kernels).
+  std::vector<MlpKernels> kinds = {MlpKernels::Baseline};
+  if (simd_supported(SimdLevel::Avx2)) kinds.push_back(MlpKernels::Avx2);
+  const MlpKernels kind = GENERATE_COPY(from_range(kinds));
+  const std::vector<int> widths = GENERATE(std::vector<int>{24, 64, 16}, std::vector<int>{32, 64, 64, 3}, std::vector<int>{13, 40, 11});
+  INFO("kernels " << use_mlp_kernels(kind) << ", widths " << widths[0] << "-" << widths[1] << "-" << widths.back());
+  Mlp net(widths, 11);
+  Rng rng(12);
+  const int n = 2100, in_w = widths.front(), out_w = widths.back();
+  RowMatrixXf x(n, in_w), r(n, out_w);
+  for (int i = 0; i < x.size(); ++i) x.data()[i] = static_cast<float>(rng.normal());
+  for (int i = 0; i < r.size(); ++i) r.data()[i] = static_cast<float>(rng.normal());
+  RowMatrixXf out, d_in;
+  Mlp::Tape tape;
+  net.forward(x, out, tape);
+  std::vector<float> grad(net.params().size(), 0.0f);
+  net.backward(tape, r, grad.data(), &d_in);
+  const std::vector<double> w(net.params().begin(), net.params().end());
+  std::vector<double> g_ref(w.size(), 0.0);
+  double worst_out = 0, worst_in = 0;
+  for (int i = 0; i < n; ++i) {
+    // Forward in double, keeping each layer's activations.
+    std::vector<std::vector<double>> a{std::vector<double>(x.row(i).data(), x.row(i).data() + in_w)};
+    std::size_t off = 0;
+    std::vector<std::size_t> offs;
+    for (std::size_t k = 0; k + 1 < widths.size(); ++k) {
+      offs.push_back(off);
+      std::vector<double> b(static_cast<std::size_t>(widths[k + 1]), 0.0);
+      for (int o = 0; o < widths[k + 1]; ++o)
+        for (int c = 0; c < widths[k]; ++c) b[static_cast<std::size_t>(o)] += w[off + static_cast<std::size_t>(o * widths[k] + c)] * a.back()[static_cast<std::size_t>(c)];
+      off += static_cast<std::size_t>(widths[k] * widths[k + 1]);
+      if (k + 2 < widths.size())
+        for (double& v : b) v = std::max(v, 0.0);
+      a.push_back(b);
+    }
+    for (int o = 0; o < out_w; ++o) worst_out = std::max(worst_out, std::abs(out(i, o) - a.back()[static_cast<std::size_t>(o)]));
+    // Backward: d = r, through each layer (ReLU' where the activation is positive).
+    std::vector<double> d(r.row(i).data(), r.row(i).data() + out_w);
+    for (std::size_t k = widths.size() - 1; k-- > 0;) {
+      std::vector<double> prev(static_cast<std::size_t>(widths[k]), 0.0);
+      for (int o = 0; o < widths[k + 1]; ++o)
+        for (int c = 0; c < widths[k]; ++c) {
+          const std::size_t wi = offs[k] + static_cast<std::size_t>(o * widths[k] + c);
+          g_ref[wi] += d[static_cast<std::size_t>(o)] * a[k][static_cast<std::size_t>(c)];
+          prev[static_cast<std::size_t>(c)] += d[static_cast<std::size_t>(o)] * w[wi];
+        }
+      if (k > 0)
+        for (int c = 0; c < widths[k]; ++c)
+          if (!(a[k][static_cast<std::size_t>(c)] > 0)) prev[static_cast<std::size_t>(c)] = 0;
+      d = prev;
+    }
+    for (int c = 0; c < in_w; ++c) worst_in = std::max(worst_in, std::abs(d_in(i, c) - d[static_cast<std::size_t>(c)]));
+  }
+  double worst_g = 0, scale = 0;
+  for (std::size_t j = 0; j < w.size(); ++j) worst_g = std::max(worst_g, std::abs(grad[j] - g_ref[j])), scale = std::max(scale, std::abs(g_ref[j]));
+  CHECK(worst_out < 1e-4);
+  CHECK(worst_in < 1e-4);
+  CHECK(worst_g < 1e-5 * scale + 1e-4);
+  CHECK(scale > 1);  // the gradients are not vacuously small
+  use_mlp_kernels(MlpKernels::Auto);
 }
 
 TEST_CASE("trunc_exp: exp forward, gradient clamped to exp(±15)", "[radiance][mlp]") {

@@ -43,6 +43,13 @@ class Mlp {
   std::vector<float> params_;
 };
 
+/// Which dense kernels the MLPs use: the best this CPU runs (default), or the baseline build's
+/// (tests compare them).
+enum class MlpKernels { Auto, Baseline, Avx2 };
+/// Selects the kernels for all MLPs (not while one is running). Throws InvalidInput when the CPU
+/// lacks the instructions. Returns the name of the kernels now in use.
+const char* use_mlp_kernels(MlpKernels kernels);
+
 /// exp with the gradient of exp(clamp(x, −15, 15)) (Instant-NGP's trunc_exp for density).
 inline float trunc_exp(float x) { return std::exp(x); }
 /// Derivative of trunc_exp: exp(x) with x clamped to [−15, 15] (the forward is not clamped).
