@@ -45,9 +45,8 @@ int main(int argc, char** argv) {
       const Dataset train = read_nerf_dataset(train_path), test = read_nerf_dataset(test_path);
       std::vector<Image> truth;
       for (const Image& g : test.images) truth.push_back(composite_over(g, {1, 1, 1}));
-      TrainOptions o;  // nerftrain's defaults
-      o.field.grid = {12, 2, 16, 16, 512};
-      o.steps = steps, o.batch_rays = 2048, o.march_steps = 256, o.occupancy.resolution = 64;
+      TrainOptions o = cpu_train_options();  // nerftrain's defaults
+      o.steps = steps;
       double paused = 0, samples = 0;
       const auto t0 = Clock::now();
       nlohmann::json curve = nlohmann::json::array();

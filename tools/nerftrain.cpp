@@ -45,11 +45,7 @@ int main(int argc, char** argv) {
   mallopt(M_TRIM_THRESHOLD, 1 << 30);
   CLI::App app{"Train a hash-grid radiance field (Instant-NGP style) on the CPU from posed images."};
   std::string transforms, out, val_path, report_path, box_text, box_from = "auto", holdout, outer = "auto";
-  TrainOptions o;
-  // CPU defaults ([instant-ngp] suggests T = 2^15–2^17 and fewer levels for small images).
-  o.field.grid = {12, 2, 16, 16, 512};
-  o.field.density_hidden = 64, o.field.colour_hidden = 64;
-  o.steps = 2000, o.batch_rays = 2048, o.march_steps = 256, o.occupancy.resolution = 64;
+  TrainOptions o = cpu_train_options();
   int downscale = 1, threads = 0;
   std::string background = "random";
   bool quiet = false;

@@ -385,6 +385,14 @@ NerfModel NerfModel::load(const fs::path& path) {
   return m;
 }
 
+TrainOptions cpu_train_options() {
+  TrainOptions o;
+  o.field.grid = {12, 2, 16, 16, 512};
+  o.field.density_hidden = 64, o.field.colour_hidden = 64;
+  o.steps = 2000, o.batch_rays = 2048, o.march_steps = 256, o.occupancy.resolution = 64;
+  return o;
+}
+
 TrainingMemory training_memory(const TrainOptions& o, double image_pixels) {
   const RadianceField::Sizes sz = RadianceField::parameter_counts(o.field);
   const FieldConfig& c = o.field;
@@ -432,7 +440,7 @@ NerfModel train_nerf(const Dataset& data, const TrainOptions& o) {
   for (int step = 0; step < o.steps; ++step) {
     lap(ignored);
     if (step >= o.occupancy_warmup && (step - o.occupancy_warmup) % o.occupancy_interval == 0)
-      m.update_occupancy(1.0, rng.next(), o.threads);
+      m.update_occupancy(step < 256 ? 1.0 : 0.5, rng.next(), o.threads);  // all cells at first, then half (as Instant-NGP)
     lap(phases.occupancy);
     // A batch of random pixels from random images, each over a random background.
     rays.clear(), gt.clear(), bgs.clear();

@@ -61,7 +61,7 @@ struct TrainOptions {
   float lr_final = 1e-3f;  ///< exponential decay from lr to this over the run
   float l2 = 1e-6f;        ///< on MLP weights only
   /// Occupancy-grid updates every `occupancy_interval` steps from step `occupancy_warmup` on
-  /// (Instant-NGP: from step 0, every 16).
+  /// (Instant-NGP: from step 0, every 16), every cell for the first 256 steps, then a random half.
   int occupancy_interval = 16, occupancy_warmup = 0;
   std::uint64_t seed = 1;
   int threads = 0;
@@ -88,6 +88,11 @@ struct TrainOptions {
   };
   Stats* stats = nullptr;
 };
+
+/// nerftrain's CPU recipe ([instant-ngp] suggests T = 2^15–2^17 and fewer levels for small
+/// images): 12 levels × 2 features, 2^16 entries, N_min 16, N_max 512, 2000 steps of 2048 rays,
+/// 256 marching steps across the box diagonal, a 64³ occupancy grid.
+TrainOptions cpu_train_options();
 
 /// Memory train_nerf needs for a configuration, estimated from the sizes it allocates (without
 /// allocating them): the hash grid and networks with their gradients and Adam moments, one
