@@ -105,8 +105,9 @@ int main(int argc, char** argv) {
       double pixels = 0;  // of the training images, after --downscale
       for (const auto* frames : {&train_frames, &val_frames})
         for (const NerfFrame& f : *frames) {
-          if (!fs::exists(f.image)) throw InvalidInput(transforms + ": image " + f.image.string() + " of frame '" + f.camera.name + "' not found");
-          paths.read("image of " + (frames == &val_frames && !val_path.empty() ? val_path : transforms), f.image);
+          const std::string& file = frames == &val_frames && !val_path.empty() ? val_path : transforms;
+          if (!fs::exists(f.image)) throw InvalidInput(file + ": image " + f.image.string() + " of frame '" + f.camera.name + "' not found");
+          paths.read("image of " + file, f.image);
           pixels += std::ceil(double(f.camera.width) / downscale) * std::ceil(double(f.camera.height) / downscale);
         }
       paths.write("-o", out);

@@ -42,10 +42,18 @@ void RadianceField::forward(const float* x, const float* d, std::size_t n, float
   density_.forward(b.enc, b.geo, b.density_tape);
   b.col_in.resize(static_cast<Eigen::Index>(n), G + kDirFeatures);
   b.col_in.leftCols(G) = b.geo;
+  // A ray's samples share its direction: its SH values are computed once per run of equal directions.
+  float sh_f[kDirFeatures] = {};
+  const float* last = nullptr;
   for (std::size_t i = 0; i < n; ++i) {
-    double sh[16];
-    sh_basis(3, Eigen::Vector3d(d[3 * i], d[3 * i + 1], d[3 * i + 2]), sh);
-    for (int k = 0; k < kDirFeatures; ++k) b.col_in(static_cast<Eigen::Index>(i), G + k) = static_cast<float>(sh[k]);
+    const float* di = d + 3 * i;
+    if (!last || di[0] != last[0] || di[1] != last[1] || di[2] != last[2]) {
+      double sh[16];
+      sh_basis(3, Eigen::Vector3d(di[0], di[1], di[2]), sh);
+      for (int k = 0; k < kDirFeatures; ++k) sh_f[k] = static_cast<float>(sh[k]);
+      last = di;
+    }
+    for (int k = 0; k < kDirFeatures; ++k) b.col_in(static_cast<Eigen::Index>(i), G + k) = sh_f[k];
   }
   colour_.forward(b.col_in, b.col_out, b.colour_tape);
   for (std::size_t i = 0; i < n; ++i) {
