@@ -46,7 +46,10 @@ inline void two_rows_32(const float* in0, const float* in1, std::size_t p, const
     const v8 x0 = splat(in0[j]), x1 = splat(in1[j]);
     const float* m = M + j * q + c0;
     for (int c = 0; c < 4; ++c) {
-      const v8 w = load(m + 8 * c);
+      v8 w = load(m + 8 * c);
+#ifdef __AVX__
+      asm("" : "+x"(w));  // one load for both rows (else the compiler folds it into each multiply-add)
+#endif
       a0[c] += x0 * w;
       a1[c] += x1 * w;
     }
