@@ -84,9 +84,7 @@ int main(int argc, char** argv) {
       }
     };
     if (!place.empty()) {
-      const std::vector<double> p = tools::parse_numbers(place, "--place");
-      if (p.size() != 6 || !(p[3] > p[0] && p[4] > p[1] && p[5] > p[2]))
-        throw InvalidInput("--place must be x0,y0,z0,x1,y1,z1 with the upper corner above the lower, not '" + place + "'");
+      const std::array<double, 6> p = tools::parse_box(place, "--place");
       Eigen::Vector3d lo, hi;
       robust_box(lo, hi);
       const Eigen::Vector3d target_lo(p[0], p[1], p[2]), target_hi(p[3], p[4], p[5]);

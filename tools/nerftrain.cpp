@@ -80,6 +80,7 @@ int main(int argc, char** argv) {
     o.threads = threads;
     if (background != "random") o.background = tools::parse_rgb(background);
     if (!box_text.empty() && app.count("--box-from")) throw InvalidInput("give --box or --box-from, not both");
+    const std::array<double, 6> given = box_text.empty() ? std::array<double, 6>{} : tools::parse_box(box_text, "--box");
     if (!holdout.empty() && !val_path.empty()) throw InvalidInput("give --val or --holdout, not both");
     int every = 0;
     if (!holdout.empty()) {
@@ -131,12 +132,14 @@ int main(int argc, char** argv) {
     const BoxSource source = parse_box_source(box_from);
     NerfTransforms train_tr = tr;
     train_tr.frames = train_frames;
-    SceneBox box = box_text.empty() ? choose_scene_box(train_tr, source == BoxSource::Data ? BoxSource::Auto : source, transforms)
-                                    : parse_box(box_text);
-    if (!box_text.empty()) {
+    SceneBox box;
+    if (box_text.empty()) {
+      box = choose_scene_box(train_tr, source == BoxSource::Data ? BoxSource::Auto : source, transforms);
+    } else {
       std::vector<Camera> cams;
       for (const NerfFrame& f : train_frames) cams.push_back(f.camera);
-      box.cameras = static_cast<int>(cams.size()), box.cameras_inside = cameras_inside(cams, box.lo, box.hi), box.wants_outer = box.cameras_inside > 0;
+      const std::array<double, 6> v = given;
+      box = given_box({float(v[0]), float(v[1]), float(v[2])}, {float(v[3]), float(v[4]), float(v[5])}, cams);
     }
     Dataset data = tools::doing("reading the images of " + transforms, [&] { return read_frames(train_frames, transforms, downscale); });
     data.bounds = box, data.box_lo = box.lo, data.box_hi = box.hi;

@@ -24,6 +24,15 @@ int cameras_inside(const std::vector<Camera>& cameras, const std::array<float, 3
   return n;
 }
 
+void note_cameras(SceneBox& b, const std::vector<Camera>& cams) {
+  b.cameras = static_cast<int>(cams.size());
+  b.cameras_inside = cameras_inside(cams, b.lo, b.hi);
+  // Cameras inside a box the file or the user gives look out at a scene that surrounds them: it is
+  // unbounded. (A box estimated from the cameras lies in front of them by construction; a near
+  // camera may sit in its corner without the scene surrounding it.)
+  if (b.cameras_inside > 0 && b.rule != "cameras") b.wants_outer = true;
+}
+
 SceneBox box_from_instant_ngp(const InstantNgpKeys& keys) {
   // instant-ngp (nerf_loader.cu): defaults scale 0.33, offset 0.5; "aabb" overrides both with an
   // isotropic fit of that box into the unit cube.
@@ -127,34 +136,18 @@ SceneBox choose_scene_box(const NerfTransforms& t, BoxSource source, const std::
   } else {
     b = box_from_cameras(cams, where);
   }
-  b.cameras = static_cast<int>(cams.size());
-  b.cameras_inside = cameras_inside(cams, b.lo, b.hi);
-  // Cameras inside a box the file gives look out at a scene that surrounds them: it is unbounded.
-  // (A box estimated from the cameras lies in front of them by construction; a near camera may
-  // sit in its corner without the scene surrounding it.)
-  if (b.cameras_inside > 0 && b.rule != "cameras") b.wants_outer = true;
+  note_cameras(b, cams);
   return b;
 }
 
-SceneBox parse_box(const std::string& text) {
-  std::array<double, 6> v{};
-  std::size_t pos = 0;
-  for (std::size_t k = 0; k < 6; ++k) {
-    const std::size_t end = text.find(',', pos);
-    const std::string part = text.substr(pos, end == std::string::npos ? std::string::npos : end - pos);
-    char* stop = nullptr;
-    v[k] = std::strtod(part.c_str(), &stop);
-    if (part.empty() || *stop != '\0' || !std::isfinite(v[k]) || (k < 5 && end == std::string::npos) || (k == 5 && end != std::string::npos))
-      throw InvalidInput("--box must be six numbers x0,y0,z0,x1,y1,z1, not '" + text + "'");
-    pos = end + 1;
-  }
+SceneBox given_box(const std::array<float, 3>& lo, const std::array<float, 3>& hi, const std::vector<Camera>& cameras) {
+  for (std::size_t k = 0; k < 3; ++k)
+    if (!(hi[k] > lo[k]) || !std::isfinite(lo[k]) || !std::isfinite(hi[k])) throw InvalidInput("--box: the upper corner must exceed the lower on every axis");
   SceneBox b;
   b.rule = "--box";
   b.reason = "given with --box";
-  for (std::size_t k = 0; k < 3; ++k) {
-    if (!(v[k + 3] > v[k])) throw InvalidInput("--box: the upper corner must exceed the lower on every axis ('" + text + "')");
-    b.lo[k] = static_cast<float>(v[k]), b.hi[k] = static_cast<float>(v[k + 3]);
-  }
+  b.lo = lo, b.hi = hi;
+  note_cameras(b, cameras);
   return b;
 }
 

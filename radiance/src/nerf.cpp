@@ -187,19 +187,24 @@ int NerfModel::march(const float o[3], const float d[3], float jitter, int max_s
   }
   float t0, t1;
   if (!clip_ray_box(o, d, lo, hi, t0, t1)) return 0;
-  auto scale_at = [&](float s) {
+  // Box coordinates y of the point at distance s, and ‖y‖∞; the contraction and the step both use them.
+  auto box_coords = [&](float s, float y[3]) {
     float m = 0;
     for (int k = 0; k < 3; ++k) {
       const auto a = static_cast<std::size_t>(k);
-      m = std::max(m, std::abs((2 * (o[k] + s * d[k]) - lo_[a] - hi_[a]) / ext[k]));
+      y[k] = (2 * (o[k] + s * d[k]) - lo_[a] - hi_[a]) / ext[k];
+      m = std::max(m, std::abs(y[k]));
     }
-    return m <= 1 ? 1.0f : m * m;
+    return m;
   };
-  for (float s = t0 + jitter * step * scale_at(t0); s < t1 && n < max_samples;) {
-    const float sc = scale_at(s);
-    float p[3], u[3];
-    for (int k = 0; k < 3; ++k) p[k] = o[k] + s * d[k];
-    to_unit(p, u);
+  float y[3];
+  const float m0 = box_coords(t0, y);
+  for (float s = t0 + jitter * step * (m0 <= 1 ? 1.0f : m0 * m0); s < t1 && n < max_samples;) {
+    const float m = box_coords(s, y);
+    const float sc = m <= 1 ? 1.0f : m * m;
+    float u[3];
+    const float f = m <= 1 ? 1.0f : (2 - 1 / m) / m;  // as to_unit
+    for (int k = 0; k < 3; ++k) u[k] = std::clamp(y[k] * f * 0.25f + 0.5f, 0.0f, 1.0f);
     if (occupancy_.occupied(u)) {
       for (int k = 0; k < 3; ++k) x[3 * n + k] = u[k];
       t[n] = s, dt[n] = du * sc * density_scale_;

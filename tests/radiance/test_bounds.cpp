@@ -131,10 +131,17 @@ TEST_CASE("sd_box comes first, then instant-ngp's keys, then the cameras", "[rad
   CHECK(in.cameras_inside == 12);
   CHECK(in.wants_outer);
   CHECK(!choose_scene_box(read_nerf_transforms(d / "all.json"), BoxSource::Auto, "t").wants_outer);
-  CHECK(parse_box("1,2,3,4,5,6").hi[2] == 6);
-  CHECK_THROWS_WITH(parse_box("1,2,3,4,5"), Catch::Contains("six numbers"));
-  CHECK_THROWS_WITH(parse_box("1,2,3,0,5,6"), Catch::Contains("upper corner"));
-  CHECK_THROWS_WITH(parse_box("1,2,3,4,5,6,7"), Catch::Contains("six numbers"));
+  // A box given by hand around the cameras: they are inside, the outer region is wanted.
+  std::vector<Camera> cams;
+  for (const NerfFrame& f : read_nerf_transforms(d / "none.json").frames) cams.push_back(f.camera);
+  const SceneBox g = given_box({1, 2, 3}, {4, 5, 6}, cams);
+  CHECK(g.hi[2] == 6);
+  CHECK(g.rule == "--box");
+  CHECK(g.cameras == 12);
+  CHECK(g.cameras_inside == 0);
+  CHECK(!g.wants_outer);
+  CHECK(given_box({-20, -20, -20}, {20, 20, 20}, cams).wants_outer);
+  CHECK_THROWS_WITH(given_box({1, 2, 3}, {0, 5, 6}, cams), Catch::Contains("upper corner"));
 }
 
 TEST_CASE("the camera box centres on where the optical axes meet and contains what they frame", "[radiance][bounds]") {

@@ -711,6 +711,9 @@ TEST_CASE("nerftrain on a user's dataset: off the origin, no sd_box, one file sp
   for (const auto& [args, message] : std::vector<std::pair<std::string, std::string>>{
            {"--box-from file", "--box-from file, but the file has neither 'sd_box' nor instant-ngp's"},
            {"--box 1,2,3", "--box must be six numbers x0,y0,z0,x1,y1,z1, not '1,2,3'"},
+           {"--box 1,2,3,4,5,6,7", "--box must be six numbers"},
+           {"--box 1,2,3,4,5,x", "--box must be six numbers"},
+           {"--box 1,2,3,0,5,6", "--box: the upper corner must exceed the lower on every axis"},
            {"--box 0,0,0,1,1,1 --box-from cameras", "give --box or --box-from, not both"},
            {"--holdout every:1", "--holdout must be every:N with N >= 2, not 'every:1'"},
            {"--holdout 8", "--holdout must be every:N"},

@@ -151,6 +151,21 @@ Eigen::Vector3d parse_axis(const std::string& s, const std::string& flag) {
   throw InvalidInput(flag + " '" + s + "': expected x, y, z, -x, -y or -z");
 }
 
+std::array<double, 6> parse_box(const std::string& text, const std::string& flag) {
+  const std::string shape = flag + " must be six numbers x0,y0,z0,x1,y1,z1, not '" + text + "'";
+  std::vector<double> v;
+  try {
+    v = parse_numbers(text, flag);
+  } catch (const InvalidInput&) {
+    throw InvalidInput(shape);
+  }
+  if (v.size() != 6 || text.back() == ',') throw InvalidInput(shape);
+  for (int k = 0; k < 3; ++k)
+    if (!(v[static_cast<std::size_t>(k + 3)] > v[static_cast<std::size_t>(k)]))
+      throw InvalidInput(flag + ": the upper corner must exceed the lower on every axis ('" + text + "')");
+  return {v[0], v[1], v[2], v[3], v[4], v[5]};
+}
+
 std::vector<double> parse_numbers(const std::string& text, const std::string& what) {
   std::vector<double> v;
   std::stringstream ss(text);

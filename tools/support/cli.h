@@ -55,6 +55,10 @@ Eigen::Vector3d parse_axis(const std::string& text, const std::string& flag = "-
 /// Parses comma-separated finite numbers. Throws sd::InvalidInput "<what>: 'x' is not a number".
 std::vector<double> parse_numbers(const std::string& text, const std::string& what);
 
+/// Parses a box "x0,y0,z0,x1,y1,z1" (lower corner, upper corner). Throws sd::InvalidInput naming
+/// `flag` unless it is six finite numbers with the upper corner above the lower on every axis.
+std::array<double, 6> parse_box(const std::string& text, const std::string& flag);
+
 /// Parses "a,b,c" (or an axis name as parse_axis; or, when `allow_scalar`, one number s as s,s,s).
 /// Throws sd::InvalidInput naming `flag`.
 Eigen::Vector3d parse_vec3(const std::string& text, const std::string& flag, bool allow_scalar = false);

@@ -50,8 +50,12 @@ enum class BoxSource { Auto, File, Cameras, Data };
 /// Parses "auto", "file", "cameras", "data"; throws InvalidInput otherwise.
 BoxSource parse_box_source(const std::string& text);
 SceneBox choose_scene_box(const NerfTransforms& transforms, BoxSource source, const std::string& where);
-/// A box given by hand ("x0,y0,z0,x1,y1,z1"); throws InvalidInput unless lo < hi on every axis.
-SceneBox parse_box(const std::string& text);
+/// A box given by hand (rule "--box"), with the cameras noted as note_cameras does; throws
+/// InvalidInput unless lo < hi on every axis.
+SceneBox given_box(const std::array<float, 3>& lo, const std::array<float, 3>& hi, const std::vector<Camera>& cameras);
+/// Notes the cameras in `b`: how many, how many inside it, and wants_outer when some are inside a
+/// box that did not come from them.
+void note_cameras(SceneBox& b, const std::vector<Camera>& cameras);
 
 /// Share of the dataset's rays (every `stride`-th pixel) that cross the box; with alpha images,
 /// of the foreground rays (alpha ≥ 0.5) only, else of all.
