@@ -24,17 +24,24 @@ int main(int argc, char** argv) {
   CLI::App app{"Benchmark training and rendering the hash-grid radiance field (nerftrain's default recipe)."};
   std::vector<std::string> datasets = {"out/nerf/creature"};
   int steps = 2000, interval = 250;
-  std::string report_path;
+  std::string report_path, kernels = "auto";
   app.add_option("--data", datasets, "dataset folders (transforms_train.json, transforms_test.json), repeatable");
   app.add_option("--steps", steps, "training steps")->check(CLI::Range(1, 1000000));
   app.add_option("--eval-every", interval, "evaluate the test views every N steps")->check(CLI::Range(1, 1000000));
   app.add_option("--report", report_path, "write a JSON report here");
+  app.add_option("--mlp-kernels", kernels, "MLP kernels: auto (the best this CPU runs), avx512, avx2 or baseline")
+      ->check(CLI::IsMember({"auto", "avx512", "avx2", "baseline"}));
   return tools::run_tool("nerfbench", argc, argv, app, [&]() -> int {
     tools::PathPlan paths;
     for (const auto& dir : datasets)
       for (const char* f : {"transforms_train.json", "transforms_test.json"}) paths.read("dataset file", fs::path(dir) / f);
     paths.write("--report", report_path);
     paths.check();
+    const char* kernel_name = use_mlp_kernels(kernels == "avx512" ? MlpKernels::Avx512
+                                              : kernels == "avx2"  ? MlpKernels::Avx2
+                                              : kernels == "baseline" ? MlpKernels::Baseline
+                                                                      : MlpKernels::Auto);
+    std::printf("MLP kernels: %s\n", kernel_name);
     nlohmann::json rows = nlohmann::json::array();
     for (const auto& dir : datasets) {
       const fs::path train_path = fs::path(dir) / "transforms_train.json", test_path = fs::path(dir) / "transforms_test.json";
@@ -96,7 +103,7 @@ int main(int argc, char** argv) {
                       {"render_samples_per_second", static_cast<double>(r.samples) / render_s},
                       {"curve", curve}});
     }
-    if (!report_path.empty()) tools::write_report(report_path, {{"datasets", rows}});
+    if (!report_path.empty()) tools::write_report(report_path, {{"mlp_kernels", kernel_name}, {"datasets", rows}});
     return 0;
   });
 }

@@ -2,6 +2,7 @@
 #include <sd/radiance/field.h>
 #include <sd/splat/transport.h>
 
+#include <algorithm>
 #include <cmath>
 
 namespace sd {
@@ -35,13 +36,15 @@ void RadianceField::Gradients::reset(const RadianceField& f) {
 }
 
 void RadianceField::forward(const float* x, const float* d, std::size_t n, float* sigma, float* rgb, Batch& b, int threads) const {
-  const int E = grid_.output_dims(), G = config_.geometry_features;
+  const int E = grid_.output_dims(), G = config_.geometry_features, C = G + kDirFeatures;
+  const Eigen::Index rows = static_cast<Eigen::Index>(n);
   b.x.assign(x, x + 3 * n);
-  b.enc.resize(static_cast<Eigen::Index>(n), E);
+  b.enc.resize(rows, E);
   grid_.encode(x, n, b.enc.data(), threads);
-  density_.forward(b.enc, b.geo, b.density_tape);
-  b.col_in.resize(static_cast<Eigen::Index>(n), G + kDirFeatures);
-  b.col_in.leftCols(G) = b.geo;
+  // The colour MLP's input rows: the density MLP's outputs (written there directly), then the
+  // view direction's SH values.
+  b.col_in.resize(rows, C);
+  density_.forward(b.enc.data(), rows, b.col_in.data(), static_cast<std::size_t>(C), b.density_tape);
   // A ray's samples share its direction: its SH values are computed once per run of equal directions.
   float sh_f[kDirFeatures] = {};
   const float* last = nullptr;
@@ -53,11 +56,11 @@ void RadianceField::forward(const float* x, const float* d, std::size_t n, float
       for (int k = 0; k < kDirFeatures; ++k) sh_f[k] = static_cast<float>(sh[k]);
       last = di;
     }
-    for (int k = 0; k < kDirFeatures; ++k) b.col_in(static_cast<Eigen::Index>(i), G + k) = sh_f[k];
+    std::copy(sh_f, sh_f + kDirFeatures, b.col_in.data() + i * static_cast<std::size_t>(C) + G);
   }
   colour_.forward(b.col_in, b.col_out, b.colour_tape);
   for (std::size_t i = 0; i < n; ++i) {
-    sigma[i] = trunc_exp(b.geo(static_cast<Eigen::Index>(i), 0));
+    sigma[i] = trunc_exp(b.col_in(static_cast<Eigen::Index>(i), 0));
     for (int k = 0; k < 3; ++k) rgb[3 * i + k] = 1.0f / (1.0f + std::exp(-b.col_out(static_cast<Eigen::Index>(i), k)));
   }
 }
@@ -71,7 +74,7 @@ void RadianceField::density(const float* x, std::size_t n, float* sigma, int thr
 }
 
 void RadianceField::backward(const Batch& b, const float* d_sigma, const float* d_rgb, Gradients& g, int threads) const {
-  const Eigen::Index n = b.geo.rows();
+  const Eigen::Index n = b.col_out.rows();
   const int G = config_.geometry_features;
   // Colour head: sigmoid' = s(1 − s).
   RowMatrixXf d_col(n, 3);
@@ -80,11 +83,11 @@ void RadianceField::backward(const Batch& b, const float* d_sigma, const float* 
       const float s = 1.0f / (1.0f + std::exp(-b.col_out(i, k)));
       d_col(i, k) = d_rgb[3 * i + k] * s * (1 - s);
     }
-  RowMatrixXf d_col_in;
-  colour_.backward(b.colour_tape, d_col, g.colour.data(), &d_col_in);
-  // Density head: the geometry features feed the colour MLP; the first is also log density.
-  RowMatrixXf d_geo = d_col_in.leftCols(G);
-  for (Eigen::Index i = 0; i < n; ++i) d_geo(i, 0) += d_sigma[i] * trunc_exp_grad(b.geo(i, 0));
+  // Density head: the geometry features feed the colour MLP (only their gradient is needed of
+  // its input); the first is also log density.
+  RowMatrixXf d_geo;
+  colour_.backward(b.colour_tape, d_col, g.colour.data(), &d_geo, G);
+  for (Eigen::Index i = 0; i < n; ++i) d_geo(i, 0) += d_sigma[i] * trunc_exp_grad(b.col_in(i, 0));
   RowMatrixXf d_enc;
   density_.backward(b.density_tape, d_geo, g.density.data(), &d_enc);
   grid_.backward(b.x.data(), static_cast<std::size_t>(n), d_enc.data(), g.grid.data(), g.touched.empty() ? nullptr : &g.touched, threads);

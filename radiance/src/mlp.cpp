@@ -3,6 +3,8 @@
 #include <sd/radiance/mlp.h>
 #include <sd/splat/rasterizer.h>  // simd_supported
 
+#include "mlp_kernels_table.h"
+
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/partitioner.h>
@@ -51,89 +53,108 @@ void for_blocks(Eigen::Index n, const F& body) {
 }
 }  // namespace
 
-namespace mlp_impl {
-void rows_times_generic(const float* in, std::size_t n, std::size_t p, const float* M, std::size_t q, float* out);
-void add_outer_generic(const float* d, std::size_t n, std::size_t m, const float* a, std::size_t k, float* G);
-void rows_times_avx2(const float* in, std::size_t n, std::size_t p, const float* M, std::size_t q, float* out);
-void add_outer_avx2(const float* d, std::size_t n, std::size_t m, const float* a, std::size_t k, float* G);
-}  // namespace mlp_impl
-
 namespace {
-struct Kernels {
-  void (*rows_times)(const float*, std::size_t, std::size_t, const float*, std::size_t, float*);
-  void (*add_outer)(const float*, std::size_t, std::size_t, const float*, std::size_t, float*);
-};
-constexpr Kernels kBaseline{mlp_impl::rows_times_generic, mlp_impl::add_outer_generic};
-constexpr Kernels kAvx2{mlp_impl::rows_times_avx2, mlp_impl::add_outer_avx2};
-Kernels& current() {
-  static Kernels k = simd_supported(SimdLevel::Avx2) ? kAvx2 : kBaseline;
+using mlp_impl::KernelTable;
+const KernelTable*& current() {
+  static const KernelTable* k = simd_supported(SimdLevel::Avx512) ? &mlp_impl::kAvx512
+                                : simd_supported(SimdLevel::Avx2) ? &mlp_impl::kAvx2
+                                                                  : &mlp_impl::kBaseline;
   return k;
 }
-const Kernels& kernels() { return current(); }
+const KernelTable& kernels() { return *current(); }
 }  // namespace
 
 const char* use_mlp_kernels(MlpKernels which) {
-  const bool avx2 = simd_supported(SimdLevel::Avx2);
+  const bool avx2 = simd_supported(SimdLevel::Avx2), avx512 = simd_supported(SimdLevel::Avx512);
   if (which == MlpKernels::Avx2 && !avx2) throw InvalidInput("this CPU has no AVX2 + FMA for the MLP kernels");
-  const bool pick_avx2 = which == MlpKernels::Avx2 || (which == MlpKernels::Auto && avx2);
-  current() = pick_avx2 ? kAvx2 : kBaseline;
-  return pick_avx2 ? "avx2" : "baseline";
+  if (which == MlpKernels::Avx512 && !avx512) throw InvalidInput("this CPU has no AVX-512 for the MLP kernels");
+  switch (which) {
+    case MlpKernels::Baseline: current() = &mlp_impl::kBaseline; break;
+    case MlpKernels::Avx2: current() = &mlp_impl::kAvx2; break;
+    case MlpKernels::Avx512: current() = &mlp_impl::kAvx512; break;
+    case MlpKernels::Auto: current() = avx512 ? &mlp_impl::kAvx512 : avx2 ? &mlp_impl::kAvx2 : &mlp_impl::kBaseline; break;
+  }
+  return current()->name;
 }
 
 void Mlp::forward(const RowMatrixXf& in, RowMatrixXf& out, Tape& tape) const {
   if (in.cols() != inputs()) throw InvalidInput("mlp: input has " + std::to_string(in.cols()) + " columns, expected " + std::to_string(inputs()));
+  out.resize(in.rows(), outputs());
+  forward(in.data(), in.rows(), out.data(), static_cast<std::size_t>(outputs()), tape);
+}
+
+void Mlp::forward(const float* in, Eigen::Index n, float* out, std::size_t out_stride, Tape& tape) const {
+  if (out_stride < static_cast<std::size_t>(outputs())) throw InvalidInput("mlp: output rows overlap");
   const std::size_t layers = widths_.size() - 1;
-  const Eigen::Index n = in.rows();
-  tape.a.resize(layers + 1);
-  tape.a[0] = in;
-  for (std::size_t k = 0; k < layers; ++k) tape.a[k + 1].resize(n, widths_[k + 1]);
-  // Each layer's weights transposed (inputs × outputs), so a row of the output is a sum of rows.
+  tape.in = in, tape.rows = n;
+  tape.a.resize(layers);
+  for (std::size_t k = 1; k < layers; ++k) tape.a[k].resize(n, widths_[k]);
+  // Each layer's weights transposed (inputs × outputs), so a row of the output is a sum of rows;
+  // a narrow last layer (the colour) takes dot products with the rows of the weights instead.
   std::vector<std::vector<float>> wt(layers);
   for (std::size_t k = 0; k < layers; ++k) {
     const std::size_t in_w = static_cast<std::size_t>(widths_[k]), out_w = static_cast<std::size_t>(widths_[k + 1]);
+    if (out_w < 8) continue;
     wt[k].resize(in_w * out_w);
     for (std::size_t j = 0; j < out_w; ++j)
       for (std::size_t c = 0; c < in_w; ++c) wt[k][c * out_w + j] = params_[offsets_[k] + j * in_w + c];
   }
-  const Kernels& K = kernels();
+  const KernelTable& K = kernels();
   for_blocks(n, [&](Eigen::Index, Eigen::Index r0, Eigen::Index rn) {
+    const std::size_t rows = static_cast<std::size_t>(rn);
+    const float* src = in + static_cast<std::size_t>(r0) * static_cast<std::size_t>(inputs());
+    thread_local std::vector<float> staged;  // the last layer's rows when `out` is strided
     for (std::size_t k = 0; k < layers; ++k) {
       const std::size_t in_w = static_cast<std::size_t>(widths_[k]), out_w = static_cast<std::size_t>(widths_[k + 1]);
-      float* dst = tape.a[k + 1].data() + static_cast<std::size_t>(r0) * out_w;
-      K.rows_times(tape.a[k].data() + static_cast<std::size_t>(r0) * in_w, static_cast<std::size_t>(rn), in_w, wt[k].data(), out_w, dst);
-      if (k + 1 < layers)  // ReLU on hidden layers
-        for (std::size_t j = 0; j < static_cast<std::size_t>(rn) * out_w; ++j) dst[j] = std::max(dst[j], 0.0f);
+      const bool hidden = k + 1 < layers;
+      float* dst = hidden ? tape.a[k + 1].data() + static_cast<std::size_t>(r0) * out_w
+                          : out_stride == out_w ? out + static_cast<std::size_t>(r0) * out_w
+                                                : (staged.resize(rows * out_w), staged.data());
+      if (out_w < 8) K.rows_dot(src, rows, in_w, &params_[offsets_[k]], out_w, dst);
+      else K.rows_times(src, rows, in_w, wt[k].data(), out_w, out_w, dst);
+      if (hidden)  // ReLU on hidden layers
+        for (std::size_t j = 0; j < rows * out_w; ++j) dst[j] = std::max(dst[j], 0.0f);
+      else if (out_stride != out_w)
+        for (std::size_t i = 0; i < rows; ++i)
+          std::copy(dst + i * out_w, dst + (i + 1) * out_w, out + (static_cast<std::size_t>(r0) + i) * out_stride);
+      src = dst;
     }
   });
-  out = tape.a[layers];
 }
 
-void Mlp::backward(const Tape& tape, const RowMatrixXf& d_out, float* grad, RowMatrixXf* d_in) const {
+void Mlp::backward(const Tape& tape, const RowMatrixXf& d_out, float* grad, RowMatrixXf* d_in, int d_in_columns) const {
   const std::size_t layers = widths_.size() - 1;
   const Eigen::Index n = d_out.rows();
+  if (n != tape.rows || d_out.cols() != outputs()) throw InvalidInput("mlp: the output gradient does not match the forward pass");
+  const std::size_t in_cols = d_in_columns < 0 ? static_cast<std::size_t>(inputs()) : static_cast<std::size_t>(d_in_columns);
+  if (in_cols > static_cast<std::size_t>(inputs())) throw InvalidInput("mlp: more input gradient columns than inputs");
   const Eigen::Index blocks = (n + kBlock - 1) / kBlock;
   std::vector<std::vector<float>> partial(static_cast<std::size_t>(blocks));
-  if (d_in) d_in->resize(n, inputs());
-  const Kernels& K = kernels();
+  if (d_in) d_in->resize(n, static_cast<Eigen::Index>(in_cols));
+  const KernelTable& K = kernels();
   for_blocks(n, [&](Eigen::Index b, Eigen::Index r0, Eigen::Index rn) {
     std::vector<float>& pg = partial[static_cast<std::size_t>(b)];
     pg.assign(params_.size(), 0.0f);
     const std::size_t rows = static_cast<std::size_t>(rn);
-    std::vector<float> d(d_out.data() + static_cast<std::size_t>(r0) * static_cast<std::size_t>(outputs()),
-                         d_out.data() + static_cast<std::size_t>(r0 + rn) * static_cast<std::size_t>(outputs()));
-    std::vector<float> prev;
+    thread_local std::vector<float> buf[2];
+    const float* d = d_out.data() + static_cast<std::size_t>(r0) * static_cast<std::size_t>(outputs());
+    int next = 0;
     for (std::size_t k = layers; k-- > 0;) {
       const std::size_t in_w = static_cast<std::size_t>(widths_[k]), out_w = static_cast<std::size_t>(widths_[k + 1]);
-      const float* a = tape.a[k].data() + static_cast<std::size_t>(r0) * in_w;
-      K.add_outer(d.data(), rows, out_w, a, in_w, pg.data() + offsets_[k]);
-      if (k == 0 && !d_in) break;
+      const float* a = (k == 0 ? tape.in : tape.a[k].data()) + static_cast<std::size_t>(r0) * in_w;
+      K.add_outer(d, rows, out_w, a, in_w, pg.data() + offsets_[k]);
+      if (k == 0) {
+        if (d_in && in_cols > 0)
+          K.rows_times(d, rows, out_w, &params_[offsets_[k]], in_w, in_cols, d_in->data() + static_cast<std::size_t>(r0) * in_cols);
+        break;
+      }
+      std::vector<float>& prev = buf[next];
+      next ^= 1;
       prev.resize(rows * in_w);
-      K.rows_times(d.data(), rows, out_w, &params_[offsets_[k]], in_w, prev.data());
-      if (k > 0)  // ReLU'
-        for (std::size_t j = 0; j < rows * in_w; ++j) prev[j] = a[j] > 0.0f ? prev[j] : 0.0f;
-      d.swap(prev);
+      K.rows_times(d, rows, out_w, &params_[offsets_[k]], in_w, in_w, prev.data());
+      for (std::size_t j = 0; j < rows * in_w; ++j) prev[j] = a[j] > 0.0f ? prev[j] : 0.0f;  // ReLU'
+      d = prev.data();
     }
-    if (d_in) std::copy(d.begin(), d.end(), d_in->data() + static_cast<std::size_t>(r0) * static_cast<std::size_t>(inputs()));
   });
   for (const auto& pg : partial)
     for (std::size_t j = 0; j < params_.size(); ++j) grad[j] += pg[j];

@@ -1,5 +1,6 @@
 // The MLP kernels of mlp_kernels.h compiled for the build's baseline instruction set.
-#include <algorithm>
+#include "mlp_kernels_table.h"
+
 #include <cstddef>
 #include <cstring>
 
@@ -8,10 +9,6 @@ namespace sd::mlp_generic {
 }  // namespace sd::mlp_generic
 
 namespace sd::mlp_impl {
-void rows_times_generic(const float* in, std::size_t n, std::size_t p, const float* M, std::size_t q, float* out) {
-  mlp_generic::kernels_detail::rows_times(in, n, p, M, q, out);
-}
-void add_outer_generic(const float* d, std::size_t n, std::size_t m, const float* a, std::size_t k, float* G) {
-  mlp_generic::kernels_detail::add_outer(d, n, m, a, k, G);
-}
+namespace k = mlp_generic::kernels_detail;
+const KernelTable kBaseline{"baseline", k::rows_times, k::rows_dot, k::add_outer};
 }  // namespace sd::mlp_impl

@@ -77,18 +77,21 @@ TEST_CASE("MLP forward and backward agree with an independent double evaluation"
   CHECK_THROWS_AS(Mlp({4}, 1), InvalidInput);
 }
 
-TEST_CASE("MLP kernels: the field's widths, blocks of rows and tails, baseline and AVX2 alike", "[radiance][mlp]") {
-  // Widths that exercise full 64-column blocks, 8-column blocks and the scalar tails, and row
-  // counts beyond one 2048-row block; checked against double precision forward and backward
-  // (backpropagation written out here, independently of the kernels).
+TEST_CASE("MLP kernels: the field's widths, blocks of rows and tails, baseline, AVX2 and AVX-512 alike", "[radiance][mlp]") {
+  // Widths that exercise full 64-column blocks, 16- and 8-column blocks, the scalar tails and the
+  // narrow output (3), and row counts beyond one 2048-row block and not a multiple of four;
+  // checked against double precision forward and backward (backpropagation written out here,
+  // independently of the kernels).
   std::vector<MlpKernels> kinds = {MlpKernels::Baseline};
   if (simd_supported(SimdLevel::Avx2)) kinds.push_back(MlpKernels::Avx2);
+  if (simd_supported(SimdLevel::Avx512)) kinds.push_back(MlpKernels::Avx512);
   const MlpKernels kind = GENERATE_COPY(from_range(kinds));
-  const std::vector<int> widths = GENERATE(std::vector<int>{24, 64, 16}, std::vector<int>{32, 64, 64, 3}, std::vector<int>{13, 40, 11});
+  const std::vector<int> widths =
+      GENERATE(std::vector<int>{24, 64, 16}, std::vector<int>{32, 64, 64, 3}, std::vector<int>{13, 40, 11}, std::vector<int>{57, 88, 7});
   INFO("kernels " << use_mlp_kernels(kind) << ", widths " << widths[0] << "-" << widths[1] << "-" << widths.back());
   Mlp net(widths, 11);
   Rng rng(12);
-  const int n = 2100, in_w = widths.front(), out_w = widths.back();
+  const int n = 2101, in_w = widths.front(), out_w = widths.back();
   RowMatrixXf x(n, in_w), r(n, out_w);
   for (int i = 0; i < x.size(); ++i) x.data()[i] = static_cast<float>(rng.normal());
   for (int i = 0; i < r.size(); ++i) r.data()[i] = static_cast<float>(rng.normal());
@@ -140,6 +143,57 @@ TEST_CASE("MLP kernels: the field's widths, blocks of rows and tails, baseline a
   CHECK(worst_g < 1e-5 * scale + 1e-4);
   CHECK(scale > 1);  // the gradients are not vacuously small
   use_mlp_kernels(MlpKernels::Auto);
+}
+
+TEST_CASE("MLP kernels: AVX2 and AVX-512 give the same results to the bit; strided output, partial input gradient", "[radiance][mlp]") {
+  const std::vector<int> widths = {32, 64, 64, 3};
+  Mlp net(widths, 21);
+  Rng rng(22);
+  const int n = 3001;
+  RowMatrixXf x(n, 32), r(n, 3);
+  for (int i = 0; i < x.size(); ++i) x.data()[i] = static_cast<float>(rng.normal());
+  for (int i = 0; i < r.size(); ++i) r.data()[i] = static_cast<float>(rng.normal());
+  struct Run {
+    RowMatrixXf out, d_in, d_part, strided;
+    std::vector<float> grad;
+  };
+  auto run = [&](MlpKernels kind) {
+    use_mlp_kernels(kind);
+    Run o;
+    Mlp::Tape tape;
+    net.forward(x, o.out, tape);
+    o.grad.assign(net.params().size(), 0.0f);
+    net.backward(tape, r, o.grad.data(), &o.d_in);
+    std::vector<float> scratch(net.params().size(), 0.0f);
+    net.backward(tape, r, scratch.data(), &o.d_part, 5);  // the first five input columns only
+    o.strided = RowMatrixXf::Constant(n, 7, -9.0f);       // rows of 7: outputs in columns 0..2
+    Mlp::Tape t2;
+    net.forward(x.data(), n, o.strided.data(), 7, t2);
+    return o;
+  };
+  const Run base = run(MlpKernels::Baseline);
+  // Within the baseline: the partial input gradient is the full one's first columns, the strided
+  // output the plain one, and the rest of each strided row is untouched.
+  REQUIRE(base.d_part.cols() == 5);
+  CHECK(base.d_part == base.d_in.leftCols(5));
+  CHECK(base.strided.leftCols(3) == base.out);
+  CHECK((base.strided.rightCols(4).array() == -9.0f).all());
+  if (!simd_supported(SimdLevel::Avx512)) {
+    use_mlp_kernels(MlpKernels::Auto);
+    WARN("skipped: this CPU has no AVX-512");
+    return;
+  }
+  const Run a2 = run(MlpKernels::Avx2), a5 = run(MlpKernels::Avx512);
+  use_mlp_kernels(MlpKernels::Auto);
+  CHECK(a2.out == a5.out);
+  CHECK(a2.d_in == a5.d_in);
+  CHECK(a2.grad == a5.grad);
+  CHECK(a5.d_part == a5.d_in.leftCols(5));
+  CHECK(a2.d_part == a2.d_in.leftCols(5));
+  CHECK(a5.strided.leftCols(3) == a5.out);
+  // and they are not the baseline's own numbers by accident (fused multiply-adds round differently)
+  CHECK((a5.out - base.out).cwiseAbs().maxCoeff() > 0.0f);
+  CHECK((a5.out - base.out).cwiseAbs().maxCoeff() < 1e-4f);
 }
 
 TEST_CASE("trunc_exp: exp forward, gradient clamped to exp(±15)", "[radiance][mlp]") {

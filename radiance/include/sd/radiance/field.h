@@ -43,7 +43,7 @@ class RadianceField {
   /// What forward keeps for backward (reused between calls).
   struct Batch {
     std::vector<float> x;  // n×3
-    RowMatrixXf enc, geo, col_in, col_out;
+    RowMatrixXf enc, col_in, col_out;  // col_in: the density MLP's outputs, then the SH values
     Mlp::Tape density_tape, colour_tape;
   };
   /// σ (n) and RGB (n×3) at n positions x (n×3, unit cube) seen along unit directions d (n×3).

@@ -1,7 +1,8 @@
 #pragma once
 /// \file Small fully connected networks for the radiance field ([instant-ngp]): like tiny-cuda-nn's
 /// fully fused MLPs, no biases, ReLU on hidden layers, no output activation (the field applies
-/// trunc_exp to density and a sigmoid to colour). Batched over rows with Eigen float products.
+/// trunc_exp to density and a sigmoid to colour). Batched over rows with the SIMD kernels of
+/// radiance/src/mlp_kernels.h, in fixed blocks of rows.
 /// Weights are initialized uniformly in ±sqrt(6 / (fan_in + fan_out)) (Glorot).
 #include <Eigen/Core>
 
@@ -27,15 +28,20 @@ class Mlp {
   std::vector<float>& params() { return params_; }
   const std::vector<float>& params() const { return params_; }
 
-  /// Activations kept for backward.
+  /// What backward needs of a forward pass.
   struct Tape {
-    std::vector<RowMatrixXf> a;  ///< a[0] = input, a[k] = layer k's output (after ReLU for hidden ones)
+    const float* in = nullptr;   ///< the input rows (not copied: keep them until backward)
+    Eigen::Index rows = 0;
+    std::vector<RowMatrixXf> a;  ///< a[k], 0 < k < layers: hidden layer k's output after ReLU (a[0] unused)
   };
-  /// out = f(in) for every row (in: N × inputs). Keeps what backward needs in `tape`.
+  /// out = f(in) for every row (in: N × inputs). Keeps what backward needs in `tape`; `in` must
+  /// stay alive and unchanged until then.
   void forward(const RowMatrixXf& in, RowMatrixXf& out, Tape& tape) const;
+  /// The same on raw rows: n rows of inputs() floats; output row i at out + i·out_stride.
+  void forward(const float* in, Eigen::Index n, float* out, std::size_t out_stride, Tape& tape) const;
   /// Adds ∂loss/∂weights to `grad` (params().size()) given ∂loss/∂out; returns ∂loss/∂in in
-  /// `d_in` when not null.
-  void backward(const Tape& tape, const RowMatrixXf& d_out, float* grad, RowMatrixXf* d_in) const;
+  /// `d_in` when not null: its first d_in_columns columns (all when negative).
+  void backward(const Tape& tape, const RowMatrixXf& d_out, float* grad, RowMatrixXf* d_in, int d_in_columns = -1) const;
 
  private:
   std::vector<int> widths_;
@@ -43,9 +49,9 @@ class Mlp {
   std::vector<float> params_;
 };
 
-/// Which dense kernels the MLPs use: the best this CPU runs (default), or the baseline build's
-/// (tests compare them).
-enum class MlpKernels { Auto, Baseline, Avx2 };
+/// Which dense kernels the MLPs use: the best this CPU runs (default), or a given one (tests
+/// compare them; AVX2 and AVX-512 give the same results to the bit).
+enum class MlpKernels { Auto, Baseline, Avx2, Avx512 };
 /// Selects the kernels for all MLPs (not while one is running). Throws InvalidInput when the CPU
 /// lacks the instructions. Returns the name of the kernels now in use.
 const char* use_mlp_kernels(MlpKernels kernels);
