@@ -6,6 +6,7 @@
 #include <cmath>
 #include <string>
 #include <thread>
+#include <type_traits>
 
 namespace sd {
 
@@ -84,97 +85,136 @@ std::uint32_t HashGrid::index(int level, const std::array<std::uint32_t, 3>& c) 
 }
 
 namespace {
-// Corner indices (absolute, into params) and trilinear weights of point x at level l.
-struct Corners {
-  std::uint32_t idx[8];
-  float w[8];
+// One level's constants, in the types the inner loops use.
+struct LevelView {
+  float scale;
+  std::uint32_t res, res2, size;
+  std::uint32_t offset;  // first entry of the level
+  bool dense;
+  LevelView(const HashGrid::Level& lv)
+      : scale(static_cast<float>(lv.scale)), res(lv.resolution), res2(lv.resolution * lv.resolution), size(lv.size),
+        offset(static_cast<std::uint32_t>(lv.offset)), dense(lv.dense) {}
 };
-inline void corners(const HashGrid& g, int l, const float* x, Corners& out) {
-  const HashGrid::Level& lv = g.levels()[static_cast<std::size_t>(l)];
-  float frac[3];
-  std::uint32_t base[3];
+
+// Corner indices (absolute entries) and trilinear weights of point x at one level; corner k is
+// offset by (k & 1, k >> 1 & 1, k >> 2 & 1). The same arithmetic as HashGrid::index, unrolled.
+inline void corners(const LevelView& lv, const float* x, std::uint32_t idx[8], float w[8]) {
+  float lo[3], hi[3];
+  std::uint32_t b[3];
   for (int a = 0; a < 3; ++a) {
     const float xa = std::clamp(x[a], 0.0f, 1.0f);
-    const float pos = xa * static_cast<float>(lv.scale) + 0.5f;
+    const float pos = xa * lv.scale + 0.5f;
     const float fl = std::floor(pos);
-    frac[a] = pos - fl;
-    base[a] = static_cast<std::uint32_t>(fl);
+    hi[a] = pos - fl, lo[a] = 1 - hi[a];
+    b[a] = static_cast<std::uint32_t>(fl);
   }
-  for (int k = 0; k < 8; ++k) {
-    std::array<std::uint32_t, 3> c;
-    float w = 1;
-    for (int a = 0; a < 3; ++a) {
-      const bool up = (k >> a) & 1;
-      c[a] = base[a] + (up ? 1 : 0);
-      w *= up ? frac[a] : 1 - frac[a];
+  for (int k = 0; k < 8; ++k) w[k] = ((k & 1 ? hi[0] : lo[0]) * (k & 2 ? hi[1] : lo[1])) * (k & 4 ? hi[2] : lo[2]);
+  if (lv.dense) {
+    for (int k = 0; k < 8; ++k) {
+      std::uint32_t i = (b[0] + (k & 1)) + (b[1] + (k >> 1 & 1)) * lv.res + (b[2] + (k >> 2 & 1)) * lv.res2;
+      if (i >= lv.size) i %= lv.size;  // only the far corner of a point on the upper face
+      idx[k] = lv.offset + i;
     }
-    out.idx[k] = static_cast<std::uint32_t>(lv.offset) + g.index(l, c);
-    out.w[k] = w;
+  } else {
+    const std::uint32_t hx[2] = {b[0] * HashGrid::kPrimes[0], (b[0] + 1) * HashGrid::kPrimes[0]};
+    const std::uint32_t hy[2] = {b[1] * HashGrid::kPrimes[1], (b[1] + 1) * HashGrid::kPrimes[1]};
+    const std::uint32_t hz[2] = {b[2] * HashGrid::kPrimes[2], (b[2] + 1) * HashGrid::kPrimes[2]};
+    const std::uint32_t mask = lv.size - 1;
+    for (int k = 0; k < 8; ++k) idx[k] = lv.offset + ((hx[k & 1] ^ hy[k >> 1 & 1] ^ hz[k >> 2 & 1]) & mask);
+  }
+}
+
+// Level l's features of points [a, b) into `out` (F floats a point, contiguous).
+template <int F>
+void encode_level(const LevelView& lv, const float* params, const float* x, std::size_t a, std::size_t b, float* out) {
+  std::uint32_t idx[8];
+  float w[8];
+  for (std::size_t i = a; i < b; ++i) {
+    corners(lv, x + 3 * i, idx, w);
+    float acc[F] = {};
+    for (int k = 0; k < 8; ++k)  // in corner order: the eight reads overlap, the sums stay in registers
+      for (int f = 0; f < F; ++f) acc[f] += w[k] * params[static_cast<std::size_t>(idx[k]) * F + static_cast<std::size_t>(f)];
+    for (int f = 0; f < F; ++f) out[(i - a) * F + static_cast<std::size_t>(f)] = acc[f];
+  }
+}
+
+// Scatter of level l's gradients (F floats a point, contiguous from d) for points [0, n), in order.
+template <int F>
+void backward_level(const LevelView& lv, const float* x, std::size_t n, const float* d, float* grad, std::uint8_t* touched) {
+  std::uint32_t idx[8];
+  float w[8];
+  for (std::size_t i = 0; i < n; ++i) {
+    corners(lv, x + 3 * i, idx, w);
+    float dl[F];
+    for (int f = 0; f < F; ++f) dl[f] = d[i * F + static_cast<std::size_t>(f)];
+    for (int k = 0; k < 8; ++k) {
+      float* g = grad + static_cast<std::size_t>(idx[k]) * F;
+      for (int f = 0; f < F; ++f) g[f] += w[k] * dl[f];
+    }
+    if (touched)
+      for (int k = 0; k < 8; ++k) touched[idx[k]] = 1;
+  }
+}
+
+template <class Fn>
+void with_features(int F, const Fn& fn) {
+  switch (F) {
+    case 1: fn(std::integral_constant<int, 1>{}); break;
+    case 2: fn(std::integral_constant<int, 2>{}); break;
+    case 3: fn(std::integral_constant<int, 3>{}); break;
+    case 4: fn(std::integral_constant<int, 4>{}); break;
+    case 5: fn(std::integral_constant<int, 5>{}); break;
+    case 6: fn(std::integral_constant<int, 6>{}); break;
+    case 7: fn(std::integral_constant<int, 7>{}); break;
+    default: fn(std::integral_constant<int, 8>{}); break;  // (the constructor allows 1..8)
   }
 }
 }  // namespace
 
+// Both passes go level after level, so that one level's table (and its gradients) stays in cache
+// over all points, with the points' features of a level kept together (level-major scratch,
+// transposed to or from the row-major n × L·F matrices in one pass).
 void HashGrid::encode(const float* x, std::size_t n, float* out, int threads) const {
   const int F = config_.features, L = config_.levels;
-  const std::size_t stride = static_cast<std::size_t>(L * F);
+  const std::size_t stride = static_cast<std::size_t>(L * F), Fz = static_cast<std::size_t>(F);
   parallel_ranges(n, thread_count(threads, n), [&](std::size_t a, std::size_t b, int) {
-    Corners cs;
-    // Level after level, so that one level's table stays in cache over the whole range; the
-    // corner sums in registers, so the eight table reads of a point overlap.
-    for (int l = 0; l < L; ++l)
-      for (std::size_t i = a; i < b; ++i) {
-        corners(*this, l, x + 3 * i, cs);
-        float acc[8] = {0, 0, 0, 0, 0, 0, 0, 0};
-        for (int k = 0; k < 8; ++k) {
-          const float* p = &params_[static_cast<std::size_t>(cs.idx[k]) * static_cast<std::size_t>(F)];
-          for (int f = 0; f < F; ++f) acc[f] += cs.w[k] * p[f];
-        }
-        float* o = out + i * stride + static_cast<std::size_t>(l * F);
-        for (int f = 0; f < F; ++f) o[f] = acc[f];
-      }
+    thread_local std::vector<float> level_major;
+    level_major.resize((b - a) * stride);
+    with_features(F, [&](auto Fc) {
+      for (int l = 0; l < L; ++l)
+        encode_level<decltype(Fc)::value>(LevelView(levels_[static_cast<std::size_t>(l)]), params_.data(), x, a, b,
+                                          level_major.data() + static_cast<std::size_t>(l) * (b - a) * Fz);
+    });
+    for (std::size_t i = a; i < b; ++i)
+      for (int l = 0; l < L; ++l)
+        for (std::size_t f = 0; f < Fz; ++f)
+          out[i * stride + static_cast<std::size_t>(l) * Fz + f] = level_major[(static_cast<std::size_t>(l) * (b - a) + (i - a)) * Fz + f];
   });
 }
 
+// Threads take whole levels (level l to thread l mod T): every entry gets its contributions in
+// point order, whatever the thread count, and no thread needs a gradient buffer of its own.
 void HashGrid::backward(const float* x, std::size_t n, const float* d_out, float* grad, std::vector<std::uint8_t>* touched,
                         int threads) const {
   const int F = config_.features, L = config_.levels;
-  const int parts = thread_count(threads, n);
+  const std::size_t stride = static_cast<std::size_t>(L * F), Fz = static_cast<std::size_t>(F);
   if (touched) touched->resize(entries_, 0);
-  const std::size_t np = params_.size();
-  // One gradient buffer per range beyond the first (which writes into grad directly), summed in order.
-  std::vector<std::vector<float>> extra(static_cast<std::size_t>(parts > 1 ? parts - 1 : 0));
-  std::vector<std::vector<std::uint8_t>> hit(static_cast<std::size_t>(parts > 1 ? parts - 1 : 0));
-  parallel_ranges(n, parts, [&](std::size_t a, std::size_t b, int p) {
-    float* gb = grad;
-    if (p > 0) {
-      extra[static_cast<std::size_t>(p - 1)].assign(np, 0.0f);
-      gb = extra[static_cast<std::size_t>(p - 1)].data();
-    }
-    std::uint8_t* h = nullptr;
-    if (touched) {
-      if (p == 0) h = touched->data();
-      else hit[static_cast<std::size_t>(p - 1)].assign(entries_, 0), h = hit[static_cast<std::size_t>(p - 1)].data();
-    }
-    Corners cs;
-    // Level after level as encode (each entry still gets its contributions in sample order).
-    for (int l = 0; l < L; ++l)
-      for (std::size_t i = a; i < b; ++i) {
-        const float* d = d_out + i * static_cast<std::size_t>(L * F) + static_cast<std::size_t>(l * F);
-        float dl[8];
-        for (int f = 0; f < F; ++f) dl[f] = d[f];
-        corners(*this, l, x + 3 * i, cs);
-        for (int k = 0; k < 8; ++k) {
-          float* g = gb + static_cast<std::size_t>(cs.idx[k]) * static_cast<std::size_t>(F);
-          for (int f = 0; f < F; ++f) g[f] += cs.w[k] * dl[f];
-          if (h) h[cs.idx[k]] = 1;
-        }
-      }
+  const int parts = std::min(thread_count(threads, n), L);
+  std::vector<float> level_major(n * stride);
+  parallel_ranges(n, parts, [&](std::size_t a, std::size_t b, int) {
+    for (std::size_t i = a; i < b; ++i)
+      for (int l = 0; l < L; ++l)
+        for (std::size_t f = 0; f < Fz; ++f)
+          level_major[(static_cast<std::size_t>(l) * n + i) * Fz + f] = d_out[i * stride + static_cast<std::size_t>(l) * Fz + f];
   });
-  for (const auto& e : extra)
-    for (std::size_t j = 0; j < np; ++j) grad[j] += e[j];
-  if (touched)
-    for (const auto& h : hit)
-      for (std::size_t j = 0; j < entries_; ++j) (*touched)[j] |= h[j];
+  parallel_ranges(static_cast<std::size_t>(parts), parts, [&](std::size_t, std::size_t, int part) {
+    with_features(F, [&](auto Fc) {
+      for (int l = part; l < L; l += parts)
+        backward_level<decltype(Fc)::value>(LevelView(levels_[static_cast<std::size_t>(l)]), x, n,
+                                            level_major.data() + static_cast<std::size_t>(l) * n * Fz, grad,
+                                            touched ? touched->data() : nullptr);
+    });
+  });
 }
 
 }  // namespace sd

@@ -145,10 +145,16 @@ TEST_CASE("hash grid backward matches finite differences and touches only what f
     g.params()[j] = keep;
     CHECK(grad[j] == Approx((lp - lm) / (2 * h)).epsilon(1e-3).margin(1e-4));
   }
-  // Deterministic for a given thread count; the same sums (to rounding) for another.
-  std::vector<float> again(grad.size(), 0.0f), one(grad.size(), 0.0f);
-  g.backward(pts.data(), n, r.data(), again.data(), nullptr, 2);
-  g.backward(pts.data(), n, r.data(), one.data(), nullptr, 1);
-  CHECK(again == grad);
-  for (std::size_t j = 0; j < grad.size(); ++j) REQUIRE(one[j] == Approx(grad[j]).margin(1e-5));
+  // The same numbers to the bit for any thread count (threads take whole levels; fewer levels
+  // than threads leaves some idle), forward and backward.
+  std::vector<float> enc2(n * 12);
+  g.encode(pts.data(), n, enc2.data(), 2);
+  for (int threads : {1, 3, 8}) {
+    INFO(threads << " threads");
+    std::vector<float> again(grad.size(), 0.0f), enc(n * 12);
+    g.backward(pts.data(), n, r.data(), again.data(), nullptr, threads);
+    CHECK(again == grad);
+    g.encode(pts.data(), n, enc.data(), threads);
+    CHECK(enc == enc2);
+  }
 }

@@ -9,8 +9,9 @@
 ///    (x·1) ⊕ (y·2654435761) ⊕ (z·805459861) in uint32 arithmetic; either way modulo its size;
 ///  - parameters initialized uniformly in ±1e-4.
 /// Forward and backward (gradient scatter-add into the touched entries), float32, batched over
-/// points and multi-threaded over fixed contiguous ranges with one gradient buffer per range,
-/// summed in range order, so results do not depend on scheduling.
+/// points, level after level. Forward is multi-threaded over fixed ranges of points; backward
+/// gives threads whole levels, so every entry receives its contributions in point order: results
+/// do not depend on the thread count or scheduling.
 #include <array>
 #include <cstddef>
 #include <cstdint>
