@@ -6,6 +6,7 @@
 #include <sd/radiance/nerf.h>
 
 #include "cli.h"
+#include "recipe.h"
 #include "paths.h"
 
 #include <malloc.h>
@@ -23,10 +24,11 @@ int main(int argc, char** argv) {
   mallopt(M_TRIM_THRESHOLD, 1 << 30);
   CLI::App app{"Benchmark training and rendering the hash-grid radiance field (nerftrain's default recipe)."};
   std::vector<std::string> datasets = {"out/nerf/creature"};
-  int steps = 2000, interval = 250;
+  int interval = 250;
   std::string report_path, kernels = "auto";
   app.add_option("--data", datasets, "dataset folders (transforms_train.json, transforms_test.json), repeatable");
-  app.add_option("--steps", steps, "training steps")->check(CLI::Range(1, 1000000));
+  TrainOptions recipe = cpu_train_options();  // nerftrain's defaults
+  tools::add_recipe_options(app, recipe);
   app.add_option("--eval-every", interval, "evaluate the test views every N steps")->check(CLI::Range(1, 1000000));
   app.add_option("--report", report_path, "write a JSON report here");
   app.add_option("--mlp-kernels", kernels, "MLP kernels: auto (the best this CPU runs), avx512, avx2 or baseline")
@@ -37,6 +39,7 @@ int main(int argc, char** argv) {
       for (const char* f : {"transforms_train.json", "transforms_test.json"}) paths.read("dataset file", fs::path(dir) / f);
     paths.write("--report", report_path);
     paths.check();
+    if (recipe.steps < 1) throw InvalidInput("--steps: a benchmark needs at least one step");
     const char* kernel_name = use_mlp_kernels(kernels == "avx512" ? MlpKernels::Avx512
                                               : kernels == "avx2"  ? MlpKernels::Avx2
                                               : kernels == "baseline" ? MlpKernels::Baseline
@@ -52,8 +55,7 @@ int main(int argc, char** argv) {
       const Dataset train = read_nerf_dataset(train_path), test = read_nerf_dataset(test_path);
       std::vector<Image> truth;
       for (const Image& g : test.images) truth.push_back(composite_over(g, {1, 1, 1}));
-      TrainOptions o = cpu_train_options();  // nerftrain's defaults
-      o.steps = steps;
+      TrainOptions o = recipe;
       double paused = 0, samples = 0;
       const auto t0 = Clock::now();
       nlohmann::json curve = nlohmann::json::array();
@@ -93,6 +95,15 @@ int main(int argc, char** argv) {
                       {"train_views", train.cameras.size()},
                       {"test_views", test.cameras.size()},
                       {"steps", o.steps},
+                      {"recipe",
+                       {{"batch_rays", o.batch_rays},
+                        {"levels", o.field.grid.levels},
+                        {"log2_table", o.field.grid.log2_table},
+                        {"max_resolution", o.field.grid.max_resolution},
+                        {"march_steps", o.march_steps},
+                        {"lr", o.lr},
+                        {"lr_final", o.lr_final},
+                        {"occupancy", o.occupancy.resolution}}},
                       {"box_rule", train.bounds.rule},
                       {"box", {train.box_lo, train.box_hi}},
                       {"train_seconds", train_s},

@@ -3,6 +3,7 @@
 #include <sd/radiance/nerf.h>
 
 #include "cli.h"
+#include "recipe.h"
 #include "paths.h"
 #include "progress.h"
 #include "view.h"
@@ -51,16 +52,9 @@ int main(int argc, char** argv) {
   bool quiet = false;
   app.add_option("transforms", transforms, "transforms_train.json (NeRF-synthetic layout)")->required()->check(CLI::ExistingFile);
   app.add_option("-o,--out", out, "model checkpoint to write (.ngp)")->required();
-  app.add_option("--steps", o.steps, "training steps")->check(CLI::Range(0, 10000000));
-  app.add_option("--batch-rays", o.batch_rays, "rays per step")->check(CLI::Range(1, 1 << 20));
-  app.add_option("--levels", o.field.grid.levels, "hash grid levels")->check(CLI::Range(1, 32));
-  app.add_option("--log2-table", o.field.grid.log2_table, "log2 of the entries per level")->check(CLI::Range(4, 24));
-  app.add_option("--max-resolution", o.field.grid.max_resolution, "finest grid resolution")->check(CLI::Range(2, 1 << 20));
-  app.add_option("--march-steps", o.march_steps, "marching steps across the scene box diagonal")->check(CLI::Range(8, 16384));
-  app.add_option("--lr", o.lr, "initial learning rate")->check(tools::positive_number());
-  app.add_option("--seed", o.seed, "random seed (results are deterministic for a seed and thread count)");
+  tools::add_recipe_options(app, o);
+  app.add_option("--seed", o.seed, "random seed (results are deterministic for a seed, whatever the thread count)");
   app.add_option("--background", background, "training background for RGBA images: random (default), white, black or r,g,b");
-  app.add_option("--occupancy", o.occupancy.resolution, "occupancy grid resolution")->check(CLI::Range(1, 512));
   app.add_option("--downscale", downscale, "downscale the images by this integer factor")->check(CLI::Range(1, 64));
   app.add_option("--val", val_path, "validation transforms: PSNR on its views at the end");
   app.add_option("--holdout", holdout, "hold out frames of the training file for validation: every:N (every N-th by file name, "

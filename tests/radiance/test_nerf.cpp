@@ -98,9 +98,12 @@ TEST_CASE("a short training run raises held-out PSNR well above its start", "[ra
   CHECK(after > before + 8);
   CHECK(after > 22);
   CHECK(m.occupancy().occupied_fraction() < 0.9);  // empty space was found
-  // Deterministic for a seed and thread count.
+  // Deterministic for a seed, whatever the thread count (the first run used all cores).
+  o.threads = 1;
   const NerfModel again = train_nerf(train, o);
   CHECK(again.field().grid().params() == m.field().grid().params());
+  CHECK(again.field().colour_mlp().params() == m.field().colour_mlp().params());
+  CHECK(again.occupancy().bits() == m.occupancy().bits());
 }
 
 TEST_CASE("off-centre data without a box: the camera box holds the content and trains as well as the true box", "[radiance][nerf][bounds][slow]") {

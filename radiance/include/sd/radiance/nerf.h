@@ -164,7 +164,8 @@ class NerfModel {
   float density_scale_ = 1;  ///< σ·dt factor: 1, or the world-length density of checkpoints before version 3
 };
 
-/// Trains a model on `data`. Deterministic for a given seed and thread count.
+/// Trains a model on `data`. Deterministic for a given seed, whatever the thread count (fixed
+/// blocks of rows in the MLPs, threads by whole levels in the hash grid).
 NerfModel train_nerf(const Dataset& data, const TrainOptions& options);
 
 /// The box of `data` refined from where density accumulates (--box-from data): a small, fast
