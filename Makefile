@@ -64,7 +64,7 @@ bench: deps
 	  $(BUILD)-native/bin/nerfdata --recipe scenes/creature_nerf.json ../shared/data/splats/bulba.ply -o $(BUILD)-native/nerf/bulba_off_box \
 	    --place 2,2,2,6,6,6 --distances 5,10 --quiet)
 	@$(BUILD)-native/bin/nerfbench --data $(BUILD)-native/nerf/creature --data $(BUILD)-native/nerf/bulba \
-	  --data $(BUILD)-native/nerf/bulba_off --data $(BUILD)-native/nerf/bulba_off_box
+	  --data $(BUILD)-native/nerf/bulba_off --data $(BUILD)-native/nerf/bulba_off_box --eval-every 1000
 
 clean:
 	rm -rf $(BUILD) $(BUILD)-native $(BUILD)-asan $(BUILD)-fuzz

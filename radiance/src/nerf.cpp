@@ -394,7 +394,7 @@ TrainOptions cpu_train_options() {
   TrainOptions o;
   o.field.grid = {12, 2, 16, 16, 512};
   o.field.density_hidden = 64, o.field.colour_hidden = 64;
-  o.steps = 2000, o.batch_rays = 2048, o.march_steps = 256, o.occupancy.resolution = 64;
+  o.steps = 4000, o.batch_rays = 2048, o.march_steps = 256, o.occupancy.resolution = 64;
   return o;
 }
 
