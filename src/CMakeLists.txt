@@ -31,6 +31,7 @@ add_library(sd_core
   coords/mean_value.cpp
   coords/binding.cpp
   coords/green.cpp
+  coords/nested.cpp
   polygon/polygon.cpp
   polygon/cage.cpp
   polygon/cage_exact.cpp

@@ -74,6 +74,22 @@ Mesh mesh_from_lists(const std::vector<double>& vs, const std::vector<int>& fs_)
   return m;
 }
 
+Mesh box_mesh(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) {
+  if (!lo.allFinite() || !hi.allFinite() || !(lo.array() < hi.array()).all()) throw InvalidInput("box: needs x0 < x1, y0 < y1, z0 < z1");
+  Mesh m;
+  m.V.resize(8, 3);
+  for (int k = 0; k < 8; ++k) m.V.row(k) << (k & 1 ? hi : lo).x(), (k & 2 ? hi : lo).y(), (k & 4 ? hi : lo).z();
+  // Two triangles a face, counter-clockwise seen from outside.
+  m.F.resize(12, 3);
+  m.F << 0, 2, 3, 0, 3, 1,  // z = lo
+      4, 5, 7, 4, 7, 6,     // z = hi
+      0, 1, 5, 0, 5, 4,     // y = lo
+      2, 6, 7, 2, 7, 3,     // y = hi
+      0, 4, 6, 0, 6, 2,     // x = lo
+      1, 3, 7, 1, 7, 5;     // x = hi
+  return m;
+}
+
 void write_obj(const fs::path& path, const Mesh& mesh) {
   AtomicFile file(path);
   auto& out = file.stream();

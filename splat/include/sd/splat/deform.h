@@ -8,6 +8,7 @@
 ///    deviations (the fit spans the Gaussian, as CAGE-GS/GSDeformer do); streaming, 7 weight
 ///    evaluations per Gaussian, nothing kept.
 /// Both are exact for affine cage edits.
+#include <sd/core/coords/kind.h>
 #include <sd/core/mesh/mesh.h>
 #include <sd/splat/gaussians.h>
 
@@ -28,10 +29,8 @@ enum class Outside {
 /// How the Jacobian of the cage map at each Gaussian is obtained (see the file comment).
 enum class JacobianMode { Exact, Sampled };
 
-/// Mean value coordinates (affine edits exact; the default) or Green coordinates (similarities
-/// exact, shape-preserving: details keep their proportions under stretch; defined inside the cage
-/// only, so Outside::Deform is refused).
-enum class Coords { Mvc, Green };
+// Coords (coords/kind.h): mean value or Green coordinates; Green with Outside::Deform is refused
+// (defined inside the cage only).
 
 /// Options of deform_gaussians.
 struct DeformOptions {

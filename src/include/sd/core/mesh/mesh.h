@@ -17,4 +17,8 @@ struct Mesh {
 /// Builds a mesh from flat lists: xyz triples and vertex-index triples.
 Mesh mesh_from_lists(const std::vector<double>& xyz, const std::vector<int>& tris);
 
+/// The axis-aligned box [lo, hi] as a closed outward cage: 8 vertices, 12 triangles. Throws
+/// InvalidInput unless lo < hi on every axis.
+Mesh box_mesh(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi);
+
 }  // namespace sd

@@ -1,0 +1,92 @@
+#pragma once
+/// \file Nested-cage edits as maps of space (seed 001 §4, Li & Pan 2023: an inner cage encloses
+/// what is edited, an outer cage bounds the space that adjusts), with arbitrary closed cages and
+/// cage coordinates ([mvc] or [green]) instead of two boxes and a Delaunay interpolation.
+///
+/// The forward map f (what explicit geometry, splats, uses), in the displacement form of
+/// binding.h (an unchanged cage moves nothing, to the bit):
+///  - outside the outer cage: the identity;
+///  - inside the rest inner cage: f(x) = x + Σ c_j(x) Δ_j, the coordinates w.r.t. the rest inner
+///    cage applied to the edited one;
+///  - in the shell between them, *continuous* mode: the same with the coordinates w.r.t. the
+///    shell cage — the outer cage plus the rest inner cage with its faces flipped, a closed
+///    two-component surface bounding the shell — applied to (outer, edited inner): mean value
+///    coordinates interpolate on the boundary faces, so f is continuous across both boundaries
+///    and the identity on the outer one; *discrete* mode: the identity (only the part moves).
+/// The inverse g = f⁻¹ (what fields use: a sample y of edited space is looked up at g(y)) is
+/// seeded by the coordinates w.r.t. the *edited* cages applied to the rest ones (Xu & Harada
+/// 2022) and refined by Newton on f with its Jacobian until f(g(y)) = y to `tolerance` × the
+/// outer cage's bounding-box diagonal: the seed alone is a different map. In discrete mode, a y
+/// inside the rest inner cage but outside the edited one is vacated (nothing maps there).
+///
+/// Jacobians: exact for mean value coordinates (their analytic gradients), central differences at
+/// 1e-6 of the cage size for Green coordinates (as the Green binding). Green coordinates do not
+/// interpolate on the cage, so with them the inner and shell pieces of the continuous map do not
+/// meet exactly on the inner boundary: a thin layer of edited space along the part is covered
+/// twice or not at all (there the inverse reports no convergence). Mean value coordinates are the
+/// default. Either kind can fold (det J ≤ 0) when the edit is large for the shell between the
+/// cages — 30° of turn next to a sphere did, 12° did not — and f then has no single inverse there;
+/// a larger outer cage spreads the deformation.
+#include <sd/core/coords/kind.h>
+#include <sd/core/mesh/mesh.h>
+
+#include <memory>
+#include <string>
+
+namespace sd {
+
+enum class NestedMode {
+  Continuous,  ///< the shell between the cages deforms smoothly
+  Discrete,    ///< only what the inner cage holds moves; the space it leaves is empty
+};
+
+struct NestedCageOptions {
+  NestedMode mode = NestedMode::Continuous;
+  Coords coords = Coords::Mvc;
+  std::string name = "edit";  ///< names the edit in messages ("edits[0]")
+  double tolerance = 1e-9;    ///< Newton stops at |f(x) − y| ≤ tolerance × scale()
+  int max_iterations = 30;
+};
+
+/// One nested-cage edit: a rest inner cage, its edited vertices, an outer cage.
+class NestedCageMap {
+ public:
+  /// Checks the cages (closed, manifold, outward, not self-intersecting), that `inner_target` has
+  /// the inner cage's vertex count, and that the outer cage strictly contains the inner cage and,
+  /// in continuous mode, the edited one; InvalidInput naming options.name and the problem
+  /// ("edits[0].outer: outer cage does not strictly contain the inner cage (12 inner vertices outside)").
+  NestedCageMap(const Mesh& inner, const Eigen::MatrixX3d& inner_target, const Mesh& outer, const NestedCageOptions& options = {});
+  ~NestedCageMap();
+  NestedCageMap(NestedCageMap&&) noexcept;
+  NestedCageMap& operator=(NestedCageMap&&) noexcept;
+
+  const NestedCageOptions& options() const;
+  /// The outer cage's bounding-box diagonal (the unit of the tolerances).
+  double scale() const;
+  /// Axis-aligned bounds of the outer cage: outside them f and g are the identity.
+  Eigen::Vector3d lo() const;
+  Eigen::Vector3d hi() const;
+
+  enum class Region { Outside, Shell, Inner };
+  /// Where a rest-space point lies.
+  Region region(const Eigen::Vector3d& x) const;
+
+  /// f(x), and its Jacobian when J is not null (the identity where f is).
+  Eigen::Vector3d forward(const Eigen::Vector3d& x, Eigen::Matrix3d* J = nullptr) const;
+
+  struct Inverse {
+    Eigen::Vector3d x = Eigen::Vector3d::Zero();  ///< g(y) (y itself where nothing moves, or when vacated)
+    Region region = Region::Outside;              ///< the piece of f that maps x to y
+    int iterations = 0;                           ///< Newton iterations
+    bool converged = true;                        ///< |f(x) − y| ≤ tolerance × scale()
+    bool vacated = false;                         ///< discrete mode: y was left empty by the edit
+  };
+  /// g(y) = f⁻¹(y).
+  Inverse inverse(const Eigen::Vector3d& y) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace sd
