@@ -1,9 +1,9 @@
-sd_json_reader(support/spec.cpp makescene.cpp nerfdata.cpp)
+sd_json_reader(support/spec.cpp support/edit_spec.cpp makescene.cpp nerfdata.cpp)
 # GCC sees the replaced operator delete free what the replaced operator new malloc'd: as meant.
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
   set_property(SOURCE support/memory.cpp APPEND PROPERTY COMPILE_OPTIONS -Wno-mismatched-new-delete)
 endif()
-add_library(sd_toolsupport STATIC support/progress.cpp support/cli.cpp support/report.cpp support/spec.cpp support/view.cpp support/paths.cpp support/memory.cpp)
+add_library(sd_toolsupport STATIC support/progress.cpp support/cli.cpp support/report.cpp support/spec.cpp support/view.cpp support/paths.cpp support/memory.cpp support/edit_spec.cpp)
 target_include_directories(sd_toolsupport PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
 target_link_libraries(sd_toolsupport PUBLIC sd::splat nlohmann_json::nlohmann_json CLI11::CLI11)
 

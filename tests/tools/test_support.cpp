@@ -4,12 +4,19 @@
 #include <sd/core/error.h>
 #include <sd/core/mesh/implicit.h>
 
+#include "edit_spec.h"
 #include "fixtures.h"
 #include "spec.h"
+
+#include <sd/core/file.h>
+#include <sd/core/mesh/io.h>
+
+#include <Eigen/Geometry>
 
 #include <algorithm>
 
 using namespace sd;
+namespace fs = std::filesystem;
 
 TEST_CASE("region specifications parse into the regions they name", "[tools][support]") {
   test::TempDir d;
@@ -68,4 +75,121 @@ TEST_CASE("edit operations parse by name", "[tools][support]") {
   CHECK(tools::parse_edit_op("bend") == EditOp::Bend);
   CHECK(tools::parse_edit_op("twist") == EditOp::Twist);
   CHECK_THROWS_WITH(tools::parse_edit_op("shear", "edits[0].op"), Catch::Contains("edits[0].op 'shear': expected translate"));
+}
+
+namespace {
+// Writes an edit file with the given edits list (JSON text) next to a sphere cage.
+std::string edit_error(const test::TempDir& d, const std::string& text) {
+  write_file_atomic(d / "e.json", text);
+  try {
+    tools::read_edit_spec(d / "e.json");
+  } catch (const InvalidInput& e) {
+    return e.what();
+  }
+  return "no error";
+}
+}  // namespace
+
+TEST_CASE("edit files: cages from files, boxes and offsets, scripted targets, paths relative to the file", "[tools][support][edit]") {
+  test::TempDir d;
+  fs::create_directories(d / "sub");
+  Mesh sphere = test::sphere_cage(0.3);
+  sphere.V *= 0.5;
+  write_obj(d / "sub" / "inner.obj", sphere);
+  Mesh moved = sphere;
+  moved.V.rowwise() += Eigen::RowVector3d(0.1, 0, 0);
+  write_obj(d / "sub" / "moved.obj", moved);
+  write_file_atomic(d / "sub" / "e.json", R"({
+    "splatdeform_edit": 1, "scene": "../scene.ply",
+    "edits": [
+      {"name": "lift", "inner": "inner.obj", "outer": {"offset": 0.15},
+       "target": {"ops": [{"op": "rotate", "axis": [0,0,1], "angle": 20, "center": [0,0,0]},
+                          {"op": "translate", "by": [0.03, 0, 0], "region": "plane:1,0,0,0"}]},
+       "mode": "continuous", "coords": "mvc"},
+      {"inner": "inner.obj", "outer": {"box": [[-1,-1,-1],[1,1,1]]}, "target": "moved.obj", "mode": "discrete", "coords": "green"}
+    ],
+    "render": {"cameras": {"orbit": 4, "width": 64, "height": 48, "up": "z"}, "background": [0, 0, 0]},
+    "frames": 12 })");
+  const tools::EditSpec s = tools::read_edit_spec(d / "sub" / "e.json");
+  CHECK(s.scene == d / "sub" / ".." / "scene.ply");
+  REQUIRE(s.edits.size() == 2);
+  const tools::EditSpecEntry& a = s.edits[0];
+  CHECK(a.name == "lift");
+  CHECK(a.where == "edits[0]");
+  CHECK(a.outer_rule == "offset");
+  CHECK(a.options.mode == NestedMode::Continuous);
+  REQUIRE(a.ops.size() == 2);
+  // Every vertex turned 20° about z, then those with x ≥ 0 (after the turn) moved by 0.03 in x.
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(20 * M_PI / 180, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  for (Eigen::Index i = 0; i < sphere.V.rows(); ++i) {
+    Eigen::Vector3d want = R * sphere.V.row(i).transpose();
+    if (want.x() >= 0) want.x() += 0.03;
+    REQUIRE((a.target.row(i).transpose() - want).norm() < 1e-12);
+  }
+  // The offset cage is the sphere grown by 0.15 × its diagonal (radius 0.5 + 0.15·√3).
+  const double grown = 0.5 + 0.15 * (sphere.V.colwise().maxCoeff() - sphere.V.colwise().minCoeff()).norm();
+  for (Eigen::Index i = 0; i < a.outer.V.rows(); ++i) CHECK(a.outer.V.row(i).norm() == Approx(grown).epsilon(0.08));
+  const tools::EditSpecEntry& b = s.edits[1];
+  CHECK(b.name == "edits[1]");
+  CHECK(b.options.mode == NestedMode::Discrete);
+  CHECK(b.options.coords == Coords::Green);
+  CHECK(b.target == moved.V);
+  CHECK(b.outer.V.rows() == 8);
+  CHECK(s.render.orbit == 4);
+  CHECK(s.render.width == 64);
+  CHECK(s.render.up == "z");
+  CHECK(s.render.background[0] == 0.0f);
+  CHECK(s.frames == 12);
+}
+
+TEST_CASE("edit files: every error is one line naming the file, the JSON path and the problem", "[tools][support][edit][errors]") {
+  test::TempDir d;
+  Mesh sphere = test::sphere_cage(0.3);
+  sphere.V *= 0.5;
+  write_obj(d / "inner.obj", sphere);
+  Mesh fewer = sphere;
+  fewer.V.conservativeResize(fewer.V.rows() - 2, 3);
+  fewer.F.resize(0, 3);
+  write_obj(d / "few.obj", test::sphere_cage(0.45));
+  const std::string f = (d / "e.json").string();
+  auto file = [](const std::string& edit, const std::string& extra = "") {
+    return R"({"splatdeform_edit": 1, "scene": "s.ply", "edits": [)" + edit + "]" + extra + "}";
+  };
+  const std::string ok_edit = R"({"inner": "inner.obj", "outer": {"offset": 0.2}, "target": {"ops": [{"op": "translate", "by": [0.05,0,0]}]}})";
+  CHECK(edit_error(d, file(ok_edit)) == "no error");
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {R"({"scene": "s.ply", "edits": []})", f + ": splatdeform_edit: missing"},
+      {R"({"splatdeform_edit": 2, "scene": "s.ply", "edits": []})", f + ": splatdeform_edit: version 2 is not supported"},
+      {R"({"splatdeform_edit": 1, "scene": "s.ply", "edits": [], "extra": 1})", f + ": unknown key 'extra'"},
+      {R"({"splatdeform_edit": 1, "scene": "s.ply", "edits": []})", f + ": edits: must be a non-empty list"},
+      {"{not json", f + ": not valid JSON"},
+      {file(R"({"inner": "inner.obj", "outr": {}, "target": "x.obj"})"), f + ": edits[0]: unknown key 'outr'"},
+      {file(R"({"inner": "inner.obj", "target": "x.obj"})"), f + ": edits[0]: missing 'outer'"},
+      {file(R"({"inner": "nothere.obj", "outer": {"offset": 0.2}, "target": "x.obj"})"), f + ": edits[0].inner: "},
+      {file(R"({"inner": "inner.obj", "outer": {"box": [[-0.3,-0.3,-0.3],[0.3,0.3,0.3]]}, "target": {"ops": [{"op": "translate", "by": [0.1,0,0]}]}})"),
+       f + ": edits[0].outer: outer cage does not strictly contain the inner cage ("},
+      {file(R"({"inner": "inner.obj", "outer": {"offset": 0.05}, "target": {"ops": [{"op": "translate", "by": [0.9,0,0]}]}})"),
+       f + ": edits[0].target: outer cage does not strictly contain the edited inner cage ("},
+      {file(R"({"inner": "inner.obj", "outer": {"offset": 0.2}, "target": "few.obj"})"), f + ": edits[0].target: "},
+      {file(R"({"inner": "inner.obj", "outer": {"offset": 0.2}, "target": {"ops": [{"op": "spin"}]}})"), f + ": edits[0].target.ops[0].op 'spin'"},
+      {file(R"({"inner": "inner.obj", "outer": {"offset": 0.2}, "target": {"ops": [{"op": "rotate", "angel": 3}]}})"),
+       f + ": edits[0].target.ops[0]: unknown key 'angel'"},
+      {file(R"({"inner": "inner.obj", "outer": {"offset": 0.2}, "target": {"ops": [{"op": "rotate", "axis": [0,0]}]}})"),
+       f + ": edits[0].target.ops[0].axis: must be a list of three numbers"},
+      {file(R"({"inner": "inner.obj", "outer": {"offset": -1}, "target": "x.obj"})"), f + ": edits[0].outer.offset: must be positive"},
+      {file(R"({"inner": {"box": [[0,0,0],[1,0,1]]}, "outer": {"offset": 0.2}, "target": "x.obj"})"), f + ": edits[0].inner.box: a box needs x0 < x1"},
+      {file(R"({"inner": {"auto": {"region": "box:0,0,0,1,1,1"}}, "outer": {"offset": 0.2}, "target": "x.obj"})"),
+       f + ": edits[0].inner.auto: cages built around a part of the scene are not supported yet"},
+      {file(ok_edit.substr(0, ok_edit.size() - 1) + R"(, "mode": "smooth"})"), f + ": edits[0].mode: must be \"continuous\" or \"discrete\""},
+      {file(ok_edit.substr(0, ok_edit.size() - 1) + R"(, "coords": 3})"), f + ": edits[0].coords: must be a string"},
+      {file(ok_edit, R"(, "frames": -1)"), f + ": frames: must be in 0..100000, not -1"},
+      {file(ok_edit, R"(, "render": {"cameras": {"orbit": 4, "up": "w"}})"), f + ": render.cameras.up: must be x, y, z"},
+      {file(ok_edit, R"(, "render": {"cameras": "missing.json"})"), f + ": render.cameras: "},
+  };
+  for (const auto& [text, want] : cases) {
+    INFO(text);
+    const std::string got = edit_error(d, text);
+    CHECK_THAT(got, Catch::StartsWith(want));
+    CHECK(got.find('\n') == std::string::npos);
+  }
 }

@@ -1,0 +1,278 @@
+#include "edit_spec.h"
+
+#include "spec.h"
+
+#include <sd/core/coords/check.h>
+#include <sd/core/error.h>
+#include <sd/core/file.h>
+#include <sd/core/mesh/io.h>
+
+#include <Eigen/Geometry>
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <initializer_list>
+#include <set>
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace sd::tools {
+
+namespace {
+
+// A JSON value with its path in the file, for messages.
+struct Node {
+  const json& v;
+  std::string path;
+
+  [[noreturn]] void fail(const std::string& problem) const { throw InvalidInput(path.empty() ? problem : path + ": " + problem); }
+  Node at(const std::string& key) const { return {v.at(key), path.empty() ? key : path + "." + key}; }
+  Node at(std::size_t k) const { return {v.at(k), path + "[" + std::to_string(k) + "]"}; }
+  bool has(const std::string& key) const { return v.contains(key); }
+
+  void keys(std::initializer_list<const char*> allowed) const {
+    if (!v.is_object()) fail("must be an object");
+    const std::set<std::string> ok(allowed.begin(), allowed.end());
+    for (const auto& item : v.items())
+      if (!ok.count(item.key())) {
+        std::string list;
+        for (const char* a : allowed) list += (list.empty() ? "" : ", ") + std::string(a);
+        fail("unknown key '" + item.key() + "' (expected " + list + ")");
+      }
+  }
+  std::string str() const {
+    if (!v.is_string()) fail("must be a string");
+    return v.get<std::string>();
+  }
+  double number() const {
+    if (!v.is_number()) fail("must be a number");
+    const double d = v.get<double>();
+    if (!std::isfinite(d)) fail("must be finite");
+    return d;
+  }
+  int integer(int lo, int hi) const {
+    if (!v.is_number_integer()) fail("must be an integer");
+    const long long k = v.is_number_unsigned() && v.get<std::uint64_t>() > (1ull << 62) ? (1ll << 62) : v.get<long long>();
+    if (k < lo || k > hi) fail("must be in " + std::to_string(lo) + ".." + std::to_string(hi) + ", not " + std::to_string(k));
+    return static_cast<int>(k);
+  }
+  Eigen::Vector3d vec3() const {
+    if (!v.is_array() || v.size() != 3) fail("must be a list of three numbers");
+    return {at(std::size_t(0)).number(), at(std::size_t(1)).number(), at(std::size_t(2)).number()};
+  }
+};
+
+fs::path resolve(const fs::path& base, const std::string& p) { return fs::path(p).is_absolute() ? fs::path(p) : base / p; }
+
+Mesh read_cage_file(const Node& n, const fs::path& base) {
+  const fs::path p = resolve(base, n.str());
+  if (!fs::exists(p)) n.fail(p.string() + ": no such file");
+  try {
+    return read_mesh(p);
+  } catch (const InvalidInput& e) {
+    n.fail(e.what());
+  }
+}
+
+Mesh box_cage(const Node& n) {
+  if (!n.v.is_array() || n.v.size() != 2) n.fail("a box is [[x0,y0,z0],[x1,y1,z1]]");
+  const Eigen::Vector3d lo = n.at(std::size_t(0)).vec3(), hi = n.at(std::size_t(1)).vec3();
+  if (!(lo.array() < hi.array()).all()) n.fail("a box needs x0 < x1, y0 < y1, z0 < z1");
+  return box_mesh(lo, hi);
+}
+
+CageEdit parse_op(const Node& n, Region& region) {
+  n.keys({"op", "by", "factors", "axis", "along", "angle", "center", "region"});
+  if (!n.has("op")) n.fail("missing 'op' (translate, rotate, scale, bend or twist)");
+  CageEdit e;
+  e.op = parse_edit_op(n.at("op").str(), n.path + ".op");
+  if (n.has("by")) e.by = n.at("by").vec3();
+  if (n.has("factors")) {
+    const Node f = n.at("factors");
+    e.factors = f.v.is_number() ? Eigen::Vector3d::Constant(f.number()) : f.vec3();
+  }
+  if (n.has("axis")) e.axis = n.at("axis").vec3();
+  if (n.has("along")) e.along = n.at("along").vec3();
+  if (n.has("angle")) e.angle_deg = n.at("angle").number();
+  if (n.has("center")) e.center = n.at("center").vec3();
+  region = Region{};
+  region.name = n.path + ".region 'all'";
+  if (n.has("region")) {
+    const Node r = n.at("region");
+    try {
+      region = parse_region(r.str());
+    } catch (const InvalidInput& x) {
+      r.fail(x.what());
+    }
+  }
+  return e;
+}
+
+}  // namespace
+
+Mesh offset_outer_cage(const Mesh& inner, double distance, std::string& rule) {
+  Eigen::MatrixX3d n = Eigen::MatrixX3d::Zero(inner.V.rows(), 3);
+  for (Eigen::Index f = 0; f < inner.F.rows(); ++f) {
+    const Eigen::Vector3d a = inner.V.row(inner.F(f, 0)), b = inner.V.row(inner.F(f, 1)), c = inner.V.row(inner.F(f, 2));
+    const Eigen::Vector3d area_normal = (b - a).cross(c - a);  // weighted by area
+    for (int k = 0; k < 3; ++k) n.row(inner.F(f, k)) += area_normal.transpose();
+  }
+  Mesh grown = inner;
+  for (Eigen::Index i = 0; i < n.rows(); ++i) {
+    const double len = n.row(i).norm();
+    if (len > 0) grown.V.row(i) += distance * n.row(i) / len;
+  }
+  try {
+    NestedCageOptions o;
+    o.mode = NestedMode::Discrete;
+    NestedCageMap check(inner, inner.V, grown, o);  // a cage, strictly containing inner
+    rule = "offset";
+    return grown;
+  } catch (const InvalidInput&) {
+    rule = "offset (box: the offset surface was not a valid cage around the inner one)";
+    const Eigen::Vector3d lo = inner.V.colwise().minCoeff().transpose(), hi = inner.V.colwise().maxCoeff().transpose();
+    return box_mesh(lo - Eigen::Vector3d::Constant(distance), hi + Eigen::Vector3d::Constant(distance));
+  }
+}
+
+EditSpec read_edit_spec(const fs::path& file) {
+  const std::string where = file.string();
+  try {
+    json j;
+    try {
+      j = json::parse(read_text_file(file));
+    } catch (const json::exception& e) {
+      throw InvalidInput("not valid JSON (" + std::string(e.what()) + ")");
+    }
+    const Node root{j, ""};
+    if (!j.is_object()) throw InvalidInput("an edit file is a JSON object");
+    root.keys({"splatdeform_edit", "scene", "edits", "render", "frames"});
+    if (!root.has("splatdeform_edit")) throw InvalidInput("splatdeform_edit: missing (the version of the edit file format, 1)");
+    if (root.at("splatdeform_edit").integer(1, 1000000) != 1)
+      root.at("splatdeform_edit").fail("version " + std::to_string(j["splatdeform_edit"].get<long long>()) + " is not supported (this build reads 1)");
+    const fs::path base = file.has_parent_path() ? file.parent_path() : fs::path(".");
+    EditSpec spec;
+    spec.file = file;
+    if (!root.has("scene")) throw InvalidInput("scene: missing (a .ngp checkpoint or a 3DGS .ply/.splat)");
+    spec.scene = resolve(base, root.at("scene").str());
+    if (root.has("frames")) spec.frames = root.at("frames").integer(0, 100000);
+    if (root.has("render")) {
+      const Node r = root.at("render");
+      r.keys({"cameras", "background"});
+      if (r.has("cameras")) {
+        const Node c = r.at("cameras");
+        if (c.v.is_string()) {
+          spec.render.cameras = resolve(base, c.str());
+          if (!fs::exists(*spec.render.cameras)) c.fail(spec.render.cameras->string() + ": no such file");
+        } else {
+          c.keys({"orbit", "width", "height", "up", "fov", "elevation"});
+          if (c.has("orbit")) spec.render.orbit = c.at("orbit").integer(1, 100000);
+          if (c.has("width")) spec.render.width = c.at("width").integer(1, 16384);
+          if (c.has("height")) spec.render.height = c.at("height").integer(1, 16384);
+          if (c.has("up")) {
+            spec.render.up = c.at("up").str();
+            static const std::set<std::string> axes = {"x", "y", "z", "-x", "-y", "-z"};
+            if (!axes.count(spec.render.up)) c.at("up").fail("must be x, y, z, -x, -y or -z");
+          }
+          if (c.has("fov")) spec.render.fov_deg = c.at("fov").number();
+          if (c.has("elevation")) spec.render.elevation_deg = c.at("elevation").number();
+          if (!(spec.render.fov_deg > 0 && spec.render.fov_deg < 180)) c.fail("fov must be in (0, 180) degrees");
+        }
+      }
+      if (r.has("background")) {
+        const Eigen::Vector3d b = r.at("background").vec3();
+        for (int k = 0; k < 3; ++k) spec.render.background[static_cast<std::size_t>(k)] = static_cast<float>(b(k));
+      }
+    }
+    if (!root.has("edits")) throw InvalidInput("edits: missing (a list of edits)");
+    const Node edits = root.at("edits");
+    if (!edits.v.is_array() || edits.v.empty()) edits.fail("must be a non-empty list of edits");
+    for (std::size_t k = 0; k < edits.v.size(); ++k) {
+      const Node e = edits.at(k);
+      e.keys({"name", "inner", "outer", "target", "mode", "coords"});
+      EditSpecEntry entry;
+      entry.where = e.path;
+      entry.name = e.has("name") ? e.at("name").str() : e.path;
+      entry.options.name = e.path;
+      for (const char* key : {"inner", "outer", "target"})
+        if (!e.has(key)) e.fail(std::string("missing '") + key + "'");
+      // inner: a file, a box ({"auto": …} needs the scene's content: not in this build yet)
+      const Node in = e.at("inner");
+      if (in.v.is_string()) {
+        entry.inner = read_cage_file(in, base);
+      } else {
+        in.keys({"box", "auto"});
+        if (in.has("auto")) in.at("auto").fail("cages built around a part of the scene are not supported yet: give a cage file or a box");
+        if (!in.has("box")) in.fail("give a cage file, {\"box\": [[x0,y0,z0],[x1,y1,z1]]}");
+        entry.inner = box_cage(in.at("box"));
+      }
+      check_cage(entry.inner, in.path);
+      if (e.has("mode")) {
+        const std::string m = e.at("mode").str();
+        if (m == "continuous") entry.options.mode = NestedMode::Continuous;
+        else if (m == "discrete") entry.options.mode = NestedMode::Discrete;
+        else e.at("mode").fail("must be \"continuous\" or \"discrete\", not \"" + m + "\"");
+      }
+      if (e.has("coords")) {
+        const std::string c = e.at("coords").str();
+        if (c == "mvc") entry.options.coords = Coords::Mvc;
+        else if (c == "green") entry.options.coords = Coords::Green;
+        else e.at("coords").fail("must be \"mvc\" or \"green\", not \"" + c + "\"");
+      }
+      // outer: a file, a box, or the inner cage grown by an offset (× its bounding-box diagonal)
+      const Node out = e.at("outer");
+      if (out.v.is_string()) {
+        entry.outer = read_cage_file(out, base), entry.outer_rule = "file";
+      } else {
+        out.keys({"box", "offset"});
+        if (out.has("box") == out.has("offset")) out.fail("give a cage file, {\"box\": [[x0,y0,z0],[x1,y1,z1]]} or {\"offset\": r}");
+        if (out.has("box")) {
+          entry.outer = box_cage(out.at("box")), entry.outer_rule = "box";
+        } else {
+          const double r = out.at("offset").number();
+          if (!(r > 0)) out.at("offset").fail("must be positive (a fraction of the inner cage's bounding-box diagonal)");
+          const double diag = (entry.inner.V.colwise().maxCoeff() - entry.inner.V.colwise().minCoeff()).norm();
+          entry.outer = offset_outer_cage(entry.inner, r * diag, entry.outer_rule);
+        }
+      }
+      // target: the edited inner cage as a file, or scripted operations
+      const Node t = e.at("target");
+      if (t.v.is_string()) {
+        const Mesh m = read_cage_file(t, base);
+        if (m.V.rows() != entry.inner.V.rows())
+          t.fail(std::to_string(m.V.rows()) + " vertices, inner cage has " + std::to_string(entry.inner.V.rows()));
+        if (m.F != entry.inner.F) t.fail("not the inner cage's faces (same vertex order and faces needed)");
+        entry.target = m.V;
+      } else {
+        t.keys({"ops"});
+        if (!t.has("ops")) t.fail("give the edited cage's file or {\"ops\": [...]}");
+        const Node ops = t.at("ops");
+        if (!ops.v.is_array() || ops.v.empty()) ops.fail("must be a non-empty list of operations");
+        Mesh cur = entry.inner;
+        for (std::size_t q = 0; q < ops.v.size(); ++q) {
+          const Node op = ops.at(q);
+          EditSpecOp so;
+          so.edit = parse_op(op, so.region);
+          try {
+            cur = edit_cage(cur, select_region(cur, so.region), so.edit).cage;
+          } catch (const InvalidInput& x) {
+            op.fail(x.what());
+          }
+          entry.ops.push_back(so);
+        }
+        entry.target = cur.V;
+      }
+      // Every check of the maps, before any work.
+      NestedCageMap check(entry.inner, entry.target, entry.outer, entry.options);
+      spec.edits.push_back(std::move(entry));
+    }
+    return spec;
+  } catch (const InvalidInput& e) {
+    throw InvalidInput(where + ": " + e.what());
+  } catch (const json::exception& e) {
+    throw InvalidInput(where + ": " + e.what());
+  }
+}
+
+}  // namespace sd::tools

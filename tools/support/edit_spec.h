@@ -1,0 +1,58 @@
+#pragma once
+// The nested-cage edit file (`"splatdeform_edit": 1`) that nerfedit and splatdeform --edit read:
+// parsed, its paths resolved relative to the file, its cages loaded or built and every edit
+// checked (NestedCageMap's checks) before any work. Each error is one line naming the file and
+// the JSON path of the problem ("edit.json: edits[0].outer: outer cage does not strictly contain
+// the inner cage (12 of its 40 vertices outside)").
+#include <sd/core/cage/edit.h>
+#include <sd/core/cage/region.h>
+#include <sd/core/coords/nested.h>
+#include <sd/core/mesh/mesh.h>
+
+#include <array>
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace sd::tools {
+
+/// One scripted operation of a target: what to move (a region of the inner cage) and how.
+struct EditSpecOp {
+  Region region;
+  CageEdit edit;
+};
+
+struct EditSpecEntry {
+  std::string where;  ///< "edits[0]"
+  std::string name;   ///< the user's name ("lift tail"), or `where`
+  Mesh inner, outer;
+  Eigen::MatrixX3d target;          ///< the edited inner cage's vertices
+  std::vector<EditSpecOp> ops;      ///< when the target was scripted (animations interpolate them)
+  std::string outer_rule;           ///< "file", "box", "offset" or "offset (box: the offset surface was not a valid cage)"
+  NestedCageOptions options;
+};
+
+struct EditSpecRender {
+  std::optional<std::filesystem::path> cameras;  ///< a cameras.json / transforms.json
+  int orbit = 8, width = 256, height = 256;      ///< else an orbit of this many views
+  std::string up = "y";
+  double fov_deg = 40, elevation_deg = 20;
+  std::array<float, 3> background{1, 1, 1};
+};
+
+struct EditSpec {
+  std::filesystem::path file, scene;
+  std::vector<EditSpecEntry> edits;
+  EditSpecRender render;
+  int frames = 0;
+};
+
+/// Reads and checks an edit file. Throws InvalidInput (one line: file, JSON path, problem).
+EditSpec read_edit_spec(const std::filesystem::path& file);
+
+/// `inner` grown by `distance` along its vertex normals; the box of `inner` grown by `distance`
+/// when that surface is not a cage strictly containing `inner` (rule says which).
+Mesh offset_outer_cage(const Mesh& inner, double distance, std::string& rule);
+
+}  // namespace sd::tools
