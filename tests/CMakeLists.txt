@@ -58,7 +58,8 @@ sd_test_suite(test_radiance
   radiance/test_volume.cpp
   radiance/test_field.cpp
   radiance/test_nerf.cpp
-  radiance/test_bounds.cpp)
+  radiance/test_bounds.cpp
+  radiance/test_warp.cpp)
 target_link_libraries(test_radiance PRIVATE sd::radiance)
 
 sd_test_suite(test_tools tools/test_tools.cpp tools/test_support.cpp)

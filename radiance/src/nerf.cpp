@@ -3,6 +3,7 @@
 #include <sd/core/file.h>
 #include <sd/core/rng.h>
 #include <sd/radiance/nerf.h>
+#include <sd/radiance/warp.h>
 #include <sd/radiance/volume.h>
 
 #include <tbb/blocked_range.h>
@@ -90,9 +91,9 @@ struct RayBatch {
   std::vector<float> xs, ts, dts;  // one ray's samples
   void clear() { x.clear(), t.clear(), dt.clear(), dirs.clear(), start.assign(1, 0); }
   std::size_t samples() const { return t.size(); }
-  void add(const NerfModel& m, const float o[3], const float d[3], float jitter, int cap) {
+  void add(const NerfModel& m, const float o[3], const float d[3], float jitter, int cap, const OccupancyGrid* occupancy = nullptr) {
     xs.resize(3 * static_cast<std::size_t>(cap)), ts.resize(static_cast<std::size_t>(cap)), dts.resize(static_cast<std::size_t>(cap));
-    const int n = m.march(o, d, jitter, cap, xs.data(), ts.data(), dts.data());
+    const int n = m.march(o, d, jitter, cap, xs.data(), ts.data(), dts.data(), occupancy);
     x.insert(x.end(), xs.begin(), xs.begin() + 3 * n);
     t.insert(t.end(), ts.begin(), ts.begin() + n);
     dt.insert(dt.end(), dts.begin(), dts.begin() + n);
@@ -160,7 +161,10 @@ void NerfModel::update_occupancy(double fraction, std::uint64_t seed, int thread
   occupancy_.update(*field_, unit_step() * density_scale_, fraction, seed, threads, outer_ ? cell_scale_.data() : nullptr);
 }
 
-int NerfModel::march(const float o[3], const float d[3], float jitter, int max_samples, float* x, float* t, float* dt) const {
+int NerfModel::march(const float o[3], const float d[3], float jitter, int max_samples, float* x, float* t, float* dt,
+                     const OccupancyGrid* occupancy) const {
+  const OccupancyGrid& occ = occupancy ? *occupancy : occupancy_;
+  if (occ.resolution() != occupancy_.resolution()) throw InvalidInput("march: the occupancy grid does not match the model's");
   float ext[3];
   for (int k = 0; k < 3; ++k) ext[k] = hi_[static_cast<std::size_t>(k)] - lo_[static_cast<std::size_t>(k)];
   const float step = std::sqrt(ext[0] * ext[0] + ext[1] * ext[1] + ext[2] * ext[2]) / static_cast<float>(march_steps_);
@@ -172,7 +176,7 @@ int NerfModel::march(const float o[3], const float d[3], float jitter, int max_s
     for (float s = t0 + jitter * step; s < t1 && n < max_samples; s += step) {
       float u[3];
       for (int k = 0; k < 3; ++k) u[k] = std::clamp((o[k] + s * d[k] - lo_[static_cast<std::size_t>(k)]) / ext[k], 0.0f, 1.0f);
-      if (!occupancy_.occupied(u)) continue;
+      if (!occ.occupied(u)) continue;
       for (int k = 0; k < 3; ++k) x[3 * n + k] = u[k];
       t[n] = s, dt[n] = du * density_scale_;
       ++n;
@@ -205,7 +209,7 @@ int NerfModel::march(const float o[3], const float d[3], float jitter, int max_s
     float u[3];
     const float f = m <= 1 ? 1.0f : (2 - 1 / m) / m;  // as to_unit
     for (int k = 0; k < 3; ++k) u[k] = std::clamp(y[k] * f * 0.25f + 0.5f, 0.0f, 1.0f);
-    if (occupancy_.occupied(u)) {
+    if (occ.occupied(u)) {
       for (int k = 0; k < 3; ++k) x[3 * n + k] = u[k];
       t[n] = s, dt[n] = du * sc * density_scale_;
       ++n;
@@ -215,7 +219,9 @@ int NerfModel::march(const float o[3], const float d[3], float jitter, int max_s
   return n;
 }
 
-NerfModel::Render NerfModel::render(const Camera& cam, const std::array<float, 3>& bg, int threads) const {
+NerfModel::Render NerfModel::render(const Camera& cam, const std::array<float, 3>& bg, int threads, const FieldWarp* warp,
+                                    const OccupancyGrid* occupancy) const {
+  if (warp && outer_) throw InvalidInput("editing a field with an outer region (scene contraction) is not supported yet");
   Render r;
   r.rgb = Image(cam.width, cam.height, 3);
   r.alpha.assign(static_cast<std::size_t>(cam.width) * cam.height, 0.0f);
@@ -227,16 +233,37 @@ NerfModel::Render NerfModel::render(const Camera& cam, const std::array<float, 3
     RadianceField::Batch batch;
     RayBatch rays;
     std::vector<float> sigma, rgb;
+    std::vector<std::uint8_t> empty;
     for (int y = rows.begin(); y != rows.end(); ++y) {
       rays.clear();
       for (int px = 0; px < cam.width; ++px) {
         float o[3], d[3];
         camera_ray(cam, px, y, o, d);
-        rays.add(*this, o, d, 0.5f, cap);
+        rays.add(*this, o, d, 0.5f, cap, occupancy);
       }
       const std::size_t ns = rays.samples();
       sigma.resize(ns), rgb.resize(3 * ns);
+      // The edited field: each sample at its canonical position, with its direction turned back.
+      empty.assign(warp ? ns : 0, 0);
+      if (warp)
+        for (std::size_t s = 0; s < ns; ++s) {
+          float* u = rays.x.data() + 3 * s;
+          Eigen::Vector3d p;
+          for (int k = 0; k < 3; ++k) p(k) = lo_[static_cast<std::size_t>(k)] + double(u[k]) * (double(hi_[static_cast<std::size_t>(k)]) - lo_[static_cast<std::size_t>(k)]);
+          const FieldWarp::Pulled q = warp->pull(p);
+          if (q.empty) empty[s] = 1;
+          if (!q.moved || q.empty) continue;
+          for (int k = 0; k < 3; ++k) {
+            const auto a = static_cast<std::size_t>(k);
+            u[k] = static_cast<float>(std::clamp((q.x(k) - lo_[a]) / (double(hi_[a]) - lo_[a]), 0.0, 1.0));
+          }
+          float* dir = rays.dirs.data() + 3 * s;
+          const Eigen::Vector3d turned = (q.Rt * Eigen::Vector3d(dir[0], dir[1], dir[2])).normalized();
+          for (int k = 0; k < 3; ++k) dir[k] = static_cast<float>(turned(k));
+        }
       if (ns) field_->forward(rays.x.data(), rays.dirs.data(), ns, sigma.data(), rgb.data(), batch, 1);
+      for (std::size_t s = 0; s < empty.size(); ++s)
+        if (empty[s]) sigma[s] = 0;
       for (int px = 0; px < cam.width; ++px) {
         const int a = rays.start[static_cast<std::size_t>(px)], n = rays.start[static_cast<std::size_t>(px) + 1] - a;
         const Composite c = composite(sigma.data() + a, rgb.data() + 3 * a, rays.t.data() + a, rays.dt.data() + a, n, bg);

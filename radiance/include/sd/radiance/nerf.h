@@ -142,14 +142,19 @@ class NerfModel {
 
   /// Samples of one ray (world origin o, unit direction d): unit-cube positions, t, dt.
   /// `jitter` ∈ [0, 1) offsets the first sample. Returns the number of samples written (≤ max).
-  int march(const float o[3], const float d[3], float jitter, int max_samples, float* x, float* t, float* dt) const;
+  /// Empty space is skipped by the model's occupancy grid, or by `occupancy` when given.
+  int march(const float o[3], const float d[3], float jitter, int max_samples, float* x, float* t, float* dt,
+            const OccupancyGrid* occupancy = nullptr) const;
 
   struct Render {
     Image rgb;                        ///< W×H×3
     std::vector<float> alpha, depth;  ///< W·H
     std::size_t samples = 0;
   };
-  Render render(const Camera& camera, const std::array<float, 3>& background, int threads = 0) const;
+  /// Renders a view. With `warp` (warp.h), the edited field: samples marched through `occupancy`
+  /// (edited_occupancy), each looked up at its pulled-back position and direction.
+  Render render(const Camera& camera, const std::array<float, 3>& background, int threads = 0, const class FieldWarp* warp = nullptr,
+                const OccupancyGrid* occupancy = nullptr) const;
 
   /// Checkpoints: versioned binary, validated on load (magic, version, sizes against the file
   /// size before anything is allocated). Throws InvalidInput naming the file.

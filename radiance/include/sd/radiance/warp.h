@@ -1,0 +1,65 @@
+#pragma once
+/// \file Nested-cage edits applied to a trained radiance field (seed 001 §4; Xu & Harada 2022 warp
+/// samples instead of editing geometry): a sample y of edited space is looked up in the canonical
+/// field at g(y), the inverse of the edits' forward maps (coords/nested.h: exact inverses, so the
+/// same edit gives the same geometry on splats and on fields), edits undone last to first.
+///  - View directions turn with the part: the colour is evaluated with R(g(y))ᵀ·d, R the rotation
+///    of the polar decomposition of f's Jacobian (the splats' SH rotation, on fields).
+///  - Discrete mode's vacated samples are empty (density 0).
+///  - The edited field gets its own occupancy grid (edited_occupancy): every occupied canonical
+///    cell pushed forward through the edits, 3³ points a cell; cells outside every outer cage's
+///    box keep their canonical state.
+/// Where nothing moves (outside every outer cage, an identity edit), samples, directions and
+/// occupancy are left exactly as they were: an identity edit renders to the bit as no edit.
+/// Fields with an outer region (scene contraction) are not supported yet.
+#include <sd/core/coords/nested.h>
+#include <sd/radiance/occupancy.h>
+
+#include <atomic>
+#include <vector>
+
+namespace sd {
+
+class NerfModel;
+
+/// Counts of the samples a warp looked at (updated by every pull, from any thread).
+struct WarpStats {
+  std::atomic<std::uint64_t> pulled{0};          ///< samples inside some outer cage's box
+  std::atomic<std::uint64_t> moved{0};           ///< of those, samples some edit moved
+  std::atomic<std::uint64_t> vacated{0};         ///< empty: left by a discrete edit
+  std::atomic<std::uint64_t> iterations{0};      ///< Newton iterations, all samples together
+  std::atomic<std::uint64_t> max_iterations{0};  ///< the most one sample took
+  std::atomic<std::uint64_t> non_converged{0};   ///< samples whose inverse did not converge
+};
+
+/// A sequence of nested-cage edits as a warp of sample positions and directions.
+class FieldWarp {
+ public:
+  /// The edits in the order they apply, each to the result of the previous (world coordinates).
+  explicit FieldWarp(std::vector<NestedCageMap> edits);
+
+  struct Pulled {
+    Eigen::Vector3d x = Eigen::Vector3d::Zero();         ///< canonical position
+    Eigen::Matrix3d Rt = Eigen::Matrix3d::Identity();    ///< turns an edited view direction into a canonical one
+    bool moved = false;                                  ///< x ≠ y or Rt ≠ I
+    bool empty = false;                                  ///< vacated: no density here
+  };
+  /// The canonical point and direction turn of an edited-space point y (updates stats()).
+  Pulled pull(const Eigen::Vector3d& y) const;
+  /// f: the edits applied in order to a canonical point.
+  Eigen::Vector3d push(const Eigen::Vector3d& x) const;
+
+  const std::vector<NestedCageMap>& edits() const { return edits_; }
+  WarpStats& stats() const { return stats_; }
+
+ private:
+  std::vector<NestedCageMap> edits_;
+  mutable WarpStats stats_;
+};
+
+/// The occupancy grid of the edited field: the model's, with every occupied cell inside an edit's
+/// reach pushed forward through the edits (see the file comment). Throws InvalidInput for a model
+/// with an outer region.
+OccupancyGrid edited_occupancy(const NerfModel& model, const FieldWarp& warp);
+
+}  // namespace sd

@@ -1,0 +1,110 @@
+#include <sd/core/error.h>
+#include <sd/radiance/nerf.h>
+#include <sd/radiance/warp.h>
+#include <sd/splat/transport.h>  // polar_rotation
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <mutex>
+
+namespace sd {
+
+namespace {
+bool in_box(const NestedCageMap& e, const Eigen::Vector3d& x) {
+  return (x.array() >= e.lo().array()).all() && (x.array() <= e.hi().array()).all();
+}
+void raise_max(std::atomic<std::uint64_t>& m, std::uint64_t v) {
+  std::uint64_t cur = m.load();
+  while (v > cur && !m.compare_exchange_weak(cur, v)) {
+  }
+}
+}  // namespace
+
+FieldWarp::FieldWarp(std::vector<NestedCageMap> edits) : edits_(std::move(edits)) {}
+
+FieldWarp::Pulled FieldWarp::pull(const Eigen::Vector3d& y) const {
+  Pulled p;
+  p.x = y;
+  bool looked = false;
+  for (std::size_t k = edits_.size(); k-- > 0;) {  // the last edit is undone first
+    const NestedCageMap& e = edits_[k];
+    if (!in_box(e, p.x)) continue;
+    looked = true;
+    const NestedCageMap::Inverse g = e.inverse(p.x);
+    stats_.iterations += static_cast<std::uint64_t>(g.iterations);
+    raise_max(stats_.max_iterations, static_cast<std::uint64_t>(g.iterations));
+    if (!g.converged) ++stats_.non_converged;
+    if (g.vacated) {
+      p.empty = p.moved = true;
+      ++stats_.vacated, ++stats_.pulled, ++stats_.moved;
+      return p;
+    }
+    if (g.region == NestedCageMap::Region::Outside) continue;
+    Eigen::Matrix3d J;
+    e.forward(g.x, &J);
+    if (g.x != p.x || J != Eigen::Matrix3d::Identity()) p.moved = true;
+    if (J != Eigen::Matrix3d::Identity()) p.Rt = polar_rotation(J).transpose() * p.Rt;  // (I stays I, to the bit)
+    p.x = g.x;
+  }
+  if (looked) ++stats_.pulled;
+  if (p.moved) ++stats_.moved;
+  return p;
+}
+
+Eigen::Vector3d FieldWarp::push(const Eigen::Vector3d& x) const {
+  Eigen::Vector3d y = x;
+  for (const NestedCageMap& e : edits_) y = e.forward(y);
+  return y;
+}
+
+OccupancyGrid edited_occupancy(const NerfModel& m, const FieldWarp& warp) {
+  if (m.outer()) throw InvalidInput("editing a field with an outer region (scene contraction) is not supported yet");
+  const OccupancyGrid& g = m.occupancy();
+  const int r = g.resolution();
+  const std::array<float, 3> lo = m.box_lo(), hi = m.box_hi();
+  Eigen::Vector3d blo, ext;
+  for (int k = 0; k < 3; ++k) blo(k) = lo[static_cast<std::size_t>(k)], ext(k) = double(hi[static_cast<std::size_t>(k)]) - lo[static_cast<std::size_t>(k)];
+  auto cell_lo = [&](int i, int j, int k) { return Eigen::Vector3d(blo + Eigen::Vector3d(i, j, k).cwiseProduct(ext) / r); };
+  auto reached = [&](int i, int j, int k) {  // the cell overlaps some edit's outer box
+    const Eigen::Vector3d a = cell_lo(i, j, k), b = cell_lo(i + 1, j + 1, k + 1);
+    for (const NestedCageMap& e : warp.edits())
+      if ((a.array() <= e.hi().array()).all() && (b.array() >= e.lo().array()).all()) return true;
+    return false;
+  };
+  auto index = [&](int i, int j, int k) { return (static_cast<std::size_t>(k) * r + j) * r + i; };
+  std::vector<std::uint8_t> bits = g.bits();
+  std::vector<std::size_t> pushed;  // occupied canonical cells within reach
+  for (int k = 0; k < r; ++k)
+    for (int j = 0; j < r; ++j)
+      for (int i = 0; i < r; ++i)
+        if (reached(i, j, k)) {
+          if (g.occupied_cell(i, j, k)) pushed.push_back(index(i, j, k));
+          bits[index(i, j, k)] = 0;  // occupied again only by what lands there
+        }
+  std::mutex lock;
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, pushed.size(), 16), [&](const tbb::blocked_range<std::size_t>& range) {
+    std::vector<std::size_t> hit;
+    for (std::size_t c = range.begin(); c != range.end(); ++c) {
+      const int i = static_cast<int>(pushed[c] % r), j = static_cast<int>(pushed[c] / r % r), k = static_cast<int>(pushed[c] / (std::size_t(r) * r));
+      // 3³ points inside the cell (none on its faces: an identity edit lands each in its own cell).
+      for (int a = 0; a < 27; ++a) {
+        const Eigen::Vector3d f((a % 3 + 0.5) / 3, (a / 3 % 3 + 0.5) / 3, (a / 9 + 0.5) / 3);
+        const Eigen::Vector3d x = blo + (Eigen::Vector3d(i, j, k) + f).cwiseProduct(ext) / r;
+        const Eigen::Vector3d u = (warp.push(x) - blo).cwiseQuotient(ext) * r;
+        const int ci = std::clamp(static_cast<int>(std::floor(u(0))), 0, r - 1), cj = std::clamp(static_cast<int>(std::floor(u(1))), 0, r - 1),
+                  ck = std::clamp(static_cast<int>(std::floor(u(2))), 0, r - 1);
+        if ((u.array() >= 0).all() && (u.array() < r).all()) hit.push_back(index(ci, cj, ck));
+      }
+    }
+    const std::lock_guard<std::mutex> guard(lock);
+    for (std::size_t h : hit) bits[h] = 1;
+  });
+  OccupancyGrid out(g.options());
+  out.set_state(g.values(), std::move(bits));
+  return out;
+}
+
+}  // namespace sd
