@@ -934,3 +934,62 @@ TEST_CASE("running out of memory and bad recipe values are one line saying what 
   CHECK(p.err.find("libpng") == std::string::npos);
   CHECK_FALSE(fs::exists(d / "sheet.png"));
 }
+
+TEST_CASE("nerfedit: an edit file on a trained field gives before/after renders and a report; an identity edit changes nothing", "[tools][radiance][edit]") {
+  test::TempDir d;
+  write_gaussians(d / "limb.ply", limb_scene());
+  const std::string data = (d / "data").string();
+  Run r = run("nerfdata " + (d / "limb.ply").string() + " -o " + data + " --train 12 --val 1 --test 1 --size 24 --quiet", d.path());
+  REQUIRE(r.code == 0);
+  r = run("nerftrain " + data + "/transforms_train.json -o " + (d / "m.ngp").string() +
+              " --steps 60 --batch-rays 256 --levels 4 --log2-table 12 --march-steps 64 --quiet",
+          d.path());
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  const auto box = nlohmann::json::parse(test::read_bytes(fs::path(data) / "transforms_train.json"))["sd_box"];
+  Eigen::Vector3d lo, hi;
+  for (int k = 0; k < 3; ++k) lo(k) = box[0][k].get<double>(), hi(k) = box[1][k].get<double>();
+  const Eigen::Vector3d c = 0.5 * (lo + hi), h = 0.5 * (hi - lo);
+  auto vec = [](const Eigen::Vector3d& v) { return nlohmann::json::array({v.x(), v.y(), v.z()}); };
+  // The inner box: the middle half of the scene box, moved by 0.6 of its half-width; the outer one: the box and more.
+  auto edit = [&](const nlohmann::json& ops) {
+    return nlohmann::json{{"splatdeform_edit", 1},
+                          {"scene", "m.ngp"},
+                          {"edits", {{{"inner", {{"box", {vec(c - 0.5 * h), vec(c + 0.5 * h)}}}},
+                                      {"outer", {{"box", {vec(c - 1.5 * h), vec(c + 1.5 * h)}}}},
+                                      {"target", {{"ops", ops}}},
+                                      {"mode", "discrete"}}}},
+                          {"render", {{"cameras", {{"orbit", 2}, {"width", 32}, {"height", 32}}}}}};
+  };
+  write_file_atomic(d / "move.json", edit({{{"op", "translate"}, {"by", vec(Eigen::Vector3d(0.6 * h.x(), 0, 0))}}}).dump());
+  write_file_atomic(d / "same.json", edit({{{"op", "translate"}, {"by", vec(Eigen::Vector3d::Zero())}}}).dump());
+  r = run("nerfedit " + (d / "move.json").string() + " -o " + (d / "out").string() + " --report " + (d / "r.json").string() + " --quiet", d.path());
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  const auto rep = nlohmann::json::parse(test::read_bytes(d / "r.json"));
+  CHECK(rep["warp"]["samples_moved"].get<double>() > 0);
+  CHECK(rep["warp"]["samples_vacated"].get<double>() > 0);
+  CHECK(rep["warp"]["non_converged"] == 0);
+  REQUIRE(rep["views"].size() == 2);
+  for (const auto& v : rep["views"]) {
+    CHECK(fs::exists(v["sheet"].get<std::string>()));
+    CHECK(v["mean_abs_change"].get<double>() > 1e-4);  // the part moved
+  }
+  r = run("nerfedit " + (d / "same.json").string() + " -o " + (d / "same").string() + " --report " + (d / "s.json").string() + " --quiet", d.path());
+  REQUIRE(r.code == 0);
+  for (const auto& v : nlohmann::json::parse(test::read_bytes(d / "s.json"))["views"]) {
+    CHECK(v["mean_abs_change"].get<double>() == 0.0);
+    CHECK(test::read_bytes(v["before"].get<std::string>()) == test::read_bytes(v["after"].get<std::string>()));
+  }
+  // A splat scene is not a field; an output over the edit file is refused; nothing written.
+  nlohmann::json splat = edit({{{"op", "translate"}, {"by", vec(Eigen::Vector3d::Zero())}}});
+  splat["scene"] = "limb.ply";
+  write_file_atomic(d / "splat.json", splat.dump());
+  r = run("nerfedit " + (d / "splat.json").string() + " -o " + (d / "o2").string(), d.path());
+  CHECK(r.code == 1);
+  CHECK_THAT(r.err, Catch::Contains("limb.ply is not a radiance-field checkpoint"));
+  r = run("nerfedit " + (d / "move.json").string() + " -o " + (d / "o3").string() + " --report " + (d / "move.json").string(), d.path());
+  CHECK(r.code == 1);
+  CHECK(!fs::exists(d / "o2"));
+  CHECK(!fs::exists(d / "o3"));
+}

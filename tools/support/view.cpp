@@ -81,21 +81,17 @@ void check_image_memory(const std::vector<Camera>& cameras, const std::string& w
   }
 }
 
-nlohmann::json render_before_after(const Gaussians& before, const Gaussians& after, const std::vector<Camera>& cams,
-                                   const std::filesystem::path& dir, const RasterOptions& ro, bool quiet) {
+nlohmann::json render_before_after(const ViewRenderer& render, const std::vector<Camera>& cams, const std::filesystem::path& dir,
+                                   bool quiet) {
   std::filesystem::create_directories(dir / "before");
   std::filesystem::create_directories(dir / "after");
   const std::vector<std::string> names = unique_frame_names(cams);
   nlohmann::json frames = nlohmann::json::array();
-  Rasterizer rasterizer;
-  RenderResult rb, ra;
   Progress bar("render", cams.size(), quiet, "views");
   for (std::size_t k = 0; k < cams.size(); ++k) {
     const Activity doing("rendering " + names[k] + " (" + std::to_string(cams[k].width) + "x" + std::to_string(cams[k].height) + ")");
-    rasterizer.render(before, cams[k], ro, rb);
-    const Image ib = rb.rgb_image();
-    rasterizer.render(after, cams[k], ro, ra);
-    const Image ia = ra.rgb_image();
+    std::uint64_t covered_before = 0, covered_after = 0;
+    const Image ib = render(cams[k], false, covered_before), ia = render(cams[k], true, covered_after);
     const std::filesystem::path fb = dir / "before" / (names[k] + ".png"), fa = dir / "after" / (names[k] + ".png"),
                                 fs = dir / ("sheet_" + names[k] + ".png");
     write_image(fb, ib);
@@ -108,12 +104,25 @@ nlohmann::json render_before_after(const Gaussians& before, const Gaussians& aft
                       {"after", fa.string()},
                       {"sheet", fs.string()},
                       {"mean_abs_change", ib.data.empty() ? 0.0 : sum / static_cast<double>(ib.data.size())},
-                      {"covered_pixels_before", rb.stats.covered_pixels},
-                      {"covered_pixels_after", ra.stats.covered_pixels}});
+                      {"covered_pixels_before", covered_before},
+                      {"covered_pixels_after", covered_after}});
     bar.update(k + 1);
   }
   bar.finish();
   return frames;
+}
+
+nlohmann::json render_before_after(const Gaussians& before, const Gaussians& after, const std::vector<Camera>& cams,
+                                   const std::filesystem::path& dir, const RasterOptions& ro, bool quiet) {
+  Rasterizer rasterizer;
+  RenderResult out;
+  return render_before_after(
+      [&](const Camera& c, bool edited, std::uint64_t& covered) {
+        rasterizer.render(edited ? after : before, c, ro, out);
+        covered = out.stats.covered_pixels;
+        return out.rgb_image();
+      },
+      cams, dir, quiet);
 }
 
 }  // namespace sd::tools

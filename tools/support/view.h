@@ -11,6 +11,7 @@
 #include <tbb/global_control.h>
 
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -62,5 +63,11 @@ void check_image_memory(const std::vector<Camera>& cameras, const std::string& w
 /// covered pixel counts before and after.
 nlohmann::json render_before_after(const Gaussians& before, const Gaussians& after, const std::vector<Camera>& cameras,
                                    const std::filesystem::path& dir, const RasterOptions& options, bool quiet);
+
+/// The same for any renderer: render(camera, after, covered) returns the view before (after =
+/// false) or after the edit and sets `covered` to its covered pixel count.
+using ViewRenderer = std::function<Image(const Camera& camera, bool after, std::uint64_t& covered)>;
+nlohmann::json render_before_after(const ViewRenderer& render, const std::vector<Camera>& cameras, const std::filesystem::path& dir,
+                                   bool quiet);
 
 }  // namespace sd::tools

@@ -1,0 +1,127 @@
+// nerfedit: a nested-cage edit file applied to a trained radiance field — before/after renders
+// from the file's cameras, side-by-side sheets and a JSON report of the warp.
+#include <sd/core/error.h>
+#include <sd/core/image/image.h>
+#include <sd/radiance/nerf.h>
+#include <sd/radiance/warp.h>
+
+#include "cli.h"
+#include "edit_spec.h"
+#include "paths.h"
+#include "progress.h"
+#include "view.h"
+
+#include <chrono>
+#include <cstdio>
+
+namespace fs = std::filesystem;
+using namespace sd;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"Apply a nested-cage edit file (\"splatdeform_edit\": 1) to a trained radiance field: renders before and after "
+               "into OUT/before/, OUT/after/ and OUT/sheet_<view>.png."};
+  std::string edit_path, out, report_path;
+  int threads = 0;
+  bool quiet = false;
+  app.add_option("edit", edit_path, "edit file (JSON; its scene must be a .ngp checkpoint from nerftrain)")->required()->check(CLI::ExistingFile);
+  app.add_option("-o,--out", out, "output folder for the images")->required();
+  app.add_option("--report", report_path, "write a JSON report here");
+  tools::add_threads_option(app, threads);
+  app.add_flag("-q,--quiet", quiet, "no progress output");
+  return tools::run_tool("nerfedit", argc, argv, app, [&]() -> int {
+    const tools::ThreadLimit limit(threads);
+    const auto t0 = Clock::now();
+    const tools::EditSpec spec = tools::doing("reading " + edit_path, [&] { return tools::read_edit_spec(edit_path); });
+    if (spec.scene.extension() != ".ngp")
+      throw InvalidInput(edit_path + ": scene: " + spec.scene.string() + " is not a radiance-field checkpoint (.ngp from nerftrain)");
+    if (!fs::exists(spec.scene)) throw InvalidInput(edit_path + ": scene: " + spec.scene.string() + ": no such file");
+    if (spec.frames > 0) throw InvalidInput(edit_path + ": frames: animations are not supported by this build yet (use \"frames\": 0)");
+    const NerfModel m = tools::doing("loading " + spec.scene.string(), [&] { return NerfModel::load(spec.scene); });
+    if (m.outer()) throw InvalidInput(spec.scene.string() + ": editing a field with an outer region (scene contraction) is not supported yet");
+    std::vector<Camera> cams;
+    if (spec.render.cameras) {
+      cams = tools::read_camera_file(*spec.render.cameras);
+    } else {
+      // An orbit around the scene box (its corners stand in for the scene), as nerfrender's.
+      Eigen::Matrix<float, 8, 3, Eigen::RowMajor> corners;
+      for (int k = 0; k < 8; ++k)
+        for (int a = 0; a < 3; ++a) corners(k, a) = (k >> a) & 1 ? m.box_hi()[static_cast<std::size_t>(a)] : m.box_lo()[static_cast<std::size_t>(a)];
+      tools::ViewOptions view;
+      view.width = spec.render.width, view.height = spec.render.height, view.fov = spec.render.fov_deg;
+      view.elevation = spec.render.elevation_deg, view.up = spec.render.up;
+      OrbitOptions oo = tools::orbit_options(view, spec.render.orbit);
+      oo.percentile = 0;
+      cams = orbit_cameras(corners, oo);
+    }
+    tools::check_image_memory(cams, spec.render.cameras ? spec.render.cameras->string() : edit_path + " render.cameras");
+    tools::PathPlan paths;
+    paths.read("edit file", edit_path);
+    paths.read("scene", spec.scene);
+    if (spec.render.cameras) paths.read("render.cameras", *spec.render.cameras);
+    for (const std::string& n : tools::unique_frame_names(cams)) {
+      paths.write("before image", fs::path(out) / "before" / (n + ".png"));
+      paths.write("after image", fs::path(out) / "after" / (n + ".png"));
+      paths.write("sheet", fs::path(out) / ("sheet_" + n + ".png"));
+    }
+    paths.write("--report", report_path);
+    paths.check();
+
+    const double t_read = seconds_since(t0);
+    std::vector<NestedCageMap> maps;
+    for (const tools::EditSpecEntry& e : spec.edits) maps.emplace_back(e.inner, e.target, e.outer, e.options);
+    const FieldWarp warp(std::move(maps));
+    const auto t_occ = Clock::now();
+    const OccupancyGrid occ = tools::doing("marking the edited field's occupancy", [&] { return edited_occupancy(m, warp); });
+    const double occupancy_s = seconds_since(t_occ);
+    double before_s = 0, after_s = 0;
+    const nlohmann::json views = tools::render_before_after(
+        [&](const Camera& c, bool after, std::uint64_t& covered) {
+          const auto t = Clock::now();
+          const NerfModel::Render r = after ? m.render(c, spec.render.background, 0, &warp, &occ) : m.render(c, spec.render.background);
+          (after ? after_s : before_s) += seconds_since(t);
+          covered = 0;
+          for (float a : r.alpha) covered += a > 0.5f;
+          return r.rgb;
+        },
+        cams, out, quiet);
+    const WarpStats& s = warp.stats();
+    const double pulled = static_cast<double>(s.pulled.load());
+    if (!quiet)
+      std::fprintf(stderr, "nerfedit: %zu edit(s), %zu views in %s; %.0f samples warped, %.2f Newton iterations each (max %llu), %llu not converged, %llu vacated\n",
+                   spec.edits.size(), cams.size(), out.c_str(), pulled, pulled > 0 ? double(s.iterations.load()) / pulled : 0.0,
+                   static_cast<unsigned long long>(s.max_iterations.load()), static_cast<unsigned long long>(s.non_converged.load()),
+                   static_cast<unsigned long long>(s.vacated.load()));
+    if (!report_path.empty()) {
+      nlohmann::json edits = nlohmann::json::array();
+      for (const tools::EditSpecEntry& e : spec.edits)
+        edits.push_back({{"where", e.where},
+                         {"name", e.name},
+                         {"mode", e.options.mode == NestedMode::Continuous ? "continuous" : "discrete"},
+                         {"coords", e.options.coords == Coords::Mvc ? "mvc" : "green"},
+                         {"outer", e.outer_rule},
+                         {"inner_vertices", e.inner.V.rows()},
+                         {"outer_vertices", e.outer.V.rows()}});
+      tools::write_report(report_path,
+                          {{"edit", edit_path},
+                           {"scene", spec.scene.string()},
+                           {"edits", edits},
+                           {"warp",
+                            {{"mode", "exact"},
+                             {"samples_in_reach", s.pulled.load()},
+                             {"samples_moved", s.moved.load()},
+                             {"samples_vacated", s.vacated.load()},
+                             {"newton_iterations_mean", pulled > 0 ? double(s.iterations.load()) / pulled : 0.0},
+                             {"newton_iterations_max", s.max_iterations.load()},
+                             {"non_converged", s.non_converged.load()}}},
+                           {"occupancy", {{"canonical_occupied", m.occupancy().occupied_fraction()}, {"edited_occupied", occ.occupied_fraction()}}},
+                           {"seconds", {{"read", t_read}, {"occupancy", occupancy_s}, {"render_before", before_s}, {"render_after", after_s}}},
+                           {"views", views}});
+    }
+    return 0;
+  });
+}
