@@ -9,17 +9,25 @@
 #include <sd/splat/rasterizer.h>
 #include <sd/splat/scene_io.h>
 #include <sd/splat/splat_cage.h>
+#include <sd/splat/transport.h>
+
+#include <Eigen/LU>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 
 #include "cli.h"
+#include "edit_spec.h"
 #include "paths.h"
 #include "progress.h"
 #include "report.h"
 #include "view.h"
 
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <memory>
+#include <mutex>
 #include <optional>
 
 namespace fs = std::filesystem;
@@ -31,6 +39,116 @@ double since(std::chrono::steady_clock::time_point t) {
 }
 
 }  // namespace
+
+// splatdeform --edit: a nested-cage edit file's forward maps applied to a splat scene (centres
+// by f, covariances by J Σ Jᵀ and SH rotated, J the product of the edits' Jacobians).
+int edit_splats(const std::string& edit_path, std::string scene, const std::string& out_path, const std::string& render_dir,
+                const std::string& report_path, int threads, bool quiet) {
+  const auto t_all = std::chrono::steady_clock::now();
+  const tools::EditSpec spec = tools::doing("reading " + edit_path, [&] { return tools::read_edit_spec(edit_path); });
+  if (scene.empty()) scene = spec.scene.string();
+  const std::string scene_ext = lower_extension(scene);
+  if (scene_ext != ".ply" && scene_ext != ".splat")
+    throw InvalidInput(edit_path + ": scene: " + scene + " is not a splat scene (.ply or .splat); fields are edited with nerfedit");
+  if (!fs::exists(scene)) throw InvalidInput(edit_path + ": scene: " + scene + ": no such file");
+  if (spec.frames > 0) throw InvalidInput(edit_path + ": frames: animations are not supported by this build yet (use \"frames\": 0)");
+  if (out_path.empty()) throw InvalidInput("--edit needs -o OUT (.ply or .splat)");
+  const std::string ext = lower_extension(out_path);
+  if (ext != ".ply" && ext != ".splat") throw InvalidInput("-o " + out_path + ": expected a .ply or .splat file");
+  std::vector<Camera> file_cams;
+  if (!render_dir.empty() && spec.render.cameras) file_cams = tools::read_camera_file(*spec.render.cameras);
+  {
+    tools::PathPlan paths;
+    paths.read("edit file", edit_path);
+    paths.read("scene", scene);
+    if (spec.render.cameras) paths.read("render.cameras", *spec.render.cameras);
+    paths.write("-o", out_path);
+    paths.write("--report", report_path);
+    if (!render_dir.empty()) {
+      std::vector<std::string> names;
+      if (spec.render.cameras) {
+        names = tools::unique_frame_names(file_cams);
+      } else {
+        char name[32];
+        for (int k = 0; k < spec.render.orbit; ++k) std::snprintf(name, sizeof name, "orbit_%03d", k), names.push_back(name);
+      }
+      for (const std::string& n : names) {
+        paths.write("before image", fs::path(render_dir) / "before" / (n + ".png"));
+        paths.write("after image", fs::path(render_dir) / "after" / (n + ".png"));
+        paths.write("sheet", fs::path(render_dir) / ("sheet_" + n + ".png"));
+      }
+    }
+    paths.check();
+  }
+  Gaussians g = tools::doing("reading " + scene, [&] { return read_gaussians(scene); });
+  const Gaussians before = g;
+  std::vector<NestedCageMap> maps;
+  for (const tools::EditSpecEntry& e : spec.edits) maps.emplace_back(e.inner, e.target, e.outer, e.options);
+  const auto t_deform = std::chrono::steady_clock::now();
+  std::atomic<std::size_t> moved{0}, inverted{0};
+  double det_min = 1, det_max = 1;
+  std::mutex lock;
+  tools::Progress bar("edit", static_cast<std::size_t>(g.size()), quiet, "Gaussians");
+  std::atomic<std::size_t> done{0};
+  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, g.size(), 256), [&](const tbb::blocked_range<Eigen::Index>& r) {
+    double lo = 1, hi = 1;
+    for (Eigen::Index i = r.begin(); i != r.end(); ++i) {
+      Eigen::Vector3d x = g.means.row(i).cast<double>().transpose();
+      Eigen::Matrix3d J = Eigen::Matrix3d::Identity();
+      for (const NestedCageMap& m : maps) {
+        Eigen::Matrix3d Jk;
+        x = m.forward(x, &Jk);
+        J = Jk * J;
+      }
+      if (x == g.means.row(i).cast<double>().transpose() && J == Eigen::Matrix3d::Identity()) continue;  // untouched, to the bit
+      ++moved;
+      if (!transport_gaussian(g, i, x, J)) ++inverted;
+      lo = std::min(lo, J.determinant()), hi = std::max(hi, J.determinant());
+    }
+    {
+      const std::lock_guard<std::mutex> guard(lock);
+      det_min = std::min(det_min, lo), det_max = std::max(det_max, hi);
+      done += r.size();
+      bar.update(done);
+    }
+  });
+  bar.finish();
+  const double deform_s = since(t_deform);
+  write_gaussians(out_path, g);
+  if (!quiet)
+    std::fprintf(stderr, "splatdeform: %zu edit(s) on %lld Gaussians: %zu moved, %zu inverted, det J in [%.3g, %.3g]; %.2f s -> %s\n",
+                 spec.edits.size(), static_cast<long long>(g.size()), moved.load(), inverted.load(), det_min, det_max, deform_s, out_path.c_str());
+  nlohmann::json frames = nlohmann::json::array();
+  if (!render_dir.empty()) {
+    std::vector<Camera> cams = file_cams;
+    if (!spec.render.cameras) {
+      tools::ViewOptions view;
+      view.width = spec.render.width, view.height = spec.render.height, view.fov = spec.render.fov_deg;
+      view.elevation = spec.render.elevation_deg, view.up = spec.render.up;
+      Gaussians::RowsX3f both(before.size() + g.size(), 3);
+      both << before.means, g.means;
+      cams = orbit_cameras(both, tools::orbit_options(view, spec.render.orbit));
+    }
+    RasterOptions ro;
+    ro.background = spec.render.background;
+    ro.threads = threads;
+    ro.antialiased = marked_mip_splatting(g);
+    frames = tools::render_before_after(before, g, cams, render_dir, ro, quiet);
+  }
+  if (!report_path.empty())
+    tools::write_report(report_path, {{"edit", edit_path},
+                                      {"scene", scene},
+                                      {"output", out_path},
+                                      {"edits", spec.edits.size()},
+                                      {"gaussians", g.size()},
+                                      {"moved", moved.load()},
+                                      {"inverted", inverted.load()},
+                                      {"det_min", det_min},
+                                      {"det_max", det_max},
+                                      {"seconds", {{"deform", deform_s}, {"total", since(t_all)}}},
+                                      {"views", frames}});
+  return 0;
+}
 
 int main(int argc, char** argv) {
   CLI::App app{
@@ -45,7 +163,10 @@ int main(int argc, char** argv) {
   tools::ViewOptions view;
   bool quiet = false;
   SplatProxyOptions spo;
-  app.add_option("scene", scene, "3DGS scene (.ply or .splat)")->required()->check(CLI::ExistingFile);
+  std::string edit_path;
+  app.add_option("scene", scene, "3DGS scene (.ply or .splat); with --edit, overrides the edit file's scene")->check(CLI::ExistingFile);
+  auto* edit_opt = app.add_option("--edit", edit_path, "apply a nested-cage edit file (\"splatdeform_edit\": 1; see the README) instead of --cage/--target")
+                       ->check(CLI::ExistingFile);
   auto* cage_opt = app.add_option("--cage", cage_path, "rest cage (OBJ/PLY/OFF; closed, manifold, outward triangles)")->check(CLI::ExistingFile);
   auto* target_opt = app.add_option("--target", target_path, "the edited cage: same vertices (count and order) and faces")->check(CLI::ExistingFile);
   auto* out_opt = app.add_option("-o,--out", out_path, "deformed scene (.ply keeps the input's format, SH degree and extra properties; or .splat)");
@@ -75,9 +196,12 @@ int main(int argc, char** argv) {
   app.add_option("--report", report_path, "write a JSON report here");
   app.add_flag("-q,--quiet", quiet, "no progress output");
   auto_opt->excludes(cage_opt)->excludes(target_opt)->excludes(out_opt);
+  edit_opt->excludes(cage_opt)->excludes(target_opt)->excludes(auto_opt)->excludes(cam_opt)->excludes(orbit_opt);
 
   return tools::run_tool("splatdeform", argc, argv, app, [&]() -> int {
     const tools::ThreadLimit limit(threads);
+    if (!edit_path.empty()) return edit_splats(edit_path, scene, out_path, render_dir, report_path, threads, quiet);
+    if (scene.empty()) throw InvalidInput("give the scene (a .ply or .splat file), or --edit FILE");
     const auto t_all = std::chrono::steady_clock::now();
     nlohmann::json report = {{"scene", scene}};
 

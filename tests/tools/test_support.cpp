@@ -193,3 +193,16 @@ TEST_CASE("edit files: every error is one line naming the file, the JSON path an
     CHECK(got.find('\n') == std::string::npos);
   }
 }
+
+TEST_CASE("edit files: the examples in scenes/edits are valid", "[tools][support][edit]") {
+  int n = 0;
+  for (const auto& entry : fs::directory_iterator(fs::path(SD_SOURCE_DIR) / "scenes" / "edits")) {
+    if (entry.path().extension() != ".json") continue;
+    INFO(entry.path());
+    const tools::EditSpec s = tools::read_edit_spec(entry.path());
+    CHECK(!s.edits.empty());
+    CHECK(s.scene.extension() == ".ngp");
+    ++n;
+  }
+  CHECK(n >= 2);
+}

@@ -993,3 +993,59 @@ TEST_CASE("nerfedit: an edit file on a trained field gives before/after renders 
   CHECK(!fs::exists(d / "o2"));
   CHECK(!fs::exists(d / "o3"));
 }
+
+TEST_CASE("splatdeform --edit: the edit file's forward map on a splat scene; an identity edit changes nothing", "[tools][edit]") {
+  test::TempDir d;
+  const Gaussians g = limb_scene();
+  write_gaussians(d / "limb.ply", g);
+  const Eigen::Vector3d lo = g.means.colwise().minCoeff().cast<double>().transpose(), hi = g.means.colwise().maxCoeff().cast<double>().transpose();
+  const Eigen::Vector3d c = 0.5 * (lo + hi), h = 0.5 * (hi - lo) + Eigen::Vector3d::Constant(1e-3);
+  auto vec = [](const Eigen::Vector3d& v) { return nlohmann::json::array({v.x(), v.y(), v.z()}); };
+  const Eigen::Vector3d ilo = c - 0.4 * h, ihi = c + 0.4 * h, by(0.3 * h.x(), 0, 0);
+  auto edit = [&](const Eigen::Vector3d& move) {
+    return nlohmann::json{{"splatdeform_edit", 1},
+                          {"scene", "limb.ply"},
+                          {"edits", {{{"inner", {{"box", {vec(ilo), vec(ihi)}}}},
+                                      {"outer", {{"box", {vec(c - 2.0 * h), vec(c + 2.0 * h)}}}},
+                                      {"target", {{"ops", {{{"op", "translate"}, {"by", vec(move)}}}}}},
+                                      {"mode", "discrete"}}}},
+                          {"render", {{"cameras", {{"orbit", 2}, {"width", 32}, {"height", 32}}}}}};
+  };
+  write_file_atomic(d / "move.json", edit(by).dump());
+  write_file_atomic(d / "same.json", edit(Eigen::Vector3d::Zero()).dump());
+  Run r = run("splatdeform --edit " + (d / "move.json").string() + " -o " + (d / "moved.ply").string() + " --render-dir " + (d / "rd").string() +
+                  " --report " + (d / "r.json").string() + " --quiet",
+              d.path());
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  const Gaussians m = read_gaussians(d / "moved.ply");
+  REQUIRE(m.size() == g.size());
+  int inside = 0;
+  for (Eigen::Index i = 0; i < g.size(); ++i) {
+    const Eigen::Vector3d x = g.means.row(i).cast<double>().transpose();
+    if ((x.array() > ilo.array()).all() && (x.array() < ihi.array()).all()) {
+      ++inside;
+      CHECK((m.means.row(i).cast<double>().transpose() - (x + by)).norm() < 1e-5);  // the part moved by `by`
+    } else {
+      CHECK(m.means.row(i) == g.means.row(i));  // discrete: the rest stays, to the bit
+    }
+  }
+  CHECK(inside > 10);
+  CHECK(fs::exists(d / "rd" / "sheet_orbit_000.png"));
+  const auto rep = nlohmann::json::parse(test::read_bytes(d / "r.json"));
+  CHECK(rep["moved"].get<int>() == inside);
+  r = run("splatdeform --edit " + (d / "same.json").string() + " -o " + (d / "same.ply").string() + " --quiet", d.path());
+  REQUIRE(r.code == 0);
+  CHECK(test::read_bytes(d / "same.ply") == test::read_bytes(d / "limb.ply"));
+  // A field checkpoint is not a splat scene; --edit with --cage is a usage error.
+  nlohmann::json field = edit(by);
+  field["scene"] = "m.ngp";
+  write_file_atomic(d / "field.json", field.dump());
+  r = run("splatdeform --edit " + (d / "field.json").string() + " -o " + (d / "x.ply").string(), d.path());
+  CHECK(r.code == 1);
+  CHECK_THAT(r.err, Catch::Contains("m.ngp is not a splat scene"));
+  r = run("splatdeform --edit " + (d / "move.json").string() + " --cage " + (d / "limb.ply").string() + " -o " + (d / "y.ply").string(), d.path());
+  CHECK(r.code == 2);
+  CHECK(!fs::exists(d / "x.ply"));
+  CHECK(!fs::exists(d / "y.ply"));
+}
