@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # `make demo`: the main job on the bundled scene. Generate the creature, build its cage
 # automatically, bend the neck and raise the tail by script, deform the scene through the cage and
-# write before/after images and reports. Usage: scripts/demo.sh BIN_DIR
+# write before/after images and reports; then one nested-cage edit file applied to the splats and to
+# a radiance field trained on their renders. Usage: scripts/demo.sh BIN_DIR
 set -euo pipefail
 BIN=${1:-build/bin}
 OUT=out/demo
@@ -25,7 +26,15 @@ echo "demo: deforming the scene through the cage"
 "$BIN/splatdeform" "$OUT/creature.ply" --cage "$OUT/cage.obj" --target "$OUT/edit.obj" -o "$OUT/creature_deformed.ply" \
   --render-dir "$OUT/deform" --orbit 4 --width 640 --height 480 --elevation 20 --background 0.93,0.94,0.96 \
   --report "$OUT/deform.json"
+echo "demo: the same nested-cage edit (scenes/edits/creature_head_tilt.json) on the splats and on a radiance field"
+"$BIN/splatdeform" --edit scenes/edits/creature_head_tilt.json "$OUT/creature.ply" -o "$OUT/splat_edit/creature_edited.ply" \
+  --render-dir "$OUT/splat_edit" --report "$OUT/splat_edit/report.json"
+test -f out/nerf/creature/transforms_test.json || { rm -rf out/nerf/creature && bash scripts/nerf_dataset.sh "$BIN"; }
+echo "demo: training the creature's radiance field (a short recipe: 1500 steps)"
+"$BIN/nerftrain" out/nerf/creature/transforms_train.json -o out/nerf/creature.ngp --steps 1500 --report "$OUT/nerf_train.json"
+"$BIN/nerfedit" scenes/edits/creature_head_tilt.json -o "$OUT/nerf_edit" --report "$OUT/nerf_edit/report.json"
 echo "demo: done."
 echo "  scene       $OUT/creature.ply (mesh $OUT/creature.obj), orbit views $OUT/orbit/, overview $OUT/overview.png"
 echo "  cage        $OUT/cage.obj, edited $OUT/edit.obj"
 echo "  deformed    $OUT/creature_deformed.ply, before/after sheets $OUT/deform/sheet_orbit_00{0..3}.png, report $OUT/deform.json"
+echo "  nested-cage edit: splats $OUT/splat_edit/sheet_orbit_00{0..3}.png, field $OUT/nerf_edit/sheet_orbit_00{0..3}.png (field out/nerf/creature.ngp)"
