@@ -147,10 +147,7 @@ TEST_CASE("edit files: every error is one line naming the file, the JSON path an
   Mesh sphere = test::sphere_cage(0.3);
   sphere.V *= 0.5;
   write_obj(d / "inner.obj", sphere);
-  Mesh fewer = sphere;
-  fewer.V.conservativeResize(fewer.V.rows() - 2, 3);
-  fewer.F.resize(0, 3);
-  write_obj(d / "few.obj", test::sphere_cage(0.45));
+  write_obj(d / "few.obj", test::sphere_cage(0.45));  // another vertex count
   const std::string f = (d / "e.json").string();
   auto file = [](const std::string& edit, const std::string& extra = "") {
     return R"({"splatdeform_edit": 1, "scene": "s.ply", "edits": [)" + edit + "]" + extra + "}";
