@@ -75,4 +75,4 @@ target_link_libraries(test_fuzz PRIVATE sd::radiance sd_toolsupport)
 # The robustness campaign against the real tools (tests/robustness).
 sd_test_suite(test_robustness robustness/test_robustness.cpp)
 target_link_libraries(test_robustness PRIVATE sd::radiance)
-add_dependencies(test_robustness splatrender makescene cagebuild splatdeform cageedit meshdist splatsheet nerftrain nerfrender nerfeval)
+add_dependencies(test_robustness splatrender makescene cagebuild splatdeform cageedit meshdist splatsheet nerftrain nerfrender nerfeval nerfedit)

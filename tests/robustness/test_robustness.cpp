@@ -123,7 +123,10 @@ TEST_CASE("no command line overwrites an input or puts two outputs on one path",
                    R"({"camera_angle_x": 0.7, "frames": [{"file_path": "b", "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,4],[0,0,0,1]]}]})");
   fs::copy_file(fs::path(SD_SOURCE_DIR) / "scenes/creature.json", d / "recipe.json");
   fs::create_symlink(d / "spot.obj", d / "link.obj");
-  const std::vector<std::string> inputs = {"spot.obj", "edit.obj", "scene.ply", "a.png", "b.png", "transforms.json", "gt.json", "recipe.json"};
+  test::write_text(d / "e.json", R"({"splatdeform_edit": 1, "scene": "scene.ply", "edits": [{"inner": "spot.obj",
+    "outer": {"box": [[-1.5,-1.5,-1.5],[1.5,1.5,1.5]]}, "target": {"ops": [{"op": "translate", "by": [0.1,0,0]}]}}]})");
+  const std::vector<std::string> inputs = {"spot.obj", "edit.obj", "scene.ply", "a.png",  "b.png",
+                                           "transforms.json", "gt.json", "recipe.json", "e.json"};
   std::map<std::string, std::string> before;
   for (const auto& f : inputs) before[f] = test::read_bytes(d / f);
   const std::string D = d.path().string() + "/";
@@ -153,6 +156,9 @@ TEST_CASE("no command line overwrites an input or puts two outputs on one path",
       {"makescene " + D + "recipe.json -o " + D + "s.ply --mesh " + D + "recipe.json", "recipe.json", "s.ply"},
       {"makescene " + D + "recipe.json -o " + D + "s.ply --mesh " + D + "s.ply", "s.ply", "s.ply"},
       {"splatsheet " + D + "a.png " + D + "b.png -o " + D + "a.png", "a.png", ""},
+      {"splatdeform --edit " + D + "e.json -o " + D + "scene.ply", "scene.ply", ""},
+      {"splatdeform --edit " + D + "e.json -o " + D + "out.ply --report " + D + "e.json", "e.json", "out.ply"},
+      {"splatdeform --edit " + D + "e.json -o " + D + "out.ply --render-dir " + D + "a.png", "a.png", "out.ply"},
       // Outputs that could not be written are found before the work, not after it.
       {"cagebuild " + D + "spot.obj --vertices 20 -o " + D + "c.obj --report " + D + "spot.obj/r.json", "is not a folder", "c.obj"},
       {"cageedit " + D + "spot.obj --op translate --by 1,0,0 -o " + D + "e.obj --report " + D + "pred", "pred is a folder", "e.obj"},
@@ -238,6 +244,16 @@ TEST_CASE("every bad input is refused with one line naming it, before anything i
   const std::string png = test::read_bytes(d / "a.png");
   test::write_text(d / "cut.png", png.substr(0, png.size() - 20));
 
+  // Edit files (nerfedit, splatdeform --edit): bad cage data, a flipped checkpoint, no version.
+  auto edit_file = [&](const std::string& scene, const std::string& inner) {
+    return R"({"splatdeform_edit": 1, "scene": ")" + scene + R"(", "edits": [{"inner": ")" + inner +
+           R"(", "outer": {"box": [[-1.5,-1.5,-1.5],[1.5,1.5,1.5]]}, "target": {"ops": [{"op": "translate", "by": [0.1,0,0]}]}}]})";
+  };
+  test::write_text(d / "e_nan.json", edit_file("model.ngp", "nan.obj"));
+  test::write_text(d / "e_flip.json", edit_file("flip.ngp", "spot.obj"));
+  test::write_text(d / "e_splat_nan.json", edit_file("scene.ply", "nan.obj"));
+  test::write_text(d / "e_nover.json", R"({"scene": "model.ngp", "edits": []})");
+
   const std::string deform = "splatdeform " + D + "scene.ply --cage " + D + "spot.obj --target " + D + "edit.obj -o " + D + "out.ply ";
   const std::string render = "--render-dir " + D + "rd --cameras " + D;
   const std::vector<Case> cases = {
@@ -275,6 +291,10 @@ TEST_CASE("every bad input is refused with one line naming it, before anything i
       {"splatsheet " + D + "cut.png " + D + "a.png -o " + D + "sheet.png", {"cut.png"}, {"sheet.png"}},
       {"cagebuild " + D + "spot.obj --vertices 20 --region indices:-1 -o " + D + "c.obj --quiet", {"-1"}, {"c.obj"}},
       {"nerftrain " + D + "transforms.json -o " + D + "m.ngp --lr -1 --quiet", {"--lr: must be a positive number, not -1"}, {"m.ngp"}, 2},
+      {"nerfedit " + D + "e_nan.json -o " + D + "ne --quiet", {"e_nan.json", "edits[0].inner", "nan.obj", "non-finite"}, {"ne"}},
+      {"nerfedit " + D + "e_flip.json -o " + D + "ne --quiet", {"flip.ngp", "checksum"}, {"ne"}},
+      {"nerfedit " + D + "e_nover.json -o " + D + "ne --quiet", {"e_nover.json", "splatdeform_edit: missing"}, {"ne"}},
+      {"splatdeform --edit " + D + "e_splat_nan.json -o " + D + "out.ply --quiet", {"e_splat_nan.json", "nan.obj"}, {"out.ply"}},
   };
   run_cases(d, cases);
 }
