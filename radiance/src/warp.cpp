@@ -43,8 +43,7 @@ FieldWarp::Pulled FieldWarp::pull(const Eigen::Vector3d& y) const {
       return p;
     }
     if (g.region == NestedCageMap::Region::Outside) continue;
-    Eigen::Matrix3d J;
-    e.forward(g.x, &J);
+    const Eigen::Matrix3d& J = g.J;  // f's Jacobian at g.x, from Newton
     if (g.x != p.x || J != Eigen::Matrix3d::Identity()) p.moved = true;
     if (J != Eigen::Matrix3d::Identity()) p.Rt = polar_rotation(J).transpose() * p.Rt;  // (I stays I, to the bit)
     p.x = g.x;

@@ -134,6 +134,7 @@ struct NestedCageMap::Impl {
     Eigen::Vector3d res = f(r.x, &J) - y;
     double norm = res.norm();
     r.converged = norm <= tol;
+    r.J = J;
     while (!r.converged && r.iterations < o.max_iterations) {
       ++r.iterations;
       const Eigen::FullPivLU<Eigen::Matrix3d> lu(J);
@@ -150,6 +151,7 @@ struct NestedCageMap::Impl {
       if (!(res_new.norm() < norm)) break;  // no progress: leave it unconverged
       r.x = x_new, J = J_new, res = res_new, norm = res.norm();
       r.converged = norm <= tol;
+      r.J = J;
     }
     return r;
   }

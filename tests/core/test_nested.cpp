@@ -86,7 +86,9 @@ TEST_CASE("nested cages: f(g(y)) = y and g(f(x)) = x, continuous and discrete, m
     }
     REQUIRE(g.converged);
     CHECK(g.iterations <= o.max_iterations);
-    REQUIRE((map.forward(g.x) - yy).norm() < tol);
+    Eigen::Matrix3d Jf;
+    REQUIRE((map.forward(g.x, &Jf) - yy).norm() < tol);
+    if (map.region(g.x) == g.region) CHECK((g.J - Jf).norm() < 1e-9 * (1 + Jf.norm()));  // the Jacobian handed back is f's at g(y)
   }
   if (mode == NestedMode::Continuous && coords == Coords::Green) CHECK(gaps <= 30);  // of 600 round trips (14 measured)
   else CHECK(gaps == 0);

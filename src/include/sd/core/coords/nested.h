@@ -80,6 +80,7 @@ class NestedCageMap {
     int iterations = 0;                           ///< Newton iterations
     bool converged = true;                        ///< |f(x) − y| ≤ tolerance × scale()
     bool vacated = false;                         ///< discrete mode: y was left empty by the edit
+    Eigen::Matrix3d J = Eigen::Matrix3d::Identity();  ///< f's Jacobian at x (Newton's last one; I where nothing moves)
   };
   /// g(y) = f⁻¹(y).
   Inverse inverse(const Eigen::Vector3d& y) const;
