@@ -32,6 +32,8 @@ add_library(sd_core
   coords/binding.cpp
   coords/green.cpp
   coords/nested.cpp
+  coords/nested_grid.cpp
+  coords/rotation.cpp
   polygon/polygon.cpp
   polygon/cage.cpp
   polygon/cage_exact.cpp

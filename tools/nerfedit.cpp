@@ -26,10 +26,18 @@ int main(int argc, char** argv) {
   CLI::App app{"Apply a nested-cage edit file (\"splatdeform_edit\": 1) to a trained radiance field: renders before and after "
                "into OUT/before/, OUT/after/ and OUT/sheet_<view>.png."};
   std::string edit_path, out, report_path;
-  int threads = 0;
+  int threads = 0, grid_resolution = 96;
+  double grid_tolerance = 1e-4;
+  std::string warp_mode = "grid";
   bool quiet = false;
   app.add_option("edit", edit_path, "edit file (JSON; its scene must be a .ngp checkpoint from nerftrain)")->required()->check(CLI::ExistingFile);
   app.add_option("-o,--out", out, "output folder for the images")->required();
+  app.add_option("--warp", warp_mode, "grid: the inverse map precomputed on a grid, interpolated where smooth (default); exact: Newton per sample")
+      ->check(CLI::IsMember({"grid", "exact"}));
+  app.add_option("--warp-resolution", grid_resolution, "cells along each axis of the warp grid (default 96)")->check(CLI::Range(2, 1024));
+  app.add_option("--warp-tolerance", grid_tolerance,
+                 "interpolate the warp grid only where its estimated error is below this fraction of the outer cage's size (default 1e-4; finer cells are polished by Newton)")
+      ->check(CLI::PositiveNumber);
   app.add_option("--report", report_path, "write a JSON report here");
   tools::add_threads_option(app, threads);
   app.add_flag("-q,--quiet", quiet, "no progress output");
@@ -74,10 +82,19 @@ int main(int argc, char** argv) {
     const double t_read = seconds_since(t0);
     std::vector<NestedCageMap> maps;
     for (const tools::EditSpecEntry& e : spec.edits) maps.emplace_back(e.inner, e.target, e.outer, e.options);
-    const FieldWarp warp(std::move(maps));
+    FieldWarp warp(std::move(maps));
     const auto t_occ = Clock::now();
     const OccupancyGrid occ = tools::doing("marking the edited field's occupancy", [&] { return edited_occupancy(m, warp); });
     const double occupancy_s = seconds_since(t_occ);
+    double grid_s = 0;
+    if (warp_mode == "grid") {
+      const auto t_grid = Clock::now();
+      InverseGridOptions go;
+      go.resolution = grid_resolution, go.tolerance = grid_tolerance;
+      if (!quiet) std::fprintf(stderr, "nerfedit: precomputing the inverse warp on a %d³ grid...\n", grid_resolution);
+      warp.use_grid(go, &m, &occ);
+      grid_s = seconds_since(t_grid);
+    }
     double before_s = 0, after_s = 0;
     const nlohmann::json views = tools::render_before_after(
         [&](const Camera& c, bool after, std::uint64_t& covered) {
@@ -89,39 +106,61 @@ int main(int argc, char** argv) {
           return r.rgb;
         },
         cams, out, quiet);
-    const WarpStats& s = warp.stats();
-    const double pulled = static_cast<double>(s.pulled.load());
-    if (!quiet)
-      std::fprintf(stderr, "nerfedit: %zu edit(s), %zu views in %s; %.0f samples warped, %.2f Newton iterations each (max %llu), %llu not converged, %llu vacated\n",
-                   spec.edits.size(), cams.size(), out.c_str(), pulled, pulled > 0 ? double(s.iterations.load()) / pulled : 0.0,
-                   static_cast<unsigned long long>(s.max_iterations.load()), static_cast<unsigned long long>(s.non_converged.load()),
-                   static_cast<unsigned long long>(s.vacated.load()));
-    if (!report_path.empty()) {
-      nlohmann::json edits = nlohmann::json::array();
-      for (const tools::EditSpecEntry& e : spec.edits)
-        edits.push_back({{"where", e.where},
-                         {"name", e.name},
-                         {"mode", e.options.mode == NestedMode::Continuous ? "continuous" : "discrete"},
-                         {"coords", e.options.coords == Coords::Mvc ? "mvc" : "green"},
-                         {"outer", e.outer_rule},
-                         {"inner_vertices", e.inner.V.rows()},
-                         {"outer_vertices", e.outer.V.rows()}});
-      tools::write_report(report_path,
-                          {{"edit", edit_path},
-                           {"scene", spec.scene.string()},
-                           {"edits", edits},
-                           {"warp",
-                            {{"mode", "exact"},
-                             {"samples_in_reach", s.pulled.load()},
-                             {"samples_moved", s.moved.load()},
-                             {"samples_vacated", s.vacated.load()},
-                             {"newton_iterations_mean", pulled > 0 ? double(s.iterations.load()) / pulled : 0.0},
-                             {"newton_iterations_max", s.max_iterations.load()},
-                             {"non_converged", s.non_converged.load()}}},
-                           {"occupancy", {{"canonical_occupied", m.occupancy().occupied_fraction()}, {"edited_occupied", occ.occupied_fraction()}}},
-                           {"seconds", {{"read", t_read}, {"occupancy", occupancy_s}, {"render_before", before_s}, {"render_after", after_s}}},
-                           {"views", views}});
+    nlohmann::json edits = nlohmann::json::array();
+    for (std::size_t k = 0; k < spec.edits.size(); ++k) {
+      const tools::EditSpecEntry& e = spec.edits[k];
+      const WarpStats& s = warp.stats(k);
+      const double exact = static_cast<double>(s.exact.load());
+      nlohmann::json w = {{"samples_in_reach", s.pulled.load()},
+                          {"samples_moved", s.moved.load()},
+                          {"samples_vacated", s.vacated.load()},
+                          {"samples_from_grid", s.from_grid.load()},
+                          {"samples_polished", s.polished.load()},
+                          {"samples_exact", s.exact.load()},
+                          {"newton_iterations_mean", exact > 0 ? double(s.iterations.load()) / exact : 0.0},
+                          {"newton_iterations_max", s.max_iterations.load()},
+                          {"non_converged", s.non_converged.load()}};
+      double det_min = s.det_min.load(), det_max = s.det_max.load();
+      if (const NestedInverseGrid* g = warp.grid(k)) {
+        const NestedInverseGrid::Stats& gs = g->stats();
+        det_min = std::min(det_min, gs.det_min), det_max = std::max(det_max, gs.det_max);
+        w["grid"] = {{"resolution", gs.resolution},
+                     {"cells", gs.cells},
+                     {"cells_needed", gs.cells_needed},
+                     {"cells_interpolated", gs.cells_interpolated},
+                     {"cells_polished", gs.cells_polished},
+                     {"nodes_solved", gs.nodes_solved},
+                     {"nodes_unconverged", gs.nodes_unconverged},
+                     {"max_error_estimate", gs.max_error_estimate},
+                     {"seconds", gs.seconds}};
+      }
+      w["det_j"] = {det_min, det_max};
+      if (!quiet)
+        std::fprintf(stderr, "nerfedit: %s: %llu samples in reach, %llu moved, %llu vacated; %llu from the grid (%llu polished), %llu exact (%.2f Newton iterations each, max %llu, %llu not converged); det J %.3g..%.3g\n",
+                     e.where.c_str(), static_cast<unsigned long long>(s.pulled.load()), static_cast<unsigned long long>(s.moved.load()),
+                     static_cast<unsigned long long>(s.vacated.load()), static_cast<unsigned long long>(s.from_grid.load()),
+                     static_cast<unsigned long long>(s.polished.load()), static_cast<unsigned long long>(s.exact.load()), exact > 0 ? double(s.iterations.load()) / exact : 0.0,
+                     static_cast<unsigned long long>(s.max_iterations.load()), static_cast<unsigned long long>(s.non_converged.load()), det_min, det_max);
+      edits.push_back({{"where", e.where},
+                       {"name", e.name},
+                       {"mode", e.options.mode == NestedMode::Continuous ? "continuous" : "discrete"},
+                       {"coords", e.options.coords == Coords::Mvc ? "mvc" : "green"},
+                       {"outer", e.outer_rule},
+                       {"inner_vertices", e.inner.V.rows()},
+                       {"outer_vertices", e.outer.V.rows()},
+                       {"warp", w}});
     }
+    if (!quiet)
+      std::fprintf(stderr, "nerfedit: %zu view(s) in %s; render %.2f s before, %.2f s after (warp %s%s)\n", cams.size(), out.c_str(), before_s, after_s,
+                   warp_mode.c_str(), warp_mode == "grid" ? (", grid " + std::to_string(grid_s).substr(0, 4) + " s").c_str() : "");
+    if (!report_path.empty())
+      tools::write_report(report_path, {{"edit", edit_path},
+                                        {"scene", spec.scene.string()},
+                                        {"warp", warp_mode},
+                                        {"edits", edits},
+                                        {"occupancy", {{"canonical_occupied", m.occupancy().occupied_fraction()}, {"edited_occupied", occ.occupied_fraction()}}},
+                                        {"seconds", {{"read", t_read}, {"occupancy", occupancy_s}, {"grid", grid_s}, {"render_before", before_s}, {"render_after", after_s}}},
+                                        {"views", views}});
     return 0;
   });
 }

@@ -1,10 +1,12 @@
+#include <sd/core/coords/rotation.h>
 #include <sd/core/error.h>
 #include <sd/radiance/nerf.h>
 #include <sd/radiance/warp.h>
-#include <sd/splat/transport.h>  // polar_rotation
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+
+#include <Eigen/LU>
 
 #include <algorithm>
 #include <cmath>
@@ -21,35 +23,92 @@ void raise_max(std::atomic<std::uint64_t>& m, std::uint64_t v) {
   while (v > cur && !m.compare_exchange_weak(cur, v)) {
   }
 }
+void lower_to(std::atomic<double>& m, double v) {
+  double cur = m.load();
+  while (v < cur && !m.compare_exchange_weak(cur, v)) {
+  }
+}
+void raise_to(std::atomic<double>& m, double v) {
+  double cur = m.load();
+  while (v > cur && !m.compare_exchange_weak(cur, v)) {
+  }
+}
 }  // namespace
 
-FieldWarp::FieldWarp(std::vector<NestedCageMap> edits) : edits_(std::move(edits)) {}
+FieldWarp::FieldWarp(std::vector<NestedCageMap> edits) : edits_(std::move(edits)), stats_(new WarpStats[edits_.size()]) {}
+
+void FieldWarp::use_grid(const InverseGridOptions& options, const NerfModel* model, const OccupancyGrid* occupancy) {
+  grids_.clear();
+  for (std::size_t k = 0; k < edits_.size(); ++k) {
+    InverseGridOptions o = options;
+    if (model && occupancy && k + 1 == edits_.size()) {
+      const int r = occupancy->resolution();
+      Eigen::Vector3d blo, ext;
+      for (int a = 0; a < 3; ++a)
+        blo(a) = model->box_lo()[static_cast<std::size_t>(a)], ext(a) = double(model->box_hi()[static_cast<std::size_t>(a)]) - model->box_lo()[static_cast<std::size_t>(a)];
+      o.needed = [occupancy, r, blo, ext](const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) {
+        int c0[3], c1[3];
+        for (int a = 0; a < 3; ++a) {
+          c0[a] = static_cast<int>(std::floor((lo(a) - blo(a)) / ext(a) * r)), c1[a] = static_cast<int>(std::floor((hi(a) - blo(a)) / ext(a) * r));
+          if (c1[a] < 0 || c0[a] >= r) return false;  // outside the field's box: no samples
+          c0[a] = std::max(c0[a], 0), c1[a] = std::min(c1[a], r - 1);
+        }
+        for (int k3 = c0[2]; k3 <= c1[2]; ++k3)
+          for (int j = c0[1]; j <= c1[1]; ++j)
+            for (int i = c0[0]; i <= c1[0]; ++i)
+              if (occupancy->occupied_cell(i, j, k3)) return true;
+        return false;
+      };
+    }
+    grids_.emplace_back(edits_[k], o);
+  }
+}
 
 FieldWarp::Pulled FieldWarp::pull(const Eigen::Vector3d& y) const {
   Pulled p;
   p.x = y;
-  bool looked = false;
   for (std::size_t k = edits_.size(); k-- > 0;) {  // the last edit is undone first
     const NestedCageMap& e = edits_[k];
     if (!in_box(e, p.x)) continue;
-    looked = true;
+    WarpStats& st = stats_[k];
+    ++st.pulled;
+    if (!grids_.empty()) {
+      const NestedInverseGrid::Lookup l = grids_[k].lookup(p.x);
+      if (l.answer != NestedInverseGrid::Answer::Exact) {
+        ++st.from_grid;
+        if (l.answer == NestedInverseGrid::Answer::Polished) ++st.polished;
+        if (l.answer == NestedInverseGrid::Answer::Vacated) {
+          p.empty = p.moved = true;
+          ++st.vacated, ++st.moved;
+          return p;
+        }
+        if (l.answer == NestedInverseGrid::Answer::Unmoved) continue;
+        if (l.x != p.x || l.Rt != Eigen::Matrix3d::Identity()) p.moved = true, ++st.moved;
+        if (l.Rt != Eigen::Matrix3d::Identity()) p.Rt = l.Rt * p.Rt;
+        p.x = l.x;
+        continue;
+      }
+    }
+    ++st.exact;
     const NestedCageMap::Inverse g = e.inverse(p.x);
-    stats_.iterations += static_cast<std::uint64_t>(g.iterations);
-    raise_max(stats_.max_iterations, static_cast<std::uint64_t>(g.iterations));
-    if (!g.converged) ++stats_.non_converged;
+    st.iterations += static_cast<std::uint64_t>(g.iterations);
+    raise_max(st.max_iterations, static_cast<std::uint64_t>(g.iterations));
+    if (!g.converged) ++st.non_converged;
     if (g.vacated) {
       p.empty = p.moved = true;
-      ++stats_.vacated, ++stats_.pulled, ++stats_.moved;
+      ++st.vacated, ++st.moved;
       return p;
     }
     if (g.region == NestedCageMap::Region::Outside) continue;
     const Eigen::Matrix3d& J = g.J;  // f's Jacobian at g.x, from Newton
-    if (g.x != p.x || J != Eigen::Matrix3d::Identity()) p.moved = true;
+    if (g.x != p.x || J != Eigen::Matrix3d::Identity()) {
+      p.moved = true, ++st.moved;
+      const double det = J.determinant();
+      lower_to(st.det_min, det), raise_to(st.det_max, det);
+    }
     if (J != Eigen::Matrix3d::Identity()) p.Rt = polar_rotation(J).transpose() * p.Rt;  // (I stays I, to the bit)
     p.x = g.x;
   }
-  if (looked) ++stats_.pulled;
-  if (p.moved) ++stats_.moved;
   return p;
 }
 

@@ -113,14 +113,6 @@ void rotate_sh(float* coeffs, int degree, const ShRotation& rot) {
   }
 }
 
-Eigen::Matrix3d polar_rotation(const Eigen::Matrix3d& J) {
-  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(J, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  Eigen::Matrix3d U = svd.matrixU();
-  const Eigen::Matrix3d V = svd.matrixV();
-  if ((U * V.transpose()).determinant() < 0) U.col(2) = -U.col(2);  // weakest direction
-  return U * V.transpose();
-}
-
 bool transport_gaussian(Gaussians& g, Eigen::Index i, const Eigen::Vector3d& mu, const Eigen::Matrix3d& J) {
   Eigen::Quaterniond q(g.rotations(i, 0), g.rotations(i, 1), g.rotations(i, 2), g.rotations(i, 3));
   q.normalize();

@@ -1,8 +1,6 @@
 #include <sd/core/cage/verify.h>
 #include <sd/core/coords/check.h>
-#include <sd/core/coords/green.h>
-#include <sd/core/coords/mean_value.h>
-#include <sd/core/coords/nested.h>
+#include "nested_impl.h"
 #include <sd/core/error.h>
 
 #include <Eigen/LU>
@@ -14,89 +12,6 @@
 namespace sd {
 
 namespace {
-
-// One cage, its coordinates and the displacement of each basis element for an edit: x ↦ x + Σ c_j Δ_j.
-class CagePiece {
- public:
-  CagePiece(const Mesh& rest, const Eigen::MatrixX3d& target, Coords kind, const std::string& what) : kind_(kind) {
-    mvc_ = std::make_unique<MvcEvaluator>(rest, what);  // checks the cage; classifies points for both kinds
-    moves_ = !(target.array() == rest.V.array()).all();
-    if (kind == Coords::Green) {
-      green_ = std::make_unique<GreenEvaluator>(rest, what);
-      Mesh t = rest;
-      t.V = target;
-      delta_.resize(rest.V.rows() + rest.F.rows(), 3);
-      delta_.topRows(rest.V.rows()) = target - rest.V;
-      const Eigen::MatrixX3d n = GreenEvaluator::normals(rest), n_t = GreenEvaluator::normals(t);
-      const Eigen::VectorXd s = GreenEvaluator::stretch(rest, t);
-      for (Eigen::Index j = 0; j < rest.F.rows(); ++j) delta_.row(rest.V.rows() + j) = s(j) * n_t.row(j) - n.row(j);
-    } else {
-      delta_ = target - rest.V;
-    }
-    h_ = 1e-6 * mvc_->scale();
-  }
-
-  bool moves() const { return moves_; }
-
-  // Whether x is inside the cage (mean value coordinates' classification: ½ on it counts as inside).
-  bool inside(const Eigen::Vector3d& x) const {
-    thread_local MvcEvaluator::Scratch s;
-    thread_local std::vector<double> w;
-    w.resize(static_cast<std::size_t>(mvc_->vertices()));
-    return mvc_->evaluate(x, w.data(), nullptr, s, true) >= 0.5;
-  }
-
-  // x + Σ c_j(x) Δ_j and, when asked, its Jacobian.
-  Eigen::Vector3d map(const Eigen::Vector3d& x, Eigen::Matrix3d* J) const {
-    if (!moves_) {
-      if (J) J->setIdentity();
-      return x;
-    }
-    if (kind_ == Coords::Mvc) {
-      thread_local MvcEvaluator::Scratch s;
-      thread_local std::vector<double> w, g;
-      const std::size_t V = static_cast<std::size_t>(mvc_->vertices());
-      w.resize(V), g.resize(3 * V);
-      mvc_->evaluate(x, w.data(), J ? g.data() : nullptr, s);
-      Eigen::Vector3d d = Eigen::Vector3d::Zero();
-      for (std::size_t i = 0; i < V; ++i) d += w[i] * delta_.row(static_cast<Eigen::Index>(i)).transpose();
-      if (J) {
-        J->setIdentity();
-        for (std::size_t i = 0; i < V; ++i)
-          *J += delta_.row(static_cast<Eigen::Index>(i)).transpose() * Eigen::RowVector3d(g[3 * i], g[3 * i + 1], g[3 * i + 2]);
-      }
-      return x + d;
-    }
-    const Eigen::Vector3d y = x + green_displacement(x);
-    if (J)
-      for (int a = 0; a < 3; ++a) {
-        Eigen::Vector3d p = x, m = x;
-        p(a) += h_, m(a) -= h_;
-        J->col(a) = (p + green_displacement(p) - (m + green_displacement(m))) / (2 * h_);
-      }
-    return y;
-  }
-
- private:
-  Eigen::Vector3d green_displacement(const Eigen::Vector3d& x) const {
-    thread_local GreenEvaluator::Scratch s;
-    thread_local std::vector<double> phi, psi;
-    const Eigen::Index V = green_->vertices(), F = green_->faces();
-    phi.resize(static_cast<std::size_t>(V)), psi.resize(static_cast<std::size_t>(F));
-    green_->evaluate(x, phi.data(), psi.data(), s);
-    Eigen::Vector3d d = Eigen::Vector3d::Zero();
-    for (Eigen::Index i = 0; i < V; ++i) d += phi[static_cast<std::size_t>(i)] * delta_.row(i).transpose();
-    for (Eigen::Index j = 0; j < F; ++j) d += psi[static_cast<std::size_t>(j)] * delta_.row(V + j).transpose();
-    return d;
-  }
-
-  Coords kind_;
-  std::unique_ptr<MvcEvaluator> mvc_;
-  std::unique_ptr<GreenEvaluator> green_;
-  Eigen::MatrixX3d delta_;
-  double h_ = 0;
-  bool moves_ = false;
-};
 
 // The outer cage with the inner one (vertices `inner_V`) inside it, faces flipped: a closed
 // surface with two components bounding the shell.
@@ -115,50 +30,6 @@ Mesh shell_cage(const Mesh& outer, const Mesh& inner, const Eigen::MatrixX3d& in
 
 }  // namespace
 
-struct NestedCageMap::Impl {
-  NestedCageOptions o;
-  std::unique_ptr<CagePiece> inner, shell;          // rest → edited
-  std::unique_ptr<CagePiece> inner_seed, shell_seed;  // edited → rest (the inverse's starting points)
-  std::unique_ptr<CagePiece> outer;                 // classification only
-  Eigen::Vector3d lo, hi;
-  double scale = 0;
-
-  // Solves f(x) = y by Newton from `seed`, halving steps that do not reduce the residual.
-  template <class Map>
-  Inverse newton(const Map& f, const Eigen::Vector3d& y, const Eigen::Vector3d& seed, Region region) const {
-    Inverse r;
-    r.region = region;
-    r.x = seed;
-    const double tol = o.tolerance * scale;
-    Eigen::Matrix3d J;
-    Eigen::Vector3d res = f(r.x, &J) - y;
-    double norm = res.norm();
-    r.converged = norm <= tol;
-    r.J = J;
-    while (!r.converged && r.iterations < o.max_iterations) {
-      ++r.iterations;
-      const Eigen::FullPivLU<Eigen::Matrix3d> lu(J);
-      if (!lu.isInvertible()) break;
-      const Eigen::Vector3d step = lu.solve(res);
-      double t = 1;
-      Eigen::Vector3d x_new, res_new;
-      Eigen::Matrix3d J_new;
-      for (int halving = 0; halving < 12; ++halving, t *= 0.5) {
-        x_new = r.x - t * step;
-        res_new = f(x_new, &J_new) - y;
-        if (res_new.norm() < norm) break;
-      }
-      if (!(res_new.norm() < norm)) break;  // no progress: leave it unconverged
-      r.x = x_new, J = J_new, res = res_new, norm = res.norm();
-      r.converged = norm <= tol;
-      r.J = J;
-    }
-    return r;
-  }
-
-  bool in_box(const Eigen::Vector3d& x) const { return (x.array() >= lo.array()).all() && (x.array() <= hi.array()).all(); }
-};
-
 NestedCageMap::NestedCageMap(const Mesh& inner, const Eigen::MatrixX3d& inner_target, const Mesh& outer, const NestedCageOptions& options)
     : impl_(std::make_unique<Impl>()) {
   Impl& m = *impl_;
@@ -171,7 +42,7 @@ NestedCageMap::NestedCageMap(const Mesh& inner, const Eigen::MatrixX3d& inner_ta
   target.V = inner_target;
   check_cage_target(inner, target, n + ".inner", n + ".target");
   check_cage(target, n + ".target");
-  m.outer = std::make_unique<CagePiece>(outer, outer.V, Coords::Mvc, n + ".outer");
+  m.outer = std::make_unique<nested_detail::CagePiece>(outer, outer.V, Coords::Mvc, n + ".outer");
   // The outer cage strictly contains the inner one (and, continuous, the edited one): every
   // vertex inside and no faces crossing (the shell cage is then a simple closed surface).
   auto check_inside = [&](const Eigen::MatrixX3d& V, const std::string& where, const std::string& what, const std::string& hint) {
@@ -186,12 +57,12 @@ NestedCageMap::NestedCageMap(const Mesh& inner, const Eigen::MatrixX3d& inner_ta
     return s;
   };
   const Mesh shell_rest = check_inside(inner.V, n + ".outer", "inner cage", "");
-  m.inner = std::make_unique<CagePiece>(inner, inner_target, options.coords, n + ".inner");
-  m.inner_seed = std::make_unique<CagePiece>(target, inner.V, options.coords, n + ".target");
+  m.inner = std::make_unique<nested_detail::CagePiece>(inner, inner_target, options.coords, n + ".inner");
+  m.inner_seed = std::make_unique<nested_detail::CagePiece>(target, inner.V, options.coords, n + ".target");
   if (options.mode == NestedMode::Continuous) {
     const Mesh shell_edit = check_inside(inner_target, n + ".target", "edited inner cage", "; grow the outer cage or use discrete mode");
-    m.shell = std::make_unique<CagePiece>(shell_rest, shell_edit.V, options.coords, n + " shell");
-    m.shell_seed = std::make_unique<CagePiece>(shell_edit, shell_rest.V, options.coords, n + " edited shell");
+    m.shell = std::make_unique<nested_detail::CagePiece>(shell_rest, shell_edit.V, options.coords, n + " shell");
+    m.shell_seed = std::make_unique<nested_detail::CagePiece>(shell_edit, shell_rest.V, options.coords, n + " edited shell");
   }
   m.lo = outer.V.colwise().minCoeff().transpose();
   m.hi = outer.V.colwise().maxCoeff().transpose();
@@ -206,6 +77,8 @@ const NestedCageOptions& NestedCageMap::options() const { return impl_->o; }
 double NestedCageMap::scale() const { return impl_->scale; }
 Eigen::Vector3d NestedCageMap::lo() const { return impl_->lo; }
 Eigen::Vector3d NestedCageMap::hi() const { return impl_->hi; }
+
+bool NestedCageMap::moves() const { return impl_->inner->moves(); }
 
 NestedCageMap::Region NestedCageMap::region(const Eigen::Vector3d& x) const {
   const Impl& m = *impl_;

@@ -3,6 +3,7 @@
 #include <catch2/catch.hpp>
 
 #include <sd/core/coords/nested.h>
+#include <sd/core/coords/rotation.h>
 #include <sd/core/error.h>
 #include <sd/core/rng.h>
 
@@ -195,4 +196,69 @@ TEST_CASE("nested cages: the errors name the edit and the problem", "[core][coor
   open.F.conservativeResize(open.F.rows() - 1, 3);
   CHECK_THAT(message(open, s.target, s.outer), Catch::Contains("edits[0].inner"));
   CHECK_THROWS_AS(box_mesh(Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(1, 0, 1)), InvalidInput);
+}
+
+TEST_CASE("nested cages: the precomputed inverse grid agrees with the exact inverse", "[core][coords][nested][grid]") {
+  const Setup s;
+  const NestedMode mode = GENERATE(NestedMode::Continuous, NestedMode::Discrete);
+  NestedCageOptions o;
+  o.mode = mode;
+  const NestedCageMap map(s.inner, s.target, s.outer, o);
+  INFO((mode == NestedMode::Continuous ? "continuous" : "discrete"));
+  InverseGridOptions go;
+  go.resolution = 40, go.tolerance = 1e-4;
+  go.needed = [](const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) { return lo.maxCoeff() < 0.9 && hi.minCoeff() > -0.9; };
+  const NestedInverseGrid grid(map, go);
+  const NestedInverseGrid::Stats& st = grid.stats();
+  CHECK(st.nodes_unconverged == 0);
+  CHECK(st.cells_needed < st.cells / 2);
+  CHECK(st.cells_interpolated + st.cells_polished > st.cells_needed / 2);
+  Rng rng(11);
+  int answers[5] = {0, 0, 0, 0, 0};
+  double worst_interpolated = 0, worst_polished = 0, worst_turn = 0;
+  for (int k = 0; k < 4000; ++k) {
+    const Eigen::Vector3d y = random_point(rng, k % 4 == 0 ? 1.7 : 0.85);
+    const NestedInverseGrid::Lookup l = grid.lookup(y);
+    ++answers[static_cast<int>(l.answer)];
+    if (l.answer == NestedInverseGrid::Answer::Exact) continue;
+    const NestedCageMap::Inverse e = map.inverse(y);
+    INFO("y " << y.transpose() << ": answer " << static_cast<int>(l.answer) << ", grid " << l.x.transpose() << ", exact " << e.x.transpose());
+    switch (l.answer) {
+      case NestedInverseGrid::Answer::Unmoved:
+        CHECK(!e.vacated);
+        CHECK(e.x == y);
+        CHECK(l.x == y);
+        break;
+      case NestedInverseGrid::Answer::Vacated:
+        CHECK(e.vacated);
+        break;
+      default: {
+        REQUIRE(e.converged);
+        const double err = (l.x - e.x).norm() / map.scale();
+        (l.answer == NestedInverseGrid::Answer::Moved ? worst_interpolated : worst_polished) =
+            std::max(l.answer == NestedInverseGrid::Answer::Moved ? worst_interpolated : worst_polished, err);
+        const Eigen::AngleAxisd turn(Eigen::Matrix3d(l.Rt * polar_rotation(e.J)));  // Rᵀ·R: the identity when they agree
+        worst_turn = std::max(worst_turn, std::abs(turn.angle()));
+      }
+    }
+  }
+  INFO("answers unmoved/vacated/interpolated/polished/exact " << answers[0] << "/" << answers[1] << "/" << answers[2] << "/" << answers[3] << "/"
+                                                              << answers[4] << "; worst interpolated " << worst_interpolated << ", polished "
+                                                              << worst_polished << " (× scale), turn " << worst_turn << " rad");
+  if (mode == NestedMode::Continuous) CHECK(answers[2] + answers[3] > 2000);  // most points near the part come from the grid
+  else CHECK(answers[2] > 100);  // (discrete: the part, a tenth of the points)
+  CHECK(answers[4] < 1200);      // the points outside the mask and next to the cages
+  CHECK(worst_interpolated < 2 * go.tolerance);
+  CHECK(worst_polished < 1e-6);
+  CHECK(worst_turn < 0.005);  // (1.1e-3 measured)
+  if (mode == NestedMode::Discrete) CHECK(answers[1] > 3);
+  // An edit that moves nothing: every lookup is unmoved, to the bit.
+  const NestedCageMap still(s.inner, s.inner.V, s.outer, o);
+  const NestedInverseGrid none(still, go);
+  for (int k = 0; k < 200; ++k) {
+    const Eigen::Vector3d y = random_point(rng, 1.6);
+    const NestedInverseGrid::Lookup l = none.lookup(y);
+    CHECK(l.answer == NestedInverseGrid::Answer::Unmoved);
+    CHECK(l.x == y);
+  }
 }

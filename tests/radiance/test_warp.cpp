@@ -49,15 +49,24 @@ TEST_CASE("field warp: an identity edit renders to the bit as no edit", "[radian
     o.mode = mode;
     std::vector<NestedCageMap> edits;
     edits.emplace_back(box(-0.4, 0.3), box(-0.4, 0.3).V, box(-0.8, 0.7), o);
-    const FieldWarp warp(std::move(edits));
+    FieldWarp warp(std::move(edits));
     const OccupancyGrid occ = edited_occupancy(m, warp);
     CHECK(occ.bits() == m.occupancy().bits());
     const NerfModel::Render plain = m.render(view(), {1, 1, 1}), edited = m.render(view(), {1, 1, 1}, 0, &warp, &occ);
     CHECK(plain.samples > 1000);
     CHECK(edited.rgb.data == plain.rgb.data);
     CHECK(edited.alpha == plain.alpha);
-    CHECK(warp.stats().pulled > 100);
-    CHECK(warp.stats().moved == 0);
+    CHECK(warp.stats(0).pulled > 100);
+    CHECK(warp.stats(0).moved == 0);
+    // The same through the precomputed grid (--warp grid).
+    InverseGridOptions go;
+    go.resolution = 24;
+    warp.use_grid(go, &m, &occ);
+    const NerfModel::Render gridded = m.render(view(), {1, 1, 1}, 0, &warp, &occ);
+    CHECK(gridded.rgb.data == plain.rgb.data);
+    CHECK(gridded.alpha == plain.alpha);
+    CHECK(warp.stats(0).from_grid > 100);
+    CHECK(warp.stats(0).moved == 0);
   }
 }
 
@@ -69,7 +78,14 @@ TEST_CASE("field warp: a discrete translation looks the part up where it was and
   o.mode = NestedMode::Discrete;
   std::vector<NestedCageMap> edits;
   edits.emplace_back(inner, target, box(-0.9, 0.9), o);
-  const FieldWarp warp(std::move(edits));
+  FieldWarp warp(std::move(edits));
+  for (const bool grid : {false, true}) {
+  INFO((grid ? "grid" : "exact"));
+  if (grid) {
+    InverseGridOptions go;
+    go.resolution = 30;
+    warp.use_grid(go);
+  }
   Rng rng(9);
   int inside = 0, vacated = 0, same = 0;
   for (int k = 0; k < 300; ++k) {
@@ -80,7 +96,7 @@ TEST_CASE("field warp: a discrete translation looks the part up where it was and
     if (in_target) {
       ++inside;
       CHECK(!p.empty);
-      CHECK((p.x - (y - Eigen::Vector3d(0.4, 0, 0))).norm() < 1e-9);
+      CHECK((p.x - (y - Eigen::Vector3d(0.4, 0, 0))).norm() < (grid ? 1e-6 : 1e-9));  // (the grid keeps offsets in float)
       CHECK((p.Rt - Eigen::Matrix3d::Identity()).norm() < 1e-9);  // a translation turns nothing
     } else if (in_rest) {
       ++vacated;
@@ -94,6 +110,8 @@ TEST_CASE("field warp: a discrete translation looks the part up where it was and
   CHECK(inside > 5);
   CHECK(vacated > 3);
   CHECK(same > 200);
+  }
+  CHECK(warp.stats(0).from_grid > 100);
 }
 
 TEST_CASE("field warp: a turned part turns the view directions and moves its occupied cells", "[radiance][warp]") {
@@ -166,6 +184,6 @@ TEST_CASE("field warp: turning the whole scene renders like the original seen fr
     INFO("view " << v << ": PSNR " << p << " dB between the edited render and the counter-turned one");
     CHECK(p >= 35);
   }
-  CHECK(warp.stats().moved > 1000);
-  CHECK(warp.stats().non_converged == 0);
+  CHECK(warp.stats(0).moved > 1000);
+  CHECK(warp.stats(0).non_converged == 0);
 }

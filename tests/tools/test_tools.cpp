@@ -967,13 +967,26 @@ TEST_CASE("nerfedit: an edit file on a trained field gives before/after renders 
   INFO(r.err);
   REQUIRE(r.code == 0);
   const auto rep = nlohmann::json::parse(test::read_bytes(d / "r.json"));
-  CHECK(rep["warp"]["samples_moved"].get<double>() > 0);
-  CHECK(rep["warp"]["samples_vacated"].get<double>() > 0);
-  CHECK(rep["warp"]["non_converged"] == 0);
+  CHECK(rep["warp"] == "grid");
+  const auto& w = rep["edits"][0]["warp"];
+  CHECK(w["samples_moved"].get<double>() > 0);
+  CHECK(w["samples_vacated"].get<double>() > 0);
+  CHECK(w["samples_from_grid"].get<double>() > 0.5 * w["samples_in_reach"].get<double>());
+  CHECK(w["non_converged"] == 0);
+  CHECK(w["grid"]["cells_interpolated"].get<double>() > 0);
   REQUIRE(rep["views"].size() == 2);
   for (const auto& v : rep["views"]) {
     CHECK(fs::exists(v["sheet"].get<std::string>()));
     CHECK(v["mean_abs_change"].get<double>() > 1e-4);  // the part moved
+  }
+  // The exact warp (Newton per sample) renders the same edit alike.
+  r = run("nerfedit " + (d / "move.json").string() + " --warp exact -o " + (d / "exact").string() + " --report " + (d / "x.json").string() + " --quiet", d.path());
+  REQUIRE(r.code == 0);
+  const auto xrep = nlohmann::json::parse(test::read_bytes(d / "x.json"));
+  CHECK(xrep["edits"][0]["warp"]["samples_exact"] == xrep["edits"][0]["warp"]["samples_in_reach"]);
+  for (std::size_t v = 0; v < 2; ++v) {
+    const double a = rep["views"][v]["mean_abs_change"].get<double>(), b = xrep["views"][v]["mean_abs_change"].get<double>();
+    CHECK(std::abs(a - b) <= 0.02 * b);
   }
   r = run("nerfedit " + (d / "same.json").string() + " -o " + (d / "same").string() + " --report " + (d / "s.json").string() + " --quiet", d.path());
   REQUIRE(r.code == 0);

@@ -6,6 +6,7 @@
 ///  - View directions turn with the part: the colour is evaluated with R(g(y))ᵀ·d, R the rotation
 ///    of the polar decomposition of f's Jacobian (the splats' SH rotation, on fields).
 ///  - Discrete mode's vacated samples are empty (density 0).
+///  - `use_grid` precomputes the inverses on grids (nested.h's NestedInverseGrid, --warp grid).
 ///  - The edited field gets its own occupancy grid (edited_occupancy): every occupied canonical
 ///    cell pushed forward through the edits, 3³ points a cell; cells outside every outer cage's
 ///    box keep their canonical state.
@@ -16,20 +17,25 @@
 #include <sd/radiance/occupancy.h>
 
 #include <atomic>
+#include <memory>
 #include <vector>
 
 namespace sd {
 
 class NerfModel;
 
-/// Counts of the samples a warp looked at (updated by every pull, from any thread).
+/// Counts of the samples one edit of a warp looked at (updated by every pull, from any thread).
 struct WarpStats {
-  std::atomic<std::uint64_t> pulled{0};          ///< samples inside some outer cage's box
-  std::atomic<std::uint64_t> moved{0};           ///< of those, samples some edit moved
+  std::atomic<std::uint64_t> pulled{0};          ///< samples inside the edit's outer cage's box
+  std::atomic<std::uint64_t> moved{0};           ///< of those, samples the edit moved
   std::atomic<std::uint64_t> vacated{0};         ///< empty: left by a discrete edit
-  std::atomic<std::uint64_t> iterations{0};      ///< Newton iterations, all samples together
+  std::atomic<std::uint64_t> from_grid{0};       ///< answered by the precomputed grid (use_grid)
+  std::atomic<std::uint64_t> polished{0};        ///< of those, interpolated and polished by a Newton step
+  std::atomic<std::uint64_t> exact{0};           ///< inverted exactly (Newton per sample)
+  std::atomic<std::uint64_t> iterations{0};      ///< Newton iterations, the exact samples together
   std::atomic<std::uint64_t> max_iterations{0};  ///< the most one sample took
   std::atomic<std::uint64_t> non_converged{0};   ///< samples whose inverse did not converge
+  std::atomic<double> det_min{1}, det_max{1};    ///< det of f's Jacobian over the exact samples that moved
 };
 
 /// A sequence of nested-cage edits as a warp of sample positions and directions.
@@ -49,12 +55,22 @@ class FieldWarp {
   /// f: the edits applied in order to a canonical point.
   Eigen::Vector3d push(const Eigen::Vector3d& x) const;
 
+  /// Precomputes each edit's inverse on a grid (--warp grid; NestedInverseGrid): samples in
+  /// smooth cells are then interpolated, the others inverted exactly as before. With `model` and
+  /// `occupancy` (the edited field's grid), the last edit's grid covers only cells near occupied
+  /// space (the only ones rendering samples), the others all of their box.
+  void use_grid(const InverseGridOptions& options, const NerfModel* model = nullptr, const OccupancyGrid* occupancy = nullptr);
+  /// The grid of edit k, when use_grid built one.
+  const NestedInverseGrid* grid(std::size_t k) const { return k < grids_.size() ? &grids_[k] : nullptr; }
+
   const std::vector<NestedCageMap>& edits() const { return edits_; }
-  WarpStats& stats() const { return stats_; }
+  /// The counts of edit k.
+  WarpStats& stats(std::size_t k) const { return stats_[k]; }
 
  private:
   std::vector<NestedCageMap> edits_;
-  mutable WarpStats stats_;
+  std::vector<NestedInverseGrid> grids_;
+  std::unique_ptr<WarpStats[]> stats_;
 };
 
 /// The occupancy grid of the edited field: the model's, with every occupied cell inside an edit's

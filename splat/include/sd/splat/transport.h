@@ -4,6 +4,7 @@
 /// scales re-extracted from the SVD of J·R·S (det U = +1), and the view-dependent SH bands 1–3
 /// rotated by the rotation part of J (polar decomposition) so highlights stay attached.
 /// Opacity and the DC term are unchanged.
+#include <sd/core/coords/rotation.h>  // polar_rotation
 #include <sd/splat/gaussians.h>
 
 #include <Eigen/Core>
@@ -27,10 +28,6 @@ ShRotation sh_rotation(const Eigen::Matrix3d& R, int degree = 3);
 
 /// Rotates the coefficients of one Gaussian (`coeffs`: 3·(degree+1)² floats, coefficient-major).
 void rotate_sh(float* coeffs, int degree, const ShRotation& rotation);
-
-/// The rotation closest to J (polar decomposition through the SVD; a reflection is turned into
-/// the nearest rotation by flipping the weakest singular direction).
-Eigen::Matrix3d polar_rotation(const Eigen::Matrix3d& J);
 
 /// Moves Gaussian i: mean ← mu, covariance ← J Σ Jᵀ, SH bands rotated by polar_rotation(J).
 /// Returns false when det J ≤ 0 (an inverted or collapsed neighbourhood; it is still moved).

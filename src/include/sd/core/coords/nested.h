@@ -30,6 +30,7 @@
 #include <sd/core/coords/kind.h>
 #include <sd/core/mesh/mesh.h>
 
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -84,6 +85,67 @@ class NestedCageMap {
   };
   /// g(y) = f⁻¹(y).
   Inverse inverse(const Eigen::Vector3d& y) const;
+
+  /// Whether the edit moves anything (false when the edited inner cage is the rest one).
+  bool moves() const;
+
+ private:
+  friend class NestedInverseGrid;
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+struct InverseGridOptions {
+  int resolution = 96;       ///< cells along each axis of the outer cage's bounding box
+  double tolerance = 1e-4;   ///< trilinear lookups only where their estimated error is below this × scale()
+  /// When set, only cells for which this returns true (given a cell's bounds) are precomputed;
+  /// lookups elsewhere ask for the exact inverse. (The field warp passes the edited occupancy.)
+  std::function<bool(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi)> needed;
+};
+
+/// The inverse map precomputed on a grid over the outer cage's bounding box (what `--warp grid`
+/// uses): at every node, g(y) by Newton (each node seeded from its neighbour's solution along
+/// the grid line, 1e-7 × scale) and the turn Rᵀ of f's Jacobian there (a quaternion).
+///  - Cells that a cage surface of the edit's inverse crosses (the edited inner cage and the outer
+///    one; discrete mode: the edited and rest inner cages) are never interpolated: g is only C⁰
+///    (or discontinuous) across them. The others take the region of their connected component
+///    (one exact classification each).
+///  - A cell is interpolated where the error of trilinear interpolation, estimated from the
+///    second differences of g at its corners, is below the tolerance; where it is above, the
+///    interpolated point is polished by one Newton step on the cell's piece of f (Polished: one
+///    evaluation of cage coordinates with gradients); in cells a surface crosses, or whose
+///    corners could not all be solved, lookup() answers Exact and the caller evaluates inverse().
+/// So a lookup costs a trilinear interpolation (no cage coordinates) wherever g is smooth enough
+/// for the tolerance, one coordinate evaluation where it bends faster, and a full inversion only
+/// next to the cages.
+class NestedInverseGrid {
+ public:
+  NestedInverseGrid(const NestedCageMap& map, const InverseGridOptions& options = {});
+  ~NestedInverseGrid();
+  NestedInverseGrid(NestedInverseGrid&&) noexcept;
+  NestedInverseGrid& operator=(NestedInverseGrid&&) noexcept;
+
+  enum class Answer { Unmoved, Vacated, Moved, Polished, Exact };
+  struct Lookup {
+    Answer answer = Answer::Unmoved;
+    Eigen::Vector3d x = Eigen::Vector3d::Zero();       ///< g(y) when Moved or Polished
+    Eigen::Matrix3d Rt = Eigen::Matrix3d::Identity();  ///< Rᵀ, R the rotation of f's Jacobian at g(y) (interpolated)
+  };
+  Lookup lookup(const Eigen::Vector3d& y) const;
+
+  struct Stats {
+    int resolution = 0;
+    std::size_t nodes_solved = 0;       ///< nodes where Newton ran
+    std::size_t nodes_unconverged = 0;  ///< of those, not converged (their cells are left exact)
+    std::size_t cells = 0;              ///< cells in the grid
+    std::size_t cells_needed = 0;       ///< cells the `needed` mask kept
+    std::size_t cells_interpolated = 0; ///< cells lookup() interpolates
+    std::size_t cells_polished = 0;     ///< cells it interpolates and then polishes (the rest answer Exact)
+    double max_error_estimate = 0;      ///< largest accepted estimate, × scale()
+    double det_min = 1, det_max = 1;    ///< det of f's Jacobian over the solved nodes
+    double seconds = 0;                 ///< build time
+  };
+  const Stats& stats() const;
 
  private:
   struct Impl;

@@ -1,0 +1,363 @@
+// The precomputed inverse of a nested-cage map (see NestedInverseGrid in nested.h).
+#include <sd/core/coords/rotation.h>
+#include <sd/core/error.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <mutex>
+#include <vector>
+
+#include "nested_impl.h"
+
+namespace sd {
+
+namespace {
+// A node's or a cell's region of edited space. None: not precomputed (a cell: answer Exact).
+enum Label : std::uint8_t { None = 0, Out = 1, Shell = 2, In = 3, Vac = 4 };
+constexpr std::uint8_t kPolish = 0x80;  // a cell's flag: interpolate, then one Newton step
+}  // namespace
+
+struct NestedInverseGrid::Impl {
+  const NestedCageMap* map = nullptr;
+  int res = 0, n = 0;  // cells and nodes along each axis
+  Eigen::Vector3d lo, hi, h;
+  std::vector<std::uint8_t> cell;   // Label per cell; None: Exact
+  std::vector<std::uint8_t> label;  // Label per node; None: not solved
+  std::vector<float> d;             // g(y) − y per node
+  std::vector<float> q;             // Rᵀ per node, quaternion (w, x, y, z)
+  Stats stats;
+
+  std::size_t node(int i, int j, int k) const { return (static_cast<std::size_t>(k) * n + j) * n + i; }
+  std::size_t cell_index(int i, int j, int k) const { return (static_cast<std::size_t>(k) * res + j) * res + i; }
+  Eigen::Vector3d node_point(int i, int j, int k) const { return lo + Eigen::Vector3d(i, j, k).cwiseProduct(h); }
+};
+
+NestedInverseGrid::NestedInverseGrid(const NestedCageMap& map, const InverseGridOptions& o)
+    : impl_(std::make_unique<Impl>()) {
+  const auto t0 = std::chrono::steady_clock::now();
+  Impl& g = *impl_;
+  const NestedCageMap::Impl& m = *map.impl_;
+  if (o.resolution < 2 || o.resolution > 1024)
+    throw InvalidInput(m.o.name + ": the warp grid's resolution must be 2–1024 cells");
+  if (!(o.tolerance > 0)) throw InvalidInput(m.o.name + ": the warp grid's tolerance must be positive");
+  g.map = &map;
+  g.res = o.resolution, g.n = o.resolution + 1;
+  g.lo = m.lo, g.hi = m.hi;
+  g.h = (g.hi - g.lo) / g.res;
+  for (int a = 0; a < 3; ++a)
+    if (!(g.h(a) > 0)) throw InvalidInput(m.o.name + ".outer: the outer cage is flat");
+  const std::size_t cells = static_cast<std::size_t>(g.res) * g.res * g.res,
+                    nodes = static_cast<std::size_t>(g.n) * g.n * g.n;
+  g.stats.resolution = g.res, g.stats.cells = cells;
+  g.cell.assign(cells, None);
+  g.label.assign(nodes, None);
+  g.d.assign(3 * nodes, 0.0f);
+  g.q.assign(4 * nodes, 0.0f);
+  for (std::size_t v = 0; v < nodes; ++v) g.q[4 * v] = 1;
+  const bool continuous = m.shell != nullptr;
+  if (!map.moves()) {  // nothing moves: every cell is unmoved space
+    std::fill(g.cell.begin(), g.cell.end(), static_cast<std::uint8_t>(Out));
+    g.stats.cells_needed = g.stats.cells_interpolated = cells;
+    g.stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return;
+  }
+
+  // 1. Cells a surface of g's pieces crosses (conservatively: the triangle's plane meets the cell
+  // within the triangle's bounds).
+  std::vector<std::uint8_t> crossed(cells, 0);
+  auto mark = [&](const Mesh& cage, const Eigen::MatrixX3d& V) {
+    const double eps = 1e-9 * m.scale;
+    for (Eigen::Index f = 0; f < cage.F.rows(); ++f) {
+      const Eigen::Vector3d a = V.row(cage.F(f, 0)), b = V.row(cage.F(f, 1)), c = V.row(cage.F(f, 2));
+      const Eigen::Vector3d nrm = (b - a).cross(c - a);
+      const Eigen::Vector3d tlo = a.cwiseMin(b).cwiseMin(c), thi = a.cwiseMax(b).cwiseMax(c);
+      int r0[3], r1[3];
+      for (int k = 0; k < 3; ++k) {
+        r0[k] = std::clamp(static_cast<int>(std::floor((tlo(k) - eps - g.lo(k)) / g.h(k))), 0, g.res - 1);
+        r1[k] = std::clamp(static_cast<int>(std::floor((thi(k) + eps - g.lo(k)) / g.h(k))), 0, g.res - 1);
+      }
+      const double reach = 0.5 * nrm.cwiseAbs().dot(g.h) + eps * nrm.norm();
+      for (int k = r0[2]; k <= r1[2]; ++k)
+        for (int j = r0[1]; j <= r1[1]; ++j)
+          for (int i = r0[0]; i <= r1[0]; ++i) {
+            const Eigen::Vector3d centre = g.lo + (Eigen::Vector3d(i, j, k).array() + 0.5).matrix().cwiseProduct(g.h);
+            if (std::abs(nrm.dot(centre - a)) <= reach) crossed[g.cell_index(i, j, k)] = 1;
+          }
+    }
+  };
+  const Mesh& inner_cage = m.inner->cage();
+  mark(inner_cage, m.inner_seed->cage().V);  // the edited inner cage
+  if (continuous)
+    mark(m.outer->cage(), m.outer->cage().V);
+  else
+    mark(inner_cage, inner_cage.V);  // the vacated space's boundary
+
+  // 2. The uncrossed cells' connected components, each classified once at a cell centre.
+  auto classify = [&](const Eigen::Vector3d& y) -> Label {
+    if (m.inner_seed->inside(y)) return In;
+    if (continuous) return m.outer->inside(y) ? Shell : Out;
+    return m.inner->inside(y) ? Vac : Out;
+  };
+  {
+    std::vector<std::size_t> queue;
+    for (std::size_t c0 = 0; c0 < cells; ++c0) {
+      if (crossed[c0] || g.cell[c0] != None) continue;
+      const int i0 = static_cast<int>(c0 % g.res), j0 = static_cast<int>(c0 / g.res % g.res),
+                k0 = static_cast<int>(c0 / (std::size_t(g.res) * g.res));
+      const Label l = classify(g.lo + (Eigen::Vector3d(i0, j0, k0).array() + 0.5).matrix().cwiseProduct(g.h));
+      queue.assign(1, c0);
+      g.cell[c0] = l;
+      while (!queue.empty()) {
+        const std::size_t c = queue.back();
+        queue.pop_back();
+        const int i = static_cast<int>(c % g.res), j = static_cast<int>(c / g.res % g.res),
+                  k = static_cast<int>(c / (std::size_t(g.res) * g.res));
+        const int nb[6][3] = {{i - 1, j, k}, {i + 1, j, k}, {i, j - 1, k}, {i, j + 1, k}, {i, j, k - 1}, {i, j, k + 1}};
+        for (const auto& b : nb) {
+          if (b[0] < 0 || b[1] < 0 || b[2] < 0 || b[0] >= g.res || b[1] >= g.res || b[2] >= g.res) continue;
+          const std::size_t e = g.cell_index(b[0], b[1], b[2]);
+          if (crossed[e] || g.cell[e] != None) continue;
+          g.cell[e] = l;
+          queue.push_back(e);
+        }
+      }
+    }
+  }
+
+  // 3. The cells wanted (the mask, grown by one cell so that their corners' second differences
+  // have their neighbours), and their corners' regions.
+  std::vector<std::uint8_t> wanted(cells, 1);
+  if (o.needed) {
+    std::vector<std::uint8_t> mask(cells, 0);
+    tbb::parallel_for(0, g.res, [&](int k) {
+      for (int j = 0; j < g.res; ++j)
+        for (int i = 0; i < g.res; ++i) {
+          const Eigen::Vector3d a = g.node_point(i, j, k);
+          mask[g.cell_index(i, j, k)] = o.needed(a, a + g.h) ? 1 : 0;
+        }
+    });
+    for (int k = 0; k < g.res; ++k)
+      for (int j = 0; j < g.res; ++j)
+        for (int i = 0; i < g.res; ++i) {
+          bool w = false;
+          for (int dk = -1; dk <= 1 && !w; ++dk)
+            for (int dj = -1; dj <= 1 && !w; ++dj)
+              for (int di = -1; di <= 1 && !w; ++di) {
+                const int a = i + di, b = j + dj, c = k + dk;
+                if (a >= 0 && b >= 0 && c >= 0 && a < g.res && b < g.res && c < g.res)
+                  w = mask[g.cell_index(a, b, c)] != 0;
+              }
+          wanted[g.cell_index(i, j, k)] = w;
+        }
+  }
+  std::vector<std::uint8_t> conflict(nodes, 0);
+  for (int k = 0; k < g.res; ++k)
+    for (int j = 0; j < g.res; ++j)
+      for (int i = 0; i < g.res; ++i) {
+        const std::size_t c = g.cell_index(i, j, k);
+        if (!wanted[c] || g.cell[c] == None) continue;
+        for (int corner = 0; corner < 8; ++corner) {
+          const std::size_t v = g.node(i + (corner & 1), j + (corner >> 1 & 1), k + (corner >> 2));
+          if (g.label[v] != None && g.label[v] != g.cell[c]) conflict[v] = 1;
+          g.label[v] = g.cell[c];
+        }
+      }
+  for (std::size_t v = 0; v < nodes; ++v)
+    if (conflict[v]) g.label[v] = None;
+
+  // 4. Newton at the moving nodes, along x lines, each seeded by its predecessor's solution.
+  std::atomic<std::size_t> solved{0}, unconverged{0};
+  std::mutex det_lock;
+  double det_min = 1, det_max = 1;
+  tbb::parallel_for(tbb::blocked_range<int>(0, g.n * g.n, 8), [&](const tbb::blocked_range<int>& lines) {
+    double lmin = 1, lmax = 1;
+    std::size_t lsolved = 0, lbad = 0;
+    for (int line = lines.begin(); line != lines.end(); ++line) {
+      const int j = line % g.n, k = line / g.n;
+      bool have_prev = false;
+      Label prev_label = None;
+      Eigen::Vector3d prev_x = Eigen::Vector3d::Zero(), prev_y = Eigen::Vector3d::Zero();
+      Eigen::Matrix3d prev_J = Eigen::Matrix3d::Identity();
+      for (int i = 0; i < g.n; ++i) {
+        const std::size_t v = g.node(i, j, k);
+        const Label l = static_cast<Label>(g.label[v]);
+        if (l != In && !(l == Shell && continuous)) {
+          have_prev = false;
+          continue;
+        }
+        const nested_detail::CagePiece& piece = l == In ? *m.inner : *m.shell;
+        const Eigen::Vector3d y = g.node_point(i, j, k);
+        Eigen::Vector3d seed;
+        if (have_prev && prev_label == l)
+          seed = prev_x + prev_J.partialPivLu().solve(y - prev_y);
+        else
+          seed = (l == In ? *m.inner_seed : *m.shell_seed).map(y, nullptr);
+        auto f = [&](const Eigen::Vector3d& x, Eigen::Matrix3d* J) { return piece.map(x, J); };
+        const NestedCageMap::Inverse r =
+            m.newton(f, y, seed, l == In ? NestedCageMap::Region::Inner : NestedCageMap::Region::Shell, 1e-7);
+        ++lsolved;
+        const double det = r.J.determinant();
+        if (!r.converged || !(det > 0)) {
+          ++lbad;
+          g.label[v] = None;
+          have_prev = false;
+          continue;
+        }
+        lmin = std::min(lmin, det), lmax = std::max(lmax, det);
+        for (int a = 0; a < 3; ++a) g.d[3 * v + a] = static_cast<float>(r.x(a) - y(a));
+        const Eigen::Quaterniond rq(Eigen::Matrix3d(polar_rotation(r.J).transpose()));
+        g.q[4 * v] = static_cast<float>(rq.w()), g.q[4 * v + 1] = static_cast<float>(rq.x());
+        g.q[4 * v + 2] = static_cast<float>(rq.y()), g.q[4 * v + 3] = static_cast<float>(rq.z());
+        have_prev = true, prev_label = l, prev_x = r.x, prev_y = y, prev_J = r.J;
+      }
+    }
+    solved += lsolved, unconverged += lbad;
+    const std::lock_guard<std::mutex> guard(det_lock);
+    det_min = std::min(det_min, lmin), det_max = std::max(det_max, lmax);
+  });
+  g.stats.nodes_solved = solved, g.stats.nodes_unconverged = unconverged;
+  g.stats.det_min = det_min, g.stats.det_max = det_max;
+
+  // 5. Which cells interpolate: constant regions always; moving ones where the second
+  // differences of g at their corners bound trilinear interpolation's error by the tolerance.
+  const double tol = o.tolerance * m.scale;
+  std::atomic<std::size_t> needed_cells{0}, interpolated{0}, polished{0};
+  std::vector<double> worst(static_cast<std::size_t>(g.res), 0.0);
+  tbb::parallel_for(0, g.res, [&](int k) {
+    std::size_t lneeded = 0, linterp = 0, lpolish = 0;
+    for (int j = 0; j < g.res; ++j)
+      for (int i = 0; i < g.res; ++i) {
+        const std::size_t c = g.cell_index(i, j, k);
+        if (!wanted[c]) {
+          g.cell[c] = None;
+          continue;
+        }
+        ++lneeded;
+        const Label l = static_cast<Label>(g.cell[c]);
+        if (l == None) continue;
+        bool ok = true;
+        for (int corner = 0; corner < 8 && ok; ++corner)
+          ok = g.label[g.node(i + (corner & 1), j + (corner >> 1 & 1), k + (corner >> 2))] == l;
+        if (ok && (l == In || (l == Shell && continuous))) {
+          auto value = [&](int a, int b, int e, Eigen::Vector3d& out) {
+            if (a < 0 || b < 0 || e < 0 || a >= g.n || b >= g.n || e >= g.n) return false;
+            const std::size_t v = g.node(a, b, e);
+            if (g.label[v] != l) return false;
+            out = Eigen::Vector3d(g.d[3 * v], g.d[3 * v + 1], g.d[3 * v + 2]);
+            return true;
+          };
+          double err = 0;
+          for (int axis = 0; axis < 3 && ok; ++axis) {
+            double axis_err = 0;
+            for (int edge = 0; edge < 4 && ok; ++edge) {
+              // The edge along `axis` through corner offsets (u, w) on the other two axes.
+              int p[3] = {i, j, k};
+              p[(axis + 1) % 3] += edge & 1, p[(axis + 2) % 3] += edge >> 1;
+              auto at = [&](int t, Eigen::Vector3d& out) {
+                int q3[3] = {p[0], p[1], p[2]};
+                q3[axis] += t;
+                return value(q3[0], q3[1], q3[2], out);
+              };
+              Eigen::Vector3d vm = Eigen::Vector3d::Zero(), v0 = vm, v1 = vm, v2 = vm;
+              at(0, v0), at(1, v1);
+              double e2 = -1;
+              if (at(-1, vm)) e2 = std::max(e2, (vm - 2 * v0 + v1).norm());
+              if (at(2, v2)) e2 = std::max(e2, (v0 - 2 * v1 + v2).norm());
+              if (e2 < 0) ok = false;
+              axis_err = std::max(axis_err, e2);
+            }
+            err += axis_err / 8;
+          }
+          if (ok && err > tol) {
+            g.cell[c] |= kPolish;  // the region is known and g smooth there: polish the interpolation
+            ++lpolish;
+            continue;
+          }
+          if (ok) worst[static_cast<std::size_t>(k)] = std::max(worst[static_cast<std::size_t>(k)], err);
+        }
+        if (ok)
+          ++linterp;
+        else
+          g.cell[c] = None;
+      }
+    needed_cells += lneeded, interpolated += linterp, polished += lpolish;
+  });
+  g.stats.cells_needed = needed_cells, g.stats.cells_interpolated = interpolated, g.stats.cells_polished = polished;
+  g.stats.max_error_estimate = *std::max_element(worst.begin(), worst.end()) / m.scale;
+  g.stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+NestedInverseGrid::~NestedInverseGrid() = default;
+NestedInverseGrid::NestedInverseGrid(NestedInverseGrid&&) noexcept = default;
+NestedInverseGrid& NestedInverseGrid::operator=(NestedInverseGrid&&) noexcept = default;
+
+const NestedInverseGrid::Stats& NestedInverseGrid::stats() const { return impl_->stats; }
+
+NestedInverseGrid::Lookup NestedInverseGrid::lookup(const Eigen::Vector3d& y) const {
+  const Impl& g = *impl_;
+  Lookup r;
+  r.x = y;
+  if (!((y.array() >= g.lo.array()).all() && (y.array() <= g.hi.array()).all())) return r;
+  int c[3];
+  double t[3];
+  for (int a = 0; a < 3; ++a) {
+    const double u = (y(a) - g.lo(a)) / g.h(a);
+    c[a] = std::clamp(static_cast<int>(u), 0, g.res - 1);
+    t[a] = std::clamp(u - c[a], 0.0, 1.0);
+  }
+  const std::uint8_t cell = g.cell[g.cell_index(c[0], c[1], c[2])];
+  const Label l = static_cast<Label>(cell & ~kPolish);
+  if (l == None) {
+    r.answer = Answer::Exact;
+    return r;
+  }
+  if (l == Out) return r;
+  if (l == Vac) {
+    r.answer = Answer::Vacated;
+    return r;
+  }
+  // Trilinear: the offset, and the turn (quaternions brought to one hemisphere, blended, normalized).
+  Eigen::Vector3d d = Eigen::Vector3d::Zero();
+  Eigen::Vector4d q = Eigen::Vector4d::Zero();
+  const std::size_t v0 = g.node(c[0], c[1], c[2]);
+  const Eigen::Vector4d q0(g.q[4 * v0], g.q[4 * v0 + 1], g.q[4 * v0 + 2], g.q[4 * v0 + 3]);
+  bool same_turn = true;
+  for (int corner = 0; corner < 8; ++corner) {
+    const int dx = corner & 1, dy = corner >> 1 & 1, dz = corner >> 2;
+    const double w = (dx ? t[0] : 1 - t[0]) * (dy ? t[1] : 1 - t[1]) * (dz ? t[2] : 1 - t[2]);
+    const std::size_t v = g.node(c[0] + dx, c[1] + dy, c[2] + dz);
+    d += w * Eigen::Vector3d(g.d[3 * v], g.d[3 * v + 1], g.d[3 * v + 2]);
+    Eigen::Vector4d qc(g.q[4 * v], g.q[4 * v + 1], g.q[4 * v + 2], g.q[4 * v + 3]);
+    same_turn = same_turn && qc == q0;
+    if (qc.dot(q0) < 0) qc = -qc;
+    q += w * qc;
+  }
+  if (same_turn) q = q0;
+  r.answer = Answer::Moved;
+  r.x = y + d;
+  r.Rt = Eigen::Quaterniond(q(0), q(1), q(2), q(3)).normalized().toRotationMatrix();
+  if (cell & kPolish) {
+    // Newton on the cell's piece of f from the interpolated point, until a step is short enough
+    // (≤ 3e-5 × scale: the next would be ~1e-8) or after four; the turn from the last Jacobian.
+    const NestedCageMap::Impl& m = *g.map->impl_;
+    const nested_detail::CagePiece& piece = l == In ? *m.inner : *m.shell;
+    Eigen::Matrix3d J;
+    for (int step = 0; step < 4; ++step) {
+      const Eigen::Vector3d dx = piece.map(r.x, &J) - y;
+      const Eigen::Vector3d delta = J.partialPivLu().solve(dx);
+      r.x -= delta;
+      if (delta.norm() <= 3e-5 * m.scale) break;
+    }
+    r.Rt = polar_rotation(J).transpose();
+    r.answer = Answer::Polished;
+  }
+  return r;
+}
+
+}  // namespace sd
