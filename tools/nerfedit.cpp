@@ -25,8 +25,8 @@ double seconds_since(Clock::time_point t) { return std::chrono::duration<double>
 int main(int argc, char** argv) {
   CLI::App app{"Apply a nested-cage edit file (\"splatdeform_edit\": 1) to a trained radiance field: renders before and after "
                "into OUT/before/, OUT/after/ and OUT/sheet_<view>.png."};
-  std::string edit_path, out, report_path;
-  int threads = 0, grid_resolution = 96;
+  std::string edit_path, out, report_path, frame_range;
+  int threads = 0, grid_resolution = 96, frames_option = -1;
   double grid_tolerance = 1e-4;
   std::string warp_mode = "grid";
   bool quiet = false;
@@ -38,6 +38,9 @@ int main(int argc, char** argv) {
   app.add_option("--warp-tolerance", grid_tolerance,
                  "interpolate the warp grid only where its estimated error is below this fraction of the outer cage's size (default 1e-4; finer cells are polished by Newton)")
       ->check(CLI::PositiveNumber);
+  app.add_option("--frames", frames_option, "render an animation of N frames from rest to the full edit into OUT/frames/ (overrides the file's \"frames\")")
+      ->check(CLI::Range(0, 100000));
+  app.add_option("--frame-range", frame_range, "render only frames A to B-1 of the animation (and no stills): shards a long animation across machines");
   app.add_option("--report", report_path, "write a JSON report here");
   tools::add_threads_option(app, threads);
   app.add_flag("-q,--quiet", quiet, "no progress output");
@@ -48,7 +51,10 @@ int main(int argc, char** argv) {
     if (spec.scene.extension() != ".ngp")
       throw InvalidInput(edit_path + ": scene: " + spec.scene.string() + " is not a radiance-field checkpoint (.ngp from nerftrain)");
     if (!fs::exists(spec.scene)) throw InvalidInput(edit_path + ": scene: " + spec.scene.string() + ": no such file");
-    if (spec.frames > 0) throw InvalidInput(edit_path + ": frames: animations are not supported by this build yet (use \"frames\": 0)");
+    const int frames = frames_option >= 0 ? frames_option : spec.frames;
+    if (!frame_range.empty() && frames == 0) throw InvalidInput("--frame-range " + frame_range + ": no animation (give --frames N or \"frames\" in the edit file)");
+    const auto [first_frame, last_frame] = tools::parse_frame_range(frame_range, frames);
+    const bool stills = frame_range.empty();  // a shard renders only its frames
     const NerfModel m = tools::doing("loading " + spec.scene.string(), [&] { return NerfModel::load(spec.scene); });
     if (m.outer()) throw InvalidInput(spec.scene.string() + ": editing a field with an outer region (scene contraction) is not supported yet");
     std::vector<Camera> cams;
@@ -72,40 +78,67 @@ int main(int argc, char** argv) {
     paths.read("scene", spec.scene);
     if (spec.render.cameras) paths.read("render.cameras", *spec.render.cameras);
     for (const std::string& n : tools::unique_frame_names(cams)) {
-      paths.write("before image", fs::path(out) / "before" / (n + ".png"));
-      paths.write("after image", fs::path(out) / "after" / (n + ".png"));
-      paths.write("sheet", fs::path(out) / ("sheet_" + n + ".png"));
+      if (stills) {
+        paths.write("before image", fs::path(out) / "before" / (n + ".png"));
+        paths.write("after image", fs::path(out) / "after" / (n + ".png"));
+        paths.write("sheet", fs::path(out) / ("sheet_" + n + ".png"));
+      }
+      for (int k = first_frame; k < last_frame; ++k) paths.write("frame", tools::frame_path(out, n, k));
     }
     paths.write("--report", report_path);
     paths.check();
 
     const double t_read = seconds_since(t0);
-    std::vector<NestedCageMap> maps;
-    for (const tools::EditSpecEntry& e : spec.edits) maps.emplace_back(e.inner, e.target, e.outer, e.options);
-    FieldWarp warp(std::move(maps));
-    const auto t_occ = Clock::now();
-    const OccupancyGrid occ = tools::doing("marking the edited field's occupancy", [&] { return edited_occupancy(m, warp); });
-    const double occupancy_s = seconds_since(t_occ);
-    double grid_s = 0;
-    if (warp_mode == "grid") {
+    // The edited field at animation time t: the warp, its occupancy grid and (--warp grid) its grids.
+    struct Edited {
+      FieldWarp warp;
+      OccupancyGrid occ;
+      double occupancy_s = 0, grid_s = 0;
+    };
+    auto edited_at = [&](double t) {
+      FieldWarp warp(tools::edit_maps(spec, t));
+      const auto t_occ = Clock::now();
+      OccupancyGrid occ = tools::doing("marking the edited field's occupancy", [&] { return edited_occupancy(m, warp); });
+      const double occupancy_s = seconds_since(t_occ);
       const auto t_grid = Clock::now();
-      InverseGridOptions go;
-      go.resolution = grid_resolution, go.tolerance = grid_tolerance;
-      if (!quiet) std::fprintf(stderr, "nerfedit: precomputing the inverse warp on a %d³ grid...\n", grid_resolution);
-      warp.use_grid(go, &m, &occ);
-      grid_s = seconds_since(t_grid);
+      if (warp_mode == "grid") {
+        InverseGridOptions go;
+        go.resolution = grid_resolution, go.tolerance = grid_tolerance;
+        tools::doing("precomputing the inverse warp on a grid", [&] { warp.use_grid(go, &m, &occ); });
+      }
+      return std::make_unique<Edited>(Edited{std::move(warp), std::move(occ), occupancy_s, seconds_since(t_grid)});
+    };
+    nlohmann::json frame_list = nlohmann::json::array();
+    double frames_s = 0;
+    if (frames > 0) {
+      const auto t_frames = Clock::now();
+      std::unique_ptr<Edited> current;
+      frame_list = tools::render_frames(
+          [&](int k) -> tools::FrameRenderer {
+            current = edited_at(tools::frame_time(k, frames));
+            return [&](const Camera& c) { return m.render(c, spec.render.background, 0, &current->warp, &current->occ).rgb; };
+          },
+          cams, out, first_frame, last_frame, quiet);
+      frames_s = seconds_since(t_frames);
+      if (!quiet) std::fprintf(stderr, "nerfedit: frames %d to %d of %d in %s/frames (%.2f s)\n", first_frame, last_frame - 1, frames, out.c_str(), frames_s);
     }
+    const std::unique_ptr<Edited> full = edited_at(1);
+    const FieldWarp& warp = full->warp;
+    const OccupancyGrid& occ = full->occ;
+    const double occupancy_s = full->occupancy_s, grid_s = full->grid_s;
     double before_s = 0, after_s = 0;
-    const nlohmann::json views = tools::render_before_after(
-        [&](const Camera& c, bool after, std::uint64_t& covered) {
-          const auto t = Clock::now();
-          const NerfModel::Render r = after ? m.render(c, spec.render.background, 0, &warp, &occ) : m.render(c, spec.render.background);
-          (after ? after_s : before_s) += seconds_since(t);
-          covered = 0;
-          for (float a : r.alpha) covered += a > 0.5f;
-          return r.rgb;
-        },
-        cams, out, quiet);
+    nlohmann::json views = nlohmann::json::array();
+    if (stills)
+      views = tools::render_before_after(
+          [&](const Camera& c, bool after, std::uint64_t& covered) {
+            const auto t = Clock::now();
+            const NerfModel::Render r = after ? m.render(c, spec.render.background, 0, &warp, &occ) : m.render(c, spec.render.background);
+            (after ? after_s : before_s) += seconds_since(t);
+            covered = 0;
+            for (float a : r.alpha) covered += a > 0.5f;
+            return r.rgb;
+          },
+          cams, out, quiet);
     nlohmann::json edits = nlohmann::json::array();
     for (std::size_t k = 0; k < spec.edits.size(); ++k) {
       const tools::EditSpecEntry& e = spec.edits[k];
@@ -150,7 +183,7 @@ int main(int argc, char** argv) {
                        {"outer_vertices", e.outer.V.rows()},
                        {"warp", w}});
     }
-    if (!quiet)
+    if (!quiet && stills)
       std::fprintf(stderr, "nerfedit: %zu view(s) in %s; render %.2f s before, %.2f s after (warp %s%s)\n", cams.size(), out.c_str(), before_s, after_s,
                    warp_mode.c_str(), warp_mode == "grid" ? (", grid " + std::to_string(grid_s).substr(0, 4) + " s").c_str() : "");
     if (!report_path.empty())
@@ -159,8 +192,9 @@ int main(int argc, char** argv) {
                                         {"warp", warp_mode},
                                         {"edits", edits},
                                         {"occupancy", {{"canonical_occupied", m.occupancy().occupied_fraction()}, {"edited_occupied", occ.occupied_fraction()}}},
-                                        {"seconds", {{"read", t_read}, {"occupancy", occupancy_s}, {"grid", grid_s}, {"render_before", before_s}, {"render_after", after_s}}},
-                                        {"views", views}});
+                                        {"seconds", {{"read", t_read}, {"occupancy", occupancy_s}, {"grid", grid_s}, {"render_before", before_s}, {"render_after", after_s}, {"frames", frames_s}}},
+                                        {"views", views},
+                                        {"frames", {{"count", frames}, {"first", first_frame}, {"last", last_frame - 1}, {"rendered", frame_list}}}});
     return 0;
   });
 }

@@ -40,56 +40,17 @@ double since(std::chrono::steady_clock::time_point t) {
 
 }  // namespace
 
-// splatdeform --edit: a nested-cage edit file's forward maps applied to a splat scene (centres
-// by f, covariances by J Σ Jᵀ and SH rotated, J the product of the edits' Jacobians).
-int edit_splats(const std::string& edit_path, std::string scene, const std::string& out_path, const std::string& render_dir,
-                const std::string& report_path, int threads, bool quiet) {
-  const auto t_all = std::chrono::steady_clock::now();
-  const tools::EditSpec spec = tools::doing("reading " + edit_path, [&] { return tools::read_edit_spec(edit_path); });
-  if (scene.empty()) scene = spec.scene.string();
-  const std::string scene_ext = lower_extension(scene);
-  if (scene_ext != ".ply" && scene_ext != ".splat")
-    throw InvalidInput(edit_path + ": scene: " + scene + " is not a splat scene (.ply or .splat); fields are edited with nerfedit");
-  if (!fs::exists(scene)) throw InvalidInput(edit_path + ": scene: " + scene + ": no such file");
-  if (spec.frames > 0) throw InvalidInput(edit_path + ": frames: animations are not supported by this build yet (use \"frames\": 0)");
-  if (out_path.empty()) throw InvalidInput("--edit needs -o OUT (.ply or .splat)");
-  const std::string ext = lower_extension(out_path);
-  if (ext != ".ply" && ext != ".splat") throw InvalidInput("-o " + out_path + ": expected a .ply or .splat file");
-  std::vector<Camera> file_cams;
-  if (!render_dir.empty() && spec.render.cameras) file_cams = tools::read_camera_file(*spec.render.cameras);
-  {
-    tools::PathPlan paths;
-    paths.read("edit file", edit_path);
-    paths.read("scene", scene);
-    if (spec.render.cameras) paths.read("render.cameras", *spec.render.cameras);
-    paths.write("-o", out_path);
-    paths.write("--report", report_path);
-    if (!render_dir.empty()) {
-      std::vector<std::string> names;
-      if (spec.render.cameras) {
-        names = tools::unique_frame_names(file_cams);
-      } else {
-        char name[32];
-        for (int k = 0; k < spec.render.orbit; ++k) std::snprintf(name, sizeof name, "orbit_%03d", k), names.push_back(name);
-      }
-      for (const std::string& n : names) {
-        paths.write("before image", fs::path(render_dir) / "before" / (n + ".png"));
-        paths.write("after image", fs::path(render_dir) / "after" / (n + ".png"));
-        paths.write("sheet", fs::path(render_dir) / ("sheet_" + n + ".png"));
-      }
-    }
-    paths.check();
-  }
-  Gaussians g = tools::doing("reading " + scene, [&] { return read_gaussians(scene); });
-  const Gaussians before = g;
-  std::vector<NestedCageMap> maps;
-  for (const tools::EditSpecEntry& e : spec.edits) maps.emplace_back(e.inner, e.target, e.outer, e.options);
-  const auto t_deform = std::chrono::steady_clock::now();
-  std::atomic<std::size_t> moved{0}, inverted{0};
+// The forward maps of `maps` applied to every Gaussian of `g` (centres by f, covariances by
+// J Σ Jᵀ and SH rotated, J the product of the edits' Jacobians); Gaussians nothing moves stay
+// untouched, to the bit.
+struct SplatEditStats {
+  std::size_t moved = 0, inverted = 0;
   double det_min = 1, det_max = 1;
+};
+SplatEditStats edit_gaussians(Gaussians& g, const std::vector<NestedCageMap>& maps, tools::Progress* bar) {
+  std::atomic<std::size_t> moved{0}, inverted{0}, done{0};
+  SplatEditStats st;
   std::mutex lock;
-  tools::Progress bar("edit", static_cast<std::size_t>(g.size()), quiet, "Gaussians");
-  std::atomic<std::size_t> done{0};
   tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, g.size(), 256), [&](const tbb::blocked_range<Eigen::Index>& r) {
     double lo = 1, hi = 1;
     for (Eigen::Index i = r.begin(); i != r.end(); ++i) {
@@ -105,20 +66,80 @@ int edit_splats(const std::string& edit_path, std::string scene, const std::stri
       if (!transport_gaussian(g, i, x, J)) ++inverted;
       lo = std::min(lo, J.determinant()), hi = std::max(hi, J.determinant());
     }
-    {
-      const std::lock_guard<std::mutex> guard(lock);
-      det_min = std::min(det_min, lo), det_max = std::max(det_max, hi);
-      done += r.size();
-      bar.update(done);
-    }
+    const std::lock_guard<std::mutex> guard(lock);
+    st.det_min = std::min(st.det_min, lo), st.det_max = std::max(st.det_max, hi);
+    done += r.size();
+    if (bar) bar->update(done);
   });
-  bar.finish();
+  st.moved = moved, st.inverted = inverted;
+  return st;
+}
+
+// splatdeform --edit: a nested-cage edit file's forward maps applied to a splat scene, with
+// before/after renders and (frames > 0) an animation from rest to the full edit.
+int edit_splats(const std::string& edit_path, std::string scene, const std::string& out_path, const std::string& render_dir,
+                const std::string& report_path, int frames_option, const std::string& frame_range, int threads, bool quiet) {
+  const auto t_all = std::chrono::steady_clock::now();
+  const tools::EditSpec spec = tools::doing("reading " + edit_path, [&] { return tools::read_edit_spec(edit_path); });
+  if (scene.empty()) scene = spec.scene.string();
+  const std::string scene_ext = lower_extension(scene);
+  if (scene_ext != ".ply" && scene_ext != ".splat")
+    throw InvalidInput(edit_path + ": scene: " + scene + " is not a splat scene (.ply or .splat); fields are edited with nerfedit");
+  if (!fs::exists(scene)) throw InvalidInput(edit_path + ": scene: " + scene + ": no such file");
+  const int frames = frames_option >= 0 ? frames_option : spec.frames;
+  if (!frame_range.empty() && frames == 0) throw InvalidInput("--frame-range " + frame_range + ": no animation (give --frames N or \"frames\" in the edit file)");
+  const auto [first_frame, last_frame] = tools::parse_frame_range(frame_range, frames);
+  if (frames > 0 && render_dir.empty()) throw InvalidInput("an animation (frames > 0) needs --render-dir DIR for its frames");
+  const bool shard = !frame_range.empty();  // renders only its frames: no scene written, no stills
+  if (out_path.empty() && !shard) throw InvalidInput("--edit needs -o OUT (.ply or .splat)");
+  const std::string ext = lower_extension(out_path);
+  if (!out_path.empty() && ext != ".ply" && ext != ".splat") throw InvalidInput("-o " + out_path + ": expected a .ply or .splat file");
+  std::vector<Camera> file_cams;
+  if (!render_dir.empty() && spec.render.cameras) file_cams = tools::read_camera_file(*spec.render.cameras);
+  {
+    tools::PathPlan paths;
+    paths.read("edit file", edit_path);
+    paths.read("scene", scene);
+    if (spec.render.cameras) paths.read("render.cameras", *spec.render.cameras);
+    if (!out_path.empty()) paths.write("-o", out_path);
+    paths.write("--report", report_path);
+    if (!render_dir.empty()) {
+      std::vector<std::string> names;
+      if (spec.render.cameras) {
+        names = tools::unique_frame_names(file_cams);
+      } else {
+        char name[32];
+        for (int k = 0; k < spec.render.orbit; ++k) std::snprintf(name, sizeof name, "orbit_%03d", k), names.push_back(name);
+      }
+      for (const std::string& n : names) {
+        if (!shard) {
+          paths.write("before image", fs::path(render_dir) / "before" / (n + ".png"));
+          paths.write("after image", fs::path(render_dir) / "after" / (n + ".png"));
+          paths.write("sheet", fs::path(render_dir) / ("sheet_" + n + ".png"));
+        }
+        for (int k = first_frame; k < last_frame; ++k) paths.write("frame", tools::frame_path(render_dir, n, k));
+      }
+    }
+    paths.check();
+  }
+  const Gaussians before = tools::doing("reading " + scene, [&] { return read_gaussians(scene); });
+  Gaussians g = before;
+  const std::vector<NestedCageMap> maps = tools::edit_maps(spec);
+  const auto t_deform = std::chrono::steady_clock::now();
+  SplatEditStats st;
+  {
+    tools::Progress bar("edit", static_cast<std::size_t>(g.size()), quiet, "Gaussians");
+    st = edit_gaussians(g, maps, &bar);
+    bar.finish();
+  }
   const double deform_s = since(t_deform);
-  write_gaussians(out_path, g);
+  if (!out_path.empty()) write_gaussians(out_path, g);
   if (!quiet)
-    std::fprintf(stderr, "splatdeform: %zu edit(s) on %lld Gaussians: %zu moved, %zu inverted, det J in [%.3g, %.3g]; %.2f s -> %s\n",
-                 spec.edits.size(), static_cast<long long>(g.size()), moved.load(), inverted.load(), det_min, det_max, deform_s, out_path.c_str());
-  nlohmann::json frames = nlohmann::json::array();
+    std::fprintf(stderr, "splatdeform: %zu edit(s) on %lld Gaussians: %zu moved, %zu inverted, det J in [%.3g, %.3g]; %.2f s%s%s\n",
+                 spec.edits.size(), static_cast<long long>(g.size()), st.moved, st.inverted, st.det_min, st.det_max, deform_s,
+                 out_path.empty() ? "" : " -> ", out_path.c_str());
+  nlohmann::json views = nlohmann::json::array(), frame_list = nlohmann::json::array();
+  double frames_s = 0;
   if (!render_dir.empty()) {
     std::vector<Camera> cams = file_cams;
     if (!spec.render.cameras) {
@@ -133,7 +154,26 @@ int edit_splats(const std::string& edit_path, std::string scene, const std::stri
     ro.background = spec.render.background;
     ro.threads = threads;
     ro.antialiased = marked_mip_splatting(g);
-    frames = tools::render_before_after(before, g, cams, render_dir, ro, quiet);
+    if (!shard) views = tools::render_before_after(before, g, cams, render_dir, ro, quiet);
+    if (frames > 0) {
+      const auto t_frames = std::chrono::steady_clock::now();
+      Rasterizer rasterizer;
+      RenderResult out;
+      Gaussians frame;
+      frame_list = tools::render_frames(
+          [&](int k) -> tools::FrameRenderer {
+            frame = before;
+            edit_gaussians(frame, tools::edit_maps(spec, tools::frame_time(k, frames)), nullptr);
+            return [&](const Camera& c) {
+              rasterizer.render(frame, c, ro, out);
+              return out.rgb_image();
+            };
+          },
+          cams, render_dir, first_frame, last_frame, quiet);
+      frames_s = since(t_frames);
+      if (!quiet)
+        std::fprintf(stderr, "splatdeform: frames %d to %d of %d in %s/frames (%.2f s)\n", first_frame, last_frame - 1, frames, render_dir.c_str(), frames_s);
+    }
   }
   if (!report_path.empty())
     tools::write_report(report_path, {{"edit", edit_path},
@@ -141,12 +181,13 @@ int edit_splats(const std::string& edit_path, std::string scene, const std::stri
                                       {"output", out_path},
                                       {"edits", spec.edits.size()},
                                       {"gaussians", g.size()},
-                                      {"moved", moved.load()},
-                                      {"inverted", inverted.load()},
-                                      {"det_min", det_min},
-                                      {"det_max", det_max},
-                                      {"seconds", {{"deform", deform_s}, {"total", since(t_all)}}},
-                                      {"views", frames}});
+                                      {"moved", st.moved},
+                                      {"inverted", st.inverted},
+                                      {"det_min", st.det_min},
+                                      {"det_max", st.det_max},
+                                      {"seconds", {{"deform", deform_s}, {"frames", frames_s}, {"total", since(t_all)}}},
+                                      {"views", views},
+                                      {"frames", {{"count", frames}, {"first", first_frame}, {"last", last_frame - 1}, {"rendered", frame_list}}}});
   return 0;
 }
 
@@ -163,7 +204,8 @@ int main(int argc, char** argv) {
   tools::ViewOptions view;
   bool quiet = false;
   SplatProxyOptions spo;
-  std::string edit_path;
+  std::string edit_path, frame_range;
+  int frames = -1;
   app.add_option("scene", scene, "3DGS scene (.ply or .splat); with --edit, overrides the edit file's scene")->check(CLI::ExistingFile);
   auto* edit_opt = app.add_option("--edit", edit_path, "apply a nested-cage edit file (\"splatdeform_edit\": 1; see the README) instead of --cage/--target")
                        ->check(CLI::ExistingFile);
@@ -195,12 +237,16 @@ int main(int argc, char** argv) {
   tools::add_threads_option(app, threads);
   app.add_option("--report", report_path, "write a JSON report here");
   app.add_flag("-q,--quiet", quiet, "no progress output");
+  auto* frames_opt = app.add_option("--frames", frames, "with --edit: render an animation of N frames from rest to the full edit into DIR/frames/ (overrides the file's \"frames\")")
+                         ->check(CLI::Range(0, 100000));
+  auto* range_opt = app.add_option("--frame-range", frame_range, "with --edit: render only frames A to B-1 (no scene written, no stills): shards an animation");
+  frames_opt->needs(edit_opt), range_opt->needs(edit_opt);
   auto_opt->excludes(cage_opt)->excludes(target_opt)->excludes(out_opt);
   edit_opt->excludes(cage_opt)->excludes(target_opt)->excludes(auto_opt)->excludes(cam_opt)->excludes(orbit_opt);
 
   return tools::run_tool("splatdeform", argc, argv, app, [&]() -> int {
     const tools::ThreadLimit limit(threads);
-    if (!edit_path.empty()) return edit_splats(edit_path, scene, out_path, render_dir, report_path, threads, quiet);
+    if (!edit_path.empty()) return edit_splats(edit_path, scene, out_path, render_dir, report_path, frames, frame_range, threads, quiet);
     if (scene.empty()) throw InvalidInput("give the scene (a .ply or .splat file), or --edit FILE");
     const auto t_all = std::chrono::steady_clock::now();
     nlohmann::json report = {{"scene", scene}};

@@ -140,6 +140,24 @@ TEST_CASE("edit files: cages from files, boxes and offsets, scripted targets, pa
   CHECK(s.render.up == "z");
   CHECK(s.render.background[0] == 0.0f);
   CHECK(s.frames == 12);
+  // Animation: halfway, the rotation has turned 10° about its centre (not a blend of the end
+  // points, which would shrink the sphere) and the move is half done; the file target is halfway.
+  const Eigen::Matrix3d half = Eigen::AngleAxisd(10 * M_PI / 180, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  const Eigen::MatrixX3d mid = tools::target_at(a, 0.5);
+  for (Eigen::Index i = 0; i < sphere.V.rows(); ++i) {
+    Eigen::Vector3d want = half * sphere.V.row(i).transpose();
+    if (want.x() >= 0) want.x() += 0.015;
+    REQUIRE((mid.row(i).transpose() - want).norm() < 1e-12);
+  }
+  CHECK(tools::target_at(a, 0) == sphere.V);
+  CHECK(tools::target_at(a, 1) == a.target);
+  CHECK((tools::target_at(b, 0.25) - (sphere.V.array() + 0.0).matrix() - 0.25 * (moved.V - sphere.V)).norm() < 1e-12);
+  CHECK(tools::edit_maps(s, 0.5).size() == 2);
+  CHECK(tools::frame_time(0, 12) == 0.0);
+  CHECK(tools::frame_time(11, 12) == 1.0);
+  CHECK(tools::parse_frame_range("", 12) == std::pair<int, int>(0, 12));
+  CHECK(tools::parse_frame_range("3:7", 12) == std::pair<int, int>(3, 7));
+  for (const char* bad : {"7:3", "3", "a:4", "0:13", "-1:2", "2:2"}) CHECK_THROWS_AS(tools::parse_frame_range(bad, 12), InvalidInput);
 }
 
 TEST_CASE("edit files: every error is one line naming the file, the JSON path and the problem", "[tools][support][edit][errors]") {

@@ -994,6 +994,37 @@ TEST_CASE("nerfedit: an edit file on a trained field gives before/after renders 
     CHECK(v["mean_abs_change"].get<double>() == 0.0);
     CHECK(test::read_bytes(v["before"].get<std::string>()) == test::read_bytes(v["after"].get<std::string>()));
   }
+  // An animation: frame 0 is the rest field, the last the full edit (both to the bit); shards
+  // (--frame-range, and the Slurm job-array script run as two tasks) render the same frames.
+  r = run("nerfedit " + (d / "move.json").string() + " -o " + (d / "anim").string() + " --frames 3 --quiet", d.path());
+  REQUIRE(r.code == 0);
+  for (const auto& v : rep["views"]) {
+    const std::string name = v["name"].get<std::string>();
+    CHECK(test::read_bytes(d / "anim" / "frames" / (name + "_0000.png")) == test::read_bytes(v["before"].get<std::string>()));
+    CHECK(test::read_bytes(d / "anim" / "frames" / (name + "_0002.png")) == test::read_bytes(v["after"].get<std::string>()));
+    CHECK(test::read_bytes(d / "anim" / "frames" / (name + "_0001.png")) != test::read_bytes(v["after"].get<std::string>()));
+  }
+  r = run("nerfedit " + (d / "move.json").string() + " -o " + (d / "shard").string() + " --frames 3 --frame-range 1:2 --quiet", d.path());
+  REQUIRE(r.code == 0);
+  CHECK(!fs::exists(d / "shard" / "before"));  // a shard renders only its frames
+  CHECK(!fs::exists(d / "shard" / "frames" / "orbit_000_0000.png"));
+  CHECK(test::read_bytes(d / "shard" / "frames" / "orbit_000_0001.png") == test::read_bytes(d / "anim" / "frames" / "orbit_000_0001.png"));
+  for (int task = 0; task < 2; ++task) {
+    const std::string cmd = "cd " + d.path().string() + " && SLURM_ARRAY_TASK_ID=" + std::to_string(task) +
+                            " SLURM_ARRAY_TASK_COUNT=2 EDIT=move.json FRAMES=3 OUT=slurm BIN=" + SD_TOOLS_DIR + " bash " + SD_SOURCE_DIR +
+                            "/scripts/slurm_frames.sh > slurm.log 2>&1";
+    INFO(cmd << "\n" << test::read_bytes(d / "slurm.log"));
+    REQUIRE(std::system(cmd.c_str()) == 0);
+  }
+  for (int k = 0; k < 3; ++k)
+    for (const char* view : {"orbit_000", "orbit_001"}) {
+      const std::string f = std::string(view) + "_000" + std::to_string(k) + ".png";
+      CHECK(test::read_bytes(d / "slurm" / "frames" / f) == test::read_bytes(d / "anim" / "frames" / f));
+    }
+  CHECK(fs::exists(d / "slurm" / "report_0.json"));
+  r = run("nerfedit " + (d / "move.json").string() + " -o " + (d / "o4").string() + " --frames 3 --frame-range 2:5", d.path());
+  CHECK(r.code == 1);
+  CHECK_THAT(r.err, Catch::Contains("--frame-range 2:5: the animation has 3 frames"));
   // A splat scene is not a field; an output over the edit file is refused; nothing written.
   nlohmann::json splat = edit({{{"op", "translate"}, {"by", vec(Eigen::Vector3d::Zero())}}});
   splat["scene"] = "limb.ply";
@@ -1050,6 +1081,25 @@ TEST_CASE("splatdeform --edit: the edit file's forward map on a splat scene; an 
   r = run("splatdeform --edit " + (d / "same.json").string() + " -o " + (d / "same.ply").string() + " --quiet", d.path());
   REQUIRE(r.code == 0);
   CHECK(test::read_bytes(d / "same.ply") == test::read_bytes(d / "limb.ply"));
+  // An animation: frame 0 renders the rest scene, the last the full edit, to the bit; a shard
+  // renders its frames alone; frames without --render-dir are refused.
+  r = run("splatdeform --edit " + (d / "move.json").string() + " -o " + (d / "m2.ply").string() + " --render-dir " + (d / "an").string() +
+              " --frames 4 --quiet",
+          d.path());
+  REQUIRE(r.code == 0);
+  for (const char* view : {"orbit_000", "orbit_001"}) {
+    const std::string v = view;
+    CHECK(test::read_bytes(d / "an" / "frames" / (v + "_0000.png")) == test::read_bytes(d / "an" / "before" / (v + ".png")));
+    CHECK(test::read_bytes(d / "an" / "frames" / (v + "_0003.png")) == test::read_bytes(d / "an" / "after" / (v + ".png")));
+  }
+  r = run("splatdeform --edit " + (d / "move.json").string() + " --render-dir " + (d / "sh").string() + " --frames 4 --frame-range 1:3 --quiet", d.path());
+  REQUIRE(r.code == 0);
+  CHECK(!fs::exists(d / "sh" / "after"));
+  CHECK(!fs::exists(d / "sh" / "frames" / "orbit_000_0003.png"));
+  CHECK(test::read_bytes(d / "sh" / "frames" / "orbit_001_0002.png") == test::read_bytes(d / "an" / "frames" / "orbit_001_0002.png"));
+  r = run("splatdeform --edit " + (d / "move.json").string() + " -o " + (d / "m3.ply").string() + " --frames 4", d.path());
+  CHECK(r.code == 1);
+  CHECK_THAT(r.err, Catch::Contains("needs --render-dir"));
   // A field checkpoint is not a splat scene; --edit with --cage is a usage error.
   nlohmann::json field = edit(by);
   field["scene"] = "m.ngp";

@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include <cmath>
+#include <cstdio>
 #include <initializer_list>
 #include <set>
 
@@ -273,6 +274,60 @@ EditSpec read_edit_spec(const fs::path& file) {
   } catch (const json::exception& e) {
     throw InvalidInput(where + ": " + e.what());
   }
+}
+
+Eigen::MatrixX3d target_at(const EditSpecEntry& e, double t) {
+  if (t == 1) return e.target;
+  if (t == 0) return e.inner.V;
+  if (e.ops.empty()) return e.inner.V + t * (e.target - e.inner.V);
+  Mesh cur = e.inner;
+  for (const EditSpecOp& so : e.ops) {
+    CageEdit part = so.edit;
+    part.by *= t, part.angle_deg *= t;
+    for (int k = 0; k < 3; ++k) {
+      const double f = so.edit.factors(k);
+      part.factors(k) = f > 0 ? std::pow(f, t) : 1 + t * (f - 1);
+    }
+    cur = edit_cage(cur, select_region(cur, so.region), part).cage;
+  }
+  return cur.V;
+}
+
+std::vector<NestedCageMap> edit_maps(const EditSpec& spec, double t) {
+  std::vector<NestedCageMap> maps;
+  for (const EditSpecEntry& e : spec.edits) {
+    try {
+      maps.emplace_back(e.inner, target_at(e, t), e.outer, e.options);
+    } catch (const InvalidInput& x) {
+      char at[48];
+      std::snprintf(at, sizeof at, " (at animation time %.3f)", t);
+      throw InvalidInput(spec.file.string() + ": " + x.what() + at);
+    }
+  }
+  return maps;
+}
+
+double frame_time(int k, int frames) { return frames <= 1 ? 1.0 : static_cast<double>(k) / (frames - 1); }
+
+std::pair<int, int> parse_frame_range(const std::string& range, int frames) {
+  if (range.empty()) return {0, frames};
+  const auto colon = range.find(':');
+  auto number = [&](const std::string& s) {
+    std::size_t used = 0;
+    int v = -1;
+    try {
+      v = std::stoi(s, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (s.empty() || used != s.size() || v < 0) throw InvalidInput("--frame-range " + range + ": expected A:B, frame numbers from 0");
+    return v;
+  };
+  if (colon == std::string::npos) throw InvalidInput("--frame-range " + range + ": expected A:B (frames A to B-1)");
+  const int a = number(range.substr(0, colon)), b = number(range.substr(colon + 1));
+  if (a >= b) throw InvalidInput("--frame-range " + range + ": empty (A:B renders frames A to B-1)");
+  if (b > frames) throw InvalidInput("--frame-range " + range + ": the animation has " + std::to_string(frames) + " frames (0 to " + std::to_string(frames - 1) + ")");
+  return {a, b};
 }
 
 }  // namespace sd::tools

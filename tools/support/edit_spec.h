@@ -51,6 +51,21 @@ struct EditSpec {
 /// Reads and checks an edit file. Throws InvalidInput (one line: file, JSON path, problem).
 EditSpec read_edit_spec(const std::filesystem::path& file);
 
+/// The edited inner cage `t` of the way from rest (0) to the full edit (1): scripted operations
+/// replayed with their amounts scaled (angles and moves by t, scale factors to the power t, so
+/// rotations turn about their centre), a file target by linear interpolation per vertex.
+Eigen::MatrixX3d target_at(const EditSpecEntry& entry, double t);
+
+/// The maps of every edit at animation time t (1: the file's edit). Throws InvalidInput naming
+/// the edit and the time when an intermediate cage fails the checks.
+std::vector<NestedCageMap> edit_maps(const EditSpec& spec, double t = 1);
+
+/// The animation times of `frames` frames: k / (frames − 1), k = 0 … frames − 1 (one frame: 1).
+double frame_time(int k, int frames);
+
+/// `--frame-range A:B`: frames A … B − 1 of `frames` ("" is all of them). Throws InvalidInput.
+std::pair<int, int> parse_frame_range(const std::string& range, int frames);
+
 /// `inner` grown by `distance` along its vertex normals; the box of `inner` grown by `distance`
 /// when that surface is not a cage strictly containing `inner` (rule says which).
 Mesh offset_outer_cage(const Mesh& inner, double distance, std::string& rule);

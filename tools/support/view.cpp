@@ -125,4 +125,36 @@ nlohmann::json render_before_after(const Gaussians& before, const Gaussians& aft
       cams, dir, quiet);
 }
 
+std::filesystem::path frame_path(const std::filesystem::path& dir, const std::string& name, int k) {
+  char number[16];
+  std::snprintf(number, sizeof number, "_%04d.png", k);
+  return dir / "frames" / (name + number);
+}
+
+nlohmann::json render_frames(const std::function<FrameRenderer(int)>& prepare, const std::vector<Camera>& cams,
+                             const std::filesystem::path& dir, int first, int last, bool quiet) {
+  std::filesystem::create_directories(dir / "frames");
+  const std::vector<std::string> names = unique_frame_names(cams);
+  nlohmann::json frames = nlohmann::json::array();
+  Progress bar("frames", static_cast<std::size_t>(last - first) * cams.size(), quiet, "images");
+  std::size_t done = 0;
+  for (int k = first; k < last; ++k) {
+    const FrameRenderer render = [&] {
+      const Activity doing("preparing frame " + std::to_string(k));
+      return prepare(k);
+    }();
+    nlohmann::json files = nlohmann::json::array();
+    for (std::size_t v = 0; v < cams.size(); ++v) {
+      const Activity doing("rendering frame " + std::to_string(k) + " of " + names[v]);
+      const std::filesystem::path f = frame_path(dir, names[v], k);
+      write_image(f, render(cams[v]));
+      files.push_back(f.string());
+      bar.update(++done);
+    }
+    frames.push_back({{"frame", k}, {"files", files}});
+  }
+  bar.finish();
+  return frames;
+}
+
 }  // namespace sd::tools

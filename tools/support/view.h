@@ -70,4 +70,14 @@ using ViewRenderer = std::function<Image(const Camera& camera, bool after, std::
 nlohmann::json render_before_after(const ViewRenderer& render, const std::vector<Camera>& cameras, const std::filesystem::path& dir,
                                    bool quiet);
 
+/// Frame k of view `name` of an animation: dir/frames/<name>_<k, four digits>.png.
+std::filesystem::path frame_path(const std::filesystem::path& dir, const std::string& name, int k);
+
+/// Renders frames [first, last) of an animation from every camera into frame_path(): for each
+/// frame, prepare(k) once (builds that frame's edit) returns the renderer of its views. Returns
+/// one JSON object per frame: its number and files.
+using FrameRenderer = std::function<Image(const Camera& camera)>;
+nlohmann::json render_frames(const std::function<FrameRenderer(int frame)>& prepare, const std::vector<Camera>& cameras,
+                             const std::filesystem::path& dir, int first, int last, bool quiet);
+
 }  // namespace sd::tools
