@@ -45,7 +45,7 @@ demo: build
 # Benchmarks are built with -march=native in their own build folder.
 bench: deps
 	@cmake -S . -B $(BUILD)-native -DCMAKE_BUILD_TYPE=Release -DSD_NATIVE=ON -DSD_BUILD_TESTS=OFF > /dev/null
-	@cmake --build $(BUILD)-native -j$(JOBS) --target splatbench cagebench deformbench makescene nerfdata nerfbench
+	@cmake --build $(BUILD)-native -j$(JOBS) --target splatbench cagebench deformbench makescene nerfdata nerftrain nerfbench editbench
 	@$(BUILD)-native/bin/splatbench
 	@$(BUILD)-native/bin/cagebench
 	@test -f $(BUILD)-native/creature_1m.ply || $(BUILD)-native/bin/makescene scenes/creature.json --gaussians 1000000 \
@@ -65,6 +65,11 @@ bench: deps
 	    --place 2,2,2,6,6,6 --distances 5,10 --quiet)
 	@$(BUILD)-native/bin/nerfbench --data $(BUILD)-native/nerf/creature --data $(BUILD)-native/nerf/bulba \
 	  --data $(BUILD)-native/nerf/bulba_off --data $(BUILD)-native/nerf/bulba_off_box --eval-every 1000
+	@test -f $(BUILD)-native/creature.ply || $(BUILD)-native/bin/makescene scenes/creature.json -o $(BUILD)-native/creature.ply --quiet
+	@test -f $(BUILD)-native/nerf/creature.ngp || $(BUILD)-native/bin/nerftrain $(BUILD)-native/nerf/creature/transforms_train.json \
+	  -o $(BUILD)-native/nerf/creature.ngp --steps 1500 --quiet
+	@$(BUILD)-native/bin/editbench --scene $(BUILD)-native/nerf/creature.ngp --splats $(BUILD)-native/creature.ply \
+	  --cameras $(BUILD)-native/nerf/creature/transforms_test.json
 
 clean:
 	rm -rf $(BUILD) $(BUILD)-native $(BUILD)-asan $(BUILD)-fuzz

@@ -13,7 +13,7 @@ foreach(tool splatrender makescene splatbench splatsheet cagebuild meshdist cage
 endforeach()
 
 # Radiance-field tools.
-foreach(tool nerfdata nerftrain nerfrender nerfbench nerfedit)
+foreach(tool nerfdata nerftrain nerfrender nerfbench nerfedit editbench)
   add_executable(${tool} ${tool}.cpp)
   target_link_libraries(${tool} PRIVATE sd_toolsupport sd::radiance)
 endforeach()

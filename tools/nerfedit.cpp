@@ -57,21 +57,7 @@ int main(int argc, char** argv) {
     const bool stills = frame_range.empty();  // a shard renders only its frames
     const NerfModel m = tools::doing("loading " + spec.scene.string(), [&] { return NerfModel::load(spec.scene); });
     if (m.outer()) throw InvalidInput(spec.scene.string() + ": editing a field with an outer region (scene contraction) is not supported yet");
-    std::vector<Camera> cams;
-    if (spec.render.cameras) {
-      cams = tools::read_camera_file(*spec.render.cameras);
-    } else {
-      // An orbit around the scene box (its corners stand in for the scene), as nerfrender's.
-      Eigen::Matrix<float, 8, 3, Eigen::RowMajor> corners;
-      for (int k = 0; k < 8; ++k)
-        for (int a = 0; a < 3; ++a) corners(k, a) = (k >> a) & 1 ? m.box_hi()[static_cast<std::size_t>(a)] : m.box_lo()[static_cast<std::size_t>(a)];
-      tools::ViewOptions view;
-      view.width = spec.render.width, view.height = spec.render.height, view.fov = spec.render.fov_deg;
-      view.elevation = spec.render.elevation_deg, view.up = spec.render.up;
-      OrbitOptions oo = tools::orbit_options(view, spec.render.orbit);
-      oo.percentile = 0;
-      cams = orbit_cameras(corners, oo);
-    }
+    const std::vector<Camera> cams = tools::edit_cameras(spec, m.box_lo(), m.box_hi());
     tools::check_image_memory(cams, spec.render.cameras ? spec.render.cameras->string() : edit_path + " render.cameras");
     tools::PathPlan paths;
     paths.read("edit file", edit_path);

@@ -40,41 +40,6 @@ double since(std::chrono::steady_clock::time_point t) {
 
 }  // namespace
 
-// The forward maps of `maps` applied to every Gaussian of `g` (centres by f, covariances by
-// J Σ Jᵀ and SH rotated, J the product of the edits' Jacobians); Gaussians nothing moves stay
-// untouched, to the bit.
-struct SplatEditStats {
-  std::size_t moved = 0, inverted = 0;
-  double det_min = 1, det_max = 1;
-};
-SplatEditStats edit_gaussians(Gaussians& g, const std::vector<NestedCageMap>& maps, tools::Progress* bar) {
-  std::atomic<std::size_t> moved{0}, inverted{0}, done{0};
-  SplatEditStats st;
-  std::mutex lock;
-  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, g.size(), 256), [&](const tbb::blocked_range<Eigen::Index>& r) {
-    double lo = 1, hi = 1;
-    for (Eigen::Index i = r.begin(); i != r.end(); ++i) {
-      Eigen::Vector3d x = g.means.row(i).cast<double>().transpose();
-      Eigen::Matrix3d J = Eigen::Matrix3d::Identity();
-      for (const NestedCageMap& m : maps) {
-        Eigen::Matrix3d Jk;
-        x = m.forward(x, &Jk);
-        J = Jk * J;
-      }
-      if (x == g.means.row(i).cast<double>().transpose() && J == Eigen::Matrix3d::Identity()) continue;  // untouched, to the bit
-      ++moved;
-      if (!transport_gaussian(g, i, x, J)) ++inverted;
-      lo = std::min(lo, J.determinant()), hi = std::max(hi, J.determinant());
-    }
-    const std::lock_guard<std::mutex> guard(lock);
-    st.det_min = std::min(st.det_min, lo), st.det_max = std::max(st.det_max, hi);
-    done += r.size();
-    if (bar) bar->update(done);
-  });
-  st.moved = moved, st.inverted = inverted;
-  return st;
-}
-
 // splatdeform --edit: a nested-cage edit file's forward maps applied to a splat scene, with
 // before/after renders and (frames > 0) an animation from rest to the full edit.
 int edit_splats(const std::string& edit_path, std::string scene, const std::string& out_path, const std::string& render_dir,
@@ -126,10 +91,10 @@ int edit_splats(const std::string& edit_path, std::string scene, const std::stri
   Gaussians g = before;
   const std::vector<NestedCageMap> maps = tools::edit_maps(spec);
   const auto t_deform = std::chrono::steady_clock::now();
-  SplatEditStats st;
+  tools::SplatEditStats st;
   {
     tools::Progress bar("edit", static_cast<std::size_t>(g.size()), quiet, "Gaussians");
-    st = edit_gaussians(g, maps, &bar);
+    st = tools::edit_gaussians(g, maps, &bar);
     bar.finish();
   }
   const double deform_s = since(t_deform);
@@ -163,7 +128,7 @@ int edit_splats(const std::string& edit_path, std::string scene, const std::stri
       frame_list = tools::render_frames(
           [&](int k) -> tools::FrameRenderer {
             frame = before;
-            edit_gaussians(frame, tools::edit_maps(spec, tools::frame_time(k, frames)), nullptr);
+            tools::edit_gaussians(frame, tools::edit_maps(spec, tools::frame_time(k, frames)), nullptr);
             return [&](const Camera& c) {
               rasterizer.render(frame, c, ro, out);
               return out.rgb_image();

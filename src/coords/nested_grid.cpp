@@ -199,8 +199,22 @@ NestedInverseGrid::NestedInverseGrid(const NestedCageMap& map, const InverseGrid
         else
           seed = (l == In ? *m.inner_seed : *m.shell_seed).map(y, nullptr);
         auto f = [&](const Eigen::Vector3d& x, Eigen::Matrix3d* J) { return piece.map(x, J); };
-        const NestedCageMap::Inverse r =
-            m.newton(f, y, seed, l == In ? NestedCageMap::Region::Inner : NestedCageMap::Region::Shell, 1e-7);
+        NestedCageMap::Inverse r;
+        bool short_step = false;
+        if (have_prev && prev_label == l) {
+          // Continued from the neighbour, the seed is close: one Newton step whose length is at
+          // most 3e-5 × scale leaves an error of ~1e-8 × scale (quadratic convergence), so it is
+          // taken without evaluating f again (the Jacobian at the seed serves the neighbours).
+          Eigen::Matrix3d J;
+          const Eigen::Vector3d res = f(seed, &J) - y;
+          const Eigen::PartialPivLU<Eigen::Matrix3d> lu(J);
+          const Eigen::Vector3d step = lu.solve(res);
+          if (step.norm() <= 3e-5 * m.scale && J.determinant() > 0) {
+            r.x = seed - step, r.J = J, r.converged = true, r.iterations = 1;
+            short_step = true;
+          }
+        }
+        if (!short_step) r = m.newton(f, y, seed, l == In ? NestedCageMap::Region::Inner : NestedCageMap::Region::Shell, 1e-7);
         ++lsolved;
         const double det = r.J.determinant();
         if (!r.converged || !(det > 0)) {

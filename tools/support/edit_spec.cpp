@@ -1,16 +1,25 @@
 #include "edit_spec.h"
 
+#include "cli.h"
+#include "progress.h"
+#include "view.h"
 #include "spec.h"
 
 #include <sd/core/coords/check.h>
 #include <sd/core/error.h>
 #include <sd/core/file.h>
 #include <sd/core/mesh/io.h>
+#include <sd/splat/transport.h>
 
 #include <Eigen/Geometry>
 #include <nlohmann/json.hpp>
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <atomic>
 #include <cmath>
+#include <mutex>
 #include <cstdio>
 #include <initializer_list>
 #include <set>
@@ -274,6 +283,47 @@ EditSpec read_edit_spec(const fs::path& file) {
   } catch (const json::exception& e) {
     throw InvalidInput(where + ": " + e.what());
   }
+}
+
+std::vector<Camera> edit_cameras(const EditSpec& spec, const std::array<float, 3>& lo, const std::array<float, 3>& hi) {
+  if (spec.render.cameras) return read_camera_file(*spec.render.cameras);
+  Eigen::Matrix<float, 8, 3, Eigen::RowMajor> corners;
+  for (int k = 0; k < 8; ++k)
+    for (int a = 0; a < 3; ++a) corners(k, a) = (k >> a) & 1 ? hi[static_cast<std::size_t>(a)] : lo[static_cast<std::size_t>(a)];
+  ViewOptions view;
+  view.width = spec.render.width, view.height = spec.render.height, view.fov = spec.render.fov_deg;
+  view.elevation = spec.render.elevation_deg, view.up = spec.render.up;
+  OrbitOptions oo = orbit_options(view, spec.render.orbit);
+  oo.percentile = 0;
+  return orbit_cameras(corners, oo);
+}
+
+SplatEditStats edit_gaussians(Gaussians& g, const std::vector<NestedCageMap>& maps, Progress* bar) {
+  std::atomic<std::size_t> moved{0}, inverted{0}, done{0};
+  SplatEditStats st;
+  std::mutex lock;
+  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, g.size(), 256), [&](const tbb::blocked_range<Eigen::Index>& r) {
+    double lo = 1, hi = 1;
+    for (Eigen::Index i = r.begin(); i != r.end(); ++i) {
+      Eigen::Vector3d x = g.means.row(i).cast<double>().transpose();
+      Eigen::Matrix3d J = Eigen::Matrix3d::Identity();
+      for (const NestedCageMap& m : maps) {
+        Eigen::Matrix3d Jk;
+        x = m.forward(x, &Jk);
+        J = Jk * J;
+      }
+      if (x == g.means.row(i).cast<double>().transpose() && J == Eigen::Matrix3d::Identity()) continue;  // untouched, to the bit
+      ++moved;
+      if (!transport_gaussian(g, i, x, J)) ++inverted;
+      lo = std::min(lo, J.determinant()), hi = std::max(hi, J.determinant());
+    }
+    const std::lock_guard<std::mutex> guard(lock);
+    st.det_min = std::min(st.det_min, lo), st.det_max = std::max(st.det_max, hi);
+    done += r.size();
+    if (bar) bar->update(done);
+  });
+  st.moved = moved, st.inverted = inverted;
+  return st;
 }
 
 Eigen::MatrixX3d target_at(const EditSpecEntry& e, double t) {

@@ -8,6 +8,8 @@
 #include <sd/core/cage/region.h>
 #include <sd/core/coords/nested.h>
 #include <sd/core/mesh/mesh.h>
+#include <sd/splat/camera.h>
+#include <sd/splat/gaussians.h>
 
 #include <array>
 #include <filesystem>
@@ -50,6 +52,21 @@ struct EditSpec {
 
 /// Reads and checks an edit file. Throws InvalidInput (one line: file, JSON path, problem).
 EditSpec read_edit_spec(const std::filesystem::path& file);
+
+class Progress;
+
+/// The edit file's cameras for a field with box [lo, hi]: its camera file, or an orbit around the
+/// box (its corners stand in for the scene, as nerfrender's).
+std::vector<Camera> edit_cameras(const EditSpec& spec, const std::array<float, 3>& lo, const std::array<float, 3>& hi);
+
+/// The forward maps of `maps` applied to every Gaussian of `g` (centres by f, covariances by
+/// J Σ Jᵀ and SH rotated, J the product of the edits' Jacobians); Gaussians nothing moves stay
+/// untouched, to the bit. What splatdeform --edit does.
+struct SplatEditStats {
+  std::size_t moved = 0, inverted = 0;  ///< Gaussians moved; of those, with det J ≤ 0
+  double det_min = 1, det_max = 1;
+};
+SplatEditStats edit_gaussians(Gaussians& g, const std::vector<NestedCageMap>& maps, Progress* bar = nullptr);
 
 /// The edited inner cage `t` of the way from rest (0) to the full edit (1): scripted operations
 /// replayed with their amounts scaled (angles and moves by t, scale factors to the power t, so
