@@ -24,7 +24,7 @@ constexpr std::uint8_t kPolish = 0x80;  // a cell's flag: interpolate, then one 
 }  // namespace
 
 struct NestedInverseGrid::Impl {
-  const NestedCageMap* map = nullptr;
+  const NestedCageMap::Impl* map = nullptr;  // (the map's heap part: stays put when the map is moved)
   int res = 0, n = 0;  // cells and nodes along each axis
   Eigen::Vector3d lo, hi, h;
   std::vector<std::uint8_t> cell;   // Label per cell; None: Exact
@@ -46,7 +46,7 @@ NestedInverseGrid::NestedInverseGrid(const NestedCageMap& map, const InverseGrid
   if (o.resolution < 2 || o.resolution > 1024)
     throw InvalidInput(m.o.name + ": the warp grid's resolution must be 2–1024 cells");
   if (!(o.tolerance > 0)) throw InvalidInput(m.o.name + ": the warp grid's tolerance must be positive");
-  g.map = &map;
+  g.map = map.impl_.get();
   g.res = o.resolution, g.n = o.resolution + 1;
   g.lo = m.lo, g.hi = m.hi;
   g.h = (g.hi - g.lo) / g.res;
@@ -359,7 +359,7 @@ NestedInverseGrid::Lookup NestedInverseGrid::lookup(const Eigen::Vector3d& y) co
   if (cell & kPolish) {
     // Newton on the cell's piece of f from the interpolated point, until a step is short enough
     // (≤ 3e-5 × scale: the next would be ~1e-8) or after four; the turn from the last Jacobian.
-    const NestedCageMap::Impl& m = *g.map->impl_;
+    const NestedCageMap::Impl& m = *g.map;
     const nested_detail::CagePiece& piece = l == In ? *m.inner : *m.shell;
     Eigen::Matrix3d J;
     for (int step = 0; step < 4; ++step) {

@@ -120,6 +120,7 @@ struct InverseGridOptions {
 /// next to the cages.
 class NestedInverseGrid {
  public:
+  /// `map` must outlive the grid (moving it is fine).
   NestedInverseGrid(const NestedCageMap& map, const InverseGridOptions& options = {});
   ~NestedInverseGrid();
   NestedInverseGrid(NestedInverseGrid&&) noexcept;
