@@ -187,3 +187,50 @@ TEST_CASE("field warp: turning the whole scene renders like the original seen fr
   CHECK(warp.stats(0).moved > 1000);
   CHECK(warp.stats(0).non_converged == 0);
 }
+
+TEST_CASE("field warp: a discrete move of a constant-density sphere shows the moved sphere's opacity and nothing where it was", "[radiance][warp]") {
+  // The analytic field σ = 4 inside the sphere |x| < 0.3; its inner cage a box around it, moved
+  // by (0.5, 0, 0). Rays along z through a 32×32 grid: the opacity of the edited field (samples
+  // pulled back through the warp, vacated ones empty) against 1 − exp(−σ · chord) of the moved
+  // sphere, exact and through the grid.
+  const double radius = 0.3, sigma = 4, step = 0.004;
+  const Eigen::Vector3d by(0.5, 0, 0);
+  const Mesh inner = box(-0.35, 0.35);
+  Eigen::MatrixX3d target = inner.V;
+  target.rowwise() += by.transpose();
+  NestedCageOptions o;
+  o.mode = NestedMode::Discrete;
+  std::vector<NestedCageMap> edits;
+  edits.emplace_back(inner, target, box(-1.5, 1.5), o);
+  FieldWarp warp(std::move(edits));
+  for (const bool grid : {false, true}) {
+    INFO((grid ? "grid" : "exact"));
+    if (grid) {
+      InverseGridOptions go;
+      go.resolution = 48;
+      warp.use_grid(go);
+    }
+    double worst = 0, sum = 0, seen_old = 0;
+    int covered = 0;
+    for (int py = 0; py < 32; ++py)
+      for (int px = 0; px < 32; ++px) {
+        const double x = -0.5 + 1.5 * (px + 0.5) / 32, y = -0.5 + (py + 0.5) / 32;
+        double depth = 0;
+        for (double z = -1 + 0.5 * step; z < 1; z += step) {
+          const FieldWarp::Pulled p = warp.pull(Eigen::Vector3d(x, y, z));
+          if (!p.empty && p.x.norm() < radius) depth += sigma * step;
+        }
+        const double d2 = radius * radius - ((x - by.x()) * (x - by.x()) + y * y);
+        const double want = d2 > 0 ? 1 - std::exp(-sigma * 2 * std::sqrt(d2)) : 0.0;
+        const double got = 1 - std::exp(-depth);
+        worst = std::max(worst, std::abs(got - want)), sum += std::abs(got - want);
+        covered += want > 0.1;
+        if (x * x + y * y < radius * radius && d2 <= 0) seen_old = std::max(seen_old, got);  // where the sphere was: empty now
+      }
+    INFO("opacity error: max " << worst << ", mean " << sum / 1024 << "; left behind " << seen_old);
+    CHECK(covered > 50);
+    CHECK(worst < 2 * sigma * step);  // one sample at each end of a chord
+    CHECK(sum / 1024 < 0.005);
+    CHECK(seen_old == 0);
+  }
+}
