@@ -67,7 +67,7 @@ bench: deps
 	  --data $(BUILD)-native/nerf/bulba_off --data $(BUILD)-native/nerf/bulba_off_box --eval-every 1000
 	@test -f $(BUILD)-native/creature.ply || $(BUILD)-native/bin/makescene scenes/creature.json -o $(BUILD)-native/creature.ply --quiet
 	@test -f $(BUILD)-native/nerf/creature.ngp || $(BUILD)-native/bin/nerftrain $(BUILD)-native/nerf/creature/transforms_train.json \
-	  -o $(BUILD)-native/nerf/creature.ngp --steps 1500 --quiet
+	  -o $(BUILD)-native/nerf/creature.ngp --steps 1500 --box=-2,-0.5,-1.2,2,3.2,1.2 --quiet
 	@$(BUILD)-native/bin/editbench --scene $(BUILD)-native/nerf/creature.ngp --splats $(BUILD)-native/creature.ply \
 	  --cameras $(BUILD)-native/nerf/creature/transforms_test.json
 

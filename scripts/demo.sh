@@ -31,7 +31,10 @@ echo "demo: the same nested-cage edit (scenes/edits/creature_head_tilt.json) on 
   --render-dir "$OUT/splat_edit" --report "$OUT/splat_edit/report.json"
 test -f out/nerf/creature/transforms_test.json || { rm -rf out/nerf/creature && bash scripts/nerf_dataset.sh "$BIN"; }
 echo "demo: training the creature's radiance field (a short recipe: 1500 steps)"
-"$BIN/nerftrain" out/nerf/creature/transforms_train.json -o out/nerf/creature.ngp --steps 1500 --report "$OUT/nerf_train.json"
+# The box leaves room around the creature: content an edit moves out of a field's box is not drawn
+# (the head tilt lifts the head above the data's tight box, sd_box).
+"$BIN/nerftrain" out/nerf/creature/transforms_train.json -o out/nerf/creature.ngp --steps 1500 --box=-2,-0.5,-1.2,2,3.2,1.2 \
+  --report "$OUT/nerf_train.json"
 "$BIN/nerfedit" scenes/edits/creature_head_tilt.json -o "$OUT/nerf_edit" --report "$OUT/nerf_edit/report.json"
 echo "demo: done."
 echo "  scene       $OUT/creature.ply (mesh $OUT/creature.obj), orbit views $OUT/orbit/, overview $OUT/overview.png"

@@ -57,7 +57,7 @@ int main(int argc, char** argv) {
     const bool stills = frame_range.empty();  // a shard renders only its frames
     const NerfModel m = tools::doing("loading " + spec.scene.string(), [&] { return NerfModel::load(spec.scene); });
     if (m.outer()) throw InvalidInput(spec.scene.string() + ": editing a field with an outer region (scene contraction) is not supported yet");
-    const std::vector<Camera> cams = tools::edit_cameras(spec, m.box_lo(), m.box_hi());
+    const std::vector<Camera> cams = tools::edit_cameras(spec, occupied_points(m));
     tools::check_image_memory(cams, spec.render.cameras ? spec.render.cameras->string() : edit_path + " render.cameras");
     tools::PathPlan paths;
     paths.read("edit file", edit_path);
@@ -80,11 +80,16 @@ int main(int argc, char** argv) {
       FieldWarp warp;
       OccupancyGrid occ;
       double occupancy_s = 0, grid_s = 0;
+      std::size_t left_box = 0;
     };
     auto edited_at = [&](double t) {
       FieldWarp warp(tools::edit_maps(spec, t));
       const auto t_occ = Clock::now();
-      OccupancyGrid occ = tools::doing("marking the edited field's occupancy", [&] { return edited_occupancy(m, warp); });
+      std::size_t left_box = 0;
+      OccupancyGrid occ = tools::doing("marking the edited field's occupancy", [&] { return edited_occupancy(m, warp, &left_box); });
+      if (left_box > 0 && !quiet)
+        std::fprintf(stderr, "nerfedit: warning: the edit moves %zu occupied cells (partly) out of the field's box at time %.3g; "
+                             "what leaves the box is not drawn (train with a larger --box)\n", left_box, t);
       const double occupancy_s = seconds_since(t_occ);
       const auto t_grid = Clock::now();
       if (warp_mode == "grid") {
@@ -92,7 +97,7 @@ int main(int argc, char** argv) {
         go.resolution = grid_resolution, go.tolerance = grid_tolerance;
         tools::doing("precomputing the inverse warp on a grid", [&] { warp.use_grid(go, &m, &occ); });
       }
-      return std::make_unique<Edited>(Edited{std::move(warp), std::move(occ), occupancy_s, seconds_since(t_grid)});
+      return std::make_unique<Edited>(Edited{std::move(warp), std::move(occ), occupancy_s, seconds_since(t_grid), left_box});
     };
     nlohmann::json frame_list = nlohmann::json::array();
     double frames_s = 0;
@@ -177,7 +182,9 @@ int main(int argc, char** argv) {
                                         {"scene", spec.scene.string()},
                                         {"warp", warp_mode},
                                         {"edits", edits},
-                                        {"occupancy", {{"canonical_occupied", m.occupancy().occupied_fraction()}, {"edited_occupied", occ.occupied_fraction()}}},
+                                        {"occupancy", {{"canonical_occupied", m.occupancy().occupied_fraction()},
+                                                       {"edited_occupied", occ.occupied_fraction()},
+                                                       {"cells_leaving_the_box", full->left_box}}},
                                         {"seconds", {{"read", t_read}, {"occupancy", occupancy_s}, {"grid", grid_s}, {"render_before", before_s}, {"render_after", after_s}, {"frames", frames_s}}},
                                         {"views", views},
                                         {"frames", {{"count", frames}, {"first", first_frame}, {"last", last_frame - 1}, {"rendered", frame_list}}}});

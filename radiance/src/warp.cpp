@@ -118,7 +118,37 @@ Eigen::Vector3d FieldWarp::push(const Eigen::Vector3d& x) const {
   return y;
 }
 
-OccupancyGrid edited_occupancy(const NerfModel& m, const FieldWarp& warp) {
+Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor> occupied_points(const NerfModel& m) {
+  const std::array<float, 3> lo = m.box_lo(), hi = m.box_hi();
+  std::vector<Eigen::RowVector3f> pts;
+  if (!m.outer()) {
+    const OccupancyGrid& g = m.occupancy();
+    const int r = g.resolution();
+    for (int k = 0; k < r; ++k)
+      for (int j = 0; j < r; ++j)
+        for (int i = 0; i < r; ++i)
+          if (g.occupied_cell(i, j, k)) {
+            Eigen::RowVector3f p;
+            const int c[3] = {i, j, k};
+            for (int a = 0; a < 3; ++a) {
+              const auto u = static_cast<std::size_t>(a);
+              p(a) = lo[u] + (static_cast<float>(c[a]) + 0.5f) / static_cast<float>(r) * (hi[u] - lo[u]);
+            }
+            pts.push_back(p);
+          }
+  }
+  if (pts.empty())
+    for (int k = 0; k < 8; ++k) {
+      Eigen::RowVector3f p;
+      for (int a = 0; a < 3; ++a) p(a) = (k >> a) & 1 ? hi[static_cast<std::size_t>(a)] : lo[static_cast<std::size_t>(a)];
+      pts.push_back(p);
+    }
+  Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor> out(static_cast<Eigen::Index>(pts.size()), 3);
+  for (std::size_t n = 0; n < pts.size(); ++n) out.row(static_cast<Eigen::Index>(n)) = pts[n];
+  return out;
+}
+
+OccupancyGrid edited_occupancy(const NerfModel& m, const FieldWarp& warp, std::size_t* left_box) {
   if (m.outer()) throw InvalidInput("editing a field with an outer region (scene contraction) is not supported yet");
   const OccupancyGrid& g = m.occupancy();
   const int r = g.resolution();
@@ -143,23 +173,30 @@ OccupancyGrid edited_occupancy(const NerfModel& m, const FieldWarp& warp) {
           bits[index(i, j, k)] = 0;  // occupied again only by what lands there
         }
   std::mutex lock;
+  std::atomic<std::size_t> outside{0};
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, pushed.size(), 16), [&](const tbb::blocked_range<std::size_t>& range) {
     std::vector<std::size_t> hit;
     for (std::size_t c = range.begin(); c != range.end(); ++c) {
       const int i = static_cast<int>(pushed[c] % r), j = static_cast<int>(pushed[c] / r % r), k = static_cast<int>(pushed[c] / (std::size_t(r) * r));
       // 3³ points inside the cell (none on its faces: an identity edit lands each in its own cell).
+      bool left = false;
       for (int a = 0; a < 27; ++a) {
         const Eigen::Vector3d f((a % 3 + 0.5) / 3, (a / 3 % 3 + 0.5) / 3, (a / 9 + 0.5) / 3);
         const Eigen::Vector3d x = blo + (Eigen::Vector3d(i, j, k) + f).cwiseProduct(ext) / r;
         const Eigen::Vector3d u = (warp.push(x) - blo).cwiseQuotient(ext) * r;
         const int ci = std::clamp(static_cast<int>(std::floor(u(0))), 0, r - 1), cj = std::clamp(static_cast<int>(std::floor(u(1))), 0, r - 1),
                   ck = std::clamp(static_cast<int>(std::floor(u(2))), 0, r - 1);
-        if ((u.array() >= 0).all() && (u.array() < r).all()) hit.push_back(index(ci, cj, ck));
+        if ((u.array() >= 0).all() && (u.array() < r).all())
+          hit.push_back(index(ci, cj, ck));
+        else
+          left = true;
       }
+      if (left) ++outside;
     }
     const std::lock_guard<std::mutex> guard(lock);
     for (std::size_t h : hit) bits[h] = 1;
   });
+  if (left_box) *left_box = outside;
   OccupancyGrid out(g.options());
   out.set_state(g.values(), std::move(bits));
   return out;

@@ -50,8 +50,10 @@ TEST_CASE("field warp: an identity edit renders to the bit as no edit", "[radian
     std::vector<NestedCageMap> edits;
     edits.emplace_back(box(-0.4, 0.3), box(-0.4, 0.3).V, box(-0.8, 0.7), o);
     FieldWarp warp(std::move(edits));
-    const OccupancyGrid occ = edited_occupancy(m, warp);
+    std::size_t left = 1;
+    const OccupancyGrid occ = edited_occupancy(m, warp, &left);
     CHECK(occ.bits() == m.occupancy().bits());
+    CHECK(left == 0);
     const NerfModel::Render plain = m.render(view(), {1, 1, 1}), edited = m.render(view(), {1, 1, 1}, 0, &warp, &occ);
     CHECK(plain.samples > 1000);
     CHECK(edited.rgb.data == plain.rgb.data);
@@ -144,6 +146,21 @@ TEST_CASE("field warp: a turned part turns the view directions and moves its occ
         ++checked;
       }
   CHECK(checked > 10);
+  // Content pushed out of the field's box is counted (the renderer marches the box only).
+  {
+    std::size_t left = 0;
+    edited_occupancy(m, warp, &left);
+    CHECK(left == 0);
+    NestedCageOptions d;
+    d.mode = NestedMode::Discrete;
+    Eigen::MatrixX3d away = box(-0.3, 0.3).V;
+    away.rowwise() += Eigen::RowVector3d(0.9, 0, 0);
+    std::vector<NestedCageMap> out;
+    out.emplace_back(box(-0.3, 0.3), away, box(-2, 2), d);
+    const FieldWarp beyond(std::move(out));
+    edited_occupancy(m, beyond, &left);
+    CHECK(left > 0);
+  }
   // A model with an outer region is refused, clearly.
   NerfModel o(m.field().config(), m.occupancy().options(), {-1, -1, -1}, {1, 1, 1}, 64, 1, true);
   CHECK_THROWS_WITH(edited_occupancy(o, warp), Catch::Contains("outer region"));

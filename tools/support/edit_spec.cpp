@@ -285,17 +285,12 @@ EditSpec read_edit_spec(const fs::path& file) {
   }
 }
 
-std::vector<Camera> edit_cameras(const EditSpec& spec, const std::array<float, 3>& lo, const std::array<float, 3>& hi) {
+std::vector<Camera> edit_cameras(const EditSpec& spec, const Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor>& points) {
   if (spec.render.cameras) return read_camera_file(*spec.render.cameras);
-  Eigen::Matrix<float, 8, 3, Eigen::RowMajor> corners;
-  for (int k = 0; k < 8; ++k)
-    for (int a = 0; a < 3; ++a) corners(k, a) = (k >> a) & 1 ? hi[static_cast<std::size_t>(a)] : lo[static_cast<std::size_t>(a)];
   ViewOptions view;
   view.width = spec.render.width, view.height = spec.render.height, view.fov = spec.render.fov_deg;
   view.elevation = spec.render.elevation_deg, view.up = spec.render.up;
-  OrbitOptions oo = orbit_options(view, spec.render.orbit);
-  oo.percentile = 0;
-  return orbit_cameras(corners, oo);
+  return orbit_cameras(points, orbit_options(view, spec.render.orbit));
 }
 
 SplatEditStats edit_gaussians(Gaussians& g, const std::vector<NestedCageMap>& maps, Progress* bar) {

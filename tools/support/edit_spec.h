@@ -55,9 +55,9 @@ EditSpec read_edit_spec(const std::filesystem::path& file);
 
 class Progress;
 
-/// The edit file's cameras for a field with box [lo, hi]: its camera file, or an orbit around the
-/// box (its corners stand in for the scene, as nerfrender's).
-std::vector<Camera> edit_cameras(const EditSpec& spec, const std::array<float, 3>& lo, const std::array<float, 3>& hi);
+/// The edit file's cameras: its camera file, or an orbit framing `points` (a field's occupied
+/// cells; the box corners when it has none).
+std::vector<Camera> edit_cameras(const EditSpec& spec, const Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor>& points);
 
 /// The forward maps of `maps` applied to every Gaussian of `g` (centres by f, covariances by
 /// J Σ Jᵀ and SH rotated, J the product of the edits' Jacobians); Gaussians nothing moves stay

@@ -76,6 +76,12 @@ class FieldWarp {
 /// The occupancy grid of the edited field: the model's, with every occupied cell inside an edit's
 /// reach pushed forward through the edits (see the file comment). Throws InvalidInput for a model
 /// with an outer region.
-OccupancyGrid edited_occupancy(const NerfModel& model, const FieldWarp& warp);
+/// The centres of the model's occupied cells in world coordinates (its box corners when none is
+/// occupied, or for a model with an outer region): what an orbit around the field frames.
+Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor> occupied_points(const NerfModel& model);
+
+/// `left_box`, when given, counts the occupied canonical cells the edits push (partly) out of the
+/// field's box: the renderer marches only the box, so that content is not drawn.
+OccupancyGrid edited_occupancy(const NerfModel& model, const FieldWarp& warp, std::size_t* left_box = nullptr);
 
 }  // namespace sd
