@@ -19,6 +19,7 @@
 
 #include "cli.h"
 #include "edit_spec.h"
+#include "report.h"
 #include "view.h"
 
 namespace fs = std::filesystem;
@@ -74,7 +75,7 @@ int main(int argc, char** argv) {
       "error, "
       "and (with --splats/--cameras) splat/field consistency."};
   std::vector<std::string> edits{"scenes/edits/creature_head_tilt.json", "scenes/edits/creature_head_move.json"};
-  std::string scene, splats, cameras, dump;
+  std::string scene, splats, cameras, dump, report_path;
   int resolution = 96, consistency_views = 10;
   bool consistency_only = false;
   app.add_option("edits", edits, "edit files (default: the two scenes/edits examples)");
@@ -84,8 +85,10 @@ int main(int argc, char** argv) {
   app.add_option("--cameras", cameras, "held-out cameras (transforms_test.json) for the consistency figure");
   app.add_option("--consistency-views", consistency_views, "how many of those cameras")->check(CLI::Range(1, 1000));
   app.add_flag("--consistency-only", consistency_only, "skip the grid builds and the error measurement");
+  app.add_option("--report", report_path, "write the figures as JSON here");
   app.add_option("--dump", dump, "write the consistency views here (sheets: splats and field, before and after)");
   return tools::run_tool("editbench", argc, argv, app, [&]() -> int {
+    nlohmann::json report = nlohmann::json::array();
     std::printf("editbench: %d³ warp grid, default tolerance; times in seconds for all views together\n", resolution);
     for (const std::string& file : edits) {
       const tools::EditSpec spec = tools::read_edit_spec(file);
@@ -98,32 +101,35 @@ int main(int argc, char** argv) {
                   spec.edits[0].options.coords == Coords::Mvc ? "mvc" : "green", field.c_str(), cams.size(),
                   cams[0].width, cams[0].height);
       std::vector<Image> exact_images, grid_images;
-      render_all(m, cams, bg, nullptr, nullptr, nullptr);  // warm up
-      const double plain_s = render_all(m, cams, bg, nullptr, nullptr, nullptr);
       FieldWarp exact(tools::edit_maps(spec));
       auto t = Clock::now();
       const OccupancyGrid occ = edited_occupancy(m, exact);
       const double occ_s = since(t);
-      const double exact_s = render_all(m, cams, bg, &exact, &occ, &exact_images);
       FieldWarp grid(tools::edit_maps(spec));
       InverseGridOptions go;
       go.resolution = resolution;
       t = Clock::now();
       grid.use_grid(go, &m, &occ);
       const double build_s = since(t);
-      const double grid_s = render_all(m, cams, bg, &grid, &occ, &grid_images);
-      double psnr_sum = 0;
-      for (std::size_t v = 0; v < cams.size(); ++v) psnr_sum += psnr(grid_images[v], exact_images[v]);
-      const WarpStats& ws = grid.stats(0);
-      const double pulled = static_cast<double>(ws.pulled.load());
-      std::printf(
-          "  render: unedited %.3f, edited exact %.3f (%.1fx), edited grid %.3f (%.2fx); edited occupancy %.2f s\n",
-          plain_s, exact_s, exact_s / plain_s, grid_s, grid_s / plain_s, occ_s);
-      std::printf(
-          "  grid samples: %.1f %% interpolated, %.1f %% polished, %.1f %% exact; grid vs exact renders %.1f dB\n",
-          100 * (ws.from_grid.load() - ws.polished.load()) / pulled, 100 * ws.polished.load() / pulled,
-          100 * ws.exact.load() / pulled, psnr_sum / static_cast<double>(cams.size()));
+      nlohmann::json entry = {{"edit", file}, {"field", field.string()}};
       if (!consistency_only) {
+        render_all(m, cams, bg, nullptr, nullptr, nullptr);  // warm up
+        const double plain_s = render_all(m, cams, bg, nullptr, nullptr, nullptr);
+        const double exact_s = render_all(m, cams, bg, &exact, &occ, &exact_images);
+        const double grid_s = render_all(m, cams, bg, &grid, &occ, &grid_images);
+        double psnr_sum = 0;
+        for (std::size_t v = 0; v < cams.size(); ++v) psnr_sum += psnr(grid_images[v], exact_images[v]);
+        const WarpStats& ws = grid.stats(0);
+        const double pulled = static_cast<double>(ws.pulled.load());
+        std::printf(
+            "  render: unedited %.3f, edited exact %.3f (%.1fx), edited grid %.3f (%.2fx); edited occupancy %.2f s\n",
+            plain_s, exact_s, exact_s / plain_s, grid_s, grid_s / plain_s, occ_s);
+        std::printf(
+            "  grid samples: %.1f %% interpolated, %.1f %% polished, %.1f %% exact; grid vs exact renders %.1f dB\n",
+            100 * (ws.from_grid.load() - ws.polished.load()) / pulled, 100 * ws.polished.load() / pulled,
+            100 * ws.exact.load() / pulled, psnr_sum / static_cast<double>(cams.size()));
+        entry["render_seconds"] = {{"unedited", plain_s}, {"exact", exact_s}, {"grid", grid_s}};
+        entry["grid_build_seconds"] = build_s;
         const NestedInverseGrid::Stats& gs = grid.grid(0)->stats();
         t = Clock::now();
         const NestedInverseGrid whole(grid.edits()[0], InverseGridOptions{resolution, go.tolerance, {}});
@@ -232,8 +238,14 @@ int main(int argc, char** argv) {
             "  consistency (%zu held-out views): PSNR(field, splats) unedited %.2f dB, edited %.2f dB (drop %.2f dB; "
             "target <= 1.5)\n",
             test_cams.size(), p_before / n, p_after / n, (p_before - p_after) / n);
+        entry["consistency"] = {{"views", test_cams.size()},
+                                {"unedited_db", p_before / n},
+                                {"edited_db", p_after / n},
+                                {"drop_db", (p_before - p_after) / n}};
       }
+      report.push_back(entry);
     }
+    if (!report_path.empty()) tools::write_report(report_path, {{"edits", report}});
     return 0;
   });
 }
