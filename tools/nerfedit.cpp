@@ -56,7 +56,6 @@ int main(int argc, char** argv) {
     const auto [first_frame, last_frame] = tools::parse_frame_range(frame_range, frames);
     const bool stills = frame_range.empty();  // a shard renders only its frames
     const NerfModel m = tools::doing("loading " + spec.scene.string(), [&] { return NerfModel::load(spec.scene); });
-    if (m.outer()) throw InvalidInput(spec.scene.string() + ": editing a field with an outer region (scene contraction) is not supported yet");
     const std::vector<Camera> cams = tools::edit_cameras(spec, occupied_points(m));
     tools::check_image_memory(cams, spec.render.cameras ? spec.render.cameras->string() : edit_path + " render.cameras");
     tools::PathPlan paths;

@@ -150,6 +150,14 @@ void NerfModel::to_unit(const float p[3], float u[3]) const {
   for (int k = 0; k < 3; ++k) u[k] = std::clamp(y[k] * f * 0.25f + 0.5f, 0.0f, 1.0f);
 }
 
+void NerfModel::unit_frame(Eigen::Vector3d& lo, Eigen::Vector3d& ext) const {
+  for (int k = 0; k < 3; ++k) {
+    const auto a = static_cast<std::size_t>(k);
+    const double l = lo_[a], e = double(hi_[a]) - lo_[a];
+    lo(k) = outer_ ? l - 0.5 * e : l, ext(k) = outer_ ? 2 * e : e;
+  }
+}
+
 bool NerfModel::in_box(const float u[3]) const {
   if (!outer_) return true;
   for (int k = 0; k < 3; ++k)
@@ -221,7 +229,6 @@ int NerfModel::march(const float o[3], const float d[3], float jitter, int max_s
 
 NerfModel::Render NerfModel::render(const Camera& cam, const std::array<float, 3>& bg, int threads, const FieldWarp* warp,
                                     const OccupancyGrid* occupancy) const {
-  if (warp && outer_) throw InvalidInput("editing a field with an outer region (scene contraction) is not supported yet");
   Render r;
   r.rgb = Image(cam.width, cam.height, 3);
   r.alpha.assign(static_cast<std::size_t>(cam.width) * cam.height, 0.0f);
@@ -229,6 +236,8 @@ NerfModel::Render NerfModel::render(const Camera& cam, const std::array<float, 3
   std::atomic<std::size_t> total{0};
   const int cap = std::max(8, (outer_ ? 4 : 2) * march_steps_);
   (void)threads;
+  Eigen::Vector3d frame_lo, frame_ext;
+  unit_frame(frame_lo, frame_ext);
   tbb::parallel_for(tbb::blocked_range<int>(0, cam.height, 4), [&](const tbb::blocked_range<int>& rows) {
     RadianceField::Batch batch;
     RayBatch rays;
@@ -247,16 +256,15 @@ NerfModel::Render NerfModel::render(const Camera& cam, const std::array<float, 3
       empty.assign(warp ? ns : 0, 0);
       if (warp)
         for (std::size_t s = 0; s < ns; ++s) {
+          // (With the outer region only samples in the scene box are edited: edits stay inside it.)
           float* u = rays.x.data() + 3 * s;
+          if (outer_ && !in_box(u)) continue;
           Eigen::Vector3d p;
-          for (int k = 0; k < 3; ++k) p(k) = lo_[static_cast<std::size_t>(k)] + double(u[k]) * (double(hi_[static_cast<std::size_t>(k)]) - lo_[static_cast<std::size_t>(k)]);
+          for (int k = 0; k < 3; ++k) p(k) = frame_lo(k) + double(u[k]) * frame_ext(k);
           const FieldWarp::Pulled q = warp->pull(p);
           if (q.empty) empty[s] = 1;
           if (!q.moved || q.empty) continue;
-          for (int k = 0; k < 3; ++k) {
-            const auto a = static_cast<std::size_t>(k);
-            u[k] = static_cast<float>(std::clamp((q.x(k) - lo_[a]) / (double(hi_[a]) - lo_[a]), 0.0, 1.0));
-          }
+          for (int k = 0; k < 3; ++k) u[k] = static_cast<float>(std::clamp((q.x(k) - frame_lo(k)) / frame_ext(k), 0.0, 1.0));
           float* dir = rays.dirs.data() + 3 * s;
           const Eigen::Vector3d turned = (q.Rt * Eigen::Vector3d(dir[0], dir[1], dir[2])).normalized();
           for (int k = 0; k < 3; ++k) dir[k] = static_cast<float>(turned(k));

@@ -44,8 +44,7 @@ void FieldWarp::use_grid(const InverseGridOptions& options, const NerfModel* mod
     if (model && occupancy && k + 1 == edits_.size()) {
       const int r = occupancy->resolution();
       Eigen::Vector3d blo, ext;
-      for (int a = 0; a < 3; ++a)
-        blo(a) = model->box_lo()[static_cast<std::size_t>(a)], ext(a) = double(model->box_hi()[static_cast<std::size_t>(a)]) - model->box_lo()[static_cast<std::size_t>(a)];
+      model->unit_frame(blo, ext);
       o.needed = [occupancy, r, blo, ext](const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) {
         int c0[3], c1[3];
         for (int a = 0; a < 3; ++a) {
@@ -121,22 +120,18 @@ Eigen::Vector3d FieldWarp::push(const Eigen::Vector3d& x) const {
 Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor> occupied_points(const NerfModel& m) {
   const std::array<float, 3> lo = m.box_lo(), hi = m.box_hi();
   std::vector<Eigen::RowVector3f> pts;
-  if (!m.outer()) {
-    const OccupancyGrid& g = m.occupancy();
-    const int r = g.resolution();
-    for (int k = 0; k < r; ++k)
-      for (int j = 0; j < r; ++j)
-        for (int i = 0; i < r; ++i)
-          if (g.occupied_cell(i, j, k)) {
-            Eigen::RowVector3f p;
-            const int c[3] = {i, j, k};
-            for (int a = 0; a < 3; ++a) {
-              const auto u = static_cast<std::size_t>(a);
-              p(a) = lo[u] + (static_cast<float>(c[a]) + 0.5f) / static_cast<float>(r) * (hi[u] - lo[u]);
-            }
-            pts.push_back(p);
-          }
-  }
+  const OccupancyGrid& g = m.occupancy();
+  const int r = g.resolution();
+  Eigen::Vector3d flo, fext;
+  m.unit_frame(flo, fext);
+  const int first = m.outer() ? r / 4 : 0, last = m.outer() ? r - r / 4 : r;  // the scene box's cells
+  for (int k = first; k < last; ++k)
+    for (int j = first; j < last; ++j)
+      for (int i = first; i < last; ++i)
+        if (g.occupied_cell(i, j, k)) {
+          const Eigen::Vector3d c = flo + (Eigen::Vector3d(i, j, k).array() + 0.5).matrix().cwiseProduct(fext) / r;
+          pts.push_back(c.cast<float>().transpose());
+        }
   if (pts.empty())
     for (int k = 0; k < 8; ++k) {
       Eigen::RowVector3f p;
@@ -149,12 +144,20 @@ Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor> occupied_points(const N
 }
 
 OccupancyGrid edited_occupancy(const NerfModel& m, const FieldWarp& warp, std::size_t* left_box) {
-  if (m.outer()) throw InvalidInput("editing a field with an outer region (scene contraction) is not supported yet");
   const OccupancyGrid& g = m.occupancy();
   const int r = g.resolution();
-  const std::array<float, 3> lo = m.box_lo(), hi = m.box_hi();
+  // Cells map to world linearly over the scene box (unit_frame); with an outer region, edits must
+  // stay inside the box, where that holds.
   Eigen::Vector3d blo, ext;
-  for (int k = 0; k < 3; ++k) blo(k) = lo[static_cast<std::size_t>(k)], ext(k) = double(hi[static_cast<std::size_t>(k)]) - lo[static_cast<std::size_t>(k)];
+  m.unit_frame(blo, ext);
+  if (m.outer()) {
+    Eigen::Vector3d box_lo, box_hi;
+    for (int a = 0; a < 3; ++a) box_lo(a) = m.box_lo()[static_cast<std::size_t>(a)], box_hi(a) = m.box_hi()[static_cast<std::size_t>(a)];
+    for (const NestedCageMap& e : warp.edits())
+      if ((e.lo().array() < box_lo.array()).any() || (e.hi().array() > box_hi.array()).any())
+        throw InvalidInput(e.options().name + ".outer: the outer cage reaches beyond the field's scene box; a field with an outer region "
+                           "(scene contraction) is edited inside its box only");
+  }
   auto cell_lo = [&](int i, int j, int k) { return Eigen::Vector3d(blo + Eigen::Vector3d(i, j, k).cwiseProduct(ext) / r); };
   auto reached = [&](int i, int j, int k) {  // the cell overlaps some edit's outer box
     const Eigen::Vector3d a = cell_lo(i, j, k), b = cell_lo(i + 1, j + 1, k + 1);
@@ -186,7 +189,8 @@ OccupancyGrid edited_occupancy(const NerfModel& m, const FieldWarp& warp, std::s
         const Eigen::Vector3d u = (warp.push(x) - blo).cwiseQuotient(ext) * r;
         const int ci = std::clamp(static_cast<int>(std::floor(u(0))), 0, r - 1), cj = std::clamp(static_cast<int>(std::floor(u(1))), 0, r - 1),
                   ck = std::clamp(static_cast<int>(std::floor(u(2))), 0, r - 1);
-        if ((u.array() >= 0).all() && (u.array() < r).all())
+        const double in_lo = m.outer() ? 0.25 * r : 0, in_hi = m.outer() ? 0.75 * r : r;  // the scene box's cells
+        if ((u.array() >= in_lo).all() && (u.array() < in_hi).all())
           hit.push_back(index(ci, cj, ck));
         else
           left = true;

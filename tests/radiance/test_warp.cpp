@@ -161,9 +161,41 @@ TEST_CASE("field warp: a turned part turns the view directions and moves its occ
     edited_occupancy(m, beyond, &left);
     CHECK(left > 0);
   }
-  // A model with an outer region is refused, clearly.
+  // A model with an outer region (scene contraction) is edited inside its scene box, where its
+  // cells map to world linearly over twice the box: the same cells show up turned; an identity
+  // edit renders to the bit as none; an outer cage reaching beyond the box is refused.
   NerfModel o(m.field().config(), m.occupancy().options(), {-1, -1, -1}, {1, 1, 1}, 64, 1, true);
-  CHECK_THROWS_WITH(edited_occupancy(o, warp), Catch::Contains("outer region"));
+  Rng rng(4);
+  for (float& p : o.field().grid().params()) p = static_cast<float>(rng.normal() * 2);
+  o.update_occupancy(1.0, 5);
+  const OccupancyGrid occ_o = edited_occupancy(o, warp);
+  const int ro = occ_o.resolution();
+  int checked_o = 0;
+  for (int k = 0; k < ro; ++k)
+    for (int j = 0; j < ro; ++j)
+      for (int i = 0; i < ro; ++i) {
+        const Eigen::Vector3d c = (Eigen::Vector3d(i, j, k).array() + 0.5) / ro * 4 - 2;
+        if ((c.array().abs() > 0.2).any() || !o.occupancy().occupied_cell(i, j, k)) continue;
+        const Eigen::Vector3d u = ((R * c).array() + 2) / 4 * ro;
+        CHECK(occ_o.occupied_cell(static_cast<int>(u(0)), static_cast<int>(u(1)), static_cast<int>(u(2))));
+        ++checked_o;
+      }
+  CHECK(checked_o > 3);
+  std::vector<NestedCageMap> still;
+  still.emplace_back(box(-0.4, 0.3), box(-0.4, 0.3).V, box(-0.8, 0.7), NestedCageOptions{});
+  const FieldWarp none(std::move(still));
+  const OccupancyGrid occ_none = edited_occupancy(o, none);
+  CHECK(occ_none.bits() == o.occupancy().bits());
+  const NerfModel::Render plain = o.render(view(), {1, 1, 1}), edited = o.render(view(), {1, 1, 1}, 0, &none, &occ_none);
+  CHECK(plain.samples > 1000);
+  CHECK(edited.rgb.data == plain.rgb.data);
+  CHECK(none.stats(0).pulled > 100);
+  const NerfModel::Render turned = o.render(view(), {1, 1, 1}, 0, &warp, &occ_o);
+  CHECK(turned.rgb.data != plain.rgb.data);
+  std::vector<NestedCageMap> wide;
+  wide.emplace_back(box(-0.35, 0.35), target, box(-1.5, 1.5), NestedCageOptions{});
+  const FieldWarp beyond(std::move(wide));
+  CHECK_THROWS_WITH(edited_occupancy(o, beyond), Catch::Contains("edit.outer: the outer cage reaches beyond the field's scene box"));
 }
 
 TEST_CASE("field warp: turning the whole scene renders like the original seen from the counter-turned camera", "[radiance][warp][slow]") {

@@ -134,6 +134,10 @@ class NerfModel {
   void to_unit(const float p[3], float u[3]) const;
   /// Whether a unit-cube position lies in the scene box (always, without the outer region).
   bool in_box(const float u[3]) const;
+  /// The world box the unit cube maps to linearly where it covers the scene box (u ↦ lo + u·ext):
+  /// the scene box itself, or with the outer region the box twice its size whose middle half
+  /// (u in [¼, ¾]) is the scene box (beyond it the contraction bends).
+  void unit_frame(Eigen::Vector3d& lo, Eigen::Vector3d& ext) const;
   /// Per occupancy cell, the world marching step there over the step in the box (1 without the
   /// outer region): the occupancy threshold is an optical thickness per step actually taken.
   const std::vector<float>& cell_step_scale() const { return cell_scale_; }

@@ -12,7 +12,8 @@
 ///    box keep their canonical state.
 /// Where nothing moves (outside every outer cage, an identity edit), samples, directions and
 /// occupancy are left exactly as they were: an identity edit renders to the bit as no edit.
-/// Fields with an outer region (scene contraction) are not supported yet.
+/// Fields with an outer region (scene contraction) are edited inside their scene box: samples
+/// there are warped in world coordinates, the contracted space beyond is left as it is.
 #include <sd/core/coords/nested.h>
 #include <sd/radiance/occupancy.h>
 
@@ -73,15 +74,15 @@ class FieldWarp {
   std::unique_ptr<WarpStats[]> stats_;
 };
 
-/// The occupancy grid of the edited field: the model's, with every occupied cell inside an edit's
-/// reach pushed forward through the edits (see the file comment). Throws InvalidInput for a model
-/// with an outer region.
-/// The centres of the model's occupied cells in world coordinates (its box corners when none is
-/// occupied, or for a model with an outer region): what an orbit around the field frames.
+/// The centres of the model's occupied cells inside its scene box in world coordinates (the box
+/// corners when none is occupied): what an orbit around the field frames.
 Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor> occupied_points(const NerfModel& model);
 
-/// `left_box`, when given, counts the occupied canonical cells the edits push (partly) out of the
-/// field's box: the renderer marches only the box, so that content is not drawn.
+/// The occupancy grid of the edited field: the model's, with every occupied cell inside an edit's
+/// reach pushed forward through the edits (see the file comment). `left_box`, when given, counts
+/// the occupied canonical cells the edits push (partly) out of the field's scene box: the
+/// renderer edits samples in the box only, so that content is not drawn. With an outer region the
+/// edits' outer cages must lie inside the scene box (InvalidInput otherwise).
 OccupancyGrid edited_occupancy(const NerfModel& model, const FieldWarp& warp, std::size_t* left_box = nullptr);
 
 }  // namespace sd
