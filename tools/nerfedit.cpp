@@ -47,7 +47,12 @@ int main(int argc, char** argv) {
   return tools::run_tool("nerfedit", argc, argv, app, [&]() -> int {
     const tools::ThreadLimit limit(threads);
     const auto t0 = Clock::now();
-    const tools::EditSpec spec = tools::doing("reading " + edit_path, [&] { return tools::read_edit_spec(edit_path); });
+    // Auto inner cages are built around the field's occupied cells in their region.
+    const tools::SceneContent content = [](const fs::path& scene, const Region& region) {
+      if (scene.extension() != ".ngp") throw InvalidInput("scene: " + scene.string() + " is not a radiance-field checkpoint (.ngp from nerftrain)");
+      return tools::gaussians_in(occupied_gaussians(NerfModel::load(scene)), region);
+    };
+    const tools::EditSpec spec = tools::doing("reading " + edit_path, [&] { return tools::read_edit_spec(edit_path, content); });
     if (spec.scene.extension() != ".ngp")
       throw InvalidInput(edit_path + ": scene: " + spec.scene.string() + " is not a radiance-field checkpoint (.ngp from nerftrain)");
     if (!fs::exists(spec.scene)) throw InvalidInput(edit_path + ": scene: " + spec.scene.string() + ": no such file");
@@ -168,6 +173,7 @@ int main(int argc, char** argv) {
                        {"name", e.name},
                        {"mode", e.options.mode == NestedMode::Continuous ? "continuous" : "discrete"},
                        {"coords", e.options.coords == Coords::Mvc ? "mvc" : "green"},
+                       {"inner", e.inner_rule},
                        {"outer", e.outer_rule},
                        {"inner_vertices", e.inner.V.rows()},
                        {"outer_vertices", e.outer.V.rows()},

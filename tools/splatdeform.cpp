@@ -45,7 +45,11 @@ double since(std::chrono::steady_clock::time_point t) {
 int edit_splats(const std::string& edit_path, std::string scene, const std::string& out_path, const std::string& render_dir,
                 const std::string& report_path, int frames_option, const std::string& frame_range, int threads, bool quiet) {
   const auto t_all = std::chrono::steady_clock::now();
-  const tools::EditSpec spec = tools::doing("reading " + edit_path, [&] { return tools::read_edit_spec(edit_path); });
+  // Auto inner cages are built around the scene's Gaussians in their region.
+  const tools::SceneContent content = [&](const fs::path& file_scene, const Region& region) {
+    return tools::gaussians_in(read_gaussians(scene.empty() ? file_scene : fs::path(scene)), region);
+  };
+  const tools::EditSpec spec = tools::doing("reading " + edit_path, [&] { return tools::read_edit_spec(edit_path, content); });
   if (scene.empty()) scene = spec.scene.string();
   const std::string scene_ext = lower_extension(scene);
   if (scene_ext != ".ply" && scene_ext != ".splat")

@@ -143,6 +143,24 @@ Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor> occupied_points(const N
   return out;
 }
 
+Gaussians occupied_gaussians(const NerfModel& m) {
+  const auto centres = occupied_points(m);
+  Gaussians g;
+  const bool any = m.occupancy().occupied_fraction() > 0;
+  g.resize(any ? centres.rows() : 0, 0);
+  if (!any) return g;
+  Eigen::Vector3d flo, fext;
+  m.unit_frame(flo, fext);
+  const Eigen::Vector3f half = (0.5 * fext / m.occupancy().resolution()).cast<float>();
+  for (Eigen::Index i = 0; i < centres.rows(); ++i) {
+    g.means.row(i) = centres.row(i);
+    g.rotations.row(i) << 1, 0, 0, 0;
+    for (int a = 0; a < 3; ++a) g.log_scales(i, a) = std::log(half(a));
+    g.opacity_logits(i) = 4;
+  }
+  return g;
+}
+
 OccupancyGrid edited_occupancy(const NerfModel& m, const FieldWarp& warp, std::size_t* left_box) {
   const OccupancyGrid& g = m.occupancy();
   const int r = g.resolution();

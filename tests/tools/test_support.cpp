@@ -9,6 +9,7 @@
 #include "spec.h"
 
 #include <sd/core/file.h>
+#include <sd/core/coords/mean_value.h>
 #include <sd/core/mesh/io.h>
 
 #include <Eigen/Geometry>
@@ -194,7 +195,13 @@ TEST_CASE("edit files: every error is one line naming the file, the JSON path an
       {file(R"({"inner": "inner.obj", "outer": {"offset": -1}, "target": "x.obj"})"), f + ": edits[0].outer.offset: must be positive"},
       {file(R"({"inner": {"box": [[0,0,0],[1,0,1]]}, "outer": {"offset": 0.2}, "target": "x.obj"})"), f + ": edits[0].inner.box: a box needs x0 < x1"},
       {file(R"({"inner": {"auto": {"region": "box:0,0,0,1,1,1"}}, "outer": {"offset": 0.2}, "target": "x.obj"})"),
-       f + ": edits[0].inner.auto: cages built around a part of the scene are not supported yet"},
+       f + ": edits[0].inner.auto: give {\"region\": \"box:x0,y0,z0,x1,y1,z1\", \"vertices\": N}"},
+      {file(R"({"inner": {"auto": {"region": "box:0,0,0,1,1,1", "vertices": 30}}, "outer": {"offset": 0.2}, "target": "x.obj"})"),
+       f + ": edits[0].inner.auto: a cage built around a part of the scene needs the scene"},
+      {file(R"({"inner": {"auto": {"region": "cube:1", "vertices": 30}}, "outer": {"offset": 0.2}, "target": "x.obj"})"),
+       f + ": edits[0].inner.auto.region: "},
+      {file(R"({"inner": {"auto": {"region": "box:0,0,0,1,1,1", "vertices": 3}}, "outer": {"offset": 0.2}, "target": "x.obj"})"),
+       f + ": edits[0].inner.auto.vertices: must be in 8..100000"},
       {file(ok_edit.substr(0, ok_edit.size() - 1) + R"(, "mode": "smooth"})"), f + ": edits[0].mode: must be \"continuous\" or \"discrete\""},
       {file(ok_edit.substr(0, ok_edit.size() - 1) + R"(, "coords": 3})"), f + ": edits[0].coords: must be a string"},
       {file(ok_edit, R"(, "frames": -1)"), f + ": frames: must be in 0..100000, not -1"},
@@ -209,15 +216,74 @@ TEST_CASE("edit files: every error is one line naming the file, the JSON path an
   }
 }
 
+namespace {
+// A blob of small Gaussians filling the middle of a region's box: content for auto inner cages.
+Gaussians blob_in(const Region& r) {
+  const Eigen::Vector3d lo = r.kind == Region::Kind::Box ? Eigen::Vector3d(r.lo.cwiseMin(r.hi)) : Eigen::Vector3d::Constant(-1);
+  const Eigen::Vector3d hi = r.kind == Region::Kind::Box ? Eigen::Vector3d(r.lo.cwiseMax(r.hi)) : Eigen::Vector3d::Constant(1);
+  const Eigen::Vector3d c = 0.5 * (lo + hi), h = 0.3 * (hi - lo);
+  Gaussians g;
+  g.resize(6 * 6 * 6, 0);
+  Eigen::Index n = 0;
+  for (int k = 0; k < 6; ++k)
+    for (int j = 0; j < 6; ++j)
+      for (int i = 0; i < 6; ++i, ++n) {
+        const Eigen::Vector3d p = c + ((Eigen::Vector3d(i, j, k) / 5.0).array() * 2 - 1).matrix().cwiseProduct(h);
+        g.means.row(n) = p.cast<float>().transpose();
+        g.rotations.row(n) << 1, 0, 0, 0;
+        g.log_scales.row(n) = (h / 10).array().log().cast<float>().transpose();
+        g.opacity_logits(n) = 4;
+      }
+  return g;
+}
+}  // namespace
+
+TEST_CASE("edit files: an auto inner cage is built around the scene's content in its region", "[tools][support][edit]") {
+  test::TempDir d;
+  write_file_atomic(d / "e.json", R"({
+    "splatdeform_edit": 1, "scene": "scene.ply",
+    "edits": [{"inner": {"auto": {"region": "box:-1,-1,-1,1,2,1", "vertices": 40}}, "outer": {"offset": 0.3},
+               "target": {"ops": [{"op": "translate", "by": [0.05, 0, 0]}]}, "mode": "discrete"}] })");
+  fs::path asked;
+  Region got;
+  const tools::EditSpec s = tools::read_edit_spec(d / "e.json", [&](const fs::path& scene, const Region& r) {
+    asked = scene, got = r;
+    return blob_in(r);
+  });
+  CHECK(asked == d / "scene.ply");
+  CHECK(got.kind == Region::Kind::Box);
+  REQUIRE(s.edits.size() == 1);
+  const tools::EditSpecEntry& e = s.edits[0];
+  CHECK(e.inner_rule == "auto");
+  CHECK(e.inner.V.rows() >= 8);
+  CHECK(e.inner.V.rows() <= 40);
+  // The cage holds the content it was built around, and stays near it.
+  const Gaussians blob = blob_in(got);
+  const MvcEvaluator inside(e.inner);
+  MvcEvaluator::Scratch scratch;
+  std::vector<double> w(static_cast<std::size_t>(e.inner.V.rows()));
+  for (Eigen::Index i = 0; i < blob.size(); ++i) CHECK(inside.evaluate(blob.means.row(i).cast<double>().transpose(), w.data(), nullptr, scratch, true) >= 0.5);
+  const Eigen::Vector3d ext = e.inner.V.colwise().maxCoeff() - e.inner.V.colwise().minCoeff();
+  CHECK(ext.x() < 1.8);  // the blob spans 1.2 in x (1.56 with its Gaussians three deviations out); not the region box (2)
+  // A region that selects nothing of the scene.
+  CHECK_THROWS_WITH(tools::read_edit_spec(d / "e.json", [](const fs::path&, const Region&) { return Gaussians(); }),
+                    Catch::Contains("edits[0].inner.auto.region: selects 0 of the scene's Gaussians or cells"));
+  // gaussians_in keeps the centres inside the region.
+  Gaussians two;
+  two.resize(2, 0);
+  two.means << 0, 0, 0, 5, 5, 5;
+  CHECK(tools::gaussians_in(two, got).size() == 1);
+}
+
 TEST_CASE("edit files: the examples in scenes/edits are valid", "[tools][support][edit]") {
   int n = 0;
   for (const auto& entry : fs::directory_iterator(fs::path(SD_SOURCE_DIR) / "scenes" / "edits")) {
     if (entry.path().extension() != ".json") continue;
     INFO(entry.path());
-    const tools::EditSpec s = tools::read_edit_spec(entry.path());
+    const tools::EditSpec s = tools::read_edit_spec(entry.path(), [](const fs::path&, const Region& r) { return blob_in(r); });
     CHECK(!s.edits.empty());
     CHECK(s.scene.extension() == ".ngp");
     ++n;
   }
-  CHECK(n >= 2);
+  CHECK(n >= 3);
 }

@@ -1081,6 +1081,22 @@ TEST_CASE("splatdeform --edit: the edit file's forward map on a splat scene; an 
   r = run("splatdeform --edit " + (d / "same.json").string() + " -o " + (d / "same.ply").string() + " --quiet", d.path());
   REQUIRE(r.code == 0);
   CHECK(test::read_bytes(d / "same.ply") == test::read_bytes(d / "limb.ply"));
+  // An inner cage built around the scene's Gaussians in a region ({"auto": …}) moves them.
+  {
+    nlohmann::json au = edit(by);
+    char region[160];
+    std::snprintf(region, sizeof region, "box:%g,%g,%g,%g,%g,%g", ilo.x(), ilo.y(), ilo.z(), ihi.x(), ihi.y(), ihi.z());
+    au["edits"][0]["inner"] = {{"auto", {{"region", region}, {"vertices", 24}}}};
+    au["edits"][0]["outer"] = {{"offset", 0.5}};
+    write_file_atomic(d / "auto.json", au.dump());
+    r = run("splatdeform --edit " + (d / "auto.json").string() + " -o " + (d / "auto.ply").string() + " --report " + (d / "a.json").string() +
+                " --quiet",
+            d.path());
+    INFO(r.err);
+    REQUIRE(r.code == 0);
+    const auto arep = nlohmann::json::parse(test::read_bytes(d / "a.json"));
+    CHECK(arep["moved"].get<int>() >= inside);  // everything in the region, and what the cage's margin takes along
+  }
   // An animation: frame 0 renders the rest scene, the last the full edit, to the bit; a shard
   // renders its frames alone; frames without --render-dir are refused.
   r = run("splatdeform --edit " + (d / "move.json").string() + " -o " + (d / "m2.ply").string() + " --render-dir " + (d / "an").string() +

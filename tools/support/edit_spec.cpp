@@ -9,6 +9,7 @@
 #include <sd/core/error.h>
 #include <sd/core/file.h>
 #include <sd/core/mesh/io.h>
+#include <sd/splat/splat_cage.h>
 #include <sd/splat/transport.h>
 
 #include <Eigen/Geometry>
@@ -146,7 +147,16 @@ Mesh offset_outer_cage(const Mesh& inner, double distance, std::string& rule) {
   }
 }
 
-EditSpec read_edit_spec(const fs::path& file) {
+Gaussians gaussians_in(const Gaussians& g, const Region& region) {
+  Mesh points;
+  points.V = g.means.cast<double>();
+  points.F.resize(0, 3);
+  Gaussians part = g;
+  part.filter(select_region(points, region));
+  return part;
+}
+
+EditSpec read_edit_spec(const fs::path& file, const SceneContent& content) {
   const std::string where = file.string();
   try {
     json j;
@@ -213,9 +223,36 @@ EditSpec read_edit_spec(const fs::path& file) {
         entry.inner = read_cage_file(in, base);
       } else {
         in.keys({"box", "auto"});
-        if (in.has("auto")) in.at("auto").fail("cages built around a part of the scene are not supported yet: give a cage file or a box");
-        if (!in.has("box")) in.fail("give a cage file, {\"box\": [[x0,y0,z0],[x1,y1,z1]]}");
-        entry.inner = box_cage(in.at("box"));
+        if (in.has("auto")) {
+          // Built by the splat cage builder around the scene's content in the region.
+          const Node a = in.at("auto");
+          a.keys({"region", "vertices"});
+          if (!a.has("region") || !a.has("vertices")) a.fail("give {\"region\": \"box:x0,y0,z0,x1,y1,z1\", \"vertices\": N}");
+          const Region region = [&] {
+            try {
+              return parse_region(a.at("region").str());
+            } catch (const InvalidInput& x) {
+              a.at("region").fail(x.what());
+            }
+          }();
+          const int vertices = a.at("vertices").integer(8, 100000);
+          if (!content) a.fail("a cage built around a part of the scene needs the scene (nerfedit or splatdeform --edit)");
+          const Gaussians part = content(spec.scene, region);
+          if (part.size() < 4) a.at("region").fail("selects " + std::to_string(part.size()) + " of the scene's Gaussians or cells: too few to build a cage around");
+          SplatCageOptions co;
+          co.cage.simplify.target_vertices = vertices;
+          co.cage.name = a.path;
+          try {
+            entry.inner = build_splat_cage(part, co).cage;
+          } catch (const InvalidInput& x) {
+            a.fail(x.what());
+          }
+          entry.inner_rule = "auto";
+        } else {
+          if (!in.has("box")) in.fail("give a cage file, {\"box\": [[x0,y0,z0],[x1,y1,z1]]} or {\"auto\": {\"region\": ..., \"vertices\": N}}");
+          entry.inner = box_cage(in.at("box"));
+          entry.inner_rule = "box";
+        }
       }
       check_cage(entry.inner, in.path);
       if (e.has("mode")) {

@@ -13,6 +13,7 @@
 
 #include <array>
 #include <filesystem>
+#include <functional>
 #include <optional>
 #include <string>
 #include <vector>
@@ -31,6 +32,7 @@ struct EditSpecEntry {
   Mesh inner, outer;
   Eigen::MatrixX3d target;          ///< the edited inner cage's vertices
   std::vector<EditSpecOp> ops;      ///< when the target was scripted (animations interpolate them)
+  std::string inner_rule = "file";  ///< "file", "box" or "auto" (built around a part of the scene)
   std::string outer_rule;           ///< "file", "box", "offset" or "offset (box: the offset surface was not a valid cage)"
   NestedCageOptions options;
 };
@@ -50,8 +52,18 @@ struct EditSpec {
   int frames = 0;
 };
 
+/// What an inner cage `{"auto": {"region": …, "vertices": N}}` is built around: the scene's
+/// content inside the region as Gaussians (a splat scene's own; a field's occupied cells as
+/// small round Gaussians). Given the scene path the file names.
+using SceneContent = std::function<Gaussians(const std::filesystem::path& scene, const Region& region)>;
+
 /// Reads and checks an edit file. Throws InvalidInput (one line: file, JSON path, problem).
-EditSpec read_edit_spec(const std::filesystem::path& file);
+/// `content` builds auto inner cages (the splat cage builder around the region's content);
+/// without it an auto inner cage is an error.
+EditSpec read_edit_spec(const std::filesystem::path& file, const SceneContent& content = {});
+
+/// The Gaussians of `g` whose centres lie in `region` (SceneContent for a splat scene).
+Gaussians gaussians_in(const Gaussians& g, const Region& region);
 
 class Progress;
 

@@ -16,6 +16,7 @@
 /// there are warped in world coordinates, the contracted space beyond is left as it is.
 #include <sd/core/coords/nested.h>
 #include <sd/radiance/occupancy.h>
+#include <sd/splat/gaussians.h>
 
 #include <atomic>
 #include <memory>
@@ -77,6 +78,10 @@ class FieldWarp {
 /// The centres of the model's occupied cells inside its scene box in world coordinates (the box
 /// corners when none is occupied): what an orbit around the field frames.
 Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor> occupied_points(const NerfModel& model);
+
+/// The occupied cells inside the scene box as round Gaussians (centre, half a cell across, opaque):
+/// the field's content for the splat cage builder (edit files' auto inner cages).
+Gaussians occupied_gaussians(const NerfModel& model);
 
 /// The occupancy grid of the edited field: the model's, with every occupied cell inside an edit's
 /// reach pushed forward through the edits (see the file comment). `left_box`, when given, counts
