@@ -26,8 +26,8 @@ echo "demo: deforming the scene through the cage"
 "$BIN/splatdeform" "$OUT/creature.ply" --cage "$OUT/cage.obj" --target "$OUT/edit.obj" -o "$OUT/creature_deformed.ply" \
   --render-dir "$OUT/deform" --orbit 4 --width 640 --height 480 --elevation 20 --background 0.93,0.94,0.96 \
   --report "$OUT/deform.json"
-echo "demo: the same nested-cage edit (scenes/edits/creature_head_tilt.json) on the splats and on a radiance field"
-"$BIN/splatdeform" --edit scenes/edits/creature_head_tilt.json "$OUT/creature.ply" -o "$OUT/splat_edit/creature_edited.ply" \
+echo "demo: the same nested-cage edit (scenes/edits/creature_tail_lift.json) on the splats and on a radiance field"
+"$BIN/splatdeform" --edit scenes/edits/creature_tail_lift.json "$OUT/creature.ply" -o "$OUT/splat_edit/creature_edited.ply" \
   --render-dir "$OUT/splat_edit" --report "$OUT/splat_edit/report.json"
 test -f out/nerf/creature/transforms_test.json || { rm -rf out/nerf/creature && bash scripts/nerf_dataset.sh "$BIN"; }
 echo "demo: training the creature's radiance field (a short recipe: 1500 steps)"
@@ -35,7 +35,7 @@ echo "demo: training the creature's radiance field (a short recipe: 1500 steps)"
 # (the head tilt lifts the head above the data's tight box, sd_box).
 "$BIN/nerftrain" out/nerf/creature/transforms_train.json -o out/nerf/creature.ngp --steps 1500 --box=-2,-0.5,-1.2,2,3.2,1.2 \
   --report "$OUT/nerf_train.json"
-"$BIN/nerfedit" scenes/edits/creature_head_tilt.json -o "$OUT/nerf_edit" --report "$OUT/nerf_edit/report.json"
+"$BIN/nerfedit" scenes/edits/creature_tail_lift.json -o "$OUT/nerf_edit" --report "$OUT/nerf_edit/report.json"
 echo "demo: done."
 echo "  scene       $OUT/creature.ply (mesh $OUT/creature.obj), orbit views $OUT/orbit/, overview $OUT/overview.png"
 echo "  cage        $OUT/cage.obj, edited $OUT/edit.obj"

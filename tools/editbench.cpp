@@ -74,7 +74,8 @@ int main(int argc, char** argv) {
       "Benchmark nested-cage edits of a radiance field: render time edited vs unedited, warp grid build, grid vs exact "
       "error, "
       "and (with --splats/--cameras) splat/field consistency."};
-  std::vector<std::string> edits{"scenes/edits/creature_head_tilt.json", "scenes/edits/creature_head_move.json"};
+  std::vector<std::string> edits{"scenes/edits/creature_tail_lift.json", "scenes/edits/creature_head_tilt.json",
+                                  "scenes/edits/creature_head_move.json"};
   std::string scene, splats, cameras, dump, report_path;
   int resolution = 96, consistency_views = 10;
   bool consistency_only = false;
@@ -91,7 +92,10 @@ int main(int argc, char** argv) {
     nlohmann::json report = nlohmann::json::array();
     std::printf("editbench: %d³ warp grid, default tolerance; times in seconds for all views together\n", resolution);
     for (const std::string& file : edits) {
-      const tools::EditSpec spec = tools::read_edit_spec(file);
+      // (An auto inner cage is built around the field's occupied cells, and the splats get the same maps.)
+      const tools::EditSpec spec = tools::read_edit_spec(file, [&](const fs::path& s, const Region& region) {
+        return tools::gaussians_in(occupied_gaussians(NerfModel::load(scene.empty() ? s : fs::path(scene))), region);
+      });
       const fs::path field = scene.empty() ? spec.scene : fs::path(scene);
       const NerfModel m = NerfModel::load(field);
       const std::vector<Camera> cams = tools::edit_cameras(spec, occupied_points(m));

@@ -1131,9 +1131,9 @@ TEST_CASE("splatdeform --edit: the edit file's forward map on a splat scene; an 
 
 TEST_CASE("nested-cage edits: one edit file on the bundled splat scene and on a field trained on its renders agrees from held-out views", "[tools][edit][slow]") {
   // Issue 13's consistency claim: PSNR(edited field, edited splats) ≥ PSNR(unedited field,
-  // unedited splats) − 1.5 dB. The edit: the head and neck turned 30° about the vertical inside
-  // the demo's cages (the demo's own 30° tilt shows the head from below the data's −10° views and
-  // loses 2.2 dB: see the README).
+  // unedited splats) − 1.5 dB. The edits: the tail lift of scenes/edits, and the head and neck
+  // turned 30° about the vertical inside the head tilt's cages (the 30° tilt itself shows the head
+  // from below the data's −10° views and loses 2.2 dB: see the README).
   test::TempDir d;
   const std::string src = SD_SOURCE_DIR;
   Run r = run("makescene " + src + "/scenes/creature.json -o " + (d / "creature.ply").string() + " --quiet", d.path());
@@ -1150,15 +1150,23 @@ TEST_CASE("nested-cage edits: one edit file on the bundled splat scene and on a 
   e["scene"] = "f.ngp";
   e["edits"][0]["target"]["ops"][0]["axis"] = {0, 1, 0};
   write_file_atomic(d / "turn.json", e.dump());
-  r = run("editbench " + (d / "turn.json").string() + " --splats " + (d / "creature.ply").string() + " --cameras " +
+  // And the issue's own example, the continuous tail lift with its inner cage built around the tail.
+  nlohmann::json tail = nlohmann::json::parse(test::read_bytes(fs::path(src) / "scenes" / "edits" / "creature_tail_lift.json"));
+  tail["scene"] = "f.ngp";
+  write_file_atomic(d / "tail.json", tail.dump());
+  r = run("editbench " + (d / "turn.json").string() + " " + (d / "tail.json").string() + " --splats " + (d / "creature.ply").string() + " --cameras " +
               (d / "data" / "transforms_test.json").string() + " --consistency-only --report " + (d / "r.json").string(),
           d.path());
   INFO(r.err);
   REQUIRE(r.code == 0);
-  const auto c = nlohmann::json::parse(test::read_bytes(d / "r.json"))["edits"][0]["consistency"];
-  INFO(c.dump());
-  CHECK(c["views"] == 10);
-  CHECK(c["unedited_db"].get<double>() > 30);        // the field learned the scene (33.9 dB measured)
-  CHECK(c["drop_db"].get<double>() <= 1.5);          // 1.30 dB measured
-  CHECK(c["drop_db"].get<double>() > 0.05);          // the edit is there to see (a rigid turn of everything: 0.12)
+  const auto rep = nlohmann::json::parse(test::read_bytes(d / "r.json"))["edits"];
+  REQUIRE(rep.size() == 2);
+  for (const auto& entry : rep) {
+    const auto& c = entry["consistency"];
+    INFO(entry.dump());
+    CHECK(c["views"] == 10);
+    CHECK(c["unedited_db"].get<double>() > 30);  // the field learned the scene (33.9 dB measured)
+    CHECK(c["drop_db"].get<double>() <= 1.5);    // 1.30 dB (head turn) and 0.37 dB (tail lift) measured
+    CHECK(c["drop_db"].get<double>() > 0.05);    // the edit is there to see (a rigid turn of everything: 0.12)
+  }
 }
