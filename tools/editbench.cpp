@@ -16,6 +16,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <optional>
 
 #include "cli.h"
 #include "edit_spec.h"
@@ -93,11 +94,13 @@ int main(int argc, char** argv) {
     std::printf("editbench: %d³ warp grid, default tolerance; times in seconds for all views together\n", resolution);
     for (const std::string& file : edits) {
       // (An auto inner cage is built around the field's occupied cells, and the splats get the same maps.)
+      std::optional<NerfModel> loaded;  // (loaded once, for the auto cages and the renders)
       const tools::EditSpec spec = tools::read_edit_spec(file, [&](const fs::path& s, const Region& region) {
-        return tools::gaussians_in(occupied_gaussians(NerfModel::load(scene.empty() ? s : fs::path(scene))), region);
+        if (!loaded) loaded.emplace(NerfModel::load(scene.empty() ? s : fs::path(scene)));
+        return tools::gaussians_in(occupied_gaussians(*loaded), region);
       });
       const fs::path field = scene.empty() ? spec.scene : fs::path(scene);
-      const NerfModel m = NerfModel::load(field);
+      const NerfModel m = loaded ? std::move(*loaded) : NerfModel::load(field);
       const std::vector<Camera> cams = tools::edit_cameras(spec, occupied_points(m));
       const auto& bg = spec.render.background;
       std::printf("\n%s (%s, %s; field %s; %zu views %dx%d)\n", file.c_str(),

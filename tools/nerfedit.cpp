@@ -13,6 +13,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <optional>
 
 namespace fs = std::filesystem;
 using namespace sd;
@@ -48,9 +49,12 @@ int main(int argc, char** argv) {
     const tools::ThreadLimit limit(threads);
     const auto t0 = Clock::now();
     // Auto inner cages are built around the field's occupied cells in their region.
-    const tools::SceneContent content = [](const fs::path& scene, const Region& region) {
+    // (Loaded once: the field they need is the one rendered below.)
+    std::optional<NerfModel> loaded;
+    const tools::SceneContent content = [&](const fs::path& scene, const Region& region) {
       if (scene.extension() != ".ngp") throw InvalidInput("scene: " + scene.string() + " is not a radiance-field checkpoint (.ngp from nerftrain)");
-      return tools::gaussians_in(occupied_gaussians(NerfModel::load(scene)), region);
+      if (!loaded) loaded.emplace(NerfModel::load(scene));
+      return tools::gaussians_in(occupied_gaussians(*loaded), region);
     };
     const tools::EditSpec spec = tools::doing("reading " + edit_path, [&] { return tools::read_edit_spec(edit_path, content); });
     if (spec.scene.extension() != ".ngp")
@@ -60,7 +64,7 @@ int main(int argc, char** argv) {
     if (!frame_range.empty() && frames == 0) throw InvalidInput("--frame-range " + frame_range + ": no animation (give --frames N or \"frames\" in the edit file)");
     const auto [first_frame, last_frame] = tools::parse_frame_range(frame_range, frames);
     const bool stills = frame_range.empty();  // a shard renders only its frames
-    const NerfModel m = tools::doing("loading " + spec.scene.string(), [&] { return NerfModel::load(spec.scene); });
+    const NerfModel m = loaded ? std::move(*loaded) : tools::doing("loading " + spec.scene.string(), [&] { return NerfModel::load(spec.scene); });
     const std::vector<Camera> cams = tools::edit_cameras(spec, occupied_points(m));
     tools::check_image_memory(cams, spec.render.cameras ? spec.render.cameras->string() : edit_path + " render.cameras");
     tools::PathPlan paths;
@@ -105,9 +109,10 @@ int main(int argc, char** argv) {
     };
     nlohmann::json frame_list = nlohmann::json::array();
     double frames_s = 0;
+    std::unique_ptr<Edited> last_edit;
     if (frames > 0) {
       const auto t_frames = Clock::now();
-      std::unique_ptr<Edited> current;
+      std::unique_ptr<Edited>& current = last_edit;
       frame_list = tools::render_frames(
           [&](int k) -> tools::FrameRenderer {
             current = edited_at(tools::frame_time(k, frames));
@@ -117,7 +122,8 @@ int main(int argc, char** argv) {
       frames_s = seconds_since(t_frames);
       if (!quiet) std::fprintf(stderr, "nerfedit: frames %d to %d of %d in %s/frames (%.2f s)\n", first_frame, last_frame - 1, frames, out.c_str(), frames_s);
     }
-    const std::unique_ptr<Edited> full = edited_at(1);
+    // The full edit (stills and the report's figures); a shard has only its frames' (the last one's).
+    std::unique_ptr<Edited> full = stills || !last_edit ? edited_at(1) : std::move(last_edit);
     const FieldWarp& warp = full->warp;
     const OccupancyGrid& occ = full->occ;
     const double occupancy_s = full->occupancy_s, grid_s = full->grid_s;

@@ -46,8 +46,11 @@ int edit_splats(const std::string& edit_path, std::string scene, const std::stri
                 const std::string& report_path, int frames_option, const std::string& frame_range, int threads, bool quiet) {
   const auto t_all = std::chrono::steady_clock::now();
   // Auto inner cages are built around the scene's Gaussians in their region.
+  // (Read once: the scene they need is the one edited below.)
+  std::optional<Gaussians> loaded;
   const tools::SceneContent content = [&](const fs::path& file_scene, const Region& region) {
-    return tools::gaussians_in(read_gaussians(scene.empty() ? file_scene : fs::path(scene)), region);
+    if (!loaded) loaded.emplace(read_gaussians(scene.empty() ? file_scene : fs::path(scene)));
+    return tools::gaussians_in(*loaded, region);
   };
   const tools::EditSpec spec = tools::doing("reading " + edit_path, [&] { return tools::read_edit_spec(edit_path, content); });
   if (scene.empty()) scene = spec.scene.string();
@@ -91,7 +94,7 @@ int edit_splats(const std::string& edit_path, std::string scene, const std::stri
     }
     paths.check();
   }
-  const Gaussians before = tools::doing("reading " + scene, [&] { return read_gaussians(scene); });
+  const Gaussians before = loaded ? std::move(*loaded) : tools::doing("reading " + scene, [&] { return read_gaussians(scene); });
   Gaussians g = before;
   const std::vector<NestedCageMap> maps = tools::edit_maps(spec);
   const auto t_deform = std::chrono::steady_clock::now();
