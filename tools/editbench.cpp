@@ -60,10 +60,12 @@ Mesh ellipsoid(const Eigen::Vector3d& c, const Eigen::Vector3d& r, int rings, in
 }
 
 double render_all(const NerfModel& m, const std::vector<Camera>& cams, const std::array<float, 3>& bg,
-                  const FieldWarp* w, const OccupancyGrid* occ, std::vector<Image>* out) {
+                  const FieldWarp* w, const OccupancyGrid* occ, std::vector<Image>* out, std::size_t* samples = nullptr) {
   const auto t = Clock::now();
+  if (samples) *samples = 0;
   for (const Camera& c : cams) {
     NerfModel::Render r = m.render(c, bg, 0, w, occ);
+    if (samples) *samples += r.samples;
     if (out) out->push_back(std::move(r.rgb));
   }
   return since(t);
@@ -121,20 +123,28 @@ int main(int argc, char** argv) {
       nlohmann::json entry = {{"edit", file}, {"field", field.string()}};
       if (!consistency_only) {
         render_all(m, cams, bg, nullptr, nullptr, nullptr);  // warm up
-        const double plain_s = render_all(m, cams, bg, nullptr, nullptr, nullptr);
+        // (Unedited and grid renders: the best of three, alternated, against this machine's noise.)
+        std::size_t plain_n = 0, grid_n = 0;
+        double plain_s = 1e300, grid_s = 1e300;
         const double exact_s = render_all(m, cams, bg, &exact, &occ, &exact_images);
-        const double grid_s = render_all(m, cams, bg, &grid, &occ, &grid_images);
+        for (int rep = 0; rep < 3; ++rep) {
+          plain_s = std::min(plain_s, render_all(m, cams, bg, nullptr, nullptr, nullptr, &plain_n));
+          grid_images.clear();
+          grid_s = std::min(grid_s, render_all(m, cams, bg, &grid, &occ, &grid_images, &grid_n));
+        }
         double psnr_sum = 0;
         for (std::size_t v = 0; v < cams.size(); ++v) psnr_sum += psnr(grid_images[v], exact_images[v]);
-        const WarpStats& ws = grid.stats(0);
-        const double pulled = static_cast<double>(ws.pulled.load());
+        const WarpStats ws = grid.stats(0);
+        const double pulled = static_cast<double>(ws.pulled);
         std::printf(
-            "  render: unedited %.3f, edited exact %.3f (%.1fx), edited grid %.3f (%.2fx); edited occupancy %.2f s\n",
-            plain_s, exact_s, exact_s / plain_s, grid_s, grid_s / plain_s, occ_s);
+            "  render: unedited %.3f, edited exact %.3f (%.1fx), edited grid %.3f (%.2fx); edited occupancy %.2f s; "
+            "samples unedited %zu, edited %zu\n",
+            plain_s, exact_s, exact_s / plain_s, grid_s, grid_s / plain_s, occ_s, plain_n, grid_n);
         std::printf(
-            "  grid samples: %.1f %% interpolated, %.1f %% polished, %.1f %% exact; grid vs exact renders %.1f dB\n",
-            100 * (ws.from_grid.load() - ws.polished.load()) / pulled, 100 * ws.polished.load() / pulled,
-            100 * ws.exact.load() / pulled, psnr_sum / static_cast<double>(cams.size()));
+            "  grid samples: %.1f %% interpolated, %.1f %% polished, %.1f %% solved next to the cages, %.1f %% exact; "
+            "grid vs exact renders %.1f dB\n",
+            100 * (ws.from_grid - ws.polished - ws.solved) / pulled, 100 * ws.polished / pulled,
+            100 * ws.solved / pulled, 100 * ws.exact / pulled, psnr_sum / static_cast<double>(cams.size()));
         entry["render_seconds"] = {{"unedited", plain_s}, {"exact", exact_s}, {"grid", grid_s}};
         entry["grid_build_seconds"] = build_s;
         const NestedInverseGrid::Stats& gs = grid.grid(0)->stats();
@@ -143,8 +153,9 @@ int main(int argc, char** argv) {
         const double whole_s = since(t);
         std::printf(
             "  grid build: near occupied space %.2f s (%zu nodes solved, %zu of %zu cells); whole outer box %.2f s "
-            "(%zu nodes)\n",
-            build_s, gs.nodes_solved, gs.cells_needed, gs.cells, whole_s, whole.stats().nodes_solved);
+            "(%zu nodes, %.2f evaluations of f each)\n",
+            build_s, gs.nodes_solved, gs.cells_needed, gs.cells, whole_s, whole.stats().nodes_solved,
+            double(whole.stats().evaluations) / double(std::max<std::size_t>(1, whole.stats().nodes_solved)));
         // Grid vs exact at random points of occupied cells inside the outer box.
         const NestedCageMap& e = grid.edits()[0];
         const NestedInverseGrid& g = *grid.grid(0);
@@ -154,9 +165,9 @@ int main(int argc, char** argv) {
         for (int a = 0; a < 3; ++a)
           blo(a) = m.box_lo()[static_cast<std::size_t>(a)],
           ext(a) = double(m.box_hi()[static_cast<std::size_t>(a)]) - m.box_lo()[static_cast<std::size_t>(a)];
-        double worst[2] = {0, 0}, sum[2] = {0, 0};
-        std::size_t count[2] = {0, 0}, tried = 0;
-        while (count[0] + count[1] < 100000 && tried < 50000000) {
+        double worst[3] = {0, 0, 0}, sum[3] = {0, 0, 0};
+        std::size_t count[3] = {0, 0, 0}, tried = 0;
+        while (count[0] + count[1] + count[2] < 100000 && tried < 50000000) {
           ++tried;
           const int i = static_cast<int>(rng.uniform(0, r)), j = static_cast<int>(rng.uniform(0, r)),
                     k = static_cast<int>(rng.uniform(0, r));
@@ -166,18 +177,21 @@ int main(int argc, char** argv) {
                                                   .cwiseProduct(ext) /
                                               r;
           const NestedInverseGrid::Lookup l = g.lookup(y);
-          if (l.answer != NestedInverseGrid::Answer::Moved && l.answer != NestedInverseGrid::Answer::Polished) continue;
+          const int kind = l.answer == NestedInverseGrid::Answer::Moved      ? 0
+                           : l.answer == NestedInverseGrid::Answer::Polished ? 1
+                           : l.answer == NestedInverseGrid::Answer::Solved   ? 2
+                                                                             : -1;
+          if (kind < 0) continue;
           const NestedCageMap::Inverse x = e.inverse(y);
           if (!x.converged) continue;
-          const int kind = l.answer == NestedInverseGrid::Answer::Polished;
           const double err = (l.x - x.x).norm() / e.scale();
           worst[kind] = std::max(worst[kind], err), sum[kind] += err, ++count[kind];
         }
         std::printf(
             "  grid vs exact g(y), × outer-box diagonal (%.3g): interpolated mean %.2e max %.2e (%zu points), polished "
-            "mean %.2e max %.2e (%zu)\n",
+            "mean %.2e max %.2e (%zu), solved next to the cages mean %.2e max %.2e (%zu)\n",
             e.scale(), count[0] ? sum[0] / count[0] : 0.0, worst[0], count[0], count[1] ? sum[1] / count[1] : 0.0,
-            worst[1], count[1]);
+            worst[1], count[1], count[2] ? sum[2] / count[2] : 0.0, worst[2], count[2]);
         // The same edit with a 200-vertex outer cage (an ellipsoid inside the outer box).
         const tools::EditSpecEntry& entry = spec.edits[0];
         const Eigen::Vector3d olo = entry.outer.V.colwise().minCoeff().transpose(),
@@ -190,9 +204,10 @@ int main(int argc, char** argv) {
           const double round_s = since(t);
           std::printf(
               "  %lld-vertex outer cage: grid build over the whole outer box %.2f s (%zu nodes solved, %zu "
-              "unconverged)\n",
+              "unconverged, %.2f evaluations of f each)\n",
               static_cast<long long>(round.V.rows()), round_s, bg_whole.stats().nodes_solved,
-              bg_whole.stats().nodes_unconverged);
+              bg_whole.stats().nodes_unconverged,
+              double(bg_whole.stats().evaluations) / double(std::max<std::size_t>(1, bg_whole.stats().nodes_solved)));
         } catch (const InvalidInput& x) {
           std::printf("  200-vertex outer cage: skipped (%s)\n", x.what());
         }

@@ -143,18 +143,19 @@ int main(int argc, char** argv) {
     nlohmann::json edits = nlohmann::json::array();
     for (std::size_t k = 0; k < spec.edits.size(); ++k) {
       const tools::EditSpecEntry& e = spec.edits[k];
-      const WarpStats& s = warp.stats(k);
-      const double exact = static_cast<double>(s.exact.load());
-      nlohmann::json w = {{"samples_in_reach", s.pulled.load()},
-                          {"samples_moved", s.moved.load()},
-                          {"samples_vacated", s.vacated.load()},
-                          {"samples_from_grid", s.from_grid.load()},
-                          {"samples_polished", s.polished.load()},
-                          {"samples_exact", s.exact.load()},
-                          {"newton_iterations_mean", exact > 0 ? double(s.iterations.load()) / exact : 0.0},
-                          {"newton_iterations_max", s.max_iterations.load()},
-                          {"non_converged", s.non_converged.load()}};
-      double det_min = s.det_min.load(), det_max = s.det_max.load();
+      const WarpStats s = warp.stats(k);
+      const double exact = static_cast<double>(s.exact);
+      nlohmann::json w = {{"samples_in_reach", s.pulled},
+                          {"samples_moved", s.moved},
+                          {"samples_vacated", s.vacated},
+                          {"samples_from_grid", s.from_grid},
+                          {"samples_polished", s.polished},
+                          {"samples_solved_near_cages", s.solved},
+                          {"samples_exact", s.exact},
+                          {"newton_iterations_mean", exact > 0 ? double(s.iterations) / exact : 0.0},
+                          {"newton_iterations_max", s.max_iterations},
+                          {"non_converged", s.non_converged}};
+      double det_min = s.det_min, det_max = s.det_max;
       if (const NestedInverseGrid* g = warp.grid(k)) {
         const NestedInverseGrid::Stats& gs = g->stats();
         det_min = std::min(det_min, gs.det_min), det_max = std::max(det_max, gs.det_max);
@@ -163,6 +164,7 @@ int main(int argc, char** argv) {
                      {"cells_needed", gs.cells_needed},
                      {"cells_interpolated", gs.cells_interpolated},
                      {"cells_polished", gs.cells_polished},
+                     {"cells_surface", gs.cells_surface},
                      {"nodes_solved", gs.nodes_solved},
                      {"nodes_unconverged", gs.nodes_unconverged},
                      {"max_error_estimate", gs.max_error_estimate},
@@ -170,11 +172,11 @@ int main(int argc, char** argv) {
       }
       w["det_j"] = {det_min, det_max};
       if (!quiet)
-        std::fprintf(stderr, "nerfedit: %s: %llu samples in reach, %llu moved, %llu vacated; %llu from the grid (%llu polished), %llu exact (%.2f Newton iterations each, max %llu, %llu not converged); det J %.3g..%.3g\n",
-                     e.where.c_str(), static_cast<unsigned long long>(s.pulled.load()), static_cast<unsigned long long>(s.moved.load()),
-                     static_cast<unsigned long long>(s.vacated.load()), static_cast<unsigned long long>(s.from_grid.load()),
-                     static_cast<unsigned long long>(s.polished.load()), static_cast<unsigned long long>(s.exact.load()), exact > 0 ? double(s.iterations.load()) / exact : 0.0,
-                     static_cast<unsigned long long>(s.max_iterations.load()), static_cast<unsigned long long>(s.non_converged.load()), det_min, det_max);
+        std::fprintf(stderr, "nerfedit: %s: %llu samples in reach, %llu moved, %llu vacated; %llu from the grid (%llu polished, %llu solved next to the cages), %llu exact (%.2f Newton iterations each, max %llu, %llu not converged); det J %.3g..%.3g\n",
+                     e.where.c_str(), static_cast<unsigned long long>(s.pulled), static_cast<unsigned long long>(s.moved),
+                     static_cast<unsigned long long>(s.vacated), static_cast<unsigned long long>(s.from_grid),
+                     static_cast<unsigned long long>(s.polished), static_cast<unsigned long long>(s.solved), static_cast<unsigned long long>(s.exact), exact > 0 ? double(s.iterations) / exact : 0.0,
+                     static_cast<unsigned long long>(s.max_iterations), static_cast<unsigned long long>(s.non_converged), det_min, det_max);
       edits.push_back({{"where", e.where},
                        {"name", e.name},
                        {"mode", e.options.mode == NestedMode::Continuous ? "continuous" : "discrete"},

@@ -18,24 +18,23 @@ namespace {
 bool in_box(const NestedCageMap& e, const Eigen::Vector3d& x) {
   return (x.array() >= e.lo().array()).all() && (x.array() <= e.hi().array()).all();
 }
-void raise_max(std::atomic<std::uint64_t>& m, std::uint64_t v) {
-  std::uint64_t cur = m.load();
-  while (v > cur && !m.compare_exchange_weak(cur, v)) {
-  }
-}
-void lower_to(std::atomic<double>& m, double v) {
-  double cur = m.load();
-  while (v < cur && !m.compare_exchange_weak(cur, v)) {
-  }
-}
-void raise_to(std::atomic<double>& m, double v) {
-  double cur = m.load();
-  while (v > cur && !m.compare_exchange_weak(cur, v)) {
-  }
-}
 }  // namespace
 
-FieldWarp::FieldWarp(std::vector<NestedCageMap> edits) : edits_(std::move(edits)), stats_(new WarpStats[edits_.size()]) {}
+void WarpStats::add(const WarpStats& o) {
+  pulled += o.pulled, moved += o.moved, vacated += o.vacated, from_grid += o.from_grid, polished += o.polished;
+  solved += o.solved, exact += o.exact, iterations += o.iterations, non_converged += o.non_converged;
+  max_iterations = std::max(max_iterations, o.max_iterations);
+  det_min = std::min(det_min, o.det_min), det_max = std::max(det_max, o.det_max);
+}
+
+FieldWarp::FieldWarp(std::vector<NestedCageMap> edits)
+    : edits_(std::move(edits)), stats_([n = edits_.size()] { return std::vector<WarpStats>(n); }) {}
+
+WarpStats FieldWarp::stats(std::size_t k) const {
+  WarpStats sum;
+  for (const std::vector<WarpStats>& local : stats_) sum.add(local[k]);
+  return sum;
+}
 
 void FieldWarp::use_grid(const InverseGridOptions& options, const NerfModel* model, const OccupancyGrid* occupancy) {
   grids_.clear();
@@ -66,16 +65,18 @@ void FieldWarp::use_grid(const InverseGridOptions& options, const NerfModel* mod
 FieldWarp::Pulled FieldWarp::pull(const Eigen::Vector3d& y) const {
   Pulled p;
   p.x = y;
+  std::vector<WarpStats>& local = stats_.local();
   for (std::size_t k = edits_.size(); k-- > 0;) {  // the last edit is undone first
     const NestedCageMap& e = edits_[k];
     if (!in_box(e, p.x)) continue;
-    WarpStats& st = stats_[k];
+    WarpStats& st = local[k];
     ++st.pulled;
     if (!grids_.empty()) {
       const NestedInverseGrid::Lookup l = grids_[k].lookup(p.x);
       if (l.answer != NestedInverseGrid::Answer::Exact) {
         ++st.from_grid;
         if (l.answer == NestedInverseGrid::Answer::Polished) ++st.polished;
+        if (l.answer == NestedInverseGrid::Answer::Solved) ++st.solved;
         if (l.answer == NestedInverseGrid::Answer::Vacated) {
           p.empty = p.moved = true;
           ++st.vacated, ++st.moved;
@@ -91,7 +92,7 @@ FieldWarp::Pulled FieldWarp::pull(const Eigen::Vector3d& y) const {
     ++st.exact;
     const NestedCageMap::Inverse g = e.inverse(p.x);
     st.iterations += static_cast<std::uint64_t>(g.iterations);
-    raise_max(st.max_iterations, static_cast<std::uint64_t>(g.iterations));
+    st.max_iterations = std::max(st.max_iterations, static_cast<std::uint64_t>(g.iterations));
     if (!g.converged) ++st.non_converged;
     if (g.vacated) {
       p.empty = p.moved = true;
@@ -103,7 +104,7 @@ FieldWarp::Pulled FieldWarp::pull(const Eigen::Vector3d& y) const {
     if (g.x != p.x || J != Eigen::Matrix3d::Identity()) {
       p.moved = true, ++st.moved;
       const double det = J.determinant();
-      lower_to(st.det_min, det), raise_to(st.det_max, det);
+      st.det_min = std::min(st.det_min, det), st.det_max = std::max(st.det_max, det);
     }
     if (J != Eigen::Matrix3d::Identity()) p.Rt = polar_rotation(J).transpose() * p.Rt;  // (I stays I, to the bit)
     p.x = g.x;

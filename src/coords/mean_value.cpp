@@ -14,9 +14,15 @@
 #include <type_traits>
 
 #ifdef SD_HAVE_MVEC
-#include <emmintrin.h>
-// glibc's vector math library (libmvec, x86-64 vector ABI): two atan2 per call, ≤ 4 ulp.
+#include <immintrin.h>
+// glibc's vector math library (libmvec, x86-64 vector ABI): two atan2 per call, ≤ 4 ulp; four
+// or eight where the build targets AVX2 or AVX-512 (SD_NATIVE on such a machine).
 extern "C" __m128d _ZGVbN2vv_atan2(__m128d y, __m128d x);
+#if defined(__AVX512F__)
+extern "C" __m512d _ZGVeN8vv_atan2(__m512d y, __m512d x);
+#elif defined(__AVX2__)
+extern "C" __m256d _ZGVdN4vv_atan2(__m256d y, __m256d x);
+#endif
 #endif
 #include <utility>
 
@@ -68,6 +74,19 @@ void batch_atan2(const long double* y, const long double* x, Eigen::Index n, lon
 void batch_atan2(const double* y, const double* x, Eigen::Index n, double* out, int stride, int offset) {
   Eigen::Index i = 0;
 #ifdef SD_HAVE_MVEC
+#if defined(__AVX512F__)
+  for (; i + 8 <= n; i += 8) {
+    alignas(64) double r[8];
+    _mm512_store_pd(r, _ZGVeN8vv_atan2(_mm512_loadu_pd(y + i), _mm512_loadu_pd(x + i)));
+    for (int k = 0; k < 8; ++k) out[stride * (i + k) + offset] = r[k];
+  }
+#elif defined(__AVX2__)
+  for (; i + 4 <= n; i += 4) {
+    alignas(32) double r[4];
+    _mm256_store_pd(r, _ZGVdN4vv_atan2(_mm256_loadu_pd(y + i), _mm256_loadu_pd(x + i)));
+    for (int k = 0; k < 4; ++k) out[stride * (i + k) + offset] = r[k];
+  }
+#endif
   for (; i + 2 <= n; i += 2) {
     alignas(16) double r[2];
     _mm_store_pd(r, _ZGVbN2vv_atan2(_mm_loadu_pd(y + i), _mm_loadu_pd(x + i)));

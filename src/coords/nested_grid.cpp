@@ -16,16 +16,21 @@
 #include "nested_impl.h"
 
 namespace sd {
-
 namespace {
 // A node's or a cell's region of edited space. None: not precomputed (a cell: answer Exact).
-enum Label : std::uint8_t { None = 0, Out = 1, Shell = 2, In = 3, Vac = 4 };
-constexpr std::uint8_t kPolish = 0x80;  // a cell's flag: interpolate, then one Newton step
+// Edge: a cell that a surface of g's pieces crosses (its region is found per lookup).
+enum Label : std::uint8_t { None = 0, Out = 1, Shell = 2, In = 3, Vac = 4, Edge = 5 };
+constexpr std::uint8_t kLabel = 0x07;
+constexpr std::uint8_t kPolish = 0x80;  // a cell's flag: interpolate, then Newton steps
+// An Edge cell's flags. Surface A is the edited inner cage; B the outer cage (continuous) or the
+// rest inner cage (discrete). Crossed: test the lookup's point; else the cell's side (inside).
+constexpr std::uint8_t kCrossA = 0x08, kCrossB = 0x10, kInsideA = 0x20, kInsideB = 0x40;
 }  // namespace
 
 struct NestedInverseGrid::Impl {
   const NestedCageMap::Impl* map = nullptr;  // (the map's heap part: stays put when the map is moved)
   int res = 0, n = 0;  // cells and nodes along each axis
+  double tolerance = 0;  // (× scale)
   Eigen::Vector3d lo, hi, h;
   std::vector<std::uint8_t> cell;   // Label per cell; None: Exact
   std::vector<std::uint8_t> label;  // Label per node; None: not solved
@@ -36,6 +41,62 @@ struct NestedInverseGrid::Impl {
   std::size_t node(int i, int j, int k) const { return (static_cast<std::size_t>(k) * n + j) * n + i; }
   std::size_t cell_index(int i, int j, int k) const { return (static_cast<std::size_t>(k) * res + j) * res + i; }
   Eigen::Vector3d node_point(int i, int j, int k) const { return lo + Eigen::Vector3d(i, j, k).cwiseProduct(h); }
+
+  // A lookup in an Edge cell (cell c, position t in it): y's region by the crossing surfaces'
+  // point tests; in a moving region, Newton on that region's piece of f, seeded by the cell's
+  // corners of that region (each predicting g(y) from its own g and turn).
+  Lookup surface(const Eigen::Vector3d& y, std::uint8_t cell, const int c[3], const double t[3]) const {
+    const NestedCageMap::Impl& m = *map;
+    const bool continuous = m.shell != nullptr;
+    Lookup r;
+    r.x = y;
+    Label l = In;
+    if (!((cell & kCrossA) ? m.inner_seed->inside(y) : (cell & kInsideA) != 0)) {
+      const bool in_b = (cell & kCrossB) ? (continuous ? *m.outer : *m.inner).inside(y) : (cell & kInsideB) != 0;
+      l = !in_b ? Out : continuous ? Shell : Vac;
+    }
+    if (l == Out) return r;
+    if (l == Vac) {
+      r.answer = Answer::Vacated;
+      return r;
+    }
+    Eigen::Vector3d seed = Eigen::Vector3d::Zero();
+    double wsum = 0;
+    for (int corner = 0; corner < 8; ++corner) {
+      const int dx = corner & 1, dy = corner >> 1 & 1, dz = corner >> 2;
+      const std::size_t v = node(c[0] + dx, c[1] + dy, c[2] + dz);
+      if (label[v] != l) continue;
+      const double w = std::max((dx ? t[0] : 1 - t[0]) * (dy ? t[1] : 1 - t[1]) * (dz ? t[2] : 1 - t[2]), 1e-9);
+      const Eigen::Vector3d yc = node_point(c[0] + dx, c[1] + dy, c[2] + dz);
+      const Eigen::Matrix3d Rt = Eigen::Quaterniond(q[4 * v], q[4 * v + 1], q[4 * v + 2], q[4 * v + 3]).toRotationMatrix();
+      seed += w * (yc + Eigen::Vector3d(d[3 * v], d[3 * v + 1], d[3 * v + 2]) + Rt * (y - yc));
+      wsum += w;
+    }
+    r.answer = Answer::Exact;
+    if (wsum == 0) return r;  // no corner of its region was solved
+    r.x = seed / wsum;
+    // Newton until a step is at most half the grid's tolerance: the root lies next to the piece's
+    // own cage, where the piece's extension has a kink and Newton may converge only linearly
+    // (contracting by at most ½, the error left is then below the step), so the step bounds the
+    // error by the tolerance the interpolated cells meet (where it converges quadratically, the
+    // iterate on the root's side, the error left is far smaller).
+    const nested_detail::CagePiece& piece = l == In ? *m.inner : *m.shell;
+    const double accept = 0.5 * tolerance * m.scale;
+    Eigen::Matrix3d J;
+    for (int step = 0; step < 8; ++step) {
+      const Eigen::Vector3d res = piece.map(r.x, &J) - y;
+      if (!(J.determinant() > 0)) break;
+      const Eigen::Vector3d delta = J.partialPivLu().solve(res);
+      r.x -= delta;
+      if (delta.norm() <= accept) {
+        r.answer = Answer::Solved;
+        r.Rt = polar_rotation(J).transpose();
+        return r;
+      }
+    }
+    r.x = y;
+    return r;
+  }
 };
 
 NestedInverseGrid::NestedInverseGrid(const NestedCageMap& map, const InverseGridOptions& o)
@@ -48,6 +109,7 @@ NestedInverseGrid::NestedInverseGrid(const NestedCageMap& map, const InverseGrid
   if (!(o.tolerance > 0)) throw InvalidInput(m.o.name + ": the warp grid's tolerance must be positive");
   g.map = map.impl_.get();
   g.res = o.resolution, g.n = o.resolution + 1;
+  g.tolerance = o.tolerance;
   g.lo = m.lo, g.hi = m.hi;
   g.h = (g.hi - g.lo) / g.res;
   for (int a = 0; a < 3; ++a)
@@ -71,7 +133,7 @@ NestedInverseGrid::NestedInverseGrid(const NestedCageMap& map, const InverseGrid
   // 1. Cells a surface of g's pieces crosses (conservatively: the triangle's plane meets the cell
   // within the triangle's bounds).
   std::vector<std::uint8_t> crossed(cells, 0);
-  auto mark = [&](const Mesh& cage, const Eigen::MatrixX3d& V) {
+  auto mark = [&](const Mesh& cage, const Eigen::MatrixX3d& V, std::uint8_t bit) {
     const double eps = 1e-9 * m.scale;
     for (Eigen::Index f = 0; f < cage.F.rows(); ++f) {
       const Eigen::Vector3d a = V.row(cage.F(f, 0)), b = V.row(cage.F(f, 1)), c = V.row(cage.F(f, 2));
@@ -87,16 +149,16 @@ NestedInverseGrid::NestedInverseGrid(const NestedCageMap& map, const InverseGrid
         for (int j = r0[1]; j <= r1[1]; ++j)
           for (int i = r0[0]; i <= r1[0]; ++i) {
             const Eigen::Vector3d centre = g.lo + (Eigen::Vector3d(i, j, k).array() + 0.5).matrix().cwiseProduct(g.h);
-            if (std::abs(nrm.dot(centre - a)) <= reach) crossed[g.cell_index(i, j, k)] = 1;
+            if (std::abs(nrm.dot(centre - a)) <= reach) crossed[g.cell_index(i, j, k)] |= bit;
           }
     }
   };
   const Mesh& inner_cage = m.inner->cage();
-  mark(inner_cage, m.inner_seed->cage().V);  // the edited inner cage
+  mark(inner_cage, m.inner_seed->cage().V, kCrossA);  // the edited inner cage
   if (continuous)
-    mark(m.outer->cage(), m.outer->cage().V);
+    mark(m.outer->cage(), m.outer->cage().V, kCrossB);
   else
-    mark(inner_cage, inner_cage.V);  // the vacated space's boundary
+    mark(inner_cage, inner_cage.V, kCrossB);  // the vacated space's boundary
 
   // 2. The uncrossed cells' connected components, each classified once at a cell centre.
   auto classify = [&](const Eigen::Vector3d& y) -> Label {
@@ -170,41 +232,64 @@ NestedInverseGrid::NestedInverseGrid(const NestedCageMap& map, const InverseGrid
       }
   for (std::size_t v = 0; v < nodes; ++v)
     if (conflict[v]) g.label[v] = None;
+  // The wanted cells a surface crosses, with their side of each surface that does not cross them.
+  tbb::parallel_for(0, g.res, [&](int k) {
+    for (int j = 0; j < g.res; ++j)
+      for (int i = 0; i < g.res; ++i) {
+        const std::size_t c = g.cell_index(i, j, k);
+        if (!wanted[c] || !crossed[c]) continue;
+        const Eigen::Vector3d centre = g.lo + (Eigen::Vector3d(i, j, k).array() + 0.5).matrix().cwiseProduct(g.h);
+        std::uint8_t e = Edge | crossed[c];
+        if (!(crossed[c] & kCrossA) && m.inner_seed->inside(centre)) e |= kInsideA;
+        if (!(crossed[c] & kCrossB) && (continuous ? m.outer : m.inner)->inside(centre)) e |= kInsideB;
+        g.cell[c] = e;
+      }
+  });
 
   // 4. Newton at the moving nodes, along x lines, each seeded by its predecessor's solution.
-  std::atomic<std::size_t> solved{0}, unconverged{0};
+  std::atomic<std::size_t> solved{0}, unconverged{0}, evaluations{0};
   std::mutex det_lock;
   double det_min = 1, det_max = 1;
   tbb::parallel_for(tbb::blocked_range<int>(0, g.n * g.n, 8), [&](const tbb::blocked_range<int>& lines) {
     double lmin = 1, lmax = 1;
-    std::size_t lsolved = 0, lbad = 0;
+    std::size_t lsolved = 0, lbad = 0, levals = 0;
     for (int line = lines.begin(); line != lines.end(); ++line) {
       const int j = line % g.n, k = line / g.n;
-      bool have_prev = false;
+      int have_prev = 0;  // solved predecessors along the line (of the same piece), up to 2
       Label prev_label = None;
-      Eigen::Vector3d prev_x = Eigen::Vector3d::Zero(), prev_y = Eigen::Vector3d::Zero();
+      Eigen::Vector3d prev_x = Eigen::Vector3d::Zero(), prev_y = Eigen::Vector3d::Zero(), prev2_x = prev_x;
       Eigen::Matrix3d prev_J = Eigen::Matrix3d::Identity();
       for (int i = 0; i < g.n; ++i) {
         const std::size_t v = g.node(i, j, k);
         const Label l = static_cast<Label>(g.label[v]);
         if (l != In && !(l == Shell && continuous)) {
-          have_prev = false;
+          have_prev = 0;
           continue;
         }
+        if (prev_label != l) have_prev = 0;
         const nested_detail::CagePiece& piece = l == In ? *m.inner : *m.shell;
         const Eigen::Vector3d y = g.node_point(i, j, k);
+        // The seed: from the predecessor's solution and Jacobian (g(y) ≈ x₋₁ + J₋₁⁻¹ (y − y₋₁),
+        // error O(h²)), or with two predecessors the midpoint rule g(y) ≈ x₋₂ + 2 J₋₁⁻¹ (y − y₋₁)
+        // (error O(h³)); a line's first node from the edited cages' coordinates.
         Eigen::Vector3d seed;
-        if (have_prev && prev_label == l)
+        if (have_prev == 2)
+          seed = prev2_x + 2 * prev_J.partialPivLu().solve(y - prev_y);
+        else if (have_prev == 1)
           seed = prev_x + prev_J.partialPivLu().solve(y - prev_y);
         else
           seed = (l == In ? *m.inner_seed : *m.shell_seed).map(y, nullptr);
-        auto f = [&](const Eigen::Vector3d& x, Eigen::Matrix3d* J) { return piece.map(x, J); };
+        auto f = [&](const Eigen::Vector3d& x, Eigen::Matrix3d* J) {
+          ++levals;
+          return piece.map(x, J);
+        };
         NestedCageMap::Inverse r;
         bool short_step = false;
-        if (have_prev && prev_label == l) {
-          // Continued from the neighbour, the seed is close: one Newton step whose length is at
+        if (have_prev) {
+          // Continued from the neighbours, the seed is close: one Newton step whose length is at
           // most 3e-5 × scale leaves an error of ~1e-8 × scale (quadratic convergence), so it is
           // taken without evaluating f again (the Jacobian at the seed serves the neighbours).
+          // A longer step is taken too, and Newton goes on from there.
           Eigen::Matrix3d J;
           const Eigen::Vector3d res = f(seed, &J) - y;
           const Eigen::PartialPivLU<Eigen::Matrix3d> lu(J);
@@ -212,6 +297,8 @@ NestedInverseGrid::NestedInverseGrid(const NestedCageMap& map, const InverseGrid
           if (step.norm() <= 3e-5 * m.scale && J.determinant() > 0) {
             r.x = seed - step, r.J = J, r.converged = true, r.iterations = 1;
             short_step = true;
+          } else if (J.determinant() > 0 && step.norm() <= 1e-2 * m.scale) {
+            seed -= step;
           }
         }
         if (!short_step) r = m.newton(f, y, seed, l == In ? NestedCageMap::Region::Inner : NestedCageMap::Region::Shell, 1e-7);
@@ -220,7 +307,7 @@ NestedInverseGrid::NestedInverseGrid(const NestedCageMap& map, const InverseGrid
         if (!r.converged || !(det > 0)) {
           ++lbad;
           g.label[v] = None;
-          have_prev = false;
+          have_prev = 0;
           continue;
         }
         lmin = std::min(lmin, det), lmax = std::max(lmax, det);
@@ -228,23 +315,23 @@ NestedInverseGrid::NestedInverseGrid(const NestedCageMap& map, const InverseGrid
         const Eigen::Quaterniond rq(Eigen::Matrix3d(polar_rotation(r.J).transpose()));
         g.q[4 * v] = static_cast<float>(rq.w()), g.q[4 * v + 1] = static_cast<float>(rq.x());
         g.q[4 * v + 2] = static_cast<float>(rq.y()), g.q[4 * v + 3] = static_cast<float>(rq.z());
-        have_prev = true, prev_label = l, prev_x = r.x, prev_y = y, prev_J = r.J;
+        prev2_x = prev_x, have_prev = std::min(have_prev + 1, 2), prev_label = l, prev_x = r.x, prev_y = y, prev_J = r.J;
       }
     }
-    solved += lsolved, unconverged += lbad;
+    solved += lsolved, unconverged += lbad, evaluations += levals;
     const std::lock_guard<std::mutex> guard(det_lock);
     det_min = std::min(det_min, lmin), det_max = std::max(det_max, lmax);
   });
-  g.stats.nodes_solved = solved, g.stats.nodes_unconverged = unconverged;
+  g.stats.nodes_solved = solved, g.stats.nodes_unconverged = unconverged, g.stats.evaluations = evaluations;
   g.stats.det_min = det_min, g.stats.det_max = det_max;
 
   // 5. Which cells interpolate: constant regions always; moving ones where the second
   // differences of g at their corners bound trilinear interpolation's error by the tolerance.
   const double tol = o.tolerance * m.scale;
-  std::atomic<std::size_t> needed_cells{0}, interpolated{0}, polished{0};
+  std::atomic<std::size_t> needed_cells{0}, interpolated{0}, polished{0}, surface{0};
   std::vector<double> worst(static_cast<std::size_t>(g.res), 0.0);
   tbb::parallel_for(0, g.res, [&](int k) {
-    std::size_t lneeded = 0, linterp = 0, lpolish = 0;
+    std::size_t lneeded = 0, linterp = 0, lpolish = 0, lsurface = 0;
     for (int j = 0; j < g.res; ++j)
       for (int i = 0; i < g.res; ++i) {
         const std::size_t c = g.cell_index(i, j, k);
@@ -253,8 +340,12 @@ NestedInverseGrid::NestedInverseGrid(const NestedCageMap& map, const InverseGrid
           continue;
         }
         ++lneeded;
-        const Label l = static_cast<Label>(g.cell[c]);
+        const Label l = static_cast<Label>(g.cell[c] & kLabel);
         if (l == None) continue;
+        if (l == Edge) {
+          ++lsurface;
+          continue;
+        }
         bool ok = true;
         for (int corner = 0; corner < 8 && ok; ++corner)
           ok = g.label[g.node(i + (corner & 1), j + (corner >> 1 & 1), k + (corner >> 2))] == l;
@@ -300,9 +391,10 @@ NestedInverseGrid::NestedInverseGrid(const NestedCageMap& map, const InverseGrid
         else
           g.cell[c] = None;
       }
-    needed_cells += lneeded, interpolated += linterp, polished += lpolish;
+    needed_cells += lneeded, interpolated += linterp, polished += lpolish, surface += lsurface;
   });
   g.stats.cells_needed = needed_cells, g.stats.cells_interpolated = interpolated, g.stats.cells_polished = polished;
+  g.stats.cells_surface = surface;
   g.stats.max_error_estimate = *std::max_element(worst.begin(), worst.end()) / m.scale;
   g.stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
@@ -326,11 +418,12 @@ NestedInverseGrid::Lookup NestedInverseGrid::lookup(const Eigen::Vector3d& y) co
     t[a] = std::clamp(u - c[a], 0.0, 1.0);
   }
   const std::uint8_t cell = g.cell[g.cell_index(c[0], c[1], c[2])];
-  const Label l = static_cast<Label>(cell & ~kPolish);
+  const Label l = static_cast<Label>(cell & kLabel);
   if (l == None) {
     r.answer = Answer::Exact;
     return r;
   }
+  if (l == Edge) return g.surface(y, cell, c, t);
   if (l == Out) return r;
   if (l == Vac) {
     r.answer = Answer::Vacated;
@@ -358,15 +451,19 @@ NestedInverseGrid::Lookup NestedInverseGrid::lookup(const Eigen::Vector3d& y) co
   r.Rt = Eigen::Quaterniond(q(0), q(1), q(2), q(3)).normalized().toRotationMatrix();
   if (cell & kPolish) {
     // Newton on the cell's piece of f from the interpolated point, until a step is short enough
-    // (≤ 3e-5 × scale: the next would be ~1e-8) or after four; the turn from the last Jacobian.
+    // or after four; the turn from the last Jacobian. g is smooth in the cell, so Newton
+    // converges quadratically: a step s leaves an error of about C s², and a step of
+    // 0.03 √tolerance × scale (3e-4 at the default) leaves 1e-3·C·scale·tolerance, a few per cent
+    // of the tolerance for the C·scale ≈ 30 that the bench's worst case shows.
     const NestedCageMap::Impl& m = *g.map;
     const nested_detail::CagePiece& piece = l == In ? *m.inner : *m.shell;
+    const double polish_accept = 0.03 * std::sqrt(g.tolerance) * m.scale;
     Eigen::Matrix3d J;
     for (int step = 0; step < 4; ++step) {
       const Eigen::Vector3d dx = piece.map(r.x, &J) - y;
       const Eigen::Vector3d delta = J.partialPivLu().solve(dx);
       r.x -= delta;
-      if (delta.norm() <= 3e-5 * m.scale) break;
+      if (delta.norm() <= polish_accept) break;
     }
     r.Rt = polar_rotation(J).transpose();
     r.answer = Answer::Polished;

@@ -214,8 +214,8 @@ TEST_CASE("nested cages: the precomputed inverse grid agrees with the exact inve
   CHECK(st.cells_needed < st.cells / 2);
   CHECK(st.cells_interpolated + st.cells_polished > st.cells_needed / 2);
   Rng rng(11);
-  int answers[5] = {0, 0, 0, 0, 0};
-  double worst_interpolated = 0, worst_polished = 0, worst_turn = 0;
+  int answers[6] = {0, 0, 0, 0, 0, 0};
+  double worst_interpolated = 0, worst_polished = 0, worst_solved = 0, worst_turn = 0;
   for (int k = 0; k < 4000; ++k) {
     const Eigen::Vector3d y = random_point(rng, k % 4 == 0 ? 1.7 : 0.85);
     const NestedInverseGrid::Lookup l = grid.lookup(y);
@@ -235,21 +235,28 @@ TEST_CASE("nested cages: the precomputed inverse grid agrees with the exact inve
       default: {
         REQUIRE(e.converged);
         const double err = (l.x - e.x).norm() / map.scale();
-        (l.answer == NestedInverseGrid::Answer::Moved ? worst_interpolated : worst_polished) =
-            std::max(l.answer == NestedInverseGrid::Answer::Moved ? worst_interpolated : worst_polished, err);
+        double& worst = l.answer == NestedInverseGrid::Answer::Moved      ? worst_interpolated
+                        : l.answer == NestedInverseGrid::Answer::Polished ? worst_polished
+                                                                          : worst_solved;
+        worst = std::max(worst, err);
+        // Next to the cages the region comes from point tests: the exact inverse's agrees.
+        if (l.answer == NestedInverseGrid::Answer::Solved) CHECK(map.region(l.x) == e.region);
         const Eigen::AngleAxisd turn(Eigen::Matrix3d(l.Rt * polar_rotation(e.J)));  // Rᵀ·R: the identity when they agree
         worst_turn = std::max(worst_turn, std::abs(turn.angle()));
       }
     }
   }
-  INFO("answers unmoved/vacated/interpolated/polished/exact " << answers[0] << "/" << answers[1] << "/" << answers[2] << "/" << answers[3] << "/"
-                                                              << answers[4] << "; worst interpolated " << worst_interpolated << ", polished "
-                                                              << worst_polished << " (× scale), turn " << worst_turn << " rad");
+  INFO("answers unmoved/vacated/interpolated/polished/solved/exact "
+       << answers[0] << "/" << answers[1] << "/" << answers[2] << "/" << answers[3] << "/" << answers[4] << "/" << answers[5]
+       << "; worst interpolated " << worst_interpolated << ", polished " << worst_polished << ", solved " << worst_solved
+       << " (× scale), turn " << worst_turn << " rad");
   if (mode == NestedMode::Continuous) CHECK(answers[2] + answers[3] > 2000);  // most points near the part come from the grid
   else CHECK(answers[2] > 100);  // (discrete: the part, a tenth of the points)
-  CHECK(answers[4] < 1200);      // the points outside the mask and next to the cages
+  CHECK(answers[4] > 100);       // the points next to the cages
+  CHECK(answers[5] < 1000);      // the points outside the mask
   CHECK(worst_interpolated < 2 * go.tolerance);
-  CHECK(worst_polished < 1e-6);
+  CHECK(worst_polished < 0.1 * go.tolerance);
+  CHECK(worst_solved < 0.5 * go.tolerance);
   CHECK(worst_turn < 0.005);  // (1.1e-3 measured)
   if (mode == NestedMode::Discrete) CHECK(answers[1] > 3);
   // An edit that moves nothing: every lookup is unmoved, to the bit.

@@ -18,7 +18,9 @@
 #include <sd/radiance/occupancy.h>
 #include <sd/splat/gaussians.h>
 
-#include <atomic>
+#include <tbb/enumerable_thread_specific.h>
+
+#include <cstdint>
 #include <memory>
 #include <vector>
 
@@ -26,18 +28,21 @@ namespace sd {
 
 class NerfModel;
 
-/// Counts of the samples one edit of a warp looked at (updated by every pull, from any thread).
-struct WarpStats {
-  std::atomic<std::uint64_t> pulled{0};          ///< samples inside the edit's outer cage's box
-  std::atomic<std::uint64_t> moved{0};           ///< of those, samples the edit moved
-  std::atomic<std::uint64_t> vacated{0};         ///< empty: left by a discrete edit
-  std::atomic<std::uint64_t> from_grid{0};       ///< answered by the precomputed grid (use_grid)
-  std::atomic<std::uint64_t> polished{0};        ///< of those, interpolated and polished by a Newton step
-  std::atomic<std::uint64_t> exact{0};           ///< inverted exactly (Newton per sample)
-  std::atomic<std::uint64_t> iterations{0};      ///< Newton iterations, the exact samples together
-  std::atomic<std::uint64_t> max_iterations{0};  ///< the most one sample took
-  std::atomic<std::uint64_t> non_converged{0};   ///< samples whose inverse did not converge
-  std::atomic<double> det_min{1}, det_max{1};    ///< det of f's Jacobian over the exact samples that moved
+/// Counts of the samples one edit of a warp looked at (every pull counts into its thread's own
+/// copy, so threads share no counters; FieldWarp::stats adds them up).
+struct alignas(64) WarpStats {  // (a cache line of its own: threads never share one)
+  std::uint64_t pulled = 0;          ///< samples inside the edit's outer cage's box
+  std::uint64_t moved = 0;           ///< of those, samples the edit moved
+  std::uint64_t vacated = 0;         ///< empty: left by a discrete edit
+  std::uint64_t from_grid = 0;       ///< answered by the precomputed grid (use_grid)
+  std::uint64_t polished = 0;        ///< of those, interpolated and polished by Newton steps
+  std::uint64_t solved = 0;          ///< of those, next to a cage: Newton on its piece from the cell's corners
+  std::uint64_t exact = 0;           ///< inverted exactly (Newton per sample)
+  std::uint64_t iterations = 0;      ///< Newton iterations, the exact samples together
+  std::uint64_t max_iterations = 0;  ///< the most one sample took
+  std::uint64_t non_converged = 0;   ///< samples whose inverse did not converge
+  double det_min = 1, det_max = 1;   ///< det of f's Jacobian over the exact samples that moved
+  void add(const WarpStats& o);
 };
 
 /// A sequence of nested-cage edits as a warp of sample positions and directions.
@@ -66,13 +71,14 @@ class FieldWarp {
   const NestedInverseGrid* grid(std::size_t k) const { return k < grids_.size() ? &grids_[k] : nullptr; }
 
   const std::vector<NestedCageMap>& edits() const { return edits_; }
-  /// The counts of edit k.
-  WarpStats& stats(std::size_t k) const { return stats_[k]; }
+  /// The counts of edit k, all threads' pulls so far together (call it between renders, not
+  /// during one).
+  WarpStats stats(std::size_t k) const;
 
  private:
   std::vector<NestedCageMap> edits_;
   std::vector<NestedInverseGrid> grids_;
-  std::unique_ptr<WarpStats[]> stats_;
+  mutable tbb::enumerable_thread_specific<std::vector<WarpStats>> stats_;  // per thread, per edit
 };
 
 /// The centres of the model's occupied cells inside its scene box in world coordinates (the box

@@ -104,20 +104,23 @@ struct InverseGridOptions {
 };
 
 /// The inverse map precomputed on a grid over the outer cage's bounding box (what `--warp grid`
-/// uses): at every node, g(y) by Newton (each node seeded from its neighbour's solution along
+/// uses): at every node, g(y) by Newton (each node seeded from its neighbours' solutions along
 /// the grid line, 1e-7 × scale) and the turn Rᵀ of f's Jacobian there (a quaternion).
 ///  - Cells that a cage surface of the edit's inverse crosses (the edited inner cage and the outer
 ///    one; discrete mode: the edited and rest inner cages) are never interpolated: g is only C⁰
-///    (or discontinuous) across them. The others take the region of their connected component
-///    (one exact classification each).
-///  - A cell is interpolated where the error of trilinear interpolation, estimated from the
-///    second differences of g at its corners, is below the tolerance; where it is above, the
-///    interpolated point is polished by one Newton step on the cell's piece of f (Polished: one
-///    evaluation of cage coordinates with gradients); in cells a surface crosses, or whose
-///    corners could not all be solved, lookup() answers Exact and the caller evaluates inverse().
+///    (or discontinuous) across them. A lookup there finds its region by point tests against the
+///    surfaces that cross the cell and solves g(y) by Newton on that region's piece of f, seeded
+///    by the cell's corners of that region (Solved), to half the tolerance.
+///  - The other cells take the region of their connected component (one exact classification
+///    each). A cell is interpolated where the error of trilinear interpolation, estimated from
+///    the second differences of g at its corners, is below the tolerance; where it is above, the
+///    interpolated point is polished by Newton on the cell's piece (Polished: usually one
+///    evaluation of cage coordinates with gradients).
+///  - Cells outside the `needed` mask, and cells none of whose corners of the lookup's region
+///    could be solved, answer Exact: the caller evaluates inverse().
 /// So a lookup costs a trilinear interpolation (no cage coordinates) wherever g is smooth enough
-/// for the tolerance, one coordinate evaluation where it bends faster, and a full inversion only
-/// next to the cages.
+/// for the tolerance, about one coordinate evaluation where it bends faster, and one or two plus
+/// a point test next to the cages.
 class NestedInverseGrid {
  public:
   /// `map` must outlive the grid (moving it is fine).
@@ -126,10 +129,12 @@ class NestedInverseGrid {
   NestedInverseGrid(NestedInverseGrid&&) noexcept;
   NestedInverseGrid& operator=(NestedInverseGrid&&) noexcept;
 
-  enum class Answer { Unmoved, Vacated, Moved, Polished, Exact };
+  /// Moved: interpolated; Polished: interpolated, then Newton; Solved: next to a cage, region by
+  /// point tests and Newton on its piece from the cell's corners; Exact: call inverse().
+  enum class Answer { Unmoved, Vacated, Moved, Polished, Solved, Exact };
   struct Lookup {
     Answer answer = Answer::Unmoved;
-    Eigen::Vector3d x = Eigen::Vector3d::Zero();       ///< g(y) when Moved or Polished
+    Eigen::Vector3d x = Eigen::Vector3d::Zero();       ///< g(y) when Moved, Polished or Solved
     Eigen::Matrix3d Rt = Eigen::Matrix3d::Identity();  ///< Rᵀ, R the rotation of f's Jacobian at g(y) (interpolated)
   };
   Lookup lookup(const Eigen::Vector3d& y) const;
@@ -138,10 +143,12 @@ class NestedInverseGrid {
     int resolution = 0;
     std::size_t nodes_solved = 0;       ///< nodes where Newton ran
     std::size_t nodes_unconverged = 0;  ///< of those, not converged (their cells are left exact)
+    std::size_t evaluations = 0;        ///< evaluations of f (with its Jacobian) while solving them
     std::size_t cells = 0;              ///< cells in the grid
     std::size_t cells_needed = 0;       ///< cells the `needed` mask kept
     std::size_t cells_interpolated = 0; ///< cells lookup() interpolates
-    std::size_t cells_polished = 0;     ///< cells it interpolates and then polishes (the rest answer Exact)
+    std::size_t cells_polished = 0;     ///< cells it interpolates and then polishes
+    std::size_t cells_surface = 0;      ///< cells a cage surface crosses (region tests and Newton per lookup; the rest answer Exact)
     double max_error_estimate = 0;      ///< largest accepted estimate, × scale()
     double det_min = 1, det_max = 1;    ///< det of f's Jacobian over the solved nodes
     double seconds = 0;                 ///< build time
