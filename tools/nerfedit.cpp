@@ -154,7 +154,8 @@ int main(int argc, char** argv) {
                           {"samples_exact", s.exact},
                           {"newton_iterations_mean", exact > 0 ? double(s.iterations) / exact : 0.0},
                           {"newton_iterations_max", s.max_iterations},
-                          {"non_converged", s.non_converged}};
+                          {"non_converged", s.non_converged},
+                          {"folded", s.folded}};
       double det_min = s.det_min, det_max = s.det_max;
       if (const NestedInverseGrid* g = warp.grid(k)) {
         const NestedInverseGrid::Stats& gs = g->stats();
@@ -177,6 +178,12 @@ int main(int argc, char** argv) {
                      static_cast<unsigned long long>(s.vacated), static_cast<unsigned long long>(s.from_grid),
                      static_cast<unsigned long long>(s.polished), static_cast<unsigned long long>(s.solved), static_cast<unsigned long long>(s.exact), exact > 0 ? double(s.iterations) / exact : 0.0,
                      static_cast<unsigned long long>(s.max_iterations), static_cast<unsigned long long>(s.non_converged), det_min, det_max);
+      if (s.non_converged + s.folded > 0 && !quiet)
+        std::fprintf(stderr, "nerfedit: warning: %s: %llu samples found no inverse and %llu one where det J <= 0 (%.2g %% of those in "
+                             "reach): the edit squeezes or folds the space between its cages there (where it turns or moves the part "
+                             "against a nearby outer cage); a larger outer cage, a smaller edit or discrete mode avoids it\n",
+                     e.where.c_str(), static_cast<unsigned long long>(s.non_converged), static_cast<unsigned long long>(s.folded),
+                     100.0 * double(s.non_converged + s.folded) / double(std::max<std::uint64_t>(1, s.pulled)));
       edits.push_back({{"where", e.where},
                        {"name", e.name},
                        {"mode", e.options.mode == NestedMode::Continuous ? "continuous" : "discrete"},

@@ -22,7 +22,7 @@ bool in_box(const NestedCageMap& e, const Eigen::Vector3d& x) {
 
 void WarpStats::add(const WarpStats& o) {
   pulled += o.pulled, moved += o.moved, vacated += o.vacated, from_grid += o.from_grid, polished += o.polished;
-  solved += o.solved, exact += o.exact, iterations += o.iterations, non_converged += o.non_converged;
+  solved += o.solved, exact += o.exact, folded += o.folded, iterations += o.iterations, non_converged += o.non_converged;
   max_iterations = std::max(max_iterations, o.max_iterations);
   det_min = std::min(det_min, o.det_min), det_max = std::max(det_max, o.det_max);
 }
@@ -103,8 +103,11 @@ FieldWarp::Pulled FieldWarp::pull(const Eigen::Vector3d& y) const {
     const Eigen::Matrix3d& J = g.J;  // f's Jacobian at g.x, from Newton
     if (g.x != p.x || J != Eigen::Matrix3d::Identity()) {
       p.moved = true, ++st.moved;
-      const double det = J.determinant();
-      st.det_min = std::min(st.det_min, det), st.det_max = std::max(st.det_max, det);
+      if (g.converged) {  // (where Newton stalled, J is the stall point's: not f's there)
+        const double det = J.determinant();
+        st.det_min = std::min(st.det_min, det), st.det_max = std::max(st.det_max, det);
+        if (!(det > 0)) ++st.folded;
+      }
     }
     if (J != Eigen::Matrix3d::Identity()) p.Rt = polar_rotation(J).transpose() * p.Rt;  // (I stays I, to the bit)
     p.x = g.x;

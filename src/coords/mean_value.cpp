@@ -15,14 +15,11 @@
 
 #ifdef SD_HAVE_MVEC
 #include <immintrin.h>
-// glibc's vector math library (libmvec, x86-64 vector ABI): two atan2 per call, ≤ 4 ulp; four
-// or eight where the build targets AVX2 or AVX-512 (SD_NATIVE on such a machine).
+// glibc's vector math library (libmvec, x86-64 vector ABI): 2, 4 or 8 atan2 per call (SSE4, AVX2,
+// AVX-512; ≤ 4 ulp), the widest this CPU runs chosen once at run time.
 extern "C" __m128d _ZGVbN2vv_atan2(__m128d y, __m128d x);
-#if defined(__AVX512F__)
-extern "C" __m512d _ZGVeN8vv_atan2(__m512d y, __m512d x);
-#elif defined(__AVX2__)
-extern "C" __m256d _ZGVdN4vv_atan2(__m256d y, __m256d x);
-#endif
+extern "C" __attribute__((target("avx2"))) __m256d _ZGVdN4vv_atan2(__m256d y, __m256d x);
+extern "C" __attribute__((target("avx512f"))) __m512d _ZGVeN8vv_atan2(__m512d y, __m512d x);
 #endif
 #include <utility>
 
@@ -71,22 +68,36 @@ enum { kDone = 0, kSpecial = 1, kIllConditioned = 2 };
 void batch_atan2(const long double* y, const long double* x, Eigen::Index n, long double* out, int stride, int offset) {
   for (Eigen::Index i = 0; i < n; ++i) out[stride * i + offset] = std::atan2(y[i], x[i]);
 }
-void batch_atan2(const double* y, const double* x, Eigen::Index n, double* out, int stride, int offset) {
-  Eigen::Index i = 0;
 #ifdef SD_HAVE_MVEC
-#if defined(__AVX512F__)
+// Each does the leading multiple of its width and returns how many it did.
+__attribute__((target("avx512f"))) Eigen::Index atan2_by_8(const double* y, const double* x, Eigen::Index n, double* out, int stride, int offset) {
+  Eigen::Index i = 0;
   for (; i + 8 <= n; i += 8) {
     alignas(64) double r[8];
     _mm512_store_pd(r, _ZGVeN8vv_atan2(_mm512_loadu_pd(y + i), _mm512_loadu_pd(x + i)));
     for (int k = 0; k < 8; ++k) out[stride * (i + k) + offset] = r[k];
   }
-#elif defined(__AVX2__)
+  return i;
+}
+__attribute__((target("avx2"))) Eigen::Index atan2_by_4(const double* y, const double* x, Eigen::Index n, double* out, int stride, int offset) {
+  Eigen::Index i = 0;
   for (; i + 4 <= n; i += 4) {
     alignas(32) double r[4];
     _mm256_store_pd(r, _ZGVdN4vv_atan2(_mm256_loadu_pd(y + i), _mm256_loadu_pd(x + i)));
     for (int k = 0; k < 4; ++k) out[stride * (i + k) + offset] = r[k];
   }
+  return i;
+}
+const int kAtan2Width = __builtin_cpu_supports("avx512f") ? 8 : __builtin_cpu_supports("avx2") ? 4 : 2;
 #endif
+
+void batch_atan2(const double* y, const double* x, Eigen::Index n, double* out, int stride, int offset) {
+  Eigen::Index i = 0;
+#ifdef SD_HAVE_MVEC
+  if (kAtan2Width == 8)
+    i = atan2_by_8(y, x, n, out, stride, offset);
+  else if (kAtan2Width == 4)
+    i = atan2_by_4(y, x, n, out, stride, offset);
   for (; i + 2 <= n; i += 2) {
     alignas(16) double r[2];
     _mm_store_pd(r, _ZGVbN2vv_atan2(_mm_loadu_pd(y + i), _mm_loadu_pd(x + i)));

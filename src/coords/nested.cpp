@@ -121,6 +121,22 @@ NestedCageMap::Inverse NestedCageMap::inverse(const Eigen::Vector3d& y) const {
   auto f = [&](const Eigen::Vector3d& x, Eigen::Matrix3d* J) { return forward(x, J); };
   Inverse g = m.newton(f, y, seed, in_part ? Region::Inner : Region::Shell);
   g.region = region(g.x);
+  if (g.converged && g.J.determinant() > 0) return g;
+  // Stalled, or converged where f folds (det J ≤ 0: a preimage, not the one the unfolded part
+  // of space maps to). Found on the demo's tail lift next to its pivot, where f squeezes the
+  // shell (det J down to 0.05) and f's Newton stalls on the kink along the rest inner cage:
+  // Newton on each piece alone, smooth on its own side, from the seed, from where f's Newton
+  // stopped and from y itself (which found every one of them); a root counts only inside its
+  // piece and with det J > 0.
+  for (const Region piece : {in_part ? Region::Inner : Region::Shell, in_part ? Region::Shell : Region::Inner}) {
+    const nested_detail::CagePiece& p = piece == Region::Inner ? *m.inner : *m.shell;
+    auto fp = [&](const Eigen::Vector3d& x, Eigen::Matrix3d* J) { return p.map(x, J); };
+    for (const Eigen::Vector3d& start : {seed, Eigen::Vector3d(g.x), y}) {
+      Inverse h = m.newton(fp, y, start, piece);
+      h.iterations += g.iterations;
+      if (h.converged && h.J.determinant() > 0 && region(h.x) == piece) return h;
+    }
+  }
   return g;
 }
 

@@ -41,7 +41,8 @@ struct alignas(64) WarpStats {  // (a cache line of its own: threads never share
   std::uint64_t iterations = 0;      ///< Newton iterations, the exact samples together
   std::uint64_t max_iterations = 0;  ///< the most one sample took
   std::uint64_t non_converged = 0;   ///< samples whose inverse did not converge
-  double det_min = 1, det_max = 1;   ///< det of f's Jacobian over the exact samples that moved
+  std::uint64_t folded = 0;          ///< exact samples whose inverse converged where det J ≤ 0 (the edit folds space there)
+  double det_min = 1, det_max = 1;   ///< det of f's Jacobian over the exact samples that moved (converged)
   void add(const WarpStats& o);
 };
 
