@@ -269,3 +269,33 @@ TEST_CASE("nested cages: the precomputed inverse grid agrees with the exact inve
     CHECK(l.x == y);
   }
 }
+
+TEST_CASE("nested cages: a part turned about a pivot on its cage's end squeezes the shell there, and every sample still inverts", "[core][coords][nested]") {
+  // A tail: a bar of a box with its end face at x = 0, turned 30° about the centre of that face
+  // (a lift about its joint) inside a box twice its size; the shell next to the pivot is squeezed
+  // to a few per cent of its volume. Newton on f alone stalls on the kink along the rest bar
+  // there (found on the demo's tail lift); the inverse must still find the unfolded root.
+  const Mesh bar = box_mesh(Eigen::Vector3d(-1.2, -0.2, -0.2), Eigen::Vector3d(0, 0.2, 0.2));
+  const Mesh outer = box_mesh(Eigen::Vector3d(-1.8, -0.9, -0.6), Eigen::Vector3d(0.6, 0.9, 0.6));
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(-30 * M_PI / 180, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  const Eigen::MatrixX3d target = bar.V * R.transpose();
+  NestedCageOptions o;
+  const NestedCageMap map(bar, target, outer, o);
+  Rng rng(17);
+  int worst_iterations = 0, squeezed = 0;
+  double det_min = 1;
+  for (int k = 0; k < 20000; ++k) {
+    const Eigen::Vector3d y(rng.uniform(-0.5, 0.5), rng.uniform(-0.5, 0.5), rng.uniform(-0.3, 0.3));  // around the pivot
+    const NestedCageMap::Inverse g = map.inverse(y);
+    INFO("y " << y.transpose() << " -> " << g.x.transpose());
+    REQUIRE(g.converged);
+    Eigen::Matrix3d J;
+    CHECK((map.forward(g.x, &J) - y).norm() <= 1e-6 * map.scale());
+    REQUIRE(J.determinant() > 0);
+    det_min = std::min(det_min, J.determinant());
+    squeezed += J.determinant() < 0.2;
+    worst_iterations = std::max(worst_iterations, g.iterations);
+  }
+  INFO("det J down to " << det_min << ", " << squeezed << " samples below 0.2, at most " << worst_iterations << " iterations");
+  CHECK(squeezed >= 3);  // (6: det J down to 0.09; without the pieces' Newton, y = (−0.37, 0.45, 0.01) did not converge)
+}
