@@ -24,7 +24,35 @@ constexpr std::uint8_t kLabel = 0x07;
 constexpr std::uint8_t kPolish = 0x80;  // a cell's flag: interpolate, then Newton steps
 // An Edge cell's flags. Surface A is the edited inner cage; B the outer cage (continuous) or the
 // rest inner cage (discrete). Crossed: test the lookup's point; else the cell's side (inside).
-constexpr std::uint8_t kCrossA = 0x08, kCrossB = 0x10, kInsideA = 0x20, kInsideB = 0x40;
+// kLocal: the cell lists the triangles crossing it, and kInside* of a crossing surface is the
+// cell centre's side, so a point's side follows from the crossings of the segment to the centre.
+constexpr std::uint8_t kCrossA = 0x08, kCrossB = 0x10, kInsideA = 0x20, kInsideB = 0x40, kLocal = 0x80;
+
+// Whether the segment p→q crosses triangle (a, b, c): 1 it does, 0 it does not, −1 too close to
+// tell (through an edge or a vertex, an end on the triangle, or in its plane).
+int segment_crosses(const Eigen::Vector3d& p, const Eigen::Vector3d& q, const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+                    const Eigen::Vector3d& c) {
+  constexpr double eps = 1e-9;
+  const Eigen::Vector3d dir = q - p, e1 = b - a, e2 = c - a;
+  const Eigen::Vector3d pv = dir.cross(e2);
+  const double det = e1.dot(pv);
+  const double size = dir.norm() * e1.norm() * e2.norm();
+  if (std::abs(det) <= 1e-12 * size) {  // parallel: no crossing unless the segment lies in the plane
+    const Eigen::Vector3d n = e1.cross(e2);
+    return std::abs(n.dot(p - a)) <= eps * n.norm() * (e1.norm() + dir.norm()) ? -1 : 0;
+  }
+  const double inv = 1 / det;
+  const Eigen::Vector3d tv = p - a;
+  const double u = tv.dot(pv) * inv;
+  if (u < -eps || u > 1 + eps) return 0;
+  const Eigen::Vector3d qv = tv.cross(e1);
+  const double v = dir.dot(qv) * inv;
+  if (v < -eps || u + v > 1 + eps) return 0;
+  const double t = e2.dot(qv) * inv;
+  if (t < -eps || t > 1 + eps) return 0;
+  if (u <= eps || v <= eps || u + v >= 1 - eps || t <= eps || t >= 1 - eps) return -1;
+  return 1;
+}
 }  // namespace
 
 struct NestedInverseGrid::Impl {
@@ -36,7 +64,40 @@ struct NestedInverseGrid::Impl {
   std::vector<std::uint8_t> label;  // Label per node; None: not solved
   std::vector<float> d;             // g(y) − y per node
   std::vector<float> q;             // Rᵀ per node, quaternion (w, x, y, z)
+  // Edge cells with kLocal: the triangles crossing them (CSR over `edge_of`; an entry is a face
+  // index, with bit 31 set for surface B).
+  std::vector<std::uint32_t> edge_of;  // per cell: its row in edge_start, or none
+  std::vector<std::uint32_t> edge_start, edge_faces;
   Stats stats;
+  static constexpr std::uint32_t kNoRow = 0xffffffffu, kSurfaceB = 0x80000000u;
+
+  // The corners (rows) of surface A's or B's face f.
+  void face(bool b, std::uint32_t f, Eigen::Vector3d& p0, Eigen::Vector3d& p1, Eigen::Vector3d& p2) const {
+    const Mesh& topo = map->inner->cage();  // (A: the inner cage's faces on the edited vertices)
+    const Mesh& outer = map->outer->cage();
+    const bool continuous = map->shell != nullptr;
+    const Eigen::MatrixX3d& V = !b ? map->inner_seed->cage().V : continuous ? outer.V : topo.V;
+    const Eigen::MatrixX3i& F = b && continuous ? outer.F : topo.F;
+    p0 = V.row(F(f, 0)), p1 = V.row(F(f, 1)), p2 = V.row(F(f, 2));
+  }
+  // y's side of surface B (b) or A in Edge cell `ci` from its centre's side `centre_in`: flipped
+  // by every crossing of the segment between them; −1 when a crossing is too close to tell.
+  int local_side(const Eigen::Vector3d& y, std::size_t ci, const Eigen::Vector3d& centre, bool b, bool centre_in) const {
+    const std::uint32_t row = edge_of[ci];
+    bool in = centre_in;
+    for (std::uint32_t e = edge_start[row]; e < edge_start[row + 1]; ++e) {
+      if (((edge_faces[e] & kSurfaceB) != 0) != b) continue;
+      Eigen::Vector3d p0, p1, p2;
+      face(b, edge_faces[e] & ~kSurfaceB, p0, p1, p2);
+      const int x = segment_crosses(centre, y, p0, p1, p2);
+      if (x < 0) return -1;
+      if (x) in = !in;
+    }
+    return in ? 1 : 0;
+  }
+  Eigen::Vector3d cell_centre(const int c[3]) const {
+    return lo + (Eigen::Vector3d(c[0], c[1], c[2]).array() + 0.5).matrix().cwiseProduct(h);
+  }
 
   std::size_t node(int i, int j, int k) const { return (static_cast<std::size_t>(k) * n + j) * n + i; }
   std::size_t cell_index(int i, int j, int k) const { return (static_cast<std::size_t>(k) * res + j) * res + i; }
@@ -50,9 +111,20 @@ struct NestedInverseGrid::Impl {
     const bool continuous = m.shell != nullptr;
     Lookup r;
     r.x = y;
+    const std::size_t ci = cell_index(c[0], c[1], c[2]);
+    const Eigen::Vector3d centre = cell_centre(c);
+    auto side = [&](bool b) -> bool {
+      const std::uint8_t cross = b ? kCrossB : kCrossA, inside = b ? kInsideB : kInsideA;
+      if (!(cell & cross)) return (cell & inside) != 0;
+      if (cell & kLocal) {
+        const int r = local_side(y, ci, centre, b, (cell & inside) != 0);
+        if (r >= 0) return r == 1;
+      }
+      return (b ? (continuous ? *m.outer : *m.inner) : *m.inner_seed).inside(y);
+    };
     Label l = In;
-    if (!((cell & kCrossA) ? m.inner_seed->inside(y) : (cell & kInsideA) != 0)) {
-      const bool in_b = (cell & kCrossB) ? (continuous ? *m.outer : *m.inner).inside(y) : (cell & kInsideB) != 0;
+    if (!side(false)) {
+      const bool in_b = side(true);
       l = !in_b ? Out : continuous ? Shell : Vac;
     }
     if (l == Out) return r;
@@ -133,6 +205,7 @@ NestedInverseGrid::NestedInverseGrid(const NestedCageMap& map, const InverseGrid
   // 1. Cells a surface of g's pieces crosses (conservatively: the triangle's plane meets the cell
   // within the triangle's bounds).
   std::vector<std::uint8_t> crossed(cells, 0);
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> crossings;  // (cell, face | kSurfaceB)
   auto mark = [&](const Mesh& cage, const Eigen::MatrixX3d& V, std::uint8_t bit) {
     const double eps = 1e-9 * m.scale;
     for (Eigen::Index f = 0; f < cage.F.rows(); ++f) {
@@ -149,7 +222,11 @@ NestedInverseGrid::NestedInverseGrid(const NestedCageMap& map, const InverseGrid
         for (int j = r0[1]; j <= r1[1]; ++j)
           for (int i = r0[0]; i <= r1[0]; ++i) {
             const Eigen::Vector3d centre = g.lo + (Eigen::Vector3d(i, j, k).array() + 0.5).matrix().cwiseProduct(g.h);
-            if (std::abs(nrm.dot(centre - a)) <= reach) crossed[g.cell_index(i, j, k)] |= bit;
+            if (std::abs(nrm.dot(centre - a)) <= reach) {
+              const std::size_t c = g.cell_index(i, j, k);
+              crossed[c] |= bit;
+              crossings.emplace_back(static_cast<std::uint32_t>(c), static_cast<std::uint32_t>(f) | (bit == kCrossB ? Impl::kSurfaceB : 0u));
+            }
           }
     }
   };
@@ -232,16 +309,43 @@ NestedInverseGrid::NestedInverseGrid(const NestedCageMap& map, const InverseGrid
       }
   for (std::size_t v = 0; v < nodes; ++v)
     if (conflict[v]) g.label[v] = None;
-  // The wanted cells a surface crosses, with their side of each surface that does not cross them.
+  // The wanted cells a surface crosses: their centre's side of each surface, and the triangles
+  // crossing them (a point's side then follows from the crossings of its segment to the centre:
+  // a few segment tests instead of an evaluation of cage coordinates).
+  std::sort(crossings.begin(), crossings.end());
+  g.edge_of.assign(cells, Impl::kNoRow);
+  g.edge_start.assign(1, 0);
+  for (std::size_t e = 0; e < crossings.size();) {
+    const std::uint32_t c = crossings[e].first;
+    std::size_t e1 = e;
+    while (e1 < crossings.size() && crossings[e1].first == c) ++e1;
+    if (wanted[c]) {
+      g.edge_of[c] = static_cast<std::uint32_t>(g.edge_start.size() - 1);
+      for (std::size_t x = e; x < e1; ++x) g.edge_faces.push_back(crossings[x].second);
+      g.edge_start.push_back(static_cast<std::uint32_t>(g.edge_faces.size()));
+    }
+    e = e1;
+  }
   tbb::parallel_for(0, g.res, [&](int k) {
     for (int j = 0; j < g.res; ++j)
       for (int i = 0; i < g.res; ++i) {
         const std::size_t c = g.cell_index(i, j, k);
         if (!wanted[c] || !crossed[c]) continue;
-        const Eigen::Vector3d centre = g.lo + (Eigen::Vector3d(i, j, k).array() + 0.5).matrix().cwiseProduct(g.h);
+        const int ijk[3] = {i, j, k};
+        const Eigen::Vector3d centre = g.cell_centre(ijk);
         std::uint8_t e = Edge | crossed[c];
-        if (!(crossed[c] & kCrossA) && m.inner_seed->inside(centre)) e |= kInsideA;
-        if (!(crossed[c] & kCrossB) && (continuous ? m.outer : m.inner)->inside(centre)) e |= kInsideB;
+        if (m.inner_seed->inside(centre)) e |= kInsideA;
+        if ((continuous ? m.outer : m.inner)->inside(centre)) e |= kInsideB;
+        // The local test needs a centre clear of every crossing triangle.
+        bool clear = true;
+        const std::uint32_t row = g.edge_of[c];
+        for (std::uint32_t x = g.edge_start[row]; x < g.edge_start[row + 1] && clear; ++x) {
+          Eigen::Vector3d p0, p1, p2;
+          g.face((g.edge_faces[x] & Impl::kSurfaceB) != 0, g.edge_faces[x] & ~Impl::kSurfaceB, p0, p1, p2);
+          const Eigen::Vector3d n = (p1 - p0).cross(p2 - p0);
+          clear = std::abs(n.dot(centre - p0)) > 1e-6 * n.norm() * g.h.norm();
+        }
+        if (clear) e |= kLocal;
         g.cell[c] = e;
       }
   });
