@@ -192,13 +192,23 @@ int main(int argc, char** argv) {
             "mean %.2e max %.2e (%zu), solved next to the cages mean %.2e max %.2e (%zu)\n",
             e.scale(), count[0] ? sum[0] / count[0] : 0.0, worst[0], count[0], count[1] ? sum[1] / count[1] : 0.0,
             worst[1], count[1], count[2] ? sum[2] / count[2] : 0.0, worst[2], count[2]);
+        const char* kinds[3] = {"interpolated", "polished", "solved_near_cages"};
+        for (int kind = 0; kind < 3; ++kind)
+          entry["grid_vs_exact"][kinds[kind]] = {{"points", count[kind]},
+                                                 {"mean", count[kind] ? sum[kind] / count[kind] : 0.0},
+                                                 {"max", worst[kind]}};
+        entry["samples_percent"] = {{"interpolated", 100 * (ws.from_grid - ws.polished - ws.solved) / pulled},
+                                    {"polished", 100 * ws.polished / pulled},
+                                    {"solved_near_cages", 100 * ws.solved / pulled},
+                                    {"exact", 100 * ws.exact / pulled}};
+        entry["grid_build_whole_box_seconds"] = whole_s;
         // The same edit with a 200-vertex outer cage (an ellipsoid inside the outer box).
-        const tools::EditSpecEntry& entry = spec.edits[0];
-        const Eigen::Vector3d olo = entry.outer.V.colwise().minCoeff().transpose(),
-                              ohi = entry.outer.V.colwise().maxCoeff().transpose();
+        const tools::EditSpecEntry& first = spec.edits[0];
+        const Eigen::Vector3d olo = first.outer.V.colwise().minCoeff().transpose(),
+                              ohi = first.outer.V.colwise().maxCoeff().transpose();
         const Mesh round = ellipsoid(0.5 * (olo + ohi), 0.5 * (ohi - olo) * 0.98, 18, 11);
         try {
-          const NestedCageMap big(entry.inner, entry.target, round, entry.options);
+          const NestedCageMap big(first.inner, first.target, round, first.options);
           t = Clock::now();
           const NestedInverseGrid bg_whole(big, InverseGridOptions{resolution, go.tolerance, {}});
           const double round_s = since(t);
@@ -208,6 +218,7 @@ int main(int argc, char** argv) {
               static_cast<long long>(round.V.rows()), round_s, bg_whole.stats().nodes_solved,
               bg_whole.stats().nodes_unconverged,
               double(bg_whole.stats().evaluations) / double(std::max<std::size_t>(1, bg_whole.stats().nodes_solved)));
+          entry["outer_200_vertices"] = {{"vertices", round.V.rows()}, {"grid_build_whole_box_seconds", round_s}};
         } catch (const InvalidInput& x) {
           std::printf("  200-vertex outer cage: skipped (%s)\n", x.what());
         }
