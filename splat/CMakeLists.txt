@@ -5,6 +5,7 @@ add_library(sd_splat
   src/camera.cpp
   src/rasterizer.cpp
   src/reference_renderer.cpp
+  src/silhouette.cpp
   src/splat_proxy.cpp
   src/transport.cpp
   src/deform.cpp

@@ -48,6 +48,7 @@ sd_test_suite(test_splat
   splat/test_transport.cpp
   splat/test_deform.cpp
   splat/test_camera.cpp
+  splat/test_silhouette.cpp
   splat/test_rasterizer.cpp
   splat/test_closed_form.cpp
   splat/test_real_data.cpp)

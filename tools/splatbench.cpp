@@ -5,6 +5,7 @@
 #include <sd/core/rng.h>
 #include <sd/splat/camera.h>
 #include <sd/splat/rasterizer.h>
+#include <sd/splat/silhouette.h>
 #include <sd/splat/scene_io.h>
 
 #include <Eigen/Geometry>
@@ -85,6 +86,31 @@ void report(const char* name, const Gaussians& g, const Camera& cam, int repeats
   }
 }
 
+// The silhouette's backward pass against its forward (alpha only) and render()'s, 2 threads.
+void report_silhouette(const char* name, const Gaussians& g, const Camera& cam, int repeats) {
+  RasterOptions o;
+  o.threads = 2;
+  o.simd = g_simd;
+  SilhouetteRasterizer sr;
+  std::vector<float> alpha, dl(static_cast<std::size_t>(cam.width) * cam.height, 1.0f);
+  SilhouetteGradients grads;
+  auto best = [&](auto&& f) {
+    f();  // warm-up
+    double b = 1e300;
+    for (int k = 0; k < repeats; ++k) {
+      const auto t0 = Clock::now();
+      f();
+      b = std::min(b, seconds_since(t0) * 1000.0);
+    }
+    return b;
+  };
+  const double render_ms = time_render(g, cam, 2, repeats).ms;
+  const double fwd = best([&] { sr.alpha(g, cam, o, alpha); });
+  const double bwd = best([&] { sr.backward(g, cam, o, dl, grads, &alpha); });
+  std::printf("%-12s %4dx%-4d silhouette (2 threads): render %.1f ms, alpha %.1f ms, backward (with its forward) %.1f ms = %.2fx render\n",
+              name, cam.width, cam.height, render_ms, fwd, bwd, bwd / render_ms);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -112,6 +138,9 @@ int main(int argc, char** argv) {
       oo.width = oo.height = 800;
       oo.margin = 1.0;
       report("bulba", g, orbit_cameras(g.means, oo)[0], repeats);
+      report_silhouette("bulba", g, orbit_cameras(g.means, oo)[0], repeats);
+      oo.width = oo.height = 128;
+      report_silhouette("bulba", g, orbit_cameras(g.means, oo)[0], repeats);
     } else {
       std::printf("bulba        skipped (%s not found)\n", bulba.c_str());
     }
@@ -126,6 +155,7 @@ int main(int argc, char** argv) {
     cam.cx = 960;
     cam.cy = 540;
     report("procedural", g, cam, repeats);
+    report_silhouette("procedural", g, cam, repeats);
 
     // PLY load throughput (from the page cache: the file was just written).
     const fs::path tmp = fs::temp_directory_path() / "splatbench_load.ply";

@@ -14,6 +14,7 @@
 #include <sd/splat/sh.h>
 
 #include "projection.h"
+#include "raster_scratch.h"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -91,16 +92,6 @@ RasterTileFn select_kernel(SimdLevel level) {
 
 bool simd_supported(SimdLevel level) { return cpu_has(level); }
 
-struct Rasterizer::Scratch {
-  std::vector<Splat2D> splat, sorted;
-  std::vector<std::int32_t> rect, sorted_rect;
-  std::vector<std::uint32_t> key, keys, order, k2, v2, counts, lists;
-  std::vector<std::size_t> chunk_visible, offsets;
-  std::vector<TileCounters> counters;
-  std::optional<tbb::task_arena> arena;
-  int arena_threads = 0;
-};
-
 Rasterizer::Rasterizer() : scratch_(std::make_unique<Scratch>()) {}
 Rasterizer::~Rasterizer() = default;
 
@@ -129,22 +120,13 @@ RenderResult render(const Gaussians& g, const Camera& cam, const RasterOptions& 
   return out;
 }
 
-namespace {
+namespace detail {
 
-void render_impl(const Gaussians& g, const Camera& cam, const RasterOptions& o, RenderResult& res,
-                 Rasterizer::Scratch& sc) {
-  const View v = make_view(cam);
+void prepare_tiles(const Gaussians& g, const View& v, const RasterOptions& o, Rasterizer::Scratch& sc, RenderStats& stats) {
   if (g.sh.rows() != g.size() || g.sh.cols() < 3 * g.sh_coeffs()) throw InvalidInput("render: inconsistent SH array");
   const int degree = std::clamp(std::min(g.sh_degree, o.sh_degree), 0, 3);
   const std::size_t N = static_cast<std::size_t>(g.size());
-  res.width = v.W;
-  res.height = v.H;
-  res.stats = RenderStats{};
-  const std::size_t P = static_cast<std::size_t>(v.W) * v.H;
-  res.rgb.resize(3 * P);
-  res.alpha.resize(P);
-  res.depth.resize(P);
-  res.contributors.resize(P);
+  stats = RenderStats{};
 
   // 1. Preprocess, and count the visible Gaussians per chunk.
   auto t0 = Clock::now();
@@ -164,7 +146,7 @@ void render_impl(const Gaussians& g, const Camera& cam, const RasterOptions& o, 
   });
   for (std::size_t c = 0; c < nchunks; ++c) sc.chunk_visible[c + 1] += sc.chunk_visible[c];
   const std::size_t M = nchunks ? sc.chunk_visible[nchunks] : 0;
-  res.stats.preprocess_ms = ms_since(t0);
+  stats.preprocess_ms = ms_since(t0);
 
   // 2. Sort the visible Gaussians by depth (stable: ties by index); gather them in that order.
   t0 = Clock::now();
@@ -181,7 +163,7 @@ void render_impl(const Gaussians& g, const Camera& cam, const RasterOptions& o, 
     }
   });
   if (M) radix_sort(sc.keys, sc.order, sc.k2, sc.v2);
-  res.stats.visible = M;
+  stats.visible = M;
   sc.sorted.resize(M);
   sc.sorted_rect.resize(4 * M);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, M, 8192), [&](const tbb::blocked_range<std::size_t>& r) {
@@ -194,6 +176,7 @@ void render_impl(const Gaussians& g, const Camera& cam, const RasterOptions& o, 
   // Per-tile lists: counts per (tile, chunk of the sorted list), offsets, then fill.
   const int ntiles = v.tiles_x * v.tiles_y;
   const std::size_t bchunks = std::clamp<std::size_t>(M / 32768, 1, 64);
+  sc.bchunks = bchunks;
   sc.counts.assign(static_cast<std::size_t>(ntiles) * bchunks, 0);  // [tile][chunk]
   auto brange = [&](std::size_t c) { return std::pair(c * M / bchunks, (c + 1) * M / bchunks); };
   tbb::parallel_for(std::size_t(0), bchunks, [&](std::size_t c) {
@@ -208,7 +191,7 @@ void render_impl(const Gaussians& g, const Camera& cam, const RasterOptions& o, 
   sc.offsets[0] = 0;
   for (std::size_t k = 0; k < sc.counts.size(); ++k) sc.offsets[k + 1] = sc.offsets[k] + sc.counts[k];
   const std::size_t entries = sc.offsets.back();
-  res.stats.tile_entries = entries;
+  stats.tile_entries = entries;
   sc.lists.resize(entries);
   tbb::parallel_for(std::size_t(0), bchunks, [&](std::size_t c) {
     auto [b, e] = brange(c);
@@ -220,10 +203,29 @@ void render_impl(const Gaussians& g, const Camera& cam, const RasterOptions& o, 
         for (int x = rc[0]; x < rc[2]; ++x) sc.lists[cursor[y * v.tiles_x + x]++] = static_cast<std::uint32_t>(k);
     }
   });
-  res.stats.sort_ms = ms_since(t0);
+  stats.sort_ms = ms_since(t0);
+}
+
+}  // namespace detail
+
+namespace {
+
+void render_impl(const Gaussians& g, const Camera& cam, const RasterOptions& o, RenderResult& res,
+                 Rasterizer::Scratch& sc) {
+  const View v = make_view(cam);
+  res.width = v.W;
+  res.height = v.H;
+  const std::size_t P = static_cast<std::size_t>(v.W) * v.H;
+  res.rgb.resize(3 * P);
+  res.alpha.resize(P);
+  res.depth.resize(P);
+  res.contributors.resize(P);
+  prepare_tiles(g, v, o, sc, res.stats);
+  const int ntiles = v.tiles_x * v.tiles_y;
+  const std::size_t bchunks = sc.bchunks;
 
   // 3. Rasterize tiles.
-  t0 = Clock::now();
+  const auto t0 = Clock::now();
   const TileOut out{res.rgb.data(), res.alpha.data(), res.depth.data(), res.contributors.data(), o.background.data()};
   sc.counters.assign(ntiles, TileCounters{});
   const RasterTileFn kernel = select_kernel(o.simd);

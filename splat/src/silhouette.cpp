@@ -1,0 +1,298 @@
+// The silhouette's forward and backward passes (see silhouette.h). Phases 1–2 (projection, depth
+// order, tile lists) are the rasterizer's own (raster_scratch.h); phase 3 replays each pixel in
+// scalar code with the reference renderer's arithmetic, which the tile kernels match to the bit,
+// and, for the backward pass, records the blended Gaussians' α to differentiate them.
+#include <sd/core/error.h>
+#include <sd/splat/fast_exp.h>
+#include <sd/splat/silhouette.h>
+
+#include "projection.h"
+#include "raster_scratch.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <Eigen/Geometry>
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+namespace sd {
+
+using namespace sd::detail;
+
+ProjectionJacobian projection_jacobian(const Gaussians& g, Eigen::Index i, const Camera& cam, const RasterOptions& o) {
+  ProjectionJacobian P = ProjectionJacobian::Zero();
+  Eigen::Matrix3d W;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) W(r, c) = cam.R(r, c);
+  const Eigen::Vector3d mu = g.means.row(i).transpose().cast<double>();
+  const Eigen::Vector3d v = W * mu + cam.t;
+  if (!(v.z() > o.near_plane)) return P;
+  const double fx = cam.fx, fy = cam.fy, z = v.z();
+
+  // Σ = R S Sᵀ Rᵀ from the normalized quaternion (w, x, y, z) and the scales.
+  Eigen::Quaterniond q(g.rotations(i, 0), g.rotations(i, 1), g.rotations(i, 2), g.rotations(i, 3));
+  q.normalize();
+  const Eigen::Vector3d s(std::exp(double(g.log_scales(i, 0))), std::exp(double(g.log_scales(i, 1))), std::exp(double(g.log_scales(i, 2))));
+  const Eigen::Matrix3d M = q.toRotationMatrix() * s.asDiagonal();
+  const Eigen::Matrix3d S = M * M.transpose();
+
+  // J with the clamp of tx/tz and ty/tz, and its derivative with respect to the view position.
+  const double lxp = 1.3 * (cam.width - cam.cx) / cam.fx, lxn = 1.3 * cam.cx / cam.fx;
+  const double lyp = 1.3 * (cam.height - cam.cy) / cam.fy, lyn = 1.3 * cam.cy / cam.fy;
+  const double ux = v.x() / z, uy = v.y() / z;
+  const bool clamp_x = ux < -lxn || ux > lxp, clamp_y = uy < -lyn || uy > lyp;
+  const double cx = std::clamp(ux, -lxn, lxp), cy = std::clamp(uy, -lyn, lyp);
+  const double j00 = fx / z, j02 = -fx * cx / z, j11 = fy / z, j12 = -fy * cy / z;
+  // ∂j/∂v (rows j00, j02, j11, j12).
+  Eigen::Matrix<double, 4, 3> dj = Eigen::Matrix<double, 4, 3>::Zero();
+  dj(0, 2) = -fx / (z * z);
+  if (clamp_x) dj(1, 2) = fx * cx / (z * z);
+  else dj(1, 0) = -fx / (z * z), dj(1, 2) = 2 * fx * v.x() / (z * z * z);
+  dj(2, 2) = -fy / (z * z);
+  if (clamp_y) dj(3, 2) = fy * cy / (z * z);
+  else dj(3, 1) = -fy / (z * z), dj(3, 2) = 2 * fy * v.y() / (z * z * z);
+  const Eigen::Vector3d w0 = W.row(0).transpose(), w1 = W.row(1).transpose(), w2 = W.row(2).transpose();
+  const Eigen::Vector3d t0 = j00 * w0 + j02 * w2, t1 = j11 * w1 + j12 * w2;
+  // ∂t0/∂v and ∂t1/∂v (3×3 each).
+  const Eigen::Matrix3d dt0 = w0 * dj.row(0) + w2 * dj.row(1), dt1 = w1 * dj.row(2) + w2 * dj.row(3);
+
+  // Σ₂ = (a, b; b, c) + 0.3 I.
+  const Eigen::Vector3d St0 = S * t0, St1 = S * t1;
+  const double a0 = t0.dot(St0), b = t0.dot(St1), c0 = t1.dot(St1);
+  const double a = a0 + 0.3, c = c0 + 0.3, det = a * c - b * b;
+  if (det == 0) return P;
+  // ∂(a, b, c)/∂v and ∂(a, b, c)/∂Σ (six entries, an off-diagonal one moving both places).
+  Eigen::Matrix<double, 3, 3> dabc_dv;
+  dabc_dv.row(0) = 2 * St0.transpose() * dt0;
+  dabc_dv.row(1) = St1.transpose() * dt0 + St0.transpose() * dt1;
+  dabc_dv.row(2) = 2 * St1.transpose() * dt1;
+  Eigen::Matrix<double, 3, 6> dabc_dS;
+  const int kk[6][2] = {{0, 0}, {0, 1}, {0, 2}, {1, 1}, {1, 2}, {2, 2}};
+  for (int e = 0; e < 6; ++e) {
+    const int k = kk[e][0], l = kk[e][1];
+    if (k == l) {
+      dabc_dS(0, e) = t0(k) * t0(k), dabc_dS(1, e) = t0(k) * t1(k), dabc_dS(2, e) = t1(k) * t1(k);
+    } else {
+      dabc_dS(0, e) = 2 * t0(k) * t0(l), dabc_dS(1, e) = t0(k) * t1(l) + t0(l) * t1(k), dabc_dS(2, e) = 2 * t1(k) * t1(l);
+    }
+  }
+  // The conic (c, −b, a)/det, and the antialiased opacity o·sqrt(max(2.5e-5, det₀/det)).
+  const Eigen::RowVector3d ddet(c, -2 * b, a);  // ∂det/∂(a, b, c)
+  Eigen::Matrix3d dconic;                       // rows ca, cb, cc; columns a, b, c
+  const Eigen::Vector3d num(c, -b, a);
+  const Eigen::Matrix3d dnum = (Eigen::Matrix3d() << 0, 0, 1, 0, -1, 0, 1, 0, 0).finished();
+  for (int r = 0; r < 3; ++r) dconic.row(r) = dnum.row(r) / det - num(r) * ddet / (det * det);
+  const double opacity = 1 / (1 + std::exp(-double(g.opacity_logits(i))));
+  Eigen::RowVector3d dop = Eigen::RowVector3d::Zero();
+  if (o.antialiased) {
+    const double det0 = a0 * c0 - b * b, r = det0 / det;
+    if (r > 0.000025) {
+      const Eigen::RowVector3d ddet0(c0, -2 * b, a0);
+      dop = opacity * 0.5 / std::sqrt(r) * (ddet0 * det - det0 * ddet) / (det * det);
+    }
+  }
+  Eigen::Matrix<double, 4, 3> rows_abc;  // conic a, b, c and opacity, with respect to (a, b, c)
+  rows_abc.topRows(3) = dconic;
+  rows_abc.row(3) = dop;
+
+  // Assemble: the mean2D rows depend on v only; the rest through (a, b, c) on v and Σ.
+  Eigen::Matrix<double, 6, 3> dv = Eigen::Matrix<double, 6, 3>::Zero();
+  dv.row(0) << fx / z, 0, -fx * v.x() / (z * z);
+  dv.row(1) << 0, fy / z, -fy * v.y() / (z * z);
+  dv.bottomRows(4) = rows_abc * dabc_dv;
+  P.leftCols(3) = dv * W;  // v = W μ + t
+  P.block<4, 6>(2, 3) = rows_abc * dabc_dS;
+  return P;
+}
+
+struct SilhouetteRasterizer::Scratch {
+  Rasterizer::Scratch r;
+  std::vector<double> entry_grad;  // 6 per tile-list entry: ∂L/∂(mx, my, ca, cb, cc, o)
+};
+
+SilhouetteRasterizer::SilhouetteRasterizer() : scratch_(std::make_unique<Scratch>()) {}
+SilhouetteRasterizer::~SilhouetteRasterizer() = default;
+
+namespace {
+
+inline int ifloor(float x) {
+  const int i = static_cast<int>(x);
+  return i - (static_cast<float>(i) > x);
+}
+inline int iceil(float x) {
+  const int i = static_cast<int>(x);
+  return i + (static_cast<float>(i) < x);
+}
+
+// A blend recorded for the backward pass: pixel (in the tile), list position, α, and whether
+// o·exp(power) stayed below the 0.99 clamp.
+struct Blend {
+  std::uint32_t n;
+  std::uint16_t pixel;
+  bool free;
+  float alpha;
+};
+
+// One tile front to back, Gaussian by Gaussian over the pixels where o·exp(power) can reach
+// 1/255 (the tile kernels' extents and per-row ellipse, with their margins: the pixels skipped
+// are those no test could pass), with the reference's per-pixel arithmetic. T (kTile² values)
+// receives each pixel's final transmittance; `blends`, when given, every blend in order.
+void replay_tile(int tx, int ty, const View& v, const Splat2D* sorted, const std::uint32_t* list, std::size_t count, float* T,
+                 std::vector<Blend>* blends) {
+  const int x_base = tx * kTile, y_base = ty * kTile;
+  const int rows = std::min(kTile, v.H - y_base), cols = std::min(kTile, v.W - x_base);
+  bool done[kTile * kTile];
+  int row_left[kTile];
+  for (int k = 0; k < kTile * kTile; ++k) T[k] = 1.0f, done[k] = false;
+  for (int r = 0; r < kTile; ++r) row_left[r] = r < rows ? cols : 0;
+  int pixels_left = rows * cols;
+  if (blends) blends->clear();
+  for (std::size_t n = 0; n < count && pixels_left > 0; ++n) {
+    const Splat2D& s = sorted[list[n]];
+    const int r0 = std::max(0, ifloor(s.my - s.ey) - y_base), r1 = std::min(rows - 1, iceil(s.my + s.ey) - y_base);
+    const int c0 = std::max(0, ifloor(s.mx - s.ex) - x_base), c1 = std::min(cols - 1, iceil(s.mx + s.ex) - x_base);
+    if (r0 > r1 || c0 > c1) continue;
+    const float inv_a = 1.0f / s.ca;
+    for (int r = r0; r <= r1; ++r) {
+      if (row_left[r] == 0) continue;
+      const float dy = s.my - static_cast<float>(y_base + r);
+      const float ccdy2 = s.cc * dy * dy;
+      const float disc = s.cb * s.cb * dy * dy - s.ca * (ccdy2 - 2.0f * s.tau);
+      if (disc < 0.0f) continue;
+      const float root = std::sqrt(disc);
+      const int rc0 = std::max(c0, ifloor(s.mx - (-s.cb * dy + root) * inv_a) - 1 - x_base);
+      const int rc1 = std::min(c1, iceil(s.mx - (-s.cb * dy - root) * inv_a) + 1 - x_base);
+      for (int c = rc0; c <= rc1; ++c) {
+        const int k = r * kTile + c;
+        if (done[k]) continue;
+        const float dx = s.mx - static_cast<float>(x_base + c);
+        const float power = -0.5f * (s.ca * dx * dx + ccdy2) - s.cb * dx * dy;
+        if (power > 0.0f) continue;
+        const float raw = s.opacity * fast_exp(power);
+        const float alpha = std::min(0.99f, raw);
+        if (alpha < 1.0f / 255.0f) continue;
+        const float test_T = T[k] * (1.0f - alpha);
+        if (test_T < 0.0001f) {
+          done[k] = true;
+          --row_left[r], --pixels_left;
+          continue;
+        }
+        if (blends) blends->push_back({static_cast<std::uint32_t>(n), static_cast<std::uint16_t>(k), raw < 0.99f, alpha});
+        T[k] = test_T;
+      }
+    }
+  }
+}
+
+// Runs f in an arena of o.threads threads (all when 0), kept in the scratch between calls.
+template <class F>
+void with_threads(Rasterizer::Scratch& sc, const RasterOptions& o, F&& f) {
+  if (o.threads <= 0) return f();
+  if (!sc.arena || sc.arena_threads != o.threads) {
+    sc.arena.emplace(o.threads);
+    sc.arena_threads = o.threads;
+  }
+  sc.arena->execute(f);
+}
+
+}  // namespace
+
+void SilhouetteRasterizer::alpha(const Gaussians& g, const Camera& cam, const RasterOptions& o, std::vector<float>& alpha) {
+  const View v = make_view(cam);
+  RenderStats stats;
+  Rasterizer::Scratch& sc = scratch_->r;
+  alpha.assign(static_cast<std::size_t>(v.W) * v.H, 0.0f);
+  const int ntiles = v.tiles_x * v.tiles_y;
+  with_threads(sc, o, [&] {
+  prepare_tiles(g, v, o, sc, stats);
+  tbb::parallel_for(0, ntiles, [&](int t) {
+    const std::size_t b = sc.offsets[static_cast<std::size_t>(t) * sc.bchunks], e = sc.offsets[static_cast<std::size_t>(t + 1) * sc.bchunks];
+    const int tx = t % v.tiles_x, ty = t / v.tiles_x;
+    float T[kTile * kTile];
+    replay_tile(tx, ty, v, sc.sorted.data(), sc.lists.data() + b, e - b, T, nullptr);
+    for (int r = 0; r < kTile && ty * kTile + r < v.H; ++r)
+      for (int c = 0; c < kTile && tx * kTile + c < v.W; ++c)
+        alpha[static_cast<std::size_t>(ty * kTile + r) * v.W + tx * kTile + c] = 1.0f - T[r * kTile + c];
+  });
+  });
+}
+
+void SilhouetteRasterizer::backward(const Gaussians& g, const Camera& cam, const RasterOptions& o, const std::vector<float>& dL_dalpha,
+                                    SilhouetteGradients& out, std::vector<float>* alpha_out) {
+  const View v = make_view(cam);
+  const std::size_t P = static_cast<std::size_t>(v.W) * v.H;
+  if (dL_dalpha.size() != P)
+    throw InvalidInput("silhouette backward: " + std::to_string(dL_dalpha.size()) + " alpha gradients for a " + std::to_string(v.W) + "×" +
+                       std::to_string(v.H) + " camera");
+  Rasterizer::Scratch& sc = scratch_->r;
+  with_threads(sc, o, [&] { backward_impl(g, cam, v, o, dL_dalpha, out, alpha_out); });
+}
+
+void SilhouetteRasterizer::backward_impl(const Gaussians& g, const Camera& cam, const detail::View& v, const RasterOptions& o,
+                                         const std::vector<float>& dL_dalpha, SilhouetteGradients& out, std::vector<float>* alpha_out) {
+  const std::size_t P = static_cast<std::size_t>(v.W) * v.H;
+  RenderStats stats;
+  Rasterizer::Scratch& sc = scratch_->r;
+  prepare_tiles(g, v, o, sc, stats);
+  std::vector<double>& eg = scratch_->entry_grad;
+  eg.assign(6 * sc.lists.size(), 0.0);
+  if (alpha_out) alpha_out->assign(P, 0.0f);
+  const int ntiles = v.tiles_x * v.tiles_y;
+  tbb::parallel_for(tbb::blocked_range<int>(0, ntiles, 1), [&](const tbb::blocked_range<int>& range) {
+    std::vector<Blend> blends;
+    for (int t = range.begin(); t != range.end(); ++t) {
+      const std::size_t b = sc.offsets[static_cast<std::size_t>(t) * sc.bchunks], e = sc.offsets[static_cast<std::size_t>(t + 1) * sc.bchunks];
+      const int tx = t % v.tiles_x, ty = t / v.tiles_x;
+      float T[kTile * kTile];
+      replay_tile(tx, ty, v, sc.sorted.data(), sc.lists.data() + b, e - b, T, &blends);
+      auto pixel_of = [&](int k) { return static_cast<std::size_t>(ty * kTile + k / kTile) * v.W + tx * kTile + k % kTile; };
+      if (alpha_out)
+        for (int r = 0; r < kTile && ty * kTile + r < v.H; ++r)
+          for (int c = 0; c < kTile && tx * kTile + c < v.W; ++c) (*alpha_out)[pixel_of(r * kTile + c)] = 1.0f - T[r * kTile + c];
+      for (const Blend& k : blends) {
+        if (!k.free) continue;  // clamped at 0.99: α does not move
+        const std::size_t p = pixel_of(k.pixel);
+        const double gp = dL_dalpha[p];
+        if (gp == 0) continue;
+        const Splat2D& q = sc.sorted[sc.lists[b + k.n]];
+        // ∂L/∂a_i = g_p·T/(1 − a_i); ∂a_i/∂power = a_i, ∂a_i/∂o = a_i/o.
+        const double w = gp * double(T[k.pixel]) / (1.0 - double(k.alpha)) * double(k.alpha);
+        const double dx = double(q.mx) - double(tx * kTile + k.pixel % kTile), dy = double(q.my) - double(ty * kTile + k.pixel / kTile);
+        double* d = &eg[6 * (b + k.n)];
+        d[0] -= w * (q.ca * dx + q.cb * dy);
+        d[1] -= w * (q.cc * dy + q.cb * dx);
+        d[2] -= w * 0.5 * dx * dx;
+        d[3] -= w * dx * dy;
+        d[4] -= w * 0.5 * dy * dy;
+        d[5] += w / double(q.opacity);
+      }
+    }
+  });
+  // Per Gaussian: its entries' sums (in list order, so any thread count gives the same sums),
+  // then through its projection.
+  const Eigen::Index N = g.size();
+  std::vector<double> g2d(6 * static_cast<std::size_t>(N), 0.0);
+  std::vector<std::uint8_t> touched(static_cast<std::size_t>(N), 0);
+  for (std::size_t x = 0; x < sc.lists.size(); ++x) {
+    const std::uint32_t i = sc.order[sc.lists[x]];
+    for (int k = 0; k < 6; ++k) g2d[6 * i + k] += eg[6 * x + k];
+    touched[i] = 1;
+  }
+  out.mean.setZero(N, 3);
+  out.cov.setZero(N, 6);
+  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, N, 1024), [&](const tbb::blocked_range<Eigen::Index>& r) {
+    for (Eigen::Index i = r.begin(); i != r.end(); ++i) {
+      if (!touched[static_cast<std::size_t>(i)]) continue;
+      const Eigen::Map<const Eigen::Matrix<double, 1, 6>> gi(&g2d[6 * static_cast<std::size_t>(i)]);
+      if (gi.isZero(0)) continue;
+      const Eigen::Matrix<double, 1, 9> d = gi * projection_jacobian(g, i, cam, o);
+      out.mean.row(i) = d.leftCols(3);
+      out.cov.row(i) = d.rightCols(6);
+    }
+  });
+}
+
+}  // namespace sd
