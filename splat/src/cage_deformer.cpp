@@ -186,6 +186,48 @@ DeformStats CageDeformer::deform(const Mesh& target, Gaussians& g, const std::st
   return st;
 }
 
+Eigen::MatrixX3d CageDeformer::vertex_gradient(const Gaussians& rest, const Mesh& target, const SilhouetteGradients& grads) const {
+  const Impl& m = *impl_;
+  if (m.o.coords != Coords::Mvc) throw InvalidInput("CageDeformer::vertex_gradient: mean value coordinates only");
+  if (m.o.outside == Outside::Drop) throw InvalidInput("CageDeformer::vertex_gradient: with outside drop the deformed scene's Gaussians are not the bound ones");
+  if (!m.whole) throw InvalidInput("CageDeformer::vertex_gradient: bind a scene within the memory limit first");
+  check_target(target);
+  const Eigen::Index n = rest.size(), V = m.rest.V.rows();
+  if (n != m.whole->points() || grads.mean.rows() != n || grads.cov.rows() != n)
+    throw InvalidInput("CageDeformer::vertex_gradient: " + std::to_string(grads.mean.rows()) + " gradients for " + std::to_string(n) +
+                       " Gaussians, " + std::to_string(m.whole->points()) + " bound");
+  const Eigen::MatrixX3d delta = detail::basis_displacement(m.rest, target, m.o.coords);
+  // Fixed chunks summed in order: the result does not depend on the thread count.
+  constexpr Eigen::Index kChunk = 2048;
+  const Eigen::Index chunks = (n + kChunk - 1) / kChunk;
+  std::vector<Eigen::MatrixX3d> part(static_cast<std::size_t>(chunks));
+  const CageBinding& b = *m.whole;
+  tbb::parallel_for(Eigen::Index(0), chunks, [&](Eigen::Index c) {
+    Eigen::MatrixX3d acc = Eigen::MatrixX3d::Zero(V, 3);
+    for (Eigen::Index i = c * kChunk; i < std::min(n, (c + 1) * kChunk); ++i) {
+      if (b.inside(i) < 0.5f && m.o.outside != Outside::Deform) continue;  // kept where it was
+      const Eigen::Vector3d gm = grads.mean.row(i).transpose();
+      const auto& gc = grads.cov.row(i);
+      if (gm.isZero(0) && gc.isZero(0)) continue;
+      const float* k = b.coefficients(i);
+      Eigen::Matrix3d J = Eigen::Matrix3d::Identity();
+      for (Eigen::Index j = 0; j < V; ++j)
+        J += delta.row(j).transpose() * Eigen::RowVector3d(k[4 * j + 1], k[4 * j + 2], k[4 * j + 3]);
+      Eigen::Matrix3d G;  // the symmetric gradient: off-diagonal entries split between their two places
+      G << gc(0), gc(1) / 2, gc(2) / 2, gc(1) / 2, gc(3), gc(4) / 2, gc(2) / 2, gc(4) / 2, gc(5);
+      const Eigen::Matrix3d A = 2 * G * J * covariance(rest, i).cast<double>();
+      for (Eigen::Index j = 0; j < V; ++j) {
+        const Eigen::Vector3d grad_c(k[4 * j + 1], k[4 * j + 2], k[4 * j + 3]);
+        acc.row(j) += (double(k[4 * j]) * gm + A * grad_c).transpose();
+      }
+    }
+    part[static_cast<std::size_t>(c)] = std::move(acc);
+  });
+  Eigen::MatrixX3d out = Eigen::MatrixX3d::Zero(V, 3);
+  for (const Eigen::MatrixX3d& p : part) out += p;
+  return out;
+}
+
 void CageDeformer::save(const std::filesystem::path& path) const {
   const Impl& m = *impl_;
   if (!m.whole) throw InvalidInput(path.string() + ": no binding held in memory to save (bind a scene within the memory limit first)");

@@ -7,6 +7,9 @@
 #include <sd/core/rng.h>
 #include <sd/splat/rasterizer.h>
 #include <sd/splat/silhouette.h>
+#include <sd/splat/cage_deformer.h>
+#include <sd/core/error.h>
+#include <sd/core/mesh/mesh.h>
 
 #include "fixtures.h"
 
@@ -267,4 +270,61 @@ TEST_CASE("silhouette: the backward pass gives the same gradients on any number 
   CHECK(a.mean == b.mean);
   CHECK(a.cov == b.cov);
   CHECK(a.mean.cwiseAbs().maxCoeff() > 0);
+}
+
+TEST_CASE("silhouette: chained through a cage, the gradient is the derivative with respect to the cage's vertices", "[splat][silhouette][cage]") {
+  // The event-free broad Gaussians of the test above, inside a box cage; the target is the box
+  // with every vertex moved a little. L(target) = Σ_p w_p α_p of render(deform(rest, target)).
+  Scene s(11, 4, true);
+  Rng rg(8);
+  for (Eigen::Index i = 0; i < s.g.size(); ++i) {
+    s.g.means.row(i) << static_cast<float>(rg.uniform(-0.3, 0.3)), static_cast<float>(rg.uniform(-0.3, 0.3)),
+        static_cast<float>(rg.uniform(3.5, 4.5));
+    for (int k = 0; k < 3; ++k) s.g.log_scales(i, k) = static_cast<float>(rg.uniform(1.0, 1.3));
+    s.g.opacity_logits(i) = static_cast<float>(rg.uniform(-1.0, 0.5));
+  }
+  const Mesh cage = box_mesh(Eigen::Vector3d(-1, -1, 3), Eigen::Vector3d(1, 1, 5));
+  Mesh target = cage;
+  for (Eigen::Index v = 0; v < target.V.rows(); ++v)
+    for (int k = 0; k < 3; ++k) target.V(v, k) += 0.1 * rg.uniform(-1, 1);
+  CageDeformer d(cage);
+  d.bind(s.g);
+  RasterOptions o;
+  auto loss = [&](const Mesh& t, SilhouetteGradients* grads) {
+    Gaussians g = s.g;
+    d.deform(t, g);
+    SilhouetteRasterizer sr;
+    std::vector<float> alpha;
+    if (grads) sr.backward(g, s.cam, o, s.wf, *grads, &alpha);
+    else sr.alpha(g, s.cam, o, alpha);
+    double l = 0;
+    for (std::size_t p = 0; p < alpha.size(); ++p) l += s.w[p] * alpha[p];
+    return l;
+  };
+  SilhouetteGradients grads;
+  loss(target, &grads);
+  const Eigen::MatrixX3d gv = d.vertex_gradient(s.g, target, grads);
+  Eigen::MatrixX3d dir(target.V.rows(), 3);
+  for (Eigen::Index v = 0; v < dir.rows(); ++v)
+    for (int k = 0; k < 3; ++k) dir(v, k) = rg.uniform(-1, 1);
+  const double h = 1e-2;
+  Mesh plus = target, minus = target;
+  plus.V += h * dir, minus.V -= h * dir;
+  const double fd = (loss(plus, nullptr) - loss(minus, nullptr)) / (2 * h);
+  const double an = (gv.array() * dir.array()).sum();
+  INFO("analytic " << an << ", central differences " << fd);
+  CHECK(std::abs(fd - an) <= 2e-3 * std::abs(an));
+  CHECK(std::abs(an) > 0.1);
+  // A vertex at a time (the box's corners pull on everything: mean value coordinates are global).
+  for (Eigen::Index v : {Eigen::Index(0), Eigen::Index(5)})
+    for (int k = 0; k < 3; ++k) {
+      Mesh p = target, m = target;
+      p.V(v, k) += h, m.V(v, k) -= h;
+      const double fdv = (loss(p, nullptr) - loss(m, nullptr)) / (2 * h);
+      INFO("vertex " << v << " axis " << k << ": analytic " << gv(v, k) << ", central differences " << fdv);
+      CHECK(std::abs(fdv - gv(v, k)) <= 2e-3 * gv.cwiseAbs().maxCoeff());
+    }
+  // The rest state through an identity target: the same formula with J = I.
+  CHECK_NOTHROW(d.vertex_gradient(s.g, cage, grads));
+  CHECK_THROWS_AS(d.vertex_gradient(s.g, cage, SilhouetteGradients{}), InvalidInput);
 }

@@ -14,6 +14,7 @@
 #include <sd/core/mesh/mesh.h>
 #include <sd/splat/deform.h>
 #include <sd/splat/gaussians.h>
+#include <sd/splat/silhouette.h>
 
 #include <cstddef>
 #include <filesystem>
@@ -73,6 +74,14 @@ class CageDeformer {
   /// Deforms `g` — the bound scene, at rest (InvalidInput otherwise) — in place for `target`,
   /// with Outside handling (kept, deformed or dropped). Returns this call's figures.
   DeformStats deform(const Mesh& target, Gaussians& g, const std::string& target_name = "target");
+
+  /// The chain rule through deform(): given ∂L/∂(means, covariances) of the scene deformed to
+  /// `target` (e.g. SilhouetteRasterizer::backward on it), ∂L/∂(target's vertices), V×3, from
+  /// μ' = x + Σ_j c_j(x) δ_j and Σ' = J Σ Jᵀ with J = I + Σ_j δ_j ∇c_j(x)ᵀ:
+  ///   ∂L/∂δ_j = Σ_i c_j(x_i) ∂L/∂μ'_i + 2 G_i J_i Σ_i ∇c_j(x_i),   G_i = ∂L/∂Σ'_i (symmetric).
+  /// `rest` is the bound scene at rest. Mean value coordinates, the binding held in memory, and
+  /// Outside keep or deform only (InvalidInput otherwise). The same sums on any number of threads.
+  Eigen::MatrixX3d vertex_gradient(const Gaussians& rest, const Mesh& target, const SilhouetteGradients& grads) const;
 
   /// Writes the binding held in memory to a cache file (atomically). InvalidInput when nothing is
   /// bound or the binding is chunked.

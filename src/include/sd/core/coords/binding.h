@@ -83,6 +83,10 @@ class CageBinding {
   /// 1 inside the rest cage at point i, 0 outside, ½ on it.
   float inside(Eigen::Index i) const { return data_.data()[record(i) + 4 * static_cast<std::size_t>(nv_)]; }
 
+  /// Point i's coordinates and their gradients: basis element j's (c_j, ∂c_j/∂x, ∂c_j/∂y,
+  /// ∂c_j/∂z) at [4j, 4j + 4).
+  const float* coefficients(Eigen::Index i) const { return data_.data() + record(i); }
+
   /// x' (given the rest position x) and, when J is not null, the Jacobian at point i, for the
   /// basis displacement `delta` (#basis×3, target − rest).
   void map(Eigen::Index i, const Eigen::Vector3d& x, const Eigen::MatrixX3d& delta, Eigen::Vector3d& out,
