@@ -18,6 +18,7 @@ find_package(CLI11 REQUIRED)
 find_package(OpenMesh REQUIRED)  # imported target OpenMeshCore
 find_package(embree 3 REQUIRED)  # imported target embree
 find_package(ZLIB REQUIRED)      # crc32 of checkpoint blocks (imported target ZLIB::ZLIB)
+find_package(Ceres 2.1 REQUIRED) # the cage fit (optim/ only; imported target Ceres::ceres)
 
 # OpenImageIO's CMake config on Debian 12 references files that do not exist; pkg-config works.
 find_package(PkgConfig REQUIRED)

@@ -14,6 +14,7 @@ PACKAGES=(
   libcgal-dev libgmp-dev libmpfr-dev
   libopenmesh-dev
   libembree-dev
+  libceres-dev
   zlib1g-dev
   fonts-dejavu-core
   catch2

@@ -63,6 +63,9 @@ sd_test_suite(test_radiance
   radiance/test_warp.cpp)
 target_link_libraries(test_radiance PRIVATE sd::radiance)
 
+sd_test_suite(test_optim optim/test_arap.cpp)
+target_link_libraries(test_optim PRIVATE sd::optim)
+
 sd_test_suite(test_tools tools/test_tools.cpp tools/test_support.cpp)
 target_link_libraries(test_tools PRIVATE sd_toolsupport)
 add_dependencies(test_tools splatrender makescene cagebuild splatdeform cageedit nerfdata nerftrain nerfrender nerfeval nerfedit)

@@ -1,0 +1,8 @@
+# sd::optim: the Ceres problems of the cage fit (costs with analytic Jacobians, regularisers).
+# The only module that includes Ceres, and only in its sources and sd/optim/costs.h.
+add_library(sd_optim
+  src/arap.cpp
+)
+add_library(sd::optim ALIAS sd_optim)
+target_include_directories(sd_optim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(sd_optim PUBLIC sd::splat sd::core Ceres::ceres)

@@ -1,0 +1,118 @@
+// ARAP on a cage: the energy vanishes under rigid motions and grows with a stretch; the Ceres
+// cost's analytic Jacobians pass ceres::GradientChecker (on the quaternion manifold); solving
+// ARAP with a few vertices held recovers a rigid motion that they prescribe.
+// Ceres first: it brings glog, whose CHECK macros would replace Catch's; those are dropped
+// before Catch defines its own.
+#include <sd/optim/costs.h>
+
+#include <ceres/gradient_checker.h>
+#undef CHECK
+#undef CHECK_EQ
+#undef CHECK_NE
+#undef CHECK_LT
+#undef CHECK_LE
+#undef CHECK_GT
+#undef CHECK_GE
+#undef CHECK_NOTNULL
+
+#include <catch2/catch.hpp>
+
+#include <sd/core/error.h>
+#include <sd/core/mesh/mesh.h>
+#include <sd/core/rng.h>
+#include <sd/optim/arap.h>
+
+#include <Eigen/Geometry>
+
+#include <cmath>
+#include <vector>
+
+using namespace sd;
+using namespace sd::optim;
+
+namespace {
+// A box with unequal sides (8 vertices, 12 triangles): its edges have three lengths.
+Mesh stretched_box() {
+  Mesh m = box_mesh(Eigen::Vector3d(-1, -0.5, -0.3), Eigen::Vector3d(1.2, 0.6, 0.4));
+  return m;
+}
+}  // namespace
+
+TEST_CASE("ARAP: the energy is zero under rigid motions and positive under a stretch", "[optim][arap]") {
+  const Mesh rest = stretched_box();
+  for (EdgeWeights w : {EdgeWeights::Uniform, EdgeWeights::Cotangent}) {
+    const std::vector<ArapEdge> edges = arap_edges(rest, w);
+    CHECK(edges.size() == 2 * 18);  // a triangulated box: 12 cube edges and 6 face diagonals, both ways
+    Mesh moved = rest;
+    const Eigen::Matrix3d R = Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, -0.5).normalized()).toRotationMatrix();
+    moved.V = (rest.V * R.transpose()).rowwise() + Eigen::RowVector3d(0.3, -2, 5);
+    CHECK(arap_energy(rest, moved, edges) < 1e-20);
+    const std::vector<Eigen::Matrix3d> Rs = arap_rotations(rest, moved, edges);
+    for (const Eigen::Matrix3d& Ri : Rs) CHECK((Ri - R).norm() < 1e-12);
+    Mesh stretched = rest;
+    stretched.V.col(0) *= 1.1;
+    CHECK(arap_energy(rest, stretched, edges) > 1e-3);
+  }
+  CHECK_THROWS_AS(arap_edges(Mesh{}, EdgeWeights::Uniform), InvalidInput);
+}
+
+TEST_CASE("ARAP: the Ceres cost's Jacobians pass the gradient checker", "[optim][arap][ceres]") {
+  Rng rng(3);
+  for (int trial = 0; trial < 20; ++trial) {
+    const Eigen::Vector3d e(rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1));
+    ArapEdgeCost cost(e, rng.uniform(0.1, 2.0));
+    double vi[3] = {rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1)};
+    double vj[3] = {rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1)};
+    Eigen::Vector4d q(rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1));
+    q.normalize();
+    double qd[4] = {q(0), q(1), q(2), q(3)};
+    const double* params[3] = {vi, vj, qd};
+    ceres::QuaternionManifold quaternion;
+    const std::vector<const ceres::Manifold*> manifolds = {nullptr, nullptr, &quaternion};
+    ceres::NumericDiffOptions nd;
+    ceres::GradientChecker checker(&cost, &manifolds, nd);
+    ceres::GradientChecker::ProbeResults results;
+    // Probe's verdict is relative per entry, and the manifold makes some entries exactly zero
+    // (d(R e) = −[R e]× δ has a zero diagonal), where numeric noise of 1e-16 counts as a 100 %
+    // error; so the checker's analytic and numeric tangent-space Jacobians are compared here
+    // against the size of the block.
+    checker.Probe(params, 1e-7, &results);
+    REQUIRE(results.local_jacobians.size() == 3);
+    for (std::size_t b = 0; b < 3; ++b) {
+      const auto& a = results.local_jacobians[b];
+      const auto& n = results.local_numeric_jacobians[b];
+      INFO("trial " << trial << ", block " << b << "\nanalytic\n" << a << "\nnumeric\n" << n);
+      CHECK((a - n).cwiseAbs().maxCoeff() <= 1e-8 * std::max(1.0, n.cwiseAbs().maxCoeff()));
+    }
+  }
+}
+
+TEST_CASE("ARAP: held vertices moved rigidly carry the whole cage rigidly", "[optim][arap][ceres]") {
+  const Mesh rest = stretched_box();
+  const std::vector<ArapEdge> edges = arap_edges(rest, EdgeWeights::Cotangent);
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  const Eigen::RowVector3d t(0.2, 0.1, -0.3);
+  // Start from the rest cage; hold vertices 0, 1, 2 and 7 at their rigidly moved places.
+  Eigen::MatrixX3d V = rest.V;
+  std::vector<Eigen::Vector4d> q(static_cast<std::size_t>(V.rows()), Eigen::Vector4d(1, 0, 0, 0));
+  const int held[] = {0, 1, 2, 7};
+  for (int h : held) V.row(h) = rest.V.row(h) * R.transpose() + t;
+  Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> P = V;  // contiguous rows as parameter blocks
+  ceres::Problem problem;
+  for (const ArapEdge& e : edges) {
+    const Eigen::Vector3d e0 = (rest.V.row(e.i) - rest.V.row(e.j)).transpose();
+    problem.AddResidualBlock(new ArapEdgeCost(e0, e.weight), nullptr, P.row(e.i).data(), P.row(e.j).data(), q[static_cast<std::size_t>(e.i)].data());
+  }
+  for (auto& qi : q) problem.SetManifold(qi.data(), new ceres::QuaternionManifold);
+  for (int h : held) problem.SetParameterBlockConstant(P.row(h).data());
+  ceres::Solver::Options so;
+  so.linear_solver_type = ceres::DENSE_QR;
+  so.max_num_iterations = 100;
+  so.function_tolerance = 1e-16, so.gradient_tolerance = 1e-16, so.parameter_tolerance = 1e-16;
+  ceres::Solver::Summary summary;
+  ceres::Solve(so, &problem, &summary);
+  INFO(summary.BriefReport());
+  const Eigen::MatrixX3d expected = (rest.V * R.transpose()).rowwise() + t;
+  CHECK((Eigen::MatrixX3d(P) - expected).cwiseAbs().maxCoeff() < 1e-6);
+  for (int h : held) CHECK(Eigen::RowVector3d(P.row(h)) == Eigen::RowVector3d(V.row(h)));  // held vertices did not move
+}
