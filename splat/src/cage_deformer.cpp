@@ -186,11 +186,78 @@ DeformStats CageDeformer::deform(const Mesh& target, Gaussians& g, const std::st
   return st;
 }
 
+namespace {
+// J of the binding at point i for the displacement delta.
+Eigen::Matrix3d binding_jacobian(const float* k, const Eigen::MatrixX3d& delta) {
+  Eigen::Matrix3d J = Eigen::Matrix3d::Identity();
+  for (Eigen::Index j = 0; j < delta.rows(); ++j) J += delta.row(j).transpose() * Eigen::RowVector3d(k[4 * j + 1], k[4 * j + 2], k[4 * j + 3]);
+  return J;
+}
+// The symmetric matrix of a six-entry covariance gradient (off-diagonal entries split in two).
+Eigen::Matrix3d symmetric_gradient(const double* gc) {
+  Eigen::Matrix3d G;
+  G << gc[0], gc[1] / 2, gc[2] / 2, gc[1] / 2, gc[3], gc[4] / 2, gc[2] / 2, gc[4] / 2, gc[5];
+  return G;
+}
+}  // namespace
+
+void CageDeformer::check_gradient_use(const char* what) const {
+  const Impl& m = *impl_;
+  const std::string w = std::string("CageDeformer::") + what;
+  if (m.o.coords != Coords::Mvc) throw InvalidInput(w + ": mean value coordinates only");
+  if (m.o.outside == Outside::Drop) throw InvalidInput(w + ": with outside drop the deformed scene's Gaussians are not the bound ones");
+  if (!m.whole) throw InvalidInput(w + ": bind a scene within the memory limit first");
+}
+
+Eigen::MatrixXd CageDeformer::vertex_jacobian(const Gaussians& rest, const Mesh& target, const Gaussians& deformed, const Camera& cam,
+                                              const RasterOptions& o, const PixelJacobians& pj) const {
+  const Impl& m = *impl_;
+  check_gradient_use("vertex_jacobian");
+  check_target(target);
+  const Eigen::Index n = rest.size(), V = m.rest.V.rows();
+  if (n != m.whole->points() || deformed.size() != n)
+    throw InvalidInput("CageDeformer::vertex_jacobian: the scenes are not the bound one (" + std::to_string(deformed.size()) + " Gaussians, " +
+                       std::to_string(m.whole->points()) + " bound)");
+  const Eigen::MatrixX3d delta = detail::basis_displacement(m.rest, target, m.o.coords);
+  const CageBinding& b = *m.whole;
+  // Per Gaussian that appears: its projection Jacobian and J Σ (rest Σ), computed once.
+  std::vector<std::int32_t> slot(static_cast<std::size_t>(n), -1);
+  std::vector<std::uint32_t> used;
+  for (std::uint32_t i : pj.gaussian)
+    if (slot[i] < 0) slot[i] = static_cast<std::int32_t>(used.size()), used.push_back(i);
+  std::vector<ProjectionJacobian> P(used.size());
+  std::vector<Eigen::Matrix3d> JS(used.size());
+  std::vector<char> moves(used.size());
+  tbb::parallel_for(std::size_t(0), used.size(), [&](std::size_t u) {
+    const Eigen::Index i = used[u];
+    moves[u] = b.inside(i) >= 0.5f || m.o.outside == Outside::Deform;
+    P[u] = projection_jacobian(deformed, i, cam, o);
+    JS[u] = binding_jacobian(b.coefficients(i), delta) * covariance(rest, i).cast<double>();
+  });
+  const std::size_t rows = pj.start.empty() ? 0 : pj.start.size() - 1;
+  Eigen::MatrixXd out = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(rows), 3 * V);
+  tbb::parallel_for(std::size_t(0), rows, [&](std::size_t r) {
+    Eigen::Matrix<double, 1, Eigen::Dynamic> row = Eigen::Matrix<double, 1, Eigen::Dynamic>::Zero(3 * V);
+    for (std::size_t e = pj.start[r]; e < pj.start[r + 1]; ++e) {
+      const std::size_t u = static_cast<std::size_t>(slot[pj.gaussian[e]]);
+      if (!moves[u]) continue;
+      const Eigen::Matrix<double, 1, 9> g9 = Eigen::Map<const Eigen::Matrix<double, 1, 6>>(pj.d[e].data()) * P[u];
+      const Eigen::Vector3d gm = g9.leftCols(3).transpose();
+      const Eigen::Matrix3d A = 2 * symmetric_gradient(g9.data() + 3) * JS[u];
+      const float* k = b.coefficients(pj.gaussian[e]);
+      for (Eigen::Index j = 0; j < V; ++j) {
+        const Eigen::Vector3d grad_c(k[4 * j + 1], k[4 * j + 2], k[4 * j + 3]);
+        row.segment<3>(3 * j) += (double(k[4 * j]) * gm + A * grad_c).transpose();
+      }
+    }
+    out.row(static_cast<Eigen::Index>(r)) = row;
+  });
+  return out;
+}
+
 Eigen::MatrixX3d CageDeformer::vertex_gradient(const Gaussians& rest, const Mesh& target, const SilhouetteGradients& grads) const {
   const Impl& m = *impl_;
-  if (m.o.coords != Coords::Mvc) throw InvalidInput("CageDeformer::vertex_gradient: mean value coordinates only");
-  if (m.o.outside == Outside::Drop) throw InvalidInput("CageDeformer::vertex_gradient: with outside drop the deformed scene's Gaussians are not the bound ones");
-  if (!m.whole) throw InvalidInput("CageDeformer::vertex_gradient: bind a scene within the memory limit first");
+  check_gradient_use("vertex_gradient");
   check_target(target);
   const Eigen::Index n = rest.size(), V = m.rest.V.rows();
   if (n != m.whole->points() || grads.mean.rows() != n || grads.cov.rows() != n)
@@ -210,12 +277,8 @@ Eigen::MatrixX3d CageDeformer::vertex_gradient(const Gaussians& rest, const Mesh
       const auto& gc = grads.cov.row(i);
       if (gm.isZero(0) && gc.isZero(0)) continue;
       const float* k = b.coefficients(i);
-      Eigen::Matrix3d J = Eigen::Matrix3d::Identity();
-      for (Eigen::Index j = 0; j < V; ++j)
-        J += delta.row(j).transpose() * Eigen::RowVector3d(k[4 * j + 1], k[4 * j + 2], k[4 * j + 3]);
-      Eigen::Matrix3d G;  // the symmetric gradient: off-diagonal entries split between their two places
-      G << gc(0), gc(1) / 2, gc(2) / 2, gc(1) / 2, gc(3), gc(4) / 2, gc(2) / 2, gc(4) / 2, gc(5);
-      const Eigen::Matrix3d A = 2 * G * J * covariance(rest, i).cast<double>();
+      const Eigen::Matrix<double, 1, 6> gcv = gc;
+      const Eigen::Matrix3d A = 2 * symmetric_gradient(gcv.data()) * binding_jacobian(k, delta) * covariance(rest, i).cast<double>();
       for (Eigen::Index j = 0; j < V; ++j) {
         const Eigen::Vector3d grad_c(k[4 * j + 1], k[4 * j + 2], k[4 * j + 3]);
         acc.row(j) += (double(k[4 * j]) * gm + A * grad_c).transpose();

@@ -187,6 +187,19 @@ void replay_tile(int tx, int ty, const View& v, const Splat2D* sorted, const std
   }
 }
 
+// Adds g·∂α_p/∂(mx, my, ca, cb, cc, o) of one blend (α_i = a at pixel (px, py), T the pixel's
+// final transmittance) to d: ∂α_p/∂a_i = T/(1 − a_i); ∂a_i/∂power = a_i, ∂a_i/∂o = a_i/o.
+void blend_partials(const Splat2D& q, float a, float T, int px, int py, double g, double* d) {
+  const double w = g * double(T) / (1.0 - double(a)) * double(a);
+  const double dx = double(q.mx) - px, dy = double(q.my) - py;
+  d[0] -= w * (q.ca * dx + q.cb * dy);
+  d[1] -= w * (q.cc * dy + q.cb * dx);
+  d[2] -= w * 0.5 * dx * dx;
+  d[3] -= w * dx * dy;
+  d[4] -= w * 0.5 * dy * dy;
+  d[5] += w / double(q.opacity);
+}
+
 // Runs f in an arena of o.threads threads (all when 0), kept in the scratch between calls.
 template <class F>
 void with_threads(Rasterizer::Scratch& sc, const RasterOptions& o, F&& f) {
@@ -258,16 +271,7 @@ void SilhouetteRasterizer::backward_impl(const Gaussians& g, const Camera& cam, 
         const double gp = dL_dalpha[p];
         if (gp == 0) continue;
         const Splat2D& q = sc.sorted[sc.lists[b + k.n]];
-        // ∂L/∂a_i = g_p·T/(1 − a_i); ∂a_i/∂power = a_i, ∂a_i/∂o = a_i/o.
-        const double w = gp * double(T[k.pixel]) / (1.0 - double(k.alpha)) * double(k.alpha);
-        const double dx = double(q.mx) - double(tx * kTile + k.pixel % kTile), dy = double(q.my) - double(ty * kTile + k.pixel / kTile);
-        double* d = &eg[6 * (b + k.n)];
-        d[0] -= w * (q.ca * dx + q.cb * dy);
-        d[1] -= w * (q.cc * dy + q.cb * dx);
-        d[2] -= w * 0.5 * dx * dx;
-        d[3] -= w * dx * dy;
-        d[4] -= w * 0.5 * dy * dy;
-        d[5] += w / double(q.opacity);
+        blend_partials(q, k.alpha, T[k.pixel], tx * kTile + k.pixel % kTile, ty * kTile + k.pixel / kTile, gp, &eg[6 * (b + k.n)]);
       }
     }
   });
@@ -293,6 +297,64 @@ void SilhouetteRasterizer::backward_impl(const Gaussians& g, const Camera& cam, 
       out.cov.row(i) = d.rightCols(6);
     }
   });
+}
+
+void SilhouetteRasterizer::pixel_jacobians(const Gaussians& g, const Camera& cam, const RasterOptions& o, const std::vector<std::uint32_t>& pixels,
+                                           PixelJacobians& out) {
+  const View v = make_view(cam);
+  const std::size_t P = static_cast<std::size_t>(v.W) * v.H;
+  for (std::uint32_t p : pixels)
+    if (p >= P) throw InvalidInput("silhouette Jacobian: pixel " + std::to_string(p) + " outside the " + std::to_string(v.W) + "×" + std::to_string(v.H) + " image");
+  Rasterizer::Scratch& sc = scratch_->r;
+  const int ntiles = v.tiles_x * v.tiles_y;
+  // The requests of each tile (request index, pixel within the tile).
+  std::vector<std::vector<std::pair<std::size_t, int>>> asked(static_cast<std::size_t>(ntiles));
+  for (std::size_t k = 0; k < pixels.size(); ++k) {
+    const int px = static_cast<int>(pixels[k] % static_cast<std::uint32_t>(v.W)), py = static_cast<int>(pixels[k] / static_cast<std::uint32_t>(v.W));
+    asked[static_cast<std::size_t>((py / kTile) * v.tiles_x + px / kTile)].emplace_back(k, (py % kTile) * kTile + px % kTile);
+  }
+  // Per request, its entries, gathered per tile and then laid out in request order.
+  std::vector<std::vector<std::pair<std::uint32_t, std::array<double, 6>>>> rows(pixels.size());
+  out.pixels = pixels;
+  out.alpha.assign(pixels.size(), 0.0f);
+  with_threads(sc, o, [&] {
+    RenderStats stats;
+    prepare_tiles(g, v, o, sc, stats);
+    tbb::parallel_for(tbb::blocked_range<int>(0, ntiles, 1), [&](const tbb::blocked_range<int>& range) {
+      std::vector<Blend> blends;
+      for (int t = range.begin(); t != range.end(); ++t) {
+        const auto& here = asked[static_cast<std::size_t>(t)];
+        if (here.empty()) continue;
+        const std::size_t b = sc.offsets[static_cast<std::size_t>(t) * sc.bchunks], e = sc.offsets[static_cast<std::size_t>(t + 1) * sc.bchunks];
+        const int tx = t % v.tiles_x, ty = t / v.tiles_x;
+        float T[kTile * kTile];
+        replay_tile(tx, ty, v, sc.sorted.data(), sc.lists.data() + b, e - b, T, &blends);
+        int want[kTile * kTile];  // the pixel's first request here, then chained by `next`
+        std::fill(want, want + kTile * kTile, -1);
+        std::vector<int> next(here.size(), -1);
+        for (std::size_t r = here.size(); r-- > 0;) {
+          next[r] = want[here[r].second];
+          want[here[r].second] = static_cast<int>(r);
+          out.alpha[here[r].first] = 1.0f - T[here[r].second];
+        }
+        for (const Blend& k : blends) {
+          if (!k.free || want[k.pixel] < 0) continue;
+          const Splat2D& q = sc.sorted[sc.lists[b + k.n]];
+          std::array<double, 6> d{};
+          blend_partials(q, k.alpha, T[k.pixel], tx * kTile + k.pixel % kTile, ty * kTile + k.pixel / kTile, 1.0, d.data());
+          for (int r = want[k.pixel]; r >= 0; r = next[static_cast<std::size_t>(r)])  // (a pixel asked twice: under each request)
+            rows[here[static_cast<std::size_t>(r)].first].emplace_back(sc.order[sc.lists[b + k.n]], d);
+        }
+      }
+    });
+  });
+  out.start.assign(1, 0);
+  out.gaussian.clear();
+  out.d.clear();
+  for (const auto& r : rows) {
+    for (const auto& [i, d] : r) out.gaussian.push_back(i), out.d.push_back(d);
+    out.start.push_back(out.gaussian.size());
+  }
 }
 
 }  // namespace sd

@@ -328,3 +328,62 @@ TEST_CASE("silhouette: chained through a cage, the gradient is the derivative wi
   CHECK_NOTHROW(d.vertex_gradient(s.g, cage, grads));
   CHECK_THROWS_AS(d.vertex_gradient(s.g, cage, SilhouetteGradients{}), InvalidInput);
 }
+
+TEST_CASE("silhouette: per-pixel Jacobian rows agree with the backward pass, through the cage too", "[splat][silhouette][cage]") {
+  const Scene s(21, 150);  // small Gaussians, random weights of both signs
+  const Mesh cage = box_mesh(Eigen::Vector3d(-7, -7, 1.5), Eigen::Vector3d(7, 7, 9));
+  Rng rg(5);
+  Mesh target = cage;
+  for (Eigen::Index v = 0; v < target.V.rows(); ++v)
+    for (int k = 0; k < 3; ++k) target.V(v, k) += 0.3 * rg.uniform(-1, 1);
+  CageDeformer d(cage);
+  d.bind(s.g);
+  Gaussians deformed = s.g;
+  d.deform(target, deformed);
+  RasterOptions o;
+  SilhouetteRasterizer sr;
+  std::vector<std::uint32_t> all(static_cast<std::size_t>(s.cam.width * s.cam.height));
+  for (std::size_t p = 0; p < all.size(); ++p) all[p] = static_cast<std::uint32_t>(p);
+  PixelJacobians pj;
+  sr.pixel_jacobians(deformed, s.cam, o, all, pj);
+  std::vector<float> alpha;
+  SilhouetteGradients grads;
+  sr.backward(deformed, s.cam, o, s.wf, grads, &alpha);
+  CHECK(pj.alpha == alpha);
+  REQUIRE(pj.start.size() == all.size() + 1);
+  CHECK(pj.gaussian.size() > 1000);
+  // Σ_p w_p (row p chained to the means) = the backward pass's mean gradient.
+  Eigen::MatrixX3d from_rows = Eigen::MatrixX3d::Zero(s.g.size(), 3);
+  for (std::size_t p = 0; p < all.size(); ++p)
+    for (std::size_t e = pj.start[p]; e < pj.start[p + 1]; ++e) {
+      const Eigen::Matrix<double, 1, 9> g9 =
+          s.w[p] * Eigen::Map<const Eigen::Matrix<double, 1, 6>>(pj.d[e].data()) * projection_jacobian(deformed, pj.gaussian[e], s.cam, o);
+      from_rows.row(pj.gaussian[e]) += g9.leftCols(3);
+    }
+  CHECK((from_rows - grads.mean).cwiseAbs().maxCoeff() <= 1e-9 * grads.mean.cwiseAbs().maxCoeff());
+  // Through the cage: wᵀ (vertex Jacobian) = the vertex gradient.
+  const Eigen::MatrixXd Jv = d.vertex_jacobian(s.g, target, deformed, s.cam, o, pj);
+  REQUIRE(Jv.rows() == static_cast<Eigen::Index>(all.size()));
+  REQUIRE(Jv.cols() == 3 * cage.V.rows());
+  const Eigen::VectorXd w = Eigen::Map<const Eigen::VectorXd>(s.w.data(), static_cast<Eigen::Index>(s.w.size()));
+  const Eigen::RowVectorXd wJ = w.transpose() * Jv;
+  const Eigen::MatrixX3d gv = d.vertex_gradient(s.g, target, grads);
+  double worst = 0;
+  for (Eigen::Index j = 0; j < gv.rows(); ++j)
+    for (int k = 0; k < 3; ++k) worst = std::max(worst, std::abs(wJ(3 * j + k) - gv(j, k)));
+  INFO("largest vertex gradient " << gv.cwiseAbs().maxCoeff() << ", worst difference " << worst);
+  CHECK(worst <= 1e-9 * gv.cwiseAbs().maxCoeff());
+  CHECK(gv.cwiseAbs().maxCoeff() > 0);
+  // A few pixels, one of them twice: the same rows as in the full request.
+  const std::vector<std::uint32_t> some = {5, 700, 700, 1439};
+  PixelJacobians few;
+  sr.pixel_jacobians(deformed, s.cam, o, some, few);
+  for (std::size_t k = 0; k < some.size(); ++k) {
+    REQUIRE(few.start[k + 1] - few.start[k] == pj.start[some[k] + 1] - pj.start[some[k]]);
+    for (std::size_t e = 0; e < few.start[k + 1] - few.start[k]; ++e) {
+      CHECK(few.gaussian[few.start[k] + e] == pj.gaussian[pj.start[some[k]] + e]);
+      CHECK(few.d[few.start[k] + e] == pj.d[pj.start[some[k]] + e]);
+    }
+  }
+  CHECK_THROWS_AS(sr.pixel_jacobians(deformed, s.cam, o, {static_cast<std::uint32_t>(all.size())}, few), InvalidInput);
+}

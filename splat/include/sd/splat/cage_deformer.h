@@ -83,11 +83,19 @@ class CageDeformer {
   /// Outside keep or deform only (InvalidInput otherwise). The same sums on any number of threads.
   Eigen::MatrixX3d vertex_gradient(const Gaussians& rest, const Mesh& target, const SilhouetteGradients& grads) const;
 
+  /// The Jacobian of α at the pixels of `pj` — SilhouetteRasterizer::pixel_jacobians on
+  /// `deformed`, the bound scene `rest` deformed to `target`, seen by `cam` with `options` — with
+  /// respect to the target's vertices: one row per request, column 3j + axis for vertex j (the
+  /// same chain as vertex_gradient, row by row). Same conditions as vertex_gradient.
+  Eigen::MatrixXd vertex_jacobian(const Gaussians& rest, const Mesh& target, const Gaussians& deformed, const Camera& cam,
+                                  const RasterOptions& options, const PixelJacobians& pj) const;
+
   /// Writes the binding held in memory to a cache file (atomically). InvalidInput when nothing is
   /// bound or the binding is chunked.
   void save(const std::filesystem::path& path) const;
 
  private:
+  void check_gradient_use(const char* what) const;
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

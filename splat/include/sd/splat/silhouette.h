@@ -19,6 +19,8 @@
 
 #include <Eigen/Core>
 
+#include <array>
+#include <cstdint>
 #include <memory>
 #include <vector>
 
@@ -41,6 +43,18 @@ struct SilhouetteGradients {
 using ProjectionJacobian = Eigen::Matrix<double, 6, 9>;
 ProjectionJacobian projection_jacobian(const Gaussians& g, Eigen::Index i, const Camera& cam, const RasterOptions& options);
 
+/// Rows of the Jacobian of a render's alpha at chosen pixels (what least squares on masks needs):
+/// for request k, the Gaussians blended into that pixel whose α moves (not clamped at 0.99),
+/// each with ∂α_p/∂(mean2D x, y, conic a, b, c, opacity) — chain them through
+/// projection_jacobian to the means and covariances.
+struct PixelJacobians {
+  std::vector<std::uint32_t> pixels;  ///< the requested pixels (row-major index), as given
+  std::vector<std::size_t> start;     ///< request k's entries are [start[k], start[k + 1])
+  std::vector<std::uint32_t> gaussian;
+  std::vector<std::array<double, 6>> d;
+  std::vector<float> alpha;           ///< α at each requested pixel
+};
+
 /// A rasterizer that also runs the silhouette's backward pass; it keeps its scratch buffers
 /// between calls (not thread-safe; use one per thread).
 class SilhouetteRasterizer {
@@ -58,6 +72,10 @@ class SilhouetteRasterizer {
   /// Memory: 6 doubles per (Gaussian, tile) pair of the render, besides the forward's buffers.
   void backward(const Gaussians& g, const Camera& cam, const RasterOptions& options, const std::vector<float>& dL_dalpha,
                 SilhouetteGradients& out, std::vector<float>* alpha = nullptr);
+
+  /// The Jacobian rows of α at `pixels` (row-major indices, each < W·H; InvalidInput otherwise).
+  void pixel_jacobians(const Gaussians& g, const Camera& cam, const RasterOptions& options, const std::vector<std::uint32_t>& pixels,
+                       PixelJacobians& out);
 
   struct Scratch;
 
