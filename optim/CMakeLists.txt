@@ -2,6 +2,8 @@
 # The only module that includes Ceres, and only in its sources and sd/optim/costs.h.
 add_library(sd_optim
   src/arap.cpp
+  src/silhouette_fit.cpp
+  src/silhouette_cost.cpp
 )
 add_library(sd::optim ALIAS sd_optim)
 target_include_directories(sd_optim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

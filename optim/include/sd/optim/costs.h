@@ -5,6 +5,9 @@
 
 #include <Eigen/Core>
 
+#include <cstdint>
+#include <vector>
+
 namespace sd::optim {
 
 /// One ARAP term (arap.h) as a residual: √w ((v_i − v_j) − R(q_i)(v⁰_i − v⁰_j)), three values.
@@ -18,6 +21,27 @@ class ArapEdgeCost final : public ceres::SizedCostFunction<3, 3, 3, 4> {
  private:
   Eigen::Vector3d e_;
   double s_;
+};
+
+class SilhouetteScene;
+
+/// Soft-silhouette residuals of one view: for each chosen pixel p, √w (α_p − M_p) with α_p the
+/// render of the scene deformed by the cage, M_p the target mask (0..1); with `huber` > 0 each
+/// residual is reshaped so that its square is Huber's ρ(r²) (quadratic up to |r| = huber, linear
+/// beyond), the Jacobian scaled to match — a robust loss per pixel inside one residual block.
+/// Parameter blocks: the cage's vertices, one block of 3 each, in order.
+class SilhouetteCost final : public ceres::CostFunction {
+ public:
+  SilhouetteCost(SilhouetteScene& scene, int view, std::vector<std::uint32_t> pixels, std::vector<float> mask, double weight = 1,
+                 double huber = 0);
+  bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override;
+
+ private:
+  SilhouetteScene& scene_;
+  int view_;
+  std::vector<std::uint32_t> pixels_;
+  std::vector<float> mask_;
+  double s_, huber_;
 };
 
 }  // namespace sd::optim

@@ -1,0 +1,117 @@
+// Fitting a cage to silhouettes with Ceres: masks rendered from a translated cage are matched by
+// Levenberg–Marquardt from the rest cage, which recovers the translation; a fit to the rest
+// scene's own masks stays where it starts.
+#include <sd/optim/costs.h>
+#undef CHECK
+#undef CHECK_EQ
+#undef CHECK_NE
+#undef CHECK_LT
+#undef CHECK_LE
+#undef CHECK_GT
+#undef CHECK_GE
+#undef CHECK_NOTNULL
+
+#include <catch2/catch.hpp>
+
+#include <sd/core/mesh/mesh.h>
+#include <sd/core/rng.h>
+#include <sd/optim/arap.h>
+#include <sd/optim/silhouette_fit.h>
+
+#include "fixtures.h"
+
+#include <Eigen/Geometry>
+
+#include <vector>
+
+using namespace sd;
+using namespace sd::optim;
+
+namespace {
+
+struct Fit {
+  Gaussians g;
+  Mesh cage;
+  std::vector<Camera> views;
+  Fit() {
+    test::RandomSceneOptions o;
+    o.count = 120;
+    o.sh_degree = 0;
+    o.spread = 0.08;
+    o.depth_lo = 3.6, o.depth_hi = 4.4;
+    o.log_scale_mean = -1.9, o.log_scale_sd = 0.2;
+    o.seed = 9;
+    g = test::random_scene(o);
+    cage = box_mesh(Eigen::Vector3d(-1, -1, 3), Eigen::Vector3d(1, 1, 5));
+    const Eigen::Vector3d centre(0, 0, 4);
+    for (double deg : {0.0, 40.0, -50.0}) {
+      Camera c = test::front_camera(40, 36, 60);
+      const Eigen::Matrix3d R = Eigen::AngleAxisd(deg * M_PI / 180, Eigen::Vector3d::UnitY()).toRotationMatrix();
+      c.set_pose(centre - R * Eigen::Vector3d(0, 0, 4), R);
+      views.push_back(c);
+    }
+  }
+};
+
+std::vector<std::uint32_t> all_pixels(const Camera& c) {
+  std::vector<std::uint32_t> p(static_cast<std::size_t>(c.width * c.height));
+  for (std::size_t k = 0; k < p.size(); ++k) p[k] = static_cast<std::uint32_t>(k);
+  return p;
+}
+
+// LM on the silhouettes of every view (plus a light ARAP term) from the rest cage; returns the fit.
+Eigen::MatrixX3d fit(SilhouetteScene& scene, const std::vector<std::vector<float>>& masks, ceres::Solver::Summary& summary) {
+  const Mesh& rest = scene.rest_cage();
+  Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> P = rest.V;
+  std::vector<Eigen::Vector4d> q(static_cast<std::size_t>(P.rows()), Eigen::Vector4d(1, 0, 0, 0));
+  ceres::Problem problem;
+  std::vector<double*> blocks;
+  for (Eigen::Index j = 0; j < P.rows(); ++j) blocks.push_back(P.row(j).data());
+  for (std::size_t v = 0; v < scene.views().size(); ++v)
+    problem.AddResidualBlock(new SilhouetteCost(scene, static_cast<int>(v), all_pixels(scene.views()[v]), masks[v]), nullptr, blocks);
+  for (const ArapEdge& e : arap_edges(rest, EdgeWeights::Uniform)) {
+    const Eigen::Vector3d e0 = (rest.V.row(e.i) - rest.V.row(e.j)).transpose();
+    problem.AddResidualBlock(new ArapEdgeCost(e0, 1e-3 * e.weight), nullptr, P.row(e.i).data(), P.row(e.j).data(), q[static_cast<std::size_t>(e.i)].data());
+  }
+  for (auto& qi : q) problem.SetManifold(qi.data(), new ceres::QuaternionManifold);
+  ceres::Solver::Options so;
+  so.linear_solver_type = ceres::DENSE_QR;
+  so.max_num_iterations = 50;
+  so.function_tolerance = 1e-14, so.gradient_tolerance = 1e-14, so.parameter_tolerance = 1e-12;
+  ceres::Solve(so, &problem, &summary);
+  return P;
+}
+
+}  // namespace
+
+TEST_CASE("silhouette fit: a translated target's masks give back the translation", "[optim][fit]") {
+  const Fit f;
+  SilhouetteScene scene(f.g, f.cage, f.views);
+  Mesh truth = f.cage;
+  truth.V.rowwise() += Eigen::RowVector3d(0.06, -0.04, 0.05);
+  std::vector<std::vector<float>> masks;
+  double coverage = 0;
+  for (int v = 0; v < 3; ++v) {
+    masks.push_back(scene.alpha_image(truth.V, v));
+    for (float a : masks.back()) coverage += a > 0.5f;
+  }
+  CHECK(coverage > 300);  // the object covers a good part of the views
+  ceres::Solver::Summary summary;
+  const Eigen::MatrixX3d V = fit(scene, masks, summary);
+  const double diag = (f.cage.V.colwise().maxCoeff() - f.cage.V.colwise().minCoeff()).norm();
+  const double err = (V - truth.V).cwiseAbs().maxCoeff() / diag;
+  INFO(summary.BriefReport() << "; vertex error " << err << " × the cage's diagonal");
+  CHECK(summary.termination_type == ceres::CONVERGENCE);
+  CHECK(err <= 1e-4);
+}
+
+TEST_CASE("silhouette fit: the rest scene's own masks leave the cage where it is", "[optim][fit]") {
+  const Fit f;
+  SilhouetteScene scene(f.g, f.cage, f.views);
+  std::vector<std::vector<float>> masks;
+  for (int v = 0; v < 3; ++v) masks.push_back(scene.alpha_image(f.cage.V, v));
+  ceres::Solver::Summary summary;
+  const Eigen::MatrixX3d V = fit(scene, masks, summary);
+  INFO(summary.BriefReport());
+  CHECK((V - f.cage.V).cwiseAbs().maxCoeff() < 1e-9);
+}
