@@ -68,7 +68,7 @@ target_link_libraries(test_optim PRIVATE sd::optim)
 
 sd_test_suite(test_tools tools/test_tools.cpp tools/test_support.cpp)
 target_link_libraries(test_tools PRIVATE sd_toolsupport)
-add_dependencies(test_tools splatrender makescene cagebuild splatdeform cageedit nerfdata nerftrain nerfrender nerfeval nerfedit)
+add_dependencies(test_tools splatrender makescene cagebuild splatdeform cageedit nerfdata nerftrain nerfrender nerfeval nerfedit cagefit)
 
 # The fuzz targets (tests/fuzz) replayed on their seeds, past crashes and fixed mutations.
 sd_test_suite(test_fuzz fuzz/test_replay.cpp fuzz/target.cpp fuzz/seeds.cpp fuzz/fuzz_scene.cpp fuzz/fuzz_mesh.cpp

@@ -17,3 +17,7 @@ foreach(tool nerfdata nerftrain nerfrender nerfbench nerfedit editbench)
   add_executable(${tool} ${tool}.cpp)
   target_link_libraries(${tool} PRIVATE sd_toolsupport sd::radiance)
 endforeach()
+
+# Cage fitting (Ceres, through sd::optim).
+add_executable(cagefit cagefit.cpp)
+target_link_libraries(cagefit PRIVATE sd_toolsupport sd::optim)

@@ -9,12 +9,15 @@
 #include <sd/core/mesh/io.h>
 #include <sd/core/mesh/winding.h>
 #include <sd/core/rng.h>
+#include <sd/splat/cage_deformer.h>
 #include <sd/splat/camera.h>
+#include <sd/splat/rasterizer.h>
 #include <sd/splat/scene_io.h>
 
 #include "fixtures.h"
 #include "view.h"
 
+#include <Eigen/Geometry>
 #include <nlohmann/json.hpp>
 
 #include <cstdlib>
@@ -1169,4 +1172,90 @@ TEST_CASE("nested-cage edits: one edit file on the bundled splat scene and on a 
     CHECK(c["drop_db"].get<double>() <= 1.5);    // 1.30 dB (head turn) and 0.37 dB (tail lift) measured
     CHECK(c["drop_db"].get<double>() > 0.05);    // the edit is there to see (a rigid turn of everything: 0.12)
   }
+}
+
+TEST_CASE("cagefit fits a cage to masks of a moved scene, and to one sketch; its errors", "[tools][fit]") {
+  test::TempDir d;
+  // A small scene in front of three cameras, its box cage, and masks of the scene deformed by the
+  // box moved (a translation): what cagefit should give back.
+  test::RandomSceneOptions so;
+  so.count = 120, so.sh_degree = 0, so.spread = 0.08, so.depth_lo = 3.6, so.depth_hi = 4.4;
+  so.log_scale_mean = -1.9, so.log_scale_sd = 0.2, so.seed = 9;
+  Gaussians g = test::random_scene(so);
+  g.opacity_logits.setConstant(4.0f);  // opaque, as a trained object's Gaussians: alpha near 1 inside its outline
+  write_gaussians(d / "scene.ply", g);
+  const Mesh cage = box_mesh(Eigen::Vector3d(-1, -1, 3), Eigen::Vector3d(1, 1, 5));
+  write_mesh(d / "cage.obj", cage);
+  Mesh truth = cage;
+  truth.V.rowwise() += Eigen::RowVector3d(0.06, -0.04, 0.05);
+  Gaussians moved = g;
+  CageDeformer def(cage);
+  def.bind(moved);
+  def.deform(truth, moved);
+  std::vector<Camera> cams;
+  fs::create_directories(d / "masks");
+  int k = 0;
+  for (double deg : {0.0, 40.0, -50.0}) {
+    Camera c = test::front_camera(160, 144, 240);  // masks at 4× the fit's 40-pixel views
+    const Eigen::Matrix3d R = Eigen::AngleAxisd(deg * M_PI / 180, Eigen::Vector3d::UnitY()).toRotationMatrix();
+    c.set_pose(Eigen::Vector3d(0, 0, 4) - R * Eigen::Vector3d(0, 0, 4), R);
+    c.name = "view" + std::to_string(k++);
+    const RenderResult r = render(moved, c);
+    Image m(c.width, c.height, 1);
+    for (std::size_t p = 0; p < r.alpha.size(); ++p) m.data[p] = r.alpha[p] >= 0.5f ? 1.0f : 0.0f;
+    write_image(d / "masks" / (c.name + ".png"), m);
+    cams.push_back(c);
+  }
+  write_cameras_json(d / "cameras.json", cams);
+  const std::string base = (d / "scene.ply").string() + " --cage " + (d / "cage.obj").string() + " --cameras " + (d / "cameras.json").string();
+  const test::ToolRun fit = run("cagefit " + base + " --masks " + (d / "masks").string() + " --resolution 40 -o " + (d / "fit.obj").string() +
+                              " --deformed " + (d / "fit.ply").string() + " --report " + (d / "fit.json").string(),
+                          d.path());
+  INFO(fit.err);
+  REQUIRE(fit.code == 0);
+  CHECK_THAT(fit.err, Catch::Contains("cagefit: iteration 1"));
+  const Mesh fitted = read_mesh(d / "fit.obj");
+  REQUIRE(fitted.V.rows() == cage.V.rows());
+  CHECK(fitted.F == cage.F);
+  // The scene is what the masks see (the cage's far corners are free to wander a little): the
+  // fitted scene's centres against the moved ones, RMS, beside the rest scene's.
+  const Gaussians fitted_scene = read_gaussians(d / "fit.ply");
+  REQUIRE(fitted_scene.size() == g.size());
+  auto rms = [&](const Gaussians& a) {
+    return std::sqrt((a.means - moved.means).cast<double>().rowwise().squaredNorm().mean());
+  };
+  INFO("centres RMS to the truth: fitted " << rms(fitted_scene) << ", rest " << rms(g));
+  CHECK(rms(fitted_scene) < 0.2 * rms(g));  // (0.013 against 0.088 here: a fifth of a fit pixel)
+  const nlohmann::json rep = nlohmann::json::parse(test::read_bytes(d / "fit.json"));
+  CHECK(rep["mean_iou_after"].get<double>() > rep["mean_iou_before"].get<double>());
+  CHECK(rep["mean_iou_after"].get<double>() >= 0.97);
+  CHECK(rep["views"].size() == 3);
+  // One sketch: the front view's mask alone.
+  REQUIRE(run("cagefit " + base + " --sketch " + (d / "masks" / "view0.png").string() + " --view view0 --resolution 40 -o " +
+                  (d / "sketch.obj").string() + " --quiet --report " + (d / "sketch.json").string(),
+              d.path())
+              .code == 0);
+  const nlohmann::json sk = nlohmann::json::parse(test::read_bytes(d / "sketch.json"));
+  CHECK(sk["mode"] == "sketch");
+  CHECK(sk["views"][0]["iou_after"].get<double>() >= 0.97);
+  // Errors, one line each, nothing written.
+  auto fails = [&](const std::string& args, const std::string& says) {
+    const test::ToolRun r = run("cagefit " + base + " " + args + " -o " + (d / "bad.obj").string(), d.path());
+    INFO(args << " -> " << r.err);
+    CHECK(r.code != 0);
+    CHECK_THAT(r.err, Catch::Contains(says));
+    CHECK(!fs::exists(d / "bad.obj"));
+  };
+  fails("", "give either --masks DIR or --sketch FILE --view NAME");
+  fails("--masks " + (d / "masks").string() + " --sketch " + (d / "masks" / "view0.png").string() + " --view view0", "give either");
+  fails("--sketch " + (d / "masks" / "view0.png").string(), "--sketch needs --view");
+  fails("--sketch " + (d / "masks" / "view0.png").string() + " --view nope", "--view nope: no such camera");
+  fs::create_directories(d / "few");
+  fs::copy_file(d / "masks" / "view0.png", d / "few" / "view0.png");
+  fails("--masks " + (d / "few").string(), "no mask for camera 'view1'");
+  write_image(d / "empty.png", Image(160, 144, 1, 0.0f));
+  fails("--sketch " + (d / "empty.png").string() + " --view view0", "mask of camera 'view0': empty");
+  write_image(d / "full.png", Image(160, 144, 1, 1.0f));
+  fails("--sketch " + (d / "full.png").string() + " --view view0", "mask of camera 'view0': full");
+  fails("--masks " + (d / "masks").string() + " --fixed box:9,9,9,10,10,10x", "box");
 }

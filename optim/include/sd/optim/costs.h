@@ -29,11 +29,14 @@ class SilhouetteScene;
 /// render of the scene deformed by the cage, M_p the target mask (0..1); with `huber` > 0 each
 /// residual is reshaped so that its square is Huber's ρ(r²) (quadratic up to |r| = huber, linear
 /// beyond), the Jacobian scaled to match — a robust loss per pixel inside one residual block.
+/// With `sharpness` k > 0, α is first sharpened about ½ (a logistic σ(k(α − ½)) rescaled to keep
+/// 0 and 1): binary masks have hard outlines, a splat scene's α soft tails, and plain squares of
+/// α − M pull the fit off the outline by those tails.
 /// Parameter blocks: the cage's vertices, one block of 3 each, in order.
 class SilhouetteCost final : public ceres::CostFunction {
  public:
   SilhouetteCost(SilhouetteScene& scene, int view, std::vector<std::uint32_t> pixels, std::vector<float> mask, double weight = 1,
-                 double huber = 0);
+                 double huber = 0, double sharpness = 0);
   bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override;
 
  private:
@@ -41,7 +44,7 @@ class SilhouetteCost final : public ceres::CostFunction {
   int view_;
   std::vector<std::uint32_t> pixels_;
   std::vector<float> mask_;
-  double s_, huber_;
+  double s_, huber_, sharpness_;
 };
 
 }  // namespace sd::optim

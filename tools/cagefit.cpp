@@ -1,0 +1,137 @@
+// cagefit: fit a cage to silhouettes — masks from several views, or one sketched mask for one
+// view — so that the scene deformed by the fitted cage shows those outlines (sd::optim).
+#include <sd/core/cage/region.h>
+#include <sd/core/error.h>
+#include <sd/core/image/image.h>
+#include <sd/core/mesh/io.h>
+#include <sd/optim/cage_fit.h>
+#include <sd/splat/cage_deformer.h>
+#include <sd/splat/scene_io.h>
+
+#include "cli.h"
+#include "paths.h"
+#include "spec.h"
+#include "view.h"
+
+#include <cstdio>
+
+namespace fs = std::filesystem;
+using namespace sd;
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "Fit a cage to silhouettes: the scene deformed by the fitted cage shows the masks' outlines.\n"
+      "  cagefit scene.ply --cage cage.obj --masks DIR --cameras cameras.json -o fitted.obj\n"
+      "  cagefit scene.ply --cage cage.obj --sketch outline.png --view NAME --cameras cameras.json -o fitted.obj\n"
+      "Masks: DIR/<camera name>.png for every camera (any 8-bit image of any size; its first channel at 128 or more is "
+      "inside). The fitted cage keeps the input's vertex order and faces (a splatdeform --target)."};
+  std::string scene_path, cage_path, masks_dir, cameras_path, sketch, view_name, out, deformed_path, report_path;
+  std::vector<std::string> fixed;
+  optim::CageFitOptions fo;
+  std::string weights = "uniform";
+  int threads = 0;
+  bool quiet = false;
+  app.add_option("scene", scene_path, "the 3DGS scene at rest (PLY or .splat)")->required()->check(CLI::ExistingFile);
+  app.add_option("--cage", cage_path, "its cage at rest (OBJ, PLY, OFF)")->required()->check(CLI::ExistingFile);
+  app.add_option("--masks", masks_dir, "folder of masks, one per camera")->check(CLI::ExistingDirectory);
+  app.add_option("--cameras", cameras_path, "cameras.json or transforms.json of the masks")->required()->check(CLI::ExistingFile);
+  app.add_option("--sketch", sketch, "one mask for one view (--view) instead of --masks")->check(CLI::ExistingFile);
+  app.add_option("--view", view_name, "with --sketch: the camera it was drawn for (its name)");
+  app.add_option("-o,--out", out, "the fitted cage (OBJ keeps the vertex order)")->required();
+  app.add_option("--deformed", deformed_path, "also write the scene deformed by the fitted cage");
+  app.add_option("--fixed", fixed, "vertices held where they are (a region as cageedit --region takes it); repeat to add");
+  app.add_option("--arap", fo.arap, "weight of the as-rigid-as-possible term (default 0.01)")->check(CLI::NonNegativeNumber);
+  app.add_option("--weights", weights, "ARAP edge weights: uniform or cotangent")->check(CLI::IsMember({"uniform", "cotangent"}));
+  app.add_option("--huber", fo.huber, "Huber threshold on each pixel's alpha − mask (default 0: squares)")->check(CLI::NonNegativeNumber);
+  fo.sharpness = 10;
+  app.add_option("--sharpness", fo.sharpness, "sharpen the render's alpha about 1/2 before comparing it with the masks (default 10; 0: off)")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--resolution", fo.resolution, "pixels along each view's longer side during the fit (default 64)")->check(CLI::Range(8, 4096));
+  app.add_option("--iterations", fo.iterations, "Levenberg–Marquardt iterations at most (default 30)")->check(CLI::Range(1, 10000));
+  app.add_option("--report", report_path, "write a JSON report here");
+  tools::add_threads_option(app, threads);
+  app.add_flag("-q,--quiet", quiet, "no progress lines");
+  return tools::run_tool("cagefit", argc, argv, app, [&]() -> int {
+    if (masks_dir.empty() == sketch.empty()) throw InvalidInput("give either --masks DIR or --sketch FILE --view NAME");
+    if (!sketch.empty() && view_name.empty()) throw InvalidInput("--sketch needs --view NAME (the camera it was drawn for)");
+    if (sketch.empty() && !view_name.empty()) throw InvalidInput("--view goes with --sketch");
+    tools::PathPlan paths;
+    paths.read("scene", scene_path);
+    paths.read("--cage", cage_path);
+    paths.read("--cameras", cameras_path);
+    paths.read("--sketch", sketch);
+    paths.write("-o", out);
+    paths.write("--deformed", deformed_path);
+    paths.write("--report", report_path);
+    paths.check();
+    const tools::ThreadLimit limit(threads);
+    const Gaussians scene = tools::doing("reading " + scene_path, [&] { return read_gaussians(scene_path); });
+    const Mesh cage = tools::doing("reading " + cage_path, [&] { return read_mesh(cage_path); });
+    if (cage.F.rows() == 0) throw InvalidInput(cage_path + ": no faces");
+    std::vector<Camera> cameras = tools::read_camera_file(cameras_path);
+    const std::vector<std::string> names = tools::unique_frame_names(cameras);
+    std::vector<Image> masks;
+    if (!sketch.empty()) {
+      std::size_t k = 0;
+      while (k < cameras.size() && names[k] != view_name && cameras[k].name != view_name) ++k;
+      if (k == cameras.size()) throw InvalidInput("--view " + view_name + ": no such camera in " + cameras_path);
+      cameras = {cameras[k]};
+      masks.push_back(tools::doing("reading " + sketch, [&] { return read_image(sketch); }));
+    } else {
+      for (std::size_t k = 0; k < cameras.size(); ++k) {
+        const fs::path m = fs::path(masks_dir) / (names[k] + ".png");
+        if (!fs::exists(m)) throw InvalidInput(masks_dir + ": no mask for camera '" + names[k] + "' (expected " + m.string() + ")");
+        masks.push_back(tools::doing("reading " + m.string(), [&] { return read_image(m); }));
+      }
+    }
+    fo.weights = weights == "cotangent" ? optim::EdgeWeights::Cotangent : optim::EdgeWeights::Uniform;
+    fo.raster.antialiased = marked_mip_splatting(scene);
+    if (!fixed.empty()) {
+      fo.fixed.assign(static_cast<std::size_t>(cage.V.rows()), false);
+      for (const std::string& r : fixed) {
+        const std::vector<bool> s = select_region(cage, tools::parse_region(r));
+        for (std::size_t i = 0; i < s.size(); ++i) fo.fixed[i] = fo.fixed[i] || s[i];
+      }
+    }
+    if (!quiet)
+      fo.progress = [](int it, double cost) { std::fprintf(stderr, "cagefit: iteration %d, cost %.6g\n", it, cost); };
+    const optim::CageFitResult r = optim::fit_cage_to_masks(scene, cage, cameras, masks, fo);
+    write_mesh(out, r.fitted);
+    if (!deformed_path.empty()) {
+      Gaussians g = scene;
+      CageDeformer d(cage);
+      d.bind(g);
+      d.deform(r.fitted, g);
+      write_gaussians(deformed_path, g);
+    }
+    double before = 0, after = 0;
+    for (std::size_t v = 0; v < r.iou_after.size(); ++v) before += r.iou_before[v], after += r.iou_after[v];
+    before /= double(r.iou_after.size()), after /= double(r.iou_after.size());
+    if (!quiet)
+      std::fprintf(stderr, "cagefit: %zu view(s) at %d px, mean IoU %.4f -> %.4f in %d iterations (%.1f s; %s) -> %s\n", cameras.size(),
+                   fo.resolution, before, after, r.iterations, r.seconds, r.termination.c_str(), out.c_str());
+    if (!report_path.empty()) {
+      nlohmann::json views = nlohmann::json::array();
+      for (std::size_t v = 0; v < cameras.size(); ++v)
+        views.push_back({{"camera", cameras[v].name}, {"iou_before", r.iou_before[v]}, {"iou_after", r.iou_after[v]}});
+      std::size_t held = 0;
+      for (bool f : fo.fixed) held += f;
+      tools::write_report(report_path, {{"scene", scene_path},
+                                        {"cage", cage_path},
+                                        {"fitted", out},
+                                        {"mode", sketch.empty() ? "masks" : "sketch"},
+                                        {"resolution", fo.resolution},
+                                        {"views", views},
+                                        {"mean_iou_before", before},
+                                        {"mean_iou_after", after},
+                                        {"cost_per_iteration", r.cost},
+                                        {"iterations", r.iterations},
+                                        {"termination", r.termination},
+                                        {"arap_weight", fo.arap},
+                                        {"arap_energy", r.arap_energy},
+                                        {"fixed_vertices", held},
+                                        {"seconds", r.seconds}});
+    }
+    return 0;
+  });
+}
