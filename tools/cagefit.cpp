@@ -126,6 +126,7 @@ int main(int argc, char** argv) {
                                         {"mean_iou_after", after},
                                         {"cost_per_iteration", r.cost},
                                         {"iterations", r.iterations},
+                                        {"residual_pixels", r.residual_pixels},
                                         {"termination", r.termination},
                                         {"arap_weight", fo.arap},
                                         {"arap_energy", r.arap_energy},

@@ -30,7 +30,8 @@ int main(int argc, char** argv) {
   cam_opt->excludes(orbit_opt);
   tools::add_view_options(app, view);
   app.add_option("--out", out_dir, "output directory")->required();
-  app.add_option("--format", format, "png (8-bit RGB) or exr (float R,G,B,A,Z)")->check(CLI::IsMember({"png", "exr"}));
+  app.add_option("--format", format, "png (8-bit RGB), exr (float R,G,B,A,Z) or mask (8-bit PNG, 255 where alpha >= 1/2: cagefit --masks)")
+      ->check(CLI::IsMember({"png", "exr", "mask"}));
   app.add_option("--background", background, "background colour r,g,b in [0,1], or white/black");
   app.add_option("--sh-degree", sh_degree, "use at most this SH degree")->check(CLI::Range(0, 3));
   app.add_flag("--antialiased", antialiased, "mip-splatting opacity compensation (on by default for scenes marked 'SplatRenderMode: mip')");
@@ -78,7 +79,8 @@ int main(int argc, char** argv) {
     // One output file per camera: repeated image names get the camera index appended.
     tools::check_image_memory(cams, cameras_path.empty() ? std::string("--width/--height") : cameras_path);
     const std::vector<std::string> names = tools::unique_frame_names(cams);
-    for (const std::string& n : names) paths.write("frame", fs::path(out_dir) / (n + "." + format));
+    const std::string ext = format == "mask" ? "png" : format;
+    for (const std::string& n : names) paths.write("frame", fs::path(out_dir) / (n + "." + ext));
     if (orbit > 0) paths.write("the orbit's cameras.json", fs::path(out_dir) / "cameras.json");
     paths.check();
     fs::create_directories(out_dir);
@@ -93,9 +95,16 @@ int main(int argc, char** argv) {
       rasterizer.render(g, cams[k], ro, r);
       const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
       total_ms += ms;
-      const fs::path file = fs::path(out_dir) / (names[k] + "." + format);
-      if (format == "exr") write_image(file, r.rgbaz_image(), {"R", "G", "B", "A", "Z"});
-      else write_image(file, r.rgb_image());
+      const fs::path file = fs::path(out_dir) / (names[k] + "." + ext);
+      if (format == "exr") {
+        write_image(file, r.rgbaz_image(), {"R", "G", "B", "A", "Z"});
+      } else if (format == "mask") {
+        Image m(r.width, r.height, 1);
+        for (std::size_t p = 0; p < r.alpha.size(); ++p) m.data[p] = r.alpha[p] >= 0.5f ? 1.0f : 0.0f;
+        write_image(file, m);
+      } else {
+        write_image(file, r.rgb_image());
+      }
       frames.push_back({{"name", cams[k].name}, {"file", file.string()}, {"ms", ms},
                         {"visible", r.stats.visible}, {"blended", r.stats.blended},
                         {"covered_pixels", r.stats.covered_pixels}});

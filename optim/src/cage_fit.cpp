@@ -57,14 +57,17 @@ class Progress final : public ceres::IterationCallback {
  public:
   Progress(const CageFitOptions& o, std::vector<double>& cost) : o_(o), cost_(cost) {}
   ceres::CallbackReturnType operator()(const ceres::IterationSummary& s) override {
-    cost_.push_back(s.cost);
-    if (o_.progress) o_.progress(s.iteration, s.cost);
+    // (A rejected step reports its candidate's cost: the fit stays at the last accepted one.)
+    if (s.iteration == 0 || s.step_is_successful) current_ = s.cost;
+    cost_.push_back(current_);
+    if (o_.progress) o_.progress(s.iteration, current_);
     return ceres::SOLVER_CONTINUE;
   }
 
  private:
   const CageFitOptions& o_;
   std::vector<double>& cost_;
+  double current_ = 0;
 };
 }  // namespace
 
@@ -98,9 +101,34 @@ CageFitResult fit_cage_to_masks(const Gaussians& rest, const Mesh& cage, const s
   std::vector<double*> blocks;
   for (Eigen::Index j = 0; j < P.rows(); ++j) blocks.push_back(P.row(j).data());
   for (std::size_t v = 0; v < views.size(); ++v) {
-    std::vector<std::uint32_t> pixels(target[v].size());
-    for (std::size_t p = 0; p < pixels.size(); ++p) pixels[p] = static_cast<std::uint32_t>(p);
-    problem.AddResidualBlock(new SilhouetteCost(scene, static_cast<int>(v), std::move(pixels), target[v], 1.0, o.huber, o.sharpness), nullptr, blocks);
+    // The pixels that can matter: where the rest scene or the mask has anything, grown by a band
+    // of resolution/8 pixels (how far the fit may move an outline); elsewhere α and the mask are
+    // both 0 and their rows of the Jacobian zero, which would only cost the solver time.
+    const Camera& c = views[v];
+    const std::vector<float> rest_alpha = scene.alpha_image(cage.V, static_cast<int>(v));
+    std::vector<std::uint8_t> seed(target[v].size());
+    for (std::size_t p = 0; p < seed.size(); ++p) seed[p] = rest_alpha[p] > 1.0f / 255.0f || target[v][p] > 0.0f;
+    const int band = std::max(2, o.resolution / 8);
+    std::vector<std::uint8_t> grown(seed.size(), 0);
+    for (int y = 0; y < c.height; ++y)  // square dilation, rows then columns
+      for (int x = 0; x < c.width; ++x) {
+        bool any = false;
+        for (int dx = std::max(0, x - band); dx <= std::min(c.width - 1, x + band) && !any; ++dx) any = seed[static_cast<std::size_t>(y) * c.width + dx];
+        grown[static_cast<std::size_t>(y) * c.width + x] = any;
+      }
+    std::vector<std::uint32_t> pixels;
+    std::vector<float> values;
+    for (int y = 0; y < c.height; ++y)
+      for (int x = 0; x < c.width; ++x) {
+        bool any = false;
+        for (int dy = std::max(0, y - band); dy <= std::min(c.height - 1, y + band) && !any; ++dy) any = grown[static_cast<std::size_t>(dy) * c.width + x];
+        if (!any) continue;
+        pixels.push_back(static_cast<std::uint32_t>(y * c.width + x));
+        values.push_back(target[v][static_cast<std::size_t>(y) * c.width + x]);
+      }
+    r.residual_pixels += pixels.size();
+    problem.AddResidualBlock(new SilhouetteCost(scene, static_cast<int>(v), std::move(pixels), std::move(values), 1.0, o.huber, o.sharpness),
+                             nullptr, blocks);
   }
   if (o.arap > 0)
     for (const ArapEdge& e : arap_edges(cage, o.weights)) {
@@ -114,8 +142,15 @@ CageFitResult fit_cage_to_masks(const Gaussians& rest, const Mesh& cage, const s
   for (std::size_t j = 0; j < o.fixed.size(); ++j)
     if (o.fixed[j]) problem.SetParameterBlockConstant(P.row(static_cast<Eigen::Index>(j)).data());
   ceres::Solver::Options so;
-  so.linear_solver_type = ceres::DENSE_QR;
+  // Dense normal equations: every residual depends on every vertex (mean value coordinates are
+  // global), so the Jacobian is dense; with a few hundred vertex coordinates against tens of
+  // thousands of pixels, JᵀJ (3V × 3V) and its Cholesky factor are cheaper than a QR of J, and the
+  // ARAP term keeps the system well conditioned.
+  so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
   so.max_num_iterations = o.iterations;
+  // Ceres' default first trust region (1e4) makes the first steps wild and rejected here, each
+  // rejection a full evaluation of every view; a smaller one starts closer to a damped step.
+  so.initial_trust_region_radius = 1e2;
   so.function_tolerance = 1e-10, so.gradient_tolerance = 1e-12, so.parameter_tolerance = 1e-10;
   so.logging_type = ceres::SILENT;
   Progress cb(o, r.cost);

@@ -35,6 +35,7 @@ struct CageFitResult {
   std::vector<double> iou_before, iou_after;  ///< per view, α ≥ ½ against the mask ≥ ½, at the fit resolution
   std::vector<double> cost;             ///< Ceres' cost at the start and after each iteration
   int iterations = 0;
+  std::size_t residual_pixels = 0;      ///< pixels in the problem, all views (near the rest scene's or a mask's outline)
   std::string termination;              ///< Ceres' termination type and message
   double arap_energy = 0;               ///< of the fitted cage against the rest (uniform weights)
   double seconds = 0;
