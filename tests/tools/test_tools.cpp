@@ -1258,4 +1258,22 @@ TEST_CASE("cagefit fits a cage to masks of a moved scene, and to one sketch; its
   write_image(d / "full.png", Image(160, 144, 1, 1.0f));
   fails("--sketch " + (d / "full.png").string() + " --view view0", "mask of camera 'view0': full");
   fails("--masks " + (d / "masks").string() + " --fixed box:9,9,9,10,10,10x", "box");
+  // splatrender --format mask writes the same masks from the same cameras.
+  REQUIRE(run("splatrender " + (d / "scene.ply").string() + " --cameras " + (d / "cameras.json").string() + " --format mask --out " +
+                  (d / "own").string() + " --quiet",
+              d.path())
+              .code == 0);
+  const Image own = read_image(d / "own" / "view1.png");
+  const RenderResult r1 = render(g, cams[1]);
+  REQUIRE(own.width == cams[1].width);
+  int differ = 0, inside = 0, grey = 0;
+  for (std::size_t p = 0; p < r1.alpha.size(); ++p) {
+    const float v = own.data[p * static_cast<std::size_t>(own.channels)];
+    inside += v > 0.5f;
+    differ += (v > 0.5f) != (r1.alpha[p] >= 0.5f);
+    grey += v != 0.0f && v != 1.0f;
+  }
+  CHECK(differ == 0);
+  CHECK(grey == 0);
+  CHECK(inside > 500);
 }
