@@ -55,11 +55,28 @@ int main(int argc, char** argv) {
     if (masks_dir.empty() == sketch.empty()) throw InvalidInput("give either --masks DIR or --sketch FILE --view NAME");
     if (!sketch.empty() && view_name.empty()) throw InvalidInput("--sketch needs --view NAME (the camera it was drawn for)");
     if (sketch.empty() && !view_name.empty()) throw InvalidInput("--view goes with --sketch");
+    // The cameras first (small): they name the masks, which are inputs no output may replace.
+    std::vector<Camera> cameras = tools::read_camera_file(cameras_path);
+    const std::vector<std::string> names = tools::unique_frame_names(cameras);
+    std::vector<fs::path> mask_paths;
+    if (!sketch.empty()) {
+      std::size_t k = 0;
+      while (k < cameras.size() && names[k] != view_name && cameras[k].name != view_name) ++k;
+      if (k == cameras.size()) throw InvalidInput("--view " + view_name + ": no such camera in " + cameras_path);
+      cameras = {cameras[k]};
+      mask_paths.push_back(sketch);
+    } else {
+      for (std::size_t k = 0; k < cameras.size(); ++k) {
+        const fs::path m = fs::path(masks_dir) / (names[k] + ".png");
+        if (!fs::exists(m)) throw InvalidInput(masks_dir + ": no mask for camera '" + names[k] + "' (expected " + m.string() + ")");
+        mask_paths.push_back(m);
+      }
+    }
     tools::PathPlan paths;
     paths.read("scene", scene_path);
     paths.read("--cage", cage_path);
     paths.read("--cameras", cameras_path);
-    paths.read("--sketch", sketch);
+    for (const fs::path& m : mask_paths) paths.read("mask", m);
     paths.write("-o", out);
     paths.write("--deformed", deformed_path);
     paths.write("--report", report_path);
@@ -68,22 +85,8 @@ int main(int argc, char** argv) {
     const Gaussians scene = tools::doing("reading " + scene_path, [&] { return read_gaussians(scene_path); });
     const Mesh cage = tools::doing("reading " + cage_path, [&] { return read_mesh(cage_path); });
     if (cage.F.rows() == 0) throw InvalidInput(cage_path + ": no faces");
-    std::vector<Camera> cameras = tools::read_camera_file(cameras_path);
-    const std::vector<std::string> names = tools::unique_frame_names(cameras);
     std::vector<Image> masks;
-    if (!sketch.empty()) {
-      std::size_t k = 0;
-      while (k < cameras.size() && names[k] != view_name && cameras[k].name != view_name) ++k;
-      if (k == cameras.size()) throw InvalidInput("--view " + view_name + ": no such camera in " + cameras_path);
-      cameras = {cameras[k]};
-      masks.push_back(tools::doing("reading " + sketch, [&] { return read_image(sketch); }));
-    } else {
-      for (std::size_t k = 0; k < cameras.size(); ++k) {
-        const fs::path m = fs::path(masks_dir) / (names[k] + ".png");
-        if (!fs::exists(m)) throw InvalidInput(masks_dir + ": no mask for camera '" + names[k] + "' (expected " + m.string() + ")");
-        masks.push_back(tools::doing("reading " + m.string(), [&] { return read_image(m); }));
-      }
-    }
+    for (const fs::path& m : mask_paths) masks.push_back(tools::doing("reading " + m.string(), [&] { return read_image(m); }));
     fo.weights = weights == "cotangent" ? optim::EdgeWeights::Cotangent : optim::EdgeWeights::Uniform;
     fo.raster.antialiased = marked_mip_splatting(scene);
     if (!fixed.empty()) {

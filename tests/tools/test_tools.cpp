@@ -1258,6 +1258,13 @@ TEST_CASE("cagefit fits a cage to masks of a moved scene, and to one sketch; its
   write_image(d / "full.png", Image(160, 144, 1, 1.0f));
   fails("--sketch " + (d / "full.png").string() + " --view view0", "mask of camera 'view0': full");
   fails("--masks " + (d / "masks").string() + " --fixed box:9,9,9,10,10,10x", "box");
+  {  // an output onto an input (a mask) is refused before any work, the mask left as it was
+    const std::string before = test::read_bytes(d / "masks" / "view2.png");
+    const test::ToolRun r = run("cagefit " + base + " --masks " + (d / "masks").string() + " -o " + (d / "masks" / "view2.png").string(), d.path());
+    CHECK(r.code != 0);
+    CHECK_THAT(r.err, Catch::Contains("view2.png"));
+    CHECK(test::read_bytes(d / "masks" / "view2.png") == before);
+  }
   // splatrender --format mask writes the same masks from the same cameras.
   REQUIRE(run("splatrender " + (d / "scene.ply").string() + " --cameras " + (d / "cameras.json").string() + " --format mask --out " +
                   (d / "own").string() + " --quiet",
