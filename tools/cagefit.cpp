@@ -8,12 +8,12 @@
 #include <sd/splat/cage_deformer.h>
 #include <sd/splat/scene_io.h>
 
+#include <cstdio>
+
 #include "cli.h"
 #include "paths.h"
 #include "spec.h"
 #include "view.h"
-
-#include <cstdio>
 
 namespace fs = std::filesystem;
 using namespace sd;
@@ -34,26 +34,36 @@ int main(int argc, char** argv) {
   app.add_option("scene", scene_path, "the 3DGS scene at rest (PLY or .splat)")->required()->check(CLI::ExistingFile);
   app.add_option("--cage", cage_path, "its cage at rest (OBJ, PLY, OFF)")->required()->check(CLI::ExistingFile);
   app.add_option("--masks", masks_dir, "folder of masks, one per camera")->check(CLI::ExistingDirectory);
-  app.add_option("--cameras", cameras_path, "cameras.json or transforms.json of the masks")->required()->check(CLI::ExistingFile);
+  app.add_option("--cameras", cameras_path, "cameras.json or transforms.json of the masks")
+      ->required()
+      ->check(CLI::ExistingFile);
   app.add_option("--sketch", sketch, "one mask for one view (--view) instead of --masks")->check(CLI::ExistingFile);
   app.add_option("--view", view_name, "with --sketch: the camera it was drawn for (its name)");
   app.add_option("-o,--out", out, "the fitted cage (OBJ keeps the vertex order)")->required();
   app.add_option("--deformed", deformed_path, "also write the scene deformed by the fitted cage");
-  app.add_option("--fixed", fixed, "vertices held where they are (a region as cageedit --region takes it); repeat to add");
-  app.add_option("--arap", fo.arap, "weight of the as-rigid-as-possible term (default 0.01)")->check(CLI::NonNegativeNumber);
-  app.add_option("--weights", weights, "ARAP edge weights: uniform or cotangent")->check(CLI::IsMember({"uniform", "cotangent"}));
-  app.add_option("--huber", fo.huber, "Huber threshold on each pixel's alpha − mask (default 0: squares)")->check(CLI::NonNegativeNumber);
-  fo.sharpness = 10;
-  app.add_option("--sharpness", fo.sharpness, "sharpen the render's alpha about 1/2 before comparing it with the masks (default 10; 0: off)")
+  app.add_option("--fixed", fixed,
+                 "vertices held where they are (a region as cageedit --region takes it); repeat to add");
+  app.add_option("--arap", fo.arap, "weight of the as-rigid-as-possible term (default 0.01)")
       ->check(CLI::NonNegativeNumber);
-  app.add_option("--resolution", fo.resolution, "pixels along each view's longer side during the fit (default 64)")->check(CLI::Range(8, 4096));
-  app.add_option("--iterations", fo.iterations, "Levenberg–Marquardt iterations at most (default 30)")->check(CLI::Range(1, 10000));
+  app.add_option("--weights", weights, "ARAP edge weights: uniform or cotangent")
+      ->check(CLI::IsMember({"uniform", "cotangent"}));
+  app.add_option("--huber", fo.huber, "Huber threshold on each pixel's alpha − mask (default 0: squares)")
+      ->check(CLI::NonNegativeNumber);
+  fo.sharpness = 10;
+  app.add_option("--sharpness", fo.sharpness,
+                 "sharpen the render's alpha about 1/2 before comparing it with the masks (default 10; 0: off)")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--resolution", fo.resolution, "pixels along each view's longer side during the fit (default 64)")
+      ->check(CLI::Range(8, 4096));
+  app.add_option("--iterations", fo.iterations, "Levenberg–Marquardt iterations at most (default 30)")
+      ->check(CLI::Range(1, 10000));
   app.add_option("--report", report_path, "write a JSON report here");
   tools::add_threads_option(app, threads);
   app.add_flag("-q,--quiet", quiet, "no progress lines");
   return tools::run_tool("cagefit", argc, argv, app, [&]() -> int {
     if (masks_dir.empty() == sketch.empty()) throw InvalidInput("give either --masks DIR or --sketch FILE --view NAME");
-    if (!sketch.empty() && view_name.empty()) throw InvalidInput("--sketch needs --view NAME (the camera it was drawn for)");
+    if (!sketch.empty() && view_name.empty())
+      throw InvalidInput("--sketch needs --view NAME (the camera it was drawn for)");
     if (sketch.empty() && !view_name.empty()) throw InvalidInput("--view goes with --sketch");
     // The cameras first (small): they name the masks, which are inputs no output may replace.
     std::vector<Camera> cameras = tools::read_camera_file(cameras_path);
@@ -68,7 +78,8 @@ int main(int argc, char** argv) {
     } else {
       for (std::size_t k = 0; k < cameras.size(); ++k) {
         const fs::path m = fs::path(masks_dir) / (names[k] + ".png");
-        if (!fs::exists(m)) throw InvalidInput(masks_dir + ": no mask for camera '" + names[k] + "' (expected " + m.string() + ")");
+        if (!fs::exists(m))
+          throw InvalidInput(masks_dir + ": no mask for camera '" + names[k] + "' (expected " + m.string() + ")");
         mask_paths.push_back(m);
       }
     }
@@ -86,7 +97,8 @@ int main(int argc, char** argv) {
     const Mesh cage = tools::doing("reading " + cage_path, [&] { return read_mesh(cage_path); });
     if (cage.F.rows() == 0) throw InvalidInput(cage_path + ": no faces");
     std::vector<Image> masks;
-    for (const fs::path& m : mask_paths) masks.push_back(tools::doing("reading " + m.string(), [&] { return read_image(m); }));
+    for (const fs::path& m : mask_paths)
+      masks.push_back(tools::doing("reading " + m.string(), [&] { return read_image(m); }));
     fo.weights = weights == "cotangent" ? optim::EdgeWeights::Cotangent : optim::EdgeWeights::Uniform;
     fo.raster.antialiased = marked_mip_splatting(scene);
     if (!fixed.empty()) {
@@ -111,8 +123,9 @@ int main(int argc, char** argv) {
     for (std::size_t v = 0; v < r.iou_after.size(); ++v) before += r.iou_before[v], after += r.iou_after[v];
     before /= double(r.iou_after.size()), after /= double(r.iou_after.size());
     if (!quiet)
-      std::fprintf(stderr, "cagefit: %zu view(s) at %d px, mean IoU %.4f -> %.4f in %d iterations (%.1f s; %s) -> %s\n", cameras.size(),
-                   fo.resolution, before, after, r.iterations, r.seconds, r.termination.c_str(), out.c_str());
+      std::fprintf(stderr, "cagefit: %zu view(s) at %d px, mean IoU %.4f -> %.4f in %d iterations (%.1f s; %s) -> %s\n",
+                   cameras.size(), fo.resolution, before, after, r.iterations, r.seconds, r.termination.c_str(),
+                   out.c_str());
     if (!report_path.empty()) {
       nlohmann::json views = nlohmann::json::array();
       for (std::size_t v = 0; v < cameras.size(); ++v)

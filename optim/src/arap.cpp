@@ -40,11 +40,13 @@ std::vector<ArapEdge> arap_edges(const Mesh& rest, EdgeWeights weights) {
   return edges;
 }
 
-std::vector<Eigen::Matrix3d> arap_rotations(const Mesh& rest, const Mesh& deformed, const std::vector<ArapEdge>& edges) {
+std::vector<Eigen::Matrix3d> arap_rotations(const Mesh& rest, const Mesh& deformed,
+                                            const std::vector<ArapEdge>& edges) {
   if (deformed.V.rows() != rest.V.rows()) throw InvalidInput("ARAP: the deformed cage has another vertex count");
   std::vector<Eigen::Matrix3d> S(static_cast<std::size_t>(rest.V.rows()), Eigen::Matrix3d::Zero());
   for (const ArapEdge& e : edges) {
-    const Eigen::Vector3d e0 = (rest.V.row(e.i) - rest.V.row(e.j)).transpose(), e1 = (deformed.V.row(e.i) - deformed.V.row(e.j)).transpose();
+    const Eigen::Vector3d e0 = (rest.V.row(e.i) - rest.V.row(e.j)).transpose(),
+                          e1 = (deformed.V.row(e.i) - deformed.V.row(e.j)).transpose();
     S[static_cast<std::size_t>(e.i)] += e.weight * e1 * e0.transpose();  // R maximizing tr(Rᵀ S): its polar rotation
   }
   std::vector<Eigen::Matrix3d> R(S.size());
@@ -56,7 +58,8 @@ double arap_energy(const Mesh& rest, const Mesh& deformed, const std::vector<Ara
   const std::vector<Eigen::Matrix3d> R = arap_rotations(rest, deformed, edges);
   double E = 0;
   for (const ArapEdge& e : edges) {
-    const Eigen::Vector3d e0 = (rest.V.row(e.i) - rest.V.row(e.j)).transpose(), e1 = (deformed.V.row(e.i) - deformed.V.row(e.j)).transpose();
+    const Eigen::Vector3d e0 = (rest.V.row(e.i) - rest.V.row(e.j)).transpose(),
+                          e1 = (deformed.V.row(e.i) - deformed.V.row(e.j)).transpose();
     E += e.weight * (e1 - R[static_cast<std::size_t>(e.i)] * e0).squaredNorm();
   }
   return E;
@@ -85,7 +88,8 @@ bool ArapEdgeCost::Evaluate(double const* const* p, double* residuals, double** 
     // ∂(R e)/∂w = 2 u × e; ∂(R e)/∂u = −2w [e]× + 2((u·e) I + u eᵀ − 2 e uᵀ).
     Eigen::Matrix3d ex;
     ex << 0, -e_.z(), e_.y(), e_.z(), 0, -e_.x(), -e_.y(), e_.x(), 0;
-    const Eigen::Matrix3d du = -2 * w * ex + 2 * (u.dot(e_) * Eigen::Matrix3d::Identity() + u * e_.transpose() - 2 * e_ * u.transpose());
+    const Eigen::Matrix3d du =
+        -2 * w * ex + 2 * (u.dot(e_) * Eigen::Matrix3d::Identity() + u * e_.transpose() - 2 * e_ * u.transpose());
     Eigen::Map<Eigen::Matrix<double, 3, 4, Eigen::RowMajor>> J(jacobians[2]);
     J.col(0) = -s_ * 2 * uxe;
     J.rightCols(3) = -s_ * du;

@@ -71,14 +71,16 @@ class Progress final : public ceres::IterationCallback {
 };
 }  // namespace
 
-CageFitResult fit_cage_to_masks(const Gaussians& rest, const Mesh& cage, const std::vector<Camera>& cameras, const std::vector<Image>& masks,
-                                const CageFitOptions& o) {
+CageFitResult fit_cage_to_masks(const Gaussians& rest, const Mesh& cage, const std::vector<Camera>& cameras,
+                                const std::vector<Image>& masks, const CageFitOptions& o) {
   const auto t0 = std::chrono::steady_clock::now();
   if (cameras.empty()) throw InvalidInput("cage fit: no cameras");
   if (masks.size() != cameras.size())
-    throw InvalidInput("cage fit: " + std::to_string(masks.size()) + " masks for " + std::to_string(cameras.size()) + " cameras");
+    throw InvalidInput("cage fit: " + std::to_string(masks.size()) + " masks for " + std::to_string(cameras.size()) +
+                       " cameras");
   if (!o.fixed.empty() && o.fixed.size() != static_cast<std::size_t>(cage.V.rows()))
-    throw InvalidInput("cage fit: " + std::to_string(o.fixed.size()) + " fixed flags for " + std::to_string(cage.V.rows()) + " vertices");
+    throw InvalidInput("cage fit: " + std::to_string(o.fixed.size()) + " fixed flags for " +
+                       std::to_string(cage.V.rows()) + " vertices");
   if (o.iterations < 1) throw InvalidInput("cage fit: at least one iteration");
   std::vector<Camera> views;
   std::vector<std::vector<float>> target;
@@ -93,7 +95,8 @@ CageFitResult fit_cage_to_masks(const Gaussians& rest, const Mesh& cage, const s
   }
   SilhouetteScene scene(rest, cage, views, o.raster);
   CageFitResult r;
-  for (std::size_t v = 0; v < views.size(); ++v) r.iou_before.push_back(silhouette_iou(scene.alpha_image(cage.V, static_cast<int>(v)), target[v]));
+  for (std::size_t v = 0; v < views.size(); ++v)
+    r.iou_before.push_back(silhouette_iou(scene.alpha_image(cage.V, static_cast<int>(v)), target[v]));
 
   Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> P = cage.V;
   std::vector<Eigen::Vector4d> q(static_cast<std::size_t>(P.rows()), Eigen::Vector4d(1, 0, 0, 0));
@@ -113,7 +116,8 @@ CageFitResult fit_cage_to_masks(const Gaussians& rest, const Mesh& cage, const s
     for (int y = 0; y < c.height; ++y)  // square dilation, rows then columns
       for (int x = 0; x < c.width; ++x) {
         bool any = false;
-        for (int dx = std::max(0, x - band); dx <= std::min(c.width - 1, x + band) && !any; ++dx) any = seed[static_cast<std::size_t>(y) * c.width + dx];
+        for (int dx = std::max(0, x - band); dx <= std::min(c.width - 1, x + band) && !any; ++dx)
+          any = seed[static_cast<std::size_t>(y) * c.width + dx];
         grown[static_cast<std::size_t>(y) * c.width + x] = any;
       }
     std::vector<std::uint32_t> pixels;
@@ -121,14 +125,16 @@ CageFitResult fit_cage_to_masks(const Gaussians& rest, const Mesh& cage, const s
     for (int y = 0; y < c.height; ++y)
       for (int x = 0; x < c.width; ++x) {
         bool any = false;
-        for (int dy = std::max(0, y - band); dy <= std::min(c.height - 1, y + band) && !any; ++dy) any = grown[static_cast<std::size_t>(dy) * c.width + x];
+        for (int dy = std::max(0, y - band); dy <= std::min(c.height - 1, y + band) && !any; ++dy)
+          any = grown[static_cast<std::size_t>(dy) * c.width + x];
         if (!any) continue;
         pixels.push_back(static_cast<std::uint32_t>(y * c.width + x));
         values.push_back(target[v][static_cast<std::size_t>(y) * c.width + x]);
       }
     r.residual_pixels += pixels.size();
-    problem.AddResidualBlock(new SilhouetteCost(scene, static_cast<int>(v), std::move(pixels), std::move(values), 1.0, o.huber, o.sharpness),
-                             nullptr, blocks);
+    problem.AddResidualBlock(
+        new SilhouetteCost(scene, static_cast<int>(v), std::move(pixels), std::move(values), 1.0, o.huber, o.sharpness),
+        nullptr, blocks);
   }
   if (o.arap > 0)
     for (const ArapEdge& e : arap_edges(cage, o.weights)) {

@@ -7,10 +7,18 @@
 
 namespace sd::optim {
 
-SilhouetteCost::SilhouetteCost(SilhouetteScene& scene, int view, std::vector<std::uint32_t> pixels, std::vector<float> mask, double weight,
-                               double huber, double sharpness)
-    : scene_(scene), view_(view), pixels_(std::move(pixels)), mask_(std::move(mask)), s_(std::sqrt(weight)), huber_(huber), sharpness_(sharpness) {
-  if (pixels_.size() != mask_.size()) throw InvalidInput("silhouette cost: " + std::to_string(mask_.size()) + " mask values for " + std::to_string(pixels_.size()) + " pixels");
+SilhouetteCost::SilhouetteCost(SilhouetteScene& scene, int view, std::vector<std::uint32_t> pixels,
+                               std::vector<float> mask, double weight, double huber, double sharpness)
+    : scene_(scene),
+      view_(view),
+      pixels_(std::move(pixels)),
+      mask_(std::move(mask)),
+      s_(std::sqrt(weight)),
+      huber_(huber),
+      sharpness_(sharpness) {
+  if (pixels_.size() != mask_.size())
+    throw InvalidInput("silhouette cost: " + std::to_string(mask_.size()) + " mask values for " +
+                       std::to_string(pixels_.size()) + " pixels");
   if (pixels_.empty()) throw InvalidInput("silhouette cost: no pixels");
   set_num_residuals(static_cast<int>(pixels_.size()));
   for (Eigen::Index v = 0; v < scene.rest_cage().V.rows(); ++v) mutable_parameter_block_sizes()->push_back(3);
@@ -53,7 +61,8 @@ bool SilhouetteCost::Evaluate(double const* const* parameters, double* residuals
     for (Eigen::Index j = 0; j < V; ++j) {
       if (!jacobians[j]) continue;
       for (std::size_t p = 0; p < n; ++p)
-        for (int k = 0; k < 3; ++k) jacobians[j][3 * p + static_cast<std::size_t>(k)] = scale[p] * J(static_cast<Eigen::Index>(p), 3 * j + k);
+        for (int k = 0; k < 3; ++k)
+          jacobians[j][3 * p + static_cast<std::size_t>(k)] = scale[p] * J(static_cast<Eigen::Index>(p), 3 * j + k);
     }
   return true;
 }

@@ -5,14 +5,22 @@
 
 namespace sd::optim {
 
-SilhouetteScene::SilhouetteScene(const Gaussians& rest, const Mesh& rest_cage, std::vector<Camera> views, const RasterOptions& options)
-    : rest_(rest), cage_(rest_cage), target_(rest_cage), views_(std::move(views)), options_(options), deformer_(rest_cage) {
+SilhouetteScene::SilhouetteScene(const Gaussians& rest, const Mesh& rest_cage, std::vector<Camera> views,
+                                 const RasterOptions& options)
+    : rest_(rest),
+      cage_(rest_cage),
+      target_(rest_cage),
+      views_(std::move(views)),
+      options_(options),
+      deformer_(rest_cage) {
   if (views_.empty()) throw InvalidInput("silhouette fit: no views");
   deformer_.bind(rest_);
 }
 
 void SilhouetteScene::deform_to(const Eigen::MatrixX3d& V) {
-  if (V.rows() != cage_.V.rows()) throw InvalidInput("silhouette fit: " + std::to_string(V.rows()) + " vertices for a cage of " + std::to_string(cage_.V.rows()));
+  if (V.rows() != cage_.V.rows())
+    throw InvalidInput("silhouette fit: " + std::to_string(V.rows()) + " vertices for a cage of " +
+                       std::to_string(cage_.V.rows()));
   if (have_current_ && V == target_.V) return;
   target_.V = V;
   current_ = rest_;
@@ -20,10 +28,11 @@ void SilhouetteScene::deform_to(const Eigen::MatrixX3d& V) {
   have_current_ = true;
 }
 
-void SilhouetteScene::evaluate(const Eigen::MatrixX3d& V, int view, const std::vector<std::uint32_t>& pixels, std::vector<float>& alpha,
-                               Eigen::MatrixXd* J) {
+void SilhouetteScene::evaluate(const Eigen::MatrixX3d& V, int view, const std::vector<std::uint32_t>& pixels,
+                               std::vector<float>& alpha, Eigen::MatrixXd* J) {
   const std::lock_guard<std::mutex> guard(lock_);
-  if (view < 0 || view >= static_cast<int>(views_.size())) throw InvalidInput("silhouette fit: no view " + std::to_string(view));
+  if (view < 0 || view >= static_cast<int>(views_.size()))
+    throw InvalidInput("silhouette fit: no view " + std::to_string(view));
   deform_to(V);
   PixelJacobians pj;
   raster_.pixel_jacobians(current_, views_[static_cast<std::size_t>(view)], options_, pixels, pj);

@@ -5,18 +5,16 @@
 #include <sd/core/error.h>
 #include <sd/splat/fast_exp.h>
 #include <sd/splat/silhouette.h>
-
-#include "projection.h"
-#include "raster_scratch.h"
-
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
 #include <Eigen/Geometry>
-
 #include <algorithm>
 #include <cmath>
 #include <vector>
+
+#include "projection.h"
+#include "raster_scratch.h"
 
 namespace sd {
 
@@ -35,7 +33,8 @@ ProjectionJacobian projection_jacobian(const Gaussians& g, Eigen::Index i, const
   // Σ = R S Sᵀ Rᵀ from the normalized quaternion (w, x, y, z) and the scales.
   Eigen::Quaterniond q(g.rotations(i, 0), g.rotations(i, 1), g.rotations(i, 2), g.rotations(i, 3));
   q.normalize();
-  const Eigen::Vector3d s(std::exp(double(g.log_scales(i, 0))), std::exp(double(g.log_scales(i, 1))), std::exp(double(g.log_scales(i, 2))));
+  const Eigen::Vector3d s(std::exp(double(g.log_scales(i, 0))), std::exp(double(g.log_scales(i, 1))),
+                          std::exp(double(g.log_scales(i, 2))));
   const Eigen::Matrix3d M = q.toRotationMatrix() * s.asDiagonal();
   const Eigen::Matrix3d S = M * M.transpose();
 
@@ -49,11 +48,15 @@ ProjectionJacobian projection_jacobian(const Gaussians& g, Eigen::Index i, const
   // ∂j/∂v (rows j00, j02, j11, j12).
   Eigen::Matrix<double, 4, 3> dj = Eigen::Matrix<double, 4, 3>::Zero();
   dj(0, 2) = -fx / (z * z);
-  if (clamp_x) dj(1, 2) = fx * cx / (z * z);
-  else dj(1, 0) = -fx / (z * z), dj(1, 2) = 2 * fx * v.x() / (z * z * z);
+  if (clamp_x)
+    dj(1, 2) = fx * cx / (z * z);
+  else
+    dj(1, 0) = -fx / (z * z), dj(1, 2) = 2 * fx * v.x() / (z * z * z);
   dj(2, 2) = -fy / (z * z);
-  if (clamp_y) dj(3, 2) = fy * cy / (z * z);
-  else dj(3, 1) = -fy / (z * z), dj(3, 2) = 2 * fy * v.y() / (z * z * z);
+  if (clamp_y)
+    dj(3, 2) = fy * cy / (z * z);
+  else
+    dj(3, 1) = -fy / (z * z), dj(3, 2) = 2 * fy * v.y() / (z * z * z);
   const Eigen::Vector3d w0 = W.row(0).transpose(), w1 = W.row(1).transpose(), w2 = W.row(2).transpose();
   const Eigen::Vector3d t0 = j00 * w0 + j02 * w2, t1 = j11 * w1 + j12 * w2;
   // ∂t0/∂v and ∂t1/∂v (3×3 each).
@@ -76,7 +79,8 @@ ProjectionJacobian projection_jacobian(const Gaussians& g, Eigen::Index i, const
     if (k == l) {
       dabc_dS(0, e) = t0(k) * t0(k), dabc_dS(1, e) = t0(k) * t1(k), dabc_dS(2, e) = t1(k) * t1(k);
     } else {
-      dabc_dS(0, e) = 2 * t0(k) * t0(l), dabc_dS(1, e) = t0(k) * t1(l) + t0(l) * t1(k), dabc_dS(2, e) = 2 * t1(k) * t1(l);
+      dabc_dS(0, e) = 2 * t0(k) * t0(l), dabc_dS(1, e) = t0(k) * t1(l) + t0(l) * t1(k),
+                 dabc_dS(2, e) = 2 * t1(k) * t1(l);
     }
   }
   // The conic (c, −b, a)/det, and the antialiased opacity o·sqrt(max(2.5e-5, det₀/det)).
@@ -140,8 +144,8 @@ struct Blend {
 // 1/255 (the tile kernels' extents and per-row ellipse, with their margins: the pixels skipped
 // are those no test could pass), with the reference's per-pixel arithmetic. T (kTile² values)
 // receives each pixel's final transmittance; `blends`, when given, every blend in order.
-void replay_tile(int tx, int ty, const View& v, const Splat2D* sorted, const std::uint32_t* list, std::size_t count, float* T,
-                 std::vector<Blend>* blends) {
+void replay_tile(int tx, int ty, const View& v, const Splat2D* sorted, const std::uint32_t* list, std::size_t count,
+                 float* T, std::vector<Blend>* blends) {
   const int x_base = tx * kTile, y_base = ty * kTile;
   const int rows = std::min(kTile, v.H - y_base), cols = std::min(kTile, v.W - x_base);
   bool done[kTile * kTile];
@@ -180,7 +184,8 @@ void replay_tile(int tx, int ty, const View& v, const Splat2D* sorted, const std
           --row_left[r], --pixels_left;
           continue;
         }
-        if (blends) blends->push_back({static_cast<std::uint32_t>(n), static_cast<std::uint16_t>(k), raw < 0.99f, alpha});
+        if (blends)
+          blends->push_back({static_cast<std::uint32_t>(n), static_cast<std::uint16_t>(k), raw < 0.99f, alpha});
         T[k] = test_T;
       }
     }
@@ -213,39 +218,43 @@ void with_threads(Rasterizer::Scratch& sc, const RasterOptions& o, F&& f) {
 
 }  // namespace
 
-void SilhouetteRasterizer::alpha(const Gaussians& g, const Camera& cam, const RasterOptions& o, std::vector<float>& alpha) {
+void SilhouetteRasterizer::alpha(const Gaussians& g, const Camera& cam, const RasterOptions& o,
+                                 std::vector<float>& alpha) {
   const View v = make_view(cam);
   RenderStats stats;
   Rasterizer::Scratch& sc = scratch_->r;
   alpha.assign(static_cast<std::size_t>(v.W) * v.H, 0.0f);
   const int ntiles = v.tiles_x * v.tiles_y;
   with_threads(sc, o, [&] {
-  prepare_tiles(g, v, o, sc, stats);
-  tbb::parallel_for(0, ntiles, [&](int t) {
-    const std::size_t b = sc.offsets[static_cast<std::size_t>(t) * sc.bchunks], e = sc.offsets[static_cast<std::size_t>(t + 1) * sc.bchunks];
-    const int tx = t % v.tiles_x, ty = t / v.tiles_x;
-    float T[kTile * kTile];
-    replay_tile(tx, ty, v, sc.sorted.data(), sc.lists.data() + b, e - b, T, nullptr);
-    for (int r = 0; r < kTile && ty * kTile + r < v.H; ++r)
-      for (int c = 0; c < kTile && tx * kTile + c < v.W; ++c)
-        alpha[static_cast<std::size_t>(ty * kTile + r) * v.W + tx * kTile + c] = 1.0f - T[r * kTile + c];
-  });
+    prepare_tiles(g, v, o, sc, stats);
+    tbb::parallel_for(0, ntiles, [&](int t) {
+      const std::size_t b = sc.offsets[static_cast<std::size_t>(t) * sc.bchunks],
+                        e = sc.offsets[static_cast<std::size_t>(t + 1) * sc.bchunks];
+      const int tx = t % v.tiles_x, ty = t / v.tiles_x;
+      float T[kTile * kTile];
+      replay_tile(tx, ty, v, sc.sorted.data(), sc.lists.data() + b, e - b, T, nullptr);
+      for (int r = 0; r < kTile && ty * kTile + r < v.H; ++r)
+        for (int c = 0; c < kTile && tx * kTile + c < v.W; ++c)
+          alpha[static_cast<std::size_t>(ty * kTile + r) * v.W + tx * kTile + c] = 1.0f - T[r * kTile + c];
+    });
   });
 }
 
-void SilhouetteRasterizer::backward(const Gaussians& g, const Camera& cam, const RasterOptions& o, const std::vector<float>& dL_dalpha,
-                                    SilhouetteGradients& out, std::vector<float>* alpha_out) {
+void SilhouetteRasterizer::backward(const Gaussians& g, const Camera& cam, const RasterOptions& o,
+                                    const std::vector<float>& dL_dalpha, SilhouetteGradients& out,
+                                    std::vector<float>* alpha_out) {
   const View v = make_view(cam);
   const std::size_t P = static_cast<std::size_t>(v.W) * v.H;
   if (dL_dalpha.size() != P)
-    throw InvalidInput("silhouette backward: " + std::to_string(dL_dalpha.size()) + " alpha gradients for a " + std::to_string(v.W) + "×" +
-                       std::to_string(v.H) + " camera");
+    throw InvalidInput("silhouette backward: " + std::to_string(dL_dalpha.size()) + " alpha gradients for a " +
+                       std::to_string(v.W) + "×" + std::to_string(v.H) + " camera");
   Rasterizer::Scratch& sc = scratch_->r;
   with_threads(sc, o, [&] { backward_impl(g, cam, v, o, dL_dalpha, out, alpha_out); });
 }
 
-void SilhouetteRasterizer::backward_impl(const Gaussians& g, const Camera& cam, const detail::View& v, const RasterOptions& o,
-                                         const std::vector<float>& dL_dalpha, SilhouetteGradients& out, std::vector<float>* alpha_out) {
+void SilhouetteRasterizer::backward_impl(const Gaussians& g, const Camera& cam, const detail::View& v,
+                                         const RasterOptions& o, const std::vector<float>& dL_dalpha,
+                                         SilhouetteGradients& out, std::vector<float>* alpha_out) {
   const std::size_t P = static_cast<std::size_t>(v.W) * v.H;
   RenderStats stats;
   Rasterizer::Scratch& sc = scratch_->r;
@@ -257,21 +266,26 @@ void SilhouetteRasterizer::backward_impl(const Gaussians& g, const Camera& cam, 
   tbb::parallel_for(tbb::blocked_range<int>(0, ntiles, 1), [&](const tbb::blocked_range<int>& range) {
     std::vector<Blend> blends;
     for (int t = range.begin(); t != range.end(); ++t) {
-      const std::size_t b = sc.offsets[static_cast<std::size_t>(t) * sc.bchunks], e = sc.offsets[static_cast<std::size_t>(t + 1) * sc.bchunks];
+      const std::size_t b = sc.offsets[static_cast<std::size_t>(t) * sc.bchunks],
+                        e = sc.offsets[static_cast<std::size_t>(t + 1) * sc.bchunks];
       const int tx = t % v.tiles_x, ty = t / v.tiles_x;
       float T[kTile * kTile];
       replay_tile(tx, ty, v, sc.sorted.data(), sc.lists.data() + b, e - b, T, &blends);
-      auto pixel_of = [&](int k) { return static_cast<std::size_t>(ty * kTile + k / kTile) * v.W + tx * kTile + k % kTile; };
+      auto pixel_of = [&](int k) {
+        return static_cast<std::size_t>(ty * kTile + k / kTile) * v.W + tx * kTile + k % kTile;
+      };
       if (alpha_out)
         for (int r = 0; r < kTile && ty * kTile + r < v.H; ++r)
-          for (int c = 0; c < kTile && tx * kTile + c < v.W; ++c) (*alpha_out)[pixel_of(r * kTile + c)] = 1.0f - T[r * kTile + c];
+          for (int c = 0; c < kTile && tx * kTile + c < v.W; ++c)
+            (*alpha_out)[pixel_of(r * kTile + c)] = 1.0f - T[r * kTile + c];
       for (const Blend& k : blends) {
         if (!k.free) continue;  // clamped at 0.99: α does not move
         const std::size_t p = pixel_of(k.pixel);
         const double gp = dL_dalpha[p];
         if (gp == 0) continue;
         const Splat2D& q = sc.sorted[sc.lists[b + k.n]];
-        blend_partials(q, k.alpha, T[k.pixel], tx * kTile + k.pixel % kTile, ty * kTile + k.pixel / kTile, gp, &eg[6 * (b + k.n)]);
+        blend_partials(q, k.alpha, T[k.pixel], tx * kTile + k.pixel % kTile, ty * kTile + k.pixel / kTile, gp,
+                       &eg[6 * (b + k.n)]);
       }
     }
   });
@@ -299,19 +313,23 @@ void SilhouetteRasterizer::backward_impl(const Gaussians& g, const Camera& cam, 
   });
 }
 
-void SilhouetteRasterizer::pixel_jacobians(const Gaussians& g, const Camera& cam, const RasterOptions& o, const std::vector<std::uint32_t>& pixels,
-                                           PixelJacobians& out) {
+void SilhouetteRasterizer::pixel_jacobians(const Gaussians& g, const Camera& cam, const RasterOptions& o,
+                                           const std::vector<std::uint32_t>& pixels, PixelJacobians& out) {
   const View v = make_view(cam);
   const std::size_t P = static_cast<std::size_t>(v.W) * v.H;
   for (std::uint32_t p : pixels)
-    if (p >= P) throw InvalidInput("silhouette Jacobian: pixel " + std::to_string(p) + " outside the " + std::to_string(v.W) + "×" + std::to_string(v.H) + " image");
+    if (p >= P)
+      throw InvalidInput("silhouette Jacobian: pixel " + std::to_string(p) + " outside the " + std::to_string(v.W) +
+                         "×" + std::to_string(v.H) + " image");
   Rasterizer::Scratch& sc = scratch_->r;
   const int ntiles = v.tiles_x * v.tiles_y;
   // The requests of each tile (request index, pixel within the tile).
   std::vector<std::vector<std::pair<std::size_t, int>>> asked(static_cast<std::size_t>(ntiles));
   for (std::size_t k = 0; k < pixels.size(); ++k) {
-    const int px = static_cast<int>(pixels[k] % static_cast<std::uint32_t>(v.W)), py = static_cast<int>(pixels[k] / static_cast<std::uint32_t>(v.W));
-    asked[static_cast<std::size_t>((py / kTile) * v.tiles_x + px / kTile)].emplace_back(k, (py % kTile) * kTile + px % kTile);
+    const int px = static_cast<int>(pixels[k] % static_cast<std::uint32_t>(v.W)),
+              py = static_cast<int>(pixels[k] / static_cast<std::uint32_t>(v.W));
+    asked[static_cast<std::size_t>((py / kTile) * v.tiles_x + px / kTile)].emplace_back(
+        k, (py % kTile) * kTile + px % kTile);
   }
   // Per request, its entries, gathered per tile and then laid out in request order.
   std::vector<std::vector<std::pair<std::uint32_t, std::array<double, 6>>>> rows(pixels.size());
@@ -325,7 +343,8 @@ void SilhouetteRasterizer::pixel_jacobians(const Gaussians& g, const Camera& cam
       for (int t = range.begin(); t != range.end(); ++t) {
         const auto& here = asked[static_cast<std::size_t>(t)];
         if (here.empty()) continue;
-        const std::size_t b = sc.offsets[static_cast<std::size_t>(t) * sc.bchunks], e = sc.offsets[static_cast<std::size_t>(t + 1) * sc.bchunks];
+        const std::size_t b = sc.offsets[static_cast<std::size_t>(t) * sc.bchunks],
+                          e = sc.offsets[static_cast<std::size_t>(t + 1) * sc.bchunks];
         const int tx = t % v.tiles_x, ty = t / v.tiles_x;
         float T[kTile * kTile];
         replay_tile(tx, ty, v, sc.sorted.data(), sc.lists.data() + b, e - b, T, &blends);
@@ -341,8 +360,10 @@ void SilhouetteRasterizer::pixel_jacobians(const Gaussians& g, const Camera& cam
           if (!k.free || want[k.pixel] < 0) continue;
           const Splat2D& q = sc.sorted[sc.lists[b + k.n]];
           std::array<double, 6> d{};
-          blend_partials(q, k.alpha, T[k.pixel], tx * kTile + k.pixel % kTile, ty * kTile + k.pixel / kTile, 1.0, d.data());
-          for (int r = want[k.pixel]; r >= 0; r = next[static_cast<std::size_t>(r)])  // (a pixel asked twice: under each request)
+          blend_partials(q, k.alpha, T[k.pixel], tx * kTile + k.pixel % kTile, ty * kTile + k.pixel / kTile, 1.0,
+                         d.data());
+          for (int r = want[k.pixel]; r >= 0;
+               r = next[static_cast<std::size_t>(r)])  // (a pixel asked twice: under each request)
             rows[here[static_cast<std::size_t>(r)].first].emplace_back(sc.order[sc.lists[b + k.n]], d);
         }
       }

@@ -1,21 +1,10 @@
 // ARAP on a cage: the energy vanishes under rigid motions and grows with a stretch; the Ceres
 // cost's analytic Jacobians pass ceres::GradientChecker (on the quaternion manifold); solving
 // ARAP with a few vertices held recovers a rigid motion that they prescribe.
-// Ceres first: it brings glog, whose CHECK macros would replace Catch's; those are dropped
-// before Catch defines its own.
-#include <sd/optim/costs.h>
-
-#include <ceres/gradient_checker.h>
-#undef CHECK
-#undef CHECK_EQ
-#undef CHECK_NE
-#undef CHECK_LT
-#undef CHECK_LE
-#undef CHECK_GT
-#undef CHECK_GE
-#undef CHECK_NOTNULL
-
+// clang-format off
+#include "ceres_catch.h"  // first: it drops glog's CHECK macros before Catch defines its own
 #include <catch2/catch.hpp>
+// clang-format on
 
 #include <sd/core/error.h>
 #include <sd/core/mesh/mesh.h>
@@ -23,7 +12,6 @@
 #include <sd/optim/arap.h>
 
 #include <Eigen/Geometry>
-
 #include <cmath>
 #include <vector>
 
@@ -101,7 +89,8 @@ TEST_CASE("ARAP: held vertices moved rigidly carry the whole cage rigidly", "[op
   ceres::Problem problem;
   for (const ArapEdge& e : edges) {
     const Eigen::Vector3d e0 = (rest.V.row(e.i) - rest.V.row(e.j)).transpose();
-    problem.AddResidualBlock(new ArapEdgeCost(e0, e.weight), nullptr, P.row(e.i).data(), P.row(e.j).data(), q[static_cast<std::size_t>(e.i)].data());
+    problem.AddResidualBlock(new ArapEdgeCost(e0, e.weight), nullptr, P.row(e.i).data(), P.row(e.j).data(),
+                             q[static_cast<std::size_t>(e.i)].data());
   }
   for (auto& qi : q) problem.SetManifold(qi.data(), new ceres::QuaternionManifold);
   for (int h : held) problem.SetParameterBlockConstant(P.row(h).data());

@@ -1,28 +1,20 @@
 // Fitting a cage to silhouettes with Ceres: masks rendered from a translated cage are matched by
 // Levenberg–Marquardt from the rest cage, which recovers the translation; a fit to the rest
 // scene's own masks stays where it starts.
-#include <sd/optim/costs.h>
-#undef CHECK
-#undef CHECK_EQ
-#undef CHECK_NE
-#undef CHECK_LT
-#undef CHECK_LE
-#undef CHECK_GT
-#undef CHECK_GE
-#undef CHECK_NOTNULL
-
+// clang-format off
+#include "ceres_catch.h"  // first: it drops glog's CHECK macros before Catch defines its own
 #include <catch2/catch.hpp>
+// clang-format on
 
 #include <sd/core/mesh/mesh.h>
 #include <sd/core/rng.h>
 #include <sd/optim/arap.h>
 #include <sd/optim/silhouette_fit.h>
 
-#include "fixtures.h"
-
 #include <Eigen/Geometry>
-
 #include <vector>
+
+#include "fixtures.h"
 
 using namespace sd;
 using namespace sd::optim;
@@ -60,7 +52,8 @@ std::vector<std::uint32_t> all_pixels(const Camera& c) {
 }
 
 // LM on the silhouettes of every view (plus a light ARAP term) from the rest cage; returns the fit.
-Eigen::MatrixX3d fit(SilhouetteScene& scene, const std::vector<std::vector<float>>& masks, ceres::Solver::Summary& summary) {
+Eigen::MatrixX3d fit(SilhouetteScene& scene, const std::vector<std::vector<float>>& masks,
+                     ceres::Solver::Summary& summary) {
   const Mesh& rest = scene.rest_cage();
   Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> P = rest.V;
   std::vector<Eigen::Vector4d> q(static_cast<std::size_t>(P.rows()), Eigen::Vector4d(1, 0, 0, 0));
@@ -68,10 +61,12 @@ Eigen::MatrixX3d fit(SilhouetteScene& scene, const std::vector<std::vector<float
   std::vector<double*> blocks;
   for (Eigen::Index j = 0; j < P.rows(); ++j) blocks.push_back(P.row(j).data());
   for (std::size_t v = 0; v < scene.views().size(); ++v)
-    problem.AddResidualBlock(new SilhouetteCost(scene, static_cast<int>(v), all_pixels(scene.views()[v]), masks[v]), nullptr, blocks);
+    problem.AddResidualBlock(new SilhouetteCost(scene, static_cast<int>(v), all_pixels(scene.views()[v]), masks[v]),
+                             nullptr, blocks);
   for (const ArapEdge& e : arap_edges(rest, EdgeWeights::Uniform)) {
     const Eigen::Vector3d e0 = (rest.V.row(e.i) - rest.V.row(e.j)).transpose();
-    problem.AddResidualBlock(new ArapEdgeCost(e0, 1e-3 * e.weight), nullptr, P.row(e.i).data(), P.row(e.j).data(), q[static_cast<std::size_t>(e.i)].data());
+    problem.AddResidualBlock(new ArapEdgeCost(e0, 1e-3 * e.weight), nullptr, P.row(e.i).data(), P.row(e.j).data(),
+                             q[static_cast<std::size_t>(e.i)].data());
   }
   for (auto& qi : q) problem.SetManifold(qi.data(), new ceres::QuaternionManifold);
   ceres::Solver::Options so;

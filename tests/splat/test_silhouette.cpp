@@ -2,23 +2,21 @@
 // of that alpha — checked against central differences of an independent double-precision
 // reference of [3dgs-raster] written from the formulas (Σ taken as given, so the covariance
 // gradient is checked entry by entry), and against central differences of the real renderer.
-#include <catch2/catch.hpp>
-
-#include <sd/core/rng.h>
-#include <sd/splat/rasterizer.h>
-#include <sd/splat/silhouette.h>
-#include <sd/splat/cage_deformer.h>
 #include <sd/core/error.h>
 #include <sd/core/mesh/mesh.h>
-
-#include "fixtures.h"
+#include <sd/core/rng.h>
+#include <sd/splat/cage_deformer.h>
+#include <sd/splat/rasterizer.h>
+#include <sd/splat/silhouette.h>
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
-
 #include <algorithm>
+#include <catch2/catch.hpp>
 #include <cmath>
 #include <vector>
+
+#include "fixtures.h"
 
 using namespace sd;
 
@@ -36,8 +34,8 @@ Eigen::Matrix3d sigma_of(const Gaussians& g, Eigen::Index i) {
 // Σ_p w_p α_p in double precision, straight from [3dgs-raster]: per Gaussian the view position,
 // the clamped EWA Jacobian, Σ₂ + 0.3, conic, 3σ radius and tile rectangle, the opacity (with the
 // antialiasing factor); per pixel front to back with the cut-offs. Means and covariances given.
-double weighted_alpha(const Gaussians& g, const std::vector<Eigen::Vector3d>& mu, const std::vector<Eigen::Matrix3d>& S, const Camera& cam,
-                      bool aa, const std::vector<double>& w) {
+double weighted_alpha(const Gaussians& g, const std::vector<Eigen::Vector3d>& mu, const std::vector<Eigen::Matrix3d>& S,
+                      const Camera& cam, bool aa, const std::vector<double>& w) {
   struct P2 {
     double mx, my, ca, cb, cc, o, z;
     int x0, y0, x1, y1;
@@ -65,8 +63,10 @@ double weighted_alpha(const Gaussians& g, const std::vector<Eigen::Vector3d>& mu
     const double mid = 0.5 * (s2(0, 0) + s2(1, 1));
     const double radius = std::ceil(3 * std::sqrt(mid + std::sqrt(std::max(0.1, mid * mid - det))));
     const double mx = cam.fx * v.x() / v.z() + cam.cx - 0.5, my = cam.fy * v.y() / v.z() + cam.cy - 0.5;
-    const int x0 = std::min(tiles_x, std::max(0, int((mx - radius) / 16))), y0 = std::min(tiles_y, std::max(0, int((my - radius) / 16)));
-    const int x1 = std::min(tiles_x, std::max(0, int((mx + radius + 15) / 16))), y1 = std::min(tiles_y, std::max(0, int((my + radius + 15) / 16)));
+    const int x0 = std::min(tiles_x, std::max(0, int((mx - radius) / 16))),
+              y0 = std::min(tiles_y, std::max(0, int((my - radius) / 16)));
+    const int x1 = std::min(tiles_x, std::max(0, int((mx + radius + 15) / 16))),
+              y1 = std::min(tiles_y, std::max(0, int((my + radius + 15) / 16)));
     if ((x1 - x0) * (y1 - y0) == 0) continue;
     vis.push_back({mx, my, C(0, 0), C(0, 1), C(1, 1), o, v.z(), x0, y0, x1, y1, i});
   }
@@ -112,11 +112,29 @@ struct Scene {
     Rng rng(seed + 100);
     for (int p = 0; p < cam.width * cam.height; ++p) {
       const int px = p % cam.width, py = p / cam.width;
-      wf.push_back(static_cast<float>(smooth ? 0.6 + 0.4 * std::sin(px / 5.0) * std::cos(py / 7.0) : rng.uniform(-1, 1)));
+      wf.push_back(
+          static_cast<float>(smooth ? 0.6 + 0.4 * std::sin(px / 5.0) * std::cos(py / 7.0) : rng.uniform(-1, 1)));
       w.push_back(wf.back());
     }
   }
 };
+
+// render()'s alpha is only piecewise smooth: a Gaussian crossing α = 1/255 at a pixel, or its tile
+// rectangle gaining a row of tiles, makes it jump, which central differences see and the
+// derivative does not. Four broad Gaussians (σ about the image's size, α ≥ 1/255 over all of it,
+// their rectangles the whole image, α below 0.99, T above 1e-4) have no such event nearby: there
+// the float renderer's central differences are the derivative.
+Scene broad_scene() {
+  Scene s(11, 4, true);
+  Rng rg(8);
+  for (Eigen::Index i = 0; i < s.g.size(); ++i) {
+    s.g.means.row(i) << static_cast<float>(rg.uniform(-0.3, 0.3)), static_cast<float>(rg.uniform(-0.3, 0.3)),
+        static_cast<float>(rg.uniform(3.5, 4.5));
+    for (int k = 0; k < 3; ++k) s.g.log_scales(i, k) = static_cast<float>(rg.uniform(1.0, 1.3));
+    s.g.opacity_logits(i) = static_cast<float>(rg.uniform(-1.0, 0.5));
+  }
+  return s;
+}
 
 }  // namespace
 
@@ -144,7 +162,8 @@ TEST_CASE("silhouette: alpha is the rasterizer's", "[splat][silhouette]") {
   }
 }
 
-TEST_CASE("silhouette: the backward pass is the derivative of the reference alpha (means and covariances)", "[splat][silhouette]") {
+TEST_CASE("silhouette: the backward pass is the derivative of the reference alpha (means and covariances)",
+          "[splat][silhouette]") {
   for (bool aa : {false, true}) {
     INFO((aa ? "antialiased" : "plain"));
     const Scene s(aa ? 7 : 5);
@@ -172,7 +191,8 @@ TEST_CASE("silhouette: the backward pass is the derivative of the reference alph
         auto at = [&](double sign) {
           std::vector<Eigen::Vector3d> m2 = mu;
           std::vector<Eigen::Matrix3d> S2 = S;
-          if (k < 3) m2[i](k) += sign * h;
+          if (k < 3)
+            m2[i](k) += sign * h;
           else {
             const int a = kk[k - 3][0], b = kk[k - 3][1];
             S2[i](a, b) += sign * h;
@@ -181,32 +201,22 @@ TEST_CASE("silhouette: the backward pass is the derivative of the reference alph
           return weighted_alpha(s.g, m2, S2, s.cam, aa, s.w);
         };
         const double fd = (at(1) - at(-1)) / (2 * h);
-        const double an = k < 3 ? gr.mean(static_cast<Eigen::Index>(i), k) : gr.cov(static_cast<Eigen::Index>(i), k - 3);
+        const double an =
+            k < 3 ? gr.mean(static_cast<Eigen::Index>(i), k) : gr.cov(static_cast<Eigen::Index>(i), k - 3);
         worst = std::max(worst, std::abs(fd - an));
         scale = std::max(scale, std::abs(fd));
         ++checked;
       }
     }
-    INFO("weighted alpha " << base << ", " << checked << " derivatives, largest " << scale << ", worst difference " << worst);
+    INFO("weighted alpha " << base << ", " << checked << " derivatives, largest " << scale << ", worst difference "
+                           << worst);
     CHECK(checked > 200);
     CHECK(worst <= 1e-4 * scale);
   }
 }
 
 TEST_CASE("silhouette: the backward pass is the derivative of the real renderer's alpha", "[splat][silhouette]") {
-  // render()'s alpha is only piecewise smooth: a Gaussian crossing α = 1/255 at a pixel, or its
-  // tile rectangle gaining a row of tiles, makes it jump, which central differences see and the
-  // derivative does not. Four broad Gaussians (σ about the image's size, α ≥ 1/255 over all of
-  // it, their rectangles the whole image, α below 0.99, T above 1e-4) have no such event nearby:
-  // there the float renderer's central differences are the derivative.
-  Scene s(11, 4, true);
-  Rng rg(8);
-  for (Eigen::Index i = 0; i < s.g.size(); ++i) {
-    s.g.means.row(i) << static_cast<float>(rg.uniform(-0.3, 0.3)), static_cast<float>(rg.uniform(-0.3, 0.3)),
-        static_cast<float>(rg.uniform(3.5, 4.5));
-    for (int k = 0; k < 3; ++k) s.g.log_scales(i, k) = static_cast<float>(rg.uniform(1.0, 1.3));
-    s.g.opacity_logits(i) = static_cast<float>(rg.uniform(-1.0, 0.5));
-  }
+  const Scene s = broad_scene();
   RasterOptions o;
   SilhouetteRasterizer sr;
   SilhouetteGradients gr;
@@ -248,7 +258,8 @@ TEST_CASE("silhouette: the backward pass is the derivative of the real renderer'
     Eigen::Quaterniond q(s.g.rotations(i, 0), s.g.rotations(i, 1), s.g.rotations(i, 2), s.g.rotations(i, 3));
     const Eigen::Matrix3d R = q.normalized().toRotationMatrix();
     Eigen::Matrix3d dS = Eigen::Matrix3d::Zero();
-    for (int k = 0; k < 3; ++k) dS += ds(i, k) * 2 * std::exp(2.0 * s.g.log_scales(i, k)) * R.col(k) * R.col(k).transpose();
+    for (int k = 0; k < 3; ++k)
+      dS += ds(i, k) * 2 * std::exp(2.0 * s.g.log_scales(i, k)) * R.col(k) * R.col(k).transpose();
     const double e[6] = {dS(0, 0), dS(0, 1), dS(0, 2), dS(1, 1), dS(1, 2), dS(2, 2)};
     for (int k = 0; k < 6; ++k) an_s += gr.cov(i, k) * e[k];
   }
@@ -272,17 +283,12 @@ TEST_CASE("silhouette: the backward pass gives the same gradients on any number 
   CHECK(a.mean.cwiseAbs().maxCoeff() > 0);
 }
 
-TEST_CASE("silhouette: chained through a cage, the gradient is the derivative with respect to the cage's vertices", "[splat][silhouette][cage]") {
-  // The event-free broad Gaussians of the test above, inside a box cage; the target is the box
-  // with every vertex moved a little. L(target) = Σ_p w_p α_p of render(deform(rest, target)).
-  Scene s(11, 4, true);
+TEST_CASE("silhouette: chained through a cage, the gradient is the derivative with respect to the cage's vertices",
+          "[splat][silhouette][cage]") {
+  // The event-free broad Gaussians, inside a box cage; the target is the box with every vertex
+  // moved a little. L(target) = Σ_p w_p α_p of render(deform(rest, target)).
+  const Scene s = broad_scene();
   Rng rg(8);
-  for (Eigen::Index i = 0; i < s.g.size(); ++i) {
-    s.g.means.row(i) << static_cast<float>(rg.uniform(-0.3, 0.3)), static_cast<float>(rg.uniform(-0.3, 0.3)),
-        static_cast<float>(rg.uniform(3.5, 4.5));
-    for (int k = 0; k < 3; ++k) s.g.log_scales(i, k) = static_cast<float>(rg.uniform(1.0, 1.3));
-    s.g.opacity_logits(i) = static_cast<float>(rg.uniform(-1.0, 0.5));
-  }
   const Mesh cage = box_mesh(Eigen::Vector3d(-1, -1, 3), Eigen::Vector3d(1, 1, 5));
   Mesh target = cage;
   for (Eigen::Index v = 0; v < target.V.rows(); ++v)
@@ -295,8 +301,10 @@ TEST_CASE("silhouette: chained through a cage, the gradient is the derivative wi
     d.deform(t, g);
     SilhouetteRasterizer sr;
     std::vector<float> alpha;
-    if (grads) sr.backward(g, s.cam, o, s.wf, *grads, &alpha);
-    else sr.alpha(g, s.cam, o, alpha);
+    if (grads)
+      sr.backward(g, s.cam, o, s.wf, *grads, &alpha);
+    else
+      sr.alpha(g, s.cam, o, alpha);
     double l = 0;
     for (std::size_t p = 0; p < alpha.size(); ++p) l += s.w[p] * alpha[p];
     return l;
@@ -329,7 +337,8 @@ TEST_CASE("silhouette: chained through a cage, the gradient is the derivative wi
   CHECK_THROWS_AS(d.vertex_gradient(s.g, cage, SilhouetteGradients{}), InvalidInput);
 }
 
-TEST_CASE("silhouette: per-pixel Jacobian rows agree with the backward pass, through the cage too", "[splat][silhouette][cage]") {
+TEST_CASE("silhouette: per-pixel Jacobian rows agree with the backward pass, through the cage too",
+          "[splat][silhouette][cage]") {
   const Scene s(21, 150);  // small Gaussians, random weights of both signs
   const Mesh cage = box_mesh(Eigen::Vector3d(-7, -7, 1.5), Eigen::Vector3d(7, 7, 9));
   Rng rg(5);
@@ -356,8 +365,8 @@ TEST_CASE("silhouette: per-pixel Jacobian rows agree with the backward pass, thr
   Eigen::MatrixX3d from_rows = Eigen::MatrixX3d::Zero(s.g.size(), 3);
   for (std::size_t p = 0; p < all.size(); ++p)
     for (std::size_t e = pj.start[p]; e < pj.start[p + 1]; ++e) {
-      const Eigen::Matrix<double, 1, 9> g9 =
-          s.w[p] * Eigen::Map<const Eigen::Matrix<double, 1, 6>>(pj.d[e].data()) * projection_jacobian(deformed, pj.gaussian[e], s.cam, o);
+      const Eigen::Matrix<double, 1, 9> g9 = s.w[p] * Eigen::Map<const Eigen::Matrix<double, 1, 6>>(pj.d[e].data()) *
+                                             projection_jacobian(deformed, pj.gaussian[e], s.cam, o);
       from_rows.row(pj.gaussian[e]) += g9.leftCols(3);
     }
   CHECK((from_rows - grads.mean).cwiseAbs().maxCoeff() <= 1e-9 * grads.mean.cwiseAbs().maxCoeff());

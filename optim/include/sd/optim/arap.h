@@ -8,7 +8,6 @@
 #include <sd/core/mesh/mesh.h>
 
 #include <Eigen/Core>
-
 #include <vector>
 
 namespace sd::optim {

@@ -18,26 +18,26 @@
 namespace sd::optim {
 
 struct CageFitOptions {
-  int resolution = 64;          ///< pixels along the longer side of every view during the fit
-  int iterations = 30;          ///< Levenberg–Marquardt iterations at most
-  double arap = 1e-2;           ///< weight of the ARAP term (against one view's pixel residuals)
+  int resolution = 64;  ///< pixels along the longer side of every view during the fit
+  int iterations = 30;  ///< Levenberg–Marquardt iterations at most
+  double arap = 1e-2;   ///< weight of the ARAP term (against one view's pixel residuals)
   EdgeWeights weights = EdgeWeights::Uniform;
-  double huber = 0;             ///< per-pixel Huber threshold on α − M (0: plain squares)
-  double sharpness = 0;         ///< α sharpened about ½ before the comparison (SilhouetteCost; 0: off)
-  std::vector<bool> fixed;      ///< per cage vertex: held where it is (empty: none)
-  RasterOptions raster;         ///< background unused; antialiasing as the scene's
+  double huber = 0;         ///< per-pixel Huber threshold on α − M (0: plain squares)
+  double sharpness = 0;     ///< α sharpened about ½ before the comparison (SilhouetteCost; 0: off)
+  std::vector<bool> fixed;  ///< per cage vertex: held where it is (empty: none)
+  RasterOptions raster;     ///< background unused; antialiasing as the scene's
   /// Called after each iteration with (iteration, cost); may be empty.
   std::function<void(int, double)> progress;
 };
 
 struct CageFitResult {
-  Mesh fitted;                          ///< the rest cage's faces, fitted vertices
+  Mesh fitted;                                ///< the rest cage's faces, fitted vertices
   std::vector<double> iou_before, iou_after;  ///< per view, α ≥ ½ against the mask ≥ ½, at the fit resolution
-  std::vector<double> cost;             ///< Ceres' cost at the start and after each iteration
+  std::vector<double> cost;                   ///< Ceres' cost at the start and after each iteration
   int iterations = 0;
-  std::size_t residual_pixels = 0;      ///< pixels in the problem, all views (near the rest scene's or a mask's outline)
-  std::string termination;              ///< Ceres' termination type and message
-  double arap_energy = 0;               ///< of the fitted cage against the rest (uniform weights)
+  std::size_t residual_pixels = 0;  ///< pixels in the problem, all views (near the rest scene's or a mask's outline)
+  std::string termination;          ///< Ceres' termination type and message
+  double arap_energy = 0;           ///< of the fitted cage against the rest (uniform weights)
   double seconds = 0;
 };
 
@@ -55,7 +55,7 @@ double silhouette_iou(const std::vector<float>& alpha, const std::vector<float>&
 /// Fits the vertices of `cage` (around `rest`) so that the deformed scene's silhouettes match
 /// `masks` (one per camera, any size). InvalidInput for mismatched counts, an empty or full mask,
 /// a fixed list of the wrong size.
-CageFitResult fit_cage_to_masks(const Gaussians& rest, const Mesh& cage, const std::vector<Camera>& cameras, const std::vector<Image>& masks,
-                                const CageFitOptions& options = {});
+CageFitResult fit_cage_to_masks(const Gaussians& rest, const Mesh& cage, const std::vector<Camera>& cameras,
+                                const std::vector<Image>& masks, const CageFitOptions& options = {});
 
 }  // namespace sd::optim

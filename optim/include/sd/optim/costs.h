@@ -4,7 +4,6 @@
 #include <ceres/ceres.h>
 
 #include <Eigen/Core>
-
 #include <cstdint>
 #include <vector>
 
@@ -35,8 +34,8 @@ class SilhouetteScene;
 /// Parameter blocks: the cage's vertices, one block of 3 each, in order.
 class SilhouetteCost final : public ceres::CostFunction {
  public:
-  SilhouetteCost(SilhouetteScene& scene, int view, std::vector<std::uint32_t> pixels, std::vector<float> mask, double weight = 1,
-                 double huber = 0, double sharpness = 0);
+  SilhouetteCost(SilhouetteScene& scene, int view, std::vector<std::uint32_t> pixels, std::vector<float> mask,
+                 double weight = 1, double huber = 0, double sharpness = 0);
   bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override;
 
  private:

@@ -10,7 +10,6 @@
 #include <sd/splat/silhouette.h>
 
 #include <Eigen/Core>
-
 #include <mutex>
 #include <vector>
 
@@ -19,7 +18,8 @@ namespace sd::optim {
 class SilhouetteScene {
  public:
   /// Binds `rest` to `rest_cage` (mean value coordinates; Gaussians outside the cage stay).
-  SilhouetteScene(const Gaussians& rest, const Mesh& rest_cage, std::vector<Camera> views, const RasterOptions& options = {});
+  SilhouetteScene(const Gaussians& rest, const Mesh& rest_cage, std::vector<Camera> views,
+                  const RasterOptions& options = {});
 
   const Mesh& rest_cage() const { return cage_; }
   const std::vector<Camera>& views() const { return views_; }
@@ -28,8 +28,8 @@ class SilhouetteScene {
   /// α of view `view` at `pixels` for the cage with vertices `V` (#V×3) and, when J is not null,
   /// the Jacobian of those α with respect to the vertices (rows: pixels; column 3j + axis).
   /// Thread-safe (calls are serialized; each uses every thread).
-  void evaluate(const Eigen::MatrixX3d& V, int view, const std::vector<std::uint32_t>& pixels, std::vector<float>& alpha,
-                Eigen::MatrixXd* J);
+  void evaluate(const Eigen::MatrixX3d& V, int view, const std::vector<std::uint32_t>& pixels,
+                std::vector<float>& alpha, Eigen::MatrixXd* J);
   /// The whole alpha image of a view for cage vertices V.
   std::vector<float> alpha_image(const Eigen::MatrixX3d& V, int view);
   /// The rest scene deformed to cage vertices V.

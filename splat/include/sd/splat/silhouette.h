@@ -18,7 +18,6 @@
 #include <sd/splat/rasterizer.h>
 
 #include <Eigen/Core>
-
 #include <array>
 #include <cstdint>
 #include <memory>
@@ -41,7 +40,8 @@ struct SilhouetteGradients {
 /// opacity after the antialiasing factor), columns (μ x, y, z, Σ xx, xy, xz, yy, yz, zz) with the
 /// covariance convention of SilhouetteGradients. Zero for a Gaussian the camera culls.
 using ProjectionJacobian = Eigen::Matrix<double, 6, 9>;
-ProjectionJacobian projection_jacobian(const Gaussians& g, Eigen::Index i, const Camera& cam, const RasterOptions& options);
+ProjectionJacobian projection_jacobian(const Gaussians& g, Eigen::Index i, const Camera& cam,
+                                       const RasterOptions& options);
 
 /// Rows of the Jacobian of a render's alpha at chosen pixels (what least squares on masks needs):
 /// for request k, the Gaussians blended into that pixel whose α moves (not clamped at 0.99),
@@ -52,7 +52,7 @@ struct PixelJacobians {
   std::vector<std::size_t> start;     ///< request k's entries are [start[k], start[k + 1])
   std::vector<std::uint32_t> gaussian;
   std::vector<std::array<double, 6>> d;
-  std::vector<float> alpha;           ///< α at each requested pixel
+  std::vector<float> alpha;  ///< α at each requested pixel
 };
 
 /// A rasterizer that also runs the silhouette's backward pass; it keeps its scratch buffers
@@ -70,12 +70,12 @@ class SilhouetteRasterizer {
   /// The gradient of L = Σ_p dL_dalpha[p]·α_p (dL_dalpha: W·H values) with respect to every
   /// Gaussian's mean and covariance; `alpha`, when given, receives the forward alpha.
   /// Memory: 6 doubles per (Gaussian, tile) pair of the render, besides the forward's buffers.
-  void backward(const Gaussians& g, const Camera& cam, const RasterOptions& options, const std::vector<float>& dL_dalpha,
-                SilhouetteGradients& out, std::vector<float>* alpha = nullptr);
+  void backward(const Gaussians& g, const Camera& cam, const RasterOptions& options,
+                const std::vector<float>& dL_dalpha, SilhouetteGradients& out, std::vector<float>* alpha = nullptr);
 
   /// The Jacobian rows of α at `pixels` (row-major indices, each < W·H; InvalidInput otherwise).
-  void pixel_jacobians(const Gaussians& g, const Camera& cam, const RasterOptions& options, const std::vector<std::uint32_t>& pixels,
-                       PixelJacobians& out);
+  void pixel_jacobians(const Gaussians& g, const Camera& cam, const RasterOptions& options,
+                       const std::vector<std::uint32_t>& pixels, PixelJacobians& out);
 
   struct Scratch;
 
