@@ -95,8 +95,11 @@ CageFitResult fit_cage_to_masks(const Gaussians& rest, const Mesh& cage, const s
   }
   SilhouetteScene scene(rest, cage, views, o.raster);
   CageFitResult r;
-  for (std::size_t v = 0; v < views.size(); ++v)
-    r.iou_before.push_back(silhouette_iou(scene.alpha_image(cage.V, static_cast<int>(v)), target[v]));
+  std::vector<std::vector<float>> rest_alpha;
+  for (std::size_t v = 0; v < views.size(); ++v) {
+    rest_alpha.push_back(scene.alpha_image(cage.V, static_cast<int>(v)));
+    r.iou_before.push_back(silhouette_iou(rest_alpha.back(), target[v]));
+  }
 
   Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> P = cage.V;
   std::vector<Eigen::Vector4d> q(static_cast<std::size_t>(P.rows()), Eigen::Vector4d(1, 0, 0, 0));
@@ -108,9 +111,8 @@ CageFitResult fit_cage_to_masks(const Gaussians& rest, const Mesh& cage, const s
     // of resolution/8 pixels (how far the fit may move an outline); elsewhere α and the mask are
     // both 0 and their rows of the Jacobian zero, which would only cost the solver time.
     const Camera& c = views[v];
-    const std::vector<float> rest_alpha = scene.alpha_image(cage.V, static_cast<int>(v));
     std::vector<std::uint8_t> seed(target[v].size());
-    for (std::size_t p = 0; p < seed.size(); ++p) seed[p] = rest_alpha[p] > 1.0f / 255.0f || target[v][p] > 0.0f;
+    for (std::size_t p = 0; p < seed.size(); ++p) seed[p] = rest_alpha[v][p] > 1.0f / 255.0f || target[v][p] > 0.0f;
     const int band = std::max(2, o.resolution / 8);
     std::vector<std::uint8_t> grown(seed.size(), 0);
     for (int y = 0; y < c.height; ++y)  // square dilation, rows then columns

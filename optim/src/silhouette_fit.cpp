@@ -34,10 +34,21 @@ void SilhouetteScene::evaluate(const Eigen::MatrixX3d& V, int view, const std::v
   if (view < 0 || view >= static_cast<int>(views_.size()))
     throw InvalidInput("silhouette fit: no view " + std::to_string(view));
   deform_to(V);
+  const Camera& cam = views_[static_cast<std::size_t>(view)];
+  if (!J) {  // residuals only (Ceres' trial steps): the alpha pass, without recording blends
+    std::vector<float> image;
+    raster_.alpha(current_, cam, options_, image);
+    alpha.resize(pixels.size());
+    for (std::size_t k = 0; k < pixels.size(); ++k) {
+      if (pixels[k] >= image.size()) throw InvalidInput("silhouette fit: pixel " + std::to_string(pixels[k]) + " outside the view");
+      alpha[k] = image[pixels[k]];
+    }
+    return;
+  }
   PixelJacobians pj;
-  raster_.pixel_jacobians(current_, views_[static_cast<std::size_t>(view)], options_, pixels, pj);
+  raster_.pixel_jacobians(current_, cam, options_, pixels, pj);
   alpha = pj.alpha;
-  if (J) *J = deformer_.vertex_jacobian(rest_, target_, current_, views_[static_cast<std::size_t>(view)], options_, pj);
+  *J = deformer_.vertex_jacobian(rest_, target_, current_, cam, options_, pj);
 }
 
 std::vector<float> SilhouetteScene::alpha_image(const Eigen::MatrixX3d& V, int view) {

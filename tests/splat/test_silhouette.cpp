@@ -124,6 +124,14 @@ struct Scene {
 // derivative does not. Four broad Gaussians (σ about the image's size, α ≥ 1/255 over all of it,
 // their rectangles the whole image, α below 0.99, T above 1e-4) have no such event nearby: there
 // the float renderer's central differences are the derivative.
+// Σ_p w_p α_p of render()'s alpha of g, seen by the scene's camera.
+double weighted_render(const Scene& s, const Gaussians& g, const RasterOptions& o) {
+  const RenderResult r = render(g, s.cam, o);
+  double l = 0;
+  for (std::size_t p = 0; p < r.alpha.size(); ++p) l += s.w[p] * r.alpha[p];
+  return l;
+}
+
 Scene broad_scene() {
   Scene s(11, 4, true);
   Rng rg(8);
@@ -231,10 +239,7 @@ TEST_CASE("silhouette: the backward pass is the derivative of the real renderer'
   auto loss = [&](double t) {
     Gaussians g = s.g;
     g.means += (t * dir.cast<double>()).cast<float>();
-    const RenderResult r = render(g, s.cam, o);
-    double l = 0;
-    for (std::size_t p = 0; p < r.alpha.size(); ++p) l += s.w[p] * r.alpha[p];
-    return l;
+    return weighted_render(s, g, o);
   };
   const double fd = (loss(h) - loss(-h)) / (2 * h);
   const double an = (gr.mean.array() * dir.cast<double>().array()).sum();
@@ -248,10 +253,7 @@ TEST_CASE("silhouette: the backward pass is the derivative of the real renderer'
   auto loss_s = [&](double t) {
     Gaussians g = s.g;
     g.log_scales += (t * ds.cast<double>()).cast<float>();
-    const RenderResult r = render(g, s.cam, o);
-    double l = 0;
-    for (std::size_t p = 0; p < r.alpha.size(); ++p) l += s.w[p] * r.alpha[p];
-    return l;
+    return weighted_render(s, g, o);
   };
   double an_s = 0;
   for (Eigen::Index i = 0; i < s.g.size(); ++i) {
