@@ -91,6 +91,7 @@ const Mesh& CageDeformer::rest_cage() const { return impl_->rest; }
 const CageDeformerOptions& CageDeformer::options() const { return impl_->o; }
 bool CageDeformer::bound() const { return impl_->bound; }
 const BindStats& CageDeformer::bind_stats() const { return impl_->stats; }
+const CageBinding* CageDeformer::binding() const { return impl_->whole ? &*impl_->whole : nullptr; }
 
 void CageDeformer::check_target(const Mesh& target, const std::string& target_name) const {
   check_cage_target(impl_->rest, target, impl_->o.cage_name, target_name);
@@ -209,8 +210,30 @@ void CageDeformer::check_gradient_use(const char* what) const {
   if (!m.whole) throw InvalidInput(w + ": bind a scene within the memory limit first");
 }
 
+std::vector<Eigen::Matrix3d> CageDeformer::jacobian_times_covariance(const Gaussians& rest, const Mesh& target) const {
+  const Impl& m = *impl_;
+  check_gradient_use("jacobian_times_covariance");
+  check_target(target);
+  if (rest.size() != m.whole->points())
+    throw InvalidInput("CageDeformer::jacobian_times_covariance: " + std::to_string(rest.size()) + " Gaussians, " +
+                       std::to_string(m.whole->points()) + " bound");
+  const Eigen::MatrixX3d delta = detail::basis_displacement(m.rest, target, m.o.coords);
+  const CageBinding& b = *m.whole;
+  std::vector<Eigen::Matrix3d> js(static_cast<std::size_t>(rest.size()));
+  tbb::parallel_for(Eigen::Index(0), rest.size(), [&](Eigen::Index i) {
+    js[static_cast<std::size_t>(i)] = binding_jacobian(b.coefficients(i), delta) * covariance(rest, i).cast<double>();
+  });
+  return js;
+}
+
 Eigen::MatrixXd CageDeformer::vertex_jacobian(const Gaussians& rest, const Mesh& target, const Gaussians& deformed, const Camera& cam,
                                               const RasterOptions& o, const PixelJacobians& pj) const {
+  return vertex_jacobian(rest, target, deformed, cam, o, pj, {});
+}
+
+Eigen::MatrixXd CageDeformer::vertex_jacobian(const Gaussians& rest, const Mesh& target, const Gaussians& deformed, const Camera& cam,
+                                              const RasterOptions& o, const PixelJacobians& pj,
+                                              const std::vector<Eigen::Matrix3d>& js) const {
   const Impl& m = *impl_;
   check_gradient_use("vertex_jacobian");
   check_target(target);
@@ -232,7 +255,8 @@ Eigen::MatrixXd CageDeformer::vertex_jacobian(const Gaussians& rest, const Mesh&
     const Eigen::Index i = used[u];
     moves[u] = b.inside(i) >= 0.5f || m.o.outside == Outside::Deform;
     P[u] = projection_jacobian(deformed, i, cam, o);
-    JS[u] = binding_jacobian(b.coefficients(i), delta) * covariance(rest, i).cast<double>();
+    JS[u] = js.empty() ? Eigen::Matrix3d(binding_jacobian(b.coefficients(i), delta) * covariance(rest, i).cast<double>())
+                       : js[static_cast<std::size_t>(i)];
   });
   const std::size_t rows = pj.start.empty() ? 0 : pj.start.size() - 1;
   Eigen::MatrixXd out = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(rows), 3 * V);

@@ -114,6 +114,8 @@ ProjectionJacobian projection_jacobian(const Gaussians& g, Eigen::Index i, const
 
 struct SilhouetteRasterizer::Scratch {
   Rasterizer::Scratch r;
+  Rasterizer forward;  // alpha(): the vectorised renderer itself (its alpha is the one differentiated)
+  RenderResult image;
   std::vector<double> entry_grad;  // 6 per tile-list entry: ∂L/∂(mx, my, ca, cb, cc, o)
 };
 
@@ -220,24 +222,10 @@ void with_threads(Rasterizer::Scratch& sc, const RasterOptions& o, F&& f) {
 
 void SilhouetteRasterizer::alpha(const Gaussians& g, const Camera& cam, const RasterOptions& o,
                                  std::vector<float>& alpha) {
-  const View v = make_view(cam);
-  RenderStats stats;
-  Rasterizer::Scratch& sc = scratch_->r;
-  alpha.assign(static_cast<std::size_t>(v.W) * v.H, 0.0f);
-  const int ntiles = v.tiles_x * v.tiles_y;
-  with_threads(sc, o, [&] {
-    prepare_tiles(g, v, o, sc, stats);
-    tbb::parallel_for(0, ntiles, [&](int t) {
-      const std::size_t b = sc.offsets[static_cast<std::size_t>(t) * sc.bchunks],
-                        e = sc.offsets[static_cast<std::size_t>(t + 1) * sc.bchunks];
-      const int tx = t % v.tiles_x, ty = t / v.tiles_x;
-      float T[kTile * kTile];
-      replay_tile(tx, ty, v, sc.sorted.data(), sc.lists.data() + b, e - b, T, nullptr);
-      for (int r = 0; r < kTile && ty * kTile + r < v.H; ++r)
-        for (int c = 0; c < kTile && tx * kTile + c < v.W; ++c)
-          alpha[static_cast<std::size_t>(ty * kTile + r) * v.W + tx * kTile + c] = 1.0f - T[r * kTile + c];
-    });
-  });
+  // The forward pass is render()'s: the same tiles, sorting and cut-offs by construction, and its
+  // vectorised kernels (the Gaussian-major replay below is what the backward passes need).
+  scratch_->forward.render(g, cam, o, scratch_->image);
+  alpha.swap(scratch_->image.alpha);
 }
 
 void SilhouetteRasterizer::backward(const Gaussians& g, const Camera& cam, const RasterOptions& o,

@@ -21,8 +21,10 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <vector>
 
 namespace sd {
+class CageBinding;
 
 /// How a CageDeformer binds and deforms.
 struct CageDeformerOptions {
@@ -70,6 +72,8 @@ class CageDeformer {
   const BindStats& bind(const Gaussians& g);
   bool bound() const;
   const BindStats& bind_stats() const;
+  /// The binding held in memory (null before bind() and for a chunked binding).
+  const CageBinding* binding() const;
 
   /// Deforms `g` — the bound scene, at rest (InvalidInput otherwise) — in place for `target`,
   /// with Outside handling (kept, deformed or dropped). Returns this call's figures.
@@ -89,6 +93,14 @@ class CageDeformer {
   /// same chain as vertex_gradient, row by row). Same conditions as vertex_gradient.
   Eigen::MatrixXd vertex_jacobian(const Gaussians& rest, const Mesh& target, const Gaussians& deformed, const Camera& cam,
                                   const RasterOptions& options, const PixelJacobians& pj) const;
+  /// The same with J_i Σ_i of every Gaussian given (jacobian_times_covariance for this target),
+  /// for many views of one deformed scene: the products are then computed once, not per view.
+  Eigen::MatrixXd vertex_jacobian(const Gaussians& rest, const Mesh& target, const Gaussians& deformed, const Camera& cam,
+                                  const RasterOptions& options, const PixelJacobians& pj,
+                                  const std::vector<Eigen::Matrix3d>& js) const;
+  /// J_i Σ_i for every bound Gaussian i (J the binding's Jacobian for `target`, Σ the rest
+  /// covariance), in parallel. Same conditions as vertex_gradient.
+  std::vector<Eigen::Matrix3d> jacobian_times_covariance(const Gaussians& rest, const Mesh& target) const;
 
   /// Writes the binding held in memory to a cache file (atomically). InvalidInput when nothing is
   /// bound or the binding is chunked.
