@@ -5,6 +5,7 @@ add_library(sd_optim
   src/silhouette_fit.cpp
   src/silhouette_cost.cpp
   src/cage_fit.cpp
+  src/boundary.cpp
 )
 add_library(sd::optim ALIAS sd_optim)
 target_include_directories(sd_optim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

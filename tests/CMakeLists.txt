@@ -63,7 +63,7 @@ sd_test_suite(test_radiance
   radiance/test_warp.cpp)
 target_link_libraries(test_radiance PRIVATE sd::radiance)
 
-sd_test_suite(test_optim optim/test_arap.cpp optim/test_silhouette_fit.cpp)
+sd_test_suite(test_optim optim/test_arap.cpp optim/test_boundary.cpp optim/test_silhouette_fit.cpp)
 target_link_libraries(test_optim PRIVATE sd::optim)
 
 sd_test_suite(test_tools tools/test_tools.cpp tools/test_support.cpp)

@@ -98,3 +98,29 @@ bool ArapEdgeCost::Evaluate(double const* const* p, double* residuals, double** 
 }
 
 }  // namespace sd::optim
+
+namespace sd::optim {
+
+LaplacianCost::LaplacianCost(const Eigen::Vector3d& rest_i, std::vector<Eigen::Vector3d> rest_neighbours, double weight)
+    : x_(rest_i), n_(std::move(rest_neighbours)), s_(std::sqrt(weight)) {
+  if (n_.empty()) throw InvalidInput("Laplacian: a vertex without neighbours");
+  set_num_residuals(3);
+  for (std::size_t k = 0; k <= n_.size(); ++k) mutable_parameter_block_sizes()->push_back(3);
+}
+
+bool LaplacianCost::Evaluate(double const* const* parameters, double* residuals, double** jacobians) const {
+  const double inv = 1.0 / double(n_.size());
+  Eigen::Vector3d r = Eigen::Map<const Eigen::Vector3d>(parameters[0]) - x_;
+  for (std::size_t k = 0; k < n_.size(); ++k) r -= inv * (Eigen::Map<const Eigen::Vector3d>(parameters[k + 1]) - n_[k]);
+  Eigen::Map<Eigen::Vector3d> out(residuals);
+  out = s_ * r;
+  if (jacobians)
+    for (std::size_t k = 0; k <= n_.size(); ++k)
+      if (jacobians[k]) {
+        Eigen::Map<Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> Jk(jacobians[k]);
+        Jk = (k == 0 ? s_ : -s_ * inv) * Eigen::Matrix3d::Identity();
+      }
+  return true;
+}
+
+}  // namespace sd::optim

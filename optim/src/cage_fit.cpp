@@ -1,4 +1,6 @@
+#include <sd/core/coords/binding.h>
 #include <sd/core/error.h>
+#include <sd/optim/boundary.h>
 #include <sd/optim/cage_fit.h>
 #include <sd/optim/costs.h>
 #include <sd/optim/silhouette_fit.h>
@@ -6,8 +8,10 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <string>
+#include <tuple>
 
 namespace sd::optim {
 
@@ -55,20 +59,55 @@ double silhouette_iou(const std::vector<float>& alpha, const std::vector<float>&
 namespace {
 class Progress final : public ceres::IterationCallback {
  public:
-  Progress(const CageFitOptions& o, std::vector<double>& cost) : o_(o), cost_(cost) {}
+  Progress(const CageFitOptions& o, const CageFitProgress& at, std::vector<double>& cost)
+      : o_(o), at_(at), cost_(cost) {}
   ceres::CallbackReturnType operator()(const ceres::IterationSummary& s) override {
     // (A rejected step reports its candidate's cost: the fit stays at the last accepted one.)
     if (s.iteration == 0 || s.step_is_successful) current_ = s.cost;
     cost_.push_back(current_);
-    if (o_.progress) o_.progress(s.iteration, current_);
+    if (o_.progress) {
+      at_.iteration = s.iteration, at_.cost = current_;
+      o_.progress(at_);
+    }
     return ceres::SOLVER_CONTINUE;
   }
 
  private:
   const CageFitOptions& o_;
+  CageFitProgress at_;
   std::vector<double>& cost_;
   double current_ = 0;
 };
+
+// The pixels of one view that can matter: where the render and the mask disagree (α and M on
+// either side of ½), and within `band` pixels of either outline, where α's soft edge and the
+// mask's outline meet. Elsewhere both are saturated alike, the residual is about zero and so is its
+// row of the Jacobian (it would only cost the solver time); the level's next round picks again.
+std::vector<std::uint32_t> band_pixels(const DistanceField& render, const DistanceField& mask, double band) {
+  std::vector<std::uint32_t> pixels;
+  for (int y = 0; y < render.height; ++y)
+    for (int x = 0; x < render.width; ++x) {
+      const double a = render.at(x, y), m = mask.at(x, y);
+      if ((a < 0) != (m < 0) || std::abs(a) <= band || std::abs(m) <= band)
+        pixels.push_back(static_cast<std::uint32_t>(y * render.width + x));
+    }
+  return pixels;
+}
+
+// The masks at one resolution, each checked for an empty or full view.
+std::vector<std::vector<float>> level_masks(const std::vector<Camera>& views, const std::vector<Camera>& cameras,
+                                            const std::vector<Image>& masks) {
+  std::vector<std::vector<float>> out;
+  for (std::size_t v = 0; v < views.size(); ++v) {
+    out.push_back(resample_mask(masks[v], views[v].width, views[v].height));
+    double inside = 0;
+    for (float t : out.back()) inside += t;
+    const std::string name = "mask of camera '" + cameras[v].name + "'";
+    if (inside < 0.5) throw InvalidInput(name + ": empty (no pixel at or above half)");
+    if (inside > out.back().size() - 0.5) throw InvalidInput(name + ": full (every pixel inside)");
+  }
+  return out;
+}
 }  // namespace
 
 CageFitResult fit_cage_to_masks(const Gaussians& rest, const Mesh& cage, const std::vector<Camera>& cameras,
@@ -82,96 +121,150 @@ CageFitResult fit_cage_to_masks(const Gaussians& rest, const Mesh& cage, const s
     throw InvalidInput("cage fit: " + std::to_string(o.fixed.size()) + " fixed flags for " +
                        std::to_string(cage.V.rows()) + " vertices");
   if (o.iterations < 1) throw InvalidInput("cage fit: at least one iteration");
-  std::vector<Camera> views;
-  std::vector<std::vector<float>> target;
-  for (std::size_t v = 0; v < cameras.size(); ++v) {
-    views.push_back(scaled_camera(cameras[v], o.resolution));
-    target.push_back(resample_mask(masks[v], views.back().width, views.back().height));
-    double inside = 0;
-    for (float t : target.back()) inside += t;
-    const std::string name = "mask of camera '" + cameras[v].name + "'";
-    if (inside < 0.5) throw InvalidInput(name + ": empty (no pixel at or above half)");
-    if (inside > target.back().size() - 0.5) throw InvalidInput(name + ": full (every pixel inside)");
+  if (o.levels < 1) throw InvalidInput("cage fit: at least one level");
+  if (o.rounds < 1) throw InvalidInput("cage fit: at least one round per level");
+  // The finest level first: its masks are checked before any work, and give IoU before and after.
+  std::vector<Camera> fine;
+  for (const Camera& c : cameras) fine.push_back(scaled_camera(c, o.resolution));
+  const std::vector<std::vector<float>> fine_masks = level_masks(fine, cameras, masks);
+  // Coarser levels only where the object stays large enough to have an outline: the smallest
+  // extent of any view's mask (its bounding box's longer side) at least 24 pixels.
+  double extent = std::numeric_limits<double>::infinity();
+  for (std::size_t v = 0; v < fine.size(); ++v) {
+    int x0 = fine[v].width, x1 = -1, y0 = fine[v].height, y1 = -1;
+    for (int y = 0; y < fine[v].height; ++y)
+      for (int x = 0; x < fine[v].width; ++x)
+        if (fine_masks[v][static_cast<std::size_t>(y) * fine[v].width + x] >= 0.5f)
+          x0 = std::min(x0, x), x1 = std::max(x1, x), y0 = std::min(y0, y), y1 = std::max(y1, y);
+    extent = std::min(extent, double(std::max(x1 - x0, y1 - y0) + 1));
   }
-  SilhouetteScene scene(rest, cage, views, o.raster);
+  std::vector<int> resolutions;
+  for (int l = 0; l < o.levels; ++l) {
+    const int r = o.resolution >> (o.levels - 1 - l);
+    if (l == o.levels - 1 || (r >= 16 && extent * r / o.resolution >= 24)) resolutions.push_back(r);
+  }
+
+  SilhouetteScene scene(rest, cage, fine, o.raster);
   CageFitResult r;
-  std::vector<std::vector<float>> rest_alpha;
-  for (std::size_t v = 0; v < views.size(); ++v) {
-    rest_alpha.push_back(scene.alpha_image(cage.V, static_cast<int>(v)));
-    r.iou_before.push_back(silhouette_iou(rest_alpha.back(), target[v]));
-  }
+  for (std::size_t v = 0; v < fine.size(); ++v)
+    r.iou_before.push_back(silhouette_iou(scene.alpha_image(cage.V, static_cast<int>(v)), fine_masks[v]));
 
   Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> P = cage.V;
   std::vector<Eigen::Vector4d> q(static_cast<std::size_t>(P.rows()), Eigen::Vector4d(1, 0, 0, 0));
-  ceres::Problem problem;
-  std::vector<double*> blocks;
-  for (Eigen::Index j = 0; j < P.rows(); ++j) blocks.push_back(P.row(j).data());
-  for (std::size_t v = 0; v < views.size(); ++v) {
-    // The pixels that can matter: where the rest scene or the mask has anything, grown by a band
-    // of resolution/8 pixels (how far the fit may move an outline); elsewhere α and the mask are
-    // both 0 and their rows of the Jacobian zero, which would only cost the solver time.
-    const Camera& c = views[v];
-    std::vector<std::uint8_t> seed(target[v].size());
-    for (std::size_t p = 0; p < seed.size(); ++p) seed[p] = rest_alpha[v][p] > 1.0f / 255.0f || target[v][p] > 0.0f;
-    const int band = std::max(2, o.resolution / 8);
-    std::vector<std::uint8_t> grown(seed.size(), 0);
-    for (int y = 0; y < c.height; ++y)  // square dilation, rows then columns
-      for (int x = 0; x < c.width; ++x) {
-        bool any = false;
-        for (int dx = std::max(0, x - band); dx <= std::min(c.width - 1, x + band) && !any; ++dx)
-          any = seed[static_cast<std::size_t>(y) * c.width + dx];
-        grown[static_cast<std::size_t>(y) * c.width + x] = any;
-      }
-    std::vector<std::uint32_t> pixels;
-    std::vector<float> values;
-    for (int y = 0; y < c.height; ++y)
-      for (int x = 0; x < c.width; ++x) {
-        bool any = false;
-        for (int dy = std::max(0, y - band); dy <= std::min(c.height - 1, y + band) && !any; ++dy)
-          any = grown[static_cast<std::size_t>(dy) * c.width + x];
-        if (!any) continue;
-        pixels.push_back(static_cast<std::uint32_t>(y * c.width + x));
-        values.push_back(target[v][static_cast<std::size_t>(y) * c.width + x]);
-      }
-    r.residual_pixels += pixels.size();
-    problem.AddResidualBlock(
-        new SilhouetteCost(scene, static_cast<int>(v), std::move(pixels), std::move(values), 1.0, o.huber, o.sharpness),
-        nullptr, blocks);
+  const std::vector<ArapEdge> edges = o.arap > 0 ? arap_edges(cage, o.weights) : std::vector<ArapEdge>{};
+  std::vector<std::vector<int>> neighbours(static_cast<std::size_t>(cage.V.rows()));
+  if (o.laplacian > 0)
+    for (const ArapEdge& e : arap_edges(cage, EdgeWeights::Uniform))
+      neighbours[static_cast<std::size_t>(e.i)].push_back(e.j);
+  // The inversion samples: Gaussians the cage moves, evenly strided, 2000 at most.
+  std::vector<std::uint32_t> samples;
+  if (o.inversion > 0) {
+    std::vector<std::uint32_t> moving;
+    for (Eigen::Index i = 0; i < rest.size(); ++i)
+      if (scene.binding().inside(i) >= 0.5f) moving.push_back(static_cast<std::uint32_t>(i));
+    const std::size_t stride = std::max<std::size_t>(1, (moving.size() + 1999) / 2000);
+    for (std::size_t k = 0; k < moving.size(); k += stride) samples.push_back(moving[k]);
   }
-  if (o.arap > 0)
-    for (const ArapEdge& e : arap_edges(cage, o.weights)) {
-      if (e.weight <= 0) continue;
-      const Eigen::Vector3d e0 = (cage.V.row(e.i) - cage.V.row(e.j)).transpose();
-      problem.AddResidualBlock(new ArapEdgeCost(e0, o.arap * e.weight), nullptr, P.row(e.i).data(), P.row(e.j).data(),
-                               q[static_cast<std::size_t>(e.i)].data());
+  for (std::size_t l = 0; l < resolutions.size(); ++l) {
+    const int res = resolutions[l];
+    std::vector<Camera> views;
+    for (const Camera& c : cameras) views.push_back(scaled_camera(c, res));
+    const std::vector<std::vector<float>> target =
+        l + 1 == resolutions.size() ? fine_masks : level_masks(views, cameras, masks);
+    scene.set_views(views);
+    const int pad = std::max(4, res / 4);
+    std::vector<DistanceField> mask_fields;
+    for (std::size_t v = 0; v < views.size(); ++v)
+      mask_fields.push_back(signed_distance(target[v], views[v].width, views[v].height, pad));
+    const double unit = 64.0 / res;  // one pixel here in 64-pixel units
+    // Rounds: the pixels and rim points are picked from the render at the round's start, so a
+    // level is split in rounds that pick again as the outlines move.
+    for (int round = 0; round < o.rounds; ++round) {
+      const auto tl = std::chrono::steady_clock::now();
+      CageFitLevel level;
+      level.resolution = res;
+      const Eigen::MatrixX3d start = P;
+      const Gaussians now = o.boundary > 0 ? scene.deformed(start) : Gaussians{};
+      ceres::Problem problem;
+      std::vector<double*> blocks;
+      for (Eigen::Index j = 0; j < P.rows(); ++j) blocks.push_back(P.row(j).data());
+      for (std::size_t v = 0; v < views.size(); ++v) {
+        const std::vector<float> alpha = scene.alpha_image(start, static_cast<int>(v));
+        const DistanceField render_field = signed_distance(alpha, views[v].width, views[v].height, pad);
+        std::vector<std::uint32_t> pixels = band_pixels(render_field, mask_fields[v], std::max(3.0, res / 32.0));
+        std::vector<float> values;
+        for (std::uint32_t p : pixels) values.push_back(target[v][p]);
+        level.residual_pixels += pixels.size();
+        problem.AddResidualBlock(new SilhouetteCost(scene, static_cast<int>(v), std::move(pixels), std::move(values),
+                                                    unit * unit, o.huber, o.sharpness),
+                                 nullptr, blocks);
+        if (o.boundary <= 0) continue;
+        // Rim points of the render as it is now; the residual in 64-pixel units (weight unit²),
+        // their count growing with the resolution (weight unit), so the term means the same at
+        // every level.
+        const std::vector<RimPoint> rim = rim_points(now, scene.binding(), views[v], render_field);
+        if (rim.empty()) continue;
+        level.rim_points += rim.size();
+        problem.AddResidualBlock(new BoundaryCost(scene, static_cast<int>(v), rim, mask_fields[v],
+                                                  o.boundary * unit * unit * unit, o.boundary_huber / unit),
+                                 nullptr, blocks);
+      }
+      for (const ArapEdge& e : edges) {
+        if (e.weight <= 0) continue;
+        const Eigen::Vector3d e0 = (cage.V.row(e.i) - cage.V.row(e.j)).transpose();
+        problem.AddResidualBlock(new ArapEdgeCost(e0, o.arap * e.weight), nullptr, P.row(e.i).data(), P.row(e.j).data(),
+                                 q[static_cast<std::size_t>(e.i)].data());
+      }
+      for (std::size_t j = 0; j < neighbours.size(); ++j) {
+        if (neighbours[j].empty()) continue;
+        std::vector<Eigen::Vector3d> rest_n;
+        std::vector<double*> b{P.row(static_cast<Eigen::Index>(j)).data()};
+        for (int n : neighbours[j]) rest_n.push_back(cage.V.row(n).transpose()), b.push_back(P.row(n).data());
+        problem.AddResidualBlock(
+            new LaplacianCost(cage.V.row(static_cast<Eigen::Index>(j)).transpose(), std::move(rest_n), o.laplacian),
+            nullptr, b);
+      }
+      if (!samples.empty()) problem.AddResidualBlock(new InversionCost(scene, samples, o.inversion), nullptr, blocks);
+      for (auto& qi : q)
+        if (problem.HasParameterBlock(qi.data())) problem.SetManifold(qi.data(), new ceres::QuaternionManifold);
+      for (std::size_t j = 0; j < o.fixed.size(); ++j)
+        if (o.fixed[j]) problem.SetParameterBlockConstant(P.row(static_cast<Eigen::Index>(j)).data());
+      ceres::Solver::Options so;
+      // Dense normal equations: every residual depends on every vertex (mean value coordinates are
+      // global), so the Jacobian is dense; with a few hundred vertex coordinates against thousands
+      // of pixels, JᵀJ (3V × 3V) and its Cholesky factor are cheaper than a QR of J, and the ARAP
+      // term keeps the system well conditioned.
+      so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
+      so.max_num_iterations = std::max(1, o.iterations / o.rounds + (round < o.iterations % o.rounds ? 1 : 0));
+      // Ceres' default first trust region (1e4) makes the first steps wild and rejected here, each
+      // rejection a full evaluation of every view; a smaller one starts closer to a damped step.
+      so.initial_trust_region_radius = 1e2;
+      so.function_tolerance = 1e-10, so.gradient_tolerance = 1e-12, so.parameter_tolerance = 1e-10;
+      so.logging_type = ceres::SILENT;
+      CageFitProgress at;
+      at.level = static_cast<int>(l), at.levels = static_cast<int>(resolutions.size()), at.resolution = res;
+      at.round = round, at.rounds = o.rounds;
+      Progress cb(o, at, level.cost);
+      so.callbacks.push_back(&cb);
+      ceres::Solver::Summary summary;
+      ceres::Solve(so, &problem, &summary);
+      level.iterations = static_cast<int>(summary.iterations.size()) - 1;
+      level.termination =
+          std::string(ceres::TerminationTypeToString(summary.termination_type)) + ": " + summary.message;
+      level.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - tl).count();
+      r.iterations += level.iterations;
+      r.termination = level.termination;
+      r.levels.push_back(std::move(level));
+      if (summary.termination_type == ceres::CONVERGENCE && round > 0) break;
     }
-  for (auto& qi : q)
-    if (problem.HasParameterBlock(qi.data())) problem.SetManifold(qi.data(), new ceres::QuaternionManifold);
-  for (std::size_t j = 0; j < o.fixed.size(); ++j)
-    if (o.fixed[j]) problem.SetParameterBlockConstant(P.row(static_cast<Eigen::Index>(j)).data());
-  ceres::Solver::Options so;
-  // Dense normal equations: every residual depends on every vertex (mean value coordinates are
-  // global), so the Jacobian is dense; with a few hundred vertex coordinates against tens of
-  // thousands of pixels, JᵀJ (3V × 3V) and its Cholesky factor are cheaper than a QR of J, and the
-  // ARAP term keeps the system well conditioned.
-  so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
-  so.max_num_iterations = o.iterations;
-  // Ceres' default first trust region (1e4) makes the first steps wild and rejected here, each
-  // rejection a full evaluation of every view; a smaller one starts closer to a damped step.
-  so.initial_trust_region_radius = 1e2;
-  so.function_tolerance = 1e-10, so.gradient_tolerance = 1e-12, so.parameter_tolerance = 1e-10;
-  so.logging_type = ceres::SILENT;
-  Progress cb(o, r.cost);
-  so.callbacks.push_back(&cb);
-  ceres::Solver::Summary summary;
-  ceres::Solve(so, &problem, &summary);
+  }
   r.fitted = cage;
   r.fitted.V = P;
-  r.iterations = static_cast<int>(summary.iterations.size()) - 1;
-  r.termination = std::string(ceres::TerminationTypeToString(summary.termination_type)) + ": " + summary.message;
-  for (std::size_t v = 0; v < views.size(); ++v)
-    r.iou_after.push_back(silhouette_iou(scene.alpha_image(r.fitted.V, static_cast<int>(v)), target[v]));
+  scene.set_views(fine);
+  for (std::size_t v = 0; v < fine.size(); ++v)
+    r.iou_after.push_back(silhouette_iou(scene.alpha_image(r.fitted.V, static_cast<int>(v)), fine_masks[v]));
   r.arap_energy = arap_energy(cage, r.fitted, arap_edges(cage, EdgeWeights::Uniform));
+  std::tie(r.det_min, r.det_max) = scene.det_range(r.fitted.V);
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return r;
 }

@@ -1,7 +1,9 @@
+#include <sd/core/coords/binding.h>
 #include <sd/core/error.h>
 #include <sd/optim/costs.h>
 #include <sd/optim/silhouette_fit.h>
 
+#include <Eigen/LU>
 #include <cmath>
 #include <string>
 
@@ -64,6 +66,127 @@ bool SilhouetteCost::Evaluate(double const* const* parameters, double* residuals
         for (int k = 0; k < 3; ++k)
           jacobians[j][3 * p + static_cast<std::size_t>(k)] = scale[p] * J(static_cast<Eigen::Index>(p), 3 * j + k);
     }
+  return true;
+}
+
+}  // namespace sd::optim
+
+namespace sd::optim {
+
+BoundaryCost::BoundaryCost(SilhouetteScene& scene, int view, const std::vector<RimPoint>& rim, DistanceField mask_field,
+                           double weight, double huber)
+    : cam_(scene.views().at(static_cast<std::size_t>(view))),
+      rest_cage_(scene.rest_cage().V),
+      field_(std::move(mask_field)),
+      s_(std::sqrt(weight)),
+      huber_(huber) {
+  if (rim.empty()) throw InvalidInput("boundary cost: no rim points in view '" + cam_.name + "'");
+  if (field_.width != cam_.width || field_.height != cam_.height ||
+      field_.values.size() !=
+          static_cast<std::size_t>(field_.width + 2 * field_.pad) * (field_.height + 2 * field_.pad))
+    throw InvalidInput("boundary cost: the distance field does not match camera '" + cam_.name + "'");
+  const CageBinding& b = scene.binding();
+  const Eigen::Index n = static_cast<Eigen::Index>(rim.size()), V = rest_cage_.rows();
+  x_.resize(n, 3);
+  c_.resize(n, V);
+  for (Eigen::Index k = 0; k < n; ++k) {
+    const std::uint32_t i = rim[static_cast<std::size_t>(k)].gaussian;
+    if (i >= scene.rest().size()) throw InvalidInput("boundary cost: no Gaussian " + std::to_string(i));
+    x_.row(k) = scene.rest().means.row(i).cast<double>();
+    const float* ck = b.coefficients(i);
+    for (Eigen::Index j = 0; j < V; ++j) c_(k, j) = ck[4 * j];
+    offset_.push_back(rim[static_cast<std::size_t>(k)].offset);
+  }
+  grid_ = std::make_unique<ceres::Grid2D<double, 1>>(field_.values.data(), -field_.pad, field_.height + field_.pad,
+                                                     -field_.pad, field_.width + field_.pad);
+  interp_ = std::make_unique<ceres::BiCubicInterpolator<ceres::Grid2D<double, 1>>>(*grid_);
+  set_num_residuals(static_cast<int>(n));
+  for (Eigen::Index v = 0; v < V; ++v) mutable_parameter_block_sizes()->push_back(3);
+}
+
+bool BoundaryCost::Evaluate(double const* const* parameters, double* residuals, double** jacobians) const {
+  const Eigen::Index n = x_.rows(), V = rest_cage_.rows();
+  Eigen::MatrixX3d delta(V, 3);
+  for (Eigen::Index j = 0; j < V; ++j)
+    for (int a = 0; a < 3; ++a) delta(j, a) = parameters[j][a] - rest_cage_(j, a);
+  const Eigen::MatrixX3d mu = x_ + c_ * delta;
+  for (Eigen::Index k = 0; k < n; ++k) {
+    const Eigen::Vector3d p = cam_.R * mu.row(k).transpose() + cam_.t;
+    double r = 0;
+    Eigen::Vector3d g = Eigen::Vector3d::Zero();  // ∂residual/∂μ_k
+    if (p.z() > 1e-6) {
+      const double u = cam_.fx * p.x() / p.z() + cam_.cx - 0.5, v = cam_.fy * p.y() / p.z() + cam_.cy - 0.5;
+      double f = 0, dfdr = 0, dfdc = 0;
+      interp_->Evaluate(v, u, &f, &dfdr, &dfdc);
+      r = f - offset_[static_cast<std::size_t>(k)];
+      double scale = s_;
+      double out = s_ * r;
+      if (huber_ > 0 && std::abs(r) > huber_) {
+        const double rt = std::sqrt(2 * huber_ * std::abs(r) - huber_ * huber_);
+        out = s_ * (r > 0 ? rt : -rt);
+        scale *= huber_ / rt;
+      }
+      r = out;
+      const Eigen::Vector3d dp(dfdc * cam_.fx / p.z(), dfdr * cam_.fy / p.z(),
+                               -(dfdc * cam_.fx * p.x() + dfdr * cam_.fy * p.y()) / (p.z() * p.z()));
+      g = scale * (cam_.R.transpose() * dp);
+    }
+    residuals[k] = r;
+    if (!jacobians) continue;
+    for (Eigen::Index j = 0; j < V; ++j) {
+      if (!jacobians[j]) continue;
+      for (int a = 0; a < 3; ++a) jacobians[j][3 * k + a] = c_(k, j) * g(a);
+    }
+  }
+  return true;
+}
+
+}  // namespace sd::optim
+
+namespace sd::optim {
+
+InversionCost::InversionCost(SilhouetteScene& scene, const std::vector<std::uint32_t>& gaussians, double weight,
+                             double tau)
+    : rest_cage_(scene.rest_cage().V), s_(std::sqrt(weight)), tau_(tau) {
+  if (gaussians.empty()) throw InvalidInput("inversion cost: no Gaussians");
+  const CageBinding& b = scene.binding();
+  const Eigen::Index V = rest_cage_.rows();
+  for (std::uint32_t i : gaussians) {
+    if (i >= scene.rest().size()) throw InvalidInput("inversion cost: no Gaussian " + std::to_string(i));
+    const float* c = b.coefficients(i);
+    Eigen::MatrixX3d g(V, 3);
+    for (Eigen::Index j = 0; j < V; ++j) g.row(j) << c[4 * j + 1], c[4 * j + 2], c[4 * j + 3];
+    grad_.push_back(std::move(g));
+  }
+  set_num_residuals(static_cast<int>(grad_.size()));
+  for (Eigen::Index v = 0; v < V; ++v) mutable_parameter_block_sizes()->push_back(3);
+}
+
+bool InversionCost::Evaluate(double const* const* parameters, double* residuals, double** jacobians) const {
+  const Eigen::Index V = rest_cage_.rows();
+  Eigen::MatrixX3d delta(V, 3);
+  for (Eigen::Index j = 0; j < V; ++j)
+    for (int a = 0; a < 3; ++a) delta(j, a) = parameters[j][a] - rest_cage_(j, a);
+  for (std::size_t k = 0; k < grad_.size(); ++k) {
+    const Eigen::Matrix3d J = Eigen::Matrix3d::Identity() + delta.transpose() * grad_[k];  // Σ_j δ_j ∇c_jᵀ
+    const double det = J.determinant();
+    const bool active = det < tau_;
+    residuals[k] = active ? s_ * (tau_ - det) : 0.0;
+    if (!jacobians) continue;
+    // ∂det J/∂J = cof(J) (the cofactor matrix); ∂J/∂δ_{j,a} = e_a ∇c_jᵀ.
+    Eigen::Matrix3d cof;
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) {
+        const int r1 = (r + 1) % 3, r2 = (r + 2) % 3, c1 = (c + 1) % 3, c2 = (c + 2) % 3;
+        cof(r, c) = J(r1, c1) * J(r2, c2) - J(r1, c2) * J(r2, c1);
+      }
+    for (Eigen::Index j = 0; j < V; ++j) {
+      if (!jacobians[j]) continue;
+      const Eigen::Vector3d d =
+          active ? Eigen::Vector3d(-s_ * (cof * grad_[k].row(j).transpose())) : Eigen::Vector3d::Zero();
+      for (int a = 0; a < 3; ++a) jacobians[j][3 * k + static_cast<std::size_t>(a)] = d(a);
+    }
+  }
   return true;
 }
 

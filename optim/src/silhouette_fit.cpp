@@ -1,6 +1,11 @@
+#include <sd/core/coords/binding.h>
 #include <sd/core/error.h>
 #include <sd/optim/silhouette_fit.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_reduce.h>
 
+#include <Eigen/LU>
+#include <limits>
 #include <string>
 
 namespace sd::optim {
@@ -14,7 +19,21 @@ SilhouetteScene::SilhouetteScene(const Gaussians& rest, const Mesh& rest_cage, s
       options_(options),
       deformer_(rest_cage) {
   if (views_.empty()) throw InvalidInput("silhouette fit: no views");
+  // Colour plays no part in a silhouette: SH beyond the constant band (and unknown properties)
+  // are dropped, so each deform skips their rotation.
+  if (rest_.sh_degree > 0) {
+    rest_.sh = rest_.sh.leftCols(3).eval();
+    rest_.sh_degree = 0;
+  }
+  rest_.extras.clear();
   deformer_.bind(rest_);
+  if (!deformer_.binding()) throw InvalidInput("silhouette fit: the scene's binding does not fit in memory");
+}
+
+void SilhouetteScene::set_views(std::vector<Camera> views) {
+  const std::lock_guard<std::mutex> guard(lock_);
+  if (views.empty()) throw InvalidInput("silhouette fit: no views");
+  views_ = std::move(views);
 }
 
 void SilhouetteScene::deform_to(const Eigen::MatrixX3d& V) {
@@ -23,6 +42,7 @@ void SilhouetteScene::deform_to(const Eigen::MatrixX3d& V) {
                        std::to_string(cage_.V.rows()));
   if (have_current_ && V == target_.V) return;
   target_.V = V;
+  have_js_ = false;
   current_ = rest_;
   deformer_.deform(target_, current_);
   have_current_ = true;
@@ -40,7 +60,8 @@ void SilhouetteScene::evaluate(const Eigen::MatrixX3d& V, int view, const std::v
     raster_.alpha(current_, cam, options_, image);
     alpha.resize(pixels.size());
     for (std::size_t k = 0; k < pixels.size(); ++k) {
-      if (pixels[k] >= image.size()) throw InvalidInput("silhouette fit: pixel " + std::to_string(pixels[k]) + " outside the view");
+      if (pixels[k] >= image.size())
+        throw InvalidInput("silhouette fit: pixel " + std::to_string(pixels[k]) + " outside the view");
       alpha[k] = image[pixels[k]];
     }
     return;
@@ -48,7 +69,8 @@ void SilhouetteScene::evaluate(const Eigen::MatrixX3d& V, int view, const std::v
   PixelJacobians pj;
   raster_.pixel_jacobians(current_, cam, options_, pixels, pj);
   alpha = pj.alpha;
-  *J = deformer_.vertex_jacobian(rest_, target_, current_, cam, options_, pj);
+  if (!have_js_) js_ = deformer_.jacobian_times_covariance(rest_, target_), have_js_ = true;  // once for all views
+  *J = deformer_.vertex_jacobian(rest_, target_, current_, cam, options_, pj, js_);
 }
 
 std::vector<float> SilhouetteScene::alpha_image(const Eigen::MatrixX3d& V, int view) {
@@ -57,6 +79,34 @@ std::vector<float> SilhouetteScene::alpha_image(const Eigen::MatrixX3d& V, int v
   std::vector<float> a;
   raster_.alpha(current_, views_.at(static_cast<std::size_t>(view)), options_, a);
   return a;
+}
+
+std::pair<double, double> SilhouetteScene::det_range(const Eigen::MatrixX3d& V) const {
+  if (V.rows() != cage_.V.rows())
+    throw InvalidInput("silhouette fit: " + std::to_string(V.rows()) + " vertices for a cage of " +
+                       std::to_string(cage_.V.rows()));
+  const Eigen::MatrixX3d delta = V - cage_.V;
+  const CageBinding& b = binding();
+  using Range = std::pair<double, double>;
+  const Range none{std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity()};
+  const Range r = tbb::parallel_reduce(
+      tbb::blocked_range<Eigen::Index>(0, rest_.size(), 4096), none,
+      [&](const tbb::blocked_range<Eigen::Index>& range, Range acc) {
+        for (Eigen::Index i = range.begin(); i < range.end(); ++i) {
+          if (b.inside(i) < 0.5f) continue;
+          const float* c = b.coefficients(i);
+          Eigen::Matrix3d J = Eigen::Matrix3d::Identity();
+          for (Eigen::Index j = 0; j < delta.rows(); ++j)
+            J += delta.row(j).transpose() * Eigen::RowVector3d(c[4 * j + 1], c[4 * j + 2], c[4 * j + 3]);
+          const double d = J.determinant();
+          acc.first = std::min(acc.first, d), acc.second = std::max(acc.second, d);
+        }
+        return acc;
+      },
+      [](Range a, const Range& b2) {
+        return Range{std::min(a.first, b2.first), std::max(a.second, b2.second)};
+      });
+  return r.first <= r.second ? r : Range{1.0, 1.0};
 }
 
 Gaussians SilhouetteScene::deformed(const Eigen::MatrixX3d& V) {

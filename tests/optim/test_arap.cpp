@@ -105,3 +105,34 @@ TEST_CASE("ARAP: held vertices moved rigidly carry the whole cage rigidly", "[op
   CHECK((Eigen::MatrixX3d(P) - expected).cwiseAbs().maxCoeff() < 1e-6);
   for (int h : held) CHECK(Eigen::RowVector3d(P.row(h)) == Eigen::RowVector3d(V.row(h)));  // held vertices did not move
 }
+
+TEST_CASE("Laplacian: zero for a translation, its Jacobians pass the gradient checker", "[optim][laplacian][ceres]") {
+  Rng rng(12);
+  for (int trial = 0; trial < 10; ++trial) {
+    const Eigen::Vector3d xi(rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1));
+    std::vector<Eigen::Vector3d> rest_n;
+    const int k = 3 + trial % 4;
+    for (int n = 0; n < k; ++n) rest_n.emplace_back(rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1));
+    LaplacianCost cost(xi, rest_n, rng.uniform(0.1, 2.0));
+    // Everything moved by one translation: no residual.
+    const Eigen::Vector3d t(0.3, -0.2, 0.5);
+    std::vector<Eigen::Vector3d> moved{xi + t};
+    for (const auto& x : rest_n) moved.push_back(x + t);
+    std::vector<const double*> params;
+    for (const auto& m : moved) params.push_back(m.data());
+    double r[3];
+    REQUIRE(cost.Evaluate(params.data(), r, nullptr));
+    CHECK(Eigen::Map<Eigen::Vector3d>(r).norm() < 1e-12);
+    // Only vertex i moved by u: the residual is √w u.
+    moved[0] += Eigen::Vector3d(0.1, 0.0, -0.2);
+    REQUIRE(cost.Evaluate(params.data(), r, nullptr));
+    CHECK(Eigen::Map<Eigen::Vector3d>(r).norm() > 1e-3);
+    for (auto& m : moved) m += Eigen::Vector3d(rng.uniform(-0.2, 0.2), rng.uniform(-0.2, 0.2), rng.uniform(-0.2, 0.2));
+    ceres::NumericDiffOptions nd;
+    const std::vector<const ceres::Manifold*>* no_manifolds = nullptr;
+    ceres::GradientChecker checker(&cost, no_manifolds, nd);
+    ceres::GradientChecker::ProbeResults results;
+    INFO(results.error_log);
+    CHECK(checker.Probe(params.data(), 1e-9, &results));
+  }
+}

@@ -6,9 +6,12 @@
 #include <catch2/catch.hpp>
 // clang-format on
 
+#include <sd/core/error.h>
+#include <sd/core/image/image.h>
 #include <sd/core/mesh/mesh.h>
 #include <sd/core/rng.h>
 #include <sd/optim/arap.h>
+#include <sd/optim/cage_fit.h>
 #include <sd/optim/silhouette_fit.h>
 
 #include <Eigen/Geometry>
@@ -109,4 +112,67 @@ TEST_CASE("silhouette fit: the rest scene's own masks leave the cage where it is
   const Eigen::MatrixX3d V = fit(scene, masks, summary);
   INFO(summary.BriefReport());
   CHECK((V - f.cage.V).cwiseAbs().maxCoeff() < 1e-9);
+}
+
+TEST_CASE("cage fit: binary masks of a translated scene, a small object skips the coarse level; held vertices stay put",
+          "[optim][fit]") {
+  Fit f;
+  f.g.opacity_logits.setConstant(4.0f);  // opaque, as a trained object's Gaussians
+  Mesh truth = f.cage;
+  truth.V.rowwise() += Eigen::RowVector3d(0.06, -0.04, 0.05);
+  // Masks at 4× the fit's 40 pixels (the scene is 5 fit pixels across).
+  std::vector<Camera> fine;
+  for (const Camera& c : f.views) {
+    Camera m = c;
+    m.width *= 4, m.height *= 4, m.fx *= 4, m.fy *= 4, m.cx *= 4, m.cy *= 4;
+    fine.push_back(m);
+  }
+  SilhouetteScene scene(f.g, f.cage, fine);
+  std::vector<Image> masks;
+  for (int v = 0; v < 3; ++v) {
+    const std::vector<float> a = scene.alpha_image(truth.V, v);
+    Image m(fine[v].width, fine[v].height, 1);
+    for (std::size_t p = 0; p < a.size(); ++p) m.data[p] = a[p] >= 0.5f ? 1.0f : 0.0f;
+    masks.push_back(m);
+  }
+  CageFitOptions o;
+  o.resolution = 40;
+  o.sharpness = 10;
+  const Gaussians moved = scene.deformed(truth.V);
+  auto rms = [&](const Mesh& c) {
+    const Gaussians g = scene.deformed(c.V);
+    return std::sqrt((g.means - moved.means).cast<double>().rowwise().squaredNorm().mean());
+  };
+  const CageFitResult r = fit_cage_to_masks(f.g, f.cage, fine, masks, o);
+  REQUIRE(r.iou_after.size() == 3);
+  // The rounds of one level: at 20 pixels the object would span under 24 (it spans about 5
+  // here), too few for an outline, so the coarse level is skipped.
+  REQUIRE(r.levels.size() == static_cast<std::size_t>(o.rounds));
+  for (const CageFitLevel& l : r.levels) CHECK(l.resolution == 40);
+  for (const CageFitLevel& l : r.levels) CHECK(l.rim_points > 0);
+  INFO("IoU " << r.iou_before[0] << " → " << r.iou_after[0] << "; RMS " << rms(r.fitted) << " (rest " << rms(f.cage)
+              << ")");
+  for (int v = 0; v < 3; ++v) CHECK(r.iou_after[v] >= 0.97);
+  CHECK(rms(r.fitted) < 0.2 * rms(f.cage));
+  CHECK(r.det_min > 0.5);
+  // Half the cage held: those vertices keep their rest coordinates to the bit.
+  o.fixed.assign(static_cast<std::size_t>(f.cage.V.rows()), false);
+  for (Eigen::Index j = 0; j < f.cage.V.rows(); ++j) o.fixed[static_cast<std::size_t>(j)] = f.cage.V(j, 0) < 0;
+  const CageFitResult h = fit_cage_to_masks(f.g, f.cage, fine, masks, o);
+  double moved_free = 0;
+  for (Eigen::Index j = 0; j < f.cage.V.rows(); ++j) {
+    if (o.fixed[static_cast<std::size_t>(j)])
+      CHECK(h.fitted.V.row(j) == f.cage.V.row(j));
+    else
+      moved_free = std::max(moved_free, (h.fitted.V.row(j) - f.cage.V.row(j)).norm());
+  }
+  CHECK(moved_free > 0.01);  // the free half did move towards the masks
+  // Bad input: counts that do not match, no iterations or levels.
+  CHECK_THROWS_AS(fit_cage_to_masks(f.g, f.cage, fine, {masks[0]}, o), InvalidInput);
+  CageFitOptions bad = o;
+  bad.fixed.pop_back();
+  CHECK_THROWS_AS(fit_cage_to_masks(f.g, f.cage, fine, masks, bad), InvalidInput);
+  bad = CageFitOptions{};
+  bad.levels = 0;
+  CHECK_THROWS_AS(fit_cage_to_masks(f.g, f.cage, fine, masks, bad), InvalidInput);
 }

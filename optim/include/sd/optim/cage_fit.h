@@ -1,9 +1,9 @@
 #pragma once
 /// \file Fitting a cage to silhouettes (the library side of `cagefit`): the scene bound to its
-/// rest cage, the masks resampled to the fit resolution, Levenberg–Marquardt (Ceres, dense QR:
-/// a cage has a few hundred coordinates, and every pixel depends on all of them through mean
-/// value coordinates, so the Jacobian is dense) on the soft-silhouette residuals of every view
-/// plus an ARAP term, with chosen vertices held. Free of Ceres.
+/// rest cage, the masks resampled to each level's resolution, Levenberg–Marquardt (Ceres, dense
+/// normal Cholesky: a cage has a few hundred coordinates, and every pixel depends on all of them
+/// through mean value coordinates, so the Jacobian is dense) on the soft-silhouette and boundary
+/// residuals of every view plus an ARAP term, with chosen vertices held. Free of Ceres.
 #include <sd/core/image/image.h>
 #include <sd/core/mesh/mesh.h>
 #include <sd/optim/arap.h>
@@ -17,27 +17,62 @@
 
 namespace sd::optim {
 
+/// Where a fit is, for progress lines: level (0-based) of the levels used, round of the rounds per
+/// level, Levenberg–Marquardt iteration of the round, and the cost at the accepted point.
+struct CageFitProgress {
+  int level = 0, levels = 1, resolution = 0, round = 0, rounds = 1, iteration = 0;
+  double cost = 0;
+};
+
 struct CageFitOptions {
-  int resolution = 64;  ///< pixels along the longer side of every view during the fit
-  int iterations = 30;  ///< Levenberg–Marquardt iterations at most
-  double arap = 1e-2;   ///< weight of the ARAP term (against one view's pixel residuals)
+  int resolution = 128;  ///< pixels along the longer side of every view at the finest level
+  /// Coarse to fine: level l of L fits at resolution / 2^(L−1−l), skipped where that is under 16
+  /// pixels or any view's mask would span fewer than 24 (too small to have an outline to follow).
+  int levels = 2;
+  int iterations = 20;  ///< Levenberg–Marquardt iterations at most, per level
+  /// Rounds per level: each picks the pixels and rim points again from the render at its start
+  /// and runs its share of the level's iterations.
+  int rounds = 4;
+  /// Weight of the ARAP term. The data terms are normalised to a 64-pixel view (a pixel residual
+  /// weighs (64/r)², a boundary residual is in 64-pixel units and weighs 64/r at resolution r), so
+  /// the weights mean the same at every level.
+  double arap = 10;
   EdgeWeights weights = EdgeWeights::Uniform;
-  double huber = 0;         ///< per-pixel Huber threshold on α − M (0: plain squares)
-  double sharpness = 0;     ///< α sharpened about ½ before the comparison (SilhouetteCost; 0: off)
+  double laplacian = 0;  ///< weight of the uniform Laplacian of the displacement (LaplacianCost; 0: off)
+  /// Weight of the inversion penalty (InversionCost, det J < 0.2 at up to 2000 sampled
+  /// Gaussians; 0: off).
+  double inversion = 1.0;
+  double huber = 0;      ///< per-pixel Huber threshold on α − M (0: plain squares)
+  double sharpness = 0;  ///< α sharpened about ½ before the comparison (SilhouetteCost; 0: off)
+  /// Weight of the boundary term (rim points pulled onto the masks' outlines; 0: off) and its
+  /// Huber threshold in 64-pixel units.
+  double boundary = 1.0, boundary_huber = 2.0;
   std::vector<bool> fixed;  ///< per cage vertex: held where it is (empty: none)
   RasterOptions raster;     ///< background unused; antialiasing as the scene's
-  /// Called after each iteration with (iteration, cost); may be empty.
-  std::function<void(int, double)> progress;
+  /// Called after each iteration (may be empty).
+  std::function<void(const struct CageFitProgress&)> progress;
+};
+
+/// One round of one level of a coarse-to-fine fit.
+struct CageFitLevel {
+  int resolution = 0;
+  /// Pixels in the problem, all views: where the render and the mask disagree or near either outline.
+  std::size_t residual_pixels = 0;
+  std::size_t rim_points = 0;  ///< boundary residuals, all views
+  int iterations = 0;
+  std::vector<double> cost;  ///< at the start and after each iteration (the accepted point)
+  std::string termination;   ///< Ceres' termination type and message
+  double seconds = 0;
 };
 
 struct CageFitResult {
   Mesh fitted;                                ///< the rest cage's faces, fitted vertices
-  std::vector<double> iou_before, iou_after;  ///< per view, α ≥ ½ against the mask ≥ ½, at the fit resolution
-  std::vector<double> cost;                   ///< Ceres' cost at the start and after each iteration
-  int iterations = 0;
-  std::size_t residual_pixels = 0;  ///< pixels in the problem, all views (near the rest scene's or a mask's outline)
-  std::string termination;          ///< Ceres' termination type and message
-  double arap_energy = 0;           ///< of the fitted cage against the rest (uniform weights)
+  std::vector<double> iou_before, iou_after;  ///< per view, α ≥ ½ against the mask ≥ ½, at the finest resolution
+  std::vector<CageFitLevel> levels;           ///< one entry per round of each level
+  int iterations = 0;                         ///< all levels
+  std::string termination;                    ///< the last level's
+  double arap_energy = 0;                     ///< of the fitted cage against the rest (uniform weights)
+  double det_min = 1, det_max = 1;            ///< det J over the Gaussians the cage moves, fitted cage
   double seconds = 0;
 };
 

@@ -2,9 +2,13 @@
 /// \file Ceres cost functions of the cage fit, with analytic Jacobians. Includes Ceres: include
 /// it only where Ceres is used (optim/ and its tests), never from a widely included header.
 #include <ceres/ceres.h>
+#include <ceres/cubic_interpolation.h>
+#include <sd/optim/boundary.h>
+#include <sd/splat/camera.h>
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 namespace sd::optim {
@@ -22,7 +26,38 @@ class ArapEdgeCost final : public ceres::SizedCostFunction<3, 3, 3, 4> {
   double s_;
 };
 
+/// The Laplacian term of one vertex: √w (d_i − (1/|N(i)|) Σ_{j∈N(i)} d_j) with d = v − v⁰, the
+/// displacement's departure from its neighbours' mean (uniform weights): it keeps the fit's
+/// displacement smooth over the cage, translations and all, where ARAP allows any rotation.
+/// Parameter blocks: v_i then its neighbours' vertices (3 each).
+class LaplacianCost final : public ceres::CostFunction {
+ public:
+  LaplacianCost(const Eigen::Vector3d& rest_i, std::vector<Eigen::Vector3d> rest_neighbours, double weight);
+  bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override;
+
+ private:
+  Eigen::Vector3d x_;
+  std::vector<Eigen::Vector3d> n_;
+  double s_;
+};
+
 class SilhouetteScene;
+
+/// Keeps the cage from turning the scene inside out: for sampled Gaussians k the deformation
+/// gradient J_k = I + Σ_j (v_j − v⁰_j) ∇c_j(x_k)ᵀ (mean value coordinates at the rest centre), and a
+/// residual √w (τ − det J_k) wherever det J_k < τ (0 above: a one-sided quadratic penalty, C¹), so
+/// the fit pays for flattening a region long before it folds (det J = 0). Parameter blocks: the
+/// cage's vertices, in order.
+class InversionCost final : public ceres::CostFunction {
+ public:
+  InversionCost(SilhouetteScene& scene, const std::vector<std::uint32_t>& gaussians, double weight, double tau = 0.2);
+  bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override;
+
+ private:
+  Eigen::MatrixX3d rest_cage_;
+  std::vector<Eigen::MatrixX3d> grad_;  // per sample: V × 3, ∇c_j
+  double s_, tau_;
+};
 
 /// Soft-silhouette residuals of one view: for each chosen pixel p, √w (α_p − M_p) with α_p the
 /// render of the scene deformed by the cage, M_p the target mask (0..1); with `huber` > 0 each
@@ -44,6 +79,30 @@ class SilhouetteCost final : public ceres::CostFunction {
   std::vector<std::uint32_t> pixels_;
   std::vector<float> mask_;
   double s_, huber_, sharpness_;
+};
+
+/// Boundary residuals of one view: for each rim point k (boundary.h), √w (D(π(μ_k)) − o_k) with
+/// D the mask's signed distance field (bicubic, ceres::BiCubicInterpolator on ceres::Grid2D), π
+/// the camera's projection, μ_k = x_k + Σ_j c_j(x_k)(v_j − v⁰_j) the rim Gaussian's centre moved by
+/// the cage and o_k its distance from the outline it had in the render it was picked from. With
+/// `huber` > 0 (pixels) each residual is reshaped as SilhouetteCost does. A point behind the
+/// camera scores zero. Parameter blocks: the cage's vertices, one block of 3 each, in order.
+class BoundaryCost final : public ceres::CostFunction {
+ public:
+  BoundaryCost(SilhouetteScene& scene, int view, const std::vector<RimPoint>& rim, DistanceField mask_field,
+               double weight = 1, double huber = 0);
+  bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override;
+
+ private:
+  Camera cam_;
+  Eigen::MatrixX3d rest_cage_;
+  Eigen::MatrixX3d x_;  // rest centres of the rim points
+  Eigen::MatrixXd c_;   // rim points × vertices: mean value coordinates
+  std::vector<double> offset_;
+  DistanceField field_;
+  std::unique_ptr<ceres::Grid2D<double, 1>> grid_;  // over field_.values
+  std::unique_ptr<ceres::BiCubicInterpolator<ceres::Grid2D<double, 1>>> interp_;
+  double s_, huber_;
 };
 
 }  // namespace sd::optim

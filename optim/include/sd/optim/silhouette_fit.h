@@ -11,19 +11,26 @@
 
 #include <Eigen/Core>
 #include <mutex>
+#include <utility>
 #include <vector>
 
 namespace sd::optim {
 
 class SilhouetteScene {
  public:
-  /// Binds `rest` to `rest_cage` (mean value coordinates; Gaussians outside the cage stay).
+  /// Binds `rest` to `rest_cage` (mean value coordinates; Gaussians outside the cage stay). Keeps
+  /// the scene's degree-0 SH only (colour plays no part in a silhouette).
   SilhouetteScene(const Gaussians& rest, const Mesh& rest_cage, std::vector<Camera> views,
                   const RasterOptions& options = {});
 
   const Mesh& rest_cage() const { return cage_; }
   const std::vector<Camera>& views() const { return views_; }
   const RasterOptions& options() const { return options_; }
+  const Gaussians& rest() const { return rest_; }
+  /// The rest scene's mean value coordinates (held whole).
+  const CageBinding& binding() const { return *deformer_.binding(); }
+  /// New views (e.g. the next level of a coarse-to-fine fit), the binding kept.
+  void set_views(std::vector<Camera> views);
 
   /// α of view `view` at `pixels` for the cage with vertices `V` (#V×3) and, when J is not null,
   /// the Jacobian of those α with respect to the vertices (rows: pixels; column 3j + axis).
@@ -32,7 +39,10 @@ class SilhouetteScene {
                 std::vector<float>& alpha, Eigen::MatrixXd* J);
   /// The whole alpha image of a view for cage vertices V.
   std::vector<float> alpha_image(const Eigen::MatrixX3d& V, int view);
-  /// The rest scene deformed to cage vertices V.
+  /// The smallest and largest det J (the deformation gradient of the cage map at the rest
+  /// centres) over the Gaussians the cage moves, for cage vertices V: a fold shows as det J ≤ 0.
+  std::pair<double, double> det_range(const Eigen::MatrixX3d& V) const;
+  /// The rest scene deformed to cage vertices V (SH of degree 0 only: colour beyond it is dropped).
   Gaussians deformed(const Eigen::MatrixX3d& V);
 
  private:
@@ -44,6 +54,8 @@ class SilhouetteScene {
   CageDeformer deformer_;
   SilhouetteRasterizer raster_;
   bool have_current_ = false;
+  std::vector<Eigen::Matrix3d> js_;  // J Σ per Gaussian for target_ (the views' Jacobians share it)
+  bool have_js_ = false;
   std::mutex lock_;
 };
 
