@@ -45,7 +45,8 @@ demo: build
 # Benchmarks are built with -march=native in their own build folder.
 bench: deps
 	@cmake -S . -B $(BUILD)-native -DCMAKE_BUILD_TYPE=Release -DSD_NATIVE=ON -DSD_BUILD_TESTS=OFF > /dev/null
-	@cmake --build $(BUILD)-native -j$(JOBS) --target splatbench cagebench deformbench makescene nerfdata nerftrain nerfbench editbench
+	@cmake --build $(BUILD)-native -j$(JOBS) --target splatbench cagebench deformbench makescene nerfdata nerftrain nerfbench editbench \
+	  splatdeform cageedit fitbench
 	@$(BUILD)-native/bin/splatbench
 	@$(BUILD)-native/bin/cagebench
 	@test -f $(BUILD)-native/creature_1m.ply || $(BUILD)-native/bin/makescene scenes/creature.json --gaussians 1000000 \
@@ -70,6 +71,15 @@ bench: deps
 	  -o $(BUILD)-native/nerf/creature.ngp --steps 1500 --box=-2,-0.5,-1.2,2,3.2,1.2 --quiet
 	@$(BUILD)-native/bin/editbench --scene $(BUILD)-native/nerf/creature.ngp --splats $(BUILD)-native/creature.ply \
 	  --cameras $(BUILD)-native/nerf/creature/transforms_test.json
+	@# The cage fit's acceptance: the demo's cage and its neck + tail edit as the hidden truth.
+	@test -f $(BUILD)-native/fit/edit.obj || (mkdir -p $(BUILD)-native/fit && \
+	  $(BUILD)-native/bin/splatdeform $(BUILD)-native/creature.ply --auto-cage 200 --export-cage $(BUILD)-native/fit/cage.obj --quiet && \
+	  $(BUILD)-native/bin/cageedit $(BUILD)-native/fit/cage.obj --op bend --region box:0.45,1.15,-1,2,3,1 --axis y --along 0.5,0.87,0 \
+	  --center 0.45,1.15,0 --angle 60 -o $(BUILD)-native/fit/edit_neck.obj --quiet && \
+	  $(BUILD)-native/bin/cageedit $(BUILD)-native/fit/edit_neck.obj --op bend --region box:-3,0.3,-1,-0.6,1.6,1 --axis z \
+	  --along -1,-0.35,0 --center -0.6,1.0,0 --angle -50 -o $(BUILD)-native/fit/edit.obj --quiet)
+	@$(BUILD)-native/bin/fitbench --scene $(BUILD)-native/creature.ply --cage $(BUILD)-native/fit/cage.obj \
+	  --truth $(BUILD)-native/fit/edit.obj --name creature
 
 clean:
 	rm -rf $(BUILD) $(BUILD)-native $(BUILD)-asan $(BUILD)-fuzz

@@ -19,5 +19,7 @@ foreach(tool nerfdata nerftrain nerfrender nerfbench nerfedit editbench)
 endforeach()
 
 # Cage fitting (Ceres, through sd::optim).
-add_executable(cagefit cagefit.cpp)
-target_link_libraries(cagefit PRIVATE sd_toolsupport sd::optim)
+foreach(tool cagefit fitbench)
+  add_executable(${tool} ${tool}.cpp)
+  target_link_libraries(${tool} PRIVATE sd_toolsupport sd::optim)
+endforeach()

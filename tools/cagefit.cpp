@@ -18,6 +18,60 @@
 namespace fs = std::filesystem;
 using namespace sd;
 
+namespace {
+// The mask at `cam`'s size (area resampled, inside at ½) and its outline: inside pixels with a
+// 4-neighbour outside, or on the image's edge.
+std::vector<std::uint8_t> outline_of(const std::vector<float>& m, int w, int h) {
+  std::vector<std::uint8_t> out(m.size(), 0);
+  auto in = [&](int x, int y) { return x >= 0 && y >= 0 && x < w && y < h && m[std::size_t(y) * w + x] >= 0.5f; };
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      out[std::size_t(y) * w + x] = in(x, y) && (!in(x - 1, y) || !in(x + 1, y) || !in(x, y - 1) || !in(x, y + 1));
+  return out;
+}
+
+// A render of `g` with the outline drawn over it in magenta.
+Image render_with_outline(const Gaussians& g, const Camera& cam, const RasterOptions& o,
+                          const std::vector<std::uint8_t>& outline) {
+  Rasterizer raster;
+  RenderResult rr;
+  raster.render(g, cam, o, rr);
+  Image im(cam.width, cam.height, 3);
+  im.data.assign(rr.rgb.begin(), rr.rgb.end());
+  for (std::size_t p = 0; p < outline.size(); ++p)
+    if (outline[p]) im.data[3 * p] = 1.0f, im.data[3 * p + 1] = 0.1f, im.data[3 * p + 2] = 0.9f;
+  return im;
+}
+
+// DIR/sheet_<name>.png per view: the rest scene | the target mask | the fitted scene, the
+// mask's outline over both renders, at 256 to 512 pixels along the longer side.
+nlohmann::json write_sheets(const fs::path& dir, const Gaussians& rest, const Gaussians& fitted,
+                            const std::vector<Camera>& cameras, const std::vector<std::string>& names,
+                            const std::vector<Image>& masks, const RasterOptions& raster) {
+  fs::create_directories(dir);
+  RasterOptions o = raster;
+  o.background = {0.12f, 0.12f, 0.14f};
+  nlohmann::json files = nlohmann::json::array();
+  for (std::size_t v = 0; v < cameras.size(); ++v) {
+    const int side = std::max(cameras[v].width, cameras[v].height);
+    const Camera cam = side > 512   ? optim::scaled_camera(cameras[v], 512)
+                       : side < 256 ? optim::scaled_camera(cameras[v], 256)
+                                    : cameras[v];
+    const std::vector<float> m = optim::resample_mask(masks[v], cam.width, cam.height);
+    const std::vector<std::uint8_t> line = outline_of(m, cam.width, cam.height);
+    Image mask(cam.width, cam.height, 3);
+    for (std::size_t p = 0; p < m.size(); ++p)
+      for (int c = 0; c < 3; ++c) mask.data[3 * p + c] = m[p];
+    const fs::path path = dir / ("sheet_" + names[v] + ".png");
+    write_image(path,
+                side_by_side({render_with_outline(rest, cam, o, line), mask, render_with_outline(fitted, cam, o, line)},
+                             {"rest", "target mask", "fitted"}));
+    files.push_back(path.string());
+  }
+  return files;
+}
+}  // namespace
+
 int main(int argc, char** argv) {
   CLI::App app{
       "Fit a cage to silhouettes: the scene deformed by the fitted cage shows the masks' outlines.\n"
@@ -25,7 +79,8 @@ int main(int argc, char** argv) {
       "  cagefit scene.ply --cage cage.obj --sketch outline.png --view NAME --cameras cameras.json -o fitted.obj\n"
       "Masks: DIR/<camera name>.png for every camera (any 8-bit image of any size; its first channel at 128 or more is "
       "inside). The fitted cage keeps the input's vertex order and faces (a splatdeform --target)."};
-  std::string scene_path, cage_path, masks_dir, cameras_path, sketch, view_name, out, deformed_path, report_path;
+  std::string scene_path, cage_path, masks_dir, cameras_path, sketch, view_name, out, deformed_path, report_path,
+      render_dir;
   std::vector<std::string> fixed;
   optim::CageFitOptions fo;
   std::string weights = "uniform";
@@ -43,7 +98,12 @@ int main(int argc, char** argv) {
   app.add_option("--deformed", deformed_path, "also write the scene deformed by the fitted cage");
   app.add_option("--fixed", fixed,
                  "vertices held where they are (a region as cageedit --region takes it); repeat to add");
-  app.add_option("--arap", fo.arap, "weight of the as-rigid-as-possible term (default 0.01)")
+  app.add_option("--arap", fo.arap, "weight of the as-rigid-as-possible term (default 10)")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--laplacian", fo.laplacian, "weight of the Laplacian (smoothness) of the displacement (default 0)")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--inversion", fo.inversion,
+                 "weight of the penalty on det J < 0.2 at the Gaussians, against folds (default 1; 0: off)")
       ->check(CLI::NonNegativeNumber);
   app.add_option("--weights", weights, "ARAP edge weights: uniform or cotangent")
       ->check(CLI::IsMember({"uniform", "cotangent"}));
@@ -53,10 +113,21 @@ int main(int argc, char** argv) {
   app.add_option("--sharpness", fo.sharpness,
                  "sharpen the render's alpha about 1/2 before comparing it with the masks (default 10; 0: off)")
       ->check(CLI::NonNegativeNumber);
-  app.add_option("--resolution", fo.resolution, "pixels along each view's longer side during the fit (default 64)")
+  app.add_option("--resolution", fo.resolution,
+                 "pixels along each view's longer side at the finest level (default 128)")
       ->check(CLI::Range(8, 4096));
-  app.add_option("--iterations", fo.iterations, "Levenberg–Marquardt iterations at most (default 30)")
+  app.add_option("--levels", fo.levels,
+                 "coarse to fine: fit at resolution/2^(levels-1) first, doubling up to --resolution (default 2)")
+      ->check(CLI::Range(1, 8));
+  app.add_option("--iterations", fo.iterations, "Levenberg–Marquardt iterations at most, per level (default 20)")
       ->check(CLI::Range(1, 10000));
+  app.add_option("--rounds", fo.rounds, "rounds per level, each picking the pixels and rim points again (default 4)")
+      ->check(CLI::Range(1, 100));
+  app.add_option("--boundary", fo.boundary,
+                 "weight of the boundary term: the render's rim pulled onto the masks' outlines (default 1; 0: off)")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--render-dir", render_dir,
+                 "write DIR/sheet_<view>.png: rest | target mask | fitted, the mask's outline drawn over the renders");
   app.add_option("--report", report_path, "write a JSON report here");
   tools::add_threads_option(app, threads);
   app.add_flag("-q,--quiet", quiet, "no progress lines");
@@ -91,6 +162,10 @@ int main(int argc, char** argv) {
     paths.write("-o", out);
     paths.write("--deformed", deformed_path);
     paths.write("--report", report_path);
+    const std::vector<std::string> sheet_names = tools::unique_frame_names(cameras);
+    if (!render_dir.empty())
+      for (const std::string& n : sheet_names)
+        paths.write("--render-dir sheet", fs::path(render_dir) / ("sheet_" + n + ".png"));
     paths.check();
     const tools::ThreadLimit limit(threads);
     const Gaussians scene = tools::doing("reading " + scene_path, [&] { return read_gaussians(scene_path); });
@@ -109,15 +184,20 @@ int main(int argc, char** argv) {
       }
     }
     if (!quiet)
-      fo.progress = [](int it, double cost) { std::fprintf(stderr, "cagefit: iteration %d, cost %.6g\n", it, cost); };
+      fo.progress = [](const optim::CageFitProgress& p) {
+        std::fprintf(stderr, "cagefit: level %d/%d (%d px), round %d/%d, iteration %d, cost %.6g\n", p.level + 1,
+                     p.levels, p.resolution, p.round + 1, p.rounds, p.iteration, p.cost);
+      };
     const optim::CageFitResult r = optim::fit_cage_to_masks(scene, cage, cameras, masks, fo);
     write_mesh(out, r.fitted);
-    if (!deformed_path.empty()) {
+    nlohmann::json sheets = nlohmann::json::array();
+    if (!deformed_path.empty() || !render_dir.empty()) {
       Gaussians g = scene;
       CageDeformer d(cage);
       d.bind(g);
       d.deform(r.fitted, g);
-      write_gaussians(deformed_path, g);
+      if (!deformed_path.empty()) write_gaussians(deformed_path, g);
+      if (!render_dir.empty()) sheets = write_sheets(render_dir, scene, g, cameras, sheet_names, masks, fo.raster);
     }
     double before = 0, after = 0;
     for (std::size_t v = 0; v < r.iou_after.size(); ++v) before += r.iou_before[v], after += r.iou_after[v];
@@ -126,6 +206,15 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "cagefit: %zu view(s) at %d px, mean IoU %.4f -> %.4f in %d iterations (%.1f s; %s) -> %s\n",
                    cameras.size(), fo.resolution, before, after, r.iterations, r.seconds, r.termination.c_str(),
                    out.c_str());
+    nlohmann::json levels = nlohmann::json::array();
+    for (const optim::CageFitLevel& l : r.levels)
+      levels.push_back({{"resolution", l.resolution},
+                        {"residual_pixels", l.residual_pixels},
+                        {"rim_points", l.rim_points},
+                        {"iterations", l.iterations},
+                        {"cost_per_iteration", l.cost},
+                        {"termination", l.termination},
+                        {"seconds", l.seconds}});
     if (!report_path.empty()) {
       nlohmann::json views = nlohmann::json::array();
       for (std::size_t v = 0; v < cameras.size(); ++v)
@@ -140,13 +229,18 @@ int main(int argc, char** argv) {
                                         {"views", views},
                                         {"mean_iou_before", before},
                                         {"mean_iou_after", after},
-                                        {"cost_per_iteration", r.cost},
+                                        {"levels", levels},
                                         {"iterations", r.iterations},
-                                        {"residual_pixels", r.residual_pixels},
+                                        {"boundary_weight", fo.boundary},
                                         {"termination", r.termination},
                                         {"arap_weight", fo.arap},
                                         {"arap_energy", r.arap_energy},
+                                        {"laplacian_weight", fo.laplacian},
+                                        {"inversion_weight", fo.inversion},
+                                        {"det_j_min", r.det_min},
+                                        {"det_j_max", r.det_max},
                                         {"fixed_vertices", held},
+                                        {"sheets", sheets},
                                         {"seconds", r.seconds}});
     }
     return 0;

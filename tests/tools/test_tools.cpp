@@ -1213,7 +1213,7 @@ TEST_CASE("cagefit fits a cage to masks of a moved scene, and to one sketch; its
                           d.path());
   INFO(fit.err);
   REQUIRE(fit.code == 0);
-  CHECK_THAT(fit.err, Catch::Contains("cagefit: iteration 1"));
+  CHECK_THAT(fit.err, Catch::Contains("cagefit: level 1/1 (40 px), round 4/4, iteration 1,"));
   const Mesh fitted = read_mesh(d / "fit.obj");
   REQUIRE(fitted.V.rows() == cage.V.rows());
   CHECK(fitted.F == cage.F);
