@@ -38,10 +38,8 @@ Image mask_of(const std::vector<float>& alpha, const Camera& cam) {
   return m;
 }
 
-Gaussians deformed(const Gaussians& rest, const Mesh& cage, const Mesh& target) {
+Gaussians deformed(CageDeformer& d, const Gaussians& rest, const Mesh& target) {
   Gaussians g = rest;
-  CageDeformer d(cage);
-  d.bind(g);
   d.deform(target, g);
   return g;
 }
@@ -65,7 +63,8 @@ int main(int argc, char** argv) {
   fo.sharpness = 10;
   int views = 8, threads = 0;
   double elevation = 20;
-  bool sketch = true;
+  bool sketch = true, orbit = true;
+  double sketch_arap = 3;
   app.add_option("--scene", scene_path, "the scene at rest")->required()->check(CLI::ExistingFile);
   app.add_option("--cage", cage_path, "its cage at rest")->required()->check(CLI::ExistingFile);
   app.add_option("--truth", truth_path, "the hidden target cage (same topology)")->required()->check(CLI::ExistingFile);
@@ -84,6 +83,13 @@ int main(int argc, char** argv) {
   app.add_option("--inversion", fo.inversion, "inversion weight (default as cagefit)")->check(CLI::NonNegativeNumber);
   app.add_option("--laplacian", fo.laplacian, "Laplacian weight (default as cagefit)")->check(CLI::NonNegativeNumber);
   app.add_option("--sketch", sketch, "also fit to the first view's mask alone (default true)");
+  app.add_option("--sketch-arap", sketch_arap, "ARAP weight of the sketch fit (default 3, as cagefit --sketch)")
+      ->check(CLI::NonNegativeNumber);
+  std::string solver = "auto";
+  app.add_option("--solver", solver, "auto, dense or cg (as cagefit)")->check(CLI::IsMember({"auto", "dense", "cg"}));
+  app.add_option("--orbit", orbit, "fit to every view's mask (default true)");
+  app.add_option("--sketch-depth", fo.sketch_depth, "sketch: weight of depth displacement (default as cagefit)")
+      ->check(CLI::NonNegativeNumber);
   app.add_option("--report", report_path, "write a JSON report here");
   tools::add_threads_option(app, threads);
   return tools::run_tool("fitbench", argc, argv, app, [&]() -> int {
@@ -94,10 +100,15 @@ int main(int argc, char** argv) {
     paths.write("--report", report_path);
     paths.check();
     const tools::ThreadLimit limit(threads);
+    fo.solver = solver == "dense" ? optim::CageFitOptions::Solver::Dense
+                : solver == "cg"  ? optim::CageFitOptions::Solver::ConjugateGradients
+                                  : optim::CageFitOptions::Solver::Auto;
     const Gaussians rest = read_gaussians(scene_path);
     const Mesh cage = read_mesh(cage_path), truth = read_mesh(truth_path);
     fo.raster.antialiased = marked_mip_splatting(rest);
-    const Gaussians target = deformed(rest, cage, truth);
+    CageDeformer deformer(cage);
+    deformer.bind(rest);
+    const Gaussians target = deformed(deformer, rest, truth);
     // Mask views on an orbit; judging views between them in azimuth and higher.
     OrbitOptions oo;
     oo.count = 2 * views;
@@ -117,7 +128,7 @@ int main(int argc, char** argv) {
                 "judge rest", "judge fit", "RMS/diag", "rest RMS", "det min", "s");
     auto judge = [&](const char* mode, const std::vector<Camera>& cams, const std::vector<Image>& ms) {
       const optim::CageFitResult r = optim::fit_cage_to_masks(rest, cage, cams, ms, fo);
-      const Gaussians fitted = deformed(rest, cage, r.fitted);
+      const Gaussians fitted = deformed(deformer, rest, r.fitted);
       std::vector<double> judge_rest, judge_fit;
       for (const Camera& c : judge_cams) {
         const std::vector<float> t = alpha_of(target, c, fo.raster);
@@ -162,8 +173,12 @@ int main(int argc, char** argv) {
                       {"levels", levels},
                       {"seconds", r.seconds}});
     };
-    judge("orbit", fit_cams, masks);
-    if (sketch) judge("sketch", {fit_cams.front()}, {masks.front()});
+    if (orbit) judge("orbit", fit_cams, masks);
+    const double orbit_arap = fo.arap;
+    if (sketch) {
+      fo.arap = sketch_arap;
+      judge("sketch", {fit_cams.front()}, {masks.front()});
+    }
     if (!report_path.empty())
       tools::write_report(report_path, {{"scene", scene_path},
                                         {"cage", cage_path},
@@ -171,7 +186,8 @@ int main(int argc, char** argv) {
                                         {"resolution", fo.resolution},
                                         {"levels", fo.levels},
                                         {"iterations_per_level", fo.iterations},
-                                        {"arap", fo.arap},
+                                        {"arap", orbit_arap},
+                                        {"sketch_arap", sketch_arap},
                                         {"boundary", fo.boundary},
                                         {"inversion", fo.inversion},
                                         {"rows", rows}});

@@ -150,21 +150,35 @@ CageFitResult fit_cage_to_masks(const Gaussians& rest, const Mesh& cage, const s
     r.iou_before.push_back(silhouette_iou(scene.alpha_image(cage.V, static_cast<int>(v)), fine_masks[v]));
 
   Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> P = cage.V;
+  const double diag = (cage.V.colwise().maxCoeff() - cage.V.colwise().minCoeff()).norm();
   std::vector<Eigen::Vector4d> q(static_cast<std::size_t>(P.rows()), Eigen::Vector4d(1, 0, 0, 0));
   const std::vector<ArapEdge> edges = o.arap > 0 ? arap_edges(cage, o.weights) : std::vector<ArapEdge>{};
   std::vector<std::vector<int>> neighbours(static_cast<std::size_t>(cage.V.rows()));
   if (o.laplacian > 0)
     for (const ArapEdge& e : arap_edges(cage, EdgeWeights::Uniform))
       neighbours[static_cast<std::size_t>(e.i)].push_back(e.j);
-  // The inversion samples: Gaussians the cage moves, evenly strided, 2000 at most.
-  std::vector<std::uint32_t> samples;
-  if (o.inversion > 0) {
-    std::vector<std::uint32_t> moving;
+  // The inversion samples, picked again each round: 1000 of the Gaussians the cage moves, evenly
+  // strided, and the 1000 with the smallest det J as the round starts (where a fold would begin:
+  // near the cage, where the coordinates' gradients are large).
+  std::vector<std::uint32_t> moving;
+  if (o.inversion > 0)
     for (Eigen::Index i = 0; i < rest.size(); ++i)
       if (scene.binding().inside(i) >= 0.5f) moving.push_back(static_cast<std::uint32_t>(i));
-    const std::size_t stride = std::max<std::size_t>(1, (moving.size() + 1999) / 2000);
-    for (std::size_t k = 0; k < moving.size(); k += stride) samples.push_back(moving[k]);
-  }
+  auto inversion_samples = [&](const Eigen::MatrixX3d& V) {
+    std::vector<std::uint32_t> out;
+    if (moving.empty()) return out;
+    const std::size_t stride = std::max<std::size_t>(1, (moving.size() + 999) / 1000);
+    for (std::size_t k = 0; k < moving.size(); k += stride) out.push_back(moving[k]);
+    const std::vector<double> det = scene.determinants(V);
+    std::vector<std::uint32_t> low = moving;
+    const std::size_t keep = std::min<std::size_t>(1000, low.size());
+    std::partial_sort(low.begin(), low.begin() + static_cast<std::ptrdiff_t>(keep), low.end(),
+                      [&](std::uint32_t a, std::uint32_t b) { return det[a] < det[b] || (det[a] == det[b] && a < b); });
+    out.insert(out.end(), low.begin(), low.begin() + static_cast<std::ptrdiff_t>(keep));
+    std::sort(out.begin(), out.end());
+    out.erase(std::unique(out.begin(), out.end()), out.end());
+    return out;
+  };
   for (std::size_t l = 0; l < resolutions.size(); ++l) {
     const int res = resolutions[l];
     std::vector<Camera> views;
@@ -224,7 +238,14 @@ CageFitResult fit_cage_to_masks(const Gaussians& rest, const Mesh& cage, const s
             new LaplacianCost(cage.V.row(static_cast<Eigen::Index>(j)).transpose(), std::move(rest_n), o.laplacian),
             nullptr, b);
       }
-      if (!samples.empty()) problem.AddResidualBlock(new InversionCost(scene, samples, o.inversion), nullptr, blocks);
+      if (views.size() == 1 && o.sketch_depth > 0) {
+        const Eigen::Vector3d axis = views[0].R.row(2).transpose() * (64.0 / diag);
+        for (Eigen::Index j = 0; j < P.rows(); ++j)
+          problem.AddResidualBlock(new AxisDisplacementCost(cage.V.row(j).transpose(), axis, o.sketch_depth), nullptr,
+                                   P.row(j).data());
+      }
+      if (!moving.empty())
+        problem.AddResidualBlock(new InversionCost(scene, inversion_samples(start), o.inversion), nullptr, blocks);
       for (auto& qi : q)
         if (problem.HasParameterBlock(qi.data())) problem.SetManifold(qi.data(), new ceres::QuaternionManifold);
       for (std::size_t j = 0; j < o.fixed.size(); ++j)
@@ -235,6 +256,13 @@ CageFitResult fit_cage_to_masks(const Gaussians& rest, const Mesh& cage, const s
       // of pixels, JᵀJ (3V × 3V) and its Cholesky factor are cheaper than a QR of J, and the ARAP
       // term keeps the system well conditioned.
       so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
+      const bool cg = o.solver == CageFitOptions::Solver::ConjugateGradients ||
+                      (o.solver == CageFitOptions::Solver::Auto && cage.V.rows() > 500);
+      if (cg) {
+        so.linear_solver_type = ceres::CGNR;
+        so.preconditioner_type = ceres::JACOBI;
+        so.max_linear_solver_iterations = 200;
+      }
       so.max_num_iterations = std::max(1, o.iterations / o.rounds + (round < o.iterations % o.rounds ? 1 : 0));
       // Ceres' default first trust region (1e4) makes the first steps wild and rejected here, each
       // rejection a full evaluation of every view; a smaller one starts closer to a damped step.

@@ -2,9 +2,10 @@
 #include <sd/core/error.h>
 #include <sd/optim/silhouette_fit.h>
 #include <tbb/blocked_range.h>
-#include <tbb/parallel_reduce.h>
+#include <tbb/parallel_for.h>
 
 #include <Eigen/LU>
+#include <cmath>
 #include <limits>
 #include <string>
 
@@ -81,32 +82,32 @@ std::vector<float> SilhouetteScene::alpha_image(const Eigen::MatrixX3d& V, int v
   return a;
 }
 
-std::pair<double, double> SilhouetteScene::det_range(const Eigen::MatrixX3d& V) const {
+std::vector<double> SilhouetteScene::determinants(const Eigen::MatrixX3d& V) const {
   if (V.rows() != cage_.V.rows())
     throw InvalidInput("silhouette fit: " + std::to_string(V.rows()) + " vertices for a cage of " +
                        std::to_string(cage_.V.rows()));
   const Eigen::MatrixX3d delta = V - cage_.V;
   const CageBinding& b = binding();
-  using Range = std::pair<double, double>;
-  const Range none{std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity()};
-  const Range r = tbb::parallel_reduce(
-      tbb::blocked_range<Eigen::Index>(0, rest_.size(), 4096), none,
-      [&](const tbb::blocked_range<Eigen::Index>& range, Range acc) {
-        for (Eigen::Index i = range.begin(); i < range.end(); ++i) {
-          if (b.inside(i) < 0.5f) continue;
-          const float* c = b.coefficients(i);
-          Eigen::Matrix3d J = Eigen::Matrix3d::Identity();
-          for (Eigen::Index j = 0; j < delta.rows(); ++j)
-            J += delta.row(j).transpose() * Eigen::RowVector3d(c[4 * j + 1], c[4 * j + 2], c[4 * j + 3]);
-          const double d = J.determinant();
-          acc.first = std::min(acc.first, d), acc.second = std::max(acc.second, d);
-        }
-        return acc;
-      },
-      [](Range a, const Range& b2) {
-        return Range{std::min(a.first, b2.first), std::max(a.second, b2.second)};
-      });
-  return r.first <= r.second ? r : Range{1.0, 1.0};
+  std::vector<double> out(static_cast<std::size_t>(rest_.size()), std::numeric_limits<double>::quiet_NaN());
+  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, rest_.size(), 4096),
+                    [&](const tbb::blocked_range<Eigen::Index>& range) {
+                      for (Eigen::Index i = range.begin(); i < range.end(); ++i) {
+                        if (b.inside(i) < 0.5f) continue;
+                        const float* c = b.coefficients(i);
+                        Eigen::Matrix3d J = Eigen::Matrix3d::Identity();
+                        for (Eigen::Index j = 0; j < delta.rows(); ++j)
+                          J += delta.row(j).transpose() * Eigen::RowVector3d(c[4 * j + 1], c[4 * j + 2], c[4 * j + 3]);
+                        out[static_cast<std::size_t>(i)] = J.determinant();
+                      }
+                    });
+  return out;
+}
+
+std::pair<double, double> SilhouetteScene::det_range(const Eigen::MatrixX3d& V) const {
+  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+  for (double d : determinants(V))
+    if (!std::isnan(d)) lo = std::min(lo, d), hi = std::max(hi, d);
+  return lo <= hi ? std::pair{lo, hi} : std::pair{1.0, 1.0};
 }
 
 Gaussians SilhouetteScene::deformed(const Eigen::MatrixX3d& V) {

@@ -39,14 +39,22 @@ struct CageFitOptions {
   double arap = 10;
   EdgeWeights weights = EdgeWeights::Uniform;
   double laplacian = 0;  ///< weight of the uniform Laplacian of the displacement (LaplacianCost; 0: off)
-  /// Weight of the inversion penalty (InversionCost, det J < 0.2 at up to 2000 sampled
-  /// Gaussians; 0: off).
-  double inversion = 1.0;
+  /// Weight of the inversion penalty (InversionCost, det J < 0.2 at 2000 Gaussians per round:
+  /// 1000 strided, the 1000 of smallest det J; 0: off).
+  double inversion = 10.0;
+  /// With a single view (a sketch): weight of each vertex's displacement along the view's axis,
+  /// in units of 1/64 of the cage's bounding-box diagonal (depth the outline cannot show).
+  double sketch_depth = 1.0;
   double huber = 0;      ///< per-pixel Huber threshold on α − M (0: plain squares)
   double sharpness = 0;  ///< α sharpened about ½ before the comparison (SilhouetteCost; 0: off)
   /// Weight of the boundary term (rim points pulled onto the masks' outlines; 0: off) and its
   /// Huber threshold in 64-pixel units.
   double boundary = 1.0, boundary_huber = 2.0;
+  /// The linear solver of each Levenberg–Marquardt step: dense normal Cholesky (exact steps; JᵀJ
+  /// costs rows × (3V)²) or conjugate gradients on the normal equations (CGNR, Jacobi
+  /// preconditioner: inexact steps, J and Jᵀ products only, rows × 3V each). Auto: dense up to
+  /// 500 cage vertices, CGNR above, where forming JᵀJ would dominate each iteration.
+  enum class Solver { Auto, Dense, ConjugateGradients } solver = Solver::Auto;
   std::vector<bool> fixed;  ///< per cage vertex: held where it is (empty: none)
   RasterOptions raster;     ///< background unused; antialiasing as the scene's
   /// Called after each iteration (may be empty).

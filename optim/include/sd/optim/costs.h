@@ -41,6 +41,24 @@ class LaplacianCost final : public ceres::CostFunction {
   double s_;
 };
 
+/// A vertex's displacement along one direction: √w (v − v⁰)·a, one residual. With one view (a
+/// sketch) a is that view's axis: a single outline says nothing of depth, so the fit is asked
+/// to move the cage within the image plane.
+class AxisDisplacementCost final : public ceres::SizedCostFunction<1, 3> {
+ public:
+  AxisDisplacementCost(const Eigen::Vector3d& rest, const Eigen::Vector3d& axis, double weight)
+      : x_(rest), a_(std::sqrt(weight) * axis) {}
+  bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override {
+    residuals[0] = a_.dot(Eigen::Map<const Eigen::Vector3d>(parameters[0]) - x_);
+    if (jacobians && jacobians[0])
+      for (int k = 0; k < 3; ++k) jacobians[0][k] = a_(k);
+    return true;
+  }
+
+ private:
+  Eigen::Vector3d x_, a_;
+};
+
 class SilhouetteScene;
 
 /// Keeps the cage from turning the scene inside out: for sampled Gaussians k the deformation

@@ -42,6 +42,8 @@ class SilhouetteScene {
   /// The smallest and largest det J (the deformation gradient of the cage map at the rest
   /// centres) over the Gaussians the cage moves, for cage vertices V: a fold shows as det J ≤ 0.
   std::pair<double, double> det_range(const Eigen::MatrixX3d& V) const;
+  /// det J of every Gaussian for cage vertices V (NaN for those the cage does not move).
+  std::vector<double> determinants(const Eigen::MatrixX3d& V) const;
   /// The rest scene deformed to cage vertices V (SH of degree 0 only: colour beyond it is dropped).
   Gaussians deformed(const Eigen::MatrixX3d& V);
 
