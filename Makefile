@@ -80,6 +80,13 @@ bench: deps
 	  --along -1,-0.35,0 --center -0.6,1.0,0 --angle -50 -o $(BUILD)-native/fit/edit.obj --quiet)
 	@$(BUILD)-native/bin/fitbench --scene $(BUILD)-native/creature.ply --cage $(BUILD)-native/fit/cage.obj \
 	  --truth $(BUILD)-native/fit/edit.obj --name creature
+	@# And the real capture, its head twisted 35 degrees about the vertical as the hidden truth.
+	@! test -f ../shared/data/splats/bulba.ply || test -f $(BUILD)-native/fit/bulba_twist.obj || ( \
+	  $(BUILD)-native/bin/splatdeform ../shared/data/splats/bulba.ply --auto-cage 200 --export-cage $(BUILD)-native/fit/bulba_cage.obj --quiet && \
+	  $(BUILD)-native/bin/cageedit $(BUILD)-native/fit/bulba_cage.obj --op twist --region box:-1,0.07,-1,1,1,1 --axis y \
+	  --center 0.003,0.07,-0.011 --angle 35 -o $(BUILD)-native/fit/bulba_twist.obj --quiet)
+	@! test -f ../shared/data/splats/bulba.ply || $(BUILD)-native/bin/fitbench --scene ../shared/data/splats/bulba.ply \
+	  --cage $(BUILD)-native/fit/bulba_cage.obj --truth $(BUILD)-native/fit/bulba_twist.obj --name bulba
 
 clean:
 	rm -rf $(BUILD) $(BUILD)-native $(BUILD)-asan $(BUILD)-fuzz

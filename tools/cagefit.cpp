@@ -98,12 +98,18 @@ int main(int argc, char** argv) {
   app.add_option("--deformed", deformed_path, "also write the scene deformed by the fitted cage");
   app.add_option("--fixed", fixed,
                  "vertices held where they are (a region as cageedit --region takes it); repeat to add");
-  app.add_option("--arap", fo.arap, "weight of the as-rigid-as-possible term (default 10)")
+  app.add_option(
+         "--arap", fo.arap,
+         "weight of the as-rigid-as-possible term (default 10; 3 with --sketch, where one view's data weighs less)")
       ->check(CLI::NonNegativeNumber);
   app.add_option("--laplacian", fo.laplacian, "weight of the Laplacian (smoothness) of the displacement (default 0)")
       ->check(CLI::NonNegativeNumber);
   app.add_option("--inversion", fo.inversion,
-                 "weight of the penalty on det J < 0.2 at the Gaussians, against folds (default 1; 0: off)")
+                 "weight of the penalty on det J < 0.2 at the Gaussians, against folds (default 10; 0: off)")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option(
+         "--sketch-depth", fo.sketch_depth,
+         "with one view: weight of the vertices' motion along its axis, which an outline cannot show (default 1)")
       ->check(CLI::NonNegativeNumber);
   app.add_option("--weights", weights, "ARAP edge weights: uniform or cotangent")
       ->check(CLI::IsMember({"uniform", "cotangent"}));
@@ -128,6 +134,11 @@ int main(int argc, char** argv) {
       ->check(CLI::NonNegativeNumber);
   app.add_option("--render-dir", render_dir,
                  "write DIR/sheet_<view>.png: rest | target mask | fitted, the mask's outline drawn over the renders");
+  std::string solver = "auto";
+  app.add_option("--solver", solver,
+                 "each step's linear solver: dense (normal Cholesky, exact), cg (conjugate gradients, inexact, no JᵀJ) "
+                 "or auto (dense up to 500 cage vertices; default)")
+      ->check(CLI::IsMember({"auto", "dense", "cg"}));
   app.add_option("--report", report_path, "write a JSON report here");
   tools::add_threads_option(app, threads);
   app.add_flag("-q,--quiet", quiet, "no progress lines");
@@ -174,6 +185,10 @@ int main(int argc, char** argv) {
     std::vector<Image> masks;
     for (const fs::path& m : mask_paths)
       masks.push_back(tools::doing("reading " + m.string(), [&] { return read_image(m); }));
+    if (!sketch.empty() && app.count("--arap") == 0) fo.arap = 3;
+    fo.solver = solver == "dense" ? optim::CageFitOptions::Solver::Dense
+                : solver == "cg"  ? optim::CageFitOptions::Solver::ConjugateGradients
+                                  : optim::CageFitOptions::Solver::Auto;
     fo.weights = weights == "cotangent" ? optim::EdgeWeights::Cotangent : optim::EdgeWeights::Uniform;
     fo.raster.antialiased = marked_mip_splatting(scene);
     if (!fixed.empty()) {
@@ -231,6 +246,7 @@ int main(int argc, char** argv) {
                                         {"mean_iou_after", after},
                                         {"levels", levels},
                                         {"iterations", r.iterations},
+                                        {"solver", solver},
                                         {"boundary_weight", fo.boundary},
                                         {"termination", r.termination},
                                         {"arap_weight", fo.arap},

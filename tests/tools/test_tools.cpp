@@ -1209,7 +1209,8 @@ TEST_CASE("cagefit fits a cage to masks of a moved scene, and to one sketch; its
   write_cameras_json(d / "cameras.json", cams);
   const std::string base = (d / "scene.ply").string() + " --cage " + (d / "cage.obj").string() + " --cameras " + (d / "cameras.json").string();
   const test::ToolRun fit = run("cagefit " + base + " --masks " + (d / "masks").string() + " --resolution 40 -o " + (d / "fit.obj").string() +
-                              " --deformed " + (d / "fit.ply").string() + " --report " + (d / "fit.json").string(),
+                              " --deformed " + (d / "fit.ply").string() + " --report " + (d / "fit.json").string() +
+                              " --render-dir " + (d / "sheets").string(),
                           d.path());
   INFO(fit.err);
   REQUIRE(fit.code == 0);
@@ -1230,6 +1231,16 @@ TEST_CASE("cagefit fits a cage to masks of a moved scene, and to one sketch; its
   CHECK(rep["mean_iou_after"].get<double>() > rep["mean_iou_before"].get<double>());
   CHECK(rep["mean_iou_after"].get<double>() >= 0.97);
   CHECK(rep["views"].size() == 3);
+  CHECK(rep["det_j_min"].get<double>() > 0.2);  // no fold, no flattening for a translation
+  CHECK(rep["levels"].size() == 4);             // one level (the object is small), four rounds
+  CHECK(rep["levels"][0]["rim_points"].get<int>() > 0);
+  // Sheets: rest | mask | fitted per view, at least 256 pixels tall, three panels wide.
+  REQUIRE(rep["sheets"].size() == 3);
+  for (int v = 0; v < 3; ++v) {
+    const Image sheet = read_image(d / "sheets" / ("sheet_view" + std::to_string(v) + ".png"));
+    CHECK(sheet.height >= 256);
+    CHECK(sheet.width >= 3 * 256);
+  }
   // One sketch: the front view's mask alone.
   REQUIRE(run("cagefit " + base + " --sketch " + (d / "masks" / "view0.png").string() + " --view view0 --resolution 40 -o " +
                   (d / "sketch.obj").string() + " --quiet --report " + (d / "sketch.json").string(),
@@ -1253,6 +1264,14 @@ TEST_CASE("cagefit fits a cage to masks of a moved scene, and to one sketch; its
   fs::create_directories(d / "few");
   fs::copy_file(d / "masks" / "view0.png", d / "few" / "view0.png");
   fails("--masks " + (d / "few").string(), "no mask for camera 'view1'");
+  {  // an unreadable mask: named, nothing written
+    fs::create_directories(d / "broken");
+    for (const char* n : {"view0.png", "view1.png"}) fs::copy_file(d / "masks" / n, d / "broken" / n);
+    std::FILE* f = std::fopen((d / "broken" / "view2.png").string().c_str(), "wb");
+    std::fputs("not a png", f);
+    std::fclose(f);
+    fails("--masks " + (d / "broken").string(), "view2.png");
+  }
   write_image(d / "empty.png", Image(160, 144, 1, 0.0f));
   fails("--sketch " + (d / "empty.png").string() + " --view view0", "mask of camera 'view0': empty");
   write_image(d / "full.png", Image(160, 144, 1, 1.0f));
