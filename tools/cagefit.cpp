@@ -125,7 +125,7 @@ int main(int argc, char** argv) {
   app.add_option("--levels", fo.levels,
                  "coarse to fine: fit at resolution/2^(levels-1) first, doubling up to --resolution (default 2)")
       ->check(CLI::Range(1, 8));
-  app.add_option("--iterations", fo.iterations, "Levenberg–Marquardt iterations at most, per level (default 20)")
+  app.add_option("--iterations", fo.iterations, "Levenberg–Marquardt iterations at most, per level (default 30)")
       ->check(CLI::Range(1, 10000));
   app.add_option("--rounds", fo.rounds, "rounds per level, each picking the pixels and rim points again (default 4)")
       ->check(CLI::Range(1, 100));
@@ -137,7 +137,7 @@ int main(int argc, char** argv) {
   std::string solver = "auto";
   app.add_option("--solver", solver,
                  "each step's linear solver: dense (normal Cholesky, exact), cg (conjugate gradients, inexact, no JᵀJ) "
-                 "or auto (dense up to 500 cage vertices; default)")
+                 "or auto (cg above 500 cage vertices or 5000 residual rows, dense below; default)")
       ->check(CLI::IsMember({"auto", "dense", "cg"}));
   app.add_option("--report", report_path, "write a JSON report here");
   tools::add_threads_option(app, threads);

@@ -251,13 +251,16 @@ CageFitResult fit_cage_to_masks(const Gaussians& rest, const Mesh& cage, const s
       for (std::size_t j = 0; j < o.fixed.size(); ++j)
         if (o.fixed[j]) problem.SetParameterBlockConstant(P.row(static_cast<Eigen::Index>(j)).data());
       ceres::Solver::Options so;
-      // Dense normal equations: every residual depends on every vertex (mean value coordinates are
-      // global), so the Jacobian is dense; with a few hundred vertex coordinates against thousands
-      // of pixels, JᵀJ (3V × 3V) and its Cholesky factor are cheaper than a QR of J, and the ARAP
-      // term keeps the system well conditioned.
+      // The Jacobian is dense (mean value coordinates are global: every residual depends on every
+      // vertex). Dense normal equations: JᵀJ (3V × 3V) and its Cholesky factor are cheaper than a
+      // QR of the tall J; conjugate gradients (CGNR) need only products with J and Jᵀ.
       so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
+      // Auto: CGNR where JᵀJ would be costly to form — a big cage, or many residual rows (several
+      // views at full size); dense where the problem is small (a sketch), where exact steps
+      // converged further (see cage_fit.h).
       const bool cg = o.solver == CageFitOptions::Solver::ConjugateGradients ||
-                      (o.solver == CageFitOptions::Solver::Auto && cage.V.rows() > 500);
+                      (o.solver == CageFitOptions::Solver::Auto &&
+                       (cage.V.rows() > 500 || level.residual_pixels + level.rim_points > 5000));
       if (cg) {
         so.linear_solver_type = ceres::CGNR;
         so.preconditioner_type = ceres::JACOBI;

@@ -29,7 +29,7 @@ struct CageFitOptions {
   /// Coarse to fine: level l of L fits at resolution / 2^(L−1−l), skipped where that is under 16
   /// pixels or any view's mask would span fewer than 24 (too small to have an outline to follow).
   int levels = 2;
-  int iterations = 20;  ///< Levenberg–Marquardt iterations at most, per level
+  int iterations = 30;  ///< Levenberg–Marquardt iterations at most, per level
   /// Rounds per level: each picks the pixels and rim points again from the render at its start
   /// and runs its share of the level's iterations.
   int rounds = 4;
@@ -52,8 +52,10 @@ struct CageFitOptions {
   double boundary = 1.0, boundary_huber = 2.0;
   /// The linear solver of each Levenberg–Marquardt step: dense normal Cholesky (exact steps; JᵀJ
   /// costs rows × (3V)²) or conjugate gradients on the normal equations (CGNR, Jacobi
-  /// preconditioner: inexact steps, J and Jᵀ products only, rows × 3V each). Auto: dense up to
-  /// 500 cage vertices, CGNR above, where forming JᵀJ would dominate each iteration.
+  /// preconditioner: inexact steps, J and Jᵀ products only, rows × 3V each). Auto: CGNR for more
+  /// than 500 cage vertices or 5000 residual rows (several full views: on the creature's 8 views
+  /// it was both faster and more accurate than dense), dense below (a sketch, where exact steps
+  /// converged further).
   enum class Solver { Auto, Dense, ConjugateGradients } solver = Solver::Auto;
   std::vector<bool> fixed;  ///< per cage vertex: held where it is (empty: none)
   RasterOptions raster;     ///< background unused; antialiasing as the scene's
