@@ -11,6 +11,7 @@
 #include <cstdio>
 
 #include "cli.h"
+#include "fit.h"
 #include "paths.h"
 #include "spec.h"
 #include "view.h"
@@ -186,9 +187,7 @@ int main(int argc, char** argv) {
     for (const fs::path& m : mask_paths)
       masks.push_back(tools::doing("reading " + m.string(), [&] { return read_image(m); }));
     if (!sketch.empty() && app.count("--arap") == 0) fo.arap = 3;
-    fo.solver = solver == "dense" ? optim::CageFitOptions::Solver::Dense
-                : solver == "cg"  ? optim::CageFitOptions::Solver::ConjugateGradients
-                                  : optim::CageFitOptions::Solver::Auto;
+    fo.solver = tools::parse_fit_solver(solver);
     fo.weights = weights == "cotangent" ? optim::EdgeWeights::Cotangent : optim::EdgeWeights::Uniform;
     fo.raster.antialiased = marked_mip_splatting(scene);
     if (!fixed.empty()) {
@@ -221,15 +220,6 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "cagefit: %zu view(s) at %d px, mean IoU %.4f -> %.4f in %d iterations (%.1f s; %s) -> %s\n",
                    cameras.size(), fo.resolution, before, after, r.iterations, r.seconds, r.termination.c_str(),
                    out.c_str());
-    nlohmann::json levels = nlohmann::json::array();
-    for (const optim::CageFitLevel& l : r.levels)
-      levels.push_back({{"resolution", l.resolution},
-                        {"residual_pixels", l.residual_pixels},
-                        {"rim_points", l.rim_points},
-                        {"iterations", l.iterations},
-                        {"cost_per_iteration", l.cost},
-                        {"termination", l.termination},
-                        {"seconds", l.seconds}});
     if (!report_path.empty()) {
       nlohmann::json views = nlohmann::json::array();
       for (std::size_t v = 0; v < cameras.size(); ++v)
@@ -244,7 +234,7 @@ int main(int argc, char** argv) {
                                         {"views", views},
                                         {"mean_iou_before", before},
                                         {"mean_iou_after", after},
-                                        {"levels", levels},
+                                        {"levels", tools::fit_levels_json(r)},
                                         {"iterations", r.iterations},
                                         {"solver", solver},
                                         {"boundary_weight", fo.boundary},

@@ -17,6 +17,7 @@
 #include <cstdio>
 
 #include "cli.h"
+#include "fit.h"
 #include "paths.h"
 #include "view.h"
 
@@ -100,9 +101,7 @@ int main(int argc, char** argv) {
     paths.write("--report", report_path);
     paths.check();
     const tools::ThreadLimit limit(threads);
-    fo.solver = solver == "dense" ? optim::CageFitOptions::Solver::Dense
-                : solver == "cg"  ? optim::CageFitOptions::Solver::ConjugateGradients
-                                  : optim::CageFitOptions::Solver::Auto;
+    fo.solver = tools::parse_fit_solver(solver);
     const Gaussians rest = read_gaussians(scene_path);
     const Mesh cage = read_mesh(cage_path), truth = read_mesh(truth_path);
     fo.raster.antialiased = marked_mip_splatting(rest);
@@ -142,15 +141,7 @@ int main(int argc, char** argv) {
       }
       const double rms = std::sqrt(se / double(rest.size())) / diag,
                    rms_rest = std::sqrt(se_rest / double(rest.size())) / diag;
-      nlohmann::json levels = nlohmann::json::array();
-      for (const optim::CageFitLevel& l : r.levels)
-        levels.push_back({{"resolution", l.resolution},
-                          {"residual_pixels", l.residual_pixels},
-                          {"rim_points", l.rim_points},
-                          {"iterations", l.iterations},
-                          {"cost_first", l.cost.front()},
-                          {"cost_last", l.cost.back()},
-                          {"seconds", l.seconds}});
+      const nlohmann::json levels = tools::fit_levels_json(r);
       std::printf("%-10s %-7s %5zu %7d %9.4f %9.4f %9.4f %8.2f%% %8.2f%% %8.3f %6.1f\n", name.c_str(), mode,
                   cams.size(), r.iterations, mean(r.iou_after), mean(judge_rest), mean(judge_fit), 100 * rms,
                   100 * rms_rest, r.det_min, r.seconds);
