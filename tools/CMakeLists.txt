@@ -21,5 +21,5 @@ endforeach()
 # Cage fitting (Ceres, through sd::optim).
 foreach(tool cagefit fitbench)
   add_executable(${tool} ${tool}.cpp)
-  target_link_libraries(${tool} PRIVATE sd_toolsupport sd::optim)
+  target_link_libraries(${tool} PRIVATE sd_toolsupport sd::optim sd::radiance)
 endforeach()

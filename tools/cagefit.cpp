@@ -1,16 +1,24 @@
 // cagefit: fit a cage to silhouettes — masks from several views, or one sketched mask for one
 // view — so that the scene deformed by the fitted cage shows those outlines (sd::optim).
 #include <sd/core/cage/region.h>
+#include <sd/core/coords/binding.h>
+#include <sd/core/coords/nested.h>
 #include <sd/core/error.h>
+#include <sd/core/file.h>
 #include <sd/core/image/image.h>
 #include <sd/core/mesh/io.h>
 #include <sd/optim/cage_fit.h>
+#include <sd/radiance/nerf.h>
+#include <sd/radiance/warp.h>
 #include <sd/splat/cage_deformer.h>
 #include <sd/splat/scene_io.h>
 
 #include <cstdio>
+#include <functional>
+#include <optional>
 
 #include "cli.h"
+#include "edit_spec.h"
 #include "fit.h"
 #include "paths.h"
 #include "spec.h"
@@ -31,27 +39,31 @@ std::vector<std::uint8_t> outline_of(const std::vector<float>& m, int w, int h) 
   return out;
 }
 
-// A render of `g` with the outline drawn over it in magenta.
-Image render_with_outline(const Gaussians& g, const Camera& cam, const RasterOptions& o,
-                          const std::vector<std::uint8_t>& outline) {
-  Rasterizer raster;
-  RenderResult rr;
-  raster.render(g, cam, o, rr);
-  Image im(cam.width, cam.height, 3);
-  im.data.assign(rr.rgb.begin(), rr.rgb.end());
+// The outline drawn over an image in magenta.
+Image with_outline(Image im, const std::vector<std::uint8_t>& outline) {
   for (std::size_t p = 0; p < outline.size(); ++p)
     if (outline[p]) im.data[3 * p] = 1.0f, im.data[3 * p + 1] = 0.1f, im.data[3 * p + 2] = 0.9f;
   return im;
 }
 
-// DIR/sheet_<name>.png per view: the rest scene | the target mask | the fitted scene, the
+// A render of splats `g`.
+Image render_splats(const Gaussians& g, const Camera& cam, const RasterOptions& o) {
+  Rasterizer raster;
+  RenderResult rr;
+  raster.render(g, cam, o, rr);
+  Image im(cam.width, cam.height, 3);
+  im.data.assign(rr.rgb.begin(), rr.rgb.end());
+  return im;
+}
+
+// Renders the scene at rest (false) or fitted (true) for a camera.
+using SheetRender = std::function<Image(bool fitted, const Camera& cam)>;
+
+// DIR/sheet_<name>.png per view: the scene at the start | the target mask | the fitted scene, the
 // mask's outline over both renders, at 256 to 512 pixels along the longer side.
-nlohmann::json write_sheets(const fs::path& dir, const Gaussians& rest, const Gaussians& fitted,
-                            const std::vector<Camera>& cameras, const std::vector<std::string>& names,
-                            const std::vector<Image>& masks, const RasterOptions& raster) {
+nlohmann::json write_sheets(const fs::path& dir, const SheetRender& render, const std::vector<Camera>& cameras,
+                            const std::vector<std::string>& names, const std::vector<Image>& masks) {
   fs::create_directories(dir);
-  RasterOptions o = raster;
-  o.background = {0.12f, 0.12f, 0.14f};
   nlohmann::json files = nlohmann::json::array();
   for (std::size_t v = 0; v < cameras.size(); ++v) {
     const int side = std::max(cameras[v].width, cameras[v].height);
@@ -65,11 +77,59 @@ nlohmann::json write_sheets(const fs::path& dir, const Gaussians& rest, const Ga
       for (int c = 0; c < 3; ++c) mask.data[3 * p + c] = m[p];
     const fs::path path = dir / ("sheet_" + names[v] + ".png");
     write_image(path,
-                side_by_side({render_with_outline(rest, cam, o, line), mask, render_with_outline(fitted, cam, o, line)},
-                             {"rest", "target mask", "fitted"}));
+                side_by_side({with_outline(render(false, cam), line), mask, with_outline(render(true, cam), line)},
+                             {"start", "target mask", "fitted"}));
     files.push_back(path.string());
   }
   return files;
+}
+
+// `p` as the edit file at `out` should name it: relative to its folder where one can be formed.
+std::string path_from(const fs::path& out, const fs::path& p) {
+  const fs::path base = fs::absolute(out).parent_path();
+  const fs::path rel = fs::absolute(p).lexically_normal().lexically_relative(base);
+  return rel.empty() ? fs::absolute(p).string() : rel.generic_string();
+}
+
+// The cage files of the fitted edit file `out`: OUT_STEM.edit<k>.{inner,outer,target}.obj.
+fs::path edit_cage_path(const fs::path& out, std::size_t k, const char* what) {
+  return out.parent_path() / (out.stem().string() + ".edit" + std::to_string(k) + "." + what + ".obj");
+}
+
+// The fitted edit file: every edit's cages as they were used (auto-built and box cages written
+// out, so the file reproduces them exactly), the last edit's target the fitted cage. Scripted
+// targets of the other edits become their edited cages (an animation then interpolates them
+// linearly). Cage files first; the JSON last, atomically.
+void write_fitted_edit(const fs::path& out, const fs::path& scene, const tools::EditSpec& spec, const Mesh& fitted) {
+  nlohmann::json edits = nlohmann::json::array();
+  for (std::size_t k = 0; k < spec.edits.size(); ++k) {
+    const tools::EditSpecEntry& e = spec.edits[k];
+    Mesh target = e.inner;
+    target.V = k + 1 == spec.edits.size() ? fitted.V : e.target;
+    write_mesh(edit_cage_path(out, k, "inner"), e.inner);
+    write_mesh(edit_cage_path(out, k, "outer"), e.outer);
+    write_mesh(edit_cage_path(out, k, "target"), target);
+    edits.push_back({{"name", e.name},
+                     {"inner", path_from(out, edit_cage_path(out, k, "inner"))},
+                     {"outer", path_from(out, edit_cage_path(out, k, "outer"))},
+                     {"target", path_from(out, edit_cage_path(out, k, "target"))},
+                     {"mode", e.options.mode == NestedMode::Continuous ? "continuous" : "discrete"},
+                     {"coords", e.options.coords == Coords::Mvc ? "mvc" : "green"}});
+  }
+  nlohmann::json render;
+  const tools::EditSpecRender& r = spec.render;
+  if (r.cameras)
+    render["cameras"] = path_from(out, *r.cameras);
+  else
+    render["cameras"] = {{"orbit", r.orbit}, {"width", r.width}, {"height", r.height},
+                         {"up", r.up},       {"fov", r.fov_deg}, {"elevation", r.elevation_deg}};
+  render["background"] = r.background;
+  const nlohmann::json j = {{"splatdeform_edit", 1},
+                            {"scene", path_from(out, scene)},
+                            {"edits", edits},
+                            {"render", render},
+                            {"frames", spec.frames}};
+  write_file_atomic(out, j.dump(2) + "\n");
 }
 }  // namespace
 
@@ -78,24 +138,41 @@ int main(int argc, char** argv) {
       "Fit a cage to silhouettes: the scene deformed by the fitted cage shows the masks' outlines.\n"
       "  cagefit scene.ply --cage cage.obj --masks DIR --cameras cameras.json -o fitted.obj\n"
       "  cagefit scene.ply --cage cage.obj --sketch outline.png --view NAME --cameras cameras.json -o fitted.obj\n"
+      "  cagefit model.ngp --edit edit.json --masks DIR --cameras cameras.json -o fitted.json\n"
       "Masks: DIR/<camera name>.png for every camera (any 8-bit image of any size; its first channel at 128 or more is "
-      "inside). The fitted cage keeps the input's vertex order and faces (a splatdeform --target)."};
-  std::string scene_path, cage_path, masks_dir, cameras_path, sketch, view_name, out, deformed_path, report_path,
-      render_dir;
+      "inside). The fitted cage keeps the input's vertex order and faces (a splatdeform --target). With --edit, the "
+      "inner cage of the edit file's last edit is fitted (a splat scene or a radiance field, its density as "
+      "Gaussians) and -o is the fitted edit file, for nerfedit or splatdeform --edit."};
+  std::string scene_path, cage_path, edit_path, masks_dir, cameras_path, sketch, view_name, out, deformed_path,
+      report_path, render_dir;
   std::vector<std::string> fixed;
   optim::CageFitOptions fo;
   std::string weights = "uniform";
   int threads = 0;
-  bool quiet = false;
-  app.add_option("scene", scene_path, "the 3DGS scene at rest (PLY or .splat)")->required()->check(CLI::ExistingFile);
-  app.add_option("--cage", cage_path, "its cage at rest (OBJ, PLY, OFF)")->required()->check(CLI::ExistingFile);
+  bool quiet = false, from_rest = false;
+  int subdivisions = 1;
+  app.add_option("scene", scene_path,
+                 "the scene at rest: a 3DGS scene (PLY or .splat), or with --edit a radiance field (.ngp)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  app.add_option("--cage", cage_path, "its cage at rest (OBJ, PLY, OFF)")->check(CLI::ExistingFile);
+  app.add_option("--edit", edit_path,
+                 "instead of --cage: a nested-cage edit file; its last edit's inner cage is fitted (starting from "
+                 "its target), the earlier edits applied first")
+      ->check(CLI::ExistingFile);
+  app.add_flag("--from-rest", from_rest, "with --edit: start from the rest inner cage, not the edit's target");
+  app.add_option("--field-subdivisions", subdivisions,
+                 "with a radiance field: its density sampled at N^3 points per occupied cell as Gaussians (default 1)")
+      ->check(CLI::Range(1, 8));
   app.add_option("--masks", masks_dir, "folder of masks, one per camera")->check(CLI::ExistingDirectory);
   app.add_option("--cameras", cameras_path, "cameras.json or transforms.json of the masks")
       ->required()
       ->check(CLI::ExistingFile);
   app.add_option("--sketch", sketch, "one mask for one view (--view) instead of --masks")->check(CLI::ExistingFile);
   app.add_option("--view", view_name, "with --sketch: the camera it was drawn for (its name)");
-  app.add_option("-o,--out", out, "the fitted cage (OBJ keeps the vertex order)")->required();
+  app.add_option("-o,--out", out,
+                 "the fitted cage (OBJ keeps the vertex order); with --edit the fitted edit file (.json)")
+      ->required();
   app.add_option("--deformed", deformed_path, "also write the scene deformed by the fitted cage");
   app.add_option("--fixed", fixed,
                  "vertices held where they are (a region as cageedit --region takes it); repeat to add");
@@ -145,6 +222,15 @@ int main(int argc, char** argv) {
   app.add_flag("-q,--quiet", quiet, "no progress lines");
   return tools::run_tool("cagefit", argc, argv, app, [&]() -> int {
     if (masks_dir.empty() == sketch.empty()) throw InvalidInput("give either --masks DIR or --sketch FILE --view NAME");
+    if (cage_path.empty() == edit_path.empty()) throw InvalidInput("give either --cage FILE or --edit FILE");
+    const bool field = lower_extension(scene_path) == ".ngp";
+    if (field && edit_path.empty())
+      throw InvalidInput(scene_path + ": a radiance field is fitted through a nested-cage edit: give --edit FILE");
+    if (!edit_path.empty() && lower_extension(out) != ".json")
+      throw InvalidInput("-o " + out + ": with --edit the output is the fitted edit file (.json)");
+    if (field && !deformed_path.empty())
+      throw InvalidInput("--deformed writes a splat scene: render the fitted edit of a radiance field with nerfedit");
+    if (edit_path.empty() && from_rest) throw InvalidInput("--from-rest goes with --edit");
     if (!sketch.empty() && view_name.empty())
       throw InvalidInput("--sketch needs --view NAME (the camera it was drawn for)");
     if (sketch.empty() && !view_name.empty()) throw InvalidInput("--view goes with --sketch");
@@ -169,9 +255,25 @@ int main(int argc, char** argv) {
     tools::PathPlan paths;
     paths.read("scene", scene_path);
     paths.read("--cage", cage_path);
+    paths.read("--edit", edit_path);
     paths.read("--cameras", cameras_path);
     for (const fs::path& m : mask_paths) paths.read("mask", m);
     paths.write("-o", out);
+    if (!edit_path.empty()) {
+      // The fitted edit's cage files, one set per edit, must not replace what the edit file reads.
+      // (Errors in the file are read_edit_spec's to report, below.)
+      const nlohmann::json e = nlohmann::json::parse(read_text_file(edit_path), nullptr, false);
+      const std::size_t n = e.is_object() && e.contains("edits") && e["edits"].is_array() ? e["edits"].size() : 0;
+      for (std::size_t k = 0; k < n; ++k) {
+        for (const char* what : {"inner", "outer", "target"}) {
+          const nlohmann::json& c = e["edits"][k];
+          if (c.is_object() && c.contains(what) && c[what].is_string())
+            paths.read(std::string("--edit ") + what + " cage",
+                       fs::path(edit_path).parent_path() / c[what].get<std::string>());
+          paths.write("-o cage", edit_cage_path(out, k, what));
+        }
+      }
+    }
     paths.write("--deformed", deformed_path);
     paths.write("--report", report_path);
     const std::vector<std::string> sheet_names = tools::unique_frame_names(cameras);
@@ -180,16 +282,56 @@ int main(int argc, char** argv) {
         paths.write("--render-dir sheet", fs::path(render_dir) / ("sheet_" + n + ".png"));
     paths.check();
     const tools::ThreadLimit limit(threads);
-    const Gaussians scene = tools::doing("reading " + scene_path, [&] { return read_gaussians(scene_path); });
-    const Mesh cage = tools::doing("reading " + cage_path, [&] { return read_mesh(cage_path); });
-    if (cage.F.rows() == 0) throw InvalidInput(cage_path + ": no faces");
+    // The scene: a splat scene, or a radiance field whose density stands in as Gaussians.
+    std::optional<NerfModel> model;
+    Gaussians scene;
+    if (field)
+      model.emplace(tools::doing("loading " + scene_path, [&] { return NerfModel::load(scene_path); }));
+    else
+      scene = tools::doing("reading " + scene_path, [&] { return read_gaussians(scene_path); });
+    // With an edit: its last edit's inner cage is fitted, the earlier edits applied to the scene
+    // first; the edit's map is linear in its inner cage's vertices (NestedCageMap::bind).
+    std::optional<tools::EditSpec> spec;
+    Mesh cage;
+    Gaussians content;  // what the cage moves: the scene, or the field's density Gaussians
+    std::optional<CageBinding> binding;
+    if (!edit_path.empty()) {
+      const tools::SceneContent part = [&](const fs::path&, const Region& region) {
+        return tools::gaussians_in(field ? occupied_gaussians(*model) : scene, region);
+      };
+      spec = tools::doing("reading " + edit_path, [&] { return tools::read_edit_spec(edit_path, part); });
+      const tools::EditSpecEntry& last = spec->edits.back();
+      if (last.options.coords != Coords::Mvc)
+        throw InvalidInput(edit_path + ": " + last.where +
+                           ".coords: fitting an edit needs mean value coordinates (\"mvc\")");
+      cage = last.inner;
+      content =
+          field ? tools::doing("sampling the field's density", [&] { return density_gaussians(*model, subdivisions); })
+                : scene;
+      if (content.size() == 0) throw InvalidInput(scene_path + ": the field holds no density (no occupied cell)");
+      if (spec->edits.size() > 1) {
+        std::vector<NestedCageMap> earlier = tools::edit_maps(*spec);
+        earlier.pop_back();
+        tools::edit_gaussians(content, earlier);
+      }
+      const NestedCageMap rest_map(last.inner, last.inner.V, last.outer, last.options);
+      binding = tools::doing("binding the scene to " + last.where,
+                             [&] { return rest_map.bind(content.means.cast<double>()); });
+      if (!from_rest) fo.start = last.target;
+    } else {
+      cage = tools::doing("reading " + cage_path, [&] { return read_mesh(cage_path); });
+      if (cage.F.rows() == 0) throw InvalidInput(cage_path + ": no faces");
+      content = scene;
+    }
     std::vector<Image> masks;
     for (const fs::path& m : mask_paths)
       masks.push_back(tools::doing("reading " + m.string(), [&] { return read_image(m); }));
     if (!sketch.empty() && app.count("--arap") == 0) fo.arap = 3;
     fo.solver = tools::parse_fit_solver(solver);
     fo.weights = weights == "cotangent" ? optim::EdgeWeights::Cotangent : optim::EdgeWeights::Uniform;
-    fo.raster.antialiased = marked_mip_splatting(scene);
+    // (A field's density Gaussians are rendered with mip-splatting's opacity compensation, which
+    // keeps each one's footprint where the rasterizer's 0.3-pixel dilation outgrows it.)
+    fo.raster.antialiased = field || marked_mip_splatting(scene);
     if (!fixed.empty()) {
       fo.fixed.assign(static_cast<std::size_t>(cage.V.rows()), false);
       for (const std::string& r : fixed) {
@@ -202,52 +344,148 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "cagefit: level %d/%d (%d px), round %d/%d, iteration %d, cost %.6g\n", p.level + 1,
                      p.levels, p.resolution, p.round + 1, p.rounds, p.iteration, p.cost);
       };
-    const optim::CageFitResult r = optim::fit_cage_to_masks(scene, cage, cameras, masks, fo);
-    write_mesh(out, r.fitted);
+    const Eigen::MatrixX3d start = fo.start.size() ? fo.start : cage.V;
+    const optim::CageFitResult r =
+        binding ? optim::fit_cage_to_masks(content, cage, std::move(*binding), cameras, masks, fo)
+                : optim::fit_cage_to_masks(content, cage, cameras, masks, fo);
+    // An edit's maps with the last edit's inner cage at `target` (checked: a fitted cage that
+    // leaves its outer cage, or crosses it, is no edit).
+    auto maps_for = [&](const Eigen::MatrixX3d& target) {
+      std::vector<NestedCageMap> maps = tools::edit_maps(*spec);
+      const tools::EditSpecEntry& last = spec->edits.back();
+      try {
+        maps.back() = NestedCageMap(last.inner, target, last.outer, last.options);
+      } catch (const InvalidInput& e) {
+        throw InvalidInput(std::string("the fitted inner cage is not a valid edit (") + e.what() +
+                           "): grow the outer cage, hold vertices with --fixed or raise --arap");
+      }
+      return maps;
+    };
+    // A radiance field's own renders through the edit (nerfedit's warp): the fit saw its density
+    // as Gaussians, the IoU here is the field's.
+    struct FieldView {
+      FieldWarp warp;
+      OccupancyGrid occupancy;
+    };
+    auto field_view = [&](const Eigen::MatrixX3d& target) {
+      auto v = std::make_unique<FieldView>(FieldView{FieldWarp(maps_for(target)), OccupancyGrid(OccupancyOptions{})});
+      v->occupancy = edited_occupancy(*model, v->warp);
+      v->warp.use_grid(InverseGridOptions{}, &*model, &v->occupancy);
+      return v;
+    };
+    std::vector<double> field_before, field_after;
+    std::unique_ptr<FieldView> field_start, field_fitted;
+    if (spec) {
+      std::vector<NestedCageMap> check = maps_for(r.fitted.V);  // before anything is written
+      if (field) {
+        field_start = tools::doing("warping the field to the start", [&] { return field_view(start); });
+        field_fitted = tools::doing("warping the field to the fit", [&] { return field_view(r.fitted.V); });
+        for (std::size_t v = 0; v < cameras.size(); ++v) {
+          const Camera c = optim::scaled_camera(cameras[v], fo.resolution);
+          const std::vector<float> m = optim::resample_mask(masks[v], c.width, c.height);
+          const std::array<float, 3> bg{0, 0, 0};
+          field_before.push_back(
+              optim::silhouette_iou(model->render(c, bg, 0, &field_start->warp, &field_start->occupancy).alpha, m));
+          field_after.push_back(
+              optim::silhouette_iou(model->render(c, bg, 0, &field_fitted->warp, &field_fitted->occupancy).alpha, m));
+        }
+      }
+      write_fitted_edit(out, scene_path, *spec, r.fitted);
+    } else {
+      write_mesh(out, r.fitted);
+    }
     nlohmann::json sheets = nlohmann::json::array();
     if (!deformed_path.empty() || !render_dir.empty()) {
-      Gaussians g = scene;
-      CageDeformer d(cage);
-      d.bind(g);
-      d.deform(r.fitted, g);
-      if (!deformed_path.empty()) write_gaussians(deformed_path, g);
-      if (!render_dir.empty()) sheets = write_sheets(render_dir, scene, g, cameras, sheet_names, masks, fo.raster);
+      RasterOptions o = fo.raster;
+      o.background = {0.12f, 0.12f, 0.14f};
+      if (field) {
+        const SheetRender render = [&](bool fitted, const Camera& cam) {
+          const FieldView& v = fitted ? *field_fitted : *field_start;
+          const NerfModel::Render rr = model->render(cam, o.background, 0, &v.warp, &v.occupancy);
+          return rr.rgb;
+        };
+        sheets = write_sheets(render_dir, render, cameras, sheet_names, masks);
+      } else {
+        // The scene as the start and the fit leave it.
+        auto deformed = [&](const Eigen::MatrixX3d& V) {
+          Gaussians g = scene;
+          if (spec) {
+            tools::edit_gaussians(g, maps_for(V));
+          } else {
+            Mesh t = cage;
+            t.V = V;
+            CageDeformer d(cage);
+            d.bind(g);
+            d.deform(t, g);
+          }
+          return g;
+        };
+        const Gaussians fitted = deformed(r.fitted.V);
+        if (!deformed_path.empty()) write_gaussians(deformed_path, fitted);
+        if (!render_dir.empty()) {
+          const Gaussians at_start = deformed(start);
+          const SheetRender render = [&](bool f, const Camera& cam) {
+            return render_splats(f ? fitted : at_start, cam, o);
+          };
+          sheets = write_sheets(render_dir, render, cameras, sheet_names, masks);
+        }
+      }
     }
-    double before = 0, after = 0;
-    for (std::size_t v = 0; v < r.iou_after.size(); ++v) before += r.iou_before[v], after += r.iou_after[v];
-    before /= double(r.iou_after.size()), after /= double(r.iou_after.size());
+    auto mean = [](const std::vector<double>& x) {
+      double m = 0;
+      for (double t : x) m += t;
+      return x.empty() ? 0.0 : m / double(x.size());
+    };
+    const double before = mean(field ? field_before : r.iou_before), after = mean(field ? field_after : r.iou_after);
     if (!quiet)
-      std::fprintf(stderr, "cagefit: %zu view(s) at %d px, mean IoU %.4f -> %.4f in %d iterations (%.1f s; %s) -> %s\n",
-                   cameras.size(), fo.resolution, before, after, r.iterations, r.seconds, r.termination.c_str(),
-                   out.c_str());
+      std::fprintf(stderr,
+                   "cagefit: %zu view(s) at %d px, mean IoU %.4f -> %.4f%s in %d iterations (%.1f s; %s) -> %s\n",
+                   cameras.size(), fo.resolution, before, after, field ? " (the field's renders)" : "", r.iterations,
+                   r.seconds, r.termination.c_str(), out.c_str());
     if (!report_path.empty()) {
       nlohmann::json views = nlohmann::json::array();
-      for (std::size_t v = 0; v < cameras.size(); ++v)
-        views.push_back({{"camera", cameras[v].name}, {"iou_before", r.iou_before[v]}, {"iou_after", r.iou_after[v]}});
+      for (std::size_t v = 0; v < cameras.size(); ++v) {
+        nlohmann::json j = {{"camera", cameras[v].name},
+                            {"iou_before", field ? field_before[v] : r.iou_before[v]},
+                            {"iou_after", field ? field_after[v] : r.iou_after[v]}};
+        // (A field's fit works on its density as Gaussians: their IoU beside the field's own.)
+        if (field) j["gaussians_iou_before"] = r.iou_before[v], j["gaussians_iou_after"] = r.iou_after[v];
+        views.push_back(j);
+      }
       std::size_t held = 0;
       for (bool f : fo.fixed) held += f;
-      tools::write_report(report_path, {{"scene", scene_path},
-                                        {"cage", cage_path},
-                                        {"fitted", out},
-                                        {"mode", sketch.empty() ? "masks" : "sketch"},
-                                        {"resolution", fo.resolution},
-                                        {"views", views},
-                                        {"mean_iou_before", before},
-                                        {"mean_iou_after", after},
-                                        {"levels", tools::fit_levels_json(r)},
-                                        {"iterations", r.iterations},
-                                        {"solver", solver},
-                                        {"boundary_weight", fo.boundary},
-                                        {"termination", r.termination},
-                                        {"arap_weight", fo.arap},
-                                        {"arap_energy", r.arap_energy},
-                                        {"laplacian_weight", fo.laplacian},
-                                        {"inversion_weight", fo.inversion},
-                                        {"det_j_min", r.det_min},
-                                        {"det_j_max", r.det_max},
-                                        {"fixed_vertices", held},
-                                        {"sheets", sheets},
-                                        {"seconds", r.seconds}});
+      nlohmann::json report = {{"scene", scene_path},
+                               {"cage", cage_path},
+                               {"fitted", out},
+                               {"mode", sketch.empty() ? "masks" : "sketch"},
+                               {"resolution", fo.resolution},
+                               {"views", views},
+                               {"mean_iou_before", before},
+                               {"mean_iou_after", after},
+                               {"levels", tools::fit_levels_json(r)},
+                               {"iterations", r.iterations},
+                               {"solver", solver},
+                               {"boundary_weight", fo.boundary},
+                               {"termination", r.termination},
+                               {"arap_weight", fo.arap},
+                               {"arap_energy", r.arap_energy},
+                               {"laplacian_weight", fo.laplacian},
+                               {"inversion_weight", fo.inversion},
+                               {"det_j_min", r.det_min},
+                               {"det_j_max", r.det_max},
+                               {"fixed_vertices", held},
+                               {"sheets", sheets},
+                               {"seconds", r.seconds}};
+      if (spec) {
+        report["cage"] = nullptr;
+        report["edit"] = edit_path;
+        report["fitted_edit"] = spec->edits.back().where;
+        report["start"] = from_rest ? "rest" : "target";
+        report["scene_kind"] = field ? "radiance field" : "splats";
+        report["gaussians"] = content.size();
+        if (field) report["field_subdivisions"] = subdivisions;
+      }
+      tools::write_report(report_path, report);
     }
     return 0;
   });

@@ -10,6 +10,7 @@
 #include <cmath>
 #include <limits>
 #include <memory>
+#include <optional>
 #include <string>
 #include <tuple>
 
@@ -110,8 +111,25 @@ std::vector<std::vector<float>> level_masks(const std::vector<Camera>& views, co
 }
 }  // namespace
 
+namespace {
+CageFitResult fit(const Gaussians& rest, const Mesh& cage, std::optional<CageBinding> binding,
+                  const std::vector<Camera>& cameras, const std::vector<Image>& masks, const CageFitOptions& o);
+}  // namespace
+
 CageFitResult fit_cage_to_masks(const Gaussians& rest, const Mesh& cage, const std::vector<Camera>& cameras,
                                 const std::vector<Image>& masks, const CageFitOptions& o) {
+  return fit(rest, cage, std::nullopt, cameras, masks, o);
+}
+
+CageFitResult fit_cage_to_masks(const Gaussians& rest, const Mesh& cage, CageBinding binding,
+                                const std::vector<Camera>& cameras, const std::vector<Image>& masks,
+                                const CageFitOptions& o) {
+  return fit(rest, cage, std::move(binding), cameras, masks, o);
+}
+
+namespace {
+CageFitResult fit(const Gaussians& rest, const Mesh& cage, std::optional<CageBinding> binding,
+                  const std::vector<Camera>& cameras, const std::vector<Image>& masks, const CageFitOptions& o) {
   const auto t0 = std::chrono::steady_clock::now();
   if (cameras.empty()) throw InvalidInput("cage fit: no cameras");
   if (masks.size() != cameras.size())
@@ -120,6 +138,9 @@ CageFitResult fit_cage_to_masks(const Gaussians& rest, const Mesh& cage, const s
   if (!o.fixed.empty() && o.fixed.size() != static_cast<std::size_t>(cage.V.rows()))
     throw InvalidInput("cage fit: " + std::to_string(o.fixed.size()) + " fixed flags for " +
                        std::to_string(cage.V.rows()) + " vertices");
+  if (o.start.size() && (o.start.rows() != cage.V.rows() || !o.start.allFinite()))
+    throw InvalidInput("cage fit: a start of " + std::to_string(o.start.rows()) + " vertices for a cage of " +
+                       std::to_string(cage.V.rows()) + " (or not finite)");
   if (o.iterations < 1) throw InvalidInput("cage fit: at least one iteration");
   if (o.levels < 1) throw InvalidInput("cage fit: at least one level");
   if (o.rounds < 1) throw InvalidInput("cage fit: at least one round per level");
@@ -144,12 +165,14 @@ CageFitResult fit_cage_to_masks(const Gaussians& rest, const Mesh& cage, const s
     if (l == o.levels - 1 || (r >= 16 && extent * r / o.resolution >= 24)) resolutions.push_back(r);
   }
 
-  SilhouetteScene scene(rest, cage, fine, o.raster);
+  SilhouetteScene scene = binding ? SilhouetteScene(rest, cage, std::move(*binding), fine, o.raster)
+                                  : SilhouetteScene(rest, cage, fine, o.raster);
+  const Eigen::MatrixX3d start = o.start.size() ? o.start : cage.V;
   CageFitResult r;
   for (std::size_t v = 0; v < fine.size(); ++v)
-    r.iou_before.push_back(silhouette_iou(scene.alpha_image(cage.V, static_cast<int>(v)), fine_masks[v]));
+    r.iou_before.push_back(silhouette_iou(scene.alpha_image(start, static_cast<int>(v)), fine_masks[v]));
 
-  Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> P = cage.V;
+  Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> P = start;
   const double diag = (cage.V.colwise().maxCoeff() - cage.V.colwise().minCoeff()).norm();
   std::vector<Eigen::Vector4d> q(static_cast<std::size_t>(P.rows()), Eigen::Vector4d(1, 0, 0, 0));
   const std::vector<ArapEdge> edges = o.arap > 0 ? arap_edges(cage, o.weights) : std::vector<ArapEdge>{};
@@ -197,13 +220,13 @@ CageFitResult fit_cage_to_masks(const Gaussians& rest, const Mesh& cage, const s
       const auto tl = std::chrono::steady_clock::now();
       CageFitLevel level;
       level.resolution = res;
-      const Eigen::MatrixX3d start = P;
-      const Gaussians now = o.boundary > 0 ? scene.deformed(start) : Gaussians{};
+      const Eigen::MatrixX3d at_start = P;
+      const Gaussians now = o.boundary > 0 ? scene.deformed(at_start) : Gaussians{};
       ceres::Problem problem;
       std::vector<double*> blocks;
       for (Eigen::Index j = 0; j < P.rows(); ++j) blocks.push_back(P.row(j).data());
       for (std::size_t v = 0; v < views.size(); ++v) {
-        const std::vector<float> alpha = scene.alpha_image(start, static_cast<int>(v));
+        const std::vector<float> alpha = scene.alpha_image(at_start, static_cast<int>(v));
         const DistanceField render_field = signed_distance(alpha, views[v].width, views[v].height, pad);
         std::vector<std::uint32_t> pixels = band_pixels(render_field, mask_fields[v], std::max(3.0, res / 32.0));
         std::vector<float> values;
@@ -245,7 +268,7 @@ CageFitResult fit_cage_to_masks(const Gaussians& rest, const Mesh& cage, const s
                                    P.row(j).data());
       }
       if (!moving.empty())
-        problem.AddResidualBlock(new InversionCost(scene, inversion_samples(start), o.inversion), nullptr, blocks);
+        problem.AddResidualBlock(new InversionCost(scene, inversion_samples(at_start), o.inversion), nullptr, blocks);
       for (auto& qi : q)
         if (problem.HasParameterBlock(qi.data())) problem.SetManifold(qi.data(), new ceres::QuaternionManifold);
       for (std::size_t j = 0; j < o.fixed.size(); ++j)
@@ -299,5 +322,7 @@ CageFitResult fit_cage_to_masks(const Gaussians& rest, const Mesh& cage, const s
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return r;
 }
+
+}  // namespace
 
 }  // namespace sd::optim

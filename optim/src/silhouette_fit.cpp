@@ -11,24 +11,41 @@
 
 namespace sd::optim {
 
+// Colour plays no part in a silhouette: SH beyond the constant band (and unknown properties)
+// are dropped, so each deform skips their rotation.
+Gaussians SilhouetteScene::silhouette_only(const Gaussians& g) {
+  Gaussians out = g;
+  if (out.sh_degree > 0) {
+    out.sh = out.sh.leftCols(3).eval();
+    out.sh_degree = 0;
+  }
+  out.extras.clear();
+  return out;
+}
+
 SilhouetteScene::SilhouetteScene(const Gaussians& rest, const Mesh& rest_cage, std::vector<Camera> views,
                                  const RasterOptions& options)
-    : rest_(rest),
+    : rest_(silhouette_only(rest)),
       cage_(rest_cage),
       target_(rest_cage),
       views_(std::move(views)),
       options_(options),
       deformer_(rest_cage) {
   if (views_.empty()) throw InvalidInput("silhouette fit: no views");
-  // Colour plays no part in a silhouette: SH beyond the constant band (and unknown properties)
-  // are dropped, so each deform skips their rotation.
-  if (rest_.sh_degree > 0) {
-    rest_.sh = rest_.sh.leftCols(3).eval();
-    rest_.sh_degree = 0;
-  }
-  rest_.extras.clear();
   deformer_.bind(rest_);
   if (!deformer_.binding()) throw InvalidInput("silhouette fit: the scene's binding does not fit in memory");
+}
+
+SilhouetteScene::SilhouetteScene(const Gaussians& rest, const Mesh& rest_cage, CageBinding binding,
+                                 std::vector<Camera> views, const RasterOptions& options)
+    : rest_(silhouette_only(rest)),
+      cage_(rest_cage),
+      target_(rest_cage),
+      views_(std::move(views)),
+      options_(options),
+      deformer_(rest_cage) {
+  if (views_.empty()) throw InvalidInput("silhouette fit: no views");
+  deformer_.adopt(rest_, std::move(binding));
 }
 
 void SilhouetteScene::set_views(std::vector<Camera> views) {

@@ -165,6 +165,54 @@ Gaussians occupied_gaussians(const NerfModel& m) {
   return g;
 }
 
+Gaussians density_gaussians(const NerfModel& m, int sub, int threads) {
+  if (sub < 1 || sub > 16) throw InvalidInput("density Gaussians: subdivisions " + std::to_string(sub) + " not in 1..16");
+  const OccupancyGrid& grid = m.occupancy();
+  const int r = grid.resolution();
+  const int first = m.outer() ? r / 4 : 0, last = m.outer() ? r - r / 4 : r;  // the scene box's cells
+  std::vector<float> u;                                                        // unit-cube sample points
+  for (int k = first; k < last; ++k)
+    for (int j = first; j < last; ++j)
+      for (int i = first; i < last; ++i) {
+        if (!grid.occupied_cell(i, j, k)) continue;
+        for (int c = 0; c < sub; ++c)
+          for (int b = 0; b < sub; ++b)
+            for (int a = 0; a < sub; ++a) {
+              u.push_back((i + (a + 0.5f) / sub) / r);
+              u.push_back((j + (b + 0.5f) / sub) / r);
+              u.push_back((k + (c + 0.5f) / sub) / r);
+            }
+      }
+  const std::size_t n = u.size() / 3;
+  std::vector<float> sigma(n);
+  if (n) m.field().density(u.data(), n, sigma.data(), threads);
+  Eigen::Vector3d flo, fext;
+  m.unit_frame(flo, fext);
+  const double h = 1.0 / (double(r) * sub);  // sub-cell, unit cube
+  const double s = 0.6;                      // standard deviation in sub-cells
+  const double spread = 1.0 / (2 * M_PI * s * s);
+  std::vector<std::size_t> keep;
+  std::vector<float> alpha;
+  for (std::size_t p = 0; p < n; ++p) {
+    const double a = std::min(0.99, 1 - std::exp(-double(sigma[p]) * h * m.density_scale() * spread));
+    if (a >= 1.0 / 255) keep.push_back(p), alpha.push_back(static_cast<float>(a));
+  }
+  Gaussians g;
+  g.resize(static_cast<Eigen::Index>(keep.size()), 0);
+  for (std::size_t q = 0; q < keep.size(); ++q) {
+    const Eigen::Index i = static_cast<Eigen::Index>(q);
+    const float* x = &u[3 * keep[q]];
+    for (int a = 0; a < 3; ++a) {
+      g.means(i, a) = static_cast<float>(flo(a) + x[a] * fext(a));
+      g.log_scales(i, a) = static_cast<float>(std::log(s * h * fext(a)));
+    }
+    g.rotations.row(i) << 1, 0, 0, 0;
+    g.opacity_logits(i) = std::log(alpha[q] / (1 - alpha[q]));
+    g.sh.row(i).setConstant(0.5f);
+  }
+  return g;
+}
+
 OccupancyGrid edited_occupancy(const NerfModel& m, const FieldWarp& warp, std::size_t* left_box) {
   const OccupancyGrid& g = m.occupancy();
   const int r = g.resolution();

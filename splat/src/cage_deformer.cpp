@@ -137,6 +137,28 @@ const BindStats& CageDeformer::bind(const Gaussians& g) {
   return m.stats;
 }
 
+const BindStats& CageDeformer::adopt(const Gaussians& g, CageBinding binding) {
+  Impl& m = *impl_;
+  const auto t0 = Clock::now();
+  if (!m.mvc) throw InvalidInput("CageDeformer::adopt: a binding from elsewhere needs a mean value deformer");
+  if (binding.points() != g.size() || binding.basis() != m.rest.V.rows())
+    throw InvalidInput("CageDeformer::adopt: a binding of " + std::to_string(binding.points()) + " points over " +
+                       std::to_string(binding.basis()) + " basis elements for " + std::to_string(g.size()) +
+                       " Gaussians and a cage of " + std::to_string(m.rest.V.rows()) + " vertices");
+  const std::size_t n = static_cast<std::size_t>(g.size()), nb = static_cast<std::size_t>(binding.basis());
+  m.stats = {};
+  m.stats.gaussians = n;
+  m.stats.basis = nb;
+  m.stats.bytes = binding.bytes();
+  m.key = detail::binding_key(g, m.rest, m.o.coords);
+  m.chunk = n;
+  m.write_cache_on_deform = false;
+  m.whole = std::move(binding);
+  m.bound = true;
+  m.stats.seconds = since(t0);
+  return m.stats;
+}
+
 DeformStats CageDeformer::deform(const Mesh& target, Gaussians& g, const std::string& target_name) {
   Impl& m = *impl_;
   const auto t0 = Clock::now();

@@ -149,6 +149,19 @@ CageBinding CageBinding::bind(const GreenEvaluator& green, const Eigen::Ref<cons
   return bind_with(static_cast<std::size_t>(green.vertices() + green.faces()), points, progress, GreenEval{green});
 }
 
+namespace {
+struct FunctionEval {
+  const CageBinding::Evaluator& eval;
+  struct Work {};
+  double operator()(const Eigen::Vector3d& x, double* w, double* g, Work&) const { return eval(x, w, g); }
+};
+}  // namespace
+
+CageBinding CageBinding::bind(std::size_t basis, const Eigen::Ref<const Eigen::MatrixX3d>& points, const Evaluator& eval,
+                              const std::function<void(std::size_t, std::size_t)>& progress) {
+  return bind_with(basis, points, progress, FunctionEval{eval});
+}
+
 void CageBinding::map(Eigen::Index i, const Eigen::Vector3d& x, const Eigen::MatrixX3d& delta, Eigen::Vector3d& out,
                       Eigen::Matrix3d* J) const {
   const float* rec = data_.data() + record(i);

@@ -140,4 +140,30 @@ NestedCageMap::Inverse NestedCageMap::inverse(const Eigen::Vector3d& y) const {
   return g;
 }
 
+CageBinding NestedCageMap::bind(const Eigen::Ref<const Eigen::MatrixX3d>& points,
+                                const std::function<void(std::size_t, std::size_t)>& progress) const {
+  const Impl& m = *impl_;
+  if (m.o.coords != Coords::Mvc)
+    throw InvalidInput(m.o.name + ": binding an edit to fit its inner cage needs mean value coordinates (\"coords\": \"mvc\")");
+  const std::size_t nv = static_cast<std::size_t>(m.inner->mvc().vertices());
+  const std::size_t no = m.shell ? static_cast<std::size_t>(m.shell->mvc().vertices()) - nv : 0;
+  const CageBinding::Evaluator eval = [&m, nv, no](const Eigen::Vector3d& x, double* w, double* g) -> double {
+    thread_local MvcEvaluator::Scratch s;
+    thread_local std::vector<double> ws, gs;
+    std::fill(w, w + nv, 0.0), std::fill(g, g + 3 * nv, 0.0);
+    if (!m.in_box(x)) return 0;
+    // The inner piece where its classification says inside (as region() decides).
+    if (m.inner->mvc().evaluate(x, w, g, s, true) >= 0.5) return 1;
+    std::fill(w, w + nv, 0.0), std::fill(g, g + 3 * nv, 0.0);
+    if (!m.shell || !m.outer->inside(x)) return 0;
+    // The shell cage: the outer cage's vertices first, then the inner ones'.
+    ws.resize(no + nv), gs.resize(3 * (no + nv));
+    m.shell->mvc().evaluate(x, ws.data(), gs.data(), s);
+    std::copy(ws.begin() + static_cast<std::ptrdiff_t>(no), ws.end(), w);
+    std::copy(gs.begin() + static_cast<std::ptrdiff_t>(3 * no), gs.end(), g);
+    return 1;
+  };
+  return CageBinding::bind(nv, points, eval, progress);
+}
+
 }  // namespace sd

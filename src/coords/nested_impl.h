@@ -34,6 +34,7 @@ class CagePiece {
   }
 
   bool moves() const { return moves_; }
+  const MvcEvaluator& mvc() const { return *mvc_; }
   const Mesh& cage() const { return mvc_->cage(); }
 
   // Whether x is inside the cage (mean value coordinates' classification: ½ on it counts as inside).

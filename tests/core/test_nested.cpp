@@ -299,3 +299,58 @@ TEST_CASE("nested cages: a part turned about a pivot on its cage's end squeezes 
   INFO("det J down to " << det_min << ", " << squeezed << " samples below 0.2, at most " << worst_iterations << " iterations");
   CHECK(squeezed >= 3);  // (6: det J down to 0.09; without the pieces' Newton, y = (−0.37, 0.45, 0.01) did not converge)
 }
+
+TEST_CASE("nested cages: the edit's binding gives f and its Jacobian for any edited inner cage", "[core][coords][nested]") {
+  const Setup s;
+  const NestedMode mode = GENERATE(NestedMode::Continuous, NestedMode::Discrete);
+  INFO((mode == NestedMode::Continuous ? "continuous" : "discrete"));
+  NestedCageOptions o;
+  o.mode = mode;
+  Rng rng(11);
+  Eigen::MatrixX3d x(400, 3);
+  for (Eigen::Index k = 0; k < x.rows(); ++k) x.row(k) = random_point(rng, k % 3 == 0 ? 1.7 : 0.8).transpose();
+  // Bound once at rest (an identity edit), then evaluated for two other edited cages: the map
+  // is linear in the edited vertices, so the binding of the rest edit serves them all.
+  const NestedCageMap rest(s.inner, s.inner.V, s.outer, o);
+  const CageBinding b = rest.bind(x);
+  REQUIRE(b.points() == x.rows());
+  REQUIRE(b.basis() == s.inner.V.rows());
+  Eigen::MatrixX3d other = s.inner.V;
+  for (Eigen::Index j = 0; j < other.rows(); ++j) other(j, 1) += 0.05 * std::sin(3 * other(j, 0));
+  int inner = 0, shell = 0, outside = 0;
+  for (const Eigen::MatrixX3d* target : {&s.target, static_cast<const Eigen::MatrixX3d*>(&other)}) {
+    const NestedCageMap map(s.inner, *target, s.outer, o);
+    const Eigen::MatrixX3d delta = *target - s.inner.V;
+    for (Eigen::Index i = 0; i < x.rows(); ++i) {
+      const Eigen::Vector3d p = x.row(i).transpose();
+      Eigen::Matrix3d J_ref, J;
+      const Eigen::Vector3d y_ref = map.forward(p, &J_ref);
+      Eigen::Vector3d y;
+      b.map(i, p, delta, y, &J);
+      const NestedCageMap::Region r = map.region(p);
+      const bool moves = r == NestedCageMap::Region::Inner || (r == NestedCageMap::Region::Shell && mode == NestedMode::Continuous);
+      INFO("point " << i << " region " << static_cast<int>(r));
+      REQUIRE(b.inside(i) == (moves ? 1.0f : 0.0f));
+      if (!moves) {
+        REQUIRE(b.inside(i) == 0.0f);
+        ++outside;
+        continue;
+      }
+      (r == NestedCageMap::Region::Inner ? inner : shell)++;
+      // (float storage of the coordinates: ~1e-7 of the displacement)
+      REQUIRE((y - y_ref).norm() <= 1e-6 * s.outer.V.norm());
+      REQUIRE((J - J_ref).norm() <= 1e-4);
+    }
+  }
+  CHECK(inner > 20);
+  if (mode == NestedMode::Continuous) CHECK(shell > 50);
+  CHECK(outside > 20);
+}
+
+TEST_CASE("nested cages: binding an edit with Green coordinates is refused", "[core][coords][nested]") {
+  const Setup s;
+  NestedCageOptions o;
+  o.coords = Coords::Green;
+  const NestedCageMap map(s.inner, s.target, s.outer, o);
+  REQUIRE_THROWS_AS(map.bind(Eigen::MatrixX3d::Zero(1, 3)), InvalidInput);
+}

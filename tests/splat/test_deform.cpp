@@ -3,6 +3,7 @@
 
 #include <sd/core/coords/binding.h>
 #include <sd/core/coords/check.h>
+#include <sd/core/coords/nested.h>
 #include <sd/core/image/metrics.h>
 #include <sd/core/mesh/implicit.h>
 #include <sd/core/rng.h>
@@ -414,4 +415,40 @@ TEST_CASE("Green coordinates: a stretch keeps details conformal where mean value
   o.outside = Outside::Deform;
   Gaussians g = before;
   CHECK_THROWS_WITH(deform_gaussians(g, cage, target, o), Catch::Contains("inside the cage only"));
+}
+
+TEST_CASE("CageDeformer adopts a nested edit's binding: its deform is the edit's forward map", "[splat][deform]") {
+  Rng rng(8);
+  Mesh inner = test::sphere_cage(0.35);
+  inner.V *= 0.5;
+  const Mesh outer = box_mesh(Eigen::Vector3d::Constant(-2), Eigen::Vector3d::Constant(2));
+  Eigen::MatrixX3d target = inner.V;
+  target.rowwise() += Eigen::RowVector3d(0.12, -0.05, 0.08);
+  const Gaussians rest = scene(200, 40, rng);  // inside the inner cage, in the shell, and at 1.5
+  NestedCageOptions no;
+  no.mode = NestedMode::Continuous;
+  const NestedCageMap rest_map(inner, inner.V, outer, no), map(inner, target, outer, no);
+  CageDeformer d(inner);
+  d.adopt(rest, rest_map.bind(rest.means.cast<double>()));
+  REQUIRE(d.binding());
+  Mesh t = inner;
+  t.V = target;
+  Gaussians got = rest;
+  const DeformStats st = d.deform(t, got);
+  CHECK(st.moved == 240);  // every one is inside the outer cage: the inner part and the shell move
+  int in_part = 0;
+  for (Eigen::Index i = 0; i < rest.size(); ++i) {
+    const Eigen::Vector3d x = rest.means.row(i).cast<double>().transpose();
+    in_part += map.region(x) == NestedCageMap::Region::Inner;
+    INFO("Gaussian " << i);
+    CHECK((got.means.row(i).cast<double>().transpose() - map.forward(x)).norm() < 1e-5);
+  }
+  CHECK(in_part > 10);
+  CHECK(in_part < 200);
+  // A binding of other points, or over another basis, is refused.
+  Gaussians fewer = rest;
+  fewer.resize(10, 3);
+  CHECK_THROWS_WITH(d.adopt(rest, rest_map.bind(fewer.means.cast<double>())), Catch::Contains("10 points"));
+  CageDeformer other(outer);
+  CHECK_THROWS_WITH(other.adopt(rest, rest_map.bind(rest.means.cast<double>())), Catch::Contains("a cage of 8 vertices"));
 }

@@ -15,6 +15,10 @@
 #include <string>
 #include <vector>
 
+namespace sd {
+class CageBinding;
+}
+
 namespace sd::optim {
 
 /// Where a fit is, for progress lines: level (0-based) of the levels used, round of the rounds per
@@ -57,6 +61,9 @@ struct CageFitOptions {
   /// it was both faster and more accurate than dense), dense below (a sketch, where exact steps
   /// converged further).
   enum class Solver { Auto, Dense, ConjugateGradients } solver = Solver::Auto;
+  /// Where the fit starts (#V×3; empty: the rest cage). The regularisers still measure against
+  /// the rest cage: e.g. an edit's target refined from its rough pose.
+  Eigen::MatrixX3d start;
   std::vector<bool> fixed;  ///< per cage vertex: held where it is (empty: none)
   RasterOptions raster;     ///< background unused; antialiasing as the scene's
   /// Called after each iteration (may be empty).
@@ -102,5 +109,12 @@ double silhouette_iou(const std::vector<float>& alpha, const std::vector<float>&
 /// a fixed list of the wrong size.
 CageFitResult fit_cage_to_masks(const Gaussians& rest, const Mesh& cage, const std::vector<Camera>& cameras,
                                 const std::vector<Image>& masks, const CageFitOptions& options = {});
+
+/// The same with the scene bound elsewhere: `binding` (over `cage`'s vertices, covering `rest`)
+/// gives each Gaussian's coordinates — e.g. NestedCageMap::bind, to fit the inner cage of a
+/// nested edit (`cage` the rest inner cage; the fitted cage is the edit's target).
+CageFitResult fit_cage_to_masks(const Gaussians& rest, const Mesh& cage, CageBinding binding,
+                                const std::vector<Camera>& cameras, const std::vector<Image>& masks,
+                                const CageFitOptions& options = {});
 
 }  // namespace sd::optim

@@ -23,6 +23,11 @@ class SilhouetteScene {
   SilhouetteScene(const Gaussians& rest, const Mesh& rest_cage, std::vector<Camera> views,
                   const RasterOptions& options = {});
 
+  /// The same with coordinates computed elsewhere (CageDeformer::adopt): e.g. a nested edit's
+  /// binding over its inner cage (NestedCageMap::bind), `rest_cage` that inner cage.
+  SilhouetteScene(const Gaussians& rest, const Mesh& rest_cage, CageBinding binding, std::vector<Camera> views,
+                  const RasterOptions& options = {});
+
   const Mesh& rest_cage() const { return cage_; }
   const std::vector<Camera>& views() const { return views_; }
   const RasterOptions& options() const { return options_; }
@@ -48,6 +53,7 @@ class SilhouetteScene {
   Gaussians deformed(const Eigen::MatrixX3d& V);
 
  private:
+  static Gaussians silhouette_only(const Gaussians& g);
   void deform_to(const Eigen::MatrixX3d& V);  // (with the lock held)
   Gaussians rest_, current_;
   Mesh cage_, target_;

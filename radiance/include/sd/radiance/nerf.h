@@ -127,6 +127,9 @@ class NerfModel {
   std::array<float, 3> box_lo() const { return lo_; }
   std::array<float, 3> box_hi() const { return hi_; }
   int march_steps() const { return march_steps_; }
+  /// The factor from a unit-cube length to the σ·dt of compositing (1, or the world-length
+  /// density of checkpoints before version 3).
+  float density_scale() const { return density_scale_; }
   bool outer() const { return outer_; }
   /// Marching step in unit-cube units.
   float unit_step() const;

@@ -90,6 +90,19 @@ Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor> occupied_points(const N
 /// the field's content for the splat cage builder (edit files' auto inner cages).
 Gaussians occupied_gaussians(const NerfModel& model);
 
+/// The field's density as Gaussians, for silhouettes (cagefit of an edit on a field): in every
+/// occupied cell of the scene box, `subdivisions`³ sub-cell centres, each a round Gaussian of
+/// standard deviation 0.6 of the sub-cell size h whose opacity a = 1 − exp(−σ·h·h²/(2π·(0.6h)²))
+/// makes a lattice of them as opaque as the field along a ray (the optical depth σ·h per sub-cell
+/// of a ray, spread over the Gaussian's 2π s² footprint), capped at 0.99; those under 1/255 are
+/// left out. Render them antialiased (mip-splatting's opacity compensation): a Gaussian smaller
+/// than the rasterizer's 0.3-pixel dilation then keeps its footprint's integral, which the
+/// opacity above assumes. Pushed through an edit's forward map (splat deformation), their
+/// silhouette is the edited field's to within about a cell (IoU 0.95 at 64 pixels on a small
+/// trained field, tests); more subdivisions make Gaussians that fall under the rasterizer's
+/// 1/255 cut-off at low resolutions.
+Gaussians density_gaussians(const NerfModel& model, int subdivisions = 1, int threads = 0);
+
 /// The occupancy grid of the edited field: the model's, with every occupied cell inside an edit's
 /// reach pushed forward through the edits (see the file comment). `left_box`, when given, counts
 /// the occupied canonical cells the edits push (partly) out of the field's scene box: the

@@ -70,6 +70,12 @@ class CageDeformer {
   /// Binds the centres of `g` (its rest state) once. Reads the cache file when one is set and
   /// exists, writes it when it does not (for chunked scenes: during the first deform()).
   const BindStats& bind(const Gaussians& g);
+  /// Binds `g` (its rest state) with coordinates computed elsewhere instead — e.g.
+  /// NestedCageMap::bind, a nested edit's map, linear in its inner cage's vertices, so the
+  /// deformer's rest cage is that inner cage. `binding` must cover g's centres over a basis of
+  /// the rest cage's vertices (a mean value deformer; InvalidInput otherwise). No cache file is
+  /// read or written; deform() and the gradients then use it as their own.
+  const BindStats& adopt(const Gaussians& g, CageBinding binding);
   bool bound() const;
   const BindStats& bind_stats() const;
   /// The binding held in memory (null before bind() and for a chunked binding).

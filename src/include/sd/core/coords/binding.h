@@ -76,6 +76,12 @@ class CageBinding {
   /// The same with Green coordinates (basis: #V vertices then #F face normals).
   static CageBinding bind(const GreenEvaluator& green, const Eigen::Ref<const Eigen::MatrixX3d>& points,
                           const std::function<void(std::size_t, std::size_t)>& progress = {});
+  /// Coordinates from any evaluator over a basis of `basis` elements: eval(x, w, g) writes c_j(x)
+  /// to w[j] and ∇c_j(x) to g[3j, 3j + 3) and returns the inside flag (1, 0 or ½). Called from
+  /// several threads at once (keep scratch thread-local). E.g. NestedCageMap::bind.
+  using Evaluator = std::function<double(const Eigen::Vector3d& x, double* w, double* g)>;
+  static CageBinding bind(std::size_t basis, const Eigen::Ref<const Eigen::MatrixX3d>& points, const Evaluator& eval,
+                          const std::function<void(std::size_t, std::size_t)>& progress = {});
 
   Eigen::Index points() const { return n_; }
   Eigen::Index basis() const { return nv_; }

@@ -27,6 +27,7 @@
 /// default. Either kind can fold (det J ≤ 0) when the edit is large for the shell between the
 /// cages — 30° of turn next to a sphere did, 12° did not — and f then has no single inverse there;
 /// a larger outer cage spreads the deformation.
+#include <sd/core/coords/binding.h>
 #include <sd/core/coords/kind.h>
 #include <sd/core/mesh/mesh.h>
 
@@ -88,6 +89,17 @@ class NestedCageMap {
 
   /// Whether the edit moves anything (false when the edited inner cage is the rest one).
   bool moves() const;
+
+  /// The edit's coordinates at rest-space `points` as a binding over the inner cage's vertices,
+  /// so that f(x) = x + Σ_j c_j(x) Δ_j and its Jacobian I + Σ_j Δ_j ∇c_j(x)ᵀ for *any* edited
+  /// inner cage (Δ = edited − rest inner vertices; same cages and mode), to the binding's float
+  /// precision — f is linear in the edited vertices: inside the rest inner cage, the inner cage's
+  /// coordinates; in the shell (continuous mode), the shell cage's coordinates of the inner
+  /// vertices (the outer cage's do not move). The inside flag is 1 where f moves points (the inner
+  /// region; the shell too in continuous mode), 0 elsewhere. What fitting the inner cage of an
+  /// edit binds (cagefit --edit). Mean value coordinates only (InvalidInput for Green).
+  CageBinding bind(const Eigen::Ref<const Eigen::MatrixX3d>& points,
+                   const std::function<void(std::size_t, std::size_t)>& progress = {}) const;
 
  private:
   friend class NestedInverseGrid;
