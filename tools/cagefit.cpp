@@ -150,7 +150,7 @@ int main(int argc, char** argv) {
   std::string weights = "uniform";
   int threads = 0;
   bool quiet = false, from_rest = false;
-  int subdivisions = 1;
+  int subdivisions = 0;
   app.add_option("scene", scene_path,
                  "the scene at rest: a 3DGS scene (PLY or .splat), or with --edit a radiance field (.ngp)")
       ->required()
@@ -162,8 +162,9 @@ int main(int argc, char** argv) {
       ->check(CLI::ExistingFile);
   app.add_flag("--from-rest", from_rest, "with --edit: start from the rest inner cage, not the edit's target");
   app.add_option("--field-subdivisions", subdivisions,
-                 "with a radiance field: its density sampled at N^3 points per occupied cell as Gaussians (default 1)")
-      ->check(CLI::Range(1, 8));
+                 "with a radiance field: its density sampled at N^3 points per occupied cell as Gaussians (default 0: "
+                 "about a pixel each at --resolution, 1 to 4)")
+      ->check(CLI::Range(0, 8));
   app.add_option("--masks", masks_dir, "folder of masks, one per camera")->check(CLI::ExistingDirectory);
   app.add_option("--cameras", cameras_path, "cameras.json or transforms.json of the masks")
       ->required()
@@ -305,6 +306,7 @@ int main(int argc, char** argv) {
         throw InvalidInput(edit_path + ": " + last.where +
                            ".coords: fitting an edit needs mean value coordinates (\"mvc\")");
       cage = last.inner;
+      if (field && subdivisions == 0) subdivisions = tools::auto_subdivisions(*model, cameras, fo.resolution);
       content =
           field ? tools::doing("sampling the field's density", [&] { return density_gaussians(*model, subdivisions); })
                 : scene;
@@ -344,52 +346,15 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "cagefit: level %d/%d (%d px), round %d/%d, iteration %d, cost %.6g\n", p.level + 1,
                      p.levels, p.resolution, p.round + 1, p.rounds, p.iteration, p.cost);
       };
+    // A field: its own renders through the edit are what the masks are matched with (the
+    // density Gaussians give the Jacobians).
+    if (field) fo.actual = tools::field_silhouettes(*model, *spec);
     const Eigen::MatrixX3d start = fo.start.size() ? fo.start : cage.V;
     const optim::CageFitResult r =
         binding ? optim::fit_cage_to_masks(content, cage, std::move(*binding), cameras, masks, fo)
                 : optim::fit_cage_to_masks(content, cage, cameras, masks, fo);
-    // An edit's maps with the last edit's inner cage at `target` (checked: a fitted cage that
-    // leaves its outer cage, or crosses it, is no edit).
-    auto maps_for = [&](const Eigen::MatrixX3d& target) {
-      std::vector<NestedCageMap> maps = tools::edit_maps(*spec);
-      const tools::EditSpecEntry& last = spec->edits.back();
-      try {
-        maps.back() = NestedCageMap(last.inner, target, last.outer, last.options);
-      } catch (const InvalidInput& e) {
-        throw InvalidInput(std::string("the fitted inner cage is not a valid edit (") + e.what() +
-                           "): grow the outer cage, hold vertices with --fixed or raise --arap");
-      }
-      return maps;
-    };
-    // A radiance field's own renders through the edit (nerfedit's warp): the fit saw its density
-    // as Gaussians, the IoU here is the field's.
-    struct FieldView {
-      FieldWarp warp;
-      OccupancyGrid occupancy;
-    };
-    auto field_view = [&](const Eigen::MatrixX3d& target) {
-      auto v = std::make_unique<FieldView>(FieldView{FieldWarp(maps_for(target)), OccupancyGrid(OccupancyOptions{})});
-      v->occupancy = edited_occupancy(*model, v->warp);
-      v->warp.use_grid(InverseGridOptions{}, &*model, &v->occupancy);
-      return v;
-    };
-    std::vector<double> field_before, field_after;
-    std::unique_ptr<FieldView> field_start, field_fitted;
     if (spec) {
-      std::vector<NestedCageMap> check = maps_for(r.fitted.V);  // before anything is written
-      if (field) {
-        field_start = tools::doing("warping the field to the start", [&] { return field_view(start); });
-        field_fitted = tools::doing("warping the field to the fit", [&] { return field_view(r.fitted.V); });
-        for (std::size_t v = 0; v < cameras.size(); ++v) {
-          const Camera c = optim::scaled_camera(cameras[v], fo.resolution);
-          const std::vector<float> m = optim::resample_mask(masks[v], c.width, c.height);
-          const std::array<float, 3> bg{0, 0, 0};
-          field_before.push_back(
-              optim::silhouette_iou(model->render(c, bg, 0, &field_start->warp, &field_start->occupancy).alpha, m));
-          field_after.push_back(
-              optim::silhouette_iou(model->render(c, bg, 0, &field_fitted->warp, &field_fitted->occupancy).alpha, m));
-        }
-      }
+      tools::maps_with_last(*spec, r.fitted.V);  // checked before anything is written
       write_fitted_edit(out, scene_path, *spec, r.fitted);
     } else {
       write_mesh(out, r.fitted);
@@ -399,10 +364,12 @@ int main(int argc, char** argv) {
       RasterOptions o = fo.raster;
       o.background = {0.12f, 0.12f, 0.14f};
       if (field) {
-        const SheetRender render = [&](bool fitted, const Camera& cam) {
-          const FieldView& v = fitted ? *field_fitted : *field_start;
-          const NerfModel::Render rr = model->render(cam, o.background, 0, &v.warp, &v.occupancy);
-          return rr.rgb;
+        // The field's own renders through the edit at the start and fitted (nerfedit's warp).
+        const tools::FieldView at_start(*model, tools::maps_with_last(*spec, start)),
+            fitted(*model, tools::maps_with_last(*spec, r.fitted.V));
+        const SheetRender render = [&](bool f, const Camera& cam) {
+          const tools::FieldView& v = f ? fitted : at_start;
+          return model->render(cam, o.background, 0, &v.warp, &v.occupancy).rgb;
         };
         sheets = write_sheets(render_dir, render, cameras, sheet_names, masks);
       } else {
@@ -410,7 +377,7 @@ int main(int argc, char** argv) {
         auto deformed = [&](const Eigen::MatrixX3d& V) {
           Gaussians g = scene;
           if (spec) {
-            tools::edit_gaussians(g, maps_for(V));
+            tools::edit_gaussians(g, tools::maps_with_last(*spec, V));
           } else {
             Mesh t = cage;
             t.V = V;
@@ -436,7 +403,7 @@ int main(int argc, char** argv) {
       for (double t : x) m += t;
       return x.empty() ? 0.0 : m / double(x.size());
     };
-    const double before = mean(field ? field_before : r.iou_before), after = mean(field ? field_after : r.iou_after);
+    const double before = mean(r.iou_before), after = mean(r.iou_after);
     if (!quiet)
       std::fprintf(stderr,
                    "cagefit: %zu view(s) at %d px, mean IoU %.4f -> %.4f%s in %d iterations (%.1f s; %s) -> %s\n",
@@ -445,11 +412,11 @@ int main(int argc, char** argv) {
     if (!report_path.empty()) {
       nlohmann::json views = nlohmann::json::array();
       for (std::size_t v = 0; v < cameras.size(); ++v) {
-        nlohmann::json j = {{"camera", cameras[v].name},
-                            {"iou_before", field ? field_before[v] : r.iou_before[v]},
-                            {"iou_after", field ? field_after[v] : r.iou_after[v]}};
+        nlohmann::json j = {
+            {"camera", cameras[v].name}, {"iou_before", r.iou_before[v]}, {"iou_after", r.iou_after[v]}};
         // (A field's fit works on its density as Gaussians: their IoU beside the field's own.)
-        if (field) j["gaussians_iou_before"] = r.iou_before[v], j["gaussians_iou_after"] = r.iou_after[v];
+        if (field)
+          j["gaussians_iou_before"] = r.stand_in_iou_before[v], j["gaussians_iou_after"] = r.stand_in_iou_after[v];
         views.push_back(j);
       }
       std::size_t held = 0;

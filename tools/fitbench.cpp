@@ -3,7 +3,11 @@
 // fitted from its rest pose (sd::optim::fit_cage_to_masks), then judged on views the fit never saw
 // (IoU of the fitted scene's silhouette against the truth's, beside the rest scene's), by the RMS
 // distance of the fitted scene's Gaussian centres to the truth's, and by time. Also the single
-// sketch: the mask of one view alone.
+// sketch: the mask of one view alone. With --field and --edit, the same for a radiance field: the
+// edit file's last edit is the hidden truth, its inner cage fitted from rest through the field's
+// density Gaussians, judged on the field's own renders.
+#include <sd/core/coords/binding.h>
+#include <sd/core/coords/nested.h>
 #include <sd/core/error.h>
 #include <sd/core/image/image.h>
 #include <sd/core/mesh/io.h>
@@ -13,10 +17,13 @@
 #include <sd/splat/scene_io.h>
 #include <sd/splat/silhouette.h>
 
+#include <Eigen/LU>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 
 #include "cli.h"
+#include "edit_spec.h"
 #include "fit.h"
 #include "paths.h"
 #include "view.h"
@@ -51,6 +58,102 @@ double mean(const std::vector<double>& v) {
   return v.empty() ? 0 : s / double(v.size());
 }
 
+// The field case: masks of the field through the truth edit from an orbit, the inner cage fitted
+// from rest on the field's density Gaussians, judged on the field's renders from other views and
+// by the RMS distance of those Gaussians' centres pushed by the fitted and by the true edit.
+void field_case(const std::string& field_path, const std::string& edit_path, const std::string& name,
+                optim::CageFitOptions fo, int views, double elevation, int subdivisions) {
+  const NerfModel model = NerfModel::load(field_path);
+  const tools::SceneContent part = [&](const fs::path&, const Region& region) {
+    return tools::gaussians_in(occupied_gaussians(model), region);
+  };
+  const tools::EditSpec spec = tools::read_edit_spec(edit_path, part);
+  const tools::EditSpecEntry& last = spec.edits.back();
+
+  fo.raster.antialiased = true;
+  const tools::FieldView truth(model, tools::edit_maps(spec)), rest(model, tools::maps_with_last(spec, last.inner.V));
+  OrbitOptions oo;
+  oo.count = 2 * views;
+  oo.width = oo.height = fo.resolution;
+  oo.elevation_deg = elevation;
+  const auto points = occupied_points(model);
+  const std::vector<Camera> low = orbit_cameras(points, oo);
+  oo.elevation_deg = elevation + 15;
+  const std::vector<Camera> high = orbit_cameras(points, oo);
+  std::vector<Camera> fit_cams, judge_cams;
+  for (int k = 0; k < 2 * views; ++k) (k % 2 ? judge_cams : fit_cams).push_back(k % 2 ? high[k] : low[k]);
+  std::vector<Image> masks;
+  for (const Camera& c : fit_cams) masks.push_back(mask_of(truth.alpha(model, c), c));
+  if (subdivisions == 0) subdivisions = tools::auto_subdivisions(model, fit_cams, fo.resolution);
+  Gaussians content = density_gaussians(model, subdivisions);
+  if (spec.edits.size() > 1) {
+    std::vector<NestedCageMap> earlier = tools::edit_maps(spec);
+    earlier.pop_back();
+    tools::edit_gaussians(content, earlier);
+  }
+  const NestedCageMap rest_map(last.inner, last.inner.V, last.outer, last.options);
+  const Eigen::MatrixX3d x = content.means.cast<double>();
+  const CageBinding probe = rest_map.bind(x);  // (the fit binds its own copy)
+  const std::vector<NestedCageMap> truth_maps = tools::edit_maps(spec);
+  const double diag = (x.colwise().maxCoeff() - x.colwise().minCoeff()).norm();
+  // How well the density Gaussians stand for the field (at rest, the mask views), and the truth's
+  // own det J range at them.
+  std::vector<double> stand_in;
+  for (const Camera& c : fit_cams) {
+    SilhouetteRasterizer sr;
+    std::vector<float> a;
+    sr.alpha(content, c, fo.raster, a);
+    stand_in.push_back(optim::silhouette_iou(a, rest.alpha(model, c)));
+  }
+  double truth_det_min = 1;
+  const Eigen::MatrixX3d d_truth = last.target - last.inner.V;
+  for (Eigen::Index i = 0; i < x.rows(); ++i) {
+    if (probe.inside(i) < 0.5f) continue;
+    Eigen::Vector3d f;
+    Eigen::Matrix3d J;
+    probe.map(i, x.row(i).transpose(), d_truth, f, &J);
+    truth_det_min = std::min(truth_det_min, J.determinant());
+  }
+  std::printf("density Gaussians against the field at rest: IoU %.4f; the truth's det J min %.3f\n", mean(stand_in), truth_det_min);
+  std::printf("%-10s %-7s %5s %7s %9s %9s %9s %9s %9s %8s %6s  (a radiance field: %lld density Gaussians, %d^3 a cell)\n",
+              "case", "masks", "views", "it", "IoU fit", "judge rest", "judge fit", "RMS/diag", "rest RMS", "det min",
+              "s", static_cast<long long>(content.size()), subdivisions);
+  auto judge = [&](const char* mode, const std::vector<Camera>& cams, const std::vector<Image>& ms) {
+    const auto tf = std::chrono::steady_clock::now();
+    fo.actual = tools::field_silhouettes(model, spec);
+    const optim::CageFitResult r = optim::fit_cage_to_masks(content, last.inner, rest_map.bind(x), cams, ms, fo);
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - tf).count();
+    const tools::FieldView fitted(model, tools::maps_with_last(spec, r.fitted.V));
+    std::vector<double> mask_fit, judge_rest, judge_fit;
+    for (std::size_t v = 0; v < cams.size(); ++v) {
+      std::vector<float> m(ms[v].data.begin(), ms[v].data.end());
+      mask_fit.push_back(optim::silhouette_iou(fitted.alpha(model, cams[v]), m));
+    }
+    for (const Camera& c : judge_cams) {
+      const std::vector<float> t = truth.alpha(model, c);
+      judge_rest.push_back(optim::silhouette_iou(rest.alpha(model, c), t));
+      judge_fit.push_back(optim::silhouette_iou(fitted.alpha(model, c), t));
+    }
+    // The density Gaussians' centres through the fitted and the true last edit.
+    const Eigen::MatrixX3d d_fit = r.fitted.V - last.inner.V;
+    double se = 0, se_rest = 0;
+    for (Eigen::Index i = 0; i < x.rows(); ++i) {
+      const Eigen::Vector3d p = x.row(i).transpose(), t = truth_maps.back().forward(p);
+      Eigen::Vector3d f;
+      probe.map(i, p, d_fit, f, nullptr);
+      se += (f - t).squaredNorm(), se_rest += (p - t).squaredNorm();
+    }
+    const double rms = std::sqrt(se / double(x.rows())) / diag, rms_rest = std::sqrt(se_rest / double(x.rows())) / diag;
+    std::printf("%-10s %-7s %5zu %7d %9.4f %9.4f %9.4f %8.2f%% %8.2f%% %8.3f %6.1f\n", name.c_str(), mode, cams.size(),
+                r.iterations, mean(mask_fit), mean(judge_rest), mean(judge_fit), 100 * rms, 100 * rms_rest, r.det_min,
+                seconds);
+    std::fflush(stdout);
+  };
+  judge("orbit", fit_cams, masks);
+  fo.arap = 3;
+  judge("sketch", {fit_cams.front()}, {masks.front()});
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -58,7 +161,7 @@ int main(int argc, char** argv) {
       "Benchmark the cage fit: masks of a hidden ground-truth cage's deformation from an orbit of views, the rest cage "
       "fitted to them, judged on other views and against the truth's Gaussian centres; then one view's mask alone (a "
       "sketch)."};
-  std::string scene_path, cage_path, truth_path, report_path, name = "case";
+  std::string scene_path, cage_path, truth_path, report_path, name = "case", field_path, edit_path;
   optim::CageFitOptions fo;
   fo.resolution = 128;
   fo.sharpness = 10;
@@ -66,9 +169,13 @@ int main(int argc, char** argv) {
   double elevation = 20;
   bool sketch = true, orbit = true;
   double sketch_arap = 3;
-  app.add_option("--scene", scene_path, "the scene at rest")->required()->check(CLI::ExistingFile);
-  app.add_option("--cage", cage_path, "its cage at rest")->required()->check(CLI::ExistingFile);
-  app.add_option("--truth", truth_path, "the hidden target cage (same topology)")->required()->check(CLI::ExistingFile);
+  app.add_option("--scene", scene_path, "the scene at rest")->check(CLI::ExistingFile);
+  app.add_option("--cage", cage_path, "its cage at rest")->check(CLI::ExistingFile);
+  app.add_option("--truth", truth_path, "the hidden target cage (same topology)")->check(CLI::ExistingFile);
+  app.add_option("--field", field_path, "instead: a radiance field (.ngp) ...")->check(CLI::ExistingFile);
+  app.add_option("--edit", edit_path, "... and an edit file whose last edit is the hidden truth")->check(CLI::ExistingFile);
+  int subdivisions = 0;
+  app.add_option("--field-subdivisions", subdivisions, "density Gaussians per occupied cell, N^3 (as cagefit; 0: auto)")->check(CLI::Range(0, 8));
   app.add_option("--name", name, "names the case in the table");
   app.add_option("--views", views, "mask views on an orbit (default 8)")->check(CLI::Range(1, 64));
   app.add_option("--elevation", elevation,
@@ -94,6 +201,15 @@ int main(int argc, char** argv) {
   app.add_option("--report", report_path, "write a JSON report here");
   tools::add_threads_option(app, threads);
   return tools::run_tool("fitbench", argc, argv, app, [&]() -> int {
+    if (field_path.empty() != edit_path.empty()) throw InvalidInput("--field and --edit go together");
+    if (field_path.empty() && (scene_path.empty() || cage_path.empty() || truth_path.empty()))
+      throw InvalidInput("give --scene, --cage and --truth (or --field and --edit)");
+    fo.solver = tools::parse_fit_solver(solver);
+    if (!field_path.empty()) {
+      const tools::ThreadLimit limit(threads);
+      field_case(field_path, edit_path, name, fo, views, elevation, subdivisions);
+      return 0;
+    }
     tools::PathPlan paths;
     paths.read("--scene", scene_path);
     paths.read("--cage", cage_path);
@@ -101,7 +217,6 @@ int main(int argc, char** argv) {
     paths.write("--report", report_path);
     paths.check();
     const tools::ThreadLimit limit(threads);
-    fo.solver = tools::parse_fit_solver(solver);
     const Gaussians rest = read_gaussians(scene_path);
     const Mesh cage = read_mesh(cage_path), truth = read_mesh(truth_path);
     fo.raster.antialiased = marked_mip_splatting(rest);

@@ -168,9 +168,28 @@ CageFitResult fit(const Gaussians& rest, const Mesh& cage, std::optional<CageBin
   SilhouetteScene scene = binding ? SilhouetteScene(rest, cage, std::move(*binding), fine, o.raster)
                                   : SilhouetteScene(rest, cage, fine, o.raster);
   const Eigen::MatrixX3d start = o.start.size() ? o.start : cage.V;
+  // The actual silhouettes at V for `views` (the stand-in's own without CageFitOptions::actual,
+  // or where it gives none).
+  auto actual_alpha = [&](const Eigen::MatrixX3d& V, const std::vector<Camera>& views) {
+    std::vector<std::vector<float>> a;
+    if (o.actual) a = o.actual(V, views);
+    for (std::size_t v = 0; v < views.size(); ++v)
+      if (a.size() != views.size() || a[v].size() != static_cast<std::size_t>(views[v].width) * views[v].height) {
+        a.clear();
+        for (std::size_t w = 0; w < views.size(); ++w) a.push_back(scene.alpha_image(V, static_cast<int>(w)));
+        break;
+      }
+    return a;
+  };
   CageFitResult r;
-  for (std::size_t v = 0; v < fine.size(); ++v)
-    r.iou_before.push_back(silhouette_iou(scene.alpha_image(start, static_cast<int>(v)), fine_masks[v]));
+  {
+    const std::vector<std::vector<float>> a = actual_alpha(start, fine);
+    for (std::size_t v = 0; v < fine.size(); ++v) {
+      r.iou_before.push_back(silhouette_iou(a[v], fine_masks[v]));
+      if (o.actual)
+        r.stand_in_iou_before.push_back(silhouette_iou(scene.alpha_image(start, static_cast<int>(v)), fine_masks[v]));
+    }
+  }
 
   Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> P = start;
   const double diag = (cage.V.colwise().maxCoeff() - cage.V.colwise().minCoeff()).norm();
@@ -225,12 +244,19 @@ CageFitResult fit(const Gaussians& rest, const Mesh& cage, std::optional<CageBin
       ceres::Problem problem;
       std::vector<double*> blocks;
       for (Eigen::Index j = 0; j < P.rows(); ++j) blocks.push_back(P.row(j).data());
+      const std::vector<std::vector<float>> seen = o.actual ? actual_alpha(at_start, views) : std::vector<std::vector<float>>{};
       for (std::size_t v = 0; v < views.size(); ++v) {
         const std::vector<float> alpha = scene.alpha_image(at_start, static_cast<int>(v));
         const DistanceField render_field = signed_distance(alpha, views[v].width, views[v].height, pad);
-        std::vector<std::uint32_t> pixels = band_pixels(render_field, mask_fields[v], std::max(3.0, res / 32.0));
+        // With an actual silhouette: the pixels where it disagrees with the mask, and the mask
+        // values shifted by its difference from the stand-in's (see CageFitOptions::actual).
+        const DistanceField seen_field = o.actual ? signed_distance(seen[v], views[v].width, views[v].height, pad) : render_field;
+        std::vector<std::uint32_t> pixels = band_pixels(seen_field, mask_fields[v], std::max(3.0, res / 32.0));
         std::vector<float> values;
-        for (std::uint32_t p : pixels) values.push_back(target[v][p]);
+        for (std::uint32_t p : pixels)
+          values.push_back(o.actual ? static_cast<float>(target[v][p] - (sharpened_alpha(seen[v][p], o.sharpness) -
+                                                                         sharpened_alpha(alpha[p], o.sharpness)))
+                                    : target[v][p]);
         level.residual_pixels += pixels.size();
         problem.AddResidualBlock(new SilhouetteCost(scene, static_cast<int>(v), std::move(pixels), std::move(values),
                                                     unit * unit, o.huber, o.sharpness),
@@ -315,8 +341,14 @@ CageFitResult fit(const Gaussians& rest, const Mesh& cage, std::optional<CageBin
   r.fitted = cage;
   r.fitted.V = P;
   scene.set_views(fine);
-  for (std::size_t v = 0; v < fine.size(); ++v)
-    r.iou_after.push_back(silhouette_iou(scene.alpha_image(r.fitted.V, static_cast<int>(v)), fine_masks[v]));
+  {
+    const std::vector<std::vector<float>> a = actual_alpha(r.fitted.V, fine);
+    for (std::size_t v = 0; v < fine.size(); ++v) {
+      r.iou_after.push_back(silhouette_iou(a[v], fine_masks[v]));
+      if (o.actual)
+        r.stand_in_iou_after.push_back(silhouette_iou(scene.alpha_image(r.fitted.V, static_cast<int>(v)), fine_masks[v]));
+    }
+  }
   r.arap_energy = arap_energy(cage, r.fitted, arap_edges(cage, EdgeWeights::Uniform));
   std::tie(r.det_min, r.det_max) = scene.det_range(r.fitted.V);
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

@@ -40,15 +40,11 @@ bool SilhouetteCost::Evaluate(double const* const* parameters, double* residuals
   const std::size_t n = pixels_.size();
   std::vector<double> scale(n, s_);
   for (std::size_t p = 0; p < n; ++p) {
-    double a = alpha[p];
-    if (sharpness_ > 0) {
-      // σ(k(α − ½)) rescaled to map 0 → 0 and 1 → 1: the outline at α = ½ kept, the soft tails of
-      // the splats' edges (which binary masks do not have) made steep on both sides alike.
-      const double lo = 1 / (1 + std::exp(sharpness_ / 2)), hi = 1 / (1 + std::exp(-sharpness_ / 2));
-      const double sg = 1 / (1 + std::exp(-sharpness_ * (a - 0.5)));
-      a = (sg - lo) / (hi - lo);
-      scale[p] *= sharpness_ * sg * (1 - sg) / (hi - lo);
-    }
+    // (Sharpened: the outline at α = ½ kept, the soft tails of the splats' edges, which binary
+    // masks do not have, made steep on both sides alike.)
+    double da = 1;
+    const double a = sharpened_alpha(alpha[p], sharpness_, &da);
+    scale[p] *= da;
     const double r = a - double(mask_[p]);
     double out = s_ * r;
     if (huber_ > 0 && std::abs(r) > huber_) {

@@ -64,6 +64,16 @@ struct CageFitOptions {
   /// Where the fit starts (#V×3; empty: the rest cage). The regularisers still measure against
   /// the rest cage: e.g. an edit's target refined from its rough pose.
   Eigen::MatrixX3d start;
+  /// The silhouettes to match when the scene's Gaussians only stand in for them — e.g. a radiance
+  /// field's own renders through an edit, its density as the Gaussians (cagefit --edit on a
+  /// field). Given cage vertices and the views of a level, α of each view (or nothing, when those
+  /// vertices cannot be rendered: the stand-in's own α is then used). Each round then fits
+  /// α(V) + (α_actual(V_k) − α(V_k)) to the masks, V_k the vertices at the round's start (in the
+  /// sharpened space of `sharpness`): the Gaussians give the Jacobian and the change, the actual
+  /// render the level, so the rounds settle where the actual silhouette matches (a defect
+  /// correction). Pixels are picked where the actual render and the mask disagree; IoU before and
+  /// after are the actual renders'.
+  std::function<std::vector<std::vector<float>>(const Eigen::MatrixX3d& V, const std::vector<Camera>& views)> actual;
   std::vector<bool> fixed;  ///< per cage vertex: held where it is (empty: none)
   RasterOptions raster;     ///< background unused; antialiasing as the scene's
   /// Called after each iteration (may be empty).
@@ -85,6 +95,8 @@ struct CageFitLevel {
 struct CageFitResult {
   Mesh fitted;                                ///< the rest cage's faces, fitted vertices
   std::vector<double> iou_before, iou_after;  ///< per view, α ≥ ½ against the mask ≥ ½, at the finest resolution
+  /// With CageFitOptions::actual: the same of the Gaussians standing in (iou_* are the actual's).
+  std::vector<double> stand_in_iou_before, stand_in_iou_after;
   std::vector<CageFitLevel> levels;           ///< one entry per round of each level
   int iterations = 0;                         ///< all levels
   std::string termination;                    ///< the last level's

@@ -9,6 +9,7 @@
 #include <Eigen/Core>
 #include <cstdint>
 #include <memory>
+#include <cmath>
 #include <vector>
 
 namespace sd::optim {
@@ -76,6 +77,19 @@ class InversionCost final : public ceres::CostFunction {
   std::vector<Eigen::MatrixX3d> grad_;  // per sample: V × 3, ∇c_j
   double s_, tau_;
 };
+
+/// α sharpened about ½ by σ(k(α − ½)), rescaled to map 0 → 0 and 1 → 1 (k = 0: α itself); its
+/// derivative in `derivative` when given. What SilhouetteCost compares with the mask.
+inline double sharpened_alpha(double a, double k, double* derivative = nullptr) {
+  if (k <= 0) {
+    if (derivative) *derivative = 1;
+    return a;
+  }
+  const double lo = 1 / (1 + std::exp(k / 2)), hi = 1 / (1 + std::exp(-k / 2));
+  const double sg = 1 / (1 + std::exp(-k * (a - 0.5)));
+  if (derivative) *derivative = k * sg * (1 - sg) / (hi - lo);
+  return (sg - lo) / (hi - lo);
+}
 
 /// Soft-silhouette residuals of one view: for each chosen pixel p, √w (α_p − M_p) with α_p the
 /// render of the scene deformed by the cage, M_p the target mask (0..1); with `huber` > 0 each
