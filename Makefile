@@ -87,6 +87,9 @@ bench: deps
 	  --center 0.003,0.07,-0.011 --angle 35 -o $(BUILD)-native/fit/bulba_twist.obj --quiet)
 	@! test -f ../shared/data/splats/bulba.ply || $(BUILD)-native/bin/fitbench --scene ../shared/data/splats/bulba.ply \
 	  --cage $(BUILD)-native/fit/bulba_cage.obj --truth $(BUILD)-native/fit/bulba_twist.obj --name bulba
+	@# A radiance field: the nerfedit examples' head tilt and tail lift as hidden truths, their inner cages fitted.
+	@$(BUILD)-native/bin/fitbench --field $(BUILD)-native/nerf/creature.ngp --edit scenes/edits/creature_head_tilt.json --name head-tilt
+	@$(BUILD)-native/bin/fitbench --field $(BUILD)-native/nerf/creature.ngp --edit scenes/edits/creature_tail_lift.json --name tail-lift
 
 clean:
 	rm -rf $(BUILD) $(BUILD)-native $(BUILD)-asan $(BUILD)-fuzz

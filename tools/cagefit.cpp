@@ -179,7 +179,8 @@ int main(int argc, char** argv) {
                  "vertices held where they are (a region as cageedit --region takes it); repeat to add");
   app.add_option(
          "--arap", fo.arap,
-         "weight of the as-rigid-as-possible term (default 10; 3 with --sketch, where one view's data weighs less)")
+         "weight of the as-rigid-as-possible term (default 10; 30 with --edit; 3 with --sketch, where one view's "
+         "data weighs less)")
       ->check(CLI::NonNegativeNumber);
   app.add_option("--laplacian", fo.laplacian, "weight of the Laplacian (smoothness) of the displacement (default 0)")
       ->check(CLI::NonNegativeNumber);
@@ -328,7 +329,10 @@ int main(int argc, char** argv) {
     std::vector<Image> masks;
     for (const fs::path& m : mask_paths)
       masks.push_back(tools::doing("reading " + m.string(), [&] { return read_image(m); }));
-    if (!sketch.empty() && app.count("--arap") == 0) fo.arap = 3;
+    // ARAP: an edit's inner cage holds a part that moves mostly as a whole, and must stay a valid
+    // edit (30: at 10 the creature's tail lift folded its cage; the head tilt fitted closer at 30
+    // too); a sketch's single outline weighs less (3).
+    if (app.count("--arap") == 0) fo.arap = !sketch.empty() ? 3 : !edit_path.empty() ? 30 : fo.arap;
     fo.solver = tools::parse_fit_solver(solver);
     fo.weights = weights == "cotangent" ? optim::EdgeWeights::Cotangent : optim::EdgeWeights::Uniform;
     // (A field's density Gaussians are rendered with mip-splatting's opacity compensation, which
@@ -349,6 +353,8 @@ int main(int argc, char** argv) {
     // A field: its own renders through the edit are what the masks are matched with (the
     // density Gaussians give the Jacobians).
     if (field) fo.actual = tools::field_silhouettes(*model, *spec);
+    // An edit's inner cage stays a valid edit (inside its outer cage, not crossing itself).
+    if (spec) fo.valid = tools::valid_last_edit(*spec);
     const Eigen::MatrixX3d start = fo.start.size() ? fo.start : cage.V;
     const optim::CageFitResult r =
         binding ? optim::fit_cage_to_masks(content, cage, std::move(*binding), cameras, masks, fo)
@@ -404,6 +410,13 @@ int main(int argc, char** argv) {
       return x.empty() ? 0.0 : m / double(x.size());
     };
     const double before = mean(r.iou_before), after = mean(r.iou_after);
+    int cut = 0;
+    for (const optim::CageFitLevel& l : r.levels) cut += l.kept < 1;
+    if (!quiet && cut)
+      std::fprintf(stderr,
+                   "cagefit: %d round(s) cut back to keep the inner cage a valid edit (inside its outer cage, not "
+                   "crossing itself)\n",
+                   cut);
     if (!quiet)
       std::fprintf(stderr,
                    "cagefit: %zu view(s) at %d px, mean IoU %.4f -> %.4f%s in %d iterations (%.1f s; %s) -> %s\n",

@@ -62,7 +62,7 @@ double mean(const std::vector<double>& v) {
 // from rest on the field's density Gaussians, judged on the field's renders from other views and
 // by the RMS distance of those Gaussians' centres pushed by the fitted and by the true edit.
 void field_case(const std::string& field_path, const std::string& edit_path, const std::string& name,
-                optim::CageFitOptions fo, int views, double elevation, int subdivisions) {
+                optim::CageFitOptions fo, int views, double elevation, int subdivisions, double sketch_arap) {
   const NerfModel model = NerfModel::load(field_path);
   const tools::SceneContent part = [&](const fs::path&, const Region& region) {
     return tools::gaussians_in(occupied_gaussians(model), region);
@@ -121,6 +121,7 @@ void field_case(const std::string& field_path, const std::string& edit_path, con
   auto judge = [&](const char* mode, const std::vector<Camera>& cams, const std::vector<Image>& ms) {
     const auto tf = std::chrono::steady_clock::now();
     fo.actual = tools::field_silhouettes(model, spec);
+    fo.valid = tools::valid_last_edit(spec);
     const optim::CageFitResult r = optim::fit_cage_to_masks(content, last.inner, rest_map.bind(x), cams, ms, fo);
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - tf).count();
     const tools::FieldView fitted(model, tools::maps_with_last(spec, r.fitted.V));
@@ -150,7 +151,7 @@ void field_case(const std::string& field_path, const std::string& edit_path, con
     std::fflush(stdout);
   };
   judge("orbit", fit_cams, masks);
-  fo.arap = 3;
+  fo.arap = sketch_arap;
   judge("sketch", {fit_cams.front()}, {masks.front()});
 }
 
@@ -206,8 +207,9 @@ int main(int argc, char** argv) {
       throw InvalidInput("give --scene, --cage and --truth (or --field and --edit)");
     fo.solver = tools::parse_fit_solver(solver);
     if (!field_path.empty()) {
+      if (app.count("--arap") == 0) fo.arap = 30;  // as cagefit --edit
       const tools::ThreadLimit limit(threads);
-      field_case(field_path, edit_path, name, fo, views, elevation, subdivisions);
+      field_case(field_path, edit_path, name, fo, views, elevation, subdivisions, sketch_arap);
       return 0;
     }
     tools::PathPlan paths;

@@ -142,6 +142,7 @@ CageFitResult fit(const Gaussians& rest, const Mesh& cage, std::optional<CageBin
     throw InvalidInput("cage fit: a start of " + std::to_string(o.start.rows()) + " vertices for a cage of " +
                        std::to_string(cage.V.rows()) + " (or not finite)");
   if (o.iterations < 1) throw InvalidInput("cage fit: at least one iteration");
+  if (o.valid && !o.valid(o.start.size() ? o.start : cage.V)) throw InvalidInput("cage fit: the start is not acceptable");
   if (o.levels < 1) throw InvalidInput("cage fit: at least one level");
   if (o.rounds < 1) throw InvalidInput("cage fit: at least one round per level");
   // The finest level first: its masks are checked before any work, and give IoU before and after.
@@ -328,6 +329,17 @@ CageFitResult fit(const Gaussians& rest, const Mesh& cage, std::optional<CageBin
       so.callbacks.push_back(&cb);
       ceres::Solver::Summary summary;
       ceres::Solve(so, &problem, &summary);
+      if (o.valid && !o.valid(P)) {
+        // Cut back along the round's way to the furthest acceptable point (the start is one).
+        const Eigen::MatrixX3d end = P;
+        double good = 0, bad = 1;
+        for (int k = 0; k < 12; ++k) {
+          const double t = 0.5 * (good + bad);
+          (o.valid(at_start + t * (end - at_start)) ? good : bad) = t;
+        }
+        P = at_start + good * (end - at_start);
+        level.kept = good;
+      }
       level.iterations = static_cast<int>(summary.iterations.size()) - 1;
       level.termination =
           std::string(ceres::TerminationTypeToString(summary.termination_type)) + ": " + summary.message;

@@ -36,6 +36,7 @@ inline nlohmann::json fit_levels_json(const optim::CageFitResult& r) {
                       {"iterations", l.iterations},
                       {"cost_per_iteration", l.cost},
                       {"termination", l.termination},
+                      {"step_kept", l.kept},
                       {"seconds", l.seconds}});
   return levels;
 }
@@ -52,6 +53,19 @@ inline std::vector<NestedCageMap> maps_with_last(const EditSpec& spec, const Eig
                        "): grow the outer cage, hold vertices with --fixed or raise --arap");
   }
   return maps;
+}
+
+/// CageFitOptions::valid for the last edit of `spec`: its inner cage at V makes a valid edit.
+inline auto valid_last_edit(const EditSpec& spec) {
+  return [&spec](const Eigen::MatrixX3d& V) {
+    try {
+      const EditSpecEntry& last = spec.edits.back();
+      const NestedCageMap check(last.inner, V, last.outer, last.options);
+      return true;
+    } catch (const InvalidInput&) {
+      return false;
+    }
+  };
 }
 
 /// A radiance field seen through edits as nerfedit renders it: the warp (on its grid) and the

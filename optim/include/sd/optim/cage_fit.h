@@ -74,6 +74,11 @@ struct CageFitOptions {
   /// correction). Pixels are picked where the actual render and the mask disagree; IoU before and
   /// after are the actual renders'.
   std::function<std::vector<std::vector<float>>(const Eigen::MatrixX3d& V, const std::vector<Camera>& views)> actual;
+  /// Whether cage vertices are acceptable (may be empty: all are) — e.g. an edit's inner cage
+  /// strictly inside its outer cage and not crossing itself. A round that ends outside is cut back
+  /// along its way from the round's start to the furthest acceptable point found by bisection, and
+  /// the next round starts there; the start must be acceptable.
+  std::function<bool(const Eigen::MatrixX3d& V)> valid;
   std::vector<bool> fixed;  ///< per cage vertex: held where it is (empty: none)
   RasterOptions raster;     ///< background unused; antialiasing as the scene's
   /// Called after each iteration (may be empty).
@@ -89,6 +94,8 @@ struct CageFitLevel {
   int iterations = 0;
   std::vector<double> cost;  ///< at the start and after each iteration (the accepted point)
   std::string termination;   ///< Ceres' termination type and message
+  /// With CageFitOptions::valid: the fraction of the round's step kept (1: all of it).
+  double kept = 1;
   double seconds = 0;
 };
 
