@@ -61,8 +61,8 @@ double mean(const std::vector<double>& v) {
 // The field case: masks of the field through the truth edit from an orbit, the inner cage fitted
 // from rest on the field's density Gaussians, judged on the field's renders from other views and
 // by the RMS distance of those Gaussians' centres pushed by the fitted and by the true edit.
-void field_case(const std::string& field_path, const std::string& edit_path, const std::string& name,
-                optim::CageFitOptions fo, int views, double elevation, int subdivisions, double sketch_arap) {
+nlohmann::json field_case(const std::string& field_path, const std::string& edit_path, const std::string& name,
+                optim::CageFitOptions fo, int views, double elevation, int subdivisions, double sketch_arap, bool orbit, bool sketch) {
   const NerfModel model = NerfModel::load(field_path);
   const tools::SceneContent part = [&](const fs::path&, const Region& region) {
     return tools::gaussians_in(occupied_gaussians(model), region);
@@ -118,6 +118,7 @@ void field_case(const std::string& field_path, const std::string& edit_path, con
   std::printf("%-10s %-7s %5s %7s %9s %9s %9s %9s %9s %8s %6s  (a radiance field: %lld density Gaussians, %d^3 a cell)\n",
               "case", "masks", "views", "it", "IoU fit", "judge rest", "judge fit", "RMS/diag", "rest RMS", "det min",
               "s", static_cast<long long>(content.size()), subdivisions);
+  nlohmann::json rows = nlohmann::json::array();
   auto judge = [&](const char* mode, const std::vector<Camera>& cams, const std::vector<Image>& ms) {
     const auto tf = std::chrono::steady_clock::now();
     fo.actual = tools::field_silhouettes(model, spec);
@@ -149,10 +150,31 @@ void field_case(const std::string& field_path, const std::string& edit_path, con
                 r.iterations, mean(mask_fit), mean(judge_rest), mean(judge_fit), 100 * rms, 100 * rms_rest, r.det_min,
                 seconds);
     std::fflush(stdout);
+    rows.push_back({{"case", name},
+                    {"mode", mode},
+                    {"mask_views", cams.size()},
+                    {"iterations", r.iterations},
+                    {"mask_iou_after", mask_fit},
+                    {"judge_iou_rest", judge_rest},
+                    {"judge_iou_fit", judge_fit},
+                    {"mean_judge_iou_rest", mean(judge_rest)},
+                    {"mean_judge_iou_fit", mean(judge_fit)},
+                    {"rms_over_diagonal", rms},
+                    {"rest_rms_over_diagonal", rms_rest},
+                    {"det_j_min", r.det_min},
+                    {"levels", tools::fit_levels_json(r)},
+                    {"seconds", seconds}});
   };
-  judge("orbit", fit_cams, masks);
+  if (orbit) judge("orbit", fit_cams, masks);
   fo.arap = sketch_arap;
-  judge("sketch", {fit_cams.front()}, {masks.front()});
+  if (sketch) judge("sketch", {fit_cams.front()}, {masks.front()});
+  return {{"field", field_path},
+          {"edit", edit_path},
+          {"density_gaussians", content.size()},
+          {"subdivisions", subdivisions},
+          {"stand_in_iou_at_rest", mean(stand_in)},
+          {"truth_det_j_min", truth_det_min},
+          {"rows", rows}};
 }
 
 }  // namespace
@@ -209,7 +231,13 @@ int main(int argc, char** argv) {
     if (!field_path.empty()) {
       if (app.count("--arap") == 0) fo.arap = 30;  // as cagefit --edit
       const tools::ThreadLimit limit(threads);
-      field_case(field_path, edit_path, name, fo, views, elevation, subdivisions, sketch_arap);
+      tools::PathPlan paths;
+      paths.read("--field", field_path);
+      paths.read("--edit", edit_path);
+      paths.write("--report", report_path);
+      paths.check();
+      const nlohmann::json rep = field_case(field_path, edit_path, name, fo, views, elevation, subdivisions, sketch_arap, orbit, sketch);
+      if (!report_path.empty()) tools::write_report(report_path, rep);
       return 0;
     }
     tools::PathPlan paths;

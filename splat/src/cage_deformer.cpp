@@ -11,6 +11,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include <atomic>
 #include <chrono>
 #include <mutex>
 #include <optional>
@@ -266,10 +267,17 @@ Eigen::MatrixXd CageDeformer::vertex_jacobian(const Gaussians& rest, const Mesh&
   const Eigen::MatrixX3d delta = detail::basis_displacement(m.rest, target, m.o.coords);
   const CageBinding& b = *m.whole;
   // Per Gaussian that appears: its projection Jacobian and J Σ (rest Σ), computed once.
+  // (Marked in parallel, then numbered in Gaussian order: the entries are millions, a serial
+  // pass over them waited on memory for a fifth of a fit.)
+  std::vector<std::uint8_t> seen(static_cast<std::size_t>(n), 0);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, pj.gaussian.size(), 1 << 16), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t e = r.begin(); e != r.end(); ++e)
+      std::atomic_ref<std::uint8_t>(seen[pj.gaussian[e]]).store(1, std::memory_order_relaxed);
+  });
   std::vector<std::int32_t> slot(static_cast<std::size_t>(n), -1);
   std::vector<std::uint32_t> used;
-  for (std::uint32_t i : pj.gaussian)
-    if (slot[i] < 0) slot[i] = static_cast<std::int32_t>(used.size()), used.push_back(i);
+  for (std::size_t i = 0; i < seen.size(); ++i)
+    if (seen[i]) slot[i] = static_cast<std::int32_t>(used.size()), used.push_back(static_cast<std::uint32_t>(i));
   std::vector<ProjectionJacobian> P(used.size());
   std::vector<Eigen::Matrix3d> JS(used.size());
   std::vector<char> moves(used.size());
@@ -282,21 +290,30 @@ Eigen::MatrixXd CageDeformer::vertex_jacobian(const Gaussians& rest, const Mesh&
   });
   const std::size_t rows = pj.start.empty() ? 0 : pj.start.size() - 1;
   Eigen::MatrixXd out = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(rows), 3 * V);
-  tbb::parallel_for(std::size_t(0), rows, [&](std::size_t r) {
-    Eigen::Matrix<double, 1, Eigen::Dynamic> row = Eigen::Matrix<double, 1, Eigen::Dynamic>::Zero(3 * V);
-    for (std::size_t e = pj.start[r]; e < pj.start[r + 1]; ++e) {
-      const std::size_t u = static_cast<std::size_t>(slot[pj.gaussian[e]]);
-      if (!moves[u]) continue;
-      const Eigen::Matrix<double, 1, 9> g9 = Eigen::Map<const Eigen::Matrix<double, 1, 6>>(pj.d[e].data()) * P[u];
-      const Eigen::Vector3d gm = g9.leftCols(3).transpose();
-      const Eigen::Matrix3d A = 2 * symmetric_gradient(g9.data() + 3) * JS[u];
-      const float* k = b.coefficients(pj.gaussian[e]);
-      for (Eigen::Index j = 0; j < V; ++j) {
-        const Eigen::Vector3d grad_c(k[4 * j + 1], k[4 * j + 2], k[4 * j + 3]);
-        row.segment<3>(3 * j) += (double(k[4 * j]) * gm + A * grad_c).transpose();
+  // Row r: Σ over its entries of (c_j gm + A ∇c_j) for every vertex j, i.e. the entry's matrix
+  // W = [gm | A] (3×4, padded to 4×4) times vertex j's record (c_j, ∇c_j) — one small fixed-size
+  // product per vertex, which vectorises (19 % faster than 3-vectors on the creature's fit).
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, rows, 16), [&](const tbb::blocked_range<std::size_t>& range) {
+    std::vector<double> acc(static_cast<std::size_t>(4 * V));
+    for (std::size_t r = range.begin(); r != range.end(); ++r) {
+      std::fill(acc.begin(), acc.end(), 0.0);
+      for (std::size_t e = pj.start[r]; e < pj.start[r + 1]; ++e) {
+        const std::size_t u = static_cast<std::size_t>(slot[pj.gaussian[e]]);
+        if (!moves[u]) continue;
+        const Eigen::Matrix<double, 1, 9> g9 = Eigen::Map<const Eigen::Matrix<double, 1, 6>>(pj.d[e].data()) * P[u];
+        const Eigen::Matrix3d A = 2 * symmetric_gradient(g9.data() + 3) * JS[u];
+        Eigen::Matrix4d W = Eigen::Matrix4d::Zero();  // column i: what coefficient i of a record adds
+        W.col(0).head<3>() = g9.leftCols(3).transpose();
+        W.block<3, 3>(0, 1) = A;
+        const float* k = b.coefficients(pj.gaussian[e]);
+        double* out_j = acc.data();
+        for (Eigen::Index j = 0; j < V; ++j, k += 4, out_j += 4)
+          Eigen::Map<Eigen::Vector4d>(out_j).noalias() += W * Eigen::Map<const Eigen::Vector4f>(k).cast<double>();
       }
+      for (Eigen::Index j = 0; j < V; ++j)
+        for (int a = 0; a < 3; ++a)
+          out(static_cast<Eigen::Index>(r), 3 * j + a) = acc[static_cast<std::size_t>(4 * j + a)];
     }
-    out.row(static_cast<Eigen::Index>(r)) = row;
   });
   return out;
 }
