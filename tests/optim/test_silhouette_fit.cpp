@@ -176,3 +176,69 @@ TEST_CASE("cage fit: binary masks of a translated scene, a small object skips th
   bad.levels = 0;
   CHECK_THROWS_AS(fit_cage_to_masks(f.g, f.cage, fine, masks, bad), InvalidInput);
 }
+
+TEST_CASE("cage fit: an acceptance test cuts rounds back; an actual silhouette sets where the fit settles",
+          "[optim][fit]") {
+  Fit f;
+  f.g.opacity_logits.setConstant(4.0f);
+  std::vector<Camera> fine;
+  for (const Camera& c : f.views) {
+    Camera m = c;
+    m.width *= 4, m.height *= 4, m.fx *= 4, m.fy *= 4, m.cx *= 4, m.cy *= 4;
+    fine.push_back(m);
+  }
+  SilhouetteScene probe(f.g, f.cage, fine);
+  const Eigen::RowVector3d t(0.06, -0.04, 0.05);
+  std::vector<Image> masks;
+  for (int v = 0; v < 3; ++v) {
+    const std::vector<float> a = probe.alpha_image(f.cage.V.rowwise() + t, v);
+    Image m(fine[v].width, fine[v].height, 1);
+    for (std::size_t p = 0; p < a.size(); ++p) m.data[p] = a[p] >= 0.5f ? 1.0f : 0.0f;
+    masks.push_back(m);
+  }
+  CageFitOptions o;
+  o.resolution = 40;
+  o.sharpness = 10;
+  // Only cages whose vertices move at most 0.03 along x are acceptable (the truth moves 0.06):
+  // every round ends acceptable, some cut back.
+  CageFitOptions held = o;
+  held.valid = [&](const Eigen::MatrixX3d& V) { return ((V - f.cage.V).col(0).array() <= 0.03).all(); };
+  const CageFitResult h = fit_cage_to_masks(f.g, f.cage, fine, masks, held);
+  CHECK(((h.fitted.V - f.cage.V).col(0).array() <= 0.03).all());
+  int cut = 0;
+  for (const CageFitLevel& l : h.levels) cut += l.kept < 1;
+  CHECK(cut > 0);
+  CHECK((h.fitted.V - f.cage.V).col(0).mean() > 0.015);  // it went towards the truth as far as it may
+  // An actual silhouette: the stand-in's, seen shifted by s. The masks are matched where
+  // stand-in + s = truth, i.e. at the translation t − s, not t; the IoU reported is the actual's.
+  const Eigen::RowVector3f s(0.03f, 0, 0);
+  CageFitOptions shifted = o;
+  int calls = 0;
+  shifted.actual = [&](const Eigen::MatrixX3d& V, const std::vector<Camera>& views) {
+    ++calls;
+    Gaussians g = probe.deformed(V);
+    g.means.rowwise() += s;
+    std::vector<std::vector<float>> out;
+    SilhouetteRasterizer raster;
+    for (const Camera& c : views) {
+      out.emplace_back();
+      raster.alpha(g, c, RasterOptions{}, out.back());
+    }
+    return out;
+  };
+  const CageFitResult a = fit_cage_to_masks(f.g, f.cage, fine, masks, shifted);
+  const Eigen::RowVector3d moved = (a.fitted.V - f.cage.V).colwise().mean();
+  INFO("mean motion " << moved << "; actual IoU after " << a.iou_after[0] << ", stand-in's " << a.stand_in_iou_after[0]);
+  CHECK(calls >= 2 + o.rounds);  // before, each round, after
+  CHECK(std::abs(moved.x() - 0.03) < 0.012);
+  CHECK(std::abs(moved.y() - t.y()) < 0.012);
+  REQUIRE(a.stand_in_iou_after.size() == 3);
+  for (int v = 0; v < 3; ++v) {
+    CHECK(a.iou_after[v] >= 0.95);
+    CHECK(a.iou_after[v] > a.stand_in_iou_after[v]);  // the stand-in itself sits 0.03 off the masks
+  }
+  // An unacceptable start is refused.
+  CageFitOptions never = o;
+  never.valid = [](const Eigen::MatrixX3d&) { return false; };
+  CHECK_THROWS_AS(fit_cage_to_masks(f.g, f.cage, fine, masks, never), InvalidInput);
+}
