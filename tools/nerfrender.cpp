@@ -29,6 +29,9 @@ int main(int argc, char** argv) {
   app.add_option("--size", size, "orbit image width and height (sets both)")->check(CLI::Range(1, 65536));
   tools::add_threads_option(app, threads);
   app.add_option("--background", background, "white, black or r,g,b");
+  std::string format = "png";
+  app.add_option("--format", format, "png (8-bit RGB) or mask (8-bit PNG, 255 where alpha >= 1/2: to paint over for cagefit --masks)")
+      ->check(CLI::IsMember({"png", "mask"}));
   app.add_option("--out", out, "output folder")->required();
   app.add_flag("-q,--quiet", quiet, "no progress output");
   return tools::run_tool("nerfrender", argc, argv, app, [&]() -> int {
@@ -61,7 +64,13 @@ int main(int argc, char** argv) {
     for (std::size_t k = 0; k < cams.size(); ++k) {
       const tools::Activity doing("rendering " + names[k] + " (" + std::to_string(cams[k].width) + "x" + std::to_string(cams[k].height) + ")");
       const NerfModel::Render r = m.render(cams[k], bg);
-      write_image(fs::path(out) / (names[k] + ".png"), r.rgb);
+      if (format == "mask") {
+        Image mask(cams[k].width, cams[k].height, 1);
+        for (std::size_t p = 0; p < r.alpha.size(); ++p) mask.data[p] = r.alpha[p] >= 0.5f ? 1.0f : 0.0f;
+        write_image(fs::path(out) / (names[k] + ".png"), mask);
+      } else {
+        write_image(fs::path(out) / (names[k] + ".png"), r.rgb);
+      }
       bar.update(k + 1);
     }
     bar.finish();

@@ -1401,6 +1401,23 @@ TEST_CASE("cagefit --edit fits the inner cage of an edit to masks of a radiance 
     write_image(d / "masks" / (names[v] + ".png"), m);
   }
   REQUIRE(moved_pixels > 20);  // the edit shows in the masks
+  // nerfrender --format mask writes the rest field's own masks (to paint over): α ≥ ½, as here.
+  r = run("nerfrender " + (d / "m.ngp").string() + " --cameras " + (d / "cameras.json").string() + " --format mask --out " +
+              (d / "rest_masks").string() + " --quiet",
+          d.path());
+  REQUIRE(r.code == 0);
+  {
+    const Image own = read_image(d / "rest_masks" / (names[1] + ".png"));
+    const NerfModel::Render rest = model.render(cams[1], {0, 0, 0});
+    REQUIRE(own.width == cams[1].width);
+    int differ = 0, inside = 0;
+    for (std::size_t p = 0; p < rest.alpha.size(); ++p) {
+      const bool in = own.data[p * static_cast<std::size_t>(own.channels)] > 0.5f;
+      inside += in, differ += in != (rest.alpha[p] >= 0.5f);
+    }
+    CHECK(differ == 0);
+    CHECK(inside > 50);
+  }
   const std::string base = (d / "m.ngp").string() + " --edit " + (d / "start.json").string() + " --cameras " +
                            (d / "cameras.json").string() + " --masks " + (d / "masks").string() + " --resolution 64";
   r = run("cagefit " + base + " -o " + (d / "fit.json").string() + " --report " + (d / "rep.json").string() + " --render-dir " +
