@@ -24,7 +24,7 @@ Gaussians SilhouetteScene::silhouette_only(const Gaussians& g) {
 }
 
 SilhouetteScene::SilhouetteScene(const Gaussians& rest, const Mesh& rest_cage, std::vector<Camera> views,
-                                 const RasterOptions& options)
+                                 const RasterOptions& options, std::nullptr_t)
     : rest_(silhouette_only(rest)),
       cage_(rest_cage),
       target_(rest_cage),
@@ -32,19 +32,18 @@ SilhouetteScene::SilhouetteScene(const Gaussians& rest, const Mesh& rest_cage, s
       options_(options),
       deformer_(rest_cage) {
   if (views_.empty()) throw InvalidInput("silhouette fit: no views");
+}
+
+SilhouetteScene::SilhouetteScene(const Gaussians& rest, const Mesh& rest_cage, std::vector<Camera> views,
+                                 const RasterOptions& options)
+    : SilhouetteScene(rest, rest_cage, std::move(views), options, nullptr) {
   deformer_.bind(rest_);
   if (!deformer_.binding()) throw InvalidInput("silhouette fit: the scene's binding does not fit in memory");
 }
 
 SilhouetteScene::SilhouetteScene(const Gaussians& rest, const Mesh& rest_cage, CageBinding binding,
                                  std::vector<Camera> views, const RasterOptions& options)
-    : rest_(silhouette_only(rest)),
-      cage_(rest_cage),
-      target_(rest_cage),
-      views_(std::move(views)),
-      options_(options),
-      deformer_(rest_cage) {
-  if (views_.empty()) throw InvalidInput("silhouette fit: no views");
+    : SilhouetteScene(rest, rest_cage, std::move(views), options, nullptr) {
   deformer_.adopt(rest_, std::move(binding));
 }
 

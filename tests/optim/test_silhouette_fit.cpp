@@ -48,6 +48,28 @@ struct Fit {
   }
 };
 
+// The views at 4× their size (masks finer than the fit's 40 pixels).
+std::vector<Camera> times_four(const std::vector<Camera>& views) {
+  std::vector<Camera> out;
+  for (Camera m : views) {
+    m.width *= 4, m.height *= 4, m.fx *= 4, m.fy *= 4, m.cx *= 4, m.cy *= 4;
+    out.push_back(m);
+  }
+  return out;
+}
+
+// Binary masks (α ≥ ½) of the scene deformed to cage vertices V, in every view of the scene.
+std::vector<Image> binary_masks(SilhouetteScene& scene, const Eigen::MatrixX3d& V) {
+  std::vector<Image> masks;
+  for (std::size_t v = 0; v < scene.views().size(); ++v) {
+    const std::vector<float> a = scene.alpha_image(V, static_cast<int>(v));
+    Image m(scene.views()[v].width, scene.views()[v].height, 1);
+    for (std::size_t p = 0; p < a.size(); ++p) m.data[p] = a[p] >= 0.5f ? 1.0f : 0.0f;
+    masks.push_back(m);
+  }
+  return masks;
+}
+
 std::vector<std::uint32_t> all_pixels(const Camera& c) {
   std::vector<std::uint32_t> p(static_cast<std::size_t>(c.width * c.height));
   for (std::size_t k = 0; k < p.size(); ++k) p[k] = static_cast<std::uint32_t>(k);
@@ -121,20 +143,9 @@ TEST_CASE("cage fit: binary masks of a translated scene, a small object skips th
   Mesh truth = f.cage;
   truth.V.rowwise() += Eigen::RowVector3d(0.06, -0.04, 0.05);
   // Masks at 4× the fit's 40 pixels (the scene is 5 fit pixels across).
-  std::vector<Camera> fine;
-  for (const Camera& c : f.views) {
-    Camera m = c;
-    m.width *= 4, m.height *= 4, m.fx *= 4, m.fy *= 4, m.cx *= 4, m.cy *= 4;
-    fine.push_back(m);
-  }
+  const std::vector<Camera> fine = times_four(f.views);
   SilhouetteScene scene(f.g, f.cage, fine);
-  std::vector<Image> masks;
-  for (int v = 0; v < 3; ++v) {
-    const std::vector<float> a = scene.alpha_image(truth.V, v);
-    Image m(fine[v].width, fine[v].height, 1);
-    for (std::size_t p = 0; p < a.size(); ++p) m.data[p] = a[p] >= 0.5f ? 1.0f : 0.0f;
-    masks.push_back(m);
-  }
+  const std::vector<Image> masks = binary_masks(scene, truth.V);
   CageFitOptions o;
   o.resolution = 40;
   o.sharpness = 10;
@@ -181,21 +192,10 @@ TEST_CASE("cage fit: an acceptance test cuts rounds back; an actual silhouette s
           "[optim][fit]") {
   Fit f;
   f.g.opacity_logits.setConstant(4.0f);
-  std::vector<Camera> fine;
-  for (const Camera& c : f.views) {
-    Camera m = c;
-    m.width *= 4, m.height *= 4, m.fx *= 4, m.fy *= 4, m.cx *= 4, m.cy *= 4;
-    fine.push_back(m);
-  }
+  const std::vector<Camera> fine = times_four(f.views);
   SilhouetteScene probe(f.g, f.cage, fine);
   const Eigen::RowVector3d t(0.06, -0.04, 0.05);
-  std::vector<Image> masks;
-  for (int v = 0; v < 3; ++v) {
-    const std::vector<float> a = probe.alpha_image(f.cage.V.rowwise() + t, v);
-    Image m(fine[v].width, fine[v].height, 1);
-    for (std::size_t p = 0; p < a.size(); ++p) m.data[p] = a[p] >= 0.5f ? 1.0f : 0.0f;
-    masks.push_back(m);
-  }
+  const std::vector<Image> masks = binary_masks(probe, f.cage.V.rowwise() + t);
   CageFitOptions o;
   o.resolution = 40;
   o.sharpness = 10;

@@ -10,6 +10,7 @@
 #include <sd/splat/silhouette.h>
 
 #include <Eigen/Core>
+#include <cstddef>
 #include <mutex>
 #include <utility>
 #include <vector>
@@ -53,6 +54,9 @@ class SilhouetteScene {
   Gaussians deformed(const Eigen::MatrixX3d& V);
 
  private:
+  // What both constructors share: everything but the binding.
+  SilhouetteScene(const Gaussians& rest, const Mesh& rest_cage, std::vector<Camera> views, const RasterOptions& options,
+                  std::nullptr_t);
   static Gaussians silhouette_only(const Gaussians& g);
   void deform_to(const Eigen::MatrixX3d& V);  // (with the lock held)
   Gaussians rest_, current_;
