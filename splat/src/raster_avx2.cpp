@@ -1,3 +1,5 @@
 // The tile kernel compiled for AVX2 (flags set in splat/CMakeLists.txt).
 #define SD_KERNEL_NAME raster_tile_avx2
 #include "raster_kernel.inc"
+#define SD_PROJECT_NAME project_avx2
+#include "project_kernel.inc"

@@ -90,23 +90,26 @@ void SD_KERNEL_NAME(int tx, int ty, const View& v, const Splat2D* splats, const 
     const int c0 = imax(0, ifloor(s.mx - s.ex) - x_base);
     const int c1 = imin(cols - 1, iceil(s.mx + s.ex) - x_base);
     if (r0 > r1 || c0 > c1) continue;
-    [[maybe_unused]] const float inv_a = 1.0f / s.ca;
+    const float inv_a = 1.0f / s.ca;
     for (int r = r0; r <= r1; ++r) {
       if (row_left[r] == 0) continue;
       const float dy = s.my - static_cast<float>(y_base + r);
       const float ccdy2 = s.cc * dy * dy;
       int g0 = 0, g1 = kGroups - 1;
-      if constexpr (kGroups > 1) {
+      {
         // Columns of this row inside the ellipse ½ dᵀ conic d ≤ tau, with a pixel of margin:
-        // ca·dx² + 2·cb·dy·dx + (cc·dy² − 2·tau) ≤ 0, and pixel x = mx − dx.
+        // ca·dx² + 2·cb·dy·dx + (cc·dy² − 2·tau) ≤ 0, and pixel x = mx − dx. Rows whose span
+        // misses the tile's columns are skipped (with one group per row, that is the only use).
         const float disc = s.cb * s.cb * dy * dy - s.ca * (ccdy2 - 2.0f * s.tau);
         if (disc < 0.0f) continue;
         const float root = __builtin_sqrtf(disc);
         const int rc0 = imax(c0, ifloor(s.mx - (-s.cb * dy + root) * inv_a) - 1 - x_base);
         const int rc1 = imin(c1, iceil(s.mx - (-s.cb * dy - root) * inv_a) + 1 - x_base);
         if (rc0 > rc1) continue;
-        g0 = rc0 / kLanes;
-        g1 = rc1 / kLanes;
+        if constexpr (kGroups > 1) {
+          g0 = rc0 / kLanes;
+          g1 = rc1 / kLanes;
+        }
       }
       for (int gi = g0; gi <= g1; ++gi) {
         PixelGroup& q = st[r * kGroups + gi];

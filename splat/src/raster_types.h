@@ -42,6 +42,30 @@ struct TileCounters {
   std::uint64_t blended = 0, evaluated = 0;
 };
 
+// What the projection reads of a scene (row-major arrays of Gaussians) and of the options.
+struct ProjectionInput {
+  const float* means;           // N×3
+  const float* rotations;       // N×4, (w, x, y, z), not necessarily normalized
+  const float* log_scales;      // N×3
+  const float* opacity_logits;  // N
+  float near_plane;
+  bool antialiased;
+};
+
+// The geometric projection of Gaussians [begin, end) (projection_core.inc), one register of
+// Gaussians at a time; out, rect and key are indexed by Gaussian.
+// Besides the reference's rectangles: `tight`, the rectangles narrowed to the 1/255 regions, and
+// `cover`, a bit per tile of them reached, or kCoverPending (see projection_core.inc).
+using ProjectFn = void (*)(const ProjectionInput& in, std::size_t begin, std::size_t end, const View& v, Splat2D* out,
+                           std::int32_t* rect, std::uint32_t* key, std::int32_t* tight, std::uint64_t* cover);
+void project_sse2(const ProjectionInput&, std::size_t, std::size_t, const View&, Splat2D*, std::int32_t*,
+                  std::uint32_t*, std::int32_t*, std::uint64_t*);
+void project_avx2(const ProjectionInput&, std::size_t, std::size_t, const View&, Splat2D*, std::int32_t*,
+                  std::uint32_t*, std::int32_t*, std::uint64_t*);
+void project_avx512(const ProjectionInput&, std::size_t, std::size_t, const View&, Splat2D*, std::int32_t*,
+                    std::uint32_t*, std::int32_t*, std::uint64_t*);
+constexpr std::uint64_t kCoverPending = 0x8000000000000000ull | 0x1234;  // never a mask of ≤ 4 tiles
+
 using RasterTileFn = void (*)(int tx, int ty, const View& v, const Splat2D* splats, const std::uint32_t* list,
                               std::size_t count, const TileOut& out, TileCounters& counters);
 

@@ -1,6 +1,9 @@
 // Fast tiled rasterizer. Three phases, all deterministic for any thread count:
-//  1. preprocess (parallel over Gaussians): projection, EWA covariance, conic, radius, tile
-//     rectangle, SH colour (projection.h, shared with the reference renderer).
+//  1. preprocess (parallel over chunks of Gaussians): projection, EWA covariance, conic, radius,
+//     tile rectangle and the 1/255 region, a register of Gaussians at a time (projection_core.inc,
+//     the same floats as the scalar reference's one-lane run), then the SH colour per Gaussian.
+//     Each rectangle is narrowed to the tiles the Gaussian's 1/255 ellipse reaches (TileCover):
+//     the others would blend nothing there.
 //  2. binning: stable LSD radix sort of the visible Gaussians by depth bits (ties keep index
 //     order, as the reference's radix sort of (tile | depth) keys does), then per-tile lists
 //     filled in that order (parallel over chunks of the sorted list, counts then offsets).
@@ -55,6 +58,45 @@ void radix_sort(std::vector<std::uint32_t>& keys, std::vector<std::uint32_t>& va
   }
 }
 
+// Which tiles of a Gaussian's reference rectangle its 1/255 region reaches. Entries of the
+// reference's rectangle (3σ) that blend nothing in a tile are left out of that tile's list, which
+// changes no pixel: the rectangle is often far larger than the region of a faint or thin
+// Gaussian (at 1M Gaussians, 1080p: 3.07M entries become 2.32M). First the region's bounding
+// box (half-extents ex, ey, with their pixel of margin); then, where that box spans at least 2×2
+// tiles, the ellipse itself: the minimum of dᵀ conic d over the tile's rectangle of pixel
+// centres against 2·tau (tau carries the projection's margin; a further 0.1 % and 1e-4 absorb
+// this test's own rounding). projection_core.inc does the same for 2×2 boxes in registers.
+struct TileCover {
+  const Splat2D& s;
+  int rect[4];  // [x0, x1) × [y0, y1)
+  bool test = false;
+  float kx = 0, ky = 0, lim = 0;
+  TileCover(const Splat2D& sp, const std::int32_t* rc) : s(sp) {
+    auto tile_of = [](float p) { return static_cast<int>(std::floor(p * (1.0f / kTile))); };
+    rect[0] = std::max(rc[0], tile_of(s.mx - s.ex));
+    rect[1] = std::max(rc[1], tile_of(s.my - s.ey));
+    rect[2] = std::min(rc[2], tile_of(s.mx + s.ex) + 1);
+    rect[3] = std::min(rc[3], tile_of(s.my + s.ey) + 1);
+    test = rect[2] - rect[0] >= 2 && rect[3] - rect[1] >= 2;
+    if (test) {
+      kx = -s.cb / s.cc;
+      ky = -s.cb / s.ca;
+      lim = 2.0f * s.tau * 1.001f + 1e-4f;
+    }
+  }
+  bool touches(int tx, int ty, const View& v) const {
+    if (!test) return true;
+    const float x0 = static_cast<float>(tx * kTile) - s.mx, y0 = static_cast<float>(ty * kTile) - s.my;
+    const float x1 = static_cast<float>(std::min(v.W, (tx + 1) * kTile) - 1) - s.mx;
+    const float y1 = static_cast<float>(std::min(v.H, (ty + 1) * kTile) - 1) - s.my;
+    if (x0 <= 0.0f && x1 >= 0.0f && y0 <= 0.0f && y1 >= 0.0f) return true;
+    auto q = [&](float dx, float dy) { return s.ca * dx * dx + 2.0f * s.cb * dx * dy + s.cc * dy * dy; };
+    auto on_x = [&](float dx) { return q(dx, std::clamp(kx * dx, y0, y1)); };  // an edge x = const
+    auto on_y = [&](float dy) { return q(std::clamp(ky * dy, x0, x1), dy); };  // an edge y = const
+    return std::min(std::min(on_x(x0), on_x(x1)), std::min(on_y(y0), on_y(y1))) <= lim;
+  }
+};
+
 }  // namespace
 
 namespace {
@@ -78,14 +120,26 @@ bool cpu_has(SimdLevel level) {
   return false;
 }
 
-RasterTileFn select_kernel(SimdLevel level) {
+SimdLevel resolve(SimdLevel level) {
   if (level == SimdLevel::Auto)
     level = cpu_has(SimdLevel::Avx512) ? SimdLevel::Avx512 : cpu_has(SimdLevel::Avx2) ? SimdLevel::Avx2 : SimdLevel::Sse2;
   if (!cpu_has(level)) throw InvalidInput("render: this CPU does not support the requested SIMD level");
-  switch (level) {
+  return level;
+}
+
+RasterTileFn select_kernel(SimdLevel level) {
+  switch (resolve(level)) {
     case SimdLevel::Avx512: return raster_tile_avx512;
     case SimdLevel::Avx2: return raster_tile_avx2;
     default: return raster_tile_sse2;
+  }
+}
+
+ProjectFn select_projection(SimdLevel level) {
+  switch (resolve(level)) {
+    case SimdLevel::Avx512: return project_avx512;
+    case SimdLevel::Avx2: return project_avx2;
+    default: return project_sse2;
   }
 }
 }  // namespace
@@ -132,15 +186,44 @@ void prepare_tiles(const Gaussians& g, const View& v, const RasterOptions& o, Ra
   auto t0 = Clock::now();
   sc.splat.resize(N);
   sc.rect.resize(4 * N);
+  sc.tight.resize(4 * N);
+  sc.cover.resize(N);
   sc.key.resize(N);
   constexpr std::size_t kChunk = 16384;
   const std::size_t nchunks = (N + kChunk - 1) / kChunk;
   sc.chunk_visible.assign(nchunks + 1, 0);
+  const ProjectFn project = select_projection(o.simd);
+  const ProjectionInput pin = projection_input(g, o);
   tbb::parallel_for(std::size_t(0), nchunks, [&](std::size_t c) {
     std::size_t vis = 0;
-    for (std::size_t i = c * kChunk; i < std::min(N, (c + 1) * kChunk); ++i) {
-      preprocess_one(g, static_cast<Eigen::Index>(i), v, o, degree, sc.splat[i], &sc.rect[4 * i], sc.key[i]);
-      vis += sc.rect[4 * i + 2] > sc.rect[4 * i] && sc.rect[4 * i + 3] > sc.rect[4 * i + 1];
+    const std::size_t begin = c * kChunk, end = std::min(N, (c + 1) * kChunk);
+    project(pin, begin, end, v, sc.splat.data(), sc.rect.data(), sc.key.data(), sc.tight.data(), sc.cover.data());
+    for (std::size_t i = begin; i < end; ++i) {
+      std::int32_t* rc = &sc.rect[4 * i];
+      std::int32_t* tr = &sc.tight[4 * i];
+      if (!(rc[2] > rc[0] && rc[3] > rc[1])) {
+        tr[0] = tr[1] = tr[2] = tr[3] = 0;
+        continue;
+      }
+      if (sc.cover[i] == kCoverPending) {  // at least 2×3 tiles: the ellipse per tile, here or while binning
+        const int w = tr[2] - tr[0], h = tr[3] - tr[1];
+        if (w * h > 64) {
+          sc.cover[i] = ~std::uint64_t(0);
+        } else {
+          const TileCover tc(sc.splat[i], tr);
+          std::uint64_t m = 0;
+          for (int y = 0; y < h; ++y)
+            for (int x = 0; x < w; ++x)
+              if (tc.touches(tr[0] + x, tr[1] + y, v)) m |= std::uint64_t(1) << (y * w + x);
+          sc.cover[i] = m;
+        }
+      }
+      if (!sc.cover[i]) {  // its region reaches no pixel centre of its tiles
+        tr[2] = tr[0];
+        continue;
+      }
+      finish_splat(g, static_cast<Eigen::Index>(i), v, degree, sc.splat[i]);
+      ++vis;
     }
     sc.chunk_visible[c + 1] = vis;
   });
@@ -155,7 +238,7 @@ void prepare_tiles(const Gaussians& g, const View& v, const RasterOptions& o, Ra
   tbb::parallel_for(std::size_t(0), nchunks, [&](std::size_t c) {
     std::size_t w = sc.chunk_visible[c];
     for (std::size_t i = c * kChunk; i < std::min(N, (c + 1) * kChunk); ++i) {
-      const std::int32_t* rc = &sc.rect[4 * i];
+      const std::int32_t* rc = &sc.tight[4 * i];
       if (rc[2] > rc[0] && rc[3] > rc[1]) {
         sc.keys[w] = sc.key[i];
         sc.order[w++] = static_cast<std::uint32_t>(i);
@@ -166,30 +249,57 @@ void prepare_tiles(const Gaussians& g, const View& v, const RasterOptions& o, Ra
   stats.visible = M;
   sc.sorted.resize(M);
   sc.sorted_rect.resize(4 * M);
+  sc.sorted_cover.resize(M);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, M, 8192), [&](const tbb::blocked_range<std::size_t>& r) {
     for (std::size_t k = r.begin(); k != r.end(); ++k) {
+      if (k + 12 < M) {  // depth order is random order in memory: fetch ahead
+        const std::uint32_t j = sc.order[k + 12];
+        __builtin_prefetch(&sc.splat[j]);
+        __builtin_prefetch(&sc.tight[4 * j]);
+        __builtin_prefetch(&sc.cover[j]);
+      }
       sc.sorted[k] = sc.splat[sc.order[k]];
-      std::memcpy(&sc.sorted_rect[4 * k], &sc.rect[4 * sc.order[k]], 4 * sizeof(std::int32_t));
+      std::memcpy(&sc.sorted_rect[4 * k], &sc.tight[4 * sc.order[k]], 4 * sizeof(std::int32_t));
+      sc.sorted_cover[k] = sc.cover[sc.order[k]];
     }
   });
 
   // Per-tile lists: counts per (tile, chunk of the sorted list), offsets, then fill.
   const int ntiles = v.tiles_x * v.tiles_y;
-  const std::size_t bchunks = std::clamp<std::size_t>(M / 32768, 1, 64);
+  // (The lists do not depend on the chunking; a few chunks per thread balance the load.)
+  const std::size_t bchunks = std::clamp<std::size_t>(
+      std::min<std::size_t>(M / 4096, 4 * static_cast<std::size_t>(tbb::this_task_arena::max_concurrency())), 1, 64);
   sc.bchunks = bchunks;
-  sc.counts.assign(static_cast<std::size_t>(ntiles) * bchunks, 0);  // [tile][chunk]
+  sc.counts.assign(static_cast<std::size_t>(ntiles) * bchunks, 0);  // [chunk][tile]: no chunk shares a line
+  auto for_each_tile = [&](std::size_t k, auto&& f) {
+    const std::int32_t* rc = &sc.sorted_rect[4 * k];
+    const int w = rc[2] - rc[0];
+    const std::uint64_t m = sc.sorted_cover[k];
+    if (w * (rc[3] - rc[1]) <= 64) {
+      for (int y = rc[1]; y < rc[3]; ++y)
+        for (int x = rc[0]; x < rc[2]; ++x)
+          if (m >> ((y - rc[1]) * w + (x - rc[0])) & 1) f(x, y);
+    } else {
+      const TileCover tc(sc.sorted[k], rc);
+      for (int y = rc[1]; y < rc[3]; ++y)
+        for (int x = rc[0]; x < rc[2]; ++x)
+          if (tc.touches(x, y, v)) f(x, y);
+    }
+  };
   auto brange = [&](std::size_t c) { return std::pair(c * M / bchunks, (c + 1) * M / bchunks); };
   tbb::parallel_for(std::size_t(0), bchunks, [&](std::size_t c) {
     auto [b, e] = brange(c);
     for (std::size_t k = b; k < e; ++k) {
-      const std::int32_t* rc = &sc.sorted_rect[4 * k];
-      for (int y = rc[1]; y < rc[3]; ++y)
-        for (int x = rc[0]; x < rc[2]; ++x) ++sc.counts[static_cast<std::size_t>(y * v.tiles_x + x) * bchunks + c];
+      for_each_tile(k, [&](int x, int y) { ++sc.counts[c * static_cast<std::size_t>(ntiles) + y * v.tiles_x + x]; });
     }
   });
   sc.offsets.resize(sc.counts.size() + 1);
   sc.offsets[0] = 0;
-  for (std::size_t k = 0; k < sc.counts.size(); ++k) sc.offsets[k + 1] = sc.offsets[k] + sc.counts[k];
+  for (int t = 0; t < ntiles; ++t)  // offsets are [tile][chunk]
+    for (std::size_t c = 0; c < bchunks; ++c) {
+      const std::size_t k = static_cast<std::size_t>(t) * bchunks + c;
+      sc.offsets[k + 1] = sc.offsets[k] + sc.counts[c * static_cast<std::size_t>(ntiles) + t];
+    }
   const std::size_t entries = sc.offsets.back();
   stats.tile_entries = entries;
   sc.lists.resize(entries);
@@ -198,9 +308,7 @@ void prepare_tiles(const Gaussians& g, const View& v, const RasterOptions& o, Ra
     std::vector<std::size_t> cursor(ntiles);
     for (int t = 0; t < ntiles; ++t) cursor[t] = sc.offsets[static_cast<std::size_t>(t) * bchunks + c];
     for (std::size_t k = b; k < e; ++k) {
-      const std::int32_t* rc = &sc.sorted_rect[4 * k];
-      for (int y = rc[1]; y < rc[3]; ++y)
-        for (int x = rc[0]; x < rc[2]; ++x) sc.lists[cursor[y * v.tiles_x + x]++] = static_cast<std::uint32_t>(k);
+      for_each_tile(k, [&](int x, int y) { sc.lists[cursor[y * v.tiles_x + x]++] = static_cast<std::uint32_t>(k); });
     }
   });
   stats.sort_ms = ms_since(t0);

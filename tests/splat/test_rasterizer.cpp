@@ -1,6 +1,7 @@
 #include <catch2/catch.hpp>
 
 #include <sd/core/error.h>
+#include <sd/core/rng.h>
 #include <sd/splat/fast_exp.h>
 #include <sd/splat/rasterizer.h>
 
@@ -41,6 +42,59 @@ TEST_CASE("fast_exp is within a few ulp of libm", "[splat][raster]") {
   for (int k = 0; k < 8; ++k) v[k] = -0.37f * k - 0.01f;
   const v8f e = fast_exp_v<v8f, v8i>(v);
   for (int k = 0; k < 8; ++k) CHECK(e[k] == fast_exp(v[k]));
+}
+
+TEST_CASE("fast_log is within a few ulp of libm", "[splat][raster]") {
+  // Over the range the rasterizer uses (ln(255·o) for o in [1/255, 1]) and far beyond it.
+  double worst = 0;
+  for (int i = 0; i <= 2000000; ++i) {
+    const float x = std::exp(-60.0f + 120.0f * static_cast<float>(i) / 2000000.0f);
+    const double ref = std::log(static_cast<double>(x));
+    worst = std::max(worst, std::abs(fast_log(x) - ref) / std::max(1.0, std::abs(ref)));
+  }
+  CHECK(worst < 2.5e-7);
+  CHECK(fast_log(1.0f) == 0.0f);
+  CHECK(std::abs(fast_log(255.0f) - std::log(255.0)) < 1e-6);
+  typedef float v8f __attribute__((vector_size(32)));
+  typedef std::int32_t v8i __attribute__((vector_size(32)));
+  v8f v;
+  for (int k = 0; k < 8; ++k) v[k] = 1.0f + 37.3f * k;
+  const v8f e = fast_log_v<v8f, v8i>(v);
+  for (int k = 0; k < 8; ++k) CHECK(e[k] == fast_log(v[k]));
+}
+
+TEST_CASE("thin and faint Gaussians across tile borders lose no blend to the narrowed tile lists", "[splat][raster]") {
+  // The fast path lists a Gaussian only in the tiles its 1/255 ellipse reaches, not in its whole
+  // 3σ rectangle: long thin Gaussians at every angle and faint ones (whose 1/255 region is far
+  // inside 3σ) are where that test decides. The reference draws every Gaussian at every pixel.
+  Rng rng(77);
+  Gaussians g;
+  const int n = 1500;
+  g.resize(n, 0);
+  for (int i = 0; i < n; ++i) {
+    const double z = rng.uniform(2.0, 6.0);
+    g.means.row(i) << float(rng.uniform(-0.9, 0.9) * z), float(rng.uniform(-0.9, 0.9) * z), float(z);
+    Eigen::Quaternionf q(float(rng.normal()), float(rng.normal()), float(rng.normal()), float(rng.normal()));
+    q.normalize();
+    g.rotations.row(i) << q.w(), q.x(), q.y(), q.z();
+    g.log_scales.row(i) << float(rng.uniform(-2.5, -1.2)), float(rng.uniform(-6.0, -4.5)), float(rng.uniform(-6.0, -4.0));
+    g.opacity_logits(i) = float(i % 3 == 0 ? rng.uniform(-5.4, -3.0) : rng.uniform(-1.0, 3.0));  // o from 0.0045
+    g.sh.row(i) << float(rng.normal()), float(rng.normal()), float(rng.normal());
+  }
+  for (bool aa : {false, true}) {
+    RasterOptions ro;
+    ro.antialiased = aa;
+    const Camera cam = test::front_camera(150, 110, 120);
+    const RenderResult ref = render_reference(g, cam, ro);
+    for (SimdLevel simd : {SimdLevel::Sse2, SimdLevel::Avx2, SimdLevel::Avx512}) {
+      if (!simd_supported(simd)) continue;
+      ro.simd = simd;
+      const RenderResult fast = render(g, cam, ro);
+      INFO("simd " << int(simd) << " antialiased " << aa);
+      compare(fast, ref);
+      CHECK(fast.stats.blended > 20000);
+    }
+  }
 }
 
 TEST_CASE("tiled rasterizer matches the scalar reference", "[splat][raster]") {

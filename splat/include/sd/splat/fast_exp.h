@@ -76,4 +76,45 @@ __attribute__((always_inline)) inline VF fast_exp_v(VF x) {
   return p * scale;
 }
 
+/// ln(x) lane-wise for positive normal x (GCC vector types VF/VI, one lane for scalars): x =
+/// m·2^e with m in [√½, √2), then Cephes' logf polynomial in m − 1. Within a few ulp of libm's
+/// logf (tested); used where only a bound is needed (the rasterizer's 1/255 regions), so that
+/// every instruction set computes the same floats. Zero, negative, denormal and non-finite
+/// inputs give unspecified values.
+template <class VF, class VI>
+__attribute__((always_inline)) inline VF fast_log_v(VF x) {
+  VI bits;
+  std::memcpy(&bits, &x, sizeof bits);
+  VI e = ((bits >> 23) & 0xFF) - 126;
+  bits = (bits & 0x007FFFFF) | 0x3F000000;  // m in [0.5, 1)
+  VF m;
+  std::memcpy(&m, &bits, sizeof m);
+  const VI small = m < 0.707106781186547524f;
+  e = small ? e - 1 : e;
+  m = small ? m + m - 1.0f : m - 1.0f;
+  const VF z = m * m;
+  VF y = VF{} + 7.0376836292e-2f;
+  y = y * m + -1.1514610310e-1f;
+  y = y * m + 1.1676998740e-1f;
+  y = y * m + -1.2420140846e-1f;
+  y = y * m + 1.4249322787e-1f;
+  y = y * m + -1.6668057665e-1f;
+  y = y * m + 2.0000714765e-1f;
+  y = y * m + -2.4999993993e-1f;
+  y = y * m + 3.3333331174e-1f;
+  y = y * m * z;
+  const VF fe = __builtin_convertvector(e, VF);
+  y = y + fe * -2.12194440e-4f;
+  y = y + -0.5f * z;
+  return (m + y) + fe * 0.693359375f;
+}
+
+/// ln(x) for scalar float (the one-lane fast_log_v).
+inline float fast_log(float x) {
+  typedef float f1 __attribute__((vector_size(4)));
+  typedef std::int32_t i1 __attribute__((vector_size(4)));
+  f1 v{x};
+  return fast_log_v<f1, i1>(v)[0];
+}
+
 }  // namespace sd

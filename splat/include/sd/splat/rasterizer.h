@@ -40,8 +40,8 @@ struct RasterOptions {
 
 /// Counts of a render: visible Gaussians, tile entries, blended fragments, covered pixels.
 struct RenderStats {
-  std::size_t visible = 0;       ///< Gaussians that touched at least one tile
-  std::size_t tile_entries = 0;  ///< (Gaussian, tile) pairs
+  std::size_t visible = 0;       ///< Gaussians listed in at least one tile (render(): whose 1/255 region reaches one)
+  std::size_t tile_entries = 0;  ///< (Gaussian, tile) pairs listed
   std::uint64_t blended = 0;     ///< Gaussian–pixel blends (sum of `contributors`)
   std::uint64_t evaluated = 0;   ///< Gaussian–pixel pairs whose α was computed (fast path)
   std::uint64_t covered_pixels = 0;  ///< pixels with alpha > 1/255
