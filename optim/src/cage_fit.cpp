@@ -142,6 +142,8 @@ CageFitResult fit(const Gaussians& rest, const Mesh& cage, std::optional<CageBin
     throw InvalidInput("cage fit: a start of " + std::to_string(o.start.rows()) + " vertices for a cage of " +
                        std::to_string(cage.V.rows()) + " (or not finite)");
   if (o.iterations < 1) throw InvalidInput("cage fit: at least one iteration");
+  if (!(o.jacobian_cutoff >= 0 && o.jacobian_cutoff < 1))
+    throw InvalidInput("cage fit: Jacobian cutoff " + std::to_string(o.jacobian_cutoff) + " outside [0, 1)");
   if (o.valid && !o.valid(o.start.size() ? o.start : cage.V)) throw InvalidInput("cage fit: the start is not acceptable");
   if (o.levels < 1) throw InvalidInput("cage fit: at least one level");
   if (o.rounds < 1) throw InvalidInput("cage fit: at least one round per level");
@@ -168,6 +170,7 @@ CageFitResult fit(const Gaussians& rest, const Mesh& cage, std::optional<CageBin
 
   SilhouetteScene scene = binding ? SilhouetteScene(rest, cage, std::move(*binding), fine, o.raster)
                                   : SilhouetteScene(rest, cage, fine, o.raster);
+  scene.set_jacobian_cutoff(o.jacobian_cutoff);
   const Eigen::MatrixX3d start = o.start.size() ? o.start : cage.V;
   // The actual silhouettes at V for `views` (the stand-in's own without CageFitOptions::actual,
   // or where it gives none).

@@ -84,7 +84,7 @@ void SilhouetteScene::evaluate(const Eigen::MatrixX3d& V, int view, const std::v
     return;
   }
   PixelJacobians pj;
-  raster_.pixel_jacobians(current_, cam, options_, pixels, pj);
+  raster_.pixel_jacobians(current_, cam, options_, pixels, pj, cutoff_);
   alpha = pj.alpha;
   if (!have_js_) js_ = deformer_.jacobian_times_covariance(rest_, target_), have_js_ = true;  // once for all views
   *J = deformer_.vertex_jacobian(rest_, target_, current_, cam, options_, pj, js_);

@@ -291,28 +291,43 @@ Eigen::MatrixXd CageDeformer::vertex_jacobian(const Gaussians& rest, const Mesh&
   const std::size_t rows = pj.start.empty() ? 0 : pj.start.size() - 1;
   Eigen::MatrixXd out = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(rows), 3 * V);
   // Row r: Σ over its entries of (c_j gm + A ∇c_j) for every vertex j, i.e. the entry's matrix
-  // W = [gm | A] (3×4, padded to 4×4) times vertex j's record (c_j, ∇c_j) — one small fixed-size
-  // product per vertex, which vectorises (19 % faster than 3-vectors on the creature's fit).
+  // W = [gm | A] (3×4) times vertex j's record (c_j, ∇c_j). Written over all vertices at once,
+  // three rows of accumulators (one per axis) and each record's four coefficients as four
+  // strided streams, so the compiler runs it a register of vertices at a time (a 4×4 product
+  // per vertex spent its time in shuffles); the records (16 bytes per vertex, the whole binding
+  // hundreds of MB) are fetched an entry ahead. Both: 61 → 47 ms per call on the creature's fit.
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, rows, 16), [&](const tbb::blocked_range<std::size_t>& range) {
-    std::vector<double> acc(static_cast<std::size_t>(4 * V));
+    std::vector<double> acc(static_cast<std::size_t>(3 * V));
     for (std::size_t r = range.begin(); r != range.end(); ++r) {
       std::fill(acc.begin(), acc.end(), 0.0);
+      double* __restrict a0 = acc.data();
+      double* __restrict a1 = a0 + V;
+      double* __restrict a2 = a1 + V;
       for (std::size_t e = pj.start[r]; e < pj.start[r + 1]; ++e) {
+        if (e + 1 < pj.gaussian.size()) {  // the next entry's record, while this one runs
+          const char* next = reinterpret_cast<const char*>(b.coefficients(pj.gaussian[e + 1]));
+          for (Eigen::Index off = 0; off < 16 * V; off += 64) __builtin_prefetch(next + off);
+        }
         const std::size_t u = static_cast<std::size_t>(slot[pj.gaussian[e]]);
         if (!moves[u]) continue;
         const Eigen::Matrix<double, 1, 9> g9 = Eigen::Map<const Eigen::Matrix<double, 1, 6>>(pj.d[e].data()) * P[u];
         const Eigen::Matrix3d A = 2 * symmetric_gradient(g9.data() + 3) * JS[u];
-        Eigen::Matrix4d W = Eigen::Matrix4d::Zero();  // column i: what coefficient i of a record adds
-        W.col(0).head<3>() = g9.leftCols(3).transpose();
-        W.block<3, 3>(0, 1) = A;
-        const float* k = b.coefficients(pj.gaussian[e]);
-        double* out_j = acc.data();
-        for (Eigen::Index j = 0; j < V; ++j, k += 4, out_j += 4)
-          Eigen::Map<Eigen::Vector4d>(out_j).noalias() += W * Eigen::Map<const Eigen::Vector4f>(k).cast<double>();
+        const double w00 = g9(0), w01 = A(0, 0), w02 = A(0, 1), w03 = A(0, 2);
+        const double w10 = g9(1), w11 = A(1, 0), w12 = A(1, 1), w13 = A(1, 2);
+        const double w20 = g9(2), w21 = A(2, 0), w22 = A(2, 1), w23 = A(2, 2);
+        const float* __restrict k = b.coefficients(pj.gaussian[e]);
+        for (Eigen::Index j = 0; j < V; ++j) {
+          const double c = k[4 * j], g0 = k[4 * j + 1], g1 = k[4 * j + 2], g2 = k[4 * j + 3];
+          a0[j] += w00 * c + w01 * g0 + w02 * g1 + w03 * g2;
+          a1[j] += w10 * c + w11 * g0 + w12 * g1 + w13 * g2;
+          a2[j] += w20 * c + w21 * g0 + w22 * g1 + w23 * g2;
+        }
       }
-      for (Eigen::Index j = 0; j < V; ++j)
-        for (int a = 0; a < 3; ++a)
-          out(static_cast<Eigen::Index>(r), 3 * j + a) = acc[static_cast<std::size_t>(4 * j + a)];
+      for (Eigen::Index j = 0; j < V; ++j) {
+        out(static_cast<Eigen::Index>(r), 3 * j) = a0[j];
+        out(static_cast<Eigen::Index>(r), 3 * j + 1) = a1[j];
+        out(static_cast<Eigen::Index>(r), 3 * j + 2) = a2[j];
+      }
     }
   });
   return out;

@@ -302,7 +302,8 @@ void SilhouetteRasterizer::backward_impl(const Gaussians& g, const Camera& cam, 
 }
 
 void SilhouetteRasterizer::pixel_jacobians(const Gaussians& g, const Camera& cam, const RasterOptions& o,
-                                           const std::vector<std::uint32_t>& pixels, PixelJacobians& out) {
+                                           const std::vector<std::uint32_t>& pixels, PixelJacobians& out,
+                                           double min_weight) {
   const View v = make_view(cam);
   const std::size_t P = static_cast<std::size_t>(v.W) * v.H;
   for (std::uint32_t p : pixels)
@@ -346,6 +347,7 @@ void SilhouetteRasterizer::pixel_jacobians(const Gaussians& g, const Camera& cam
         }
         for (const Blend& k : blends) {
           if (!k.free || want[k.pixel] < 0) continue;
+          if (min_weight > 0 && double(T[k.pixel]) / (1.0 - double(k.alpha)) * double(k.alpha) < min_weight) continue;
           const Splat2D& q = sc.sorted[sc.lists[b + k.n]];
           std::array<double, 6> d{};
           blend_partials(q, k.alpha, T[k.pixel], tx * kTile + k.pixel % kTile, ty * kTile + k.pixel / kTile, 1.0,

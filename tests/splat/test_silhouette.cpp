@@ -397,4 +397,36 @@ TEST_CASE("silhouette: per-pixel Jacobian rows agree with the backward pass, thr
     }
   }
   CHECK_THROWS_AS(sr.pixel_jacobians(deformed, s.cam, o, {static_cast<std::uint32_t>(all.size())}, few), InvalidInput);
+  // With a weight cut-off: each row keeps, in order and unchanged, exactly the entries of weight
+  // T_p·a/(1 − a) at or above it. That weight is ∂α_p/∂o · o, i.e. d[5]·o (blend_partials).
+  const double cut = 2e-3;
+  PixelJacobians cutp;
+  sr.pixel_jacobians(deformed, s.cam, o, all, cutp, cut);
+  CHECK(cutp.alpha == pj.alpha);
+  std::size_t kept = 0, dropped = 0, near_cut = 0;
+  for (std::size_t p = 0; p < all.size(); ++p) {
+    std::size_t c = cutp.start[p];
+    for (std::size_t e = pj.start[p]; e < pj.start[p + 1]; ++e) {
+      const float op = 1.0f / (1.0f + std::exp(-deformed.opacity_logits(pj.gaussian[e])));
+      const double weight = pj.d[e][5] * op;
+      if (std::abs(weight - cut) < 1e-6 * cut) {  // too close to call at float opacity
+        ++near_cut;
+        if (c < cutp.start[p + 1] && cutp.gaussian[c] == pj.gaussian[e] && cutp.d[c] == pj.d[e]) ++c;
+        continue;
+      }
+      if (weight >= cut) {
+        REQUIRE(c < cutp.start[p + 1]);
+        CHECK(cutp.gaussian[c] == pj.gaussian[e]);
+        CHECK(cutp.d[c] == pj.d[e]);
+        ++c, ++kept;
+      } else {
+        ++dropped;
+      }
+    }
+    CHECK(c == cutp.start[p + 1]);
+  }
+  INFO("kept " << kept << ", dropped " << dropped << ", at the cut " << near_cut);
+  CHECK(kept > 500);
+  CHECK(dropped > 100);
+  CHECK(near_cut < 5);
 }

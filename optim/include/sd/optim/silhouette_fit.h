@@ -37,6 +37,9 @@ class SilhouetteScene {
   const CageBinding& binding() const { return *deformer_.binding(); }
   /// New views (e.g. the next level of a coarse-to-fine fit), the binding kept.
   void set_views(std::vector<Camera> views);
+  /// Blends of weight below this are left out of evaluate()'s Jacobians (see
+  /// SilhouetteRasterizer::pixel_jacobians; default 0: exact).
+  void set_jacobian_cutoff(double w) { cutoff_ = w; }
 
   /// α of view `view` at `pixels` for the cage with vertices `V` (#V×3) and, when J is not null,
   /// the Jacobian of those α with respect to the vertices (rows: pixels; column 3j + axis).
@@ -68,6 +71,7 @@ class SilhouetteScene {
   bool have_current_ = false;
   std::vector<Eigen::Matrix3d> js_;  // J Σ per Gaussian for target_ (the views' Jacobians share it)
   bool have_js_ = false;
+  double cutoff_ = 0;
   std::mutex lock_;
 };
 

@@ -74,8 +74,12 @@ class SilhouetteRasterizer {
                 const std::vector<float>& dL_dalpha, SilhouetteGradients& out, std::vector<float>* alpha = nullptr);
 
   /// The Jacobian rows of α at `pixels` (row-major indices, each < W·H; InvalidInput otherwise).
+  /// With `min_weight` > 0, a blend whose weight ∂α_p/∂a_i · a_i = T_p·a_i/(1 − a_i) is below it
+  /// is left out of its row (T_p the pixel's final transmittance, a_i the blend's α): a solver's
+  /// approximate Jacobian. Behind a nearly opaque pixel (T_p ≤ 1 %) most blends are so, and
+  /// they are most of a silhouette band's blends.
   void pixel_jacobians(const Gaussians& g, const Camera& cam, const RasterOptions& options,
-                       const std::vector<std::uint32_t>& pixels, PixelJacobians& out);
+                       const std::vector<std::uint32_t>& pixels, PixelJacobians& out, double min_weight = 0);
 
   struct Scratch;
 
