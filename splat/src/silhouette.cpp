@@ -145,18 +145,25 @@ struct Blend {
 // One tile front to back, Gaussian by Gaussian over the pixels where o·exp(power) can reach
 // 1/255 (the tile kernels' extents and per-row ellipse, with their margins: the pixels skipped
 // are those no test could pass), with the reference's per-pixel arithmetic. T (kTile² values)
-// receives each pixel's final transmittance; `blends`, when given, every blend in order.
+// receives each pixel's final transmittance; `blends`, when given, every blend in order. A pixel's
+// blends depend on that pixel alone: with `active` (kTile² flags), only the pixels flagged are
+// replayed (the others keep T = 1 and record nothing).
 void replay_tile(int tx, int ty, const View& v, const Splat2D* sorted, const std::uint32_t* list, std::size_t count,
-                 float* T, std::vector<Blend>* blends) {
+                 float* T, std::vector<Blend>* blends, const bool* active = nullptr) {
   const int x_base = tx * kTile, y_base = ty * kTile;
   const int rows = std::min(kTile, v.H - y_base), cols = std::min(kTile, v.W - x_base);
   bool done[kTile * kTile];
   int row_left[kTile];
-  for (int k = 0; k < kTile * kTile; ++k) T[k] = 1.0f, done[k] = false;
-  for (int r = 0; r < kTile; ++r) row_left[r] = r < rows ? cols : 0;
-  int pixels_left = rows * cols;
+  for (int k = 0; k < kTile * kTile; ++k) T[k] = 1.0f, done[k] = active && !active[k];
+  int pixels_left = 0;
+  for (int r = 0; r < kTile; ++r) {
+    row_left[r] = 0;
+    for (int c = 0; r < rows && c < cols; ++c) row_left[r] += !done[r * kTile + c];
+    pixels_left += row_left[r];
+  }
   if (blends) blends->clear();
   for (std::size_t n = 0; n < count && pixels_left > 0; ++n) {
+    if (n + 16 < count) __builtin_prefetch(&sorted[list[n + 16]]);  // depth order is scattered in memory
     const Splat2D& s = sorted[list[n]];
     const int r0 = std::max(0, ifloor(s.my - s.ey) - y_base), r1 = std::min(rows - 1, iceil(s.my + s.ey) - y_base);
     const int c0 = std::max(0, ifloor(s.mx - s.ex) - x_base), c1 = std::min(cols - 1, iceil(s.mx + s.ex) - x_base);
@@ -335,16 +342,19 @@ void SilhouetteRasterizer::pixel_jacobians(const Gaussians& g, const Camera& cam
         const std::size_t b = sc.offsets[static_cast<std::size_t>(t) * sc.bchunks],
                           e = sc.offsets[static_cast<std::size_t>(t + 1) * sc.bchunks];
         const int tx = t % v.tiles_x, ty = t / v.tiles_x;
-        float T[kTile * kTile];
-        replay_tile(tx, ty, v, sc.sorted.data(), sc.lists.data() + b, e - b, T, &blends);
         int want[kTile * kTile];  // the pixel's first request here, then chained by `next`
         std::fill(want, want + kTile * kTile, -1);
         std::vector<int> next(here.size(), -1);
+        bool active[kTile * kTile];
+        for (int k = 0; k < kTile * kTile; ++k) active[k] = false;
         for (std::size_t r = here.size(); r-- > 0;) {
           next[r] = want[here[r].second];
           want[here[r].second] = static_cast<int>(r);
-          out.alpha[here[r].first] = 1.0f - T[here[r].second];
+          active[here[r].second] = true;
         }
+        float T[kTile * kTile];
+        replay_tile(tx, ty, v, sc.sorted.data(), sc.lists.data() + b, e - b, T, &blends, active);
+        for (const auto& [request, pixel] : here) out.alpha[request] = 1.0f - T[pixel];
         for (const Blend& k : blends) {
           if (!k.free || want[k.pixel] < 0) continue;
           if (min_weight > 0 && double(T[k.pixel]) / (1.0 - double(k.alpha)) * double(k.alpha) < min_weight) continue;
