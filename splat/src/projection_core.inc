@@ -81,7 +81,7 @@ __attribute__((always_inline)) inline bool lane_any(VI m) {
 // field but the colour r, g, b (left to the caller: the SH, see finish_splat in projection.h),
 // the reference's tile rectangle (empty when the Gaussian is culled) and the key. With `tight`
 // (and `cover`), also the narrowed rectangle and its tile bits (see TileCover in rasterizer.cpp),
-// or kCoverPending where the caller has to work them out.
+// where they span one row, one column or 2×2 tiles (for larger ones the caller works them out).
 template <class VF, class VI>
 __attribute__((always_inline)) inline void project_lanes(const ProjectionInput& in, std::size_t i0, const View& v,
                                                          Splat2D* out, std::int32_t* rect, std::uint32_t* key,
@@ -235,8 +235,6 @@ __attribute__((always_inline)) inline void project_lanes(const ProjectionInput& 
         cover[k] = static_cast<std::uint64_t>(quad_mask[k]);
       else if (w == 1 || h == 1)  // a row or column of tiles: the region reaches each
         cover[k] = w * h >= 64 ? ~std::uint64_t(0) : (std::uint64_t(1) << (w * h)) - 1;
-      else
-        cover[k] = kCoverPending;
     }
   }
 }

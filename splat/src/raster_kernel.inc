@@ -158,4 +158,135 @@ void SD_KERNEL_NAME(int tx, int ty, const View& v, const Splat2D* splats, const 
   counters.evaluated = evaluated;
 }
 
+namespace {
+typedef double vdouble __attribute__((vector_size(8 * kLanes)));
+typedef std::int64_t vlong __attribute__((vector_size(8 * kLanes)));
+
+// Transmittance state of one register-wide group for the backward pass.
+struct alignas(64) TGroup {
+  vfloat T;
+  vint done;
+};
+
+// One walk over a tile's list in the forward kernel's order and arithmetic (transmittance only).
+// With kGrad, each blend whose α is below the 0.99 clamp adds its g·∂α_p/∂(mx, my, ca, cb, cc, o)
+// — ∂α_p/∂a_i = T_p/(1 − a_i), ∂a_i/∂power = a_i, ∂a_i/∂o = a_i/o, with T_p the pixel's final
+// transmittance Tf and g its dL/dα — in double, per entry, to eg[6n ..].
+template <bool kGrad>
+__attribute__((always_inline)) inline void walk_tile(int x_base, int y_base, int rows, int cols, const Splat2D* splats,
+                                                     const std::uint32_t* list, std::size_t count, TGroup* st,
+                                                     const vfloat* lane_x, const vfloat* Tf, const vfloat* gp,
+                                                     const std::uint32_t* slots, double* eg) {
+  int row_left[kTile];
+  int pixels_left = rows * cols;
+  const vfloat one = vfloat{} + 1.0f;
+  for (int r = 0; r < kTile; ++r) {
+    row_left[r] = r < rows ? cols : 0;
+    for (int gi = 0; gi < kGroups; ++gi) {
+      TGroup& q = st[r * kGroups + gi];
+      q.T = one;
+      for (int k = 0; k < kLanes; ++k) q.done[k] = (r < rows && gi * kLanes + k < cols) ? 0 : -1;
+    }
+  }
+  for (std::size_t n = 0; n < count && pixels_left > 0; ++n) {
+    if (n + 16 < count) __builtin_prefetch(&splats[list[n + 16]]);
+    const Splat2D& s = splats[list[n]];
+    const int r0 = imax(0, ifloor(s.my - s.ey) - y_base);
+    const int r1 = imin(rows - 1, iceil(s.my + s.ey) - y_base);
+    const int c0 = imax(0, ifloor(s.mx - s.ex) - x_base);
+    const int c1 = imin(cols - 1, iceil(s.mx + s.ex) - x_base);
+    if (r0 > r1 || c0 > c1) continue;
+    const float inv_a = 1.0f / s.ca;
+    vdouble acc[6] = {};
+    [[maybe_unused]] const double ca = s.ca, cb = s.cb;
+    for (int r = r0; r <= r1; ++r) {
+      if (row_left[r] == 0) continue;
+      const float dy = s.my - static_cast<float>(y_base + r);
+      const float ccdy2 = s.cc * dy * dy;
+      int g0 = 0, g1 = kGroups - 1;
+      {
+        const float disc = s.cb * s.cb * dy * dy - s.ca * (ccdy2 - 2.0f * s.tau);
+        if (disc < 0.0f) continue;
+        const float root = __builtin_sqrtf(disc);
+        const int rc0 = imax(c0, ifloor(s.mx - (-s.cb * dy + root) * inv_a) - 1 - x_base);
+        const int rc1 = imin(c1, iceil(s.mx - (-s.cb * dy - root) * inv_a) + 1 - x_base);
+        if (rc0 > rc1) continue;
+        if constexpr (kGroups > 1) {
+          g0 = rc0 / kLanes;
+          g1 = rc1 / kLanes;
+        }
+      }
+      [[maybe_unused]] const double cbdy = cb * (static_cast<double>(s.my) - static_cast<double>(y_base + r));
+      [[maybe_unused]] const double ccdy = static_cast<double>(s.cc) * (static_cast<double>(s.my) - static_cast<double>(y_base + r));
+      for (int gi = g0; gi <= g1; ++gi) {
+        TGroup& q = st[r * kGroups + gi];
+        const vfloat dx = s.mx - lane_x[gi];
+        const vfloat power = -0.5f * (s.ca * dx * dx + ccdy2) - s.cb * dx * dy;
+        const vfloat raw = s.opacity * fast_exp_v<vfloat, vint>(power);
+        const vfloat alpha = raw < 0.99f ? raw : 0.99f;
+        const vint valid = (power <= 0.0f) & (alpha >= 1.0f / 255.0f) & ~q.done;
+        const vfloat t = q.T;
+        const vfloat test_T = t * (one - alpha);
+        const vint fin = valid & (test_T < 0.0001f);
+        const vint add = valid & ~fin;
+        q.T = add ? test_T : t;
+        q.done |= fin;
+        const int newly_done = lane_count(fin);
+        row_left[r] -= newly_done;
+        pixels_left -= newly_done;
+        if constexpr (kGrad) {
+          const vint use = add & (raw < 0.99f);
+          if (!lane_count(use)) continue;
+          const vlong m = __builtin_convertvector(use, vlong);
+          const vdouble a = __builtin_convertvector(alpha, vdouble);
+          const vdouble T = __builtin_convertvector(Tf[r * kGroups + gi], vdouble);
+          const vdouble g = __builtin_convertvector(gp[r * kGroups + gi], vdouble);
+          const vdouble w0 = g * T / (1.0 - a) * a;
+          const vdouble w = m ? w0 : vdouble{};
+          const vdouble ddx = static_cast<double>(s.mx) - __builtin_convertvector(lane_x[gi], vdouble);
+          const double ddy = static_cast<double>(s.my) - static_cast<double>(y_base + r);
+          const vdouble wx = w * ddx;
+          acc[0] -= w * (cbdy + ca * ddx);
+          acc[1] -= w * (ccdy + cb * ddx);
+          acc[2] -= 0.5 * wx * ddx;
+          acc[3] -= wx * ddy;
+          acc[4] -= w * (0.5 * ddy * ddy);
+          acc[5] += w;  // times 1/o once per entry
+        }
+      }
+    }
+    if constexpr (kGrad)
+      for (int k = 0; k < 6; ++k) {
+        double sum = 0;
+        for (int l = 0; l < kLanes; ++l) sum += acc[k][l];
+        eg[6 * static_cast<std::size_t>(slots[n]) + k] = k == 5 ? sum / static_cast<double>(s.opacity) : sum;
+      }
+  }
+}
+}  // namespace
+
+void SD_BACKWARD_NAME(int tx, int ty, const View& v, const Splat2D* splats, const std::uint32_t* list, std::size_t count,
+                      const std::uint32_t* slots, const float* dl_dalpha, double* eg, float* alpha) {
+  const int x_base = tx * kTile, y_base = ty * kTile;
+  const int rows = imin(kTile, v.H - y_base), cols = imin(kTile, v.W - x_base);
+  TGroup st[kTile * kGroups];
+  vfloat lane_x[kGroups], Tf[kTile * kGroups], gp[kTile * kGroups];
+  for (int gi = 0; gi < kGroups; ++gi)
+    for (int k = 0; k < kLanes; ++k) lane_x[gi][k] = static_cast<float>(x_base + gi * kLanes + k);
+  // Pass 1: every pixel's final transmittance. Pass 2: the same walk, differentiated.
+  walk_tile<false>(x_base, y_base, rows, cols, splats, list, count, st, lane_x, nullptr, nullptr, nullptr, nullptr);
+  for (int r = 0; r < kTile; ++r)
+    for (int gi = 0; gi < kGroups; ++gi) {
+      Tf[r * kGroups + gi] = st[r * kGroups + gi].T;
+      for (int k = 0; k < kLanes; ++k) {
+        const int c = gi * kLanes + k;
+        const bool in = r < rows && c < cols;
+        const std::size_t p = static_cast<std::size_t>(y_base + r) * v.W + (x_base + c);
+        gp[r * kGroups + gi][k] = in ? dl_dalpha[p] : 0.0f;
+        if (in && alpha) alpha[p] = 1.0f - Tf[r * kGroups + gi][k];
+      }
+    }
+  walk_tile<true>(x_base, y_base, rows, cols, splats, list, count, st, lane_x, Tf, gp, slots, eg);
+}
+
 }  // namespace sd::detail

@@ -55,7 +55,8 @@ struct ProjectionInput {
 // The geometric projection of Gaussians [begin, end) (projection_core.inc), one register of
 // Gaussians at a time; out, rect and key are indexed by Gaussian.
 // Besides the reference's rectangles: `tight`, the rectangles narrowed to the 1/255 regions, and
-// `cover`, a bit per tile of them reached, or kCoverPending (see projection_core.inc).
+// `cover`, a bit per tile of them reached where they span one row, one column or 2×2 tiles
+// (larger ones are left to the caller; see projection_core.inc).
 using ProjectFn = void (*)(const ProjectionInput& in, std::size_t begin, std::size_t end, const View& v, Splat2D* out,
                            std::int32_t* rect, std::uint32_t* key, std::int32_t* tight, std::uint64_t* cover);
 void project_sse2(const ProjectionInput&, std::size_t, std::size_t, const View&, Splat2D*, std::int32_t*,
@@ -64,13 +65,25 @@ void project_avx2(const ProjectionInput&, std::size_t, std::size_t, const View&,
                   std::uint32_t*, std::int32_t*, std::uint64_t*);
 void project_avx512(const ProjectionInput&, std::size_t, std::size_t, const View&, Splat2D*, std::int32_t*,
                     std::uint32_t*, std::int32_t*, std::uint64_t*);
-constexpr std::uint64_t kCoverPending = 0x8000000000000000ull | 0x1234;  // never a mask of ≤ 4 tiles
 
 using RasterTileFn = void (*)(int tx, int ty, const View& v, const Splat2D* splats, const std::uint32_t* list,
                               std::size_t count, const TileOut& out, TileCounters& counters);
 
 void raster_tile_sse2(int, int, const View&, const Splat2D*, const std::uint32_t*, std::size_t, const TileOut&,
                       TileCounters&);
+
+// The silhouette's backward pass over one tile (raster_kernel.inc): dl_dalpha and alpha are whole
+// W·H images (alpha may be null); entry n of the tile's list adds its 6 partials to
+// eg[6·slots[n] ..].
+using BackwardTileFn = void (*)(int tx, int ty, const View& v, const Splat2D* splats, const std::uint32_t* list,
+                                std::size_t count, const std::uint32_t* slots, const float* dl_dalpha, double* eg,
+                                float* alpha);
+void backward_tile_sse2(int, int, const View&, const Splat2D*, const std::uint32_t*, std::size_t, const std::uint32_t*,
+                        const float*, double*, float*);
+void backward_tile_avx2(int, int, const View&, const Splat2D*, const std::uint32_t*, std::size_t, const std::uint32_t*,
+                        const float*, double*, float*);
+void backward_tile_avx512(int, int, const View&, const Splat2D*, const std::uint32_t*, std::size_t,
+                          const std::uint32_t*, const float*, double*, float*);
 void raster_tile_avx2(int, int, const View&, const Splat2D*, const std::uint32_t*, std::size_t, const TileOut&,
                       TileCounters&);
 void raster_tile_avx512(int, int, const View&, const Splat2D*, const std::uint32_t*, std::size_t, const TileOut&,

@@ -58,45 +58,6 @@ void radix_sort(std::vector<std::uint32_t>& keys, std::vector<std::uint32_t>& va
   }
 }
 
-// Which tiles of a Gaussian's reference rectangle its 1/255 region reaches. Entries of the
-// reference's rectangle (3σ) that blend nothing in a tile are left out of that tile's list, which
-// changes no pixel: the rectangle is often far larger than the region of a faint or thin
-// Gaussian (at 1M Gaussians, 1080p: 3.07M entries become 2.32M). First the region's bounding
-// box (half-extents ex, ey, with their pixel of margin); then, where that box spans at least 2×2
-// tiles, the ellipse itself: the minimum of dᵀ conic d over the tile's rectangle of pixel
-// centres against 2·tau (tau carries the projection's margin; a further 0.1 % and 1e-4 absorb
-// this test's own rounding). projection_core.inc does the same for 2×2 boxes in registers.
-struct TileCover {
-  const Splat2D& s;
-  int rect[4];  // [x0, x1) × [y0, y1)
-  bool test = false;
-  float kx = 0, ky = 0, lim = 0;
-  TileCover(const Splat2D& sp, const std::int32_t* rc) : s(sp) {
-    auto tile_of = [](float p) { return static_cast<int>(std::floor(p * (1.0f / kTile))); };
-    rect[0] = std::max(rc[0], tile_of(s.mx - s.ex));
-    rect[1] = std::max(rc[1], tile_of(s.my - s.ey));
-    rect[2] = std::min(rc[2], tile_of(s.mx + s.ex) + 1);
-    rect[3] = std::min(rc[3], tile_of(s.my + s.ey) + 1);
-    test = rect[2] - rect[0] >= 2 && rect[3] - rect[1] >= 2;
-    if (test) {
-      kx = -s.cb / s.cc;
-      ky = -s.cb / s.ca;
-      lim = 2.0f * s.tau * 1.001f + 1e-4f;
-    }
-  }
-  bool touches(int tx, int ty, const View& v) const {
-    if (!test) return true;
-    const float x0 = static_cast<float>(tx * kTile) - s.mx, y0 = static_cast<float>(ty * kTile) - s.my;
-    const float x1 = static_cast<float>(std::min(v.W, (tx + 1) * kTile) - 1) - s.mx;
-    const float y1 = static_cast<float>(std::min(v.H, (ty + 1) * kTile) - 1) - s.my;
-    if (x0 <= 0.0f && x1 >= 0.0f && y0 <= 0.0f && y1 >= 0.0f) return true;
-    auto q = [&](float dx, float dy) { return s.ca * dx * dx + 2.0f * s.cb * dx * dy + s.cc * dy * dy; };
-    auto on_x = [&](float dx) { return q(dx, std::clamp(kx * dx, y0, y1)); };  // an edge x = const
-    auto on_y = [&](float dy) { return q(std::clamp(ky * dy, x0, x1), dy); };  // an edge y = const
-    return std::min(std::min(on_x(x0), on_x(x1)), std::min(on_y(y0), on_y(y1))) <= lim;
-  }
-};
-
 }  // namespace
 
 namespace {
@@ -135,6 +96,19 @@ RasterTileFn select_kernel(SimdLevel level) {
   }
 }
 
+}  // namespace
+
+namespace detail {
+BackwardTileFn select_backward_kernel(SimdLevel level) {
+  switch (resolve(level)) {
+    case SimdLevel::Avx512: return backward_tile_avx512;
+    case SimdLevel::Avx2: return backward_tile_avx2;
+    default: return backward_tile_sse2;
+  }
+}
+}  // namespace detail
+
+namespace {
 ProjectFn select_projection(SimdLevel level) {
   switch (resolve(level)) {
     case SimdLevel::Avx512: return project_avx512;
@@ -205,8 +179,8 @@ void prepare_tiles(const Gaussians& g, const View& v, const RasterOptions& o, Ra
         tr[0] = tr[1] = tr[2] = tr[3] = 0;
         continue;
       }
-      if (sc.cover[i] == kCoverPending) {  // at least 2×3 tiles: the ellipse per tile, here or while binning
-        const int w = tr[2] - tr[0], h = tr[3] - tr[1];
+      const int w = tr[2] - tr[0], h = tr[3] - tr[1];
+      if (w >= 2 && h >= 2 && w * h > 4) {  // left by the projection: the ellipse per tile, here or while binning
         if (w * h > 64) {
           sc.cover[i] = ~std::uint64_t(0);
         } else {
@@ -270,27 +244,19 @@ void prepare_tiles(const Gaussians& g, const View& v, const RasterOptions& o, Ra
   const std::size_t bchunks = std::clamp<std::size_t>(
       std::min<std::size_t>(M / 4096, 4 * static_cast<std::size_t>(tbb::this_task_arena::max_concurrency())), 1, 64);
   sc.bchunks = bchunks;
+  if (sc.want_slots) sc.kstart.assign(M + 1, 0);
   sc.counts.assign(static_cast<std::size_t>(ntiles) * bchunks, 0);  // [chunk][tile]: no chunk shares a line
-  auto for_each_tile = [&](std::size_t k, auto&& f) {
-    const std::int32_t* rc = &sc.sorted_rect[4 * k];
-    const int w = rc[2] - rc[0];
-    const std::uint64_t m = sc.sorted_cover[k];
-    if (w * (rc[3] - rc[1]) <= 64) {
-      for (int y = rc[1]; y < rc[3]; ++y)
-        for (int x = rc[0]; x < rc[2]; ++x)
-          if (m >> ((y - rc[1]) * w + (x - rc[0])) & 1) f(x, y);
-    } else {
-      const TileCover tc(sc.sorted[k], rc);
-      for (int y = rc[1]; y < rc[3]; ++y)
-        for (int x = rc[0]; x < rc[2]; ++x)
-          if (tc.touches(x, y, v)) f(x, y);
-    }
-  };
+  auto for_each_tile = [&](std::size_t k, auto&& f) { for_each_listed_tile(sc, v, k, f); };
   auto brange = [&](std::size_t c) { return std::pair(c * M / bchunks, (c + 1) * M / bchunks); };
   tbb::parallel_for(std::size_t(0), bchunks, [&](std::size_t c) {
     auto [b, e] = brange(c);
     for (std::size_t k = b; k < e; ++k) {
-      for_each_tile(k, [&](int x, int y) { ++sc.counts[c * static_cast<std::size_t>(ntiles) + y * v.tiles_x + x]; });
+      std::uint32_t n = 0;
+      for_each_tile(k, [&](int x, int y) {
+        ++sc.counts[c * static_cast<std::size_t>(ntiles) + y * v.tiles_x + x];
+        ++n;
+      });
+      if (sc.want_slots) sc.kstart[k + 1] = n;
     }
   });
   sc.offsets.resize(sc.counts.size() + 1);
@@ -303,12 +269,21 @@ void prepare_tiles(const Gaussians& g, const View& v, const RasterOptions& o, Ra
   const std::size_t entries = sc.offsets.back();
   stats.tile_entries = entries;
   sc.lists.resize(entries);
+  if (sc.want_slots) {
+    for (std::size_t k = 0; k < M; ++k) sc.kstart[k + 1] += sc.kstart[k];
+    sc.slot_of.resize(entries);
+  }
   tbb::parallel_for(std::size_t(0), bchunks, [&](std::size_t c) {
     auto [b, e] = brange(c);
     std::vector<std::size_t> cursor(ntiles);
     for (int t = 0; t < ntiles; ++t) cursor[t] = sc.offsets[static_cast<std::size_t>(t) * bchunks + c];
     for (std::size_t k = b; k < e; ++k) {
-      for_each_tile(k, [&](int x, int y) { sc.lists[cursor[y * v.tiles_x + x]++] = static_cast<std::uint32_t>(k); });
+      std::uint32_t slot = sc.want_slots ? sc.kstart[k] : 0;
+      for_each_tile(k, [&](int x, int y) {
+        const std::size_t pos = cursor[y * v.tiles_x + x]++;
+        sc.lists[pos] = static_cast<std::uint32_t>(k);
+        if (sc.want_slots) sc.slot_of[pos] = slot++;
+      });
     }
   });
   stats.sort_ms = ms_since(t0);

@@ -1,7 +1,9 @@
 // The silhouette's forward and backward passes (see silhouette.h). Phases 1–2 (projection, depth
-// order, tile lists) are the rasterizer's own (raster_scratch.h); phase 3 replays each pixel in
-// scalar code with the reference renderer's arithmetic, which the tile kernels match to the bit,
-// and, for the backward pass, records the blended Gaussians' α to differentiate them.
+// order, tile lists) are the rasterizer's own (raster_scratch.h). The backward pass walks each
+// tile twice in the tile kernels' registers and arithmetic (raster_kernel.inc: the final
+// transmittance, then every blend's partials); the per-pixel Jacobian rows replay the requested
+// pixels in scalar code with the reference renderer's arithmetic, which the kernels match to the
+// bit, recording the blended Gaussians' α to differentiate them.
 #include <sd/core/error.h>
 #include <sd/splat/fast_exp.h>
 #include <sd/splat/silhouette.h>
@@ -116,7 +118,8 @@ struct SilhouetteRasterizer::Scratch {
   Rasterizer::Scratch r;
   Rasterizer forward;  // alpha(): the vectorised renderer itself (its alpha is the one differentiated)
   RenderResult image;
-  std::vector<double> entry_grad;  // 6 per tile-list entry: ∂L/∂(mx, my, ca, cb, cc, o)
+  std::vector<double> entry_grad;     // 6 per tile-list entry: ∂L/∂(mx, my, ca, cb, cc, o)
+  std::vector<double> gaussian_grad;  // their sums per Gaussian
 };
 
 SilhouetteRasterizer::SilhouetteRasterizer() : scratch_(std::make_unique<Scratch>()) {}
@@ -253,52 +256,39 @@ void SilhouetteRasterizer::backward_impl(const Gaussians& g, const Camera& cam, 
   const std::size_t P = static_cast<std::size_t>(v.W) * v.H;
   RenderStats stats;
   Rasterizer::Scratch& sc = scratch_->r;
+  sc.want_slots = true;  // eg in Gaussian order: each Gaussian's entries side by side, in list order
   prepare_tiles(g, v, o, sc, stats);
   std::vector<double>& eg = scratch_->entry_grad;
   eg.assign(6 * sc.lists.size(), 0.0);
   if (alpha_out) alpha_out->assign(P, 0.0f);
   const int ntiles = v.tiles_x * v.tiles_y;
+  // Per tile, in registers (raster_kernel.inc): the forward walk for the final transmittance,
+  // then the same walk again adding each blend's partials (blend_partials' arithmetic, per lane).
+  const BackwardTileFn kernel = select_backward_kernel(o.simd);
   tbb::parallel_for(tbb::blocked_range<int>(0, ntiles, 1), [&](const tbb::blocked_range<int>& range) {
-    std::vector<Blend> blends;
     for (int t = range.begin(); t != range.end(); ++t) {
       const std::size_t b = sc.offsets[static_cast<std::size_t>(t) * sc.bchunks],
                         e = sc.offsets[static_cast<std::size_t>(t + 1) * sc.bchunks];
-      const int tx = t % v.tiles_x, ty = t / v.tiles_x;
-      float T[kTile * kTile];
-      replay_tile(tx, ty, v, sc.sorted.data(), sc.lists.data() + b, e - b, T, &blends);
-      auto pixel_of = [&](int k) {
-        return static_cast<std::size_t>(ty * kTile + k / kTile) * v.W + tx * kTile + k % kTile;
-      };
-      if (alpha_out)
-        for (int r = 0; r < kTile && ty * kTile + r < v.H; ++r)
-          for (int c = 0; c < kTile && tx * kTile + c < v.W; ++c)
-            (*alpha_out)[pixel_of(r * kTile + c)] = 1.0f - T[r * kTile + c];
-      for (const Blend& k : blends) {
-        if (!k.free) continue;  // clamped at 0.99: α does not move
-        const std::size_t p = pixel_of(k.pixel);
-        const double gp = dL_dalpha[p];
-        if (gp == 0) continue;
-        const Splat2D& q = sc.sorted[sc.lists[b + k.n]];
-        blend_partials(q, k.alpha, T[k.pixel], tx * kTile + k.pixel % kTile, ty * kTile + k.pixel / kTile, gp,
-                       &eg[6 * (b + k.n)]);
-      }
+      kernel(t % v.tiles_x, t / v.tiles_x, v, sc.sorted.data(), sc.lists.data() + b, e - b, sc.slot_of.data() + b,
+             dL_dalpha.data(), eg.data(), alpha_out ? alpha_out->data() : nullptr);
     }
   });
-  // Per Gaussian: its entries' sums (in list order, so any thread count gives the same sums),
-  // then through its projection.
+  // Per Gaussian: its entries' sums in list order (its slots are its tiles in order), so any
+  // thread count gives the same sums; then through its projection.
   const Eigen::Index N = g.size();
-  std::vector<double> g2d(6 * static_cast<std::size_t>(N), 0.0);
-  std::vector<std::uint8_t> touched(static_cast<std::size_t>(N), 0);
-  for (std::size_t x = 0; x < sc.lists.size(); ++x) {
-    const std::uint32_t i = sc.order[sc.lists[x]];
-    for (int k = 0; k < 6; ++k) g2d[6 * i + k] += eg[6 * x + k];
-    touched[i] = 1;
-  }
+  std::vector<double>& g2d = scratch_->gaussian_grad;
+  g2d.assign(6 * static_cast<std::size_t>(N), 0.0);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, sc.sorted.size(), 4096), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t k = r.begin(); k != r.end(); ++k) {
+      double* gk = &g2d[6 * static_cast<std::size_t>(sc.order[k])];
+      for (std::uint32_t x = sc.kstart[k]; x < sc.kstart[k + 1]; ++x)
+        for (int c = 0; c < 6; ++c) gk[c] += eg[6 * static_cast<std::size_t>(x) + c];
+    }
+  });
   out.mean.setZero(N, 3);
   out.cov.setZero(N, 6);
   tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, N, 1024), [&](const tbb::blocked_range<Eigen::Index>& r) {
     for (Eigen::Index i = r.begin(); i != r.end(); ++i) {
-      if (!touched[static_cast<std::size_t>(i)]) continue;
       const Eigen::Map<const Eigen::Matrix<double, 1, 6>> gi(&g2d[6 * static_cast<std::size_t>(i)]);
       if (gi.isZero(0)) continue;
       const Eigen::Matrix<double, 1, 9> d = gi * projection_jacobian(g, i, cam, o);
@@ -333,6 +323,7 @@ void SilhouetteRasterizer::pixel_jacobians(const Gaussians& g, const Camera& cam
   out.alpha.assign(pixels.size(), 0.0f);
   with_threads(sc, o, [&] {
     RenderStats stats;
+    sc.want_slots = false;
     prepare_tiles(g, v, o, sc, stats);
     tbb::parallel_for(tbb::blocked_range<int>(0, ntiles, 1), [&](const tbb::blocked_range<int>& range) {
       std::vector<Blend> blends;

@@ -283,6 +283,20 @@ TEST_CASE("silhouette: the backward pass gives the same gradients on any number 
   CHECK(a.mean == b.mean);
   CHECK(a.cov == b.cov);
   CHECK(a.mean.cwiseAbs().maxCoeff() > 0);
+  // Every instruction set's kernel: the same blends and per-blend terms, summed over lanes of
+  // another width, and the same alpha as render().
+  std::vector<float> alpha;
+  for (SimdLevel simd : {SimdLevel::Sse2, SimdLevel::Avx2, SimdLevel::Avx512}) {
+    if (!simd_supported(simd)) continue;
+    o.simd = simd;
+    SilhouetteRasterizer sr3;
+    SilhouetteGradients c;
+    sr3.backward(s.g, s.cam, o, s.wf, c, &alpha);
+    INFO("simd " << int(simd));
+    CHECK((c.mean - a.mean).cwiseAbs().maxCoeff() <= 1e-12 * a.mean.cwiseAbs().maxCoeff());
+    CHECK((c.cov - a.cov).cwiseAbs().maxCoeff() <= 1e-12 * a.cov.cwiseAbs().maxCoeff());
+    CHECK(alpha == render(s.g, s.cam, o).alpha);
+  }
 }
 
 TEST_CASE("silhouette: chained through a cage, the gradient is the derivative with respect to the cage's vertices",
