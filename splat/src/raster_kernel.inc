@@ -171,7 +171,7 @@ struct alignas(64) TGroup {
 // One walk over a tile's list in the forward kernel's order and arithmetic (transmittance only).
 // With kGrad, each blend whose α is below the 0.99 clamp adds its g·∂α_p/∂(mx, my, ca, cb, cc, o)
 // — ∂α_p/∂a_i = T_p/(1 − a_i), ∂a_i/∂power = a_i, ∂a_i/∂o = a_i/o, with T_p the pixel's final
-// transmittance Tf and g its dL/dα — in double, per entry, to eg[6n ..].
+// transmittance Tf and g its dL/dα — in double, per entry n, to eg[6·slots[n] ..].
 template <bool kGrad>
 __attribute__((always_inline)) inline void walk_tile(int x_base, int y_base, int rows, int cols, const Splat2D* splats,
                                                      const std::uint32_t* list, std::size_t count, TGroup* st,

@@ -69,7 +69,8 @@ class SilhouetteRasterizer {
 
   /// The gradient of L = Σ_p dL_dalpha[p]·α_p (dL_dalpha: W·H values) with respect to every
   /// Gaussian's mean and covariance; `alpha`, when given, receives the forward alpha.
-  /// Memory: 6 doubles per (Gaussian, tile) pair of the render, besides the forward's buffers.
+  /// Memory: 6 doubles and a slot index per (Gaussian, tile) pair of the render and 6 doubles per
+  /// Gaussian, besides the forward's buffers.
   void backward(const Gaussians& g, const Camera& cam, const RasterOptions& options,
                 const std::vector<float>& dL_dalpha, SilhouetteGradients& out, std::vector<float>* alpha = nullptr);
 
