@@ -32,26 +32,20 @@ struct Rasterizer::Scratch {
 };
 
 namespace detail {
-// Which tiles of a Gaussian's reference rectangle its 1/255 region reaches. Entries of the
-// reference's rectangle (3σ) that blend nothing in a tile are left out of that tile's list, which
-// changes no pixel: the rectangle is often far larger than the region of a faint or thin
-// Gaussian (at 1M Gaussians, 1080p: 3.07M entries become 2.32M). First the region's bounding
-// box (half-extents ex, ey, with their pixel of margin); then, where that box spans at least 2×2
-// tiles, the ellipse itself: the minimum of dᵀ conic d over the tile's rectangle of pixel
-// centres against 2·tau (tau carries the projection's margin; a further 0.1 % and 1e-4 absorb
-// this test's own rounding). projection_core.inc does the same for 2×2 boxes in registers.
+// Which tiles of a Gaussian's rectangle its 1/255 region reaches. Entries of the reference's
+// rectangle (3σ) that blend nothing in a tile are left out of that tile's list, which changes no
+// pixel: the rectangle is often far larger than the region of a faint or thin Gaussian (at 1M
+// Gaussians, 1080p: 3.07M entries become 2.32M). The projection (projection_core.inc) narrows the
+// rectangle to the region's bounding box (half-extents ex, ey, with their pixel of margin) and
+// decides boxes of one row, one column or 2×2 tiles; for larger boxes this tests the ellipse per
+// tile: the minimum of dᵀ conic d over the tile's rectangle of pixel centres against 2·tau (tau
+// carries the projection's margin; a further 0.1 % and 1e-4 absorb this test's own rounding).
 struct TileCover {
   const Splat2D& s;
-  int rect[4];  // [x0, x1) × [y0, y1)
   bool test = false;
   float kx = 0, ky = 0, lim = 0;
-  TileCover(const Splat2D& sp, const std::int32_t* rc) : s(sp) {
-    auto tile_of = [](float p) { return static_cast<int>(std::floor(p * (1.0f / kTile))); };
-    rect[0] = std::max(rc[0], tile_of(s.mx - s.ex));
-    rect[1] = std::max(rc[1], tile_of(s.my - s.ey));
-    rect[2] = std::min(rc[2], tile_of(s.mx + s.ex) + 1);
-    rect[3] = std::min(rc[3], tile_of(s.my + s.ey) + 1);
-    test = rect[2] - rect[0] >= 2 && rect[3] - rect[1] >= 2;
+  TileCover(const Splat2D& sp, const std::int32_t* rc) : s(sp) {  // rc: the narrowed rectangle
+    test = rc[2] - rc[0] >= 2 && rc[3] - rc[1] >= 2;
     if (test) {
       kx = -s.cb / s.cc;
       ky = -s.cb / s.ca;

@@ -81,42 +81,24 @@ bool cpu_has(SimdLevel level) {
   return false;
 }
 
-SimdLevel resolve(SimdLevel level) {
+// The per-instruction-set variant of a kernel for `level` (Auto: the widest this CPU has).
+template <class Fn>
+Fn pick(SimdLevel level, Fn sse2, Fn avx2, Fn avx512) {
   if (level == SimdLevel::Auto)
     level = cpu_has(SimdLevel::Avx512) ? SimdLevel::Avx512 : cpu_has(SimdLevel::Avx2) ? SimdLevel::Avx2 : SimdLevel::Sse2;
   if (!cpu_has(level)) throw InvalidInput("render: this CPU does not support the requested SIMD level");
-  return level;
+  return level == SimdLevel::Avx512 ? avx512 : level == SimdLevel::Avx2 ? avx2 : sse2;
 }
 
-RasterTileFn select_kernel(SimdLevel level) {
-  switch (resolve(level)) {
-    case SimdLevel::Avx512: return raster_tile_avx512;
-    case SimdLevel::Avx2: return raster_tile_avx2;
-    default: return raster_tile_sse2;
-  }
-}
-
+RasterTileFn select_kernel(SimdLevel level) { return pick(level, raster_tile_sse2, raster_tile_avx2, raster_tile_avx512); }
+ProjectFn select_projection(SimdLevel level) { return pick(level, project_sse2, project_avx2, project_avx512); }
 }  // namespace
 
 namespace detail {
 BackwardTileFn select_backward_kernel(SimdLevel level) {
-  switch (resolve(level)) {
-    case SimdLevel::Avx512: return backward_tile_avx512;
-    case SimdLevel::Avx2: return backward_tile_avx2;
-    default: return backward_tile_sse2;
-  }
+  return pick(level, backward_tile_sse2, backward_tile_avx2, backward_tile_avx512);
 }
 }  // namespace detail
-
-namespace {
-ProjectFn select_projection(SimdLevel level) {
-  switch (resolve(level)) {
-    case SimdLevel::Avx512: return project_avx512;
-    case SimdLevel::Avx2: return project_avx2;
-    default: return project_sse2;
-  }
-}
-}  // namespace
 
 bool simd_supported(SimdLevel level) { return cpu_has(level); }
 

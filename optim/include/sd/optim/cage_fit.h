@@ -63,8 +63,9 @@ struct CageFitOptions {
   enum class Solver { Auto, Dense, ConjugateGradients } solver = Solver::Auto;
   /// The Levenberg–Marquardt steps' Jacobian leaves out blends of weight T_p·a_i/(1 − a_i) below
   /// this (SilhouetteRasterizer::pixel_jacobians; 0: every blend). The residuals stay exact. At
-  /// 128² about 9 in 10 of the band's blends lie behind pixels at least 99 % opaque, where they move
-  /// α by under a thousandth; the rows of the vertex Jacobian, a third of a fit, shrink alike.
+  /// 128² about 9 in 10 of the band's blends lie behind pixels at least 99 % opaque, so the fit gets
+  /// faster, but less accurate: on the creature 1e-3 took 39 s instead of 75 s and reached IoU 0.962
+  /// instead of 0.986 on unseen views, 1e-4 42 s and 0.973. Hence the exact default.
   double jacobian_cutoff = 0;
   /// Where the fit starts (#V×3; empty: the rest cage). The regularisers still measure against
   /// the rest cage: e.g. an edit's target refined from its rough pose.
