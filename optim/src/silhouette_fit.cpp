@@ -8,6 +8,8 @@
 #include <cmath>
 #include <limits>
 #include <string>
+#include <chrono>
+#include <cstdio>
 
 namespace sd::optim {
 
@@ -51,6 +53,7 @@ void SilhouetteScene::set_views(std::vector<Camera> views) {
   const std::lock_guard<std::mutex> guard(lock_);
   if (views.empty()) throw InvalidInput("silhouette fit: no views");
   views_ = std::move(views);
+  rows_.clear();
 }
 
 void SilhouetteScene::deform_to(const Eigen::MatrixX3d& V) {
@@ -59,9 +62,8 @@ void SilhouetteScene::deform_to(const Eigen::MatrixX3d& V) {
                        std::to_string(cage_.V.rows()));
   if (have_current_ && V == target_.V) return;
   target_.V = V;
-  have_js_ = false;
   current_ = rest_;
-  deformer_.deform(target_, current_);
+  deformer_.deform(target_, current_, js_);  // (J Σ for the views' Jacobians, in the same pass)
   have_current_ = true;
 }
 
@@ -72,21 +74,20 @@ void SilhouetteScene::evaluate(const Eigen::MatrixX3d& V, int view, const std::v
     throw InvalidInput("silhouette fit: no view " + std::to_string(view));
   deform_to(V);
   const Camera& cam = views_[static_cast<std::size_t>(view)];
-  if (!J) {  // residuals only (Ceres' trial steps): the alpha pass, without recording blends
-    std::vector<float> image;
-    raster_.alpha(current_, cam, options_, image);
-    alpha.resize(pixels.size());
-    for (std::size_t k = 0; k < pixels.size(); ++k) {
-      if (pixels[k] >= image.size())
-        throw InvalidInput("silhouette fit: pixel " + std::to_string(pixels[k]) + " outside the view");
-      alpha[k] = image[pixels[k]];
-    }
-    return;
+  // The pixels' rows (their blends), recorded for every evaluation, Ceres' trial steps (residuals
+  // only) included, and kept per view: a step that is accepted, most are, asks next for the
+  // Jacobian at the same vertices, and then only the chain through the cage is left to do.
+  // (A trial that only rasterized α cost a whole alpha pass more per view and accepted step.)
+  if (rows_.size() != views_.size()) rows_.assign(views_.size(), Rows{});
+  Rows& kept = rows_[static_cast<std::size_t>(view)];
+  if (!(kept.valid && kept.V == V && kept.cutoff == cutoff_ && kept.pj.pixels == pixels)) {
+    kept.valid = false;
+    raster_.pixel_jacobians(current_, cam, options_, pixels, kept.pj, cutoff_);
+    kept.V = V, kept.cutoff = cutoff_, kept.valid = true;
   }
-  PixelJacobians pj;
-  raster_.pixel_jacobians(current_, cam, options_, pixels, pj, cutoff_);
+  const PixelJacobians& pj = kept.pj;
   alpha = pj.alpha;
-  if (!have_js_) js_ = deformer_.jacobian_times_covariance(rest_, target_), have_js_ = true;  // once for all views
+  if (!J) return;
   *J = deformer_.vertex_jacobian(rest_, target_, current_, cam, options_, pj, js_);
 }
 

@@ -24,8 +24,9 @@ double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::
 
 // Deforms Gaussians [first, first + b.points()) of `g` for the basis displacement `delta`;
 // inside/outside from the binding (the rest cage). Marks Gaussians to drop in `keep`.
+// (js, when not null: J_i Σ_i of each point, Σ_i its covariance before the move; Σ_i where it stays.)
 void apply_binding(Gaussians& g, std::size_t first, const CageBinding& b, const Eigen::MatrixX3d& delta, Outside outside,
-                   std::vector<char>& keep, DeformStats& st) {
+                   std::vector<char>& keep, DeformStats& st, std::vector<Eigen::Matrix3d>* js = nullptr) {
   const std::size_t n = static_cast<std::size_t>(b.points());
   detail::MoveStats all;
   std::mutex lock;
@@ -37,12 +38,14 @@ void apply_binding(Gaussians& g, std::size_t first, const CageBinding& b, const 
       ms.inside += is_in;
       if (!is_in && outside != Outside::Deform) {
         keep[first + t] = outside == Outside::Keep;
+        if (js) (*js)[first + t] = covariance(g, ii).cast<double>();
         continue;
       }
       const Eigen::Vector3d x = g.means.row(ii).cast<double>().transpose();
       Eigen::Vector3d mu;
       Eigen::Matrix3d J;
       b.map(static_cast<Eigen::Index>(t), x, delta, mu, &J);
+      if (js) (*js)[first + t] = J * covariance(g, ii).cast<double>();
       transport_gaussian(g, ii, mu, J);
       ms.add(J, x, mu);
     }
@@ -160,7 +163,19 @@ const BindStats& CageDeformer::adopt(const Gaussians& g, CageBinding binding) {
   return m.stats;
 }
 
+DeformStats CageDeformer::deform(const Mesh& target, Gaussians& g, std::vector<Eigen::Matrix3d>& js) {
+  Impl& m = *impl_;
+  check_gradient_use("deform (with J Σ)");
+  js.resize(static_cast<std::size_t>(g.size()));
+  return deform_impl(target, g, "target", &js);
+}
+
 DeformStats CageDeformer::deform(const Mesh& target, Gaussians& g, const std::string& target_name) {
+  return deform_impl(target, g, target_name, nullptr);
+}
+
+DeformStats CageDeformer::deform_impl(const Mesh& target, Gaussians& g, const std::string& target_name,
+                                      std::vector<Eigen::Matrix3d>* js) {
   Impl& m = *impl_;
   const auto t0 = Clock::now();
   if (!m.bound) throw InvalidInput("CageDeformer::deform: bind a scene first");
@@ -174,7 +189,7 @@ DeformStats CageDeformer::deform(const Mesh& target, Gaussians& g, const std::st
   st.binding_bytes = m.stats.bytes;
   std::vector<char> keep(n, 1);
   if (m.whole) {
-    apply_binding(g, 0, *m.whole, delta, m.o.outside, keep, st);
+    apply_binding(g, 0, *m.whole, delta, m.o.outside, keep, st, js);
     st.chunks = 1;
     st.cache_read = m.stats.cache_read;
     st.cache_written = m.stats.cache_written;
@@ -280,13 +295,20 @@ Eigen::MatrixXd CageDeformer::vertex_jacobian(const Gaussians& rest, const Mesh&
     if (seen[i]) slot[i] = static_cast<std::int32_t>(used.size()), used.push_back(static_cast<std::uint32_t>(i));
   std::vector<ProjectionJacobian> P(used.size());
   std::vector<Eigen::Matrix3d> JS(used.size());
-  std::vector<char> moves(used.size());
-  tbb::parallel_for(std::size_t(0), used.size(), [&](std::size_t u) {
-    const Eigen::Index i = used[u];
-    moves[u] = b.inside(i) >= 0.5f || m.o.outside == Outside::Deform;
-    P[u] = projection_jacobian(deformed, i, cam, o);
-    JS[u] = js.empty() ? Eigen::Matrix3d(binding_jacobian(b.coefficients(i), delta) * covariance(rest, i).cast<double>())
-                       : js[static_cast<std::size_t>(i)];
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, used.size(), 256), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t u = r.begin(); u != r.end(); ++u) {
+      if (u + 8 < r.end()) {  // (the used Gaussians are scattered: fetch ahead what each reads)
+        const Eigen::Index a = used[u + 8];
+        __builtin_prefetch(deformed.means.row(a).data());
+        __builtin_prefetch(deformed.rotations.row(a).data());
+        __builtin_prefetch(deformed.log_scales.row(a).data());
+        if (!js.empty()) __builtin_prefetch(js[static_cast<std::size_t>(a)].data()), __builtin_prefetch(js[static_cast<std::size_t>(a)].data() + 8);
+      }
+      const Eigen::Index i = used[u];
+      P[u] = projection_jacobian(deformed, i, cam, o);
+      JS[u] = js.empty() ? Eigen::Matrix3d(binding_jacobian(b.coefficients(i), delta) * covariance(rest, i).cast<double>())
+                         : js[static_cast<std::size_t>(i)];
+    }
   });
   const std::size_t rows = pj.start.empty() ? 0 : pj.start.size() - 1;
   Eigen::MatrixXd out = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(rows), 3 * V);
@@ -306,10 +328,18 @@ Eigen::MatrixXd CageDeformer::vertex_jacobian(const Gaussians& rest, const Mesh&
       for (std::size_t e = pj.start[r]; e < pj.start[r + 1]; ++e) {
         if (e + 1 < pj.gaussian.size()) {  // the next entry's record, while this one runs
           const char* next = reinterpret_cast<const char*>(b.coefficients(pj.gaussian[e + 1]));
-          for (Eigen::Index off = 0; off < 16 * V; off += 64) __builtin_prefetch(next + off);
+          for (Eigen::Index off = 0; off < 16 * V + 4; off += 64) __builtin_prefetch(next + off);
         }
+        if (e + 2 < pj.gaussian.size()) {  // and two entries ahead, its projection Jacobian and J Σ
+          const std::size_t u2 = static_cast<std::size_t>(slot[pj.gaussian[e + 2]]);
+          const char* pp = reinterpret_cast<const char*>(&P[u2]);
+          for (int off = 0; off < int(sizeof(ProjectionJacobian)); off += 64) __builtin_prefetch(pp + off);
+          __builtin_prefetch(JS[u2].data()), __builtin_prefetch(JS[u2].data() + 8);
+        }
+        // (The inside flag ends the record: read here, with it, it costs nothing; read for
+        // every Gaussian beforehand it was a cache miss each, a fifth of the call.)
+        if (b.inside(pj.gaussian[e]) < 0.5f && m.o.outside != Outside::Deform) continue;
         const std::size_t u = static_cast<std::size_t>(slot[pj.gaussian[e]]);
-        if (!moves[u]) continue;
         const Eigen::Matrix<double, 1, 9> g9 = Eigen::Map<const Eigen::Matrix<double, 1, 6>>(pj.d[e].data()) * P[u];
         const Eigen::Matrix3d A = 2 * symmetric_gradient(g9.data() + 3) * JS[u];
         const double w00 = g9(0), w01 = A(0, 0), w02 = A(0, 1), w03 = A(0, 2);

@@ -5,6 +5,7 @@
 #include <sd/core/error.h>
 #include <sd/core/mesh/mesh.h>
 #include <sd/core/rng.h>
+#include <sd/core/coords/binding.h>
 #include <sd/splat/cage_deformer.h>
 #include <sd/splat/rasterizer.h>
 #include <sd/splat/silhouette.h>
@@ -399,6 +400,29 @@ TEST_CASE("silhouette: per-pixel Jacobian rows agree with the backward pass, thr
   INFO("largest vertex gradient " << gv.cwiseAbs().maxCoeff() << ", worst difference " << worst);
   CHECK(worst <= 1e-9 * gv.cwiseAbs().maxCoeff());
   CHECK(gv.cwiseAbs().maxCoeff() > 0);
+  // deform with J Σ (one pass over the binding): the same scene, jacobian_times_covariance's
+  // products where the cage moves a Gaussian (Σ where it stays), and so the same rows.
+  Gaussians again = s.g;
+  std::vector<Eigen::Matrix3d> js;
+  d.deform(target, again, js);
+  CHECK(again.means == deformed.means);
+  CHECK(again.rotations == deformed.rotations);
+  CHECK(again.log_scales == deformed.log_scales);
+  const std::vector<Eigen::Matrix3d> jt = d.jacobian_times_covariance(s.g, target);
+  REQUIRE(js.size() == jt.size());
+  int moved = 0;
+  for (Eigen::Index i = 0; i < s.g.size(); ++i) {
+    const Eigen::Matrix3d& a = js[static_cast<std::size_t>(i)];
+    if (d.binding()->inside(i) >= 0.5f) {
+      ++moved;
+      CHECK((a - jt[static_cast<std::size_t>(i)]).cwiseAbs().maxCoeff() <= 1e-12 * jt[static_cast<std::size_t>(i)].cwiseAbs().maxCoeff());
+    } else {
+      CHECK(a == covariance(s.g, i).cast<double>());
+    }
+  }
+  CHECK(moved > 100);
+  const Eigen::MatrixXd Jd = d.vertex_jacobian(s.g, target, again, s.cam, o, pj, js);
+  CHECK((Jd - Jv).cwiseAbs().maxCoeff() <= 1e-12 * Jv.cwiseAbs().maxCoeff());
   // A few pixels, one of them twice: the same rows as in the full request.
   const std::vector<std::uint32_t> some = {5, 700, 700, 1439};
   PixelJacobians few;

@@ -70,8 +70,14 @@ class SilhouetteScene {
   SilhouetteRasterizer raster_;
   bool have_current_ = false;
   std::vector<Eigen::Matrix3d> js_;  // J Σ per Gaussian for target_ (the views' Jacobians share it)
-  bool have_js_ = false;
   double cutoff_ = 0;
+  struct Rows {  // one view's latest pixel rows: at vertices V, with that cut-off
+    Eigen::MatrixX3d V;
+    double cutoff = 0;
+    PixelJacobians pj;
+    bool valid = false;
+  };
+  std::vector<Rows> rows_;
   std::mutex lock_;
 };
 

@@ -84,6 +84,10 @@ class CageDeformer {
   /// Deforms `g` — the bound scene, at rest (InvalidInput otherwise) — in place for `target`,
   /// with Outside handling (kept, deformed or dropped). Returns this call's figures.
   DeformStats deform(const Mesh& target, Gaussians& g, const std::string& target_name = "target");
+  /// The same, with J_i Σ_i (rest Σ_i) of every Gaussian the cage moves into `js`, Σ_i for the
+  /// others, for vertex_jacobian: jacobian_times_covariance's products from the same pass over
+  /// the binding (one read of it instead of two). Same conditions as vertex_gradient.
+  DeformStats deform(const Mesh& target, Gaussians& g, std::vector<Eigen::Matrix3d>& js);
 
   /// The chain rule through deform(): given ∂L/∂(means, covariances) of the scene deformed to
   /// `target` (e.g. SilhouetteRasterizer::backward on it), ∂L/∂(target's vertices), V×3, from
@@ -99,8 +103,9 @@ class CageDeformer {
   /// same chain as vertex_gradient, row by row). Same conditions as vertex_gradient.
   Eigen::MatrixXd vertex_jacobian(const Gaussians& rest, const Mesh& target, const Gaussians& deformed, const Camera& cam,
                                   const RasterOptions& options, const PixelJacobians& pj) const;
-  /// The same with J_i Σ_i of every Gaussian given (jacobian_times_covariance for this target),
-  /// for many views of one deformed scene: the products are then computed once, not per view.
+  /// The same with J_i Σ_i of every Gaussian given (jacobian_times_covariance for this target, or
+  /// deform's), for many views of one deformed scene: the products are then computed once, not
+  /// per view.
   Eigen::MatrixXd vertex_jacobian(const Gaussians& rest, const Mesh& target, const Gaussians& deformed, const Camera& cam,
                                   const RasterOptions& options, const PixelJacobians& pj,
                                   const std::vector<Eigen::Matrix3d>& js) const;
@@ -114,6 +119,8 @@ class CageDeformer {
 
  private:
   void check_gradient_use(const char* what) const;
+  DeformStats deform_impl(const Mesh& target, Gaussians& g, const std::string& target_name,
+                          std::vector<Eigen::Matrix3d>* js);
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
