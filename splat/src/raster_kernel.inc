@@ -175,7 +175,7 @@ struct alignas(64) TGroup {
 template <bool kGrad>
 __attribute__((always_inline)) inline void walk_tile(int x_base, int y_base, int rows, int cols, const Splat2D* splats,
                                                      const std::uint32_t* list, std::size_t count, TGroup* st,
-                                                     const vfloat* lane_x, const vfloat* Tf, const vfloat* gp,
+                                                     const vfloat* lane_x, const vdouble* gT, const vdouble* lane_xd,
                                                      const std::uint32_t* slots, double* eg) {
   int row_left[kTile];
   int pixels_left = rows * cols;
@@ -197,8 +197,10 @@ __attribute__((always_inline)) inline void walk_tile(int x_base, int y_base, int
     const int c1 = imin(cols - 1, iceil(s.mx + s.ex) - x_base);
     if (r0 > r1 || c0 > c1) continue;
     const float inv_a = 1.0f / s.ca;
-    vdouble acc[6] = {};
-    [[maybe_unused]] const double ca = s.ca, cb = s.cb;
+    // Σ over the blends of w, ddy·w, ddy²·w, w·ddx, ddy·w·ddx, w·ddx² (w = g·∂α_p/∂power), per
+    // lane; the six partials are these combined once per entry (ddy is a row's, the conic's
+    // entries the entry's): fewer operations per blend than the partials themselves.
+    vdouble sw = {}, swy = {}, swyy = {}, swx = {}, swxy = {}, swxx = {};
     for (int r = r0; r <= r1; ++r) {
       if (row_left[r] == 0) continue;
       const float dy = s.my - static_cast<float>(y_base + r);
@@ -216,8 +218,8 @@ __attribute__((always_inline)) inline void walk_tile(int x_base, int y_base, int
           g1 = rc1 / kLanes;
         }
       }
-      [[maybe_unused]] const double cbdy = cb * (static_cast<double>(s.my) - static_cast<double>(y_base + r));
-      [[maybe_unused]] const double ccdy = static_cast<double>(s.cc) * (static_cast<double>(s.my) - static_cast<double>(y_base + r));
+      [[maybe_unused]] const double ddy = static_cast<double>(s.my) - static_cast<double>(y_base + r);
+      [[maybe_unused]] const double ddy2 = ddy * ddy;
       for (int gi = g0; gi <= g1; ++gi) {
         TGroup& q = st[r * kGroups + gi];
         const vfloat dx = s.mx - lane_x[gi];
@@ -239,28 +241,30 @@ __attribute__((always_inline)) inline void walk_tile(int x_base, int y_base, int
           if (!lane_count(use)) continue;
           const vlong m = __builtin_convertvector(use, vlong);
           const vdouble a = __builtin_convertvector(alpha, vdouble);
-          const vdouble T = __builtin_convertvector(Tf[r * kGroups + gi], vdouble);
-          const vdouble g = __builtin_convertvector(gp[r * kGroups + gi], vdouble);
-          const vdouble w0 = g * T / (1.0 - a) * a;
-          const vdouble w = m ? w0 : vdouble{};
-          const vdouble ddx = static_cast<double>(s.mx) - __builtin_convertvector(lane_x[gi], vdouble);
-          const double ddy = static_cast<double>(s.my) - static_cast<double>(y_base + r);
+          const vdouble w0 = gT[r * kGroups + gi] / (1.0 - a) * a;
+          // (A bit mask, not `m ? w0 : 0`: GCC turned that select into a branch per lane.)
+          const vdouble w = reinterpret_cast<vdouble>(m & reinterpret_cast<vlong>(w0));
+          const vdouble ddx = static_cast<double>(s.mx) - lane_xd[gi];
           const vdouble wx = w * ddx;
-          acc[0] -= w * (cbdy + ca * ddx);
-          acc[1] -= w * (ccdy + cb * ddx);
-          acc[2] -= 0.5 * wx * ddx;
-          acc[3] -= wx * ddy;
-          acc[4] -= w * (0.5 * ddy * ddy);
-          acc[5] += w;  // times 1/o once per entry
+          sw += w, swy += ddy * w, swyy += ddy2 * w;
+          swx += wx, swxy += ddy * wx, swxx += wx * ddx;
         }
       }
     }
-    if constexpr (kGrad)
-      for (int k = 0; k < 6; ++k) {
-        double sum = 0;
-        for (int l = 0; l < kLanes; ++l) sum += acc[k][l];
-        eg[6 * static_cast<std::size_t>(slots[n]) + k] = k == 5 ? sum / static_cast<double>(s.opacity) : sum;
-      }
+    if constexpr (kGrad) {
+      double S[6] = {0, 0, 0, 0, 0, 0};  // sw, swy, swyy, swx, swxy, swxx over the lanes
+      for (int l = 0; l < kLanes; ++l)
+        S[0] += sw[l], S[1] += swy[l], S[2] += swyy[l], S[3] += swx[l], S[4] += swxy[l], S[5] += swxx[l];
+      // ∂power/∂(mx, my, ca, cb, cc) = −(ca·dx + cb·dy, cb·dx + cc·dy, dx²/2, dx·dy, dy²/2); ∂a/∂o = a/o.
+      const double ca = s.ca, cb = s.cb, cc = s.cc;
+      double* out = eg + 6 * static_cast<std::size_t>(slots[n]);
+      out[0] = -(ca * S[3] + cb * S[1]);
+      out[1] = -(cb * S[3] + cc * S[1]);
+      out[2] = -0.5 * S[5];
+      out[3] = -S[4];
+      out[4] = -0.5 * S[2];
+      out[5] = S[0] / static_cast<double>(s.opacity);
+    }
   }
 }
 }  // namespace
@@ -270,23 +274,27 @@ void SD_BACKWARD_NAME(int tx, int ty, const View& v, const Splat2D* splats, cons
   const int x_base = tx * kTile, y_base = ty * kTile;
   const int rows = imin(kTile, v.H - y_base), cols = imin(kTile, v.W - x_base);
   TGroup st[kTile * kGroups];
-  vfloat lane_x[kGroups], Tf[kTile * kGroups], gp[kTile * kGroups];
+  vfloat lane_x[kGroups];
+  vdouble lane_xd[kGroups], gT[kTile * kGroups];
   for (int gi = 0; gi < kGroups; ++gi)
     for (int k = 0; k < kLanes; ++k) lane_x[gi][k] = static_cast<float>(x_base + gi * kLanes + k);
+  for (int gi = 0; gi < kGroups; ++gi) lane_xd[gi] = __builtin_convertvector(lane_x[gi], vdouble);
   // Pass 1: every pixel's final transmittance. Pass 2: the same walk, differentiated.
   walk_tile<false>(x_base, y_base, rows, cols, splats, list, count, st, lane_x, nullptr, nullptr, nullptr, nullptr);
   for (int r = 0; r < kTile; ++r)
     for (int gi = 0; gi < kGroups; ++gi) {
-      Tf[r * kGroups + gi] = st[r * kGroups + gi].T;
+      const vfloat Tf = st[r * kGroups + gi].T;
+      vfloat g = {};
       for (int k = 0; k < kLanes; ++k) {
         const int c = gi * kLanes + k;
         const bool in = r < rows && c < cols;
         const std::size_t p = static_cast<std::size_t>(y_base + r) * v.W + (x_base + c);
-        gp[r * kGroups + gi][k] = in ? dl_dalpha[p] : 0.0f;
-        if (in && alpha) alpha[p] = 1.0f - Tf[r * kGroups + gi][k];
+        g[k] = in ? dl_dalpha[p] : 0.0f;
+        if (in && alpha) alpha[p] = 1.0f - Tf[k];
       }
+      gT[r * kGroups + gi] = __builtin_convertvector(g, vdouble) * __builtin_convertvector(Tf, vdouble);
     }
-  walk_tile<true>(x_base, y_base, rows, cols, splats, list, count, st, lane_x, Tf, gp, slots, eg);
+  walk_tile<true>(x_base, y_base, rows, cols, splats, list, count, st, lane_x, gT, lane_xd, slots, eg);
 }
 
 }  // namespace sd::detail
