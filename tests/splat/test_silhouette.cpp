@@ -15,6 +15,7 @@
 #include <algorithm>
 #include <catch2/catch.hpp>
 #include <cmath>
+#include <optional>
 #include <vector>
 
 #include "fixtures.h"
@@ -298,6 +299,28 @@ TEST_CASE("silhouette: the backward pass gives the same gradients on any number 
     CHECK((c.cov - a.cov).cwiseAbs().maxCoeff() <= 1e-12 * a.cov.cwiseAbs().maxCoeff());
     CHECK(alpha == render(s.g, s.cam, o).alpha);
   }
+  // The per-pixel rows replayed by every kernel: the same blends, so the same rows to the bit,
+  // and render()'s alpha.
+  std::vector<std::uint32_t> every(static_cast<std::size_t>(s.cam.width * s.cam.height));
+  for (std::size_t p = 0; p < every.size(); ++p) every[p] = static_cast<std::uint32_t>(p);
+  std::optional<PixelJacobians> first;
+  for (SimdLevel simd : {SimdLevel::Sse2, SimdLevel::Avx2, SimdLevel::Avx512}) {
+    if (!simd_supported(simd)) continue;
+    o.simd = simd;
+    INFO("simd " << int(simd));
+    SilhouetteRasterizer sr4;
+    PixelJacobians pj;
+    sr4.pixel_jacobians(s.g, s.cam, o, every, pj);
+    CHECK(pj.alpha == render(s.g, s.cam, o).alpha);
+    CHECK(pj.gaussian.size() > 1000);
+    if (!first) {
+      first = pj;
+      continue;
+    }
+    CHECK(pj.start == first->start);
+    CHECK(pj.gaussian == first->gaussian);
+    CHECK(pj.d == first->d);
+  }
 }
 
 TEST_CASE("silhouette: chained through a cage, the gradient is the derivative with respect to the cage's vertices",
@@ -356,7 +379,8 @@ TEST_CASE("silhouette: chained through a cage, the gradient is the derivative wi
 
 TEST_CASE("silhouette: per-pixel Jacobian rows agree with the backward pass, through the cage too",
           "[splat][silhouette][cage]") {
-  const Scene s(21, 150);  // small Gaussians, random weights of both signs
+  Scene s(21, 150);  // small Gaussians, random weights of both signs
+  for (Eigen::Index i = 0; i < s.g.size(); i += 7) s.g.opacity_logits(i) = 6.0f;  // some past the 0.99 clamp
   const Mesh cage = box_mesh(Eigen::Vector3d(-7, -7, 1.5), Eigen::Vector3d(7, 7, 9));
   Rng rg(5);
   Mesh target = cage;
