@@ -43,7 +43,9 @@ class SilhouetteScene {
 
   /// α of view `view` at `pixels` for the cage with vertices `V` (#V×3) and, when J is not null,
   /// the Jacobian of those α with respect to the vertices (rows: pixels; column 3j + axis).
-  /// Thread-safe (calls are serialized; each uses every thread).
+  /// Thread-safe (calls are serialized; each uses every thread). Each view's pixel rows are kept
+  /// (memory: ~50 bytes per (pixel, Gaussian) entry): a call at the same vertices and pixels — a
+  /// trial point's residuals, then its Jacobian — records them once.
   void evaluate(const Eigen::MatrixX3d& V, int view, const std::vector<std::uint32_t>& pixels,
                 std::vector<float>& alpha, Eigen::MatrixXd* J);
   /// The whole alpha image of a view for cage vertices V.
