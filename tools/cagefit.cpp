@@ -193,7 +193,14 @@ int main(int argc, char** argv) {
       ->check(CLI::NonNegativeNumber);
   app.add_option("--weights", weights, "ARAP edge weights: uniform or cotangent")
       ->check(CLI::IsMember({"uniform", "cotangent"}));
-  app.add_option("--huber", fo.huber, "Huber threshold on each pixel's alpha − mask (default 0: squares)")
+  CLI::Option* huber = app.add_option("--huber", fo.huber, "Huber threshold on each pixel's alpha − mask (default 0: squares)")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--cauchy", fo.cauchy,
+                 "instead of --huber: Cauchy scale on each pixel's alpha − mask, for masks with wrong parts (default 0: off)")
+      ->check(CLI::NonNegativeNumber)
+      ->excludes(huber);
+  app.add_option("--edge-weight", fo.edge_weight,
+                 "extra weight of the pixels on the masks' outlines: 1 + W·exp(−d²/2), d pixels to the outline (default 0)")
       ->check(CLI::NonNegativeNumber);
   fo.sharpness = 10;
   app.add_option("--sharpness", fo.sharpness,

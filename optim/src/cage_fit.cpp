@@ -146,6 +146,10 @@ CageFitResult fit(const Gaussians& rest, const Mesh& cage, std::optional<CageBin
     throw InvalidInput("cage fit: Jacobian cutoff " + std::to_string(o.jacobian_cutoff) + " outside [0, 1)");
   if (o.valid && !o.valid(o.start.size() ? o.start : cage.V)) throw InvalidInput("cage fit: the start is not acceptable");
   if (o.levels < 1) throw InvalidInput("cage fit: at least one level");
+  if (!(o.huber >= 0) || !(o.cauchy >= 0) || (o.huber > 0 && o.cauchy > 0))
+    throw InvalidInput("cage fit: a Huber or a Cauchy loss (non-negative), not both");
+  if (!(o.edge_weight >= 0 && std::isfinite(o.edge_weight)))
+    throw InvalidInput("cage fit: edge weight " + std::to_string(o.edge_weight) + " is not a non-negative number");
   if (o.rounds < 1) throw InvalidInput("cage fit: at least one round per level");
   // The finest level first: its masks are checked before any work, and give IoU before and after.
   std::vector<Camera> fine;
@@ -261,9 +265,16 @@ CageFitResult fit(const Gaussians& rest, const Mesh& cage, std::optional<CageBin
           values.push_back(o.actual ? static_cast<float>(target[v][p] - (sharpened_alpha(seen[v][p], o.sharpness) -
                                                                          sharpened_alpha(alpha[p], o.sharpness)))
                                     : target[v][p]);
+        std::vector<float> weights;
+        if (o.edge_weight > 0)
+          for (std::uint32_t p : pixels) {
+            const double d = mask_fields[v].at(static_cast<int>(p % static_cast<std::uint32_t>(views[v].width)),
+                                               static_cast<int>(p / static_cast<std::uint32_t>(views[v].width)));
+            weights.push_back(static_cast<float>(1 + o.edge_weight * std::exp(-0.5 * d * d)));
+          }
         level.residual_pixels += pixels.size();
         problem.AddResidualBlock(new SilhouetteCost(scene, static_cast<int>(v), std::move(pixels), std::move(values),
-                                                    unit * unit, o.huber, o.sharpness),
+                                                    unit * unit, o.huber, o.sharpness, o.cauchy, std::move(weights)),
                                  nullptr, blocks);
         if (o.boundary <= 0) continue;
         // Rim points of the render as it is now; the residual in 64-pixel units (weight unit²),

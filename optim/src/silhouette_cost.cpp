@@ -10,17 +10,26 @@
 namespace sd::optim {
 
 SilhouetteCost::SilhouetteCost(SilhouetteScene& scene, int view, std::vector<std::uint32_t> pixels,
-                               std::vector<float> mask, double weight, double huber, double sharpness)
+                               std::vector<float> mask, double weight, double huber, double sharpness, double cauchy,
+                               std::vector<float> pixel_weights)
     : scene_(scene),
       view_(view),
       pixels_(std::move(pixels)),
       mask_(std::move(mask)),
       s_(std::sqrt(weight)),
       huber_(huber),
-      sharpness_(sharpness) {
+      sharpness_(sharpness),
+      cauchy_(cauchy),
+      w_(std::move(pixel_weights)) {
   if (pixels_.size() != mask_.size())
     throw InvalidInput("silhouette cost: " + std::to_string(mask_.size()) + " mask values for " +
                        std::to_string(pixels_.size()) + " pixels");
+  if (!w_.empty() && w_.size() != pixels_.size())
+    throw InvalidInput("silhouette cost: " + std::to_string(w_.size()) + " pixel weights for " +
+                       std::to_string(pixels_.size()) + " pixels");
+  for (float w : w_)
+    if (!(w >= 0 && std::isfinite(w))) throw InvalidInput("silhouette cost: a pixel weight is negative or not finite");
+  if (huber_ > 0 && cauchy_ > 0) throw InvalidInput("silhouette cost: Huber or Cauchy, not both");
   if (pixels_.empty()) throw InvalidInput("silhouette cost: no pixels");
   set_num_residuals(static_cast<int>(pixels_.size()));
   for (Eigen::Index v = 0; v < scene.rest_cage().V.rows(); ++v) mutable_parameter_block_sizes()->push_back(3);
@@ -38,20 +47,27 @@ bool SilhouetteCost::Evaluate(double const* const* parameters, double* residuals
   Eigen::MatrixXd J;
   scene_.evaluate(verts, view_, pixels_, alpha, want_j ? &J : nullptr);
   const std::size_t n = pixels_.size();
-  std::vector<double> scale(n, s_);
+  std::vector<double> scale(n);
   for (std::size_t p = 0; p < n; ++p) {
     // (Sharpened: the outline at α = ½ kept, the soft tails of the splats' edges, which binary
     // masks do not have, made steep on both sides alike.)
     double da = 1;
     const double a = sharpened_alpha(alpha[p], sharpness_, &da);
-    scale[p] *= da;
     const double r = a - double(mask_[p]);
-    double out = s_ * r;
+    const double sw = w_.empty() ? s_ : s_ * std::sqrt(double(w_[p]));
+    scale[p] = sw * da;
+    double out = sw * r;
     if (huber_ > 0 && std::abs(r) > huber_) {
       // Beyond δ: r̃² = ρ(r²) = 2δ|r| − δ², r̃ = sign(r)·√(2δ|r| − δ²), dr̃/dr = δ/|r̃|.
       const double rt = std::sqrt(2 * huber_ * std::abs(r) - huber_ * huber_);
-      out = s_ * (r > 0 ? rt : -rt);
+      out = sw * (r > 0 ? rt : -rt);
       scale[p] *= huber_ / rt;
+    } else if (cauchy_ > 0 && std::abs(r) > 1e-8 * cauchy_) {
+      // r̃² = ρ(r²) = c² log(1 + r²/c²): r̃ = sign(r)·c·√L, L = log(1 + r²/c²),
+      // dr̃/dr = |r| / (c·√L·(1 + r²/c²)) (→ 1 as r → 0, where r̃ = r is used).
+      const double q = r * r / (cauchy_ * cauchy_), L = std::log1p(q), rt = cauchy_ * std::sqrt(L);
+      out = sw * (r > 0 ? rt : -rt);
+      scale[p] *= std::abs(r) / (cauchy_ * std::sqrt(L) * (1 + q));
     }
     residuals[p] = out;
   }

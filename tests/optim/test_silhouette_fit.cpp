@@ -12,9 +12,12 @@
 #include <sd/core/rng.h>
 #include <sd/optim/arap.h>
 #include <sd/optim/cage_fit.h>
+#include <sd/optim/costs.h>
 #include <sd/optim/silhouette_fit.h>
 
 #include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
 #include <vector>
 
 #include "fixtures.h"
@@ -104,6 +107,76 @@ Eigen::MatrixX3d fit(SilhouetteScene& scene, const std::vector<std::vector<float
 
 }  // namespace
 
+TEST_CASE("silhouette cost: its Jacobians pass the gradient checker with every loss, sharpened and weighted",
+          "[optim][fit][ceres]") {
+  // Wide, faint Gaussians: every pixel of the view within every Gaussian's 1/255 ellipse and T
+  // far from 10⁻⁴, so α is a smooth function of the vertices that differences can follow (in a
+  // scene of small splats a step moves ellipses' edges across pixels: α jumps by 1/255 there).
+  Fit f;
+  test::RandomSceneOptions so;
+  so.count = 20, so.sh_degree = 0, so.spread = 0.05, so.depth_lo = 3.8, so.depth_hi = 4.2;
+  so.log_scale_mean = 0.0, so.log_scale_sd = 0.05, so.seed = 4;
+  f.g = test::random_scene(so);
+  f.g.opacity_logits.setConstant(-1.5f);
+  SilhouetteScene scene(f.g, f.cage, f.views);
+  Mesh moved = f.cage;
+  moved.V.rowwise() += Eigen::RowVector3d(0.08, -0.05, 0.0);
+  {
+    const std::vector<float> rest = scene.alpha_image(f.cage.V, 0);
+    CHECK(*std::min_element(rest.begin(), rest.end()) > 0.5f);  // every pixel blends every Gaussian
+    CHECK(*std::max_element(rest.begin(), rest.end()) < 0.99f);
+  }
+  const std::vector<float> target = scene.alpha_image(moved.V, 0);
+  const std::vector<std::uint32_t> pixels = all_pixels(f.views[0]);
+  std::vector<float> mask, weights;
+  Rng rng(3);
+  for (std::uint32_t p : pixels) {
+    mask.push_back(target[p] >= 0.9f ? 1.0f : 0.0f);
+    weights.push_back(static_cast<float>(rng.uniform(0.2, 3.0)));
+  }
+  struct Case {
+    const char* name;
+    double huber, sharpness, cauchy;
+    bool weighted;
+  };
+  for (const Case& c : {Case{"squares", 0, 0, 0, false}, Case{"huber", 0.2, 0, 0, false},
+                        Case{"cauchy", 0, 0, 0.2, false}, Case{"sharpened, cauchy, weighted", 0, 10, 0.2, true},
+                        Case{"sharpened, huber, weighted", 0.2, 10, 0, true}}) {
+    INFO(c.name);
+    SilhouetteCost cost(scene, 0, pixels, mask, 2.0, c.huber, c.sharpness, c.cauchy,
+                        c.weighted ? weights : std::vector<float>{});
+    Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> P = f.cage.V;
+    for (Eigen::Index j = 0; j < P.rows(); ++j)
+      for (int a = 0; a < 3; ++a) P(j, a) += rng.uniform(-0.03, 0.03);
+    std::vector<const double*> params;
+    for (Eigen::Index j = 0; j < P.rows(); ++j) params.push_back(P.row(j).data());
+    // α is a float render: Ridders' extrapolation from a step of 10⁻³ of each coordinate stays
+    // well above its rounding and below the pixel scale. Compared over the whole Jacobian (a
+    // pixel where a step crosses the 1/255 cut-off differs alone), a wrong factor of any loss
+    // shows in every pixel it touches.
+    ceres::NumericDiffOptions nd;
+    nd.ridders_relative_initial_step_size = 1e-3;
+    const std::vector<const ceres::Manifold*>* no_manifolds = nullptr;
+    ceres::GradientChecker checker(&cost, no_manifolds, nd);
+    ceres::GradientChecker::ProbeResults results;
+    checker.Probe(params.data(), 1e-7, &results);
+    double diff = 0, norm = 0;
+    for (std::size_t b = 0; b < results.jacobians.size(); ++b) {
+      diff += (results.jacobians[b] - results.numeric_jacobians[b]).squaredNorm();
+      norm += results.numeric_jacobians[b].squaredNorm();
+    }
+    INFO("relative difference " << std::sqrt(diff / norm) << " of " << std::sqrt(norm));
+    CHECK(norm > 1.0);
+    CHECK(std::sqrt(diff / norm) <= 1e-3);
+  }
+  // Bad weights and both losses at once are refused.
+  CHECK_THROWS_AS(SilhouetteCost(scene, 0, pixels, mask, 1, 0.1, 0, 0.1), InvalidInput);
+  CHECK_THROWS_AS(SilhouetteCost(scene, 0, pixels, mask, 1, 0, 0, 0, std::vector<float>(3, 1.0f)), InvalidInput);
+  std::vector<float> negative(pixels.size(), 1.0f);
+  negative[7] = -1;
+  CHECK_THROWS_AS(SilhouetteCost(scene, 0, pixels, mask, 1, 0, 0, 0, negative), InvalidInput);
+}
+
 TEST_CASE("silhouette fit: a translated target's masks give back the translation", "[optim][fit]") {
   const Fit f;
   SilhouetteScene scene(f.g, f.cage, f.views);
@@ -166,6 +239,15 @@ TEST_CASE("cage fit: binary masks of a translated scene, a small object skips th
   for (int v = 0; v < 3; ++v) CHECK(r.iou_after[v] >= 0.97);
   CHECK(rms(r.fitted) < 0.2 * rms(f.cage));
   CHECK(r.det_min > 0.5);
+  // The same with a Cauchy loss and the outline's pixels weighted up.
+  CageFitOptions robust = o;
+  robust.cauchy = 0.3;
+  robust.edge_weight = 4;
+  const CageFitResult c = fit_cage_to_masks(f.g, f.cage, fine, masks, robust);
+  INFO("Cauchy and edge weights: IoU " << c.iou_after[0] << "; RMS " << rms(c.fitted));
+  for (int v = 0; v < 3; ++v) CHECK(c.iou_after[v] >= 0.97);
+  CHECK(rms(c.fitted) < 0.2 * rms(f.cage));
+  CHECK(c.fitted.V != r.fitted.V);  // (the options do reach the costs)
   // Half the cage held: those vertices keep their rest coordinates to the bit.
   o.fixed.assign(static_cast<std::size_t>(f.cage.V.rows()), false);
   for (Eigen::Index j = 0; j < f.cage.V.rows(); ++j) o.fixed[static_cast<std::size_t>(j)] = f.cage.V(j, 0) < 0;
@@ -185,6 +267,12 @@ TEST_CASE("cage fit: binary masks of a translated scene, a small object skips th
   CHECK_THROWS_AS(fit_cage_to_masks(f.g, f.cage, fine, masks, bad), InvalidInput);
   bad = CageFitOptions{};
   bad.levels = 0;
+  CHECK_THROWS_AS(fit_cage_to_masks(f.g, f.cage, fine, masks, bad), InvalidInput);
+  bad = CageFitOptions{};
+  bad.huber = 0.1, bad.cauchy = 0.1;  // one loss or the other
+  CHECK_THROWS_AS(fit_cage_to_masks(f.g, f.cage, fine, masks, bad), InvalidInput);
+  bad = CageFitOptions{};
+  bad.edge_weight = -1;
   CHECK_THROWS_AS(fit_cage_to_masks(f.g, f.cage, fine, masks, bad), InvalidInput);
 }
 

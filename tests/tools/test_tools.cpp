@@ -1317,6 +1317,7 @@ TEST_CASE("cagefit fits a cage to masks of a moved scene, and to one sketch; its
   write_image(d / "full.png", Image(160, 144, 1, 1.0f));
   fails("--sketch " + (d / "full.png").string() + " --view view0", "mask of camera 'view0': full");
   fails("--masks " + (d / "masks").string() + " --fixed box:9,9,9,10,10,10x", "box");
+  fails("--masks " + (d / "masks").string() + " --huber 0.1 --cauchy 0.1", "excludes");
   {  // an output onto an input (a mask) is refused before any work, the mask left as it was
     const std::string before = test::read_bytes(d / "masks" / "view2.png");
     const test::ToolRun r = run("cagefit " + base + " --masks " + (d / "masks").string() + " -o " + (d / "masks" / "view2.png").string(), d.path());

@@ -50,6 +50,11 @@ struct CageFitOptions {
   /// in units of 1/64 of the cage's bounding-box diagonal (depth the outline cannot show).
   double sketch_depth = 1.0;
   double huber = 0;      ///< per-pixel Huber threshold on α − M (0: plain squares)
+  double cauchy = 0;     ///< per-pixel Cauchy scale on α − M instead (0: off; not with huber)
+  /// Edge weighting: each pixel's squared residual weighs 1 + edge_weight·exp(−d²/2), d its
+  /// distance in pixels (at the level's resolution) to the mask's outline — the outline's pixels
+  /// count more than the interior's (0: off).
+  double edge_weight = 0;
   double sharpness = 0;  ///< α sharpened about ½ before the comparison (SilhouetteCost; 0: off)
   /// Weight of the boundary term (rim points pulled onto the masks' outlines; 0: off) and its
   /// Huber threshold in 64-pixel units.

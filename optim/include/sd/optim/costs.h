@@ -95,14 +95,18 @@ inline double sharpened_alpha(double a, double k, double* derivative = nullptr) 
 /// render of the scene deformed by the cage, M_p the target mask (0..1); with `huber` > 0 each
 /// residual is reshaped so that its square is Huber's ρ(r²) (quadratic up to |r| = huber, linear
 /// beyond), the Jacobian scaled to match — a robust loss per pixel inside one residual block.
-/// With `sharpness` k > 0, α is first sharpened about ½ (a logistic σ(k(α − ½)) rescaled to keep
-/// 0 and 1): binary masks have hard outlines, a splat scene's α soft tails, and plain squares of
-/// α − M pull the fit off the outline by those tails.
+/// With `cauchy` c > 0 instead, its square is Cauchy's ρ(r²) = c² log(1 + r²/c²) (which weighs
+/// large disagreements, e.g. a mask's painted-over detail, less still). With `sharpness` k > 0, α
+/// is first sharpened about ½ (a logistic σ(k(α − ½)) rescaled to keep 0 and 1): binary masks have
+/// hard outlines, a splat scene's α soft tails, and plain squares of α − M pull the fit off the
+/// outline by those tails. `pixel_weights`, when not empty (one per pixel, ≥ 0), multiply each
+/// pixel's squared residual (e.g. more weight near the mask's outline: CageFitOptions::edge_weight).
 /// Parameter blocks: the cage's vertices, one block of 3 each, in order.
 class SilhouetteCost final : public ceres::CostFunction {
  public:
   SilhouetteCost(SilhouetteScene& scene, int view, std::vector<std::uint32_t> pixels, std::vector<float> mask,
-                 double weight = 1, double huber = 0, double sharpness = 0);
+                 double weight = 1, double huber = 0, double sharpness = 0, double cauchy = 0,
+                 std::vector<float> pixel_weights = {});
   bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override;
 
  private:
@@ -110,7 +114,8 @@ class SilhouetteCost final : public ceres::CostFunction {
   int view_;
   std::vector<std::uint32_t> pixels_;
   std::vector<float> mask_;
-  double s_, huber_, sharpness_;
+  double s_, huber_, sharpness_, cauchy_;
+  std::vector<float> w_;  // per pixel (empty: 1)
 };
 
 /// Boundary residuals of one view: for each rim point k (boundary.h), √w (D(π(μ_k)) − o_k) with
