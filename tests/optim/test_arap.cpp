@@ -136,3 +136,29 @@ TEST_CASE("Laplacian: zero for a translation, its Jacobians pass the gradient ch
     CHECK(checker.Probe(params.data(), 1e-9, &results));
   }
 }
+
+TEST_CASE("axis displacement: the motion along the axis, its Jacobian passes the gradient checker",
+          "[optim][sketch][ceres]") {
+  Rng rng(13);
+  for (int trial = 0; trial < 5; ++trial) {
+    const Eigen::Vector3d rest(rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1));
+    const Eigen::Vector3d axis = Eigen::Vector3d(rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1)).normalized();
+    const double w = rng.uniform(0.1, 3.0);
+    AxisDisplacementCost cost(rest, axis, w);
+    // Moved within the plane across the axis: nothing; along it by d: √w d.
+    Eigen::Vector3d side = axis.unitOrthogonal() * 0.4, moved = rest + side;
+    const double* params[1] = {moved.data()};
+    double r = 1;
+    REQUIRE(cost.Evaluate(params, &r, nullptr));
+    CHECK(std::abs(r) < 1e-12);
+    moved = rest + side + 0.25 * axis;
+    REQUIRE(cost.Evaluate(params, &r, nullptr));
+    CHECK(std::abs(r - std::sqrt(w) * 0.25) < 1e-12);
+    ceres::NumericDiffOptions nd;
+    const std::vector<const ceres::Manifold*>* no_manifolds = nullptr;
+    ceres::GradientChecker checker(&cost, no_manifolds, nd);
+    ceres::GradientChecker::ProbeResults results;
+    INFO(results.error_log);
+    CHECK(checker.Probe(params, 1e-9, &results));
+  }
+}
