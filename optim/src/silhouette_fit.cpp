@@ -8,8 +8,6 @@
 #include <cmath>
 #include <limits>
 #include <string>
-#include <chrono>
-#include <cstdio>
 
 namespace sd::optim {
 

@@ -164,7 +164,6 @@ const BindStats& CageDeformer::adopt(const Gaussians& g, CageBinding binding) {
 }
 
 DeformStats CageDeformer::deform(const Mesh& target, Gaussians& g, std::vector<Eigen::Matrix3d>& js) {
-  Impl& m = *impl_;
   check_gradient_use("deform (with J Σ)");
   js.resize(static_cast<std::size_t>(g.size()));
   return deform_impl(target, g, "target", &js);

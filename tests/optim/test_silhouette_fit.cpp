@@ -151,9 +151,8 @@ TEST_CASE("silhouette cost: its Jacobians pass the gradient checker with every l
     std::vector<const double*> params;
     for (Eigen::Index j = 0; j < P.rows(); ++j) params.push_back(P.row(j).data());
     // α is a float render: Ridders' extrapolation from a step of 10⁻³ of each coordinate stays
-    // well above its rounding and below the pixel scale. Compared over the whole Jacobian (a
-    // pixel where a step crosses the 1/255 cut-off differs alone), a wrong factor of any loss
-    // shows in every pixel it touches.
+    // well above its rounding. Compared over the whole Jacobian: a wrong factor of any loss
+    // shows in every pixel it touches (|α − M| reaches 0.5, past both losses' 0.2).
     ceres::NumericDiffOptions nd;
     nd.ridders_relative_initial_step_size = 1e-3;
     const std::vector<const ceres::Manifold*>* no_manifolds = nullptr;
