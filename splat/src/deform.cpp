@@ -86,6 +86,7 @@ DeformStats deform_sampled(Gaussians& g, const Mesh& cage, const Mesh& target, c
   check_cage_target(cage, target, o.cage_name, o.target_name);
   if (!(o.axis_step > 0)) throw InvalidInput("deform_gaussians: axis_step must be positive");
   const Eigen::MatrixX3d delta = detail::basis_displacement(cage, target, o.coords);
+  const double cage_size = (cage.V.colwise().maxCoeff() - cage.V.colwise().minCoeff()).norm();
   const std::size_t n = static_cast<std::size_t>(g.size()), nb = static_cast<std::size_t>(delta.rows());
   std::vector<char> keep(n, 1);
   detail::MoveStats all;
@@ -113,10 +114,15 @@ DeformStats deform_sampled(Gaussians& g, const Mesh& cage, const Mesh& target, c
       const Eigen::Matrix3d R = q.normalized().toRotationMatrix();
       // Displacement form: an unchanged cage leaves the Gaussian exactly where it is.
       const Eigen::Vector3d mu2 = mu + (w0.transpose() * delta).transpose();
-      // J·(R e_k) by central differences along axis k, offset axis_step·σ_k.
+      // J·(R e_k) by central differences along axis k, offset axis_step·σ_k (along an axis of
+      // zero scale, a log-scale of −inf, the largest axis's offset, or 10⁻⁶ of the cage's size
+      // for a point: any offset gives the map's derivative there, a zero one gave 0/0).
+      const double largest = std::exp(static_cast<double>(g.log_scales.row(ii).maxCoeff()));
       Eigen::Matrix3d JR;
       for (int k = 0; k < 3; ++k) {
-        const double h = o.axis_step * std::exp(static_cast<double>(g.log_scales(ii, k)));
+        double sigma = std::exp(static_cast<double>(g.log_scales(ii, k)));
+        if (!(sigma > 0)) sigma = largest > 0 ? largest : 1e-6 * cage_size;
+        const double h = o.axis_step * sigma;
         const Eigen::Vector3d a = h * R.col(k);
         coords(mu + a, wp);
         coords(mu - a, wm);

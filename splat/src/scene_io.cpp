@@ -198,13 +198,16 @@ void read_binary_rows(std::istream& in, const PlyElement& ve, PlyFormat format, 
 void check_values(Gaussians& g, const ReadOptions& options, ReadStats* report, const fs::path& path) {
   const std::uint64_t N = static_cast<std::uint64_t>(g.size());
   // An infinite opacity logit is accepted: it is opacity exactly 0 or 1 (real scenes, e.g. bulba.ply, have −inf
-  // for pruned Gaussians); NaN is not.
+  // for pruned Gaussians); NaN is not. So is a log-scale of −inf: a scale of exactly 0 (a flat Gaussian, as a
+  // .splat's zero scale or a pruning tool writes it); +inf is not.
   std::vector<bool> keep(N, true);
   std::size_t bad_nf = 0, bad_q = 0;
   std::uint64_t first_nf = N, first_q = N;
+  auto log_scale_ok = [](float x) { return std::isfinite(x) || x == -std::numeric_limits<float>::infinity(); };
   for (Eigen::Index i = 0; i < static_cast<Eigen::Index>(N); ++i) {
     const bool finite = g.means.row(i).allFinite() && g.rotations.row(i).allFinite() &&
-                        g.log_scales.row(i).allFinite() && !std::isnan(g.opacity_logits(i)) && g.sh.row(i).allFinite();
+                        log_scale_ok(g.log_scales(i, 0)) && log_scale_ok(g.log_scales(i, 1)) &&
+                        log_scale_ok(g.log_scales(i, 2)) && !std::isnan(g.opacity_logits(i)) && g.sh.row(i).allFinite();
     if (!finite) {
       ++bad_nf;
       keep[i] = false;
@@ -387,7 +390,8 @@ Gaussians read_splat(const fs::path& path, const ReadOptions& options, ReadStats
       for (int c = 0; c < 3; ++c) {
         g.means(i, c) = static_cast<float>(ply_load_value(p + 4 * c, PlyType::Float32, !kHostLittle));
         const float s = static_cast<float>(ply_load_value(p + 12 + 4 * c, PlyType::Float32, !kHostLittle));
-        g.log_scales(i, c) = s > 0.0f ? std::log(s) : std::numeric_limits<float>::quiet_NaN();
+        // (A zero scale is a log-scale of −inf, accepted; a negative one or NaN has none.)
+        g.log_scales(i, c) = s >= 0.0f ? std::log(s) : std::numeric_limits<float>::quiet_NaN();
         g.sh(i, c) = (p[24 + c] / 255.0f - 0.5f) / kShC0;
       }
       // Opacity 0 or 255 would give an infinite logit; clamp to the representable half-steps.

@@ -2,11 +2,18 @@
 
 #include <sd/core/error.h>
 #include <sd/core/rng.h>
+#include <sd/core/mesh/mesh.h>
+#include <sd/splat/deform.h>
+#include <sd/splat/rasterizer.h>
 #include <sd/splat/scene_io.h>
+#include <sd/splat/transport.h>
 
 #include "fixtures.h"
 
+#include <Eigen/Geometry>
 #include <cmath>
+#include <algorithm>
+#include <limits>
 
 using namespace sd;
 namespace fs = std::filesystem;
@@ -130,6 +137,59 @@ TEST_CASE("NaN/Inf values and zero quaternions: counted, rejected or dropped", "
   CHECK(rep.dropped_zero_quaternion == 1);
   REQUIRE(g.size() == 3);  // an opacity logit of −inf is opacity 0: kept
   CHECK(std::isinf(g.opacity_logits(2)));
+}
+
+TEST_CASE("a log-scale of −inf (a scale of 0) is accepted, renders and deforms like a flat Gaussian", "[splat][ply]") {
+  test::TempDir d;
+  // Row 1 flat along x, row 2 flat along every axis (a point); a log-scale of +inf stays refused.
+  const std::string rows = std::string(kRow) + "0.1 0 1 0.1 0.2 0.3 2 -inf -3 -3 1 0 0 0\n" +
+                           "-0.1 0 1 0.1 0.2 0.3 2 -inf -inf -inf 1 0 0 0\n";
+  test::write_text(d / "flat.ply", ascii_ply(3, kProps, rows));
+  const Gaussians g = read_gaussians(d / "flat.ply");
+  REQUIRE(g.size() == 3);
+  CHECK(g.log_scales(1, 0) == -std::numeric_limits<float>::infinity());
+  CHECK(std::isfinite(g.log_scales(1, 1)));
+  test::write_text(d / "huge.ply", ascii_ply(2, kProps, std::string(kRow) + "0 0 1 0.1 0.2 0.3 0 inf -3 -3 1 0 0 0\n"));
+  expect_invalid(d / "huge.ply", "1 Gaussians have NaN/Inf values (first: vertex 1)");
+  // Written and read back as it was; rendered by the fast path as by the reference, no NaN.
+  write_gaussians(d / "again.ply", g);
+  const Gaussians back = read_gaussians(d / "again.ply");
+  CHECK(back.log_scales(2, 2) == -std::numeric_limits<float>::infinity());
+  const Camera cam = test::front_camera(48, 40, 60);
+  const RenderResult fast = render(g, cam), ref = render_reference(g, cam);
+  for (float a : fast.alpha) REQUIRE(std::isfinite(a));
+  CHECK(fast.alpha == ref.alpha);
+  float most = 0;
+  for (float a : fast.alpha) most = std::max(most, a);
+  CHECK(most > 0.1f);  // the flat and the point Gaussians do show (the 0.3 px² dilation)
+  // Moved by an affine map (as every deformation moves a Gaussian): nothing turns NaN, and the
+  // point stays a point.
+  Gaussians moved = g;
+  const Eigen::Matrix3d J =
+      Eigen::AngleAxisd(0.4, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix() * Eigen::Vector3d(1.2, 0.9, 1.1).asDiagonal();
+  for (Eigen::Index i = 0; i < moved.size(); ++i)
+    CHECK(transport_gaussian(moved, i, moved.means.row(i).cast<double>().transpose(), J));
+  CHECK(!moved.log_scales.array().isNaN().any());
+  CHECK(moved.rotations.allFinite());
+  CHECK(moved.log_scales.row(2).maxCoeff() < -20);
+  const RenderResult after = render(moved, cam);
+  for (float a : after.alpha) REQUIRE(std::isfinite(a));
+  // Through a cage, with the exact Jacobian and the sampled one (whose offsets along an axis of
+  // zero scale would be zero).
+  const Mesh cage = box_mesh(Eigen::Vector3d(-1, -1, 0.5), Eigen::Vector3d(1, 1, 1.5));
+  Mesh target = cage;
+  for (Eigen::Index v = 0; v < target.V.rows(); ++v) target.V(v, 0) += 0.2 * target.V(v, 1) * target.V(v, 2);
+  for (JacobianMode mode : {JacobianMode::Exact, JacobianMode::Sampled}) {
+    Gaussians bent = g;
+    DeformOptions o;
+    o.jacobian = mode;
+    deform_gaussians(bent, cage, target, o);
+    INFO("sampled " << (mode == JacobianMode::Sampled));
+    CHECK(bent.means.allFinite());
+    CHECK(bent.rotations.allFinite());
+    CHECK(!bent.log_scales.array().isNaN().any());
+    CHECK(bent.log_scales.row(2).maxCoeff() < -20);
+  }
 }
 
 TEST_CASE("random corruption never crashes the reader", "[splat][ply][errors]") {

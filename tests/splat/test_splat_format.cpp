@@ -1,3 +1,5 @@
+#include <cmath>
+#include <limits>
 #include <catch2/catch.hpp>
 
 #include <sd/core/error.h>
@@ -47,10 +49,11 @@ TEST_CASE(".splat files whose size is not a multiple of 32 are rejected", "[spla
   CHECK(read_gaussians(d / "empty.splat").size() == 0);
 }
 
-TEST_CASE(".splat records with a zero rotation or a non-positive scale are refused, or dropped when asked", "[splat][splatfile][errors]") {
+TEST_CASE(".splat records with a zero rotation or a negative scale are refused, or dropped when asked; a zero scale is kept",
+          "[splat][splatfile][errors]") {
   test::TempDir d;
   // Three records: a good one, one whose rotation bytes are all 128 (a zero quaternion), one with
-  // a zero scale (an infinite negative log-scale).
+  // a negative scale (no log-scale).
   auto record = [](float scale, unsigned char rot) {
     std::string r(32, '\0');
     const float v[6] = {0.1f, 0.2f, 0.3f, scale, scale, scale};
@@ -59,7 +62,7 @@ TEST_CASE(".splat records with a zero rotation or a non-positive scale are refus
     r[28] = static_cast<char>(rot), r[29] = r[30] = r[31] = static_cast<char>(128);
     return r;
   };
-  test::write_text(d / "s.splat", record(0.5f, 255) + record(0.5f, 128) + record(0.0f, 255));
+  test::write_text(d / "s.splat", record(0.5f, 255) + record(0.5f, 128) + record(-0.5f, 255));
   CHECK_THROWS_WITH(read_gaussians(d / "s.splat"), Catch::Contains("s.splat") && Catch::Contains("1 Gaussians have NaN/Inf values (first: vertex 2)") &&
                                                         Catch::Contains("1 have a zero quaternion (first: vertex 1)"));
   ReadOptions o;
@@ -69,4 +72,10 @@ TEST_CASE(".splat records with a zero rotation or a non-positive scale are refus
   CHECK(s.stats.read == 3);
   CHECK(s.stats.dropped_zero_quaternion == 1);
   CHECK(s.stats.dropped_nonfinite == 1);
+  // A zero scale is a log-scale of −inf, accepted like an opacity of 0: a flat Gaussian.
+  test::write_text(d / "flat.splat", record(0.5f, 255) + record(0.0f, 255));
+  const Gaussians flat = read_gaussians(d / "flat.splat");
+  REQUIRE(flat.size() == 2);
+  CHECK(flat.log_scales(1, 0) == -std::numeric_limits<float>::infinity());
+  CHECK(std::isfinite(flat.log_scales(0, 0)));
 }
