@@ -429,10 +429,39 @@ void write_splat(const fs::path& path, const Gaussians& g) {
 }
 
 
+// The formats the splat ecosystem shares that are not read here, told apart by extension or by
+// their first bytes (SPZ is gzip, bundled SOG a zip, glb starts "glTF"): an error that names the
+// format and the way out, rather than a PLY parser's complaint about the bytes.
+void refuse_other_formats(const fs::path& path) {
+  const std::string ext = lower_extension(path);
+  char head[4] = {0, 0, 0, 0};
+  {
+    std::ifstream in(path, std::ios::binary);
+    in.read(head, 4);
+  }
+  const bool gzip = head[0] == '\x1f' && head[1] == '\x8b';
+  const bool zip = head[0] == 'P' && head[1] == 'K' && head[2] == '\x03' && head[3] == '\x04';
+  const bool gltf = std::string(head, 4) == "glTF";
+  const std::string name = path.filename().string();
+  const std::string ply = path.stem().string() + ".ply";
+  auto convert = [&](const std::string& what) {
+    fail(path, what + " scenes are not read; convert with splat-transform: splat-transform " + name + " " + ply);
+  };
+  if (ext == ".spz" || (gzip && ext != ".ply" && ext != ".splat")) convert("SPZ (Niantic)");
+  if (ext == ".sog" || (zip && ext != ".ply" && ext != ".splat")) convert("SOG (PlayCanvas)");
+  if (name == "meta.json") convert("SOG (PlayCanvas, unbundled)");
+  if (ext == ".glb" || ext == ".gltf" || gltf) convert("glb / glTF splat");
+  if (ext == ".ksplat") convert("ksplat");
+  if (ext == ".lcc") convert("LCC (XGrids)");
+  if (ext == ".csv")
+    fail(path, "CSV scenes are not read (splat-transform writes CSV for inspection, not for exchange): use the PLY it came from");
+}
+
 }  // namespace
 
 LoadedScene load_gaussians(const fs::path& path, const ReadOptions& options) {
   if (!fs::exists(path)) throw IoError(path.string() + ": no such file");
+  refuse_other_formats(path);
   LoadedScene r;
   r.gaussians = lower_extension(path) == ".splat" ? read_splat(path, options, &r.stats) : read_ply(path, options, &r.stats);
   return r;
