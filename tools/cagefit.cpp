@@ -228,6 +228,8 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"auto", "dense", "cg"}));
   app.add_option("--report", report_path, "write a JSON report here");
   tools::add_threads_option(app, threads);
+  tools::AntialiasFlags aa;
+  tools::add_antialias_options(app, aa);
   app.add_flag("-q,--quiet", quiet, "no progress lines");
   return tools::run_tool("cagefit", argc, argv, app, [&]() -> int {
     if (masks_dir.empty() == sketch.empty()) throw InvalidInput("give either --masks DIR or --sketch FILE --view NAME");
@@ -344,7 +346,9 @@ int main(int argc, char** argv) {
     fo.weights = weights == "cotangent" ? optim::EdgeWeights::Cotangent : optim::EdgeWeights::Uniform;
     // (A field's density Gaussians are rendered with mip-splatting's opacity compensation, which
     // keeps each one's footprint where the rasterizer's 0.3-pixel dilation outgrows it.)
-    fo.raster.antialiased = field || marked_mip_splatting(scene);
+    const tools::AntialiasChoice mip =
+        tools::choose_antialiasing(aa, spec ? spec->render.antialiased : std::nullopt, scene, field);
+    fo.raster.antialiased = mip.antialiased;
     if (!fixed.empty()) {
       fo.fixed.assign(static_cast<std::size_t>(cage.V.rows()), false);
       for (const std::string& r : fixed) {
@@ -462,6 +466,7 @@ int main(int argc, char** argv) {
                                {"det_j_max", r.det_max},
                                {"fixed_vertices", held},
                                {"sheets", sheets},
+                               {"render", mip.json()},
                                {"seconds", r.seconds}};
       if (spec) {
         report["cage"] = nullptr;

@@ -43,7 +43,8 @@ double since(std::chrono::steady_clock::time_point t) {
 // splatdeform --edit: a nested-cage edit file's forward maps applied to a splat scene, with
 // before/after renders and (frames > 0) an animation from rest to the full edit.
 int edit_splats(const std::string& edit_path, std::string scene, const std::string& out_path, const std::string& render_dir,
-                const std::string& report_path, int frames_option, const std::string& frame_range, int threads, bool quiet) {
+                const std::string& report_path, int frames_option, const std::string& frame_range, int threads,
+                const tools::AntialiasFlags& aa, bool quiet) {
   const auto t_all = std::chrono::steady_clock::now();
   // Auto inner cages are built around the scene's Gaussians in their region.
   // (Read once: the scene they need is the one edited below.)
@@ -96,6 +97,7 @@ int edit_splats(const std::string& edit_path, std::string scene, const std::stri
   }
   const Gaussians before = loaded ? std::move(*loaded) : tools::doing("reading " + scene, [&] { return read_gaussians(scene); });
   Gaussians g = before;
+  const tools::AntialiasChoice mip = tools::choose_antialiasing(aa, spec.render.antialiased, before);
   const std::vector<NestedCageMap> maps = tools::edit_maps(spec);
   const auto t_deform = std::chrono::steady_clock::now();
   tools::SplatEditStats st;
@@ -125,7 +127,7 @@ int edit_splats(const std::string& edit_path, std::string scene, const std::stri
     RasterOptions ro;
     ro.background = spec.render.background;
     ro.threads = threads;
-    ro.antialiased = marked_mip_splatting(g);
+    ro.antialiased = mip.antialiased;
     if (!shard) views = tools::render_before_after(before, g, cams, render_dir, ro, quiet);
     if (frames > 0) {
       const auto t_frames = std::chrono::steady_clock::now();
@@ -157,6 +159,7 @@ int edit_splats(const std::string& edit_path, std::string scene, const std::stri
                                       {"inverted", st.inverted},
                                       {"det_min", st.det_min},
                                       {"det_max", st.det_max},
+                                      {"render", mip.json()},
                                       {"seconds", {{"deform", deform_s}, {"frames", frames_s}, {"total", since(t_all)}}},
                                       {"views", views},
                                       {"frames", {{"count", frames}, {"first", first_frame}, {"last", last_frame - 1}, {"rendered", frame_list}}}});
@@ -207,6 +210,8 @@ int main(int argc, char** argv) {
   tools::add_view_options(app, view);
   app.add_option("--background", background, "render background r,g,b in [0,1], or white/black");
   tools::add_threads_option(app, threads);
+  tools::AntialiasFlags aa;
+  tools::add_antialias_options(app, aa);
   app.add_option("--report", report_path, "write a JSON report here");
   app.add_flag("-q,--quiet", quiet, "no progress output");
   auto* frames_opt = app.add_option("--frames", frames, "with --edit: render an animation of N frames from rest to the full edit into DIR/frames/ (overrides the file's \"frames\")")
@@ -218,7 +223,8 @@ int main(int argc, char** argv) {
 
   return tools::run_tool("splatdeform", argc, argv, app, [&]() -> int {
     const tools::ThreadLimit limit(threads);
-    if (!edit_path.empty()) return edit_splats(edit_path, scene, out_path, render_dir, report_path, frames, frame_range, threads, quiet);
+    if (!edit_path.empty())
+      return edit_splats(edit_path, scene, out_path, render_dir, report_path, frames, frame_range, threads, aa, quiet);
     if (scene.empty()) throw InvalidInput("give the scene (a .ply or .splat file), or --edit FILE");
     const auto t_all = std::chrono::steady_clock::now();
     nlohmann::json report = {{"scene", scene}};
@@ -375,7 +381,9 @@ int main(int argc, char** argv) {
       RasterOptions ro;
       ro.background = bg;
       ro.threads = threads;
-      ro.antialiased = marked_mip_splatting(g);
+      const tools::AntialiasChoice mip = tools::choose_antialiasing(aa, std::nullopt, g);
+      ro.antialiased = mip.antialiased;
+      report["render"] = mip.json();
       frames = tools::render_before_after(*before, g, cams, render_dir, ro, quiet);
       const fs::path dir(render_dir);
       if (orbit > 0 || cameras_path.empty()) write_cameras_json(dir / "cameras.json", cams);

@@ -23,7 +23,8 @@ int main(int argc, char** argv) {
   int orbit = 0, sh_degree = 3, threads = 0;
   tools::ViewOptions view;
   view.width = view.height = 800;
-  bool antialiased = false, quiet = false, drop_invalid = false;
+  bool quiet = false, drop_invalid = false;
+  tools::AntialiasFlags aa;
   app.add_option("scene", scene, "scene file (.ply or .splat)")->required();
   auto* cam_opt = app.add_option("--cameras", cameras_path, "INRIA cameras.json or NeRF transforms*.json");
   auto* orbit_opt = app.add_option("--orbit", orbit, "render N orbit views around the scene instead")->check(CLI::Range(1, 100000));
@@ -34,7 +35,7 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"png", "exr", "mask"}));
   app.add_option("--background", background, "background colour r,g,b in [0,1], or white/black");
   app.add_option("--sh-degree", sh_degree, "use at most this SH degree")->check(CLI::Range(0, 3));
-  app.add_flag("--antialiased", antialiased, "mip-splatting opacity compensation (on by default for scenes marked 'SplatRenderMode: mip')");
+  tools::add_antialias_options(app, aa);
   tools::add_threads_option(app, threads);
   app.add_option("--report", report_path, "write a JSON report here");
   app.add_flag("--drop-invalid", drop_invalid, "skip Gaussians with NaN/Inf values or zero quaternions");
@@ -64,7 +65,8 @@ int main(int argc, char** argv) {
     const Gaussians& g = loaded.gaussians;
     const ReadStats& rr = loaded.stats;
     const double load_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_load).count();
-    ro.antialiased = antialiased || marked_mip_splatting(g);
+    const tools::AntialiasChoice mip = tools::choose_antialiasing(aa, std::nullopt, g);
+    ro.antialiased = mip.antialiased;
 
     std::vector<Camera> cams;
     if (orbit > 0) {
@@ -119,7 +121,8 @@ int main(int argc, char** argv) {
       tools::write_report(report_path, {{"scene", scene}, {"gaussians", g.size()}, {"sh_degree", g.sh_degree},
                                         {"sh_degree_used", std::min(g.sh_degree, sh_degree)},
                                         {"dropped_invalid", rr.dropped_nonfinite + rr.dropped_zero_quaternion},
-                                        {"antialiased", ro.antialiased}, {"load_s", load_s},
+                                        {"antialiased", ro.antialiased}, {"antialiased_decided_by", mip.source},
+                                        {"load_s", load_s},
                                         {"background", ro.background}, {"frames", frames},
                                         {"mean_ms", total_ms / cams.size()}});
     }

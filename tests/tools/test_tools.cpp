@@ -67,6 +67,63 @@ TEST_CASE("splatrender renders an orbit with cameras.json and a report", "[tools
       CHECK(quantize_u8(exr.data[5 * p + c]) == static_cast<int>(std::lround(img.data[3 * p + c] * 255)));
 }
 
+TEST_CASE("mip-splatting antialiasing: from the command line, the edit file or the scene's comment, the report says which",
+          "[tools]") {
+  test::TempDir d;
+  test::RandomSceneOptions o;
+  o.count = 200;
+  o.sh_degree = 0;
+  Gaussians g = test::random_scene(o);
+  write_gaussians(d / "plain.ply", g);
+  g.comments.push_back("SplatRenderMode: mip");
+  write_gaussians(d / "mip.ply", g);
+  auto render = [&](const std::string& scene, const std::string& flags) {
+    const Run r = run("splatrender " + (d / scene).string() + " --orbit 1 --width 32 --height 32 --out " + (d / "out").string() +
+                          " --report " + (d / "r.json").string() + " --quiet " + flags,
+                      d.path());
+    INFO(r.err);
+    REQUIRE(r.code == 0);
+    const auto rep = nlohmann::json::parse(test::read_bytes(d / "r.json"));
+    return std::pair(rep["antialiased"].get<bool>(), rep["antialiased_decided_by"].get<std::string>());
+  };
+  CHECK(render("mip.ply", "") == std::pair(true, std::string("scene comment")));
+  CHECK(render("mip.ply", "--no-antialiased") == std::pair(false, std::string("command line")));
+  CHECK(render("plain.ply", "") == std::pair(false, std::string("default")));
+  CHECK(render("plain.ply", "--antialiased") == std::pair(true, std::string("command line")));
+  const Run both = run("splatrender " + (d / "mip.ply").string() + " --orbit 1 --out " + (d / "x").string() +
+                           " --antialiased --no-antialiased --quiet",
+                       d.path());
+  CHECK(both.code != 0);
+  CHECK_THAT(both.err, Catch::Contains("excludes"));
+  // An edit file's "render": {"antialiased": false} overrides the scene's comment; the command
+  // line overrides the edit file.
+  auto vec = [](double x, double y, double z) { return nlohmann::json::array({x, y, z}); };
+  const nlohmann::json edit = {{"splatdeform_edit", 1},
+                               {"scene", "mip.ply"},
+                               {"edits", {{{"inner", {{"box", {vec(-1, -1, 1), vec(1, 1, 9)}}}},
+                                           {"outer", {{"box", {vec(-2, -2, 0.5), vec(2, 2, 10)}}}},
+                                           {"target", {{"ops", {{{"op", "translate"}, {"by", vec(0.1, 0, 0)}}}}}}}}},
+                               {"render", {{"cameras", {{"orbit", 1}, {"width", 32}, {"height", 32}}}, {"antialiased", false}}}};
+  write_file_atomic(d / "edit.json", edit.dump());
+  for (const std::string flags : {"", "--antialiased"}) {
+    const Run r = run("splatdeform --edit " + (d / "edit.json").string() + " -o " + (d / "moved.ply").string() + " --report " +
+                          (d / "e.json").string() + " --quiet " + flags,
+                      d.path());
+    INFO(r.err);
+    REQUIRE(r.code == 0);
+    const auto rep = nlohmann::json::parse(test::read_bytes(d / "e.json"));
+    CHECK(rep["render"]["antialiased"] == !flags.empty());
+    CHECK(rep["render"]["decided_by"] == (flags.empty() ? "edit file" : "command line"));
+  }
+  nlohmann::json bad = edit;
+  bad["render"]["antialiased"] = "yes";
+  write_file_atomic(d / "bad.json", bad.dump());
+  const Run r = run("splatdeform --edit " + (d / "bad.json").string() + " -o " + (d / "bad.ply").string() + " --quiet", d.path());
+  CHECK(r.code != 0);
+  CHECK_THAT(r.err, Catch::Contains("render.antialiased: must be true or false"));
+  CHECK(!fs::exists(d / "bad.ply"));
+}
+
 TEST_CASE("OpenImageIO is loaded only by a tool that reads or writes an image", "[tools][image]") {
   // SD_IMAGE_MODULE, when set, is the only place the image module is looked for: a missing one
   // leaves mesh-only work untouched and turns an image write into a one-line error.

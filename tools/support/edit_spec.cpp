@@ -179,7 +179,11 @@ EditSpec read_edit_spec(const fs::path& file, const SceneContent& content) {
     if (root.has("frames")) spec.frames = root.at("frames").integer(0, 100000);
     if (root.has("render")) {
       const Node r = root.at("render");
-      r.keys({"cameras", "background"});
+      r.keys({"cameras", "background", "antialiased"});
+      if (r.has("antialiased")) {
+        if (!r.at("antialiased").v.is_boolean()) r.at("antialiased").fail("must be true or false");
+        spec.render.antialiased = r.at("antialiased").v.get<bool>();
+      }
       if (r.has("cameras")) {
         const Node c = r.at("cameras");
         if (c.v.is_string()) {

@@ -43,6 +43,7 @@ struct EditSpecRender {
   std::string up = "y";
   double fov_deg = 40, elevation_deg = 20;
   std::array<float, 3> background{1, 1, 1};
+  std::optional<bool> antialiased;  ///< "antialiased": mip-splatting opacity (else the scene's comment)
 };
 
 struct EditSpec {

@@ -1,5 +1,7 @@
 #include "view.h"
 
+#include <sd/splat/scene_io.h>
+
 #include "cli.h"
 #include "progress.h"
 
@@ -36,6 +38,20 @@ OrbitOptions orbit_options(const ViewOptions& v, int count) {
 
 void add_threads_option(CLI::App& app, int& threads) {
   app.add_option("--threads", threads, "worker threads (0: all)")->check(CLI::Range(0, 1024));
+}
+
+void add_antialias_options(CLI::App& app, AntialiasFlags& flags) {
+  CLI::Option* on = app.add_flag("--antialiased", flags.on,
+                                 "mip-splatting opacity compensation (default: as the scene's 'SplatRenderMode: mip' comment says)");
+  app.add_flag("--no-antialiased", flags.off, "no opacity compensation, even for a scene marked mip")->excludes(on);
+}
+
+AntialiasChoice choose_antialiasing(const AntialiasFlags& flags, std::optional<bool> from_edit, const Gaussians& scene,
+                                    bool fallback) {
+  if (flags.on || flags.off) return {flags.on, "command line"};
+  if (from_edit) return {*from_edit, "edit file"};
+  if (marked_mip_splatting(scene)) return {true, "scene comment"};
+  return {fallback, "default"};
 }
 
 ThreadLimit::ThreadLimit(int threads) {

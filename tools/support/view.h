@@ -13,6 +13,7 @@
 #include <filesystem>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -33,6 +34,22 @@ OrbitOptions orbit_options(const ViewOptions& view, int count);
 
 /// Declares --threads (0: all).
 void add_threads_option(CLI::App& app, int& threads);
+
+/// Mip-splatting's antialiased opacity (RasterOptions::antialiased), from the first source that
+/// says: the command line (--antialiased / --no-antialiased), an edit file's "render":
+/// {"antialiased": …}, the scene's `comment SplatRenderMode: mip`, else the tool's default.
+struct AntialiasFlags {
+  bool on = false, off = false;
+};
+struct AntialiasChoice {
+  bool antialiased = false;
+  std::string source;  ///< "command line", "edit file", "scene comment" or "default"
+  nlohmann::json json() const { return {{"antialiased", antialiased}, {"decided_by", source}}; }
+};
+/// Declares --antialiased and --no-antialiased (each excluding the other).
+void add_antialias_options(CLI::App& app, AntialiasFlags& flags);
+AntialiasChoice choose_antialiasing(const AntialiasFlags& flags, std::optional<bool> from_edit, const Gaussians& scene,
+                                    bool fallback = false);
 
 /// Limits TBB's worker threads to `threads` while alive (no limit for 0).
 class ThreadLimit {
