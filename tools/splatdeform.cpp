@@ -44,7 +44,7 @@ double since(std::chrono::steady_clock::time_point t) {
 // before/after renders and (frames > 0) an animation from rest to the full edit.
 int edit_splats(const std::string& edit_path, std::string scene, const std::string& out_path, const std::string& render_dir,
                 const std::string& report_path, int frames_option, const std::string& frame_range, int threads,
-                const tools::AntialiasFlags& aa, bool quiet) {
+                const tools::AntialiasFlags& aa, bool cage_overlay, bool quiet) {
   const auto t_all = std::chrono::steady_clock::now();
   // Auto inner cages are built around the scene's Gaussians in their region.
   // (Read once: the scene they need is the one edited below.)
@@ -128,7 +128,14 @@ int edit_splats(const std::string& edit_path, std::string scene, const std::stri
     ro.background = spec.render.background;
     ro.threads = threads;
     ro.antialiased = mip.antialiased;
-    if (!shard) views = tools::render_before_after(before, g, cams, render_dir, ro, quiet);
+    std::vector<std::pair<Mesh, Mesh>> overlay;
+    if (cage_overlay)
+      for (const tools::EditSpecEntry& e : spec.edits) {
+        Mesh edited = e.inner;
+        edited.V = e.target;
+        overlay.emplace_back(e.inner, std::move(edited));
+      }
+    if (!shard) views = tools::render_before_after(before, g, cams, render_dir, ro, quiet, overlay);
     if (frames > 0) {
       const auto t_frames = std::chrono::steady_clock::now();
       Rasterizer rasterizer;
@@ -212,6 +219,9 @@ int main(int argc, char** argv) {
   tools::add_threads_option(app, threads);
   tools::AntialiasFlags aa;
   tools::add_antialias_options(app, aa);
+  bool cage_overlay = false;
+  app.add_flag("--cage-overlay", cage_overlay,
+               "draw the cage's wireframe over the before/after renders (the rest cage before, the target after; with --edit each inner cage)");
   app.add_option("--report", report_path, "write a JSON report here");
   app.add_flag("-q,--quiet", quiet, "no progress output");
   auto* frames_opt = app.add_option("--frames", frames, "with --edit: render an animation of N frames from rest to the full edit into DIR/frames/ (overrides the file's \"frames\")")
@@ -223,8 +233,10 @@ int main(int argc, char** argv) {
 
   return tools::run_tool("splatdeform", argc, argv, app, [&]() -> int {
     const tools::ThreadLimit limit(threads);
+    if (cage_overlay && render_dir.empty()) throw InvalidInput("--cage-overlay draws on the before/after renders: give --render-dir DIR");
     if (!edit_path.empty())
-      return edit_splats(edit_path, scene, out_path, render_dir, report_path, frames, frame_range, threads, aa, quiet);
+      return edit_splats(edit_path, scene, out_path, render_dir, report_path, frames, frame_range, threads, aa,
+                         cage_overlay, quiet);
     if (scene.empty()) throw InvalidInput("give the scene (a .ply or .splat file), or --edit FILE");
     const auto t_all = std::chrono::steady_clock::now();
     nlohmann::json report = {{"scene", scene}};
@@ -384,7 +396,9 @@ int main(int argc, char** argv) {
       const tools::AntialiasChoice mip = tools::choose_antialiasing(aa, std::nullopt, g);
       ro.antialiased = mip.antialiased;
       report["render"] = mip.json();
-      frames = tools::render_before_after(*before, g, cams, render_dir, ro, quiet);
+      std::vector<std::pair<Mesh, Mesh>> overlay;
+      if (cage_overlay) overlay.emplace_back(cage, target);
+      frames = tools::render_before_after(*before, g, cams, render_dir, ro, quiet, overlay);
       const fs::path dir(render_dir);
       if (orbit > 0 || cameras_path.empty()) write_cameras_json(dir / "cameras.json", cams);
       render_s = since(t_render);

@@ -7,6 +7,7 @@
 #include "edit_spec.h"
 #include "fixtures.h"
 #include "spec.h"
+#include "view.h"
 
 #include <sd/core/file.h>
 #include <sd/core/coords/mean_value.h>
@@ -286,4 +287,33 @@ TEST_CASE("edit files: the examples in scenes/edits are valid", "[tools][support
     ++n;
   }
   CHECK(n >= 3);
+}
+
+TEST_CASE("draw_wireframe: a cage's edges where the camera sees them, nothing behind it", "[tools][image]") {
+  const Camera cam = test::front_camera(64, 48, 60);
+  const Mesh box = box_mesh(Eigen::Vector3d(-0.5, -0.4, 3), Eigen::Vector3d(0.5, 0.4, 4));
+  Image img(64, 48, 3, 0.0f);
+  const std::size_t n = tools::draw_wireframe(img, box, cam, {1.0f, 0.0f, 1.0f});
+  CHECK(n > 100);
+  auto magenta = [&](long x, long y) { return img.at(int(x), int(y), 0) == 1.0f && img.at(int(x), int(y), 1) == 0.0f && img.at(int(x), int(y), 2) == 1.0f; };
+  // Every corner where the rasterizer would put it (Camera::project: pixel centres at integers).
+  for (Eigen::Index v = 0; v < box.V.rows(); ++v) {
+    const Eigen::Vector2d uv = cam.project(box.V.row(v).transpose());
+    INFO("vertex " << v << " at " << uv.transpose());
+    CHECK(magenta(std::lround(uv.x()), std::lround(uv.y())));
+  }
+  // The image's corners are far from the box's outline: untouched.
+  CHECK(!magenta(0, 0));
+  CHECK(!magenta(63, 47));
+  std::size_t lit = 0;
+  for (int y = 0; y < img.height; ++y)
+    for (int x = 0; x < img.width; ++x) lit += magenta(x, y);
+  CHECK(lit <= n);
+  // Behind the camera: nothing. Through the near plane: only the part in front.
+  Image behind(64, 48, 3, 0.0f);
+  CHECK(tools::draw_wireframe(behind, box_mesh(Eigen::Vector3d(-0.5, -0.4, -4), Eigen::Vector3d(0.5, 0.4, -3)), cam, {1, 1, 1}) == 0);
+  Image through(64, 48, 3, 0.0f);
+  const std::size_t m = tools::draw_wireframe(through, box_mesh(Eigen::Vector3d(-0.5, -0.4, -2), Eigen::Vector3d(0.5, 0.4, 3)), cam, {1, 1, 1});
+  CHECK(m > 20);
+  CHECK(m < 10 * (64 + 48));  // clipped to the image, not drawn out to the projected infinity
 }

@@ -124,6 +124,56 @@ TEST_CASE("mip-splatting antialiasing: from the command line, the edit file or t
   CHECK(!fs::exists(d / "bad.ply"));
 }
 
+TEST_CASE("splatdeform --cage-overlay draws the rest cage before and the target after, and nothing else", "[tools][deform]") {
+  test::TempDir d;
+  test::RandomSceneOptions o;
+  o.count = 300;
+  o.sh_degree = 0;
+  o.depth_lo = 3.5, o.depth_hi = 4.5, o.spread = 0.1;
+  write_gaussians(d / "s.ply", test::random_scene(o));
+  const Mesh cage = box_mesh(Eigen::Vector3d(-1, -1, 3), Eigen::Vector3d(1, 1, 5));
+  Mesh target = cage;
+  target.V.col(0).array() += 0.3;
+  write_mesh(d / "c.obj", cage);
+  write_mesh(d / "t.obj", target);
+  auto deform = [&](const std::string& dir, const std::string& flags) {
+    const Run r = run("splatdeform " + (d / "s.ply").string() + " --cage " + (d / "c.obj").string() + " --target " +
+                          (d / "t.obj").string() + " -o " + (d / (dir + ".ply")).string() + " --render-dir " +
+                          (d / dir).string() + " --orbit 1 --width 64 --height 64 --quiet " + flags,
+                      d.path());
+    INFO(r.err);
+    REQUIRE(r.code == 0);
+  };
+  deform("plain", "");
+  deform("wire", "--cage-overlay");
+  std::string name;
+  for (const auto& e : fs::directory_iterator(d / "plain" / "before")) name = e.path().filename().string();
+  REQUIRE(!name.empty());
+  for (const char* state : {"before", "after"}) {
+    const Image a = read_image(d / "plain" / state / name), b = read_image(d / "wire" / state / name);
+    REQUIRE(a.data.size() == b.data.size());
+    std::size_t changed = 0, magenta = 0;
+    for (int y = 0; y < a.height; ++y)
+      for (int x = 0; x < a.width; ++x) {
+        bool differs = false;
+        for (int c = 0; c < 3; ++c) differs = differs || a.at(x, y, c) != b.at(x, y, c);
+        changed += differs;
+        magenta += differs && b.at(x, y, 0) == 1.0f && b.at(x, y, 1) == 0.0f && b.at(x, y, 2) == 1.0f;
+      }
+    INFO(state << ": " << changed << " pixels changed, " << magenta << " to magenta");
+    CHECK(changed > 50);
+    CHECK(magenta == changed);  // the wireframe and nothing else
+  }
+  // The two wireframes differ: the target is the moved cage.
+  CHECK(read_image(d / "wire" / "before" / name).data != read_image(d / "wire" / "after" / name).data);
+  const Run r = run("splatdeform " + (d / "s.ply").string() + " --cage " + (d / "c.obj").string() + " --target " +
+                        (d / "t.obj").string() + " -o " + (d / "x.ply").string() + " --cage-overlay --quiet",
+                    d.path());
+  CHECK(r.code != 0);
+  CHECK_THAT(r.err, Catch::Contains("--cage-overlay draws on the before/after renders: give --render-dir DIR"));
+  CHECK(!fs::exists(d / "x.ply"));
+}
+
 TEST_CASE("OpenImageIO is loaded only by a tool that reads or writes an image", "[tools][image]") {
   // SD_IMAGE_MODULE, when set, is the only place the image module is looked for: a missing one
   // leaves mesh-only work untouched and turns an image write into a one-line error.

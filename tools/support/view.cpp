@@ -10,6 +10,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <set>
 #include <cstdio>
 #include <fstream>
 
@@ -129,16 +130,66 @@ nlohmann::json render_before_after(const ViewRenderer& render, const std::vector
 }
 
 nlohmann::json render_before_after(const Gaussians& before, const Gaussians& after, const std::vector<Camera>& cams,
-                                   const std::filesystem::path& dir, const RasterOptions& ro, bool quiet) {
+                                   const std::filesystem::path& dir, const RasterOptions& ro, bool quiet,
+                                   const std::vector<std::pair<Mesh, Mesh>>& cages) {
   Rasterizer rasterizer;
   RenderResult out;
   return render_before_after(
       [&](const Camera& c, bool edited, std::uint64_t& covered) {
         rasterizer.render(edited ? after : before, c, ro, out);
         covered = out.stats.covered_pixels;
-        return out.rgb_image();
+        Image img = out.rgb_image();
+        for (const auto& [rest, edit] : cages) draw_wireframe(img, edited ? edit : rest, c, {1.0f, 0.0f, 1.0f});
+        return img;
       },
       cams, dir, quiet);
+}
+
+std::size_t draw_wireframe(Image& image, const Mesh& mesh, const Camera& cam, const std::array<float, 3>& rgb) {
+  constexpr double kNear = 0.2;
+  std::set<std::pair<int, int>> edges;
+  for (Eigen::Index f = 0; f < mesh.F.rows(); ++f)
+    for (int k = 0; k < 3; ++k) {
+      const int a = mesh.F(f, k), b = mesh.F(f, (k + 1) % 3);
+      edges.emplace(std::min(a, b), std::max(a, b));
+    }
+  std::size_t drawn = 0;
+  auto plot = [&](long x, long y) {
+    if (x < 0 || y < 0 || x >= image.width || y >= image.height) return;
+    for (int c = 0; c < 3 && c < image.channels; ++c) image.at(static_cast<int>(x), static_cast<int>(y), c) = rgb[static_cast<std::size_t>(c)];
+    ++drawn;
+  };
+  for (const auto& [a, b] : edges) {
+    // In camera space, clipped to z ≥ near; then projected with the rasterizer's pixel centres.
+    Eigen::Vector3d p = cam.R * mesh.V.row(a).transpose() + cam.t, q = cam.R * mesh.V.row(b).transpose() + cam.t;
+    if (p.z() < kNear && q.z() < kNear) continue;
+    if (p.z() < kNear) p = p + (q - p) * ((kNear - p.z()) / (q.z() - p.z()));
+    if (q.z() < kNear) q = q + (p - q) * ((kNear - q.z()) / (p.z() - q.z()));
+    const double u0 = cam.fx * p.x() / p.z() + cam.cx - 0.5, v0 = cam.fy * p.y() / p.z() + cam.cy - 0.5;
+    const double u1 = cam.fx * q.x() / q.z() + cam.cx - 0.5, v1 = cam.fy * q.y() / q.z() + cam.cy - 0.5;
+    // Clipped to the image (Liang–Barsky), so an edge passing close to the camera stays short.
+    double t0 = 0, t1 = 1;
+    const double du = u1 - u0, dv = v1 - v0;
+    bool visible = true;
+    auto clip = [&](double den, double num) {  // keeps t where num + t·den ≥ 0
+      if (den == 0) {
+        visible = visible && num >= 0;
+      } else if (den > 0) {
+        t0 = std::max(t0, -num / den);
+      } else {
+        t1 = std::min(t1, -num / den);
+      }
+    };
+    clip(du, u0 + 1), clip(-du, image.width - u0), clip(dv, v0 + 1), clip(-dv, image.height - v0);
+    if (!visible || t0 > t1) continue;
+    const double x0 = u0 + t0 * du, y0 = v0 + t0 * dv, x1 = u0 + t1 * du, y1 = v0 + t1 * dv;
+    const long steps = static_cast<long>(std::ceil(std::max(std::abs(x1 - x0), std::abs(y1 - y0)))) + 1;
+    for (long s = 0; s <= steps; ++s) {
+      const double t = static_cast<double>(s) / static_cast<double>(steps);
+      plot(std::lround(x0 + t * (x1 - x0)), std::lround(y0 + t * (y1 - y0)));
+    }
+  }
+  return drawn;
 }
 
 std::filesystem::path frame_path(const std::filesystem::path& dir, const std::string& name, int k) {

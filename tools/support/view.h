@@ -2,6 +2,8 @@
 // What the rendering tools share: the orbit view options (--width --height --fov --elevation
 // --up) and --threads, declared once; unique frame names per camera; before/after rendering of
 // two states of a scene into before/, after/ and side-by-side sheets.
+#include <sd/core/image/image.h>
+#include <sd/core/mesh/mesh.h>
 #include <sd/splat/camera.h>
 #include <sd/splat/gaussians.h>
 #include <sd/splat/rasterizer.h>
@@ -10,11 +12,13 @@
 #include <nlohmann/json.hpp>
 #include <tbb/global_control.h>
 
+#include <array>
 #include <filesystem>
 #include <functional>
 #include <memory>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace sd::tools {
@@ -78,8 +82,15 @@ void check_image_memory(const std::vector<Camera>& cameras, const std::string& w
 /// dir/after/<name>.png and dir/sheet_<name>.png (side by side), with a progress bar. Returns one
 /// JSON object per view: name, the three files, the mean absolute pixel change (in [0, 1]) and the
 /// covered pixel counts before and after.
+/// With `cages` (rest, edited; e.g. --cage-overlay) each view's before image gets the first's
+/// wireframe and its after image the second's (draw_wireframe), the sheets too.
 nlohmann::json render_before_after(const Gaussians& before, const Gaussians& after, const std::vector<Camera>& cameras,
-                                   const std::filesystem::path& dir, const RasterOptions& options, bool quiet);
+                                   const std::filesystem::path& dir, const RasterOptions& options, bool quiet,
+                                   const std::vector<std::pair<Mesh, Mesh>>& cages = {});
+
+/// Draws the edges of `mesh` seen by `camera` into `image` (RGB) in `rgb`, one pixel wide; the
+/// part of an edge in front of the 0.2 near plane only. Returns the pixels drawn.
+std::size_t draw_wireframe(Image& image, const Mesh& mesh, const Camera& camera, const std::array<float, 3>& rgb);
 
 /// The same for any renderer: render(camera, after, covered) returns the view before (after =
 /// false) or after the edit and sets `covered` to its covered pixel count.
