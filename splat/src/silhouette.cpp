@@ -263,7 +263,8 @@ void SilhouetteRasterizer::backward_impl(const Gaussians& g, const Camera& cam, 
   if (alpha_out) alpha_out->assign(P, 0.0f);
   const int ntiles = v.tiles_x * v.tiles_y;
   // Per tile, in registers (raster_kernel.inc): the forward walk for the final transmittance,
-  // then the same walk again adding each blend's partials (blend_partials' arithmetic, per lane).
+  // then the same walk again gathering each entry's partials (blend_partials' formulas, summed
+  // per lane as six sums and combined once per entry).
   const BackwardTileFn kernel = select_backward_kernel(o.simd);
   tbb::parallel_for(tbb::blocked_range<int>(0, ntiles, 1), [&](const tbb::blocked_range<int>& range) {
     for (int t = range.begin(); t != range.end(); ++t) {
@@ -274,7 +275,9 @@ void SilhouetteRasterizer::backward_impl(const Gaussians& g, const Camera& cam, 
     }
   });
   // Per Gaussian: its entries' sums in list order (its slots are its tiles in order), so any
-  // thread count gives the same sums; then through its projection.
+  // thread count gives the same sums; then through its projection, in index order. (One pass in
+  // depth order, the projection beside each sum, was slower: 690 → 775 ms at 1M Gaussians, its
+  // reads of the scene scattered.)
   const Eigen::Index N = g.size();
   std::vector<double>& g2d = scratch_->gaussian_grad;
   g2d.assign(6 * static_cast<std::size_t>(N), 0.0);
