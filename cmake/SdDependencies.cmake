@@ -23,6 +23,11 @@ find_package(Ceres 2.1 REQUIRED) # the cage fit (optim/ only; imported target Ce
 # OpenImageIO's CMake config on Debian 12 references files that do not exist; pkg-config works.
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
+# The splat interchange formats: SPZ v4's zstd streams, SOG's WebP images and zip bundle
+# (Debian 12: libzstd-dev, libwebp-dev, libzip-dev; pkg-config files, no CMake configs for all).
+pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)
+pkg_check_modules(WEBP REQUIRED IMPORTED_TARGET libwebp)
+pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET libzip)
 
 # CGAL 5.5 is header-only; GMP/MPFR come with it. Used by a few translation units only.
 find_package(CGAL 5.5 REQUIRED)

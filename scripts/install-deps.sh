@@ -1,7 +1,10 @@
 #!/usr/bin/env bash
 # Installs the Debian 12 packages splatdeform needs; does nothing when they are all present.
 # Idempotent: apt-get runs only for missing packages. Needs root (or sudo).
-#   --fuzz   also clang 14 and its libFuzzer runtime (`make fuzz`)
+#   --fuzz             also clang 14 and its libFuzzer runtime (`make fuzz`)
+#   --with-node-tools  also Node.js (Debian's, if no node is on PATH) and the npm peer tools the
+#                      interoperability tests compare against (PlayCanvas splat-transform, pinned
+#                      in scripts/node-tools/package.json), installed into .node-tools/ (ignored)
 set -euo pipefail
 
 PACKAGES=(
@@ -15,14 +18,16 @@ PACKAGES=(
   libopenmesh-dev
   libembree-dev
   libceres-dev
-  zlib1g-dev
+  zlib1g-dev libzstd-dev libwebp-dev libzip-dev
   fonts-dejavu-core
   catch2
 )
 
+NODE_TOOLS=0
 for arg in "$@"; do
   case "$arg" in
     --fuzz) PACKAGES+=(clang-14 libclang-rt-14-dev) ;;
+    --with-node-tools) NODE_TOOLS=1 ;;
     *) echo "install-deps: unknown option $arg (see the comment at the top)" >&2; exit 2 ;;
   esac
 done
@@ -34,13 +39,25 @@ for p in "${PACKAGES[@]}"; do
   fi
 done
 
-if [ ${#missing[@]} -eq 0 ]; then
-  exit 0
-fi
+if [ "$NODE_TOOLS" = 1 ] && ! command -v node > /dev/null; then missing+=(nodejs npm); fi
 
-echo "install-deps: installing ${missing[*]}"
 SUDO=""
 if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
-export DEBIAN_FRONTEND=noninteractive
-$SUDO apt-get update -qq
-$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "install-deps: installing ${missing[*]}"
+  export DEBIAN_FRONTEND=noninteractive
+  $SUDO apt-get update -qq
+  $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+fi
+
+if [ "$NODE_TOOLS" = 1 ]; then
+  root="$(cd "$(dirname "$0")/.." && pwd)"
+  dest="$root/.node-tools"
+  if ! cmp -s "$root/scripts/node-tools/package-lock.json" "$dest/package-lock.json" 2>/dev/null ||
+     [ ! -x "$dest/node_modules/.bin/splat-transform" ]; then
+    echo "install-deps: installing the npm peer tools into $dest"
+    mkdir -p "$dest"
+    cp "$root/scripts/node-tools/package.json" "$root/scripts/node-tools/package-lock.json" "$dest/"
+    (cd "$dest" && npm ci --no-audit --no-fund --loglevel=error)
+  fi
+fi

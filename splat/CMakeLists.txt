@@ -1,7 +1,10 @@
-# sd::splat: Gaussian scenes, PLY/.splat io, SH, cameras, the tile rasterizer.
+# sd::splat: Gaussian scenes, their file formats (PLY, compressed PLY, SPZ, SOG, .splat), SH, cameras, the tile rasterizer.
 add_library(sd_splat
   src/gaussians.cpp
   src/scene_io.cpp
+  src/compressed_ply.cpp
+  src/spz.cpp
+  src/sog.cpp
   src/camera.cpp
   src/rasterizer.cpp
   src/reference_renderer.cpp
@@ -20,8 +23,9 @@ add_library(sd_splat
 set_source_files_properties(src/raster_avx2.cpp PROPERTIES COMPILE_OPTIONS "-march=x86-64-v3")
 set_source_files_properties(src/raster_avx512.cpp PROPERTIES COMPILE_OPTIONS "-march=x86-64-v4")
 add_library(sd::splat ALIAS sd_splat)
-sd_json_reader(src/camera.cpp)
+sd_json_reader(src/camera.cpp src/sog.cpp)
 target_include_directories(sd_splat PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(sd_splat PUBLIC sd::core TBB::tbb PRIVATE nlohmann_json::nlohmann_json)
+target_link_libraries(sd_splat PUBLIC sd::core TBB::tbb
+  PRIVATE nlohmann_json::nlohmann_json ZLIB::ZLIB PkgConfig::ZSTD PkgConfig::WEBP PkgConfig::LIBZIP)
 # 16-lane GCC vectors wider than the target's registers are lowered to several; the ABI note is noise.
 target_compile_options(sd_splat PRIVATE -Wno-psabi)

@@ -44,6 +44,7 @@ sd_test_suite(test_splat
   splat/test_ply.cpp
   splat/test_ply_malformed.cpp
   splat/test_splat_format.cpp
+  splat/test_formats.cpp
   splat/test_splat_proxy.cpp
   splat/test_transport.cpp
   splat/test_deform.cpp

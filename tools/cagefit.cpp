@@ -21,6 +21,7 @@
 #include "edit_spec.h"
 #include "fit.h"
 #include "paths.h"
+#include "report.h"
 #include "spec.h"
 #include "view.h"
 
@@ -239,6 +240,8 @@ int main(int argc, char** argv) {
       throw InvalidInput(scene_path + ": a radiance field is fitted through a nested-cage edit: give --edit FILE");
     if (!edit_path.empty() && lower_extension(out) != ".json")
       throw InvalidInput("-o " + out + ": with --edit the output is the fitted edit file (.json)");
+    if (!deformed_path.empty() && scene_format_name(deformed_path).empty())
+      throw InvalidInput("--deformed " + deformed_path + ": expected a .ply, .compressed.ply, .spz or .splat file");
     if (field && !deformed_path.empty())
       throw InvalidInput("--deformed writes a splat scene: render the fitted edit of a radiance field with nerfedit");
     if (edit_path.empty() && from_rest) throw InvalidInput("--from-rest goes with --edit");
@@ -405,7 +408,7 @@ int main(int argc, char** argv) {
           return g;
         };
         const Gaussians fitted = deformed(r.fitted.V);
-        if (!deformed_path.empty()) write_gaussians(deformed_path, fitted);
+        if (!deformed_path.empty()) tools::write_scene(deformed_path, fitted, "cagefit", quiet);
         if (!render_dir.empty()) {
           const Gaussians at_start = deformed(start);
           const SheetRender render = [&](bool f, const Camera& cam) {

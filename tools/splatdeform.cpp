@@ -55,18 +55,17 @@ int edit_splats(const std::string& edit_path, std::string scene, const std::stri
   };
   const tools::EditSpec spec = tools::doing("reading " + edit_path, [&] { return tools::read_edit_spec(edit_path, content); });
   if (scene.empty()) scene = spec.scene.string();
-  const std::string scene_ext = lower_extension(scene);
-  if (scene_ext != ".ply" && scene_ext != ".splat")
-    throw InvalidInput(edit_path + ": scene: " + scene + " is not a splat scene (.ply or .splat); fields are edited with nerfedit");
+  if (!is_scene_path(scene))
+    throw InvalidInput(edit_path + ": scene: " + scene + " is not a splat scene (.ply, .spz, .sog, .splat); fields are edited with nerfedit");
   if (!fs::exists(scene)) throw InvalidInput(edit_path + ": scene: " + scene + ": no such file");
   const int frames = frames_option >= 0 ? frames_option : spec.frames;
   if (!frame_range.empty() && frames == 0) throw InvalidInput("--frame-range " + frame_range + ": no animation (give --frames N or \"frames\" in the edit file)");
   const auto [first_frame, last_frame] = tools::parse_frame_range(frame_range, frames);
   if (frames > 0 && render_dir.empty()) throw InvalidInput("an animation (frames > 0) needs --render-dir DIR for its frames");
   const bool shard = !frame_range.empty();  // renders only its frames: no scene written, no stills
-  if (out_path.empty() && !shard) throw InvalidInput("--edit needs -o OUT (.ply or .splat)");
-  const std::string ext = lower_extension(out_path);
-  if (!out_path.empty() && ext != ".ply" && ext != ".splat") throw InvalidInput("-o " + out_path + ": expected a .ply or .splat file");
+  if (out_path.empty() && !shard) throw InvalidInput("--edit needs -o OUT (.ply, .compressed.ply, .spz or .splat)");
+  if (!out_path.empty() && scene_format_name(out_path).empty())
+    throw InvalidInput("-o " + out_path + ": expected a .ply, .compressed.ply, .spz or .splat file");
   std::vector<Camera> file_cams;
   if (!render_dir.empty() && spec.render.cameras) file_cams = tools::read_camera_file(*spec.render.cameras);
   {
@@ -107,7 +106,8 @@ int edit_splats(const std::string& edit_path, std::string scene, const std::stri
     bar.finish();
   }
   const double deform_s = since(t_deform);
-  if (!out_path.empty()) write_gaussians(out_path, g);
+  std::optional<WriteSummary> written;
+  if (!out_path.empty()) written = tools::write_scene(out_path, g, "splatdeform", quiet);
   if (!quiet)
     std::fprintf(stderr, "splatdeform: %zu edit(s) on %lld Gaussians: %zu moved, %zu inverted, det J in [%.3g, %.3g]; %.2f s%s%s\n",
                  spec.edits.size(), static_cast<long long>(g.size()), st.moved, st.inverted, st.det_min, st.det_max, deform_s,
@@ -160,6 +160,7 @@ int edit_splats(const std::string& edit_path, std::string scene, const std::stri
     tools::write_report(report_path, {{"edit", edit_path},
                                       {"scene", scene},
                                       {"output", out_path},
+                                      {"written", written ? nlohmann::json(*written) : nlohmann::json()},
                                       {"edits", spec.edits.size()},
                                       {"gaussians", g.size()},
                                       {"moved", st.moved},
@@ -193,7 +194,7 @@ int main(int argc, char** argv) {
                        ->check(CLI::ExistingFile);
   auto* cage_opt = app.add_option("--cage", cage_path, "rest cage (OBJ/PLY/OFF; closed, manifold, outward triangles)")->check(CLI::ExistingFile);
   auto* target_opt = app.add_option("--target", target_path, "the edited cage: same vertices (count and order) and faces")->check(CLI::ExistingFile);
-  auto* out_opt = app.add_option("-o,--out", out_path, "deformed scene (.ply keeps the input's format, SH degree and extra properties; or .splat)");
+  auto* out_opt = app.add_option("-o,--out", out_path, "deformed scene: .ply keeps the input's format, SH degree and extra properties; .compressed.ply, .spz and .splat are lossy (the loss is printed and reported)");
   app.add_option("--coords", coords,
                  "mvc (mean value coordinates: affine edits exact) or green (Green coordinates: similarities exact, "
                  "shape-preserving; inside the cage only)")
@@ -295,8 +296,8 @@ int main(int argc, char** argv) {
 
     if (cage_path.empty() || target_path.empty() || out_path.empty())
       throw InvalidInput("give --cage FILE --target FILE -o OUT (or --auto-cage N --export-cage FILE)");
-    const std::string ext = lower_extension(out_path);
-    if (ext != ".ply" && ext != ".splat") throw InvalidInput("-o " + out_path + ": expected a .ply or .splat file");
+    if (scene_format_name(out_path).empty())
+      throw InvalidInput("-o " + out_path + ": expected a .ply, .compressed.ply, .spz or .splat file");
     const bool render = !render_dir.empty() || orbit > 0 || !cameras_path.empty();
     if (render && render_dir.empty()) throw InvalidInput("--cameras/--orbit need --render-dir DIR for the images");
     const std::array<float, 3> bg = tools::parse_rgb(background);
@@ -368,7 +369,7 @@ int main(int argc, char** argv) {
     bar.finish();
 
     const auto t_write = std::chrono::steady_clock::now();
-    write_gaussians(out_path, g);
+    const WriteSummary written = tools::write_scene(out_path, g, "splatdeform", quiet);
     const double write_s = since(t_write);
     if (!quiet)
       std::fprintf(stderr,
@@ -408,6 +409,7 @@ int main(int argc, char** argv) {
     report["cage"] = cage_path;
     report["target"] = target_path;
     report["output"] = out_path;
+    report["written"] = written;
     report["cage_vertices"] = cage.V.rows();
     report["cage_faces"] = cage.F.rows();
     report["coords"] = coords;

@@ -4,8 +4,11 @@
 #include <sd/core/ply.h>
 #include <sd/splat/scene_io.h>
 
+#include "scene_io_internal.h"
+
 #include <algorithm>
 #include <bit>
+#include <cctype>
 #include <charconv>
 #include <cmath>
 #include <cstring>
@@ -17,11 +20,77 @@
 namespace sd {
 namespace fs = std::filesystem;
 
+void detail::fail(const fs::path& p, const std::string& what) { throw InvalidInput(p.string() + ": " + what); }
+
+// NaN/Inf anywhere in the interpreted properties and zero quaternions: refused, or dropped with
+// ReadOptions::drop_invalid (counted in `report`).
+void detail::check_values(Gaussians& g, const ReadOptions& options, ReadStats* report, const fs::path& path) {
+  const std::uint64_t N = static_cast<std::uint64_t>(g.size());
+  // An infinite opacity logit is accepted: it is opacity exactly 0 or 1 (real scenes, e.g. bulba.ply, have −inf
+  // for pruned Gaussians); NaN is not. So is a log-scale of −inf: a scale of exactly 0 (a flat Gaussian, as a
+  // .splat's zero scale or a pruning tool writes it); +inf is not.
+  std::vector<bool> keep(N, true);
+  std::size_t bad_nf = 0, bad_q = 0;
+  std::uint64_t first_nf = N, first_q = N;
+  auto log_scale_ok = [](float x) { return std::isfinite(x) || x == -std::numeric_limits<float>::infinity(); };
+  for (Eigen::Index i = 0; i < static_cast<Eigen::Index>(N); ++i) {
+    const bool finite = g.means.row(i).allFinite() && g.rotations.row(i).allFinite() &&
+                        log_scale_ok(g.log_scales(i, 0)) && log_scale_ok(g.log_scales(i, 1)) &&
+                        log_scale_ok(g.log_scales(i, 2)) && !std::isnan(g.opacity_logits(i)) && g.sh.row(i).allFinite();
+    if (!finite) {
+      ++bad_nf;
+      keep[i] = false;
+      if (first_nf == N) first_nf = i;
+    } else if (g.rotations.row(i).squaredNorm() == 0.0f) {
+      ++bad_q;
+      keep[i] = false;
+      if (first_q == N) first_q = i;
+    }
+  }
+  if ((bad_nf || bad_q) && !options.drop_invalid) {
+    std::string msg;
+    if (bad_nf) msg = std::to_string(bad_nf) + " Gaussians have NaN/Inf values (first: vertex " + std::to_string(first_nf) + ")";
+    if (bad_q) msg += (msg.empty() ? "" : "; ") + std::to_string(bad_q) + " have a zero quaternion (first: vertex " + std::to_string(first_q) + ")";
+    throw InvalidValues(path.string() + ": " + msg);
+  }
+  if (bad_nf || bad_q) g.filter(keep);
+  if (report) {
+    report->dropped_nonfinite = bad_nf;
+    report->dropped_zero_quaternion = bad_q;
+  }
+}
+
+void detail::check_consistent(const fs::path& path, const Gaussians& g) {
+  const Eigen::Index n = g.size();
+  if (g.sh_degree < 0 || g.sh_degree > 3) fail(path, "SH degree must be 0..3");
+  if (g.rotations.rows() != n || g.log_scales.rows() != n || g.opacity_logits.size() != n || g.sh.rows() != n ||
+      g.sh.cols() != 3 * g.sh_coeffs())
+    fail(path, "inconsistent Gaussian arrays (internal error)");
+  for (const auto& e : g.extras)
+    if (static_cast<Eigen::Index>(e.values.size()) != n) fail(path, "extra property '" + e.name + "' has wrong length");
+}
+
+std::vector<unsigned char> detail::read_whole_file(const fs::path& path, std::uint64_t max_bytes) {
+  std::error_code ec;
+  const std::uint64_t size = fs::file_size(path, ec);
+  if (ec) throw IoError(path.string() + ": cannot stat: " + ec.message());
+  if (size > max_bytes)
+    fail(path, "file of " + std::to_string(size) + " bytes is larger than this format allows (" + std::to_string(max_bytes) + ")");
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw IoError(path.string() + ": cannot open");
+  std::vector<unsigned char> data(static_cast<std::size_t>(size));
+  if (size && !in.read(reinterpret_cast<char*>(data.data()), static_cast<std::streamsize>(size)))
+    throw IoError(path.string() + ": read failed");
+  return data;
+}
+
 namespace {
 
 constexpr bool kHostLittle = std::endian::native == std::endian::little;
 
-[[noreturn]] void fail(const fs::path& p, const std::string& what) { throw InvalidInput(p.string() + ": " + what); }
+using detail::check_consistent;
+using detail::check_values;
+using detail::fail;
 
 // Where one vertex property goes: a float column of the scene or an extra property.
 struct Dest {
@@ -30,21 +99,12 @@ struct Dest {
   int extra = -1;
 };
 
-// Where the vertex element is, after skipping the elements stored before it (refusing
-// PlayCanvas's compressed layout by name).
+// Where the vertex element is, after skipping the elements stored before it.
 std::size_t locate_vertex_element(std::istream& in, const PlyHeader& h, std::uint64_t& remaining, const fs::path& path) {
   std::size_t vi = h.elements.size();
   for (std::size_t i = 0; i < h.elements.size(); ++i)
     if (h.elements[i].name == "vertex") { vi = i; break; }
-  if (vi == h.elements.size()) {
-    for (const auto& e : h.elements)
-      if (e.name == "chunk") fail(path, "PlayCanvas compressed PLY is not supported (decompress it first)");
-    fail(path, "no 'vertex' element");
-  }
-  for (const auto& e : h.elements)
-    if (e.name == "chunk")
-      for (const auto& p : h.elements[vi].props)
-        if (p.name == "packed_position") fail(path, "PlayCanvas compressed PLY is not supported (decompress it first)");
+  if (vi == h.elements.size()) fail(path, "no 'vertex' element");
   for (std::size_t i = 0; i < vi; ++i) skip_ply_element(in, h.elements[i], h.format, remaining, path);
   if (h.elements[vi].has_list()) fail(path, "vertex element has a list property; not a 3DGS scene");
   return vi;
@@ -193,44 +253,6 @@ void read_binary_rows(std::istream& in, const PlyElement& ve, PlyFormat format, 
   }
 }
 
-// NaN/Inf anywhere in the interpreted properties and zero quaternions: refused, or dropped with
-// ReadOptions::drop_invalid (counted in `report`).
-void check_values(Gaussians& g, const ReadOptions& options, ReadStats* report, const fs::path& path) {
-  const std::uint64_t N = static_cast<std::uint64_t>(g.size());
-  // An infinite opacity logit is accepted: it is opacity exactly 0 or 1 (real scenes, e.g. bulba.ply, have −inf
-  // for pruned Gaussians); NaN is not. So is a log-scale of −inf: a scale of exactly 0 (a flat Gaussian, as a
-  // .splat's zero scale or a pruning tool writes it); +inf is not.
-  std::vector<bool> keep(N, true);
-  std::size_t bad_nf = 0, bad_q = 0;
-  std::uint64_t first_nf = N, first_q = N;
-  auto log_scale_ok = [](float x) { return std::isfinite(x) || x == -std::numeric_limits<float>::infinity(); };
-  for (Eigen::Index i = 0; i < static_cast<Eigen::Index>(N); ++i) {
-    const bool finite = g.means.row(i).allFinite() && g.rotations.row(i).allFinite() &&
-                        log_scale_ok(g.log_scales(i, 0)) && log_scale_ok(g.log_scales(i, 1)) &&
-                        log_scale_ok(g.log_scales(i, 2)) && !std::isnan(g.opacity_logits(i)) && g.sh.row(i).allFinite();
-    if (!finite) {
-      ++bad_nf;
-      keep[i] = false;
-      if (first_nf == N) first_nf = i;
-    } else if (g.rotations.row(i).squaredNorm() == 0.0f) {
-      ++bad_q;
-      keep[i] = false;
-      if (first_q == N) first_q = i;
-    }
-  }
-  if ((bad_nf || bad_q) && !options.drop_invalid) {
-    std::string msg;
-    if (bad_nf) msg = std::to_string(bad_nf) + " Gaussians have NaN/Inf values (first: vertex " + std::to_string(first_nf) + ")";
-    if (bad_q) msg += (msg.empty() ? "" : "; ") + std::to_string(bad_q) + " have a zero quaternion (first: vertex " + std::to_string(first_q) + ")";
-    throw InvalidValues(path.string() + ": " + msg);
-  }
-  if (bad_nf || bad_q) g.filter(keep);
-  if (report) {
-    report->dropped_nonfinite = bad_nf;
-    report->dropped_zero_quaternion = bad_q;
-  }
-}
-
 Gaussians read_ply(const fs::path& path, const ReadOptions& options, ReadStats* report) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw IoError(path.string() + ": cannot open");
@@ -239,6 +261,10 @@ Gaussians read_ply(const fs::path& path, const ReadOptions& options, ReadStats* 
   if (ec) throw IoError(path.string() + ": cannot stat: " + ec.message());
   const PlyHeader h = read_ply_header(in, path);
   std::uint64_t remaining = file_size - std::min<std::uint64_t>(file_size, h.header_bytes);
+  if (detail::is_compressed_ply(h)) {
+    if (report) report->file_bytes = file_size;
+    return detail::read_compressed_ply(in, h, remaining, path, options, report);
+  }
   const PlyElement& ve = h.elements[locate_vertex_element(in, h, remaining, path)];
   const PropertyMap pm = map_properties(ve, path);
   check_vertex_count(ve, h.format, remaining, path);
@@ -295,16 +321,6 @@ std::vector<OutProp> output_layout(const Gaussians& g, const WriteOptions& optio
     out.push_back({e.name, e.type, nullptr, 0, &e});
   }
   return out;
-}
-
-void check_consistent(const fs::path& path, const Gaussians& g) {
-  const Eigen::Index n = g.size();
-  if (g.sh_degree < 0 || g.sh_degree > 3) fail(path, "SH degree must be 0..3");
-  if (g.rotations.rows() != n || g.log_scales.rows() != n || g.opacity_logits.size() != n || g.sh.rows() != n ||
-      g.sh.cols() != 3 * g.sh_coeffs())
-    fail(path, "inconsistent Gaussian arrays (internal error)");
-  for (const auto& e : g.extras)
-    if (static_cast<Eigen::Index>(e.values.size()) != n) fail(path, "extra property '" + e.name + "' has wrong length");
 }
 
 void write_ply(const fs::path& path, const Gaussians& g, const WriteOptions& options) {
@@ -429,10 +445,11 @@ void write_splat(const fs::path& path, const Gaussians& g) {
 }
 
 
-// The formats the splat ecosystem shares that are not read here, told apart by extension or by
-// their first bytes (SPZ is gzip, bundled SOG a zip, glb starts "glTF"): an error that names the
-// format and the way out, rather than a PLY parser's complaint about the bytes.
-void refuse_other_formats(const fs::path& path) {
+// Which reader a file needs: by extension, or by its first bytes where the extension says
+// nothing (SPZ is gzip or starts "NGSP", bundled SOG is a zip); the formats not read (glb, ksplat,
+// LCC, CSV) get an error that names them and the way out.
+enum class SceneFormat { Ply, Splat, Spz, Sog };
+SceneFormat format_of(const fs::path& path) {
   const std::string ext = lower_extension(path);
   char head[4] = {0, 0, 0, 0};
   {
@@ -440,6 +457,7 @@ void refuse_other_formats(const fs::path& path) {
     in.read(head, 4);
   }
   const bool gzip = head[0] == '\x1f' && head[1] == '\x8b';
+  const bool ngsp = std::string(head, 4) == "NGSP";
   const bool zip = head[0] == 'P' && head[1] == 'K' && head[2] == '\x03' && head[3] == '\x04';
   const bool gltf = std::string(head, 4) == "glTF";
   const std::string name = path.filename().string();
@@ -447,33 +465,133 @@ void refuse_other_formats(const fs::path& path) {
   auto convert = [&](const std::string& what) {
     fail(path, what + " scenes are not read; convert with splat-transform: splat-transform " + name + " " + ply);
   };
-  if (ext == ".spz" || (gzip && ext != ".ply" && ext != ".splat")) convert("SPZ (Niantic)");
-  if (ext == ".sog" || (zip && ext != ".ply" && ext != ".splat")) convert("SOG (PlayCanvas)");
-  if (name == "meta.json") convert("SOG (PlayCanvas, unbundled)");
+  if (name == "meta.json") return SceneFormat::Sog;
+  if (ext == ".ply") return SceneFormat::Ply;  // plain or compressed, told apart by the header
+  if (ext == ".splat") return SceneFormat::Splat;
   if (ext == ".glb" || ext == ".gltf" || gltf) convert("glb / glTF splat");
   if (ext == ".ksplat") convert("ksplat");
-  if (ext == ".lcc") convert("LCC (XGrids)");
+  if (ext == ".lcc" || ext == ".lcc2") convert("LCC (XGrids)");
   if (ext == ".csv")
     fail(path, "CSV scenes are not read (splat-transform writes CSV for inspection, not for exchange): use the PLY it came from");
+  if (ext == ".spz" || gzip || ngsp) return SceneFormat::Spz;
+  if (ext == ".sog" || zip) return SceneFormat::Sog;
+  return SceneFormat::Ply;
+}
+
+bool ends_with(const std::string& s, const std::string& tail) {
+  return s.size() >= tail.size() && s.compare(s.size() - tail.size(), tail.size(), tail) == 0;
+}
+
+// Largest differences between the scene written and what its file decodes to (`order[r]`: the
+// scene's Gaussian in the file's row r).
+void measure_loss(const Gaussians& g, const Gaussians& back, const std::vector<Eigen::Index>& order, WriteSummary& s) {
+  const Eigen::Index N = g.size();
+  if (back.size() != N) throw IoError("written scene reads back with " + std::to_string(back.size()) + " of " + std::to_string(N) + " Gaussians");
+  Eigen::Vector3f lo = Eigen::Vector3f::Constant(INFINITY), hi = Eigen::Vector3f::Constant(-INFINITY);
+  const int K = std::min(g.sh_coeffs(), back.sh_coeffs());
+  for (Eigen::Index r = 0; r < N; ++r) {
+    const Eigen::Index i = order.empty() ? r : order[static_cast<std::size_t>(r)];
+    lo = lo.cwiseMin(g.means.row(i).transpose()), hi = hi.cwiseMax(g.means.row(i).transpose());
+    s.position = std::max<double>(s.position, (g.means.row(i) - back.means.row(r)).cwiseAbs().maxCoeff());
+    for (int a = 0; a < 3; ++a)
+      if (std::isfinite(g.log_scales(i, a))) s.log_scale = std::max<double>(s.log_scale, std::abs(g.log_scales(i, a) - back.log_scales(r, a)));
+    Eigen::Vector4d q0 = g.rotations.row(i).transpose().cast<double>(), q1 = back.rotations.row(r).transpose().cast<double>();
+    const double dot = std::min(1.0, std::abs(q0.normalized().dot(q1.normalized())));
+    s.rotation_deg = std::max(s.rotation_deg, 2.0 * std::acos(dot) * 180.0 / 3.14159265358979323846);
+    s.opacity = std::max<double>(s.opacity, std::abs(sigmoid(g.opacity_logits(i)) - sigmoid(back.opacity_logits(r))));
+    for (int c = 0; c < 3; ++c) s.colour = std::max<double>(s.colour, kShC0 * std::abs(g.sh(i, c) - back.sh(r, c)));
+    for (int j = 3; j < 3 * K; ++j) s.sh_rest = std::max<double>(s.sh_rest, std::abs(g.sh(i, j) - back.sh(r, j)));
+  }
+  const double diag = N ? static_cast<double>((hi - lo).norm()) : 0.0;
+  s.position_relative = diag > 0 ? s.position / diag : 0.0;
 }
 
 }  // namespace
 
+std::string WriteSummary::describe() const {
+  std::ostringstream o;
+  o << format << ", " << bytes << " bytes";
+  if (!lossy) o << ", lossless";
+  else {
+    o.precision(2);
+    o << std::scientific << "; largest errors: position " << position << " (" << position_relative << " of the scene)"
+      << std::fixed << ", rotation " << rotation_deg << " deg" << std::scientific << ", log-scale " << log_scale
+      << ", opacity " << opacity << ", colour " << colour;
+    if (sh_rest > 0) o << ", SH " << sh_rest;
+  }
+  if (reordered) o << "; Gaussians reordered";
+  for (std::size_t k = 0; k < dropped.size(); ++k) o << (k ? ", " : "; dropped: ") << dropped[k];
+  return o.str();
+}
+
 LoadedScene load_gaussians(const fs::path& path, const ReadOptions& options) {
   if (!fs::exists(path)) throw IoError(path.string() + ": no such file");
-  refuse_other_formats(path);
   LoadedScene r;
-  r.gaussians = lower_extension(path) == ".splat" ? read_splat(path, options, &r.stats) : read_ply(path, options, &r.stats);
+  switch (format_of(path)) {
+    case SceneFormat::Splat: r.gaussians = read_splat(path, options, &r.stats); break;
+    case SceneFormat::Spz: r.gaussians = detail::read_spz(path, options, &r.stats); break;
+    case SceneFormat::Sog: r.gaussians = detail::read_sog(path, options, &r.stats); break;
+    case SceneFormat::Ply: r.gaussians = read_ply(path, options, &r.stats); break;
+  }
+  if (r.stats.file_bytes == 0) {
+    std::error_code ec;
+    r.stats.file_bytes = static_cast<std::size_t>(fs::file_size(path, ec));
+  }
   return r;
 }
 
 Gaussians read_gaussians(const fs::path& path, const ReadOptions& options) { return load_gaussians(path, options).gaussians; }
 
-void write_gaussians(const fs::path& path, const Gaussians& g, const WriteOptions& options) {
+bool is_scene_path(const fs::path& path) {
   const std::string ext = lower_extension(path);
-  if (ext == ".splat") return write_splat(path, g);
-  if (ext != ".ply") fail(path, "unknown scene extension '" + ext + "' (use .ply or .splat)");
-  write_ply(path, g, options);
+  return ext == ".ply" || ext == ".splat" || ext == ".spz" || ext == ".sog" || path.filename() == "meta.json";
+}
+
+std::string scene_format_name(const fs::path& path) {
+  const std::string ext = lower_extension(path);
+  if (ext == ".splat") return "splat";
+  if (ext == ".spz") return "spz";
+  std::string name = path.filename().string();
+  std::transform(name.begin(), name.end(), name.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  if (ext == ".ply") return ends_with(name, ".compressed.ply") ? "compressed-ply" : "ply";
+  return "";
+}
+
+WriteSummary write_gaussians(const fs::path& path, const Gaussians& g, const WriteOptions& options) {
+  const std::string ext = lower_extension(path);
+  WriteSummary s;
+  s.format = scene_format_name(path);
+  std::vector<Eigen::Index> order;
+  if (s.format == "splat") {
+    write_splat(path, g);
+    if (g.sh_degree > 0) s.dropped.push_back("SH bands 1-" + std::to_string(g.sh_degree));
+    if (!g.comments.empty()) s.dropped.push_back("header comments");
+  } else if (s.format == "spz") {
+    detail::write_spz(path, g, options.spz_version);
+    bool other_comments = false;
+    for (const auto& c : g.comments) other_comments |= c.find("SplatRenderMode: mip") == std::string::npos;
+    if (other_comments) s.dropped.push_back("header comments (the mip flag is kept)");
+  } else if (s.format == "compressed-ply") {
+    order = detail::write_compressed_ply(path, g);
+    s.reordered = true;
+  } else if (s.format == "ply") {
+    write_ply(path, g, options);
+  } else if (ext == ".sog") {
+    fail(path, "SOG is not written here; write .compressed.ply or .spz, or convert a .ply with splat-transform: splat-transform " +
+                   path.stem().string() + ".ply " + path.filename().string());
+  } else {
+    fail(path, "unknown scene extension '" + ext + "' (use .ply, .compressed.ply, .spz or .splat)");
+  }
+  if (s.format != "ply")
+    for (const auto& e : g.extras) s.dropped.push_back("property " + e.name);
+  std::error_code ec;
+  s.bytes = fs::file_size(path, ec);
+  s.lossy = s.format != "ply";
+  if (s.lossy && options.measure_loss) {
+    const Gaussians back = read_gaussians(path);
+    measure_loss(g, back, order, s);
+  }
+  return s;
 }
 
 bool is_gaussian_ply(const fs::path& path) {

@@ -1,7 +1,7 @@
 # libFuzzer harnesses (configured with SD_FUZZ=ON and clang; `make fuzz`). Every target is linked
 # into every fuzzer; each executable runs the one named at compile time. The default test suite
 # replays the same targets on the seeds and on tests/fuzz/regressions/ (tests/CMakeLists.txt).
-set(SD_FUZZ_TARGETS scene_ply scene_splat mesh_obj mesh_off mesh_ply mesh_stl polygon_obj polygon_txt
+set(SD_FUZZ_TARGETS scene_ply scene_splat scene_spz scene_sog mesh_obj mesh_off mesh_ply mesh_stl polygon_obj polygon_txt
     cameras_json transforms_json region_json region_txt checkpoint binding_cache)
 
 add_library(sd_fuzz_targets OBJECT target.cpp fuzz_scene.cpp fuzz_mesh.cpp fuzz_polygon.cpp fuzz_cameras.cpp

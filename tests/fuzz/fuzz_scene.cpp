@@ -1,4 +1,4 @@
-// 3DGS scenes: PLY (binary either endianness, ASCII) and .splat.
+// 3DGS scenes: PLY (binary either endianness, ASCII, PlayCanvas compressed), .splat, SPZ, SOG.
 #include "target.h"
 
 #include <limits>
@@ -40,3 +40,5 @@ bool run(const std::uint8_t* data, std::size_t size, const char* extension) {
 
 SD_FUZZ_TARGET(scene_ply) { return run(data, size, ".ply"); }
 SD_FUZZ_TARGET(scene_splat) { return run(data, size, ".splat"); }
+SD_FUZZ_TARGET(scene_spz) { return run(data, size, ".spz"); }
+SD_FUZZ_TARGET(scene_sog) { return run(data, size, ".sog"); }

@@ -34,7 +34,17 @@ std::map<std::string, std::vector<std::string>> make_seeds() {
     write_gaussians(d / "s.splat", g);
     std::string bytes(1, char(degree & 1));
     s["scene_splat"].push_back(bytes.append(file("s.splat")));
+    write_gaussians(d / "s.compressed.ply", g);
+    s["scene_ply"].push_back(std::string(1, char(degree & 1)).append(file("s.compressed.ply")));
+    for (int version : {2, 3, 4}) {
+      WriteOptions o;
+      o.spz_version = version;
+      write_gaussians(d / "s.spz", g, o);
+      s["scene_spz"].push_back(std::string(1, char(degree & 1)).append(file("s.spz")));
+    }
   }
+  // SOG is not written here: splat-transform's fixture (520 Gaussians, SH degree 3).
+  s["scene_sog"].push_back(std::string(1, '\0').append(test::read_bytes(std::filesystem::path(SD_SOURCE_DIR) / "tests/data/formats/source.sog")));
 
   // Meshes: the unit cube and a coarse sphere, in every format written, plus ASCII variants.
   const Mesh cube = mesh_from_lists({0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0, 0, 0, 1, 1, 0, 1, 1, 1, 1, 0, 1, 1},

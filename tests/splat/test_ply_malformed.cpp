@@ -61,9 +61,6 @@ TEST_CASE("malformed headers are rejected with a reason", "[splat][ply][errors]"
   expect_invalid(d / "count.ply", "invalid count");
   test::write_text(d / "novertex.ply", "ply\nformat ascii 1.0\nelement face 0\nend_header\n");
   expect_invalid(d / "novertex.ply", "no 'vertex' element");
-  test::write_text(d / "chunk.ply", "ply\nformat binary_little_endian 1.0\nelement chunk 1\nproperty float min_x\n"
-                                    "element vertex 1\nproperty uint packed_position\nend_header\n");
-  expect_invalid(d / "chunk.ply", "PlayCanvas compressed PLY");
   test::write_text(d / "list.ply", ascii_ply(1, std::string(kProps) + "property list uchar int idx\n"));
   expect_invalid(d / "list.ply", "list property");
   test::write_text(d / "dup.ply", ascii_ply(1, std::string(kProps) + "property float x\n"));

@@ -86,20 +86,16 @@ TEST_CASE("the ecosystem's other scene formats are refused by name, with the way
     std::string file, bytes, says;
   };
   const std::string ply_bytes = "ply\nformat binary_little_endian 1.0\n";
-  for (const Case& c : {Case{"a.spz", std::string("\x1f\x8b\x08\x00", 4) + "xxxx", "SPZ (Niantic) scenes are not read"},
-                        Case{"b.sog", std::string("PK\x03\x04", 4) + "xxxx", "SOG (PlayCanvas) scenes are not read"},
-                        Case{"meta.json", "{\"version\": 2}", "SOG (PlayCanvas, unbundled) scenes are not read"},
-                        Case{"c.glb", "glTF\x02\x00\x00\x00", "glb / glTF splat scenes are not read"},
+  for (const Case& c : {Case{"c.glb", "glTF\x02\x00\x00\x00", "glb / glTF splat scenes are not read"},
                         Case{"d.ksplat", "xxxxxxxx", "ksplat scenes are not read"},
                         Case{"e.lcc", "xxxxxxxx", "LCC (XGrids) scenes are not read"},
                         Case{"f.csv", "x,y,z\n0,0,0\n", "CSV scenes are not read"},
-                        // By their first bytes whatever the name (not .ply or .splat).
-                        Case{"g.bin", std::string("\x1f\x8b\x08\x00", 4) + "xxxx", "SPZ (Niantic)"},
+                        // By their first bytes whatever the name.
                         Case{"h.dat", "glTFxxxx", "glb / glTF splat"}}) {
     test::write_text(d / c.file, c.bytes);
     INFO(c.file);
     CHECK_THROWS_WITH(read_gaussians(d / c.file), Catch::Contains((d / c.file).string()) && Catch::Contains(c.says));
-    if (c.file != "f.csv" && c.file.find('.') != std::string::npos && c.file != "meta.json")
+    if (c.file != "f.csv")
       CHECK_THROWS_WITH(read_gaussians(d / c.file), Catch::Contains("splat-transform " + c.file + " "));
   }
   // A PLY named .ply is still parsed as one (its own error, not a format hint).

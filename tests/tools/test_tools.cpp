@@ -124,6 +124,53 @@ TEST_CASE("mip-splatting antialiasing: from the command line, the edit file or t
   CHECK(!fs::exists(d / "bad.ply"));
 }
 
+TEST_CASE("splatdeform reads and writes SPZ and compressed PLY, reporting what the format lost", "[tools][deform][formats]") {
+  test::TempDir d;
+  test::RandomSceneOptions o;
+  o.count = 300;
+  o.sh_degree = 1;
+  o.depth_lo = 3.5, o.depth_hi = 4.5, o.spread = 0.1;
+  const Gaussians scene = test::random_scene(o);
+  write_gaussians(d / "s.spz", scene);
+  const Mesh cage = box_mesh(Eigen::Vector3d(-1, -1, 3), Eigen::Vector3d(1, 1, 5));
+  Mesh target = cage;
+  target.V.col(0).array() += 0.3;
+  write_mesh(d / "c.obj", cage);
+  write_mesh(d / "t.obj", target);
+  for (const char* out : {"out.spz", "out.compressed.ply", "out.ply"}) {
+    INFO(out);
+    const Run r = run("splatdeform " + (d / "s.spz").string() + " --cage " + (d / "c.obj").string() + " --target " +
+                          (d / "t.obj").string() + " -o " + (d / out).string() + " --report " + (d / "r.json").string(),
+                      d.path());
+    INFO(r.err);
+    REQUIRE(r.code == 0);
+    const nlohmann::json j = nlohmann::json::parse(test::read_bytes(d / "r.json"));
+    const nlohmann::json& w = j["written"];
+    const Gaussians back = read_gaussians(d / out);
+    CHECK(back.size() == scene.size());
+    CHECK(w["bytes"].get<std::uint64_t>() == fs::file_size(d / out));
+    if (std::string(out) == "out.ply") {
+      CHECK(w["format"] == "ply");
+      CHECK(!w["lossy"].get<bool>());
+      CHECK(!w.contains("errors"));
+      // The deformed scene moved by the cage's +0.3 in x (read from SPZ: 1/4096 steps).
+      CHECK((back.means.col(0) - scene.means.col(0)).mean() == Approx(0.3).margin(1e-3));
+      continue;
+    }
+    CHECK(w["lossy"].get<bool>());
+    CHECK(w["format"] == (std::string(out) == "out.spz" ? "spz" : "compressed-ply"));
+    CHECK(w["errors"]["position"].get<double>() > 0);
+    CHECK(w["errors"]["position"].get<double>() < 1e-2);
+    CHECK_THAT(r.err, Catch::Contains(std::string("splatdeform: ") + (d / out).string() + ": " + w["format"].get<std::string>()));
+    CHECK_THAT(r.err, Catch::Contains("largest errors: position"));
+  }
+  const Run bad = run("splatdeform " + (d / "s.spz").string() + " --cage " + (d / "c.obj").string() + " --target " +
+                          (d / "t.obj").string() + " -o " + (d / "out.sog").string(),
+                      d.path());
+  CHECK(bad.code != 0);
+  CHECK_THAT(bad.err, Catch::Contains("expected a .ply, .compressed.ply, .spz or .splat file"));
+}
+
 TEST_CASE("splatdeform --cage-overlay draws the rest cage before and the target after, and nothing else", "[tools][deform]") {
   test::TempDir d;
   test::RandomSceneOptions o;

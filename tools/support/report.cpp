@@ -1,3 +1,4 @@
+#include <cstdio>
 #include "report.h"
 
 namespace sd {
@@ -85,7 +86,22 @@ void to_json(nlohmann::json& j, const DeformStats& s) {
        {"displacement", {{"max", s.displacement_max}, {"mean", s.displacement_mean}}}};
 }
 
+void to_json(nlohmann::json& j, const WriteSummary& s) {
+  j = {{"format", s.format}, {"bytes", s.bytes}, {"lossy", s.lossy}, {"reordered", s.reordered}, {"dropped", s.dropped}};
+  if (s.lossy)
+    j["errors"] = {{"position", s.position},     {"position_relative", s.position_relative},
+                   {"rotation_deg", s.rotation_deg}, {"log_scale", s.log_scale},
+                   {"opacity", s.opacity},       {"colour", s.colour},
+                   {"sh_rest", s.sh_rest}};
+}
+
 namespace tools {
+
+WriteSummary write_scene(const std::filesystem::path& path, const Gaussians& g, const char* tool, bool quiet) {
+  const WriteSummary s = write_gaussians(path, g);
+  if (!quiet && (s.lossy || !s.dropped.empty())) std::fprintf(stderr, "%s: %s: %s\n", tool, path.string().c_str(), s.describe().c_str());
+  return s;
+}
 
 nlohmann::json built_cage_json(const BuiltCage& c) {
   const CageStats& st = c.simplify;

@@ -6,6 +6,7 @@
 #include <sd/core/polygon/cage.h>
 #include <sd/core/polygon/polygon.h>
 #include <sd/splat/deform.h>
+#include <sd/splat/scene_io.h>
 #include <sd/splat/splat_proxy.h>
 
 #include <nlohmann/json.hpp>
@@ -27,8 +28,16 @@ void to_json(nlohmann::json& j, const PolygonCageCheck& v);
 void to_json(nlohmann::json& j, const Cage2dStats& s);
 /// Counts, det J range, displacement and binding block of a deformation.
 void to_json(nlohmann::json& j, const DeformStats& s);
+/// format, bytes, lossy, reordered, dropped and (lossy formats) the largest errors measured by
+/// reading the file back: position, position_relative, rotation_deg, log_scale, opacity, colour, sh_rest.
+void to_json(nlohmann::json& j, const WriteSummary& s);
 
 namespace tools {
+
+/// Writes a scene in the format its extension names (write_gaussians) and, for a lossy format,
+/// says on stderr what was lost ("<tool>: out.spz: spz, … largest errors …") unless quiet.
+/// Returns the summary for the report.
+WriteSummary write_scene(const std::filesystem::path& path, const Gaussians& g, const char* tool, bool quiet);
 
 /// cagebuild's 3D report body: input_vertices, cage_vertices/faces, the collapse counters,
 /// stop_reason, simplify/tighten figures, proxy (or null), direct_cage_failed (or null),
