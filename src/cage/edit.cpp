@@ -54,4 +54,44 @@ EditedCage edit_cage(const Mesh& cage, const std::vector<bool>& region, const Ca
   return {std::move(out), {sel.size(), max_move, c}};
 }
 
+EditFrame parse_edit_frame(const std::string& name, const std::string& what) {
+  if (name == "file" || name == "ply") return EditFrame::File;
+  if (name == "playcanvas" || name == "supersplat") return EditFrame::PlayCanvas;
+  throw InvalidInput(what + ": unknown frame '" + name + "' (file or playcanvas)");
+}
+
+Eigen::Matrix3d frame_to_file(EditFrame frame) {
+  return frame == EditFrame::PlayCanvas ? Eigen::Vector3d(-1, -1, 1).asDiagonal().toDenseMatrix() : Eigen::Matrix3d::Identity();
+}
+
+CageEdit edit_to_file(const CageEdit& e, EditFrame frame) {
+  const Eigen::Matrix3d F = frame_to_file(frame);
+  CageEdit out = e;
+  out.by = F * e.by;
+  out.axis = F * e.axis;
+  out.along = F * e.along;
+  if (e.center) out.center = F * *e.center;
+  return out;
+}
+
+Region region_to_file(const Region& r, EditFrame frame) {
+  const Eigen::Matrix3d F = frame_to_file(frame);
+  Region out = r;
+  out.center = F * r.center;
+  out.lo = F * r.lo;  // a box's corners may come in any order
+  out.hi = F * r.hi;
+  out.normal = F * r.normal;  // n·v = (F n)·(F v): the same offset
+  return out;
+}
+
+std::pair<Eigen::Vector3d, double> euler_to_axis_angle(const Eigen::Vector3d& deg) {
+  const Eigen::Vector3d rad = deg * (M_PI / 180.0);
+  const Eigen::Matrix3d R = (Eigen::AngleAxisd(rad.z(), Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(rad.y(), Eigen::Vector3d::UnitY()) *
+                             Eigen::AngleAxisd(rad.x(), Eigen::Vector3d::UnitX()))
+                                .toRotationMatrix();
+  const Eigen::AngleAxisd aa(R);
+  if (aa.angle() == 0.0) return {Eigen::Vector3d::UnitZ(), 0.0};
+  return {aa.axis(), aa.angle() * 180.0 / M_PI};
+}
+
 }  // namespace sd

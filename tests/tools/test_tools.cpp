@@ -777,6 +777,94 @@ TEST_CASE("splatdeform and cageedit refuse bad input with one-line errors", "[to
   CHECK(!fs::exists(d / "e.obj"));
 }
 
+TEST_CASE("cageedit and the edit file take SuperSplat's frame: (x, y, z) there is (-x, -y, z) here", "[tools][deform][frame]") {
+  test::TempDir d;
+  const Mesh cage = box_mesh(Eigen::Vector3d(0.2, -0.4, 0.1), Eigen::Vector3d(1.3, 0.5, 0.9));
+  write_mesh(d / "c.obj", cage);
+  const std::string c = (d / "c.obj").string();
+  // The README's mapping: splat-transform's -r x,y,z is Rz(z)·Ry(−y)·Rx(−x) in file coordinates,
+  // -t a,b,c moves by (−a, −b, c).
+  const double rx = 10, ry = 25, rz = -40;
+  const Eigen::Matrix3d R = (Eigen::AngleAxisd(rz * M_PI / 180, Eigen::Vector3d::UnitZ()) *
+                             Eigen::AngleAxisd(-ry * M_PI / 180, Eigen::Vector3d::UnitY()) *
+                             Eigen::AngleAxisd(-rx * M_PI / 180, Eigen::Vector3d::UnitX()))
+                                .toRotationMatrix();
+  REQUIRE(run("cageedit " + c + " --frame playcanvas --op rotate --euler 10,25,-40 --center 0,0,0 -o " + (d / "r.obj").string() + " --quiet",
+              d.path())
+              .code == 0);
+  REQUIRE(run("cageedit " + c + " --frame playcanvas --op translate --by 0.1,0.2,0.3 -o " + (d / "t.obj").string() + " --quiet", d.path())
+              .code == 0);
+  // A region typed there: the box x in [−1.4, −0.7] of SuperSplat is x in [0.7, 1.4] here.
+  REQUIRE(run("cageedit " + c + " --frame playcanvas --op translate --by 0,0,1 --region box:-1.4,-1,-1,-0.7,1,1 -o " +
+                  (d / "g.obj").string() + " --quiet",
+              d.path())
+              .code == 0);
+  const Mesh r = read_mesh(d / "r.obj"), t = read_mesh(d / "t.obj"), g = read_mesh(d / "g.obj");
+  for (Eigen::Index i = 0; i < cage.V.rows(); ++i) {
+    const Eigen::Vector3d v = cage.V.row(i).transpose();
+    CHECK((r.V.row(i).transpose() - R * v).norm() < 1e-5);
+    CHECK((t.V.row(i).transpose() - (v + Eigen::Vector3d(-0.1, -0.2, 0.3))).norm() < 1e-6);
+    CHECK(g.V(i, 2) == Approx(v.z() + (v.x() >= 0.7 ? 1.0 : 0.0)).margin(1e-9));
+  }
+  // --frame file (the default) is the file's own frame.
+  REQUIRE(run("cageedit " + c + " --op translate --by 0.1,0.2,0.3 -o " + (d / "f.obj").string() + " --quiet", d.path()).code == 0);
+  CHECK((read_mesh(d / "f.obj").V.row(0) - cage.V.row(0) - Eigen::RowVector3d(0.1, 0.2, 0.3)).norm() < 1e-6);
+  const Run bad = run("cageedit " + c + " --op translate --by 1,0,0 --euler 1,2,3 -o " + (d / "x.obj").string(), d.path());
+  CHECK(bad.code != 0);
+  CHECK_THAT(bad.err, Catch::Contains("--euler does not apply to --op translate"));
+  CHECK(!fs::exists(d / "x.obj"));
+
+  // The edit file: "frame": "playcanvas" turns its boxes and ops the same way.
+  Rng rng(3);
+  Gaussians scene = test::random_gaussians(200, 3, rng);
+  scene.means *= 0.3f;
+  write_gaussians(d / "s.ply", scene);
+  auto vec = [](double a, double b, double c) { return nlohmann::json::array({a, b, c}); };
+  const nlohmann::json edit = {
+      {"splatdeform_edit", 1},
+      {"scene", "s.ply"},
+      {"frame", "playcanvas"},
+      {"edits",
+       {{{"inner", {{"box", {vec(-2, -2, -2), vec(2, 2, 2)}}}},
+         {"outer", {{"box", {vec(-6, -6, -6), vec(6, 6, 6)}}}},
+         {"target",
+          {{"ops", {{{"op", "rotate"}, {"euler", vec(rx, ry, rz)}, {"center", vec(0, 0, 0)}}, {{"op", "translate"}, {"by", vec(0.1, 0.2, 0.3)}}}}}},
+         {"mode", "discrete"}}}}};
+  write_file_atomic(d / "pc.json", edit.dump());
+  const Run e = run("splatdeform --edit " + (d / "pc.json").string() + " -o " + (d / "pc.ply").string() + " --quiet", d.path());
+  INFO(e.err);
+  REQUIRE(e.code == 0);
+  const Gaussians moved = read_gaussians(d / "pc.ply");
+  for (Eigen::Index i = 0; i < scene.size(); ++i) {
+    const Eigen::Vector3d x = scene.means.row(i).cast<double>().transpose();
+    CHECK((moved.means.row(i).cast<double>().transpose() - (R * x + Eigen::Vector3d(-0.1, -0.2, 0.3))).norm() < 1e-5);
+  }
+  // And against splat-transform itself, SH included, when it is installed.
+  const fs::path st = fs::path(SD_SOURCE_DIR) / ".node-tools" / "node_modules" / ".bin" / "splat-transform";
+  if (!fs::exists(st)) {
+    WARN("skipped the splat-transform comparison: not installed (scripts/install-deps.sh --with-node-tools)");
+    return;
+  }
+  const std::string cmd = st.string() + " -q -w " + (d / "s.ply").string() + " -r 10,25,-40 -t 0.1,0.2,0.3 " + (d / "st.ply").string() +
+                          " > " + (d / "st.log").string() + " 2>&1";
+  const int rc = std::system(cmd.c_str());
+  INFO(test::read_bytes(d / "st.log"));
+  REQUIRE(rc == 0);
+  const Gaussians theirs = read_gaussians(d / "st.ply");
+  REQUIRE(theirs.size() == moved.size());
+  REQUIRE(theirs.sh_degree == 3);
+  double dp = 0, dq = 0, dsh = 0;
+  for (Eigen::Index i = 0; i < theirs.size(); ++i) {
+    dp = std::max<double>(dp, (theirs.means.row(i) - moved.means.row(i)).cwiseAbs().maxCoeff());
+    const double dot = std::abs(theirs.rotations.row(i).normalized().dot(moved.rotations.row(i).normalized()));
+    dq = std::max(dq, 1.0 - dot);
+    dsh = std::max<double>(dsh, (theirs.sh.row(i) - moved.sh.row(i)).cwiseAbs().maxCoeff());
+  }
+  CHECK(dp < 1e-5);
+  CHECK(dq < 1e-6);
+  CHECK(dsh < 1e-4);
+}
+
 TEST_CASE("cageedit rotates, scales and bends exactly what the region selects", "[tools][deform]") {
   test::TempDir d;
   const Mesh cage = mesh_implicit([](const Eigen::Vector3d& p) { return p.norm() - 1.0; }, Eigen::Vector3d::Constant(-1.3),

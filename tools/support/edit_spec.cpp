@@ -24,6 +24,7 @@
 #include <cstdio>
 #include <initializer_list>
 #include <set>
+#include <tuple>
 
 namespace fs = std::filesystem;
 using nlohmann::json;
@@ -86,15 +87,18 @@ Mesh read_cage_file(const Node& n, const fs::path& base) {
   }
 }
 
-Mesh box_cage(const Node& n) {
+Mesh box_cage(const Node& n, EditFrame frame) {
   if (!n.v.is_array() || n.v.size() != 2) n.fail("a box is [[x0,y0,z0],[x1,y1,z1]]");
   const Eigen::Vector3d lo = n.at(std::size_t(0)).vec3(), hi = n.at(std::size_t(1)).vec3();
   if (!(lo.array() < hi.array()).all()) n.fail("a box needs x0 < x1, y0 < y1, z0 < z1");
-  return box_mesh(lo, hi);
+  // In another frame the corners turn (the turn maps axes to axes, so the box stays a box).
+  const Eigen::Matrix3d F = frame_to_file(frame);
+  const Eigen::Vector3d a = F * lo, b = F * hi;
+  return box_mesh(a.cwiseMin(b), a.cwiseMax(b));
 }
 
-CageEdit parse_op(const Node& n, Region& region) {
-  n.keys({"op", "by", "factors", "axis", "along", "angle", "center", "region"});
+CageEdit parse_op(const Node& n, Region& region, EditFrame frame) {
+  n.keys({"op", "by", "factors", "axis", "along", "angle", "euler", "center", "region"});
   if (!n.has("op")) n.fail("missing 'op' (translate, rotate, scale, bend or twist)");
   CageEdit e;
   e.op = parse_edit_op(n.at("op").str(), n.path + ".op");
@@ -107,12 +111,18 @@ CageEdit parse_op(const Node& n, Region& region) {
   if (n.has("along")) e.along = n.at("along").vec3();
   if (n.has("angle")) e.angle_deg = n.at("angle").number();
   if (n.has("center")) e.center = n.at("center").vec3();
+  if (n.has("euler")) {  // Rz(z)·Ry(y)·Rx(x), degrees: SuperSplat's rotation fields
+    if (e.op != EditOp::Rotate) n.at("euler").fail("applies to \"op\": \"rotate\" only");
+    if (n.has("axis") || n.has("angle")) n.at("euler").fail("give either \"euler\" or \"axis\" and \"angle\"");
+    std::tie(e.axis, e.angle_deg) = euler_to_axis_angle(n.at("euler").vec3());
+  }
+  e = edit_to_file(e, frame);
   region = Region{};
   region.name = n.path + ".region 'all'";
   if (n.has("region")) {
     const Node r = n.at("region");
     try {
-      region = parse_region(r.str());
+      region = region_to_file(parse_region(r.str()), frame);
     } catch (const InvalidInput& x) {
       r.fail(x.what());
     }
@@ -167,7 +177,7 @@ EditSpec read_edit_spec(const fs::path& file, const SceneContent& content) {
     }
     const Node root{j, ""};
     if (!j.is_object()) throw InvalidInput("an edit file is a JSON object");
-    root.keys({"splatdeform_edit", "scene", "edits", "render", "frames"});
+    root.keys({"splatdeform_edit", "scene", "frame", "edits", "render", "frames"});
     if (!root.has("splatdeform_edit")) throw InvalidInput("splatdeform_edit: missing (the version of the edit file format, 1)");
     if (root.at("splatdeform_edit").integer(1, 1000000) != 1)
       root.at("splatdeform_edit").fail("version " + std::to_string(j["splatdeform_edit"].get<long long>()) + " is not supported (this build reads 1)");
@@ -177,6 +187,13 @@ EditSpec read_edit_spec(const fs::path& file, const SceneContent& content) {
     if (!root.has("scene")) throw InvalidInput("scene: missing (a .ngp checkpoint or a 3DGS .ply/.splat)");
     spec.scene = resolve(base, root.at("scene").str());
     if (root.has("frames")) spec.frames = root.at("frames").integer(0, 100000);
+    if (root.has("frame")) {
+      try {
+        spec.frame = parse_edit_frame(root.at("frame").str(), "frame");
+      } catch (const InvalidInput& x) {
+        root.at("frame").fail(x.what());
+      }
+    }
     if (root.has("render")) {
       const Node r = root.at("render");
       r.keys({"cameras", "background", "antialiased"});
@@ -198,6 +215,9 @@ EditSpec read_edit_spec(const fs::path& file, const SceneContent& content) {
             spec.render.up = c.at("up").str();
             static const std::set<std::string> axes = {"x", "y", "z", "-x", "-y", "-z"};
             if (!axes.count(spec.render.up)) c.at("up").fail("must be x, y, z, -x, -y or -z");
+            // SuperSplat's up (its +y) is the file's −y: turned like every other vector.
+            if (spec.frame == EditFrame::PlayCanvas && spec.render.up.back() != 'z')
+              spec.render.up = spec.render.up[0] == '-' ? spec.render.up.substr(1) : "-" + spec.render.up;
           }
           if (c.has("fov")) spec.render.fov_deg = c.at("fov").number();
           if (c.has("elevation")) spec.render.elevation_deg = c.at("elevation").number();
@@ -234,7 +254,7 @@ EditSpec read_edit_spec(const fs::path& file, const SceneContent& content) {
           if (!a.has("region") || !a.has("vertices")) a.fail("give {\"region\": \"box:x0,y0,z0,x1,y1,z1\", \"vertices\": N}");
           const Region region = [&] {
             try {
-              return parse_region(a.at("region").str());
+              return region_to_file(parse_region(a.at("region").str()), spec.frame);
             } catch (const InvalidInput& x) {
               a.at("region").fail(x.what());
             }
@@ -254,7 +274,7 @@ EditSpec read_edit_spec(const fs::path& file, const SceneContent& content) {
           entry.inner_rule = "auto";
         } else {
           if (!in.has("box")) in.fail("give a cage file, {\"box\": [[x0,y0,z0],[x1,y1,z1]]} or {\"auto\": {\"region\": ..., \"vertices\": N}}");
-          entry.inner = box_cage(in.at("box"));
+          entry.inner = box_cage(in.at("box"), spec.frame);
           entry.inner_rule = "box";
         }
       }
@@ -279,7 +299,7 @@ EditSpec read_edit_spec(const fs::path& file, const SceneContent& content) {
         out.keys({"box", "offset"});
         if (out.has("box") == out.has("offset")) out.fail("give a cage file, {\"box\": [[x0,y0,z0],[x1,y1,z1]]} or {\"offset\": r}");
         if (out.has("box")) {
-          entry.outer = box_cage(out.at("box")), entry.outer_rule = "box";
+          entry.outer = box_cage(out.at("box"), spec.frame), entry.outer_rule = "box";
         } else {
           const double r = out.at("offset").number();
           if (!(r > 0)) out.at("offset").fail("must be positive (a fraction of the inner cage's bounding-box diagonal)");
@@ -304,7 +324,7 @@ EditSpec read_edit_spec(const fs::path& file, const SceneContent& content) {
         for (std::size_t q = 0; q < ops.v.size(); ++q) {
           const Node op = ops.at(q);
           EditSpecOp so;
-          so.edit = parse_op(op, so.region);
+          so.edit = parse_op(op, so.region, spec.frame);
           try {
             cur = edit_cage(cur, select_region(cur, so.region), so.edit).cage;
           } catch (const InvalidInput& x) {

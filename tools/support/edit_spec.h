@@ -48,6 +48,9 @@ struct EditSpecRender {
 
 struct EditSpec {
   std::filesystem::path file, scene;
+  /// "frame": the coordinates the file's numbers are typed in ("file", or "playcanvas" for
+  /// SuperSplat's); boxes, regions, ops and the orbit's up are turned into the file's.
+  EditFrame frame = EditFrame::File;
   std::vector<EditSpecEntry> edits;
   EditSpecRender render;
   int frames = 0;

@@ -11,6 +11,7 @@
 ///               pivot plane to `angle` at the far end, so a straight limb curves.
 ///  - twist:     the same with along = axis: a progressive rotation about the axis.
 /// The centre c defaults to the centroid of the selected vertices.
+#include <sd/core/cage/region.h>
 #include <sd/core/mesh/mesh.h>
 
 #include <optional>
@@ -48,5 +49,23 @@ struct EditedCage {
   CageEditStats stats;
 };
 EditedCage edit_cage(const Mesh& cage, const std::vector<bool>& region, const CageEdit& edit);
+
+/// The frame an edit's numbers are typed in. `File`: the scene file's own coordinates.
+/// `PlayCanvas`: SuperSplat's and splat-transform's, which show a PLY scene turned by π about z —
+/// their (x, y, z) is the file's (−x, −y, z) — so a translation (a, b, c) typed there moves the
+/// file's points by (−a, −b, c) and an Euler rotation (x, y, z) there is Rz(z)·Ry(−y)·Rx(−x) here.
+enum class EditFrame { File, PlayCanvas };
+/// "file" (or "ply") / "playcanvas" (or "supersplat"); InvalidInput naming `what` otherwise.
+EditFrame parse_edit_frame(const std::string& name, const std::string& what);
+/// The rotation from the frame's coordinates to the file's (identity for File).
+Eigen::Matrix3d frame_to_file(EditFrame frame);
+/// The same edit in file coordinates: `by`, `axis`, `along` and the centre turned (scale factors
+/// are per axis and the turn maps each axis onto itself, so they stay).
+CageEdit edit_to_file(const CageEdit& edit, EditFrame frame);
+/// The same region in file coordinates (index lists unchanged).
+Region region_to_file(const Region& region, EditFrame frame);
+/// The rotation Rz(z)·Ry(y)·Rx(x) of Euler angles in degrees (PlayCanvas's order: SuperSplat's
+/// rotation fields, splat-transform's -r) as the axis and angle (degrees) of a rotate edit.
+std::pair<Eigen::Vector3d, double> euler_to_axis_angle(const Eigen::Vector3d& degrees);
 
 }  // namespace sd
