@@ -58,3 +58,20 @@ if(SD_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
 endif()
+
+# `cmake --install`: the libraries (sd::core, sd::splat, sd::radiance, sd::optim), their headers,
+# the tools, the image module, and an exported splatdeformConfig.cmake for find_package.
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+install(TARGETS sd_core sd_splat sd_radiance sd_optim EXPORT splatdeformTargets
+        ARCHIVE DESTINATION lib LIBRARY DESTINATION lib INCLUDES DESTINATION include)
+install(DIRECTORY src/include/sd splat/include/sd radiance/include/sd optim/include/sd DESTINATION include)
+install(TARGETS sd_image_oiio LIBRARY DESTINATION lib/splatdeform)
+install(TARGETS splatrender makescene splatsheet cagebuild meshdist splatdeform cageedit nerfeval nerfdata nerftrain
+                nerfrender nerfedit cagefit RUNTIME DESTINATION bin)
+install(EXPORT splatdeformTargets NAMESPACE sd:: DESTINATION lib/cmake/splatdeform)
+configure_package_config_file(cmake/splatdeformConfig.cmake.in ${CMAKE_BINARY_DIR}/splatdeformConfig.cmake
+                              INSTALL_DESTINATION lib/cmake/splatdeform)
+write_basic_package_version_file(${CMAKE_BINARY_DIR}/splatdeformConfigVersion.cmake COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_BINARY_DIR}/splatdeformConfig.cmake ${CMAKE_BINARY_DIR}/splatdeformConfigVersion.cmake
+        DESTINATION lib/cmake/splatdeform)

@@ -8,5 +8,6 @@ add_library(sd_optim
   src/boundary.cpp
 )
 add_library(sd::optim ALIAS sd_optim)
-target_include_directories(sd_optim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_include_directories(sd_optim PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
+set_target_properties(sd_optim PROPERTIES EXPORT_NAME optim)
 target_link_libraries(sd_optim PUBLIC sd::splat sd::core Ceres::ceres)

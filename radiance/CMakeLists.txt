@@ -19,5 +19,6 @@ add_library(sd::radiance ALIAS sd_radiance)
 set_source_files_properties(src/mlp_kernels_avx2.cpp PROPERTIES COMPILE_OPTIONS "-march=x86-64-v3;-ffp-contract=fast")
 set_source_files_properties(src/mlp_kernels_avx512.cpp PROPERTIES COMPILE_OPTIONS "-march=x86-64-v4;-ffp-contract=fast")
 set_source_files_properties(src/mlp_kernels_generic.cpp PROPERTIES COMPILE_OPTIONS "-Wno-psabi")  # 8-wide vectors split in two
-target_include_directories(sd_radiance PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_include_directories(sd_radiance PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
+set_target_properties(sd_radiance PROPERTIES EXPORT_NAME radiance)
 target_link_libraries(sd_radiance PUBLIC sd::splat Threads::Threads PRIVATE nlohmann_json::nlohmann_json)

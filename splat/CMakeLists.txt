@@ -24,7 +24,8 @@ set_source_files_properties(src/raster_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mar
 set_source_files_properties(src/raster_avx512.cpp PROPERTIES COMPILE_OPTIONS "-march=x86-64-v4")
 add_library(sd::splat ALIAS sd_splat)
 sd_json_reader(src/camera.cpp src/sog.cpp)
-target_include_directories(sd_splat PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_include_directories(sd_splat PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
+set_target_properties(sd_splat PROPERTIES EXPORT_NAME splat)
 target_link_libraries(sd_splat PUBLIC sd::core TBB::tbb
   PRIVATE nlohmann_json::nlohmann_json ZLIB::ZLIB PkgConfig::ZSTD PkgConfig::WEBP PkgConfig::LIBZIP)
 # 16-lane GCC vectors wider than the target's registers are lowered to several; the ABI note is noise.

@@ -39,7 +39,8 @@ add_library(sd_core
   polygon/cage_exact.cpp
 )
 add_library(sd::core ALIAS sd_core)
-target_include_directories(sd_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_include_directories(sd_core PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
+set_target_properties(sd_core PROPERTIES EXPORT_NAME core)
 target_link_libraries(sd_core PUBLIC Eigen3::Eigen TBB::tbb PRIVATE ${CMAKE_DL_LIBS} OpenMeshCore CGAL::CGAL embree nlohmann_json::nlohmann_json ZLIB::ZLIB)
 # glibc's vector math library (part of libc6 on x86-64): batched atan2 in the cage coordinates.
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
@@ -57,6 +58,7 @@ target_include_directories(sd_image_oiio PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/inc
 target_link_libraries(sd_image_oiio PRIVATE PkgConfig::OIIO)
 set_target_properties(sd_image_oiio PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_RUNTIME_OUTPUT_DIRECTORY}
                                                OUTPUT_NAME sd_image_oiio PREFIX lib CXX_VISIBILITY_PRESET hidden)
+# The module of this build, then the installed one (`cmake --install`: lib/splatdeform/).
 set_source_files_properties(image/io.cpp PROPERTIES COMPILE_DEFINITIONS
-                            SD_IMAGE_MODULE_FALLBACK="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}/libsd_image_oiio.so")
+                            "SD_IMAGE_MODULE_FALLBACK=\"${CMAKE_RUNTIME_OUTPUT_DIRECTORY}/libsd_image_oiio.so\";SD_IMAGE_MODULE_INSTALLED=\"${CMAKE_INSTALL_PREFIX}/lib/splatdeform/libsd_image_oiio.so\"")
 add_dependencies(sd_core sd_image_oiio)

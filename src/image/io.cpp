@@ -29,16 +29,23 @@ unsigned char quantize_u8(float v) {
 namespace {
 constexpr const char* kModuleName = "libsd_image_oiio.so";
 
-// Where the module may be: $SD_IMAGE_MODULE alone when set, else next to the running executable,
-// then in the build tree.
+// Where the module may be: $SD_IMAGE_MODULE alone when set, else next to the running executable
+// (the build tree's bin/), in ../lib/splatdeform beside it (an installed tool), in the build tree,
+// then under the configured install prefix (an application linking the installed libraries).
 std::vector<fs::path> module_candidates() {
   std::vector<fs::path> out;
   if (const char* env = std::getenv("SD_IMAGE_MODULE"); env && *env) return {fs::path(env)};
   std::error_code ec;
   const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
-  if (!ec) out.push_back(exe.parent_path() / kModuleName);
+  if (!ec) {
+    out.push_back(exe.parent_path() / kModuleName);
+    out.push_back(exe.parent_path().parent_path() / "lib" / "splatdeform" / kModuleName);
+  }
 #ifdef SD_IMAGE_MODULE_FALLBACK
   out.emplace_back(SD_IMAGE_MODULE_FALLBACK);
+#endif
+#ifdef SD_IMAGE_MODULE_INSTALLED
+  out.emplace_back(SD_IMAGE_MODULE_INSTALLED);
 #endif
   return out;
 }
