@@ -5,6 +5,7 @@
 #   --with-node-tools  also Node.js (Debian's, if no node is on PATH) and the npm peer tools the
 #                      interoperability tests compare against (PlayCanvas splat-transform, pinned
 #                      in scripts/node-tools/package.json), installed into .node-tools/ (ignored)
+#   --with-blender     also Debian's blender (3.4), for the Blender round-trip test (test_blender)
 set -euo pipefail
 
 PACKAGES=(
@@ -28,6 +29,7 @@ for arg in "$@"; do
   case "$arg" in
     --fuzz) PACKAGES+=(clang-14 libclang-rt-14-dev) ;;
     --with-node-tools) NODE_TOOLS=1 ;;
+    --with-blender) PACKAGES+=(blender) ;;
     *) echo "install-deps: unknown option $arg (see the comment at the top)" >&2; exit 2 ;;
   esac
 done

@@ -71,6 +71,11 @@ sd_test_suite(test_tools tools/test_tools.cpp tools/test_support.cpp)
 target_link_libraries(test_tools PRIVATE sd_toolsupport sd::radiance)
 add_dependencies(test_tools splatrender makescene cagebuild splatdeform cageedit nerfdata nerftrain nerfrender nerfeval nerfedit cagefit)
 
+# The README's Blender round trip with the real Blender (skipped when it is absent).
+sd_test_suite(test_blender tools/test_blender.cpp)
+add_dependencies(test_blender splatdeform)
+set_tests_properties(test_blender PROPERTIES LABELS blender)
+
 # The fuzz targets (tests/fuzz) replayed on their seeds, past crashes and fixed mutations.
 sd_test_suite(test_fuzz fuzz/test_replay.cpp fuzz/target.cpp fuzz/seeds.cpp fuzz/fuzz_scene.cpp fuzz/fuzz_mesh.cpp
   fuzz/fuzz_polygon.cpp fuzz/fuzz_cameras.cpp fuzz/fuzz_region.cpp fuzz/fuzz_checkpoint.cpp fuzz/fuzz_binding.cpp)
@@ -81,3 +86,9 @@ target_link_libraries(test_fuzz PRIVATE sd::radiance sd_toolsupport)
 sd_test_suite(test_robustness robustness/test_robustness.cpp)
 target_link_libraries(test_robustness PRIVATE sd::radiance)
 add_dependencies(test_robustness splatrender makescene cagebuild splatdeform cageedit meshdist splatsheet nerftrain nerfrender nerfeval nerfedit)
+
+# Library use: install this build and link it from a separate project with find_package.
+add_test(NAME install_find_package
+         COMMAND ${CMAKE_COMMAND} -DBUILD=${CMAKE_BINARY_DIR} -DSOURCE=${CMAKE_SOURCE_DIR}
+                 -DWORK=${CMAKE_BINARY_DIR}/install-check -P ${CMAKE_SOURCE_DIR}/tests/install/check.cmake)
+set_tests_properties(install_find_package PROPERTIES LABELS install)
