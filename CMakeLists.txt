@@ -75,3 +75,5 @@ configure_package_config_file(cmake/splatdeformConfig.cmake.in ${CMAKE_BINARY_DI
 write_basic_package_version_file(${CMAKE_BINARY_DIR}/splatdeformConfigVersion.cmake COMPATIBILITY SameMinorVersion)
 install(FILES ${CMAKE_BINARY_DIR}/splatdeformConfig.cmake ${CMAKE_BINARY_DIR}/splatdeformConfigVersion.cmake
         DESTINATION lib/cmake/splatdeform)
+# The --html page's viewer bundle, when scripts/install-deps.sh --with-node-tools has built it.
+install(FILES ${CMAKE_SOURCE_DIR}/.node-tools/viewer.bundle.js DESTINATION share/splatdeform OPTIONAL)

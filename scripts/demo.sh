@@ -25,7 +25,7 @@ echo "demo: editing the cage: turn the neck 60 degrees, raise the tail 50 degree
 echo "demo: deforming the scene through the cage"
 "$BIN/splatdeform" "$OUT/creature.ply" --cage "$OUT/cage.obj" --target "$OUT/edit.obj" -o "$OUT/creature_deformed.ply" \
   --render-dir "$OUT/deform" --orbit 4 --width 640 --height 480 --elevation 20 --background 0.93,0.94,0.96 \
-  --report "$OUT/deform.json"
+  --report "$OUT/deform.json" --html "$OUT/deform.html"
 echo "demo: the same nested-cage edit (scenes/edits/creature_tail_lift.json) on the splats and on a radiance field"
 "$BIN/splatdeform" --edit scenes/edits/creature_tail_lift.json "$OUT/creature.ply" -o "$OUT/splat_edit/creature_edited.ply" \
   --render-dir "$OUT/splat_edit" --report "$OUT/splat_edit/report.json"
@@ -40,4 +40,5 @@ echo "demo: done."
 echo "  scene       $OUT/creature.ply (mesh $OUT/creature.obj), orbit views $OUT/orbit/, overview $OUT/overview.png"
 echo "  cage        $OUT/cage.obj, edited $OUT/edit.obj"
 echo "  deformed    $OUT/creature_deformed.ply, before/after sheets $OUT/deform/sheet_orbit_00{0..3}.png, report $OUT/deform.json"
+echo "              before/after page $OUT/deform.html (open it in a browser; the 3D view needs scripts/install-deps.sh --with-node-tools)"
 echo "  nested-cage edit: splats $OUT/splat_edit/sheet_orbit_00{0..3}.png, field $OUT/nerf_edit/sheet_orbit_00{0..3}.png (field out/nerf/creature.ngp)"

@@ -2,10 +2,13 @@
 # Installs the Debian 12 packages splatdeform needs; does nothing when they are all present.
 # Idempotent: apt-get runs only for missing packages. Needs root (or sudo).
 #   --fuzz             also clang 14 and its libFuzzer runtime (`make fuzz`)
-#   --with-node-tools  also Node.js (Debian's, if no node is on PATH) and the npm peer tools the
-#                      interoperability tests compare against (PlayCanvas splat-transform, pinned
-#                      in scripts/node-tools/package.json), installed into .node-tools/ (ignored)
+#   --with-node-tools  also Node.js (Debian's, if no node is on PATH) and the npm packages pinned in
+#                      scripts/node-tools/package.json, installed into .node-tools/ (ignored): the
+#                      peer tool the interoperability tests compare against (splat-transform), the
+#                      --html page's 3D viewer (bundled into .node-tools/viewer.bundle.js) and
+#                      playwright-core for its browser test
 #   --with-blender     also Debian's blender (3.4), for the Blender round-trip test (test_blender)
+#   --with-chromium    also Debian's chromium, for the --html page's browser test (test_tools [html])
 set -euo pipefail
 
 PACKAGES=(
@@ -30,6 +33,7 @@ for arg in "$@"; do
     --fuzz) PACKAGES+=(clang-14 libclang-rt-14-dev) ;;
     --with-node-tools) NODE_TOOLS=1 ;;
     --with-blender) PACKAGES+=(blender) ;;
+    --with-chromium) PACKAGES+=(chromium) ;;
     *) echo "install-deps: unknown option $arg (see the comment at the top)" >&2; exit 2 ;;
   esac
 done
@@ -57,9 +61,16 @@ if [ "$NODE_TOOLS" = 1 ]; then
   dest="$root/.node-tools"
   if ! cmp -s "$root/scripts/node-tools/package-lock.json" "$dest/package-lock.json" 2>/dev/null ||
      [ ! -x "$dest/node_modules/.bin/splat-transform" ]; then
-    echo "install-deps: installing the npm peer tools into $dest"
+    echo "install-deps: installing the npm packages into $dest"
     mkdir -p "$dest"
     cp "$root/scripts/node-tools/package.json" "$root/scripts/node-tools/package-lock.json" "$dest/"
     (cd "$dest" && npm ci --no-audit --no-fund --loglevel=error)
+  fi
+  # The --html page's script: tools/html/viewer.js with the viewer and three.js, one file.
+  if [ ! -f "$dest/viewer.bundle.js" ] || [ "$root/tools/html/viewer.js" -nt "$dest/viewer.bundle.js" ] ||
+     [ "$dest/package-lock.json" -nt "$dest/viewer.bundle.js" ]; then
+    (cd "$dest" && NODE_PATH="$dest/node_modules" ./node_modules/.bin/esbuild "$root/tools/html/viewer.js" --bundle \
+       --format=iife --minify --legal-comments=none --log-level=warning --outfile="$dest/viewer.bundle.js.tmp" &&
+     mv "$dest/viewer.bundle.js.tmp" "$dest/viewer.bundle.js")
   fi
 fi

@@ -67,7 +67,7 @@ target_link_libraries(test_radiance PRIVATE sd::radiance)
 sd_test_suite(test_optim optim/test_arap.cpp optim/test_boundary.cpp optim/test_silhouette_fit.cpp)
 target_link_libraries(test_optim PRIVATE sd::optim)
 
-sd_test_suite(test_tools tools/test_tools.cpp tools/test_support.cpp)
+sd_test_suite(test_tools tools/test_tools.cpp tools/test_support.cpp tools/test_html.cpp)
 target_link_libraries(test_tools PRIVATE sd_toolsupport sd::radiance)
 add_dependencies(test_tools splatrender makescene cagebuild splatdeform cageedit nerfdata nerftrain nerfrender nerfeval nerfedit cagefit)
 

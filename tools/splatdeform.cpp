@@ -17,6 +17,7 @@
 
 #include "cli.h"
 #include "edit_spec.h"
+#include "html_report.h"
 #include "paths.h"
 #include "progress.h"
 #include "report.h"
@@ -38,13 +39,19 @@ double since(std::chrono::steady_clock::time_point t) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
 }
 
+void write_html(const std::string& path, const tools::HtmlPage& page, bool quiet) {
+  std::string note;
+  const std::uintmax_t bytes = tools::write_html_page(path, page, note);
+  if (!quiet) std::fprintf(stderr, "splatdeform: before/after page %s (%.1f MB)%s%s\n", path.c_str(), bytes / 1e6, note.empty() ? "" : "; ", note.c_str());
+}
+
 }  // namespace
 
 // splatdeform --edit: a nested-cage edit file's forward maps applied to a splat scene, with
 // before/after renders and (frames > 0) an animation from rest to the full edit.
 int edit_splats(const std::string& edit_path, std::string scene, const std::string& out_path, const std::string& render_dir,
                 const std::string& report_path, int frames_option, const std::string& frame_range, int threads,
-                const tools::AntialiasFlags& aa, bool cage_overlay, bool quiet) {
+                const tools::AntialiasFlags& aa, bool cage_overlay, const std::string& html_path, bool quiet) {
   const auto t_all = std::chrono::steady_clock::now();
   // Auto inner cages are built around the scene's Gaussians in their region.
   // (Read once: the scene they need is the one edited below.)
@@ -75,6 +82,7 @@ int edit_splats(const std::string& edit_path, std::string scene, const std::stri
     if (spec.render.cameras) paths.read("render.cameras", *spec.render.cameras);
     if (!out_path.empty()) paths.write("-o", out_path);
     paths.write("--report", report_path);
+    paths.write("--html", html_path);
     if (!render_dir.empty()) {
       std::vector<std::string> names;
       if (spec.render.cameras) {
@@ -113,6 +121,7 @@ int edit_splats(const std::string& edit_path, std::string scene, const std::stri
                  spec.edits.size(), static_cast<long long>(g.size()), st.moved, st.inverted, st.det_min, st.det_max, deform_s,
                  out_path.empty() ? "" : " -> ", out_path.c_str());
   nlohmann::json views = nlohmann::json::array(), frame_list = nlohmann::json::array();
+  std::optional<Camera> first_camera;
   double frames_s = 0;
   if (!render_dir.empty()) {
     std::vector<Camera> cams = file_cams;
@@ -136,6 +145,7 @@ int edit_splats(const std::string& edit_path, std::string scene, const std::stri
         overlay.emplace_back(e.inner, std::move(edited));
       }
     if (!shard) views = tools::render_before_after(before, g, cams, render_dir, ro, quiet, overlay);
+    if (!cams.empty()) first_camera = cams.front();
     if (frames > 0) {
       const auto t_frames = std::chrono::steady_clock::now();
       Rasterizer rasterizer;
@@ -156,8 +166,7 @@ int edit_splats(const std::string& edit_path, std::string scene, const std::stri
         std::fprintf(stderr, "splatdeform: frames %d to %d of %d in %s/frames (%.2f s)\n", first_frame, last_frame - 1, frames, render_dir.c_str(), frames_s);
     }
   }
-  if (!report_path.empty())
-    tools::write_report(report_path, {{"edit", edit_path},
+  const nlohmann::json report = {{"edit", edit_path},
                                       {"scene", scene},
                                       {"output", out_path},
                                       {"written", written ? nlohmann::json(*written) : nlohmann::json()},
@@ -170,7 +179,24 @@ int edit_splats(const std::string& edit_path, std::string scene, const std::stri
                                       {"render", mip.json()},
                                       {"seconds", {{"deform", deform_s}, {"frames", frames_s}, {"total", since(t_all)}}},
                                       {"views", views},
-                                      {"frames", {{"count", frames}, {"first", first_frame}, {"last", last_frame - 1}, {"rendered", frame_list}}}});
+                                      {"frames", {{"count", frames}, {"first", first_frame}, {"last", last_frame - 1}, {"rendered", frame_list}}}};
+  if (!report_path.empty()) tools::write_report(report_path, report);
+  if (!html_path.empty()) {
+    tools::HtmlPage page;
+    page.title = "splatdeform --edit " + fs::path(edit_path).filename().string();
+    page.figures = report;
+    page.figures.erase("views");
+    page.views = views;
+    page.before = &before, page.after = &g;
+    for (const tools::EditSpecEntry& e : spec.edits) {
+      Mesh edited = e.inner;
+      edited.V = e.target;
+      page.cages_before.push_back(e.inner);
+      page.cages_after.push_back(std::move(edited));
+    }
+    if (first_camera) page.camera = &*first_camera;
+    write_html(html_path, page, quiet);
+  }
   return 0;
 }
 
@@ -224,6 +250,10 @@ int main(int argc, char** argv) {
   app.add_flag("--cage-overlay", cage_overlay,
                "draw the cage's wireframe over the before/after renders (the rest cage before, the target after; with --edit each inner cage)");
   app.add_option("--report", report_path, "write a JSON report here");
+  std::string html_path;
+  app.add_option("--html", html_path,
+                 "write an offline before/after page here: the renders under a slider, the report's figures and a 3D view of "
+                 "both scenes with the cage (needs --render-dir)");
   app.add_flag("-q,--quiet", quiet, "no progress output");
   auto* frames_opt = app.add_option("--frames", frames, "with --edit: render an animation of N frames from rest to the full edit into DIR/frames/ (overrides the file's \"frames\")")
                          ->check(CLI::Range(0, 100000));
@@ -235,9 +265,11 @@ int main(int argc, char** argv) {
   return tools::run_tool("splatdeform", argc, argv, app, [&]() -> int {
     const tools::ThreadLimit limit(threads);
     if (cage_overlay && render_dir.empty()) throw InvalidInput("--cage-overlay draws on the before/after renders: give --render-dir DIR");
+    if (!html_path.empty() && render_dir.empty()) throw InvalidInput("--html shows the before/after renders: give --render-dir DIR");
+    if (!html_path.empty() && lower_extension(html_path) != ".html") throw InvalidInput("--html " + html_path + ": expected an .html file");
     if (!edit_path.empty())
       return edit_splats(edit_path, scene, out_path, render_dir, report_path, frames, frame_range, threads, aa,
-                         cage_overlay, quiet);
+                         cage_overlay, html_path, quiet);
     if (scene.empty()) throw InvalidInput("give the scene (a .ply or .splat file), or --edit FILE");
     const auto t_all = std::chrono::steady_clock::now();
     nlohmann::json report = {{"scene", scene}};
@@ -316,6 +348,7 @@ int main(int argc, char** argv) {
       if (cache_exists) paths.read("--bind-cache", bind_cache);
       paths.write("-o", out_path);
       paths.write("--report", report_path);
+      paths.write("--html", html_path);
       if (!cache_exists) paths.write("--bind-cache", bind_cache);
       if (render) {
         std::vector<std::string> names;
@@ -379,6 +412,7 @@ int main(int argc, char** argv) {
                    st.seconds, st.bind_seconds, st.cache_read ? ", from cache" : st.cache_written ? ", cached" : "", out_path.c_str());
 
     nlohmann::json frames = nlohmann::json::array();
+    std::optional<Camera> first_camera;
     double render_s = 0;
     if (render) {
       const auto t_render = std::chrono::steady_clock::now();
@@ -400,6 +434,7 @@ int main(int argc, char** argv) {
       std::vector<std::pair<Mesh, Mesh>> overlay;
       if (cage_overlay) overlay.emplace_back(cage, target);
       frames = tools::render_before_after(*before, g, cams, render_dir, ro, quiet, overlay);
+      if (!cams.empty()) first_camera = cams.front();
       const fs::path dir(render_dir);
       if (orbit > 0 || cameras_path.empty()) write_cameras_json(dir / "cameras.json", cams);
       render_s = since(t_render);
@@ -426,6 +461,18 @@ int main(int argc, char** argv) {
     report["seconds"] = {{"load", load_s}, {"deform", st.seconds}, {"write", write_s}, {"render", render_s}, {"total", since(t_all)}};
     if (render) report["frames"] = frames;
     if (!report_path.empty()) tools::write_report(report_path, report);
+    if (!html_path.empty()) {
+      tools::HtmlPage page;
+      page.title = "splatdeform " + fs::path(scene).filename().string() + " through " + fs::path(target_path).filename().string();
+      page.figures = report;
+      page.figures.erase("frames");
+      page.views = frames;
+      page.before = &*before, page.after = &g;
+      page.cages_before = {cage};
+      page.cages_after = {target};
+      if (first_camera) page.camera = &*first_camera;
+      write_html(html_path, page, quiet);
+    }
     return 0;
   });
 }

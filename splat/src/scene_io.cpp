@@ -425,22 +425,33 @@ Gaussians read_splat(const fs::path& path, const ReadOptions& options, ReadStats
 
 unsigned char to_u8(float v) { return static_cast<unsigned char>(std::clamp(std::lround(v), 0l, 255l)); }
 
-void write_splat(const fs::path& path, const Gaussians& g) {
-  check_consistent(path, g);
-  AtomicFile file(path);
-  std::vector<unsigned char> rec(32);
+}  // namespace
+
+std::vector<unsigned char> splat_bytes(const Gaussians& g) {
+  check_consistent("(scene)", g);
+  std::vector<unsigned char> out(static_cast<std::size_t>(g.size()) * 32);
   for (Eigen::Index i = 0; i < g.size(); ++i) {
+    unsigned char* rec = out.data() + 32 * i;
     for (int c = 0; c < 3; ++c) {
-      ply_store_value(rec.data() + 4 * c, PlyType::Float32, g.means(i, c), !kHostLittle);
-      ply_store_value(rec.data() + 12 + 4 * c, PlyType::Float32, std::exp(g.log_scales(i, c)), !kHostLittle);
+      ply_store_value(rec + 4 * c, PlyType::Float32, g.means(i, c), !kHostLittle);
+      ply_store_value(rec + 12 + 4 * c, PlyType::Float32, std::exp(g.log_scales(i, c)), !kHostLittle);
       rec[24 + c] = to_u8((0.5f + kShC0 * g.sh(i, c)) * 255.0f);
     }
     rec[27] = to_u8(sigmoid(g.opacity_logits(i)) * 255.0f);
     Eigen::Vector4f q = g.rotations.row(i).transpose();
     q /= q.norm();
     for (int c = 0; c < 4; ++c) rec[28 + c] = to_u8(q(c) * 128.0f + 128.0f);
-    file.stream().write(reinterpret_cast<const char*>(rec.data()), 32);
   }
+  return out;
+}
+
+namespace {
+
+void write_splat(const fs::path& path, const Gaussians& g) {
+  check_consistent(path, g);
+  const std::vector<unsigned char> bytes = splat_bytes(g);
+  AtomicFile file(path);
+  file.stream().write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
   file.commit();
 }
 

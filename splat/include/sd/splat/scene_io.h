@@ -106,6 +106,9 @@ LoadedScene load_gaussians(const std::filesystem::path& path, const ReadOptions&
 /// IoError on I/O. Returns what was kept and lost.
 WriteSummary write_gaussians(const std::filesystem::path& path, const Gaussians& g, const WriteOptions& options = {});
 
+/// The scene in the `.splat` layout, in memory (what write_gaussians writes to a `.splat` file).
+std::vector<unsigned char> splat_bytes(const Gaussians& g);
+
 /// True when read_gaussians takes the path by its name: .ply, .splat, .spz, .sog or meta.json.
 bool is_scene_path(const std::filesystem::path& path);
 
