@@ -28,7 +28,7 @@ int main(int argc, char** argv) {
   int train = 100, val = 10, test = 20, size = 128;
   double fov = 40, min_elevation = -10, margin = 1.25;
   bool quiet = false;
-  app.add_option("scene", scene, "3DGS scene (.ply or .splat)");
+  app.add_option("scene", scene, "3DGS scene (.ply, compressed .ply, .spz, .sog or meta.json, .splat)");
   app.add_option("-o,--out", out, "dataset folder");
   app.add_option("--recipe", recipe, "JSON recipe (keys scene, out, train, val, test, size, fov, min_elevation, up); flags override it")
       ->check(CLI::ExistingFile);

@@ -7,6 +7,7 @@
 
 #include "cli.h"
 #include "edit_spec.h"
+#include "html_report.h"
 #include "paths.h"
 #include "progress.h"
 #include "view.h"
@@ -26,7 +27,7 @@ double seconds_since(Clock::time_point t) { return std::chrono::duration<double>
 int main(int argc, char** argv) {
   CLI::App app{"Apply a nested-cage edit file (\"splatdeform_edit\": 1) to a trained radiance field: renders before and after "
                "into OUT/before/, OUT/after/ and OUT/sheet_<view>.png."};
-  std::string edit_path, out, report_path, frame_range;
+  std::string edit_path, out, report_path, frame_range, html_path;
   int threads = 0, grid_resolution = 96, frames_option = -1;
   double grid_tolerance = 1e-4;
   std::string warp_mode = "grid";
@@ -43,11 +44,13 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0, 100000));
   app.add_option("--frame-range", frame_range, "render only frames A to B-1 of the animation (and no stills): shards a long animation across machines");
   app.add_option("--report", report_path, "write a JSON report here");
+  app.add_option("--html", html_path, "write an offline before/after page here: the renders under a slider and the report's figures");
   tools::add_threads_option(app, threads);
   app.add_flag("-q,--quiet", quiet, "no progress output");
   return tools::run_tool("nerfedit", argc, argv, app, [&]() -> int {
     const tools::ThreadLimit limit(threads);
     const auto t0 = Clock::now();
+    if (!html_path.empty() && lower_extension(html_path) != ".html") throw InvalidInput("--html " + html_path + ": expected an .html file");
     // Auto inner cages are built around the field's occupied cells in their region.
     // (Loaded once: the field they need is the one rendered below.)
     std::optional<NerfModel> loaded;
@@ -80,6 +83,7 @@ int main(int argc, char** argv) {
       for (int k = first_frame; k < last_frame; ++k) paths.write("frame", tools::frame_path(out, n, k));
     }
     paths.write("--report", report_path);
+    paths.write("--html", html_path);
     paths.check();
 
     const double t_read = seconds_since(t0);
@@ -197,8 +201,7 @@ int main(int argc, char** argv) {
     if (!quiet && stills)
       std::fprintf(stderr, "nerfedit: %zu view(s) in %s; render %.2f s before, %.2f s after (warp %s%s)\n", cams.size(), out.c_str(), before_s, after_s,
                    warp_mode.c_str(), warp_mode == "grid" ? (", grid " + std::to_string(grid_s).substr(0, 4) + " s").c_str() : "");
-    if (!report_path.empty())
-      tools::write_report(report_path, {{"edit", edit_path},
+    const nlohmann::json report = {{"edit", edit_path},
                                         {"scene", spec.scene.string()},
                                         {"warp", warp_mode},
                                         {"edits", edits},
@@ -207,7 +210,19 @@ int main(int argc, char** argv) {
                                                        {"cells_leaving_the_box", full->left_box}}},
                                         {"seconds", {{"read", t_read}, {"occupancy", occupancy_s}, {"grid", grid_s}, {"render_before", before_s}, {"render_after", after_s}, {"frames", frames_s}}},
                                         {"views", views},
-                                        {"frames", {{"count", frames}, {"first", first_frame}, {"last", last_frame - 1}, {"rendered", frame_list}}}});
+                                        {"frames", {{"count", frames}, {"first", first_frame}, {"last", last_frame - 1}, {"rendered", frame_list}}}};
+    if (!report_path.empty()) tools::write_report(report_path, report);
+    if (!html_path.empty()) {
+      tools::HtmlPage page;
+      page.title = "nerfedit " + fs::path(edit_path).filename().string();
+      page.figures = report;
+      page.figures.erase("views");
+      page.views = views;
+      page.no_3d_reason = "the interactive view shows splat scenes; this is a radiance field (the renders above are its before and after)";
+      std::string note;
+      const std::uintmax_t bytes = tools::write_html_page(html_path, page, note);
+      if (!quiet) std::fprintf(stderr, "nerfedit: before/after page %s (%.1f MB)\n", html_path.c_str(), bytes / 1e6);
+    }
     return 0;
   });
 }

@@ -170,6 +170,29 @@ int main(int argc, char** argv) {
     }
     fs::remove(tmp);
     std::printf("ply load     %.0f MB in %.3f s = %.0f MB/s\n", mb, best, mb / best);
+
+    // The interchange formats: write (the loss measured by reading back is timed apart) and read.
+    for (const char* ext : {".compressed.ply", ".spz"}) {
+      const fs::path f = fs::temp_directory_path() / (std::string("splatbench_format") + ext);
+      WriteOptions wo;
+      wo.measure_loss = false;
+      const auto tw = Clock::now();
+      write_gaussians(f, g, wo);
+      const double write_s = seconds_since(tw);
+      double read_s = 1e30;
+      for (int k = 0; k < 2; ++k) {
+        const auto tr = Clock::now();
+        const Gaussians back = read_gaussians(f);
+        read_s = std::min(read_s, seconds_since(tr));
+        if (back.size() != g.size()) throw Error("format benchmark: wrong count read back");
+      }
+      const WriteSummary loss = write_gaussians(f, g);
+      std::printf("%-15s %.1f MB (%.1f%% of the PLY): write %.2f s, read %.2f s; largest error position %.2g (%.2g of the scene), "
+                  "rotation %.2f deg\n",
+                  ext + 1, fs::file_size(f) / 1e6, 100.0 * fs::file_size(f) / 1e6 / mb, write_s, read_s, loss.position,
+                  loss.position_relative, loss.rotation_deg);
+      fs::remove(f);
+    }
     return 0;
   });
 }

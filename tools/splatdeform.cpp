@@ -215,7 +215,7 @@ int main(int argc, char** argv) {
   SplatProxyOptions spo;
   std::string edit_path, frame_range;
   int frames = -1;
-  app.add_option("scene", scene, "3DGS scene (.ply or .splat); with --edit, overrides the edit file's scene")->check(CLI::ExistingFile);
+  app.add_option("scene", scene, "3DGS scene (.ply, compressed .ply, .spz, .sog or meta.json, .splat); with --edit, overrides the edit file's scene")->check(CLI::ExistingFile);
   auto* edit_opt = app.add_option("--edit", edit_path, "apply a nested-cage edit file (\"splatdeform_edit\": 1; see the README) instead of --cage/--target")
                        ->check(CLI::ExistingFile);
   auto* cage_opt = app.add_option("--cage", cage_path, "rest cage (OBJ/PLY/OFF; closed, manifold, outward triangles)")->check(CLI::ExistingFile);
@@ -270,7 +270,7 @@ int main(int argc, char** argv) {
     if (!edit_path.empty())
       return edit_splats(edit_path, scene, out_path, render_dir, report_path, frames, frame_range, threads, aa,
                          cage_overlay, html_path, quiet);
-    if (scene.empty()) throw InvalidInput("give the scene (a .ply or .splat file), or --edit FILE");
+    if (scene.empty()) throw InvalidInput("give the scene (.ply, .spz, .sog, .splat), or --edit FILE");
     const auto t_all = std::chrono::steady_clock::now();
     nlohmann::json report = {{"scene", scene}};
 

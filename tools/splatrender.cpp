@@ -18,14 +18,14 @@ using namespace sd;
 
 
 int main(int argc, char** argv) {
-  CLI::App app{"Render a 3DGS scene (INRIA .ply or .splat) with the reference-exact CPU tile rasterizer."};
+  CLI::App app{"Render a 3DGS scene (INRIA or compressed .ply, .spz, .sog, .splat) with the reference-exact CPU tile rasterizer."};
   std::string scene, cameras_path, out_dir, format = "png", background = "0,0,0", report_path;
   int orbit = 0, sh_degree = 3, threads = 0;
   tools::ViewOptions view;
   view.width = view.height = 800;
   bool quiet = false, drop_invalid = false;
   tools::AntialiasFlags aa;
-  app.add_option("scene", scene, "scene file (.ply or .splat)")->required();
+  app.add_option("scene", scene, "scene file (.ply, compressed .ply, .spz, .sog or meta.json, .splat)")->required();
   auto* cam_opt = app.add_option("--cameras", cameras_path, "INRIA cameras.json or NeRF transforms*.json");
   auto* orbit_opt = app.add_option("--orbit", orbit, "render N orbit views around the scene instead")->check(CLI::Range(1, 100000));
   cam_opt->excludes(orbit_opt);

@@ -1212,10 +1212,21 @@ TEST_CASE("nerfedit: an edit file on a trained field gives before/after renders 
   };
   write_file_atomic(d / "move.json", edit({{{"op", "translate"}, {"by", vec(Eigen::Vector3d(0.6 * h.x(), 0, 0))}}}).dump());
   write_file_atomic(d / "same.json", edit({{{"op", "translate"}, {"by", vec(Eigen::Vector3d::Zero())}}}).dump());
-  r = run("nerfedit " + (d / "move.json").string() + " -o " + (d / "out").string() + " --report " + (d / "r.json").string() + " --quiet", d.path());
+  r = run("nerfedit " + (d / "move.json").string() + " -o " + (d / "out").string() + " --report " + (d / "r.json").string() +
+              " --html " + (d / "page.html").string() + " --quiet",
+          d.path());
   INFO(r.err);
   REQUIRE(r.code == 0);
   const auto rep = nlohmann::json::parse(test::read_bytes(d / "r.json"));
+  {  // the before/after page: both views under sliders, the figures, no 3D view (a field)
+    const std::string page = test::read_bytes(d / "page.html");
+    std::size_t sliders = 0;
+    for (std::size_t at = page.find("class=\"sd-compare\""); at != std::string::npos; at = page.find("class=\"sd-compare\"", at + 1)) ++sliders;
+    CHECK(sliders == 2);
+    CHECK(page.find("<td>occupancy.edited_occupied</td>") != std::string::npos);
+    CHECK(page.find("No 3D view: the interactive view shows splat scenes") != std::string::npos);
+    CHECK(page.find("id=\"sd-scene-before\"") == std::string::npos);
+  }
   CHECK(rep["warp"] == "grid");
   const auto& w = rep["edits"][0]["warp"];
   CHECK(w["samples_moved"].get<double>() > 0);

@@ -27,17 +27,6 @@ function bytesOf(id) {
   return out;
 }
 
-// Before/after sliders: the after image clipped to the left of the handle.
-function setupSliders() {
-  for (const box of document.querySelectorAll('.sd-compare')) {
-    const after = box.querySelector('.sd-after');
-    const range = box.querySelector('input[type=range]');
-    const update = () => { after.style.clipPath = `inset(0 ${100 - Number(range.value)}% 0 0)`; };
-    range.addEventListener('input', update);
-    update();
-  }
-}
-
 function cageLines(cage, color) {
   const pos = new Float32Array(cage.edges.length * 6);
   cage.edges.forEach(([a, b], k) => {
@@ -93,7 +82,6 @@ async function makeViewer(which, data) {
 
 async function main() {
   document.body.dataset.viewer = 'loading';
-  setupSliders();
   const data = JSON.parse(document.getElementById('sd-data').textContent);
   if (!document.getElementById('sd-scene-before')) { document.body.dataset.viewer = 'no 3D view'; return; }
   const views = [await makeViewer('before', data), await makeViewer('after', data)];

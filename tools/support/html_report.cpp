@@ -156,7 +156,9 @@ std::uintmax_t write_html_page(const fs::path& path, const HtmlPage& page, std::
          "<label><input type=\"checkbox\" id=\"sd-show-cage\" checked> cage</label></p>\n"
          "<div class=\"sd-views3d\"><div class=\"sd-view\" id=\"sd-view-before\"><span class=\"sd-label\">before</span></div>"
          "<div class=\"sd-view\" id=\"sd-view-after\"><span class=\"sd-label\">after</span></div></div>\n";
-  } else if (bundle.empty()) {
+  } else if (!page.before || !page.after) {
+    if (!page.no_3d_reason.empty()) o << "<p><em>No 3D view: " << escape(page.no_3d_reason) << ".</em></p>\n";
+  } else {
     note = "no 3D view in the page: the viewer is not installed (bash scripts/install-deps.sh --with-node-tools)";
     o << "<p><em>" << escape(note) << ".</em></p>\n";
   }
@@ -213,6 +215,11 @@ std::uintmax_t write_html_page(const fs::path& path, const HtmlPage& page, std::
       << "<script type=\"application/octet-stream\" id=\"sd-scene-after\">" << base64(sa.data(), sa.size()) << "</script>\n";
   }
   o << "<script type=\"application/json\" id=\"sd-data\">" << script_json(data) << "</script>\n";
+  // The sliders: the after image clipped to the left of the handle (no viewer needed).
+  o << "<script>\nfor (const box of document.querySelectorAll('.sd-compare')) {\n"
+       "  const after = box.querySelector('.sd-after'), range = box.querySelector('input[type=range]');\n"
+       "  const update = () => { after.style.clipPath = 'inset(0 ' + (100 - Number(range.value)) + '% 0 0)'; };\n"
+       "  range.addEventListener('input', update);\n  update();\n}\n</script>\n";
   if (!script.empty()) o << "<script>\n" << script << "\n</script>\n";
   o << "</body></html>\n";
   const std::string text = o.str();

@@ -25,6 +25,7 @@ struct HtmlPage {
   std::vector<Mesh> cages_before, cages_after;  ///< wireframes over the two views (rest, target)
   const Camera* camera = nullptr;               ///< the 3D views' starting camera (the first render view)
   long max_gaussians = 500000;                  ///< larger scenes are thinned (every k-th Gaussian) for the page
+  std::string no_3d_reason;                     ///< shown instead of the 3D view when there are no splat scenes
 };
 
 /// The viewer bundle: $SD_VIEWER_BUNDLE, else the one install-deps built in the source tree, else
