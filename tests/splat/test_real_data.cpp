@@ -122,3 +122,34 @@ TEST_CASE("bulba through a rigidly turned cage renders, from the turned camera, 
   INFO("PSNR " << p << " dB");
   CHECK(p >= 40);
 }
+
+TEST_CASE("bulba.ply through our compressed PLY and SPZ renders close to the original", "[splat][real][formats]") {
+  const fs::path path = test::shared_data() / "splats/bulba.ply";
+  if (!fs::exists(path)) {
+    WARN("skipped: " << path << " not found");
+    return;
+  }
+  const Gaussians g = read_gaussians(path);
+  OrbitOptions oo;
+  oo.count = 3;
+  oo.width = oo.height = 256;
+  oo.up = Eigen::Vector3d(0, -1, 0);
+  const std::vector<Camera> cams = orbit_cameras(g.means, oo);
+  test::TempDir d;
+  for (const char* name : {"b.compressed.ply", "b.spz"}) {
+    INFO(name);
+    const WriteSummary s = write_gaussians(d / name, g);
+    const Gaussians back = read_gaussians(d / name);
+    REQUIRE(back.size() == g.size());
+    int properties = 0;
+    for (const auto& what : s.dropped) properties += what.rfind("property ", 0) == 0;
+    CHECK(properties == 3);  // nx ny nz: the formats have no room for extras
+    double worst = 1e9;
+    for (const Camera& c : cams) {
+      const RenderResult a = render(g, c), b = render(back, c);
+      worst = std::min(worst, psnr(b.rgb_image(), a.rgb_image()));
+    }
+    INFO("worst PSNR " << worst << " dB");
+    CHECK(worst > 40.0);
+  }
+}
