@@ -93,7 +93,12 @@ Image decode_webp(const SogSource& src, const std::string& name, std::uint64_t n
   const std::uint64_t pixels = static_cast<std::uint64_t>(im.width) * static_cast<std::uint64_t>(im.height);
   if (pixels < need)
     fail(path, "SOG image '" + name + "' has " + std::to_string(pixels) + " pixels for " + std::to_string(need) + " entries");
-  if (pixels > (std::uint64_t(1) << 30)) fail(path, "SOG image '" + name + "' is implausibly large");
+  // Before allocating from the header's size: no real SOG image compresses past a few hundred
+  // pixels per byte, nor is it much larger than the entries it holds.
+  if (pixels > (std::uint64_t(1) << 30) || pixels > 8192 * static_cast<std::uint64_t>(bytes.size()) + 65536 ||
+      pixels > 4 * need + (std::uint64_t(1) << 20))
+    fail(path, "SOG image '" + name + "' claims " + std::to_string(im.width) + "x" + std::to_string(im.height) +
+                   " pixels, implausible for " + std::to_string(bytes.size()) + " bytes and " + std::to_string(need) + " entries");
   im.rgba.resize(static_cast<std::size_t>(pixels) * 4);
   if (!WebPDecodeRGBAInto(bytes.data(), bytes.size(), im.rgba.data(), im.rgba.size(), im.width * 4))
     fail(path, "SOG image '" + name + "' does not decode");
@@ -207,7 +212,7 @@ Gaussians read_sog(const fs::path& path, const ReadOptions& options, ReadStats* 
   }
   if (degree > 0) {
     const int K1 = g.sh_coeffs() - 1;
-    const Image centroids = decode_webp(src, file_of(*shn, 0, "shN", path), 0, path);
+    const Image centroids = decode_webp(src, file_of(*shn, 0, "shN", path), static_cast<std::uint64_t>(palette) * K1, path);
     const Image labels = decode_webp(src, file_of(*shn, 1, "shN", path), N, path);
     if (centroids.width != 64 * K1)
       fail(path, "SOG shN centroids image is " + std::to_string(centroids.width) + " wide, " + std::to_string(64 * K1) +

@@ -18,14 +18,6 @@ using namespace sd;
 namespace fs = std::filesystem;
 
 namespace {
-Mesh box(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) {
-  Mesh m;
-  m.V.resize(8, 3);
-  for (int i = 0; i < 8; ++i) m.V.row(i) << (i & 1 ? hi : lo).x(), (i & 2 ? hi : lo).y(), (i & 4 ? hi : lo).z();
-  m.F.resize(12, 3);
-  m.F << 0, 2, 1, 1, 2, 3, 4, 5, 6, 5, 7, 6, 0, 1, 4, 1, 5, 4, 2, 6, 3, 3, 6, 7, 0, 4, 2, 2, 4, 6, 1, 3, 5, 3, 7, 5;
-  return m;
-}
 std::size_t count(const std::string& s, const std::string& what) {
   std::size_t n = 0;
   for (std::size_t at = s.find(what); at != std::string::npos; at = s.find(what, at + 1)) ++n;
@@ -41,7 +33,7 @@ TEST_CASE("splatdeform --html writes one offline page: sliders, figures, both sc
   o.depth_lo = 3.5, o.depth_hi = 4.5, o.spread = 0.12;
   o.log_scale_mean = -3.5;
   write_gaussians(d / "s.ply", test::random_scene(o));
-  const Mesh cage = box(Eigen::Vector3d(-1, -1, 3), Eigen::Vector3d(1, 1, 5));
+  const Mesh cage = box_mesh(Eigen::Vector3d(-1, -1, 3), Eigen::Vector3d(1, 1, 5));
   Mesh target = cage;
   target.V.col(0).array() += 0.3 * (target.V.col(1).array() + 1);  // a shear
   write_mesh(d / "c.obj", cage);
