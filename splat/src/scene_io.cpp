@@ -455,7 +455,6 @@ void write_splat(const fs::path& path, const Gaussians& g) {
   file.commit();
 }
 
-
 // Which reader a file needs: by extension, or by its first bytes where the extension says
 // nothing (SPZ is gzip or starts "NGSP", bundled SOG is a zip); the formats not read (glb, ksplat,
 // LCC, CSV) get an error that names them and the way out.
@@ -477,6 +476,7 @@ SceneFormat format_of(const fs::path& path) {
     fail(path, what + " scenes are not read; convert with splat-transform: splat-transform " + name + " " + ply);
   };
   if (name == "meta.json") return SceneFormat::Sog;
+  if (name == "lod-meta.json") convert("SOG level-of-detail (lod-meta.json)");
   if (ext == ".ply") return SceneFormat::Ply;  // plain or compressed, told apart by the header
   if (ext == ".splat") return SceneFormat::Splat;
   if (ext == ".glb" || ext == ".gltf" || gltf) convert("glb / glTF splat");

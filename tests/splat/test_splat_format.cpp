@@ -90,6 +90,7 @@ TEST_CASE("the ecosystem's other scene formats are refused by name, with the way
                         Case{"d.ksplat", "xxxxxxxx", "ksplat scenes are not read"},
                         Case{"e.lcc", "xxxxxxxx", "LCC (XGrids) scenes are not read"},
                         Case{"f.csv", "x,y,z\n0,0,0\n", "CSV scenes are not read"},
+                        Case{"lod-meta.json", "{}", "SOG level-of-detail (lod-meta.json) scenes are not read"},
                         // By their first bytes whatever the name.
                         Case{"h.dat", "glTFxxxx", "glb / glTF splat"}}) {
     test::write_text(d / c.file, c.bytes);
