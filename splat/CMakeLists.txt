@@ -13,6 +13,7 @@ add_library(sd_splat
   src/transport.cpp
   src/deform.cpp
   src/cage_deformer.cpp
+  src/lattice_deform.cpp
   src/splat_cage.cpp
   src/synthetic.cpp
   src/raster_sse2.cpp

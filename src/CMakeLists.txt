@@ -34,6 +34,7 @@ add_library(sd_core
   coords/nested.cpp
   coords/nested_grid.cpp
   coords/rotation.cpp
+  coords/lattice.cpp
   polygon/polygon.cpp
   polygon/cage.cpp
   polygon/cage_exact.cpp

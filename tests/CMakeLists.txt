@@ -35,6 +35,7 @@ sd_test_suite(test_core
   core/test_cage_binding.cpp
   core/test_green_coords.cpp
   core/test_nested.cpp
+  core/test_lattice.cpp
   core/test_image_metrics.cpp)
 # CGAL (exact QP solver, exact predicates) only in the test translation units that check against it.
 target_link_libraries(test_core PRIVATE CGAL::CGAL)
@@ -48,6 +49,7 @@ sd_test_suite(test_splat
   splat/test_splat_proxy.cpp
   splat/test_transport.cpp
   splat/test_deform.cpp
+  splat/test_lattice_deform.cpp
   splat/test_camera.cpp
   splat/test_silhouette.cpp
   splat/test_rasterizer.cpp

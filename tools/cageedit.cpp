@@ -64,7 +64,9 @@ int main(int argc, char** argv) {
     }
     if (!std::isfinite(angle)) throw InvalidInput("--angle " + std::to_string(angle) + ": not a finite number of degrees");
     const Mesh cage = tools::doing("reading " + input, [&] { return read_mesh(input); });
-    if (cage.F.rows() == 0) throw InvalidInput(input + ": no faces");
+    // (A lattice exported by splatdeform --export-lattice has nodes and lines but no faces: its
+    // nodes are edited all the same.)
+    if (cage.V.rows() == 0) throw InvalidInput(input + ": no vertices");
     std::vector<bool> sel(static_cast<std::size_t>(cage.V.rows()), true);
     const EditFrame ef = parse_edit_frame(frame, "--frame");
     for (const auto& r : regions) {

@@ -6,6 +6,7 @@
 #include <sd/splat/camera.h>
 #include <sd/splat/rasterizer.h>
 #include <sd/splat/silhouette.h>
+#include <sd/splat/deform.h>
 #include <sd/splat/scene_io.h>
 
 #include <Eigen/Geometry>
@@ -14,6 +15,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <thread>
 
@@ -192,6 +194,19 @@ int main(int argc, char** argv) {
                   ext + 1, fs::file_size(f) / 1e6, 100.0 * fs::file_size(f) / 1e6 / mb, write_s, read_s, loss.position,
                   loss.position_relative, loss.rotation_deg);
       fs::remove(f);
+    }
+
+    // A 15×15×15 control lattice (3,375 nodes) over the scene, every node moved.
+    const Lattice lattice = robust_lattice(g, Eigen::Vector3i(15, 15, 15));
+    Eigen::MatrixX3d nodes = lattice.rest_nodes();
+    for (Eigen::Index i = 0; i < nodes.rows(); ++i)
+      nodes.row(i) += 0.02 * (lattice.hi - lattice.lo).transpose().cwiseProduct(Eigen::RowVector3d(std::sin(1.0 * i), std::cos(1.3 * i), std::sin(0.7 * i)));
+    for (LatticeBasis basis : {LatticeBasis::Trilinear, LatticeBasis::Bernstein}) {
+      Gaussians moved = g;
+      const DeformStats st = deform_gaussians_lattice(moved, lattice, nodes, basis);
+      std::printf("lattice      15x15x15 %-9s on %ld Gaussians (%zu inside): %.2f s = %.2f M Gaussians/s, det J in [%.3f, %.3f]\n",
+                  basis == LatticeBasis::Trilinear ? "trilinear" : "bernstein", big, st.inside, st.seconds, st.inside / st.seconds / 1e6,
+                  st.det_min, st.det_max);
     }
     return 0;
   });

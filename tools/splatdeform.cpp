@@ -30,6 +30,7 @@
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <sstream>
 
 namespace fs = std::filesystem;
 using namespace sd;
@@ -200,6 +201,136 @@ int edit_splats(const std::string& edit_path, std::string scene, const std::stri
   return 0;
 }
 
+// The lattice's nodes as an OBJ: "v" lines in node order (i fastest, then j, then k) and "l"
+// lines along the lattice's rows, so Blender shows it and cageedit moves its nodes.
+void write_lattice_obj(const fs::path& path, const Lattice& L) {
+  std::ostringstream o;
+  o.precision(17);
+  o << "# splatdeform lattice " << L.n.x() << " " << L.n.y() << " " << L.n.z() << " box " << L.lo.x() << " " << L.lo.y() << " "
+    << L.lo.z() << " " << L.hi.x() << " " << L.hi.y() << " " << L.hi.z() << "\n";
+  const Eigen::MatrixX3d P = L.rest_nodes();
+  for (Eigen::Index i = 0; i < P.rows(); ++i) o << "v " << P(i, 0) << " " << P(i, 1) << " " << P(i, 2) << "\n";
+  for (int k = 0; k < L.n.z(); ++k)
+    for (int j = 0; j < L.n.y(); ++j)
+      for (int i = 0; i < L.n.x(); ++i) {
+        const Eigen::Index v = L.index(i, j, k) + 1;
+        if (i + 1 < L.n.x()) o << "l " << v << " " << L.index(i + 1, j, k) + 1 << "\n";
+        if (j + 1 < L.n.y()) o << "l " << v << " " << L.index(i, j + 1, k) + 1 << "\n";
+        if (k + 1 < L.n.z()) o << "l " << v << " " << L.index(i, j, k + 1) + 1 << "\n";
+      }
+  write_file_atomic(path, o.str());
+}
+
+// splatdeform --lattice: a regular control lattice over the scene's robust bounds (or --lattice-box)
+// as the deformation basis; --export-lattice writes its rest nodes, --lattice-target reads the moved ones.
+struct LatticeJob {
+  std::string scene, spec, box, basis = "trilinear", export_path, target_path, out_path, render_dir, report_path, html_path;
+  std::string background = "white", cameras_path;
+  int orbit = 0, threads = 0;
+  tools::ViewOptions view;
+  tools::AntialiasFlags aa;
+  bool quiet = false;
+};
+
+int lattice_deform(const LatticeJob& job) {
+  const auto t_all = std::chrono::steady_clock::now();
+  const Eigen::Vector3d nd = tools::parse_vec3(job.spec, "--lattice");
+  Eigen::Vector3i n;
+  for (int a = 0; a < 3; ++a) {
+    if (nd(a) != std::round(nd(a))) throw InvalidInput("--lattice " + job.spec + ": node counts must be whole numbers");
+    n(a) = static_cast<int>(nd(a));
+  }
+  if (job.export_path.empty() == job.target_path.empty())
+    throw InvalidInput("--lattice needs --export-lattice FILE (write its nodes to edit) or --lattice-target FILE (the moved nodes)");
+  if (!job.target_path.empty() && job.out_path.empty()) throw InvalidInput("--lattice-target needs -o OUT");
+  if (!job.out_path.empty() && scene_format_name(job.out_path).empty())
+    throw InvalidInput("-o " + job.out_path + ": expected a .ply, .compressed.ply, .spz or .splat file");
+  const bool render = !job.render_dir.empty();
+  if (!job.html_path.empty() && !render) throw InvalidInput("--html shows the before/after renders: give --render-dir DIR");
+  {
+    tools::PathPlan paths;
+    paths.read("scene", job.scene);
+    paths.read("--lattice-target", job.target_path);
+    paths.write("--export-lattice", job.export_path);
+    paths.write("-o", job.out_path);
+    paths.write("--report", job.report_path);
+    paths.write("--html", job.html_path);
+    paths.check();
+  }
+  const Gaussians before = tools::doing("reading " + job.scene, [&] { return read_gaussians(job.scene); });
+  Lattice L;
+  if (!job.box.empty()) {
+    const std::vector<double> b = tools::parse_numbers(job.box, "--lattice-box");
+    if (b.size() != 6) throw InvalidInput("--lattice-box " + job.box + ": expected x0,y0,z0,x1,y1,z1");
+    L.n = n, L.lo = Eigen::Vector3d(b[0], b[1], b[2]), L.hi = Eigen::Vector3d(b[3], b[4], b[5]);
+  } else {
+    L = robust_lattice(before, n);
+  }
+  check_lattice(L, "--lattice");
+  const LatticeBasis basis = job.basis == "bernstein" ? LatticeBasis::Bernstein : LatticeBasis::Trilinear;
+  nlohmann::json report = {{"scene", job.scene},
+                           {"lattice", {{"nodes", {n.x(), n.y(), n.z()}},
+                                        {"box", {L.lo.x(), L.lo.y(), L.lo.z(), L.hi.x(), L.hi.y(), L.hi.z()}},
+                                        {"box_from", job.box.empty() ? "robust bounds" : "--lattice-box"},
+                                        {"basis", job.basis}}}};
+  if (!job.export_path.empty()) {
+    write_lattice_obj(job.export_path, L);
+    if (!job.quiet)
+      std::fprintf(stderr, "splatdeform: lattice %dx%dx%d (%lld nodes) over [%.4g, %.4g, %.4g] - [%.4g, %.4g, %.4g] -> %s\n", n.x(), n.y(), n.z(),
+                   static_cast<long long>(L.nodes()), L.lo.x(), L.lo.y(), L.lo.z(), L.hi.x(), L.hi.y(), L.hi.z(), job.export_path.c_str());
+    report["exported"] = job.export_path;
+    if (!job.report_path.empty()) tools::write_report(job.report_path, report);
+    return 0;
+  }
+  const Mesh moved = tools::doing("reading " + job.target_path, [&] { return read_mesh(job.target_path); });
+  if (moved.V.rows() != L.nodes())
+    throw InvalidInput(job.target_path + ": " + std::to_string(moved.V.rows()) + " nodes, the " + job.spec + " lattice has " +
+                       std::to_string(L.nodes()) + " (give the same --lattice and --lattice-box it was exported with)");
+  Gaussians g = before;
+  DeformStats st;
+  {
+    tools::Progress bar("deform", static_cast<std::size_t>(g.size()), job.quiet, "Gaussians");
+    st = deform_gaussians_lattice(g, L, moved.V, basis, [&](std::size_t done, std::size_t) { bar.update(done); });
+    bar.finish();
+  }
+  const WriteSummary written = tools::write_scene(job.out_path, g, "splatdeform", job.quiet);
+  if (!job.quiet)
+    std::fprintf(stderr, "splatdeform: %zu Gaussians (%zu inside the lattice, %zu moved, %zu inverted), det J in [%.3g, %.3g], max move %.4g; %.2f s -> %s\n",
+                 st.gaussians, st.inside, st.moved, st.inverted, st.det_min, st.det_max, st.displacement_max, st.seconds, job.out_path.c_str());
+  report.update(nlohmann::json(st));
+  report["lattice_target"] = job.target_path;
+  report["output"] = job.out_path;
+  report["written"] = written;
+  nlohmann::json views = nlohmann::json::array();
+  std::optional<Camera> first_camera;
+  if (render) {
+    Gaussians::RowsX3f both(before.size() + g.size(), 3);
+    both << before.means, g.means;
+    const std::vector<Camera> cams = job.cameras_path.empty() ? orbit_cameras(both, tools::orbit_options(job.view, job.orbit > 0 ? job.orbit : 4))
+                                                              : tools::read_camera_file(job.cameras_path);
+    RasterOptions ro;
+    ro.background = tools::parse_rgb(job.background);
+    ro.threads = job.threads;
+    const tools::AntialiasChoice mip = tools::choose_antialiasing(job.aa, std::nullopt, g);
+    ro.antialiased = mip.antialiased;
+    report["render"] = mip.json();
+    views = tools::render_before_after(before, g, cams, job.render_dir, ro, job.quiet, {});
+    if (!cams.empty()) first_camera = cams.front();
+  }
+  report["seconds"] = {{"deform", st.seconds}, {"total", since(t_all)}};
+  if (!job.report_path.empty()) tools::write_report(job.report_path, report);
+  if (!job.html_path.empty()) {
+    tools::HtmlPage page;
+    page.title = "splatdeform " + fs::path(job.scene).filename().string() + " through the lattice " + fs::path(job.target_path).filename().string();
+    page.figures = report;
+    page.views = views;
+    page.before = &before, page.after = &g;
+    if (first_camera) page.camera = &*first_camera;
+    write_html(job.html_path, page, job.quiet);
+  }
+  return 0;
+}
+
 int main(int argc, char** argv) {
   CLI::App app{
       "Deform a 3DGS scene through a cage: centres by mean value (or Green) coordinates, covariances by the "
@@ -250,6 +381,16 @@ int main(int argc, char** argv) {
   app.add_flag("--cage-overlay", cage_overlay,
                "draw the cage's wireframe over the before/after renders (the rest cage before, the target after; with --edit each inner cage)");
   app.add_option("--report", report_path, "write a JSON report here");
+  LatticeJob lj;
+  auto* lattice_opt = app.add_option("--lattice", lj.spec,
+                                     "NX,NY,NZ: deform through a regular control lattice over the scene's robust bounds instead of a cage "
+                                     "(with --export-lattice or --lattice-target)");
+  app.add_option("--lattice-box", lj.box, "the lattice's box x0,y0,z0,x1,y1,z1 (default: the robust bounds of the means, 5 % margin)");
+  app.add_option("--lattice-basis", lj.basis, "trilinear (local: each point follows its cell's 8 nodes) or bernstein (free-form "
+                                               "deformation: smooth, every node moves every point)")
+      ->check(CLI::IsMember({"trilinear", "bernstein"}));
+  app.add_option("--export-lattice", lj.export_path, "write the lattice's rest nodes as an OBJ (vertices and lines) to edit, and stop");
+  app.add_option("--lattice-target", lj.target_path, "the moved lattice nodes (an OBJ with the exported nodes, in order)")->check(CLI::ExistingFile);
   std::string html_path;
   app.add_option("--html", html_path,
                  "write an offline before/after page here: the renders under a slider, the report's figures and a 3D view of "
@@ -267,6 +408,15 @@ int main(int argc, char** argv) {
     if (cage_overlay && render_dir.empty()) throw InvalidInput("--cage-overlay draws on the before/after renders: give --render-dir DIR");
     if (!html_path.empty() && render_dir.empty()) throw InvalidInput("--html shows the before/after renders: give --render-dir DIR");
     if (!html_path.empty() && lower_extension(html_path) != ".html") throw InvalidInput("--html " + html_path + ": expected an .html file");
+    if (lattice_opt->count() > 0) {
+      if (!edit_path.empty() || !cage_path.empty() || !target_path.empty() || auto_cage > 0)
+        throw InvalidInput("--lattice replaces --cage/--target, --auto-cage and --edit");
+      if (scene.empty()) throw InvalidInput("--lattice needs the scene");
+      lj.scene = scene, lj.out_path = out_path, lj.render_dir = render_dir, lj.report_path = report_path, lj.html_path = html_path;
+      lj.background = background, lj.cameras_path = cameras_path, lj.orbit = orbit, lj.threads = threads, lj.view = view, lj.aa = aa;
+      lj.quiet = quiet;
+      return lattice_deform(lj);
+    }
     if (!edit_path.empty())
       return edit_splats(edit_path, scene, out_path, render_dir, report_path, frames, frame_range, threads, aa,
                          cage_overlay, html_path, quiet);

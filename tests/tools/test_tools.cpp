@@ -124,6 +124,61 @@ TEST_CASE("mip-splatting antialiasing: from the command line, the edit file or t
   CHECK(!fs::exists(d / "bad.ply"));
 }
 
+TEST_CASE("splatdeform --lattice: export the nodes, move them with cageedit, deform; affine moves exact", "[tools][deform][lattice]") {
+  test::TempDir d;
+  Rng rng(9);
+  Gaussians g = test::random_gaussians(500, 1, rng);
+  write_gaussians(d / "s.ply", g);
+  const std::string s = (d / "s.ply").string();
+  Run r = run("splatdeform " + s + " --lattice 4,3,5 --export-lattice " + (d / "lat.obj").string() + " --report " + (d / "e.json").string(), d.path());
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  const Mesh lat = read_mesh(d / "lat.obj");
+  CHECK(lat.V.rows() == 60);
+  CHECK(lat.F.rows() == 0);  // nodes and lines only
+  CHECK(test::read_bytes(d / "lat.obj").find("\nl ") != std::string::npos);
+  // cageedit moves a lattice's nodes like a cage's: all of them by (0.3, −0.2, 0.1).
+  r = run("cageedit " + (d / "lat.obj").string() + " --op translate --by 0.3,-0.2,0.1 -o " + (d / "moved.obj").string() + " --quiet", d.path());
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  for (const char* basis : {"trilinear", "bernstein"}) {
+    INFO(basis);
+    const fs::path out = d / (std::string(basis) + ".ply");
+    r = run("splatdeform " + s + " --lattice 4,3,5 --lattice-basis " + basis + " --lattice-target " + (d / "moved.obj").string() + " -o " +
+                out.string() + " --report " + (d / "r.json").string() + " --quiet",
+            d.path());
+    INFO(r.err);
+    REQUIRE(r.code == 0);
+    const Gaussians m = read_gaussians(out);
+    const auto rep = nlohmann::json::parse(test::read_bytes(d / "r.json"));
+    std::size_t inside = 0;
+    for (Eigen::Index i = 0; i < g.size(); ++i) {
+      const Eigen::Vector3d x = g.means.row(i).cast<double>().transpose();
+      const bool in = (x.array() >= Eigen::Vector3d(rep["lattice"]["box"][0], rep["lattice"]["box"][1], rep["lattice"]["box"][2]).array()).all() &&
+                      (x.array() <= Eigen::Vector3d(rep["lattice"]["box"][3], rep["lattice"]["box"][4], rep["lattice"]["box"][5]).array()).all();
+      inside += in;
+      const Eigen::Vector3d want = in ? Eigen::Vector3d(x + Eigen::Vector3d(0.3, -0.2, 0.1)) : x;
+      CHECK((m.means.row(i).cast<double>().transpose() - want).norm() < 1e-5);
+      CHECK(m.log_scales.row(i).isApprox(g.log_scales.row(i), 1e-5f));  // a translation: shapes kept
+    }
+    CHECK(rep["inside"].get<std::size_t>() == inside);
+    CHECK(rep["lattice"]["basis"] == basis);
+    CHECK(rep["det_j"]["min"].get<double>() == Approx(1).margin(1e-9));
+  }
+  // Refusals: the wrong node count, no target or export, a lattice with --cage.
+  r = run("splatdeform " + s + " --lattice 4,4,5 --lattice-target " + (d / "moved.obj").string() + " -o " + (d / "x.ply").string(), d.path());
+  CHECK(r.code != 0);
+  CHECK_THAT(r.err, Catch::Contains("60 nodes, the 4,4,5 lattice has 80"));
+  r = run("splatdeform " + s + " --lattice 4,3,5 -o " + (d / "x.ply").string(), d.path());
+  CHECK(r.code != 0);
+  CHECK_THAT(r.err, Catch::Contains("--lattice needs --export-lattice FILE"));
+  r = run("splatdeform " + s + " --lattice 1,3,5 --export-lattice " + (d / "y.obj").string(), d.path());
+  CHECK(r.code != 0);
+  CHECK_THAT(r.err, Catch::Contains("2 to 256 nodes per axis"));
+  CHECK(!fs::exists(d / "x.ply"));
+  CHECK(!fs::exists(d / "y.obj"));
+}
+
 TEST_CASE("splatdeform reads and writes SPZ and compressed PLY, reporting what the format lost", "[tools][deform][formats]") {
   test::TempDir d;
   test::RandomSceneOptions o;

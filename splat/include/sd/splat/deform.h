@@ -8,6 +8,7 @@
 ///    deviations (the fit spans the Gaussian, as CAGE-GS/GSDeformer do); streaming, 7 weight
 ///    evaluations per Gaussian, nothing kept.
 /// Both are exact for affine cage edits.
+#include <sd/core/coords/lattice.h>
 #include <sd/core/coords/kind.h>
 #include <sd/core/mesh/mesh.h>
 #include <sd/splat/gaussians.h>
@@ -69,5 +70,16 @@ struct DeformStats {
 /// manifold and outward, a target without the cage's vertices and faces, Green coordinates with
 /// Outside::Deform, a non-positive axis step or a binding cache made for anything else.
 DeformStats deform_gaussians(Gaussians& g, const Mesh& cage, const Mesh& target, const DeformOptions& options = {});
+
+/// A lattice over the scene's robust bounds: the [1 %, 99 %] quantiles of the means per axis,
+/// grown by `margin` of their extent on each side, with `n` nodes per axis.
+Lattice robust_lattice(const Gaussians& g, const Eigen::Vector3i& n, double margin = 0.05);
+
+/// Deforms `g` in place by the lattice map rest → `nodes` (lattice.h): centres by f, covariances
+/// by J Σ Jᵀ with J the exact Jacobian, SH bands rotated by polar(J) (transport_gaussian).
+/// Gaussians outside the box are kept (counted in outside_kept). Nodes equal to the rest nodes
+/// leave the scene unchanged to the bit. Throws InvalidInput for a bad lattice or node count.
+DeformStats deform_gaussians_lattice(Gaussians& g, const Lattice& lattice, const Eigen::MatrixX3d& nodes, LatticeBasis basis,
+                                     const std::function<void(std::size_t, std::size_t)>& progress = {});
 
 }  // namespace sd
