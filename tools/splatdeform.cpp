@@ -412,6 +412,7 @@ int main(int argc, char** argv) {
       if (!edit_path.empty() || !cage_path.empty() || !target_path.empty() || auto_cage > 0)
         throw InvalidInput("--lattice replaces --cage/--target, --auto-cage and --edit");
       if (scene.empty()) throw InvalidInput("--lattice needs the scene");
+      if (cage_overlay) throw InvalidInput("--cage-overlay draws a cage's triangles; a lattice has none (Blender shows the exported nodes and lines)");
       lj.scene = scene, lj.out_path = out_path, lj.render_dir = render_dir, lj.report_path = report_path, lj.html_path = html_path;
       lj.background = background, lj.cameras_path = cameras_path, lj.orbit = orbit, lj.threads = threads, lj.view = view, lj.aa = aa;
       lj.quiet = quiet;

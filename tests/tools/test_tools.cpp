@@ -175,6 +175,11 @@ TEST_CASE("splatdeform --lattice: export the nodes, move them with cageedit, def
   r = run("splatdeform " + s + " --lattice 1,3,5 --export-lattice " + (d / "y.obj").string(), d.path());
   CHECK(r.code != 0);
   CHECK_THAT(r.err, Catch::Contains("2 to 256 nodes per axis"));
+  r = run("splatdeform " + s + " --lattice 4,3,5 --lattice-target " + (d / "moved.obj").string() + " -o " + (d / "x.ply").string() +
+              " --render-dir " + (d / "rd").string() + " --cage-overlay",
+          d.path());
+  CHECK(r.code != 0);
+  CHECK_THAT(r.err, Catch::Contains("--cage-overlay draws a cage's triangles"));
   CHECK(!fs::exists(d / "x.ply"));
   CHECK(!fs::exists(d / "y.obj"));
 }
