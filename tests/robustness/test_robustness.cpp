@@ -159,6 +159,11 @@ TEST_CASE("no command line overwrites an input or puts two outputs on one path",
       {"splatdeform --edit " + D + "e.json -o " + D + "scene.ply", "scene.ply", ""},
       {"splatdeform --edit " + D + "e.json -o " + D + "out.ply --report " + D + "e.json", "e.json", "out.ply"},
       {"splatdeform --edit " + D + "e.json -o " + D + "out.ply --render-dir " + D + "a.png", "a.png", "out.ply"},
+      {"splatdeform " + D + "scene.ply --cage " + D + "spot.obj --target " + D + "edit.obj -o " + D + "out.ply --render-dir " + D +
+           "rd --report " + D + "p.html --html " + D + "p.html",
+       "p.html", "out.ply"},
+      {"splatdeform " + D + "scene.ply --lattice 3,3,3 --export-lattice " + D + "scene.ply", "scene.ply", ""},
+      {"splatdeform " + D + "scene.ply --lattice 3,3,3 --lattice-target " + D + "edit.obj -o " + D + "edit.obj", "edit.obj", ""},
       // Outputs that could not be written are found before the work, not after it.
       {"cagebuild " + D + "spot.obj --vertices 20 -o " + D + "c.obj --report " + D + "spot.obj/r.json", "is not a folder", "c.obj"},
       {"cageedit " + D + "spot.obj --op translate --by 1,0,0 -o " + D + "e.obj --report " + D + "pred", "pred is a folder", "e.obj"},
