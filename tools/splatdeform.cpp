@@ -106,7 +106,7 @@ int edit_splats(const std::string& edit_path, std::string scene, const std::stri
   const Gaussians before = loaded ? std::move(*loaded) : tools::doing("reading " + scene, [&] { return read_gaussians(scene); });
   Gaussians g = before;
   const tools::AntialiasChoice mip = tools::choose_antialiasing(aa, spec.render.antialiased, before);
-  const std::vector<NestedCageMap> maps = tools::edit_maps(spec);
+  const std::vector<tools::EditStep> maps = tools::edit_chain(spec);
   const auto t_deform = std::chrono::steady_clock::now();
   tools::SplatEditStats st;
   {
@@ -155,7 +155,7 @@ int edit_splats(const std::string& edit_path, std::string scene, const std::stri
       frame_list = tools::render_frames(
           [&](int k) -> tools::FrameRenderer {
             frame = before;
-            tools::edit_gaussians(frame, tools::edit_maps(spec, tools::frame_time(k, frames)), nullptr);
+            tools::edit_gaussians(frame, tools::edit_chain(spec, tools::frame_time(k, frames)), nullptr);
             return [&](const Camera& c) {
               rasterizer.render(frame, c, ro, out);
               return out.rgb_image();

@@ -19,6 +19,7 @@
 
 #include "fixtures.h"
 #include "cli.h"
+#include "edit_spec.h"
 #include "view.h"
 
 #include <Eigen/Geometry>
@@ -182,6 +183,77 @@ TEST_CASE("splatdeform --lattice: export the nodes, move them with cageedit, def
   CHECK_THAT(r.err, Catch::Contains("--cage-overlay draws a cage's triangles"));
   CHECK(!fs::exists(d / "x.ply"));
   CHECK(!fs::exists(d / "y.obj"));
+}
+
+TEST_CASE("an edit file's lattice edit moves a splat scene; fields and cage fitting refuse it", "[tools][edit][lattice]") {
+  test::TempDir d;
+  Rng rng(13);
+  Gaussians g = test::random_gaussians(400, 1, rng);
+  write_gaussians(d / "s.ply", g);
+  auto vec = [](double a, double b, double c) { return nlohmann::json::array({a, b, c}); };
+  // A lattice over [-1, 1]³: the nodes with x ≥ 0 (a region, as cageedit takes it) move by +0.25 in y.
+  nlohmann::json edit = {{"splatdeform_edit", 1},
+                         {"scene", "s.ply"},
+                         {"edits",
+                          {{{"name", "lattice lift"},
+                            {"lattice", {{"nodes", {3, 3, 3}}, {"box", {vec(-1, -1, -1), vec(1, 1, 1)}}}},
+                            {"target", {{"ops", {{{"op", "translate"}, {"by", vec(0, 0.25, 0)}, {"region", "plane:1,0,0,-0.001"}}}}}}}}},
+                         {"render", {{"cameras", {{"orbit", 1}, {"width", 32}, {"height", 32}}}}}};
+  write_file_atomic(d / "lat.json", edit.dump());
+  Run r = run("splatdeform --edit " + (d / "lat.json").string() + " -o " + (d / "out.ply").string() + " --report " + (d / "r.json").string() +
+                  " --render-dir " + (d / "rd").string() + " --frames 2 --quiet",
+              d.path());
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  const Gaussians m = read_gaussians(d / "out.ply");
+  int inside = 0;
+  for (Eigen::Index i = 0; i < g.size(); ++i) {
+    const Eigen::Vector3d x = g.means.row(i).cast<double>().transpose();
+    if ((x.array().abs() <= 1.0).all()) {
+      ++inside;
+      // Trilinear weights over a 3-node axis: the lift grows linearly from x = 0 (half way) to x ≥ 0 … the
+      // nodes at x = 0 and x = 1 moved, those at x = −1 did not: dy = 0.25 · clamp(x + 1, 0, 1).
+      const double dy = 0.25 * std::clamp(x.x() + 1.0, 0.0, 1.0);
+      CHECK((m.means.row(i).cast<double>().transpose() - (x + Eigen::Vector3d(0, dy, 0))).norm() < 1e-5);
+    } else {
+      CHECK(m.means.row(i) == g.means.row(i));  // outside the box: untouched, to the bit
+      CHECK(m.sh.row(i) == g.sh.row(i));
+    }
+  }
+  CHECK(inside > 100);
+  const auto rep = nlohmann::json::parse(test::read_bytes(d / "r.json"));
+  CHECK(rep["moved"].get<int>() > inside / 2);
+  CHECK(fs::exists(d / "rd" / "frames"));
+  // Without a box the lattice covers the scene's robust bounds, as --lattice does.
+  edit["edits"][0]["lattice"].erase("box");
+  edit["edits"][0]["target"] = {{"ops", {{{"op", "translate"}, {"by", vec(0.1, 0, 0)}}}}};
+  write_file_atomic(d / "auto.json", edit.dump());
+  r = run("splatdeform --edit " + (d / "auto.json").string() + " -o " + (d / "auto.ply").string() + " --quiet", d.path());
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  const Gaussians a = read_gaussians(d / "auto.ply");
+  const Lattice robust = robust_lattice(g, Eigen::Vector3i(3, 3, 3));
+  for (Eigen::Index i = 0; i < g.size(); ++i) {
+    const Eigen::Vector3d x = g.means.row(i).cast<double>().transpose();
+    const Eigen::Vector3d want = robust.contains(x) ? Eigen::Vector3d(x + Eigen::Vector3d(0.1, 0, 0)) : x;
+    CHECK((a.means.row(i).cast<double>().transpose() - want).norm() < 1e-5);
+  }
+  // A lattice edit with an inner cage, and cage fitting on a lattice edit, are refused.
+  nlohmann::json bad = edit;
+  bad["edits"][0]["inner"] = {{"box", {vec(-1, -1, -1), vec(1, 1, 1)}}};
+  write_file_atomic(d / "bad.json", bad.dump());
+  r = run("splatdeform --edit " + (d / "bad.json").string() + " -o " + (d / "x.ply").string(), d.path());
+  CHECK(r.code != 0);
+  CHECK_THAT(r.err, Catch::Contains("edits[0].inner: does not go with \"lattice\""));
+  CHECK(!fs::exists(d / "x.ply"));
+  // nerfedit, cagefit and the benchmarks take the file's nested-cage maps: a lattice edit is refused
+  // there by name (edit_maps), while the splat chain takes it.
+  const tools::EditSpec spec = tools::read_edit_spec(d / "lat.json");
+  REQUIRE(spec.edits.size() == 1);
+  CHECK(spec.edits[0].lattice.has_value());
+  CHECK(spec.edits[0].inner.V.rows() == 27);
+  CHECK_THROWS_WITH(tools::edit_maps(spec), Catch::Contains("edits[0]: a lattice edit moves a splat scene (splatdeform --edit)"));
+  CHECK(tools::edit_chain(spec).size() == 1);
 }
 
 TEST_CASE("splatdeform reads and writes SPZ and compressed PLY, reporting what the format lost", "[tools][deform][formats]") {

@@ -9,6 +9,7 @@
 #include <sd/core/error.h>
 #include <sd/core/file.h>
 #include <sd/core/mesh/io.h>
+#include <sd/splat/deform.h>
 #include <sd/splat/splat_cage.h>
 #include <sd/splat/transport.h>
 
@@ -234,14 +235,50 @@ EditSpec read_edit_spec(const fs::path& file, const SceneContent& content) {
     if (!edits.v.is_array() || edits.v.empty()) edits.fail("must be a non-empty list of edits");
     for (std::size_t k = 0; k < edits.v.size(); ++k) {
       const Node e = edits.at(k);
-      e.keys({"name", "inner", "outer", "target", "mode", "coords"});
+      e.keys({"name", "inner", "outer", "lattice", "target", "mode", "coords"});
       EditSpecEntry entry;
       entry.where = e.path;
       entry.name = e.has("name") ? e.at("name").str() : e.path;
       entry.options.name = e.path;
-      for (const char* key : {"inner", "outer", "target"})
-        if (!e.has(key)) e.fail(std::string("missing '") + key + "'");
-      // inner: a file, a box ({"auto": …} needs the scene's content: not in this build yet)
+      if (e.has("lattice")) {
+        // A control lattice instead of nested cages: its nodes are what the target moves.
+        for (const char* key : {"inner", "outer", "mode", "coords"})
+          if (e.has(key)) e.at(key).fail("does not go with \"lattice\" (a lattice edit has no inner or outer cage)");
+        if (!e.has("target")) e.fail("missing 'target'");
+        const Node l = e.at("lattice");
+        l.keys({"nodes", "box", "basis"});
+        if (!l.has("nodes")) l.fail("give {\"nodes\": [NX, NY, NZ]} (and optionally \"box\", \"basis\")");
+        const Node nn = l.at("nodes");
+        if (!nn.v.is_array() || nn.v.size() != 3) nn.fail("must be three node counts");
+        Lattice lat;
+        for (std::size_t a = 0; a < 3; ++a) lat.n(static_cast<int>(a)) = nn.at(a).integer(2, 256);
+        if (l.has("box")) {
+          const Mesh b = box_cage(l.at("box"), spec.frame);
+          lat.lo = b.V.colwise().minCoeff().transpose(), lat.hi = b.V.colwise().maxCoeff().transpose();
+        } else {
+          // The scene's robust bounds, as splatdeform --lattice puts it.
+          Region all;
+          all.name = l.path + " (the whole scene)";
+          if (!content) l.fail("a lattice without a \"box\" is put over the scene's bounds: it needs the scene");
+          const Gaussians whole = content(spec.scene, all);
+          if (whole.size() < 1) l.fail("the scene is empty: give a \"box\"");
+          lat = robust_lattice(whole, lat.n);
+        }
+        if (l.has("basis")) {
+          const std::string b = l.at("basis").str();
+          if (b == "bernstein") entry.lattice_basis = LatticeBasis::Bernstein;
+          else if (b != "trilinear") l.at("basis").fail("must be \"trilinear\" or \"bernstein\", not \"" + b + "\"");
+        }
+        entry.lattice = lat;
+        entry.inner.V = lat.rest_nodes();
+        entry.inner.F.resize(0, 3);
+        entry.inner_rule = "lattice";
+      } else {
+        for (const char* key : {"inner", "outer", "target"})
+          if (!e.has(key)) e.fail(std::string("missing '") + key + "'");
+      }
+      // inner: a file, a box, or {"auto": …} built around the scene's content
+      if (!entry.lattice) {
       const Node in = e.at("inner");
       if (in.v.is_string()) {
         entry.inner = read_cage_file(in, base);
@@ -307,13 +344,15 @@ EditSpec read_edit_spec(const fs::path& file, const SceneContent& content) {
           entry.outer = offset_outer_cage(entry.inner, r * diag, entry.outer_rule);
         }
       }
+      }  // (a lattice edit has neither)
       // target: the edited inner cage as a file, or scripted operations
       const Node t = e.at("target");
       if (t.v.is_string()) {
         const Mesh m = read_cage_file(t, base);
         if (m.V.rows() != entry.inner.V.rows())
-          t.fail(std::to_string(m.V.rows()) + " vertices, inner cage has " + std::to_string(entry.inner.V.rows()));
-        if (m.F != entry.inner.F) t.fail("not the inner cage's faces (same vertex order and faces needed)");
+          t.fail(std::to_string(m.V.rows()) + (entry.lattice ? " nodes, the lattice has " : " vertices, inner cage has ") +
+                 std::to_string(entry.inner.V.rows()));
+        if (!entry.lattice && m.F != entry.inner.F) t.fail("not the inner cage's faces (same vertex order and faces needed)");
         entry.target = m.V;
       } else {
         t.keys({"ops"});
@@ -335,7 +374,11 @@ EditSpec read_edit_spec(const fs::path& file, const SceneContent& content) {
         entry.target = cur.V;
       }
       // Every check of the maps, before any work.
-      NestedCageMap check(entry.inner, entry.target, entry.outer, entry.options);
+      if (entry.lattice) {
+        if (!entry.target.allFinite()) t.fail("the moved lattice nodes are not all finite");
+      } else {
+        NestedCageMap check(entry.inner, entry.target, entry.outer, entry.options);
+      }
       spec.edits.push_back(std::move(entry));
     }
     return spec;
@@ -354,7 +397,16 @@ std::vector<Camera> edit_cameras(const EditSpec& spec, const Eigen::Matrix<float
   return orbit_cameras(points, orbit_options(view, spec.render.orbit));
 }
 
-SplatEditStats edit_gaussians(Gaussians& g, const std::vector<NestedCageMap>& maps, Progress* bar) {
+namespace {
+
+Eigen::Vector3d step_forward(const NestedCageMap& m, const Eigen::Vector3d& x, Eigen::Matrix3d* J) { return m.forward(x, J); }
+Eigen::Vector3d step_forward(const EditStep& s, const Eigen::Vector3d& x, Eigen::Matrix3d* J) {
+  return std::visit([&](const auto& m) { return m.forward(x, J); }, s);
+}
+
+// Centres by the chain's map, J Σ Jᵀ and SH by the product of its Jacobians.
+template <class Step>
+SplatEditStats edit_through(Gaussians& g, const std::vector<Step>& maps, Progress* bar) {
   std::atomic<std::size_t> moved{0}, inverted{0}, done{0};
   SplatEditStats st;
   std::mutex lock;
@@ -363,9 +415,9 @@ SplatEditStats edit_gaussians(Gaussians& g, const std::vector<NestedCageMap>& ma
     for (Eigen::Index i = r.begin(); i != r.end(); ++i) {
       Eigen::Vector3d x = g.means.row(i).cast<double>().transpose();
       Eigen::Matrix3d J = Eigen::Matrix3d::Identity();
-      for (const NestedCageMap& m : maps) {
+      for (const Step& m : maps) {
         Eigen::Matrix3d Jk;
-        x = m.forward(x, &Jk);
+        x = step_forward(m, x, &Jk);
         J = Jk * J;
       }
       if (x == g.means.row(i).cast<double>().transpose() && J == Eigen::Matrix3d::Identity()) continue;  // untouched, to the bit
@@ -380,6 +432,44 @@ SplatEditStats edit_gaussians(Gaussians& g, const std::vector<NestedCageMap>& ma
   });
   st.moved = moved, st.inverted = inverted;
   return st;
+}
+
+}  // namespace
+
+SplatEditStats edit_gaussians(Gaussians& g, const std::vector<NestedCageMap>& maps, Progress* bar) { return edit_through(g, maps, bar); }
+SplatEditStats edit_gaussians(Gaussians& g, const std::vector<EditStep>& steps, Progress* bar) { return edit_through(g, steps, bar); }
+
+Eigen::Vector3d LatticeStep::forward(const Eigen::Vector3d& x, Eigen::Matrix3d* J) const {
+  if (identity || !lattice.contains(x)) {
+    if (J) J->setIdentity();
+    return x;
+  }
+  Eigen::Vector3d y;
+  Eigen::Matrix3d Jl;
+  lattice_map(lattice, nodes, basis, x, y, Jl);
+  if (J) *J = Jl;
+  return y;
+}
+
+std::vector<EditStep> edit_chain(const EditSpec& spec, double t) {
+  std::vector<EditStep> steps;
+  for (const EditSpecEntry& e : spec.edits) {
+    if (e.lattice) {
+      LatticeStep l;
+      l.lattice = *e.lattice, l.basis = e.lattice_basis, l.nodes = target_at(e, t);
+      l.identity = l.nodes == e.inner.V;
+      steps.emplace_back(std::move(l));
+      continue;
+    }
+    try {
+      steps.emplace_back(std::in_place_type<NestedCageMap>, e.inner, target_at(e, t), e.outer, e.options);
+    } catch (const InvalidInput& x) {
+      char at[48];
+      std::snprintf(at, sizeof at, " (at animation time %.3f)", t);
+      throw InvalidInput(spec.file.string() + ": " + x.what() + at);
+    }
+  }
+  return steps;
 }
 
 Eigen::MatrixX3d target_at(const EditSpecEntry& e, double t) {
@@ -402,6 +492,9 @@ Eigen::MatrixX3d target_at(const EditSpecEntry& e, double t) {
 std::vector<NestedCageMap> edit_maps(const EditSpec& spec, double t) {
   std::vector<NestedCageMap> maps;
   for (const EditSpecEntry& e : spec.edits) {
+    if (e.lattice)
+      throw InvalidInput(spec.file.string() + ": " + e.where +
+                         ": a lattice edit moves a splat scene (splatdeform --edit); radiance fields and cage fitting take nested-cage edits");
     try {
       maps.emplace_back(e.inner, target_at(e, t), e.outer, e.options);
     } catch (const InvalidInput& x) {

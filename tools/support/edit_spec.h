@@ -6,6 +6,7 @@
 // the inner cage (12 of its 40 vertices outside)").
 #include <sd/core/cage/edit.h>
 #include <sd/core/cage/region.h>
+#include <sd/core/coords/lattice.h>
 #include <sd/core/coords/nested.h>
 #include <sd/core/mesh/mesh.h>
 #include <sd/splat/camera.h>
@@ -16,6 +17,7 @@
 #include <functional>
 #include <optional>
 #include <string>
+#include <variant>
 #include <vector>
 
 namespace sd::tools {
@@ -32,7 +34,11 @@ struct EditSpecEntry {
   Mesh inner, outer;
   Eigen::MatrixX3d target;          ///< the edited inner cage's vertices
   std::vector<EditSpecOp> ops;      ///< when the target was scripted (animations interpolate them)
-  std::string inner_rule = "file";  ///< "file", "box" or "auto" (built around a part of the scene)
+  std::string inner_rule = "file";  ///< "file", "box", "auto" (built around a part of the scene) or "lattice"
+  /// `"lattice": {"nodes": [NX, NY, NZ], "box": …, "basis": …}` instead of inner/outer cages:
+  /// `inner` then holds the rest nodes (no faces) and `target` the moved ones.
+  std::optional<Lattice> lattice;
+  LatticeBasis lattice_basis = LatticeBasis::Trilinear;
   std::string outer_rule;           ///< "file", "box", "offset" or "offset (box: the offset surface was not a valid cage)"
   NestedCageOptions options;
 };
@@ -84,13 +90,29 @@ struct SplatEditStats {
 };
 SplatEditStats edit_gaussians(Gaussians& g, const std::vector<NestedCageMap>& maps, Progress* bar = nullptr);
 
+/// One edit of a splat scene: a nested-cage map or a lattice map (rest → moved nodes).
+struct LatticeStep {
+  Lattice lattice;
+  LatticeBasis basis = LatticeBasis::Trilinear;
+  Eigen::MatrixX3d nodes;
+  bool identity = false;  ///< the nodes are the rest nodes: nothing moves
+  /// f(x) and its Jacobian; x outside the box is kept (J = I).
+  Eigen::Vector3d forward(const Eigen::Vector3d& x, Eigen::Matrix3d* J) const;
+};
+using EditStep = std::variant<NestedCageMap, LatticeStep>;
+/// Every edit of the file at animation time t, cages and lattices, in order.
+std::vector<EditStep> edit_chain(const EditSpec& spec, double t = 1);
+/// edit_gaussians through a chain of cage and lattice edits.
+SplatEditStats edit_gaussians(Gaussians& g, const std::vector<EditStep>& steps, Progress* bar = nullptr);
+
 /// The edited inner cage `t` of the way from rest (0) to the full edit (1): scripted operations
 /// replayed with their amounts scaled (angles and moves by t, scale factors to the power t, so
 /// rotations turn about their centre), a file target by linear interpolation per vertex.
 Eigen::MatrixX3d target_at(const EditSpecEntry& entry, double t);
 
 /// The maps of every edit at animation time t (1: the file's edit). Throws InvalidInput naming
-/// the edit and the time when an intermediate cage fails the checks.
+/// the edit and the time when an intermediate cage fails the checks, or for a lattice edit (only
+/// splat scenes take those: edit_chain).
 std::vector<NestedCageMap> edit_maps(const EditSpec& spec, double t = 1);
 
 /// The animation times of `frames` frames: k / (frames − 1), k = 0 … frames − 1 (one frame: 1).
