@@ -35,6 +35,7 @@ add_library(sd_core
   coords/nested_grid.cpp
   coords/rotation.cpp
   coords/lattice.cpp
+  coords/transfer.cpp
   polygon/polygon.cpp
   polygon/cage.cpp
   polygon/cage_exact.cpp

@@ -36,6 +36,7 @@ sd_test_suite(test_core
   core/test_green_coords.cpp
   core/test_nested.cpp
   core/test_lattice.cpp
+  core/test_transfer.cpp
   core/test_image_metrics.cpp)
 # CGAL (exact QP solver, exact predicates) only in the test translation units that check against it.
 target_link_libraries(test_core PRIVATE CGAL::CGAL)
