@@ -8,7 +8,6 @@
 #include <tbb/parallel_for.h>
 
 #include <optional>
-#include <set>
 #include <string>
 
 namespace sd {
@@ -101,14 +100,7 @@ Eigen::MatrixXd pool_to_cage(const Mesh& cage, const Eigen::MatrixX3d& points, c
   CtC = CtC.selfadjointView<Eigen::Lower>();
   // The uniform graph Laplacian of the cage's edges.
   Eigen::MatrixXd L = Eigen::MatrixXd::Zero(n, n);
-  std::set<std::pair<int, int>> edges;
-  for (Eigen::Index f = 0; f < cage.F.rows(); ++f)
-    for (int k = 0; k < 3; ++k) {
-      int a = cage.F(f, k), b2 = cage.F(f, (k + 1) % 3);
-      if (a > b2) std::swap(a, b2);
-      edges.emplace(a, b2);
-    }
-  for (const auto& [a, b2] : edges) {
+  for (const auto& [a, b2] : mesh_edges(cage)) {
     L(a, a) += 1, L(b2, b2) += 1, L(a, b2) -= 1, L(b2, a) -= 1;
   }
   const Eigen::MatrixXd LtL = L.transpose() * L;

@@ -3,6 +3,7 @@
 #include <sd/core/mesh/io.h>
 #include <sd/core/mesh/mesh.h>
 
+#include <algorithm>
 #include <charconv>
 #include <cstdio>
 #include <fstream>
@@ -72,6 +73,19 @@ Mesh mesh_from_lists(const std::vector<double>& vs, const std::vector<int>& fs_)
   m.F.resize(static_cast<Eigen::Index>(fs_.size() / 3), 3);
   for (Eigen::Index i = 0; i < m.F.rows(); ++i) m.F.row(i) << fs_[3 * i], fs_[3 * i + 1], fs_[3 * i + 2];
   return m;
+}
+
+std::vector<std::pair<int, int>> mesh_edges(const Mesh& mesh) {
+  std::vector<std::pair<int, int>> edges;
+  edges.reserve(static_cast<std::size_t>(mesh.F.rows()) * 3);
+  for (Eigen::Index f = 0; f < mesh.F.rows(); ++f)
+    for (int k = 0; k < 3; ++k) {
+      const int a = mesh.F(f, k), b = mesh.F(f, (k + 1) % 3);
+      edges.emplace_back(std::min(a, b), std::max(a, b));
+    }
+  std::sort(edges.begin(), edges.end());
+  edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
+  return edges;
 }
 
 Mesh box_mesh(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) {

@@ -1,5 +1,7 @@
 #include <catch2/catch.hpp>
 
+#include <algorithm>
+
 #include <sd/core/error.h>
 #include <sd/core/mesh/io.h>
 #include <sd/core/mesh/mesh.h>
@@ -37,4 +39,20 @@ TEST_CASE("OBJ errors name file and line", "[core][mesh]") {
   }
   test::write_text(dir / "bad2.obj", "v 0 0\n");
   CHECK_THROWS_AS(read_obj(dir / "bad2.obj"), InvalidInput);
+}
+
+TEST_CASE("mesh_edges lists each edge once, low index first, in order", "[core][mesh]") {
+  const Mesh box = box_mesh(Eigen::Vector3d::Zero(), Eigen::Vector3d::Ones());
+  const auto edges = mesh_edges(box);
+  CHECK(edges.size() == 18);  // 12 sides and 6 face diagonals of a triangulated box
+  for (std::size_t k = 0; k < edges.size(); ++k) {
+    CHECK(edges[k].first < edges[k].second);
+    if (k) CHECK(edges[k - 1] < edges[k]);  // sorted and unique
+  }
+  // Every face edge is listed.
+  for (Eigen::Index f = 0; f < box.F.rows(); ++f)
+    for (int k = 0; k < 3; ++k) {
+      const int a = box.F(f, k), b = box.F(f, (k + 1) % 3);
+      CHECK(std::binary_search(edges.begin(), edges.end(), std::make_pair(std::min(a, b), std::max(a, b))));
+    }
 }

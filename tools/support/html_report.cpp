@@ -7,7 +7,6 @@
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
-#include <set>
 #include <sstream>
 
 namespace sd::tools {
@@ -73,14 +72,7 @@ void figure_rows(const json& j, const std::string& prefix, std::ostringstream& o
 json cage_json(const Mesh& m) {
   json v = json::array(), e = json::array();
   for (Eigen::Index i = 0; i < m.V.rows(); ++i) v.push_back({m.V(i, 0), m.V(i, 1), m.V(i, 2)});
-  std::set<std::pair<int, int>> edges;
-  for (Eigen::Index f = 0; f < m.F.rows(); ++f)
-    for (int k = 0; k < 3; ++k) {
-      int a = m.F(f, k), b = m.F(f, (k + 1) % 3);
-      if (a > b) std::swap(a, b);
-      edges.emplace(a, b);
-    }
-  for (const auto& [a, b] : edges) e.push_back({a, b});
+  for (const auto& [a, b] : mesh_edges(m)) e.push_back({a, b});
   return {{"vertices", v}, {"edges", e}};
 }
 

@@ -10,7 +10,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <set>
 #include <cstdio>
 #include <fstream>
 
@@ -147,12 +146,7 @@ nlohmann::json render_before_after(const Gaussians& before, const Gaussians& aft
 
 std::size_t draw_wireframe(Image& image, const Mesh& mesh, const Camera& cam, const std::array<float, 3>& rgb) {
   constexpr double kNear = 0.2;
-  std::set<std::pair<int, int>> edges;
-  for (Eigen::Index f = 0; f < mesh.F.rows(); ++f)
-    for (int k = 0; k < 3; ++k) {
-      const int a = mesh.F(f, k), b = mesh.F(f, (k + 1) % 3);
-      edges.emplace(std::min(a, b), std::max(a, b));
-    }
+  const std::vector<std::pair<int, int>> edges = mesh_edges(mesh);
   std::size_t drawn = 0;
   auto plot = [&](long x, long y) {
     if (x < 0 || y < 0 || x >= image.width || y >= image.height) return;
