@@ -70,9 +70,9 @@ target_link_libraries(test_radiance PRIVATE sd::radiance)
 sd_test_suite(test_optim optim/test_arap.cpp optim/test_boundary.cpp optim/test_silhouette_fit.cpp)
 target_link_libraries(test_optim PRIVATE sd::optim)
 
-sd_test_suite(test_tools tools/test_tools.cpp tools/test_support.cpp tools/test_html.cpp)
+sd_test_suite(test_tools tools/test_tools.cpp tools/test_support.cpp tools/test_html.cpp tools/test_cagetransfer.cpp)
 target_link_libraries(test_tools PRIVATE sd_toolsupport sd::radiance)
-add_dependencies(test_tools splatrender makescene cagebuild splatdeform cageedit nerfdata nerftrain nerfrender nerfeval nerfedit cagefit)
+add_dependencies(test_tools splatrender makescene cagebuild splatdeform cageedit nerfdata nerftrain nerfrender nerfeval nerfedit cagefit cagetransfer)
 
 # The README's Blender round trip with the real Blender (skipped when it is absent).
 sd_test_suite(test_blender tools/test_blender.cpp)
@@ -88,7 +88,7 @@ target_link_libraries(test_fuzz PRIVATE sd::radiance sd_toolsupport)
 # The robustness campaign against the real tools (tests/robustness).
 sd_test_suite(test_robustness robustness/test_robustness.cpp)
 target_link_libraries(test_robustness PRIVATE sd::radiance)
-add_dependencies(test_robustness splatrender makescene cagebuild splatdeform cageedit meshdist splatsheet nerftrain nerfrender nerfeval nerfedit)
+add_dependencies(test_robustness splatrender makescene cagebuild splatdeform cageedit meshdist splatsheet nerftrain nerfrender nerfeval nerfedit cagetransfer)
 
 # Library use: install this build and link it from a separate project with find_package.
 add_test(NAME install_find_package

@@ -2,11 +2,17 @@
 #include <sd/core/coords/mean_value.h>
 #include <sd/core/coords/transfer.h>
 #include <sd/core/error.h>
+#include <sd/core/mesh/check.h>
 
 #include <Eigen/Cholesky>
+#include <Eigen/Geometry>
+#include <Eigen/SparseCholesky>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
+#include <cmath>
+#include <limits>
 #include <optional>
 #include <string>
 
@@ -109,6 +115,108 @@ Eigen::MatrixXd pool_to_cage(const Mesh& cage, const Eigen::MatrixX3d& points, c
   const Eigen::LDLT<Eigen::MatrixXd> ldlt(A);
   if (ldlt.info() != Eigen::Success) throw InvalidInput("pooling onto the cage failed: the points do not determine its vertices (raise the smoothness)");
   return ldlt.solve(CtS);
+}
+
+Eigen::VectorXd harmonic_field(const Mesh& mesh, const std::vector<int>& fixed, const std::vector<double>& values) {
+  const Eigen::Index n = mesh.V.rows();
+  if (fixed.empty()) throw InvalidInput("a harmonic field needs at least one fixed vertex");
+  if (fixed.size() != values.size())
+    throw InvalidInput(std::to_string(fixed.size()) + " fixed vertices but " + std::to_string(values.size()) + " values");
+  std::vector<Eigen::Index> slot(static_cast<std::size_t>(n), -1);  // free vertex → unknown, −1 fixed
+  Eigen::VectorXd f = Eigen::VectorXd::Zero(n);
+  std::vector<char> is_fixed(static_cast<std::size_t>(n), 0);
+  for (std::size_t k = 0; k < fixed.size(); ++k) {
+    if (fixed[k] < 0 || fixed[k] >= n) throw InvalidInput("fixed vertex " + std::to_string(fixed[k]) + " is not in the mesh");
+    if (!std::isfinite(values[k])) throw InvalidInput("the value of fixed vertex " + std::to_string(fixed[k]) + " is not finite");
+    is_fixed[static_cast<std::size_t>(fixed[k])] = 1;
+    f(fixed[k]) = values[k];
+  }
+  Eigen::Index unknowns = 0;
+  for (Eigen::Index i = 0; i < n; ++i)
+    if (!is_fixed[static_cast<std::size_t>(i)]) slot[static_cast<std::size_t>(i)] = unknowns++;
+  if (unknowns == 0) return f;
+  // Cotangent weights, accumulated per face: the angle at corner k weighs the opposite edge.
+  std::vector<Eigen::Triplet<double>> t;
+  Eigen::VectorXd rhs = Eigen::VectorXd::Zero(unknowns);
+  std::vector<char> touched(static_cast<std::size_t>(n), 0);
+  for (Eigen::Index fi = 0; fi < mesh.F.rows(); ++fi)
+    for (int k = 0; k < 3; ++k) {
+      const int a = mesh.F(fi, k), i = mesh.F(fi, (k + 1) % 3), j = mesh.F(fi, (k + 2) % 3);
+      const Eigen::Vector3d u = mesh.V.row(i) - mesh.V.row(a), v = mesh.V.row(j) - mesh.V.row(a);
+      const double cr = u.cross(v).norm();
+      if (!(cr > 0)) continue;  // a degenerate face adds nothing
+      const double w = 0.5 * u.dot(v) / cr;
+      touched[static_cast<std::size_t>(i)] = touched[static_cast<std::size_t>(j)] = 1;
+      // w (f_i − f_j)² in the Dirichlet energy: rows of the free vertices.
+      for (const auto [p, q] : {std::pair{i, j}, std::pair{j, i}}) {
+        const Eigen::Index sp = slot[static_cast<std::size_t>(p)];
+        if (sp < 0) continue;
+        t.emplace_back(sp, sp, w);
+        const Eigen::Index sq = slot[static_cast<std::size_t>(q)];
+        if (sq >= 0) t.emplace_back(sp, sq, -w);
+        else rhs(sp) += w * f(q);
+      }
+    }
+  for (Eigen::Index i = 0; i < n; ++i)
+    if (slot[static_cast<std::size_t>(i)] >= 0 && !touched[static_cast<std::size_t>(i)])
+      throw InvalidInput("vertex " + std::to_string(i) + " is on no face: the harmonic field is not determined there");
+  Eigen::SparseMatrix<double> A(unknowns, unknowns);
+  A.setFromTriplets(t.begin(), t.end());
+  const Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(A);
+  if (solver.info() != Eigen::Success)
+    throw InvalidInput("the harmonic field is not determined: a part of the mesh holds no fixed vertex");
+  const Eigen::VectorXd x = solver.solve(rhs);
+  // A component without a fixed vertex makes A singular; LDLT may still "succeed" with a pivot at
+  // rounding level.
+  if (solver.info() != Eigen::Success || !x.allFinite() || !(solver.vectorD().minCoeff() > 1e-12 * solver.vectorD().cwiseAbs().maxCoeff()))
+    throw InvalidInput("the harmonic field is not determined: a part of the mesh holds no fixed vertex");
+  for (Eigen::Index i = 0; i < n; ++i)
+    if (slot[static_cast<std::size_t>(i)] >= 0) f(i) = x(slot[static_cast<std::size_t>(i)]);
+  return f;
+}
+
+Eigen::VectorXd harmonic_height(const Mesh& mesh, const Eigen::Vector3d& axis) {
+  if (mesh.V.rows() < 2 || mesh.F.rows() == 0) throw InvalidInput("a harmonic height needs a mesh with faces");
+  if (!(axis.norm() > 0) || !axis.allFinite()) throw InvalidInput("the harmonic height's axis is zero");
+  const Eigen::VectorXd h = mesh.V * axis.normalized();
+  std::vector<char> used(static_cast<std::size_t>(mesh.V.rows()), 0);
+  for (Eigen::Index f = 0; f < mesh.F.rows(); ++f)
+    for (int k = 0; k < 3; ++k) used[static_cast<std::size_t>(mesh.F(f, k))] = 1;
+  double hmin = std::numeric_limits<double>::infinity(), hmax = -hmin;
+  for (Eigen::Index v = 0; v < h.size(); ++v)
+    if (used[static_cast<std::size_t>(v)]) hmin = std::min(hmin, h(v)), hmax = std::max(hmax, h(v));
+  if (!(hmax > hmin)) throw InvalidInput("the mesh is flat along the harmonic height's axis");
+  // Each component's lowest and highest vertex fixed at their normalized heights (0 and 1 for a
+  // mesh of one component); vertices on no face keep their normalized height.
+  std::vector<int> comp;
+  const int nc = vertex_components(mesh, comp);
+  std::vector<Eigen::Index> lo(static_cast<std::size_t>(nc), -1), hi(static_cast<std::size_t>(nc), -1);
+  for (Eigen::Index v = 0; v < h.size(); ++v) {
+    const auto c = static_cast<std::size_t>(comp[static_cast<std::size_t>(v)]);
+    if (lo[c] < 0 || h(v) < h(lo[c])) lo[c] = v;
+    if (hi[c] < 0 || h(v) > h(hi[c])) hi[c] = v;
+  }
+  std::vector<int> fixed;
+  std::vector<double> values;
+  auto fix = [&](Eigen::Index v) {
+    fixed.push_back(static_cast<int>(v));
+    values.push_back(std::clamp((h(v) - hmin) / (hmax - hmin), 0.0, 1.0));
+  };
+  for (int c = 0; c < nc; ++c) {
+    fix(lo[static_cast<std::size_t>(c)]);
+    if (hi[static_cast<std::size_t>(c)] != lo[static_cast<std::size_t>(c)]) fix(hi[static_cast<std::size_t>(c)]);
+  }
+  return harmonic_field(mesh, fixed, values).cwiseMax(0.0).cwiseMin(1.0);
+}
+
+std::vector<int> field_bands(const Eigen::VectorXd& field, int bands) {
+  if (bands < 1) throw InvalidInput("at least one band is needed");
+  std::vector<int> out(static_cast<std::size_t>(field.size()));
+  for (Eigen::Index i = 0; i < field.size(); ++i) {
+    const double v = std::clamp(field(i), 0.0, 1.0);
+    out[static_cast<std::size_t>(i)] = std::min(bands - 1, static_cast<int>(std::floor(bands * v)));
+  }
+  return out;
 }
 
 }  // namespace sd

@@ -143,4 +143,24 @@ void bounding_box(const Mesh& m, Eigen::Vector3d& lo, Eigen::Vector3d& hi) {
   hi = m.V.colwise().maxCoeff().transpose();
 }
 
+int vertex_components(const Mesh& m, std::vector<int>& component) {
+  const int nv = static_cast<int>(m.V.rows());
+  UnionFind u(static_cast<std::size_t>(nv));
+  for (Eigen::Index f = 0; f < m.F.rows(); ++f)
+    for (int k = 0; k < 3; ++k) {
+      const int a = m.F(f, k);
+      if (a < 0 || a >= nv) throw InvalidInput("face " + std::to_string(f) + " references a missing vertex");
+      if (k) u.unite(a, m.F(f, 0));
+    }
+  component.assign(static_cast<std::size_t>(nv), -1);
+  std::vector<int> id(static_cast<std::size_t>(nv), -1);
+  int count = 0;
+  for (int v = 0; v < nv; ++v) {
+    const int r = u.find(v);
+    if (id[static_cast<std::size_t>(r)] < 0) id[static_cast<std::size_t>(r)] = count++;
+    component[static_cast<std::size_t>(v)] = id[static_cast<std::size_t>(r)];
+  }
+  return count;
+}
+
 }  // namespace sd

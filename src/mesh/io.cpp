@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <cmath>
 #include <bit>
+#include <cctype>
 #include <charconv>
 #include <cstring>
 #include <fstream>
@@ -103,6 +104,12 @@ Mesh read_off(const fs::path& path) {
 }
 
 Mesh read_ply_mesh(const fs::path& path) {
+  VertexAttributes unused;
+  return read_ply_mesh(path, unused);
+}
+
+Mesh read_ply_mesh(const fs::path& path, VertexAttributes& attributes) {
+  attributes = {};
   std::ifstream in(path, std::ios::binary);
   if (!in) throw IoError(path.string() + ": cannot open");
   const PlyHeader h = read_ply_header(in, path);
@@ -134,6 +141,7 @@ Mesh read_ply_mesh(const fs::path& path) {
       fail(path, "element '" + e.name + "' declares " + std::to_string(e.count) + " items, more than the file holds");
     const bool is_vertex = e.name == "vertex", is_face = e.name == "face";
     int axis_of[3] = {-1, -1, -1};
+    std::vector<int> column_of(e.props.size(), -1);  // vertex property → attribute column
     if (is_vertex) {
       for (std::size_t k = 0; k < e.props.size(); ++k)
         for (int a = 0; a < 3; ++a)
@@ -141,6 +149,13 @@ Mesh read_ply_mesh(const fs::path& path) {
       if (axis_of[0] < 0 || axis_of[1] < 0 || axis_of[2] < 0) fail(path, "vertex element lacks x, y or z");
       nv = static_cast<long>(e.count);
       vs.resize(3 * e.count);
+      for (std::size_t k = 0; k < e.props.size(); ++k)
+        if (!e.props[k].is_list && static_cast<int>(k) != axis_of[0] && static_cast<int>(k) != axis_of[1] &&
+            static_cast<int>(k) != axis_of[2]) {
+          column_of[k] = static_cast<int>(attributes.names.size());
+          attributes.names.push_back(e.props[k].name);
+        }
+      attributes.values.resize(static_cast<Eigen::Index>(e.count), static_cast<Eigen::Index>(attributes.names.size()));
     }
     for (std::uint64_t i = 0; i < e.count; ++i)
       for (std::size_t k = 0; k < e.props.size(); ++k) {
@@ -149,6 +164,7 @@ Mesh read_ply_mesh(const fs::path& path) {
           const double v = value(p.type);
           for (int a = 0; a < 3; ++a)
             if (static_cast<int>(k) == axis_of[a]) vs[3 * i + a] = v;
+          if (column_of[k] >= 0) attributes.values(static_cast<Eigen::Index>(i), column_of[k]) = v;
           continue;
         }
         const double n = value(p.count_type);
@@ -276,6 +292,57 @@ void write_ply_mesh(const fs::path& path, const Mesh& m) {
   for (Eigen::Index i = 0; i < m.V.rows(); ++i) {
     const double p[3] = {m.V(i, 0), m.V(i, 1), m.V(i, 2)};
     f.stream().write(reinterpret_cast<const char*>(p), sizeof p);
+  }
+  for (Eigen::Index i = 0; i < m.F.rows(); ++i) {
+    const unsigned char three = 3;
+    const std::int32_t idx[3] = {m.F(i, 0), m.F(i, 1), m.F(i, 2)};
+    f.stream().write(reinterpret_cast<const char*>(&three), 1);
+    f.stream().write(reinterpret_cast<const char*>(idx), sizeof idx);
+  }
+  f.commit();
+}
+
+void write_ply_mesh(const fs::path& path, const Mesh& m, const Eigen::MatrixX3d& colours, const VertexAttributes& attributes) {
+  if (std::endian::native != std::endian::little) throw IoError("write_ply_mesh: big-endian hosts are not supported");
+  if (colours.rows() != 0 && colours.rows() != m.V.rows())
+    fail(path, std::to_string(colours.rows()) + " colours for " + std::to_string(m.V.rows()) + " vertices");
+  if (attributes.values.rows() != (attributes.names.empty() ? attributes.values.rows() : m.V.rows()) ||
+      attributes.values.cols() != static_cast<Eigen::Index>(attributes.names.size()))
+    fail(path, "the vertex attributes do not match the vertices");
+  for (const std::string& n : attributes.names) {
+    const bool ok = !n.empty() && std::all_of(n.begin(), n.end(), [](char c) {
+      return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.';
+    });
+    if (!ok || n == "x" || n == "y" || n == "z" || (colours.rows() && (n == "red" || n == "green" || n == "blue")))
+      fail(path, "'" + n + "' cannot be a vertex property name");
+  }
+  AtomicFile f(path);
+  f.stream() << "ply\nformat binary_little_endian 1.0\nelement vertex " << m.V.rows()
+             << "\nproperty double x\nproperty double y\nproperty double z\n";
+  if (colours.rows()) f.stream() << "property uchar red\nproperty uchar green\nproperty uchar blue\n";
+  for (const std::string& n : attributes.names) f.stream() << "property " << (n == "label" ? "int " : "float ") << n << "\n";
+  f.stream() << "element face " << m.F.rows() << "\nproperty list uchar int vertex_indices\nend_header\n";
+  std::string row;
+  for (Eigen::Index i = 0; i < m.V.rows(); ++i) {
+    row.clear();
+    const double p[3] = {m.V(i, 0), m.V(i, 1), m.V(i, 2)};
+    row.append(reinterpret_cast<const char*>(p), sizeof p);
+    if (colours.rows())
+      for (int c = 0; c < 3; ++c) {
+        const double v = colours(i, c);
+        row.push_back(static_cast<char>(static_cast<unsigned char>(std::lround(std::clamp(std::isfinite(v) ? v : 0.0, 0.0, 1.0) * 255))));
+      }
+    for (std::size_t k = 0; k < attributes.names.size(); ++k) {
+      const double v = attributes.values(i, static_cast<Eigen::Index>(k));
+      if (attributes.names[k] == "label") {
+        const std::int32_t l = std::isfinite(v) ? static_cast<std::int32_t>(std::lround(std::clamp(v, -2147483648.0, 2147483647.0))) : -1;
+        row.append(reinterpret_cast<const char*>(&l), 4);
+      } else {
+        const float x = static_cast<float>(v);
+        row.append(reinterpret_cast<const char*>(&x), 4);
+      }
+    }
+    f.stream().write(row.data(), static_cast<std::streamsize>(row.size()));
   }
   for (Eigen::Index i = 0; i < m.F.rows(); ++i) {
     const unsigned char three = 3;

@@ -118,3 +118,82 @@ TEST_CASE("pooling recovers a cage signal from its transfer; refusals", "[core][
   CHECK_THROWS_WITH(pool_to_cage(cage, P, values, -1.0), Catch::Contains("zero or positive"));
   CHECK_THROWS_WITH(transfer_labels(cage, std::vector<int>(cage.V.rows(), 5), 3, P), Catch::Contains("outside 0..2"));
 }
+
+TEST_CASE("harmonic fields: linear precision on a planar mesh, the boundary values kept, refusals", "[core][transfer]") {
+  // A jittered planar grid: the cotangent Laplacian vanishes on linear functions of any planar
+  // triangulation, so the harmonic extension of a linear boundary function is that function.
+  const int n = 12;
+  Rng rng(17);
+  std::vector<double> xyz;
+  std::vector<int> tris, fixed;
+  std::vector<double> values;
+  auto linear = [](double x, double y) { return 2 * x - 3 * y + 1; };
+  for (int j = 0; j <= n; ++j)
+    for (int i = 0; i <= n; ++i) {
+      double x = i / double(n), y = j / double(n);
+      const bool boundary = i == 0 || j == 0 || i == n || j == n;
+      if (!boundary) x += rng.uniform(-0.3, 0.3) / n, y += rng.uniform(-0.3, 0.3) / n;
+      xyz.insert(xyz.end(), {x, y, 0.0});
+      if (boundary) fixed.push_back(j * (n + 1) + i), values.push_back(linear(x, y));
+    }
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      const int a = j * (n + 1) + i, b = a + 1, c = a + n + 1, d = c + 1;
+      tris.insert(tris.end(), {a, b, d, a, d, c});
+    }
+  const Mesh plane = mesh_from_lists(xyz, tris);
+  const Eigen::VectorXd f = harmonic_field(plane, fixed, values);
+  for (Eigen::Index v = 0; v < plane.V.rows(); ++v) CHECK(f(v) == Approx(linear(plane.V(v, 0), plane.V(v, 1))).margin(1e-10));
+
+  // On a closed cage: 0 and 1 at the extremes, values within [0, 1], and growing with height on
+  // the whole (a field that ignored the shape, or the constraints, would not).
+  const Mesh cage = test::sphere_cage(0.35);
+  const Eigen::VectorXd h = harmonic_height(cage, Eigen::Vector3d::UnitY());
+  Eigen::Index lo = 0, hi = 0;
+  cage.V.col(1).minCoeff(&lo);
+  cage.V.col(1).maxCoeff(&hi);
+  CHECK(h(lo) == 0.0);
+  CHECK(h(hi) == 1.0);
+  CHECK(h.minCoeff() >= 0.0);
+  CHECK(h.maxCoeff() <= 1.0);
+  const Eigen::VectorXd y = cage.V.col(1);
+  const double corr = ((h.array() - h.mean()) * (y.array() - y.mean())).sum() /
+                      std::sqrt((h.array() - h.mean()).square().sum() * (y.array() - y.mean()).square().sum());
+  CHECK(corr > 0.9);
+  // Interior vertices are strictly between: the field is not a step.
+  CHECK((h.array() > 0.05 && h.array() < 0.95).count() > cage.V.rows() / 2);
+
+  const std::vector<int> bands = field_bands(h, 3);
+  CHECK(bands[static_cast<std::size_t>(lo)] == 0);
+  CHECK(bands[static_cast<std::size_t>(hi)] == 2);
+  for (Eigen::Index v = 0; v < h.size(); ++v) CHECK(bands[static_cast<std::size_t>(v)] == std::min(2, int(std::floor(3 * h(v)))));
+
+  // Two components, constraints on one: the other is undetermined.
+  Mesh two = cage;
+  two.V.conservativeResize(2 * cage.V.rows(), 3);
+  two.V.bottomRows(cage.V.rows()) = cage.V.rowwise() + Eigen::RowVector3d(5, 0, 0);
+  two.F.conservativeResize(2 * cage.F.rows(), 3);
+  two.F.bottomRows(cage.F.rows()) = cage.F.array() + static_cast<int>(cage.V.rows());
+  CHECK_THROWS_AS(harmonic_field(two, {static_cast<int>(lo), static_cast<int>(hi)}, {0.0, 1.0}), InvalidInput);
+  CHECK_THROWS_AS(harmonic_field(cage, {}, {}), InvalidInput);
+  CHECK_THROWS_AS(harmonic_field(cage, {0, 1}, {0.0}), InvalidInput);
+  CHECK_THROWS_AS(harmonic_field(cage, {static_cast<int>(cage.V.rows())}, {0.0}), InvalidInput);
+  CHECK_THROWS_AS(field_bands(h, 0), InvalidInput);
+}
+
+TEST_CASE("harmonic height on a mesh of several components fixes each at its normalized heights", "[core][transfer]") {
+  const Mesh a = test::sphere_cage(0.35);
+  Mesh two = a;
+  // A second sphere, half the size, higher up: it spans heights 2.5..3.5 of the whole -1..3.5.
+  two.V.conservativeResize(2 * a.V.rows(), 3);
+  two.V.bottomRows(a.V.rows()) = (0.5 * a.V).rowwise() + Eigen::RowVector3d(4, 3, 0);
+  two.F.conservativeResize(2 * a.F.rows(), 3);
+  two.F.bottomRows(a.F.rows()) = a.F.array() + static_cast<int>(a.V.rows());
+  const Eigen::VectorXd h = harmonic_height(two, Eigen::Vector3d::UnitY());
+  const double lo = two.V.col(1).minCoeff(), hi = two.V.col(1).maxCoeff();
+  const Eigen::VectorXd second = h.tail(a.V.rows());
+  CHECK(second.minCoeff() == Approx((two.V.col(1).tail(a.V.rows()).minCoeff() - lo) / (hi - lo)).margin(1e-12));
+  CHECK(second.maxCoeff() == Approx(1.0).margin(1e-12));
+  CHECK(h.head(a.V.rows()).minCoeff() == 0.0);
+  CHECK(h.head(a.V.rows()).maxCoeff() == Approx((a.V.col(1).maxCoeff() - lo) / (hi - lo)).margin(1e-12));
+}

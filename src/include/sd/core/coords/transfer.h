@@ -1,5 +1,5 @@
 #pragma once
-/// \file Signal transfer through a cage: CageNet's operator C_VW (Edelstein et al. 2025, seed 001
+/// \file Signal transfer through a cage ([cagenet]): CageNet's operator C_VW (Edelstein et al. 2025, seed 001
 /// §5). A signal known at the cage's vertices (scalars, vectors, one-hot labels) is carried to any
 /// points — a broken "wild" mesh's vertices, a splat scene's centres — by generalized barycentric
 /// coordinates, (C)_ij = λ_j(p_i), and a signal known at the points is pooled back onto the cage.
@@ -38,5 +38,23 @@ std::vector<int> transfer_labels(const Mesh& cage, const std::vector<int>& label
 /// mismatched sizes or a negative weight.
 Eigen::MatrixXd pool_to_cage(const Mesh& cage, const Eigen::MatrixX3d& points, const Eigen::MatrixXd& values,
                              double smoothness = 1e-3, TransferCoords coords = TransferCoords::Mvc);
+
+/// A harmonic scalar field on a surface mesh ([cotan-laplacian]; a signal easy to compute on a clean cage):
+/// Δf = 0 at every free vertex for the cotangent Laplacian (w_ij = ½(cot α + cot β)), f = values[k]
+/// at vertex fixed[k]; solved by sparse Cholesky (Eigen's SimplicialLDLT) on the free vertices.
+/// The maximum principle holds where the weights are positive (no obtuse angles); on other meshes
+/// the field can overshoot its boundary values slightly. Throws InvalidInput for no fixed vertex,
+/// an index out of range, mismatched lists, or a free vertex not connected to a fixed one.
+Eigen::VectorXd harmonic_field(const Mesh& mesh, const std::vector<int>& fixed, const std::vector<double>& values);
+
+/// The harmonic field that is 0 at the vertex lowest along `axis` and 1 at the highest, clamped to
+/// [0, 1] (a smooth "height" on the surface that follows its shape rather than the axis). On a
+/// mesh of several components (a proxy cage of a wild mesh can be), each component's lowest and
+/// highest vertices are fixed at their heights normalized over the whole mesh.
+Eigen::VectorXd harmonic_height(const Mesh& mesh, const Eigen::Vector3d& axis);
+
+/// Labels 0..bands−1 from a field in [0, 1]: floor(bands · f), 1 going to the last band (a
+/// segmentation of the cage into bands along the field). Throws InvalidInput for bands < 1.
+std::vector<int> field_bands(const Eigen::VectorXd& field, int bands);
 
 }  // namespace sd

@@ -4,6 +4,7 @@
 
 #include <cstddef>
 #include <string>
+#include <vector>
 
 namespace sd {
 
@@ -38,6 +39,10 @@ Eigen::MatrixX3d face_normals(const Mesh& mesh);
 Eigen::VectorXd face_areas(const Mesh& mesh);
 /// Area-weighted vertex normals (#V×3, unit; zero for isolated vertices).
 Eigen::MatrixX3d vertex_normals(const Mesh& mesh);
+/// Connected components through shared vertices: `component[v]` for every vertex (an
+/// unreferenced vertex is a component of its own), numbered 0.. in order of each component's
+/// lowest vertex. Returns the number of components. Throws InvalidInput for out-of-range faces.
+int vertex_components(const Mesh& mesh, std::vector<int>& component);
 /// Axis-aligned bounding box of the referenced and unreferenced vertices alike.
 void bounding_box(const Mesh& mesh, Eigen::Vector3d& lo, Eigen::Vector3d& hi);
 

@@ -8,6 +8,8 @@
 #include <sd/core/mesh/mesh.h>
 
 #include <filesystem>
+#include <string>
+#include <vector>
 
 namespace sd {
 
@@ -30,6 +32,18 @@ void write_obj(const std::filesystem::path& path, const Mesh& mesh);
 Mesh read_off(const std::filesystem::path& path);
 Mesh read_ply_mesh(const std::filesystem::path& path);
 Mesh read_stl(const std::filesystem::path& path);
+/// Per-vertex scalar properties of a PLY mesh beyond x, y and z, in file order (#V × names).
+struct VertexAttributes {
+  std::vector<std::string> names;
+  Eigen::MatrixXd values;
+};
+/// read_ply_mesh, also returning the other scalar vertex properties (colours, normals, signals).
+Mesh read_ply_mesh(const std::filesystem::path& path, VertexAttributes& attributes);
+/// Writes a binary PLY with per-vertex colours (`colours` #V × 3 in [0, 1], written as uchar
+/// red green blue; none when empty) and `attributes` (float, or int for a property named "label").
+/// Throws InvalidInput for mismatched row counts or names that are not PLY identifiers.
+void write_ply_mesh(const std::filesystem::path& path, const Mesh& mesh, const Eigen::MatrixX3d& colours,
+                    const VertexAttributes& attributes);
 /// Writers of the same formats (atomic; PLY binary little endian, STL binary).
 void write_off(const std::filesystem::path& path, const Mesh& mesh);
 void write_ply_mesh(const std::filesystem::path& path, const Mesh& mesh);
