@@ -68,7 +68,7 @@ install(TARGETS sd_core sd_splat sd_radiance sd_optim EXPORT splatdeformTargets
 install(DIRECTORY src/include/sd splat/include/sd radiance/include/sd optim/include/sd DESTINATION include)
 install(TARGETS sd_image_oiio LIBRARY DESTINATION lib/splatdeform)
 install(TARGETS splatrender makescene splatsheet cagebuild meshdist splatdeform cageedit nerfeval nerfdata nerftrain
-                nerfrender nerfedit cagefit cagetransfer RUNTIME DESTINATION bin)
+                nerfrender nerfedit cagefit cagetransfer texturetransfer RUNTIME DESTINATION bin)
 install(EXPORT splatdeformTargets NAMESPACE sd:: DESTINATION lib/cmake/splatdeform)
 configure_package_config_file(cmake/splatdeformConfig.cmake.in ${CMAKE_BINARY_DIR}/splatdeformConfig.cmake
                               INSTALL_DESTINATION lib/cmake/splatdeform)

@@ -46,8 +46,9 @@ demo: build
 bench: deps
 	@cmake -S . -B $(BUILD)-native -DCMAKE_BUILD_TYPE=Release -DSD_NATIVE=ON -DSD_BUILD_TESTS=OFF > /dev/null
 	@cmake --build $(BUILD)-native -j$(JOBS) --target splatbench cagebench deformbench makescene nerfdata nerftrain nerfbench editbench \
-	  splatdeform cageedit fitbench
+	  splatdeform cageedit fitbench transferbench
 	@$(BUILD)-native/bin/splatbench
+	@$(BUILD)-native/bin/transferbench
 	@$(BUILD)-native/bin/cagebench
 	@test -f $(BUILD)-native/creature_1m.ply || $(BUILD)-native/bin/makescene scenes/creature.json --gaussians 1000000 \
 	  -o $(BUILD)-native/creature_1m.ply --quiet

@@ -36,6 +36,10 @@ add_library(sd_core
   coords/rotation.cpp
   coords/lattice.cpp
   coords/transfer.cpp
+  texture/textured_mesh.cpp
+  texture/mesh_render.cpp
+  texture/ncz_transfer.cpp
+  texture/character.cpp
   polygon/polygon.cpp
   polygon/cage.cpp
   polygon/cage_exact.cpp

@@ -37,6 +37,7 @@ sd_test_suite(test_core
   core/test_nested.cpp
   core/test_lattice.cpp
   core/test_transfer.cpp
+  core/test_ncz_transfer.cpp
   core/test_image_metrics.cpp)
 # CGAL (exact QP solver, exact predicates) only in the test translation units that check against it.
 target_link_libraries(test_core PRIVATE CGAL::CGAL)
@@ -70,9 +71,9 @@ target_link_libraries(test_radiance PRIVATE sd::radiance)
 sd_test_suite(test_optim optim/test_arap.cpp optim/test_boundary.cpp optim/test_silhouette_fit.cpp)
 target_link_libraries(test_optim PRIVATE sd::optim)
 
-sd_test_suite(test_tools tools/test_tools.cpp tools/test_support.cpp tools/test_html.cpp tools/test_cagetransfer.cpp)
+sd_test_suite(test_tools tools/test_tools.cpp tools/test_support.cpp tools/test_html.cpp tools/test_cagetransfer.cpp tools/test_texturetransfer.cpp)
 target_link_libraries(test_tools PRIVATE sd_toolsupport sd::radiance)
-add_dependencies(test_tools splatrender makescene cagebuild splatdeform cageedit nerfdata nerftrain nerfrender nerfeval nerfedit cagefit cagetransfer)
+add_dependencies(test_tools splatrender makescene cagebuild splatdeform cageedit nerfdata nerftrain nerfrender nerfeval nerfedit cagefit cagetransfer texturetransfer)
 
 # The README's Blender round trip with the real Blender (skipped when it is absent).
 sd_test_suite(test_blender tools/test_blender.cpp)

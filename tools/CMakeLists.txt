@@ -10,7 +10,7 @@ set_source_files_properties(support/html_report.cpp PROPERTIES COMPILE_DEFINITIO
                             SD_VIEWER_BUNDLE_BUILD="${CMAKE_SOURCE_DIR}/.node-tools/viewer.bundle.js")
 target_link_libraries(sd_toolsupport PUBLIC sd::splat nlohmann_json::nlohmann_json CLI11::CLI11)
 
-foreach(tool splatrender makescene splatbench splatsheet cagebuild meshdist cagebench splatdeform cageedit deformbench nerfeval cagetransfer)
+foreach(tool splatrender makescene splatbench splatsheet cagebuild meshdist cagebench splatdeform cageedit deformbench nerfeval cagetransfer texturetransfer transferbench)
   add_executable(${tool} ${tool}.cpp)
   target_link_libraries(${tool} PRIVATE sd_toolsupport)
 endforeach()

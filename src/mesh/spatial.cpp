@@ -6,6 +6,7 @@
 #include <embree3/rtcore.h>
 
 #include <cmath>
+#include <limits>
 #include <vector>
 
 namespace sd {
@@ -18,6 +19,16 @@ struct MeshIndex::Impl {
     if (device) rtcReleaseDevice(device);
   }
 };
+
+namespace {
+// One Embree device for the process (creating one costs about a millisecond; devices are
+// thread-safe). Each index holds a reference.
+RTCDevice shared_device() {
+  static RTCDevice device = rtcNewDevice(nullptr);
+  if (device) rtcRetainDevice(device);
+  return device;
+}
+}  // namespace
 
 namespace {
 struct ClosestQuery {
@@ -44,7 +55,7 @@ bool closest_callback(RTCPointQueryFunctionArguments* args) {
 
 MeshIndex::MeshIndex(const Mesh& mesh) : impl_(std::make_unique<Impl>()), mesh_(mesh) {
   if (mesh.F.rows() == 0) throw InvalidInput("MeshIndex: mesh has no faces");
-  impl_->device = rtcNewDevice(nullptr);
+  impl_->device = shared_device();
   if (!impl_->device) throw IoError("MeshIndex: Embree device could not be created");
   impl_->scene = rtcNewScene(impl_->device);
   rtcSetSceneFlags(impl_->scene, RTC_SCENE_FLAG_ROBUST);
@@ -70,13 +81,24 @@ MeshIndex::MeshIndex(const Mesh& mesh) : impl_(std::make_unique<Impl>()), mesh_(
 
 MeshIndex::~MeshIndex() = default;
 
-MeshIndex::Closest MeshIndex::closest_point(const Eigen::Vector3d& p) const {
+MeshIndex::Closest MeshIndex::closest_point(const Eigen::Vector3d& p) const { return closest_point(p, -1); }
+
+MeshIndex::Closest MeshIndex::closest_point(const Eigen::Vector3d& p, int hint_face) const {
   ClosestQuery q{&mesh_, p, {}};
   RTCPointQuery query;
   query.x = static_cast<float>(p.x());
   query.y = static_cast<float>(p.y());
   query.z = static_cast<float>(p.z());
   query.radius = INFINITY;
+  if (hint_face >= 0 && hint_face < mesh_.F.rows()) {
+    // The hint face's distance bounds the answer: start the search there (rounded up in float,
+    // so faces at that distance are still visited).
+    const Eigen::Vector3d c = closest_point_on_triangle(p, mesh_.V.row(mesh_.F(hint_face, 0)), mesh_.V.row(mesh_.F(hint_face, 1)),
+                                                        mesh_.V.row(mesh_.F(hint_face, 2)));
+    q.best = {c, hint_face, (c - p).norm()};
+    query.radius = static_cast<float>(q.best.distance * (1 + 1e-6)) + 4 * std::numeric_limits<float>::epsilon() *
+                                                                        static_cast<float>(p.cwiseAbs().maxCoeff() + q.best.distance);
+  }
   query.time = 0.f;
   RTCPointQueryContext ctx;
   rtcInitPointQueryContext(&ctx);
@@ -106,6 +128,10 @@ void MeshIndex::faces_near(const Eigen::Vector3d& center, double r, std::vector<
 }
 
 MeshIndex::Hit MeshIndex::ray(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double tmax) const {
+  return ray(origin, dir, tmax, 0.0);
+}
+
+MeshIndex::Hit MeshIndex::ray(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double tmax, double tmin) const {
   RTCRayHit rh;
   rh.ray.org_x = static_cast<float>(origin.x());
   rh.ray.org_y = static_cast<float>(origin.y());
@@ -113,7 +139,7 @@ MeshIndex::Hit MeshIndex::ray(const Eigen::Vector3d& origin, const Eigen::Vector
   rh.ray.dir_x = static_cast<float>(dir.x());
   rh.ray.dir_y = static_cast<float>(dir.y());
   rh.ray.dir_z = static_cast<float>(dir.z());
-  rh.ray.tnear = 0.f;
+  rh.ray.tnear = static_cast<float>(tmin);
   rh.ray.tfar = std::isfinite(tmax) ? static_cast<float>(tmax) : INFINITY;
   rh.ray.mask = ~0u;
   rh.ray.flags = 0;

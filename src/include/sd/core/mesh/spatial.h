@@ -27,6 +27,9 @@ class MeshIndex {
   };
   /// Closest point of the mesh surface to p.
   Closest closest_point(const Eigen::Vector3d& p) const;
+  /// The same, the search starting from face `hint_face`'s distance (a face near p, e.g. the
+  /// answer for a neighbouring point, makes the query several times faster; −1 for none).
+  Closest closest_point(const Eigen::Vector3d& p, int hint_face) const;
 
   struct Hit {
     bool hit = false;
@@ -36,6 +39,8 @@ class MeshIndex {
   /// First intersection of the ray origin + t·dir, t in (0, tmax].
   Hit ray(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir,
           double tmax = std::numeric_limits<double>::infinity()) const;
+  /// The same for t in [tmin, tmax] (tmin > 0 steps over the faces at the origin).
+  Hit ray(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double tmax, double tmin) const;
 
   /// Faces whose bounding boxes reach the ball of radius `r` around `center` (a superset of the
   /// faces within `r`), appended to `out`.
