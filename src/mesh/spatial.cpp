@@ -53,13 +53,20 @@ bool closest_callback(RTCPointQueryFunctionArguments* args) {
 }
 }  // namespace
 
-MeshIndex::MeshIndex(const Mesh& mesh) : impl_(std::make_unique<Impl>()), mesh_(mesh) {
+MeshIndex::MeshIndex(const Mesh& mesh) : MeshIndex(mesh, false) {}
+
+MeshIndex::MeshIndex(const Mesh& mesh, bool fast_build) : impl_(std::make_unique<Impl>()), mesh_(mesh) {
   if (mesh.F.rows() == 0) throw InvalidInput("MeshIndex: mesh has no faces");
   impl_->device = shared_device();
   if (!impl_->device) throw IoError("MeshIndex: Embree device could not be created");
   impl_->scene = rtcNewScene(impl_->device);
   rtcSetSceneFlags(impl_->scene, RTC_SCENE_FLAG_ROBUST);
   RTCGeometry geom = rtcNewGeometry(impl_->device, RTC_GEOMETRY_TYPE_TRIANGLE);
+  if (fast_build) {
+    // Embree's Morton builder: several times faster to build, a little slower to traverse.
+    rtcSetSceneBuildQuality(impl_->scene, RTC_BUILD_QUALITY_LOW);
+    rtcSetGeometryBuildQuality(geom, RTC_BUILD_QUALITY_LOW);
+  }
   auto* vb = static_cast<float*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
                                                          3 * sizeof(float), static_cast<std::size_t>(mesh.V.rows())));
   auto* ib = static_cast<unsigned*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,

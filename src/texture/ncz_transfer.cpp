@@ -96,7 +96,7 @@ NczResult NczCage::transfer(const Mesh& target, const NczOptions& o) const {
 
   // Index: the target's BVH and vertex → faces lists.
   const MeshIndex& cage_index = *index_;
-  const MeshIndex self_index(target);
+  const MeshIndex self_index(target, true);
   const Eigen::MatrixX3d& cage_normals = normals_;
   std::vector<int> start(static_cast<std::size_t>(nv) + 1, 0), incident(static_cast<std::size_t>(3 * nf));
   for (Eigen::Index f = 0; f < nf; ++f)

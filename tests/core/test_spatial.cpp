@@ -95,3 +95,27 @@ TEST_CASE("Metro-like distances: zero for identical surfaces, the offset for nes
   CHECK(d.rms() >= d.mean());
   CHECK(d.diagonal == Approx(std::sqrt(3.0) * 1.2).margin(0.05));
 }
+
+TEST_CASE("hinted closest points, fast-built indices and ray start distances give the same answers", "[core][spatial]") {
+  const Mesh m = test::sphere_mesh(0.8, 0.1, 1.2);
+  const MeshIndex idx(m), fast(m, true);
+  Rng rng(5);
+  int hint = -1;
+  for (int k = 0; k < 300; ++k) {
+    const Eigen::Vector3d p(rng.uniform(-2, 2), rng.uniform(-2, 2), rng.uniform(-2, 2));
+    const MeshIndex::Closest a = idx.closest_point(p), b = idx.closest_point(p, hint), c = fast.closest_point(p, k % 7 == 0 ? -1 : hint);
+    CHECK(b.distance == Approx(a.distance).margin(1e-12));
+    CHECK(c.distance == Approx(a.distance).margin(1e-12));
+    // A hint far from p (the previous point's face) bounds the search and does not change it.
+    hint = a.face;
+    const Eigen::Vector3d d = Eigen::Vector3d(rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1)).normalized();
+    const MeshIndex::Hit r = idx.ray(p, d), s = fast.ray(p, d);
+    CHECK(r.hit == s.hit);
+    if (r.hit && s.hit) CHECK(r.t == Approx(s.t).margin(1e-5));
+    // tmin steps over the first hit: the next one is farther, or none.
+    if (r.hit) {
+      const MeshIndex::Hit after = idx.ray(p, d, std::numeric_limits<double>::infinity(), r.t + 1e-6);
+      if (after.hit) CHECK(after.t > r.t);
+    }
+  }
+}

@@ -56,6 +56,13 @@ std::map<std::string, std::vector<std::string>> make_seeds() {
     }
   s["mesh_obj"].push_back("# quads, normals and texture references\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvn 0 0 1\n"
                           "f 1/1/1 2/1/1 3/1/1 4/1/1\nf -4 -3 -2\ng part\nusemtl red\n");
+  s["mesh_textured_obj"].push_back("mtllib m.mtl\nusemtl skin\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvn 0 0 1\n"
+                                   "f 1/1/1 2/2/1 3/3/1 4/1/1\nf -4/-3 -3/-2 -2/-1\nf 1//1 2//1 3//1\n");
+  s["signal_csv"].push_back("# header, then rows\na,b\n1,2\n3,4.5\n-1e3,0\n");
+  s["signal_csv"].push_back("label\n0\n2\n1\n");
+  s["signal_json"].push_back("{\"values\": [[1, 2], [3, 4], [5, 6]], \"names\": [\"a\", \"b\"]}");
+  s["signal_json"].push_back("{\"labels\": [0, 1, 1]}");
+  s["signal_json"].push_back("[0.5, 1.5, 2.5]");
   s["mesh_off"].push_back("OFF\n# comment\n4 2 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n3 0 1 2\n4 0 2 3 1\n");
   s["mesh_ply"].push_back("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
                           "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");

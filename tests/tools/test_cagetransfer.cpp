@@ -329,3 +329,47 @@ TEST_CASE("CageNet's pipeline on the wild truck: cagebuild's proxy cage, bands o
   for (Eigen::Index i = 0; i < m.V.rows(); ++i) sx[static_cast<int>(l(i))] += m.V(i, 0), n[static_cast<int>(l(i))] += 1;
   for (int b = 0; b + 1 < 4; ++b) CHECK(sx[b] / n[b] < sx[b + 1] / n[b + 1]);
 }
+
+TEST_CASE("real data: a harmonic field from bulba's cage to its Gaussians and back", "[tools][transfer][real]") {
+  const fs::path bulba = test::shared_data() / "splats/bulba.ply";
+  if (!fs::exists(bulba)) {
+    WARN("skipped: " << bulba << " not found");
+    return;
+  }
+  test::TempDir d;
+  REQUIRE(run("cagebuild " + bulba.string() + " --vertices 200 -o " + (d / "cage.obj").string() + " --quiet", d.path()).code == 0);
+  const auto r = run("cagetransfer --cage " + (d / "cage.obj").string() + " --harmonic y --target " + bulba.string() + " -o " +
+                         (d / "bulba_field.spz").string() + " --values " + (d / "field.csv").string() + " --cage-out " +
+                         (d / "cage_field.ply").string() + " --report " + (d / "r.json").string() + " --quiet",
+                     d.path());
+  REQUIRE(r.code == 0);
+  const Gaussians g = read_gaussians(bulba);
+  const Signal f = tools::read_signal(d / "field.csv", g.size(), "Gaussians", false);
+  // The field follows the scene's height, and stays in the cage's [0, 1] where the cage holds the
+  // Gaussians (MVC weights are a partition of unity, positive inside a convex-ish cell).
+  const Eigen::VectorXd y = g.means.col(1).cast<double>(), v = f.values.col(0);
+  const double corr = ((v.array() - v.mean()) * (y.array() - y.mean())).sum() /
+                      std::sqrt((v.array() - v.mean()).square().sum() * (y.array() - y.mean()).square().sum());
+  CHECK(std::abs(corr) > 0.8);
+  const auto rep = nlohmann::json::parse(test::read_bytes(d / "r.json"));
+  const long long outside = rep["target"]["outside_cage"];
+  CHECK(outside < g.size() / 20);  // floaters the cage leaves out
+  Eigen::Index in_range = 0;
+  for (Eigen::Index i = 0; i < v.size(); ++i) in_range += v(i) >= -1e-9 && v(i) <= 1 + 1e-9;
+  CHECK(in_range >= 0.95 * v.size());
+  // The coloured scene is the scene with its colour replaced (SPZ: within its quantization).
+  const Gaussians c = read_gaussians(d / "bulba_field.spz");
+  REQUIRE(c.size() == g.size());
+  CHECK((c.means - g.means).cwiseAbs().maxCoeff() < 1e-2f);
+  CHECK(c.sh_degree == g.sh_degree);
+  // Back onto the cage: the pooled field is close to the cage's own.
+  const auto p = run("cagetransfer --cage " + (d / "cage.obj").string() + " --signal " + (d / "field.csv").string() + " --target " +
+                         bulba.string() + " --reverse -o " + (d / "pooled.csv").string() + " --quiet",
+                     d.path());
+  REQUIRE(p.code == 0);
+  const Mesh cage = read_mesh(d / "cage.obj");
+  const Signal pooled = tools::read_signal(d / "pooled.csv", cage.V.rows(), "cage vertices", false);
+  const Eigen::VectorXd h = ply_column(d / "cage_field.ply", "harmonic");
+  const double rms = std::sqrt((pooled.values.col(0) - h).squaredNorm() / h.size());
+  CHECK(rms < 0.1);
+}

@@ -16,6 +16,9 @@ class MeshIndex {
   /// Builds the BVH (Embree works in float; distances are recomputed in double). Throws
   /// InvalidInput for a mesh without faces, IoError if Embree cannot start.
   explicit MeshIndex(const Mesh& mesh);
+  /// With `fast_build`, a BVH built several times faster (Embree's low build quality) and a little
+  /// slower to query: for a mesh queried a few times per vertex and then dropped.
+  MeshIndex(const Mesh& mesh, bool fast_build);
   ~MeshIndex();
   MeshIndex(const MeshIndex&) = delete;
   MeshIndex& operator=(const MeshIndex&) = delete;
