@@ -109,6 +109,9 @@ Eigen::MatrixX3d vertex_colours(const Image* tex, const Eigen::MatrixX2d& uv, co
 
 int make_example(const std::string& dir, bool quiet) {
   const fs::path d(dir);
+  // Never over a user's files: the folder must not hold any of the names written.
+  for (const char* f : {"cage.obj", "cage.mtl", "texture.png", "target.obj", "segments.txt"})
+    if (fs::exists(d / f)) throw InvalidInput((d / f).string() + " exists: --make-example writes into a folder without these files");
   std::error_code ec;
   fs::create_directories(d, ec);
   if (ec) throw IoError(dir + ": cannot create the folder (" + ec.message() + ")");
@@ -256,6 +259,9 @@ int main(int argc, char** argv) {
     rj["segments"] = segs;
     rj["seconds"] = {{"cage", prepared.seconds()}, {"index", r.seconds.index}, {"nearest", r.seconds.nearest}, {"rays", r.seconds.rays},
                      {"segments", r.seconds.segments}, {"transfer", r.seconds.total}, {"naive", naive_seconds}};
+    std::vector<int> codes(r.reason.size());
+    for (std::size_t v = 0; v < codes.size(); ++v) codes[v] = static_cast<int>(r.reason[v]);
+    rj["vertex_labels"] = codes;  // per target vertex, the codes below
     rj["reason_codes"] = {{"0", "valid"}, {"1", "self_hit"}, {"2", "cage_miss"}, {"3", "excluded"}, {"4", "segment_culled"}, {"5", "unreferenced"}};
     rj["written"] = {{"obj", output}, {"mtl", cage.texture.empty() ? "" : mtl_out.string()}, {"ncz", ncz_out}, {"naive", naive}};
 

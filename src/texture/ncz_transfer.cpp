@@ -3,6 +3,8 @@
 #include <sd/core/mesh/spatial.h>
 #include <sd/core/texture/ncz_transfer.h>
 
+#include "near_grid.h"
+
 #include <Eigen/Geometry>
 
 #include <algorithm>
@@ -67,6 +69,7 @@ NczCage::NczCage(const TexturedMesh& cage) : cage_(cage) {
   const auto t0 = Clock::now();
   check_cage(cage);
   index_ = std::make_unique<MeshIndex>(cage.mesh);
+  near_ = std::make_unique<detail::NearGrid>(cage.mesh, *index_, 64);
   normals_ = face_normals(cage.mesh);
   seconds_ = since(t0);
 }
@@ -130,7 +133,7 @@ NczResult NczCage::transfer(const Mesh& target, const NczOptions& o) const {
   for (Eigen::Index v = 0; v < nv; ++v) {
     if (start[static_cast<std::size_t>(v)] == start[static_cast<std::size_t>(v) + 1]) continue;
     const Eigen::Vector3d p = target.V.row(v);
-    const MeshIndex::Closest c = cage_index.closest_point(p, hint);
+    const MeshIndex::Closest c = near_->closest(p, hint);
     hint = c.face;
     near[static_cast<std::size_t>(v)] = {c.face, (p - c.point).dot(cage_normals.row(c.face).transpose()), c.distance, c.point};
   }
@@ -238,7 +241,7 @@ Eigen::MatrixX2d NczCage::naive(const Mesh& target) const {
   Eigen::MatrixX2d uv(target.V.rows(), 2);
   int hint = -1;
   for (Eigen::Index v = 0; v < target.V.rows(); ++v) {
-    const MeshIndex::Closest c = index_->closest_point(target.V.row(v).transpose(), hint);
+    const MeshIndex::Closest c = near_->closest(target.V.row(v).transpose(), hint);
     hint = c.face;
     uv.row(v) = cage_uv(cage_, c.face, c.point).transpose();
   }

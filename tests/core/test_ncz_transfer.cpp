@@ -196,7 +196,7 @@ TEST_CASE("NCZ transfer on the generated character: internal parts, holes, culli
   CHECK(acc_excluded >= 0.9 * valid_before[CharacterPart::Accessory]);
 }
 
-TEST_CASE("the naive baseline textures every internal part with the nearest cage point's UV", "[core][texture]") {
+TEST_CASE("the naive baseline gives every vertex, internal parts included, the nearest cage point's UV", "[core][texture]") {
   const NczCharacter c = make_ncz_character();
   const Eigen::MatrixX2d naive = transfer_texture_naive(c.cage, c.target);
   const NczResult r = transfer_texture_ncz(c.cage, c.target);
@@ -204,9 +204,11 @@ TEST_CASE("the naive baseline textures every internal part with the nearest cage
   int internal = 0;
   for (Eigen::Index v = 0; v < c.target.V.rows(); ++v) {
     const CharacterPart part = c.vertex_part[static_cast<std::size_t>(v)];
-    if (part == CharacterPart::Head || part == CharacterPart::Accessory) continue;
-    ++internal;
-    CHECK_FALSE(r.valid(v));
+    const bool inside = part != CharacterPart::Head && part != CharacterPart::Accessory;
+    internal += inside;
+    if (inside) CHECK_FALSE(r.valid(v));
+    // Every vertex is checked: those near the cage go through the nearest-face grid, the deep
+    // ones through the BVH.
     // Brute force: the nearest points over every cage triangle (ties kept: a point midway between
     // two cage columns has two), and their interpolated UVs; the naive UV is one of them.
     const Eigen::Vector3d p = c.target.V.row(v);

@@ -75,6 +75,8 @@ TEST_CASE("texturetransfer on the generated character: textured OBJ, NCZ labels,
   }
   const auto rep = nlohmann::json::parse(test::read_bytes(d / "r.json"));
   CHECK(rep["vertices"]["valid"] == lib.count(NczReason::Valid));
+  REQUIRE(rep["vertex_labels"].size() == static_cast<std::size_t>(c.target.V.rows()));
+  for (Eigen::Index v = 0; v < c.target.V.rows(); ++v) CHECK(rep["vertex_labels"][static_cast<std::size_t>(v)] == labels(v));
   CHECK(rep["vertices"]["segment_culled"] == lib.count(NczReason::SegmentCulled));
   CHECK(rep["segments"].size() == lib.segments.size());
   CHECK(rep["stages"][2]["removed"] == lib.count(NczReason::SegmentCulled));
@@ -132,6 +134,7 @@ TEST_CASE("texturetransfer refuses bad input with one line naming the file", "[t
     std::string args, expect;
   };
   const std::vector<Case> cases = {
+      {"texturetransfer --make-example " + ex.string(), "cage.obj exists"},
       {"texturetransfer --cage " + (d / "plain.obj").string() + " --target " + (ex / "target.obj").string() + " -o " + (d / "o.obj").string(),
        "plain.obj: face 0 has no texture coordinates"},
       {base + " -o " + (d / "o.obj").string() + " --segments " + (d / "few.txt").string(), "few.txt: 3 labels for the target's"},

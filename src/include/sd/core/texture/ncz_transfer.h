@@ -84,9 +84,15 @@ struct NczResult {
 };
 
 class MeshIndex;
+namespace detail {
+class NearGrid;
+}
 
-/// A source cage prepared once (checked, its BVH and normals built) for any number of targets,
-/// as in the seed's interactive setting where the cage is fixed and targets change.
+/// A source cage prepared once for any number of targets, as in the seed's interactive setting
+/// where the cage is fixed and targets change: checked, its Embree BVH and normals built, and a
+/// 64³ grid of nearest-face candidates over its bounding box (cells within four half-diagonals
+/// of the cage list every face that can be nearest to a point of the cell, so queries there are
+/// exact loops over a few faces; deeper cells ask the BVH). About 0.1–0.2 s for a 1k-face cage.
 class NczCage {
  public:
   /// Throws InvalidInput for a cage without faces or without texture coordinates on every corner.
@@ -106,6 +112,7 @@ class NczCage {
  private:
   const TexturedMesh& cage_;
   std::unique_ptr<MeshIndex> index_;
+  std::unique_ptr<detail::NearGrid> near_;  // nearest-face candidates per grid cell
   Eigen::MatrixX3d normals_;
   double seconds_ = 0;
 };
