@@ -148,7 +148,7 @@ Eigen::VectorXd harmonic_field(const Mesh& mesh, const std::vector<int>& fixed, 
       const double w = 0.5 * u.dot(v) / cr;
       touched[static_cast<std::size_t>(i)] = touched[static_cast<std::size_t>(j)] = 1;
       // w (f_i − f_j)² in the Dirichlet energy: rows of the free vertices.
-      for (const auto [p, q] : {std::pair{i, j}, std::pair{j, i}}) {
+      for (const auto& [p, q] : {std::pair{i, j}, std::pair{j, i}}) {
         const Eigen::Index sp = slot[static_cast<std::size_t>(p)];
         if (sp < 0) continue;
         t.emplace_back(sp, sp, w);
@@ -202,10 +202,16 @@ Eigen::VectorXd harmonic_height(const Mesh& mesh, const Eigen::Vector3d& axis) {
     fixed.push_back(static_cast<int>(v));
     values.push_back(std::clamp((h(v) - hmin) / (hmax - hmin), 0.0, 1.0));
   };
-  for (int c = 0; c < nc; ++c) {
-    fix(lo[static_cast<std::size_t>(c)]);
-    if (hi[static_cast<std::size_t>(c)] != lo[static_cast<std::size_t>(c)]) fix(hi[static_cast<std::size_t>(c)]);
+  // Also every vertex in the lowest and highest 2 % of the range (both feet of a figure, not only
+  // the lower one, start at the bottom).
+  std::vector<char> fixed_already(static_cast<std::size_t>(h.size()), 0);
+  for (Eigen::Index v = 0; v < h.size(); ++v) {
+    const double t = (h(v) - hmin) / (hmax - hmin);
+    if (used[static_cast<std::size_t>(v)] && (t <= 0.02 || t >= 0.98)) fix(v), fixed_already[static_cast<std::size_t>(v)] = 1;
   }
+  for (int c = 0; c < nc; ++c)
+    for (const Eigen::Index v : {lo[static_cast<std::size_t>(c)], hi[static_cast<std::size_t>(c)]})
+      if (!fixed_already[static_cast<std::size_t>(v)]) fix(v), fixed_already[static_cast<std::size_t>(v)] = 1;
   return harmonic_field(mesh, fixed, values).cwiseMax(0.0).cwiseMin(1.0);
 }
 

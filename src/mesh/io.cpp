@@ -283,24 +283,7 @@ void write_off(const fs::path& path, const Mesh& m) {
   f.commit();
 }
 
-void write_ply_mesh(const fs::path& path, const Mesh& m) {
-  if (std::endian::native != std::endian::little) throw IoError("write_ply_mesh: big-endian hosts are not supported");
-  AtomicFile f(path);
-  f.stream() << "ply\nformat binary_little_endian 1.0\nelement vertex " << m.V.rows()
-             << "\nproperty double x\nproperty double y\nproperty double z\nelement face " << m.F.rows()
-             << "\nproperty list uchar int vertex_indices\nend_header\n";
-  for (Eigen::Index i = 0; i < m.V.rows(); ++i) {
-    const double p[3] = {m.V(i, 0), m.V(i, 1), m.V(i, 2)};
-    f.stream().write(reinterpret_cast<const char*>(p), sizeof p);
-  }
-  for (Eigen::Index i = 0; i < m.F.rows(); ++i) {
-    const unsigned char three = 3;
-    const std::int32_t idx[3] = {m.F(i, 0), m.F(i, 1), m.F(i, 2)};
-    f.stream().write(reinterpret_cast<const char*>(&three), 1);
-    f.stream().write(reinterpret_cast<const char*>(idx), sizeof idx);
-  }
-  f.commit();
-}
+void write_ply_mesh(const fs::path& path, const Mesh& m) { write_ply_mesh(path, m, Eigen::MatrixX3d(), VertexAttributes{}); }
 
 void write_ply_mesh(const fs::path& path, const Mesh& m, const Eigen::MatrixX3d& colours, const VertexAttributes& attributes) {
   if (std::endian::native != std::endian::little) throw IoError("write_ply_mesh: big-endian hosts are not supported");

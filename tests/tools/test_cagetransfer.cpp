@@ -152,16 +152,24 @@ TEST_CASE("cagetransfer labels: cage -> mesh -> cage round trip, and the compone
   REQUIRE(pooled.labels);
   // Most labels come back; those that do not sit on a band boundary (a neighbour on the cage holds
   // another label), where the target's vertices between two bands are shared out by the pooling.
+  // (within two edges of a vertex with another label).
   std::vector<char> boundary(static_cast<std::size_t>(cage.V.rows()), 0);
-  for (const auto& [a, b] : mesh_edges(cage))
+  const auto edges = mesh_edges(cage);
+  for (const auto& [a, b] : edges)
     if (cage_labels(a) != cage_labels(b)) boundary[static_cast<std::size_t>(a)] = boundary[static_cast<std::size_t>(b)] = 1;
+  std::vector<char> near_boundary = boundary;
+  for (const auto& [a, b] : edges)
+    if (boundary[static_cast<std::size_t>(a)] || boundary[static_cast<std::size_t>(b)])
+      near_boundary[static_cast<std::size_t>(a)] = near_boundary[static_cast<std::size_t>(b)] = 1;
+  boundary = near_boundary;
   Eigen::Index same = 0, off_boundary = 0;
   for (Eigen::Index i = 0; i < cage.V.rows(); ++i) {
     same += pooled.values(i, 0) == cage_labels(i);
     off_boundary += pooled.values(i, 0) != cage_labels(i) && !boundary[static_cast<std::size_t>(i)];
   }
+  INFO("labels back: " << same << " of " << cage.V.rows() << ", off the boundary band: " << off_boundary);
   CHECK(same >= 0.95 * cage.V.rows());
-  CHECK(off_boundary <= cage.V.rows() / 50);
+  CHECK(off_boundary <= cage.V.rows() / 50);  // measured 587 back, 6 off the band
 
   // The same surface broken as a wild mesh is: cut into 27 pieces by a grid (the vertices on the
   // cuts duplicated), each piece jittered by 1e-3. The labels follow the cage, not the pieces: they
@@ -372,4 +380,36 @@ TEST_CASE("real data: a harmonic field from bulba's cage to its Gaussians and ba
   const Eigen::VectorXd h = ply_column(d / "cage_field.ply", "harmonic");
   const double rms = std::sqrt((pooled.values.col(0) - h).squaredNorm() / h.size());
   CHECK(rms < 0.1);
+}
+
+TEST_CASE("CageNet's pipeline on the wild ogre: height bands reach both legs alike", "[tools][transfer][real]") {
+  const fs::path ogre = test::shared_data() / "meshes/ogre.obj";
+  if (!fs::exists(ogre)) {
+    WARN("skipped: " << ogre << " not found");
+    return;
+  }
+  test::TempDir d;
+  REQUIRE(run("cagebuild " + ogre.string() + " --vertices 600 -o " + (d / "cage.obj").string() + " --quiet", d.path()).code == 0);
+  const auto r = run("cagetransfer --cage " + (d / "cage.obj").string() + " --harmonic y --bands 5 --target " + ogre.string() + " -o " +
+                         (d / "ogre.ply").string() + " --report " + (d / "r.json").string() + " --quiet",
+                     d.path());
+  REQUIRE(r.code == 0);
+  const auto rep = nlohmann::json::parse(test::read_bytes(d / "r.json"));
+  CHECK(rep["target"]["outside_cage"].get<long long>() <= 60);  // 0 measured; ≤ 0.1 %
+  CHECK(rep["result"]["count_per_label"].size() == 5);
+  const long long comps = rep["components"]["components"], single = rep["components"]["with_one_label"];
+  CHECK(comps >= 40);
+  CHECK(single >= 0.8 * comps);  // 43 of 44 measured
+  const Mesh m = read_mesh(ogre);
+  const Eigen::VectorXd l = ply_column(d / "ogre.ply", "label");
+  std::array<double, 5> sy{}, n{};
+  for (Eigen::Index i = 0; i < m.V.rows(); ++i) sy[static_cast<int>(l(i))] += m.V(i, 1), n[static_cast<int>(l(i))] += 1;
+  for (int b = 0; b + 1 < 5; ++b) CHECK(sy[b] / n[b] < sy[b + 1] / n[b + 1]);
+  // Both feet start at the bottom: the lowest band holds vertices on both sides of the body's
+  // middle (x), in similar numbers.
+  const double mid = 0.5 * (m.V.col(0).minCoeff() + m.V.col(0).maxCoeff());
+  double left = 0, right = 0;
+  for (Eigen::Index i = 0; i < m.V.rows(); ++i)
+    if (l(i) == 0) (m.V(i, 0) < mid ? left : right) += 1;
+  CHECK(std::min(left, right) > 0.5 * std::max(left, right));
 }

@@ -47,10 +47,11 @@ Eigen::MatrixXd pool_to_cage(const Mesh& cage, const Eigen::MatrixX3d& points, c
 /// an index out of range, mismatched lists, or a free vertex not connected to a fixed one.
 Eigen::VectorXd harmonic_field(const Mesh& mesh, const std::vector<int>& fixed, const std::vector<double>& values);
 
-/// The harmonic field that is 0 at the vertex lowest along `axis` and 1 at the highest, clamped to
-/// [0, 1] (a smooth "height" on the surface that follows its shape rather than the axis). On a
-/// mesh of several components (a proxy cage of a wild mesh can be), each component's lowest and
-/// highest vertices are fixed at their heights normalized over the whole mesh.
+/// A harmonic "height" along `axis`, in [0, 1]: the vertices in the lowest and highest 2 % of the
+/// mesh's range along the axis are fixed at their normalized heights (0 at the lowest vertex, 1 at
+/// the highest), and so are each component's lowest and highest vertices (a proxy cage of a wild
+/// mesh can have several components); the field is harmonic elsewhere, a smooth height that
+/// follows the surface's shape rather than the axis.
 Eigen::VectorXd harmonic_height(const Mesh& mesh, const Eigen::Vector3d& axis);
 
 /// Labels 0..bands−1 from a field in [0, 1]: floor(bands · f), 1 going to the last band (a
