@@ -96,6 +96,7 @@ class NearGrid;
 class NczCage {
  public:
   /// Throws InvalidInput for a cage without faces or without texture coordinates on every corner.
+  /// The cage is referenced, not copied: it must outlive this object.
   explicit NczCage(const TexturedMesh& cage);
   ~NczCage();
   NczCage(const NczCage&) = delete;
