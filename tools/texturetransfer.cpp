@@ -208,8 +208,9 @@ int main(int argc, char** argv) {
     if (!exclude.empty()) o.excluded_cage_faces = excluded_faces(exclude, cage.mesh);
     const NczCage prepared(cage);
     const NczResult r = prepared.transfer(target, o);
+    // The naive baseline only where it is written or shown.
     const auto tn = std::chrono::steady_clock::now();
-    const Eigen::MatrixX2d naive_uv = prepared.naive(target);
+    const Eigen::MatrixX2d naive_uv = naive || !preview.empty() ? prepared.naive(target) : Eigen::MatrixX2d();
     const double naive_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - tn).count();
 
     std::vector<char> valid(static_cast<std::size_t>(target.V.rows()));
@@ -258,7 +259,8 @@ int main(int argc, char** argv) {
                       {"culled", s.culled}});
     rj["segments"] = segs;
     rj["seconds"] = {{"cage", prepared.seconds()}, {"index", r.seconds.index}, {"nearest", r.seconds.nearest}, {"rays", r.seconds.rays},
-                     {"segments", r.seconds.segments}, {"transfer", r.seconds.total}, {"naive", naive_seconds}};
+                     {"segments", r.seconds.segments}, {"transfer", r.seconds.total}};
+    if (naive_uv.rows()) rj["seconds"]["naive"] = naive_seconds;
     std::vector<int> codes(r.reason.size());
     for (std::size_t v = 0; v < codes.size(); ++v) codes[v] = static_cast<int>(r.reason[v]);
     rj["vertex_labels"] = codes;  // per target vertex, the codes below
@@ -272,7 +274,7 @@ int main(int argc, char** argv) {
       const Image* tex = have_texture ? &texture : nullptr;
       MeshShading cage_shading, naive_shading, filtered_shading;
       cage_shading.texture = naive_shading.texture = filtered_shading.texture = tex;
-      const TexturedMesh naive_mesh = textured_target(target, naive_uv, referenced, nullptr);
+      const TexturedMesh naive_mesh = naive ? out : textured_target(target, naive_uv, referenced, nullptr);
       const TexturedMesh filtered = textured_target(target, r.uv, valid, nullptr);
       naive_shading.vertex_colours = vertex_colours(tex, naive_uv, all);
       filtered_shading.vertex_colours = vertex_colours(tex, r.uv, valid);

@@ -66,7 +66,7 @@ void slab(std::vector<double>& xyz, std::vector<int>& tris, const Eigen::Vector3
         xyz.insert(xyz.end(), {p.x(), p.y(), p.z()});
       }
   auto id = [&](int layer, int i, int j) { return base + layer * (n + 1) * (n + 1) + i * (n + 1) + j; };
-  // (s, u) with m outward is right-handed when m = s × u... orientation fixed below by the outer grid.
+  // Faces are listed counter-clockwise for a right-handed (s, u, m); flipped otherwise.
   const bool flip = m.dot(s.cross(u)) < 0;
   auto tri = [&](int a, int b, int c) {
     if (flip) std::swap(b, c);
@@ -134,10 +134,10 @@ NczCharacter make_ncz_character(const NczCharacterOptions& o) {
   std::vector<int> tris;
   std::vector<CharacterPart> vpart;
   std::vector<int> fpart;
-  auto close_part = [&](CharacterPart p, std::size_t v0, std::size_t f0) {
+  // Marks the vertices and faces added since the last call as part p.
+  auto close_part = [&](CharacterPart p) {
     vpart.resize(xyz.size() / 3, p);
     fpart.resize(tris.size() / 3, static_cast<int>(p));
-    (void)v0, (void)f0;
   };
   auto append_sphere = [&](const Sphere& s, const Eigen::Vector3d& centre, CharacterPart p) {
     // Only the vertices a face uses (a hole leaves some unused).
@@ -149,7 +149,7 @@ NczCharacter make_ncz_character(const NczCharacterOptions& o) {
       xyz.insert(xyz.end(), {s.xyz[3 * v] + centre.x(), s.xyz[3 * v + 1] + centre.y(), s.xyz[3 * v + 2] + centre.z()});
     }
     for (const int t : s.tris) tris.push_back(id[static_cast<std::size_t>(t)]);
-    close_part(p, 0, 0);
+    close_part(p);
   };
   append_sphere(lat_long(0.96, o.head_rings, {{c.mouth, c.mouth_head_degrees}}), Eigen::Vector3d::Zero(), CharacterPart::Head);
   append_sphere(lat_long(0.55, std::max(6, o.head_rings / 4), {}), Eigen::Vector3d::Zero(), CharacterPart::Skull);
@@ -160,17 +160,17 @@ NczCharacter make_ncz_character(const NczCharacterOptions& o) {
   const double deg = M_PI / 180;
   const int n = o.part_steps;
   slab(xyz, tris, c.mouth, mouth_right, mouth_up, 0.86, 0.92, -19 * deg, 19 * deg, -3 * deg, 3 * deg, n);
-  close_part(CharacterPart::Teeth, 0, 0);
+  close_part(CharacterPart::Teeth);
   slab(xyz, tris, c.mouth, mouth_right, mouth_up, 0.79, 0.83, -10 * deg, 10 * deg, -9 * deg, -3.5 * deg, n);
-  close_part(CharacterPart::Tongue, 0, 0);
+  close_part(CharacterPart::Tongue);
   // The mouth bag: an open cup behind the opening, its rim just under the head's surface.
   slab(xyz, tris, c.mouth, mouth_right, mouth_up, 0.75, 0.955, -22 * deg, 22 * deg, -22 * deg, 22 * deg, 2 * n, true);
-  close_part(CharacterPart::MouthBag, 0, 0);
+  close_part(CharacterPart::MouthBag);
   const Eigen::Vector3d acc_up = (Eigen::Vector3d::UnitY() - c.accessory * c.accessory.y()).normalized();
   const Eigen::Vector3d acc_right = acc_up.cross(c.accessory).normalized() * -1;
   slab(xyz, tris, c.accessory, acc_right, acc_up, 0.965, 0.985, -c.accessory_degrees * deg, c.accessory_degrees * deg,
        -c.accessory_degrees * deg, c.accessory_degrees * deg, n);
-  close_part(CharacterPart::Accessory, 0, 0);
+  close_part(CharacterPart::Accessory);
   // Only the vertices a face uses (the mouth bag's open side leaves some unused).
   std::vector<int> id(xyz.size() / 3, -1);
   for (const int t : tris) id[static_cast<std::size_t>(t)] = 0;
