@@ -1,5 +1,6 @@
 # One place that finds every third-party dependency. Package names for Debian 12 are listed in
-# scripts/install-deps.sh; see ../shared/REFERENCE.md §9 for the traps handled here.
+# scripts/install-deps.sh; each Debian 12 packaging trap handled here is explained where it is
+# handled (OpenImageIO's broken CMake config, Catch2 being v2, CGAL's compile cost).
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(Threads REQUIRED)
 find_package(TBB REQUIRED)
@@ -33,5 +34,5 @@ pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET libzip)
 find_package(CGAL 5.5 REQUIRED)
 
 if(SD_BUILD_TESTS)
-  find_package(Catch2 2 REQUIRED)
+  find_package(Catch2 2 REQUIRED)  # Debian 12 ships Catch2 v2: <catch2/catch.hpp>, Catch2::Catch2, Catch.cmake
 endif()

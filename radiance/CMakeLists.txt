@@ -11,6 +11,7 @@ add_library(sd_radiance
   src/nerf.cpp
   src/bounds.cpp
   src/warp.cpp
+  src/edit.cpp
 )
 add_library(sd::radiance ALIAS sd_radiance)
 # The MLP kernels once more for AVX2 + FMA and for AVX-512, chosen at run time (as the

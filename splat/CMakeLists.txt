@@ -1,4 +1,5 @@
-# sd::splat: Gaussian scenes, their file formats (PLY, compressed PLY, SPZ, SOG, .splat), SH, cameras, the tile rasterizer.
+# sd::splat: Gaussian scenes, their file formats (PLY, compressed PLY, SPZ, SOG, .splat), SH, cameras, the tile rasterizer,
+# deformation (cages, lattices, the one transport loop) and edit files (read, check, apply).
 add_library(sd_splat
   src/gaussians.cpp
   src/scene_io.cpp
@@ -16,6 +17,8 @@ add_library(sd_splat
   src/lattice_deform.cpp
   src/splat_cage.cpp
   src/synthetic.cpp
+  src/edit/edit_file.cpp
+  src/edit/apply.cpp
   src/raster_sse2.cpp
   src/raster_avx2.cpp
   src/raster_avx512.cpp
@@ -24,7 +27,7 @@ add_library(sd_splat
 set_source_files_properties(src/raster_avx2.cpp PROPERTIES COMPILE_OPTIONS "-march=x86-64-v3")
 set_source_files_properties(src/raster_avx512.cpp PROPERTIES COMPILE_OPTIONS "-march=x86-64-v4")
 add_library(sd::splat ALIAS sd_splat)
-sd_json_reader(src/camera.cpp src/sog.cpp)
+sd_json_reader(src/camera.cpp src/sog.cpp src/edit/edit_file.cpp)
 target_include_directories(sd_splat PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
 set_target_properties(sd_splat PROPERTIES EXPORT_NAME splat)
 target_link_libraries(sd_splat PUBLIC sd::core TBB::tbb

@@ -26,6 +26,7 @@ add_library(sd_core
   cage/sweep.cpp
   cage/proxy.cpp
   cage/region.cpp
+  cage/region_spec.cpp
   cage/edit.cpp
   coords/check.cpp
   coords/mean_value.cpp
@@ -36,6 +37,7 @@ add_library(sd_core
   coords/rotation.cpp
   coords/lattice.cpp
   coords/transfer.cpp
+  coords/signal.cpp
   texture/textured_mesh.cpp
   texture/mesh_render.cpp
   texture/ncz_transfer.cpp
@@ -45,6 +47,7 @@ add_library(sd_core
   polygon/cage_exact.cpp
 )
 add_library(sd::core ALIAS sd_core)
+sd_json_reader(cage/region_spec.cpp coords/signal.cpp)
 target_include_directories(sd_core PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
 set_target_properties(sd_core PROPERTIES EXPORT_NAME core)
 target_link_libraries(sd_core PUBLIC Eigen3::Eigen TBB::tbb PRIVATE ${CMAKE_DL_LIBS} OpenMeshCore CGAL::CGAL embree nlohmann_json::nlohmann_json ZLIB::ZLIB)

@@ -84,7 +84,7 @@ set_tests_properties(test_blender PROPERTIES LABELS blender)
 sd_test_suite(test_fuzz fuzz/test_replay.cpp fuzz/target.cpp fuzz/seeds.cpp fuzz/fuzz_scene.cpp fuzz/fuzz_mesh.cpp
   fuzz/fuzz_polygon.cpp fuzz/fuzz_cameras.cpp fuzz/fuzz_region.cpp fuzz/fuzz_checkpoint.cpp fuzz/fuzz_binding.cpp fuzz/fuzz_texture.cpp)
 target_include_directories(test_fuzz PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/fuzz)
-target_link_libraries(test_fuzz PRIVATE sd::radiance sd_toolsupport)
+target_link_libraries(test_fuzz PRIVATE sd::radiance)
 
 # The robustness campaign against the real tools (tests/robustness).
 sd_test_suite(test_robustness robustness/test_robustness.cpp)

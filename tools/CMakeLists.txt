@@ -1,10 +1,12 @@
-sd_json_reader(support/spec.cpp support/edit_spec.cpp support/signal.cpp makescene.cpp nerfdata.cpp)
+sd_json_reader(makescene.cpp nerfdata.cpp)
 # GCC sees the replaced operator delete free what the replaced operator new malloc'd: as meant.
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
-  set_property(SOURCE support/memory.cpp APPEND PROPERTY COMPILE_OPTIONS -Wno-mismatched-new-delete)
+  set_property(SOURCE support/failed_allocation.cpp APPEND PROPERTY COMPILE_OPTIONS -Wno-mismatched-new-delete)
 endif()
-add_library(sd_toolsupport STATIC support/progress.cpp support/cli.cpp support/report.cpp support/spec.cpp support/view.cpp support/paths.cpp support/memory.cpp support/edit_spec.cpp support/html_report.cpp support/signal.cpp)
-target_include_directories(sd_toolsupport PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
+add_library(sd_toolsupport STATIC support/progress.cpp support/cli.cpp support/report.cpp support/view.cpp support/paths.cpp support/failed_allocation.cpp support/html_report.cpp)
+# Support headers are included by their path: "support/cli.h" (no folder on the path whose headers
+# could shadow the system's).
+target_include_directories(sd_toolsupport PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 # The --html page's viewer bundle, built by scripts/install-deps.sh --with-node-tools (not committed).
 set_source_files_properties(support/html_report.cpp PROPERTIES COMPILE_DEFINITIONS
                             SD_VIEWER_BUNDLE_BUILD="${CMAKE_SOURCE_DIR}/.node-tools/viewer.bundle.js")

@@ -9,8 +9,8 @@
 #include <sd/splat/splat_cage.h>
 #include <sd/splat/synthetic.h>
 
-#include "cli.h"
-#include "paths.h"
+#include "support/cli.h"
+#include "support/paths.h"
 
 #include <algorithm>
 #include <chrono>

@@ -12,11 +12,12 @@
 #include <cstdio>
 #include <memory>
 
-#include "cli.h"
-#include "paths.h"
-#include "progress.h"
-#include "report.h"
-#include "spec.h"
+#include "support/cli.h"
+#include "support/paths.h"
+#include "support/progress.h"
+#include "support/report.h"
+#include <sd/core/cage/edit.h>
+#include <sd/core/cage/region.h>
 
 namespace fs = std::filesystem;
 using namespace sd;
@@ -240,7 +241,7 @@ int main(int argc, char** argv) {
         // Partial cage ([seed-cage] Fig. 12): cage the selected faces only; the patch is open, so it goes
         // through the proxy, and the guarantees are checked against the patch.
         if (mesh.F.rows() == 0) throw InvalidInput(input + ": no faces");
-        mesh = region_submesh(mesh, select_region(mesh, tools::parse_region(region)));
+        mesh = region_submesh(mesh, select_region(mesh, parse_region(region)));
         bo.proxy = ProxyMode::On;
       }
       built = tools::doing("building the cage of " + input, [&] { return build_cage(mesh, bo); });

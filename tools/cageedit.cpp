@@ -5,9 +5,10 @@
 #include <sd/core/error.h>
 #include <sd/core/mesh/io.h>
 
-#include "cli.h"
-#include "paths.h"
-#include "spec.h"
+#include "support/cli.h"
+#include "support/paths.h"
+#include <sd/core/cage/edit.h>
+#include <sd/core/cage/region.h>
 
 #include <cmath>
 #include <cstdio>
@@ -70,11 +71,11 @@ int main(int argc, char** argv) {
     std::vector<bool> sel(static_cast<std::size_t>(cage.V.rows()), true);
     const EditFrame ef = parse_edit_frame(frame, "--frame");
     for (const auto& r : regions) {
-      const std::vector<bool> s = select_region(cage, region_to_file(tools::parse_region(r), ef));
+      const std::vector<bool> s = select_region(cage, region_to_file(parse_region(r), ef));
       for (std::size_t i = 0; i < sel.size(); ++i) sel[i] = sel[i] && s[i];
     }
     CageEdit e;
-    e.op = tools::parse_edit_op(op);
+    e.op = parse_edit_op(op);
     e.by = tools::parse_vec3(by, "--by");
     e.axis = tools::parse_vec3(axis, "--axis");
     e.along = tools::parse_vec3(along, "--along");

@@ -17,13 +17,14 @@
 #include <functional>
 #include <optional>
 
-#include "cli.h"
-#include "edit_spec.h"
-#include "fit.h"
-#include "paths.h"
-#include "report.h"
-#include "spec.h"
-#include "view.h"
+#include "support/cli.h"
+#include <sd/splat/edit/apply.h>
+#include "support/fit.h"
+#include "support/paths.h"
+#include "support/report.h"
+#include <sd/core/cage/edit.h>
+#include <sd/core/cage/region.h>
+#include "support/view.h"
 
 namespace fs = std::filesystem;
 using namespace sd;
@@ -101,10 +102,10 @@ fs::path edit_cage_path(const fs::path& out, std::size_t k, const char* what) {
 // out, so the file reproduces them exactly), the last edit's target the fitted cage. Scripted
 // targets of the other edits become their edited cages (an animation then interpolates them
 // linearly). Cage files first; the JSON last, atomically.
-void write_fitted_edit(const fs::path& out, const fs::path& scene, const tools::EditSpec& spec, const Mesh& fitted) {
+void write_fitted_edit(const fs::path& out, const fs::path& scene, const EditFile& spec, const Mesh& fitted) {
   nlohmann::json edits = nlohmann::json::array();
   for (std::size_t k = 0; k < spec.edits.size(); ++k) {
-    const tools::EditSpecEntry& e = spec.edits[k];
+    const EditEntry& e = spec.edits[k];
     Mesh target = e.inner;
     target.V = k + 1 == spec.edits.size() ? fitted.V : e.target;
     write_mesh(edit_cage_path(out, k, "inner"), e.inner);
@@ -118,7 +119,7 @@ void write_fitted_edit(const fs::path& out, const fs::path& scene, const tools::
                      {"coords", e.options.coords == Coords::Mvc ? "mvc" : "green"}});
   }
   nlohmann::json render;
-  const tools::EditSpecRender& r = spec.render;
+  const EditRender& r = spec.render;
   if (r.cameras)
     render["cameras"] = path_from(out, *r.cameras);
   else
@@ -249,7 +250,7 @@ int main(int argc, char** argv) {
       throw InvalidInput("--sketch needs --view NAME (the camera it was drawn for)");
     if (sketch.empty() && !view_name.empty()) throw InvalidInput("--view goes with --sketch");
     // The cameras first (small): they name the masks, which are inputs no output may replace.
-    std::vector<Camera> cameras = tools::read_camera_file(cameras_path);
+    std::vector<Camera> cameras = read_camera_file(cameras_path);
     const std::vector<std::string> names = tools::unique_frame_names(cameras);
     std::vector<fs::path> mask_paths;
     if (!sketch.empty()) {
@@ -275,7 +276,7 @@ int main(int argc, char** argv) {
     paths.write("-o", out);
     if (!edit_path.empty()) {
       // The fitted edit's cage files, one set per edit, must not replace what the edit file reads.
-      // (Errors in the file are read_edit_spec's to report, below.)
+      // (Errors in the file are read_edit_file's to report, below.)
       const nlohmann::json e = nlohmann::json::parse(read_text_file(edit_path), nullptr, false);
       const std::size_t n = e.is_object() && e.contains("edits") && e["edits"].is_array() ? e["edits"].size() : 0;
       for (std::size_t k = 0; k < n; ++k) {
@@ -305,16 +306,16 @@ int main(int argc, char** argv) {
       scene = tools::doing("reading " + scene_path, [&] { return read_gaussians(scene_path); });
     // With an edit: its last edit's inner cage is fitted, the earlier edits applied to the scene
     // first; the edit's map is linear in its inner cage's vertices (NestedCageMap::bind).
-    std::optional<tools::EditSpec> spec;
+    std::optional<EditFile> spec;
     Mesh cage;
     Gaussians content;  // what the cage moves: the scene, or the field's density Gaussians
     std::optional<CageBinding> binding;
     if (!edit_path.empty()) {
-      const tools::SceneContent part = [&](const fs::path&, const Region& region) {
-        return tools::gaussians_in(field ? occupied_gaussians(*model) : scene, region);
+      const SceneContent part = [&](const fs::path&, const Region& region) {
+        return gaussians_in(field ? occupied_gaussians(*model) : scene, region);
       };
-      spec = tools::doing("reading " + edit_path, [&] { return tools::read_edit_spec(edit_path, part); });
-      const tools::EditSpecEntry& last = spec->edits.back();
+      spec = tools::doing("reading " + edit_path, [&] { return read_edit_file(edit_path, part); });
+      const EditEntry& last = spec->edits.back();
       if (last.options.coords != Coords::Mvc)
         throw InvalidInput(edit_path + ": " + last.where +
                            ".coords: fitting an edit needs mean value coordinates (\"mvc\")");
@@ -325,9 +326,9 @@ int main(int argc, char** argv) {
                 : scene;
       if (content.size() == 0) throw InvalidInput(scene_path + ": the field holds no density (no occupied cell)");
       if (spec->edits.size() > 1) {
-        std::vector<NestedCageMap> earlier = tools::edit_maps(*spec);
+        std::vector<NestedCageMap> earlier = edit_maps(*spec);
         earlier.pop_back();
-        tools::edit_gaussians(content, earlier);
+        edit_gaussians(content, earlier);
       }
       const NestedCageMap rest_map(last.inner, last.inner.V, last.outer, last.options);
       binding = tools::doing("binding the scene to " + last.where,
@@ -355,7 +356,7 @@ int main(int argc, char** argv) {
     if (!fixed.empty()) {
       fo.fixed.assign(static_cast<std::size_t>(cage.V.rows()), false);
       for (const std::string& r : fixed) {
-        const std::vector<bool> s = select_region(cage, tools::parse_region(r));
+        const std::vector<bool> s = select_region(cage, parse_region(r));
         for (std::size_t i = 0; i < s.size(); ++i) fo.fixed[i] = fo.fixed[i] || s[i];
       }
     }
@@ -397,7 +398,7 @@ int main(int argc, char** argv) {
         auto deformed = [&](const Eigen::MatrixX3d& V) {
           Gaussians g = scene;
           if (spec) {
-            tools::edit_gaussians(g, tools::maps_with_last(*spec, V));
+            edit_gaussians(g, tools::maps_with_last(*spec, V));
           } else {
             Mesh t = cage;
             t.V = V;

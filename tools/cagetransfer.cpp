@@ -1,5 +1,5 @@
 // cagetransfer: carry a per-vertex signal from a clean cage to a wild mesh or a splat scene
-// through generalized barycentric coordinates, or pool one back (CageNet's C_VW, seed 001 §5).
+// through generalized barycentric coordinates, or pool one back ([cagenet]).
 #include <sd/core/coords/transfer.h>
 #include <sd/core/error.h>
 #include <sd/core/file.h>
@@ -18,14 +18,13 @@
 #include <map>
 #include <optional>
 
-#include "cli.h"
-#include "paths.h"
-#include "report.h"
-#include "signal.h"
+#include "support/cli.h"
+#include "support/paths.h"
+#include "support/report.h"
+#include <sd/core/coords/signal.h>
 
 namespace fs = std::filesystem;
 using namespace sd;
-using tools::Signal;
 
 namespace {
 
@@ -68,13 +67,13 @@ Signal pool_labels(const Mesh& cage, const Eigen::MatrixX3d& points, const Signa
     pooled.row(v).maxCoeff(&best);
     labels[static_cast<std::size_t>(v)] = static_cast<int>(best);
   }
-  return tools::label_signal(labels, s.classes);
+  return label_signal(labels, s.classes);
 }
 
 // Writes a mesh coloured by a signal (.ply), or the values alone (.csv, .json).
 void write_mesh_signal(const std::string& path, const Mesh& mesh, const Signal& s, const Eigen::MatrixX3d& colours) {
   const std::string ext = lower_extension(path);
-  if (ext == ".csv" || ext == ".json") return tools::write_signal(path, s);
+  if (ext == ".csv" || ext == ".json") return write_signal(path, s);
   if (ext != ".ply")
     throw InvalidInput(path + ": a mesh with a signal is written as .ply (vertex colours and properties), or the values as .csv or .json");
   VertexAttributes a;
@@ -131,7 +130,7 @@ nlohmann::json component_labels(const Mesh& mesh, const Signal& s) {
 int main(int argc, char** argv) {
   CLI::App app{"Carry a per-vertex signal (scalars, vectors, labels) from a clean cage to a mesh's vertices or a splat scene's "
                "centres through generalized barycentric coordinates, or pool one back onto the cage with --reverse "
-               "(CageNet's transfer operator, seed 001 §5)."};
+               "(CageNet's transfer operator, Edelstein et al. 2025)."};
   std::string cage_path, signal_path, target_path, output, values_out, cage_out, report_path, coords_name = "mvc", harmonic, range;
   int bands = 0;
   bool reverse = false, as_labels = false, quiet = false;
@@ -146,7 +145,7 @@ int main(int argc, char** argv) {
                  "instead of --signal: solve a harmonic field on the cage, 0 at its lowest vertex along this axis and 1 at "
                  "its highest (x, y, z, -x, -y, -z or a,b,c)");
   app.add_option("--bands", bands, "with --harmonic: cut the field into this many bands and transfer the band labels")
-      ->check(CLI::Range(1, tools::kMaxClasses));
+      ->check(CLI::Range(1, kMaxClasses));
   app.add_option("--target", target_path, "mesh (.obj .off .ply .stl) or splat scene (.ply .splat .spz .sog)")->required()->check(CLI::ExistingFile);
   app.add_option("-o,--out", output,
                  "output: the target coloured by the signal (mesh: .ply with vertex colours and the signal as properties; "
@@ -228,7 +227,7 @@ int main(int argc, char** argv) {
     const auto tt = std::chrono::steady_clock::now();
     Signal in, out;
     if (reverse) {
-      in = tools::read_signal(signal_path, n, rows_name, as_labels);
+      in = read_signal(signal_path, n, rows_name, as_labels);
       if (smoothness < 0) smoothness = in.labels ? 0.1 : 0.01;
       if (!quiet) std::fprintf(stderr, "cagetransfer: pooling %lld rows of %lld column(s) onto %lld cage vertices\n", static_cast<long long>(n),
                                static_cast<long long>(in.values.cols()), static_cast<long long>(cage.V.rows()));
@@ -243,14 +242,14 @@ int main(int argc, char** argv) {
       if (!harmonic.empty()) {
         const Eigen::VectorXd h = harmonic_height(cage, tools::parse_vec3(harmonic, "--harmonic"));
         if (bands) {
-          in = tools::label_signal(field_bands(h, bands), bands);
+          in = label_signal(field_bands(h, bands), bands);
         } else {
           in.names = {"harmonic"};
           in.values = h;
         }
         rj["harmonic"] = {{"axis", harmonic}, {"bands", bands}};
       } else {
-        in = tools::read_signal(signal_path, cage.V.rows(), "vertices in the cage " + cage_path, as_labels);
+        in = read_signal(signal_path, cage.V.rows(), "vertices in the cage " + cage_path, as_labels);
       }
       if (!quiet) std::fprintf(stderr, "cagetransfer: carrying %lld column(s) from %lld cage vertices to %lld %s\n",
                                static_cast<long long>(in.values.cols()), static_cast<long long>(cage.V.rows()), static_cast<long long>(n),
@@ -258,7 +257,7 @@ int main(int argc, char** argv) {
       if (in.labels) {
         std::vector<int> l(static_cast<std::size_t>(in.values.rows()));
         for (Eigen::Index i = 0; i < in.values.rows(); ++i) l[static_cast<std::size_t>(i)] = static_cast<int>(in.values(i, 0));
-        out = tools::label_signal(transfer_labels(cage, l, in.classes, target.points, coords), in.classes);
+        out = label_signal(transfer_labels(cage, l, in.classes, target.points, coords), in.classes);
       } else {
         out.names = in.names;
         out.values = transfer_to_points(cage, in.values, target.points, coords);
@@ -271,8 +270,8 @@ int main(int argc, char** argv) {
 
     // Colours: the same range for input and output, so both sides read alike.
     double clo = lo, chi = hi;
-    tools::signal_colours(in, clo, chi);
-    const Eigen::MatrixX3d colours = tools::signal_colours(out, clo, chi);
+    signal_colours(in, clo, chi);
+    const Eigen::MatrixX3d colours = signal_colours(out, clo, chi);
     rj["colour_range"] = {clo, chi};
 
     if (reverse) {
@@ -280,7 +279,7 @@ int main(int argc, char** argv) {
     } else if (target.splats) {
       const std::string ext = lower_extension(output);
       if (ext == ".csv" || ext == ".json") {
-        tools::write_signal(output, out);
+        write_signal(output, out);
       } else {
         Gaussians g = std::move(target.gaussians);
         for (Eigen::Index i = 0; i < g.size(); ++i)
@@ -293,9 +292,9 @@ int main(int argc, char** argv) {
       write_mesh_signal(output, target.mesh, out, colours);
       if (out.labels) rj["components"] = component_labels(target.mesh, out);
     }
-    if (!values_out.empty()) tools::write_signal(values_out, out);
+    if (!values_out.empty()) write_signal(values_out, out);
     if (!cage_out.empty()) {
-      write_mesh_signal(cage_out, cage, in, tools::signal_colours(in, clo, chi));
+      write_mesh_signal(cage_out, cage, in, signal_colours(in, clo, chi));
     }
     rj["seconds"] = seconds_since(t0);
     if (!report_path.empty()) tools::write_report(report_path, rj);

@@ -10,8 +10,8 @@
 #include <sd/splat/scene_io.h>
 #include <sd/splat/splat_cage.h>
 
-#include "cli.h"
-#include "paths.h"
+#include "support/cli.h"
+#include "support/paths.h"
 
 #include <sys/resource.h>
 

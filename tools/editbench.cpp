@@ -9,6 +9,7 @@
 #include <sd/core/image/metrics.h>
 #include <sd/core/rng.h>
 #include <sd/radiance/nerf.h>
+#include <sd/radiance/edit.h>
 #include <sd/radiance/warp.h>
 #include <sd/splat/rasterizer.h>
 #include <sd/splat/scene_io.h>
@@ -18,10 +19,10 @@
 #include <cstdio>
 #include <optional>
 
-#include "cli.h"
-#include "edit_spec.h"
-#include "report.h"
-#include "view.h"
+#include "support/cli.h"
+#include <sd/splat/edit/apply.h>
+#include "support/report.h"
+#include "support/view.h"
 
 namespace fs = std::filesystem;
 using namespace sd;
@@ -97,24 +98,24 @@ int main(int argc, char** argv) {
     for (const std::string& file : edits) {
       // (An auto inner cage is built around the field's occupied cells, and the splats get the same maps.)
       std::optional<NerfModel> loaded;  // (loaded once, for the auto cages and the renders)
-      const tools::EditSpec spec = tools::read_edit_spec(file, [&](const fs::path& s, const Region& region) {
+      const EditFile spec = read_edit_file(file, [&](const fs::path& s, const Region& region) {
         if (!loaded) loaded.emplace(NerfModel::load(scene.empty() ? s : fs::path(scene)));
-        return tools::gaussians_in(occupied_gaussians(*loaded), region);
+        return field_content(*loaded, region);
       });
       const fs::path field = scene.empty() ? spec.scene : fs::path(scene);
       const NerfModel m = loaded ? std::move(*loaded) : NerfModel::load(field);
-      const std::vector<Camera> cams = tools::edit_cameras(spec, occupied_points(m));
+      const std::vector<Camera> cams = edit_cameras(spec, occupied_points(m));
       const auto& bg = spec.render.background;
       std::printf("\n%s (%s, %s; field %s; %zu views %dx%d)\n", file.c_str(),
                   spec.edits[0].options.mode == NestedMode::Continuous ? "continuous" : "discrete",
                   spec.edits[0].options.coords == Coords::Mvc ? "mvc" : "green", field.c_str(), cams.size(),
                   cams[0].width, cams[0].height);
       std::vector<Image> exact_images, grid_images;
-      FieldWarp exact(tools::edit_maps(spec));
+      FieldWarp exact = edit_warp(spec);
       auto t = Clock::now();
       const OccupancyGrid occ = edited_occupancy(m, exact);
       const double occ_s = since(t);
-      FieldWarp grid(tools::edit_maps(spec));
+      FieldWarp grid = edit_warp(spec);
       InverseGridOptions go;
       go.resolution = resolution;
       t = Clock::now();
@@ -203,7 +204,7 @@ int main(int argc, char** argv) {
                                     {"exact", 100 * ws.exact / pulled}};
         entry["grid_build_whole_box_seconds"] = whole_s;
         // The same edit with a 200-vertex outer cage (an ellipsoid inside the outer box).
-        const tools::EditSpecEntry& first = spec.edits[0];
+        const EditEntry& first = spec.edits[0];
         const Eigen::Vector3d olo = first.outer.V.colwise().minCoeff().transpose(),
                               ohi = first.outer.V.colwise().maxCoeff().transpose();
         const Mesh round = ellipsoid(0.5 * (olo + ohi), 0.5 * (ohi - olo) * 0.98, 18, 11);
@@ -225,12 +226,12 @@ int main(int argc, char** argv) {
       }
       // Consistency: the same edit on the splats and on the field, from held-out cameras.
       if (!splats.empty() && !cameras.empty()) {
-        std::vector<Camera> test_cams = tools::read_camera_file(cameras);
+        std::vector<Camera> test_cams = read_camera_file(cameras);
         if (test_cams.size() > static_cast<std::size_t>(consistency_views))
           test_cams.resize(static_cast<std::size_t>(consistency_views));
         const Gaussians before = read_gaussians(splats);
         Gaussians after = before;
-        tools::edit_gaussians(after, tools::edit_maps(spec));
+        edit_gaussians(after, edit_maps(spec));
         Rasterizer rast;
         RenderResult out;
         RasterOptions ro;

@@ -22,11 +22,12 @@
 #include <cmath>
 #include <cstdio>
 
-#include "cli.h"
-#include "edit_spec.h"
-#include "fit.h"
-#include "paths.h"
-#include "view.h"
+#include "support/cli.h"
+#include <sd/radiance/edit.h>
+#include <sd/splat/edit/apply.h>
+#include "support/fit.h"
+#include "support/paths.h"
+#include "support/view.h"
 
 namespace fs = std::filesystem;
 using namespace sd;
@@ -64,14 +65,14 @@ double mean(const std::vector<double>& v) {
 nlohmann::json field_case(const std::string& field_path, const std::string& edit_path, const std::string& name,
                 optim::CageFitOptions fo, int views, double elevation, int subdivisions, double sketch_arap, bool orbit, bool sketch) {
   const NerfModel model = NerfModel::load(field_path);
-  const tools::SceneContent part = [&](const fs::path&, const Region& region) {
-    return tools::gaussians_in(occupied_gaussians(model), region);
+  const SceneContent part = [&](const fs::path&, const Region& region) {
+    return field_content(model, region);
   };
-  const tools::EditSpec spec = tools::read_edit_spec(edit_path, part);
-  const tools::EditSpecEntry& last = spec.edits.back();
+  const EditFile spec = read_edit_file(edit_path, part);
+  const EditEntry& last = spec.edits.back();
 
   fo.raster.antialiased = true;
-  const tools::FieldView truth(model, tools::edit_maps(spec)), rest(model, tools::maps_with_last(spec, last.inner.V));
+  const tools::FieldView truth(model, edit_maps(spec)), rest(model, tools::maps_with_last(spec, last.inner.V));
   OrbitOptions oo;
   oo.count = 2 * views;
   oo.width = oo.height = fo.resolution;
@@ -87,14 +88,14 @@ nlohmann::json field_case(const std::string& field_path, const std::string& edit
   if (subdivisions == 0) subdivisions = tools::auto_subdivisions(model, fit_cams, fo.resolution);
   Gaussians content = density_gaussians(model, subdivisions);
   if (spec.edits.size() > 1) {
-    std::vector<NestedCageMap> earlier = tools::edit_maps(spec);
+    std::vector<NestedCageMap> earlier = edit_maps(spec);
     earlier.pop_back();
-    tools::edit_gaussians(content, earlier);
+    edit_gaussians(content, earlier);
   }
   const NestedCageMap rest_map(last.inner, last.inner.V, last.outer, last.options);
   const Eigen::MatrixX3d x = content.means.cast<double>();
   const CageBinding probe = rest_map.bind(x);  // (the fit binds its own copy)
-  const std::vector<NestedCageMap> truth_maps = tools::edit_maps(spec);
+  const std::vector<NestedCageMap> truth_maps = edit_maps(spec);
   const double diag = (x.colwise().maxCoeff() - x.colwise().minCoeff()).norm();
   // How well the density Gaussians stand for the field (at rest, the mask views), and the truth's
   // own det J range at them.

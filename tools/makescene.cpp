@@ -15,10 +15,10 @@
 
 #include <Eigen/Geometry>
 
-#include "cli.h"
-#include "paths.h"
-#include "progress.h"
-#include "report.h"
+#include "support/cli.h"
+#include "support/paths.h"
+#include "support/progress.h"
+#include "support/report.h"
 
 #include <chrono>
 #include <cstdio>

@@ -4,8 +4,8 @@
 #include <sd/core/mesh/distances.h>
 #include <sd/core/mesh/io.h>
 
-#include "cli.h"
-#include "paths.h"
+#include "support/cli.h"
+#include "support/paths.h"
 
 #include <cstdio>
 

@@ -5,9 +5,9 @@
 #include <sd/core/image/metrics.h>
 #include <sd/radiance/nerf.h>
 
-#include "cli.h"
-#include "recipe.h"
-#include "paths.h"
+#include "support/cli.h"
+#include "support/recipe.h"
+#include "support/paths.h"
 
 #include <malloc.h>
 

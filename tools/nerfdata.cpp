@@ -7,9 +7,9 @@
 #include <sd/splat/rasterizer.h>
 #include <sd/splat/scene_io.h>
 
-#include "cli.h"
-#include "paths.h"
-#include "progress.h"
+#include "support/cli.h"
+#include "support/paths.h"
+#include "support/progress.h"
 
 #include <Eigen/Geometry>
 

@@ -3,14 +3,15 @@
 #include <sd/core/error.h>
 #include <sd/core/image/image.h>
 #include <sd/radiance/nerf.h>
+#include <sd/radiance/edit.h>
 #include <sd/radiance/warp.h>
 
-#include "cli.h"
-#include "edit_spec.h"
-#include "html_report.h"
-#include "paths.h"
-#include "progress.h"
-#include "view.h"
+#include "support/cli.h"
+#include <sd/splat/edit/apply.h>
+#include "support/html_report.h"
+#include "support/paths.h"
+#include "support/progress.h"
+#include "support/view.h"
 
 #include <chrono>
 #include <cstdio>
@@ -54,12 +55,12 @@ int main(int argc, char** argv) {
     // Auto inner cages are built around the field's occupied cells in their region.
     // (Loaded once: the field they need is the one rendered below.)
     std::optional<NerfModel> loaded;
-    const tools::SceneContent content = [&](const fs::path& scene, const Region& region) {
+    const SceneContent content = [&](const fs::path& scene, const Region& region) {
       if (scene.extension() != ".ngp") throw InvalidInput("scene: " + scene.string() + " is not a radiance-field checkpoint (.ngp from nerftrain)");
       if (!loaded) loaded.emplace(NerfModel::load(scene));
-      return tools::gaussians_in(occupied_gaussians(*loaded), region);
+      return field_content(*loaded, region);
     };
-    const tools::EditSpec spec = tools::doing("reading " + edit_path, [&] { return tools::read_edit_spec(edit_path, content); });
+    const EditFile spec = tools::doing("reading " + edit_path, [&] { return read_edit_file(edit_path, content); });
     if (spec.scene.extension() != ".ngp")
       throw InvalidInput(edit_path + ": scene: " + spec.scene.string() + " is not a radiance-field checkpoint (.ngp from nerftrain)");
     if (!fs::exists(spec.scene)) throw InvalidInput(edit_path + ": scene: " + spec.scene.string() + ": no such file");
@@ -68,20 +69,13 @@ int main(int argc, char** argv) {
     const auto [first_frame, last_frame] = tools::parse_frame_range(frame_range, frames);
     const bool stills = frame_range.empty();  // a shard renders only its frames
     const NerfModel m = loaded ? std::move(*loaded) : tools::doing("loading " + spec.scene.string(), [&] { return NerfModel::load(spec.scene); });
-    const std::vector<Camera> cams = tools::edit_cameras(spec, occupied_points(m));
+    const std::vector<Camera> cams = edit_cameras(spec, occupied_points(m));
     tools::check_image_memory(cams, spec.render.cameras ? spec.render.cameras->string() : edit_path + " render.cameras");
     tools::PathPlan paths;
     paths.read("edit file", edit_path);
     paths.read("scene", spec.scene);
     if (spec.render.cameras) paths.read("render.cameras", *spec.render.cameras);
-    for (const std::string& n : tools::unique_frame_names(cams)) {
-      if (stills) {
-        paths.write("before image", fs::path(out) / "before" / (n + ".png"));
-        paths.write("after image", fs::path(out) / "after" / (n + ".png"));
-        paths.write("sheet", fs::path(out) / ("sheet_" + n + ".png"));
-      }
-      for (int k = first_frame; k < last_frame; ++k) paths.write("frame", tools::frame_path(out, n, k));
-    }
+    paths.write_views(out, tools::unique_frame_names(cams), stills, first_frame, last_frame);
     paths.write("--report", report_path);
     paths.write("--html", html_path);
     paths.check();
@@ -95,7 +89,7 @@ int main(int argc, char** argv) {
       std::size_t left_box = 0;
     };
     auto edited_at = [&](double t) {
-      FieldWarp warp(tools::edit_maps(spec, t));
+      FieldWarp warp = edit_warp(spec, t);
       const auto t_occ = Clock::now();
       std::size_t left_box = 0;
       OccupancyGrid occ = tools::doing("marking the edited field's occupancy", [&] { return edited_occupancy(m, warp, &left_box); });
@@ -119,7 +113,7 @@ int main(int argc, char** argv) {
       std::unique_ptr<Edited>& current = last_edit;
       frame_list = tools::render_frames(
           [&](int k) -> tools::FrameRenderer {
-            current = edited_at(tools::frame_time(k, frames));
+            current = edited_at(frame_time(k, frames));
             return [&](const Camera& c) { return m.render(c, spec.render.background, 0, &current->warp, &current->occ).rgb; };
           },
           cams, out, first_frame, last_frame, quiet);
@@ -146,7 +140,7 @@ int main(int argc, char** argv) {
           cams, out, quiet);
     nlohmann::json edits = nlohmann::json::array();
     for (std::size_t k = 0; k < spec.edits.size(); ++k) {
-      const tools::EditSpecEntry& e = spec.edits[k];
+      const EditEntry& e = spec.edits[k];
       const WarpStats s = warp.stats(k);
       const double exact = static_cast<double>(s.exact);
       nlohmann::json w = {{"samples_in_reach", s.pulled},

@@ -5,8 +5,8 @@
 #include <sd/core/image/metrics.h>
 #include <sd/splat/camera.h>
 
-#include "cli.h"
-#include "paths.h"
+#include "support/cli.h"
+#include "support/paths.h"
 
 #include <cstdio>
 

@@ -3,10 +3,10 @@
 #include <sd/core/image/image.h>
 #include <sd/radiance/nerf.h>
 
-#include "cli.h"
-#include "paths.h"
-#include "progress.h"
-#include "view.h"
+#include "support/cli.h"
+#include "support/paths.h"
+#include "support/progress.h"
+#include "support/view.h"
 
 #include <cstdio>
 
@@ -42,7 +42,7 @@ int main(int argc, char** argv) {
     const std::array<float, 3> bg = tools::parse_rgb(background);
     std::vector<Camera> cams;
     if (!cameras.empty()) {
-      cams = tools::read_camera_file(cameras);
+      cams = read_camera_file(cameras);
     } else {
       // An orbit around the scene box: its corners stand in for the scene.
       Eigen::Matrix<float, 8, 3, Eigen::RowMajor> corners;

@@ -2,11 +2,11 @@
 #include <sd/core/error.h>
 #include <sd/radiance/nerf.h>
 
-#include "cli.h"
-#include "recipe.h"
-#include "paths.h"
-#include "progress.h"
-#include "view.h"
+#include "support/cli.h"
+#include "support/recipe.h"
+#include "support/paths.h"
+#include "support/progress.h"
+#include "support/view.h"
 
 #include <tbb/global_control.h>
 

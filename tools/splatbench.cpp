@@ -11,7 +11,7 @@
 
 #include <Eigen/Geometry>
 
-#include "cli.h"
+#include "support/cli.h"
 
 #include <algorithm>
 #include <chrono>

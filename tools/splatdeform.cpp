@@ -15,13 +15,13 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
-#include "cli.h"
-#include "edit_spec.h"
-#include "html_report.h"
-#include "paths.h"
-#include "progress.h"
-#include "report.h"
-#include "view.h"
+#include "support/cli.h"
+#include <sd/splat/edit/apply.h>
+#include "support/html_report.h"
+#include "support/paths.h"
+#include "support/progress.h"
+#include "support/report.h"
+#include "support/view.h"
 
 #include <atomic>
 #include <chrono>
@@ -57,11 +57,11 @@ int edit_splats(const std::string& edit_path, std::string scene, const std::stri
   // Auto inner cages are built around the scene's Gaussians in their region.
   // (Read once: the scene they need is the one edited below.)
   std::optional<Gaussians> loaded;
-  const tools::SceneContent content = [&](const fs::path& file_scene, const Region& region) {
+  const SceneContent content = [&](const fs::path& file_scene, const Region& region) {
     if (!loaded) loaded.emplace(read_gaussians(scene.empty() ? file_scene : fs::path(scene)));
-    return tools::gaussians_in(*loaded, region);
+    return gaussians_in(*loaded, region);
   };
-  const tools::EditSpec spec = tools::doing("reading " + edit_path, [&] { return tools::read_edit_spec(edit_path, content); });
+  const EditFile spec = tools::doing("reading " + edit_path, [&] { return read_edit_file(edit_path, content); });
   if (scene.empty()) scene = spec.scene.string();
   if (!is_scene_path(scene))
     throw InvalidInput(edit_path + ": scene: " + scene + " is not a splat scene (.ply, .spz, .sog, .splat); fields are edited with nerfedit");
@@ -75,7 +75,7 @@ int edit_splats(const std::string& edit_path, std::string scene, const std::stri
   if (!out_path.empty() && scene_format_name(out_path).empty())
     throw InvalidInput("-o " + out_path + ": expected a .ply, .compressed.ply, .spz or .splat file");
   std::vector<Camera> file_cams;
-  if (!render_dir.empty() && spec.render.cameras) file_cams = tools::read_camera_file(*spec.render.cameras);
+  if (!render_dir.empty() && spec.render.cameras) file_cams = read_camera_file(*spec.render.cameras);
   {
     tools::PathPlan paths;
     paths.read("edit file", edit_path);
@@ -84,34 +84,20 @@ int edit_splats(const std::string& edit_path, std::string scene, const std::stri
     if (!out_path.empty()) paths.write("-o", out_path);
     paths.write("--report", report_path);
     paths.write("--html", html_path);
-    if (!render_dir.empty()) {
-      std::vector<std::string> names;
-      if (spec.render.cameras) {
-        names = tools::unique_frame_names(file_cams);
-      } else {
-        char name[32];
-        for (int k = 0; k < spec.render.orbit; ++k) std::snprintf(name, sizeof name, "orbit_%03d", k), names.push_back(name);
-      }
-      for (const std::string& n : names) {
-        if (!shard) {
-          paths.write("before image", fs::path(render_dir) / "before" / (n + ".png"));
-          paths.write("after image", fs::path(render_dir) / "after" / (n + ".png"));
-          paths.write("sheet", fs::path(render_dir) / ("sheet_" + n + ".png"));
-        }
-        for (int k = first_frame; k < last_frame; ++k) paths.write("frame", tools::frame_path(render_dir, n, k));
-      }
-    }
+    if (!render_dir.empty())
+      paths.write_views(render_dir, spec.render.cameras ? tools::unique_frame_names(file_cams) : tools::orbit_frame_names(spec.render.orbit),
+                        !shard, first_frame, last_frame);
     paths.check();
   }
   const Gaussians before = loaded ? std::move(*loaded) : tools::doing("reading " + scene, [&] { return read_gaussians(scene); });
   Gaussians g = before;
   const tools::AntialiasChoice mip = tools::choose_antialiasing(aa, spec.render.antialiased, before);
-  const std::vector<tools::EditStep> maps = tools::edit_chain(spec);
+  const std::vector<EditStep> maps = edit_chain(spec);
   const auto t_deform = std::chrono::steady_clock::now();
-  tools::SplatEditStats st;
+  DeformStats st;
   {
     tools::Progress bar("edit", static_cast<std::size_t>(g.size()), quiet, "Gaussians");
-    st = tools::edit_gaussians(g, maps, &bar);
+    st = edit_gaussians(g, maps, [&](std::size_t done, std::size_t) { bar.update(done); });
     bar.finish();
   }
   const double deform_s = since(t_deform);
@@ -127,12 +113,9 @@ int edit_splats(const std::string& edit_path, std::string scene, const std::stri
   if (!render_dir.empty()) {
     std::vector<Camera> cams = file_cams;
     if (!spec.render.cameras) {
-      tools::ViewOptions view;
-      view.width = spec.render.width, view.height = spec.render.height, view.fov = spec.render.fov_deg;
-      view.elevation = spec.render.elevation_deg, view.up = spec.render.up;
       Gaussians::RowsX3f both(before.size() + g.size(), 3);
       both << before.means, g.means;
-      cams = orbit_cameras(both, tools::orbit_options(view, spec.render.orbit));
+      cams = orbit_cameras(both, spec.render.orbit_options());
     }
     RasterOptions ro;
     ro.background = spec.render.background;
@@ -140,7 +123,7 @@ int edit_splats(const std::string& edit_path, std::string scene, const std::stri
     ro.antialiased = mip.antialiased;
     std::vector<std::pair<Mesh, Mesh>> overlay;
     if (cage_overlay)
-      for (const tools::EditSpecEntry& e : spec.edits) {
+      for (const EditEntry& e : spec.edits) {
         Mesh edited = e.inner;
         edited.V = e.target;
         overlay.emplace_back(e.inner, std::move(edited));
@@ -155,7 +138,7 @@ int edit_splats(const std::string& edit_path, std::string scene, const std::stri
       frame_list = tools::render_frames(
           [&](int k) -> tools::FrameRenderer {
             frame = before;
-            tools::edit_gaussians(frame, tools::edit_chain(spec, tools::frame_time(k, frames)), nullptr);
+            edit_gaussians(frame, edit_chain(spec, frame_time(k, frames)));
             return [&](const Camera& c) {
               rasterizer.render(frame, c, ro, out);
               return out.rgb_image();
@@ -189,7 +172,7 @@ int edit_splats(const std::string& edit_path, std::string scene, const std::stri
     page.figures.erase("views");
     page.views = views;
     page.before = &before, page.after = &g;
-    for (const tools::EditSpecEntry& e : spec.edits) {
+    for (const EditEntry& e : spec.edits) {
       Mesh edited = e.inner;
       edited.V = e.target;
       page.cages_before.push_back(e.inner);
@@ -247,14 +230,24 @@ int lattice_deform(const LatticeJob& job) {
     throw InvalidInput("-o " + job.out_path + ": expected a .ply, .compressed.ply, .spz or .splat file");
   const bool render = !job.render_dir.empty();
   if (!job.html_path.empty() && !render) throw InvalidInput("--html shows the before/after renders: give --render-dir DIR");
+  // The cameras are read now: their names are the render images' (an orbit's are known).
+  std::vector<Camera> file_cams;
+  if (render && job.export_path.empty() && !job.cameras_path.empty()) {
+    file_cams = read_camera_file(job.cameras_path);
+    tools::check_image_memory(file_cams, job.cameras_path, 128);  // before and after, and the sheet
+  }
   {
     tools::PathPlan paths;
     paths.read("scene", job.scene);
     paths.read("--lattice-target", job.target_path);
+    paths.read("--cameras", job.cameras_path);
     paths.write("--export-lattice", job.export_path);
     paths.write("-o", job.out_path);
     paths.write("--report", job.report_path);
     paths.write("--html", job.html_path);
+    if (render && job.export_path.empty())
+      paths.write_views(job.render_dir, file_cams.empty() ? tools::orbit_frame_names(job.orbit > 0 ? job.orbit : 4) : tools::unique_frame_names(file_cams),
+                        true);
     paths.check();
   }
   const Gaussians before = tools::doing("reading " + job.scene, [&] { return read_gaussians(job.scene); });
@@ -307,7 +300,7 @@ int lattice_deform(const LatticeJob& job) {
     Gaussians::RowsX3f both(before.size() + g.size(), 3);
     both << before.means, g.means;
     const std::vector<Camera> cams = job.cameras_path.empty() ? orbit_cameras(both, tools::orbit_options(job.view, job.orbit > 0 ? job.orbit : 4))
-                                                              : tools::read_camera_file(job.cameras_path);
+                                                              : file_cams;
     RasterOptions ro;
     ro.background = tools::parse_rgb(job.background);
     ro.threads = job.threads;
@@ -487,7 +480,7 @@ int main(int argc, char** argv) {
     // Every input checked and every output path known before anything is written: the cameras
     // are read now (an orbit's are made after the deformation, but their names are known).
     std::vector<Camera> file_cams;
-    if (!cameras_path.empty()) file_cams = tools::read_camera_file(cameras_path);
+    if (!cameras_path.empty()) file_cams = read_camera_file(cameras_path);
     tools::check_image_memory(file_cams, cameras_path, 128);  // before and after, and the sheet
     {
       tools::PathPlan paths;
@@ -502,20 +495,9 @@ int main(int argc, char** argv) {
       paths.write("--html", html_path);
       if (!cache_exists) paths.write("--bind-cache", bind_cache);
       if (render) {
-        std::vector<std::string> names;
-        if (!cameras_path.empty()) {
-          names = tools::unique_frame_names(file_cams);
-        } else {
-          char name[32];
-          for (int k = 0; k < (orbit > 0 ? orbit : 4); ++k) std::snprintf(name, sizeof name, "orbit_%03d", k), names.push_back(name);
-        }
-        const fs::path dir(render_dir);
-        for (const std::string& n : names) {
-          paths.write("before image", dir / "before" / (n + ".png"));
-          paths.write("after image", dir / "after" / (n + ".png"));
-          paths.write("sheet", dir / ("sheet_" + n + ".png"));
-        }
-        if (cameras_path.empty()) paths.write("the orbit's cameras.json", dir / "cameras.json");
+        paths.write_views(render_dir, !cameras_path.empty() ? tools::unique_frame_names(file_cams) : tools::orbit_frame_names(orbit > 0 ? orbit : 4),
+                          true);
+        if (cameras_path.empty()) paths.write("the orbit's cameras.json", fs::path(render_dir) / "cameras.json");
       }
       paths.check();
     }

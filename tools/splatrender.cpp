@@ -5,10 +5,10 @@
 #include <sd/splat/rasterizer.h>
 #include <sd/splat/scene_io.h>
 
-#include "cli.h"
-#include "paths.h"
-#include "progress.h"
-#include "view.h"
+#include "support/cli.h"
+#include "support/paths.h"
+#include "support/progress.h"
+#include "support/view.h"
 
 #include <chrono>
 #include <cstdio>
@@ -75,7 +75,7 @@ int main(int argc, char** argv) {
       if (g.size() == 0) throw InvalidInput(scene + ": no Gaussians to frame an orbit around (give --cameras)");
       cams = orbit_cameras(g.means, oo);
     } else {
-      cams = tools::read_camera_file(cameras_path);
+      cams = read_camera_file(cameras_path);
     }
 
     // One output file per camera: repeated image names get the camera index appended.

@@ -2,8 +2,8 @@
 #include <sd/core/error.h>
 #include <sd/core/image/image.h>
 
-#include "cli.h"
-#include "paths.h"
+#include "support/cli.h"
+#include "support/paths.h"
 
 #include <sstream>
 

@@ -1,5 +1,5 @@
 // texturetransfer: a textured source cage's UVs onto a target mesh, with non-cosmetic zones
-// (internal parts, regions behind holes, artist exclusions) filtered out ([ncz-transfer], seed 001 §3).
+// (internal parts, regions behind holes, artist exclusions) filtered out ([ncz-transfer]).
 #include <sd/core/cage/region.h>
 #include <sd/core/error.h>
 #include <sd/core/file.h>
@@ -17,10 +17,11 @@
 #include <map>
 #include <sstream>
 
-#include "cli.h"
-#include "paths.h"
-#include "report.h"
-#include "spec.h"
+#include "support/cli.h"
+#include "support/paths.h"
+#include "support/report.h"
+#include <sd/core/cage/edit.h>
+#include <sd/core/cage/region.h>
 
 namespace fs = std::filesystem;
 using namespace sd;
@@ -88,7 +89,7 @@ std::vector<char> excluded_faces(const std::string& spec, const Mesh& cage) {
     }
     return out;
   }
-  const std::vector<bool> in = select_region(cage, tools::parse_region(spec));
+  const std::vector<bool> in = select_region(cage, parse_region(spec));
   for (Eigen::Index f = 0; f < cage.F.rows(); ++f)
     out[static_cast<std::size_t>(f)] = in[static_cast<std::size_t>(cage.F(f, 0))] && in[static_cast<std::size_t>(cage.F(f, 1))] &&
                                        in[static_cast<std::size_t>(cage.F(f, 2))];
@@ -138,7 +139,7 @@ int make_example(const std::string& dir, bool quiet) {
 int main(int argc, char** argv) {
   CLI::App app{"Transfer a textured source cage's UVs onto a target mesh, leaving out non-cosmetic zones: vertices on internal or "
                "occluded geometry, behind holes in the cage, on artist-excluded parts, and segments seen mostly through holes "
-               "(cage-based texture transfer with geometric filtering, seed 001 §3)."};
+               "(cage-based texture transfer with geometric filtering, Zhou et al. 2026)."};
   std::string cage_path, target_path, output, segments, exclude, preview, ncz_out, report_path, example;
   double threshold = NczOptions{}.threshold;
   int views = 3, size = 384;

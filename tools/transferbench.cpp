@@ -15,7 +15,7 @@
 #include <cstdio>
 #include <vector>
 
-#include "cli.h"
+#include "support/cli.h"
 
 using namespace sd;
 using Clock = std::chrono::steady_clock;

@@ -4,7 +4,6 @@
 #include <sd/core/coords/mean_value.h>
 #include <sd/core/error.h>
 #include <sd/splat/cage_deformer.h>
-#include <sd/splat/transport.h>
 
 #include "deform_internal.h"
 
@@ -27,32 +26,22 @@ double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::
 // (js, when not null: J_i Σ_i of each point, Σ_i its covariance before the move; Σ_i where it stays.)
 void apply_binding(Gaussians& g, std::size_t first, const CageBinding& b, const Eigen::MatrixX3d& delta, Outside outside,
                    std::vector<char>& keep, DeformStats& st, std::vector<Eigen::Matrix3d>* js = nullptr) {
-  const std::size_t n = static_cast<std::size_t>(b.points());
-  detail::MoveStats all;
-  std::mutex lock;
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 1024), [&](const tbb::blocked_range<std::size_t>& r) {
-    detail::MoveStats ms;
-    for (std::size_t t = r.begin(); t != r.end(); ++t) {
-      const Eigen::Index ii = static_cast<Eigen::Index>(first + t);
-      const bool is_in = b.inside(static_cast<Eigen::Index>(t)) >= 0.5f;
-      ms.inside += is_in;
-      if (!is_in && outside != Outside::Deform) {
-        keep[first + t] = outside == Outside::Keep;
-        if (js) (*js)[first + t] = covariance(g, ii).cast<double>();
-        continue;
-      }
-      const Eigen::Vector3d x = g.means.row(ii).cast<double>().transpose();
-      Eigen::Vector3d mu;
-      Eigen::Matrix3d J;
-      b.map(static_cast<Eigen::Index>(t), x, delta, mu, &J);
-      if (js) (*js)[first + t] = J * covariance(g, ii).cast<double>();
-      transport_gaussian(g, ii, mu, J);
-      ms.add(J, x, mu);
+  const CentreMap map = [&](Eigen::Index i, const Eigen::Vector3d& x, Eigen::Vector3d& mu, Eigen::Matrix3d& J) {
+    const Eigen::Index t = i - static_cast<Eigen::Index>(first);
+    const bool inside = b.inside(t) >= 0.5f;
+    if (!inside && outside != Outside::Deform) {
+      if (js) (*js)[static_cast<std::size_t>(i)] = covariance(g, i).cast<double>();
+      return false;
     }
-    const std::lock_guard<std::mutex> guard(lock);
-    all.merge(ms);
-  });
-  all.into(st, n, outside);
+    b.map(t, x, delta, mu, &J);
+    if (js) (*js)[static_cast<std::size_t>(i)] = J * covariance(g, i).cast<double>();
+    return inside;
+  };
+  TransportOptions o;
+  o.outside = outside;
+  o.grain = 1024;
+  const std::size_t n = static_cast<std::size_t>(b.points());
+  detail::transport_range(g, first, n, static_cast<std::size_t>(g.size()), [&] { return map; }, o, keep, st);
 }
 }  // namespace
 

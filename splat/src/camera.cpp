@@ -317,6 +317,12 @@ void write_nerf_transforms(const fs::path& path, const std::vector<Camera>& cams
   write_file_atomic(path, root.dump(1) + "\n");
 }
 
+std::string orbit_camera_name(int k) {
+  char name[32];
+  std::snprintf(name, sizeof name, "orbit_%03d", k);
+  return name;
+}
+
 std::vector<Camera> orbit_cameras(const Eigen::Ref<const Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor>>& points,
                                   const OrbitOptions& o) {
   if (points.rows() == 0) throw InvalidInput("orbit_cameras: the scene is empty");
@@ -359,9 +365,7 @@ std::vector<Camera> orbit_cameras(const Eigen::Ref<const Eigen::Matrix<float, Ei
     const Eigen::Vector3d eye = centre + dist * dir;
     Camera c;
     c.id = k;
-    char name[32];
-    std::snprintf(name, sizeof name, "orbit_%03d", k);
-    c.name = name;
+    c.name = orbit_camera_name(k);
     c.width = o.width;
     c.height = o.height;
     c.fx = c.fy = fx;
@@ -370,6 +374,17 @@ std::vector<Camera> orbit_cameras(const Eigen::Ref<const Eigen::Matrix<float, Ei
     c.set_pose(eye, look_at(eye, centre, up));
     cams.push_back(std::move(c));
   }
+  return cams;
+}
+
+std::vector<Camera> read_camera_file(const fs::path& path) {
+  std::vector<Camera> cams;
+  if (path.filename().string().rfind("transforms", 0) == 0) {
+    for (auto& f : read_nerf_transforms(path).frames) cams.push_back(f.camera);
+  } else {
+    cams = read_cameras_json(path);
+  }
+  if (cams.empty()) throw InvalidInput(path.string() + ": no cameras");
   return cams;
 }
 

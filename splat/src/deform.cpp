@@ -19,27 +19,92 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <memory>
 #include <mutex>
 #include <optional>
 #include <vector>
 
 namespace sd {
+namespace {
+
+// Figures of the Gaussians one task moved, merged under a lock.
+struct MoveStats {
+  std::size_t moved = 0, inverted = 0, inside = 0;
+  double det_min = 1e300, det_max = -1e300, disp_max = 0, disp_sum = 0;
+  void add(const Eigen::Matrix3d& J, const Eigen::Vector3d& from, const Eigen::Vector3d& to) {
+    const double d = J.determinant();
+    ++moved;
+    inverted += !(d > 0);
+    det_min = std::min(det_min, d), det_max = std::max(det_max, d);
+    const double m = (to - from).norm();
+    disp_max = std::max(disp_max, m);
+    disp_sum += m;
+  }
+  void merge(const MoveStats& o) {
+    moved += o.moved, inverted += o.inverted, inside += o.inside;
+    det_min = std::min(det_min, o.det_min), det_max = std::max(det_max, o.det_max);
+    disp_max = std::max(disp_max, o.disp_max), disp_sum += o.disp_sum;
+  }
+  // Adds the figures of `n` Gaussians handled (`inside` of them in the map's domain) to `st`:
+  // counts by outside mode, moved statistics (the mean over every call's moved Gaussians),
+  // inverted.
+  void into(DeformStats& st, std::size_t n, Outside outside) const {
+    st.gaussians += n;
+    st.inside += inside;
+    if (outside == Outside::Keep) st.outside_kept += n - inside;
+    if (outside == Outside::Deform) st.outside_deformed += n - inside;
+    if (moved) {
+      const std::size_t before = st.moved;
+      st.det_min = before == 0 ? det_min : std::min(st.det_min, det_min);
+      st.det_max = before == 0 ? det_max : std::max(st.det_max, det_max);
+      st.displacement_mean = (st.displacement_mean * static_cast<double>(before) + disp_sum) / static_cast<double>(before + moved);
+      st.displacement_max = std::max(st.displacement_max, disp_max);
+      st.moved += moved;
+    }
+    st.inverted += inverted;
+  }
+};
+
+}  // namespace
+
 namespace detail {
 
-void MoveStats::into(DeformStats& st, std::size_t n, Outside outside) const {
-  st.gaussians += n;
-  st.inside += inside;
-  if (outside == Outside::Keep) st.outside_kept += n - inside;
-  if (outside == Outside::Deform) st.outside_deformed += n - inside;
-  if (moved) {
-    const std::size_t before = st.moved;
-    st.det_min = before == 0 ? det_min : std::min(st.det_min, det_min);
-    st.det_max = before == 0 ? det_max : std::max(st.det_max, det_max);
-    st.displacement_mean = (st.displacement_mean * static_cast<double>(before) + disp_sum) / static_cast<double>(before + moved);
-    st.displacement_max = std::max(st.displacement_max, disp_max);
-    st.moved += moved;
-  }
-  st.inverted += inverted;
+void transport_range(Gaussians& g, std::size_t first, std::size_t count, std::size_t total,
+                     const std::function<CentreMap()>& map_for_task, const TransportOptions& o, std::vector<char>& keep,
+                     DeformStats& st) {
+  MoveStats all;
+  std::mutex lock, progress_lock;
+  std::atomic<std::size_t> done{0};
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(first, first + count, std::max<std::size_t>(o.grain, 1)),
+                    [&](const tbb::blocked_range<std::size_t>& r) {
+    const CentreMap map = map_for_task();
+    MoveStats ms;
+    for (std::size_t t = r.begin(); t != r.end(); ++t) {
+      const Eigen::Index i = static_cast<Eigen::Index>(t);
+      const Eigen::Vector3d x = g.means.row(i).cast<double>().transpose();
+      Eigen::Vector3d y;
+      Eigen::Matrix3d J;
+      const bool inside = map(i, x, y, J);
+      ms.inside += inside;
+      if (!inside && o.outside != Outside::Deform) {
+        if (o.outside == Outside::Drop) keep[t] = 0;
+        continue;
+      }
+      transport_gaussian(g, i, y, J);
+      ms.add(J, x, y);
+    }
+    {
+      const std::lock_guard<std::mutex> guard(lock);
+      all.merge(ms);
+    }
+    const std::size_t now = done.fetch_add(r.size()) + r.size();
+    if (o.progress) {
+      std::unique_lock<std::mutex> report(progress_lock, std::try_to_lock);
+      if (report.owns_lock()) o.progress(first + now, total);
+    }
+  });
+  if (o.progress) o.progress(first + count, total);
+  all.into(st, count, o.outside);
 }
 
 void count_and_drop(Gaussians& g, const std::vector<char>& keep, DeformStats& st) {
@@ -87,70 +152,68 @@ DeformStats deform_sampled(Gaussians& g, const Mesh& cage, const Mesh& target, c
   if (!(o.axis_step > 0)) throw InvalidInput("deform_gaussians: axis_step must be positive");
   const Eigen::MatrixX3d delta = detail::basis_displacement(cage, target, o.coords);
   const double cage_size = (cage.V.colwise().maxCoeff() - cage.V.colwise().minCoeff()).norm();
-  const std::size_t n = static_cast<std::size_t>(g.size()), nb = static_cast<std::size_t>(delta.rows());
-  std::vector<char> keep(n, 1);
-  detail::MoveStats all;
-  std::mutex lock, progress_lock;
-  std::atomic<std::size_t> done{0};
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 32), [&](const tbb::blocked_range<std::size_t>& r) {
-    MvcEvaluator::Scratch s;
-    GreenEvaluator::Scratch gs;
-    Eigen::VectorXd w0(static_cast<Eigen::Index>(nb)), wp(w0.size()), wm(w0.size());
-    // The coordinates at x (φ then ψ for Green); returns the inside test.
-    auto coords = [&](const Eigen::Vector3d& x, Eigen::VectorXd& w) {
-      return mvc ? mvc->evaluate(x, w.data(), nullptr, s, true) : green->evaluate(x, w.data(), w.data() + cage.V.rows(), gs);
+  const std::size_t n = static_cast<std::size_t>(g.size());
+  const Eigen::Index nb = delta.rows();
+  // Each task's map holds its evaluator scratch and weight vectors.
+  const auto map_for_task = [&]() -> CentreMap {
+    struct Scratch {
+      MvcEvaluator::Scratch s;
+      GreenEvaluator::Scratch gs;
+      Eigen::VectorXd w0, wp, wm;
     };
-    detail::MoveStats ms;
-    for (std::size_t i = r.begin(); i != r.end(); ++i) {
-      const Eigen::Index ii = static_cast<Eigen::Index>(i);
-      const Eigen::Vector3d mu = g.means.row(ii).cast<double>().transpose();
-      const bool inside = coords(mu, w0) >= 0.5;
-      ms.inside += inside;
-      if (!inside && o.outside != Outside::Deform) {
-        keep[i] = o.outside == Outside::Keep;
-        continue;
-      }
-      Eigen::Quaterniond q(g.rotations(ii, 0), g.rotations(ii, 1), g.rotations(ii, 2), g.rotations(ii, 3));
+    auto sc = std::make_shared<Scratch>();
+    sc->w0.resize(nb), sc->wp.resize(nb), sc->wm.resize(nb);
+    return [&, sc](Eigen::Index i, const Eigen::Vector3d& mu, Eigen::Vector3d& mu2, Eigen::Matrix3d& J) {
+      // The coordinates at x (φ then ψ for Green); returns the inside test.
+      auto coords = [&](const Eigen::Vector3d& x, Eigen::VectorXd& w) {
+        return mvc ? mvc->evaluate(x, w.data(), nullptr, sc->s, true) : green->evaluate(x, w.data(), w.data() + cage.V.rows(), sc->gs);
+      };
+      const bool inside = coords(mu, sc->w0) >= 0.5;
+      if (!inside && o.outside != Outside::Deform) return false;
+      Eigen::Quaterniond q(g.rotations(i, 0), g.rotations(i, 1), g.rotations(i, 2), g.rotations(i, 3));
       const Eigen::Matrix3d R = q.normalized().toRotationMatrix();
       // Displacement form: an unchanged cage leaves the Gaussian exactly where it is.
-      const Eigen::Vector3d mu2 = mu + (w0.transpose() * delta).transpose();
+      mu2 = mu + (sc->w0.transpose() * delta).transpose();
       // J·(R e_k) by central differences along axis k, offset axis_step·σ_k (along an axis of
       // zero scale, a log-scale of −inf, the largest axis's offset, or 10⁻⁶ of the cage's size
       // for a point: any offset gives the map's derivative there, a zero one gave 0/0).
-      const double largest = std::exp(static_cast<double>(g.log_scales.row(ii).maxCoeff()));
+      const double largest = std::exp(static_cast<double>(g.log_scales.row(i).maxCoeff()));
       Eigen::Matrix3d JR;
       for (int k = 0; k < 3; ++k) {
-        double sigma = std::exp(static_cast<double>(g.log_scales(ii, k)));
+        double sigma = std::exp(static_cast<double>(g.log_scales(i, k)));
         if (!(sigma > 0)) sigma = largest > 0 ? largest : 1e-6 * cage_size;
         const double h = o.axis_step * sigma;
         const Eigen::Vector3d a = h * R.col(k);
-        coords(mu + a, wp);
-        coords(mu - a, wm);
-        JR.col(k) = R.col(k) + ((wp - wm).transpose() * delta).transpose() / (2 * h);
+        coords(mu + a, sc->wp);
+        coords(mu - a, sc->wm);
+        JR.col(k) = R.col(k) + ((sc->wp - sc->wm).transpose() * delta).transpose() / (2 * h);
       }
-      const Eigen::Matrix3d J = JR * R.transpose();
-      transport_gaussian(g, ii, mu2, J);
-      ms.add(J, mu, mu2);
-    }
-    {
-      const std::lock_guard<std::mutex> guard(lock);
-      all.merge(ms);
-    }
-    const std::size_t now = done.fetch_add(r.size()) + r.size();
-    if (o.progress) {
-      std::unique_lock<std::mutex> report(progress_lock, std::try_to_lock);
-      if (report.owns_lock()) o.progress(now, n);
-    }
-  });
-  if (o.progress) o.progress(n, n);
+      J = JR * R.transpose();
+      return inside;
+    };
+  };
+  TransportOptions to;
+  to.outside = o.outside;
+  to.grain = 32;
+  to.progress = o.progress;
+  std::vector<char> keep(n, 1);
   DeformStats st;
-  all.into(st, n, o.outside);
+  detail::transport_range(g, 0, n, n, map_for_task, to, keep, st);
   detail::count_and_drop(g, keep, st);
   st.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return st;
 }
 
 }  // namespace
+
+DeformStats transport_gaussians(Gaussians& g, const std::function<CentreMap()>& map_for_task, const TransportOptions& o) {
+  const std::size_t n = static_cast<std::size_t>(g.size());
+  std::vector<char> keep(n, 1);
+  DeformStats st;
+  detail::transport_range(g, 0, n, n, map_for_task, o, keep, st);
+  detail::count_and_drop(g, keep, st);
+  return st;
+}
 
 DeformStats deform_gaussians(Gaussians& g, const Mesh& cage, const Mesh& target, const DeformOptions& o) {
   if (o.jacobian == JacobianMode::Sampled) return deform_sampled(g, cage, target, o);

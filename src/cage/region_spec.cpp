@@ -1,17 +1,35 @@
-#include "spec.h"
-
-#include "cli.h"
-
+// Regions and edit operations typed as text (region.h, edit.h); the number lists they share.
+#include <sd/core/cage/edit.h>
+#include <sd/core/cage/region.h>
 #include <sd/core/error.h>
 #include <sd/core/file.h>
+#include <sd/core/parse.h>
 
 #include <nlohmann/json.hpp>
 
+#include <cmath>
 #include <filesystem>
 #include <sstream>
 #include <vector>
 
-namespace sd::tools {
+namespace sd {
+
+std::vector<double> parse_numbers(const std::string& text, const std::string& what) {
+  std::vector<double> v;
+  std::stringstream ss(text);
+  std::string part;
+  while (std::getline(ss, part, ',')) {
+    try {
+      std::size_t used = 0;
+      v.push_back(std::stod(part, &used));
+      if (used != part.size() || !std::isfinite(v.back())) throw std::invalid_argument(part);
+    } catch (const std::exception&) {
+      throw InvalidInput(what + ": '" + part + "' is not a number");
+    }
+  }
+  return v;
+}
+
 namespace {
 Region shape(const std::string& kind, const std::vector<double>& p, const std::string& what) {
   Region r;
@@ -123,4 +141,4 @@ EditOp parse_edit_op(const std::string& s, const std::string& flag) {
   throw InvalidInput(flag + " '" + s + "': expected translate, rotate, scale, bend or twist");
 }
 
-}  // namespace sd::tools
+}  // namespace sd

@@ -1,4 +1,4 @@
-#include "signal.h"
+#include <sd/core/coords/signal.h>
 
 #include <sd/core/error.h>
 #include <sd/core/file.h>
@@ -12,7 +12,7 @@
 #include <limits>
 #include <sstream>
 
-namespace sd::tools {
+namespace sd {
 namespace fs = std::filesystem;
 
 namespace {
@@ -301,4 +301,4 @@ Signal label_signal(const std::vector<int>& labels, int classes) {
   return s;
 }
 
-}  // namespace sd::tools
+}  // namespace sd

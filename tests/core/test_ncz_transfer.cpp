@@ -1,4 +1,4 @@
-// Cage-based texture transfer with NCZ filtering (seed 001 §3): exact UVs where the target lies
+// Cage-based texture transfer with NCZ filtering ([cage-filtering] §3): exact UVs where the target lies
 // on the cage, every internal part NCZ, holes, segment culling, artist exclusions, the naive
 // baseline checked by brute force, and the textured OBJ round trip.
 #include <sd/core/error.h>

@@ -6,13 +6,13 @@ set(SD_FUZZ_TARGETS scene_ply scene_splat scene_spz scene_sog mesh_obj mesh_off 
 
 add_library(sd_fuzz_targets OBJECT target.cpp fuzz_scene.cpp fuzz_mesh.cpp fuzz_polygon.cpp fuzz_cameras.cpp
             fuzz_region.cpp fuzz_checkpoint.cpp fuzz_binding.cpp fuzz_texture.cpp)
-target_link_libraries(sd_fuzz_targets PUBLIC sd::radiance sd_toolsupport)
+target_link_libraries(sd_fuzz_targets PUBLIC sd::radiance)
 
 add_custom_target(fuzzers)
 foreach(t ${SD_FUZZ_TARGETS})
   add_executable(fuzz_${t} EXCLUDE_FROM_ALL fuzz_entry.cpp $<TARGET_OBJECTS:sd_fuzz_targets>)
   target_compile_definitions(fuzz_${t} PRIVATE SD_FUZZ_TARGET_NAME="${t}")
-  target_link_libraries(fuzz_${t} PRIVATE sd::radiance sd_toolsupport)
+  target_link_libraries(fuzz_${t} PRIVATE sd::radiance)
   target_link_options(fuzz_${t} PRIVATE -fsanitize=fuzzer)
   add_dependencies(fuzzers fuzz_${t})
 endforeach()

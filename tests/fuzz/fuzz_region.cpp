@@ -5,7 +5,8 @@
 #include <sd/core/cage/region.h>
 #include <sd/core/mesh/mesh.h>
 
-#include "spec.h"
+#include <sd/core/cage/edit.h>
+#include <sd/core/cage/region.h>
 
 namespace {
 bool run(const std::uint8_t* data, std::size_t size, const char* extension) {
@@ -14,7 +15,7 @@ bool run(const std::uint8_t* data, std::size_t size, const char* extension) {
                                                     1, 2, 6, 1, 6, 5, 2, 3, 7, 2, 7, 6, 3, 0, 4, 3, 4, 7});
   const auto path = sd::fuzz::scratch_file(data, size, extension);
   return sd::fuzz::refusal_ok([&] {
-    const sd::Region r = sd::tools::parse_region("indices:" + path.string());
+    const sd::Region r = sd::parse_region("indices:" + path.string());
     const std::vector<bool> sel = sd::select_region(cube, r);
     sd::fuzz::check(sel.size() == static_cast<std::size_t>(cube.V.rows()), "region: selection of the wrong size");
   });

@@ -4,7 +4,7 @@
 
 #include <sd/core/texture/textured_mesh.h>
 
-#include "signal.h"
+#include <sd/core/coords/signal.h>
 
 #include <cmath>
 
@@ -25,11 +25,11 @@ namespace {
 bool signal(const std::uint8_t* data, std::size_t size, const char* extension) {
   const auto path = sd::fuzz::scratch_file(data, size, extension);
   return sd::fuzz::refusal_ok([&] {
-    const sd::tools::Signal s = sd::tools::read_signal(path, 3, "rows", false);
+    const sd::Signal s = sd::read_signal(path, 3, "rows", false);
     sd::fuzz::check(s.values.rows() == 3 && s.values.cols() > 0, "signal: accepted a wrong row count");
     sd::fuzz::check(s.values.allFinite(), "signal: accepted a non-finite value");
     sd::fuzz::check(static_cast<Eigen::Index>(s.names.size()) == s.values.cols(), "signal: names differ from columns");
-    if (s.labels) sd::fuzz::check(s.classes >= 1 && s.classes <= sd::tools::kMaxClasses && s.values.minCoeff() >= 0, "signal: bad labels");
+    if (s.labels) sd::fuzz::check(s.classes >= 1 && s.classes <= sd::kMaxClasses && s.values.minCoeff() >= 0, "signal: bad labels");
   });
 }
 }  // namespace

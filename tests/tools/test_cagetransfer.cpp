@@ -8,7 +8,7 @@
 #include <sd/splat/scene_io.h>
 
 #include "fixtures.h"
-#include "signal.h"
+#include <sd/core/coords/signal.h>
 
 #include <catch2/catch.hpp>
 #include <nlohmann/json.hpp>
@@ -18,7 +18,6 @@
 #include <set>
 
 using namespace sd;
-using tools::Signal;
 namespace fs = std::filesystem;
 
 namespace {
@@ -69,7 +68,7 @@ TEST_CASE("cagetransfer carries a linear signal from a CSV exactly; JSON and PLY
                      d.path());
   REQUIRE(r.code == 0);
   CHECK(r.err.empty());
-  const Signal v = tools::read_signal(d / "v.csv", target.V.rows(), "vertices", false);
+  const Signal v = read_signal(d / "v.csv", target.V.rows(), "vertices", false);
   REQUIRE(v.names == std::vector<std::string>{"lin", "const"});
   for (Eigen::Index i = 0; i < target.V.rows(); ++i) {
     const Eigen::RowVector3d p = target.V.row(i);
@@ -106,7 +105,7 @@ TEST_CASE("cagetransfer carries a linear signal from a CSV exactly; JSON and PLY
                             (d / "target.obj").string() + " -o " + (d / "out2.csv").string() + " --quiet",
                         d.path());
     REQUIRE(r2.code == 0);
-    const Signal v2 = tools::read_signal(d / "out2.csv", target.V.rows(), "vertices", false);
+    const Signal v2 = read_signal(d / "out2.csv", target.V.rows(), "vertices", false);
     // PLY stores float: the signal is rounded to float before the transfer.
     CHECK((v2.values - v.values).cwiseAbs().maxCoeff() < (std::string(f) == "s.json" ? 1e-12 : 1e-5));
   }
@@ -148,7 +147,7 @@ TEST_CASE("cagetransfer labels: cage -> mesh -> cage round trip, and the compone
                             (d / "target.obj").string() + " --reverse -o " + (d / "pooled.json").string() + " --quiet",
                         d.path());
   REQUIRE(back.code == 0);
-  const Signal pooled = tools::read_signal(d / "pooled.json", cage.V.rows(), "cage vertices", false);
+  const Signal pooled = read_signal(d / "pooled.json", cage.V.rows(), "cage vertices", false);
   REQUIRE(pooled.labels);
   // Most labels come back; those that do not sit on a band boundary (a neighbour on the cage holds
   // another label), where the target's vertices between two bands are shared out by the pooling.
@@ -352,7 +351,7 @@ TEST_CASE("real data: a harmonic field from bulba's cage to its Gaussians and ba
                      d.path());
   REQUIRE(r.code == 0);
   const Gaussians g = read_gaussians(bulba);
-  const Signal f = tools::read_signal(d / "field.csv", g.size(), "Gaussians", false);
+  const Signal f = read_signal(d / "field.csv", g.size(), "Gaussians", false);
   // The field follows the scene's height, and stays in the cage's [0, 1] where the cage holds the
   // Gaussians (MVC weights are a partition of unity, positive inside a convex-ish cell).
   const Eigen::VectorXd y = g.means.col(1).cast<double>(), v = f.values.col(0);
@@ -376,7 +375,7 @@ TEST_CASE("real data: a harmonic field from bulba's cage to its Gaussians and ba
                      d.path());
   REQUIRE(p.code == 0);
   const Mesh cage = read_mesh(d / "cage.obj");
-  const Signal pooled = tools::read_signal(d / "pooled.csv", cage.V.rows(), "cage vertices", false);
+  const Signal pooled = read_signal(d / "pooled.csv", cage.V.rows(), "cage vertices", false);
   const Eigen::VectorXd h = ply_column(d / "cage_field.ply", "harmonic");
   const double rms = std::sqrt((pooled.values.col(0) - h).squaredNorm() / h.size());
   CHECK(rms < 0.1);

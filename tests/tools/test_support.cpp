@@ -4,10 +4,12 @@
 #include <sd/core/error.h>
 #include <sd/core/mesh/implicit.h>
 
-#include "edit_spec.h"
+#include <sd/splat/edit/apply.h>
 #include "fixtures.h"
-#include "spec.h"
-#include "view.h"
+#include <sd/core/cage/edit.h>
+#include <sd/core/cage/region.h>
+#include "support/cli.h"
+#include "support/view.h"
 
 #include <sd/core/file.h>
 #include <sd/core/coords/mean_value.h>
@@ -24,59 +26,59 @@ TEST_CASE("region specifications parse into the regions they name", "[tools][sup
   test::TempDir d;
   const Mesh m = mesh_implicit([](const Eigen::Vector3d& p) { return p.norm() - 0.8; }, Eigen::Vector3d::Constant(-1),
                                Eigen::Vector3d::Constant(1), 0.2);
-  const Region s = tools::parse_region("sphere:0.8,0,0,0.5");
+  const Region s = parse_region("sphere:0.8,0,0,0.5");
   CHECK(s.kind == Region::Kind::Sphere);
   CHECK(s.center == Eigen::Vector3d(0.8, 0, 0));
   CHECK(s.radius == 0.5);
-  const Region b = tools::parse_region("box:0,-1,-1,1,1,1");
+  const Region b = parse_region("box:0,-1,-1,1,1,1");
   CHECK(b.kind == Region::Kind::Box);
   CHECK(b.lo == Eigen::Vector3d(0, -1, -1));
   CHECK(b.hi == Eigen::Vector3d(1, 1, 1));
-  const Region p = tools::parse_region("plane:0,1,0,0.25");
+  const Region p = parse_region("plane:0,1,0,0.25");
   CHECK(p.kind == Region::Kind::Plane);
   CHECK(p.normal == Eigen::Vector3d(0, 1, 0));
   CHECK(p.offset == 0.25);
-  CHECK(tools::parse_region("all").kind == Region::Kind::All);
-  CHECK(tools::parse_region("indices:3,8,12").indices == std::vector<long long>{3, 8, 12});
+  CHECK(parse_region("all").kind == Region::Kind::All);
+  CHECK(parse_region("indices:3,8,12").indices == std::vector<long long>{3, 8, 12});
   test::write_text(d / "idx.txt", "0, 1 2\n3\n");
-  const Region f = tools::parse_region("indices:" + (d / "idx.txt").string());
+  const Region f = parse_region("indices:" + (d / "idx.txt").string());
   CHECK(f.indices == std::vector<long long>{0, 1, 2, 3});
   CHECK(f.name == (d / "idx.txt").string());
   test::write_text(d / "list.json", "[4, 5]");
-  CHECK(tools::parse_region("indices:" + (d / "list.json").string()).indices == std::vector<long long>{4, 5});
+  CHECK(parse_region("indices:" + (d / "list.json").string()).indices == std::vector<long long>{4, 5});
   test::write_text(d / "v.json", R"({"vertices": [6]})");
-  CHECK(tools::parse_region("indices:" + (d / "v.json").string()).indices == std::vector<long long>{6});
+  CHECK(parse_region("indices:" + (d / "v.json").string()).indices == std::vector<long long>{6});
   test::write_text(d / "r.json", R"({"sphere": [0.8, 0, 0, 0.5]})");
-  CHECK(select_region(m, tools::parse_region("indices:" + (d / "r.json").string())) == select_region(m, s));
+  CHECK(select_region(m, parse_region("indices:" + (d / "r.json").string())) == select_region(m, s));
   // Errors name the specification or file and the problem.
-  CHECK_THROWS_WITH(tools::parse_region("sphere:1,2"), Catch::Contains("region 'sphere:1,2': a sphere needs cx,cy,cz,r"));
-  CHECK_THROWS_WITH(tools::parse_region("cone:1,2,3"), Catch::Contains("unknown kind 'cone'"));
-  CHECK_THROWS_WITH(tools::parse_region("box:1,x,3,4,5,6"), Catch::Contains("region 'box:1,x,3,4,5,6': 'x' is not a number"));
-  CHECK_THROWS_WITH(tools::parse_region("sphere:0,0,0,nan"), Catch::Contains("'nan' is not a number"));
-  CHECK_THROWS_WITH(tools::parse_region("sphere"), Catch::Contains("expected KIND:VALUES or all"));
-  CHECK_THROWS_WITH(tools::parse_region("plane:0,0,0,1"), Catch::Contains("plane normal is zero"));
+  CHECK_THROWS_WITH(parse_region("sphere:1,2"), Catch::Contains("region 'sphere:1,2': a sphere needs cx,cy,cz,r"));
+  CHECK_THROWS_WITH(parse_region("cone:1,2,3"), Catch::Contains("unknown kind 'cone'"));
+  CHECK_THROWS_WITH(parse_region("box:1,x,3,4,5,6"), Catch::Contains("region 'box:1,x,3,4,5,6': 'x' is not a number"));
+  CHECK_THROWS_WITH(parse_region("sphere:0,0,0,nan"), Catch::Contains("'nan' is not a number"));
+  CHECK_THROWS_WITH(parse_region("sphere"), Catch::Contains("expected KIND:VALUES or all"));
+  CHECK_THROWS_WITH(parse_region("plane:0,0,0,1"), Catch::Contains("plane normal is zero"));
   test::write_text(d / "bad.txt", "1 2 x9\n");
-  CHECK_THROWS_WITH(tools::parse_region("indices:" + (d / "bad.txt").string()), Catch::Contains("'x9' is not a vertex index"));
+  CHECK_THROWS_WITH(parse_region("indices:" + (d / "bad.txt").string()), Catch::Contains("'x9' is not a vertex index"));
   test::write_text(d / "bad.json", R"({"cone": 1})");
-  CHECK_THROWS_WITH(tools::parse_region("indices:" + (d / "bad.json").string()), Catch::Contains("needs a list, or a 'vertices'"));
+  CHECK_THROWS_WITH(parse_region("indices:" + (d / "bad.json").string()), Catch::Contains("needs a list, or a 'vertices'"));
   // Indices must be integers: a float (or one beyond any integer type) is refused, not cast.
   for (const char* text : {R"({"vertices": [1, 2.5]})", R"([3, 1e300])", R"([-1e19])"}) {
     INFO(text);
     test::write_text(d / "float.json", text);
-    CHECK_THROWS_WITH(tools::parse_region("indices:" + (d / "float.json").string()), Catch::Contains("is not a vertex index"));
+    CHECK_THROWS_WITH(parse_region("indices:" + (d / "float.json").string()), Catch::Contains("is not a vertex index"));
   }
   test::write_text(d / "range.txt", "1 99999\n");
-  CHECK_THROWS_WITH(select_region(m, tools::parse_region("indices:" + (d / "range.txt").string())),
+  CHECK_THROWS_WITH(select_region(m, parse_region("indices:" + (d / "range.txt").string())),
                     Catch::Contains("range.txt: vertex index 99999 out of range"));
 }
 
 TEST_CASE("edit operations parse by name", "[tools][support]") {
-  CHECK(tools::parse_edit_op("translate") == EditOp::Translate);
-  CHECK(tools::parse_edit_op("rotate") == EditOp::Rotate);
-  CHECK(tools::parse_edit_op("scale") == EditOp::Scale);
-  CHECK(tools::parse_edit_op("bend") == EditOp::Bend);
-  CHECK(tools::parse_edit_op("twist") == EditOp::Twist);
-  CHECK_THROWS_WITH(tools::parse_edit_op("shear", "edits[0].op"), Catch::Contains("edits[0].op 'shear': expected translate"));
+  CHECK(parse_edit_op("translate") == EditOp::Translate);
+  CHECK(parse_edit_op("rotate") == EditOp::Rotate);
+  CHECK(parse_edit_op("scale") == EditOp::Scale);
+  CHECK(parse_edit_op("bend") == EditOp::Bend);
+  CHECK(parse_edit_op("twist") == EditOp::Twist);
+  CHECK_THROWS_WITH(parse_edit_op("shear", "edits[0].op"), Catch::Contains("edits[0].op 'shear': expected translate"));
 }
 
 namespace {
@@ -84,7 +86,7 @@ namespace {
 std::string edit_error(const test::TempDir& d, const std::string& text) {
   write_file_atomic(d / "e.json", text);
   try {
-    tools::read_edit_spec(d / "e.json");
+    read_edit_file(d / "e.json");
   } catch (const InvalidInput& e) {
     return e.what();
   }
@@ -112,10 +114,10 @@ TEST_CASE("edit files: cages from files, boxes and offsets, scripted targets, pa
     ],
     "render": {"cameras": {"orbit": 4, "width": 64, "height": 48, "up": "z"}, "background": [0, 0, 0]},
     "frames": 12 })");
-  const tools::EditSpec s = tools::read_edit_spec(d / "sub" / "e.json");
+  const EditFile s = read_edit_file(d / "sub" / "e.json");
   CHECK(s.scene == d / "sub" / ".." / "scene.ply");
   REQUIRE(s.edits.size() == 2);
-  const tools::EditSpecEntry& a = s.edits[0];
+  const EditEntry& a = s.edits[0];
   CHECK(a.name == "lift");
   CHECK(a.where == "edits[0]");
   CHECK(a.outer_rule == "offset");
@@ -131,7 +133,7 @@ TEST_CASE("edit files: cages from files, boxes and offsets, scripted targets, pa
   // The offset cage is the sphere grown by 0.15 × its diagonal (radius 0.5 + 0.15·√3).
   const double grown = 0.5 + 0.15 * (sphere.V.colwise().maxCoeff() - sphere.V.colwise().minCoeff()).norm();
   for (Eigen::Index i = 0; i < a.outer.V.rows(); ++i) CHECK(a.outer.V.row(i).norm() == Approx(grown).epsilon(0.08));
-  const tools::EditSpecEntry& b = s.edits[1];
+  const EditEntry& b = s.edits[1];
   CHECK(b.name == "edits[1]");
   CHECK(b.options.mode == NestedMode::Discrete);
   CHECK(b.options.coords == Coords::Green);
@@ -145,18 +147,18 @@ TEST_CASE("edit files: cages from files, boxes and offsets, scripted targets, pa
   // Animation: halfway, the rotation has turned 10° about its centre (not a blend of the end
   // points, which would shrink the sphere) and the move is half done; the file target is halfway.
   const Eigen::Matrix3d half = Eigen::AngleAxisd(10 * M_PI / 180, Eigen::Vector3d::UnitZ()).toRotationMatrix();
-  const Eigen::MatrixX3d mid = tools::target_at(a, 0.5);
+  const Eigen::MatrixX3d mid = target_at(a, 0.5);
   for (Eigen::Index i = 0; i < sphere.V.rows(); ++i) {
     Eigen::Vector3d want = half * sphere.V.row(i).transpose();
     if (want.x() >= 0) want.x() += 0.015;
     REQUIRE((mid.row(i).transpose() - want).norm() < 1e-12);
   }
-  CHECK(tools::target_at(a, 0) == sphere.V);
-  CHECK(tools::target_at(a, 1) == a.target);
-  CHECK((tools::target_at(b, 0.25) - (sphere.V.array() + 0.0).matrix() - 0.25 * (moved.V - sphere.V)).norm() < 1e-12);
-  CHECK(tools::edit_maps(s, 0.5).size() == 2);
-  CHECK(tools::frame_time(0, 12) == 0.0);
-  CHECK(tools::frame_time(11, 12) == 1.0);
+  CHECK(target_at(a, 0) == sphere.V);
+  CHECK(target_at(a, 1) == a.target);
+  CHECK((target_at(b, 0.25) - (sphere.V.array() + 0.0).matrix() - 0.25 * (moved.V - sphere.V)).norm() < 1e-12);
+  CHECK(edit_maps(s, 0.5).size() == 2);
+  CHECK(frame_time(0, 12) == 0.0);
+  CHECK(frame_time(11, 12) == 1.0);
   CHECK(tools::parse_frame_range("", 12) == std::pair<int, int>(0, 12));
   CHECK(tools::parse_frame_range("3:7", 12) == std::pair<int, int>(3, 7));
   for (const char* bad : {"7:3", "3", "a:4", "0:13", "-1:2", "2:2"}) CHECK_THROWS_AS(tools::parse_frame_range(bad, 12), InvalidInput);
@@ -247,14 +249,14 @@ TEST_CASE("edit files: an auto inner cage is built around the scene's content in
                "target": {"ops": [{"op": "translate", "by": [0.05, 0, 0]}]}, "mode": "discrete"}] })");
   fs::path asked;
   Region got;
-  const tools::EditSpec s = tools::read_edit_spec(d / "e.json", [&](const fs::path& scene, const Region& r) {
+  const EditFile s = read_edit_file(d / "e.json", [&](const fs::path& scene, const Region& r) {
     asked = scene, got = r;
     return blob_in(r);
   });
   CHECK(asked == d / "scene.ply");
   CHECK(got.kind == Region::Kind::Box);
   REQUIRE(s.edits.size() == 1);
-  const tools::EditSpecEntry& e = s.edits[0];
+  const EditEntry& e = s.edits[0];
   CHECK(e.inner_rule == "auto");
   CHECK(e.inner.V.rows() >= 8);
   CHECK(e.inner.V.rows() <= 40);
@@ -267,13 +269,13 @@ TEST_CASE("edit files: an auto inner cage is built around the scene's content in
   const Eigen::Vector3d ext = e.inner.V.colwise().maxCoeff() - e.inner.V.colwise().minCoeff();
   CHECK(ext.x() < 1.8);  // the blob spans 1.2 in x (1.56 with its Gaussians three deviations out); not the region box (2)
   // A region that selects nothing of the scene.
-  CHECK_THROWS_WITH(tools::read_edit_spec(d / "e.json", [](const fs::path&, const Region&) { return Gaussians(); }),
+  CHECK_THROWS_WITH(read_edit_file(d / "e.json", [](const fs::path&, const Region&) { return Gaussians(); }),
                     Catch::Contains("edits[0].inner.auto.region: selects 0 of the scene's Gaussians or cells"));
   // gaussians_in keeps the centres inside the region.
   Gaussians two;
   two.resize(2, 0);
   two.means << 0, 0, 0, 5, 5, 5;
-  CHECK(tools::gaussians_in(two, got).size() == 1);
+  CHECK(gaussians_in(two, got).size() == 1);
 }
 
 TEST_CASE("edit files: the examples in scenes/edits are valid", "[tools][support][edit]") {
@@ -281,7 +283,7 @@ TEST_CASE("edit files: the examples in scenes/edits are valid", "[tools][support
   for (const auto& entry : fs::directory_iterator(fs::path(SD_SOURCE_DIR) / "scenes" / "edits")) {
     if (entry.path().extension() != ".json") continue;
     INFO(entry.path());
-    const tools::EditSpec s = tools::read_edit_spec(entry.path(), [](const fs::path&, const Region& r) { return blob_in(r); });
+    const EditFile s = read_edit_file(entry.path(), [](const fs::path&, const Region& r) { return blob_in(r); });
     CHECK(!s.edits.empty());
     CHECK(s.scene.extension() == ".ngp");
     ++n;

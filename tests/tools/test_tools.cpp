@@ -18,9 +18,10 @@
 #include <sd/splat/scene_io.h>
 
 #include "fixtures.h"
-#include "cli.h"
-#include "edit_spec.h"
-#include "view.h"
+#include "support/cli.h"
+#include <sd/splat/edit/apply.h>
+#include "support/paths.h"
+#include "support/view.h"
 
 #include <Eigen/Geometry>
 #include <nlohmann/json.hpp>
@@ -183,6 +184,19 @@ TEST_CASE("splatdeform --lattice: export the nodes, move them with cageedit, def
   CHECK_THAT(r.err, Catch::Contains("--cage-overlay draws a cage's triangles"));
   CHECK(!fs::exists(d / "x.ply"));
   CHECK(!fs::exists(d / "y.obj"));
+  // Every render image is in the path plan: an orbit view's after image that is the lattice
+  // target (an input) is refused before anything is written, the target left as it was.
+  fs::create_directories(d / "rd" / "after");
+  fs::copy_file(d / "moved.obj", d / "rd" / "after" / "orbit_001.png");
+  const std::string target_bytes = test::read_bytes(d / "rd" / "after" / "orbit_001.png");
+  r = run("splatdeform " + s + " --lattice 4,3,5 --lattice-target " + (d / "rd" / "after" / "orbit_001.png").string() + " -o " +
+              (d / "x.ply").string() + " --render-dir " + (d / "rd").string() + " --orbit 2",
+          d.path());
+  CHECK(r.code != 0);
+  CHECK_THAT(r.err, Catch::Contains("after image " + (d / "rd" / "after" / "orbit_001.png").string() + " is the --lattice-target"));
+  CHECK(test::read_bytes(d / "rd" / "after" / "orbit_001.png") == target_bytes);
+  CHECK(!fs::exists(d / "x.ply"));
+  CHECK(!fs::exists(d / "rd" / "before"));
 }
 
 TEST_CASE("an edit file's lattice edit moves a splat scene; fields and cage fitting refuse it", "[tools][edit][lattice]") {
@@ -248,12 +262,12 @@ TEST_CASE("an edit file's lattice edit moves a splat scene; fields and cage fitt
   CHECK(!fs::exists(d / "x.ply"));
   // nerfedit, cagefit and the benchmarks take the file's nested-cage maps: a lattice edit is refused
   // there by name (edit_maps), while the splat chain takes it.
-  const tools::EditSpec spec = tools::read_edit_spec(d / "lat.json");
+  const EditFile spec = read_edit_file(d / "lat.json");
   REQUIRE(spec.edits.size() == 1);
   CHECK(spec.edits[0].lattice.has_value());
   CHECK(spec.edits[0].inner.V.rows() == 27);
-  CHECK_THROWS_WITH(tools::edit_maps(spec), Catch::Contains("edits[0]: a lattice edit moves a splat scene (splatdeform --edit)"));
-  CHECK(tools::edit_chain(spec).size() == 1);
+  CHECK_THROWS_WITH(edit_maps(spec), Catch::Contains("edits[0]: a lattice edit moves a splat scene (splatdeform --edit)"));
+  CHECK(edit_chain(spec).size() == 1);
 }
 
 TEST_CASE("splatdeform reads and writes SPZ and compressed PLY, reporting what the format lost", "[tools][deform][formats]") {
@@ -1759,7 +1773,7 @@ TEST_CASE("cagefit --edit fits the inner cage of an edit to masks of a radiance 
   write_file_atomic(d / "truth.json", edit(0.12).dump());
   write_file_atomic(d / "start.json", edit(0).dump());
   // Masks of the edited field (its own renders through the warp) from the four test views at 64 px.
-  std::vector<Camera> cams = tools::read_camera_file(fs::path(data) / "transforms_test.json");
+  std::vector<Camera> cams = read_camera_file(fs::path(data) / "transforms_test.json");
   for (Camera& c : cams) {
     const double s = 64.0 / c.width;
     c.width = 64, c.height = 64, c.fx *= s, c.fy *= s, c.cx *= s, c.cy *= s;

@@ -1,5 +1,5 @@
-#include "cli.h"
-#include "memory.h"
+#include "support/cli.h"
+#include "support/failed_allocation.h"
 
 #include <sd/core/error.h>
 #include <sd/core/file.h>
@@ -166,48 +166,12 @@ std::array<double, 6> parse_box(const std::string& text, const std::string& flag
   return {v[0], v[1], v[2], v[3], v[4], v[5]};
 }
 
-std::vector<double> parse_numbers(const std::string& text, const std::string& what) {
-  std::vector<double> v;
-  std::stringstream ss(text);
-  std::string part;
-  while (std::getline(ss, part, ',')) {
-    try {
-      std::size_t used = 0;
-      v.push_back(std::stod(part, &used));
-      if (used != part.size() || !std::isfinite(v.back())) throw std::invalid_argument(part);
-    } catch (const std::exception&) {
-      throw InvalidInput(what + ": '" + part + "' is not a number");
-    }
-  }
-  return v;
-}
-
 Eigen::Vector3d parse_vec3(const std::string& text, const std::string& flag, bool allow_scalar) {
   if (text == "x" || text == "y" || text == "z" || text == "-x" || text == "-y" || text == "-z") return parse_axis(text, flag);
   const std::vector<double> v = parse_numbers(text, flag + " '" + text + "'");
   if (allow_scalar && v.size() == 1) return Eigen::Vector3d::Constant(v[0]);
   if (v.size() != 3) throw InvalidInput(flag + " '" + text + "': expected x,y,z" + (allow_scalar ? " or one number" : ""));
   return {v[0], v[1], v[2]};
-}
-
-std::string camera_frame_name(const Camera& c) {
-  std::filesystem::path p = std::filesystem::path(c.name).filename();
-  const std::string ext = p.extension().string();
-  if (ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".JPG" || ext == ".PNG" || ext == ".exr") p = p.stem();
-  std::string s = p.string();
-  if (s.empty() || s == "." || s == "..") s = "camera_" + std::to_string(c.id);
-  return s;
-}
-
-std::vector<Camera> read_camera_file(const std::filesystem::path& path) {
-  std::vector<Camera> cams;
-  if (path.filename().string().rfind("transforms", 0) == 0) {
-    for (auto& f : read_nerf_transforms(path).frames) cams.push_back(f.camera);
-  } else {
-    cams = read_cameras_json(path);
-  }
-  if (cams.empty()) throw InvalidInput(path.string() + ": no cameras");
-  return cams;
 }
 
 void add_splat_proxy_options(CLI::App& app, SplatProxyOptions& o, const std::string& context) {
@@ -241,6 +205,27 @@ void add_splat_proxy_options(CLI::App& app, SplatProxyOptions& o, const std::str
                  c + "leave out Gaussians whose neighbourhood holds less than this fraction of the median opacity mass "
                      "(floaters; 0: keep them)")
       ->check(CLI::Range(0.0, 1.0));
+}
+
+std::pair<int, int> parse_frame_range(const std::string& range, int frames) {
+  if (range.empty()) return {0, frames};
+  const auto colon = range.find(':');
+  auto number = [&](const std::string& s) {
+    std::size_t used = 0;
+    int v = -1;
+    try {
+      v = std::stoi(s, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (s.empty() || used != s.size() || v < 0) throw InvalidInput("--frame-range " + range + ": expected A:B, frame numbers from 0");
+    return v;
+  };
+  if (colon == std::string::npos) throw InvalidInput("--frame-range " + range + ": expected A:B (frames A to B-1)");
+  const int a = number(range.substr(0, colon)), b = number(range.substr(colon + 1));
+  if (a >= b) throw InvalidInput("--frame-range " + range + ": empty (A:B renders frames A to B-1)");
+  if (b > frames) throw InvalidInput("--frame-range " + range + ": the animation has " + std::to_string(frames) + " frames (0 to " + std::to_string(frames - 1) + ")");
+  return {a, b};
 }
 
 }  // namespace sd::tools

@@ -2,6 +2,7 @@
 // Shared command-line helpers for the tools: exception → one-line error and exit code,
 // colour parsing, JSON reports.
 #include <sd/core/file.h>
+#include <sd/core/parse.h>
 #include <sd/splat/camera.h>
 #include <sd/splat/splat_proxy.h>
 
@@ -52,8 +53,8 @@ std::array<float, 3> parse_rgb(const std::string& text);
 /// Parses an axis name: x, y, z, -x, -y, -z. Throws sd::InvalidInput naming `flag`.
 Eigen::Vector3d parse_axis(const std::string& text, const std::string& flag = "--up");
 
-/// Parses comma-separated finite numbers. Throws sd::InvalidInput "<what>: 'x' is not a number".
-std::vector<double> parse_numbers(const std::string& text, const std::string& what);
+/// Comma-separated finite numbers (sd/core/parse.h).
+using sd::parse_numbers;
 
 /// Parses a box "x0,y0,z0,x1,y1,z1" (lower corner, upper corner). Throws sd::InvalidInput naming
 /// `flag` unless it is six finite numbers with the upper corner above the lower on every axis.
@@ -63,12 +64,7 @@ std::array<double, 6> parse_box(const std::string& text, const std::string& flag
 /// Throws sd::InvalidInput naming `flag`.
 Eigen::Vector3d parse_vec3(const std::string& text, const std::string& flag, bool allow_scalar = false);
 
-/// Output file stem for a camera: its image name without directories or image extension
-/// (camera_<id> when that leaves nothing).
-std::string camera_frame_name(const Camera& camera);
 
-/// Cameras from a cameras.json (INRIA) or transforms*.json (NeRF) file. Throws on none.
-std::vector<Camera> read_camera_file(const std::filesystem::path& path);
 
 /// Writes a JSON report atomically (pretty-printed). Inline: the tools that read JSON build with
 /// nlohmann's diagnostics, whose json is another type (sd_json_reader in cmake/).
@@ -79,5 +75,8 @@ inline void write_report(const std::filesystem::path& path, const nlohmann::json
 /// The --splat-* options of the splat proxy (splat_proxy.h), the same in every tool that builds
 /// one; `context` starts each help line ("3DGS input", "--auto-cage").
 void add_splat_proxy_options(CLI::App& app, SplatProxyOptions& o, const std::string& context);
+
+/// `--frame-range A:B`: frames A … B − 1 of `frames` ("" is all of them). Throws InvalidInput.
+std::pair<int, int> parse_frame_range(const std::string& range, int frames);
 
 }  // namespace sd::tools

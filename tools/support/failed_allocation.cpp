@@ -1,4 +1,4 @@
-#include "memory.h"
+#include "support/failed_allocation.h"
 
 #include <atomic>
 #include <cstdlib>

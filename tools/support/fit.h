@@ -14,7 +14,7 @@
 #include <string>
 #include <vector>
 
-#include "edit_spec.h"
+#include <sd/splat/edit/apply.h>
 
 namespace sd::tools {
 
@@ -43,9 +43,9 @@ inline nlohmann::json fit_levels_json(const optim::CageFitResult& r) {
 
 /// The maps of `spec`'s edits with the last edit's inner cage at `target`: InvalidInput when that
 /// is no edit (the fitted cage leaves or crosses its outer cage, or intersects itself).
-inline std::vector<NestedCageMap> maps_with_last(const EditSpec& spec, const Eigen::MatrixX3d& target) {
+inline std::vector<NestedCageMap> maps_with_last(const EditFile& spec, const Eigen::MatrixX3d& target) {
   std::vector<NestedCageMap> maps = edit_maps(spec);
-  const EditSpecEntry& last = spec.edits.back();
+  const EditEntry& last = spec.edits.back();
   try {
     maps.back() = NestedCageMap(last.inner, target, last.outer, last.options);
   } catch (const InvalidInput& e) {
@@ -56,10 +56,10 @@ inline std::vector<NestedCageMap> maps_with_last(const EditSpec& spec, const Eig
 }
 
 /// CageFitOptions::valid for the last edit of `spec`: its inner cage at V makes a valid edit.
-inline auto valid_last_edit(const EditSpec& spec) {
+inline auto valid_last_edit(const EditFile& spec) {
   return [&spec](const Eigen::MatrixX3d& V) {
     try {
-      const EditSpecEntry& last = spec.edits.back();
+      const EditEntry& last = spec.edits.back();
       const NestedCageMap check(last.inner, V, last.outer, last.options);
       return true;
     } catch (const InvalidInput&) {
@@ -103,7 +103,7 @@ inline int auto_subdivisions(const NerfModel& model, const std::vector<Camera>& 
 
 /// CageFitOptions::actual for a field fitted through the last edit of `spec`: its renders through
 /// the edits with that edit's inner cage at V (nothing where V is no edit).
-inline auto field_silhouettes(const NerfModel& model, const EditSpec& spec) {
+inline auto field_silhouettes(const NerfModel& model, const EditFile& spec) {
   return [&model, &spec](const Eigen::MatrixX3d& V, const std::vector<Camera>& views) {
     std::vector<std::vector<float>> out;
     try {

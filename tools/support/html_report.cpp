@@ -1,4 +1,4 @@
-#include "html_report.h"
+#include "support/html_report.h"
 
 #include <sd/core/error.h>
 #include <sd/core/file.h>

@@ -1,12 +1,62 @@
-#include "paths.h"
+#include "support/paths.h"
 
 #include <sd/core/error.h>
+
+#include <algorithm>
+#include <cstdio>
 
 #include <unistd.h>
 
 namespace fs = std::filesystem;
 
 namespace sd::tools {
+
+std::string camera_frame_name(const Camera& c) {
+  std::filesystem::path p = std::filesystem::path(c.name).filename();
+  const std::string ext = p.extension().string();
+  if (ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".JPG" || ext == ".PNG" || ext == ".exr") p = p.stem();
+  std::string s = p.string();
+  if (s.empty() || s == "." || s == "..") s = "camera_" + std::to_string(c.id);
+  return s;
+}
+
+std::vector<std::string> unique_frame_names(const std::vector<Camera>& cameras) {
+  std::vector<std::string> names;
+  for (std::size_t k = 0; k < cameras.size(); ++k) {
+    std::string n = camera_frame_name(cameras[k]);
+    if (std::find(names.begin(), names.end(), n) != names.end()) n += "_" + std::to_string(k);
+    names.push_back(n);
+  }
+  return names;
+}
+
+std::vector<std::string> orbit_frame_names(int count) {
+  std::vector<std::string> names;
+  for (int k = 0; k < count; ++k) names.push_back(orbit_camera_name(k));
+  return names;
+}
+
+ViewPaths view_paths(const fs::path& dir, const std::string& name) {
+  return {dir / "before" / (name + ".png"), dir / "after" / (name + ".png"), dir / ("sheet_" + name + ".png")};
+}
+
+fs::path frame_path(const fs::path& dir, const std::string& name, int k) {
+  char number[16];
+  std::snprintf(number, sizeof number, "_%04d.png", k);
+  return dir / "frames" / (name + number);
+}
+
+void PathPlan::write_views(const fs::path& dir, const std::vector<std::string>& names, bool stills, int first_frame, int last_frame) {
+  for (const std::string& n : names) {
+    if (stills) {
+      const ViewPaths v = view_paths(dir, n);
+      write("before image", v.before);
+      write("after image", v.after);
+      write("sheet", v.sheet);
+    }
+    for (int k = first_frame; k < last_frame; ++k) write("frame", frame_path(dir, n, k));
+  }
+}
 
 void PathPlan::read(const std::string& what, const fs::path& path) {
   if (!path.empty()) reads_.push_back({what, path});

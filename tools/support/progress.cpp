@@ -1,4 +1,4 @@
-#include "progress.h"
+#include "support/progress.h"
 
 #include <cstdio>
 #include <unistd.h>

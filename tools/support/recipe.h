@@ -3,7 +3,7 @@
 // nerfbench is given to nerftrain as it is).
 #include <sd/radiance/nerf.h>
 
-#include "cli.h"
+#include "support/cli.h"
 
 namespace sd::tools {
 

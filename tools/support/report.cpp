@@ -1,5 +1,5 @@
 #include <cstdio>
-#include "report.h"
+#include "support/report.h"
 
 namespace sd {
 namespace {

@@ -1,9 +1,10 @@
-#include "view.h"
+#include "support/view.h"
+#include "support/paths.h"
 
 #include <sd/splat/scene_io.h>
 
-#include "cli.h"
-#include "progress.h"
+#include "support/cli.h"
+#include "support/progress.h"
 
 #include <sd/core/error.h>
 #include <sd/core/image/image.h>
@@ -59,16 +60,6 @@ ThreadLimit::ThreadLimit(int threads) {
 }
 ThreadLimit::~ThreadLimit() = default;
 
-std::vector<std::string> unique_frame_names(const std::vector<Camera>& cameras) {
-  std::vector<std::string> names;
-  for (std::size_t k = 0; k < cameras.size(); ++k) {
-    std::string n = camera_frame_name(cameras[k]);
-    if (std::find(names.begin(), names.end(), n) != names.end()) n += "_" + std::to_string(k);
-    names.push_back(n);
-  }
-  return names;
-}
-
 namespace {
 // MemAvailable of /proc/meminfo (what can be allocated without swapping), else the physical pages.
 double available_bytes_of_meminfo() {
@@ -108,8 +99,8 @@ nlohmann::json render_before_after(const ViewRenderer& render, const std::vector
     const Activity doing("rendering " + names[k] + " (" + std::to_string(cams[k].width) + "x" + std::to_string(cams[k].height) + ")");
     std::uint64_t covered_before = 0, covered_after = 0;
     const Image ib = render(cams[k], false, covered_before), ia = render(cams[k], true, covered_after);
-    const std::filesystem::path fb = dir / "before" / (names[k] + ".png"), fa = dir / "after" / (names[k] + ".png"),
-                                fs = dir / ("sheet_" + names[k] + ".png");
+    const ViewPaths out = view_paths(dir, names[k]);
+    const std::filesystem::path &fb = out.before, &fa = out.after, &fs = out.sheet;
     write_image(fb, ib);
     write_image(fa, ia);
     write_image(fs, side_by_side({ib, ia}, {"before", "after"}));
@@ -184,12 +175,6 @@ std::size_t draw_wireframe(Image& image, const Mesh& mesh, const Camera& cam, co
     }
   }
   return drawn;
-}
-
-std::filesystem::path frame_path(const std::filesystem::path& dir, const std::string& name, int k) {
-  char number[16];
-  std::snprintf(number, sizeof number, "_%04d.png", k);
-  return dir / "frames" / (name + number);
 }
 
 nlohmann::json render_frames(const std::function<FrameRenderer(int)>& prepare, const std::vector<Camera>& cams,

@@ -65,9 +65,6 @@ class ThreadLimit {
   std::unique_ptr<tbb::global_control> control_;
 };
 
-/// One output file stem per camera (camera_frame_name), repeated names made unique by appending
-/// the camera's index ("_7").
-std::vector<std::string> unique_frame_names(const std::vector<Camera>& cameras);
 
 /// Memory that can be allocated without swapping (MemAvailable of /proc/meminfo, else the
 /// physical memory), in bytes.
@@ -78,8 +75,8 @@ double available_memory_bytes();
 /// `what` (the camera file, or "--width/--height"), the camera, the size and both amounts.
 void check_image_memory(const std::vector<Camera>& cameras, const std::string& what, double bytes_per_pixel = 64);
 
-/// Renders `before` and `after` from every camera into dir/before/<name>.png,
-/// dir/after/<name>.png and dir/sheet_<name>.png (side by side), with a progress bar. Returns one
+/// Renders `before` and `after` from every camera into view_paths(dir, name) (paths.h: the before
+/// and after images and the side-by-side sheet), with a progress bar. Returns one
 /// JSON object per view: name, the three files, the mean absolute pixel change (in [0, 1]) and the
 /// covered pixel counts before and after.
 /// With `cages` (rest, edited; e.g. --cage-overlay) each view's before image gets the first's
@@ -98,10 +95,8 @@ using ViewRenderer = std::function<Image(const Camera& camera, bool after, std::
 nlohmann::json render_before_after(const ViewRenderer& render, const std::vector<Camera>& cameras, const std::filesystem::path& dir,
                                    bool quiet);
 
-/// Frame k of view `name` of an animation: dir/frames/<name>_<k, four digits>.png.
-std::filesystem::path frame_path(const std::filesystem::path& dir, const std::string& name, int k);
 
-/// Renders frames [first, last) of an animation from every camera into frame_path(): for each
+/// Renders frames [first, last) of an animation from every camera into frame_path() (paths.h): for each
 /// frame, prepare(k) once (builds that frame's edit) returns the renderer of its views. Returns
 /// one JSON object per frame: its number and files.
 using FrameRenderer = std::function<Image(const Camera& camera)>;

@@ -1,5 +1,5 @@
 #pragma once
-/// \file The scene box a radiance field covers, chosen from the data (issue 12).
+/// \file The scene box a radiance field covers, chosen from the data.
 ///
 /// Rules, in order ("auto"):
 ///  1. `sd_box` of the transforms file (what `nerfdata` writes);

@@ -1,5 +1,5 @@
 #pragma once
-/// \file Nested-cage edits applied to a trained radiance field (seed 001 §4; Xu & Harada 2022 warp
+/// \file Nested-cage edits applied to a trained radiance field ([cage-filtering] §4; Xu & Harada 2022 warp
 /// samples instead of editing geometry): a sample y of edited space is looked up in the canonical
 /// field at g(y), the inverse of the edits' forward maps (coords/nested.h: exact inverses, so the
 /// same edit gives the same geometry on splats and on fields), edits undone last to first.

@@ -99,11 +99,18 @@ struct OrbitOptions {
   double near_plane = 0.2;      ///< keep the robust bounds this far in front of every camera
 };
 
+/// Cameras from a camera file: a NeRF transforms*.json (read_nerf_transforms, by the name
+/// "transforms…") or an INRIA cameras.json. Throws InvalidInput for a file with no cameras.
+std::vector<Camera> read_camera_file(const std::filesystem::path& path);
+
 /// Cameras on a circle around the robust centre of `points` (N×3), looking at it, evenly spaced
 /// in azimuth, named orbit_000, orbit_001, … The distance makes the robust bounding sphere fit
 /// the narrower field of view and keeps it entirely beyond the near plane.
 std::vector<Camera> orbit_cameras(const Eigen::Ref<const Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor>>& points,
                                   const OrbitOptions& options);
+
+/// The name orbit_cameras gives view k: "orbit_000", "orbit_001", …
+std::string orbit_camera_name(int k);
 
 /// Rotation whose columns are the camera axes (right, down, forward) for a camera at `eye`
 /// looking at `target` with world up `up`.

@@ -63,6 +63,29 @@ struct DeformStats {
   bool cache_read = false, cache_written = false;
 };
 
+/// A map of Gaussian centres for transport_gaussians: `map(i, x, y, J)` for Gaussian i at x returns
+/// whether i lies in the map's domain (inside the rest cage or the lattice's box, moved by an edit)
+/// and sets y = f(x) and J = ∂f/∂x there. Outside it returns false, and sets y and J then too
+/// when the transport deforms outside Gaussians (Outside::Deform).
+using CentreMap = std::function<bool(Eigen::Index i, const Eigen::Vector3d& x, Eigen::Vector3d& y, Eigen::Matrix3d& J)>;
+
+/// Options of transport_gaussians.
+struct TransportOptions {
+  Outside outside = Outside::Keep;  ///< what happens to Gaussians outside the map's domain
+  std::size_t grain = 1024;         ///< Gaussians per task
+  /// Called with (Gaussians done, total) now and then, serialized; may be empty.
+  std::function<void(std::size_t, std::size_t)> progress;
+};
+
+/// The Gaussian transport loop that every deformation runs (cage bindings, sampled Jacobians,
+/// lattices, edit files): each Gaussian's centre is mapped; inside the domain (or everywhere with
+/// Outside::Deform) it moves by transport_gaussian (J Σ Jᵀ, SH rotated), outside it is kept as it
+/// is, to the bit, or removed (Outside::Drop). Returns the figures: counts, det J range and
+/// inverted count over the moved Gaussians, their displacements (seconds left 0).
+/// `map_for_task()` is called once per task of `grain` Gaussians and returns the map that task
+/// uses, so a map can keep scratch buffers per task; a map without any returns the same callable.
+DeformStats transport_gaussians(Gaussians& g, const std::function<CentreMap()>& map_for_task, const TransportOptions& options = {});
+
 /// Deforms `g` in place through the cage `cage` → `target` and returns the figures. With the exact
 /// Jacobian this is CageDeformer (cage_deformer.h) used once: bind (or read options.bind_cache)
 /// chunk by chunk and apply; with the sampled one it streams. Inside/outside by the rest cage.

@@ -50,6 +50,9 @@ struct EditedCage {
 };
 EditedCage edit_cage(const Mesh& cage, const std::vector<bool>& region, const CageEdit& edit);
 
+/// "translate", "rotate", "scale", "bend", "twist". Throws InvalidInput naming `flag`.
+EditOp parse_edit_op(const std::string& name, const std::string& flag = "--op");
+
 /// The frame an edit's numbers are typed in. `File`: the scene file's own coordinates.
 /// `PlayCanvas`: SuperSplat's and splat-transform's, which show a PLY scene turned by π about z —
 /// their (x, y, z) is the file's (−x, −y, z) — so a translation (a, b, c) typed there moves the

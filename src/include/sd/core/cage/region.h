@@ -8,8 +8,8 @@
 
 namespace sd {
 
-/// A region of a mesh: which vertices an edit moves or a partial cage encloses. Tools parse it
-/// from text or JSON (tools/support); the library takes it typed.
+/// A region of a mesh: which vertices an edit moves or a partial cage encloses (parse_region
+/// reads the text form that command lines and edit files use).
 struct Region {
   enum class Kind {
     All,      ///< every vertex
@@ -25,6 +25,17 @@ struct Region {
   std::vector<long long> indices;
   std::string name = "region";  ///< names the region in messages (e.g. the text it was parsed from)
 };
+
+/// Parses a region specification:
+///  - "sphere:cx,cy,cz,r", "box:x0,y0,z0,x1,y1,z1" (world coordinates),
+///  - "plane:nx,ny,nz,d": the vertices with n·v ≥ d (n need not be unit; d in the same units),
+///  - "all",
+///  - "indices:3,8,12" (0-based, inline) or "indices:FILE" with whitespace/comma-separated vertex
+///    indices, or a JSON file holding a list of indices, {"vertices": [...]},
+///    {"sphere": [cx,cy,cz,r]} or {"box": [x0,..,z1]}.
+/// Throws InvalidInput naming the specification (or file) and the problem. Index ranges are
+/// checked by select_region against the mesh.
+Region parse_region(const std::string& spec);
 
 /// The vertex mask `region` selects on `mesh`. Throws InvalidInput naming region.name for a
 /// non-positive radius, a zero plane normal or an index out of range.

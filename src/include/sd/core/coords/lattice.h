@@ -1,6 +1,6 @@
 #pragma once
 /// \file A regular control lattice as a deformation basis: free-form deformation (Sederberg &
-/// Parry 1986) with trilinear or Bernstein weights — the "regular cage" of seed 001 §4 (soft-robot
+/// Parry 1986) with trilinear or Bernstein weights — the "regular cage" of [cage-filtering] §4 (soft-robot
 /// reconstruction: an undeformed proxy enclosed by a regular lattice whose node displacements move
 /// the dense Gaussians).
 ///

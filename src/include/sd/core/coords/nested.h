@@ -1,5 +1,5 @@
 #pragma once
-/// \file Nested-cage edits as maps of space (seed 001 §4, Li & Pan 2023: an inner cage encloses
+/// \file Nested-cage edits as maps of space ([cage-filtering] §4, Li & Pan 2023: an inner cage encloses
 /// what is edited, an outer cage bounds the space that adjusts), with arbitrary closed cages and
 /// cage coordinates ([mvc] or [green]) instead of two boxes and a Delaunay interpolation.
 ///

@@ -1,13 +1,13 @@
 #pragma once
-// Per-vertex signals for cagetransfer: reading them from CSV, JSON or PLY, writing them, and
-// colouring them for a quick look.
+/// \file Per-vertex signals carried through cages (transfer.h, cagetransfer): read from CSV, JSON
+/// or PLY, written, and coloured for a quick look.
 #include <Eigen/Core>
 
 #include <filesystem>
 #include <string>
 #include <vector>
 
-namespace sd::tools {
+namespace sd {
 
 /// Values per row (a cage vertex, a mesh vertex, a Gaussian), one column per channel; or labels
 /// (one column of integers 0..classes−1).
@@ -46,4 +46,4 @@ Eigen::MatrixX3d signal_colours(const Signal& signal, double& lo, double& hi);
 /// Labels as a signal (one column "label").
 Signal label_signal(const std::vector<int>& labels, int classes);
 
-}  // namespace sd::tools
+}  // namespace sd

@@ -1,5 +1,5 @@
 #pragma once
-/// \file Signal transfer through a cage ([cagenet]): CageNet's operator C_VW (Edelstein et al. 2025, seed 001
+/// \file Signal transfer through a cage ([cagenet]): CageNet's operator C_VW (Edelstein et al. 2025, [cage-filtering]
 /// §5). A signal known at the cage's vertices (scalars, vectors, one-hot labels) is carried to any
 /// points — a broken "wild" mesh's vertices, a splat scene's centres — by generalized barycentric
 /// coordinates, (C)_ij = λ_j(p_i), and a signal known at the points is pooled back onto the cage.

@@ -1,5 +1,5 @@
 #pragma once
-/// \file A generated character with the artefact cases of cage-based texture transfer (seed 001
+/// \file A generated character with the artefact cases of cage-based texture transfer ([cage-filtering]
 /// §3, [ncz-transfer]): a textured source cage with holes and a target head with internal parts.
 /// For tests, benchmarks and `texturetransfer --make-example`.
 ///

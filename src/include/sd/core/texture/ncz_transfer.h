@@ -1,6 +1,6 @@
 #pragma once
 /// \file Cage-based texture transfer with non-cosmetic-zone (NCZ) filtering ([ncz-transfer]:
-/// Zhou et al., "Cage-based Texture Transfer with Geometric Filtering", 2026, as seed 001 §3
+/// Zhou et al., "Cage-based Texture Transfer with Geometric Filtering", 2026, as [cage-filtering] §3
 /// describes it). A textured source cage gives its UVs to a target mesh's vertices, except where
 /// the target's own geometry or the cage says the vertex is not cosmetic (internal parts, eyes,
 /// teeth, tongue, regions behind holes):
