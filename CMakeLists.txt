@@ -67,8 +67,8 @@ install(TARGETS sd_core sd_splat sd_radiance sd_optim EXPORT splatdeformTargets
         ARCHIVE DESTINATION lib LIBRARY DESTINATION lib INCLUDES DESTINATION include)
 install(DIRECTORY src/include/sd splat/include/sd radiance/include/sd optim/include/sd DESTINATION include)
 install(TARGETS sd_image_oiio LIBRARY DESTINATION lib/splatdeform)
-install(TARGETS splatrender makescene splatsheet cagebuild meshdist splatdeform cageedit nerfeval nerfdata nerftrain
-                nerfrender nerfedit cagefit cagetransfer texturetransfer RUNTIME DESTINATION bin)
+get_property(SD_TOOLS GLOBAL PROPERTY SD_TOOLS)  # tools/CMakeLists.txt names them
+install(TARGETS ${SD_TOOLS} RUNTIME DESTINATION bin)
 install(EXPORT splatdeformTargets NAMESPACE sd:: DESTINATION lib/cmake/splatdeform)
 configure_package_config_file(cmake/splatdeformConfig.cmake.in ${CMAKE_BINARY_DIR}/splatdeformConfig.cmake
                               INSTALL_DESTINATION lib/cmake/splatdeform)

@@ -45,8 +45,7 @@ demo: build
 # Benchmarks are built with -march=native in their own build folder.
 bench: deps
 	@cmake -S . -B $(BUILD)-native -DCMAKE_BUILD_TYPE=Release -DSD_NATIVE=ON -DSD_BUILD_TESTS=OFF > /dev/null
-	@cmake --build $(BUILD)-native -j$(JOBS) --target splatbench cagebench deformbench makescene nerfdata nerftrain nerfbench editbench \
-	  splatdeform cageedit fitbench transferbench
+	@cmake --build $(BUILD)-native -j$(JOBS) --target benchmarks
 	@$(BUILD)-native/bin/splatbench
 	@$(BUILD)-native/bin/transferbench
 	@$(BUILD)-native/bin/cagebench

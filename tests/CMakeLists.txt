@@ -73,7 +73,8 @@ target_link_libraries(test_optim PRIVATE sd::optim)
 
 sd_test_suite(test_tools tools/test_tools.cpp tools/test_support.cpp tools/test_html.cpp tools/test_cagetransfer.cpp tools/test_texturetransfer.cpp)
 target_link_libraries(test_tools PRIVATE sd_toolsupport sd::radiance)
-add_dependencies(test_tools splatrender makescene cagebuild splatdeform cageedit nerfdata nerftrain nerfrender nerfeval nerfedit cagefit cagetransfer texturetransfer)
+get_property(SD_TOOLS GLOBAL PROPERTY SD_TOOLS)  # every tool (tools/CMakeLists.txt)
+add_dependencies(test_tools ${SD_TOOLS} editbench)  # (and one benchmark, run by a test)
 
 # The README's Blender round trip with the real Blender (skipped when it is absent).
 sd_test_suite(test_blender tools/test_blender.cpp)
@@ -89,7 +90,7 @@ target_link_libraries(test_fuzz PRIVATE sd::radiance)
 # The robustness campaign against the real tools (tests/robustness).
 sd_test_suite(test_robustness robustness/test_robustness.cpp)
 target_link_libraries(test_robustness PRIVATE sd::radiance)
-add_dependencies(test_robustness splatrender makescene cagebuild splatdeform cageedit meshdist splatsheet nerftrain nerfrender nerfeval nerfedit cagetransfer)
+add_dependencies(test_robustness ${SD_TOOLS})
 
 # Library use: install this build and link it from a separate project with find_package.
 add_test(NAME install_find_package

@@ -12,19 +12,36 @@ set_source_files_properties(support/html_report.cpp PROPERTIES COMPILE_DEFINITIO
                             SD_VIEWER_BUNDLE_BUILD="${CMAKE_SOURCE_DIR}/.node-tools/viewer.bundle.js")
 target_link_libraries(sd_toolsupport PUBLIC sd::splat nlohmann_json::nlohmann_json CLI11::CLI11)
 
-foreach(tool splatrender makescene splatbench splatsheet cagebuild meshdist cagebench splatdeform cageedit deformbench nerfeval cagetransfer texturetransfer transferbench)
-  add_executable(${tool} ${tool}.cpp)
-  target_link_libraries(${tool} PRIVATE sd_toolsupport)
-endforeach()
+# Every executable, named once: sd_tool(NAME SOURCE [LIBS...]) for the user's tools (installed,
+# built before the tool tests; the list in the global property SD_TOOLS), sd_bench for the
+# benchmarks in bench/ (the `benchmarks` target, `make bench`).
+function(sd_tool name source)
+  add_executable(${name} ${source})
+  target_link_libraries(${name} PRIVATE sd_toolsupport ${ARGN})
+  set_property(GLOBAL APPEND PROPERTY SD_TOOLS ${name})
+endfunction()
+function(sd_bench name)
+  add_executable(${name} bench/${name}.cpp)
+  target_link_libraries(${name} PRIVATE sd_toolsupport ${ARGN})
+  set_property(GLOBAL APPEND PROPERTY SD_BENCHES ${name})
+endfunction()
 
+foreach(tool splatrender makescene splatsheet cagebuild meshdist splatdeform cageedit nerfeval cagetransfer texturetransfer)
+  sd_tool(${tool} ${tool}.cpp)
+endforeach()
 # Radiance-field tools.
-foreach(tool nerfdata nerftrain nerfrender nerfbench nerfedit editbench)
-  add_executable(${tool} ${tool}.cpp)
-  target_link_libraries(${tool} PRIVATE sd_toolsupport sd::radiance)
+foreach(tool nerfdata nerftrain nerfrender nerfedit)
+  sd_tool(${tool} ${tool}.cpp sd::radiance)
 endforeach()
-
 # Cage fitting (Ceres, through sd::optim).
-foreach(tool cagefit fitbench)
-  add_executable(${tool} ${tool}.cpp)
-  target_link_libraries(${tool} PRIVATE sd_toolsupport sd::optim sd::radiance)
+sd_tool(cagefit cagefit.cpp sd::optim sd::radiance)
+
+foreach(bench splatbench cagebench deformbench transferbench)
+  sd_bench(${bench})
 endforeach()
+sd_bench(nerfbench sd::radiance)
+sd_bench(editbench sd::radiance)
+sd_bench(fitbench sd::optim sd::radiance)
+# What `make bench` builds: the benchmarks and the tools that make their inputs.
+get_property(benches GLOBAL PROPERTY SD_BENCHES)
+add_custom_target(benchmarks DEPENDS ${benches} makescene nerfdata nerftrain splatdeform cageedit)
