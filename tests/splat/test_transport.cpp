@@ -4,6 +4,7 @@
 #include <sd/core/rng.h>
 #include <sd/splat/gaussians.h>
 #include <sd/splat/sh.h>
+#include <sd/splat/deform.h>
 #include <sd/splat/transport.h>
 
 #include "fixtures.h"
@@ -13,6 +14,8 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
+#include <vector>
 #include <cmath>
 
 using namespace sd;
@@ -121,4 +124,94 @@ TEST_CASE("a rotation turns the highlights with the geometry", "[splat][transpor
       for (int ch = 0; ch < 3; ++ch) CHECK(now[ch] == Approx(was[ch]).margin(1e-5));
     }
   }
+}
+
+TEST_CASE("transport_gaussians: one loop for any centre map, outside kept, dropped or deformed", "[splat][transport]") {
+  Rng rng(35);
+  const Gaussians rest = test::random_gaussians(3000, 2, rng);
+  Eigen::Matrix3d A;
+  A << 1.2, 0.1, 0, -0.2, 0.9, 0.3, 0.05, 0, 1.1;
+  const Eigen::Vector3d b(0.3, -0.1, 0.2);
+  // The domain: x > 0. Outside it the map still gives y and J, as Outside::Deform needs.
+  std::atomic<int> tasks{0};
+  const auto map_for_task = [&]() -> CentreMap {
+    ++tasks;
+    return [&](Eigen::Index, const Eigen::Vector3d& x, Eigen::Vector3d& y, Eigen::Matrix3d& J) {
+      y = A * x + b;
+      J = A;
+      return x.x() > 0;
+    };
+  };
+  std::vector<Eigen::Index> in, out;
+  double disp_max = 0;
+  for (Eigen::Index i = 0; i < rest.size(); ++i) {
+    const Eigen::Vector3d x = rest.means.row(i).cast<double>().transpose();
+    (x.x() > 0 ? in : out).push_back(i);
+    if (x.x() > 0) disp_max = std::max(disp_max, (A * x + b - x).norm());
+  }
+  REQUIRE(in.size() > 1000);
+  REQUIRE(out.size() > 1000);
+  // Each moved Gaussian is what transport_gaussian makes of it alone.
+  auto expect_moved = [&](const Gaussians& g, Eigen::Index gi, Eigen::Index ri) {
+    Gaussians one = rest;
+    const Eigen::Vector3d x = rest.means.row(ri).cast<double>().transpose();
+    transport_gaussian(one, ri, A * x + b, A);
+    CHECK(g.means.row(gi) == one.means.row(ri));
+    CHECK(g.rotations.row(gi) == one.rotations.row(ri));
+    CHECK(g.log_scales.row(gi) == one.log_scales.row(ri));
+    CHECK(g.sh.row(gi) == one.sh.row(ri));
+  };
+
+  TransportOptions o;
+  o.grain = 128;
+  std::size_t last_done = 0, calls = 0;
+  o.progress = [&](std::size_t done, std::size_t total) {
+    CHECK(total == static_cast<std::size_t>(rest.size()));
+    last_done = done, ++calls;
+  };
+  Gaussians kept = rest;
+  const DeformStats k = transport_gaussians(kept, map_for_task, o);
+  CHECK(tasks >= 3000 / 128);
+  CHECK(calls >= 1);
+  CHECK(last_done == static_cast<std::size_t>(rest.size()));
+  CHECK(k.gaussians == 3000);
+  CHECK(k.inside == in.size());
+  CHECK(k.moved == in.size());
+  CHECK(k.outside_kept == out.size());
+  CHECK(k.dropped == 0);
+  CHECK(k.inverted == 0);
+  CHECK(k.det_min == Approx(A.determinant()).epsilon(1e-12));
+  CHECK(k.det_max == Approx(A.determinant()).epsilon(1e-12));
+  CHECK(k.displacement_max == Approx(disp_max).epsilon(1e-12));
+  for (Eigen::Index i : out) {
+    CHECK(kept.means.row(i) == rest.means.row(i));
+    CHECK(kept.rotations.row(i) == rest.rotations.row(i));
+  }
+  for (Eigen::Index i : {in.front(), in[in.size() / 2], in.back()}) expect_moved(kept, i, i);
+
+  o.outside = Outside::Drop;
+  Gaussians dropped = rest;
+  const DeformStats d = transport_gaussians(dropped, map_for_task, o);
+  CHECK(d.dropped == out.size());
+  REQUIRE(dropped.size() == static_cast<Eigen::Index>(in.size()));
+  for (std::size_t j : {std::size_t(0), in.size() / 3, in.size() - 1}) expect_moved(dropped, static_cast<Eigen::Index>(j), in[j]);
+
+  o.outside = Outside::Deform;
+  Gaussians all = rest;
+  const DeformStats a = transport_gaussians(all, map_for_task, o);
+  CHECK(a.moved == 3000);
+  CHECK(a.inside == in.size());
+  CHECK(a.outside_deformed == out.size());
+  for (Eigen::Index i : {out.front(), out.back(), in.front()}) expect_moved(all, i, i);
+
+  // A map that turns space inside out is counted as inverting.
+  const CentreMap mirror = [](Eigen::Index, const Eigen::Vector3d& x, Eigen::Vector3d& y, Eigen::Matrix3d& J) {
+    J = Eigen::Vector3d(-1, 1, 1).asDiagonal();
+    y = J * x;
+    return true;
+  };
+  Gaussians mirrored = rest;
+  const DeformStats m = transport_gaussians(mirrored, [&] { return mirror; });
+  CHECK(m.inverted == 3000);
+  CHECK(m.det_max == -1);
 }
