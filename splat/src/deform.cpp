@@ -1,5 +1,6 @@
-// The one-shot deformation: the exact Jacobian through CageDeformer, the sampled one streamed
-// here; and the bookkeeping both share (deform_internal.h).
+// The one Gaussian transport loop (transport_gaussians, and the range form CageDeformer's chunks
+// use), the one-shot deformation (the exact Jacobian through CageDeformer, the sampled one
+// streamed here) and the bookkeeping they share (deform_internal.h).
 #include <sd/core/coords/binding.h>
 #include <sd/core/coords/check.h>
 #include <sd/core/coords/green.h>

@@ -2,7 +2,6 @@
 #include <sd/core/error.h>
 #include <sd/splat/deform.h>
 
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>

@@ -1,4 +1,5 @@
-// Regions and edit operations typed as text (region.h, edit.h); the number lists they share.
+// Regions and edit operations typed as text (region.h, edit.h); the number lists and axis names
+// they share (parse.h).
 #include <sd/core/cage/edit.h>
 #include <sd/core/cage/region.h>
 #include <sd/core/error.h>
@@ -28,6 +29,16 @@ std::vector<double> parse_numbers(const std::string& text, const std::string& wh
     }
   }
   return v;
+}
+
+Eigen::Vector3d parse_axis(const std::string& s, const std::string& flag) {
+  if (s == "x") return Eigen::Vector3d::UnitX();
+  if (s == "y") return Eigen::Vector3d::UnitY();
+  if (s == "z") return Eigen::Vector3d::UnitZ();
+  if (s == "-x") return -Eigen::Vector3d::UnitX();
+  if (s == "-y") return -Eigen::Vector3d::UnitY();
+  if (s == "-z") return -Eigen::Vector3d::UnitZ();
+  throw InvalidInput(flag + " '" + s + "': expected x, y, z, -x, -y or -z");
 }
 
 namespace {

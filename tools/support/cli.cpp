@@ -141,16 +141,6 @@ std::array<float, 3> parse_rgb(const std::string& text) {
   return c;
 }
 
-Eigen::Vector3d parse_axis(const std::string& s, const std::string& flag) {
-  if (s == "x") return Eigen::Vector3d::UnitX();
-  if (s == "y") return Eigen::Vector3d::UnitY();
-  if (s == "z") return Eigen::Vector3d::UnitZ();
-  if (s == "-x") return -Eigen::Vector3d::UnitX();
-  if (s == "-y") return -Eigen::Vector3d::UnitY();
-  if (s == "-z") return -Eigen::Vector3d::UnitZ();
-  throw InvalidInput(flag + " '" + s + "': expected x, y, z, -x, -y or -z");
-}
-
 std::array<double, 6> parse_box(const std::string& text, const std::string& flag) {
   const std::string shape = flag + " must be six numbers x0,y0,z0,x1,y1,z1, not '" + text + "'";
   std::vector<double> v;

@@ -50,8 +50,8 @@ CLI::Validator positive_number();
 /// Parses "r,g,b" (floats in [0,1]) or the names white/black. Throws sd::InvalidInput.
 std::array<float, 3> parse_rgb(const std::string& text);
 
-/// Parses an axis name: x, y, z, -x, -y, -z. Throws sd::InvalidInput naming `flag`.
-Eigen::Vector3d parse_axis(const std::string& text, const std::string& flag = "--up");
+/// An axis name x, y, z, -x, -y, -z (sd/core/parse.h).
+using sd::parse_axis;
 
 /// Comma-separated finite numbers (sd/core/parse.h).
 using sd::parse_numbers;

@@ -4,8 +4,9 @@
 
 #include <sd/core/error.h>
 
-#include <cmath>
 #include <cstdio>
+#include <functional>
+#include <variant>
 
 namespace sd {
 

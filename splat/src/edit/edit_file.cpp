@@ -6,6 +6,7 @@
 #include <sd/core/error.h>
 #include <sd/core/file.h>
 #include <sd/core/mesh/io.h>
+#include <sd/core/parse.h>
 #include <sd/splat/deform.h>
 #include <sd/splat/splat_cage.h>
 
@@ -386,9 +387,7 @@ OrbitOptions EditRender::orbit_options() const {
   o.width = width, o.height = height;
   o.fov_x_deg = fov_deg;
   o.elevation_deg = elevation_deg;
-  // One of x, y, z, -x, -y, -z (checked when read).
-  const int axis = up.back() - 'x';
-  o.up = Eigen::Vector3d::Unit(axis) * (up.front() == '-' ? -1.0 : 1.0);
+  o.up = parse_axis(up, "render.cameras.up");
   return o;
 }
 

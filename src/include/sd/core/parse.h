@@ -1,6 +1,8 @@
 #pragma once
-/// \file Numbers typed as text: the comma-separated lists that region specifications, edit files
-/// and command lines share.
+/// \file Numbers and axes typed as text: what region specifications, edit files and command lines
+/// share.
+#include <Eigen/Core>
+
 #include <string>
 #include <vector>
 
@@ -9,5 +11,8 @@ namespace sd {
 /// Parses comma-separated finite numbers ("1,-2.5,3e2"). Throws InvalidInput
 /// "<what>: 'x' is not a number" for any part that is not a whole finite number.
 std::vector<double> parse_numbers(const std::string& text, const std::string& what);
+
+/// Parses an axis name: x, y, z, -x, -y, -z, as a unit vector. Throws InvalidInput naming `what`.
+Eigen::Vector3d parse_axis(const std::string& text, const std::string& what = "--up");
 
 }  // namespace sd
