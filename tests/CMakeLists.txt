@@ -16,9 +16,16 @@ function(sd_test_suite name)
   add_executable(${name} ${ARGN})
   target_link_libraries(${name} PRIVATE sd_test_support)
   target_compile_options(${name} PRIVATE -Wno-psabi)
-  add_test(NAME ${name} COMMAND ${name} "~[slow]")
-  add_test(NAME ${name}_slow COMMAND ${name} "[slow]")
+  add_test(NAME ${name} COMMAND ${name} "~[slow]~[peer]")
+  add_test(NAME ${name}_slow COMMAND ${name} "[slow]~[peer]")
   set_tests_properties(${name}_slow PROPERTIES LABELS slow)
+endfunction()
+
+# A test of a suite that runs a real peer tool (tagged [peer] and [<tool>]) is a ctest entry of its
+# own, reported *skipped* when the tool is absent (the test prints "SKIPPED: why", test::skip).
+function(sd_peer_test name suite tool)
+  add_test(NAME ${name} COMMAND ${suite} "[peer][${tool}]")
+  set_tests_properties(${name} PROPERTIES LABELS "peer;${tool}" SKIP_REGULAR_EXPRESSION "SKIPPED: ")
 endfunction()
 
 sd_test_suite(test_core
@@ -57,6 +64,7 @@ sd_test_suite(test_splat
   splat/test_rasterizer.cpp
   splat/test_closed_form.cpp
   splat/test_real_data.cpp)
+sd_peer_test(test_splat_node test_splat node)
 
 sd_test_suite(test_radiance
   radiance/test_hash_grid.cpp
@@ -71,15 +79,21 @@ target_link_libraries(test_radiance PRIVATE sd::radiance)
 sd_test_suite(test_optim optim/test_arap.cpp optim/test_boundary.cpp optim/test_silhouette_fit.cpp)
 target_link_libraries(test_optim PRIVATE sd::optim)
 
-sd_test_suite(test_tools tools/test_tools.cpp tools/test_support.cpp tools/test_html.cpp tools/test_cagetransfer.cpp tools/test_texturetransfer.cpp)
+# One file per tool (tools/tool_test.h: what they share).
+sd_test_suite(test_tools tools/test_splatrender.cpp tools/test_splatdeform.cpp tools/test_splatdeform_edit.cpp tools/test_cageedit.cpp
+  tools/test_cagebuild.cpp tools/test_makescene.cpp tools/test_nerf_tools.cpp tools/test_nerfedit.cpp tools/test_cagefit.cpp
+  tools/test_errors.cpp tools/test_support.cpp tools/test_html.cpp tools/test_cagetransfer.cpp tools/test_texturetransfer.cpp)
 target_link_libraries(test_tools PRIVATE sd_toolsupport sd::radiance)
+sd_peer_test(test_tools_node test_tools node)
+sd_peer_test(test_tools_chromium test_tools chromium)
 get_property(SD_TOOLS GLOBAL PROPERTY SD_TOOLS)  # every tool (tools/CMakeLists.txt)
 add_dependencies(test_tools ${SD_TOOLS} editbench)  # (and one benchmark, run by a test)
 
 # The README's Blender round trip with the real Blender (skipped when it is absent).
-sd_test_suite(test_blender tools/test_blender.cpp)
+add_executable(test_blender tools/test_blender.cpp)
+target_link_libraries(test_blender PRIVATE sd_test_support)
 add_dependencies(test_blender splatdeform)
-set_tests_properties(test_blender PROPERTIES LABELS blender)
+sd_peer_test(test_blender test_blender blender)
 
 # The fuzz targets (tests/fuzz) replayed on their seeds, past crashes and fixed mutations.
 sd_test_suite(test_fuzz fuzz/test_replay.cpp fuzz/target.cpp fuzz/seeds.cpp fuzz/fuzz_scene.cpp fuzz/fuzz_mesh.cpp

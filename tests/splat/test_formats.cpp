@@ -311,11 +311,8 @@ TEST_CASE("malformed compressed PLY, SPZ and SOG files are refused with one-line
   CHECK_THROWS_WITH(write_gaussians(d / "x.sog", test::random_gaussians(4, 0, rng)), Catch::Contains("splat-transform x.ply x.sog"));
 }
 
-TEST_CASE("splat-transform decodes our compressed PLY and SPZ to within quantization", "[splat][formats][node]") {
-  if (!have_splat_transform()) {
-    WARN("skipped: splat-transform not installed (scripts/install-deps.sh --with-node-tools)");
-    return;
-  }
+TEST_CASE("splat-transform decodes our compressed PLY and SPZ to within quantization", "[splat][formats][node][peer]") {
+  if (!have_splat_transform()) return test::skip("splat-transform not installed (scripts/install-deps.sh --with-node-tools)");
   test::TempDir d;
   const Gaussians src = read_gaussians(fixtures() / "source.ply");
   write_gaussians(d / "ours.compressed.ply", src);

@@ -1,5 +1,7 @@
 #include "fixtures.h"
 
+#include <cstdio>
+
 #include <sd/core/mesh/implicit.h>
 
 #include <sd/core/rng.h>
@@ -81,6 +83,11 @@ ToolRun run_tool(const std::string& args, const fs::path& dir) {
 }
 
 fs::path shared_data() { return fs::path(SD_SHARED_DATA); }
+
+void skip(const std::string& why) {
+  std::printf("SKIPPED: %s\n", why.c_str());
+  std::fflush(stdout);
+}
 
 void write_text(const fs::path& p, const std::string& text) {
   std::ofstream out(p, std::ios::binary);

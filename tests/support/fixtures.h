@@ -64,6 +64,11 @@ std::filesystem::path shared_data();
 
 /// Writes `text` to a file.
 void write_text(const std::filesystem::path& p, const std::string& text);
+
+/// Ends a test whose peer tool (blender, chromium, node's splat-transform) is absent: prints
+/// "SKIPPED: <why>" on its own line, which the peer-tool ctest entries (tests/CMakeLists.txt,
+/// SKIP_REGULAR_EXPRESSION) report as skipped rather than passed. Use as `return skip(...)`.
+void skip(const std::string& why);
 /// Reads a whole file as bytes.
 std::string read_bytes(const std::filesystem::path& p);
 

@@ -16,11 +16,9 @@
 using namespace sd;
 namespace fs = std::filesystem;
 
-TEST_CASE("a cage edited in Blender keeps its vertex order and positions, and splatdeform takes it", "[tools][blender]") {
-  if (std::system("blender --version > /dev/null 2>&1") != 0) {
-    WARN("skipped: blender not installed (bash scripts/install-deps.sh --with-blender)");
-    return;
-  }
+TEST_CASE("a cage edited in Blender keeps its vertex order and positions, and splatdeform takes it", "[tools][blender][peer]") {
+  if (std::system("blender --version > /dev/null 2>&1") != 0)
+    return test::skip("blender not installed (bash scripts/install-deps.sh --with-blender)");
   test::TempDir d;
   test::RandomSceneOptions o;
   o.count = 2000;

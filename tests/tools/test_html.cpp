@@ -1,6 +1,6 @@
 // splatdeform --html: the offline before/after page. Its content is checked directly; where
 // node, the npm packages (scripts/install-deps.sh --with-node-tools) and Debian's chromium are
-// installed, a real headless browser opens it from file:// (tests/html/check_page.cjs) and the
+// installed (else the test is reported skipped), a real headless browser opens it from file:// (tests/html/check_page.cjs) and the
 // 3D views must draw, with no console or page errors and no network request.
 #include <sd/core/image/image.h>
 #include <sd/core/mesh/io.h>
@@ -23,10 +23,10 @@ std::size_t count(const std::string& s, const std::string& what) {
   for (std::size_t at = s.find(what); at != std::string::npos; at = s.find(what, at + 1)) ++n;
   return n;
 }
-}  // namespace
-
-TEST_CASE("splatdeform --html writes one offline page: sliders, figures, both scenes and the cage in 3D", "[tools][html]") {
-  test::TempDir d;
+// The page of a sheared box cage over a small random scene: writes the inputs into `d`, runs
+// splatdeform --render-dir --html d/page.html --report d/r.json and returns the run; `base` is
+// the command without --html.
+test::ToolRun write_page(const test::TempDir& d, std::string& base) {
   test::RandomSceneOptions o;
   o.count = 1500;
   o.sh_degree = 0;
@@ -38,10 +38,16 @@ TEST_CASE("splatdeform --html writes one offline page: sliders, figures, both sc
   target.V.col(0).array() += 0.3 * (target.V.col(1).array() + 1);  // a shear
   write_mesh(d / "c.obj", cage);
   write_mesh(d / "t.obj", target);
-  const std::string base = "splatdeform " + (d / "s.ply").string() + " --cage " + (d / "c.obj").string() + " --target " +
-                           (d / "t.obj").string() + " -o " + (d / "out.ply").string() + " --render-dir " + (d / "rd").string() +
-                           " --orbit 2 --width 96 --height 96 ";
-  test::ToolRun r = test::run_tool(base + "--html " + (d / "page.html").string() + " --report " + (d / "r.json").string(), d.path());
+  base = "splatdeform " + (d / "s.ply").string() + " --cage " + (d / "c.obj").string() + " --target " + (d / "t.obj").string() +
+         " -o " + (d / "out.ply").string() + " --render-dir " + (d / "rd").string() + " --orbit 2 --width 96 --height 96 ";
+  return test::run_tool(base + "--html " + (d / "page.html").string() + " --report " + (d / "r.json").string(), d.path());
+}
+}  // namespace
+
+TEST_CASE("splatdeform --html writes one offline page: sliders, figures, both scenes and the cage in 3D", "[tools][html]") {
+  test::TempDir d;
+  std::string base;
+  test::ToolRun r = write_page(d, base);
   INFO(r.err);
   REQUIRE(r.code == 0);
   const std::string page = test::read_bytes(d / "page.html");
@@ -90,13 +96,19 @@ TEST_CASE("splatdeform --html writes one offline page: sliders, figures, both sc
   CHECK(r.code != 0);
   CHECK_THAT(r.err, Catch::Contains("--html shows the before/after renders: give --render-dir DIR"));
   CHECK(!fs::exists(d / "x.ply"));
+}
 
-  // A real browser, offline.
+TEST_CASE("the --html page opens offline in a real headless browser and its 3D views draw", "[tools][html][chromium][peer]") {
   const fs::path tools = fs::path(SD_SOURCE_DIR) / ".node-tools" / "node_modules";
-  if (!bundled || !fs::exists(tools / "playwright-core") || std::system("chromium --version > /dev/null 2>&1") != 0) {
-    WARN("skipped the browser check: needs the npm packages and chromium (scripts/install-deps.sh --with-node-tools --with-chromium)");
-    return;
-  }
+  if (!fs::exists(tools / "playwright-core") || !fs::exists(fs::path(SD_SOURCE_DIR) / ".node-tools" / "viewer.bundle.js") ||
+      std::system("chromium --version > /dev/null 2>&1") != 0)
+    return test::skip("the browser check needs the npm packages and chromium (scripts/install-deps.sh --with-node-tools --with-chromium)");
+  test::TempDir d;
+  std::string base;
+  const test::ToolRun r = write_page(d, base);
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  REQUIRE(test::read_bytes(d / "page.html").find("id=\"sd-scene-before\"") != std::string::npos);
   const std::string cmd = "NODE_PATH=" + tools.string() + " node " + (fs::path(SD_SOURCE_DIR) / "tests/html/check_page.cjs").string() +
                           " " + (d / "page.html").string() + " " + (d / "shot.png").string() + " > " + (d / "check.json").string() +
                           " 2> " + (d / "check.err").string();

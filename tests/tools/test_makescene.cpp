@@ -1,0 +1,54 @@
+// makescene: deterministic scenes with their closed meshes.
+#include <catch2/catch.hpp>
+
+#include <sd/core/coords/nested.h>
+#include <sd/core/file.h>
+#include <sd/core/image/image.h>
+#include <sd/core/image/metrics.h>
+#include <sd/core/mesh/check.h>
+#include <sd/core/mesh/implicit.h>
+#include <sd/core/mesh/io.h>
+#include <sd/core/mesh/winding.h>
+#include <sd/core/rng.h>
+#include <sd/radiance/nerf.h>
+#include <sd/radiance/warp.h>
+#include <sd/splat/cage_deformer.h>
+#include <sd/splat/camera.h>
+#include <sd/splat/rasterizer.h>
+#include <sd/splat/scene_io.h>
+
+#include "fixtures.h"
+#include "tool_test.h"
+#include "support/cli.h"
+#include <sd/splat/edit/apply.h>
+#include "support/paths.h"
+#include "support/view.h"
+
+#include <Eigen/Geometry>
+#include <nlohmann/json.hpp>
+
+#include <cstdlib>
+#include <map>
+#include <sys/wait.h>
+
+using namespace sd;
+namespace fs = std::filesystem;
+using test::Run;
+using test::run;
+using test::limb_scene;
+
+TEST_CASE("makescene is deterministic and writes a scene plus its closed mesh", "[tools][slow]") {
+  test::TempDir d;
+  const std::string recipe = std::string(SD_SOURCE_DIR) + "/scenes/creature.json";
+  for (const char* name : {"a", "b"}) {
+    const Run r = run("makescene " + recipe + " -o " + (d / (std::string(name) + ".ply")).string() +
+                          " --gaussians 20000 --quiet",
+                      d.path());
+    REQUIRE(r.code == 0);
+  }
+  CHECK(test::read_bytes(d / "a.ply") == test::read_bytes(d / "b.ply"));
+  const Gaussians g = read_gaussians(d / "a.ply");
+  CHECK(g.size() == 20000);
+  CHECK(g.sh_degree >= 1);
+  CHECK(fs::exists(d / "a.obj"));
+}
