@@ -1,5 +1,6 @@
 # sd::optim: the Ceres problems of the cage fit (costs with analytic Jacobians, regularisers).
-# The only module that includes Ceres, and only in its sources and sd/optim/costs.h.
+# The only module that includes Ceres, and only in its sources (src/costs.h, private; the tests
+# of the costs include it from there).
 add_library(sd_optim
   src/arap.cpp
   src/silhouette_fit.cpp

@@ -9,6 +9,9 @@ add_library(sd_radiance
   src/field.cpp
   src/occupancy.cpp
   src/nerf.cpp
+  src/nerf_dataset.cpp
+  src/nerf_checkpoint.cpp
+  src/nerf_train.cpp
   src/bounds.cpp
   src/warp.cpp
   src/edit.cpp

@@ -43,8 +43,8 @@ add_library(sd_core
   texture/ncz_transfer.cpp
   texture/character.cpp
   polygon/polygon.cpp
-  polygon/cage.cpp
-  polygon/cage_exact.cpp
+  polygon/cage2d.cpp
+  polygon/cage2d_exact.cpp
 )
 add_library(sd::core ALIAS sd_core)
 sd_json_reader(cage/region_spec.cpp coords/signal.cpp)

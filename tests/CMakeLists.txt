@@ -78,6 +78,7 @@ target_link_libraries(test_radiance PRIVATE sd::radiance)
 
 sd_test_suite(test_optim optim/test_arap.cpp optim/test_boundary.cpp optim/test_silhouette_fit.cpp)
 target_link_libraries(test_optim PRIVATE sd::optim)
+target_include_directories(test_optim PRIVATE ${CMAKE_SOURCE_DIR}/optim/src)  # the Ceres costs (private to optim)
 
 # One file per tool (tools/tool_test.h: what they share).
 sd_test_suite(test_tools tools/test_splatrender.cpp tools/test_splatdeform.cpp tools/test_splatdeform_edit.cpp tools/test_cageedit.cpp
@@ -111,3 +112,4 @@ add_test(NAME install_find_package
          COMMAND ${CMAKE_COMMAND} -DBUILD=${CMAKE_BINARY_DIR} -DSOURCE=${CMAKE_SOURCE_DIR}
                  -DWORK=${CMAKE_BINARY_DIR}/install-check -P ${CMAKE_SOURCE_DIR}/tests/install/check.cmake)
 set_tests_properties(install_find_package PROPERTIES LABELS install)
+

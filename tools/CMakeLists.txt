@@ -3,7 +3,7 @@ sd_json_reader(makescene.cpp nerfdata.cpp)
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
   set_property(SOURCE support/failed_allocation.cpp APPEND PROPERTY COMPILE_OPTIONS -Wno-mismatched-new-delete)
 endif()
-add_library(sd_toolsupport STATIC support/progress.cpp support/cli.cpp support/report.cpp support/view.cpp support/paths.cpp support/failed_allocation.cpp support/html_report.cpp)
+add_library(sd_toolsupport STATIC support/progress.cpp support/cli.cpp support/report.cpp support/view.cpp support/antialias.cpp support/memory_check.cpp support/render.cpp support/paths.cpp support/failed_allocation.cpp support/html_report.cpp)
 # Support headers are included by their path: "support/cli.h" (no folder on the path whose headers
 # could shadow the system's).
 target_include_directories(sd_toolsupport PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

@@ -4,7 +4,7 @@
 #include <sd/core/error.h>
 #include <sd/core/file.h>
 #include <sd/core/mesh/io.h>
-#include <sd/core/polygon/cage.h>
+#include <sd/core/polygon/cage2d.h>
 #include <sd/splat/scene_io.h>
 #include <sd/splat/splat_cage.h>
 

@@ -24,6 +24,7 @@
 #include "support/report.h"
 #include <sd/core/cage/edit.h>
 #include <sd/core/cage/region.h>
+#include "support/antialias.h"
 #include "support/view.h"
 
 namespace fs = std::filesystem;
@@ -69,10 +70,10 @@ nlohmann::json write_sheets(const fs::path& dir, const SheetRender& render, cons
   nlohmann::json files = nlohmann::json::array();
   for (std::size_t v = 0; v < cameras.size(); ++v) {
     const int side = std::max(cameras[v].width, cameras[v].height);
-    const Camera cam = side > 512   ? optim::scaled_camera(cameras[v], 512)
-                       : side < 256 ? optim::scaled_camera(cameras[v], 256)
+    const Camera cam = side > 512   ? scaled_camera(cameras[v], 512)
+                       : side < 256 ? scaled_camera(cameras[v], 256)
                                     : cameras[v];
-    const std::vector<float> m = optim::resample_mask(masks[v], cam.width, cam.height);
+    const std::vector<float> m = resample_mask(masks[v], cam.width, cam.height);
     const std::vector<std::uint8_t> line = outline_of(m, cam.width, cam.height);
     Image mask(cam.width, cam.height, 3);
     for (std::size_t p = 0; p < m.size(); ++p)
@@ -148,7 +149,7 @@ int main(int argc, char** argv) {
   std::string scene_path, cage_path, edit_path, masks_dir, cameras_path, sketch, view_name, out, deformed_path,
       report_path, render_dir;
   std::vector<std::string> fixed;
-  optim::CageFitOptions fo;
+  CageFitOptions fo;
   std::string weights = "uniform";
   int threads = 0;
   bool quiet = false, from_rest = false;
@@ -347,7 +348,7 @@ int main(int argc, char** argv) {
     // too); a sketch's single outline weighs less (3).
     if (app.count("--arap") == 0) fo.arap = !sketch.empty() ? 3 : !edit_path.empty() ? 30 : fo.arap;
     fo.solver = tools::parse_fit_solver(solver);
-    fo.weights = weights == "cotangent" ? optim::EdgeWeights::Cotangent : optim::EdgeWeights::Uniform;
+    fo.weights = weights == "cotangent" ? EdgeWeights::Cotangent : EdgeWeights::Uniform;
     // (A field's density Gaussians are rendered with mip-splatting's opacity compensation, which
     // keeps each one's footprint where the rasterizer's 0.3-pixel dilation outgrows it.)
     const tools::AntialiasChoice mip =
@@ -361,7 +362,7 @@ int main(int argc, char** argv) {
       }
     }
     if (!quiet)
-      fo.progress = [](const optim::CageFitProgress& p) {
+      fo.progress = [](const CageFitProgress& p) {
         std::fprintf(stderr, "cagefit: level %d/%d (%d px), round %d/%d, iteration %d, cost %.6g\n", p.level + 1,
                      p.levels, p.resolution, p.round + 1, p.rounds, p.iteration, p.cost);
       };
@@ -371,9 +372,9 @@ int main(int argc, char** argv) {
     // An edit's inner cage stays a valid edit (inside its outer cage, not crossing itself).
     if (spec) fo.valid = tools::valid_last_edit(*spec);
     const Eigen::MatrixX3d start = fo.start.size() ? fo.start : cage.V;
-    const optim::CageFitResult r =
-        binding ? optim::fit_cage_to_masks(content, cage, std::move(*binding), cameras, masks, fo)
-                : optim::fit_cage_to_masks(content, cage, cameras, masks, fo);
+    const CageFitResult r =
+        binding ? fit_cage_to_masks(content, cage, std::move(*binding), cameras, masks, fo)
+                : fit_cage_to_masks(content, cage, cameras, masks, fo);
     if (spec) {
       tools::maps_with_last(*spec, r.fitted.V);  // checked before anything is written
       write_fitted_edit(out, scene_path, *spec, r.fitted);
@@ -426,7 +427,7 @@ int main(int argc, char** argv) {
     };
     const double before = mean(r.iou_before), after = mean(r.iou_after);
     int cut = 0;
-    for (const optim::CageFitLevel& l : r.levels) cut += l.kept < 1;
+    for (const CageFitLevel& l : r.levels) cut += l.kept < 1;
     if (!quiet && cut)
       std::fprintf(stderr,
                    "cagefit: %d round(s) cut back to keep the inner cage a valid edit (inside its outer cage, not "

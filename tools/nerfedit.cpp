@@ -11,6 +11,8 @@
 #include "support/html_report.h"
 #include "support/paths.h"
 #include "support/progress.h"
+#include "support/memory_check.h"
+#include "support/render.h"
 #include "support/view.h"
 
 #include <chrono>

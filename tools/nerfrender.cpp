@@ -6,6 +6,7 @@
 #include "support/cli.h"
 #include "support/paths.h"
 #include "support/progress.h"
+#include "support/memory_check.h"
 #include "support/view.h"
 
 #include <cstdio>

@@ -6,6 +6,7 @@
 #include "support/recipe.h"
 #include "support/paths.h"
 #include "support/progress.h"
+#include "support/memory_check.h"
 #include "support/view.h"
 
 #include <tbb/global_control.h>

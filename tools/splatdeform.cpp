@@ -21,6 +21,9 @@
 #include "support/paths.h"
 #include "support/progress.h"
 #include "support/report.h"
+#include "support/antialias.h"
+#include "support/memory_check.h"
+#include "support/render.h"
 #include "support/view.h"
 
 #include <atomic>

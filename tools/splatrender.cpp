@@ -8,6 +8,8 @@
 #include "support/cli.h"
 #include "support/paths.h"
 #include "support/progress.h"
+#include "support/antialias.h"
+#include "support/memory_check.h"
 #include "support/view.h"
 
 #include <chrono>

@@ -1,7 +1,7 @@
 #include <sd/core/coords/rotation.h>
 #include <sd/core/error.h>
 #include <sd/optim/arap.h>
-#include <sd/optim/costs.h>
+#include "costs.h"
 
 #include <algorithm>
 #include <cmath>
@@ -9,7 +9,7 @@
 #include <string>
 #include <utility>
 
-namespace sd::optim {
+namespace sd {
 
 std::vector<ArapEdge> arap_edges(const Mesh& rest, EdgeWeights weights) {
   if (rest.V.rows() == 0 || rest.F.rows() == 0) throw InvalidInput("ARAP: the cage is empty");
@@ -97,9 +97,9 @@ bool ArapEdgeCost::Evaluate(double const* const* p, double* residuals, double** 
   return true;
 }
 
-}  // namespace sd::optim
+}  // namespace sd
 
-namespace sd::optim {
+namespace sd {
 
 LaplacianCost::LaplacianCost(const Eigen::Vector3d& rest_i, std::vector<Eigen::Vector3d> rest_neighbours, double weight)
     : x_(rest_i), n_(std::move(rest_neighbours)), s_(std::sqrt(weight)) {
@@ -123,4 +123,4 @@ bool LaplacianCost::Evaluate(double const* const* parameters, double* residuals,
   return true;
 }
 
-}  // namespace sd::optim
+}  // namespace sd

@@ -8,7 +8,7 @@
 #include <limits>
 #include <string>
 
-namespace sd::optim {
+namespace sd {
 
 namespace {
 // The squared distance transform of a sampled function in one dimension (Felzenszwalb and
@@ -150,4 +150,4 @@ std::vector<RimPoint> rim_points(const Gaussians& g, const CageBinding& binding,
   return out;
 }
 
-}  // namespace sd::optim
+}  // namespace sd

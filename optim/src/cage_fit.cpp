@@ -2,7 +2,7 @@
 #include <sd/core/error.h>
 #include <sd/optim/boundary.h>
 #include <sd/optim/cage_fit.h>
-#include <sd/optim/costs.h>
+#include "costs.h"
 #include <sd/optim/silhouette_fit.h>
 
 #include <algorithm>
@@ -14,7 +14,7 @@
 #include <string>
 #include <tuple>
 
-namespace sd::optim {
+namespace sd {
 
 Camera scaled_camera(const Camera& c, int resolution) {
   if (resolution < 8) throw InvalidInput("fit resolution " + std::to_string(resolution) + ": at least 8 pixels");
@@ -383,4 +383,4 @@ CageFitResult fit(const Gaussians& rest, const Mesh& cage, std::optional<CageBin
 
 }  // namespace
 
-}  // namespace sd::optim
+}  // namespace sd

@@ -1,13 +1,13 @@
 #include <sd/core/coords/binding.h>
 #include <sd/core/error.h>
-#include <sd/optim/costs.h>
+#include "costs.h"
 #include <sd/optim/silhouette_fit.h>
 
 #include <Eigen/LU>
 #include <cmath>
 #include <string>
 
-namespace sd::optim {
+namespace sd {
 
 SilhouetteCost::SilhouetteCost(SilhouetteScene& scene, int view, std::vector<std::uint32_t> pixels,
                                std::vector<float> mask, double weight, double huber, double sharpness, double cauchy,
@@ -81,9 +81,9 @@ bool SilhouetteCost::Evaluate(double const* const* parameters, double* residuals
   return true;
 }
 
-}  // namespace sd::optim
+}  // namespace sd
 
-namespace sd::optim {
+namespace sd {
 
 BoundaryCost::BoundaryCost(SilhouetteScene& scene, int view, const std::vector<RimPoint>& rim, DistanceField mask_field,
                            double weight, double huber)
@@ -153,9 +153,9 @@ bool BoundaryCost::Evaluate(double const* const* parameters, double* residuals, 
   return true;
 }
 
-}  // namespace sd::optim
+}  // namespace sd
 
-namespace sd::optim {
+namespace sd {
 
 InversionCost::InversionCost(SilhouetteScene& scene, const std::vector<std::uint32_t>& gaussians, double weight,
                              double tau)
@@ -202,4 +202,4 @@ bool InversionCost::Evaluate(double const* const* parameters, double* residuals,
   return true;
 }
 
-}  // namespace sd::optim
+}  // namespace sd

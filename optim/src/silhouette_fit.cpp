@@ -9,7 +9,7 @@
 #include <limits>
 #include <string>
 
-namespace sd::optim {
+namespace sd {
 
 // Colour plays no part in a silhouette: SH beyond the constant band (and unknown properties)
 // are dropped, so each deform skips their rotation.
@@ -131,4 +131,4 @@ Gaussians SilhouetteScene::deformed(const Eigen::MatrixX3d& V) {
   return current_;
 }
 
-}  // namespace sd::optim
+}  // namespace sd

@@ -3,7 +3,7 @@
 
 #include <sd/core/error.h>
 #include <sd/core/image/image.h>
-#include <sd/core/polygon/cage.h>
+#include <sd/core/polygon/cage2d.h>
 #include <sd/core/polygon/polygon.h>
 
 #include "fixtures.h"

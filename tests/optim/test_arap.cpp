@@ -16,7 +16,6 @@
 #include <vector>
 
 using namespace sd;
-using namespace sd::optim;
 
 namespace {
 // A box with unequal sides (8 vertices, 12 triangles): its edges have three lengths.

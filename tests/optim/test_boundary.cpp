@@ -20,7 +20,6 @@
 #include "fixtures.h"
 
 using namespace sd;
-using namespace sd::optim;
 
 namespace {
 

@@ -12,7 +12,7 @@
 #include <sd/core/rng.h>
 #include <sd/optim/arap.h>
 #include <sd/optim/cage_fit.h>
-#include <sd/optim/costs.h>
+#include "costs.h"
 #include <sd/optim/silhouette_fit.h>
 
 #include <Eigen/Geometry>
@@ -23,7 +23,6 @@
 #include "fixtures.h"
 
 using namespace sd;
-using namespace sd::optim;
 
 namespace {
 

@@ -22,7 +22,6 @@
 #include "support/cli.h"
 #include <sd/splat/edit/apply.h>
 #include "support/paths.h"
-#include "support/view.h"
 
 #include <Eigen/Geometry>
 #include <nlohmann/json.hpp>

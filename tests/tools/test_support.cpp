@@ -9,7 +9,7 @@
 #include <sd/core/cage/edit.h>
 #include <sd/core/cage/region.h>
 #include "support/cli.h"
-#include "support/view.h"
+#include "support/render.h"
 
 #include <sd/core/file.h>
 #include <sd/core/coords/mean_value.h>

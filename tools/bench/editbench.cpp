@@ -22,7 +22,6 @@
 #include "support/cli.h"
 #include <sd/splat/edit/apply.h>
 #include "support/report.h"
-#include "support/view.h"
 
 namespace fs = std::filesystem;
 using namespace sd;

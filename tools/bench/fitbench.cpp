@@ -1,6 +1,6 @@
 // fitbench: the cage fit's acceptance figures for `make bench`. A scene, its cage and a hidden
 // ground-truth target cage: masks of the ground truth rendered from an orbit of views, the cage
-// fitted from its rest pose (sd::optim::fit_cage_to_masks), then judged on views the fit never saw
+// fitted from its rest pose (sd::fit_cage_to_masks), then judged on views the fit never saw
 // (IoU of the fitted scene's silhouette against the truth's, beside the rest scene's), by the RMS
 // distance of the fitted scene's Gaussian centres to the truth's, and by time. Also the single
 // sketch: the mask of one view alone. With --field and --edit, the same for a radiance field: the
@@ -63,7 +63,7 @@ double mean(const std::vector<double>& v) {
 // from rest on the field's density Gaussians, judged on the field's renders from other views and
 // by the RMS distance of those Gaussians' centres pushed by the fitted and by the true edit.
 nlohmann::json field_case(const std::string& field_path, const std::string& edit_path, const std::string& name,
-                optim::CageFitOptions fo, int views, double elevation, int subdivisions, double sketch_arap, bool orbit, bool sketch) {
+                CageFitOptions fo, int views, double elevation, int subdivisions, double sketch_arap, bool orbit, bool sketch) {
   const NerfModel model = NerfModel::load(field_path);
   const SceneContent part = [&](const fs::path&, const Region& region) {
     return field_content(model, region);
@@ -104,7 +104,7 @@ nlohmann::json field_case(const std::string& field_path, const std::string& edit
     SilhouetteRasterizer sr;
     std::vector<float> a;
     sr.alpha(content, c, fo.raster, a);
-    stand_in.push_back(optim::silhouette_iou(a, rest.alpha(model, c)));
+    stand_in.push_back(silhouette_iou(a, rest.alpha(model, c)));
   }
   double truth_det_min = 1;
   const Eigen::MatrixX3d d_truth = last.target - last.inner.V;
@@ -124,18 +124,18 @@ nlohmann::json field_case(const std::string& field_path, const std::string& edit
     const auto tf = std::chrono::steady_clock::now();
     fo.actual = tools::field_silhouettes(model, spec);
     fo.valid = tools::valid_last_edit(spec);
-    const optim::CageFitResult r = optim::fit_cage_to_masks(content, last.inner, rest_map.bind(x), cams, ms, fo);
+    const CageFitResult r = fit_cage_to_masks(content, last.inner, rest_map.bind(x), cams, ms, fo);
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - tf).count();
     const tools::FieldView fitted(model, tools::maps_with_last(spec, r.fitted.V));
     std::vector<double> mask_fit, judge_rest, judge_fit;
     for (std::size_t v = 0; v < cams.size(); ++v) {
       std::vector<float> m(ms[v].data.begin(), ms[v].data.end());
-      mask_fit.push_back(optim::silhouette_iou(fitted.alpha(model, cams[v]), m));
+      mask_fit.push_back(silhouette_iou(fitted.alpha(model, cams[v]), m));
     }
     for (const Camera& c : judge_cams) {
       const std::vector<float> t = truth.alpha(model, c);
-      judge_rest.push_back(optim::silhouette_iou(rest.alpha(model, c), t));
-      judge_fit.push_back(optim::silhouette_iou(fitted.alpha(model, c), t));
+      judge_rest.push_back(silhouette_iou(rest.alpha(model, c), t));
+      judge_fit.push_back(silhouette_iou(fitted.alpha(model, c), t));
     }
     // The density Gaussians' centres through the fitted and the true last edit.
     const Eigen::MatrixX3d d_fit = r.fitted.V - last.inner.V;
@@ -186,7 +186,7 @@ int main(int argc, char** argv) {
       "fitted to them, judged on other views and against the truth's Gaussian centres; then one view's mask alone (a "
       "sketch)."};
   std::string scene_path, cage_path, truth_path, report_path, name = "case", field_path, edit_path;
-  optim::CageFitOptions fo;
+  CageFitOptions fo;
   fo.resolution = 128;
   fo.sharpness = 10;
   int views = 8, threads = 0;
@@ -272,13 +272,13 @@ int main(int argc, char** argv) {
     std::printf("%-10s %-7s %5s %7s %9s %9s %9s %9s %9s %8s %6s\n", "case", "masks", "views", "it", "IoU fit",
                 "judge rest", "judge fit", "RMS/diag", "rest RMS", "det min", "s");
     auto judge = [&](const char* mode, const std::vector<Camera>& cams, const std::vector<Image>& ms) {
-      const optim::CageFitResult r = optim::fit_cage_to_masks(rest, cage, cams, ms, fo);
+      const CageFitResult r = fit_cage_to_masks(rest, cage, cams, ms, fo);
       const Gaussians fitted = deformed(deformer, rest, r.fitted);
       std::vector<double> judge_rest, judge_fit;
       for (const Camera& c : judge_cams) {
         const std::vector<float> t = alpha_of(target, c, fo.raster);
-        judge_rest.push_back(optim::silhouette_iou(alpha_of(rest, c, fo.raster), t));
-        judge_fit.push_back(optim::silhouette_iou(alpha_of(fitted, c, fo.raster), t));
+        judge_rest.push_back(silhouette_iou(alpha_of(rest, c, fo.raster), t));
+        judge_fit.push_back(silhouette_iou(alpha_of(fitted, c, fo.raster), t));
       }
       double se = 0, se_rest = 0;
       for (Eigen::Index i = 0; i < rest.size(); ++i) {

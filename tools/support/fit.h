@@ -19,17 +19,17 @@
 namespace sd::tools {
 
 /// --solver auto|dense|cg (the CLI option checks the value).
-inline optim::CageFitOptions::Solver parse_fit_solver(const std::string& s) {
-  return s == "dense" ? optim::CageFitOptions::Solver::Dense
-         : s == "cg"  ? optim::CageFitOptions::Solver::ConjugateGradients
-                      : optim::CageFitOptions::Solver::Auto;
+inline CageFitOptions::Solver parse_fit_solver(const std::string& s) {
+  return s == "dense" ? CageFitOptions::Solver::Dense
+         : s == "cg"  ? CageFitOptions::Solver::ConjugateGradients
+                      : CageFitOptions::Solver::Auto;
 }
 
 /// One entry per round of each level: resolution, residual pixels, rim points, iterations, cost
 /// per iteration, Ceres' termination, seconds.
-inline nlohmann::json fit_levels_json(const optim::CageFitResult& r) {
+inline nlohmann::json fit_levels_json(const CageFitResult& r) {
   nlohmann::json levels = nlohmann::json::array();
-  for (const optim::CageFitLevel& l : r.levels)
+  for (const CageFitLevel& l : r.levels)
     levels.push_back({{"resolution", l.resolution},
                       {"residual_pixels", l.residual_pixels},
                       {"rim_points", l.rim_points},
@@ -94,7 +94,7 @@ inline int auto_subdivisions(const NerfModel& model, const std::vector<Camera>& 
   const double cell = ext.maxCoeff() / model.occupancy().resolution();
   double pixels = 0;
   for (const Camera& c : cameras) {
-    const Camera s = optim::scaled_camera(c, resolution);
+    const Camera s = scaled_camera(c, resolution);
     const double depth = (c.R * centre + c.t).z();
     if (depth > 0) pixels = std::max(pixels, cell * std::max(s.fx, s.fy) / depth);
   }

@@ -3,7 +3,7 @@
 // names a figure the same way). Key names are part of the tools' interface: scripts read them.
 #include <sd/core/cage/build.h>
 #include <sd/core/mesh/distances.h>
-#include <sd/core/polygon/cage.h>
+#include <sd/core/polygon/cage2d.h>
 #include <sd/core/polygon/polygon.h>
 #include <sd/splat/deform.h>
 #include <sd/splat/scene_io.h>

@@ -4,13 +4,13 @@
 /// of a deformed cage v against its rest v⁰, each vertex with its own rotation R_i, and edge
 /// weights uniform (1) or cotangent (½(cot α + cot β) of the angles opposite the edge, clamped at
 /// 0 where obtuse triangles make them negative). This header is free of Ceres; the Ceres cost of
-/// one term is in sd/optim/costs.h.
+/// one term is in optim/src/costs.h (private: Ceres stays out of the installed headers).
 #include <sd/core/mesh/mesh.h>
 
 #include <Eigen/Core>
 #include <vector>
 
-namespace sd::optim {
+namespace sd {
 
 enum class EdgeWeights { Uniform, Cotangent };
 
@@ -31,4 +31,4 @@ std::vector<Eigen::Matrix3d> arap_rotations(const Mesh& rest, const Mesh& deform
 /// E with the best rotations: 0 for any rigid motion of the rest cage.
 double arap_energy(const Mesh& rest, const Mesh& deformed, const std::vector<ArapEdge>& edges);
 
-}  // namespace sd::optim
+}  // namespace sd

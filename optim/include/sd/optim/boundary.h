@@ -14,7 +14,7 @@ namespace sd {
 class CageBinding;
 }
 
-namespace sd::optim {
+namespace sd {
 
 /// A signed distance field on a padded pixel grid: value(x, y) for x in [-pad, width + pad),
 /// y in [-pad, height + pad), row-major from (-pad, -pad). Pixel centres at integer coordinates,
@@ -50,4 +50,4 @@ struct RimPoint {
 std::vector<RimPoint> rim_points(const Gaussians& scene, const CageBinding& binding, const Camera& cam,
                                  const DistanceField& render_field, double reach = 4.0);
 
-}  // namespace sd::optim
+}  // namespace sd

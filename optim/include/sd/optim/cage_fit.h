@@ -19,7 +19,7 @@ namespace sd {
 class CageBinding;
 }
 
-namespace sd::optim {
+namespace sd {
 
 /// Where a fit is, for progress lines: level (0-based) of the levels used, round of the rounds per
 /// level, Levenberg–Marquardt iteration of the round, and the cost at the accepted point.
@@ -147,4 +147,4 @@ CageFitResult fit_cage_to_masks(const Gaussians& rest, const Mesh& cage, CageBin
                                 const std::vector<Camera>& cameras, const std::vector<Image>& masks,
                                 const CageFitOptions& options = {});
 
-}  // namespace sd::optim
+}  // namespace sd

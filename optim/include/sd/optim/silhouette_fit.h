@@ -15,7 +15,7 @@
 #include <utility>
 #include <vector>
 
-namespace sd::optim {
+namespace sd {
 
 class SilhouetteScene {
  public:
@@ -83,4 +83,4 @@ class SilhouetteScene {
   std::mutex lock_;
 };
 
-}  // namespace sd::optim
+}  // namespace sd

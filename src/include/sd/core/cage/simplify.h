@@ -7,7 +7,7 @@
 /// refused when the new umbrella would intersect a non-adjacent cage face (exact predicates,
 /// grid-accelerated) and an exact push-out of faces touching the input. In 3D, refusing such
 /// collapses takes the place of the paper's self-intersection removal (§3.2), which lives with
-/// the 2D polygons (polygon/cage.h). The whole pipeline — messy input through proxies (proxy.h),
+/// the 2D polygons (polygon/cage2d.h). The whole pipeline — messy input through proxies (proxy.h),
 /// partial cages (region.h), tightening and verification — is build_cage (build.h).
 #include <sd/core/mesh/mesh.h>
 

@@ -68,7 +68,7 @@ struct PolygonDistances {
 PolygonDistances polygon_distances(const Polygon2& a, const Polygon2& b, std::size_t samples = 20000);
 
 /// True when no two edges meet except consecutive ones at their shared vertex (floating point,
-/// O(n²); exact checks live in polygon/cage.h).
+/// O(n²); exact checks live in polygon/cage2d.h).
 bool is_simple_polygon(const Polygon2& p);
 
 /// An SVG picture of polygons (filled model, outlined cages), y pointing up, fitted to `size` px.

@@ -1,6 +1,6 @@
 // The exact parts of 2D cage building: constrained Delaunay triangulation for CSIR and the
 // exact-predicate verification. The only CGAL translation unit of the 2D cage code.
-#include <sd/core/polygon/cage.h>
+#include <sd/core/polygon/cage2d.h>
 
 #include <CGAL/Constrained_Delaunay_triangulation_2.h>
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>

@@ -12,7 +12,7 @@
 #include <cmath>
 #include <vector>
 
-namespace sd::optim {
+namespace sd {
 
 /// One ARAP term (arap.h) as a residual: √w ((v_i − v_j) − R(q_i)(v⁰_i − v⁰_j)), three values.
 /// Parameter blocks: v_i (3), v_j (3), q_i (4: w, x, y, z, Ceres' order, a unit quaternion on
@@ -142,4 +142,4 @@ class BoundaryCost final : public ceres::CostFunction {
   double s_, huber_;
 };
 
-}  // namespace sd::optim
+}  // namespace sd

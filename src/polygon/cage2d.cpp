@@ -1,7 +1,7 @@
-// 2D cages: simplification ([seed-cage] §3.1 with edges), push-out (3.1.4) and CSIR (3.2). See polygon/cage.h.
+// 2D cages: simplification ([seed-cage] §3.1 with edges), push-out (3.1.4) and CSIR (3.2). See polygon/cage2d.h.
 #include <sd/core/cage/qp3.h>
 #include <sd/core/error.h>
-#include <sd/core/polygon/cage.h>
+#include <sd/core/polygon/cage2d.h>
 
 #include <algorithm>
 #include <chrono>
