@@ -113,3 +113,8 @@ add_test(NAME install_find_package
                  -DWORK=${CMAKE_BINARY_DIR}/install-check -P ${CMAKE_SOURCE_DIR}/tests/install/check.cmake)
 set_tests_properties(install_find_package PROPERTIES LABELS install)
 
+# The manuals (docs/tools/) name every flag each tool's --help names.
+list(JOIN SD_TOOLS "," sd_tool_names)
+add_test(NAME docs_manuals COMMAND ${CMAKE_COMMAND} -DBIN=${CMAKE_RUNTIME_OUTPUT_DIRECTORY} -DSOURCE=${CMAKE_SOURCE_DIR}
+                 -DTOOLS=${sd_tool_names} -P ${CMAKE_SOURCE_DIR}/tests/docs/check_manuals.cmake)
+set_tests_properties(docs_manuals PROPERTIES LABELS docs)
