@@ -1,5 +1,4 @@
 #include <sd/core/checksum.h>
-
 #include <zlib.h>
 
 #include <algorithm>

@@ -1,18 +1,18 @@
 #include <sd/core/error.h>
 #include <sd/core/file.h>
+#include <signal.h>
+#include <sys/types.h>
+#include <unistd.h>
 
 #include <atomic>
 #include <cctype>
 #include <cerrno>
-#include <cstring>
-#include <sstream>
 #include <csignal>
 #include <cstdlib>
+#include <cstring>
 #include <mutex>
 #include <set>
-#include <signal.h>
-#include <sys/types.h>
-#include <unistd.h>
+#include <sstream>
 
 namespace sd {
 namespace fs = std::filesystem;
@@ -21,8 +21,7 @@ namespace {
 fs::path make_temp_name(const fs::path& target) {
   static std::atomic<unsigned> counter{0};
   std::ostringstream name;
-  name << "." << target.stem().string() << ".tmp" << ::getpid() << "_" << counter++
-       << target.extension().string();
+  name << "." << target.stem().string() << ".tmp" << ::getpid() << "_" << counter++ << target.extension().string();
   return target.parent_path() / name.str();
 }
 

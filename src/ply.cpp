@@ -35,10 +35,18 @@ void store_raw(unsigned char* p, T v, bool swap) {
 
 std::size_t ply_type_size(PlyType t) {
   switch (t) {
-    case PlyType::Int8: case PlyType::UInt8: return 1;
-    case PlyType::Int16: case PlyType::UInt16: return 2;
-    case PlyType::Int32: case PlyType::UInt32: case PlyType::Float32: return 4;
-    case PlyType::Float64: return 8;
+    case PlyType::Int8:
+    case PlyType::UInt8:
+      return 1;
+    case PlyType::Int16:
+    case PlyType::UInt16:
+      return 2;
+    case PlyType::Int32:
+    case PlyType::UInt32:
+    case PlyType::Float32:
+      return 4;
+    case PlyType::Float64:
+      return 8;
   }
   return 0;
 }
@@ -55,11 +63,11 @@ std::size_t PlyElement::row_bytes() const {
 
 bool parse_ply_type(const std::string& s, PlyType& t) {
   static const std::map<std::string, PlyType> names = {
-      {"char", PlyType::Int8},     {"int8", PlyType::Int8},       {"uchar", PlyType::UInt8},
-      {"uint8", PlyType::UInt8},   {"short", PlyType::Int16},     {"int16", PlyType::Int16},
-      {"ushort", PlyType::UInt16}, {"uint16", PlyType::UInt16},   {"int", PlyType::Int32},
-      {"int32", PlyType::Int32},   {"uint", PlyType::UInt32},     {"uint32", PlyType::UInt32},
-      {"float", PlyType::Float32}, {"float32", PlyType::Float32}, {"double", PlyType::Float64},
+      {"char", PlyType::Int8},      {"int8", PlyType::Int8},       {"uchar", PlyType::UInt8},
+      {"uint8", PlyType::UInt8},    {"short", PlyType::Int16},     {"int16", PlyType::Int16},
+      {"ushort", PlyType::UInt16},  {"uint16", PlyType::UInt16},   {"int", PlyType::Int32},
+      {"int32", PlyType::Int32},    {"uint", PlyType::UInt32},     {"uint32", PlyType::UInt32},
+      {"float", PlyType::Float32},  {"float32", PlyType::Float32}, {"double", PlyType::Float64},
       {"float64", PlyType::Float64}};
   auto it = names.find(s);
   if (it == names.end()) return false;
@@ -69,14 +77,22 @@ bool parse_ply_type(const std::string& s, PlyType& t) {
 
 const char* ply_type_name(PlyType t) {
   switch (t) {
-    case PlyType::Int8: return "char";
-    case PlyType::UInt8: return "uchar";
-    case PlyType::Int16: return "short";
-    case PlyType::UInt16: return "ushort";
-    case PlyType::Int32: return "int";
-    case PlyType::UInt32: return "uint";
-    case PlyType::Float32: return "float";
-    case PlyType::Float64: return "double";
+    case PlyType::Int8:
+      return "char";
+    case PlyType::UInt8:
+      return "uchar";
+    case PlyType::Int16:
+      return "short";
+    case PlyType::UInt16:
+      return "ushort";
+    case PlyType::Int32:
+      return "int";
+    case PlyType::UInt32:
+      return "uint";
+    case PlyType::Float32:
+      return "float";
+    case PlyType::Float64:
+      return "double";
   }
   return "float";
 }
@@ -115,10 +131,14 @@ PlyHeader read_ply_header(std::istream& in, const fs::path& path) {
     if (kw == "format") {
       std::string f, ver;
       ls >> f >> ver;
-      if (f == "binary_little_endian") h.format = PlyFormat::BinaryLittleEndian;
-      else if (f == "binary_big_endian") h.format = PlyFormat::BinaryBigEndian;
-      else if (f == "ascii") h.format = PlyFormat::Ascii;
-      else fail(path, "unknown PLY format '" + f + "'");
+      if (f == "binary_little_endian")
+        h.format = PlyFormat::BinaryLittleEndian;
+      else if (f == "binary_big_endian")
+        h.format = PlyFormat::BinaryBigEndian;
+      else if (f == "ascii")
+        h.format = PlyFormat::Ascii;
+      else
+        fail(path, "unknown PLY format '" + f + "'");
       if (ver != "1.0") fail(path, "unsupported PLY version '" + ver + "'");
       have_format = true;
     } else if (kw == "comment") {
@@ -167,33 +187,57 @@ PlyHeader read_ply_header(std::istream& in, const fs::path& path) {
 
 double ply_load_value(const unsigned char* p, PlyType t, bool swap) {
   switch (t) {
-    case PlyType::Int8: return static_cast<std::int8_t>(*p);
-    case PlyType::UInt8: return *p;
-    case PlyType::Int16: return load_raw<std::int16_t>(p, swap);
-    case PlyType::UInt16: return load_raw<std::uint16_t>(p, swap);
-    case PlyType::Int32: return load_raw<std::int32_t>(p, swap);
-    case PlyType::UInt32: return load_raw<std::uint32_t>(p, swap);
-    case PlyType::Float32: return load_raw<float>(p, swap);
-    case PlyType::Float64: return load_raw<double>(p, swap);
+    case PlyType::Int8:
+      return static_cast<std::int8_t>(*p);
+    case PlyType::UInt8:
+      return *p;
+    case PlyType::Int16:
+      return load_raw<std::int16_t>(p, swap);
+    case PlyType::UInt16:
+      return load_raw<std::uint16_t>(p, swap);
+    case PlyType::Int32:
+      return load_raw<std::int32_t>(p, swap);
+    case PlyType::UInt32:
+      return load_raw<std::uint32_t>(p, swap);
+    case PlyType::Float32:
+      return load_raw<float>(p, swap);
+    case PlyType::Float64:
+      return load_raw<double>(p, swap);
   }
   return 0.0;
 }
 
 void ply_store_value(unsigned char* p, PlyType t, double v, bool swap) {
   switch (t) {
-    case PlyType::Int8: *p = static_cast<unsigned char>(static_cast<std::int8_t>(v)); break;
-    case PlyType::UInt8: *p = static_cast<unsigned char>(v); break;
-    case PlyType::Int16: store_raw(p, static_cast<std::int16_t>(v), swap); break;
-    case PlyType::UInt16: store_raw(p, static_cast<std::uint16_t>(v), swap); break;
-    case PlyType::Int32: store_raw(p, static_cast<std::int32_t>(v), swap); break;
-    case PlyType::UInt32: store_raw(p, static_cast<std::uint32_t>(v), swap); break;
-    case PlyType::Float32: store_raw(p, static_cast<float>(v), swap); break;
-    case PlyType::Float64: store_raw(p, v, swap); break;
+    case PlyType::Int8:
+      *p = static_cast<unsigned char>(static_cast<std::int8_t>(v));
+      break;
+    case PlyType::UInt8:
+      *p = static_cast<unsigned char>(v);
+      break;
+    case PlyType::Int16:
+      store_raw(p, static_cast<std::int16_t>(v), swap);
+      break;
+    case PlyType::UInt16:
+      store_raw(p, static_cast<std::uint16_t>(v), swap);
+      break;
+    case PlyType::Int32:
+      store_raw(p, static_cast<std::int32_t>(v), swap);
+      break;
+    case PlyType::UInt32:
+      store_raw(p, static_cast<std::uint32_t>(v), swap);
+      break;
+    case PlyType::Float32:
+      store_raw(p, static_cast<float>(v), swap);
+      break;
+    case PlyType::Float64:
+      store_raw(p, v, swap);
+      break;
   }
 }
 
 void skip_ply_element(std::istream& in, const PlyElement& e, PlyFormat fmt, std::uint64_t& remaining,
-                  const fs::path& path) {
+                      const fs::path& path) {
   if (fmt == PlyFormat::Ascii) {
     std::string line;
     for (std::uint64_t i = 0; i < e.count; ++i)

@@ -1,5 +1,6 @@
 // cagebuild: automatic enveloping cage of a mesh, a 3DGS scene, a polygon or a mask (the seed paper, [seed-cage]).
 #include <sd/core/cage/build.h>
+#include <sd/core/cage/edit.h>
 #include <sd/core/cage/region.h>
 #include <sd/core/error.h>
 #include <sd/core/file.h>
@@ -16,8 +17,6 @@
 #include "support/paths.h"
 #include "support/progress.h"
 #include "support/report.h"
-#include <sd/core/cage/edit.h>
-#include <sd/core/cage/region.h>
 
 namespace fs = std::filesystem;
 using namespace sd;
@@ -47,7 +46,8 @@ int run_2d(const Args2d& a, PlanarInput kind) {
   } else {
     model = read_polygon(a.input);
   }
-  if (!is_simple_polygon(model)) throw InvalidInput(a.input + ": the polygon crosses itself (a simple polygon is needed)");
+  if (!is_simple_polygon(model))
+    throw InvalidInput(a.input + ": the polygon crosses itself (a simple polygon is needed)");
   if (a.vertices > model.size())
     throw InvalidInput(a.input + ": " + std::to_string(a.vertices) + " vertices requested but the polygon has only " +
                        std::to_string(model.size()));
@@ -75,25 +75,28 @@ int run_2d(const Args2d& a, PlanarInput kind) {
   rj["cage_vertices"] = cage.size();
   rj["options"] = {{"sc", o.use_sc}, {"sn", o.use_sn}, {"csir", o.csir}};
   if (kind == PlanarInput::Mask)
-    rj["mask"] = {{"width", mask.width}, {"height", mask.height}, {"outlines", mask.loops}, {"dark_foreground", mask.inverted}};
+    rj["mask"] = {
+        {"width", mask.width}, {"height", mask.height}, {"outlines", mask.loops}, {"dark_foreground", mask.inverted}};
   const PolygonDistances d = polygon_distances(model, cage);
   rj["distances"] = d;
   rj["distances"]["area_ratio"] = signed_area(cage) / signed_area(model);
   rj["verification"] = v;
   rj["verification"]["seconds"] = verify_seconds;
   if (a.verify && !v.ok()) {
-    std::fprintf(stderr, "cagebuild: verification failed: %s (cage written anyway for inspection)\n", v.verdict().c_str());
+    std::fprintf(stderr, "cagebuild: verification failed: %s (cage written anyway for inspection)\n",
+                 v.verdict().c_str());
     code = 3;
   }
   rj["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (!a.report.empty()) tools::write_report(a.report, rj);
   if (!a.quiet) {
-    std::fprintf(stderr, "cagebuild: polygon %zu -> %zu vertices (%s", st.input_vertices, static_cast<std::size_t>(cage.size()),
-                 st.stop_reason.c_str());
+    std::fprintf(stderr, "cagebuild: polygon %zu -> %zu vertices (%s", st.input_vertices,
+                 static_cast<std::size_t>(cage.size()), st.stop_reason.c_str());
     if (st.csir_lenses || st.csir_kinks)
       std::fprintf(stderr, "; CSIR removed %zu overlaps and %zu loops, %+ld vertices", st.csir_lenses, st.csir_kinks,
                    st.csir_added_vertices);
-    if (st.fell_back) std::fprintf(stderr, "; CSIR gave up (%s), rebuilt refusing overlaps", st.fallback_reason.c_str());
+    if (st.fell_back)
+      std::fprintf(stderr, "; CSIR gave up (%s), rebuilt refusing overlaps", st.fallback_reason.c_str());
     std::fprintf(stderr, ") in %.2f s -> %s\n", st.seconds, a.output.c_str());
   }
   return code;
@@ -102,8 +105,9 @@ int run_2d(const Args2d& a, PlanarInput kind) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"Build an enveloping cage (the seed paper [seed-cage]: constrained QEM edge collapse + CSIR) of a mesh, a 3DGS "
-               "scene, a polygon or a mask outline."};
+  CLI::App app{
+      "Build an enveloping cage (the seed paper [seed-cage]: constrained QEM edge collapse + CSIR) of a mesh, a 3DGS "
+      "scene, a polygon or a mask outline."};
   std::string input, output, report_path, placement = "qem";
   int vertices = 300;
   double tolerance = std::numeric_limits<double>::infinity();
@@ -116,8 +120,11 @@ int main(int argc, char** argv) {
   spo.core = true;  // the verification needs it
   std::string overlay;
   bool no_csir = false;
-  app.add_option("input", input,
-                 "closed mesh (.obj .off .ply .stl), 3DGS scene (.ply), polygon (.obj with v/l, .txt x y) or mask image")->required()->check(CLI::ExistingFile);
+  app.add_option(
+         "input", input,
+         "closed mesh (.obj .off .ply .stl), 3DGS scene (.ply), polygon (.obj with v/l, .txt x y) or mask image")
+      ->required()
+      ->check(CLI::ExistingFile);
   app.add_option("--vertices", vertices, "cage vertex count")->check(CLI::Range(3, 10000000));
   app.add_option("--tolerance", tolerance,
                  "stop when the QEM error exceeds this (relative to the squared bbox diagonal)");
@@ -138,8 +145,9 @@ int main(int argc, char** argv) {
                  "simplify an outer offset surface of the input instead of the input itself: "
                  "auto (when the input is not a closed, manifold, outward mesh), on, off")
       ->check(CLI::IsMember({"auto", "on", "off"}));
-  app.add_option("--region", region, "partial cage around a region only: sphere:cx,cy,cz,r | box:x0,y0,z0,x1,y1,z1 | "
-                                     "plane:nx,ny,nz,d | indices:3,8,12 | indices:FILE (index list or JSON); implies --proxy on");
+  app.add_option("--region", region,
+                 "partial cage around a region only: sphere:cx,cy,cz,r | box:x0,y0,z0,x1,y1,z1 | "
+                 "plane:nx,ny,nz,d | indices:3,8,12 | indices:FILE (index list or JSON); implies --proxy on");
   app.add_option("--proxy-offset", proxy_offset,
                  "proxy offset, relative to the bounding-box diagonal (the finest: --proxy-budget can make it larger)")
       ->check(CLI::Range(1e-4, 0.5));
@@ -166,7 +174,8 @@ int main(int argc, char** argv) {
     const auto t0 = std::chrono::steady_clock::now();
     tools::PathPlan paths;
     paths.read("input", input);
-    if (region.rfind("indices:", 0) == 0 && std::filesystem::exists(region.substr(8))) paths.read("--region file", region.substr(8));
+    if (region.rfind("indices:", 0) == 0 && std::filesystem::exists(region.substr(8)))
+      paths.read("--region file", region.substr(8));
     paths.write("-o", output);
     paths.write("--report", report_path);
     paths.write("--proxy-out", proxy_out);
@@ -174,8 +183,9 @@ int main(int argc, char** argv) {
     paths.check();
     if (const PlanarInput kind = planar_input_kind(input); kind != PlanarInput::None) {
       if (!region.empty()) throw InvalidInput(input + ": --region is for 3D meshes");
-      return run_2d({input, output, report_path, overlay, vertices, tolerance, no_sc, no_sn, no_push, verify, quiet, no_csir},
-                    kind);
+      return run_2d(
+          {input, output, report_path, overlay, vertices, tolerance, no_sc, no_sn, no_push, verify, quiet, no_csir},
+          kind);
     }
     if (vertices < 4) throw InvalidInput(input + ": a 3D cage needs at least 4 vertices");
     std::unique_ptr<tools::Progress> bar;
@@ -213,8 +223,9 @@ int main(int argc, char** argv) {
       // A 3DGS scene: the union of the kσ ellipsoids is the closed surface the cage envelops.
       if (!region.empty()) throw InvalidInput(input + ": --region is not supported for 3DGS scenes");
       const Gaussians g = tools::doing("reading " + input, [&] { return read_gaussians(input); });
-      if (!quiet) std::fprintf(stderr, "cagebuild: %lld Gaussians; building the union of %.3g-sigma ellipsoids\n",
-                               static_cast<long long>(g.size()), spo.k);
+      if (!quiet)
+        std::fprintf(stderr, "cagebuild: %lld Gaussians; building the union of %.3g-sigma ellipsoids\n",
+                     static_cast<long long>(g.size()), spo.k);
       SplatCageOptions so;
       so.cage = bo;
       so.proxy = spo;
@@ -231,9 +242,11 @@ int main(int argc, char** argv) {
       rj["gaussians_outside"] = c.gaussians_outside;
       rj["opacity_outside"] = c.opacity_outside;
       if (!quiet && c.gaussians_outside > 0)
-        std::fprintf(stderr, "cagebuild: %zu Gaussians (%.2f %% of the opacity mass) left outside the cage: floaters, fringe and "
-                             "faint ones (splatdeform --outside keep leaves them as they are)\n",
-                     c.gaussians_outside, 100 * c.opacity_outside);
+        std::fprintf(
+            stderr,
+            "cagebuild: %zu Gaussians (%.2f %% of the opacity mass) left outside the cage: floaters, fringe and "
+            "faint ones (splatdeform --outside keep leaves them as they are)\n",
+            c.gaussians_outside, 100 * c.opacity_outside);
       built = std::move(c);
     } else {
       Mesh mesh = tools::doing("reading " + input, [&] { return read_mesh(input); });
@@ -260,8 +273,9 @@ int main(int argc, char** argv) {
     rj["options"] = {{"sc", !no_sc}, {"sn", !no_sn}, {"placement", placement}};
     int code = 0;
     if (verify && !built.ok()) {
-      const std::string why = !built.verification->ok() ? built.verification->verdict()
-                                                         : std::to_string(built.points_outside) + " Gaussian centres outside the cage";
+      const std::string why = !built.verification->ok()
+                                  ? built.verification->verdict()
+                                  : std::to_string(built.points_outside) + " Gaussian centres outside the cage";
       std::fprintf(stderr, "cagebuild: verification failed: %s (cage written anyway for inspection)\n", why.c_str());
       code = 3;
     }

@@ -5,14 +5,12 @@
 #include <sd/core/error.h>
 #include <sd/core/mesh/io.h>
 
-#include "support/cli.h"
-#include "support/paths.h"
-#include <sd/core/cage/edit.h>
-#include <sd/core/cage/region.h>
-
 #include <cmath>
 #include <cstdio>
 #include <tuple>
+
+#include "support/cli.h"
+#include "support/paths.h"
 
 namespace fs = std::filesystem;
 using namespace sd;
@@ -20,22 +18,30 @@ using namespace sd;
 int main(int argc, char** argv) {
   CLI::App app{
       "Edit a cage by script: move the vertices of a region, keeping vertex order and faces.\n"
-      "  cageedit cage.obj --op bend --region box:0.4,1.1,-1,2,3,1 --axis z --along 0.5,0.85,0 --center 0.45,1.15,0 --angle -50 -o edit.obj\n"
+      "  cageedit cage.obj --op bend --region box:0.4,1.1,-1,2,3,1 --axis z --along 0.5,0.85,0 --center 0.45,1.15,0 "
+      "--angle -50 -o edit.obj\n"
       "Regions (repeat --region to intersect): all, sphere:cx,cy,cz,r, box:x0,y0,z0,x1,y1,z1,\n"
       "plane:nx,ny,nz,d (n·v >= d), indices:3,8,12 (0-based) or indices:FILE."};
-  std::string input, out, op, by = "0,0,0", axis = "z", along = "y", factor = "1", center, report_path, frame = "file", euler;
+  std::string input, out, op, by = "0,0,0", axis = "z", along = "y", factor = "1", center, report_path, frame = "file",
+                              euler;
   std::vector<std::string> regions;
   double angle = 0;
   bool quiet = false;
   app.add_option("cage", input, "cage mesh (OBJ, PLY, OFF)")->required()->check(CLI::ExistingFile);
-  app.add_option("--op", op, "translate, rotate, scale, bend or twist")->required()->check(CLI::IsMember({"translate", "rotate", "scale", "bend", "twist"}));
+  app.add_option("--op", op, "translate, rotate, scale, bend or twist")
+      ->required()
+      ->check(CLI::IsMember({"translate", "rotate", "scale", "bend", "twist"}));
   app.add_option("--region", regions, "vertices to move (default all); repeat to intersect");
   app.add_option("--by", by, "translate: offset x,y,z");
   app.add_option("--axis", axis, "rotate/bend/twist: axis x|y|z|-x|-y|-z or x,y,z");
   app.add_option("--angle", angle, "rotate/bend/twist: angle in degrees (bend/twist: at the far end of the region)");
-  app.add_option("--euler", euler, "rotate: Euler angles x,y,z in degrees, Rz(z)·Ry(y)·Rx(x) (SuperSplat's rotation fields), instead of --axis/--angle");
-  app.add_option("--frame", frame, "the frame the numbers are typed in: file (the cage's own) or playcanvas (SuperSplat / splat-transform: "
-                                   "the file's (-x, -y, z))")
+  app.add_option("--euler", euler,
+                 "rotate: Euler angles x,y,z in degrees, Rz(z)·Ry(y)·Rx(x) (SuperSplat's rotation fields), instead of "
+                 "--axis/--angle");
+  app.add_option(
+         "--frame", frame,
+         "the frame the numbers are typed in: file (the cage's own) or playcanvas (SuperSplat / splat-transform: "
+         "the file's (-x, -y, z))")
       ->check(CLI::IsMember({"file", "ply", "playcanvas", "supersplat"}));
   app.add_option("--factor", factor, "scale: one factor or sx,sy,sz");
   app.add_option("--along", along, "bend: direction the bend grows along, from --center");
@@ -53,17 +59,26 @@ int main(int argc, char** argv) {
     paths.check();
     // Each op's own parameter is required, the others' refused (a silent no-op helps nobody).
     const bool rotates = op == "rotate" || op == "bend" || op == "twist";
-    const std::string needs = op == "translate" ? "--by" : op == "scale" ? "--factor" : op == "rotate" && app.count("--euler") ? "--euler" : "--angle";
+    const std::string needs = op == "translate"                        ? "--by"
+                              : op == "scale"                          ? "--factor"
+                              : op == "rotate" && app.count("--euler") ? "--euler"
+                                                                       : "--angle";
     if (app.count("--euler") && op != "rotate") throw InvalidInput("--euler does not apply to --op " + op);
-    if (app.count("--euler") && (app.count("--angle") || app.count("--axis"))) throw InvalidInput("give --euler or --axis/--angle, not both");
+    if (app.count("--euler") && (app.count("--angle") || app.count("--axis")))
+      throw InvalidInput("give --euler or --axis/--angle, not both");
     if (app.count(needs) == 0)
-      throw InvalidInput("--op " + op + " needs " + needs + (needs == "--by" ? " x,y,z" : needs == "--factor" ? " F or sx,sy,sz" : " DEGREES"));
+      throw InvalidInput("--op " + op + " needs " + needs +
+                         (needs == "--by"       ? " x,y,z"
+                          : needs == "--factor" ? " F or sx,sy,sz"
+                                                : " DEGREES"));
     for (const char* flag : {"--by", "--factor", "--angle", "--axis", "--along"}) {
       const std::string f = flag;
-      const bool belongs = f == needs || (f == "--axis" && rotates && needs != "--euler") || (f == "--along" && op == "bend");
+      const bool belongs =
+          f == needs || (f == "--axis" && rotates && needs != "--euler") || (f == "--along" && op == "bend");
       if (!belongs && app.count(f) > 0) throw InvalidInput(f + " does not apply to --op " + op);
     }
-    if (!std::isfinite(angle)) throw InvalidInput("--angle " + std::to_string(angle) + ": not a finite number of degrees");
+    if (!std::isfinite(angle))
+      throw InvalidInput("--angle " + std::to_string(angle) + ": not a finite number of degrees");
     const Mesh cage = tools::doing("reading " + input, [&] { return read_mesh(input); });
     // (A lattice exported by splatdeform --export-lattice has nodes and lines but no faces: its
     // nodes are edited all the same.)

@@ -1,5 +1,6 @@
 // cagefit: fit a cage to silhouettes — masks from several views, or one sketched mask for one
 // view — so that the scene deformed by the fitted cage shows those outlines (sd::optim).
+#include <sd/core/cage/edit.h>
 #include <sd/core/cage/region.h>
 #include <sd/core/coords/binding.h>
 #include <sd/core/coords/nested.h>
@@ -11,20 +12,18 @@
 #include <sd/radiance/nerf.h>
 #include <sd/radiance/warp.h>
 #include <sd/splat/cage_deformer.h>
+#include <sd/splat/edit/apply.h>
 #include <sd/splat/scene_io.h>
 
 #include <cstdio>
 #include <functional>
 #include <optional>
 
+#include "support/antialias.h"
 #include "support/cli.h"
-#include <sd/splat/edit/apply.h>
 #include "support/fit.h"
 #include "support/paths.h"
 #include "support/report.h"
-#include <sd/core/cage/edit.h>
-#include <sd/core/cage/region.h>
-#include "support/antialias.h"
 #include "support/view.h"
 
 namespace fs = std::filesystem;
@@ -196,14 +195,17 @@ int main(int argc, char** argv) {
       ->check(CLI::NonNegativeNumber);
   app.add_option("--weights", weights, "ARAP edge weights: uniform or cotangent")
       ->check(CLI::IsMember({"uniform", "cotangent"}));
-  CLI::Option* huber = app.add_option("--huber", fo.huber, "Huber threshold on each pixel's alpha − mask (default 0: squares)")
-      ->check(CLI::NonNegativeNumber);
-  app.add_option("--cauchy", fo.cauchy,
-                 "instead of --huber: Cauchy scale on each pixel's alpha − mask, for masks with wrong parts (default 0: off)")
+  CLI::Option* huber =
+      app.add_option("--huber", fo.huber, "Huber threshold on each pixel's alpha − mask (default 0: squares)")
+          ->check(CLI::NonNegativeNumber);
+  app.add_option(
+         "--cauchy", fo.cauchy,
+         "instead of --huber: Cauchy scale on each pixel's alpha − mask, for masks with wrong parts (default 0: off)")
       ->check(CLI::NonNegativeNumber)
       ->excludes(huber);
-  app.add_option("--edge-weight", fo.edge_weight,
-                 "extra weight of the pixels on the masks' outlines: 1 + W·exp(−d²/2), d pixels to the outline (default 0)")
+  app.add_option(
+         "--edge-weight", fo.edge_weight,
+         "extra weight of the pixels on the masks' outlines: 1 + W·exp(−d²/2), d pixels to the outline (default 0)")
       ->check(CLI::NonNegativeNumber);
   fo.sharpness = 10;
   app.add_option("--sharpness", fo.sharpness,
@@ -372,9 +374,8 @@ int main(int argc, char** argv) {
     // An edit's inner cage stays a valid edit (inside its outer cage, not crossing itself).
     if (spec) fo.valid = tools::valid_last_edit(*spec);
     const Eigen::MatrixX3d start = fo.start.size() ? fo.start : cage.V;
-    const CageFitResult r =
-        binding ? fit_cage_to_masks(content, cage, std::move(*binding), cameras, masks, fo)
-                : fit_cage_to_masks(content, cage, cameras, masks, fo);
+    const CageFitResult r = binding ? fit_cage_to_masks(content, cage, std::move(*binding), cameras, masks, fo)
+                                    : fit_cage_to_masks(content, cage, cameras, masks, fo);
     if (spec) {
       tools::maps_with_last(*spec, r.fitted.V);  // checked before anything is written
       write_fitted_edit(out, scene_path, *spec, r.fitted);

@@ -1,5 +1,6 @@
 // cagetransfer: carry a per-vertex signal from a clean cage to a wild mesh or a splat scene
 // through generalized barycentric coordinates, or pool one back ([cagenet]).
+#include <sd/core/coords/signal.h>
 #include <sd/core/coords/transfer.h>
 #include <sd/core/error.h>
 #include <sd/core/file.h>
@@ -7,7 +8,6 @@
 #include <sd/core/mesh/io.h>
 #include <sd/core/mesh/spatial.h>
 #include <sd/splat/scene_io.h>
-
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_reduce.h>
 
@@ -21,7 +21,6 @@
 #include "support/cli.h"
 #include "support/paths.h"
 #include "support/report.h"
-#include <sd/core/coords/signal.h>
 
 namespace fs = std::filesystem;
 using namespace sd;
@@ -57,7 +56,8 @@ Target read_target(const std::string& path) {
 }
 
 // Pools labels: one-hot vectors pooled, each cage vertex taking the largest.
-Signal pool_labels(const Mesh& cage, const Eigen::MatrixX3d& points, const Signal& s, double smoothness, TransferCoords coords) {
+Signal pool_labels(const Mesh& cage, const Eigen::MatrixX3d& points, const Signal& s, double smoothness,
+                   TransferCoords coords) {
   Eigen::MatrixXd onehot = Eigen::MatrixXd::Zero(points.rows(), s.classes);
   for (Eigen::Index i = 0; i < points.rows(); ++i) onehot(i, static_cast<Eigen::Index>(s.values(i, 0))) = 1;
   const Eigen::MatrixXd pooled = pool_to_cage(cage, points, onehot, smoothness, coords);
@@ -75,7 +75,9 @@ void write_mesh_signal(const std::string& path, const Mesh& mesh, const Signal& 
   const std::string ext = lower_extension(path);
   if (ext == ".csv" || ext == ".json") return write_signal(path, s);
   if (ext != ".ply")
-    throw InvalidInput(path + ": a mesh with a signal is written as .ply (vertex colours and properties), or the values as .csv or .json");
+    throw InvalidInput(
+        path +
+        ": a mesh with a signal is written as .ply (vertex colours and properties), or the values as .csv or .json");
   VertexAttributes a;
   a.names = s.names;
   a.values = s.values;
@@ -95,7 +97,8 @@ nlohmann::json signal_json(const Signal& s) {
     j["count_per_label"] = c;
   } else {
     std::vector<double> mn, mx;
-    for (Eigen::Index k = 0; k < s.values.cols(); ++k) mn.push_back(s.values.col(k).minCoeff()), mx.push_back(s.values.col(k).maxCoeff());
+    for (Eigen::Index k = 0; k < s.values.cols(); ++k)
+      mn.push_back(s.values.col(k).minCoeff()), mx.push_back(s.values.col(k).maxCoeff());
     j["min"] = mn;
     j["max"] = mx;
   }
@@ -116,8 +119,10 @@ nlohmann::json component_labels(const Mesh& mesh, const Signal& s) {
     const auto c = static_cast<std::size_t>(comp[static_cast<std::size_t>(v)]);
     const int l = static_cast<int>(s.values(v, 0));
     used[c] = 1;
-    if (first[c] < 0) first[c] = l;
-    else if (first[c] != l) mixed[c] = 1;
+    if (first[c] < 0)
+      first[c] = l;
+    else if (first[c] != l)
+      mixed[c] = 1;
   }
   long long components = 0, single = 0;
   for (int c = 0; c < n; ++c)
@@ -128,40 +133,52 @@ nlohmann::json component_labels(const Mesh& mesh, const Signal& s) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"Carry a per-vertex signal (scalars, vectors, labels) from a clean cage to a mesh's vertices or a splat scene's "
-               "centres through generalized barycentric coordinates, or pool one back onto the cage with --reverse "
-               "(CageNet's transfer operator, Edelstein et al. 2025)."};
-  std::string cage_path, signal_path, target_path, output, values_out, cage_out, report_path, coords_name = "mvc", harmonic, range;
+  CLI::App app{
+      "Carry a per-vertex signal (scalars, vectors, labels) from a clean cage to a mesh's vertices or a splat scene's "
+      "centres through generalized barycentric coordinates, or pool one back onto the cage with --reverse "
+      "(CageNet's transfer operator, Edelstein et al. 2025)."};
+  std::string cage_path, signal_path, target_path, output, values_out, cage_out, report_path, coords_name = "mvc",
+                                                                                              harmonic, range;
   int bands = 0;
   bool reverse = false, as_labels = false, quiet = false;
   double smoothness = -1;  // by kind: 0.01 for values, 0.1 for labels
-  app.add_option("--cage", cage_path, "the cage: a closed, manifold, outward triangle mesh")->required()->check(CLI::ExistingFile);
-  app.add_option("--signal", signal_path,
-                 "the signal: one row per cage vertex (per target vertex or Gaussian with --reverse); .csv (numbers, "
-                 "optional header; a single column 'label' is labels), .json ([v,...], [[...],...], {\"labels\": [...]}, "
-                 "{\"values\": ..., \"names\": [...]}) or .ply (vertex properties; 'label' alone if present)")
+  app.add_option("--cage", cage_path, "the cage: a closed, manifold, outward triangle mesh")
+      ->required()
       ->check(CLI::ExistingFile);
-  app.add_option("--harmonic", harmonic,
-                 "instead of --signal: solve a harmonic field on the cage, 0 at its lowest vertex along this axis and 1 at "
-                 "its highest (x, y, z, -x, -y, -z or a,b,c)");
+  app.add_option(
+         "--signal", signal_path,
+         "the signal: one row per cage vertex (per target vertex or Gaussian with --reverse); .csv (numbers, "
+         "optional header; a single column 'label' is labels), .json ([v,...], [[...],...], {\"labels\": [...]}, "
+         "{\"values\": ..., \"names\": [...]}) or .ply (vertex properties; 'label' alone if present)")
+      ->check(CLI::ExistingFile);
+  app.add_option(
+      "--harmonic", harmonic,
+      "instead of --signal: solve a harmonic field on the cage, 0 at its lowest vertex along this axis and 1 at "
+      "its highest (x, y, z, -x, -y, -z or a,b,c)");
   app.add_option("--bands", bands, "with --harmonic: cut the field into this many bands and transfer the band labels")
       ->check(CLI::Range(1, kMaxClasses));
-  app.add_option("--target", target_path, "mesh (.obj .off .ply .stl) or splat scene (.ply .splat .spz .sog)")->required()->check(CLI::ExistingFile);
-  app.add_option("-o,--out", output,
-                 "output: the target coloured by the signal (mesh: .ply with vertex colours and the signal as properties; "
-                 "scene: any scene format, colour in the SH DC term, higher bands zeroed), or the values as .csv/.json; "
-                 "with --reverse the cage (.ply) or its values")
+  app.add_option("--target", target_path, "mesh (.obj .off .ply .stl) or splat scene (.ply .splat .spz .sog)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  app.add_option(
+         "-o,--out", output,
+         "output: the target coloured by the signal (mesh: .ply with vertex colours and the signal as properties; "
+         "scene: any scene format, colour in the SH DC term, higher bands zeroed), or the values as .csv/.json; "
+         "with --reverse the cage (.ply) or its values")
       ->required();
   app.add_option("--values", values_out, "also write the transferred values here (.csv or .json)");
-  app.add_option("--cage-out", cage_out, "also write the cage coloured by its signal here (.ply), for a side-by-side look");
+  app.add_option("--cage-out", cage_out,
+                 "also write the cage coloured by its signal here (.ply), for a side-by-side look");
   app.add_option("--coords", coords_name,
                  "mvc (reproduces constant and linear signals, inside and out) or green (the vertex part of Green "
                  "coordinates: constants inside, fading to 0 outside)")
       ->check(CLI::IsMember({"mvc", "green"}));
-  app.add_flag("--reverse", reverse, "pool a signal on the target back onto the cage (least squares with a smoothness term)");
+  app.add_flag("--reverse", reverse,
+               "pool a signal on the target back onto the cage (least squares with a smoothness term)");
   app.add_option("--smoothness", smoothness,
                  "--reverse: the relative weight of the cage Laplacian term (default 0.01 for values, 0.1 for labels: "
-                 "one-hot labels jump, and a deep target leaves the cage's vertices between bands loosely determined)")->check(CLI::Range(0.0, 1e6));
+                 "one-hot labels jump, and a deep target leaves the cage's vertices between bands loosely determined)")
+      ->check(CLI::Range(0.0, 1e6));
   app.add_flag("--labels", as_labels, "read a one-column signal as integer labels (carried one-hot, argmax)");
   app.add_option("--range", range, "colour range lo,hi of a scalar signal (default: its min and max)");
   app.add_option("--report", report_path, "write a JSON report here");
@@ -170,8 +187,10 @@ int main(int argc, char** argv) {
     const auto t0 = std::chrono::steady_clock::now();
     if (signal_path.empty() == harmonic.empty()) throw InvalidInput("give one of --signal FILE and --harmonic AXIS");
     if (bands && harmonic.empty()) throw InvalidInput("--bands goes with --harmonic");
-    if (reverse && !harmonic.empty()) throw InvalidInput("--harmonic makes a signal on the cage; --reverse needs one on the target (--signal)");
-    if (reverse && !cage_out.empty()) throw InvalidInput("with --reverse the cage is the output (-o); --cage-out is for the forward transfer");
+    if (reverse && !harmonic.empty())
+      throw InvalidInput("--harmonic makes a signal on the cage; --reverse needs one on the target (--signal)");
+    if (reverse && !cage_out.empty())
+      throw InvalidInput("with --reverse the cage is the output (-o); --cage-out is for the forward transfer");
     double lo = std::numeric_limits<double>::quiet_NaN(), hi = lo;
     if (!range.empty()) {
       const auto r = tools::parse_numbers(range, "--range");
@@ -179,9 +198,14 @@ int main(int argc, char** argv) {
       lo = r[0], hi = r[1];
     }
     // Output kinds checked before any work.
-    auto is_values = [](const std::string& p) { const std::string e = lower_extension(p); return e == ".csv" || e == ".json"; };
-    if (!values_out.empty() && !is_values(values_out)) throw InvalidInput(values_out + ": --values is written as .csv or .json");
-    if (!cage_out.empty() && lower_extension(cage_out) != ".ply") throw InvalidInput(cage_out + ": --cage-out is written as .ply");
+    auto is_values = [](const std::string& p) {
+      const std::string e = lower_extension(p);
+      return e == ".csv" || e == ".json";
+    };
+    if (!values_out.empty() && !is_values(values_out))
+      throw InvalidInput(values_out + ": --values is written as .csv or .json");
+    if (!cage_out.empty() && lower_extension(cage_out) != ".ply")
+      throw InvalidInput(cage_out + ": --cage-out is written as .ply");
     tools::PathPlan paths;
     paths.read("--cage", cage_path);
     paths.read("--signal", signal_path);
@@ -196,12 +220,17 @@ int main(int argc, char** argv) {
     const Mesh cage = tools::doing("reading " + cage_path, [&] { return read_mesh(cage_path); });
     const MeshReport cr = check_mesh(cage);
     if (!cr.is_closed_outward_manifold())
-      throw InvalidInput(cage_path + ": the cage must be a closed, manifold, outward triangle mesh (" + cr.summary() + ")");
+      throw InvalidInput(cage_path + ": the cage must be a closed, manifold, outward triangle mesh (" + cr.summary() +
+                         ")");
     Target target = read_target(target_path);
     if (!is_values(output) && (reverse || !target.splats) && lower_extension(output) != ".ply")
-      throw InvalidInput(output + ": a mesh with a signal is written as .ply (vertex colours and properties), or the values as .csv or .json");
+      throw InvalidInput(
+          output +
+          ": a mesh with a signal is written as .ply (vertex colours and properties), or the values as .csv or .json");
     if (!is_values(output) && !reverse && target.splats && scene_format_name(output).empty())
-      throw InvalidInput(output + ": a coloured scene is written as .ply, .compressed.ply, .spz or .splat, or the values as .csv or .json");
+      throw InvalidInput(
+          output +
+          ": a coloured scene is written as .ply, .compressed.ply, .spz or .splat, or the values as .csv or .json");
     const Eigen::Index n = target.points.rows();
     const std::string rows_name = target.splats ? "Gaussians in " + target_path : "vertices in " + target_path;
 
@@ -217,11 +246,13 @@ int main(int argc, char** argv) {
 
     nlohmann::json rj;
     rj["cage"] = {{"path", cage_path}, {"vertices", cage.V.rows()}, {"faces", cage.F.rows()}};
-    rj["target"] = {{"path", target_path}, {"kind", target.splats ? "splats" : "mesh"}, {"points", n}, {"outside_cage", outside}};
+    rj["target"] = {
+        {"path", target_path}, {"kind", target.splats ? "splats" : "mesh"}, {"points", n}, {"outside_cage", outside}};
     rj["coords"] = coords_name;
     rj["direction"] = reverse ? "target to cage" : "cage to target";
     if (outside > 0 && !quiet)
-      std::fprintf(stderr, "cagetransfer: %lld of %lld target points lie outside the cage (%s there)\n", outside, static_cast<long long>(n),
+      std::fprintf(stderr, "cagetransfer: %lld of %lld target points lie outside the cage (%s there)\n", outside,
+                   static_cast<long long>(n),
                    coords == TransferCoords::Mvc ? "MVC extrapolates" : "Green's weights fade to 0");
 
     const auto tt = std::chrono::steady_clock::now();
@@ -229,8 +260,10 @@ int main(int argc, char** argv) {
     if (reverse) {
       in = read_signal(signal_path, n, rows_name, as_labels);
       if (smoothness < 0) smoothness = in.labels ? 0.1 : 0.01;
-      if (!quiet) std::fprintf(stderr, "cagetransfer: pooling %lld rows of %lld column(s) onto %lld cage vertices\n", static_cast<long long>(n),
-                               static_cast<long long>(in.values.cols()), static_cast<long long>(cage.V.rows()));
+      if (!quiet)
+        std::fprintf(stderr, "cagetransfer: pooling %lld rows of %lld column(s) onto %lld cage vertices\n",
+                     static_cast<long long>(n), static_cast<long long>(in.values.cols()),
+                     static_cast<long long>(cage.V.rows()));
       out = in.labels ? pool_labels(cage, target.points, in, smoothness, coords) : [&] {
         Signal s;
         s.names = in.names;
@@ -251,12 +284,14 @@ int main(int argc, char** argv) {
       } else {
         in = read_signal(signal_path, cage.V.rows(), "vertices in the cage " + cage_path, as_labels);
       }
-      if (!quiet) std::fprintf(stderr, "cagetransfer: carrying %lld column(s) from %lld cage vertices to %lld %s\n",
-                               static_cast<long long>(in.values.cols()), static_cast<long long>(cage.V.rows()), static_cast<long long>(n),
-                               target.splats ? "Gaussians" : "vertices");
+      if (!quiet)
+        std::fprintf(stderr, "cagetransfer: carrying %lld column(s) from %lld cage vertices to %lld %s\n",
+                     static_cast<long long>(in.values.cols()), static_cast<long long>(cage.V.rows()),
+                     static_cast<long long>(n), target.splats ? "Gaussians" : "vertices");
       if (in.labels) {
         std::vector<int> l(static_cast<std::size_t>(in.values.rows()));
-        for (Eigen::Index i = 0; i < in.values.rows(); ++i) l[static_cast<std::size_t>(i)] = static_cast<int>(in.values(i, 0));
+        for (Eigen::Index i = 0; i < in.values.rows(); ++i)
+          l[static_cast<std::size_t>(i)] = static_cast<int>(in.values(i, 0));
         out = label_signal(transfer_labels(cage, l, in.classes, target.points, coords), in.classes);
       } else {
         out.names = in.names;
@@ -299,9 +334,11 @@ int main(int argc, char** argv) {
     rj["seconds"] = seconds_since(t0);
     if (!report_path.empty()) tools::write_report(report_path, rj);
     if (!quiet) {
-      std::fprintf(stderr, "cagetransfer: %s in %.2f s -> %s", reverse ? "pooled" : "transferred", transfer_seconds, output.c_str());
+      std::fprintf(stderr, "cagetransfer: %s in %.2f s -> %s", reverse ? "pooled" : "transferred", transfer_seconds,
+                   output.c_str());
       if (rj.contains("components"))
-        std::fprintf(stderr, " (%lld of %lld components got one label)", rj["components"]["with_one_label"].get<long long>(),
+        std::fprintf(stderr, " (%lld of %lld components got one label)",
+                     rj["components"]["with_one_label"].get<long long>(),
                      rj["components"]["components"].get<long long>());
       std::fprintf(stderr, "\n");
     }

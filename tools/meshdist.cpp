@@ -4,10 +4,10 @@
 #include <sd/core/mesh/distances.h>
 #include <sd/core/mesh/io.h>
 
+#include <cstdio>
+
 #include "support/cli.h"
 #include "support/paths.h"
-
-#include <cstdio>
 
 using namespace sd;
 
@@ -17,9 +17,11 @@ int main(int argc, char** argv) {
   std::size_t samples = 200000;
   bool quiet = false;
   app.add_option("a", a, "reference mesh (distances are also given relative to its bounding-box diagonal)")
-      ->required()->check(CLI::ExistingFile);
+      ->required()
+      ->check(CLI::ExistingFile);
   app.add_option("b", b, "other mesh")->required()->check(CLI::ExistingFile);
-  app.add_option("--samples", samples, "surface samples per mesh (plus all vertices)")->check(CLI::Range(std::size_t(1), std::size_t(100000000)));
+  app.add_option("--samples", samples, "surface samples per mesh (plus all vertices)")
+      ->check(CLI::Range(std::size_t(1), std::size_t(100000000)));
   app.add_option("--report", report_path, "write a JSON report here");
   app.add_flag("-q,--quiet", quiet, "print nothing (use with --report)");
   return tools::run_tool("meshdist", argc, argv, app, [&]() -> int {
@@ -28,7 +30,8 @@ int main(int argc, char** argv) {
     paths.read("second mesh", b);
     paths.write("--report", report_path);
     paths.check();
-    const Mesh ma = tools::doing("reading " + a, [&] { return read_mesh(a); }), mb = tools::doing("reading " + b, [&] { return read_mesh(b); });
+    const Mesh ma = tools::doing("reading " + a, [&] { return read_mesh(a); }),
+               mb = tools::doing("reading " + b, [&] { return read_mesh(b); });
     if (ma.F.rows() == 0) throw InvalidInput(a + ": no faces");
     if (mb.F.rows() == 0) throw InvalidInput(b + ": no faces");
     const SurfaceDistances d = surface_distances(ma, mb, samples);
@@ -43,13 +46,20 @@ int main(int argc, char** argv) {
       std::printf("volume ratio b/a   %g\n", va != 0 ? vb / va : 0.0);
     }
     if (!report_path.empty())
-      tools::write_report(report_path, {{"a", a}, {"b", b}, {"diagonal", d.diagonal}, {"hausdorff", d.hausdorff()},
-                                        {"mean", d.mean()}, {"rms", d.rms()},
+      tools::write_report(report_path, {{"a", a},
+                                        {"b", b},
+                                        {"diagonal", d.diagonal},
+                                        {"hausdorff", d.hausdorff()},
+                                        {"mean", d.mean()},
+                                        {"rms", d.rms()},
                                         {"hausdorff_relative", d.hausdorff() / d.diagonal},
-                                        {"mean_relative", d.mean() / d.diagonal}, {"rms_relative", d.rms() / d.diagonal},
+                                        {"mean_relative", d.mean() / d.diagonal},
+                                        {"rms_relative", d.rms() / d.diagonal},
                                         {"a_to_b", {{"max", d.max_ab}, {"mean", d.mean_ab}, {"rms", d.rms_ab}}},
                                         {"b_to_a", {{"max", d.max_ba}, {"mean", d.mean_ba}, {"rms", d.rms_ba}}},
-                                        {"volume_a", va}, {"volume_b", vb}, {"volume_ratio", va != 0 ? vb / va : 0.0}});
+                                        {"volume_a", va},
+                                        {"volume_b", vb},
+                                        {"volume_ratio", va != 0 ? vb / va : 0.0}});
     return 0;
   });
 }

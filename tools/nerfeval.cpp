@@ -5,20 +5,22 @@
 #include <sd/core/image/metrics.h>
 #include <sd/splat/camera.h>
 
+#include <cstdio>
+
 #include "support/cli.h"
 #include "support/paths.h"
-
-#include <cstdio>
 
 namespace fs = std::filesystem;
 using namespace sd;
 
 int main(int argc, char** argv) {
-  CLI::App app{"PSNR and SSIM ([metrics]) of DIR/<basename of file_path>.png against the ground truth of a transforms file."};
+  CLI::App app{
+      "PSNR and SSIM ([metrics]) of DIR/<basename of file_path>.png against the ground truth of a transforms file."};
   std::string pred, gt, background = "white", report_path;
   app.add_option("--pred", pred, "folder of rendered views")->required()->check(CLI::ExistingDirectory);
   app.add_option("--gt", gt, "transforms_test.json")->required()->check(CLI::ExistingFile);
-  app.add_option("--background", background, "background the RGBA ground truth is composited on: white, black or r,g,b");
+  app.add_option("--background", background,
+                 "background the RGBA ground truth is composited on: white, black or r,g,b");
   app.add_option("--report", report_path, "write a JSON report here");
   return tools::run_tool("nerfeval", argc, argv, app, [&]() -> int {
     const std::array<float, 3> bg = tools::parse_rgb(background);
@@ -53,7 +55,13 @@ int main(int argc, char** argv) {
     const double n = static_cast<double>(fr.size());
     std::printf("%zu views, background %s: PSNR %.3f dB, SSIM %.4f\n", fr.size(), background.c_str(), sp / n, ss / n);
     if (!report_path.empty())
-      tools::write_report(report_path, {{"gt", gt}, {"pred", pred}, {"background", bg}, {"views", fr.size()}, {"psnr", sp / n}, {"ssim", ss / n}, {"frames", frames}});
+      tools::write_report(report_path, {{"gt", gt},
+                                        {"pred", pred},
+                                        {"background", bg},
+                                        {"views", fr.size()},
+                                        {"psnr", sp / n},
+                                        {"ssim", ss / n},
+                                        {"frames", frames}});
     return 0;
   });
 }

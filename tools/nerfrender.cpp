@@ -3,13 +3,13 @@
 #include <sd/core/image/image.h>
 #include <sd/radiance/nerf.h>
 
+#include <cstdio>
+
 #include "support/cli.h"
+#include "support/memory_check.h"
 #include "support/paths.h"
 #include "support/progress.h"
-#include "support/memory_check.h"
 #include "support/view.h"
-
-#include <cstdio>
 
 namespace fs = std::filesystem;
 using namespace sd;
@@ -23,15 +23,18 @@ int main(int argc, char** argv) {
   view.fov = 40;
   bool quiet = false;
   app.add_option("model", model_path, "checkpoint from nerftrain (.ngp)")->required()->check(CLI::ExistingFile);
-  auto* cam_opt = app.add_option("--cameras", cameras, "transforms_test.json (or cameras.json)")->check(CLI::ExistingFile);
-  auto* orbit_opt = app.add_option("--orbit", orbit, "render N orbit views around the scene box")->check(CLI::Range(1, 10000));
+  auto* cam_opt =
+      app.add_option("--cameras", cameras, "transforms_test.json (or cameras.json)")->check(CLI::ExistingFile);
+  auto* orbit_opt =
+      app.add_option("--orbit", orbit, "render N orbit views around the scene box")->check(CLI::Range(1, 10000));
   cam_opt->excludes(orbit_opt);
   tools::add_view_options(app, view);
   app.add_option("--size", size, "orbit image width and height (sets both)")->check(CLI::Range(1, 65536));
   tools::add_threads_option(app, threads);
   app.add_option("--background", background, "white, black or r,g,b");
   std::string format = "png";
-  app.add_option("--format", format, "png (8-bit RGB) or mask (8-bit PNG, 255 where alpha >= 1/2: to paint over for cagefit --masks)")
+  app.add_option("--format", format,
+                 "png (8-bit RGB) or mask (8-bit PNG, 255 where alpha >= 1/2: to paint over for cagefit --masks)")
       ->check(CLI::IsMember({"png", "mask"}));
   app.add_option("--out", out, "output folder")->required();
   app.add_flag("-q,--quiet", quiet, "no progress output");
@@ -48,7 +51,9 @@ int main(int argc, char** argv) {
       // An orbit around the scene box: its corners stand in for the scene.
       Eigen::Matrix<float, 8, 3, Eigen::RowMajor> corners;
       for (int k = 0; k < 8; ++k)
-        for (int a = 0; a < 3; ++a) corners(k, a) = (k >> a) & 1 ? m.box_hi()[static_cast<std::size_t>(a)] : m.box_lo()[static_cast<std::size_t>(a)];
+        for (int a = 0; a < 3; ++a)
+          corners(k, a) =
+              (k >> a) & 1 ? m.box_hi()[static_cast<std::size_t>(a)] : m.box_lo()[static_cast<std::size_t>(a)];
       OrbitOptions oo = tools::orbit_options(view, orbit);
       oo.percentile = 0;
       cams = orbit_cameras(corners, oo);
@@ -63,7 +68,8 @@ int main(int argc, char** argv) {
     fs::create_directories(out);
     tools::Progress bar("render", cams.size(), quiet, "views");
     for (std::size_t k = 0; k < cams.size(); ++k) {
-      const tools::Activity doing("rendering " + names[k] + " (" + std::to_string(cams[k].width) + "x" + std::to_string(cams[k].height) + ")");
+      const tools::Activity doing("rendering " + names[k] + " (" + std::to_string(cams[k].width) + "x" +
+                                  std::to_string(cams[k].height) + ")");
       const NerfModel::Render r = m.render(cams[k], bg);
       if (format == "mask") {
         Image mask(cams[k].width, cams[k].height, 1);

@@ -1,23 +1,21 @@
 // nerftrain: train a hash-grid radiance field from a NeRF-synthetic transforms file.
+#include <malloc.h>
 #include <sd/core/error.h>
 #include <sd/radiance/nerf.h>
-
-#include "support/cli.h"
-#include "support/recipe.h"
-#include "support/paths.h"
-#include "support/progress.h"
-#include "support/memory_check.h"
-#include "support/view.h"
-
 #include <tbb/global_control.h>
-
-#include <malloc.h>
 
 #include <chrono>
 #include <cmath>
-#include <cstdlib>
 #include <cstdio>
+#include <cstdlib>
 #include <memory>
+
+#include "support/cli.h"
+#include "support/memory_check.h"
+#include "support/paths.h"
+#include "support/progress.h"
+#include "support/recipe.h"
+#include "support/view.h"
 
 namespace fs = std::filesystem;
 using namespace sd;
@@ -51,20 +49,26 @@ int main(int argc, char** argv) {
   int downscale = 1, threads = 0;
   std::string background = "random";
   bool quiet = false;
-  app.add_option("transforms", transforms, "transforms_train.json (NeRF-synthetic layout)")->required()->check(CLI::ExistingFile);
+  app.add_option("transforms", transforms, "transforms_train.json (NeRF-synthetic layout)")
+      ->required()
+      ->check(CLI::ExistingFile);
   app.add_option("-o,--out", out, "model checkpoint to write (.ngp)")->required();
   tools::add_recipe_options(app, o);
   app.add_option("--seed", o.seed, "random seed (results are deterministic for a seed, whatever the thread count)");
-  app.add_option("--background", background, "training background for RGBA images: random (default), white, black or r,g,b");
+  app.add_option("--background", background,
+                 "training background for RGBA images: random (default), white, black or r,g,b");
   app.add_option("--downscale", downscale, "downscale the images by this integer factor")->check(CLI::Range(1, 64));
   app.add_option("--val", val_path, "validation transforms: PSNR on its views at the end");
-  app.add_option("--holdout", holdout, "hold out frames of the training file for validation: every:N (every N-th by file name, "
+  app.add_option("--holdout", holdout,
+                 "hold out frames of the training file for validation: every:N (every N-th by file name, "
                  "the LLFF / mip-NeRF 360 convention; N = 8 there)");
   app.add_option("--box", box_text, "scene box x0,y0,z0,x1,y1,z1 (world units), overriding the data's");
-  app.add_option("--box-from", box_from, "where the scene box comes from: auto (sd_box, else instant-ngp's scale/offset/aabb_scale, "
+  app.add_option("--box-from", box_from,
+                 "where the scene box comes from: auto (sd_box, else instant-ngp's scale/offset/aabb_scale, "
                  "else the cameras), file, cameras, or data (auto refined by a short warm-up run)")
       ->check(CLI::IsMember({"auto", "file", "cameras", "data"}));
-  app.add_option("--outer", outer, "outer region beyond the box for unbounded scenes (scene contraction): auto (on when the data "
+  app.add_option("--outer", outer,
+                 "outer region beyond the box for unbounded scenes (scene contraction): auto (on when the data "
                  "asks: instant-ngp aabb_scale > 1, or cameras inside the box), on, off")
       ->check(CLI::IsMember({"auto", "on", "off"}));
   tools::add_threads_option(app, threads);
@@ -75,13 +79,15 @@ int main(int argc, char** argv) {
     o.threads = threads;
     if (background != "random") o.background = tools::parse_rgb(background);
     if (!box_text.empty() && app.count("--box-from")) throw InvalidInput("give --box or --box-from, not both");
-    const std::array<double, 6> given = box_text.empty() ? std::array<double, 6>{} : tools::parse_box(box_text, "--box");
+    const std::array<double, 6> given =
+        box_text.empty() ? std::array<double, 6>{} : tools::parse_box(box_text, "--box");
     if (!holdout.empty() && !val_path.empty()) throw InvalidInput("give --val or --holdout, not both");
     int every = 0;
     if (!holdout.empty()) {
       char* end = nullptr;
       const long n = holdout.rfind("every:", 0) == 0 ? std::strtol(holdout.c_str() + 6, &end, 10) : 0;
-      if (!end || *end != '\0' || n < 2 || n > 1000000) throw InvalidInput("--holdout must be every:N with N >= 2, not '" + holdout + "'");
+      if (!end || *end != '\0' || n < 2 || n > 1000000)
+        throw InvalidInput("--holdout must be every:N with N >= 2, not '" + holdout + "'");
       every = static_cast<int>(n);
     }
     const NerfTransforms tr = tools::doing("reading " + transforms, [&] { return read_nerf_transforms(transforms); });
@@ -102,7 +108,8 @@ int main(int argc, char** argv) {
       for (const auto* frames : {&train_frames, &val_frames})
         for (const NerfFrame& f : *frames) {
           const std::string& file = frames == &val_frames && !val_path.empty() ? val_path : transforms;
-          if (!fs::exists(f.image)) throw InvalidInput(file + ": image " + f.image.string() + " of frame '" + f.camera.name + "' not found");
+          if (!fs::exists(f.image))
+            throw InvalidInput(file + ": image " + f.image.string() + " of frame '" + f.camera.name + "' not found");
           paths.read("image of " + file, f.image);
           pixels += std::ceil(double(f.camera.width) / downscale) * std::ceil(double(f.camera.height) / downscale);
         }
@@ -115,11 +122,13 @@ int main(int argc, char** argv) {
       const double available = tools::available_memory_bytes(), GiB = double(1u << 30);
       if (available > 0 && need.total() > available) {
         char msg[400];
-        std::snprintf(msg, sizeof msg,
-                      "this configuration needs about %.1f GiB (model with gradients and Adam moments %.1f GiB, a batch's samples "
-                      "%.1f GiB, images %.1f GiB), more than the %.1f GiB of memory available: lower --log2-table, --levels, "
-                      "--batch-rays or --march-steps, or --downscale the images",
-                      need.total() / GiB, need.model / GiB, need.batch / GiB, need.images / GiB, available / GiB);
+        std::snprintf(
+            msg, sizeof msg,
+            "this configuration needs about %.1f GiB (model with gradients and Adam moments %.1f GiB, a batch's "
+            "samples "
+            "%.1f GiB, images %.1f GiB), more than the %.1f GiB of memory available: lower --log2-table, --levels, "
+            "--batch-rays or --march-steps, or --downscale the images",
+            need.total() / GiB, need.model / GiB, need.batch / GiB, need.images / GiB, available / GiB);
         throw InvalidInput(msg);
       }
     }
@@ -136,18 +145,21 @@ int main(int argc, char** argv) {
       const std::array<double, 6> v = given;
       box = given_box({float(v[0]), float(v[1]), float(v[2])}, {float(v[3]), float(v[4]), float(v[5])}, cams);
     }
-    Dataset data = tools::doing("reading the images of " + transforms, [&] { return read_frames(train_frames, transforms, downscale); });
+    Dataset data = tools::doing("reading the images of " + transforms,
+                                [&] { return read_frames(train_frames, transforms, downscale); });
     data.bounds = box, data.box_lo = box.lo, data.box_hi = box.hi;
     std::optional<Dataset> val;
     if (!val_frames.empty())
-      val = tools::doing("reading the validation images", [&] { return read_frames(val_frames, val_path.empty() ? transforms : val_path, downscale); });
+      val = tools::doing("reading the validation images",
+                         [&] { return read_frames(val_frames, val_path.empty() ? transforms : val_path, downscale); });
     const SceneBox first = box;
     double warmup_seconds = 0;
     if (source == BoxSource::Data) {
       const auto tw = std::chrono::steady_clock::now();
       tools::Progress wbar("warm-up", static_cast<std::size_t>(kRefineSteps), quiet, "steps");
       box = tools::doing("refining the scene box", [&] {
-        return refine_box_from_density(data, o, kRefineSteps, [&](int step) { wbar.update(static_cast<std::size_t>(step)); });
+        return refine_box_from_density(data, o, kRefineSteps,
+                                       [&](int step) { wbar.update(static_cast<std::size_t>(step)); });
       });
       wbar.finish();
       warmup_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - tw).count();
@@ -157,12 +169,16 @@ int main(int argc, char** argv) {
     const bool outer_on = o.outer.value_or(box.wants_outer);
     const double share = share_of_rays_crossing(data, box.lo, box.hi);
     if (!quiet) {
-      std::fprintf(stderr, "nerftrain: scene box [%.4g, %.4g, %.4g] – [%.4g, %.4g, %.4g] from %s: %s; %.1f %% of the %s rays cross it\n",
-                   box.lo[0], box.lo[1], box.lo[2], box.hi[0], box.hi[1], box.hi[2], box.rule.c_str(), box.reason.c_str(), 100 * share,
-                   data.images[0].channels == 4 ? "foreground" : "training");
+      std::fprintf(
+          stderr,
+          "nerftrain: scene box [%.4g, %.4g, %.4g] – [%.4g, %.4g, %.4g] from %s: %s; %.1f %% of the %s rays cross it\n",
+          box.lo[0], box.lo[1], box.lo[2], box.hi[0], box.hi[1], box.hi[2], box.rule.c_str(), box.reason.c_str(),
+          100 * share, data.images[0].channels == 4 ? "foreground" : "training");
       if (outer_on)
         std::fprintf(stderr, "nerftrain: with an outer region beyond the box (%s)\n",
-                     outer == "on" ? "--outer on" : box.aabb_scale > 1 ? "aabb_scale > 1" : "cameras inside the box");
+                     outer == "on"        ? "--outer on"
+                     : box.aabb_scale > 1 ? "aabb_scale > 1"
+                                          : "cameras inside the box");
     }
     tools::Progress bar("train", static_cast<std::size_t>(o.steps), quiet, "steps");
     const auto t0 = std::chrono::steady_clock::now();
@@ -173,11 +189,14 @@ int main(int argc, char** argv) {
       last_loss = loss, last_psnr = p, samples += ns;
       const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       char note[128];
-      std::snprintf(note, sizeof note, "loss %.4f  PSNR %.2f dB  %.0f rays/s", loss, p, el > 0 ? step * double(o.batch_rays) / el : 0.0);
+      std::snprintf(note, sizeof note, "loss %.4f  PSNR %.2f dB  %.0f rays/s", loss, p,
+                    el > 0 ? step * double(o.batch_rays) / el : 0.0);
       bar.set_note(note);
       bar.update(static_cast<std::size_t>(step));
       if (step % 100 == 0 || step == o.steps)
-        curve.push_back({{"step", step}, {"loss", loss}, {"psnr", p},
+        curve.push_back({{"step", step},
+                         {"loss", loss},
+                         {"psnr", p},
                          {"seconds", std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()}});
     };
     TrainOptions::Stats phases;
@@ -186,37 +205,45 @@ int main(int argc, char** argv) {
     const auto progress = o.progress;
     o.progress = [&](int step, double loss, double p, std::size_t ns) {
       progress(step, loss, p, ns);
-      if (step == std::min(100, o.steps)) first100 = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      if (step == std::min(100, o.steps))
+        first100 = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     };
     const NerfModel m = tools::doing("training", [&] { return train_nerf(data, o); });
     bar.finish();
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     m.save(out);
-    nlohmann::json report = {{"transforms", transforms},
-                             {"model", out},
-                             {"views", data.cameras.size()},
-                             {"steps", o.steps},
-                             {"batch_rays", o.batch_rays},
-                             {"levels", o.field.grid.levels},
-                             {"log2_table", o.field.grid.log2_table},
-                             {"seed", o.seed},
-                             {"background", background},
-                             {"seconds", seconds},
-                             {"rays_per_second", o.steps * double(o.batch_rays) / std::max(seconds, 1e-9)},
-                             {"samples_per_second", double(samples) / std::max(seconds, 1e-9)},
-                             {"final_batch_loss", last_loss},
-                             {"final_batch_psnr", last_psnr},
-                             {"occupied_fraction", m.occupancy().occupied_fraction()},
-                             {"box", box_report(box, share)},
-                             {"phases_seconds", {{"occupancy", phases.occupancy}, {"rays", phases.rays}, {"forward", phases.forward},
-                                                 {"composite", phases.composite}, {"backward", phases.backward},
-                                                 {"optimizer", phases.optimizer}}},
-                             {"first_100_steps_seconds", first100},
-                             {"outer_region", outer_on},
-                             {"share_of_samples_in_box", phases.samples ? double(phases.samples_in_box) / double(phases.samples) : 1.0},
-                             {"curve", curve}};
-    if (source == BoxSource::Data) report["box"]["refined_from"] = box_report(first, -1), report["box"]["warmup_seconds"] = warmup_seconds;
-    if (every) report["holdout"] = {{"every", every}, {"train_views", train_frames.size()}, {"test_views", val_frames.size()}};
+    nlohmann::json report = {
+        {"transforms", transforms},
+        {"model", out},
+        {"views", data.cameras.size()},
+        {"steps", o.steps},
+        {"batch_rays", o.batch_rays},
+        {"levels", o.field.grid.levels},
+        {"log2_table", o.field.grid.log2_table},
+        {"seed", o.seed},
+        {"background", background},
+        {"seconds", seconds},
+        {"rays_per_second", o.steps * double(o.batch_rays) / std::max(seconds, 1e-9)},
+        {"samples_per_second", double(samples) / std::max(seconds, 1e-9)},
+        {"final_batch_loss", last_loss},
+        {"final_batch_psnr", last_psnr},
+        {"occupied_fraction", m.occupancy().occupied_fraction()},
+        {"box", box_report(box, share)},
+        {"phases_seconds",
+         {{"occupancy", phases.occupancy},
+          {"rays", phases.rays},
+          {"forward", phases.forward},
+          {"composite", phases.composite},
+          {"backward", phases.backward},
+          {"optimizer", phases.optimizer}}},
+        {"first_100_steps_seconds", first100},
+        {"outer_region", outer_on},
+        {"share_of_samples_in_box", phases.samples ? double(phases.samples_in_box) / double(phases.samples) : 1.0},
+        {"curve", curve}};
+    if (source == BoxSource::Data)
+      report["box"]["refined_from"] = box_report(first, -1), report["box"]["warmup_seconds"] = warmup_seconds;
+    if (every)
+      report["holdout"] = {{"every", every}, {"train_views", train_frames.size()}, {"test_views", val_frames.size()}};
     if (val) {
       double sum = 0;
       for (std::size_t k = 0; k < val->cameras.size(); ++k) {
@@ -227,7 +254,8 @@ int main(int argc, char** argv) {
     if (!quiet) {
       std::fprintf(stderr, "nerftrain: %d steps in %.1f s (%.0f rays/s), last batch PSNR %.2f dB", o.steps, seconds,
                    report["rays_per_second"].get<double>(), last_psnr);
-      if (val) std::fprintf(stderr, ", validation PSNR %.2f dB (white background)", report["val_psnr_white"].get<double>());
+      if (val)
+        std::fprintf(stderr, ", validation PSNR %.2f dB (white background)", report["val_psnr_white"].get<double>());
       std::fprintf(stderr, " -> %s\n", out.c_str());
     }
     if (!report_path.empty()) tools::write_report(report_path, report);

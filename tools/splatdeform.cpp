@@ -6,26 +6,15 @@
 #include <sd/core/mesh/io.h>
 #include <sd/splat/camera.h>
 #include <sd/splat/deform.h>
+#include <sd/splat/edit/apply.h>
 #include <sd/splat/rasterizer.h>
 #include <sd/splat/scene_io.h>
 #include <sd/splat/splat_cage.h>
 #include <sd/splat/transport.h>
-
-#include <Eigen/LU>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
-#include "support/cli.h"
-#include <sd/splat/edit/apply.h>
-#include "support/html_report.h"
-#include "support/paths.h"
-#include "support/progress.h"
-#include "support/report.h"
-#include "support/antialias.h"
-#include "support/memory_check.h"
-#include "support/render.h"
-#include "support/view.h"
-
+#include <Eigen/LU>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -34,6 +23,16 @@
 #include <mutex>
 #include <optional>
 #include <sstream>
+
+#include "support/antialias.h"
+#include "support/cli.h"
+#include "support/html_report.h"
+#include "support/memory_check.h"
+#include "support/paths.h"
+#include "support/progress.h"
+#include "support/render.h"
+#include "support/report.h"
+#include "support/view.h"
 
 namespace fs = std::filesystem;
 using namespace sd;
@@ -46,16 +45,19 @@ double since(std::chrono::steady_clock::time_point t) {
 void write_html(const std::string& path, const tools::HtmlPage& page, bool quiet) {
   std::string note;
   const std::uintmax_t bytes = tools::write_html_page(path, page, note);
-  if (!quiet) std::fprintf(stderr, "splatdeform: before/after page %s (%.1f MB)%s%s\n", path.c_str(), bytes / 1e6, note.empty() ? "" : "; ", note.c_str());
+  if (!quiet)
+    std::fprintf(stderr, "splatdeform: before/after page %s (%.1f MB)%s%s\n", path.c_str(), bytes / 1e6,
+                 note.empty() ? "" : "; ", note.c_str());
 }
 
 }  // namespace
 
 // splatdeform --edit: a nested-cage edit file's forward maps applied to a splat scene, with
 // before/after renders and (frames > 0) an animation from rest to the full edit.
-int edit_splats(const std::string& edit_path, std::string scene, const std::string& out_path, const std::string& render_dir,
-                const std::string& report_path, int frames_option, const std::string& frame_range, int threads,
-                const tools::AntialiasFlags& aa, bool cage_overlay, const std::string& html_path, bool quiet) {
+int edit_splats(const std::string& edit_path, std::string scene, const std::string& out_path,
+                const std::string& render_dir, const std::string& report_path, int frames_option,
+                const std::string& frame_range, int threads, const tools::AntialiasFlags& aa, bool cage_overlay,
+                const std::string& html_path, bool quiet) {
   const auto t_all = std::chrono::steady_clock::now();
   // Auto inner cages are built around the scene's Gaussians in their region.
   // (Read once: the scene they need is the one edited below.)
@@ -67,12 +69,16 @@ int edit_splats(const std::string& edit_path, std::string scene, const std::stri
   const EditFile spec = tools::doing("reading " + edit_path, [&] { return read_edit_file(edit_path, content); });
   if (scene.empty()) scene = spec.scene.string();
   if (!is_scene_path(scene))
-    throw InvalidInput(edit_path + ": scene: " + scene + " is not a splat scene (.ply, .spz, .sog, .splat); fields are edited with nerfedit");
+    throw InvalidInput(edit_path + ": scene: " + scene +
+                       " is not a splat scene (.ply, .spz, .sog, .splat); fields are edited with nerfedit");
   if (!fs::exists(scene)) throw InvalidInput(edit_path + ": scene: " + scene + ": no such file");
   const int frames = frames_option >= 0 ? frames_option : spec.frames;
-  if (!frame_range.empty() && frames == 0) throw InvalidInput("--frame-range " + frame_range + ": no animation (give --frames N or \"frames\" in the edit file)");
+  if (!frame_range.empty() && frames == 0)
+    throw InvalidInput("--frame-range " + frame_range +
+                       ": no animation (give --frames N or \"frames\" in the edit file)");
   const auto [first_frame, last_frame] = tools::parse_frame_range(frame_range, frames);
-  if (frames > 0 && render_dir.empty()) throw InvalidInput("an animation (frames > 0) needs --render-dir DIR for its frames");
+  if (frames > 0 && render_dir.empty())
+    throw InvalidInput("an animation (frames > 0) needs --render-dir DIR for its frames");
   const bool shard = !frame_range.empty();  // renders only its frames: no scene written, no stills
   if (out_path.empty() && !shard) throw InvalidInput("--edit needs -o OUT (.ply, .compressed.ply, .spz or .splat)");
   if (!out_path.empty() && scene_format_name(out_path).empty())
@@ -88,11 +94,14 @@ int edit_splats(const std::string& edit_path, std::string scene, const std::stri
     paths.write("--report", report_path);
     paths.write("--html", html_path);
     if (!render_dir.empty())
-      paths.write_views(render_dir, spec.render.cameras ? tools::unique_frame_names(file_cams) : tools::orbit_frame_names(spec.render.orbit),
-                        !shard, first_frame, last_frame);
+      paths.write_views(
+          render_dir,
+          spec.render.cameras ? tools::unique_frame_names(file_cams) : tools::orbit_frame_names(spec.render.orbit),
+          !shard, first_frame, last_frame);
     paths.check();
   }
-  const Gaussians before = loaded ? std::move(*loaded) : tools::doing("reading " + scene, [&] { return read_gaussians(scene); });
+  const Gaussians before =
+      loaded ? std::move(*loaded) : tools::doing("reading " + scene, [&] { return read_gaussians(scene); });
   Gaussians g = before;
   const tools::AntialiasChoice mip = tools::choose_antialiasing(aa, spec.render.antialiased, before);
   const std::vector<EditStep> maps = edit_chain(spec);
@@ -107,9 +116,11 @@ int edit_splats(const std::string& edit_path, std::string scene, const std::stri
   std::optional<WriteSummary> written;
   if (!out_path.empty()) written = tools::write_scene(out_path, g, "splatdeform", quiet);
   if (!quiet)
-    std::fprintf(stderr, "splatdeform: %zu edit(s) on %lld Gaussians: %zu moved, %zu inverted, det J in [%.3g, %.3g]; %.2f s%s%s\n",
-                 spec.edits.size(), static_cast<long long>(g.size()), st.moved, st.inverted, st.det_min, st.det_max, deform_s,
-                 out_path.empty() ? "" : " -> ", out_path.c_str());
+    std::fprintf(
+        stderr,
+        "splatdeform: %zu edit(s) on %lld Gaussians: %zu moved, %zu inverted, det J in [%.3g, %.3g]; %.2f s%s%s\n",
+        spec.edits.size(), static_cast<long long>(g.size()), st.moved, st.inverted, st.det_min, st.det_max, deform_s,
+        out_path.empty() ? "" : " -> ", out_path.c_str());
   nlohmann::json views = nlohmann::json::array(), frame_list = nlohmann::json::array();
   std::optional<Camera> first_camera;
   double frames_s = 0;
@@ -150,23 +161,25 @@ int edit_splats(const std::string& edit_path, std::string scene, const std::stri
           cams, render_dir, first_frame, last_frame, quiet);
       frames_s = since(t_frames);
       if (!quiet)
-        std::fprintf(stderr, "splatdeform: frames %d to %d of %d in %s/frames (%.2f s)\n", first_frame, last_frame - 1, frames, render_dir.c_str(), frames_s);
+        std::fprintf(stderr, "splatdeform: frames %d to %d of %d in %s/frames (%.2f s)\n", first_frame, last_frame - 1,
+                     frames, render_dir.c_str(), frames_s);
     }
   }
-  const nlohmann::json report = {{"edit", edit_path},
-                                      {"scene", scene},
-                                      {"output", out_path},
-                                      {"written", written ? nlohmann::json(*written) : nlohmann::json()},
-                                      {"edits", spec.edits.size()},
-                                      {"gaussians", g.size()},
-                                      {"moved", st.moved},
-                                      {"inverted", st.inverted},
-                                      {"det_min", st.det_min},
-                                      {"det_max", st.det_max},
-                                      {"render", mip.json()},
-                                      {"seconds", {{"deform", deform_s}, {"frames", frames_s}, {"total", since(t_all)}}},
-                                      {"views", views},
-                                      {"frames", {{"count", frames}, {"first", first_frame}, {"last", last_frame - 1}, {"rendered", frame_list}}}};
+  const nlohmann::json report = {
+      {"edit", edit_path},
+      {"scene", scene},
+      {"output", out_path},
+      {"written", written ? nlohmann::json(*written) : nlohmann::json()},
+      {"edits", spec.edits.size()},
+      {"gaussians", g.size()},
+      {"moved", st.moved},
+      {"inverted", st.inverted},
+      {"det_min", st.det_min},
+      {"det_max", st.det_max},
+      {"render", mip.json()},
+      {"seconds", {{"deform", deform_s}, {"frames", frames_s}, {"total", since(t_all)}}},
+      {"views", views},
+      {"frames", {{"count", frames}, {"first", first_frame}, {"last", last_frame - 1}, {"rendered", frame_list}}}};
   if (!report_path.empty()) tools::write_report(report_path, report);
   if (!html_path.empty()) {
     tools::HtmlPage page;
@@ -192,8 +205,8 @@ int edit_splats(const std::string& edit_path, std::string scene, const std::stri
 void write_lattice_obj(const fs::path& path, const Lattice& L) {
   std::ostringstream o;
   o.precision(17);
-  o << "# splatdeform lattice " << L.n.x() << " " << L.n.y() << " " << L.n.z() << " box " << L.lo.x() << " " << L.lo.y() << " "
-    << L.lo.z() << " " << L.hi.x() << " " << L.hi.y() << " " << L.hi.z() << "\n";
+  o << "# splatdeform lattice " << L.n.x() << " " << L.n.y() << " " << L.n.z() << " box " << L.lo.x() << " " << L.lo.y()
+    << " " << L.lo.z() << " " << L.hi.x() << " " << L.hi.y() << " " << L.hi.z() << "\n";
   const Eigen::MatrixX3d P = L.rest_nodes();
   for (Eigen::Index i = 0; i < P.rows(); ++i) o << "v " << P(i, 0) << " " << P(i, 1) << " " << P(i, 2) << "\n";
   for (int k = 0; k < L.n.z(); ++k)
@@ -210,7 +223,8 @@ void write_lattice_obj(const fs::path& path, const Lattice& L) {
 // splatdeform --lattice: a regular control lattice over the scene's robust bounds (or --lattice-box)
 // as the deformation basis; --export-lattice writes its rest nodes, --lattice-target reads the moved ones.
 struct LatticeJob {
-  std::string scene, spec, box, basis = "trilinear", export_path, target_path, out_path, render_dir, report_path, html_path;
+  std::string scene, spec, box, basis = "trilinear", export_path, target_path, out_path, render_dir, report_path,
+                                html_path;
   std::string background = "white", cameras_path;
   int orbit = 0, threads = 0;
   tools::ViewOptions view;
@@ -227,12 +241,14 @@ int lattice_deform(const LatticeJob& job) {
     n(a) = static_cast<int>(nd(a));
   }
   if (job.export_path.empty() == job.target_path.empty())
-    throw InvalidInput("--lattice needs --export-lattice FILE (write its nodes to edit) or --lattice-target FILE (the moved nodes)");
+    throw InvalidInput(
+        "--lattice needs --export-lattice FILE (write its nodes to edit) or --lattice-target FILE (the moved nodes)");
   if (!job.target_path.empty() && job.out_path.empty()) throw InvalidInput("--lattice-target needs -o OUT");
   if (!job.out_path.empty() && scene_format_name(job.out_path).empty())
     throw InvalidInput("-o " + job.out_path + ": expected a .ply, .compressed.ply, .spz or .splat file");
   const bool render = !job.render_dir.empty();
-  if (!job.html_path.empty() && !render) throw InvalidInput("--html shows the before/after renders: give --render-dir DIR");
+  if (!job.html_path.empty() && !render)
+    throw InvalidInput("--html shows the before/after renders: give --render-dir DIR");
   // The cameras are read now: their names are the render images' (an orbit's are known).
   std::vector<Camera> file_cams;
   if (render && job.export_path.empty() && !job.cameras_path.empty()) {
@@ -249,7 +265,9 @@ int lattice_deform(const LatticeJob& job) {
     paths.write("--report", job.report_path);
     paths.write("--html", job.html_path);
     if (render && job.export_path.empty())
-      paths.write_views(job.render_dir, file_cams.empty() ? tools::orbit_frame_names(job.orbit > 0 ? job.orbit : 4) : tools::unique_frame_names(file_cams),
+      paths.write_views(job.render_dir,
+                        file_cams.empty() ? tools::orbit_frame_names(job.orbit > 0 ? job.orbit : 4)
+                                          : tools::unique_frame_names(file_cams),
                         true);
     paths.check();
   }
@@ -265,23 +283,27 @@ int lattice_deform(const LatticeJob& job) {
   check_lattice(L, "--lattice");
   const LatticeBasis basis = job.basis == "bernstein" ? LatticeBasis::Bernstein : LatticeBasis::Trilinear;
   nlohmann::json report = {{"scene", job.scene},
-                           {"lattice", {{"nodes", {n.x(), n.y(), n.z()}},
-                                        {"box", {L.lo.x(), L.lo.y(), L.lo.z(), L.hi.x(), L.hi.y(), L.hi.z()}},
-                                        {"box_from", job.box.empty() ? "robust bounds" : "--lattice-box"},
-                                        {"basis", job.basis}}}};
+                           {"lattice",
+                            {{"nodes", {n.x(), n.y(), n.z()}},
+                             {"box", {L.lo.x(), L.lo.y(), L.lo.z(), L.hi.x(), L.hi.y(), L.hi.z()}},
+                             {"box_from", job.box.empty() ? "robust bounds" : "--lattice-box"},
+                             {"basis", job.basis}}}};
   if (!job.export_path.empty()) {
     write_lattice_obj(job.export_path, L);
     if (!job.quiet)
-      std::fprintf(stderr, "splatdeform: lattice %dx%dx%d (%lld nodes) over [%.4g, %.4g, %.4g] - [%.4g, %.4g, %.4g] -> %s\n", n.x(), n.y(), n.z(),
-                   static_cast<long long>(L.nodes()), L.lo.x(), L.lo.y(), L.lo.z(), L.hi.x(), L.hi.y(), L.hi.z(), job.export_path.c_str());
+      std::fprintf(stderr,
+                   "splatdeform: lattice %dx%dx%d (%lld nodes) over [%.4g, %.4g, %.4g] - [%.4g, %.4g, %.4g] -> %s\n",
+                   n.x(), n.y(), n.z(), static_cast<long long>(L.nodes()), L.lo.x(), L.lo.y(), L.lo.z(), L.hi.x(),
+                   L.hi.y(), L.hi.z(), job.export_path.c_str());
     report["exported"] = job.export_path;
     if (!job.report_path.empty()) tools::write_report(job.report_path, report);
     return 0;
   }
   const Mesh moved = tools::doing("reading " + job.target_path, [&] { return read_mesh(job.target_path); });
   if (moved.V.rows() != L.nodes())
-    throw InvalidInput(job.target_path + ": " + std::to_string(moved.V.rows()) + " nodes, the " + job.spec + " lattice has " +
-                       std::to_string(L.nodes()) + " (give the same --lattice and --lattice-box it was exported with)");
+    throw InvalidInput(job.target_path + ": " + std::to_string(moved.V.rows()) + " nodes, the " + job.spec +
+                       " lattice has " + std::to_string(L.nodes()) +
+                       " (give the same --lattice and --lattice-box it was exported with)");
   Gaussians g = before;
   DeformStats st;
   {
@@ -291,8 +313,11 @@ int lattice_deform(const LatticeJob& job) {
   }
   const WriteSummary written = tools::write_scene(job.out_path, g, "splatdeform", job.quiet);
   if (!job.quiet)
-    std::fprintf(stderr, "splatdeform: %zu Gaussians (%zu inside the lattice, %zu moved, %zu inverted), det J in [%.3g, %.3g], max move %.4g; %.2f s -> %s\n",
-                 st.gaussians, st.inside, st.moved, st.inverted, st.det_min, st.det_max, st.displacement_max, st.seconds, job.out_path.c_str());
+    std::fprintf(stderr,
+                 "splatdeform: %zu Gaussians (%zu inside the lattice, %zu moved, %zu inverted), det J in [%.3g, %.3g], "
+                 "max move %.4g; %.2f s -> %s\n",
+                 st.gaussians, st.inside, st.moved, st.inverted, st.det_min, st.det_max, st.displacement_max,
+                 st.seconds, job.out_path.c_str());
   report.update(nlohmann::json(st));
   report["lattice_target"] = job.target_path;
   report["output"] = job.out_path;
@@ -302,8 +327,9 @@ int lattice_deform(const LatticeJob& job) {
   if (render) {
     Gaussians::RowsX3f both(before.size() + g.size(), 3);
     both << before.means, g.means;
-    const std::vector<Camera> cams = job.cameras_path.empty() ? orbit_cameras(both, tools::orbit_options(job.view, job.orbit > 0 ? job.orbit : 4))
-                                                              : file_cams;
+    const std::vector<Camera> cams =
+        job.cameras_path.empty() ? orbit_cameras(both, tools::orbit_options(job.view, job.orbit > 0 ? job.orbit : 4))
+                                 : file_cams;
     RasterOptions ro;
     ro.background = tools::parse_rgb(job.background);
     ro.threads = job.threads;
@@ -317,7 +343,8 @@ int lattice_deform(const LatticeJob& job) {
   if (!job.report_path.empty()) tools::write_report(job.report_path, report);
   if (!job.html_path.empty()) {
     tools::HtmlPage page;
-    page.title = "splatdeform " + fs::path(job.scene).filename().string() + " through the lattice " + fs::path(job.target_path).filename().string();
+    page.title = "splatdeform " + fs::path(job.scene).filename().string() + " through the lattice " +
+                 fs::path(job.target_path).filename().string();
     page.figures = report;
     page.views = views;
     page.before = &before, page.after = &g;
@@ -333,7 +360,8 @@ int main(int argc, char** argv) {
       "Jacobian of the cage map (Σ' = J Σ Jᵀ), view-dependent colour (SH) rotated with the geometry.\n"
       "  splatdeform scene.ply --cage cage.obj --target edit.obj -o out.ply [--render-dir DIR]\n"
       "  splatdeform scene.ply --auto-cage 300 --export-cage cage.obj      (build a cage to edit)"};
-  std::string scene, cage_path, target_path, out_path, export_cage, outside = "keep", jacobian = "exact", coords = "mvc";
+  std::string scene, cage_path, target_path, out_path, export_cage, outside = "keep", jacobian = "exact",
+                                                                    coords = "mvc";
   std::string cameras_path, render_dir, background = "white", bind_cache, report_path;
   int auto_cage = 0, orbit = 0, threads = 0;
   double axis_step = 0.5, memory_gib = 4.0;
@@ -342,32 +370,52 @@ int main(int argc, char** argv) {
   SplatProxyOptions spo;
   std::string edit_path, frame_range;
   int frames = -1;
-  app.add_option("scene", scene, "3DGS scene (.ply, compressed .ply, .spz, .sog or meta.json, .splat); with --edit, overrides the edit file's scene")->check(CLI::ExistingFile);
-  auto* edit_opt = app.add_option("--edit", edit_path, "apply a nested-cage edit file (\"splatdeform_edit\": 1; see the README) instead of --cage/--target")
+  app.add_option("scene", scene,
+                 "3DGS scene (.ply, compressed .ply, .spz, .sog or meta.json, .splat); with --edit, overrides the edit "
+                 "file's scene")
+      ->check(CLI::ExistingFile);
+  auto* edit_opt =
+      app.add_option(
+             "--edit", edit_path,
+             "apply a nested-cage edit file (\"splatdeform_edit\": 1; see the README) instead of --cage/--target")
+          ->check(CLI::ExistingFile);
+  auto* cage_opt = app.add_option("--cage", cage_path, "rest cage (OBJ/PLY/OFF; closed, manifold, outward triangles)")
                        ->check(CLI::ExistingFile);
-  auto* cage_opt = app.add_option("--cage", cage_path, "rest cage (OBJ/PLY/OFF; closed, manifold, outward triangles)")->check(CLI::ExistingFile);
-  auto* target_opt = app.add_option("--target", target_path, "the edited cage: same vertices (count and order) and faces")->check(CLI::ExistingFile);
-  auto* out_opt = app.add_option("-o,--out", out_path, "deformed scene: .ply keeps the input's format, SH degree and extra properties; .compressed.ply, .spz and .splat are lossy (the loss is printed and reported)");
+  auto* target_opt =
+      app.add_option("--target", target_path, "the edited cage: same vertices (count and order) and faces")
+          ->check(CLI::ExistingFile);
+  auto* out_opt = app.add_option("-o,--out", out_path,
+                                 "deformed scene: .ply keeps the input's format, SH degree and extra properties; "
+                                 ".compressed.ply, .spz and .splat are lossy (the loss is printed and reported)");
   app.add_option("--coords", coords,
                  "mvc (mean value coordinates: affine edits exact) or green (Green coordinates: similarities exact, "
                  "shape-preserving; inside the cage only)")
       ->check(CLI::IsMember({"mvc", "green"}));
-  app.add_option("--outside", outside, "Gaussians outside the rest cage: keep (unchanged), deform (extrapolate) or drop")
+  app.add_option("--outside", outside,
+                 "Gaussians outside the rest cage: keep (unchanged), deform (extrapolate) or drop")
       ->check(CLI::IsMember({"keep", "deform", "drop"}));
   app.add_option("--jacobian", jacobian,
                  "exact (from the coordinates' gradients, stored in the binding: analytic for MVC, differenced at bind "
                  "time for Green) or sampled (central differences along each Gaussian's axes, nothing stored)")
       ->check(CLI::IsMember({"exact", "sampled"}));
-  app.add_option("--axis-step", axis_step, "sampled Jacobian: offset in standard deviations")->check(tools::positive_number());
-  app.add_option("--bind-cache", bind_cache, "binding cache file: read if it exists (made for this scene and cage), else written");
-  app.add_option("--memory-limit", memory_gib, "GiB the binding may hold at once; larger scenes are bound in chunks")->check(tools::positive_number());
-  auto* auto_opt = app.add_option("--auto-cage", auto_cage, "build an N-vertex cage for the scene instead of deforming")->check(CLI::Range(8, 100000));
+  app.add_option("--axis-step", axis_step, "sampled Jacobian: offset in standard deviations")
+      ->check(tools::positive_number());
+  app.add_option("--bind-cache", bind_cache,
+                 "binding cache file: read if it exists (made for this scene and cage), else written");
+  app.add_option("--memory-limit", memory_gib, "GiB the binding may hold at once; larger scenes are bound in chunks")
+      ->check(tools::positive_number());
+  auto* auto_opt = app.add_option("--auto-cage", auto_cage, "build an N-vertex cage for the scene instead of deforming")
+                       ->check(CLI::Range(8, 100000));
   app.add_option("--export-cage", export_cage, "with --auto-cage: write the cage here (OBJ for Blender)");
   tools::add_splat_proxy_options(app, spo, "--auto-cage");
-  auto* cam_opt = app.add_option("--cameras", cameras_path, "render before/after from these views (cameras.json or transforms*.json)")->check(CLI::ExistingFile);
-  auto* orbit_opt = app.add_option("--orbit", orbit, "render before/after from N orbit views")->check(CLI::Range(1, 1000));
+  auto* cam_opt = app.add_option("--cameras", cameras_path,
+                                 "render before/after from these views (cameras.json or transforms*.json)")
+                      ->check(CLI::ExistingFile);
+  auto* orbit_opt =
+      app.add_option("--orbit", orbit, "render before/after from N orbit views")->check(CLI::Range(1, 1000));
   cam_opt->excludes(orbit_opt);
-  app.add_option("--render-dir", render_dir, "write before/, after/ and side-by-side sheet_*.png here (default views: --orbit 4)");
+  app.add_option("--render-dir", render_dir,
+                 "write before/, after/ and side-by-side sheet_*.png here (default views: --orbit 4)");
   tools::add_view_options(app, view);
   app.add_option("--background", background, "render background r,g,b in [0,1], or white/black");
   tools::add_threads_option(app, threads);
@@ -375,42 +423,61 @@ int main(int argc, char** argv) {
   tools::add_antialias_options(app, aa);
   bool cage_overlay = false;
   app.add_flag("--cage-overlay", cage_overlay,
-               "draw the cage's wireframe over the before/after renders (the rest cage before, the target after; with --edit each inner cage)");
+               "draw the cage's wireframe over the before/after renders (the rest cage before, the target after; with "
+               "--edit each inner cage)");
   app.add_option("--report", report_path, "write a JSON report here");
   LatticeJob lj;
-  auto* lattice_opt = app.add_option("--lattice", lj.spec,
-                                     "NX,NY,NZ: deform through a regular control lattice over the scene's robust bounds instead of a cage "
-                                     "(with --export-lattice or --lattice-target)");
-  app.add_option("--lattice-box", lj.box, "the lattice's box x0,y0,z0,x1,y1,z1 (default: the robust bounds of the means, 5 % margin)");
-  app.add_option("--lattice-basis", lj.basis, "trilinear (local: each point follows its cell's 8 nodes) or bernstein (free-form "
-                                               "deformation: smooth, every node moves every point)")
+  auto* lattice_opt = app.add_option(
+      "--lattice", lj.spec,
+      "NX,NY,NZ: deform through a regular control lattice over the scene's robust bounds instead of a cage "
+      "(with --export-lattice or --lattice-target)");
+  app.add_option("--lattice-box", lj.box,
+                 "the lattice's box x0,y0,z0,x1,y1,z1 (default: the robust bounds of the means, 5 % margin)");
+  app.add_option("--lattice-basis", lj.basis,
+                 "trilinear (local: each point follows its cell's 8 nodes) or bernstein (free-form "
+                 "deformation: smooth, every node moves every point)")
       ->check(CLI::IsMember({"trilinear", "bernstein"}));
-  app.add_option("--export-lattice", lj.export_path, "write the lattice's rest nodes as an OBJ (vertices and lines) to edit, and stop");
-  app.add_option("--lattice-target", lj.target_path, "the moved lattice nodes (an OBJ with the exported nodes, in order)")->check(CLI::ExistingFile);
+  app.add_option("--export-lattice", lj.export_path,
+                 "write the lattice's rest nodes as an OBJ (vertices and lines) to edit, and stop");
+  app.add_option("--lattice-target", lj.target_path,
+                 "the moved lattice nodes (an OBJ with the exported nodes, in order)")
+      ->check(CLI::ExistingFile);
   std::string html_path;
-  app.add_option("--html", html_path,
-                 "write an offline before/after page here: the renders under a slider, the report's figures and a 3D view of "
-                 "both scenes with the cage (needs --render-dir)");
+  app.add_option(
+      "--html", html_path,
+      "write an offline before/after page here: the renders under a slider, the report's figures and a 3D view of "
+      "both scenes with the cage (needs --render-dir)");
   app.add_flag("-q,--quiet", quiet, "no progress output");
-  auto* frames_opt = app.add_option("--frames", frames, "with --edit: render an animation of N frames from rest to the full edit into DIR/frames/ (overrides the file's \"frames\")")
+  auto* frames_opt = app.add_option("--frames", frames,
+                                    "with --edit: render an animation of N frames from rest to the full edit into "
+                                    "DIR/frames/ (overrides the file's \"frames\")")
                          ->check(CLI::Range(0, 100000));
-  auto* range_opt = app.add_option("--frame-range", frame_range, "with --edit: render only frames A to B-1 (no scene written, no stills): shards an animation");
+  auto* range_opt =
+      app.add_option("--frame-range", frame_range,
+                     "with --edit: render only frames A to B-1 (no scene written, no stills): shards an animation");
   frames_opt->needs(edit_opt), range_opt->needs(edit_opt);
   auto_opt->excludes(cage_opt)->excludes(target_opt)->excludes(out_opt);
   edit_opt->excludes(cage_opt)->excludes(target_opt)->excludes(auto_opt)->excludes(cam_opt)->excludes(orbit_opt);
 
   return tools::run_tool("splatdeform", argc, argv, app, [&]() -> int {
     const tools::ThreadLimit limit(threads);
-    if (cage_overlay && render_dir.empty()) throw InvalidInput("--cage-overlay draws on the before/after renders: give --render-dir DIR");
-    if (!html_path.empty() && render_dir.empty()) throw InvalidInput("--html shows the before/after renders: give --render-dir DIR");
-    if (!html_path.empty() && lower_extension(html_path) != ".html") throw InvalidInput("--html " + html_path + ": expected an .html file");
+    if (cage_overlay && render_dir.empty())
+      throw InvalidInput("--cage-overlay draws on the before/after renders: give --render-dir DIR");
+    if (!html_path.empty() && render_dir.empty())
+      throw InvalidInput("--html shows the before/after renders: give --render-dir DIR");
+    if (!html_path.empty() && lower_extension(html_path) != ".html")
+      throw InvalidInput("--html " + html_path + ": expected an .html file");
     if (lattice_opt->count() > 0) {
       if (!edit_path.empty() || !cage_path.empty() || !target_path.empty() || auto_cage > 0)
         throw InvalidInput("--lattice replaces --cage/--target, --auto-cage and --edit");
       if (scene.empty()) throw InvalidInput("--lattice needs the scene");
-      if (cage_overlay) throw InvalidInput("--cage-overlay draws a cage's triangles; a lattice has none (Blender shows the exported nodes and lines)");
-      lj.scene = scene, lj.out_path = out_path, lj.render_dir = render_dir, lj.report_path = report_path, lj.html_path = html_path;
-      lj.background = background, lj.cameras_path = cameras_path, lj.orbit = orbit, lj.threads = threads, lj.view = view, lj.aa = aa;
+      if (cage_overlay)
+        throw InvalidInput(
+            "--cage-overlay draws a cage's triangles; a lattice has none (Blender shows the exported nodes and lines)");
+      lj.scene = scene, lj.out_path = out_path, lj.render_dir = render_dir, lj.report_path = report_path,
+      lj.html_path = html_path;
+      lj.background = background, lj.cameras_path = cameras_path, lj.orbit = orbit, lj.threads = threads,
+      lj.view = view, lj.aa = aa;
       lj.quiet = quiet;
       return lattice_deform(lj);
     }
@@ -442,16 +509,19 @@ int main(int argc, char** argv) {
       if (bar) bar->finish();
       write_mesh(export_cage, c.cage);
       if (!quiet && c.gaussians_outside > 0)
-        std::fprintf(stderr, "splatdeform: %zu Gaussians (%.2f %% of the opacity mass) left outside the cage: floaters, fringe "
-                             "and faint ones (--outside keep leaves them as they are when deforming)\n",
+        std::fprintf(stderr,
+                     "splatdeform: %zu Gaussians (%.2f %% of the opacity mass) left outside the cage: floaters, fringe "
+                     "and faint ones (--outside keep leaves them as they are when deforming)\n",
                      c.gaussians_outside, 100 * c.opacity_outside);
       if (!quiet)
         std::fprintf(stderr,
                      "splatdeform: %lld-vertex cage (%lld faces) for %lld Gaussians in %.1f s -> %s\n"
                      "  edit it (Blender: import, move vertices only, export OBJ with 'Keep Vertex Order' /"
-                     " triangulated), then:\n  splatdeform %s --cage %s --target edit.obj -o deformed.ply --render-dir renders\n",
+                     " triangulated), then:\n  splatdeform %s --cage %s --target edit.obj -o deformed.ply --render-dir "
+                     "renders\n",
                      static_cast<long long>(c.cage.V.rows()), static_cast<long long>(c.cage.F.rows()),
-                     static_cast<long long>(g.size()), c.seconds, export_cage.c_str(), scene.c_str(), export_cage.c_str());
+                     static_cast<long long>(g.size()), c.seconds, export_cage.c_str(), scene.c_str(),
+                     export_cage.c_str());
       report["auto_cage"] = {{"file", export_cage},
                              {"vertices", c.cage.V.rows()},
                              {"faces", c.cage.F.rows()},
@@ -498,7 +568,9 @@ int main(int argc, char** argv) {
       paths.write("--html", html_path);
       if (!cache_exists) paths.write("--bind-cache", bind_cache);
       if (render) {
-        paths.write_views(render_dir, !cameras_path.empty() ? tools::unique_frame_names(file_cams) : tools::orbit_frame_names(orbit > 0 ? orbit : 4),
+        paths.write_views(render_dir,
+                          !cameras_path.empty() ? tools::unique_frame_names(file_cams)
+                                                : tools::orbit_frame_names(orbit > 0 ? orbit : 4),
                           true);
         if (cameras_path.empty()) paths.write("the orbit's cameras.json", fs::path(render_dir) / "cameras.json");
       }
@@ -514,7 +586,9 @@ int main(int argc, char** argv) {
     // push parts of the target through each other: allowed, and said.
     const std::optional<std::pair<int, int>> target_crossing = first_self_intersection(target);
     if (target_crossing && !quiet)
-      std::fprintf(stderr, "splatdeform: note: %s intersects itself (faces %d and %d): the parts that pass through each other deform as told\n",
+      std::fprintf(stderr,
+                   "splatdeform: note: %s intersects itself (faces %d and %d): the parts that pass through each other "
+                   "deform as told\n",
                    target_path.c_str(), target_crossing->first, target_crossing->second);
     report["target_self_intersection"] =
         target_crossing ? nlohmann::json{target_crossing->first, target_crossing->second} : nlohmann::json(nullptr);
@@ -530,7 +604,9 @@ int main(int argc, char** argv) {
     o.bind_cache = bind_cache;
     o.cage_name = cage_path;
     o.target_name = target_path;
-    const char* label = o.jacobian == JacobianMode::Sampled ? "deform" : !bind_cache.empty() && fs::exists(bind_cache) ? "read binding" : "bind";
+    const char* label = o.jacobian == JacobianMode::Sampled             ? "deform"
+                        : !bind_cache.empty() && fs::exists(bind_cache) ? "read binding"
+                                                                        : "bind";
     tools::Progress bar(label, static_cast<std::size_t>(g.size()), quiet, "Gaussians");
     o.progress = [&](std::size_t done, std::size_t) { bar.update(done); };
     const DeformStats st = tools::doing("deforming " + std::to_string(g.size()) + " Gaussians through " + cage_path,
@@ -544,8 +620,12 @@ int main(int argc, char** argv) {
       std::fprintf(stderr,
                    "splatdeform: %zu Gaussians (%zu inside the cage, %zu moved, %zu dropped, %zu inverted), det J in "
                    "[%.3g, %.3g], max move %.4g; %.1f s (binding %.1f s%s) -> %s\n",
-                   st.gaussians, st.inside, st.moved, st.dropped, st.inverted, st.det_min, st.det_max, st.displacement_max,
-                   st.seconds, st.bind_seconds, st.cache_read ? ", from cache" : st.cache_written ? ", cached" : "", out_path.c_str());
+                   st.gaussians, st.inside, st.moved, st.dropped, st.inverted, st.det_min, st.det_max,
+                   st.displacement_max, st.seconds, st.bind_seconds,
+                   st.cache_read      ? ", from cache"
+                   : st.cache_written ? ", cached"
+                                      : "",
+                   out_path.c_str());
 
     nlohmann::json frames = nlohmann::json::array();
     std::optional<Camera> first_camera;
@@ -594,12 +674,14 @@ int main(int argc, char** argv) {
                          {"cache_read", st.cache_read},
                          {"cache_written", st.cache_written},
                          {"seconds", st.bind_seconds}};
-    report["seconds"] = {{"load", load_s}, {"deform", st.seconds}, {"write", write_s}, {"render", render_s}, {"total", since(t_all)}};
+    report["seconds"] = {
+        {"load", load_s}, {"deform", st.seconds}, {"write", write_s}, {"render", render_s}, {"total", since(t_all)}};
     if (render) report["frames"] = frames;
     if (!report_path.empty()) tools::write_report(report_path, report);
     if (!html_path.empty()) {
       tools::HtmlPage page;
-      page.title = "splatdeform " + fs::path(scene).filename().string() + " through " + fs::path(target_path).filename().string();
+      page.title = "splatdeform " + fs::path(scene).filename().string() + " through " +
+                   fs::path(target_path).filename().string();
       page.figures = report;
       page.figures.erase("frames");
       page.views = frames;

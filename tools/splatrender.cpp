@@ -5,22 +5,23 @@
 #include <sd/splat/rasterizer.h>
 #include <sd/splat/scene_io.h>
 
-#include "support/cli.h"
-#include "support/paths.h"
-#include "support/progress.h"
-#include "support/antialias.h"
-#include "support/memory_check.h"
-#include "support/view.h"
-
 #include <chrono>
 #include <cstdio>
+
+#include "support/antialias.h"
+#include "support/cli.h"
+#include "support/memory_check.h"
+#include "support/paths.h"
+#include "support/progress.h"
+#include "support/view.h"
 
 namespace fs = std::filesystem;
 using namespace sd;
 
-
 int main(int argc, char** argv) {
-  CLI::App app{"Render a 3DGS scene (INRIA or compressed .ply, .spz, .sog, .splat) with the reference-exact CPU tile rasterizer."};
+  CLI::App app{
+      "Render a 3DGS scene (INRIA or compressed .ply, .spz, .sog, .splat) with the reference-exact CPU tile "
+      "rasterizer."};
   std::string scene, cameras_path, out_dir, format = "png", background = "0,0,0", report_path;
   int orbit = 0, sh_degree = 3, threads = 0;
   tools::ViewOptions view;
@@ -29,11 +30,13 @@ int main(int argc, char** argv) {
   tools::AntialiasFlags aa;
   app.add_option("scene", scene, "scene file (.ply, compressed .ply, .spz, .sog or meta.json, .splat)")->required();
   auto* cam_opt = app.add_option("--cameras", cameras_path, "INRIA cameras.json or NeRF transforms*.json");
-  auto* orbit_opt = app.add_option("--orbit", orbit, "render N orbit views around the scene instead")->check(CLI::Range(1, 100000));
+  auto* orbit_opt =
+      app.add_option("--orbit", orbit, "render N orbit views around the scene instead")->check(CLI::Range(1, 100000));
   cam_opt->excludes(orbit_opt);
   tools::add_view_options(app, view);
   app.add_option("--out", out_dir, "output directory")->required();
-  app.add_option("--format", format, "png (8-bit RGB), exr (float R,G,B,A,Z) or mask (8-bit PNG, 255 where alpha >= 1/2: cagefit --masks)")
+  app.add_option("--format", format,
+                 "png (8-bit RGB), exr (float R,G,B,A,Z) or mask (8-bit PNG, 255 where alpha >= 1/2: cagefit --masks)")
       ->check(CLI::IsMember({"png", "exr", "mask"}));
   app.add_option("--background", background, "background colour r,g,b in [0,1], or white/black");
   app.add_option("--sh-degree", sh_degree, "use at most this SH degree")->check(CLI::Range(0, 3));
@@ -95,7 +98,8 @@ int main(int argc, char** argv) {
     RenderResult r;
     for (std::size_t k = 0; k < cams.size(); ++k) {
       const auto t0 = std::chrono::steady_clock::now();
-      const tools::Activity doing("rendering " + names[k] + " (" + std::to_string(cams[k].width) + "x" + std::to_string(cams[k].height) + ")");
+      const tools::Activity doing("rendering " + names[k] + " (" + std::to_string(cams[k].width) + "x" +
+                                  std::to_string(cams[k].height) + ")");
       rasterizer.render(g, cams[k], ro, r);
       const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
       total_ms += ms;
@@ -109,8 +113,11 @@ int main(int argc, char** argv) {
       } else {
         write_image(file, r.rgb_image());
       }
-      frames.push_back({{"name", cams[k].name}, {"file", file.string()}, {"ms", ms},
-                        {"visible", r.stats.visible}, {"blended", r.stats.blended},
+      frames.push_back({{"name", cams[k].name},
+                        {"file", file.string()},
+                        {"ms", ms},
+                        {"visible", r.stats.visible},
+                        {"blended", r.stats.blended},
                         {"covered_pixels", r.stats.covered_pixels}});
       progress.update(k + 1);
     }
@@ -118,14 +125,19 @@ int main(int argc, char** argv) {
     if (orbit > 0) write_cameras_json(fs::path(out_dir) / "cameras.json", cams);
     if (!quiet)
       std::fprintf(stderr, "splatrender: %zu Gaussians (SH %d), %zu frames in %s, %.1f ms/frame\n",
-                   static_cast<std::size_t>(g.size()), g.sh_degree, cams.size(), out_dir.c_str(), total_ms / cams.size());
+                   static_cast<std::size_t>(g.size()), g.sh_degree, cams.size(), out_dir.c_str(),
+                   total_ms / cams.size());
     if (!report_path.empty()) {
-      tools::write_report(report_path, {{"scene", scene}, {"gaussians", g.size()}, {"sh_degree", g.sh_degree},
+      tools::write_report(report_path, {{"scene", scene},
+                                        {"gaussians", g.size()},
+                                        {"sh_degree", g.sh_degree},
                                         {"sh_degree_used", std::min(g.sh_degree, sh_degree)},
                                         {"dropped_invalid", rr.dropped_nonfinite + rr.dropped_zero_quaternion},
-                                        {"antialiased", ro.antialiased}, {"antialiased_decided_by", mip.source},
+                                        {"antialiased", ro.antialiased},
+                                        {"antialiased_decided_by", mip.source},
                                         {"load_s", load_s},
-                                        {"background", ro.background}, {"frames", frames},
+                                        {"background", ro.background},
+                                        {"frames", frames},
                                         {"mean_ms", total_ms / cams.size()}});
     }
     return 0;

@@ -2,10 +2,10 @@
 #include <sd/core/error.h>
 #include <sd/core/image/image.h>
 
+#include <sstream>
+
 #include "support/cli.h"
 #include "support/paths.h"
-
-#include <sstream>
 
 using namespace sd;
 
@@ -27,7 +27,8 @@ int main(int argc, char** argv) {
     std::stringstream ss(labels);
     for (std::string item; std::getline(ss, item, ',');) names.push_back(item);
     if (!labels.empty() && names.size() != inputs.size())
-      throw InvalidInput("--labels has " + std::to_string(names.size()) + " entries for " + std::to_string(inputs.size()) + " images");
+      throw InvalidInput("--labels has " + std::to_string(names.size()) + " entries for " +
+                         std::to_string(inputs.size()) + " images");
     write_image(out, side_by_side(panels, names));
     return 0;
   });

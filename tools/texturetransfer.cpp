@@ -1,5 +1,6 @@
 // texturetransfer: a textured source cage's UVs onto a target mesh, with non-cosmetic zones
 // (internal parts, regions behind holes, artist exclusions) filtered out ([ncz-transfer]).
+#include <sd/core/cage/edit.h>
 #include <sd/core/cage/region.h>
 #include <sd/core/error.h>
 #include <sd/core/file.h>
@@ -20,8 +21,6 @@
 #include "support/cli.h"
 #include "support/paths.h"
 #include "support/report.h"
-#include <sd/core/cage/edit.h>
-#include <sd/core/cage/region.h>
 
 namespace fs = std::filesystem;
 using namespace sd;
@@ -52,14 +51,16 @@ std::vector<int> read_face_labels(const fs::path& path, Eigen::Index faces) {
         used = 0;
       }
       if (used != tok.size() || v < -2147483647L || v > 2147483647L)
-        throw InvalidInput(path.string() + ":" + std::to_string(lineno) + ": '" + tok + "' is not an integer segment label");
+        throw InvalidInput(path.string() + ":" + std::to_string(lineno) + ": '" + tok +
+                           "' is not an integer segment label");
       if (static_cast<Eigen::Index>(out.size()) >= faces)
         throw InvalidInput(path.string() + ": more labels than the target's " + std::to_string(faces) + " faces");
       out.push_back(static_cast<int>(v));
     }
   }
   if (static_cast<Eigen::Index>(out.size()) != faces)
-    throw InvalidInput(path.string() + ": " + std::to_string(out.size()) + " labels for the target's " + std::to_string(faces) + " faces");
+    throw InvalidInput(path.string() + ": " + std::to_string(out.size()) + " labels for the target's " +
+                       std::to_string(faces) + " faces");
   return out;
 }
 
@@ -84,14 +85,16 @@ std::vector<char> excluded_faces(const std::string& spec, const Mesh& cage) {
         used = 0;
       }
       if (used != tok.size() || f < 0 || f >= cage.F.rows())
-        throw InvalidInput("--exclude '" + spec + "': '" + tok + "' is not a cage face (0.." + std::to_string(cage.F.rows() - 1) + ")");
+        throw InvalidInput("--exclude '" + spec + "': '" + tok + "' is not a cage face (0.." +
+                           std::to_string(cage.F.rows() - 1) + ")");
       out[static_cast<std::size_t>(f)] = 1;
     }
     return out;
   }
   const std::vector<bool> in = select_region(cage, parse_region(spec));
   for (Eigen::Index f = 0; f < cage.F.rows(); ++f)
-    out[static_cast<std::size_t>(f)] = in[static_cast<std::size_t>(cage.F(f, 0))] && in[static_cast<std::size_t>(cage.F(f, 1))] &&
+    out[static_cast<std::size_t>(f)] = in[static_cast<std::size_t>(cage.F(f, 0))] &&
+                                       in[static_cast<std::size_t>(cage.F(f, 1))] &&
                                        in[static_cast<std::size_t>(cage.F(f, 2))];
   return out;
 }
@@ -112,7 +115,8 @@ int make_example(const std::string& dir, bool quiet) {
   const fs::path d(dir);
   // Never over a user's files: the folder must not hold any of the names written.
   for (const char* f : {"cage.obj", "cage.mtl", "texture.png", "target.obj", "segments.txt"})
-    if (fs::exists(d / f)) throw InvalidInput((d / f).string() + " exists: --make-example writes into a folder without these files");
+    if (fs::exists(d / f))
+      throw InvalidInput((d / f).string() + " exists: --make-example writes into a folder without these files");
   std::error_code ec;
   fs::create_directories(d, ec);
   if (ec) throw IoError(dir + ": cannot create the folder (" + ec.message() + ")");
@@ -122,54 +126,69 @@ int make_example(const std::string& dir, bool quiet) {
   write_mesh(d / "target.obj", c.target);
   std::ostringstream seg;
   seg << "# one segment label per target face: ";
-  for (int p = 0; p <= static_cast<int>(CharacterPart::MouthBag); ++p) seg << p << " " << character_part_name(static_cast<CharacterPart>(p)) << (p < 6 ? ", " : "\n");
+  for (int p = 0; p <= static_cast<int>(CharacterPart::MouthBag); ++p)
+    seg << p << " " << character_part_name(static_cast<CharacterPart>(p)) << (p < 6 ? ", " : "\n");
   for (const int l : c.face_part) seg << l << "\n";
   write_file_atomic(d / "segments.txt", seg.str());
   if (!quiet)
-    std::fprintf(stderr,
-                 "texturetransfer: wrote %s/{cage.obj, cage.mtl, texture.png, target.obj, segments.txt}: a head with a skull, eyes, a "
-                 "mouth bag, teeth and a tongue inside, an accessory outside, and a cage with holes at the mouth and the back\n"
-                 "  try: texturetransfer --cage %s --target %s -o out/head.obj --preview out/preview\n",
-                 dir.c_str(), (d / "cage.obj").string().c_str(), (d / "target.obj").string().c_str());
+    std::fprintf(
+        stderr,
+        "texturetransfer: wrote %s/{cage.obj, cage.mtl, texture.png, target.obj, segments.txt}: a head with a skull, "
+        "eyes, a "
+        "mouth bag, teeth and a tongue inside, an accessory outside, and a cage with holes at the mouth and the back\n"
+        "  try: texturetransfer --cage %s --target %s -o out/head.obj --preview out/preview\n",
+        dir.c_str(), (d / "cage.obj").string().c_str(), (d / "target.obj").string().c_str());
   return 0;
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"Transfer a textured source cage's UVs onto a target mesh, leaving out non-cosmetic zones: vertices on internal or "
-               "occluded geometry, behind holes in the cage, on artist-excluded parts, and segments seen mostly through holes "
-               "(cage-based texture transfer with geometric filtering, Zhou et al. 2026)."};
+  CLI::App app{
+      "Transfer a textured source cage's UVs onto a target mesh, leaving out non-cosmetic zones: vertices on internal "
+      "or "
+      "occluded geometry, behind holes in the cage, on artist-excluded parts, and segments seen mostly through holes "
+      "(cage-based texture transfer with geometric filtering, Zhou et al. 2026)."};
   std::string cage_path, target_path, output, segments, exclude, preview, ncz_out, report_path, example;
   double threshold = NczOptions{}.threshold;
   int views = 3, size = 384;
   bool naive = false, quiet = false, no_cull = false;
-  app.add_option("--cage", cage_path, "the textured source cage (.obj with vt, mtllib and map_Kd)")->check(CLI::ExistingFile);
-  app.add_option("--target", target_path, "the target mesh (.obj keeps its own UVs for NCZ vertices; .off .ply .stl)")->check(CLI::ExistingFile);
-  app.add_option("-o,--out", output, "the textured target (.obj, with an .mtl beside it pointing at the cage's texture)");
-  app.add_option("--threshold", threshold, "τ: cull a segment whose A_cage / A_self is below this")->check(CLI::Range(0.0, 1.0));
+  app.add_option("--cage", cage_path, "the textured source cage (.obj with vt, mtllib and map_Kd)")
+      ->check(CLI::ExistingFile);
+  app.add_option("--target", target_path, "the target mesh (.obj keeps its own UVs for NCZ vertices; .off .ply .stl)")
+      ->check(CLI::ExistingFile);
+  app.add_option("-o,--out", output,
+                 "the textured target (.obj, with an .mtl beside it pointing at the cage's texture)");
+  app.add_option("--threshold", threshold, "τ: cull a segment whose A_cage / A_self is below this")
+      ->check(CLI::Range(0.0, 1.0));
   app.add_flag("--no-cull", no_cull, "stop after the per-vertex tests (no segment culling)");
-  app.add_option("--segments", segments, "segment labels, one integer per target face (default: connected components)")->check(CLI::ExistingFile);
+  app.add_option("--segments", segments, "segment labels, one integer per target face (default: connected components)")
+      ->check(CLI::ExistingFile);
   app.add_option("--exclude", exclude,
                  "cage faces whose hits count as NCZ: faces:i,j,... | faces:FILE | a region of cage vertices "
                  "(sphere:cx,cy,cz,r | box:x0,y0,z0,x1,y1,z1 | plane:nx,ny,nz,d | indices:...)");
   app.add_flag("--naive", naive, "write the naive transfer (nearest cage point's UV, no filtering) to -o instead");
   app.add_option("--ncz", ncz_out, "the per-vertex NCZ labels as a colour PLY (default: OUT's stem + _ncz.ply)");
-  app.add_option("--preview", preview, "render the cage, the naive and the filtered transfer side by side into this folder");
+  app.add_option("--preview", preview,
+                 "render the cage, the naive and the filtered transfer side by side into this folder");
   app.add_option("--views", views, "--preview: views around the target, plus one cutaway")->check(CLI::Range(1, 32));
   app.add_option("--size", size, "--preview: panel size in pixels")->check(CLI::Range(32, 4096));
-  app.add_option("--make-example", example, "write the generated character (cage, texture, target, segments) into this folder and stop");
+  app.add_option("--make-example", example,
+                 "write the generated character (cage, texture, target, segments) into this folder and stop");
   app.add_option("--report", report_path, "write a JSON report here");
   app.add_flag("-q,--quiet", quiet, "no progress output");
   return tools::run_tool("texturetransfer", argc, argv, app, [&]() -> int {
     if (!example.empty()) {
-      if (!cage_path.empty() || !target_path.empty() || !output.empty()) throw InvalidInput("--make-example takes no --cage, --target or -o");
+      if (!cage_path.empty() || !target_path.empty() || !output.empty())
+        throw InvalidInput("--make-example takes no --cage, --target or -o");
       return make_example(example, quiet);
     }
-    if (cage_path.empty() || target_path.empty() || output.empty()) throw InvalidInput("--cage, --target and -o are required");
+    if (cage_path.empty() || target_path.empty() || output.empty())
+      throw InvalidInput("--cage, --target and -o are required");
     if (lower_extension(output) != ".obj") throw InvalidInput(output + ": the textured target is written as .obj");
     const auto t0 = std::chrono::steady_clock::now();
-    if (ncz_out.empty()) ncz_out = (fs::path(output).parent_path() / (fs::path(output).stem().string() + "_ncz.ply")).string();
+    if (ncz_out.empty())
+      ncz_out = (fs::path(output).parent_path() / (fs::path(output).stem().string() + "_ncz.ply")).string();
     if (lower_extension(ncz_out) != ".ply") throw InvalidInput(ncz_out + ": the NCZ labels are written as .ply");
     fs::path mtl_out = output;
     mtl_out.replace_extension(".mtl");
@@ -182,7 +201,8 @@ int main(int argc, char** argv) {
     paths.write("--ncz", ncz_out);
     paths.write("--report", report_path);
     if (!preview.empty()) {
-      for (int i = 0; i < views; ++i) paths.write("--preview", (fs::path(preview) / ("view_" + std::to_string(i) + ".png")).string());
+      for (int i = 0; i < views; ++i)
+        paths.write("--preview", (fs::path(preview) / ("view_" + std::to_string(i) + ".png")).string());
       paths.write("--preview", (fs::path(preview) / "cutaway.png").string());
     }
     paths.check();
@@ -191,14 +211,20 @@ int main(int argc, char** argv) {
     if (cage.mesh.F.rows() == 0) throw InvalidInput(cage_path + ": the cage has no faces");
     for (Eigen::Index f = 0; f < cage.mesh.F.rows(); ++f)
       if (!cage.face_textured(f))
-        throw InvalidInput(cage_path + ": face " + std::to_string(f) + " has no texture coordinates (every cage face needs vt corners)");
-    if (cage.texture.empty() && !quiet) std::fprintf(stderr, "texturetransfer: %s names no texture (mtllib/map_Kd); the output will name none\n", cage_path.c_str());
+        throw InvalidInput(cage_path + ": face " + std::to_string(f) +
+                           " has no texture coordinates (every cage face needs vt corners)");
+    if (cage.texture.empty() && !quiet)
+      std::fprintf(stderr, "texturetransfer: %s names no texture (mtllib/map_Kd); the output will name none\n",
+                   cage_path.c_str());
     if (!cage.texture.empty() && !fs::exists(cage.texture) && !quiet)
-      std::fprintf(stderr, "texturetransfer: the texture %s does not exist; the output still points at it\n", cage.texture.string().c_str());
+      std::fprintf(stderr, "texturetransfer: the texture %s does not exist; the output still points at it\n",
+                   cage.texture.string().c_str());
     const bool target_obj = lower_extension(target_path) == ".obj";
     TexturedMesh own;
-    if (target_obj) own = tools::doing("reading " + target_path, [&] { return read_textured_obj(target_path); });
-    else own.mesh = tools::doing("reading " + target_path, [&] { return read_mesh(target_path); });
+    if (target_obj)
+      own = tools::doing("reading " + target_path, [&] { return read_textured_obj(target_path); });
+    else
+      own.mesh = tools::doing("reading " + target_path, [&] { return read_mesh(target_path); });
     const Mesh& target = own.mesh;
     if (target.F.rows() == 0) throw InvalidInput(target_path + ": the target has no faces");
 
@@ -224,49 +250,62 @@ int main(int argc, char** argv) {
                                    : textured_target(target, r.uv, valid, target_obj ? &own : nullptr);
     const bool have_texture = !cage.texture.empty() && fs::exists(cage.texture);
     Image texture;
-    if (have_texture) texture = tools::doing("reading " + cage.texture.string(), [&] { return read_image(cage.texture); });
+    if (have_texture)
+      texture = tools::doing("reading " + cage.texture.string(), [&] { return read_image(cage.texture); });
     write_textured_obj(output, out, cage.texture);
     {
       VertexAttributes a;
       a.names = {"label"};
       a.values.resize(target.V.rows(), 1);
-      for (Eigen::Index v = 0; v < target.V.rows(); ++v) a.values(v, 0) = static_cast<double>(r.reason[static_cast<std::size_t>(v)]);
+      for (Eigen::Index v = 0; v < target.V.rows(); ++v)
+        a.values(v, 0) = static_cast<double>(r.reason[static_cast<std::size_t>(v)]);
       write_ply_mesh(ncz_out, target, vertex_colours(have_texture ? &texture : nullptr, r.uv, valid), a);
     }
 
     nlohmann::json rj;
-    rj["cage"] = {{"path", cage_path}, {"vertices", cage.mesh.V.rows()}, {"faces", cage.mesh.F.rows()}, {"texture", cage.texture.string()},
+    rj["cage"] = {{"path", cage_path},
+                  {"vertices", cage.mesh.V.rows()},
+                  {"faces", cage.mesh.F.rows()},
+                  {"texture", cage.texture.string()},
                   {"excluded_faces", std::count(o.excluded_cage_faces.begin(), o.excluded_cage_faces.end(), 1)}};
     rj["target"] = {{"path", target_path}, {"vertices", target.V.rows()}, {"faces", target.F.rows()}};
     rj["threshold"] = threshold;
     rj["segments_from"] = segments.empty() ? "connected components" : segments;
     nlohmann::json counts = nlohmann::json::object();
-    for (const NczReason why : {NczReason::Valid, NczReason::SelfHit, NczReason::CageMiss, NczReason::Excluded, NczReason::SegmentCulled,
-                                NczReason::Unreferenced})
+    for (const NczReason why : {NczReason::Valid, NczReason::SelfHit, NczReason::CageMiss, NczReason::Excluded,
+                                NczReason::SegmentCulled, NczReason::Unreferenced})
       counts[ncz_reason_name(why)] = r.count(why);
     rj["vertices"] = counts;
     // Stage by stage: what each test removed.
     const std::size_t active = target.V.rows() - r.count(NczReason::Unreferenced);
     rj["stages"] = nlohmann::json::array({
         {{"stage", "self test"}, {"in", active}, {"removed", r.count(NczReason::SelfHit)}},
-        {{"stage", "cage test"}, {"in", active - r.count(NczReason::SelfHit)},
+        {{"stage", "cage test"},
+         {"in", active - r.count(NczReason::SelfHit)},
          {"removed", r.count(NczReason::CageMiss) + r.count(NczReason::Excluded)}},
-        {{"stage", "segment culling"}, {"in", r.count(NczReason::Valid) + r.count(NczReason::SegmentCulled)},
+        {{"stage", "segment culling"},
+         {"in", r.count(NczReason::Valid) + r.count(NczReason::SegmentCulled)},
          {"removed", r.count(NczReason::SegmentCulled)}},
     });
     nlohmann::json segs = nlohmann::json::array();
     for (const NczSegment& s : r.segments)
-      segs.push_back({{"label", s.label}, {"faces", s.faces}, {"area_self", s.area_self}, {"area_cage", s.area_cage}, {"ratio", s.ratio},
+      segs.push_back({{"label", s.label},
+                      {"faces", s.faces},
+                      {"area_self", s.area_self},
+                      {"area_cage", s.area_cage},
+                      {"ratio", s.ratio},
                       {"culled", s.culled}});
     rj["segments"] = segs;
-    rj["seconds"] = {{"cage", prepared.seconds()}, {"index", r.seconds.index}, {"nearest", r.seconds.nearest}, {"rays", r.seconds.rays},
-                     {"segments", r.seconds.segments}, {"transfer", r.seconds.total}};
+    rj["seconds"] = {{"cage", prepared.seconds()}, {"index", r.seconds.index},       {"nearest", r.seconds.nearest},
+                     {"rays", r.seconds.rays},     {"segments", r.seconds.segments}, {"transfer", r.seconds.total}};
     if (naive_uv.rows()) rj["seconds"]["naive"] = naive_seconds;
     std::vector<int> codes(r.reason.size());
     for (std::size_t v = 0; v < codes.size(); ++v) codes[v] = static_cast<int>(r.reason[v]);
     rj["vertex_labels"] = codes;  // per target vertex, the codes below
-    rj["reason_codes"] = {{"0", "valid"}, {"1", "self_hit"}, {"2", "cage_miss"}, {"3", "excluded"}, {"4", "segment_culled"}, {"5", "unreferenced"}};
-    rj["written"] = {{"obj", output}, {"mtl", cage.texture.empty() ? "" : mtl_out.string()}, {"ncz", ncz_out}, {"naive", naive}};
+    rj["reason_codes"] = {{"0", "valid"},    {"1", "self_hit"},       {"2", "cage_miss"},
+                          {"3", "excluded"}, {"4", "segment_culled"}, {"5", "unreferenced"}};
+    rj["written"] = {
+        {"obj", output}, {"mtl", cage.texture.empty() ? "" : mtl_out.string()}, {"ncz", ncz_out}, {"naive", naive}};
 
     if (!preview.empty()) {
       std::error_code ec;
@@ -293,7 +332,8 @@ int main(int argc, char** argv) {
         const Image a = render_mesh(cage, vs[i], cage_shading), b = render_mesh(naive_mesh, vs[i], naive_shading),
                     c = render_mesh(filtered, vs[i], filtered_shading);
         const std::string name = is_cut ? "cutaway.png" : "view_" + std::to_string(i) + ".png";
-        write_image(fs::path(preview) / name, side_by_side({a, b, c}, {"source cage", "naive transfer", "NCZ filtered (magenta: NCZ)"}));
+        write_image(fs::path(preview) / name,
+                    side_by_side({a, b, c}, {"source cage", "naive transfer", "NCZ filtered (magenta: NCZ)"}));
         files.push_back(name);
       }
       rj["preview"] = {{"folder", preview}, {"images", files}};
@@ -301,9 +341,13 @@ int main(int argc, char** argv) {
     rj["total_seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (!report_path.empty()) tools::write_report(report_path, rj);
     if (!quiet) {
-      std::fprintf(stderr, "texturetransfer: %zu of %zu vertices textured; NCZ: %zu self hits, %zu cage misses, %zu excluded, %zu culled in %zu of %zu segments (%.2f ms) -> %s\n",
-                   r.count(NczReason::Valid), active, r.count(NczReason::SelfHit), r.count(NczReason::CageMiss), r.count(NczReason::Excluded),
-                   r.count(NczReason::SegmentCulled), static_cast<std::size_t>(std::count_if(r.segments.begin(), r.segments.end(), [](const NczSegment& s) { return s.culled; })),
+      std::fprintf(stderr,
+                   "texturetransfer: %zu of %zu vertices textured; NCZ: %zu self hits, %zu cage misses, %zu excluded, "
+                   "%zu culled in %zu of %zu segments (%.2f ms) -> %s\n",
+                   r.count(NczReason::Valid), active, r.count(NczReason::SelfHit), r.count(NczReason::CageMiss),
+                   r.count(NczReason::Excluded), r.count(NczReason::SegmentCulled),
+                   static_cast<std::size_t>(std::count_if(r.segments.begin(), r.segments.end(),
+                                                          [](const NczSegment& s) { return s.culled; })),
                    r.segments.size(), 1e3 * r.seconds.total, output.c_str());
     }
     return 0;

@@ -1,13 +1,14 @@
 #include <sd/core/coords/rotation.h>
 #include <sd/core/error.h>
 #include <sd/optim/arap.h>
-#include "costs.h"
 
 #include <algorithm>
 #include <cmath>
 #include <map>
 #include <string>
 #include <utility>
+
+#include "costs.h"
 
 namespace sd {
 

@@ -2,7 +2,6 @@
 #include <sd/core/error.h>
 #include <sd/optim/boundary.h>
 #include <sd/optim/cage_fit.h>
-#include "costs.h"
 #include <sd/optim/silhouette_fit.h>
 
 #include <algorithm>
@@ -13,6 +12,8 @@
 #include <optional>
 #include <string>
 #include <tuple>
+
+#include "costs.h"
 
 namespace sd {
 
@@ -144,7 +145,8 @@ CageFitResult fit(const Gaussians& rest, const Mesh& cage, std::optional<CageBin
   if (o.iterations < 1) throw InvalidInput("cage fit: at least one iteration");
   if (!(o.jacobian_cutoff >= 0 && o.jacobian_cutoff < 1))
     throw InvalidInput("cage fit: Jacobian cutoff " + std::to_string(o.jacobian_cutoff) + " outside [0, 1)");
-  if (o.valid && !o.valid(o.start.size() ? o.start : cage.V)) throw InvalidInput("cage fit: the start is not acceptable");
+  if (o.valid && !o.valid(o.start.size() ? o.start : cage.V))
+    throw InvalidInput("cage fit: the start is not acceptable");
   if (o.levels < 1) throw InvalidInput("cage fit: at least one level");
   if (!(o.huber >= 0) || !(o.cauchy >= 0) || (o.huber > 0 && o.cauchy > 0))
     throw InvalidInput("cage fit: a Huber or a Cauchy loss (non-negative), not both");
@@ -252,13 +254,15 @@ CageFitResult fit(const Gaussians& rest, const Mesh& cage, std::optional<CageBin
       ceres::Problem problem;
       std::vector<double*> blocks;
       for (Eigen::Index j = 0; j < P.rows(); ++j) blocks.push_back(P.row(j).data());
-      const std::vector<std::vector<float>> seen = o.actual ? actual_alpha(at_start, views) : std::vector<std::vector<float>>{};
+      const std::vector<std::vector<float>> seen =
+          o.actual ? actual_alpha(at_start, views) : std::vector<std::vector<float>>{};
       for (std::size_t v = 0; v < views.size(); ++v) {
         const std::vector<float> alpha = scene.alpha_image(at_start, static_cast<int>(v));
         const DistanceField render_field = signed_distance(alpha, views[v].width, views[v].height, pad);
         // With an actual silhouette: the pixels where it disagrees with the mask, and the mask
         // values shifted by its difference from the stand-in's (see CageFitOptions::actual).
-        const DistanceField seen_field = o.actual ? signed_distance(seen[v], views[v].width, views[v].height, pad) : render_field;
+        const DistanceField seen_field =
+            o.actual ? signed_distance(seen[v], views[v].width, views[v].height, pad) : render_field;
         std::vector<std::uint32_t> pixels = band_pixels(seen_field, mask_fields[v], std::max(3.0, res / 32.0));
         std::vector<float> values;
         for (std::uint32_t p : pixels)
@@ -372,7 +376,8 @@ CageFitResult fit(const Gaussians& rest, const Mesh& cage, std::optional<CageBin
     for (std::size_t v = 0; v < fine.size(); ++v) {
       r.iou_after.push_back(silhouette_iou(a[v], fine_masks[v]));
       if (o.actual)
-        r.stand_in_iou_after.push_back(silhouette_iou(scene.alpha_image(r.fitted.V, static_cast<int>(v)), fine_masks[v]));
+        r.stand_in_iou_after.push_back(
+            silhouette_iou(scene.alpha_image(r.fitted.V, static_cast<int>(v)), fine_masks[v]));
     }
   }
   r.arap_energy = arap_energy(cage, r.fitted, arap_edges(cage, EdgeWeights::Uniform));

@@ -7,9 +7,9 @@
 #include <sd/splat/camera.h>
 
 #include <Eigen/Core>
+#include <cmath>
 #include <cstdint>
 #include <memory>
-#include <cmath>
 #include <vector>
 
 namespace sd {

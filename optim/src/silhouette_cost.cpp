@@ -1,11 +1,12 @@
 #include <sd/core/coords/binding.h>
 #include <sd/core/error.h>
-#include "costs.h"
 #include <sd/optim/silhouette_fit.h>
 
 #include <Eigen/LU>
 #include <cmath>
 #include <string>
+
+#include "costs.h"
 
 namespace sd {
 

@@ -4,7 +4,6 @@
 #include <sd/radiance/volume.h>
 
 #include <Eigen/Eigenvalues>
-
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -12,13 +11,13 @@
 
 namespace sd {
 
-
 int cameras_inside(const std::vector<Camera>& cameras, const std::array<float, 3>& lo, const std::array<float, 3>& hi) {
   int n = 0;
   for (const Camera& c : cameras) {
     const Eigen::Vector3d p = c.centre();
     bool in = true;
-    for (int k = 0; k < 3; ++k) in = in && p(k) >= lo[static_cast<std::size_t>(k)] && p(k) <= hi[static_cast<std::size_t>(k)];
+    for (int k = 0; k < 3; ++k)
+      in = in && p(k) >= lo[static_cast<std::size_t>(k)] && p(k) <= hi[static_cast<std::size_t>(k)];
     n += in;
   }
   return n;
@@ -77,7 +76,8 @@ SceneBox box_from_cameras(const std::vector<Camera>& cams, const std::string& wh
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(A);
   // Parallel axes leave A singular along them (a forward-facing capture): no common point.
   if (!(eig.eigenvalues()(0) > 1e-3 * static_cast<double>(cams.size())))
-    throw InvalidInput(where + ": the cameras' optical axes are (nearly) parallel, so they do not look at a common region" + advice);
+    throw InvalidInput(
+        where + ": the cameras' optical axes are (nearly) parallel, so they do not look at a common region" + advice);
   const Eigen::Vector3d focus = A.ldlt().solve(rhs);
   SceneBox b;
   b.rule = "cameras";
@@ -95,18 +95,22 @@ SceneBox box_from_cameras(const std::vector<Camera>& cams, const std::string& wh
   }
   if (2 * b.cameras_seeing_focus < b.cameras || b.cameras_seeing_focus < 2) {
     char msg[300];
-    std::snprintf(msg, sizeof msg,
-                  ": the cameras do not look at a common region (the point closest to their optical axes, (%.4g, %.4g, %.4g), is "
-                  "in view of only %d of %d cameras)",
-                  focus.x(), focus.y(), focus.z(), b.cameras_seeing_focus, b.cameras);
+    std::snprintf(
+        msg, sizeof msg,
+        ": the cameras do not look at a common region (the point closest to their optical axes, (%.4g, %.4g, %.4g), is "
+        "in view of only %d of %d cameras)",
+        focus.x(), focus.y(), focus.z(), b.cameras_seeing_focus, b.cameras);
     throw InvalidInput(where + msg + advice);
   }
   std::sort(reach.begin(), reach.end());
   const double r = reach[static_cast<std::size_t>(0.9 * static_cast<double>(reach.size() - 1) + 0.5)];
-  for (std::size_t k = 0; k < 3; ++k) b.lo[k] = static_cast<float>(focus(static_cast<int>(k)) - r), b.hi[k] = static_cast<float>(focus(static_cast<int>(k)) + r);
+  for (std::size_t k = 0; k < 3; ++k)
+    b.lo[k] = static_cast<float>(focus(static_cast<int>(k)) - r),
+    b.hi[k] = static_cast<float>(focus(static_cast<int>(k)) + r);
   char msg[300];
   std::snprintf(msg, sizeof msg,
-                "estimated from the %d cameras: centred on the point closest to their optical axes (in view of %d), half-size %.4g "
+                "estimated from the %d cameras: centred on the point closest to their optical axes (in view of %d), "
+                "half-size %.4g "
                 "(what the cameras frame at that distance, 90th percentile)",
                 b.cameras, b.cameras_seeing_focus, r);
   b.reason = msg;
@@ -132,7 +136,8 @@ SceneBox choose_scene_box(const NerfTransforms& t, BoxSource source, const std::
   } else if (source != BoxSource::Cameras && t.ngp.any()) {
     b = box_from_instant_ngp(t.ngp);
   } else if (source == BoxSource::File) {
-    throw InvalidInput(where + ": --box-from file, but the file has neither 'sd_box' nor instant-ngp's scale/offset/aabb/aabb_scale");
+    throw InvalidInput(
+        where + ": --box-from file, but the file has neither 'sd_box' nor instant-ngp's scale/offset/aabb/aabb_scale");
   } else {
     b = box_from_cameras(cams, where);
   }
@@ -142,7 +147,8 @@ SceneBox choose_scene_box(const NerfTransforms& t, BoxSource source, const std::
 
 SceneBox given_box(const std::array<float, 3>& lo, const std::array<float, 3>& hi, const std::vector<Camera>& cameras) {
   for (std::size_t k = 0; k < 3; ++k)
-    if (!(hi[k] > lo[k]) || !std::isfinite(lo[k]) || !std::isfinite(hi[k])) throw InvalidInput("--box: the upper corner must exceed the lower on every axis");
+    if (!(hi[k] > lo[k]) || !std::isfinite(lo[k]) || !std::isfinite(hi[k]))
+      throw InvalidInput("--box: the upper corner must exceed the lower on every axis");
   SceneBox b;
   b.rule = "--box";
   b.reason = "given with --box";
@@ -151,7 +157,8 @@ SceneBox given_box(const std::array<float, 3>& lo, const std::array<float, 3>& h
   return b;
 }
 
-double share_of_rays_crossing(const Dataset& data, const std::array<float, 3>& lo, const std::array<float, 3>& hi, int stride) {
+double share_of_rays_crossing(const Dataset& data, const std::array<float, 3>& lo, const std::array<float, 3>& hi,
+                              int stride) {
   std::size_t rays = 0, crossing = 0;
   stride = std::max(1, stride);
   for (std::size_t i = 0; i < data.cameras.size(); ++i) {

@@ -8,7 +8,9 @@
 namespace sd {
 
 namespace {
-std::vector<int> density_widths(const FieldConfig& c) { return {c.grid.levels * c.grid.features, c.density_hidden, c.geometry_features}; }
+std::vector<int> density_widths(const FieldConfig& c) {
+  return {c.grid.levels * c.grid.features, c.density_hidden, c.geometry_features};
+}
 std::vector<int> colour_widths(const FieldConfig& c) {
   std::vector<int> w = {c.geometry_features + RadianceField::kDirFeatures};
   for (int k = 0; k < c.colour_layers; ++k) w.push_back(c.colour_hidden);
@@ -20,7 +22,8 @@ std::vector<int> colour_widths(const FieldConfig& c) {
 RadianceField::Sizes RadianceField::parameter_counts(const FieldConfig& c) {
   if (c.geometry_features < 1) throw InvalidInput("radiance field: geometry_features must be at least 1");
   if (c.colour_layers < 0 || c.colour_layers > 64) throw InvalidInput("radiance field: colour layers must be in 0..64");
-  return {HashGrid::parameter_count(c.grid), Mlp::parameter_count(density_widths(c)), Mlp::parameter_count(colour_widths(c))};
+  return {HashGrid::parameter_count(c.grid), Mlp::parameter_count(density_widths(c)),
+          Mlp::parameter_count(colour_widths(c))};
 }
 
 RadianceField::RadianceField(const FieldConfig& c, std::uint64_t seed)
@@ -35,7 +38,8 @@ void RadianceField::Gradients::reset(const RadianceField& f) {
   touched.assign(f.grid().entries(), 0);
 }
 
-void RadianceField::forward(const float* x, const float* d, std::size_t n, float* sigma, float* rgb, Batch& b, int threads) const {
+void RadianceField::forward(const float* x, const float* d, std::size_t n, float* sigma, float* rgb, Batch& b,
+                            int threads) const {
   const int E = grid_.output_dims(), G = config_.geometry_features, C = G + kDirFeatures;
   const Eigen::Index rows = static_cast<Eigen::Index>(n);
   b.x.assign(x, x + 3 * n);
@@ -73,7 +77,8 @@ void RadianceField::density(const float* x, std::size_t n, float* sigma, int thr
   for (std::size_t i = 0; i < n; ++i) sigma[i] = trunc_exp(geo(static_cast<Eigen::Index>(i), 0));
 }
 
-void RadianceField::backward(const Batch& b, const float* d_sigma, const float* d_rgb, Gradients& g, int threads) const {
+void RadianceField::backward(const Batch& b, const float* d_sigma, const float* d_rgb, Gradients& g,
+                             int threads) const {
   const Eigen::Index n = b.col_out.rows();
   const int G = config_.geometry_features;
   // Colour head: sigmoid' = s(1 − s).
@@ -90,7 +95,8 @@ void RadianceField::backward(const Batch& b, const float* d_sigma, const float* 
   for (Eigen::Index i = 0; i < n; ++i) d_geo(i, 0) += d_sigma[i] * trunc_exp_grad(b.col_in(i, 0));
   RowMatrixXf d_enc;
   density_.backward(b.density_tape, d_geo, g.density.data(), &d_enc);
-  grid_.backward(b.x.data(), static_cast<std::size_t>(n), d_enc.data(), g.grid.data(), g.touched.empty() ? nullptr : &g.touched, threads);
+  grid_.backward(b.x.data(), static_cast<std::size_t>(n), d_enc.data(), g.grid.data(),
+                 g.touched.empty() ? nullptr : &g.touched, threads);
 }
 
 }  // namespace sd

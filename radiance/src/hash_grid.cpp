@@ -32,14 +32,19 @@ void parallel_ranges(std::size_t n, int parts, const F& body) {
 }  // namespace
 
 std::vector<HashGrid::Level> HashGrid::layout(const HashGridConfig& c, std::size_t& entries) {
-  if (c.levels < 1 || c.levels > 32) throw InvalidInput("hash grid: levels must be in 1..32, not " + std::to_string(c.levels));
-  if (c.features < 1 || c.features > 8) throw InvalidInput("hash grid: features must be in 1..8, not " + std::to_string(c.features));
+  if (c.levels < 1 || c.levels > 32)
+    throw InvalidInput("hash grid: levels must be in 1..32, not " + std::to_string(c.levels));
+  if (c.features < 1 || c.features > 8)
+    throw InvalidInput("hash grid: features must be in 1..8, not " + std::to_string(c.features));
   if (c.log2_table < 4 || c.log2_table > 24)
     throw InvalidInput("hash grid: log2 table size must be in 4..24, not " + std::to_string(c.log2_table));
   if (c.base_resolution < 1 || c.max_resolution < c.base_resolution)
     throw InvalidInput("hash grid: resolutions must satisfy 1 <= N_min <= N_max");
   const std::uint32_t T = 1u << c.log2_table;
-  const double b = c.levels > 1 ? std::exp((std::log(double(c.max_resolution)) - std::log(double(c.base_resolution))) / (c.levels - 1)) : 1.0;
+  const double b =
+      c.levels > 1
+          ? std::exp((std::log(double(c.max_resolution)) - std::log(double(c.base_resolution))) / (c.levels - 1))
+          : 1.0;
   std::vector<Level> levels;
   entries = 0;
   for (int l = 0; l < c.levels; ++l) {
@@ -92,8 +97,12 @@ struct LevelView {
   std::uint32_t offset;  // first entry of the level
   bool dense;
   LevelView(const HashGrid::Level& lv)
-      : scale(static_cast<float>(lv.scale)), res(lv.resolution), res2(lv.resolution * lv.resolution), size(lv.size),
-        offset(static_cast<std::uint32_t>(lv.offset)), dense(lv.dense) {}
+      : scale(static_cast<float>(lv.scale)),
+        res(lv.resolution),
+        res2(lv.resolution * lv.resolution),
+        size(lv.size),
+        offset(static_cast<std::uint32_t>(lv.offset)),
+        dense(lv.dense) {}
 };
 
 // Corner indices (absolute entries) and trilinear weights of point x at one level; corner k is
@@ -133,14 +142,16 @@ void encode_level(const LevelView& lv, const float* params, const float* x, std:
     corners(lv, x + 3 * i, idx, w);
     float acc[F] = {};
     for (int k = 0; k < 8; ++k)  // in corner order: the eight reads overlap, the sums stay in registers
-      for (int f = 0; f < F; ++f) acc[f] += w[k] * params[static_cast<std::size_t>(idx[k]) * F + static_cast<std::size_t>(f)];
+      for (int f = 0; f < F; ++f)
+        acc[f] += w[k] * params[static_cast<std::size_t>(idx[k]) * F + static_cast<std::size_t>(f)];
     for (int f = 0; f < F; ++f) out[(i - a) * F + static_cast<std::size_t>(f)] = acc[f];
   }
 }
 
 // Scatter of level l's gradients (F floats a point, contiguous from d) for points [0, n), in order.
 template <int F>
-void backward_level(const LevelView& lv, const float* x, std::size_t n, const float* d, float* grad, std::uint8_t* touched) {
+void backward_level(const LevelView& lv, const float* x, std::size_t n, const float* d, float* grad,
+                    std::uint8_t* touched) {
   std::uint32_t idx[8];
   float w[8];
   for (std::size_t i = 0; i < n; ++i) {
@@ -159,14 +170,30 @@ void backward_level(const LevelView& lv, const float* x, std::size_t n, const fl
 template <class Fn>
 void with_features(int F, const Fn& fn) {
   switch (F) {
-    case 1: fn(std::integral_constant<int, 1>{}); break;
-    case 2: fn(std::integral_constant<int, 2>{}); break;
-    case 3: fn(std::integral_constant<int, 3>{}); break;
-    case 4: fn(std::integral_constant<int, 4>{}); break;
-    case 5: fn(std::integral_constant<int, 5>{}); break;
-    case 6: fn(std::integral_constant<int, 6>{}); break;
-    case 7: fn(std::integral_constant<int, 7>{}); break;
-    default: fn(std::integral_constant<int, 8>{}); break;  // (the constructor allows 1..8)
+    case 1:
+      fn(std::integral_constant<int, 1>{});
+      break;
+    case 2:
+      fn(std::integral_constant<int, 2>{});
+      break;
+    case 3:
+      fn(std::integral_constant<int, 3>{});
+      break;
+    case 4:
+      fn(std::integral_constant<int, 4>{});
+      break;
+    case 5:
+      fn(std::integral_constant<int, 5>{});
+      break;
+    case 6:
+      fn(std::integral_constant<int, 6>{});
+      break;
+    case 7:
+      fn(std::integral_constant<int, 7>{});
+      break;
+    default:
+      fn(std::integral_constant<int, 8>{});
+      break;  // (the constructor allows 1..8)
   }
 }
 }  // namespace
@@ -188,14 +215,15 @@ void HashGrid::encode(const float* x, std::size_t n, float* out, int threads) co
     for (std::size_t i = a; i < b; ++i)
       for (int l = 0; l < L; ++l)
         for (std::size_t f = 0; f < Fz; ++f)
-          out[i * stride + static_cast<std::size_t>(l) * Fz + f] = level_major[(static_cast<std::size_t>(l) * (b - a) + (i - a)) * Fz + f];
+          out[i * stride + static_cast<std::size_t>(l) * Fz + f] =
+              level_major[(static_cast<std::size_t>(l) * (b - a) + (i - a)) * Fz + f];
   });
 }
 
 // Threads take whole levels (level l to thread l mod T): every entry gets its contributions in
 // point order, whatever the thread count, and no thread needs a gradient buffer of its own.
-void HashGrid::backward(const float* x, std::size_t n, const float* d_out, float* grad, std::vector<std::uint8_t>* touched,
-                        int threads) const {
+void HashGrid::backward(const float* x, std::size_t n, const float* d_out, float* grad,
+                        std::vector<std::uint8_t>* touched, int threads) const {
   const int F = config_.features, L = config_.levels;
   const std::size_t stride = static_cast<std::size_t>(L * F), Fz = static_cast<std::size_t>(F);
   if (touched) touched->resize(entries_, 0);
@@ -205,7 +233,8 @@ void HashGrid::backward(const float* x, std::size_t n, const float* d_out, float
     for (std::size_t i = a; i < b; ++i)
       for (int l = 0; l < L; ++l)
         for (std::size_t f = 0; f < Fz; ++f)
-          level_major[(static_cast<std::size_t>(l) * n + i) * Fz + f] = d_out[i * stride + static_cast<std::size_t>(l) * Fz + f];
+          level_major[(static_cast<std::size_t>(l) * n + i) * Fz + f] =
+              d_out[i * stride + static_cast<std::size_t>(l) * Fz + f];
   });
   parallel_ranges(static_cast<std::size_t>(parts), parts, [&](std::size_t, std::size_t, int part) {
     with_features(F, [&](auto Fc) {

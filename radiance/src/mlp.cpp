@@ -2,9 +2,6 @@
 #include <sd/core/rng.h>
 #include <sd/radiance/mlp.h>
 #include <sd/splat/rasterizer.h>  // simd_supported
-
-#include "mlp_kernels_table.h"
-
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/partitioner.h>
@@ -13,6 +10,8 @@
 #include <cmath>
 #include <string>
 
+#include "mlp_kernels_table.h"
+
 namespace sd {
 
 std::size_t Mlp::parameter_count(const std::vector<int>& widths) {
@@ -20,7 +19,8 @@ std::size_t Mlp::parameter_count(const std::vector<int>& widths) {
   for (int w : widths)
     if (w < 1 || w > 4096) throw InvalidInput("mlp: layer width " + std::to_string(w) + " out of range");
   std::size_t total = 0;
-  for (std::size_t k = 0; k + 1 < widths.size(); ++k) total += static_cast<std::size_t>(widths[k]) * static_cast<std::size_t>(widths[k + 1]);
+  for (std::size_t k = 0; k + 1 < widths.size(); ++k)
+    total += static_cast<std::size_t>(widths[k]) * static_cast<std::size_t>(widths[k + 1]);
   return total;
 }
 
@@ -47,9 +47,12 @@ constexpr Eigen::Index kBlock = 2048;
 template <class F>
 void for_blocks(Eigen::Index n, const F& body) {
   const Eigen::Index blocks = (n + kBlock - 1) / kBlock;
-  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, blocks, 1), [&](const tbb::blocked_range<Eigen::Index>& r) {
-    for (Eigen::Index b = r.begin(); b != r.end(); ++b) body(b, b * kBlock, std::min(kBlock, n - b * kBlock));
-  }, tbb::simple_partitioner());
+  tbb::parallel_for(
+      tbb::blocked_range<Eigen::Index>(0, blocks, 1),
+      [&](const tbb::blocked_range<Eigen::Index>& r) {
+        for (Eigen::Index b = r.begin(); b != r.end(); ++b) body(b, b * kBlock, std::min(kBlock, n - b * kBlock));
+      },
+      tbb::simple_partitioner());
 }
 }  // namespace
 
@@ -69,16 +72,26 @@ const char* use_mlp_kernels(MlpKernels which) {
   if (which == MlpKernels::Avx2 && !avx2) throw InvalidInput("this CPU has no AVX2 + FMA for the MLP kernels");
   if (which == MlpKernels::Avx512 && !avx512) throw InvalidInput("this CPU has no AVX-512 for the MLP kernels");
   switch (which) {
-    case MlpKernels::Baseline: current() = &mlp_impl::kBaseline; break;
-    case MlpKernels::Avx2: current() = &mlp_impl::kAvx2; break;
-    case MlpKernels::Avx512: current() = &mlp_impl::kAvx512; break;
-    case MlpKernels::Auto: current() = avx512 ? &mlp_impl::kAvx512 : avx2 ? &mlp_impl::kAvx2 : &mlp_impl::kBaseline; break;
+    case MlpKernels::Baseline:
+      current() = &mlp_impl::kBaseline;
+      break;
+    case MlpKernels::Avx2:
+      current() = &mlp_impl::kAvx2;
+      break;
+    case MlpKernels::Avx512:
+      current() = &mlp_impl::kAvx512;
+      break;
+    case MlpKernels::Auto:
+      current() = avx512 ? &mlp_impl::kAvx512 : avx2 ? &mlp_impl::kAvx2 : &mlp_impl::kBaseline;
+      break;
   }
   return current()->name;
 }
 
 void Mlp::forward(const RowMatrixXf& in, RowMatrixXf& out, Tape& tape) const {
-  if (in.cols() != inputs()) throw InvalidInput("mlp: input has " + std::to_string(in.cols()) + " columns, expected " + std::to_string(inputs()));
+  if (in.cols() != inputs())
+    throw InvalidInput("mlp: input has " + std::to_string(in.cols()) + " columns, expected " +
+                       std::to_string(inputs()));
   out.resize(in.rows(), outputs());
   forward(in.data(), in.rows(), out.data(), static_cast<std::size_t>(outputs()), tape);
 }
@@ -107,11 +120,13 @@ void Mlp::forward(const float* in, Eigen::Index n, float* out, std::size_t out_s
     for (std::size_t k = 0; k < layers; ++k) {
       const std::size_t in_w = static_cast<std::size_t>(widths_[k]), out_w = static_cast<std::size_t>(widths_[k + 1]);
       const bool hidden = k + 1 < layers;
-      float* dst = hidden ? tape.a[k + 1].data() + static_cast<std::size_t>(r0) * out_w
-                          : out_stride == out_w ? out + static_cast<std::size_t>(r0) * out_w
-                                                : (staged.resize(rows * out_w), staged.data());
-      if (out_w < 8) K.rows_dot(src, rows, in_w, &params_[offsets_[k]], out_w, dst);
-      else K.rows_times(src, rows, in_w, wt[k].data(), out_w, out_w, dst);
+      float* dst = hidden                ? tape.a[k + 1].data() + static_cast<std::size_t>(r0) * out_w
+                   : out_stride == out_w ? out + static_cast<std::size_t>(r0) * out_w
+                                         : (staged.resize(rows * out_w), staged.data());
+      if (out_w < 8)
+        K.rows_dot(src, rows, in_w, &params_[offsets_[k]], out_w, dst);
+      else
+        K.rows_times(src, rows, in_w, wt[k].data(), out_w, out_w, dst);
       if (hidden)  // ReLU on hidden layers
         for (std::size_t j = 0; j < rows * out_w; ++j) dst[j] = std::max(dst[j], 0.0f);
       else if (out_stride != out_w)
@@ -125,8 +140,10 @@ void Mlp::forward(const float* in, Eigen::Index n, float* out, std::size_t out_s
 void Mlp::backward(const Tape& tape, const RowMatrixXf& d_out, float* grad, RowMatrixXf* d_in, int d_in_columns) const {
   const std::size_t layers = widths_.size() - 1;
   const Eigen::Index n = d_out.rows();
-  if (n != tape.rows || d_out.cols() != outputs()) throw InvalidInput("mlp: the output gradient does not match the forward pass");
-  const std::size_t in_cols = d_in_columns < 0 ? static_cast<std::size_t>(inputs()) : static_cast<std::size_t>(d_in_columns);
+  if (n != tape.rows || d_out.cols() != outputs())
+    throw InvalidInput("mlp: the output gradient does not match the forward pass");
+  const std::size_t in_cols =
+      d_in_columns < 0 ? static_cast<std::size_t>(inputs()) : static_cast<std::size_t>(d_in_columns);
   if (in_cols > static_cast<std::size_t>(inputs())) throw InvalidInput("mlp: more input gradient columns than inputs");
   const Eigen::Index blocks = (n + kBlock - 1) / kBlock;
   std::vector<std::vector<float>> partial(static_cast<std::size_t>(blocks));
@@ -145,7 +162,8 @@ void Mlp::backward(const Tape& tape, const RowMatrixXf& d_out, float* grad, RowM
       K.add_outer(d, rows, out_w, a, in_w, pg.data() + offsets_[k]);
       if (k == 0) {
         if (d_in && in_cols > 0)
-          K.rows_times(d, rows, out_w, &params_[offsets_[k]], in_w, in_cols, d_in->data() + static_cast<std::size_t>(r0) * in_cols);
+          K.rows_times(d, rows, out_w, &params_[offsets_[k]], in_w, in_cols,
+                       d_in->data() + static_cast<std::size_t>(r0) * in_cols);
         break;
       }
       std::vector<float>& prev = buf[next];

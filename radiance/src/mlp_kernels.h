@@ -47,8 +47,10 @@ inline void store(float* p, V v) {
 }
 template <class V>
 inline V splat(float x) {  // (written out: a loop over the lanes becomes lane-by-lane inserts)
-  if constexpr (lanes<V> == 8) return V{x, x, x, x, x, x, x, x};
-  else return V{x, x, x, x, x, x, x, x, x, x, x, x, x, x, x, x};
+  if constexpr (lanes<V> == 8)
+    return V{x, x, x, x, x, x, x, x};
+  else
+    return V{x, x, x, x, x, x, x, x, x, x, x, x, x, x, x, x};
 }
 // s + x·y, fused where the unit has FMA (as the vector sums are, by -ffp-contract=fast): the
 // compiler would otherwise vectorize the products of a scalar loop and add them unfused.
@@ -75,7 +77,8 @@ inline void in_register(V& v) {
 
 // Rows [0, R) of out (ldo apart), columns [c0, c0 + C·|V|), over the p inputs (in rows p apart).
 template <class V, int R, int C>
-inline void rows_block(const float* in, std::size_t p, const float* M, std::size_t ldm, std::size_t c0, float* out, std::size_t ldo) {
+inline void rows_block(const float* in, std::size_t p, const float* M, std::size_t ldm, std::size_t c0, float* out,
+                       std::size_t ldo) {
   V acc[R][C];
   for (int r = 0; r < R; ++r)
     for (int c = 0; c < C; ++c) acc[r][c] = splat<V>(0.0f);
@@ -112,7 +115,8 @@ inline void row_group(const float* in, std::size_t p, const float* M, std::size_
     }
 }
 
-inline void rows_times(const float* in, std::size_t n, std::size_t p, const float* M, std::size_t ldm, std::size_t q, float* out) {
+inline void rows_times(const float* in, std::size_t n, std::size_t p, const float* M, std::size_t ldm, std::size_t q,
+                       float* out) {
   std::size_t i = 0;
   for (; i + kRows <= n; i += kRows) row_group<kRows>(in + i * p, p, M, ldm, q, out + i * q);
   for (; i < n; ++i) row_group<1>(in + i * p, p, M, ldm, q, out + i * q);
@@ -136,7 +140,8 @@ inline void rows_dot(const float* in, std::size_t n, std::size_t p, const float*
 
 // G rows [r, r + R), columns [c0, c0 + C·|V|), over rows [0, n) of d and a.
 template <class V, int C, int R>
-inline void outer_block(const float* d, std::size_t n, std::size_t m, const float* a, std::size_t k, std::size_t r, std::size_t c0, float* G) {
+inline void outer_block(const float* d, std::size_t n, std::size_t m, const float* a, std::size_t k, std::size_t r,
+                        std::size_t c0, float* G) {
   V acc[R][C];
   for (int s = 0; s < R; ++s)
     for (int c = 0; c < C; ++c) acc[s][c] = load<V>(G + (r + s) * k + c0 + lanes<V> * c);
@@ -153,7 +158,8 @@ inline void outer_block(const float* d, std::size_t n, std::size_t m, const floa
 }
 
 template <class V, int C>
-inline void outer_columns(const float* d, std::size_t n, std::size_t m, const float* a, std::size_t k, std::size_t c0, float* G) {
+inline void outer_columns(const float* d, std::size_t n, std::size_t m, const float* a, std::size_t k, std::size_t c0,
+                          float* G) {
   std::size_t r = 0;
   for (; r + kRows <= m; r += kRows) outer_block<V, C, kRows>(d, n, m, a, k, r, c0, G);
   for (; r < m; ++r) outer_block<V, C, 1>(d, n, m, a, k, r, c0, G);

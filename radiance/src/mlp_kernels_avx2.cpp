@@ -1,8 +1,8 @@
 // The MLP kernels of mlp_kernels.h compiled for x86-64-v3 (AVX2, FMA), 8-float vectors.
-#include "mlp_kernels_table.h"
-
 #include <cstddef>
 #include <cstring>
+
+#include "mlp_kernels_table.h"
 
 namespace sd::mlp_avx2 {
 #include "mlp_kernels.h"

@@ -1,8 +1,8 @@
 // The MLP kernels of mlp_kernels.h compiled for x86-64-v4 (AVX-512), 16-float vectors.
-#include "mlp_kernels_table.h"
-
 #include <cstddef>
 #include <cstring>
+
+#include "mlp_kernels_table.h"
 
 #define SD_MLP_VECTOR_FLOATS 16
 namespace sd::mlp_avx512 {

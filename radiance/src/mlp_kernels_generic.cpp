@@ -1,8 +1,8 @@
 // The MLP kernels of mlp_kernels.h compiled for the build's baseline instruction set.
-#include "mlp_kernels_table.h"
-
 #include <cstddef>
 #include <cstring>
+
+#include "mlp_kernels_table.h"
 
 namespace sd::mlp_generic {
 #include "mlp_kernels.h"

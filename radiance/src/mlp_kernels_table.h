@@ -6,7 +6,8 @@ namespace sd::mlp_impl {
 
 struct KernelTable {
   const char* name;
-  void (*rows_times)(const float* in, std::size_t n, std::size_t p, const float* M, std::size_t ldm, std::size_t q, float* out);
+  void (*rows_times)(const float* in, std::size_t n, std::size_t p, const float* M, std::size_t ldm, std::size_t q,
+                     float* out);
   void (*rows_dot)(const float* in, std::size_t n, std::size_t p, const float* Wt, std::size_t q, float* out);
   void (*add_outer)(const float* d, std::size_t n, std::size_t m, const float* a, std::size_t k, float* G);
 };

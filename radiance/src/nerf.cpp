@@ -4,9 +4,8 @@
 #include <sd/core/file.h>
 #include <sd/core/rng.h>
 #include <sd/radiance/nerf.h>
-#include <sd/radiance/warp.h>
 #include <sd/radiance/volume.h>
-
+#include <sd/radiance/warp.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
@@ -16,18 +15,26 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+
 #include "ray_batch.h"
 
 namespace sd {
 
 namespace fs = std::filesystem;
 
-NerfModel::NerfModel(const FieldConfig& field, const OccupancyOptions& occ, const std::array<float, 3>& lo, const std::array<float, 3>& hi,
-                     int march_steps, std::uint64_t seed, bool outer)
-    : field_(std::make_unique<RadianceField>(field, seed)), occupancy_(occ), lo_(lo), hi_(hi), march_steps_(march_steps), outer_(outer) {
-  if (march_steps < 8 || march_steps > 16384) throw InvalidInput("march steps must be in 8..16384, not " + std::to_string(march_steps));
+NerfModel::NerfModel(const FieldConfig& field, const OccupancyOptions& occ, const std::array<float, 3>& lo,
+                     const std::array<float, 3>& hi, int march_steps, std::uint64_t seed, bool outer)
+    : field_(std::make_unique<RadianceField>(field, seed)),
+      occupancy_(occ),
+      lo_(lo),
+      hi_(hi),
+      march_steps_(march_steps),
+      outer_(outer) {
+  if (march_steps < 8 || march_steps > 16384)
+    throw InvalidInput("march steps must be in 8..16384, not " + std::to_string(march_steps));
   for (int k = 0; k < 3; ++k)
-    if (!(hi[static_cast<std::size_t>(k)] > lo[static_cast<std::size_t>(k)])) throw InvalidInput("the scene box is empty");
+    if (!(hi[static_cast<std::size_t>(k)] > lo[static_cast<std::size_t>(k)]))
+      throw InvalidInput("the scene box is empty");
   const int r = occupancy_.resolution();
   cell_scale_.assign(static_cast<std::size_t>(r) * r * r, 1.0f);
   if (outer_) {
@@ -41,7 +48,8 @@ NerfModel::NerfModel(const FieldConfig& field, const OccupancyOptions& occ, cons
     for (int k = 0; k < r; ++k)
       for (int j = 0; j < r; ++j)
         for (int i = 0; i < r; ++i) {
-          const float m = std::max({per[static_cast<std::size_t>(i)], per[static_cast<std::size_t>(j)], per[static_cast<std::size_t>(k)]});
+          const float m = std::max(
+              {per[static_cast<std::size_t>(i)], per[static_cast<std::size_t>(j)], per[static_cast<std::size_t>(k)]});
           cell_scale_[(static_cast<std::size_t>(k) * r + j) * r + i] = m * m;
         }
   }
@@ -49,7 +57,9 @@ NerfModel::NerfModel(const FieldConfig& field, const OccupancyOptions& occ, cons
 
 // Densities are per unit-cube length (as in Instant-NGP's unit cube), so a scene trains the same
 // at any scale: dt is the step in unit-cube units, t the world distance.
-float NerfModel::unit_step() const { return std::sqrt(3.0f) / static_cast<float>(march_steps_) / (outer_ ? 2.0f : 1.0f); }
+float NerfModel::unit_step() const {
+  return std::sqrt(3.0f) / static_cast<float>(march_steps_) / (outer_ ? 2.0f : 1.0f);
+}
 
 void NerfModel::to_unit(const float p[3], float u[3]) const {
   if (!outer_) {
@@ -85,13 +95,15 @@ bool NerfModel::in_box(const float u[3]) const {
 }
 
 void NerfModel::update_occupancy(double fraction, std::uint64_t seed, int threads) {
-  occupancy_.update(*field_, unit_step() * density_scale_, fraction, seed, threads, outer_ ? cell_scale_.data() : nullptr);
+  occupancy_.update(*field_, unit_step() * density_scale_, fraction, seed, threads,
+                    outer_ ? cell_scale_.data() : nullptr);
 }
 
 int NerfModel::march(const float o[3], const float d[3], float jitter, int max_samples, float* x, float* t, float* dt,
                      const OccupancyGrid* occupancy) const {
   const OccupancyGrid& occ = occupancy ? *occupancy : occupancy_;
-  if (occ.resolution() != occupancy_.resolution()) throw InvalidInput("march: the occupancy grid does not match the model's");
+  if (occ.resolution() != occupancy_.resolution())
+    throw InvalidInput("march: the occupancy grid does not match the model's");
   float ext[3];
   for (int k = 0; k < 3; ++k) ext[k] = hi_[static_cast<std::size_t>(k)] - lo_[static_cast<std::size_t>(k)];
   const float step = std::sqrt(ext[0] * ext[0] + ext[1] * ext[1] + ext[2] * ext[2]) / static_cast<float>(march_steps_);
@@ -102,7 +114,8 @@ int NerfModel::march(const float o[3], const float d[3], float jitter, int max_s
     if (!clip_ray_box(o, d, lo_.data(), hi_.data(), t0, t1)) return 0;
     for (float s = t0 + jitter * step; s < t1 && n < max_samples; s += step) {
       float u[3];
-      for (int k = 0; k < 3; ++k) u[k] = std::clamp((o[k] + s * d[k] - lo_[static_cast<std::size_t>(k)]) / ext[k], 0.0f, 1.0f);
+      for (int k = 0; k < 3; ++k)
+        u[k] = std::clamp((o[k] + s * d[k] - lo_[static_cast<std::size_t>(k)]) / ext[k], 0.0f, 1.0f);
       if (!occ.occupied(u)) continue;
       for (int k = 0; k < 3; ++k) x[3 * n + k] = u[k];
       t[n] = s, dt[n] = du * density_scale_;
@@ -146,8 +159,8 @@ int NerfModel::march(const float o[3], const float d[3], float jitter, int max_s
   return n;
 }
 
-NerfModel::Render NerfModel::render(const Camera& cam, const std::array<float, 3>& bg, int threads, const FieldWarp* warp,
-                                    const OccupancyGrid* occupancy) const {
+NerfModel::Render NerfModel::render(const Camera& cam, const std::array<float, 3>& bg, int threads,
+                                    const FieldWarp* warp, const OccupancyGrid* occupancy) const {
   Render r;
   r.rgb = Image(cam.width, cam.height, 3);
   r.alpha.assign(static_cast<std::size_t>(cam.width) * cam.height, 0.0f);
@@ -183,7 +196,8 @@ NerfModel::Render NerfModel::render(const Camera& cam, const std::array<float, 3
           const FieldWarp::Pulled q = warp->pull(p);
           if (q.empty) empty[s] = 1;
           if (!q.moved || q.empty) continue;
-          for (int k = 0; k < 3; ++k) u[k] = static_cast<float>(std::clamp((q.x(k) - frame_lo(k)) / frame_ext(k), 0.0, 1.0));
+          for (int k = 0; k < 3; ++k)
+            u[k] = static_cast<float>(std::clamp((q.x(k) - frame_lo(k)) / frame_ext(k), 0.0, 1.0));
           float* dir = rays.dirs.data() + 3 * s;
           const Eigen::Vector3d turned = (q.Rt * Eigen::Vector3d(dir[0], dir[1], dir[2])).normalized();
           for (int k = 0; k < 3; ++k) dir[k] = static_cast<float>(turned(k));
@@ -193,7 +207,8 @@ NerfModel::Render NerfModel::render(const Camera& cam, const std::array<float, 3
         if (empty[s]) sigma[s] = 0;
       for (int px = 0; px < cam.width; ++px) {
         const int a = rays.start[static_cast<std::size_t>(px)], n = rays.start[static_cast<std::size_t>(px) + 1] - a;
-        const Composite c = composite(sigma.data() + a, rgb.data() + 3 * a, rays.t.data() + a, rays.dt.data() + a, n, bg);
+        const Composite c =
+            composite(sigma.data() + a, rgb.data() + 3 * a, rays.t.data() + a, rays.dt.data() + a, n, bg);
         for (int k = 0; k < 3; ++k) r.rgb.at(px, y, k) = c.rgb[static_cast<std::size_t>(k)];
         r.alpha[static_cast<std::size_t>(y) * cam.width + px] = c.opacity;
         r.depth[static_cast<std::size_t>(y) * cam.width + px] = c.depth;

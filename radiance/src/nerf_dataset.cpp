@@ -4,9 +4,8 @@
 #include <sd/core/file.h>
 #include <sd/core/rng.h>
 #include <sd/radiance/nerf.h>
-#include <sd/radiance/warp.h>
 #include <sd/radiance/volume.h>
-
+#include <sd/radiance/warp.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
@@ -22,21 +21,26 @@ namespace sd {
 namespace fs = std::filesystem;
 
 Dataset read_frames(const std::vector<NerfFrame>& frames, const std::string& where, int downscale) {
-  if (downscale < 1 || downscale > 64) throw InvalidInput("downscale must be in 1..64, not " + std::to_string(downscale));
+  if (downscale < 1 || downscale > 64)
+    throw InvalidInput("downscale must be in 1..64, not " + std::to_string(downscale));
   if (frames.empty()) throw InvalidInput(where + ": no frames");
   Dataset d;
   for (const NerfFrame& f : frames) {
-    if (!fs::exists(f.image)) throw InvalidInput(where + ": image " + f.image.string() + " of frame '" + f.camera.name + "' not found");
+    if (!fs::exists(f.image))
+      throw InvalidInput(where + ": image " + f.image.string() + " of frame '" + f.camera.name + "' not found");
     Image img = read_image(f.image);
     if (img.channels != 3 && img.channels != 4)
-      throw InvalidInput(f.image.string() + ": expected an RGB or RGBA image, it has " + std::to_string(img.channels) + " channels");
+      throw InvalidInput(f.image.string() + ": expected an RGB or RGBA image, it has " + std::to_string(img.channels) +
+                         " channels");
     Camera c = f.camera;
     if (img.width != c.width || img.height != c.height)
-      throw InvalidInput(f.image.string() + ": image is " + std::to_string(img.width) + "x" + std::to_string(img.height) + ", " +
-                         where + " says " + std::to_string(c.width) + "x" + std::to_string(c.height));
+      throw InvalidInput(f.image.string() + ": image is " + std::to_string(img.width) + "x" +
+                         std::to_string(img.height) + ", " + where + " says " + std::to_string(c.width) + "x" +
+                         std::to_string(c.height));
     if (downscale > 1) {
       const int w = img.width / downscale, h = img.height / downscale;
-      if (w < 1 || h < 1) throw InvalidInput(f.image.string() + ": too small to downscale by " + std::to_string(downscale));
+      if (w < 1 || h < 1)
+        throw InvalidInput(f.image.string() + ": too small to downscale by " + std::to_string(downscale));
       Image s(w, h, img.channels);
       for (int y = 0; y < h; ++y)
         for (int x = 0; x < w; ++x)
@@ -66,15 +70,19 @@ Dataset read_nerf_dataset(const fs::path& transforms, int downscale, BoxSource s
 }
 
 FrameSplit holdout_split(const std::vector<NerfFrame>& frames, int every, const std::string& where) {
-  if (every < 2) throw InvalidInput(where + ": --holdout every:N needs N >= 2 (every:1 would leave nothing to train on)");
+  if (every < 2)
+    throw InvalidInput(where + ": --holdout every:N needs N >= 2 (every:1 would leave nothing to train on)");
   std::vector<const NerfFrame*> sorted;
   for (const NerfFrame& f : frames) sorted.push_back(&f);
-  std::stable_sort(sorted.begin(), sorted.end(), [](const NerfFrame* a, const NerfFrame* b) { return a->image < b->image; });
+  std::stable_sort(sorted.begin(), sorted.end(),
+                   [](const NerfFrame* a, const NerfFrame* b) { return a->image < b->image; });
   FrameSplit s;
-  for (std::size_t k = 0; k < sorted.size(); ++k) (k % static_cast<std::size_t>(every) == 0 ? s.test : s.train).push_back(*sorted[k]);
+  for (std::size_t k = 0; k < sorted.size(); ++k)
+    (k % static_cast<std::size_t>(every) == 0 ? s.test : s.train).push_back(*sorted[k]);
   if (s.train.empty() || s.test.empty())
-    throw InvalidInput(where + ": --holdout every:" + std::to_string(every) + " of its " + std::to_string(frames.size()) +
-                       " frames leaves an empty " + (s.train.empty() ? "training" : "test") + " split");
+    throw InvalidInput(where + ": --holdout every:" + std::to_string(every) + " of its " +
+                       std::to_string(frames.size()) + " frames leaves an empty " +
+                       (s.train.empty() ? "training" : "test") + " split");
   return s;
 }
 

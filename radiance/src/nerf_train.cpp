@@ -4,9 +4,8 @@
 #include <sd/core/file.h>
 #include <sd/core/rng.h>
 #include <sd/radiance/nerf.h>
-#include <sd/radiance/warp.h>
 #include <sd/radiance/volume.h>
-
+#include <sd/radiance/warp.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
@@ -16,6 +15,7 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+
 #include "ray_batch.h"
 
 namespace sd {
@@ -40,7 +40,8 @@ TrainingMemory training_memory(const TrainOptions& o, double image_pixels) {
   // A ray crosses the unit cube's diagonal in march_steps steps at most.
   const double per_ray = std::min<double>(o.max_samples_per_ray, o.march_steps);
   const double encoded = double(c.grid.levels) * c.grid.features;
-  const double activations = encoded + c.density_hidden + c.geometry_features + (c.geometry_features + RadianceField::kDirFeatures) +
+  const double activations = encoded + c.density_hidden + c.geometry_features +
+                             (c.geometry_features + RadianceField::kDirFeatures) +
                              double(c.colour_hidden) * c.colour_layers + 3;
   // Per sample: position, direction, t, dt, σ, rgb and their gradients; activations forward and back.
   m.batch = double(o.batch_rays) * per_ray * 4.0 * (16.0 + 2.0 * activations);
@@ -49,15 +50,18 @@ TrainingMemory training_memory(const TrainOptions& o, double image_pixels) {
 }
 
 NerfModel train_nerf(const Dataset& data, const TrainOptions& o) {
-  if (data.cameras.empty() || data.cameras.size() != data.images.size()) throw InvalidInput("train: the dataset has no images");
+  if (data.cameras.empty() || data.cameras.size() != data.images.size())
+    throw InvalidInput("train: the dataset has no images");
   if (o.steps < 0 || o.batch_rays < 1) throw InvalidInput("train: steps must be ≥ 0 and batch rays ≥ 1");
-  NerfModel m(o.field, o.occupancy, data.box_lo, data.box_hi, o.march_steps, o.seed, o.outer.value_or(data.bounds.wants_outer));
+  NerfModel m(o.field, o.occupancy, data.box_lo, data.box_hi, o.march_steps, o.seed,
+              o.outer.value_or(data.bounds.wants_outer));
   RadianceField& f = m.field();
   AdamOptions ag;
   ag.lr = o.lr, ag.skip_zero_gradients = true;
   AdamOptions am = ag;
   am.skip_zero_gradients = false, am.l2 = o.l2;
-  Adam grid_adam(f.grid().params().size(), ag), dens_adam(f.density_mlp().params().size(), am), col_adam(f.colour_mlp().params().size(), am);
+  Adam grid_adam(f.grid().params().size(), ag), dens_adam(f.density_mlp().params().size(), am),
+      col_adam(f.colour_mlp().params().size(), am);
   RadianceField::Gradients grads;
   grads.reset(f);
   grads.touched.clear();  // not tracked: the hash-grid Adam skips entries whose gradient is zero
@@ -77,7 +81,8 @@ NerfModel train_nerf(const Dataset& data, const TrainOptions& o) {
   for (int step = 0; step < o.steps; ++step) {
     lap(ignored);
     if (step >= o.occupancy_warmup && (step - o.occupancy_warmup) % o.occupancy_interval == 0)
-      m.update_occupancy(step < 256 ? 1.0 : 0.5, rng.next(), o.threads);  // all cells at first, then half (as Instant-NGP)
+      m.update_occupancy(step < 256 ? 1.0 : 0.5, rng.next(),
+                         o.threads);  // all cells at first, then half (as Instant-NGP)
     lap(phases.occupancy);
     // A batch of random pixels from random images, each over a random background.
     rays.clear(), gt.clear(), bgs.clear();
@@ -85,7 +90,8 @@ NerfModel train_nerf(const Dataset& data, const TrainOptions& o) {
       const std::size_t img = static_cast<std::size_t>(rng.next() % data.images.size());
       const Camera& cam = data.cameras[img];
       const Image& im = data.images[img];
-      const int px = static_cast<int>(rng.next() % static_cast<std::uint64_t>(cam.width)), py = static_cast<int>(rng.next() % static_cast<std::uint64_t>(cam.height));
+      const int px = static_cast<int>(rng.next() % static_cast<std::uint64_t>(cam.width)),
+                py = static_cast<int>(rng.next() % static_cast<std::uint64_t>(cam.height));
       float bg[3];
       for (int k = 0; k < 3; ++k) {
         const float u = static_cast<float>(rng.uniform());  // drawn either way: same pixels for any background
@@ -120,7 +126,8 @@ NerfModel train_nerf(const Dataset& data, const TrainOptions& o) {
         g[static_cast<std::size_t>(k)] = norm * e;
       }
       if (n)
-        composite_backward(sigma.data() + a, rgb.data() + 3 * a, rays.dt.data() + a, n, bg, c, g, 0.0f, d_sigma.data() + a, d_rgb.data() + 3 * a);
+        composite_backward(sigma.data() + a, rgb.data() + 3 * a, rays.dt.data() + a, n, bg, c, g, 0.0f,
+                           d_sigma.data() + a, d_rgb.data() + 3 * a);
     }
     loss /= 3.0 * o.batch_rays;
     lap(phases.composite);
@@ -140,12 +147,14 @@ NerfModel train_nerf(const Dataset& data, const TrainOptions& o) {
     }
     if (o.stats) *o.stats = phases;
     if (o.progress) o.progress(step + 1, loss, loss > 0 ? -10 * std::log10(loss) : 200.0, ns);
-    if (o.inspect && o.inspect_interval > 0 && ((step + 1) % o.inspect_interval == 0 || step + 1 == o.steps)) o.inspect(step + 1, m);
+    if (o.inspect && o.inspect_interval > 0 && ((step + 1) % o.inspect_interval == 0 || step + 1 == o.steps))
+      o.inspect(step + 1, m);
   }
   return m;
 }
 
-SceneBox refine_box_from_density(const Dataset& data, const TrainOptions& options, int steps, const std::function<void(int)>& progress) {
+SceneBox refine_box_from_density(const Dataset& data, const TrainOptions& options, int steps,
+                                 const std::function<void(int)>& progress) {
   TrainOptions w;
   w.field.grid = {8, 2, 14, 16, 128};
   w.field.density_hidden = 32, w.field.colour_hidden = 32;
@@ -182,8 +191,8 @@ SceneBox refine_box_from_density(const Dataset& data, const TrainOptions& option
   }
   b.cameras_inside = cameras_inside(data.cameras, b.lo, b.hi);
   char msg[200];
-  std::snprintf(msg, sizeof msg, "%s, refined by a %d-step warm-up to where density accumulated (%.1f %% of its cells)", data.bounds.rule.c_str(), steps,
-                100 * g.occupied_fraction());
+  std::snprintf(msg, sizeof msg, "%s, refined by a %d-step warm-up to where density accumulated (%.1f %% of its cells)",
+                data.bounds.rule.c_str(), steps, 100 * g.occupied_fraction());
   b.reason = msg;
   return b;
 }

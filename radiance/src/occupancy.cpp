@@ -10,7 +10,8 @@
 namespace sd {
 
 OccupancyGrid::OccupancyGrid(const OccupancyOptions& o) : o_(o) {
-  if (o.resolution < 1 || o.resolution > 512) throw InvalidInput("occupancy grid: resolution must be in 1..512, not " + std::to_string(o.resolution));
+  if (o.resolution < 1 || o.resolution > 512)
+    throw InvalidInput("occupancy grid: resolution must be in 1..512, not " + std::to_string(o.resolution));
   const std::size_t n = static_cast<std::size_t>(o.resolution) * o.resolution * o.resolution;
   values_.assign(n, 0.0f);
   bits_.assign(n, 1);
@@ -27,7 +28,8 @@ void OccupancyGrid::update(const RadianceField& field, float step, double fracti
   std::vector<float> pts;
   for (std::size_t c = 0; c < n; ++c) {
     if (fraction < 1 && rng.uniform() >= fraction) continue;
-    const int i = static_cast<int>(c % r), j = static_cast<int>((c / r) % r), k = static_cast<int>(c / (static_cast<std::size_t>(r) * r));
+    const int i = static_cast<int>(c % r), j = static_cast<int>((c / r) % r),
+              k = static_cast<int>(c / (static_cast<std::size_t>(r) * r));
     cells.push_back(static_cast<std::uint32_t>(c));
     pts.push_back(static_cast<float>((i + rng.uniform()) / r));
     pts.push_back(static_cast<float>((j + rng.uniform()) / r));
@@ -48,7 +50,9 @@ void OccupancyGrid::update(const RadianceField& field, float step, double fracti
   // A cell is occupied when its optical thickness per step reaches the threshold, or the mean
   // over the grid when that is lower (Instant-NGP's min(threshold, mean density)): an untrained
   // field is thin everywhere, and skipping starts from the first updates without emptying it.
-  auto thickness = [&](std::size_t c) { return double(values_[c]) * step * (cell_step_scale ? cell_step_scale[c] : 1.0f); };
+  auto thickness = [&](std::size_t c) {
+    return double(values_[c]) * step * (cell_step_scale ? cell_step_scale[c] : 1.0f);
+  };
   double mean = 0;
   for (std::size_t c = 0; c < n; ++c) mean += thickness(c);
   mean /= static_cast<double>(n);
@@ -70,7 +74,8 @@ double OccupancyGrid::occupied_fraction() const {
 }
 
 void OccupancyGrid::set_state(std::vector<float> values, std::vector<std::uint8_t> bits) {
-  if (values.size() != values_.size() || bits.size() != bits_.size()) throw InvalidInput("occupancy grid: state of the wrong size");
+  if (values.size() != values_.size() || bits.size() != bits_.size())
+    throw InvalidInput("occupancy grid: state of the wrong size");
   values_ = std::move(values), bits_ = std::move(bits);
 }
 

@@ -16,8 +16,10 @@ struct RayBatch {
   std::vector<float> xs, ts, dts;  // one ray's samples
   void clear() { x.clear(), t.clear(), dt.clear(), dirs.clear(), start.assign(1, 0); }
   std::size_t samples() const { return t.size(); }
-  void add(const NerfModel& m, const float o[3], const float d[3], float jitter, int cap, const OccupancyGrid* occupancy = nullptr) {
-    xs.resize(3 * static_cast<std::size_t>(cap)), ts.resize(static_cast<std::size_t>(cap)), dts.resize(static_cast<std::size_t>(cap));
+  void add(const NerfModel& m, const float o[3], const float d[3], float jitter, int cap,
+           const OccupancyGrid* occupancy = nullptr) {
+    xs.resize(3 * static_cast<std::size_t>(cap)), ts.resize(static_cast<std::size_t>(cap)),
+        dts.resize(static_cast<std::size_t>(cap));
     const int n = m.march(o, d, jitter, cap, xs.data(), ts.data(), dts.data(), occupancy);
     x.insert(x.end(), xs.begin(), xs.begin() + 3 * n);
     t.insert(t.end(), ts.begin(), ts.begin() + n);

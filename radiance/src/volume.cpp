@@ -6,8 +6,8 @@
 
 namespace sd {
 
-Composite composite(const float* sigma, const float* rgb, const float* t, const float* dt, int n, const std::array<float, 3>& bg,
-                    float min_transmittance) {
+Composite composite(const float* sigma, const float* rgb, const float* t, const float* dt, int n,
+                    const std::array<float, 3>& bg, float min_transmittance) {
   Composite c;
   double T = 1, depth = 0;
   double col[3] = {0, 0, 0};
@@ -21,14 +21,16 @@ Composite composite(const float* sigma, const float* rgb, const float* t, const 
     T *= 1 - alpha;
   }
   c.used = i;
-  for (int k = 0; k < 3; ++k) c.rgb[static_cast<std::size_t>(k)] = static_cast<float>(col[k] + T * bg[static_cast<std::size_t>(k)]);
+  for (int k = 0; k < 3; ++k)
+    c.rgb[static_cast<std::size_t>(k)] = static_cast<float>(col[k] + T * bg[static_cast<std::size_t>(k)]);
   c.opacity = static_cast<float>(1 - T);
   c.depth = c.opacity > 0 ? static_cast<float>(depth / (1 - T)) : 0.0f;
   return c;
 }
 
-void composite_backward(const float* sigma, const float* rgb, const float* dt, int n, const std::array<float, 3>& bg, const Composite& c,
-                        const std::array<float, 3>& g, float d_opacity, float* d_sigma, float* d_rgb) {
+void composite_backward(const float* sigma, const float* rgb, const float* dt, int n, const std::array<float, 3>& bg,
+                        const Composite& c, const std::array<float, 3>& g, float d_opacity, float* d_sigma,
+                        float* d_rgb) {
   // Walk front to back keeping the colour still to come, S_i = C − Σ_{k≤i} w_k c_k
   // (which includes T_end · background); opacity = 1 − T_end gives ∂/∂σ_i = δ_i T_end.
   const double T_end = 1 - static_cast<double>(c.opacity);
@@ -54,7 +56,8 @@ void composite_backward(const float* sigma, const float* rgb, const float* dt, i
   (void)bg;
 }
 
-bool clip_ray_box(const float o[3], const float d[3], const float lo[3], const float hi[3], float& t_near, float& t_far) {
+bool clip_ray_box(const float o[3], const float d[3], const float lo[3], const float hi[3], float& t_near,
+                  float& t_far) {
   float a = 0, b = std::numeric_limits<float>::infinity();
   for (int k = 0; k < 3; ++k) {
     if (d[k] == 0) {

@@ -2,12 +2,10 @@
 #include <sd/core/error.h>
 #include <sd/radiance/nerf.h>
 #include <sd/radiance/warp.h>
-
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
 #include <Eigen/LU>
-
 #include <algorithm>
 #include <cmath>
 #include <mutex>
@@ -22,7 +20,8 @@ bool in_box(const NestedCageMap& e, const Eigen::Vector3d& x) {
 
 void WarpStats::add(const WarpStats& o) {
   pulled += o.pulled, moved += o.moved, vacated += o.vacated, from_grid += o.from_grid, polished += o.polished;
-  solved += o.solved, exact += o.exact, folded += o.folded, iterations += o.iterations, non_converged += o.non_converged;
+  solved += o.solved, exact += o.exact, folded += o.folded, iterations += o.iterations,
+      non_converged += o.non_converged;
   max_iterations = std::max(max_iterations, o.max_iterations);
   det_min = std::min(det_min, o.det_min), det_max = std::max(det_max, o.det_max);
 }
@@ -47,7 +46,8 @@ void FieldWarp::use_grid(const InverseGridOptions& options, const NerfModel* mod
       o.needed = [occupancy, r, blo, ext](const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) {
         int c0[3], c1[3];
         for (int a = 0; a < 3; ++a) {
-          c0[a] = static_cast<int>(std::floor((lo(a) - blo(a)) / ext(a) * r)), c1[a] = static_cast<int>(std::floor((hi(a) - blo(a)) / ext(a) * r));
+          c0[a] = static_cast<int>(std::floor((lo(a) - blo(a)) / ext(a) * r)),
+          c1[a] = static_cast<int>(std::floor((hi(a) - blo(a)) / ext(a) * r));
           if (c1[a] < 0 || c0[a] >= r) return false;  // outside the field's box: no samples
           c0[a] = std::max(c0[a], 0), c1[a] = std::min(c1[a], r - 1);
         }
@@ -139,7 +139,8 @@ Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor> occupied_points(const N
   if (pts.empty())
     for (int k = 0; k < 8; ++k) {
       Eigen::RowVector3f p;
-      for (int a = 0; a < 3; ++a) p(a) = (k >> a) & 1 ? hi[static_cast<std::size_t>(a)] : lo[static_cast<std::size_t>(a)];
+      for (int a = 0; a < 3; ++a)
+        p(a) = (k >> a) & 1 ? hi[static_cast<std::size_t>(a)] : lo[static_cast<std::size_t>(a)];
       pts.push_back(p);
     }
   Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor> out(static_cast<Eigen::Index>(pts.size()), 3);
@@ -166,11 +167,12 @@ Gaussians occupied_gaussians(const NerfModel& m) {
 }
 
 Gaussians density_gaussians(const NerfModel& m, int sub, int threads) {
-  if (sub < 1 || sub > 16) throw InvalidInput("density Gaussians: subdivisions " + std::to_string(sub) + " not in 1..16");
+  if (sub < 1 || sub > 16)
+    throw InvalidInput("density Gaussians: subdivisions " + std::to_string(sub) + " not in 1..16");
   const OccupancyGrid& grid = m.occupancy();
   const int r = grid.resolution();
   const int first = m.outer() ? r / 4 : 0, last = m.outer() ? r - r / 4 : r;  // the scene box's cells
-  std::vector<float> u;                                                        // unit-cube sample points
+  std::vector<float> u;                                                       // unit-cube sample points
   for (int k = first; k < last; ++k)
     for (int j = first; j < last; ++j)
       for (int i = first; i < last; ++i) {
@@ -222,13 +224,17 @@ OccupancyGrid edited_occupancy(const NerfModel& m, const FieldWarp& warp, std::s
   m.unit_frame(blo, ext);
   if (m.outer()) {
     Eigen::Vector3d box_lo, box_hi;
-    for (int a = 0; a < 3; ++a) box_lo(a) = m.box_lo()[static_cast<std::size_t>(a)], box_hi(a) = m.box_hi()[static_cast<std::size_t>(a)];
+    for (int a = 0; a < 3; ++a)
+      box_lo(a) = m.box_lo()[static_cast<std::size_t>(a)], box_hi(a) = m.box_hi()[static_cast<std::size_t>(a)];
     for (const NestedCageMap& e : warp.edits())
       if ((e.lo().array() < box_lo.array()).any() || (e.hi().array() > box_hi.array()).any())
-        throw InvalidInput(e.options().name + ".outer: the outer cage reaches beyond the field's scene box; a field with an outer region "
+        throw InvalidInput(e.options().name +
+                           ".outer: the outer cage reaches beyond the field's scene box; a field with an outer region "
                            "(scene contraction) is edited inside its box only");
   }
-  auto cell_lo = [&](int i, int j, int k) { return Eigen::Vector3d(blo + Eigen::Vector3d(i, j, k).cwiseProduct(ext) / r); };
+  auto cell_lo = [&](int i, int j, int k) {
+    return Eigen::Vector3d(blo + Eigen::Vector3d(i, j, k).cwiseProduct(ext) / r);
+  };
   auto reached = [&](int i, int j, int k) {  // the cell overlaps some edit's outer box
     const Eigen::Vector3d a = cell_lo(i, j, k), b = cell_lo(i + 1, j + 1, k + 1);
     for (const NestedCageMap& e : warp.edits())
@@ -247,29 +253,32 @@ OccupancyGrid edited_occupancy(const NerfModel& m, const FieldWarp& warp, std::s
         }
   std::mutex lock;
   std::atomic<std::size_t> outside{0};
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, pushed.size(), 16), [&](const tbb::blocked_range<std::size_t>& range) {
-    std::vector<std::size_t> hit;
-    for (std::size_t c = range.begin(); c != range.end(); ++c) {
-      const int i = static_cast<int>(pushed[c] % r), j = static_cast<int>(pushed[c] / r % r), k = static_cast<int>(pushed[c] / (std::size_t(r) * r));
-      // 3³ points inside the cell (none on its faces: an identity edit lands each in its own cell).
-      bool left = false;
-      for (int a = 0; a < 27; ++a) {
-        const Eigen::Vector3d f((a % 3 + 0.5) / 3, (a / 3 % 3 + 0.5) / 3, (a / 9 + 0.5) / 3);
-        const Eigen::Vector3d x = blo + (Eigen::Vector3d(i, j, k) + f).cwiseProduct(ext) / r;
-        const Eigen::Vector3d u = (warp.push(x) - blo).cwiseQuotient(ext) * r;
-        const int ci = std::clamp(static_cast<int>(std::floor(u(0))), 0, r - 1), cj = std::clamp(static_cast<int>(std::floor(u(1))), 0, r - 1),
-                  ck = std::clamp(static_cast<int>(std::floor(u(2))), 0, r - 1);
-        const double in_lo = m.outer() ? 0.25 * r : 0, in_hi = m.outer() ? 0.75 * r : r;  // the scene box's cells
-        if ((u.array() >= in_lo).all() && (u.array() < in_hi).all())
-          hit.push_back(index(ci, cj, ck));
-        else
-          left = true;
-      }
-      if (left) ++outside;
-    }
-    const std::lock_guard<std::mutex> guard(lock);
-    for (std::size_t h : hit) bits[h] = 1;
-  });
+  tbb::parallel_for(
+      tbb::blocked_range<std::size_t>(0, pushed.size(), 16), [&](const tbb::blocked_range<std::size_t>& range) {
+        std::vector<std::size_t> hit;
+        for (std::size_t c = range.begin(); c != range.end(); ++c) {
+          const int i = static_cast<int>(pushed[c] % r), j = static_cast<int>(pushed[c] / r % r),
+                    k = static_cast<int>(pushed[c] / (std::size_t(r) * r));
+          // 3³ points inside the cell (none on its faces: an identity edit lands each in its own cell).
+          bool left = false;
+          for (int a = 0; a < 27; ++a) {
+            const Eigen::Vector3d f((a % 3 + 0.5) / 3, (a / 3 % 3 + 0.5) / 3, (a / 9 + 0.5) / 3);
+            const Eigen::Vector3d x = blo + (Eigen::Vector3d(i, j, k) + f).cwiseProduct(ext) / r;
+            const Eigen::Vector3d u = (warp.push(x) - blo).cwiseQuotient(ext) * r;
+            const int ci = std::clamp(static_cast<int>(std::floor(u(0))), 0, r - 1),
+                      cj = std::clamp(static_cast<int>(std::floor(u(1))), 0, r - 1),
+                      ck = std::clamp(static_cast<int>(std::floor(u(2))), 0, r - 1);
+            const double in_lo = m.outer() ? 0.25 * r : 0, in_hi = m.outer() ? 0.75 * r : r;  // the scene box's cells
+            if ((u.array() >= in_lo).all() && (u.array() < in_hi).all())
+              hit.push_back(index(ci, cj, ck));
+            else
+              left = true;
+          }
+          if (left) ++outside;
+        }
+        const std::lock_guard<std::mutex> guard(lock);
+        for (std::size_t h : hit) bits[h] = 1;
+      });
   if (left_box) *left_box = outside;
   OccupancyGrid out(g.options());
   out.set_state(g.values(), std::move(bits));

@@ -54,7 +54,8 @@ BuiltCage build_once(const Mesh& input, const MeshReport& report, bool use_proxy
   SimplifiedCage sc = simplify_envelope(*surface, co);
   r.cage = std::move(sc.cage);
   r.simplify = sc.stats;
-  if (use_proxy && o.push_out) r.simplify.stuck_faces += push_out_meeting_faces(r.cage, input, 1e-3 * half_diagonal(input));
+  if (use_proxy && o.push_out)
+    r.simplify.stuck_faces += push_out_meeting_faces(r.cage, input, 1e-3 * half_diagonal(input));
   if (o.tighten) {
     const Mesh& against = o.guard ? *o.guard : input;
     const auto tt = Clock::now();
@@ -73,7 +74,8 @@ BuiltCage build_cage(const Mesh& input, const BuildCageOptions& o) {
   const bool clean = report.is_closed_outward_manifold() && report.unreferenced_vertices == 0;
   const bool use_proxy = o.proxy == ProxyMode::On || (o.proxy == ProxyMode::Auto && !clean);
   if (!use_proxy && !clean)
-    throw InvalidInput(o.name + ": " + report.summary() + "; without a proxy the cage builder needs a closed, manifold, outward mesh");
+    throw InvalidInput(o.name + ": " + report.summary() +
+                       "; without a proxy the cage builder needs a closed, manifold, outward mesh");
   const Mesh& guard = o.guard ? *o.guard : input;
 
   BuiltCage r = build_once(input, report, use_proxy, o);

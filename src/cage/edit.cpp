@@ -2,14 +2,14 @@
 #include <sd/core/error.h>
 
 #include <Eigen/Geometry>
-
 #include <algorithm>
 #include <cmath>
 
 namespace sd {
 
 EditedCage edit_cage(const Mesh& cage, const std::vector<bool>& region, const CageEdit& e) {
-  if (region.size() != static_cast<std::size_t>(cage.V.rows())) throw InvalidInput("edit_cage: region size does not match the cage");
+  if (region.size() != static_cast<std::size_t>(cage.V.rows()))
+    throw InvalidInput("edit_cage: region size does not match the cage");
   std::vector<Eigen::Index> sel;
   Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
   for (Eigen::Index i = 0; i < cage.V.rows(); ++i)
@@ -29,7 +29,8 @@ EditedCage edit_cage(const Mesh& cage, const std::vector<bool>& region, const Ca
     along.normalize();
     for (Eigen::Index i : sel) extent = std::max(extent, (cage.V.row(i).transpose() - c).dot(along));
     if (!(extent > 0))
-      throw InvalidInput("no selected vertex lies beyond the centre along the " + std::string(e.op == EditOp::Bend ? "bend direction" : "twist axis") +
+      throw InvalidInput("no selected vertex lies beyond the centre along the " +
+                         std::string(e.op == EditOp::Bend ? "bend direction" : "twist axis") +
                          "; move the centre to where the bend should start");
   }
   Mesh out = cage;
@@ -38,9 +39,15 @@ EditedCage edit_cage(const Mesh& cage, const std::vector<bool>& region, const Ca
     const Eigen::Vector3d v = cage.V.row(i).transpose();
     Eigen::Vector3d w = v;
     switch (e.op) {
-      case EditOp::Translate: w = v + e.by; break;
-      case EditOp::Rotate: w = c + Eigen::AngleAxisd(angle, axis) * (v - c); break;
-      case EditOp::Scale: w = c + e.factors.cwiseProduct(v - c); break;
+      case EditOp::Translate:
+        w = v + e.by;
+        break;
+      case EditOp::Rotate:
+        w = c + Eigen::AngleAxisd(angle, axis) * (v - c);
+        break;
+      case EditOp::Scale:
+        w = c + e.factors.cwiseProduct(v - c);
+        break;
       case EditOp::Bend:
       case EditOp::Twist: {
         const double t = std::clamp((v - c).dot(along) / extent, 0.0, 1.0);
@@ -61,7 +68,8 @@ EditFrame parse_edit_frame(const std::string& name, const std::string& what) {
 }
 
 Eigen::Matrix3d frame_to_file(EditFrame frame) {
-  return frame == EditFrame::PlayCanvas ? Eigen::Vector3d(-1, -1, 1).asDiagonal().toDenseMatrix() : Eigen::Matrix3d::Identity();
+  return frame == EditFrame::PlayCanvas ? Eigen::Vector3d(-1, -1, 1).asDiagonal().toDenseMatrix()
+                                        : Eigen::Matrix3d::Identity();
 }
 
 CageEdit edit_to_file(const CageEdit& e, EditFrame frame) {
@@ -86,9 +94,10 @@ Region region_to_file(const Region& r, EditFrame frame) {
 
 std::pair<Eigen::Vector3d, double> euler_to_axis_angle(const Eigen::Vector3d& deg) {
   const Eigen::Vector3d rad = deg * (M_PI / 180.0);
-  const Eigen::Matrix3d R = (Eigen::AngleAxisd(rad.z(), Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(rad.y(), Eigen::Vector3d::UnitY()) *
-                             Eigen::AngleAxisd(rad.x(), Eigen::Vector3d::UnitX()))
-                                .toRotationMatrix();
+  const Eigen::Matrix3d R =
+      (Eigen::AngleAxisd(rad.z(), Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(rad.y(), Eigen::Vector3d::UnitY()) *
+       Eigen::AngleAxisd(rad.x(), Eigen::Vector3d::UnitX()))
+          .toRotationMatrix();
   const Eigen::AngleAxisd aa(R);
   if (aa.angle() == 0.0) return {Eigen::Vector3d::UnitZ(), 0.0};
   return {aa.axis(), aa.angle() * 180.0 / M_PI};

@@ -4,7 +4,6 @@
 #include <sd/core/mesh/implicit.h>
 #include <sd/core/mesh/spatial.h>
 #include <sd/core/mesh/winding.h>
-
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
@@ -13,7 +12,6 @@
 #include <vector>
 
 namespace sd {
-
 
 std::vector<int> face_components(const Mesh& m, int& count) {
   std::vector<int> parent(m.V.rows());
@@ -154,7 +152,8 @@ OffsetProxy offset_proxy_at(const Mesh& input, const ProxyOptions& o) {
   const MeshIndex index(input);
   const double closing = std::max(0.0, o.closing) * diag;
   const auto field = [&](const Eigen::Vector3d& p) { return index.closest_point(p).distance - eps; };
-  const Eigen::Vector3d glo = lo.array() - 2 * eps - 2 * step - closing, ghi = hi.array() + 2 * eps + 2 * step + closing;
+  const Eigen::Vector3d glo = lo.array() - 2 * eps - 2 * step - closing,
+                        ghi = hi.array() + 2 * eps + 2 * step + closing;
   Mesh level;
   std::size_t closing_points = 0;
   if (closing > 0) {

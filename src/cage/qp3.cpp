@@ -6,7 +6,6 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/LU>
-
 #include <cmath>
 #include <limits>
 #include <vector>
@@ -24,8 +23,8 @@ Qp3Result solve_qp3(const Eigen::Matrix3d& H, const Eigen::Vector3d& g, const Ei
 
   Qp3Result res;
   res.x = -Hinv * g;
-  int act[3];       // active constraint indices
-  double u[4];      // their multipliers (+ one slot for the constraint being added)
+  int act[3];   // active constraint indices
+  double u[4];  // their multipliers (+ one slot for the constraint being added)
   int na = 0;
   // Scale of each constraint normal, so "most violated" compares distances, not raw values.
   // Small problems (every collapse's: about a dozen rows) keep this on the stack.
@@ -113,7 +112,7 @@ Qp3Result solve_qp3(const Eigen::Matrix3d& H, const Eigen::Vector3d& g, const Ei
       res.x += t * z;
       for (int k = 0; k < na; ++k) u[k] -= t * r(k);
       up += t;
-      if (t == t2) {  // full step: p joins the active set
+      if (t == t2) {         // full step: p joins the active set
         if (na == 3) break;  // cannot happen with independent normals; guard anyway
         act[na] = p;
         u[na] = up;

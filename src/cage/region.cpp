@@ -18,20 +18,23 @@ std::vector<bool> select_region(const Mesh& m, const Region& r) {
     case Region::Kind::Box:
       for (Eigen::Index i = 0; i < m.V.rows(); ++i) {
         bool in = true;
-        for (int a = 0; a < 3; ++a) in = in && m.V(i, a) >= std::min(r.lo(a), r.hi(a)) && m.V(i, a) <= std::max(r.lo(a), r.hi(a));
+        for (int a = 0; a < 3; ++a)
+          in = in && m.V(i, a) >= std::min(r.lo(a), r.hi(a)) && m.V(i, a) <= std::max(r.lo(a), r.hi(a));
         sel[i] = in;
       }
       break;
     case Region::Kind::Plane: {
       const double len = r.normal.norm();
       if (!(len > 0)) throw InvalidInput(r.name + ": the plane normal is zero");
-      for (Eigen::Index i = 0; i < m.V.rows(); ++i) sel[i] = m.V.row(i).dot(r.normal.transpose()) / len >= r.offset / len;
+      for (Eigen::Index i = 0; i < m.V.rows(); ++i)
+        sel[i] = m.V.row(i).dot(r.normal.transpose()) / len >= r.offset / len;
       break;
     }
     case Region::Kind::Indices:
       for (long long i : r.indices) {
         if (i < 0 || i >= m.V.rows())
-          throw InvalidInput(r.name + ": vertex index " + std::to_string(i) + " out of range (mesh has " + std::to_string(m.V.rows()) + ")");
+          throw InvalidInput(r.name + ": vertex index " + std::to_string(i) + " out of range (mesh has " +
+                             std::to_string(m.V.rows()) + ")");
         sel[static_cast<std::size_t>(i)] = true;
       }
       break;

@@ -6,10 +6,9 @@
 #include <sd/core/file.h>
 #include <sd/core/parse.h>
 
-#include <nlohmann/json.hpp>
-
 #include <cmath>
 #include <filesystem>
+#include <nlohmann/json.hpp>
 #include <sstream>
 #include <vector>
 
@@ -77,7 +76,8 @@ std::vector<long long> json_indices(const nlohmann::json& list, const std::strin
     const nlohmann::json& v = list[k];
     if (!v.is_number_integer())
       throw InvalidInput(what + ": entry " + std::to_string(k) + " (" + v.dump() + ") is not a vertex index");
-    idx.push_back(v.is_number_unsigned() && v.get<std::uint64_t>() > std::uint64_t(1) << 62 ? (1ll << 62) : v.get<long long>());
+    idx.push_back(v.is_number_unsigned() && v.get<std::uint64_t>() > std::uint64_t(1) << 62 ? (1ll << 62)
+                                                                                            : v.get<long long>());
   }
   return idx;
 }
@@ -119,7 +119,8 @@ Region parse_region(const std::string& spec) {
       if (j.is_object() && j.contains("sphere")) return shape("sphere", j["sphere"].get<std::vector<double>>(), rest);
       if (j.is_object() && j.contains("box")) return shape("box", j["box"].get<std::vector<double>>(), rest);
     } catch (const nlohmann::json::exception& e) {
-      throw InvalidInput(rest + ": invalid region JSON: " + json_message(e) + " (expected a list of vertex indices, or 'vertices', 'sphere' or 'box')");
+      throw InvalidInput(rest + ": invalid region JSON: " + json_message(e) +
+                         " (expected a list of vertex indices, or 'vertices', 'sphere' or 'box')");
     }
     throw InvalidInput(rest + ": region JSON needs a list, or a 'vertices', 'sphere' or 'box' key");
   }

@@ -14,13 +14,11 @@
 #include <sd/core/mesh/spatial.h>
 #include <sd/core/mesh/winding.h>
 
-#include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
-
 #include <Eigen/Geometry>
-
+#include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
+#include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <algorithm>
 #include <memory>
 #include <queue>
 #include <stdexcept>
@@ -106,10 +104,13 @@ class FaceGrid {
 class Simplifier {
  public:
   Simplifier(const Mesh& input, const CageOptions& o) : in_(input), o_(o) {
-    for (Eigen::Index i = 0; i < input.V.rows(); ++i) m_.add_vertex(OMesh::Point(input.V(i, 0), input.V(i, 1), input.V(i, 2)));
+    for (Eigen::Index i = 0; i < input.V.rows(); ++i)
+      m_.add_vertex(OMesh::Point(input.V(i, 0), input.V(i, 1), input.V(i, 2)));
     for (Eigen::Index f = 0; f < input.F.rows(); ++f) {
-      const auto fh = m_.add_face(m_.vertex_handle(input.F(f, 0)), m_.vertex_handle(input.F(f, 1)), m_.vertex_handle(input.F(f, 2)));
-      if (!fh.is_valid()) throw InvalidInput("simplify_envelope: face " + std::to_string(f) + " makes the mesh non-manifold");
+      const auto fh = m_.add_face(m_.vertex_handle(input.F(f, 0)), m_.vertex_handle(input.F(f, 1)),
+                                  m_.vertex_handle(input.F(f, 2)));
+      if (!fh.is_valid())
+        throw InvalidInput("simplify_envelope: face " + std::to_string(f) + " makes the mesh non-manifold");
     }
     Eigen::Vector3d lo, hi;
     bounding_box(input, lo, hi);
@@ -142,7 +143,8 @@ class Simplifier {
     fallback_.assign(m_.n_edges(), 0);
     error_.assign(m_.n_edges(), 0.0);
     // The grid spans a box larger than the input: cage vertices move outward.
-    grid_.init(lo - Eigen::Vector3d::Constant(0.25 * diag_), hi + Eigen::Vector3d::Constant(0.25 * diag_), m_.n_faces());
+    grid_.init(lo - Eigen::Vector3d::Constant(0.25 * diag_), hi + Eigen::Vector3d::Constant(0.25 * diag_),
+               m_.n_faces());
     fid_.assign(3 * m_.n_faces(), -1);
     fpos_.assign(9 * m_.n_faces(), 0.0);
     flo_.assign(m_.n_faces(), Eigen::Vector3d::Zero());
@@ -165,7 +167,8 @@ class Simplifier {
     // start when the input is already that small: one evaluation of every edge, not two).
     const double tail = o_.reach_tail < 0 ? 2.0 : o_.reach_tail;
     const double tail_at = o_.enveloping && tail > 0 ? tail * static_cast<double>(target) : 0;
-    if (alive > target && static_cast<double>(alive) <= tail_at) start_tail(alive, st);
+    if (alive > target && static_cast<double>(alive) <= tail_at)
+      start_tail(alive, st);
     else
       for (auto eh : m_.edges()) find_ve(eh.idx(), st);
     while (alive > target) {
@@ -218,8 +221,8 @@ class Simplifier {
     plane_of(p0, p1, p2, n, area);
   }
   // Unit normal (unnormalised when degenerate) and area of the triangle p0 p1 p2.
-  static void plane_of(const Eigen::Vector3d& p0, const Eigen::Vector3d& p1, const Eigen::Vector3d& p2, Eigen::Vector3d& n,
-                       double& area) {
+  static void plane_of(const Eigen::Vector3d& p0, const Eigen::Vector3d& p1, const Eigen::Vector3d& p2,
+                       Eigen::Vector3d& n, double& area) {
     n = (p1 - p0).cross(p2 - p0);
     area = 0.5 * n.norm();
     if (area > 0) n /= 2 * area;
@@ -369,20 +372,22 @@ class Simplifier {
   // radius (the farthest of its vertices from the edge midpoint)? `off` gets that distance over
   // the radius when it has to be measured. The umbrella holds the midpoint, so x within factor ×
   // radius of it is near without measuring (the common case).
-  bool far_from_umbrella(const std::vector<OMesh::FaceHandle>& faces, const Eigen::Vector3d& mid, const Eigen::Vector3d& x,
-                         double factor, double& off) const {
+  bool far_from_umbrella(const std::vector<OMesh::FaceHandle>& faces, const Eigen::Vector3d& mid,
+                         const Eigen::Vector3d& x, double factor, double& off) const {
     double r2 = 0;
     for (auto fh : faces) {
       const double* q = &fpos_[9 * fh.idx()];
-      for (int k = 0; k < 3; ++k) r2 = std::max(r2, (Eigen::Vector3d(q[3 * k], q[3 * k + 1], q[3 * k + 2]) - mid).squaredNorm());
+      for (int k = 0; k < 3; ++k)
+        r2 = std::max(r2, (Eigen::Vector3d(q[3 * k], q[3 * k + 1], q[3 * k + 2]) - mid).squaredNorm());
     }
     off = 0;
     if (!(r2 > 0) || (x - mid).squaredNorm() <= factor * factor * r2) return false;
     double d2 = INFINITY;
     for (auto fh : faces) {
       const double* q = &fpos_[9 * fh.idx()];
-      d2 = std::min(d2, point_triangle_distance_sq(x, Eigen::Vector3d(q[0], q[1], q[2]), Eigen::Vector3d(q[3], q[4], q[5]),
-                                                   Eigen::Vector3d(q[6], q[7], q[8])));
+      d2 = std::min(d2,
+                    point_triangle_distance_sq(x, Eigen::Vector3d(q[0], q[1], q[2]), Eigen::Vector3d(q[3], q[4], q[5]),
+                                               Eigen::Vector3d(q[6], q[7], q[8])));
     }
     off = std::sqrt(d2 / r2);
     return off > factor;
@@ -474,7 +479,8 @@ class Simplifier {
     double error = std::numeric_limits<double>::infinity();
     double far = 0;  // > 0: a far placement, replaced; how far the replacement is (× radius)
     double off = 0;
-    if (r.feasible && o_.enveloping && o_.far_placement > 0 && far_from_umbrella(faces, mid, r.x, o_.far_placement, off)) {
+    if (r.feasible && o_.enveloping && o_.far_placement > 0 &&
+        far_from_umbrella(faces, mid, r.x, o_.far_placement, off)) {
       ++st.far_placements;
       const Qp3Result near = solve_qp3(2.0 * Eigen::Matrix3d::Identity(), -2.0 * mid, A, bb, 1e-12 * (1 + diag_));
       if (near.feasible) {
@@ -553,9 +559,12 @@ class Simplifier {
     }
     for (auto w : m_.vv_range(keep))
       for (auto e2 : m_.ve_range(w))
-        if (m_.from_vertex_handle(m_.halfedge_handle(e2, 0)) != keep && m_.to_vertex_handle(m_.halfedge_handle(e2, 0)) != keep) {
-          if (queued_[e2.idx()]) dirty_[e2.idx()] = 1;
-          else find_ve(e2.idx(), st);  // refused earlier: its changed neighbourhood earns a new try now
+        if (m_.from_vertex_handle(m_.halfedge_handle(e2, 0)) != keep &&
+            m_.to_vertex_handle(m_.halfedge_handle(e2, 0)) != keep) {
+          if (queued_[e2.idx()])
+            dirty_[e2.idx()] = 1;
+          else
+            find_ve(e2.idx(), st);  // refused earlier: its changed neighbourhood earns a new try now
         }
     return true;
   }
@@ -589,14 +598,16 @@ class Simplifier {
         best = std::min(best, point_triangle_distance_sq(p, cage.V.row(cage.F(f, 0)), cage.V.row(cage.F(f, 1)),
                                                          cage.V.row(cage.F(f, 2))));
       if (best > eps2)
-        throw std::logic_error("simplify_envelope: input vertex " + std::to_string(i) + " left the cage (winding number " +
-                               std::to_string(w(i)) + ")");
+        throw std::logic_error("simplify_envelope: input vertex " + std::to_string(i) +
+                               " left the cage (winding number " + std::to_string(w(i)) + ")");
     }
   }
 
   // 3.1.4: a cage face is stuck when it touches the input (exact test); push its vertices
   // outward along the face normal by push_distance · bounding-box radius, repeatedly if needed.
-  std::size_t push_out(Mesh& cage) const { return push_out_meeting_faces(cage, in_, o_.push_distance * 0.5 * diag_, 8); }
+  std::size_t push_out(Mesh& cage) const {
+    return push_out_meeting_faces(cage, in_, o_.push_distance * 0.5 * diag_, 8);
+  }
 
   struct Tri {
     int v[3];  // vertex ids, −1 for the new vertex
@@ -615,7 +626,7 @@ class Simplifier {
   std::vector<Eigen::Vector3d> flo_, fhi_;
   std::vector<Eigen::Vector3d> fnormal_;  ///< unit normal (zero for a degenerate face)
   std::vector<double> foffset_;           ///< normal · first corner
-  std::vector<unsigned> mark_;  ///< hits_cage's stamps per face
+  std::vector<unsigned> mark_;            ///< hits_cage's stamps per face
   unsigned stamp_ = 0;
 
   const Mesh& in_;
@@ -624,8 +635,8 @@ class Simplifier {
   double diag_ = 1, lambda_ = 0;
   std::vector<Eigen::Matrix4d> Q_;
   std::vector<unsigned> version_;
-  std::vector<char> dirty_;  ///< queued with a solution computed before its umbrella changed
-  std::vector<char> queued_; ///< has a valid heap entry (false after a refusal)
+  std::vector<char> dirty_;   ///< queued with a solution computed before its umbrella changed
+  std::vector<char> queued_;  ///< has a valid heap entry (false after a refusal)
   std::vector<Eigen::Vector3d> target_;
   std::vector<char> fallback_;  ///< the queued solution is a far placement's fallback
   static constexpr double kFallback = 1e290;
@@ -644,7 +655,8 @@ SimplifiedCage simplify_envelope(const Mesh& input, const CageOptions& options) 
                        rep.summary() + ")");
   if (options.target_vertices < 4) throw InvalidInput("simplify_envelope: a cage needs at least 4 vertices");
   if (static_cast<std::size_t>(options.target_vertices) > rep.vertices - rep.unreferenced_vertices)
-    throw InvalidInput("simplify_envelope: " + std::to_string(options.target_vertices) + " vertices requested but the input has only " +
+    throw InvalidInput("simplify_envelope: " + std::to_string(options.target_vertices) +
+                       " vertices requested but the input has only " +
                        std::to_string(rep.vertices - rep.unreferenced_vertices));
   if (rep.unreferenced_vertices) throw InvalidInput("simplify_envelope: input has unreferenced vertices");
   SimplifiedCage r;

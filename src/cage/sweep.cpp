@@ -1,13 +1,12 @@
 #include "sweep.h"
 
-#include <sd/core/cage/verify.h>
-
-#include "filters.h"
-
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <sd/core/cage/verify.h>
 
 #include <algorithm>
 #include <cmath>
+
+#include "filters.h"
 
 namespace sd::cage_internal {
 namespace {
@@ -40,8 +39,8 @@ bool in_tetrahedron(const V3& q, const V3& a, const V3& b, const V3& c, const V3
   const auto o = CGAL::orientation(kp(a), kp(b), kp(c), kp(d));
   if (o == CGAL::COPLANAR) return false;
   const K::Point_3 P = kp(q), A = kp(a), B = kp(b), C = kp(c), D = kp(d);
-  return CGAL::orientation(P, B, C, D) != -o && CGAL::orientation(A, P, C, D) != -o && CGAL::orientation(A, B, P, D) != -o &&
-         CGAL::orientation(A, B, C, P) != -o;
+  return CGAL::orientation(P, B, C, D) != -o && CGAL::orientation(A, P, C, D) != -o &&
+         CGAL::orientation(A, B, P, D) != -o && CGAL::orientation(A, B, C, P) != -o;
 }
 
 Box box_of(const V3& a, const V3& b, const V3& c) { return {a.cwiseMin(b).cwiseMin(c), a.cwiseMax(b).cwiseMax(c)}; }
@@ -95,8 +94,10 @@ SweepGuard::SweepGuard(const Mesh& input) : index_(input) {
         for (int j = a[1]; j <= z[1]; ++j)
           for (int i = a[0]; i <= z[0]; ++i) {
             const std::size_t c = (static_cast<std::size_t>(k) * dims_[1] + j) * dims_[0] + i;
-            if (pass == 0) ++cell_start_[c + 1];
-            else cell_faces_[static_cast<std::size_t>(cell_start_[c]++)] = static_cast<int>(f);
+            if (pass == 0)
+              ++cell_start_[c + 1];
+            else
+              cell_faces_[static_cast<std::size_t>(cell_start_[c]++)] = static_cast<int>(f);
           }
     }
     if (pass == 0) {
@@ -200,7 +201,8 @@ bool SweepGuard::clear(const V3& old, const V3& p, const std::vector<std::pair<V
       if (own == 0 || !sweeps_[k].overlaps(bg)) continue;
       const V3* corner[3] = {&x, &y, &z};
       for (int q = 0; q < 3; ++q)
-        if ((own >> q & 1u) && sweeps_[k].contains(*corner[q]) && in_tetrahedron(*corner[q], old, p, b, c)) return false;
+        if ((own >> q & 1u) && sweeps_[k].contains(*corner[q]) && in_tetrahedron(*corner[q], old, p, b, c))
+          return false;
     }
   }
   return true;

@@ -13,7 +13,6 @@
 #include <sd/core/mesh/spatial.h>
 
 #include <Eigen/Core>
-
 #include <utility>
 #include <vector>
 
@@ -22,7 +21,9 @@ namespace sd::cage_internal {
 struct Box {
   Eigen::Vector3d lo, hi;
   bool overlaps(const Box& o) const { return (lo.array() <= o.hi.array()).all() && (o.lo.array() <= hi.array()).all(); }
-  bool contains(const Eigen::Vector3d& q) const { return (lo.array() <= q.array()).all() && (q.array() <= hi.array()).all(); }
+  bool contains(const Eigen::Vector3d& q) const {
+    return (lo.array() <= q.array()).all() && (q.array() <= hi.array()).all();
+  }
 };
 
 class SweepGuard {
@@ -55,8 +56,8 @@ class SweepGuard {
   double cell_ = 1;
   int dims_[3] = {1, 1, 1};
   std::vector<int> cell_start_, cell_faces_;
-  std::vector<int> big_;        // faces over more than 64 cells, outside the grid
-  std::vector<unsigned> seen_;  // per face: the query that last took it
+  std::vector<int> big_;              // faces over more than 64 cells, outside the grid
+  std::vector<unsigned> seen_;        // per face: the query that last took it
   std::vector<unsigned char> owned_;  // per face: bit k set when it is the first face of corner k
   unsigned query_ = 0;
   std::vector<int> cand_;

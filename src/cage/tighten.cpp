@@ -3,15 +3,14 @@
 #include <sd/core/cage/verify.h>
 #include <sd/core/mesh/spatial.h>
 
-#include "sweep.h"
-
 #include <Eigen/Geometry>
-
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <numeric>
 #include <vector>
+
+#include "sweep.h"
 
 namespace sd {
 
@@ -65,7 +64,8 @@ class Tightener {
       Box region{old, old};
       for (const V3& p : trials) region = {region.lo.cwiseMin(p), region.hi.cwiseMax(p)};
       for (int f : vf_[static_cast<std::size_t>(v)])
-        for (int k = 0; k < 3; ++k) region = {region.lo.cwiseMin(P(cage_.F(f, k))), region.hi.cwiseMax(P(cage_.F(f, k)))};
+        for (int k = 0; k < 3; ++k)
+          region = {region.lo.cwiseMin(P(cage_.F(f, k))), region.hi.cwiseMax(P(cage_.F(f, k)))};
       guard_.prepare(region);
       for (std::size_t t = 0; t < trials.size(); ++t) {
         const V3& p = trials[t];
@@ -110,7 +110,11 @@ class Tightener {
     for (int f : vf_[static_cast<std::size_t>(v)]) {
       int k = 0;
       while (cage_.F(f, k) != v) ++k;
-      Tri t{f, {v, cage_.F(f, (k + 1) % 3), cage_.F(f, (k + 2) % 3)}, p, P(cage_.F(f, (k + 1) % 3)), P(cage_.F(f, (k + 2) % 3))};
+      Tri t{f,
+            {v, cage_.F(f, (k + 1) % 3), cage_.F(f, (k + 2) % 3)},
+            p,
+            P(cage_.F(f, (k + 1) % 3)),
+            P(cage_.F(f, (k + 2) % 3))};
       const V3 n_old = (t.b - old).cross(t.c - old), n_new = (t.b - p).cross(t.c - p);
       if (!(n_new.dot(n_old) > 0.2 * n_new.norm() * n_old.norm())) return false;
       tris.push_back(t);

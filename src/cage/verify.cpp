@@ -1,21 +1,20 @@
 // The only translation unit of sd::core that includes CGAL's polygon mesh processing (slow to
 // compile): exact-predicate self-intersection and mesh–mesh intersection tests.
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/Polygon_mesh_processing/self_intersections.h>
+#include <CGAL/Surface_mesh.h>
+#include <CGAL/box_intersection_d.h>
 #include <sd/core/cage/push_out.h>
 #include <sd/core/cage/verify.h>
 #include <sd/core/mesh/check.h>
 #include <sd/core/mesh/geometry.h>
 #include <sd/core/mesh/winding.h>
 
-#include "filters.h"
-
-#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
-#include <CGAL/Polygon_mesh_processing/self_intersections.h>
-#include <CGAL/Surface_mesh.h>
-#include <CGAL/box_intersection_d.h>
-
 #include <algorithm>
 #include <cmath>
 #include <vector>
+
+#include "filters.h"
 
 namespace sd {
 namespace {
@@ -27,7 +26,8 @@ namespace PMP = CGAL::Polygon_mesh_processing;
 bool to_surface_mesh(const Mesh& m, SM& out) {
   std::vector<SM::Vertex_index> vs;
   vs.reserve(m.V.rows());
-  for (Eigen::Index i = 0; i < m.V.rows(); ++i) vs.push_back(out.add_vertex(K::Point_3(m.V(i, 0), m.V(i, 1), m.V(i, 2))));
+  for (Eigen::Index i = 0; i < m.V.rows(); ++i)
+    vs.push_back(out.add_vertex(K::Point_3(m.V(i, 0), m.V(i, 1), m.V(i, 2))));
   bool all = true;
   for (Eigen::Index f = 0; f < m.F.rows(); ++f)
     all &= out.add_face(vs[m.F(f, 0)], vs[m.F(f, 1)], vs[m.F(f, 2)]) != SM::null_face();
@@ -68,7 +68,8 @@ bool triangles_intersect_exact(const double a[9], const double b[9]) {
     p = t[0], q = t[1];
     for (int i = 0; i < 3; ++i)
       for (int j = i + 1; j < 3; ++j)
-        if (CGAL::compare_squared_distance(t[i], t[j], CGAL::squared_distance(p, q)) == CGAL::LARGER) p = t[i], q = t[j];
+        if (CGAL::compare_squared_distance(t[i], t[j], CGAL::squared_distance(p, q)) == CGAL::LARGER)
+          p = t[i], q = t[j];
     return p != q;
   };
   K::Point_3 p, q, r, s;
@@ -101,7 +102,8 @@ bool triangles_meet_beyond_shared_vertex(const double a[9], const double b[9]) {
       if (oq == CGAL::COLLINEAR && CGAL::angle(q, s, r) == CGAL::ACUTE) return true;
       return false;
     };
-    return ray_in_sector(a1, a2, b1) || ray_in_sector(a1, a2, b2) || ray_in_sector(b1, b2, a1) || ray_in_sector(b1, b2, a2);
+    return ray_in_sector(a1, a2, b1) || ray_in_sector(a1, a2, b2) || ray_in_sector(b1, b2, a1) ||
+           ray_in_sector(b1, b2, a2);
   }
   // Away from s, the triangles meet iff an edge opposite s crosses the other triangle.
   return CGAL::do_intersect(K::Segment_3(a1, a2), tb) || CGAL::do_intersect(K::Segment_3(b1, b2), ta);
@@ -165,7 +167,8 @@ bool faces_conflict(const int va[3], const double pa[9], const int vb[3], const 
     // the shared vertex only (both must be proper: the exact test counts a degenerate one).
     const double* qa[2] = {ra + 3, ra + 6};
     const double* qb[2] = {rb + 3, rb + 6};
-    if ((certainly_one_side(ra, qb, 2) || certainly_one_side(rb, qa, 2)) && certainly_proper(ra) && certainly_proper(rb))
+    if ((certainly_one_side(ra, qb, 2) || certainly_one_side(rb, qa, 2)) && certainly_proper(ra) &&
+        certainly_proper(rb))
       return false;
     return triangles_meet_beyond_shared_vertex(ra, rb);
   }
@@ -177,7 +180,8 @@ bool faces_conflict(const int va[3], const double pa[9], const int vb[3], const 
 }
 
 std::vector<int> cage_faces_meeting_input(const Mesh& cage, const Mesh& input) {
-  using Box = CGAL::Box_intersection_d::Box_with_handle_d<double, 3, std::size_t, CGAL::Box_intersection_d::ID_EXPLICIT>;
+  using Box =
+      CGAL::Box_intersection_d::Box_with_handle_d<double, 3, std::size_t, CGAL::Box_intersection_d::ID_EXPLICIT>;
   std::vector<K::Triangle_3> tc, ti;
   std::vector<Box> bc, bi;
   for (Eigen::Index f = 0; f < cage.F.rows(); ++f) {

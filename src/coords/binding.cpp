@@ -1,20 +1,18 @@
+#include <fcntl.h>
 #include <sd/core/checksum.h>
 #include <sd/core/coords/binding.h>
 #include <sd/core/coords/mean_value.h>
 #include <sd/core/error.h>
 #include <sd/core/file.h>
-
+#include <sys/mman.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
 #include <cstring>
 #include <mutex>
-
-#include <fcntl.h>
-#include <sys/mman.h>
-#include <unistd.h>
 
 namespace sd {
 
@@ -41,8 +39,10 @@ FloatArray& FloatArray::operator=(FloatArray&& o) noexcept {
 }
 
 void FloatArray::release() {
-  if (map_base_) ::munmap(map_base_, map_len_);
-  else delete[] p_;
+  if (map_base_)
+    ::munmap(map_base_, map_len_);
+  else
+    delete[] p_;
   p_ = nullptr, n_ = 0, map_base_ = nullptr, map_len_ = 0;
 }
 
@@ -93,7 +93,8 @@ CageBinding CageBinding::bind_with(std::size_t nb, const Eigen::Ref<const Eigen:
     std::vector<double> w(nb), g(3 * nb);
     for (std::size_t i = r.begin(); i != r.end(); ++i) {
       float* rec = b.data_.data() + b.record(static_cast<Eigen::Index>(i));
-      rec[4 * nb] = static_cast<float>(eval(points.row(static_cast<Eigen::Index>(i)).transpose(), w.data(), g.data(), work));
+      rec[4 * nb] =
+          static_cast<float>(eval(points.row(static_cast<Eigen::Index>(i)).transpose(), w.data(), g.data(), work));
       for (std::size_t j = 0; j < nb; ++j) {
         rec[4 * j] = static_cast<float>(w[j]);
         for (int a = 0; a < 3; ++a) rec[4 * j + 1 + a] = static_cast<float>(g[3 * j + a]);
@@ -113,7 +114,9 @@ namespace {
 struct MvcEval {
   const MvcEvaluator& mvc;
   using Work = MvcEvaluator::Scratch;
-  double operator()(const Eigen::Vector3d& x, double* w, double* g, Work& s) const { return mvc.evaluate(x, w, g, s, true); }
+  double operator()(const Eigen::Vector3d& x, double* w, double* g, Work& s) const {
+    return mvc.evaluate(x, w, g, s, true);
+  }
 };
 // Green coordinates (φ then ψ) and their gradients by central differences.
 struct GreenEval {
@@ -123,7 +126,8 @@ struct GreenEval {
     std::vector<double> p, m;
   };
   double operator()(const Eigen::Vector3d& x, double* w, double* g, Work& k) const {
-    const std::size_t nv = static_cast<std::size_t>(green.vertices()), nb = nv + static_cast<std::size_t>(green.faces());
+    const std::size_t nv = static_cast<std::size_t>(green.vertices()),
+                      nb = nv + static_cast<std::size_t>(green.faces());
     k.p.resize(nb), k.m.resize(nb);
     const double inside = green.evaluate(x, w, w + nv, k.s);
     const double h = 1e-5 * green.scale();
@@ -157,8 +161,8 @@ struct FunctionEval {
 };
 }  // namespace
 
-CageBinding CageBinding::bind(std::size_t basis, const Eigen::Ref<const Eigen::MatrixX3d>& points, const Evaluator& eval,
-                              const std::function<void(std::size_t, std::size_t)>& progress) {
+CageBinding CageBinding::bind(std::size_t basis, const Eigen::Ref<const Eigen::MatrixX3d>& points,
+                              const Evaluator& eval, const std::function<void(std::size_t, std::size_t)>& progress) {
   return bind_with(basis, points, progress, FunctionEval{eval});
 }
 
@@ -231,7 +235,8 @@ struct BindingWriter::Impl {
   }
 };
 
-BindingWriter::BindingWriter(const std::filesystem::path& path, const BindingKey& key) : impl_(std::make_unique<Impl>(path)) {
+BindingWriter::BindingWriter(const std::filesystem::path& path, const BindingKey& key)
+    : impl_(std::make_unique<Impl>(path)) {
   impl_->key = key;
   Header h{};
   std::memcpy(h.magic, kMagic, 8);
@@ -244,7 +249,8 @@ BindingWriter::BindingWriter(const std::filesystem::path& path, const BindingKey
 BindingWriter::~BindingWriter() = default;
 
 void BindingWriter::append(const CageBinding& chunk) {
-  if (static_cast<std::uint64_t>(chunk.basis()) != impl_->key.basis || impl_->written + static_cast<std::uint64_t>(chunk.points()) > impl_->key.points)
+  if (static_cast<std::uint64_t>(chunk.basis()) != impl_->key.basis ||
+      impl_->written + static_cast<std::uint64_t>(chunk.points()) > impl_->key.points)
     throw Error("BindingWriter: chunk does not fit the declared binding");
   const char* bytes = reinterpret_cast<const char*>(chunk.data_.data());
   impl_->file.stream().write(bytes, static_cast<std::streamsize>(chunk.bytes()));
@@ -261,7 +267,8 @@ void BindingWriter::commit() {
   std::uint32_t magic;
   std::memcpy(&magic, kTrailerMagic, 4);
   trailer.push_back(magic);
-  m.file.stream().write(reinterpret_cast<const char*>(trailer.data()), static_cast<std::streamsize>(4 * trailer.size()));
+  m.file.stream().write(reinterpret_cast<const char*>(trailer.data()),
+                        static_cast<std::streamsize>(4 * trailer.size()));
   m.file.commit();
 }
 
@@ -276,8 +283,10 @@ BindingReader::BindingReader(const std::filesystem::path& path, const BindingKey
   const std::uintmax_t size = std::filesystem::file_size(path, ec);
   if (ec) throw IoError(name_ + ": cannot read its size");
   Header h{};
-  if (size < sizeof h || !in_.read(reinterpret_cast<char*>(&h), sizeof h)) throw InvalidInput(name_ + ": not a binding cache (too short)");
-  if (std::memcmp(h.magic, kMagic, 8) != 0) throw InvalidInput(name_ + ": not a splatdeform binding cache (wrong magic)");
+  if (size < sizeof h || !in_.read(reinterpret_cast<char*>(&h), sizeof h))
+    throw InvalidInput(name_ + ": not a binding cache (too short)");
+  if (std::memcmp(h.magic, kMagic, 8) != 0)
+    throw InvalidInput(name_ + ": not a splatdeform binding cache (wrong magic)");
   if (h.endian != kEndian) throw InvalidInput(name_ + ": binding cache written on a machine of the other byte order");
   if (h.version != CageBinding::kVersion)
     throw InvalidInput(name_ + ": binding cache version " + std::to_string(h.version) + ", this build reads version " +
@@ -288,23 +297,28 @@ BindingReader::BindingReader(const std::filesystem::path& path, const BindingKey
   const std::uint64_t blocks = block_count(data_bytes_);
   const std::uint64_t expect_size = sizeof h + data_bytes_ + 4 * (blocks + 2);
   if (size != expect_size)
-    throw InvalidInput(name_ + ": binding cache is " + std::to_string(size) + " bytes, its header says " + std::to_string(expect_size) +
-                       " (truncated or corrupt)");
+    throw InvalidInput(name_ + ": binding cache is " + std::to_string(size) + " bytes, its header says " +
+                       std::to_string(expect_size) + " (truncated or corrupt)");
   // The checksums: read whole (4 bytes per 4 MiB), the header's checked now.
   std::vector<std::uint32_t> trailer(blocks + 2);
   in_.seekg(static_cast<std::streamoff>(sizeof h + data_bytes_));
   if (!in_.read(reinterpret_cast<char*>(trailer.data()), static_cast<std::streamsize>(4 * trailer.size())))
     throw IoError(name_ + ": read failed");
-  if (std::memcmp(&trailer.back(), kTrailerMagic, 4) != 0) throw InvalidInput(name_ + ": corrupt binding cache (no checksum trailer)");
-  if (kCompareCrcs && trailer[blocks] != crc32(&h, sizeof h)) throw InvalidInput(name_ + ": corrupt binding cache: the header fails its checksum");
+  if (std::memcmp(&trailer.back(), kTrailerMagic, 4) != 0)
+    throw InvalidInput(name_ + ": corrupt binding cache (no checksum trailer)");
+  if (kCompareCrcs && trailer[blocks] != crc32(&h, sizeof h))
+    throw InvalidInput(name_ + ": corrupt binding cache: the header fails its checksum");
   crcs_.assign(trailer.begin(), trailer.begin() + static_cast<std::ptrdiff_t>(blocks));
   verified_.assign(blocks, 0);
   key_ = {h.n, h.basis, h.points_fp, h.cage_fp};
-  if ((expect.points && expect.points != h.n) || (expect.points_fingerprint && expect.points_fingerprint != h.points_fp))
+  if ((expect.points && expect.points != h.n) ||
+      (expect.points_fingerprint && expect.points_fingerprint != h.points_fp))
     throw InvalidInput(name_ + ": binding cache was made for other points (" + std::to_string(h.n) +
                        " of them, or other positions); delete it or choose another cache file");
   if ((expect.basis && expect.basis != h.basis) || (expect.cage_fingerprint && expect.cage_fingerprint != h.cage_fp))
-    throw InvalidInput(name_ + ": binding cache was made for another rest cage (or other coordinates); delete it or choose another cache file");
+    throw InvalidInput(name_ +
+                       ": binding cache was made for another rest cage (or other coordinates); delete it or choose "
+                       "another cache file");
   fd_ = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);  // for mapping chunks; reads fall back to the stream
 }
 
@@ -322,8 +336,8 @@ void BindingReader::verify(std::uint64_t offset, std::uint64_t bytes) {
       got += static_cast<std::uint64_t>(r);
     }
     if (kCompareCrcs && crc32(buf.data(), len) != crcs_[b])
-      throw InvalidInput(name_ + ": corrupt binding cache: block " + std::to_string(b) + " of " + std::to_string(crcs_.size()) +
-                         " fails its checksum; delete it to rebind");
+      throw InvalidInput(name_ + ": corrupt binding cache: block " + std::to_string(b) + " of " +
+                         std::to_string(crcs_.size()) + " fails its checksum; delete it to rebind");
     verified_[b] = 1;
   }
 }

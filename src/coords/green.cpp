@@ -4,7 +4,6 @@
 #include <sd/core/mesh/mesh.h>
 
 #include <Eigen/Geometry>
-
 #include <algorithm>
 #include <cmath>
 #include <map>
@@ -34,11 +33,13 @@ GreenEvaluator::GreenEvaluator(const Mesh& cage, const std::string& what) : cage
       auto [it, fresh] = index.emplace(key, static_cast<int>(edges.size()));
       if (fresh) edges.push_back(key);
       face_edge_(f, k) = it->second;
-      nu_[static_cast<std::size_t>(f)].col(k) = (v[(k + 1) % 3] - v[k]).cross(n).normalized();  // outward for a CCW face
+      nu_[static_cast<std::size_t>(f)].col(k) =
+          (v[(k + 1) % 3] - v[k]).cross(n).normalized();  // outward for a CCW face
     }
   }
   edges_.resize(static_cast<Eigen::Index>(edges.size()), 2);
-  for (std::size_t e = 0; e < edges.size(); ++e) edges_.row(static_cast<Eigen::Index>(e)) << edges[e].first, edges[e].second;
+  for (std::size_t e = 0; e < edges.size(); ++e)
+    edges_.row(static_cast<Eigen::Index>(e)) << edges[e].first, edges[e].second;
 }
 
 Eigen::MatrixX3d GreenEvaluator::normals(const Mesh& cage) {
@@ -57,7 +58,8 @@ Eigen::VectorXd GreenEvaluator::stretch(const Mesh& rest, const Mesh& target) {
                           v = Eigen::Vector3d(rest.V.row(rest.F(f, 2))) - a;
     const Eigen::Vector3d a2 = target.V.row(rest.F(f, 0)), u2 = Eigen::Vector3d(target.V.row(rest.F(f, 1))) - a2,
                           v2 = Eigen::Vector3d(target.V.row(rest.F(f, 2))) - a2;
-    const double q = u2.squaredNorm() * v.squaredNorm() - 2 * u2.dot(v2) * u.dot(v) + v2.squaredNorm() * u.squaredNorm();
+    const double q =
+        u2.squaredNorm() * v.squaredNorm() - 2 * u2.dot(v2) * u.dot(v) + v2.squaredNorm() * u.squaredNorm();
     s(f) = std::sqrt(std::max(q, 0.0)) / (std::sqrt(8.0) * 0.5 * u.cross(v).norm());
   }
   return s;
@@ -73,8 +75,10 @@ double GreenEvaluator::evaluate(const Eigen::Vector3d& x, double* phi, double* p
     const Eigen::Vector3d t = (b - a).normalized();
     const double sa = a.dot(t), sb = b.dot(t), ra = a.norm(), rb = b.norm();
     double L;
-    if (sa + sb >= 0) L = (ra + sa > 0) ? std::log((rb + sb) / (ra + sa)) : 0.0;
-    else L = (rb - sb > 0) ? std::log((ra - sa) / (rb - sb)) : 0.0;
+    if (sa + sb >= 0)
+      L = (ra + sa > 0) ? std::log((rb + sb) / (ra + sa)) : 0.0;
+    else
+      L = (rb - sb > 0) ? std::log((ra - sa) / (rb - sb)) : 0.0;
     s.edge[static_cast<std::size_t>(e)] = std::isfinite(L) ? L : 0.0;  // x on the edge: its d_e and ν-term vanish
   }
   std::fill(phi, phi + nv, 0.0);
@@ -89,7 +93,8 @@ double GreenEvaluator::evaluate(const Eigen::Vector3d& x, double* phi, double* p
     // Signed solid angle (Van Oosterom & Strackee), same sign as h.
     const double r0 = p[0].norm(), r1 = p[1].norm(), r2 = p[2].norm();
     const double det = p[0].dot(p[1].cross(p[2]));
-    const double omega = 2 * std::atan2(det, r0 * r1 * r2 + p[0].dot(p[1]) * r2 + p[1].dot(p[2]) * r0 + p[2].dot(p[0]) * r1);
+    const double omega =
+        2 * std::atan2(det, r0 * r1 * r2 + p[0].dot(p[1]) * r2 + p[1].dot(p[2]) * r0 + p[2].dot(p[0]) * r1);
     const Eigen::Matrix3d& nu = nu_[static_cast<std::size_t>(f)];
     double dl = 0;
     Eigen::Vector3d nl = Eigen::Vector3d::Zero();

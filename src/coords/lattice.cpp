@@ -42,13 +42,14 @@ Eigen::MatrixX3d Lattice::rest_nodes() const {
 void check_lattice(const Lattice& L, const char* what) {
   for (int a = 0; a < 3; ++a)
     if (L.n(a) < 2 || L.n(a) > 256)
-      throw InvalidInput(std::string(what) + ": a lattice needs 2 to 256 nodes per axis, not " + std::to_string(L.n(a)));
+      throw InvalidInput(std::string(what) + ": a lattice needs 2 to 256 nodes per axis, not " +
+                         std::to_string(L.n(a)));
   if (!L.lo.allFinite() || !L.hi.allFinite() || !(L.lo.array() < L.hi.array()).all())
     throw InvalidInput(std::string(what) + ": the lattice box needs x0 < x1, y0 < y1, z0 < z1");
 }
 
-void lattice_map(const Lattice& L, const Eigen::MatrixX3d& P, LatticeBasis basis, const Eigen::Vector3d& x, Eigen::Vector3d& y,
-                 Eigen::Matrix3d& J) {
+void lattice_map(const Lattice& L, const Eigen::MatrixX3d& P, LatticeBasis basis, const Eigen::Vector3d& x,
+                 Eigen::Vector3d& y, Eigen::Matrix3d& J) {
   const Eigen::Vector3d ext = L.hi - L.lo;
   const Eigen::Vector3d s = ((x - L.lo).array() / ext.array()).cwiseMax(0.0).cwiseMin(1.0);
   Eigen::Matrix3d dyds = Eigen::Matrix3d::Zero();  // columns: ∂f/∂s_a

@@ -2,12 +2,10 @@
 #include <sd/core/coords/mean_value.h>
 #include <sd/core/error.h>
 #include <sd/core/mesh/check.h>
-
-#include <Eigen/Geometry>
-
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <map>
@@ -56,7 +54,8 @@ MvcEvaluator::MvcEvaluator(const Mesh& cage, const std::string& what) : cage_(ca
       face_sign_(f, k) = a < b ? 1 : -1;
     }
   edges_.resize(static_cast<Eigen::Index>(edges.size()), 2);
-  for (std::size_t e = 0; e < edges.size(); ++e) edges_.row(static_cast<Eigen::Index>(e)) << edges[e].first, edges[e].second;
+  for (std::size_t e = 0; e < edges.size(); ++e)
+    edges_.row(static_cast<Eigen::Index>(e)) << edges[e].first, edges[e].second;
 }
 
 namespace {
@@ -70,7 +69,8 @@ void batch_atan2(const long double* y, const long double* x, Eigen::Index n, lon
 }
 #ifdef SD_HAVE_MVEC
 // Each does the leading multiple of its width and returns how many it did.
-__attribute__((target("avx512f"))) Eigen::Index atan2_by_8(const double* y, const double* x, Eigen::Index n, double* out, int stride, int offset) {
+__attribute__((target("avx512f"))) Eigen::Index atan2_by_8(const double* y, const double* x, Eigen::Index n,
+                                                           double* out, int stride, int offset) {
   Eigen::Index i = 0;
   for (; i + 8 <= n; i += 8) {
     alignas(64) double r[8];
@@ -79,7 +79,8 @@ __attribute__((target("avx512f"))) Eigen::Index atan2_by_8(const double* y, cons
   }
   return i;
 }
-__attribute__((target("avx2"))) Eigen::Index atan2_by_4(const double* y, const double* x, Eigen::Index n, double* out, int stride, int offset) {
+__attribute__((target("avx2"))) Eigen::Index atan2_by_4(const double* y, const double* x, Eigen::Index n, double* out,
+                                                        int stride, int offset) {
   Eigen::Index i = 0;
   for (; i + 4 <= n; i += 4) {
     alignas(32) double r[4];
@@ -112,7 +113,8 @@ void batch_atan2(const double* y, const double* x, Eigen::Index n, double* out, 
 // Returns kDone (w, grad, omega set), kSpecial (at a vertex or on a face: w set) or
 // kIllConditioned (T = double lost too many digits to cancellation: nothing set).
 template <class T>
-int MvcEvaluator::run(const Eigen::Vector3d& x0, double* w, double* grad, std::vector<T>& work, bool classify, double& omega) const {
+int MvcEvaluator::run(const Eigen::Vector3d& x0, double* w, double* grad, std::vector<T>& work, bool classify,
+                      double& omega) const {
   using std::abs, std::atan2, std::sqrt;
   const Eigen::Index nv = cage_.V.rows(), ne = edges_.rows(), nf = cage_.F.rows();
   work.resize(static_cast<std::size_t>(3 * nv + nv + kStride * ne + nv + 3 * nv + 2 * ne));
@@ -273,10 +275,12 @@ double MvcEvaluator::evaluate(const Eigen::Vector3d& x, double* w, double* grad,
 WeightMatrix mean_value_coordinates(const Mesh& cage, const Eigen::Ref<const Eigen::MatrixX3d>& points) {
   const MvcEvaluator mvc(cage);
   WeightMatrix W(points.rows(), cage.V.rows());
-  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, points.rows(), 64), [&](const tbb::blocked_range<Eigen::Index>& r) {
-    MvcEvaluator::Scratch s;
-    for (Eigen::Index i = r.begin(); i != r.end(); ++i) mvc.evaluate(points.row(i).transpose(), &W(i, 0), nullptr, s);
-  });
+  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, points.rows(), 64),
+                    [&](const tbb::blocked_range<Eigen::Index>& r) {
+                      MvcEvaluator::Scratch s;
+                      for (Eigen::Index i = r.begin(); i != r.end(); ++i)
+                        mvc.evaluate(points.row(i).transpose(), &W(i, 0), nullptr, s);
+                    });
   return W;
 }
 

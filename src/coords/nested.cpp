@@ -1,13 +1,13 @@
 #include <sd/core/cage/verify.h>
 #include <sd/core/coords/check.h>
-#include "nested_impl.h"
 #include <sd/core/error.h>
 
 #include <Eigen/LU>
-
 #include <cmath>
 #include <string>
 #include <vector>
+
+#include "nested_impl.h"
 
 namespace sd {
 
@@ -30,12 +30,14 @@ Mesh shell_cage(const Mesh& outer, const Mesh& inner, const Eigen::MatrixX3d& in
 
 }  // namespace
 
-NestedCageMap::NestedCageMap(const Mesh& inner, const Eigen::MatrixX3d& inner_target, const Mesh& outer, const NestedCageOptions& options)
+NestedCageMap::NestedCageMap(const Mesh& inner, const Eigen::MatrixX3d& inner_target, const Mesh& outer,
+                             const NestedCageOptions& options)
     : impl_(std::make_unique<Impl>()) {
   Impl& m = *impl_;
   m.o = options;
   const std::string& n = options.name;
-  if (!(options.tolerance > 0) || options.max_iterations < 0) throw InvalidInput(n + ": the Newton tolerance must be positive");
+  if (!(options.tolerance > 0) || options.max_iterations < 0)
+    throw InvalidInput(n + ": the Newton tolerance must be positive");
   check_cage(inner, n + ".inner");
   check_cage(outer, n + ".outer");
   Mesh target = inner;
@@ -45,24 +47,28 @@ NestedCageMap::NestedCageMap(const Mesh& inner, const Eigen::MatrixX3d& inner_ta
   m.outer = std::make_unique<nested_detail::CagePiece>(outer, outer.V, Coords::Mvc, n + ".outer");
   // The outer cage strictly contains the inner one (and, continuous, the edited one): every
   // vertex inside and no faces crossing (the shell cage is then a simple closed surface).
-  auto check_inside = [&](const Eigen::MatrixX3d& V, const std::string& where, const std::string& what, const std::string& hint) {
+  auto check_inside = [&](const Eigen::MatrixX3d& V, const std::string& where, const std::string& what,
+                          const std::string& hint) {
     int out = 0;
     for (Eigen::Index i = 0; i < V.rows(); ++i) out += !m.outer->inside(V.row(i).transpose());
     if (out)
-      throw InvalidInput(where + ": outer cage does not strictly contain the " + what + " (" + std::to_string(out) + " of its " +
-                         std::to_string(V.rows()) + " vertices outside)" + hint);
+      throw InvalidInput(where + ": outer cage does not strictly contain the " + what + " (" + std::to_string(out) +
+                         " of its " + std::to_string(V.rows()) + " vertices outside)" + hint);
     const Mesh s = shell_cage(outer, inner, V);
     if (const auto p = first_self_intersection(s))
-      throw InvalidInput(where + ": outer cage does not strictly contain the " + what + " (outer and inner faces cross)" + hint);
+      throw InvalidInput(where + ": outer cage does not strictly contain the " + what +
+                         " (outer and inner faces cross)" + hint);
     return s;
   };
   const Mesh shell_rest = check_inside(inner.V, n + ".outer", "inner cage", "");
   m.inner = std::make_unique<nested_detail::CagePiece>(inner, inner_target, options.coords, n + ".inner");
   m.inner_seed = std::make_unique<nested_detail::CagePiece>(target, inner.V, options.coords, n + ".target");
   if (options.mode == NestedMode::Continuous) {
-    const Mesh shell_edit = check_inside(inner_target, n + ".target", "edited inner cage", "; grow the outer cage or use discrete mode");
+    const Mesh shell_edit =
+        check_inside(inner_target, n + ".target", "edited inner cage", "; grow the outer cage or use discrete mode");
     m.shell = std::make_unique<nested_detail::CagePiece>(shell_rest, shell_edit.V, options.coords, n + " shell");
-    m.shell_seed = std::make_unique<nested_detail::CagePiece>(shell_edit, shell_rest.V, options.coords, n + " edited shell");
+    m.shell_seed =
+        std::make_unique<nested_detail::CagePiece>(shell_edit, shell_rest.V, options.coords, n + " edited shell");
   }
   m.lo = outer.V.colwise().minCoeff().transpose();
   m.hi = outer.V.colwise().maxCoeff().transpose();
@@ -144,7 +150,8 @@ CageBinding NestedCageMap::bind(const Eigen::Ref<const Eigen::MatrixX3d>& points
                                 const std::function<void(std::size_t, std::size_t)>& progress) const {
   const Impl& m = *impl_;
   if (m.o.coords != Coords::Mvc)
-    throw InvalidInput(m.o.name + ": binding an edit to fit its inner cage needs mean value coordinates (\"coords\": \"mvc\")");
+    throw InvalidInput(m.o.name +
+                       ": binding an edit to fit its inner cage needs mean value coordinates (\"coords\": \"mvc\")");
   const std::size_t nv = static_cast<std::size_t>(m.inner->mvc().vertices());
   const std::size_t no = m.shell ? static_cast<std::size_t>(m.shell->mvc().vertices()) - nv : 0;
   const CageBinding::Evaluator eval = [&m, nv, no](const Eigen::Vector3d& x, double* w, double* g) -> double {

@@ -30,8 +30,8 @@ constexpr std::uint8_t kCrossA = 0x08, kCrossB = 0x10, kInsideA = 0x20, kInsideB
 
 // Whether the segment p→q crosses triangle (a, b, c): 1 it does, 0 it does not, −1 too close to
 // tell (through an edge or a vertex, an end on the triangle, or in its plane).
-int segment_crosses(const Eigen::Vector3d& p, const Eigen::Vector3d& q, const Eigen::Vector3d& a, const Eigen::Vector3d& b,
-                    const Eigen::Vector3d& c) {
+int segment_crosses(const Eigen::Vector3d& p, const Eigen::Vector3d& q, const Eigen::Vector3d& a,
+                    const Eigen::Vector3d& b, const Eigen::Vector3d& c) {
   constexpr double eps = 1e-9;
   const Eigen::Vector3d dir = q - p, e1 = b - a, e2 = c - a;
   const Eigen::Vector3d pv = dir.cross(e2);
@@ -57,8 +57,8 @@ int segment_crosses(const Eigen::Vector3d& p, const Eigen::Vector3d& q, const Ei
 
 struct NestedInverseGrid::Impl {
   const NestedCageMap::Impl* map = nullptr;  // (the map's heap part: stays put when the map is moved)
-  int res = 0, n = 0;  // cells and nodes along each axis
-  double tolerance = 0;  // (× scale)
+  int res = 0, n = 0;                        // cells and nodes along each axis
+  double tolerance = 0;                      // (× scale)
   Eigen::Vector3d lo, hi, h;
   std::vector<std::uint8_t> cell;   // Label per cell; None: Exact
   std::vector<std::uint8_t> label;  // Label per node; None: not solved
@@ -82,7 +82,8 @@ struct NestedInverseGrid::Impl {
   }
   // y's side of surface B (b) or A in Edge cell `ci` from its centre's side `centre_in`: flipped
   // by every crossing of the segment between them; −1 when a crossing is too close to tell.
-  int local_side(const Eigen::Vector3d& y, std::size_t ci, const Eigen::Vector3d& centre, bool b, bool centre_in) const {
+  int local_side(const Eigen::Vector3d& y, std::size_t ci, const Eigen::Vector3d& centre, bool b,
+                 bool centre_in) const {
     const std::uint32_t row = edge_of[ci];
     bool in = centre_in;
     for (std::uint32_t e = edge_start[row]; e < edge_start[row + 1]; ++e) {
@@ -140,7 +141,8 @@ struct NestedInverseGrid::Impl {
       if (label[v] != l) continue;
       const double w = std::max((dx ? t[0] : 1 - t[0]) * (dy ? t[1] : 1 - t[1]) * (dz ? t[2] : 1 - t[2]), 1e-9);
       const Eigen::Vector3d yc = node_point(c[0] + dx, c[1] + dy, c[2] + dz);
-      const Eigen::Matrix3d Rt = Eigen::Quaterniond(q[4 * v], q[4 * v + 1], q[4 * v + 2], q[4 * v + 3]).toRotationMatrix();
+      const Eigen::Matrix3d Rt =
+          Eigen::Quaterniond(q[4 * v], q[4 * v + 1], q[4 * v + 2], q[4 * v + 3]).toRotationMatrix();
       seed += w * (yc + Eigen::Vector3d(d[3 * v], d[3 * v + 1], d[3 * v + 2]) + Rt * (y - yc));
       wsum += w;
     }
@@ -225,7 +227,8 @@ NestedInverseGrid::NestedInverseGrid(const NestedCageMap& map, const InverseGrid
             if (std::abs(nrm.dot(centre - a)) <= reach) {
               const std::size_t c = g.cell_index(i, j, k);
               crossed[c] |= bit;
-              crossings.emplace_back(static_cast<std::uint32_t>(c), static_cast<std::uint32_t>(f) | (bit == kCrossB ? Impl::kSurfaceB : 0u));
+              crossings.emplace_back(static_cast<std::uint32_t>(c),
+                                     static_cast<std::uint32_t>(f) | (bit == kCrossB ? Impl::kSurfaceB : 0u));
             }
           }
     }
@@ -405,7 +408,8 @@ NestedInverseGrid::NestedInverseGrid(const NestedCageMap& map, const InverseGrid
             seed -= step;
           }
         }
-        if (!short_step) r = m.newton(f, y, seed, l == In ? NestedCageMap::Region::Inner : NestedCageMap::Region::Shell, 1e-7);
+        if (!short_step)
+          r = m.newton(f, y, seed, l == In ? NestedCageMap::Region::Inner : NestedCageMap::Region::Shell, 1e-7);
         ++lsolved;
         const double det = r.J.determinant();
         if (!r.converged || !(det > 0)) {
@@ -419,7 +423,8 @@ NestedInverseGrid::NestedInverseGrid(const NestedCageMap& map, const InverseGrid
         const Eigen::Quaterniond rq(Eigen::Matrix3d(polar_rotation(r.J).transpose()));
         g.q[4 * v] = static_cast<float>(rq.w()), g.q[4 * v + 1] = static_cast<float>(rq.x());
         g.q[4 * v + 2] = static_cast<float>(rq.y()), g.q[4 * v + 3] = static_cast<float>(rq.z());
-        prev2_x = prev_x, have_prev = std::min(have_prev + 1, 2), prev_label = l, prev_x = r.x, prev_y = y, prev_J = r.J;
+        prev2_x = prev_x, have_prev = std::min(have_prev + 1, 2), prev_label = l, prev_x = r.x, prev_y = y,
+        prev_J = r.J;
       }
     }
     solved += lsolved, unconverged += lbad, evaluations += levals;

@@ -1,15 +1,13 @@
 #include <sd/core/coords/signal.h>
-
 #include <sd/core/error.h>
 #include <sd/core/file.h>
 #include <sd/core/mesh/io.h>
-
-#include <nlohmann/json.hpp>
 
 #include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <limits>
+#include <nlohmann/json.hpp>
 #include <sstream>
 
 namespace sd {
@@ -53,7 +51,8 @@ Signal finish(const fs::path& path, Signal s, Eigen::Index rows, const std::stri
   for (Eigen::Index i = 0; i < s.values.rows(); ++i)
     for (Eigen::Index k = 0; k < s.values.cols(); ++k)
       if (!std::isfinite(s.values(i, k)))
-        fail(path, "row " + std::to_string(i) + " (" + s.names[static_cast<std::size_t>(k)] + ") is not a finite number");
+        fail(path,
+             "row " + std::to_string(i) + " (" + s.names[static_cast<std::size_t>(k)] + ") is not a finite number");
   if (s.names.size() == 1 && s.names[0] == "label") as_labels = true;
   if (as_labels) {
     if (s.values.cols() != 1) fail(path, "labels are one column, this has " + std::to_string(s.values.cols()));
@@ -61,7 +60,8 @@ Signal finish(const fs::path& path, Signal s, Eigen::Index rows, const std::stri
     for (Eigen::Index i = 0; i < s.values.rows(); ++i) {
       const double v = s.values(i, 0);
       if (!(v >= 0 && v < kMaxClasses && v == std::floor(v)))
-        fail(path, "row " + std::to_string(i) + ": label " + std::to_string(v) + " is not an integer in 0.." + std::to_string(kMaxClasses - 1));
+        fail(path, "row " + std::to_string(i) + ": label " + std::to_string(v) + " is not an integer in 0.." +
+                       std::to_string(kMaxClasses - 1));
       top = std::max(top, v);
     }
     s.labels = true;
@@ -92,7 +92,8 @@ Signal read_csv(const fs::path& path) {
       }
     }
     if (fields.size() != cols)
-      fail(path, "line " + std::to_string(line_no) + " has " + std::to_string(fields.size()) + " values, the first row " + std::to_string(cols));
+      fail(path, "line " + std::to_string(line_no) + " has " + std::to_string(fields.size()) +
+                     " values, the first row " + std::to_string(cols));
     for (const auto f : fields) {
       double v;
       if (!parse_number(f, v)) fail(path, "line " + std::to_string(line_no) + ": '" + trimmed(f) + "' is not a number");
@@ -122,9 +123,11 @@ Signal from_json_values(const fs::path& path, const nlohmann::json& v) {
     } else if (row.is_array()) {
       if (i == 0) cols = row.size();
       if (row.size() != cols || cols == 0)
-        fail(path, "entry " + std::to_string(i) + " has " + std::to_string(row.size()) + " values, the first " + std::to_string(cols));
+        fail(path, "entry " + std::to_string(i) + " has " + std::to_string(row.size()) + " values, the first " +
+                       std::to_string(cols));
       for (std::size_t k = 0; k < row.size(); ++k) {
-        if (!row[k].is_number()) fail(path, "entry " + std::to_string(i) + " value " + std::to_string(k) + " is not a number");
+        if (!row[k].is_number())
+          fail(path, "entry " + std::to_string(i) + " value " + std::to_string(k) + " is not a number");
         flat.push_back(row[k].get<double>());
       }
     } else {
@@ -177,7 +180,8 @@ Signal read_ply(const fs::path& path) {
   if (keep.empty())
     for (std::size_t k = 0; k < a.names.size(); ++k) {
       static const char* const skip[] = {"nx", "ny", "nz", "red", "green", "blue", "alpha", "s", "t", "u", "v"};
-      if (std::find(std::begin(skip), std::end(skip), a.names[k]) == std::end(skip)) keep.push_back(static_cast<Eigen::Index>(k));
+      if (std::find(std::begin(skip), std::end(skip), a.names[k]) == std::end(skip))
+        keep.push_back(static_cast<Eigen::Index>(k));
     }
   if (keep.empty()) fail(path, "has no vertex property beyond positions, normals, colours and texture coordinates");
   s.values.resize(a.values.rows(), static_cast<Eigen::Index>(keep.size()));
@@ -206,12 +210,18 @@ Eigen::Vector3d label_colour(int label) {
   const int sector = static_cast<int>(h);
   const double f = h - sector, p = v * (1 - s), q = v * (1 - s * f), u = v * (1 - s * (1 - f));
   switch (sector % 6) {
-    case 0: return {v, u, p};
-    case 1: return {q, v, p};
-    case 2: return {p, v, u};
-    case 3: return {p, q, v};
-    case 4: return {u, p, v};
-    default: return {v, p, q};
+    case 0:
+      return {v, u, p};
+    case 1:
+      return {q, v, p};
+    case 2:
+      return {p, v, u};
+    case 3:
+      return {p, q, v};
+    case 4:
+      return {u, p, v};
+    default:
+      return {v, p, q};
   }
 }
 
@@ -220,10 +230,14 @@ Eigen::Vector3d label_colour(int label) {
 Signal read_signal(const fs::path& path, Eigen::Index rows, const std::string& what, bool as_labels) {
   const std::string ext = lower_extension(path);
   Signal s;
-  if (ext == ".csv" || ext == ".txt") s = read_csv(path);
-  else if (ext == ".json") s = read_json(path);
-  else if (ext == ".ply") s = read_ply(path);
-  else fail(path, "unknown signal extension '" + ext + "' (use .csv, .json or .ply)");
+  if (ext == ".csv" || ext == ".txt")
+    s = read_csv(path);
+  else if (ext == ".json")
+    s = read_json(path);
+  else if (ext == ".ply")
+    s = read_ply(path);
+  else
+    fail(path, "unknown signal extension '" + ext + "' (use .csv, .json or .ply)");
   return finish(path, std::move(s), rows, what, as_labels);
 }
 
@@ -237,8 +251,10 @@ void write_signal(const fs::path& path, const Signal& s) {
     for (Eigen::Index i = 0; i < s.values.rows(); ++i) {
       for (Eigen::Index k = 0; k < s.values.cols(); ++k) {
         if (k) out << ",";
-        if (s.labels) out << static_cast<long long>(s.values(i, k));
-        else out << s.values(i, k);
+        if (s.labels)
+          out << static_cast<long long>(s.values(i, k));
+        else
+          out << s.values(i, k);
       }
       out << "\n";
     }
@@ -246,7 +262,8 @@ void write_signal(const fs::path& path, const Signal& s) {
     nlohmann::json j;
     if (s.labels) {
       std::vector<int> l(static_cast<std::size_t>(s.values.rows()));
-      for (Eigen::Index i = 0; i < s.values.rows(); ++i) l[static_cast<std::size_t>(i)] = static_cast<int>(s.values(i, 0));
+      for (Eigen::Index i = 0; i < s.values.rows(); ++i)
+        l[static_cast<std::size_t>(i)] = static_cast<int>(s.values(i, 0));
       j["labels"] = l;
     } else {
       j["names"] = s.names;
@@ -272,7 +289,8 @@ void write_signal(const fs::path& path, const Signal& s) {
 Eigen::MatrixX3d signal_colours(const Signal& s, double& lo, double& hi) {
   Eigen::MatrixX3d c(s.values.rows(), 3);
   if (s.labels) {
-    for (Eigen::Index i = 0; i < s.values.rows(); ++i) c.row(i) = label_colour(static_cast<int>(s.values(i, 0))).transpose();
+    for (Eigen::Index i = 0; i < s.values.rows(); ++i)
+      c.row(i) = label_colour(static_cast<int>(s.values(i, 0))).transpose();
     lo = 0, hi = std::max(0, s.classes - 1);
     return c;
   }

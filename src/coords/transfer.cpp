@@ -3,13 +3,12 @@
 #include <sd/core/coords/transfer.h>
 #include <sd/core/error.h>
 #include <sd/core/mesh/check.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 
 #include <Eigen/Cholesky>
 #include <Eigen/Geometry>
 #include <Eigen/SparseCholesky>
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
-
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -24,11 +23,14 @@ namespace {
 class Coordinates {
  public:
   Coordinates(const Mesh& cage, TransferCoords coords) : coords_(coords) {
-    if (coords == TransferCoords::Mvc) mvc_.emplace(cage, "cage");
-    else green_.emplace(cage, "cage");
+    if (coords == TransferCoords::Mvc)
+      mvc_.emplace(cage, "cage");
+    else
+      green_.emplace(cage, "cage");
   }
   Eigen::Index vertices() const { return mvc_ ? mvc_->vertices() : green_->vertices(); }
-  void fill(const Eigen::MatrixX3d& points, Eigen::Index begin, Eigen::Index end, Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>& W) const {
+  void fill(const Eigen::MatrixX3d& points, Eigen::Index begin, Eigen::Index end,
+            Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>& W) const {
     W.resize(end - begin, vertices());
     tbb::parallel_for(tbb::blocked_range<Eigen::Index>(begin, end, 64), [&](const tbb::blocked_range<Eigen::Index>& r) {
       MvcEvaluator::Scratch ms;
@@ -37,8 +39,10 @@ class Coordinates {
       for (Eigen::Index i = r.begin(); i != r.end(); ++i) {
         double* w = W.row(i - begin).data();
         const Eigen::Vector3d x = points.row(i).transpose();
-        if (mvc_) mvc_->evaluate(x, w, nullptr, ms);
-        else green_->evaluate(x, w, psi.data(), gs);
+        if (mvc_)
+          mvc_->evaluate(x, w, nullptr, ms);
+        else
+          green_->evaluate(x, w, psi.data(), gs);
       }
     });
   }
@@ -53,9 +57,11 @@ constexpr Eigen::Index kBlock = 2048;  // points per block of coordinates held a
 
 }  // namespace
 
-Eigen::MatrixXd transfer_to_points(const Mesh& cage, const Eigen::MatrixXd& signal, const Eigen::MatrixX3d& points, TransferCoords coords) {
+Eigen::MatrixXd transfer_to_points(const Mesh& cage, const Eigen::MatrixXd& signal, const Eigen::MatrixX3d& points,
+                                   TransferCoords coords) {
   if (signal.rows() != cage.V.rows())
-    throw InvalidInput("the signal has " + std::to_string(signal.rows()) + " rows, the cage " + std::to_string(cage.V.rows()) + " vertices");
+    throw InvalidInput("the signal has " + std::to_string(signal.rows()) + " rows, the cage " +
+                       std::to_string(cage.V.rows()) + " vertices");
   const Coordinates c(cage, coords);
   Eigen::MatrixXd out(points.rows(), signal.cols());
   Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> W;
@@ -67,15 +73,17 @@ Eigen::MatrixXd transfer_to_points(const Mesh& cage, const Eigen::MatrixXd& sign
   return out;
 }
 
-std::vector<int> transfer_labels(const Mesh& cage, const std::vector<int>& labels, int classes, const Eigen::MatrixX3d& points,
-                                 TransferCoords coords) {
+std::vector<int> transfer_labels(const Mesh& cage, const std::vector<int>& labels, int classes,
+                                 const Eigen::MatrixX3d& points, TransferCoords coords) {
   if (classes < 1) throw InvalidInput("labels need at least one class");
   if (static_cast<Eigen::Index>(labels.size()) != cage.V.rows())
-    throw InvalidInput(std::to_string(labels.size()) + " labels for a cage of " + std::to_string(cage.V.rows()) + " vertices");
+    throw InvalidInput(std::to_string(labels.size()) + " labels for a cage of " + std::to_string(cage.V.rows()) +
+                       " vertices");
   Eigen::MatrixXd onehot = Eigen::MatrixXd::Zero(cage.V.rows(), classes);
   for (std::size_t i = 0; i < labels.size(); ++i) {
     if (labels[i] < 0 || labels[i] >= classes)
-      throw InvalidInput("label " + std::to_string(labels[i]) + " of cage vertex " + std::to_string(i) + " is outside 0.." + std::to_string(classes - 1));
+      throw InvalidInput("label " + std::to_string(labels[i]) + " of cage vertex " + std::to_string(i) +
+                         " is outside 0.." + std::to_string(classes - 1));
     onehot(static_cast<Eigen::Index>(i), labels[i]) = 1.0;
   }
   const Eigen::MatrixXd p = transfer_to_points(cage, onehot, points, coords);
@@ -88,8 +96,8 @@ std::vector<int> transfer_labels(const Mesh& cage, const std::vector<int>& label
   return out;
 }
 
-Eigen::MatrixXd pool_to_cage(const Mesh& cage, const Eigen::MatrixX3d& points, const Eigen::MatrixXd& values, double smoothness,
-                             TransferCoords coords) {
+Eigen::MatrixXd pool_to_cage(const Mesh& cage, const Eigen::MatrixX3d& points, const Eigen::MatrixXd& values,
+                             double smoothness, TransferCoords coords) {
   if (values.rows() != points.rows())
     throw InvalidInput(std::to_string(values.rows()) + " values for " + std::to_string(points.rows()) + " points");
   if (!(smoothness >= 0)) throw InvalidInput("the smoothness weight must be zero or positive");
@@ -113,7 +121,8 @@ Eigen::MatrixXd pool_to_cage(const Mesh& cage, const Eigen::MatrixX3d& points, c
   const double scale = LtL.trace() > 0 ? CtC.trace() / LtL.trace() : 0.0;
   const Eigen::MatrixXd A = CtC + smoothness * scale * LtL;
   const Eigen::LDLT<Eigen::MatrixXd> ldlt(A);
-  if (ldlt.info() != Eigen::Success) throw InvalidInput("pooling onto the cage failed: the points do not determine its vertices (raise the smoothness)");
+  if (ldlt.info() != Eigen::Success)
+    throw InvalidInput("pooling onto the cage failed: the points do not determine its vertices (raise the smoothness)");
   return ldlt.solve(CtS);
 }
 
@@ -121,13 +130,16 @@ Eigen::VectorXd harmonic_field(const Mesh& mesh, const std::vector<int>& fixed, 
   const Eigen::Index n = mesh.V.rows();
   if (fixed.empty()) throw InvalidInput("a harmonic field needs at least one fixed vertex");
   if (fixed.size() != values.size())
-    throw InvalidInput(std::to_string(fixed.size()) + " fixed vertices but " + std::to_string(values.size()) + " values");
+    throw InvalidInput(std::to_string(fixed.size()) + " fixed vertices but " + std::to_string(values.size()) +
+                       " values");
   std::vector<Eigen::Index> slot(static_cast<std::size_t>(n), -1);  // free vertex → unknown, −1 fixed
   Eigen::VectorXd f = Eigen::VectorXd::Zero(n);
   std::vector<char> is_fixed(static_cast<std::size_t>(n), 0);
   for (std::size_t k = 0; k < fixed.size(); ++k) {
-    if (fixed[k] < 0 || fixed[k] >= n) throw InvalidInput("fixed vertex " + std::to_string(fixed[k]) + " is not in the mesh");
-    if (!std::isfinite(values[k])) throw InvalidInput("the value of fixed vertex " + std::to_string(fixed[k]) + " is not finite");
+    if (fixed[k] < 0 || fixed[k] >= n)
+      throw InvalidInput("fixed vertex " + std::to_string(fixed[k]) + " is not in the mesh");
+    if (!std::isfinite(values[k]))
+      throw InvalidInput("the value of fixed vertex " + std::to_string(fixed[k]) + " is not finite");
     is_fixed[static_cast<std::size_t>(fixed[k])] = 1;
     f(fixed[k]) = values[k];
   }
@@ -153,8 +165,10 @@ Eigen::VectorXd harmonic_field(const Mesh& mesh, const std::vector<int>& fixed, 
         if (sp < 0) continue;
         t.emplace_back(sp, sp, w);
         const Eigen::Index sq = slot[static_cast<std::size_t>(q)];
-        if (sq >= 0) t.emplace_back(sp, sq, -w);
-        else rhs(sp) += w * f(q);
+        if (sq >= 0)
+          t.emplace_back(sp, sq, -w);
+        else
+          rhs(sp) += w * f(q);
       }
     }
   for (Eigen::Index i = 0; i < n; ++i)
@@ -168,7 +182,8 @@ Eigen::VectorXd harmonic_field(const Mesh& mesh, const std::vector<int>& fixed, 
   const Eigen::VectorXd x = solver.solve(rhs);
   // A component without a fixed vertex makes A singular; LDLT may still "succeed" with a pivot at
   // rounding level.
-  if (solver.info() != Eigen::Success || !x.allFinite() || !(solver.vectorD().minCoeff() > 1e-12 * solver.vectorD().cwiseAbs().maxCoeff()))
+  if (solver.info() != Eigen::Success || !x.allFinite() ||
+      !(solver.vectorD().minCoeff() > 1e-12 * solver.vectorD().cwiseAbs().maxCoeff()))
     throw InvalidInput("the harmonic field is not determined: a part of the mesh holds no fixed vertex");
   for (Eigen::Index i = 0; i < n; ++i)
     if (slot[static_cast<std::size_t>(i)] >= 0) f(i) = x(slot[static_cast<std::size_t>(i)]);
@@ -207,7 +222,8 @@ Eigen::VectorXd harmonic_height(const Mesh& mesh, const Eigen::Vector3d& axis) {
   std::vector<char> fixed_already(static_cast<std::size_t>(h.size()), 0);
   for (Eigen::Index v = 0; v < h.size(); ++v) {
     const double t = (h(v) - hmin) / (hmax - hmin);
-    if (used[static_cast<std::size_t>(v)] && (t <= 0.02 || t >= 0.98)) fix(v), fixed_already[static_cast<std::size_t>(v)] = 1;
+    if (used[static_cast<std::size_t>(v)] && (t <= 0.02 || t >= 0.98))
+      fix(v), fixed_already[static_cast<std::size_t>(v)] = 1;
   }
   for (int c = 0; c < nc; ++c)
     for (const Eigen::Index v : {lo[static_cast<std::size_t>(c)], hi[static_cast<std::size_t>(c)]})

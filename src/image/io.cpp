@@ -1,13 +1,10 @@
 // Image files through OpenImageIO, which lives in a module loaded on first use (oiio_module.h):
 // tools that never read or write an image do not pay for loading its libraries.
-#include "oiio_module.h"
-
+#include <dlfcn.h>
+#include <fcntl.h>
 #include <sd/core/error.h>
 #include <sd/core/file.h>
 #include <sd/core/image/image.h>
-
-#include <dlfcn.h>
-#include <fcntl.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -16,6 +13,8 @@
 #include <cstdlib>
 #include <mutex>
 #include <sstream>
+
+#include "oiio_module.h"
 
 namespace sd {
 namespace fs = std::filesystem;
@@ -210,7 +209,8 @@ Image composite_over(const Image& image, const std::array<float, 3>& bg) {
   const size_t n = static_cast<size_t>(image.width) * image.height;
   for (size_t i = 0; i < n; ++i) {
     const float a = image.channels == 4 ? image.data[4 * i + 3] : 1.0f;
-    for (int c = 0; c < 3; ++c) out.data[3 * i + c] = image.data[i * image.channels + c] * a + bg[static_cast<size_t>(c)] * (1 - a);
+    for (int c = 0; c < 3; ++c)
+      out.data[3 * i + c] = image.data[i * image.channels + c] * a + bg[static_cast<size_t>(c)] * (1 - a);
   }
   return out;
 }
@@ -231,8 +231,7 @@ Image side_by_side(const std::vector<Image>& panels, const std::vector<std::stri
   for (const Image& p : panels) {
     for (int y = 0; y < p.height; ++y)
       for (int x = 0; x < p.width; ++x)
-        for (int c = 0; c < 3; ++c)
-          sheet.at(x0 + x, label_h + y, c) = p.at(x, y, p.channels >= 3 ? c : 0);
+        for (int c = 0; c < 3; ++c) sheet.at(x0 + x, label_h + y, c) = p.at(x, y, p.channels >= 3 ? c : 0);
     x0 += p.width + gap;
   }
   // Labels: OIIO renders text through FreeType with a font file; skipped quietly without one.

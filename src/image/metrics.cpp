@@ -10,8 +10,9 @@ namespace sd {
 namespace {
 void check_pair(const Image& a, const Image& b, const char* what) {
   if (a.width != b.width || a.height != b.height)
-    throw InvalidInput(std::string(what) + ": images of different sizes (" + std::to_string(a.width) + "x" + std::to_string(a.height) + " and " +
-                       std::to_string(b.width) + "x" + std::to_string(b.height) + ")");
+    throw InvalidInput(std::string(what) + ": images of different sizes (" + std::to_string(a.width) + "x" +
+                       std::to_string(a.height) + " and " + std::to_string(b.width) + "x" + std::to_string(b.height) +
+                       ")");
   if (a.channels < 3 || b.channels < 3) throw InvalidInput(std::string(what) + ": RGB images needed");
 }
 }  // namespace

@@ -2,7 +2,6 @@
 #include <sd/core/mesh/check.h>
 
 #include <Eigen/Geometry>
-
 #include <algorithm>
 #include <numeric>
 #include <sstream>
@@ -63,13 +62,18 @@ MeshReport check_mesh(const Mesh& m) {
     }
   }
   for (const auto& [key, e] : edges) {
-    if (e.count == 1) ++r.boundary_edges;
-    else if (e.count > 2) ++r.nonmanifold_edges;
-    else if (e.forward != 1) ++r.misoriented_edges;
+    if (e.count == 1)
+      ++r.boundary_edges;
+    else if (e.count > 2)
+      ++r.nonmanifold_edges;
+    else if (e.forward != 1)
+      ++r.misoriented_edges;
   }
   for (int v = 0; v < nv; ++v) {
-    if (!used[v]) ++r.unreferenced_vertices;
-    else if (comps.find(v) == v) ++r.components;
+    if (!used[v])
+      ++r.unreferenced_vertices;
+    else if (comps.find(v) == v)
+      ++r.components;
   }
   // Non-manifold vertices: the faces around a vertex, joined through edges at that vertex,
   // must form a single fan.
@@ -97,8 +101,9 @@ MeshReport check_mesh(const Mesh& m) {
 
 std::string MeshReport::summary() const {
   std::ostringstream s;
-  s << vertices << " vertices, " << faces << " faces, " << (closed() ? "closed" : "open (" + std::to_string(boundary_edges) + " boundary edges)")
-    << ", " << (manifold() ? "manifold" : "non-manifold") << ", " << (oriented() ? "oriented" : "inconsistently oriented")
+  s << vertices << " vertices, " << faces << " faces, "
+    << (closed() ? "closed" : "open (" + std::to_string(boundary_edges) + " boundary edges)") << ", "
+    << (manifold() ? "manifold" : "non-manifold") << ", " << (oriented() ? "oriented" : "inconsistently oriented")
     << ", " << components << (components == 1 ? " component" : " components");
   if (degenerate_faces) s << ", " << degenerate_faces << " degenerate faces";
   if (unreferenced_vertices) s << ", " << unreferenced_vertices << " unreferenced vertices";
@@ -127,7 +132,8 @@ Eigen::VectorXd face_areas(const Mesh& m) {
 Eigen::MatrixX3d vertex_normals(const Mesh& m) {
   Eigen::MatrixX3d n = Eigen::MatrixX3d::Zero(m.V.rows(), 3);
   for (Eigen::Index f = 0; f < m.F.rows(); ++f) {
-    const Eigen::RowVector3d x = (m.V.row(m.F(f, 1)) - m.V.row(m.F(f, 0))).cross(m.V.row(m.F(f, 2)) - m.V.row(m.F(f, 0)));
+    const Eigen::RowVector3d x =
+        (m.V.row(m.F(f, 1)) - m.V.row(m.F(f, 0))).cross(m.V.row(m.F(f, 2)) - m.V.row(m.F(f, 0)));
     for (int k = 0; k < 3; ++k) n.row(m.F(f, k)) += x;  // |x| = 2·area: area weighting
   }
   for (Eigen::Index v = 0; v < n.rows(); ++v) {

@@ -4,7 +4,6 @@
 #include <sd/core/mesh/mesh.h>
 #include <sd/core/mesh/sampling.h>
 #include <sd/core/mesh/spatial.h>
-
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_reduce.h>
 

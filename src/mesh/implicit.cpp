@@ -1,12 +1,10 @@
 #include <sd/core/error.h>
 #include <sd/core/mesh/implicit.h>
-
-#include <Eigen/Geometry>
-
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <functional>
@@ -25,7 +23,8 @@ GridSamples sample_grid(const ScalarField& f, const Eigen::Vector3d& lo, const E
 }
 
 GridSamples empty_grid(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, double step, double fill) {
-  if (!(step > 0) || !(hi.array() > lo.array()).all()) throw InvalidInput("mesh_implicit: empty box or non-positive step");
+  if (!(step > 0) || !(hi.array() > lo.array()).all())
+    throw InvalidInput("mesh_implicit: empty box or non-positive step");
   const Eigen::Vector3d ext = hi - lo;
   GridSamples g;
   g.lo = lo;
@@ -218,7 +217,8 @@ Mesh mesh_grid(const GridSamples& grid, double offset) {
     return id;
   };
   // Kuhn split of the unit cube into 6 tetrahedra sharing the diagonal (0,0,0)-(1,1,1).
-  static const int corner[8][3] = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {1, 1, 0}, {0, 0, 1}, {1, 0, 1}, {0, 1, 1}, {1, 1, 1}};
+  static const int corner[8][3] = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {1, 1, 0},
+                                   {0, 0, 1}, {1, 0, 1}, {0, 1, 1}, {1, 1, 1}};
   static const int tets[6][4] = {{0, 1, 3, 7}, {0, 3, 2, 7}, {0, 2, 6, 7}, {0, 6, 4, 7}, {0, 4, 5, 7}, {0, 5, 1, 7}};
   for (long k = 0; k + 1 < nz; ++k)
     for (long j = 0; j + 1 < ny; ++j)

@@ -5,12 +5,11 @@
 #include <sd/core/ply.h>
 
 #include <Eigen/Geometry>
-
 #include <algorithm>
-#include <cmath>
 #include <bit>
 #include <cctype>
 #include <charconv>
+#include <cmath>
 #include <cstring>
 #include <fstream>
 #include <unordered_map>
@@ -54,11 +53,13 @@ struct Tokens {
   }
 };
 
-void add_polygon(const fs::path& path, std::size_t face, const std::vector<long>& poly, long nv, std::vector<int>& out) {
+void add_polygon(const fs::path& path, std::size_t face, const std::vector<long>& poly, long nv,
+                 std::vector<int>& out) {
   if (poly.size() < 3) fail(path, "face " + std::to_string(face) + " has fewer than 3 vertices");
   for (long v : poly)
     if (v < 0 || v >= nv)
-      fail(path, "face " + std::to_string(face) + " references vertex " + std::to_string(v) + " of " + std::to_string(nv));
+      fail(path,
+           "face " + std::to_string(face) + " references vertex " + std::to_string(v) + " of " + std::to_string(nv));
   for (std::size_t k = 1; k + 1 < poly.size(); ++k)
     out.insert(out.end(), {static_cast<int>(poly[0]), static_cast<int>(poly[k]), static_cast<int>(poly[k + 1])});
 }
@@ -75,13 +76,15 @@ Mesh read_off(const fs::path& path) {
   if (!t.number(nv) || !t.number(nf) || !t.number(ne) || nv < 0 || nf < 0) fail(path, "malformed OFF counts");
   // Every vertex needs at least 3 numbers ("0 0 0 " = 6 bytes), every face at least 4.
   if (static_cast<double>(nv) * 6 + static_cast<double>(nf) * 8 > static_cast<double>(text.size()))
-    fail(path, "declares " + std::to_string(nv) + " vertices and " + std::to_string(nf) + " faces, more than the file holds");
+    fail(path,
+         "declares " + std::to_string(nv) + " vertices and " + std::to_string(nf) + " faces, more than the file holds");
   std::vector<double> vs;
   vs.reserve(3 * nv);
   const std::size_t header_extra = magic == "COFF" ? 4 : magic == "NOFF" ? 3 : 0;
   for (long i = 0; i < nv; ++i) {
     double x, y, z;
-    if (!t.number(x) || !t.number(y) || !t.number(z)) fail(path, "vertex " + std::to_string(i) + " is malformed or missing");
+    if (!t.number(x) || !t.number(y) || !t.number(z))
+      fail(path, "vertex " + std::to_string(i) + " is malformed or missing");
     vs.insert(vs.end(), {x, y, z});
     for (std::size_t k = 0; k < header_extra; ++k) {
       double skip;
@@ -145,7 +148,8 @@ Mesh read_ply_mesh(const fs::path& path, VertexAttributes& attributes) {
     if (is_vertex) {
       for (std::size_t k = 0; k < e.props.size(); ++k)
         for (int a = 0; a < 3; ++a)
-          if (!e.props[k].is_list && e.props[k].name == std::string(1, static_cast<char>('x' + a))) axis_of[a] = static_cast<int>(k);
+          if (!e.props[k].is_list && e.props[k].name == std::string(1, static_cast<char>('x' + a)))
+            axis_of[a] = static_cast<int>(k);
       if (axis_of[0] < 0 || axis_of[1] < 0 || axis_of[2] < 0) fail(path, "vertex element lacks x, y or z");
       nv = static_cast<long>(e.count);
       vs.resize(3 * e.count);
@@ -175,7 +179,8 @@ Mesh read_ply_mesh(const fs::path& path, VertexAttributes& attributes) {
           // (A float index type, or a huge one, must not reach the integer conversion.)
           const double x = value(p.type);
           if (!(x == std::floor(x) && std::abs(x) < 2147483648.0))
-            fail(path, "element '" + e.name + "' item " + std::to_string(i) + " has a list entry that is not a vertex index");
+            fail(path,
+                 "element '" + e.name + "' item " + std::to_string(i) + " has a list entry that is not a vertex index");
           v = static_cast<long>(x);
         }
         if (is_face && (p.name == "vertex_indices" || p.name == "vertex_index")) {
@@ -223,7 +228,8 @@ Mesh read_stl(const fs::path& path) {
     std::uint32_t n;
     std::memcpy(&n, data.data() + 80, 4);
     if (84 + 50ull * n != data.size())
-      fail(path, "binary STL declares " + std::to_string(n) + " triangles but has " + std::to_string(data.size()) + " bytes");
+      fail(path,
+           "binary STL declares " + std::to_string(n) + " triangles but has " + std::to_string(data.size()) + " bytes");
     fs_.reserve(3 * n);
     for (std::uint32_t t = 0; t < n; ++t) {
       const char* r = data.data() + 84 + 50ull * t + 12;
@@ -249,7 +255,8 @@ Mesh read_stl(const fs::path& path) {
       } else if (w == "vertex") {
         double x, y, z;
         if (!open) fail(path, "a vertex outside a facet (after facet " + std::to_string(facet) + ")");
-        if (!t.number(x) || !t.number(y) || !t.number(z)) fail(path, "facet " + std::to_string(facet) + ": malformed vertex");
+        if (!t.number(x) || !t.number(y) || !t.number(z))
+          fail(path, "facet " + std::to_string(facet) + ": malformed vertex");
         corner.push_back(vertex(x, y, z));
       } else if (w == "endfacet") {
         if (!open) fail(path, "'endfacet' without 'facet' (after facet " + std::to_string(facet) + ")");
@@ -279,13 +286,17 @@ void write_off(const fs::path& path, const Mesh& m) {
     const int n = std::snprintf(buf, sizeof buf, "%.17g %.17g %.17g\n", m.V(i, 0), m.V(i, 1), m.V(i, 2));
     f.stream().write(buf, n);
   }
-  for (Eigen::Index i = 0; i < m.F.rows(); ++i) f.stream() << "3 " << m.F(i, 0) << " " << m.F(i, 1) << " " << m.F(i, 2) << "\n";
+  for (Eigen::Index i = 0; i < m.F.rows(); ++i)
+    f.stream() << "3 " << m.F(i, 0) << " " << m.F(i, 1) << " " << m.F(i, 2) << "\n";
   f.commit();
 }
 
-void write_ply_mesh(const fs::path& path, const Mesh& m) { write_ply_mesh(path, m, Eigen::MatrixX3d(), VertexAttributes{}); }
+void write_ply_mesh(const fs::path& path, const Mesh& m) {
+  write_ply_mesh(path, m, Eigen::MatrixX3d(), VertexAttributes{});
+}
 
-void write_ply_mesh(const fs::path& path, const Mesh& m, const Eigen::MatrixX3d& colours, const VertexAttributes& attributes) {
+void write_ply_mesh(const fs::path& path, const Mesh& m, const Eigen::MatrixX3d& colours,
+                    const VertexAttributes& attributes) {
   if (std::endian::native != std::endian::little) throw IoError("write_ply_mesh: big-endian hosts are not supported");
   if (colours.rows() != 0 && colours.rows() != m.V.rows())
     fail(path, std::to_string(colours.rows()) + " colours for " + std::to_string(m.V.rows()) + " vertices");
@@ -303,7 +314,8 @@ void write_ply_mesh(const fs::path& path, const Mesh& m, const Eigen::MatrixX3d&
   f.stream() << "ply\nformat binary_little_endian 1.0\nelement vertex " << m.V.rows()
              << "\nproperty double x\nproperty double y\nproperty double z\n";
   if (colours.rows()) f.stream() << "property uchar red\nproperty uchar green\nproperty uchar blue\n";
-  for (const std::string& n : attributes.names) f.stream() << "property " << (n == "label" ? "int " : "float ") << n << "\n";
+  for (const std::string& n : attributes.names)
+    f.stream() << "property " << (n == "label" ? "int " : "float ") << n << "\n";
   f.stream() << "element face " << m.F.rows() << "\nproperty list uchar int vertex_indices\nend_header\n";
   std::string row;
   for (Eigen::Index i = 0; i < m.V.rows(); ++i) {
@@ -313,12 +325,14 @@ void write_ply_mesh(const fs::path& path, const Mesh& m, const Eigen::MatrixX3d&
     if (colours.rows())
       for (int c = 0; c < 3; ++c) {
         const double v = colours(i, c);
-        row.push_back(static_cast<char>(static_cast<unsigned char>(std::lround(std::clamp(std::isfinite(v) ? v : 0.0, 0.0, 1.0) * 255))));
+        row.push_back(static_cast<char>(
+            static_cast<unsigned char>(std::lround(std::clamp(std::isfinite(v) ? v : 0.0, 0.0, 1.0) * 255))));
       }
     for (std::size_t k = 0; k < attributes.names.size(); ++k) {
       const double v = attributes.values(i, static_cast<Eigen::Index>(k));
       if (attributes.names[k] == "label") {
-        const std::int32_t l = std::isfinite(v) ? static_cast<std::int32_t>(std::lround(std::clamp(v, -2147483648.0, 2147483647.0))) : -1;
+        const std::int32_t l =
+            std::isfinite(v) ? static_cast<std::int32_t>(std::lround(std::clamp(v, -2147483648.0, 2147483647.0))) : -1;
         row.append(reinterpret_cast<const char*>(&l), 4);
       } else {
         const float x = static_cast<float>(v);
@@ -373,11 +387,16 @@ Mesh read_mesh(const fs::path& path) {
   if (!fs::exists(path)) throw IoError(path.string() + ": no such file");
   const std::string e = lower_extension(path);
   Mesh m;
-  if (e == ".obj") m = read_obj(path);
-  else if (e == ".off") m = read_off(path);
-  else if (e == ".ply") m = read_ply_mesh(path);
-  else if (e == ".stl") m = read_stl(path);
-  else fail(path, "unknown mesh extension '" + e + "' (use .obj, .off, .ply or .stl)");
+  if (e == ".obj")
+    m = read_obj(path);
+  else if (e == ".off")
+    m = read_off(path);
+  else if (e == ".ply")
+    m = read_ply_mesh(path);
+  else if (e == ".stl")
+    m = read_stl(path);
+  else
+    fail(path, "unknown mesh extension '" + e + "' (use .obj, .off, .ply or .stl)");
   require_finite(path, m);
   return m;
 }

@@ -89,7 +89,8 @@ std::vector<std::pair<int, int>> mesh_edges(const Mesh& mesh) {
 }
 
 Mesh box_mesh(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) {
-  if (!lo.allFinite() || !hi.allFinite() || !(lo.array() < hi.array()).all()) throw InvalidInput("box: needs x0 < x1, y0 < y1, z0 < z1");
+  if (!lo.allFinite() || !hi.allFinite() || !(lo.array() < hi.array()).all())
+    throw InvalidInput("box: needs x0 < x1, y0 < y1, z0 < z1");
   Mesh m;
   m.V.resize(8, 3);
   for (int k = 0; k < 8; ++k) m.V.row(k) << (k & 1 ? hi : lo).x(), (k & 2 ? hi : lo).y(), (k & 4 ? hi : lo).z();

@@ -3,7 +3,6 @@
 #include <sd/core/rng.h>
 
 #include <Eigen/Geometry>
-
 #include <algorithm>
 #include <vector>
 
@@ -29,12 +28,16 @@ SurfaceSamples sample_surface(const Mesh& mesh, std::size_t n, std::uint64_t see
     const double u = rng.uniform() * acc;
     const Eigen::Index f = std::min<Eigen::Index>(F - 1, std::upper_bound(cdf.begin(), cdf.end(), u) - cdf.begin());
     double r1 = rng.uniform(), r2 = rng.uniform();
-    if (r1 + r2 > 1) { r1 = 1 - r1; r2 = 1 - r2; }
+    if (r1 + r2 > 1) {
+      r1 = 1 - r1;
+      r2 = 1 - r2;
+    }
     const Eigen::Vector3d a = mesh.V.row(mesh.F(f, 0)), b = mesh.V.row(mesh.F(f, 1)), c = mesh.V.row(mesh.F(f, 2));
     s.points.row(static_cast<Eigen::Index>(k)) = (a + r1 * (b - a) + r2 * (c - a)).transpose();
     Eigen::Vector3d nrm = (b - a).cross(c - a);
     const double len = nrm.norm();
-    s.normals.row(static_cast<Eigen::Index>(k)) = (len > 0 ? Eigen::Vector3d(nrm / len) : Eigen::Vector3d::UnitZ()).transpose();
+    s.normals.row(static_cast<Eigen::Index>(k)) =
+        (len > 0 ? Eigen::Vector3d(nrm / len) : Eigen::Vector3d::UnitZ()).transpose();
     s.faces(static_cast<Eigen::Index>(k)) = static_cast<int>(f);
   }
   return s;

@@ -1,9 +1,8 @@
 // The only translation unit that includes Embree.
+#include <embree3/rtcore.h>
 #include <sd/core/error.h>
 #include <sd/core/mesh/geometry.h>
 #include <sd/core/mesh/spatial.h>
-
-#include <embree3/rtcore.h>
 
 #include <cmath>
 #include <limits>
@@ -69,8 +68,8 @@ MeshIndex::MeshIndex(const Mesh& mesh, bool fast_build) : impl_(std::make_unique
   }
   auto* vb = static_cast<float*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
                                                          3 * sizeof(float), static_cast<std::size_t>(mesh.V.rows())));
-  auto* ib = static_cast<unsigned*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
-                                                            3 * sizeof(unsigned), static_cast<std::size_t>(mesh.F.rows())));
+  auto* ib = static_cast<unsigned*>(rtcSetNewGeometryBuffer(
+      geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(unsigned), static_cast<std::size_t>(mesh.F.rows())));
   if (!vb || !ib) throw IoError("MeshIndex: Embree could not allocate buffers");
   for (Eigen::Index i = 0; i < mesh.V.rows(); ++i)
     for (int c = 0; c < 3; ++c) vb[3 * i + c] = static_cast<float>(mesh.V(i, c));
@@ -100,11 +99,12 @@ MeshIndex::Closest MeshIndex::closest_point(const Eigen::Vector3d& p, int hint_f
   if (hint_face >= 0 && hint_face < mesh_.F.rows()) {
     // The hint face's distance bounds the answer: start the search there (rounded up in float,
     // so faces at that distance are still visited).
-    const Eigen::Vector3d c = closest_point_on_triangle(p, mesh_.V.row(mesh_.F(hint_face, 0)), mesh_.V.row(mesh_.F(hint_face, 1)),
-                                                        mesh_.V.row(mesh_.F(hint_face, 2)));
+    const Eigen::Vector3d c = closest_point_on_triangle(
+        p, mesh_.V.row(mesh_.F(hint_face, 0)), mesh_.V.row(mesh_.F(hint_face, 1)), mesh_.V.row(mesh_.F(hint_face, 2)));
     q.best = {c, hint_face, (c - p).norm()};
-    query.radius = static_cast<float>(q.best.distance * (1 + 1e-6)) + 4 * std::numeric_limits<float>::epsilon() *
-                                                                        static_cast<float>(p.cwiseAbs().maxCoeff() + q.best.distance);
+    query.radius =
+        static_cast<float>(q.best.distance * (1 + 1e-6)) +
+        4 * std::numeric_limits<float>::epsilon() * static_cast<float>(p.cwiseAbs().maxCoeff() + q.best.distance);
   }
   query.time = 0.f;
   RTCPointQueryContext ctx;
@@ -126,8 +126,8 @@ void MeshIndex::faces_near(const Eigen::Vector3d& center, double r, std::vector<
   query.y = static_cast<float>(center.y());
   query.z = static_cast<float>(center.z());
   // Float rounding of the centre and bounds: widen a little so no face is missed.
-  query.radius = static_cast<float>(r * (1 + 1e-5)) + 4 * std::numeric_limits<float>::epsilon() *
-                                                          static_cast<float>(center.cwiseAbs().maxCoeff() + r);
+  query.radius = static_cast<float>(r * (1 + 1e-5)) +
+                 4 * std::numeric_limits<float>::epsilon() * static_cast<float>(center.cwiseAbs().maxCoeff() + r);
   query.time = 0.f;
   RTCPointQueryContext ctx;
   rtcInitPointQueryContext(&ctx);
@@ -138,7 +138,8 @@ MeshIndex::Hit MeshIndex::ray(const Eigen::Vector3d& origin, const Eigen::Vector
   return ray(origin, dir, tmax, 0.0);
 }
 
-MeshIndex::Hit MeshIndex::ray(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double tmax, double tmin) const {
+MeshIndex::Hit MeshIndex::ray(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double tmax,
+                              double tmin) const {
   RTCRayHit rh;
   rh.ray.org_x = static_cast<float>(origin.x());
   rh.ray.org_y = static_cast<float>(origin.y());

@@ -1,12 +1,10 @@
 #include <sd/core/mesh/check.h>
 #include <sd/core/mesh/geometry.h>
 #include <sd/core/mesh/winding.h>
-
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
 #include <Eigen/Geometry>
-
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -41,8 +39,10 @@ bool closed_chain(const Mesh& m) {
     for (int k = 0; k < 3; ++k) {
       const auto a = static_cast<std::uint32_t>(m.F(f, k)), b = static_cast<std::uint32_t>(m.F(f, (k + 1) % 3));
       if (a == b) continue;
-      if (a < b) ++count[key(a, b)];
-      else --count[key(b, a)];
+      if (a < b)
+        ++count[key(a, b)];
+      else
+        --count[key(b, a)];
     }
   for (const auto& [edge, c] : count)
     if (c != 0) return false;
@@ -52,9 +52,11 @@ bool closed_chain(const Mesh& m) {
 // The per-point sum for the points listed in `which`, in parallel.
 void sum_at(const Mesh& m, const Eigen::Ref<const Eigen::MatrixX3d>& points, const std::vector<Eigen::Index>& which,
             Eigen::VectorXd& w) {
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, which.size(), 64), [&](const tbb::blocked_range<std::size_t>& r) {
-    for (std::size_t k = r.begin(); k != r.end(); ++k) w(which[k]) = winding_number(m, points.row(which[k]).transpose());
-  });
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, which.size(), 64),
+                    [&](const tbb::blocked_range<std::size_t>& r) {
+                      for (std::size_t k = r.begin(); k != r.end(); ++k)
+                        w(which[k]) = winding_number(m, points.row(which[k]).transpose());
+                    });
 }
 
 std::vector<Eigen::Index> every(Eigen::Index n) {
@@ -90,13 +92,16 @@ Eigen::VectorXd winding_numbers(const Mesh& m, const Eigen::Ref<const Eigen::Mat
   for (int k = 0; k < 3; ++k) nc[k] = std::max(1, static_cast<int>(std::ceil(ext(k) / cell)));
   const std::size_t ncells = static_cast<std::size_t>(nc[0]) * nc[1] * nc[2];
   auto index_of = [&](int x, int y, int z) { return (static_cast<std::size_t>(z) * nc[1] + y) * nc[0] + x; };
-  auto centre = [&](int x, int y, int z) { return Eigen::Vector3d(lo + cell * Eigen::Vector3d(x + 0.5, y + 0.5, z + 0.5)); };
+  auto centre = [&](int x, int y, int z) {
+    return Eigen::Vector3d(lo + cell * Eigen::Vector3d(x + 0.5, y + 0.5, z + 0.5));
+  };
   // A cell is (maybe) crossed when a face comes within its half-diagonal of its centre, with a
   // margin for rounding: a conservative test, only ever too cautious.
   std::vector<char> crossed(ncells, 0);
   const double reach = 0.5 * std::sqrt(3.0) * cell * (1 + 1e-6) + 1e-9 * diag;
   for (Eigen::Index f = 0; f < m.F.rows(); ++f) {
-    const Eigen::Vector3d a = m.V.row(m.F(f, 0)).transpose(), b = m.V.row(m.F(f, 1)).transpose(), c = m.V.row(m.F(f, 2)).transpose();
+    const Eigen::Vector3d a = m.V.row(m.F(f, 0)).transpose(), b = m.V.row(m.F(f, 1)).transpose(),
+                          c = m.V.row(m.F(f, 2)).transpose();
     const Eigen::Vector3d flo = a.cwiseMin(b).cwiseMin(c), fhi = a.cwiseMax(b).cwiseMax(c);
     int c0[3], c1[3];
     for (int k = 0; k < 3; ++k) {
@@ -144,7 +149,8 @@ Eigen::VectorXd winding_numbers(const Mesh& m, const Eigen::Ref<const Eigen::Mat
     value[ci] = std::round(winding_number(m, centre(x, y, z)));
   });
   for (Eigen::Index i = 0; i < n; ++i)
-    if (cell_of[static_cast<std::size_t>(i)] >= 0) w(i) = value[static_cast<std::size_t>(cell_of[static_cast<std::size_t>(i)])];
+    if (cell_of[static_cast<std::size_t>(i)] >= 0)
+      w(i) = value[static_cast<std::size_t>(cell_of[static_cast<std::size_t>(i)])];
   sum_at(m, points, exact, w);
   return w;
 }

@@ -35,8 +35,8 @@ bool crosses(const V2& a, const V2& b, const V2& c, const V2& d) {
 // cage2d_exact.cpp).
 bool meet(const V2& a, const V2& b, const V2& c, const V2& d, double tol) {
   if (crosses(a, b, c, d)) return true;
-  return point_segment_distance(a, c, d) <= tol || point_segment_distance(b, c, d) <= tol || point_segment_distance(c, a, b) <= tol ||
-         point_segment_distance(d, a, b) <= tol;
+  return point_segment_distance(a, c, d) <= tol || point_segment_distance(b, c, d) <= tol ||
+         point_segment_distance(c, a, b) <= tol || point_segment_distance(d, a, b) <= tol;
 }
 
 // Winding number of a closed polyline around p (sum of signed angles / 2π, rounded).
@@ -73,7 +73,8 @@ struct ModelIndex {
     diag = (m.V.colwise().maxCoeff() - m.V.colwise().minCoeff()).norm();
   }
   bool crossed_by(const V2& a, const V2& b) const {
-    const Eigen::Vector4d s(std::min(a.x(), b.x()), std::min(a.y(), b.y()), std::max(a.x(), b.x()), std::max(a.y(), b.y()));
+    const Eigen::Vector4d s(std::min(a.x(), b.x()), std::min(a.y(), b.y()), std::max(a.x(), b.x()),
+                            std::max(a.y(), b.y()));
     for (std::size_t i = 0; i < v.size(); ++i) {
       if (box[i](0) > s(2) || box[i](2) < s(0) || box[i](1) > s(3) || box[i](3) < s(1)) continue;
       if (crosses(a, b, v[i], v[(i + 1) % v.size()])) return true;
@@ -86,7 +87,8 @@ struct ModelIndex {
     for (std::size_t i = 0; i < v.size(); ++i) {
       const V2 a = v[i], b = v[(i + 1) % v.size()];
       if (point_segment_distance(p, a, b) <= 1e-12 * diag) return false;
-      if ((a.y() > p.y()) != (b.y() > p.y()) && p.x() < a.x() + (p.y() - a.y()) * (b.x() - a.x()) / (b.y() - a.y())) in = !in;
+      if ((a.y() > p.y()) != (b.y() > p.y()) && p.x() < a.x() + (p.y() - a.y()) * (b.x() - a.x()) / (b.y() - a.y()))
+        in = !in;
     }
     return in;
   }
@@ -190,8 +192,9 @@ class PolygonSimplifier {
       // like the paper's singular case (never chosen) instead of leaving a spike in the cage.
       const double chain = (pos_[i] - pos_[p]).norm() + (pos_[j] - pos_[i]).norm() + (pos_[q] - pos_[j]).norm();
       const V2 xr = r.x.head<2>();
-      const double off_chain = std::min({point_segment_distance(xr, pos_[p], pos_[i]), point_segment_distance(xr, pos_[i], pos_[j]),
-                                         point_segment_distance(xr, pos_[j], pos_[q])});
+      const double off_chain =
+          std::min({point_segment_distance(xr, pos_[p], pos_[i]), point_segment_distance(xr, pos_[i], pos_[j]),
+                    point_segment_distance(xr, pos_[j], pos_[q])});
       if (r.feasible && off_chain > 0.75 * chain) {
         ++st_.singular_edges;
       } else if (r.feasible) {
@@ -348,11 +351,12 @@ PolygonCage simplify_polygon_envelope(const Polygon2& model, const Cage2dOptions
   const auto t0 = std::chrono::steady_clock::now();
   if (model.size() < 3) throw InvalidInput("polygon cage: the model needs at least 3 vertices");
   if (!is_simple_polygon(model)) throw InvalidInput("polygon cage: the model polygon crosses itself");
-  if (!(signed_area(model) > 0)) throw InvalidInput("polygon cage: the model must be counter-clockwise with positive area");
+  if (!(signed_area(model) > 0))
+    throw InvalidInput("polygon cage: the model must be counter-clockwise with positive area");
   if (o.target_vertices < 3) throw InvalidInput("polygon cage: at least 3 cage vertices are needed");
   if (o.target_vertices > model.size())
-    throw InvalidInput("polygon cage: " + std::to_string(o.target_vertices) + " vertices requested but the model has only " +
-                       std::to_string(model.size()));
+    throw InvalidInput("polygon cage: " + std::to_string(o.target_vertices) +
+                       " vertices requested but the model has only " + std::to_string(model.size()));
   PolygonCage r;
   Cage2dStats& st = r.stats;
   st.input_vertices = static_cast<std::size_t>(model.size());
@@ -463,7 +467,8 @@ class CsirRound {
     if (occ_[B].x != Y) std::reverse(chb.begin(), chb.end());  // chain B must start at Y
     for (std::size_t v : chb) loop.push_back(cage_[v]), from_chain.push_back(1);
     V2 inside;
-    if (!detail::interior_point(loop, inside) && !detail::interior_point(std::vector<V2>(loop.rbegin(), loop.rend()), inside))
+    if (!detail::interior_point(loop, inside) &&
+        !detail::interior_point(std::vector<V2>(loop.rbegin(), loop.rend()), inside))
       return "an overlap region is not a simple polygon";
     const int w = winding(cage_, inside);
     if (w != 2) return "a crossing pair bounds a region of winding number " + std::to_string(w) + ", not an overlap";
@@ -484,7 +489,8 @@ class CsirRound {
     // The chain on the V_l side (counter-clockwise from p_u to p_d).
     const int left_chain = pd > 1 ? src[1] : (src[pd + 1] == 0 ? 1 : 0);
     std::vector<std::vector<V2>> R;
-    if (!detail::csir_broken_lines(omega, pd, {1.0 / 3.0, 2.0 / 3.0}, R)) return "the triangulation of an overlap gives no strip";
+    if (!detail::csir_broken_lines(omega, pd, {1.0 / 3.0, 2.0 / 3.0}, R))
+      return "the triangulation of an overlap gives no strip";
     // The V_l side belongs to the cage part reaching over from the right: it retreats to the
     // line near V_r (t = 2/3); the other chain to the line near V_l (t = 1/3).
     std::vector<V2> line[2];
@@ -575,7 +581,7 @@ class CsirRound {
   std::size_t m_ = 0;
   std::vector<char> remove_;
   std::vector<std::pair<std::size_t, std::vector<V2>>> insert_;  // after vertex index: points
-  std::vector<V2> split_points_;                                   // points the new cage passes twice
+  std::vector<V2> split_points_;                                 // points the new cage passes twice
   std::vector<std::pair<std::size_t, int>> split_at_;            // index in the rebuilt cage, outer arm
 };
 

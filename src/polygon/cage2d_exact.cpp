@@ -1,12 +1,11 @@
 // The exact parts of 2D cage building: constrained Delaunay triangulation for CSIR and the
 // exact-predicate verification. The only CGAL translation unit of the 2D cage code.
-#include <sd/core/polygon/cage2d.h>
-
 #include <CGAL/Constrained_Delaunay_triangulation_2.h>
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 #include <CGAL/Polygon_2.h>
 #include <CGAL/Triangulation_face_base_with_info_2.h>
 #include <CGAL/Triangulation_vertex_base_with_info_2.h>
+#include <sd/core/polygon/cage2d.h>
 
 #include <algorithm>
 #include <deque>
@@ -78,7 +77,9 @@ bool csir_broken_lines(const std::vector<Eigen::Vector2d>& boundary, std::size_t
   std::vector<CDT::Vertex_handle> vh;
   if (!triangulate(boundary, cdt, vh)) return false;
   // Sides: V_l = boundary(0, pd) (counter-clockwise from p_u to p_d), V_r = boundary(pd, n).
-  auto side = [&](int i) { return i == 0 ? 0 : static_cast<std::size_t>(i) == pd ? 3 : static_cast<std::size_t>(i) < pd ? 1 : 2; };
+  auto side = [&](int i) {
+    return i == 0 ? 0 : static_cast<std::size_t>(i) == pd ? 3 : static_cast<std::size_t>(i) < pd ? 1 : 2;
+  };
   const Eigen::Vector2d pu = boundary[0], pdp = boundary[pd];
   // (p_u, p_d) an edge of the triangulation: R runs through the triangles on its sides (a point
   // a third of the way to the opposite vertex), so the two lines stay apart.
@@ -117,7 +118,8 @@ bool csir_broken_lines(const std::vector<Eigen::Vector2d>& boundary, std::size_t
   if (r < 0) return false;
   for (std::size_t guard = 0; guard <= 2 * n; ++guard) {
     for (std::size_t k = 0; k < ts.size(); ++k)
-      lines[k].push_back(boundary[static_cast<std::size_t>(l)] * (1 - ts[k]) + boundary[static_cast<std::size_t>(r)] * ts[k]);
+      lines[k].push_back(boundary[static_cast<std::size_t>(l)] * (1 - ts[k]) +
+                         boundary[static_cast<std::size_t>(r)] * ts[k]);
     // Cross the edge (l, r) into the next triangle Δ l p r.
     const int kl = cur->index(vh[static_cast<std::size_t>(l)]), kr = cur->index(vh[static_cast<std::size_t>(r)]);
     const int opp = 3 - kl - kr;
@@ -126,9 +128,12 @@ bool csir_broken_lines(const std::vector<Eigen::Vector2d>& boundary, std::size_t
     const int p = next->vertex(next->index(cur))->info();
     cur = next;
     if (side(p) == 3) return true;
-    if (side(p) == 1) l = p;
-    else if (side(p) == 2) r = p;
-    else return false;
+    if (side(p) == 1)
+      l = p;
+    else if (side(p) == 2)
+      r = p;
+    else
+      return false;
   }
   return false;
 }
@@ -136,7 +141,8 @@ bool csir_broken_lines(const std::vector<Eigen::Vector2d>& boundary, std::size_t
 }  // namespace detail
 
 namespace {
-bool segments_meet(const Eigen::Vector2d& a, const Eigen::Vector2d& b, const Eigen::Vector2d& c, const Eigen::Vector2d& d) {
+bool segments_meet(const Eigen::Vector2d& a, const Eigen::Vector2d& b, const Eigen::Vector2d& c,
+                   const Eigen::Vector2d& d) {
   if (std::max(a.x(), b.x()) < std::min(c.x(), d.x()) || std::max(c.x(), d.x()) < std::min(a.x(), b.x()) ||
       std::max(a.y(), b.y()) < std::min(c.y(), d.y()) || std::max(c.y(), d.y()) < std::min(a.y(), b.y()))
     return false;

@@ -6,8 +6,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <sstream>
 #include <limits>
+#include <sstream>
 #include <unordered_map>
 
 namespace sd {
@@ -27,7 +27,8 @@ namespace {
 Polygon2 finish(const std::filesystem::path& path, std::vector<Eigen::Vector2d> pts) {
   // A closing vertex repeated at the end is common in hand-written lists.
   if (pts.size() > 1 && pts.front() == pts.back()) pts.pop_back();
-  if (pts.size() < 3) throw InvalidInput(path.string() + ": a polygon needs at least 3 vertices, found " + std::to_string(pts.size()));
+  if (pts.size() < 3)
+    throw InvalidInput(path.string() + ": a polygon needs at least 3 vertices, found " + std::to_string(pts.size()));
   for (std::size_t i = 0; i < pts.size(); ++i)
     if (pts[i] == pts[(i + 1) % pts.size()])
       throw InvalidInput(path.string() + ": vertex " + std::to_string(i + 1) + " repeats the next one");
@@ -44,8 +45,10 @@ Polygon2 finish(const std::filesystem::path& path, std::vector<Eigen::Vector2d> 
     const double u = p.V(i, 0) * p.V(j, 1), v = p.V(j, 0) * p.V(i, 1);
     a += u - v, magnitude += std::abs(u) + std::abs(v);
   }
-  if (!(std::abs(a) > 4.0 * static_cast<double>(n) * std::numeric_limits<double>::epsilon() * magnitude) || !std::isfinite(magnitude))
-    throw InvalidInput(path.string() + ": the polygon has zero area (or coordinates too far apart in magnitude to orient it)");
+  if (!(std::abs(a) > 4.0 * static_cast<double>(n) * std::numeric_limits<double>::epsilon() * magnitude) ||
+      !std::isfinite(magnitude))
+    throw InvalidInput(path.string() +
+                       ": the polygon has zero area (or coordinates too far apart in magnitude to orient it)");
   if (a < 0) p.V = p.V.colwise().reverse().eval();
   return p;
 }
@@ -66,7 +69,8 @@ bool parse_numbers(const std::string& s, double* out, int count) {
 
 PlanarInput planar_input_kind(const std::filesystem::path& path) {
   const std::string ext = lower_extension(path);
-  if (ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".tif" || ext == ".tiff" || ext == ".bmp" || ext == ".exr")
+  if (ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".tif" || ext == ".tiff" || ext == ".bmp" ||
+      ext == ".exr")
     return PlanarInput::Mask;
   if (ext == ".txt" || ext == ".xy" || ext == ".csv" || ext == ".dat") return PlanarInput::Polygon;
   if (ext != ".obj") return PlanarInput::None;
@@ -262,8 +266,10 @@ void one_side(const Polygon2& from, const Polygon2& to, std::size_t samples, dou
   for (Eigen::Index i = 0; i < n; ++i) {
     const Eigen::Vector2d a = from.V.row(i), b = from.V.row((i + 1) % n);
     pts.push_back(a);
-    const std::size_t k = perimeter > 0 ? static_cast<std::size_t>((b - a).norm() / perimeter * static_cast<double>(samples)) : 0;
-    for (std::size_t j = 1; j <= k; ++j) pts.push_back(a + (b - a) * (static_cast<double>(j) / static_cast<double>(k + 1)));
+    const std::size_t k =
+        perimeter > 0 ? static_cast<std::size_t>((b - a).norm() / perimeter * static_cast<double>(samples)) : 0;
+    for (std::size_t j = 1; j <= k; ++j)
+      pts.push_back(a + (b - a) * (static_cast<double>(j) / static_cast<double>(k + 1)));
   }
   mx = mean = rms = 0;
   for (const Eigen::Vector2d& p : pts) {
@@ -330,10 +336,13 @@ void write_svg(const std::filesystem::path& path, const std::vector<SvgLayer>& l
   lo.array() -= margin;
   hi.array() += margin;
   const double scale = size / std::max((hi - lo).maxCoeff(), 1e-300);
-  const int w = static_cast<int>(std::ceil((hi.x() - lo.x()) * scale)), h = static_cast<int>(std::ceil((hi.y() - lo.y()) * scale));
+  const int w = static_cast<int>(std::ceil((hi.x() - lo.x()) * scale)),
+            h = static_cast<int>(std::ceil((hi.y() - lo.y()) * scale));
   std::string s;
   char buf[160];
-  std::snprintf(buf, sizeof buf, "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"%d\" height=\"%d\" viewBox=\"0 0 %d %d\">\n", w, h, w, h);
+  std::snprintf(buf, sizeof buf,
+                "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"%d\" height=\"%d\" viewBox=\"0 0 %d %d\">\n", w, h,
+                w, h);
   s += buf;
   s += "<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n";
   auto X = [&](double x) { return (x - lo.x()) * scale; };
@@ -349,8 +358,8 @@ void write_svg(const std::filesystem::path& path, const std::vector<SvgLayer>& l
     s += "\"/>\n";
     if (l.dots)
       for (Eigen::Index i = 0; i < l.polygon->size(); ++i) {
-        std::snprintf(buf, sizeof buf, "<circle cx=\"%.2f\" cy=\"%.2f\" r=\"%.1f\" fill=\"%s\"/>\n", X(l.polygon->V(i, 0)),
-                      Y(l.polygon->V(i, 1)), 1.6 * l.width, l.stroke.c_str());
+        std::snprintf(buf, sizeof buf, "<circle cx=\"%.2f\" cy=\"%.2f\" r=\"%.1f\" fill=\"%s\"/>\n",
+                      X(l.polygon->V(i, 0)), Y(l.polygon->V(i, 1)), 1.6 * l.width, l.stroke.c_str());
         s += buf;
       }
   }

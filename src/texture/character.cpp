@@ -2,7 +2,6 @@
 #include <sd/core/texture/character.h>
 
 #include <Eigen/Geometry>
-
 #include <cmath>
 
 namespace sd {
@@ -26,7 +25,9 @@ Sphere lat_long(double radius, int rings, const std::vector<std::pair<Eigen::Vec
     return Eigen::Vector3d(std::sin(th) * std::sin(ph), std::cos(th), std::sin(th) * std::cos(ph));
   };
   // Vertices: the north pole, rings 1..rings−1, the south pole.
-  auto vid = [&](int i, int j) { return i == 0 ? 0 : i == rings ? 1 + (rings - 1) * steps : 1 + (i - 1) * steps + (j % steps); };
+  auto vid = [&](int i, int j) {
+    return i == 0 ? 0 : i == rings ? 1 + (rings - 1) * steps : 1 + (i - 1) * steps + (j % steps);
+  };
   for (int i = 0; i <= rings; ++i)
     for (int j = 0; j < ((i == 0 || i == rings) ? 1 : steps); ++j) {
       const Eigen::Vector3d p = radius * dir(i, j);
@@ -54,10 +55,13 @@ Sphere lat_long(double radius, int rings, const std::vector<std::pair<Eigen::Vec
 
 // A closed slab between radii r0 < r1 over the angular square [a0, a1] × [b0, b1] of the frame
 // (m forward, s right, u up): d(α, β) = cos β (cos α m + sin α s) + sin β u.
-void slab(std::vector<double>& xyz, std::vector<int>& tris, const Eigen::Vector3d& m, const Eigen::Vector3d& s, const Eigen::Vector3d& u,
-          double r0, double r1, double a0, double a1, double b0, double b1, int n, bool open_outside = false) {
+void slab(std::vector<double>& xyz, std::vector<int>& tris, const Eigen::Vector3d& m, const Eigen::Vector3d& s,
+          const Eigen::Vector3d& u, double r0, double r1, double a0, double a1, double b0, double b1, int n,
+          bool open_outside = false) {
   const int base = static_cast<int>(xyz.size() / 3);
-  auto d = [&](double a, double b) { return (std::cos(b) * (std::cos(a) * m + std::sin(a) * s) + std::sin(b) * u).eval(); };
+  auto d = [&](double a, double b) {
+    return (std::cos(b) * (std::cos(a) * m + std::sin(a) * s) + std::sin(b) * u).eval();
+  };
   // Two grids (inner, outer) of (n+1)²; walls join their borders.
   for (int layer = 0; layer < 2; ++layer)
     for (int i = 0; i <= n; ++i)
@@ -99,35 +103,46 @@ void slab(std::vector<double>& xyz, std::vector<int>& tris, const Eigen::Vector3
 
 const char* character_part_name(CharacterPart p) {
   switch (p) {
-    case CharacterPart::Head: return "head";
-    case CharacterPart::Skull: return "skull";
-    case CharacterPart::Eye: return "eye";
-    case CharacterPart::Teeth: return "teeth";
-    case CharacterPart::Tongue: return "tongue";
-    case CharacterPart::Accessory: return "accessory";
-    case CharacterPart::MouthBag: return "mouth_bag";
+    case CharacterPart::Head:
+      return "head";
+    case CharacterPart::Skull:
+      return "skull";
+    case CharacterPart::Eye:
+      return "eye";
+    case CharacterPart::Teeth:
+      return "teeth";
+    case CharacterPart::Tongue:
+      return "tongue";
+    case CharacterPart::Accessory:
+      return "accessory";
+    case CharacterPart::MouthBag:
+      return "mouth_bag";
   }
   return "?";
 }
 
 NczCharacter make_ncz_character(const NczCharacterOptions& o) {
-  if (o.cage_rings < 6 || o.head_rings < 6) throw InvalidInput("the character needs at least 6 rings on the cage and the head");
+  if (o.cage_rings < 6 || o.head_rings < 6)
+    throw InvalidInput("the character needs at least 6 rings on the cage and the head");
   if (o.part_steps < 2) throw InvalidInput("the character's parts need at least 2 steps");
   NczCharacter c;
   const double down = 17 * M_PI / 180;
   c.mouth = Eigen::Vector3d(0, -std::sin(down), std::cos(down));
   c.back_hole = Eigen::Vector3d(0, 0.5, -1).normalized();
   c.accessory = Eigen::Vector3d(1, -0.15, 0.1).normalized();
-  const Eigen::Vector3d mouth_right = Eigen::Vector3d::UnitY().cross(c.mouth).normalized() * -1;  // +x seen from the front
+  const Eigen::Vector3d mouth_right =
+      Eigen::Vector3d::UnitY().cross(c.mouth).normalized() * -1;  // +x seen from the front
   const Eigen::Vector3d mouth_up = c.mouth.cross(mouth_right).normalized() * -1;
 
   // The cage.
-  const Sphere cage = lat_long(1.0, o.cage_rings, {{c.mouth, c.mouth_cage_degrees}, {c.back_hole, c.back_hole_degrees}});
+  const Sphere cage =
+      lat_long(1.0, o.cage_rings, {{c.mouth, c.mouth_cage_degrees}, {c.back_hole, c.back_hole_degrees}});
   c.cage.mesh = mesh_from_lists(cage.xyz, cage.tris);
   c.cage.uv.resize(static_cast<Eigen::Index>(cage.uv.size() / 2), 2);
   for (Eigen::Index i = 0; i < c.cage.uv.rows(); ++i) c.cage.uv.row(i) << cage.uv[2 * i], cage.uv[2 * i + 1];
   c.cage.fuv.resize(c.cage.mesh.F.rows(), 3);
-  for (Eigen::Index f = 0; f < c.cage.fuv.rows(); ++f) c.cage.fuv.row(f) << cage.corners[3 * f], cage.corners[3 * f + 1], cage.corners[3 * f + 2];
+  for (Eigen::Index f = 0; f < c.cage.fuv.rows(); ++f)
+    c.cage.fuv.row(f) << cage.corners[3 * f], cage.corners[3 * f + 1], cage.corners[3 * f + 2];
 
   // The target, part by part.
   std::vector<double> xyz;
@@ -151,7 +166,8 @@ NczCharacter make_ncz_character(const NczCharacterOptions& o) {
     for (const int t : s.tris) tris.push_back(id[static_cast<std::size_t>(t)]);
     close_part(p);
   };
-  append_sphere(lat_long(0.96, o.head_rings, {{c.mouth, c.mouth_head_degrees}}), Eigen::Vector3d::Zero(), CharacterPart::Head);
+  append_sphere(lat_long(0.96, o.head_rings, {{c.mouth, c.mouth_head_degrees}}), Eigen::Vector3d::Zero(),
+                CharacterPart::Head);
   append_sphere(lat_long(0.55, std::max(6, o.head_rings / 4), {}), Eigen::Vector3d::Zero(), CharacterPart::Skull);
   for (const double side : {-1.0, 1.0}) {
     const Eigen::Vector3d centre = 0.8 * Eigen::Vector3d(0.38 * side, 0.28, 1).normalized();
@@ -202,12 +218,24 @@ Image character_texture(int size) {
       const double p = v * (1 - sat), q = v * (1 - sat * f), t = v * (1 - sat * (1 - f));
       double rgb[3];
       switch (sector % 6) {
-        case 0: rgb[0] = v, rgb[1] = t, rgb[2] = p; break;
-        case 1: rgb[0] = q, rgb[1] = v, rgb[2] = p; break;
-        case 2: rgb[0] = p, rgb[1] = v, rgb[2] = t; break;
-        case 3: rgb[0] = p, rgb[1] = q, rgb[2] = v; break;
-        case 4: rgb[0] = t, rgb[1] = p, rgb[2] = v; break;
-        default: rgb[0] = v, rgb[1] = p, rgb[2] = q; break;
+        case 0:
+          rgb[0] = v, rgb[1] = t, rgb[2] = p;
+          break;
+        case 1:
+          rgb[0] = q, rgb[1] = v, rgb[2] = p;
+          break;
+        case 2:
+          rgb[0] = p, rgb[1] = v, rgb[2] = t;
+          break;
+        case 3:
+          rgb[0] = p, rgb[1] = q, rgb[2] = v;
+          break;
+        case 4:
+          rgb[0] = t, rgb[1] = p, rgb[2] = v;
+          break;
+        default:
+          rgb[0] = v, rgb[1] = p, rgb[2] = q;
+          break;
       }
       const bool line = (x * cells) % w < cells * 2 || (y * (cells / 2)) % h < cells;
       for (int k = 0; k < 3; ++k) img.at(x, y, k) = static_cast<float>(line ? 0.25 * rgb[k] : rgb[k]);

@@ -3,14 +3,14 @@
 #include <sd/core/texture/mesh_render.h>
 
 #include <Eigen/Geometry>
-
 #include <algorithm>
 #include <cmath>
 #include <limits>
 
 namespace sd {
 
-std::vector<MeshView> orbit_mesh_views(const Mesh& mesh, int count, int width, int height, const Eigen::Vector3d& up_in) {
+std::vector<MeshView> orbit_mesh_views(const Mesh& mesh, int count, int width, int height,
+                                       const Eigen::Vector3d& up_in) {
   if (count < 1 || width < 1 || height < 1) throw InvalidInput("orbit_mesh_views: the count and size must be positive");
   Eigen::Vector3d lo, hi;
   bounding_box(mesh, lo, hi);
@@ -50,7 +50,8 @@ Eigen::Vector3d sample_texture(const Image& t, double u, double v) {
     yi = std::clamp(yi, 0, t.height - 1);
     return Eigen::Vector3d(t.at(xi, yi, 0), t.at(xi, yi, 1), t.at(xi, yi, 2));
   };
-  return (1 - fy) * ((1 - fx) * px(x0, y0) + fx * px(x0 + 1, y0)) + fy * ((1 - fx) * px(x0, y0 + 1) + fx * px(x0 + 1, y0 + 1));
+  return (1 - fy) * ((1 - fx) * px(x0, y0) + fx * px(x0 + 1, y0)) +
+         fy * ((1 - fx) * px(x0, y0 + 1) + fx * px(x0 + 1, y0 + 1));
 }
 
 Image render_mesh(const TexturedMesh& tm, const MeshView& view, const MeshShading& shading) {
@@ -106,7 +107,8 @@ Image render_mesh(const TexturedMesh& tm, const MeshView& view, const MeshShadin
         w0 = i0 / is, w1 = i1 / is, w2 = i2 / is;
         Eigen::Vector3d col;
         if (tex) {
-          const Eigen::Vector2d t = w0 * tm.uv.row(tm.fuv(fi, 0)).transpose() + w1 * tm.uv.row(tm.fuv(fi, 1)).transpose() +
+          const Eigen::Vector2d t = w0 * tm.uv.row(tm.fuv(fi, 0)).transpose() +
+                                    w1 * tm.uv.row(tm.fuv(fi, 1)).transpose() +
                                     w2 * tm.uv.row(tm.fuv(fi, 2)).transpose();
           col = sample_texture(*shading.texture, t.x(), t.y());
         } else if (have_colours) {

@@ -3,10 +3,7 @@
 #include <sd/core/mesh/spatial.h>
 #include <sd/core/texture/ncz_transfer.h>
 
-#include "near_grid.h"
-
 #include <Eigen/Geometry>
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -14,6 +11,8 @@
 #include <map>
 #include <tuple>
 #include <unordered_map>
+
+#include "near_grid.h"
 
 namespace sd {
 
@@ -23,7 +22,8 @@ using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
 // Barycentric coordinates of x (projected onto the plane of a, b, c), clamped into the triangle.
-Eigen::Vector3d barycentric(const Eigen::Vector3d& x, const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& c) {
+Eigen::Vector3d barycentric(const Eigen::Vector3d& x, const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+                            const Eigen::Vector3d& c) {
   const Eigen::Vector3d e0 = b - a, e1 = c - a, d = x - a;
   const double d00 = e0.dot(e0), d01 = e0.dot(e1), d11 = e1.dot(e1), d20 = d.dot(e0), d21 = d.dot(e1);
   const double den = d00 * d11 - d01 * d01;
@@ -46,24 +46,33 @@ void check_cage(const TexturedMesh& cage) {
   if (cage.fuv.rows() != cage.mesh.F.rows()) throw InvalidInput("the cage has no texture coordinates");
   for (Eigen::Index f = 0; f < cage.mesh.F.rows(); ++f)
     if (!cage.face_textured(f))
-      throw InvalidInput("cage face " + std::to_string(f) + " has a corner without texture coordinates (every cage face needs them)");
+      throw InvalidInput("cage face " + std::to_string(f) +
+                         " has a corner without texture coordinates (every cage face needs them)");
 }
 
 }  // namespace
 
 const char* ncz_reason_name(NczReason r) {
   switch (r) {
-    case NczReason::Valid: return "valid";
-    case NczReason::SelfHit: return "self_hit";
-    case NczReason::CageMiss: return "cage_miss";
-    case NczReason::Excluded: return "excluded";
-    case NczReason::SegmentCulled: return "segment_culled";
-    case NczReason::Unreferenced: return "unreferenced";
+    case NczReason::Valid:
+      return "valid";
+    case NczReason::SelfHit:
+      return "self_hit";
+    case NczReason::CageMiss:
+      return "cage_miss";
+    case NczReason::Excluded:
+      return "excluded";
+    case NczReason::SegmentCulled:
+      return "segment_culled";
+    case NczReason::Unreferenced:
+      return "unreferenced";
   }
   return "?";
 }
 
-std::size_t NczResult::count(NczReason r) const { return static_cast<std::size_t>(std::count(reason.begin(), reason.end(), r)); }
+std::size_t NczResult::count(NczReason r) const {
+  return static_cast<std::size_t>(std::count(reason.begin(), reason.end(), r));
+}
 
 NczCage::NczCage(const TexturedMesh& cage) : cage_(cage) {
   const auto t0 = Clock::now();
@@ -84,16 +93,20 @@ NczResult transfer_texture_ncz(const TexturedMesh& cage, const Mesh& target, con
   return r;
 }
 
-Eigen::MatrixX2d transfer_texture_naive(const TexturedMesh& cage, const Mesh& target) { return NczCage(cage).naive(target); }
+Eigen::MatrixX2d transfer_texture_naive(const TexturedMesh& cage, const Mesh& target) {
+  return NczCage(cage).naive(target);
+}
 
 NczResult NczCage::transfer(const Mesh& target, const NczOptions& o) const {
   const auto t0 = Clock::now();
   const TexturedMesh& cage = cage_;
   if (target.F.rows() == 0) throw InvalidInput("the target has no faces");
   if (!o.face_segments.empty() && static_cast<Eigen::Index>(o.face_segments.size()) != target.F.rows())
-    throw InvalidInput(std::to_string(o.face_segments.size()) + " segment labels for " + std::to_string(target.F.rows()) + " target faces");
+    throw InvalidInput(std::to_string(o.face_segments.size()) + " segment labels for " +
+                       std::to_string(target.F.rows()) + " target faces");
   if (!o.excluded_cage_faces.empty() && static_cast<Eigen::Index>(o.excluded_cage_faces.size()) != cage.mesh.F.rows())
-    throw InvalidInput(std::to_string(o.excluded_cage_faces.size()) + " exclusion flags for " + std::to_string(cage.mesh.F.rows()) + " cage faces");
+    throw InvalidInput(std::to_string(o.excluded_cage_faces.size()) + " exclusion flags for " +
+                       std::to_string(cage.mesh.F.rows()) + " cage faces");
   if (!(o.threshold >= 0 && o.threshold <= 1)) throw InvalidInput("the segment threshold must lie in [0, 1]");
   const Eigen::Index nv = target.V.rows(), nf = target.F.rows();
 
@@ -108,7 +121,8 @@ NczResult NczCage::transfer(const Mesh& target, const NczOptions& o) const {
   {
     std::vector<int> fill(start.begin(), start.end() - 1);
     for (Eigen::Index f = 0; f < nf; ++f)
-      for (int k = 0; k < 3; ++k) incident[static_cast<std::size_t>(fill[static_cast<std::size_t>(target.F(f, k))]++)] = static_cast<int>(f);
+      for (int k = 0; k < 3; ++k)
+        incident[static_cast<std::size_t>(fill[static_cast<std::size_t>(target.F(f, k))]++)] = static_cast<int>(f);
   }
   Eigen::Vector3d lo, hi;
   bounding_box(target, lo, hi);
@@ -135,7 +149,8 @@ NczResult NczCage::transfer(const Mesh& target, const NczOptions& o) const {
     const Eigen::Vector3d p = target.V.row(v);
     const MeshIndex::Closest c = near_->closest(p, hint);
     hint = c.face;
-    near[static_cast<std::size_t>(v)] = {c.face, (p - c.point).dot(cage_normals.row(c.face).transpose()), c.distance, c.point};
+    near[static_cast<std::size_t>(v)] = {c.face, (p - c.point).dot(cage_normals.row(c.face).transpose()), c.distance,
+                                         c.point};
   }
   r.seconds.nearest = since(t1);
 
@@ -146,7 +161,8 @@ NczResult NczCage::transfer(const Mesh& target, const NczOptions& o) const {
     for (int tries = 0; tries < 16; ++tries) {
       const MeshIndex::Hit h = self_index.ray(p + travelled * dir, dir, tmax - travelled, tries == 0 ? skip : 0.0);
       if (!h.hit) return false;
-      const auto b = incident.begin() + start[static_cast<std::size_t>(v)], e = incident.begin() + start[static_cast<std::size_t>(v) + 1];
+      const auto b = incident.begin() + start[static_cast<std::size_t>(v)],
+                 e = incident.begin() + start[static_cast<std::size_t>(v) + 1];
       const bool own = std::find(b, e, h.face) != e;
       if (!own && travelled + h.t > skip) return true;
       travelled += h.t + skip;
@@ -207,7 +223,8 @@ NczResult NczCage::transfer(const Mesh& target, const NczOptions& o) const {
   std::vector<int> comp;
   if (o.face_segments.empty()) vertex_components(target, comp);
   for (Eigen::Index f = 0; f < nf; ++f) {
-    const int label = o.face_segments.empty() ? comp[static_cast<std::size_t>(target.F(f, 0))] : o.face_segments[static_cast<std::size_t>(f)];
+    const int label = o.face_segments.empty() ? comp[static_cast<std::size_t>(target.F(f, 0))]
+                                              : o.face_segments[static_cast<std::size_t>(f)];
     auto [it, fresh] = slot.try_emplace(label, static_cast<int>(r.segments.size()));
     if (fresh) r.segments.push_back({label});
     seg_of_face[static_cast<std::size_t>(f)] = it->second;
@@ -248,7 +265,8 @@ Eigen::MatrixX2d NczCage::naive(const Mesh& target) const {
   return uv;
 }
 
-TexturedMesh textured_target(const Mesh& target, const Eigen::MatrixX2d& uv, const std::vector<char>& valid, const TexturedMesh* own) {
+TexturedMesh textured_target(const Mesh& target, const Eigen::MatrixX2d& uv, const std::vector<char>& valid,
+                             const TexturedMesh* own) {
   if (uv.rows() != target.V.rows() || static_cast<Eigen::Index>(valid.size()) != target.V.rows())
     throw InvalidInput("textured_target: one UV and one flag per target vertex are needed");
   const bool has_own = own && own->fuv.rows() == target.F.rows() && own->mesh.V.rows() == target.V.rows();
@@ -273,7 +291,8 @@ TexturedMesh textured_target(const Mesh& target, const Eigen::MatrixX2d& uv, con
     for (int k = 0; k < 3; ++k) {
       const int v = target.F(f, k);
       if (valid[static_cast<std::size_t>(v)]) {
-        const int su = static_cast<int>(std::lround(uv(ref, 0) - uv(v, 0))), sv = static_cast<int>(std::lround(uv(ref, 1) - uv(v, 1)));
+        const int su = static_cast<int>(std::lround(uv(ref, 0) - uv(v, 0))),
+                  sv = static_cast<int>(std::lround(uv(ref, 1) - uv(v, 1)));
         t.fuv(f, k) = row_of(v, su, sv);
       } else {
         t.fuv(f, k) = -1;

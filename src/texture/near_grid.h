@@ -7,7 +7,6 @@
 // answer through the MeshIndex instead. Built once per cage (in parallel).
 #include <sd/core/mesh/geometry.h>
 #include <sd/core/mesh/spatial.h>
-
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
@@ -63,8 +62,8 @@ class NearGrid {
               near.clear();
               index.faces_near(c, reach, near);
               for (const int f : near)
-                if (std::sqrt(point_triangle_distance_sq(c, mesh.V.row(mesh.F(f, 0)), mesh.V.row(mesh.F(f, 1)), mesh.V.row(mesh.F(f, 2)))) <=
-                    reach * (1 + 1e-12) + 1e-12) {
+                if (std::sqrt(point_triangle_distance_sq(c, mesh.V.row(mesh.F(f, 0)), mesh.V.row(mesh.F(f, 1)),
+                                                         mesh.V.row(mesh.F(f, 2)))) <= reach * (1 + 1e-12) + 1e-12) {
                   out.push_back(f);
                   if (out.size() > kMaxCandidates) break;
                 }
@@ -91,7 +90,8 @@ class NearGrid {
     MeshIndex::Closest best;
     for (int i = b; i < e; ++i) {
       const int f = faces_[static_cast<std::size_t>(i)];
-      const Eigen::Vector3d q = closest_point_on_triangle(p, mesh_.V.row(mesh_.F(f, 0)), mesh_.V.row(mesh_.F(f, 1)), mesh_.V.row(mesh_.F(f, 2)));
+      const Eigen::Vector3d q = closest_point_on_triangle(p, mesh_.V.row(mesh_.F(f, 0)), mesh_.V.row(mesh_.F(f, 1)),
+                                                          mesh_.V.row(mesh_.F(f, 2)));
       const double d = (q - p).norm();
       if (d < best.distance) best = {q, f, d};
     }
@@ -100,7 +100,8 @@ class NearGrid {
 
  private:
   Eigen::Vector3d centre(std::size_t i) const {
-    const int x = static_cast<int>(i % n_[0]), y = static_cast<int>((i / n_[0]) % n_[1]), z = static_cast<int>(i / (static_cast<std::size_t>(n_[0]) * n_[1]));
+    const int x = static_cast<int>(i % n_[0]), y = static_cast<int>((i / n_[0]) % n_[1]),
+              z = static_cast<int>(i / (static_cast<std::size_t>(n_[0]) * n_[1]));
     return lo_ + cell_ * Eigen::Vector3d(x + 0.5, y + 0.5, z + 0.5);
   }
 

@@ -30,9 +30,12 @@ std::string rest_of(const std::string& line, std::size_t from) {
 long resolve(const fs::path& path, long line, const char* b, const char* e, long count, const char* what) {
   long idx = 0;
   const auto r = std::from_chars(b, e, idx);
-  if (r.ec != std::errc() || r.ptr != e || idx == 0) fail(path, line, std::string("malformed ") + what + " index in a face");
+  if (r.ec != std::errc() || r.ptr != e || idx == 0)
+    fail(path, line, std::string("malformed ") + what + " index in a face");
   const long z = idx > 0 ? idx - 1 : count + idx;
-  if (z < 0 || z >= count) fail(path, line, std::string("face references ") + what + " " + std::to_string(idx) + " of " + std::to_string(count));
+  if (z < 0 || z >= count)
+    fail(path, line,
+         std::string("face references ") + what + " " + std::to_string(idx) + " of " + std::to_string(count));
   return z;
 }
 
@@ -42,7 +45,8 @@ void read_mtl(TexturedMesh& m) {
   std::string line, current;
   while (std::getline(in, line)) {
     const std::string t = rest_of(line, 0);
-    if (t.rfind("newmtl", 0) == 0) current = rest_of(t, 6);
+    if (t.rfind("newmtl", 0) == 0)
+      current = rest_of(t, 6);
     else if (t.rfind("map_Kd", 0) == 0 && (m.material.empty() || current == m.material) && m.texture.empty()) {
       // Options (-s, -o, …) before the file name are not supported: the last token is the file.
       std::string file = rest_of(t, 6);
@@ -73,7 +77,8 @@ TexturedMesh read_textured_obj(const fs::path& path) {
     if (line[0] == 'v' && (line[1] == ' ' || line[1] == '\t')) {
       double x, y, z;
       if (std::sscanf(line.c_str() + 2, "%lf %lf %lf", &x, &y, &z) != 3) fail(path, lineno, "malformed vertex");
-      if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(z)) fail(path, lineno, "non-finite vertex coordinates");
+      if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(z))
+        fail(path, lineno, "non-finite vertex coordinates");
       vs.insert(vs.end(), {x, y, z});
     } else if (line[0] == 'v' && line[1] == 't' && line.size() > 2 && (line[2] == ' ' || line[2] == '\t')) {
       double u, v = 0;
@@ -116,7 +121,8 @@ TexturedMesh read_textured_obj(const fs::path& path) {
   m.uv.resize(static_cast<Eigen::Index>(uvs.size() / 2), 2);
   for (Eigen::Index i = 0; i < m.uv.rows(); ++i) m.uv.row(i) << uvs[2 * i], uvs[2 * i + 1];
   m.fuv.resize(m.mesh.F.rows(), 3);
-  for (Eigen::Index i = 0; i < m.fuv.rows(); ++i) m.fuv.row(i) << corners[3 * i], corners[3 * i + 1], corners[3 * i + 2];
+  for (Eigen::Index i = 0; i < m.fuv.rows(); ++i)
+    m.fuv.row(i) << corners[3 * i], corners[3 * i + 1], corners[3 * i + 2];
   if (!m.mtl.empty()) read_mtl(m);
   return m;
 }
@@ -125,7 +131,8 @@ void write_textured_obj(const fs::path& path, const TexturedMesh& m, const fs::p
   if (m.fuv.rows() != m.mesh.F.rows()) throw InvalidInput(path.string() + ": texture corners do not match the faces");
   for (Eigen::Index f = 0; f < m.fuv.rows(); ++f)
     for (int k = 0; k < 3; ++k)
-      if (m.fuv(f, k) >= m.uv.rows()) throw InvalidInput(path.string() + ": face " + std::to_string(f) + " references a missing texture coordinate");
+      if (m.fuv(f, k) >= m.uv.rows())
+        throw InvalidInput(path.string() + ": face " + std::to_string(f) + " references a missing texture coordinate");
   if (!m.mesh.V.allFinite() || !m.uv.allFinite()) throw InvalidInput(path.string() + ": non-finite coordinates");
   fs::path mtl_path = path;
   mtl_path.replace_extension(".mtl");
@@ -135,13 +142,15 @@ void write_textured_obj(const fs::path& path, const TexturedMesh& m, const fs::p
     const fs::path dir = fs::absolute(path).parent_path();
     fs::path rel = fs::relative(fs::absolute(texture), dir, ec);
     if (ec || rel.empty()) rel = fs::absolute(texture);
-    write_file_atomic(mtl_path, "# written by splatdeform\nnewmtl " + material + "\nKd 1 1 1\nmap_Kd " + rel.generic_string() + "\n");
+    write_file_atomic(
+        mtl_path, "# written by splatdeform\nnewmtl " + material + "\nKd 1 1 1\nmap_Kd " + rel.generic_string() + "\n");
   }
   std::ostringstream o;
   o.precision(17);
   o << "# written by splatdeform\n";
   if (!texture.empty()) o << "mtllib " << mtl_path.filename().string() << "\nusemtl " << material << "\n";
-  for (Eigen::Index i = 0; i < m.mesh.V.rows(); ++i) o << "v " << m.mesh.V(i, 0) << " " << m.mesh.V(i, 1) << " " << m.mesh.V(i, 2) << "\n";
+  for (Eigen::Index i = 0; i < m.mesh.V.rows(); ++i)
+    o << "v " << m.mesh.V(i, 0) << " " << m.mesh.V(i, 1) << " " << m.mesh.V(i, 2) << "\n";
   for (Eigen::Index i = 0; i < m.uv.rows(); ++i) o << "vt " << m.uv(i, 0) << " " << m.uv(i, 1) << "\n";
   for (Eigen::Index f = 0; f < m.mesh.F.rows(); ++f) {
     o << "f";

@@ -1,11 +1,10 @@
-#include <catch2/catch.hpp>
-
-#include <csignal>
+#include <sd/core/error.h>
+#include <sd/core/file.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include <sd/core/error.h>
-#include <sd/core/file.h>
+#include <catch2/catch.hpp>
+#include <csignal>
 
 #include "fixtures.h"
 
@@ -27,7 +26,7 @@ TEST_CASE("AtomicFile writes on commit and leaves nothing otherwise", "[core][io
     f.stream() << "partial";
     // destroyed without commit, as when a writer throws
   }
-  CHECK(test::read_bytes(target) == "hello");  // the old file is intact
+  CHECK(test::read_bytes(target) == "hello");                         // the old file is intact
   CHECK(std::distance(fs::directory_iterator(dir.path()), {}) == 1);  // no temporary left
 }
 
@@ -38,7 +37,8 @@ TEST_CASE("write_file_atomic creates directories; read_text_file reports missing
   CHECK_THROWS_AS(read_text_file(dir / "nope.txt"), IoError);
 }
 
-TEST_CASE("SIGTERM and SIGINT remove the temporary files being written; a later run sweeps a dead process's", "[core][file][signal]") {
+TEST_CASE("SIGTERM and SIGINT remove the temporary files being written; a later run sweeps a dead process's",
+          "[core][file][signal]") {
   test::TempDir d;
   auto temporaries = [&] {
     std::size_t n = 0;

@@ -1,7 +1,3 @@
-#include <catch2/catch.hpp>
-
-#include <Eigen/Geometry>
-
 #include <sd/core/cage/build.h>
 #include <sd/core/cage/proxy.h>
 #include <sd/core/cage/region.h>
@@ -17,9 +13,11 @@
 #include <sd/core/mesh/spatial.h>
 #include <sd/core/mesh/winding.h>
 
-#include "fixtures.h"
-
+#include <Eigen/Geometry>
+#include <catch2/catch.hpp>
 #include <map>
+
+#include "fixtures.h"
 
 using namespace sd;
 namespace fs = std::filesystem;
@@ -83,10 +81,12 @@ TEST_CASE("cages of procedural shapes: sphere, torus, thin plate", "[core][cage]
   const Shape shapes[] = {
       {"sphere", [](const Eigen::Vector3d& p) { return p.norm() - 0.8; }, 60},
       {"torus", [](const Eigen::Vector3d& p) { return std::hypot(std::hypot(p.x(), p.z()) - 0.6, p.y()) - 0.22; }, 80},
-      {"plate", [](const Eigen::Vector3d& p) {
+      {"plate",
+       [](const Eigen::Vector3d& p) {
          const Eigen::Vector3d q = p.cwiseAbs() - Eigen::Vector3d(0.8, 0.06, 0.6);
          return q.cwiseMax(0.0).norm() + std::min(q.maxCoeff(), 0.0) - 0.02;
-       }, 50},
+       },
+       50},
   };
   for (const Shape& s : shapes) {
     const Mesh m = implicit(s.f, 0.05);
@@ -205,7 +205,8 @@ TEST_CASE("cages of the shared closed meshes meet every guarantee at 300 vertice
 TEST_CASE("tightening never sweeps over input, even a separate small component", "[core][cage]") {
   // Input: a sphere, plus a tiny tetrahedron between the sphere and one vertex of a loose cage.
   Mesh m = implicit([](const Eigen::Vector3d& p) { return p.norm() - 0.5; }, 0.08);
-  Mesh cage = implicit([](const Eigen::Vector3d& p) { return p.cwiseAbs().sum() - 1.6; }, 0.4, 2.0);  // a coarse octahedron
+  Mesh cage =
+      implicit([](const Eigen::Vector3d& p) { return p.cwiseAbs().sum() - 1.6; }, 0.4, 2.0);  // a coarse octahedron
   REQUIRE(check_mesh(cage).is_closed_outward_manifold());
   Eigen::Index far = 0;
   cage.V.rowwise().norm().maxCoeff(&far);
@@ -272,7 +273,8 @@ double mean_vertex_distance(const Mesh& cage, const Mesh& m) {
   for (Eigen::Index v = 0; v < cage.V.rows(); ++v) {
     double best = INFINITY;
     for (Eigen::Index f = 0; f < m.F.rows(); ++f)
-      best = std::min(best, point_triangle_distance_sq(cage.V.row(v), m.V.row(m.F(f, 0)), m.V.row(m.F(f, 1)), m.V.row(m.F(f, 2))));
+      best = std::min(
+          best, point_triangle_distance_sq(cage.V.row(v), m.V.row(m.F(f, 0)), m.V.row(m.F(f, 1)), m.V.row(m.F(f, 2))));
     sum += std::sqrt(best);
   }
   return sum / cage.V.rows();
@@ -296,7 +298,8 @@ TEST_CASE("the reach-ordered tail brings coarse cages closer to the input than t
       auto farthest = [&](const Mesh& cage) {
         double worst = 0;
         for (Eigen::Index f = 0; f < cage.F.rows(); ++f) {
-          const Eigen::Vector3d a = cage.V.row(cage.F(f, 0)), b = cage.V.row(cage.F(f, 1)), c = cage.V.row(cage.F(f, 2));
+          const Eigen::Vector3d a = cage.V.row(cage.F(f, 0)), b = cage.V.row(cage.F(f, 1)),
+                                c = cage.V.row(cage.F(f, 2));
           for (int i = 0; i <= 8; ++i)
             for (int j = 0; i + j <= 8; ++j)
               worst = std::max(worst, index.closest_point(a + (i / 8.0) * (b - a) + (j / 8.0) * (c - a)).distance);
@@ -327,7 +330,8 @@ TEST_CASE("the reach-ordered tail brings coarse cages closer to the input than t
   CHECK(tail < 0.9 * paper);
 }
 
-TEST_CASE("S_n avoids almost-opposite face pairs and S_c hugs the shape, as the paper describes", "[core][cage][real]") {
+TEST_CASE("S_n avoids almost-opposite face pairs and S_c hugs the shape, as the paper describes",
+          "[core][cage][real]") {
   const fs::path dir = test::shared_data() / "meshes";
   if (!fs::exists(dir)) {
     WARN("skipped: " << dir << " not found");
@@ -361,7 +365,8 @@ TEST_CASE("S_n avoids almost-opposite face pairs and S_c hugs the shape, as the 
     }
   }
   INFO("opposite pairs without/with S_n: " << opposite_without << " / " << opposite_with
-       << "; mean distance without/with S_c: " << dist_without << " / " << dist_with);
+                                           << "; mean distance without/with S_c: " << dist_without << " / "
+                                           << dist_with);
   CHECK(opposite_with < 0.7 * opposite_without);
   CHECK(dist_with < dist_without);
 }
@@ -369,10 +374,10 @@ TEST_CASE("S_n avoids almost-opposite face pairs and S_c hugs the shape, as the 
 TEST_CASE("exact predicates for triangles sharing a vertex or an edge", "[core][cage]") {
   // Shared vertex at the origin first in both.
   const double t1[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
-  const double apart[9] = {0, 0, 0, -1, 0, 0, 0, -1, 0};        // coplanar, opposite sector
-  const double overlap[9] = {0, 0, 0, 1, 1, 0, 2, 0.5, 0};       // coplanar, sector overlaps
-  const double above[9] = {0, 0, 0, 1, 0, 1, 0, 1, 1};           // tilted up: touches only at s
-  const double through[9] = {0, 0, 0, 0.5, 0.5, -1, 0.5, 0.5, 1}; // crosses t1's interior
+  const double apart[9] = {0, 0, 0, -1, 0, 0, 0, -1, 0};           // coplanar, opposite sector
+  const double overlap[9] = {0, 0, 0, 1, 1, 0, 2, 0.5, 0};         // coplanar, sector overlaps
+  const double above[9] = {0, 0, 0, 1, 0, 1, 0, 1, 1};             // tilted up: touches only at s
+  const double through[9] = {0, 0, 0, 0.5, 0.5, -1, 0.5, 0.5, 1};  // crosses t1's interior
   CHECK_FALSE(triangles_meet_beyond_shared_vertex(t1, apart));
   CHECK(triangles_meet_beyond_shared_vertex(t1, overlap));
   CHECK_FALSE(triangles_meet_beyond_shared_vertex(t1, above));
@@ -397,7 +402,8 @@ TEST_CASE("messy input through an offset proxy: open, several components", "[cor
   open.V = s.V;
   open.F.resize(static_cast<Eigen::Index>(keep.size()), 3);
   for (std::size_t k = 0; k < keep.size(); ++k) open.F.row(static_cast<Eigen::Index>(k)) = s.F.row(keep[k]);
-  const Mesh box = implicit([](const Eigen::Vector3d& p) { return (p - Eigen::Vector3d(0.95, 0, 0)).cwiseAbs().maxCoeff() - 0.1; }, 0.05);
+  const Mesh box = implicit(
+      [](const Eigen::Vector3d& p) { return (p - Eigen::Vector3d(0.95, 0, 0)).cwiseAbs().maxCoeff() - 0.1; }, 0.05);
   Mesh messy;
   messy.V.resize(open.V.rows() + box.V.rows(), 3);
   messy.V << open.V, box.V;
@@ -427,8 +433,8 @@ TEST_CASE("messy input through an offset proxy: open, several components", "[cor
 
 TEST_CASE("the proxy vertex budget grows the offset until the proxy has about that many vertices", "[core][cage]") {
   // A torus (tube radius 0.3 around a circle of radius 0.6): a proxy of a few thousand vertices at 1 %.
-  const Mesh torus = implicit(
-      [](const Eigen::Vector3d& p) { return std::hypot(std::hypot(p.x(), p.z()) - 0.6, p.y()) - 0.3; }, 0.05);
+  const Mesh torus =
+      implicit([](const Eigen::Vector3d& p) { return std::hypot(std::hypot(p.x(), p.z()) - 0.6, p.y()) - 0.3; }, 0.05);
   ProxyOptions po;
   po.closing = 0;
   po.max_vertices = 0;
@@ -465,11 +471,12 @@ TEST_CASE("the proxy vertex budget grows the offset until the proxy has about th
   CHECK(auto_proxy_budget(1000) == 40000);
 }
 
-TEST_CASE("the offset proxy's closing fills a narrow tunnel, so a coarse cage need not keep the handle", "[core][cage]") {
+TEST_CASE("the offset proxy's closing fills a narrow tunnel, so a coarse cage need not keep the handle",
+          "[core][cage]") {
   // A fat torus: tube radius 0.45 around a circle of radius 0.6, its hole 0.3 across (0.24 after
   // the proxy's offset of 1 % of the 3.1-unit diagonal).
-  const Mesh torus = implicit(
-      [](const Eigen::Vector3d& p) { return std::hypot(std::hypot(p.x(), p.z()) - 0.6, p.y()) - 0.45; }, 0.06);
+  const Mesh torus =
+      implicit([](const Eigen::Vector3d& p) { return std::hypot(std::hypot(p.x(), p.z()) - 0.6, p.y()) - 0.45; }, 0.06);
   auto euler = [](const Mesh& m) { return m.V.rows() - m.F.rows() * 3 / 2 + m.F.rows(); };
   REQUIRE(euler(torus) == 0);
   ProxyOptions po;

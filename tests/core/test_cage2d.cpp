@@ -1,14 +1,13 @@
 // 2D cages: polygon input, mask outlines, Theorem 1's broken lines, CSIR and the guarantees.
-#include <catch2/catch.hpp>
-
 #include <sd/core/error.h>
 #include <sd/core/image/image.h>
 #include <sd/core/polygon/cage2d.h>
 #include <sd/core/polygon/polygon.h>
 
-#include "fixtures.h"
-
+#include <catch2/catch.hpp>
 #include <cmath>
+
+#include "fixtures.h"
 
 using namespace sd;
 
@@ -37,8 +36,10 @@ Polygon2 comb(int teeth, double gap, double h) {
   std::vector<Eigen::Vector2d> v{{0, 0}, {teeth * 1.0, 0}};
   for (int k = teeth - 1; k >= 0; --k) {
     const double x0 = k, x1 = k + 1 - gap;
-    if (k < teeth - 1) v.emplace_back(x1, 1);
-    else v.emplace_back(x1 + gap, 1 + h);
+    if (k < teeth - 1)
+      v.emplace_back(x1, 1);
+    else
+      v.emplace_back(x1 + gap, 1 + h);
     v.emplace_back(x1, 1 + h);
     v.emplace_back(x0, 1 + h);
     if (k > 0) v.emplace_back(x0, 1);
@@ -56,7 +57,8 @@ bool inside_convex(const std::vector<Eigen::Vector2d>& poly, const Eigen::Vector
 
 TEST_CASE("polygons read from OBJ v/l and x y lists, made counter-clockwise", "[cage2d][io]") {
   test::TempDir d;
-  test::write_text(d / "p.obj", "# Blender\no Plane\nv 0 0 0\nv 0 1 0\nv 1 1 0\nv 1 0 0\nvn 0 0 1\ns off\nl 1 2 3 4 1\n");
+  test::write_text(d / "p.obj",
+                   "# Blender\no Plane\nv 0 0 0\nv 0 1 0\nv 1 1 0\nv 1 0 0\nvn 0 0 1\ns off\nl 1 2 3 4 1\n");
   const Polygon2 p = read_polygon(d / "p.obj");
   REQUIRE(p.size() == 4);
   CHECK(signed_area(p) == Approx(1.0));  // the file is clockwise; reading reverses it
@@ -76,7 +78,9 @@ TEST_CASE("polygons read from OBJ v/l and x y lists, made counter-clockwise", "[
   test::write_text(d / "line.txt", "0 0\n1 1\n2 2\n");
   CHECK_THROWS_WITH(read_polygon(d / "line.txt"), Catch::Contains("line.txt: the polygon has zero area"));
   // (The input the polygon_obj fuzzer found: its area's sign flipped when the loop was reversed.)
-  std::filesystem::copy_file(std::filesystem::path(SD_SOURCE_DIR) / "tests/fuzz/regressions/polygon_obj/huge-coordinate-orientation", d / "far.obj");
+  std::filesystem::copy_file(
+      std::filesystem::path(SD_SOURCE_DIR) / "tests/fuzz/regressions/polygon_obj/huge-coordinate-orientation",
+      d / "far.obj");
   CHECK_THROWS_WITH(read_polygon(d / "far.obj"), Catch::Contains("too far apart in magnitude"));
   test::write_text(d / "mesh.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
   CHECK_THROWS_WITH(read_polygon(d / "mesh.obj"), Catch::Contains("this is a mesh"));
@@ -154,7 +158,8 @@ TEST_CASE("Theorem 1: two broken lines from p_u to p_d inside Ω", "[cage2d][csi
       for (std::size_t k = 0; k + 1 < path.size(); ++k) {
         // No segment of R crosses ∂Ω: each midpoint is inside (winding number via the cage check).
         const Eigen::Vector2d mid = 0.5 * (path[k] + path[k + 1]);
-        Polygon2 dot = make({mid + Eigen::Vector2d(-1e-6, -1e-6), mid + Eigen::Vector2d(1e-6, -1e-6), mid + Eigen::Vector2d(0, 1e-6)});
+        Polygon2 dot = make(
+            {mid + Eigen::Vector2d(-1e-6, -1e-6), mid + Eigen::Vector2d(1e-6, -1e-6), mid + Eigen::Vector2d(0, 1e-6)});
         CHECK(verify_polygon_cage(region, dot).model_vertices_outside == 0);
       }
     }
@@ -230,7 +235,8 @@ TEST_CASE("polygon cage verification catches each broken guarantee", "[cage2d]")
   const Polygon2 big = make({{-1, -1}, {2, -1}, {2, 2}, {-1, 2}});
   CHECK(verify_polygon_cage(big, square).ok());
   CHECK(verify_polygon_cage(square, square).touches_model);
-  CHECK(verify_polygon_cage(make({{0.2, 0.2}, {0.8, 0.2}, {0.8, 0.8}, {0.2, 0.8}}), square).model_vertices_outside == 4);
+  CHECK(verify_polygon_cage(make({{0.2, 0.2}, {0.8, 0.2}, {0.8, 0.8}, {0.2, 0.8}}), square).model_vertices_outside ==
+        4);
   CHECK_FALSE(verify_polygon_cage(make({{-1, -1}, {2, 2}, {2, -1}, {-1, 2}}), square).simple);
   CHECK(verify_polygon_cage(make({{-1, -1}, {0.5, 0.5}, {2, -1}, {2, 2}, {-1, 2}}), square).touches_model);
   Cage2dOptions o;

@@ -1,6 +1,4 @@
 // Cage bindings: stored coordinates against direct evaluation, chunks, and the saved format's checks.
-#include <catch2/catch.hpp>
-
 #include <sd/core/coords/binding.h>
 #include <sd/core/coords/mean_value.h>
 #include <sd/core/error.h>
@@ -8,10 +6,11 @@
 #include <sd/core/mesh/implicit.h>
 #include <sd/core/rng.h>
 
-#include "fixtures.h"
-
+#include <catch2/catch.hpp>
 #include <filesystem>
 #include <fstream>
+
+#include "fixtures.h"
 
 using namespace sd;
 namespace fs = std::filesystem;
@@ -89,7 +88,8 @@ TEST_CASE("bindings are chunked to a memory limit and saved chunk by chunk", "[c
     BindingWriter w(file, key);
     for (std::size_t first = 0; first < 1000; first += chunk) {
       const std::size_t count = std::min<std::size_t>(chunk, 1000 - first);
-      w.append(CageBinding::bind(mvc, P.middleRows(static_cast<Eigen::Index>(first), static_cast<Eigen::Index>(count))));
+      w.append(
+          CageBinding::bind(mvc, P.middleRows(static_cast<Eigen::Index>(first), static_cast<Eigen::Index>(count))));
       CHECK(!fs::exists(file));  // nothing appears before commit
     }
     w.commit();
@@ -124,7 +124,8 @@ TEST_CASE("a saved binding refuses what it was not made for and damaged files", 
   const MvcEvaluator mvc(cage);
   const Eigen::MatrixX3d P = points(50, rng);
   const std::size_t nv = static_cast<std::size_t>(cage.V.rows());
-  const BindingKey key{50, nv, fingerprint(P.data(), sizeof(double) * static_cast<std::size_t>(P.size())), cage_fingerprint(cage)};
+  const BindingKey key{50, nv, fingerprint(P.data(), sizeof(double) * static_cast<std::size_t>(P.size())),
+                       cage_fingerprint(cage)};
   const fs::path dir = fs::temp_directory_path() / "sd_test_binding";
   fs::create_directories(dir);
   const fs::path file = dir / "scene.bind";
@@ -164,16 +165,19 @@ TEST_CASE("a saved binding refuses what it was not made for and damaged files", 
   bad = bytes;
   bad[40] = static_cast<char>(bad[40] ^ 1);
   write_file_atomic(dir / "header.bind", bad);
-  CHECK_THROWS_WITH(BindingReader(dir / "header.bind"), Catch::Contains("header.bind: corrupt binding cache: the header fails its checksum"));
+  CHECK_THROWS_WITH(BindingReader(dir / "header.bind"),
+                    Catch::Contains("header.bind: corrupt binding cache: the header fails its checksum"));
   bad = bytes;
   bad[64 + 1001] = static_cast<char>(bad[64 + 1001] ^ 4);
   write_file_atomic(dir / "data.bind", bad);
   BindingReader flipped(dir / "data.bind");  // the data is checked as it is read
-  CHECK_THROWS_WITH(flipped.read(0, 50), Catch::Contains("data.bind: corrupt binding cache: block 0 of 1 fails its checksum"));
+  CHECK_THROWS_WITH(flipped.read(0, 50),
+                    Catch::Contains("data.bind: corrupt binding cache: block 0 of 1 fails its checksum"));
   fs::remove_all(dir);
 }
 
-TEST_CASE("a binding cache larger than a checksum block is checked block by block as it is read", "[core][binding][errors]") {
+TEST_CASE("a binding cache larger than a checksum block is checked block by block as it is read",
+          "[core][binding][errors]") {
   Rng rng(9);
   const Mesh cage = test::sphere_cage(0.3);
   const MvcEvaluator mvc(cage);
@@ -188,7 +192,8 @@ TEST_CASE("a binding cache larger than a checksum block is checked block by bloc
     BindingWriter w(file, {n, nv, 0, 0});
     for (std::size_t first = 0; first < n; first += 777) {
       const std::size_t count = std::min<std::size_t>(777, n - first);
-      w.append(CageBinding::bind(mvc, P.middleRows(static_cast<Eigen::Index>(first), static_cast<Eigen::Index>(count))));
+      w.append(
+          CageBinding::bind(mvc, P.middleRows(static_cast<Eigen::Index>(first), static_cast<Eigen::Index>(count))));
     }
     w.commit();
   }

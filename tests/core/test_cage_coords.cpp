@@ -1,6 +1,4 @@
 // Mean value coordinates: partition of unity and linear precision everywhere, affine reproduction.
-#include <catch2/catch.hpp>
-
 #include <sd/core/cage/simplify.h>
 #include <sd/core/coords/check.h>
 #include <sd/core/coords/mean_value.h>
@@ -11,7 +9,7 @@
 #include <sd/core/rng.h>
 
 #include <Eigen/Geometry>
-
+#include <catch2/catch.hpp>
 #include <cmath>
 #include <vector>
 
@@ -26,10 +24,11 @@ struct Case {
 std::vector<Case> cages() {
   std::vector<Case> out;
   // A coarse sphere (convex) and a 64-vertex enveloping cage of a torus (non-convex, genus 1).
-  out.push_back({"sphere", mesh_implicit([](const Eigen::Vector3d& p) { return p.norm() - 0.8; }, Eigen::Vector3d::Constant(-1),
-                                         Eigen::Vector3d::Constant(1), 0.3)});
-  const Mesh torus = mesh_implicit([](const Eigen::Vector3d& p) { return std::hypot(std::hypot(p.x(), p.z()) - 0.6, p.y()) - 0.25; },
-                                   Eigen::Vector3d::Constant(-1), Eigen::Vector3d::Constant(1), 0.06);
+  out.push_back({"sphere", mesh_implicit([](const Eigen::Vector3d& p) { return p.norm() - 0.8; },
+                                         Eigen::Vector3d::Constant(-1), Eigen::Vector3d::Constant(1), 0.3)});
+  const Mesh torus =
+      mesh_implicit([](const Eigen::Vector3d& p) { return std::hypot(std::hypot(p.x(), p.z()) - 0.6, p.y()) - 0.25; },
+                    Eigen::Vector3d::Constant(-1), Eigen::Vector3d::Constant(1), 0.06);
   CageOptions o;
   o.target_vertices = 64;
   out.push_back({"torus cage", simplify_envelope(torus, o).cage});
@@ -75,7 +74,8 @@ TEST_CASE("mean value coordinates: partition of unity and linear precision every
     for (Eigen::Index f = 0; f < nf; ++f) {
       double a = rng.uniform(), b = rng.uniform();
       if (a + b > 1) a = 1 - a, b = 1 - b;
-      const Eigen::Vector3d v0 = c.cage.V.row(c.cage.F(f, 0)), v1 = c.cage.V.row(c.cage.F(f, 1)), v2 = c.cage.V.row(c.cage.F(f, 2));
+      const Eigen::Vector3d v0 = c.cage.V.row(c.cage.F(f, 0)), v1 = c.cage.V.row(c.cage.F(f, 1)),
+                            v2 = c.cage.V.row(c.cage.F(f, 2));
       const Eigen::Vector3d p = v0 + a * (v1 - v0) + b * (v2 - v0), n = N.row(f).transpose();
       on.row(f) = p.transpose();
       near_in.row(f) = (p - 1e-7 * scale * n).transpose();
@@ -158,7 +158,10 @@ TEST_CASE("exact mean value coordinate gradients match finite differences and re
     }
     for (int f = 0; f < 20; ++f) {
       const Eigen::Index face = static_cast<Eigen::Index>(rng.next() % static_cast<std::uint64_t>(c.cage.F.rows()));
-      const Eigen::Vector3d centre = (c.cage.V.row(c.cage.F(face, 0)) + c.cage.V.row(c.cage.F(face, 1)) + c.cage.V.row(c.cage.F(face, 2))).transpose() / 3;
+      const Eigen::Vector3d centre =
+          (c.cage.V.row(c.cage.F(face, 0)) + c.cage.V.row(c.cage.F(face, 1)) + c.cage.V.row(c.cage.F(face, 2)))
+              .transpose() /
+          3;
       pts.emplace_back(centre - 1e-3 * scale * N.row(face).transpose(), "just inside a face");
       pts.emplace_back(centre + 0.1 * scale * N.row(face).transpose(), "outside");
     }
@@ -203,7 +206,9 @@ TEST_CASE("the sign of the unnormalized coordinates' sum classifies inside and o
     std::vector<double> w(mvc.vertices());
     int in = 0, out = 0;
     for (int i = 0; i < 400; ++i) {
-      const Eigen::Vector3d p = lo - 0.3 * m + Eigen::Vector3d(rng.uniform() * 1.6 * m.x(), rng.uniform() * 1.6 * m.y(), rng.uniform() * 1.6 * m.z());
+      const Eigen::Vector3d p =
+          lo - 0.3 * m +
+          Eigen::Vector3d(rng.uniform() * 1.6 * m.x(), rng.uniform() * 1.6 * m.y(), rng.uniform() * 1.6 * m.z());
       const double wn = winding_number(c.cage, p);
       if (std::abs(wn - 0.5) < 0.05) continue;  // on the cage, up to rounding
       const double cls = mvc.evaluate(p, w.data(), nullptr, s, true);

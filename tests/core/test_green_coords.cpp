@@ -1,6 +1,4 @@
 // Green coordinates: linear reproduction, the integrals against quadrature, similarity edits.
-#include <catch2/catch.hpp>
-
 #include <sd/core/cage/simplify.h>
 #include <sd/core/coords/green.h>
 #include <sd/core/error.h>
@@ -9,7 +7,7 @@
 #include <sd/core/rng.h>
 
 #include <Eigen/Geometry>
-
+#include <catch2/catch.hpp>
 #include <cmath>
 #include <vector>
 
@@ -18,10 +16,11 @@ using namespace sd;
 namespace {
 std::vector<std::pair<const char*, Mesh>> cages() {
   std::vector<std::pair<const char*, Mesh>> out;
-  out.emplace_back("sphere", mesh_implicit([](const Eigen::Vector3d& p) { return p.norm() - 0.8; }, Eigen::Vector3d::Constant(-1),
-                                           Eigen::Vector3d::Constant(1), 0.3));
-  const Mesh torus = mesh_implicit([](const Eigen::Vector3d& p) { return std::hypot(std::hypot(p.x(), p.z()) - 0.6, p.y()) - 0.25; },
-                                   Eigen::Vector3d::Constant(-1), Eigen::Vector3d::Constant(1), 0.06);
+  out.emplace_back("sphere", mesh_implicit([](const Eigen::Vector3d& p) { return p.norm() - 0.8; },
+                                           Eigen::Vector3d::Constant(-1), Eigen::Vector3d::Constant(1), 0.3));
+  const Mesh torus =
+      mesh_implicit([](const Eigen::Vector3d& p) { return std::hypot(std::hypot(p.x(), p.z()) - 0.6, p.y()) - 0.25; },
+                    Eigen::Vector3d::Constant(-1), Eigen::Vector3d::Constant(1), 0.06);
   CageOptions o;
   o.target_vertices = 64;
   out.emplace_back("torus cage", simplify_envelope(torus, o).cage);
@@ -93,7 +92,8 @@ TEST_CASE("Green coordinates equal their defining integrals (quadrature)", "[cor
     qpsi(f) = sp * dA;
     qphi(cage.F(f, 0)) += s0 * dA, qphi(cage.F(f, 1)) += s1 * dA, qphi(cage.F(f, 2)) += s2 * dA;
   }
-  INFO("max |ψ − quadrature| " << (psi - qpsi).cwiseAbs().maxCoeff() << ", max |φ − quadrature| " << (phi - qphi).cwiseAbs().maxCoeff());
+  INFO("max |ψ − quadrature| " << (psi - qpsi).cwiseAbs().maxCoeff() << ", max |φ − quadrature| "
+                               << (phi - qphi).cwiseAbs().maxCoeff());
   CHECK((psi - qpsi).cwiseAbs().maxCoeff() < 1e-5 * psi.cwiseAbs().maxCoeff());
   CHECK((phi - qphi).cwiseAbs().maxCoeff() < 1e-5 * phi.cwiseAbs().maxCoeff());
 }

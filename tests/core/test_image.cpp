@@ -1,12 +1,11 @@
-#include <catch2/catch.hpp>
-
 #include <sd/core/error.h>
 #include <sd/core/image/image.h>
 
-#include "fixtures.h"
-
 #include <algorithm>
+#include <catch2/catch.hpp>
 #include <cmath>
+
+#include "fixtures.h"
 
 using namespace sd;
 
@@ -29,7 +28,8 @@ TEST_CASE("PNG and EXR round trips", "[core][image]") {
   REQUIRE(back.width == 19);
   REQUIRE(back.height == 7);
   REQUIRE(back.channels == 3);
-  for (std::size_t i = 0; i < img.data.size(); ++i) CHECK(back.data[i] * 255.0f == Approx(quantize_u8(img.data[i])).margin(1e-3));
+  for (std::size_t i = 0; i < img.data.size(); ++i)
+    CHECK(back.data[i] * 255.0f == Approx(quantize_u8(img.data[i])).margin(1e-3));
 
   Image smooth(40, 30, 3);
   for (int y = 0; y < 30; ++y)

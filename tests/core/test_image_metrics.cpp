@@ -1,10 +1,9 @@
 // PSNR and SSIM against direct evaluations of their definitions.
-#include <catch2/catch.hpp>
-
 #include <sd/core/error.h>
 #include <sd/core/image/metrics.h>
 #include <sd/core/rng.h>
 
+#include <catch2/catch.hpp>
 #include <cmath>
 
 using namespace sd;

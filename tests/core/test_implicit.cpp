@@ -1,5 +1,3 @@
-#include <catch2/catch.hpp>
-
 #include <sd/core/cage/verify.h>
 #include <sd/core/mesh/implicit.h>
 #include <sd/core/mesh/sampling.h>
@@ -7,8 +5,8 @@
 #include <sd/core/rng.h>
 
 #include <Eigen/Geometry>
-
 #include <algorithm>
+#include <catch2/catch.hpp>
 #include <cmath>
 #include <map>
 
@@ -48,7 +46,8 @@ TEST_CASE("marching tetrahedra meshes a sphere closed, manifold and outward", "[
   // No slivers: every edge is a reasonable fraction of the grid step.
   double shortest = 1e30;
   for (Eigen::Index f = 0; f < m.F.rows(); ++f)
-    for (int k = 0; k < 3; ++k) shortest = std::min(shortest, (m.V.row(m.F(f, k)) - m.V.row(m.F(f, (k + 1) % 3))).norm());
+    for (int k = 0; k < 3; ++k)
+      shortest = std::min(shortest, (m.V.row(m.F(f, k)) - m.V.row(m.F(f, (k + 1) % 3))).norm());
   CHECK(shortest > 0.02 * 0.05);
   // Euler characteristic of a sphere.
   CHECK(m.V.rows() - m.F.rows() * 3 / 2 + m.F.rows() == 2);
@@ -92,7 +91,8 @@ TEST_CASE("distance transform is the exact grid distance to the marked points", 
   std::vector<char> in(g.values.size(), 0);
   std::vector<Eigen::Vector3d> marked;
   for (int k = 0; k < 12; ++k) {
-    const long i = static_cast<long>(rng.uniform() * g.nx), j = static_cast<long>(rng.uniform() * g.ny), l = static_cast<long>(rng.uniform() * g.nz);
+    const long i = static_cast<long>(rng.uniform() * g.nx), j = static_cast<long>(rng.uniform() * g.ny),
+               l = static_cast<long>(rng.uniform() * g.nz);
     in[g.index(i, j, l)] = 1;
     marked.push_back(g.position(i, j, l));
   }
@@ -113,33 +113,37 @@ TEST_CASE("closing fills a gap narrower than twice the radius and keeps a wider 
   // Two slabs |x| in [0.1, 0.5] apart by 0.2 (narrow pair) and a third beyond a 0.8 gap.
   auto slabs = [](const Eigen::Vector3d& p) {
     const double yz = std::max(std::abs(p.y()), std::abs(p.z())) - 0.4;
-    const double left = std::max(yz, std::max(-0.5 - p.x(), p.x() + 0.1)), right = std::max(yz, std::max(p.x() - 0.5, 0.1 - p.x()));
+    const double left = std::max(yz, std::max(-0.5 - p.x(), p.x() + 0.1)),
+                 right = std::max(yz, std::max(p.x() - 0.5, 0.1 - p.x()));
     const double far = std::max(yz, std::max(1.3 - p.x(), p.x() - 1.7));
     return std::min({left, right, far});
   };
   GridSamples g = sample_grid(slabs, Eigen::Vector3d(-1.2, -1, -1), Eigen::Vector3d(2.4, 1, 1), 0.05);
   auto inside = [&](double x) {
-    const long i = std::lround((x - g.lo.x()) / g.step), j = std::lround(-g.lo.y() / g.step), k = std::lround(-g.lo.z() / g.step);
+    const long i = std::lround((x - g.lo.x()) / g.step), j = std::lround(-g.lo.y() / g.step),
+               k = std::lround(-g.lo.z() / g.step);
     return g.values[g.index(i, j, k)] < 0;
   };
   REQUIRE(!inside(0.0));
   REQUIRE(!inside(0.9));
   const std::size_t added = close_grid(g, 0.0, 0.2);
   CHECK(added > 0);
-  CHECK(inside(0.0));    // the 0.2 gap is filled
-  CHECK(!inside(0.9));   // the 0.8 gap stays
-  CHECK(inside(0.3));    // what was inside stays inside
+  CHECK(inside(0.0));   // the 0.2 gap is filled
+  CHECK(!inside(0.9));  // the 0.8 gap stays
+  CHECK(inside(0.3));   // what was inside stays inside
   CHECK(inside(1.5));
   CHECK(!inside(-0.7));  // no growth beyond the convex outside
 }
 
-TEST_CASE("a coarsened grid's level set encloses the fine one, which plain subsampling does not", "[implicit][coarsen]") {
+TEST_CASE("a coarsened grid's level set encloses the fine one, which plain subsampling does not",
+          "[implicit][coarsen]") {
   // Thin rods (radius 0.012, below every coarse step) and a blob, as a field that is not a
   // distance (scaled, anisotropic): the proof of enclosure must not lean on a Lipschitz bound.
   auto rods = [](const Eigen::Vector3d& p) {
     const double a = std::hypot(p.y() - 0.13, p.z() + 0.07) / 0.012 - 1;        // along x
     const double b = 3 * (std::hypot(p.x() + 0.21, p.z() - 0.11) / 0.012 - 1);  // along y
-    const double blob = 0.2 * ((p - Eigen::Vector3d(0.3, -0.2, 0.25)).cwiseQuotient(Eigen::Vector3d(0.2, 0.1, 0.15)).norm() - 1);
+    const double blob =
+        0.2 * ((p - Eigen::Vector3d(0.3, -0.2, 0.25)).cwiseQuotient(Eigen::Vector3d(0.2, 0.1, 0.15)).norm() - 1);
     const double box = std::max({std::abs(p.x()), std::abs(p.y()), std::abs(p.z())}) - 0.6;
     return std::max(std::min({a, b, blob}), box);
   };

@@ -4,9 +4,8 @@
 #include <sd/core/error.h>
 #include <sd/core/rng.h>
 
-#include <catch2/catch.hpp>
-
 #include <Eigen/Geometry>
+#include <catch2/catch.hpp>
 
 using namespace sd;
 
@@ -91,7 +90,8 @@ TEST_CASE("trilinear lattices are continuous and local; Bernstein ones move ever
   // Across the cell face u_x = 1 the two cells agree.
   const double face_x = L.lo.x() + (L.hi.x() - L.lo.x()) / 3.0;
   for (double yz : {0.2, 0.5, 0.8}) {
-    const Eigen::Vector3d a(face_x - 1e-12, L.lo.y() + yz * 1.5, L.lo.z() + yz), b(face_x + 1e-12, L.lo.y() + yz * 1.5, L.lo.z() + yz);
+    const Eigen::Vector3d a(face_x - 1e-12, L.lo.y() + yz * 1.5, L.lo.z() + yz),
+        b(face_x + 1e-12, L.lo.y() + yz * 1.5, L.lo.z() + yz);
     Eigen::Vector3d ya, yb;
     Eigen::Matrix3d J;
     lattice_map(L, P, LatticeBasis::Trilinear, a, ya, J);
@@ -115,7 +115,8 @@ TEST_CASE("trilinear lattices are continuous and local; Bernstein ones move ever
 TEST_CASE("bad lattices are refused", "[core][lattice][errors]") {
   Lattice L = sample_lattice();
   L.n.x() = 1;
-  CHECK_THROWS_WITH(check_lattice(L, "--lattice"), Catch::Contains("--lattice: a lattice needs 2 to 256 nodes per axis, not 1"));
+  CHECK_THROWS_WITH(check_lattice(L, "--lattice"),
+                    Catch::Contains("--lattice: a lattice needs 2 to 256 nodes per axis, not 1"));
   L = sample_lattice();
   L.hi.y() = L.lo.y();
   CHECK_THROWS_WITH(check_lattice(L, "--lattice-box"), Catch::Contains("x0 < x1"));

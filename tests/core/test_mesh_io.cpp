@@ -1,11 +1,10 @@
-#include <catch2/catch.hpp>
-
-#include <limits>
-
 #include <sd/core/error.h>
 #include <sd/core/mesh/check.h>
 #include <sd/core/mesh/implicit.h>
 #include <sd/core/mesh/io.h>
+
+#include <catch2/catch.hpp>
+#include <limits>
 
 #include "fixtures.h"
 
@@ -31,16 +30,18 @@ TEST_CASE("mesh formats round trip", "[core][mesh]") {
 
 TEST_CASE("ASCII STL, ASCII PLY with extra properties, OFF with comments and polygons", "[core][mesh]") {
   test::TempDir d;
-  test::write_text(d / "t.stl",
-                   "solid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0\nendloop\nendfacet\n"
-                   "facet normal 0 0 1\nouter loop\nvertex 1 0 0\nvertex 1 1 0\nvertex 0 1 0\nendloop\nendfacet\nendsolid t\n");
+  test::write_text(
+      d / "t.stl",
+      "solid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0\nendloop\nendfacet\n"
+      "facet normal 0 0 1\nouter loop\nvertex 1 0 0\nvertex 1 1 0\nvertex 0 1 0\nendloop\nendfacet\nendsolid t\n");
   const Mesh t = read_mesh(d / "t.stl");
   CHECK(t.V.rows() == 4);
   CHECK(t.F.rows() == 2);
-  test::write_text(d / "p.ply",
-                   "ply\nformat ascii 1.0\ncomment x\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
-                   "property uchar red\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n"
-                   "0 0 0 255\n1 0 0 0\n1 1 0 0\n0 1 0 7\n4 0 1 2 3\n");
+  test::write_text(
+      d / "p.ply",
+      "ply\nformat ascii 1.0\ncomment x\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
+      "property uchar red\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n"
+      "0 0 0 255\n1 0 0 0\n1 1 0 0\n0 1 0 7\n4 0 1 2 3\n");
   const Mesh p = read_mesh(d / "p.ply");
   CHECK(p.V.rows() == 4);
   CHECK(p.F.rows() == 2);
@@ -54,23 +55,28 @@ TEST_CASE("ASCII STL, ASCII PLY with extra properties, OFF with comments and pol
 TEST_CASE("malformed mesh files give clear errors", "[core][mesh][errors]") {
   test::TempDir d;
   test::write_text(d / "a.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 5\n");
-  CHECK_THROWS_WITH(read_mesh(d / "a.off"), Catch::Contains("a.off") && Catch::Contains("face 0 references vertex 5 of 3"));
+  CHECK_THROWS_WITH(read_mesh(d / "a.off"),
+                    Catch::Contains("a.off") && Catch::Contains("face 0 references vertex 5 of 3"));
   test::write_text(d / "b.off", "OFF\n100000000 1 0\n0 0 0\n");
   CHECK_THROWS_WITH(read_mesh(d / "b.off"), Catch::Contains("more than the file holds"));
   test::write_text(d / "c.off", "OFF\n3 1 0\n0 0 0\n1 0\n");
   CHECK_THROWS_AS(read_mesh(d / "c.off"), InvalidInput);
   test::write_text(d / "d.stl", std::string(84, '\0') + "xx");
   CHECK_THROWS_AS(read_mesh(d / "d.stl"), InvalidInput);
-  test::write_text(d / "e.ply", "ply\nformat binary_little_endian 1.0\nelement vertex 1000000000\nproperty float x\n"
-                                "property float y\nproperty float z\nend_header\n");
+  test::write_text(d / "e.ply",
+                   "ply\nformat binary_little_endian 1.0\nelement vertex 1000000000\nproperty float x\n"
+                   "property float y\nproperty float z\nend_header\n");
   CHECK_THROWS_WITH(read_mesh(d / "e.ply"), Catch::Contains("more than the file holds"));
   // Face indices stored as floats: a fraction or a value beyond any integer is refused (found by
   // fuzzing: 1e253 went into a cast to long).
   for (const char* index : {"2.5", "1e253", "nan"}) {
     INFO(index);
-    test::write_text(d / "h.ply", std::string("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
-                                              "element face 1\nproperty list uchar double vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 ") +
-                                      index + "\n");
+    test::write_text(
+        d / "h.ply",
+        std::string(
+            "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+            "element face 1\nproperty list uchar double vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 ") +
+            index + "\n");
     CHECK_THROWS_WITH(read_mesh(d / "h.ply"), Catch::Contains("h.ply") && Catch::Contains("not a vertex index"));
   }
   test::write_text(d / "f.xyz", "1 2 3\n");
@@ -82,10 +88,13 @@ TEST_CASE("malformed mesh files give clear errors", "[core][mesh][errors]") {
 
 TEST_CASE("a cut-off ASCII STL and non-finite coordinates are refused, in every format", "[core][mesh][errors]") {
   test::TempDir d;
-  const std::string facet1 = "facet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0\nendloop\nendfacet\n";
-  const std::string facet2 = "facet normal 0 0 1\nouter loop\nvertex 1 0 0\nvertex 1 1 0\nvertex 0 1 0\nendloop\nendfacet\n";
+  const std::string facet1 =
+      "facet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0\nendloop\nendfacet\n";
+  const std::string facet2 =
+      "facet normal 0 0 1\nouter loop\nvertex 1 0 0\nvertex 1 1 0\nvertex 0 1 0\nendloop\nendfacet\n";
   // Cut mid-facet, cut between facets (no endsolid), and whole: only the whole file is read.
-  test::write_text(d / "mid.stl", "solid t\n" + facet1 + "facet normal 0 0 1\nouter loop\nvertex 1 0 0\nvertex 1 1 0\n");
+  test::write_text(d / "mid.stl",
+                   "solid t\n" + facet1 + "facet normal 0 0 1\nouter loop\nvertex 1 0 0\nvertex 1 1 0\n");
   CHECK_THROWS_WITH(read_mesh(d / "mid.stl"), Catch::Contains("mid.stl") && Catch::Contains("cut off inside facet 1"));
   test::write_text(d / "between.stl", "solid t\n" + facet1);
   CHECK_THROWS_WITH(read_mesh(d / "between.stl"), Catch::Contains("no 'endsolid'") && Catch::Contains("after facet 1"));
@@ -96,10 +105,14 @@ TEST_CASE("a cut-off ASCII STL and non-finite coordinates are refused, in every 
   CHECK_THROWS_WITH(read_mesh(d / "n.obj"), Catch::Contains("n.obj: non-finite vertex coordinates (vertex 2)"));
   test::write_text(d / "n.off", "OFF\n3 1 0\n0 0 0\ninf 0 0\n0 1 0\n3 0 1 2\n");
   CHECK_THROWS_WITH(read_mesh(d / "n.off"), Catch::Contains("n.off: non-finite vertex coordinates (vertex 1)"));
-  test::write_text(d / "n.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
-                                "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 -inf\n3 0 1 2\n");
+  test::write_text(
+      d / "n.ply",
+      "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+      "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 -inf\n3 0 1 2\n");
   CHECK_THROWS_WITH(read_mesh(d / "n.ply"), Catch::Contains("n.ply: non-finite vertex coordinates (vertex 2)"));
-  test::write_text(d / "n.stl", "solid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex nan 0 0\nvertex 0 1 0\nendloop\nendfacet\nendsolid\n");
+  test::write_text(d / "n.stl",
+                   "solid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex nan 0 0\nvertex 0 1 "
+                   "0\nendloop\nendfacet\nendsolid\n");
   CHECK_THROWS_WITH(read_mesh(d / "n.stl"), Catch::Contains("n.stl: non-finite vertex coordinates"));
   // Nor is such a mesh ever written.
   Mesh m;

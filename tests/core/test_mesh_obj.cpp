@@ -1,10 +1,9 @@
-#include <catch2/catch.hpp>
-
-#include <algorithm>
-
 #include <sd/core/error.h>
 #include <sd/core/mesh/io.h>
 #include <sd/core/mesh/mesh.h>
+
+#include <algorithm>
+#include <catch2/catch.hpp>
 
 #include "fixtures.h"
 

@@ -8,14 +8,12 @@
 #include <sd/core/texture/ncz_transfer.h>
 #include <sd/core/texture/textured_mesh.h>
 
-#include "fixtures.h"
-
-#include <catch2/catch.hpp>
-
 #include <Eigen/Geometry>
-
+#include <catch2/catch.hpp>
 #include <cmath>
 #include <map>
+
+#include "fixtures.h"
 
 using namespace sd;
 namespace fs = std::filesystem;
@@ -64,7 +62,8 @@ Mesh subdivide(const Mesh& m) {
   };
   std::vector<int> tris;
   for (Eigen::Index f = 0; f < m.F.rows(); ++f) {
-    const int a = m.F(f, 0), b = m.F(f, 1), c = m.F(f, 2), ab = midpoint(a, b), bc = midpoint(b, c), ca = midpoint(c, a);
+    const int a = m.F(f, 0), b = m.F(f, 1), c = m.F(f, 2), ab = midpoint(a, b), bc = midpoint(b, c),
+              ca = midpoint(c, a);
     tris.insert(tris.end(), {a, ab, ca, ab, b, bc, ca, bc, c, ab, bc, ca});
   }
   return mesh_from_lists(xyz, tris);
@@ -102,14 +101,16 @@ TEST_CASE("NCZ transfer: exact UVs where the target lies on the cage, an interna
     ++checked;
   }
   CHECK(checked > 250);
-  for (Eigen::Index v = surface.V.rows(); v < target.V.rows(); ++v) CHECK(r.reason[static_cast<std::size_t>(v)] != NczReason::Valid);
+  for (Eigen::Index v = surface.V.rows(); v < target.V.rows(); ++v)
+    CHECK(r.reason[static_cast<std::size_t>(v)] != NczReason::Valid);
   CHECK(r.count(NczReason::SelfHit) + r.count(NczReason::SegmentCulled) == static_cast<std::size_t>(inner.V.rows()));
   REQUIRE(r.segments.size() == 2);
   CHECK(r.segments[0].ratio == Approx(1.0));
   CHECK(r.segments[1].culled);
 }
 
-TEST_CASE("NCZ transfer on the generated character: internal parts, holes, culling, the accessory, exclusions", "[core][texture]") {
+TEST_CASE("NCZ transfer on the generated character: internal parts, holes, culling, the accessory, exclusions",
+          "[core][texture]") {
   const NczCharacter c = make_ncz_character();
   NczOptions keep;
   keep.cull_segments = false;
@@ -142,7 +143,8 @@ TEST_CASE("NCZ transfer on the generated character: internal parts, holes, culli
         ++head_checked;
       }
     }
-    if (part == CharacterPart::Accessory && std::abs(p.norm() - 0.985) < 1e-9 && angle_deg(p, c.accessory) < c.accessory_degrees - 2) {
+    if (part == CharacterPart::Accessory && std::abs(p.norm() - 0.985) < 1e-9 &&
+        angle_deg(p, c.accessory) < c.accessory_degrees - 2) {
       CHECK(why == NczReason::Valid);
       ++accessory_outer;
     }
@@ -151,7 +153,8 @@ TEST_CASE("NCZ transfer on the generated character: internal parts, holes, culli
   CHECK(behind_hole >= 5);
   CHECK(accessory_outer >= 20);
   // Every internal vertex is NCZ.
-  for (const CharacterPart p : {CharacterPart::Skull, CharacterPart::Eye, CharacterPart::Teeth, CharacterPart::Tongue, CharacterPart::MouthBag}) {
+  for (const CharacterPart p : {CharacterPart::Skull, CharacterPart::Eye, CharacterPart::Teeth, CharacterPart::Tongue,
+                                CharacterPart::MouthBag}) {
     INFO(character_part_name(p));
     CHECK(count[p] > 50);
     CHECK(valid_after[p] == 0);
@@ -160,7 +163,8 @@ TEST_CASE("NCZ transfer on the generated character: internal parts, holes, culli
   // segment culling removed them; the head and the accessory were kept.
   CHECK(valid_before[CharacterPart::Teeth] > 5);
   CHECK(valid_before[CharacterPart::MouthBag] > 5);
-  CHECK(r.count(NczReason::SegmentCulled) == static_cast<std::size_t>(valid_before[CharacterPart::Teeth] + valid_before[CharacterPart::MouthBag]));
+  CHECK(r.count(NczReason::SegmentCulled) ==
+        static_cast<std::size_t>(valid_before[CharacterPart::Teeth] + valid_before[CharacterPart::MouthBag]));
   for (const NczSegment& s : r.segments) CHECK(s.culled == (s.ratio < 0.5));
   CHECK(valid_after[CharacterPart::Head] == valid_before[CharacterPart::Head]);
   CHECK(valid_after[CharacterPart::Accessory] == valid_before[CharacterPart::Accessory]);
@@ -184,7 +188,8 @@ TEST_CASE("NCZ transfer on the generated character: internal parts, holes, culli
   ex.excluded_cage_faces.assign(static_cast<std::size_t>(c.cage.mesh.F.rows()), 0);
   for (Eigen::Index f = 0; f < c.cage.mesh.F.rows(); ++f) {
     const Eigen::Vector3d centre = (c.cage.mesh.V.row(c.cage.mesh.F(f, 0)) + c.cage.mesh.V.row(c.cage.mesh.F(f, 1)) +
-                                    c.cage.mesh.V.row(c.cage.mesh.F(f, 2))).transpose();
+                                    c.cage.mesh.V.row(c.cage.mesh.F(f, 2)))
+                                       .transpose();
     ex.excluded_cage_faces[static_cast<std::size_t>(f)] = angle_deg(centre, c.accessory) < 1.6 * c.accessory_degrees;
   }
   const NczResult e = transfer_texture_ncz(c.cage, c.target, ex);
@@ -196,7 +201,8 @@ TEST_CASE("NCZ transfer on the generated character: internal parts, holes, culli
   CHECK(acc_excluded >= 0.9 * valid_before[CharacterPart::Accessory]);
 }
 
-TEST_CASE("the naive baseline gives every vertex, internal parts included, the nearest cage point's UV", "[core][texture]") {
+TEST_CASE("the naive baseline gives every vertex, internal parts included, the nearest cage point's UV",
+          "[core][texture]") {
   const NczCharacter c = make_ncz_character();
   const Eigen::MatrixX2d naive = transfer_texture_naive(c.cage, c.target);
   const NczResult r = transfer_texture_ncz(c.cage, c.target);
@@ -221,18 +227,21 @@ TEST_CASE("the naive baseline gives every vertex, internal parts included, the n
       best = std::min(best, d);
       const double A = (b - a).cross(cc - a).norm();
       const double la = (b - q).cross(cc - q).norm() / A, lb = (cc - q).cross(a - q).norm() / A, lc = 1 - la - lb;
-      candidates.emplace_back(d, la * c.cage.uv.row(c.cage.fuv(f, 0)).transpose() + lb * c.cage.uv.row(c.cage.fuv(f, 1)).transpose() +
+      candidates.emplace_back(d, la * c.cage.uv.row(c.cage.fuv(f, 0)).transpose() +
+                                     lb * c.cage.uv.row(c.cage.fuv(f, 1)).transpose() +
                                      lc * c.cage.uv.row(c.cage.fuv(f, 2)).transpose());
     }
     bool found = false;
-    for (const auto& [d, uv] : candidates) found = found || (d <= best + 1e-9 && (naive.row(v).transpose() - uv).norm() < 1e-6);
+    for (const auto& [d, uv] : candidates)
+      found = found || (d <= best + 1e-9 && (naive.row(v).transpose() - uv).norm() < 1e-6);
     INFO("vertex " << v << " " << character_part_name(part) << " at " << p.transpose() << " naive uv " << naive.row(v));
     CHECK(found);
   }
   CHECK(internal > 200);
 }
 
-TEST_CASE("textured OBJ round trip, the target's own UVs kept at NCZ corners, and the preview renderer", "[core][texture]") {
+TEST_CASE("textured OBJ round trip, the target's own UVs kept at NCZ corners, and the preview renderer",
+          "[core][texture]") {
   test::TempDir d;
   const TexturedMesh cube = atlas_cube();
   write_image(d / "tex.png", character_texture(64));
@@ -245,8 +254,9 @@ TEST_CASE("textured OBJ round trip, the target's own UVs kept at NCZ corners, an
   CHECK(fs::equivalent(back.texture, d / "tex.png"));
   CHECK(back.material == "textured");
   // Quads with v/vt/vn corners, negative indices and a corner without UV.
-  test::write_text(d / "q.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nvn 0 0 1\n"
-                                "f 1/1/1 2/2/1 3/3/1 4/4/1\nf -4 -2 -1\nf 1/-4 2//1 3/3\n");
+  test::write_text(d / "q.obj",
+                   "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nvn 0 0 1\n"
+                   "f 1/1/1 2/2/1 3/3/1 4/4/1\nf -4 -2 -1\nf 1/-4 2//1 3/3\n");
   const TexturedMesh q = read_textured_obj(d / "q.obj");
   REQUIRE(q.mesh.F.rows() == 4);
   CHECK(q.fuv.row(1) == Eigen::RowVector3i(0, 2, 3));
@@ -254,7 +264,8 @@ TEST_CASE("textured OBJ round trip, the target's own UVs kept at NCZ corners, an
   CHECK(q.fuv.row(3) == Eigen::RowVector3i(0, -1, 2));
   CHECK(q.texture.empty());
   test::write_text(d / "bad.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nvt 0 0\nf 1/1 2/2 3/1\n");
-  CHECK_THROWS_WITH(read_textured_obj(d / "bad.obj"), Catch::Contains("bad.obj:5") && Catch::Contains("texture coordinate 2 of 1"));
+  CHECK_THROWS_WITH(read_textured_obj(d / "bad.obj"),
+                    Catch::Contains("bad.obj:5") && Catch::Contains("texture coordinate 2 of 1"));
 
   // textured_target: valid corners take the transferred UV, NCZ corners their own.
   Mesh tri = mesh_from_lists({0, 0, 0, 1, 0, 0, 0, 1, 0, 1, 1, 0}, {0, 1, 2, 1, 3, 2});
@@ -267,7 +278,7 @@ TEST_CASE("textured OBJ round trip, the target's own UVs kept at NCZ corners, an
   REQUIRE(out.face_textured(0));
   CHECK(out.uv.row(out.fuv(0, 0)) == Eigen::RowVector2d(0.9, 0.9));
   CHECK(out.uv.row(out.fuv(0, 1)) == Eigen::RowVector2d(0.2, 0.2));  // NCZ vertex 1 keeps its own
-  CHECK_FALSE(out.face_textured(1));  // vertex 1 has no own UV in face 1
+  CHECK_FALSE(out.face_textured(1));                                 // vertex 1 has no own UV in face 1
 
   // The preview: a textured cube seen from the front fills the middle with texture colours; the
   // same mesh with per-vertex colours shows those.

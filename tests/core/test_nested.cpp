@@ -1,17 +1,15 @@
 // Nested-cage edits (inner/outer cages): the forward map, its inverse by Newton, continuity
 // across both boundaries, discrete mode's vacated space, identity edits, and the errors.
-#include <catch2/catch.hpp>
-
 #include <sd/core/coords/nested.h>
 #include <sd/core/coords/rotation.h>
 #include <sd/core/error.h>
 #include <sd/core/rng.h>
 
-#include "fixtures.h"
-
 #include <Eigen/Geometry>
-
+#include <catch2/catch.hpp>
 #include <cmath>
+
+#include "fixtures.h"
 
 using namespace sd;
 
@@ -21,7 +19,8 @@ namespace {
 // enough for the continuous map to stay one-to-one (30° and 0.27 fold the shell next to the
 // sphere, det J < 0: mean value coordinates interpolate the shear over a thin layer).
 struct Setup {
-  Mesh inner = test::sphere_cage(0.3), outer = box_mesh(Eigen::Vector3d::Constant(-1.5), Eigen::Vector3d::Constant(1.5));
+  Mesh inner = test::sphere_cage(0.3),
+       outer = box_mesh(Eigen::Vector3d::Constant(-1.5), Eigen::Vector3d::Constant(1.5));
   Eigen::MatrixX3d target;
   Setup() {
     inner.V *= 0.5;
@@ -34,14 +33,16 @@ Eigen::Vector3d random_point(Rng& rng, double half) {
 }
 }  // namespace
 
-TEST_CASE("nested cages: f(g(y)) = y and g(f(x)) = x, continuous and discrete, mean value and Green", "[core][coords][nested]") {
+TEST_CASE("nested cages: f(g(y)) = y and g(f(x)) = x, continuous and discrete, mean value and Green",
+          "[core][coords][nested]") {
   const Setup s;
   const NestedMode mode = GENERATE(NestedMode::Continuous, NestedMode::Discrete);
   const Coords coords = GENERATE(Coords::Mvc, Coords::Green);
   NestedCageOptions o;
   o.mode = mode, o.coords = coords;
   const NestedCageMap map(s.inner, s.target, s.outer, o);
-  INFO((mode == NestedMode::Continuous ? "continuous" : "discrete") << ", " << (coords == Coords::Mvc ? "mvc" : "green"));
+  INFO((mode == NestedMode::Continuous ? "continuous" : "discrete")
+       << ", " << (coords == Coords::Mvc ? "mvc" : "green"));
   const double tol = 1e-6 * map.scale();
   Rng rng(5);
   int regions[3] = {0, 0, 0}, vacated = 0, moved = 0, gaps = 0;
@@ -60,9 +61,11 @@ TEST_CASE("nested cages: f(g(y)) = y and g(f(x)) = x, continuous and discrete, m
                              std::abs((y - Eigen::Vector3d(0.15, 0.05, -0.03)).norm() - 0.5) < 0.15;
     if (green_layer && (back.x - x).norm() >= tol) {
       ++gaps;  // covered twice there (see below)
-    } else if (mode == NestedMode::Continuous || r == NestedCageMap::Region::Inner || back.region != NestedCageMap::Region::Inner) {
-      INFO("x " << x.transpose() << " in region " << static_cast<int>(r) << ", f(x) " << y.transpose() << ": back " << back.x.transpose()
-                 << " from region " << static_cast<int>(back.region) << " after " << back.iterations << " iterations");
+    } else if (mode == NestedMode::Continuous || r == NestedCageMap::Region::Inner ||
+               back.region != NestedCageMap::Region::Inner) {
+      INFO("x " << x.transpose() << " in region " << static_cast<int>(r) << ", f(x) " << y.transpose() << ": back "
+                << back.x.transpose() << " from region " << static_cast<int>(back.region) << " after "
+                << back.iterations << " iterations");
       REQUIRE(back.converged);
       REQUIRE((back.x - x).norm() < tol);
     }
@@ -74,8 +77,8 @@ TEST_CASE("nested cages: f(g(y)) = y and g(f(x)) = x, continuous and discrete, m
       CHECK(mode == NestedMode::Discrete);
       continue;
     }
-    INFO("y " << yy.transpose() << ": g(y) " << g.x.transpose() << " from region " << static_cast<int>(g.region) << " (in region "
-              << static_cast<int>(map.region(g.x)) << ") after " << g.iterations << " iterations");
+    INFO("y " << yy.transpose() << ": g(y) " << g.x.transpose() << " from region " << static_cast<int>(g.region)
+              << " (in region " << static_cast<int>(map.region(g.x)) << ") after " << g.iterations << " iterations");
     if (!g.converged && mode == NestedMode::Continuous && coords == Coords::Green) {
       // Green coordinates do not interpolate on the cage: the inner and shell maps disagree on the
       // inner boundary, so a thin layer along the edited part has no preimage. Only there.
@@ -89,10 +92,13 @@ TEST_CASE("nested cages: f(g(y)) = y and g(f(x)) = x, continuous and discrete, m
     CHECK(g.iterations <= o.max_iterations);
     Eigen::Matrix3d Jf;
     REQUIRE((map.forward(g.x, &Jf) - yy).norm() < tol);
-    if (map.region(g.x) == g.region) CHECK((g.J - Jf).norm() < 1e-9 * (1 + Jf.norm()));  // the Jacobian handed back is f's at g(y)
+    if (map.region(g.x) == g.region)
+      CHECK((g.J - Jf).norm() < 1e-9 * (1 + Jf.norm()));  // the Jacobian handed back is f's at g(y)
   }
-  if (mode == NestedMode::Continuous && coords == Coords::Green) CHECK(gaps <= 30);  // of 600 round trips (14 measured)
-  else CHECK(gaps == 0);
+  if (mode == NestedMode::Continuous && coords == Coords::Green)
+    CHECK(gaps <= 30);  // of 600 round trips (14 measured)
+  else
+    CHECK(gaps == 0);
   CHECK(regions[0] > 10);  // outside
   CHECK(regions[2] > 12);  // inner
   if (mode == NestedMode::Continuous) CHECK(regions[1] > 30);
@@ -100,7 +106,8 @@ TEST_CASE("nested cages: f(g(y)) = y and g(f(x)) = x, continuous and discrete, m
   if (mode == NestedMode::Discrete) CHECK(vacated > 3);
 }
 
-TEST_CASE("nested cages: the continuous map is continuous across the inner and the outer boundary", "[core][coords][nested]") {
+TEST_CASE("nested cages: the continuous map is continuous across the inner and the outer boundary",
+          "[core][coords][nested]") {
   const Setup s;
   const NestedCageMap map(s.inner, s.target, s.outer, {});
   Rng rng(6);
@@ -108,7 +115,8 @@ TEST_CASE("nested cages: the continuous map is continuous across the inner and t
     for (int k = 0; k < 60; ++k) {
       // A point on a random face, and two points 1e-7 apart straddling it along the normal.
       const Eigen::Index f = static_cast<Eigen::Index>(rng.next() % static_cast<std::uint64_t>(cage->F.rows()));
-      const Eigen::Vector3d a = cage->V.row(cage->F(f, 0)), b = cage->V.row(cage->F(f, 1)), c = cage->V.row(cage->F(f, 2));
+      const Eigen::Vector3d a = cage->V.row(cage->F(f, 0)), b = cage->V.row(cage->F(f, 1)),
+                            c = cage->V.row(cage->F(f, 2));
       double u = rng.uniform(0.05, 0.9), v = rng.uniform(0.05, 0.9);
       if (u + v > 0.95) u = 0.95 - u * 0.5, v = 0.95 - u - 0.01;
       const Eigen::Vector3d p = a + u * (b - a) + v * (c - a), n = (b - a).cross(c - a).normalized();
@@ -143,7 +151,8 @@ TEST_CASE("nested cages: the Jacobian of f is its derivative", "[core][coords][n
   }
 }
 
-TEST_CASE("nested cages: an identity edit moves nothing, to the bit; discrete mode vacates what the part left", "[core][coords][nested]") {
+TEST_CASE("nested cages: an identity edit moves nothing, to the bit; discrete mode vacates what the part left",
+          "[core][coords][nested]") {
   const Setup s;
   for (const NestedMode mode : {NestedMode::Continuous, NestedMode::Discrete})
     for (const Coords coords : {Coords::Mvc, Coords::Green}) {
@@ -184,11 +193,13 @@ TEST_CASE("nested cages: the errors name the edit and the problem", "[core][coor
     return std::string("no error");
   };
   const Mesh small = box_mesh(Eigen::Vector3d::Constant(-0.3), Eigen::Vector3d::Constant(0.3));
-  CHECK_THAT(message(s.inner, s.target, small), Catch::Contains("edits[0].outer: outer cage does not strictly contain the inner cage ("));
+  CHECK_THAT(message(s.inner, s.target, small),
+             Catch::Contains("edits[0].outer: outer cage does not strictly contain the inner cage ("));
   CHECK_THAT(message(s.inner, s.target, small), Catch::Contains("vertices outside)"));
   // A box that cuts through the sphere without holding all of it... and one the edit leaves.
   Eigen::MatrixX3d far = s.inner.V.rowwise() + Eigen::RowVector3d(1.2, 0, 0);
-  CHECK_THAT(message(s.inner, far, s.outer), Catch::Contains("edits[0].target: outer cage does not strictly contain the edited inner cage"));
+  CHECK_THAT(message(s.inner, far, s.outer),
+             Catch::Contains("edits[0].target: outer cage does not strictly contain the edited inner cage"));
   o.mode = NestedMode::Discrete;  // fine there: only the part moves
   CHECK(message(s.inner, far, s.outer) == "no error");
   CHECK_THAT(message(s.inner, s.target.topRows(10), s.outer), Catch::Contains("edits[0].target has 10 vertices"));
@@ -207,7 +218,9 @@ TEST_CASE("nested cages: the precomputed inverse grid agrees with the exact inve
   INFO((mode == NestedMode::Continuous ? "continuous" : "discrete"));
   InverseGridOptions go;
   go.resolution = 40, go.tolerance = 1e-4;
-  go.needed = [](const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) { return lo.maxCoeff() < 0.9 && hi.minCoeff() > -0.9; };
+  go.needed = [](const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) {
+    return lo.maxCoeff() < 0.9 && hi.minCoeff() > -0.9;
+  };
   const NestedInverseGrid grid(map, go);
   const NestedInverseGrid::Stats& st = grid.stats();
   CHECK(st.nodes_unconverged == 0);
@@ -222,7 +235,8 @@ TEST_CASE("nested cages: the precomputed inverse grid agrees with the exact inve
     ++answers[static_cast<int>(l.answer)];
     if (l.answer == NestedInverseGrid::Answer::Exact) continue;
     const NestedCageMap::Inverse e = map.inverse(y);
-    INFO("y " << y.transpose() << ": answer " << static_cast<int>(l.answer) << ", grid " << l.x.transpose() << ", exact " << e.x.transpose());
+    INFO("y " << y.transpose() << ": answer " << static_cast<int>(l.answer) << ", grid " << l.x.transpose()
+              << ", exact " << e.x.transpose());
     switch (l.answer) {
       case NestedInverseGrid::Answer::Unmoved:
         CHECK(!e.vacated);
@@ -241,19 +255,22 @@ TEST_CASE("nested cages: the precomputed inverse grid agrees with the exact inve
         worst = std::max(worst, err);
         // Next to the cages the region comes from point tests: the exact inverse's agrees.
         if (l.answer == NestedInverseGrid::Answer::Solved) CHECK(map.region(l.x) == e.region);
-        const Eigen::AngleAxisd turn(Eigen::Matrix3d(l.Rt * polar_rotation(e.J)));  // Rᵀ·R: the identity when they agree
+        const Eigen::AngleAxisd turn(
+            Eigen::Matrix3d(l.Rt * polar_rotation(e.J)));  // Rᵀ·R: the identity when they agree
         worst_turn = std::max(worst_turn, std::abs(turn.angle()));
       }
     }
   }
   INFO("answers unmoved/vacated/interpolated/polished/solved/exact "
-       << answers[0] << "/" << answers[1] << "/" << answers[2] << "/" << answers[3] << "/" << answers[4] << "/" << answers[5]
-       << "; worst interpolated " << worst_interpolated << ", polished " << worst_polished << ", solved " << worst_solved
-       << " (× scale), turn " << worst_turn << " rad");
-  if (mode == NestedMode::Continuous) CHECK(answers[2] + answers[3] > 2000);  // most points near the part come from the grid
-  else CHECK(answers[2] > 100);  // (discrete: the part, a tenth of the points)
-  CHECK(answers[4] > 100);       // the points next to the cages
-  CHECK(answers[5] < 1000);      // the points outside the mask
+       << answers[0] << "/" << answers[1] << "/" << answers[2] << "/" << answers[3] << "/" << answers[4] << "/"
+       << answers[5] << "; worst interpolated " << worst_interpolated << ", polished " << worst_polished << ", solved "
+       << worst_solved << " (× scale), turn " << worst_turn << " rad");
+  if (mode == NestedMode::Continuous)
+    CHECK(answers[2] + answers[3] > 2000);  // most points near the part come from the grid
+  else
+    CHECK(answers[2] > 100);  // (discrete: the part, a tenth of the points)
+  CHECK(answers[4] > 100);    // the points next to the cages
+  CHECK(answers[5] < 1000);   // the points outside the mask
   CHECK(worst_interpolated < 2 * go.tolerance);
   CHECK(worst_polished < 0.1 * go.tolerance);
   CHECK(worst_solved < 0.5 * go.tolerance);
@@ -270,7 +287,10 @@ TEST_CASE("nested cages: the precomputed inverse grid agrees with the exact inve
   }
 }
 
-TEST_CASE("nested cages: a part turned about a pivot on its cage's end squeezes the shell there, and every sample still inverts", "[core][coords][nested]") {
+TEST_CASE(
+    "nested cages: a part turned about a pivot on its cage's end squeezes the shell there, and every sample still "
+    "inverts",
+    "[core][coords][nested]") {
   // A tail: a bar of a box with its end face at x = 0, turned 30° about the centre of that face
   // (a lift about its joint) inside a box twice its size; the shell next to the pivot is squeezed
   // to a few per cent of its volume. Newton on f alone stalls on the kink along the rest bar
@@ -285,7 +305,8 @@ TEST_CASE("nested cages: a part turned about a pivot on its cage's end squeezes 
   int worst_iterations = 0, squeezed = 0;
   double det_min = 1;
   for (int k = 0; k < 20000; ++k) {
-    const Eigen::Vector3d y(rng.uniform(-0.5, 0.5), rng.uniform(-0.5, 0.5), rng.uniform(-0.3, 0.3));  // around the pivot
+    const Eigen::Vector3d y(rng.uniform(-0.5, 0.5), rng.uniform(-0.5, 0.5),
+                            rng.uniform(-0.3, 0.3));  // around the pivot
     const NestedCageMap::Inverse g = map.inverse(y);
     INFO("y " << y.transpose() << " -> " << g.x.transpose());
     REQUIRE(g.converged);
@@ -296,11 +317,14 @@ TEST_CASE("nested cages: a part turned about a pivot on its cage's end squeezes 
     squeezed += J.determinant() < 0.2;
     worst_iterations = std::max(worst_iterations, g.iterations);
   }
-  INFO("det J down to " << det_min << ", " << squeezed << " samples below 0.2, at most " << worst_iterations << " iterations");
-  CHECK(squeezed >= 3);  // (6: det J down to 0.09; without the pieces' Newton, y = (−0.37, 0.45, 0.01) did not converge)
+  INFO("det J down to " << det_min << ", " << squeezed << " samples below 0.2, at most " << worst_iterations
+                        << " iterations");
+  CHECK(squeezed >=
+        3);  // (6: det J down to 0.09; without the pieces' Newton, y = (−0.37, 0.45, 0.01) did not converge)
 }
 
-TEST_CASE("nested cages: the edit's binding gives f and its Jacobian for any edited inner cage", "[core][coords][nested]") {
+TEST_CASE("nested cages: the edit's binding gives f and its Jacobian for any edited inner cage",
+          "[core][coords][nested]") {
   const Setup s;
   const NestedMode mode = GENERATE(NestedMode::Continuous, NestedMode::Discrete);
   INFO((mode == NestedMode::Continuous ? "continuous" : "discrete"));
@@ -328,7 +352,8 @@ TEST_CASE("nested cages: the edit's binding gives f and its Jacobian for any edi
       Eigen::Vector3d y;
       b.map(i, p, delta, y, &J);
       const NestedCageMap::Region r = map.region(p);
-      const bool moves = r == NestedCageMap::Region::Inner || (r == NestedCageMap::Region::Shell && mode == NestedMode::Continuous);
+      const bool moves =
+          r == NestedCageMap::Region::Inner || (r == NestedCageMap::Region::Shell && mode == NestedMode::Continuous);
       INFO("point " << i << " region " << static_cast<int>(r));
       REQUIRE(b.inside(i) == (moves ? 1.0f : 0.0f));
       if (!moves) {

@@ -1,16 +1,13 @@
 // The 3-variable QP solver against CGAL's exact QP solver (Gmpzf arithmetic) on random and
 // degenerate edge umbrellas, as the enveloping collapse produces them.
-#include <catch2/catch.hpp>
-
-#include <sd/core/cage/qp3.h>
-#include <sd/core/rng.h>
-
 #include <CGAL/Gmpzf.h>
 #include <CGAL/QP_functions.h>
 #include <CGAL/QP_models.h>
+#include <sd/core/cage/qp3.h>
+#include <sd/core/rng.h>
 
 #include <Eigen/Geometry>
-
+#include <catch2/catch.hpp>
 #include <vector>
 
 using namespace sd;
@@ -23,7 +20,8 @@ struct Exact {
   Eigen::Vector3d x;
 };
 
-Exact solve_cgal(const Eigen::Matrix3d& H, const Eigen::Vector3d& g, const Eigen::MatrixX3d& A, const Eigen::VectorXd& b) {
+Exact solve_cgal(const Eigen::Matrix3d& H, const Eigen::Vector3d& g, const Eigen::MatrixX3d& A,
+                 const Eigen::VectorXd& b) {
   CGAL::Quadratic_program<double> qp(CGAL::LARGER, false, 0, false, 0);  // free variables, Ax ≥ b
   for (int i = 0; i < A.rows(); ++i) {
     for (int j = 0; j < 3; ++j) qp.set_a(j, i, A(i, j));
@@ -76,7 +74,8 @@ Umbrella make_umbrella(Rng& rng, double bump, bool flat, double scale) {
   Eigen::Matrix4d Q = Eigen::Matrix4d::Zero();
   const Eigen::Vector3d shift(rng.normal(), rng.normal(), rng.normal());
   for (std::size_t f = 0; f < faces.size(); ++f) {
-    Eigen::Vector3d p0 = scale * (faces[f][0] + shift), p1 = scale * (faces[f][1] + shift), p2 = scale * (faces[f][2] + shift);
+    Eigen::Vector3d p0 = scale * (faces[f][0] + shift), p1 = scale * (faces[f][1] + shift),
+                    p2 = scale * (faces[f][2] + shift);
     Eigen::Vector3d nrm = (p1 - p0).cross(p2 - p0);
     if (nrm.z() < 0) nrm = -nrm;  // outward = +z side of the patch
     nrm.normalize();

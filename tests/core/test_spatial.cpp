@@ -1,5 +1,3 @@
-#include <catch2/catch.hpp>
-
 #include <sd/core/error.h>
 #include <sd/core/mesh/distances.h>
 #include <sd/core/mesh/geometry.h>
@@ -7,6 +5,8 @@
 #include <sd/core/mesh/spatial.h>
 #include <sd/core/mesh/winding.h>
 #include <sd/core/rng.h>
+
+#include <catch2/catch.hpp>
 
 #include "fixtures.h"
 
@@ -20,7 +20,8 @@ TEST_CASE("closest points agree with brute force", "[core][spatial]") {
     const Eigen::Vector3d p(rng.uniform(-2, 2), rng.uniform(-2, 2), rng.uniform(-2, 2));
     double best = INFINITY;
     for (Eigen::Index f = 0; f < m.F.rows(); ++f)
-      best = std::min(best, std::sqrt(point_triangle_distance_sq(p, m.V.row(m.F(f, 0)), m.V.row(m.F(f, 1)), m.V.row(m.F(f, 2)))));
+      best = std::min(
+          best, std::sqrt(point_triangle_distance_sq(p, m.V.row(m.F(f, 0)), m.V.row(m.F(f, 1)), m.V.row(m.F(f, 2)))));
     const MeshIndex::Closest c = idx.closest_point(p);
     CHECK(c.distance == Approx(best).margin(1e-12));
     CHECK((c.point - p).norm() == Approx(c.distance));
@@ -50,8 +51,9 @@ TEST_CASE("winding numbers of many points match the per-point sum, on and off th
   // Enough points for the grid path of winding_numbers: a closed torus (genus 1, so cells inside
   // the hole and inside the tube differ), and the same torus with faces removed (open: the
   // per-point sum everywhere).
-  const Mesh torus = mesh_implicit([](const Eigen::Vector3d& p) { return std::hypot(std::hypot(p.x(), p.z()) - 0.6, p.y()) - 0.25; },
-                                   Eigen::Vector3d::Constant(-1), Eigen::Vector3d::Constant(1), 0.08);
+  const Mesh torus =
+      mesh_implicit([](const Eigen::Vector3d& p) { return std::hypot(std::hypot(p.x(), p.z()) - 0.6, p.y()) - 0.25; },
+                    Eigen::Vector3d::Constant(-1), Eigen::Vector3d::Constant(1), 0.08);
   Rng rng(21);
   const int n = 20000;
   Eigen::MatrixX3d pts(n, 3);
@@ -59,7 +61,8 @@ TEST_CASE("winding numbers of many points match the per-point sum, on and off th
     if (i % 4 == 0) {
       // On or just off the surface: a vertex, moved by up to 1e-3.
       const Eigen::Index v = static_cast<Eigen::Index>(rng.uniform(0, static_cast<double>(torus.V.rows()) - 1e-9));
-      pts.row(i) = torus.V.row(v) + 1e-3 * Eigen::RowVector3d(rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1));
+      pts.row(i) =
+          torus.V.row(v) + 1e-3 * Eigen::RowVector3d(rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1));
     } else {
       pts.row(i) << rng.uniform(-1.1, 1.1), rng.uniform(-0.5, 0.5), rng.uniform(-1.1, 1.1);
     }
@@ -96,14 +99,16 @@ TEST_CASE("Metro-like distances: zero for identical surfaces, the offset for nes
   CHECK(d.diagonal == Approx(std::sqrt(3.0) * 1.2).margin(0.05));
 }
 
-TEST_CASE("hinted closest points, fast-built indices and ray start distances give the same answers", "[core][spatial]") {
+TEST_CASE("hinted closest points, fast-built indices and ray start distances give the same answers",
+          "[core][spatial]") {
   const Mesh m = test::sphere_mesh(0.8, 0.1, 1.2);
   const MeshIndex idx(m), fast(m, true);
   Rng rng(5);
   int hint = -1;
   for (int k = 0; k < 300; ++k) {
     const Eigen::Vector3d p(rng.uniform(-2, 2), rng.uniform(-2, 2), rng.uniform(-2, 2));
-    const MeshIndex::Closest a = idx.closest_point(p), b = idx.closest_point(p, hint), c = fast.closest_point(p, k % 7 == 0 ? -1 : hint);
+    const MeshIndex::Closest a = idx.closest_point(p), b = idx.closest_point(p, hint),
+                             c = fast.closest_point(p, k % 7 == 0 ? -1 : hint);
     CHECK(b.distance == Approx(a.distance).margin(1e-12));
     CHECK(c.distance == Approx(a.distance).margin(1e-12));
     // A hint far from p (the previous point's face) bounds the search and does not change it.

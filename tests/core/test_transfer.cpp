@@ -4,9 +4,9 @@
 #include <sd/core/error.h>
 #include <sd/core/rng.h>
 
-#include "fixtures.h"
-
 #include <catch2/catch.hpp>
+
+#include "fixtures.h"
 
 using namespace sd;
 
@@ -30,8 +30,8 @@ Eigen::MatrixX3d near_surface_points(const Mesh& cage, int n, double shrink, Rng
     const Eigen::Index f = static_cast<Eigen::Index>(rng.uniform() * cage.F.rows()) % cage.F.rows();
     double a = rng.uniform(), b = rng.uniform();
     if (a + b > 1) a = 1 - a, b = 1 - b;
-    const Eigen::Vector3d x = cage.V.row(cage.F(f, 0)).transpose() * (1 - a - b) + cage.V.row(cage.F(f, 1)).transpose() * a +
-                              cage.V.row(cage.F(f, 2)).transpose() * b;
+    const Eigen::Vector3d x = cage.V.row(cage.F(f, 0)).transpose() * (1 - a - b) +
+                              cage.V.row(cage.F(f, 1)).transpose() * a + cage.V.row(cage.F(f, 2)).transpose() * b;
     P.row(i) = (shrink * x).transpose();
   }
   return P;
@@ -46,7 +46,8 @@ TEST_CASE("MVC transfer reproduces constant and linear signals; Green the consta
   for (int k = 0; k < 5; ++k) P.row(300 + k) = Eigen::RowVector3d(1.5 + k, -0.4, 0.2);  // outside: MVC extrapolate
   // Two channels: 2x − y + 0.5z + 3 and the constant 7.
   Eigen::MatrixXd S(cage.V.rows(), 2);
-  for (Eigen::Index i = 0; i < cage.V.rows(); ++i) S(i, 0) = 2 * cage.V(i, 0) - cage.V(i, 1) + 0.5 * cage.V(i, 2) + 3, S(i, 1) = 7;
+  for (Eigen::Index i = 0; i < cage.V.rows(); ++i)
+    S(i, 0) = 2 * cage.V(i, 0) - cage.V(i, 1) + 0.5 * cage.V(i, 2) + 3, S(i, 1) = 7;
   const Eigen::MatrixXd out = transfer_to_points(cage, S, P);
   for (Eigen::Index i = 0; i < P.rows(); ++i) {
     CHECK(out(i, 0) == Approx(2 * P(i, 0) - P(i, 1) + 0.5 * P(i, 2) + 3).margin(1e-9));
@@ -65,7 +66,8 @@ TEST_CASE("MVC transfer reproduces constant and linear signals; Green the consta
 TEST_CASE("labels go from the cage to the points by argmax, and back by pooling", "[core][transfer]") {
   const Mesh cage = test::sphere_cage(0.35);
   std::vector<int> labels(static_cast<std::size_t>(cage.V.rows()));
-  for (Eigen::Index i = 0; i < cage.V.rows(); ++i) labels[static_cast<std::size_t>(i)] = cage.V(i, 0) > 0.2 ? 1 : cage.V(i, 1) > 0 ? 2 : 0;
+  for (Eigen::Index i = 0; i < cage.V.rows(); ++i)
+    labels[static_cast<std::size_t>(i)] = cage.V(i, 0) > 0.2 ? 1 : cage.V(i, 1) > 0 ? 2 : 0;
   Rng rng(8);
   const Eigen::MatrixX3d P = inside_points(4000, rng);
   const std::vector<int> got = transfer_labels(cage, labels, 3, P);
@@ -75,9 +77,12 @@ TEST_CASE("labels go from the cage to the points by argmax, and back by pooling"
     const Eigen::Vector3d x = P.row(i).transpose();
     if (x.norm() < 0.6) continue;  // near the centre every part is as far
     int want = -1;
-    if (x.x() > 0.45) want = 1;
-    else if (x.x() < -0.1 && x.y() > 0.25) want = 2;
-    else if (x.x() < -0.1 && x.y() < -0.25) want = 0;
+    if (x.x() > 0.45)
+      want = 1;
+    else if (x.x() < -0.1 && x.y() > 0.25)
+      want = 2;
+    else if (x.x() < -0.1 && x.y() < -0.25)
+      want = 0;
     if (want < 0) continue;
     CHECK(got[static_cast<std::size_t>(i)] == want);
     ++checked;
@@ -119,7 +124,8 @@ TEST_CASE("pooling recovers a cage signal from its transfer; refusals", "[core][
   CHECK_THROWS_WITH(transfer_labels(cage, std::vector<int>(cage.V.rows(), 5), 3, P), Catch::Contains("outside 0..2"));
 }
 
-TEST_CASE("harmonic fields: linear precision on a planar mesh, the boundary values kept, refusals", "[core][transfer]") {
+TEST_CASE("harmonic fields: linear precision on a planar mesh, the boundary values kept, refusals",
+          "[core][transfer]") {
   // A jittered planar grid: the cotangent Laplacian vanishes on linear functions of any planar
   // triangulation, so the harmonic extension of a linear boundary function is that function.
   const int n = 12;
@@ -143,7 +149,8 @@ TEST_CASE("harmonic fields: linear precision on a planar mesh, the boundary valu
     }
   const Mesh plane = mesh_from_lists(xyz, tris);
   const Eigen::VectorXd f = harmonic_field(plane, fixed, values);
-  for (Eigen::Index v = 0; v < plane.V.rows(); ++v) CHECK(f(v) == Approx(linear(plane.V(v, 0), plane.V(v, 1))).margin(1e-10));
+  for (Eigen::Index v = 0; v < plane.V.rows(); ++v)
+    CHECK(f(v) == Approx(linear(plane.V(v, 0), plane.V(v, 1))).margin(1e-10));
 
   // On a closed cage: 0 and 1 at the extremes, values within [0, 1], and growing with height on
   // the whole (a field that ignored the shape, or the constraints, would not).
@@ -166,7 +173,8 @@ TEST_CASE("harmonic fields: linear precision on a planar mesh, the boundary valu
   const std::vector<int> bands = field_bands(h, 3);
   CHECK(bands[static_cast<std::size_t>(lo)] == 0);
   CHECK(bands[static_cast<std::size_t>(hi)] == 2);
-  for (Eigen::Index v = 0; v < h.size(); ++v) CHECK(bands[static_cast<std::size_t>(v)] == std::min(2, int(std::floor(3 * h(v)))));
+  for (Eigen::Index v = 0; v < h.size(); ++v)
+    CHECK(bands[static_cast<std::size_t>(v)] == std::min(2, int(std::floor(3 * h(v)))));
 
   // Two components, constraints on one: the other is undetermined.
   Mesh two = cage;

@@ -1,7 +1,7 @@
 // Binding caches (`--bind-cache`): header, trailer and every record read back in chunks.
-#include "target.h"
-
 #include <sd/core/coords/binding.h>
+
+#include "target.h"
 
 SD_FUZZ_TARGET(binding_cache) {
   const auto path = sd::fuzz::scratch_file(data, size, ".bind");

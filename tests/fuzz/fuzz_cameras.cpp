@@ -1,7 +1,7 @@
 // Camera files: INRIA cameras.json and NeRF transforms*.json.
-#include "checks.h"
-
 #include <sd/splat/camera.h>
+
+#include "checks.h"
 
 SD_FUZZ_TARGET(cameras_json) {
   const auto path = sd::fuzz::scratch_file(data, size, "_cameras.json");
@@ -18,6 +18,7 @@ SD_FUZZ_TARGET(transforms_json) {
     for (const sd::NerfFrame& f : t.frames) sd::fuzz::check_camera(f.camera);
     if (t.box)
       for (int a = 0; a < 3; ++a)
-        check(std::isfinite((*t.box)[a]) && std::isfinite((*t.box)[a + 3]) && (*t.box)[a] < (*t.box)[a + 3], "transforms: accepted a bad sd_box");
+        check(std::isfinite((*t.box)[a]) && std::isfinite((*t.box)[a + 3]) && (*t.box)[a] < (*t.box)[a + 3],
+              "transforms: accepted a bad sd_box");
   });
 }

@@ -1,9 +1,9 @@
 // Radiance-field checkpoints (.ngp), loaded and rendered at 4×4 pixels.
-#include "target.h"
-
 #include <sd/radiance/nerf.h>
 
 #include <cmath>
+
+#include "target.h"
 
 SD_FUZZ_TARGET(checkpoint) {
   const auto path = sd::fuzz::scratch_file(data, size, ".ngp");
@@ -17,6 +17,7 @@ SD_FUZZ_TARGET(checkpoint) {
     const double back = 2.0 * (Eigen::Vector3d(hi[0], hi[1], hi[2]) - mid).norm() + 1.0;
     c.set_pose(mid - Eigen::Vector3d(0, 0, back), Eigen::Matrix3d::Identity());
     const sd::NerfModel::Render r = m.render(c, {1, 1, 1}, 1);
-    sd::fuzz::check(r.rgb.width == 4 && r.rgb.height == 4 && r.alpha.size() == 16, "checkpoint: render of the wrong size");
+    sd::fuzz::check(r.rgb.width == 4 && r.rgb.height == 4 && r.alpha.size() == 16,
+                    "checkpoint: render of the wrong size");
   });
 }

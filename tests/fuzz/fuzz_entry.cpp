@@ -1,9 +1,9 @@
 // libFuzzer's entry point: runs the target named SD_FUZZ_TARGET_NAME (one executable per target).
-#include "target.h"
-
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+
+#include "target.h"
 
 namespace {
 sd::fuzz::TargetFn find_target() {

@@ -1,7 +1,7 @@
 // Meshes: OBJ, OFF, PLY (ASCII and binary), STL (ASCII and binary), read by extension.
-#include "checks.h"
-
 #include <sd/core/mesh/io.h>
+
+#include "checks.h"
 
 namespace {
 bool run(const std::uint8_t* data, std::size_t size, const char* extension) {

@@ -1,7 +1,7 @@
 // 2D polygons: OBJ loops and "x y" text lists.
-#include "target.h"
-
 #include <sd/core/polygon/polygon.h>
+
+#include "target.h"
 
 namespace {
 bool run(const std::uint8_t* data, std::size_t size, const char* extension) {

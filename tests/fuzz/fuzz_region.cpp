@@ -1,18 +1,16 @@
 // Region files (`--region indices:FILE`, region entries of JSON files): JSON or an index list,
 // then selected on a mesh as the tools do.
-#include "target.h"
-
+#include <sd/core/cage/edit.h>
 #include <sd/core/cage/region.h>
 #include <sd/core/mesh/mesh.h>
 
-#include <sd/core/cage/edit.h>
-#include <sd/core/cage/region.h>
+#include "target.h"
 
 namespace {
 bool run(const std::uint8_t* data, std::size_t size, const char* extension) {
-  static const sd::Mesh cube = sd::mesh_from_lists({0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0, 0, 0, 1, 1, 0, 1, 1, 1, 1, 0, 1, 1},
-                                                   {0, 2, 1, 0, 3, 2, 4, 5, 6, 4, 6, 7, 0, 1, 5, 0, 5, 4,
-                                                    1, 2, 6, 1, 6, 5, 2, 3, 7, 2, 7, 6, 3, 0, 4, 3, 4, 7});
+  static const sd::Mesh cube = sd::mesh_from_lists(
+      {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0, 0, 0, 1, 1, 0, 1, 1, 1, 1, 0, 1, 1},
+      {0, 2, 1, 0, 3, 2, 4, 5, 6, 4, 6, 7, 0, 1, 5, 0, 5, 4, 1, 2, 6, 1, 6, 5, 2, 3, 7, 2, 7, 6, 3, 0, 4, 3, 4, 7});
   const auto path = sd::fuzz::scratch_file(data, size, extension);
   return sd::fuzz::refusal_ok([&] {
     const sd::Region r = sd::parse_region("indices:" + path.string());

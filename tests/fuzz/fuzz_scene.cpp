@@ -1,8 +1,9 @@
 // 3DGS scenes: PLY (binary either endianness, ASCII, PlayCanvas compressed), .splat, SPZ, SOG.
-#include "target.h"
+#include <sd/splat/scene_io.h>
 
 #include <limits>
-#include <sd/splat/scene_io.h>
+
+#include "target.h"
 
 namespace {
 
@@ -14,7 +15,8 @@ void check_scene(const sd::LoadedScene& s, bool dropped_invalid) {
   check(g.rotations.rows() == n && g.log_scales.rows() == n && g.opacity_logits.size() == n && g.sh.rows() == n,
         "scene: arrays of different lengths");
   check(g.sh.cols() == 3 * g.sh_coeffs(), "scene: SH columns do not match the degree");
-  for (const auto& e : g.extras) check(static_cast<Eigen::Index>(e.values.size()) == n, "scene: an extra property of another length");
+  for (const auto& e : g.extras)
+    check(static_cast<Eigen::Index>(e.values.size()) == n, "scene: an extra property of another length");
   // (An infinite opacity logit is accepted: opacity exactly 0 or 1, as real scenes store it; so is a
   // log-scale of −inf, a scale of exactly 0.)
   check(g.means.allFinite() && g.rotations.allFinite() && !g.log_scales.array().isNaN().any() &&
@@ -22,7 +24,8 @@ void check_scene(const sd::LoadedScene& s, bool dropped_invalid) {
             !g.opacity_logits.array().isNaN().any() && g.sh.allFinite(),
         "scene: accepted non-finite values");
   for (Eigen::Index i = 0; i < n; ++i) check(g.rotations.row(i).squaredNorm() > 0, "scene: accepted a zero quaternion");
-  check(dropped_invalid || s.stats.dropped_nonfinite + s.stats.dropped_zero_quaternion == 0, "scene: dropped without being asked");
+  check(dropped_invalid || s.stats.dropped_nonfinite + s.stats.dropped_zero_quaternion == 0,
+        "scene: dropped without being asked");
   check(static_cast<std::size_t>(n) + s.stats.dropped_nonfinite + s.stats.dropped_zero_quaternion == s.stats.read,
         "scene: records read do not add up");
 }

@@ -1,7 +1,5 @@
 #include "seeds.h"
 
-#include "fixtures.h"
-
 #include <sd/core/coords/binding.h>
 #include <sd/core/coords/mean_value.h>
 #include <sd/core/mesh/io.h>
@@ -12,6 +10,8 @@
 #include <sd/splat/scene_io.h>
 
 #include <Eigen/Geometry>
+
+#include "fixtures.h"
 
 namespace sd::fuzz {
 
@@ -44,30 +44,36 @@ std::map<std::string, std::vector<std::string>> make_seeds() {
     }
   }
   // SOG is not written here: splat-transform's fixture (520 Gaussians, SH degree 3).
-  s["scene_sog"].push_back(std::string(1, '\0').append(test::read_bytes(std::filesystem::path(SD_SOURCE_DIR) / "tests/data/formats/source.sog")));
+  s["scene_sog"].push_back(std::string(1, '\0').append(
+      test::read_bytes(std::filesystem::path(SD_SOURCE_DIR) / "tests/data/formats/source.sog")));
 
   // Meshes: the unit cube and a coarse sphere, in every format written, plus ASCII variants.
-  const Mesh cube = mesh_from_lists({0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0, 0, 0, 1, 1, 0, 1, 1, 1, 1, 0, 1, 1},
-                                    {0, 2, 1, 0, 3, 2, 4, 5, 6, 4, 6, 7, 0, 1, 5, 0, 5, 4, 1, 2, 6, 1, 6, 5, 2, 3, 7, 2, 7, 6, 3, 0, 4, 3, 4, 7});
+  const Mesh cube = mesh_from_lists(
+      {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0, 0, 0, 1, 1, 0, 1, 1, 1, 1, 0, 1, 1},
+      {0, 2, 1, 0, 3, 2, 4, 5, 6, 4, 6, 7, 0, 1, 5, 0, 5, 4, 1, 2, 6, 1, 6, 5, 2, 3, 7, 2, 7, 6, 3, 0, 4, 3, 4, 7});
   for (const Mesh* m : {&cube})
     for (const char* ext : {"obj", "off", "ply", "stl"}) {
       write_mesh(d / (std::string("m.") + ext), *m);
       s[std::string("mesh_") + ext].push_back(file(std::string("m.") + ext));
     }
-  s["mesh_obj"].push_back("# quads, normals and texture references\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvn 0 0 1\n"
-                          "f 1/1/1 2/1/1 3/1/1 4/1/1\nf -4 -3 -2\ng part\nusemtl red\n");
-  s["mesh_textured_obj"].push_back("mtllib m.mtl\nusemtl skin\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvn 0 0 1\n"
-                                   "f 1/1/1 2/2/1 3/3/1 4/1/1\nf -4/-3 -3/-2 -2/-1\nf 1//1 2//1 3//1\n");
+  s["mesh_obj"].push_back(
+      "# quads, normals and texture references\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvn 0 0 1\n"
+      "f 1/1/1 2/1/1 3/1/1 4/1/1\nf -4 -3 -2\ng part\nusemtl red\n");
+  s["mesh_textured_obj"].push_back(
+      "mtllib m.mtl\nusemtl skin\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvn 0 0 1\n"
+      "f 1/1/1 2/2/1 3/3/1 4/1/1\nf -4/-3 -3/-2 -2/-1\nf 1//1 2//1 3//1\n");
   s["signal_csv"].push_back("# header, then rows\na,b\n1,2\n3,4.5\n-1e3,0\n");
   s["signal_csv"].push_back("label\n0\n2\n1\n");
   s["signal_json"].push_back("{\"values\": [[1, 2], [3, 4], [5, 6]], \"names\": [\"a\", \"b\"]}");
   s["signal_json"].push_back("{\"labels\": [0, 1, 1]}");
   s["signal_json"].push_back("[0.5, 1.5, 2.5]");
   s["mesh_off"].push_back("OFF\n# comment\n4 2 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n3 0 1 2\n4 0 2 3 1\n");
-  s["mesh_ply"].push_back("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
-                          "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
-  s["mesh_stl"].push_back("solid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0\nendloop\nendfacet\n"
-                          "facet normal 0 0 1\nouter loop\nvertex 1 0 0\nvertex 1 1 0\nvertex 0 1 0\nendloop\nendfacet\nendsolid t\n");
+  s["mesh_ply"].push_back(
+      "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+      "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
+  s["mesh_stl"].push_back(
+      "solid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0\nendloop\nendfacet\n"
+      "facet normal 0 0 1\nouter loop\nvertex 1 0 0\nvertex 1 1 0\nvertex 0 1 0\nendloop\nendfacet\nendsolid t\n");
 
   // Polygons.
   Polygon2 square;
@@ -96,7 +102,8 @@ std::map<std::string, std::vector<std::string>> make_seeds() {
   s["transforms_json"].push_back(file("transforms.json"));
 
   // Regions.
-  s["region_json"] = {"[0, 1, 2]", "{\"vertices\": [7, 3]}", "{\"sphere\": [0, 0, 0, 1.5]}", "{\"box\": [0, 0, 0, 1, 1, 0.5]}"};
+  s["region_json"] = {"[0, 1, 2]", "{\"vertices\": [7, 3]}", "{\"sphere\": [0, 0, 0, 1.5]}",
+                      "{\"box\": [0, 0, 0, 1, 1, 0.5]}"};
   s["region_txt"] = {"0 1 2\n", "3,4\n5\n"};
 
   // A small radiance-field checkpoint.

@@ -1,7 +1,8 @@
 #include "target.h"
 
-#include <fstream>
 #include <unistd.h>
+
+#include <fstream>
 
 namespace sd::fuzz {
 
@@ -13,7 +14,8 @@ std::vector<Target>& targets() {
 std::filesystem::path scratch_file(const std::uint8_t* data, std::size_t size, const std::string& extension) {
   static const std::filesystem::path dir = [] {
     std::error_code ec;
-    if (std::filesystem::is_directory("/dev/shm", ec) && ::access("/dev/shm", W_OK) == 0) return std::filesystem::path("/dev/shm");
+    if (std::filesystem::is_directory("/dev/shm", ec) && ::access("/dev/shm", W_OK) == 0)
+      return std::filesystem::path("/dev/shm");
     return std::filesystem::temp_directory_path();
   }();
   const std::filesystem::path p = dir / ("sd_fuzz_" + std::to_string(::getpid()) + extension);

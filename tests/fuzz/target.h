@@ -61,7 +61,7 @@ bool refusal_ok(F&& body) {
 
 }  // namespace sd::fuzz
 
-#define SD_FUZZ_TARGET(name)                                                    \
+#define SD_FUZZ_TARGET(name)                                                        \
   static bool sd_fuzz_##name(const std::uint8_t* data, std::size_t size);           \
   static const ::sd::fuzz::Register sd_fuzz_register_##name(#name, sd_fuzz_##name); \
   static bool sd_fuzz_##name(const std::uint8_t* data, std::size_t size)

@@ -1,17 +1,15 @@
 // The fuzz targets in the default suite: every seed is accepted; every input that once failed
 // (tests/fuzz/regressions/<target>/) and a deterministic set of mutations of the seeds (cuts,
 // flipped bits, overwritten bytes) are accepted or refused with an sd::Error — never anything else.
-#include "seeds.h"
-#include "target.h"
-
-#include "fixtures.h"
-
 #include <sd/core/rng.h>
 
 #include <catch2/catch.hpp>
-
 #include <filesystem>
 #include <set>
+
+#include "fixtures.h"
+#include "seeds.h"
+#include "target.h"
 
 using namespace sd;
 
@@ -21,7 +19,9 @@ const fuzz::Target* find(const std::string& name) {
     if (name == t.name) return &t;
   return nullptr;
 }
-bool run(const fuzz::Target& t, const std::string& bytes) { return t.run(reinterpret_cast<const std::uint8_t*>(bytes.data()), bytes.size()); }
+bool run(const fuzz::Target& t, const std::string& bytes) {
+  return t.run(reinterpret_cast<const std::uint8_t*>(bytes.data()), bytes.size());
+}
 }  // namespace
 
 TEST_CASE("every fuzz target has seeds, and accepts them", "[fuzz]") {
@@ -64,7 +64,9 @@ TEST_CASE("fuzz regressions and seed mutations are accepted or refused cleanly",
         std::string m = seed;
         const std::size_t at = static_cast<std::size_t>(rng.next() % (m.size() + 1));
         switch (k % 4) {
-          case 0: m.resize(at); break;  // cut
+          case 0:
+            m.resize(at);
+            break;  // cut
           case 1:
             if (at < m.size()) m[at] = static_cast<char>(m[at] ^ (1 << (rng.next() % 8)));
             break;

@@ -1,9 +1,9 @@
 // fuzz_seeds DIR: writes each target's seed inputs to DIR/<target>/seed_<k> (for `make fuzz`).
-#include "seeds.h"
-
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+
+#include "seeds.h"
 
 int main(int argc, char** argv) {
   if (argc != 2) {

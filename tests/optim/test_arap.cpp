@@ -141,7 +141,8 @@ TEST_CASE("axis displacement: the motion along the axis, its Jacobian passes the
   Rng rng(13);
   for (int trial = 0; trial < 5; ++trial) {
     const Eigen::Vector3d rest(rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1));
-    const Eigen::Vector3d axis = Eigen::Vector3d(rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1)).normalized();
+    const Eigen::Vector3d axis =
+        Eigen::Vector3d(rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1)).normalized();
     const double w = rng.uniform(0.1, 3.0);
     AxisDisplacementCost cost(rest, axis, w);
     // Moved within the plane across the axis: nothing; along it by d: √w d.

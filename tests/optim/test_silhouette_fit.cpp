@@ -12,7 +12,6 @@
 #include <sd/core/rng.h>
 #include <sd/optim/arap.h>
 #include <sd/optim/cage_fit.h>
-#include "costs.h"
 #include <sd/optim/silhouette_fit.h>
 
 #include <Eigen/Geometry>
@@ -20,6 +19,7 @@
 #include <cmath>
 #include <vector>
 
+#include "costs.h"
 #include "fixtures.h"
 
 using namespace sd;
@@ -138,9 +138,9 @@ TEST_CASE("silhouette cost: its Jacobians pass the gradient checker with every l
     double huber, sharpness, cauchy;
     bool weighted;
   };
-  for (const Case& c : {Case{"squares", 0, 0, 0, false}, Case{"huber", 0.2, 0, 0, false},
-                        Case{"cauchy", 0, 0, 0.2, false}, Case{"sharpened, cauchy, weighted", 0, 10, 0.2, true},
-                        Case{"sharpened, huber, weighted", 0.2, 10, 0, true}}) {
+  for (const Case& c :
+       {Case{"squares", 0, 0, 0, false}, Case{"huber", 0.2, 0, 0, false}, Case{"cauchy", 0, 0, 0.2, false},
+        Case{"sharpened, cauchy, weighted", 0, 10, 0.2, true}, Case{"sharpened, huber, weighted", 0.2, 10, 0, true}}) {
     INFO(c.name);
     SilhouetteCost cost(scene, 0, pixels, mask, 2.0, c.huber, c.sharpness, c.cauchy,
                         c.weighted ? weights : std::vector<float>{});
@@ -314,7 +314,8 @@ TEST_CASE("cage fit: an acceptance test cuts rounds back; an actual silhouette s
   };
   const CageFitResult a = fit_cage_to_masks(f.g, f.cage, fine, masks, shifted);
   const Eigen::RowVector3d moved = (a.fitted.V - f.cage.V).colwise().mean();
-  INFO("mean motion " << moved << "; actual IoU after " << a.iou_after[0] << ", stand-in's " << a.stand_in_iou_after[0]);
+  INFO("mean motion " << moved << "; actual IoU after " << a.iou_after[0] << ", stand-in's "
+                      << a.stand_in_iou_after[0]);
   CHECK(calls >= 2 + o.rounds);  // before, each round, after
   CHECK(std::abs(moved.x() - 0.03) < 0.012);
   CHECK(std::abs(moved.y() - t.y()) < 0.012);

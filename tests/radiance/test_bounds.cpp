@@ -1,26 +1,25 @@
 // Scene boxes from the data (sd_box, instant-ngp's keys, the cameras), the dataset variants users
 // bring (per-frame intrinsics, file paths without extensions, JPEGs, holdout splits) and their errors.
-#include <catch2/catch.hpp>
-
 #include <sd/core/error.h>
 #include <sd/core/image/image.h>
 #include <sd/radiance/bounds.h>
 #include <sd/radiance/nerf.h>
 #include <sd/splat/camera.h>
 
-#include "fixtures.h"
-
 #include <Eigen/Geometry>
-
+#include <catch2/catch.hpp>
 #include <cmath>
 #include <sstream>
+
+#include "fixtures.h"
 
 using namespace sd;
 namespace fs = std::filesystem;
 
 namespace {
 // A NeRF frame (OpenGL camera-to-world) for a camera at `eye` looking at `target`.
-std::string frame_json(const std::string& file, const Eigen::Vector3d& eye, const Eigen::Vector3d& target, const std::string& extra = "") {
+std::string frame_json(const std::string& file, const Eigen::Vector3d& eye, const Eigen::Vector3d& target,
+                       const std::string& extra = "") {
   Eigen::Matrix3d c2w = look_at(eye, target, Eigen::Vector3d::UnitY());  // OpenCV axes
   c2w.col(1) = -c2w.col(1), c2w.col(2) = -c2w.col(2);                    // → OpenGL
   std::ostringstream s;
@@ -35,11 +34,13 @@ std::vector<Eigen::Vector3d> ring(const Eigen::Vector3d& centre, int n) {
   std::vector<Eigen::Vector3d> eyes;
   for (int i = 0; i < n; ++i) {
     const double z = 0.8 - 1.4 * (i + 0.5) / n, r = std::sqrt(1 - z * z), phi = 2.399963 * i;
-    eyes.push_back(centre + (6 + 3 * std::fmod(0.618 * i, 1.0)) * Eigen::Vector3d(r * std::cos(phi), z, r * std::sin(phi)));
+    eyes.push_back(centre +
+                   (6 + 3 * std::fmod(0.618 * i, 1.0)) * Eigen::Vector3d(r * std::cos(phi), z, r * std::sin(phi)));
   }
   return eyes;
 }
-std::string transforms_json(const std::vector<std::string>& frames, const std::string& top = R"("camera_angle_x": 0.7, "w": 16, "h": 16)") {
+std::string transforms_json(const std::vector<std::string>& frames,
+                            const std::string& top = R"("camera_angle_x": 0.7, "w": 16, "h": 16)") {
   std::string s = "{" + top + R"(, "frames": [)";
   for (std::size_t k = 0; k < frames.size(); ++k) s += (k ? "," : "") + frames[k];
   return s + "]}";
@@ -51,9 +52,10 @@ TEST_CASE("instant-ngp's scale, offset and aabb_scale give the world box of its 
   const double scale = 0.25;
   const Eigen::Vector3d offset(0.2, 0.4, 0.7);
   const Eigen::Vector3d eye(1, 2, 9), target(0.5, 0.3, -1);
-  test::write_text(d / "transforms.json", transforms_json({frame_json("a.png", eye, target)},
-                                                          R"("fl_x": 20, "fl_y": 22, "cx": 15, "cy": 13, "w": 32, "h": 24, "scale": 0.25, )"
-                                                          R"("offset": [0.2, 0.4, 0.7], "aabb_scale": 4)"));
+  test::write_text(d / "transforms.json",
+                   transforms_json({frame_json("a.png", eye, target)},
+                                   R"("fl_x": 20, "fl_y": 22, "cx": 15, "cy": 13, "w": 32, "h": 24, "scale": 0.25, )"
+                                   R"("offset": [0.2, 0.4, 0.7], "aabb_scale": 4)"));
   const NerfTransforms t = read_nerf_transforms(d / "transforms.json");
   REQUIRE(t.ngp.any());
   const SceneBox b = choose_scene_box(t, BoxSource::Auto, "t");
@@ -81,7 +83,8 @@ TEST_CASE("instant-ngp's scale, offset and aabb_scale give the world box of its 
   Eigen::Matrix<double, 3, 4> ngp = m;
   ngp.col(1) *= -1, ngp.col(2) *= -1;
   ngp.col(3) = ngp.col(3) * scale + offset;
-  const Eigen::Matrix<double, 3, 4> cycled = (Eigen::Matrix<double, 3, 4>() << ngp.row(1), ngp.row(2), ngp.row(0)).finished();
+  const Eigen::Matrix<double, 3, 4> cycled =
+      (Eigen::Matrix<double, 3, 4>() << ngp.row(1), ngp.row(2), ngp.row(0)).finished();
   const Eigen::Vector3d p(0.8, 0.1, 0.4);
   const Eigen::Vector3d pc = cycled.leftCols<3>().transpose() * (to_ngp(p) - cycled.col(3));
   // Pixel (u, v) of the point with pixel centres at integers (the Camera::project convention).
@@ -116,7 +119,9 @@ TEST_CASE("sd_box comes first, then instant-ngp's keys, then the cameras", "[rad
   const Eigen::Vector3d c(3, 4, 5);
   std::vector<std::string> frames;
   for (const auto& e : ring(c, 12)) frames.push_back(frame_json("a.png", e, c));
-  test::write_text(d / "all.json", transforms_json(frames, R"("camera_angle_x": 0.7, "w": 16, "h": 16, "sd_box": [[0,0,0],[1,1,1]], "scale": 2)"));
+  test::write_text(
+      d / "all.json",
+      transforms_json(frames, R"("camera_angle_x": 0.7, "w": 16, "h": 16, "sd_box": [[0,0,0],[1,1,1]], "scale": 2)"));
   test::write_text(d / "ngp.json", transforms_json(frames, R"("camera_angle_x": 0.7, "w": 16, "h": 16, "scale": 2)"));
   test::write_text(d / "none.json", transforms_json(frames));
   CHECK(choose_scene_box(read_nerf_transforms(d / "all.json"), BoxSource::Auto, "t").rule == "sd_box");
@@ -126,7 +131,9 @@ TEST_CASE("sd_box comes first, then instant-ngp's keys, then the cameras", "[rad
   CHECK_THROWS_WITH(choose_scene_box(read_nerf_transforms(d / "none.json"), BoxSource::File, "none.json"),
                     Catch::Contains("none.json: --box-from file, but the file has neither"));
   // Cameras inside a given box: the scene surrounds them, an outer region is wanted.
-  test::write_text(d / "inside.json", transforms_json(frames, R"("camera_angle_x": 0.7, "w": 16, "h": 16, "sd_box": [[-20,-20,-20],[20,20,20]])"));
+  test::write_text(
+      d / "inside.json",
+      transforms_json(frames, R"("camera_angle_x": 0.7, "w": 16, "h": 16, "sd_box": [[-20,-20,-20],[20,20,20]])"));
   const SceneBox in = choose_scene_box(read_nerf_transforms(d / "inside.json"), BoxSource::Auto, "t");
   CHECK(in.cameras_inside == 12);
   CHECK(in.wants_outer);
@@ -178,16 +185,20 @@ TEST_CASE("cameras that do not look at a common region are refused with a clear 
     const Eigen::Vector3d e(3 * std::cos(a), 0, 3 * std::sin(a));
     cam.set_pose(e, look_at(e, 2 * e, Eigen::Vector3d::UnitY()));  // looking outward
     out.push_back(cam);
-    cam.set_pose(Eigen::Vector3d(i, 0.1 * i, 0), look_at(Eigen::Vector3d(i, 0.1 * i, 0), Eigen::Vector3d(i, 0.1 * i, 5), Eigen::Vector3d::UnitY()));
+    cam.set_pose(Eigen::Vector3d(i, 0.1 * i, 0),
+                 look_at(Eigen::Vector3d(i, 0.1 * i, 0), Eigen::Vector3d(i, 0.1 * i, 5), Eigen::Vector3d::UnitY()));
     parallel.push_back(cam);  // a forward-facing capture
   }
-  CHECK_THROWS_WITH(box_from_cameras(out, "ring.json"), Catch::Contains("ring.json: the cameras do not look at a common region") &&
-                                                             Catch::Contains("in view of only 0 of 8 cameras") && Catch::Contains("--box"));
-  CHECK_THROWS_WITH(box_from_cameras(parallel, "ff.json"), Catch::Contains("ff.json: the cameras' optical axes are (nearly) parallel"));
+  CHECK_THROWS_WITH(box_from_cameras(out, "ring.json"),
+                    Catch::Contains("ring.json: the cameras do not look at a common region") &&
+                        Catch::Contains("in view of only 0 of 8 cameras") && Catch::Contains("--box"));
+  CHECK_THROWS_WITH(box_from_cameras(parallel, "ff.json"),
+                    Catch::Contains("ff.json: the cameras' optical axes are (nearly) parallel"));
   CHECK_THROWS_WITH(box_from_cameras({out[0]}, "one.json"), Catch::Contains("fewer than 2 cameras"));
 }
 
-TEST_CASE("datasets as users have them: per-frame intrinsics, paths without extension, JPEGs, holdout", "[radiance][bounds][dataset]") {
+TEST_CASE("datasets as users have them: per-frame intrinsics, paths without extension, JPEGs, holdout",
+          "[radiance][bounds][dataset]") {
   test::TempDir d;
   fs::create_directories(d / "images");
   Image rgb(20, 10, 3), rgba(12, 12, 4);
@@ -200,11 +211,19 @@ TEST_CASE("datasets as users have them: per-frame intrinsics, paths without exte
     const std::string name = "images/frame_" + std::to_string(i);
     write_image(d / (name + ".jpg"), rgb);
     // nerfstudio: intrinsics per frame, file names with their extension; some frames without it.
-    frames.push_back(frame_json(i % 2 ? name + ".jpg" : name, eyes[static_cast<std::size_t>(i)], c,
-                                R"("fl_x": )" + std::to_string(18 + i) + R"(, "fl_y": 19, "cx": 10, "cy": 5, "w": 20, "h": 10, )"));
+    frames.push_back(
+        frame_json(i % 2 ? name + ".jpg" : name, eyes[static_cast<std::size_t>(i)], c,
+                   R"("fl_x": )" + std::to_string(18 + i) + R"(, "fl_y": 19, "cx": 10, "cy": 5, "w": 20, "h": 10, )"));
   }
-  test::write_text(d / "transforms.json", "{" + std::string(R"("camera_model": "OPENCV", "k1": 0, "k2": 0, "p1": 0, "p2": 0, "frames": [)") +
-                                              [&] { std::string s; for (std::size_t k = 0; k < frames.size(); ++k) s += (k ? "," : "") + frames[k]; return s; }() + "]}");
+  test::write_text(
+      d / "transforms.json",
+      "{" + std::string(R"("camera_model": "OPENCV", "k1": 0, "k2": 0, "p1": 0, "p2": 0, "frames": [)") +
+          [&] {
+            std::string s;
+            for (std::size_t k = 0; k < frames.size(); ++k) s += (k ? "," : "") + frames[k];
+            return s;
+          }() +
+          "]}");
   const NerfTransforms t = read_nerf_transforms(d / "transforms.json");
   REQUIRE(t.frames.size() == 9);
   CHECK(t.frames[4].camera.fx == 22);
@@ -220,10 +239,13 @@ TEST_CASE("datasets as users have them: per-frame intrinsics, paths without exte
   CHECK(s.train.size() == 6);
   CHECK(s.test[1].image.filename() == "frame_4.jpg");
   CHECK_THROWS_WITH(holdout_split(t.frames, 1, "t.json"), Catch::Contains("every:N needs N >= 2"));
-  CHECK_THROWS_WITH(holdout_split({t.frames[0]}, 8, "t.json"), Catch::Contains("t.json: --holdout every:8 of its 1 frames leaves an empty training split"));
+  CHECK_THROWS_WITH(holdout_split({t.frames[0]}, 8, "t.json"),
+                    Catch::Contains("t.json: --holdout every:8 of its 1 frames leaves an empty training split"));
   // Top-level intrinsics, an image size read from the file when w/h are missing.
   write_image(d / "images/rgba.png", rgba);
-  test::write_text(d / "png.json", transforms_json({frame_json("images/rgba", eyes[0], c), frame_json("images/rgba.png", eyes[1], c)}, R"("camera_angle_x": 0.9)"));
+  test::write_text(d / "png.json",
+                   transforms_json({frame_json("images/rgba", eyes[0], c), frame_json("images/rgba.png", eyes[1], c)},
+                                   R"("camera_angle_x": 0.9)"));
   const NerfTransforms p = read_nerf_transforms(d / "png.json");
   CHECK(p.frames[0].camera.width == 12);
   CHECK(p.frames[0].camera.fx == Approx(6 / std::tan(0.45)));
@@ -235,20 +257,31 @@ TEST_CASE("dataset errors name the file, the frame and what is wrong", "[radianc
   const Eigen::Vector3d c(0, 0, 0);
   const auto eyes = ring(c, 2);
   test::write_text(d / "k1.json", transforms_json({frame_json("a.png", eyes[0], c, R"("k1": 0.03, )")}));
-  CHECK_THROWS_WITH(read_nerf_transforms(d / "k1.json"), Catch::Contains("k1.json: frame 0: lens distortion ('k1' = 0.03) is not supported"));
-  test::write_text(d / "fish.json", transforms_json({frame_json("a.png", eyes[0], c)}, R"("camera_model": "OPENCV_FISHEYE", "camera_angle_x": 0.7, "w": 16, "h": 16)"));
+  CHECK_THROWS_WITH(read_nerf_transforms(d / "k1.json"),
+                    Catch::Contains("k1.json: frame 0: lens distortion ('k1' = 0.03) is not supported"));
+  test::write_text(d / "fish.json",
+                   transforms_json({frame_json("a.png", eyes[0], c)},
+                                   R"("camera_model": "OPENCV_FISHEYE", "camera_angle_x": 0.7, "w": 16, "h": 16)"));
   CHECK_THROWS_WITH(read_nerf_transforms(d / "fish.json"), Catch::Contains("OPENCV_FISHEYE is not a pinhole camera"));
   test::write_text(d / "nofocal.json", transforms_json({frame_json("a.png", eyes[0], c)}, R"("w": 16, "h": 16)"));
-  CHECK_THROWS_WITH(read_nerf_transforms(d / "nofocal.json"), Catch::Contains("nofocal.json: frame 0: no focal length"));
-  test::write_text(d / "missing.json", transforms_json({frame_json("nowhere/a", eyes[0], c), frame_json("nowhere/b", eyes[1], c)}));
-  CHECK_THROWS_WITH(read_nerf_dataset(d / "missing.json"), Catch::Contains("missing.json: image") && Catch::Contains("nowhere/a") && Catch::Contains("not found"));
+  CHECK_THROWS_WITH(read_nerf_transforms(d / "nofocal.json"),
+                    Catch::Contains("nofocal.json: frame 0: no focal length"));
+  test::write_text(d / "missing.json",
+                   transforms_json({frame_json("nowhere/a", eyes[0], c), frame_json("nowhere/b", eyes[1], c)}));
+  CHECK_THROWS_WITH(read_nerf_dataset(d / "missing.json"), Catch::Contains("missing.json: image") &&
+                                                               Catch::Contains("nowhere/a") &&
+                                                               Catch::Contains("not found"));
   write_image(d / "small.png", Image(8, 8, 3));
-  test::write_text(d / "size.json", transforms_json({frame_json("small.png", eyes[0], c), frame_json("small.png", eyes[1], c)}));
-  CHECK_THROWS_WITH(read_nerf_dataset(d / "size.json"), Catch::Contains("small.png: image is 8x8, ") && Catch::Contains("size.json says 16x16"));
+  test::write_text(d / "size.json",
+                   transforms_json({frame_json("small.png", eyes[0], c), frame_json("small.png", eyes[1], c)}));
+  CHECK_THROWS_WITH(read_nerf_dataset(d / "size.json"),
+                    Catch::Contains("small.png: image is 8x8, ") && Catch::Contains("size.json says 16x16"));
   test::write_text(d / "empty.json", R"({"camera_angle_x": 0.7, "frames": []})");
   CHECK_THROWS_WITH(read_nerf_dataset(d / "empty.json"), Catch::Contains("empty.json: no frames"));
-  test::write_text(d / "scale.json", transforms_json({frame_json("a.png", eyes[0], c)}, R"("camera_angle_x": 0.7, "w": 16, "h": 16, "scale": -1)"));
+  test::write_text(d / "scale.json", transforms_json({frame_json("a.png", eyes[0], c)},
+                                                     R"("camera_angle_x": 0.7, "w": 16, "h": 16, "scale": -1)"));
   CHECK_THROWS_WITH(read_nerf_transforms(d / "scale.json"), Catch::Contains("'scale' must be positive"));
-  test::write_text(d / "aabb.json", transforms_json({frame_json("a.png", eyes[0], c)}, R"("camera_angle_x": 0.7, "w": 16, "h": 16, "aabb_scale": 256)"));
+  test::write_text(d / "aabb.json", transforms_json({frame_json("a.png", eyes[0], c)},
+                                                    R"("camera_angle_x": 0.7, "w": 16, "h": 16, "aabb_scale": 256)"));
   CHECK_THROWS_WITH(read_nerf_transforms(d / "aabb.json"), Catch::Contains("'aabb_scale' must be in 1..128"));
 }

@@ -1,10 +1,9 @@
 // The radiance field end to end: shapes, ranges, and parameter gradients through hash grid,
 // density MLP, SH direction encoding and colour MLP against finite differences.
-#include <catch2/catch.hpp>
-
 #include <sd/core/rng.h>
 #include <sd/radiance/field.h>
 
+#include <catch2/catch.hpp>
 #include <cmath>
 
 using namespace sd;
@@ -24,7 +23,8 @@ TEST_CASE("radiance field gradients match finite differences", "[radiance][field
   for (std::size_t i = 0; i < n; ++i) {
     Eigen::Vector3d v(rng.normal(), rng.normal(), rng.normal());
     v.normalize();
-    for (int k = 0; k < 3; ++k) x[3 * i + k] = static_cast<float>(rng.uniform(0.05, 0.95)), d[3 * i + k] = static_cast<float>(v(k));
+    for (int k = 0; k < 3; ++k)
+      x[3 * i + k] = static_cast<float>(rng.uniform(0.05, 0.95)), d[3 * i + k] = static_cast<float>(v(k));
     a[i] = static_cast<float>(rng.normal());
     for (int k = 0; k < 3; ++k) b[3 * i + k] = static_cast<float>(rng.normal());
   }

@@ -1,11 +1,10 @@
 // Hash encoding: level layout, dense and hashed indexing with the three primes, trilinear
 // interpolation, and the backward pass against finite differences.
-#include <catch2/catch.hpp>
-
 #include <sd/core/error.h>
 #include <sd/core/rng.h>
 #include <sd/radiance/hash_grid.h>
 
+#include <catch2/catch.hpp>
 #include <cmath>
 
 using namespace sd;
@@ -50,11 +49,14 @@ TEST_CASE("dense levels index x + y·res + z·res², hashed levels XOR the prime
   for (int l = 0; l < c.levels; ++l) {
     const auto& lv = g.levels()[static_cast<std::size_t>(l)];
     for (int t = 0; t < 200; ++t) {
-      const std::uint32_t x = static_cast<std::uint32_t>(rng.next() % (lv.resolution + 1)), y = static_cast<std::uint32_t>(rng.next() % (lv.resolution + 1)),
+      const std::uint32_t x = static_cast<std::uint32_t>(rng.next() % (lv.resolution + 1)),
+                          y = static_cast<std::uint32_t>(rng.next() % (lv.resolution + 1)),
                           z = static_cast<std::uint32_t>(rng.next() % (lv.resolution + 1));
       std::uint64_t expect;
       if (lv.dense) {
-        expect = (std::uint64_t(x) + std::uint64_t(y) * lv.resolution + std::uint64_t(z) * lv.resolution * lv.resolution) % lv.size;
+        expect =
+            (std::uint64_t(x) + std::uint64_t(y) * lv.resolution + std::uint64_t(z) * lv.resolution * lv.resolution) %
+            lv.size;
         saw_dense = true;
       } else {
         // uint32 products (wrap-around), as tiny-cuda-nn computes them.

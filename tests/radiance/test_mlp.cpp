@@ -1,25 +1,27 @@
 // MLPs (no biases, ReLU hidden layers) against an independent double-precision evaluation and its
 // finite differences; trunc_exp; Adam's update rule, sparse steps and L2.
-#include <catch2/catch.hpp>
-
 #include <sd/core/error.h>
 #include <sd/core/rng.h>
 #include <sd/radiance/mlp.h>
 #include <sd/splat/rasterizer.h>
 
+#include <catch2/catch.hpp>
 #include <cmath>
 
 using namespace sd;
 
 namespace {
 // The same network evaluated in double from the weights alone (row-major layers, out × in).
-std::vector<double> reference(const std::vector<int>& widths, const std::vector<double>& w, const std::vector<double>& x) {
+std::vector<double> reference(const std::vector<int>& widths, const std::vector<double>& w,
+                              const std::vector<double>& x) {
   std::vector<double> a = x;
   std::size_t off = 0;
   for (std::size_t k = 0; k + 1 < widths.size(); ++k) {
     std::vector<double> b(static_cast<std::size_t>(widths[k + 1]), 0.0);
     for (int o = 0; o < widths[k + 1]; ++o)
-      for (int i = 0; i < widths[k]; ++i) b[static_cast<std::size_t>(o)] += w[off + static_cast<std::size_t>(o * widths[k] + i)] * a[static_cast<std::size_t>(i)];
+      for (int i = 0; i < widths[k]; ++i)
+        b[static_cast<std::size_t>(o)] +=
+            w[off + static_cast<std::size_t>(o * widths[k] + i)] * a[static_cast<std::size_t>(i)];
     off += static_cast<std::size_t>(widths[k] * widths[k + 1]);
     if (k + 2 < widths.size())
       for (double& v : b) v = std::max(v, 0.0);
@@ -77,7 +79,8 @@ TEST_CASE("MLP forward and backward agree with an independent double evaluation"
   CHECK_THROWS_AS(Mlp({4}, 1), InvalidInput);
 }
 
-TEST_CASE("MLP kernels: the field's widths, blocks of rows and tails, baseline, AVX2 and AVX-512 alike", "[radiance][mlp]") {
+TEST_CASE("MLP kernels: the field's widths, blocks of rows and tails, baseline, AVX2 and AVX-512 alike",
+          "[radiance][mlp]") {
   // Widths that exercise full 64-column blocks, 16- and 8-column blocks, the scalar tails and the
   // narrow output (3), and row counts beyond one 2048-row block and not a multiple of four;
   // checked against double precision forward and backward (backpropagation written out here,
@@ -86,8 +89,8 @@ TEST_CASE("MLP kernels: the field's widths, blocks of rows and tails, baseline, 
   if (simd_supported(SimdLevel::Avx2)) kinds.push_back(MlpKernels::Avx2);
   if (simd_supported(SimdLevel::Avx512)) kinds.push_back(MlpKernels::Avx512);
   const MlpKernels kind = GENERATE_COPY(from_range(kinds));
-  const std::vector<int> widths =
-      GENERATE(std::vector<int>{24, 64, 16}, std::vector<int>{32, 64, 64, 3}, std::vector<int>{13, 40, 11}, std::vector<int>{57, 88, 7});
+  const std::vector<int> widths = GENERATE(std::vector<int>{24, 64, 16}, std::vector<int>{32, 64, 64, 3},
+                                           std::vector<int>{13, 40, 11}, std::vector<int>{57, 88, 7});
   INFO("kernels " << use_mlp_kernels(kind) << ", widths " << widths[0] << "-" << widths[1] << "-" << widths.back());
   Mlp net(widths, 11);
   Rng rng(12);
@@ -112,13 +115,16 @@ TEST_CASE("MLP kernels: the field's widths, blocks of rows and tails, baseline, 
       offs.push_back(off);
       std::vector<double> b(static_cast<std::size_t>(widths[k + 1]), 0.0);
       for (int o = 0; o < widths[k + 1]; ++o)
-        for (int c = 0; c < widths[k]; ++c) b[static_cast<std::size_t>(o)] += w[off + static_cast<std::size_t>(o * widths[k] + c)] * a.back()[static_cast<std::size_t>(c)];
+        for (int c = 0; c < widths[k]; ++c)
+          b[static_cast<std::size_t>(o)] +=
+              w[off + static_cast<std::size_t>(o * widths[k] + c)] * a.back()[static_cast<std::size_t>(c)];
       off += static_cast<std::size_t>(widths[k] * widths[k + 1]);
       if (k + 2 < widths.size())
         for (double& v : b) v = std::max(v, 0.0);
       a.push_back(b);
     }
-    for (int o = 0; o < out_w; ++o) worst_out = std::max(worst_out, std::abs(out(i, o) - a.back()[static_cast<std::size_t>(o)]));
+    for (int o = 0; o < out_w; ++o)
+      worst_out = std::max(worst_out, std::abs(out(i, o) - a.back()[static_cast<std::size_t>(o)]));
     // Backward: d = r, through each layer (ReLU' where the activation is positive).
     std::vector<double> d(r.row(i).data(), r.row(i).data() + out_w);
     for (std::size_t k = widths.size() - 1; k-- > 0;) {
@@ -137,7 +143,8 @@ TEST_CASE("MLP kernels: the field's widths, blocks of rows and tails, baseline, 
     for (int c = 0; c < in_w; ++c) worst_in = std::max(worst_in, std::abs(d_in(i, c) - d[static_cast<std::size_t>(c)]));
   }
   double worst_g = 0, scale = 0;
-  for (std::size_t j = 0; j < w.size(); ++j) worst_g = std::max(worst_g, std::abs(grad[j] - g_ref[j])), scale = std::max(scale, std::abs(g_ref[j]));
+  for (std::size_t j = 0; j < w.size(); ++j)
+    worst_g = std::max(worst_g, std::abs(grad[j] - g_ref[j])), scale = std::max(scale, std::abs(g_ref[j]));
   CHECK(worst_out < 1e-4);
   CHECK(worst_in < 1e-4);
   CHECK(worst_g < 1e-5 * scale + 1e-4);
@@ -145,7 +152,8 @@ TEST_CASE("MLP kernels: the field's widths, blocks of rows and tails, baseline, 
   use_mlp_kernels(MlpKernels::Auto);
 }
 
-TEST_CASE("MLP kernels: AVX2 and AVX-512 give the same results to the bit; strided output, partial input gradient", "[radiance][mlp]") {
+TEST_CASE("MLP kernels: AVX2 and AVX-512 give the same results to the bit; strided output, partial input gradient",
+          "[radiance][mlp]") {
   const std::vector<int> widths = {32, 64, 64, 3};
   Mlp net(widths, 21);
   Rng rng(22);

@@ -1,9 +1,4 @@
 // Rays, a short training run on a tiny rendered scene, rendering, checkpoints and their errors.
-#include <catch2/catch.hpp>
-
-#include <cstring>
-#include <limits>
-
 #include <sd/core/checksum.h>
 #include <sd/core/error.h>
 #include <sd/core/file.h>
@@ -13,15 +8,17 @@
 #include <sd/splat/camera.h>
 #include <sd/splat/rasterizer.h>
 
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <cstring>
+#include <limits>
+
 #include "fixtures.h"
 #include "tiny_scene.h"
-
-#include <cmath>
 
 using namespace sd;
 using test::over;
 using test::tiny_dataset;
-
 
 TEST_CASE("camera rays go through pixel centres as the rasterizer projects them", "[radiance][nerf]") {
   Camera c;
@@ -67,7 +64,8 @@ TEST_CASE("a short training run raises held-out PSNR well above its start", "[ra
   CHECK(again.occupancy().bits() == m.occupancy().bits());
 }
 
-TEST_CASE("off-centre data without a box: the camera box holds the content and trains as well as the true box", "[radiance][nerf][bounds][slow]") {
+TEST_CASE("off-centre data without a box: the camera box holds the content and trains as well as the true box",
+          "[radiance][nerf][bounds][slow]") {
   const Eigen::Vector3f at(6, -3, 9);
   const float scale = 2.5f;
   Dataset all = tiny_dataset(20, 32, at, scale);
@@ -90,17 +88,20 @@ TEST_CASE("off-centre data without a box: the camera box holds the content and t
   const Image truth = over(all.images.back(), 1.0f);
   const double p_boxed = psnr(train_nerf(boxed, o).render(all.cameras.back(), {1, 1, 1}).rgb, truth);
   const double p_est = psnr(train_nerf(estimated, o).render(all.cameras.back(), {1, 1, 1}).rgb, truth);
-  INFO("held out: " << p_boxed << " dB with the true box, " << p_est << " dB with the camera box [" << b.lo[0] << ", " << b.hi[0] << "]");
+  INFO("held out: " << p_boxed << " dB with the true box, " << p_est << " dB with the camera box [" << b.lo[0] << ", "
+                    << b.hi[0] << "]");
   CHECK(p_boxed > 22);
   CHECK(p_est > p_boxed - 1);
 }
 
-TEST_CASE("an outer region learns a background far beyond the box instead of floaters inside it", "[radiance][nerf][bounds][slow]") {
+TEST_CASE("an outer region learns a background far beyond the box instead of floaters inside it",
+          "[radiance][nerf][bounds][slow]") {
   // An object in [−0.8, 0.8]³ and, 8 units away all round, a coloured backdrop; RGB views.
   Gaussians g;
   const int n_back = 600;
   g.resize(6 + n_back, 0);
-  const float pos[6][3] = {{0, 0, 0}, {0.5f, 0, 0}, {-0.4f, 0.3f, 0.1f}, {0, -0.4f, 0.3f}, {0.1f, 0.4f, -0.4f}, {-0.3f, -0.3f, -0.3f}};
+  const float pos[6][3] = {{0, 0, 0},        {0.5f, 0, 0},        {-0.4f, 0.3f, 0.1f},
+                           {0, -0.4f, 0.3f}, {0.1f, 0.4f, -0.4f}, {-0.3f, -0.3f, -0.3f}};
   for (int i = 0; i < 6 + n_back; ++i) {
     Eigen::Vector3f p;
     float size = 0.18f;
@@ -147,7 +148,8 @@ TEST_CASE("an outer region learns a background far beyond the box instead of flo
   const double p_in = psnr(inside.render(all.cameras.back(), {0, 0, 0}).rgb, all.images.back());
   const double p_out = psnr(outer.render(all.cameras.back(), {0, 0, 0}).rgb, all.images.back());
   const double share = double(stats.samples_in_box) / double(stats.samples);
-  INFO("held out: " << p_in << " dB in the box alone, " << p_out << " dB with the outer region; " << 100 * share << " % of samples in the box");
+  INFO("held out: " << p_in << " dB in the box alone, " << p_out << " dB with the outer region; " << 100 * share
+                    << " % of samples in the box");
   CHECK(p_out > p_in + 2);
   CHECK(share > 0.05);
   CHECK(share < 0.95);
@@ -208,7 +210,8 @@ TEST_CASE("checkpoints round-trip and corrupt ones are refused", "[radiance][ner
     CHECK(t[1] - t[0] == Approx(6.0 / 64));
   }
   write_file_atomic(d / "short.ngp", bytes.substr(0, bytes.size() - 10));
-  CHECK_THROWS_WITH(NerfModel::load(d / "short.ngp"), Catch::Contains("short.ngp") && Catch::Contains("truncated or corrupt"));
+  CHECK_THROWS_WITH(NerfModel::load(d / "short.ngp"),
+                    Catch::Contains("short.ngp") && Catch::Contains("truncated or corrupt"));
   std::string bad = bytes;
   bad[1] = 'X';
   write_file_atomic(d / "magic.ngp", bad);
@@ -228,11 +231,13 @@ TEST_CASE("checkpoints round-trip and corrupt ones are refused", "[radiance][ner
     auto put = [&](std::size_t at, std::int32_t v) { std::memcpy(&bad[at], &v, 4); };
     put(16, 32), put(20, 8), put(24, 24), put(32, 1 << 20), put(52, 512);
     write_file_atomic(d / "huge.ngp", bad);
-    CHECK_THROWS_WITH(NerfModel::load(d / "huge.ngp"), Catch::Contains("huge.ngp") && Catch::Contains("do not match its configuration"));
+    CHECK_THROWS_WITH(NerfModel::load(d / "huge.ngp"),
+                      Catch::Contains("huge.ngp") && Catch::Contains("do not match its configuration"));
     bad = bytes;
     put(56, 3);  // march steps
     write_file_atomic(d / "march.ngp", bad);
-    CHECK_THROWS_WITH(NerfModel::load(d / "march.ngp"), Catch::Contains("march.ngp") && Catch::Contains("march steps 3"));
+    CHECK_THROWS_WITH(NerfModel::load(d / "march.ngp"),
+                      Catch::Contains("march.ngp") && Catch::Contains("march steps 3"));
     bad = bytes;
     const float nan = std::numeric_limits<float>::quiet_NaN();
     std::memcpy(&bad[72], &nan, 4);  // the box's first lo coordinate
@@ -247,19 +252,19 @@ TEST_CASE("checkpoints round-trip and corrupt ones are refused", "[radiance][ner
   const std::size_t grid = 4 * m.field().grid().params().size(), dens = 4 * m.field().density_mlp().params().size();
   const std::size_t col = 4 * m.field().colour_mlp().params().size(), cells = m.occupancy().values().size();
   REQUIRE(bytes.size() == header + grid + dens + col + 5 * cells + trailer);
-  const std::vector<std::pair<std::size_t, const char*>> flips = {
-      {84, "header"},  // the box's first hi coordinate
-      {header + 3, "hash grid"},
-      {header + grid, "density network"},
-      {header + grid + dens + 1, "colour network"},
-      {header + grid + dens + col + 2, "occupancy values"},
-      {bytes.size() - trailer - 1, "occupancy bits"}};
+  const std::vector<std::pair<std::size_t, const char*>> flips = {{84, "header"},  // the box's first hi coordinate
+                                                                  {header + 3, "hash grid"},
+                                                                  {header + grid, "density network"},
+                                                                  {header + grid + dens + 1, "colour network"},
+                                                                  {header + grid + dens + col + 2, "occupancy values"},
+                                                                  {bytes.size() - trailer - 1, "occupancy bits"}};
   for (const auto& [at, block] : flips) {
     INFO(block << " at byte " << at);
     bad = bytes;
     bad[at] = static_cast<char>(bad[at] ^ 0x10);
     write_file_atomic(d / "flipped.ngp", bad);
-    CHECK_THROWS_WITH(NerfModel::load(d / "flipped.ngp"), Catch::Contains("flipped.ngp: corrupt checkpoint: the " + std::string(block)));
+    CHECK_THROWS_WITH(NerfModel::load(d / "flipped.ngp"),
+                      Catch::Contains("flipped.ngp: corrupt checkpoint: the " + std::string(block)));
   }
   // A version-1 checkpoint (before the checksums) still loads, unchecked.
   std::string v1 = bytes.substr(0, bytes.size() - trailer);

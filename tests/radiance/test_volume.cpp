@@ -1,10 +1,9 @@
 // Volume rendering: an analytic constant-density slab, gradients against finite differences,
 // early termination, ray–box clipping.
-#include <catch2/catch.hpp>
-
 #include <sd/core/rng.h>
 #include <sd/radiance/volume.h>
 
+#include <catch2/catch.hpp>
 #include <cmath>
 #include <vector>
 
@@ -24,7 +23,8 @@ TEST_CASE("a constant-density slab has transmittance exp(−σ·d) whatever the 
     const Composite c = composite(s.data(), rgb.data(), t.data(), dt.data(), n, bg, 0.0f);
     const double T = std::exp(-sigma * d);
     CHECK(c.opacity == Approx(1 - T).epsilon(1e-6));
-    for (int k = 0; k < 3; ++k) CHECK(c.rgb[static_cast<std::size_t>(k)] == Approx(col[k] * (1 - T) + T * bg[k]).epsilon(1e-6));
+    for (int k = 0; k < 3; ++k)
+      CHECK(c.rgb[static_cast<std::size_t>(k)] == Approx(col[k] * (1 - T) + T * bg[k]).epsilon(1e-6));
     CHECK(c.used == n);
   }
   // The expected depth of a dense slab sampled finely: ∫ t σ e^{−σ(t−t0)} dt / (1 − T).

@@ -1,20 +1,19 @@
 // Nested-cage edits on a radiance field: samples pulled back through the inverse maps, view
 // directions turned, vacated space empty, the edited occupancy grid; an identity edit renders to
 // the bit as no edit.
-#include <catch2/catch.hpp>
-
 #include <sd/core/coords/nested.h>
 #include <sd/core/error.h>
+#include <sd/core/image/metrics.h>
 #include <sd/core/rng.h>
 #include <sd/radiance/nerf.h>
 #include <sd/radiance/warp.h>
-#include <sd/core/image/metrics.h>
 #include <sd/splat/camera.h>
+
+#include <Eigen/Geometry>
+#include <catch2/catch.hpp>
 
 #include "fixtures.h"
 #include "tiny_scene.h"
-
-#include <Eigen/Geometry>
 
 using namespace sd;
 
@@ -72,7 +71,8 @@ TEST_CASE("field warp: an identity edit renders to the bit as no edit", "[radian
   }
 }
 
-TEST_CASE("field warp: a discrete translation looks the part up where it was and empties what it left", "[radiance][warp]") {
+TEST_CASE("field warp: a discrete translation looks the part up where it was and empties what it left",
+          "[radiance][warp]") {
   const Mesh inner = box(-0.3, 0.3);
   Eigen::MatrixX3d target = inner.V;
   target.rowwise() += Eigen::RowVector3d(0.4, 0, 0);
@@ -82,36 +82,38 @@ TEST_CASE("field warp: a discrete translation looks the part up where it was and
   edits.emplace_back(inner, target, box(-0.9, 0.9), o);
   FieldWarp warp(std::move(edits));
   for (const bool grid : {false, true}) {
-  INFO((grid ? "grid" : "exact"));
-  if (grid) {
-    InverseGridOptions go;
-    go.resolution = 30;
-    warp.use_grid(go);
-  }
-  Rng rng(9);
-  int inside = 0, vacated = 0, same = 0;
-  for (int k = 0; k < 300; ++k) {
-    const Eigen::Vector3d y(rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1));
-    const FieldWarp::Pulled p = warp.pull(y);
-    const bool in_target = (y.array() > Eigen::Array3d(0.1, -0.3, -0.3)).all() && (y.array() < Eigen::Array3d(0.7, 0.3, 0.3)).all();
-    const bool in_rest = (y.array().abs() < 0.3).all();
-    if (in_target) {
-      ++inside;
-      CHECK(!p.empty);
-      CHECK((p.x - (y - Eigen::Vector3d(0.4, 0, 0))).norm() < (grid ? 1e-6 : 1e-9));  // (the grid keeps offsets in float)
-      CHECK((p.Rt - Eigen::Matrix3d::Identity()).norm() < 1e-9);  // a translation turns nothing
-    } else if (in_rest) {
-      ++vacated;
-      CHECK(p.empty);
-    } else {
-      ++same;
-      CHECK(!p.empty);
-      CHECK(p.x == y);
+    INFO((grid ? "grid" : "exact"));
+    if (grid) {
+      InverseGridOptions go;
+      go.resolution = 30;
+      warp.use_grid(go);
     }
-  }
-  CHECK(inside > 5);
-  CHECK(vacated > 3);
-  CHECK(same > 200);
+    Rng rng(9);
+    int inside = 0, vacated = 0, same = 0;
+    for (int k = 0; k < 300; ++k) {
+      const Eigen::Vector3d y(rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1));
+      const FieldWarp::Pulled p = warp.pull(y);
+      const bool in_target =
+          (y.array() > Eigen::Array3d(0.1, -0.3, -0.3)).all() && (y.array() < Eigen::Array3d(0.7, 0.3, 0.3)).all();
+      const bool in_rest = (y.array().abs() < 0.3).all();
+      if (in_target) {
+        ++inside;
+        CHECK(!p.empty);
+        CHECK((p.x - (y - Eigen::Vector3d(0.4, 0, 0))).norm() <
+              (grid ? 1e-6 : 1e-9));                                // (the grid keeps offsets in float)
+        CHECK((p.Rt - Eigen::Matrix3d::Identity()).norm() < 1e-9);  // a translation turns nothing
+      } else if (in_rest) {
+        ++vacated;
+        CHECK(p.empty);
+      } else {
+        ++same;
+        CHECK(!p.empty);
+        CHECK(p.x == y);
+      }
+    }
+    CHECK(inside > 5);
+    CHECK(vacated > 3);
+    CHECK(same > 200);
   }
   CHECK(warp.stats(0).from_grid > 100);
 }
@@ -119,7 +121,8 @@ TEST_CASE("field warp: a discrete translation looks the part up where it was and
 TEST_CASE("field warp: a turned part turns the view directions and moves its occupied cells", "[radiance][warp]") {
   const NerfModel m = small_model();
   const Mesh inner = box(-0.35, 0.35);
-  const Eigen::Matrix3d R = Eigen::AngleAxisd(25 * M_PI / 180, Eigen::Vector3d(1, 2, 0).normalized()).toRotationMatrix();
+  const Eigen::Matrix3d R =
+      Eigen::AngleAxisd(25 * M_PI / 180, Eigen::Vector3d(1, 2, 0).normalized()).toRotationMatrix();
   const Eigen::MatrixX3d target = inner.V * R.transpose();
   std::vector<NestedCageMap> edits;
   edits.emplace_back(inner, target, box(-0.95, 0.95), NestedCageOptions{});
@@ -186,7 +189,8 @@ TEST_CASE("field warp: a turned part turns the view directions and moves its occ
   const FieldWarp none(std::move(still));
   const OccupancyGrid occ_none = edited_occupancy(o, none);
   CHECK(occ_none.bits() == o.occupancy().bits());
-  const NerfModel::Render plain = o.render(view(), {1, 1, 1}), edited = o.render(view(), {1, 1, 1}, 0, &none, &occ_none);
+  const NerfModel::Render plain = o.render(view(), {1, 1, 1}),
+                          edited = o.render(view(), {1, 1, 1}, 0, &none, &occ_none);
   CHECK(plain.samples > 1000);
   CHECK(edited.rgb.data == plain.rgb.data);
   CHECK(none.stats(0).pulled > 100);
@@ -195,10 +199,12 @@ TEST_CASE("field warp: a turned part turns the view directions and moves its occ
   std::vector<NestedCageMap> wide;
   wide.emplace_back(box(-0.35, 0.35), target, box(-1.5, 1.5), NestedCageOptions{});
   const FieldWarp beyond(std::move(wide));
-  CHECK_THROWS_WITH(edited_occupancy(o, beyond), Catch::Contains("edit.outer: the outer cage reaches beyond the field's scene box"));
+  CHECK_THROWS_WITH(edited_occupancy(o, beyond),
+                    Catch::Contains("edit.outer: the outer cage reaches beyond the field's scene box"));
 }
 
-TEST_CASE("field warp: turning the whole scene renders like the original seen from the counter-turned camera", "[radiance][warp][slow]") {
+TEST_CASE("field warp: turning the whole scene renders like the original seen from the counter-turned camera",
+          "[radiance][warp][slow]") {
   // A field trained on the tiny scene (content within radius ~0.6 of the origin); an inner
   // sphere cage of radius 0.95 around it turned 30° about y, the outer cage far away: the view
   // directions must turn too: 37–38 dB with them turned, 27 dB without (measured).
@@ -237,7 +243,10 @@ TEST_CASE("field warp: turning the whole scene renders like the original seen fr
   CHECK(warp.stats(0).non_converged == 0);
 }
 
-TEST_CASE("field warp: a discrete move of a constant-density sphere shows the moved sphere's opacity and nothing where it was", "[radiance][warp]") {
+TEST_CASE(
+    "field warp: a discrete move of a constant-density sphere shows the moved sphere's opacity and nothing where it "
+    "was",
+    "[radiance][warp]") {
   // The analytic field σ = 4 inside the sphere |x| < 0.3; its inner cage a box around it, moved
   // by (0.5, 0, 0). Rays along z through a 32×32 grid: the opacity of the edited field (samples
   // pulled back through the warp, vacated ones empty) against 1 − exp(−σ · chord) of the moved
@@ -274,7 +283,8 @@ TEST_CASE("field warp: a discrete move of a constant-density sphere shows the mo
         const double got = 1 - std::exp(-depth);
         worst = std::max(worst, std::abs(got - want)), sum += std::abs(got - want);
         covered += want > 0.1;
-        if (x * x + y * y < radius * radius && d2 <= 0) seen_old = std::max(seen_old, got);  // where the sphere was: empty now
+        if (x * x + y * y < radius * radius && d2 <= 0)
+          seen_old = std::max(seen_old, got);  // where the sphere was: empty now
       }
     INFO("opacity error: max " << worst << ", mean " << sum / 1024 << "; left behind " << seen_old);
     CHECK(covered > 50);

@@ -3,8 +3,6 @@
 // Each case must exit with the expected code and one line "<tool>: error: …" naming the file or
 // option at fault, write none of its outputs, leave every input byte for byte as it was and leave
 // no temporary file behind. Kill trials check the same under SIGTERM and SIGINT.
-#include <catch2/catch.hpp>
-
 #include <sd/core/coords/binding.h>
 #include <sd/core/file.h>
 #include <sd/core/image/image.h>
@@ -14,17 +12,18 @@
 #include <sd/radiance/nerf.h>
 #include <sd/splat/camera.h>
 #include <sd/splat/scene_io.h>
-
-#include "fixtures.h"
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <algorithm>
+#include <catch2/catch.hpp>
 #include <chrono>
 #include <csignal>
 #include <filesystem>
 #include <map>
-#include <sys/wait.h>
 #include <thread>
-#include <unistd.h>
+
+#include "fixtures.h"
 
 using namespace sd;
 namespace fs = std::filesystem;
@@ -35,7 +34,8 @@ namespace {
 std::vector<fs::path> temp_files(const fs::path& dir) {
   std::vector<fs::path> found;
   for (const auto& e : fs::recursive_directory_iterator(dir))
-    if (e.is_regular_file() && e.path().filename().string().find(".tmp") != std::string::npos) found.push_back(e.path());
+    if (e.is_regular_file() && e.path().filename().string().find(".tmp") != std::string::npos)
+      found.push_back(e.path());
   return found;
 }
 
@@ -43,7 +43,8 @@ std::vector<fs::path> temp_files(const fs::path& dir) {
 std::map<std::string, std::string> snapshot(const fs::path& dir) {
   std::map<std::string, std::string> files;
   for (const auto& e : fs::recursive_directory_iterator(dir))
-    if (e.is_regular_file() && e.path().filename() != "stderr.txt") files[fs::relative(e.path(), dir).string()] = test::read_bytes(e.path());
+    if (e.is_regular_file() && e.path().filename() != "stderr.txt")
+      files[fs::relative(e.path(), dir).string()] = test::read_bytes(e.path());
   return files;
 }
 
@@ -88,7 +89,9 @@ std::string box_obj(const std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d
     for (int k = 0; k < 8; ++k)
       obj += "v " + std::to_string(k & 1 ? hi.x() : lo.x()) + " " + std::to_string(k & 2 ? hi.y() : lo.y()) + " " +
              std::to_string(k & 4 ? hi.z() : lo.z()) + "\n";
-    for (const auto& t : f) obj += "f " + std::to_string(base + t[0]) + " " + std::to_string(base + t[1]) + " " + std::to_string(base + t[2]) + "\n";
+    for (const auto& t : f)
+      obj += "f " + std::to_string(base + t[0]) + " " + std::to_string(base + t[1]) + " " +
+             std::to_string(base + t[2]) + "\n";
     base += 8;
   }
   return obj;
@@ -101,8 +104,8 @@ TEST_CASE("no command line overwrites an input or puts two outputs on one path",
   // refuses before any work with one line naming the path, exits 1, leaves the input byte for
   // byte as it was and writes nothing.
   test::TempDir d;
-  const Mesh ball = mesh_implicit([](const Eigen::Vector3d& p) { return p.norm() - 0.8; }, Eigen::Vector3d::Constant(-1),
-                                  Eigen::Vector3d::Constant(1), 0.25);
+  const Mesh ball = mesh_implicit([](const Eigen::Vector3d& p) { return p.norm() - 0.8; },
+                                  Eigen::Vector3d::Constant(-1), Eigen::Vector3d::Constant(1), 0.25);
   write_mesh(d / "spot.obj", ball);
   write_mesh(d / "edit.obj", ball);
   test::RandomSceneOptions so;
@@ -117,16 +120,18 @@ TEST_CASE("no command line overwrites an input or puts two outputs on one path",
   fs::create_directories(d / "pred");
   fs::create_directories(d / "folder.ply");
   write_image(d / "pred/r_0.png", img);
-  test::write_text(d / "transforms.json",
-                   R"({"camera_angle_x": 0.7, "frames": [{"file_path": "a", "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,4],[0,0,0,1]]}]})");
-  test::write_text(d / "gt.json",
-                   R"({"camera_angle_x": 0.7, "frames": [{"file_path": "b", "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,4],[0,0,0,1]]}]})");
+  test::write_text(
+      d / "transforms.json",
+      R"({"camera_angle_x": 0.7, "frames": [{"file_path": "a", "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,4],[0,0,0,1]]}]})");
+  test::write_text(
+      d / "gt.json",
+      R"({"camera_angle_x": 0.7, "frames": [{"file_path": "b", "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,4],[0,0,0,1]]}]})");
   fs::copy_file(fs::path(SD_SOURCE_DIR) / "scenes/creature.json", d / "recipe.json");
   fs::create_symlink(d / "spot.obj", d / "link.obj");
   test::write_text(d / "e.json", R"({"splatdeform_edit": 1, "scene": "scene.ply", "edits": [{"inner": "spot.obj",
     "outer": {"box": [[-1.5,-1.5,-1.5],[1.5,1.5,1.5]]}, "target": {"ops": [{"op": "translate", "by": [0.1,0,0]}]}}]})");
-  const std::vector<std::string> inputs = {"spot.obj", "edit.obj", "scene.ply", "a.png",  "b.png",
-                                           "transforms.json", "gt.json", "recipe.json", "e.json"};
+  const std::vector<std::string> inputs = {"spot.obj",        "edit.obj", "scene.ply",   "a.png", "b.png",
+                                           "transforms.json", "gt.json",  "recipe.json", "e.json"};
   std::map<std::string, std::string> before;
   for (const auto& f : inputs) before[f] = test::read_bytes(d / f);
   const std::string D = d.path().string() + "/";
@@ -138,18 +143,25 @@ TEST_CASE("no command line overwrites an input or puts two outputs on one path",
       {"cagebuild " + D + "spot.obj --vertices 20 -o " + D + "./spot.obj", "spot.obj", ""},
       {"cagebuild " + D + "link.obj --vertices 20 -o " + D + "spot.obj", "spot.obj", ""},
       {"cagebuild " + D + "spot.obj --vertices 20 -o " + D + "c.obj --report " + D + "spot.obj", "spot.obj", "c.obj"},
-      {"cagebuild " + D + "spot.obj --vertices 20 -o " + D + "c.obj --proxy-out " + D + "spot.obj", "spot.obj", "c.obj"},
+      {"cagebuild " + D + "spot.obj --vertices 20 -o " + D + "c.obj --proxy-out " + D + "spot.obj", "spot.obj",
+       "c.obj"},
       {"cagebuild " + D + "spot.obj --vertices 20 -o " + D + "c.obj --proxy-out " + D + "c.obj", "c.obj", "c.obj"},
-      {"splatdeform " + D + "scene.ply --cage " + D + "spot.obj --target " + D + "edit.obj -o " + D + "out.ply --report " + D + "scene.ply",
+      {"splatdeform " + D + "scene.ply --cage " + D + "spot.obj --target " + D + "edit.obj -o " + D +
+           "out.ply --report " + D + "scene.ply",
        "scene.ply", "out.ply"},
-      {"splatdeform " + D + "scene.ply --cage " + D + "spot.obj --target " + D + "edit.obj -o " + D + "out.ply --report " + D + "out.ply",
+      {"splatdeform " + D + "scene.ply --cage " + D + "spot.obj --target " + D + "edit.obj -o " + D +
+           "out.ply --report " + D + "out.ply",
        "out.ply", "out.ply"},
-      {"splatdeform " + D + "scene.ply --cage " + D + "spot.obj --target " + D + "edit.obj -o " + D + "edit.obj", "edit.obj", ""},
+      {"splatdeform " + D + "scene.ply --cage " + D + "spot.obj --target " + D + "edit.obj -o " + D + "edit.obj",
+       "edit.obj", ""},
       {"splatdeform " + D + "scene.ply --auto-cage 20 --export-cage " + D + "scene.ply", "scene.ply", ""},
-      {"splatrender " + D + "scene.ply --orbit 1 --width 8 --height 8 --out " + D + "r --report " + D + "scene.ply", "scene.ply", "r"},
+      {"splatrender " + D + "scene.ply --orbit 1 --width 8 --height 8 --out " + D + "r --report " + D + "scene.ply",
+       "scene.ply", "r"},
       {"meshdist " + D + "spot.obj " + D + "edit.obj --report " + D + "spot.obj", "spot.obj", ""},
-      {"cageedit " + D + "spot.obj --op translate --by 1,0,0 -o " + D + "e.obj --report " + D + "spot.obj", "spot.obj", "e.obj"},
-      {"nerftrain " + D + "transforms.json -o " + D + "m.ngp --report " + D + "transforms.json", "transforms.json", "m.ngp"},
+      {"cageedit " + D + "spot.obj --op translate --by 1,0,0 -o " + D + "e.obj --report " + D + "spot.obj", "spot.obj",
+       "e.obj"},
+      {"nerftrain " + D + "transforms.json -o " + D + "m.ngp --report " + D + "transforms.json", "transforms.json",
+       "m.ngp"},
       {"nerftrain " + D + "transforms.json -o " + D + "a.png", "a.png", ""},
       {"nerfeval --pred " + D + "pred --gt " + D + "gt.json --report " + D + "gt.json", "gt.json", ""},
       {"makescene " + D + "recipe.json -o " + D + "s.ply --report " + D + "recipe.json", "recipe.json", "s.ply"},
@@ -159,22 +171,30 @@ TEST_CASE("no command line overwrites an input or puts two outputs on one path",
       {"splatdeform --edit " + D + "e.json -o " + D + "scene.ply", "scene.ply", ""},
       {"splatdeform --edit " + D + "e.json -o " + D + "out.ply --report " + D + "e.json", "e.json", "out.ply"},
       {"splatdeform --edit " + D + "e.json -o " + D + "out.ply --render-dir " + D + "a.png", "a.png", "out.ply"},
-      {"splatdeform " + D + "scene.ply --cage " + D + "spot.obj --target " + D + "edit.obj -o " + D + "out.ply --render-dir " + D +
-           "rd --report " + D + "p.html --html " + D + "p.html",
+      {"splatdeform " + D + "scene.ply --cage " + D + "spot.obj --target " + D + "edit.obj -o " + D +
+           "out.ply --render-dir " + D + "rd --report " + D + "p.html --html " + D + "p.html",
        "p.html", "out.ply"},
       {"splatdeform " + D + "scene.ply --lattice 3,3,3 --export-lattice " + D + "scene.ply", "scene.ply", ""},
-      {"splatdeform " + D + "scene.ply --lattice 3,3,3 --lattice-target " + D + "edit.obj -o " + D + "edit.obj", "edit.obj", ""},
-      {"cagetransfer --cage " + D + "spot.obj --harmonic y --target " + D + "edit.obj -o " + D + "edit.obj", "edit.obj", ""},
-      {"cagetransfer --cage " + D + "spot.obj --harmonic y --target " + D + "edit.obj -o " + D + "t.ply --cage-out " + D + "spot.obj",
+      {"splatdeform " + D + "scene.ply --lattice 3,3,3 --lattice-target " + D + "edit.obj -o " + D + "edit.obj",
+       "edit.obj", ""},
+      {"cagetransfer --cage " + D + "spot.obj --harmonic y --target " + D + "edit.obj -o " + D + "edit.obj", "edit.obj",
+       ""},
+      {"cagetransfer --cage " + D + "spot.obj --harmonic y --target " + D + "edit.obj -o " + D + "t.ply --cage-out " +
+           D + "spot.obj",
        "spot.obj", "t.ply"},
-      {"cagetransfer --cage " + D + "spot.obj --harmonic y --target " + D + "scene.ply -o " + D + "t.ply --values " + D + "t.ply", "t.ply",
-       "t.ply"},
+      {"cagetransfer --cage " + D + "spot.obj --harmonic y --target " + D + "scene.ply -o " + D + "t.ply --values " +
+           D + "t.ply",
+       "t.ply", "t.ply"},
       // Outputs that could not be written are found before the work, not after it.
-      {"cagebuild " + D + "spot.obj --vertices 20 -o " + D + "c.obj --report " + D + "spot.obj/r.json", "is not a folder", "c.obj"},
-      {"cageedit " + D + "spot.obj --op translate --by 1,0,0 -o " + D + "e.obj --report " + D + "pred", "pred is a folder", "e.obj"},
-      {"splatdeform " + D + "scene.ply --cage " + D + "spot.obj --target " + D + "edit.obj -o " + D + "folder.ply", "folder.ply is a folder", ""},
-      {"splatdeform " + D + "scene.ply --cage " + D + "spot.obj --target " + D + "edit.obj -o " + D + "out.ply --report " + D +
-           "a.png/x/r.json", "a.png is not a folder", "out.ply"},
+      {"cagebuild " + D + "spot.obj --vertices 20 -o " + D + "c.obj --report " + D + "spot.obj/r.json",
+       "is not a folder", "c.obj"},
+      {"cageedit " + D + "spot.obj --op translate --by 1,0,0 -o " + D + "e.obj --report " + D + "pred",
+       "pred is a folder", "e.obj"},
+      {"splatdeform " + D + "scene.ply --cage " + D + "spot.obj --target " + D + "edit.obj -o " + D + "folder.ply",
+       "folder.ply is a folder", ""},
+      {"splatdeform " + D + "scene.ply --cage " + D + "spot.obj --target " + D + "edit.obj -o " + D +
+           "out.ply --report " + D + "a.png/x/r.json",
+       "a.png is not a folder", "out.ply"},
   };
   for (const Case& c : cases) {
     INFO(c.args);
@@ -189,12 +209,13 @@ TEST_CASE("no command line overwrites an input or puts two outputs on one path",
   }
 }
 
-TEST_CASE("every bad input is refused with one line naming it, before anything is written", "[tools][errors][robustness]") {
+TEST_CASE("every bad input is refused with one line naming it, before anything is written",
+          "[tools][errors][robustness]") {
   test::TempDir d;
   const std::string D = d.path().string() + "/";
   // Good inputs.
-  const Mesh ball = mesh_implicit([](const Eigen::Vector3d& p) { return p.norm() - 0.8; }, Eigen::Vector3d::Constant(-1),
-                                  Eigen::Vector3d::Constant(1), 0.3);
+  const Mesh ball = mesh_implicit([](const Eigen::Vector3d& p) { return p.norm() - 0.8; },
+                                  Eigen::Vector3d::Constant(-1), Eigen::Vector3d::Constant(1), 0.3);
   write_mesh(d / "spot.obj", ball);
   Mesh moved = ball;
   moved.V.col(0).array() += 0.1;
@@ -204,8 +225,9 @@ TEST_CASE("every bad input is refused with one line naming it, before anything i
   g.means *= 0.3f;  // inside the cage
   write_gaussians(d / "scene.ply", g);
   write_image(d / "a.png", Image(8, 8, 3, 0.5f));
-  test::write_text(d / "transforms.json",
-                   R"({"camera_angle_x": 0.7, "frames": [{"file_path": "a", "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,4],[0,0,0,1]]}]})");
+  test::write_text(
+      d / "transforms.json",
+      R"({"camera_angle_x": 0.7, "frames": [{"file_path": "a", "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,4],[0,0,0,1]]}]})");
   test::write_text(d / "empty_transforms.json", R"({"camera_angle_x": 0.7, "frames": []})");
   fs::create_directories(d / "pred");
   write_image(d / "pred/r_0.png", Image(8, 8, 3, 0.5f));
@@ -215,9 +237,10 @@ TEST_CASE("every bad input is refused with one line naming it, before anything i
   NerfModel model(fc, {8, 0.95f, 0.01f}, {-1, -1, -1}, {1, 1, 1}, 32, 3);
   model.save(d / "model.ngp");
   // A binding cache made by splatdeform itself.
-  const test::ToolRun made = test::run_tool("splatdeform " + D + "scene.ply --cage " + D + "spot.obj --target " + D + "edit.obj -o " + D +
-                                                "deformed.ply --jacobian exact --bind-cache " + D + "cache.bind --quiet",
-                                            d.path());
+  const test::ToolRun made =
+      test::run_tool("splatdeform " + D + "scene.ply --cage " + D + "spot.obj --target " + D + "edit.obj -o " + D +
+                         "deformed.ply --jacobian exact --bind-cache " + D + "cache.bind --quiet",
+                     d.path());
   INFO(made.err);
   REQUIRE(made.code == 0);
   fs::remove(d / "deformed.ply");
@@ -229,19 +252,23 @@ TEST_CASE("every bad input is refused with one line naming it, before anything i
   test::write_text(d / "inf.obj", obj.substr(0, v) + "1e999 " + obj.substr(obj.find(' ', v) + 1));
   std::string stl = "solid s\n";
   for (int k = 0; k < 6; ++k)
-    stl += "facet normal 0 0 1\nouter loop\nvertex 0 0 " + std::to_string(k) + "\nvertex 1 0 " + std::to_string(k) + "\nvertex 0 1 " +
-           std::to_string(k) + "\nendloop\nendfacet\n";
+    stl += "facet normal 0 0 1\nouter loop\nvertex 0 0 " + std::to_string(k) + "\nvertex 1 0 " + std::to_string(k) +
+           "\nvertex 0 1 " + std::to_string(k) + "\nendloop\nendfacet\n";
   test::write_text(d / "cut.stl", stl.substr(0, stl.size() - 40));  // mid-facet, no endsolid
   test::write_text(d / "overlap.obj", box_obj({{Eigen::Vector3d(-1, -1, -1), Eigen::Vector3d(0.5, 0.5, 0.5)},
                                                {Eigen::Vector3d(-0.5, -0.5, -0.5), Eigen::Vector3d(1, 1, 1)}}));
   test::write_text(d / "bad_json.json", "[{\"id\": 0, ");
-  test::write_text(d / "singular.json", R"([{"id": 0, "img_name": "v", "width": 32, "height": 32, "position": [0, 0, -3],
+  test::write_text(d / "singular.json",
+                   R"([{"id": 0, "img_name": "v", "width": 32, "height": 32, "position": [0, 0, -3],
     "rotation": [[0, 0, 0], [0, 0, 0], [0, 0, 0]], "fx": 30, "fy": 30}])");
-  test::write_text(d / "huge.json", R"([{"id": 0, "img_name": "v", "width": 60000, "height": 60000, "position": [0, 0, -3],
+  test::write_text(d / "huge.json",
+                   R"([{"id": 0, "img_name": "v", "width": 60000, "height": 60000, "position": [0, 0, -3],
     "rotation": [[1, 0, 0], [0, 1, 0], [0, 0, 1]], "fx": 30000, "fy": 30000}])");
-  test::write_text(d / "lying.ply", "ply\nformat binary_little_endian 1.0\nelement vertex 4000000000\nproperty float x\nproperty float y\n"
-                                    "property float z\nproperty float f_dc_0\nproperty float opacity\nproperty float scale_0\n"
-                                    "property float rot_0\nend_header\n0123456789");
+  test::write_text(
+      d / "lying.ply",
+      "ply\nformat binary_little_endian 1.0\nelement vertex 4000000000\nproperty float x\nproperty float y\n"
+      "property float z\nproperty float f_dc_0\nproperty float opacity\nproperty float scale_0\n"
+      "property float rot_0\nend_header\n0123456789");
   std::string ngp = test::read_bytes(d / "model.ngp");
   ngp[200] = static_cast<char>(ngp[200] ^ 0x04);  // a bit of the hash grid
   test::write_text(d / "flip.ngp", ngp);
@@ -264,56 +291,85 @@ TEST_CASE("every bad input is refused with one line naming it, before anything i
   test::write_text(d / "e_splat_nan.json", edit_file("scene.ply", "nan.obj"));
   test::write_text(d / "e_nover.json", R"({"scene": "model.ngp", "edits": []})");
 
-  const std::string deform = "splatdeform " + D + "scene.ply --cage " + D + "spot.obj --target " + D + "edit.obj -o " + D + "out.ply ";
+  const std::string deform =
+      "splatdeform " + D + "scene.ply --cage " + D + "spot.obj --target " + D + "edit.obj -o " + D + "out.ply ";
   const std::string render = "--render-dir " + D + "rd --cameras " + D;
   const std::vector<Case> cases = {
       // Bad data (exit 0 before).
       {"cagebuild " + D + "cut.stl --vertices 20 -o " + D + "c.obj --quiet", {"cut.stl"}, {"c.obj"}},
-      {"cagebuild " + D + "nan.obj --vertices 20 -o " + D + "c.obj --quiet", {"nan.obj", "non-finite vertex coordinates (vertex "}, {"c.obj"}},
-      {"cagebuild " + D + "inf.obj --vertices 20 -o " + D + "c.obj --quiet", {"inf.obj", "non-finite vertex coordinates"}, {"c.obj"}},
+      {"cagebuild " + D + "nan.obj --vertices 20 -o " + D + "c.obj --quiet",
+       {"nan.obj", "non-finite vertex coordinates (vertex "},
+       {"c.obj"}},
+      {"cagebuild " + D + "inf.obj --vertices 20 -o " + D + "c.obj --quiet",
+       {"inf.obj", "non-finite vertex coordinates"},
+       {"c.obj"}},
       {"cagetransfer --cage " + D + "nan.obj --harmonic y --target " + D + "spot.obj -o " + D + "t.ply --quiet",
-       {"nan.obj", "non-finite vertex coordinates"}, {"t.ply"}},
+       {"nan.obj", "non-finite vertex coordinates"},
+       {"t.ply"}},
       {"cagetransfer --cage " + D + "spot.obj --harmonic y --target " + D + "nan.obj -o " + D + "t.ply --quiet",
-       {"nan.obj", "non-finite vertex coordinates"}, {"t.ply"}},
+       {"nan.obj", "non-finite vertex coordinates"},
+       {"t.ply"}},
       {"meshdist " + D + "nan.obj " + D + "spot.obj --quiet", {"nan.obj", "non-finite vertex coordinates"}, {}},
-      {"cageedit " + D + "nan.obj --op translate --by 1,0,0 -o " + D + "e.obj --quiet", {"nan.obj", "non-finite"}, {"e.obj"}},
+      {"cageedit " + D + "nan.obj --op translate --by 1,0,0 -o " + D + "e.obj --quiet",
+       {"nan.obj", "non-finite"},
+       {"e.obj"}},
       {"cageedit " + D + "spot.obj --op translate -o " + D + "e.obj --quiet", {"--by"}, {"e.obj"}},
       {"cageedit " + D + "spot.obj --op rotate -o " + D + "e.obj --quiet", {"--angle"}, {"e.obj"}},
       {"cageedit " + D + "spot.obj --op rotate --angle nan -o " + D + "e.obj --quiet", {"--angle"}, {"e.obj"}, 2},
       {"splatrender " + D + "scene.ply --orbit 1 --width 16.5 --out " + D + "r --quiet", {"--width"}, {"r"}, 2},
       {"nerfeval --pred " + D + "pred --gt " + D + "empty_transforms.json", {"empty_transforms.json"}, {}},
-      {"splatdeform " + D + "scene.ply --cage " + D + "spot.obj --target " + D + "nan.obj -o " + D + "out.ply --quiet", {"nan.obj"}, {"out.ply"}},
+      {"splatdeform " + D + "scene.ply --cage " + D + "spot.obj --target " + D + "nan.obj -o " + D + "out.ply --quiet",
+       {"nan.obj"},
+       {"out.ply"}},
       // Cages that are not simple closed surfaces.
-      {"splatdeform " + D + "scene.ply --cage " + D + "overlap.obj --target " + D + "overlap.obj -o " + D + "out.ply --quiet",
-       {"overlap.obj", "intersects itself"}, {"out.ply"}},
+      {"splatdeform " + D + "scene.ply --cage " + D + "overlap.obj --target " + D + "overlap.obj -o " + D +
+           "out.ply --quiet",
+       {"overlap.obj", "intersects itself"},
+       {"out.ply"}},
       // Everything validated before anything is written.
       {deform + render + "bad_json.json --quiet", {"bad_json.json"}, {"out.ply"}},
       {deform + render + "singular.json --quiet", {"singular.json", "orthonormal"}, {"out.ply"}},
       {deform + render + "huge.json --quiet", {"huge.json", "60000x60000"}, {"out.ply", "rd"}},
       {deform + "--report " + D + "spot.obj/r.json --quiet", {"spot.obj is not a folder"}, {"out.ply"}},
-      {"cageedit " + D + "spot.obj --op translate --by 1,0,0 -o " + D + "e.obj --report " + D + "pred --quiet", {"pred is a folder"}, {"e.obj"}},
+      {"cageedit " + D + "spot.obj --op translate --by 1,0,0 -o " + D + "e.obj --report " + D + "pred --quiet",
+       {"pred is a folder"},
+       {"e.obj"}},
       // Lying headers and flipped bits.
       {"splatrender " + D + "lying.ply --orbit 1 --out " + D + "r --quiet", {"lying.ply"}, {"r"}},
       {"nerfrender " + D + "flip.ngp --orbit 1 --size 8 --out " + D + "nr --quiet", {"flip.ngp", "checksum"}, {"nr"}},
       {deform + "--jacobian exact --bind-cache " + D + "flip.bind --quiet", {"flip.bind", "checksum"}, {"out.ply"}},
       // Resource bounds.
-      {"splatrender " + D + "scene.ply --orbit 1 --width 65536 --height 65536 --out " + D + "r --quiet", {"65536x65536", "GiB"}, {"r"}},
-      {"nerftrain " + D + "transforms.json -o " + D + "m.ngp --levels 32 --log2-table 24 --batch-rays 1048576 --march-steps 16384 --quiet",
-       {"needs about"}, {"m.ngp"}},
+      {"splatrender " + D + "scene.ply --orbit 1 --width 65536 --height 65536 --out " + D + "r --quiet",
+       {"65536x65536", "GiB"},
+       {"r"}},
+      {"nerftrain " + D + "transforms.json -o " + D +
+           "m.ngp --levels 32 --log2-table 24 --batch-rays 1048576 --march-steps 16384 --quiet",
+       {"needs about"},
+       {"m.ngp"}},
       // Messages that name the file or the value.
-      {"makescene " + D + "bad_recipe.json --gaussians 100 -o " + D + "m.ply --quiet", {"bad_recipe.json", "(/primitives/1/ra)"}, {"m.ply"}},
+      {"makescene " + D + "bad_recipe.json --gaussians 100 -o " + D + "m.ply --quiet",
+       {"bad_recipe.json", "(/primitives/1/ra)"},
+       {"m.ply"}},
       {"splatsheet " + D + "cut.png " + D + "a.png -o " + D + "sheet.png", {"cut.png"}, {"sheet.png"}},
       {"cagebuild " + D + "spot.obj --vertices 20 --region indices:-1 -o " + D + "c.obj --quiet", {"-1"}, {"c.obj"}},
-      {"nerftrain " + D + "transforms.json -o " + D + "m.ngp --lr -1 --quiet", {"--lr: must be a positive number, not -1"}, {"m.ngp"}, 2},
-      {"nerfedit " + D + "e_nan.json -o " + D + "ne --quiet", {"e_nan.json", "edits[0].inner", "nan.obj", "non-finite"}, {"ne"}},
+      {"nerftrain " + D + "transforms.json -o " + D + "m.ngp --lr -1 --quiet",
+       {"--lr: must be a positive number, not -1"},
+       {"m.ngp"},
+       2},
+      {"nerfedit " + D + "e_nan.json -o " + D + "ne --quiet",
+       {"e_nan.json", "edits[0].inner", "nan.obj", "non-finite"},
+       {"ne"}},
       {"nerfedit " + D + "e_flip.json -o " + D + "ne --quiet", {"flip.ngp", "checksum"}, {"ne"}},
       {"nerfedit " + D + "e_nover.json -o " + D + "ne --quiet", {"e_nover.json", "splatdeform_edit: missing"}, {"ne"}},
-      {"splatdeform --edit " + D + "e_splat_nan.json -o " + D + "out.ply --quiet", {"e_splat_nan.json", "nan.obj"}, {"out.ply"}},
+      {"splatdeform --edit " + D + "e_splat_nan.json -o " + D + "out.ply --quiet",
+       {"e_splat_nan.json", "nan.obj"},
+       {"out.ply"}},
   };
   run_cases(d, cases);
 }
 
-TEST_CASE("SIGTERM and SIGINT during a tool's run leave no temporary file and no partial output", "[tools][signal][robustness]") {
+TEST_CASE("SIGTERM and SIGINT during a tool's run leave no temporary file and no partial output",
+          "[tools][signal][robustness]") {
   test::TempDir d;
   const std::string D = d.path().string() + "/";
   // makescene writes a ~10 MB scene: signalled at several points of its run, it leaves either
@@ -330,8 +386,8 @@ TEST_CASE("SIGTERM and SIGINT during a tool's run leave no temporary file and no
         const std::string tool = std::string(SD_TOOLS_DIR) + "/makescene";
         const std::string recipe = std::string(SD_SOURCE_DIR) + "/scenes/creature.json";
         const std::string out = D + "s.ply";
-        ::execl(tool.c_str(), "makescene", recipe.c_str(), "--gaussians", "150000", "--mesh", (D + "s.obj").c_str(), "-o", out.c_str(),
-                "--quiet", static_cast<char*>(nullptr));
+        ::execl(tool.c_str(), "makescene", recipe.c_str(), "--gaussians", "150000", "--mesh", (D + "s.obj").c_str(),
+                "-o", out.c_str(), "--quiet", static_cast<char*>(nullptr));
         ::_exit(127);
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(ms));

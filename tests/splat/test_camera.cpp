@@ -1,12 +1,11 @@
-#include <catch2/catch.hpp>
-
 #include <sd/core/error.h>
 #include <sd/core/rng.h>
 #include <sd/splat/camera.h>
 
-#include "fixtures.h"
-
 #include <Eigen/Geometry>
+#include <catch2/catch.hpp>
+
+#include "fixtures.h"
 
 using namespace sd;
 
@@ -24,7 +23,8 @@ TEST_CASE("cameras.json round trip", "[splat][camera]") {
     c.fy = 510;
     c.cx = k == 2 ? 300.25 : c.width / 2.0;
     c.cy = c.height / 2.0;
-    const Eigen::Matrix3d R = Eigen::Quaterniond(rng.normal(), rng.normal(), rng.normal(), rng.normal()).normalized().toRotationMatrix();
+    const Eigen::Matrix3d R =
+        Eigen::Quaterniond(rng.normal(), rng.normal(), rng.normal(), rng.normal()).normalized().toRotationMatrix();
     c.set_pose(Eigen::Vector3d(rng.normal(), rng.normal(), rng.normal()), R);
     cams.push_back(c);
   }
@@ -45,9 +45,8 @@ TEST_CASE("cameras.json round trip", "[splat][camera]") {
 TEST_CASE("INRIA cameras.json conventions: rotation is camera-to-world, position the centre", "[splat][camera]") {
   test::TempDir d;
   // Camera at (0,0,-5) looking down +z (identity rotation): the origin projects to the centre.
-  test::write_text(d / "c.json",
-                   R"([{"id":0,"img_name":"a","width":100,"height":80,"position":[0,0,-5],)"
-                   R"("rotation":[[1,0,0],[0,1,0],[0,0,1]],"fx":50,"fy":50}])");
+  test::write_text(d / "c.json", R"([{"id":0,"img_name":"a","width":100,"height":80,"position":[0,0,-5],)"
+                                 R"("rotation":[[1,0,0],[0,1,0],[0,0,1]],"fx":50,"fy":50}])");
   const auto cams = read_cameras_json(d / "c.json");
   REQUIRE(cams.size() == 1);
   double z;
@@ -71,12 +70,17 @@ TEST_CASE("NeRF transforms.json: OpenGL camera-to-world, focal from camera_angle
   const auto& frames = t.frames;
   REQUIRE(frames.size() == 1);
   // A scene box must be two corners with lo < hi.
-  const std::string frame = R"("frames": [{"file_path": "a", "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,4],[0,0,0,1]]}])";
-  test::write_text(d / "transforms_box.json", R"({"camera_angle_x": 0.7, "w": 8, "h": 8, "sd_box": [[0,0,0],[1,1]], )" + frame + "}");
-  CHECK_THROWS_WITH(read_nerf_transforms(d / "transforms_box.json"), Catch::Contains("transforms_box.json: 'sd_box' must be [[x,y,z],[x,y,z]]"));
-  test::write_text(d / "transforms_box.json", R"({"camera_angle_x": 0.7, "w": 8, "h": 8, "sd_box": [[0,3,0],[1,1,1]], )" + frame + "}");
+  const std::string frame =
+      R"("frames": [{"file_path": "a", "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,4],[0,0,0,1]]}])";
+  test::write_text(d / "transforms_box.json",
+                   R"({"camera_angle_x": 0.7, "w": 8, "h": 8, "sd_box": [[0,0,0],[1,1]], )" + frame + "}");
+  CHECK_THROWS_WITH(read_nerf_transforms(d / "transforms_box.json"),
+                    Catch::Contains("transforms_box.json: 'sd_box' must be [[x,y,z],[x,y,z]]"));
+  test::write_text(d / "transforms_box.json",
+                   R"({"camera_angle_x": 0.7, "w": 8, "h": 8, "sd_box": [[0,3,0],[1,1,1]], )" + frame + "}");
   CHECK_THROWS_WITH(read_nerf_transforms(d / "transforms_box.json"), Catch::Contains("'sd_box' is empty"));
-  test::write_text(d / "transforms_box.json", R"({"camera_angle_x": 0.7, "w": 8, "h": 8, "sd_box": [[0,-1,0],[1,1,2.5]], )" + frame + "}");
+  test::write_text(d / "transforms_box.json",
+                   R"({"camera_angle_x": 0.7, "w": 8, "h": 8, "sd_box": [[0,-1,0],[1,1,2.5]], )" + frame + "}");
   CHECK(*read_nerf_transforms(d / "transforms_box.json").box == std::array<float, 6>{0, -1, 0, 1, 1, 2.5f});
   const Camera& c = frames[0].camera;
   CHECK(c.fx == Approx(0.5 * 200 / std::tan(0.5 * 0.6911112070083618)));
@@ -127,16 +131,26 @@ TEST_CASE("camera files with errors are rejected with the entry named", "[splat]
   test::TempDir d;
   test::write_text(d / "a.json", "{not json");
   CHECK_THROWS_AS(read_cameras_json(d / "a.json"), InvalidInput);
-  test::write_text(d / "b.json", R"([{"width":10,"height":10,"fx":5,"fy":5,"position":[0,0],"rotation":[[1,0,0],[0,1,0],[0,0,1]]}])");
+  test::write_text(d / "b.json",
+                   R"([{"width":10,"height":10,"fx":5,"fy":5,"position":[0,0],"rotation":[[1,0,0],[0,1,0],[0,0,1]]}])");
   CHECK_THROWS_WITH(read_cameras_json(d / "b.json"), Catch::Contains("camera 0") && Catch::Contains("position"));
-  test::write_text(d / "c.json", R"([{"width":10,"height":10,"fx":-5,"fy":5,"position":[0,0,0],"rotation":[[1,0,0],[0,1,0],[0,0,1]]}])");
+  test::write_text(
+      d / "c.json",
+      R"([{"width":10,"height":10,"fx":-5,"fy":5,"position":[0,0,0],"rotation":[[1,0,0],[0,1,0],[0,0,1]]}])");
   CHECK_THROWS_WITH(read_cameras_json(d / "c.json"), Catch::Contains("focal"));
-  test::write_text(d / "d.json", R"([{"width":10,"height":10,"fx":5,"fy":5,"position":[0,0,0],"rotation":[[2,0,0],[0,1,0],[0,0,1]]}])");
+  test::write_text(
+      d / "d.json",
+      R"([{"width":10,"height":10,"fx":5,"fy":5,"position":[0,0,0],"rotation":[[2,0,0],[0,1,0],[0,0,1]]}])");
   CHECK_THROWS_WITH(read_cameras_json(d / "d.json"), Catch::Contains("orthonormal"));
   // Image sizes are whole pixel counts: 16.5 is not rounded to 16, 1e300 not wrapped to anything.
-  test::write_text(d / "e.json", R"([{"width":16.5,"height":10,"fx":5,"fy":5,"position":[0,0,0],"rotation":[[1,0,0],[0,1,0],[0,0,1]]}])");
-  CHECK_THROWS_WITH(read_cameras_json(d / "e.json"), Catch::Contains("e.json: camera 0: 'width' 16.5 is not a whole number of pixels"));
-  test::write_text(d / "f.json", R"([{"width":16,"height":1e300,"fx":5,"fy":5,"position":[0,0,0],"rotation":[[1,0,0],[0,1,0],[0,0,1]]}])");
+  test::write_text(
+      d / "e.json",
+      R"([{"width":16.5,"height":10,"fx":5,"fy":5,"position":[0,0,0],"rotation":[[1,0,0],[0,1,0],[0,0,1]]}])");
+  CHECK_THROWS_WITH(read_cameras_json(d / "e.json"),
+                    Catch::Contains("e.json: camera 0: 'width' 16.5 is not a whole number of pixels"));
+  test::write_text(
+      d / "f.json",
+      R"([{"width":16,"height":1e300,"fx":5,"fy":5,"position":[0,0,0],"rotation":[[1,0,0],[0,1,0],[0,0,1]]}])");
   CHECK_THROWS_WITH(read_cameras_json(d / "f.json"), Catch::Contains("'height'"));
   test::write_text(d / "g.json", R"({"camera_angle_x": 0.7, "w": 8.25, "h": 8, "frames": []})");
   CHECK_THROWS_WITH(read_nerf_transforms(d / "g.json"), Catch::Contains("'w' 8.25 is not a whole number of pixels"));

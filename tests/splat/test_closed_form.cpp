@@ -1,14 +1,13 @@
 // The projection checked against closed forms and an independent double-precision EWA evaluation.
-#include <catch2/catch.hpp>
-
 #include <sd/core/rng.h>
 #include <sd/splat/rasterizer.h>
 #include <sd/splat/sh.h>
 
-#include "fixtures.h"
-
 #include <Eigen/Geometry>
+#include <catch2/catch.hpp>
 #include <cmath>
+
+#include "fixtures.h"
 
 using namespace sd;
 
@@ -42,7 +41,8 @@ TEST_CASE("one isotropic Gaussian renders its closed-form image", "[splat][raste
       if (tx < int((cxp - radius) / 16) || tx >= int((cxp + radius + 15) / 16) || ty < int((cyp - radius) / 16) ||
           ty >= int((cyp + radius + 15) / 16))
         a = 0;
-      for (int c = 0; c < 3; ++c) CHECK(r.rgb[3 * (y * W + x) + c] == Approx(colour[c] * a + bg[c] * (1 - a)).margin(2e-6));
+      for (int c = 0; c < 3; ++c)
+        CHECK(r.rgb[3 * (y * W + x) + c] == Approx(colour[c] * a + bg[c] * (1 - a)).margin(2e-6));
       CHECK(r.alpha[y * W + x] == Approx(a).margin(2e-6));
       if (a > 0) CHECK(r.depth[y * W + x] == Approx(z).epsilon(1e-5));  // Σ zαT / (1 − T) in float
       ++checked;
@@ -65,9 +65,11 @@ TEST_CASE("anisotropic off-axis Gaussians match an independent double-precision 
     const Eigen::Vector3d pc(rng.uniform(-0.8, 0.8), rng.uniform(-0.6, 0.6), rng.uniform(2, 5));  // camera frame
     const Eigen::Vector3d pw = R.transpose() * (pc - cam.t);
     g.means.row(0) = pw.cast<float>().transpose();
-    const Eigen::Quaterniond q = Eigen::Quaterniond(rng.normal(), rng.normal(), rng.normal(), rng.normal()).normalized();
+    const Eigen::Quaterniond q =
+        Eigen::Quaterniond(rng.normal(), rng.normal(), rng.normal(), rng.normal()).normalized();
     g.rotations.row(0) << float(q.w()), float(q.x()), float(q.y()), float(q.z());
-    const Eigen::Vector3d s(std::exp(rng.uniform(-3, -1.5)), std::exp(rng.uniform(-3, -1.5)), std::exp(rng.uniform(-3, -1.5)));
+    const Eigen::Vector3d s(std::exp(rng.uniform(-3, -1.5)), std::exp(rng.uniform(-3, -1.5)),
+                            std::exp(rng.uniform(-3, -1.5)));
     g.log_scales.row(0) = s.array().log().cast<float>().matrix().transpose();
     const double op = rng.uniform(0.3, 0.95);
     g.opacity_logits(0) = logit(float(op));
@@ -78,7 +80,8 @@ TEST_CASE("anisotropic off-axis Gaussians match an independent double-precision 
     const Eigen::Matrix3d Rq = q.toRotationMatrix();
     const Eigen::Matrix3d S3 = Rq * s.cwiseAbs2().asDiagonal() * Rq.transpose();
     Eigen::Matrix<double, 2, 3> J;
-    J << cam.fx / pc.z(), 0, -cam.fx * pc.x() / (pc.z() * pc.z()), 0, cam.fy / pc.z(), -cam.fy * pc.y() / (pc.z() * pc.z());
+    J << cam.fx / pc.z(), 0, -cam.fx * pc.x() / (pc.z() * pc.z()), 0, cam.fy / pc.z(),
+        -cam.fy * pc.y() / (pc.z() * pc.z());
     Eigen::Matrix2d S2 = J * R * S3 * R.transpose() * J.transpose();
     S2(0, 0) += 0.3;
     S2(1, 1) += 0.3;
@@ -102,7 +105,8 @@ TEST_CASE("anisotropic off-axis Gaussians match an independent double-precision 
         const int tx = x / 16, ty = y / 16;
         const bool in_rect = tx >= std::max(0, int((m.x() - radius) / 16)) && tx < int((m.x() + radius + 15) / 16) &&
                              ty >= std::max(0, int((m.y() - radius) / 16)) && ty < int((m.y() + radius + 15) / 16);
-        if (std::abs(std::fmod(m.x() - radius, 16.0)) < 1e-3 || std::abs(std::fmod(m.y() - radius, 16.0)) < 1e-3) continue;
+        if (std::abs(std::fmod(m.x() - radius, 16.0)) < 1e-3 || std::abs(std::fmod(m.y() - radius, 16.0)) < 1e-3)
+          continue;
         if (a < 1.0 / 255 || !in_rect) a = 0;
         for (int c = 0; c < 3; ++c) CHECK(r.rgb[3 * (y * W + x) + c] == Approx(colour[c] * a).margin(1e-4));
         ++compared;

@@ -1,6 +1,4 @@
 // Deforming Gaussians through a cage: identity, exact affine edits, outside handling, errors.
-#include <catch2/catch.hpp>
-
 #include <sd/core/coords/binding.h>
 #include <sd/core/coords/check.h>
 #include <sd/core/coords/nested.h>
@@ -12,13 +10,13 @@
 #include <sd/splat/gaussians.h>
 #include <sd/splat/rasterizer.h>
 
-#include "fixtures.h"
-
 #include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
-
+#include <catch2/catch.hpp>
 #include <cmath>
 #include <filesystem>
+
+#include "fixtures.h"
 
 using namespace sd;
 
@@ -31,8 +29,8 @@ Gaussians scene(int n, int outside, Rng& rng) {
     Eigen::Vector3d d(rng.normal(), rng.normal(), rng.normal());
     const double r = i < n ? 0.8 * std::cbrt(rng.uniform()) : 1.5;
     g.means.row(i) = (r * d.normalized()).cast<float>().transpose();
-    g.rotations.row(i) << static_cast<float>(rng.normal()), static_cast<float>(rng.normal()), static_cast<float>(rng.normal()),
-        static_cast<float>(rng.normal());
+    g.rotations.row(i) << static_cast<float>(rng.normal()), static_cast<float>(rng.normal()),
+        static_cast<float>(rng.normal()), static_cast<float>(rng.normal());
     for (int k = 0; k < 3; ++k) g.log_scales(i, k) = static_cast<float>(rng.uniform(-5, -3));
     for (Eigen::Index k = 0; k < g.sh.cols(); ++k) g.sh(i, k) = static_cast<float>(0.2 * rng.normal());
   }
@@ -54,7 +52,8 @@ TEST_CASE("an undeformed cage leaves every Gaussian as it was", "[splat][deform]
     CHECK(g.means.row(i) == before.means.row(i));
     const Eigen::RowVector4f q0 = before.rotations.row(i).normalized(), q1 = g.rotations.row(i).normalized();
     CHECK((q1 - q0).norm() < 1e-6);
-    CHECK((g.log_scales.row(i) - before.log_scales.row(i)).cwiseAbs().maxCoeff() <= 1e-6 * before.log_scales.row(i).cwiseAbs().maxCoeff());
+    CHECK((g.log_scales.row(i) - before.log_scales.row(i)).cwiseAbs().maxCoeff() <=
+          1e-6 * before.log_scales.row(i).cwiseAbs().maxCoeff());
     CHECK((g.sh.row(i) - before.sh.row(i)).cwiseAbs().maxCoeff() <= 1e-6 * before.sh.row(i).cwiseAbs().maxCoeff());
   }
 }
@@ -114,7 +113,8 @@ TEST_CASE("Gaussians outside the rest cage: keep, deform or drop", "[splat][defo
   CHECK(dropped.size() == 50);
   for (Eigen::Index i = 50; i < 60; ++i) {
     CHECK(kept.means.row(i) == base.means.row(i));
-    CHECK(moved.means(i, 0) == Approx(2.0 * base.means(i, 0)).margin(1e-4));  // the map is affine: it extrapolates exactly
+    CHECK(moved.means(i, 0) ==
+          Approx(2.0 * base.means(i, 0)).margin(1e-4));  // the map is affine: it extrapolates exactly
   }
 }
 
@@ -124,11 +124,13 @@ TEST_CASE("deformation refuses mismatched or broken cages", "[splat][deform][err
   g.resize(1, 0);
   Mesh fewer = cage;
   fewer.V = cage.V.topRows(cage.V.rows() - 1);
-  CHECK_THROWS_WITH(deform_gaussians(g, cage, fewer), Catch::Contains("target has " + std::to_string(cage.V.rows() - 1) +
-                                                                      " vertices, cage has " + std::to_string(cage.V.rows())));
+  CHECK_THROWS_WITH(deform_gaussians(g, cage, fewer),
+                    Catch::Contains("target has " + std::to_string(cage.V.rows() - 1) + " vertices, cage has " +
+                                    std::to_string(cage.V.rows())));
   Mesh reordered = cage;
   reordered.F.row(0).swap(reordered.F.row(1));
-  CHECK_THROWS_WITH(check_cage_target(cage, reordered, "cage.obj", "edit.obj"), Catch::Contains("edit.obj does not have the faces"));
+  CHECK_THROWS_WITH(check_cage_target(cage, reordered, "cage.obj", "edit.obj"),
+                    Catch::Contains("edit.obj does not have the faces"));
   Mesh open = cage;
   open.F = cage.F.topRows(cage.F.rows() - 1);
   CHECK_THROWS_WITH(deform_gaussians(g, open, open), Catch::Contains("closed, manifold"));
@@ -217,7 +219,6 @@ TEST_CASE("chunked binding and a binding cache give the one-shot result", "[spla
   CHECK_THROWS_WITH(deform_gaussians(g, moved_rest, target, o), Catch::Contains("another rest cage"));
   std::filesystem::remove(cache);
 }
-
 
 TEST_CASE("CageDeformer binds once and deforms for many targets as the one-shot call does", "[splat][deform]") {
   Rng rng(21);
@@ -311,7 +312,8 @@ TEST_CASE("CageDeformer saves its binding and a new one reads it; its errors nam
                     Catch::Contains("edit.obj has " + std::to_string(cage.V.rows() - 1) + " vertices, cage has"));
 }
 
-TEST_CASE("a rigidly rotated cage renders, from the rotated camera, the original image (SH rotated)", "[splat][deform]") {
+TEST_CASE("a rigidly rotated cage renders, from the rotated camera, the original image (SH rotated)",
+          "[splat][deform]") {
   test::RandomSceneOptions so;
   so.count = 3000;
   so.sh_degree = 3;
@@ -323,8 +325,10 @@ TEST_CASE("a rigidly rotated cage renders, from the rotated camera, the original
   for (Eigen::Index i = 0; i < g.size(); ++i)
     for (Eigen::Index k = 3; k < g.sh.cols(); ++k) g.sh(i, k) = static_cast<float>(0.25 * rng.normal());
   const Eigen::Vector3d c(0, 0, 5);
-  const Mesh cage = mesh_implicit([&](const Eigen::Vector3d& p) { return (p - c).norm() - 7.0; }, c.array() - 8.0, c.array() + 8.0, 1.6);
-  const Eigen::Matrix3d Q = Eigen::AngleAxisd(35 * M_PI / 180, Eigen::Vector3d(1, 2, 0.5).normalized()).toRotationMatrix();
+  const Mesh cage = mesh_implicit([&](const Eigen::Vector3d& p) { return (p - c).norm() - 7.0; }, c.array() - 8.0,
+                                  c.array() + 8.0, 1.6);
+  const Eigen::Matrix3d Q =
+      Eigen::AngleAxisd(35 * M_PI / 180, Eigen::Vector3d(1, 2, 0.5).normalized()).toRotationMatrix();
   Mesh target = cage;
   target.V = ((cage.V.rowwise() - c.transpose()) * Q.transpose()).rowwise() + c.transpose();
   Gaussians moved = g;
@@ -350,7 +354,8 @@ TEST_CASE("a rigidly rotated cage renders, from the rotated camera, the original
   CHECK(stale < rotated - 10);
 }
 
-TEST_CASE("Green coordinates move Gaussians exactly under a similarity and keep shape under stretch", "[splat][deform][green]") {
+TEST_CASE("Green coordinates move Gaussians exactly under a similarity and keep shape under stretch",
+          "[splat][deform][green]") {
   Rng rng(41);
   const Mesh cage = test::sphere_cage(0.35);
   const Gaussians before = scene(150, 0, rng);
@@ -380,7 +385,8 @@ TEST_CASE("Green coordinates move Gaussians exactly under a similarity and keep 
   CHECK((same.means - before.means).cwiseAbs().maxCoeff() < 1e-6);
 }
 
-TEST_CASE("Green coordinates: a stretch keeps details conformal where mean value coordinates shear them", "[splat][deform][green]") {
+TEST_CASE("Green coordinates: a stretch keeps details conformal where mean value coordinates shear them",
+          "[splat][deform][green]") {
   Rng rng(42);
   const Mesh cage = test::sphere_cage(0.35);
   Mesh target = cage;
@@ -450,5 +456,6 @@ TEST_CASE("CageDeformer adopts a nested edit's binding: its deform is the edit's
   fewer.resize(10, 3);
   CHECK_THROWS_WITH(d.adopt(rest, rest_map.bind(fewer.means.cast<double>())), Catch::Contains("10 points"));
   CageDeformer other(outer);
-  CHECK_THROWS_WITH(other.adopt(rest, rest_map.bind(rest.means.cast<double>())), Catch::Contains("a cage of 8 vertices"));
+  CHECK_THROWS_WITH(other.adopt(rest, rest_map.bind(rest.means.cast<double>())),
+                    Catch::Contains("a cage of 8 vertices"));
 }

@@ -7,16 +7,14 @@
 #include <sd/splat/transport.h>
 
 #include <Eigen/Geometry>
-
-#include "fixtures.h"
-
-#include <catch2/catch.hpp>
-
 #include <algorithm>
+#include <catch2/catch.hpp>
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
 #include <numeric>
+
+#include "fixtures.h"
 
 using namespace sd;
 namespace fs = std::filesystem;
@@ -30,7 +28,9 @@ fs::path splat_transform() {
   if (const char* e = std::getenv("SD_SPLAT_TRANSFORM")) return e;
   return fs::path(SD_SOURCE_DIR) / ".node-tools" / "node_modules" / ".bin" / "splat-transform";
 }
-bool have_splat_transform() { return fs::exists(splat_transform()) && std::system("node --version > /dev/null 2>&1") == 0; }
+bool have_splat_transform() {
+  return fs::exists(splat_transform()) && std::system("node --version > /dev/null 2>&1") == 0;
+}
 
 // Largest differences between the source and a decoded scene, row r of `got` against Gaussian
 // match[r] of `src`.
@@ -44,12 +44,14 @@ Errors compare(const Gaussians& src, const Gaussians& got, const std::vector<Eig
     const Eigen::Index i = match[static_cast<std::size_t>(r)];
     e.position = std::max<double>(e.position, (src.means.row(i) - got.means.row(r)).cwiseAbs().maxCoeff());
     e.log_scale = std::max<double>(e.log_scale, (src.log_scales.row(i) - got.log_scales.row(r)).cwiseAbs().maxCoeff());
-    const double dot = std::abs(src.rotations.row(i).normalized().cast<double>().dot(got.rotations.row(r).normalized().cast<double>()));
+    const double dot = std::abs(
+        src.rotations.row(i).normalized().cast<double>().dot(got.rotations.row(r).normalized().cast<double>()));
     e.rotation_deg = std::max(e.rotation_deg, 2 * std::acos(std::min(1.0, dot)) * 180 / M_PI);
     e.opacity = std::max<double>(e.opacity, std::abs(sigmoid(src.opacity_logits(i)) - sigmoid(got.opacity_logits(r))));
     for (int c = 0; c < 3; ++c) e.colour = std::max<double>(e.colour, kShC0 * std::abs(src.sh(i, c) - got.sh(r, c)));
     for (int j = 3; j < std::min(src.sh.cols(), got.sh.cols()); ++j)
-      (j < 12 ? e.sh_band1 : e.sh_rest) = std::max<double>(j < 12 ? e.sh_band1 : e.sh_rest, std::abs(src.sh(i, j) - got.sh(r, j)));
+      (j < 12 ? e.sh_band1 : e.sh_rest) =
+          std::max<double>(j < 12 ? e.sh_band1 : e.sh_rest, std::abs(src.sh(i, j) - got.sh(r, j)));
   }
   return e;
 }
@@ -138,7 +140,8 @@ TEST_CASE("splat-transform's compressed PLY decodes to within its quantization o
   check_compressed_ply_bounds(compare(src, sh0, match_rows(src, sh0)), ranges(src), false);
 }
 
-TEST_CASE("splat-transform's SPZ (versions 3 and 4) decodes to within its quantization, order kept", "[splat][formats]") {
+TEST_CASE("splat-transform's SPZ (versions 3 and 4) decodes to within its quantization, order kept",
+          "[splat][formats]") {
   const Gaussians src = read_gaussians(fixtures() / "source.ply");
   for (const char* name : {"source.v3.spz", "source.v4.spz"}) {
     INFO(name);
@@ -176,7 +179,8 @@ TEST_CASE("splat-transform's SOG, bundled and unbundled, decodes to within its c
     // an entry with another; every other one is within two codebook steps.
     int off = 0;
     for (Eigen::Index r = 0; r < got.size(); ++r)
-      off += (src.sh.row(m[static_cast<std::size_t>(r)]).tail(45) - got.sh.row(r).tail(45)).cwiseAbs().maxCoeff() > 0.7 / 255 * 2;
+      off += (src.sh.row(m[static_cast<std::size_t>(r)]).tail(45) - got.sh.row(r).tail(45)).cwiseAbs().maxCoeff() >
+             0.7 / 255 * 2;
     CHECK(off <= 16);
     CHECK(e.position > 0);
   }
@@ -247,8 +251,9 @@ TEST_CASE("malformed compressed PLY, SPZ and SOG files are refused with one-line
   const std::string cply = test::read_bytes(fixtures() / "source.compressed.ply");
   test::write_text(d / "cut.compressed.ply", cply.substr(0, cply.size() - 100));
   expect(d / "cut.compressed.ply", "truncated");
-  test::write_text(d / "chunk.ply", "ply\nformat binary_little_endian 1.0\nelement chunk 1\nproperty float min_x\n"
-                                    "element vertex 1\nproperty uint packed_position\nend_header\n");
+  test::write_text(d / "chunk.ply",
+                   "ply\nformat binary_little_endian 1.0\nelement chunk 1\nproperty float min_x\n"
+                   "element vertex 1\nproperty uint packed_position\nend_header\n");
   expect(d / "chunk.ply", "compressed PLY chunk element lacks 'min_y'");
   {  // the chunk count must match the Gaussians
     std::string bad = cply;
@@ -292,7 +297,8 @@ TEST_CASE("malformed compressed PLY, SPZ and SOG files are refused with one-line
   std::string meta = test::read_bytes(fixtures() / "unbundled" / "meta.json");
   test::write_text(d / "u" / "meta.json", meta);  // its images are not beside it
   CHECK_THROWS_WITH(read_gaussians(d / "u" / "meta.json"), Catch::Contains("means_l.webp"));
-  for (const char* f : {"means_l.webp", "means_u.webp", "quats.webp", "scales.webp", "sh0.webp", "shN_centroids.webp", "shN_labels.webp"})
+  for (const char* f : {"means_l.webp", "means_u.webp", "quats.webp", "scales.webp", "sh0.webp", "shN_centroids.webp",
+                        "shN_labels.webp"})
     fs::copy_file(fixtures() / "unbundled" / f, d / "u" / f);
   {  // more Gaussians than the images hold
     const std::size_t at = meta.find("\"count\":520");
@@ -308,11 +314,13 @@ TEST_CASE("malformed compressed PLY, SPZ and SOG files are refused with one-line
   expect(d / "u" / "meta.json", "quats.webp' is not a WebP image");
   // SOG is not written; the error says how to make one.
   Rng rng(1);
-  CHECK_THROWS_WITH(write_gaussians(d / "x.sog", test::random_gaussians(4, 0, rng)), Catch::Contains("splat-transform x.ply x.sog"));
+  CHECK_THROWS_WITH(write_gaussians(d / "x.sog", test::random_gaussians(4, 0, rng)),
+                    Catch::Contains("splat-transform x.ply x.sog"));
 }
 
 TEST_CASE("splat-transform decodes our compressed PLY and SPZ to within quantization", "[splat][formats][node][peer]") {
-  if (!have_splat_transform()) return test::skip("splat-transform not installed (scripts/install-deps.sh --with-node-tools)");
+  if (!have_splat_transform())
+    return test::skip("splat-transform not installed (scripts/install-deps.sh --with-node-tools)");
   test::TempDir d;
   const Gaussians src = read_gaussians(fixtures() / "source.ply");
   write_gaussians(d / "ours.compressed.ply", src);
@@ -330,7 +338,9 @@ TEST_CASE("splat-transform decodes our compressed PLY and SPZ to within quantiza
     REQUIRE(rc == 0);
     const Gaussians got = read_gaussians(out);
     REQUIRE(got.sh_degree == 3);
-    if (std::string(name).find("spz") != std::string::npos) check_spz_bounds(compare(src, got, identity(src.size())), 3);
-    else check_compressed_ply_bounds(compare(src, got, match_rows(src, got)), ranges(src), true);
+    if (std::string(name).find("spz") != std::string::npos)
+      check_spz_bounds(compare(src, got, identity(src.size())), 3);
+    else
+      check_compressed_ply_bounds(compare(src, got, match_rows(src, got)), ranges(src), true);
   }
 }

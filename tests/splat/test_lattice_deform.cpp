@@ -6,15 +6,15 @@
 #include <sd/splat/deform.h>
 #include <sd/splat/transport.h>
 
-#include "fixtures.h"
-
+#include <Eigen/Geometry>
 #include <catch2/catch.hpp>
 
-#include <Eigen/Geometry>
+#include "fixtures.h"
 
 using namespace sd;
 
-TEST_CASE("a rotated lattice turns the scene rigidly: centres, covariances and SH as transport by R", "[splat][lattice]") {
+TEST_CASE("a rotated lattice turns the scene rigidly: centres, covariances and SH as transport by R",
+          "[splat][lattice]") {
   Rng rng(21);
   Gaussians g = test::random_gaussians(400, 3, rng);
   g.means *= 0.5f;
@@ -48,7 +48,8 @@ TEST_CASE("a rotated lattice turns the scene rigidly: centres, covariances and S
   }
 }
 
-TEST_CASE("the rest lattice leaves the scene unchanged to the bit; a bad lattice is refused", "[splat][lattice][errors]") {
+TEST_CASE("the rest lattice leaves the scene unchanged to the bit; a bad lattice is refused",
+          "[splat][lattice][errors]") {
   Rng rng(4);
   Gaussians g = test::random_gaussians(200, 1, rng);
   const Lattice L = robust_lattice(g, Eigen::Vector3i(4, 4, 4));

@@ -1,10 +1,9 @@
-#include <catch2/catch.hpp>
-
 #include <sd/splat/scene_io.h>
 
-#include "fixtures.h"
-
+#include <catch2/catch.hpp>
 #include <cstring>
+
+#include "fixtures.h"
 
 using namespace sd;
 namespace fs = std::filesystem;
@@ -54,8 +53,7 @@ TEST_CASE("PLY round trip is bit-exact in every format, extras and comments incl
   }
 }
 
-TEST_CASE("binary and ASCII files of the same scene read identically; re-writing is byte-identical",
-          "[splat][ply]") {
+TEST_CASE("binary and ASCII files of the same scene read identically; re-writing is byte-identical", "[splat][ply]") {
   test::TempDir dir;
   test::RandomSceneOptions o;
   o.count = 200;
@@ -81,9 +79,10 @@ TEST_CASE("properties in any order and of any scalar type; f_rest is channel-maj
       "property double rot_0\nproperty float f_rest_8\nproperty float scale_2\nproperty int label\n"
       "property float z\nproperty float y\nproperty float x\nproperty uchar opacity\n";
   for (int j = 0; j < 8; ++j) header += "property float f_rest_" + std::to_string(j) + "\n";
-  header += "property float f_dc_2\nproperty float f_dc_1\nproperty float f_dc_0\n"
-            "property float scale_0\nproperty float scale_1\nproperty float rot_1\nproperty float rot_2\n"
-            "property float rot_3\nend_header\n";
+  header +=
+      "property float f_dc_2\nproperty float f_dc_1\nproperty float f_dc_0\n"
+      "property float scale_0\nproperty float scale_1\nproperty float rot_1\nproperty float rot_2\n"
+      "property float rot_3\nend_header\n";
   std::string body;
   for (int v = 0; v < 2; ++v) {
     body += "1.5 108 -2.5 " + std::to_string(7 + v) + " 3 2 1 4";
@@ -142,8 +141,9 @@ TEST_CASE("is_gaussian_ply tells splat scenes from meshes", "[splat][ply]") {
   test::RandomSceneOptions o;
   o.count = 3;
   write_gaussians(dir / "s.ply", test::random_scene(o));
-  test::write_text(dir / "m.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\n"
-                                  "property float z\nend_header\n0 0 0\n");
+  test::write_text(dir / "m.ply",
+                   "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\n"
+                   "property float z\nend_header\n0 0 0\n");
   CHECK(is_gaussian_ply(dir / "s.ply"));
   CHECK_FALSE(is_gaussian_ply(dir / "m.ply"));
 }

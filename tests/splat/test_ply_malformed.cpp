@@ -1,19 +1,18 @@
-#include <catch2/catch.hpp>
-
 #include <sd/core/error.h>
-#include <sd/core/rng.h>
 #include <sd/core/mesh/mesh.h>
+#include <sd/core/rng.h>
 #include <sd/splat/deform.h>
 #include <sd/splat/rasterizer.h>
 #include <sd/splat/scene_io.h>
 #include <sd/splat/transport.h>
 
-#include "fixtures.h"
-
 #include <Eigen/Geometry>
-#include <cmath>
 #include <algorithm>
+#include <catch2/catch.hpp>
+#include <cmath>
 #include <limits>
+
+#include "fixtures.h"
 
 using namespace sd;
 namespace fs = std::filesystem;
@@ -162,8 +161,8 @@ TEST_CASE("a log-scale of −inf (a scale of 0) is accepted, renders and deforms
   // Moved by an affine map (as every deformation moves a Gaussian): nothing turns NaN, and the
   // point stays a point.
   Gaussians moved = g;
-  const Eigen::Matrix3d J =
-      Eigen::AngleAxisd(0.4, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix() * Eigen::Vector3d(1.2, 0.9, 1.1).asDiagonal();
+  const Eigen::Matrix3d J = Eigen::AngleAxisd(0.4, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix() *
+                            Eigen::Vector3d(1.2, 0.9, 1.1).asDiagonal();
   for (Eigen::Index i = 0; i < moved.size(); ++i)
     CHECK(transport_gaussian(moved, i, moved.means.row(i).cast<double>().transpose(), J));
   CHECK(!moved.log_scales.array().isNaN().any());
@@ -210,9 +209,15 @@ TEST_CASE("random corruption never crashes the reader", "[splat][ply][errors]") 
       for (int e = 0; e < edits; ++e) {
         const std::size_t pos = rng.next() % s.size();
         switch (rng.next() % 3) {
-          case 0: s[pos] = static_cast<char>(rng.next()); break;
-          case 1: s.erase(pos, 1 + rng.next() % 16); break;
-          default: s.insert(pos, 1, static_cast<char>(rng.next())); break;
+          case 0:
+            s[pos] = static_cast<char>(rng.next());
+            break;
+          case 1:
+            s.erase(pos, 1 + rng.next() % 16);
+            break;
+          default:
+            s.insert(pos, 1, static_cast<char>(rng.next()));
+            break;
         }
       }
       test::write_text(d / "fuzz.ply", s);
@@ -234,11 +239,13 @@ TEST_CASE("an empty scene reads as empty, with its properties", "[splat][ply]") 
   test::TempDir d;
   for (const char* format : {"ascii", "binary_little_endian", "binary_big_endian"}) {
     INFO(format);
-    test::write_text(d / "e.ply", std::string("ply\nformat ") + format +
-                                      " 1.0\nelement vertex 0\nproperty float x\nproperty float y\nproperty float z\n"
-                                      "property float f_dc_0\nproperty float f_dc_1\nproperty float f_dc_2\nproperty float opacity\n"
-                                      "property float scale_0\nproperty float scale_1\nproperty float scale_2\nproperty float rot_0\n"
-                                      "property float rot_1\nproperty float rot_2\nproperty float rot_3\nproperty uchar label\nend_header\n");
+    test::write_text(
+        d / "e.ply",
+        std::string("ply\nformat ") + format +
+            " 1.0\nelement vertex 0\nproperty float x\nproperty float y\nproperty float z\n"
+            "property float f_dc_0\nproperty float f_dc_1\nproperty float f_dc_2\nproperty float opacity\n"
+            "property float scale_0\nproperty float scale_1\nproperty float scale_2\nproperty float rot_0\n"
+            "property float rot_1\nproperty float rot_2\nproperty float rot_3\nproperty uchar label\nend_header\n");
     const Gaussians g = read_gaussians(d / "e.ply");
     CHECK(g.size() == 0);
     REQUIRE(g.extras.size() == 1);

@@ -1,14 +1,13 @@
-#include <catch2/catch.hpp>
-
 #include <sd/core/error.h>
 #include <sd/core/rng.h>
 #include <sd/splat/fast_exp.h>
 #include <sd/splat/rasterizer.h>
 
-#include "fixtures.h"
-
 #include <Eigen/Geometry>
+#include <catch2/catch.hpp>
 #include <cmath>
+
+#include "fixtures.h"
 
 using namespace sd;
 
@@ -77,7 +76,8 @@ TEST_CASE("thin and faint Gaussians across tile borders lose no blend to the nar
     Eigen::Quaternionf q(float(rng.normal()), float(rng.normal()), float(rng.normal()), float(rng.normal()));
     q.normalize();
     g.rotations.row(i) << q.w(), q.x(), q.y(), q.z();
-    g.log_scales.row(i) << float(rng.uniform(-2.5, -1.2)), float(rng.uniform(-6.0, -4.5)), float(rng.uniform(-6.0, -4.0));
+    g.log_scales.row(i) << float(rng.uniform(-2.5, -1.2)), float(rng.uniform(-6.0, -4.5)),
+        float(rng.uniform(-6.0, -4.0));
     g.opacity_logits(i) = float(i % 3 == 0 ? rng.uniform(-5.4, -3.0) : rng.uniform(-1.0, 3.0));  // o from 0.0045
     g.sh.row(i) << float(rng.normal()), float(rng.normal()), float(rng.normal());
   }
@@ -106,8 +106,8 @@ TEST_CASE("tiled rasterizer matches the scalar reference", "[splat][raster]") {
     double cx_shift;
   };
   const Case cases[] = {
-      {64, 48, 0, 0.8, 0.0, false, {0, 0, 0}, 0},      {77, 53, 1, 1.3, 0.1, false, {1, 1, 1}, 0},
-      {96, 80, 2, 1.0, 0.2, true, {0.2f, 0.5f, 0.9f}, 0}, {50, 70, 3, 1.6, 0.05, false, {0, 0, 0}, 7.5},
+      {64, 48, 0, 0.8, 0.0, false, {0, 0, 0}, 0},          {77, 53, 1, 1.3, 0.1, false, {1, 1, 1}, 0},
+      {96, 80, 2, 1.0, 0.2, true, {0.2f, 0.5f, 0.9f}, 0},  {50, 70, 3, 1.6, 0.05, false, {0, 0, 0}, 7.5},
       {33, 17, 3, 0.7, 0.0, true, {0.3f, 0.3f, 0.3f}, -4},
   };
   int seed = 1;

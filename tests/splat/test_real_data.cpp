@@ -1,6 +1,4 @@
 // Real scene from ../shared/data (skipped when it is absent).
-#include <catch2/catch.hpp>
-
 #include <sd/core/image/metrics.h>
 #include <sd/core/mesh/implicit.h>
 #include <sd/splat/camera.h>
@@ -8,10 +6,11 @@
 #include <sd/splat/rasterizer.h>
 #include <sd/splat/scene_io.h>
 
+#include <Eigen/Geometry>
+#include <catch2/catch.hpp>
+
 #include "fixtures.h"
 #include "independent_render.h"
-
-#include <Eigen/Geometry>
 
 using namespace sd;
 namespace fs = std::filesystem;
@@ -88,7 +87,8 @@ TEST_CASE("bulba renders agree with an independent double-precision implementati
   CHECK(equal >= 0.999 * total);
 }
 
-TEST_CASE("bulba through a rigidly turned cage renders, from the turned camera, the original image", "[splat][real][deform]") {
+TEST_CASE("bulba through a rigidly turned cage renders, from the turned camera, the original image",
+          "[splat][real][deform]") {
   const fs::path path = test::shared_data() / "splats/bulba.ply";
   if (!fs::exists(path)) {
     WARN("skipped: " << path << " not found");
@@ -100,11 +100,14 @@ TEST_CASE("bulba through a rigidly turned cage renders, from the turned camera, 
   oo.count = 1;
   oo.width = 240, oo.height = 240;
   const Camera cam = orbit_cameras(g.means, oo)[0];
-  const Eigen::Vector3d lo = g.means.colwise().minCoeff().cast<double>(), hi = g.means.colwise().maxCoeff().cast<double>();
+  const Eigen::Vector3d lo = g.means.colwise().minCoeff().cast<double>(),
+                        hi = g.means.colwise().maxCoeff().cast<double>();
   const Eigen::Vector3d c = 0.5 * (lo + hi);
   const double r = 0.75 * (hi - lo).norm();
-  const Mesh cage = mesh_implicit([&](const Eigen::Vector3d& p) { return (p - c).norm() - r; }, c.array() - 1.1 * r, c.array() + 1.1 * r, 0.3 * r);
-  const Eigen::Matrix3d Q = Eigen::AngleAxisd(50 * M_PI / 180, Eigen::Vector3d(0.2, 1, 0.3).normalized()).toRotationMatrix();
+  const Mesh cage = mesh_implicit([&](const Eigen::Vector3d& p) { return (p - c).norm() - r; }, c.array() - 1.1 * r,
+                                  c.array() + 1.1 * r, 0.3 * r);
+  const Eigen::Matrix3d Q =
+      Eigen::AngleAxisd(50 * M_PI / 180, Eigen::Vector3d(0.2, 1, 0.3).normalized()).toRotationMatrix();
   Mesh target = cage;
   target.V = ((cage.V.rowwise() - c.transpose()) * Q.transpose()).rowwise() + c.transpose();
   Gaussians moved = g;

@@ -1,8 +1,7 @@
-#include <catch2/catch.hpp>
-
 #include <sd/core/rng.h>
 #include <sd/splat/sh.h>
 
+#include <catch2/catch.hpp>
 #include <cmath>
 
 #include "independent_render.h"

@@ -2,10 +2,10 @@
 // of that alpha — checked against central differences of an independent double-precision
 // reference of [3dgs-raster] written from the formulas (Σ taken as given, so the covariance
 // gradient is checked entry by entry), and against central differences of the real renderer.
+#include <sd/core/coords/binding.h>
 #include <sd/core/error.h>
 #include <sd/core/mesh/mesh.h>
 #include <sd/core/rng.h>
-#include <sd/core/coords/binding.h>
 #include <sd/splat/cage_deformer.h>
 #include <sd/splat/rasterizer.h>
 #include <sd/splat/silhouette.h>
@@ -439,7 +439,8 @@ TEST_CASE("silhouette: per-pixel Jacobian rows agree with the backward pass, thr
     const Eigen::Matrix3d& a = js[static_cast<std::size_t>(i)];
     if (d.binding()->inside(i) >= 0.5f) {
       ++moved;
-      CHECK((a - jt[static_cast<std::size_t>(i)]).cwiseAbs().maxCoeff() <= 1e-12 * jt[static_cast<std::size_t>(i)].cwiseAbs().maxCoeff());
+      CHECK((a - jt[static_cast<std::size_t>(i)]).cwiseAbs().maxCoeff() <=
+            1e-12 * jt[static_cast<std::size_t>(i)].cwiseAbs().maxCoeff());
     } else {
       CHECK(a == covariance(s.g, i).cast<double>());
     }

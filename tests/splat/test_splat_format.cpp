@@ -1,13 +1,12 @@
-#include <cmath>
-#include <limits>
-#include <catch2/catch.hpp>
-
 #include <sd/core/error.h>
 #include <sd/splat/scene_io.h>
 
-#include "fixtures.h"
-
+#include <catch2/catch.hpp>
+#include <cmath>
 #include <cstring>
+#include <limits>
+
+#include "fixtures.h"
 
 using namespace sd;
 
@@ -49,8 +48,9 @@ TEST_CASE(".splat files whose size is not a multiple of 32 are rejected", "[spla
   CHECK(read_gaussians(d / "empty.splat").size() == 0);
 }
 
-TEST_CASE(".splat records with a zero rotation or a negative scale are refused, or dropped when asked; a zero scale is kept",
-          "[splat][splatfile][errors]") {
+TEST_CASE(
+    ".splat records with a zero rotation or a negative scale are refused, or dropped when asked; a zero scale is kept",
+    "[splat][splatfile][errors]") {
   test::TempDir d;
   // Three records: a good one, one whose rotation bytes are all 128 (a zero quaternion), one with
   // a negative scale (no log-scale).
@@ -63,8 +63,10 @@ TEST_CASE(".splat records with a zero rotation or a negative scale are refused, 
     return r;
   };
   test::write_text(d / "s.splat", record(0.5f, 255) + record(0.5f, 128) + record(-0.5f, 255));
-  CHECK_THROWS_WITH(read_gaussians(d / "s.splat"), Catch::Contains("s.splat") && Catch::Contains("1 Gaussians have NaN/Inf values (first: vertex 2)") &&
-                                                        Catch::Contains("1 have a zero quaternion (first: vertex 1)"));
+  CHECK_THROWS_WITH(read_gaussians(d / "s.splat"),
+                    Catch::Contains("s.splat") &&
+                        Catch::Contains("1 Gaussians have NaN/Inf values (first: vertex 2)") &&
+                        Catch::Contains("1 have a zero quaternion (first: vertex 1)"));
   ReadOptions o;
   o.drop_invalid = true;
   const LoadedScene s = load_gaussians(d / "s.splat", o);

@@ -1,6 +1,4 @@
 // The splat proxy: a closed surface around the union of the Gaussians' kσ ellipsoids.
-#include <catch2/catch.hpp>
-
 #include <sd/core/cage/proxy.h>
 #include <sd/core/cage/verify.h>
 #include <sd/core/mesh/check.h>
@@ -12,7 +10,7 @@
 #include <sd/splat/synthetic.h>
 
 #include <Eigen/Geometry>
-
+#include <catch2/catch.hpp>
 #include <cmath>
 
 using namespace sd;
@@ -105,7 +103,8 @@ TEST_CASE("splat proxy encloses the selected Gaussians and drops what it reports
   for (Eigen::Index v = 0; v < p.core.V.rows(); ++v)
     if (std::abs(p.core.V(v, 1)) < 2) ring_rows.push_back(v);
   Eigen::MatrixX3d ring_core(static_cast<Eigen::Index>(ring_rows.size()), 3);
-  for (std::size_t j = 0; j < ring_rows.size(); ++j) ring_core.row(static_cast<Eigen::Index>(j)) = p.core.V.row(ring_rows[j]);
+  for (std::size_t j = 0; j < ring_rows.size(); ++j)
+    ring_core.row(static_cast<Eigen::Index>(j)) = p.core.V.row(ring_rows[j]);
   CHECK(ring_core.rows() > 1000);
   CHECK(winding_numbers(p.surface, ring_core).minCoeff() > 0.5);
 }
@@ -161,7 +160,8 @@ TEST_CASE("splat proxy core holds every centre, also inside larger Gaussians", "
   CHECK(winding_numbers(p.core, half).minCoeff() > 0.5);
 }
 
-TEST_CASE("splat proxy leaves a flat capture's fringe and floaters out and keeps its content", "[splat][proxy][capture]") {
+TEST_CASE("splat proxy leaves a flat capture's fringe and floaters out and keeps its content",
+          "[splat][proxy][capture]") {
   const FlatCaptureOptions fo = small_flat_capture();
   FlatCaptureParts parts;
   const Gaussians g = flat_capture(fo, &parts);
@@ -194,7 +194,8 @@ TEST_CASE("splat proxy leaves a flat capture's fringe and floaters out and keeps
   CHECK(winding_numbers(p.surface, p.centres).minCoeff() > 0.5);
 }
 
-TEST_CASE("a coarse cage of a flat capture has the count asked for, hugs it and keeps every guarantee", "[splat][cage][capture]") {
+TEST_CASE("a coarse cage of a flat capture has the count asked for, hugs it and keeps every guarantee",
+          "[splat][cage][capture]") {
   // The failure this guards against: on thin, rough, many-handled proxies the collapse stalled
   // above the target with cages reaching far beyond the scene.
   const FlatCaptureOptions fo = small_flat_capture();
@@ -225,11 +226,12 @@ TEST_CASE("a coarse cage of a flat capture has the count asked for, hugs it and 
   CHECK(c.opacity_outside < 0.05);
 }
 
-TEST_CASE("a coarsened splat proxy still encloses the fine union, and the budget picks the smallest factor that fits", "[splat][proxy][coarsen]") {
+TEST_CASE("a coarsened splat proxy still encloses the fine union, and the budget picks the smallest factor that fits",
+          "[splat][proxy][coarsen]") {
   const Gaussians g = flat_capture(small_flat_capture());
   SplatProxyOptions o;
   o.core = true;
-  o.closing = 0.03;  // the coarse field takes the closed one where it is lower than the union's
+  o.closing = 0.03;              // the coarse field takes the closed one where it is lower than the union's
   o.min_component_fraction = 0;  // every component kept: the whole core must be inside
   o.coarsen = 1;
   const SplatProxy fine = splat_proxy(g, o);
@@ -264,7 +266,8 @@ TEST_CASE("a coarsened splat proxy still encloses the fine union, and the budget
   CHECK(splat_proxy(g, o).stats.coarsen == 1);
 }
 
-TEST_CASE("the default cage of a capture simplifies a coarsened surface and keeps every guarantee on the fine union", "[splat][cage][coarsen]") {
+TEST_CASE("the default cage of a capture simplifies a coarsened surface and keeps every guarantee on the fine union",
+          "[splat][cage][coarsen]") {
   const Gaussians g = flat_capture(small_flat_capture());
   SplatCageOptions o;
   o.cage.simplify.target_vertices = 100;

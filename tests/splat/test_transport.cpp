@@ -1,22 +1,20 @@
 // Gaussian transport by a local affine map: covariance J Σ Jᵀ, and SH rotation by polar(J).
-#include <catch2/catch.hpp>
-
 #include <sd/core/rng.h>
+#include <sd/splat/deform.h>
 #include <sd/splat/gaussians.h>
 #include <sd/splat/sh.h>
-#include <sd/splat/deform.h>
 #include <sd/splat/transport.h>
-
-#include "fixtures.h"
 
 #include <Eigen/Dense>
 #include <Eigen/Geometry>
-
 #include <algorithm>
 #include <array>
 #include <atomic>
-#include <vector>
+#include <catch2/catch.hpp>
 #include <cmath>
+#include <vector>
+
+#include "fixtures.h"
 
 using namespace sd;
 
@@ -40,8 +38,10 @@ TEST_CASE("sh_basis matches the rasterizer's SH evaluation", "[splat][transport]
   for (int i = 0; i < 20; ++i) {
     Eigen::Vector3d d(rng.normal(), rng.normal(), rng.normal());
     d.normalize();
-    const auto c = eval_sh_color(3, &g.sh(i, 0), static_cast<float>(d.x()), static_cast<float>(d.y()), static_cast<float>(d.z()));
-    for (int ch = 0; ch < 3; ++ch) CHECK(std::max(0.0, sh_value(3, &g.sh(i, 0), ch, d) + 0.5) == Approx(c[ch]).margin(1e-5));
+    const auto c =
+        eval_sh_color(3, &g.sh(i, 0), static_cast<float>(d.x()), static_cast<float>(d.y()), static_cast<float>(d.z()));
+    for (int ch = 0; ch < 3; ++ch)
+      CHECK(std::max(0.0, sh_value(3, &g.sh(i, 0), ch, d) + 0.5) == Approx(c[ch]).margin(1e-5));
   }
 }
 
@@ -65,7 +65,8 @@ TEST_CASE("rotated SH coefficients show the old colour from the rotated directio
   CHECK((id.band3 - Eigen::Matrix<double, 7, 7>::Identity()).cwiseAbs().maxCoeff() < 1e-12);
   const Eigen::Matrix3d A = random_rotation(rng), B = random_rotation(rng);
   CHECK((sh_rotation(A * B).band2 - sh_rotation(A).band2 * sh_rotation(B).band2).cwiseAbs().maxCoeff() < 1e-10);
-  CHECK((sh_rotation(A).band1.transpose() * sh_rotation(A).band1 - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() < 1e-10);
+  CHECK((sh_rotation(A).band1.transpose() * sh_rotation(A).band1 - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() <
+        1e-10);
   // The degree argument only skips higher bands (band 1, closed form, is checked by the colours above).
   CHECK((sh_rotation(A, 2).band2 - sh_rotation(A, 3).band2).cwiseAbs().maxCoeff() < 1e-12);
   CHECK(sh_rotation(A, 1).band2 == Eigen::Matrix<double, 5, 5>::Identity());
@@ -76,7 +77,8 @@ TEST_CASE("transport by an affine map gives J Σ Jᵀ and keeps identity exact",
   Gaussians g = test::random_gaussians(50, 3, rng);
   const Gaussians before = g;
   // Identity: every Gaussian unchanged (rotation up to the quaternion's sign).
-  for (int i = 0; i < 50; ++i) CHECK(transport_gaussian(g, i, before.means.row(i).cast<double>().transpose(), Eigen::Matrix3d::Identity()));
+  for (int i = 0; i < 50; ++i)
+    CHECK(transport_gaussian(g, i, before.means.row(i).cast<double>().transpose(), Eigen::Matrix3d::Identity()));
   for (int i = 0; i < 50; ++i) {
     CHECK((covariance(g, i) - covariance(before, i)).norm() <= 1e-6 * covariance(before, i).norm());
     std::array<float, 3> a{g.log_scales(i, 0), g.log_scales(i, 1), g.log_scales(i, 2)},
@@ -120,7 +122,8 @@ TEST_CASE("a rotation turns the highlights with the geometry", "[splat][transpor
       // Seen along R·d after the edit = seen along d before.
       const auto now = eval_sh_color(3, &g.sh(i, 0), static_cast<float>((R * d).x()), static_cast<float>((R * d).y()),
                                      static_cast<float>((R * d).z()));
-      const auto was = eval_sh_color(3, &before.sh(i, 0), static_cast<float>(d.x()), static_cast<float>(d.y()), static_cast<float>(d.z()));
+      const auto was = eval_sh_color(3, &before.sh(i, 0), static_cast<float>(d.x()), static_cast<float>(d.y()),
+                                     static_cast<float>(d.z()));
       for (int ch = 0; ch < 3; ++ch) CHECK(now[ch] == Approx(was[ch]).margin(1e-5));
     }
   }
@@ -194,7 +197,8 @@ TEST_CASE("transport_gaussians: one loop for any centre map, outside kept, dropp
   const DeformStats d = transport_gaussians(dropped, map_for_task, o);
   CHECK(d.dropped == out.size());
   REQUIRE(dropped.size() == static_cast<Eigen::Index>(in.size()));
-  for (std::size_t j : {std::size_t(0), in.size() / 3, in.size() - 1}) expect_moved(dropped, static_cast<Eigen::Index>(j), in[j]);
+  for (std::size_t j : {std::size_t(0), in.size() / 3, in.size() - 1})
+    expect_moved(dropped, static_cast<Eigen::Index>(j), in[j]);
 
   o.outside = Outside::Deform;
   Gaussians all = rest;

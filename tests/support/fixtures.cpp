@@ -1,20 +1,17 @@
 #include "fixtures.h"
 
-#include <cstdio>
-
 #include <sd/core/mesh/implicit.h>
-
 #include <sd/core/rng.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <Eigen/Geometry>
-
 #include <atomic>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <fstream>
 #include <sstream>
-#include <sys/wait.h>
-#include <unistd.h>
 
 namespace sd::test {
 namespace fs = std::filesystem;
@@ -32,7 +29,8 @@ Gaussians random_scene(const RandomSceneOptions& o) {
     const double scale = rng.uniform(0.3, 3.0);  // unnormalized, as trained scenes store them
     g.rotations.row(i) << static_cast<float>(scale * q.w()), static_cast<float>(scale * q.x()),
         static_cast<float>(scale * q.y()), static_cast<float>(scale * q.z());
-    for (int a = 0; a < 3; ++a) g.log_scales(i, a) = static_cast<float>(o.log_scale_mean + o.log_scale_sd * rng.normal());
+    for (int a = 0; a < 3; ++a)
+      g.log_scales(i, a) = static_cast<float>(o.log_scale_mean + o.log_scale_sd * rng.normal());
     g.opacity_logits(i) = static_cast<float>(rng.uniform(-3.0, 4.0));
     for (int k = 0; k < g.sh.cols(); ++k) g.sh(i, k) = static_cast<float>((k < 3 ? 1.2 : 0.3) * rng.normal());
   }
@@ -112,9 +110,10 @@ Gaussians random_gaussians(int n, int degree, Rng& rng) {
   Gaussians g;
   g.resize(n, degree);
   for (int i = 0; i < n; ++i) {
-    g.means.row(i) << static_cast<float>(rng.normal()), static_cast<float>(rng.normal()), static_cast<float>(rng.normal());
-    g.rotations.row(i) << static_cast<float>(rng.normal()), static_cast<float>(rng.normal()), static_cast<float>(rng.normal()),
+    g.means.row(i) << static_cast<float>(rng.normal()), static_cast<float>(rng.normal()),
         static_cast<float>(rng.normal());
+    g.rotations.row(i) << static_cast<float>(rng.normal()), static_cast<float>(rng.normal()),
+        static_cast<float>(rng.normal()), static_cast<float>(rng.normal());
     for (int k = 0; k < 3; ++k) g.log_scales(i, k) = static_cast<float>(rng.uniform(-4, -1));
     g.opacity_logits(i) = static_cast<float>(rng.normal());
     for (Eigen::Index k = 0; k < g.sh.cols(); ++k) g.sh(i, k) = static_cast<float>(0.3 * rng.normal());
@@ -123,8 +122,8 @@ Gaussians random_gaussians(int n, int degree, Rng& rng) {
 }
 
 Mesh sphere_mesh(double radius, double step, double half_box, const Eigen::Vector3d& centre) {
-  return mesh_implicit([&](const Eigen::Vector3d& p) { return (p - centre).norm() - radius; }, centre.array() - half_box,
-                       centre.array() + half_box, step);
+  return mesh_implicit([&](const Eigen::Vector3d& p) { return (p - centre).norm() - radius; },
+                       centre.array() - half_box, centre.array() + half_box, step);
 }
 
 Mesh sphere_cage(double step) { return sphere_mesh(1.0, step, 1.3); }

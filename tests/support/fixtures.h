@@ -16,8 +16,8 @@ struct RandomSceneOptions {
   double depth_lo = 2.0, depth_hi = 8.0;  ///< view depth range for a camera at the origin
   double spread = 1.2;                    ///< |x/z|, |y/z| up to this (beyond ±1 is off-screen)
   double log_scale_mean = -3.0, log_scale_sd = 0.6;
-  double near_fraction = 0.0;             ///< fraction placed around the near plane (z in [0.05, 0.5])
-  bool extras = false;                    ///< add extra properties of several types
+  double near_fraction = 0.0;  ///< fraction placed around the near plane (z in [0.05, 0.5])
+  bool extras = false;         ///< add extra properties of several types
   std::uint64_t seed = 1;
 };
 

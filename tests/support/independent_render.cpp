@@ -2,7 +2,6 @@
 
 #include <Eigen/Dense>
 #include <Eigen/Geometry>
-
 #include <algorithm>
 #include <cmath>
 #include <numeric>
@@ -12,22 +11,38 @@ namespace sd::test {
 double sh_basis(int k, double x, double y, double z) {
   const double pi = M_PI;
   switch (k) {
-    case 0: return 0.5 * std::sqrt(1.0 / pi);
-    case 1: return -std::sqrt(3.0 / (4 * pi)) * y;
-    case 2: return std::sqrt(3.0 / (4 * pi)) * z;
-    case 3: return -std::sqrt(3.0 / (4 * pi)) * x;
-    case 4: return 0.5 * std::sqrt(15.0 / pi) * x * y;
-    case 5: return -0.5 * std::sqrt(15.0 / pi) * y * z;
-    case 6: return 0.25 * std::sqrt(5.0 / pi) * (3 * z * z - 1);
-    case 7: return -0.5 * std::sqrt(15.0 / pi) * x * z;
-    case 8: return 0.25 * std::sqrt(15.0 / pi) * (x * x - y * y);
-    case 9: return -0.25 * std::sqrt(35.0 / (2 * pi)) * y * (3 * x * x - y * y);
-    case 10: return 0.5 * std::sqrt(105.0 / pi) * x * y * z;
-    case 11: return -0.25 * std::sqrt(21.0 / (2 * pi)) * y * (5 * z * z - 1);
-    case 12: return 0.25 * std::sqrt(7.0 / pi) * z * (5 * z * z - 3);
-    case 13: return -0.25 * std::sqrt(21.0 / (2 * pi)) * x * (5 * z * z - 1);
-    case 14: return 0.25 * std::sqrt(105.0 / pi) * z * (x * x - y * y);
-    case 15: return -0.25 * std::sqrt(35.0 / (2 * pi)) * x * (x * x - 3 * y * y);
+    case 0:
+      return 0.5 * std::sqrt(1.0 / pi);
+    case 1:
+      return -std::sqrt(3.0 / (4 * pi)) * y;
+    case 2:
+      return std::sqrt(3.0 / (4 * pi)) * z;
+    case 3:
+      return -std::sqrt(3.0 / (4 * pi)) * x;
+    case 4:
+      return 0.5 * std::sqrt(15.0 / pi) * x * y;
+    case 5:
+      return -0.5 * std::sqrt(15.0 / pi) * y * z;
+    case 6:
+      return 0.25 * std::sqrt(5.0 / pi) * (3 * z * z - 1);
+    case 7:
+      return -0.5 * std::sqrt(15.0 / pi) * x * z;
+    case 8:
+      return 0.25 * std::sqrt(15.0 / pi) * (x * x - y * y);
+    case 9:
+      return -0.25 * std::sqrt(35.0 / (2 * pi)) * y * (3 * x * x - y * y);
+    case 10:
+      return 0.5 * std::sqrt(105.0 / pi) * x * y * z;
+    case 11:
+      return -0.25 * std::sqrt(21.0 / (2 * pi)) * y * (5 * z * z - 1);
+    case 12:
+      return 0.25 * std::sqrt(7.0 / pi) * z * (5 * z * z - 3);
+    case 13:
+      return -0.25 * std::sqrt(21.0 / (2 * pi)) * x * (5 * z * z - 1);
+    case 14:
+      return 0.25 * std::sqrt(105.0 / pi) * z * (x * x - y * y);
+    case 15:
+      return -0.25 * std::sqrt(35.0 / (2 * pi)) * x * (x * x - 3 * y * y);
   }
   return 0;
 }

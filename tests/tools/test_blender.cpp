@@ -5,18 +5,18 @@
 #include <sd/core/mesh/io.h>
 #include <sd/splat/scene_io.h>
 
-#include "fixtures.h"
-
 #include <catch2/catch.hpp>
-
 #include <cstdlib>
 #include <fstream>
 #include <nlohmann/json.hpp>
 
+#include "fixtures.h"
+
 using namespace sd;
 namespace fs = std::filesystem;
 
-TEST_CASE("a cage edited in Blender keeps its vertex order and positions, and splatdeform takes it", "[tools][blender][peer]") {
+TEST_CASE("a cage edited in Blender keeps its vertex order and positions, and splatdeform takes it",
+          "[tools][blender][peer]") {
   if (std::system("blender --version > /dev/null 2>&1") != 0)
     return test::skip("blender not installed (bash scripts/install-deps.sh --with-blender)");
   test::TempDir d;
@@ -31,8 +31,9 @@ TEST_CASE("a cage edited in Blender keeps its vertex order and positions, and sp
   INFO(r.err);
   REQUIRE(r.code == 0);
   const std::string script = (fs::path(SD_SOURCE_DIR) / "tests" / "blender" / "edit_cage.py").string();
-  const std::string cmd = "blender -b --factory-startup -noaudio --python " + script + " -- " + (d / "cage.obj").string() + " " +
-                          (d / "edit.obj").string() + " 0.05,0.02,0.03 > " + (d / "blender.log").string() + " 2>&1";
+  const std::string cmd = "blender -b --factory-startup -noaudio --python " + script + " -- " +
+                          (d / "cage.obj").string() + " " + (d / "edit.obj").string() + " 0.05,0.02,0.03 > " +
+                          (d / "blender.log").string() + " 2>&1";
   const int rc = std::system(cmd.c_str());
   INFO(test::read_bytes(d / "blender.log"));
   REQUIRE(rc == 0);
@@ -55,8 +56,8 @@ TEST_CASE("a cage edited in Blender keeps its vertex order and positions, and sp
   CHECK(worst <= 1.0);
 
   r = test::run_tool("splatdeform " + (d / "s.ply").string() + " --cage " + (d / "cage.obj").string() + " --target " +
-                         (d / "edit.obj").string() + " -o " + (d / "out.ply").string() + " --report " + (d / "r.json").string() +
-                         " --quiet",
+                         (d / "edit.obj").string() + " -o " + (d / "out.ply").string() + " --report " +
+                         (d / "r.json").string() + " --quiet",
                      d.path());
   INFO(r.err);
   REQUIRE(r.code == 0);

@@ -1,6 +1,4 @@
 // cagebuild: verified cages for meshes, messy meshes, parts, splat scenes and polygons.
-#include <catch2/catch.hpp>
-
 #include <sd/core/coords/nested.h>
 #include <sd/core/file.h>
 #include <sd/core/image/image.h>
@@ -14,35 +12,36 @@
 #include <sd/radiance/warp.h>
 #include <sd/splat/cage_deformer.h>
 #include <sd/splat/camera.h>
+#include <sd/splat/edit/apply.h>
 #include <sd/splat/rasterizer.h>
 #include <sd/splat/scene_io.h>
-
-#include "fixtures.h"
-#include "tool_test.h"
-#include "support/cli.h"
-#include <sd/splat/edit/apply.h>
-#include "support/paths.h"
+#include <sys/wait.h>
 
 #include <Eigen/Geometry>
-#include <nlohmann/json.hpp>
-
+#include <catch2/catch.hpp>
 #include <cstdlib>
 #include <map>
-#include <sys/wait.h>
+#include <nlohmann/json.hpp>
+
+#include "fixtures.h"
+#include "support/cli.h"
+#include "support/paths.h"
+#include "tool_test.h"
 
 using namespace sd;
 namespace fs = std::filesystem;
+using test::limb_scene;
 using test::Run;
 using test::run;
-using test::limb_scene;
 
 TEST_CASE("cagebuild builds a verified cage and reports it", "[tools]") {
   test::TempDir d;
-  const Mesh m = mesh_implicit([](const Eigen::Vector3d& p) { return std::hypot(std::hypot(p.x(), p.z()) - 0.6, p.y()) - 0.25; },
-                               Eigen::Vector3d::Constant(-1), Eigen::Vector3d::Constant(1), 0.06);
+  const Mesh m =
+      mesh_implicit([](const Eigen::Vector3d& p) { return std::hypot(std::hypot(p.x(), p.z()) - 0.6, p.y()) - 0.25; },
+                    Eigen::Vector3d::Constant(-1), Eigen::Vector3d::Constant(1), 0.06);
   write_mesh(d / "torus.off", m);
-  const Run r = run("cagebuild " + (d / "torus.off").string() + " --vertices 64 --verify -o " + (d / "cage.obj").string() +
-                        " --report " + (d / "r.json").string() + " --quiet",
+  const Run r = run("cagebuild " + (d / "torus.off").string() + " --vertices 64 --verify -o " +
+                        (d / "cage.obj").string() + " --report " + (d / "r.json").string() + " --quiet",
                     d.path());
   INFO(r.err);
   REQUIRE(r.code == 0);
@@ -137,9 +136,10 @@ TEST_CASE("cagebuild --region builds a partial cage around the selected part onl
   const Mesh m = mesh_implicit([](const Eigen::Vector3d& p) { return p.norm() - 0.8; }, Eigen::Vector3d::Constant(-1),
                                Eigen::Vector3d::Constant(1), 0.1);
   write_mesh(d / "s.obj", m);
-  const Run r = run("cagebuild " + (d / "s.obj").string() + " --region sphere:0.8,0,0,0.45 --vertices 30 --proxy-offset 0.05" +
-                        " --verify --quiet -o " + (d / "part.obj").string(),
-                    d.path());
+  const Run r =
+      run("cagebuild " + (d / "s.obj").string() + " --region sphere:0.8,0,0,0.45 --vertices 30 --proxy-offset 0.05" +
+              " --verify --quiet -o " + (d / "part.obj").string(),
+          d.path());
   INFO(r.err);
   REQUIRE(r.code == 0);
   const Mesh cage = read_mesh(d / "part.obj");
@@ -157,14 +157,14 @@ TEST_CASE("cagebuild cages a 3DGS scene through the union of its ellipsoids", "[
   g.resize(1500, 0);
   for (Eigen::Index i = 0; i < g.size(); ++i) {
     const double u = rng.uniform(0, 2 * M_PI), v = rng.uniform(0, 2 * M_PI);
-    g.means.row(i) << static_cast<float>((0.6 + 0.25 * std::cos(v)) * std::cos(u)), static_cast<float>(0.25 * std::sin(v)),
-        static_cast<float>((0.6 + 0.25 * std::cos(v)) * std::sin(u));
+    g.means.row(i) << static_cast<float>((0.6 + 0.25 * std::cos(v)) * std::cos(u)),
+        static_cast<float>(0.25 * std::sin(v)), static_cast<float>((0.6 + 0.25 * std::cos(v)) * std::sin(u));
     g.log_scales.row(i) << std::log(0.04f), std::log(0.04f), std::log(0.01f);
     g.opacity_logits(i) = 1.0f;
   }
   write_gaussians(d / "torus.ply", g);
-  const Run r = run("cagebuild " + (d / "torus.ply").string() + " --vertices 80 --splat-resolution 40 --verify -o " + (d / "cage.obj").string() +
-                        " --report " + (d / "r.json").string() + " --quiet",
+  const Run r = run("cagebuild " + (d / "torus.ply").string() + " --vertices 80 --splat-resolution 40 --verify -o " +
+                        (d / "cage.obj").string() + " --report " + (d / "r.json").string() + " --quiet",
                     d.path());
   INFO(r.err);
   REQUIRE(r.code == 0);
@@ -187,8 +187,9 @@ TEST_CASE("cagebuild cages a 3DGS scene through the union of its ellipsoids", "[
   CHECK(winding_number(cage, Eigen::Vector3d::Zero()) < 0.5);
   // No budget: the fine surface; a fixed factor: that one.
   auto build = [&](const std::string& flags, const std::string& name) {
-    const Run b = run("cagebuild " + (d / "torus.ply").string() + " --vertices 80 --splat-resolution 40 " + flags + " --verify -o " +
-                          (d / (name + ".obj")).string() + " --report " + (d / (name + ".json")).string() + " --quiet",
+    const Run b = run("cagebuild " + (d / "torus.ply").string() + " --vertices 80 --splat-resolution 40 " + flags +
+                          " --verify -o " + (d / (name + ".obj")).string() + " --report " +
+                          (d / (name + ".json")).string() + " --quiet",
                       d.path());
     INFO(b.err);
     REQUIRE(b.code == 0);
@@ -203,7 +204,8 @@ TEST_CASE("cagebuild cages a 3DGS scene through the union of its ellipsoids", "[
   CHECK(fine["verification"]["ok"] == true);
   const auto three = build("--splat-coarsen 3", "three");
   CHECK(three["splat_proxy"]["surface_coarsening"] == 3);
-  CHECK(three["splat_proxy"]["surface_grid_step"].get<double>() == Approx(3 * three["splat_proxy"]["grid_step"].get<double>()));
+  CHECK(three["splat_proxy"]["surface_grid_step"].get<double>() ==
+        Approx(3 * three["splat_proxy"]["grid_step"].get<double>()));
   CHECK(three["splat_proxy"]["proxy_vertices"].get<long>() < fine["splat_proxy"]["proxy_vertices"].get<long>() / 4);
   CHECK(three["verification"]["ok"] == true);
 }
@@ -246,8 +248,8 @@ TEST_CASE("cagebuild cages polygons and mask outlines, with an SVG overlay", "[t
       if ((x > 40 && x < 50 && y > 5 && y < 85) || (y > 40 && y < 50 && x > 5 && x < 85))
         for (int c = 0; c < 3; ++c) img.at(x, y, c) = 0.0f;
   write_image(d / "mask.png", img);
-  r = run("cagebuild " + (d / "mask.png").string() + " --vertices 12 --verify -o " + (d / "mask.txt").string() + " --report " +
-              (d / "m.json").string() + " --quiet",
+  r = run("cagebuild " + (d / "mask.png").string() + " --vertices 12 --verify -o " + (d / "mask.txt").string() +
+              " --report " + (d / "m.json").string() + " --quiet",
           d.path());
   INFO(r.err);
   REQUIRE(r.code == 0);

@@ -1,6 +1,4 @@
 // cageedit: scripted cage edits, exact on what the region selects, in the file's frame or SuperSplat's.
-#include <catch2/catch.hpp>
-
 #include <sd/core/coords/nested.h>
 #include <sd/core/file.h>
 #include <sd/core/image/image.h>
@@ -14,34 +12,35 @@
 #include <sd/radiance/warp.h>
 #include <sd/splat/cage_deformer.h>
 #include <sd/splat/camera.h>
+#include <sd/splat/edit/apply.h>
 #include <sd/splat/rasterizer.h>
 #include <sd/splat/scene_io.h>
-
-#include "fixtures.h"
-#include "tool_test.h"
-#include "support/cli.h"
-#include <sd/splat/edit/apply.h>
-#include "support/paths.h"
+#include <sys/wait.h>
 
 #include <Eigen/Geometry>
-#include <nlohmann/json.hpp>
-
+#include <catch2/catch.hpp>
 #include <cstdlib>
 #include <map>
-#include <sys/wait.h>
+#include <nlohmann/json.hpp>
+
+#include "fixtures.h"
+#include "support/cli.h"
+#include "support/paths.h"
+#include "tool_test.h"
 
 using namespace sd;
 namespace fs = std::filesystem;
+using test::limb_scene;
 using test::Run;
 using test::run;
-using test::limb_scene;
 
 namespace {
 // splat-transform's -r 10,25,-40 in file coordinates: Rz(z)·Ry(−y)·Rx(−x) (the README's mapping;
 // -t a,b,c moves by (−a, −b, c)).
 constexpr double kRx = 10, kRy = 25, kRz = -40;
 Eigen::Matrix3d playcanvas_rotation() {
-  return (Eigen::AngleAxisd(kRz * M_PI / 180, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(-kRy * M_PI / 180, Eigen::Vector3d::UnitY()) *
+  return (Eigen::AngleAxisd(kRz * M_PI / 180, Eigen::Vector3d::UnitZ()) *
+          Eigen::AngleAxisd(-kRy * M_PI / 180, Eigen::Vector3d::UnitY()) *
           Eigen::AngleAxisd(-kRx * M_PI / 180, Eigen::Vector3d::UnitX()))
       .toRotationMatrix();
 }
@@ -55,25 +54,28 @@ Gaussians playcanvas_edit(const test::TempDir& d, Gaussians& scene) {
   scene.means *= 0.3f;
   write_gaussians(d / "s.ply", scene);
   auto vec = [](double a, double b, double c) { return nlohmann::json::array({a, b, c}); };
-  const nlohmann::json edit = {
-      {"splatdeform_edit", 1},
-      {"scene", "s.ply"},
-      {"frame", "playcanvas"},
-      {"edits",
-       {{{"inner", {{"box", {vec(-2, -2, -2), vec(2, 2, 2)}}}},
-         {"outer", {{"box", {vec(-6, -6, -6), vec(6, 6, 6)}}}},
-         {"target",
-          {{"ops", {{{"op", "rotate"}, {"euler", vec(kRx, kRy, kRz)}, {"center", vec(0, 0, 0)}}, {{"op", "translate"}, {"by", vec(0.1, 0.2, 0.3)}}}}}},
-         {"mode", "discrete"}}}}};
+  const nlohmann::json edit = {{"splatdeform_edit", 1},
+                               {"scene", "s.ply"},
+                               {"frame", "playcanvas"},
+                               {"edits",
+                                {{{"inner", {{"box", {vec(-2, -2, -2), vec(2, 2, 2)}}}},
+                                  {"outer", {{"box", {vec(-6, -6, -6), vec(6, 6, 6)}}}},
+                                  {"target",
+                                   {{"ops",
+                                     {{{"op", "rotate"}, {"euler", vec(kRx, kRy, kRz)}, {"center", vec(0, 0, 0)}},
+                                      {{"op", "translate"}, {"by", vec(0.1, 0.2, 0.3)}}}}}},
+                                  {"mode", "discrete"}}}}};
   write_file_atomic(d / "pc.json", edit.dump());
-  const Run e = run("splatdeform --edit " + (d / "pc.json").string() + " -o " + (d / "pc.ply").string() + " --quiet", d.path());
+  const Run e =
+      run("splatdeform --edit " + (d / "pc.json").string() + " -o " + (d / "pc.ply").string() + " --quiet", d.path());
   INFO(e.err);
   REQUIRE(e.code == 0);
   return read_gaussians(d / "pc.ply");
 }
 }  // namespace
 
-TEST_CASE("cageedit and the edit file take SuperSplat's frame: (x, y, z) there is (-x, -y, z) here", "[tools][deform][frame]") {
+TEST_CASE("cageedit and the edit file take SuperSplat's frame: (x, y, z) there is (-x, -y, z) here",
+          "[tools][deform][frame]") {
   test::TempDir d;
   const Mesh cage = box_mesh(Eigen::Vector3d(0.2, -0.4, 0.1), Eigen::Vector3d(1.3, 0.5, 0.9));
   write_mesh(d / "c.obj", cage);
@@ -81,10 +83,13 @@ TEST_CASE("cageedit and the edit file take SuperSplat's frame: (x, y, z) there i
   // The README's mapping: splat-transform's -r x,y,z is Rz(z)·Ry(−y)·Rx(−x) in file coordinates,
   // -t a,b,c moves by (−a, −b, c).
   const Eigen::Matrix3d R = playcanvas_rotation();
-  REQUIRE(run("cageedit " + c + " --frame playcanvas --op rotate --euler 10,25,-40 --center 0,0,0 -o " + (d / "r.obj").string() + " --quiet",
+  REQUIRE(run("cageedit " + c + " --frame playcanvas --op rotate --euler 10,25,-40 --center 0,0,0 -o " +
+                  (d / "r.obj").string() + " --quiet",
               d.path())
               .code == 0);
-  REQUIRE(run("cageedit " + c + " --frame playcanvas --op translate --by 0.1,0.2,0.3 -o " + (d / "t.obj").string() + " --quiet", d.path())
+  REQUIRE(run("cageedit " + c + " --frame playcanvas --op translate --by 0.1,0.2,0.3 -o " + (d / "t.obj").string() +
+                  " --quiet",
+              d.path())
               .code == 0);
   // A region typed there: the box x in [−1.4, −0.7] of SuperSplat is x in [0.7, 1.4] here.
   REQUIRE(run("cageedit " + c + " --frame playcanvas --op translate --by 0,0,1 --region box:-1.4,-1,-1,-0.7,1,1 -o " +
@@ -99,9 +104,11 @@ TEST_CASE("cageedit and the edit file take SuperSplat's frame: (x, y, z) there i
     CHECK(g.V(i, 2) == Approx(v.z() + (v.x() >= 0.7 ? 1.0 : 0.0)).margin(1e-9));
   }
   // --frame file (the default) is the file's own frame.
-  REQUIRE(run("cageedit " + c + " --op translate --by 0.1,0.2,0.3 -o " + (d / "f.obj").string() + " --quiet", d.path()).code == 0);
+  REQUIRE(run("cageedit " + c + " --op translate --by 0.1,0.2,0.3 -o " + (d / "f.obj").string() + " --quiet", d.path())
+              .code == 0);
   CHECK((read_mesh(d / "f.obj").V.row(0) - cage.V.row(0) - Eigen::RowVector3d(0.1, 0.2, 0.3)).norm() < 1e-6);
-  const Run bad = run("cageedit " + c + " --op translate --by 1,0,0 --euler 1,2,3 -o " + (d / "x.obj").string(), d.path());
+  const Run bad =
+      run("cageedit " + c + " --op translate --by 1,0,0 --euler 1,2,3 -o " + (d / "x.obj").string(), d.path());
   CHECK(bad.code != 0);
   CHECK_THAT(bad.err, Catch::Contains("--euler does not apply to --op translate"));
   CHECK(!fs::exists(d / "x.obj"));
@@ -113,16 +120,16 @@ TEST_CASE("cageedit and the edit file take SuperSplat's frame: (x, y, z) there i
     const Eigen::Vector3d x = scene.means.row(i).cast<double>().transpose();
     CHECK((moved.means.row(i).cast<double>().transpose() - (R * x + Eigen::Vector3d(-0.1, -0.2, 0.3))).norm() < 1e-5);
   }
-
 }
-TEST_CASE("the edit file in SuperSplat's frame moves a scene as splat-transform -r -t does, SH included", "[tools][frame][node][peer]") {
+TEST_CASE("the edit file in SuperSplat's frame moves a scene as splat-transform -r -t does, SH included",
+          "[tools][frame][node][peer]") {
   const fs::path st = fs::path(SD_SOURCE_DIR) / ".node-tools" / "node_modules" / ".bin" / "splat-transform";
   if (!fs::exists(st)) return test::skip("splat-transform not installed (scripts/install-deps.sh --with-node-tools)");
   test::TempDir d;
   Gaussians scene;
   const Gaussians moved = playcanvas_edit(d, scene);
-  const std::string cmd = st.string() + " -q -w " + (d / "s.ply").string() + " -r 10,25,-40 -t 0.1,0.2,0.3 " + (d / "st.ply").string() +
-                          " > " + (d / "st.log").string() + " 2>&1";
+  const std::string cmd = st.string() + " -q -w " + (d / "s.ply").string() + " -r 10,25,-40 -t 0.1,0.2,0.3 " +
+                          (d / "st.ply").string() + " > " + (d / "st.log").string() + " 2>&1";
   const int rc = std::system(cmd.c_str());
   INFO(test::read_bytes(d / "st.log"));
   REQUIRE(rc == 0);
@@ -141,14 +148,16 @@ TEST_CASE("the edit file in SuperSplat's frame moves a scene as splat-transform 
   CHECK(dsh < 1e-4);
 }
 
-
 TEST_CASE("cageedit rotates, scales and bends exactly what the region selects", "[tools][deform]") {
   test::TempDir d;
-  const Mesh cage = mesh_implicit([](const Eigen::Vector3d& p) { return p.norm() - 1.0; }, Eigen::Vector3d::Constant(-1.3),
-                                  Eigen::Vector3d::Constant(1.3), 0.4);
+  const Mesh cage = mesh_implicit([](const Eigen::Vector3d& p) { return p.norm() - 1.0; },
+                                  Eigen::Vector3d::Constant(-1.3), Eigen::Vector3d::Constant(1.3), 0.4);
   write_mesh(d / "c.obj", cage);
   const std::string c = (d / "c.obj").string();
-  REQUIRE(run("cageedit " + c + " --op rotate --axis z --angle 90 --center 0,0,0 -o " + (d / "r.obj").string() + " --quiet", d.path()).code == 0);
+  REQUIRE(
+      run("cageedit " + c + " --op rotate --axis z --angle 90 --center 0,0,0 -o " + (d / "r.obj").string() + " --quiet",
+          d.path())
+          .code == 0);
   const Mesh r = read_mesh(d / "r.obj");
   REQUIRE(r.V.rows() == cage.V.rows());
   CHECK(r.F == cage.F);
@@ -157,7 +166,8 @@ TEST_CASE("cageedit rotates, scales and bends exactly what the region selects", 
     CHECK(r.V(i, 1) == Approx(cage.V(i, 0)).margin(1e-5));
     CHECK(r.V(i, 2) == Approx(cage.V(i, 2)).margin(1e-5));
   }
-  REQUIRE(run("cageedit " + c + " --op scale --factor 2,1,1 --region indices:0,3 --center 0,0,0 -o " + (d / "s.obj").string() + " --quiet",
+  REQUIRE(run("cageedit " + c + " --op scale --factor 2,1,1 --region indices:0,3 --center 0,0,0 -o " +
+                  (d / "s.obj").string() + " --quiet",
               d.path())
               .code == 0);
   const Mesh s = read_mesh(d / "s.obj");

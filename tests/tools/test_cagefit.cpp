@@ -1,6 +1,4 @@
 // cagefit: cages fitted to masks of scenes and fields, and its errors.
-#include <catch2/catch.hpp>
-
 #include <sd/core/coords/nested.h>
 #include <sd/core/file.h>
 #include <sd/core/image/image.h>
@@ -14,27 +12,27 @@
 #include <sd/radiance/warp.h>
 #include <sd/splat/cage_deformer.h>
 #include <sd/splat/camera.h>
+#include <sd/splat/edit/apply.h>
 #include <sd/splat/rasterizer.h>
 #include <sd/splat/scene_io.h>
-
-#include "fixtures.h"
-#include "tool_test.h"
-#include "support/cli.h"
-#include <sd/splat/edit/apply.h>
-#include "support/paths.h"
+#include <sys/wait.h>
 
 #include <Eigen/Geometry>
-#include <nlohmann/json.hpp>
-
+#include <catch2/catch.hpp>
 #include <cstdlib>
 #include <map>
-#include <sys/wait.h>
+#include <nlohmann/json.hpp>
+
+#include "fixtures.h"
+#include "support/cli.h"
+#include "support/paths.h"
+#include "tool_test.h"
 
 using namespace sd;
 namespace fs = std::filesystem;
+using test::limb_scene;
 using test::Run;
 using test::run;
-using test::limb_scene;
 
 TEST_CASE("cagefit fits a cage to masks of a moved scene, and to one sketch; its errors", "[tools][fit]") {
   test::TempDir d;
@@ -69,11 +67,13 @@ TEST_CASE("cagefit fits a cage to masks of a moved scene, and to one sketch; its
     cams.push_back(c);
   }
   write_cameras_json(d / "cameras.json", cams);
-  const std::string base = (d / "scene.ply").string() + " --cage " + (d / "cage.obj").string() + " --cameras " + (d / "cameras.json").string();
-  const test::ToolRun fit = run("cagefit " + base + " --masks " + (d / "masks").string() + " --resolution 40 -o " + (d / "fit.obj").string() +
-                              " --deformed " + (d / "fit.ply").string() + " --report " + (d / "fit.json").string() +
-                              " --render-dir " + (d / "sheets").string(),
-                          d.path());
+  const std::string base = (d / "scene.ply").string() + " --cage " + (d / "cage.obj").string() + " --cameras " +
+                           (d / "cameras.json").string();
+  const test::ToolRun fit =
+      run("cagefit " + base + " --masks " + (d / "masks").string() + " --resolution 40 -o " + (d / "fit.obj").string() +
+              " --deformed " + (d / "fit.ply").string() + " --report " + (d / "fit.json").string() + " --render-dir " +
+              (d / "sheets").string(),
+          d.path());
   INFO(fit.err);
   REQUIRE(fit.code == 0);
   CHECK_THAT(fit.err, Catch::Contains("cagefit: level 1/1 (40 px), round 4/4, iteration 1,"));
@@ -104,8 +104,9 @@ TEST_CASE("cagefit fits a cage to masks of a moved scene, and to one sketch; its
     CHECK(sheet.width >= 3 * 256);
   }
   // One sketch: the front view's mask alone.
-  REQUIRE(run("cagefit " + base + " --sketch " + (d / "masks" / "view0.png").string() + " --view view0 --resolution 40 -o " +
-                  (d / "sketch.obj").string() + " --quiet --report " + (d / "sketch.json").string(),
+  REQUIRE(run("cagefit " + base + " --sketch " + (d / "masks" / "view0.png").string() +
+                  " --view view0 --resolution 40 -o " + (d / "sketch.obj").string() + " --quiet --report " +
+                  (d / "sketch.json").string(),
               d.path())
               .code == 0);
   const nlohmann::json sk = nlohmann::json::parse(test::read_bytes(d / "sketch.json"));
@@ -116,16 +117,18 @@ TEST_CASE("cagefit fits a cage to masks of a moved scene, and to one sketch; its
     auto vec = [](double x, double y, double z) { return nlohmann::json::array({x, y, z}); };
     const nlohmann::json e = {{"splatdeform_edit", 1},
                               {"scene", "scene.ply"},
-                              {"edits", {{{"inner", "cage.obj"},
-                                          {"outer", {{"box", {vec(-2, -2, 2), vec(2, 2, 6)}}}},
-                                          {"target", {{"ops", {{{"op", "translate"}, {"by", vec(0, 0, 0)}}}}}},
-                                          {"mode", "discrete"}}}}};
+                              {"edits",
+                               {{{"inner", "cage.obj"},
+                                 {"outer", {{"box", {vec(-2, -2, 2), vec(2, 2, 6)}}}},
+                                 {"target", {{"ops", {{{"op", "translate"}, {"by", vec(0, 0, 0)}}}}}},
+                                 {"mode", "discrete"}}}}};
     write_file_atomic(d / "edit.json", e.dump());
-    const test::ToolRun ef = run("cagefit " + (d / "scene.ply").string() + " --edit " + (d / "edit.json").string() + " --cameras " +
-                                     (d / "cameras.json").string() + " --masks " + (d / "masks").string() + " --resolution 40 -o " +
-                                     (d / "fitted_edit.json").string() + " --deformed " + (d / "fit_edit.ply").string() +
-                                     " --report " + (d / "edit_rep.json").string() + " --quiet",
-                                 d.path());
+    const test::ToolRun ef =
+        run("cagefit " + (d / "scene.ply").string() + " --edit " + (d / "edit.json").string() + " --cameras " +
+                (d / "cameras.json").string() + " --masks " + (d / "masks").string() + " --resolution 40 -o " +
+                (d / "fitted_edit.json").string() + " --deformed " + (d / "fit_edit.ply").string() + " --report " +
+                (d / "edit_rep.json").string() + " --quiet",
+            d.path());
     INFO(ef.err);
     REQUIRE(ef.code == 0);
     const Gaussians via_edit = read_gaussians(d / "fit_edit.ply");
@@ -140,9 +143,10 @@ TEST_CASE("cagefit fits a cage to masks of a moved scene, and to one sketch; its
     CHECK(fe["scene"] == "scene.ply");
     CHECK(fe["edits"][0]["target"] == "fitted_edit.edit0.target.obj");
     CHECK(fe["edits"][0]["mode"] == "discrete");
-    const test::ToolRun sd = run("splatdeform " + (d / "scene.ply").string() + " --edit " + (d / "fitted_edit.json").string() + " -o " +
-                                     (d / "applied.ply").string() + " --quiet",
-                                 d.path());
+    const test::ToolRun sd =
+        run("splatdeform " + (d / "scene.ply").string() + " --edit " + (d / "fitted_edit.json").string() + " -o " +
+                (d / "applied.ply").string() + " --quiet",
+            d.path());
     INFO(sd.err);
     REQUIRE(sd.code == 0);
     CHECK((read_gaussians(d / "applied.ply").means - via_edit.means).cwiseAbs().maxCoeff() < 1e-5f);
@@ -156,7 +160,8 @@ TEST_CASE("cagefit fits a cage to masks of a moved scene, and to one sketch; its
     CHECK(!fs::exists(d / "bad.obj"));
   };
   fails("", "give either --masks DIR or --sketch FILE --view NAME");
-  fails("--masks " + (d / "masks").string() + " --sketch " + (d / "masks" / "view0.png").string() + " --view view0", "give either");
+  fails("--masks " + (d / "masks").string() + " --sketch " + (d / "masks" / "view0.png").string() + " --view view0",
+        "give either");
   fails("--sketch " + (d / "masks" / "view0.png").string(), "--sketch needs --view");
   fails("--sketch " + (d / "masks" / "view0.png").string() + " --view nope", "--view nope: no such camera");
   fs::create_directories(d / "few");
@@ -178,14 +183,16 @@ TEST_CASE("cagefit fits a cage to masks of a moved scene, and to one sketch; its
   fails("--masks " + (d / "masks").string() + " --huber 0.1 --cauchy 0.1", "excludes");
   {  // an output onto an input (a mask) is refused before any work, the mask left as it was
     const std::string before = test::read_bytes(d / "masks" / "view2.png");
-    const test::ToolRun r = run("cagefit " + base + " --masks " + (d / "masks").string() + " -o " + (d / "masks" / "view2.png").string(), d.path());
+    const test::ToolRun r =
+        run("cagefit " + base + " --masks " + (d / "masks").string() + " -o " + (d / "masks" / "view2.png").string(),
+            d.path());
     CHECK(r.code != 0);
     CHECK_THAT(r.err, Catch::Contains("view2.png"));
     CHECK(test::read_bytes(d / "masks" / "view2.png") == before);
   }
   // splatrender --format mask writes the same masks from the same cameras.
-  REQUIRE(run("splatrender " + (d / "scene.ply").string() + " --cameras " + (d / "cameras.json").string() + " --format mask --out " +
-                  (d / "own").string() + " --quiet",
+  REQUIRE(run("splatrender " + (d / "scene.ply").string() + " --cameras " + (d / "cameras.json").string() +
+                  " --format mask --out " + (d / "own").string() + " --quiet",
               d.path())
               .code == 0);
   const Image own = read_image(d / "own" / "view1.png");
@@ -203,14 +210,18 @@ TEST_CASE("cagefit fits a cage to masks of a moved scene, and to one sketch; its
   CHECK(inside > 500);
 }
 
-TEST_CASE("cagefit --edit fits the inner cage of an edit to masks of a radiance field; its errors", "[tools][fit][radiance]") {
+TEST_CASE("cagefit --edit fits the inner cage of an edit to masks of a radiance field; its errors",
+          "[tools][fit][radiance]") {
   test::TempDir d;
   write_gaussians(d / "limb.ply", limb_scene());
   const std::string data = (d / "data").string();
-  Run r = run("nerfdata " + (d / "limb.ply").string() + " -o " + data + " --train 16 --val 1 --test 4 --size 32 --quiet", d.path());
+  Run r =
+      run("nerfdata " + (d / "limb.ply").string() + " -o " + data + " --train 16 --val 1 --test 4 --size 32 --quiet",
+          d.path());
   REQUIRE(r.code == 0);
   r = run("nerftrain " + data + "/transforms_train.json -o " + (d / "m.ngp").string() +
-              " --steps 300 --batch-rays 512 --levels 6 --log2-table 14 --march-steps 96 --box=-1.3,-0.6,-0.6,1.3,0.6,0.6 --quiet",
+              " --steps 300 --batch-rays 512 --levels 6 --log2-table 14 --march-steps 96 "
+              "--box=-1.3,-0.6,-0.6,1.3,0.6,0.6 --quiet",
           d.path());
   INFO(r.err);
   REQUIRE(r.code == 0);
@@ -222,11 +233,12 @@ TEST_CASE("cagefit --edit fits the inner cage of an edit to masks of a radiance 
   auto edit = [&](double lift) {
     return nlohmann::json{{"splatdeform_edit", 1},
                           {"scene", "m.ngp"},
-                          {"edits", {{{"name", "lift the end"},
-                                      {"inner", {{"box", {vec(0.35, -0.3, -0.3), vec(1.15, 0.3, 0.3)}}}},
-                                      {"outer", {{"box", {vec(-1.25, -0.55, -0.55), vec(1.25, 0.55, 0.55)}}}},
-                                      {"target", {{"ops", {{{"op", "translate"}, {"by", vec(0, lift, 0)}}}}}},
-                                      {"mode", "continuous"}}}},
+                          {"edits",
+                           {{{"name", "lift the end"},
+                             {"inner", {{"box", {vec(0.35, -0.3, -0.3), vec(1.15, 0.3, 0.3)}}}},
+                             {"outer", {{"box", {vec(-1.25, -0.55, -0.55), vec(1.25, 0.55, 0.55)}}}},
+                             {"target", {{"ops", {{{"op", "translate"}, {"by", vec(0, lift, 0)}}}}}},
+                             {"mode", "continuous"}}}},
                           {"render", {{"cameras", {{"orbit", 2}, {"width", 32}, {"height", 32}}}}}};
   };
   write_file_atomic(d / "truth.json", edit(0.12).dump());
@@ -251,7 +263,8 @@ TEST_CASE("cagefit --edit fits the inner cage of an edit to masks of a radiance 
   const std::vector<std::string> names = tools::unique_frame_names(cams);
   double moved_pixels = 0;
   for (std::size_t v = 0; v < cams.size(); ++v) {
-    const NerfModel::Render edited = model.render(cams[v], {0, 0, 0}, 0, &warp, &occ), rest = model.render(cams[v], {0, 0, 0});
+    const NerfModel::Render edited = model.render(cams[v], {0, 0, 0}, 0, &warp, &occ),
+                            rest = model.render(cams[v], {0, 0, 0});
     Image m(cams[v].width, cams[v].height, 1);
     for (std::size_t p = 0; p < edited.alpha.size(); ++p) {
       m.data[p] = edited.alpha[p] >= 0.5f ? 1.0f : 0.0f;
@@ -261,8 +274,8 @@ TEST_CASE("cagefit --edit fits the inner cage of an edit to masks of a radiance 
   }
   REQUIRE(moved_pixels > 20);  // the edit shows in the masks
   // nerfrender --format mask writes the rest field's own masks (to paint over): α ≥ ½, as here.
-  r = run("nerfrender " + (d / "m.ngp").string() + " --cameras " + (d / "cameras.json").string() + " --format mask --out " +
-              (d / "rest_masks").string() + " --quiet",
+  r = run("nerfrender " + (d / "m.ngp").string() + " --cameras " + (d / "cameras.json").string() +
+              " --format mask --out " + (d / "rest_masks").string() + " --quiet",
           d.path());
   REQUIRE(r.code == 0);
   {
@@ -279,8 +292,8 @@ TEST_CASE("cagefit --edit fits the inner cage of an edit to masks of a radiance 
   }
   const std::string base = (d / "m.ngp").string() + " --edit " + (d / "start.json").string() + " --cameras " +
                            (d / "cameras.json").string() + " --masks " + (d / "masks").string() + " --resolution 64";
-  r = run("cagefit " + base + " -o " + (d / "fit.json").string() + " --report " + (d / "rep.json").string() + " --render-dir " +
-              (d / "sheets").string(),
+  r = run("cagefit " + base + " -o " + (d / "fit.json").string() + " --report " + (d / "rep.json").string() +
+              " --render-dir " + (d / "sheets").string(),
           d.path());
   INFO(r.err);
   REQUIRE(r.code == 0);
@@ -316,11 +329,14 @@ TEST_CASE("cagefit --edit fits the inner cage of an edit to masks of a radiance 
     CHECK(!fs::exists(d / "bad.obj"));
   };
   const std::string cm = " --cameras " + (d / "cameras.json").string() + " --masks " + (d / "masks").string();
-  fails((d / "m.ngp").string() + cm + " --cage " + (d / "fit.edit0.inner.obj").string() + " -o " + (d / "bad.obj").string(),
+  fails((d / "m.ngp").string() + cm + " --cage " + (d / "fit.edit0.inner.obj").string() + " -o " +
+            (d / "bad.obj").string(),
         "a radiance field is fitted through a nested-cage edit");
   fails(base + " -o " + (d / "bad.obj").string(), "with --edit the output is the fitted edit file (.json)");
-  fails(base + " --deformed " + (d / "x.ply").string() + " -o " + (d / "bad.json").string(), "--deformed writes a splat scene");
-  fails(base + " --cage " + (d / "fit.edit0.inner.obj").string() + " -o " + (d / "bad.json").string(), "give either --cage FILE or --edit FILE");
+  fails(base + " --deformed " + (d / "x.ply").string() + " -o " + (d / "bad.json").string(),
+        "--deformed writes a splat scene");
+  fails(base + " --cage " + (d / "fit.edit0.inner.obj").string() + " -o " + (d / "bad.json").string(),
+        "give either --cage FILE or --edit FILE");
   // The fitted edit refits (its cages are files now), under another name; an output whose cage
   // files would replace the edit file's own cages is refused before any work.
   r = run("cagefit " + (d / "m.ngp").string() + " --edit " + (d / "fit.json").string() + cm + " --resolution 64 -o " +
@@ -328,8 +344,8 @@ TEST_CASE("cagefit --edit fits the inner cage of an edit to masks of a radiance 
           d.path());
   CHECK(r.code == 0);
   const std::string target_before = test::read_bytes(d / "fit.edit0.target.obj");
-  r = run("cagefit " + (d / "m.ngp").string() + " --edit " + (d / "fit.json").string() + cm + " -o " + (d / "fit.json").string() +
-              " --quiet",
+  r = run("cagefit " + (d / "m.ngp").string() + " --edit " + (d / "fit.json").string() + cm + " -o " +
+              (d / "fit.json").string() + " --quiet",
           d.path());
   CHECK(r.code != 0);
   CHECK_THAT(r.err, Catch::Contains("fit.json"));

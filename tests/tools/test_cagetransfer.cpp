@@ -1,21 +1,20 @@
 // cagetransfer end to end: signals in every file form, linear precision through the files, labels
 // cage → mesh → cage, split components labelled like the unbroken mesh, scenes coloured, the real
 // wild truck through cagebuild's proxy, and one-line refusals.
+#include <sd/core/coords/signal.h>
 #include <sd/core/coords/transfer.h>
 #include <sd/core/mesh/check.h>
 #include <sd/core/mesh/io.h>
 #include <sd/core/rng.h>
 #include <sd/splat/scene_io.h>
 
-#include "fixtures.h"
-#include <sd/core/coords/signal.h>
-
 #include <catch2/catch.hpp>
-#include <nlohmann/json.hpp>
-
 #include <cmath>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <set>
+
+#include "fixtures.h"
 
 using namespace sd;
 namespace fs = std::filesystem;
@@ -51,7 +50,8 @@ Mesh inner_sphere() {
 }
 }  // namespace
 
-TEST_CASE("cagetransfer carries a linear signal from a CSV exactly; JSON and PLY signals read alike", "[tools][transfer]") {
+TEST_CASE("cagetransfer carries a linear signal from a CSV exactly; JSON and PLY signals read alike",
+          "[tools][transfer]") {
   test::TempDir d;
   const Mesh cage = test::sphere_cage(0.35);
   write_mesh(d / "cage.obj", cage);
@@ -60,11 +60,12 @@ TEST_CASE("cagetransfer carries a linear signal from a CSV exactly; JSON and PLY
   target.V.row(0) = Eigen::RowVector3d(1.6, 0.1, -0.2);
   write_mesh(d / "target.obj", target);
   Eigen::MatrixXd S(cage.V.rows(), 2);
-  for (Eigen::Index i = 0; i < cage.V.rows(); ++i) S(i, 0) = 2 * cage.V(i, 0) - cage.V(i, 1) + 0.5 * cage.V(i, 2) + 3, S(i, 1) = -4;
+  for (Eigen::Index i = 0; i < cage.V.rows(); ++i)
+    S(i, 0) = 2 * cage.V(i, 0) - cage.V(i, 1) + 0.5 * cage.V(i, 2) + 3, S(i, 1) = -4;
   test::write_text(d / "s.csv", "# two channels\n" + csv_of(S, "lin,const"));
-  const auto r = run("cagetransfer --cage " + (d / "cage.obj").string() + " --signal " + (d / "s.csv").string() + " --target " +
-                         (d / "target.obj").string() + " -o " + (d / "out.ply").string() + " --values " + (d / "v.csv").string() +
-                         " --report " + (d / "r.json").string() + " --quiet",
+  const auto r = run("cagetransfer --cage " + (d / "cage.obj").string() + " --signal " + (d / "s.csv").string() +
+                         " --target " + (d / "target.obj").string() + " -o " + (d / "out.ply").string() + " --values " +
+                         (d / "v.csv").string() + " --report " + (d / "r.json").string() + " --quiet",
                      d.path());
   REQUIRE(r.code == 0);
   CHECK(r.err.empty());
@@ -101,9 +102,10 @@ TEST_CASE("cagetransfer carries a linear signal from a CSV exactly; JSON and PLY
   ca.values = S;
   write_ply_mesh(d / "cage_signal.ply", cage, Eigen::MatrixX3d(), ca);
   for (const char* f : {"s.json", "cage_signal.ply"}) {
-    const auto r2 = run("cagetransfer --cage " + (d / "cage.obj").string() + " --signal " + (d / f).string() + " --target " +
-                            (d / "target.obj").string() + " -o " + (d / "out2.csv").string() + " --quiet",
-                        d.path());
+    const auto r2 =
+        run("cagetransfer --cage " + (d / "cage.obj").string() + " --signal " + (d / f).string() + " --target " +
+                (d / "target.obj").string() + " -o " + (d / "out2.csv").string() + " --quiet",
+            d.path());
     REQUIRE(r2.code == 0);
     const Signal v2 = read_signal(d / "out2.csv", target.V.rows(), "vertices", false);
     // PLY stores float: the signal is rounded to float before the transfer.
@@ -111,16 +113,17 @@ TEST_CASE("cagetransfer carries a linear signal from a CSV exactly; JSON and PLY
   }
 }
 
-TEST_CASE("cagetransfer labels: cage -> mesh -> cage round trip, and the components of a broken mesh", "[tools][transfer]") {
+TEST_CASE("cagetransfer labels: cage -> mesh -> cage round trip, and the components of a broken mesh",
+          "[tools][transfer]") {
   test::TempDir d;
   const Mesh cage = test::sphere_cage(0.3);
   write_mesh(d / "cage.obj", cage);
   // Three bands of a harmonic height on the cage: a clean segmentation.
   const Mesh target = inner_sphere();
   write_mesh(d / "target.obj", target);
-  const auto r = run("cagetransfer --cage " + (d / "cage.obj").string() + " --harmonic y --bands 3 --target " + (d / "target.obj").string() +
-                         " -o " + (d / "labels.ply").string() + " --cage-out " + (d / "cage_labels.ply").string() + " --report " +
-                         (d / "r.json").string() + " --quiet",
+  const auto r = run("cagetransfer --cage " + (d / "cage.obj").string() + " --harmonic y --bands 3 --target " +
+                         (d / "target.obj").string() + " -o " + (d / "labels.ply").string() + " --cage-out " +
+                         (d / "cage_labels.ply").string() + " --report " + (d / "r.json").string() + " --quiet",
                      d.path());
   REQUIRE(r.code == 0);
   const Eigen::VectorXd cage_labels = ply_column(d / "cage_labels.ply", "label");
@@ -143,9 +146,10 @@ TEST_CASE("cagetransfer labels: cage -> mesh -> cage round trip, and the compone
   CHECK(rep["result"]["classes"] == 3);
 
   // Back onto the cage from the mesh's labels (the PLY's 'label' property).
-  const auto back = run("cagetransfer --cage " + (d / "cage.obj").string() + " --signal " + (d / "labels.ply").string() + " --target " +
-                            (d / "target.obj").string() + " --reverse -o " + (d / "pooled.json").string() + " --quiet",
-                        d.path());
+  const auto back =
+      run("cagetransfer --cage " + (d / "cage.obj").string() + " --signal " + (d / "labels.ply").string() +
+              " --target " + (d / "target.obj").string() + " --reverse -o " + (d / "pooled.json").string() + " --quiet",
+          d.path());
   REQUIRE(back.code == 0);
   const Signal pooled = read_signal(d / "pooled.json", cage.V.rows(), "cage vertices", false);
   REQUIRE(pooled.labels);
@@ -155,7 +159,8 @@ TEST_CASE("cagetransfer labels: cage -> mesh -> cage round trip, and the compone
   std::vector<char> boundary(static_cast<std::size_t>(cage.V.rows()), 0);
   const auto edges = mesh_edges(cage);
   for (const auto& [a, b] : edges)
-    if (cage_labels(a) != cage_labels(b)) boundary[static_cast<std::size_t>(a)] = boundary[static_cast<std::size_t>(b)] = 1;
+    if (cage_labels(a) != cage_labels(b))
+      boundary[static_cast<std::size_t>(a)] = boundary[static_cast<std::size_t>(b)] = 1;
   std::vector<char> near_boundary = boundary;
   for (const auto& [a, b] : edges)
     if (boundary[static_cast<std::size_t>(a)] || boundary[static_cast<std::size_t>(b)])
@@ -181,10 +186,13 @@ TEST_CASE("cagetransfer labels: cage -> mesh -> cage round trip, and the compone
   Rng rng(9);
   std::map<int, Eigen::RowVector3d> shift;
   for (Eigen::Index f = 0; f < target.F.rows(); ++f) {
-    const Eigen::RowVector3d c = (target.V.row(target.F(f, 0)) + target.V.row(target.F(f, 1)) + target.V.row(target.F(f, 2))) / 3;
+    const Eigen::RowVector3d c =
+        (target.V.row(target.F(f, 0)) + target.V.row(target.F(f, 1)) + target.V.row(target.F(f, 2))) / 3;
     int piece = 0;
-    for (int k = 0; k < 3; ++k) piece = 3 * piece + std::clamp(static_cast<int>(std::floor((c(k) + 0.85) / (1.7 / 3))), 0, 2);
-    if (!shift.count(piece)) shift[piece] = Eigen::RowVector3d(rng.uniform(-1e-3, 1e-3), rng.uniform(-1e-3, 1e-3), rng.uniform(-1e-3, 1e-3));
+    for (int k = 0; k < 3; ++k)
+      piece = 3 * piece + std::clamp(static_cast<int>(std::floor((c(k) + 0.85) / (1.7 / 3))), 0, 2);
+    if (!shift.count(piece))
+      shift[piece] = Eigen::RowVector3d(rng.uniform(-1e-3, 1e-3), rng.uniform(-1e-3, 1e-3), rng.uniform(-1e-3, 1e-3));
     for (int k = 0; k < 3; ++k) {
       const int v = target.F(f, k);
       auto [it, fresh] = copy.try_emplace({piece, v}, static_cast<int>(source.size()));
@@ -201,13 +209,15 @@ TEST_CASE("cagetransfer labels: cage -> mesh -> cage round trip, and the compone
   const int pieces = vertex_components(broken, comp);
   REQUIRE(pieces >= 15);
   write_mesh(d / "broken.obj", broken);
-  const auto rb = run("cagetransfer --cage " + (d / "cage.obj").string() + " --harmonic y --bands 3 --target " + (d / "broken.obj").string() +
-                          " -o " + (d / "broken.ply").string() + " --report " + (d / "rb.json").string() + " --quiet",
+  const auto rb = run("cagetransfer --cage " + (d / "cage.obj").string() + " --harmonic y --bands 3 --target " +
+                          (d / "broken.obj").string() + " -o " + (d / "broken.ply").string() + " --report " +
+                          (d / "rb.json").string() + " --quiet",
                       d.path());
   REQUIRE(rb.code == 0);
   const Eigen::VectorXd broken_labels = ply_column(d / "broken.ply", "label");
   Eigen::Index agree = 0;
-  for (std::size_t i = 0; i < source.size(); ++i) agree += broken_labels(static_cast<Eigen::Index>(i)) == mesh_labels(source[i]);
+  for (std::size_t i = 0; i < source.size(); ++i)
+    agree += broken_labels(static_cast<Eigen::Index>(i)) == mesh_labels(source[i]);
   CHECK(agree >= static_cast<Eigen::Index>(0.99 * source.size()));
   // The pieces whose unbroken vertices hold one label hold one label broken too, and the report
   // counts them.
@@ -225,7 +235,8 @@ TEST_CASE("cagetransfer labels: cage -> mesh -> cage round trip, and the compone
   CHECK(rep["components"]["with_one_label"] == single_after);
 }
 
-TEST_CASE("cagetransfer colours a splat scene through the SH DC term and pools a Gaussian signal back", "[tools][transfer]") {
+TEST_CASE("cagetransfer colours a splat scene through the SH DC term and pools a Gaussian signal back",
+          "[tools][transfer]") {
   test::TempDir d;
   const Mesh cage = test::sphere_cage(0.35);
   write_mesh(d / "cage.obj", cage);
@@ -236,9 +247,10 @@ TEST_CASE("cagetransfer colours a splat scene through the SH DC term and pools a
   // The signal is the position itself; with --range -1,1 each channel maps to (p + 1) / 2, so the
   // DC coefficient is p / (2 C0).
   test::write_text(d / "xyz.csv", csv_of(cage.V, "x,y,z"));
-  const auto r = run("cagetransfer --cage " + (d / "cage.obj").string() + " --signal " + (d / "xyz.csv").string() + " --target " +
-                         (d / "scene.ply").string() + " -o " + (d / "coloured.ply").string() + " --range -1,1 --quiet",
-                     d.path());
+  const auto r =
+      run("cagetransfer --cage " + (d / "cage.obj").string() + " --signal " + (d / "xyz.csv").string() + " --target " +
+              (d / "scene.ply").string() + " -o " + (d / "coloured.ply").string() + " --range -1,1 --quiet",
+          d.path());
   REQUIRE(r.code == 0);
   const Gaussians c = read_gaussians(d / "coloured.ply");
   REQUIRE(c.size() == g.size());
@@ -252,9 +264,10 @@ TEST_CASE("cagetransfer colours a splat scene through the SH DC term and pools a
   Eigen::MatrixXd lin(g.size(), 1);
   for (Eigen::Index i = 0; i < g.size(); ++i) lin(i, 0) = 1 + g.means(i, 0) - 2 * g.means(i, 2);
   test::write_text(d / "gs.csv", csv_of(lin, "f"));
-  const auto p = run("cagetransfer --cage " + (d / "cage.obj").string() + " --signal " + (d / "gs.csv").string() + " --target " +
-                         (d / "scene.ply").string() + " --reverse --smoothness 0 -o " + (d / "cage_f.ply").string() + " --quiet",
-                     d.path());
+  const auto p =
+      run("cagetransfer --cage " + (d / "cage.obj").string() + " --signal " + (d / "gs.csv").string() + " --target " +
+              (d / "scene.ply").string() + " --reverse --smoothness 0 -o " + (d / "cage_f.ply").string() + " --quiet",
+          d.path());
   REQUIRE(p.code == 0);
   const Eigen::VectorXd f = ply_column(d / "cage_f.ply", "f");
   // Carried back to the Gaussians, the pooled signal reproduces what was pooled.
@@ -276,19 +289,23 @@ TEST_CASE("cagetransfer refuses bad input with one line naming the file", "[tool
   for (Eigen::Index i = 0; i < cage.V.rows(); ++i) labels += i == 5 ? "1.5\n" : "1\n";
   test::write_text(d / "frac.csv", "label\n" + labels);
   test::write_text(d / "broken.json", "{\"values\": [1, 2");
-  const std::string base = "cagetransfer --cage " + (d / "cage.obj").string() + " --target " + (d / "target.obj").string();
+  const std::string base =
+      "cagetransfer --cage " + (d / "cage.obj").string() + " --target " + (d / "target.obj").string();
   struct Case {
     std::string args, expect;
   };
   const std::vector<Case> cases = {
-      {" --signal " + (d / "short.csv").string() + " -o " + (d / "o.ply").string(), "short.csv: has 3 rows, but there are"},
+      {" --signal " + (d / "short.csv").string() + " -o " + (d / "o.ply").string(),
+       "short.csv: has 3 rows, but there are"},
       {" --signal " + (d / "bad.csv").string() + " -o " + (d / "o.ply").string(), "bad.csv: line 3 has 1 values"},
       {" --signal " + (d / "frac.csv").string() + " -o " + (d / "o.ply").string(), "frac.csv: row 5: label"},
       {" --signal " + (d / "broken.json").string() + " -o " + (d / "o.ply").string(), "broken.json: invalid JSON"},
       {" --harmonic y -o " + (d / "o.obj").string(), "o.obj: a mesh with a signal is written as .ply"},
       {" --harmonic y --reverse -o " + (d / "o.ply").string(), "--reverse needs one on the target"},
-      {" --harmonic y --signal " + (d / "short.csv").string() + " -o " + (d / "o.ply").string(), "give one of --signal"},
-      {" --harmonic y -o " + (d / "o.ply").string() + " --values " + (d / "v.txt").string(), "v.txt: --values is written as .csv or .json"},
+      {" --harmonic y --signal " + (d / "short.csv").string() + " -o " + (d / "o.ply").string(),
+       "give one of --signal"},
+      {" --harmonic y -o " + (d / "o.ply").string() + " --values " + (d / "v.txt").string(),
+       "v.txt: --values is written as .csv or .json"},
       {" --harmonic y -o " + (d / "target.obj").string(), "target.obj"},
   };
   for (const Case& c : cases) {
@@ -299,8 +316,8 @@ TEST_CASE("cagetransfer refuses bad input with one line naming the file", "[tool
     CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
     CHECK(!fs::exists(d / "o.ply"));
   }
-  const auto r = run("cagetransfer --cage " + (d / "open.obj").string() + " --target " + (d / "target.obj").string() + " --harmonic y -o " +
-                         (d / "o.ply").string() + " --quiet",
+  const auto r = run("cagetransfer --cage " + (d / "open.obj").string() + " --target " + (d / "target.obj").string() +
+                         " --harmonic y -o " + (d / "o.ply").string() + " --quiet",
                      d.path());
   CHECK(r.code != 0);
   CHECK(r.err.find("open.obj: the cage must be a closed, manifold, outward triangle mesh") != std::string::npos);
@@ -314,10 +331,11 @@ TEST_CASE("CageNet's pipeline on the wild truck: cagebuild's proxy cage, bands o
     return;
   }
   test::TempDir d;
-  REQUIRE(run("cagebuild " + truck.string() + " --vertices 400 -o " + (d / "cage.obj").string() + " --quiet", d.path()).code == 0);
-  const auto r = run("cagetransfer --cage " + (d / "cage.obj").string() + " --harmonic x --bands 4 --target " + truck.string() + " -o " +
-                         (d / "truck.ply").string() + " --cage-out " + (d / "cage.ply").string() + " --report " + (d / "r.json").string() +
-                         " --quiet",
+  REQUIRE(run("cagebuild " + truck.string() + " --vertices 400 -o " + (d / "cage.obj").string() + " --quiet", d.path())
+              .code == 0);
+  const auto r = run("cagetransfer --cage " + (d / "cage.obj").string() + " --harmonic x --bands 4 --target " +
+                         truck.string() + " -o " + (d / "truck.ply").string() + " --cage-out " +
+                         (d / "cage.ply").string() + " --report " + (d / "r.json").string() + " --quiet",
                      d.path());
   REQUIRE(r.code == 0);
   const auto rep = nlohmann::json::parse(test::read_bytes(d / "r.json"));
@@ -344,11 +362,13 @@ TEST_CASE("real data: a harmonic field from bulba's cage to its Gaussians and ba
     return;
   }
   test::TempDir d;
-  REQUIRE(run("cagebuild " + bulba.string() + " --vertices 200 -o " + (d / "cage.obj").string() + " --quiet", d.path()).code == 0);
-  const auto r = run("cagetransfer --cage " + (d / "cage.obj").string() + " --harmonic y --target " + bulba.string() + " -o " +
-                         (d / "bulba_field.spz").string() + " --values " + (d / "field.csv").string() + " --cage-out " +
-                         (d / "cage_field.ply").string() + " --report " + (d / "r.json").string() + " --quiet",
-                     d.path());
+  REQUIRE(run("cagebuild " + bulba.string() + " --vertices 200 -o " + (d / "cage.obj").string() + " --quiet", d.path())
+              .code == 0);
+  const auto r =
+      run("cagetransfer --cage " + (d / "cage.obj").string() + " --harmonic y --target " + bulba.string() + " -o " +
+              (d / "bulba_field.spz").string() + " --values " + (d / "field.csv").string() + " --cage-out " +
+              (d / "cage_field.ply").string() + " --report " + (d / "r.json").string() + " --quiet",
+          d.path());
   REQUIRE(r.code == 0);
   const Gaussians g = read_gaussians(bulba);
   const Signal f = read_signal(d / "field.csv", g.size(), "Gaussians", false);
@@ -370,8 +390,8 @@ TEST_CASE("real data: a harmonic field from bulba's cage to its Gaussians and ba
   CHECK((c.means - g.means).cwiseAbs().maxCoeff() < 1e-2f);
   CHECK(c.sh_degree == g.sh_degree);
   // Back onto the cage: the pooled field is close to the cage's own.
-  const auto p = run("cagetransfer --cage " + (d / "cage.obj").string() + " --signal " + (d / "field.csv").string() + " --target " +
-                         bulba.string() + " --reverse -o " + (d / "pooled.csv").string() + " --quiet",
+  const auto p = run("cagetransfer --cage " + (d / "cage.obj").string() + " --signal " + (d / "field.csv").string() +
+                         " --target " + bulba.string() + " --reverse -o " + (d / "pooled.csv").string() + " --quiet",
                      d.path());
   REQUIRE(p.code == 0);
   const Mesh cage = read_mesh(d / "cage.obj");
@@ -388,10 +408,12 @@ TEST_CASE("CageNet's pipeline on the wild ogre: height bands reach both legs ali
     return;
   }
   test::TempDir d;
-  REQUIRE(run("cagebuild " + ogre.string() + " --vertices 600 -o " + (d / "cage.obj").string() + " --quiet", d.path()).code == 0);
-  const auto r = run("cagetransfer --cage " + (d / "cage.obj").string() + " --harmonic y --bands 5 --target " + ogre.string() + " -o " +
-                         (d / "ogre.ply").string() + " --report " + (d / "r.json").string() + " --quiet",
-                     d.path());
+  REQUIRE(run("cagebuild " + ogre.string() + " --vertices 600 -o " + (d / "cage.obj").string() + " --quiet", d.path())
+              .code == 0);
+  const auto r =
+      run("cagetransfer --cage " + (d / "cage.obj").string() + " --harmonic y --bands 5 --target " + ogre.string() +
+              " -o " + (d / "ogre.ply").string() + " --report " + (d / "r.json").string() + " --quiet",
+          d.path());
   REQUIRE(r.code == 0);
   const auto rep = nlohmann::json::parse(test::read_bytes(d / "r.json"));
   CHECK(rep["target"]["outside_cage"].get<long long>() <= 60);  // 0 measured; ≤ 0.1 %

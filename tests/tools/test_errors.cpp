@@ -1,6 +1,4 @@
 // Every tool's one-line errors: bad input, out of memory, bad recipe values.
-#include <catch2/catch.hpp>
-
 #include <sd/core/coords/nested.h>
 #include <sd/core/file.h>
 #include <sd/core/image/image.h>
@@ -14,28 +12,28 @@
 #include <sd/radiance/warp.h>
 #include <sd/splat/cage_deformer.h>
 #include <sd/splat/camera.h>
+#include <sd/splat/edit/apply.h>
 #include <sd/splat/rasterizer.h>
 #include <sd/splat/scene_io.h>
-
-#include "fixtures.h"
-#include "tool_test.h"
-#include "support/cli.h"
-#include <sd/splat/edit/apply.h>
-#include "support/paths.h"
-#include "support/memory_check.h"
+#include <sys/wait.h>
 
 #include <Eigen/Geometry>
-#include <nlohmann/json.hpp>
-
+#include <catch2/catch.hpp>
 #include <cstdlib>
 #include <map>
-#include <sys/wait.h>
+#include <nlohmann/json.hpp>
+
+#include "fixtures.h"
+#include "support/cli.h"
+#include "support/memory_check.h"
+#include "support/paths.h"
+#include "tool_test.h"
 
 using namespace sd;
 namespace fs = std::filesystem;
+using test::limb_scene;
 using test::Run;
 using test::run;
-using test::limb_scene;
 
 TEST_CASE("tools fail with a one-line error naming the problem", "[tools][errors]") {
   test::TempDir d;
@@ -56,7 +54,8 @@ TEST_CASE("tools fail with a one-line error naming the problem", "[tools][errors
   for (const auto& [args, says] : std::vector<std::pair<std::string, std::string>>{
            {"nerftrain " + t + " -o " + o + ".ngp --lr -1", "--lr: must be a positive number, not -1"},
            {"cagebuild " + t + " -o " + o + ".obj --splat-k nan", "--splat-k: must be a finite number, not nan"},
-           {"splatdeform " + t + " --auto-cage 20 -o " + o + ".ply --axis-step inf", "--axis-step: must be a positive number, not inf"},
+           {"splatdeform " + t + " --auto-cage 20 -o " + o + ".ply --axis-step inf",
+            "--axis-step: must be a positive number, not inf"},
            {"nerfdata " + t + " -o " + o + " --margin nan", "--margin: must be a finite number, not nan"}}) {
     INFO(args);
     const Run a = run(args, d.path());
@@ -74,8 +73,8 @@ TEST_CASE("tools fail with a one-line error naming the problem", "[tools][errors
   r = run("splatrender " + (d / "missing.ply").string() + " --orbit 2 --out " + (d / "o").string(), d.path());
   CHECK(r.code == 1);
   // Region specs: a negative index, a file that is not there, JSON of the wrong type — each named.
-  const Mesh ball = mesh_implicit([](const Eigen::Vector3d& p) { return p.norm() - 0.8; }, Eigen::Vector3d::Constant(-1),
-                                  Eigen::Vector3d::Constant(1), 0.25);
+  const Mesh ball = mesh_implicit([](const Eigen::Vector3d& p) { return p.norm() - 0.8; },
+                                  Eigen::Vector3d::Constant(-1), Eigen::Vector3d::Constant(1), 0.25);
   write_mesh(d / "ball.obj", ball);
   test::write_text(d / "wrong.json", R"({"vertices": "x"})");
   const std::vector<std::pair<std::string, std::string>> regions = {
@@ -83,7 +82,9 @@ TEST_CASE("tools fail with a one-line error naming the problem", "[tools][errors
       {"indices:" + (d / "absent.txt").string(), "absent.txt is neither a list of vertex indices nor a file"},
       {"indices:" + (d / "wrong.json").string(), "wrong.json: the vertex indices must be a list"}};
   for (const auto& [spec, message] : regions) {
-    r = run("cageedit " + (d / "ball.obj").string() + " --op translate --by 1,0,0 --region " + spec + " -o " + (d / "e.obj").string(), d.path());
+    r = run("cageedit " + (d / "ball.obj").string() + " --op translate --by 1,0,0 --region " + spec + " -o " +
+                (d / "e.obj").string(),
+            d.path());
     INFO(spec << ": " << r.err);
     CHECK(r.code == 1);
     CHECK(r.err.find(message) != std::string::npos);
@@ -95,7 +96,9 @@ TEST_CASE("tools fail with a one-line error naming the problem", "[tools][errors
   test::RandomSceneOptions small;
   small.count = 20;
   write_gaussians(d / "small.ply", test::random_scene(small));
-  r = run("splatrender " + (d / "small.ply").string() + " --orbit 1 --width 65536 --height 65536 --out " + (d / "huge").string(), d.path());
+  r = run("splatrender " + (d / "small.ply").string() + " --orbit 1 --width 65536 --height 65536 --out " +
+              (d / "huge").string(),
+          d.path());
   INFO(r.err);
   CHECK(r.code == 1);
   CHECK(r.err.find("a 65536x65536 image needs about 256.0 GiB, more than the") != std::string::npos);
@@ -104,15 +107,18 @@ TEST_CASE("tools fail with a one-line error naming the problem", "[tools][errors
   r = run("splatrender " + (d / "bad.ply").string() + " --out " + (d / "o").string(), d.path());
   CHECK(r.code != 0);  // neither --cameras nor --orbit
   // Invalid values: splatrender names its flag that skips them; splatdeform, which has none, does not.
-  test::write_text(d / "nan.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\n"
-                                  "property float f_dc_0\nproperty float f_dc_1\nproperty float f_dc_2\nproperty float opacity\n"
-                                  "property float scale_0\nproperty float scale_1\nproperty float scale_2\nproperty float rot_0\n"
-                                  "property float rot_1\nproperty float rot_2\nproperty float rot_3\nend_header\n"
-                                  "nan 0 1 0 0 0 0 -3 -3 -3 1 0 0 0\n");
+  test::write_text(d / "nan.ply",
+                   "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\n"
+                   "property float f_dc_0\nproperty float f_dc_1\nproperty float f_dc_2\nproperty float opacity\n"
+                   "property float scale_0\nproperty float scale_1\nproperty float scale_2\nproperty float rot_0\n"
+                   "property float rot_1\nproperty float rot_2\nproperty float rot_3\nend_header\n"
+                   "nan 0 1 0 0 0 0 -3 -3 -3 1 0 0 0\n");
   r = run("splatrender " + (d / "nan.ply").string() + " --orbit 1 --out " + (d / "o").string(), d.path());
   CHECK(r.code == 1);
-  CHECK(r.err.find("1 Gaussians have NaN/Inf values (first: vertex 0); use --drop-invalid to skip them") != std::string::npos);
-  r = run("splatdeform " + (d / "nan.ply").string() + " --auto-cage 20 --export-cage " + (d / "c.obj").string(), d.path());
+  CHECK(r.err.find("1 Gaussians have NaN/Inf values (first: vertex 0); use --drop-invalid to skip them") !=
+        std::string::npos);
+  r = run("splatdeform " + (d / "nan.ply").string() + " --auto-cage 20 --export-cage " + (d / "c.obj").string(),
+          d.path());
   CHECK(r.code == 1);
   CHECK(r.err.find("NaN/Inf values") != std::string::npos);
   CHECK(r.err.find("--drop-invalid") == std::string::npos);
@@ -135,14 +141,16 @@ TEST_CASE("running out of memory and bad recipe values are one line saying what 
   // was being done and how much was asked for. (Not under AddressSanitizer, which needs the
   // address space for its shadow memory.)
   const std::string cmd = "ulimit -v 1500000; " + std::string(SD_TOOLS_DIR) + "/splatrender " + (d / "s.ply").string() +
-                          " --orbit 1 --width 12000 --height 12000 --out " + (d / "r").string() + " --quiet 2> " + (d / "err.txt").string();
+                          " --orbit 1 --width 12000 --height 12000 --out " + (d / "r").string() + " --quiet 2> " +
+                          (d / "err.txt").string();
   const int status = std::system(cmd.c_str());
   const std::string err = test::read_bytes(d / "err.txt");
   INFO(err);
   if (tools::available_memory_bytes() > 12000.0 * 12000.0 * 64) {
     CHECK((WIFEXITED(status) && WEXITSTATUS(status) == 1));
     CHECK(std::count(err.begin(), err.end(), '\n') == 1);
-    CHECK(err.find("splatrender: error: out of memory while rendering orbit_000 (12000x12000) (a ") != std::string::npos);
+    CHECK(err.find("splatrender: error: out of memory while rendering orbit_000 (12000x12000) (a ") !=
+          std::string::npos);
     CHECK(err.find(" allocation failed)") != std::string::npos);
     CHECK_FALSE(fs::exists(d / "r" / "orbit_000.png"));
   }
@@ -153,7 +161,9 @@ TEST_CASE("running out of memory and bad recipe values are one line saying what 
   REQUIRE(recipe.find(radius) != std::string::npos);
   recipe.replace(recipe.find(radius), radius.size(), "\"ra\": \"wide\"");
   test::write_text(d / "recipe.json", recipe);
-  const Run r = run("makescene " + (d / "recipe.json").string() + " --gaussians 500 -o " + (d / "m.ply").string() + " --quiet", d.path());
+  const Run r =
+      run("makescene " + (d / "recipe.json").string() + " --gaussians 500 -o " + (d / "m.ply").string() + " --quiet",
+          d.path());
   INFO(r.err);
   CHECK(r.code == 1);
   CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
@@ -165,7 +175,9 @@ TEST_CASE("running out of memory and bad recipe values are one line saying what 
   write_image(d / "a.png", img);
   const std::string png = test::read_bytes(d / "a.png");
   test::write_text(d / "cut.png", png.substr(0, png.size() / 2));
-  const Run p = run("splatsheet " + (d / "cut.png").string() + " " + (d / "a.png").string() + " -o " + (d / "sheet.png").string(), d.path());
+  const Run p =
+      run("splatsheet " + (d / "cut.png").string() + " " + (d / "a.png").string() + " -o " + (d / "sheet.png").string(),
+          d.path());
   INFO(p.err);
   CHECK(p.code == 1);
   CHECK(std::count(p.err.begin(), p.err.end(), '\n') == 1);

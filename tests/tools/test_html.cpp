@@ -1,18 +1,17 @@
 // splatdeform --html: the offline before/after page. Its content is checked directly; where
 // node, the npm packages (scripts/install-deps.sh --with-node-tools) and Debian's chromium are
-// installed (else the test is reported skipped), a real headless browser opens it from file:// (tests/html/check_page.cjs) and the
-// 3D views must draw, with no console or page errors and no network request.
+// installed (else the test is reported skipped), a real headless browser opens it from file://
+// (tests/html/check_page.cjs) and the 3D views must draw, with no console or page errors and no network request.
 #include <sd/core/image/image.h>
 #include <sd/core/mesh/io.h>
 #include <sd/core/mesh/mesh.h>
 #include <sd/splat/scene_io.h>
 
-#include "fixtures.h"
-
 #include <catch2/catch.hpp>
+#include <cstdlib>
 #include <nlohmann/json.hpp>
 
-#include <cstdlib>
+#include "fixtures.h"
 
 using namespace sd;
 namespace fs = std::filesystem;
@@ -38,13 +37,16 @@ test::ToolRun write_page(const test::TempDir& d, std::string& base) {
   target.V.col(0).array() += 0.3 * (target.V.col(1).array() + 1);  // a shear
   write_mesh(d / "c.obj", cage);
   write_mesh(d / "t.obj", target);
-  base = "splatdeform " + (d / "s.ply").string() + " --cage " + (d / "c.obj").string() + " --target " + (d / "t.obj").string() +
-         " -o " + (d / "out.ply").string() + " --render-dir " + (d / "rd").string() + " --orbit 2 --width 96 --height 96 ";
-  return test::run_tool(base + "--html " + (d / "page.html").string() + " --report " + (d / "r.json").string(), d.path());
+  base = "splatdeform " + (d / "s.ply").string() + " --cage " + (d / "c.obj").string() + " --target " +
+         (d / "t.obj").string() + " -o " + (d / "out.ply").string() + " --render-dir " + (d / "rd").string() +
+         " --orbit 2 --width 96 --height 96 ";
+  return test::run_tool(base + "--html " + (d / "page.html").string() + " --report " + (d / "r.json").string(),
+                        d.path());
 }
 }  // namespace
 
-TEST_CASE("splatdeform --html writes one offline page: sliders, figures, both scenes and the cage in 3D", "[tools][html]") {
+TEST_CASE("splatdeform --html writes one offline page: sliders, figures, both scenes and the cage in 3D",
+          "[tools][html]") {
   test::TempDir d;
   std::string base;
   test::ToolRun r = write_page(d, base);
@@ -91,27 +93,33 @@ TEST_CASE("splatdeform --html writes one offline page: sliders, figures, both sc
   CHECK_THAT(r.err, Catch::Contains("no 3D view in the page"));
   // Refusals.
   r = test::run_tool("splatdeform " + (d / "s.ply").string() + " --cage " + (d / "c.obj").string() + " --target " +
-                         (d / "t.obj").string() + " -o " + (d / "x.ply").string() + " --html " + (d / "x.html").string(),
+                         (d / "t.obj").string() + " -o " + (d / "x.ply").string() + " --html " +
+                         (d / "x.html").string(),
                      d.path());
   CHECK(r.code != 0);
   CHECK_THAT(r.err, Catch::Contains("--html shows the before/after renders: give --render-dir DIR"));
   CHECK(!fs::exists(d / "x.ply"));
 }
 
-TEST_CASE("the --html page opens offline in a real headless browser and its 3D views draw", "[tools][html][chromium][peer]") {
+TEST_CASE("the --html page opens offline in a real headless browser and its 3D views draw",
+          "[tools][html][chromium][peer]") {
   const fs::path tools = fs::path(SD_SOURCE_DIR) / ".node-tools" / "node_modules";
-  if (!fs::exists(tools / "playwright-core") || !fs::exists(fs::path(SD_SOURCE_DIR) / ".node-tools" / "viewer.bundle.js") ||
+  if (!fs::exists(tools / "playwright-core") ||
+      !fs::exists(fs::path(SD_SOURCE_DIR) / ".node-tools" / "viewer.bundle.js") ||
       std::system("chromium --version > /dev/null 2>&1") != 0)
-    return test::skip("the browser check needs the npm packages and chromium (scripts/install-deps.sh --with-node-tools --with-chromium)");
+    return test::skip(
+        "the browser check needs the npm packages and chromium (scripts/install-deps.sh --with-node-tools "
+        "--with-chromium)");
   test::TempDir d;
   std::string base;
   const test::ToolRun r = write_page(d, base);
   INFO(r.err);
   REQUIRE(r.code == 0);
   REQUIRE(test::read_bytes(d / "page.html").find("id=\"sd-scene-before\"") != std::string::npos);
-  const std::string cmd = "NODE_PATH=" + tools.string() + " node " + (fs::path(SD_SOURCE_DIR) / "tests/html/check_page.cjs").string() +
-                          " " + (d / "page.html").string() + " " + (d / "shot.png").string() + " > " + (d / "check.json").string() +
-                          " 2> " + (d / "check.err").string();
+  const std::string cmd = "NODE_PATH=" + tools.string() + " node " +
+                          (fs::path(SD_SOURCE_DIR) / "tests/html/check_page.cjs").string() + " " +
+                          (d / "page.html").string() + " " + (d / "shot.png").string() + " > " +
+                          (d / "check.json").string() + " 2> " + (d / "check.err").string();
   const int rc = std::system(cmd.c_str());
   INFO(test::read_bytes(d / "check.err"));
   INFO(test::read_bytes(d / "check.json"));

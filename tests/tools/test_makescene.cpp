@@ -1,6 +1,4 @@
 // makescene: deterministic scenes with their closed meshes.
-#include <catch2/catch.hpp>
-
 #include <sd/core/coords/nested.h>
 #include <sd/core/file.h>
 #include <sd/core/image/image.h>
@@ -14,35 +12,35 @@
 #include <sd/radiance/warp.h>
 #include <sd/splat/cage_deformer.h>
 #include <sd/splat/camera.h>
+#include <sd/splat/edit/apply.h>
 #include <sd/splat/rasterizer.h>
 #include <sd/splat/scene_io.h>
-
-#include "fixtures.h"
-#include "tool_test.h"
-#include "support/cli.h"
-#include <sd/splat/edit/apply.h>
-#include "support/paths.h"
+#include <sys/wait.h>
 
 #include <Eigen/Geometry>
-#include <nlohmann/json.hpp>
-
+#include <catch2/catch.hpp>
 #include <cstdlib>
 #include <map>
-#include <sys/wait.h>
+#include <nlohmann/json.hpp>
+
+#include "fixtures.h"
+#include "support/cli.h"
+#include "support/paths.h"
+#include "tool_test.h"
 
 using namespace sd;
 namespace fs = std::filesystem;
+using test::limb_scene;
 using test::Run;
 using test::run;
-using test::limb_scene;
 
 TEST_CASE("makescene is deterministic and writes a scene plus its closed mesh", "[tools][slow]") {
   test::TempDir d;
   const std::string recipe = std::string(SD_SOURCE_DIR) + "/scenes/creature.json";
   for (const char* name : {"a", "b"}) {
-    const Run r = run("makescene " + recipe + " -o " + (d / (std::string(name) + ".ply")).string() +
-                          " --gaussians 20000 --quiet",
-                      d.path());
+    const Run r =
+        run("makescene " + recipe + " -o " + (d / (std::string(name) + ".ply")).string() + " --gaussians 20000 --quiet",
+            d.path());
     REQUIRE(r.code == 0);
   }
   CHECK(test::read_bytes(d / "a.ply") == test::read_bytes(d / "b.ply"));

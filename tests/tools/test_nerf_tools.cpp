@@ -1,6 +1,4 @@
 // The radiance-field tools end to end: nerfdata, nerftrain, nerfrender, nerfeval.
-#include <catch2/catch.hpp>
-
 #include <sd/core/coords/nested.h>
 #include <sd/core/file.h>
 #include <sd/core/image/image.h>
@@ -14,29 +12,30 @@
 #include <sd/radiance/warp.h>
 #include <sd/splat/cage_deformer.h>
 #include <sd/splat/camera.h>
+#include <sd/splat/edit/apply.h>
 #include <sd/splat/rasterizer.h>
 #include <sd/splat/scene_io.h>
-
-#include "fixtures.h"
-#include "tool_test.h"
-#include "support/cli.h"
-#include <sd/splat/edit/apply.h>
-#include "support/paths.h"
+#include <sys/wait.h>
 
 #include <Eigen/Geometry>
-#include <nlohmann/json.hpp>
-
+#include <catch2/catch.hpp>
 #include <cstdlib>
 #include <map>
-#include <sys/wait.h>
+#include <nlohmann/json.hpp>
+
+#include "fixtures.h"
+#include "support/cli.h"
+#include "support/paths.h"
+#include "tool_test.h"
 
 using namespace sd;
 namespace fs = std::filesystem;
+using test::limb_scene;
 using test::Run;
 using test::run;
-using test::limb_scene;
 
-TEST_CASE("nerftrain on a user's dataset: off the origin, no sd_box, one file split by --holdout", "[tools][radiance][bounds]") {
+TEST_CASE("nerftrain on a user's dataset: off the origin, no sd_box, one file split by --holdout",
+          "[tools][radiance][bounds]") {
   test::TempDir d;
   write_gaussians(d / "limb.ply", limb_scene());
   const std::string data = (d / "data").string();
@@ -56,7 +55,8 @@ TEST_CASE("nerftrain on a user's dataset: off the origin, no sd_box, one file sp
   CHECK(far == Approx(10).margin(0.5));
   const std::string report = (d / "t.json").string();
   r = run("nerftrain " + data + "/transforms_train.json -o " + (d / "m.ngp").string() +
-              " --steps 5 --batch-rays 64 --levels 2 --log2-table 10 --occupancy 16 --holdout every:4 --report " + report + " --quiet",
+              " --steps 5 --batch-rays 64 --levels 2 --log2-table 10 --occupancy 16 --holdout every:4 --report " +
+              report + " --quiet",
           d.path());
   INFO(r.err);
   REQUIRE(r.code == 0);
@@ -75,7 +75,8 @@ TEST_CASE("nerftrain on a user's dataset: off the origin, no sd_box, one file sp
   }
   // --box-from data refines it from a warm-up and says so.
   r = run("nerftrain " + data + "/transforms_train.json -o " + (d / "m2.ngp").string() +
-              " --steps 2 --batch-rays 64 --levels 2 --log2-table 10 --occupancy 16 --box-from data --report " + report + " --quiet",
+              " --steps 2 --batch-rays 64 --levels 2 --log2-table 10 --occupancy 16 --box-from data --report " +
+              report + " --quiet",
           d.path());
   INFO(r.err);
   REQUIRE(r.code == 0);
@@ -108,10 +109,13 @@ TEST_CASE("nerfdata, nerftrain, nerfrender and nerfeval run end to end", "[tools
   test::TempDir d;
   write_gaussians(d / "limb.ply", limb_scene());
   const std::string data = (d / "data").string();
-  Run r = run("nerfdata " + (d / "limb.ply").string() + " -o " + data + " --train 12 --val 2 --test 3 --size 24 --quiet", d.path());
+  Run r =
+      run("nerfdata " + (d / "limb.ply").string() + " -o " + data + " --train 12 --val 2 --test 3 --size 24 --quiet",
+          d.path());
   INFO(r.err);
   REQUIRE(r.code == 0);
-  for (const char* f : {"transforms_train.json", "transforms_val.json", "transforms_test.json", "train/r_11.png", "test/r_2.png"})
+  for (const char* f :
+       {"transforms_train.json", "transforms_val.json", "transforms_test.json", "train/r_11.png", "test/r_2.png"})
     CHECK(fs::exists(fs::path(data) / f));
   const Image view = read_image(fs::path(data) / "train/r_0.png");
   CHECK(view.channels == 4);
@@ -128,8 +132,9 @@ TEST_CASE("nerfdata, nerftrain, nerfrender and nerfeval run end to end", "[tools
     CHECK(uv.y() == Approx(11.5).margin(1.0));
   }
   const std::string model = (d / "m.ngp").string();
-  r = run("nerftrain " + data + "/transforms_train.json -o " + model + " --steps 40 --batch-rays 256 --levels 4 --log2-table 12 --march-steps 64 --val " +
-              data + "/transforms_val.json --report " + (d / "train.json").string() + " --quiet",
+  r = run("nerftrain " + data + "/transforms_train.json -o " + model +
+              " --steps 40 --batch-rays 256 --levels 4 --log2-table 12 --march-steps 64 --val " + data +
+              "/transforms_val.json --report " + (d / "train.json").string() + " --quiet",
           d.path());
   INFO(r.err);
   REQUIRE(r.code == 0);
@@ -138,11 +143,15 @@ TEST_CASE("nerfdata, nerftrain, nerfrender and nerfeval run end to end", "[tools
   CHECK(tr["rays_per_second"].get<double>() > 0);
   // Measured: 17.0 dB after 40 steps (deterministic for the seed and thread count).
   CHECK(tr["val_psnr_white"].get<double>() > 15);
-  r = run("nerfrender " + model + " --cameras " + data + "/transforms_test.json --out " + (d / "pred").string() + " --quiet", d.path());
+  r = run("nerfrender " + model + " --cameras " + data + "/transforms_test.json --out " + (d / "pred").string() +
+              " --quiet",
+          d.path());
   INFO(r.err);
   REQUIRE(r.code == 0);
   for (const char* f : {"r_0.png", "r_1.png", "r_2.png"}) CHECK(fs::exists(d / "pred" / f));
-  r = run("nerfeval --pred " + (d / "pred").string() + " --gt " + data + "/transforms_test.json --report " + (d / "eval.json").string(), d.path());
+  r = run("nerfeval --pred " + (d / "pred").string() + " --gt " + data + "/transforms_test.json --report " +
+              (d / "eval.json").string(),
+          d.path());
   INFO(r.err);
   REQUIRE(r.code == 0);
   const auto ev = nlohmann::json::parse(test::read_bytes(d / "eval.json"));
@@ -161,25 +170,29 @@ TEST_CASE("nerfdata, nerftrain, nerfrender and nerfeval run end to end", "[tools
   CHECK(ev["ssim"].get<double>() > 0.4);
   CHECK(ev["ssim"].get<double>() > flat_ssim + 0.05);
   // A fixed training background is accepted and reported.
-  r = run("nerftrain " + data + "/transforms_train.json -o " + (d / "w.ngp").string() + " --steps 5 --batch-rays 64 --levels 2 --log2-table 10 " +
-              "--background white --occupancy 16 --report " + (d / "w.json").string() + " --quiet",
+  r = run("nerftrain " + data + "/transforms_train.json -o " + (d / "w.ngp").string() +
+              " --steps 5 --batch-rays 64 --levels 2 --log2-table 10 " + "--background white --occupancy 16 --report " +
+              (d / "w.json").string() + " --quiet",
           d.path());
   INFO(r.err);
   REQUIRE(r.code == 0);
   CHECK(nlohmann::json::parse(test::read_bytes(d / "w.json"))["background"] == "white");
   // nerfeval scores splat renders too: splatrender from the test transforms, over white, gives
   // back the dataset's views (made by the same rasterizer) almost exactly.
-  r = run("splatrender " + (d / "limb.ply").string() + " --cameras " + data + "/transforms_test.json --background white --out " +
-              (d / "splat").string() + " --quiet",
+  r = run("splatrender " + (d / "limb.ply").string() + " --cameras " + data +
+              "/transforms_test.json --background white --out " + (d / "splat").string() + " --quiet",
           d.path());
   INFO(r.err);
   REQUIRE(r.code == 0);
-  r = run("nerfeval --pred " + (d / "splat").string() + " --gt " + data + "/transforms_test.json --report " + (d / "se.json").string(), d.path());
+  r = run("nerfeval --pred " + (d / "splat").string() + " --gt " + data + "/transforms_test.json --report " +
+              (d / "se.json").string(),
+          d.path());
   INFO(r.err);
   REQUIRE(r.code == 0);
   CHECK(nlohmann::json::parse(test::read_bytes(d / "se.json"))["psnr"].get<double>() > 38);
   // One-line errors: a damaged checkpoint, a missing rendered view.
-  write_file_atomic(d / "bad.ngp", "SDNGPFLD and then nothing useful at all, not even a full header of sixty bytes or more");
+  write_file_atomic(d / "bad.ngp",
+                    "SDNGPFLD and then nothing useful at all, not even a full header of sixty bytes or more");
   r = run("nerfrender " + (d / "bad.ngp").string() + " --orbit 1 --out " + (d / "o").string(), d.path());
   CHECK(r.code != 0);
   CHECK(r.err.find("bad.ngp") != std::string::npos);

@@ -1,6 +1,4 @@
 // splatdeform through a cage and a lattice: outputs, reports, formats, overlays, antialiasing and refusals.
-#include <catch2/catch.hpp>
-
 #include <sd/core/coords/nested.h>
 #include <sd/core/file.h>
 #include <sd/core/image/image.h>
@@ -14,30 +12,31 @@
 #include <sd/radiance/warp.h>
 #include <sd/splat/cage_deformer.h>
 #include <sd/splat/camera.h>
+#include <sd/splat/edit/apply.h>
 #include <sd/splat/rasterizer.h>
 #include <sd/splat/scene_io.h>
-
-#include "fixtures.h"
-#include "tool_test.h"
-#include "support/cli.h"
-#include <sd/splat/edit/apply.h>
-#include "support/paths.h"
+#include <sys/wait.h>
 
 #include <Eigen/Geometry>
-#include <nlohmann/json.hpp>
-
+#include <catch2/catch.hpp>
 #include <cstdlib>
 #include <map>
-#include <sys/wait.h>
+#include <nlohmann/json.hpp>
+
+#include "fixtures.h"
+#include "support/cli.h"
+#include "support/paths.h"
+#include "tool_test.h"
 
 using namespace sd;
 namespace fs = std::filesystem;
+using test::limb_scene;
 using test::Run;
 using test::run;
-using test::limb_scene;
 
-TEST_CASE("mip-splatting antialiasing: from the command line, the edit file or the scene's comment, the report says which",
-          "[tools]") {
+TEST_CASE(
+    "mip-splatting antialiasing: from the command line, the edit file or the scene's comment, the report says which",
+    "[tools]") {
   test::TempDir d;
   test::RandomSceneOptions o;
   o.count = 200;
@@ -47,8 +46,8 @@ TEST_CASE("mip-splatting antialiasing: from the command line, the edit file or t
   g.comments.push_back("SplatRenderMode: mip");
   write_gaussians(d / "mip.ply", g);
   auto render = [&](const std::string& scene, const std::string& flags) {
-    const Run r = run("splatrender " + (d / scene).string() + " --orbit 1 --width 32 --height 32 --out " + (d / "out").string() +
-                          " --report " + (d / "r.json").string() + " --quiet " + flags,
+    const Run r = run("splatrender " + (d / scene).string() + " --orbit 1 --width 32 --height 32 --out " +
+                          (d / "out").string() + " --report " + (d / "r.json").string() + " --quiet " + flags,
                       d.path());
     INFO(r.err);
     REQUIRE(r.code == 0);
@@ -67,16 +66,18 @@ TEST_CASE("mip-splatting antialiasing: from the command line, the edit file or t
   // An edit file's "render": {"antialiased": false} overrides the scene's comment; the command
   // line overrides the edit file.
   auto vec = [](double x, double y, double z) { return nlohmann::json::array({x, y, z}); };
-  const nlohmann::json edit = {{"splatdeform_edit", 1},
-                               {"scene", "mip.ply"},
-                               {"edits", {{{"inner", {{"box", {vec(-1, -1, 1), vec(1, 1, 9)}}}},
-                                           {"outer", {{"box", {vec(-2, -2, 0.5), vec(2, 2, 10)}}}},
-                                           {"target", {{"ops", {{{"op", "translate"}, {"by", vec(0.1, 0, 0)}}}}}}}}},
-                               {"render", {{"cameras", {{"orbit", 1}, {"width", 32}, {"height", 32}}}, {"antialiased", false}}}};
+  const nlohmann::json edit = {
+      {"splatdeform_edit", 1},
+      {"scene", "mip.ply"},
+      {"edits",
+       {{{"inner", {{"box", {vec(-1, -1, 1), vec(1, 1, 9)}}}},
+         {"outer", {{"box", {vec(-2, -2, 0.5), vec(2, 2, 10)}}}},
+         {"target", {{"ops", {{{"op", "translate"}, {"by", vec(0.1, 0, 0)}}}}}}}}},
+      {"render", {{"cameras", {{"orbit", 1}, {"width", 32}, {"height", 32}}}, {"antialiased", false}}}};
   write_file_atomic(d / "edit.json", edit.dump());
   for (const std::string flags : {"", "--antialiased"}) {
-    const Run r = run("splatdeform --edit " + (d / "edit.json").string() + " -o " + (d / "moved.ply").string() + " --report " +
-                          (d / "e.json").string() + " --quiet " + flags,
+    const Run r = run("splatdeform --edit " + (d / "edit.json").string() + " -o " + (d / "moved.ply").string() +
+                          " --report " + (d / "e.json").string() + " --quiet " + flags,
                       d.path());
     INFO(r.err);
     REQUIRE(r.code == 0);
@@ -87,19 +88,23 @@ TEST_CASE("mip-splatting antialiasing: from the command line, the edit file or t
   nlohmann::json bad = edit;
   bad["render"]["antialiased"] = "yes";
   write_file_atomic(d / "bad.json", bad.dump());
-  const Run r = run("splatdeform --edit " + (d / "bad.json").string() + " -o " + (d / "bad.ply").string() + " --quiet", d.path());
+  const Run r =
+      run("splatdeform --edit " + (d / "bad.json").string() + " -o " + (d / "bad.ply").string() + " --quiet", d.path());
   CHECK(r.code != 0);
   CHECK_THAT(r.err, Catch::Contains("render.antialiased: must be true or false"));
   CHECK(!fs::exists(d / "bad.ply"));
 }
 
-TEST_CASE("splatdeform --lattice: export the nodes, move them with cageedit, deform; affine moves exact", "[tools][deform][lattice]") {
+TEST_CASE("splatdeform --lattice: export the nodes, move them with cageedit, deform; affine moves exact",
+          "[tools][deform][lattice]") {
   test::TempDir d;
   Rng rng(9);
   Gaussians g = test::random_gaussians(500, 1, rng);
   write_gaussians(d / "s.ply", g);
   const std::string s = (d / "s.ply").string();
-  Run r = run("splatdeform " + s + " --lattice 4,3,5 --export-lattice " + (d / "lat.obj").string() + " --report " + (d / "e.json").string(), d.path());
+  Run r = run("splatdeform " + s + " --lattice 4,3,5 --export-lattice " + (d / "lat.obj").string() + " --report " +
+                  (d / "e.json").string(),
+              d.path());
   INFO(r.err);
   REQUIRE(r.code == 0);
   const Mesh lat = read_mesh(d / "lat.obj");
@@ -107,14 +112,17 @@ TEST_CASE("splatdeform --lattice: export the nodes, move them with cageedit, def
   CHECK(lat.F.rows() == 0);  // nodes and lines only
   CHECK(test::read_bytes(d / "lat.obj").find("\nl ") != std::string::npos);
   // cageedit moves a lattice's nodes like a cage's: all of them by (0.3, −0.2, 0.1).
-  r = run("cageedit " + (d / "lat.obj").string() + " --op translate --by 0.3,-0.2,0.1 -o " + (d / "moved.obj").string() + " --quiet", d.path());
+  r = run("cageedit " + (d / "lat.obj").string() + " --op translate --by 0.3,-0.2,0.1 -o " +
+              (d / "moved.obj").string() + " --quiet",
+          d.path());
   INFO(r.err);
   REQUIRE(r.code == 0);
   for (const char* basis : {"trilinear", "bernstein"}) {
     INFO(basis);
     const fs::path out = d / (std::string(basis) + ".ply");
-    r = run("splatdeform " + s + " --lattice 4,3,5 --lattice-basis " + basis + " --lattice-target " + (d / "moved.obj").string() + " -o " +
-                out.string() + " --report " + (d / "r.json").string() + " --quiet",
+    r = run("splatdeform " + s + " --lattice 4,3,5 --lattice-basis " + basis + " --lattice-target " +
+                (d / "moved.obj").string() + " -o " + out.string() + " --report " + (d / "r.json").string() +
+                " --quiet",
             d.path());
     INFO(r.err);
     REQUIRE(r.code == 0);
@@ -123,8 +131,13 @@ TEST_CASE("splatdeform --lattice: export the nodes, move them with cageedit, def
     std::size_t inside = 0;
     for (Eigen::Index i = 0; i < g.size(); ++i) {
       const Eigen::Vector3d x = g.means.row(i).cast<double>().transpose();
-      const bool in = (x.array() >= Eigen::Vector3d(rep["lattice"]["box"][0], rep["lattice"]["box"][1], rep["lattice"]["box"][2]).array()).all() &&
-                      (x.array() <= Eigen::Vector3d(rep["lattice"]["box"][3], rep["lattice"]["box"][4], rep["lattice"]["box"][5]).array()).all();
+      const bool in =
+          (x.array() >=
+           Eigen::Vector3d(rep["lattice"]["box"][0], rep["lattice"]["box"][1], rep["lattice"]["box"][2]).array())
+              .all() &&
+          (x.array() <=
+           Eigen::Vector3d(rep["lattice"]["box"][3], rep["lattice"]["box"][4], rep["lattice"]["box"][5]).array())
+              .all();
       inside += in;
       const Eigen::Vector3d want = in ? Eigen::Vector3d(x + Eigen::Vector3d(0.3, -0.2, 0.1)) : x;
       CHECK((m.means.row(i).cast<double>().transpose() - want).norm() < 1e-5);
@@ -135,7 +148,9 @@ TEST_CASE("splatdeform --lattice: export the nodes, move them with cageedit, def
     CHECK(rep["det_j"]["min"].get<double>() == Approx(1).margin(1e-9));
   }
   // Refusals: the wrong node count, no target or export, a lattice with --cage.
-  r = run("splatdeform " + s + " --lattice 4,4,5 --lattice-target " + (d / "moved.obj").string() + " -o " + (d / "x.ply").string(), d.path());
+  r = run("splatdeform " + s + " --lattice 4,4,5 --lattice-target " + (d / "moved.obj").string() + " -o " +
+              (d / "x.ply").string(),
+          d.path());
   CHECK(r.code != 0);
   CHECK_THAT(r.err, Catch::Contains("60 nodes, the 4,4,5 lattice has 80"));
   r = run("splatdeform " + s + " --lattice 4,3,5 -o " + (d / "x.ply").string(), d.path());
@@ -144,8 +159,8 @@ TEST_CASE("splatdeform --lattice: export the nodes, move them with cageedit, def
   r = run("splatdeform " + s + " --lattice 1,3,5 --export-lattice " + (d / "y.obj").string(), d.path());
   CHECK(r.code != 0);
   CHECK_THAT(r.err, Catch::Contains("2 to 256 nodes per axis"));
-  r = run("splatdeform " + s + " --lattice 4,3,5 --lattice-target " + (d / "moved.obj").string() + " -o " + (d / "x.ply").string() +
-              " --render-dir " + (d / "rd").string() + " --cage-overlay",
+  r = run("splatdeform " + s + " --lattice 4,3,5 --lattice-target " + (d / "moved.obj").string() + " -o " +
+              (d / "x.ply").string() + " --render-dir " + (d / "rd").string() + " --cage-overlay",
           d.path());
   CHECK(r.code != 0);
   CHECK_THAT(r.err, Catch::Contains("--cage-overlay draws a cage's triangles"));
@@ -156,17 +171,19 @@ TEST_CASE("splatdeform --lattice: export the nodes, move them with cageedit, def
   fs::create_directories(d / "rd" / "after");
   fs::copy_file(d / "moved.obj", d / "rd" / "after" / "orbit_001.png");
   const std::string target_bytes = test::read_bytes(d / "rd" / "after" / "orbit_001.png");
-  r = run("splatdeform " + s + " --lattice 4,3,5 --lattice-target " + (d / "rd" / "after" / "orbit_001.png").string() + " -o " +
-              (d / "x.ply").string() + " --render-dir " + (d / "rd").string() + " --orbit 2",
+  r = run("splatdeform " + s + " --lattice 4,3,5 --lattice-target " + (d / "rd" / "after" / "orbit_001.png").string() +
+              " -o " + (d / "x.ply").string() + " --render-dir " + (d / "rd").string() + " --orbit 2",
           d.path());
   CHECK(r.code != 0);
-  CHECK_THAT(r.err, Catch::Contains("after image " + (d / "rd" / "after" / "orbit_001.png").string() + " is the --lattice-target"));
+  CHECK_THAT(r.err, Catch::Contains("after image " + (d / "rd" / "after" / "orbit_001.png").string() +
+                                    " is the --lattice-target"));
   CHECK(test::read_bytes(d / "rd" / "after" / "orbit_001.png") == target_bytes);
   CHECK(!fs::exists(d / "x.ply"));
   CHECK(!fs::exists(d / "rd" / "before"));
 }
 
-TEST_CASE("splatdeform reads and writes SPZ and compressed PLY, reporting what the format lost", "[tools][deform][formats]") {
+TEST_CASE("splatdeform reads and writes SPZ and compressed PLY, reporting what the format lost",
+          "[tools][deform][formats]") {
   test::TempDir d;
   test::RandomSceneOptions o;
   o.count = 300;
@@ -203,7 +220,8 @@ TEST_CASE("splatdeform reads and writes SPZ and compressed PLY, reporting what t
     CHECK(w["format"] == (std::string(out) == "out.spz" ? "spz" : "compressed-ply"));
     CHECK(w["errors"]["position"].get<double>() > 0);
     CHECK(w["errors"]["position"].get<double>() < 1e-2);
-    CHECK_THAT(r.err, Catch::Contains(std::string("splatdeform: ") + (d / out).string() + ": " + w["format"].get<std::string>()));
+    CHECK_THAT(r.err, Catch::Contains(std::string("splatdeform: ") + (d / out).string() + ": " +
+                                      w["format"].get<std::string>()));
     CHECK_THAT(r.err, Catch::Contains("largest errors: position"));
   }
   const Run bad = run("splatdeform " + (d / "s.spz").string() + " --cage " + (d / "c.obj").string() + " --target " +
@@ -213,7 +231,8 @@ TEST_CASE("splatdeform reads and writes SPZ and compressed PLY, reporting what t
   CHECK_THAT(bad.err, Catch::Contains("expected a .ply, .compressed.ply, .spz or .splat file"));
 }
 
-TEST_CASE("splatdeform --cage-overlay draws the rest cage before and the target after, and nothing else", "[tools][deform]") {
+TEST_CASE("splatdeform --cage-overlay draws the rest cage before and the target after, and nothing else",
+          "[tools][deform]") {
   test::TempDir d;
   test::RandomSceneOptions o;
   o.count = 300;
@@ -263,13 +282,14 @@ TEST_CASE("splatdeform --cage-overlay draws the rest cage before and the target 
   CHECK(!fs::exists(d / "x.ply"));
 }
 
-TEST_CASE("splatdeform: auto cage, scripted edits, deformed scene, before/after sheets, binding cache", "[tools][deform]") {
+TEST_CASE("splatdeform: auto cage, scripted edits, deformed scene, before/after sheets, binding cache",
+          "[tools][deform]") {
   test::TempDir d;
   const Gaussians g = limb_scene();
   write_gaussians(d / "limb.ply", g);
   const std::string scene = (d / "limb.ply").string(), cage = (d / "cage.obj").string();
-  Run r = run("splatdeform " + scene + " --auto-cage 60 --splat-resolution 40 --export-cage " + cage + " --report " + (d / "auto.json").string() +
-                  " --quiet",
+  Run r = run("splatdeform " + scene + " --auto-cage 60 --splat-resolution 40 --export-cage " + cage + " --report " +
+                  (d / "auto.json").string() + " --quiet",
               d.path());
   INFO(r.err);
   REQUIRE(r.code == 0);
@@ -284,10 +304,11 @@ TEST_CASE("splatdeform: auto cage, scripted edits, deformed scene, before/after 
   CHECK(winding_numbers(c, g.means.cast<double>()).minCoeff() > 0.5);
 
   // A translation of the whole cage moves every Gaussian by it and changes nothing else.
-  r = run("cageedit " + cage + " --op translate --by 0.5,-0.25,0 -o " + (d / "moved.obj").string() + " --quiet", d.path());
+  r = run("cageedit " + cage + " --op translate --by 0.5,-0.25,0 -o " + (d / "moved.obj").string() + " --quiet",
+          d.path());
   REQUIRE(r.code == 0);
-  r = run("splatdeform " + scene + " --cage " + cage + " --target " + (d / "moved.obj").string() + " -o " + (d / "moved.ply").string() +
-              " --quiet",
+  r = run("splatdeform " + scene + " --cage " + cage + " --target " + (d / "moved.obj").string() + " -o " +
+              (d / "moved.ply").string() + " --quiet",
           d.path());
   INFO(r.err);
   REQUIRE(r.code == 0);
@@ -301,7 +322,8 @@ TEST_CASE("splatdeform: auto cage, scripted edits, deformed scene, before/after 
     CHECK(m.extras[k].type == in.extras[k].type);
     CHECK(m.extras[k].values == in.extras[k].values);
   }
-  CHECK(std::any_of(m.extras.begin(), m.extras.end(), [](const ExtraProperty& e) { return e.name == "label" && e.type == PlyType::UInt8; }));
+  CHECK(std::any_of(m.extras.begin(), m.extras.end(),
+                    [](const ExtraProperty& e) { return e.name == "label" && e.type == PlyType::UInt8; }));
   for (Eigen::Index i = 0; i < g.size(); ++i) {
     CHECK((m.means.row(i) - g.means.row(i) - Eigen::RowVector3f(0.5f, -0.25f, 0)).norm() < 1e-5);
     CHECK((covariance(m, i) - covariance(g, i)).norm() <= 1e-5 * covariance(g, i).norm());
@@ -317,8 +339,8 @@ TEST_CASE("splatdeform: auto cage, scripted edits, deformed scene, before/after 
   const auto ej = nlohmann::json::parse(test::read_bytes(d / "edit.json"));
   CHECK(ej["selected"].get<int>() > 10);
   CHECK(ej["selected"].get<int>() < 60);
-  const std::string deform = "splatdeform " + scene + " --cage " + cage + " --target " + (d / "bent.obj").string() + " --bind-cache " +
-                             (d / "limb.bind").string() + " --quiet";
+  const std::string deform = "splatdeform " + scene + " --cage " + cage + " --target " + (d / "bent.obj").string() +
+                             " --bind-cache " + (d / "limb.bind").string() + " --quiet";
   r = run(deform + " -o " + (d / "bent.ply").string() + " --render-dir " + (d / "renders").string() +
               " --orbit 2 --width 64 --height 48 --report " + (d / "r.json").string(),
           d.path());
@@ -354,22 +376,24 @@ TEST_CASE("splatdeform: auto cage, scripted edits, deformed scene, before/after 
   r = run(deform + " -o " + (d / "green.ply").string() + " --coords green", d.path());
   CHECK(r.code != 0);
   CHECK(r.err.find("another rest cage") != std::string::npos);
-  r = run("splatdeform " + scene + " --cage " + cage + " --target " + (d / "moved.obj").string() + " --coords green -o " +
-              (d / "green.ply").string() + " --report " + (d / "rg.json").string() + " --quiet",
+  r = run("splatdeform " + scene + " --cage " + cage + " --target " + (d / "moved.obj").string() +
+              " --coords green -o " + (d / "green.ply").string() + " --report " + (d / "rg.json").string() + " --quiet",
           d.path());
   INFO(r.err);
   REQUIRE(r.code == 0);
   CHECK(nlohmann::json::parse(test::read_bytes(d / "rg.json"))["coords"] == "green");
   const Gaussians gm = read_gaussians(d / "green.ply");
   for (Eigen::Index i = 0; i < g.size(); ++i)
-    CHECK((gm.means.row(i) - g.means.row(i) - Eigen::RowVector3f(0.5f, -0.25f, 0)).norm() < 1e-5);  // a translation is a similarity
+    CHECK((gm.means.row(i) - g.means.row(i) - Eigen::RowVector3f(0.5f, -0.25f, 0)).norm() <
+          1e-5);  // a translation is a similarity
 }
 
 TEST_CASE("splatdeform and cageedit refuse bad input with one-line errors", "[tools][deform][errors]") {
   test::TempDir d;
   write_gaussians(d / "limb.ply", limb_scene());
-  const Mesh cage = mesh_implicit([](const Eigen::Vector3d& p) { return std::hypot(p.y(), p.z()) + std::max(std::abs(p.x()) - 1.2, 0.0) - 0.35; },
-                                  Eigen::Vector3d(-1.7, -0.6, -0.6), Eigen::Vector3d(1.7, 0.6, 0.6), 0.15);
+  const Mesh cage = mesh_implicit(
+      [](const Eigen::Vector3d& p) { return std::hypot(p.y(), p.z()) + std::max(std::abs(p.x()) - 1.2, 0.0) - 0.35; },
+      Eigen::Vector3d(-1.7, -0.6, -0.6), Eigen::Vector3d(1.7, 0.6, 0.6), 0.15);
   write_mesh(d / "cage.obj", cage);
   Mesh fewer = cage;
   fewer.V = cage.V.topRows(cage.V.rows() - 1);
@@ -377,7 +401,8 @@ TEST_CASE("splatdeform and cageedit refuse bad input with one-line errors", "[to
   write_file_atomic(d / "fewer.obj", [&] {
     std::string s;
     for (Eigen::Index i = 0; i < fewer.V.rows(); ++i)
-      s += "v " + std::to_string(fewer.V(i, 0)) + " " + std::to_string(fewer.V(i, 1)) + " " + std::to_string(fewer.V(i, 2)) + "\n";
+      s += "v " + std::to_string(fewer.V(i, 0)) + " " + std::to_string(fewer.V(i, 1)) + " " +
+           std::to_string(fewer.V(i, 2)) + "\n";
     s += "f 1 2 3\n";
     return s;
   }());
@@ -389,32 +414,41 @@ TEST_CASE("splatdeform and cageedit refuse bad input with one-line errors", "[to
     CHECK(r.err.find(text) != std::string::npos);
     CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
   };
-  expect_error("splatdeform " + scene + " --cage " + c + " --target " + (d / "fewer.obj").string() + " -o " + (d / "o.ply").string(),
-               "fewer.obj has " + std::to_string(cage.V.rows() - 1) + " vertices, " + c + " has " + std::to_string(cage.V.rows()));
-  expect_error("splatdeform " + scene + " --cage " + c + " --target " + c + " -o " + scene, "inputs are never overwritten");
+  expect_error("splatdeform " + scene + " --cage " + c + " --target " + (d / "fewer.obj").string() + " -o " +
+                   (d / "o.ply").string(),
+               "fewer.obj has " + std::to_string(cage.V.rows() - 1) + " vertices, " + c + " has " +
+                   std::to_string(cage.V.rows()));
+  expect_error("splatdeform " + scene + " --cage " + c + " --target " + c + " -o " + scene,
+               "inputs are never overwritten");
   expect_error("splatdeform " + scene + " --cage " + c + " --target " + c, "--target FILE -o OUT");
   Mesh open = cage;
   open.F = cage.F.topRows(cage.F.rows() - 1);
   write_mesh(d / "open.obj", open);
-  expect_error("splatdeform " + scene + " --cage " + (d / "open.obj").string() + " --target " + (d / "open.obj").string() + " -o " +
-                   (d / "o.ply").string(),
+  expect_error("splatdeform " + scene + " --cage " + (d / "open.obj").string() + " --target " +
+                   (d / "open.obj").string() + " -o " + (d / "o.ply").string(),
                "closed, manifold");
   write_file_atomic(d / "junk.bind", "not a binding at all, just some bytes to fill the header out to sixty-four");
-  expect_error("splatdeform " + scene + " --cage " + c + " --target " + c + " -o " + (d / "o.ply").string() + " --bind-cache " +
-                   (d / "junk.bind").string(),
+  expect_error("splatdeform " + scene + " --cage " + c + " --target " + c + " -o " + (d / "o.ply").string() +
+                   " --bind-cache " + (d / "junk.bind").string(),
                "wrong magic");
   expect_error("splatdeform " + scene + " --auto-cage 50", "--export-cage");
-  expect_error("cageedit " + c + " --op twist --region sphere:9,9,9,0.1 --angle 30 -o " + (d / "e.obj").string(), "selects no cage vertex");
-  expect_error("cageedit " + c + " --op bend --region plane:1,0,0,0 --along x --center 5,0,0 --angle 30 -o " + (d / "e.obj").string(),
+  expect_error("cageedit " + c + " --op twist --region sphere:9,9,9,0.1 --angle 30 -o " + (d / "e.obj").string(),
+               "selects no cage vertex");
+  expect_error("cageedit " + c + " --op bend --region plane:1,0,0,0 --along x --center 5,0,0 --angle 30 -o " +
+                   (d / "e.obj").string(),
                "move the centre");
   expect_error("cageedit " + c + " --op rotate --axis 1,2 --angle 30 -o " + (d / "e.obj").string(), "--axis '1,2'");
-  expect_error("cageedit " + c + " --op scale --factor 2 --region cone:1,2 -o " + (d / "e.obj").string(), "unknown kind 'cone'");
+  expect_error("cageedit " + c + " --op scale --factor 2 --region cone:1,2 -o " + (d / "e.obj").string(),
+               "unknown kind 'cone'");
   // An op without its parameter, a parameter of another op, a non-finite angle: refused, not a no-op.
   expect_error("cageedit " + c + " --op translate -o " + (d / "e.obj").string(), "--op translate needs --by");
   expect_error("cageedit " + c + " --op rotate --axis z -o " + (d / "e.obj").string(), "--op rotate needs --angle");
-  expect_error("cageedit " + c + " --op scale --factor 2 --by 1,0,0 -o " + (d / "e.obj").string(), "--by does not apply to --op scale");
-  expect_error("cageedit " + c + " --op rotate --axis z --angle nan -o " + (d / "e.obj").string(), "--angle: must be a finite number, not nan");
-  expect_error("cageedit " + c + " --op twist --axis z --angle inf -o " + (d / "e.obj").string(), "--angle: must be a finite number, not inf");
+  expect_error("cageedit " + c + " --op scale --factor 2 --by 1,0,0 -o " + (d / "e.obj").string(),
+               "--by does not apply to --op scale");
+  expect_error("cageedit " + c + " --op rotate --axis z --angle nan -o " + (d / "e.obj").string(),
+               "--angle: must be a finite number, not nan");
+  expect_error("cageedit " + c + " --op twist --axis z --angle inf -o " + (d / "e.obj").string(),
+               "--angle: must be a finite number, not inf");
   CHECK_FALSE(fs::exists(d / "e.obj"));
   expect_error("cageedit " + c + " --op scale --factor 2 -o " + c, "is the input cage");
   CHECK(!fs::exists(d / "o.ply"));
@@ -432,11 +466,14 @@ void add_box(Mesh& m, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) {
                         {2, 6, 3}, {3, 6, 7}, {0, 4, 2}, {2, 4, 6}, {1, 3, 5}, {3, 7, 5}};
   const Eigen::Index fb = m.F.rows();
   m.F.conservativeResize(fb + 12, 3);
-  for (int k = 0; k < 12; ++k) m.F.row(fb + k) << static_cast<int>(base + f[k][0]), static_cast<int>(base + f[k][1]), static_cast<int>(base + f[k][2]);
+  for (int k = 0; k < 12; ++k)
+    m.F.row(fb + k) << static_cast<int>(base + f[k][0]), static_cast<int>(base + f[k][1]),
+        static_cast<int>(base + f[k][2]);
 }
 }  // namespace
 
-TEST_CASE("splatdeform refuses a rest cage that intersects itself and reports a target that does", "[tools][deform][errors]") {
+TEST_CASE("splatdeform refuses a rest cage that intersects itself and reports a target that does",
+          "[tools][deform][errors]") {
   test::TempDir d;
   test::RandomSceneOptions so;
   so.count = 200;
@@ -447,8 +484,8 @@ TEST_CASE("splatdeform refuses a rest cage that intersects itself and reports a 
   add_box(two, Eigen::Vector3d(0, -0.5, -0.5), Eigen::Vector3d(2, 0.5, 0.5));
   REQUIRE(check_mesh(two).is_closed_outward_manifold());
   write_mesh(d / "two.obj", two);
-  Run r = run("splatdeform " + (d / "s.ply").string() + " --cage " + (d / "two.obj").string() + " --target " + (d / "two.obj").string() +
-                  " -o " + (d / "o.ply").string() + " --quiet",
+  Run r = run("splatdeform " + (d / "s.ply").string() + " --cage " + (d / "two.obj").string() + " --target " +
+                  (d / "two.obj").string() + " -o " + (d / "o.ply").string() + " --quiet",
               d.path());
   CHECK(r.code == 1);
   CHECK(r.err.find("two.obj: the cage intersects itself (faces") != std::string::npos);
@@ -461,8 +498,8 @@ TEST_CASE("splatdeform refuses a rest cage that intersects itself and reports a 
   pierced.V.row(7) << -1.5, -1.5, -1.5;
   write_mesh(d / "box.obj", box);
   write_mesh(d / "pierced.obj", pierced);
-  r = run("splatdeform " + (d / "s.ply").string() + " --cage " + (d / "box.obj").string() + " --target " + (d / "pierced.obj").string() +
-              " -o " + (d / "o.ply").string() + " --report " + (d / "r.json").string(),
+  r = run("splatdeform " + (d / "s.ply").string() + " --cage " + (d / "box.obj").string() + " --target " +
+              (d / "pierced.obj").string() + " -o " + (d / "o.ply").string() + " --report " + (d / "r.json").string(),
           d.path());
   INFO(r.err);
   REQUIRE(r.code == 0);
@@ -470,8 +507,9 @@ TEST_CASE("splatdeform refuses a rest cage that intersects itself and reports a 
   const auto j = nlohmann::json::parse(test::read_bytes(d / "r.json"));
   REQUIRE(j["target_self_intersection"].is_array());
   CHECK(j["target_self_intersection"].size() == 2);
-  r = run("splatdeform " + (d / "s.ply").string() + " --cage " + (d / "box.obj").string() + " --target " + (d / "box.obj").string() +
-              " -o " + (d / "o2.ply").string() + " --report " + (d / "r2.json").string() + " --quiet",
+  r = run("splatdeform " + (d / "s.ply").string() + " --cage " + (d / "box.obj").string() + " --target " +
+              (d / "box.obj").string() + " -o " + (d / "o2.ply").string() + " --report " + (d / "r2.json").string() +
+              " --quiet",
           d.path());
   REQUIRE(r.code == 0);
   CHECK(nlohmann::json::parse(test::read_bytes(d / "r2.json"))["target_self_intersection"].is_null());

@@ -1,6 +1,4 @@
 // splatrender: orbits and cameras, and OpenImageIO loaded only by tools that touch images.
-#include <catch2/catch.hpp>
-
 #include <sd/core/coords/nested.h>
 #include <sd/core/file.h>
 #include <sd/core/image/image.h>
@@ -14,27 +12,27 @@
 #include <sd/radiance/warp.h>
 #include <sd/splat/cage_deformer.h>
 #include <sd/splat/camera.h>
+#include <sd/splat/edit/apply.h>
 #include <sd/splat/rasterizer.h>
 #include <sd/splat/scene_io.h>
-
-#include "fixtures.h"
-#include "tool_test.h"
-#include "support/cli.h"
-#include <sd/splat/edit/apply.h>
-#include "support/paths.h"
+#include <sys/wait.h>
 
 #include <Eigen/Geometry>
-#include <nlohmann/json.hpp>
-
+#include <catch2/catch.hpp>
 #include <cstdlib>
 #include <map>
-#include <sys/wait.h>
+#include <nlohmann/json.hpp>
+
+#include "fixtures.h"
+#include "support/cli.h"
+#include "support/paths.h"
+#include "tool_test.h"
 
 using namespace sd;
 namespace fs = std::filesystem;
+using test::limb_scene;
 using test::Run;
 using test::run;
-using test::limb_scene;
 
 TEST_CASE("splatrender renders an orbit with cameras.json and a report", "[tools]") {
   test::TempDir d;
@@ -43,8 +41,8 @@ TEST_CASE("splatrender renders an orbit with cameras.json and a report", "[tools
   o.sh_degree = 1;
   write_gaussians(d / "s.ply", test::random_scene(o));
   const fs::path out = d / "out";
-  const Run r = run("splatrender " + (d / "s.ply").string() + " --orbit 3 --width 64 --height 48 --out " + out.string() +
-                        " --report " + (d / "r.json").string() + " --quiet",
+  const Run r = run("splatrender " + (d / "s.ply").string() + " --orbit 3 --width 64 --height 48 --out " +
+                        out.string() + " --report " + (d / "r.json").string() + " --quiet",
                     d.path());
   REQUIRE(r.code == 0);
   CHECK(r.err.empty());
@@ -95,8 +93,8 @@ TEST_CASE("OpenImageIO is loaded only by a tool that reads or writes an image", 
   CHECK(std::count(err.begin(), err.end(), '\n') == 1);
   CHECK_FALSE(fs::exists(d / "o/orbit_000.png"));
   // The same render with the module found next to the tool writes the image.
-  const Run ok = run("splatrender " + (d / "s.ply").string() + " --orbit 1 --width 16 --height 16 --out " + (d / "o").string() +
-                         " --quiet",
+  const Run ok = run("splatrender " + (d / "s.ply").string() + " --orbit 1 --width 16 --height 16 --out " +
+                         (d / "o").string() + " --quiet",
                      d.path());
   CHECK(ok.code == 0);
   CHECK(read_image(d / "o/orbit_000.png").width == 16);

@@ -1,23 +1,20 @@
 // The tools' support layer: text specifications parsed into typed library options.
-#include <catch2/catch.hpp>
-
-#include <sd/core/error.h>
-#include <sd/core/mesh/implicit.h>
-
-#include <sd/splat/edit/apply.h>
-#include "fixtures.h"
 #include <sd/core/cage/edit.h>
 #include <sd/core/cage/region.h>
-#include "support/cli.h"
-#include "support/render.h"
-
-#include <sd/core/file.h>
 #include <sd/core/coords/mean_value.h>
+#include <sd/core/error.h>
+#include <sd/core/file.h>
+#include <sd/core/mesh/implicit.h>
 #include <sd/core/mesh/io.h>
+#include <sd/splat/edit/apply.h>
 
 #include <Eigen/Geometry>
-
 #include <algorithm>
+#include <catch2/catch.hpp>
+
+#include "fixtures.h"
+#include "support/cli.h"
+#include "support/render.h"
 
 using namespace sd;
 namespace fs = std::filesystem;
@@ -60,7 +57,8 @@ TEST_CASE("region specifications parse into the regions they name", "[tools][sup
   test::write_text(d / "bad.txt", "1 2 x9\n");
   CHECK_THROWS_WITH(parse_region("indices:" + (d / "bad.txt").string()), Catch::Contains("'x9' is not a vertex index"));
   test::write_text(d / "bad.json", R"({"cone": 1})");
-  CHECK_THROWS_WITH(parse_region("indices:" + (d / "bad.json").string()), Catch::Contains("needs a list, or a 'vertices'"));
+  CHECK_THROWS_WITH(parse_region("indices:" + (d / "bad.json").string()),
+                    Catch::Contains("needs a list, or a 'vertices'"));
   // Indices must be integers: a float (or one beyond any integer type) is refused, not cast.
   for (const char* text : {R"({"vertices": [1, 2.5]})", R"([3, 1e300])", R"([-1e19])"}) {
     INFO(text);
@@ -94,7 +92,8 @@ std::string edit_error(const test::TempDir& d, const std::string& text) {
 }
 }  // namespace
 
-TEST_CASE("edit files: cages from files, boxes and offsets, scripted targets, paths relative to the file", "[tools][support][edit]") {
+TEST_CASE("edit files: cages from files, boxes and offsets, scripted targets, paths relative to the file",
+          "[tools][support][edit]") {
   test::TempDir d;
   fs::create_directories(d / "sub");
   Mesh sphere = test::sphere_cage(0.3);
@@ -161,10 +160,12 @@ TEST_CASE("edit files: cages from files, boxes and offsets, scripted targets, pa
   CHECK(frame_time(11, 12) == 1.0);
   CHECK(tools::parse_frame_range("", 12) == std::pair<int, int>(0, 12));
   CHECK(tools::parse_frame_range("3:7", 12) == std::pair<int, int>(3, 7));
-  for (const char* bad : {"7:3", "3", "a:4", "0:13", "-1:2", "2:2"}) CHECK_THROWS_AS(tools::parse_frame_range(bad, 12), InvalidInput);
+  for (const char* bad : {"7:3", "3", "a:4", "0:13", "-1:2", "2:2"})
+    CHECK_THROWS_AS(tools::parse_frame_range(bad, 12), InvalidInput);
 }
 
-TEST_CASE("edit files: every error is one line naming the file, the JSON path and the problem", "[tools][support][edit][errors]") {
+TEST_CASE("edit files: every error is one line naming the file, the JSON path and the problem",
+          "[tools][support][edit][errors]") {
   test::TempDir d;
   Mesh sphere = test::sphere_cage(0.3);
   sphere.V *= 0.5;
@@ -174,41 +175,54 @@ TEST_CASE("edit files: every error is one line naming the file, the JSON path an
   auto file = [](const std::string& edit, const std::string& extra = "") {
     return R"({"splatdeform_edit": 1, "scene": "s.ply", "edits": [)" + edit + "]" + extra + "}";
   };
-  const std::string ok_edit = R"({"inner": "inner.obj", "outer": {"offset": 0.2}, "target": {"ops": [{"op": "translate", "by": [0.05,0,0]}]}})";
+  const std::string ok_edit =
+      R"({"inner": "inner.obj", "outer": {"offset": 0.2}, "target": {"ops": [{"op": "translate", "by": [0.05,0,0]}]}})";
   CHECK(edit_error(d, file(ok_edit)) == "no error");
   const std::vector<std::pair<std::string, std::string>> cases = {
       {R"({"scene": "s.ply", "edits": []})", f + ": splatdeform_edit: missing"},
-      {R"({"splatdeform_edit": 2, "scene": "s.ply", "edits": []})", f + ": splatdeform_edit: version 2 is not supported"},
+      {R"({"splatdeform_edit": 2, "scene": "s.ply", "edits": []})",
+       f + ": splatdeform_edit: version 2 is not supported"},
       {R"({"splatdeform_edit": 1, "scene": "s.ply", "edits": [], "extra": 1})", f + ": unknown key 'extra'"},
       {R"({"splatdeform_edit": 1, "scene": "s.ply", "edits": []})", f + ": edits: must be a non-empty list"},
       {"{not json", f + ": not valid JSON"},
       {file(R"({"inner": "inner.obj", "outr": {}, "target": "x.obj"})"), f + ": edits[0]: unknown key 'outr'"},
       {file(R"({"inner": "inner.obj", "target": "x.obj"})"), f + ": edits[0]: missing 'outer'"},
       {file(R"({"inner": "nothere.obj", "outer": {"offset": 0.2}, "target": "x.obj"})"), f + ": edits[0].inner: "},
-      {file(R"({"inner": "inner.obj", "outer": {"box": [[-0.3,-0.3,-0.3],[0.3,0.3,0.3]]}, "target": {"ops": [{"op": "translate", "by": [0.1,0,0]}]}})"),
+      {file(
+           R"({"inner": "inner.obj", "outer": {"box": [[-0.3,-0.3,-0.3],[0.3,0.3,0.3]]}, "target": {"ops": [{"op": "translate", "by": [0.1,0,0]}]}})"),
        f + ": edits[0].outer: outer cage does not strictly contain the inner cage ("},
-      {file(R"({"inner": "inner.obj", "outer": {"offset": 0.05}, "target": {"ops": [{"op": "translate", "by": [0.9,0,0]}]}})"),
+      {file(
+           R"({"inner": "inner.obj", "outer": {"offset": 0.05}, "target": {"ops": [{"op": "translate", "by": [0.9,0,0]}]}})"),
        f + ": edits[0].target: outer cage does not strictly contain the edited inner cage ("},
       {file(R"({"inner": "inner.obj", "outer": {"offset": 0.2}, "target": "few.obj"})"), f + ": edits[0].target: "},
-      {file(R"({"inner": "inner.obj", "outer": {"offset": 0.2}, "target": {"ops": [{"op": "spin"}]}})"), f + ": edits[0].target.ops[0].op 'spin'"},
+      {file(R"({"inner": "inner.obj", "outer": {"offset": 0.2}, "target": {"ops": [{"op": "spin"}]}})"),
+       f + ": edits[0].target.ops[0].op 'spin'"},
       {file(R"({"inner": "inner.obj", "outer": {"offset": 0.2}, "target": {"ops": [{"op": "rotate", "angel": 3}]}})"),
        f + ": edits[0].target.ops[0]: unknown key 'angel'"},
-      {file(R"({"inner": "inner.obj", "outer": {"offset": 0.2}, "target": {"ops": [{"op": "rotate", "axis": [0,0]}]}})"),
+      {file(
+           R"({"inner": "inner.obj", "outer": {"offset": 0.2}, "target": {"ops": [{"op": "rotate", "axis": [0,0]}]}})"),
        f + ": edits[0].target.ops[0].axis: must be a list of three numbers"},
-      {file(R"({"inner": "inner.obj", "outer": {"offset": -1}, "target": "x.obj"})"), f + ": edits[0].outer.offset: must be positive"},
-      {file(R"({"inner": {"box": [[0,0,0],[1,0,1]]}, "outer": {"offset": 0.2}, "target": "x.obj"})"), f + ": edits[0].inner.box: a box needs x0 < x1"},
+      {file(R"({"inner": "inner.obj", "outer": {"offset": -1}, "target": "x.obj"})"),
+       f + ": edits[0].outer.offset: must be positive"},
+      {file(R"({"inner": {"box": [[0,0,0],[1,0,1]]}, "outer": {"offset": 0.2}, "target": "x.obj"})"),
+       f + ": edits[0].inner.box: a box needs x0 < x1"},
       {file(R"({"inner": {"auto": {"region": "box:0,0,0,1,1,1"}}, "outer": {"offset": 0.2}, "target": "x.obj"})"),
        f + ": edits[0].inner.auto: give {\"region\": \"box:x0,y0,z0,x1,y1,z1\", \"vertices\": N}"},
-      {file(R"({"inner": {"auto": {"region": "box:0,0,0,1,1,1", "vertices": 30}}, "outer": {"offset": 0.2}, "target": "x.obj"})"),
+      {file(
+           R"({"inner": {"auto": {"region": "box:0,0,0,1,1,1", "vertices": 30}}, "outer": {"offset": 0.2}, "target": "x.obj"})"),
        f + ": edits[0].inner.auto: a cage built around a part of the scene needs the scene"},
-      {file(R"({"inner": {"auto": {"region": "cube:1", "vertices": 30}}, "outer": {"offset": 0.2}, "target": "x.obj"})"),
+      {file(
+           R"({"inner": {"auto": {"region": "cube:1", "vertices": 30}}, "outer": {"offset": 0.2}, "target": "x.obj"})"),
        f + ": edits[0].inner.auto.region: "},
-      {file(R"({"inner": {"auto": {"region": "box:0,0,0,1,1,1", "vertices": 3}}, "outer": {"offset": 0.2}, "target": "x.obj"})"),
+      {file(
+           R"({"inner": {"auto": {"region": "box:0,0,0,1,1,1", "vertices": 3}}, "outer": {"offset": 0.2}, "target": "x.obj"})"),
        f + ": edits[0].inner.auto.vertices: must be in 8..100000"},
-      {file(ok_edit.substr(0, ok_edit.size() - 1) + R"(, "mode": "smooth"})"), f + ": edits[0].mode: must be \"continuous\" or \"discrete\""},
+      {file(ok_edit.substr(0, ok_edit.size() - 1) + R"(, "mode": "smooth"})"),
+       f + ": edits[0].mode: must be \"continuous\" or \"discrete\""},
       {file(ok_edit.substr(0, ok_edit.size() - 1) + R"(, "coords": 3})"), f + ": edits[0].coords: must be a string"},
       {file(ok_edit, R"(, "frames": -1)"), f + ": frames: must be in 0..100000, not -1"},
-      {file(ok_edit, R"(, "render": {"cameras": {"orbit": 4, "up": "w"}})"), f + ": render.cameras.up: must be x, y, z"},
+      {file(ok_edit, R"(, "render": {"cameras": {"orbit": 4, "up": "w"}})"),
+       f + ": render.cameras.up: must be x, y, z"},
       {file(ok_edit, R"(, "render": {"cameras": "missing.json"})"), f + ": render.cameras: "},
   };
   for (const auto& [text, want] : cases) {
@@ -222,8 +236,10 @@ TEST_CASE("edit files: every error is one line naming the file, the JSON path an
 namespace {
 // A blob of small Gaussians filling the middle of a region's box: content for auto inner cages.
 Gaussians blob_in(const Region& r) {
-  const Eigen::Vector3d lo = r.kind == Region::Kind::Box ? Eigen::Vector3d(r.lo.cwiseMin(r.hi)) : Eigen::Vector3d::Constant(-1);
-  const Eigen::Vector3d hi = r.kind == Region::Kind::Box ? Eigen::Vector3d(r.lo.cwiseMax(r.hi)) : Eigen::Vector3d::Constant(1);
+  const Eigen::Vector3d lo =
+      r.kind == Region::Kind::Box ? Eigen::Vector3d(r.lo.cwiseMin(r.hi)) : Eigen::Vector3d::Constant(-1);
+  const Eigen::Vector3d hi =
+      r.kind == Region::Kind::Box ? Eigen::Vector3d(r.lo.cwiseMax(r.hi)) : Eigen::Vector3d::Constant(1);
   const Eigen::Vector3d c = 0.5 * (lo + hi), h = 0.3 * (hi - lo);
   Gaussians g;
   g.resize(6 * 6 * 6, 0);
@@ -241,7 +257,8 @@ Gaussians blob_in(const Region& r) {
 }
 }  // namespace
 
-TEST_CASE("edit files: an auto inner cage is built around the scene's content in its region", "[tools][support][edit]") {
+TEST_CASE("edit files: an auto inner cage is built around the scene's content in its region",
+          "[tools][support][edit]") {
   test::TempDir d;
   write_file_atomic(d / "e.json", R"({
     "splatdeform_edit": 1, "scene": "scene.ply",
@@ -265,9 +282,11 @@ TEST_CASE("edit files: an auto inner cage is built around the scene's content in
   const MvcEvaluator inside(e.inner);
   MvcEvaluator::Scratch scratch;
   std::vector<double> w(static_cast<std::size_t>(e.inner.V.rows()));
-  for (Eigen::Index i = 0; i < blob.size(); ++i) CHECK(inside.evaluate(blob.means.row(i).cast<double>().transpose(), w.data(), nullptr, scratch, true) >= 0.5);
+  for (Eigen::Index i = 0; i < blob.size(); ++i)
+    CHECK(inside.evaluate(blob.means.row(i).cast<double>().transpose(), w.data(), nullptr, scratch, true) >= 0.5);
   const Eigen::Vector3d ext = e.inner.V.colwise().maxCoeff() - e.inner.V.colwise().minCoeff();
-  CHECK(ext.x() < 1.8);  // the blob spans 1.2 in x (1.56 with its Gaussians three deviations out); not the region box (2)
+  CHECK(ext.x() <
+        1.8);  // the blob spans 1.2 in x (1.56 with its Gaussians three deviations out); not the region box (2)
   // A region that selects nothing of the scene.
   CHECK_THROWS_WITH(read_edit_file(d / "e.json", [](const fs::path&, const Region&) { return Gaussians(); }),
                     Catch::Contains("edits[0].inner.auto.region: selects 0 of the scene's Gaussians or cells"));
@@ -297,7 +316,9 @@ TEST_CASE("draw_wireframe: a cage's edges where the camera sees them, nothing be
   Image img(64, 48, 3, 0.0f);
   const std::size_t n = tools::draw_wireframe(img, box, cam, {1.0f, 0.0f, 1.0f});
   CHECK(n > 100);
-  auto magenta = [&](long x, long y) { return img.at(int(x), int(y), 0) == 1.0f && img.at(int(x), int(y), 1) == 0.0f && img.at(int(x), int(y), 2) == 1.0f; };
+  auto magenta = [&](long x, long y) {
+    return img.at(int(x), int(y), 0) == 1.0f && img.at(int(x), int(y), 1) == 0.0f && img.at(int(x), int(y), 2) == 1.0f;
+  };
   // Every corner where the rasterizer would put it (Camera::project: pixel centres at integers).
   for (Eigen::Index v = 0; v < box.V.rows(); ++v) {
     const Eigen::Vector2d uv = cam.project(box.V.row(v).transpose());
@@ -313,9 +334,11 @@ TEST_CASE("draw_wireframe: a cage's edges where the camera sees them, nothing be
   CHECK(lit <= n);
   // Behind the camera: nothing. Through the near plane: only the part in front.
   Image behind(64, 48, 3, 0.0f);
-  CHECK(tools::draw_wireframe(behind, box_mesh(Eigen::Vector3d(-0.5, -0.4, -4), Eigen::Vector3d(0.5, 0.4, -3)), cam, {1, 1, 1}) == 0);
+  CHECK(tools::draw_wireframe(behind, box_mesh(Eigen::Vector3d(-0.5, -0.4, -4), Eigen::Vector3d(0.5, 0.4, -3)), cam,
+                              {1, 1, 1}) == 0);
   Image through(64, 48, 3, 0.0f);
-  const std::size_t m = tools::draw_wireframe(through, box_mesh(Eigen::Vector3d(-0.5, -0.4, -2), Eigen::Vector3d(0.5, 0.4, 3)), cam, {1, 1, 1});
+  const std::size_t m = tools::draw_wireframe(
+      through, box_mesh(Eigen::Vector3d(-0.5, -0.4, -2), Eigen::Vector3d(0.5, 0.4, 3)), cam, {1, 1, 1});
   CHECK(m > 20);
   CHECK(m < 10 * (64 + 48));  // clipped to the image, not drawn out to the projected infinity
 }

@@ -10,12 +10,11 @@
 #include <sd/core/texture/ncz_transfer.h>
 #include <sd/core/texture/textured_mesh.h>
 
-#include "fixtures.h"
-
 #include <catch2/catch.hpp>
+#include <cmath>
 #include <nlohmann/json.hpp>
 
-#include <cmath>
+#include "fixtures.h"
 
 using namespace sd;
 namespace fs = std::filesystem;
@@ -33,15 +32,17 @@ Eigen::VectorXd ply_labels(const fs::path& p) {
 }
 }  // namespace
 
-TEST_CASE("texturetransfer on the generated character: textured OBJ, NCZ labels, report, previews", "[tools][texture]") {
+TEST_CASE("texturetransfer on the generated character: textured OBJ, NCZ labels, report, previews",
+          "[tools][texture]") {
   test::TempDir d;
   const fs::path ex = d / "ex";
   REQUIRE(run("texturetransfer --make-example " + ex.string() + " --quiet", d.path()).code == 0);
   for (const char* f : {"cage.obj", "cage.mtl", "texture.png", "target.obj", "segments.txt"}) CHECK(fs::exists(ex / f));
-  const auto r = run("texturetransfer --cage " + (ex / "cage.obj").string() + " --target " + (ex / "target.obj").string() + " -o " +
-                         (d / "out/head.obj").string() + " --preview " + (d / "prev").string() + " --views 2 --size 96 --report " +
-                         (d / "r.json").string() + " --quiet",
-                     d.path());
+  const auto r =
+      run("texturetransfer --cage " + (ex / "cage.obj").string() + " --target " + (ex / "target.obj").string() +
+              " -o " + (d / "out/head.obj").string() + " --preview " + (d / "prev").string() +
+              " --views 2 --size 96 --report " + (d / "r.json").string() + " --quiet",
+          d.path());
   REQUIRE(r.code == 0);
   CHECK(r.err.empty());
   // The same run in the library, from the files the tool read.
@@ -76,7 +77,8 @@ TEST_CASE("texturetransfer on the generated character: textured OBJ, NCZ labels,
   const auto rep = nlohmann::json::parse(test::read_bytes(d / "r.json"));
   CHECK(rep["vertices"]["valid"] == lib.count(NczReason::Valid));
   REQUIRE(rep["vertex_labels"].size() == static_cast<std::size_t>(c.target.V.rows()));
-  for (Eigen::Index v = 0; v < c.target.V.rows(); ++v) CHECK(rep["vertex_labels"][static_cast<std::size_t>(v)] == labels(v));
+  for (Eigen::Index v = 0; v < c.target.V.rows(); ++v)
+    CHECK(rep["vertex_labels"][static_cast<std::size_t>(v)] == labels(v));
   CHECK(rep["vertices"]["segment_culled"] == lib.count(NczReason::SegmentCulled));
   CHECK(rep["segments"].size() == lib.segments.size());
   CHECK(rep["stages"][2]["removed"] == lib.count(NczReason::SegmentCulled));
@@ -99,19 +101,20 @@ TEST_CASE("texturetransfer on the generated character: textured OBJ, NCZ labels,
   CHECK(magenta(third, 2 * third) < magenta(2 * third, cut.width) / 10);
 
   // --naive: every face textured, the internal parts included.
-  REQUIRE(run("texturetransfer --cage " + (ex / "cage.obj").string() + " --target " + (ex / "target.obj").string() + " -o " +
-                  (d / "naive.obj").string() + " --naive --quiet",
+  REQUIRE(run("texturetransfer --cage " + (ex / "cage.obj").string() + " --target " + (ex / "target.obj").string() +
+                  " -o " + (d / "naive.obj").string() + " --naive --quiet",
               d.path())
               .code == 0);
   const TexturedMesh nv = read_textured_obj(d / "naive.obj");
   for (Eigen::Index f = 0; f < nv.mesh.F.rows(); ++f) CHECK(nv.face_textured(f));
 
   // Artist segments (the example's part labels) and an exclusion region over the accessory.
-  const auto seg = run("texturetransfer --cage " + (ex / "cage.obj").string() + " --target " + (ex / "target.obj").string() + " -o " +
-                           (d / "seg.obj").string() + " --segments " + (ex / "segments.txt").string() + " --exclude sphere:" +
-                           std::to_string(c.accessory.x()) + "," + std::to_string(c.accessory.y()) + "," + std::to_string(c.accessory.z()) +
-                           ",0.3 --report " + (d / "rs.json").string() + " --quiet",
-                       d.path());
+  const auto seg =
+      run("texturetransfer --cage " + (ex / "cage.obj").string() + " --target " + (ex / "target.obj").string() +
+              " -o " + (d / "seg.obj").string() + " --segments " + (ex / "segments.txt").string() +
+              " --exclude sphere:" + std::to_string(c.accessory.x()) + "," + std::to_string(c.accessory.y()) + "," +
+              std::to_string(c.accessory.z()) + ",0.3 --report " + (d / "rs.json").string() + " --quiet",
+          d.path());
   REQUIRE(seg.code == 0);
   const auto rs = nlohmann::json::parse(test::read_bytes(d / "rs.json"));
   CHECK(rs["segments"].size() == 7);  // the seven part labels; the two eyes share one
@@ -129,16 +132,20 @@ TEST_CASE("texturetransfer refuses bad input with one line naming the file", "[t
   write_mesh(d / "plain.obj", box_mesh(Eigen::Vector3d::Constant(-1), Eigen::Vector3d::Constant(1)));
   test::write_text(d / "few.txt", "0 0 0\n");
   test::write_text(d / "word.txt", "0 x 0\n");
-  const std::string base = "texturetransfer --cage " + (ex / "cage.obj").string() + " --target " + (ex / "target.obj").string();
+  const std::string base =
+      "texturetransfer --cage " + (ex / "cage.obj").string() + " --target " + (ex / "target.obj").string();
   struct Case {
     std::string args, expect;
   };
   const std::vector<Case> cases = {
       {"texturetransfer --make-example " + ex.string(), "cage.obj exists"},
-      {"texturetransfer --cage " + (d / "plain.obj").string() + " --target " + (ex / "target.obj").string() + " -o " + (d / "o.obj").string(),
+      {"texturetransfer --cage " + (d / "plain.obj").string() + " --target " + (ex / "target.obj").string() + " -o " +
+           (d / "o.obj").string(),
        "plain.obj: face 0 has no texture coordinates"},
-      {base + " -o " + (d / "o.obj").string() + " --segments " + (d / "few.txt").string(), "few.txt: 3 labels for the target's"},
-      {base + " -o " + (d / "o.obj").string() + " --segments " + (d / "word.txt").string(), "word.txt:1: 'x' is not an integer"},
+      {base + " -o " + (d / "o.obj").string() + " --segments " + (d / "few.txt").string(),
+       "few.txt: 3 labels for the target's"},
+      {base + " -o " + (d / "o.obj").string() + " --segments " + (d / "word.txt").string(),
+       "word.txt:1: 'x' is not an integer"},
       {base + " -o " + (d / "o.obj").string() + " --exclude faces:1,99999", "'99999' is not a cage face"},
       {base + " -o " + (d / "o.ply").string(), "o.ply: the textured target is written as .obj"},
       {base + " -o " + (ex / "target.obj").string(), "target.obj"},
@@ -187,7 +194,8 @@ TEST_CASE("real data: spot.obj's UVs onto a remeshed, displaced spot with intern
   REQUIRE(room > 0.05 * diag);
   const Mesh ball = test::sphere_mesh(0.4 * room, 0.1 * room, 0.6 * room, centre);
   const Eigen::Vector3d box_centre = centre + Eigen::Vector3d(0.45 * room, 0, 0);
-  const Mesh box = box_mesh(box_centre - Eigen::Vector3d::Constant(0.12 * room), box_centre + Eigen::Vector3d::Constant(0.12 * room));
+  const Mesh box = box_mesh(box_centre - Eigen::Vector3d::Constant(0.12 * room),
+                            box_centre + Eigen::Vector3d::Constant(0.12 * room));
   Mesh target = surface;
   for (const Mesh* part : {&ball, &box}) {
     const Eigen::Index nv = target.V.rows(), nf = target.F.rows();
@@ -197,15 +205,18 @@ TEST_CASE("real data: spot.obj's UVs onto a remeshed, displaced spot with intern
     target.F.bottomRows(part->F.rows()) = part->F.array() + static_cast<int>(nv);
   }
   write_mesh(d / "target.obj", target);
-  const auto r = run("texturetransfer --cage " + (d / "spot_cage.obj").string() + " --target " + (d / "target.obj").string() + " -o " +
-                         (d / "out.obj").string() + " --report " + (d / "r.json").string() + " --quiet",
-                     d.path());
+  const auto r =
+      run("texturetransfer --cage " + (d / "spot_cage.obj").string() + " --target " + (d / "target.obj").string() +
+              " -o " + (d / "out.obj").string() + " --report " + (d / "r.json").string() + " --quiet",
+          d.path());
   REQUIRE(r.code == 0);
   const Eigen::VectorXd labels = ply_labels(d / "out_ncz.ply");
   Eigen::Index outer_valid = 0;
   for (Eigen::Index v = 0; v < target.V.rows(); ++v) {
-    if (v < surface.V.rows()) outer_valid += labels(v) == 0;
-    else CHECK(labels(v) != 0);  // the ball and the box
+    if (v < surface.V.rows())
+      outer_valid += labels(v) == 0;
+    else
+      CHECK(labels(v) != 0);  // the ball and the box
   }
   CHECK(outer_valid >= 0.95 * surface.V.rows());  // 97.4 % measured: concave folds see spot itself
   // Where both give a UV on the outer surface, the filter's ray hit and the naive nearest point
@@ -219,7 +230,8 @@ TEST_CASE("real data: spot.obj's UVs onto a remeshed, displaced spot with intern
   for (Eigen::Index v = 0; v < surface.V.rows(); ++v) {
     if (!res.valid(v)) continue;
     ++both;
-    same += (sample_texture(tex, res.uv(v, 0), res.uv(v, 1)) - sample_texture(tex, naive(v, 0), naive(v, 1))).norm() < 0.1;
+    same +=
+        (sample_texture(tex, res.uv(v, 0), res.uv(v, 1)) - sample_texture(tex, naive(v, 0), naive(v, 1))).norm() < 0.1;
   }
   CHECK(same >= 0.9 * both);
   const auto rep = nlohmann::json::parse(test::read_bytes(d / "r.json"));

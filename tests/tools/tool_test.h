@@ -3,11 +3,11 @@
 #include <sd/core/rng.h>
 #include <sd/splat/gaussians.h>
 
-#include "fixtures.h"
-
 #include <cmath>
 #include <filesystem>
 #include <string>
+
+#include "fixtures.h"
 
 namespace sd::test {
 
@@ -24,8 +24,8 @@ inline Gaussians limb_scene() {
     const double x = rng.uniform(-1, 1), a = rng.uniform(0, 2 * M_PI), r = 0.18 * std::sqrt(rng.uniform());
     g.means.row(i) << static_cast<float>(x), static_cast<float>(r * std::cos(a)), static_cast<float>(r * std::sin(a));
     g.log_scales.row(i) << std::log(0.03f), std::log(0.02f), std::log(0.01f);
-    g.rotations.row(i) << static_cast<float>(rng.normal()), static_cast<float>(rng.normal()), static_cast<float>(rng.normal()),
-        static_cast<float>(rng.normal());
+    g.rotations.row(i) << static_cast<float>(rng.normal()), static_cast<float>(rng.normal()),
+        static_cast<float>(rng.normal()), static_cast<float>(rng.normal());
     g.opacity_logits(i) = 2.0f;
     for (Eigen::Index k = 0; k < g.sh.cols(); ++k) g.sh(i, k) = static_cast<float>(0.3 * rng.normal());
   }

@@ -9,14 +9,13 @@
 #include <sd/splat/deform.h>
 #include <sd/splat/scene_io.h>
 #include <sd/splat/splat_cage.h>
-
-#include "support/cli.h"
-#include "support/paths.h"
-
 #include <sys/resource.h>
 
 #include <chrono>
 #include <cstdio>
+
+#include "support/cli.h"
+#include "support/paths.h"
 
 namespace fs = std::filesystem;
 using namespace sd;
@@ -63,10 +62,11 @@ int main(int argc, char** argv) {
     paths.write("--report", report_path);
     paths.check();
     nlohmann::json rows = nlohmann::json::array();
-    std::printf("%-22s %9s %5s %5s | %7s | %8s %10s | %8s %9s %9s | %8s %8s\n", "scene", "gaussians", "V", "F", "cage s", "bind s",
-                "pairs/s", "deform s", "redeform", "from file", "bind GiB", "peak GiB");
-    std::printf("(deform, redeform: from the binding in memory; from file: a fresh deform reading the cache file;\n"
-                " peak: resident memory while the whole binding is held)\n");
+    std::printf("%-22s %9s %5s %5s | %7s | %8s %10s | %8s %9s %9s | %8s %8s\n", "scene", "gaussians", "V", "F",
+                "cage s", "bind s", "pairs/s", "deform s", "redeform", "from file", "bind GiB", "peak GiB");
+    std::printf(
+        "(deform, redeform: from the binding in memory; from file: a fresh deform reading the cache file;\n"
+        " peak: resident memory while the whole binding is held)\n");
     for (const auto& spec : cases) {
       const auto colon = spec.rfind(':');
       if (colon == std::string::npos) throw InvalidInput("--case '" + spec + "': expected SCENE:CAGE_VERTICES");
@@ -119,8 +119,9 @@ int main(int argc, char** argv) {
       const double file_s = since(t);
       fs::remove(cache);
       const double pairs = static_cast<double>(n) * static_cast<double>(nf) / bind_s;
-      std::printf("%-22s %9zu %5lld %5zu | %7.1f | %8.2f %10.3g | %8.2f %9.2f %9.2f | %8.2f %8.2f\n", path.filename().string().c_str(), n,
-                  static_cast<long long>(cage.V.rows()), nf, cage_s, bind_s, pairs, deform_s, redeform_s, file_s, binding_gib, peak_bound);
+      std::printf("%-22s %9zu %5lld %5zu | %7.1f | %8.2f %10.3g | %8.2f %9.2f %9.2f | %8.2f %8.2f\n",
+                  path.filename().string().c_str(), n, static_cast<long long>(cage.V.rows()), nf, cage_s, bind_s, pairs,
+                  deform_s, redeform_s, file_s, binding_gib, peak_bound);
       std::fflush(stdout);
       rows.push_back({{"scene", path.string()},
                       {"gaussians", n},

@@ -8,9 +8,10 @@
 #include <sd/core/image/image.h>
 #include <sd/core/image/metrics.h>
 #include <sd/core/rng.h>
-#include <sd/radiance/nerf.h>
 #include <sd/radiance/edit.h>
+#include <sd/radiance/nerf.h>
 #include <sd/radiance/warp.h>
+#include <sd/splat/edit/apply.h>
 #include <sd/splat/rasterizer.h>
 #include <sd/splat/scene_io.h>
 
@@ -20,7 +21,6 @@
 #include <optional>
 
 #include "support/cli.h"
-#include <sd/splat/edit/apply.h>
 #include "support/report.h"
 
 namespace fs = std::filesystem;
@@ -60,7 +60,8 @@ Mesh ellipsoid(const Eigen::Vector3d& c, const Eigen::Vector3d& r, int rings, in
 }
 
 double render_all(const NerfModel& m, const std::vector<Camera>& cams, const std::array<float, 3>& bg,
-                  const FieldWarp* w, const OccupancyGrid* occ, std::vector<Image>* out, std::size_t* samples = nullptr) {
+                  const FieldWarp* w, const OccupancyGrid* occ, std::vector<Image>* out,
+                  std::size_t* samples = nullptr) {
   const auto t = Clock::now();
   if (samples) *samples = 0;
   for (const Camera& c : cams) {
@@ -78,7 +79,7 @@ int main(int argc, char** argv) {
       "error, "
       "and (with --splats/--cameras) splat/field consistency."};
   std::vector<std::string> edits{"scenes/edits/creature_tail_lift.json", "scenes/edits/creature_head_tilt.json",
-                                  "scenes/edits/creature_head_move.json"};
+                                 "scenes/edits/creature_head_move.json"};
   std::string scene, splats, cameras, dump, report_path;
   int resolution = 96, consistency_views = 10;
   bool consistency_only = false;
@@ -194,9 +195,8 @@ int main(int argc, char** argv) {
             worst[1], count[1], count[2] ? sum[2] / count[2] : 0.0, worst[2], count[2]);
         const char* kinds[3] = {"interpolated", "polished", "solved_near_cages"};
         for (int kind = 0; kind < 3; ++kind)
-          entry["grid_vs_exact"][kinds[kind]] = {{"points", count[kind]},
-                                                 {"mean", count[kind] ? sum[kind] / count[kind] : 0.0},
-                                                 {"max", worst[kind]}};
+          entry["grid_vs_exact"][kinds[kind]] = {
+              {"points", count[kind]}, {"mean", count[kind] ? sum[kind] / count[kind] : 0.0}, {"max", worst[kind]}};
         entry["samples_percent"] = {{"interpolated", 100 * (ws.from_grid - ws.polished - ws.solved) / pulled},
                                     {"polished", 100 * ws.polished / pulled},
                                     {"solved_near_cages", 100 * ws.solved / pulled},

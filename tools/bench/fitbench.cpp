@@ -12,8 +12,10 @@
 #include <sd/core/image/image.h>
 #include <sd/core/mesh/io.h>
 #include <sd/optim/cage_fit.h>
+#include <sd/radiance/edit.h>
 #include <sd/splat/cage_deformer.h>
 #include <sd/splat/camera.h>
+#include <sd/splat/edit/apply.h>
 #include <sd/splat/scene_io.h>
 #include <sd/splat/silhouette.h>
 
@@ -23,8 +25,6 @@
 #include <cstdio>
 
 #include "support/cli.h"
-#include <sd/radiance/edit.h>
-#include <sd/splat/edit/apply.h>
 #include "support/fit.h"
 #include "support/paths.h"
 #include "support/view.h"
@@ -63,11 +63,10 @@ double mean(const std::vector<double>& v) {
 // from rest on the field's density Gaussians, judged on the field's renders from other views and
 // by the RMS distance of those Gaussians' centres pushed by the fitted and by the true edit.
 nlohmann::json field_case(const std::string& field_path, const std::string& edit_path, const std::string& name,
-                CageFitOptions fo, int views, double elevation, int subdivisions, double sketch_arap, bool orbit, bool sketch) {
+                          CageFitOptions fo, int views, double elevation, int subdivisions, double sketch_arap,
+                          bool orbit, bool sketch) {
   const NerfModel model = NerfModel::load(field_path);
-  const SceneContent part = [&](const fs::path&, const Region& region) {
-    return field_content(model, region);
-  };
+  const SceneContent part = [&](const fs::path&, const Region& region) { return field_content(model, region); };
   const EditFile spec = read_edit_file(edit_path, part);
   const EditEntry& last = spec.edits.back();
 
@@ -115,10 +114,12 @@ nlohmann::json field_case(const std::string& field_path, const std::string& edit
     probe.map(i, x.row(i).transpose(), d_truth, f, &J);
     truth_det_min = std::min(truth_det_min, J.determinant());
   }
-  std::printf("density Gaussians against the field at rest: IoU %.4f; the truth's det J min %.3f\n", mean(stand_in), truth_det_min);
-  std::printf("%-10s %-7s %5s %7s %9s %9s %9s %9s %9s %8s %6s  (a radiance field: %lld density Gaussians, %d^3 a cell)\n",
-              "case", "masks", "views", "it", "IoU fit", "judge rest", "judge fit", "RMS/diag", "rest RMS", "det min",
-              "s", static_cast<long long>(content.size()), subdivisions);
+  std::printf("density Gaussians against the field at rest: IoU %.4f; the truth's det J min %.3f\n", mean(stand_in),
+              truth_det_min);
+  std::printf(
+      "%-10s %-7s %5s %7s %9s %9s %9s %9s %9s %8s %6s  (a radiance field: %lld density Gaussians, %d^3 a cell)\n",
+      "case", "masks", "views", "it", "IoU fit", "judge rest", "judge fit", "RMS/diag", "rest RMS", "det min", "s",
+      static_cast<long long>(content.size()), subdivisions);
   nlohmann::json rows = nlohmann::json::array();
   auto judge = [&](const char* mode, const std::vector<Camera>& cams, const std::vector<Image>& ms) {
     const auto tf = std::chrono::steady_clock::now();
@@ -197,9 +198,11 @@ int main(int argc, char** argv) {
   app.add_option("--cage", cage_path, "its cage at rest")->check(CLI::ExistingFile);
   app.add_option("--truth", truth_path, "the hidden target cage (same topology)")->check(CLI::ExistingFile);
   app.add_option("--field", field_path, "instead: a radiance field (.ngp) ...")->check(CLI::ExistingFile);
-  app.add_option("--edit", edit_path, "... and an edit file whose last edit is the hidden truth")->check(CLI::ExistingFile);
+  app.add_option("--edit", edit_path, "... and an edit file whose last edit is the hidden truth")
+      ->check(CLI::ExistingFile);
   int subdivisions = 0;
-  app.add_option("--field-subdivisions", subdivisions, "density Gaussians per occupied cell, N^3 (as cagefit; 0: auto)")->check(CLI::Range(0, 8));
+  app.add_option("--field-subdivisions", subdivisions, "density Gaussians per occupied cell, N^3 (as cagefit; 0: auto)")
+      ->check(CLI::Range(0, 8));
   app.add_option("--name", name, "names the case in the table");
   app.add_option("--views", views, "mask views on an orbit (default 8)")->check(CLI::Range(1, 64));
   app.add_option("--elevation", elevation,
@@ -237,7 +240,8 @@ int main(int argc, char** argv) {
       paths.read("--edit", edit_path);
       paths.write("--report", report_path);
       paths.check();
-      const nlohmann::json rep = field_case(field_path, edit_path, name, fo, views, elevation, subdivisions, sketch_arap, orbit, sketch);
+      const nlohmann::json rep =
+          field_case(field_path, edit_path, name, fo, views, elevation, subdivisions, sketch_arap, orbit, sketch);
       if (!report_path.empty()) tools::write_report(report_path, rep);
       return 0;
     }

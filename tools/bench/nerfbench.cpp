@@ -1,23 +1,21 @@
 // nerfbench: radiance-field figures for `make bench`: training rays/s and samples/s, PSNR on the
 // held-out test views against training wall time, and rendering a 256×256 image.
+#include <malloc.h>
 #include <sd/core/error.h>
 #include <sd/core/image/image.h>
 #include <sd/core/image/metrics.h>
 #include <sd/radiance/nerf.h>
 
-#include "support/cli.h"
-#include "support/recipe.h"
-#include "support/paths.h"
-
-#include <malloc.h>
-
 #include <chrono>
 #include <cstdio>
+
+#include "support/cli.h"
+#include "support/paths.h"
+#include "support/recipe.h"
 
 namespace fs = std::filesystem;
 using namespace sd;
 using Clock = std::chrono::steady_clock;
-
 
 int main(int argc, char** argv) {
   mallopt(M_MMAP_THRESHOLD, 1 << 30);
@@ -36,20 +34,23 @@ int main(int argc, char** argv) {
   return tools::run_tool("nerfbench", argc, argv, app, [&]() -> int {
     tools::PathPlan paths;
     for (const auto& dir : datasets)
-      for (const char* f : {"transforms_train.json", "transforms_test.json"}) paths.read("dataset file", fs::path(dir) / f);
+      for (const char* f : {"transforms_train.json", "transforms_test.json"})
+        paths.read("dataset file", fs::path(dir) / f);
     paths.write("--report", report_path);
     paths.check();
     if (recipe.steps < 1) throw InvalidInput("--steps: a benchmark needs at least one step");
-    const char* kernel_name = use_mlp_kernels(kernels == "avx512" ? MlpKernels::Avx512
-                                              : kernels == "avx2"  ? MlpKernels::Avx2
+    const char* kernel_name = use_mlp_kernels(kernels == "avx512"     ? MlpKernels::Avx512
+                                              : kernels == "avx2"     ? MlpKernels::Avx2
                                               : kernels == "baseline" ? MlpKernels::Baseline
                                                                       : MlpKernels::Auto);
     std::printf("MLP kernels: %s\n", kernel_name);
     nlohmann::json rows = nlohmann::json::array();
     for (const auto& dir : datasets) {
-      const fs::path train_path = fs::path(dir) / "transforms_train.json", test_path = fs::path(dir) / "transforms_test.json";
+      const fs::path train_path = fs::path(dir) / "transforms_train.json",
+                     test_path = fs::path(dir) / "transforms_test.json";
       if (!fs::exists(train_path) || !fs::exists(test_path)) {
-        std::printf("%s: skipped (no transforms_train/test.json; scripts/nerf_dataset.sh makes the bundled one)\n", dir.c_str());
+        std::printf("%s: skipped (no transforms_train/test.json; scripts/nerf_dataset.sh makes the bundled one)\n",
+                    dir.c_str());
         continue;
       }
       const Dataset train = read_nerf_dataset(train_path), test = read_nerf_dataset(test_path);
@@ -59,10 +60,12 @@ int main(int argc, char** argv) {
       double paused = 0, samples = 0;
       const auto t0 = Clock::now();
       nlohmann::json curve = nlohmann::json::array();
-      std::printf("%s: %zu training views %dx%d, %zu test views; scene box from %s [%.3g, %.3g, %.3g] - [%.3g, %.3g, %.3g]\n  %6s %9s %9s %9s\n",
-                  dir.c_str(), train.cameras.size(), train.cameras[0].width, train.cameras[0].height, test.cameras.size(),
-                  train.bounds.rule.c_str(), train.box_lo[0], train.box_lo[1], train.box_lo[2], train.box_hi[0], train.box_hi[1], train.box_hi[2],
-                  "step", "train s", "PSNR", "SSIM");
+      std::printf(
+          "%s: %zu training views %dx%d, %zu test views; scene box from %s [%.3g, %.3g, %.3g] - [%.3g, %.3g, %.3g]\n  "
+          "%6s %9s %9s %9s\n",
+          dir.c_str(), train.cameras.size(), train.cameras[0].width, train.cameras[0].height, test.cameras.size(),
+          train.bounds.rule.c_str(), train.box_lo[0], train.box_lo[1], train.box_lo[2], train.box_hi[0],
+          train.box_hi[1], train.box_hi[2], "step", "train s", "PSNR", "SSIM");
       o.progress = [&](int, double, double, std::size_t ns) { samples += static_cast<double>(ns); };
       o.inspect_interval = interval;
       o.inspect = [&](int step, const NerfModel& m) {
@@ -89,8 +92,10 @@ int main(int argc, char** argv) {
       const NerfModel::Render r = m.render(c, {1, 1, 1});
       const double render_s = std::chrono::duration<double>(Clock::now() - tr).count();
       const double rays = double(o.steps) * o.batch_rays;
-      std::printf("  training: %.1f s, %.0f rays/s, %.0f samples/s; render 256x256: %.3f s, %.0f rays/s, %.0f samples/s\n", train_s,
-                  rays / train_s, samples / train_s, render_s, 65536 / render_s, static_cast<double>(r.samples) / render_s);
+      std::printf(
+          "  training: %.1f s, %.0f rays/s, %.0f samples/s; render 256x256: %.3f s, %.0f rays/s, %.0f samples/s\n",
+          train_s, rays / train_s, samples / train_s, render_s, 65536 / render_s,
+          static_cast<double>(r.samples) / render_s);
       rows.push_back({{"data", dir},
                       {"train_views", train.cameras.size()},
                       {"test_views", test.cameras.size()},

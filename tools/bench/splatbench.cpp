@@ -4,20 +4,19 @@
 #include <sd/core/error.h>
 #include <sd/core/rng.h>
 #include <sd/splat/camera.h>
-#include <sd/splat/rasterizer.h>
-#include <sd/splat/silhouette.h>
 #include <sd/splat/deform.h>
+#include <sd/splat/rasterizer.h>
 #include <sd/splat/scene_io.h>
+#include <sd/splat/silhouette.h>
 
 #include <Eigen/Geometry>
-
-#include "support/cli.h"
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <thread>
+
+#include "support/cli.h"
 
 namespace fs = std::filesystem;
 using namespace sd;
@@ -39,7 +38,8 @@ Gaussians procedural_scene(long n, std::uint64_t seed) {
         static_cast<float>(rng.uniform(-0.5625, 0.5625) * z), static_cast<float>(z);
     Eigen::Quaterniond q(rng.normal(), rng.normal(), rng.normal(), rng.normal());
     q.normalize();
-    g.rotations.row(i) << static_cast<float>(q.w()), static_cast<float>(q.x()), static_cast<float>(q.y()), static_cast<float>(q.z());
+    g.rotations.row(i) << static_cast<float>(q.w()), static_cast<float>(q.x()), static_cast<float>(q.y()),
+        static_cast<float>(q.z());
     for (int a = 0; a < 3; ++a) g.log_scales(i, a) = static_cast<float>(std::log(0.0085) + 0.5 * rng.normal());
     g.opacity_logits(i) = static_cast<float>(rng.uniform(-2.0, 0.5));
     for (int k = 0; k < g.sh.cols(); ++k) g.sh(i, k) = static_cast<float>((k < 3 ? 1.0 : 0.25) * rng.normal());
@@ -75,16 +75,18 @@ void report(const char* name, const Gaussians& g, const Camera& cam, int repeats
   for (int threads : {1, 2}) {
     const Timing tm = time_render(g, cam, threads, repeats);
     const RenderStats& s = tm.r.stats;
-    std::printf("%-12s %4dx%-4d threads=%d  %8.1f ms/frame  (pre %.1f, sort %.1f, raster %.1f)  "
-                "blended %.0f M/s  evaluated %.0f M/s\n",
-                name, cam.width, cam.height, threads, tm.ms, s.preprocess_ms, s.sort_ms, s.raster_ms,
-                s.blended / tm.ms / 1e3, s.evaluated / tm.ms / 1e3);
+    std::printf(
+        "%-12s %4dx%-4d threads=%d  %8.1f ms/frame  (pre %.1f, sort %.1f, raster %.1f)  "
+        "blended %.0f M/s  evaluated %.0f M/s\n",
+        name, cam.width, cam.height, threads, tm.ms, s.preprocess_ms, s.sort_ms, s.raster_ms, s.blended / tm.ms / 1e3,
+        s.evaluated / tm.ms / 1e3);
     if (threads == 1)
-      std::printf("%-12s Gaussians %ld, visible %zu, tile entries %zu, covered pixels %.1f%%, "
-                  "blended per covered pixel %.1f\n",
-                  name, static_cast<long>(g.size()), s.visible, s.tile_entries,
-                  100.0 * s.covered_pixels / (static_cast<double>(cam.width) * cam.height),
-                  s.covered_pixels ? static_cast<double>(s.blended) / s.covered_pixels : 0.0);
+      std::printf(
+          "%-12s Gaussians %ld, visible %zu, tile entries %zu, covered pixels %.1f%%, "
+          "blended per covered pixel %.1f\n",
+          name, static_cast<long>(g.size()), s.visible, s.tile_entries,
+          100.0 * s.covered_pixels / (static_cast<double>(cam.width) * cam.height),
+          s.covered_pixels ? static_cast<double>(s.blended) / s.covered_pixels : 0.0);
   }
 }
 
@@ -109,8 +111,10 @@ void report_silhouette(const char* name, const Gaussians& g, const Camera& cam, 
   const double render_ms = time_render(g, cam, 2, repeats).ms;
   const double fwd = best([&] { sr.alpha(g, cam, o, alpha); });
   const double bwd = best([&] { sr.backward(g, cam, o, dl, grads, &alpha); });
-  std::printf("%-12s %4dx%-4d silhouette (2 threads): render %.1f ms, alpha %.1f ms, backward (with its forward) %.1f ms = %.2fx render\n",
-              name, cam.width, cam.height, render_ms, fwd, bwd, bwd / render_ms);
+  std::printf(
+      "%-12s %4dx%-4d silhouette (2 threads): render %.1f ms, alpha %.1f ms, backward (with its forward) %.1f ms = "
+      "%.2fx render\n",
+      name, cam.width, cam.height, render_ms, fwd, bwd, bwd / render_ms);
 }
 
 }  // namespace
@@ -124,11 +128,15 @@ int main(int argc, char** argv) {
   app.add_option("--gaussians", big, "size of the procedural scene")->check(CLI::Range(1L, 20000000L));
   app.add_option("--repeats", repeats, "timed renders per case (median printed)")->check(CLI::Range(1, 100));
   std::string simd = "auto";
-  app.add_option("--simd", simd, "tile kernel: auto, sse2, avx2, avx512")->check(CLI::IsMember({"auto", "sse2", "avx2", "avx512"}));
+  app.add_option("--simd", simd, "tile kernel: auto, sse2, avx2, avx512")
+      ->check(CLI::IsMember({"auto", "sse2", "avx2", "avx512"}));
   return tools::run_tool("splatbench", argc, argv, app, [&]() -> int {
-    g_simd = simd == "sse2" ? SimdLevel::Sse2 : simd == "avx2" ? SimdLevel::Avx2 : simd == "avx512" ? SimdLevel::Avx512 : SimdLevel::Auto;
+    g_simd = simd == "sse2"     ? SimdLevel::Sse2
+             : simd == "avx2"   ? SimdLevel::Avx2
+             : simd == "avx512" ? SimdLevel::Avx512
+                                : SimdLevel::Auto;
     if (!simd_supported(g_simd)) throw InvalidInput("--simd " + simd + ": not supported by this CPU");
-    const char* chosen = g_simd != SimdLevel::Auto ? simd.c_str()
+    const char* chosen = g_simd != SimdLevel::Auto           ? simd.c_str()
                          : simd_supported(SimdLevel::Avx512) ? "avx512 (auto)"
                          : simd_supported(SimdLevel::Avx2)   ? "avx2 (auto)"
                                                              : "sse2 (auto)";
@@ -189,10 +197,12 @@ int main(int argc, char** argv) {
         if (back.size() != g.size()) throw Error("format benchmark: wrong count read back");
       }
       const WriteSummary loss = write_gaussians(f, g);
-      std::printf("%-15s %.1f MB (%.1f%% of the PLY): write %.2f s, read %.2f s; largest error position %.2g (%.2g of the scene), "
-                  "rotation %.2f deg\n",
-                  ext + 1, fs::file_size(f) / 1e6, 100.0 * fs::file_size(f) / 1e6 / mb, write_s, read_s, loss.position,
-                  loss.position_relative, loss.rotation_deg);
+      std::printf(
+          "%-15s %.1f MB (%.1f%% of the PLY): write %.2f s, read %.2f s; largest error position %.2g (%.2g of the "
+          "scene), "
+          "rotation %.2f deg\n",
+          ext + 1, fs::file_size(f) / 1e6, 100.0 * fs::file_size(f) / 1e6 / mb, write_s, read_s, loss.position,
+          loss.position_relative, loss.rotation_deg);
       fs::remove(f);
     }
 
@@ -200,13 +210,18 @@ int main(int argc, char** argv) {
     const Lattice lattice = robust_lattice(g, Eigen::Vector3i(15, 15, 15));
     Eigen::MatrixX3d nodes = lattice.rest_nodes();
     for (Eigen::Index i = 0; i < nodes.rows(); ++i)
-      nodes.row(i) += 0.02 * (lattice.hi - lattice.lo).transpose().cwiseProduct(Eigen::RowVector3d(std::sin(1.0 * i), std::cos(1.3 * i), std::sin(0.7 * i)));
+      nodes.row(i) +=
+          0.02 * (lattice.hi - lattice.lo)
+                     .transpose()
+                     .cwiseProduct(Eigen::RowVector3d(std::sin(1.0 * i), std::cos(1.3 * i), std::sin(0.7 * i)));
     for (LatticeBasis basis : {LatticeBasis::Trilinear, LatticeBasis::Bernstein}) {
       Gaussians moved = g;
       const DeformStats st = deform_gaussians_lattice(moved, lattice, nodes, basis);
-      std::printf("lattice      15x15x15 %-9s on %ld Gaussians (%zu inside): %.2f s = %.2f M Gaussians/s, det J in [%.3f, %.3f]\n",
-                  basis == LatticeBasis::Trilinear ? "trilinear" : "bernstein", big, st.inside, st.seconds, st.inside / st.seconds / 1e6,
-                  st.det_min, st.det_max);
+      std::printf(
+          "lattice      15x15x15 %-9s on %ld Gaussians (%zu inside): %.2f s = %.2f M Gaussians/s, det J in [%.3f, "
+          "%.3f]\n",
+          basis == LatticeBasis::Trilinear ? "trilinear" : "bernstein", big, st.inside, st.seconds,
+          st.inside / st.seconds / 1e6, st.det_min, st.det_max);
     }
     return 0;
   });

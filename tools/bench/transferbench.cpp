@@ -7,7 +7,6 @@
 #include <sd/core/mesh/implicit.h>
 #include <sd/core/texture/character.h>
 #include <sd/core/texture/ncz_transfer.h>
-
 #include <tbb/global_control.h>
 
 #include <algorithm>
@@ -38,9 +37,9 @@ int main(int argc, char** argv) {
     {
       const tbb::global_control one(tbb::global_control::max_allowed_parallelism, 1);
       std::printf("texture transfer with NCZ filtering, one thread (median of %d; cage prepared once)\n", repeats);
-      std::printf("%9s %8s %7s | %8s %8s %8s %8s %8s | %8s %8s | %8s\n", "triangles", "vertices", "cage F", "index", "nearest", "rays",
-                  "segments", "total", "per vtx", "naive", "cage prep");
-      for (int rings = 30; ; rings = static_cast<int>(rings * 1.8)) {
+      std::printf("%9s %8s %7s | %8s %8s %8s %8s %8s | %8s %8s | %8s\n", "triangles", "vertices", "cage F", "index",
+                  "nearest", "rays", "segments", "total", "per vtx", "naive", "cage prep");
+      for (int rings = 30;; rings = static_cast<int>(rings * 1.8)) {
         const int steps = std::max(6, rings / 5);
         const NczCharacter c = make_ncz_character({16, rings, steps});
         if (c.target.F.rows() > 1.3 * largest) break;
@@ -58,16 +57,17 @@ int main(int argc, char** argv) {
         const double t = median(total);
         std::printf("%9lld %8lld %7lld | %6.2fms %6.2fms %6.2fms %6.2fms %6.2fms | %6.2fus %6.2fms | %6.2fms\n",
                     static_cast<long long>(c.target.F.rows()), static_cast<long long>(c.target.V.rows()),
-                    static_cast<long long>(c.cage.mesh.F.rows()), 1e3 * median(idx), 1e3 * median(nearest), 1e3 * median(rays),
-                    1e3 * median(seg), 1e3 * t, 1e6 * t / c.target.V.rows(), 1e3 * median(naive), 1e3 * cage.seconds());
+                    static_cast<long long>(c.cage.mesh.F.rows()), 1e3 * median(idx), 1e3 * median(nearest),
+                    1e3 * median(rays), 1e3 * median(seg), 1e3 * t, 1e6 * t / c.target.V.rows(), 1e3 * median(naive),
+                    1e3 * cage.seconds());
         std::fflush(stdout);
       }
     }
     std::printf("\nsignal transfer through a cage (MVC, all threads)\n");
     std::printf("%8s %8s | %10s %12s | %10s\n", "cage V", "points", "transfer", "points/s", "pool");
     for (const int points : {10000, 100000}) {
-      const Mesh cage = mesh_implicit([](const Eigen::Vector3d& p) { return p.norm() - 1.0; }, Eigen::Vector3d::Constant(-1.3),
-                                      Eigen::Vector3d::Constant(1.3), 0.3);
+      const Mesh cage = mesh_implicit([](const Eigen::Vector3d& p) { return p.norm() - 1.0; },
+                                      Eigen::Vector3d::Constant(-1.3), Eigen::Vector3d::Constant(1.3), 0.3);
       Eigen::MatrixX3d P = Eigen::MatrixX3d::Random(points, 3) * 0.55;
       const Eigen::MatrixXd s = cage.V.col(0) * 2 - cage.V.col(1);
       auto t0 = Clock::now();
@@ -76,7 +76,8 @@ int main(int argc, char** argv) {
       t0 = Clock::now();
       const Eigen::MatrixXd back = pool_to_cage(cage, P, out, 0.01);
       const double tp = since(t0);
-      std::printf("%8lld %8d | %8.3f s %10.3g | %8.3f s\n", static_cast<long long>(cage.V.rows()), points, tt, points / tt, tp);
+      std::printf("%8lld %8d | %8.3f s %10.3g | %8.3f s\n", static_cast<long long>(cage.V.rows()), points, tt,
+                  points / tt, tp);
       std::fflush(stdout);
     }
     return 0;

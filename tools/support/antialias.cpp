@@ -5,8 +5,9 @@
 namespace sd::tools {
 
 void add_antialias_options(CLI::App& app, AntialiasFlags& flags) {
-  CLI::Option* on = app.add_flag("--antialiased", flags.on,
-                                 "mip-splatting opacity compensation (default: as the scene's 'SplatRenderMode: mip' comment says)");
+  CLI::Option* on =
+      app.add_flag("--antialiased", flags.on,
+                   "mip-splatting opacity compensation (default: as the scene's 'SplatRenderMode: mip' comment says)");
   app.add_flag("--no-antialiased", flags.off, "no opacity compensation, even for a scene marked mip")->excludes(on);
 }
 

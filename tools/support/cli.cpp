@@ -1,5 +1,4 @@
 #include "support/cli.h"
-#include "support/failed_allocation.h"
 
 #include <sd/core/error.h>
 #include <sd/core/file.h>
@@ -11,6 +10,8 @@
 #include <filesystem>
 #include <new>
 #include <sstream>
+
+#include "support/failed_allocation.h"
 
 namespace {
 std::vector<std::string>& activities() {
@@ -24,9 +25,12 @@ std::string& failed_activity() {
 }
 std::string byte_size(double b) {
   char buf[64];
-  if (b >= double(1ull << 30)) std::snprintf(buf, sizeof buf, "%.1f GiB", b / double(1ull << 30));
-  else if (b >= double(1u << 20)) std::snprintf(buf, sizeof buf, "%.1f MiB", b / double(1u << 20));
-  else std::snprintf(buf, sizeof buf, "%.0f bytes", b);
+  if (b >= double(1ull << 30))
+    std::snprintf(buf, sizeof buf, "%.1f GiB", b / double(1ull << 30));
+  else if (b >= double(1u << 20))
+    std::snprintf(buf, sizeof buf, "%.1f MiB", b / double(1u << 20));
+  else
+    std::snprintf(buf, sizeof buf, "%.0f bytes", b);
   return buf;
 }
 // "out of memory[ while <the activity that failed>] (<detail>)".
@@ -44,7 +48,8 @@ CLI::Validator positive_number() {
       [](std::string& text) -> std::string {
         char* end = nullptr;
         const double v = std::strtod(text.c_str(), &end);
-        if (text.empty() || *end != '\0' || !std::isfinite(v) || v <= 0) return "must be a positive number, not " + text;
+        if (text.empty() || *end != '\0' || !std::isfinite(v) || v <= 0)
+          return "must be a positive number, not " + text;
         return {};
       },
       "POSITIVE");
@@ -102,7 +107,8 @@ int run_tool(const char* tool, int argc, char** argv, CLI::App& app, const std::
     std::fprintf(stderr, "%s: error: %s\n", tool, msg.c_str());
     return 1;
   } catch (const std::length_error&) {
-    std::fprintf(stderr, "%s: error: %s\n", tool, out_of_memory("an array larger than can be allocated was asked for").c_str());
+    std::fprintf(stderr, "%s: error: %s\n", tool,
+                 out_of_memory("an array larger than can be allocated was asked for").c_str());
     return 1;
   } catch (const std::filesystem::filesystem_error& e) {
     std::string msg = e.path1().string() + ": " + e.code().message();
@@ -157,23 +163,28 @@ std::array<double, 6> parse_box(const std::string& text, const std::string& flag
 }
 
 Eigen::Vector3d parse_vec3(const std::string& text, const std::string& flag, bool allow_scalar) {
-  if (text == "x" || text == "y" || text == "z" || text == "-x" || text == "-y" || text == "-z") return parse_axis(text, flag);
+  if (text == "x" || text == "y" || text == "z" || text == "-x" || text == "-y" || text == "-z")
+    return parse_axis(text, flag);
   const std::vector<double> v = parse_numbers(text, flag + " '" + text + "'");
   if (allow_scalar && v.size() == 1) return Eigen::Vector3d::Constant(v[0]);
-  if (v.size() != 3) throw InvalidInput(flag + " '" + text + "': expected x,y,z" + (allow_scalar ? " or one number" : ""));
+  if (v.size() != 3)
+    throw InvalidInput(flag + " '" + text + "': expected x,y,z" + (allow_scalar ? " or one number" : ""));
   return {v[0], v[1], v[2]};
 }
 
 void add_splat_proxy_options(CLI::App& app, SplatProxyOptions& o, const std::string& context) {
   const std::string c = context + ": ";
-  app.add_option("--splat-k", o.k, c + "radius of each Gaussian's ellipsoid in standard deviations")->check(CLI::Range(0.1, 10.0));
-  app.add_option("--splat-opacity", o.min_opacity, c + "ignore Gaussians below this opacity")->check(CLI::Range(0.0, 1.0));
+  app.add_option("--splat-k", o.k, c + "radius of each Gaussian's ellipsoid in standard deviations")
+      ->check(CLI::Range(0.1, 10.0));
+  app.add_option("--splat-opacity", o.min_opacity, c + "ignore Gaussians below this opacity")
+      ->check(CLI::Range(0.0, 1.0));
   app.add_option("--splat-resolution", o.resolution, c + "proxy grid steps along the longest side of the robust box")
       ->check(CLI::Range(8, 1024));
-  app.add_option("--splat-budget", o.max_vertices,
-                 c + "at most about this many proxy vertices for the collapse: beyond it the proxy surface is meshed on a "
-                     "grid coarsened by the smallest factor that fits, around the same fine union (default: 40 x "
-                     "vertices, at least 15000; 0: none)")
+  app.add_option(
+         "--splat-budget", o.max_vertices,
+         c + "at most about this many proxy vertices for the collapse: beyond it the proxy surface is meshed on a "
+             "grid coarsened by the smallest factor that fits, around the same fine union (default: 40 x "
+             "vertices, at least 15000; 0: none)")
       ->check(CLI::Range(0L, 1000000000L));
   app.add_option("--splat-coarsen", o.coarsen,
                  c + "mesh the proxy surface on the grid coarsened by this factor instead of by --splat-budget "
@@ -208,13 +219,16 @@ std::pair<int, int> parse_frame_range(const std::string& range, int frames) {
     } catch (const std::exception&) {
       used = 0;
     }
-    if (s.empty() || used != s.size() || v < 0) throw InvalidInput("--frame-range " + range + ": expected A:B, frame numbers from 0");
+    if (s.empty() || used != s.size() || v < 0)
+      throw InvalidInput("--frame-range " + range + ": expected A:B, frame numbers from 0");
     return v;
   };
   if (colon == std::string::npos) throw InvalidInput("--frame-range " + range + ": expected A:B (frames A to B-1)");
   const int a = number(range.substr(0, colon)), b = number(range.substr(colon + 1));
   if (a >= b) throw InvalidInput("--frame-range " + range + ": empty (A:B renders frames A to B-1)");
-  if (b > frames) throw InvalidInput("--frame-range " + range + ": the animation has " + std::to_string(frames) + " frames (0 to " + std::to_string(frames - 1) + ")");
+  if (b > frames)
+    throw InvalidInput("--frame-range " + range + ": the animation has " + std::to_string(frames) + " frames (0 to " +
+                       std::to_string(frames - 1) + ")");
   return {a, b};
 }
 

@@ -7,11 +7,10 @@
 #include <sd/splat/splat_proxy.h>
 
 #include <CLI/CLI.hpp>
-#include <nlohmann/json.hpp>
-
 #include <array>
 #include <filesystem>
 #include <functional>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -63,8 +62,6 @@ std::array<double, 6> parse_box(const std::string& text, const std::string& flag
 /// Parses "a,b,c" (or an axis name as parse_axis; or, when `allow_scalar`, one number s as s,s,s).
 /// Throws sd::InvalidInput naming `flag`.
 Eigen::Vector3d parse_vec3(const std::string& text, const std::string& flag, bool allow_scalar = false);
-
-
 
 /// Writes a JSON report atomically (pretty-printed). Inline: the tools that read JSON build with
 /// nlohmann's diagnostics, whose json is another type (sd_json_reader in cmake/).

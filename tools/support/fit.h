@@ -6,15 +6,14 @@
 #include <sd/optim/cage_fit.h>
 #include <sd/radiance/nerf.h>
 #include <sd/radiance/warp.h>
+#include <sd/splat/edit/apply.h>
 
-#include <nlohmann/json.hpp>
 #include <algorithm>
 #include <cmath>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
-
-#include <sd/splat/edit/apply.h>
 
 namespace sd::tools {
 

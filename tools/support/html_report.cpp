@@ -39,11 +39,16 @@ std::string file_base64(const fs::path& p) {
 std::string escape(const std::string& s) {
   std::string out;
   for (char c : s) {
-    if (c == '<') out += "&lt;";
-    else if (c == '>') out += "&gt;";
-    else if (c == '&') out += "&amp;";
-    else if (c == '"') out += "&quot;";
-    else out += c;
+    if (c == '<')
+      out += "&lt;";
+    else if (c == '>')
+      out += "&gt;";
+    else if (c == '&')
+      out += "&amp;";
+    else if (c == '"')
+      out += "&quot;";
+    else
+      out += c;
   }
   return out;
 }
@@ -63,9 +68,11 @@ std::string script_json(const json& j) {
 void figure_rows(const json& j, const std::string& prefix, std::ostringstream& o, int depth) {
   for (auto it = j.begin(); it != j.end(); ++it) {
     const std::string key = prefix.empty() ? it.key() : prefix + "." + it.key();
-    if (it->is_object() && depth < 3) figure_rows(*it, key, o, depth + 1);
+    if (it->is_object() && depth < 3)
+      figure_rows(*it, key, o, depth + 1);
     else if (it->is_primitive())
-      o << "<tr><td>" << escape(key) << "</td><td>" << escape(it->is_string() ? it->get<std::string>() : it->dump()) << "</td></tr>\n";
+      o << "<tr><td>" << escape(key) << "</td><td>" << escape(it->is_string() ? it->get<std::string>() : it->dump())
+        << "</td></tr>\n";
   }
 }
 
@@ -122,10 +129,12 @@ std::uintmax_t write_html_page(const fs::path& path, const HtmlPage& page, std::
   if (!bundle.empty()) {
     std::ifstream in(bundle, std::ios::binary);
     script.assign((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    if (script.find("</script") != std::string::npos) throw IoError(bundle.string() + ": the viewer bundle contains </script>");
+    if (script.find("</script") != std::string::npos)
+      throw IoError(bundle.string() + ": the viewer bundle contains </script>");
   }
   std::ostringstream o;
-  o << "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\n<title>" << escape(page.title) << "</title>\n"
+  o << "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\n<title>" << escape(page.title)
+    << "</title>\n"
     << "<style>\n"
        "body{font-family:sans-serif;margin:1.5em;background:#fafafa;color:#222}\n"
        ".sd-views3d{display:flex;gap:12px;flex-wrap:wrap}\n"
@@ -146,7 +155,8 @@ std::uintmax_t write_html_page(const fs::path& path, const HtmlPage& page, std::
   if (!bundle.empty() && page.before && page.after) {
     o << "<h2>3D view</h2>\n<p>Drag to orbit, scroll to zoom; the two views move together. "
          "<label><input type=\"checkbox\" id=\"sd-show-cage\" checked> cage</label></p>\n"
-         "<div class=\"sd-views3d\"><div class=\"sd-view\" id=\"sd-view-before\"><span class=\"sd-label\">before</span></div>"
+         "<div class=\"sd-views3d\"><div class=\"sd-view\" id=\"sd-view-before\"><span "
+         "class=\"sd-label\">before</span></div>"
          "<div class=\"sd-view\" id=\"sd-view-after\"><span class=\"sd-label\">after</span></div></div>\n";
   } else if (!page.before || !page.after) {
     if (!page.no_3d_reason.empty()) o << "<p><em>No 3D view: " << escape(page.no_3d_reason) << ".</em></p>\n";
@@ -188,11 +198,13 @@ std::uintmax_t write_html_page(const fs::path& path, const HtmlPage& page, std::
       const Eigen::Vector3d lo = b.means.cast<double>().colwise().minCoeff().transpose(),
                             hi = b.means.cast<double>().colwise().maxCoeff().transpose(), mid = 0.5 * (lo + hi);
       const double r = std::max(1e-3, 0.5 * (hi - lo).norm());
-      data["camera"] = {{"position", {mid.x(), mid.y(), mid.z() + 2.5 * r}}, {"target", {mid.x(), mid.y(), mid.z()}}, {"fov", 50.0}};
+      data["camera"] = {
+          {"position", {mid.x(), mid.y(), mid.z() + 2.5 * r}}, {"target", {mid.x(), mid.y(), mid.z()}}, {"fov", 50.0}};
     } else {
       const Camera& c = *page.camera;
       const Eigen::Vector3d pos = c.centre(), fwd = c.R.row(2).transpose(), up = -c.R.row(1).transpose();
-      Eigen::Vector3d centre = b.size() ? Eigen::Vector3d(b.means.cast<double>().colwise().mean().transpose()) : pos + fwd;
+      Eigen::Vector3d centre =
+          b.size() ? Eigen::Vector3d(b.means.cast<double>().colwise().mean().transpose()) : pos + fwd;
       const double dist = std::max(1e-6, (centre - pos).dot(fwd));
       const Eigen::Vector3d target = pos + dist * fwd;
       data["camera"] = {{"position", {pos.x(), pos.y(), pos.z()}},
@@ -203,8 +215,10 @@ std::uintmax_t write_html_page(const fs::path& path, const HtmlPage& page, std::
     data["cages"] = {{"before", cages_json(page.cages_before)}, {"after", cages_json(page.cages_after)}};
     data["stride"] = stride;
     const std::vector<unsigned char> sb = splat_bytes(b), sa = splat_bytes(a);
-    o << "<script type=\"application/octet-stream\" id=\"sd-scene-before\">" << base64(sb.data(), sb.size()) << "</script>\n"
-      << "<script type=\"application/octet-stream\" id=\"sd-scene-after\">" << base64(sa.data(), sa.size()) << "</script>\n";
+    o << "<script type=\"application/octet-stream\" id=\"sd-scene-before\">" << base64(sb.data(), sb.size())
+      << "</script>\n"
+      << "<script type=\"application/octet-stream\" id=\"sd-scene-after\">" << base64(sa.data(), sa.size())
+      << "</script>\n";
   }
   o << "<script type=\"application/json\" id=\"sd-data\">" << script_json(data) << "</script>\n";
   // The sliders: the after image clipped to the left of the handle (no viewer needed).

@@ -8,9 +8,8 @@
 #include <sd/splat/camera.h>
 #include <sd/splat/gaussians.h>
 
-#include <nlohmann/json.hpp>
-
 #include <filesystem>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -18,8 +17,8 @@ namespace sd::tools {
 
 struct HtmlPage {
   std::string title;
-  nlohmann::json figures;        ///< the tool's report (shown as a table)
-  nlohmann::json views;          ///< render_before_after's list (name, before, after image paths)
+  nlohmann::json figures;  ///< the tool's report (shown as a table)
+  nlohmann::json views;    ///< render_before_after's list (name, before, after image paths)
   const Gaussians* before = nullptr;
   const Gaussians* after = nullptr;
   std::vector<Mesh> cages_before, cages_after;  ///< wireframes over the two views (rest, target)

@@ -1,11 +1,10 @@
 #include "support/paths.h"
 
 #include <sd/core/error.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cstdio>
-
-#include <unistd.h>
 
 namespace fs = std::filesystem;
 
@@ -46,7 +45,8 @@ fs::path frame_path(const fs::path& dir, const std::string& name, int k) {
   return dir / "frames" / (name + number);
 }
 
-void PathPlan::write_views(const fs::path& dir, const std::vector<std::string>& names, bool stills, int first_frame, int last_frame) {
+void PathPlan::write_views(const fs::path& dir, const std::vector<std::string>& names, bool stills, int first_frame,
+                           int last_frame) {
   for (const std::string& n : names) {
     if (stills) {
       const ViewPaths v = view_paths(dir, n);
@@ -90,7 +90,8 @@ void check_writable(const std::string& what, const fs::path& path) {
   if (!fs::is_directory(dir, ec))
     throw InvalidInput(what + " " + path.string() + ": " + dir.string() + " is not a folder");
   if (::access(dir.c_str(), W_OK | X_OK) != 0)
-    throw InvalidInput(what + " " + path.string() + ": cannot write in " + dir.string() + " (permission denied or read-only)");
+    throw InvalidInput(what + " " + path.string() + ": cannot write in " + dir.string() +
+                       " (permission denied or read-only)");
 }
 }  // namespace
 

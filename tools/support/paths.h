@@ -43,8 +43,8 @@ class PathPlan {
   void write(const std::string& what, const std::filesystem::path& path);
   /// The images of views `names` rendered into `dir`: each view's before/after images and sheet
   /// (view_paths) when `stills`, and its animation frames [first_frame, last_frame) (frame_path).
-  void write_views(const std::filesystem::path& dir, const std::vector<std::string>& names, bool stills, int first_frame = 0,
-                   int last_frame = 0);
+  void write_views(const std::filesystem::path& dir, const std::vector<std::string>& names, bool stills,
+                   int first_frame = 0, int last_frame = 0);
   /// Throws sd::InvalidInput with one line for the first output that is the same file as an input
   /// or as an earlier output, is a folder, or lies where nothing can be written (under a file, or
   /// in a folder without write permission).

@@ -1,13 +1,17 @@
 #include "support/progress.h"
 
-#include <cstdio>
 #include <unistd.h>
+
+#include <cstdio>
 
 namespace sd::tools {
 
 Progress::Progress(std::string label, std::size_t total, bool quiet, std::string unit)
-    : label_(std::move(label)), unit_(std::move(unit)), total_(total),
-      enabled_(!quiet && ::isatty(STDERR_FILENO)), start_(std::chrono::steady_clock::now()) {
+    : label_(std::move(label)),
+      unit_(std::move(unit)),
+      total_(total),
+      enabled_(!quiet && ::isatty(STDERR_FILENO)),
+      start_(std::chrono::steady_clock::now()) {
   update(0);
 }
 

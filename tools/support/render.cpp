@@ -1,9 +1,5 @@
 #include "support/render.h"
 
-#include "support/cli.h"
-#include "support/paths.h"
-#include "support/progress.h"
-
 #include <sd/core/error.h>
 #include <sd/core/image/image.h>
 
@@ -11,17 +7,22 @@
 #include <cmath>
 #include <cstdio>
 
+#include "support/cli.h"
+#include "support/paths.h"
+#include "support/progress.h"
+
 namespace sd::tools {
 
-nlohmann::json render_before_after(const ViewRenderer& render, const std::vector<Camera>& cams, const std::filesystem::path& dir,
-                                   bool quiet) {
+nlohmann::json render_before_after(const ViewRenderer& render, const std::vector<Camera>& cams,
+                                   const std::filesystem::path& dir, bool quiet) {
   std::filesystem::create_directories(dir / "before");
   std::filesystem::create_directories(dir / "after");
   const std::vector<std::string> names = unique_frame_names(cams);
   nlohmann::json frames = nlohmann::json::array();
   Progress bar("render", cams.size(), quiet, "views");
   for (std::size_t k = 0; k < cams.size(); ++k) {
-    const Activity doing("rendering " + names[k] + " (" + std::to_string(cams[k].width) + "x" + std::to_string(cams[k].height) + ")");
+    const Activity doing("rendering " + names[k] + " (" + std::to_string(cams[k].width) + "x" +
+                         std::to_string(cams[k].height) + ")");
     std::uint64_t covered_before = 0, covered_after = 0;
     const Image ib = render(cams[k], false, covered_before), ia = render(cams[k], true, covered_after);
     const ViewPaths out = view_paths(dir, names[k]);
@@ -66,7 +67,8 @@ std::size_t draw_wireframe(Image& image, const Mesh& mesh, const Camera& cam, co
   std::size_t drawn = 0;
   auto plot = [&](long x, long y) {
     if (x < 0 || y < 0 || x >= image.width || y >= image.height) return;
-    for (int c = 0; c < 3 && c < image.channels; ++c) image.at(static_cast<int>(x), static_cast<int>(y), c) = rgb[static_cast<std::size_t>(c)];
+    for (int c = 0; c < 3 && c < image.channels; ++c)
+      image.at(static_cast<int>(x), static_cast<int>(y), c) = rgb[static_cast<std::size_t>(c)];
     ++drawn;
   };
   for (const auto& [a, b] : edges) {

@@ -7,12 +7,11 @@
 #include <sd/splat/gaussians.h>
 #include <sd/splat/rasterizer.h>
 
-#include <nlohmann/json.hpp>
-
 #include <array>
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <nlohmann/json.hpp>
 #include <utility>
 #include <vector>
 
@@ -35,9 +34,8 @@ std::size_t draw_wireframe(Image& image, const Mesh& mesh, const Camera& camera,
 /// The same for any renderer: render(camera, after, covered) returns the view before (after =
 /// false) or after the edit and sets `covered` to its covered pixel count.
 using ViewRenderer = std::function<Image(const Camera& camera, bool after, std::uint64_t& covered)>;
-nlohmann::json render_before_after(const ViewRenderer& render, const std::vector<Camera>& cameras, const std::filesystem::path& dir,
-                                   bool quiet);
-
+nlohmann::json render_before_after(const ViewRenderer& render, const std::vector<Camera>& cameras,
+                                   const std::filesystem::path& dir, bool quiet);
 
 /// Renders frames [first, last) of an animation from every camera into frame_path() (paths.h): for each
 /// frame, prepare(k) once (builds that frame's edit) returns the renderer of its views. Returns

@@ -1,5 +1,6 @@
-#include <cstdio>
 #include "support/report.h"
+
+#include <cstdio>
 
 namespace sd {
 namespace {
@@ -65,12 +66,13 @@ void to_json(nlohmann::json& j, const Cage2dStats& s) {
        {"singular_umbrellas", s.singular_edges},
        {"stuck_edges_pushed", s.stuck_edges},
        {"stop_reason", s.stop_reason},
-       {"csir", {{"coarse_self_crossings", s.coarse_crossings},
-                 {"lenses_removed", s.csir_lenses},
-                 {"loops_cut", s.csir_kinks},
-                 {"vertices_added", s.csir_added_vertices},
-                 {"fell_back_to_refusal", s.fell_back},
-                 {"fallback_reason", s.fallback_reason}}},
+       {"csir",
+        {{"coarse_self_crossings", s.coarse_crossings},
+         {"lenses_removed", s.csir_lenses},
+         {"loops_cut", s.csir_kinks},
+         {"vertices_added", s.csir_added_vertices},
+         {"fell_back_to_refusal", s.fell_back},
+         {"fallback_reason", s.fallback_reason}}},
        {"seconds_build", s.seconds}};
 }
 
@@ -87,11 +89,15 @@ void to_json(nlohmann::json& j, const DeformStats& s) {
 }
 
 void to_json(nlohmann::json& j, const WriteSummary& s) {
-  j = {{"format", s.format}, {"bytes", s.bytes}, {"lossy", s.lossy}, {"reordered", s.reordered}, {"dropped", s.dropped}};
+  j = {
+      {"format", s.format}, {"bytes", s.bytes}, {"lossy", s.lossy}, {"reordered", s.reordered}, {"dropped", s.dropped}};
   if (s.lossy)
-    j["errors"] = {{"position", s.position},     {"position_relative", s.position_relative},
-                   {"rotation_deg", s.rotation_deg}, {"log_scale", s.log_scale},
-                   {"opacity", s.opacity},       {"colour", s.colour},
+    j["errors"] = {{"position", s.position},
+                   {"position_relative", s.position_relative},
+                   {"rotation_deg", s.rotation_deg},
+                   {"log_scale", s.log_scale},
+                   {"opacity", s.opacity},
+                   {"colour", s.colour},
                    {"sh_rest", s.sh_rest}};
 }
 
@@ -99,7 +105,8 @@ namespace tools {
 
 WriteSummary write_scene(const std::filesystem::path& path, const Gaussians& g, const char* tool, bool quiet) {
   const WriteSummary s = write_gaussians(path, g);
-  if (!quiet && (s.lossy || !s.dropped.empty())) std::fprintf(stderr, "%s: %s: %s\n", tool, path.string().c_str(), s.describe().c_str());
+  if (!quiet && (s.lossy || !s.dropped.empty()))
+    std::fprintf(stderr, "%s: %s: %s\n", tool, path.string().c_str(), s.describe().c_str());
   return s;
 }
 
@@ -124,8 +131,8 @@ nlohmann::json built_cage_json(const BuiltCage& c) {
                       {"tighten_seconds", c.tighten_seconds},
                       {"csir_added_vertices", 0},
                       {"proxy", c.proxy ? nlohmann::json(*c.proxy) : nlohmann::json(nullptr)},
-                      {"direct_cage_failed", c.direct_cage_failed.empty() ? nlohmann::json(nullptr)
-                                                                          : nlohmann::json(c.direct_cage_failed)}};
+                      {"direct_cage_failed",
+                       c.direct_cage_failed.empty() ? nlohmann::json(nullptr) : nlohmann::json(c.direct_cage_failed)}};
   if (c.distances) {
     j["distances"] = *c.distances;
     j["distances"]["volume_ratio"] = c.volume_ratio;
@@ -148,7 +155,8 @@ nlohmann::json splat_proxy_json(const SplatProxyStats& s, const SplatProxyOption
           {"too_large", s.too_large},
           {"fringe", s.fringe},
           {"sparse", s.sparse},
-          {"robust_box", {{s.robust_lo.x(), s.robust_lo.y(), s.robust_lo.z()}, {s.robust_hi.x(), s.robust_hi.y(), s.robust_hi.z()}}},
+          {"robust_box",
+           {{s.robust_lo.x(), s.robust_lo.y(), s.robust_lo.z()}, {s.robust_hi.x(), s.robust_hi.y(), s.robust_hi.z()}}},
           {"closing", s.closing},
           {"closing_grid_points", s.closing_points},
           {"k", o.k},

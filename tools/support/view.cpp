@@ -28,7 +28,8 @@ void add_threads_option(CLI::App& app, int& threads) {
 }
 
 ThreadLimit::ThreadLimit(int threads) {
-  if (threads > 0) control_ = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, threads);
+  if (threads > 0)
+    control_ = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, threads);
 }
 ThreadLimit::~ThreadLimit() = default;
 

@@ -2,10 +2,9 @@
 // The orbit view options (--width --height --fov --elevation --up) and --threads, declared once
 // in every tool that renders.
 #include <sd/splat/camera.h>
-
-#include <CLI/CLI.hpp>
 #include <tbb/global_control.h>
 
+#include <CLI/CLI.hpp>
 #include <memory>
 #include <string>
 

@@ -22,7 +22,8 @@ SplatCage build_splat_cage(const Gaussians& g, const SplatCageOptions& o) {
   const double proxy_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const int vertices = o.cage.simplify.target_vertices;
   if (vertices > sp.surface.V.rows())
-    throw InvalidInput(o.cage.name + ": " + std::to_string(vertices) + " cage vertices requested but the scene's proxy has only " +
+    throw InvalidInput(o.cage.name + ": " + std::to_string(vertices) +
+                       " cage vertices requested but the scene's proxy has only " +
                        std::to_string(sp.surface.V.rows()) + " (raise the proxy resolution)");
   BuildCageOptions bo = o.cage;
   if (bo.proxy == ProxyMode::Auto) bo.proxy = ProxyMode::Off;
@@ -44,7 +45,8 @@ SplatCage build_splat_cage(const Gaussians& g, const SplatCageOptions& o) {
   for (Eigen::Index i = 0; i < g.size(); ++i) total_mass += sigmoid(g.opacity_logits(i));
   if (!sp.left_out.empty()) {
     Eigen::MatrixX3d q(static_cast<Eigen::Index>(sp.left_out.size()), 3);
-    for (std::size_t k = 0; k < sp.left_out.size(); ++k) q.row(static_cast<Eigen::Index>(k)) = g.means.row(sp.left_out[k]).cast<double>();
+    for (std::size_t k = 0; k < sp.left_out.size(); ++k)
+      q.row(static_cast<Eigen::Index>(k)) = g.means.row(sp.left_out[k]).cast<double>();
     const Eigen::VectorXd w = winding_numbers(r.cage, q);
     for (std::size_t k = 0; k < sp.left_out.size(); ++k)
       if (w(static_cast<Eigen::Index>(k)) < 0.5) {

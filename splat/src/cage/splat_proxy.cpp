@@ -3,11 +3,9 @@
 #include <sd/core/mesh/implicit.h>
 #include <sd/core/mesh/spatial.h>
 #include <sd/splat/splat_proxy.h>
-
-#include <Eigen/Geometry>
-
 #include <tbb/parallel_for.h>
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -23,8 +21,8 @@ constexpr int kMaxCoarsen = 8;
 
 struct Ellipsoid {
   Eigen::Vector3d mu;
-  Eigen::Matrix3d A;     ///< maps x − μ to the unit-sphere frame: diag(1/a) Rᵀ
-  Eigen::Vector3d box;   ///< axis-aligned half extent of the ellipsoid and the centre ball
+  Eigen::Matrix3d A;    ///< maps x − μ to the unit-sphere frame: diag(1/a) Rᵀ
+  Eigen::Vector3d box;  ///< axis-aligned half extent of the ellipsoid and the centre ball
 };
 
 // Rotation and kσ semi-axes of Gaussian i in double.
@@ -59,7 +57,8 @@ std::vector<char> selection(const Gaussians& g, const SplatProxyOptions& o, Spla
     throw InvalidInput("splat_proxy: k, resolution (>= 8) and max_extent must be positive");
   if (!(o.robust_fraction >= 0 && o.robust_fraction < 0.5) || !(o.fringe_size >= 0) || !(o.fringe_opacity >= 0) ||
       !(o.min_density >= 0))
-    throw InvalidInput("splat_proxy: robust_fraction must be in [0, 0.5), fringe_size, fringe_opacity and min_density >= 0");
+    throw InvalidInput(
+        "splat_proxy: robust_fraction must be in [0, 0.5), fringe_size, fringe_opacity and min_density >= 0");
   const Eigen::Index n = g.size();
   std::vector<char> sel(n, 0);
   std::vector<double> opacity(n), extent(n);
@@ -164,7 +163,8 @@ std::vector<char> selection(const Gaussians& g, const SplatProxyOptions& o, Spla
 long auto_splat_budget(int vertices) { return std::max<long>(15000, 40L * std::max(1, vertices)); }
 
 SplatProxy splat_proxy(const Gaussians& g, const SplatProxyOptions& o) {
-  if (!(o.offset >= 0) || !(o.min_component_fraction >= 0 && o.min_component_fraction < 1) || o.coarsen < 0 || o.coarsen > kMaxCoarsen)
+  if (!(o.offset >= 0) || !(o.min_component_fraction >= 0 && o.min_component_fraction < 1) || o.coarsen < 0 ||
+      o.coarsen > kMaxCoarsen)
     throw InvalidInput("splat_proxy: offset must be >= 0, min_component_fraction in [0, 1) and coarsen in [0, 8]");
   // The factors the surface may be meshed at: a fixed one, or 1 up to the largest.
   const long budget = o.coarsen == 0 ? std::max(0L, o.max_vertices) : 0;
@@ -232,7 +232,8 @@ SplatProxy splat_proxy(const Gaussians& g, const SplatProxyOptions& o) {
     work += static_cast<double>(x1 - x0 + 1) * static_cast<double>(y1 - y0 + 1) * static_cast<double>(z1 - z0 + 1);
     for (long z = z0; z <= z1; ++z) slices[static_cast<std::size_t>(z)].push_back(g);
   }
-  if (work > 2e10) throw InvalidInput("splat_proxy: Gaussians too large for the grid (lower max_extent or the resolution)");
+  if (work > 2e10)
+    throw InvalidInput("splat_proxy: Gaussians too large for the grid (lower max_extent or the resolution)");
   tbb::parallel_for(0L, grid.nz, [&](long z) {
     for (std::uint32_t g : slices[static_cast<std::size_t>(z)]) {
       const Ellipsoid& e = el[g];
@@ -312,7 +313,8 @@ SplatProxy splat_proxy(const Gaussians& g, const SplatProxyOptions& o) {
   std::vector<int> owner(el.size(), -1);
   {
     const MeshIndex index(outer);
-    tbb::parallel_for(std::size_t(0), el.size(), [&](std::size_t i) { owner[i] = comp[index.closest_point(el[i].mu).face]; });
+    tbb::parallel_for(std::size_t(0), el.size(),
+                      [&](std::size_t i) { owner[i] = comp[index.closest_point(el[i].mu).face]; });
   }
   for (int c : owner) ++members[c];
   std::vector<char> keep(ncomp, 1);

@@ -4,9 +4,6 @@
 #include <sd/core/coords/mean_value.h>
 #include <sd/core/error.h>
 #include <sd/splat/cage_deformer.h>
-
-#include "deform_internal.h"
-
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
@@ -16,6 +13,8 @@
 #include <optional>
 #include <vector>
 
+#include "deform_internal.h"
+
 namespace sd {
 namespace {
 using Clock = std::chrono::steady_clock;
@@ -24,8 +23,9 @@ double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::
 // Deforms Gaussians [first, first + b.points()) of `g` for the basis displacement `delta`;
 // inside/outside from the binding (the rest cage). Marks Gaussians to drop in `keep`.
 // (js, when not null: J_i Σ_i of each point, Σ_i its covariance before the move; Σ_i where it stays.)
-void apply_binding(Gaussians& g, std::size_t first, const CageBinding& b, const Eigen::MatrixX3d& delta, Outside outside,
-                   std::vector<char>& keep, DeformStats& st, std::vector<Eigen::Matrix3d>* js = nullptr) {
+void apply_binding(Gaussians& g, std::size_t first, const CageBinding& b, const Eigen::MatrixX3d& delta,
+                   Outside outside, std::vector<char>& keep, DeformStats& st,
+                   std::vector<Eigen::Matrix3d>* js = nullptr) {
   const CentreMap map = [&](Eigen::Index i, const Eigen::Vector3d& x, Eigen::Vector3d& mu, Eigen::Matrix3d& J) {
     const Eigen::Index t = i - static_cast<Eigen::Index>(first);
     const bool inside = b.inside(t) >= 0.5f;
@@ -41,7 +41,8 @@ void apply_binding(Gaussians& g, std::size_t first, const CageBinding& b, const 
   o.outside = outside;
   o.grain = 1024;
   const std::size_t n = static_cast<std::size_t>(b.points());
-  detail::transport_range(g, first, n, static_cast<std::size_t>(g.size()), [&] { return map; }, o, keep, st);
+  detail::transport_range(
+      g, first, n, static_cast<std::size_t>(g.size()), [&] { return map; }, o, keep, st);
 }
 }  // namespace
 
@@ -54,9 +55,9 @@ struct CageDeformer::Impl {
   bool bound = false;
   BindStats stats;
   BindingKey key;
-  std::size_t chunk = 0;              // points per chunk
-  std::optional<CageBinding> whole;   // the binding, when it fits the memory limit
-  bool write_cache_on_deform = false; // chunked, cache file asked for and not there yet
+  std::size_t chunk = 0;               // points per chunk
+  std::optional<CageBinding> whole;    // the binding, when it fits the memory limit
+  bool write_cache_on_deform = false;  // chunked, cache file asked for and not there yet
 
   CageBinding bind_points(const Gaussians& g, std::size_t first, std::size_t count, std::size_t total) const {
     std::function<void(std::size_t, std::size_t)> report;
@@ -66,14 +67,17 @@ struct CageDeformer::Impl {
   }
 };
 
-CageDeformer::CageDeformer(const Mesh& rest_cage, const CageDeformerOptions& options) : impl_(std::make_unique<Impl>()) {
+CageDeformer::CageDeformer(const Mesh& rest_cage, const CageDeformerOptions& options)
+    : impl_(std::make_unique<Impl>()) {
   if (options.coords == Coords::Green && options.outside == Outside::Deform)
     throw InvalidInput("Green coordinates are defined inside the cage only: use outside keep or drop with them");
   impl_->rest = rest_cage;
   impl_->o = options;
   // The evaluators check the cage (closed, manifold, outward): the only check of the rest cage.
-  if (options.coords == Coords::Mvc) impl_->mvc.emplace(rest_cage, options.cage_name);
-  else impl_->green.emplace(rest_cage, options.cage_name);
+  if (options.coords == Coords::Mvc)
+    impl_->mvc.emplace(rest_cage, options.cage_name);
+  else
+    impl_->green.emplace(rest_cage, options.cage_name);
 }
 
 CageDeformer::~CageDeformer() = default;
@@ -94,7 +98,8 @@ const BindStats& CageDeformer::bind(const Gaussians& g) {
   Impl& m = *impl_;
   const auto t0 = Clock::now();
   const std::size_t n = static_cast<std::size_t>(g.size());
-  const std::size_t nb = static_cast<std::size_t>(m.rest.V.rows() + (m.o.coords == Coords::Green ? m.rest.F.rows() : 0));
+  const std::size_t nb =
+      static_cast<std::size_t>(m.rest.V.rows() + (m.o.coords == Coords::Green ? m.rest.F.rows() : 0));
   m.whole.reset();
   m.bound = false;
   m.stats = {};
@@ -171,7 +176,8 @@ DeformStats CageDeformer::deform_impl(const Mesh& target, Gaussians& g, const st
   const std::size_t n = static_cast<std::size_t>(g.size());
   if (n != m.stats.gaussians || detail::gaussians_fingerprint(g) != m.key.points_fingerprint)
     throw InvalidInput("CageDeformer::deform: the scene is not the one bound (" + std::to_string(n) + " Gaussians, " +
-                       std::to_string(m.stats.gaussians) + " bound, or moved centres): deform a copy of the rest scene");
+                       std::to_string(m.stats.gaussians) +
+                       " bound, or moved centres): deform a copy of the rest scene");
   const Eigen::MatrixX3d delta = detail::basis_displacement(m.rest, target, m.o.coords);
   DeformStats st;
   st.binding_bytes = m.stats.bytes;
@@ -184,8 +190,10 @@ DeformStats CageDeformer::deform_impl(const Mesh& target, Gaussians& g, const st
   } else {
     std::optional<BindingReader> reader;
     std::optional<BindingWriter> writer;
-    if (m.write_cache_on_deform) writer.emplace(m.o.bind_cache, m.key);
-    else if (!m.o.bind_cache.empty()) reader.emplace(m.o.bind_cache, m.key);
+    if (m.write_cache_on_deform)
+      writer.emplace(m.o.bind_cache, m.key);
+    else if (!m.o.bind_cache.empty())
+      reader.emplace(m.o.bind_cache, m.key);
     for (std::size_t first = 0; first < n; first += m.chunk) {
       const std::size_t count = std::min(m.chunk, n - first);
       const auto tb = Clock::now();
@@ -217,7 +225,8 @@ namespace {
 // J of the binding at point i for the displacement delta.
 Eigen::Matrix3d binding_jacobian(const float* k, const Eigen::MatrixX3d& delta) {
   Eigen::Matrix3d J = Eigen::Matrix3d::Identity();
-  for (Eigen::Index j = 0; j < delta.rows(); ++j) J += delta.row(j).transpose() * Eigen::RowVector3d(k[4 * j + 1], k[4 * j + 2], k[4 * j + 3]);
+  for (Eigen::Index j = 0; j < delta.rows(); ++j)
+    J += delta.row(j).transpose() * Eigen::RowVector3d(k[4 * j + 1], k[4 * j + 2], k[4 * j + 3]);
   return J;
 }
 // The symmetric matrix of a six-entry covariance gradient (off-diagonal entries split in two).
@@ -232,7 +241,8 @@ void CageDeformer::check_gradient_use(const char* what) const {
   const Impl& m = *impl_;
   const std::string w = std::string("CageDeformer::") + what;
   if (m.o.coords != Coords::Mvc) throw InvalidInput(w + ": mean value coordinates only");
-  if (m.o.outside == Outside::Drop) throw InvalidInput(w + ": with outside drop the deformed scene's Gaussians are not the bound ones");
+  if (m.o.outside == Outside::Drop)
+    throw InvalidInput(w + ": with outside drop the deformed scene's Gaussians are not the bound ones");
   if (!m.whole) throw InvalidInput(w + ": bind a scene within the memory limit first");
 }
 
@@ -252,52 +262,59 @@ std::vector<Eigen::Matrix3d> CageDeformer::jacobian_times_covariance(const Gauss
   return js;
 }
 
-Eigen::MatrixXd CageDeformer::vertex_jacobian(const Gaussians& rest, const Mesh& target, const Gaussians& deformed, const Camera& cam,
-                                              const RasterOptions& o, const PixelJacobians& pj) const {
+Eigen::MatrixXd CageDeformer::vertex_jacobian(const Gaussians& rest, const Mesh& target, const Gaussians& deformed,
+                                              const Camera& cam, const RasterOptions& o,
+                                              const PixelJacobians& pj) const {
   return vertex_jacobian(rest, target, deformed, cam, o, pj, {});
 }
 
-Eigen::MatrixXd CageDeformer::vertex_jacobian(const Gaussians& rest, const Mesh& target, const Gaussians& deformed, const Camera& cam,
-                                              const RasterOptions& o, const PixelJacobians& pj,
+Eigen::MatrixXd CageDeformer::vertex_jacobian(const Gaussians& rest, const Mesh& target, const Gaussians& deformed,
+                                              const Camera& cam, const RasterOptions& o, const PixelJacobians& pj,
                                               const std::vector<Eigen::Matrix3d>& js) const {
   const Impl& m = *impl_;
   check_gradient_use("vertex_jacobian");
   check_target(target);
   const Eigen::Index n = rest.size(), V = m.rest.V.rows();
   if (n != m.whole->points() || deformed.size() != n)
-    throw InvalidInput("CageDeformer::vertex_jacobian: the scenes are not the bound one (" + std::to_string(deformed.size()) + " Gaussians, " +
-                       std::to_string(m.whole->points()) + " bound)");
+    throw InvalidInput("CageDeformer::vertex_jacobian: the scenes are not the bound one (" +
+                       std::to_string(deformed.size()) + " Gaussians, " + std::to_string(m.whole->points()) +
+                       " bound)");
   const Eigen::MatrixX3d delta = detail::basis_displacement(m.rest, target, m.o.coords);
   const CageBinding& b = *m.whole;
   // Per Gaussian that appears: its projection Jacobian and J Σ (rest Σ), computed once.
   // (Marked in parallel, then numbered in Gaussian order: the entries are millions, a serial
   // pass over them waited on memory for a fifth of a fit.)
   std::vector<std::uint8_t> seen(static_cast<std::size_t>(n), 0);
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, pj.gaussian.size(), 1 << 16), [&](const tbb::blocked_range<std::size_t>& r) {
-    for (std::size_t e = r.begin(); e != r.end(); ++e)
-      std::atomic_ref<std::uint8_t>(seen[pj.gaussian[e]]).store(1, std::memory_order_relaxed);
-  });
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, pj.gaussian.size(), 1 << 16),
+                    [&](const tbb::blocked_range<std::size_t>& r) {
+                      for (std::size_t e = r.begin(); e != r.end(); ++e)
+                        std::atomic_ref<std::uint8_t>(seen[pj.gaussian[e]]).store(1, std::memory_order_relaxed);
+                    });
   std::vector<std::int32_t> slot(static_cast<std::size_t>(n), -1);
   std::vector<std::uint32_t> used;
   for (std::size_t i = 0; i < seen.size(); ++i)
     if (seen[i]) slot[i] = static_cast<std::int32_t>(used.size()), used.push_back(static_cast<std::uint32_t>(i));
   std::vector<ProjectionJacobian> P(used.size());
   std::vector<Eigen::Matrix3d> JS(used.size());
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, used.size(), 256), [&](const tbb::blocked_range<std::size_t>& r) {
-    for (std::size_t u = r.begin(); u != r.end(); ++u) {
-      if (u + 8 < r.end()) {  // (the used Gaussians are scattered: fetch ahead what each reads)
-        const Eigen::Index a = used[u + 8];
-        __builtin_prefetch(deformed.means.row(a).data());
-        __builtin_prefetch(deformed.rotations.row(a).data());
-        __builtin_prefetch(deformed.log_scales.row(a).data());
-        if (!js.empty()) __builtin_prefetch(js[static_cast<std::size_t>(a)].data()), __builtin_prefetch(js[static_cast<std::size_t>(a)].data() + 8);
-      }
-      const Eigen::Index i = used[u];
-      P[u] = projection_jacobian(deformed, i, cam, o);
-      JS[u] = js.empty() ? Eigen::Matrix3d(binding_jacobian(b.coefficients(i), delta) * covariance(rest, i).cast<double>())
-                         : js[static_cast<std::size_t>(i)];
-    }
-  });
+  tbb::parallel_for(
+      tbb::blocked_range<std::size_t>(0, used.size(), 256), [&](const tbb::blocked_range<std::size_t>& r) {
+        for (std::size_t u = r.begin(); u != r.end(); ++u) {
+          if (u + 8 < r.end()) {  // (the used Gaussians are scattered: fetch ahead what each reads)
+            const Eigen::Index a = used[u + 8];
+            __builtin_prefetch(deformed.means.row(a).data());
+            __builtin_prefetch(deformed.rotations.row(a).data());
+            __builtin_prefetch(deformed.log_scales.row(a).data());
+            if (!js.empty())
+              __builtin_prefetch(js[static_cast<std::size_t>(a)].data()),
+                  __builtin_prefetch(js[static_cast<std::size_t>(a)].data() + 8);
+          }
+          const Eigen::Index i = used[u];
+          P[u] = projection_jacobian(deformed, i, cam, o);
+          JS[u] = js.empty()
+                      ? Eigen::Matrix3d(binding_jacobian(b.coefficients(i), delta) * covariance(rest, i).cast<double>())
+                      : js[static_cast<std::size_t>(i)];
+        }
+      });
   const std::size_t rows = pj.start.empty() ? 0 : pj.start.size() - 1;
   Eigen::MatrixXd out = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(rows), 3 * V);
   // Row r: Σ over its entries of (c_j gm + A ∇c_j) for every vertex j, i.e. the entry's matrix
@@ -351,14 +368,15 @@ Eigen::MatrixXd CageDeformer::vertex_jacobian(const Gaussians& rest, const Mesh&
   return out;
 }
 
-Eigen::MatrixX3d CageDeformer::vertex_gradient(const Gaussians& rest, const Mesh& target, const SilhouetteGradients& grads) const {
+Eigen::MatrixX3d CageDeformer::vertex_gradient(const Gaussians& rest, const Mesh& target,
+                                               const SilhouetteGradients& grads) const {
   const Impl& m = *impl_;
   check_gradient_use("vertex_gradient");
   check_target(target);
   const Eigen::Index n = rest.size(), V = m.rest.V.rows();
   if (n != m.whole->points() || grads.mean.rows() != n || grads.cov.rows() != n)
-    throw InvalidInput("CageDeformer::vertex_gradient: " + std::to_string(grads.mean.rows()) + " gradients for " + std::to_string(n) +
-                       " Gaussians, " + std::to_string(m.whole->points()) + " bound");
+    throw InvalidInput("CageDeformer::vertex_gradient: " + std::to_string(grads.mean.rows()) + " gradients for " +
+                       std::to_string(n) + " Gaussians, " + std::to_string(m.whole->points()) + " bound");
   const Eigen::MatrixX3d delta = detail::basis_displacement(m.rest, target, m.o.coords);
   // Fixed chunks summed in order: the result does not depend on the thread count.
   constexpr Eigen::Index kChunk = 2048;
@@ -374,7 +392,8 @@ Eigen::MatrixX3d CageDeformer::vertex_gradient(const Gaussians& rest, const Mesh
       if (gm.isZero(0) && gc.isZero(0)) continue;
       const float* k = b.coefficients(i);
       const Eigen::Matrix<double, 1, 6> gcv = gc;
-      const Eigen::Matrix3d A = 2 * symmetric_gradient(gcv.data()) * binding_jacobian(k, delta) * covariance(rest, i).cast<double>();
+      const Eigen::Matrix3d A =
+          2 * symmetric_gradient(gcv.data()) * binding_jacobian(k, delta) * covariance(rest, i).cast<double>();
       for (Eigen::Index j = 0; j < V; ++j) {
         const Eigen::Vector3d grad_c(k[4 * j + 1], k[4 * j + 2], k[4 * j + 3]);
         acc.row(j) += (double(k[4 * j]) * gm + A * grad_c).transpose();
@@ -389,7 +408,9 @@ Eigen::MatrixX3d CageDeformer::vertex_gradient(const Gaussians& rest, const Mesh
 
 void CageDeformer::save(const std::filesystem::path& path) const {
   const Impl& m = *impl_;
-  if (!m.whole) throw InvalidInput(path.string() + ": no binding held in memory to save (bind a scene within the memory limit first)");
+  if (!m.whole)
+    throw InvalidInput(path.string() +
+                       ": no binding held in memory to save (bind a scene within the memory limit first)");
   BindingWriter writer(path, m.key);
   writer.append(*m.whole);
   writer.commit();

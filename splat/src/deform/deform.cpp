@@ -9,14 +9,10 @@
 #include <sd/splat/cage_deformer.h>
 #include <sd/splat/deform.h>
 #include <sd/splat/transport.h>
-
-#include "deform_internal.h"
-
-#include <Eigen/Geometry>
-
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include <Eigen/Geometry>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -24,6 +20,8 @@
 #include <mutex>
 #include <optional>
 #include <vector>
+
+#include "deform_internal.h"
 
 namespace sd {
 namespace {
@@ -58,7 +56,8 @@ struct MoveStats {
       const std::size_t before = st.moved;
       st.det_min = before == 0 ? det_min : std::min(st.det_min, det_min);
       st.det_max = before == 0 ? det_max : std::max(st.det_max, det_max);
-      st.displacement_mean = (st.displacement_mean * static_cast<double>(before) + disp_sum) / static_cast<double>(before + moved);
+      st.displacement_mean =
+          (st.displacement_mean * static_cast<double>(before) + disp_sum) / static_cast<double>(before + moved);
       st.displacement_max = std::max(st.displacement_max, disp_max);
       st.moved += moved;
     }
@@ -78,32 +77,32 @@ void transport_range(Gaussians& g, std::size_t first, std::size_t count, std::si
   std::atomic<std::size_t> done{0};
   tbb::parallel_for(tbb::blocked_range<std::size_t>(first, first + count, std::max<std::size_t>(o.grain, 1)),
                     [&](const tbb::blocked_range<std::size_t>& r) {
-    const CentreMap map = map_for_task();
-    MoveStats ms;
-    for (std::size_t t = r.begin(); t != r.end(); ++t) {
-      const Eigen::Index i = static_cast<Eigen::Index>(t);
-      const Eigen::Vector3d x = g.means.row(i).cast<double>().transpose();
-      Eigen::Vector3d y;
-      Eigen::Matrix3d J;
-      const bool inside = map(i, x, y, J);
-      ms.inside += inside;
-      if (!inside && o.outside != Outside::Deform) {
-        if (o.outside == Outside::Drop) keep[t] = 0;
-        continue;
-      }
-      transport_gaussian(g, i, y, J);
-      ms.add(J, x, y);
-    }
-    {
-      const std::lock_guard<std::mutex> guard(lock);
-      all.merge(ms);
-    }
-    const std::size_t now = done.fetch_add(r.size()) + r.size();
-    if (o.progress) {
-      std::unique_lock<std::mutex> report(progress_lock, std::try_to_lock);
-      if (report.owns_lock()) o.progress(first + now, total);
-    }
-  });
+                      const CentreMap map = map_for_task();
+                      MoveStats ms;
+                      for (std::size_t t = r.begin(); t != r.end(); ++t) {
+                        const Eigen::Index i = static_cast<Eigen::Index>(t);
+                        const Eigen::Vector3d x = g.means.row(i).cast<double>().transpose();
+                        Eigen::Vector3d y;
+                        Eigen::Matrix3d J;
+                        const bool inside = map(i, x, y, J);
+                        ms.inside += inside;
+                        if (!inside && o.outside != Outside::Deform) {
+                          if (o.outside == Outside::Drop) keep[t] = 0;
+                          continue;
+                        }
+                        transport_gaussian(g, i, y, J);
+                        ms.add(J, x, y);
+                      }
+                      {
+                        const std::lock_guard<std::mutex> guard(lock);
+                        all.merge(ms);
+                      }
+                      const std::size_t now = done.fetch_add(r.size()) + r.size();
+                      if (o.progress) {
+                        std::unique_lock<std::mutex> report(progress_lock, std::try_to_lock);
+                        if (report.owns_lock()) o.progress(first + now, total);
+                      }
+                    });
   if (o.progress) o.progress(first + count, total);
   all.into(st, count, o.outside);
 }
@@ -117,13 +116,15 @@ void count_and_drop(Gaussians& g, const std::vector<char>& keep, DeformStats& st
 
 std::uint64_t gaussians_fingerprint(const Gaussians& g) {
   const std::uint64_t n = static_cast<std::uint64_t>(g.size());
-  return fingerprint(g.means.data(), sizeof(float) * static_cast<std::size_t>(g.means.size()), fingerprint(&n, sizeof n));
+  return fingerprint(g.means.data(), sizeof(float) * static_cast<std::size_t>(g.means.size()),
+                     fingerprint(&n, sizeof n));
 }
 
 BindingKey binding_key(const Gaussians& g, const Mesh& cage, Coords coords) {
   const std::uint64_t basis = static_cast<std::uint64_t>(cage.V.rows() + (coords == Coords::Green ? cage.F.rows() : 0));
   const std::uint64_t kind = coords == Coords::Green ? 2 : 1;
-  return {static_cast<std::uint64_t>(g.size()), basis, gaussians_fingerprint(g), fingerprint(&kind, sizeof kind, cage_fingerprint(cage))};
+  return {static_cast<std::uint64_t>(g.size()), basis, gaussians_fingerprint(g),
+          fingerprint(&kind, sizeof kind, cage_fingerprint(cage))};
 }
 
 Eigen::MatrixX3d basis_displacement(const Mesh& cage, const Mesh& target, Coords coords) {
@@ -132,7 +133,8 @@ Eigen::MatrixX3d basis_displacement(const Mesh& cage, const Mesh& target, Coords
   Eigen::MatrixX3d d(nv + nf, 3);
   d.topRows(nv) = target.V - cage.V;
   const Eigen::VectorXd s = GreenEvaluator::stretch(cage, target);
-  d.bottomRows(nf) = (GreenEvaluator::normals(target).array().colwise() * s.array()).matrix() - GreenEvaluator::normals(cage);
+  d.bottomRows(nf) =
+      (GreenEvaluator::normals(target).array().colwise() * s.array()).matrix() - GreenEvaluator::normals(cage);
   return d;
 }
 
@@ -147,8 +149,10 @@ DeformStats deform_sampled(Gaussians& g, const Mesh& cage, const Mesh& target, c
     throw InvalidInput("Green coordinates are defined inside the cage only: use outside keep or drop with them");
   std::optional<MvcEvaluator> mvc;
   std::optional<GreenEvaluator> green;
-  if (o.coords == Coords::Mvc) mvc.emplace(cage, o.cage_name);
-  else green.emplace(cage, o.cage_name);
+  if (o.coords == Coords::Mvc)
+    mvc.emplace(cage, o.cage_name);
+  else
+    green.emplace(cage, o.cage_name);
   check_cage_target(cage, target, o.cage_name, o.target_name);
   if (!(o.axis_step > 0)) throw InvalidInput("deform_gaussians: axis_step must be positive");
   const Eigen::MatrixX3d delta = detail::basis_displacement(cage, target, o.coords);
@@ -167,7 +171,8 @@ DeformStats deform_sampled(Gaussians& g, const Mesh& cage, const Mesh& target, c
     return [&, sc](Eigen::Index i, const Eigen::Vector3d& mu, Eigen::Vector3d& mu2, Eigen::Matrix3d& J) {
       // The coordinates at x (φ then ψ for Green); returns the inside test.
       auto coords = [&](const Eigen::Vector3d& x, Eigen::VectorXd& w) {
-        return mvc ? mvc->evaluate(x, w.data(), nullptr, sc->s, true) : green->evaluate(x, w.data(), w.data() + cage.V.rows(), sc->gs);
+        return mvc ? mvc->evaluate(x, w.data(), nullptr, sc->s, true)
+                   : green->evaluate(x, w.data(), w.data() + cage.V.rows(), sc->gs);
       };
       const bool inside = coords(mu, sc->w0) >= 0.5;
       if (!inside && o.outside != Outside::Deform) return false;
@@ -207,7 +212,8 @@ DeformStats deform_sampled(Gaussians& g, const Mesh& cage, const Mesh& target, c
 
 }  // namespace
 
-DeformStats transport_gaussians(Gaussians& g, const std::function<CentreMap()>& map_for_task, const TransportOptions& o) {
+DeformStats transport_gaussians(Gaussians& g, const std::function<CentreMap()>& map_for_task,
+                                const TransportOptions& o) {
   const std::size_t n = static_cast<std::size_t>(g.size());
   std::vector<char> keep(n, 1);
   DeformStats st;

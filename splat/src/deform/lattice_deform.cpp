@@ -32,7 +32,8 @@ DeformStats deform_gaussians_lattice(Gaussians& g, const Lattice& L, const Eigen
   const auto t0 = std::chrono::steady_clock::now();
   check_lattice(L, "lattice");
   if (nodes.rows() != L.nodes())
-    throw InvalidInput("the lattice has " + std::to_string(L.nodes()) + " nodes, the deformed nodes " + std::to_string(nodes.rows()));
+    throw InvalidInput("the lattice has " + std::to_string(L.nodes()) + " nodes, the deformed nodes " +
+                       std::to_string(nodes.rows()));
   if (!nodes.allFinite()) throw InvalidInput("the deformed lattice nodes are not all finite");
   if (nodes == L.rest_nodes()) {  // the identity: nothing moves, to the bit
     DeformStats st;
@@ -51,7 +52,8 @@ DeformStats deform_gaussians_lattice(Gaussians& g, const Lattice& L, const Eigen
   TransportOptions o;
   o.grain = 4096;
   o.progress = progress;
-  DeformStats st = transport_gaussians(g, [&] { return map; }, o);
+  DeformStats st = transport_gaussians(
+      g, [&] { return map; }, o);
   st.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return st;
 }

@@ -3,7 +3,6 @@
 
 #include <Eigen/Dense>
 #include <Eigen/Geometry>
-
 #include <array>
 #include <cmath>
 
@@ -146,7 +145,8 @@ bool transport_gaussian(Gaussians& g, Eigen::Index i, const Eigen::Vector3d& mu,
     // A mirror (det J < 0): flip the axis least aligned with its old direction.
     int weakest = 0;
     for (int k = 1; k < 3; ++k)
-      if (std::abs(U.col(k).dot(JR.col(k).normalized())) < std::abs(U.col(weakest).dot(JR.col(weakest).normalized()))) weakest = k;
+      if (std::abs(U.col(k).dot(JR.col(k).normalized())) < std::abs(U.col(weakest).dot(JR.col(weakest).normalized())))
+        weakest = k;
     U.col(weakest) = -U.col(weakest);
   }
   const double floor = std::max(sigma.maxCoeff(), 1e-300) * 1e-12;

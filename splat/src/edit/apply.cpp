@@ -1,8 +1,7 @@
 // An edit file's maps applied to splats (apply.h): the chain of nested-cage and lattice maps per
 // Gaussian, through the one transport loop (transport_gaussians).
-#include <sd/splat/edit/apply.h>
-
 #include <sd/core/error.h>
+#include <sd/splat/edit/apply.h>
 
 #include <cstdio>
 #include <functional>
@@ -12,7 +11,9 @@ namespace sd {
 
 namespace {
 
-Eigen::Vector3d step_forward(const NestedCageMap& m, const Eigen::Vector3d& x, Eigen::Matrix3d* J) { return m.forward(x, J); }
+Eigen::Vector3d step_forward(const NestedCageMap& m, const Eigen::Vector3d& x, Eigen::Matrix3d* J) {
+  return m.forward(x, J);
+}
 Eigen::Vector3d step_forward(const EditStep& s, const Eigen::Vector3d& x, Eigen::Matrix3d* J) {
   return std::visit([&](const auto& m) { return m.forward(x, J); }, s);
 }
@@ -20,7 +21,8 @@ Eigen::Vector3d step_forward(const EditStep& s, const Eigen::Vector3d& x, Eigen:
 // Centres by the chain's map, J Σ Jᵀ and SH by the product of its Jacobians; a Gaussian the
 // chain leaves where it is with J = I is outside every edit and untouched.
 template <class Step>
-DeformStats edit_through(Gaussians& g, const std::vector<Step>& maps, const std::function<void(std::size_t, std::size_t)>& progress) {
+DeformStats edit_through(Gaussians& g, const std::vector<Step>& maps,
+                         const std::function<void(std::size_t, std::size_t)>& progress) {
   const CentreMap map = [&](Eigen::Index, const Eigen::Vector3d& x, Eigen::Vector3d& y, Eigen::Matrix3d& J) {
     y = x;
     J.setIdentity();
@@ -34,7 +36,8 @@ DeformStats edit_through(Gaussians& g, const std::vector<Step>& maps, const std:
   TransportOptions o;
   o.grain = 256;
   o.progress = progress;
-  return transport_gaussians(g, [&] { return map; }, o);
+  return transport_gaussians(
+      g, [&] { return map; }, o);
 }
 
 // The nested-cage map of entry e at time t, its errors naming the file and the time.
@@ -50,10 +53,12 @@ NestedCageMap nested_map(const EditFile& spec, const EditEntry& e, double t) {
 
 }  // namespace
 
-DeformStats edit_gaussians(Gaussians& g, const std::vector<NestedCageMap>& maps, const std::function<void(std::size_t, std::size_t)>& progress) {
+DeformStats edit_gaussians(Gaussians& g, const std::vector<NestedCageMap>& maps,
+                           const std::function<void(std::size_t, std::size_t)>& progress) {
   return edit_through(g, maps, progress);
 }
-DeformStats edit_gaussians(Gaussians& g, const std::vector<EditStep>& steps, const std::function<void(std::size_t, std::size_t)>& progress) {
+DeformStats edit_gaussians(Gaussians& g, const std::vector<EditStep>& steps,
+                           const std::function<void(std::size_t, std::size_t)>& progress) {
   return edit_through(g, steps, progress);
 }
 
@@ -89,7 +94,8 @@ std::vector<NestedCageMap> edit_maps(const EditFile& spec, double t) {
   for (const EditEntry& e : spec.edits) {
     if (e.lattice)
       throw InvalidInput(spec.file.string() + ": " + e.where +
-                         ": a lattice edit moves a splat scene (splatdeform --edit); radiance fields and cage fitting take nested-cage edits");
+                         ": a lattice edit moves a splat scene (splatdeform --edit); radiance fields and cage fitting "
+                         "take nested-cage edits");
     maps.push_back(nested_map(spec, e, t));
   }
   return maps;

@@ -1,20 +1,18 @@
 // Reading and checking an edit file (edit_file.h): the JSON walked with the path of each value
 // for messages, cages read, built or boxed, scripted targets replayed, every map checked.
-#include <sd/splat/edit/edit_file.h>
-
 #include <sd/core/coords/check.h>
 #include <sd/core/error.h>
 #include <sd/core/file.h>
 #include <sd/core/mesh/io.h>
 #include <sd/core/parse.h>
 #include <sd/splat/deform.h>
+#include <sd/splat/edit/edit_file.h>
 #include <sd/splat/splat_cage.h>
 
 #include <Eigen/Geometry>
-#include <nlohmann/json.hpp>
-
 #include <cmath>
 #include <initializer_list>
+#include <nlohmann/json.hpp>
 #include <set>
 #include <tuple>
 
@@ -23,7 +21,6 @@ using nlohmann::json;
 
 namespace sd {
 
-
 namespace {
 
 // A JSON value with its path in the file, for messages.
@@ -31,7 +28,9 @@ struct Node {
   const json& v;
   std::string path;
 
-  [[noreturn]] void fail(const std::string& problem) const { throw InvalidInput(path.empty() ? problem : path + ": " + problem); }
+  [[noreturn]] void fail(const std::string& problem) const {
+    throw InvalidInput(path.empty() ? problem : path + ": " + problem);
+  }
   Node at(const std::string& key) const { return {v.at(key), path.empty() ? key : path + "." + key}; }
   Node at(std::size_t k) const { return {v.at(k), path + "[" + std::to_string(k) + "]"}; }
   bool has(const std::string& key) const { return v.contains(key); }
@@ -58,8 +57,10 @@ struct Node {
   }
   int integer(int lo, int hi) const {
     if (!v.is_number_integer()) fail("must be an integer");
-    const long long k = v.is_number_unsigned() && v.get<std::uint64_t>() > (1ull << 62) ? (1ll << 62) : v.get<long long>();
-    if (k < lo || k > hi) fail("must be in " + std::to_string(lo) + ".." + std::to_string(hi) + ", not " + std::to_string(k));
+    const long long k =
+        v.is_number_unsigned() && v.get<std::uint64_t>() > (1ull << 62) ? (1ll << 62) : v.get<long long>();
+    if (k < lo || k > hi)
+      fail("must be in " + std::to_string(lo) + ".." + std::to_string(hi) + ", not " + std::to_string(k));
     return static_cast<int>(k);
   }
   Eigen::Vector3d vec3() const {
@@ -68,7 +69,9 @@ struct Node {
   }
 };
 
-fs::path resolve(const fs::path& base, const std::string& p) { return fs::path(p).is_absolute() ? fs::path(p) : base / p; }
+fs::path resolve(const fs::path& base, const std::string& p) {
+  return fs::path(p).is_absolute() ? fs::path(p) : base / p;
+}
 
 Mesh read_cage_file(const Node& n, const fs::path& base) {
   const fs::path p = resolve(base, n.str());
@@ -128,7 +131,8 @@ CageEdit parse_op(const Node& n, Region& region, EditFrame frame) {
 Mesh offset_outer_cage(const Mesh& inner, double distance, std::string& rule) {
   Eigen::MatrixX3d n = Eigen::MatrixX3d::Zero(inner.V.rows(), 3);
   for (Eigen::Index f = 0; f < inner.F.rows(); ++f) {
-    const Eigen::Vector3d a = inner.V.row(inner.F(f, 0)), b = inner.V.row(inner.F(f, 1)), c = inner.V.row(inner.F(f, 2));
+    const Eigen::Vector3d a = inner.V.row(inner.F(f, 0)), b = inner.V.row(inner.F(f, 1)),
+                          c = inner.V.row(inner.F(f, 2));
     const Eigen::Vector3d area_normal = (b - a).cross(c - a);  // weighted by area
     for (int k = 0; k < 3; ++k) n.row(inner.F(f, k)) += area_normal.transpose();
   }
@@ -171,9 +175,12 @@ EditFile read_edit_file(const fs::path& file, const SceneContent& content) {
     const Node root{j, ""};
     if (!j.is_object()) throw InvalidInput("an edit file is a JSON object");
     root.keys({"splatdeform_edit", "scene", "frame", "edits", "render", "frames"});
-    if (!root.has("splatdeform_edit")) throw InvalidInput("splatdeform_edit: missing (the version of the edit file format, 1)");
+    if (!root.has("splatdeform_edit"))
+      throw InvalidInput("splatdeform_edit: missing (the version of the edit file format, 1)");
     if (root.at("splatdeform_edit").integer(1, 1000000) != 1)
-      root.at("splatdeform_edit").fail("version " + std::to_string(j["splatdeform_edit"].get<long long>()) + " is not supported (this build reads 1)");
+      root.at("splatdeform_edit")
+          .fail("version " + std::to_string(j["splatdeform_edit"].get<long long>()) +
+                " is not supported (this build reads 1)");
     const fs::path base = file.has_parent_path() ? file.parent_path() : fs::path(".");
     EditFile spec;
     spec.file = file;
@@ -258,8 +265,10 @@ EditFile read_edit_file(const fs::path& file, const SceneContent& content) {
         }
         if (l.has("basis")) {
           const std::string b = l.at("basis").str();
-          if (b == "bernstein") entry.lattice_basis = LatticeBasis::Bernstein;
-          else if (b != "trilinear") l.at("basis").fail("must be \"trilinear\" or \"bernstein\", not \"" + b + "\"");
+          if (b == "bernstein")
+            entry.lattice_basis = LatticeBasis::Bernstein;
+          else if (b != "trilinear")
+            l.at("basis").fail("must be \"trilinear\" or \"bernstein\", not \"" + b + "\"");
         }
         entry.lattice = lat;
         entry.inner.V = lat.rest_nodes();
@@ -271,80 +280,97 @@ EditFile read_edit_file(const fs::path& file, const SceneContent& content) {
       }
       // inner: a file, a box, or {"auto": …} built around the scene's content
       if (!entry.lattice) {
-      const Node in = e.at("inner");
-      if (in.v.is_string()) {
-        entry.inner = read_cage_file(in, base);
-      } else {
-        in.keys({"box", "auto"});
-        if (in.has("auto")) {
-          // Built by the splat cage builder around the scene's content in the region.
-          const Node a = in.at("auto");
-          a.keys({"region", "vertices"});
-          if (!a.has("region") || !a.has("vertices")) a.fail("give {\"region\": \"box:x0,y0,z0,x1,y1,z1\", \"vertices\": N}");
-          const Region region = [&] {
+        const Node in = e.at("inner");
+        if (in.v.is_string()) {
+          entry.inner = read_cage_file(in, base);
+        } else {
+          in.keys({"box", "auto"});
+          if (in.has("auto")) {
+            // Built by the splat cage builder around the scene's content in the region.
+            const Node a = in.at("auto");
+            a.keys({"region", "vertices"});
+            if (!a.has("region") || !a.has("vertices"))
+              a.fail("give {\"region\": \"box:x0,y0,z0,x1,y1,z1\", \"vertices\": N}");
+            const Region region = [&] {
+              try {
+                return region_to_file(parse_region(a.at("region").str()), spec.frame);
+              } catch (const InvalidInput& x) {
+                a.at("region").fail(x.what());
+              }
+            }();
+            const int vertices = a.at("vertices").integer(8, 100000);
+            if (!content)
+              a.fail("a cage built around a part of the scene needs the scene (nerfedit or splatdeform --edit)");
+            const Gaussians part = content(spec.scene, region);
+            if (part.size() < 4)
+              a.at("region").fail("selects " + std::to_string(part.size()) +
+                                  " of the scene's Gaussians or cells: too few to build a cage around");
+            SplatCageOptions co;
+            co.cage.simplify.target_vertices = vertices;
+            co.cage.name = a.path;
             try {
-              return region_to_file(parse_region(a.at("region").str()), spec.frame);
+              entry.inner = build_splat_cage(part, co).cage;
             } catch (const InvalidInput& x) {
-              a.at("region").fail(x.what());
+              a.fail(x.what());
             }
-          }();
-          const int vertices = a.at("vertices").integer(8, 100000);
-          if (!content) a.fail("a cage built around a part of the scene needs the scene (nerfedit or splatdeform --edit)");
-          const Gaussians part = content(spec.scene, region);
-          if (part.size() < 4) a.at("region").fail("selects " + std::to_string(part.size()) + " of the scene's Gaussians or cells: too few to build a cage around");
-          SplatCageOptions co;
-          co.cage.simplify.target_vertices = vertices;
-          co.cage.name = a.path;
-          try {
-            entry.inner = build_splat_cage(part, co).cage;
-          } catch (const InvalidInput& x) {
-            a.fail(x.what());
+            entry.inner_rule = "auto";
+          } else {
+            if (!in.has("box"))
+              in.fail(
+                  "give a cage file, {\"box\": [[x0,y0,z0],[x1,y1,z1]]} or {\"auto\": {\"region\": ..., \"vertices\": "
+                  "N}}");
+            entry.inner = box_cage(in.at("box"), spec.frame);
+            entry.inner_rule = "box";
           }
-          entry.inner_rule = "auto";
-        } else {
-          if (!in.has("box")) in.fail("give a cage file, {\"box\": [[x0,y0,z0],[x1,y1,z1]]} or {\"auto\": {\"region\": ..., \"vertices\": N}}");
-          entry.inner = box_cage(in.at("box"), spec.frame);
-          entry.inner_rule = "box";
         }
-      }
-      check_cage(entry.inner, in.path);
-      if (e.has("mode")) {
-        const std::string m = e.at("mode").str();
-        if (m == "continuous") entry.options.mode = NestedMode::Continuous;
-        else if (m == "discrete") entry.options.mode = NestedMode::Discrete;
-        else e.at("mode").fail("must be \"continuous\" or \"discrete\", not \"" + m + "\"");
-      }
-      if (e.has("coords")) {
-        const std::string c = e.at("coords").str();
-        if (c == "mvc") entry.options.coords = Coords::Mvc;
-        else if (c == "green") entry.options.coords = Coords::Green;
-        else e.at("coords").fail("must be \"mvc\" or \"green\", not \"" + c + "\"");
-      }
-      // outer: a file, a box, or the inner cage grown by an offset (× its bounding-box diagonal)
-      const Node out = e.at("outer");
-      if (out.v.is_string()) {
-        entry.outer = read_cage_file(out, base), entry.outer_rule = "file";
-      } else {
-        out.keys({"box", "offset"});
-        if (out.has("box") == out.has("offset")) out.fail("give a cage file, {\"box\": [[x0,y0,z0],[x1,y1,z1]]} or {\"offset\": r}");
-        if (out.has("box")) {
-          entry.outer = box_cage(out.at("box"), spec.frame), entry.outer_rule = "box";
-        } else {
-          const double r = out.at("offset").number();
-          if (!(r > 0)) out.at("offset").fail("must be positive (a fraction of the inner cage's bounding-box diagonal)");
-          const double diag = (entry.inner.V.colwise().maxCoeff() - entry.inner.V.colwise().minCoeff()).norm();
-          entry.outer = offset_outer_cage(entry.inner, r * diag, entry.outer_rule);
+        check_cage(entry.inner, in.path);
+        if (e.has("mode")) {
+          const std::string m = e.at("mode").str();
+          if (m == "continuous")
+            entry.options.mode = NestedMode::Continuous;
+          else if (m == "discrete")
+            entry.options.mode = NestedMode::Discrete;
+          else
+            e.at("mode").fail("must be \"continuous\" or \"discrete\", not \"" + m + "\"");
         }
-      }
+        if (e.has("coords")) {
+          const std::string c = e.at("coords").str();
+          if (c == "mvc")
+            entry.options.coords = Coords::Mvc;
+          else if (c == "green")
+            entry.options.coords = Coords::Green;
+          else
+            e.at("coords").fail("must be \"mvc\" or \"green\", not \"" + c + "\"");
+        }
+        // outer: a file, a box, or the inner cage grown by an offset (× its bounding-box diagonal)
+        const Node out = e.at("outer");
+        if (out.v.is_string()) {
+          entry.outer = read_cage_file(out, base), entry.outer_rule = "file";
+        } else {
+          out.keys({"box", "offset"});
+          if (out.has("box") == out.has("offset"))
+            out.fail("give a cage file, {\"box\": [[x0,y0,z0],[x1,y1,z1]]} or {\"offset\": r}");
+          if (out.has("box")) {
+            entry.outer = box_cage(out.at("box"), spec.frame), entry.outer_rule = "box";
+          } else {
+            const double r = out.at("offset").number();
+            if (!(r > 0))
+              out.at("offset").fail("must be positive (a fraction of the inner cage's bounding-box diagonal)");
+            const double diag = (entry.inner.V.colwise().maxCoeff() - entry.inner.V.colwise().minCoeff()).norm();
+            entry.outer = offset_outer_cage(entry.inner, r * diag, entry.outer_rule);
+          }
+        }
       }  // (a lattice edit has neither)
       // target: the edited inner cage as a file, or scripted operations
       const Node t = e.at("target");
       if (t.v.is_string()) {
         const Mesh m = read_cage_file(t, base);
         if (m.V.rows() != entry.inner.V.rows())
-          t.fail(std::to_string(m.V.rows()) + (entry.lattice ? " nodes, the lattice has " : " vertices, inner cage has ") +
+          t.fail(std::to_string(m.V.rows()) +
+                 (entry.lattice ? " nodes, the lattice has " : " vertices, inner cage has ") +
                  std::to_string(entry.inner.V.rows()));
-        if (!entry.lattice && m.F != entry.inner.F) t.fail("not the inner cage's faces (same vertex order and faces needed)");
+        if (!entry.lattice && m.F != entry.inner.F)
+          t.fail("not the inner cage's faces (same vertex order and faces needed)");
         entry.target = m.V;
       } else {
         t.keys({"ops"});
@@ -391,7 +417,8 @@ OrbitOptions EditRender::orbit_options() const {
   return o;
 }
 
-std::vector<Camera> edit_cameras(const EditFile& edit, const Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor>& points) {
+std::vector<Camera> edit_cameras(const EditFile& edit,
+                                 const Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor>& points) {
   if (edit.render.cameras) return read_camera_file(*edit.render.cameras);
   return orbit_cameras(points, edit.render.orbit_options());
 }

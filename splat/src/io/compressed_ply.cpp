@@ -14,8 +14,6 @@
 #include <sd/core/file.h>
 #include <sd/splat/scene_io.h>
 
-#include "scene_io_internal.h"
-
 #include <algorithm>
 #include <array>
 #include <bit>
@@ -24,6 +22,8 @@
 #include <fstream>
 #include <numeric>
 
+#include "scene_io_internal.h"
+
 namespace sd::detail {
 namespace fs = std::filesystem;
 
@@ -31,10 +31,9 @@ namespace {
 
 constexpr bool kLittle = std::endian::native == std::endian::little;
 constexpr int kChunk = 256;
-constexpr const char* kChunkProps[18] = {"min_x",       "min_y",       "min_z",       "max_x",       "max_y",
-                                         "max_z",       "min_scale_x", "min_scale_y", "min_scale_z", "max_scale_x",
-                                         "max_scale_y", "max_scale_z", "min_r",       "min_g",       "min_b",
-                                         "max_r",       "max_g",       "max_b"};
+constexpr const char* kChunkProps[18] = {
+    "min_x",       "min_y",       "min_z",       "max_x", "max_y", "max_z", "min_scale_x", "min_scale_y", "min_scale_z",
+    "max_scale_x", "max_scale_y", "max_scale_z", "min_r", "min_g", "min_b", "max_r",       "max_g",       "max_b"};
 constexpr const char* kVertexProps[4] = {"packed_position", "packed_rotation", "packed_scale", "packed_color"};
 
 const PlyElement* find_element(const PlyHeader& h, const std::string& name) {
@@ -53,7 +52,8 @@ int find_prop(const PlyElement& e, const std::string& name) {
 std::vector<int> offsets_of(const PlyElement& e, const std::vector<std::string>& names) {
   std::vector<int> within(e.props.size());
   int at = 0;
-  for (std::size_t i = 0; i < e.props.size(); ++i) within[i] = at, at += static_cast<int>(ply_type_size(e.props[i].type));
+  for (std::size_t i = 0; i < e.props.size(); ++i)
+    within[i] = at, at += static_cast<int>(ply_type_size(e.props[i].type));
   std::vector<int> out;
   for (const auto& n : names) {
     const int p = find_prop(e, n);
@@ -118,7 +118,8 @@ Gaussians read_compressed_ply(std::istream& in, const PlyHeader& h, std::uint64_
   for (int k = 0; k < (chunk_colours ? 18 : 12); ++k) {
     const int p = find_prop(chunk, names[k]);
     if (p < 0) fail(path, "compressed PLY chunk element lacks '" + names[k] + "'");
-    if (chunk.props[p].type != PlyType::Float32) fail(path, "compressed PLY chunk property '" + names[k] + "' is not float");
+    if (chunk.props[p].type != PlyType::Float32)
+      fail(path, "compressed PLY chunk property '" + names[k] + "' is not float");
   }
   std::vector<std::string> vnames(std::begin(kVertexProps), std::end(kVertexProps));
   for (const auto& n : vnames) {
@@ -135,28 +136,35 @@ Gaussians read_compressed_ply(std::istream& in, const PlyHeader& h, std::uint64_
   if (sh) {
     const std::size_t n = sh->props.size();
     degree = n == 9 ? 1 : n == 24 ? 2 : n == 45 ? 3 : -1;
-    if (degree < 0) fail(path, "compressed PLY sh element has " + std::to_string(n) + " properties (expected 9, 24 or 45)");
-    if (sh->count != N) fail(path, "compressed PLY sh element has " + std::to_string(sh->count) + " rows for " + std::to_string(N) + " Gaussians");
+    if (degree < 0)
+      fail(path, "compressed PLY sh element has " + std::to_string(n) + " properties (expected 9, 24 or 45)");
+    if (sh->count != N)
+      fail(path, "compressed PLY sh element has " + std::to_string(sh->count) + " rows for " + std::to_string(N) +
+                     " Gaussians");
     for (std::size_t j = 0; j < n; ++j) {
       shnames.push_back("f_rest_" + std::to_string(j));
       const int p = find_prop(*sh, shnames.back());
       if (p < 0) fail(path, "compressed PLY sh element lacks '" + shnames.back() + "'");
-      if (sh->props[p].type != PlyType::UInt8) fail(path, "compressed PLY sh property '" + shnames.back() + "' is not uchar");
+      if (sh->props[p].type != PlyType::UInt8)
+        fail(path, "compressed PLY sh property '" + shnames.back() + "' is not uchar");
     }
   }
   // Sizes against the file before anything is allocated.
   std::uint64_t need = 0;
   for (const auto& e : h.elements) {
     const std::uint64_t rb = e.row_bytes();
-    if (e.count > (std::uint64_t(1) << 40) / std::max<std::uint64_t>(rb, 1)) fail(path, "element '" + e.name + "' count is implausible");
+    if (e.count > (std::uint64_t(1) << 40) / std::max<std::uint64_t>(rb, 1))
+      fail(path, "element '" + e.name + "' count is implausible");
     need += e.count * rb;
   }
   if (need > remaining)
-    fail(path, "truncated: the header promises " + std::to_string(need) + " bytes of data, the file has " + std::to_string(remaining));
+    fail(path, "truncated: the header promises " + std::to_string(need) + " bytes of data, the file has " +
+                   std::to_string(remaining));
   std::vector<std::vector<unsigned char>> data(h.elements.size());
   for (std::size_t k = 0; k < h.elements.size(); ++k) {
     data[k].resize(h.elements[k].count * h.elements[k].row_bytes());
-    if (!data[k].empty() && !in.read(reinterpret_cast<char*>(data[k].data()), static_cast<std::streamsize>(data[k].size())))
+    if (!data[k].empty() &&
+        !in.read(reinterpret_cast<char*>(data[k].data()), static_cast<std::streamsize>(data[k].size())))
       fail(path, "read failed (truncated?)");
   }
   auto data_of = [&](const PlyElement& e) -> const std::vector<unsigned char>& {
@@ -291,7 +299,8 @@ std::vector<Eigen::Index> write_compressed_ply(const fs::path& path, const Gauss
       const Eigen::Index i = order[static_cast<std::size_t>(r)];
       std::uint32_t* w = words.data() + r * 4;
       w[0] = pack_unorm(normalize(g.means(i, 0), b[0], b[3]), 11) << 21 |
-             pack_unorm(normalize(g.means(i, 1), b[1], b[4]), 10) << 11 | pack_unorm(normalize(g.means(i, 2), b[2], b[5]), 11);
+             pack_unorm(normalize(g.means(i, 1), b[1], b[4]), 10) << 11 |
+             pack_unorm(normalize(g.means(i, 2), b[2], b[5]), 11);
       Eigen::Vector4f q = g.rotations.row(i).transpose();
       q /= q.norm();
       int largest = 0;
@@ -320,9 +329,11 @@ std::vector<Eigen::Index> write_compressed_ply(const fs::path& path, const Gauss
   auto& out = file.stream();
   out.write(header.data(), static_cast<std::streamsize>(header.size()));
   std::vector<unsigned char> buf(std::max(bounds.size(), words.size()) * 4);
-  for (std::size_t k = 0; k < bounds.size(); ++k) ply_store_value(buf.data() + 4 * k, PlyType::Float32, bounds[k], !kLittle);
+  for (std::size_t k = 0; k < bounds.size(); ++k)
+    ply_store_value(buf.data() + 4 * k, PlyType::Float32, bounds[k], !kLittle);
   out.write(reinterpret_cast<const char*>(buf.data()), static_cast<std::streamsize>(bounds.size() * 4));
-  for (std::size_t k = 0; k < words.size(); ++k) ply_store_value(buf.data() + 4 * k, PlyType::UInt32, words[k], !kLittle);
+  for (std::size_t k = 0; k < words.size(); ++k)
+    ply_store_value(buf.data() + 4 * k, PlyType::UInt32, words[k], !kLittle);
   out.write(reinterpret_cast<const char*>(buf.data()), static_cast<std::streamsize>(words.size() * 4));
   out.write(reinterpret_cast<const char*>(shbytes.data()), static_cast<std::streamsize>(shbytes.size()));
   file.commit();

@@ -4,8 +4,6 @@
 #include <sd/core/ply.h>
 #include <sd/splat/scene_io.h>
 
-#include "scene_io_internal.h"
-
 #include <algorithm>
 #include <bit>
 #include <cctype>
@@ -16,6 +14,8 @@
 #include <limits>
 #include <map>
 #include <sstream>
+
+#include "scene_io_internal.h"
 
 namespace sd {
 namespace fs = std::filesystem;
@@ -49,8 +49,11 @@ void detail::check_values(Gaussians& g, const ReadOptions& options, ReadStats* r
   }
   if ((bad_nf || bad_q) && !options.drop_invalid) {
     std::string msg;
-    if (bad_nf) msg = std::to_string(bad_nf) + " Gaussians have NaN/Inf values (first: vertex " + std::to_string(first_nf) + ")";
-    if (bad_q) msg += (msg.empty() ? "" : "; ") + std::to_string(bad_q) + " have a zero quaternion (first: vertex " + std::to_string(first_q) + ")";
+    if (bad_nf)
+      msg = std::to_string(bad_nf) + " Gaussians have NaN/Inf values (first: vertex " + std::to_string(first_nf) + ")";
+    if (bad_q)
+      msg += (msg.empty() ? "" : "; ") + std::to_string(bad_q) + " have a zero quaternion (first: vertex " +
+             std::to_string(first_q) + ")";
     throw InvalidValues(path.string() + ": " + msg);
   }
   if (bad_nf || bad_q) g.filter(keep);
@@ -75,7 +78,8 @@ std::vector<unsigned char> detail::read_whole_file(const fs::path& path, std::ui
   const std::uint64_t size = fs::file_size(path, ec);
   if (ec) throw IoError(path.string() + ": cannot stat: " + ec.message());
   if (size > max_bytes)
-    fail(path, "file of " + std::to_string(size) + " bytes is larger than this format allows (" + std::to_string(max_bytes) + ")");
+    fail(path, "file of " + std::to_string(size) + " bytes is larger than this format allows (" +
+                   std::to_string(max_bytes) + ")");
   std::ifstream in(path, std::ios::binary);
   if (!in) throw IoError(path.string() + ": cannot open");
   std::vector<unsigned char> data(static_cast<std::size_t>(size));
@@ -100,10 +104,14 @@ struct Dest {
 };
 
 // Where the vertex element is, after skipping the elements stored before it.
-std::size_t locate_vertex_element(std::istream& in, const PlyHeader& h, std::uint64_t& remaining, const fs::path& path) {
+std::size_t locate_vertex_element(std::istream& in, const PlyHeader& h, std::uint64_t& remaining,
+                                  const fs::path& path) {
   std::size_t vi = h.elements.size();
   for (std::size_t i = 0; i < h.elements.size(); ++i)
-    if (h.elements[i].name == "vertex") { vi = i; break; }
+    if (h.elements[i].name == "vertex") {
+      vi = i;
+      break;
+    }
   if (vi == h.elements.size()) fail(path, "no 'vertex' element");
   for (std::size_t i = 0; i < vi; ++i) skip_ply_element(in, h.elements[i], h.format, remaining, path);
   if (h.elements[vi].has_list()) fail(path, "vertex element has a list property; not a 3DGS scene");
@@ -123,7 +131,7 @@ PropertyMap map_properties(const PlyElement& ve, const fs::path& path) {
   std::vector<int> seen(14, 0);
   auto code_of = [](const std::string& n) -> int {
     static const std::map<std::string, int> codes = {
-        {"x", 0}, {"y", 1}, {"z", 2}, {"f_dc_0", 3}, {"f_dc_1", 4}, {"f_dc_2", 5}, {"opacity", 6},
+        {"x", 0},       {"y", 1},       {"z", 2},       {"f_dc_0", 3}, {"f_dc_1", 4}, {"f_dc_2", 5}, {"opacity", 6},
         {"scale_0", 7}, {"scale_1", 8}, {"scale_2", 9}, {"rot_0", 10}, {"rot_1", 11}, {"rot_2", 12}, {"rot_3", 13}};
     auto it = codes.find(n);
     if (it != codes.end()) return it->second;
@@ -136,21 +144,34 @@ PropertyMap map_properties(const PlyElement& ve, const fs::path& path) {
   };
   for (int k = 0; k < P; ++k) {
     known[k] = code_of(ve.props[k].name);
-    if (known[k] >= 100) { max_rest = std::max(max_rest, known[k] - 100); ++rest_count; }
-    else if (known[k] >= 0) seen[known[k]] = 1;
+    if (known[k] >= 100) {
+      max_rest = std::max(max_rest, known[k] - 100);
+      ++rest_count;
+    } else if (known[k] >= 0)
+      seen[known[k]] = 1;
   }
-  static const char* required[14] = {"x", "y", "z", "f_dc_0", "f_dc_1", "f_dc_2", "opacity",
-                                     "scale_0", "scale_1", "scale_2", "rot_0", "rot_1", "rot_2", "rot_3"};
+  static const char* required[14] = {"x",       "y",       "z",       "f_dc_0", "f_dc_1", "f_dc_2", "opacity",
+                                     "scale_0", "scale_1", "scale_2", "rot_0",  "rot_1",  "rot_2",  "rot_3"};
   for (int c = 0; c < 14; ++c)
     if (!seen[c]) fail(path, std::string("missing required property '") + required[c] + "'");
-  if (rest_count != max_rest + 1) fail(path, "f_rest_* properties are not numbered 0.." + std::to_string(rest_count - 1));
+  if (rest_count != max_rest + 1)
+    fail(path, "f_rest_* properties are not numbered 0.." + std::to_string(rest_count - 1));
   int degree;
   switch (rest_count) {
-    case 0: degree = 0; break;
-    case 9: degree = 1; break;
-    case 24: degree = 2; break;
-    case 45: degree = 3; break;
-    default: fail(path, std::to_string(rest_count) + " f_rest properties; expected 0, 9, 24 or 45 (SH degree 0..3)");
+    case 0:
+      degree = 0;
+      break;
+    case 9:
+      degree = 1;
+      break;
+    case 24:
+      degree = 2;
+      break;
+    case 45:
+      degree = 3;
+      break;
+    default:
+      fail(path, std::to_string(rest_count) + " f_rest properties; expected 0, 9, 24 or 45 (SH degree 0..3)");
   }
   return {known, degree};
 }
@@ -186,12 +207,22 @@ std::vector<Dest> destinations(const PlyElement& ve, const std::vector<int>& kno
     if (c < 0) {
       d.extra = static_cast<int>(g.extras.size());
       g.extras.push_back({ve.props[k].name, ve.props[k].type, std::vector<double>(N)});
-    } else if (c <= 2) { d.base = at(g.means.data(), c); d.stride = 3; }
-    else if (c <= 5) { d.base = at(g.sh.data(), c - 3); d.stride = g.sh.cols(); }
-    else if (c == 6) { d.base = g.opacity_logits.data(); d.stride = 1; }
-    else if (c <= 9) { d.base = at(g.log_scales.data(), c - 7); d.stride = 3; }
-    else if (c <= 13) { d.base = at(g.rotations.data(), c - 10); d.stride = 4; }
-    else {
+    } else if (c <= 2) {
+      d.base = at(g.means.data(), c);
+      d.stride = 3;
+    } else if (c <= 5) {
+      d.base = at(g.sh.data(), c - 3);
+      d.stride = g.sh.cols();
+    } else if (c == 6) {
+      d.base = g.opacity_logits.data();
+      d.stride = 1;
+    } else if (c <= 9) {
+      d.base = at(g.log_scales.data(), c - 7);
+      d.stride = 3;
+    } else if (c <= 13) {
+      d.base = at(g.rotations.data(), c - 10);
+      d.stride = 4;
+    } else {
       const int j = c - 100, ch = j / K, coef = j % K;  // channel-major f_rest
       d.base = at(g.sh.data(), 3 * (coef + 1) + ch);
       d.stride = g.sh.cols();
@@ -200,7 +231,8 @@ std::vector<Dest> destinations(const PlyElement& ve, const std::vector<int>& kno
   return dest;
 }
 
-void read_ascii_rows(std::istream& in, const PlyElement& ve, const std::vector<Dest>& dest, Gaussians& g, const fs::path& path) {
+void read_ascii_rows(std::istream& in, const PlyElement& ve, const std::vector<Dest>& dest, Gaussians& g,
+                     const fs::path& path) {
   const std::uint64_t N = ve.count;
   const int P = static_cast<int>(ve.props.size());
   std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
@@ -212,13 +244,15 @@ void read_ascii_rows(std::istream& in, const PlyElement& ve, const std::vector<D
       if (!ply_parse_ascii_value(p, end, ve.props[k].type, v))
         fail(path, p >= end ? "truncated data at vertex " + std::to_string(i)
                             : "vertex " + std::to_string(i) + ": malformed value for '" + ve.props[k].name + "'");
-      if (dest[k].extra >= 0) g.extras[dest[k].extra].values[i] = v;
-      else dest[k].base[i * dest[k].stride] = static_cast<float>(v);
+      if (dest[k].extra >= 0)
+        g.extras[dest[k].extra].values[i] = v;
+      else
+        dest[k].base[i * dest[k].stride] = static_cast<float>(v);
     }
 }
 
-void read_binary_rows(std::istream& in, const PlyElement& ve, PlyFormat format, const std::vector<Dest>& dest, Gaussians& g,
-                      const fs::path& path) {
+void read_binary_rows(std::istream& in, const PlyElement& ve, PlyFormat format, const std::vector<Dest>& dest,
+                      Gaussians& g, const fs::path& path) {
   const std::uint64_t N = ve.count;
   const int P = static_cast<int>(ve.props.size());
   const std::size_t row_bytes = ve.row_bytes();
@@ -273,8 +307,10 @@ Gaussians read_ply(const fs::path& path, const ReadOptions& options, ReadStats* 
   g.comments = h.comments;
   g.source_format = h.format;
   const std::vector<Dest> dest = destinations(ve, pm.known, pm.degree, g);
-  if (h.format == PlyFormat::Ascii) read_ascii_rows(in, ve, dest, g, path);
-  else read_binary_rows(in, ve, h.format, dest, g, path);
+  if (h.format == PlyFormat::Ascii)
+    read_ascii_rows(in, ve, dest, g, path);
+  else
+    read_binary_rows(in, ve, h.format, dest, g, path);
   if (report) {
     report->read = ve.count;
     report->file_bytes = file_size;
@@ -309,13 +345,17 @@ std::vector<OutProp> output_layout(const Gaussians& g, const WriteOptions& optio
     for (int c = 0; c < 3; ++c) out.push_back({nrm[c], PlyType::Float32, nullptr, 0, nullptr});
   }
   const Eigen::Index cols = g.sh.cols();
-  for (int c = 0; c < 3; ++c) out.push_back({"f_dc_" + std::to_string(c), PlyType::Float32, g.sh.data() + c, cols, nullptr});
+  for (int c = 0; c < 3; ++c)
+    out.push_back({"f_dc_" + std::to_string(c), PlyType::Float32, g.sh.data() + c, cols, nullptr});
   const int K = g.sh_coeffs() - 1;
   for (int j = 0; j < 3 * K; ++j)
-    out.push_back({"f_rest_" + std::to_string(j), PlyType::Float32, g.sh.data() + 3 * (j % K + 1) + j / K, cols, nullptr});
+    out.push_back(
+        {"f_rest_" + std::to_string(j), PlyType::Float32, g.sh.data() + 3 * (j % K + 1) + j / K, cols, nullptr});
   out.push_back({"opacity", PlyType::Float32, g.opacity_logits.data(), 1, nullptr});
-  for (int c = 0; c < 3; ++c) out.push_back({"scale_" + std::to_string(c), PlyType::Float32, g.log_scales.data() + c, 3, nullptr});
-  for (int c = 0; c < 4; ++c) out.push_back({"rot_" + std::to_string(c), PlyType::Float32, g.rotations.data() + c, 4, nullptr});
+  for (int c = 0; c < 3; ++c)
+    out.push_back({"scale_" + std::to_string(c), PlyType::Float32, g.log_scales.data() + c, 3, nullptr});
+  for (int c = 0; c < 4; ++c)
+    out.push_back({"rot_" + std::to_string(c), PlyType::Float32, g.rotations.data() + c, 4, nullptr});
   for (const auto& e : g.extras) {
     if (have_normals && (e.name == "nx" || e.name == "ny" || e.name == "nz")) continue;
     out.push_back({e.name, e.type, nullptr, 0, &e});
@@ -328,7 +368,9 @@ void write_ply(const fs::path& path, const Gaussians& g, const WriteOptions& opt
   const PlyFormat fmt = options.format.value_or(g.source_format);
   const std::vector<OutProp> layout = output_layout(g, options);
   std::string header = "ply\nformat ";
-  header += fmt == PlyFormat::Ascii ? "ascii" : fmt == PlyFormat::BinaryBigEndian ? "binary_big_endian" : "binary_little_endian";
+  header += fmt == PlyFormat::Ascii             ? "ascii"
+            : fmt == PlyFormat::BinaryBigEndian ? "binary_big_endian"
+                                                : "binary_little_endian";
   header += " 1.0\n";
   for (const auto& c : g.comments) header += "comment " + c + "\n";
   header += "element vertex " + std::to_string(g.size()) + "\n";
@@ -353,9 +395,12 @@ void write_ply(const fs::path& path, const Gaussians& g, const WriteOptions& opt
         const OutProp& p = layout[k];
         const double v = value(p, i);
         std::to_chars_result r;
-        if (p.type == PlyType::Float32) r = std::to_chars(buf, buf + sizeof buf, static_cast<float>(v));
-        else if (p.type == PlyType::Float64) r = std::to_chars(buf, buf + sizeof buf, v);
-        else r = std::to_chars(buf, buf + sizeof buf, static_cast<long long>(v));
+        if (p.type == PlyType::Float32)
+          r = std::to_chars(buf, buf + sizeof buf, static_cast<float>(v));
+        else if (p.type == PlyType::Float64)
+          r = std::to_chars(buf, buf + sizeof buf, v);
+        else
+          r = std::to_chars(buf, buf + sizeof buf, static_cast<long long>(v));
         if (k) line += ' ';
         line.append(buf, r.ptr);
       }
@@ -373,8 +418,10 @@ void write_ply(const fs::path& path, const Gaussians& g, const WriteOptions& opt
       unsigned char* w = buf.data();
       for (Eigen::Index i = start; i < start + rows; ++i)
         for (const auto& p : layout) {
-          if (p.base && p.type == PlyType::Float32 && !swap) std::memcpy(w, p.base + i * p.stride, 4);
-          else ply_store_value(w, p.type, value(p, i), swap);
+          if (p.base && p.type == PlyType::Float32 && !swap)
+            std::memcpy(w, p.base + i * p.stride, 4);
+          else
+            ply_store_value(w, p.type, value(p, i), swap);
           w += ply_type_size(p.type);
         }
       out.write(reinterpret_cast<const char*>(buf.data()), static_cast<std::streamsize>(rows * row_bytes));
@@ -390,7 +437,8 @@ Gaussians read_splat(const fs::path& path, const ReadOptions& options, ReadStats
   const std::uint64_t size = fs::file_size(path, ec);
   if (ec) throw IoError(path.string() + ": cannot stat: " + ec.message());
   if (size % 32 != 0) fail(path, "size " + std::to_string(size) + " is not a multiple of 32 bytes (.splat records)");
-  if (size / 32 > static_cast<std::uint64_t>(std::numeric_limits<std::int32_t>::max())) fail(path, "too many Gaussians");
+  if (size / 32 > static_cast<std::uint64_t>(std::numeric_limits<std::int32_t>::max()))
+    fail(path, "too many Gaussians");
   std::ifstream in(path, std::ios::binary);
   if (!in) throw IoError(path.string() + ": cannot open");
   const Eigen::Index N = static_cast<Eigen::Index>(size / 32);
@@ -483,7 +531,9 @@ SceneFormat format_of(const fs::path& path) {
   if (ext == ".ksplat") convert("ksplat");
   if (ext == ".lcc" || ext == ".lcc2") convert("LCC (XGrids)");
   if (ext == ".csv")
-    fail(path, "CSV scenes are not read (splat-transform writes CSV for inspection, not for exchange): use the PLY it came from");
+    fail(path,
+         "CSV scenes are not read (splat-transform writes CSV for inspection, not for exchange): use the PLY it came "
+         "from");
   if (ext == ".spz" || gzip || ngsp) return SceneFormat::Spz;
   if (ext == ".sog" || zip) return SceneFormat::Sog;
   return SceneFormat::Ply;
@@ -497,7 +547,9 @@ bool ends_with(const std::string& s, const std::string& tail) {
 // scene's Gaussian in the file's row r).
 void measure_loss(const Gaussians& g, const Gaussians& back, const std::vector<Eigen::Index>& order, WriteSummary& s) {
   const Eigen::Index N = g.size();
-  if (back.size() != N) throw IoError("written scene reads back with " + std::to_string(back.size()) + " of " + std::to_string(N) + " Gaussians");
+  if (back.size() != N)
+    throw IoError("written scene reads back with " + std::to_string(back.size()) + " of " + std::to_string(N) +
+                  " Gaussians");
   Eigen::Vector3f lo = Eigen::Vector3f::Constant(INFINITY), hi = Eigen::Vector3f::Constant(-INFINITY);
   const int K = std::min(g.sh_coeffs(), back.sh_coeffs());
   for (Eigen::Index r = 0; r < N; ++r) {
@@ -505,8 +557,10 @@ void measure_loss(const Gaussians& g, const Gaussians& back, const std::vector<E
     lo = lo.cwiseMin(g.means.row(i).transpose()), hi = hi.cwiseMax(g.means.row(i).transpose());
     s.position = std::max<double>(s.position, (g.means.row(i) - back.means.row(r)).cwiseAbs().maxCoeff());
     for (int a = 0; a < 3; ++a)
-      if (std::isfinite(g.log_scales(i, a))) s.log_scale = std::max<double>(s.log_scale, std::abs(g.log_scales(i, a) - back.log_scales(r, a)));
-    Eigen::Vector4d q0 = g.rotations.row(i).transpose().cast<double>(), q1 = back.rotations.row(r).transpose().cast<double>();
+      if (std::isfinite(g.log_scales(i, a)))
+        s.log_scale = std::max<double>(s.log_scale, std::abs(g.log_scales(i, a) - back.log_scales(r, a)));
+    Eigen::Vector4d q0 = g.rotations.row(i).transpose().cast<double>(),
+                    q1 = back.rotations.row(r).transpose().cast<double>();
     const double dot = std::min(1.0, std::abs(q0.normalized().dot(q1.normalized())));
     s.rotation_deg = std::max(s.rotation_deg, 2.0 * std::acos(dot) * 180.0 / 3.14159265358979323846);
     s.opacity = std::max<double>(s.opacity, std::abs(sigmoid(g.opacity_logits(i)) - sigmoid(back.opacity_logits(r))));
@@ -522,7 +576,8 @@ void measure_loss(const Gaussians& g, const Gaussians& back, const std::vector<E
 std::string WriteSummary::describe() const {
   std::ostringstream o;
   o << format << ", " << bytes << " bytes";
-  if (!lossy) o << ", lossless";
+  if (!lossy)
+    o << ", lossless";
   else {
     o.precision(2);
     o << std::scientific << "; largest errors: position " << position << " (" << position_relative << " of the scene)"
@@ -539,10 +594,18 @@ LoadedScene load_gaussians(const fs::path& path, const ReadOptions& options) {
   if (!fs::exists(path)) throw IoError(path.string() + ": no such file");
   LoadedScene r;
   switch (format_of(path)) {
-    case SceneFormat::Splat: r.gaussians = read_splat(path, options, &r.stats); break;
-    case SceneFormat::Spz: r.gaussians = detail::read_spz(path, options, &r.stats); break;
-    case SceneFormat::Sog: r.gaussians = detail::read_sog(path, options, &r.stats); break;
-    case SceneFormat::Ply: r.gaussians = read_ply(path, options, &r.stats); break;
+    case SceneFormat::Splat:
+      r.gaussians = read_splat(path, options, &r.stats);
+      break;
+    case SceneFormat::Spz:
+      r.gaussians = detail::read_spz(path, options, &r.stats);
+      break;
+    case SceneFormat::Sog:
+      r.gaussians = detail::read_sog(path, options, &r.stats);
+      break;
+    case SceneFormat::Ply:
+      r.gaussians = read_ply(path, options, &r.stats);
+      break;
   }
   if (r.stats.file_bytes == 0) {
     std::error_code ec;
@@ -551,7 +614,9 @@ LoadedScene load_gaussians(const fs::path& path, const ReadOptions& options) {
   return r;
 }
 
-Gaussians read_gaussians(const fs::path& path, const ReadOptions& options) { return load_gaussians(path, options).gaussians; }
+Gaussians read_gaussians(const fs::path& path, const ReadOptions& options) {
+  return load_gaussians(path, options).gaussians;
+}
 
 bool is_scene_path(const fs::path& path) {
   const std::string ext = lower_extension(path);
@@ -563,7 +628,8 @@ std::string scene_format_name(const fs::path& path) {
   if (ext == ".splat") return "splat";
   if (ext == ".spz") return "spz";
   std::string name = path.filename().string();
-  std::transform(name.begin(), name.end(), name.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  std::transform(name.begin(), name.end(), name.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
   if (ext == ".ply") return ends_with(name, ".compressed.ply") ? "compressed-ply" : "ply";
   return "";
 }
@@ -588,8 +654,10 @@ WriteSummary write_gaussians(const fs::path& path, const Gaussians& g, const Wri
   } else if (s.format == "ply") {
     write_ply(path, g, options);
   } else if (ext == ".sog") {
-    fail(path, "SOG is not written here; write .compressed.ply or .spz, or convert a .ply with splat-transform: splat-transform " +
-                   path.stem().string() + ".ply " + path.filename().string());
+    fail(path,
+         "SOG is not written here; write .compressed.ply or .spz, or convert a .ply with splat-transform: "
+         "splat-transform " +
+             path.stem().string() + ".ply " + path.filename().string());
   } else {
     fail(path, "unknown scene extension '" + ext + "' (use .ply, .compressed.ply, .spz or .splat)");
   }

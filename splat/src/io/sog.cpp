@@ -11,10 +11,6 @@
 //             a run of (degree+1)² − 1 pixels in shN_centroids (64 entries per row) whose r g b
 //             index a codebook of the SH coefficients of bands 1..degree
 #include <sd/splat/scene_io.h>
-
-#include "scene_io_internal.h"
-
-#include <nlohmann/json.hpp>
 #include <webp/decode.h>
 #include <zip.h>
 
@@ -22,6 +18,9 @@
 #include <cmath>
 #include <fstream>
 #include <memory>
+#include <nlohmann/json.hpp>
+
+#include "scene_io_internal.h"
 
 namespace sd::detail {
 namespace fs = std::filesystem;
@@ -63,7 +62,8 @@ class SogSource {
     zip_stat_init(&st);
     if (zip_stat(zip_, name.c_str(), 0, &st) != 0 || !(st.valid & ZIP_STAT_SIZE))
       fail(path_, "SOG archive lacks '" + name + "'");
-    if (st.size > kMaxEntry) fail(path_, "SOG entry '" + name + "' is implausibly large (" + std::to_string(st.size) + " bytes)");
+    if (st.size > kMaxEntry)
+      fail(path_, "SOG entry '" + name + "' is implausibly large (" + std::to_string(st.size) + " bytes)");
     std::unique_ptr<zip_file_t, int (*)(zip_file_t*)> f(zip_fopen(zip_, name.c_str(), 0), zip_fclose);
     if (!f) fail(path_, "cannot open SOG entry '" + name + "'");
     std::vector<unsigned char> data(static_cast<std::size_t>(st.size));
@@ -89,16 +89,19 @@ struct Image {
 Image decode_webp(const SogSource& src, const std::string& name, std::uint64_t need, const fs::path& path) {
   const std::vector<unsigned char> bytes = src.read(name);
   Image im;
-  if (!WebPGetInfo(bytes.data(), bytes.size(), &im.width, &im.height)) fail(path, "SOG image '" + name + "' is not a WebP image");
+  if (!WebPGetInfo(bytes.data(), bytes.size(), &im.width, &im.height))
+    fail(path, "SOG image '" + name + "' is not a WebP image");
   const std::uint64_t pixels = static_cast<std::uint64_t>(im.width) * static_cast<std::uint64_t>(im.height);
   if (pixels < need)
-    fail(path, "SOG image '" + name + "' has " + std::to_string(pixels) + " pixels for " + std::to_string(need) + " entries");
+    fail(path,
+         "SOG image '" + name + "' has " + std::to_string(pixels) + " pixels for " + std::to_string(need) + " entries");
   // Before allocating from the header's size: no real SOG image compresses past a few hundred
   // pixels per byte, nor is it much larger than the entries it holds.
   if (pixels > (std::uint64_t(1) << 30) || pixels > 8192 * static_cast<std::uint64_t>(bytes.size()) + 65536 ||
       pixels > 4 * need + (std::uint64_t(1) << 20))
     fail(path, "SOG image '" + name + "' claims " + std::to_string(im.width) + "x" + std::to_string(im.height) +
-                   " pixels, implausible for " + std::to_string(bytes.size()) + " bytes and " + std::to_string(need) + " entries");
+                   " pixels, implausible for " + std::to_string(bytes.size()) + " bytes and " + std::to_string(need) +
+                   " entries");
   im.rgba.resize(static_cast<std::size_t>(pixels) * 4);
   if (!WebPDecodeRGBAInto(bytes.data(), bytes.size(), im.rgba.data(), im.rgba.size(), im.width * 4))
     fail(path, "SOG image '" + name + "' does not decode");
@@ -117,7 +120,8 @@ std::vector<float> codebook(const json& section, const std::string& what, const 
 }
 
 std::string file_of(const json& section, std::size_t k, const std::string& what, const fs::path& path) {
-  if (!section.contains("files") || !section["files"].is_array() || section["files"].size() <= k || !section["files"][k].is_string())
+  if (!section.contains("files") || !section["files"].is_array() || section["files"].size() <= k ||
+      !section["files"][k].is_string())
     fail(path, "SOG meta.json: " + what + ".files must list " + std::to_string(k + 1) + " image(s)");
   return section["files"][k].get<std::string>();
 }
@@ -140,11 +144,14 @@ Gaussians read_sog(const fs::path& path, const ReadOptions& options, ReadStats* 
   }
   if (!meta.is_object()) fail(path, "SOG meta.json is not an object");
   if (!meta.contains("version"))
-    fail(path, "SOG version 1 (meta.json without \"version\") is not read; re-save it with splat-transform: splat-transform " +
-                   path.filename().string() + " " + path.stem().string() + ".sog");
+    fail(
+        path,
+        "SOG version 1 (meta.json without \"version\") is not read; re-save it with splat-transform: splat-transform " +
+            path.filename().string() + " " + path.stem().string() + ".sog");
   if (!meta["version"].is_number_integer() || meta["version"].get<int>() != 2)
     fail(path, "SOG meta.json version " + meta["version"].dump() + " is not read (version 2 is)");
-  if (!meta.contains("count") || !meta["count"].is_number_unsigned()) fail(path, "SOG meta.json lacks a Gaussian count");
+  if (!meta.contains("count") || !meta["count"].is_number_unsigned())
+    fail(path, "SOG meta.json lacks a Gaussian count");
   const std::uint64_t N = meta["count"].get<std::uint64_t>();
   if (N > (std::uint64_t(1) << 30)) fail(path, "SOG count " + std::to_string(N) + " is implausible");
 
@@ -155,7 +162,8 @@ Gaussians read_sog(const fs::path& path, const ReadOptions& options, ReadStats* 
   float mins[3], maxs[3];
   for (int a = 0; a < 3; ++a) {
     if (!means.contains("mins") || !means.contains("maxs") || !means["mins"].is_array() || !means["maxs"].is_array() ||
-        means["mins"].size() != 3 || means["maxs"].size() != 3 || !means["mins"][a].is_number() || !means["maxs"][a].is_number())
+        means["mins"].size() != 3 || means["maxs"].size() != 3 || !means["mins"][a].is_number() ||
+        !means["maxs"][a].is_number())
       fail(path, "SOG meta.json: means.mins / means.maxs must be three numbers each");
     mins[a] = means["mins"][a].get<float>(), maxs[a] = means["maxs"][a].get<float>();
   }
@@ -165,13 +173,15 @@ Gaussians read_sog(const fs::path& path, const ReadOptions& options, ReadStats* 
   std::vector<float> sh_code;
   const json* shn = meta.contains("shN") ? &meta["shN"] : nullptr;
   if (shn) {
-    if (!shn->is_object() || !shn->contains("bands") || !(*shn)["bands"].is_number_integer() || !shn->contains("count") ||
-        !(*shn)["count"].is_number_integer())
+    if (!shn->is_object() || !shn->contains("bands") || !(*shn)["bands"].is_number_integer() ||
+        !shn->contains("count") || !(*shn)["count"].is_number_integer())
       fail(path, "SOG meta.json: shN needs integer 'bands' and 'count'");
     degree = (*shn)["bands"].get<int>();
     palette = (*shn)["count"].get<int>();
-    if (degree < 0 || degree > 3) fail(path, "SOG meta.json: shN.bands " + std::to_string(degree) + " out of range (0..3)");
-    if (palette < 0 || palette > 65536) fail(path, "SOG meta.json: shN.count " + std::to_string(palette) + " out of range (0..65536)");
+    if (degree < 0 || degree > 3)
+      fail(path, "SOG meta.json: shN.bands " + std::to_string(degree) + " out of range (0..3)");
+    if (palette < 0 || palette > 65536)
+      fail(path, "SOG meta.json: shN.count " + std::to_string(palette) + " out of range (0..65536)");
     if (degree > 0) sh_code = codebook(*shn, "shN", path);
   }
 
@@ -199,7 +209,9 @@ Gaussians read_sog(const fs::path& path, const ReadOptions& options, ReadStats* 
     const float alpha = std::clamp(ci.rgba[o + 3] / 255.0f, 1e-6f, 1.0f - 1e-6f);
     g.opacity_logits(i) = std::log(alpha / (1.0f - alpha));
     const int tag = qi.rgba[o + 3];
-    if (tag < 252) fail(path, "SOG quats image: Gaussian " + std::to_string(n) + " has an invalid largest-component tag " + std::to_string(tag));
+    if (tag < 252)
+      fail(path, "SOG quats image: Gaussian " + std::to_string(n) + " has an invalid largest-component tag " +
+                     std::to_string(tag));
     const int largest = tag - 252;
     float q[4], sum = 0.0f;
     for (int k = 0, slot = 0; k < 4; ++k) {
@@ -212,7 +224,8 @@ Gaussians read_sog(const fs::path& path, const ReadOptions& options, ReadStats* 
   }
   if (degree > 0) {
     const int K1 = g.sh_coeffs() - 1;
-    const Image centroids = decode_webp(src, file_of(*shn, 0, "shN", path), static_cast<std::uint64_t>(palette) * K1, path);
+    const Image centroids =
+        decode_webp(src, file_of(*shn, 0, "shN", path), static_cast<std::uint64_t>(palette) * K1, path);
     const Image labels = decode_webp(src, file_of(*shn, 1, "shN", path), N, path);
     if (centroids.width != 64 * K1)
       fail(path, "SOG shN centroids image is " + std::to_string(centroids.width) + " wide, " + std::to_string(64 * K1) +
@@ -223,7 +236,8 @@ Gaussians read_sog(const fs::path& path, const ReadOptions& options, ReadStats* 
       const auto i = static_cast<Eigen::Index>(n);
       const int label = labels.rgba[4 * n] | labels.rgba[4 * n + 1] << 8;
       if (label >= palette)
-        fail(path, "SOG shN labels: Gaussian " + std::to_string(n) + " names palette entry " + std::to_string(label) + " of " + std::to_string(palette));
+        fail(path, "SOG shN labels: Gaussian " + std::to_string(n) + " names palette entry " + std::to_string(label) +
+                       " of " + std::to_string(palette));
       for (int k = 0; k < K1; ++k) {
         const std::size_t px = (static_cast<std::size_t>(label / 64) * centroids.width + (label % 64) * K1 + k) * 4;
         for (int c = 0; c < 3; ++c) g.sh(i, 3 * (k + 1) + c) = sh_code[centroids.rgba[px + c]];

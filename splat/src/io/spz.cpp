@@ -14,15 +14,14 @@
 // mip-splatting ("antialiased"); it maps to the PLY comment "SplatRenderMode: mip".
 #include <sd/core/file.h>
 #include <sd/splat/scene_io.h>
-
-#include "scene_io_internal.h"
-
 #include <zlib.h>
 #include <zstd.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+
+#include "scene_io_internal.h"
 
 namespace sd::detail {
 namespace fs = std::filesystem;
@@ -36,7 +35,9 @@ constexpr std::uint64_t kMaxFile = 0xffffffffu;  // zlib counts input in 32 bits
 // (x, −y, −z): the parity of its basis function in y and z.
 constexpr float kFlipSh[15] = {-1, -1, 1, -1, 1, 1, -1, 1, -1, 1, -1, -1, 1, -1, 1};
 
-std::uint32_t le32(const unsigned char* p) { return p[0] | p[1] << 8 | p[2] << 16 | static_cast<std::uint32_t>(p[3]) << 24; }
+std::uint32_t le32(const unsigned char* p) {
+  return p[0] | p[1] << 8 | p[2] << 16 | static_cast<std::uint32_t>(p[3]) << 24;
+}
 std::uint64_t le64(const unsigned char* p) { return le32(p) | static_cast<std::uint64_t>(le32(p + 4)) << 32; }
 void put32(std::vector<unsigned char>& o, std::uint32_t v) {
   for (int k = 0; k < 4; ++k) o.push_back(static_cast<unsigned char>(v >> (8 * k)));
@@ -60,7 +61,8 @@ void check_header(const Header& h, const fs::path& path) {
   if (h.version < 2 || h.version > 4)
     fail(path, "SPZ version " + std::to_string(h.version) + " is not read (versions 2, 3 and 4 are)");
   if (h.sh_degree > 3) fail(path, "SPZ SH degree " + std::to_string(h.sh_degree) + " is not supported (0..3)");
-  if (h.fractional_bits > 23) fail(path, "SPZ fractional bits " + std::to_string(h.fractional_bits) + " out of range (0..23)");
+  if (h.fractional_bits > 23)
+    fail(path, "SPZ fractional bits " + std::to_string(h.fractional_bits) + " out of range (0..23)");
 }
 
 Header parse_header(const unsigned char* p, const fs::path& path) {
@@ -131,13 +133,16 @@ Gaussians read_spz(const fs::path& path, const ReadOptions& options, ReadStats* 
     for (auto s : sizes) total += s;
     // deflate expands at most ~1032:1: a header claiming more than that is refused unread.
     if (total > file.size() * 1100 + 4096)
-      fail(path, "SPZ header claims " + std::to_string(h.points) + " Gaussians, more than " + std::to_string(file.size()) + " bytes can hold");
+      fail(path, "SPZ header claims " + std::to_string(h.points) + " Gaussians, more than " +
+                     std::to_string(file.size()) + " bytes can hold");
     const std::vector<unsigned char> all = gunzip(file, total + (std::uint64_t(1) << 20), path);
     if (all.size() < total)
-      fail(path, "truncated: SPZ data has " + std::to_string(all.size()) + " bytes, its header needs " + std::to_string(total));
+      fail(path, "truncated: SPZ data has " + std::to_string(all.size()) + " bytes, its header needs " +
+                     std::to_string(total));
     std::size_t at = 16;
     for (int k = 0; k < 6; ++k) {
-      arrays[k].assign(all.begin() + static_cast<std::ptrdiff_t>(at), all.begin() + static_cast<std::ptrdiff_t>(at + sizes[k]));
+      arrays[k].assign(all.begin() + static_cast<std::ptrdiff_t>(at),
+                       all.begin() + static_cast<std::ptrdiff_t>(at + sizes[k]));
       at += sizes[k];
     }
   } else {  // version 4: plain header, table of contents, zstd frames
@@ -150,9 +155,11 @@ Gaussians read_spz(const fs::path& path, const ReadOptions& options, ReadStats* 
     const int expected = h.sh_degree > 0 ? 6 : 5;
     if (streams != expected)
       fail(path, "SPZ has " + std::to_string(streams) + " streams, its SH degree needs " + std::to_string(expected));
-    if (toc < 32 || toc + 16 * static_cast<std::uint64_t>(streams) > file.size()) fail(path, "SPZ table of contents lies outside the file");
+    if (toc < 32 || toc + 16 * static_cast<std::uint64_t>(streams) > file.size())
+      fail(path, "SPZ table of contents lies outside the file");
     if (static_cast<std::uint64_t>(h.points) * 9 > file.size() * 1024)
-      fail(path, "SPZ header claims " + std::to_string(h.points) + " Gaussians, more than " + std::to_string(file.size()) + " bytes can hold");
+      fail(path, "SPZ header claims " + std::to_string(h.points) + " Gaussians, more than " +
+                     std::to_string(file.size()) + " bytes can hold");
     if (h.flags & 2) {  // extension records between the header and the table of contents
       std::uint64_t at = 32;
       while (at + 8 <= toc) {
@@ -170,12 +177,16 @@ Gaussians read_spz(const fs::path& path, const ReadOptions& options, ReadStats* 
     for (int k = 0; k < streams; ++k) {
       const std::uint64_t csize = le64(file.data() + toc + 16 * k), usize = le64(file.data() + toc + 16 * k + 8);
       if (usize != sizes[k])
-        fail(path, "SPZ stream " + std::to_string(k) + " holds " + std::to_string(usize) + " bytes, the header needs " + std::to_string(sizes[k]));
-      if (csize > file.size() - at) fail(path, "truncated: SPZ stream " + std::to_string(k) + " runs past the end of the file");
+        fail(path, "SPZ stream " + std::to_string(k) + " holds " + std::to_string(usize) + " bytes, the header needs " +
+                       std::to_string(sizes[k]));
+      if (csize > file.size() - at)
+        fail(path, "truncated: SPZ stream " + std::to_string(k) + " runs past the end of the file");
       arrays[k].resize(static_cast<std::size_t>(usize));
-      const std::size_t got = ZSTD_decompress(arrays[k].data(), arrays[k].size(), file.data() + at, static_cast<std::size_t>(csize));
+      const std::size_t got =
+          ZSTD_decompress(arrays[k].data(), arrays[k].size(), file.data() + at, static_cast<std::size_t>(csize));
       if (ZSTD_isError(got) || got != usize)
-        fail(path, "SPZ stream " + std::to_string(k) + " is corrupt (zstd: " + std::string(ZSTD_isError(got) ? ZSTD_getErrorName(got) : "short") + ")");
+        fail(path, "SPZ stream " + std::to_string(k) +
+                       " is corrupt (zstd: " + std::string(ZSTD_isError(got) ? ZSTD_getErrorName(got) : "short") + ")");
       at += csize;
     }
   }
@@ -198,7 +209,7 @@ Gaussians read_spz(const fs::path& path, const ReadOptions& options, ReadStats* 
     }
     const float alpha = arrays[1][i] / 255.0f;
     g.opacity_logits(i) = std::log(alpha / (1.0f - alpha));  // ±inf at 0 and 255, opacity exactly 0 / 1
-    float q[4];  // x y z w
+    float q[4];                                              // x y z w
     if (h.version >= 3) {
       std::uint32_t v = le32(arrays[4].data() + 4 * i);
       const int largest = static_cast<int>(v >> 30);
@@ -220,7 +231,8 @@ Gaussians read_spz(const fs::path& path, const ReadOptions& options, ReadStats* 
     g.rotations(i, 0) = q[3], g.rotations(i, 1) = q[0], g.rotations(i, 2) = -q[1], g.rotations(i, 3) = -q[2];
     const unsigned char* s = arrays[5].data() + static_cast<std::size_t>(i) * 3 * K1;
     for (int k = 0; k < K1; ++k)
-      for (int c = 0; c < 3; ++c) g.sh(i, 3 * (k + 1) + c) = kFlipSh[k] * (static_cast<float>(s[3 * k + c]) - 128.0f) / 128.0f;
+      for (int c = 0; c < 3; ++c)
+        g.sh(i, 3 * (k + 1) + c) = kFlipSh[k] * (static_cast<float>(s[3 * k + c]) - 128.0f) / 128.0f;
   }
   if (report) report->read = static_cast<std::size_t>(N);
   check_values(g, options, report, path);
@@ -229,7 +241,8 @@ Gaussians read_spz(const fs::path& path, const ReadOptions& options, ReadStats* 
 
 void write_spz(const fs::path& path, const Gaussians& g, int version) {
   check_consistent(path, g);
-  if (version < 2 || version > 4) fail(path, "SPZ version " + std::to_string(version) + " cannot be written (2, 3 or 4)");
+  if (version < 2 || version > 4)
+    fail(path, "SPZ version " + std::to_string(version) + " cannot be written (2, 3 or 4)");
   if (g.size() > 0x7fffffff) fail(path, "too many Gaussians for SPZ");
   Header h;
   h.version = static_cast<std::uint32_t>(version);
@@ -243,13 +256,16 @@ void write_spz(const fs::path& path, const Gaussians& g, int version) {
     for (int a = 0; a < 3; ++a)
       if (std::isfinite(g.means(i, a))) reach = std::max(reach, std::abs(g.means(i, a)));
   h.fractional_bits = 12;
-  while (h.fractional_bits > 0 && reach * static_cast<float>(1u << h.fractional_bits) >= 8388607.0f) --h.fractional_bits;
+  while (h.fractional_bits > 0 && reach * static_cast<float>(1u << h.fractional_bits) >= 8388607.0f)
+    --h.fractional_bits;
   if (reach * static_cast<float>(1u << h.fractional_bits) >= 8388607.0f)
     fail(path, "scene reaches " + std::to_string(reach) + " units from the origin, past SPZ's 24-bit positions");
   const auto sizes = array_bytes(h);
   std::array<std::vector<unsigned char>, 6> arrays;
   for (int k = 0; k < 6; ++k) arrays[k].resize(static_cast<std::size_t>(sizes[k]));
-  auto u8 = [](float v) { return static_cast<unsigned char>(std::clamp(std::round(std::isnan(v) ? 0.0f : v), 0.0f, 255.0f)); };
+  auto u8 = [](float v) {
+    return static_cast<unsigned char>(std::clamp(std::round(std::isnan(v) ? 0.0f : v), 0.0f, 255.0f));
+  };
   const float scale = static_cast<float>(1u << h.fractional_bits);
   const float flip[3] = {1.0f, -1.0f, -1.0f};  // RDF → RUB
   const int K1 = g.sh_coeffs() - 1;
@@ -257,7 +273,8 @@ void write_spz(const fs::path& path, const Gaussians& g, int version) {
     for (int a = 0; a < 3; ++a) {
       const std::int32_t f = static_cast<std::int32_t>(std::round(flip[a] * g.means(i, a) * scale));
       unsigned char* p = arrays[0].data() + 9 * i + 3 * a;
-      p[0] = static_cast<unsigned char>(f), p[1] = static_cast<unsigned char>(f >> 8), p[2] = static_cast<unsigned char>(f >> 16);
+      p[0] = static_cast<unsigned char>(f), p[1] = static_cast<unsigned char>(f >> 8),
+      p[2] = static_cast<unsigned char>(f >> 16);
       arrays[2][3 * i + a] = u8(g.sh(i, a) * (kColourScale * 255.0f) + 127.5f);
       arrays[3][3 * i + a] = u8((g.log_scales(i, a) + 10.0f) * 16.0f);
     }
@@ -274,7 +291,8 @@ void write_spz(const fs::path& path, const Gaussians& g, int version) {
       for (int k = 0; k < 4; ++k) {
         if (k == largest) continue;
         const std::uint32_t sign = (q[k] < 0) != negate;
-        const std::uint32_t mag = static_cast<std::uint32_t>(std::min(511.0f, 511.0f * std::abs(q[k]) / 0.70710678118654752f + 0.5f));
+        const std::uint32_t mag =
+            static_cast<std::uint32_t>(std::min(511.0f, 511.0f * std::abs(q[k]) / 0.70710678118654752f + 0.5f));
         v = v << 10 | sign << 9 | mag;
       }
       for (int b = 0; b < 4; ++b) arrays[4][4 * i + b] = static_cast<unsigned char>(v >> (8 * b));
@@ -298,7 +316,8 @@ void write_spz(const fs::path& path, const Gaussians& g, int version) {
   if (version <= 3) {
     std::vector<unsigned char> raw;
     put32(raw, kMagic), put32(raw, h.version), put32(raw, h.points);
-    raw.push_back(static_cast<unsigned char>(h.sh_degree)), raw.push_back(static_cast<unsigned char>(h.fractional_bits));
+    raw.push_back(static_cast<unsigned char>(h.sh_degree)),
+        raw.push_back(static_cast<unsigned char>(h.fractional_bits));
     raw.push_back(static_cast<unsigned char>(h.flags)), raw.push_back(0);
     for (const auto& a : arrays) raw.insert(raw.end(), a.begin(), a.end());
     z_stream z{};
@@ -314,7 +333,8 @@ void write_spz(const fs::path& path, const Gaussians& g, int version) {
   } else {
     const int streams = h.sh_degree > 0 ? 6 : 5;
     put32(out, kMagic), put32(out, h.version), put32(out, h.points);
-    out.push_back(static_cast<unsigned char>(h.sh_degree)), out.push_back(static_cast<unsigned char>(h.fractional_bits));
+    out.push_back(static_cast<unsigned char>(h.sh_degree)),
+        out.push_back(static_cast<unsigned char>(h.fractional_bits));
     out.push_back(static_cast<unsigned char>(h.flags)), out.push_back(static_cast<unsigned char>(streams));
     put32(out, 32);
     out.resize(32, 0);

@@ -1,13 +1,12 @@
 // The batched projection (projection_core.inc), one register of Gaussians at a time. Included by
 // raster_sse2.cpp, raster_avx2.cpp and raster_avx512.cpp with SD_PROJECT_NAME defined; the lane
 // count follows from the target macros of that file.
+#include <immintrin.h>
 #include <sd/splat/fast_exp.h>
 
-#include "raster_types.h"
-
-#include <immintrin.h>
-
 #include <cstring>
+
+#include "raster_types.h"
 
 namespace sd::detail {
 namespace {
@@ -31,7 +30,8 @@ void SD_PROJECT_NAME(const ProjectionInput& in, std::size_t begin, std::size_t e
   std::size_t i = begin;
   for (; i + kProjectLanes <= end; i += kProjectLanes)
     project_lanes<pfloat, pint>(in, i, v, out + i, rect + 4 * i, key + i, tight + 4 * i, cover + i);
-  for (; i < end; ++i) project_lanes<pfloat1, pint1>(in, i, v, out + i, rect + 4 * i, key + i, tight + 4 * i, cover + i);
+  for (; i < end; ++i)
+    project_lanes<pfloat1, pint1>(in, i, v, out + i, rect + 4 * i, key + i, tight + 4 * i, cover + i);
 }
 
 }  // namespace sd::detail

@@ -3,6 +3,7 @@
 // ([3dgs-raster], preprocess steps 1-6). Both renderers must see bit-identical projected values;
 // what differs between them (binning, sorting, SIMD rows, early exit, ellipse culling) is what
 // the tests compare.
+#include <immintrin.h>
 #include <sd/core/error.h>
 #include <sd/splat/camera.h>
 #include <sd/splat/fast_exp.h>
@@ -10,15 +11,13 @@
 #include <sd/splat/rasterizer.h>
 #include <sd/splat/sh.h>
 
-#include "raster_types.h"
-
 #include <algorithm>
 #include <bit>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
 
-#include <immintrin.h>
+#include "raster_types.h"
 
 namespace sd::detail {
 
@@ -55,14 +54,17 @@ typedef float vfloat1 __attribute__((vector_size(4)));
 typedef std::int32_t vint1 __attribute__((vector_size(4)));
 
 inline ProjectionInput projection_input(const Gaussians& g, const RasterOptions& o) {
-  return {g.means.data(), g.rotations.data(), g.log_scales.data(), g.opacity_logits.data(), o.near_plane, o.antialiased};
+  return {g.means.data(),          g.rotations.data(), g.log_scales.data(),
+          g.opacity_logits.data(), o.near_plane,       o.antialiased};
 }
 
 // Step 6 for a Gaussian project_lanes() left visible: the SH colour seen from the camera centre.
 inline void finish_splat(const Gaussians& g, Eigen::Index i, const View& v, int degree, Splat2D& s) {
   float dx = g.means(i, 0) - v.campos[0], dy = g.means(i, 1) - v.campos[1], dz = g.means(i, 2) - v.campos[2];
   const float inv_len = 1.0f / std::sqrt(dx * dx + dy * dy + dz * dz);
-  dx *= inv_len; dy *= inv_len; dz *= inv_len;
+  dx *= inv_len;
+  dy *= inv_len;
+  dz *= inv_len;
   const auto rgb = eval_sh_color(degree, g.sh.data() + i * g.sh.cols(), dx, dy, dz);
   s.r = rgb[0], s.g = rgb[1], s.b = rgb[2];
 }

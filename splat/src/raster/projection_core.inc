@@ -21,7 +21,7 @@ __attribute__((always_inline)) inline VF vsqrt(VF x) {
   } else
 #endif
 #if defined(__AVX__)
-  if constexpr (sizeof(VF) == 32) {
+      if constexpr (sizeof(VF) == 32) {
     __m256 y;
     std::memcpy(&y, &x, sizeof y);
     y = _mm256_sqrt_ps(y);
@@ -29,7 +29,7 @@ __attribute__((always_inline)) inline VF vsqrt(VF x) {
     return x;
   } else
 #endif
-  if constexpr (sizeof(VF) == 16) {
+      if constexpr (sizeof(VF) == 16) {
     __m128 y;
     std::memcpy(&y, &x, sizeof y);
     y = _mm_sqrt_ps(y);
@@ -85,7 +85,8 @@ __attribute__((always_inline)) inline bool lane_any(VI m) {
 template <class VF, class VI>
 __attribute__((always_inline)) inline void project_lanes(const ProjectionInput& in, std::size_t i0, const View& v,
                                                          Splat2D* out, std::int32_t* rect, std::uint32_t* key,
-                                                         std::int32_t* tight = nullptr, std::uint64_t* cover = nullptr) {
+                                                         std::int32_t* tight = nullptr,
+                                                         std::uint64_t* cover = nullptr) {
   constexpr int L = static_cast<int>(sizeof(VF) / 4);
   VF px, py, pz, qw, qx, qy, qz, ls0, ls1, ls2, logit;
   for (int k = 0; k < L; ++k) {
@@ -104,9 +105,9 @@ __attribute__((always_inline)) inline void project_lanes(const ProjectionInput& 
   // 3D covariance Σ = R S Sᵀ Rᵀ from the normalized quaternion (w, x, y, z).
   const VF qn = 1.0f / vsqrt(qw * qw + qx * qx + qy * qy + qz * qz);
   qw *= qn, qx *= qn, qy *= qn, qz *= qn;
-  const VF Rq[9] = {1.f - 2.f * (qy * qy + qz * qz), 2.f * (qx * qy - qw * qz), 2.f * (qx * qz + qw * qy),
-                    2.f * (qx * qy + qw * qz), 1.f - 2.f * (qx * qx + qz * qz), 2.f * (qy * qz - qw * qx),
-                    2.f * (qx * qz - qw * qy), 2.f * (qy * qz + qw * qx), 1.f - 2.f * (qx * qx + qy * qy)};
+  const VF Rq[9] = {1.f - 2.f * (qy * qy + qz * qz), 2.f * (qx * qy - qw * qz),       2.f * (qx * qz + qw * qy),
+                    2.f * (qx * qy + qw * qz),       1.f - 2.f * (qx * qx + qz * qz), 2.f * (qy * qz - qw * qx),
+                    2.f * (qx * qz - qw * qy),       2.f * (qy * qz + qw * qx),       1.f - 2.f * (qx * qx + qy * qy)};
   const VF hi = VF{} + 88.0f;  // fast_exp's domain; exp(88) already squares to infinity
   const VF sc[3] = {fast_exp_v<VF, VI>(vmin(ls0, hi)), fast_exp_v<VF, VI>(vmin(ls1, hi)),
                     fast_exp_v<VF, VI>(vmin(ls2, hi))};
@@ -179,7 +180,8 @@ __attribute__((always_inline)) inline void project_lanes(const ProjectionInput& 
   VI tx0{}, ty0{}, tx1{}, ty1{};
   VI quad_mask{};
   if (tight) {
-    const VF lo = VF{} - 1.0f, hx = VF{} + static_cast<float>(v.tiles_x + 1), hy = VF{} + static_cast<float>(v.tiles_y + 1);
+    const VF lo = VF{} - 1.0f, hx = VF{} + static_cast<float>(v.tiles_x + 1),
+             hy = VF{} + static_cast<float>(v.tiles_y + 1);
     auto tile_of = [&](VF p, VF h) {  // floor(p / kTile), clamped to [−1, tiles + 1]
       const VF f = vmin(vmax(p * (1.0f / kTile), lo), h);
       const VF t = __builtin_convertvector(__builtin_convertvector(f, VI), VF);
@@ -206,7 +208,7 @@ __attribute__((always_inline)) inline void project_lanes(const ProjectionInput& 
         const VF qmin = vmin(vmin(on_x(X0), on_x(X1)), vmin(on_y(Y0), on_y(Y1)));
         return inside | (qmin <= lim);
       };
-          quad_mask = (touches(tx0, ty0) & 1) | (touches(tx0 + 1, ty0) & 2) | (touches(tx0, ty0 + 1) & 4) |
+      quad_mask = (touches(tx0, ty0) & 1) | (touches(tx0 + 1, ty0) & 2) | (touches(tx0, ty0 + 1) & 4) |
                   (touches(tx0 + 1, ty0 + 1) & 8);
       quad_mask = is_quad ? quad_mask : VI{} - 1;  // −1: not a 2×2 rectangle
     } else {

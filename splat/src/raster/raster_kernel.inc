@@ -1,13 +1,12 @@
 // The tile blending kernel (see rasterizer.cpp for the phases around it). Included by
 // raster_sse2.cpp, raster_avx2.cpp and raster_avx512.cpp, each compiled for its instruction set
 // and defining SD_KERNEL_NAME; the lane count follows from the target macros of that file.
+#include <immintrin.h>
 #include <sd/splat/fast_exp.h>
 
-#include "raster_types.h"
-
-#include <immintrin.h>
-
 #include <cstring>
+
+#include "raster_types.h"
 
 namespace sd::detail {
 namespace {
@@ -47,7 +46,6 @@ __attribute__((always_inline)) inline int lane_count(vint m) {
   return __builtin_popcount(_mm_movemask_ps(reinterpret_cast<__m128>(m)));
 #endif
 }
-
 
 // Blending state of one register-wide group of pixels in a tile row. Interleaved (rather than
 // one array per quantity) so the loads and stores of a group share cache lines and no two
@@ -269,8 +267,8 @@ __attribute__((always_inline)) inline void walk_tile(int x_base, int y_base, int
 }
 }  // namespace
 
-void SD_BACKWARD_NAME(int tx, int ty, const View& v, const Splat2D* splats, const std::uint32_t* list, std::size_t count,
-                      const std::uint32_t* slots, const float* dl_dalpha, double* eg, float* alpha) {
+void SD_BACKWARD_NAME(int tx, int ty, const View& v, const Splat2D* splats, const std::uint32_t* list,
+                      std::size_t count, const std::uint32_t* slots, const float* dl_dalpha, double* eg, float* alpha) {
   const int x_base = tx * kTile, y_base = ty * kTile;
   const int rows = imin(kTile, v.H - y_base), cols = imin(kTile, v.W - x_base);
   TGroup st[kTile * kGroups];

@@ -14,11 +14,10 @@
 
 namespace sd {
 
-
 struct Rasterizer::Scratch {
-  std::vector<detail::Splat2D> splat, sorted;  // per Gaussian; the visible ones in depth order
+  std::vector<detail::Splat2D> splat, sorted;          // per Gaussian; the visible ones in depth order
   std::vector<std::int32_t> rect, tight, sorted_rect;  // the reference's tile rectangles; narrowed (TileCover)
-  std::vector<std::uint64_t> cover, sorted_cover;     // per narrowed rectangle of ≤ 64 tiles: a bit per tile reached
+  std::vector<std::uint64_t> cover, sorted_cover;      // per narrowed rectangle of ≤ 64 tiles: a bit per tile reached
   std::vector<std::uint32_t> key, keys, order, k2, v2, counts, lists;  // order: sorted → Gaussian index
   std::vector<std::size_t> chunk_visible, offsets;                     // offsets: per (tile, chunk) into lists
   std::size_t bchunks = 1;                                             // chunks of the sorted list per tile
@@ -64,7 +63,6 @@ struct TileCover {
     return std::min(std::min(on_x(x0), on_x(x1)), std::min(on_y(y0), on_y(y1))) <= lim;
   }
 };
-
 
 /// Calls f(tx, ty) for each tile whose list holds the k-th nearest visible Gaussian, in tile
 /// order (the order of its entries in sc.lists).

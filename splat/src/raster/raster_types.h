@@ -12,15 +12,14 @@ constexpr int kTile = 16;
 
 // Projected Gaussian, in depth-sorted order for the raster loop.
 struct alignas(64) Splat2D {  // one cache line
-  float mx, my;      // pixel-space centre (pixel centres at integers)
-  float ca, cb, cc;  // conic (inverse 2D covariance): power = −½(ca dx² + cc dy²) − cb dx dy
+  float mx, my;               // pixel-space centre (pixel centres at integers)
+  float ca, cb, cc;           // conic (inverse 2D covariance): power = −½(ca dx² + cc dy²) − cb dx dy
   float opacity;
   float r, g, b;
   float z;
-  float ex, ey;      // half-extents of the region where o·exp(power) ≥ 1/255 (+1 px margin)
-  float tau;         // ln(255·o): that region is ½ dᵀ conic d ≤ tau
+  float ex, ey;  // half-extents of the region where o·exp(power) ≥ 1/255 (+1 px margin)
+  float tau;     // ln(255·o): that region is ½ dᵀ conic d ≤ tau
 };
-
 
 struct View {
   float R[9], t[3];

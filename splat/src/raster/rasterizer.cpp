@@ -15,10 +15,6 @@
 #include <sd/splat/fast_exp.h>
 #include <sd/splat/rasterizer.h>
 #include <sd/splat/sh.h>
-
-#include "projection.h"
-#include "raster_scratch.h"
-
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
@@ -28,6 +24,9 @@
 #include <chrono>
 #include <cmath>
 #include <optional>
+
+#include "projection.h"
+#include "raster_scratch.h"
 
 namespace sd {
 
@@ -63,7 +62,8 @@ void radix_sort(std::vector<std::uint32_t>& keys, std::vector<std::uint32_t>& va
 namespace {
 bool cpu_has(SimdLevel level) {
   switch (level) {
-    case SimdLevel::Sse2: return true;
+    case SimdLevel::Sse2:
+      return true;
 #if defined(__clang__) && __clang_major__ < 16
     // Clang before 16 knows no micro-architecture levels here: their features one by one.
     case SimdLevel::Avx2:
@@ -71,12 +71,16 @@ bool cpu_has(SimdLevel level) {
              __builtin_cpu_supports("bmi2");  // (F16C and MOVBE cannot be asked for; every AVX2 CPU has them)
     case SimdLevel::Avx512:
       return cpu_has(SimdLevel::Avx2) && __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
-             __builtin_cpu_supports("avx512cd") && __builtin_cpu_supports("avx512dq") && __builtin_cpu_supports("avx512vl");
+             __builtin_cpu_supports("avx512cd") && __builtin_cpu_supports("avx512dq") &&
+             __builtin_cpu_supports("avx512vl");
 #else
-    case SimdLevel::Avx2: return __builtin_cpu_supports("x86-64-v3");  // AVX2, FMA, BMI1/2, …
-    case SimdLevel::Avx512: return __builtin_cpu_supports("x86-64-v4");  // AVX-512 F, BW, CD, DQ, VL
+    case SimdLevel::Avx2:
+      return __builtin_cpu_supports("x86-64-v3");  // AVX2, FMA, BMI1/2, …
+    case SimdLevel::Avx512:
+      return __builtin_cpu_supports("x86-64-v4");  // AVX-512 F, BW, CD, DQ, VL
 #endif
-    case SimdLevel::Auto: return true;
+    case SimdLevel::Auto:
+      return true;
   }
   return false;
 }
@@ -85,12 +89,16 @@ bool cpu_has(SimdLevel level) {
 template <class Fn>
 Fn pick(SimdLevel level, Fn sse2, Fn avx2, Fn avx512) {
   if (level == SimdLevel::Auto)
-    level = cpu_has(SimdLevel::Avx512) ? SimdLevel::Avx512 : cpu_has(SimdLevel::Avx2) ? SimdLevel::Avx2 : SimdLevel::Sse2;
+    level = cpu_has(SimdLevel::Avx512) ? SimdLevel::Avx512
+            : cpu_has(SimdLevel::Avx2) ? SimdLevel::Avx2
+                                       : SimdLevel::Sse2;
   if (!cpu_has(level)) throw InvalidInput("render: this CPU does not support the requested SIMD level");
   return level == SimdLevel::Avx512 ? avx512 : level == SimdLevel::Avx2 ? avx2 : sse2;
 }
 
-RasterTileFn select_kernel(SimdLevel level) { return pick(level, raster_tile_sse2, raster_tile_avx2, raster_tile_avx512); }
+RasterTileFn select_kernel(SimdLevel level) {
+  return pick(level, raster_tile_sse2, raster_tile_avx2, raster_tile_avx512);
+}
 ProjectFn select_projection(SimdLevel level) { return pick(level, project_sse2, project_avx2, project_avx512); }
 }  // namespace
 
@@ -132,7 +140,8 @@ RenderResult render(const Gaussians& g, const Camera& cam, const RasterOptions& 
 
 namespace detail {
 
-void prepare_tiles(const Gaussians& g, const View& v, const RasterOptions& o, Rasterizer::Scratch& sc, RenderStats& stats) {
+void prepare_tiles(const Gaussians& g, const View& v, const RasterOptions& o, Rasterizer::Scratch& sc,
+                   RenderStats& stats) {
   if (g.sh.rows() != g.size() || g.sh.cols() < 3 * g.sh_coeffs()) throw InvalidInput("render: inconsistent SH array");
   const int degree = std::clamp(std::min(g.sh_degree, o.sh_degree), 0, 3);
   const std::size_t N = static_cast<std::size_t>(g.size());

@@ -4,9 +4,9 @@
 #include <sd/splat/fast_exp.h>
 #include <sd/splat/rasterizer.h>
 
-#include "projection.h"
-
 #include <numeric>
+
+#include "projection.h"
 
 namespace sd {
 

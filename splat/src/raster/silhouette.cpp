@@ -281,13 +281,14 @@ void SilhouetteRasterizer::backward_impl(const Gaussians& g, const Camera& cam, 
   const Eigen::Index N = g.size();
   std::vector<double>& g2d = scratch_->gaussian_grad;
   g2d.assign(6 * static_cast<std::size_t>(N), 0.0);
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, sc.sorted.size(), 4096), [&](const tbb::blocked_range<std::size_t>& r) {
-    for (std::size_t k = r.begin(); k != r.end(); ++k) {
-      double* gk = &g2d[6 * static_cast<std::size_t>(sc.order[k])];
-      for (std::uint32_t x = sc.kstart[k]; x < sc.kstart[k + 1]; ++x)
-        for (int c = 0; c < 6; ++c) gk[c] += eg[6 * static_cast<std::size_t>(x) + c];
-    }
-  });
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, sc.sorted.size(), 4096),
+                    [&](const tbb::blocked_range<std::size_t>& r) {
+                      for (std::size_t k = r.begin(); k != r.end(); ++k) {
+                        double* gk = &g2d[6 * static_cast<std::size_t>(sc.order[k])];
+                        for (std::uint32_t x = sc.kstart[k]; x < sc.kstart[k + 1]; ++x)
+                          for (int c = 0; c < 6; ++c) gk[c] += eg[6 * static_cast<std::size_t>(x) + c];
+                      }
+                    });
   out.mean.setZero(N, 3);
   out.cov.setZero(N, 6);
   tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, N, 1024), [&](const tbb::blocked_range<Eigen::Index>& r) {

@@ -4,10 +4,9 @@
 #include <sd/splat/camera.h>
 
 #include <Eigen/Geometry>
-#include <nlohmann/json.hpp>
-
 #include <algorithm>
 #include <cmath>
+#include <nlohmann/json.hpp>
 
 namespace sd {
 namespace fs = std::filesystem;
@@ -82,7 +81,7 @@ std::vector<Camera> read_cameras_json(const fs::path& path) {
     Camera c;
     c.id = j.contains("id") && j["id"].is_number_integer() ? j["id"].get<int>() : static_cast<int>(k);
     c.name = j.contains("img_name") && j["img_name"].is_string() ? j["img_name"].get<std::string>()
-                                                                  : "camera_" + std::to_string(k);
+                                                                 : "camera_" + std::to_string(k);
     c.width = get_pixels(j, "width", where);
     c.height = get_pixels(j, "height", where);
     c.fx = get_number(j, "fx", where);
@@ -157,12 +156,16 @@ double focal_along(const json& root, const json& frame, char axis, int pixels, c
   const std::string fov_key = axis == 'x' ? "x_fov" : "y_fov", fl_key = axis == 'x' ? "fl_x" : "fl_y";
   const std::string angle_key = axis == 'x' ? "camera_angle_x" : "camera_angle_y";
   auto from_angle = [&](double radians, const std::string& key) {
-    if (!(radians > 0 && radians < M_PI)) throw InvalidInput(where + ": '" + key + "' must be an angle in (0, pi) radians (0..180 degrees for x_fov/y_fov)");
+    if (!(radians > 0 && radians < M_PI))
+      throw InvalidInput(where + ": '" + key +
+                         "' must be an angle in (0, pi) radians (0..180 degrees for x_fov/y_fov)");
     return 0.5 * pixels / std::tan(0.5 * radians);
   };
-  if (const json* v = lookup(root, frame, fov_key.c_str())) return from_angle(number_of(v, fov_key.c_str(), where) * M_PI / 180, fov_key);
+  if (const json* v = lookup(root, frame, fov_key.c_str()))
+    return from_angle(number_of(v, fov_key.c_str(), where) * M_PI / 180, fov_key);
   if (const json* v = lookup(root, frame, fl_key.c_str())) return number_of(v, fl_key.c_str(), where);
-  if (const json* v = lookup(root, frame, angle_key.c_str())) return from_angle(number_of(v, angle_key.c_str(), where), angle_key);
+  if (const json* v = lookup(root, frame, angle_key.c_str()))
+    return from_angle(number_of(v, angle_key.c_str(), where), angle_key);
   return 0;
 }
 }  // namespace
@@ -191,7 +194,10 @@ NerfTransforms read_nerf_transforms(const fs::path& path) {
     if (nf.image.extension().empty() || !fs::exists(nf.image)) {
       for (const char* ext : {".png", ".jpg", ".jpeg", ".PNG", ".JPG", ".JPEG", ".exr"}) {
         fs::path cand = dir / (fp + ext);
-        if (fs::exists(cand)) { nf.image = cand; break; }
+        if (fs::exists(cand)) {
+          nf.image = cand;
+          break;
+        }
       }
     }
     Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
@@ -211,7 +217,8 @@ NerfTransforms read_nerf_transforms(const fs::path& path) {
       c.width = get_pixels(f.contains("w") ? f : root, "w", f.contains("w") ? fw : where);
       c.height = get_pixels(f.contains("h") ? f : root, "h", f.contains("h") ? fw : where);
     } else {
-      if (!fs::exists(nf.image)) throw InvalidInput(fw + ": no 'w'/'h' given and image " + nf.image.string() + " not found");
+      if (!fs::exists(nf.image))
+        throw InvalidInput(fw + ": no 'w'/'h' given and image " + nf.image.string() + " not found");
       int ch;
       read_image_size(nf.image, c.width, c.height, ch);
     }
@@ -219,11 +226,13 @@ NerfTransforms read_nerf_transforms(const fs::path& path) {
     for (const char* key : {"k1", "k2", "k3", "k4", "p1", "p2"})
       if (const json* v = lookup(root, f, key); v && number_of(v, key, fw) != 0)
         throw InvalidInput(fw + ": lens distortion ('" + key + "' = " + v->dump() +
-                           ") is not supported; undistort the images first (e.g. COLMAP's image_undistorter) and drop the coefficients");
+                           ") is not supported; undistort the images first (e.g. COLMAP's image_undistorter) and drop "
+                           "the coefficients");
     if (const json* v = lookup(root, f, "camera_model"); v && v->is_string()) {
       const std::string model = v->get<std::string>();
       if (model.find("FISHEYE") != std::string::npos || model.find("EQUIRECTANGULAR") != std::string::npos)
-        throw InvalidInput(fw + ": camera_model " + model + " is not a pinhole camera; undistort the images to a pinhole model first");
+        throw InvalidInput(fw + ": camera_model " + model +
+                           " is not a pinhole camera; undistort the images to a pinhole model first");
     }
     c.id = static_cast<int>(k);
     c.name = fs::path(fp).filename().string();
@@ -249,14 +258,16 @@ NerfTransforms read_nerf_transforms(const fs::path& path) {
   auto corners = [&](const char* key) {
     const json& b = root[key];
     auto number = [](const json& v) { return v.is_number(); };
-    if (!b.is_array() || b.size() != 2 || !b[0].is_array() || !b[1].is_array() || b[0].size() != 3 || b[1].size() != 3 ||
-        !std::all_of(b[0].begin(), b[0].end(), number) || !std::all_of(b[1].begin(), b[1].end(), number))
+    if (!b.is_array() || b.size() != 2 || !b[0].is_array() || !b[1].is_array() || b[0].size() != 3 ||
+        b[1].size() != 3 || !std::all_of(b[0].begin(), b[0].end(), number) ||
+        !std::all_of(b[1].begin(), b[1].end(), number))
       throw InvalidInput(where + ": '" + key + "' must be [[x,y,z],[x,y,z]]");
     std::array<float, 6> box{};
     for (std::size_t k = 0; k < 3; ++k) {
       box[k] = b[0][k].get<float>();
       box[k + 3] = b[1][k].get<float>();
-      if (!std::isfinite(box[k]) || !std::isfinite(box[k + 3]) || !(box[k + 3] > box[k])) throw InvalidInput(where + ": '" + key + "' is empty");
+      if (!std::isfinite(box[k]) || !std::isfinite(box[k + 3]) || !(box[k + 3] > box[k]))
+        throw InvalidInput(where + ": '" + key + "' is empty");
     }
     return box;
   };
@@ -272,7 +283,8 @@ NerfTransforms read_nerf_transforms(const fs::path& path) {
     if (o.is_number()) {
       const double v = number_of(&o, "offset", where);
       t.ngp.offset = std::array<double, 3>{v, v, v};
-    } else if (o.is_array() && o.size() == 3 && std::all_of(o.begin(), o.end(), [](const json& v) { return v.is_number(); })) {
+    } else if (o.is_array() && o.size() == 3 &&
+               std::all_of(o.begin(), o.end(), [](const json& v) { return v.is_number(); })) {
       std::array<double, 3> v{};
       for (std::size_t k = 0; k < 3; ++k) v[k] = number_of(&o[k], "offset", where);
       t.ngp.offset = v;
@@ -282,16 +294,19 @@ NerfTransforms read_nerf_transforms(const fs::path& path) {
   }
   if (root.contains("aabb_scale")) {
     const double a = number_of(&root["aabb_scale"], "aabb_scale", where);
-    if (!(a >= 1 && a <= 128)) throw InvalidInput(where + ": 'aabb_scale' must be in 1..128 (instant-ngp's limit), not " + root["aabb_scale"].dump());
+    if (!(a >= 1 && a <= 128))
+      throw InvalidInput(where + ": 'aabb_scale' must be in 1..128 (instant-ngp's limit), not " +
+                         root["aabb_scale"].dump());
     t.ngp.aabb_scale = a;
   }
   if (root.contains("aabb")) t.ngp.aabb = corners("aabb");
   return t;
 }
 
-void write_nerf_transforms(const fs::path& path, const std::vector<Camera>& cams, const std::vector<std::string>& file_paths,
-                           const std::array<float, 6>* box) {
-  if (cams.empty() || cams.size() != file_paths.size()) throw InvalidInput(path.string() + ": one file path per camera needed");
+void write_nerf_transforms(const fs::path& path, const std::vector<Camera>& cams,
+                           const std::vector<std::string>& file_paths, const std::array<float, 6>* box) {
+  if (cams.empty() || cams.size() != file_paths.size())
+    throw InvalidInput(path.string() + ": one file path per camera needed");
   const Camera& c0 = cams.front();
   json root;
   root["camera_angle_x"] = 2 * std::atan(0.5 * c0.width / c0.fx);
@@ -301,7 +316,8 @@ void write_nerf_transforms(const fs::path& path, const std::vector<Camera>& cams
   json frames = json::array();
   for (std::size_t k = 0; k < cams.size(); ++k) {
     const Camera& c = cams[k];
-    if (c.width != c0.width || c.height != c0.height || c.fx != c0.fx || c.fy != c0.fy || c.cx != c0.cx || c.cy != c0.cy)
+    if (c.width != c0.width || c.height != c0.height || c.fx != c0.fx || c.fy != c0.fy || c.cx != c0.cx ||
+        c.cy != c0.cy)
       throw InvalidInput(path.string() + ": all cameras of a transforms file must share their intrinsics");
     // OpenCV (x right, y down, z forward) → OpenGL camera axes (x right, y up, −z forward).
     Eigen::Matrix3d c2w = c.camera_to_world();
@@ -323,10 +339,11 @@ std::string orbit_camera_name(int k) {
   return name;
 }
 
-std::vector<Camera> orbit_cameras(const Eigen::Ref<const Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor>>& points,
-                                  const OrbitOptions& o) {
+std::vector<Camera> orbit_cameras(
+    const Eigen::Ref<const Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor>>& points, const OrbitOptions& o) {
   if (points.rows() == 0) throw InvalidInput("orbit_cameras: the scene is empty");
-  if (o.count <= 0 || o.width <= 0 || o.height <= 0) throw InvalidInput("orbit_cameras: count, width and height must be positive");
+  if (o.count <= 0 || o.width <= 0 || o.height <= 0)
+    throw InvalidInput("orbit_cameras: count, width and height must be positive");
   if (!(o.fov_x_deg > 0 && o.fov_x_deg < 179)) throw InvalidInput("orbit_cameras: fov must be in (0, 179) degrees");
   // Robust box: per-axis quantiles (outlying floaters do not pull the cameras away).
   Eigen::Vector3d lo, hi;
@@ -355,7 +372,8 @@ std::vector<Camera> orbit_cameras(const Eigen::Ref<const Eigen::Matrix<float, Ei
   }
   const Eigen::Vector3d up = o.up.normalized();
   // Orthonormal basis of the orbit plane.
-  Eigen::Vector3d e1 = up.cross(std::abs(up.x()) < 0.9 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitZ()).normalized();
+  Eigen::Vector3d e1 =
+      up.cross(std::abs(up.x()) < 0.9 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitZ()).normalized();
   Eigen::Vector3d e2 = up.cross(e1).normalized();
   const double elev = o.elevation_deg * M_PI / 180.0;
   std::vector<Camera> cams;

@@ -2,7 +2,6 @@
 #include <sd/splat/gaussians.h>
 
 #include <Eigen/Geometry>
-
 #include <cstdint>
 #ifdef __linux__
 #include <sys/mman.h>
@@ -80,9 +79,9 @@ Eigen::Matrix3f covariance(const Gaussians& g, Eigen::Index i) {
   q /= q.norm();
   const float r = q(0), x = q(1), y = q(2), z = q(3);
   Eigen::Matrix3f R;
-  R << 1.f - 2.f * (y * y + z * z), 2.f * (x * y - r * z), 2.f * (x * z + r * y),
-      2.f * (x * y + r * z), 1.f - 2.f * (x * x + z * z), 2.f * (y * z - r * x),
-      2.f * (x * z - r * y), 2.f * (y * z + r * x), 1.f - 2.f * (x * x + y * y);
+  R << 1.f - 2.f * (y * y + z * z), 2.f * (x * y - r * z), 2.f * (x * z + r * y), 2.f * (x * y + r * z),
+      1.f - 2.f * (x * x + z * z), 2.f * (y * z - r * x), 2.f * (x * z - r * y), 2.f * (y * z + r * x),
+      1.f - 2.f * (x * x + y * y);
   Eigen::Vector3f s(std::exp(g.log_scales(i, 0)), std::exp(g.log_scales(i, 1)), std::exp(g.log_scales(i, 2)));
   Eigen::Matrix3f M = R * s.asDiagonal();
   return M * M.transpose();

@@ -41,8 +41,8 @@ int main(int argc, char** argv) {
     sd::Gaussians moved = g;
     const sd::DeformStats st = sd::edit_gaussians(moved, sd::edit_chain(edit));
     const double error = ((moved.means - g.means).rowwise() - by.transpose()).cwiseAbs().maxCoeff();
-    std::printf("%lld %d %lld %d %zu %.3g\n", static_cast<long long>(g.size()), g.sh_degree, static_cast<long long>(back.size()),
-                covered, st.moved, error);
+    std::printf("%lld %d %lld %d %zu %.3g\n", static_cast<long long>(g.size()), g.sh_degree,
+                static_cast<long long>(back.size()), covered, st.moved, error);
     return 0;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "app: %s\n", e.what());

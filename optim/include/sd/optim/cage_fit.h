@@ -49,8 +49,8 @@ struct CageFitOptions {
   /// With a single view (a sketch): weight of each vertex's displacement along the view's axis,
   /// in units of 1/64 of the cage's bounding-box diagonal (depth the outline cannot show).
   double sketch_depth = 1.0;
-  double huber = 0;      ///< per-pixel Huber threshold on α − M (0: plain squares)
-  double cauchy = 0;     ///< per-pixel Cauchy scale on α − M instead (0: off; not with huber)
+  double huber = 0;   ///< per-pixel Huber threshold on α − M (0: plain squares)
+  double cauchy = 0;  ///< per-pixel Cauchy scale on α − M instead (0: off; not with huber)
   /// Edge weighting: each pixel's squared residual weighs 1 + edge_weight·exp(−d²/2), d its
   /// distance in pixels (at the level's resolution) to the mask's outline — the outline's pixels
   /// count more than the interior's (0: off).
@@ -115,11 +115,11 @@ struct CageFitResult {
   std::vector<double> iou_before, iou_after;  ///< per view, α ≥ ½ against the mask ≥ ½, at the finest resolution
   /// With CageFitOptions::actual: the same of the Gaussians standing in (iou_* are the actual's).
   std::vector<double> stand_in_iou_before, stand_in_iou_after;
-  std::vector<CageFitLevel> levels;           ///< one entry per round of each level
-  int iterations = 0;                         ///< all levels
-  std::string termination;                    ///< the last level's
-  double arap_energy = 0;                     ///< of the fitted cage against the rest (uniform weights)
-  double det_min = 1, det_max = 1;            ///< det J over the Gaussians the cage moves, fitted cage
+  std::vector<CageFitLevel> levels;  ///< one entry per round of each level
+  int iterations = 0;                ///< all levels
+  std::string termination;           ///< the last level's
+  double arap_energy = 0;            ///< of the fitted cage against the rest (uniform weights)
+  double det_min = 1, det_max = 1;   ///< det J over the Gaussians the cage moves, fitted cage
   double seconds = 0;
 };
 

@@ -29,7 +29,7 @@ struct SceneBox {
   std::string reason;  ///< one sentence: why this box
   /// An outer region beyond the box is wanted: instant-ngp's aabb_scale > 1, or cameras inside the box.
   bool wants_outer = false;
-  double aabb_scale = 1;  ///< instant-ngp's, when the file gives one
+  double aabb_scale = 1;   ///< instant-ngp's, when the file gives one
   int cameras_inside = 0;  ///< camera centres inside the box
   // The camera estimate, when it was made:
   std::array<double, 3> focus{};  ///< point closest to the optical axes
@@ -59,7 +59,8 @@ void note_cameras(SceneBox& b, const std::vector<Camera>& cameras);
 
 /// Share of the dataset's rays (every `stride`-th pixel) that cross the box; with alpha images,
 /// of the foreground rays (alpha ≥ 0.5) only, else of all.
-double share_of_rays_crossing(const Dataset& data, const std::array<float, 3>& lo, const std::array<float, 3>& hi, int stride = 4);
+double share_of_rays_crossing(const Dataset& data, const std::array<float, 3>& lo, const std::array<float, 3>& hi,
+                              int stride = 4);
 
 /// Camera centres inside the box.
 int cameras_inside(const std::vector<Camera>& cameras, const std::array<float, 3>& lo, const std::array<float, 3>& hi);

@@ -42,18 +42,20 @@ class RadianceField {
 
   /// What forward keeps for backward (reused between calls).
   struct Batch {
-    std::vector<float> x;  // n×3
+    std::vector<float> x;              // n×3
     RowMatrixXf enc, col_in, col_out;  // col_in: the density MLP's outputs, then the SH values
     Mlp::Tape density_tape, colour_tape;
   };
   /// σ (n) and RGB (n×3) at n positions x (n×3, unit cube) seen along unit directions d (n×3).
-  void forward(const float* x, const float* d, std::size_t n, float* sigma, float* rgb, Batch& batch, int threads = 0) const;
+  void forward(const float* x, const float* d, std::size_t n, float* sigma, float* rgb, Batch& batch,
+               int threads = 0) const;
   /// Density only (for the occupancy grid): σ at n positions.
   void density(const float* x, std::size_t n, float* sigma, int threads = 0) const;
 
   struct Gradients {
     std::vector<float> grid, density, colour;
-    std::vector<std::uint8_t> touched;  ///< hash entries that received a gradient (kept only when non-empty; reset() sizes it)
+    std::vector<std::uint8_t>
+        touched;  ///< hash entries that received a gradient (kept only when non-empty; reset() sizes it)
     void reset(const RadianceField& f);
   };
   /// Adds ∂loss/∂parameters given ∂loss/∂σ (n) and ∂loss/∂rgb (n×3) for the last forward batch.

@@ -24,8 +24,8 @@ struct HashGridConfig {
   int levels = 16;
   int features = 2;
   int log2_table = 19;
-  int base_resolution = 16;     ///< N_min
-  int max_resolution = 2048;    ///< N_max (finest level)
+  int base_resolution = 16;   ///< N_min
+  int max_resolution = 2048;  ///< N_max (finest level)
 };
 
 /// The encoding's parameters (one table per level) with batched forward and scatter-add backward.
@@ -36,8 +36,8 @@ class HashGrid {
   struct Level {
     double scale = 0;
     std::uint32_t resolution = 0;
-    std::uint32_t size = 0;    ///< entries in this level's table
-    std::size_t offset = 0;    ///< first entry of this level in params()
+    std::uint32_t size = 0;  ///< entries in this level's table
+    std::size_t offset = 0;  ///< first entry of this level in params()
     bool dense = false;
   };
 
@@ -68,8 +68,8 @@ class HashGrid {
 
   /// Adds ∂loss/∂params to `grad` (entries()·F floats) given ∂loss/∂out (n × L·F) at the same
   /// points. When `touched` is not null, marks the entries that received a gradient (entries()).
-  void backward(const float* x, std::size_t n, const float* d_out, float* grad, std::vector<std::uint8_t>* touched = nullptr,
-                int threads = 0) const;
+  void backward(const float* x, std::size_t n, const float* d_out, float* grad,
+                std::vector<std::uint8_t>* touched = nullptr, int threads = 0) const;
 
  private:
   HashGridConfig config_;

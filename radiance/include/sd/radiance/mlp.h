@@ -5,7 +5,6 @@
 /// radiance/src/mlp_kernels.h, in fixed blocks of rows.
 /// Weights are initialized uniformly in ±sqrt(6 / (fan_in + fan_out)) (Glorot).
 #include <Eigen/Core>
-
 #include <cstdint>
 #include <vector>
 
@@ -30,7 +29,7 @@ class Mlp {
 
   /// What backward needs of a forward pass.
   struct Tape {
-    const float* in = nullptr;   ///< the input rows (not copied: keep them until backward)
+    const float* in = nullptr;  ///< the input rows (not copied: keep them until backward)
     Eigen::Index rows = 0;
     std::vector<RowMatrixXf> a;  ///< a[k], 0 < k < layers: hidden layer k's output after ReLU (a[0] unused)
   };
@@ -41,7 +40,8 @@ class Mlp {
   void forward(const float* in, Eigen::Index n, float* out, std::size_t out_stride, Tape& tape) const;
   /// Adds ∂loss/∂weights to `grad` (params().size()) given ∂loss/∂out; returns ∂loss/∂in in
   /// `d_in` when not null: its first d_in_columns columns (all when negative).
-  void backward(const Tape& tape, const RowMatrixXf& d_out, float* grad, RowMatrixXf* d_in, int d_in_columns = -1) const;
+  void backward(const Tape& tape, const RowMatrixXf& d_out, float* grad, RowMatrixXf* d_in,
+                int d_in_columns = -1) const;
 
  private:
   std::vector<int> widths_;

@@ -39,7 +39,8 @@ Dataset read_frames(const std::vector<NerfFrame>& frames, const std::string& whe
 
 /// Reads a transforms file and its images (read_frames) with the scene box chosen by
 /// choose_scene_box(…, source). Throws InvalidInput / IoError naming the file.
-Dataset read_nerf_dataset(const std::filesystem::path& transforms, int downscale = 1, BoxSource source = BoxSource::Auto);
+Dataset read_nerf_dataset(const std::filesystem::path& transforms, int downscale = 1,
+                          BoxSource source = BoxSource::Auto);
 
 /// The LLFF / mip-NeRF 360 split of one transforms file: frames sorted by file_path, every
 /// `every`-th (0, every, 2·every, …) held out for testing. Throws InvalidInput when a split
@@ -78,12 +79,12 @@ struct TrainOptions {
   std::optional<bool> outer;
   /// Where the time went (seconds, summed over the run) and where the samples fell, when given.
   struct Stats {
-    double occupancy = 0;  ///< occupancy-grid updates
-    double rays = 0;       ///< drawing pixels and marching their rays
-    double forward = 0;    ///< encoding and networks, forward
-    double composite = 0;  ///< compositing, the loss and its gradient along the rays
-    double backward = 0;   ///< networks and encoding, backward
-    double optimizer = 0;  ///< Adam
+    double occupancy = 0;                         ///< occupancy-grid updates
+    double rays = 0;                              ///< drawing pixels and marching their rays
+    double forward = 0;                           ///< encoding and networks, forward
+    double composite = 0;                         ///< compositing, the loss and its gradient along the rays
+    double backward = 0;                          ///< networks and encoding, backward
+    double optimizer = 0;                         ///< Adam
     std::size_t samples = 0, samples_in_box = 0;  ///< training samples, and those inside the scene box
   };
   Stats* stats = nullptr;
@@ -118,8 +119,8 @@ TrainingMemory training_memory(const TrainOptions& options, double image_pixels)
 class NerfModel {
  public:
   static constexpr float kOuterReach = 64;  ///< how far the outer region reaches, in box half-sizes
-  NerfModel(const FieldConfig& field, const OccupancyOptions& occupancy, const std::array<float, 3>& lo, const std::array<float, 3>& hi,
-            int march_steps, std::uint64_t seed, bool outer = false);
+  NerfModel(const FieldConfig& field, const OccupancyOptions& occupancy, const std::array<float, 3>& lo,
+            const std::array<float, 3>& hi, int march_steps, std::uint64_t seed, bool outer = false);
   RadianceField& field() { return *field_; }
   const RadianceField& field() const { return *field_; }
   OccupancyGrid& occupancy() { return occupancy_; }
@@ -160,8 +161,8 @@ class NerfModel {
   };
   /// Renders a view. With `warp` (warp.h), the edited field: samples marched through `occupancy`
   /// (edited_occupancy), each looked up at its pulled-back position and direction.
-  Render render(const Camera& camera, const std::array<float, 3>& background, int threads = 0, const class FieldWarp* warp = nullptr,
-                const OccupancyGrid* occupancy = nullptr) const;
+  Render render(const Camera& camera, const std::array<float, 3>& background, int threads = 0,
+                const class FieldWarp* warp = nullptr, const OccupancyGrid* occupancy = nullptr) const;
 
   /// Checkpoints: versioned binary, validated on load (magic, version, sizes against the file
   /// size before anything is allocated). Throws InvalidInput naming the file.
@@ -187,7 +188,8 @@ NerfModel train_nerf(const Dataset& data, const TrainOptions& options);
 /// then hold density (their 0.5–99.5 % quantiles per axis, so that a few floaters do not count)
 /// grown by two cells and 5 % a side, within the first box, is returned (rule "data").
 /// `progress` (optional) is called after each warm-up step.
-SceneBox refine_box_from_density(const Dataset& data, const TrainOptions& options, int steps, const std::function<void(int)>& progress = {});
+SceneBox refine_box_from_density(const Dataset& data, const TrainOptions& options, int steps,
+                                 const std::function<void(int)>& progress = {});
 
 /// Ray of pixel (u, v) of `camera` in world space (unit direction).
 void camera_ray(const Camera& camera, double u, double v, float origin[3], float direction[3]);

@@ -27,12 +27,13 @@ Composite composite(const float* sigma, const float* rgb, const float* t, const 
 /// Gradients of L with respect to σ_i and c_i (d_sigma: n, d_rgb: n×3; entries past `used` are
 /// set to zero) given ∂L/∂C (`d_color`) and ∂L/∂opacity (`d_opacity`), for the composite `c`
 /// that composite() returned with the same inputs.
-void composite_backward(const float* sigma, const float* rgb, const float* dt, int n, const std::array<float, 3>& background,
-                        const Composite& c, const std::array<float, 3>& d_color, float d_opacity, float* d_sigma,
-                        float* d_rgb);
+void composite_backward(const float* sigma, const float* rgb, const float* dt, int n,
+                        const std::array<float, 3>& background, const Composite& c, const std::array<float, 3>& d_color,
+                        float d_opacity, float* d_sigma, float* d_rgb);
 
 /// Clips the ray o + t·d to the box [lo, hi]: returns false when it misses, else the entry and
 /// exit distances (t_near ≥ 0).
-bool clip_ray_box(const float o[3], const float d[3], const float lo[3], const float hi[3], float& t_near, float& t_far);
+bool clip_ray_box(const float o[3], const float d[3], const float lo[3], const float hi[3], float& t_near,
+                  float& t_far);
 
 }  // namespace sd

@@ -17,7 +17,6 @@
 #include <sd/core/coords/nested.h>
 #include <sd/radiance/occupancy.h>
 #include <sd/splat/gaussians.h>
-
 #include <tbb/enumerable_thread_specific.h>
 
 #include <cstdint>
@@ -30,7 +29,7 @@ class NerfModel;
 
 /// Counts of the samples one edit of a warp looked at (every pull counts into its thread's own
 /// copy, so threads share no counters; FieldWarp::stats adds them up).
-struct alignas(64) WarpStats {  // (a cache line of its own: threads never share one)
+struct alignas(64) WarpStats {       // (a cache line of its own: threads never share one)
   std::uint64_t pulled = 0;          ///< samples inside the edit's outer cage's box
   std::uint64_t moved = 0;           ///< of those, samples the edit moved
   std::uint64_t vacated = 0;         ///< empty: left by a discrete edit
@@ -41,8 +40,8 @@ struct alignas(64) WarpStats {  // (a cache line of its own: threads never share
   std::uint64_t iterations = 0;      ///< Newton iterations, the exact samples together
   std::uint64_t max_iterations = 0;  ///< the most one sample took
   std::uint64_t non_converged = 0;   ///< samples whose inverse did not converge
-  std::uint64_t folded = 0;          ///< exact samples whose inverse converged where det J ≤ 0 (the edit folds space there)
-  double det_min = 1, det_max = 1;   ///< det of f's Jacobian over the exact samples that moved (converged)
+  std::uint64_t folded = 0;  ///< exact samples whose inverse converged where det J ≤ 0 (the edit folds space there)
+  double det_min = 1, det_max = 1;  ///< det of f's Jacobian over the exact samples that moved (converged)
   void add(const WarpStats& o);
 };
 
@@ -53,10 +52,10 @@ class FieldWarp {
   explicit FieldWarp(std::vector<NestedCageMap> edits);
 
   struct Pulled {
-    Eigen::Vector3d x = Eigen::Vector3d::Zero();         ///< canonical position
-    Eigen::Matrix3d Rt = Eigen::Matrix3d::Identity();    ///< turns an edited view direction into a canonical one
-    bool moved = false;                                  ///< x ≠ y or Rt ≠ I
-    bool empty = false;                                  ///< vacated: no density here
+    Eigen::Vector3d x = Eigen::Vector3d::Zero();       ///< canonical position
+    Eigen::Matrix3d Rt = Eigen::Matrix3d::Identity();  ///< turns an edited view direction into a canonical one
+    bool moved = false;                                ///< x ≠ y or Rt ≠ I
+    bool empty = false;                                ///< vacated: no density here
   };
   /// The canonical point and direction turn of an edited-space point y (updates stats()).
   Pulled pull(const Eigen::Vector3d& y) const;
@@ -67,7 +66,8 @@ class FieldWarp {
   /// smooth cells are then interpolated, the others inverted exactly as before. With `model` and
   /// `occupancy` (the edited field's grid), the last edit's grid covers only cells near occupied
   /// space (the only ones rendering samples), the others all of their box.
-  void use_grid(const InverseGridOptions& options, const NerfModel* model = nullptr, const OccupancyGrid* occupancy = nullptr);
+  void use_grid(const InverseGridOptions& options, const NerfModel* model = nullptr,
+                const OccupancyGrid* occupancy = nullptr);
   /// The grid of edit k, when use_grid built one.
   const NestedInverseGrid* grid(std::size_t k) const { return k < grids_.size() ? &grids_[k] : nullptr; }
 

@@ -101,13 +101,13 @@ class CageDeformer {
   /// `deformed`, the bound scene `rest` deformed to `target`, seen by `cam` with `options` — with
   /// respect to the target's vertices: one row per request, column 3j + axis for vertex j (the
   /// same chain as vertex_gradient, row by row). Same conditions as vertex_gradient.
-  Eigen::MatrixXd vertex_jacobian(const Gaussians& rest, const Mesh& target, const Gaussians& deformed, const Camera& cam,
-                                  const RasterOptions& options, const PixelJacobians& pj) const;
+  Eigen::MatrixXd vertex_jacobian(const Gaussians& rest, const Mesh& target, const Gaussians& deformed,
+                                  const Camera& cam, const RasterOptions& options, const PixelJacobians& pj) const;
   /// The same with J_i Σ_i of every Gaussian given (jacobian_times_covariance for this target, or
   /// deform's), for many views of one deformed scene: the products are then computed once, not
   /// per view.
-  Eigen::MatrixXd vertex_jacobian(const Gaussians& rest, const Mesh& target, const Gaussians& deformed, const Camera& cam,
-                                  const RasterOptions& options, const PixelJacobians& pj,
+  Eigen::MatrixXd vertex_jacobian(const Gaussians& rest, const Mesh& target, const Gaussians& deformed,
+                                  const Camera& cam, const RasterOptions& options, const PixelJacobians& pj,
                                   const std::vector<Eigen::Matrix3d>& js) const;
   /// J_i Σ_i for every bound Gaussian i (J the binding's Jacobian for `target`, Σ the rest
   /// covariance), in parallel. Same conditions as vertex_gradient.

@@ -15,10 +15,10 @@
 ///  - NeRF `transforms*.json`: `transform_matrix` is camera-to-world in OpenGL axes (x right,
 ///    y up, looking down −z); converting negates the camera y and z axes.
 #include <Eigen/Core>
+#include <array>
 #include <filesystem>
 #include <optional>
 #include <string>
-#include <array>
 #include <vector>
 
 namespace sd {
@@ -94,9 +94,9 @@ struct OrbitOptions {
   double fov_x_deg = 50.0;      ///< horizontal field of view (narrowed for scenes small next to the near plane)
   double elevation_deg = 20.0;  ///< above the orbit plane
   Eigen::Vector3d up = Eigen::Vector3d::UnitY();  ///< world up (INRIA/COLMAP scenes are often −Y up)
-  double percentile = 0.02;     ///< robust bounds: the [p, 1−p] quantile box of the means per axis
-  double margin = 1.15;         ///< extra distance factor so the bounds fit in the frame
-  double near_plane = 0.2;      ///< keep the robust bounds this far in front of every camera
+  double percentile = 0.02;                       ///< robust bounds: the [p, 1−p] quantile box of the means per axis
+  double margin = 1.15;                           ///< extra distance factor so the bounds fit in the frame
+  double near_plane = 0.2;                        ///< keep the robust bounds this far in front of every camera
 };
 
 /// Cameras from a camera file: a NeRF transforms*.json (read_nerf_transforms, by the name
@@ -106,8 +106,9 @@ std::vector<Camera> read_camera_file(const std::filesystem::path& path);
 /// Cameras on a circle around the robust centre of `points` (N×3), looking at it, evenly spaced
 /// in azimuth, named orbit_000, orbit_001, … The distance makes the robust bounding sphere fit
 /// the narrower field of view and keeps it entirely beyond the near plane.
-std::vector<Camera> orbit_cameras(const Eigen::Ref<const Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor>>& points,
-                                  const OrbitOptions& options);
+std::vector<Camera> orbit_cameras(
+    const Eigen::Ref<const Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor>>& points,
+    const OrbitOptions& options);
 
 /// The name orbit_cameras gives view k: "orbit_000", "orbit_001", …
 std::string orbit_camera_name(int k);

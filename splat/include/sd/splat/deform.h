@@ -8,8 +8,8 @@
 ///    deviations (the fit spans the Gaussian, as CAGE-GS/GSDeformer do); streaming, 7 weight
 ///    evaluations per Gaussian, nothing kept.
 /// Both are exact for affine cage edits.
-#include <sd/core/coords/lattice.h>
 #include <sd/core/coords/kind.h>
+#include <sd/core/coords/lattice.h>
 #include <sd/core/mesh/mesh.h>
 #include <sd/splat/gaussians.h>
 
@@ -53,13 +53,13 @@ struct DeformOptions {
 /// What a deformation did: counts, det J range, displacements, binding figures, timings.
 struct DeformStats {
   std::size_t gaussians = 0, inside = 0, outside_kept = 0, outside_deformed = 0, dropped = 0;
-  std::size_t moved = 0;     ///< Gaussians moved (inside, or all with Outside::Deform)
-  std::size_t inverted = 0;  ///< of those, where det J ≤ 0
-  double det_min = 0, det_max = 0;             ///< range of det J over the moved Gaussians (volume change)
+  std::size_t moved = 0;                               ///< Gaussians moved (inside, or all with Outside::Deform)
+  std::size_t inverted = 0;                            ///< of those, where det J ≤ 0
+  double det_min = 0, det_max = 0;                     ///< range of det J over the moved Gaussians (volume change)
   double displacement_max = 0, displacement_mean = 0;  ///< of the moved centres
-  double seconds = 0;        ///< everything (for CageDeformer::deform: that call)
-  double bind_seconds = 0;   ///< computing coordinates (or reading the cache)
-  std::size_t chunks = 0, binding_bytes = 0;  ///< exact Jacobian: chunks used, bytes of the whole binding
+  double seconds = 0;                                  ///< everything (for CageDeformer::deform: that call)
+  double bind_seconds = 0;                             ///< computing coordinates (or reading the cache)
+  std::size_t chunks = 0, binding_bytes = 0;           ///< exact Jacobian: chunks used, bytes of the whole binding
   bool cache_read = false, cache_written = false;
 };
 
@@ -84,7 +84,8 @@ struct TransportOptions {
 /// inverted count over the moved Gaussians, their displacements (seconds left 0).
 /// `map_for_task()` is called once per task of `grain` Gaussians and returns the map that task
 /// uses, so a map can keep scratch buffers per task; a map without any returns the same callable.
-DeformStats transport_gaussians(Gaussians& g, const std::function<CentreMap()>& map_for_task, const TransportOptions& options = {});
+DeformStats transport_gaussians(Gaussians& g, const std::function<CentreMap()>& map_for_task,
+                                const TransportOptions& options = {});
 
 /// Deforms `g` in place through the cage `cage` → `target` and returns the figures. With the exact
 /// Jacobian this is CageDeformer (cage_deformer.h) used once: bind (or read options.bind_cache)
@@ -102,7 +103,8 @@ Lattice robust_lattice(const Gaussians& g, const Eigen::Vector3i& n, double marg
 /// by J Σ Jᵀ with J the exact Jacobian, SH bands rotated by polar(J) (transport_gaussian).
 /// Gaussians outside the box are kept (counted in outside_kept). Nodes equal to the rest nodes
 /// leave the scene unchanged to the bit. Throws InvalidInput for a bad lattice or node count.
-DeformStats deform_gaussians_lattice(Gaussians& g, const Lattice& lattice, const Eigen::MatrixX3d& nodes, LatticeBasis basis,
+DeformStats deform_gaussians_lattice(Gaussians& g, const Lattice& lattice, const Eigen::MatrixX3d& nodes,
+                                     LatticeBasis basis,
                                      const std::function<void(std::size_t, std::size_t)>& progress = {});
 
 }  // namespace sd

@@ -9,9 +9,8 @@
 ///  - `sh`             N×(3K) SH coefficients, coefficient-major: `sh(i, 3*k + c)` is coefficient k
 ///                     of channel c (k = 0 is the DC term, INRIA's f_dc). Colour = 0.5 + SH(dir).
 /// Σ = R S Sᵀ Rᵀ with S = diag(exp(log_scales)), R from the normalized quaternion ([3dgs-ply]).
-#include <sd/splat/sh.h>  // kShC0: base colour = 0.5 + kShC0 · f_dc
-
 #include <sd/core/ply.h>
+#include <sd/splat/sh.h>  // kShC0: base colour = 0.5 + kShC0 · f_dc
 
 #include <Eigen/Core>
 #include <cmath>
@@ -43,8 +42,8 @@ struct Gaussians {
   RowsXf sh;
   int sh_degree = 0;
 
-  std::vector<ExtraProperty> extras;  ///< unknown properties, in file order
-  std::vector<std::string> comments;  ///< PLY header comments (text after "comment ")
+  std::vector<ExtraProperty> extras;                        ///< unknown properties, in file order
+  std::vector<std::string> comments;                        ///< PLY header comments (text after "comment ")
   PlyFormat source_format = PlyFormat::BinaryLittleEndian;  ///< format of the file read
 
   /// Number of Gaussians.
@@ -64,7 +63,6 @@ struct Gaussians {
 /// Opacity from a logit, and back.
 inline float sigmoid(float x) { return 1.0f / (1.0f + std::exp(-x)); }
 inline float logit(float p) { return std::log(p / (1.0f - p)); }
-
 
 /// 3×3 covariance Σ = R S Sᵀ Rᵀ of Gaussian i in float, as the reference computes it.
 Eigen::Matrix3f covariance(const Gaussians& g, Eigen::Index i);

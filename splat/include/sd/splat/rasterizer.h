@@ -31,10 +31,10 @@ bool simd_supported(SimdLevel level);
 /// Background, SH degree, near plane, antialiasing and threads of a render.
 struct RasterOptions {
   std::array<float, 3> background{0.0f, 0.0f, 0.0f};
-  int sh_degree = 3;          ///< cap: min(scene degree, this) bands are used
-  bool antialiased = false;   ///< mip-splatting opacity compensation ([3dgs-raster], step 3)
-  float near_plane = 0.2f;    ///< Gaussians with view-space z ≤ this are culled
-  int threads = 0;            ///< 0: all hardware threads
+  int sh_degree = 3;                 ///< cap: min(scene degree, this) bands are used
+  bool antialiased = false;          ///< mip-splatting opacity compensation ([3dgs-raster], step 3)
+  float near_plane = 0.2f;           ///< Gaussians with view-space z ≤ this are culled
+  int threads = 0;                   ///< 0: all hardware threads
   SimdLevel simd = SimdLevel::Auto;  ///< kernel choice (for tests and benchmarks)
 };
 
@@ -51,9 +51,9 @@ struct RenderStats {
 /// Per-pixel outputs, row-major, top row first.
 struct RenderResult {
   int width = 0, height = 0;
-  std::vector<float> rgb;      ///< W·H·3, C + T·background
-  std::vector<float> alpha;    ///< W·H, 1 − T
-  std::vector<float> depth;    ///< W·H, expected view depth Σ zαT / (1 − T); 0 where nothing blended
+  std::vector<float> rgb;                   ///< W·H·3, C + T·background
+  std::vector<float> alpha;                 ///< W·H, 1 − T
+  std::vector<float> depth;                 ///< W·H, expected view depth Σ zαT / (1 − T); 0 where nothing blended
   std::vector<std::uint32_t> contributors;  ///< W·H, Gaussians blended into the pixel
   RenderStats stats;
 

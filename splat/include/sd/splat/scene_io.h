@@ -51,7 +51,7 @@ struct ReadOptions {
 
 /// What reading found: records read, records dropped as invalid, file size.
 struct ReadStats {
-  std::size_t read = 0;             ///< Gaussians in the file
+  std::size_t read = 0;               ///< Gaussians in the file
   std::size_t dropped_nonfinite = 0;  ///< dropped for NaN/Inf (drop_invalid only)
   std::size_t dropped_zero_quaternion = 0;
   std::size_t file_bytes = 0;
@@ -72,18 +72,18 @@ struct WriteOptions {
 /// What a write kept and lost. For the lossy formats the file is read back and compared with
 /// the scene written (largest differences over all Gaussians; 0 for lossless PLY).
 struct WriteSummary {
-  std::string format;      ///< "ply", "compressed-ply", "spz" or "splat"
+  std::string format;  ///< "ply", "compressed-ply", "spz" or "splat"
   bool lossy = false;
   bool reordered = false;  ///< the file holds the Gaussians in another order (compressed PLY)
   std::uint64_t bytes = 0;
   std::vector<std::string> dropped;  ///< what the format cannot hold (properties, SH bands, comments)
-  double position = 0;           ///< scene units
-  double position_relative = 0;  ///< position / the scene's bounding-box diagonal
-  double rotation_deg = 0;       ///< angle between the quaternions
-  double log_scale = 0;          ///< over finite log-scales
-  double opacity = 0;            ///< activated, 0..1
-  double colour = 0;             ///< base colour C0·f_dc, 0..1
-  double sh_rest = 0;            ///< SH coefficients of bands 1..3
+  double position = 0;               ///< scene units
+  double position_relative = 0;      ///< position / the scene's bounding-box diagonal
+  double rotation_deg = 0;           ///< angle between the quaternions
+  double log_scale = 0;              ///< over finite log-scales
+  double opacity = 0;                ///< activated, 0..1
+  double colour = 0;                 ///< base colour C0·f_dc, 0..1
+  double sh_rest = 0;                ///< SH coefficients of bands 1..3
   /// One line for the terminal: format, size, the errors, what was dropped.
   std::string describe() const;
 };

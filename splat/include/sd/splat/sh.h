@@ -9,9 +9,8 @@ inline constexpr float kShC0 = 0.28209479177387814f;
 inline constexpr float kShC1 = 0.4886025119029199f;
 inline constexpr float kShC2[5] = {1.0925484305920792f, -1.0925484305920792f, 0.31539156525252005f,
                                    -1.0925484305920792f, 0.5462742152960396f};
-inline constexpr float kShC3[7] = {-0.5900435899266435f, 2.890611442640554f, -0.4570457994644658f,
-                                   0.3731763325901154f, -0.4570457994644658f, 1.445305721320277f,
-                                   -0.5900435899266435f};
+inline constexpr float kShC3[7] = {-0.5900435899266435f, 2.890611442640554f, -0.4570457994644658f, 0.3731763325901154f,
+                                   -0.4570457994644658f, 1.445305721320277f, -0.5900435899266435f};
 
 /// Evaluates the SH colour of one Gaussian for unit view direction (x, y, z) (from the camera
 /// centre towards the Gaussian), in the reference's operation order:
@@ -31,7 +30,8 @@ inline std::array<float, 3> eval_sh_color(int degree, const float* coeffs, float
             kShC2[3] * xz * s[21] + kShC2[4] * (xx - yy) * s[24];
         if (degree > 2) {
           r = r + kShC3[0] * y * (3.0f * xx - yy) * s[27] + kShC3[1] * xy * z * s[30] +
-              kShC3[2] * y * (4.0f * zz - xx - yy) * s[33] + kShC3[3] * z * (2.0f * zz - 3.0f * xx - 3.0f * yy) * s[36] +
+              kShC3[2] * y * (4.0f * zz - xx - yy) * s[33] +
+              kShC3[3] * z * (2.0f * zz - 3.0f * xx - 3.0f * yy) * s[36] +
               kShC3[4] * x * (4.0f * zz - xx - yy) * s[39] + kShC3[5] * z * (xx - yy) * s[42] +
               kShC3[6] * x * (xx - 3.0f * yy) * s[45];
         }

@@ -32,7 +32,7 @@ struct SplatCage : BuiltCage {
   /// scene's total opacity mass (Σ sigmoid(logit) outside / Σ over all).
   std::size_t gaussians_outside = 0;
   double opacity_outside = 0;
-  Mesh splat_proxy_surface;          ///< with keep_proxy
+  Mesh splat_proxy_surface;  ///< with keep_proxy
 };
 
 /// Builds the cage. Throws InvalidInput when no Gaussian is selected, the proxy grid would be too

@@ -20,9 +20,9 @@ namespace sd {
 
 /// Which Gaussians make the proxy, how large their ellipsoids are, the grid and the growth ε.
 struct SplatProxyOptions {
-  double k = 2.0;               ///< ellipsoid radius in standard deviations
-  double min_opacity = 0.05;    ///< Gaussians below this opacity are ignored
-  int resolution = 64;          ///< grid steps along the longest side of the robust box
+  double k = 2.0;             ///< ellipsoid radius in standard deviations
+  double min_opacity = 0.05;  ///< Gaussians below this opacity are ignored
+  int resolution = 64;        ///< grid steps along the longest side of the robust box
   /// The robust box: per axis, the opacity-weighted quantiles robust_fraction and
   /// 1 − robust_fraction of the centres above the opacity threshold (a few far floaters do not
   /// stretch it). Its diagonal is the scale of max_extent, offset and min_density.
@@ -38,7 +38,7 @@ struct SplatProxyOptions {
   /// around it) holds less than min_density × the median neighbourhood's opacity mass are ignored
   /// (0: keep them).
   double min_density = 0.05;
-  double offset = 0.02;         ///< ε, relative to the robust diagonal
+  double offset = 0.02;  ///< ε, relative to the robust diagonal
   /// Morphological closing of the grown union by a ball of this radius (relative to the robust
   /// diagonal): fills the gaps and tunnels between blades, leaves and limbs narrower than about
   /// twice it — handles a coarse cage cannot follow (each keeps the cage's genus up, and the
@@ -47,7 +47,7 @@ struct SplatProxyOptions {
   double closing = -1;
   /// Components holding fewer than this fraction of the selected centres are dropped (0: keep all).
   double min_component_fraction = 0.01;
-  bool core = false;            ///< also mesh the ungrown union (SplatProxy::core)
+  bool core = false;  ///< also mesh the ungrown union (SplatProxy::core)
   /// Mesh `surface` on the grid coarsened by this factor (coarsen_grid: each coarse point the
   /// minimum of the fine values around it), at the level that puts it about ε out along the axes
   /// (never below the ungrown union's own level): about coarsen² fewer vertices for the collapse,
@@ -73,23 +73,23 @@ struct SplatProxyStats {
   std::size_t fringe = 0, sparse = 0;  ///< left out as fringe / sparse floaters
   Eigen::Vector3d robust_lo = Eigen::Vector3d::Zero(), robust_hi = Eigen::Vector3d::Zero();  ///< the robust box
   std::size_t grid_points = 0, components_kept = 0, components_nested = 0, components_small = 0;
-  std::size_t centres_dropped = 0;  ///< selected centres in the small components dropped
+  std::size_t centres_dropped = 0;                      ///< selected centres in the small components dropped
   std::size_t surface_vertices = 0, surface_faces = 0;  ///< of SplatProxy::surface
-  double step = 0, offset = 0;      ///< absolute grid step and ε
-  int coarsen = 1;                  ///< factor of the grid `surface` was meshed on (its step: coarsen × step)
-  double surface_level = 0;         ///< the level `surface` was meshed at (ε on the fine grid)
-  long vertex_budget = 0;           ///< the budget the factor was chosen for (0: none, or a fixed factor)
-  double closing = 0;               ///< absolute closing radius (0: none)
-  std::size_t closing_points = 0;   ///< grid points the closing added
+  double step = 0, offset = 0;                          ///< absolute grid step and ε
+  int coarsen = 1;                 ///< factor of the grid `surface` was meshed on (its step: coarsen × step)
+  double surface_level = 0;        ///< the level `surface` was meshed at (ε on the fine grid)
+  long vertex_budget = 0;          ///< the budget the factor was chosen for (0: none, or a fixed factor)
+  double closing = 0;              ///< absolute closing radius (0: none)
+  std::size_t closing_points = 0;  ///< grid points the closing added
 };
 
 /// The proxy surface, the ungrown union, and the centres the cage must enclose.
 struct SplatProxy {
-  Mesh surface;               ///< closed, manifold, outward (possibly several components)
+  Mesh surface;  ///< closed, manifold, outward (possibly several components)
   /// The union of the kσ ellipsoids itself (ε = 0, same grid, every component): what a cage
   /// around `surface` must not cut. Empty unless SplatProxyOptions::core.
   Mesh core;
-  Eigen::MatrixX3d centres;   ///< the selected centres inside `surface` (N×3)
+  Eigen::MatrixX3d centres;  ///< the selected centres inside `surface` (N×3)
   /// The Gaussians whose centres are not in `centres` (below the opacity threshold, too large,
   /// fringe, sparse, or in a dropped component), in increasing order.
   std::vector<Eigen::Index> left_out;

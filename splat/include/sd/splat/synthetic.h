@@ -13,12 +13,12 @@ namespace sd {
 /// and sparse floaters above the scene. Scales are log-normal, opacities spread over (0, 1).
 struct FlatCaptureOptions {
   double size = 4.0;
-  double max_height = 2.0;   ///< the tallest blades (half the width by default)
-  int ground = 6000;         ///< Gaussians of the ground
-  int blades = 160;          ///< grass blades, 24 Gaussians each
-  int flowers = 40;          ///< flower heads (on the tallest blades), 30 Gaussians each
-  int fringe = 600;          ///< large soft border Gaussians
-  int floaters = 60;         ///< sparse Gaussians in the air, anywhere over the tile
+  double max_height = 2.0;  ///< the tallest blades (half the width by default)
+  int ground = 6000;        ///< Gaussians of the ground
+  int blades = 160;         ///< grass blades, 24 Gaussians each
+  int flowers = 40;         ///< flower heads (on the tallest blades), 30 Gaussians each
+  int fringe = 600;         ///< large soft border Gaussians
+  int floaters = 60;        ///< sparse Gaussians in the air, anywhere over the tile
   std::uint64_t seed = 1;
 };
 

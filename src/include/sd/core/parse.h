@@ -2,7 +2,6 @@
 /// \file Numbers and axes typed as text: what region specifications, edit files and command lines
 /// share.
 #include <Eigen/Core>
-
 #include <string>
 #include <vector>
 

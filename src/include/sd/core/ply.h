@@ -41,7 +41,7 @@ struct PlyHeader {
   PlyFormat format = PlyFormat::BinaryLittleEndian;
   std::vector<std::string> comments;  ///< text after "comment "
   std::vector<PlyElement> elements;
-  std::size_t header_bytes = 0;       ///< bytes up to and including the end_header line
+  std::size_t header_bytes = 0;  ///< bytes up to and including the end_header line
 };
 
 /// Bytes of a value of type `t`.

@@ -83,7 +83,8 @@ Gaussians gaussians_in(const Gaussians& g, const Region& region);
 
 /// The edit file's cameras: its camera file, or an orbit framing `points` (a field's occupied
 /// cells; the box corners when it has none).
-std::vector<Camera> edit_cameras(const EditFile& edit, const Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor>& points);
+std::vector<Camera> edit_cameras(const EditFile& edit,
+                                 const Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor>& points);
 
 /// The edited inner cage (or lattice nodes) `t` of the way from rest (0) to the full edit (1):
 /// scripted operations replayed with their amounts scaled (angles and moves by t, scale factors to

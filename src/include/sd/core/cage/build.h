@@ -37,17 +37,17 @@ struct BuildCageOptions {
   CageOptions simplify;
   ProxyMode proxy = ProxyMode::Auto;
   ProxyOptions proxy_options;
-  bool push_out = true;   ///< push faces off the input ([seed-cage] §3.1.4); false keeps them where they are
-  bool tighten = true;    ///< the tightening pass (tighten.h)
+  bool push_out = true;  ///< push faces off the input ([seed-cage] §3.1.4); false keeps them where they are
+  bool tighten = true;   ///< the tightening pass (tighten.h)
   /// The surface the cage must not cut, for tightening and verification (not owned; default:
   /// `input` itself).
   const Mesh* guard = nullptr;
-  bool verify = false;    ///< exact verification (BuiltCage::verification)
-  bool measure = false;   ///< Metro-like distances to `input` and the volume ratio
+  bool verify = false;   ///< exact verification (BuiltCage::verification)
+  bool measure = false;  ///< Metro-like distances to `input` and the volume ratio
   std::size_t distance_samples = 100000;
   /// Points that must end up inside the cage (e.g. Gaussian centres, N×3); counted when given.
   Eigen::MatrixX3d enclose;
-  bool keep_proxy = false;  ///< return the proxy surface that was simplified (BuiltCage::proxy_surface)
+  bool keep_proxy = false;     ///< return the proxy surface that was simplified (BuiltCage::proxy_surface)
   std::string name = "input";  ///< names the input in messages
   std::function<void(const std::string&)> notify;  ///< one-line event messages; may be empty
 };
@@ -61,10 +61,10 @@ struct ProxyFigures {
 
 /// The cage and every figure of its construction and checks.
 struct BuiltCage {
-  Mesh cage;                       ///< closed, manifold, outward
-  CageStats simplify;              ///< its stuck_faces include the push-out after a proxy
+  Mesh cage;                          ///< closed, manifold, outward
+  CageStats simplify;                 ///< its stuck_faces include the push-out after a proxy
   std::optional<ProxyFigures> proxy;  ///< set when the cage was simplified from a proxy
-  Mesh proxy_surface;              ///< with keep_proxy: the proxy that was simplified
+  Mesh proxy_surface;                 ///< with keep_proxy: the proxy that was simplified
   /// Set when a direct cage (ProxyMode::Auto on clean input) broke a guarantee and the cage was
   /// rebuilt from a proxy: what failed.
   std::string direct_cage_failed;
@@ -72,11 +72,11 @@ struct BuiltCage {
   double tighten_seconds = 0;
   std::optional<CageVerification> verification;  ///< with verify (against the guard)
   double verify_seconds = 0;
-  std::size_t points_outside = 0;  ///< rows of `enclose` with winding number < ½
+  std::size_t points_outside = 0;             ///< rows of `enclose` with winding number < ½
   std::optional<SurfaceDistances> distances;  ///< with measure: input ↔ cage
-  double volume_ratio = 0;         ///< with measure: cage volume / input volume
+  double volume_ratio = 0;                    ///< with measure: cage volume / input volume
   double distance_seconds = 0;
-  double seconds = 0;              ///< the whole call
+  double seconds = 0;  ///< the whole call
   /// Verification passed and every `enclose` point is inside.
   bool ok() const { return verification && verification->ok() && points_outside == 0; }
 };

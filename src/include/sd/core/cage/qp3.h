@@ -19,7 +19,7 @@ struct Qp3Result {
   Eigen::Vector3d x = Eigen::Vector3d::Zero();
   bool feasible = false;  ///< false: the constraints have no common point (or no progress was possible)
   int iterations = 0;
-  int active = 0;         ///< number of constraints active at the solution (≤ 3)
+  int active = 0;            ///< number of constraints active at the solution (≤ 3)
   double max_violation = 0;  ///< max over j of b_j − a_jᵀx (≤ tolerance when feasible)
 };
 

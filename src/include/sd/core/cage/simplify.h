@@ -26,17 +26,17 @@ enum class Placement {
 
 /// Options of the enveloping collapse.
 struct CageOptions {
-  int target_vertices = 300;   ///< stop when the cage has this many vertices
+  int target_vertices = 300;  ///< stop when the cage has this many vertices
   /// Stop when the next collapse's QEM error exceeds this (in squared units of the bounding-box
   /// diagonal; infinity: no error stop).
   double tolerance = std::numeric_limits<double>::infinity();
-  bool use_sc = true;          ///< multiply the error by S_c (formula 4)
-  bool use_sn = true;          ///< multiply the error by S_n (formula 5)
+  bool use_sc = true;  ///< multiply the error by S_c (formula 4)
+  bool use_sn = true;  ///< multiply the error by S_n (formula 5)
   Placement placement = Placement::Qem;
   /// false: plain QEM simplification (no half-space constraints, no intersection refusal, no
   /// push-out) — the baseline the benchmark compares against.
   bool enveloping = true;
-  double regularizer = 1e-6;   ///< weight of ‖x − edge midpoint‖², relative to the quadric's scale
+  double regularizer = 1e-6;  ///< weight of ‖x − edge midpoint‖², relative to the quadric's scale
   /// Far placements: a QP optimum farther from the old umbrella (its nearest face) than this
   /// times the umbrella's radius (from the edge midpoint) — what thin, noisy umbrellas give — is
   /// replaced by the feasible point nearest the edge midpoint, and the collapse waits until every
@@ -55,8 +55,8 @@ struct CageOptions {
   /// content's) to the cage — inner parts, gaps the closing filled — which reach does not see, and
   /// the tail only shuffled the figures (truck, cow, bulba, flat captures).
   double reach_tail = -1;
-  bool push_out = true;        ///< push stuck faces outward (3.1.4)
-  double push_distance = 1e-3; ///< × bounding-box radius (the paper's 1/1000)
+  bool push_out = true;         ///< push stuck faces outward (3.1.4)
+  double push_distance = 1e-3;  ///< × bounding-box radius (the paper's 1/1000)
   /// After every collapse, check that all input vertices are still inside the cage (winding
   /// number); throws std::logic_error on failure. O(V·F) per collapse: for tests on small meshes.
   bool debug_check_enclosure = false;
@@ -66,16 +66,16 @@ struct CageOptions {
 /// What the collapse did: counts of collapses and refusals, why it stopped, time.
 struct CageStats {
   std::size_t input_vertices = 0, output_vertices = 0, collapses = 0;
-  std::size_t rejected_link = 0;     ///< candidates refused by the link condition
-  std::size_t rejected_flip = 0;     ///< refused because a face would flip or degenerate
+  std::size_t rejected_link = 0;          ///< candidates refused by the link condition
+  std::size_t rejected_flip = 0;          ///< refused because a face would flip or degenerate
   std::size_t rejected_intersection = 0;  ///< refused because the new umbrella would hit another cage face
-  std::size_t singular_edges = 0;    ///< edges whose QP had no solution (infinite error)
-  std::size_t far_placements = 0;    ///< evaluations whose QP optimum was far (CageOptions::far_placement)
-  std::size_t fallback_collapses = 0;  ///< collapses made with the fallback placement
-  std::size_t reach_tail_from = 0;   ///< vertex count at which the reach order began (0: never)
-  std::size_t reach_ordered = 0;     ///< collapses made in the reach order
-  std::size_t stuck_faces = 0;       ///< faces pushed out (3.1.4)
-  std::string stop_reason;           ///< "target reached", "tolerance reached", "no valid collapse left"
+  std::size_t singular_edges = 0;         ///< edges whose QP had no solution (infinite error)
+  std::size_t far_placements = 0;         ///< evaluations whose QP optimum was far (CageOptions::far_placement)
+  std::size_t fallback_collapses = 0;     ///< collapses made with the fallback placement
+  std::size_t reach_tail_from = 0;        ///< vertex count at which the reach order began (0: never)
+  std::size_t reach_ordered = 0;          ///< collapses made in the reach order
+  std::size_t stuck_faces = 0;            ///< faces pushed out (3.1.4)
+  std::string stop_reason;                ///< "target reached", "tolerance reached", "no valid collapse left"
   double seconds = 0;
 };
 

@@ -13,9 +13,9 @@ namespace sd {
 /// The guarantees of a cage, each decided with exact predicates.
 struct CageVerification {
   bool closed = false, manifold = false, outward = false;
-  bool self_intersecting = true;    ///< two non-adjacent cage faces intersect (exact predicates)
-  bool intersects_input = true;     ///< a cage face intersects or touches an input face (exact)
-  std::size_t vertices_outside = 0; ///< input vertices (used by a face) with winding number < ½
+  bool self_intersecting = true;     ///< two non-adjacent cage faces intersect (exact predicates)
+  bool intersects_input = true;      ///< a cage face intersects or touches an input face (exact)
+  std::size_t vertices_outside = 0;  ///< input vertices (used by a face) with winding number < ½
   bool ok() const {
     return closed && manifold && outward && !self_intersecting && !intersects_input && vertices_outside == 0;
   }

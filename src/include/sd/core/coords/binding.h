@@ -28,8 +28,8 @@
 #include <fstream>
 #include <functional>
 #include <memory>
-#include <vector>
 #include <string>
+#include <vector>
 
 namespace sd {
 
@@ -101,7 +101,9 @@ class CageBinding {
  private:
   friend class BindingReader;
   friend class BindingWriter;
-  std::size_t record(Eigen::Index i) const { return static_cast<std::size_t>(i) * (4 * static_cast<std::size_t>(nv_) + 1); }
+  std::size_t record(Eigen::Index i) const {
+    return static_cast<std::size_t>(i) * (4 * static_cast<std::size_t>(nv_) + 1);
+  }
   Eigen::Index n_ = 0, nv_ = 0;
   template <class Eval>
   static CageBinding bind_with(std::size_t basis, const Eigen::Ref<const Eigen::MatrixX3d>& points,
@@ -111,8 +113,8 @@ class CageBinding {
 
 /// What a saved binding was made for.
 struct BindingKey {
-  std::uint64_t points = 0;    ///< count of points
-  std::uint64_t basis = 0;  ///< basis elements (cage vertices, + faces for Green coordinates)
+  std::uint64_t points = 0;  ///< count of points
+  std::uint64_t basis = 0;   ///< basis elements (cage vertices, + faces for Green coordinates)
   std::uint64_t points_fingerprint = 0, cage_fingerprint = 0;
 };
 

@@ -23,11 +23,15 @@ struct Lattice {
   Eigen::Vector3d lo = Eigen::Vector3d::Zero(), hi = Eigen::Vector3d::Ones();
 
   Eigen::Index nodes() const { return static_cast<Eigen::Index>(n.x()) * n.y() * n.z(); }
-  Eigen::Index index(int i, int j, int k) const { return i + static_cast<Eigen::Index>(n.x()) * (j + static_cast<Eigen::Index>(n.y()) * k); }
+  Eigen::Index index(int i, int j, int k) const {
+    return i + static_cast<Eigen::Index>(n.x()) * (j + static_cast<Eigen::Index>(n.y()) * k);
+  }
   /// The rest positions of the nodes (nodes() × 3).
   Eigen::MatrixX3d rest_nodes() const;
   /// True when x lies in the box (boundary included).
-  bool contains(const Eigen::Vector3d& x) const { return (x.array() >= lo.array()).all() && (x.array() <= hi.array()).all(); }
+  bool contains(const Eigen::Vector3d& x) const {
+    return (x.array() >= lo.array()).all() && (x.array() <= hi.array()).all();
+  }
 };
 
 /// Throws InvalidInput (naming `what`) unless every axis has 2..256 nodes and lo < hi.

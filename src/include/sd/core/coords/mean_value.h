@@ -17,7 +17,6 @@ namespace sd {
 
 using WeightMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
-
 /// Mean value coordinates of a fixed cage, with their exact gradients when asked.
 ///
 /// Per face, m = ½ Σ_edges θ_e N_e is the integral of the unit normal over the face's spherical
@@ -55,7 +54,7 @@ class MvcEvaluator {
   int run(const Eigen::Vector3d& x, double* w, double* grad, std::vector<T>& work, bool winding, double& omega) const;
   Mesh cage_;
   double scale_ = 0;
-  Eigen::MatrixX2i edges_;                          // canonical (a < b)
+  Eigen::MatrixX2i edges_;                           // canonical (a < b)
   Eigen::Matrix<int, Eigen::Dynamic, 3> face_edge_;  // edge opposite corner k
   Eigen::Matrix<signed char, Eigen::Dynamic, 3> face_sign_;
 };

@@ -57,7 +57,8 @@ class NestedCageMap {
   /// the inner cage's vertex count, and that the outer cage strictly contains the inner cage and,
   /// in continuous mode, the edited one; InvalidInput naming options.name and the problem
   /// ("edits[0].outer: outer cage does not strictly contain the inner cage (12 inner vertices outside)").
-  NestedCageMap(const Mesh& inner, const Eigen::MatrixX3d& inner_target, const Mesh& outer, const NestedCageOptions& options = {});
+  NestedCageMap(const Mesh& inner, const Eigen::MatrixX3d& inner_target, const Mesh& outer,
+                const NestedCageOptions& options = {});
   ~NestedCageMap();
   NestedCageMap(NestedCageMap&&) noexcept;
   NestedCageMap& operator=(NestedCageMap&&) noexcept;
@@ -77,11 +78,11 @@ class NestedCageMap {
   Eigen::Vector3d forward(const Eigen::Vector3d& x, Eigen::Matrix3d* J = nullptr) const;
 
   struct Inverse {
-    Eigen::Vector3d x = Eigen::Vector3d::Zero();  ///< g(y) (y itself where nothing moves, or when vacated)
-    Region region = Region::Outside;              ///< the piece of f that maps x to y
-    int iterations = 0;                           ///< Newton iterations
-    bool converged = true;                        ///< |f(x) − y| ≤ tolerance × scale()
-    bool vacated = false;                         ///< discrete mode: y was left empty by the edit
+    Eigen::Vector3d x = Eigen::Vector3d::Zero();      ///< g(y) (y itself where nothing moves, or when vacated)
+    Region region = Region::Outside;                  ///< the piece of f that maps x to y
+    int iterations = 0;                               ///< Newton iterations
+    bool converged = true;                            ///< |f(x) − y| ≤ tolerance × scale()
+    bool vacated = false;                             ///< discrete mode: y was left empty by the edit
     Eigen::Matrix3d J = Eigen::Matrix3d::Identity();  ///< f's Jacobian at x (Newton's last one; I where nothing moves)
   };
   /// g(y) = f⁻¹(y).
@@ -108,8 +109,8 @@ class NestedCageMap {
 };
 
 struct InverseGridOptions {
-  int resolution = 96;       ///< cells along each axis of the outer cage's bounding box
-  double tolerance = 1e-4;   ///< trilinear lookups only where their estimated error is below this × scale()
+  int resolution = 96;      ///< cells along each axis of the outer cage's bounding box
+  double tolerance = 1e-4;  ///< trilinear lookups only where their estimated error is below this × scale()
   /// When set, only cells for which this returns true (given a cell's bounds) are precomputed;
   /// lookups elsewhere ask for the exact inverse. (The field warp passes the edited occupancy.)
   std::function<bool(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi)> needed;
@@ -153,17 +154,18 @@ class NestedInverseGrid {
 
   struct Stats {
     int resolution = 0;
-    std::size_t nodes_solved = 0;       ///< nodes where Newton ran
-    std::size_t nodes_unconverged = 0;  ///< of those, not converged (their cells are left exact)
-    std::size_t evaluations = 0;        ///< evaluations of f (with its Jacobian) while solving them
-    std::size_t cells = 0;              ///< cells in the grid
-    std::size_t cells_needed = 0;       ///< cells the `needed` mask kept
-    std::size_t cells_interpolated = 0; ///< cells lookup() interpolates
-    std::size_t cells_polished = 0;     ///< cells it interpolates and then polishes
-    std::size_t cells_surface = 0;      ///< cells a cage surface crosses (region tests and Newton per lookup; the rest answer Exact)
-    double max_error_estimate = 0;      ///< largest accepted estimate, × scale()
-    double det_min = 1, det_max = 1;    ///< det of f's Jacobian over the solved nodes
-    double seconds = 0;                 ///< build time
+    std::size_t nodes_solved = 0;        ///< nodes where Newton ran
+    std::size_t nodes_unconverged = 0;   ///< of those, not converged (their cells are left exact)
+    std::size_t evaluations = 0;         ///< evaluations of f (with its Jacobian) while solving them
+    std::size_t cells = 0;               ///< cells in the grid
+    std::size_t cells_needed = 0;        ///< cells the `needed` mask kept
+    std::size_t cells_interpolated = 0;  ///< cells lookup() interpolates
+    std::size_t cells_polished = 0;      ///< cells it interpolates and then polishes
+    std::size_t cells_surface =
+        0;  ///< cells a cage surface crosses (region tests and Newton per lookup; the rest answer Exact)
+    double max_error_estimate = 0;    ///< largest accepted estimate, × scale()
+    double det_min = 1, det_max = 1;  ///< det of f's Jacobian over the solved nodes
+    double seconds = 0;               ///< build time
   };
   const Stats& stats() const;
 

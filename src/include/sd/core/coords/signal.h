@@ -2,7 +2,6 @@
 /// \file Per-vertex signals carried through cages (transfer.h, cagetransfer): read from CSV, JSON
 /// or PLY, written, and coloured for a quick look.
 #include <Eigen/Core>
-
 #include <filesystem>
 #include <string>
 #include <vector>

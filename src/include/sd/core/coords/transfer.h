@@ -15,7 +15,6 @@
 #include <sd/core/mesh/mesh.h>
 
 #include <Eigen/Core>
-
 #include <vector>
 
 namespace sd {
@@ -30,8 +29,8 @@ Eigen::MatrixXd transfer_to_points(const Mesh& cage, const Eigen::MatrixXd& sign
 
 /// Labels 0..classes−1 per cage vertex carried as one-hot vectors, each point taking the label of
 /// largest weight (argmax; ties to the lower label).
-std::vector<int> transfer_labels(const Mesh& cage, const std::vector<int>& labels, int classes, const Eigen::MatrixX3d& points,
-                                 TransferCoords coords = TransferCoords::Mvc);
+std::vector<int> transfer_labels(const Mesh& cage, const std::vector<int>& labels, int classes,
+                                 const Eigen::MatrixX3d& points, TransferCoords coords = TransferCoords::Mvc);
 
 /// The cage signal (#V × d) whose transfer best matches `values` (N × d) at `points`, with the
 /// relative smoothness weight `smoothness` (see the file comment). Throws InvalidInput for

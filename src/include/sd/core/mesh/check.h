@@ -12,13 +12,13 @@ namespace sd {
 struct MeshReport {
   std::size_t vertices = 0, faces = 0;
   std::size_t unreferenced_vertices = 0;
-  std::size_t degenerate_faces = 0;        ///< repeated index or zero area
-  std::size_t boundary_edges = 0;          ///< edges with one face
-  std::size_t nonmanifold_edges = 0;       ///< edges with more than two faces
-  std::size_t nonmanifold_vertices = 0;    ///< vertices whose faces form more than one fan
-  std::size_t misoriented_edges = 0;       ///< two-face edges traversed the same way by both faces
-  std::size_t components = 0;              ///< connected components (through shared vertices)
-  double signed_volume = 0;                ///< Σ over faces of det(a, b, c)/6
+  std::size_t degenerate_faces = 0;      ///< repeated index or zero area
+  std::size_t boundary_edges = 0;        ///< edges with one face
+  std::size_t nonmanifold_edges = 0;     ///< edges with more than two faces
+  std::size_t nonmanifold_vertices = 0;  ///< vertices whose faces form more than one fan
+  std::size_t misoriented_edges = 0;     ///< two-face edges traversed the same way by both faces
+  std::size_t components = 0;            ///< connected components (through shared vertices)
+  double signed_volume = 0;              ///< Σ over faces of det(a, b, c)/6
 
   bool closed() const { return boundary_edges == 0 && nonmanifold_edges == 0; }
   bool manifold() const { return nonmanifold_edges == 0 && nonmanifold_vertices == 0; }

@@ -41,15 +41,15 @@ struct Cage2dOptions {
 /// What the 2D builder did: collapses, refusals, CSIR figures, why it stopped.
 struct Cage2dStats {
   std::size_t input_vertices = 0, coarse_vertices = 0, output_vertices = 0, collapses = 0;
-  std::size_t rejected_model = 0;   ///< collapses refused because a new edge would cross the model
-  std::size_t rejected_self = 0;    ///< refused because a new edge would cross the cage (csir = false)
-  std::size_t rejected_fold = 0;    ///< refused: degenerate or folded new edges
-  std::size_t singular_edges = 0;   ///< QPs without solution (infinite error)
-  std::size_t stuck_edges = 0;      ///< edge pushes of the push-out
-  std::size_t coarse_crossings = 0; ///< self-crossings of the coarse cage
+  std::size_t rejected_model = 0;    ///< collapses refused because a new edge would cross the model
+  std::size_t rejected_self = 0;     ///< refused because a new edge would cross the cage (csir = false)
+  std::size_t rejected_fold = 0;     ///< refused: degenerate or folded new edges
+  std::size_t singular_edges = 0;    ///< QPs without solution (infinite error)
+  std::size_t stuck_edges = 0;       ///< edge pushes of the push-out
+  std::size_t coarse_crossings = 0;  ///< self-crossings of the coarse cage
   std::size_t csir_lenses = 0, csir_kinks = 0;
-  long csir_added_vertices = 0;     ///< vertices CSIR added (split p_u/p_d, broken lines) minus removed
-  bool fell_back = false;           ///< CSIR could not finish; rebuilt with self-overlaps refused
+  long csir_added_vertices = 0;  ///< vertices CSIR added (split p_u/p_d, broken lines) minus removed
+  bool fell_back = false;        ///< CSIR could not finish; rebuilt with self-overlaps refused
   std::string fallback_reason;
   std::string stop_reason;
   double seconds = 0;
@@ -66,12 +66,12 @@ PolygonCage simplify_polygon_envelope(const Polygon2& model, const Cage2dOptions
 
 /// What CSIR did to a coarse cage.
 struct CsirRepair {
-  Polygon2 cage;                    ///< the repaired cage (when ok)
-  bool ok = false;                  ///< every self-crossing removed
-  std::string why;                  ///< what stopped it otherwise
-  std::size_t coarse_crossings = 0; ///< self-crossings of the cage it was given
+  Polygon2 cage;                     ///< the repaired cage (when ok)
+  bool ok = false;                   ///< every self-crossing removed
+  std::string why;                   ///< what stopped it otherwise
+  std::size_t coarse_crossings = 0;  ///< self-crossings of the cage it was given
   std::size_t lenses = 0, loops = 0;
-  long added_vertices = 0;          ///< vertices added minus removed (when ok)
+  long added_vertices = 0;  ///< vertices added minus removed (when ok)
 };
 
 /// CSIR ([seed-cage] §3.2) on `cage` around `model`.
@@ -82,11 +82,11 @@ PolygonCage build_polygon_cage(const Polygon2& model, const Cage2dOptions& optio
 
 /// The guarantees of a polygon cage, each decided with exact predicates.
 struct PolygonCageCheck {
-  bool simple = false;            ///< no two edges meet except consecutive ones at their vertex
-  bool ccw = false;               ///< positive area
-  bool touches_model = true;      ///< some cage edge meets some model edge (touching counts)
+  bool simple = false;        ///< no two edges meet except consecutive ones at their vertex
+  bool ccw = false;           ///< positive area
+  bool touches_model = true;  ///< some cage edge meets some model edge (touching counts)
   std::size_t model_vertices_outside = 0;
-  std::size_t self_crossings = 0; ///< pairs of non-adjacent cage edges that meet
+  std::size_t self_crossings = 0;  ///< pairs of non-adjacent cage edges that meet
   bool ok() const { return simple && ccw && !touches_model && model_vertices_outside == 0; }
   std::string verdict() const;
 };

@@ -4,7 +4,6 @@
 /// plain text list of `x y` lines; outlines of binary mask images by marching squares; written as
 /// OBJ (`v x y 0`, one closed `l`) or `x y` text; drawn as SVG overlays.
 #include <Eigen/Core>
-
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -38,8 +37,8 @@ void write_polygon(const std::filesystem::path& path, const Polygon2& p);
 /// What polygon_from_mask found in the image.
 struct MaskOutlineStats {
   int width = 0, height = 0;
-  std::size_t loops = 0;     ///< closed outlines found (outer boundaries and holes)
-  bool inverted = false;     ///< true when the foreground was taken as the dark pixels
+  std::size_t loops = 0;  ///< closed outlines found (outer boundaries and holes)
+  bool inverted = false;  ///< true when the foreground was taken as the dark pixels
 };
 
 /// Outer outline of the largest foreground region of a mask image, by marching squares on the

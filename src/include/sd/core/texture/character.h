@@ -25,16 +25,16 @@ enum class CharacterPart : std::uint8_t { Head, Skull, Eye, Teeth, Tongue, Acces
 const char* character_part_name(CharacterPart p);
 
 struct NczCharacterOptions {
-  int cage_rings = 24;    ///< the cage's latitude bands (twice as many longitude steps)
-  int head_rings = 40;    ///< the target head's latitude bands
-  int part_steps = 8;     ///< grid steps across each internal part and the accessory
+  int cage_rings = 24;  ///< the cage's latitude bands (twice as many longitude steps)
+  int head_rings = 40;  ///< the target head's latitude bands
+  int part_steps = 8;   ///< grid steps across each internal part and the accessory
 };
 
 struct NczCharacter {
   TexturedMesh cage;
   Mesh target;
-  std::vector<CharacterPart> vertex_part;  ///< per target vertex
-  std::vector<int> face_part;              ///< per target face: the part as a segment label
+  std::vector<CharacterPart> vertex_part;       ///< per target vertex
+  std::vector<int> face_part;                   ///< per target face: the part as a segment label
   Eigen::Vector3d mouth, back_hole, accessory;  ///< unit directions of the mouth, the cage's back hole, the accessory
   double mouth_cage_degrees = 18, mouth_head_degrees = 20, back_hole_degrees = 12;
   double accessory_degrees = 10;  ///< half-width of the accessory's square patch

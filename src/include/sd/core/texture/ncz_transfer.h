@@ -38,11 +38,11 @@
 namespace sd {
 
 struct NczOptions {
-  double threshold = 0.5;              ///< τ: segments with A_cage / A_self below it are culled
-  std::vector<int> face_segments;      ///< a segment label per target face; empty: connected components
+  double threshold = 0.5;                 ///< τ: segments with A_cage / A_self below it are culled
+  std::vector<int> face_segments;         ///< a segment label per target face; empty: connected components
   std::vector<char> excluded_cage_faces;  ///< per cage face (or empty): hits on these count as NCZ
-  double on_cage = 1e-6;               ///< relative to the target's bounding-box diagonal
-  bool cull_segments = true;           ///< false: stop after the per-vertex tests
+  double on_cage = 1e-6;                  ///< relative to the target's bounding-box diagonal
+  bool cull_segments = true;              ///< false: stop after the per-vertex tests
 };
 
 /// Why a vertex ended where it did.
@@ -57,11 +57,11 @@ enum class NczReason : std::uint8_t {
 const char* ncz_reason_name(NczReason r);
 
 struct NczSegment {
-  int label = 0;             ///< the face label, or the component index
+  int label = 0;  ///< the face label, or the component index
   std::size_t faces = 0;
-  double area_self = 0;      ///< A_self
-  double area_cage = 0;      ///< A_cage
-  double ratio = 0;          ///< A_cage / A_self (0 when A_self = 0)
+  double area_self = 0;  ///< A_self
+  double area_cage = 0;  ///< A_cage
+  double ratio = 0;      ///< A_cage / A_self (0 when A_self = 0)
   bool culled = false;
 };
 
@@ -74,9 +74,9 @@ struct NczTimings {
 };
 
 struct NczResult {
-  std::vector<NczReason> reason;     ///< per target vertex
-  Eigen::MatrixX2d uv;               ///< per target vertex; meaningful where reason is Valid
-  std::vector<int> cage_face;        ///< the cage face the ray hit (−1 for none)
+  std::vector<NczReason> reason;  ///< per target vertex
+  Eigen::MatrixX2d uv;            ///< per target vertex; meaningful where reason is Valid
+  std::vector<int> cage_face;     ///< the cage face the ray hit (−1 for none)
   std::vector<NczSegment> segments;
   NczTimings seconds;
   bool valid(Eigen::Index v) const { return reason[static_cast<std::size_t>(v)] == NczReason::Valid; }
@@ -131,6 +131,7 @@ Eigen::MatrixX2d transfer_texture_naive(const TexturedMesh& cage, const Mesh& ta
 /// whole numbers next to its first one (the same texels on a repeating texture); a face whose
 /// corners land on different islands of an atlas is interpolated across the atlas (a limit of
 /// per-vertex UVs).
-TexturedMesh textured_target(const Mesh& target, const Eigen::MatrixX2d& uv, const std::vector<char>& valid, const TexturedMesh* own);
+TexturedMesh textured_target(const Mesh& target, const Eigen::MatrixX2d& uv, const std::vector<char>& valid,
+                             const TexturedMesh* own);
 
 }  // namespace sd
