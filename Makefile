@@ -3,7 +3,7 @@ BUILD ?= build
 JOBS ?= $(shell nproc 2>/dev/null || echo 2)
 CMAKE_FLAGS ?=
 
-.PHONY: all deps configure build test test-all test-asan fuzz demo bench clean
+.PHONY: all deps configure build test test-all test-asan fuzz demo bench clean format format-check
 
 all: build
 
@@ -90,6 +90,16 @@ bench: deps
 	@# A radiance field: the nerfedit examples' head tilt and tail lift as hidden truths, their inner cages fitted.
 	@$(BUILD)-native/bin/fitbench --field $(BUILD)-native/nerf/creature.ngp --edit scenes/edits/creature_head_tilt.json --name head-tilt
 	@$(BUILD)-native/bin/fitbench --field $(BUILD)-native/nerf/creature.ngp --edit scenes/edits/creature_tail_lift.json --name tail-lift
+
+# Every C++ file formatted by the committed .clang-format with clang-format 14 (Debian 12's).
+CXX_SOURCES = $(shell git ls-files '*.cpp' '*.h' '*.inc')
+format:
+	@bash scripts/install-deps.sh --with-clang-format
+	@clang-format-14 -i $(CXX_SOURCES)
+
+format-check:
+	@bash scripts/install-deps.sh --with-clang-format
+	@clang-format-14 --dry-run --Werror $(CXX_SOURCES) && echo "format-check: $(words $(CXX_SOURCES)) files formatted"
 
 clean:
 	rm -rf $(BUILD) $(BUILD)-native $(BUILD)-asan $(BUILD)-fuzz

@@ -9,6 +9,8 @@
 #                      playwright-core for its browser test
 #   --with-blender     also Debian's blender (3.4), for the Blender round-trip test (test_blender)
 #   --with-chromium    also Debian's chromium, for the --html page's browser test (test_tools [html])
+#   --with-clang-format  also clang-format 14, which the committed .clang-format is checked with
+#                      (`make format`, `make format-check`, .ci/run)
 set -euo pipefail
 
 PACKAGES=(
@@ -34,6 +36,7 @@ for arg in "$@"; do
     --with-node-tools) NODE_TOOLS=1 ;;
     --with-blender) PACKAGES+=(blender) ;;
     --with-chromium) PACKAGES+=(chromium) ;;
+    --with-clang-format) PACKAGES+=(clang-format-14) ;;
     *) echo "install-deps: unknown option $arg (see the comment at the top)" >&2; exit 2 ;;
   esac
 done
