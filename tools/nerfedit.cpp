@@ -25,6 +25,74 @@ using Clock = std::chrono::steady_clock;
 
 namespace {
 double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+// Each edit's figures for the report (samples pulled, moved, vacated, from the grid or exact,
+// Newton iterations, det J, the grid's cells), said on stderr too, with a warning where the
+// inverse failed or folded.
+nlohmann::json edit_figures(const EditFile& spec, const FieldWarp& warp, bool quiet) {
+  nlohmann::json edits = nlohmann::json::array();
+  for (std::size_t k = 0; k < spec.edits.size(); ++k) {
+    const EditEntry& e = spec.edits[k];
+    const WarpStats s = warp.stats(k);
+    const double exact = static_cast<double>(s.exact);
+    nlohmann::json w = {{"samples_in_reach", s.pulled},
+                        {"samples_moved", s.moved},
+                        {"samples_vacated", s.vacated},
+                        {"samples_from_grid", s.from_grid},
+                        {"samples_polished", s.polished},
+                        {"samples_solved_near_cages", s.solved},
+                        {"samples_exact", s.exact},
+                        {"newton_iterations_mean", exact > 0 ? double(s.iterations) / exact : 0.0},
+                        {"newton_iterations_max", s.max_iterations},
+                        {"non_converged", s.non_converged},
+                        {"folded", s.folded}};
+    double det_min = s.det_min, det_max = s.det_max;
+    if (const NestedInverseGrid* g = warp.grid(k)) {
+      const NestedInverseGrid::Stats& gs = g->stats();
+      det_min = std::min(det_min, gs.det_min), det_max = std::max(det_max, gs.det_max);
+      w["grid"] = {{"resolution", gs.resolution},
+                   {"cells", gs.cells},
+                   {"cells_needed", gs.cells_needed},
+                   {"cells_interpolated", gs.cells_interpolated},
+                   {"cells_polished", gs.cells_polished},
+                   {"cells_surface", gs.cells_surface},
+                   {"nodes_solved", gs.nodes_solved},
+                   {"nodes_unconverged", gs.nodes_unconverged},
+                   {"max_error_estimate", gs.max_error_estimate},
+                   {"seconds", gs.seconds}};
+    }
+    w["det_j"] = {det_min, det_max};
+    if (!quiet)
+      std::fprintf(stderr,
+                   "nerfedit: %s: %llu samples in reach, %llu moved, %llu vacated; %llu from the grid (%llu "
+                   "polished, %llu solved next to the cages), %llu exact (%.2f Newton iterations each, max %llu, "
+                   "%llu not converged); det J %.3g..%.3g\n",
+                   e.where.c_str(), static_cast<unsigned long long>(s.pulled), static_cast<unsigned long long>(s.moved),
+                   static_cast<unsigned long long>(s.vacated), static_cast<unsigned long long>(s.from_grid),
+                   static_cast<unsigned long long>(s.polished), static_cast<unsigned long long>(s.solved),
+                   static_cast<unsigned long long>(s.exact), exact > 0 ? double(s.iterations) / exact : 0.0,
+                   static_cast<unsigned long long>(s.max_iterations), static_cast<unsigned long long>(s.non_converged),
+                   det_min, det_max);
+    if (s.non_converged + s.folded > 0 && !quiet)
+      std::fprintf(
+          stderr,
+          "nerfedit: warning: %s: %llu samples found no inverse and %llu one where det J <= 0 (%.2g %% of those in "
+          "reach): the edit squeezes or folds the space between its cages there (where it turns or moves the part "
+          "against a nearby outer cage); a larger outer cage, a smaller edit or discrete mode avoids it\n",
+          e.where.c_str(), static_cast<unsigned long long>(s.non_converged), static_cast<unsigned long long>(s.folded),
+          100.0 * double(s.non_converged + s.folded) / double(std::max<std::uint64_t>(1, s.pulled)));
+    edits.push_back({{"where", e.where},
+                     {"name", e.name},
+                     {"mode", e.options.mode == NestedMode::Continuous ? "continuous" : "discrete"},
+                     {"coords", e.options.coords == Coords::Mvc ? "mvc" : "green"},
+                     {"inner", e.inner_rule},
+                     {"outer", e.outer_rule},
+                     {"inner_vertices", e.inner.V.rows()},
+                     {"outer_vertices", e.outer.V.rows()},
+                     {"warp", w}});
+  }
+  return edits;
+}
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -170,68 +238,7 @@ int main(int argc, char** argv) {
             return r.rgb;
           },
           cams, out, quiet);
-    nlohmann::json edits = nlohmann::json::array();
-    for (std::size_t k = 0; k < spec.edits.size(); ++k) {
-      const EditEntry& e = spec.edits[k];
-      const WarpStats s = warp.stats(k);
-      const double exact = static_cast<double>(s.exact);
-      nlohmann::json w = {{"samples_in_reach", s.pulled},
-                          {"samples_moved", s.moved},
-                          {"samples_vacated", s.vacated},
-                          {"samples_from_grid", s.from_grid},
-                          {"samples_polished", s.polished},
-                          {"samples_solved_near_cages", s.solved},
-                          {"samples_exact", s.exact},
-                          {"newton_iterations_mean", exact > 0 ? double(s.iterations) / exact : 0.0},
-                          {"newton_iterations_max", s.max_iterations},
-                          {"non_converged", s.non_converged},
-                          {"folded", s.folded}};
-      double det_min = s.det_min, det_max = s.det_max;
-      if (const NestedInverseGrid* g = warp.grid(k)) {
-        const NestedInverseGrid::Stats& gs = g->stats();
-        det_min = std::min(det_min, gs.det_min), det_max = std::max(det_max, gs.det_max);
-        w["grid"] = {{"resolution", gs.resolution},
-                     {"cells", gs.cells},
-                     {"cells_needed", gs.cells_needed},
-                     {"cells_interpolated", gs.cells_interpolated},
-                     {"cells_polished", gs.cells_polished},
-                     {"cells_surface", gs.cells_surface},
-                     {"nodes_solved", gs.nodes_solved},
-                     {"nodes_unconverged", gs.nodes_unconverged},
-                     {"max_error_estimate", gs.max_error_estimate},
-                     {"seconds", gs.seconds}};
-      }
-      w["det_j"] = {det_min, det_max};
-      if (!quiet)
-        std::fprintf(stderr,
-                     "nerfedit: %s: %llu samples in reach, %llu moved, %llu vacated; %llu from the grid (%llu "
-                     "polished, %llu solved next to the cages), %llu exact (%.2f Newton iterations each, max %llu, "
-                     "%llu not converged); det J %.3g..%.3g\n",
-                     e.where.c_str(), static_cast<unsigned long long>(s.pulled),
-                     static_cast<unsigned long long>(s.moved), static_cast<unsigned long long>(s.vacated),
-                     static_cast<unsigned long long>(s.from_grid), static_cast<unsigned long long>(s.polished),
-                     static_cast<unsigned long long>(s.solved), static_cast<unsigned long long>(s.exact),
-                     exact > 0 ? double(s.iterations) / exact : 0.0, static_cast<unsigned long long>(s.max_iterations),
-                     static_cast<unsigned long long>(s.non_converged), det_min, det_max);
-      if (s.non_converged + s.folded > 0 && !quiet)
-        std::fprintf(
-            stderr,
-            "nerfedit: warning: %s: %llu samples found no inverse and %llu one where det J <= 0 (%.2g %% of those in "
-            "reach): the edit squeezes or folds the space between its cages there (where it turns or moves the part "
-            "against a nearby outer cage); a larger outer cage, a smaller edit or discrete mode avoids it\n",
-            e.where.c_str(), static_cast<unsigned long long>(s.non_converged),
-            static_cast<unsigned long long>(s.folded),
-            100.0 * double(s.non_converged + s.folded) / double(std::max<std::uint64_t>(1, s.pulled)));
-      edits.push_back({{"where", e.where},
-                       {"name", e.name},
-                       {"mode", e.options.mode == NestedMode::Continuous ? "continuous" : "discrete"},
-                       {"coords", e.options.coords == Coords::Mvc ? "mvc" : "green"},
-                       {"inner", e.inner_rule},
-                       {"outer", e.outer_rule},
-                       {"inner_vertices", e.inner.V.rows()},
-                       {"outer_vertices", e.outer.V.rows()},
-                       {"warp", w}});
-    }
+    const nlohmann::json edits = edit_figures(spec, warp, quiet);
     if (!quiet && stills)
       std::fprintf(stderr, "nerfedit: %zu view(s) in %s; render %.2f s before, %.2f s after (warp %s%s)\n", cams.size(),
                    out.c_str(), before_s, after_s, warp_mode.c_str(),

@@ -354,6 +354,233 @@ int lattice_deform(const LatticeJob& job) {
   return 0;
 }
 
+// splatdeform with a cage: build one (--auto-cage) or deform through one (--cage, --target).
+struct CageJob {
+  std::string scene, cage_path, target_path, out_path, export_cage, outside, jacobian, coords;
+  std::string cameras_path, render_dir, background, bind_cache, report_path, html_path;
+  int auto_cage = 0, orbit = 0, threads = 0;
+  double axis_step = 0.5, memory_gib = 4.0;
+  tools::ViewOptions view;
+  tools::AntialiasFlags aa;
+  SplatProxyOptions spo;
+  bool cage_overlay = false, quiet = false;
+
+  int build_cage() const;
+  int deform() const;
+};
+
+// splatdeform --auto-cage N --export-cage FILE: the scene's cage, built to be edited.
+int CageJob::build_cage() const {
+  const auto t_all = std::chrono::steady_clock::now();
+  nlohmann::json report = {{"scene", scene}};
+  if (export_cage.empty()) throw InvalidInput("--auto-cage needs --export-cage FILE to write the cage to");
+  tools::PathPlan paths;
+  paths.read("scene", scene);
+  paths.write("--export-cage", export_cage);
+  paths.write("--report", report_path);
+  paths.check();
+  const Gaussians g = read_gaussians(scene);
+  SplatCageOptions co;
+  co.cage.simplify.target_vertices = auto_cage;
+  co.cage.name = scene;
+  co.proxy = spo;
+  std::unique_ptr<tools::Progress> bar;
+  co.cage.simplify.progress = [&](std::size_t done, std::size_t total) {
+    if (!bar) bar = std::make_unique<tools::Progress>("cage", total, quiet, "edges");
+    bar->update(done);
+  };
+  const SplatCage c = build_splat_cage(g, co);
+  if (bar) bar->finish();
+  write_mesh(export_cage, c.cage);
+  if (!quiet && c.gaussians_outside > 0)
+    std::fprintf(stderr,
+                 "splatdeform: %zu Gaussians (%.2f %% of the opacity mass) left outside the cage: floaters, fringe "
+                 "and faint ones (--outside keep leaves them as they are when deforming)\n",
+                 c.gaussians_outside, 100 * c.opacity_outside);
+  if (!quiet)
+    std::fprintf(stderr,
+                 "splatdeform: %lld-vertex cage (%lld faces) for %lld Gaussians in %.1f s -> %s\n"
+                 "  edit it (Blender: import, move vertices only, export OBJ with 'Keep Vertex Order' /"
+                 " triangulated), then:\n  splatdeform %s --cage %s --target edit.obj -o deformed.ply --render-dir "
+                 "renders\n",
+                 static_cast<long long>(c.cage.V.rows()), static_cast<long long>(c.cage.F.rows()),
+                 static_cast<long long>(g.size()), c.seconds, export_cage.c_str(), scene.c_str(), export_cage.c_str());
+  report["auto_cage"] = {{"file", export_cage},
+                         {"vertices", c.cage.V.rows()},
+                         {"faces", c.cage.F.rows()},
+                         {"stop_reason", c.simplify.stop_reason},
+                         {"proxy_selected_gaussians", c.splat_proxy.selected},
+                         {"proxy_small_components_removed", c.splat_proxy.components_small},
+                         {"centres_outside", c.points_outside},
+                         {"gaussians_outside", c.gaussians_outside},
+                         {"opacity_outside", c.opacity_outside},
+                         {"proxy_fringe_left_out", c.splat_proxy.fringe},
+                         {"proxy_sparse_left_out", c.splat_proxy.sparse},
+                         {"proxy_vertices", c.splat_proxy.surface_vertices},
+                         {"proxy_surface_coarsening", c.splat_proxy.coarsen},
+                         {"proxy_vertex_budget", c.splat_proxy.vertex_budget},
+                         {"tighten_moves", c.tighten_moves},
+                         {"seconds", c.seconds}};
+  report["seconds"] = since(t_all);
+  if (!report_path.empty()) tools::write_report(report_path, report);
+  return 0;
+}
+
+// splatdeform scene --cage C --target T -o OUT: the main job, with before/after renders.
+int CageJob::deform() const {
+  const auto t_all = std::chrono::steady_clock::now();
+  nlohmann::json report = {{"scene", scene}};
+  if (cage_path.empty() || target_path.empty() || out_path.empty())
+    throw InvalidInput("give --cage FILE --target FILE -o OUT (or --auto-cage N --export-cage FILE)");
+  if (scene_format_name(out_path).empty())
+    throw InvalidInput("-o " + out_path + ": expected a .ply, .compressed.ply, .spz or .splat file");
+  const bool render = !render_dir.empty() || orbit > 0 || !cameras_path.empty();
+  if (render && render_dir.empty()) throw InvalidInput("--cameras/--orbit need --render-dir DIR for the images");
+  const std::array<float, 3> bg = tools::parse_rgb(background);
+  // Every input checked and every output path known before anything is written: the cameras
+  // are read now (an orbit's are made after the deformation, but their names are known).
+  std::vector<Camera> file_cams;
+  if (!cameras_path.empty()) file_cams = read_camera_file(cameras_path);
+  tools::check_image_memory(file_cams, cameras_path, 128);  // before and after, and the sheet
+  {
+    tools::PathPlan paths;
+    paths.read("scene", scene);
+    paths.read("--cage", cage_path);
+    paths.read("--target", target_path);
+    paths.read("--cameras", cameras_path);
+    const bool cache_exists = !bind_cache.empty() && fs::exists(bind_cache);
+    if (cache_exists) paths.read("--bind-cache", bind_cache);
+    paths.write("-o", out_path);
+    paths.write("--report", report_path);
+    paths.write("--html", html_path);
+    if (!cache_exists) paths.write("--bind-cache", bind_cache);
+    if (render) {
+      paths.write_views(render_dir,
+                        !cameras_path.empty() ? tools::unique_frame_names(file_cams)
+                                              : tools::orbit_frame_names(orbit > 0 ? orbit : 4),
+                        true);
+      if (cameras_path.empty()) paths.write("the orbit's cameras.json", fs::path(render_dir) / "cameras.json");
+    }
+    paths.check();
+  }
+
+  const auto t_load = std::chrono::steady_clock::now();
+  Gaussians g = tools::doing("reading " + scene, [&] { return read_gaussians(scene); });
+  const Mesh cage = tools::doing("reading " + cage_path, [&] { return read_mesh(cage_path); }),
+             target = tools::doing("reading " + target_path, [&] { return read_mesh(target_path); });
+  const double load_s = since(t_load);
+  // The rest cage must be a simple surface (refused by the coordinates otherwise); an edit may
+  // push parts of the target through each other: allowed, and said.
+  const std::optional<std::pair<int, int>> target_crossing = first_self_intersection(target);
+  if (target_crossing && !quiet)
+    std::fprintf(stderr,
+                 "splatdeform: note: %s intersects itself (faces %d and %d): the parts that pass through each other "
+                 "deform as told\n",
+                 target_path.c_str(), target_crossing->first, target_crossing->second);
+  report["target_self_intersection"] =
+      target_crossing ? nlohmann::json{target_crossing->first, target_crossing->second} : nlohmann::json(nullptr);
+  std::optional<Gaussians> before;
+  if (render) before = g;
+
+  DeformOptions o;
+  o.outside = outside == "keep" ? Outside::Keep : outside == "deform" ? Outside::Deform : Outside::Drop;
+  o.jacobian = jacobian == "exact" ? JacobianMode::Exact : JacobianMode::Sampled;
+  o.coords = coords == "green" ? Coords::Green : Coords::Mvc;
+  o.axis_step = axis_step;
+  o.memory_limit = static_cast<std::size_t>(memory_gib * double(1u << 30));
+  o.bind_cache = bind_cache;
+  o.cage_name = cage_path;
+  o.target_name = target_path;
+  const char* label = o.jacobian == JacobianMode::Sampled             ? "deform"
+                      : !bind_cache.empty() && fs::exists(bind_cache) ? "read binding"
+                                                                      : "bind";
+  tools::Progress bar(label, static_cast<std::size_t>(g.size()), quiet, "Gaussians");
+  o.progress = [&](std::size_t done, std::size_t) { bar.update(done); };
+  const DeformStats st = tools::doing("deforming " + std::to_string(g.size()) + " Gaussians through " + cage_path,
+                                      [&] { return deform_gaussians(g, cage, target, o); });
+  bar.finish();
+
+  const auto t_write = std::chrono::steady_clock::now();
+  const WriteSummary written = tools::write_scene(out_path, g, "splatdeform", quiet);
+  const double write_s = since(t_write);
+  if (!quiet)
+    std::fprintf(stderr,
+                 "splatdeform: %zu Gaussians (%zu inside the cage, %zu moved, %zu dropped, %zu inverted), det J in "
+                 "[%.3g, %.3g], max move %.4g; %.1f s (binding %.1f s%s) -> %s\n",
+                 st.gaussians, st.inside, st.moved, st.dropped, st.inverted, st.det_min, st.det_max,
+                 st.displacement_max, st.seconds, st.bind_seconds,
+                 st.cache_read      ? ", from cache"
+                 : st.cache_written ? ", cached"
+                                    : "",
+                 out_path.c_str());
+
+  nlohmann::json frames = nlohmann::json::array();
+  std::optional<Camera> first_camera;
+  double render_s = 0;
+  if (render) {
+    const auto t_render = std::chrono::steady_clock::now();
+    std::vector<Camera> cams;
+    if (!cameras_path.empty()) {
+      cams = file_cams;
+    } else {
+      // One orbit framing both states, so before and after are directly comparable.
+      Gaussians::RowsX3f both(before->size() + g.size(), 3);
+      both << before->means, g.means;
+      cams = orbit_cameras(both, tools::orbit_options(view, orbit > 0 ? orbit : 4));
+    }
+    RasterOptions ro;
+    ro.background = bg;
+    ro.threads = threads;
+    const tools::AntialiasChoice mip = tools::choose_antialiasing(aa, std::nullopt, g);
+    ro.antialiased = mip.antialiased;
+    report["render"] = mip.json();
+    std::vector<std::pair<Mesh, Mesh>> overlay;
+    if (cage_overlay) overlay.emplace_back(cage, target);
+    frames = tools::render_before_after(*before, g, cams, render_dir, ro, quiet, overlay);
+    if (!cams.empty()) first_camera = cams.front();
+    const fs::path dir(render_dir);
+    if (orbit > 0 || cameras_path.empty()) write_cameras_json(dir / "cameras.json", cams);
+    render_s = since(t_render);
+    if (!quiet) std::fprintf(stderr, "splatdeform: %zu before/after sheets in %s\n", cams.size(), render_dir.c_str());
+  }
+
+  report["cage"] = cage_path;
+  report["target"] = target_path;
+  report["output"] = out_path;
+  report["written"] = written;
+  report["cage_vertices"] = cage.V.rows();
+  report["cage_faces"] = cage.F.rows();
+  report["coords"] = coords;
+  report["jacobian"] = jacobian;
+  report["outside"] = outside;
+  report.update(nlohmann::json(st));
+  report["sh_degree"] = g.sh_degree;
+  report["binding"] = {{"bytes", st.binding_bytes},
+                       {"chunks", st.chunks},
+                       {"cache", bind_cache.empty() ? nlohmann::json(nullptr) : nlohmann::json(bind_cache)},
+                       {"cache_read", st.cache_read},
+                       {"cache_written", st.cache_written},
+                       {"seconds", st.bind_seconds}};
+  report["seconds"] = {
+      {"load", load_s}, {"deform", st.seconds}, {"write", write_s}, {"render", render_s}, {"total", since(t_all)}};
+  if (render) report["frames"] = frames;
+  if (!report_path.empty()) tools::write_report(report_path, report);
+  if (!html_path.empty()) {
+    tools::HtmlPage page;
+    page.title =
+        "splatdeform " + fs::path(scene).filename().string() + " through " + fs::path(target_path).filename().string();
+    page.figures = report;
+    page.figures.erase("frames");
+    page.views = frames;
+    page.before = &*before, page.after = &g;
+    page.cages_before = {cage};
+    page.cages_after = {target};
+    if (first_camera) page.camera = &*first_camera;
+    write_html(html_path, page, quiet);
+  }
+  return 0;
+}
+
 int main(int argc, char** argv) {
   CLI::App app{
       "Deform a 3DGS scene through a cage: centres by mean value (or Green) coordinates, covariances by the "
@@ -485,212 +712,9 @@ int main(int argc, char** argv) {
       return edit_splats(edit_path, scene, out_path, render_dir, report_path, frames, frame_range, threads, aa,
                          cage_overlay, html_path, quiet);
     if (scene.empty()) throw InvalidInput("give the scene (.ply, .spz, .sog, .splat), or --edit FILE");
-    const auto t_all = std::chrono::steady_clock::now();
-    nlohmann::json report = {{"scene", scene}};
-
-    if (auto_cage > 0) {
-      if (export_cage.empty()) throw InvalidInput("--auto-cage needs --export-cage FILE to write the cage to");
-      tools::PathPlan paths;
-      paths.read("scene", scene);
-      paths.write("--export-cage", export_cage);
-      paths.write("--report", report_path);
-      paths.check();
-      const Gaussians g = read_gaussians(scene);
-      SplatCageOptions co;
-      co.cage.simplify.target_vertices = auto_cage;
-      co.cage.name = scene;
-      co.proxy = spo;
-      std::unique_ptr<tools::Progress> bar;
-      co.cage.simplify.progress = [&](std::size_t done, std::size_t total) {
-        if (!bar) bar = std::make_unique<tools::Progress>("cage", total, quiet, "edges");
-        bar->update(done);
-      };
-      const SplatCage c = build_splat_cage(g, co);
-      if (bar) bar->finish();
-      write_mesh(export_cage, c.cage);
-      if (!quiet && c.gaussians_outside > 0)
-        std::fprintf(stderr,
-                     "splatdeform: %zu Gaussians (%.2f %% of the opacity mass) left outside the cage: floaters, fringe "
-                     "and faint ones (--outside keep leaves them as they are when deforming)\n",
-                     c.gaussians_outside, 100 * c.opacity_outside);
-      if (!quiet)
-        std::fprintf(stderr,
-                     "splatdeform: %lld-vertex cage (%lld faces) for %lld Gaussians in %.1f s -> %s\n"
-                     "  edit it (Blender: import, move vertices only, export OBJ with 'Keep Vertex Order' /"
-                     " triangulated), then:\n  splatdeform %s --cage %s --target edit.obj -o deformed.ply --render-dir "
-                     "renders\n",
-                     static_cast<long long>(c.cage.V.rows()), static_cast<long long>(c.cage.F.rows()),
-                     static_cast<long long>(g.size()), c.seconds, export_cage.c_str(), scene.c_str(),
-                     export_cage.c_str());
-      report["auto_cage"] = {{"file", export_cage},
-                             {"vertices", c.cage.V.rows()},
-                             {"faces", c.cage.F.rows()},
-                             {"stop_reason", c.simplify.stop_reason},
-                             {"proxy_selected_gaussians", c.splat_proxy.selected},
-                             {"proxy_small_components_removed", c.splat_proxy.components_small},
-                             {"centres_outside", c.points_outside},
-                             {"gaussians_outside", c.gaussians_outside},
-                             {"opacity_outside", c.opacity_outside},
-                             {"proxy_fringe_left_out", c.splat_proxy.fringe},
-                             {"proxy_sparse_left_out", c.splat_proxy.sparse},
-                             {"proxy_vertices", c.splat_proxy.surface_vertices},
-                             {"proxy_surface_coarsening", c.splat_proxy.coarsen},
-                             {"proxy_vertex_budget", c.splat_proxy.vertex_budget},
-                             {"tighten_moves", c.tighten_moves},
-                             {"seconds", c.seconds}};
-      report["seconds"] = since(t_all);
-      if (!report_path.empty()) tools::write_report(report_path, report);
-      return 0;
-    }
-
-    if (cage_path.empty() || target_path.empty() || out_path.empty())
-      throw InvalidInput("give --cage FILE --target FILE -o OUT (or --auto-cage N --export-cage FILE)");
-    if (scene_format_name(out_path).empty())
-      throw InvalidInput("-o " + out_path + ": expected a .ply, .compressed.ply, .spz or .splat file");
-    const bool render = !render_dir.empty() || orbit > 0 || !cameras_path.empty();
-    if (render && render_dir.empty()) throw InvalidInput("--cameras/--orbit need --render-dir DIR for the images");
-    const std::array<float, 3> bg = tools::parse_rgb(background);
-    // Every input checked and every output path known before anything is written: the cameras
-    // are read now (an orbit's are made after the deformation, but their names are known).
-    std::vector<Camera> file_cams;
-    if (!cameras_path.empty()) file_cams = read_camera_file(cameras_path);
-    tools::check_image_memory(file_cams, cameras_path, 128);  // before and after, and the sheet
-    {
-      tools::PathPlan paths;
-      paths.read("scene", scene);
-      paths.read("--cage", cage_path);
-      paths.read("--target", target_path);
-      paths.read("--cameras", cameras_path);
-      const bool cache_exists = !bind_cache.empty() && fs::exists(bind_cache);
-      if (cache_exists) paths.read("--bind-cache", bind_cache);
-      paths.write("-o", out_path);
-      paths.write("--report", report_path);
-      paths.write("--html", html_path);
-      if (!cache_exists) paths.write("--bind-cache", bind_cache);
-      if (render) {
-        paths.write_views(render_dir,
-                          !cameras_path.empty() ? tools::unique_frame_names(file_cams)
-                                                : tools::orbit_frame_names(orbit > 0 ? orbit : 4),
-                          true);
-        if (cameras_path.empty()) paths.write("the orbit's cameras.json", fs::path(render_dir) / "cameras.json");
-      }
-      paths.check();
-    }
-
-    const auto t_load = std::chrono::steady_clock::now();
-    Gaussians g = tools::doing("reading " + scene, [&] { return read_gaussians(scene); });
-    const Mesh cage = tools::doing("reading " + cage_path, [&] { return read_mesh(cage_path); }),
-               target = tools::doing("reading " + target_path, [&] { return read_mesh(target_path); });
-    const double load_s = since(t_load);
-    // The rest cage must be a simple surface (refused by the coordinates otherwise); an edit may
-    // push parts of the target through each other: allowed, and said.
-    const std::optional<std::pair<int, int>> target_crossing = first_self_intersection(target);
-    if (target_crossing && !quiet)
-      std::fprintf(stderr,
-                   "splatdeform: note: %s intersects itself (faces %d and %d): the parts that pass through each other "
-                   "deform as told\n",
-                   target_path.c_str(), target_crossing->first, target_crossing->second);
-    report["target_self_intersection"] =
-        target_crossing ? nlohmann::json{target_crossing->first, target_crossing->second} : nlohmann::json(nullptr);
-    std::optional<Gaussians> before;
-    if (render) before = g;
-
-    DeformOptions o;
-    o.outside = outside == "keep" ? Outside::Keep : outside == "deform" ? Outside::Deform : Outside::Drop;
-    o.jacobian = jacobian == "exact" ? JacobianMode::Exact : JacobianMode::Sampled;
-    o.coords = coords == "green" ? Coords::Green : Coords::Mvc;
-    o.axis_step = axis_step;
-    o.memory_limit = static_cast<std::size_t>(memory_gib * double(1u << 30));
-    o.bind_cache = bind_cache;
-    o.cage_name = cage_path;
-    o.target_name = target_path;
-    const char* label = o.jacobian == JacobianMode::Sampled             ? "deform"
-                        : !bind_cache.empty() && fs::exists(bind_cache) ? "read binding"
-                                                                        : "bind";
-    tools::Progress bar(label, static_cast<std::size_t>(g.size()), quiet, "Gaussians");
-    o.progress = [&](std::size_t done, std::size_t) { bar.update(done); };
-    const DeformStats st = tools::doing("deforming " + std::to_string(g.size()) + " Gaussians through " + cage_path,
-                                        [&] { return deform_gaussians(g, cage, target, o); });
-    bar.finish();
-
-    const auto t_write = std::chrono::steady_clock::now();
-    const WriteSummary written = tools::write_scene(out_path, g, "splatdeform", quiet);
-    const double write_s = since(t_write);
-    if (!quiet)
-      std::fprintf(stderr,
-                   "splatdeform: %zu Gaussians (%zu inside the cage, %zu moved, %zu dropped, %zu inverted), det J in "
-                   "[%.3g, %.3g], max move %.4g; %.1f s (binding %.1f s%s) -> %s\n",
-                   st.gaussians, st.inside, st.moved, st.dropped, st.inverted, st.det_min, st.det_max,
-                   st.displacement_max, st.seconds, st.bind_seconds,
-                   st.cache_read      ? ", from cache"
-                   : st.cache_written ? ", cached"
-                                      : "",
-                   out_path.c_str());
-
-    nlohmann::json frames = nlohmann::json::array();
-    std::optional<Camera> first_camera;
-    double render_s = 0;
-    if (render) {
-      const auto t_render = std::chrono::steady_clock::now();
-      std::vector<Camera> cams;
-      if (!cameras_path.empty()) {
-        cams = file_cams;
-      } else {
-        // One orbit framing both states, so before and after are directly comparable.
-        Gaussians::RowsX3f both(before->size() + g.size(), 3);
-        both << before->means, g.means;
-        cams = orbit_cameras(both, tools::orbit_options(view, orbit > 0 ? orbit : 4));
-      }
-      RasterOptions ro;
-      ro.background = bg;
-      ro.threads = threads;
-      const tools::AntialiasChoice mip = tools::choose_antialiasing(aa, std::nullopt, g);
-      ro.antialiased = mip.antialiased;
-      report["render"] = mip.json();
-      std::vector<std::pair<Mesh, Mesh>> overlay;
-      if (cage_overlay) overlay.emplace_back(cage, target);
-      frames = tools::render_before_after(*before, g, cams, render_dir, ro, quiet, overlay);
-      if (!cams.empty()) first_camera = cams.front();
-      const fs::path dir(render_dir);
-      if (orbit > 0 || cameras_path.empty()) write_cameras_json(dir / "cameras.json", cams);
-      render_s = since(t_render);
-      if (!quiet) std::fprintf(stderr, "splatdeform: %zu before/after sheets in %s\n", cams.size(), render_dir.c_str());
-    }
-
-    report["cage"] = cage_path;
-    report["target"] = target_path;
-    report["output"] = out_path;
-    report["written"] = written;
-    report["cage_vertices"] = cage.V.rows();
-    report["cage_faces"] = cage.F.rows();
-    report["coords"] = coords;
-    report["jacobian"] = jacobian;
-    report["outside"] = outside;
-    report.update(nlohmann::json(st));
-    report["sh_degree"] = g.sh_degree;
-    report["binding"] = {{"bytes", st.binding_bytes},
-                         {"chunks", st.chunks},
-                         {"cache", bind_cache.empty() ? nlohmann::json(nullptr) : nlohmann::json(bind_cache)},
-                         {"cache_read", st.cache_read},
-                         {"cache_written", st.cache_written},
-                         {"seconds", st.bind_seconds}};
-    report["seconds"] = {
-        {"load", load_s}, {"deform", st.seconds}, {"write", write_s}, {"render", render_s}, {"total", since(t_all)}};
-    if (render) report["frames"] = frames;
-    if (!report_path.empty()) tools::write_report(report_path, report);
-    if (!html_path.empty()) {
-      tools::HtmlPage page;
-      page.title = "splatdeform " + fs::path(scene).filename().string() + " through " +
-                   fs::path(target_path).filename().string();
-      page.figures = report;
-      page.figures.erase("frames");
-      page.views = frames;
-      page.before = &*before, page.after = &g;
-      page.cages_before = {cage};
-      page.cages_after = {target};
-      if (first_camera) page.camera = &*first_camera;
-      write_html(html_path, page, quiet);
-    }
-    return 0;
+    const CageJob job{scene,        cage_path,  target_path, out_path,   export_cage, outside,   jacobian,     coords,
+                      cameras_path, render_dir, background,  bind_cache, report_path, html_path, auto_cage,    orbit,
+                      threads,      axis_step,  memory_gib,  view,       aa,          spo,       cage_overlay, quiet};
+    return auto_cage > 0 ? job.build_cage() : job.deform();
   });
 }

@@ -113,25 +113,9 @@ std::vector<std::vector<float>> level_masks(const std::vector<Camera>& views, co
 }  // namespace
 
 namespace {
-CageFitResult fit(const Gaussians& rest, const Mesh& cage, std::optional<CageBinding> binding,
-                  const std::vector<Camera>& cameras, const std::vector<Image>& masks, const CageFitOptions& o);
-}  // namespace
-
-CageFitResult fit_cage_to_masks(const Gaussians& rest, const Mesh& cage, const std::vector<Camera>& cameras,
-                                const std::vector<Image>& masks, const CageFitOptions& o) {
-  return fit(rest, cage, std::nullopt, cameras, masks, o);
-}
-
-CageFitResult fit_cage_to_masks(const Gaussians& rest, const Mesh& cage, CageBinding binding,
-                                const std::vector<Camera>& cameras, const std::vector<Image>& masks,
-                                const CageFitOptions& o) {
-  return fit(rest, cage, std::move(binding), cameras, masks, o);
-}
-
-namespace {
-CageFitResult fit(const Gaussians& rest, const Mesh& cage, std::optional<CageBinding> binding,
-                  const std::vector<Camera>& cameras, const std::vector<Image>& masks, const CageFitOptions& o) {
-  const auto t0 = std::chrono::steady_clock::now();
+// The options and inputs checked before any work: one line naming what is wrong.
+void check_fit_options(const Mesh& cage, const std::vector<Camera>& cameras, const std::vector<Image>& masks,
+                       const CageFitOptions& o) {
   if (cameras.empty()) throw InvalidInput("cage fit: no cameras");
   if (masks.size() != cameras.size())
     throw InvalidInput("cage fit: " + std::to_string(masks.size()) + " masks for " + std::to_string(cameras.size()) +
@@ -153,12 +137,12 @@ CageFitResult fit(const Gaussians& rest, const Mesh& cage, std::optional<CageBin
   if (!(o.edge_weight >= 0 && std::isfinite(o.edge_weight)))
     throw InvalidInput("cage fit: edge weight " + std::to_string(o.edge_weight) + " is not a non-negative number");
   if (o.rounds < 1) throw InvalidInput("cage fit: at least one round per level");
-  // The finest level first: its masks are checked before any work, and give IoU before and after.
-  std::vector<Camera> fine;
-  for (const Camera& c : cameras) fine.push_back(scaled_camera(c, o.resolution));
-  const std::vector<std::vector<float>> fine_masks = level_masks(fine, cameras, masks);
-  // Coarser levels only where the object stays large enough to have an outline: the smallest
-  // extent of any view's mask (its bounding box's longer side) at least 24 pixels.
+}
+
+// Coarser levels only where the object stays large enough to have an outline: the smallest
+// extent of any view's mask (its bounding box's longer side) at least 24 pixels.
+std::vector<int> level_resolutions(const std::vector<Camera>& fine, const std::vector<std::vector<float>>& fine_masks,
+                                   const CageFitOptions& o) {
   double extent = std::numeric_limits<double>::infinity();
   for (std::size_t v = 0; v < fine.size(); ++v) {
     int x0 = fine[v].width, x1 = -1, y0 = fine[v].height, y1 = -1;
@@ -173,6 +157,34 @@ CageFitResult fit(const Gaussians& rest, const Mesh& cage, std::optional<CageBin
     const int r = o.resolution >> (o.levels - 1 - l);
     if (l == o.levels - 1 || (r >= 16 && extent * r / o.resolution >= 24)) resolutions.push_back(r);
   }
+  return resolutions;
+}
+
+CageFitResult fit(const Gaussians& rest, const Mesh& cage, std::optional<CageBinding> binding,
+                  const std::vector<Camera>& cameras, const std::vector<Image>& masks, const CageFitOptions& o);
+}  // namespace
+
+CageFitResult fit_cage_to_masks(const Gaussians& rest, const Mesh& cage, const std::vector<Camera>& cameras,
+                                const std::vector<Image>& masks, const CageFitOptions& o) {
+  return fit(rest, cage, std::nullopt, cameras, masks, o);
+}
+
+CageFitResult fit_cage_to_masks(const Gaussians& rest, const Mesh& cage, CageBinding binding,
+                                const std::vector<Camera>& cameras, const std::vector<Image>& masks,
+                                const CageFitOptions& o) {
+  return fit(rest, cage, std::move(binding), cameras, masks, o);
+}
+
+namespace {
+CageFitResult fit(const Gaussians& rest, const Mesh& cage, std::optional<CageBinding> binding,
+                  const std::vector<Camera>& cameras, const std::vector<Image>& masks, const CageFitOptions& o) {
+  const auto t0 = std::chrono::steady_clock::now();
+  check_fit_options(cage, cameras, masks, o);
+  // The finest level first: its masks are checked before any work, and give IoU before and after.
+  std::vector<Camera> fine;
+  for (const Camera& c : cameras) fine.push_back(scaled_camera(c, o.resolution));
+  const std::vector<std::vector<float>> fine_masks = level_masks(fine, cameras, masks);
+  const std::vector<int> resolutions = level_resolutions(fine, fine_masks, o);
 
   SilhouetteScene scene = binding ? SilhouetteScene(rest, cage, std::move(*binding), fine, o.raster)
                                   : SilhouetteScene(rest, cage, fine, o.raster);

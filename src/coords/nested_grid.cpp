@@ -171,43 +171,25 @@ struct NestedInverseGrid::Impl {
     r.x = y;
     return r;
   }
+
+  // The constructor's phases, in order (see there).
+  static void mark_crossings(Impl& g, const NestedCageMap::Impl& m, bool continuous, std::vector<std::uint8_t>& crossed,
+                             std::vector<std::pair<std::uint32_t, std::uint32_t>>& crossings);
+  static void label_components(Impl& g, const NestedCageMap::Impl& m, bool continuous,
+                               const std::vector<std::uint8_t>& crossed);
+  static std::vector<std::uint8_t> wanted_cells(Impl& g, const NestedCageMap::Impl& m, const InverseGridOptions& o,
+                                                bool continuous, const std::vector<std::uint8_t>& crossed,
+                                                std::vector<std::pair<std::uint32_t, std::uint32_t>>& crossings);
+  static void solve_nodes(Impl& g, const NestedCageMap::Impl& m, bool continuous);
+  static void choose_interpolation(Impl& g, const NestedCageMap::Impl& m, const InverseGridOptions& o, bool continuous,
+                                   const std::vector<std::uint8_t>& wanted);
 };
 
-NestedInverseGrid::NestedInverseGrid(const NestedCageMap& map, const InverseGridOptions& o)
-    : impl_(std::make_unique<Impl>()) {
-  const auto t0 = std::chrono::steady_clock::now();
-  Impl& g = *impl_;
-  const NestedCageMap::Impl& m = *map.impl_;
-  if (o.resolution < 2 || o.resolution > 1024)
-    throw InvalidInput(m.o.name + ": the warp grid's resolution must be 2–1024 cells");
-  if (!(o.tolerance > 0)) throw InvalidInput(m.o.name + ": the warp grid's tolerance must be positive");
-  g.map = map.impl_.get();
-  g.res = o.resolution, g.n = o.resolution + 1;
-  g.tolerance = o.tolerance;
-  g.lo = m.lo, g.hi = m.hi;
-  g.h = (g.hi - g.lo) / g.res;
-  for (int a = 0; a < 3; ++a)
-    if (!(g.h(a) > 0)) throw InvalidInput(m.o.name + ".outer: the outer cage is flat");
-  const std::size_t cells = static_cast<std::size_t>(g.res) * g.res * g.res,
-                    nodes = static_cast<std::size_t>(g.n) * g.n * g.n;
-  g.stats.resolution = g.res, g.stats.cells = cells;
-  g.cell.assign(cells, None);
-  g.label.assign(nodes, None);
-  g.d.assign(3 * nodes, 0.0f);
-  g.q.assign(4 * nodes, 0.0f);
-  for (std::size_t v = 0; v < nodes; ++v) g.q[4 * v] = 1;
-  const bool continuous = m.shell != nullptr;
-  if (!map.moves()) {  // nothing moves: every cell is unmoved space
-    std::fill(g.cell.begin(), g.cell.end(), static_cast<std::uint8_t>(Out));
-    g.stats.cells_needed = g.stats.cells_interpolated = cells;
-    g.stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    return;
-  }
-
-  // 1. Cells a surface of g's pieces crosses (conservatively: the triangle's plane meets the cell
-  // within the triangle's bounds).
-  std::vector<std::uint8_t> crossed(cells, 0);
-  std::vector<std::pair<std::uint32_t, std::uint32_t>> crossings;  // (cell, face | kSurfaceB)
+// 1. Cells a surface of g's pieces crosses (conservatively: the triangle's plane meets the cell
+// within the triangle's bounds).
+void NestedInverseGrid::Impl::mark_crossings(Impl& g, const NestedCageMap::Impl& m, bool continuous,
+                                             std::vector<std::uint8_t>& crossed,
+                                             std::vector<std::pair<std::uint32_t, std::uint32_t>>& crossings) {
   auto mark = [&](const Mesh& cage, const Eigen::MatrixX3d& V, std::uint8_t bit) {
     const double eps = 1e-9 * m.scale;
     for (Eigen::Index f = 0; f < cage.F.rows(); ++f) {
@@ -239,8 +221,12 @@ NestedInverseGrid::NestedInverseGrid(const NestedCageMap& map, const InverseGrid
     mark(m.outer->cage(), m.outer->cage().V, kCrossB);
   else
     mark(inner_cage, inner_cage.V, kCrossB);  // the vacated space's boundary
+}
 
-  // 2. The uncrossed cells' connected components, each classified once at a cell centre.
+// 2. The uncrossed cells' connected components, each classified once at a cell centre.
+void NestedInverseGrid::Impl::label_components(Impl& g, const NestedCageMap::Impl& m, bool continuous,
+                                               const std::vector<std::uint8_t>& crossed) {
+  const std::size_t cells = g.cell.size();
   auto classify = [&](const Eigen::Vector3d& y) -> Label {
     if (m.inner_seed->inside(y)) return In;
     if (continuous) return m.outer->inside(y) ? Shell : Out;
@@ -271,9 +257,14 @@ NestedInverseGrid::NestedInverseGrid(const NestedCageMap& map, const InverseGrid
       }
     }
   }
+}
 
-  // 3. The cells wanted (the mask, grown by one cell so that their corners' second differences
-  // have their neighbours), and their corners' regions.
+// 3. The cells wanted (the mask, grown by one cell so that their corners' second differences
+// have their neighbours), and their corners' regions.
+std::vector<std::uint8_t> NestedInverseGrid::Impl::wanted_cells(
+    Impl& g, const NestedCageMap::Impl& m, const InverseGridOptions& o, bool continuous,
+    const std::vector<std::uint8_t>& crossed, std::vector<std::pair<std::uint32_t, std::uint32_t>>& crossings) {
+  const std::size_t cells = g.cell.size(), nodes = g.label.size();
   std::vector<std::uint8_t> wanted(cells, 1);
   if (o.needed) {
     std::vector<std::uint8_t> mask(cells, 0);
@@ -352,8 +343,11 @@ NestedInverseGrid::NestedInverseGrid(const NestedCageMap& map, const InverseGrid
         g.cell[c] = e;
       }
   });
+  return wanted;
+}
 
-  // 4. Newton at the moving nodes, along x lines, each seeded by its predecessor's solution.
+// 4. Newton at the moving nodes, along x lines, each seeded by its predecessor's solution.
+void NestedInverseGrid::Impl::solve_nodes(Impl& g, const NestedCageMap::Impl& m, bool continuous) {
   std::atomic<std::size_t> solved{0}, unconverged{0}, evaluations{0};
   std::mutex det_lock;
   double det_min = 1, det_max = 1;
@@ -433,9 +427,12 @@ NestedInverseGrid::NestedInverseGrid(const NestedCageMap& map, const InverseGrid
   });
   g.stats.nodes_solved = solved, g.stats.nodes_unconverged = unconverged, g.stats.evaluations = evaluations;
   g.stats.det_min = det_min, g.stats.det_max = det_max;
+}
 
-  // 5. Which cells interpolate: constant regions always; moving ones where the second
-  // differences of g at their corners bound trilinear interpolation's error by the tolerance.
+// 5. Which cells interpolate: constant regions always; moving ones where the second
+// differences of g at their corners bound trilinear interpolation's error by the tolerance.
+void NestedInverseGrid::Impl::choose_interpolation(Impl& g, const NestedCageMap::Impl& m, const InverseGridOptions& o,
+                                                   bool continuous, const std::vector<std::uint8_t>& wanted) {
   const double tol = o.tolerance * m.scale;
   std::atomic<std::size_t> needed_cells{0}, interpolated{0}, polished{0}, surface{0};
   std::vector<double> worst(static_cast<std::size_t>(g.res), 0.0);
@@ -505,6 +502,49 @@ NestedInverseGrid::NestedInverseGrid(const NestedCageMap& map, const InverseGrid
   g.stats.cells_needed = needed_cells, g.stats.cells_interpolated = interpolated, g.stats.cells_polished = polished;
   g.stats.cells_surface = surface;
   g.stats.max_error_estimate = *std::max_element(worst.begin(), worst.end()) / m.scale;
+}
+
+NestedInverseGrid::NestedInverseGrid(const NestedCageMap& map, const InverseGridOptions& o)
+    : impl_(std::make_unique<Impl>()) {
+  const auto t0 = std::chrono::steady_clock::now();
+  Impl& g = *impl_;
+  const NestedCageMap::Impl& m = *map.impl_;
+  if (o.resolution < 2 || o.resolution > 1024)
+    throw InvalidInput(m.o.name + ": the warp grid's resolution must be 2–1024 cells");
+  if (!(o.tolerance > 0)) throw InvalidInput(m.o.name + ": the warp grid's tolerance must be positive");
+  g.map = map.impl_.get();
+  g.res = o.resolution, g.n = o.resolution + 1;
+  g.tolerance = o.tolerance;
+  g.lo = m.lo, g.hi = m.hi;
+  g.h = (g.hi - g.lo) / g.res;
+  for (int a = 0; a < 3; ++a)
+    if (!(g.h(a) > 0)) throw InvalidInput(m.o.name + ".outer: the outer cage is flat");
+  const std::size_t cells = static_cast<std::size_t>(g.res) * g.res * g.res,
+                    nodes = static_cast<std::size_t>(g.n) * g.n * g.n;
+  g.stats.resolution = g.res, g.stats.cells = cells;
+  g.cell.assign(cells, None);
+  g.label.assign(nodes, None);
+  g.d.assign(3 * nodes, 0.0f);
+  g.q.assign(4 * nodes, 0.0f);
+  for (std::size_t v = 0; v < nodes; ++v) g.q[4 * v] = 1;
+  const bool continuous = m.shell != nullptr;
+  if (!map.moves()) {  // nothing moves: every cell is unmoved space
+    std::fill(g.cell.begin(), g.cell.end(), static_cast<std::uint8_t>(Out));
+    g.stats.cells_needed = g.stats.cells_interpolated = cells;
+    g.stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return;
+  }
+
+  // 1. Cells a surface of g's pieces crosses; 2. the uncrossed cells' connected components,
+  // classified; 3. the cells wanted and their corners' regions; 4. Newton at the moving nodes;
+  // 5. which cells interpolate.
+  std::vector<std::uint8_t> crossed(cells, 0);
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> crossings;  // (cell, face | kSurfaceB)
+  Impl::mark_crossings(g, m, continuous, crossed, crossings);
+  Impl::label_components(g, m, continuous, crossed);
+  const std::vector<std::uint8_t> wanted = Impl::wanted_cells(g, m, o, continuous, crossed, crossings);
+  Impl::solve_nodes(g, m, continuous);
+  Impl::choose_interpolation(g, m, o, continuous, wanted);
   g.stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 

@@ -126,6 +126,207 @@ CageEdit parse_op(const Node& n, Region& region, EditFrame frame) {
   return e;
 }
 
+// "render": the cameras (a file, or an orbit's options), background and antialiasing.
+EditRender read_render(const Node& r, const fs::path& base, EditFrame frame) {
+  EditRender render;
+  r.keys({"cameras", "background", "antialiased"});
+  if (r.has("antialiased")) {
+    if (!r.at("antialiased").v.is_boolean()) r.at("antialiased").fail("must be true or false");
+    render.antialiased = r.at("antialiased").v.get<bool>();
+  }
+  if (r.has("cameras")) {
+    const Node c = r.at("cameras");
+    if (c.v.is_string()) {
+      render.cameras = resolve(base, c.str());
+      if (!fs::exists(*render.cameras)) c.fail(render.cameras->string() + ": no such file");
+    } else {
+      c.keys({"orbit", "width", "height", "up", "fov", "elevation"});
+      if (c.has("orbit")) render.orbit = c.at("orbit").integer(1, 100000);
+      if (c.has("width")) render.width = c.at("width").integer(1, 16384);
+      if (c.has("height")) render.height = c.at("height").integer(1, 16384);
+      if (c.has("up")) {
+        render.up = c.at("up").str();
+        static const std::set<std::string> axes = {"x", "y", "z", "-x", "-y", "-z"};
+        if (!axes.count(render.up)) c.at("up").fail("must be x, y, z, -x, -y or -z");
+        // SuperSplat's up (its +y) is the file's −y: turned like every other vector.
+        if (frame == EditFrame::PlayCanvas && render.up.back() != 'z')
+          render.up = render.up[0] == '-' ? render.up.substr(1) : "-" + render.up;
+      }
+      if (c.has("fov")) render.fov_deg = c.at("fov").number();
+      if (c.has("elevation")) render.elevation_deg = c.at("elevation").number();
+      if (!(render.fov_deg > 0 && render.fov_deg < 180)) c.fail("fov must be in (0, 180) degrees");
+    }
+  }
+  if (r.has("background")) {
+    const Eigen::Vector3d b = r.at("background").vec3();
+    for (int k = 0; k < 3; ++k) render.background[static_cast<std::size_t>(k)] = static_cast<float>(b(k));
+  }
+  return render;
+}
+
+// "lattice": {"nodes", "box", "basis"} instead of inner and outer cages; a box-less lattice is put
+// over the scene's robust bounds.
+void read_lattice(const Node& e, const EditFile& spec, const SceneContent& content, EditEntry& entry) {
+  // A control lattice instead of nested cages: its nodes are what the target moves.
+  for (const char* key : {"inner", "outer", "mode", "coords"})
+    if (e.has(key)) e.at(key).fail("does not go with \"lattice\" (a lattice edit has no inner or outer cage)");
+  if (!e.has("target")) e.fail("missing 'target'");
+  const Node l = e.at("lattice");
+  l.keys({"nodes", "box", "basis"});
+  if (!l.has("nodes")) l.fail("give {\"nodes\": [NX, NY, NZ]} (and optionally \"box\", \"basis\")");
+  const Node nn = l.at("nodes");
+  if (!nn.v.is_array() || nn.v.size() != 3) nn.fail("must be three node counts");
+  Lattice lat;
+  for (std::size_t a = 0; a < 3; ++a) lat.n(static_cast<int>(a)) = nn.at(a).integer(2, 256);
+  if (l.has("box")) {
+    const Mesh b = box_cage(l.at("box"), spec.frame);
+    lat.lo = b.V.colwise().minCoeff().transpose(), lat.hi = b.V.colwise().maxCoeff().transpose();
+  } else {
+    // The scene's robust bounds, as splatdeform --lattice puts it.
+    Region all;
+    all.name = l.path + " (the whole scene)";
+    if (!content) l.fail("a lattice without a \"box\" is put over the scene's bounds: it needs the scene");
+    const Gaussians whole = content(spec.scene, all);
+    if (whole.size() < 1) l.fail("the scene is empty: give a \"box\"");
+    lat = robust_lattice(whole, lat.n);
+  }
+  if (l.has("basis")) {
+    const std::string b = l.at("basis").str();
+    if (b == "bernstein")
+      entry.lattice_basis = LatticeBasis::Bernstein;
+    else if (b != "trilinear")
+      l.at("basis").fail("must be \"trilinear\" or \"bernstein\", not \"" + b + "\"");
+  }
+  entry.lattice = lat;
+  entry.inner.V = lat.rest_nodes();
+  entry.inner.F.resize(0, 3);
+  entry.inner_rule = "lattice";
+}
+
+// "inner" (a file, a box, or {"auto": …} built around the scene's content), "mode", "coords" and
+// "outer" (a file, a box, or the inner cage grown by an offset × its bounding-box diagonal).
+void read_cages(const Node& e, const EditFile& spec, const fs::path& base, const SceneContent& content,
+                EditEntry& entry) {
+  const Node in = e.at("inner");
+  if (in.v.is_string()) {
+    entry.inner = read_cage_file(in, base);
+  } else {
+    in.keys({"box", "auto"});
+    if (in.has("auto")) {
+      // Built by the splat cage builder around the scene's content in the region.
+      const Node a = in.at("auto");
+      a.keys({"region", "vertices"});
+      if (!a.has("region") || !a.has("vertices"))
+        a.fail("give {\"region\": \"box:x0,y0,z0,x1,y1,z1\", \"vertices\": N}");
+      const Region region = [&] {
+        try {
+          return region_to_file(parse_region(a.at("region").str()), spec.frame);
+        } catch (const InvalidInput& x) {
+          a.at("region").fail(x.what());
+        }
+      }();
+      const int vertices = a.at("vertices").integer(8, 100000);
+      if (!content) a.fail("a cage built around a part of the scene needs the scene (nerfedit or splatdeform --edit)");
+      const Gaussians part = content(spec.scene, region);
+      if (part.size() < 4)
+        a.at("region").fail("selects " + std::to_string(part.size()) +
+                            " of the scene's Gaussians or cells: too few to build a cage around");
+      SplatCageOptions co;
+      co.cage.simplify.target_vertices = vertices;
+      co.cage.name = a.path;
+      try {
+        entry.inner = build_splat_cage(part, co).cage;
+      } catch (const InvalidInput& x) {
+        a.fail(x.what());
+      }
+      entry.inner_rule = "auto";
+    } else {
+      if (!in.has("box"))
+        in.fail(
+            "give a cage file, {\"box\": [[x0,y0,z0],[x1,y1,z1]]} or {\"auto\": {\"region\": ..., \"vertices\": "
+            "N}}");
+      entry.inner = box_cage(in.at("box"), spec.frame);
+      entry.inner_rule = "box";
+    }
+  }
+  check_cage(entry.inner, in.path);
+  if (e.has("mode")) {
+    const std::string m = e.at("mode").str();
+    if (m == "continuous")
+      entry.options.mode = NestedMode::Continuous;
+    else if (m == "discrete")
+      entry.options.mode = NestedMode::Discrete;
+    else
+      e.at("mode").fail("must be \"continuous\" or \"discrete\", not \"" + m + "\"");
+  }
+  if (e.has("coords")) {
+    const std::string c = e.at("coords").str();
+    if (c == "mvc")
+      entry.options.coords = Coords::Mvc;
+    else if (c == "green")
+      entry.options.coords = Coords::Green;
+    else
+      e.at("coords").fail("must be \"mvc\" or \"green\", not \"" + c + "\"");
+  }
+  // outer: a file, a box, or the inner cage grown by an offset (× its bounding-box diagonal)
+  const Node out = e.at("outer");
+  if (out.v.is_string()) {
+    entry.outer = read_cage_file(out, base), entry.outer_rule = "file";
+  } else {
+    out.keys({"box", "offset"});
+    if (out.has("box") == out.has("offset"))
+      out.fail("give a cage file, {\"box\": [[x0,y0,z0],[x1,y1,z1]]} or {\"offset\": r}");
+    if (out.has("box")) {
+      entry.outer = box_cage(out.at("box"), spec.frame), entry.outer_rule = "box";
+    } else {
+      const double r = out.at("offset").number();
+      if (!(r > 0)) out.at("offset").fail("must be positive (a fraction of the inner cage's bounding-box diagonal)");
+      const double diag = (entry.inner.V.colwise().maxCoeff() - entry.inner.V.colwise().minCoeff()).norm();
+      entry.outer = offset_outer_cage(entry.inner, r * diag, entry.outer_rule);
+    }
+  }
+}
+
+// "target": the edited inner cage (or moved lattice nodes) as a file, or scripted operations;
+// then every check of the entry's map, before any work.
+void read_target(const Node& e, const EditFile& spec, const fs::path& base, EditEntry& entry) {
+  // target: the edited inner cage as a file, or scripted operations
+  const Node t = e.at("target");
+  if (t.v.is_string()) {
+    const Mesh m = read_cage_file(t, base);
+    if (m.V.rows() != entry.inner.V.rows())
+      t.fail(std::to_string(m.V.rows()) + (entry.lattice ? " nodes, the lattice has " : " vertices, inner cage has ") +
+             std::to_string(entry.inner.V.rows()));
+    if (!entry.lattice && m.F != entry.inner.F)
+      t.fail("not the inner cage's faces (same vertex order and faces needed)");
+    entry.target = m.V;
+  } else {
+    t.keys({"ops"});
+    if (!t.has("ops")) t.fail("give the edited cage's file or {\"ops\": [...]}");
+    const Node ops = t.at("ops");
+    if (!ops.v.is_array() || ops.v.empty()) ops.fail("must be a non-empty list of operations");
+    Mesh cur = entry.inner;
+    for (std::size_t q = 0; q < ops.v.size(); ++q) {
+      const Node op = ops.at(q);
+      ScriptedOp so;
+      so.edit = parse_op(op, so.region, spec.frame);
+      try {
+        cur = edit_cage(cur, select_region(cur, so.region), so.edit).cage;
+      } catch (const InvalidInput& x) {
+        op.fail(x.what());
+      }
+      entry.ops.push_back(so);
+    }
+    entry.target = cur.V;
+  }
+  // Every check of the maps, before any work.
+  if (entry.lattice) {
+    if (!entry.target.allFinite()) t.fail("the moved lattice nodes are not all finite");
+  } else {
+    NestedCageMap check(entry.inner, entry.target, entry.outer, entry.options);
+  }
+}
+
 }  // namespace
 
 Mesh offset_outer_cage(const Mesh& inner, double distance, std::string& rule) {
@@ -194,41 +395,7 @@ EditFile read_edit_file(const fs::path& file, const SceneContent& content) {
         root.at("frame").fail(x.what());
       }
     }
-    if (root.has("render")) {
-      const Node r = root.at("render");
-      r.keys({"cameras", "background", "antialiased"});
-      if (r.has("antialiased")) {
-        if (!r.at("antialiased").v.is_boolean()) r.at("antialiased").fail("must be true or false");
-        spec.render.antialiased = r.at("antialiased").v.get<bool>();
-      }
-      if (r.has("cameras")) {
-        const Node c = r.at("cameras");
-        if (c.v.is_string()) {
-          spec.render.cameras = resolve(base, c.str());
-          if (!fs::exists(*spec.render.cameras)) c.fail(spec.render.cameras->string() + ": no such file");
-        } else {
-          c.keys({"orbit", "width", "height", "up", "fov", "elevation"});
-          if (c.has("orbit")) spec.render.orbit = c.at("orbit").integer(1, 100000);
-          if (c.has("width")) spec.render.width = c.at("width").integer(1, 16384);
-          if (c.has("height")) spec.render.height = c.at("height").integer(1, 16384);
-          if (c.has("up")) {
-            spec.render.up = c.at("up").str();
-            static const std::set<std::string> axes = {"x", "y", "z", "-x", "-y", "-z"};
-            if (!axes.count(spec.render.up)) c.at("up").fail("must be x, y, z, -x, -y or -z");
-            // SuperSplat's up (its +y) is the file's −y: turned like every other vector.
-            if (spec.frame == EditFrame::PlayCanvas && spec.render.up.back() != 'z')
-              spec.render.up = spec.render.up[0] == '-' ? spec.render.up.substr(1) : "-" + spec.render.up;
-          }
-          if (c.has("fov")) spec.render.fov_deg = c.at("fov").number();
-          if (c.has("elevation")) spec.render.elevation_deg = c.at("elevation").number();
-          if (!(spec.render.fov_deg > 0 && spec.render.fov_deg < 180)) c.fail("fov must be in (0, 180) degrees");
-        }
-      }
-      if (r.has("background")) {
-        const Eigen::Vector3d b = r.at("background").vec3();
-        for (int k = 0; k < 3; ++k) spec.render.background[static_cast<std::size_t>(k)] = static_cast<float>(b(k));
-      }
-    }
+    if (root.has("render")) spec.render = read_render(root.at("render"), base, spec.frame);
     if (!root.has("edits")) throw InvalidInput("edits: missing (a list of edits)");
     const Node edits = root.at("edits");
     if (!edits.v.is_array() || edits.v.empty()) edits.fail("must be a non-empty list of edits");
@@ -240,163 +407,13 @@ EditFile read_edit_file(const fs::path& file, const SceneContent& content) {
       entry.name = e.has("name") ? e.at("name").str() : e.path;
       entry.options.name = e.path;
       if (e.has("lattice")) {
-        // A control lattice instead of nested cages: its nodes are what the target moves.
-        for (const char* key : {"inner", "outer", "mode", "coords"})
-          if (e.has(key)) e.at(key).fail("does not go with \"lattice\" (a lattice edit has no inner or outer cage)");
-        if (!e.has("target")) e.fail("missing 'target'");
-        const Node l = e.at("lattice");
-        l.keys({"nodes", "box", "basis"});
-        if (!l.has("nodes")) l.fail("give {\"nodes\": [NX, NY, NZ]} (and optionally \"box\", \"basis\")");
-        const Node nn = l.at("nodes");
-        if (!nn.v.is_array() || nn.v.size() != 3) nn.fail("must be three node counts");
-        Lattice lat;
-        for (std::size_t a = 0; a < 3; ++a) lat.n(static_cast<int>(a)) = nn.at(a).integer(2, 256);
-        if (l.has("box")) {
-          const Mesh b = box_cage(l.at("box"), spec.frame);
-          lat.lo = b.V.colwise().minCoeff().transpose(), lat.hi = b.V.colwise().maxCoeff().transpose();
-        } else {
-          // The scene's robust bounds, as splatdeform --lattice puts it.
-          Region all;
-          all.name = l.path + " (the whole scene)";
-          if (!content) l.fail("a lattice without a \"box\" is put over the scene's bounds: it needs the scene");
-          const Gaussians whole = content(spec.scene, all);
-          if (whole.size() < 1) l.fail("the scene is empty: give a \"box\"");
-          lat = robust_lattice(whole, lat.n);
-        }
-        if (l.has("basis")) {
-          const std::string b = l.at("basis").str();
-          if (b == "bernstein")
-            entry.lattice_basis = LatticeBasis::Bernstein;
-          else if (b != "trilinear")
-            l.at("basis").fail("must be \"trilinear\" or \"bernstein\", not \"" + b + "\"");
-        }
-        entry.lattice = lat;
-        entry.inner.V = lat.rest_nodes();
-        entry.inner.F.resize(0, 3);
-        entry.inner_rule = "lattice";
+        read_lattice(e, spec, content, entry);
       } else {
         for (const char* key : {"inner", "outer", "target"})
           if (!e.has(key)) e.fail(std::string("missing '") + key + "'");
+        read_cages(e, spec, base, content, entry);
       }
-      // inner: a file, a box, or {"auto": …} built around the scene's content
-      if (!entry.lattice) {
-        const Node in = e.at("inner");
-        if (in.v.is_string()) {
-          entry.inner = read_cage_file(in, base);
-        } else {
-          in.keys({"box", "auto"});
-          if (in.has("auto")) {
-            // Built by the splat cage builder around the scene's content in the region.
-            const Node a = in.at("auto");
-            a.keys({"region", "vertices"});
-            if (!a.has("region") || !a.has("vertices"))
-              a.fail("give {\"region\": \"box:x0,y0,z0,x1,y1,z1\", \"vertices\": N}");
-            const Region region = [&] {
-              try {
-                return region_to_file(parse_region(a.at("region").str()), spec.frame);
-              } catch (const InvalidInput& x) {
-                a.at("region").fail(x.what());
-              }
-            }();
-            const int vertices = a.at("vertices").integer(8, 100000);
-            if (!content)
-              a.fail("a cage built around a part of the scene needs the scene (nerfedit or splatdeform --edit)");
-            const Gaussians part = content(spec.scene, region);
-            if (part.size() < 4)
-              a.at("region").fail("selects " + std::to_string(part.size()) +
-                                  " of the scene's Gaussians or cells: too few to build a cage around");
-            SplatCageOptions co;
-            co.cage.simplify.target_vertices = vertices;
-            co.cage.name = a.path;
-            try {
-              entry.inner = build_splat_cage(part, co).cage;
-            } catch (const InvalidInput& x) {
-              a.fail(x.what());
-            }
-            entry.inner_rule = "auto";
-          } else {
-            if (!in.has("box"))
-              in.fail(
-                  "give a cage file, {\"box\": [[x0,y0,z0],[x1,y1,z1]]} or {\"auto\": {\"region\": ..., \"vertices\": "
-                  "N}}");
-            entry.inner = box_cage(in.at("box"), spec.frame);
-            entry.inner_rule = "box";
-          }
-        }
-        check_cage(entry.inner, in.path);
-        if (e.has("mode")) {
-          const std::string m = e.at("mode").str();
-          if (m == "continuous")
-            entry.options.mode = NestedMode::Continuous;
-          else if (m == "discrete")
-            entry.options.mode = NestedMode::Discrete;
-          else
-            e.at("mode").fail("must be \"continuous\" or \"discrete\", not \"" + m + "\"");
-        }
-        if (e.has("coords")) {
-          const std::string c = e.at("coords").str();
-          if (c == "mvc")
-            entry.options.coords = Coords::Mvc;
-          else if (c == "green")
-            entry.options.coords = Coords::Green;
-          else
-            e.at("coords").fail("must be \"mvc\" or \"green\", not \"" + c + "\"");
-        }
-        // outer: a file, a box, or the inner cage grown by an offset (× its bounding-box diagonal)
-        const Node out = e.at("outer");
-        if (out.v.is_string()) {
-          entry.outer = read_cage_file(out, base), entry.outer_rule = "file";
-        } else {
-          out.keys({"box", "offset"});
-          if (out.has("box") == out.has("offset"))
-            out.fail("give a cage file, {\"box\": [[x0,y0,z0],[x1,y1,z1]]} or {\"offset\": r}");
-          if (out.has("box")) {
-            entry.outer = box_cage(out.at("box"), spec.frame), entry.outer_rule = "box";
-          } else {
-            const double r = out.at("offset").number();
-            if (!(r > 0))
-              out.at("offset").fail("must be positive (a fraction of the inner cage's bounding-box diagonal)");
-            const double diag = (entry.inner.V.colwise().maxCoeff() - entry.inner.V.colwise().minCoeff()).norm();
-            entry.outer = offset_outer_cage(entry.inner, r * diag, entry.outer_rule);
-          }
-        }
-      }  // (a lattice edit has neither)
-      // target: the edited inner cage as a file, or scripted operations
-      const Node t = e.at("target");
-      if (t.v.is_string()) {
-        const Mesh m = read_cage_file(t, base);
-        if (m.V.rows() != entry.inner.V.rows())
-          t.fail(std::to_string(m.V.rows()) +
-                 (entry.lattice ? " nodes, the lattice has " : " vertices, inner cage has ") +
-                 std::to_string(entry.inner.V.rows()));
-        if (!entry.lattice && m.F != entry.inner.F)
-          t.fail("not the inner cage's faces (same vertex order and faces needed)");
-        entry.target = m.V;
-      } else {
-        t.keys({"ops"});
-        if (!t.has("ops")) t.fail("give the edited cage's file or {\"ops\": [...]}");
-        const Node ops = t.at("ops");
-        if (!ops.v.is_array() || ops.v.empty()) ops.fail("must be a non-empty list of operations");
-        Mesh cur = entry.inner;
-        for (std::size_t q = 0; q < ops.v.size(); ++q) {
-          const Node op = ops.at(q);
-          ScriptedOp so;
-          so.edit = parse_op(op, so.region, spec.frame);
-          try {
-            cur = edit_cage(cur, select_region(cur, so.region), so.edit).cage;
-          } catch (const InvalidInput& x) {
-            op.fail(x.what());
-          }
-          entry.ops.push_back(so);
-        }
-        entry.target = cur.V;
-      }
-      // Every check of the maps, before any work.
-      if (entry.lattice) {
-        if (!entry.target.allFinite()) t.fail("the moved lattice nodes are not all finite");
-      } else {
-        NestedCageMap check(entry.inner, entry.target, entry.outer, entry.options);
-      }
+      read_target(e, spec, base, entry);
       spec.edits.push_back(std::move(entry));
     }
     return spec;
