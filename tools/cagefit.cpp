@@ -135,6 +135,288 @@ void write_fitted_edit(const fs::path& out, const fs::path& scene, const EditFil
 }
 }  // namespace
 
+// What cagefit was asked (the command line's options), and the fit it runs.
+struct FitJob {
+  std::string scene_path, cage_path, edit_path, masks_dir, cameras_path, sketch, view_name, out, deformed_path,
+      report_path, render_dir;
+  std::vector<std::string> fixed;
+  CageFitOptions fo;
+  std::string weights = "uniform", solver = "auto";
+  int threads = 0, subdivisions = 0;
+  bool quiet = false, from_rest = false;
+  bool arap_given = false;  ///< --arap was given (else its default depends on the mode)
+  tools::AntialiasFlags aa;
+
+  int run();
+
+ private:
+  void check_options(bool field) const;
+  std::vector<fs::path> plan_paths(std::vector<Camera>& cameras) const;
+};
+
+// The options that go together, checked before anything is read.
+void FitJob::check_options(bool field) const {
+  if (masks_dir.empty() == sketch.empty()) throw InvalidInput("give either --masks DIR or --sketch FILE --view NAME");
+  if (cage_path.empty() == edit_path.empty()) throw InvalidInput("give either --cage FILE or --edit FILE");
+  if (field && edit_path.empty())
+    throw InvalidInput(scene_path + ": a radiance field is fitted through a nested-cage edit: give --edit FILE");
+  if (!edit_path.empty() && lower_extension(out) != ".json")
+    throw InvalidInput("-o " + out + ": with --edit the output is the fitted edit file (.json)");
+  if (!deformed_path.empty() && scene_format_name(deformed_path).empty())
+    throw InvalidInput("--deformed " + deformed_path + ": expected a .ply, .compressed.ply, .spz or .splat file");
+  if (field && !deformed_path.empty())
+    throw InvalidInput("--deformed writes a splat scene: render the fitted edit of a radiance field with nerfedit");
+  if (edit_path.empty() && from_rest) throw InvalidInput("--from-rest goes with --edit");
+  if (!sketch.empty() && view_name.empty())
+    throw InvalidInput("--sketch needs --view NAME (the camera it was drawn for)");
+  if (sketch.empty() && !view_name.empty()) throw InvalidInput("--view goes with --sketch");
+}
+
+// The cameras (small: read first, they name the masks, which are inputs no output may replace),
+// the masks' paths, and every path the fit reads and writes checked. Returns the masks' paths.
+std::vector<fs::path> FitJob::plan_paths(std::vector<Camera>& cameras) const {
+  // The cameras first (small): they name the masks, which are inputs no output may replace.
+  cameras = read_camera_file(cameras_path);
+  const std::vector<std::string> names = tools::unique_frame_names(cameras);
+  std::vector<fs::path> mask_paths;
+  if (!sketch.empty()) {
+    std::size_t k = 0;
+    while (k < cameras.size() && names[k] != view_name && cameras[k].name != view_name) ++k;
+    if (k == cameras.size()) throw InvalidInput("--view " + view_name + ": no such camera in " + cameras_path);
+    cameras = {cameras[k]};
+    mask_paths.push_back(sketch);
+  } else {
+    for (std::size_t k = 0; k < cameras.size(); ++k) {
+      const fs::path m = fs::path(masks_dir) / (names[k] + ".png");
+      if (!fs::exists(m))
+        throw InvalidInput(masks_dir + ": no mask for camera '" + names[k] + "' (expected " + m.string() + ")");
+      mask_paths.push_back(m);
+    }
+  }
+  tools::PathPlan paths;
+  paths.read("scene", scene_path);
+  paths.read("--cage", cage_path);
+  paths.read("--edit", edit_path);
+  paths.read("--cameras", cameras_path);
+  for (const fs::path& m : mask_paths) paths.read("mask", m);
+  paths.write("-o", out);
+  if (!edit_path.empty()) {
+    // The fitted edit's cage files, one set per edit, must not replace what the edit file reads.
+    // (Errors in the file are read_edit_file's to report, below.)
+    const nlohmann::json e = nlohmann::json::parse(read_text_file(edit_path), nullptr, false);
+    const std::size_t n = e.is_object() && e.contains("edits") && e["edits"].is_array() ? e["edits"].size() : 0;
+    for (std::size_t k = 0; k < n; ++k) {
+      for (const char* what : {"inner", "outer", "target"}) {
+        const nlohmann::json& c = e["edits"][k];
+        if (c.is_object() && c.contains(what) && c[what].is_string())
+          paths.read(std::string("--edit ") + what + " cage",
+                     fs::path(edit_path).parent_path() / c[what].get<std::string>());
+        paths.write("-o cage", edit_cage_path(out, k, what));
+      }
+    }
+  }
+  paths.write("--deformed", deformed_path);
+  paths.write("--report", report_path);
+  if (!render_dir.empty())
+    for (const std::string& n : tools::unique_frame_names(cameras))
+      paths.write("--render-dir sheet", fs::path(render_dir) / ("sheet_" + n + ".png"));
+  paths.check();
+  return mask_paths;
+}
+
+int FitJob::run() {
+  const bool field = lower_extension(scene_path) == ".ngp";
+  check_options(field);
+  std::vector<Camera> cameras;
+  const std::vector<fs::path> mask_paths = plan_paths(cameras);
+  const std::vector<std::string> sheet_names = tools::unique_frame_names(cameras);
+  const tools::ThreadLimit limit(threads);
+  // The scene: a splat scene, or a radiance field whose density stands in as Gaussians.
+  std::optional<NerfModel> model;
+  Gaussians scene;
+  if (field)
+    model.emplace(tools::doing("loading " + scene_path, [&] { return NerfModel::load(scene_path); }));
+  else
+    scene = tools::doing("reading " + scene_path, [&] { return read_gaussians(scene_path); });
+  // With an edit: its last edit's inner cage is fitted, the earlier edits applied to the scene
+  // first; the edit's map is linear in its inner cage's vertices (NestedCageMap::bind).
+  std::optional<EditFile> spec;
+  Mesh cage;
+  Gaussians content;  // what the cage moves: the scene, or the field's density Gaussians
+  std::optional<CageBinding> binding;
+  if (!edit_path.empty()) {
+    const SceneContent part = [&](const fs::path&, const Region& region) {
+      return gaussians_in(field ? occupied_gaussians(*model) : scene, region);
+    };
+    spec = tools::doing("reading " + edit_path, [&] { return read_edit_file(edit_path, part); });
+    const EditEntry& last = spec->edits.back();
+    if (last.options.coords != Coords::Mvc)
+      throw InvalidInput(edit_path + ": " + last.where +
+                         ".coords: fitting an edit needs mean value coordinates (\"mvc\")");
+    cage = last.inner;
+    if (field && subdivisions == 0) subdivisions = tools::auto_subdivisions(*model, cameras, fo.resolution);
+    content =
+        field ? tools::doing("sampling the field's density", [&] { return density_gaussians(*model, subdivisions); })
+              : scene;
+    if (content.size() == 0) throw InvalidInput(scene_path + ": the field holds no density (no occupied cell)");
+    if (spec->edits.size() > 1) {
+      std::vector<NestedCageMap> earlier = edit_maps(*spec);
+      earlier.pop_back();
+      edit_gaussians(content, earlier);
+    }
+    const NestedCageMap rest_map(last.inner, last.inner.V, last.outer, last.options);
+    binding =
+        tools::doing("binding the scene to " + last.where, [&] { return rest_map.bind(content.means.cast<double>()); });
+    if (!from_rest) fo.start = last.target;
+  } else {
+    cage = tools::doing("reading " + cage_path, [&] { return read_mesh(cage_path); });
+    if (cage.F.rows() == 0) throw InvalidInput(cage_path + ": no faces");
+    content = scene;
+  }
+  std::vector<Image> masks;
+  for (const fs::path& m : mask_paths)
+    masks.push_back(tools::doing("reading " + m.string(), [&] { return read_image(m); }));
+  // ARAP: an edit's inner cage holds a part that moves mostly as a whole, and must stay a valid
+  // edit (30: at 10 the creature's tail lift folded its cage; the head tilt fitted closer at 30
+  // too); a sketch's single outline weighs less (3).
+  if (!arap_given) fo.arap = !sketch.empty() ? 3 : !edit_path.empty() ? 30 : fo.arap;
+  fo.solver = tools::parse_fit_solver(solver);
+  fo.weights = weights == "cotangent" ? EdgeWeights::Cotangent : EdgeWeights::Uniform;
+  // (A field's density Gaussians are rendered with mip-splatting's opacity compensation, which
+  // keeps each one's footprint where the rasterizer's 0.3-pixel dilation outgrows it.)
+  const tools::AntialiasChoice mip =
+      tools::choose_antialiasing(aa, spec ? spec->render.antialiased : std::nullopt, scene, field);
+  fo.raster.antialiased = mip.antialiased;
+  if (!fixed.empty()) {
+    fo.fixed.assign(static_cast<std::size_t>(cage.V.rows()), false);
+    for (const std::string& r : fixed) {
+      const std::vector<bool> s = select_region(cage, parse_region(r));
+      for (std::size_t i = 0; i < s.size(); ++i) fo.fixed[i] = fo.fixed[i] || s[i];
+    }
+  }
+  if (!quiet)
+    fo.progress = [](const CageFitProgress& p) {
+      std::fprintf(stderr, "cagefit: level %d/%d (%d px), round %d/%d, iteration %d, cost %.6g\n", p.level + 1,
+                   p.levels, p.resolution, p.round + 1, p.rounds, p.iteration, p.cost);
+    };
+  // A field: its own renders through the edit are what the masks are matched with (the
+  // density Gaussians give the Jacobians).
+  if (field) fo.actual = tools::field_silhouettes(*model, *spec);
+  // An edit's inner cage stays a valid edit (inside its outer cage, not crossing itself).
+  if (spec) fo.valid = tools::valid_last_edit(*spec);
+  const Eigen::MatrixX3d start = fo.start.size() ? fo.start : cage.V;
+  const CageFitResult r = binding ? fit_cage_to_masks(content, cage, std::move(*binding), cameras, masks, fo)
+                                  : fit_cage_to_masks(content, cage, cameras, masks, fo);
+  if (spec) {
+    tools::maps_with_last(*spec, r.fitted.V);  // checked before anything is written
+    write_fitted_edit(out, scene_path, *spec, r.fitted);
+  } else {
+    write_mesh(out, r.fitted);
+  }
+  nlohmann::json sheets = nlohmann::json::array();
+  if (!deformed_path.empty() || !render_dir.empty()) {
+    RasterOptions o = fo.raster;
+    o.background = {0.12f, 0.12f, 0.14f};
+    if (field) {
+      // The field's own renders through the edit at the start and fitted (nerfedit's warp).
+      const tools::FieldView at_start(*model, tools::maps_with_last(*spec, start)),
+          fitted(*model, tools::maps_with_last(*spec, r.fitted.V));
+      const SheetRender render = [&](bool f, const Camera& cam) {
+        const tools::FieldView& v = f ? fitted : at_start;
+        return model->render(cam, o.background, 0, &v.warp, &v.occupancy).rgb;
+      };
+      sheets = write_sheets(render_dir, render, cameras, sheet_names, masks);
+    } else {
+      // The scene as the start and the fit leave it.
+      auto deformed = [&](const Eigen::MatrixX3d& V) {
+        Gaussians g = scene;
+        if (spec) {
+          edit_gaussians(g, tools::maps_with_last(*spec, V));
+        } else {
+          Mesh t = cage;
+          t.V = V;
+          CageDeformer d(cage);
+          d.bind(g);
+          d.deform(t, g);
+        }
+        return g;
+      };
+      const Gaussians fitted = deformed(r.fitted.V);
+      if (!deformed_path.empty()) tools::write_scene(deformed_path, fitted, "cagefit", quiet);
+      if (!render_dir.empty()) {
+        const Gaussians at_start = deformed(start);
+        const SheetRender render = [&](bool f, const Camera& cam) {
+          return render_splats(f ? fitted : at_start, cam, o);
+        };
+        sheets = write_sheets(render_dir, render, cameras, sheet_names, masks);
+      }
+    }
+  }
+  auto mean = [](const std::vector<double>& x) {
+    double m = 0;
+    for (double t : x) m += t;
+    return x.empty() ? 0.0 : m / double(x.size());
+  };
+  const double before = mean(r.iou_before), after = mean(r.iou_after);
+  int cut = 0;
+  for (const CageFitLevel& l : r.levels) cut += l.kept < 1;
+  if (!quiet && cut)
+    std::fprintf(stderr,
+                 "cagefit: %d round(s) cut back to keep the inner cage a valid edit (inside its outer cage, not "
+                 "crossing itself)\n",
+                 cut);
+  if (!quiet)
+    std::fprintf(stderr, "cagefit: %zu view(s) at %d px, mean IoU %.4f -> %.4f%s in %d iterations (%.1f s; %s) -> %s\n",
+                 cameras.size(), fo.resolution, before, after, field ? " (the field's renders)" : "", r.iterations,
+                 r.seconds, r.termination.c_str(), out.c_str());
+  if (!report_path.empty()) {
+    nlohmann::json views = nlohmann::json::array();
+    for (std::size_t v = 0; v < cameras.size(); ++v) {
+      nlohmann::json j = {{"camera", cameras[v].name}, {"iou_before", r.iou_before[v]}, {"iou_after", r.iou_after[v]}};
+      // (A field's fit works on its density as Gaussians: their IoU beside the field's own.)
+      if (field)
+        j["gaussians_iou_before"] = r.stand_in_iou_before[v], j["gaussians_iou_after"] = r.stand_in_iou_after[v];
+      views.push_back(j);
+    }
+    std::size_t held = 0;
+    for (bool f : fo.fixed) held += f;
+    nlohmann::json report = {{"scene", scene_path},
+                             {"cage", cage_path},
+                             {"fitted", out},
+                             {"mode", sketch.empty() ? "masks" : "sketch"},
+                             {"resolution", fo.resolution},
+                             {"views", views},
+                             {"mean_iou_before", before},
+                             {"mean_iou_after", after},
+                             {"levels", tools::fit_levels_json(r)},
+                             {"iterations", r.iterations},
+                             {"solver", solver},
+                             {"boundary_weight", fo.boundary},
+                             {"termination", r.termination},
+                             {"arap_weight", fo.arap},
+                             {"arap_energy", r.arap_energy},
+                             {"laplacian_weight", fo.laplacian},
+                             {"inversion_weight", fo.inversion},
+                             {"det_j_min", r.det_min},
+                             {"det_j_max", r.det_max},
+                             {"fixed_vertices", held},
+                             {"sheets", sheets},
+                             {"render", mip.json()},
+                             {"seconds", r.seconds}};
+    if (spec) {
+      report["cage"] = nullptr;
+      report["edit"] = edit_path;
+      report["fitted_edit"] = spec->edits.back().where;
+      report["start"] = from_rest ? "rest" : "target";
+      report["scene_kind"] = field ? "radiance field" : "splats";
+      report["gaussians"] = content.size();
+      if (field) report["field_subdivisions"] = subdivisions;
+    }
+    tools::write_report(report_path, report);
+  }
+  return 0;
+}
+
 int main(int argc, char** argv) {
   CLI::App app{
       "Fit a cage to silhouettes: the scene deformed by the fitted cage shows the masks' outlines.\n"
@@ -145,14 +427,18 @@ int main(int argc, char** argv) {
       "inside). The fitted cage keeps the input's vertex order and faces (a splatdeform --target). With --edit, the "
       "inner cage of the edit file's last edit is fitted (a splat scene or a radiance field, its density as "
       "Gaussians) and -o is the fitted edit file, for nerfedit or splatdeform --edit."};
-  std::string scene_path, cage_path, edit_path, masks_dir, cameras_path, sketch, view_name, out, deformed_path,
-      report_path, render_dir;
-  std::vector<std::string> fixed;
-  CageFitOptions fo;
-  std::string weights = "uniform";
-  int threads = 0;
-  bool quiet = false, from_rest = false;
-  int subdivisions = 0;
+  FitJob job;
+  // (The options are declared on the job's fields.)
+  std::string &scene_path = job.scene_path, &cage_path = job.cage_path, &edit_path = job.edit_path,
+              &masks_dir = job.masks_dir, &cameras_path = job.cameras_path, &sketch = job.sketch,
+              &view_name = job.view_name, &out = job.out, &deformed_path = job.deformed_path,
+              &report_path = job.report_path, &render_dir = job.render_dir, &weights = job.weights,
+              &solver = job.solver;
+  std::vector<std::string>& fixed = job.fixed;
+  CageFitOptions& fo = job.fo;
+  int &threads = job.threads, &subdivisions = job.subdivisions;
+  bool &quiet = job.quiet, &from_rest = job.from_rest;
+  tools::AntialiasFlags& aa = job.aa;
   app.add_option("scene", scene_path,
                  "the scene at rest: a 3DGS scene (PLY or .splat), or with --edit a radiance field (.ngp)")
       ->required()
@@ -226,265 +512,16 @@ int main(int argc, char** argv) {
       ->check(CLI::NonNegativeNumber);
   app.add_option("--render-dir", render_dir,
                  "write DIR/sheet_<view>.png: rest | target mask | fitted, the mask's outline drawn over the renders");
-  std::string solver = "auto";
   app.add_option("--solver", solver,
                  "each step's linear solver: dense (normal Cholesky, exact), cg (conjugate gradients, inexact, no JᵀJ) "
                  "or auto (cg above 500 cage vertices or 5000 residual rows, dense below; default)")
       ->check(CLI::IsMember({"auto", "dense", "cg"}));
   app.add_option("--report", report_path, "write a JSON report here");
   tools::add_threads_option(app, threads);
-  tools::AntialiasFlags aa;
   tools::add_antialias_options(app, aa);
   app.add_flag("-q,--quiet", quiet, "no progress lines");
   return tools::run_tool("cagefit", argc, argv, app, [&]() -> int {
-    if (masks_dir.empty() == sketch.empty()) throw InvalidInput("give either --masks DIR or --sketch FILE --view NAME");
-    if (cage_path.empty() == edit_path.empty()) throw InvalidInput("give either --cage FILE or --edit FILE");
-    const bool field = lower_extension(scene_path) == ".ngp";
-    if (field && edit_path.empty())
-      throw InvalidInput(scene_path + ": a radiance field is fitted through a nested-cage edit: give --edit FILE");
-    if (!edit_path.empty() && lower_extension(out) != ".json")
-      throw InvalidInput("-o " + out + ": with --edit the output is the fitted edit file (.json)");
-    if (!deformed_path.empty() && scene_format_name(deformed_path).empty())
-      throw InvalidInput("--deformed " + deformed_path + ": expected a .ply, .compressed.ply, .spz or .splat file");
-    if (field && !deformed_path.empty())
-      throw InvalidInput("--deformed writes a splat scene: render the fitted edit of a radiance field with nerfedit");
-    if (edit_path.empty() && from_rest) throw InvalidInput("--from-rest goes with --edit");
-    if (!sketch.empty() && view_name.empty())
-      throw InvalidInput("--sketch needs --view NAME (the camera it was drawn for)");
-    if (sketch.empty() && !view_name.empty()) throw InvalidInput("--view goes with --sketch");
-    // The cameras first (small): they name the masks, which are inputs no output may replace.
-    std::vector<Camera> cameras = read_camera_file(cameras_path);
-    const std::vector<std::string> names = tools::unique_frame_names(cameras);
-    std::vector<fs::path> mask_paths;
-    if (!sketch.empty()) {
-      std::size_t k = 0;
-      while (k < cameras.size() && names[k] != view_name && cameras[k].name != view_name) ++k;
-      if (k == cameras.size()) throw InvalidInput("--view " + view_name + ": no such camera in " + cameras_path);
-      cameras = {cameras[k]};
-      mask_paths.push_back(sketch);
-    } else {
-      for (std::size_t k = 0; k < cameras.size(); ++k) {
-        const fs::path m = fs::path(masks_dir) / (names[k] + ".png");
-        if (!fs::exists(m))
-          throw InvalidInput(masks_dir + ": no mask for camera '" + names[k] + "' (expected " + m.string() + ")");
-        mask_paths.push_back(m);
-      }
-    }
-    tools::PathPlan paths;
-    paths.read("scene", scene_path);
-    paths.read("--cage", cage_path);
-    paths.read("--edit", edit_path);
-    paths.read("--cameras", cameras_path);
-    for (const fs::path& m : mask_paths) paths.read("mask", m);
-    paths.write("-o", out);
-    if (!edit_path.empty()) {
-      // The fitted edit's cage files, one set per edit, must not replace what the edit file reads.
-      // (Errors in the file are read_edit_file's to report, below.)
-      const nlohmann::json e = nlohmann::json::parse(read_text_file(edit_path), nullptr, false);
-      const std::size_t n = e.is_object() && e.contains("edits") && e["edits"].is_array() ? e["edits"].size() : 0;
-      for (std::size_t k = 0; k < n; ++k) {
-        for (const char* what : {"inner", "outer", "target"}) {
-          const nlohmann::json& c = e["edits"][k];
-          if (c.is_object() && c.contains(what) && c[what].is_string())
-            paths.read(std::string("--edit ") + what + " cage",
-                       fs::path(edit_path).parent_path() / c[what].get<std::string>());
-          paths.write("-o cage", edit_cage_path(out, k, what));
-        }
-      }
-    }
-    paths.write("--deformed", deformed_path);
-    paths.write("--report", report_path);
-    const std::vector<std::string> sheet_names = tools::unique_frame_names(cameras);
-    if (!render_dir.empty())
-      for (const std::string& n : sheet_names)
-        paths.write("--render-dir sheet", fs::path(render_dir) / ("sheet_" + n + ".png"));
-    paths.check();
-    const tools::ThreadLimit limit(threads);
-    // The scene: a splat scene, or a radiance field whose density stands in as Gaussians.
-    std::optional<NerfModel> model;
-    Gaussians scene;
-    if (field)
-      model.emplace(tools::doing("loading " + scene_path, [&] { return NerfModel::load(scene_path); }));
-    else
-      scene = tools::doing("reading " + scene_path, [&] { return read_gaussians(scene_path); });
-    // With an edit: its last edit's inner cage is fitted, the earlier edits applied to the scene
-    // first; the edit's map is linear in its inner cage's vertices (NestedCageMap::bind).
-    std::optional<EditFile> spec;
-    Mesh cage;
-    Gaussians content;  // what the cage moves: the scene, or the field's density Gaussians
-    std::optional<CageBinding> binding;
-    if (!edit_path.empty()) {
-      const SceneContent part = [&](const fs::path&, const Region& region) {
-        return gaussians_in(field ? occupied_gaussians(*model) : scene, region);
-      };
-      spec = tools::doing("reading " + edit_path, [&] { return read_edit_file(edit_path, part); });
-      const EditEntry& last = spec->edits.back();
-      if (last.options.coords != Coords::Mvc)
-        throw InvalidInput(edit_path + ": " + last.where +
-                           ".coords: fitting an edit needs mean value coordinates (\"mvc\")");
-      cage = last.inner;
-      if (field && subdivisions == 0) subdivisions = tools::auto_subdivisions(*model, cameras, fo.resolution);
-      content =
-          field ? tools::doing("sampling the field's density", [&] { return density_gaussians(*model, subdivisions); })
-                : scene;
-      if (content.size() == 0) throw InvalidInput(scene_path + ": the field holds no density (no occupied cell)");
-      if (spec->edits.size() > 1) {
-        std::vector<NestedCageMap> earlier = edit_maps(*spec);
-        earlier.pop_back();
-        edit_gaussians(content, earlier);
-      }
-      const NestedCageMap rest_map(last.inner, last.inner.V, last.outer, last.options);
-      binding = tools::doing("binding the scene to " + last.where,
-                             [&] { return rest_map.bind(content.means.cast<double>()); });
-      if (!from_rest) fo.start = last.target;
-    } else {
-      cage = tools::doing("reading " + cage_path, [&] { return read_mesh(cage_path); });
-      if (cage.F.rows() == 0) throw InvalidInput(cage_path + ": no faces");
-      content = scene;
-    }
-    std::vector<Image> masks;
-    for (const fs::path& m : mask_paths)
-      masks.push_back(tools::doing("reading " + m.string(), [&] { return read_image(m); }));
-    // ARAP: an edit's inner cage holds a part that moves mostly as a whole, and must stay a valid
-    // edit (30: at 10 the creature's tail lift folded its cage; the head tilt fitted closer at 30
-    // too); a sketch's single outline weighs less (3).
-    if (app.count("--arap") == 0) fo.arap = !sketch.empty() ? 3 : !edit_path.empty() ? 30 : fo.arap;
-    fo.solver = tools::parse_fit_solver(solver);
-    fo.weights = weights == "cotangent" ? EdgeWeights::Cotangent : EdgeWeights::Uniform;
-    // (A field's density Gaussians are rendered with mip-splatting's opacity compensation, which
-    // keeps each one's footprint where the rasterizer's 0.3-pixel dilation outgrows it.)
-    const tools::AntialiasChoice mip =
-        tools::choose_antialiasing(aa, spec ? spec->render.antialiased : std::nullopt, scene, field);
-    fo.raster.antialiased = mip.antialiased;
-    if (!fixed.empty()) {
-      fo.fixed.assign(static_cast<std::size_t>(cage.V.rows()), false);
-      for (const std::string& r : fixed) {
-        const std::vector<bool> s = select_region(cage, parse_region(r));
-        for (std::size_t i = 0; i < s.size(); ++i) fo.fixed[i] = fo.fixed[i] || s[i];
-      }
-    }
-    if (!quiet)
-      fo.progress = [](const CageFitProgress& p) {
-        std::fprintf(stderr, "cagefit: level %d/%d (%d px), round %d/%d, iteration %d, cost %.6g\n", p.level + 1,
-                     p.levels, p.resolution, p.round + 1, p.rounds, p.iteration, p.cost);
-      };
-    // A field: its own renders through the edit are what the masks are matched with (the
-    // density Gaussians give the Jacobians).
-    if (field) fo.actual = tools::field_silhouettes(*model, *spec);
-    // An edit's inner cage stays a valid edit (inside its outer cage, not crossing itself).
-    if (spec) fo.valid = tools::valid_last_edit(*spec);
-    const Eigen::MatrixX3d start = fo.start.size() ? fo.start : cage.V;
-    const CageFitResult r = binding ? fit_cage_to_masks(content, cage, std::move(*binding), cameras, masks, fo)
-                                    : fit_cage_to_masks(content, cage, cameras, masks, fo);
-    if (spec) {
-      tools::maps_with_last(*spec, r.fitted.V);  // checked before anything is written
-      write_fitted_edit(out, scene_path, *spec, r.fitted);
-    } else {
-      write_mesh(out, r.fitted);
-    }
-    nlohmann::json sheets = nlohmann::json::array();
-    if (!deformed_path.empty() || !render_dir.empty()) {
-      RasterOptions o = fo.raster;
-      o.background = {0.12f, 0.12f, 0.14f};
-      if (field) {
-        // The field's own renders through the edit at the start and fitted (nerfedit's warp).
-        const tools::FieldView at_start(*model, tools::maps_with_last(*spec, start)),
-            fitted(*model, tools::maps_with_last(*spec, r.fitted.V));
-        const SheetRender render = [&](bool f, const Camera& cam) {
-          const tools::FieldView& v = f ? fitted : at_start;
-          return model->render(cam, o.background, 0, &v.warp, &v.occupancy).rgb;
-        };
-        sheets = write_sheets(render_dir, render, cameras, sheet_names, masks);
-      } else {
-        // The scene as the start and the fit leave it.
-        auto deformed = [&](const Eigen::MatrixX3d& V) {
-          Gaussians g = scene;
-          if (spec) {
-            edit_gaussians(g, tools::maps_with_last(*spec, V));
-          } else {
-            Mesh t = cage;
-            t.V = V;
-            CageDeformer d(cage);
-            d.bind(g);
-            d.deform(t, g);
-          }
-          return g;
-        };
-        const Gaussians fitted = deformed(r.fitted.V);
-        if (!deformed_path.empty()) tools::write_scene(deformed_path, fitted, "cagefit", quiet);
-        if (!render_dir.empty()) {
-          const Gaussians at_start = deformed(start);
-          const SheetRender render = [&](bool f, const Camera& cam) {
-            return render_splats(f ? fitted : at_start, cam, o);
-          };
-          sheets = write_sheets(render_dir, render, cameras, sheet_names, masks);
-        }
-      }
-    }
-    auto mean = [](const std::vector<double>& x) {
-      double m = 0;
-      for (double t : x) m += t;
-      return x.empty() ? 0.0 : m / double(x.size());
-    };
-    const double before = mean(r.iou_before), after = mean(r.iou_after);
-    int cut = 0;
-    for (const CageFitLevel& l : r.levels) cut += l.kept < 1;
-    if (!quiet && cut)
-      std::fprintf(stderr,
-                   "cagefit: %d round(s) cut back to keep the inner cage a valid edit (inside its outer cage, not "
-                   "crossing itself)\n",
-                   cut);
-    if (!quiet)
-      std::fprintf(stderr,
-                   "cagefit: %zu view(s) at %d px, mean IoU %.4f -> %.4f%s in %d iterations (%.1f s; %s) -> %s\n",
-                   cameras.size(), fo.resolution, before, after, field ? " (the field's renders)" : "", r.iterations,
-                   r.seconds, r.termination.c_str(), out.c_str());
-    if (!report_path.empty()) {
-      nlohmann::json views = nlohmann::json::array();
-      for (std::size_t v = 0; v < cameras.size(); ++v) {
-        nlohmann::json j = {
-            {"camera", cameras[v].name}, {"iou_before", r.iou_before[v]}, {"iou_after", r.iou_after[v]}};
-        // (A field's fit works on its density as Gaussians: their IoU beside the field's own.)
-        if (field)
-          j["gaussians_iou_before"] = r.stand_in_iou_before[v], j["gaussians_iou_after"] = r.stand_in_iou_after[v];
-        views.push_back(j);
-      }
-      std::size_t held = 0;
-      for (bool f : fo.fixed) held += f;
-      nlohmann::json report = {{"scene", scene_path},
-                               {"cage", cage_path},
-                               {"fitted", out},
-                               {"mode", sketch.empty() ? "masks" : "sketch"},
-                               {"resolution", fo.resolution},
-                               {"views", views},
-                               {"mean_iou_before", before},
-                               {"mean_iou_after", after},
-                               {"levels", tools::fit_levels_json(r)},
-                               {"iterations", r.iterations},
-                               {"solver", solver},
-                               {"boundary_weight", fo.boundary},
-                               {"termination", r.termination},
-                               {"arap_weight", fo.arap},
-                               {"arap_energy", r.arap_energy},
-                               {"laplacian_weight", fo.laplacian},
-                               {"inversion_weight", fo.inversion},
-                               {"det_j_min", r.det_min},
-                               {"det_j_max", r.det_max},
-                               {"fixed_vertices", held},
-                               {"sheets", sheets},
-                               {"render", mip.json()},
-                               {"seconds", r.seconds}};
-      if (spec) {
-        report["cage"] = nullptr;
-        report["edit"] = edit_path;
-        report["fitted_edit"] = spec->edits.back().where;
-        report["start"] = from_rest ? "rest" : "target";
-        report["scene_kind"] = field ? "radiance field" : "splats";
-        report["gaussians"] = content.size();
-        if (field) report["field_subdivisions"] = subdivisions;
-      }
-      tools::write_report(report_path, report);
-    }
-    return 0;
+    job.arap_given = app.count("--arap") > 0;
+    return job.run();
   });
 }
