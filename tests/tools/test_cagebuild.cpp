@@ -1,36 +1,25 @@
 // cagebuild: verified cages for meshes, messy meshes, parts, splat scenes and polygons.
-#include <sd/core/coords/nested.h>
 #include <sd/core/file.h>
 #include <sd/core/image/image.h>
-#include <sd/core/image/metrics.h>
 #include <sd/core/mesh/check.h>
 #include <sd/core/mesh/implicit.h>
 #include <sd/core/mesh/io.h>
 #include <sd/core/mesh/winding.h>
 #include <sd/core/rng.h>
-#include <sd/radiance/nerf.h>
-#include <sd/radiance/warp.h>
-#include <sd/splat/cage_deformer.h>
 #include <sd/splat/camera.h>
-#include <sd/splat/edit/apply.h>
 #include <sd/splat/rasterizer.h>
 #include <sd/splat/scene_io.h>
-#include <sys/wait.h>
 
 #include <Eigen/Geometry>
 #include <catch2/catch.hpp>
 #include <cstdlib>
-#include <map>
 #include <nlohmann/json.hpp>
 
 #include "fixtures.h"
-#include "support/cli.h"
-#include "support/paths.h"
 #include "tool_test.h"
 
 using namespace sd;
 namespace fs = std::filesystem;
-using test::limb_scene;
 using test::Run;
 using test::run;
 
