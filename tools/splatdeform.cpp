@@ -601,11 +601,10 @@ int main(int argc, char** argv) {
                  "3DGS scene (.ply, compressed .ply, .spz, .sog or meta.json, .splat); with --edit, overrides the edit "
                  "file's scene")
       ->check(CLI::ExistingFile);
-  auto* edit_opt =
-      app.add_option(
-             "--edit", edit_path,
-             "apply a nested-cage edit file (\"splatdeform_edit\": 1; see the README) instead of --cage/--target")
-          ->check(CLI::ExistingFile);
+  auto* edit_opt = app.add_option("--edit", edit_path,
+                                  "apply a nested-cage edit file (\"splatdeform_edit\": 1; see "
+                                  "docs/tools/edit-files.md) instead of --cage/--target")
+                       ->check(CLI::ExistingFile);
   auto* cage_opt = app.add_option("--cage", cage_path, "rest cage (OBJ/PLY/OFF; closed, manifold, outward triangles)")
                        ->check(CLI::ExistingFile);
   auto* target_opt =

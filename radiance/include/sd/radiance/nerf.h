@@ -93,7 +93,7 @@ struct TrainOptions {
 /// nerftrain's CPU recipe ([instant-ngp] suggests T = 2^15–2^17 and fewer levels for small
 /// images): 12 levels × 2 features, 2^16 entries, N_min 16, N_max 512, 4000 steps of 2048 rays,
 /// 256 marching steps across the box diagonal, a 64³ occupancy grid. Chosen with nerfbench on
-/// bulba (README: more steps were the best use of CPU time; larger tables or batches, finer
+/// bulba (docs/benchmarks.md: more steps were the best use of CPU time; larger tables or batches, finer
 /// steps and other learning rates were not).
 TrainOptions cpu_train_options();
 

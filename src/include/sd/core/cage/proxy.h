@@ -36,7 +36,7 @@ struct ProxyOptions {
 
 /// The automatic proxy vertex budget for a cage of `vertices` vertices: 40 proxy vertices per cage
 /// vertex, at least 10,000 (cow.obj at 300 vertices: ε from 1 % to 1.8 % of the diagonal, a 12k
-/// instead of a 34k-vertex proxy, cagebuild 2.1 s → 0.9 s; see README).
+/// instead of a 34k-vertex proxy, cagebuild 2.1 s → 0.9 s; see docs/tools/cagebuild.md).
 long auto_proxy_budget(int vertices);
 
 /// The automatic closing radius for a cage of `vertices` vertices, relative to the diagonal: such
