@@ -6,7 +6,7 @@
 #   scripts/identical_jobs.sh OLD_BIN /tmp/old && scripts/identical_jobs.sh NEW_BIN /tmp/new
 #   diff /tmp/old/manifest.txt /tmp/new/manifest.txt
 # Every job is deterministic (the field's training too, for its seed), so two runs of the same
-# binaries agree. Usage: scripts/identical_jobs.sh BIN_DIR OUT_DIR   (about 20 s on 2 cores)
+# binaries agree. Usage: scripts/identical_jobs.sh BIN_DIR OUT_DIR   (about 30 s on 2 cores)
 set -euo pipefail
 BIN=$(cd "$1" && pwd)
 OUT=$2
@@ -60,6 +60,9 @@ cat > field_edit.json << EOF
  "render": {"cameras": {"orbit": 2, "width": 96, "height": 96}}}
 EOF
 "$BIN/nerfedit" field_edit.json -o field_edit --frames 2 $q
+# A cage fitted to the MVC job's silhouettes (Ceres, 6 iterations at 64 px).
+"$BIN/splatrender" mvc.ply --cameras mvc/cameras.json --format mask --out masks $q
+"$BIN/cagefit" "$S" --cage cage.obj --masks masks --cameras mvc/cameras.json -o fitted.obj --resolution 64 --iterations 6 $q
 # Cages for meshes and signal transfer, when the shared data is there.
 if [ -f "$SHARED/meshes/spot.obj" ]; then
   "$BIN/cagebuild" "$SHARED/meshes/spot.obj" --vertices 150 -o spot_cage.obj $q

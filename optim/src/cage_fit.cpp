@@ -113,6 +113,79 @@ std::vector<std::vector<float>> level_masks(const std::vector<Camera>& views, co
 }  // namespace
 
 namespace {
+using VertexRows = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
+
+// The terms on the cage alone: ARAP per edge (with its rotation q), the Laplacian of the
+// displacement, and for a single sketch the move along the view axis.
+void add_regularisers(ceres::Problem& problem, VertexRows& P, std::vector<Eigen::Vector4d>& q, const Mesh& cage,
+                      const std::vector<ArapEdge>& edges, const std::vector<std::vector<int>>& neighbours,
+                      const std::vector<Camera>& views, double diag, const CageFitOptions& o) {
+  for (const ArapEdge& e : edges) {
+    if (e.weight <= 0) continue;
+    const Eigen::Vector3d e0 = (cage.V.row(e.i) - cage.V.row(e.j)).transpose();
+    problem.AddResidualBlock(new ArapEdgeCost(e0, o.arap * e.weight), nullptr, P.row(e.i).data(), P.row(e.j).data(),
+                             q[static_cast<std::size_t>(e.i)].data());
+  }
+  for (std::size_t j = 0; j < neighbours.size(); ++j) {
+    if (neighbours[j].empty()) continue;
+    std::vector<Eigen::Vector3d> rest_n;
+    std::vector<double*> b{P.row(static_cast<Eigen::Index>(j)).data()};
+    for (int n : neighbours[j]) rest_n.push_back(cage.V.row(n).transpose()), b.push_back(P.row(n).data());
+    problem.AddResidualBlock(
+        new LaplacianCost(cage.V.row(static_cast<Eigen::Index>(j)).transpose(), std::move(rest_n), o.laplacian),
+        nullptr, b);
+  }
+  if (views.size() == 1 && o.sketch_depth > 0) {
+    const Eigen::Vector3d axis = views[0].R.row(2).transpose() * (64.0 / diag);
+    for (Eigen::Index j = 0; j < P.rows(); ++j)
+      problem.AddResidualBlock(new AxisDisplacementCost(cage.V.row(j).transpose(), axis, o.sketch_depth), nullptr,
+                               P.row(j).data());
+  }
+}
+
+// Cuts a round that left the acceptable set back along its way to the furthest acceptable point
+// (the start is one); returns the fraction of the way kept.
+double cut_back(const std::function<bool(const Eigen::MatrixX3d&)>& valid, const Eigen::MatrixX3d& at_start,
+                VertexRows& P) {
+  const Eigen::MatrixX3d end = P;
+  double good = 0, bad = 1;
+  for (int k = 0; k < 12; ++k) {
+    const double t = 0.5 * (good + bad);
+    (valid(at_start + t * (end - at_start)) ? good : bad) = t;
+  }
+  P = at_start + good * (end - at_start);
+  return good;
+}
+
+// One round's solver: dense normal Cholesky or CGNR (CageFitOptions::solver), its share of the
+// iterations, a modest first trust region, silent.
+ceres::Solver::Options round_solver_options(const CageFitOptions& o, const Mesh& cage, const CageFitLevel& level,
+                                            int round) {
+  ceres::Solver::Options so;
+  // The Jacobian is dense (mean value coordinates are global: every residual depends on every
+  // vertex). Dense normal equations: JᵀJ (3V × 3V) and its Cholesky factor are cheaper than a
+  // QR of the tall J; conjugate gradients (CGNR) need only products with J and Jᵀ.
+  so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
+  // Auto: CGNR where JᵀJ would be costly to form — a big cage, or many residual rows (several
+  // views at full size); dense where the problem is small (a sketch), where exact steps
+  // converged further (see cage_fit.h).
+  const bool cg = o.solver == CageFitOptions::Solver::ConjugateGradients ||
+                  (o.solver == CageFitOptions::Solver::Auto &&
+                   (cage.V.rows() > 500 || level.residual_pixels + level.rim_points > 5000));
+  if (cg) {
+    so.linear_solver_type = ceres::CGNR;
+    so.preconditioner_type = ceres::JACOBI;
+    so.max_linear_solver_iterations = 200;
+  }
+  so.max_num_iterations = std::max(1, o.iterations / o.rounds + (round < o.iterations % o.rounds ? 1 : 0));
+  // Ceres' default first trust region (1e4) makes the first steps wild and rejected here, each
+  // rejection a full evaluation of every view; a smaller one starts closer to a damped step.
+  so.initial_trust_region_radius = 1e2;
+  so.function_tolerance = 1e-10, so.gradient_tolerance = 1e-12, so.parameter_tolerance = 1e-10;
+  so.logging_type = ceres::SILENT;
+  return so;
+}
+
 // The options and inputs checked before any work: one line naming what is wrong.
 void check_fit_options(const Mesh& cage, const std::vector<Camera>& cameras, const std::vector<Image>& masks,
                        const CageFitOptions& o) {
@@ -213,7 +286,7 @@ CageFitResult fit(const Gaussians& rest, const Mesh& cage, std::optional<CageBin
     }
   }
 
-  Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> P = start;
+  VertexRows P = start;
   const double diag = (cage.V.colwise().maxCoeff() - cage.V.colwise().minCoeff()).norm();
   std::vector<Eigen::Vector4d> q(static_cast<std::size_t>(P.rows()), Eigen::Vector4d(1, 0, 0, 0));
   const std::vector<ArapEdge> edges = o.arap > 0 ? arap_edges(cage, o.weights) : std::vector<ArapEdge>{};
@@ -303,55 +376,14 @@ CageFitResult fit(const Gaussians& rest, const Mesh& cage, std::optional<CageBin
                                                   o.boundary * unit * unit * unit, o.boundary_huber / unit),
                                  nullptr, blocks);
       }
-      for (const ArapEdge& e : edges) {
-        if (e.weight <= 0) continue;
-        const Eigen::Vector3d e0 = (cage.V.row(e.i) - cage.V.row(e.j)).transpose();
-        problem.AddResidualBlock(new ArapEdgeCost(e0, o.arap * e.weight), nullptr, P.row(e.i).data(), P.row(e.j).data(),
-                                 q[static_cast<std::size_t>(e.i)].data());
-      }
-      for (std::size_t j = 0; j < neighbours.size(); ++j) {
-        if (neighbours[j].empty()) continue;
-        std::vector<Eigen::Vector3d> rest_n;
-        std::vector<double*> b{P.row(static_cast<Eigen::Index>(j)).data()};
-        for (int n : neighbours[j]) rest_n.push_back(cage.V.row(n).transpose()), b.push_back(P.row(n).data());
-        problem.AddResidualBlock(
-            new LaplacianCost(cage.V.row(static_cast<Eigen::Index>(j)).transpose(), std::move(rest_n), o.laplacian),
-            nullptr, b);
-      }
-      if (views.size() == 1 && o.sketch_depth > 0) {
-        const Eigen::Vector3d axis = views[0].R.row(2).transpose() * (64.0 / diag);
-        for (Eigen::Index j = 0; j < P.rows(); ++j)
-          problem.AddResidualBlock(new AxisDisplacementCost(cage.V.row(j).transpose(), axis, o.sketch_depth), nullptr,
-                                   P.row(j).data());
-      }
+      add_regularisers(problem, P, q, cage, edges, neighbours, views, diag, o);
       if (!moving.empty())
         problem.AddResidualBlock(new InversionCost(scene, inversion_samples(at_start), o.inversion), nullptr, blocks);
       for (auto& qi : q)
         if (problem.HasParameterBlock(qi.data())) problem.SetManifold(qi.data(), new ceres::QuaternionManifold);
       for (std::size_t j = 0; j < o.fixed.size(); ++j)
         if (o.fixed[j]) problem.SetParameterBlockConstant(P.row(static_cast<Eigen::Index>(j)).data());
-      ceres::Solver::Options so;
-      // The Jacobian is dense (mean value coordinates are global: every residual depends on every
-      // vertex). Dense normal equations: JᵀJ (3V × 3V) and its Cholesky factor are cheaper than a
-      // QR of the tall J; conjugate gradients (CGNR) need only products with J and Jᵀ.
-      so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
-      // Auto: CGNR where JᵀJ would be costly to form — a big cage, or many residual rows (several
-      // views at full size); dense where the problem is small (a sketch), where exact steps
-      // converged further (see cage_fit.h).
-      const bool cg = o.solver == CageFitOptions::Solver::ConjugateGradients ||
-                      (o.solver == CageFitOptions::Solver::Auto &&
-                       (cage.V.rows() > 500 || level.residual_pixels + level.rim_points > 5000));
-      if (cg) {
-        so.linear_solver_type = ceres::CGNR;
-        so.preconditioner_type = ceres::JACOBI;
-        so.max_linear_solver_iterations = 200;
-      }
-      so.max_num_iterations = std::max(1, o.iterations / o.rounds + (round < o.iterations % o.rounds ? 1 : 0));
-      // Ceres' default first trust region (1e4) makes the first steps wild and rejected here, each
-      // rejection a full evaluation of every view; a smaller one starts closer to a damped step.
-      so.initial_trust_region_radius = 1e2;
-      so.function_tolerance = 1e-10, so.gradient_tolerance = 1e-12, so.parameter_tolerance = 1e-10;
-      so.logging_type = ceres::SILENT;
+      ceres::Solver::Options so = round_solver_options(o, cage, level, round);
       CageFitProgress at;
       at.level = static_cast<int>(l), at.levels = static_cast<int>(resolutions.size()), at.resolution = res;
       at.round = round, at.rounds = o.rounds;
@@ -359,17 +391,7 @@ CageFitResult fit(const Gaussians& rest, const Mesh& cage, std::optional<CageBin
       so.callbacks.push_back(&cb);
       ceres::Solver::Summary summary;
       ceres::Solve(so, &problem, &summary);
-      if (o.valid && !o.valid(P)) {
-        // Cut back along the round's way to the furthest acceptable point (the start is one).
-        const Eigen::MatrixX3d end = P;
-        double good = 0, bad = 1;
-        for (int k = 0; k < 12; ++k) {
-          const double t = 0.5 * (good + bad);
-          (o.valid(at_start + t * (end - at_start)) ? good : bad) = t;
-        }
-        P = at_start + good * (end - at_start);
-        level.kept = good;
-      }
+      if (o.valid && !o.valid(P)) level.kept = cut_back(o.valid, at_start, P);
       level.iterations = static_cast<int>(summary.iterations.size()) - 1;
       level.termination =
           std::string(ceres::TerminationTypeToString(summary.termination_type)) + ": " + summary.message;
