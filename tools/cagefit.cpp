@@ -152,6 +152,9 @@ struct FitJob {
  private:
   void check_options(bool field) const;
   std::vector<fs::path> plan_paths(std::vector<Camera>& cameras) const;
+  nlohmann::json write_outputs(bool field, const std::optional<NerfModel>& model, const std::optional<EditFile>& spec,
+                               const Gaussians& scene, const Mesh& cage, const Eigen::MatrixX3d& start, const Mesh& fit,
+                               const std::vector<Camera>& cameras, const std::vector<Image>& masks) const;
 };
 
 // The options that go together, checked before anything is read.
@@ -224,12 +227,58 @@ std::vector<fs::path> FitJob::plan_paths(std::vector<Camera>& cameras) const {
   return mask_paths;
 }
 
+// The fit's other outputs: the scene deformed by the fitted cage (--deformed) and the sheets of
+// the start and the fit against the masks (--render-dir). Returns the sheets' figures.
+nlohmann::json FitJob::write_outputs(bool field, const std::optional<NerfModel>& model,
+                                     const std::optional<EditFile>& spec, const Gaussians& scene, const Mesh& cage,
+                                     const Eigen::MatrixX3d& start, const Mesh& fit, const std::vector<Camera>& cameras,
+                                     const std::vector<Image>& masks) const {
+  nlohmann::json sheets = nlohmann::json::array();
+  const std::vector<std::string> sheet_names = tools::unique_frame_names(cameras);
+  RasterOptions o = fo.raster;
+  o.background = {0.12f, 0.12f, 0.14f};
+  if (field) {
+    // The field's own renders through the edit at the start and fitted (nerfedit's warp).
+    const tools::FieldView at_start(*model, tools::maps_with_last(*spec, start)),
+        fitted(*model, tools::maps_with_last(*spec, fit.V));
+    const SheetRender render = [&](bool f, const Camera& cam) {
+      const tools::FieldView& v = f ? fitted : at_start;
+      return model->render(cam, o.background, 0, &v.warp, &v.occupancy).rgb;
+    };
+    sheets = write_sheets(render_dir, render, cameras, sheet_names, masks);
+  } else {
+    // The scene as the start and the fit leave it.
+    auto deformed = [&](const Eigen::MatrixX3d& V) {
+      Gaussians g = scene;
+      if (spec) {
+        edit_gaussians(g, tools::maps_with_last(*spec, V));
+      } else {
+        Mesh t = cage;
+        t.V = V;
+        CageDeformer d(cage);
+        d.bind(g);
+        d.deform(t, g);
+      }
+      return g;
+    };
+    const Gaussians fitted = deformed(fit.V);
+    if (!deformed_path.empty()) tools::write_scene(deformed_path, fitted, "cagefit", quiet);
+    if (!render_dir.empty()) {
+      const Gaussians at_start = deformed(start);
+      const SheetRender render = [&](bool f, const Camera& cam) {
+        return render_splats(f ? fitted : at_start, cam, o);
+      };
+      sheets = write_sheets(render_dir, render, cameras, sheet_names, masks);
+    }
+  }
+  return sheets;
+}
+
 int FitJob::run() {
   const bool field = lower_extension(scene_path) == ".ngp";
   check_options(field);
   std::vector<Camera> cameras;
   const std::vector<fs::path> mask_paths = plan_paths(cameras);
-  const std::vector<std::string> sheet_names = tools::unique_frame_names(cameras);
   const tools::ThreadLimit limit(threads);
   // The scene: a splat scene, or a radiance field whose density stands in as Gaussians.
   std::optional<NerfModel> model;
@@ -313,45 +362,9 @@ int FitJob::run() {
   } else {
     write_mesh(out, r.fitted);
   }
-  nlohmann::json sheets = nlohmann::json::array();
-  if (!deformed_path.empty() || !render_dir.empty()) {
-    RasterOptions o = fo.raster;
-    o.background = {0.12f, 0.12f, 0.14f};
-    if (field) {
-      // The field's own renders through the edit at the start and fitted (nerfedit's warp).
-      const tools::FieldView at_start(*model, tools::maps_with_last(*spec, start)),
-          fitted(*model, tools::maps_with_last(*spec, r.fitted.V));
-      const SheetRender render = [&](bool f, const Camera& cam) {
-        const tools::FieldView& v = f ? fitted : at_start;
-        return model->render(cam, o.background, 0, &v.warp, &v.occupancy).rgb;
-      };
-      sheets = write_sheets(render_dir, render, cameras, sheet_names, masks);
-    } else {
-      // The scene as the start and the fit leave it.
-      auto deformed = [&](const Eigen::MatrixX3d& V) {
-        Gaussians g = scene;
-        if (spec) {
-          edit_gaussians(g, tools::maps_with_last(*spec, V));
-        } else {
-          Mesh t = cage;
-          t.V = V;
-          CageDeformer d(cage);
-          d.bind(g);
-          d.deform(t, g);
-        }
-        return g;
-      };
-      const Gaussians fitted = deformed(r.fitted.V);
-      if (!deformed_path.empty()) tools::write_scene(deformed_path, fitted, "cagefit", quiet);
-      if (!render_dir.empty()) {
-        const Gaussians at_start = deformed(start);
-        const SheetRender render = [&](bool f, const Camera& cam) {
-          return render_splats(f ? fitted : at_start, cam, o);
-        };
-        sheets = write_sheets(render_dir, render, cameras, sheet_names, masks);
-      }
-    }
-  }
+  const nlohmann::json sheets = !deformed_path.empty() || !render_dir.empty()
+                                    ? write_outputs(field, model, spec, scene, cage, start, r.fitted, cameras, masks)
+                                    : nlohmann::json::array();
   auto mean = [](const std::vector<double>& x) {
     double m = 0;
     for (double t : x) m += t;

@@ -26,6 +26,33 @@ using Clock = std::chrono::steady_clock;
 namespace {
 double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
+// The edited field at animation time t: the warp, its occupancy grid and (with `grid`, --warp grid)
+// its inverse grids.
+struct Edited {
+  FieldWarp warp;
+  OccupancyGrid occ;
+  double occupancy_s = 0, grid_s = 0;
+  std::size_t left_box = 0;
+};
+std::unique_ptr<Edited> edited_field(const EditFile& spec, const NerfModel& m, double t, const InverseGridOptions* grid,
+                                     bool quiet) {
+  FieldWarp warp = edit_warp(spec, t);
+  const auto t_occ = Clock::now();
+  std::size_t left_box = 0;
+  OccupancyGrid occ =
+      tools::doing("marking the edited field's occupancy", [&] { return edited_occupancy(m, warp, &left_box); });
+  if (left_box > 0 && !quiet)
+    std::fprintf(stderr,
+                 "nerfedit: warning: the edit moves %zu occupied cells (partly) out of the field's box at time %.3g; "
+                 "what leaves the box is not drawn (train with a larger --box)\n",
+                 left_box, t);
+  const double occupancy_s = seconds_since(t_occ);
+  const auto t_grid = Clock::now();
+  if (grid) tools::doing("precomputing the inverse warp on a grid", [&] { warp.use_grid(*grid, &m, &occ); });
+  return std::make_unique<Edited>(
+      Edited{std::move(warp), std::move(occ), occupancy_s, seconds_since(t_grid), left_box});
+}
+
 // Each edit's figures for the report (samples pulled, moved, vacated, from the grid or exact,
 // Newton iterations, det J, the grid's cells), said on stderr too, with a warning where the
 // inverse failed or folded.
@@ -171,35 +198,9 @@ int main(int argc, char** argv) {
     paths.check();
 
     const double t_read = seconds_since(t0);
-    // The edited field at animation time t: the warp, its occupancy grid and (--warp grid) its grids.
-    struct Edited {
-      FieldWarp warp;
-      OccupancyGrid occ;
-      double occupancy_s = 0, grid_s = 0;
-      std::size_t left_box = 0;
-    };
-    auto edited_at = [&](double t) {
-      FieldWarp warp = edit_warp(spec, t);
-      const auto t_occ = Clock::now();
-      std::size_t left_box = 0;
-      OccupancyGrid occ =
-          tools::doing("marking the edited field's occupancy", [&] { return edited_occupancy(m, warp, &left_box); });
-      if (left_box > 0 && !quiet)
-        std::fprintf(
-            stderr,
-            "nerfedit: warning: the edit moves %zu occupied cells (partly) out of the field's box at time %.3g; "
-            "what leaves the box is not drawn (train with a larger --box)\n",
-            left_box, t);
-      const double occupancy_s = seconds_since(t_occ);
-      const auto t_grid = Clock::now();
-      if (warp_mode == "grid") {
-        InverseGridOptions go;
-        go.resolution = grid_resolution, go.tolerance = grid_tolerance;
-        tools::doing("precomputing the inverse warp on a grid", [&] { warp.use_grid(go, &m, &occ); });
-      }
-      return std::make_unique<Edited>(
-          Edited{std::move(warp), std::move(occ), occupancy_s, seconds_since(t_grid), left_box});
-    };
+    InverseGridOptions grid;
+    grid.resolution = grid_resolution, grid.tolerance = grid_tolerance;
+    auto edited_at = [&](double t) { return edited_field(spec, m, t, warp_mode == "grid" ? &grid : nullptr, quiet); };
     nlohmann::json frame_list = nlohmann::json::array();
     double frames_s = 0;
     std::unique_ptr<Edited> last_edit;
