@@ -179,19 +179,23 @@ NczResult NczCage::transfer(const Mesh& target, const NczOptions& o) const {
     const Eigen::Vector3d p = target.V.row(v), n = cage_normals.row(q.face).transpose();
     int face = -1;
     Eigen::Vector3d at;
+    // Only target hits between the vertex and the cage count: a ray that leaves the cage and
+    // meets another part of the target beyond it (an arm, the far side of a concave shape) does
+    // not hide the vertex from the cage.
     if (q.distance <= on_cage) {
-      // On the cage: the hit is at t = 0; the self test looks outward.
-      if (self_hit(v, p, n, std::numeric_limits<double>::infinity())) {
+      // On the cage: the hit is at t = 0; only a fold of the target within the on-cage band hides it.
+      if (self_hit(v, p, n, on_cage)) {
         reason = NczReason::SelfHit;
         continue;
       }
       face = q.face, at = q.point;
     } else if (q.side < 0) {
-      if (self_hit(v, p, n, std::numeric_limits<double>::infinity())) {
+      // Inside: outward along n, up to the cage.
+      const MeshIndex::Hit h = cage_index.ray(p, n);
+      if (self_hit(v, p, n, h.hit ? h.t : std::numeric_limits<double>::infinity())) {
         reason = NczReason::SelfHit;
         continue;
       }
-      const MeshIndex::Hit h = cage_index.ray(p, n);
       if (h.hit) face = h.face, at = p + h.t * n;
     } else {
       // Outside the cage: back along −n; only target hits before the cage count.
@@ -266,7 +270,7 @@ Eigen::MatrixX2d NczCage::naive(const Mesh& target) const {
 }
 
 TexturedMesh textured_target(const Mesh& target, const Eigen::MatrixX2d& uv, const std::vector<char>& valid,
-                             const TexturedMesh* own) {
+                             const TexturedMesh* own, TexturedTargetStats* stats) {
   if (uv.rows() != target.V.rows() || static_cast<Eigen::Index>(valid.size()) != target.V.rows())
     throw InvalidInput("textured_target: one UV and one flag per target vertex are needed");
   const bool has_own = own && own->fuv.rows() == target.F.rows() && own->mesh.V.rows() == target.V.rows();
@@ -282,23 +286,43 @@ TexturedMesh textured_target(const Mesh& target, const Eigen::MatrixX2d& uv, con
   };
   t.fuv.resize(target.F.rows(), 3);
   std::vector<std::pair<Eigen::Index, int>> own_corners;  // (face, corner) taking own UVs, filled after
+  TexturedTargetStats st;
   for (Eigen::Index f = 0; f < target.F.rows(); ++f) {
     // A face across a wrapping seam (u from 0.98 to 0.02) gets its corners shifted by whole
     // numbers next to its first valid corner: the same texels on a repeating texture.
-    int ref = -1;
-    for (int k = 0; k < 3 && ref < 0; ++k)
-      if (valid[static_cast<std::size_t>(target.F(f, k))]) ref = target.F(f, k);
+    int ref = -1, n_valid = 0;
+    for (int k = 0; k < 3; ++k)
+      if (valid[static_cast<std::size_t>(target.F(f, k))]) {
+        if (ref < 0) ref = target.F(f, k);
+        ++n_valid;
+      }
+    Eigen::Vector2d mean = Eigen::Vector2d::Zero();
     for (int k = 0; k < 3; ++k) {
       const int v = target.F(f, k);
-      if (valid[static_cast<std::size_t>(v)]) {
-        const int su = static_cast<int>(std::lround(uv(ref, 0) - uv(v, 0))),
-                  sv = static_cast<int>(std::lround(uv(ref, 1) - uv(v, 1)));
-        t.fuv(f, k) = row_of(v, su, sv);
-      } else {
-        t.fuv(f, k) = -1;
-        if (has_own && own->fuv(f, k) >= 0) own_corners.emplace_back(f, k);
+      t.fuv(f, k) = -1;
+      if (!valid[static_cast<std::size_t>(v)]) continue;
+      const int su = static_cast<int>(std::lround(uv(ref, 0) - uv(v, 0))),
+                sv = static_cast<int>(std::lround(uv(ref, 1) - uv(v, 1)));
+      t.fuv(f, k) = row_of(v, su, sv);
+      mean += out[static_cast<std::size_t>(t.fuv(f, k))] / n_valid;
+    }
+    // A border face (valid and NCZ corners): the NCZ corners take the target's own UVs where it
+    // has them, else the mean of the face's transferred UVs, so that every valid vertex keeps its
+    // UV on every face around it and the cage's texture reaches the edge of the NCZ.
+    int mean_row = -1;
+    for (int k = 0; k < 3; ++k) {
+      if (t.fuv(f, k) >= 0) continue;
+      if (has_own && own->fuv(f, k) >= 0) {
+        own_corners.emplace_back(f, k);
+      } else if (n_valid > 0) {
+        if (mean_row < 0) mean_row = static_cast<int>(out.size()), out.push_back(mean);
+        t.fuv(f, k) = mean_row;
       }
     }
+    if (n_valid == 3)
+      ++st.transferred;
+    else if (n_valid > 0)
+      ++st.border;
   }
   const int n = static_cast<int>(out.size());
   for (const auto& [f, k] : own_corners) t.fuv(f, k) = n + own->fuv(f, k);
@@ -306,8 +330,20 @@ TexturedMesh textured_target(const Mesh& target, const Eigen::MatrixX2d& uv, con
   t.uv.resize(n + own_rows, 2);
   for (int i = 0; i < n; ++i) t.uv.row(i) = out[static_cast<std::size_t>(i)].transpose();
   if (own_rows) t.uv.bottomRows(own_rows) = own->uv;
+  for (Eigen::Index f = 0; f < target.F.rows(); ++f) {
+    if (!t.face_textured(f)) {
+      t.fuv.row(f).setConstant(-1);
+      ++st.untextured;
+    }
+  }
+  // Valid vertices on no textured face: none when every border face is filled as above.
+  std::vector<char> on_textured(valid.size(), 0);
   for (Eigen::Index f = 0; f < target.F.rows(); ++f)
-    if (!t.face_textured(f)) t.fuv.row(f).setConstant(-1);
+    if (t.face_textured(f))
+      for (int k = 0; k < 3; ++k) on_textured[static_cast<std::size_t>(target.F(f, k))] = 1;
+  for (std::size_t v = 0; v < valid.size(); ++v)
+    if (valid[v] && !on_textured[v]) ++st.valid_without_uv;
+  if (stats) *stats = st;
   return t;
 }
 

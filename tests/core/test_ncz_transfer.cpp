@@ -2,6 +2,7 @@
 // on the cage, every internal part NCZ, holes, segment culling, artist exclusions, the naive
 // baseline checked by brute force, and the textured OBJ round trip.
 #include <sd/core/error.h>
+#include <sd/core/mesh/check.h>
 #include <sd/core/mesh/geometry.h>
 #include <sd/core/texture/character.h>
 #include <sd/core/texture/mesh_render.h>
@@ -107,6 +108,53 @@ TEST_CASE("NCZ transfer: exact UVs where the target lies on the cage, an interna
   REQUIRE(r.segments.size() == 2);
   CHECK(r.segments[0].ratio == Approx(1.0));
   CHECK(r.segments[1].culled);
+}
+
+TEST_CASE("NCZ transfer: target parts beyond the cage along the ray do not hide a vertex", "[core][texture]") {
+  // An inset copy of the cage (0.3 % of the diagonal inward) and, outside the cage beyond its +x
+  // side, a second part of the target: a ray from the copy's +x side leaves the cage and would meet
+  // that part. Only hits before the cage count, so the whole copy stays valid.
+  const TexturedMesh cage = atlas_cube();
+  const double inset = 0.003 * std::sqrt(12.0);
+  const Mesh shell = [&] {
+    Mesh m = subdivide(subdivide(subdivide(cage.mesh)));
+    m.V *= 1 - inset;
+    return m;
+  }();
+  const Mesh far_part = test::sphere_mesh(0.6, 0.15, 0.8, Eigen::Vector3d(3, 0, 0));
+  const Mesh target = with_part(shell, far_part);
+  const NczResult r = transfer_texture_ncz(cage, target);
+  std::size_t valid = 0, facing = 0;
+  for (Eigen::Index v = 0; v < shell.V.rows(); ++v) {
+    valid += r.valid(v);
+    facing += shell.V(v, 0) > 0.99 * (1 - inset) && std::abs(shell.V(v, 1)) < 0.5 && std::abs(shell.V(v, 2)) < 0.5;
+    if (shell.V(v, 0) > 0.99 * (1 - inset)) CHECK(r.reason[static_cast<std::size_t>(v)] == NczReason::Valid);
+  }
+  CHECK(facing > 20);  // the vertices whose rays point at the far part
+  CHECK(valid == static_cast<std::size_t>(shell.V.rows()));
+  // The same part *inside* the cage, between the copy and the +x side, still hides what is behind it.
+  const Mesh blocker = test::sphere_mesh(0.06, 0.02, 0.1, Eigen::Vector3d(0.9, 0, 0));
+  const NczResult hidden = transfer_texture_ncz(cage, with_part(test::sphere_mesh(0.3, 0.15, 0.8), blocker));
+  CHECK(hidden.count(NczReason::SelfHit) > 0);
+}
+
+TEST_CASE("NCZ transfer keeps an inset copy of a real closed mesh valid (≥ 99 %)", "[core][texture][data]") {
+  const fs::path spot = test::shared_data() / "meshes" / "spot.obj";
+  if (!fs::exists(spot)) {
+    WARN("SKIPPED: " << spot << " is absent");
+    return;
+  }
+  const TexturedMesh cage = read_textured_obj(spot);
+  REQUIRE(cage.fuv.rows() == cage.mesh.F.rows());
+  Eigen::Vector3d lo, hi;
+  bounding_box(cage.mesh, lo, hi);
+  Mesh inset = cage.mesh;
+  inset.V -= 0.003 * (hi - lo).norm() * vertex_normals(cage.mesh);
+  const NczResult r = transfer_texture_ncz(cage, inset);
+  const double share = static_cast<double>(r.count(NczReason::Valid)) / static_cast<double>(inset.V.rows());
+  INFO("valid " << r.count(NczReason::Valid) << " of " << inset.V.rows() << ", self hits "
+                << r.count(NczReason::SelfHit));
+  CHECK(share >= 0.99);
 }
 
 TEST_CASE("NCZ transfer on the generated character: internal parts, holes, culling, the accessory, exclusions",
@@ -274,11 +322,27 @@ TEST_CASE("textured OBJ round trip, the target's own UVs kept at NCZ corners, an
   own.uv = (Eigen::MatrixX2d(4, 2) << 0.1, 0.1, 0.2, 0.2, 0.3, 0.3, 0.4, 0.4).finished();
   own.fuv = (Eigen::MatrixX3i(2, 3) << 0, 1, 2, -1, 3, 2).finished();
   Eigen::MatrixX2d uv = Eigen::MatrixX2d::Constant(4, 2, 0.9);
-  const TexturedMesh out = textured_target(tri, uv, {1, 0, 1, 1}, &own);
+  uv.row(3) << 0.5, 0.7;
+  TexturedTargetStats st;
+  const TexturedMesh out = textured_target(tri, uv, {1, 0, 1, 1}, &own, &st);
   REQUIRE(out.face_textured(0));
   CHECK(out.uv.row(out.fuv(0, 0)) == Eigen::RowVector2d(0.9, 0.9));
   CHECK(out.uv.row(out.fuv(0, 1)) == Eigen::RowVector2d(0.2, 0.2));  // NCZ vertex 1 keeps its own
-  CHECK_FALSE(out.face_textured(1));                                 // vertex 1 has no own UV in face 1
+  // Face 1's NCZ corner has no own UV: it takes the mean of the face's valid corners (3 and 2).
+  REQUIRE(out.face_textured(1));
+  CHECK((out.uv.row(out.fuv(1, 0)) - Eigen::RowVector2d(0.7, 0.8)).norm() < 1e-15);
+  CHECK(out.uv.row(out.fuv(1, 1)) == Eigen::RowVector2d(0.5, 0.7));
+  CHECK(st.border == 2);
+  CHECK(st.untextured == 0);
+  CHECK(st.valid_without_uv == 0);
+  // Without own UVs: a valid vertex whose every face touches an NCZ vertex still has its UV.
+  const TexturedMesh bare = textured_target(tri, uv, {0, 0, 0, 1}, nullptr, &st);
+  CHECK(bare.face_textured(1));
+  CHECK_FALSE(bare.face_textured(0));  // no valid corner, no own UVs
+  CHECK(bare.uv.row(bare.fuv(1, 1)) == Eigen::RowVector2d(0.5, 0.7));
+  CHECK(st.border == 1);
+  CHECK(st.untextured == 1);
+  CHECK(st.valid_without_uv == 0);
 
   // The preview: a textured cube seen from the front fills the middle with texture colours; the
   // same mesh with per-vertex colours shows those.

@@ -52,21 +52,29 @@ TEST_CASE("texturetransfer on the generated character: textured OBJ, NCZ labels,
   const TexturedMesh out = read_textured_obj(d / "out/head.obj");
   CHECK(fs::equivalent(out.texture, ex / "texture.png"));
   REQUIRE(out.mesh.F.rows() == c.target.F.rows());
-  // Faces with three valid corners are textured with the transferred UVs (up to a whole-number
-  // shift across the chart's seam); faces touching an NCZ vertex are not.
-  int textured = 0;
+  // Faces with a valid corner are textured, their valid corners with the transferred UVs (up to a
+  // whole-number shift across the chart's seam); border faces give their NCZ corners the mean of
+  // those; faces of NCZ vertices only are not textured (the generated target has no own UVs).
+  int textured = 0, border = 0;
   for (Eigen::Index f = 0; f < out.mesh.F.rows(); ++f) {
-    const bool all_valid = lib.valid(c.target.F(f, 0)) && lib.valid(c.target.F(f, 1)) && lib.valid(c.target.F(f, 2));
-    REQUIRE(out.face_textured(f) == all_valid);
-    if (!all_valid) continue;
-    ++textured;
+    int n_valid = 0;
+    for (int k = 0; k < 3; ++k) n_valid += lib.valid(c.target.F(f, k));
+    REQUIRE(out.face_textured(f) == (n_valid > 0));
+    if (n_valid == 0) continue;
+    ++(n_valid == 3 ? textured : border);
+    Eigen::Vector2d mean = Eigen::Vector2d::Zero();
     for (int k = 0; k < 3; ++k) {
+      if (!lib.valid(c.target.F(f, k))) continue;
       const Eigen::Vector2d a = out.uv.row(out.fuv(f, k)).transpose(), b = lib.uv.row(c.target.F(f, k)).transpose();
       const Eigen::Vector2d diff = a - b;
       CHECK((diff - diff.array().round().matrix()).norm() < 1e-12);
+      mean += a / n_valid;
     }
+    for (int k = 0; k < 3; ++k)
+      if (!lib.valid(c.target.F(f, k))) CHECK((out.uv.row(out.fuv(f, k)).transpose() - mean).norm() < 1e-12);
   }
   CHECK(textured > 5000);
+  CHECK(border > 100);
   // No internal part keeps a texture.
   const Eigen::VectorXd labels = ply_labels(d / "out/head_ncz.ply");
   for (Eigen::Index v = 0; v < c.target.V.rows(); ++v) {
@@ -80,6 +88,10 @@ TEST_CASE("texturetransfer on the generated character: textured OBJ, NCZ labels,
   for (Eigen::Index v = 0; v < c.target.V.rows(); ++v)
     CHECK(rep["vertex_labels"][static_cast<std::size_t>(v)] == labels(v));
   CHECK(rep["vertices"]["segment_culled"] == lib.count(NczReason::SegmentCulled));
+  CHECK(rep["faces"]["transferred"] == textured);
+  CHECK(rep["faces"]["border"] == border);
+  CHECK(rep["faces"]["untextured"] == static_cast<int>(out.mesh.F.rows()) - textured - border);
+  CHECK(rep["faces"]["valid_vertices_without_uv"] == 0);
   CHECK(rep["segments"].size() == lib.segments.size());
   CHECK(rep["stages"][2]["removed"] == lib.count(NczReason::SegmentCulled));
   CHECK(rep["seconds"]["transfer"].get<double>() > 0);

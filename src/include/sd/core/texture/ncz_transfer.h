@@ -9,10 +9,13 @@
 ///  2. The ray p + t·n. **Orientation** (the seed casts along n and implies the cage lies ahead):
 ///     a vertex inside the cage (behind the nearest triangle's plane, (p − q)·n < 0 for the closest
 ///     point q) casts along +n, the outward normal; a vertex outside it (a target that pokes
-///     through its cage) casts along −n, back towards the cage, and there only target hits before
-///     the cage count. A vertex on the cage (closer than `on_cage`) hits it at t = 0.
-///  3. **Self test**: the ray hits the target itself (faces around p and hits closer than a
-///     rounding distance excepted) → NCZ: the vertex lies on internal or occluded geometry.
+///     through its cage) casts along −n, back towards the cage. A vertex on the cage (closer than
+///     `on_cage`) hits it at t = 0.
+///  3. **Self test**: the ray hits the target itself *before the cage* (faces around p and hits
+///     closer than a rounding distance excepted) → NCZ: the vertex lies on internal or occluded
+///     geometry. Target hits beyond the cage (another part of the target outside it, the far side
+///     of a concave shape) do not count, inside as outside; a vertex on the cage is hidden only by
+///     a fold of the target within the `on_cage` band.
 ///  4. **Cage test**: otherwise a hit on the cage makes p valid, with the UV interpolated by the
 ///     hit's barycentric coordinates on the cage triangle; a hit on an artist-excluded cage face
 ///     makes it NCZ; a miss (a ray through a hole) makes it NCZ.
@@ -124,14 +127,24 @@ NczResult transfer_texture_ncz(const TexturedMesh& cage, const Mesh& target, con
 /// NczCage(cage).naive(target).
 Eigen::MatrixX2d transfer_texture_naive(const TexturedMesh& cage, const Mesh& target);
 
+/// What textured_target gave the target's faces.
+struct TexturedTargetStats {
+  std::size_t transferred = 0;       ///< faces whose three corners are valid
+  std::size_t border = 0;            ///< faces with valid and NCZ corners (filled as textured_target says)
+  std::size_t untextured = 0;        ///< faces left without UVs (no valid corner, and no own UV)
+  std::size_t valid_without_uv = 0;  ///< valid vertices on no textured face (0 unless a border face lacks own UVs)
+};
+
 /// The target as a textured mesh: a corner at a vertex where `valid` is set takes that vertex's
 /// UV; a corner at another vertex keeps the target's own UV (`own`, may be null or untextured)
-/// if it had one; a face whose corners do not all have a UV is left untextured. A face across a
+/// if it had one. A border face (valid and NCZ corners) whose NCZ corners have no own UV gives
+/// them the mean of its transferred UVs, so every valid vertex keeps its UV on every face around
+/// it; a face with no valid corner and no own UVs is left untextured. A face across a
 /// wrapping seam of the cage's chart (u from 0.98 to 0.02) has its transferred corners shifted by
 /// whole numbers next to its first one (the same texels on a repeating texture); a face whose
 /// corners land on different islands of an atlas is interpolated across the atlas (a limit of
 /// per-vertex UVs).
 TexturedMesh textured_target(const Mesh& target, const Eigen::MatrixX2d& uv, const std::vector<char>& valid,
-                             const TexturedMesh* own);
+                             const TexturedMesh* own, TexturedTargetStats* stats = nullptr);
 
 }  // namespace sd
