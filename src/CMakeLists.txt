@@ -4,6 +4,8 @@
 # cage/sweep.cpp, cage/tighten.cpp, cage/simplify.cpp and polygon/*.
 add_library(sd_core
   file.cpp
+  memory.cpp
+  json.cpp
   checksum.cpp
   ply.cpp
   rng.cpp
@@ -47,7 +49,7 @@ add_library(sd_core
   polygon/cage2d_exact.cpp
 )
 add_library(sd::core ALIAS sd_core)
-sd_json_reader(cage/region_spec.cpp coords/signal.cpp)
+sd_json_reader(json.cpp cage/region_spec.cpp coords/signal.cpp)
 target_include_directories(sd_core PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
 set_target_properties(sd_core PROPERTIES EXPORT_NAME core)
 target_link_libraries(sd_core PUBLIC Eigen3::Eigen TBB::tbb PRIVATE ${CMAKE_DL_LIBS} OpenMeshCore CGAL::CGAL embree nlohmann_json::nlohmann_json ZLIB::ZLIB)

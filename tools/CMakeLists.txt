@@ -1,4 +1,4 @@
-sd_json_reader(makescene.cpp nerfdata.cpp)
+sd_json_reader(makescene.cpp nerfdata.cpp cagefit.cpp)
 # GCC sees the replaced operator delete free what the replaced operator new malloc'd: as meant.
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
   set_property(SOURCE support/failed_allocation.cpp APPEND PROPERTY COMPILE_OPTIONS -Wno-mismatched-new-delete)

@@ -7,6 +7,7 @@
 #include <sd/core/error.h>
 #include <sd/core/file.h>
 #include <sd/core/image/image.h>
+#include <sd/core/json.h>
 #include <sd/core/mesh/io.h>
 #include <sd/optim/cage_fit.h>
 #include <sd/radiance/nerf.h>
@@ -206,7 +207,11 @@ std::vector<fs::path> FitJob::plan_paths(std::vector<Camera>& cameras) const {
   if (!edit_path.empty()) {
     // The fitted edit's cage files, one set per edit, must not replace what the edit file reads.
     // (Errors in the file are read_edit_file's to report, below.)
-    const nlohmann::json e = nlohmann::json::parse(read_text_file(edit_path), nullptr, false);
+    nlohmann::json e;
+    try {
+      e = parse_json(read_text_file(edit_path, kMaxJsonBytes));
+    } catch (const std::exception&) {
+    }
     const std::size_t n = e.is_object() && e.contains("edits") && e["edits"].is_array() ? e["edits"].size() : 0;
     for (std::size_t k = 0; k < n; ++k) {
       for (const char* what : {"inner", "outer", "target"}) {

@@ -4,6 +4,7 @@
 // a view-dependent SH band-1 sheen. Writes the 3DGS PLY and the mesh it was sampled from.
 #include <sd/core/error.h>
 #include <sd/core/file.h>
+#include <sd/core/json.h>
 #include <sd/core/mesh/implicit.h>
 #include <sd/core/mesh/io.h>
 #include <sd/core/mesh/mesh.h>
@@ -129,12 +130,7 @@ int main(int argc, char** argv) {
           tools::write_report(report_path, {{"scene", out_ply}, {"gaussians", g.size()}, {"seed", flat_seed}});
         return 0;
       }
-      json j;
-      try {
-        j = json::parse(read_text_file(recipe));
-      } catch (const json::exception& e) {
-        throw InvalidInput(recipe + ": invalid JSON: " + json_message(e));
-      }
+      const json j = read_json_file(recipe);
       std::vector<Part> parts;
       std::map<std::string, int> part_id;
       if (!j.contains("parts") || !j["parts"].is_object()) throw InvalidInput(recipe + ": missing 'parts' object");

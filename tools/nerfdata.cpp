@@ -3,6 +3,7 @@
 #include <sd/core/error.h>
 #include <sd/core/file.h>
 #include <sd/core/image/image.h>
+#include <sd/core/json.h>
 #include <sd/splat/camera.h>
 #include <sd/splat/rasterizer.h>
 #include <sd/splat/scene_io.h>
@@ -55,7 +56,7 @@ int main(int argc, char** argv) {
   app.add_flag("-q,--quiet", quiet, "no progress output");
   return tools::run_tool("nerfdata", argc, argv, app, [&]() -> int {
     if (!recipe.empty()) {
-      const nlohmann::json j = nlohmann::json::parse(read_text_file(recipe), nullptr, false);
+      const nlohmann::json j = read_json_file(recipe);
       if (!j.is_object()) throw InvalidInput(recipe + ": not a JSON object");
       try {
         auto take = [&](const char* key, const char* flag, auto& v) {

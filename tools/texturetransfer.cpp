@@ -216,7 +216,9 @@ int main(int argc, char** argv) {
     if (cage.texture.empty() && !quiet)
       std::fprintf(stderr, "texturetransfer: %s names no texture (mtllib/map_Kd); the output will name none\n",
                    cage_path.c_str());
-    if (!cage.texture.empty() && !fs::exists(cage.texture) && !quiet)
+    if (std::error_code ec; !cage.texture.empty() && fs::exists(cage.texture, ec))
+      check_input_file(cage.texture);  // a device or folder named by map_Kd is an error, not a texture
+    else if (!cage.texture.empty() && !quiet)
       std::fprintf(stderr, "texturetransfer: the texture %s does not exist; the output still points at it\n",
                    cage.texture.string().c_str());
     const bool target_obj = lower_extension(target_path) == ".obj";
@@ -246,8 +248,9 @@ int main(int argc, char** argv) {
     std::vector<char> referenced(valid.size(), 0);
     for (Eigen::Index f = 0; f < target.F.rows(); ++f)
       for (int k = 0; k < 3; ++k) referenced[static_cast<std::size_t>(target.F(f, k))] = 1;
-    const TexturedMesh out = naive ? textured_target(target, naive_uv, referenced, nullptr)
-                                   : textured_target(target, r.uv, valid, target_obj ? &own : nullptr);
+    TexturedTargetStats faces;
+    const TexturedMesh out = naive ? textured_target(target, naive_uv, referenced, nullptr, &faces)
+                                   : textured_target(target, r.uv, valid, target_obj ? &own : nullptr, &faces);
     const bool have_texture = !cage.texture.empty() && fs::exists(cage.texture);
     Image texture;
     if (have_texture)
@@ -276,6 +279,12 @@ int main(int argc, char** argv) {
                                 NczReason::SegmentCulled, NczReason::Unreferenced})
       counts[ncz_reason_name(why)] = r.count(why);
     rj["vertices"] = counts;
+    // The written OBJ's faces: border faces have valid and NCZ corners (the NCZ corners take the
+    // target's own UVs, else the mean of the face's transferred ones).
+    rj["faces"] = {{"transferred", faces.transferred},
+                   {"border", faces.border},
+                   {"untextured", faces.untextured},
+                   {"valid_vertices_without_uv", faces.valid_without_uv}};
     // Stage by stage: what each test removed.
     const std::size_t active = target.V.rows() - r.count(NczReason::Unreferenced);
     rj["stages"] = nlohmann::json::array({

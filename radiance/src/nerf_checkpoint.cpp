@@ -86,8 +86,7 @@ void NerfModel::save(const fs::path& path) const {
 
 NerfModel NerfModel::load(const fs::path& path) {
   const std::string name = path.string();
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw IoError(name + ": cannot open");
+  std::ifstream in = open_input_file(path);
   std::error_code ec;
   const std::uintmax_t size = fs::file_size(path, ec);
   Header h{};

@@ -4,6 +4,7 @@
 #include <sd/core/cage/region.h>
 #include <sd/core/error.h>
 #include <sd/core/file.h>
+#include <sd/core/json.h>
 #include <sd/core/parse.h>
 
 #include <cmath>
@@ -28,6 +29,14 @@ std::vector<double> parse_numbers(const std::string& text, const std::string& wh
     }
   }
   return v;
+}
+
+std::string shown(const std::string& text, std::size_t max) {
+  std::string out = text.size() > max ? text.substr(0, max) : text;
+  for (char& c : out)
+    if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f) c = '?';
+  if (text.size() > max) out += "… (" + std::to_string(text.size()) + " characters)";
+  return out;
 }
 
 Eigen::Vector3d parse_axis(const std::string& s, const std::string& flag) {
@@ -91,38 +100,45 @@ Region indices(std::vector<long long> idx, const std::string& what) {
 }
 }  // namespace
 
-Region parse_region(const std::string& spec) {
+Region parse_region(const std::string& spec, const std::filesystem::path& base) {
   if (spec == "all") {
     Region r;
     r.name = "region 'all'";
     return r;
   }
   const auto colon = spec.find(':');
-  if (colon == std::string::npos) throw InvalidInput("region '" + spec + "': expected KIND:VALUES or all");
+  if (colon == std::string::npos) throw InvalidInput("region '" + shown(spec) + "': expected KIND:VALUES or all");
   const std::string kind = spec.substr(0, colon), rest = spec.substr(colon + 1);
-  if (kind != "indices") return shape(kind, parse_numbers(rest, "region '" + spec + "'"), spec);
+  if (kind != "indices") return shape(kind, parse_numbers(rest, "region '" + shown(spec) + "'"), shown(spec));
   // indices:FILE, or an inline list indices:3,8,12 (when no such file exists).
   // Something that looks like numbers (signs and points included) and names no file is a list,
   // checked as one: "indices:-1" says that -1 is not a vertex index, not "-1: cannot open".
-  const bool inline_list = !rest.empty() && rest.find_first_not_of("0123456789, +-.eE") == std::string::npos &&
-                           rest.find_first_of("0123456789") != std::string::npos && !std::filesystem::exists(rest);
-  if (!inline_list && !std::filesystem::exists(rest))
-    throw InvalidInput("region '" + spec + "': " + rest + " is neither a list of vertex indices nor a file");
-  const std::string text = inline_list ? rest : read_text_file(rest);
+  // (The error_code form: a list longer than a file name may be is not a file, not an error.)
+  const std::filesystem::path file =
+      std::filesystem::path(rest).is_absolute() || base.empty() ? std::filesystem::path(rest) : base / rest;
+  std::error_code ec;
+  const bool exists = rest.size() < 4096 && std::filesystem::exists(file, ec) && !ec;
+  const bool inline_list = !rest.empty() && rest.find_first_not_of("0123456789, +-.eE\t\r\n") == std::string::npos &&
+                           rest.find_first_of("0123456789") != std::string::npos && !exists;
+  if (!inline_list && !exists)
+    throw InvalidInput("region '" + shown(spec) + "': " + shown(rest) +
+                       " is neither a list of vertex indices nor a file");
+  const std::string text = inline_list ? rest : read_text_file(file);
+  const std::string what = inline_list ? shown(rest) : file.string();
   const auto first = text.find_first_not_of(" \t\r\n");
   if (first != std::string::npos && (text[first] == '[' || text[first] == '{')) {
     nlohmann::json j;
     try {
-      j = nlohmann::json::parse(text);
-      if (j.is_array()) return indices(json_indices(j, rest), rest);
-      if (j.is_object() && j.contains("vertices")) return indices(json_indices(j["vertices"], rest), rest);
-      if (j.is_object() && j.contains("sphere")) return shape("sphere", j["sphere"].get<std::vector<double>>(), rest);
-      if (j.is_object() && j.contains("box")) return shape("box", j["box"].get<std::vector<double>>(), rest);
+      j = parse_json(text);
+      if (j.is_array()) return indices(json_indices(j, what), what);
+      if (j.is_object() && j.contains("vertices")) return indices(json_indices(j["vertices"], what), what);
+      if (j.is_object() && j.contains("sphere")) return shape("sphere", j["sphere"].get<std::vector<double>>(), what);
+      if (j.is_object() && j.contains("box")) return shape("box", j["box"].get<std::vector<double>>(), what);
     } catch (const nlohmann::json::exception& e) {
-      throw InvalidInput(rest + ": invalid region JSON: " + json_message(e) +
+      throw InvalidInput(what + ": invalid region JSON: " + json_message(e) +
                          " (expected a list of vertex indices, or 'vertices', 'sphere' or 'box')");
     }
-    throw InvalidInput(rest + ": region JSON needs a list, or a 'vertices', 'sphere' or 'box' key");
+    throw InvalidInput(what + ": region JSON needs a list, or a 'vertices', 'sphere' or 'box' key");
   }
   std::vector<long long> idx;
   std::stringstream ss(text);
@@ -137,11 +153,11 @@ Region parse_region(const std::string& spec) {
         idx.push_back(std::stoll(item, &used));
         if (used != item.size() || idx.back() < 0) throw std::invalid_argument(item);
       } catch (const std::exception&) {
-        throw InvalidInput("region '" + spec + "': '" + item + "' is not a vertex index (0, 1, 2, ...)");
+        throw InvalidInput("region '" + shown(spec) + "': '" + shown(item) + "' is not a vertex index (0, 1, 2, ...)");
       }
     }
   }
-  return indices(std::move(idx), rest);
+  return indices(std::move(idx), what);
 }
 
 EditOp parse_edit_op(const std::string& s, const std::string& flag) {

@@ -277,11 +277,9 @@ BindingReader::~BindingReader() {
 }
 
 BindingReader::BindingReader(const std::filesystem::path& path, const BindingKey& expect) : name_(path.string()) {
+  const std::uintmax_t size = check_input_file(path);
   in_.open(path, std::ios::binary);
   if (!in_) throw IoError(name_ + ": cannot open the binding cache");
-  std::error_code ec;
-  const std::uintmax_t size = std::filesystem::file_size(path, ec);
-  if (ec) throw IoError(name_ + ": cannot read its size");
   Header h{};
   if (size < sizeof h || !in_.read(reinterpret_cast<char*>(&h), sizeof h))
     throw InvalidInput(name_ + ": not a binding cache (too short)");

@@ -1,6 +1,7 @@
 #include <sd/core/coords/signal.h>
 #include <sd/core/error.h>
 #include <sd/core/file.h>
+#include <sd/core/json.h>
 #include <sd/core/mesh/io.h>
 
 #include <algorithm>
@@ -142,12 +143,7 @@ Signal from_json_values(const fs::path& path, const nlohmann::json& v) {
 }
 
 Signal read_json(const fs::path& path) {
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(read_text_file(path));
-  } catch (const nlohmann::json::exception& e) {
-    fail(path, "invalid JSON: " + json_message(e));
-  }
+  const nlohmann::json j = read_json_file(path, kMaxTextBytes);
   if (j.is_array()) return from_json_values(path, j);
   if (!j.is_object()) fail(path, "a signal is a list of values or an object with 'values' or 'labels'");
   if (j.contains("labels")) {

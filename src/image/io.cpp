@@ -137,7 +137,7 @@ std::string one_line(const std::string& err) {
 }  // namespace
 
 void read_image_size(const fs::path& path, int& width, int& height, int& channels) {
-  if (!fs::exists(path)) throw IoError(path.string() + ": no such file");
+  check_input_file(path);
   std::string err;
   const image_module::Table& m = module(path);
   image_module::Status s;
@@ -149,7 +149,7 @@ void read_image_size(const fs::path& path, int& width, int& height, int& channel
 }
 
 Image read_image(const fs::path& path) {
-  if (!fs::exists(path)) throw IoError(path.string() + ": no such file");
+  check_input_file(path);
   Image img;
   std::string err;
   const image_module::Table& m = module(path);
@@ -178,18 +178,33 @@ void write_image(const fs::path& path, const Image& image, const std::vector<std
     if (it != names.end()) alpha = static_cast<int>(it - names.begin());
   }
   const image_module::Table& m = module(path);
-  AtomicFile file(path, /*open_stream=*/false);
-  std::vector<unsigned char> bytes;
+  AtomicFile file(path);
+  std::vector<unsigned char> quantized, encoded;
   if (!is_float) {
-    bytes.resize(image.data.size());
-    for (size_t i = 0; i < bytes.size(); ++i) bytes[i] = quantize_u8(image.data[i]);
+    quantized.resize(image.data.size());
+    for (size_t i = 0; i < quantized.size(); ++i) quantized[i] = quantize_u8(image.data[i]);
   }
   std::string err;
-  const void* pixels = is_float ? static_cast<const void*>(image.data.data()) : bytes.data();
+  const void* pixels = is_float ? static_cast<const void*>(image.data.data()) : quantized.data();
   if (auto s = m.write(path.string(), file.temp_path().string(), image.width, image.height, image.channels, is_float,
-                       pixels, channel_names, alpha, err);
+                       pixels, channel_names, alpha, encoded, err);
       s != image_module::kOk)
     fail(s, path.string() + ": " + one_line(err));
+  if (!encoded.empty()) {
+    // Every byte through the checked stream: a full disk fails commit() naming the file.
+    file.stream().write(reinterpret_cast<const char*>(encoded.data()), static_cast<std::streamsize>(encoded.size()));
+  } else {
+    // The writer wrote the temporary itself and may not have checked its writes: read it back whole.
+    file.stream().close();
+    Image back;
+    image_module::Status s;
+    {
+      const QuietStderr quiet;
+      s = m.read(file.temp_path().string(), 4.0e9, back, err);
+    }
+    if (s != image_module::kOk || back.width != image.width || back.height != image.height)
+      throw IoError(path.string() + ": write failed (disk full?): " + one_line(err));
+  }
   file.commit();
 }
 

@@ -2,6 +2,7 @@
 // libraries slow to load): built as the module libsd_image_oiio.so, see oiio_module.h.
 #include "oiio_module.h"
 
+#include <OpenImageIO/filesystem.h>
 #include <OpenImageIO/imagebuf.h>
 #include <OpenImageIO/imagebufalgo.h>
 #include <OpenImageIO/imageio.h>
@@ -61,18 +62,23 @@ Status read(const std::string& path, double max_values, Image& out, std::string&
 
 Status write(const std::string& format_path, const std::string& temp_path, int width, int height, int channels,
              bool is_float, const void* pixels, const std::vector<std::string>& channel_names, int alpha_channel,
-             std::string& err) {
+             std::vector<unsigned char>& bytes, std::string& err) {
   try {
+    bytes.clear();
     auto out = ImageOutput::create(format_path);
     if (!out) {
       err = "no writer for this extension";
       return kIoError;
     }
+    // Into memory where the writer can (the caller then writes every byte and checks each write):
+    // some writers ignore a failed write to a file, and leave a cut image on a full disk.
+    Filesystem::IOVecOutput memory(bytes);
+    const bool in_memory = out->supports("ioproxy") && out->set_ioproxy(&memory);
     ImageSpec spec(width, height, channels, is_float ? TypeDesc::FLOAT : TypeDesc::UINT8);
     if (!channel_names.empty()) spec.channelnames = channel_names;
     spec.alpha_channel = alpha_channel;
     if (is_float) spec.attribute("compression", "zip");
-    if (!out->open(temp_path, spec)) {
+    if (!out->open(in_memory ? format_path : temp_path, spec)) {
       err = "cannot open for writing: " + out->geterror();
       return kIoError;
     }
@@ -82,6 +88,10 @@ Status write(const std::string& format_path, const std::string& temp_path, int w
     }
     if (!out->close()) {
       err = "close failed: " + out->geterror();
+      return kIoError;
+    }
+    if (in_memory && bytes.empty()) {
+      err = "the writer produced no bytes";
       return kIoError;
     }
     return kOk;

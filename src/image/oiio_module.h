@@ -15,7 +15,7 @@ namespace sd::image_module {
 
 enum Status : int { kOk = 0, kInvalidInput = 1, kIoError = 2 };
 
-inline constexpr int kAbi = 1;
+inline constexpr int kAbi = 2;
 
 struct Table {
   int abi;  ///< kAbi of the module that filled the table
@@ -23,11 +23,12 @@ struct Table {
   Status (*read_size)(const std::string& path, int& width, int& height, int& channels, std::string& err);
   /// Whole first subimage as float; `max_values` bounds width·height·channels (checked before allocation).
   Status (*read)(const std::string& path, double max_values, Image& out, std::string& err);
-  /// Writes `pixels` (float, or uint8 when !is_float) to `temp_path` with the writer chosen by
-  /// `format_path`'s extension.
+  /// Encodes `pixels` (float, or uint8 when !is_float) with the writer chosen by `format_path`'s
+  /// extension: into `bytes` when that writer can write to memory, else to the file `temp_path`
+  /// (`bytes` then empty).
   Status (*write)(const std::string& format_path, const std::string& temp_path, int width, int height, int channels,
                   bool is_float, const void* pixels, const std::vector<std::string>& channel_names, int alpha_channel,
-                  std::string& err);
+                  std::vector<unsigned char>& bytes, std::string& err);
   /// Draws `text` centred at x, baseline y, into interleaved float RGB pixels; false without effect on failure.
   bool (*render_text)(float* rgb, int width, int height, int x, int y, const std::string& text, int size,
                       const std::string& font, const float* colour);

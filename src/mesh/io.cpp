@@ -113,8 +113,7 @@ Mesh read_ply_mesh(const fs::path& path) {
 
 Mesh read_ply_mesh(const fs::path& path, VertexAttributes& attributes) {
   attributes = {};
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw IoError(path.string() + ": cannot open");
+  std::ifstream in = open_input_file(path, kMaxTextBytes);
   const PlyHeader h = read_ply_header(in, path);
   const std::string data((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   const bool ascii = h.format == PlyFormat::Ascii;

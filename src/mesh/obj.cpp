@@ -22,8 +22,7 @@ bool parse_face_index(const char* b, const char* e, long& out) {
 }  // namespace
 
 Mesh read_obj(const fs::path& path) {
-  std::ifstream in(path);
-  if (!in) throw IoError(path.string() + ": cannot open");
+  std::ifstream in = open_input_file(path, kMaxTextBytes);
   std::vector<double> vs;
   std::vector<int> fs_;
   std::string line;

@@ -39,9 +39,12 @@ long resolve(const fs::path& path, long line, const char* b, const char* e, long
   return z;
 }
 
+// A missing MTL leaves the texture unnamed (the tools say so); one that is not a regular file is an
+// error naming it.
 void read_mtl(TexturedMesh& m) {
-  std::ifstream in(m.mtl);
-  if (!in) return;
+  std::error_code ec;
+  if (!fs::exists(m.mtl, ec)) return;
+  std::istringstream in(read_text_file(m.mtl, kMaxJsonBytes));
   std::string line, current;
   while (std::getline(in, line)) {
     const std::string t = rest_of(line, 0);
@@ -60,8 +63,7 @@ void read_mtl(TexturedMesh& m) {
 }  // namespace
 
 TexturedMesh read_textured_obj(const fs::path& path) {
-  std::ifstream in(path);
-  if (!in) throw IoError(path.string() + ": cannot open");
+  std::ifstream in = open_input_file(path, kMaxTextBytes);
   std::vector<double> vs, uvs;
   std::vector<int> faces, corners;
   TexturedMesh m;

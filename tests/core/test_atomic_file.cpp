@@ -1,10 +1,14 @@
+#include <fcntl.h>
 #include <sd/core/error.h>
 #include <sd/core/file.h>
+#include <sys/file.h>
 #include <sys/wait.h>
 #include <unistd.h>
+#include <utime.h>
 
 #include <catch2/catch.hpp>
 #include <csignal>
+#include <ctime>
 
 #include "fixtures.h"
 
@@ -70,19 +74,31 @@ TEST_CASE("SIGTERM and SIGINT remove the temporary files being written; a later 
     CHECK(temporaries() == 0);
     CHECK_FALSE(std::filesystem::exists(d / "big.ply"));
   }
-  // A temporary of our naming left by a process that is gone (as SIGKILL leaves one) is removed by
-  // the next write in that folder; one of a live process (pid 1) and other files are kept.
+  // A temporary of our naming that no writer holds and that is over a minute old (as SIGKILL leaves
+  // one) is removed by the next write in that folder. Kept: one a writer holds (its flock), even
+  // when the PID in its name is gone here — a writer in another PID namespace, whose PID means
+  // nothing to kill(pid, 0) — one younger than a minute, and files of other naming.
   const pid_t gone = ::fork();
   REQUIRE(gone >= 0);
   if (gone == 0) ::_exit(0);
   ::waitpid(gone, nullptr, 0);
-  const std::string stale = ".scene.tmp" + std::to_string(gone) + "_0.ply", live = ".scene.tmp1_0.ply";
-  test::write_text(d / stale, "half");
-  test::write_text(d / live, "half");
+  const std::string stale = ".scene.tmp1_0.ply", held = ".scene.tmp" + std::to_string(gone) + "_0.ply",
+                    young = ".scene.tmp" + std::to_string(gone) + "_1.ply";
+  for (const std::string& name : {stale, held, young}) test::write_text(d / name, "half");
   test::write_text(d / ".scene.tmpnotes.ply", "not ours");
+  const std::time_t old = std::time(nullptr) - 120;
+  for (const std::string& name : {stale, held}) {
+    const struct utimbuf t { old, old };
+    REQUIRE(::utime((d / name).c_str(), &t) == 0);
+  }
+  const int holder = ::open((d / held).c_str(), O_RDWR | O_CLOEXEC);
+  REQUIRE(holder >= 0);
+  REQUIRE(::flock(holder, LOCK_EX) == 0);
   write_file_atomic(d / "scene.ply", "whole");
+  ::close(holder);
   CHECK_FALSE(std::filesystem::exists(d / stale));
-  CHECK(std::filesystem::exists(d / live));
+  CHECK(std::filesystem::exists(d / held));
+  CHECK(std::filesystem::exists(d / young));
   CHECK(std::filesystem::exists(d / ".scene.tmpnotes.ply"));
   CHECK(test::read_bytes(d / "scene.ply") == "whole");
 }

@@ -125,23 +125,21 @@ TEST_CASE("running out of memory and bad recipe values are one line saying what 
   write_gaussians(d / "s.ply", test::random_scene(so));
 #if !defined(__SANITIZE_ADDRESS__)
   // Under an address-space limit of 1.5 GB the 12000² frame (about 9 GiB by the check's 64 bytes
-  // per pixel, which the machine's free memory allows) cannot be allocated: the message says what
-  // was being done and how much was asked for. (Not under AddressSanitizer, which needs the
-  // address space for its shadow memory.)
+  // per pixel) is refused before any rendering: the memory available counts the limit, and the
+  // message gives both amounts. (Not under AddressSanitizer, which needs the address space for its
+  // shadow memory.)
   const std::string cmd = "ulimit -v 1500000; " + std::string(SD_TOOLS_DIR) + "/splatrender " + (d / "s.ply").string() +
                           " --orbit 1 --width 12000 --height 12000 --out " + (d / "r").string() + " --quiet 2> " +
                           (d / "err.txt").string();
   const int status = std::system(cmd.c_str());
   const std::string err = test::read_bytes(d / "err.txt");
   INFO(err);
-  if (tools::available_memory_bytes() > 12000.0 * 12000.0 * 64) {
-    CHECK((WIFEXITED(status) && WEXITSTATUS(status) == 1));
-    CHECK(std::count(err.begin(), err.end(), '\n') == 1);
-    CHECK(err.find("splatrender: error: out of memory while rendering orbit_000 (12000x12000) (a ") !=
-          std::string::npos);
-    CHECK(err.find(" allocation failed)") != std::string::npos);
-    CHECK_FALSE(fs::exists(d / "r" / "orbit_000.png"));
-  }
+  CHECK((WIFEXITED(status) && WEXITSTATUS(status) == 1));
+  CHECK(std::count(err.begin(), err.end(), '\n') == 1);
+  CHECK(err.find("splatrender: error: --width/--height: camera 0: a 12000x12000 image needs about 8.6 GiB, more "
+                 "than the ") != std::string::npos);
+  CHECK(err.find(" GiB of memory available") != std::string::npos);
+  CHECK_FALSE(fs::exists(d / "r"));
 #endif
   // A recipe value of the wrong type: the message names the recipe and the value's JSON path.
   std::string recipe = test::read_bytes(fs::path(SD_SOURCE_DIR) / "scenes/creature.json");

@@ -23,16 +23,6 @@ std::string& failed_activity() {
   static std::string a;
   return a;
 }
-std::string byte_size(double b) {
-  char buf[64];
-  if (b >= double(1ull << 30))
-    std::snprintf(buf, sizeof buf, "%.1f GiB", b / double(1ull << 30));
-  else if (b >= double(1u << 20))
-    std::snprintf(buf, sizeof buf, "%.1f MiB", b / double(1u << 20));
-  else
-    std::snprintf(buf, sizeof buf, "%.0f bytes", b);
-  return buf;
-}
 // "out of memory[ while <the activity that failed>] (<detail>)".
 std::string out_of_memory(const std::string& detail) {
   std::string msg = "out of memory";

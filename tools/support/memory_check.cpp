@@ -1,23 +1,13 @@
 #include "support/memory_check.h"
 
 #include <sd/core/error.h>
+#include <sd/core/memory.h>
 #include <unistd.h>
 
 #include <cstdio>
 #include <fstream>
 
 namespace sd::tools {
-
-// MemAvailable of /proc/meminfo (what can be allocated without swapping), else the physical pages.
-double available_memory_bytes() {
-  std::ifstream in("/proc/meminfo");
-  std::string key;
-  double kb = 0;
-  std::string unit;
-  while (in >> key >> kb >> unit)
-    if (key == "MemAvailable:") return kb * 1024;
-  return static_cast<double>(::sysconf(_SC_PHYS_PAGES)) * static_cast<double>(::sysconf(_SC_PAGE_SIZE));
-}
 
 void check_image_memory(const std::vector<Camera>& cameras, const std::string& what, double bytes_per_pixel) {
   const double available = available_memory_bytes();

@@ -1,5 +1,6 @@
 #pragma once
 // Refusing, before any work, images that would not fit in the memory available.
+#include <sd/core/memory.h>
 #include <sd/splat/camera.h>
 
 #include <string>
@@ -7,9 +8,7 @@
 
 namespace sd::tools {
 
-/// Memory that can be allocated without swapping (MemAvailable of /proc/meminfo, else the
-/// physical memory), in bytes.
-double available_memory_bytes();
+using sd::available_memory_bytes;  // sd/core/memory.h
 
 /// Refuses, before any rendering, a camera whose image would need more memory than is available
 /// (about `bytes_per_pixel` per pixel for the render buffers and the image): one line naming

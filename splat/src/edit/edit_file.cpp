@@ -3,6 +3,7 @@
 #include <sd/core/coords/check.h>
 #include <sd/core/error.h>
 #include <sd/core/file.h>
+#include <sd/core/json.h>
 #include <sd/core/mesh/io.h>
 #include <sd/core/parse.h>
 #include <sd/splat/deform.h>
@@ -93,7 +94,7 @@ Mesh box_cage(const Node& n, EditFrame frame) {
   return box_mesh(a.cwiseMin(b), a.cwiseMax(b));
 }
 
-CageEdit parse_op(const Node& n, Region& region, EditFrame frame) {
+CageEdit parse_op(const Node& n, Region& region, EditFrame frame, const fs::path& base) {
   n.keys({"op", "by", "factors", "axis", "along", "angle", "euler", "center", "region"});
   if (!n.has("op")) n.fail("missing 'op' (translate, rotate, scale, bend or twist)");
   CageEdit e;
@@ -118,7 +119,7 @@ CageEdit parse_op(const Node& n, Region& region, EditFrame frame) {
   if (n.has("region")) {
     const Node r = n.at("region");
     try {
-      region = region_to_file(parse_region(r.str()), frame);
+      region = region_to_file(parse_region(r.str(), base), frame);
     } catch (const InvalidInput& x) {
       r.fail(x.what());
     }
@@ -220,7 +221,7 @@ void read_cages(const Node& e, const EditFile& spec, const fs::path& base, const
         a.fail("give {\"region\": \"box:x0,y0,z0,x1,y1,z1\", \"vertices\": N}");
       const Region region = [&] {
         try {
-          return region_to_file(parse_region(a.at("region").str()), spec.frame);
+          return region_to_file(parse_region(a.at("region").str(), base), spec.frame);
         } catch (const InvalidInput& x) {
           a.at("region").fail(x.what());
         }
@@ -305,11 +306,14 @@ void read_target(const Node& e, const EditFile& spec, const fs::path& base, Edit
     if (!t.has("ops")) t.fail("give the edited cage's file or {\"ops\": [...]}");
     const Node ops = t.at("ops");
     if (!ops.v.is_array() || ops.v.empty()) ops.fail("must be a non-empty list of operations");
+    if (ops.v.size() > kMaxOps)
+      ops.fail("holds " + std::to_string(ops.v.size()) + " operations, more than the " + std::to_string(kMaxOps) +
+               " allowed");
     Mesh cur = entry.inner;
     for (std::size_t q = 0; q < ops.v.size(); ++q) {
       const Node op = ops.at(q);
       ScriptedOp so;
-      so.edit = parse_op(op, so.region, spec.frame);
+      so.edit = parse_op(op, so.region, spec.frame, base);
       try {
         cur = edit_cage(cur, select_region(cur, so.region), so.edit).cage;
       } catch (const InvalidInput& x) {
@@ -369,7 +373,7 @@ EditFile read_edit_file(const fs::path& file, const SceneContent& content) {
   try {
     json j;
     try {
-      j = json::parse(read_text_file(file));
+      j = parse_json(read_text_file(file, kMaxJsonBytes));
     } catch (const json::exception& e) {
       throw InvalidInput("not valid JSON (" + std::string(e.what()) + ")");
     }
@@ -399,6 +403,9 @@ EditFile read_edit_file(const fs::path& file, const SceneContent& content) {
     if (!root.has("edits")) throw InvalidInput("edits: missing (a list of edits)");
     const Node edits = root.at("edits");
     if (!edits.v.is_array() || edits.v.empty()) edits.fail("must be a non-empty list of edits");
+    if (edits.v.size() > kMaxEdits)
+      edits.fail("holds " + std::to_string(edits.v.size()) + " edits, more than the " + std::to_string(kMaxEdits) +
+                 " an edit file may chain");
     for (std::size_t k = 0; k < edits.v.size(); ++k) {
       const Node e = edits.at(k);
       e.keys({"name", "inner", "outer", "lattice", "target", "mode", "coords"});

@@ -74,9 +74,7 @@ void detail::check_consistent(const fs::path& path, const Gaussians& g) {
 }
 
 std::vector<unsigned char> detail::read_whole_file(const fs::path& path, std::uint64_t max_bytes) {
-  std::error_code ec;
-  const std::uint64_t size = fs::file_size(path, ec);
-  if (ec) throw IoError(path.string() + ": cannot stat: " + ec.message());
+  const std::uint64_t size = check_input_file(path);
   if (size > max_bytes)
     fail(path, "file of " + std::to_string(size) + " bytes is larger than this format allows (" +
                    std::to_string(max_bytes) + ")");
@@ -288,8 +286,7 @@ void read_binary_rows(std::istream& in, const PlyElement& ve, PlyFormat format, 
 }
 
 Gaussians read_ply(const fs::path& path, const ReadOptions& options, ReadStats* report) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw IoError(path.string() + ": cannot open");
+  std::ifstream in = open_input_file(path);
   std::error_code ec;
   const std::uint64_t file_size = fs::file_size(path, ec);
   if (ec) throw IoError(path.string() + ": cannot stat: " + ec.message());
@@ -433,9 +430,7 @@ void write_ply(const fs::path& path, const Gaussians& g, const WriteOptions& opt
 // ---- antimatter15 .splat ----
 
 Gaussians read_splat(const fs::path& path, const ReadOptions& options, ReadStats* report) {
-  std::error_code ec;
-  const std::uint64_t size = fs::file_size(path, ec);
-  if (ec) throw IoError(path.string() + ": cannot stat: " + ec.message());
+  const std::uint64_t size = check_input_file(path);
   if (size % 32 != 0) fail(path, "size " + std::to_string(size) + " is not a multiple of 32 bytes (.splat records)");
   if (size / 32 > static_cast<std::uint64_t>(std::numeric_limits<std::int32_t>::max()))
     fail(path, "too many Gaussians");
@@ -511,7 +506,7 @@ SceneFormat format_of(const fs::path& path) {
   const std::string ext = lower_extension(path);
   char head[4] = {0, 0, 0, 0};
   {
-    std::ifstream in(path, std::ios::binary);
+    std::ifstream in = open_input_file(path);
     in.read(head, 4);
   }
   const bool gzip = head[0] == '\x1f' && head[1] == '\x8b';
@@ -674,8 +669,7 @@ WriteSummary write_gaussians(const fs::path& path, const Gaussians& g, const Wri
 }
 
 bool is_gaussian_ply(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw IoError(path.string() + ": cannot open");
+  std::ifstream in = open_input_file(path);
   PlyHeader h;
   try {
     h = read_ply_header(in, path);

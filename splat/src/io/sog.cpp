@@ -10,6 +10,8 @@
 //   shN       optional: labels (16 bits, r | g << 8) index a palette of `count` entries, each
 //             a run of (degree+1)² − 1 pixels in shN_centroids (64 entries per row) whose r g b
 //             index a codebook of the SH coefficients of bands 1..degree
+#include <sd/core/file.h>
+#include <sd/core/memory.h>
 #include <sd/splat/scene_io.h>
 #include <webp/decode.h>
 #include <zip.h>
@@ -19,6 +21,7 @@
 #include <fstream>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <tuple>
 
 #include "scene_io_internal.h"
 
@@ -38,6 +41,7 @@ class SogSource {
       dir_ = path.parent_path();
       return;
     }
+    archive_bytes_ = check_input_file(path);
     int err = 0;
     zip_ = zip_open(path.string().c_str(), ZIP_RDONLY, &err);
     if (!zip_) {
@@ -54,31 +58,49 @@ class SogSource {
   SogSource(const SogSource&) = delete;
   SogSource& operator=(const SogSource&) = delete;
 
-  std::vector<unsigned char> read(const std::string& name) const {
+  /// The bytes of entry `name`, of at most `max_bytes`. A zip entry's claimed size is checked
+  /// against what its compressed bytes can hold (stored: the same; deflate: at most 1032:1) and
+  /// the buffer grows as data really inflates, so a lying directory costs no more than the bytes
+  /// the archive holds.
+  std::vector<unsigned char> read(const std::string& name, std::uint64_t max_bytes = kMaxEntry) const {
     if (name.empty() || name.find("..") != std::string::npos || name.front() == '/')
       fail(path_, "SOG meta.json names an unsafe file '" + name + "'");
-    if (!zip_) return read_whole_file(dir_ / name, kMaxEntry);
+    if (!zip_) return read_whole_file(dir_ / name, max_bytes);
     zip_stat_t st;
     zip_stat_init(&st);
     if (zip_stat(zip_, name.c_str(), 0, &st) != 0 || !(st.valid & ZIP_STAT_SIZE))
       fail(path_, "SOG archive lacks '" + name + "'");
-    if (st.size > kMaxEntry)
+    if (st.size > max_bytes)
       fail(path_, "SOG entry '" + name + "' is implausibly large (" + std::to_string(st.size) + " bytes)");
+    if (st.valid & ZIP_STAT_COMP_SIZE) {
+      if (st.comp_size > archive_bytes_)
+        fail(path_, "SOG entry '" + name + "' claims " + std::to_string(st.comp_size) +
+                        " compressed bytes, more than the " + std::to_string(archive_bytes_) + "-byte archive holds");
+      const bool stored = (st.valid & ZIP_STAT_COMP_METHOD) && st.comp_method == ZIP_CM_STORE;
+      if ((stored && st.size != st.comp_size) || st.size > 1032 * st.comp_size + 1024)
+        fail(path_, "SOG entry '" + name + "' claims " + std::to_string(st.size) + " bytes from " +
+                        std::to_string(st.comp_size) + " compressed, more than its compression can give");
+    }
     std::unique_ptr<zip_file_t, int (*)(zip_file_t*)> f(zip_fopen(zip_, name.c_str(), 0), zip_fclose);
     if (!f) fail(path_, "cannot open SOG entry '" + name + "'");
-    std::vector<unsigned char> data(static_cast<std::size_t>(st.size));
+    std::vector<unsigned char> data;
     std::size_t have = 0;
-    while (have < data.size()) {
+    while (have < st.size) {
+      if (have == data.size())
+        data.resize(
+            static_cast<std::size_t>(std::min<std::uint64_t>(st.size, std::max<std::uint64_t>(2 * have, 1 << 16))));
       const zip_int64_t n = zip_fread(f.get(), data.data() + have, data.size() - have);
       if (n <= 0) fail(path_, "SOG entry '" + name + "' is truncated or corrupt");
       have += static_cast<std::size_t>(n);
     }
+    data.resize(have);
     return data;
   }
 
  private:
   fs::path path_, dir_;
   zip_t* zip_ = nullptr;
+  std::uint64_t archive_bytes_ = 0;
 };
 
 struct Image {
@@ -86,25 +108,39 @@ struct Image {
   std::vector<unsigned char> rgba;
 };
 
-Image decode_webp(const SogSource& src, const std::string& name, std::uint64_t need, const fs::path& path) {
-  const std::vector<unsigned char> bytes = src.read(name);
-  Image im;
-  if (!WebPGetInfo(bytes.data(), bytes.size(), &im.width, &im.height))
+// One image of the scene, read but not decoded: its size is known from the WebP header.
+struct Encoded {
+  std::string name;
+  std::vector<unsigned char> bytes;
+  int width = 0, height = 0;
+  std::uint64_t decoded_bytes() const {
+    return 4 * static_cast<std::uint64_t>(width) * static_cast<std::uint64_t>(height);
+  }
+};
+
+Encoded probe_webp(const SogSource& src, const std::string& name, std::uint64_t need, const fs::path& path) {
+  Encoded e{name, src.read(name)};
+  if (!WebPGetInfo(e.bytes.data(), e.bytes.size(), &e.width, &e.height))
     fail(path, "SOG image '" + name + "' is not a WebP image");
-  const std::uint64_t pixels = static_cast<std::uint64_t>(im.width) * static_cast<std::uint64_t>(im.height);
+  const std::uint64_t pixels = static_cast<std::uint64_t>(e.width) * static_cast<std::uint64_t>(e.height);
   if (pixels < need)
     fail(path,
          "SOG image '" + name + "' has " + std::to_string(pixels) + " pixels for " + std::to_string(need) + " entries");
   // Before allocating from the header's size: no real SOG image compresses past a few hundred
   // pixels per byte, nor is it much larger than the entries it holds.
-  if (pixels > (std::uint64_t(1) << 30) || pixels > 8192 * static_cast<std::uint64_t>(bytes.size()) + 65536 ||
+  if (pixels > (std::uint64_t(1) << 30) || pixels > 8192 * static_cast<std::uint64_t>(e.bytes.size()) + 65536 ||
       pixels > 4 * need + (std::uint64_t(1) << 20))
-    fail(path, "SOG image '" + name + "' claims " + std::to_string(im.width) + "x" + std::to_string(im.height) +
-                   " pixels, implausible for " + std::to_string(bytes.size()) + " bytes and " + std::to_string(need) +
+    fail(path, "SOG image '" + name + "' claims " + std::to_string(e.width) + "x" + std::to_string(e.height) +
+                   " pixels, implausible for " + std::to_string(e.bytes.size()) + " bytes and " + std::to_string(need) +
                    " entries");
-  im.rgba.resize(static_cast<std::size_t>(pixels) * 4);
-  if (!WebPDecodeRGBAInto(bytes.data(), bytes.size(), im.rgba.data(), im.rgba.size(), im.width * 4))
-    fail(path, "SOG image '" + name + "' does not decode");
+  return e;
+}
+
+Image decode_webp(const Encoded& e, const fs::path& path) {
+  Image im{e.width, e.height, {}};
+  im.rgba.resize(static_cast<std::size_t>(e.decoded_bytes()));
+  if (!WebPDecodeRGBAInto(e.bytes.data(), e.bytes.size(), im.rgba.data(), im.rgba.size(), im.width * 4))
+    fail(path, "SOG image '" + e.name + "' does not decode");
   return im;
 }
 
@@ -135,7 +171,7 @@ const json& section_of(const json& meta, const std::string& name, const fs::path
 
 Gaussians read_sog(const fs::path& path, const ReadOptions& options, ReadStats* report) {
   SogSource src(path);
-  const std::vector<unsigned char> text = src.read("meta.json");
+  const std::vector<unsigned char> text = src.read("meta.json", kMaxJsonBytes);
   json meta;
   try {
     meta = json::parse(text.begin(), text.end());
@@ -185,11 +221,23 @@ Gaussians read_sog(const fs::path& path, const ReadOptions& options, ReadStats* 
     if (degree > 0) sh_code = codebook(*shn, "shN", path);
   }
 
-  const Image lo = decode_webp(src, file_of(means, 0, "means", path), N, path);
-  const Image hi = decode_webp(src, file_of(means, 1, "means", path), N, path);
-  const Image qi = decode_webp(src, file_of(quats, 0, "quats", path), N, path);
-  const Image si = decode_webp(src, file_of(scales, 0, "scales", path), N, path);
-  const Image ci = decode_webp(src, file_of(sh0, 0, "sh0", path), N, path);
+  std::vector<Encoded> encoded;
+  for (const auto& [section, k, what] :
+       {std::tuple{&means, 0, "means"}, std::tuple{&means, 1, "means"}, std::tuple{&quats, 0, "quats"},
+        std::tuple{&scales, 0, "scales"}, std::tuple{&sh0, 0, "sh0"}})
+    encoded.push_back(probe_webp(src, file_of(*section, static_cast<std::size_t>(k), what, path), N, path));
+  // A valid but enormous scene is refused before any image decodes: the five images held at once,
+  // the Gaussians they become, and the SH labels image (at least one pixel per Gaussian).
+  {
+    const std::uint64_t coeffs = static_cast<std::uint64_t>((degree + 1) * (degree + 1));
+    double need = static_cast<double>(N) * static_cast<double>(4 * (11 + 3 * coeffs) + (degree > 0 ? 4 : 0));
+    for (const Encoded& e : encoded) need += static_cast<double>(e.decoded_bytes());
+    check_memory(need, path.string() + ": a scene of " + std::to_string(N) + " Gaussians");
+  }
+  const Image lo = decode_webp(encoded[0], path), hi = decode_webp(encoded[1], path);
+  const Image qi = decode_webp(encoded[2], path), si = decode_webp(encoded[3], path);
+  const Image ci = decode_webp(encoded[4], path);
+  encoded.clear();
 
   Gaussians g;
   g.allocate(static_cast<Eigen::Index>(N), degree);
@@ -224,9 +272,9 @@ Gaussians read_sog(const fs::path& path, const ReadOptions& options, ReadStats* 
   }
   if (degree > 0) {
     const int K1 = g.sh_coeffs() - 1;
-    const Image centroids =
-        decode_webp(src, file_of(*shn, 0, "shN", path), static_cast<std::uint64_t>(palette) * K1, path);
-    const Image labels = decode_webp(src, file_of(*shn, 1, "shN", path), N, path);
+    const Image centroids = decode_webp(
+        probe_webp(src, file_of(*shn, 0, "shN", path), static_cast<std::uint64_t>(palette) * K1, path), path);
+    const Image labels = decode_webp(probe_webp(src, file_of(*shn, 1, "shN", path), N, path), path);
     if (centroids.width != 64 * K1)
       fail(path, "SOG shN centroids image is " + std::to_string(centroids.width) + " wide, " + std::to_string(64 * K1) +
                      " expected for " + std::to_string(degree) + " bands");

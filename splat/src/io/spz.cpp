@@ -13,6 +13,7 @@
 // with them the quaternion's y, z and each SH basis function's parity). Flag bit 0 marks
 // mip-splatting ("antialiased"); it maps to the PLY comment "SplatRenderMode: mip".
 #include <sd/core/file.h>
+#include <sd/core/memory.h>
 #include <sd/splat/scene_io.h>
 #include <zlib.h>
 #include <zstd.h>
@@ -20,6 +21,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <memory>
 
 #include "scene_io_internal.h"
 
@@ -115,6 +117,49 @@ std::vector<unsigned char> gunzip(const std::vector<unsigned char>& in, std::uin
   return out;
 }
 
+// A valid but enormous scene is refused before its streams decode: the arrays and the Gaussians
+// they become are held at once.
+void check_spz_memory(const Header& h, const std::array<std::uint64_t, 6>& sizes, const fs::path& path) {
+  double need = static_cast<double>(h.points) * 4.0 * (11.0 + 3.0 * (h.sh_degree + 1) * (h.sh_degree + 1));
+  for (auto b : sizes) need += static_cast<double>(b);
+  check_memory(need, path.string() + ": a scene of " + std::to_string(h.points) + " Gaussians");
+}
+
+// Decompresses one zstd frame of `csize` bytes that must give exactly `usize` bytes, growing the
+// output as data really decodes: a table of contents that lies about a garbage stream costs no
+// more memory than the stream's own bytes before zstd refuses it.
+std::vector<unsigned char> unzstd(const unsigned char* src, std::size_t csize, std::uint64_t usize, int stream,
+                                  const fs::path& path) {
+  const unsigned long long claimed = ZSTD_getFrameContentSize(src, csize);
+  if (claimed == ZSTD_CONTENTSIZE_ERROR)
+    fail(path, "SPZ stream " + std::to_string(stream) + " is corrupt (not a zstd frame)");
+  if (claimed != ZSTD_CONTENTSIZE_UNKNOWN && claimed != usize)
+    fail(path, "SPZ stream " + std::to_string(stream) + " decodes to " + std::to_string(claimed) +
+                   " bytes, its table of contents says " + std::to_string(usize));
+  std::unique_ptr<ZSTD_DCtx, std::size_t (*)(ZSTD_DCtx*)> ctx(ZSTD_createDCtx(), ZSTD_freeDCtx);
+  if (!ctx) throw IoError(path.string() + ": zstd init failed");
+  std::vector<unsigned char> out;
+  ZSTD_inBuffer in{src, csize, 0};
+  std::size_t have = 0;
+  while (true) {
+    if (have == out.size()) {
+      if (have == usize) break;
+      out.resize(static_cast<std::size_t>(std::min<std::uint64_t>(usize, std::max<std::uint64_t>(2 * have, 1 << 16))));
+    }
+    ZSTD_outBuffer o{out.data(), out.size(), have};
+    const std::size_t rc = ZSTD_decompressStream(ctx.get(), &o, &in);
+    have = o.pos;
+    if (ZSTD_isError(rc))
+      fail(path, "SPZ stream " + std::to_string(stream) + " is corrupt (zstd: " + ZSTD_getErrorName(rc) + ")");
+    if (rc == 0) break;                              // the frame is complete
+    if (in.pos == in.size && o.pos < o.size) break;  // input ran out mid-frame
+  }
+  if (have != usize || in.pos != in.size)
+    fail(path, "SPZ stream " + std::to_string(stream) + " is corrupt (zstd: it gives " + std::to_string(have) +
+                   " bytes, the table of contents says " + std::to_string(usize) + ")");
+  return out;
+}
+
 }  // namespace
 
 Gaussians read_spz(const fs::path& path, const ReadOptions& options, ReadStats* report) {
@@ -129,6 +174,7 @@ Gaussians read_spz(const fs::path& path, const ReadOptions& options, ReadStats* 
     h = parse_header(head.data(), path);
     if (h.version == 4) fail(path, "SPZ version 4 must not be gzip-wrapped");
     const auto sizes = array_bytes(h);
+    check_spz_memory(h, sizes, path);
     std::uint64_t total = 16;
     for (auto s : sizes) total += s;
     // deflate expands at most ~1032:1: a header claiming more than that is refused unread.
@@ -152,6 +198,7 @@ Gaussians read_spz(const fs::path& path, const ReadOptions& options, ReadStats* 
     const int streams = file[15];
     const std::uint64_t toc = le32(file.data() + 16);
     const auto sizes = array_bytes(h);
+    check_spz_memory(h, sizes, path);
     const int expected = h.sh_degree > 0 ? 6 : 5;
     if (streams != expected)
       fail(path, "SPZ has " + std::to_string(streams) + " streams, its SH degree needs " + std::to_string(expected));
@@ -181,12 +228,7 @@ Gaussians read_spz(const fs::path& path, const ReadOptions& options, ReadStats* 
                        std::to_string(sizes[k]));
       if (csize > file.size() - at)
         fail(path, "truncated: SPZ stream " + std::to_string(k) + " runs past the end of the file");
-      arrays[k].resize(static_cast<std::size_t>(usize));
-      const std::size_t got =
-          ZSTD_decompress(arrays[k].data(), arrays[k].size(), file.data() + at, static_cast<std::size_t>(csize));
-      if (ZSTD_isError(got) || got != usize)
-        fail(path, "SPZ stream " + std::to_string(k) +
-                       " is corrupt (zstd: " + std::string(ZSTD_isError(got) ? ZSTD_getErrorName(got) : "short") + ")");
+      arrays[k] = unzstd(file.data() + at, static_cast<std::size_t>(csize), usize, k, path);
       at += csize;
     }
   }

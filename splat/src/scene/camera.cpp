@@ -1,6 +1,7 @@
 #include <sd/core/error.h>
 #include <sd/core/file.h>
 #include <sd/core/image/image.h>
+#include <sd/core/json.h>
 #include <sd/splat/camera.h>
 
 #include <Eigen/Geometry>
@@ -47,14 +48,7 @@ Eigen::Matrix3d look_at(const Eigen::Vector3d& eye, const Eigen::Vector3d& targe
 }
 
 namespace {
-json parse_json_file(const fs::path& path) {
-  const std::string text = read_text_file(path);
-  try {
-    return json::parse(text);
-  } catch (const json::exception& e) {
-    throw InvalidInput(path.string() + ": invalid JSON: " + json_message(e));
-  }
-}
+json parse_json_file(const fs::path& path) { return read_json_file(path); }
 
 double get_number(const json& j, const char* key, const std::string& where) {
   if (!j.contains(key) || !j[key].is_number()) throw InvalidInput(where + ": missing or non-numeric '" + key + "'");

@@ -11,6 +11,10 @@ namespace sd {
 /// "<what>: 'x' is not a number" for any part that is not a whole finite number.
 std::vector<double> parse_numbers(const std::string& text, const std::string& what);
 
+/// `text` as it may appear in a message: at most `max` characters, then "…" (an inline list of
+/// millions of indices is not echoed whole), with control characters and NUL shown as '?'.
+std::string shown(const std::string& text, std::size_t max = 200);
+
 /// Parses an axis name: x, y, z, -x, -y, -z, as a unit vector. Throws InvalidInput naming `what`.
 Eigen::Vector3d parse_axis(const std::string& text, const std::string& what = "--up");
 

@@ -57,6 +57,11 @@ struct EditRender {
   OrbitOptions orbit_options() const;
 };
 
+/// Most edits one file may chain, and most scripted ops one target may list: each edit binds the
+/// scene again, so a file of thousands is a mistake (or an attack), not a workflow.
+inline constexpr std::size_t kMaxEdits = 256;
+inline constexpr std::size_t kMaxOps = 1024;
+
 /// A whole edit file.
 struct EditFile {
   std::filesystem::path file, scene;

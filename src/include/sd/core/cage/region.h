@@ -3,6 +3,7 @@
 /// indices, a sphere or a box, and the faces it selects.
 #include <sd/core/mesh/mesh.h>
 
+#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -33,9 +34,10 @@ struct Region {
 ///  - "indices:3,8,12" (0-based, inline) or "indices:FILE" with whitespace/comma-separated vertex
 ///    indices, or a JSON file holding a list of indices, {"vertices": [...]},
 ///    {"sphere": [cx,cy,cz,r]} or {"box": [x0,..,z1]}.
+/// A relative FILE is found in `base` (an edit file's folder; empty: the working directory).
 /// Throws InvalidInput naming the specification (or file) and the problem. Index ranges are
 /// checked by select_region against the mesh.
-Region parse_region(const std::string& spec);
+Region parse_region(const std::string& spec, const std::filesystem::path& base = {});
 
 /// The vertex mask `region` selects on `mesh`. Throws InvalidInput naming region.name for a
 /// non-positive radius, a zero plane normal or an index out of range.
