@@ -103,7 +103,7 @@ target_include_directories(test_fuzz PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/fuzz)
 target_link_libraries(test_fuzz PRIVATE sd::radiance)
 
 # The robustness campaign against the real tools (tests/robustness).
-sd_test_suite(test_robustness robustness/test_robustness.cpp)
+sd_test_suite(test_robustness robustness/test_robustness.cpp robustness/test_hostile_inputs.cpp)
 target_link_libraries(test_robustness PRIVATE sd::radiance)
 add_dependencies(test_robustness ${SD_TOOLS})
 

@@ -174,7 +174,7 @@ int main(int argc, char** argv) {
     const auto t0 = std::chrono::steady_clock::now();
     tools::PathPlan paths;
     paths.read("input", input);
-    if (region.rfind("indices:", 0) == 0 && std::filesystem::exists(region.substr(8)))
+    if (std::error_code ec; region.rfind("indices:", 0) == 0 && std::filesystem::exists(region.substr(8), ec))
       paths.read("--region file", region.substr(8));
     paths.write("-o", output);
     paths.write("--report", report_path);

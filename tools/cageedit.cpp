@@ -53,7 +53,8 @@ int main(int argc, char** argv) {
     tools::PathPlan paths;
     paths.read("input cage", input);
     for (const auto& r : regions)
-      if (r.rfind("indices:", 0) == 0 && fs::exists(r.substr(8))) paths.read("--region file", r.substr(8));
+      if (std::error_code ec; r.rfind("indices:", 0) == 0 && fs::exists(r.substr(8), ec))
+        paths.read("--region file", r.substr(8));
     paths.write("-o", out);
     paths.write("--report", report_path);
     paths.check();

@@ -19,6 +19,7 @@
 #include <cstdio>
 #include <functional>
 #include <optional>
+#include <set>
 
 #include "support/antialias.h"
 #include "support/cli.h"
@@ -132,7 +133,7 @@ void write_fitted_edit(const fs::path& out, const fs::path& scene, const EditFil
                             {"edits", edits},
                             {"render", render},
                             {"frames", spec.frames}};
-  write_file_atomic(out, j.dump(2) + "\n");
+  write_file_atomic(out, j.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n");
 }
 }  // namespace
 
@@ -196,6 +197,19 @@ std::vector<fs::path> FitJob::plan_paths(std::vector<Camera>& cameras) const {
         throw InvalidInput(masks_dir + ": no mask for camera '" + names[k] + "' (expected " + m.string() + ")");
       mask_paths.push_back(m);
     }
+  }
+  // A mask is resampled to its camera's size; one of another shape would be stretched, silently
+  // misplacing every silhouette pixel, so it is refused (1 % of slack for rounded sizes).
+  for (std::size_t k = 0; k < mask_paths.size(); ++k) {
+    int w = 0, h = 0, channels = 0;
+    read_image_size(mask_paths[k], w, h, channels);
+    const double mask_aspect = static_cast<double>(w) / h,
+                 camera_aspect = static_cast<double>(cameras[k].width) / cameras[k].height;
+    if (std::abs(mask_aspect / camera_aspect - 1) > 0.01)
+      throw InvalidInput(mask_paths[k].string() + ": the mask is " + std::to_string(w) + "x" + std::to_string(h) +
+                         ", its camera '" + cameras[k].name + "' " + std::to_string(cameras[k].width) + "x" +
+                         std::to_string(cameras[k].height) +
+                         ": another aspect ratio (give a mask of the camera's shape)");
   }
   tools::PathPlan paths;
   paths.read("scene", scene_path);

@@ -17,6 +17,7 @@
 #include <limits>
 #include <map>
 #include <optional>
+#include <set>
 
 #include "support/cli.h"
 #include "support/paths.h"
@@ -81,8 +82,14 @@ void write_mesh_signal(const std::string& path, const Mesh& mesh, const Signal& 
   VertexAttributes a;
   a.names = s.names;
   a.values = s.values;
-  for (auto& n : a.names)
+  // Names the PLY already uses get a prefix; a name taken twice then (a signal with columns 'x' and
+  // 'signal_x') a number, so that every property is written once and reads back.
+  std::set<std::string> used;
+  for (auto& n : a.names) {
     if (n == "x" || n == "y" || n == "z" || n == "red" || n == "green" || n == "blue") n = "signal_" + n;
+    const std::string base = n;
+    for (int k = 2; !used.insert(n).second; ++k) n = base + "_" + std::to_string(k);
+  }
   write_ply_mesh(path, mesh, colours, a);
 }
 

@@ -85,6 +85,15 @@ int edit_splats(const std::string& edit_path, std::string scene, const std::stri
     throw InvalidInput("-o " + out_path + ": expected a .ply, .compressed.ply, .spz or .splat file");
   std::vector<Camera> file_cams;
   if (!render_dir.empty() && spec.render.cameras) file_cams = read_camera_file(*spec.render.cameras);
+  if (!render_dir.empty()) {
+    // Before the scene is written: a render that cannot fit is refused now, not after the output.
+    std::vector<Camera> sizes = file_cams;
+    if (!spec.render.cameras) {
+      sizes.emplace_back();
+      sizes.back().width = spec.render.width, sizes.back().height = spec.render.height;
+    }
+    tools::check_image_memory(sizes, spec.render.cameras ? spec.render.cameras->string() : edit_path + ": render", 128);
+  }
   {
     tools::PathPlan paths;
     paths.read("edit file", edit_path);

@@ -3,6 +3,7 @@
 #include <sd/core/file.h>
 #include <sd/core/json.h>
 #include <sd/core/mesh/io.h>
+#include <sd/core/parse.h>
 
 #include <algorithm>
 #include <charconv>
@@ -234,6 +235,14 @@ Signal read_signal(const fs::path& path, Eigen::Index rows, const std::string& w
     s = read_ply(path);
   else
     fail(path, "unknown signal extension '" + ext + "' (use .csv, .json or .ply)");
+  // Column names become PLY properties and CSV headers: each one once, none empty.
+  for (std::size_t k = 0; k < s.names.size(); ++k) {
+    if (s.names[k].empty()) fail(path, "column " + std::to_string(k) + " has an empty name");
+    for (std::size_t q = 0; q < k; ++q)
+      if (s.names[q] == s.names[k])
+        fail(path, "column name '" + shown(s.names[k]) + "' appears twice (columns " + std::to_string(q) + " and " +
+                       std::to_string(k) + ")");
+  }
   return finish(path, std::move(s), rows, what, as_labels);
 }
 

@@ -23,62 +23,14 @@
 #include <map>
 #include <thread>
 
+#include "campaign.h"
 #include "fixtures.h"
 
 using namespace sd;
+using namespace campaign;
 namespace fs = std::filesystem;
 
 namespace {
-
-// Temporary files of AtomicFile's naming (".NAME.tmpPID_N.ext") anywhere under `dir`.
-std::vector<fs::path> temp_files(const fs::path& dir) {
-  std::vector<fs::path> found;
-  for (const auto& e : fs::recursive_directory_iterator(dir))
-    if (e.is_regular_file() && e.path().filename().string().find(".tmp") != std::string::npos)
-      found.push_back(e.path());
-  return found;
-}
-
-// Every file under `dir`, with its bytes.
-std::map<std::string, std::string> snapshot(const fs::path& dir) {
-  std::map<std::string, std::string> files;
-  for (const auto& e : fs::recursive_directory_iterator(dir))
-    if (e.is_regular_file() && e.path().filename() != "stderr.txt")
-      files[fs::relative(e.path(), dir).string()] = test::read_bytes(e.path());
-  return files;
-}
-
-struct Case {
-  std::string args;                 // the command line after the tools folder
-  std::vector<std::string> names;   // what the message must contain (the file or option at fault)
-  std::vector<std::string> absent;  // outputs that must not appear (relative to the workspace)
-  int code = 1;                     // 1: refused input, 2: command-line error
-};
-
-// Runs every case in workspace `d`: the expected exit code, one line starting "<tool>: error: "
-// and naming what it must, no output written, nothing in the workspace changed (inputs intact, no
-// file added), no temporary file left.
-void run_cases(const test::TempDir& d, const std::vector<Case>& cases) {
-  const auto before = snapshot(d.path());
-  for (const Case& c : cases) {
-    INFO(c.args);
-    const test::ToolRun r = test::run_tool(c.args, d.path());
-    INFO(r.err);
-    CHECK(r.code == c.code);
-    CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
-    const std::string tool = c.args.substr(0, c.args.find(' '));
-    CHECK(r.err.rfind(tool + ": error: ", 0) == 0);
-    for (const std::string& n : c.names) CHECK(r.err.find(n) != std::string::npos);
-    for (const std::string& a : c.absent) CHECK_FALSE(fs::exists(d / a));
-    CHECK(temp_files(d.path()).empty());
-    const auto after = snapshot(d.path());
-    CHECK(after.size() == before.size());
-    for (const auto& [name, bytes] : before) {
-      INFO(name);
-      CHECK((after.count(name) && after.at(name) == bytes));
-    }
-  }
-}
 
 std::string box_obj(const std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>>& boxes) {
   std::string obj;

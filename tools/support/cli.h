@@ -63,10 +63,12 @@ std::array<double, 6> parse_box(const std::string& text, const std::string& flag
 /// Throws sd::InvalidInput naming `flag`.
 Eigen::Vector3d parse_vec3(const std::string& text, const std::string& flag, bool allow_scalar = false);
 
-/// Writes a JSON report atomically (pretty-printed). Inline: the tools that read JSON build with
-/// nlohmann's diagnostics, whose json is another type (sd_json_reader in cmake/).
+/// Writes a JSON report atomically (pretty-printed). Text that is not UTF-8 (a file name with a
+/// 0xFF byte) is written with U+FFFD in its place: a report never fails after the outputs it
+/// describes were written. Inline: the tools that read JSON build with nlohmann's diagnostics,
+/// whose json is another type (sd_json_reader in cmake/).
 inline void write_report(const std::filesystem::path& path, const nlohmann::json& report) {
-  write_file_atomic(path, report.dump(2) + "\n");
+  write_file_atomic(path, report.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n");
 }
 
 /// The --splat-* options of the splat proxy (splat_proxy.h), the same in every tool that builds

@@ -55,7 +55,7 @@ std::string escape(const std::string& s) {
 
 // JSON inside <script>: "</" could close the element.
 std::string script_json(const json& j) {
-  std::string s = j.dump();
+  std::string s = j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
   std::string out;
   for (std::size_t i = 0; i < s.size(); ++i) {
     out += s[i];
@@ -71,7 +71,9 @@ void figure_rows(const json& j, const std::string& prefix, std::ostringstream& o
     if (it->is_object() && depth < 3)
       figure_rows(*it, key, o, depth + 1);
     else if (it->is_primitive())
-      o << "<tr><td>" << escape(key) << "</td><td>" << escape(it->is_string() ? it->get<std::string>() : it->dump())
+      o << "<tr><td>" << escape(key) << "</td><td>"
+        << escape(it->is_string() ? it->get<std::string>()
+                                  : it->dump(-1, ' ', false, nlohmann::json::error_handler_t::replace))
         << "</td></tr>\n";
   }
 }

@@ -1,6 +1,7 @@
 #include "support/paths.h"
 
 #include <sd/core/error.h>
+#include <sd/core/parse.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -11,11 +12,21 @@ namespace fs = std::filesystem;
 namespace sd::tools {
 
 std::string camera_frame_name(const Camera& c) {
+  for (const char ch : c.name)
+    if (static_cast<unsigned char>(ch) < 0x20 || ch == 0x7f)
+      throw InvalidInput("camera " + std::to_string(c.id) + ": its name '" + shown(c.name) +
+                         "' holds a NUL or control character and cannot name an output file");
   std::filesystem::path p = std::filesystem::path(c.name).filename();
   const std::string ext = p.extension().string();
   if (ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".JPG" || ext == ".PNG" || ext == ".exr") p = p.stem();
   std::string s = p.string();
   if (s.empty() || s == "." || s == "..") s = "camera_" + std::to_string(c.id);
+  if (s.front() == '.')  // a hidden file in the output folder (".bashrc"): never what a frame should be
+    throw InvalidInput("camera " + std::to_string(c.id) + ": its name '" + shown(c.name) +
+                       "' would make a hidden file ('.' first); rename it in the camera file");
+  if (s.size() > 200)
+    throw InvalidInput("camera " + std::to_string(c.id) + ": its name '" + shown(c.name) +
+                       "' is too long for an output file (200 bytes at most)");
   return s;
 }
 

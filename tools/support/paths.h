@@ -13,7 +13,8 @@
 namespace sd::tools {
 
 /// Output file stem for a camera: its image name without directories or image extension
-/// (camera_<id> when that leaves nothing).
+/// (camera_<id> when that leaves nothing). Throws InvalidInput for a name that holds a NUL or
+/// control character, that would make a hidden file ('.' first) or that is over 200 bytes.
 std::string camera_frame_name(const Camera& camera);
 
 /// One output file stem per camera (camera_frame_name), repeated names made unique by appending

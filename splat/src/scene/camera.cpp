@@ -2,6 +2,7 @@
 #include <sd/core/file.h>
 #include <sd/core/image/image.h>
 #include <sd/core/json.h>
+#include <sd/core/parse.h>
 #include <sd/splat/camera.h>
 
 #include <Eigen/Geometry>
@@ -48,6 +49,16 @@ Eigen::Matrix3d look_at(const Eigen::Vector3d& eye, const Eigen::Vector3d& targe
 }
 
 namespace {
+// A camera's name becomes an output file's name: a NUL (which would cut the path short) or another
+// control character in it is refused, naming the camera.
+std::string checked_name(std::string name, const std::string& where) {
+  for (const char ch : name)
+    if (static_cast<unsigned char>(ch) < 0x20 || ch == 0x7f)
+      throw InvalidInput(where + ": the image name '" + shown(name) +
+                         "' holds a NUL or control character; output files are named after it");
+  return name;
+}
+
 json parse_json_file(const fs::path& path) { return read_json_file(path); }
 
 double get_number(const json& j, const char* key, const std::string& where) {
@@ -74,7 +85,7 @@ std::vector<Camera> read_cameras_json(const fs::path& path) {
     if (!j.is_object()) throw InvalidInput(where + ": not an object");
     Camera c;
     c.id = j.contains("id") && j["id"].is_number_integer() ? j["id"].get<int>() : static_cast<int>(k);
-    c.name = j.contains("img_name") && j["img_name"].is_string() ? j["img_name"].get<std::string>()
+    c.name = j.contains("img_name") && j["img_name"].is_string() ? checked_name(j["img_name"].get<std::string>(), where)
                                                                  : "camera_" + std::to_string(k);
     c.width = get_pixels(j, "width", where);
     c.height = get_pixels(j, "height", where);
@@ -126,7 +137,7 @@ void write_cameras_json(const fs::path& path, const std::vector<Camera>& cameras
     }
     root.push_back(std::move(j));
   }
-  write_file_atomic(path, root.dump(1) + "\n");
+  write_file_atomic(path, root.dump(1, ' ', false, json::error_handler_t::replace) + "\n");
 }
 
 namespace {
@@ -229,7 +240,7 @@ NerfTransforms read_nerf_transforms(const fs::path& path) {
                            " is not a pinhole camera; undistort the images to a pinhole model first");
     }
     c.id = static_cast<int>(k);
-    c.name = fs::path(fp).filename().string();
+    c.name = checked_name(fs::path(fp).filename().string(), fw);
     c.fx = focal_along(root, f, 'x', c.width, fw);
     c.fy = focal_along(root, f, 'y', c.height, fw);
     if (c.fx == 0 && c.fy == 0) throw InvalidInput(fw + ": no focal length (give camera_angle_x, fl_x or x_fov)");
@@ -324,7 +335,7 @@ void write_nerf_transforms(const fs::path& path, const std::vector<Camera>& cams
     frames.push_back({{"file_path", file_paths[k]}, {"transform_matrix", m}});
   }
   root["frames"] = frames;
-  write_file_atomic(path, root.dump(1) + "\n");
+  write_file_atomic(path, root.dump(1, ' ', false, json::error_handler_t::replace) + "\n");
 }
 
 std::string orbit_camera_name(int k) {
