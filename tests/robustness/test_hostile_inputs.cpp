@@ -214,6 +214,8 @@ TEST_CASE("names from files never become paths they should not; echoed input is 
   test::write_text(w / "nul.json", Workspace::camera(".bashrc\\u0000"));
   test::write_text(w / "dot.json", Workspace::camera(".bashrc"));
   test::write_text(w / "ctrl.json", Workspace::camera("a\\u001bb"));
+  // An edit file naming "scene.ply\u0000.other": before, the path was cut at the NUL.
+  test::write_text(w / "nul_edit.json", R"({"splatdeform_edit": 1, "scene": "scene.ply\u0000.other", "edits": []})");
   // 15,000 vertex indices inline (about 105 KB; one argument may hold 128 KiB): a list, not a file
   // name; the message is capped.
   std::string list;
@@ -231,6 +233,9 @@ TEST_CASE("names from files never become paths they should not; echoed input is 
       {"splatrender " + D + "scene.ply --cameras " + D + "dot.json --out " + D + "n3/out --quiet",
        {"camera 0", "'.bashrc'", "hidden file"},
        {}},
+      {"splatdeform --edit " + D + "nul_edit.json -o " + D + "out.ply --quiet",
+       {"nul_edit.json", "scene: 'scene.ply?.other' holds a NUL or control character"},
+       {"out.ply"}},
       {"cagebuild " + D + "cage.obj --vertices 20 --region indices:" + list + " -o " + D + "c.obj --quiet",
        {"100000", "characters)"},
        {"c.obj"}},
