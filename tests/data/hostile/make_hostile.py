@@ -23,27 +23,21 @@ def vp8l(width, height, payload):
 
 def write_zip(name, entries):
     with zipfile.ZipFile(os.path.join(HERE, name), "w", zipfile.ZIP_DEFLATED) as z:
-        for n, data in entries: z.writestr(n, data)
+        for n, data in entries:  # a fixed date: the files are the same at every run
+            z.writestr(zipfile.ZipInfo(n, date_time=(2026, 1, 1, 0, 0, 0)), data, zipfile.ZIP_DEFLATED)
 
 def patch_claimed_size(name, entry, claim):
     """Rewrites the uncompressed size of `entry` in its local header and the central directory."""
     path = os.path.join(HERE, name)
     b = bytearray(open(path, "rb").read())
     n = entry.encode()
-    at = 0
-    while True:
-        at = b.find(b"PK\x03\x04", at)
-        if at < 0: break
-        nlen = struct.unpack_from("<H", b, at + 26)[0]
-        if bytes(b[at + 30:at + 30 + nlen]) == n: struct.pack_into("<I", b, at + 22, claim)
-        at += 4
-    at = 0
-    while True:
-        at = b.find(b"PK\x01\x02", at)
-        if at < 0: break
-        nlen = struct.unpack_from("<H", b, at + 28)[0]
-        if bytes(b[at + 46:at + 46 + nlen]) == n: struct.pack_into("<I", b, at + 24, claim)
-        at += 4
+    # (signature, offset of the name's length, offset of the name, offset of the uncompressed size)
+    for sig, name_len, name_at, size_at in ((b"PK\x03\x04", 26, 30, 22), (b"PK\x01\x02", 28, 46, 24)):
+        at = b.find(sig)
+        while at >= 0:
+            nlen = struct.unpack_from("<H", b, at + name_len)[0]
+            if bytes(b[at + name_at:at + name_at + nlen]) == n: struct.pack_into("<I", b, at + size_at, claim)
+            at = b.find(sig, at + 4)
     open(path, "wb").write(bytes(b))
 
 small = vp8l(4, 4, b"\0" * 16)
