@@ -125,10 +125,16 @@ AtomicFile::AtomicFile(fs::path target, bool open_stream) : target_(std::move(ta
   }
   install_handlers();
   sweep_stale(target_);
-  temp_ = make_temp_name(target_);
   // Created here (never an existing file) and locked for as long as it is written: see sweep_stale.
-  lock_fd_ = ::open(temp_.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
-  if (lock_fd_ < 0) throw IoError(target_.string() + ": cannot open for writing: " + std::strerror(errno));
+  // A name already taken (a temporary left by a killed process whose PID this one reuses, as in
+  // containers, where PIDs repeat from run to run) moves on to the next number.
+  for (int tries = 0;; ++tries) {
+    temp_ = make_temp_name(target_);
+    lock_fd_ = ::open(temp_.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
+    if (lock_fd_ >= 0) break;
+    if (errno != EEXIST || tries == 1000)
+      throw IoError(target_.string() + ": cannot open for writing: " + std::strerror(errno));
+  }
   ::flock(lock_fd_, LOCK_EX | LOCK_NB);
   slot_ = register_temp(temp_);
   if (open_stream) {

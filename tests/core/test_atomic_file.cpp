@@ -2,6 +2,7 @@
 #include <sd/core/error.h>
 #include <sd/core/file.h>
 #include <sys/file.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 #include <utime.h>
@@ -39,6 +40,40 @@ TEST_CASE("write_file_atomic creates directories; read_text_file reports missing
   write_file_atomic(dir / "a/b/c.txt", "x");
   CHECK(test::read_bytes(dir / "a/b/c.txt") == "x");
   CHECK_THROWS_AS(read_text_file(dir / "nope.txt"), IoError);
+}
+
+TEST_CASE("inputs are regular files of bounded size, checked before they are opened", "[core][io]") {
+  test::TempDir dir;
+  CHECK_THROWS_WITH(read_text_file(dir / "nope.txt"), Catch::EndsWith("nope.txt: no such file"));
+  CHECK_THROWS_WITH(read_text_file(dir.path()), Catch::EndsWith(": is a directory, not a file"));
+  CHECK_THROWS_WITH(read_text_file("/dev/zero"), "/dev/zero: is not a regular file (a character device)");
+  REQUIRE(::mkfifo((dir / "fifo").c_str(), 0600) == 0);
+  CHECK_THROWS_WITH(open_input_file(dir / "fifo"), Catch::EndsWith("fifo: is not a regular file (a FIFO)"));
+  write_file_atomic(dir / "ten.txt", "0123456789");
+  CHECK(read_text_file(dir / "ten.txt", 10) == "0123456789");
+  CHECK_THROWS_WITH(read_text_file(dir / "ten.txt", 9),
+                    Catch::EndsWith("ten.txt: is 10 bytes, more than the 9 bytes this input may be"));
+  std::filesystem::create_symlink(dir / "ten.txt", dir / "link.txt");  // links are followed
+  CHECK(check_input_file(dir / "link.txt") == 10);
+}
+
+TEST_CASE("a temporary name left by a killed process of the same PID is stepped over", "[core][io]") {
+  // In a container PIDs repeat from run to run: a killed run's ".x.tmpPID_N.ply" may carry this
+  // process's PID and the next numbers; the writer takes a free name and leaves those alone.
+  test::TempDir dir;
+  std::string probe;
+  {
+    AtomicFile f(dir / "x.ply");
+    probe = f.temp_path().filename().string();  // ".x.tmpPID_N.ply"
+  }
+  const std::size_t us = probe.rfind('_');
+  const long next = std::stol(probe.substr(us + 1)) + 1;
+  for (long k = next; k < next + 20; ++k)
+    test::write_text(dir / (probe.substr(0, us + 1) + std::to_string(k) + ".ply"), "left by a killed run");
+  write_file_atomic(dir / "x.ply", "whole");
+  CHECK(test::read_bytes(dir / "x.ply") == "whole");
+  for (long k = next; k < next + 20; ++k)
+    CHECK(test::read_bytes(dir / (probe.substr(0, us + 1) + std::to_string(k) + ".ply")) == "left by a killed run");
 }
 
 TEST_CASE("SIGTERM and SIGINT remove the temporary files being written; a later run sweeps a dead process's",
