@@ -52,6 +52,10 @@ bench: deps
 	@test -f $(BUILD)-native/creature_1m.ply || $(BUILD)-native/bin/makescene scenes/creature.json --gaussians 1000000 \
 	  -o $(BUILD)-native/creature_1m.ply --quiet
 	@$(BUILD)-native/bin/deformbench --case ../shared/data/splats/bulba.ply:300 --case $(BUILD)-native/creature_1m.ply:500
+	@# The warp-grid binding's design: grid interpolation of the cage map against the exact one.
+	@! test -f ../shared/data/splats/bulba.ply || $(BUILD)-native/bin/gridbench --scene ../shared/data/splats/bulba.ply \
+	  --vertices 300 --cells 16 32 64 128
+	@$(BUILD)-native/bin/gridbench --scene $(BUILD)-native/creature_1m.ply --vertices 500 --cells 16 32 64 128
 	@test -f $(BUILD)-native/nerf/creature/transforms_test.json || (rm -rf $(BUILD)-native/nerf/creature && \
 	  $(BUILD)-native/bin/makescene scenes/creature.json -o $(BUILD)-native/creature.ply --quiet && \
 	  $(BUILD)-native/bin/nerfdata --recipe scenes/creature_nerf.json $(BUILD)-native/creature.ply -o $(BUILD)-native/nerf/creature --quiet)

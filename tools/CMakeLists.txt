@@ -36,7 +36,7 @@ endforeach()
 # Cage fitting (Ceres, through sd::optim).
 sd_tool(cagefit cagefit.cpp sd::optim sd::radiance)
 
-foreach(bench splatbench cagebench deformbench transferbench)
+foreach(bench splatbench cagebench deformbench transferbench gridbench)
   sd_bench(${bench})
 endforeach()
 sd_bench(nerfbench sd::radiance)

@@ -2,7 +2,6 @@
 // (not part of the targets), binding throughput (Gaussian·face pairs per second, Jacobians
 // included), applying a binding (deform), re-deforming for a second target from the binding held
 // in memory and from a binding cache file, and peak memory.
-#include <sd/core/cage/edit.h>
 #include <sd/core/coords/mean_value.h>
 #include <sd/core/error.h>
 #include <sd/splat/cage_deformer.h>
@@ -14,6 +13,7 @@
 #include <chrono>
 #include <cstdio>
 
+#include "bench_cages.h"
 #include "support/cli.h"
 #include "support/paths.h"
 
@@ -27,23 +27,6 @@ double peak_gib() {
   rusage u{};
   getrusage(RUSAGE_SELF, &u);
   return static_cast<double>(u.ru_maxrss) / (1024.0 * 1024.0);  // ru_maxrss is in KiB on Linux
-}
-// A bend of the part of the cage beyond its middle along the longest axis, about a perpendicular axis.
-Mesh bent(const Mesh& cage, double degrees) {
-  const Eigen::Vector3d lo = cage.V.colwise().minCoeff(), hi = cage.V.colwise().maxCoeff(), ext = hi - lo;
-  int a = 0;
-  for (int k = 1; k < 3; ++k)
-    if (ext(k) > ext(a)) a = k;
-  const Eigen::Vector3d c = 0.5 * (lo + hi);
-  std::vector<bool> region(static_cast<std::size_t>(cage.V.rows()));
-  for (Eigen::Index i = 0; i < cage.V.rows(); ++i) region[static_cast<std::size_t>(i)] = cage.V(i, a) >= c(a);
-  CageEdit e;
-  e.op = EditOp::Bend;
-  e.along = Eigen::Vector3d::Unit(a);
-  e.axis = Eigen::Vector3d::Unit((a + 1) % 3);
-  e.center = c;
-  e.angle_deg = degrees;
-  return edit_cage(cage, region, e).cage;
 }
 }  // namespace
 
@@ -82,7 +65,7 @@ int main(int argc, char** argv) {
       co.cage.simplify.target_vertices = vertices;
       const Mesh cage = build_splat_cage(scene, co).cage;
       const double cage_s = since(t);
-      const Mesh target = bent(cage, 30), target2 = bent(cage, -20);
+      const Mesh target = bench::bent(cage, 30), target2 = bench::bent(cage, -20);
       const std::size_t n = static_cast<std::size_t>(scene.size()), nf = static_cast<std::size_t>(cage.F.rows());
 
       // Binding held in memory: bind once, deform for two targets; then save it as a cache file.
