@@ -36,6 +36,7 @@ add_library(sd_core
   coords/green.cpp
   coords/nested.cpp
   coords/nested_grid.cpp
+  coords/grid_binding.cpp
   coords/rotation.cpp
   coords/lattice.cpp
   coords/transfer.cpp

@@ -1,0 +1,324 @@
+#include <sd/core/coords/grid_binding.h>
+#include <sd/core/error.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <unordered_map>
+
+namespace sd {
+namespace {
+
+using Key = std::int64_t;
+constexpr int kOffset = 1 << 20;
+Key key(int i, int j, int k) {
+  return (static_cast<Key>(i + kOffset) << 42) | (static_cast<Key>(j + kOffset) << 21) | static_cast<Key>(k + kOffset);
+}
+
+// Uniform cubic B-spline weights of nodes i−1 … i+2 at t ∈ [0, 1], and their t-derivatives.
+void bspline(double t, double w[4], double dw[4]) {
+  const double s = 1 - t, t2 = t * t, t3 = t2 * t;
+  w[0] = s * s * s / 6, w[1] = (3 * t3 - 6 * t2 + 4) / 6, w[2] = (-3 * t3 + 3 * t2 + 3 * t + 1) / 6, w[3] = t3 / 6;
+  dw[0] = -s * s / 2, dw[1] = (9 * t2 - 12 * t) / 6, dw[2] = (-9 * t2 + 6 * t + 3) / 6, dw[3] = t2 / 2;
+}
+
+// The quasi-interpolation prefilter along one axis: (−d_{i−1} + 8 d_i − d_{i+1}) / 6.
+constexpr double kFilter[3] = {-1.0 / 6, 8.0 / 6, -1.0 / 6};
+
+// A probe edit: the cage's vertices twisted about axis `a` of its box through the box's centre,
+// by an angle growing linearly from −30° to 30° along that axis.
+Eigen::MatrixX3d twisted(const Eigen::MatrixX3d& V, int a) {
+  const Eigen::Vector3d lo = V.colwise().minCoeff(), hi = V.colwise().maxCoeff(), c = 0.5 * (lo + hi);
+  const double half = std::max(0.5 * (hi(a) - lo(a)), 1e-300);
+  Eigen::MatrixX3d out = V;
+  for (Eigen::Index i = 0; i < V.rows(); ++i) {
+    const Eigen::Vector3d p = V.row(i).transpose() - c;
+    const double angle = M_PI / 6 * std::clamp(p(a) / half, -1.0, 1.0);
+    out.row(i) = (Eigen::AngleAxisd(angle, Eigen::Vector3d::Unit(a)) * p + c).transpose();
+  }
+  return out;
+}
+
+}  // namespace
+
+GridBinding GridBinding::bind(const Eigen::MatrixX3d& cage_vertices, std::size_t basis,
+                              const Eigen::Ref<const Eigen::MatrixX3d>& points, const Values& values,
+                              const Exact& exact,
+                              const std::function<Eigen::MatrixX3d(const Eigen::MatrixX3d& moved)>& probe_basis,
+                              const GridBindingOptions& o) {
+  const auto t0 = std::chrono::steady_clock::now();
+  if (o.cells < 1 || o.cells > 4096) throw InvalidInput("grid binding: cells must lie in [1, 4096]");
+  if (!(o.position_tolerance > 0) || !(o.jacobian_tolerance > 0))
+    throw InvalidInput("grid binding: the tolerances must be positive");
+  GridBinding b;
+  b.basis_ = static_cast<Eigen::Index>(basis);
+  const Eigen::Index n = points.rows();
+  b.slot_.assign(static_cast<std::size_t>(n), -1);
+  const Eigen::Vector3d cage_lo = cage_vertices.colwise().minCoeff(), cage_hi = cage_vertices.colwise().maxCoeff();
+  const double diag = (cage_hi - cage_lo).norm();
+  if (n == 0) {
+    b.exact_ = exact(points);
+    return b;
+  }
+  const Eigen::Vector3d lo = points.colwise().minCoeff().transpose(), hi = points.colwise().maxCoeff().transpose();
+  const double extent = std::max((hi - lo).maxCoeff(), 1e-12 * std::max(diag, 1.0));
+  b.lo_ = lo;
+  b.h_ = extent / o.cells;
+  const double h = b.h_;
+
+  // The points' cells, and the value nodes: each cell's 6³ support (−2 … +3 about its corner).
+  std::unordered_map<Key, std::int32_t> cell_id, node_id;
+  std::vector<std::array<int, 3>> cells, nodes;
+  std::vector<std::int32_t> point_cell(static_cast<std::size_t>(n));
+  for (Eigen::Index i = 0; i < n; ++i) {
+    std::array<int, 3> c{};
+    for (int a = 0; a < 3; ++a)
+      c[a] = std::clamp(static_cast<int>(std::floor((points(i, a) - lo(a)) / h)), 0,
+                        std::max(0, static_cast<int>(std::ceil((hi(a) - lo(a)) / h)) - 1));
+    auto [it, fresh] = cell_id.try_emplace(key(c[0], c[1], c[2]), static_cast<std::int32_t>(cells.size()));
+    if (fresh) cells.push_back(c);
+    point_cell[static_cast<std::size_t>(i)] = it->second;
+  }
+  for (const auto& c : cells)
+    for (int a = -2; a <= 3; ++a)
+      for (int q = -2; q <= 3; ++q)
+        for (int r = -2; r <= 3; ++r)
+          if (node_id.try_emplace(key(c[0] + a, c[1] + q, c[2] + r), static_cast<std::int32_t>(nodes.size())).second)
+            nodes.push_back({c[0] + a, c[1] + q, c[2] + r});
+  // A grid with more nodes than half the points costs more than binding the points themselves (a
+  // small scene: bulba's 12k Gaussians at 256 cells took 13 s and 1.45 GiB on the grid, 0.17 s and
+  // 0.05 GiB exactly): then every point is bound exactly.
+  if (static_cast<double>(nodes.size()) > o.max_node_share * static_cast<double>(n)) {
+    b.slot_.clear();
+    for (Eigen::Index i = 0; i < n; ++i) b.slot_.push_back(-1 - static_cast<std::int32_t>(i));
+    b.exact_ = exact(points);
+    b.stats_.cells = cells.size();
+    b.stats_.points_exact = static_cast<std::size_t>(n);
+    b.stats_.cell_size = h;
+    b.stats_.bytes = b.exact_.bytes() + b.slot_.size() * 4;
+    b.stats_.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return b;
+  }
+  auto node_at = [&](int i, int j, int k) { return node_id.at(key(i, j, k)); };
+  auto position = [&](const std::array<int, 3>& q, double shift) {
+    return Eigen::Vector3d(lo(0) + (q[0] + shift) * h, lo(1) + (q[1] + shift) * h, lo(2) + (q[2] + shift) * h);
+  };
+
+  // The nodes' exact coordinates (values only) and inside flags.
+  b.values_.resize(nodes.size() * basis);
+  std::vector<char> node_inside(nodes.size());
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nodes.size(), 64),
+                    [&](const tbb::blocked_range<std::size_t>& r) {
+                      std::vector<double> w(basis);
+                      for (std::size_t q = r.begin(); q != r.end(); ++q) {
+                        node_inside[q] = values(position(nodes[q], 0), w.data()) > 0.75;
+                        std::copy(w.begin(), w.end(), b.values_.begin() + static_cast<std::ptrdiff_t>(q * basis));
+                      }
+                    });
+
+  // Candidates: cells whose 6³ support nodes all lie inside the cage (the coordinates are smooth
+  // there; across the cage they are only continuous, and Green's are not continued outside at
+  // all); their centres bound exactly. (Measured: accepting cells whose corners alone are inside,
+  // with the centre's estimate deciding, let Jacobians 3× (MVC) to 20× (Green) the tolerance
+  // through near the cage. Probing 8 more points per cell rejected a third of the cells the centre
+  // accepts without moving positions closer to exact.)
+  std::vector<std::int32_t> candidates;
+  for (std::size_t c = 0; c < cells.size(); ++c) {
+    bool inside = true;
+    for (int a = -2; a <= 3 && inside; ++a)
+      for (int q = -2; q <= 3 && inside; ++q)
+        for (int r = -2; r <= 3 && inside; ++r)
+          inside = node_inside[static_cast<std::size_t>(node_at(cells[c][0] + a, cells[c][1] + q, cells[c][2] + r))];
+    if (inside) candidates.push_back(static_cast<std::int32_t>(c));
+  }
+  constexpr int kProbes = 1;
+  const double probe_at[kProbes][3] = {{0.5, 0.5, 0.5}};
+  Eigen::MatrixX3d centres(static_cast<Eigen::Index>(kProbes * candidates.size()), 3);
+  for (std::size_t k = 0; k < candidates.size(); ++k)
+    for (int e = 0; e < kProbes; ++e) {
+      const auto& c = cells[static_cast<std::size_t>(candidates[k])];
+      centres.row(static_cast<Eigen::Index>(kProbes * k + static_cast<std::size_t>(e))) =
+          Eigen::Vector3d(lo(0) + (c[0] + probe_at[e][0]) * h, lo(1) + (c[1] + probe_at[e][1]) * h,
+                          lo(2) + (c[2] + probe_at[e][2]) * h);
+    }
+  const CageBinding at_centres = exact(centres);
+
+  // Coefficient nodes (the spline's 4³ about each candidate) and their 27 prefilter taps.
+  std::unordered_map<Key, std::int32_t> coef_id;
+  b.cell_coef_.resize(64 * candidates.size());
+  b.cell_at_.resize(candidates.size());
+  for (std::size_t k = 0; k < candidates.size(); ++k) {
+    const auto& c = cells[static_cast<std::size_t>(candidates[k])];
+    b.cell_at_[k] = c;
+    for (int a = 0; a < 4; ++a)
+      for (int q = 0; q < 4; ++q)
+        for (int r = 0; r < 4; ++r) {
+          const int i = c[0] - 1 + a, j = c[1] - 1 + q, l = c[2] - 1 + r;
+          auto [it, fresh] = coef_id.try_emplace(key(i, j, l), static_cast<std::int32_t>(b.coef_taps_.size() / 27));
+          if (fresh)
+            for (int p = -1; p <= 1; ++p)
+              for (int s = -1; s <= 1; ++s)
+                for (int t = -1; t <= 1; ++t) b.coef_taps_.push_back(node_at(i + p, j + s, l + t));
+          b.cell_coef_[64 * k + static_cast<std::size_t>((a * 4 + q) * 4 + r)] = it->second;
+        }
+  }
+
+  // The probe twists at every candidate's centre: interpolated against exact.
+  std::vector<char> accepted(candidates.size(), 1);
+  for (std::size_t k = 0; k < candidates.size(); ++k)
+    for (int e = 0; e < kProbes; ++e)
+      accepted[k] = accepted[k] &&
+                    at_centres.inside(static_cast<Eigen::Index>(kProbes * k + static_cast<std::size_t>(e))) >= 0.75f;
+  std::vector<double> pos_err(candidates.size(), 0), jac_err(candidates.size(), 0);
+  for (int axis = 0; axis < 3; ++axis) {
+    const Eigen::MatrixX3d moved = twisted(cage_vertices, axis);
+    const Eigen::MatrixX3d delta = probe_basis ? probe_basis(moved) : Eigen::MatrixX3d(moved - cage_vertices);
+    const Prepared p = b.prepare(delta);
+    tbb::parallel_for(std::size_t(0), candidates.size(), [&](std::size_t k) {
+      for (int e = 0; e < kProbes; ++e) {
+        const Eigen::Index row = static_cast<Eigen::Index>(kProbes * k + static_cast<std::size_t>(e));
+        const Eigen::Vector3d x = centres.row(row).transpose();
+        Eigen::Vector3d d, ex;
+        Eigen::Matrix3d J, Jex;
+        b.interpolate(p.coef.data(), static_cast<std::int32_t>(k), x, d, &J);
+        J += Eigen::Matrix3d::Identity();
+        at_centres.map(row, x, delta, ex, &Jex);
+        pos_err[k] = std::max(pos_err[k], (x + d - ex).norm() / diag);
+        jac_err[k] = std::max(jac_err[k], (J - Jex).norm() / Jex.norm());
+      }
+    });
+  }
+  // Interpolated cells: the accepted candidates, renumbered (their tables compacted).
+  std::vector<std::int32_t> cell_slot(cells.size(), -1);
+  std::size_t kept = 0;
+  for (std::size_t k = 0; k < candidates.size(); ++k) {
+    if (!accepted[k] || pos_err[k] > o.position_tolerance || jac_err[k] > o.jacobian_tolerance) continue;
+    std::copy_n(b.cell_coef_.begin() + static_cast<std::ptrdiff_t>(64 * k), 64,
+                b.cell_coef_.begin() + static_cast<std::ptrdiff_t>(64 * kept));
+    b.cell_at_[kept] = b.cell_at_[k];
+    cell_slot[static_cast<std::size_t>(candidates[k])] = static_cast<std::int32_t>(kept);
+    b.stats_.max_position_error = std::max(b.stats_.max_position_error, pos_err[k]);
+    b.stats_.max_jacobian_error = std::max(b.stats_.max_jacobian_error, jac_err[k]);
+    ++kept;
+  }
+  b.cell_coef_.resize(64 * kept);
+  b.cell_at_.resize(kept);
+
+  // The points: interpolated in kept cells, else bound exactly.
+  std::vector<Eigen::Index> exact_points;
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const std::int32_t s = cell_slot[static_cast<std::size_t>(point_cell[static_cast<std::size_t>(i)])];
+    if (s >= 0) {
+      b.slot_[static_cast<std::size_t>(i)] = s;
+    } else {
+      b.slot_[static_cast<std::size_t>(i)] = -1 - static_cast<std::int32_t>(exact_points.size());
+      exact_points.push_back(i);
+    }
+  }
+  Eigen::MatrixX3d ex(static_cast<Eigen::Index>(exact_points.size()), 3);
+  for (std::size_t k = 0; k < exact_points.size(); ++k)
+    ex.row(static_cast<Eigen::Index>(k)) = points.row(exact_points[k]);
+  b.exact_ = exact(ex);
+
+  GridBindingStats& st = b.stats_;
+  st.nodes = nodes.size();
+  st.cells = cells.size();
+  st.cells_interpolated = kept;
+  st.points_exact = exact_points.size();
+  st.points_interpolated = static_cast<std::size_t>(n) - exact_points.size();
+  st.cell_size = h;
+  st.bytes = b.values_.size() * sizeof(float) + b.coef_taps_.size() * 4 + b.cell_coef_.size() * 4 + b.slot_.size() * 4 +
+             b.exact_.bytes();
+  st.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return b;
+}
+
+float GridBinding::inside(Eigen::Index i) const {
+  const std::int32_t s = slot_[static_cast<std::size_t>(i)];
+  return s >= 0 ? 1.0f : exact_.inside(-1 - s);
+}
+
+GridBinding::Prepared GridBinding::prepare(const Eigen::MatrixX3d& delta) const {
+  if (delta.rows() != basis_) throw InvalidInput("grid binding: the displacement has the wrong basis size");
+  Prepared p;
+  p.delta = delta;
+  const std::size_t nodes = basis_ ? values_.size() / static_cast<std::size_t>(basis_) : 0;
+  const std::size_t nb = static_cast<std::size_t>(basis_);
+  // Node displacements d_n = Σ_j c_j(n) Δ_j.
+  std::vector<double> d(3 * nodes);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nodes, 256), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t q = r.begin(); q != r.end(); ++q) {
+      const float* c = values_.data() + q * nb;
+      double s0 = 0, s1 = 0, s2 = 0;
+      for (std::size_t j = 0; j < nb; ++j) {
+        const double w = c[j];
+        s0 += w * delta(static_cast<Eigen::Index>(j), 0);
+        s1 += w * delta(static_cast<Eigen::Index>(j), 1);
+        s2 += w * delta(static_cast<Eigen::Index>(j), 2);
+      }
+      d[3 * q] = s0, d[3 * q + 1] = s1, d[3 * q + 2] = s2;
+    }
+  });
+  // The spline's coefficients: the separable prefilter of the node displacements.
+  const std::size_t ncoef = coef_taps_.size() / 27;
+  p.coef.resize(3 * ncoef);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, ncoef, 1024), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t c = r.begin(); c != r.end(); ++c) {
+      double s[3] = {0, 0, 0};
+      const std::int32_t* tap = coef_taps_.data() + 27 * c;
+      for (int a = 0; a < 3; ++a)
+        for (int q = 0; q < 3; ++q)
+          for (int t = 0; t < 3; ++t, ++tap) {
+            const double w = kFilter[a] * kFilter[q] * kFilter[t];
+            for (int k = 0; k < 3; ++k) s[k] += w * d[3 * static_cast<std::size_t>(*tap) + static_cast<std::size_t>(k)];
+          }
+      for (int k = 0; k < 3; ++k) p.coef[3 * c + static_cast<std::size_t>(k)] = static_cast<float>(s[k]);
+    }
+  });
+  return p;
+}
+
+void GridBinding::interpolate(const float* coef, std::int32_t cell, const Eigen::Vector3d& x, Eigen::Vector3d& d,
+                              Eigen::Matrix3d* J) const {
+  const auto& c = cell_at_[static_cast<std::size_t>(cell)];
+  double w[3][4], dw[3][4];
+  for (int a = 0; a < 3; ++a) bspline(std::clamp((x(a) - lo_(a)) / h_ - c[a], 0.0, 1.0), w[a], dw[a]);
+  const std::int32_t* idx = cell_coef_.data() + 64 * static_cast<std::size_t>(cell);
+  double s[3] = {0, 0, 0}, g[3][3] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}};
+  for (int a = 0; a < 4; ++a)
+    for (int q = 0; q < 4; ++q) {
+      const double wxy = w[0][a] * w[1][q], dxy = dw[0][a] * w[1][q], xdy = w[0][a] * dw[1][q];
+      for (int r = 0; r < 4; ++r, ++idx) {
+        const float* k = coef + 3 * static_cast<std::size_t>(*idx);
+        const double wt = wxy * w[2][r];
+        s[0] += wt * k[0], s[1] += wt * k[1], s[2] += wt * k[2];
+        if (J) {
+          const double gx = dxy * w[2][r], gy = xdy * w[2][r], gz = wxy * dw[2][r];
+          for (int e = 0; e < 3; ++e) g[e][0] += gx * k[e], g[e][1] += gy * k[e], g[e][2] += gz * k[e];
+        }
+      }
+    }
+  d = Eigen::Vector3d(s[0], s[1], s[2]);
+  if (J)
+    for (int e = 0; e < 3; ++e)
+      for (int a = 0; a < 3; ++a) (*J)(e, a) = g[e][a] / h_;
+}
+
+void GridBinding::map(const Prepared& p, Eigen::Index i, const Eigen::Vector3d& x, Eigen::Vector3d& out,
+                      Eigen::Matrix3d* J) const {
+  const std::int32_t s = slot_[static_cast<std::size_t>(i)];
+  if (s < 0) {
+    exact_.map(-1 - s, x, p.delta, out, J);
+    return;
+  }
+  Eigen::Vector3d d;
+  interpolate(p.coef.data(), s, x, d, J);
+  out = x + d;
+  if (J) *J += Eigen::Matrix3d::Identity();
+}
+
+}  // namespace sd
