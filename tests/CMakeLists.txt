@@ -40,6 +40,7 @@ sd_test_suite(test_core
   core/test_cage2d.cpp
   core/test_cage_coords.cpp
   core/test_cage_binding.cpp
+  core/test_grid_binding.cpp
   core/test_green_coords.cpp
   core/test_nested.cpp
   core/test_lattice.cpp

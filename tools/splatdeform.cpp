@@ -373,6 +373,8 @@ struct CageJob {
   tools::AntialiasFlags aa;
   SplatProxyOptions spo;
   bool cage_overlay = false, quiet = false;
+  std::string binding = "exact";  // --binding
+  GridBindingOptions grid;        // --grid-cells, --tolerance
 
   int build_cage() const;
   int deform() const;
@@ -498,6 +500,8 @@ int CageJob::deform() const {
   o.axis_step = axis_step;
   o.memory_limit = static_cast<std::size_t>(memory_gib * double(1u << 30));
   o.bind_cache = bind_cache;
+  o.binding = binding == "grid" ? BindingKind::Grid : BindingKind::Exact;
+  o.grid = grid;
   o.cage_name = cage_path;
   o.target_name = target_path;
   const char* label = o.jacobian == JacobianMode::Sampled             ? "deform"
@@ -522,6 +526,13 @@ int CageJob::deform() const {
                  : st.cache_written ? ", cached"
                                     : "",
                  out_path.c_str());
+  if (!quiet && st.grid)
+    std::fprintf(stderr,
+                 "splatdeform: grid binding: %zu nodes (cell %.3g), %zu Gaussians interpolated, %zu exact; estimated "
+                 "errors <= %.2g of the cage diagonal, %.2g relative in J; %.1f MiB\n",
+                 st.grid_stats.nodes, st.grid_stats.cell_size, st.grid_stats.points_interpolated,
+                 st.grid_stats.points_exact, st.grid_stats.max_position_error, st.grid_stats.max_jacobian_error,
+                 static_cast<double>(st.grid_stats.bytes) / double(1u << 20));
 
   nlohmann::json frames = nlohmann::json::array();
   std::optional<Camera> first_camera;
@@ -569,7 +580,19 @@ int CageJob::deform() const {
                        {"cache", bind_cache.empty() ? nlohmann::json(nullptr) : nlohmann::json(bind_cache)},
                        {"cache_read", st.cache_read},
                        {"cache_written", st.cache_written},
-                       {"seconds", st.bind_seconds}};
+                       {"seconds", st.bind_seconds},
+                       {"kind", binding}};
+  if (st.grid)
+    report["binding"]["grid"] = {{"cells", st.grid_stats.cells},
+                                 {"cells_interpolated", st.grid_stats.cells_interpolated},
+                                 {"cell_size", st.grid_stats.cell_size},
+                                 {"nodes", st.grid_stats.nodes},
+                                 {"gaussians_interpolated", st.grid_stats.points_interpolated},
+                                 {"gaussians_exact", st.grid_stats.points_exact},
+                                 {"estimated_max_position_error", st.grid_stats.max_position_error},
+                                 {"estimated_max_jacobian_error", st.grid_stats.max_jacobian_error},
+                                 {"position_tolerance", grid.position_tolerance},
+                                 {"jacobian_tolerance", grid.jacobian_tolerance}};
   report["seconds"] = {
       {"load", load_s}, {"deform", st.seconds}, {"write", write_s}, {"render", render_s}, {"total", since(t_all)}};
   if (render) report["frames"] = frames;
@@ -639,6 +662,18 @@ int main(int argc, char** argv) {
                  "binding cache file: read if it exists (made for this scene and cage), else written");
   app.add_option("--memory-limit", memory_gib, "GiB the binding may hold at once; larger scenes are bound in chunks")
       ->check(tools::positive_number());
+  std::string binding = "exact", tolerance;
+  int grid_cells = 256;
+  app.add_option("--binding", binding,
+                 "exact (every Gaussian's coordinates and gradients) or grid (cubic B-spline interpolation of a "
+                 "sparse grid of exactly bound nodes where the map is smooth, exact per Gaussian near the cage; "
+                 "much smaller; see docs/tools/splatdeform.md)")
+      ->check(CLI::IsMember({"exact", "grid"}));
+  app.add_option("--grid-cells", grid_cells, "--binding grid: cells along the longest side of the scene's box")
+      ->check(CLI::Range(4, 1024));
+  app.add_option("--tolerance", tolerance,
+                 "--binding grid: POSITION[,JACOBIAN] errors allowed in an interpolated cell (of the cage diagonal; "
+                 "relative, Frobenius), default 1e-5,1e-4");
   auto* auto_opt = app.add_option("--auto-cage", auto_cage, "build an N-vertex cage for the scene instead of deforming")
                        ->check(CLI::Range(8, 100000));
   app.add_option("--export-cage", export_cage, "with --auto-cage: write the cage here (OBJ for Blender)");
@@ -720,9 +755,22 @@ int main(int argc, char** argv) {
       return edit_splats(edit_path, scene, out_path, render_dir, report_path, frames, frame_range, threads, aa,
                          cage_overlay, html_path, quiet);
     if (scene.empty()) throw InvalidInput("give the scene (.ply, .spz, .sog, .splat), or --edit FILE");
-    const CageJob job{scene,        cage_path,  target_path, out_path,   export_cage, outside,   jacobian,     coords,
-                      cameras_path, render_dir, background,  bind_cache, report_path, html_path, auto_cage,    orbit,
-                      threads,      axis_step,  memory_gib,  view,       aa,          spo,       cage_overlay, quiet};
+    CageJob job{scene,     cage_path,    target_path, out_path,   export_cage,         outside,     jacobian,
+                coords,    cameras_path, render_dir,  background, bind_cache,          report_path, html_path,
+                auto_cage, orbit,        threads,     axis_step,  memory_gib,          view,        aa,
+                spo,       cage_overlay, quiet,       binding,    GridBindingOptions{}};
+    job.grid.cells = grid_cells;
+    if (!tolerance.empty()) {
+      const std::vector<double> t = parse_numbers(tolerance, "--tolerance " + tolerance);
+      if (t.empty() || t.size() > 2 || !(t[0] > 0) || (t.size() == 2 && !(t[1] > 0)))
+        throw InvalidInput("--tolerance " + tolerance + ": expected POSITION[,JACOBIAN], positive numbers");
+      job.grid.position_tolerance = t[0];
+      job.grid.jacobian_tolerance = t.size() == 2 ? t[1] : 10 * t[0];
+    }
+    if (binding == "grid" && jacobian != "exact")
+      throw InvalidInput("--binding grid stores the map's Jacobian: it needs --jacobian exact");
+    if (binding == "grid" && !bind_cache.empty())
+      throw InvalidInput("--bind-cache holds exact bindings only (a grid binding has no cache file yet)");
     return auto_cage > 0 ? job.build_cage() : job.deform();
   });
 }

@@ -459,3 +459,55 @@ TEST_CASE("CageDeformer adopts a nested edit's binding: its deform is the edit's
   CHECK_THROWS_WITH(other.adopt(rest, rest_map.bind(rest.means.cast<double>())),
                     Catch::Contains("a cage of 8 vertices"));
 }
+
+TEST_CASE("the grid binding deforms as the exact one within its tolerance: MVC and Green, outside keep/drop/deform",
+          "[splat][deform][grid]") {
+  Rng rng(21);
+  const Gaussians rest = scene(6000, 300, rng);
+  const Mesh cage = test::sphere_cage(0.3);
+  // ±29° at the poles: the size of the binding's probe twists (±30°), for which the tolerance holds.
+  const Mesh target = twisted(cage, 0.5);
+  const double diag = (cage.V.colwise().maxCoeff() - cage.V.colwise().minCoeff()).norm();
+  for (const Coords coords : {Coords::Mvc, Coords::Green})
+    for (const Outside outside : {Outside::Keep, Outside::Drop, Outside::Deform}) {
+      if (coords == Coords::Green && outside == Outside::Deform) continue;
+      INFO("coords " << static_cast<int>(coords) << ", outside " << static_cast<int>(outside));
+      DeformOptions o;
+      o.coords = coords;
+      o.outside = outside;
+      Gaussians exact = rest, grid = rest;
+      const DeformStats se = deform_gaussians(exact, cage, target, o);
+      o.binding = BindingKind::Grid;
+      o.grid.cells = 40;
+      o.grid.max_node_share = 1e9;  // a small test scene: the grid even where exact would be cheaper
+      const DeformStats sg = deform_gaussians(grid, cage, target, o);
+      REQUIRE(sg.grid);
+      INFO("interpolated " << sg.grid_stats.points_interpolated << ", exact " << sg.grid_stats.points_exact);
+      CHECK(sg.grid_stats.points_interpolated > 2000);
+      CHECK(sg.inside == se.inside);
+      CHECK(sg.dropped == se.dropped);
+      REQUIRE(grid.size() == exact.size());
+      double worst_pos = 0, worst_cov = 0;
+      for (Eigen::Index i = 0; i < grid.size(); ++i) {
+        worst_pos = std::max(worst_pos, static_cast<double>((grid.means.row(i) - exact.means.row(i)).norm()) / diag);
+        const Eigen::Matrix3d a = covariance(grid, i).cast<double>(), b = covariance(exact, i).cast<double>();
+        worst_cov = std::max(worst_cov, (a - b).norm() / b.norm());
+      }
+      // Positions within (a small factor of) the tolerance; Σ' = J Σ Jᵀ within twice J's.
+      CHECK(worst_pos < 3 * o.grid.position_tolerance);
+      CHECK(worst_cov < 6 * o.grid.jacobian_tolerance);
+    }
+  // The identity, as with the exact binding: centres to the bit, the rest to rounding.
+  DeformOptions o;
+  o.binding = BindingKind::Grid;
+  o.grid.cells = 40;
+  o.grid.max_node_share = 1e9;
+  Gaussians same = rest;
+  deform_gaussians(same, cage, cage, o);
+  CHECK(same.means == rest.means);
+  for (Eigen::Index i = 0; i < rest.size(); ++i) {
+    const Eigen::RowVector4f q0 = rest.rotations.row(i).normalized(), q1 = same.rotations.row(i).normalized();
+    CHECK((q1 - q0).norm() < 1e-6);
+    CHECK((same.sh.row(i) - rest.sh.row(i)).cwiseAbs().maxCoeff() <= 1e-6 * rest.sh.row(i).cwiseAbs().maxCoeff());
+  }
+}

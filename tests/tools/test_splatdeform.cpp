@@ -504,3 +504,73 @@ TEST_CASE("splatdeform refuses a rest cage that intersects itself and reports a 
   REQUIRE(r.code == 0);
   CHECK(nlohmann::json::parse(test::read_bytes(d / "r2.json"))["target_self_intersection"].is_null());
 }
+
+TEST_CASE("splatdeform --binding grid: the exact run's scene within the tolerance, the grid's figures reported",
+          "[tools][grid]") {
+  test::TempDir d;
+  // The limb, 20 times as dense (40,000 Gaussians): a grid of 48 cells along it has fewer nodes
+  // than half the Gaussians, so it is built.
+  {
+    const Gaussians limb = limb_scene();
+    Gaussians dense = limb;
+    dense.resize(20 * limb.size(), limb.sh_degree);
+    Rng rng(4);
+    for (Eigen::Index i = 0; i < dense.size(); ++i) {
+      const Eigen::Index k = i % limb.size();
+      dense.means.row(i) = limb.means.row(k) + 0.01f * Eigen::RowVector3f(static_cast<float>(rng.normal()),
+                                                                          static_cast<float>(rng.normal()),
+                                                                          static_cast<float>(rng.normal()));
+      dense.rotations.row(i) = limb.rotations.row(k), dense.log_scales.row(i) = limb.log_scales.row(k);
+      dense.opacity_logits(i) = limb.opacity_logits(k), dense.sh.row(i) = limb.sh.row(k);
+    }
+    dense.extras.clear();
+    write_gaussians(d / "limb.ply", dense);
+  }
+  const std::string D = d.path().string() + "/";
+  Run r = run("splatdeform " + D + "limb.ply --auto-cage 120 --export-cage " + D + "cage.obj --quiet", d.path());
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  r = run("cageedit " + D +
+              "cage.obj --op bend --region box:0,-1,-1,2,1,1 --axis z --along 1,0,0 --center 0,0,0 "
+              "--angle 40 -o " +
+              D + "bent.obj --quiet",
+          d.path());
+  REQUIRE(r.code == 0);
+  const std::string common = "splatdeform " + D + "limb.ply --cage " + D + "cage.obj --target " + D + "bent.obj ";
+  r = run(common + "-o " + D + "exact.ply --quiet", d.path());
+  REQUIRE(r.code == 0);
+  r = run(common + "-o " + D + "grid.ply --binding grid --grid-cells 48 --report " + D + "r.json --quiet", d.path());
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  const auto rep = nlohmann::json::parse(test::read_bytes(d / "r.json"));
+  REQUIRE(rep["binding"]["kind"] == "grid");
+  const auto& grid = rep["binding"]["grid"];
+  CHECK(grid["nodes"].get<int>() > 1000);
+  CHECK(grid["gaussians_interpolated"].get<int>() + grid["gaussians_exact"].get<int>() == 40000);
+  CHECK(grid["gaussians_interpolated"].get<int>() > 2000);  // the limb is thin: its core (2,716)
+  CHECK(grid["estimated_max_position_error"].get<double>() <= 1e-5);
+  const Gaussians a = read_gaussians(d / "exact.ply"), b = read_gaussians(d / "grid.ply");
+  REQUIRE(a.size() == b.size());
+  const Mesh cage = read_mesh(d / "cage.obj");
+  const double diag = (cage.V.colwise().maxCoeff() - cage.V.colwise().minCoeff()).norm();
+  double worst = 0;
+  for (Eigen::Index i = 0; i < a.size(); ++i)
+    worst = std::max(worst, static_cast<double>((a.means.row(i) - b.means.row(i)).norm()) / diag);
+  CHECK(worst < 3e-5);
+  // A grid of more nodes than half the Gaussians is not built: all exact, the exact run's scene.
+  r = run(common + "-o " + D + "fine.ply --binding grid --grid-cells 1024 --report " + D + "f.json --quiet", d.path());
+  REQUIRE(r.code == 0);
+  const auto fine = nlohmann::json::parse(test::read_bytes(d / "f.json"));
+  CHECK(fine["binding"]["grid"]["nodes"] == 0);
+  CHECK(fine["binding"]["grid"]["gaussians_exact"] == 40000);
+  CHECK(read_gaussians(d / "fine.ply").means == a.means);
+  // What the grid binding does not do yet is refused before any work.
+  for (const std::string& bad :
+       std::vector<std::string>{"--jacobian sampled", "--bind-cache " + D + "c.bind", "--tolerance 0"}) {
+    INFO(bad);
+    const Run e = run(common + "-o " + D + "x.ply --binding grid " + bad + " --quiet", d.path());
+    CHECK(e.code != 0);
+    CHECK(std::count(e.err.begin(), e.err.end(), '\n') == 1);
+    CHECK_FALSE(fs::exists(d / "x.ply"));
+  }
+}

@@ -106,7 +106,43 @@ int main(int argc, char** argv) {
                   path.filename().string().c_str(), n, static_cast<long long>(cage.V.rows()), nf, cage_s, bind_s, pairs,
                   deform_s, redeform_s, file_s, binding_gib, peak_bound);
       std::fflush(stdout);
+      // The grid binding (BindingKind::Grid, its default resolution) beside it: bind, deform, re-deform, size,
+      // and how far its second target's centres lie from the exact ones (of the cage diagonal).
+      double grid_bind_s = 0, grid_deform_s = 0, grid_redeform_s = 0, grid_gib = 0, grid_err = 0, grid_share = 0;
+      {
+        CageDeformerOptions go;
+        go.binding = BindingKind::Grid;
+        CageDeformer d(cage, go);
+        t = Clock::now();
+        const BindStats& bs = d.bind(scene);
+        grid_bind_s = since(t);
+        grid_gib = static_cast<double>(bs.bytes) / (1u << 30);
+        grid_share = static_cast<double>(bs.grid_stats.points_interpolated) / static_cast<double>(n);
+        Gaussians gg = scene;
+        t = Clock::now();
+        d.deform(target, gg);
+        grid_deform_s = since(t);
+        gg = scene;
+        t = Clock::now();
+        d.deform(target2, gg);
+        grid_redeform_s = since(t);
+        const double diag = (cage.V.colwise().maxCoeff() - cage.V.colwise().minCoeff()).norm();
+        for (Eigen::Index i = 0; i < gg.size(); ++i)
+          grid_err = std::max(grid_err, static_cast<double>((gg.means.row(i) - g.means.row(i)).norm()) / diag);
+      }
+      std::printf(
+          "%-22s %9s %5s %5s | %7s | %8.2f %10s | %8.2f %9.2f %9s | %8.2f %8.2f  (grid: %.1f %% interpolated, "
+          "centres within %.2g of the exact)\n",
+          "  grid binding", "", "", "", "", grid_bind_s, "", grid_deform_s, grid_redeform_s, "", grid_gib, peak_gib(),
+          100 * grid_share, grid_err);
+      std::fflush(stdout);
       rows.push_back({{"scene", path.string()},
+                      {"grid_bind_seconds", grid_bind_s},
+                      {"grid_deform_seconds", grid_deform_s},
+                      {"grid_redeform_seconds", grid_redeform_s},
+                      {"grid_binding_gib", grid_gib},
+                      {"grid_interpolated_share", grid_share},
+                      {"grid_max_centre_error", grid_err},
                       {"gaussians", n},
                       {"cage_vertices", cage.V.rows()},
                       {"cage_faces", nf},

@@ -20,6 +20,16 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
+// Transports Gaussians [first, first + n) of `g` through `map` (tasks of 1024), with Outside handling.
+void transport_through(Gaussians& g, std::size_t first, std::size_t n, const CentreMap& map, Outside outside,
+                       std::vector<char>& keep, DeformStats& st) {
+  TransportOptions o;
+  o.outside = outside;
+  o.grain = 1024;
+  detail::transport_range(
+      g, first, n, static_cast<std::size_t>(g.size()), [&] { return map; }, o, keep, st);
+}
+
 // Deforms Gaussians [first, first + b.points()) of `g` for the basis displacement `delta`;
 // inside/outside from the binding (the rest cage). Marks Gaussians to drop in `keep`.
 // (js, when not null: J_i Σ_i of each point, Σ_i its covariance before the move; Σ_i where it stays.)
@@ -37,12 +47,20 @@ void apply_binding(Gaussians& g, std::size_t first, const CageBinding& b, const 
     if (js) (*js)[static_cast<std::size_t>(i)] = J * covariance(g, i).cast<double>();
     return inside;
   };
-  TransportOptions o;
-  o.outside = outside;
-  o.grain = 1024;
-  const std::size_t n = static_cast<std::size_t>(b.points());
-  detail::transport_range(
-      g, first, n, static_cast<std::size_t>(g.size()), [&] { return map; }, o, keep, st);
+  transport_through(g, first, static_cast<std::size_t>(b.points()), map, outside, keep, st);
+}
+
+// The same through a grid binding of the whole scene.
+void apply_grid(Gaussians& g, const GridBinding& b, const Eigen::MatrixX3d& delta, Outside outside,
+                std::vector<char>& keep, DeformStats& st) {
+  const GridBinding::Prepared p = b.prepare(delta);
+  const CentreMap map = [&](Eigen::Index i, const Eigen::Vector3d& x, Eigen::Vector3d& mu, Eigen::Matrix3d& J) {
+    const bool inside = b.inside(i) >= 0.5f;
+    if (!inside && outside != Outside::Deform) return false;
+    b.map(p, i, x, mu, &J);
+    return inside;
+  };
+  transport_through(g, 0, static_cast<std::size_t>(b.points()), map, outside, keep, st);
 }
 }  // namespace
 
@@ -57,6 +75,7 @@ struct CageDeformer::Impl {
   BindingKey key;
   std::size_t chunk = 0;               // points per chunk
   std::optional<CageBinding> whole;    // the binding, when it fits the memory limit
+  std::optional<GridBinding> grid;     // a grid binding (BindingKind::Grid)
   bool write_cache_on_deform = false;  // chunked, cache file asked for and not there yet
 
   CageBinding bind_points(const Gaussians& g, std::size_t first, std::size_t count, std::size_t total) const {
@@ -64,6 +83,34 @@ struct CageDeformer::Impl {
     if (o.progress) report = [&](std::size_t done, std::size_t) { o.progress(first + done, total); };
     const Eigen::MatrixX3d x = detail::centres(g, first, count);
     return mvc ? CageBinding::bind(*mvc, x, report) : CageBinding::bind(*green, x, report);
+  }
+
+  GridBinding bind_grid(const Gaussians& g) const {
+    const Eigen::MatrixX3d x = detail::centres(g, 0, static_cast<std::size_t>(g.size()));
+    const std::size_t nv = static_cast<std::size_t>(rest.V.rows());
+    const std::size_t nb = nv + (green ? static_cast<std::size_t>(rest.F.rows()) : 0);
+    const GridBinding::Values values = [this, nv](const Eigen::Vector3d& p, double* w) -> double {
+      if (mvc) {
+        thread_local MvcEvaluator::Scratch s;
+        return mvc->evaluate(p, w, nullptr, s, true);
+      }
+      thread_local GreenEvaluator::Scratch s;
+      return green->evaluate(p, w, w + nv, s) >= 0.5 ? 1.0 : 0.0;
+    };
+    const GridBinding::Exact exact = [this](const Eigen::Ref<const Eigen::MatrixX3d>& p) {
+      return mvc ? CageBinding::bind(*mvc, p) : CageBinding::bind(*green, p);
+    };
+    const Coords c = o.coords;
+    const Mesh& cage = rest;
+    const auto probe = [&cage, c](const Eigen::MatrixX3d& moved) {
+      Mesh t = cage;
+      t.V = moved;
+      return detail::basis_displacement(cage, t, c);
+    };
+    if (o.progress) o.progress(0, static_cast<std::size_t>(g.size()));
+    GridBinding b = GridBinding::bind(rest.V, nb, x, values, exact, probe, o.grid);
+    if (o.progress) o.progress(static_cast<std::size_t>(g.size()), static_cast<std::size_t>(g.size()));
+    return b;
   }
 };
 
@@ -101,6 +148,7 @@ const BindStats& CageDeformer::bind(const Gaussians& g) {
   const std::size_t nb =
       static_cast<std::size_t>(m.rest.V.rows() + (m.o.coords == Coords::Green ? m.rest.F.rows() : 0));
   m.whole.reset();
+  m.grid.reset();
   m.bound = false;
   m.stats = {};
   m.stats.gaussians = n;
@@ -109,6 +157,18 @@ const BindStats& CageDeformer::bind(const Gaussians& g) {
   m.key = detail::binding_key(g, m.rest, m.o.coords);
   m.chunk = CageBinding::chunk_points(m.o.memory_limit, nb);
   m.stats.chunked = m.chunk < n;
+  if (m.o.binding == BindingKind::Grid) {
+    if (!m.o.bind_cache.empty())
+      throw InvalidInput(m.o.bind_cache.string() + ": a grid binding has no cache file yet (use the exact binding)");
+    m.grid = m.bind_grid(g);
+    m.stats.grid = true;
+    m.stats.grid_stats = m.grid->stats();
+    m.stats.bytes = m.grid->stats().bytes;
+    m.stats.chunked = false;
+    m.bound = true;
+    m.stats.seconds = since(t0);
+    return m.stats;
+  }
   const bool have_cache = !m.o.bind_cache.empty() && std::filesystem::exists(m.o.bind_cache);
   m.write_cache_on_deform = false;
   if (have_cache) {
@@ -181,8 +241,13 @@ DeformStats CageDeformer::deform_impl(const Mesh& target, Gaussians& g, const st
   const Eigen::MatrixX3d delta = detail::basis_displacement(m.rest, target, m.o.coords);
   DeformStats st;
   st.binding_bytes = m.stats.bytes;
+  st.grid = m.stats.grid;
+  st.grid_stats = m.stats.grid_stats;
   std::vector<char> keep(n, 1);
-  if (m.whole) {
+  if (m.grid) {
+    apply_grid(g, *m.grid, delta, m.o.outside, keep, st);
+    st.chunks = 1;
+  } else if (m.whole) {
     apply_binding(g, 0, *m.whole, delta, m.o.outside, keep, st, js);
     st.chunks = 1;
     st.cache_read = m.stats.cache_read;
@@ -243,6 +308,7 @@ void CageDeformer::check_gradient_use(const char* what) const {
   if (m.o.coords != Coords::Mvc) throw InvalidInput(w + ": mean value coordinates only");
   if (m.o.outside == Outside::Drop)
     throw InvalidInput(w + ": with outside drop the deformed scene's Gaussians are not the bound ones");
+  if (m.grid) throw InvalidInput(w + ": the exact binding only (BindingKind::Exact)");
   if (!m.whole) throw InvalidInput(w + ": bind a scene within the memory limit first");
 }
 

@@ -230,6 +230,8 @@ DeformStats deform_gaussians(Gaussians& g, const Mesh& cage, const Mesh& target,
   co.outside = o.outside;
   co.memory_limit = o.memory_limit;
   co.bind_cache = o.bind_cache;
+  co.binding = o.binding;
+  co.grid = o.grid;
   co.cage_name = o.cage_name;
   co.progress = o.progress;
   CageDeformer d(cage, co);
@@ -239,6 +241,8 @@ DeformStats deform_gaussians(Gaussians& g, const Mesh& cage, const Mesh& target,
   st.bind_seconds += b.seconds;
   st.cache_read = st.cache_read || b.cache_read;
   st.cache_written = st.cache_written || b.cache_written;
+  st.grid = b.grid;
+  st.grid_stats = b.grid_stats;
   st.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return st;
 }

@@ -30,6 +30,8 @@ class CageBinding;
 struct CageDeformerOptions {
   Coords coords = Coords::Mvc;
   Outside outside = Outside::Keep;
+  BindingKind binding = BindingKind::Exact;
+  GridBindingOptions grid;  ///< with BindingKind::Grid: resolution and tolerances
   /// Bytes a binding may hold at once; a larger one is bound and applied in chunks that fit.
   std::size_t memory_limit = std::size_t(4) << 30;
   /// A binding cache file: read when it exists (it must have been made for this scene, rest cage
@@ -46,6 +48,8 @@ struct BindStats {
   std::size_t bytes = 0;                 ///< of the whole binding
   bool chunked = false;                  ///< over the memory limit: bound per deform, chunk by chunk
   bool cache_read = false, cache_written = false;
+  bool grid = false;            ///< a grid binding (BindingKind::Grid)
+  GridBindingStats grid_stats;  ///< its nodes, shares and estimated errors
   double seconds = 0;
 };
 
@@ -68,7 +72,8 @@ class CageDeformer {
   void check_target(const Mesh& target, const std::string& target_name = "target") const;
 
   /// Binds the centres of `g` (its rest state) once. Reads the cache file when one is set and
-  /// exists, writes it when it does not (for chunked scenes: during the first deform()).
+  /// exists, writes it when it does not (for chunked scenes: during the first deform()). A grid
+  /// binding (BindingKind::Grid) is held whole and has no cache file yet (InvalidInput with one).
   const BindStats& bind(const Gaussians& g);
   /// Binds `g` (its rest state) with coordinates computed elsewhere instead — e.g.
   /// NestedCageMap::bind, a nested edit's map, linear in its inner cage's vertices, so the

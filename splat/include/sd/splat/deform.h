@@ -8,6 +8,7 @@
 ///    deviations (the fit spans the Gaussian, as CAGE-GS/GSDeformer do); streaming, 7 weight
 ///    evaluations per Gaussian, nothing kept.
 /// Both are exact for affine cage edits.
+#include <sd/core/coords/grid_binding.h>
 #include <sd/core/coords/kind.h>
 #include <sd/core/coords/lattice.h>
 #include <sd/core/mesh/mesh.h>
@@ -34,6 +35,12 @@ enum class JacobianMode { Exact, Sampled };
 // (defined inside the cage only).
 
 /// Options of deform_gaussians.
+/// How a binding stores the scene's coordinates (exact Jacobian).
+enum class BindingKind {
+  Exact,  ///< every Gaussian's coordinates and gradients (CageBinding)
+  Grid,   ///< on a grid where the map is smooth, exact per Gaussian elsewhere (GridBinding)
+};
+
 struct DeformOptions {
   Outside outside = Outside::Keep;
   JacobianMode jacobian = JacobianMode::Exact;
@@ -45,6 +52,9 @@ struct DeformOptions {
   /// Exact Jacobian: a binding cache file. Read when it exists (it must have been made for this
   /// scene and rest cage, else InvalidInput), written when it does not.
   std::filesystem::path bind_cache;
+  /// Exact Jacobian: the binding's kind, and a grid binding's resolution and tolerances.
+  BindingKind binding = BindingKind::Exact;
+  GridBindingOptions grid;
   /// Called with (Gaussians bound or deformed, total) now and then, serialized; may be empty.
   std::function<void(std::size_t, std::size_t)> progress;
   std::string cage_name = "cage", target_name = "target";  ///< name the cages in messages
@@ -60,6 +70,8 @@ struct DeformStats {
   double seconds = 0;                                  ///< everything (for CageDeformer::deform: that call)
   double bind_seconds = 0;                             ///< computing coordinates (or reading the cache)
   std::size_t chunks = 0, binding_bytes = 0;           ///< exact Jacobian: chunks used, bytes of the whole binding
+  bool grid = false;                                   ///< a grid binding was used
+  GridBindingStats grid_stats;                         ///< its nodes, shares and estimated errors
   bool cache_read = false, cache_written = false;
 };
 
