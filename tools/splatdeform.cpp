@@ -673,7 +673,17 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(4, 1024));
   app.add_option("--tolerance", tolerance,
                  "--binding grid: POSITION[,JACOBIAN] errors allowed in an interpolated cell (of the cage diagonal; "
-                 "relative, Frobenius), default 1e-5,1e-4");
+                 "relative, Frobenius), default 1e-5,1e-4")
+      ->check(CLI::Validator(
+          [](std::string& text) -> std::string {
+            try {
+              const std::vector<double> t = parse_numbers(text, "--tolerance");
+              if (!t.empty() && t.size() <= 2 && t[0] > 0 && (t.size() == 1 || t[1] > 0)) return {};
+            } catch (const std::exception&) {
+            }
+            return "expected POSITION[,JACOBIAN], positive numbers, not " + text;
+          },
+          "P[,J]"));
   auto* auto_opt = app.add_option("--auto-cage", auto_cage, "build an N-vertex cage for the scene instead of deforming")
                        ->check(CLI::Range(8, 100000));
   app.add_option("--export-cage", export_cage, "with --auto-cage: write the cage here (OBJ for Blender)");
@@ -761,9 +771,7 @@ int main(int argc, char** argv) {
                 spo,       cage_overlay, quiet,       binding,    GridBindingOptions{}};
     job.grid.cells = grid_cells;
     if (!tolerance.empty()) {
-      const std::vector<double> t = parse_numbers(tolerance, "--tolerance " + tolerance);
-      if (t.empty() || t.size() > 2 || !(t[0] > 0) || (t.size() == 2 && !(t[1] > 0)))
-        throw InvalidInput("--tolerance " + tolerance + ": expected POSITION[,JACOBIAN], positive numbers");
+      const std::vector<double> t = parse_numbers(tolerance, "--tolerance " + tolerance);  // checked by CLI11
       job.grid.position_tolerance = t[0];
       job.grid.jacobian_tolerance = t.size() == 2 ? t[1] : 10 * t[0];
     }

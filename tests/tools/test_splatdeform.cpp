@@ -569,7 +569,7 @@ TEST_CASE("splatdeform --binding grid: the exact run's scene within the toleranc
        std::vector<std::string>{"--jacobian sampled", "--bind-cache " + D + "c.bind", "--tolerance 0"}) {
     INFO(bad);
     const Run e = run(common + "-o " + D + "x.ply --binding grid " + bad + " --quiet", d.path());
-    CHECK(e.code != 0);
+    CHECK(e.code == (bad == "--tolerance 0" ? 2 : 1));
     CHECK(std::count(e.err.begin(), e.err.end(), '\n') == 1);
     CHECK_FALSE(fs::exists(d / "x.ply"));
   }
