@@ -582,17 +582,11 @@ int CageJob::deform() const {
                        {"cache_written", st.cache_written},
                        {"seconds", st.bind_seconds},
                        {"kind", binding}};
-  if (st.grid)
-    report["binding"]["grid"] = {{"cells", st.grid_stats.cells},
-                                 {"cells_interpolated", st.grid_stats.cells_interpolated},
-                                 {"cell_size", st.grid_stats.cell_size},
-                                 {"nodes", st.grid_stats.nodes},
-                                 {"gaussians_interpolated", st.grid_stats.points_interpolated},
-                                 {"gaussians_exact", st.grid_stats.points_exact},
-                                 {"estimated_max_position_error", st.grid_stats.max_position_error},
-                                 {"estimated_max_jacobian_error", st.grid_stats.max_jacobian_error},
-                                 {"position_tolerance", grid.position_tolerance},
-                                 {"jacobian_tolerance", grid.jacobian_tolerance}};
+  if (st.grid) {
+    report["binding"]["grid"] = st.grid_stats;
+    report["binding"]["grid"]["position_tolerance"] = grid.position_tolerance;
+    report["binding"]["grid"]["jacobian_tolerance"] = grid.jacobian_tolerance;
+  }
   report["seconds"] = {
       {"load", load_s}, {"deform", st.seconds}, {"write", write_s}, {"render", render_s}, {"total", since(t_all)}};
   if (render) report["frames"] = frames;

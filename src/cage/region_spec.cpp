@@ -7,6 +7,7 @@
 #include <sd/core/json.h>
 #include <sd/core/parse.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <nlohmann/json.hpp>
@@ -31,10 +32,16 @@ std::vector<double> parse_numbers(const std::string& text, const std::string& wh
   return v;
 }
 
+namespace {
+bool control(char c) { return static_cast<unsigned char>(c) < 0x20 || c == 0x7f; }
+}  // namespace
+
+bool has_control_character(const std::string& text) { return std::any_of(text.begin(), text.end(), control); }
+
 std::string shown(const std::string& text, std::size_t max) {
   std::string out = text.size() > max ? text.substr(0, max) : text;
   for (char& c : out)
-    if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f) c = '?';
+    if (control(c)) c = '?';
   if (text.size() > max) out += "… (" + std::to_string(text.size()) + " characters)";
   return out;
 }

@@ -19,13 +19,6 @@ Key key(int i, int j, int k) {
   return (static_cast<Key>(i + kOffset) << 42) | (static_cast<Key>(j + kOffset) << 21) | static_cast<Key>(k + kOffset);
 }
 
-// Uniform cubic B-spline weights of nodes i−1 … i+2 at t ∈ [0, 1], and their t-derivatives.
-void bspline(double t, double w[4], double dw[4]) {
-  const double s = 1 - t, t2 = t * t, t3 = t2 * t;
-  w[0] = s * s * s / 6, w[1] = (3 * t3 - 6 * t2 + 4) / 6, w[2] = (-3 * t3 + 3 * t2 + 3 * t + 1) / 6, w[3] = t3 / 6;
-  dw[0] = -s * s / 2, dw[1] = (9 * t2 - 12 * t) / 6, dw[2] = (-9 * t2 + 6 * t + 3) / 6, dw[3] = t2 / 2;
-}
-
 // The quasi-interpolation prefilter along one axis: (−d_{i−1} + 8 d_i − d_{i+1}) / 6.
 constexpr double kFilter[3] = {-1.0 / 6, 8.0 / 6, -1.0 / 6};
 
@@ -44,6 +37,12 @@ Eigen::MatrixX3d twisted(const Eigen::MatrixX3d& V, int a) {
 }
 
 }  // namespace
+
+void cubic_bspline_weights(double t, double w[4], double dw[4]) {
+  const double s = 1 - t, t2 = t * t, t3 = t2 * t;
+  w[0] = s * s * s / 6, w[1] = (3 * t3 - 6 * t2 + 4) / 6, w[2] = (-3 * t3 + 3 * t2 + 3 * t + 1) / 6, w[3] = t3 / 6;
+  dw[0] = -s * s / 2, dw[1] = (9 * t2 - 12 * t) / 6, dw[2] = (-9 * t2 + 6 * t + 3) / 6, dw[3] = t2 / 2;
+}
 
 GridBinding GridBinding::bind(const Eigen::MatrixX3d& cage_vertices, std::size_t basis,
                               const Eigen::Ref<const Eigen::MatrixX3d>& points, const Values& values,
@@ -286,7 +285,7 @@ void GridBinding::interpolate(const float* coef, std::int32_t cell, const Eigen:
                               Eigen::Matrix3d* J) const {
   const auto& c = cell_at_[static_cast<std::size_t>(cell)];
   double w[3][4], dw[3][4];
-  for (int a = 0; a < 3; ++a) bspline(std::clamp((x(a) - lo_(a)) / h_ - c[a], 0.0, 1.0), w[a], dw[a]);
+  for (int a = 0; a < 3; ++a) cubic_bspline_weights(std::clamp((x(a) - lo_(a)) / h_ - c[a], 0.0, 1.0), w[a], dw[a]);
   const std::int32_t* idx = cell_coef_.data() + 64 * static_cast<std::size_t>(cell);
   double s[3] = {0, 0, 0}, g[3][3] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}};
   for (int a = 0; a < 4; ++a)

@@ -140,6 +140,18 @@ TEST_CASE("running out of memory and bad recipe values are one line saying what 
                  "than the ") != std::string::npos);
   CHECK(err.find(" GiB of memory available") != std::string::npos);
   CHECK_FALSE(fs::exists(d / "r"));
+  // An allocation that no check foresaw still ends in one line: 50M Gaussians (about 3 GB) from
+  // makescene under the same limit.
+  const std::string big = "ulimit -v 1500000; " + std::string(SD_TOOLS_DIR) + "/makescene " + SD_SOURCE_DIR +
+                          "/scenes/creature.json --gaussians 50000000 -o " + (d / "big.ply").string() + " --quiet 2> " +
+                          (d / "err2.txt").string();
+  const int big_status = std::system(big.c_str());
+  const std::string err2 = test::read_bytes(d / "err2.txt");
+  INFO(err2);
+  CHECK((WIFEXITED(big_status) && WEXITSTATUS(big_status) == 1));
+  CHECK(std::count(err2.begin(), err2.end(), '\n') == 1);
+  CHECK(err2.rfind("makescene: error: out of memory", 0) == 0);
+  CHECK_FALSE(fs::exists(d / "big.ply"));
 #endif
   // A recipe value of the wrong type: the message names the recipe and the value's JSON path.
   std::string recipe = test::read_bytes(fs::path(SD_SOURCE_DIR) / "scenes/creature.json");

@@ -14,6 +14,7 @@
 // Jacobian error ‖ΔJ‖_F / ‖J‖_F (median, 99th percentile, max), over all samples and over those
 // whose interpolation support lies inside the cage (where a grid binding would interpolate; the
 // others keep exact coordinates), with the share of samples within 1e-5 and 1e-4.
+#include <sd/core/coords/grid_binding.h>
 #include <sd/core/coords/mean_value.h>
 #include <sd/core/error.h>
 #include <sd/splat/scene_io.h>
@@ -56,14 +57,6 @@ MapAt exact_map(const MvcEvaluator& mvc, const Eigen::MatrixX3d& delta, const Ei
     m.J += dj * Eigen::Map<const Eigen::RowVector3d>(g.data() + 3 * j);
   }
   return m;
-}
-
-// Uniform cubic B-spline weights of nodes i−1 … i+2 at t ∈ [0, 1), and their t-derivatives.
-void bspline(double t, double w[4], double dw[4]) {
-  const double s = 1 - t;
-  w[0] = s * s * s / 6, w[1] = (3 * t * t * t - 6 * t * t + 4) / 6, w[2] = (-3 * t * t * t + 3 * t * t + 3 * t + 1) / 6,
-  w[3] = t * t * t / 6;
-  dw[0] = -s * s / 2, dw[1] = (9 * t * t - 12 * t) / 6, dw[2] = (-9 * t * t + 6 * t + 3) / 6, dw[3] = t * t / 2;
 }
 
 using Key = std::int64_t;
@@ -184,7 +177,7 @@ int main(int argc, char** argv) {
         if (tri_inside) tri_in.add(tp, tj);
         // Cubic B-spline quasi-interpolant: coefficient = the separable [−1, 8, −1]/6 filter of d.
         double w[3][4], dw[3][4];
-        for (int a = 0; a < 3; ++a) bspline(t(a), w[a], dw[a]);
+        for (int a = 0; a < 3; ++a) cubic_bspline_weights(t(a), w[a], dw[a]);
         Eigen::Vector3d dc = Eigen::Vector3d::Zero();
         Eigen::Matrix3d Jc = Eigen::Matrix3d::Zero();
         bool cub_inside = true;

@@ -12,10 +12,9 @@ namespace fs = std::filesystem;
 namespace sd::tools {
 
 std::string camera_frame_name(const Camera& c) {
-  for (const char ch : c.name)
-    if (static_cast<unsigned char>(ch) < 0x20 || ch == 0x7f)
-      throw InvalidInput("camera " + std::to_string(c.id) + ": its name '" + shown(c.name) +
-                         "' holds a NUL or control character and cannot name an output file");
+  if (has_control_character(c.name))
+    throw InvalidInput("camera " + std::to_string(c.id) + ": its name '" + shown(c.name) +
+                       "' holds a NUL or control character and cannot name an output file");
   std::filesystem::path p = std::filesystem::path(c.name).filename();
   const std::string ext = p.extension().string();
   if (ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".JPG" || ext == ".PNG" || ext == ".exr") p = p.stem();
@@ -34,7 +33,7 @@ std::vector<std::string> unique_frame_names(const std::vector<Camera>& cameras) 
   std::vector<std::string> names;
   for (std::size_t k = 0; k < cameras.size(); ++k) {
     std::string n = camera_frame_name(cameras[k]);
-    if (std::find(names.begin(), names.end(), n) != names.end()) n += "_" + std::to_string(k);
+    if (std::find(names.begin(), names.end(), n) != names.end()) n.append(1, '_').append(std::to_string(k));
     names.push_back(n);
   }
   return names;

@@ -76,6 +76,19 @@ void to_json(nlohmann::json& j, const Cage2dStats& s) {
        {"seconds_build", s.seconds}};
 }
 
+void to_json(nlohmann::json& j, const GridBindingStats& s) {
+  j = {{"cells", s.cells},
+       {"cells_interpolated", s.cells_interpolated},
+       {"cell_size", s.cell_size},
+       {"nodes", s.nodes},
+       {"gaussians_interpolated", s.points_interpolated},
+       {"gaussians_exact", s.points_exact},
+       {"estimated_max_position_error", s.max_position_error},
+       {"estimated_max_jacobian_error", s.max_jacobian_error},
+       {"bytes", s.bytes},
+       {"seconds", s.seconds}};
+}
+
 void to_json(nlohmann::json& j, const DeformStats& s) {
   j = {{"gaussians", s.gaussians},
        {"inside", s.inside},

@@ -28,6 +28,8 @@ void to_json(nlohmann::json& j, const PolygonCageCheck& v);
 void to_json(nlohmann::json& j, const Cage2dStats& s);
 /// Counts, det J range, displacement and binding block of a deformation.
 void to_json(nlohmann::json& j, const DeformStats& s);
+/// A grid binding's figures (splatdeform --binding grid: the report's binding.grid).
+void to_json(nlohmann::json& j, const GridBindingStats& s);
 /// format, bytes, lossy, reordered, dropped and (lossy formats) the largest errors measured by
 /// reading the file back: position, position_relative, rotation_deg, log_scale, opacity, colour, sh_rest.
 void to_json(nlohmann::json& j, const WriteSummary& s);

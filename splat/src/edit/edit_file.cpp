@@ -51,9 +51,7 @@ struct Node {
     std::string s = v.get<std::string>();
     // Strings name files and regions: a NUL would cut a path short (another file), a control
     // character has no business in either.
-    for (const char ch : s)
-      if (static_cast<unsigned char>(ch) < 0x20 || ch == 0x7f)
-        fail("'" + shown(s) + "' holds a NUL or control character");
+    if (has_control_character(s)) fail("'" + shown(s) + "' holds a NUL or control character");
     return s;
   }
   double number() const {

@@ -52,10 +52,9 @@ namespace {
 // A camera's name becomes an output file's name: a NUL (which would cut the path short) or another
 // control character in it is refused, naming the camera.
 std::string checked_name(std::string name, const std::string& where) {
-  for (const char ch : name)
-    if (static_cast<unsigned char>(ch) < 0x20 || ch == 0x7f)
-      throw InvalidInput(where + ": the image name '" + shown(name) +
-                         "' holds a NUL or control character; output files are named after it");
+  if (has_control_character(name))
+    throw InvalidInput(where + ": the image name '" + shown(name) +
+                       "' holds a NUL or control character; output files are named after it");
   return name;
 }
 

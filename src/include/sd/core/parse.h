@@ -11,6 +11,10 @@ namespace sd {
 /// "<what>: 'x' is not a number" for any part that is not a whole finite number.
 std::vector<double> parse_numbers(const std::string& text, const std::string& what);
 
+/// Whether `text` holds a NUL or another control character (below 0x20, or DEL): text that
+/// names a file must not (a NUL cuts a path short, a control character has no place in one).
+bool has_control_character(const std::string& text);
+
 /// `text` as it may appear in a message: at most `max` characters, then "…" (an inline list of
 /// millions of indices is not echoed whole), with control characters and NUL shown as '?'.
 std::string shown(const std::string& text, std::size_t max = 200);

@@ -30,6 +30,9 @@
 
 namespace sd {
 
+/// Uniform cubic B-spline weights of nodes i−1 … i+2 at t ∈ [0, 1] and their t-derivatives.
+void cubic_bspline_weights(double t, double w[4], double dw[4]);
+
 struct GridBindingOptions {
   int cells = 256;                   ///< cells along the longest side of the points' box
   double position_tolerance = 1e-5;  ///< of the cage diagonal, for the probe twists at a cell centre
