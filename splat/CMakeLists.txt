@@ -15,6 +15,9 @@ add_library(sd_splat
   src/raster/silhouette.cpp
   src/cage/splat_proxy.cpp
   src/deform/transport.cpp
+  src/deform/transport_sse2.cpp
+  src/deform/transport_avx2.cpp
+  src/deform/transport_avx512.cpp
   src/deform/deform.cpp
   src/deform/cage_deformer.cpp
   src/deform/lattice_deform.cpp
@@ -29,6 +32,11 @@ add_library(sd_splat
 # The tile kernel once per instruction set, chosen at run time (the rest stays baseline x86-64).
 set_source_files_properties(src/raster/raster_avx2.cpp PROPERTIES COMPILE_OPTIONS "-march=x86-64-v3")
 set_source_files_properties(src/raster/raster_avx512.cpp PROPERTIES COMPILE_OPTIONS "-march=x86-64-v4")
+# The batched Gaussian transport the same way; -fno-math-errno lets its square roots stay in
+# vector registers (they never see a negative argument).
+set_source_files_properties(src/deform/transport_sse2.cpp PROPERTIES COMPILE_OPTIONS "-fno-math-errno")
+set_source_files_properties(src/deform/transport_avx2.cpp PROPERTIES COMPILE_OPTIONS "-march=x86-64-v3;-fno-math-errno")
+set_source_files_properties(src/deform/transport_avx512.cpp PROPERTIES COMPILE_OPTIONS "-march=x86-64-v4;-fno-math-errno")
 add_library(sd::splat ALIAS sd_splat)
 sd_json_reader(src/scene/camera.cpp src/io/sog.cpp src/edit/edit_file.cpp)
 target_include_directories(sd_splat PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)

@@ -108,6 +108,30 @@ TEST_CASE("transport by an affine map gives J Σ Jᵀ and keeps identity exact",
   CHECK((covariance(g, 0).cast<double>() - expect).norm() <= 1e-5 * expect.norm());
 }
 
+TEST_CASE("polar_rotation: the polar factor of any Jacobian, a rotation for reflections too", "[splat][transport]") {
+  Rng rng(11);
+  for (int t = 0; t < 200; ++t) {
+    Eigen::Matrix3d J;
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b) J(a, b) = (a == b) + 0.6 * rng.normal();
+    if (t % 50 == 7) J.col(2) = 1e-9 * J.col(0) + J.col(1);  // nearly singular
+    const Eigen::Matrix3d P = polar_rotation(J);
+    CHECK((P.transpose() * P - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() < 1e-12);
+    CHECK(P.determinant() == Approx(1).margin(1e-12));
+    // The SVD's U Vᵀ (with the weakest direction flipped for a reflection), independently.
+    const Eigen::JacobiSVD<Eigen::Matrix3d> svd(J, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    Eigen::Matrix3d U = svd.matrixU();
+    if ((U * svd.matrixV().transpose()).determinant() < 0) U.col(2) = -U.col(2);
+    CHECK((P - U * svd.matrixV().transpose()).cwiseAbs().maxCoeff() < 1e-9);
+    if (J.determinant() > 1e-6) {  // then Pᵀ J is symmetric positive definite
+      const Eigen::Matrix3d H = P.transpose() * J;
+      CHECK((H - H.transpose()).cwiseAbs().maxCoeff() < 1e-12 * J.norm());
+    }
+  }
+  // The band-3 system sh_rotation solves is well conditioned.
+  CHECK(sh_rotation_condition() < 10);
+}
+
 TEST_CASE("a rotation turns the highlights with the geometry", "[splat][transport]") {
   Rng rng(4);
   Gaussians g = test::random_gaussians(20, 3, rng);
@@ -218,4 +242,60 @@ TEST_CASE("transport_gaussians: one loop for any centre map, outside kept, dropp
   const DeformStats m = transport_gaussians(mirrored, [&] { return mirror; });
   CHECK(m.inverted == 3000);
   CHECK(m.det_max == -1);
+}
+
+TEST_CASE("transport_batch: every SIMD kernel, any batch, the same bits; hard maps through the scalar path",
+          "[splat][transport]") {
+  Rng rng(21);
+  for (int degree : {0, 1, 2, 3}) {
+    const Gaussians before = test::random_gaussians(203, degree, rng);
+    // Smooth maps, strong shears, a reflection, a singular and a nearly singular map, the identity.
+    std::vector<Eigen::Matrix3d> js(203);
+    std::vector<Eigen::Vector3d> mus(203);
+    std::vector<Eigen::Index> idx(203);
+    for (int i = 0; i < 203; ++i) {
+      idx[i] = i;
+      mus[i] = Eigen::Vector3d(rng.normal(), rng.normal(), rng.normal());
+      Eigen::Matrix3d J;
+      for (int a = 0; a < 3; ++a)
+        for (int b = 0; b < 3; ++b) J(a, b) = (a == b) + (i % 3 == 0 ? 0.8 : 0.1) * rng.normal();
+      if (i == 17) J = Eigen::Vector3d(-1, 1, 1).asDiagonal();
+      if (i == 40) J.col(2) = J.col(0);
+      if (i == 41) J.col(2) = J.col(0) + 1e-10 * J.col(1);
+      if (i == 99) J.setIdentity();
+      js[i] = J;
+    }
+    // One at a time (transport_gaussian), the reference below.
+    Gaussians one = before;
+    for (int i = 0; i < 203; ++i) transport_gaussian(one, i, mus[i], js[i]);
+    for (SimdLevel level : {SimdLevel::Sse2, SimdLevel::Avx2, SimdLevel::Avx512}) {
+      if (!simd_supported(level)) continue;
+      Gaussians all = before;
+      transport_batch(all, idx.data(), idx.size(), mus.data(), js.data(), level);
+      CHECK(all.means == one.means);
+      CHECK(all.rotations == one.rotations);
+      CHECK(all.log_scales == one.log_scales);
+      CHECK(all.sh == one.sh);
+    }
+    // Properties of the result: Σ' = J Σ Jᵀ; band 1 turned by the polar rotation (colour seen along Pd
+    // after = along d before, for the band-1 part through the DC term's colour unchanged).
+    for (int i = 0; i < 203; ++i) {
+      const Eigen::Matrix3d expect = js[i] * covariance(before, i).cast<double>() * js[i].transpose();
+      if (i == 40 || i == 41) continue;  // singular: Σ' has a zero axis, floored
+      CHECK((covariance(one, i).cast<double>() - expect).norm() <= 2e-5 * expect.norm());
+      CHECK((one.means.row(i).cast<double>().transpose() - mus[i]).norm() < 1e-5);
+      if (degree > 0 && js[i].determinant() > 0) {
+        const Eigen::Matrix3d P = polar_rotation(js[i]);
+        Eigen::Vector3d d(rng.normal(), rng.normal(), rng.normal());
+        d.normalize();
+        const Eigen::Vector3d pd = P * d;
+        const auto now = eval_sh_color(degree, &one.sh(i, 0), float(pd.x()), float(pd.y()), float(pd.z()));
+        const auto was = eval_sh_color(degree, &before.sh(i, 0), float(d.x()), float(d.y()), float(d.z()));
+        for (int ch = 0; ch < 3; ++ch) CHECK(now[ch] == Approx(was[ch]).margin(2e-5));
+      }
+    }
+    // The identity leaves the Gaussian as it was (to float rounding of the refactored covariance).
+    CHECK((covariance(one, 99) - covariance(before, 99)).norm() <= 1e-6 * covariance(before, 99).norm());
+    CHECK((one.sh.row(99) - before.sh.row(99)).cwiseAbs().maxCoeff() < 1e-6);
+  }
 }

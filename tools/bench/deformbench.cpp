@@ -8,10 +8,13 @@
 #include <sd/splat/deform.h>
 #include <sd/splat/scene_io.h>
 #include <sd/splat/splat_cage.h>
+#include <sd/splat/transport.h>
 #include <sys/resource.h>
 
+#include <Eigen/Geometry>
 #include <chrono>
 #include <cstdio>
+#include <random>
 
 #include "bench_cages.h"
 #include "support/cli.h"
@@ -27,6 +30,68 @@ double peak_gib() {
   rusage u{};
   getrusage(RUSAGE_SELF, &u);
   return static_cast<double>(u.ru_maxrss) / (1024.0 * 1024.0);  // ru_maxrss is in KiB on Linux
+}
+
+// The per-Gaussian cost of moving a Gaussian by its local affine map (transport.h), one thread:
+// transport_batch (the transport loop's way), transport_gaussian one at a time, and the parts (Σ' = J Σ Jᵀ re-factored,
+// the polar rotation of J, the SH band matrices and their application), for SH degrees 0, 1 and 3, on random Gaussians
+// and smooth random Jacobians (rotations up to 30°, stretches up to 20 %).
+void transport_costs(nlohmann::json& report) {
+  constexpr Eigen::Index n = 100000;
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-1, 1);
+  std::vector<Eigen::Matrix3d> js(static_cast<std::size_t>(n));
+  for (auto& J : js) {
+    const Eigen::Vector3d axis = Eigen::Vector3d(u(rng), u(rng), u(rng)).normalized();
+    J = Eigen::AngleAxisd(0.5 * u(rng), axis).toRotationMatrix() *
+        Eigen::Vector3d(1 + 0.2 * u(rng), 1 + 0.2 * u(rng), 1 + 0.2 * u(rng)).asDiagonal();
+  }
+  std::printf("\ntransport, one thread, ns per Gaussian:  %8s %8s %8s %8s %8s\n", "batched", "single", "polar",
+              "SH mats", "SH apply");
+  nlohmann::json rows = nlohmann::json::array();
+  for (int degree : {0, 1, 3}) {
+    Gaussians g;
+    g.resize(n, degree);
+    for (Eigen::Index i = 0; i < n; ++i) {
+      const Eigen::Quaterniond q = Eigen::Quaterniond(u(rng), u(rng), u(rng), u(rng)).normalized();
+      g.rotations.row(i) << float(q.w()), float(q.x()), float(q.y()), float(q.z());
+      for (int a = 0; a < 3; ++a) g.log_scales(i, a) = static_cast<float>(-4 + 2 * u(rng));
+      for (Eigen::Index k = 0; k < g.sh.cols(); ++k) g.sh(i, k) = static_cast<float>(0.3 * u(rng));
+    }
+    auto per = [&](auto&& body) {
+      const auto t = Clock::now();
+      for (Eigen::Index i = 0; i < n; ++i) body(i);
+      return 1e9 * since(t) / static_cast<double>(n);
+    };
+    double sink = 0;
+    const double whole = per(
+        [&](Eigen::Index i) { transport_gaussian(g, i, Eigen::Vector3d::Zero(), js[static_cast<std::size_t>(i)]); });
+    std::vector<Eigen::Index> idx(static_cast<std::size_t>(n));
+    std::vector<Eigen::Vector3d> mus(static_cast<std::size_t>(n), Eigen::Vector3d::Zero());
+    for (Eigen::Index i = 0; i < n; ++i) idx[static_cast<std::size_t>(i)] = i;
+    const auto tb = Clock::now();
+    for (std::size_t i = 0; i < static_cast<std::size_t>(n); i += 32)
+      transport_batch(g, idx.data() + i, std::min<std::size_t>(32, static_cast<std::size_t>(n) - i), mus.data() + i,
+                      js.data() + i);
+    const double batch = 1e9 * since(tb) / static_cast<double>(n);
+    const double polar = per([&](Eigen::Index i) { sink += polar_rotation(js[static_cast<std::size_t>(i)])(0, 0); });
+    std::vector<ShRotation> mats(degree > 0 ? static_cast<std::size_t>(n) : 0);
+    const double sh_mats = degree == 0 ? 0.0 : per([&](Eigen::Index i) {
+      mats[static_cast<std::size_t>(i)] = sh_rotation(js[static_cast<std::size_t>(i)], degree);
+    });
+    const double sh_apply =
+        degree == 0 ? 0.0
+                    : per([&](Eigen::Index i) { rotate_sh(&g.sh(i, 0), degree, mats[static_cast<std::size_t>(i)]); });
+    std::printf("  SH degree %d %29s %8.0f %8.0f %8.0f %8.0f %8.0f%s\n", degree, "", batch, whole, polar, sh_mats,
+                sh_apply, sink == 12345.678 ? " " : "");
+    rows.push_back({{"sh_degree", degree},
+                    {"batched_ns", batch},
+                    {"single_ns", whole},
+                    {"polar_ns", polar},
+                    {"sh_matrices_ns", sh_mats},
+                    {"sh_apply_ns", sh_apply}});
+  }
+  report["transport"] = rows;
 }
 }  // namespace
 
@@ -156,7 +221,9 @@ int main(int argc, char** argv) {
                       {"inverted", st.inverted},
                       {"peak_rss_gib_with_binding", peak_bound}});
     }
-    if (!report_path.empty()) tools::write_report(report_path, {{"cases", rows}});
+    nlohmann::json report = {{"cases", rows}};
+    transport_costs(report);
+    if (!report_path.empty()) tools::write_report(report_path, report);
     return 0;
   });
 }

@@ -79,20 +79,28 @@ void transport_range(Gaussians& g, std::size_t first, std::size_t count, std::si
                     [&](const tbb::blocked_range<std::size_t>& r) {
                       const CentreMap map = map_for_task();
                       MoveStats ms;
+                      // Maps first, then the Gaussians moved a batch at a time (transport_batch).
+                      constexpr std::size_t kBatch = 32;
+                      Eigen::Index idx[kBatch];
+                      Eigen::Vector3d ys[kBatch];
+                      Eigen::Matrix3d js[kBatch];
+                      std::size_t pending = 0;
                       for (std::size_t t = r.begin(); t != r.end(); ++t) {
                         const Eigen::Index i = static_cast<Eigen::Index>(t);
                         const Eigen::Vector3d x = g.means.row(i).cast<double>().transpose();
-                        Eigen::Vector3d y;
-                        Eigen::Matrix3d J;
+                        Eigen::Vector3d& y = ys[pending];
+                        Eigen::Matrix3d& J = js[pending];
                         const bool inside = map(i, x, y, J);
                         ms.inside += inside;
                         if (!inside && o.outside != Outside::Deform) {
                           if (o.outside == Outside::Drop) keep[t] = 0;
                           continue;
                         }
-                        transport_gaussian(g, i, y, J);
                         ms.add(J, x, y);
+                        idx[pending] = i;
+                        if (++pending == kBatch) transport_batch(g, idx, pending, ys, js), pending = 0;
                       }
+                      transport_batch(g, idx, pending, ys, js);
                       {
                         const std::lock_guard<std::mutex> guard(lock);
                         all.merge(ms);

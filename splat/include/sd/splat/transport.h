@@ -6,6 +6,7 @@
 /// Opacity and the DC term are unchanged.
 #include <sd/core/coords/rotation.h>  // polar_rotation
 #include <sd/splat/gaussians.h>
+#include <sd/splat/rasterizer.h>  // SimdLevel
 
 #include <Eigen/Core>
 
@@ -23,8 +24,10 @@ struct ShRotation {
   Eigen::Matrix<double, 7, 7> band3;
 };
 /// Bands above `degree` are left as identities (not computed); band 1 is exact in closed form
-/// (P R Pᵀ, P the basis' axis permutation), bands 2–3 are fitted.
+/// (P R Pᵀ, P the basis' axis permutation), bands 2–3 are solved from 7 sample directions.
 ShRotation sh_rotation(const Eigen::Matrix3d& R, int degree = 3);
+/// The condition number of the band-3 matrix sh_rotation solves (its fixed sample directions).
+double sh_rotation_condition();
 
 /// Rotates the coefficients of one Gaussian (`coeffs`: 3·(degree+1)² floats, coefficient-major).
 void rotate_sh(float* coeffs, int degree, const ShRotation& rotation);
@@ -32,5 +35,12 @@ void rotate_sh(float* coeffs, int degree, const ShRotation& rotation);
 /// Moves Gaussian i: mean ← mu, covariance ← J Σ Jᵀ, SH bands rotated by polar_rotation(J).
 /// Returns false when det J ≤ 0 (an inverted or collapsed neighbourhood; it is still moved).
 bool transport_gaussian(Gaussians& g, Eigen::Index i, const Eigen::Vector3d& mu, const Eigen::Matrix3d& J);
+
+/// The same for Gaussians idx[0, n) with maps (mu[k], J[k]), eight at a time in vector registers
+/// (the kernel of the widest instruction set this CPU has, every variant giving the same bits):
+/// what the transport loop calls. transport_gaussian is this for one Gaussian. `level` picks the
+/// kernel (tests; InvalidInput where the CPU lacks it).
+void transport_batch(Gaussians& g, const Eigen::Index* idx, std::size_t n, const Eigen::Vector3d* mu,
+                     const Eigen::Matrix3d* J, SimdLevel level = SimdLevel::Auto);
 
 }  // namespace sd

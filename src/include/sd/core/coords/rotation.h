@@ -5,8 +5,9 @@
 
 namespace sd {
 
-/// The rotation closest to J (polar decomposition through the SVD; a reflection is turned into
-/// the nearest rotation by flipping the weakest singular direction).
+/// The rotation closest to J: the polar decomposition's orthogonal factor (Newton's iteration, to
+/// ~1e-13; a reflection goes through the SVD and is turned into the nearest rotation by flipping
+/// the weakest singular direction).
 Eigen::Matrix3d polar_rotation(const Eigen::Matrix3d& J);
 
 }  // namespace sd

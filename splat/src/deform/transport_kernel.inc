@@ -1,0 +1,337 @@
+// The batched transport kernel: eight Gaussians at a time moved by their local affine maps, the
+// same formulas as transport_gaussian's scalar path (transport.cpp), lane by lane in vector
+// registers. Included by transport_sse2.cpp, transport_avx2.cpp and transport_avx512.cpp, each
+// compiled for its instruction set (-ffp-contract=off as everywhere, so every variant rounds the
+// same way and gives the same results to the bit) and defining SD_TRANSPORT_NAME.
+//
+// Per lane: R from the quaternion; the polar rotation P of J by scaled Newton steps (a fixed
+// count, convergence checked); M = J R S refactored by one-sided Jacobi rotations warm-started at
+// W = P R (Σ' = M Mᵀ = U diag(σ²) Uᵀ), the new axes matched to the old ones; the quaternion of U;
+// the SH bands turned by P (band 1 in closed form, bands 2–3 through the colour at seven
+// directions, the same operators as sh_rotation). A lane whose J is a reflection or (nearly)
+// singular, or whose iterations did not converge, is left to the scalar path (ok = 0).
+#include "transport_kernel.h"
+
+namespace sd::detail {
+namespace {
+
+constexpr int W = kTransportLanes;
+typedef double vd __attribute__((vector_size(8 * W)));
+typedef long long vm __attribute__((vector_size(8 * W)));
+
+inline vd all(double x) { return vd{} + x; }
+inline vd vsqrt(vd a) {
+  vd r;
+  for (int l = 0; l < W; ++l) r[l] = __builtin_sqrt(a[l]);
+  return r;
+}
+inline vd vabs(vd a) { return a < 0 ? -a : a; }
+inline vd vmax(vd a, vd b) { return a > b ? a : b; }
+
+struct M3 {
+  vd m[3][3];
+};
+inline M3 mul(const M3& a, const M3& b) {
+  M3 r;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) r.m[i][j] = a.m[i][0] * b.m[0][j] + a.m[i][1] * b.m[1][j] + a.m[i][2] * b.m[2][j];
+  return r;
+}
+// aᵀ b
+inline M3 mul_tn(const M3& a, const M3& b) {
+  M3 r;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) r.m[i][j] = a.m[0][i] * b.m[0][j] + a.m[1][i] * b.m[1][j] + a.m[2][i] * b.m[2][j];
+  return r;
+}
+// a bᵀ
+inline M3 mul_nt(const M3& a, const M3& b) {
+  M3 r;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) r.m[i][j] = a.m[i][0] * b.m[j][0] + a.m[i][1] * b.m[j][1] + a.m[i][2] * b.m[j][2];
+  return r;
+}
+
+}  // namespace
+
+void SD_TRANSPORT_NAME(TransportLanes& t, const ShBandTables& tab) {
+  const int n = t.n;
+  vm bad = vm{};  // lanes for the scalar path
+  // Inputs; unused lanes repeat lane 0 (their results are not stored).
+  vd q[4], ls[3];
+  M3 J;
+  for (int l = 0; l < W; ++l) {
+    const int s = l < n ? l : 0;
+    for (int k = 0; k < 4; ++k) q[k][l] = static_cast<double>(t.rotation[s][k]);
+    for (int k = 0; k < 3; ++k) ls[k][l] = static_cast<double>(t.log_scale[s][k]);
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) J.m[r][c][l] = t.J[3 * r + c][s];
+  }
+  {  // the old rotation, normalized
+    const vd norm = vsqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+    bad |= !(norm > 0);
+    const vd safe = norm > 0 ? norm : all(1);
+    for (int k = 0; k < 4; ++k) q[k] = q[k] / safe;
+  }
+  M3 R;
+  {
+    const vd w = q[0], x = q[1], y = q[2], z = q[3];
+    const vd tx = 2 * x, ty = 2 * y, tz = 2 * z, twx = tx * w, twy = ty * w, twz = tz * w, txx = tx * x, txy = ty * x,
+             txz = tz * x, tyy = ty * y, tyz = tz * y, tzz = tz * z;
+    R.m[0][0] = 1 - (tyy + tzz), R.m[0][1] = txy - twz, R.m[0][2] = txz + twy;
+    R.m[1][0] = txy + twz, R.m[1][1] = 1 - (txx + tzz), R.m[1][2] = tyz - twx;
+    R.m[2][0] = txz - twy, R.m[2][1] = tyz + twx, R.m[2][2] = 1 - (txx + tyy);
+  }
+  vd s[3];
+  for (int k = 0; k < 3; ++k)
+    for (int l = 0; l < W; ++l) s[k][l] = __builtin_exp(ls[k][l]);
+
+  // The polar rotation P of J: X ← (γX + X⁻ᵀ/γ)/2, γ = (‖X⁻¹‖/‖X‖)^½, from J over its largest entry.
+  M3 P;
+  {
+    vd scale = all(0);
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) scale = vmax(scale, vabs(J.m[r][c]));
+    bad |= !(scale > 0);
+    bad |= !(scale < 1e300);
+    const vd inv_scale = 1 / (scale > 0 ? scale : all(1));
+    M3 X;
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) X.m[r][c] = J.m[r][c] * inv_scale;
+    vd change = all(0);
+    for (int step = 0; step < 8; ++step) {
+      // Columns' cross products: the cofactor matrix's columns.
+      vd C[3][3];  // C[k][row]: column k
+      for (int k = 0; k < 3; ++k) {
+        const int a = (k + 1) % 3, b = (k + 2) % 3;
+        C[k][0] = X.m[1][a] * X.m[2][b] - X.m[2][a] * X.m[1][b];
+        C[k][1] = X.m[2][a] * X.m[0][b] - X.m[0][a] * X.m[2][b];
+        C[k][2] = X.m[0][a] * X.m[1][b] - X.m[1][a] * X.m[0][b];
+      }
+      const vd det = X.m[0][0] * C[0][0] + X.m[1][0] * C[0][1] + X.m[2][0] * C[0][2];
+      bad |= !(det > 1e-12);
+      const vd inv_det = 1 / (det > 1e-12 ? det : all(1));
+      vd xx = all(0), ii = all(0);
+      M3 I;  // X⁻ᵀ
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) {
+          I.m[r][c] = C[c][r] * inv_det;
+          xx += X.m[r][c] * X.m[r][c];
+          ii += I.m[r][c] * I.m[r][c];
+        }
+      const vd gamma = vsqrt(vsqrt(ii / (xx > 0 ? xx : all(1))));
+      const vd inv_gamma = 1 / (gamma > 0 ? gamma : all(1));
+      change = all(0);
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) {
+          const vd next = 0.5 * (gamma * X.m[r][c] + I.m[r][c] * inv_gamma);
+          change += (next - X.m[r][c]) * (next - X.m[r][c]);
+          X.m[r][c] = next;
+        }
+    }
+    bad |= !(change < 1e-16);
+    P = X;
+  }
+
+  // M = J R S = W B, W = P R: one-sided Jacobi rotations Q on B's rows until they are orthogonal.
+  const M3 JR = mul(J, R);
+  const M3 Wm = mul(P, R);
+  M3 B, Q;
+  {
+    M3 Mm;
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) Mm.m[r][c] = JR.m[r][c] * s[c];
+    B = mul_tn(Wm, Mm);
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) Q.m[r][c] = all(r == c ? 1.0 : 0.0);
+  }
+  for (int sweep = 0; sweep < 4; ++sweep)
+    for (int p = 0; p < 2; ++p)
+      for (int r = p + 1; r < 3; ++r) {
+        const vd alpha = B.m[p][0] * B.m[p][0] + B.m[p][1] * B.m[p][1] + B.m[p][2] * B.m[p][2];
+        const vd beta = B.m[r][0] * B.m[r][0] + B.m[r][1] * B.m[r][1] + B.m[r][2] * B.m[r][2];
+        const vd gamma = B.m[p][0] * B.m[r][0] + B.m[p][1] * B.m[r][1] + B.m[p][2] * B.m[r][2];
+        const vm turn = vabs(gamma) > 1e-15 * vsqrt(alpha * beta);
+        const vd zeta = (beta - alpha) / (2 * (turn ? gamma : all(1)));
+        const vd az = vabs(zeta);
+        const vd big = 0.5 / (zeta != 0 ? zeta : all(1));
+        const vd small = (zeta >= 0 ? all(1) : all(-1)) / (az + vsqrt(1 + (az > 1e8 ? all(0) : zeta * zeta)));
+        const vd tt = turn ? (az > 1e8 ? big : small) : all(0);
+        const vd c = 1 / vsqrt(1 + tt * tt), sn = c * tt;
+        for (int k = 0; k < 3; ++k) {
+          const vd bp = B.m[p][k], bq = B.m[r][k], qp = Q.m[p][k], qq = Q.m[r][k];
+          B.m[p][k] = c * bp - sn * bq, B.m[r][k] = sn * bp + c * bq;
+          Q.m[p][k] = c * qp - sn * qq, Q.m[r][k] = sn * qp + c * qq;
+        }
+      }
+  vd sigma0[3];
+  for (int k = 0; k < 3; ++k) {
+    sigma0[k] = vsqrt(B.m[k][0] * B.m[k][0] + B.m[k][1] * B.m[k][1] + B.m[k][2] * B.m[k][2]);
+    const int r = (k + 1) % 3;  // rows k and k+1 orthogonal (looser than the rotations' threshold)
+    const vd dot = B.m[k][0] * B.m[r][0] + B.m[k][1] * B.m[r][1] + B.m[k][2] * B.m[r][2];
+    const vd nr = vsqrt(B.m[r][0] * B.m[r][0] + B.m[r][1] * B.m[r][1] + B.m[r][2] * B.m[r][2]);
+    bad |= vabs(dot) > 1e-12 * sigma0[k] * nr;
+  }
+  const M3 U0 = mul_nt(Wm, Q);  // U0 = W Qᵀ
+
+  // Each new axis takes the slot of the old axis it came from (the best-aligned permutation) and
+  // its orientation.
+  vd JRn[3][3];  // JRn[k]: column k of J R, normalized
+  for (int k = 0; k < 3; ++k) {
+    const vd len = vsqrt(JR.m[0][k] * JR.m[0][k] + JR.m[1][k] * JR.m[1][k] + JR.m[2][k] * JR.m[2][k]);
+    const vd inv = 1 / (len > 0 ? len : all(1));
+    bad |= !(len > 0);
+    for (int r = 0; r < 3; ++r) JRn[k][r] = JR.m[r][k] * inv;
+  }
+  vd align[3][3];  // |U0.col(a) · JRn.col(k)|
+  for (int a = 0; a < 3; ++a)
+    for (int k = 0; k < 3; ++k)
+      align[a][k] = vabs(U0.m[0][a] * JRn[k][0] + U0.m[1][a] * JRn[k][1] + U0.m[2][a] * JRn[k][2]);
+  static constexpr int kPerm[6][3] = {{0, 1, 2}, {0, 2, 1}, {1, 0, 2}, {1, 2, 0}, {2, 0, 1}, {2, 1, 0}};
+  vd best_score = all(-1);
+  vm pick[3] = {vm{} + 0, vm{} + 1, vm{} + 2};
+  for (int p = 0; p < 6; ++p) {
+    const vd score = align[kPerm[p][0]][0] + align[kPerm[p][1]][1] + align[kPerm[p][2]][2];
+    const vm better = score > best_score;
+    best_score = better ? score : best_score;
+    for (int k = 0; k < 3; ++k) pick[k] = better ? vm{} + kPerm[p][k] : pick[k];
+  }
+  M3 U;
+  vd sigma[3];
+  for (int k = 0; k < 3; ++k) {
+    const vm is0 = pick[k] == 0, is1 = pick[k] == 1;
+    for (int r = 0; r < 3; ++r) U.m[r][k] = is0 ? U0.m[r][0] : is1 ? U0.m[r][1] : U0.m[r][2];
+    sigma[k] = is0 ? sigma0[0] : is1 ? sigma0[1] : sigma0[2];
+    const vd d = U.m[0][k] * JR.m[0][k] + U.m[1][k] * JR.m[1][k] + U.m[2][k] * JR.m[2][k];
+    for (int r = 0; r < 3; ++r) U.m[r][k] = d < 0 ? -U.m[r][k] : U.m[r][k];
+  }
+  {
+    const vd det = U.m[0][0] * (U.m[1][1] * U.m[2][2] - U.m[2][1] * U.m[1][2]) -
+                   U.m[1][0] * (U.m[0][1] * U.m[2][2] - U.m[2][1] * U.m[0][2]) +
+                   U.m[2][0] * (U.m[0][1] * U.m[1][2] - U.m[1][1] * U.m[0][2]);
+    bad |= !(det > 0);  // a mirror: the scalar path flips the weakest axis
+  }
+
+  // The quaternion of U (the trace, or the largest diagonal entry, as Eigen's conversion), normalized,
+  // in the old quaternion's hemisphere.
+  vd qn[4];  // w, x, y, z
+  {
+    const vd tr = U.m[0][0] + U.m[1][1] + U.m[2][2];
+    vd cand[4][4];  // case c: w, x, y, z
+    {
+      const vd r = vsqrt(vmax(tr + 1, all(0))), h = 0.5 / (r > 0 ? r : all(1));
+      cand[0][0] = 0.5 * r;
+      cand[0][1] = (U.m[2][1] - U.m[1][2]) * h;
+      cand[0][2] = (U.m[0][2] - U.m[2][0]) * h;
+      cand[0][3] = (U.m[1][0] - U.m[0][1]) * h;
+    }
+    for (int i = 0; i < 3; ++i) {
+      const int j = (i + 1) % 3, k = (j + 1) % 3;
+      const vd r = vsqrt(vmax(U.m[i][i] - U.m[j][j] - U.m[k][k] + 1, all(0))), h = 0.5 / (r > 0 ? r : all(1));
+      cand[1 + i][1 + i] = 0.5 * r;
+      cand[1 + i][0] = (U.m[k][j] - U.m[j][k]) * h;
+      cand[1 + i][1 + j] = (U.m[j][i] + U.m[i][j]) * h;
+      cand[1 + i][1 + k] = (U.m[k][i] + U.m[i][k]) * h;
+    }
+    const vm by_trace = tr > 0;
+    const vm i1 = U.m[1][1] > U.m[0][0];
+    const vd dii = i1 ? U.m[1][1] : U.m[0][0];
+    const vm i2 = U.m[2][2] > dii;
+    for (int c = 0; c < 4; ++c) qn[c] = by_trace ? cand[0][c] : i2 ? cand[3][c] : i1 ? cand[2][c] : cand[1][c];
+    const vd norm = vsqrt(qn[0] * qn[0] + qn[1] * qn[1] + qn[2] * qn[2] + qn[3] * qn[3]);
+    const vd safe = norm > 0 ? norm : all(1);
+    for (int c = 0; c < 4; ++c) qn[c] = qn[c] / safe;
+    const vd side = qn[1] * q[1] + qn[2] * q[2] + qn[3] * q[3] + qn[0] * q[0];
+    for (int c = 0; c < 4; ++c) qn[c] = side < 0 ? -qn[c] : qn[c];
+  }
+  const vd floor = vmax(vmax(vmax(sigma[0], sigma[1]), sigma[2]), all(1e-300)) * 1e-12;
+
+  // SH: band 1 is P turned through the basis' axis permutation; bands 2 and 3 from the old colour
+  // at the directions Pᵀ d_k, y_k = Y(Pᵀ d_k) · c, then c' = p · y.
+  const int degree = t.sh_degree;
+  const int coeffs = (degree + 1) * (degree + 1);
+  vd sh[16][3];
+  if (degree > 0)
+    for (int l = 0; l < W; ++l) {
+      const int src = l < n ? l : 0;
+      for (int k = 1; k < coeffs; ++k)
+        for (int c = 0; c < 3; ++c) sh[k][c][l] = static_cast<double>(t.sh[src][3 * k + c]);
+    }
+  if (degree > 0) {
+    static constexpr int kAxis[3] = {1, 2, 0};
+    static constexpr double kSign[3] = {-1, 1, -1};
+    for (int c = 0; c < 3; ++c) {
+      const vd v0 = sh[1][c], v1 = sh[2][c], v2 = sh[3][c];
+      for (int a = 0; a < 3; ++a) {
+        const double sa = kSign[a];
+        const vd row0 = sa * kSign[0] * P.m[kAxis[a]][kAxis[0]], row1 = sa * kSign[1] * P.m[kAxis[a]][kAxis[1]],
+                 row2 = sa * kSign[2] * P.m[kAxis[a]][kAxis[2]];
+        sh[1 + a][c] = row0 * v0 + row1 * v1 + row2 * v2;
+      }
+    }
+  }
+  if (degree > 1) {
+    vd b2[7][5], b3[7][7];
+    for (int k = 0; k < 7; ++k) {
+      const double dx = tab.dirs[k][0], dy = tab.dirs[k][1], dz = tab.dirs[k][2];
+      const vd x = P.m[0][0] * dx + P.m[1][0] * dy + P.m[2][0] * dz;  // Pᵀ d
+      const vd y = P.m[0][1] * dx + P.m[1][1] * dy + P.m[2][1] * dz;
+      const vd z = P.m[0][2] * dx + P.m[1][2] * dy + P.m[2][2] * dz;
+      const vd xx = x * x, yy = y * y, zz = z * z;
+      b2[k][0] = tab.c2[0] * x * y;
+      b2[k][1] = tab.c2[1] * y * z;
+      b2[k][2] = tab.c2[2] * (2 * zz - xx - yy);
+      b2[k][3] = tab.c2[3] * x * z;
+      b2[k][4] = tab.c2[4] * (xx - yy);
+      if (degree > 2) {
+        b3[k][0] = tab.c3[0] * y * (3 * xx - yy);
+        b3[k][1] = tab.c3[1] * x * y * z;
+        b3[k][2] = tab.c3[2] * y * (4 * zz - xx - yy);
+        b3[k][3] = tab.c3[3] * z * (2 * zz - 3 * xx - 3 * yy);
+        b3[k][4] = tab.c3[4] * x * (4 * zz - xx - yy);
+        b3[k][5] = tab.c3[5] * z * (xx - yy);
+        b3[k][6] = tab.c3[6] * x * (xx - 3 * yy);
+      }
+    }
+    for (int c = 0; c < 3; ++c) {
+      vd y2[7];
+      for (int k = 0; k < 7; ++k)
+        y2[k] =
+            b2[k][0] * sh[4][c] + b2[k][1] * sh[5][c] + b2[k][2] * sh[6][c] + b2[k][3] * sh[7][c] + b2[k][4] * sh[8][c];
+      for (int m = 0; m < 5; ++m) {
+        vd acc = all(0);
+        for (int k = 0; k < 7; ++k) acc += tab.p2[m][k] * y2[k];
+        sh[4 + m][c] = acc;
+      }
+      if (degree > 2) {
+        vd y3[7];
+        for (int k = 0; k < 7; ++k) {
+          vd acc = all(0);
+          for (int m = 0; m < 7; ++m) acc += b3[k][m] * sh[9 + m][c];
+          y3[k] = acc;
+        }
+        for (int m = 0; m < 7; ++m) {
+          vd acc = all(0);
+          for (int k = 0; k < 7; ++k) acc += tab.p3[m][k] * y3[k];
+          sh[9 + m][c] = acc;
+        }
+      }
+    }
+  }
+
+  // Store the lanes that went through.
+  for (int l = 0; l < n; ++l) {
+    t.ok[l] = bad[l] == 0;
+    if (bad[l]) continue;
+    for (int k = 0; k < 3; ++k) t.mean[l][k] = static_cast<float>(t.mu[k][l]);
+    for (int k = 0; k < 4; ++k) t.rotation[l][k] = static_cast<float>(qn[k][l]);
+    for (int k = 0; k < 3; ++k) {
+      const double v = sigma[k][l] > floor[l] ? sigma[k][l] : floor[l];
+      t.log_scale[l][k] = static_cast<float>(__builtin_log(v));
+    }
+    for (int k = 1; k < coeffs; ++k)
+      for (int c = 0; c < 3; ++c) t.sh[l][3 * k + c] = static_cast<float>(sh[k][c][l]);
+  }
+}
+
+}  // namespace sd::detail
