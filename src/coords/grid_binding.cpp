@@ -107,16 +107,22 @@ GridBinding GridBinding::bind(const Eigen::MatrixX3d& cage_vertices, std::size_t
     return Eigen::Vector3d(lo(0) + (q[0] + shift) * h, lo(1) + (q[1] + shift) * h, lo(2) + (q[2] + shift) * h);
   };
 
-  // The nodes' exact coordinates (values only) and inside flags.
-  b.values_.resize(nodes.size() * basis);
-  std::vector<char> node_inside(nodes.size());
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nodes.size(), 64),
+  // The nodes' exact coordinates (values only) and inside flags, stored basis-major (column j of
+  // every node contiguous: a drag reads the moved vertices' columns only), written a block of
+  // nodes at a time.
+  const std::size_t node_count = nodes.size();
+  b.nodes_ = node_count;
+  b.values_.resize(node_count * basis);
+  std::vector<char> node_inside(node_count);
+  constexpr std::size_t kNodeBlock = 64;
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, node_count, kNodeBlock),
                     [&](const tbb::blocked_range<std::size_t>& r) {
-                      std::vector<double> w(basis);
-                      for (std::size_t q = r.begin(); q != r.end(); ++q) {
-                        node_inside[q] = values(position(nodes[q], 0), w.data()) > 0.75;
-                        std::copy(w.begin(), w.end(), b.values_.begin() + static_cast<std::ptrdiff_t>(q * basis));
-                      }
+                      std::vector<double> w(basis * r.size());
+                      for (std::size_t q = r.begin(); q != r.end(); ++q)
+                        node_inside[q] = values(position(nodes[q], 0), w.data() + (q - r.begin()) * basis) > 0.75;
+                      for (std::size_t j = 0; j < basis; ++j)
+                        for (std::size_t q = r.begin(); q != r.end(); ++q)
+                          b.values_[j * node_count + q] = static_cast<float>(w[(q - r.begin()) * basis + j]);
                     });
 
   // Candidates: cells whose 6³ support nodes all lie inside the cage (the coordinates are smooth
@@ -173,17 +179,19 @@ GridBinding GridBinding::bind(const Eigen::MatrixX3d& cage_vertices, std::size_t
       accepted[k] = accepted[k] &&
                     at_centres.inside(static_cast<Eigen::Index>(kProbes * k + static_cast<std::size_t>(e))) >= 0.75f;
   std::vector<double> pos_err(candidates.size(), 0), jac_err(candidates.size(), 0);
+  Prepared probe;
   for (int axis = 0; axis < 3; ++axis) {
     const Eigen::MatrixX3d moved = twisted(cage_vertices, axis);
     const Eigen::MatrixX3d delta = probe_basis ? probe_basis(moved) : Eigen::MatrixX3d(moved - cage_vertices);
-    const Prepared p = b.prepare(delta);
+    b.prepare_into(probe, delta);
+    const Prepared& p = probe;
     tbb::parallel_for(std::size_t(0), candidates.size(), [&](std::size_t k) {
       for (int e = 0; e < kProbes; ++e) {
         const Eigen::Index row = static_cast<Eigen::Index>(kProbes * k + static_cast<std::size_t>(e));
         const Eigen::Vector3d x = centres.row(row).transpose();
         Eigen::Vector3d d, ex;
         Eigen::Matrix3d J, Jex;
-        b.interpolate(p.coef.data(), static_cast<std::int32_t>(k), x, d, &J);
+        b.interpolate(p.packed.data(), static_cast<std::int32_t>(k), x, d, &J);
         J += Eigen::Matrix3d::Identity();
         at_centres.map(row, x, delta, ex, &Jex);
         pos_err[k] = std::max(pos_err[k], (x + d - ex).norm() / diag);
@@ -225,6 +233,7 @@ GridBinding GridBinding::bind(const Eigen::MatrixX3d& cage_vertices, std::size_t
 
   GridBindingStats& st = b.stats_;
   st.nodes = nodes.size();
+  st.coefficients = b.coef_taps_.size() / 27;
   st.cells = cells.size();
   st.cells_interpolated = kept;
   st.points_exact = exact_points.size();
@@ -241,27 +250,34 @@ float GridBinding::inside(Eigen::Index i) const {
   return s >= 0 ? 1.0f : exact_.inside(-1 - s);
 }
 
-GridBinding::Prepared GridBinding::prepare(const Eigen::MatrixX3d& delta) const {
-  if (delta.rows() != basis_) throw InvalidInput("grid binding: the displacement has the wrong basis size");
-  Prepared p;
-  p.delta = delta;
-  const std::size_t nodes = basis_ ? values_.size() / static_cast<std::size_t>(basis_) : 0;
-  const std::size_t nb = static_cast<std::size_t>(basis_);
-  // Node displacements d_n = Σ_j c_j(n) Δ_j.
-  std::vector<double> d(3 * nodes);
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nodes, 256), [&](const tbb::blocked_range<std::size_t>& r) {
-    for (std::size_t q = r.begin(); q != r.end(); ++q) {
-      const float* c = values_.data() + q * nb;
-      double s0 = 0, s1 = 0, s2 = 0;
-      for (std::size_t j = 0; j < nb; ++j) {
-        const double w = c[j];
-        s0 += w * delta(static_cast<Eigen::Index>(j), 0);
-        s1 += w * delta(static_cast<Eigen::Index>(j), 1);
-        s2 += w * delta(static_cast<Eigen::Index>(j), 2);
+namespace {
+// d[3q + k] += Σ_{j in rows} column_j[q] · delta(j, k), over blocks of nodes in parallel.
+void accumulate(const std::vector<float>& values, std::size_t nodes, const std::vector<Eigen::Index>& rows,
+                const Eigen::MatrixX3d& delta, std::vector<double>& d) {
+  constexpr std::size_t kBlock = 2048;
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nodes, kBlock), [&](const tbb::blocked_range<std::size_t>& r) {
+    const std::size_t first = r.begin(), count = r.size();
+    std::vector<double> acc(3 * count, 0.0);
+    double* __restrict a0 = acc.data();
+    double* __restrict a1 = a0 + count;
+    double* __restrict a2 = a1 + count;
+    for (const Eigen::Index j : rows) {
+      const double dx = delta(j, 0), dy = delta(j, 1), dz = delta(j, 2);
+      const float* __restrict col = values.data() + static_cast<std::size_t>(j) * nodes + first;
+      for (std::size_t q = 0; q < count; ++q) {
+        const double v = col[q];
+        a0[q] += v * dx, a1[q] += v * dy, a2[q] += v * dz;
       }
-      d[3 * q] = s0, d[3 * q + 1] = s1, d[3 * q + 2] = s2;
+    }
+    for (std::size_t q = 0; q < count; ++q) {
+      double* out = d.data() + 3 * (first + q);
+      out[0] += a0[q], out[1] += a1[q], out[2] += a2[q];
     }
   });
+}
+}  // namespace
+
+void GridBinding::prefilter(Prepared& p) const {
   // The spline's coefficients: the separable prefilter of the node displacements.
   const std::size_t ncoef = coef_taps_.size() / 27;
   p.coef.resize(3 * ncoef);
@@ -273,35 +289,103 @@ GridBinding::Prepared GridBinding::prepare(const Eigen::MatrixX3d& delta) const 
         for (int q = 0; q < 3; ++q)
           for (int t = 0; t < 3; ++t, ++tap) {
             const double w = kFilter[a] * kFilter[q] * kFilter[t];
-            for (int k = 0; k < 3; ++k) s[k] += w * d[3 * static_cast<std::size_t>(*tap) + static_cast<std::size_t>(k)];
+            const double* dn = p.d.data() + 3 * static_cast<std::size_t>(*tap);
+            for (int k = 0; k < 3; ++k) s[k] += w * dn[k];
           }
-      for (int k = 0; k < 3; ++k) p.coef[3 * c + static_cast<std::size_t>(k)] = static_cast<float>(s[k]);
+      for (int k = 0; k < 3; ++k) p.coef[3 * c + static_cast<std::size_t>(k)] = s[k];
     }
   });
+}
+
+GridBinding::Prepared GridBinding::prepare(const Eigen::MatrixX3d& delta) const {
+  Prepared p;
+  prepare_into(p, delta);
   return p;
 }
 
-void GridBinding::interpolate(const float* coef, std::int32_t cell, const Eigen::Vector3d& x, Eigen::Vector3d& d,
+void GridBinding::prepare_into(Prepared& p, const Eigen::MatrixX3d& delta) const {
+  if (delta.rows() != basis_) throw InvalidInput("grid binding: the displacement has the wrong basis size");
+  p.delta = delta;
+  // Node displacements d_n = Σ_j c_j(n) Δ_j over the rows that move anything (into p's buffers
+  // when they have the size: first touches of fresh pages cost more than the sums here).
+  p.d.resize(3 * nodes_);
+  std::fill(p.d.begin(), p.d.end(), 0.0);
+  std::vector<Eigen::Index> rows;
+  for (Eigen::Index j = 0; j < basis_; ++j)
+    if (!delta.row(j).isZero(0)) rows.push_back(j);
+  accumulate(values_, nodes_, rows, delta, p.d);
+  prefilter(p);
+  pack(p);
+}
+
+std::size_t GridBinding::update(Prepared& p, const Eigen::MatrixX3d& delta) const {
+  if (delta.rows() != basis_ || p.delta.rows() != basis_ || p.d.size() != 3 * nodes_)
+    throw InvalidInput("grid binding: the displacement has the wrong basis size");
+  std::vector<Eigen::Index> rows;
+  for (Eigen::Index j = 0; j < basis_; ++j)
+    if (delta.row(j) != p.delta.row(j)) rows.push_back(j);
+  if (rows.empty()) return 0;
+  if (2 * rows.size() > static_cast<std::size_t>(basis_)) {  // most rows moved: the full sum costs no more
+    prepare_into(p, delta);
+    return rows.size();
+  }
+  Eigen::MatrixX3d change = Eigen::MatrixX3d::Zero(basis_, 3);
+  for (const Eigen::Index j : rows) change.row(j) = delta.row(j) - p.delta.row(j);
+  accumulate(values_, nodes_, rows, change, p.d);
+  for (const Eigen::Index j : rows) p.delta.row(j) = delta.row(j);
+  prefilter(p);
+  pack(p);
+  return rows.size();
+}
+
+void GridBinding::pack(Prepared& p) const {
+  // Each interpolated cell's 4³ coefficients copied into one block of 192 floats, laid out
+  // [z][y][x][component] so the interpolation reads it front to back and contracts one axis at a
+  // time in contiguous runs (the compiler's vector loops). Float: the coefficients' rounding moves
+  // a point by 6e-8 of its displacement.
+  const std::size_t cells = cell_at_.size();
+  p.packed.resize(192 * cells);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, cells, 256), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t cell = r.begin(); cell != r.end(); ++cell) {
+      const std::int32_t* idx = cell_coef_.data() + 64 * cell;  // [x][y][z]
+      float* out = p.packed.data() + 192 * cell;
+      for (int a = 0; a < 4; ++a)
+        for (int q = 0; q < 4; ++q)
+          for (int z = 0; z < 4; ++z) {
+            const double* k = p.coef.data() + 3 * static_cast<std::size_t>(idx[(a * 4 + q) * 4 + z]);
+            float* o = out + 48 * z + 12 * q + 3 * a;
+            o[0] = static_cast<float>(k[0]), o[1] = static_cast<float>(k[1]), o[2] = static_cast<float>(k[2]);
+          }
+    }
+  });
+}
+
+void GridBinding::interpolate(const float* packed, std::int32_t cell, const Eigen::Vector3d& x, Eigen::Vector3d& d,
                               Eigen::Matrix3d* J) const {
   const auto& c = cell_at_[static_cast<std::size_t>(cell)];
   double w[3][4], dw[3][4];
   for (int a = 0; a < 3; ++a) cubic_bspline_weights(std::clamp((x(a) - lo_(a)) / h_ - c[a], 0.0, 1.0), w[a], dw[a]);
-  const std::int32_t* idx = cell_coef_.data() + 64 * static_cast<std::size_t>(cell);
-  double s[3] = {0, 0, 0}, g[3][3] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}};
-  for (int a = 0; a < 4; ++a)
-    for (int q = 0; q < 4; ++q) {
-      const double wxy = w[0][a] * w[1][q], dxy = dw[0][a] * w[1][q], xdy = w[0][a] * dw[1][q];
-      for (int r = 0; r < 4; ++r, ++idx) {
-        const float* k = coef + 3 * static_cast<std::size_t>(*idx);
-        const double wt = wxy * w[2][r];
-        s[0] += wt * k[0], s[1] += wt * k[1], s[2] += wt * k[2];
-        if (J) {
-          const double gx = dxy * w[2][r], gy = xdy * w[2][r], gz = wxy * dw[2][r];
-          for (int e = 0; e < 3; ++e) g[e][0] += gx * k[e], g[e][1] += gy * k[e], g[e][2] += gz * k[e];
-        }
-      }
+  const float* C = packed + 192 * static_cast<std::size_t>(cell);
+  // The tensor product contracted one axis at a time (z, then y, then x): 576 multiply-adds for
+  // the value and its three derivatives instead of 1 000 tap by tap, over contiguous runs.
+  double S[48] = {}, Sz[48] = {};  // [y][x][component]: Σ_z w, Σ_z w'
+  for (int z = 0; z < 4; ++z)
+    for (int k = 0; k < 48; ++k) {
+      const double v = C[48 * z + k];
+      S[k] += w[2][z] * v, Sz[k] += dw[2][z] * v;
     }
-  d = Eigen::Vector3d(s[0], s[1], s[2]);
+  double T[12] = {}, Ty[12] = {}, Tz[12] = {};  // [x][component]
+  for (int q = 0; q < 4; ++q)
+    for (int k = 0; k < 12; ++k) {
+      T[k] += w[1][q] * S[12 * q + k], Ty[k] += dw[1][q] * S[12 * q + k], Tz[k] += w[1][q] * Sz[12 * q + k];
+    }
+  double v[3] = {0, 0, 0}, g[3][3] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}};
+  for (int a = 0; a < 4; ++a)
+    for (int e = 0; e < 3; ++e) {
+      v[e] += w[0][a] * T[3 * a + e];
+      g[e][0] += dw[0][a] * T[3 * a + e], g[e][1] += w[0][a] * Ty[3 * a + e], g[e][2] += w[0][a] * Tz[3 * a + e];
+    }
+  d = Eigen::Vector3d(v[0], v[1], v[2]);
   if (J)
     for (int e = 0; e < 3; ++e)
       for (int a = 0; a < 3; ++a) (*J)(e, a) = g[e][a] / h_;
@@ -315,7 +399,7 @@ void GridBinding::map(const Prepared& p, Eigen::Index i, const Eigen::Vector3d& 
     return;
   }
   Eigen::Vector3d d;
-  interpolate(p.coef.data(), s, x, d, J);
+  interpolate(p.packed.data(), s, x, d, J);
   out = x + d;
   if (J) *J += Eigen::Matrix3d::Identity();
 }

@@ -511,3 +511,68 @@ TEST_CASE("the grid binding deforms as the exact one within its tolerance: MVC a
     CHECK((same.sh.row(i) - rest.sh.row(i)).cwiseAbs().maxCoeff() <= 1e-6 * rest.sh.row(i).cwiseAbs().maxCoeff());
   }
 }
+
+TEST_CASE("a drag re-deforms through the moved vertices only and equals a full deform: MVC and Green",
+          "[splat][deform][grid]") {
+  Rng rng(23);
+  const Gaussians rest = scene(6000, 300, rng);
+  const Mesh cage = test::sphere_cage(0.3);
+  const Mesh first = twisted(cage, 0.3);
+  const double diag = (cage.V.colwise().maxCoeff() - cage.V.colwise().minCoeff()).norm();
+  for (const Coords coords : {Coords::Mvc, Coords::Green}) {
+    INFO("coords " << static_cast<int>(coords));
+    CageDeformerOptions o;
+    o.coords = coords;
+    o.binding = BindingKind::Grid;
+    o.grid.cells = 40;
+    o.grid.max_node_share = 1e9;
+    CageDeformer d(cage, o);
+    REQUIRE(d.bind(rest).grid);
+    Gaussians out;
+    CHECK_THROWS_WITH(d.update({0}, Eigen::MatrixX3d::Zero(1, 3), rest, out),
+                      Catch::Contains("deform to a target first"));
+    const Gaussians untouched = rest;
+    const DeformStats s0 = d.deform(first, rest, out);
+    CHECK_FALSE(s0.incremental);
+    CHECK(rest.means == untouched.means);
+    CHECK(rest.sh == untouched.sh);
+    CHECK(s0.rows_changed == static_cast<std::size_t>(cage.V.rows() + (coords == Coords::Green ? cage.F.rows() : 0)));
+    // Twenty drags of three vertices each, then one with no move at all.
+    Mesh now = first;
+    for (int drag = 0; drag < 20; ++drag) {
+      std::vector<int> moved;
+      Eigen::MatrixX3d to(3, 3);
+      for (int k = 0; k < 3; ++k) {
+        moved.push_back(static_cast<int>((7 * drag + 5 * k) % cage.V.rows()));
+        to.row(k) = now.V.row(moved.back()) + 0.01 * Eigen::RowVector3d(rng.normal(), rng.normal(), rng.normal());
+        now.V.row(moved.back()) = to.row(k);
+      }
+      const DeformStats st = d.update(moved, to, rest, out);
+      CHECK(st.incremental);
+      CHECK(st.rows_changed >= 3);
+      CHECK(st.rows_changed <= (coords == Coords::Green ? 3 + 3 * 8 : 3));  // + the moved vertices' faces
+    }
+    CHECK(d.last_target().V == now.V);
+    // A fresh deformer's full deform of the final cage: the same scene to rounding.
+    CageDeformer fresh(cage, o);
+    fresh.bind(rest);
+    Gaussians full = rest;
+    fresh.deform(now, full);
+    REQUIRE(full.size() == out.size());
+    double worst_pos = 0, worst_cov = 0, worst_sh = 0;
+    for (Eigen::Index i = 0; i < out.size(); ++i) {
+      worst_pos = std::max(worst_pos, static_cast<double>((out.means.row(i) - full.means.row(i)).norm()) / diag);
+      const Eigen::Matrix3d a = covariance(out, i).cast<double>(), b = covariance(full, i).cast<double>();
+      worst_cov = std::max(worst_cov, (a - b).norm() / b.norm());
+      worst_sh = std::max(worst_sh, static_cast<double>((out.sh.row(i) - full.sh.row(i)).cwiseAbs().maxCoeff()));
+    }
+    CHECK(worst_pos < 1e-6);
+    CHECK(worst_cov < 1e-5);
+    CHECK(worst_sh < 1e-5);
+    const DeformStats none = d.deform(now, rest, out);
+    CHECK(none.rows_changed == 0);
+    CHECK(none.incremental);
+    CHECK_THROWS_WITH(d.update({100000}, Eigen::MatrixX3d::Zero(1, 3), rest, out), Catch::Contains("vertex 100000"));
+    CHECK_THROWS_WITH(d.update({1, 2}, Eigen::MatrixX3d::Zero(1, 3), rest, out), Catch::Contains("1 positions"));
+  }
+}

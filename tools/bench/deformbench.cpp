@@ -174,6 +174,8 @@ int main(int argc, char** argv) {
       // The grid binding (BindingKind::Grid, its default resolution) beside it: bind, deform, re-deform, size,
       // and how far its second target's centres lie from the exact ones (of the cage diagonal).
       double grid_bind_s = 0, grid_deform_s = 0, grid_redeform_s = 0, grid_gib = 0, grid_err = 0, grid_share = 0;
+      double grid_into_s = 0, grid_drag_s = 0;
+      std::size_t drag_rows = 0;
       {
         CageDeformerOptions go;
         go.binding = BindingKind::Grid;
@@ -194,17 +196,43 @@ int main(int argc, char** argv) {
         const double diag = (cage.V.colwise().maxCoeff() - cage.V.colwise().minCoeff()).norm();
         for (Eigen::Index i = 0; i < gg.size(); ++i)
           grid_err = std::max(grid_err, static_cast<double>((gg.means.row(i) - g.means.row(i)).norm()) / diag);
+        // A live editor's loop: the rest scene deformed into a scene kept between calls, for a new
+        // target (every vertex moved), then drags of 10 vertices spread over the cage (0.2 % of the
+        // diagonal each, the mean of 5).
+        Gaussians out = scene;
+        d.deform(target, scene, out);
+        t = Clock::now();
+        d.deform(target2, scene, out);
+        grid_into_s = since(t);
+        Mesh now = target2;
+        constexpr int kDrags = 5, kMoved = 10;
+        t = Clock::now();
+        for (int drag = 0; drag < kDrags; ++drag) {
+          std::vector<int> moved;
+          Eigen::MatrixX3d to(kMoved, 3);
+          for (int k = 0; k < kMoved; ++k) {
+            moved.push_back(static_cast<int>((k * now.V.rows()) / kMoved));
+            to.row(k) = now.V.row(moved.back()) + 0.002 * diag * Eigen::RowVector3d(1, drag % 2 ? -1 : 1, 0.5);
+          }
+          drag_rows = d.update(moved, to, scene, out).rows_changed;
+        }
+        grid_drag_s = since(t) / kDrags;
       }
       std::printf(
           "%-22s %9s %5s %5s | %7s | %8.2f %10s | %8.2f %9.2f %9s | %8.2f %8.2f  (grid: %.1f %% interpolated, "
           "centres within %.2g of the exact)\n",
           "  grid binding", "", "", "", "", grid_bind_s, "", grid_deform_s, grid_redeform_s, "", grid_gib, peak_gib(),
           100 * grid_share, grid_err);
+      std::printf("%-22s re-deform into a kept scene %.3f s, a drag of 10 vertices %.3f s (%zu basis rows)\n", "",
+                  grid_into_s, grid_drag_s, drag_rows);
       std::fflush(stdout);
       rows.push_back({{"scene", path.string()},
                       {"grid_bind_seconds", grid_bind_s},
                       {"grid_deform_seconds", grid_deform_s},
                       {"grid_redeform_seconds", grid_redeform_s},
+                      {"grid_redeform_into_seconds", grid_into_s},
+                      {"grid_drag_seconds", grid_drag_s},
+                      {"grid_drag_basis_rows", drag_rows},
                       {"grid_binding_gib", grid_gib},
                       {"grid_interpolated_share", grid_share},
                       {"grid_max_centre_error", grid_err},

@@ -81,6 +81,7 @@ void to_json(nlohmann::json& j, const GridBindingStats& s) {
        {"cells_interpolated", s.cells_interpolated},
        {"cell_size", s.cell_size},
        {"nodes", s.nodes},
+       {"coefficients", s.coefficients},
        {"gaussians_interpolated", s.points_interpolated},
        {"gaussians_exact", s.points_exact},
        {"estimated_max_position_error", s.max_position_error},

@@ -50,10 +50,9 @@ void apply_binding(Gaussians& g, std::size_t first, const CageBinding& b, const 
   transport_through(g, first, static_cast<std::size_t>(b.points()), map, outside, keep, st);
 }
 
-// The same through a grid binding of the whole scene.
-void apply_grid(Gaussians& g, const GridBinding& b, const Eigen::MatrixX3d& delta, Outside outside,
+// The same through a grid binding of the whole scene, prepared for the target.
+void apply_grid(Gaussians& g, const GridBinding& b, const GridBinding::Prepared& p, Outside outside,
                 std::vector<char>& keep, DeformStats& st) {
-  const GridBinding::Prepared p = b.prepare(delta);
   const CentreMap map = [&](Eigen::Index i, const Eigen::Vector3d& x, Eigen::Vector3d& mu, Eigen::Matrix3d& J) {
     const bool inside = b.inside(i) >= 0.5f;
     if (!inside && outside != Outside::Deform) return false;
@@ -73,10 +72,12 @@ struct CageDeformer::Impl {
   bool bound = false;
   BindStats stats;
   BindingKey key;
-  std::size_t chunk = 0;               // points per chunk
-  std::optional<CageBinding> whole;    // the binding, when it fits the memory limit
-  std::optional<GridBinding> grid;     // a grid binding (BindingKind::Grid)
-  bool write_cache_on_deform = false;  // chunked, cache file asked for and not there yet
+  std::size_t chunk = 0;                          // points per chunk
+  std::optional<CageBinding> whole;               // the binding, when it fits the memory limit
+  std::optional<GridBinding> grid;                // a grid binding (BindingKind::Grid)
+  std::optional<GridBinding::Prepared> prepared;  // its state for the last target
+  std::optional<Mesh> last_target;                // of deform or update
+  bool write_cache_on_deform = false;             // chunked, cache file asked for and not there yet
 
   CageBinding bind_points(const Gaussians& g, std::size_t first, std::size_t count, std::size_t total) const {
     std::function<void(std::size_t, std::size_t)> report;
@@ -149,6 +150,8 @@ const BindStats& CageDeformer::bind(const Gaussians& g) {
       static_cast<std::size_t>(m.rest.V.rows() + (m.o.coords == Coords::Green ? m.rest.F.rows() : 0));
   m.whole.reset();
   m.grid.reset();
+  m.prepared.reset();
+  m.last_target.reset();
   m.bound = false;
   m.stats = {};
   m.stats.gaussians = n;
@@ -245,7 +248,14 @@ DeformStats CageDeformer::deform_impl(const Mesh& target, Gaussians& g, const st
   st.grid_stats = m.stats.grid_stats;
   std::vector<char> keep(n, 1);
   if (m.grid) {
-    apply_grid(g, *m.grid, delta, m.o.outside, keep, st);
+    if (m.prepared) {
+      st.rows_changed = m.grid->update(*m.prepared, delta);
+      st.incremental = 2 * st.rows_changed <= static_cast<std::size_t>(delta.rows());
+    } else {
+      m.prepared = m.grid->prepare(delta);
+      st.rows_changed = static_cast<std::size_t>(delta.rows());
+    }
+    apply_grid(g, *m.grid, *m.prepared, m.o.outside, keep, st);
     st.chunks = 1;
   } else if (m.whole) {
     apply_binding(g, 0, *m.whole, delta, m.o.outside, keep, st, js);
@@ -282,8 +292,42 @@ DeformStats CageDeformer::deform_impl(const Mesh& target, Gaussians& g, const st
     }
   }
   detail::count_and_drop(g, keep, st);
+  m.last_target = target;
   st.seconds = since(t0);
   return st;
+}
+
+DeformStats CageDeformer::deform(const Mesh& target, const Gaussians& rest, Gaussians& out,
+                                 const std::string& target_name) {
+  if (&rest == &out) return deform(target, out, target_name);
+  check_target(target, target_name);
+  out = rest;  // (Eigen and std::vector reuse the storage of an out of the same size)
+  return deform_impl(target, out, target_name, nullptr);
+}
+
+DeformStats CageDeformer::update(const std::vector<int>& moved, const Eigen::MatrixX3d& positions,
+                                 const Gaussians& rest, Gaussians& out) {
+  Impl& m = *impl_;
+  if (!m.last_target) throw InvalidInput("CageDeformer::update: deform to a target first");
+  if (positions.rows() != static_cast<Eigen::Index>(moved.size()))
+    throw InvalidInput("CageDeformer::update: " + std::to_string(moved.size()) + " vertices moved, " +
+                       std::to_string(positions.rows()) + " positions");
+  Mesh target = *m.last_target;
+  for (std::size_t k = 0; k < moved.size(); ++k) {
+    if (moved[k] < 0 || moved[k] >= target.V.rows())
+      throw InvalidInput("CageDeformer::update: vertex " + std::to_string(moved[k]) + " of a cage of " +
+                         std::to_string(target.V.rows()));
+    if (!positions.row(static_cast<Eigen::Index>(k)).allFinite())
+      throw InvalidInput("CageDeformer::update: vertex " + std::to_string(moved[k]) +
+                         " moved to a non-finite position");
+    target.V.row(moved[k]) = positions.row(static_cast<Eigen::Index>(k));
+  }
+  return deform(target, rest, out);
+}
+
+const Mesh& CageDeformer::last_target() const {
+  if (!impl_->last_target) throw InvalidInput("CageDeformer::last_target: no deform yet");
+  return *impl_->last_target;
 }
 
 namespace {

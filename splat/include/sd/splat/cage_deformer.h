@@ -87,8 +87,22 @@ class CageDeformer {
   const CageBinding* binding() const;
 
   /// Deforms `g` — the bound scene, at rest (InvalidInput otherwise) — in place for `target`,
-  /// with Outside handling (kept, deformed or dropped). Returns this call's figures.
+  /// with Outside handling (kept, deformed or dropped). Returns this call's figures. A grid binding
+  /// keeps its node displacements from the previous target and applies only the basis rows that
+  /// changed (a drag of a few vertices: nodes × moved vertices instead of × all; the same result
+  /// to rounding, DeformStats::incremental); the exact binding recomputes every product.
   DeformStats deform(const Mesh& target, Gaussians& g, const std::string& target_name = "target");
+  /// The same into `out`: `rest` (the bound scene at rest) is left as it is and `out` becomes it
+  /// deformed, its arrays reused when they have the size already (a live editor's loop).
+  DeformStats deform(const Mesh& target, const Gaussians& rest, Gaussians& out,
+                     const std::string& target_name = "target");
+  /// A drag: the previous target (of deform or update) with vertices `moved` at `positions`
+  /// (one row each), `rest` deformed into `out`; the same as deform() of that target. InvalidInput
+  /// before any deform, for an index out of range or a non-finite position.
+  DeformStats update(const std::vector<int>& moved, const Eigen::MatrixX3d& positions, const Gaussians& rest,
+                     Gaussians& out);
+  /// The target of the previous deform or update (InvalidInput before any).
+  const Mesh& last_target() const;
   /// The same, with J_i Σ_i (rest Σ_i) of every Gaussian the cage moves into `js`, Σ_i for the
   /// others, for vertex_jacobian: jacobian_times_covariance's products from the same pass over
   /// the binding (one read of it instead of two). Same conditions as vertex_gradient.

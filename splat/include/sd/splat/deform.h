@@ -72,6 +72,10 @@ struct DeformStats {
   std::size_t chunks = 0, binding_bytes = 0;           ///< exact Jacobian: chunks used, bytes of the whole binding
   bool grid = false;                                   ///< a grid binding was used
   GridBindingStats grid_stats;                         ///< its nodes, shares and estimated errors
+  /// Grid binding: basis rows (vertices; faces too for Green) whose displacement changed since
+  /// this deformer's previous target, and whether only those were applied (a drag).
+  std::size_t rows_changed = 0;
+  bool incremental = false;
   bool cache_read = false, cache_written = false;
 };
 

@@ -42,6 +42,7 @@ struct GridBindingOptions {
 
 struct GridBindingStats {
   std::size_t nodes = 0, cells = 0, cells_interpolated = 0;
+  std::size_t coefficients = 0;  ///< the spline's coefficient nodes
   std::size_t points_interpolated = 0, points_exact = 0;
   double cell_size = 0;           ///< h
   double max_position_error = 0;  ///< of the diagonal: the probes' worst over interpolated cells
@@ -74,21 +75,32 @@ class GridBinding {
   /// The per-deformation state: the B-spline coefficients of the node displacements for one
   /// basis displacement (#basis×3, target − rest). Computed once per target (nodes × basis).
   struct Prepared {
-    std::vector<float> coef;  ///< 3 per coefficient node
+    std::vector<double> d;      ///< the node displacements, 3 per node
+    std::vector<double> coef;   ///< the spline's coefficients, 3 per coefficient node
+    std::vector<float> packed;  ///< each interpolated cell's 4³ coefficients in one block
     Eigen::MatrixX3d delta;
   };
   Prepared prepare(const Eigen::MatrixX3d& delta) const;
+  /// The same into `p`, reusing its buffers.
+  void prepare_into(Prepared& p, const Eigen::MatrixX3d& delta) const;
+  /// Moves `p` to the displacement `delta` through the basis rows that changed only (a drag: the
+  /// map is linear in them, nodes × changed rows instead of × all), then the prefilter; the same
+  /// as prepare(delta) to rounding. Returns the number of rows that changed.
+  std::size_t update(Prepared& p, const Eigen::MatrixX3d& delta) const;
 
   /// x' (given the rest position x) and, when J is not null, the Jacobian at point i.
   void map(const Prepared& p, Eigen::Index i, const Eigen::Vector3d& x, Eigen::Vector3d& out, Eigen::Matrix3d* J) const;
 
  private:
-  void interpolate(const float* coef, std::int32_t cell, const Eigen::Vector3d& x, Eigen::Vector3d& d,
+  void interpolate(const float* packed, std::int32_t cell, const Eigen::Vector3d& x, Eigen::Vector3d& d,
                    Eigen::Matrix3d* J) const;
+  void prefilter(Prepared& p) const;
+  void pack(Prepared& p) const;
   Eigen::Vector3d lo_;
   double h_ = 1;
   Eigen::Index basis_ = 0;
-  std::vector<float> values_;                // node × basis, row-major: c_j at the nodes
+  std::size_t nodes_ = 0;
+  std::vector<float> values_;                // basis × node (column j contiguous): c_j at the nodes
   std::vector<std::int32_t> coef_taps_;      // per coefficient node: its 27 value nodes
   std::vector<std::int32_t> cell_coef_;      // per interpolated cell: its 64 coefficient nodes
   std::vector<std::array<int, 3>> cell_at_;  // per interpolated cell: its grid position
