@@ -38,6 +38,9 @@ add_library(sd_core
   coords/nested_grid.cpp
   coords/grid_binding.cpp
   coords/rotation.cpp
+  coords/grid_kernel_sse2.cpp
+  coords/grid_kernel_avx2.cpp
+  coords/grid_kernel_avx512.cpp
   coords/lattice.cpp
   coords/transfer.cpp
   coords/signal.cpp
@@ -50,6 +53,11 @@ add_library(sd_core
   polygon/cage2d_exact.cpp
 )
 add_library(sd::core ALIAS sd_core)
+# The grid binding's interpolation kernel once per instruction set, chosen at run time (as the
+# rasterizer's and the Gaussian transport's); GCC's wide vectors split on narrower targets.
+set_source_files_properties(coords/grid_kernel_sse2.cpp PROPERTIES COMPILE_OPTIONS "-Wno-psabi")
+set_source_files_properties(coords/grid_kernel_avx2.cpp PROPERTIES COMPILE_OPTIONS "-march=x86-64-v3;-Wno-psabi")
+set_source_files_properties(coords/grid_kernel_avx512.cpp PROPERTIES COMPILE_OPTIONS "-march=x86-64-v4;-Wno-psabi")
 sd_json_reader(json.cpp cage/region_spec.cpp coords/signal.cpp)
 target_include_directories(sd_core PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
 set_target_properties(sd_core PROPERTIES EXPORT_NAME core)

@@ -373,8 +373,8 @@ struct CageJob {
   tools::AntialiasFlags aa;
   SplatProxyOptions spo;
   bool cage_overlay = false, quiet = false;
-  std::string binding = "exact";  // --binding
-  GridBindingOptions grid;        // --grid-cells, --tolerance
+  std::string binding = "grid";  // --binding
+  GridBindingOptions grid;       // --grid-cells, --tolerance
 
   int build_cage() const;
   int deform() const;
@@ -656,13 +656,15 @@ int main(int argc, char** argv) {
                  "binding cache file: read if it exists (made for this scene and cage), else written");
   app.add_option("--memory-limit", memory_gib, "GiB the binding may hold at once; larger scenes are bound in chunks")
       ->check(tools::positive_number());
-  std::string binding = "exact", tolerance;
+  std::string binding = "grid", tolerance;
   int grid_cells = 256;
-  app.add_option("--binding", binding,
-                 "exact (every Gaussian's coordinates and gradients) or grid (cubic B-spline interpolation of a "
-                 "sparse grid of exactly bound nodes where the map is smooth, exact per Gaussian near the cage; "
-                 "much smaller; see docs/tools/splatdeform.md)")
-      ->check(CLI::IsMember({"exact", "grid"}));
+  CLI::Option* binding_option =
+      app.add_option("--binding", binding,
+                     "grid (the default: cubic B-spline interpolation of a sparse grid of exactly bound nodes where "
+                     "the map is smooth within --tolerance, exact per Gaussian near the cage, all exact for a small "
+                     "scene; a tenth of the memory) or exact (every Gaussian's coordinates and gradients); see "
+                     "docs/tools/splatdeform.md")
+          ->check(CLI::IsMember({"exact", "grid"}));
   app.add_option("--grid-cells", grid_cells, "--binding grid: cells along the longest side of the scene's box")
       ->check(CLI::Range(4, 1024));
   app.add_option("--tolerance", tolerance,
@@ -769,10 +771,13 @@ int main(int argc, char** argv) {
       job.grid.position_tolerance = t[0];
       job.grid.jacobian_tolerance = t.size() == 2 ? t[1] : 10 * t[0];
     }
-    if (binding == "grid" && jacobian != "exact")
-      throw InvalidInput("--binding grid stores the map's Jacobian: it needs --jacobian exact");
-    if (binding == "grid" && !bind_cache.empty())
-      throw InvalidInput("--bind-cache holds exact bindings only (a grid binding has no cache file yet)");
+    if (binding == "grid" && jacobian != "exact") {
+      // The sampled Jacobian stores nothing: the grid is the default binding only with the exact one.
+      if (binding_option->count() > 0)
+        throw InvalidInput("--binding grid stores the map's Jacobian: it needs --jacobian exact");
+      binding = "exact";
+    }
+    job.binding = binding;
     return auto_cage > 0 ? job.build_cage() : job.deform();
   });
 }

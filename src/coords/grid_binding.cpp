@@ -1,5 +1,8 @@
+#include <sd/core/checksum.h>
 #include <sd/core/coords/grid_binding.h>
 #include <sd/core/error.h>
+#include <sd/core/file.h>
+#include <sd/core/memory.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
@@ -8,7 +11,12 @@
 #include <array>
 #include <chrono>
 #include <cmath>
+#include <cstddef>
+#include <cstring>
+#include <fstream>
 #include <unordered_map>
+
+#include "grid_kernel.h"
 
 namespace sd {
 namespace {
@@ -245,6 +253,54 @@ GridBinding GridBinding::bind(const Eigen::MatrixX3d& cage_vertices, std::size_t
   return b;
 }
 
+namespace {
+// The interpolation kernel of the widest instruction set this CPU has.
+detail::GridKernel pick_grid_kernel() {
+#if defined(__clang__) && __clang_major__ < 16
+  // Clang before 16 knows no micro-architecture levels here: their features one by one.
+  const bool v3 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma") && __builtin_cpu_supports("bmi") &&
+                  __builtin_cpu_supports("bmi2");
+  const bool v4 = v3 && __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
+                  __builtin_cpu_supports("avx512cd") && __builtin_cpu_supports("avx512dq") &&
+                  __builtin_cpu_supports("avx512vl");
+#else
+  const bool v3 = __builtin_cpu_supports("x86-64-v3"), v4 = __builtin_cpu_supports("x86-64-v4");
+#endif
+  return v4 ? detail::grid_lanes_avx512 : v3 ? detail::grid_lanes_avx2 : detail::grid_lanes_sse2;
+}
+}  // namespace
+
+void GridBinding::map_batch(const Prepared& p, const Eigen::Index* idx, std::size_t n, const Eigen::Vector3d* x,
+                            Eigen::Vector3d* out, Eigen::Matrix3d* J) const {
+  static const detail::GridKernel kernel = pick_grid_kernel();
+  detail::GridLanes lanes;
+  lanes.h = h_;
+  std::size_t lane_of[detail::kGridLanes];
+  auto flush = [&] {
+    kernel(lanes);
+    for (int l = 0; l < lanes.n; ++l) {
+      const std::size_t k = lane_of[l];
+      out[k] = x[k] + Eigen::Vector3d(lanes.d[0][l], lanes.d[1][l], lanes.d[2][l]);
+      for (int e = 0; e < 3; ++e)
+        for (int a = 0; a < 3; ++a) J[k](e, a) = lanes.J[3 * e + a][l] + (e == a ? 1.0 : 0.0);
+    }
+    lanes.n = 0;
+  };
+  for (std::size_t k = 0; k < n; ++k) {
+    const std::int32_t s = slot_[static_cast<std::size_t>(idx[k])];
+    if (s < 0) {
+      exact_.map(-1 - s, x[k], p.delta, out[k], &J[k]);
+      continue;
+    }
+    const auto& c = cell_at_[static_cast<std::size_t>(s)];
+    lanes.block[lanes.n] = p.packed.data() + 192 * static_cast<std::size_t>(s);
+    for (int a = 0; a < 3; ++a) lanes.t[a][lanes.n] = std::clamp((x[k](a) - lo_(a)) / h_ - c[a], 0.0, 1.0);
+    lane_of[lanes.n++] = k;
+    if (lanes.n == detail::kGridLanes) flush();
+  }
+  if (lanes.n) flush();
+}
+
 float GridBinding::inside(Eigen::Index i) const {
   const std::int32_t s = slot_[static_cast<std::size_t>(i)];
   return s >= 0 ? 1.0f : exact_.inside(-1 - s);
@@ -402,6 +458,232 @@ void GridBinding::map(const Prepared& p, Eigen::Index i, const Eigen::Vector3d& 
   interpolate(p.packed.data(), s, x, d, J);
   out = x + d;
   if (J) *J += Eigen::Matrix3d::Identity();
+}
+
+}  // namespace sd
+
+// ---- The grid binding cache file ----------------------------------------------------------------
+//
+// A header (below, ending in its own CRC-32), the binding's arrays one after another (node values,
+// prefilter taps, cells' coefficient nodes, cells' grid positions, per-point slots, the exact
+// points' records), then a CRC-32 per 4 MiB block of those bytes and "CRC1", as the exact
+// binding's cache (binding.cpp). Read whole: every count is checked against the file size before anything
+// is allocated, every checksum and every index before the binding is used.
+namespace sd {
+namespace {
+#ifdef FUZZING_BUILD_MODE_UNSAFE_FOR_PRODUCTION
+constexpr bool kGridCompareCrcs = false;  // fuzzing: mutations must reach the checks behind the checksums
+#else
+constexpr bool kGridCompareCrcs = true;
+#endif
+constexpr char kGridMagic[8] = {'S', 'D', 'G', 'R', 'I', 'D', 'B', '\0'};
+constexpr char kGridTrailer[4] = {'C', 'R', 'C', '1'};
+constexpr std::uint32_t kGridEndian = 0x01020304u;
+constexpr std::uint64_t kGridBlock = 4u << 20;
+struct GridHeader {
+  char magic[8];
+  std::uint32_t version, endian;
+  std::uint64_t n, basis, points_fp, cage_fp;  // the BindingKey
+  std::uint64_t cells_option;                  // GridBindingOptions
+  double position_tolerance, jacobian_tolerance, max_node_share;
+  std::uint64_t nodes, coefficients, kept, exact;  // array sizes
+  std::uint64_t cells_seen;                        // stats: the points' cells
+  double lo[3], h;
+  double max_position_error, max_jacobian_error;
+  std::uint64_t reserved[2];
+  std::uint32_t pad, crc;  // the CRC-32 of every byte before it
+};
+static_assert(sizeof(GridHeader) == 192);
+
+// The arrays' byte sizes in file order, from a header (each bounded, so the sum cannot overflow).
+std::array<std::uint64_t, 6> section_bytes(const GridHeader& h) {
+  return {4 * h.nodes * h.basis,
+          4 * 27 * h.coefficients,
+          4 * 64 * h.kept,
+          4 * 3 * h.kept,
+          4 * h.n,
+          h.exact * CageBinding::bytes_per_point(h.basis)};
+}
+std::vector<std::uint32_t> block_crcs(const char* data, std::uint64_t bytes) {
+  const std::uint64_t blocks = (bytes + kGridBlock - 1) / kGridBlock;
+  std::vector<std::uint32_t> crcs(blocks);
+  tbb::parallel_for(std::uint64_t(0), blocks, [&](std::uint64_t b) {
+    crcs[b] = crc32(data + b * kGridBlock, std::min(kGridBlock, bytes - b * kGridBlock));
+  });
+  return crcs;
+}
+}  // namespace
+
+void GridBinding::save(const std::filesystem::path& path, const BindingKey& key, const GridBindingOptions& o) const {
+  GridHeader h{};
+  std::memcpy(h.magic, kGridMagic, 8);
+  h.version = kCacheVersion, h.endian = kGridEndian;
+  h.n = key.points, h.basis = key.basis, h.points_fp = key.points_fingerprint, h.cage_fp = key.cage_fingerprint;
+  if (h.n != static_cast<std::uint64_t>(points()) || h.basis != static_cast<std::uint64_t>(basis_))
+    throw Error("GridBinding::save: the key is not this binding's");
+  h.cells_option = static_cast<std::uint64_t>(o.cells);
+  h.position_tolerance = o.position_tolerance, h.jacobian_tolerance = o.jacobian_tolerance;
+  h.max_node_share = o.max_node_share;
+  h.nodes = nodes_, h.coefficients = coef_taps_.size() / 27, h.kept = cell_at_.size();
+  h.exact = static_cast<std::uint64_t>(exact_.points());
+  h.cells_seen = stats_.cells;
+  for (int a = 0; a < 3; ++a) h.lo[a] = lo_(a);
+  h.h = h_;
+  h.max_position_error = stats_.max_position_error, h.max_jacobian_error = stats_.max_jacobian_error;
+  // The arrays, in one buffer (checksummed in parallel, written in one go).
+  const auto sizes = section_bytes(h);
+  std::uint64_t total = 0;
+  for (const std::uint64_t s : sizes) total += s;
+  std::vector<char> data(total);
+  char* at = data.data();
+  auto put = [&](const void* p, std::uint64_t bytes) {
+    if (bytes) std::memcpy(at, p, bytes);
+    at += bytes;
+  };
+  std::vector<std::int32_t> cells(3 * cell_at_.size());
+  for (std::size_t c = 0; c < cell_at_.size(); ++c)
+    for (int a = 0; a < 3; ++a) cells[3 * c + static_cast<std::size_t>(a)] = cell_at_[c][static_cast<std::size_t>(a)];
+  put(values_.data(), sizes[0]);
+  put(coef_taps_.data(), sizes[1]);
+  put(cell_coef_.data(), sizes[2]);
+  put(cells.data(), sizes[3]);
+  put(slot_.data(), sizes[4]);
+  put(exact_.data_.data(), sizes[5]);
+  h.crc = crc32(&h, offsetof(GridHeader, crc));
+  std::vector<std::uint32_t> trailer = block_crcs(data.data(), total);
+  std::uint32_t magic;
+  std::memcpy(&magic, kGridTrailer, 4);
+  trailer.push_back(magic);
+  AtomicFile file(path);
+  file.stream().write(reinterpret_cast<const char*>(&h), sizeof h);
+  file.stream().write(data.data(), static_cast<std::streamsize>(total));
+  file.stream().write(reinterpret_cast<const char*>(trailer.data()), static_cast<std::streamsize>(4 * trailer.size()));
+  file.commit();
+}
+
+GridBinding GridBinding::load(const std::filesystem::path& path, const BindingKey& expect,
+                              const GridBindingOptions& o) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::string name = path.string();
+  const std::uintmax_t size = check_input_file(path);
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw IoError(name + ": cannot open the grid binding cache");
+  GridHeader h{};
+  in.read(reinterpret_cast<char*>(&h), static_cast<std::streamsize>(std::min<std::uintmax_t>(size, sizeof h)));
+  if (!in && !in.eof()) throw IoError(name + ": read failed");
+  if (size < 8 || std::memcmp(h.magic, kGridMagic, 8) != 0) {
+    const bool exact_cache = size >= 8 && std::memcmp(h.magic, "SDCAGEB", 8) == 0;
+    throw InvalidInput(name + (exact_cache ? ": an exact binding's cache, not a grid binding's (use --binding exact, "
+                                             "or another cache file)"
+                                           : ": not a splatdeform grid binding cache (wrong magic)"));
+  }
+  if (size < sizeof h) throw InvalidInput(name + ": not a grid binding cache (too short)");
+  if (kGridCompareCrcs && h.crc != crc32(&h, offsetof(GridHeader, crc)))
+    throw InvalidInput(name + ": corrupt grid binding cache: the header fails its checksum; delete it to rebind");
+  if (h.endian != kGridEndian)
+    throw InvalidInput(name + ": grid binding cache written on a machine of the other byte order");
+  if (h.version != kCacheVersion)
+    throw InvalidInput(name + ": grid binding cache version " + std::to_string(h.version) +
+                       ", this build reads version " + std::to_string(kCacheVersion) + "; delete it to rebind");
+  const bool counts_ok = h.basis >= 4 && h.basis <= (1u << 24) && h.n <= (std::uint64_t(1) << 36) &&
+                         h.nodes <= (std::uint64_t(1) << 31) && h.coefficients <= h.nodes &&
+                         h.kept <= (std::uint64_t(1) << 31) && h.exact <= h.n &&
+                         h.nodes * h.basis <= (std::uint64_t(1) << 40);
+  if (!counts_ok) throw InvalidInput(name + ": corrupt grid binding cache header");
+  const auto sizes = section_bytes(h);
+  std::uint64_t total = 0;
+  for (const std::uint64_t s : sizes) total += s;
+  const std::uint64_t blocks = (total + kGridBlock - 1) / kGridBlock;
+  const std::uint64_t expect_size = sizeof h + total + 4 * (blocks + 1);
+  if (size != expect_size)
+    throw InvalidInput(name + ": grid binding cache is " + std::to_string(size) + " bytes, its header says " +
+                       std::to_string(expect_size) + " (truncated or corrupt)");
+  in.clear();
+  in.seekg(static_cast<std::streamoff>(sizeof h + total));
+  std::vector<std::uint32_t> trailer(blocks + 1);
+  if (!in.read(reinterpret_cast<char*>(trailer.data()), static_cast<std::streamsize>(4 * trailer.size())))
+    throw IoError(name + ": read failed");
+  if (std::memcmp(&trailer.back(), kGridTrailer, 4) != 0)
+    throw InvalidInput(name + ": corrupt grid binding cache (no checksum trailer)");
+  if ((expect.points && expect.points != h.n) ||
+      (expect.points_fingerprint && expect.points_fingerprint != h.points_fp))
+    throw InvalidInput(name + ": grid binding cache was made for other points (" + std::to_string(h.n) +
+                       " of them, or other positions); delete it or choose another cache file");
+  if ((expect.basis && expect.basis != h.basis) || (expect.cage_fingerprint && expect.cage_fingerprint != h.cage_fp))
+    throw InvalidInput(name +
+                       ": grid binding cache was made for another rest cage (or other coordinates); delete it "
+                       "or choose another cache file");
+  if (h.cells_option != static_cast<std::uint64_t>(o.cells) || h.position_tolerance != o.position_tolerance ||
+      h.jacobian_tolerance != o.jacobian_tolerance || h.max_node_share != o.max_node_share)
+    throw InvalidInput(name + ": grid binding cache was made with other grid options (" +
+                       std::to_string(h.cells_option) + " cells, tolerance " + std::to_string(h.position_tolerance) +
+                       "," + std::to_string(h.jacobian_tolerance) + "); delete it or choose another cache file");
+  check_memory(static_cast<double>(2 * total), name + ": the grid binding");
+  std::vector<char> data(total);
+  in.seekg(static_cast<std::streamoff>(sizeof h));
+  if (!in.read(data.data(), static_cast<std::streamsize>(total))) throw IoError(name + ": read failed");
+  if (kGridCompareCrcs) {
+    const std::vector<std::uint32_t> crcs = block_crcs(data.data(), total);
+    for (std::uint64_t b = 0; b < blocks; ++b)
+      if (crcs[b] != trailer[b])
+        throw InvalidInput(name + ": corrupt grid binding cache: block " + std::to_string(b) + " of " +
+                           std::to_string(blocks) + " fails its checksum; delete it to rebind");
+  }
+  GridBinding b;
+  b.basis_ = static_cast<Eigen::Index>(h.basis);
+  b.nodes_ = h.nodes;
+  b.lo_ = Eigen::Vector3d(h.lo[0], h.lo[1], h.lo[2]);
+  b.h_ = h.h;
+  if (!b.lo_.allFinite() || !(h.h > 0) || !std::isfinite(h.h))
+    throw InvalidInput(name + ": corrupt grid binding cache (its grid's origin or cell size)");
+  const char* at = data.data();
+  auto take = [&](auto& vec, std::uint64_t bytes) {
+    vec.resize(bytes / sizeof(vec[0]));
+    if (bytes) std::memcpy(vec.data(), at, bytes);
+    at += bytes;
+  };
+  take(b.values_, sizes[0]);
+  take(b.coef_taps_, sizes[1]);
+  take(b.cell_coef_, sizes[2]);
+  std::vector<std::int32_t> cells;
+  take(cells, sizes[3]);
+  take(b.slot_, sizes[4]);
+  b.cell_at_.resize(h.kept);
+  for (std::size_t c = 0; c < h.kept; ++c) b.cell_at_[c] = {cells[3 * c], cells[3 * c + 1], cells[3 * c + 2]};
+  b.exact_.n_ = static_cast<Eigen::Index>(h.exact);
+  b.exact_.nv_ = static_cast<Eigen::Index>(h.basis);
+  b.exact_.data_.allocate(sizes[5] / 4);
+  if (sizes[5]) std::memcpy(b.exact_.data_.data(), at, sizes[5]);
+  data = {};
+  // Every index in range (a file that passed its checksums may still come from a fuzzer).
+  auto bad = [&](const char* what) { throw InvalidInput(name + ": corrupt grid binding cache (" + what + ")"); };
+  for (const std::int32_t t : b.coef_taps_)
+    if (t < 0 || static_cast<std::uint64_t>(t) >= h.nodes) bad("a prefilter tap out of range");
+  for (const std::int32_t c : b.cell_coef_)
+    if (c < 0 || static_cast<std::uint64_t>(c) >= h.coefficients) bad("a cell's coefficient out of range");
+  std::size_t interpolated = 0;
+  for (const std::int32_t s : b.slot_) {
+    if (s >= 0 ? static_cast<std::uint64_t>(s) >= h.kept
+               : static_cast<std::uint64_t>(-1 - static_cast<std::int64_t>(s)) >= h.exact)
+      bad("a point's slot out of range");
+    interpolated += s >= 0;
+  }
+  for (const float v : b.values_)
+    if (!std::isfinite(v)) bad("a non-finite coordinate");
+  GridBindingStats& st = b.stats_;
+  st.nodes = h.nodes;
+  st.coefficients = h.coefficients;
+  st.cells = h.cells_seen;
+  st.cells_interpolated = h.kept;
+  st.points_interpolated = interpolated;
+  st.points_exact = h.exact;
+  st.cell_size = h.h;
+  st.max_position_error = h.max_position_error;
+  st.max_jacobian_error = h.max_jacobian_error;
+  st.bytes = b.values_.size() * sizeof(float) + b.coef_taps_.size() * 4 + b.cell_coef_.size() * 4 + b.slot_.size() * 4 +
+             b.exact_.bytes();
+  st.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return b;
 }
 
 }  // namespace sd

@@ -140,3 +140,78 @@ TEST_CASE("grid binding: affine edits exact, the identity to the bit", "[core][c
     CHECK(J == Eigen::Matrix3d::Identity());
   }
 }
+
+TEST_CASE("grid binding: map_batch gives map's bits; update equals prepare; the cache file round trip",
+          "[core][coords][grid]") {
+  const Setup s(3000);
+  GridBindingOptions o;
+  o.cells = 24;
+  o.max_node_share = 1e9;
+  const GridBinding g = s.grid(o);
+  REQUIRE(g.stats().points_exact > 0);  // both kinds of points below
+  const Eigen::MatrixX3d delta = edited(s.cage.V) - s.cage.V;
+  const GridBinding::Prepared p = g.prepare(delta);
+  const Eigen::Index n = s.points.rows();
+  std::vector<Eigen::Index> idx(static_cast<std::size_t>(n));
+  std::vector<Eigen::Vector3d> x(static_cast<std::size_t>(n)), y(static_cast<std::size_t>(n));
+  std::vector<Eigen::Matrix3d> J(static_cast<std::size_t>(n));
+  for (Eigen::Index i = 0; i < n; ++i)
+    idx[static_cast<std::size_t>(i)] = i, x[static_cast<std::size_t>(i)] = s.points.row(i);
+  g.map_batch(p, idx.data(), idx.size(), x.data(), y.data(), J.data());
+  for (Eigen::Index i = 0; i < n; ++i) {
+    Eigen::Vector3d a;
+    Eigen::Matrix3d Ja;
+    g.map(p, i, x[static_cast<std::size_t>(i)], a, &Ja);
+    CHECK(a == y[static_cast<std::size_t>(i)]);
+    CHECK(Ja == J[static_cast<std::size_t>(i)]);
+  }
+  // A few rows changed, through update: the node displacements of a full prepare, to rounding.
+  GridBinding::Prepared q = g.prepare(Eigen::MatrixX3d::Zero(s.cage.V.rows(), 3));
+  Eigen::MatrixX3d moved = Eigen::MatrixX3d::Zero(s.cage.V.rows(), 3);
+  for (int j : {1, 5, 9}) moved.row(j) = delta.row(j);
+  CHECK(g.update(q, moved) == 3);
+  const GridBinding::Prepared full = g.prepare(moved);
+  double worst = 0, scale = 0;
+  for (std::size_t k = 0; k < full.coef.size(); ++k)
+    worst = std::max(worst, std::abs(q.coef[k] - full.coef[k])), scale = std::max(scale, std::abs(full.coef[k]));
+  CHECK(worst <= 1e-12 * scale);
+  CHECK(g.update(q, moved) == 0);
+  // Saved and read back: the same map to the bit; refused for another key, other options, a
+  // truncated or a corrupted file, each naming the file.
+  test::TempDir d;
+  const BindingKey key{static_cast<std::uint64_t>(n), static_cast<std::uint64_t>(s.cage.V.rows()), 17, 23};
+  g.save(d / "g.bind", key, o);
+  const GridBinding back = GridBinding::load(d / "g.bind", key, o);
+  CHECK(back.stats().points_interpolated == g.stats().points_interpolated);
+  CHECK(back.stats().nodes == g.stats().nodes);
+  const GridBinding::Prepared pb = back.prepare(delta);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    Eigen::Vector3d a, b;
+    Eigen::Matrix3d Ja, Jb;
+    g.map(p, i, x[static_cast<std::size_t>(i)], a, &Ja);
+    back.map(pb, i, x[static_cast<std::size_t>(i)], b, &Jb);
+    CHECK(a == b);
+    CHECK(Ja == Jb);
+    CHECK(g.inside(i) == back.inside(i));
+  }
+  BindingKey other = key;
+  other.points_fingerprint = 18;
+  CHECK_THROWS_WITH(GridBinding::load(d / "g.bind", other, o), Catch::Contains("other points"));
+  other = key;
+  other.cage_fingerprint = 24;
+  CHECK_THROWS_WITH(GridBinding::load(d / "g.bind", other, o), Catch::Contains("another rest cage"));
+  GridBindingOptions finer = o;
+  finer.cells = 25;
+  CHECK_THROWS_WITH(GridBinding::load(d / "g.bind", key, finer), Catch::Contains("other grid options"));
+  const std::string bytes = test::read_bytes(d / "g.bind");
+  test::write_text(d / "cut.bind", bytes.substr(0, bytes.size() - 100));
+  CHECK_THROWS_WITH(GridBinding::load(d / "cut.bind", key, o),
+                    Catch::Contains("cut.bind") && Catch::Contains("truncated"));
+  for (const std::size_t at : {std::size_t(40), std::size_t(300), bytes.size() - 300}) {
+    std::string bad = bytes;
+    bad[at] = static_cast<char>(bad[at] ^ 0x04);
+    test::write_text(d / "bad.bind", bad);
+    CHECK_THROWS_WITH(GridBinding::load(d / "bad.bind", key, o),
+                      Catch::Contains("bad.bind") && Catch::Contains("checksum"));
+  }
+}

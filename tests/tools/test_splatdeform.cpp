@@ -564,13 +564,47 @@ TEST_CASE("splatdeform --binding grid: the exact run's scene within the toleranc
   CHECK(fine["binding"]["grid"]["nodes"] == 0);
   CHECK(fine["binding"]["grid"]["gaussians_exact"] == 40000);
   CHECK(read_gaussians(d / "fine.ply").means == a.means);
-  // What the grid binding does not do yet is refused before any work.
-  for (const std::string& bad :
-       std::vector<std::string>{"--jacobian sampled", "--bind-cache " + D + "c.bind", "--tolerance 0"}) {
+  // The grid is the default binding: the same scene as --binding grid.
+  r = run(common + "-o " + D + "default.ply --grid-cells 48 --quiet", d.path());
+  REQUIRE(r.code == 0);
+  CHECK(read_gaussians(d / "default.ply").means == b.means);
+  // The cache file: written by the first run, read by the second (the same scene to the bit, the
+  // report says so); one made with other grid options, an exact binding's, and a corrupt one are
+  // refused with one line naming the file, before anything is written.
+  const std::string cached = common + "--grid-cells 48 --bind-cache " + D + "grid.bind ";
+  r = run(cached + "-o " + D + "c1.ply --report " + D + "c1.json --quiet", d.path());
+  REQUIRE(r.code == 0);
+  CHECK(nlohmann::json::parse(test::read_bytes(d / "c1.json"))["binding"]["cache_written"] == true);
+  r = run(cached + "-o " + D + "c2.ply --report " + D + "c2.json --quiet", d.path());
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  const auto c2 = nlohmann::json::parse(test::read_bytes(d / "c2.json"));
+  CHECK(c2["binding"]["cache_read"] == true);
+  CHECK(c2["binding"]["grid"]["gaussians_interpolated"] == grid["gaussians_interpolated"]);
+  CHECK(test::read_bytes(d / "c2.ply") == test::read_bytes(d / "grid.ply"));
+  r = run(common + "-o " + D + "exact2.ply --binding exact --bind-cache " + D + "exact.bind --quiet", d.path());
+  REQUIRE(r.code == 0);
+  std::string flipped = test::read_bytes(d / "grid.bind");
+  flipped[flipped.size() / 2] = static_cast<char>(flipped[flipped.size() / 2] ^ 0x10);
+  test::write_text(d / "flipped.bind", flipped);
+  for (const auto& [bad, text] : std::vector<std::pair<std::string, std::string>>{
+           {"--jacobian sampled", "--jacobian exact"},
+           {"--tolerance 0", "--tolerance"},
+           {"--bind-cache " + D + "grid.bind --grid-cells 40", "other grid options"},
+           {"--bind-cache " + D + "exact.bind --grid-cells 48", "an exact binding's cache"},
+           {"--bind-cache " + D + "flipped.bind --grid-cells 48", "checksum"}}) {
     INFO(bad);
     const Run e = run(common + "-o " + D + "x.ply --binding grid " + bad + " --quiet", d.path());
+    INFO(e.err);
     CHECK(e.code == (bad == "--tolerance 0" ? 2 : 1));
+    CHECK(e.err.find(text) != std::string::npos);
     CHECK(std::count(e.err.begin(), e.err.end(), '\n') == 1);
     CHECK_FALSE(fs::exists(d / "x.ply"));
   }
+  // An exact cache given to the exact binding still works (and the sampled Jacobian, without
+  // --binding, takes the exact path by itself).
+  r = run(common + "-o " + D + "exact3.ply --binding exact --bind-cache " + D + "exact.bind --quiet", d.path());
+  CHECK(r.code == 0);
+  r = run(common + "-o " + D + "sampled.ply --jacobian sampled --quiet", d.path());
+  CHECK(r.code == 0);
 }

@@ -50,16 +50,37 @@ void apply_binding(Gaussians& g, std::size_t first, const CageBinding& b, const 
   transport_through(g, first, static_cast<std::size_t>(b.points()), map, outside, keep, st);
 }
 
-// The same through a grid binding of the whole scene, prepared for the target.
+// The same through a grid binding of the whole scene, prepared for the target: a batch map, the
+// interpolated points eight at a time (GridBinding::map_batch).
 void apply_grid(Gaussians& g, const GridBinding& b, const GridBinding::Prepared& p, Outside outside,
                 std::vector<char>& keep, DeformStats& st) {
-  const CentreMap map = [&](Eigen::Index i, const Eigen::Vector3d& x, Eigen::Vector3d& mu, Eigen::Matrix3d& J) {
-    const bool inside = b.inside(i) >= 0.5f;
-    if (!inside && outside != Outside::Deform) return false;
-    b.map(p, i, x, mu, &J);
-    return inside;
+  const BatchCentreMap map = [&](const Eigen::Index* idx, std::size_t n, const Eigen::Vector3d* x, Eigen::Vector3d* y,
+                                 Eigen::Matrix3d* J, char* inside) {
+    constexpr std::size_t kMax = 64;
+    Eigen::Index sub[kMax];
+    Eigen::Vector3d sx[kMax], sy[kMax];
+    Eigen::Matrix3d sj[kMax];
+    std::size_t slot[kMax], m = 0;
+    for (std::size_t k = 0; k < n; ++k) {
+      inside[k] = b.inside(idx[k]) >= 0.5f ? 1 : 0;
+      if (!inside[k] && outside != Outside::Deform) continue;
+      sub[m] = idx[k], sx[m] = x[k], slot[m] = k, ++m;
+      if (m == kMax || k + 1 == n) {
+        b.map_batch(p, sub, m, sx, sy, sj);
+        for (std::size_t u = 0; u < m; ++u) y[slot[u]] = sy[u], J[slot[u]] = sj[u];
+        m = 0;
+      }
+    }
+    if (m) {
+      b.map_batch(p, sub, m, sx, sy, sj);
+      for (std::size_t u = 0; u < m; ++u) y[slot[u]] = sy[u], J[slot[u]] = sj[u];
+    }
   };
-  transport_through(g, 0, static_cast<std::size_t>(b.points()), map, outside, keep, st);
+  TransportOptions o;
+  o.outside = outside;
+  o.grain = 1024;
+  detail::transport_range(
+      g, 0, static_cast<std::size_t>(b.points()), static_cast<std::size_t>(g.size()), [&] { return map; }, o, keep, st);
 }
 }  // namespace
 
@@ -161,9 +182,18 @@ const BindStats& CageDeformer::bind(const Gaussians& g) {
   m.chunk = CageBinding::chunk_points(m.o.memory_limit, nb);
   m.stats.chunked = m.chunk < n;
   if (m.o.binding == BindingKind::Grid) {
-    if (!m.o.bind_cache.empty())
-      throw InvalidInput(m.o.bind_cache.string() + ": a grid binding has no cache file yet (use the exact binding)");
-    m.grid = m.bind_grid(g);
+    // The cache file: read when it exists (made for this scene, cage, coordinates and grid
+    // options), else bound and written.
+    if (!m.o.bind_cache.empty() && std::filesystem::exists(m.o.bind_cache)) {
+      m.grid = GridBinding::load(m.o.bind_cache, m.key, m.o.grid);
+      m.stats.cache_read = true;
+    } else {
+      m.grid = m.bind_grid(g);
+      if (!m.o.bind_cache.empty()) {
+        m.grid->save(m.o.bind_cache, m.key, m.o.grid);
+        m.stats.cache_written = true;
+      }
+    }
     m.stats.grid = true;
     m.stats.grid_stats = m.grid->stats();
     m.stats.bytes = m.grid->stats().bytes;
@@ -257,6 +287,8 @@ DeformStats CageDeformer::deform_impl(const Mesh& target, Gaussians& g, const st
     }
     apply_grid(g, *m.grid, *m.prepared, m.o.outside, keep, st);
     st.chunks = 1;
+    st.cache_read = m.stats.cache_read;
+    st.cache_written = m.stats.cache_written;
   } else if (m.whole) {
     apply_binding(g, 0, *m.whole, delta, m.o.outside, keep, st, js);
     st.chunks = 1;
@@ -518,6 +550,10 @@ Eigen::MatrixX3d CageDeformer::vertex_gradient(const Gaussians& rest, const Mesh
 
 void CageDeformer::save(const std::filesystem::path& path) const {
   const Impl& m = *impl_;
+  if (m.grid) {
+    m.grid->save(path, m.key, m.o.grid);
+    return;
+  }
   if (!m.whole)
     throw InvalidInput(path.string() +
                        ": no binding held in memory to save (bind a scene within the memory limit first)");

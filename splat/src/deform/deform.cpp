@@ -70,37 +70,40 @@ struct MoveStats {
 namespace detail {
 
 void transport_range(Gaussians& g, std::size_t first, std::size_t count, std::size_t total,
-                     const std::function<CentreMap()>& map_for_task, const TransportOptions& o, std::vector<char>& keep,
-                     DeformStats& st) {
+                     const std::function<BatchCentreMap()>& map_for_task, const TransportOptions& o,
+                     std::vector<char>& keep, DeformStats& st) {
   MoveStats all;
   std::mutex lock, progress_lock;
   std::atomic<std::size_t> done{0};
   tbb::parallel_for(tbb::blocked_range<std::size_t>(first, first + count, std::max<std::size_t>(o.grain, 1)),
                     [&](const tbb::blocked_range<std::size_t>& r) {
-                      const CentreMap map = map_for_task();
+                      const BatchCentreMap map = map_for_task();
                       MoveStats ms;
-                      // Maps first, then the Gaussians moved a batch at a time (transport_batch).
+                      // A batch of consecutive Gaussians mapped, then those that move moved together (transport_batch).
                       constexpr std::size_t kBatch = 32;
-                      Eigen::Index idx[kBatch];
-                      Eigen::Vector3d ys[kBatch];
-                      Eigen::Matrix3d js[kBatch];
-                      std::size_t pending = 0;
-                      for (std::size_t t = r.begin(); t != r.end(); ++t) {
-                        const Eigen::Index i = static_cast<Eigen::Index>(t);
-                        const Eigen::Vector3d x = g.means.row(i).cast<double>().transpose();
-                        Eigen::Vector3d& y = ys[pending];
-                        Eigen::Matrix3d& J = js[pending];
-                        const bool inside = map(i, x, y, J);
-                        ms.inside += inside;
-                        if (!inside && o.outside != Outside::Deform) {
-                          if (o.outside == Outside::Drop) keep[t] = 0;
-                          continue;
+                      Eigen::Index idx[kBatch], moving[kBatch];
+                      Eigen::Vector3d xs[kBatch], ys[kBatch], my[kBatch];
+                      Eigen::Matrix3d js[kBatch], mj[kBatch];
+                      char inside[kBatch];
+                      for (std::size_t t0 = r.begin(); t0 < r.end(); t0 += kBatch) {
+                        const std::size_t n = std::min(kBatch, r.end() - t0);
+                        for (std::size_t k = 0; k < n; ++k) {
+                          idx[k] = static_cast<Eigen::Index>(t0 + k);
+                          xs[k] = g.means.row(idx[k]).cast<double>().transpose();
                         }
-                        ms.add(J, x, y);
-                        idx[pending] = i;
-                        if (++pending == kBatch) transport_batch(g, idx, pending, ys, js), pending = 0;
+                        map(idx, n, xs, ys, js, inside);
+                        std::size_t m = 0;
+                        for (std::size_t k = 0; k < n; ++k) {
+                          ms.inside += inside[k] != 0;
+                          if (!inside[k] && o.outside != Outside::Deform) {
+                            if (o.outside == Outside::Drop) keep[t0 + k] = 0;
+                            continue;
+                          }
+                          ms.add(js[k], xs[k], ys[k]);
+                          moving[m] = idx[k], my[m] = ys[k], mj[m] = js[k], ++m;
+                        }
+                        transport_batch(g, moving, m, my, mj);
                       }
-                      transport_batch(g, idx, pending, ys, js);
                       {
                         const std::lock_guard<std::mutex> guard(lock);
                         all.merge(ms);
@@ -113,6 +116,19 @@ void transport_range(Gaussians& g, std::size_t first, std::size_t count, std::si
                     });
   if (o.progress) o.progress(first + count, total);
   all.into(st, count, o.outside);
+}
+
+void transport_range(Gaussians& g, std::size_t first, std::size_t count, std::size_t total,
+                     const std::function<CentreMap()>& map_for_task, const TransportOptions& o, std::vector<char>& keep,
+                     DeformStats& st) {
+  // One Gaussian at a time through the batch loop.
+  const std::function<BatchCentreMap()> batch = [&map_for_task] {
+    return BatchCentreMap([map = map_for_task()](const Eigen::Index* idx, std::size_t n, const Eigen::Vector3d* x,
+                                                 Eigen::Vector3d* y, Eigen::Matrix3d* J, char* inside) {
+      for (std::size_t k = 0; k < n; ++k) inside[k] = map(idx[k], x[k], y[k], J[k]) ? 1 : 0;
+    });
+  };
+  transport_range(g, first, count, total, batch, o, keep, st);
 }
 
 void count_and_drop(Gaussians& g, const std::vector<char>& keep, DeformStats& st) {
@@ -221,6 +237,16 @@ DeformStats deform_sampled(Gaussians& g, const Mesh& cage, const Mesh& target, c
 }  // namespace
 
 DeformStats transport_gaussians(Gaussians& g, const std::function<CentreMap()>& map_for_task,
+                                const TransportOptions& o) {
+  const std::size_t n = static_cast<std::size_t>(g.size());
+  std::vector<char> keep(n, 1);
+  DeformStats st;
+  detail::transport_range(g, 0, n, n, map_for_task, o, keep, st);
+  detail::count_and_drop(g, keep, st);
+  return st;
+}
+
+DeformStats transport_gaussians(Gaussians& g, const std::function<BatchCentreMap()>& map_for_task,
                                 const TransportOptions& o) {
   const std::size_t n = static_cast<std::size_t>(g.size());
   std::vector<char> keep(n, 1);

@@ -22,6 +22,9 @@ inline Eigen::MatrixX3d centres(const Gaussians& g, std::size_t first, std::size
 void transport_range(Gaussians& g, std::size_t first, std::size_t count, std::size_t total,
                      const std::function<CentreMap()>& map_for_task, const TransportOptions& o, std::vector<char>& keep,
                      DeformStats& st);
+void transport_range(Gaussians& g, std::size_t first, std::size_t count, std::size_t total,
+                     const std::function<BatchCentreMap()>& map_for_task, const TransportOptions& o,
+                     std::vector<char>& keep, DeformStats& st);
 
 // Removes the Gaussians whose keep flag is 0 and counts them.
 void count_and_drop(Gaussians& g, const std::vector<char>& keep, DeformStats& st);

@@ -73,7 +73,8 @@ class CageDeformer {
 
   /// Binds the centres of `g` (its rest state) once. Reads the cache file when one is set and
   /// exists, writes it when it does not (for chunked scenes: during the first deform()). A grid
-  /// binding (BindingKind::Grid) is held whole and has no cache file yet (InvalidInput with one).
+  /// binding (BindingKind::Grid) is held whole; its cache file (GridBinding::save) also records the
+  /// grid options, and one made with others is refused.
   const BindStats& bind(const Gaussians& g);
   /// Binds `g` (its rest state) with coordinates computed elsewhere instead — e.g.
   /// NestedCageMap::bind, a nested edit's map, linear in its inner cage's vertices, so the

@@ -84,6 +84,11 @@ struct DeformStats {
 /// and sets y = f(x) and J = ∂f/∂x there. Outside it returns false, and sets y and J then too
 /// when the transport deforms outside Gaussians (Outside::Deform).
 using CentreMap = std::function<bool(Eigen::Index i, const Eigen::Vector3d& x, Eigen::Vector3d& y, Eigen::Matrix3d& J)>;
+/// The same for many centres at once (a map that vectorizes across them, e.g. the grid binding):
+/// for Gaussians idx[k] at x[k], k < n, sets inside[k] (1 in the domain, else 0) and y[k], J[k]
+/// where a CentreMap would.
+using BatchCentreMap = std::function<void(const Eigen::Index* idx, std::size_t n, const Eigen::Vector3d* x,
+                                          Eigen::Vector3d* y, Eigen::Matrix3d* J, char* inside)>;
 
 /// Options of transport_gaussians.
 struct TransportOptions {
@@ -101,6 +106,9 @@ struct TransportOptions {
 /// `map_for_task()` is called once per task of `grain` Gaussians and returns the map that task
 /// uses, so a map can keep scratch buffers per task; a map without any returns the same callable.
 DeformStats transport_gaussians(Gaussians& g, const std::function<CentreMap()>& map_for_task,
+                                const TransportOptions& options = {});
+/// The same loop with a batch map (called for up to 32 consecutive Gaussians at a time).
+DeformStats transport_gaussians(Gaussians& g, const std::function<BatchCentreMap()>& map_for_task,
                                 const TransportOptions& options = {});
 
 /// Deforms `g` in place through the cage `cage` → `target` and returns the figures. With the exact

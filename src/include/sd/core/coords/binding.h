@@ -101,6 +101,7 @@ class CageBinding {
  private:
   friend class BindingReader;
   friend class BindingWriter;
+  friend class GridBinding;  // its cache file holds the exact points' records
   std::size_t record(Eigen::Index i) const {
     return static_cast<std::size_t>(i) * (4 * static_cast<std::size_t>(nv_) + 1);
   }

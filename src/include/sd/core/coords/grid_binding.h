@@ -25,6 +25,7 @@
 
 #include <array>
 #include <cstdint>
+#include <filesystem>
 #include <functional>
 #include <vector>
 
@@ -53,6 +54,8 @@ struct GridBindingStats {
 
 class GridBinding {
  public:
+  static constexpr std::uint32_t kCacheVersion = 1;  ///< of the cache file (save, load)
+
   /// c_j(x) into w[0, basis) (no gradients); returns 1 inside the rest cage, 0 outside, ½ on it.
   using Values = std::function<double(const Eigen::Vector3d& x, double* w)>;
   /// The exact per-point binding of a subset of points (e.g. CageBinding::bind(mvc, points)).
@@ -66,6 +69,15 @@ class GridBinding {
                           const Eigen::Ref<const Eigen::MatrixX3d>& points, const Values& values, const Exact& exact,
                           const std::function<Eigen::MatrixX3d(const Eigen::MatrixX3d& moved)>& probe_basis,
                           const GridBindingOptions& options = {});
+
+  /// Writes the binding to a cache file (atomically), tagged with `key` (its scene, rest cage and
+  /// coordinates) and the options it was made with.
+  void save(const std::filesystem::path& path, const BindingKey& key, const GridBindingOptions& options) const;
+  /// Reads a cache file written by save. InvalidInput naming the file when it is not one, is
+  /// corrupt (sizes, CRC-32 per 4 MiB block and of the header, every index), of another version,
+  /// or was made for another key (fingerprints compared where non-zero) or other options.
+  static GridBinding load(const std::filesystem::path& path, const BindingKey& expect,
+                          const GridBindingOptions& options);
 
   Eigen::Index points() const { return static_cast<Eigen::Index>(slot_.size()); }
   const GridBindingStats& stats() const { return stats_; }
@@ -90,6 +102,10 @@ class GridBinding {
 
   /// x' (given the rest position x) and, when J is not null, the Jacobian at point i.
   void map(const Prepared& p, Eigen::Index i, const Eigen::Vector3d& x, Eigen::Vector3d& out, Eigen::Matrix3d* J) const;
+  /// The same for points idx[0, n) at x[k] into out[k], J[k] (J not null), the interpolated ones
+  /// eight at a time in vector registers (the same bits as map).
+  void map_batch(const Prepared& p, const Eigen::Index* idx, std::size_t n, const Eigen::Vector3d* x,
+                 Eigen::Vector3d* out, Eigen::Matrix3d* J) const;
 
  private:
   void interpolate(const float* packed, std::int32_t cell, const Eigen::Vector3d& x, Eigen::Vector3d& d,
