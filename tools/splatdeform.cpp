@@ -657,7 +657,7 @@ int main(int argc, char** argv) {
   app.add_option("--memory-limit", memory_gib, "GiB the binding may hold at once; larger scenes are bound in chunks")
       ->check(tools::positive_number());
   std::string binding = "grid", tolerance;
-  int grid_cells = 256;
+  int grid_cells = GridBindingOptions{}.cells;
   CLI::Option* binding_option =
       app.add_option("--binding", binding,
                      "grid (the default: cubic B-spline interpolation of a sparse grid of exactly bound nodes where "
@@ -665,7 +665,8 @@ int main(int argc, char** argv) {
                      "scene; a tenth of the memory) or exact (every Gaussian's coordinates and gradients); see "
                      "docs/tools/splatdeform.md")
           ->check(CLI::IsMember({"exact", "grid"}));
-  app.add_option("--grid-cells", grid_cells, "--binding grid: cells along the longest side of the scene's box")
+  app.add_option("--grid-cells", grid_cells,
+                 "--binding grid: cells along the longest side of the scene's box (default 192)")
       ->check(CLI::Range(4, 1024));
   app.add_option("--tolerance", tolerance,
                  "--binding grid: POSITION[,JACOBIAN] errors allowed in an interpolated cell (of the cage diagonal; "

@@ -1,3 +1,4 @@
+#include <fcntl.h>
 #include <sd/core/checksum.h>
 #include <sd/core/coords/grid_binding.h>
 #include <sd/core/error.h>
@@ -5,6 +6,7 @@
 #include <sd/core/memory.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <unistd.h>
 
 #include <Eigen/Geometry>
 #include <algorithm>
@@ -120,7 +122,7 @@ GridBinding GridBinding::bind(const Eigen::MatrixX3d& cage_vertices, std::size_t
   // nodes at a time.
   const std::size_t node_count = nodes.size();
   b.nodes_ = node_count;
-  b.values_.resize(node_count * basis);
+  b.values_.allocate(node_count * basis);
   std::vector<char> node_inside(node_count);
   constexpr std::size_t kNodeBlock = 64;
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, node_count, kNodeBlock),
@@ -130,7 +132,7 @@ GridBinding GridBinding::bind(const Eigen::MatrixX3d& cage_vertices, std::size_t
                         node_inside[q] = values(position(nodes[q], 0), w.data() + (q - r.begin()) * basis) > 0.75;
                       for (std::size_t j = 0; j < basis; ++j)
                         for (std::size_t q = r.begin(); q != r.end(); ++q)
-                          b.values_[j * node_count + q] = static_cast<float>(w[(q - r.begin()) * basis + j]);
+                          b.values_.data()[j * node_count + q] = static_cast<float>(w[(q - r.begin()) * basis + j]);
                     });
 
   // Candidates: cells whose 6³ support nodes all lie inside the cage (the coordinates are smooth
@@ -308,7 +310,7 @@ float GridBinding::inside(Eigen::Index i) const {
 
 namespace {
 // d[3q + k] += Σ_{j in rows} column_j[q] · delta(j, k), over blocks of nodes in parallel.
-void accumulate(const std::vector<float>& values, std::size_t nodes, const std::vector<Eigen::Index>& rows,
+void accumulate(const float* values, std::size_t nodes, const std::vector<Eigen::Index>& rows,
                 const Eigen::MatrixX3d& delta, std::vector<double>& d) {
   constexpr std::size_t kBlock = 2048;
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nodes, kBlock), [&](const tbb::blocked_range<std::size_t>& r) {
@@ -319,7 +321,7 @@ void accumulate(const std::vector<float>& values, std::size_t nodes, const std::
     double* __restrict a2 = a1 + count;
     for (const Eigen::Index j : rows) {
       const double dx = delta(j, 0), dy = delta(j, 1), dz = delta(j, 2);
-      const float* __restrict col = values.data() + static_cast<std::size_t>(j) * nodes + first;
+      const float* __restrict col = values + static_cast<std::size_t>(j) * nodes + first;
       for (std::size_t q = 0; q < count; ++q) {
         const double v = col[q];
         a0[q] += v * dx, a1[q] += v * dy, a2[q] += v * dz;
@@ -369,7 +371,7 @@ void GridBinding::prepare_into(Prepared& p, const Eigen::MatrixX3d& delta) const
   std::vector<Eigen::Index> rows;
   for (Eigen::Index j = 0; j < basis_; ++j)
     if (!delta.row(j).isZero(0)) rows.push_back(j);
-  accumulate(values_, nodes_, rows, delta, p.d);
+  accumulate(values_.data(), nodes_, rows, delta, p.d);
   prefilter(p);
   pack(p);
 }
@@ -387,7 +389,7 @@ std::size_t GridBinding::update(Prepared& p, const Eigen::MatrixX3d& delta) cons
   }
   Eigen::MatrixX3d change = Eigen::MatrixX3d::Zero(basis_, 3);
   for (const Eigen::Index j : rows) change.row(j) = delta.row(j) - p.delta.row(j);
-  accumulate(values_, nodes_, rows, change, p.d);
+  accumulate(values_.data(), nodes_, rows, change, p.d);
   for (const Eigen::Index j : rows) p.delta.row(j) = delta.row(j);
   prefilter(p);
   pack(p);
@@ -466,9 +468,10 @@ void GridBinding::map(const Prepared& p, Eigen::Index i, const Eigen::Vector3d& 
 //
 // A header (below, ending in its own CRC-32), the binding's arrays one after another (node values,
 // prefilter taps, cells' coefficient nodes, cells' grid positions, per-point slots, the exact
-// points' records), then a CRC-32 per 4 MiB block of those bytes and "CRC1", as the exact
-// binding's cache (binding.cpp). Read whole: every count is checked against the file size before anything
-// is allocated, every checksum and every index before the binding is used.
+// points' records), then a CRC-32 per 4 MiB block of each array and "CRC1" (the exact binding's
+// cache, binding.cpp, checks its blocks the same way). Read whole, each array straight into its
+// place: every count is checked against the file size before anything is allocated, every
+// checksum and every index before the binding is used.
 namespace sd {
 namespace {
 #ifdef FUZZING_BUILD_MODE_UNSAFE_FOR_PRODUCTION
@@ -504,13 +507,15 @@ std::array<std::uint64_t, 6> section_bytes(const GridHeader& h) {
           4 * h.n,
           h.exact * CageBinding::bytes_per_point(h.basis)};
 }
-std::vector<std::uint32_t> block_crcs(const char* data, std::uint64_t bytes) {
-  const std::uint64_t blocks = (bytes + kGridBlock - 1) / kGridBlock;
-  std::vector<std::uint32_t> crcs(blocks);
+std::uint64_t block_count(std::uint64_t bytes) { return (bytes + kGridBlock - 1) / kGridBlock; }
+// The CRC-32 of each 4 MiB block of one section, in parallel.
+void block_crcs(const void* data, std::uint64_t bytes, std::vector<std::uint32_t>& out) {
+  const std::uint64_t blocks = block_count(bytes), first = out.size();
+  out.resize(first + blocks);
+  const char* p = static_cast<const char*>(data);
   tbb::parallel_for(std::uint64_t(0), blocks, [&](std::uint64_t b) {
-    crcs[b] = crc32(data + b * kGridBlock, std::min(kGridBlock, bytes - b * kGridBlock));
+    out[first + b] = crc32(p + b * kGridBlock, std::min(kGridBlock, bytes - b * kGridBlock));
   });
-  return crcs;
 }
 }  // namespace
 
@@ -530,33 +535,24 @@ void GridBinding::save(const std::filesystem::path& path, const BindingKey& key,
   for (int a = 0; a < 3; ++a) h.lo[a] = lo_(a);
   h.h = h_;
   h.max_position_error = stats_.max_position_error, h.max_jacobian_error = stats_.max_jacobian_error;
-  // The arrays, in one buffer (checksummed in parallel, written in one go).
   const auto sizes = section_bytes(h);
-  std::uint64_t total = 0;
-  for (const std::uint64_t s : sizes) total += s;
-  std::vector<char> data(total);
-  char* at = data.data();
-  auto put = [&](const void* p, std::uint64_t bytes) {
-    if (bytes) std::memcpy(at, p, bytes);
-    at += bytes;
-  };
   std::vector<std::int32_t> cells(3 * cell_at_.size());
   for (std::size_t c = 0; c < cell_at_.size(); ++c)
     for (int a = 0; a < 3; ++a) cells[3 * c + static_cast<std::size_t>(a)] = cell_at_[c][static_cast<std::size_t>(a)];
-  put(values_.data(), sizes[0]);
-  put(coef_taps_.data(), sizes[1]);
-  put(cell_coef_.data(), sizes[2]);
-  put(cells.data(), sizes[3]);
-  put(slot_.data(), sizes[4]);
-  put(exact_.data_.data(), sizes[5]);
+  const void* section[6] = {values_.data(), coef_taps_.data(), cell_coef_.data(),
+                            cells.data(),   slot_.data(),      exact_.data_.data()};
+  std::vector<std::uint32_t> trailer;
+  for (int k = 0; k < 6; ++k) block_crcs(section[k], sizes[static_cast<std::size_t>(k)], trailer);
   h.crc = crc32(&h, offsetof(GridHeader, crc));
-  std::vector<std::uint32_t> trailer = block_crcs(data.data(), total);
   std::uint32_t magic;
   std::memcpy(&magic, kGridTrailer, 4);
   trailer.push_back(magic);
   AtomicFile file(path);
   file.stream().write(reinterpret_cast<const char*>(&h), sizeof h);
-  file.stream().write(data.data(), static_cast<std::streamsize>(total));
+  for (int k = 0; k < 6; ++k)
+    if (sizes[static_cast<std::size_t>(k)])
+      file.stream().write(static_cast<const char*>(section[k]),
+                          static_cast<std::streamsize>(sizes[static_cast<std::size_t>(k)]));
   file.stream().write(reinterpret_cast<const char*>(trailer.data()), static_cast<std::streamsize>(4 * trailer.size()));
   file.commit();
 }
@@ -591,9 +587,8 @@ GridBinding GridBinding::load(const std::filesystem::path& path, const BindingKe
                          h.nodes * h.basis <= (std::uint64_t(1) << 40);
   if (!counts_ok) throw InvalidInput(name + ": corrupt grid binding cache header");
   const auto sizes = section_bytes(h);
-  std::uint64_t total = 0;
-  for (const std::uint64_t s : sizes) total += s;
-  const std::uint64_t blocks = (total + kGridBlock - 1) / kGridBlock;
+  std::uint64_t total = 0, blocks = 0;
+  for (const std::uint64_t s : sizes) total += s, blocks += block_count(s);
   const std::uint64_t expect_size = sizeof h + total + 4 * (blocks + 1);
   if (size != expect_size)
     throw InvalidInput(name + ": grid binding cache is " + std::to_string(size) + " bytes, its header says " +
@@ -618,17 +613,7 @@ GridBinding GridBinding::load(const std::filesystem::path& path, const BindingKe
     throw InvalidInput(name + ": grid binding cache was made with other grid options (" +
                        std::to_string(h.cells_option) + " cells, tolerance " + std::to_string(h.position_tolerance) +
                        "," + std::to_string(h.jacobian_tolerance) + "); delete it or choose another cache file");
-  check_memory(static_cast<double>(2 * total), name + ": the grid binding");
-  std::vector<char> data(total);
-  in.seekg(static_cast<std::streamoff>(sizeof h));
-  if (!in.read(data.data(), static_cast<std::streamsize>(total))) throw IoError(name + ": read failed");
-  if (kGridCompareCrcs) {
-    const std::vector<std::uint32_t> crcs = block_crcs(data.data(), total);
-    for (std::uint64_t b = 0; b < blocks; ++b)
-      if (crcs[b] != trailer[b])
-        throw InvalidInput(name + ": corrupt grid binding cache: block " + std::to_string(b) + " of " +
-                           std::to_string(blocks) + " fails its checksum; delete it to rebind");
-  }
+  check_memory(static_cast<double>(total), name + ": the grid binding");
   GridBinding b;
   b.basis_ = static_cast<Eigen::Index>(h.basis);
   b.nodes_ = h.nodes;
@@ -636,25 +621,44 @@ GridBinding GridBinding::load(const std::filesystem::path& path, const BindingKe
   b.h_ = h.h;
   if (!b.lo_.allFinite() || !(h.h > 0) || !std::isfinite(h.h))
     throw InvalidInput(name + ": corrupt grid binding cache (its grid's origin or cell size)");
-  const char* at = data.data();
-  auto take = [&](auto& vec, std::uint64_t bytes) {
-    vec.resize(bytes / sizeof(vec[0]));
-    if (bytes) std::memcpy(vec.data(), at, bytes);
-    at += bytes;
-  };
-  take(b.values_, sizes[0]);
-  take(b.coef_taps_, sizes[1]);
-  take(b.cell_coef_, sizes[2]);
   std::vector<std::int32_t> cells;
-  take(cells, sizes[3]);
-  take(b.slot_, sizes[4]);
-  b.cell_at_.resize(h.kept);
-  for (std::size_t c = 0; c < h.kept; ++c) b.cell_at_[c] = {cells[3 * c], cells[3 * c + 1], cells[3 * c + 2]};
+  b.coef_taps_.resize(sizes[1] / 4);
+  b.cell_coef_.resize(sizes[2] / 4);
+  cells.resize(sizes[3] / 4);
+  b.slot_.resize(sizes[4] / 4);
   b.exact_.n_ = static_cast<Eigen::Index>(h.exact);
   b.exact_.nv_ = static_cast<Eigen::Index>(h.basis);
-  b.exact_.data_.allocate(sizes[5] / 4);
-  if (sizes[5]) std::memcpy(b.exact_.data_.data(), at, sizes[5]);
-  data = {};
+  // The two large arrays (node values, exact records) mapped from the page cache where the system
+  // allows (no zeroing, no copy: the first touch of fresh pages was most of a read), else read.
+  std::uint64_t offset[6];
+  offset[0] = sizeof h;
+  for (int k = 1; k < 6; ++k) offset[k] = offset[k - 1] + sizes[static_cast<std::size_t>(k - 1)];
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  const bool mapped_values = fd >= 0 && b.values_.map(fd, offset[0], sizes[0] / 4);
+  const bool mapped_exact = fd >= 0 && b.exact_.data_.map(fd, offset[5], sizes[5] / 4);
+  if (fd >= 0) ::close(fd);
+  if (!mapped_values) b.values_.allocate(sizes[0] / 4);
+  if (!mapped_exact) b.exact_.data_.allocate(sizes[5] / 4);
+  void* section[6] = {b.values_.data(), b.coef_taps_.data(), b.cell_coef_.data(),
+                      cells.data(),     b.slot_.data(),      b.exact_.data_.data()};
+  const bool mapped[6] = {mapped_values, false, false, false, false, mapped_exact};
+  std::vector<std::uint32_t> crcs;
+  for (int k = 0; k < 6; ++k) {
+    const std::uint64_t bytes = sizes[static_cast<std::size_t>(k)];
+    if (bytes && !mapped[k]) {
+      in.seekg(static_cast<std::streamoff>(offset[k]));
+      if (!in.read(static_cast<char*>(section[k]), static_cast<std::streamsize>(bytes)))
+        throw IoError(name + ": read failed");
+    }
+    if (kGridCompareCrcs) block_crcs(section[k], bytes, crcs);
+  }
+  if (kGridCompareCrcs)
+    for (std::uint64_t k = 0; k < blocks; ++k)
+      if (crcs[k] != trailer[k])
+        throw InvalidInput(name + ": corrupt grid binding cache: block " + std::to_string(k) + " of " +
+                           std::to_string(blocks) + " fails its checksum; delete it to rebind");
+  b.cell_at_.resize(h.kept);
+  for (std::size_t c = 0; c < h.kept; ++c) b.cell_at_[c] = {cells[3 * c], cells[3 * c + 1], cells[3 * c + 2]};
   // Every index in range (a file that passed its checksums may still come from a fuzzer).
   auto bad = [&](const char* what) { throw InvalidInput(name + ": corrupt grid binding cache (" + what + ")"); };
   for (const std::int32_t t : b.coef_taps_)
@@ -668,8 +672,6 @@ GridBinding GridBinding::load(const std::filesystem::path& path, const BindingKe
       bad("a point's slot out of range");
     interpolated += s >= 0;
   }
-  for (const float v : b.values_)
-    if (!std::isfinite(v)) bad("a non-finite coordinate");
   GridBindingStats& st = b.stats_;
   st.nodes = h.nodes;
   st.coefficients = h.coefficients;

@@ -2,7 +2,7 @@
 # into every fuzzer; each executable runs the one named at compile time. The default test suite
 # replays the same targets on the seeds and on tests/fuzz/regressions/ (tests/CMakeLists.txt).
 set(SD_FUZZ_TARGETS scene_ply scene_splat scene_spz scene_sog mesh_obj mesh_off mesh_ply mesh_stl polygon_obj polygon_txt
-    cameras_json transforms_json region_json region_txt checkpoint binding_cache mesh_textured_obj signal_csv signal_json)
+    cameras_json transforms_json region_json region_txt checkpoint binding_cache grid_binding_cache mesh_textured_obj signal_csv signal_json)
 
 add_library(sd_fuzz_targets OBJECT target.cpp fuzz_scene.cpp fuzz_mesh.cpp fuzz_polygon.cpp fuzz_cameras.cpp
             fuzz_region.cpp fuzz_checkpoint.cpp fuzz_binding.cpp fuzz_texture.cpp)

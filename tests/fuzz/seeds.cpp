@@ -1,6 +1,7 @@
 #include "seeds.h"
 
 #include <sd/core/coords/binding.h>
+#include <sd/core/coords/grid_binding.h>
 #include <sd/core/coords/mean_value.h>
 #include <sd/core/mesh/io.h>
 #include <sd/core/polygon/polygon.h>
@@ -125,6 +126,31 @@ std::map<std::string, std::vector<std::string>> make_seeds() {
   w.append(b);
   w.commit();
   s["binding_cache"].push_back(file("c.bind"));
+
+  // A grid binding cache: points in a ball inside the cube, a coarse grid (built whatever the
+  // node count), some cells interpolated and some points exact.
+  {
+    Eigen::MatrixX3d ball(400, 3);
+    for (int i = 0; i < 400; ++i) {
+      const Eigen::Vector3d d(rng.normal(), rng.normal(), rng.normal());
+      ball.row(i) = (Eigen::Vector3d::Constant(0.5) + (i % 5 == 4 ? 0.45 : 0.25) * d.normalized()).transpose();
+    }
+    GridBindingOptions go;
+    go.cells = 6;
+    go.max_node_share = 1e9;
+    go.jacobian_tolerance = 1;
+    go.position_tolerance = 1;
+    const std::size_t nv = static_cast<std::size_t>(cube.V.rows());
+    const GridBinding g = GridBinding::bind(
+        cube.V, nv, ball,
+        [&](const Eigen::Vector3d& x, double* w) {
+          MvcEvaluator::Scratch sc;
+          return mvc.evaluate(x, w, nullptr, sc, true);
+        },
+        [&](const Eigen::Ref<const Eigen::MatrixX3d>& p) { return CageBinding::bind(mvc, p); }, {}, go);
+    g.save(d / "g.bind", BindingKey{400, nv, 1, 2}, go);
+    s["grid_binding_cache"].push_back(file("g.bind"));
+  }
   return s;
 }
 

@@ -35,7 +35,7 @@ TEST_CASE("every fuzz target has seeds, and accepts them", "[fuzz]") {
     for (const std::string& s : seeds.at(t.name)) CHECK(run(t, s));
   }
   for (const auto& [name, inputs] : seeds) CHECK(names.count(name) == 1);
-  CHECK(names.size() == 19);
+  CHECK(names.size() == 20);
 }
 
 TEST_CASE("fuzz regressions and seed mutations are accepted or refused cleanly", "[fuzz]") {

@@ -174,7 +174,7 @@ int main(int argc, char** argv) {
       // The grid binding (BindingKind::Grid, its default resolution) beside it: bind, deform, re-deform, size,
       // and how far its second target's centres lie from the exact ones (of the cage diagonal).
       double grid_bind_s = 0, grid_deform_s = 0, grid_redeform_s = 0, grid_gib = 0, grid_err = 0, grid_share = 0;
-      double grid_into_s = 0, grid_drag_s = 0;
+      double grid_into_s = 0, grid_drag_s = 0, grid_file_s = 0;
       std::size_t drag_rows = 0;
       {
         CageDeformerOptions go;
@@ -217,12 +217,27 @@ int main(int argc, char** argv) {
           drag_rows = d.update(moved, to, scene, out).rows_changed;
         }
         grid_drag_s = since(t) / kDrags;
+        d.save(cache);
+      }
+      {
+        // A fresh deformer reading the grid's cache file, then one deform (the binding part of a
+        // fresh process's run; splatdeform adds reading and writing the scene).
+        CageDeformerOptions go;
+        go.binding = BindingKind::Grid;
+        go.bind_cache = cache;
+        t = Clock::now();
+        CageDeformer d(cage, go);
+        d.bind(scene);
+        Gaussians gg = scene;
+        d.deform(target2, gg);
+        grid_file_s = since(t);
+        fs::remove(cache);
       }
       std::printf(
-          "%-22s %9s %5s %5s | %7s | %8.2f %10s | %8.2f %9.2f %9s | %8.2f %8.2f  (grid: %.1f %% interpolated, "
+          "%-22s %9s %5s %5s | %7s | %8.2f %10s | %8.2f %9.2f %9.2f | %8.2f %8.2f  (grid: %.1f %% interpolated, "
           "centres within %.2g of the exact)\n",
-          "  grid binding", "", "", "", "", grid_bind_s, "", grid_deform_s, grid_redeform_s, "", grid_gib, peak_gib(),
-          100 * grid_share, grid_err);
+          "  grid binding", "", "", "", "", grid_bind_s, "", grid_deform_s, grid_redeform_s, grid_file_s, grid_gib,
+          peak_gib(), 100 * grid_share, grid_err);
       std::printf("%-22s re-deform into a kept scene %.3f s, a drag of 10 vertices %.3f s (%zu basis rows)\n", "",
                   grid_into_s, grid_drag_s, drag_rows);
       std::fflush(stdout);
@@ -232,6 +247,7 @@ int main(int argc, char** argv) {
                       {"grid_redeform_seconds", grid_redeform_s},
                       {"grid_redeform_into_seconds", grid_into_s},
                       {"grid_drag_seconds", grid_drag_s},
+                      {"grid_redeform_from_cache_seconds", grid_file_s},
                       {"grid_drag_basis_rows", drag_rows},
                       {"grid_binding_gib", grid_gib},
                       {"grid_interpolated_share", grid_share},

@@ -35,7 +35,7 @@ namespace sd {
 void cubic_bspline_weights(double t, double w[4], double dw[4]);
 
 struct GridBindingOptions {
-  int cells = 256;                   ///< cells along the longest side of the points' box
+  int cells = 192;                   ///< cells along the longest side of the points' box (see splatdeform.md)
   double position_tolerance = 1e-5;  ///< of the cage diagonal, for the probe twists at a cell centre
   double jacobian_tolerance = 1e-4;  ///< relative, Frobenius, for the same
   double max_node_share = 0.5;       ///< more nodes than this share of the points: bind every point exactly
@@ -80,6 +80,7 @@ class GridBinding {
                           const GridBindingOptions& options);
 
   Eigen::Index points() const { return static_cast<Eigen::Index>(slot_.size()); }
+  Eigen::Index basis() const { return basis_; }
   const GridBindingStats& stats() const { return stats_; }
   /// 1 inside the rest cage at point i, 0 outside, ½ on it (interpolated points are inside).
   float inside(Eigen::Index i) const;
@@ -116,7 +117,7 @@ class GridBinding {
   double h_ = 1;
   Eigen::Index basis_ = 0;
   std::size_t nodes_ = 0;
-  std::vector<float> values_;                // basis × node (column j contiguous): c_j at the nodes
+  FloatArray values_;                        // basis × node (column j contiguous): c_j at the nodes
   std::vector<std::int32_t> coef_taps_;      // per coefficient node: its 27 value nodes
   std::vector<std::int32_t> cell_coef_;      // per interpolated cell: its 64 coefficient nodes
   std::vector<std::array<int, 3>> cell_at_;  // per interpolated cell: its grid position
