@@ -581,7 +581,7 @@ int CageJob::deform() const {
                        {"cache_read", st.cache_read},
                        {"cache_written", st.cache_written},
                        {"seconds", st.bind_seconds},
-                       {"kind", binding}};
+                       {"kind", st.grid ? "grid" : "exact"}};
   if (st.grid) {
     report["binding"]["grid"] = st.grid_stats;
     report["binding"]["grid"]["position_tolerance"] = grid.position_tolerance;

@@ -103,6 +103,14 @@ GridBinding GridBinding::bind(const Eigen::MatrixX3d& cage_vertices, std::size_t
   // 0.05 GiB exactly): then every point is bound exactly.
   if (static_cast<double>(nodes.size()) > o.max_node_share * static_cast<double>(n)) {
     b.slot_.clear();
+    if (static_cast<double>(n) * static_cast<double>(CageBinding::bytes_per_point(basis)) >
+        static_cast<double>(o.exact_memory_limit)) {
+      b.stats_.declined = true;
+      b.stats_.cells = cells.size();
+      b.stats_.cell_size = h;
+      b.stats_.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      return b;
+    }
     for (Eigen::Index i = 0; i < n; ++i) b.slot_.push_back(-1 - static_cast<std::int32_t>(i));
     b.exact_ = exact(points);
     b.stats_.cells = cells.size();

@@ -573,6 +573,23 @@ TEST_CASE("a drag re-deforms through the moved vertices only and equals a full d
     CHECK(none.rows_changed == 0);
     CHECK(none.incremental);
     CHECK_THROWS_WITH(d.update({100000}, Eigen::MatrixX3d::Zero(1, 3), rest, out), Catch::Contains("vertex 100000"));
+    // A scene too small for its grid whose exact binding exceeds the memory limit: bound exactly in
+    // chunks, as with BindingKind::Exact.
+    CageDeformerOptions small = o;
+    small.grid.max_node_share = 0.5;
+    small.memory_limit = 200000;
+    CageDeformer chunked(cage, small);
+    const BindStats& bs = chunked.bind(rest);
+    CHECK_FALSE(bs.grid);
+    CHECK(bs.chunked);
+    Gaussians by_chunks = rest, by_exact = rest;
+    chunked.deform(now, by_chunks);
+    CageDeformerOptions ex = small;
+    ex.binding = BindingKind::Exact;
+    CageDeformer plain(cage, ex);
+    plain.bind(rest);
+    plain.deform(now, by_exact);
+    CHECK(by_chunks.means == by_exact.means);
     CHECK_THROWS_WITH(d.update({1, 2}, Eigen::MatrixX3d::Zero(1, 3), rest, out), Catch::Contains("1 positions"));
   }
 }

@@ -5,6 +5,7 @@
 #include <sd/splat/deform.h>
 #include <sd/splat/rasterizer.h>
 #include <sd/splat/scene_io.h>
+#include <sd/splat/splat_cage.h>
 
 #include <Eigen/Geometry>
 #include <catch2/catch.hpp>
@@ -154,5 +155,65 @@ TEST_CASE("bulba.ply through our compressed PLY and SPZ renders close to the ori
     }
     INFO("worst PSNR " << worst << " dB");
     CHECK(worst > 40.0);
+  }
+}
+
+namespace {
+// The cage's vertices turned about `axis` through its box's centre by an angle growing linearly
+// along `along` from −degrees to +degrees (a twist when the two are equal, a bend otherwise).
+Mesh turned_along(const Mesh& cage, int axis, int along, double degrees) {
+  const Eigen::Vector3d lo = cage.V.colwise().minCoeff(), hi = cage.V.colwise().maxCoeff(), c = 0.5 * (lo + hi);
+  Mesh t = cage;
+  for (Eigen::Index i = 0; i < cage.V.rows(); ++i) {
+    const Eigen::Vector3d p = cage.V.row(i).transpose() - c;
+    const double s = 2 * p(along) / (hi(along) - lo(along));
+    t.V.row(i) = (Eigen::AngleAxisd(degrees * M_PI / 180 * s, Eigen::Vector3d::Unit(axis)) * p + c).transpose();
+  }
+  return t;
+}
+}  // namespace
+
+TEST_CASE("bulba.ply twisted and bent through the grid binding renders as through the exact one",
+          "[splat][real][grid]") {
+  const fs::path path = test::shared_data() / "splats/bulba.ply";
+  if (!fs::exists(path)) {
+    WARN("skipped: " << path << " not found");
+    return;
+  }
+  const Gaussians g = read_gaussians(path);
+  SplatCageOptions co;
+  co.cage.simplify.target_vertices = 150;
+  const Mesh cage = build_splat_cage(g, co).cage;
+  const double diag = (cage.V.colwise().maxCoeff() - cage.V.colwise().minCoeff()).norm();
+  OrbitOptions oo;
+  oo.count = 2;
+  oo.width = oo.height = 256;
+  oo.up = Eigen::Vector3d(0, -1, 0);
+  const std::vector<Camera> cams = orbit_cameras(g.means, oo);
+  for (const auto& [name, target] :
+       std::vector<std::pair<std::string, Mesh>>{{"twist 25 deg about y", turned_along(cage, 1, 1, 25)},
+                                                 {"bend 25 deg about z along x", turned_along(cage, 2, 0, 25)}}) {
+    INFO(name);
+    DeformOptions o;
+    Gaussians exact = g, grid = g;
+    deform_gaussians(exact, cage, target, o);
+    o.binding = BindingKind::Grid;
+    o.grid.cells = 96;
+    o.grid.max_node_share = 1e9;  // a 12k scene: the grid even where the exact binding is cheaper
+    const DeformStats sg = deform_gaussians(grid, cage, target, o);
+    REQUIRE(sg.grid);
+    INFO("interpolated " << sg.grid_stats.points_interpolated << " of " << g.size());
+    CHECK(sg.grid_stats.points_interpolated > static_cast<std::size_t>(g.size()) / 3);
+    double worst = 0;
+    for (Eigen::Index i = 0; i < g.size(); ++i)
+      worst = std::max(worst, static_cast<double>((grid.means.row(i) - exact.means.row(i)).norm()) / diag);
+    CHECK(worst < 3 * o.grid.position_tolerance);
+    double psnr_min = 1e9;
+    for (const Camera& c : cams)
+      psnr_min = std::min(psnr_min, psnr(render(grid, c).rgb_image(), render(exact, c).rgb_image()));
+    INFO("worst PSNR " << psnr_min << " dB");
+    CHECK(psnr_min >= 50);
+    WARN(name << ": " << sg.grid_stats.points_interpolated << " of " << g.size() << " interpolated, centres within "
+              << worst << " of the diagonal, worst PSNR " << psnr_min << " dB");
   }
 }

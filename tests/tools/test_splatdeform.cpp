@@ -591,7 +591,6 @@ TEST_CASE("splatdeform --binding grid: the exact run's scene within the toleranc
            {"--jacobian sampled", "--jacobian exact"},
            {"--tolerance 0", "--tolerance"},
            {"--bind-cache " + D + "grid.bind --grid-cells 40", "other grid options"},
-           {"--bind-cache " + D + "exact.bind --grid-cells 48", "an exact binding's cache"},
            {"--bind-cache " + D + "flipped.bind --grid-cells 48", "checksum"}}) {
     INFO(bad);
     const Run e = run(common + "-o " + D + "x.ply --binding grid " + bad + " --quiet", d.path());
@@ -601,10 +600,16 @@ TEST_CASE("splatdeform --binding grid: the exact run's scene within the toleranc
     CHECK(std::count(e.err.begin(), e.err.end(), '\n') == 1);
     CHECK_FALSE(fs::exists(d / "x.ply"));
   }
-  // An exact cache given to the exact binding still works (and the sampled Jacobian, without
-  // --binding, takes the exact path by itself).
-  r = run(common + "-o " + D + "exact3.ply --binding exact --bind-cache " + D + "exact.bind --quiet", d.path());
+  // An exact binding's cache is read by the exact binding, whichever was asked for (and the sampled
+  // Jacobian, without --binding, takes the exact path by itself).
+  r = run(common + "-o " + D + "exact3.ply --binding grid --bind-cache " + D + "exact.bind --report " + D +
+              "e3.json --quiet",
+          d.path());
   CHECK(r.code == 0);
+  const auto e3 = nlohmann::json::parse(test::read_bytes(d / "e3.json"));
+  CHECK(e3["binding"]["kind"] == "exact");
+  CHECK(e3["binding"]["cache_read"] == true);
+  CHECK(read_gaussians(d / "exact3.ply").means == a.means);
   r = run(common + "-o " + D + "sampled.ply --jacobian sampled --quiet", d.path());
   CHECK(r.code == 0);
 }

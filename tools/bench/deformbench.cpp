@@ -4,8 +4,11 @@
 // in memory and from a binding cache file, and peak memory.
 #include <sd/core/coords/mean_value.h>
 #include <sd/core/error.h>
+#include <sd/core/image/metrics.h>
 #include <sd/splat/cage_deformer.h>
+#include <sd/splat/camera.h>
 #include <sd/splat/deform.h>
+#include <sd/splat/rasterizer.h>
 #include <sd/splat/scene_io.h>
 #include <sd/splat/splat_cage.h>
 #include <sd/splat/transport.h>
@@ -174,7 +177,7 @@ int main(int argc, char** argv) {
       // The grid binding (BindingKind::Grid, its default resolution) beside it: bind, deform, re-deform, size,
       // and how far its second target's centres lie from the exact ones (of the cage diagonal).
       double grid_bind_s = 0, grid_deform_s = 0, grid_redeform_s = 0, grid_gib = 0, grid_err = 0, grid_share = 0;
-      double grid_into_s = 0, grid_drag_s = 0, grid_file_s = 0;
+      double grid_into_s = 0, grid_drag_s = 0, grid_file_s = 0, grid_psnr = 1e9;
       std::size_t drag_rows = 0;
       {
         CageDeformerOptions go;
@@ -196,6 +199,19 @@ int main(int argc, char** argv) {
         const double diag = (cage.V.colwise().maxCoeff() - cage.V.colwise().minCoeff()).norm();
         for (Eigen::Index i = 0; i < gg.size(); ++i)
           grid_err = std::max(grid_err, static_cast<double>((gg.means.row(i) - g.means.row(i)).norm()) / diag);
+        // The renders of the two deformed scenes (grid against exact) from 4 orbit views, 512²: the worst PSNR.
+        {
+          OrbitOptions oo;
+          oo.count = 4;
+          oo.width = oo.height = 512;
+          Rasterizer rasterizer;
+          RenderResult a, b;
+          for (const Camera& cam : orbit_cameras(scene.means, oo)) {
+            rasterizer.render(g, cam, RasterOptions{}, a);
+            rasterizer.render(gg, cam, RasterOptions{}, b);
+            grid_psnr = std::min(grid_psnr, psnr(b.rgb_image(), a.rgb_image()));
+          }
+        }
         // A live editor's loop: the rest scene deformed into a scene kept between calls, for a new
         // target (every vertex moved), then drags of 10 vertices spread over the cage (0.2 % of the
         // diagonal each, the mean of 5).
@@ -238,8 +254,10 @@ int main(int argc, char** argv) {
           "centres within %.2g of the exact)\n",
           "  grid binding", "", "", "", "", grid_bind_s, "", grid_deform_s, grid_redeform_s, grid_file_s, grid_gib,
           peak_gib(), 100 * grid_share, grid_err);
-      std::printf("%-22s re-deform into a kept scene %.3f s, a drag of 10 vertices %.3f s (%zu basis rows)\n", "",
-                  grid_into_s, grid_drag_s, drag_rows);
+      std::printf(
+          "%-22s re-deform into a kept scene %.3f s, a drag of 10 vertices %.3f s (%zu basis rows); renders vs "
+          "exact: worst %.1f dB\n",
+          "", grid_into_s, grid_drag_s, drag_rows, grid_psnr);
       std::fflush(stdout);
       rows.push_back({{"scene", path.string()},
                       {"grid_bind_seconds", grid_bind_s},
@@ -248,6 +266,7 @@ int main(int argc, char** argv) {
                       {"grid_redeform_into_seconds", grid_into_s},
                       {"grid_drag_seconds", grid_drag_s},
                       {"grid_redeform_from_cache_seconds", grid_file_s},
+                      {"grid_render_psnr_vs_exact", grid_psnr},
                       {"grid_drag_basis_rows", drag_rows},
                       {"grid_binding_gib", grid_gib},
                       {"grid_interpolated_share", grid_share},

@@ -9,6 +9,8 @@
 
 #include <atomic>
 #include <chrono>
+#include <cstring>
+#include <fstream>
 #include <mutex>
 #include <optional>
 #include <vector>
@@ -82,6 +84,14 @@ void apply_grid(Gaussians& g, const GridBinding& b, const GridBinding::Prepared&
   detail::transport_range(
       g, 0, static_cast<std::size_t>(b.points()), static_cast<std::size_t>(g.size()), [&] { return map; }, o, keep, st);
 }
+// Whether `path` exists and is an exact binding's cache (written when a grid binding declined: a
+// scene too small for its grid, bound exactly in chunks).
+bool is_exact_cache(const std::filesystem::path& path) {
+  if (path.empty() || !std::filesystem::is_regular_file(path)) return false;
+  std::ifstream in(path, std::ios::binary);
+  char magic[8] = {};
+  return in.read(magic, 8) && std::memcmp(magic, "SDCAGEB", 8) == 0;
+}
 }  // namespace
 
 struct CageDeformer::Impl {
@@ -99,6 +109,7 @@ struct CageDeformer::Impl {
   std::optional<GridBinding::Prepared> prepared;  // its state for the last target
   std::optional<Mesh> last_target;                // of deform or update
   bool write_cache_on_deform = false;             // chunked, cache file asked for and not there yet
+  bool grid_declined = false;  // a grid binding with no grid and an exact binding over the memory limit
 
   CageBinding bind_points(const Gaussians& g, std::size_t first, std::size_t count, std::size_t total) const {
     std::function<void(std::size_t, std::size_t)> report;
@@ -130,7 +141,9 @@ struct CageDeformer::Impl {
       return detail::basis_displacement(cage, t, c);
     };
     if (o.progress) o.progress(0, static_cast<std::size_t>(g.size()));
-    GridBinding b = GridBinding::bind(rest.V, nb, x, values, exact, probe, o.grid);
+    GridBindingOptions go = o.grid;
+    go.exact_memory_limit = o.memory_limit;
+    GridBinding b = GridBinding::bind(rest.V, nb, x, values, exact, probe, go);
     if (o.progress) o.progress(static_cast<std::size_t>(g.size()), static_cast<std::size_t>(g.size()));
     return b;
   }
@@ -181,7 +194,7 @@ const BindStats& CageDeformer::bind(const Gaussians& g) {
   m.key = detail::binding_key(g, m.rest, m.o.coords);
   m.chunk = CageBinding::chunk_points(m.o.memory_limit, nb);
   m.stats.chunked = m.chunk < n;
-  if (m.o.binding == BindingKind::Grid) {
+  if (m.o.binding == BindingKind::Grid && !m.grid_declined && !is_exact_cache(m.o.bind_cache)) {
     // The cache file: read when it exists (made for this scene, cage, coordinates and grid
     // options), else bound and written.
     if (!m.o.bind_cache.empty() && std::filesystem::exists(m.o.bind_cache)) {
@@ -189,6 +202,15 @@ const BindStats& CageDeformer::bind(const Gaussians& g) {
       m.stats.cache_read = true;
     } else {
       m.grid = m.bind_grid(g);
+      if (m.grid->stats().declined) {
+        // No grid for this scene and its exact binding exceeds the memory limit: the exact
+        // binding's own way (chunks, its cache file) instead.
+        m.grid.reset();
+        m.grid_declined = true;
+        const BindStats& exact = bind(g);
+        m.grid_declined = false;
+        return exact;
+      }
       if (!m.o.bind_cache.empty()) {
         m.grid->save(m.o.bind_cache, m.key, m.o.grid);
         m.stats.cache_written = true;

@@ -3,13 +3,14 @@
 ///
 /// A CageBinding stores every point's coordinates and gradients (16 bytes per point and basis
 /// element). The cage map is smooth away from the cage, so here the nodes of a sparse grid over
-/// the points' box carry the exact coordinates c_j (values only, 4 bytes per node and element)
-/// and a point takes its displacement from the **cubic B-spline quasi-interpolant** of the node
-/// displacements d_n = Σ_j c_j(n) Δ_j: coefficients (−d_{i−1} + 8 d_i − d_{i+1})/6 along each
-/// axis (exact for cubic polynomials, error O(h⁴)), the Jacobian J = I + ∂d/∂x the spline's
-/// derivative (continuous across cells, error O(h³)). `gridbench` measured it against trilinear
-/// interpolation of node displacements and node Jacobians: one to two orders of magnitude more
-/// accurate at a quarter of the memory per node (docs/benchmarks.md).
+/// the points' box carry the exact coordinates c_j (values only, 4 bytes per node and element,
+/// stored basis-major so a drag reads only the moved elements' columns) and a point takes its
+/// displacement from the **cubic B-spline quasi-interpolant** of the node displacements
+/// d_n = Σ_j c_j(n) Δ_j: coefficients (−d_{i−1} + 8 d_i − d_{i+1})/6 along each axis (exact for
+/// cubic polynomials, error O(h⁴)), the Jacobian J = I + ∂d/∂x the spline's derivative (continuous
+/// across cells, error O(h³)). `gridbench` measured it against trilinear interpolation of node
+/// displacements and node Jacobians: one to two orders of magnitude more accurate at a quarter of
+/// the memory per node (docs/benchmarks.md).
 ///
 /// A cell interpolates only where the map is smooth enough: its 6³ support nodes (the spline's
 /// 4³ and the prefilter's ring) and its centre lie inside the rest cage, and at its centre the
@@ -21,6 +22,11 @@
 /// give their maximum over the interpolated cells. A grid that would need more nodes than
 /// max_node_share of the points (a small scene) is not built: every point is then bound exactly
 /// (stats.nodes = 0).
+///
+/// Per target: prepare() (nodes × basis, then the prefilter and each cell's coefficients packed in
+/// one block) or update() from the previous target (nodes × changed basis rows); map() or
+/// map_batch() (eight points at a time in vector registers, the same bits) per point. save() and
+/// load() keep it in a cache file.
 #include <sd/core/coords/binding.h>
 
 #include <array>
@@ -39,6 +45,9 @@ struct GridBindingOptions {
   double position_tolerance = 1e-5;  ///< of the cage diagonal, for the probe twists at a cell centre
   double jacobian_tolerance = 1e-4;  ///< relative, Frobenius, for the same
   double max_node_share = 0.5;       ///< more nodes than this share of the points: bind every point exactly
+  /// ... unless that exact binding would take more bytes than this: then nothing is bound
+  /// (stats.declined) and the caller binds exactly its own way (CageDeformer: in chunks).
+  std::size_t exact_memory_limit = SIZE_MAX;
 };
 
 struct GridBindingStats {
@@ -50,6 +59,7 @@ struct GridBindingStats {
   double max_jacobian_error = 0;  ///< relative: the same
   std::size_t bytes = 0;          ///< nodes' coordinates, tables and the exact points' binding
   double seconds = 0;
+  bool declined = false;  ///< no grid and an exact binding over exact_memory_limit: nothing bound
 };
 
 class GridBinding {
