@@ -118,17 +118,19 @@ void transport_range(Gaussians& g, std::size_t first, std::size_t count, std::si
   all.into(st, count, o.outside);
 }
 
-void transport_range(Gaussians& g, std::size_t first, std::size_t count, std::size_t total,
-                     const std::function<CentreMap()>& map_for_task, const TransportOptions& o, std::vector<char>& keep,
-                     DeformStats& st) {
-  // One Gaussian at a time through the batch loop.
-  const std::function<BatchCentreMap()> batch = [&map_for_task] {
+std::function<BatchCentreMap()> one_at_a_time(const std::function<CentreMap()>& map_for_task) {
+  return [map_for_task] {
     return BatchCentreMap([map = map_for_task()](const Eigen::Index* idx, std::size_t n, const Eigen::Vector3d* x,
                                                  Eigen::Vector3d* y, Eigen::Matrix3d* J, char* inside) {
       for (std::size_t k = 0; k < n; ++k) inside[k] = map(idx[k], x[k], y[k], J[k]) ? 1 : 0;
     });
   };
-  transport_range(g, first, count, total, batch, o, keep, st);
+}
+
+void transport_range(Gaussians& g, std::size_t first, std::size_t count, std::size_t total,
+                     const std::function<CentreMap()>& map_for_task, const TransportOptions& o, std::vector<char>& keep,
+                     DeformStats& st) {
+  transport_range(g, first, count, total, one_at_a_time(map_for_task), o, keep, st);
 }
 
 void count_and_drop(Gaussians& g, const std::vector<char>& keep, DeformStats& st) {
@@ -238,12 +240,7 @@ DeformStats deform_sampled(Gaussians& g, const Mesh& cage, const Mesh& target, c
 
 DeformStats transport_gaussians(Gaussians& g, const std::function<CentreMap()>& map_for_task,
                                 const TransportOptions& o) {
-  const std::size_t n = static_cast<std::size_t>(g.size());
-  std::vector<char> keep(n, 1);
-  DeformStats st;
-  detail::transport_range(g, 0, n, n, map_for_task, o, keep, st);
-  detail::count_and_drop(g, keep, st);
-  return st;
+  return transport_gaussians(g, detail::one_at_a_time(map_for_task), o);
 }
 
 DeformStats transport_gaussians(Gaussians& g, const std::function<BatchCentreMap()>& map_for_task,

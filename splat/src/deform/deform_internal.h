@@ -25,6 +25,8 @@ void transport_range(Gaussians& g, std::size_t first, std::size_t count, std::si
 void transport_range(Gaussians& g, std::size_t first, std::size_t count, std::size_t total,
                      const std::function<BatchCentreMap()>& map_for_task, const TransportOptions& o,
                      std::vector<char>& keep, DeformStats& st);
+// A per-Gaussian map as a batch map (called for each Gaussian of the batch in turn).
+std::function<BatchCentreMap()> one_at_a_time(const std::function<CentreMap()>& map_for_task);
 
 // Removes the Gaussians whose keep flag is 0 and counts them.
 void count_and_drop(Gaussians& g, const std::vector<char>& keep, DeformStats& st);
