@@ -382,6 +382,7 @@ void GridBinding::prepare_into(Prepared& p, const Eigen::MatrixX3d& delta) const
   accumulate(values_.data(), nodes_, rows, delta, p.d);
   prefilter(p);
   pack(p);
+  p.incremental = false;
 }
 
 std::size_t GridBinding::update(Prepared& p, const Eigen::MatrixX3d& delta) const {
@@ -390,6 +391,7 @@ std::size_t GridBinding::update(Prepared& p, const Eigen::MatrixX3d& delta) cons
   std::vector<Eigen::Index> rows;
   for (Eigen::Index j = 0; j < basis_; ++j)
     if (delta.row(j) != p.delta.row(j)) rows.push_back(j);
+  p.incremental = true;
   if (rows.empty()) return 0;
   if (2 * rows.size() > static_cast<std::size_t>(basis_)) {  // most rows moved: the full sum costs no more
     prepare_into(p, delta);

@@ -58,25 +58,24 @@ void apply_grid(Gaussians& g, const GridBinding& b, const GridBinding::Prepared&
                 std::vector<char>& keep, DeformStats& st) {
   const BatchCentreMap map = [&](const Eigen::Index* idx, std::size_t n, const Eigen::Vector3d* x, Eigen::Vector3d* y,
                                  Eigen::Matrix3d* J, char* inside) {
-    constexpr std::size_t kMax = 64;
+    // The Gaussians to map, gathered (a batch holds up to 32), mapped together, scattered back.
+    constexpr std::size_t kMax = 32;
     Eigen::Index sub[kMax];
     Eigen::Vector3d sx[kMax], sy[kMax];
     Eigen::Matrix3d sj[kMax];
     std::size_t slot[kMax], m = 0;
+    auto flush = [&] {
+      b.map_batch(p, sub, m, sx, sy, sj);
+      for (std::size_t u = 0; u < m; ++u) y[slot[u]] = sy[u], J[slot[u]] = sj[u];
+      m = 0;
+    };
     for (std::size_t k = 0; k < n; ++k) {
       inside[k] = b.inside(idx[k]) >= 0.5f ? 1 : 0;
       if (!inside[k] && outside != Outside::Deform) continue;
       sub[m] = idx[k], sx[m] = x[k], slot[m] = k, ++m;
-      if (m == kMax || k + 1 == n) {
-        b.map_batch(p, sub, m, sx, sy, sj);
-        for (std::size_t u = 0; u < m; ++u) y[slot[u]] = sy[u], J[slot[u]] = sj[u];
-        m = 0;
-      }
+      if (m == kMax) flush();
     }
-    if (m) {
-      b.map_batch(p, sub, m, sx, sy, sj);
-      for (std::size_t u = 0; u < m; ++u) y[slot[u]] = sy[u], J[slot[u]] = sj[u];
-    }
+    if (m) flush();
   };
   TransportOptions o;
   o.outside = outside;
@@ -302,7 +301,7 @@ DeformStats CageDeformer::deform_impl(const Mesh& target, Gaussians& g, const st
   if (m.grid) {
     if (m.prepared) {
       st.rows_changed = m.grid->update(*m.prepared, delta);
-      st.incremental = 2 * st.rows_changed <= static_cast<std::size_t>(delta.rows());
+      st.incremental = m.prepared->incremental;
     } else {
       m.prepared = m.grid->prepare(delta);
       st.rows_changed = static_cast<std::size_t>(delta.rows());

@@ -101,6 +101,7 @@ class GridBinding {
     std::vector<double> d;      ///< the node displacements, 3 per node
     std::vector<double> coef;   ///< the spline's coefficients, 3 per coefficient node
     std::vector<float> packed;  ///< each interpolated cell's 4³ coefficients in one block
+    bool incremental = false;   ///< the last update applied only the changed rows (or none changed)
     Eigen::MatrixX3d delta;
   };
   Prepared prepare(const Eigen::MatrixX3d& delta) const;
