@@ -276,25 +276,28 @@ detail::GridKernel pick_grid_kernel() {
 #else
   const bool v3 = __builtin_cpu_supports("x86-64-v3"), v4 = __builtin_cpu_supports("x86-64-v4");
 #endif
-  return v4 ? detail::grid_lanes_avx512 : v3 ? detail::grid_lanes_avx2 : detail::grid_lanes_sse2;
+  return v4 ? detail::grid_points_avx512 : v3 ? detail::grid_points_avx2 : detail::grid_points_sse2;
+}
+detail::GridKernel grid_kernel() {
+  static const detail::GridKernel kernel = pick_grid_kernel();
+  return kernel;
 }
 }  // namespace
 
 void GridBinding::map_batch(const Prepared& p, const Eigen::Index* idx, std::size_t n, const Eigen::Vector3d* x,
                             Eigen::Vector3d* out, Eigen::Matrix3d* J) const {
-  static const detail::GridKernel kernel = pick_grid_kernel();
-  detail::GridLanes lanes;
-  lanes.h = h_;
-  std::size_t lane_of[detail::kGridLanes];
+  detail::GridPoints batch;
+  batch.h = h_;
+  std::size_t point_of[detail::kGridBatch];
   auto flush = [&] {
-    kernel(lanes);
-    for (int l = 0; l < lanes.n; ++l) {
-      const std::size_t k = lane_of[l];
-      out[k] = x[k] + Eigen::Vector3d(lanes.d[0][l], lanes.d[1][l], lanes.d[2][l]);
+    grid_kernel()(batch);
+    for (int l = 0; l < batch.n; ++l) {
+      const std::size_t k = point_of[l];
+      out[k] = x[k] + Eigen::Vector3d(batch.d[l][0], batch.d[l][1], batch.d[l][2]);
       for (int e = 0; e < 3; ++e)
-        for (int a = 0; a < 3; ++a) J[k](e, a) = lanes.J[3 * e + a][l] + (e == a ? 1.0 : 0.0);
+        for (int a = 0; a < 3; ++a) J[k](e, a) = batch.J[l][3 * e + a] + (e == a ? 1.0 : 0.0);
     }
-    lanes.n = 0;
+    batch.n = 0;
   };
   for (std::size_t k = 0; k < n; ++k) {
     const std::int32_t s = slot_[static_cast<std::size_t>(idx[k])];
@@ -302,13 +305,21 @@ void GridBinding::map_batch(const Prepared& p, const Eigen::Index* idx, std::siz
       exact_.map(-1 - s, x[k], p.delta, out[k], &J[k]);
       continue;
     }
-    const auto& c = cell_at_[static_cast<std::size_t>(s)];
-    lanes.block[lanes.n] = p.packed.data() + 192 * static_cast<std::size_t>(s);
-    for (int a = 0; a < 3; ++a) lanes.t[a][lanes.n] = std::clamp((x[k](a) - lo_(a)) / h_ - c[a], 0.0, 1.0);
-    lane_of[lanes.n++] = k;
-    if (lanes.n == detail::kGridLanes) flush();
+    batch.block[batch.n] = p.packed.data() + detail::kGridBlock * static_cast<std::size_t>(s);
+    cell_position(s, x[k], batch.t[batch.n]);
+    point_of[batch.n++] = k;
+    if (batch.n == detail::kGridBatch) flush();
   }
-  if (lanes.n) flush();
+  if (batch.n) flush();
+}
+
+void GridBinding::prefetch(const Prepared& p, Eigen::Index first, std::size_t count) const {
+  const std::size_t end = std::min(slot_.size(), static_cast<std::size_t>(first) + count);
+  for (std::size_t i = static_cast<std::size_t>(first); i < end; ++i)
+    if (const std::int32_t s = slot_[i]; s >= 0) {
+      const float* block = p.packed.data() + detail::kGridBlock * static_cast<std::size_t>(s);
+      for (int line = 0; line < detail::kGridBlock; line += 16) __builtin_prefetch(block + line, 0, 2);
+    }
 }
 
 float GridBinding::inside(Eigen::Index i) const {
@@ -407,56 +418,46 @@ std::size_t GridBinding::update(Prepared& p, const Eigen::MatrixX3d& delta) cons
 }
 
 void GridBinding::pack(Prepared& p) const {
-  // Each interpolated cell's 4³ coefficients copied into one block of 192 floats, laid out
-  // [z][y][x][component] so the interpolation reads it front to back and contracts one axis at a
-  // time in contiguous runs (the compiler's vector loops). Float: the coefficients' rounding moves
-  // a point by 6e-8 of its displacement.
+  // Each interpolated cell's 4³ coefficients copied into one block of kGridBlock floats, laid out
+  // [z][y][x][component, 0] so the kernel reads it front to back in rows of 16 (x × component) and
+  // contracts one axis at a time. Float: the coefficients' rounding moves a point by 6e-8 of its
+  // displacement.
   const std::size_t cells = cell_at_.size();
-  p.packed.resize(192 * cells);
+  p.packed.resize(detail::kGridBlock * cells);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, cells, 256), [&](const tbb::blocked_range<std::size_t>& r) {
     for (std::size_t cell = r.begin(); cell != r.end(); ++cell) {
       const std::int32_t* idx = cell_coef_.data() + 64 * cell;  // [x][y][z]
-      float* out = p.packed.data() + 192 * cell;
+      float* out = p.packed.data() + detail::kGridBlock * cell;
       for (int a = 0; a < 4; ++a)
         for (int q = 0; q < 4; ++q)
           for (int z = 0; z < 4; ++z) {
             const double* k = p.coef.data() + 3 * static_cast<std::size_t>(idx[(a * 4 + q) * 4 + z]);
-            float* o = out + 48 * z + 12 * q + 3 * a;
+            float* o = out + 64 * z + 16 * q + 4 * a;
             o[0] = static_cast<float>(k[0]), o[1] = static_cast<float>(k[1]), o[2] = static_cast<float>(k[2]);
+            o[3] = 0;
           }
     }
   });
 }
 
+void GridBinding::cell_position(std::int32_t cell, const Eigen::Vector3d& x, float t[3]) const {
+  const auto& c = cell_at_[static_cast<std::size_t>(cell)];
+  for (int a = 0; a < 3; ++a) t[a] = static_cast<float>(std::clamp((x(a) - lo_(a)) / h_ - c[a], 0.0, 1.0));
+}
+
 void GridBinding::interpolate(const float* packed, std::int32_t cell, const Eigen::Vector3d& x, Eigen::Vector3d& d,
                               Eigen::Matrix3d* J) const {
-  const auto& c = cell_at_[static_cast<std::size_t>(cell)];
-  double w[3][4], dw[3][4];
-  for (int a = 0; a < 3; ++a) cubic_bspline_weights(std::clamp((x(a) - lo_(a)) / h_ - c[a], 0.0, 1.0), w[a], dw[a]);
-  const float* C = packed + 192 * static_cast<std::size_t>(cell);
-  // The tensor product contracted one axis at a time (z, then y, then x): 576 multiply-adds for
-  // the value and its three derivatives instead of 1 000 tap by tap, over contiguous runs.
-  double S[48] = {}, Sz[48] = {};  // [y][x][component]: Σ_z w, Σ_z w'
-  for (int z = 0; z < 4; ++z)
-    for (int k = 0; k < 48; ++k) {
-      const double v = C[48 * z + k];
-      S[k] += w[2][z] * v, Sz[k] += dw[2][z] * v;
-    }
-  double T[12] = {}, Ty[12] = {}, Tz[12] = {};  // [x][component]
-  for (int q = 0; q < 4; ++q)
-    for (int k = 0; k < 12; ++k) {
-      T[k] += w[1][q] * S[12 * q + k], Ty[k] += dw[1][q] * S[12 * q + k], Tz[k] += w[1][q] * Sz[12 * q + k];
-    }
-  double v[3] = {0, 0, 0}, g[3][3] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}};
-  for (int a = 0; a < 4; ++a)
-    for (int e = 0; e < 3; ++e) {
-      v[e] += w[0][a] * T[3 * a + e];
-      g[e][0] += dw[0][a] * T[3 * a + e], g[e][1] += w[0][a] * Ty[3 * a + e], g[e][2] += w[0][a] * Tz[3 * a + e];
-    }
-  d = Eigen::Vector3d(v[0], v[1], v[2]);
+  // The kernel for one point (map_batch's arithmetic: the same bits).
+  detail::GridPoints one;
+  one.n = 1;
+  one.h = h_;
+  one.block[0] = packed + detail::kGridBlock * static_cast<std::size_t>(cell);
+  cell_position(cell, x, one.t[0]);
+  grid_kernel()(one);
+  d = Eigen::Vector3d(one.d[0][0], one.d[0][1], one.d[0][2]);
   if (J)
     for (int e = 0; e < 3; ++e)
-      for (int a = 0; a < 3; ++a) (*J)(e, a) = g[e][a] / h_;
+      for (int a = 0; a < 3; ++a) (*J)(e, a) = one.J[0][3 * e + a];
 }
 
 void GridBinding::map(const Prepared& p, Eigen::Index i, const Eigen::Vector3d& x, Eigen::Vector3d& out,

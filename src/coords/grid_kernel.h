@@ -1,26 +1,28 @@
 #pragma once
-// The grid binding's batched interpolation kernel: plain data only (no Eigen or standard library
-// headers), because it is compiled once per instruction set (grid_kernel_sse2/avx2/avx512.cpp) and
-// an inline function shared with baseline units could otherwise be taken from the wrong one.
-// Private to sd::core (grid_binding.cpp fills the lanes and picks the kernel).
+// The grid binding's interpolation kernel: plain data only (no Eigen or standard library headers),
+// because it is compiled once per instruction set (grid_kernel_sse2/avx2/avx512.cpp) and an inline
+// function shared with baseline units could otherwise be taken from the wrong one. Private to
+// sd::core (grid_binding.cpp fills the batch and picks the kernel).
 namespace sd::detail {
 
-inline constexpr int kGridLanes = 8;
+inline constexpr int kGridBatch = 32;
+// A cell's packed coefficients: 4³ nodes [z][y][x], each its 3 components and a zero.
+inline constexpr int kGridBlock = 256;
 
-// Up to kGridLanes points, each in an interpolated cell: the cell's packed coefficients (192
-// floats, [z][y][x][component], GridBinding::pack) and the point's position in it, t ∈ [0, 1]³.
-struct GridLanes {
+// Up to kGridBatch points, each in an interpolated cell: the cell's packed block (kGridBlock
+// floats, GridBinding::pack) and the point's position in it, t ∈ [0, 1]³.
+struct GridPoints {
   int n = 0;
-  const float* block[kGridLanes];
-  double t[3][kGridLanes];
+  const float* block[kGridBatch];
+  float t[kGridBatch][3];
   double h = 1;             // the cell size
-  double d[3][kGridLanes];  // out: the displacement
-  double J[9][kGridLanes];  // out: its Jacobian ∂d/∂x, row-major (no identity added)
+  double d[kGridBatch][3];  // out: the displacement
+  double J[kGridBatch][9];  // out: its Jacobian ∂d/∂x, row-major (no identity added)
 };
 
-using GridKernel = void (*)(GridLanes& lanes);
-void grid_lanes_sse2(GridLanes& lanes);
-void grid_lanes_avx2(GridLanes& lanes);
-void grid_lanes_avx512(GridLanes& lanes);
+using GridKernel = void (*)(GridPoints& points);
+void grid_points_sse2(GridPoints& points);
+void grid_points_avx2(GridPoints& points);
+void grid_points_avx512(GridPoints& points);
 
 }  // namespace sd::detail

@@ -1,53 +1,62 @@
-// The grid binding's interpolation, eight points at a time: the cubic B-spline weights of each
-// point's position in its cell and the tensor product of its cell's 4³ coefficients contracted one
-// axis at a time (z, y, x), value and derivatives — GridBinding::interpolate's formulas and order,
-// lane by lane in vector registers. Included by grid_kernel_sse2.cpp, grid_kernel_avx2.cpp and
-// grid_kernel_avx512.cpp (compiled for their instruction sets, -ffp-contract=off: every variant
-// and the scalar path round the same way), each defining SD_GRID_KERNEL_NAME.
+// The grid binding's interpolation, point by point with the components in vector registers: the
+// cubic B-spline weights of the point's position in its cell, then the tensor product of the
+// cell's 4³ coefficients (kGridBlock floats, [z][y][x][component and a zero]) contracted one axis
+// at a time — z over the four y rows of 16 floats (x × component), y over those rows, x across
+// each row's four groups — for the value and its three derivatives, in float. Included by
+// grid_kernel_sse2.cpp, grid_kernel_avx2.cpp and grid_kernel_avx512.cpp (compiled for their
+// instruction sets, -ffp-contract=off: every variant rounds the same way and gives the same bits),
+// each defining SD_GRID_KERNEL_NAME. GridBinding::map and the binding's own error probes use it
+// too, so what the probes measured is what a deformation gets.
 #include "grid_kernel.h"
 
 namespace sd::detail {
 namespace {
-constexpr int W = kGridLanes;
-typedef double vd __attribute__((vector_size(8 * W)));
+typedef float vf __attribute__((vector_size(64)));  // a y row: 4 x × 4 components
+typedef float v4 __attribute__((vector_size(16)));
+
+inline vf load_row(const float* p) {
+  vf r;
+  __builtin_memcpy(&r, p, sizeof r);
+  return r;
+}
+// Σ over the row's four x groups: (g0 + g2) + (g1 + g3), a component each.
+inline v4 sum_groups(vf v) {
+  typedef float v8 __attribute__((vector_size(32)));
+  const v8 half = __builtin_shufflevector(v, v, 0, 1, 2, 3, 4, 5, 6, 7) +
+                  __builtin_shufflevector(v, v, 8, 9, 10, 11, 12, 13, 14, 15);
+  return __builtin_shufflevector(half, half, 0, 1, 2, 3) + __builtin_shufflevector(half, half, 4, 5, 6, 7);
+}
 }  // namespace
 
-void SD_GRID_KERNEL_NAME(GridLanes& g) {
-  const int n = g.n;
-  // Weights per axis (cubic_bspline_weights): w[a][i], dw[a][i] for nodes i − 1 … i + 2.
-  vd w[3][4], dw[3][4];
-  for (int a = 0; a < 3; ++a) {
-    vd t;
-    for (int l = 0; l < W; ++l) t[l] = g.t[a][l < n ? l : 0];
-    const vd s = 1 - t, t2 = t * t, t3 = t2 * t;
-    w[a][0] = s * s * s / 6, w[a][1] = (3 * t3 - 6 * t2 + 4) / 6, w[a][2] = (-3 * t3 + 3 * t2 + 3 * t + 1) / 6;
-    w[a][3] = t3 / 6;
-    dw[a][0] = -s * s / 2, dw[a][1] = (9 * t2 - 12 * t) / 6, dw[a][2] = (-9 * t2 + 6 * t + 3) / 6, dw[a][3] = t2 / 2;
-  }
-  const float* block[W];
-  for (int l = 0; l < W; ++l) block[l] = g.block[l < n ? l : 0];
-  vd S[48] = {}, Sz[48] = {};  // [y][x][component]
-  for (int z = 0; z < 4; ++z)
-    for (int k = 0; k < 48; ++k) {
-      vd v;
-      for (int l = 0; l < W; ++l) v[l] = static_cast<double>(block[l][48 * z + k]);
-      S[k] += w[2][z] * v, Sz[k] += dw[2][z] * v;
-    }
-  vd T[12] = {}, Ty[12] = {}, Tz[12] = {};  // [x][component]
-  for (int q = 0; q < 4; ++q)
-    for (int k = 0; k < 12; ++k) {
-      T[k] += w[1][q] * S[12 * q + k], Ty[k] += dw[1][q] * S[12 * q + k], Tz[k] += w[1][q] * Sz[12 * q + k];
-    }
-  vd v[3] = {}, gr[3][3] = {};
-  for (int a = 0; a < 4; ++a)
+void SD_GRID_KERNEL_NAME(GridPoints& g) {
+  for (int k = 0; k < g.n; ++k) {
+    // Weights per axis, the three axes in one vector (cubic_bspline_weights' polynomials, in
+    // float): w[i][a], dw[i][a] for nodes i − 1 … i + 2.
+    const v4 t = {g.t[k][0], g.t[k][1], g.t[k][2], 0}, s = 1 - t, t2 = t * t, t3 = t2 * t;
+    constexpr float sixth = 1.0f / 6, two_thirds = 2.0f / 3;
+    const v4 w[4] = {s * s * s * sixth, 0.5f * t3 - t2 + two_thirds, -0.5f * t3 + 0.5f * t2 + 0.5f * t + sixth,
+                     t3 * sixth};
+    const v4 dw[4] = {-0.5f * (s * s), 1.5f * t2 - 2 * t, -1.5f * t2 + t + 0.5f, 0.5f * t2};
+    const float* C = g.block[k];
+    vf S[4] = {}, Sz[4] = {};  // per y row: Σ_z w, Σ_z w'
+    for (int z = 0; z < 4; ++z)
+      for (int y = 0; y < 4; ++y) {
+        const vf row = load_row(C + 64 * z + 16 * y);
+        S[y] += w[z][2] * row, Sz[y] += dw[z][2] * row;
+      }
+    vf T = {}, Ty = {}, Tz = {};  // per x group: Σ_y w S, Σ_y w' S, Σ_y w Sz
+    for (int y = 0; y < 4; ++y) T += w[y][1] * S[y], Ty += dw[y][1] * S[y], Tz += w[y][1] * Sz[y];
+    const vf wx = {w[0][0], w[0][0], w[0][0], w[0][0], w[1][0], w[1][0], w[1][0], w[1][0],
+                   w[2][0], w[2][0], w[2][0], w[2][0], w[3][0], w[3][0], w[3][0], w[3][0]};
+    const vf dwx = {dw[0][0], dw[0][0], dw[0][0], dw[0][0], dw[1][0], dw[1][0], dw[1][0], dw[1][0],
+                    dw[2][0], dw[2][0], dw[2][0], dw[2][0], dw[3][0], dw[3][0], dw[3][0], dw[3][0]};
+    const v4 v = sum_groups(wx * T), gx = sum_groups(dwx * T), gy = sum_groups(wx * Ty), gz = sum_groups(wx * Tz);
     for (int e = 0; e < 3; ++e) {
-      v[e] += w[0][a] * T[3 * a + e];
-      gr[e][0] += dw[0][a] * T[3 * a + e], gr[e][1] += w[0][a] * Ty[3 * a + e], gr[e][2] += w[0][a] * Tz[3 * a + e];
+      g.d[k][e] = static_cast<double>(v[e]);
+      g.J[k][3 * e + 0] = static_cast<double>(gx[e]) / g.h;
+      g.J[k][3 * e + 1] = static_cast<double>(gy[e]) / g.h;
+      g.J[k][3 * e + 2] = static_cast<double>(gz[e]) / g.h;
     }
-  for (int l = 0; l < n; ++l) {
-    for (int e = 0; e < 3; ++e) g.d[e][l] = v[e][l];
-    for (int e = 0; e < 3; ++e)
-      for (int a = 0; a < 3; ++a) g.J[3 * e + a][l] = gr[e][a][l] / g.h;
   }
 }
 

@@ -1,3 +1,3 @@
 // The grid binding's interpolation kernel compiled for sse2 (flags set in src/CMakeLists.txt).
-#define SD_GRID_KERNEL_NAME grid_lanes_sse2
+#define SD_GRID_KERNEL_NAME grid_points_sse2
 #include "grid_kernel.inc"

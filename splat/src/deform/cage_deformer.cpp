@@ -69,6 +69,7 @@ void apply_grid(Gaussians& g, const GridBinding& b, const GridBinding::Prepared&
       for (std::size_t u = 0; u < m; ++u) y[slot[u]] = sy[u], J[slot[u]] = sj[u];
       m = 0;
     };
+    if (n) b.prefetch(p, idx[n - 1] + 1, n);  // the next batch's cells, while this one is mapped
     for (std::size_t k = 0; k < n; ++k) {
       inside[k] = b.inside(idx[k]) >= 0.5f ? 1 : 0;
       if (!inside[k] && outside != Outside::Deform) continue;

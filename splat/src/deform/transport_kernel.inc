@@ -19,6 +19,13 @@ constexpr int W = kTransportLanes;
 typedef double vd __attribute__((vector_size(8 * W)));
 typedef long long vm __attribute__((vector_size(8 * W)));
 
+// Rows of B count as orthogonal (no more Jacobi rotations) when |bp·bq| ≤ this × |bp| |bq|: the
+// axes are then within ~1e-12 rad of Σ' = J Σ Jᵀ's eigenvectors, far below float storage.
+constexpr double kOrthogonal = 1e-12;
+// The polar iteration stops at ‖ΔX‖² below this (ΔX ≤ 1e-6 of the largest entry of J): Newton's
+// quadratic convergence puts X within ~1e-12 of the polar factor.
+constexpr double kPolarConverged = 1e-12;
+
 inline vd all(double x) { return vd{} + x; }
 inline vd vsqrt(vd a) {
   vd r;
@@ -98,7 +105,10 @@ void SD_TRANSPORT_NAME(TransportLanes& t, const ShBandTables& tab) {
     M3 X;
     for (int r = 0; r < 3; ++r)
       for (int c = 0; c < 3; ++c) X.m[r][c] = J.m[r][c] * inv_scale;
-    vd change = all(0);
+    // Each lane stops at its own convergence (its X then kept as it is), the loop when every lane
+    // has: a lane's result does not depend on the others in its batch.
+    vm done = vm{};
+    for (int l = n; l < W; ++l) done[l] = -1;
     for (int step = 0; step < 8; ++step) {
       // Columns' cross products: the cofactor matrix's columns.
       vd C[3][3];  // C[k][row]: column k
@@ -109,27 +119,31 @@ void SD_TRANSPORT_NAME(TransportLanes& t, const ShBandTables& tab) {
         C[k][2] = X.m[0][a] * X.m[1][b] - X.m[1][a] * X.m[0][b];
       }
       const vd det = X.m[0][0] * C[0][0] + X.m[1][0] * C[0][1] + X.m[2][0] * C[0][2];
-      bad |= !(det > 1e-12);
-      const vd inv_det = 1 / (det > 1e-12 ? det : all(1));
-      vd xx = all(0), ii = all(0);
-      M3 I;  // X⁻ᵀ
+      bad |= ~done & !(det > 1e-12);
+      const vd safe_det = det > 1e-12 ? det : all(1);
+      // X⁻ᵀ = Cᵀ/det, so γ⁴ = ‖X⁻¹‖²/‖X‖² = ‖C‖²/(det² ‖X‖²) and X⁻ᵀ/γ = Cᵀ/(det γ): two
+      // square roots and two divisions a step.
+      vd xx = all(0), cc = all(0);
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) xx += X.m[r][c] * X.m[r][c], cc += C[c][r] * C[c][r];
+      const vd gamma2 = vsqrt(cc * xx) / (xx * safe_det);
+      const vd gamma = vsqrt(gamma2);
+      const vd inv = 1 / (safe_det * gamma);
+      vd change = all(0);
+      M3 next;
       for (int r = 0; r < 3; ++r)
         for (int c = 0; c < 3; ++c) {
-          I.m[r][c] = C[c][r] * inv_det;
-          xx += X.m[r][c] * X.m[r][c];
-          ii += I.m[r][c] * I.m[r][c];
+          next.m[r][c] = 0.5 * (gamma * X.m[r][c] + C[c][r] * inv);
+          change += (next.m[r][c] - X.m[r][c]) * (next.m[r][c] - X.m[r][c]);
         }
-      const vd gamma = vsqrt(vsqrt(ii / (xx > 0 ? xx : all(1))));
-      const vd inv_gamma = 1 / (gamma > 0 ? gamma : all(1));
-      change = all(0);
       for (int r = 0; r < 3; ++r)
-        for (int c = 0; c < 3; ++c) {
-          const vd next = 0.5 * (gamma * X.m[r][c] + I.m[r][c] * inv_gamma);
-          change += (next - X.m[r][c]) * (next - X.m[r][c]);
-          X.m[r][c] = next;
-        }
+        for (int c = 0; c < 3; ++c) X.m[r][c] = done ? X.m[r][c] : next.m[r][c];
+      done |= (change < kPolarConverged) | bad;
+      bool all_done = true;
+      for (int l = 0; l < W; ++l) all_done = all_done && done[l];
+      if (all_done) break;
     }
-    bad |= !(change < 1e-16);
+    bad |= ~done;
     P = X;
   }
 
@@ -141,37 +155,57 @@ void SD_TRANSPORT_NAME(TransportLanes& t, const ShBandTables& tab) {
     M3 Mm;
     for (int r = 0; r < 3; ++r)
       for (int c = 0; c < 3; ++c) Mm.m[r][c] = JR.m[r][c] * s[c];
+    // The rotations square B's entries twice (δ², u²): huge or non-finite scales take the scalar path.
+    vd big = all(0);
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) big = vmax(big, vabs(Mm.m[r][c]));
+    bad |= !(big < 1e60);
     B = mul_tn(Wm, Mm);
     for (int r = 0; r < 3; ++r)
       for (int c = 0; c < 3; ++c) Q.m[r][c] = all(r == c ? 1.0 : 0.0);
   }
-  for (int sweep = 0; sweep < 4; ++sweep)
-    for (int p = 0; p < 2; ++p)
-      for (int r = p + 1; r < 3; ++r) {
-        const vd alpha = B.m[p][0] * B.m[p][0] + B.m[p][1] * B.m[p][1] + B.m[p][2] * B.m[p][2];
-        const vd beta = B.m[r][0] * B.m[r][0] + B.m[r][1] * B.m[r][1] + B.m[r][2] * B.m[r][2];
-        const vd gamma = B.m[p][0] * B.m[r][0] + B.m[p][1] * B.m[r][1] + B.m[p][2] * B.m[r][2];
-        const vm turn = vabs(gamma) > 1e-15 * vsqrt(alpha * beta);
-        const vd zeta = (beta - alpha) / (2 * (turn ? gamma : all(1)));
-        const vd az = vabs(zeta);
-        const vd big = 0.5 / (zeta != 0 ? zeta : all(1));
-        const vd small = (zeta >= 0 ? all(1) : all(-1)) / (az + vsqrt(1 + (az > 1e8 ? all(0) : zeta * zeta)));
-        const vd tt = turn ? (az > 1e8 ? big : small) : all(0);
-        const vd c = 1 / vsqrt(1 + tt * tt), sn = c * tt;
-        for (int k = 0; k < 3; ++k) {
-          const vd bp = B.m[p][k], bq = B.m[r][k], qp = Q.m[p][k], qq = Q.m[r][k];
-          B.m[p][k] = c * bp - sn * bq, B.m[r][k] = sn * bp + c * bq;
-          Q.m[p][k] = c * qp - sn * qq, Q.m[r][k] = sn * qp + c * qq;
+  // Sweeps until no lane would turn (a lane whose rows are orthogonal after a sweep is done: the
+  // next sweep would leave it as it is, so its result does not depend on the others in its
+  // batch), at most four.
+  {
+    vm done = bad;
+    for (int l = n; l < W; ++l) done[l] = -1;
+    auto orthogonal = [&](int p, int r) {
+      const vd alpha = B.m[p][0] * B.m[p][0] + B.m[p][1] * B.m[p][1] + B.m[p][2] * B.m[p][2];
+      const vd beta = B.m[r][0] * B.m[r][0] + B.m[r][1] * B.m[r][1] + B.m[r][2] * B.m[r][2];
+      const vd gamma = B.m[p][0] * B.m[r][0] + B.m[p][1] * B.m[r][1] + B.m[p][2] * B.m[r][2];
+      return (vm) !(gamma * gamma > (kOrthogonal * kOrthogonal) * (alpha * beta));
+    };
+    for (int sweep = 0; sweep < 4; ++sweep) {
+      for (int p = 0; p < 2; ++p)
+        for (int r = p + 1; r < 3; ++r) {
+          const vd alpha = B.m[p][0] * B.m[p][0] + B.m[p][1] * B.m[p][1] + B.m[p][2] * B.m[p][2];
+          const vd beta = B.m[r][0] * B.m[r][0] + B.m[r][1] * B.m[r][1] + B.m[r][2] * B.m[r][2];
+          const vd gamma = B.m[p][0] * B.m[r][0] + B.m[p][1] * B.m[r][1] + B.m[p][2] * B.m[r][2];
+          const vm turn = ~done & (gamma * gamma > (kOrthogonal * kOrthogonal) * (alpha * beta));
+          // The rotation zeroing bp·bq: t = tan θ = sign(δ) τ/(|δ| + √(δ² + τ²)), δ = β − α,
+          // τ = 2γ; c = 1/√(1 + t²) = u/√(u² + τ²), s = c t, u = |δ| + √(δ² + τ²).
+          const vd delta = beta - alpha, tau = 2 * gamma;
+          const vd u = vabs(delta) + vsqrt(delta * delta + tau * tau);
+          const vd w = vsqrt(u * u + tau * tau);
+          const vd inv = 1 / (turn ? w : all(1));
+          const vd c = turn ? u * inv : all(1);
+          const vd sn = turn ? (delta >= 0 ? tau : -tau) * inv : all(0);
+          for (int k = 0; k < 3; ++k) {
+            const vd bp = B.m[p][k], bq = B.m[r][k], qp = Q.m[p][k], qq = Q.m[r][k];
+            B.m[p][k] = c * bp - sn * bq, B.m[r][k] = sn * bp + c * bq;
+            Q.m[p][k] = c * qp - sn * qq, Q.m[r][k] = sn * qp + c * qq;
+          }
         }
-      }
-  vd sigma0[3];
-  for (int k = 0; k < 3; ++k) {
-    sigma0[k] = vsqrt(B.m[k][0] * B.m[k][0] + B.m[k][1] * B.m[k][1] + B.m[k][2] * B.m[k][2]);
-    const int r = (k + 1) % 3;  // rows k and k+1 orthogonal (looser than the rotations' threshold)
-    const vd dot = B.m[k][0] * B.m[r][0] + B.m[k][1] * B.m[r][1] + B.m[k][2] * B.m[r][2];
-    const vd nr = vsqrt(B.m[r][0] * B.m[r][0] + B.m[r][1] * B.m[r][1] + B.m[r][2] * B.m[r][2]);
-    bad |= vabs(dot) > 1e-12 * sigma0[k] * nr;
+      done |= orthogonal(0, 1) & orthogonal(0, 2) & orthogonal(1, 2);
+      bool all_done = true;
+      for (int l = 0; l < W; ++l) all_done = all_done && done[l];
+      if (all_done) break;
+    }
+    bad |= ~done;
   }
+  vd sigma0[3];
+  for (int k = 0; k < 3; ++k) sigma0[k] = vsqrt(B.m[k][0] * B.m[k][0] + B.m[k][1] * B.m[k][1] + B.m[k][2] * B.m[k][2]);
   const M3 U0 = mul_nt(Wm, Q);  // U0 = W Qᵀ
 
   // Each new axis takes the slot of the old axis it came from (the best-aligned permutation) and

@@ -25,7 +25,7 @@
 ///
 /// Per target: prepare() (nodes × basis, then the prefilter and each cell's coefficients packed in
 /// one block) or update() from the previous target (nodes × changed basis rows); map() or
-/// map_batch() (eight points at a time in vector registers, the same bits) per point. save() and
+/// map_batch() (batches of points through one kernel, the same bits) per point. save() and
 /// load() keep it in a cache file.
 #include <sd/core/coords/binding.h>
 
@@ -112,16 +112,21 @@ class GridBinding {
   /// as prepare(delta) to rounding. Returns the number of rows that changed.
   std::size_t update(Prepared& p, const Eigen::MatrixX3d& delta) const;
 
+  /// Starts loading the cell blocks of points [first, first + count) into the cache (a caller
+  /// going through the points in order calls it a batch ahead: a scene's points are seldom in
+  /// cell order, so each point's block comes from anywhere in the grid).
+  void prefetch(const Prepared& p, Eigen::Index first, std::size_t count) const;
   /// x' (given the rest position x) and, when J is not null, the Jacobian at point i.
   void map(const Prepared& p, Eigen::Index i, const Eigen::Vector3d& x, Eigen::Vector3d& out, Eigen::Matrix3d* J) const;
   /// The same for points idx[0, n) at x[k] into out[k], J[k] (J not null), the interpolated ones
-  /// eight at a time in vector registers (the same bits as map).
+  /// in batches through the kernel of the widest instruction set (the same bits as map).
   void map_batch(const Prepared& p, const Eigen::Index* idx, std::size_t n, const Eigen::Vector3d* x,
                  Eigen::Vector3d* out, Eigen::Matrix3d* J) const;
 
  private:
   void interpolate(const float* packed, std::int32_t cell, const Eigen::Vector3d& x, Eigen::Vector3d& d,
                    Eigen::Matrix3d* J) const;
+  void cell_position(std::int32_t cell, const Eigen::Vector3d& x, float t[3]) const;
   void prefilter(Prepared& p) const;
   void pack(Prepared& p) const;
   Eigen::Vector3d lo_;
