@@ -302,7 +302,7 @@ void GridBinding::map_batch(const Prepared& p, const Eigen::Index* idx, std::siz
   for (std::size_t k = 0; k < n; ++k) {
     const std::int32_t s = slot_[static_cast<std::size_t>(idx[k])];
     if (s < 0) {
-      exact_.map(-1 - s, x[k], p.delta, out[k], &J[k]);
+      exact_point(p, -1 - s, x[k], out[k], &J[k]);
       continue;
     }
     batch.block[batch.n] = p.packed.data() + detail::kGridBlock * static_cast<std::size_t>(s);
@@ -311,6 +311,14 @@ void GridBinding::map_batch(const Prepared& p, const Eigen::Index* idx, std::siz
     if (batch.n == detail::kGridBatch) flush();
   }
   if (batch.n) flush();
+}
+
+void GridBinding::exact_point(const Prepared& p, Eigen::Index e, const Eigen::Vector3d& x, Eigen::Vector3d& out,
+                              Eigen::Matrix3d* J) const {
+  // What CageBinding::map gives (the same sums, kept per target in p.exact).
+  const double* v = p.exact.data() + 12 * static_cast<std::size_t>(e);
+  out = x + Eigen::Vector3d(v[0], v[1], v[2]);
+  if (J) *J << 1 + v[3], v[4], v[5], v[6], 1 + v[7], v[8], v[9], v[10], 1 + v[11];
 }
 
 void GridBinding::prefetch(const Prepared& p, Eigen::Index first, std::size_t count) const {
@@ -354,6 +362,26 @@ void accumulate(const float* values, std::size_t nodes, const std::vector<Eigen:
 }
 }  // namespace
 
+void GridBinding::add_exact(Prepared& p, const std::vector<Eigen::Index>& rows, const Eigen::MatrixX3d& delta) const {
+  // CageBinding::map's sums over `rows`, added to each exactly bound point's (a drag: the rows
+  // that changed, by their change).
+  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, exact_.points(), 64),
+                    [&](const tbb::blocked_range<Eigen::Index>& r) {
+                      for (Eigen::Index i = r.begin(); i != r.end(); ++i) {
+                        const float* rec = exact_.coefficients(i);
+                        double* e = p.exact.data() + 12 * static_cast<std::size_t>(i);
+                        for (const Eigen::Index t : rows) {
+                          const double c = rec[4 * t], gx = rec[4 * t + 1], gy = rec[4 * t + 2], gz = rec[4 * t + 3];
+                          const double ax = delta(t, 0), ay = delta(t, 1), az = delta(t, 2);
+                          e[0] += c * ax, e[1] += c * ay, e[2] += c * az;
+                          e[3] += ax * gx, e[4] += ax * gy, e[5] += ax * gz;
+                          e[6] += ay * gx, e[7] += ay * gy, e[8] += ay * gz;
+                          e[9] += az * gx, e[10] += az * gy, e[11] += az * gz;
+                        }
+                      }
+                    });
+}
+
 void GridBinding::prefilter(Prepared& p) const {
   // The spline's coefficients: the separable prefilter of the node displacements.
   const std::size_t ncoef = coef_taps_.size() / 27;
@@ -393,6 +421,9 @@ void GridBinding::prepare_into(Prepared& p, const Eigen::MatrixX3d& delta) const
   accumulate(values_.data(), nodes_, rows, delta, p.d);
   prefilter(p);
   pack(p);
+  p.exact.resize(12 * static_cast<std::size_t>(exact_.points()));
+  std::fill(p.exact.begin(), p.exact.end(), 0.0);
+  add_exact(p, rows, delta);
   p.incremental = false;
 }
 
@@ -411,6 +442,7 @@ std::size_t GridBinding::update(Prepared& p, const Eigen::MatrixX3d& delta) cons
   Eigen::MatrixX3d change = Eigen::MatrixX3d::Zero(basis_, 3);
   for (const Eigen::Index j : rows) change.row(j) = delta.row(j) - p.delta.row(j);
   accumulate(values_.data(), nodes_, rows, change, p.d);
+  add_exact(p, rows, change);
   for (const Eigen::Index j : rows) p.delta.row(j) = delta.row(j);
   prefilter(p);
   pack(p);
@@ -464,7 +496,7 @@ void GridBinding::map(const Prepared& p, Eigen::Index i, const Eigen::Vector3d& 
                       Eigen::Matrix3d* J) const {
   const std::int32_t s = slot_[static_cast<std::size_t>(i)];
   if (s < 0) {
-    exact_.map(-1 - s, x, p.delta, out, J);
+    exact_point(p, -1 - s, x, out, J);
     return;
   }
   Eigen::Vector3d d;

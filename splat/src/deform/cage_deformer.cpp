@@ -7,6 +7,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cstring>
@@ -70,8 +71,16 @@ void apply_grid(Gaussians& g, const GridBinding& b, const GridBinding::Prepared&
       m = 0;
     };
     if (n) b.prefetch(p, idx[n - 1] + 1, n);  // the next batch's cells, while this one is mapped
+    bool all = true;
     for (std::size_t k = 0; k < n; ++k) {
       inside[k] = b.inside(idx[k]) >= 0.5f ? 1 : 0;
+      all = all && (inside[k] || outside == Outside::Deform);
+    }
+    if (all) {  // the usual batch: every Gaussian mapped, straight into the loop's arrays
+      b.map_batch(p, idx, n, x, y, J);
+      return;
+    }
+    for (std::size_t k = 0; k < n; ++k) {
       if (!inside[k] && outside != Outside::Deform) continue;
       sub[m] = idx[k], sx[m] = x[k], slot[m] = k, ++m;
       if (m == kMax) flush();
@@ -84,6 +93,36 @@ void apply_grid(Gaussians& g, const GridBinding& b, const GridBinding::Prepared&
   detail::transport_range(
       g, 0, static_cast<std::size_t>(b.points()), static_cast<std::size_t>(g.size()), [&] { return map; }, o, keep, st);
 }
+// out = rest, the large arrays copied in parallel blocks when out has their shape already (a live
+// editor's loop: one copy per call, a tenth of a drag's time single-threaded).
+void copy_scene(const Gaussians& rest, Gaussians& out) {
+  auto same = [](const auto& a, const auto& b) { return a.rows() == b.rows() && a.cols() == b.cols(); };
+  if (!same(rest.means, out.means) || !same(rest.rotations, out.rotations) || !same(rest.log_scales, out.log_scales) ||
+      !same(rest.opacity_logits, out.opacity_logits) || !same(rest.sh, out.sh)) {
+    out = rest;
+    return;
+  }
+  const std::pair<const float*, float*> arrays[5] = {{rest.means.data(), out.means.data()},
+                                                     {rest.rotations.data(), out.rotations.data()},
+                                                     {rest.log_scales.data(), out.log_scales.data()},
+                                                     {rest.opacity_logits.data(), out.opacity_logits.data()},
+                                                     {rest.sh.data(), out.sh.data()}};
+  const std::size_t sizes[5] = {
+      static_cast<std::size_t>(rest.means.size()), static_cast<std::size_t>(rest.rotations.size()),
+      static_cast<std::size_t>(rest.log_scales.size()), static_cast<std::size_t>(rest.opacity_logits.size()),
+      static_cast<std::size_t>(rest.sh.size())};
+  constexpr std::size_t kBlock = 1 << 16;  // floats
+  for (int a = 0; a < 5; ++a)
+    tbb::parallel_for(std::size_t(0), (sizes[a] + kBlock - 1) / kBlock, [&](std::size_t b) {
+      const std::size_t first = b * kBlock;
+      std::copy_n(arrays[a].first + first, std::min(kBlock, sizes[a] - first), arrays[a].second + first);
+    });
+  out.sh_degree = rest.sh_degree;
+  out.extras = rest.extras;
+  out.comments = rest.comments;
+  out.source_format = rest.source_format;
+}
+
 // Whether `path` exists and is an exact binding's cache (written when a grid binding declined: a
 // scene too small for its grid, bound exactly in chunks).
 bool is_exact_cache(const std::filesystem::path& path) {
@@ -103,6 +142,7 @@ struct CageDeformer::Impl {
   bool bound = false;
   BindStats stats;
   BindingKey key;
+  std::uint64_t centres = 0;                      // detail::centres_check of the bound scene
   std::size_t chunk = 0;                          // points per chunk
   std::optional<CageBinding> whole;               // the binding, when it fits the memory limit
   std::optional<GridBinding> grid;                // a grid binding (BindingKind::Grid)
@@ -192,6 +232,7 @@ const BindStats& CageDeformer::bind(const Gaussians& g) {
   m.stats.basis = nb;
   m.stats.bytes = n * CageBinding::bytes_per_point(nb);
   m.key = detail::binding_key(g, m.rest, m.o.coords);
+  m.centres = detail::centres_check(g);
   m.chunk = CageBinding::chunk_points(m.o.memory_limit, nb);
   m.stats.chunked = m.chunk < n;
   if (m.o.binding == BindingKind::Grid && !m.grid_declined && !is_exact_cache(m.o.bind_cache)) {
@@ -264,6 +305,7 @@ const BindStats& CageDeformer::adopt(const Gaussians& g, CageBinding binding) {
   m.stats.basis = nb;
   m.stats.bytes = binding.bytes();
   m.key = detail::binding_key(g, m.rest, m.o.coords);
+  m.centres = detail::centres_check(g);
   m.chunk = n;
   m.write_cache_on_deform = false;
   m.whole = std::move(binding);
@@ -289,7 +331,7 @@ DeformStats CageDeformer::deform_impl(const Mesh& target, Gaussians& g, const st
   if (!m.bound) throw InvalidInput("CageDeformer::deform: bind a scene first");
   check_target(target, target_name);
   const std::size_t n = static_cast<std::size_t>(g.size());
-  if (n != m.stats.gaussians || detail::gaussians_fingerprint(g) != m.key.points_fingerprint)
+  if (n != m.stats.gaussians || detail::centres_check(g) != m.centres)
     throw InvalidInput("CageDeformer::deform: the scene is not the one bound (" + std::to_string(n) + " Gaussians, " +
                        std::to_string(m.stats.gaussians) +
                        " bound, or moved centres): deform a copy of the rest scene");
@@ -355,7 +397,7 @@ DeformStats CageDeformer::deform(const Mesh& target, const Gaussians& rest, Gaus
                                  const std::string& target_name) {
   if (&rest == &out) return deform(target, out, target_name);
   check_target(target, target_name);
-  out = rest;  // (Eigen and std::vector reuse the storage of an out of the same size)
+  copy_scene(rest, out);
   return deform_impl(target, out, target_name, nullptr);
 }
 

@@ -16,6 +16,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -100,8 +101,16 @@ void transport_range(Gaussians& g, std::size_t first, std::size_t count, std::si
                             continue;
                           }
                           ms.add(js[k], xs[k], ys[k]);
-                          moving[m] = idx[k], my[m] = ys[k], mj[m] = js[k], ++m;
+                          ++m;
                         }
+                        if (m == n) {  // every Gaussian of the batch moves (the usual case): the map's arrays
+                          transport_batch(g, idx, n, ys, js);
+                          continue;
+                        }
+                        m = 0;
+                        for (std::size_t k = 0; k < n; ++k)
+                          if (inside[k] || o.outside == Outside::Deform)
+                            moving[m] = idx[k], my[m] = ys[k], mj[m] = js[k], ++m;
                         transport_batch(g, moving, m, my, mj);
                       }
                       {
@@ -144,6 +153,36 @@ std::uint64_t gaussians_fingerprint(const Gaussians& g) {
   const std::uint64_t n = static_cast<std::uint64_t>(g.size());
   return fingerprint(g.means.data(), sizeof(float) * static_cast<std::size_t>(g.means.size()),
                      fingerprint(&n, sizeof n));
+}
+
+std::uint64_t centres_check(const Gaussians& g) {
+  // Per 64 KiB block: each 8-byte word mixed in (multiply, rotate), four words in flight; the
+  // blocks' hashes combined in order, so the value does not depend on the threads.
+  const auto* bytes = reinterpret_cast<const unsigned char*>(g.means.data());
+  const std::size_t total = sizeof(float) * static_cast<std::size_t>(g.means.size());
+  constexpr std::size_t kBlock = 1 << 16;
+  const std::size_t blocks = (total + kBlock - 1) / kBlock;
+  std::vector<std::uint64_t> h(blocks);
+  auto mix = [](std::uint64_t a, std::uint64_t w) {
+    a ^= w * 0x9E3779B97F4A7C15ull;
+    return ((a << 27) | (a >> 37)) * 0xC2B2AE3D27D4EB4Full;
+  };
+  tbb::parallel_for(std::size_t(0), blocks, [&](std::size_t b) {
+    const std::size_t first = b * kBlock, size = std::min(kBlock, total - first);
+    std::uint64_t lane[4] = {1, 2, 3, 4};
+    std::size_t k = 0;
+    for (; k + 32 <= size; k += 32)
+      for (int l = 0; l < 4; ++l) {
+        std::uint64_t w;
+        std::memcpy(&w, bytes + first + k + 8 * static_cast<std::size_t>(l), 8);
+        lane[l] = mix(lane[l], w);
+      }
+    for (; k < size; ++k) lane[0] = mix(lane[0], bytes[first + k]);
+    h[b] = mix(mix(lane[0], lane[1]), mix(lane[2], lane[3]));
+  });
+  std::uint64_t all = static_cast<std::uint64_t>(g.size());
+  for (const std::uint64_t v : h) all = mix(all, v);
+  return all;
 }
 
 BindingKey binding_key(const Gaussians& g, const Mesh& cage, Coords coords) {

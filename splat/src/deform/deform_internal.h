@@ -33,6 +33,9 @@ void count_and_drop(Gaussians& g, const std::vector<char>& keep, DeformStats& st
 
 // Fingerprint of a scene's centres (ties a saved binding to its scene).
 std::uint64_t gaussians_fingerprint(const Gaussians& g);
+// A quicker one for the same check in memory (every deform of a bound deformer): 8 bytes at a
+// time, blocks in parallel; not stored in any file.
+std::uint64_t centres_check(const Gaussians& g);
 
 // What a saved binding of `g` to `cage` with `coords` must match.
 BindingKey binding_key(const Gaussians& g, const Mesh& cage, Coords coords);

@@ -20,11 +20,13 @@ typedef double vd __attribute__((vector_size(8 * W)));
 typedef long long vm __attribute__((vector_size(8 * W)));
 
 // Rows of B count as orthogonal (no more Jacobi rotations) when |bp·bq| ≤ this × |bp| |bq|: the
-// axes are then within ~1e-12 rad of Σ' = J Σ Jᵀ's eigenvectors, far below float storage.
-constexpr double kOrthogonal = 1e-12;
-// The polar iteration stops at ‖ΔX‖² below this (ΔX ≤ 1e-6 of the largest entry of J): Newton's
-// quadratic convergence puts X within ~1e-12 of the polar factor.
-constexpr double kPolarConverged = 1e-12;
+// axes are then within ~1e-9 rad of Σ' = J Σ Jᵀ's eigenvectors and the singular values within
+// ~1e-18 relative, below float storage (6e-8).
+constexpr double kOrthogonal = 1e-9;
+// The polar iteration stops at ‖ΔX‖² below this (ΔX ≤ 1e-4.5 of the largest entry of J): Newton's
+// quadratic convergence puts X within ~1e-9 of the polar factor (it turns the SH bands, stored
+// in float, and warm-starts the Jacobi rotations, which any rotation near U does).
+constexpr double kPolarConverged = 1e-9;
 
 inline vd all(double x) { return vd{} + x; }
 inline vd vsqrt(vd a) {
@@ -34,6 +36,38 @@ inline vd vsqrt(vd a) {
 }
 inline vd vabs(vd a) { return a < 0 ? -a : a; }
 inline vd vmax(vd a, vd b) { return a > b ? a : b; }
+
+// eˣ for |x| ≤ 200 and ln x for normal x > 0 in vector registers, within ~1e-14 relative
+// (Taylor and atanh series on reduced arguments; IEEE operations only, so every instruction set
+// gives the same bits; the stored scales are floats, 6e-8).
+constexpr double kLn2Hi = 0x1.62e42fee00000p-1, kLn2Lo = 0x1.a39ef35793c76p-33;  // ln 2 = hi + lo, hi·k exact
+constexpr double kRound = 0x1.8p52;                                              // x + kRound − kRound rounds x
+inline vd vexp(vd x) {
+  const vd k = (x * 1.4426950408889634 + kRound) - kRound;  // the nearest integer to x / ln 2
+  const vd r = (x - k * kLn2Hi) - k * kLn2Lo;               // |r| ≤ ln 2 / 2 (+ rounding)
+  vd p = all(1.0 / 39916800);                               // 1/11!
+  constexpr double kInvFact[11] = {1.0 / 3628800, 1.0 / 362880, 1.0 / 40320, 1.0 / 5040, 1.0 / 720, 1.0 / 120,
+                                   1.0 / 24,      1.0 / 6,      0.5,         1.0,        1.0};
+  for (const double c : kInvFact) p = p * r + c;
+  // 2^k: k + 1023 in the exponent field (the low bits of k + 1023 + kRound, shifted up).
+  const vm two_k = (vm)(k + (kRound + 1023)) << 52;
+  return p * (vd)two_k;
+}
+inline vd vlog(vd x) {
+  const vm bits = (vm)x;
+  // x = 2^e m, m ∈ [√½, √2).
+  const vd e0 = (vd)((bits >> 52) | 0x4330000000000000LL) - (0x1p52 + 1023);
+  vd m = (vd)((bits & 0x000FFFFFFFFFFFFFLL) | 0x3FF0000000000000LL);
+  const vm high = m > 1.4142135623730951;
+  m = high ? m * 0.5 : m;
+  const vd e = high ? e0 + 1 : e0;
+  // ln m = 2 atanh f = 2 (f + f³/3 + … + f¹⁵/15), f = (m − 1)/(m + 1), |f| ≤ 0.172.
+  const vd f = (m - 1) / (m + 1), f2 = f * f;
+  vd q = all(1.0 / 15);
+  constexpr double kOdd[7] = {1.0 / 13, 1.0 / 11, 1.0 / 9, 1.0 / 7, 1.0 / 5, 1.0 / 3, 1.0};
+  for (const double c : kOdd) q = q * f2 + c;
+  return (e * kLn2Hi + (e * kLn2Lo + 2 * f * q));
+}
 
 struct M3 {
   vd m[3][3];
@@ -90,8 +124,10 @@ void SD_TRANSPORT_NAME(TransportLanes& t, const ShBandTables& tab) {
     R.m[2][0] = txz - twy, R.m[2][1] = tyz + twx, R.m[2][2] = 1 - (txx + tyy);
   }
   vd s[3];
-  for (int k = 0; k < 3; ++k)
-    for (int l = 0; l < W; ++l) s[k][l] = __builtin_exp(ls[k][l]);
+  for (int k = 0; k < 3; ++k) {
+    bad |= !(vabs(ls[k]) <= 200);  // far outside any scene's scales (or not finite): the scalar path
+    s[k] = vexp(ls[k] > 200 ? all(0) : ls[k] < -200 ? all(0) : ls[k]);
+  }
 
   // The polar rotation P of J: X ← (γX + X⁻ᵀ/γ)/2, γ = (‖X⁻¹‖/‖X‖)^½, from J over its largest entry.
   M3 P;
@@ -353,16 +389,21 @@ void SD_TRANSPORT_NAME(TransportLanes& t, const ShBandTables& tab) {
     }
   }
 
+  vd log_sigma[3];
+  for (int k = 0; k < 3; ++k) {
+    const vd v = sigma[k] > floor ? sigma[k] : floor;
+    bad |= (vm) !(v >= 1e-290);  // vlog's range (normal numbers)
+    bad |= (vm) !(v <= 1e290);
+    log_sigma[k] = vlog(v >= 1e-290 && v <= 1e290 ? v : all(1));
+  }
+
   // Store the lanes that went through.
   for (int l = 0; l < n; ++l) {
     t.ok[l] = bad[l] == 0;
     if (bad[l]) continue;
     for (int k = 0; k < 3; ++k) t.mean[l][k] = static_cast<float>(t.mu[k][l]);
     for (int k = 0; k < 4; ++k) t.rotation[l][k] = static_cast<float>(qn[k][l]);
-    for (int k = 0; k < 3; ++k) {
-      const double v = sigma[k][l] > floor[l] ? sigma[k][l] : floor[l];
-      t.log_scale[l][k] = static_cast<float>(__builtin_log(v));
-    }
+    for (int k = 0; k < 3; ++k) t.log_scale[l][k] = static_cast<float>(log_sigma[k][l]);
     for (int k = 1; k < coeffs; ++k)
       for (int c = 0; c < 3; ++c) t.sh[l][3 * k + c] = static_cast<float>(sh[k][c][l]);
   }

@@ -101,6 +101,7 @@ class GridBinding {
     std::vector<double> d;      ///< the node displacements, 3 per node
     std::vector<double> coef;   ///< the spline's coefficients, 3 per coefficient node
     std::vector<float> packed;  ///< each interpolated cell's 4³ coefficients in one block
+    std::vector<double> exact;  ///< each exactly bound point's displacement (3) and Jacobian less I (9)
     bool incremental = false;   ///< the last update applied only the changed rows (or none changed)
     Eigen::MatrixX3d delta;
   };
@@ -126,8 +127,11 @@ class GridBinding {
  private:
   void interpolate(const float* packed, std::int32_t cell, const Eigen::Vector3d& x, Eigen::Vector3d& d,
                    Eigen::Matrix3d* J) const;
+  void exact_point(const Prepared& p, Eigen::Index e, const Eigen::Vector3d& x, Eigen::Vector3d& out,
+                   Eigen::Matrix3d* J) const;
   void cell_position(std::int32_t cell, const Eigen::Vector3d& x, float t[3]) const;
   void prefilter(Prepared& p) const;
+  void add_exact(Prepared& p, const std::vector<Eigen::Index>& rows, const Eigen::MatrixX3d& delta) const;
   void pack(Prepared& p) const;
   Eigen::Vector3d lo_;
   double h_ = 1;
