@@ -294,8 +294,9 @@ TEST_CASE("transport_batch: every SIMD kernel, any batch, the same bits; hard ma
         for (int ch = 0; ch < 3; ++ch) CHECK(now[ch] == Approx(was[ch]).margin(2e-5));
       }
     }
-    // The identity leaves the Gaussian as it was (to float rounding of the refactored covariance).
-    CHECK((covariance(one, 99) - covariance(before, 99)).norm() <= 1e-6 * covariance(before, 99).norm());
+    // The identity leaves the Gaussian as it was, to float rounding of the refactored covariance
+    // (the kernel works in float: a log-scale within two of its float steps, 2e-6 of σ² at e⁻⁵).
+    CHECK((covariance(one, 99) - covariance(before, 99)).norm() <= 3e-6 * covariance(before, 99).norm());
     CHECK((one.sh.row(99) - before.sh.row(99)).cwiseAbs().maxCoeff() < 1e-6);
   }
 }

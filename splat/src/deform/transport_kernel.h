@@ -7,7 +7,7 @@
 
 namespace sd::detail {
 
-inline constexpr int kTransportLanes = 8;
+inline constexpr int kTransportLanes = 16;
 
 // Up to kTransportLanes Gaussians to move by their local affine maps (μ', J), as
 // transport_gaussian: each lane points at the Gaussian's rows (read, then written in place).

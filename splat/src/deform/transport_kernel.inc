@@ -16,57 +16,56 @@ namespace sd::detail {
 namespace {
 
 constexpr int W = kTransportLanes;
-typedef double vd __attribute__((vector_size(8 * W)));
-typedef long long vm __attribute__((vector_size(8 * W)));
+typedef float vd __attribute__((vector_size(4 * W)));
+typedef int vm __attribute__((vector_size(4 * W)));
 
 // Rows of B count as orthogonal (no more Jacobi rotations) when |bp·bq| ≤ this × |bp| |bq|: the
-// axes are then within ~1e-9 rad of Σ' = J Σ Jᵀ's eigenvectors and the singular values within
-// ~1e-18 relative, below float storage (6e-8).
-constexpr double kOrthogonal = 1e-9;
-// The polar iteration stops at ‖ΔX‖² below this (ΔX ≤ 1e-4.5 of the largest entry of J): Newton's
-// quadratic convergence puts X within ~1e-9 of the polar factor (it turns the SH bands, stored
-// in float, and warm-starts the Jacobi rotations, which any rotation near U does).
-constexpr double kPolarConverged = 1e-9;
+// axes are then within ~2e-6 rad of Σ' = J Σ Jᵀ's eigenvectors and the singular values within
+// ~1e-12 relative (a few float roundings of the rotations themselves).
+constexpr float kOrthogonal = 2e-6f;
+// The polar iteration stops at ‖ΔX‖² below this (ΔX ≤ 1e-5 of the largest entry of J): Newton's
+// quadratic convergence puts X within float rounding of the polar factor (it turns the SH bands
+// and warm-starts the Jacobi rotations, which any rotation near U does).
+constexpr float kPolarConverged = 1e-10f;
 
-inline vd all(double x) { return vd{} + x; }
+inline vd all(float x) { return vd{} + x; }
 inline vd vsqrt(vd a) {
   vd r;
-  for (int l = 0; l < W; ++l) r[l] = __builtin_sqrt(a[l]);
+  for (int l = 0; l < W; ++l) r[l] = __builtin_sqrtf(a[l]);
   return r;
 }
 inline vd vabs(vd a) { return a < 0 ? -a : a; }
 inline vd vmax(vd a, vd b) { return a > b ? a : b; }
 
-// eˣ for |x| ≤ 200 and ln x for normal x > 0 in vector registers, within ~1e-14 relative
+// eˣ for |x| ≤ 80 and ln x for normal x > 0 in vector registers, within a few float roundings
 // (Taylor and atanh series on reduced arguments; IEEE operations only, so every instruction set
-// gives the same bits; the stored scales are floats, 6e-8).
-constexpr double kLn2Hi = 0x1.62e42fee00000p-1, kLn2Lo = 0x1.a39ef35793c76p-33;  // ln 2 = hi + lo, hi·k exact
-constexpr double kRound = 0x1.8p52;                                              // x + kRound − kRound rounds x
+// gives the same bits).
+constexpr float kLn2Hi = 0x1.62e4p-1f, kLn2Lo = 0x1.7f7d1cp-20f;  // ln 2 = hi + lo, hi·k exact for |k| < 2⁸
+constexpr float kRound = 0x1.8p23f;                               // x + kRound − kRound rounds x
 inline vd vexp(vd x) {
-  const vd k = (x * 1.4426950408889634 + kRound) - kRound;  // the nearest integer to x / ln 2
-  const vd r = (x - k * kLn2Hi) - k * kLn2Lo;               // |r| ≤ ln 2 / 2 (+ rounding)
-  vd p = all(1.0 / 39916800);                               // 1/11!
-  constexpr double kInvFact[11] = {1.0 / 3628800, 1.0 / 362880, 1.0 / 40320, 1.0 / 5040, 1.0 / 720, 1.0 / 120,
-                                   1.0 / 24,      1.0 / 6,      0.5,         1.0,        1.0};
-  for (const double c : kInvFact) p = p * r + c;
-  // 2^k: k + 1023 in the exponent field (the low bits of k + 1023 + kRound, shifted up).
-  const vm two_k = (vm)(k + (kRound + 1023)) << 52;
+  const vd k = (x * 1.44269504f + kRound) - kRound;  // the nearest integer to x / ln 2
+  const vd r = (x - k * kLn2Hi) - k * kLn2Lo;        // |r| ≤ ln 2 / 2 (+ rounding)
+  vd p = all(1.0f / 40320);                          // 1/8!: |r⁹/9!| < 1e-9
+  constexpr float kInvFact[8] = {1.0f / 5040, 1.0f / 720, 1.0f / 120, 1.0f / 24, 1.0f / 6, 0.5f, 1.0f, 1.0f};
+  for (const float c : kInvFact) p = p * r + c;
+  // 2^k: k + 127 in the exponent field (the low bits of k + 127 + kRound, shifted up).
+  const vm two_k = (vm)(k + (kRound + 127)) << 23;
   return p * (vd)two_k;
 }
-inline vd vlog(vd x) {
+// ln x = e ln 2 + ln m, x = 2^e m, m ∈ [√½, √2); e is returned apart (an exact integer).
+inline vd vlog_mantissa(vd x, vd& e) {
   const vm bits = (vm)x;
-  // x = 2^e m, m ∈ [√½, √2).
-  const vd e0 = (vd)((bits >> 52) | 0x4330000000000000LL) - (0x1p52 + 1023);
-  vd m = (vd)((bits & 0x000FFFFFFFFFFFFFLL) | 0x3FF0000000000000LL);
-  const vm high = m > 1.4142135623730951;
-  m = high ? m * 0.5 : m;
-  const vd e = high ? e0 + 1 : e0;
-  // ln m = 2 atanh f = 2 (f + f³/3 + … + f¹⁵/15), f = (m − 1)/(m + 1), |f| ≤ 0.172.
+  const vd e0 = (vd)(((bits >> 23) & 0xFF) | 0x4B000000) - (0x1p23f + 127);
+  vd m = (vd)((bits & 0x007FFFFF) | 0x3F800000);
+  const vm high = m > 1.41421356f;
+  m = high ? m * 0.5f : m;
+  e = high ? e0 + 1 : e0;
+  // ln m = 2 atanh f = 2 (f + f³/3 + … + f⁹/9), f = (m − 1)/(m + 1), |f| ≤ 0.172: |2f¹¹/11| < 1e-9.
   const vd f = (m - 1) / (m + 1), f2 = f * f;
-  vd q = all(1.0 / 15);
-  constexpr double kOdd[7] = {1.0 / 13, 1.0 / 11, 1.0 / 9, 1.0 / 7, 1.0 / 5, 1.0 / 3, 1.0};
-  for (const double c : kOdd) q = q * f2 + c;
-  return (e * kLn2Hi + (e * kLn2Lo + 2 * f * q));
+  vd q = all(1.0f / 9);
+  constexpr float kOdd[4] = {1.0f / 7, 1.0f / 5, 1.0f / 3, 1.0f};
+  for (const float c : kOdd) q = q * f2 + c;
+  return 2 * f * q;
 }
 
 struct M3 {
@@ -103,10 +102,10 @@ void SD_TRANSPORT_NAME(TransportLanes& t, const ShBandTables& tab) {
   M3 J;
   for (int l = 0; l < W; ++l) {
     const int s = l < n ? l : 0;
-    for (int k = 0; k < 4; ++k) q[k][l] = static_cast<double>(t.rotation[s][k]);
-    for (int k = 0; k < 3; ++k) ls[k][l] = static_cast<double>(t.log_scale[s][k]);
+    for (int k = 0; k < 4; ++k) q[k][l] = t.rotation[s][k];
+    for (int k = 0; k < 3; ++k) ls[k][l] = t.log_scale[s][k];
     for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 3; ++c) J.m[r][c][l] = t.J[3 * r + c][s];
+      for (int c = 0; c < 3; ++c) J.m[r][c][l] = static_cast<float>(t.J[3 * r + c][s]);
   }
   {  // the old rotation, normalized
     const vd norm = vsqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
@@ -125,8 +124,8 @@ void SD_TRANSPORT_NAME(TransportLanes& t, const ShBandTables& tab) {
   }
   vd s[3];
   for (int k = 0; k < 3; ++k) {
-    bad |= !(vabs(ls[k]) <= 200);  // far outside any scene's scales (or not finite): the scalar path
-    s[k] = vexp(ls[k] > 200 ? all(0) : ls[k] < -200 ? all(0) : ls[k]);
+    bad |= !(vabs(ls[k]) <= 80);  // far outside any scene's scales (or not finite): the scalar path
+    s[k] = vexp(vabs(ls[k]) <= 80 ? ls[k] : all(0));
   }
 
   // The polar rotation P of J: X ← (γX + X⁻ᵀ/γ)/2, γ = (‖X⁻¹‖/‖X‖)^½, from J over its largest entry.
@@ -136,7 +135,7 @@ void SD_TRANSPORT_NAME(TransportLanes& t, const ShBandTables& tab) {
     for (int r = 0; r < 3; ++r)
       for (int c = 0; c < 3; ++c) scale = vmax(scale, vabs(J.m[r][c]));
     bad |= !(scale > 0);
-    bad |= !(scale < 1e300);
+    bad |= !(scale < 1e30f);
     const vd inv_scale = 1 / (scale > 0 ? scale : all(1));
     M3 X;
     for (int r = 0; r < 3; ++r)
@@ -155,8 +154,8 @@ void SD_TRANSPORT_NAME(TransportLanes& t, const ShBandTables& tab) {
         C[k][2] = X.m[0][a] * X.m[1][b] - X.m[1][a] * X.m[0][b];
       }
       const vd det = X.m[0][0] * C[0][0] + X.m[1][0] * C[0][1] + X.m[2][0] * C[0][2];
-      bad |= ~done & !(det > 1e-12);
-      const vd safe_det = det > 1e-12 ? det : all(1);
+      bad |= ~done & !(det > 1e-6f);
+      const vd safe_det = det > 1e-6f ? det : all(1);
       // X⁻ᵀ = Cᵀ/det, so γ⁴ = ‖X⁻¹‖²/‖X‖² = ‖C‖²/(det² ‖X‖²) and X⁻ᵀ/γ = Cᵀ/(det γ): two
       // square roots and two divisions a step.
       vd xx = all(0), cc = all(0);
@@ -187,15 +186,28 @@ void SD_TRANSPORT_NAME(TransportLanes& t, const ShBandTables& tab) {
   const M3 JR = mul(J, R);
   const M3 Wm = mul(P, R);
   M3 B, Q;
+  vd scale_exponent;  // M was divided by 2^scale_exponent
   {
     M3 Mm;
     for (int r = 0; r < 3; ++r)
       for (int c = 0; c < 3; ++c) Mm.m[r][c] = JR.m[r][c] * s[c];
-    // The rotations square B's entries twice (δ², u²): huge or non-finite scales take the scalar path.
+    // M over the power of two at or below its largest entry (exact; it comes back in the
+    // logarithm of the scales): the rotations square B's entries twice (δ², u²), which float
+    // holds near 1. Non-finite or absurd scales, and axes 10¹² thinner than the widest (floored
+    // anyway), take the scalar path.
     vd big = all(0);
     for (int r = 0; r < 3; ++r)
       for (int c = 0; c < 3; ++c) big = vmax(big, vabs(Mm.m[r][c]));
-    bad |= !(big < 1e60);
+    const vm sane = (big >= 1e-30f) & (big <= 1e30f);
+    bad |= ~sane;
+    const vm ebits = (vm)(sane ? big : all(1)) & 0x7F800000;  // 2^E
+    const vd down = (vd)(0x7F000000 - ebits);                 // 2^−E
+    scale_exponent = __builtin_convertvector((ebits >> 23) - 127, vd);
+    for (int c = 0; c < 3; ++c) {
+      vd col = all(0);
+      for (int r = 0; r < 3; ++r) Mm.m[r][c] = Mm.m[r][c] * down, col += Mm.m[r][c] * Mm.m[r][c];
+      bad |= !(col >= 1e-24f);
+    }
     B = mul_tn(Wm, Mm);
     for (int r = 0; r < 3; ++r)
       for (int c = 0; c < 3; ++c) Q.m[r][c] = all(r == c ? 1.0 : 0.0);
@@ -314,7 +326,7 @@ void SD_TRANSPORT_NAME(TransportLanes& t, const ShBandTables& tab) {
     const vd side = qn[1] * q[1] + qn[2] * q[2] + qn[3] * q[3] + qn[0] * q[0];
     for (int c = 0; c < 4; ++c) qn[c] = side < 0 ? -qn[c] : qn[c];
   }
-  const vd floor = vmax(vmax(vmax(sigma[0], sigma[1]), sigma[2]), all(1e-300)) * 1e-12;
+  const vd floor = vmax(vmax(vmax(sigma[0], sigma[1]), sigma[2]), all(1e-30f)) * 1e-12f;
 
   // SH: band 1 is P turned through the basis' axis permutation; bands 2 and 3 from the old colour
   // at the directions Pᵀ d_k, y_k = Y(Pᵀ d_k) · c, then c' = p · y.
@@ -325,15 +337,15 @@ void SD_TRANSPORT_NAME(TransportLanes& t, const ShBandTables& tab) {
     for (int l = 0; l < W; ++l) {
       const int src = l < n ? l : 0;
       for (int k = 1; k < coeffs; ++k)
-        for (int c = 0; c < 3; ++c) sh[k][c][l] = static_cast<double>(t.sh[src][3 * k + c]);
+        for (int c = 0; c < 3; ++c) sh[k][c][l] = t.sh[src][3 * k + c];
     }
   if (degree > 0) {
     static constexpr int kAxis[3] = {1, 2, 0};
-    static constexpr double kSign[3] = {-1, 1, -1};
+    static constexpr float kSign[3] = {-1, 1, -1};
     for (int c = 0; c < 3; ++c) {
       const vd v0 = sh[1][c], v1 = sh[2][c], v2 = sh[3][c];
       for (int a = 0; a < 3; ++a) {
-        const double sa = kSign[a];
+        const float sa = kSign[a];
         const vd row0 = sa * kSign[0] * P.m[kAxis[a]][kAxis[0]], row1 = sa * kSign[1] * P.m[kAxis[a]][kAxis[1]],
                  row2 = sa * kSign[2] * P.m[kAxis[a]][kAxis[2]];
         sh[1 + a][c] = row0 * v0 + row1 * v1 + row2 * v2;
@@ -343,24 +355,25 @@ void SD_TRANSPORT_NAME(TransportLanes& t, const ShBandTables& tab) {
   if (degree > 1) {
     vd b2[7][5], b3[7][7];
     for (int k = 0; k < 7; ++k) {
-      const double dx = tab.dirs[k][0], dy = tab.dirs[k][1], dz = tab.dirs[k][2];
+      const float dx = static_cast<float>(tab.dirs[k][0]), dy = static_cast<float>(tab.dirs[k][1]),
+                  dz = static_cast<float>(tab.dirs[k][2]);
       const vd x = P.m[0][0] * dx + P.m[1][0] * dy + P.m[2][0] * dz;  // Pᵀ d
       const vd y = P.m[0][1] * dx + P.m[1][1] * dy + P.m[2][1] * dz;
       const vd z = P.m[0][2] * dx + P.m[1][2] * dy + P.m[2][2] * dz;
       const vd xx = x * x, yy = y * y, zz = z * z;
-      b2[k][0] = tab.c2[0] * x * y;
-      b2[k][1] = tab.c2[1] * y * z;
-      b2[k][2] = tab.c2[2] * (2 * zz - xx - yy);
-      b2[k][3] = tab.c2[3] * x * z;
-      b2[k][4] = tab.c2[4] * (xx - yy);
+      b2[k][0] = static_cast<float>(tab.c2[0]) * x * y;
+      b2[k][1] = static_cast<float>(tab.c2[1]) * y * z;
+      b2[k][2] = static_cast<float>(tab.c2[2]) * (2 * zz - xx - yy);
+      b2[k][3] = static_cast<float>(tab.c2[3]) * x * z;
+      b2[k][4] = static_cast<float>(tab.c2[4]) * (xx - yy);
       if (degree > 2) {
-        b3[k][0] = tab.c3[0] * y * (3 * xx - yy);
-        b3[k][1] = tab.c3[1] * x * y * z;
-        b3[k][2] = tab.c3[2] * y * (4 * zz - xx - yy);
-        b3[k][3] = tab.c3[3] * z * (2 * zz - 3 * xx - 3 * yy);
-        b3[k][4] = tab.c3[4] * x * (4 * zz - xx - yy);
-        b3[k][5] = tab.c3[5] * z * (xx - yy);
-        b3[k][6] = tab.c3[6] * x * (xx - 3 * yy);
+        b3[k][0] = static_cast<float>(tab.c3[0]) * y * (3 * xx - yy);
+        b3[k][1] = static_cast<float>(tab.c3[1]) * x * y * z;
+        b3[k][2] = static_cast<float>(tab.c3[2]) * y * (4 * zz - xx - yy);
+        b3[k][3] = static_cast<float>(tab.c3[3]) * z * (2 * zz - 3 * xx - 3 * yy);
+        b3[k][4] = static_cast<float>(tab.c3[4]) * x * (4 * zz - xx - yy);
+        b3[k][5] = static_cast<float>(tab.c3[5]) * z * (xx - yy);
+        b3[k][6] = static_cast<float>(tab.c3[6]) * x * (xx - 3 * yy);
       }
     }
     for (int c = 0; c < 3; ++c) {
@@ -370,7 +383,7 @@ void SD_TRANSPORT_NAME(TransportLanes& t, const ShBandTables& tab) {
             b2[k][0] * sh[4][c] + b2[k][1] * sh[5][c] + b2[k][2] * sh[6][c] + b2[k][3] * sh[7][c] + b2[k][4] * sh[8][c];
       for (int m = 0; m < 5; ++m) {
         vd acc = all(0);
-        for (int k = 0; k < 7; ++k) acc += tab.p2[m][k] * y2[k];
+        for (int k = 0; k < 7; ++k) acc += static_cast<float>(tab.p2[m][k]) * y2[k];
         sh[4 + m][c] = acc;
       }
       if (degree > 2) {
@@ -382,7 +395,7 @@ void SD_TRANSPORT_NAME(TransportLanes& t, const ShBandTables& tab) {
         }
         for (int m = 0; m < 7; ++m) {
           vd acc = all(0);
-          for (int k = 0; k < 7; ++k) acc += tab.p3[m][k] * y3[k];
+          for (int k = 0; k < 7; ++k) acc += static_cast<float>(tab.p3[m][k]) * y3[k];
           sh[9 + m][c] = acc;
         }
       }
@@ -391,10 +404,11 @@ void SD_TRANSPORT_NAME(TransportLanes& t, const ShBandTables& tab) {
 
   vd log_sigma[3];
   for (int k = 0; k < 3; ++k) {
-    const vd v = sigma[k] > floor ? sigma[k] : floor;
-    bad |= (vm) !(v >= 1e-290);  // vlog's range (normal numbers)
-    bad |= (vm) !(v <= 1e290);
-    log_sigma[k] = vlog(v >= 1e-290 && v <= 1e290 ? v : all(1));
+    const vd v = sigma[k] > floor ? sigma[k] : floor;  // of M over 2^scale_exponent: within [1e-12, 4]
+    vd e;
+    const vd ln_m = vlog_mantissa(v, e);
+    const vd exponent = e + scale_exponent;  // an integer, |·| < 256
+    log_sigma[k] = exponent * kLn2Hi + (exponent * kLn2Lo + ln_m);
   }
 
   // Store the lanes that went through.
