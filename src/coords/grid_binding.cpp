@@ -16,6 +16,7 @@
 #include <cstddef>
 #include <cstring>
 #include <fstream>
+#include <tuple>
 #include <unordered_map>
 
 #include "grid_kernel.h"
@@ -190,6 +191,7 @@ GridBinding GridBinding::bind(const Eigen::MatrixX3d& cage_vertices, std::size_t
         }
   }
 
+  if (!b.build_rows()) throw Error("GridBinding::bind: inconsistent coefficient rows");
   // The probe twists at every candidate's centre: interpolated against exact.
   std::vector<char> accepted(candidates.size(), 1);
   for (std::size_t k = 0; k < candidates.size(); ++k)
@@ -232,6 +234,7 @@ GridBinding GridBinding::bind(const Eigen::MatrixX3d& cage_vertices, std::size_t
   }
   b.cell_coef_.resize(64 * kept);
   b.cell_at_.resize(kept);
+  if (!b.build_rows()) throw Error("GridBinding::bind: inconsistent coefficient rows");
 
   // The points: interpolated in kept cells, else bound exactly.
   std::vector<Eigen::Index> exact_points;
@@ -258,7 +261,7 @@ GridBinding GridBinding::bind(const Eigen::MatrixX3d& cage_vertices, std::size_t
   st.points_interpolated = static_cast<std::size_t>(n) - exact_points.size();
   st.cell_size = h;
   st.bytes = b.values_.size() * sizeof(float) + b.coef_taps_.size() * 4 + b.cell_coef_.size() * 4 + b.slot_.size() * 4 +
-             b.exact_.bytes();
+             b.row_at_.size() * 4 + b.run_coef_.size() * 4 + b.exact_.bytes();
   st.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return b;
 }
@@ -288,6 +291,7 @@ void GridBinding::map_batch(const Prepared& p, const Eigen::Index* idx, std::siz
                             Eigen::Vector3d* out, Eigen::Matrix3d* J) const {
   detail::GridPoints batch;
   batch.h = h_;
+  batch.coefficients = p.packed.data();
   std::size_t point_of[detail::kGridBatch];
   auto flush = [&] {
     grid_kernel()(batch);
@@ -305,7 +309,7 @@ void GridBinding::map_batch(const Prepared& p, const Eigen::Index* idx, std::siz
       exact_point(p, -1 - s, x[k], out[k], &J[k]);
       continue;
     }
-    batch.block[batch.n] = p.packed.data() + detail::kGridBlock * static_cast<std::size_t>(s);
+    batch.rows[batch.n] = row_at_.data() + 16 * static_cast<std::size_t>(s);
     cell_position(s, x[k], batch.t[batch.n]);
     point_of[batch.n++] = k;
     if (batch.n == detail::kGridBatch) flush();
@@ -324,9 +328,10 @@ void GridBinding::exact_point(const Prepared& p, Eigen::Index e, const Eigen::Ve
 void GridBinding::prefetch(const Prepared& p, Eigen::Index first, std::size_t count) const {
   const std::size_t end = std::min(slot_.size(), static_cast<std::size_t>(first) + count);
   for (std::size_t i = static_cast<std::size_t>(first); i < end; ++i)
-    if (const std::int32_t s = slot_[i]; s >= 0) {
-      const float* block = p.packed.data() + detail::kGridBlock * static_cast<std::size_t>(s);
-      for (int line = 0; line < detail::kGridBlock; line += 16) __builtin_prefetch(block + line, 0, 2);
+    if (const std::int32_t s = slot_[i]; s >= 0) {  // the cell's row offsets (64 bytes, perhaps over two lines)
+      const std::int32_t* rows = row_at_.data() + 16 * static_cast<std::size_t>(s);
+      __builtin_prefetch(rows, 0, 2);
+      __builtin_prefetch(rows + 15, 0, 2);
     }
 }
 
@@ -449,25 +454,60 @@ std::size_t GridBinding::update(Prepared& p, const Eigen::MatrixX3d& delta) cons
   return rows.size();
 }
 
-void GridBinding::pack(Prepared& p) const {
-  // Each interpolated cell's 4³ coefficients copied into one block of kGridBlock floats, laid out
-  // [z][y][x][component, 0] so the kernel reads it front to back in rows of 16 (x × component) and
-  // contracts one axis at a time. Float: the coefficients' rounding moves a point by 6e-8 of its
-  // displacement.
+bool GridBinding::build_rows() {
+  // A cell's coefficients as 16 rows (z, y) of 4 nodes along x, each row a run of 4 in one array:
+  // the rows of the grid's lines (y, z) that some cell reads, merged where they overlap, so every
+  // coefficient is stored once (neighbouring cells share 3 of 4 nodes per axis) and the cells' 4³
+  // blocks, 64 times the coefficients, are never written out. (Cell k reads nodes x − 1 … x + 2.)
+  struct Row {
+    std::int64_t z, y, x;
+    std::uint32_t ref;  // 16 k + 4 r + q: cell k, row (z offset r, y offset q)
+  };
   const std::size_t cells = cell_at_.size();
-  p.packed.resize(detail::kGridBlock * cells);
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, cells, 256), [&](const tbb::blocked_range<std::size_t>& r) {
-    for (std::size_t cell = r.begin(); cell != r.end(); ++cell) {
-      const std::int32_t* idx = cell_coef_.data() + 64 * cell;  // [x][y][z]
-      float* out = p.packed.data() + detail::kGridBlock * cell;
-      for (int a = 0; a < 4; ++a)
-        for (int q = 0; q < 4; ++q)
-          for (int z = 0; z < 4; ++z) {
-            const double* k = p.coef.data() + 3 * static_cast<std::size_t>(idx[(a * 4 + q) * 4 + z]);
-            float* o = out + 64 * z + 16 * q + 4 * a;
-            o[0] = static_cast<float>(k[0]), o[1] = static_cast<float>(k[1]), o[2] = static_cast<float>(k[2]);
-            o[3] = 0;
-          }
+  std::vector<Row> rows(16 * cells);
+  for (std::size_t k = 0; k < cells; ++k)
+    for (int r = 0; r < 4; ++r)
+      for (int q = 0; q < 4; ++q)
+        rows[16 * k + static_cast<std::size_t>(4 * r + q)] = {
+            std::int64_t(cell_at_[k][2]) - 1 + r, std::int64_t(cell_at_[k][1]) - 1 + q,
+            std::int64_t(cell_at_[k][0]) - 1, static_cast<std::uint32_t>(16 * k + 4 * r + q)};
+  std::sort(rows.begin(), rows.end(),
+            [](const Row& a, const Row& b) { return std::tie(a.z, a.y, a.x) < std::tie(b.z, b.y, b.x); });
+  row_at_.assign(16 * cells, 0);
+  run_coef_.clear();
+  std::int64_t run_z = 0, run_y = 0, run_x = 0, run_end = 0;
+  std::size_t run_slot = 0;
+  bool open = false;
+  for (const Row& w : rows) {
+    if (!open || w.z != run_z || w.y != run_y || w.x > run_end + 1) {
+      run_z = w.z, run_y = w.y, run_x = w.x, run_end = w.x - 1, run_slot = run_coef_.size(), open = true;
+    }
+    for (; run_end < w.x + 3; ++run_end) run_coef_.push_back(-1);
+    const std::size_t slot = run_slot + static_cast<std::size_t>(w.x - run_x);
+    if (4 * (slot + 4) > static_cast<std::size_t>(INT32_MAX)) return false;
+    row_at_[w.ref] = static_cast<std::int32_t>(4 * slot);
+    const std::size_t k = w.ref / 16, r = (w.ref / 4) % 4, q = w.ref % 4;
+    for (std::size_t a = 0; a < 4; ++a) {
+      const std::int32_t c = cell_coef_[64 * k + (a * 4 + q) * 4 + r];
+      std::int32_t& at = run_coef_[slot + a];
+      if (at >= 0 && at != c) return false;  // two cells disagree on a node (a corrupt file)
+      at = c;
+    }
+  }
+  return true;
+}
+
+void GridBinding::pack(Prepared& p) const {
+  // The coefficients in their rows' order, 4 floats each (3 components and a zero), so the kernel
+  // reads a row (4 nodes along x) as 16 contiguous floats. Float: the coefficients' rounding moves
+  // a point by 6e-8 of its displacement.
+  const std::size_t slots = run_coef_.size();
+  p.packed.resize(4 * slots);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, slots, 4096), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t k = r.begin(); k != r.end(); ++k) {
+      const double* c = p.coef.data() + 3 * static_cast<std::size_t>(run_coef_[k]);
+      float* o = p.packed.data() + 4 * k;
+      o[0] = static_cast<float>(c[0]), o[1] = static_cast<float>(c[1]), o[2] = static_cast<float>(c[2]), o[3] = 0;
     }
   });
 }
@@ -483,7 +523,8 @@ void GridBinding::interpolate(const float* packed, std::int32_t cell, const Eige
   detail::GridPoints one;
   one.n = 1;
   one.h = h_;
-  one.block[0] = packed + detail::kGridBlock * static_cast<std::size_t>(cell);
+  one.coefficients = packed;
+  one.rows[0] = row_at_.data() + 16 * static_cast<std::size_t>(cell);
   cell_position(cell, x, one.t[0]);
   grid_kernel()(one);
   d = Eigen::Vector3d(one.d[0][0], one.d[0][1], one.d[0][2]);
@@ -715,6 +756,7 @@ GridBinding GridBinding::load(const std::filesystem::path& path, const BindingKe
       bad("a point's slot out of range");
     interpolated += s >= 0;
   }
+  if (!b.build_rows()) bad("cells whose coefficient rows disagree");
   GridBindingStats& st = b.stats_;
   st.nodes = h.nodes;
   st.coefficients = h.coefficients;
@@ -726,7 +768,7 @@ GridBinding GridBinding::load(const std::filesystem::path& path, const BindingKe
   st.max_position_error = h.max_position_error;
   st.max_jacobian_error = h.max_jacobian_error;
   st.bytes = b.values_.size() * sizeof(float) + b.coef_taps_.size() * 4 + b.cell_coef_.size() * 4 + b.slot_.size() * 4 +
-             b.exact_.bytes();
+             b.row_at_.size() * 4 + b.run_coef_.size() * 4 + b.exact_.bytes();
   st.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return b;
 }

@@ -6,14 +6,14 @@
 namespace sd::detail {
 
 inline constexpr int kGridBatch = 32;
-// A cell's packed coefficients: 4³ nodes [z][y][x], each its 3 components and a zero.
-inline constexpr int kGridBlock = 256;
 
-// Up to kGridBatch points, each in an interpolated cell: the cell's packed block (kGridBlock
-// floats, GridBinding::pack) and the point's position in it, t ∈ [0, 1]³.
+// Up to kGridBatch points, each in an interpolated cell: the cell's 16 rows (z, y) of 4 nodes
+// along x, 4 floats each (3 components and a zero), at coefficients + rows[k][4 z + y]
+// (GridBinding::pack), and the point's position in it, t ∈ [0, 1]³.
 struct GridPoints {
   int n = 0;
-  const float* block[kGridBatch];
+  const float* coefficients = nullptr;
+  const int* rows[kGridBatch];
   float t[kGridBatch][3];
   double h = 1;             // the cell size
   double d[kGridBatch][3];  // out: the displacement

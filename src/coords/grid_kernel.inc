@@ -1,12 +1,13 @@
 // The grid binding's interpolation, point by point with the components in vector registers: the
 // cubic B-spline weights of the point's position in its cell, then the tensor product of the
-// cell's 4³ coefficients (kGridBlock floats, [z][y][x][component and a zero]) contracted one axis
-// at a time — z over the four y rows of 16 floats (x × component), y over those rows, x across
-// each row's four groups — for the value and its three derivatives, in float. Included by
-// grid_kernel_sse2.cpp, grid_kernel_avx2.cpp and grid_kernel_avx512.cpp (compiled for their
-// instruction sets, -ffp-contract=off: every variant rounds the same way and gives the same bits),
-// each defining SD_GRID_KERNEL_NAME. GridBinding::map and the binding's own error probes use it
-// too, so what the probes measured is what a deformation gets.
+// cell's 4³ coefficients — 16 rows (z, y) of 16 floats (4 nodes along x × 3 components and a
+// zero), shared with the neighbouring cells — contracted one axis at a time: z over the four y
+// rows, y over those rows, x across each row's four groups, for the value and its three
+// derivatives, in float. Included by grid_kernel_sse2.cpp, grid_kernel_avx2.cpp and
+// grid_kernel_avx512.cpp (compiled for their instruction sets, -ffp-contract=off: every variant
+// rounds the same way and gives the same bits), each defining SD_GRID_KERNEL_NAME.
+// GridBinding::map and the binding's own error probes use it too, so what the probes measured is
+// what a deformation gets.
 #include "grid_kernel.h"
 
 namespace sd::detail {
@@ -37,11 +38,11 @@ void SD_GRID_KERNEL_NAME(GridPoints& g) {
     const v4 w[4] = {s * s * s * sixth, 0.5f * t3 - t2 + two_thirds, -0.5f * t3 + 0.5f * t2 + 0.5f * t + sixth,
                      t3 * sixth};
     const v4 dw[4] = {-0.5f * (s * s), 1.5f * t2 - 2 * t, -1.5f * t2 + t + 0.5f, 0.5f * t2};
-    const float* C = g.block[k];
+    const int* rows = g.rows[k];
     vf S[4] = {}, Sz[4] = {};  // per y row: Σ_z w, Σ_z w'
     for (int z = 0; z < 4; ++z)
       for (int y = 0; y < 4; ++y) {
-        const vf row = load_row(C + 64 * z + 16 * y);
+        const vf row = load_row(g.coefficients + rows[4 * z + y]);
         S[y] += w[z][2] * row, Sz[y] += dw[z][2] * row;
       }
     vf T = {}, Ty = {}, Tz = {};  // per x group: Σ_y w S, Σ_y w' S, Σ_y w Sz

@@ -1,15 +1,20 @@
-// The batched transport kernel: eight Gaussians at a time moved by their local affine maps, the
-// same formulas as transport_gaussian's scalar path (transport.cpp), lane by lane in vector
-// registers. Included by transport_sse2.cpp, transport_avx2.cpp and transport_avx512.cpp, each
-// compiled for its instruction set (-ffp-contract=off as everywhere, so every variant rounds the
-// same way and gives the same results to the bit) and defining SD_TRANSPORT_NAME.
+// The batched transport kernel: sixteen Gaussians at a time moved by their local affine maps, the
+// formulas of transport_gaussian's scalar path (transport.cpp), lane by lane in vector registers,
+// in float: the batch is bound by the latency of its divisions and square roots, and sixteen float
+// lanes move twice the Gaussians of eight double ones for the same latency (a Gaussian is stored
+// in float; the result is within a couple of float steps of the double path's). Included by
+// transport_sse2.cpp, transport_avx2.cpp and transport_avx512.cpp, each compiled for its
+// instruction set (-ffp-contract=off as everywhere, so every variant rounds the same way and gives
+// the same results to the bit) and defining SD_TRANSPORT_NAME.
 //
-// Per lane: R from the quaternion; the polar rotation P of J by scaled Newton steps (a fixed
-// count, convergence checked); M = J R S refactored by one-sided Jacobi rotations warm-started at
-// W = P R (Σ' = M Mᵀ = U diag(σ²) Uᵀ), the new axes matched to the old ones; the quaternion of U;
-// the SH bands turned by P (band 1 in closed form, bands 2–3 through the colour at seven
-// directions, the same operators as sh_rotation). A lane whose J is a reflection or (nearly)
-// singular, or whose iterations did not converge, is left to the scalar path (ok = 0).
+// Per lane: R from the quaternion; the polar rotation P of J by scaled Newton steps (until the
+// lane converges, at most eight); M = J R S over a power of two, refactored by one-sided Jacobi
+// rotations warm-started at W = P R (Σ' = M Mᵀ = U diag(σ²) Uᵀ), until its rows are orthogonal (at
+// most four sweeps); the new axes matched to the old ones; the quaternion of U; the SH bands
+// turned by P (band 1 in closed form, bands 2–3 through the colour at seven directions, the same
+// operators as sh_rotation). A lane whose J is a reflection or (nearly) singular, whose scales are
+// out of float's comfortable range, or whose iterations did not converge, is left to the scalar
+// path (ok = 0).
 #include "transport_kernel.h"
 
 namespace sd::detail {

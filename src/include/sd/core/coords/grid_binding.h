@@ -100,7 +100,7 @@ class GridBinding {
   struct Prepared {
     std::vector<double> d;      ///< the node displacements, 3 per node
     std::vector<double> coef;   ///< the spline's coefficients, 3 per coefficient node
-    std::vector<float> packed;  ///< each interpolated cell's 4³ coefficients in one block
+    std::vector<float> packed;  ///< the coefficients in rows along x (4 floats each), shared by the cells
     std::vector<double> exact;  ///< each exactly bound point's displacement (3) and Jacobian less I (9)
     bool incremental = false;   ///< the last update applied only the changed rows (or none changed)
     Eigen::MatrixX3d delta;
@@ -140,6 +140,9 @@ class GridBinding {
   FloatArray values_;                        // basis × node (column j contiguous): c_j at the nodes
   std::vector<std::int32_t> coef_taps_;      // per coefficient node: its 27 value nodes
   std::vector<std::int32_t> cell_coef_;      // per interpolated cell: its 64 coefficient nodes
+  std::vector<std::int32_t> row_at_;         // per interpolated cell: its 16 rows' offsets in Prepared::packed
+  std::vector<std::int32_t> run_coef_;       // per node of the packed rows: its coefficient
+  bool build_rows();                         // row_at_, run_coef_ from cell_at_, cell_coef_ (false: they disagree)
   std::vector<std::array<int, 3>> cell_at_;  // per interpolated cell: its grid position
   std::vector<std::int32_t> slot_;           // per point: ≥ 0 interpolated cell, < 0: −1 − exact index
   CageBinding exact_;                        // the exact points
