@@ -55,8 +55,8 @@ void apply_binding(Gaussians& g, std::size_t first, const CageBinding& b, const 
 
 // The same through a grid binding of the whole scene, prepared for the target: a batch map, the
 // interpolated points eight at a time (GridBinding::map_batch).
-void apply_grid(Gaussians& g, const GridBinding& b, const GridBinding::Prepared& p, Outside outside,
-                std::vector<char>& keep, DeformStats& st) {
+void apply_grid(const Gaussians* from, Gaussians& g, const GridBinding& b, const GridBinding::Prepared& p,
+                Outside outside, std::vector<char>& keep, DeformStats& st) {
   const BatchCentreMap map = [&](const Eigen::Index* idx, std::size_t n, const Eigen::Vector3d* x, Eigen::Vector3d* y,
                                  Eigen::Matrix3d* J, char* inside) {
     // The Gaussians to map, gathered (a batch holds up to 32), mapped together, scattered back.
@@ -91,36 +91,43 @@ void apply_grid(Gaussians& g, const GridBinding& b, const GridBinding::Prepared&
   o.outside = outside;
   o.grain = 1024;
   detail::transport_range(
-      g, 0, static_cast<std::size_t>(b.points()), static_cast<std::size_t>(g.size()), [&] { return map; }, o, keep, st);
+      g, 0, static_cast<std::size_t>(b.points()), static_cast<std::size_t>(g.size()), [&] { return map; }, o, keep, st,
+      from);
 }
-// out = rest, the large arrays copied in parallel blocks when out has their shape already (a live
-// editor's loop: one copy per call, a tenth of a drag's time single-threaded).
-void copy_scene(const Gaussians& rest, Gaussians& out) {
-  auto same = [](const auto& a, const auto& b) { return a.rows() == b.rows() && a.cols() == b.cols(); };
-  if (!same(rest.means, out.means) || !same(rest.rotations, out.rotations) || !same(rest.log_scales, out.log_scales) ||
-      !same(rest.opacity_logits, out.opacity_logits) || !same(rest.sh, out.sh)) {
-    out = rest;
-    return;
-  }
-  const std::pair<const float*, float*> arrays[5] = {{rest.means.data(), out.means.data()},
-                                                     {rest.rotations.data(), out.rotations.data()},
-                                                     {rest.log_scales.data(), out.log_scales.data()},
-                                                     {rest.opacity_logits.data(), out.opacity_logits.data()},
-                                                     {rest.sh.data(), out.sh.data()}};
-  const std::size_t sizes[5] = {
-      static_cast<std::size_t>(rest.means.size()), static_cast<std::size_t>(rest.rotations.size()),
-      static_cast<std::size_t>(rest.log_scales.size()), static_cast<std::size_t>(rest.opacity_logits.size()),
-      static_cast<std::size_t>(rest.sh.size())};
-  constexpr std::size_t kBlock = 1 << 16;  // floats
-  for (int a = 0; a < 5; ++a)
-    tbb::parallel_for(std::size_t(0), (sizes[a] + kBlock - 1) / kBlock, [&](std::size_t b) {
-      const std::size_t first = b * kBlock;
-      std::copy_n(arrays[a].first + first, std::min(kBlock, sizes[a] - first), arrays[a].second + first);
-    });
+bool same_shape(const Gaussians& a, const Gaussians& b) {
+  auto same = [](const auto& x, const auto& y) { return x.rows() == y.rows() && x.cols() == y.cols(); };
+  return same(a.means, b.means) && same(a.rotations, b.rotations) && same(a.log_scales, b.log_scales) &&
+         same(a.opacity_logits, b.opacity_logits) && same(a.sh, b.sh);
+}
+// Copies floats in parallel blocks.
+void parallel_copy(const float* from, float* to, std::size_t count) {
+  constexpr std::size_t kBlock = 1 << 16;
+  tbb::parallel_for(std::size_t(0), (count + kBlock - 1) / kBlock, [&](std::size_t b) {
+    const std::size_t first = b * kBlock;
+    std::copy_n(from + first, std::min(kBlock, count - first), to + first);
+  });
+}
+// What a transport from rest into out (of rest's shape) leaves to copy: opacities, the SH degree,
+// extras, comments and the source format.
+void copy_rest(const Gaussians& rest, Gaussians& out) {
+  parallel_copy(rest.opacity_logits.data(), out.opacity_logits.data(),
+                static_cast<std::size_t>(rest.opacity_logits.size()));
   out.sh_degree = rest.sh_degree;
   out.extras = rest.extras;
   out.comments = rest.comments;
   out.source_format = rest.source_format;
+}
+// out = rest, the large arrays copied in parallel blocks when out has their shape already.
+void copy_scene(const Gaussians& rest, Gaussians& out) {
+  if (!same_shape(rest, out)) {
+    out = rest;
+    return;
+  }
+  parallel_copy(rest.means.data(), out.means.data(), static_cast<std::size_t>(rest.means.size()));
+  parallel_copy(rest.rotations.data(), out.rotations.data(), static_cast<std::size_t>(rest.rotations.size()));
+  parallel_copy(rest.log_scales.data(), out.log_scales.data(), static_cast<std::size_t>(rest.log_scales.size()));
+  parallel_copy(rest.sh.data(), out.sh.data(), static_cast<std::size_t>(rest.sh.size()));
+  copy_rest(rest, out);
 }
 
 // Whether `path` exists and is an exact binding's cache (written when a grid binding declined: a
@@ -317,21 +324,22 @@ const BindStats& CageDeformer::adopt(const Gaussians& g, CageBinding binding) {
 DeformStats CageDeformer::deform(const Mesh& target, Gaussians& g, std::vector<Eigen::Matrix3d>& js) {
   check_gradient_use("deform (with J Σ)");
   js.resize(static_cast<std::size_t>(g.size()));
-  return deform_impl(target, g, "target", &js);
+  return deform_impl(target, nullptr, g, "target", &js);
 }
 
 DeformStats CageDeformer::deform(const Mesh& target, Gaussians& g, const std::string& target_name) {
-  return deform_impl(target, g, target_name, nullptr);
+  return deform_impl(target, nullptr, g, target_name, nullptr);
 }
 
-DeformStats CageDeformer::deform_impl(const Mesh& target, Gaussians& g, const std::string& target_name,
-                                      std::vector<Eigen::Matrix3d>* js) {
+DeformStats CageDeformer::deform_impl(const Mesh& target, const Gaussians* from, Gaussians& g,
+                                      const std::string& target_name, std::vector<Eigen::Matrix3d>* js) {
   Impl& m = *impl_;
   const auto t0 = Clock::now();
   if (!m.bound) throw InvalidInput("CageDeformer::deform: bind a scene first");
   check_target(target, target_name);
-  const std::size_t n = static_cast<std::size_t>(g.size());
-  if (n != m.stats.gaussians || detail::centres_check(g) != m.centres)
+  const Gaussians& bound = from ? *from : g;  // (g is from's copy to be, or the scene itself)
+  const std::size_t n = static_cast<std::size_t>(bound.size());
+  if (n != m.stats.gaussians || detail::centres_check(bound) != m.centres)
     throw InvalidInput("CageDeformer::deform: the scene is not the one bound (" + std::to_string(n) + " Gaussians, " +
                        std::to_string(m.stats.gaussians) +
                        " bound, or moved centres): deform a copy of the rest scene");
@@ -349,16 +357,27 @@ DeformStats CageDeformer::deform_impl(const Mesh& target, Gaussians& g, const st
       m.prepared = m.grid->prepare(delta);
       st.rows_changed = static_cast<std::size_t>(delta.rows());
     }
-    apply_grid(g, *m.grid, *m.prepared, m.o.outside, keep, st);
+    if (from && !same_shape(*from, g)) {
+      copy_scene(*from, g);
+      from = nullptr;
+    }
+    if (from) {  // rest into out: what the transport does not write, copied
+      copy_rest(*from, g);
+      apply_grid(from, g, *m.grid, *m.prepared, m.o.outside, keep, st);
+    } else {
+      apply_grid(nullptr, g, *m.grid, *m.prepared, m.o.outside, keep, st);
+    }
     st.chunks = 1;
     st.cache_read = m.stats.cache_read;
     st.cache_written = m.stats.cache_written;
   } else if (m.whole) {
+    if (from) copy_scene(*from, g);
     apply_binding(g, 0, *m.whole, delta, m.o.outside, keep, st, js);
     st.chunks = 1;
     st.cache_read = m.stats.cache_read;
     st.cache_written = m.stats.cache_written;
   } else {
+    if (from) copy_scene(*from, g);
     std::optional<BindingReader> reader;
     std::optional<BindingWriter> writer;
     if (m.write_cache_on_deform)
@@ -396,9 +415,7 @@ DeformStats CageDeformer::deform_impl(const Mesh& target, Gaussians& g, const st
 DeformStats CageDeformer::deform(const Mesh& target, const Gaussians& rest, Gaussians& out,
                                  const std::string& target_name) {
   if (&rest == &out) return deform(target, out, target_name);
-  check_target(target, target_name);
-  copy_scene(rest, out);
-  return deform_impl(target, out, target_name, nullptr);
+  return deform_impl(target, &rest, out, target_name, nullptr);
 }
 
 DeformStats CageDeformer::update(const std::vector<int>& moved, const Eigen::MatrixX3d& positions,

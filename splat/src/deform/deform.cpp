@@ -72,7 +72,8 @@ namespace detail {
 
 void transport_range(Gaussians& g, std::size_t first, std::size_t count, std::size_t total,
                      const std::function<BatchCentreMap()>& map_for_task, const TransportOptions& o,
-                     std::vector<char>& keep, DeformStats& st) {
+                     std::vector<char>& keep, DeformStats& st, const Gaussians* from) {
+  const Gaussians& src = from ? *from : g;
   MoveStats all;
   std::mutex lock, progress_lock;
   std::atomic<std::size_t> done{0};
@@ -90,7 +91,7 @@ void transport_range(Gaussians& g, std::size_t first, std::size_t count, std::si
                         const std::size_t n = std::min(kBatch, r.end() - t0);
                         for (std::size_t k = 0; k < n; ++k) {
                           idx[k] = static_cast<Eigen::Index>(t0 + k);
-                          xs[k] = g.means.row(idx[k]).cast<double>().transpose();
+                          xs[k] = src.means.row(idx[k]).cast<double>().transpose();
                         }
                         map(idx, n, xs, ys, js, inside);
                         std::size_t m = 0;
@@ -98,20 +99,26 @@ void transport_range(Gaussians& g, std::size_t first, std::size_t count, std::si
                           ms.inside += inside[k] != 0;
                           if (!inside[k] && o.outside != Outside::Deform) {
                             if (o.outside == Outside::Drop) keep[t0 + k] = 0;
+                            if (from && o.outside == Outside::Keep) {  // kept as it was: copied
+                              const Eigen::Index i = idx[k];
+                              g.means.row(i) = src.means.row(i), g.rotations.row(i) = src.rotations.row(i);
+                              g.log_scales.row(i) = src.log_scales.row(i);
+                              if (g.sh.cols()) g.sh.row(i) = src.sh.row(i);
+                            }
                             continue;
                           }
                           ms.add(js[k], xs[k], ys[k]);
                           ++m;
                         }
                         if (m == n) {  // every Gaussian of the batch moves (the usual case): the map's arrays
-                          transport_batch(g, idx, n, ys, js);
+                          transport_batch(src, g, idx, n, ys, js);
                           continue;
                         }
                         m = 0;
                         for (std::size_t k = 0; k < n; ++k)
                           if (inside[k] || o.outside == Outside::Deform)
                             moving[m] = idx[k], my[m] = ys[k], mj[m] = js[k], ++m;
-                        transport_batch(g, moving, m, my, mj);
+                        transport_batch(src, g, moving, m, my, mj);
                       }
                       {
                         const std::lock_guard<std::mutex> guard(lock);

@@ -22,9 +22,11 @@ inline Eigen::MatrixX3d centres(const Gaussians& g, std::size_t first, std::size
 void transport_range(Gaussians& g, std::size_t first, std::size_t count, std::size_t total,
                      const std::function<CentreMap()>& map_for_task, const TransportOptions& o, std::vector<char>& keep,
                      DeformStats& st);
+// With `from` (a scene of g's shape; its opacities and extras are the caller's to copy), the
+// Gaussians are read from it and written to g, those kept outside copied.
 void transport_range(Gaussians& g, std::size_t first, std::size_t count, std::size_t total,
                      const std::function<BatchCentreMap()>& map_for_task, const TransportOptions& o,
-                     std::vector<char>& keep, DeformStats& st);
+                     std::vector<char>& keep, DeformStats& st, const Gaussians* from = nullptr);
 // A per-Gaussian map as a batch map (called for each Gaussian of the batch in turn).
 std::function<BatchCentreMap()> one_at_a_time(const std::function<CentreMap()>& map_for_task);
 

@@ -241,8 +241,8 @@ detail::TransportKernel pick_kernel(SimdLevel level) {
 }
 }  // namespace
 
-void transport_batch(Gaussians& g, const Eigen::Index* idx, std::size_t n, const Eigen::Vector3d* mu,
-                     const Eigen::Matrix3d* J, SimdLevel level) {
+void transport_batch(const Gaussians& from, Gaussians& g, const Eigen::Index* idx, std::size_t n,
+                     const Eigen::Vector3d* mu, const Eigen::Matrix3d* J, SimdLevel level) {
   static const detail::TransportKernel widest = pick_kernel(SimdLevel::Auto);
   const detail::TransportKernel kernel = level == SimdLevel::Auto ? widest : pick_kernel(level);
   const detail::ShBandTables& tables = band_fit().tables;
@@ -260,14 +260,28 @@ void transport_batch(Gaussians& g, const Eigen::Index* idx, std::size_t n, const
       lanes.rotation[l] = &g.rotations(i, 0);
       lanes.log_scale[l] = &g.log_scales(i, 0);
       lanes.sh[l] = g.sh.cols() ? &g.sh(i, 0) : nullptr;
+      lanes.rotation_in[l] = &from.rotations(i, 0);
+      lanes.log_scale_in[l] = &from.log_scales(i, 0);
+      lanes.sh_in[l] = from.sh.cols() ? &from.sh(i, 0) : nullptr;
     }
     kernel(lanes, tables);
     for (int l = 0; l < lanes.n; ++l)
       if (!lanes.ok[l]) {
         const std::size_t u = first + static_cast<std::size_t>(l);
-        transport_scalar(g, idx[u], mu[u], J[u]);
+        const Eigen::Index i = idx[u];
+        if (&from != &g) {  // the scalar path works in place: the Gaussian as it was first
+          g.rotations.row(i) = from.rotations.row(i);
+          g.log_scales.row(i) = from.log_scales.row(i);
+          if (g.sh.cols()) g.sh.row(i) = from.sh.row(i);
+        }
+        transport_scalar(g, i, mu[u], J[u]);
       }
   }
+}
+
+void transport_batch(Gaussians& g, const Eigen::Index* idx, std::size_t n, const Eigen::Vector3d* mu,
+                     const Eigen::Matrix3d* J, SimdLevel level) {
+  transport_batch(g, g, idx, n, mu, J, level);
 }
 
 bool transport_gaussian(Gaussians& g, Eigen::Index i, const Eigen::Vector3d& mu, const Eigen::Matrix3d& J) {

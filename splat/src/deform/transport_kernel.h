@@ -10,7 +10,8 @@ namespace sd::detail {
 inline constexpr int kTransportLanes = 16;
 
 // Up to kTransportLanes Gaussians to move by their local affine maps (μ', J), as
-// transport_gaussian: each lane points at the Gaussian's rows (read, then written in place).
+// transport_gaussian: each lane points at the Gaussian's rows (read from the *_in rows, then
+// written, in place when they are the same).
 struct TransportLanes {
   int n = 0;          // lanes in use (the rest are ignored)
   int sh_degree = 0;  // 0 … 3
@@ -20,6 +21,10 @@ struct TransportLanes {
   float* rotation[kTransportLanes];  // w, x, y, z
   float* log_scale[kTransportLanes];
   float* sh[kTransportLanes];  // 3 (degree + 1)² floats, coefficient-major
+  // The rows read (the Gaussian before its move): the ones above, or another scene's.
+  const float* rotation_in[kTransportLanes];
+  const float* log_scale_in[kTransportLanes];
+  const float* sh_in[kTransportLanes];
   // Out: 1 where the lane was moved; 0 where it needs the scalar path (a reflection, a (nearly)
   // singular J, an iteration that did not converge): nothing of that Gaussian was written.
   unsigned char ok[kTransportLanes];

@@ -107,8 +107,8 @@ void SD_TRANSPORT_NAME(TransportLanes& t, const ShBandTables& tab) {
   M3 J;
   for (int l = 0; l < W; ++l) {
     const int s = l < n ? l : 0;
-    for (int k = 0; k < 4; ++k) q[k][l] = t.rotation[s][k];
-    for (int k = 0; k < 3; ++k) ls[k][l] = t.log_scale[s][k];
+    for (int k = 0; k < 4; ++k) q[k][l] = t.rotation_in[s][k];
+    for (int k = 0; k < 3; ++k) ls[k][l] = t.log_scale_in[s][k];
     for (int r = 0; r < 3; ++r)
       for (int c = 0; c < 3; ++c) J.m[r][c][l] = static_cast<float>(t.J[3 * r + c][s]);
   }
@@ -342,7 +342,7 @@ void SD_TRANSPORT_NAME(TransportLanes& t, const ShBandTables& tab) {
     for (int l = 0; l < W; ++l) {
       const int src = l < n ? l : 0;
       for (int k = 1; k < coeffs; ++k)
-        for (int c = 0; c < 3; ++c) sh[k][c][l] = t.sh[src][3 * k + c];
+        for (int c = 0; c < 3; ++c) sh[k][c][l] = t.sh_in[src][3 * k + c];
     }
   if (degree > 0) {
     static constexpr int kAxis[3] = {1, 2, 0};

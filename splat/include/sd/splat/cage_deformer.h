@@ -139,7 +139,7 @@ class CageDeformer {
 
  private:
   void check_gradient_use(const char* what) const;
-  DeformStats deform_impl(const Mesh& target, Gaussians& g, const std::string& target_name,
+  DeformStats deform_impl(const Mesh& target, const Gaussians* from, Gaussians& g, const std::string& target_name,
                           std::vector<Eigen::Matrix3d>* js);
   struct Impl;
   std::unique_ptr<Impl> impl_;

@@ -36,11 +36,15 @@ void rotate_sh(float* coeffs, int degree, const ShRotation& rotation);
 /// Returns false when det J ≤ 0 (an inverted or collapsed neighbourhood; it is still moved).
 bool transport_gaussian(Gaussians& g, Eigen::Index i, const Eigen::Vector3d& mu, const Eigen::Matrix3d& J);
 
-/// The same for Gaussians idx[0, n) with maps (mu[k], J[k]), eight at a time in vector registers
+/// The same for Gaussians idx[0, n) with maps (mu[k], J[k]), sixteen at a time in vector registers
 /// (the kernel of the widest instruction set this CPU has, every variant giving the same bits):
 /// what the transport loop calls. transport_gaussian is this for one Gaussian. `level` picks the
 /// kernel (tests; InvalidInput where the CPU lacks it).
 void transport_batch(Gaussians& g, const Eigen::Index* idx, std::size_t n, const Eigen::Vector3d* mu,
                      const Eigen::Matrix3d* J, SimdLevel level = SimdLevel::Auto);
+/// The same with the Gaussians read from `from` (rotations, scales, SH; of g's shape) and written to
+/// g: a rest scene moved into a scene kept between calls without copying it first.
+void transport_batch(const Gaussians& from, Gaussians& g, const Eigen::Index* idx, std::size_t n,
+                     const Eigen::Vector3d* mu, const Eigen::Matrix3d* J, SimdLevel level = SimdLevel::Auto);
 
 }  // namespace sd
