@@ -514,7 +514,8 @@ void GridBinding::pack(Prepared& p) const {
 
 void GridBinding::cell_position(std::int32_t cell, const Eigen::Vector3d& x, float t[3]) const {
   const auto& c = cell_at_[static_cast<std::size_t>(cell)];
-  for (int a = 0; a < 3; ++a) t[a] = static_cast<float>(std::clamp((x(a) - lo_(a)) / h_ - c[a], 0.0, 1.0));
+  const double inv_h = 1 / h_;
+  for (int a = 0; a < 3; ++a) t[a] = static_cast<float>(std::clamp((x(a) - lo_(a)) * inv_h - c[a], 0.0, 1.0));
 }
 
 void GridBinding::interpolate(const float* packed, std::int32_t cell, const Eigen::Vector3d& x, Eigen::Vector3d& d,

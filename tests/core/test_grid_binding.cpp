@@ -172,9 +172,16 @@ TEST_CASE("grid binding: map_batch gives map's bits; update equals prepare; the 
   CHECK(g.update(q, moved) == 3);
   const GridBinding::Prepared full = g.prepare(moved);
   double worst = 0, scale = 0;
-  for (std::size_t k = 0; k < full.coef.size(); ++k)
-    worst = std::max(worst, std::abs(q.coef[k] - full.coef[k])), scale = std::max(scale, std::abs(full.coef[k]));
+  REQUIRE(full.d.size() == q.d.size());
+  for (std::size_t k = 0; k < full.d.size(); ++k)
+    worst = std::max(worst, std::abs(q.d[k] - full.d[k])), scale = std::max(scale, std::abs(full.d[k]));
   CHECK(worst <= 1e-12 * scale);
+  // ... and the exactly bound points' sums.
+  worst = 0, scale = 0;
+  REQUIRE(full.exact.size() == q.exact.size());
+  for (std::size_t k = 0; k < full.exact.size(); ++k)
+    worst = std::max(worst, std::abs(q.exact[k] - full.exact[k])), scale = std::max(scale, std::abs(full.exact[k]));
+  CHECK(worst <= 1e-12 * std::max(scale, 1.0));
   CHECK(g.update(q, moved) == 0);
   // Saved and read back: the same map to the bit; refused for another key, other options, a
   // truncated or a corrupted file, each naming the file.
