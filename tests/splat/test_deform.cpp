@@ -6,6 +6,7 @@
 #include <sd/core/mesh/implicit.h>
 #include <sd/core/rng.h>
 #include <sd/splat/cage_deformer.h>
+#include <sd/splat/camera.h>
 #include <sd/splat/deform.h>
 #include <sd/splat/gaussians.h>
 #include <sd/splat/rasterizer.h>
@@ -591,5 +592,57 @@ TEST_CASE("a drag re-deforms through the moved vertices only and equals a full d
     plain.deform(now, by_exact);
     CHECK(by_chunks.means == by_exact.means);
     CHECK_THROWS_WITH(d.update({1, 2}, Eigen::MatrixX3d::Zero(1, 3), rest, out), Catch::Contains("1 positions"));
+  }
+}
+
+TEST_CASE("grid binding at one million Gaussians matches the exact binding", "[splat][deform][grid][slow]") {
+  // A procedural scene at the scale the grid is for: a twist and a bend through both bindings.
+  // Centres within the position tolerance, covariances within the Jacobian tolerance's
+  // consequence, renders of the two results at least 50 dB apart. (The ball fills half its box: 64
+  // cells a side, where a capture's surfaces take the default 192 within the node share.)
+  Rng rng(37);
+  const Gaussians rest = scene(1000000, 0, rng);
+  const Mesh cage = test::sphere_cage(0.5);
+  const double diag = (cage.V.colwise().maxCoeff() - cage.V.colwise().minCoeff()).norm();
+  Mesh bend = cage;
+  for (Eigen::Index i = 0; i < cage.V.rows(); ++i) bend.V(i, 1) += 0.3 * cage.V(i, 0) * cage.V(i, 0);
+  CageDeformerOptions eo, go;
+  go.binding = BindingKind::Grid;
+  go.grid.cells = 64;
+  CageDeformer exact(cage, eo), grid(cage, go);
+  exact.bind(rest);
+  const BindStats& bs = grid.bind(rest);
+  REQUIRE(bs.grid);
+  INFO("interpolated " << bs.grid_stats.points_interpolated << ", exact " << bs.grid_stats.points_exact);
+  CHECK(bs.grid_stats.points_interpolated > 900000);
+  CHECK(bs.bytes < exact.bind_stats().bytes / 4);
+  OrbitOptions oo;
+  oo.count = 4;
+  oo.width = oo.height = 256;
+  const std::vector<Camera> cams = orbit_cameras(rest.means, oo);
+  Rasterizer rasterizer;
+  const Mesh twist = twisted(cage, 0.5);
+  for (const Mesh* target : {&twist, static_cast<const Mesh*>(&bend)}) {
+    Gaussians a = rest, b = rest;
+    exact.deform(*target, a);
+    grid.deform(*target, b);
+    double worst_pos = 0, worst_cov = 0;
+    for (Eigen::Index i = 0; i < a.size(); ++i) {
+      worst_pos = std::max(worst_pos, static_cast<double>((a.means.row(i) - b.means.row(i)).norm()) / diag);
+      const Eigen::Matrix3d ca = covariance(a, i).cast<double>(), cb = covariance(b, i).cast<double>();
+      worst_cov = std::max(worst_cov, (ca - cb).norm() / ca.norm());
+    }
+    double worst_psnr = 1e9;
+    RenderResult ra, rb;
+    for (const Camera& cam : cams) {
+      rasterizer.render(a, cam, RasterOptions{}, ra);
+      rasterizer.render(b, cam, RasterOptions{}, rb);
+      worst_psnr = std::min(worst_psnr, psnr(rb.rgb_image(), ra.rgb_image()));
+    }
+    INFO("centres within " << worst_pos << " of the diagonal, covariances " << worst_cov << ", renders " << worst_psnr
+                           << " dB");
+    CHECK(worst_pos <= go.grid.position_tolerance);
+    CHECK(worst_cov <= 6 * go.grid.jacobian_tolerance);
+    CHECK(worst_psnr >= 50);
   }
 }

@@ -15,6 +15,7 @@
 #include <sys/resource.h>
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <random>
@@ -214,15 +215,25 @@ int main(int argc, char** argv) {
         }
         // A live editor's loop: the rest scene deformed into a scene kept between calls, for a new
         // target (every vertex moved), then drags of 10 vertices spread over the cage (0.2 % of the
-        // diagonal each, the mean of 5).
+        // diagonal each).
+        // (Each the median of several calls: one call is at the mercy of the machine's other work.)
+        auto median = [](std::vector<double> v) {
+          std::sort(v.begin(), v.end());
+          return v[v.size() / 2];
+        };
         Gaussians out = scene;
         d.deform(target, scene, out);
-        t = Clock::now();
+        std::vector<double> into;
+        for (int k = 0; k < 3; ++k) {
+          t = Clock::now();
+          d.deform(k % 2 ? target : target2, scene, out);
+          into.push_back(since(t));
+        }
+        grid_into_s = median(into);
         d.deform(target2, scene, out);
-        grid_into_s = since(t);
         Mesh now = target2;
-        constexpr int kDrags = 5, kMoved = 10;
-        t = Clock::now();
+        constexpr int kDrags = 9, kMoved = 10;
+        std::vector<double> drags;
         for (int drag = 0; drag < kDrags; ++drag) {
           std::vector<int> moved;
           Eigen::MatrixX3d to(kMoved, 3);
@@ -230,9 +241,11 @@ int main(int argc, char** argv) {
             moved.push_back(static_cast<int>((k * now.V.rows()) / kMoved));
             to.row(k) = now.V.row(moved.back()) + 0.002 * diag * Eigen::RowVector3d(1, drag % 2 ? -1 : 1, 0.5);
           }
+          t = Clock::now();
           drag_rows = d.update(moved, to, scene, out).rows_changed;
+          drags.push_back(since(t));
         }
-        grid_drag_s = since(t) / kDrags;
+        grid_drag_s = median(drags);
         d.save(cache);
       }
       {
