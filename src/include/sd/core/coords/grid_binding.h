@@ -23,8 +23,9 @@
 /// max_node_share of the points (a small scene) is not built: every point is then bound exactly
 /// (stats.nodes = 0).
 ///
-/// Per target: prepare() (nodes × basis, then the prefilter and each cell's coefficients packed in
-/// one block) or update() from the previous target (nodes × changed basis rows); map() or
+/// Per target: prepare() (nodes × basis, then the prefilter, the coefficients packed in rows along
+/// x that neighbouring cells share, and the exactly bound points' sums) or update() from the
+/// previous target (the same through the changed basis rows only); map() or
 /// map_batch() (batches of points through one kernel, the same bits) per point. save() and
 /// load() keep it in a cache file.
 #include <sd/core/coords/binding.h>
