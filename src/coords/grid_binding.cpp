@@ -464,6 +464,7 @@ bool GridBinding::build_rows() {
     std::uint32_t ref;  // 16 k + 4 r + q: cell k, row (z offset r, y offset q)
   };
   const std::size_t cells = cell_at_.size();
+  if (cells > UINT32_MAX / 16) return false;  // (Row::ref)
   std::vector<Row> rows(16 * cells);
   for (std::size_t k = 0; k < cells; ++k)
     for (int r = 0; r < 4; ++r)
