@@ -646,3 +646,44 @@ TEST_CASE("grid binding at one million Gaussians matches the exact binding", "[s
     CHECK(worst_psnr >= 50);
   }
 }
+
+TEST_CASE("deforming rest into a kept scene equals deforming a copy in place: keep, drop, deform",
+          "[splat][deform][grid]") {
+  // CageDeformer::deform(target, rest, out) reads rest and writes out (no copy first) once out has
+  // rest's shape: the same bits as a copy deformed in place, outside Gaussians kept, dropped or
+  // deformed; extras and opacities carried.
+  Rng rng(29);
+  Gaussians rest = scene(4000, 200, rng);
+  rest.extras.push_back({"f_extra", PlyType::Float32, std::vector<double>(static_cast<std::size_t>(rest.size()), 0.5)});
+  for (Eigen::Index i = 0; i < rest.size(); ++i) rest.opacity_logits(i) = static_cast<float>(rng.normal());
+  const Mesh cage = test::sphere_cage(0.3);
+  const Mesh target = twisted(cage, 0.4), other = twisted(cage, -0.2);
+  for (const Outside outside : {Outside::Keep, Outside::Drop, Outside::Deform}) {
+    INFO("outside " << static_cast<int>(outside));
+    CageDeformerOptions o;
+    o.binding = BindingKind::Grid;
+    o.grid.cells = 40;
+    o.grid.max_node_share = 1e9;
+    o.outside = outside;
+    CageDeformer d(cage, o);
+    REQUIRE(d.bind(rest).grid);
+    Gaussians out = rest;
+    d.deform(other, rest, out);                // out now holds another deformation, of rest's shape
+    if (outside == Outside::Drop) out = rest;  // (a dropped result is smaller: back to rest's shape)
+    out.opacity_logits.setZero();              // what the transport does not write must come from rest
+    out.extras.clear();
+    const DeformStats into = d.deform(target, rest, out);
+    Gaussians copy = rest;
+    const DeformStats in_place = d.deform(target, copy);
+    CHECK(into.dropped == in_place.dropped);
+    CHECK((outside != Outside::Drop || into.dropped == 200));
+    REQUIRE(out.size() == copy.size());
+    CHECK(out.means == copy.means);
+    CHECK(out.rotations == copy.rotations);
+    CHECK(out.log_scales == copy.log_scales);
+    CHECK(out.sh == copy.sh);
+    CHECK(out.opacity_logits == copy.opacity_logits);
+    REQUIRE(out.extras.size() == 1);
+    CHECK(out.extras[0].values == copy.extras[0].values);
+  }
+}

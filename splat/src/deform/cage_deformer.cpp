@@ -54,7 +54,7 @@ void apply_binding(Gaussians& g, std::size_t first, const CageBinding& b, const 
 }
 
 // The same through a grid binding of the whole scene, prepared for the target: a batch map, the
-// interpolated points eight at a time (GridBinding::map_batch).
+// interpolated points in batches (GridBinding::map_batch).
 void apply_grid(const Gaussians* from, Gaussians& g, const GridBinding& b, const GridBinding::Prepared& p,
                 Outside outside, std::vector<char>& keep, DeformStats& st) {
   const BatchCentreMap map = [&](const Eigen::Index* idx, std::size_t n, const Eigen::Vector3d* x, Eigen::Vector3d* y,
