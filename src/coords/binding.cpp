@@ -168,28 +168,22 @@ CageBinding CageBinding::bind(std::size_t basis, const Eigen::Ref<const Eigen::M
 
 void CageBinding::map(Eigen::Index i, const Eigen::Vector3d& x, const Eigen::MatrixX3d& delta, Eigen::Vector3d& out,
                       Eigen::Matrix3d* J) const {
-  const float* rec = data_.data() + record(i);
   const std::size_t nv = static_cast<std::size_t>(nv_);
   const double* dx = delta.data();  // column-major: x, then y, then z columns
   const double* dy = dx + nv;
   const double* dz = dy + nv;
-  double p0 = 0, p1 = 0, p2 = 0;
-  double j[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
   if (J) {
-    for (std::size_t t = 0; t < nv; ++t) {
-      const double c = rec[4 * t], gx = rec[4 * t + 1], gy = rec[4 * t + 2], gz = rec[4 * t + 3];
-      const double ax = dx[t], ay = dy[t], az = dz[t];
-      p0 += c * ax, p1 += c * ay, p2 += c * az;
-      j[0] += ax * gx, j[1] += ax * gy, j[2] += ax * gz;
-      j[3] += ay * gx, j[4] += ay * gy, j[5] += ay * gz;
-      j[6] += az * gx, j[7] += az * gy, j[8] += az * gz;
-    }
-    *J << 1 + j[0], j[1], j[2], j[3], 1 + j[4], j[5], j[6], j[7], 1 + j[8];
-  } else {
-    for (std::size_t t = 0; t < nv; ++t) {
-      const double c = rec[4 * t];
-      p0 += c * dx[t], p1 += c * dy[t], p2 += c * dz[t];
-    }
+    double e[12] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0};
+    for (std::size_t t = 0; t < nv; ++t) add_term(i, static_cast<Eigen::Index>(t), dx[t], dy[t], dz[t], e);
+    *J << 1 + e[3], e[4], e[5], e[6], 1 + e[7], e[8], e[9], e[10], 1 + e[11];
+    out = x + Eigen::Vector3d(e[0], e[1], e[2]);
+    return;
+  }
+  const float* rec = data_.data() + record(i);
+  double p0 = 0, p1 = 0, p2 = 0;
+  for (std::size_t t = 0; t < nv; ++t) {
+    const double c = rec[4 * t];
+    p0 += c * dx[t], p1 += c * dy[t], p2 += c * dz[t];
   }
   out = x + Eigen::Vector3d(p0, p1, p2);
 }

@@ -373,16 +373,9 @@ void GridBinding::add_exact(Prepared& p, const std::vector<Eigen::Index>& rows, 
   tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, exact_.points(), 64),
                     [&](const tbb::blocked_range<Eigen::Index>& r) {
                       for (Eigen::Index i = r.begin(); i != r.end(); ++i) {
-                        const float* rec = exact_.coefficients(i);
                         double* e = p.exact.data() + 12 * static_cast<std::size_t>(i);
-                        for (const Eigen::Index t : rows) {
-                          const double c = rec[4 * t], gx = rec[4 * t + 1], gy = rec[4 * t + 2], gz = rec[4 * t + 3];
-                          const double ax = delta(t, 0), ay = delta(t, 1), az = delta(t, 2);
-                          e[0] += c * ax, e[1] += c * ay, e[2] += c * az;
-                          e[3] += ax * gx, e[4] += ax * gy, e[5] += ax * gz;
-                          e[6] += ay * gx, e[7] += ay * gy, e[8] += ay * gz;
-                          e[9] += az * gx, e[10] += az * gy, e[11] += az * gz;
-                        }
+                        for (const Eigen::Index t : rows)
+                          exact_.add_term(i, t, delta(t, 0), delta(t, 1), delta(t, 2), e);
                       }
                     });
 }

@@ -93,6 +93,18 @@ class CageBinding {
   /// ∂c_j/∂z) at [4j, 4j + 4).
   const float* coefficients(Eigen::Index i) const { return data_.data() + record(i); }
 
+  /// Adds basis element j's term of point i's map to `sums`: the displacement Σ c_j Δ_j (3) and
+  /// its Jacobian Σ Δ_j ∇c_jᵀ (9, row-major), for Δ_j = (ax, ay, az). map() is these sums over every
+  /// element; GridBinding keeps them per target and adds a drag's changed elements.
+  void add_term(Eigen::Index i, Eigen::Index j, double ax, double ay, double az, double sums[12]) const {
+    const float* k = data_.data() + record(i) + 4 * static_cast<std::size_t>(j);
+    const double c = k[0], gx = k[1], gy = k[2], gz = k[3];
+    sums[0] += c * ax, sums[1] += c * ay, sums[2] += c * az;
+    sums[3] += ax * gx, sums[4] += ax * gy, sums[5] += ax * gz;
+    sums[6] += ay * gx, sums[7] += ay * gy, sums[8] += ay * gz;
+    sums[9] += az * gx, sums[10] += az * gy, sums[11] += az * gz;
+  }
+
   /// x' (given the rest position x) and, when J is not null, the Jacobian at point i, for the
   /// basis displacement `delta` (#basis×3, target − rest).
   void map(Eigen::Index i, const Eigen::Vector3d& x, const Eigen::MatrixX3d& delta, Eigen::Vector3d& out,
